@@ -1,0 +1,40 @@
+# Two set-up commands: `make demo` and `make test`. Both create .venv when missing.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+DEMO_DIR ?= frfdecouple-demo
+
+.PHONY: demo test lint bench clean
+
+$(VENV)/.installed-base: pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e ".[control,uff,hdf5]"
+	touch $@
+
+$(VENV)/.installed-test: pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e ".[test]"
+	touch $(VENV)/.installed-base $@
+
+$(VENV)/.installed-bench: pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet -e ".[all]"
+	touch $@
+
+demo: $(VENV)/.installed-base
+	$(VENV)/bin/frfdecouple demo -o $(DEMO_DIR)
+
+test: $(VENV)/.installed-test
+	$(PY) -m pytest -q
+
+lint: $(VENV)/.installed-test
+	$(PY) -m ruff check src tests benchmarks examples
+	$(PY) -m mypy
+
+bench: $(VENV)/.installed-bench
+	$(PY) benchmarks/run.py --output BENCHMARKS.md
+
+clean:
+	rm -rf $(VENV) $(DEMO_DIR) build *.egg-info

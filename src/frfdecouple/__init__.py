@@ -1,0 +1,49 @@
+"""frfdecouple: static decoupling of MIMO systems from measured FRFs by tensor decomposition.
+
+Conventions: ``H[out, in, freq]``; frequencies in Hz (``omega`` in rad/s only
+where python-control wants it); real ``Ty`` ``(n_out, r)``, ``Tu``
+``(r, n_in)``; the decoupled plant is ``pinv(Ty) H pinv(Tu)``.
+
+The public API is the names in ``__all__``; everything else is private.
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+# -- data and I/O -------------------------------------------------------------
+from ._errors import DecouplingWarning
+from .data._frf import FRF
+
+# -- preprocessing ------------------------------------------------------------
+from .preprocessing._weighting import Butterworth
+
+# -- solver -------------------------------------------------------------------
+from .solver._cpd import CPDResult, cpd
+
+# -- decoupling ---------------------------------------------------------------
+from .decoupling._result import Decoupling, Diagnostics, apply
+from .decoupling._tensor import decouple
+
+# -- analysis -----------------------------------------------------------------
+
+# -- presentation -------------------------------------------------------------
+from .presentation._bode import BodeMatrixPlot, plot_bode_matrix
+
+from . import examples  # noqa: E402  (subpackage with the bundled examples)
+
+__all__ = [
+    "__version__",
+    "FRF",
+    "DecouplingWarning",
+    "Butterworth",
+    "CPDResult",
+    "cpd",
+    "Decoupling",
+    "Diagnostics",
+    "apply",
+    "decouple",
+    "BodeMatrixPlot",
+    "plot_bode_matrix",
+    "examples",
+]

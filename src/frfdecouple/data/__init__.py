@@ -1,0 +1,1 @@
+"""Data layer: the FRF container, FRF estimation from time records."""

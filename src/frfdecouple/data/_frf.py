@@ -1,0 +1,310 @@
+"""The :class:`FRF` container: a measured MIMO frequency response function."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from .._errors import as_complex_array, as_float_array, check_finite, check_real
+
+__all__ = ["FRF"]
+
+
+def _readonly(arr: np.ndarray) -> np.ndarray:
+    arr = np.array(arr, copy=True)
+    arr.setflags(write=False)
+    return arr
+
+
+def _names(value: Sequence[str] | None, n: int, name: str, default: str) -> tuple[str, ...]:
+    if value is None:
+        return tuple(f"{default}{i + 1}" for i in range(n))
+    if isinstance(value, str):
+        raise TypeError(f"{name} must be a sequence of {n} strings, got the single string {value!r}")
+    names = tuple(value)
+    if len(names) != n:
+        raise ValueError(f"{name} must have {n} names (one per {default}), got {len(names)}: {names!r}")
+    for item in names:
+        if not isinstance(item, str):
+            raise TypeError(f"{name} must contain strings, got {item!r} ({type(item).__name__})")
+    if len(set(names)) != len(names):
+        raise ValueError(f"{name} must be unique, got {names!r}")
+    return names
+
+
+class FRF:
+    """A MIMO frequency response function ``H[out, in, freq]``.
+
+    Immutable: the arrays are copied on construction and made read-only.
+
+    Parameters
+    ----------
+    freq : array_like, shape (n_freq,)
+        Frequencies in Hz: finite, non-negative, strictly increasing. A 0 Hz
+        bin is allowed (integrator removal then weights it by zero and log
+        plots leave it out).
+    H : array_like, shape (n_out, n_in, n_freq)
+        Complex frequency response, output first, input second, frequency last
+        (python-control's MIMO convention).
+    inputs, outputs : sequence of str, optional
+        Signal names; default ``u1, u2, ...`` and ``y1, y2, ...``.
+    std : array_like, shape (n_out, n_in, n_freq), optional
+        Standard deviation of the random error of each complex entry,
+        ``sqrt(E|H_est - E[H_est]|^2)`` (same units as ``H``), non-negative.
+    coherence : array_like, shape (n_out, n_freq), optional
+        Multiple coherence of each output, in [0, 1].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from frfdecouple import FRF
+    >>> f = np.linspace(1.0, 10.0, 5)
+    >>> frf = FRF(f, np.ones((2, 3, 5), dtype=complex))
+    >>> frf.n_out, frf.n_in, frf.n_freq
+    (2, 3, 5)
+    >>> frf.band(2.0, 8.0).freq
+    array([3.25, 5.5 , 7.75])
+    """
+
+    __slots__ = ("_freq", "_H", "_inputs", "_outputs", "_std", "_coherence")
+
+    def __init__(
+        self,
+        freq: Any,
+        H: Any,
+        *,
+        inputs: Sequence[str] | None = None,
+        outputs: Sequence[str] | None = None,
+        std: Any = None,
+        coherence: Any = None,
+    ) -> None:
+        f = as_float_array(freq, "freq")
+        if f.ndim != 1:
+            raise ValueError(f"freq must be 1-D (n_freq,), got an array of shape {f.shape}")
+        if f.size == 0:
+            raise ValueError("freq is empty: an FRF needs at least one frequency")
+        check_finite(f, "freq")
+        if np.any(f < 0):
+            raise ValueError(
+                f"freq must be non-negative (Hz), got {int((f < 0).sum())} negative value(s), "
+                f"the smallest {f.min():g} Hz"
+            )
+        d = np.diff(f)
+        if np.any(d <= 0):
+            k = int(np.argmax(d <= 0))
+            kind = "duplicate" if d[k] == 0 else "decreasing"
+            raise ValueError(
+                f"freq must be strictly increasing, got {kind} frequencies at indices {k} and "
+                f"{k + 1} ({f[k]:g} Hz, {f[k + 1]:g} Hz); sort them and drop duplicates"
+            )
+        h = as_complex_array(H, "H")
+        if h.ndim != 3:
+            hint = (
+                " (a 2-D array is ambiguous: it could be one input or one output, or one "
+                "frequency; reshape it to (n_out, n_in, n_freq) explicitly, e.g. H[:, None, :] "
+                "for a single input)"
+                if h.ndim == 2
+                else ""
+            )
+            raise ValueError(
+                f"H must be 3-D with shape (n_out, n_in, n_freq), got {h.ndim}-D shape "
+                f"{h.shape}{hint}"
+            )
+        if h.shape[2] != f.size:
+            raise ValueError(
+                f"H has {h.shape[2]} frequencies on its last axis but freq has {f.size}; "
+                f"H must be (n_out, n_in, n_freq)"
+            )
+        if h.shape[0] == 0 or h.shape[1] == 0:
+            raise ValueError(f"H must have at least one output and one input, got shape {h.shape}")
+        check_finite(h, "H")
+        n_out, n_in, n_freq = h.shape
+        self._inputs = _names(inputs, n_in, "inputs", "u")
+        self._outputs = _names(outputs, n_out, "outputs", "y")
+        if std is not None:
+            s = as_float_array(std, "std")
+            if s.shape != h.shape:
+                raise ValueError(f"std must have the shape of H {h.shape}, got {s.shape}")
+            check_finite(s, "std")
+            if np.any(s < 0):
+                raise ValueError("std must be non-negative (it is a standard deviation)")
+            std = _readonly(s)
+        if coherence is not None:
+            c = as_float_array(coherence, "coherence")
+            if c.shape != (n_out, n_freq):
+                raise ValueError(
+                    f"coherence must have shape (n_out, n_freq) = {(n_out, n_freq)}, got {c.shape}"
+                )
+            check_finite(c, "coherence")
+            if np.any(c < -1e-12) or np.any(c > 1 + 1e-9):
+                raise ValueError("coherence must lie in [0, 1]")
+            coherence = _readonly(np.clip(c, 0.0, 1.0))
+        self._freq = _readonly(f)
+        self._H = _readonly(h)
+        self._std = std
+        self._coherence = coherence
+
+    # -- read-only attributes -------------------------------------------------
+    @property
+    def freq(self) -> np.ndarray:
+        """Frequencies in Hz, shape ``(n_freq,)``."""
+        return self._freq
+
+    @property
+    def H(self) -> np.ndarray:
+        """Complex response, shape ``(n_out, n_in, n_freq)``."""
+        return self._H
+
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        """Input (actuator) names."""
+        return self._inputs
+
+    @property
+    def outputs(self) -> tuple[str, ...]:
+        """Output (sensor) names."""
+        return self._outputs
+
+    @property
+    def std(self) -> np.ndarray | None:
+        """Standard deviation of each entry's random error, or ``None``."""
+        return self._std
+
+    @property
+    def coherence(self) -> np.ndarray | None:
+        """Multiple coherence per output ``(n_out, n_freq)``, or ``None``."""
+        return self._coherence
+
+    @property
+    def n_out(self) -> int:
+        """Number of outputs."""
+        return int(self._H.shape[0])
+
+    @property
+    def n_in(self) -> int:
+        """Number of inputs."""
+        return int(self._H.shape[1])
+
+    @property
+    def n_freq(self) -> int:
+        """Number of frequencies."""
+        return int(self._H.shape[2])
+
+    @property
+    def omega(self) -> np.ndarray:
+        """Angular frequencies in rad/s, ``2 pi freq``."""
+        return 2.0 * np.pi * self._freq
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if hasattr(self, "_coherence"):
+            raise AttributeError("FRF is immutable; build a new one with FRF(...) or replace()")
+        object.__setattr__(self, name, value)
+
+    def __repr__(self) -> str:
+        extra = []
+        if self._std is not None:
+            extra.append("std")
+        if self._coherence is not None:
+            extra.append("coherence")
+        more = f", with {' and '.join(extra)}" if extra else ""
+        return (
+            f"FRF({self.n_out} outputs x {self.n_in} inputs, {self.n_freq} frequencies "
+            f"{self._freq[0]:g}-{self._freq[-1]:g} Hz{more}; outputs={list(self._outputs)}, "
+            f"inputs={list(self._inputs)})"
+        )
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, FRF):
+            return NotImplemented
+        def same(a: np.ndarray | None, b: np.ndarray | None) -> bool:
+            if a is None or b is None:
+                return a is b
+            return a.shape == b.shape and bool(np.array_equal(a, b))
+        return (
+            same(self._freq, other._freq) and same(self._H, other._H)
+            and self._inputs == other._inputs and self._outputs == other._outputs
+            and same(self._std, other._std) and same(self._coherence, other._coherence)
+        )
+
+    __hash__ = None  # type: ignore[assignment]
+
+    # -- derived FRFs -----------------------------------------------------------
+    def band_mask(self, low: float, high: float) -> np.ndarray:
+        """Boolean mask of the frequencies in ``[low, high]`` Hz (edges inclusive)."""
+        low = check_real(low, "low", nonnegative=True)
+        high = check_real(high, "high", nonnegative=True)
+        if high < low:
+            raise ValueError(f"band edges must satisfy low <= high, got low={low:g}, high={high:g} Hz")
+        return (self._freq >= low) & (self._freq <= high)
+
+    def band(self, low: float, high: float) -> FRF:
+        """Return the sub-band ``low <= freq <= high`` (Hz, edges inclusive).
+
+        Raises ``ValueError`` when no frequency of the data lies in the band.
+        """
+        mask = self.band_mask(low, high)
+        if not mask.any():
+            raise ValueError(
+                f"band ({low:g}, {high:g}) Hz contains no frequency of the data, which spans "
+                f"{self._freq[0]:g}-{self._freq[-1]:g} Hz"
+            )
+        return self.select(mask)
+
+    def select(self, index: Any) -> FRF:
+        """Return the FRF at the frequencies selected by a boolean mask or index array."""
+        idx = np.asarray(index)
+        return FRF(
+            self._freq[idx], self._H[:, :, idx], inputs=self._inputs, outputs=self._outputs,
+            std=None if self._std is None else self._std[:, :, idx],
+            coherence=None if self._coherence is None else self._coherence[:, idx],
+        )
+
+    def replace(self, **changes: Any) -> FRF:
+        """Return a copy with some of ``freq, H, inputs, outputs, std, coherence`` replaced."""
+        allowed = {"freq", "H", "inputs", "outputs", "std", "coherence"}
+        unknown = set(changes) - allowed
+        if unknown:
+            raise TypeError(f"replace() got unknown field(s) {sorted(unknown)}; allowed: {sorted(allowed)}")
+        fields = {
+            "freq": self._freq, "H": self._H, "inputs": self._inputs, "outputs": self._outputs,
+            "std": self._std, "coherence": self._coherence,
+        }
+        fields.update(changes)
+        freq = fields.pop("freq")
+        H = fields.pop("H")
+        return FRF(freq, H, **fields)
+
+    # -- python-control ---------------------------------------------------------
+    def to_control(self) -> Any:
+        """Return a python-control ``FrequencyResponseData`` (omega in rad/s).
+
+        Requires the optional extra ``frfdecouple[control]``.
+        """
+        try:
+            import control
+        except ImportError as exc:  # pragma: no cover - depends on the environment
+            raise ImportError(
+                "FRF.to_control needs python-control: pip install 'frfdecouple[control]'"
+            ) from exc
+        return control.frd(
+            np.array(self._H), np.array(self.omega),
+            inputs=list(self._inputs), outputs=list(self._outputs),
+        )
+
+    @classmethod
+    def from_control(cls, frd: Any) -> FRF:
+        """Build an FRF from a python-control ``FrequencyResponseData`` (rad/s -> Hz)."""
+        omega = getattr(frd, "omega", None)
+        if omega is None or not hasattr(frd, "ninputs"):
+            raise TypeError(
+                f"from_control expects a python-control FrequencyResponseData, got "
+                f"{type(frd).__name__}"
+            )
+        resp = np.asarray(frd.fresp)
+        resp = resp.reshape(frd.noutputs, frd.ninputs, np.asarray(omega).size)
+        inputs = list(getattr(frd, "input_labels", None) or []) or None
+        outputs = list(getattr(frd, "output_labels", None) or []) or None
+        return cls(np.asarray(omega, dtype=float) / (2 * np.pi), resp, inputs=inputs,
+                   outputs=outputs)

@@ -1,0 +1,1 @@
+"""Decoupling layer: tensor decoupling, classical decouplers, the result type."""

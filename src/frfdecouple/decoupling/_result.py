@@ -1,0 +1,501 @@
+"""The :class:`Decoupling` result, :func:`apply` and the normalisation convention."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from .._errors import as_float_array, check_finite, warn
+from ..data._frf import FRF
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..analysis._interaction import InteractionSummary
+
+__all__ = ["Decoupling", "Diagnostics", "apply", "normalise", "siso_least_squares",
+           "COND_WARN", "PROPORTIONAL_COS"]
+
+#: Condition number of ``Ty`` or ``Tu`` above which a warning is issued: the
+#: transforms then amplify sensor noise or actuator effort by that factor.
+COND_WARN = 100.0
+#: |cosine| between two recovered SISO channels (stacked real vectors over the
+#: fit band) above which they are reported as nearly proportional.
+PROPORTIONAL_COS = 0.99
+
+
+def _fmt_matrix(M: np.ndarray, indent: str = "    ") -> str:
+    rows = [" ".join(f"{v:+.4f}" for v in row) for row in np.atleast_2d(M)]
+    return "\n".join(indent + "[" + r + "]" for r in rows)
+
+
+@dataclass(frozen=True)
+class Diagnostics:
+    """Diagnostics of a decoupling.
+
+    Attributes
+    ----------
+    cond_Ty, cond_Tu : float
+        2-norm condition numbers of the transforms (how much the output and
+        input transforms can amplify sensor noise and actuator effort).
+    core_consistency : float or None
+        CORCONDIA in per cent (100 for an exact trilinear structure); ``None``
+        when no CPD was fitted.
+    n_iter : int or None
+        Solver iterations (``None`` without a solver).
+    converged : bool or None
+        Whether the solver met its tolerance (``None`` without a solver).
+    max_channel_cosine : float or None
+        Largest |cosine| between two recovered SISO channels over the fit band
+        (near 1: nearly proportional channels, an ill-posed decomposition).
+    warnings : tuple of str
+        Every warning text (each also issued as a ``DecouplingWarning``).
+    interaction_before, interaction_after : InteractionSummary or None
+        Interaction summary of the raw and decoupled plant over the fit band
+        (square plants; ``None`` otherwise).
+    notes : tuple of str
+        Further information (for example which candidate a search chose).
+    history : tuple of float
+        Solver objective history (relative error per iteration).
+    """
+
+    cond_Ty: float
+    cond_Tu: float
+    core_consistency: float | None = None
+    n_iter: int | None = None
+    converged: bool | None = None
+    max_channel_cosine: float | None = None
+    warnings: tuple[str, ...] = ()
+    interaction_before: InteractionSummary | None = field(default=None, repr=False)
+    interaction_after: InteractionSummary | None = field(default=None, repr=False)
+    notes: tuple[str, ...] = ()
+    history: tuple[float, ...] = field(default=(), repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable dictionary (interaction summaries as their statistics)."""
+        out: dict[str, Any] = {
+            "cond_Ty": self.cond_Ty, "cond_Tu": self.cond_Tu,
+            "core_consistency": self.core_consistency, "n_iter": self.n_iter,
+            "converged": self.converged, "max_channel_cosine": self.max_channel_cosine,
+            "warnings": list(self.warnings), "notes": list(self.notes),
+        }
+        for key in ("interaction_before", "interaction_after"):
+            s = getattr(self, key)
+            out[key] = None if s is None else s.to_dict()
+        return out
+
+
+@dataclass(frozen=True)
+class Decoupling:
+    """A static decoupling ``H(f) ~ Ty diag(siso(f)) Tu``.
+
+    Attributes
+    ----------
+    Ty : ndarray, shape (n_out, r)
+        Real output-side factor; the controller applies ``pinv(Ty)`` to the
+        measured outputs.
+    Tu : ndarray, shape (r, n_in)
+        Real input-side factor; the controller applies ``pinv(Tu)`` to its
+        outputs to obtain the actuator commands.
+    siso : ndarray, shape (r, n_freq), complex
+        Least-squares diagonal given ``Ty``, ``Tu`` on the full grid of
+        ``frf``.
+    decoupled : FRF
+        ``pinv(Ty) H pinv(Tu)`` on the full grid, inputs/outputs named
+        ``c1..cr``.
+    rel_error : float
+        Relative reconstruction error of ``H`` from ``Ty``, ``siso``, ``Tu``
+        over the fit band, weighted as fitted.
+    method : str
+        ``"tensor"``, ``"svd"``, ``"static"``, ``"none"``, ``"user"``, ...
+    options : dict
+        Everything passed, for provenance.
+    diagnostics : Diagnostics
+    frf : FRF
+        The FRF that was decoupled.
+    band : tuple of float or None
+        The fit / evaluation band in Hz (``None``: all frequencies).
+    """
+
+    Ty: np.ndarray
+    Tu: np.ndarray
+    siso: np.ndarray = field(repr=False)
+    decoupled: FRF = field(repr=False)
+    rel_error: float
+    method: str
+    options: dict[str, Any]
+    diagnostics: Diagnostics
+    frf: FRF = field(repr=False)
+    band: tuple[float, float] | None = None
+
+    @property
+    def rank(self) -> int:
+        """Number of decoupled channels ``r``."""
+        return int(self.Ty.shape[1])
+
+    @property
+    def input_transform(self) -> np.ndarray:
+        """``pinv(Tu)`` ``(n_in, r)``: decoupled controller outputs -> actuators."""
+        return np.linalg.pinv(self.Tu)
+
+    @property
+    def output_transform(self) -> np.ndarray:
+        """``pinv(Ty)`` ``(r, n_out)``: sensors -> decoupled measurements."""
+        return np.linalg.pinv(self.Ty)
+
+    def reconstruct(self) -> np.ndarray:
+        """``Ty diag(siso) Tu`` on the full grid, shape ``(n_out, n_in, n_freq)``."""
+        return np.einsum("im,mf,mj->ijf", self.Ty, self.siso, self.Tu)
+
+    def summary(self) -> str:
+        """A readable multi-line report of the transforms and diagnostics."""
+        d = self.diagnostics
+        band = "all frequencies" if self.band is None else f"{self.band[0]:g}-{self.band[1]:g} Hz"
+        lines = [
+            f"Decoupling ({self.method}): {self.frf.n_out} outputs x {self.frf.n_in} inputs -> "
+            f"{self.rank} channels, band {band}",
+            f"  relative reconstruction error: {self.rel_error:.3e}",
+            f"  cond(Ty) = {d.cond_Ty:.3g}, cond(Tu) = {d.cond_Tu:.3g}",
+        ]
+        if d.core_consistency is not None:
+            lines.append(f"  core consistency: {d.core_consistency:.2f} %")
+        if d.n_iter is not None:
+            lines.append(f"  solver: {d.n_iter} iterations, converged: {d.converged}")
+        if d.max_channel_cosine is not None:
+            lines.append(f"  largest |cos| between SISO channels: {d.max_channel_cosine:.4f}")
+        off = offdiagonal_ratio(self.decoupled.H)
+        lines.append(f"  largest off-diagonal/diagonal ratio of the decoupled plant: {off:.3e}")
+        if d.interaction_before is not None and d.interaction_after is not None:
+            b = d.interaction_before.stats["interaction_bound"]
+            a = d.interaction_after.stats["interaction_bound"]
+            lines.append(
+                f"  rho(|E|) over the band, median / p90: raw {b.median:.3g} / {b.p90:.3g}, "
+                f"decoupled {a.median:.3g} / {a.p90:.3g}"
+            )
+        lines.append("  Ty =")
+        lines.append(_fmt_matrix(self.Ty))
+        lines.append("  Tu =")
+        lines.append(_fmt_matrix(self.Tu))
+        for note in d.notes:
+            lines.append(f"  note: {note}")
+        for w in d.warnings:
+            lines.append(f"  WARNING: {w}")
+        return "\n".join(lines)
+
+    def __str__(self) -> str:
+        return self.summary()
+
+    def save(self, path: str | os.PathLike[str], *, force: bool = True) -> None:
+        """Write the result: JSON (``.json``) or NPZ (``.npz``, adds ``siso`` and the decoupled plant).
+
+        The JSON result format holds ``Ty``, ``Tu``, rank, ``rel_error``,
+        method, options, diagnostics, band and the package version; the CLI
+        writes the same format. The write is atomic.
+        """
+        from ..io._results import save_decoupling
+
+        save_decoupling(self, path, force=force)
+
+
+def offdiagonal_ratio(G: np.ndarray) -> float:
+    """Largest ``|G_ij| / max(|G_ii|, |G_jj|)`` over ``i != j`` and all frequencies."""
+    mag = np.abs(G)
+    r = min(mag.shape[0], mag.shape[1])
+    diag = np.stack([mag[i, i] for i in range(r)])
+    worst = 0.0
+    for i in range(mag.shape[0]):
+        for j in range(mag.shape[1]):
+            if i == j:
+                continue
+            ref = np.maximum(diag[i] if i < r else 0, diag[j] if j < r else 0)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratio = np.where(ref > 0, mag[i, j] / ref, np.where(mag[i, j] > 0, np.inf, 0.0))
+            worst = max(worst, float(np.max(ratio)))
+    return worst
+
+
+def siso_least_squares(H: np.ndarray, Ty: np.ndarray, Tu: np.ndarray) -> np.ndarray:
+    """Least-squares diagonal ``s(f) = argmin ||H(f) - Ty diag(s) Tu||_F`` per frequency.
+
+    Returns ``(r, n_freq)`` complex.
+    """
+    # vec(Ty diag(s) Tu) = M s with M[(i, j), m] = Ty[i, m] Tu[m, j]
+    M = np.einsum("im,mj->ijm", Ty, Tu).reshape(-1, Ty.shape[1])
+    rhs = H.reshape(-1, H.shape[2])
+    sol, *_ = np.linalg.lstsq(M, rhs, rcond=None)
+    return np.asarray(sol, dtype=np.complex128)
+
+
+def normalise(Ty: np.ndarray, Tu: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Apply the documented normalisation convention (METHOD.md section 2).
+
+    Every column of ``Ty`` and every row of ``Tu`` is scaled to unit Euclidean
+    norm; channels are ordered so that decoupled channel ``m`` goes with the
+    physical loop it most resembles (square: the assignment maximising
+    ``sum_m |Ty[p(m), m]| |Tu[m, p(m)]|``; otherwise channels are assigned to
+    outputs by ``|Ty|`` and to inputs by ``|Tu|``, see Notes); each channel is
+    signed so that its matched entries of ``Ty`` and ``Tu`` are positive (a
+    sign flip of either is absorbed by the SISO channel).
+
+    Returns ``(Ty, Tu, order)`` where ``order[m]`` is the original index of
+    the new channel ``m``.
+
+    Notes
+    -----
+    For ``r`` channels and ``n_out x n_in`` data, channel ``m`` is matched to
+    physical loop ``p(m)`` (an output index and an input index). In the square
+    case both use the same index. When ``n_out != n_in`` the channel is
+    matched to an output by ``|Ty|`` alone and to an input by ``|Tu|`` alone,
+    each with its own assignment, and channels are ordered by their matched
+    output.
+    """
+    Ty = np.array(Ty, dtype=float)
+    Tu = np.array(Tu, dtype=float)
+    ny = np.linalg.norm(Ty, axis=0)
+    nu = np.linalg.norm(Tu, axis=1)
+    ny[ny == 0] = 1.0
+    nu[nu == 0] = 1.0
+    Ty = Ty / ny
+    Tu = Tu / nu[:, None]
+    n_out, r = Ty.shape
+    n_in = Tu.shape[1]
+    if n_out == n_in:
+        score = np.abs(Ty).T * np.abs(Tu)  # (r, n): channel m to loop p
+        rows, cols = linear_sum_assignment(-score)
+        out_idx = in_idx = cols[np.argsort(rows)]
+    else:
+        rows, cols = linear_sum_assignment(-np.abs(Ty).T)
+        out_idx = cols[np.argsort(rows)]
+        rows2, cols2 = linear_sum_assignment(-np.abs(Tu))
+        in_idx = cols2[np.argsort(rows2)]
+    # order channels by their matched output (then input) index
+    order = np.lexsort((in_idx, out_idx))
+    Ty = Ty[:, order]
+    Tu = Tu[order, :]
+    out_idx = out_idx[order]
+    in_idx = in_idx[order]
+    # a sign flip of a Ty column (or Tu row) is absorbed by the SISO channel
+    for m in range(r):
+        if Ty[out_idx[m], m] < 0:
+            Ty[:, m] = -Ty[:, m]
+        if Tu[m, in_idx[m]] < 0:
+            Tu[m, :] = -Tu[m, :]
+    return Ty, Tu, order
+
+
+def _validate_transforms(frf: FRF, Ty: Any, Tu: Any) -> tuple[np.ndarray, np.ndarray]:
+    Ty = as_float_array(Ty, "Ty")
+    Tu = as_float_array(Tu, "Tu")
+    if Ty.ndim != 2 or Tu.ndim != 2:
+        raise ValueError(f"Ty and Tu must be 2-D, got shapes {Ty.shape} and {Tu.shape}")
+    if Ty.shape[0] != frf.n_out:
+        raise ValueError(f"Ty must have n_out = {frf.n_out} rows, got shape {Ty.shape}")
+    if Tu.shape[1] != frf.n_in:
+        raise ValueError(f"Tu must have n_in = {frf.n_in} columns, got shape {Tu.shape}")
+    if Ty.shape[1] != Tu.shape[0]:
+        raise ValueError(
+            f"Ty has {Ty.shape[1]} columns but Tu has {Tu.shape[0]} rows; both must equal the "
+            "number of decoupled channels r"
+        )
+    check_finite(Ty, "Ty")
+    check_finite(Tu, "Tu")
+    if not np.any(Ty) or not np.any(Tu):
+        raise ValueError("Ty and Tu must not be all zero")
+    return Ty, Tu
+
+
+def _cond(M: np.ndarray) -> float:
+    s = np.linalg.svd(M, compute_uv=False)
+    return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
+
+
+def channel_cosines(siso: np.ndarray) -> float | None:
+    """Largest |cosine| between two SISO channels as stacked real vectors (None for r=1)."""
+    r = siso.shape[0]
+    if r < 2:
+        return None
+    V = np.concatenate([siso.real, siso.imag], axis=1)
+    n = np.linalg.norm(V, axis=1)
+    n[n == 0] = 1.0
+    V = V / n[:, None]
+    G = np.abs(V @ V.T)
+    np.fill_diagonal(G, 0.0)
+    return float(G.max())
+
+
+def _band_mask(frf: FRF, band: tuple[float, float] | None) -> np.ndarray:
+    if band is None:
+        return np.ones(frf.n_freq, dtype=bool)
+    return frf.band_mask(band[0], band[1])
+
+
+def build(
+    frf: FRF,
+    Ty: np.ndarray,
+    Tu: np.ndarray,
+    *,
+    method: str,
+    options: dict[str, Any],
+    band: tuple[float, float] | None = None,
+    fit_weights: np.ndarray | None = None,
+    core_consistency: float | None = None,
+    n_iter: int | None = None,
+    converged: bool | None = None,
+    history: tuple[float, ...] = (),
+    extra_warnings: tuple[str, ...] = (),
+    notes: tuple[str, ...] = (),
+    check_proportional: bool = False,
+    emit: bool = True,
+) -> Decoupling:
+    """Assemble a :class:`Decoupling` from transforms (shared by every decoupler).
+
+    ``fit_weights`` (shape of ``frf.H`` restricted to the band) are the
+    residual weights the fit used; ``rel_error`` is weighted by them.
+    """
+    siso = siso_least_squares(frf.H, Ty, Tu)
+    names = tuple(f"c{m + 1}" for m in range(Ty.shape[1]))
+    dec_H = np.einsum("mi,ijf,jn->mnf", np.linalg.pinv(Ty), frf.H, np.linalg.pinv(Tu))
+    decoupled = FRF(frf.freq, dec_H, inputs=names, outputs=names)
+    mask = _band_mask(frf, band)
+    Hb = frf.H[:, :, mask]
+    resid = Hb - np.einsum("im,mf,mj->ijf", Ty, siso[:, mask], Tu)
+    if fit_weights is not None:
+        resid = resid * fit_weights
+        Hb = Hb * fit_weights
+    denom = float(np.linalg.norm(Hb))
+    rel = float(np.linalg.norm(resid)) / denom if denom > 0 else float("inf")
+    cond_y, cond_u = _cond(Ty), _cond(Tu)
+    msgs = list(extra_warnings)
+    max_cos = channel_cosines(siso[:, mask]) if check_proportional else None
+    if max_cos is not None and max_cos > PROPORTIONAL_COS:
+        sub = siso[:, mask]
+        V = np.concatenate([sub.real, sub.imag], axis=1)
+        V = V / np.maximum(np.linalg.norm(V, axis=1), 1e-300)[:, None]
+        G = np.abs(V @ V.T)
+        np.fill_diagonal(G, 0)
+        i, j = np.unravel_index(np.argmax(G), G.shape)
+        msgs.append(
+            f"decoupled channels c{min(i, j) + 1} and c{max(i, j) + 1} are nearly proportional "
+            f"over the fit band (|cos| = {max_cos:.4f} > {PROPORTIONAL_COS}); the decomposition "
+            "is close to non-unique and Ty, Tu may be poorly determined: narrow the band to where "
+            "their dynamics differ, or lower the rank"
+        )
+    if cond_y > COND_WARN or cond_u > COND_WARN:
+        msgs.append(
+            f"ill-conditioned transforms: cond(Ty) = {cond_y:.3g}, cond(Tu) = {cond_u:.3g} "
+            f"(> {COND_WARN:g}); pinv(Ty) can amplify sensor noise by up to {cond_y:.3g}x and "
+            f"pinv(Tu) actuator effort by up to {cond_u:.3g}x relative to the best-conditioned "
+            "direction"
+        )
+    before = after = None
+    square = frf.n_out == frf.n_in == Ty.shape[1]
+    if square:
+        from ..analysis._interaction import interaction_summary
+
+        before = interaction_summary(frf, band=band, _quiet=True)
+        after = interaction_summary(decoupled, band=band, _quiet=True)
+        b = before.stats["interaction_bound"].median
+        a = after.stats["interaction_bound"].median
+        if np.isfinite(b) and (not np.isfinite(a) or a > b * (1 + 1e-9) + 1e-12):
+            msgs.append(
+                f"the decoupled plant is less diagonally dominant than the raw plant over the "
+                f"band: median rho(|E|) {a:.3g} after vs {b:.3g} before; keep the identity or "
+                "try robust_decouple()"
+            )
+    if emit:
+        for m in msgs:
+            warn(m, stacklevel=4)
+    diag = Diagnostics(
+        cond_Ty=cond_y, cond_Tu=cond_u, core_consistency=core_consistency, n_iter=n_iter,
+        converged=converged, max_channel_cosine=max_cos, warnings=tuple(msgs),
+        interaction_before=before, interaction_after=after, notes=tuple(notes),
+        history=tuple(float(h) for h in history),
+    )
+    Ty = np.array(Ty, dtype=float)
+    Tu = np.array(Tu, dtype=float)
+    for arr in (Ty, Tu, siso):
+        arr.setflags(write=False)
+    return Decoupling(
+        Ty=Ty, Tu=Tu, siso=siso, decoupled=decoupled, rel_error=rel, method=method,
+        options=dict(options), diagnostics=diag, frf=frf, band=band,
+    )
+
+
+def apply(frf: FRF, Ty: Any, Tu: Any, *, band: tuple[float, float] | None = None,
+          method: str = "user") -> Decoupling:
+    """Evaluate given transforms: the :class:`Decoupling` for ``H ~ Ty diag(s) Tu``.
+
+    Parameters
+    ----------
+    frf : FRF
+    Ty : array_like, shape (n_out, r)
+    Tu : array_like, shape (r, n_in)
+        Real transforms, for example a kinematic (Jacobian) decoupling. The
+        decoupled plant is ``pinv(Ty) H pinv(Tu)``.
+    band : (float, float), optional
+        Band (Hz, edges inclusive) over which ``rel_error`` and the
+        interaction summaries are evaluated; default all frequencies.
+    method : str
+        Label stored in the result.
+
+    Returns
+    -------
+    Decoupling
+        Solver diagnostics (iterations, convergence, core consistency) are
+        ``None``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from frfdecouple import FRF, apply
+    >>> f = np.linspace(1.0, 10.0, 20)
+    >>> H = np.zeros((2, 2, 20), complex); H[0, 0] = 1 / (1 + 1j * f); H[1, 1] = 2.0
+    >>> d = apply(FRF(f, H), np.eye(2), np.eye(2))
+    >>> float(d.rel_error)
+    0.0
+    """
+    if not isinstance(frf, FRF):
+        frf = _coerce_frf(frf)
+    Ty, Tu = _validate_transforms(frf, Ty, Tu)
+    if band is not None:
+        band = _check_band(frf, band)
+    return build(frf, Ty, Tu, method=method, options={"method": method, "band": band},
+                 band=band)
+
+
+def _coerce_frf(frf: Any) -> FRF:
+    """Accept an FRF or a python-control FrequencyResponseData."""
+    if isinstance(frf, FRF):
+        return frf
+    if hasattr(frf, "omega") and hasattr(frf, "ninputs"):
+        return FRF.from_control(frf)
+    raise TypeError(
+        f"frf must be an FRF (or a python-control FrequencyResponseData), got {type(frf).__name__}"
+    )
+
+
+def _check_band(frf: FRF, band: Any, *, min_freq: int = 1) -> tuple[float, float]:
+    try:
+        lo, hi = band
+    except (TypeError, ValueError):
+        raise TypeError(f"band must be a pair (low, high) in Hz, got {band!r}") from None
+    from .._errors import check_real
+
+    lo = check_real(lo, "band low edge", nonnegative=True)
+    hi = check_real(hi, "band high edge", nonnegative=True)
+    if hi <= lo:
+        raise ValueError(f"band must satisfy low < high, got ({lo:g}, {hi:g}) Hz")
+    n = int(frf.band_mask(lo, hi).sum())
+    if n == 0:
+        raise ValueError(
+            f"band ({lo:g}, {hi:g}) Hz lies outside the data, which spans "
+            f"{frf.freq[0]:g}-{frf.freq[-1]:g} Hz"
+        )
+    if n < min_freq:
+        raise ValueError(
+            f"band ({lo:g}, {hi:g}) Hz contains {n} frequencies; the fit needs at least "
+            f"{min_freq}; widen the band"
+        )
+    return (lo, hi)

@@ -1,0 +1,1 @@
+"""I/O layer: reading and writing FRFs and decoupling results."""

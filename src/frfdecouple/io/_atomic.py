@@ -1,0 +1,61 @@
+"""Atomic file writing: a temporary file in the target folder, then a rename."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+__all__ = ["atomic_path", "check_output_path"]
+
+
+def check_output_path(path: str | os.PathLike[str], *, force: bool = False,
+                      inputs: tuple[str | os.PathLike[str], ...] = ()) -> Path:
+    """Validate an output path before anything is computed or written.
+
+    Raises ``FileNotFoundError`` when the folder does not exist,
+    ``FileExistsError`` when the file exists and ``force`` is false, and
+    ``ValueError`` when it names one of ``inputs``.
+    """
+    out = Path(path)
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir():
+        raise FileNotFoundError(f"output folder {str(parent)!r} does not exist (for {str(out)!r})")
+    if out.is_dir():
+        raise IsADirectoryError(f"output path {str(out)!r} is a folder, not a file")
+    for item in inputs:
+        p = Path(item)
+        if p.exists() and out.exists() and os.path.samefile(p, out):
+            raise ValueError(f"output {str(out)!r} is the same file as the input {str(p)!r}; "
+                             "choose another output path")
+        if p.resolve() == out.resolve():
+            raise ValueError(f"output {str(out)!r} is the same file as the input {str(p)!r}; "
+                             "choose another output path")
+    if out.exists() and not force:
+        raise FileExistsError(f"output file {str(out)!r} exists; pass --force (force=True) "
+                              "to overwrite it")
+    return out
+
+
+@contextmanager
+def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """Yield a temporary path next to ``path``; rename it onto ``path`` on success.
+
+    On any exception the temporary file is removed and ``path`` is left as it
+    was, so a failed write never leaves a partial output file.
+    """
+    target = Path(path)
+    parent = target.parent if str(target.parent) else Path(".")
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp" + target.suffix,
+                               dir=parent)
+    os.close(fd)
+    tmp_path = Path(tmp)
+    try:
+        yield tmp_path
+        os.replace(tmp_path, target)
+    except BaseException:
+        if tmp_path.exists():
+            tmp_path.unlink()
+        raise

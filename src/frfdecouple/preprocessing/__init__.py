@@ -1,0 +1,1 @@
+"""Preprocessing layer: integrator removal, frequency weighting, band selection, stacking."""

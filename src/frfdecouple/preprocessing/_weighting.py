@@ -1,0 +1,131 @@
+"""Per-frequency weightings and the real stacked tensor of METHOD.md sections 2-3."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy import signal
+
+from .._errors import as_complex_array, check_finite, check_int, check_real
+
+__all__ = ["Butterworth", "frequency_weight", "integrator_factor", "stack_real_imag",
+           "unstack_real_imag"]
+
+
+@dataclass(frozen=True)
+class Butterworth:
+    """Analogue Butterworth band-pass weighting ``|B(j 2 pi f)|``.
+
+    The paper (tensor decoupling of MIMO FRFs, IFAC SYSID 2016, section 5.2)
+    weights each frequency of the AVIS data by an order-5 band-pass from
+    0.5 Hz to 60 Hz, aiming the fit at the band around the intended
+    crossover. A scalar weight per frequency is absorbed by the SISO FRFs, so
+    it changes which frequencies the fit listens to, not the exact model.
+
+    Parameters
+    ----------
+    order : int
+        Filter order, 1 to 20 (scipy.signal.butter's band-pass has ``2 order``
+        poles).
+    low, high : float
+        Pass-band edges in Hz, ``0 < low < high``. Edges beyond the data are
+        fine.
+
+    Examples
+    --------
+    >>> from frfdecouple import Butterworth
+    >>> w = Butterworth(order=5, low=0.5, high=60.0)
+    >>> [round(float(v), 4) for v in w([0.05, 5.0, 600.0])]
+    [0.0, 1.0, 0.0]
+    """
+
+    order: int = 5
+    low: float = 0.5
+    high: float = 60.0
+
+    def __post_init__(self) -> None:
+        check_int(self.order, "Butterworth order", minimum=1, maximum=20)
+        lo = check_real(self.low, "Butterworth low edge")
+        hi = check_real(self.high, "Butterworth high edge")
+        if lo <= 0:
+            raise ValueError(f"Butterworth edges must be positive (Hz), got low={lo:g}")
+        if hi <= lo:
+            raise ValueError(
+                f"Butterworth edges must satisfy 0 < low < high (Hz), got low={lo:g}, high={hi:g}"
+            )
+
+    def __call__(self, freq: Any) -> np.ndarray:
+        """Weight (magnitude of the band-pass response) at ``freq`` Hz."""
+        f = np.asarray(freq, dtype=float)
+        z, p, k = signal.butter(self.order, [2 * np.pi * self.low, 2 * np.pi * self.high],
+                                btype="bandpass", analog=True, output="zpk")
+        _, h = signal.freqs_zpk(z, p, k, worN=2 * np.pi * np.atleast_1d(f))
+        return np.abs(h).reshape(f.shape)
+
+
+def frequency_weight(freq: np.ndarray, weighting: Butterworth | Callable[[np.ndarray], Any] | None,
+                     ) -> np.ndarray:
+    """Evaluate a per-frequency weighting on ``freq``; validated real non-negative ``(n_freq,)``."""
+    if weighting is None:
+        return np.ones_like(freq)
+    if not callable(weighting):
+        raise TypeError(
+            f"weighting must be a Butterworth(...) or a callable f_hz -> weight, got "
+            f"{type(weighting).__name__}"
+        )
+    w = np.asarray(weighting(freq))
+    if np.iscomplexobj(w):
+        w = np.abs(w)
+    try:
+        w = np.broadcast_to(w.astype(float), freq.shape)
+    except (ValueError, TypeError):
+        raise ValueError(
+            f"weighting must return one real weight per frequency (shape {freq.shape}), got "
+            f"shape {np.shape(w)}"
+        ) from None
+    check_finite(w, "weighting(freq)")
+    if np.any(w < 0):
+        raise ValueError("weighting must return non-negative weights")
+    if not np.any(w > 0):
+        raise ValueError(
+            f"weighting gives zero weight to every frequency in {freq[0]:g}-{freq[-1]:g} Hz; its "
+            "pass band weights no data: move its edges into the data range"
+        )
+    return np.array(w, dtype=float)
+
+
+def integrator_factor(freq: np.ndarray, p: int) -> np.ndarray:
+    """``(j 2 pi f)^p`` per frequency (integrator removal for ``p > 0``).
+
+    A 0 Hz bin gets factor 0 for ``p > 0`` (it then carries no weight in the
+    fit); ``p < 0`` with a 0 Hz bin is an error.
+    """
+    p = check_int(p, "integrator", minimum=-4, maximum=4)
+    s = 2j * np.pi * freq
+    if p < 0 and np.any(freq == 0):
+        raise ValueError(
+            f"integrator={p} divides by (j 2 pi f)^{-p}, undefined at the 0 Hz bin; drop it "
+            "(frf.band(...)) or use integrator >= 0"
+        )
+    if p == 0:
+        return np.ones_like(s)
+    return s**p
+
+
+def stack_real_imag(H: Any) -> np.ndarray:
+    """``concat(Re H, Im H)`` along the last (frequency) axis: a real tensor.
+
+    Real matrices commute with taking real and imaginary parts, so a real CPD
+    of the stacked tensor gives real ``Ty``, ``Tu`` that diagonalise complex
+    ``H`` (METHOD.md section 2).
+    """
+    h = as_complex_array(H, "H")
+    return np.concatenate([h.real, h.imag], axis=-1)
+
+
+def unstack_real_imag(C: np.ndarray, n_freq: int) -> np.ndarray:
+    """Inverse of the stacking on a frequency factor ``(2 n_freq, r)`` -> ``(n_freq, r)`` complex."""
+    return C[:n_freq] + 1j * C[n_freq:2 * n_freq]

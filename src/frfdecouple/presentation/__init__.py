@@ -1,0 +1,1 @@
+"""Presentation layer: plots and reports (matplotlib imported lazily)."""

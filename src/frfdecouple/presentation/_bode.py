@@ -1,0 +1,152 @@
+"""Bode magnitude (and phase) matrix of one or several FRFs."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..data._frf import FRF
+
+__all__ = ["BodeMatrixPlot", "plot_bode_matrix"]
+
+
+@dataclass(frozen=True)
+class BodeMatrixPlot:
+    """Handle on a Bode matrix figure.
+
+    Attributes
+    ----------
+    figure : matplotlib.figure.Figure
+    axes : ndarray of Axes
+        Magnitude axes ``(n_out, n_in)``; with ``phase=True`` shape
+        ``(2 n_out, n_in)``, the phase of output ``i`` in row ``2 i + 1``.
+    lines : tuple
+        The plotted lines, one tuple per FRF.
+    """
+
+    figure: Any
+    axes: np.ndarray
+    lines: tuple[Any, ...] = ()
+
+    def savefig(self, path: str, **kwargs: Any) -> None:
+        """Save the figure (``dpi=110`` unless given)."""
+        kwargs.setdefault("dpi", 110)
+        self.figure.savefig(path, **kwargs)
+
+
+def plot_bode_matrix(
+    frfs: FRF | Sequence[FRF],
+    *,
+    labels: Sequence[str] | None = None,
+    phase: bool = False,
+    fig: Any = None,
+    emphasize_diagonal: bool = False,
+    band: tuple[float, float] | None = None,
+    title: str | None = None,
+) -> BodeMatrixPlot:
+    """Plot the magnitude (and optionally phase) of every output/input pair.
+
+    Parameters
+    ----------
+    frfs : FRF or sequence of FRF
+        FRFs of equal shape ``(n_out, n_in)``, overlaid (for example before and
+        after decoupling). Frequencies in Hz, log axes; 0 Hz bins are left out
+        of the log plot.
+    labels : sequence of str, optional
+        Legend labels, one per FRF.
+    phase : bool
+        Add a phase row (degrees) under each magnitude row.
+    fig : matplotlib Figure, optional
+        Figure to draw into (cleared); a new one by default.
+    emphasize_diagonal : bool
+        Shade the diagonal panels and draw off-diagonal curves thinner, so
+        several methods' decoupled plants compare at a glance.
+    band : (float, float), optional
+        Shade this frequency band (Hz) in every panel.
+    title : str, optional
+
+    Returns
+    -------
+    BodeMatrixPlot
+
+    Examples
+    --------
+    >>> import matplotlib; matplotlib.use("Agg")
+    >>> import numpy as np
+    >>> from frfdecouple import FRF, plot_bode_matrix
+    >>> f = np.logspace(0, 2, 50)
+    >>> p = plot_bode_matrix(FRF(f, np.ones((2, 2, 50)) / (1 + 1j * f)))
+    >>> p.axes.shape
+    (2, 2)
+    """
+    import matplotlib.pyplot as plt
+
+    items = [frfs] if isinstance(frfs, FRF) else list(frfs)
+    if not items:
+        raise ValueError("frfs is empty: give at least one FRF to plot")
+    for k, item in enumerate(items):
+        if not isinstance(item, FRF):
+            raise TypeError(f"frfs[{k}] must be an FRF, got {type(item).__name__}")
+    shape = (items[0].n_out, items[0].n_in)
+    for k, item in enumerate(items):
+        if (item.n_out, item.n_in) != shape:
+            raise ValueError(
+                f"frfs[{k}] has shape {(item.n_out, item.n_in)}, frfs[0] has {shape}: all must "
+                "have the same number of outputs and inputs"
+            )
+    if labels is not None and len(labels) != len(items):
+        raise ValueError(f"labels must have {len(items)} entries (one per FRF), got {len(labels)}")
+    n_out, n_in = shape
+    rows = 2 * n_out if phase else n_out
+    if fig is None:
+        fig = plt.figure(figsize=(min(3.0 * n_in + 1.0, 24.0), min(2.2 * rows + 0.8, 30.0)))
+    else:
+        fig.clf()
+    axes = np.array(fig.subplots(rows, n_in, sharex=True, squeeze=False))
+    all_lines = []
+    colors = plt.rcParams["axes.prop_cycle"].by_key().get("color", ["C0", "C1", "C2", "C3"])
+    for k, item in enumerate(items):
+        keep = item.freq > 0
+        f = item.freq[keep]
+        lines = []
+        for i in range(n_out):
+            for j in range(n_in):
+                ax = axes[2 * i if phase else i, j]
+                mag = np.abs(item.H[i, j, keep])
+                lw = 1.4 if (not emphasize_diagonal or i == j) else 0.8
+                label = labels[k] if (labels is not None and i == 0 and j == 0) else None
+                (ln,) = ax.loglog(f, np.where(mag > 0, mag, np.nan), color=colors[k % len(colors)],
+                                  lw=lw, label=label)
+                lines.append(ln)
+                if phase:
+                    axp = axes[2 * i + 1, j]
+                    axp.semilogx(f, np.degrees(np.angle(item.H[i, j, keep])),
+                                 color=colors[k % len(colors)], lw=lw)
+        all_lines.append(tuple(lines))
+    names_in = items[0].inputs
+    names_out = items[0].outputs
+    for i in range(n_out):
+        for j in range(n_in):
+            ax = axes[2 * i if phase else i, j]
+            ax.set_title(f"{names_out[i]} / {names_in[j]}", fontsize=8)
+            ax.grid(True, which="both", alpha=0.3)
+            if emphasize_diagonal and i == j:
+                ax.set_facecolor("#f3f6fb")
+            if band is not None:
+                ax.axvspan(band[0], band[1], color="0.85", alpha=0.4, lw=0)
+            if j == 0:
+                ax.set_ylabel("|H|")
+            if phase:
+                axes[2 * i + 1, j].set_ylabel("phase [deg]" if j == 0 else "")
+                axes[2 * i + 1, j].grid(True, which="both", alpha=0.3)
+    for j in range(n_in):
+        axes[-1, j].set_xlabel("frequency [Hz]")
+    if labels is not None:
+        axes[0, 0].legend(fontsize=7, loc="best")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return BodeMatrixPlot(figure=fig, axes=axes, lines=tuple(all_lines))
