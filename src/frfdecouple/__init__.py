@@ -26,6 +26,16 @@ from .decoupling._result import Decoupling, Diagnostics, apply
 from .decoupling._tensor import decouple
 
 # -- analysis -----------------------------------------------------------------
+from .analysis._interaction import (
+    InteractionSummary,
+    MeasureStats,
+    gershgorin_ratio,
+    interaction_bound,
+    interaction_summary,
+    offdiagonal_energy,
+    rga,
+    rga_number,
+)
 
 # -- presentation -------------------------------------------------------------
 from .presentation._bode import BodeMatrixPlot, plot_bode_matrix
@@ -43,6 +53,14 @@ __all__ = [
     "Diagnostics",
     "apply",
     "decouple",
+    "rga",
+    "rga_number",
+    "gershgorin_ratio",
+    "interaction_bound",
+    "offdiagonal_energy",
+    "interaction_summary",
+    "InteractionSummary",
+    "MeasureStats",
     "BodeMatrixPlot",
     "plot_bode_matrix",
     "examples",

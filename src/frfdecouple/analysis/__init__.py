@@ -1,0 +1,1 @@
+"""Analysis layer: interaction measures per frequency and the comparison of decouplers."""
