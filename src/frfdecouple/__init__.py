@@ -24,6 +24,7 @@ from .solver._cpd import CPDResult, cpd
 # -- decoupling ---------------------------------------------------------------
 from .decoupling._result import Decoupling, Diagnostics, apply
 from .decoupling._tensor import decouple
+from .decoupling._classical import real_approximation, static_decouple, svd_decouple
 
 # -- analysis -----------------------------------------------------------------
 from .analysis._interaction import (
@@ -53,6 +54,9 @@ __all__ = [
     "Diagnostics",
     "apply",
     "decouple",
+    "real_approximation",
+    "static_decouple",
+    "svd_decouple",
     "rga",
     "rga_number",
     "gershgorin_ratio",

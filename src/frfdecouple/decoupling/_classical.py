@@ -1,0 +1,246 @@
+"""Classical static decouplers: the real approximation (ALIGN), static inverse and SVD.
+
+These are the baselines the tensor method has to beat (``METHOD.md``
+section 7). Each returns the same :class:`~frfdecouple.Decoupling` as
+:func:`~frfdecouple.decouple`, assembled by the shared ``build``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .._errors import as_complex_array, check_finite, check_real
+from ..data._frf import FRF
+from ._result import Decoupling, _check_band, _coerce_frf, build, normalise
+
+__all__ = ["real_approximation", "static_decouple", "svd_decouple"]
+
+
+def real_approximation(M: Any) -> np.ndarray:
+    """Best real approximation of a complex matrix up to one phase per row (ALIGN).
+
+    Finds the real ``R`` and phases ``theta_i`` minimising
+    ``sum_i ||M[i, :] - exp(1j theta_i) R[i, :]||^2``. For fixed
+    ``theta_i`` the best row is ``R[i] = Re(exp(-1j theta_i) M[i])``; the
+    best phase maximises ``||Re(exp(-1j theta) m)||^2`` and has the closed
+    form ``theta = atan2(2 a.b, a.a - b.b) / 2`` with ``m = a + 1j b``
+    (the dominant eigenvector of the 2x2 Gram matrix of ``a``, ``b``).
+
+    Parameters
+    ----------
+    M : array_like, shape (n, m)
+        Real or complex matrix, for example ``H(f0)``.
+
+    Returns
+    -------
+    ndarray, shape (n, m), float
+        ``R``. A real ``M`` is returned unchanged (``theta = 0``);
+        ``M = diag(exp(1j theta)) R`` gives ``R`` back up to the sign of each
+        row (the phase is chosen in ``(-pi/2, pi/2]``). When a row has no
+        preferred phase (``a.a == b.b`` and ``a.b == 0``) ``theta = 0`` is used.
+
+    Raises
+    ------
+    ValueError
+        When ``M`` is not 2-D or holds NaN/Inf.
+
+    References
+    ----------
+    A. G. J. MacFarlane and B. Kouvaritakis, "A design technique for linear
+    multivariable feedback systems", Int. J. Control 25(6), 1977 (the ALIGN
+    algorithm).
+    J. M. Maciejowski, *Multivariable Feedback Design*, Addison-Wesley 1989
+    (ALIGN, in the chapter on the characteristic locus method).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from frfdecouple import real_approximation
+    >>> R = np.array([[1.0, 2.0], [-3.0, 0.5]])
+    >>> M = np.diag(np.exp(1j * np.array([0.3, 2.0]))) @ R
+    >>> np.round(real_approximation(M), 6)
+    array([[ 1. ,  2. ],
+           [ 3. , -0.5]])
+    """
+    A = as_complex_array(M, "M")
+    if A.ndim != 2:
+        raise ValueError(f"M must be a 2-D matrix, got an array of shape {A.shape}")
+    check_finite(A, "M")
+    a, b = A.real, A.imag
+    aa = np.sum(a * a, axis=1)
+    bb = np.sum(b * b, axis=1)
+    ab = np.sum(a * b, axis=1)
+    theta = 0.5 * np.arctan2(2.0 * ab, aa - bb)
+    # exact real rows keep theta = 0 (arctan2(0, +x) = 0); guard rounding
+    theta = np.where(np.all(b == 0, axis=1), 0.0, theta)
+    R = np.real(np.exp(-1j * theta)[:, None] * A)
+    return np.asarray(R, dtype=float)
+
+
+def _at_index(frf: FRF, at: Any, name: str = "at") -> int:
+    f0 = check_real(at, name, nonnegative=True)
+    lo, hi = float(frf.freq[0]), float(frf.freq[-1])
+    tol = 1e-9 * max(hi, 1.0)
+    if f0 < lo - tol or f0 > hi + tol:
+        raise ValueError(
+            f"{name} = {f0:g} Hz lies outside the data, which spans {lo:g}-{hi:g} Hz"
+        )
+    return int(np.argmin(np.abs(frf.freq - f0)))
+
+
+def _invertible(Hr: np.ndarray, f0: float, what: str) -> None:
+    s = np.linalg.svd(Hr, compute_uv=False)
+    if s[-1] <= Hr.shape[0] * np.finfo(float).eps * s[0]:
+        raise ValueError(
+            f"{what}: the real approximation of H at {f0:g} Hz is singular "
+            f"(singular values {np.array2string(s, precision=3)}); choose another frequency "
+            "'at' where every loop has gain"
+        )
+
+
+def static_decouple(frf: Any, at: float | None = None, *,
+                    band: tuple[float, float] | None = None) -> Decoupling:
+    """Static (DC / rigid-body) decoupling: invert the real gain at one frequency.
+
+    With ``H_r = real_approximation(H(f0))`` at the grid frequency ``f0``
+    nearest ``at``, ``Ty = I`` and ``Tu = H_r`` (rows scaled to unit norm and
+    signed by the documented convention), so the decoupled plant is
+    ``H(f) H_r^-1`` up to a diagonal scaling: an input-side decoupler, exact
+    at ``f0`` up to the phases the real approximation drops, and exact at
+    every frequency when all channels share one gain shape
+    (``H(f) = g(f) M`` with real ``M``).
+
+    Parameters
+    ----------
+    frf : FRF or control.FrequencyResponseData
+        Square plant ``H[out, in, freq]``.
+    at : float, optional
+        Frequency in Hz; the nearest frequency of the data is used (recorded in
+        ``options["at_used"]``). Default: the lowest frequency.
+    band : (float, float), optional
+        Band in Hz (edges inclusive) over which ``rel_error`` and the
+        interaction summaries of the result are evaluated; default all
+        frequencies.
+
+    Returns
+    -------
+    Decoupling
+        ``method = "static"``.
+
+    Raises
+    ------
+    ValueError
+        For a non-square plant, ``at`` outside the data, or a singular
+        ``H_r``.
+
+    References
+    ----------
+    S. Skogestad and I. Postlethwaite, *Multivariable Feedback Control*,
+    2nd ed., Wiley 2005, section 10.7 (decoupling by a steady-state inverse).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from frfdecouple import FRF, static_decouple, interaction_bound
+    >>> f = np.linspace(1.0, 50.0, 50)
+    >>> g = 1 / (1 + 1j * f / 10)  # one gain shape for every channel
+    >>> M = np.array([[1.0, 0.4], [0.3, 2.0]])
+    >>> d = static_decouple(FRF(f, M[:, :, None] * g))
+    >>> bool(np.max(interaction_bound(d.decoupled)) < 1e-12)
+    True
+    """
+    frf = _coerce_frf(frf)
+    if frf.n_out != frf.n_in:
+        raise ValueError(
+            f"static_decouple needs a square plant (n_out == n_in), got n_out={frf.n_out}, "
+            f"n_in={frf.n_in}; use svd_decouple or decouple for non-square plants"
+        )
+    k = 0 if at is None else _at_index(frf, at)
+    if band is not None:
+        band = _check_band(frf, band)
+    f0 = float(frf.freq[k])
+    Hr = real_approximation(frf.H[:, :, k])
+    _invertible(Hr, f0, "static_decouple")
+    Ty, Tu, _ = normalise(np.eye(frf.n_out), Hr)
+    options = {"method": "static", "at": None if at is None else float(at), "at_used": f0,
+               "band": band}
+    return build(frf, Ty, Tu, method="static", options=options, band=band,
+                 notes=(f"static inverse of the real approximation of H at {f0:g} Hz",))
+
+
+def svd_decouple(frf: Any, at: float, *,
+                 band: tuple[float, float] | None = None) -> Decoupling:
+    """SVD decoupling at one frequency: ``Ty = U``, ``Tu = V^T`` of ``real_approximation(H(f0))``.
+
+    With ``H_r = U S V^T`` the decoupled plant is ``U^T H(f) V``. The
+    transforms are orthogonal, so this cannot undo a non-orthogonal
+    coupling; it is exact at every frequency for a plant
+    ``U0 diag(s(f)) V0^T`` with orthogonal ``U0``, ``V0`` whose channels are
+    real at ``f0`` with distinct magnitudes there.
+
+    Parameters
+    ----------
+    frf : FRF or control.FrequencyResponseData
+        Plant ``H[out, in, freq]``; non-square plants give
+        ``r = min(n_out, n_in)`` channels (the leading singular vectors).
+    at : float
+        Frequency in Hz, typically the intended crossover; the nearest
+        frequency of the data is used (``options["at_used"]``).
+    band : (float, float), optional
+        Band in Hz (edges inclusive) over which ``rel_error`` and the
+        interaction summaries are evaluated; default all frequencies.
+
+    Returns
+    -------
+    Decoupling
+        ``method = "svd"``; channels ordered and signed by the documented
+        convention (not by singular value).
+
+    Raises
+    ------
+    ValueError
+        For ``at`` outside the data.
+
+    References
+    ----------
+    J. M. Maciejowski, *Multivariable Feedback Design*, Addison-Wesley 1989
+    (pseudo-diagonalisation by the real SVD at a chosen frequency).
+    S. Skogestad and I. Postlethwaite, *Multivariable Feedback Control*,
+    2nd ed., Wiley 2005, section 10.7 (SVD-controller).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from frfdecouple import FRF, svd_decouple
+    >>> f = np.linspace(0.0, 50.0, 51)  # channels real at 0 Hz
+    >>> c, s = np.cos(0.4), np.sin(0.4)
+    >>> U = np.array([[c, -s], [s, c]])
+    >>> S = np.stack([1 / (1 + 1j * f / 5), 0.2 / (1 + 1j * f / 40)])
+    >>> H = np.einsum("im,mf,jm->ijf", U, S, U)  # U diag(S) U^T
+    >>> d = svd_decouple(FRF(f, H), at=0.0)
+    >>> bool(np.allclose(np.abs(d.Ty), np.abs(U)))
+    True
+    >>> bool(np.max(np.abs(d.decoupled.H[0, 1])) < 1e-12)
+    True
+    """
+    frf = _coerce_frf(frf)
+    if at is None:
+        raise TypeError("svd_decouple needs the frequency 'at' in Hz (typically the crossover)")
+    k = _at_index(frf, at)
+    if band is not None:
+        band = _check_band(frf, band)
+    f0 = float(frf.freq[k])
+    Hr = real_approximation(frf.H[:, :, k])
+    U, s, Vt = np.linalg.svd(Hr, full_matrices=False)
+    if s[-1] <= max(Hr.shape) * np.finfo(float).eps * s[0]:
+        raise ValueError(
+            f"svd_decouple: the real approximation of H at {f0:g} Hz is rank deficient "
+            f"(singular values {np.array2string(s, precision=3)}); choose another 'at'"
+        )
+    Ty, Tu, _ = normalise(U, Vt)
+    options = {"method": "svd", "at": float(at), "at_used": f0, "band": band}
+    notes = (f"SVD of the real approximation of H at {f0:g} Hz, singular values "
+             + ", ".join(f"{v:.4g}" for v in s),)
+    return build(frf, Ty, Tu, method="svd", options=options, band=band, notes=notes)
