@@ -14,6 +14,9 @@ __version__ = "0.1.0"
 # -- data and I/O -------------------------------------------------------------
 from ._errors import DecouplingWarning
 from .data._frf import FRF
+from .io._load import load, save
+from .io._results import LoadedDecoupling, export_transforms, load_decoupling, load_transforms
+from .data._estimate import estimate_frf, estimate_frf_periodic
 
 # -- preprocessing ------------------------------------------------------------
 from .preprocessing._weighting import Butterworth
@@ -37,6 +40,7 @@ from .analysis._interaction import (
     rga,
     rga_number,
 )
+from .analysis._compare import Comparison, ComparisonRow, compare
 
 # -- presentation -------------------------------------------------------------
 from .presentation._bode import BodeMatrixPlot, plot_bode_matrix
@@ -46,6 +50,14 @@ from . import examples  # noqa: E402  (subpackage with the bundled examples)
 __all__ = [
     "__version__",
     "FRF",
+    "load",
+    "save",
+    "load_decoupling",
+    "LoadedDecoupling",
+    "export_transforms",
+    "load_transforms",
+    "estimate_frf",
+    "estimate_frf_periodic",
     "DecouplingWarning",
     "Butterworth",
     "CPDResult",
@@ -65,6 +77,9 @@ __all__ = [
     "interaction_summary",
     "InteractionSummary",
     "MeasureStats",
+    "compare",
+    "Comparison",
+    "ComparisonRow",
     "BodeMatrixPlot",
     "plot_bode_matrix",
     "examples",

@@ -192,8 +192,8 @@ def _gershgorin(frf: FRF, axis: str, quiet: bool) -> np.ndarray:
     _require_square(frf, "gershgorin_ratio")
     mag = np.abs(np.asarray(frf.H))
     diag = _diag(frf)
-    total = mag.sum(axis=1 if axis == "row" else 0)  # (n, n_freq)
-    off = np.maximum(total - diag, 0.0)
+    mag[np.arange(frf.n_out), np.arange(frf.n_out)] = 0.0  # off-diagonal part only
+    off = mag.sum(axis=1 if axis == "row" else 0)  # (n, n_freq)
     _warn_zero(frf, diag, f"gershgorin_ratio(axis={axis!r})", quiet)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(diag > 0, off / np.where(diag > 0, diag, 1.0), np.inf)
@@ -315,9 +315,10 @@ def interaction_bound(frf: Any) -> np.ndarray:
 def _offdiagonal_energy(frf: FRF, quiet: bool) -> np.ndarray:
     mag2 = np.abs(np.asarray(frf.H)) ** 2
     diag = _diag(frf)
-    d2 = np.sum(diag**2, axis=0)
-    off = np.sqrt(np.maximum(mag2.sum(axis=(0, 1)) - d2, 0.0))
-    dn = np.sqrt(d2)
+    r = diag.shape[0]
+    mag2[np.arange(r), np.arange(r)] = 0.0  # off-diagonal part only
+    off = np.sqrt(mag2.sum(axis=(0, 1)))
+    dn = np.sqrt(np.sum(diag**2, axis=0))
     if not quiet and np.any(dn == 0):
         k = int(np.argmax(dn == 0))
         warn(

@@ -1,0 +1,408 @@
+"""Side-by-side comparison of decouplers on the same FRF."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import time
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..data._frf import FRF
+from ..decoupling._result import Decoupling, _check_band, _coerce_frf
+from ._interaction import MEASURES, InteractionSummary, interaction_summary
+
+__all__ = ["compare", "Comparison", "ComparisonRow", "METHODS", "register_method"]
+
+#: Signature of a method: ``fn(frf, band=, at=, options=) -> Decoupling``.
+MethodFunc = Callable[..., Decoupling]
+
+
+def _tensor(frf: FRF, *, band: tuple[float, float] | None, at: float,
+            options: Mapping[str, Any]) -> Decoupling:
+    from ..decoupling._tensor import decouple
+
+    return decouple(frf, band=band, **dict(options))
+
+
+def _svd(frf: FRF, *, band: tuple[float, float] | None, at: float,
+         options: Mapping[str, Any]) -> Decoupling:
+    from ..decoupling._classical import svd_decouple
+
+    return svd_decouple(frf, at, band=band)
+
+
+def _static(frf: FRF, *, band: tuple[float, float] | None, at: float,
+            options: Mapping[str, Any]) -> Decoupling:
+    from ..decoupling._classical import static_decouple
+
+    return static_decouple(frf, at, band=band)
+
+
+def _none(frf: FRF, *, band: tuple[float, float] | None, at: float,
+          options: Mapping[str, Any]) -> Decoupling:
+    from ..decoupling._result import apply
+
+    r = min(frf.n_out, frf.n_in)
+    return apply(frf, np.eye(frf.n_out, r), np.eye(r, frf.n_in), band=band, method="none")
+
+
+#: The registry of comparable methods: name -> ``fn(frf, *, band, at, options)``.
+#: ``options`` is ``decouple_options`` (used by ``"tensor"``); ``at`` is in Hz.
+METHODS: dict[str, MethodFunc] = {
+    "tensor": _tensor,
+    "svd": _svd,
+    "static": _static,
+    "none": _none,
+}
+
+
+def register_method(name: str, func: MethodFunc) -> None:
+    """Add (or replace) a method of :func:`compare`.
+
+    ``func(frf, *, band, at, options)`` must return a
+    :class:`~frfdecouple.Decoupling`; ``options`` is the ``decouple_options``
+    passed to :func:`compare` (possibly empty).
+    """
+    if not isinstance(name, str) or not name:
+        raise TypeError(f"name must be a non-empty string, got {name!r}")
+    if not callable(func):
+        raise TypeError(f"func must be callable, got {type(func).__name__}")
+    METHODS[name] = func
+
+
+@dataclass(frozen=True)
+class ComparisonRow:
+    """One method's line of a :class:`Comparison`.
+
+    Attributes
+    ----------
+    method : str
+    summary : InteractionSummary or None
+        Interaction of the decoupled plant (``r x r``) over the band; ``None``
+        when the method failed.
+    cond_Ty, cond_Tu : float
+        Condition numbers of the transforms (NaN when the method failed).
+    rel_error : float
+        Relative reconstruction error over the band (NaN when failed).
+    seconds : float
+        Wall-clock time the method took.
+    warnings : tuple of str
+        The warnings the method issued (captured, not re-issued).
+    error : str or None
+        Why the method could not run on this data (for example a square-only
+        method on a non-square plant).
+    """
+
+    method: str
+    summary: InteractionSummary | None
+    cond_Ty: float
+    cond_Tu: float
+    rel_error: float
+    seconds: float
+    warnings: tuple[str, ...] = ()
+    error: str | None = None
+
+    def value(self, measure: str, stat: str = "median") -> float:
+        """A statistic of one measure (NaN when the method failed)."""
+        if self.summary is None:
+            return float("nan")
+        return float(getattr(self.summary.stats[measure], stat))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Flat, JSON-serialisable dictionary (non-finite floats as strings)."""
+        out: dict[str, Any] = {"method": self.method}
+        for key in MEASURES:
+            for stat in ("median", "p90", "max"):
+                out[f"{key}_{stat}"] = _jf(self.value(key, stat))
+        out["dominant_fraction"] = _jf(
+            float("nan") if self.summary is None else self.summary.dominant_fraction)
+        out.update(cond_Ty=_jf(self.cond_Ty), cond_Tu=_jf(self.cond_Tu),
+                   rel_error=_jf(self.rel_error), seconds=float(self.seconds),
+                   n_warnings=len(self.warnings), warnings=list(self.warnings),
+                   error=self.error)
+        return out
+
+
+def _jf(x: float) -> float | str:
+    return float(x) if math.isfinite(x) else str(float(x))
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Decouplers compared on one FRF over one band.
+
+    Attributes
+    ----------
+    rows : tuple of ComparisonRow
+        One per method, in the order requested.
+    best : str or None
+        Method with the smallest median of ``criterion`` over the band
+        (``None`` when every method failed). Ties go to the earlier method.
+    criterion : str
+        Key of :data:`~frfdecouple.analysis._interaction.MEASURES`.
+    band : tuple of float or None
+        Band in Hz (edges inclusive); ``None``: every frequency.
+    at : float
+        Frequency (Hz) given to the SVD and static methods.
+    raw : InteractionSummary or None
+        Interaction of the raw plant over the band (square plants).
+    results : dict of str to Decoupling
+        The decoupling of every method that ran.
+    """
+
+    rows: tuple[ComparisonRow, ...]
+    best: str | None
+    criterion: str
+    band: tuple[float, float] | None
+    at: float
+    raw: InteractionSummary | None = field(default=None, repr=False)
+    results: dict[str, Decoupling] = field(default_factory=dict, repr=False)
+
+    def row(self, method: str) -> ComparisonRow:
+        """The row of ``method``."""
+        for r in self.rows:
+            if r.method == method:
+                return r
+        raise KeyError(f"no method {method!r} in this comparison; have "
+                       f"{[r.method for r in self.rows]}")
+
+    def to_dicts(self) -> list[dict[str, Any]]:
+        """Rows as flat dictionaries (the CSV columns)."""
+        return [r.to_dict() for r in self.rows]
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable dictionary of the whole comparison."""
+        return {
+            "criterion": self.criterion,
+            "best": self.best,
+            "band": None if self.band is None else [float(self.band[0]), float(self.band[1])],
+            "at": float(self.at),
+            "raw": None if self.raw is None else self.raw.to_dict(),
+            "rows": self.to_dicts(),
+        }
+
+    def table(self) -> str:
+        """Aligned text table: medians (and the p90 of rho(|E|)), conditioning, time."""
+        head = ["method", "rho med", "rho p90", "gersh row", "gersh col", "RGA num",
+                "offdiag", "dominant", "cond Ty", "cond Tu", "rel err", "time s"]
+        lines = []
+        for r in self.rows:
+            if r.summary is None:
+                cells = [r.method] + ["-"] * (len(head) - 2) + [f"{r.seconds:.3f}"]
+            else:
+                cells = [
+                    r.method,
+                    f"{r.value('interaction_bound'):.3g}",
+                    f"{r.value('interaction_bound', 'p90'):.3g}",
+                    f"{r.value('gershgorin_row'):.3g}",
+                    f"{r.value('gershgorin_column'):.3g}",
+                    f"{r.value('rga_number'):.3g}",
+                    f"{r.value('offdiagonal_energy'):.3g}",
+                    f"{100 * r.summary.dominant_fraction:.0f}%",
+                    f"{r.cond_Ty:.3g}", f"{r.cond_Tu:.3g}", f"{r.rel_error:.2g}",
+                    f"{r.seconds:.3f}",
+                ]
+            lines.append(cells)
+        widths = [max(len(h), *(len(c[i]) for c in lines)) for i, h in enumerate(head)]
+        fmt = [f"{h:<{widths[0]}}" if i == 0 else f"{h:>{widths[i]}}" for i, h in enumerate(head)]
+        out = ["  ".join(fmt)]
+        for cells in lines:
+            out.append("  ".join(c.ljust(widths[0]) if i == 0 else c.rjust(widths[i])
+                                 for i, c in enumerate(cells)))
+        return "\n".join(out)
+
+    def __str__(self) -> str:
+        where = "all frequencies" if self.band is None else \
+            f"band {self.band[0]:g}-{self.band[1]:g} Hz"
+        lines = [f"Comparison over {where} (svd/static at {self.at:g} Hz); "
+                 f"criterion: median {self.criterion}", self.table()]
+        for r in self.rows:
+            if r.error is not None:
+                lines.append(f"  {r.method}: not run: {r.error}")
+        if self.best is None:
+            lines.append("best: none (every method failed)")
+        else:
+            b = self.row(self.best)
+            lines.append(f"best: {self.best} (median {self.criterion} "
+                         f"{b.value(self.criterion):.3g})")
+            if self.best == "none":
+                lines.append("  no decoupler beats the raw plant over this band")
+        n_warn = sum(len(r.warnings) for r in self.rows)
+        if n_warn:
+            lines.append(f"{n_warn} warning(s): " + "; ".join(
+                f"{r.method}: {len(r.warnings)}" for r in self.rows if r.warnings))
+        return "\n".join(lines)
+
+    def to_csv(self, path: str | os.PathLike[str], *, force: bool = True) -> None:
+        """Write the rows as CSV (one line per method, every statistic), atomically."""
+        from ..io._atomic import atomic_path, check_output_path
+
+        rows = self.to_dicts()
+        for r in rows:
+            r["warnings"] = " | ".join(r["warnings"])
+            r["error"] = "" if r["error"] is None else r["error"]
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
+        out = check_output_path(path, force=force)
+        with atomic_path(out) as tmp:
+            tmp.write_text(buf.getvalue(), encoding="utf-8")
+
+    def to_json(self, path: str | os.PathLike[str], *, force: bool = True) -> None:
+        """Write :meth:`to_dict` as JSON (strict: no NaN/Infinity literals), atomically."""
+        from ..io._atomic import atomic_path, check_output_path
+
+        text = json.dumps(self.to_dict(), indent=2, allow_nan=False)
+        out = check_output_path(path, force=force)
+        with atomic_path(out) as tmp:
+            tmp.write_text(text + "\n", encoding="utf-8")
+
+
+def _default_at(frf: FRF, band: tuple[float, float] | None) -> float:
+    f = np.asarray(frf.freq)
+    if band is not None:
+        f = f[frf.band_mask(band[0], band[1])]
+    pos = f[f > 0]
+    if pos.size == 0:
+        return float(f[0])
+    centre = math.sqrt(float(pos[0]) * float(pos[-1]))
+    return float(f[np.argmin(np.abs(f - centre))])
+
+
+def compare(
+    frf: Any,
+    *,
+    band: tuple[float, float] | None = None,
+    at: float | None = None,
+    methods: Sequence[str] = ("tensor", "svd", "static", "none"),
+    criterion: str = "interaction_bound",
+    decouple_options: Mapping[str, Any] | None = None,
+) -> Comparison:
+    """Run several decouplers on the same FRF and compare them over a band.
+
+    Parameters
+    ----------
+    frf : FRF or control.FrequencyResponseData
+        Plant ``H[out, in, freq]``.
+    band : (float, float), optional
+        Band in Hz (edges inclusive): the tensor fit band and the band of every
+        interaction summary. Default every frequency.
+    at : float, optional
+        Frequency in Hz for the SVD and static methods; default the grid
+        frequency nearest the band's geometric centre.
+    methods : sequence of str
+        Names in :data:`METHODS`: ``"tensor"`` (:func:`~frfdecouple.decouple`
+        with ``decouple_options``), ``"svd"``, ``"static"``, ``"none"``
+        (identity). More can be added with :func:`register_method`.
+    criterion : str
+        Measure whose median over the band names the best method; one of
+        ``"interaction_bound"`` (default, scaling invariant),
+        ``"gershgorin_row"``, ``"gershgorin_column"``, ``"rga_number"``,
+        ``"offdiagonal_energy"``.
+    decouple_options : mapping, optional
+        Keyword arguments for :func:`~frfdecouple.decouple` (not ``band``).
+
+    Returns
+    -------
+    Comparison
+        Printable; ``to_csv``, ``to_json``; ``results[name]`` is each
+        method's :class:`~frfdecouple.Decoupling`.
+
+    Raises
+    ------
+    ValueError
+        For an unknown method or criterion, an empty or duplicated method list,
+        ``band`` inside ``decouple_options``, or a band outside the data.
+
+    Notes
+    -----
+    Every method's interaction summary is computed on its decoupled plant
+    ``pinv(Ty) H pinv(Tu)`` (always ``r x r``), so the row is defined for
+    non-square plants too. The warnings a method issues (for example the
+    SVD result being less dominant than the raw plant) are captured into its
+    row and the result's diagnostics instead of being issued again. A method
+    that cannot run on the data (``ValueError``, e.g. ``static`` on a
+    non-square plant) gives a row with ``error`` set and is never ``best``.
+    The timing is wall-clock and informative only.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from frfdecouple import FRF, compare
+    >>> f = np.geomspace(1.0, 100.0, 60)
+    >>> g = 1 / (1 + 1j * f / 10)  # one gain shape: the static inverse is exact
+    >>> H = np.array([[1.0, 0.4], [0.3, 2.0]])[:, :, None] * g
+    >>> c = compare(FRF(f, H), methods=("static", "none"))
+    >>> c.best
+    'static'
+    >>> c.row("static").value("interaction_bound") < 1e-12
+    True
+    """
+    frf = _coerce_frf(frf)
+    if isinstance(methods, str):
+        methods = (methods,)
+    methods = tuple(methods)
+    if not methods:
+        raise ValueError("methods must name at least one method, got an empty sequence")
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise ValueError(f"unknown method(s) {unknown}; allowed: {sorted(METHODS)}")
+    if len(set(methods)) != len(methods):
+        raise ValueError(f"methods must not repeat a name, got {list(methods)}")
+    if criterion not in MEASURES:
+        raise ValueError(f"criterion must be one of {list(MEASURES)}, got {criterion!r}")
+    opts = dict(decouple_options or {})
+    if "band" in opts:
+        raise ValueError("pass band to compare(band=...), not inside decouple_options")
+    if band is not None:
+        band = _check_band(frf, band)
+    if at is None:
+        at = _default_at(frf, band)
+    else:
+        from .._errors import check_real
+
+        at = check_real(at, "at", nonnegative=True)
+    raw = None
+    if frf.n_out == frf.n_in:
+        raw = interaction_summary(frf, band, _quiet=True)
+    rows: list[ComparisonRow] = []
+    results: dict[str, Decoupling] = {}
+    for name in methods:
+        t0 = time.perf_counter()
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                dec = METHODS[name](frf, band=band, at=at, options=opts)
+            except ValueError as exc:
+                seconds = time.perf_counter() - t0
+                rows.append(ComparisonRow(name, None, float("nan"), float("nan"), float("nan"),
+                                          seconds, error=str(exc).splitlines()[0]))
+                continue
+            seconds = time.perf_counter() - t0
+            summary = interaction_summary(dec.decoupled, band, _quiet=True)
+        texts = list(dec.diagnostics.warnings)
+        for w in caught:
+            text = str(w.message)
+            if text not in texts:
+                texts.append(text)
+        results[name] = dec
+        d = dec.diagnostics
+        rows.append(ComparisonRow(name, summary, d.cond_Ty, d.cond_Tu, dec.rel_error, seconds,
+                                  warnings=tuple(texts)))
+    best: str | None = None
+    best_val = math.inf
+    for r in rows:
+        v = r.value(criterion)
+        if not math.isnan(v) and (best is None or v < best_val):
+            best, best_val = r.method, v
+    return Comparison(rows=tuple(rows), best=best, criterion=criterion, band=band, at=float(at),
+                      raw=raw, results=results)
