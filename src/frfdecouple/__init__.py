@@ -16,6 +16,8 @@ from ._errors import DecouplingWarning
 from .data._frf import FRF
 from .io._load import load, save
 from .io._results import LoadedDecoupling, export_transforms, load_decoupling, load_transforms
+from .io._load import load, save
+from .io._results import LoadedDecoupling, export_transforms, load_decoupling, load_transforms
 from .data._estimate import estimate_frf, estimate_frf_periodic
 
 # -- preprocessing ------------------------------------------------------------
@@ -50,6 +52,12 @@ from . import examples  # noqa: E402  (subpackage with the bundled examples)
 __all__ = [
     "__version__",
     "FRF",
+    "load",
+    "save",
+    "load_decoupling",
+    "LoadedDecoupling",
+    "export_transforms",
+    "load_transforms",
     "load",
     "save",
     "load_decoupling",

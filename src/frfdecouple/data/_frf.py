@@ -302,7 +302,8 @@ class FRF:
                 f"from_control expects a python-control FrequencyResponseData, got "
                 f"{type(frd).__name__}"
             )
-        resp = np.asarray(frd.fresp)
+        # python-control >= 0.10.1 names the array ``frdata`` (``fresp`` is deprecated)
+        resp = np.asarray(frd.frdata if hasattr(frd, "frdata") else frd.fresp)
         resp = resp.reshape(frd.noutputs, frd.ninputs, np.asarray(omega).size)
         inputs = list(getattr(frd, "input_labels", None) or []) or None
         outputs = list(getattr(frd, "output_labels", None) or []) or None

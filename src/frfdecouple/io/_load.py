@@ -3,48 +3,138 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from ..data._frf import FRF
+from ._checks import check_options, checked_frf
+from ._csv import read_csv, write_csv
+from ._mat import read_mat, write_mat
 from ._npz import read_npz, write_npz
+from ._uff import read_uff, write_uff
 
-__all__ = ["load", "save"]
+__all__ = ["load", "save", "FORMATS"]
 
-_READERS = {"npz": read_npz}
-_WRITERS = {"npz": write_npz}
-_EXTENSIONS = {".npz": "npz"}
+
+@dataclass(frozen=True)
+class _Format:
+    reader: Callable[..., FRF]
+    read_options: tuple[str, ...]
+    writer: Callable[..., None]
+    write_options: tuple[str, ...]
+
+
+_FORMATS: dict[str, _Format] = {
+    "npz": _Format(read_npz, ("H", "freq", "layout"), write_npz, ("layout",)),
+    "mat": _Format(read_mat, ("H", "freq", "omega", "layout"), write_mat,
+                   ("version", "layout", "H", "freq")),
+    "uff": _Format(read_uff, ("function_type",), write_uff, ("binary",)),
+    "csv": _Format(read_csv, ("delimiter",), write_csv, ("form", "delimiter")),
+}
+#: File extensions and the format each selects.
+FORMATS = {".npz": "npz", ".mat": "mat", ".uff": "uff", ".unv": "uff", ".csv": "csv",
+           ".txt": "csv"}
 
 
 def _format(path: Path, format: str | None) -> str:
     if format is not None:
-        if format not in _READERS:
-            raise ValueError(f"format must be one of {sorted(_READERS)}, got {format!r}")
+        if format not in _FORMATS:
+            raise ValueError(f"format must be one of {sorted(_FORMATS)}, got {format!r}")
         return format
-    fmt = _EXTENSIONS.get(path.suffix.lower())
+    fmt = FORMATS.get(path.suffix.lower())
     if fmt is None:
         raise ValueError(
-            f"cannot tell the format of {str(path)!r} from its extension; known extensions: "
-            f"{sorted(_EXTENSIONS)} (or pass format=)"
+            f"cannot tell the format of {str(path)!r} from its extension {path.suffix!r}; known "
+            f"extensions: {sorted(FORMATS)} (or pass format=)"
         )
     return fmt
 
 
 def load(path: str | os.PathLike[str], *, format: str | None = None, **options: Any) -> FRF:
-    """Read an FRF file; the format is chosen by the extension unless ``format`` is given."""
+    """Read an FRF file; the format is chosen by the extension unless ``format`` is given.
+
+    Parameters
+    ----------
+    path : path-like
+        ``.npz``, ``.mat`` (v4 to v7.3), ``.uff``/``.unv`` (dataset 58) or
+        ``.csv``/``.txt`` (the layout in ``docs/formats.md``).
+    format : {"npz", "mat", "uff", "csv"}, optional
+        Overrides the extension.
+    **options
+        Format options: ``npz``: ``H``, ``freq`` (array names), ``layout``;
+        ``mat``: ``H``, ``freq`` (Hz) or ``omega`` (rad/s) variable names,
+        ``layout`` (``"out_in_freq"``, MATLAB's ``frd`` order, default, or
+        ``"freq_out_in"``); ``uff``: ``function_type`` (default 4, FRF);
+        ``csv``: ``delimiter``. Unknown options raise ``TypeError``.
+
+    Returns
+    -------
+    FRF
+
+    Raises
+    ------
+    FileNotFoundError
+        The file does not exist.
+    ValueError
+        Empty, truncated or corrupt file, a pickle, missing or ambiguous
+        variables, or data the :class:`FRF` rejects; the message names the file.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> from frfdecouple import FRF, load, save
+    >>> frf = FRF(np.linspace(1.0, 10.0, 4), np.ones((2, 2, 4), complex))
+    >>> path = os.path.join(tempfile.mkdtemp(), "plant.csv")
+    >>> save(frf, path)
+    >>> load(path) == frf
+    True
+    """
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}")
     p = Path(path)
     fmt = _format(p, format)
+    spec = _FORMATS[fmt]
+    check_options("load", fmt, options, spec.read_options)
     if not p.exists():
         raise FileNotFoundError(f"FRF file {str(p)!r} does not exist")
-    return _READERS[fmt](p, **options)
+    return spec.reader(p, **options)
 
 
 def save(frf: FRF, path: str | os.PathLike[str], *, format: str | None = None,
          force: bool = True, **options: Any) -> None:
-    """Write ``frf`` to ``path`` atomically; the format is chosen by the extension."""
+    """Write ``frf`` to ``path`` atomically; the format is chosen by the extension.
+
+    Parameters
+    ----------
+    frf : FRF
+    path : path-like
+        ``.npz`` (exact), ``.mat`` (exact; ``version="5"`` default or
+        ``"7.3"``), ``.uff``/``.unv`` (ASCII: 12 significant digits of H and
+        6 of the frequency; ``binary=True``: exact), ``.csv`` (exact with
+        ``form="reim"``, the default; ``form="magphase"``).
+    format : {"npz", "mat", "uff", "csv"}, optional
+        Overrides the extension.
+    force : bool
+        Overwrite an existing file (default ``True``; the CLI's default is
+        to refuse unless ``--force``).
+    **options
+        Format options: ``npz``: ``layout``; ``mat``: ``version``,
+        ``layout``, ``H``, ``freq`` (variable names); ``uff``: ``binary``;
+        ``csv``: ``form``, ``delimiter``.
+
+    The file is written to a temporary file in the same folder and renamed
+    onto ``path`` only when complete, so a failure never leaves a partial file.
+    """
+    frf = checked_frf(frf)
     from ._atomic import check_output_path
 
-    if not isinstance(frf, FRF):
-        raise TypeError(f"frf must be an FRF, got {type(frf).__name__}")
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}")
+    fmt = _format(Path(path), format)
+    spec = _FORMATS[fmt]
+    check_options("save", fmt, options, spec.write_options)
     p = check_output_path(path, force=force)
-    _WRITERS[_format(p, format)](frf, p, **options)
+    spec.writer(frf, p, **options)

@@ -5,59 +5,117 @@ from __future__ import annotations
 
 import os
 import zipfile
+import zlib
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from ..data._frf import FRF
 from ._atomic import atomic_path
+from ._checks import (
+    Layout,
+    check_input_file,
+    check_layout,
+    frf_or_error,
+    from_out_in_freq,
+    to_out_in_freq,
+)
 
-__all__ = ["read_npz", "write_npz"]
+__all__ = ["read_npz", "write_npz", "read_npz_arrays"]
+
+_PICKLE_MSG = ("holds pickled Python objects; frfdecouple never unpickles user files "
+               "(allow_pickle=False): save plain numeric arrays with np.savez instead")
 
 
-def read_npz(path: str | os.PathLike[str], *, H: str = "H", freq: str = "freq") -> FRF:
-    """Read an FRF from an ``.npz`` file (never unpickles)."""
-    p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"FRF file {str(p)!r} does not exist")
-    if p.stat().st_size == 0:
-        raise ValueError(f"FRF file {str(p)!r} is empty")
+def read_npz_arrays(path: str | os.PathLike[str], what: str = "FRF file") -> dict[str, np.ndarray]:
+    """Every array of an ``.npz`` file, read with ``allow_pickle=False``.
+
+    A pickle (or an object array) is refused with ``ValueError`` and never
+    executed; a truncated or corrupt archive gives ``ValueError`` too.
+    """
+    p = check_input_file(path, what)
     try:
-        with np.load(p, allow_pickle=False) as data:
-            names = list(data.files)
-            for key in (H, freq):
-                if key not in names:
-                    raise ValueError(
-                        f"{str(p)!r} has no array {key!r}; it holds {names}; an FRF .npz needs "
-                        f"'{freq}' (Hz) and '{H}' (n_out, n_in, n_freq) (or pass H=/freq= names)"
-                    )
-            arrays = {k: data[k] for k in names}
+        data = np.load(p, allow_pickle=False)
     except ValueError as exc:
         if "pickle" in str(exc).lower():
-            raise ValueError(
-                f"{str(p)!r} holds pickled Python objects; frfdecouple never unpickles user "
-                "files: save plain numeric arrays (np.savez) instead"
-            ) from None
-        raise
-    except (zipfile.BadZipFile, OSError, EOFError) as exc:
+            raise ValueError(f"{str(p)!r} {_PICKLE_MSG}") from None
         raise ValueError(f"{str(p)!r} is not a readable .npz file ({exc})") from None
-    kwargs = {}
-    for key in ("inputs", "outputs"):
-        if key in arrays:
-            kwargs[key] = [str(x) for x in np.atleast_1d(arrays[key]).tolist()]
-    for key in ("std", "coherence"):
-        if key in arrays:
-            kwargs[key] = arrays[key]
-    return FRF(arrays[freq], arrays[H], **kwargs)
+    except (zipfile.BadZipFile, OSError, EOFError, zlib.error) as exc:
+        raise ValueError(f"{str(p)!r} is not a readable .npz file ({exc})") from None
+    if not isinstance(data, np.lib.npyio.NpzFile):
+        raise ValueError(
+            f"{str(p)!r} is a single .npy array, not an .npz archive of named arrays; "
+            "save it with np.savez(path, freq=..., H=...)"
+        )
+    try:
+        with data:
+            return {k: data[k] for k in data.files}
+    except ValueError as exc:
+        if "pickle" in str(exc).lower():
+            raise ValueError(f"{str(p)!r} {_PICKLE_MSG}") from None
+        raise ValueError(f"{str(p)!r} is not a readable .npz file ({exc})") from None
+    except (zipfile.BadZipFile, OSError, EOFError, zlib.error, KeyError) as exc:
+        raise ValueError(f"{str(p)!r} is not a readable .npz file "
+                         f"({type(exc).__name__}: {exc})") from None
 
 
-def write_npz(frf: FRF, path: str | os.PathLike[str]) -> None:
+def _names(arr: np.ndarray, key: str, p: Path) -> list[str]:
+    if arr.dtype.kind not in "US":
+        raise TypeError(f"{str(p)!r}: {key!r} must be an array of strings, got dtype {arr.dtype}")
+    return [str(x) for x in np.atleast_1d(arr).tolist()]
+
+
+def read_npz(path: str | os.PathLike[str], *, H: str = "H", freq: str = "freq",
+             layout: Layout = "out_in_freq") -> FRF:
+    """Read an FRF from an ``.npz`` file (never unpickles).
+
+    Parameters
+    ----------
+    path : path-like
+    H, freq : str
+        Names of the response and frequency (Hz) arrays.
+    layout : {"out_in_freq", "freq_out_in"}
+        Axis order of ``H`` (and ``std``) in the file.
+    """
+    layout = check_layout(layout)
+    p = Path(path)
+    arrays = read_npz_arrays(p)
+    names = sorted(arrays)
+    for key, role in ((freq, "freq (Hz)"), (H, "H")):
+        if key not in arrays:
+            raise ValueError(
+                f"{str(p)!r} has no array {key!r} for {role}; it holds {names}: pass "
+                f"H=/freq= with the right names (an FRF .npz needs 'freq' in Hz and 'H')"
+            )
+
+    def build() -> FRF:
+        f = np.asarray(arrays[freq])
+        n = f.size if f.ndim == 1 else None
+        kwargs: dict[str, Any] = {}
+        for key in ("inputs", "outputs"):
+            if key in arrays:
+                kwargs[key] = _names(arrays[key], key, p)
+        if "std" in arrays:
+            kwargs["std"] = to_out_in_freq(arrays["std"], layout, n)
+        if "coherence" in arrays:
+            c = np.asarray(arrays["coherence"])
+            kwargs["coherence"] = c.T if layout == "freq_out_in" and c.ndim == 2 else c
+        return FRF(f, to_out_in_freq(arrays[H], layout, n), **kwargs)
+
+    return frf_or_error(p, build)
+
+
+def write_npz(frf: FRF, path: str | os.PathLike[str], *, layout: Layout = "out_in_freq") -> None:
     """Write ``frf`` to ``path`` (``.npz``) atomically; names as unicode arrays."""
-    arrays = {"freq": frf.freq, "H": frf.H, "inputs": np.array(frf.inputs),
-              "outputs": np.array(frf.outputs)}
+    layout = check_layout(layout)
+    arrays: dict[str, np.ndarray] = {
+        "freq": frf.freq, "H": from_out_in_freq(frf.H, layout),
+        "inputs": np.array(frf.inputs, dtype=str), "outputs": np.array(frf.outputs, dtype=str),
+    }
     if frf.std is not None:
-        arrays["std"] = frf.std
+        arrays["std"] = from_out_in_freq(frf.std, layout)
     if frf.coherence is not None:
-        arrays["coherence"] = frf.coherence
+        arrays["coherence"] = frf.coherence.T if layout == "freq_out_in" else frf.coherence
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:
         np.savez(fh, **arrays)  # type: ignore[arg-type]
