@@ -16,9 +16,6 @@ from ._errors import DecouplingWarning
 from .data._frf import FRF
 from .io._load import load, save
 from .io._results import LoadedDecoupling, export_transforms, load_decoupling, load_transforms
-from .io._load import load, save
-from .io._results import LoadedDecoupling, export_transforms, load_decoupling, load_transforms
-from .data._estimate import estimate_frf, estimate_frf_periodic
 
 # -- preprocessing ------------------------------------------------------------
 from .preprocessing._weighting import Butterworth
@@ -58,14 +55,6 @@ __all__ = [
     "LoadedDecoupling",
     "export_transforms",
     "load_transforms",
-    "load",
-    "save",
-    "load_decoupling",
-    "LoadedDecoupling",
-    "export_transforms",
-    "load_transforms",
-    "estimate_frf",
-    "estimate_frf_periodic",
     "DecouplingWarning",
     "Butterworth",
     "CPDResult",
