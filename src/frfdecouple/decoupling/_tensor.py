@@ -1,0 +1,217 @@
+"""Tensor decoupling: the published method (real CPD of the stacked FRF tensor)."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from .._errors import as_float_array, check_finite, check_int
+from ..data._frf import FRF
+from ..preprocessing._weighting import (
+    Butterworth,
+    frequency_weight,
+    integrator_factor,
+    stack_real_imag,
+)
+from ..solver._cpd import cpd
+from ..solver._diagnostics import core_consistency
+from ._result import Decoupling, _check_band, _coerce_frf, build, normalise
+
+__all__ = ["decouple", "fit_tensor"]
+
+log = logging.getLogger("frfdecouple.decoupling")
+
+
+def _entry_weights(frf: FRF, weights: Any) -> np.ndarray | None:
+    if weights is None:
+        return None
+    if isinstance(weights, str):
+        from ..preprocessing._strategies import strategy_weights
+
+        return strategy_weights(frf, weights)
+    W = as_float_array(weights, "weights")
+    if W.shape != frf.H.shape:
+        raise ValueError(
+            f"weights must have the shape of H {frf.H.shape} (one residual weight per entry), "
+            f"got {W.shape}"
+        )
+    check_finite(W, "weights")
+    if np.any(W < 0):
+        raise ValueError("weights must be non-negative (they multiply the residual)")
+    return W
+
+
+def fit_tensor(
+    frf: FRF,
+    rank: int,
+    *,
+    band: tuple[float, float] | None,
+    integrator: int,
+    weighting: Butterworth | Callable[[np.ndarray], Any] | None,
+    entry_weights: np.ndarray | None,
+    seed: int,
+    method: str = "gn",
+    max_iter: int = 500,
+    tol: float = 1e-12,
+    init: Any = "gevd",
+) -> tuple[np.ndarray, np.ndarray, Any, np.ndarray, np.ndarray]:
+    """Build the stacked tensor over the band, fit it, return ``(Ty, Tu, result, X, fit_w)``.
+
+    ``fit_w`` (``(n_out, n_in, n_band)``) are the magnitudes of the residual
+    weights applied to ``H`` over the band (per-frequency weight times entry
+    weight), used to report the error weighted as fitted.
+    """
+    mask = np.ones(frf.n_freq, bool) if band is None else frf.band_mask(*band)
+    f = frf.freq[mask]
+    Hb = frf.H[:, :, mask]
+    scalar = integrator_factor(f, integrator) * frequency_weight(f, weighting)
+    if not np.any(scalar):
+        raise ValueError(
+            "the integrator removal and frequency weighting give zero weight to every "
+            "frequency of the fit band"
+        )
+    Hw = Hb * scalar
+    X = stack_real_imag(Hw)
+    W = None
+    fit_w = np.broadcast_to(np.abs(scalar), Hb.shape)
+    if entry_weights is not None:
+        Wb = entry_weights[:, :, mask]
+        W = np.concatenate([Wb, Wb], axis=2)
+        fit_w = fit_w * Wb
+        if not np.any(W * X):
+            raise ValueError("the entry weights are zero wherever the data are non-zero")
+    if not np.any(X):
+        raise ValueError("H is all zero over the fit band: there is nothing to decouple")
+    res = cpd(X, rank, weights=W, seed=seed, method=method, max_iter=max_iter, tol=tol,  # type: ignore[arg-type]
+              init=init)
+    A, B, _ = res.factors
+    Ty, Tu, _order = normalise(A, B.T)
+    return Ty, Tu, res, X, np.array(fit_w)
+
+
+def decouple(
+    frf: Any,
+    rank: int | None = None,
+    *,
+    band: tuple[float, float] | None = None,
+    integrator: int = 0,
+    weighting: Butterworth | Callable[[np.ndarray], Any] | None = None,
+    weights: Any = None,
+    seed: int = 0,
+    method: str = "gn",
+    max_iter: int = 500,
+    tol: float = 1e-12,
+) -> Decoupling:
+    """Static decoupling ``H(f) ~ Ty diag(s(f)) Tu`` from a measured FRF by a real CPD.
+
+    The real and imaginary parts of the (preprocessed) FRF over the fit band
+    are stacked along the frequency mode and a real rank-``r`` CPD
+    ``[[A, B, C]]`` is fitted; ``Ty = A``, ``Tu = B^T``, normalised to
+    unit-norm columns of ``Ty`` and rows of ``Tu``, channels matched to the
+    physical loops they most resemble and signed so the matched entries are
+    positive (an already diagonal ``H`` gives ``Ty = Tu = I``).
+
+    Parameters
+    ----------
+    frf : FRF or python-control FrequencyResponseData
+        The measured FRF ``H[out, in, freq]`` (Hz).
+    rank : int, optional
+        Number of decoupled channels, ``1 <= rank <= min(n_out, n_in)``;
+        default ``min(n_out, n_in)``.
+    band : (float, float), optional
+        Fit band in Hz, edges inclusive; default every frequency. ``siso``
+        and ``decoupled`` are always evaluated on the full grid.
+    integrator : int
+        ``p``: multiply ``H`` by ``(j 2 pi f)^p`` before the fit (``p = 1``
+        removes the integrator of velocity sensors). A scalar per frequency:
+        it changes which frequencies dominate, not ``Ty``, ``Tu`` of exact
+        data. A 0 Hz bin then gets zero weight.
+    weighting : Butterworth or callable, optional
+        Per-frequency weight ``f_hz -> weight`` (magnitude used), e.g.
+        ``Butterworth(order=5, low=0.5, high=60.0)`` as in the paper.
+    weights : array_like (n_out, n_in, n_freq) or str, optional
+        Residual weight per entry (for example ``1 / frf.std``), applied to
+        the real and imaginary parts and multiplying the per-frequency
+        weighting; the fit is then a weighted least-squares CPD. A name
+        selects a strategy of :func:`frfdecouple.weighting_strategies`
+        (``"none"``, ``"slice"``, ``"relative"``, ``"std"``, ``"coherence"``).
+    seed : int
+        Seed for the solver's random choices (deterministic per seed).
+    method : {"gn", "als"}
+        CPD solver (see :func:`frfdecouple.cpd`).
+    max_iter, tol
+        Solver iteration cap and tolerance.
+
+    Returns
+    -------
+    Decoupling
+        With ``Ty (n_out, r)``, ``Tu (r, n_in)``, ``siso (r, n_freq)`` (the
+        least-squares diagonal on the full grid), ``decoupled`` =
+        ``pinv(Ty) H pinv(Tu)``, ``rel_error`` over the fit band weighted as
+        fitted, and diagnostics (warnings also issued as
+        ``DecouplingWarning``).
+
+    References
+    ----------
+    The method of the 2016 IFAC SYSID paper on tensor-based decoupling of
+    MIMO FRFs (validated on the Eindhoven AVIS benchmark) and its 2017
+    Mechatronics extension; see ``METHOD.md``.
+
+    Examples
+    --------
+    >>> from frfdecouple import decouple
+    >>> from frfdecouple.examples import paper_example
+    >>> ex = paper_example(n_freq=400)
+    >>> d = decouple(ex.frf)
+    >>> d.Ty.shape, d.Tu.shape, d.rel_error < 1e-12
+    ((2, 2), (2, 2), True)
+    """
+    frf = _coerce_frf(frf)
+    rmax = min(frf.n_out, frf.n_in)
+    if rank is None:
+        rank = rmax
+    rank = check_int(rank, "rank", minimum=1, maximum=rmax)
+    integrator = check_int(integrator, "integrator", minimum=-4, maximum=4)
+    seed = check_int(seed, "seed", minimum=0)
+    if band is not None:
+        band = _check_band(frf, band, min_freq=max(2, rank))
+    elif frf.n_freq < max(2, rank):
+        raise ValueError(
+            f"the FRF has {frf.n_freq} frequencies; a rank-{rank} fit needs at least {max(2, rank)}"
+        )
+    if weighting is not None and not callable(weighting):
+        raise TypeError(
+            f"weighting must be a Butterworth(...) or a callable f_hz -> weight, got "
+            f"{type(weighting).__name__}"
+        )
+    entry = _entry_weights(frf, weights)
+    Ty, Tu, res, X, fit_w = fit_tensor(
+        frf, rank, band=band, integrator=integrator, weighting=weighting, entry_weights=entry,
+        seed=seed, method=method, max_iter=max_iter, tol=tol,
+    )
+    msgs = []
+    if not res.converged:
+        msgs.append(
+            f"the CPD did not converge within {res.n_iter} iterations (max_iter={max_iter}, "
+            f"tol={tol:g}); relative fit error {res.rel_error:.3g}: raise max_iter or check the "
+            "rank and band"
+        )
+    try:
+        cc = core_consistency(X, res.factors)
+    except np.linalg.LinAlgError:
+        cc = None
+    options = {
+        "rank": rank, "band": band, "integrator": integrator,
+        "weighting": None if weighting is None else repr(weighting),
+        "weights": None if weights is None else (weights if isinstance(weights, str) else "array"),
+        "seed": seed, "method": method, "max_iter": max_iter, "tol": tol,
+    }
+    log.info("decouple: rank %d, band %s, rel error %.3e", rank, band, res.rel_error)
+    return build(
+        frf, Ty, Tu, method="tensor", options=options, band=band, fit_weights=fit_w,
+        core_consistency=cc, n_iter=res.n_iter, converged=res.converged, history=res.history,
+        extra_warnings=tuple(msgs), check_proportional=True,
+    )

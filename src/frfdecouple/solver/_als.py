@@ -1,0 +1,83 @@
+"""Plain alternating least squares for the CPD (the classic baseline)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._diagnostics import khatri_rao
+
+__all__ = ["als", "ALSOutcome"]
+
+
+@dataclass
+class ALSOutcome:
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    n_iter: int
+    converged: bool
+    history: list[float]
+
+
+def _lstsq_spd(G: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Solve ``G x = rhs`` for symmetric ``G``, falling back to least squares."""
+    try:
+        return np.linalg.solve(G, rhs)
+    except np.linalg.LinAlgError:
+        return np.linalg.lstsq(G, rhs, rcond=None)[0]
+
+
+def als(X: np.ndarray, A: np.ndarray, B: np.ndarray, W: np.ndarray | None, *, max_iter: int,
+        tol: float, callback: Callable[[int, float], None] | None = None) -> ALSOutcome:
+    """Alternating least squares (Carroll & Chang 1970; Harshman 1970; Kolda & Bader 2009).
+
+    Each sweep solves exactly for ``C``, then ``A``, then ``B``; with weights
+    each row of a factor solves its own weighted normal equations. Stops when
+    the relative change of the relative error is below ``tol``.
+    """
+    I, J, K = X.shape
+    r = A.shape[1]
+    X3 = X.reshape(I * J, K)
+    norm = float(np.linalg.norm(X if W is None else W * X))
+    W2 = None if W is None else W * W
+    history: list[float] = []
+    converged = False
+    it = 0
+    prev = np.inf
+    C = np.zeros((K, r))
+    for it in range(1, max_iter + 1):
+        if W2 is None:
+            M = khatri_rao(A, B)
+            C = _lstsq_spd((A.T @ A) * (B.T @ B), M.T @ X3).T
+            Y = (X3 @ C).reshape(I, J, r)
+            A = _lstsq_spd((B.T @ B) * (C.T @ C), np.einsum("ijr,jr->ri", Y, B)).T
+            B = _lstsq_spd((A.T @ A) * (C.T @ C), np.einsum("ijr,ir->rj", Y, A)).T
+            E = X3 - khatri_rao(A, B) @ C.T
+            err = float(np.linalg.norm(E)) / norm
+        else:
+            C = _rowwise(W2.transpose(2, 0, 1), X.transpose(2, 0, 1), A, B)
+            A = _rowwise(W2, X, B, C)
+            B = _rowwise(W2.transpose(1, 0, 2), X.transpose(1, 0, 2), A, C)
+            E = X - np.einsum("ir,jr,kr->ijk", A, B, C, optimize=True)
+            err = float(np.sqrt(np.sum(W2 * E * E))) / norm
+        history.append(err)
+        if callback is not None:
+            callback(it, err)
+        if abs(prev - err) <= tol * max(prev, 1e-300) or err < 16 * np.finfo(float).eps:
+            converged = True
+            break
+        prev = err
+    return ALSOutcome(A=A, B=B, C=C, n_iter=it, converged=converged, history=history)
+
+
+def _rowwise(W2: np.ndarray, X: np.ndarray, P: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """Weighted LS for every row ``n`` of the first mode: ``X[n] ~ P diag(f_n) Q^T``."""
+    G = np.einsum("njk,jr,kr,js,ks->nrs", W2, P, Q, P, Q, optimize=True)
+    rhs = np.einsum("njk,jr,kr->nr", W2 * X, P, Q, optimize=True)
+    r = P.shape[1]
+    scale = np.maximum(np.einsum("nrr->n", G), 1e-300) * 1e-13
+    G = G + scale[:, None, None] * np.eye(r)
+    return np.linalg.solve(G, rhs[..., None])[..., 0]

@@ -1,0 +1,308 @@
+"""Public entry point of the solver: :func:`cpd` and :class:`CPDResult`."""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from .._errors import as_float_array, check_finite, check_int, check_real
+from ._als import als
+from ._diagnostics import khatri_rao
+from ._gn import UnweightedData, WeightedData, lm_vp
+from ._init import gevd_init, random_init, svd_init
+
+__all__ = ["cpd", "CPDResult"]
+
+log = logging.getLogger("frfdecouple.solver")
+
+#: Relative decrease of the objective per iteration below which the refinement
+#: on the full (uncompressed) data stops: it no longer pays.
+REFINE_TOL = 1e-8
+
+Method = Literal["gn", "als"]
+Init = Literal["gevd", "svd", "random"]
+
+
+@dataclass(frozen=True)
+class CPDResult:
+    """Result of a real rank-``r`` CPD ``X ~ [[A, B, C]]``.
+
+    Attributes
+    ----------
+    factors : tuple of ndarray
+        ``(A, B, C)`` with shapes ``(I, r)``, ``(J, r)``, ``(K, r)``; columns
+        of ``A`` and ``B`` have unit norm, ``C`` carries the scale.
+    rel_error : float
+        ``||W * (X - [[A, B, C]])|| / ||W * X||`` (``W = 1`` unweighted),
+        computed explicitly on the full data.
+    n_iter : int
+        Iterations of the main solver (core plus refinement for ``"gn"``).
+    converged : bool
+        Whether the stopping tolerance was met before ``max_iter``.
+    history : tuple of float
+        Relative error after each iteration (on the compressed core first,
+        then on the full data for ``"gn"``).
+    method, init : str
+        What was run.
+    compressed : int or None
+        Size of the compressed frequency mode (``None``: no compression).
+    seconds : float
+        Wall time.
+    """
+
+    factors: tuple[np.ndarray, np.ndarray, np.ndarray] = field(repr=False)
+    rel_error: float
+    n_iter: int
+    converged: bool
+    history: tuple[float, ...] = field(repr=False)
+    method: str = "gn"
+    init: str = "gevd"
+    compressed: int | None = None
+    seconds: float = 0.0
+
+    @property
+    def rank(self) -> int:
+        """Number of rank-one terms."""
+        return int(self.factors[0].shape[1])
+
+    def __str__(self) -> str:
+        A, B, C = self.factors
+        comp = "" if self.compressed is None else f", frequency mode compressed to {self.compressed}"
+        return (
+            f"CPD rank {self.rank} of a {A.shape[0]}x{B.shape[0]}x{C.shape[0]} tensor "
+            f"({self.method}, init {self.init}{comp}): relative error {self.rel_error:.3e} after "
+            f"{self.n_iter} iterations, converged={self.converged}, {self.seconds:.3g} s"
+        )
+
+
+def _validate(X: Any, rank: Any, weights: Any, method: Any, init: Any, max_iter: Any,
+              tol: Any) -> tuple[np.ndarray, int, np.ndarray | None]:
+    X = as_float_array(X, "X")
+    if X.ndim != 3:
+        raise ValueError(f"X must be a real 3-way array (I, J, K), got {X.ndim}-D shape {X.shape}")
+    if min(X.shape) < 1:
+        raise ValueError(f"X must not have an empty mode, got shape {X.shape}")
+    check_finite(X, "X")
+    if not np.any(X):
+        raise ValueError("X is all zero: there is nothing to decompose")
+    rank = check_int(rank, "rank", minimum=1)
+    if method not in ("gn", "als"):
+        raise ValueError(f"method must be 'gn' or 'als', got {method!r}")
+    if not (init in ("gevd", "svd", "random") or isinstance(init, (tuple, list))):
+        raise ValueError(
+            f"init must be 'gevd', 'svd', 'random' or a tuple of factors (A, B[, C]), got {init!r}"
+        )
+    check_int(max_iter, "max_iter", minimum=1)
+    check_real(tol, "tol", nonnegative=True)
+    W = None
+    if weights is not None:
+        W = as_float_array(weights, "weights")
+        if W.shape != X.shape:
+            raise ValueError(f"weights must have the shape of X {X.shape}, got {W.shape}")
+        check_finite(W, "weights")
+        if np.any(W < 0):
+            raise ValueError("weights must be non-negative")
+        if not np.any(W * X):
+            raise ValueError("weights * X is all zero: the weights leave nothing to fit")
+        X = np.ascontiguousarray(X)
+    return np.ascontiguousarray(X), rank, W
+
+
+def _compress(X: np.ndarray, rank: int, rng: np.random.Generator
+              ) -> tuple[np.ndarray, np.ndarray | None]:
+    """Compress the long (third) mode by a randomised range finder.
+
+    Returns the core ``(I, J, L)`` and the orthonormal basis ``Q`` ``(K, L)``
+    with ``X3 ~ X3 Q Q^T`` (``None`` when not compressed). ``L = min(I J,
+    K, r + min(r, 10))``; with ``L = I J`` the compression is lossless;
+    otherwise the refinement on the full data corrects what it lost.
+
+    References
+    ----------
+    N. Halko, P.-G. Martinsson, J. A. Tropp, "Finding structure with
+    randomness", SIAM Review 53 (2011) 217-288 (algorithm 4.1).
+    """
+    I, J, K = X.shape
+    m = I * J
+    L = min(m, K, rank + min(rank, 10))
+    if L >= K:
+        return X, None
+    X3 = X.reshape(m, K)
+    Omega = rng.standard_normal((m, L)) if L < m else np.eye(m)
+    Q, _ = np.linalg.qr(X3.T @ Omega)
+    core = (X3 @ Q).reshape(I, J, L)
+    return core, Q
+
+
+def cpd(
+    X: Any,
+    rank: int,
+    *,
+    weights: Any = None,
+    init: Init | tuple[np.ndarray, ...] = "gevd",
+    method: Method = "gn",
+    max_iter: int = 500,
+    tol: float = 1e-12,
+    seed: int = 0,
+    callback: Callable[[int, float], None] | None = None,
+) -> CPDResult:
+    """Real rank-``r`` canonical polyadic decomposition of a 3-way array.
+
+    Minimises ``sum (weights * (X - [[A, B, C]]))**2`` over real ``A``
+    ``(I, r)``, ``B`` ``(J, r)``, ``C`` ``(K, r)``. Generic: nothing here
+    knows about control engineering; the third mode is treated as the long
+    one.
+
+    Parameters
+    ----------
+    X : array_like, shape (I, J, K)
+        Real data.
+    rank : int
+        Number of rank-one terms, ``>= 1``.
+    weights : array_like, shape (I, J, K), optional
+        Non-negative residual weights; ``weights = 1/sigma`` is the maximum
+        likelihood fit for independent Gaussian noise of standard deviation
+        ``sigma``. Weighted fits are not compressed (cost ``O(I J K r^2)``
+        per iteration).
+    init : {"gevd", "svd", "random"} or tuple
+        ``"gevd"``: algebraic generalised-eigenvalue initialisation (exact for
+        exact data; falls back to ``"svd"`` when ``rank > min(I, J)``);
+        ``"svd"``: leading singular vectors; ``"random"``: seeded normal;
+        or given factors ``(A, B)`` or ``(A, B, C)``.
+    method : {"gn", "als"}
+        ``"gn"`` (default): compression of the long mode, initialisation on
+        the core, Levenberg-Marquardt with variable projection (the long
+        mode's factor eliminated) on the core, then on the full data as far
+        as it pays. ``"als"``: plain alternating least squares, for
+        comparison.
+    max_iter : int
+        Iteration cap (for ``"gn"``, shared by the core and the refinement).
+    tol : float
+        Stop when the relative decrease of the objective or the relative step
+        is below ``tol`` (default ``1e-12``), or the relative error reaches
+        the rounding floor (``16 eps``).
+    seed : int
+        Seed of every random choice (compression sketch, GEVD slice
+        combinations, random init): identical results for the same seed.
+    callback : callable, optional
+        ``callback(iteration, rel_error)`` after each iteration (progress).
+
+    Returns
+    -------
+    CPDResult
+
+    References
+    ----------
+    L. Sorber, M. Van Barel, L. De Lathauwer, "Optimization-based algorithms
+    for tensor decompositions: canonical polyadic decomposition,
+    decomposition in rank-(Lr, Lr, 1) terms, and a new generalization", SIAM
+    J. Optim. 23 (2013) 695-720. N. Vervliet, O. Debals, L. De Lathauwer,
+    Tensorlab 3.0 (2016): compression, GEVD initialisation and GN refinement
+    pipeline. T. G. Kolda and B. W. Bader, "Tensor decompositions and
+    applications", SIAM Review 51 (2009) 455-500 (ALS).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from frfdecouple import cpd
+    >>> rng = np.random.default_rng(1)
+    >>> A, B, C = rng.standard_normal((3, 2)), rng.standard_normal((4, 2)), rng.standard_normal((50, 2))
+    >>> X = np.einsum("ir,jr,kr->ijk", A, B, C)
+    >>> res = cpd(X, 2)
+    >>> res.rel_error < 1e-13, res.converged
+    (True, True)
+    """
+    t0 = time.perf_counter()
+    X, rank, W = _validate(X, rank, weights, method, init, max_iter, tol)
+    seed = check_int(seed, "seed", minimum=0)
+    rng = np.random.default_rng(seed)
+    I, J, K = X.shape
+
+    def start(T: np.ndarray) -> tuple[np.ndarray, np.ndarray, str]:
+        if isinstance(init, (tuple, list)):
+            if len(init) not in (2, 3):
+                raise ValueError("init factors must be (A, B) or (A, B, C)")
+            A0 = as_float_array(init[0], "init A")
+            B0 = as_float_array(init[1], "init B")
+            if A0.shape != (I, rank) or B0.shape != (J, rank):
+                raise ValueError(
+                    f"init factors must have shapes {(I, rank)} and {(J, rank)}, got "
+                    f"{A0.shape} and {B0.shape}"
+                )
+            return A0.copy(), B0.copy(), "given"
+        if init == "gevd":
+            got = gevd_init(T, rank, rng)
+            if got is not None:
+                return got[0], got[1], "gevd"
+            log.info("GEVD initialisation not applicable (rank %d, shape %s): using SVD",
+                     rank, T.shape)
+            A0, B0 = svd_init(T, rank, rng)
+            return A0, B0, "svd"
+        if init == "svd":
+            A0, B0 = svd_init(T, rank, rng)
+            return A0, B0, "svd"
+        A0, B0 = random_init(T.shape, rank, rng)  # type: ignore[arg-type]
+        return A0, B0, "random"
+
+    if method == "als":
+        A0, B0, used = start(X)
+        out = als(X, A0, B0, W, max_iter=max_iter, tol=tol, callback=callback)
+        A, B, C = out.A, out.B, out.C
+        n_iter, converged, history, compressed = out.n_iter, out.converged, out.history, None
+        if W is None:
+            res2, den = UnweightedData(X).residual_norm2(A, B, C), float(np.sum(X * X))
+    elif W is not None:
+        A0, B0, used = start(X * W)
+        out = lm_vp(WeightedData(X, W), A0, B0, max_iter=max_iter, tol=tol, callback=callback)
+        A, B, C = out.A, out.B, out.C
+        n_iter, converged, history, compressed = out.n_iter, out.converged, out.history, None
+    else:
+        core, Q = _compress(X, rank, rng)
+        compressed = None if Q is None else core.shape[2]
+        A0, B0, used = start(core)
+        out = lm_vp(UnweightedData(core), A0, B0, max_iter=max_iter, tol=tol, callback=callback)
+        A, B = out.A, out.B
+        n_iter, converged, history = out.n_iter, out.converged, list(out.history)
+        full = UnweightedData(X)
+        if Q is not None and core.shape[2] < I * J:
+            # lossy compression: refine on the full data as far as it pays
+            budget = max(1, min(10, max_iter - n_iter))
+            ref = lm_vp(full, A, B, max_iter=budget, tol=max(tol, REFINE_TOL), callback=callback)
+            A, B, C = ref.A, ref.B, ref.C
+            n_iter += ref.n_iter
+            history.extend(ref.history[1:])
+            converged = converged and (ref.converged or ref.n_iter < budget)
+            res2 = 2.0 * 0.5 * (history[-1] ** 2) * full.norm2
+        else:
+            C, f = full.evaluate(A, B)
+            res2 = 2.0 * f
+        den = full.norm2
+    if W is not None:
+        E = X - (khatri_rao(A, B) @ C.T).reshape(X.shape)
+        res2 = float(np.sum((W * E) ** 2))
+        den = float(np.sum((W * X) ** 2))
+    A, B, C = _scale(A, B, C)
+    rel = float(np.sqrt(res2 / den))
+    seconds = time.perf_counter() - t0
+    log.info("cpd rank %d %s: rel error %.3e, %d iterations, %.3g s", rank, method, rel, n_iter,
+             seconds)
+    return CPDResult(
+        factors=(A, B, C), rel_error=rel, n_iter=int(n_iter), converged=bool(converged),
+        history=tuple(float(h) for h in history), method=method, init=used,
+        compressed=compressed, seconds=seconds,
+    )
+
+
+def _scale(A: np.ndarray, B: np.ndarray, C: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unit-norm columns of ``A`` and ``B``; ``C`` absorbs the scale."""
+    na = np.linalg.norm(A, axis=0)
+    nb = np.linalg.norm(B, axis=0)
+    na[na == 0] = 1.0
+    nb[nb == 0] = 1.0
+    return A / na, B / nb, C * (na * nb)

@@ -1,0 +1,69 @@
+"""CPD diagnostics: Khatri-Rao product, core consistency, factor congruence."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+__all__ = ["khatri_rao", "core_consistency", "congruence", "reconstruct"]
+
+
+def khatri_rao(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Column-wise Kronecker product ordered like ``X.reshape(I * J, K)``.
+
+    Row ``i * J + j`` of the result is ``A[i] * B[j]``, so for a CPD
+    ``X[i, j, k] = sum_r A[i, r] B[j, r] C[k, r]`` one has
+    ``X.reshape(I * J, K) = khatri_rao(A, B) @ C.T``.
+    """
+    return (A[:, None, :] * B[None, :, :]).reshape(A.shape[0] * B.shape[0], A.shape[1])
+
+
+def reconstruct(factors: Sequence[np.ndarray]) -> np.ndarray:
+    """The tensor ``[[A, B, C]]`` of shape ``(I, J, K)``."""
+    A, B, C = factors
+    return (khatri_rao(A, B) @ C.T).reshape(A.shape[0], B.shape[0], C.shape[0])
+
+
+def core_consistency(X: np.ndarray, factors: Sequence[np.ndarray]) -> float:
+    """CORCONDIA (per cent) of a CPD of ``X``.
+
+    The least-squares Tucker core ``G = X x1 A^+ x2 B^+ x3 C^+`` is compared
+    with the superdiagonal identity core: ``100 (1 - ||G - I||^2 / r)``. Near
+    100 means the trilinear model is appropriate; low or negative values mean
+    too many components or a degenerate fit.
+
+    References
+    ----------
+    R. Bro and H. A. L. Kiers, "A new efficient method for determining the
+    number of components in PARAFAC models", J. Chemometrics 17 (2003) 274-286.
+    """
+    A, B, C = factors
+    r = A.shape[1]
+    G = np.einsum("ijk,ai,bj,ck->abc", X, np.linalg.pinv(A), np.linalg.pinv(B),
+                  np.linalg.pinv(C), optimize=True)
+    T = np.zeros((r, r, r))
+    T[np.arange(r), np.arange(r), np.arange(r)] = 1.0
+    return float(100.0 * (1.0 - np.sum((G - T) ** 2) / r))
+
+
+def congruence(true: np.ndarray, estimate: np.ndarray) -> float:
+    """Smallest |cosine| between true columns and optimally matched estimated columns.
+
+    1 means every column is recovered up to scale and sign; the matching is
+    the assignment maximising the sum of |cosines|.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> round(congruence(np.eye(2), np.array([[0.0, -2.0], [3.0, 0.0]])), 12)
+    1.0
+    """
+    a = np.asarray(true, dtype=float)
+    b = np.asarray(estimate, dtype=float)
+    a = a / np.linalg.norm(a, axis=0)
+    b = b / np.linalg.norm(b, axis=0)
+    cos = np.abs(a.T @ b)
+    rows, cols = linear_sum_assignment(-cos)
+    return float(cos[rows, cols].min())

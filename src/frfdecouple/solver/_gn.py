@@ -1,0 +1,383 @@
+"""Damped Gauss-Newton (Levenberg-Marquardt) with variable projection for the CPD.
+
+The frequency-mode factor ``C`` enters linearly; it is eliminated (variable
+projection): for given ``A``, ``B`` the optimal ``C`` is a linear
+least-squares solution, and the Gauss-Newton step for ``(A, B)`` is the
+Schur complement of the full Gauss-Newton system onto ``(A, B)``.
+
+For unweighted data the Gramian of the Jacobian has Kronecker structure
+(it depends only on ``A``, ``B`` and ``C^T C``) and every product with it
+costs ``O((I + J) r^2)``; the data enter only through two products of the
+``(I J) x K`` unfolding with an ``(I J) x r`` or ``K x r`` matrix per
+iteration. The system is solved directly when small and by block-Jacobi
+preconditioned conjugate gradients otherwise.
+
+References
+----------
+L. Sorber, M. Van Barel, L. De Lathauwer, "Optimization-based algorithms for
+tensor decompositions: canonical polyadic decomposition, decomposition in
+rank-(Lr, Lr, 1) terms, and a new generalization", SIAM J. Optim. 23(2)
+(2013) 695-720 (structured Gramian, PCG, Tensorlab's ``cpd_nls``).
+G. H. Golub and V. Pereyra, "Separable nonlinear least squares: the variable
+projection method and its applications", Inverse Problems 19 (2003) R1-R26.
+K. Madsen, H. B. Nielsen, O. Tingleff, "Methods for non-linear least squares
+problems", 2nd ed., DTU (2004), section 3.2 (damping update).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import cho_factor, cho_solve, LinAlgError
+
+from ._diagnostics import khatri_rao
+
+__all__ = ["lm_vp", "LMOutcome", "UnweightedData", "WeightedData"]
+
+#: Largest number of (A, B) parameters for which the Gauss-Newton system is
+#: assembled and factorised directly; above it PCG is used.
+DENSE_MAX_PARAMS = 900
+
+
+def _solve_spd(M: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Solve with a symmetric positive (semi)definite matrix, robustly."""
+    try:
+        return cho_solve(cho_factor(M, lower=False, check_finite=False), rhs, check_finite=False)
+    except (LinAlgError, ValueError):
+        sol, *_ = np.linalg.lstsq(M, rhs, rcond=None)
+        return sol
+
+
+class UnweightedData:
+    """Unweighted data as its ``(I J) x K`` unfolding (a view, no copy)."""
+
+    #: Below this value of ``f / ||X||^2`` the objective is recomputed from the
+    #: explicit residual (the expanded formula loses digits by cancellation).
+    EXPLICIT_BELOW = 1e-9
+
+    def __init__(self, X: np.ndarray) -> None:
+        self.shape = X.shape
+        self.X3 = X.reshape(X.shape[0] * X.shape[1], X.shape[2])
+        self.norm2 = float(np.einsum("pk,pk->", self.X3, self.X3))
+
+    def evaluate(self, A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, float]:
+        """Optimal ``C = X3^T M (M^T M)^-1`` for given ``A``, ``B`` and ``0.5 ||X - [[A,B,C]]||^2``.
+
+        One pass over the data; the residual is formed explicitly only when
+        it is so small that the expanded formula would lose digits.
+        """
+        M = khatri_rao(A, B)
+        Z = self.X3.T @ M
+        W = (A.T @ A) * (B.T @ B)
+        C = _solve_spd(W, Z.T).T
+        f = 0.5 * (self.norm2 - float(np.einsum("kr,kr->", C, Z)))
+        if f < self.EXPLICIT_BELOW * self.norm2:
+            f = 0.5 * self.residual_norm2(A, B, C)
+        return C, f
+
+    def project_C(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+        """Optimal ``C`` for given ``A``, ``B``."""
+        M = khatri_rao(A, B)
+        W = (A.T @ A) * (B.T @ B)
+        return _solve_spd(W, (self.X3.T @ M).T).T
+
+    def residual_norm2(self, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> float:
+        """``||X - [[A, B, C]]||^2`` computed explicitly, in blocks (no cancellation)."""
+        M = khatri_rao(A, B)
+        n = 0.0
+        step = max(1, int(2_000_000 // max(1, self.X3.shape[0])))
+        for k0 in range(0, self.X3.shape[1], step):
+            E = self.X3[:, k0:k0 + step] - M @ C[k0:k0 + step].T
+            n += float(np.einsum("pk,pk->", E, E))
+        return n
+
+    def gradient(self, A: np.ndarray, B: np.ndarray, C: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """Gradient of ``0.5 ||[[A, B, C]] - X||^2`` with respect to ``A`` and ``B``."""
+        I, J = A.shape[0], B.shape[0]
+        r = A.shape[1]
+        Y = (self.X3 @ C).reshape(I, J, r)  # MTTKRP core: sum_k X_ijk C_kr
+        CtC = C.T @ C
+        gA = A @ ((B.T @ B) * CtC) - np.einsum("ijr,jr->ir", Y, B)
+        gB = B @ ((A.T @ A) * CtC) - np.einsum("ijr,ir->jr", Y, A)
+        return gA, gB
+
+
+class WeightedData:
+    """Data with a residual weight per entry: minimise ``||W * (X - [[A, B, C]])||^2``."""
+
+    def __init__(self, X: np.ndarray, W: np.ndarray) -> None:
+        self.shape = X.shape
+        self.X = X
+        self.W2 = W * W
+        self.WX = self.W2 * X
+        self.norm2 = float(np.sum(self.W2 * X * X))
+
+    def _gcc(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+        M = khatri_rao(A, B)
+        W2 = self.W2.reshape(-1, self.shape[2])
+        return np.einsum("pk,pr,ps->krs", W2, M, M, optimize=True)
+
+    def project_C(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+        """Row-wise weighted least-squares ``C``."""
+        G = self._gcc(A, B)
+        rhs = np.einsum("ijk,ir,jr->kr", self.WX, A, B, optimize=True)
+        r = A.shape[1]
+        scale = np.maximum(np.einsum("krr->k", G), 1e-300) * 1e-13
+        G = G + scale[:, None, None] * np.eye(r)
+        return np.linalg.solve(G, rhs[..., None])[..., 0]
+
+    def evaluate(self, A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, float]:
+        """Optimal ``C`` and the objective ``0.5 ||W * (X - [[A, B, C]])||^2``."""
+        C = self.project_C(A, B)
+        return C, 0.5 * self.residual_norm2(A, B, C)
+
+    def residual_norm2(self, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> float:
+        """Weighted squared residual norm."""
+        E = np.einsum("ir,jr,kr->ijk", A, B, C, optimize=True) - self.X
+        return float(np.sum(self.W2 * E * E))
+
+    def gradient(self, A: np.ndarray, B: np.ndarray, C: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """Gradient of the weighted objective with respect to ``A`` and ``B``."""
+        E = self.W2 * (np.einsum("ir,jr,kr->ijk", A, B, C, optimize=True) - self.X)
+        gA = np.einsum("ijk,jr,kr->ir", E, B, C, optimize=True)
+        gB = np.einsum("ijk,ir,kr->jr", E, A, C, optimize=True)
+        return gA, gB
+
+    def gramian(self, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
+        """Schur complement (onto ``A``, ``B``) of the weighted Gauss-Newton Gramian."""
+        I, r = A.shape
+        J = B.shape[0]
+        K = C.shape[0]
+        W2 = self.W2
+        T1 = np.einsum("ijk,jr,js->ikrs", W2, B, B, optimize=True)
+        T2 = np.einsum("ijk,ir,is->jkrs", W2, A, A, optimize=True)
+        GAA = np.einsum("ikrs,kr,ks->irs", T1, C, C, optimize=True)
+        GBB = np.einsum("jkrs,kr,ks->jrs", T2, C, C, optimize=True)
+        GAB = np.einsum("ijk,kr,ks,jr,is->irjs", W2, C, C, B, A, optimize=True)
+        GAC = np.einsum("ikrs,kr,is->irks", T1, C, A, optimize=True)
+        GBC = np.einsum("jkrs,kr,js->jrks", T2, C, B, optimize=True)
+        GCC = self._gcc(A, B)
+        scale = np.maximum(np.einsum("krr->k", GCC), 1e-300) * 1e-13
+        GCC = GCC + scale[:, None, None] * np.eye(r)
+        P = (I + J) * r
+        GXC = np.concatenate([GAC.reshape(I * r, K, r), GBC.reshape(J * r, K, r)], axis=0)
+        # Q[p, k, :] = G_CC[k]^-1 G_CX[k, :, p]
+        Q = np.linalg.solve(GCC[None, :, :, :], GXC[..., None])[..., 0]
+        S = np.zeros((P, P))
+        S[: I * r, : I * r] = np.einsum("irs,ij->irjs", GAA, np.eye(I)).reshape(I * r, I * r)
+        S[I * r:, I * r:] = np.einsum("jrs,jl->jrls", GBB, np.eye(J)).reshape(J * r, J * r)
+        S[: I * r, I * r:] = GAB.reshape(I * r, J * r)
+        S[I * r:, : I * r] = S[: I * r, I * r:].T
+        S -= np.einsum("pks,qks->pq", GXC, Q, optimize=True)
+        return 0.5 * (S + S.T)
+
+
+def _structured_matvec(A: np.ndarray, B: np.ndarray, CtC: np.ndarray
+                       ) -> Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """Product with the Schur complement of the unweighted Gauss-Newton Gramian."""
+    AtA = A.T @ A
+    BtB = B.T @ B
+    WA = BtB * CtC
+    WB = AtA * CtC
+    WC = AtA * BtB
+    WC_inv = np.linalg.pinv(WC, rcond=1e-13, hermitian=True)
+
+    def mv(dA: np.ndarray, dB: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # works on single (I, r), (J, r) blocks or on stacks (n, I, r), (n, J, r)
+        dAtA = np.swapaxes(dA, -1, -2) @ A
+        dBtB = np.swapaxes(dB, -1, -2) @ B
+        # G_XX v
+        yA = dA @ WA + A @ (CtC * dBtB)
+        yB = dB @ WB + B @ (CtC * dAtA)
+        # - G_XC G_CC^-1 G_CX v, using C^T C only
+        Qm = BtB * dAtA + AtA * dBtB  # C^T (G_CX v) = CtC @ Qm
+        CtU = CtC @ Qm @ WC_inv
+        yA = yA - A @ np.swapaxes(BtB * CtU, -1, -2)
+        yB = yB - B @ np.swapaxes(AtA * CtU, -1, -2)
+        return yA, yB
+
+    return mv
+
+
+@dataclass
+class LMOutcome:
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    n_iter: int
+    converged: bool
+    history: list[float]
+
+
+def _balance(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    na = np.linalg.norm(A, axis=0)
+    nb = np.linalg.norm(B, axis=0)
+    na[na == 0] = 1.0
+    nb[nb == 0] = 1.0
+    return A / na, B / nb
+
+
+def _balance3(A: np.ndarray, B: np.ndarray, C: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    na = np.linalg.norm(A, axis=0)
+    nb = np.linalg.norm(B, axis=0)
+    na[na == 0] = 1.0
+    nb[nb == 0] = 1.0
+    return A / na, B / nb, C * (na * nb)
+
+
+def lm_vp(
+    data: UnweightedData | WeightedData,
+    A: np.ndarray,
+    B: np.ndarray,
+    *,
+    max_iter: int,
+    tol: float,
+    callback: Callable[[int, float], None] | None = None,
+    dense_max: int = DENSE_MAX_PARAMS,
+) -> LMOutcome:
+    """Levenberg-Marquardt on ``(A, B)`` with ``C`` eliminated.
+
+    Stops when the relative decrease of the objective, the relative step, or
+    the relative gradient falls below ``tol``, or the relative error reaches
+    the rounding floor, or after ``max_iter`` iterations.
+    """
+    I, r = A.shape
+    J = B.shape[0]
+    P = (I + J) * r
+    norm2 = max(data.norm2, 1e-300)
+    A, B = _balance(A, B)
+    C, f = data.evaluate(A, B)
+    history = [float(np.sqrt(2 * f / norm2))]
+    lam: float | None = None
+    nu = 2.0
+    converged = False
+    floor = (16 * np.finfo(float).eps) ** 2
+    it = 0
+    weighted = isinstance(data, WeightedData)
+    for it in range(1, max_iter + 1):
+        if 2 * f / norm2 <= floor:
+            converged = True
+            it -= 1
+            break
+        gA, gB = data.gradient(A, B, C)
+        g = np.concatenate([gA.ravel(), gB.ravel()])
+        if weighted:
+            S = data.gramian(A, B, C)  # type: ignore[union-attr]
+            mv_dense = None
+        else:
+            CtC = C.T @ C
+            mv = _structured_matvec(A, B, CtC)
+            S = None
+            if P <= dense_max:
+                S = _assemble(mv, I, J, r)
+            mv_dense = mv
+        diag_ref = np.diag(S) if S is not None else _diag_blocks(A, B, C)
+        if lam is None:
+            lam = 1e-6 * float(np.max(diag_ref))
+        while True:
+            if S is not None:
+                Sd = S + lam * np.diag(np.maximum(np.diag(S), 1e-300))
+                step = -_solve_spd(Sd, g)
+            else:
+                step = -_pcg(mv_dense, g, A, B, C, lam, I, J, r)  # type: ignore[arg-type]
+            dA = step[: I * r].reshape(I, r)
+            dB = step[I * r:].reshape(J, r)
+            An, Bn = A + dA, B + dB
+            Cn, fn = data.evaluate(An, Bn)
+            # predicted decrease of the Gauss-Newton model
+            if S is not None:
+                Sstep = S @ step
+            else:
+                yA, yB = mv_dense(dA, dB)  # type: ignore[misc]
+                Sstep = np.concatenate([yA.ravel(), yB.ravel()])
+            pred = -(g @ step) - 0.5 * (step @ Sstep)
+            rho = (f - fn) / pred if pred > 0 else -1.0
+            if fn < f and rho > 0:
+                lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+                nu = 2.0
+                break
+            lam *= nu
+            nu *= 2.0
+            if nu > 2.0**40:
+                break
+        if not (fn < f):
+            # no decrease possible: stationary to working precision
+            converged = True
+            history.append(history[-1])
+            break
+        rel_dec = (f - fn) / max(f, 1e-300)
+        step_rel = float(np.linalg.norm(step)) / max(
+            float(np.sqrt(np.sum(A * A) + np.sum(B * B))), 1e-300)
+        A, B, C = _balance3(An, Bn, Cn)
+        f = fn
+        history.append(float(np.sqrt(2 * f / norm2)))
+        if callback is not None:
+            callback(it, history[-1])
+        if rel_dec < tol or step_rel < tol:
+            converged = True
+            break
+    return LMOutcome(A=A, B=B, C=C, n_iter=it, converged=converged, history=history)
+
+
+def _assemble(mv: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
+              I: int, J: int, r: int) -> np.ndarray:
+    """Assemble the structured Gramian column by column (vectorised over columns)."""
+    P = (I + J) * r
+    E = np.eye(P)
+    yA, yB = mv(E[:, : I * r].reshape(P, I, r), E[:, I * r:].reshape(P, J, r))
+    S = np.concatenate([yA.reshape(P, I * r), yB.reshape(P, J * r)], axis=1)
+    return 0.5 * (S + S.T)
+
+
+def _diag_blocks(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
+    CtC = C.T @ C
+    return np.concatenate([np.diag((B.T @ B) * CtC), np.diag((A.T @ A) * CtC)])
+
+
+def _pcg(mv: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]], g: np.ndarray,
+         A: np.ndarray, B: np.ndarray, C: np.ndarray, lam: float, I: int, J: int, r: int,
+         max_cg: int = 30, rtol: float = 1e-6) -> np.ndarray:
+    """Block-Jacobi preconditioned CG on ``(S + lam D) x = g`` (Sorber et al. 2013)."""
+    CtC = C.T @ C
+    WA = (B.T @ B) * CtC
+    WB = (A.T @ A) * CtC
+    dA_diag = np.diag(WA)
+    dB_diag = np.diag(WB)
+    PA = np.linalg.inv(WA + lam * np.diag(np.maximum(dA_diag, 1e-300)))
+    PB = np.linalg.inv(WB + lam * np.diag(np.maximum(dB_diag, 1e-300)))
+    D = np.concatenate([np.tile(dA_diag, I), np.tile(dB_diag, J)])
+
+    def op(x: np.ndarray) -> np.ndarray:
+        yA, yB = mv(x[: I * r].reshape(I, r), x[I * r:].reshape(J, r))
+        return np.concatenate([yA.ravel(), yB.ravel()]) + lam * D * x
+
+    def prec(x: np.ndarray) -> np.ndarray:
+        return np.concatenate([(x[: I * r].reshape(I, r) @ PA).ravel(),
+                               (x[I * r:].reshape(J, r) @ PB).ravel()])
+
+    x = np.zeros_like(g)
+    res = g.copy()
+    z = prec(res)
+    p = z.copy()
+    rz = float(res @ z)
+    g0 = float(np.linalg.norm(g))
+    for _ in range(max_cg):
+        Ap = op(p)
+        denom = float(p @ Ap)
+        if denom <= 0:
+            break
+        alpha = rz / denom
+        x += alpha * p
+        res -= alpha * Ap
+        if float(np.linalg.norm(res)) <= rtol * g0:
+            break
+        z = prec(res)
+        rz_new = float(res @ z)
+        p = z + (rz_new / rz) * p
+        rz = rz_new
+    return x

@@ -1,0 +1,113 @@
+"""Initialisations for the CPD: GEVD (algebraic), truncated SVD, random."""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+__all__ = ["gevd_init", "svd_init", "random_init"]
+
+
+def _leading(M: np.ndarray, r: int) -> np.ndarray:
+    U, _, _ = np.linalg.svd(M, full_matrices=False)
+    return U[:, :r]
+
+
+def _real_eigvecs(V: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Real basis from possibly complex eigenvectors: a conjugate pair gives Re and Im."""
+    out = np.empty(V.shape)
+    k = 0
+    n = V.shape[1]
+    while k < n:
+        if abs(w[k].imag) > 1e-12 * max(1.0, abs(w[k])) and k + 1 < n:
+            out[:, k] = V[:, k].real
+            out[:, k + 1] = V[:, k].imag
+            k += 2
+        else:
+            out[:, k] = V[:, k].real
+            k += 1
+    return out
+
+
+def gevd_init(T: np.ndarray, r: int, rng: np.random.Generator, n_try: int = 3
+              ) -> tuple[np.ndarray, np.ndarray] | None:
+    """Algebraic initialisation by a generalised eigenvalue decomposition.
+
+    Needs ``r <= I``, ``r <= J`` and ``K >= 2``. Both modes are projected on
+    their dominant ``r``-dimensional subspaces; two random combinations of the
+    frequency-mode slices give the pencil ``(S1, S2) = (A D1 B^T, A D2 B^T)``
+    whose generalised eigenvectors give ``A``; each slice of
+    ``T x1 pinv(A)`` is then rank one, giving ``B``. Exact for exact data when
+    the eigenvalues are distinct (Kruskal-type uniqueness). The pair of
+    combinations with the smallest residual out of ``n_try`` is kept.
+
+    References
+    ----------
+    S. E. Leurgans, R. T. Ross, R. B. Abel, "A decomposition for three-way
+    arrays", SIAM J. Matrix Anal. Appl. 14 (1993) 1064-1083.
+    L. De Lathauwer, "A link between the canonical decomposition in
+    multilinear algebra and simultaneous matrix diagonalization", SIAM J.
+    Matrix Anal. Appl. 28 (2006) 642-666.
+    """
+    I, J, K = T.shape
+    if r > I or r > J or K < 2:
+        return None
+    U1 = _leading(T.reshape(I, J * K), r)
+    U2 = _leading(T.transpose(1, 0, 2).reshape(J, I * K), r)
+    Tp = np.einsum("ijk,ia,jb->abk", T, U1, U2, optimize=True)  # (r, r, K)
+    _, _, Vt = np.linalg.svd(Tp.reshape(r * r, K), full_matrices=False)
+    V = Vt[: min(r, K)].T  # dominant frequency-mode directions (K, <=r)
+    best: tuple[float, np.ndarray, np.ndarray] | None = None
+    for t in range(n_try):
+        if t == 0 and V.shape[1] >= 2:
+            w1, w2 = V[:, 1], V[:, 0]  # the dominant slice as the (invertible) denominator
+        else:
+            w1 = V @ rng.standard_normal(V.shape[1])
+            w2 = V @ rng.standard_normal(V.shape[1])
+        S1 = Tp @ w1
+        S2 = Tp @ w2
+        try:
+            w, X = scipy.linalg.eig(S1.T, S2.T)
+        except (np.linalg.LinAlgError, ValueError):
+            continue
+        if not np.all(np.isfinite(w)):
+            continue
+        Xr = _real_eigvecs(X, w)
+        try:
+            Asmall = np.linalg.inv(Xr.T)
+        except np.linalg.LinAlgError:
+            continue
+        A = U1 @ Asmall
+        Apinv = np.linalg.pinv(A)
+        R = np.einsum("ai,ijk->ajk", Apinv, T, optimize=True)  # (r, J, K)
+        B = np.empty((J, r))
+        Cm = np.empty((K, r))
+        for m in range(r):
+            u, s, vt = np.linalg.svd(R[m], full_matrices=False)
+            B[:, m] = u[:, 0] * s[0]
+            Cm[:, m] = vt[0]
+        model = np.einsum("ir,jr,kr->ijk", A, B, Cm, optimize=True)
+        err = float(np.sum((T - model) ** 2))
+        if best is None or err < best[0]:
+            best = (err, A, B)
+    if best is None:
+        return None
+    return best[1], best[2]
+
+
+def svd_init(T: np.ndarray, r: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Leading singular vectors of the mode unfoldings, padded randomly when ``r`` is larger."""
+    I, J, K = T.shape
+    out = []
+    for M, n in ((T.reshape(I, J * K), I), (T.transpose(1, 0, 2).reshape(J, I * K), J)):
+        U = _leading(M, min(r, n))
+        if r > n:
+            U = np.concatenate([U, rng.standard_normal((n, r - n))], axis=1)
+        out.append(U)
+    return out[0], out[1]
+
+
+def random_init(shape: tuple[int, int, int], r: int, rng: np.random.Generator
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Standard normal ``A``, ``B``."""
+    return rng.standard_normal((shape[0], r)), rng.standard_normal((shape[1], r))
