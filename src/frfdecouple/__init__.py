@@ -14,6 +14,7 @@ __version__ = "0.1.0"
 # -- data and I/O -------------------------------------------------------------
 from ._errors import DecouplingWarning
 from .data._frf import FRF
+from .data._estimate import estimate_frf, estimate_frf_periodic
 from .io._load import load, save
 from .io._results import LoadedDecoupling, export_transforms, load_decoupling, load_transforms
 
@@ -49,6 +50,8 @@ from . import examples  # noqa: E402  (subpackage with the bundled examples)
 __all__ = [
     "__version__",
     "FRF",
+    "estimate_frf",
+    "estimate_frf_periodic",
     "load",
     "save",
     "load_decoupling",

@@ -1,0 +1,533 @@
+"""FRF estimation from measured time records: multi-experiment H1 and periodic (multisine).
+
+Both estimators take one experiment ``(u, y)`` or a list of them, ``u`` of
+shape ``(n_samples, n_in)`` and ``y`` of shape ``(n_samples, n_out)``, and
+return an :class:`~frfdecouple.FRF` ``H[out, in, freq]`` with the standard
+deviation of the random error of every entry filled in.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+from scipy import signal
+
+from .._errors import as_float_array, check_finite, check_int, check_real
+from ._frf import FRF
+
+__all__ = ["estimate_frf", "estimate_frf_periodic"]
+
+logger = logging.getLogger(__name__)
+
+#: Smallest acceptable reciprocal condition number of the (diagonally
+#: normalised) input matrix at a frequency; below it the inputs are taken as
+#: not persistently exciting there.
+RCOND_MIN = 1e-10
+
+#: An input whose power at a frequency is below this fraction of its power at
+#: its strongest frequency is taken as absent there (round-off level leakage).
+ABSENT_MIN = 1e-14
+
+#: Lines of a periodic record whose input power is below this fraction of the
+#: strongest line are taken as not excited and left out.
+EXCITED_MIN = 1e-8
+
+Experiment = tuple[Any, Any]
+
+
+# -- validation ---------------------------------------------------------------------------------
+def _channels(value: Any, name: str, index: int) -> np.ndarray:
+    arr = as_float_array(value, f"{name} of experiment {index}")
+    if arr.ndim == 1:
+        arr = arr[:, None]
+    if arr.ndim != 2:
+        raise ValueError(
+            f"{name} of experiment {index} must be 1-D (n_samples,) or 2-D "
+            f"(n_samples, n_channels), got shape {arr.shape}"
+        )
+    if arr.shape[1] == 0:
+        raise ValueError(f"{name} of experiment {index} has no channels (shape {arr.shape})")
+    if arr.shape[0] < arr.shape[1]:
+        raise ValueError(
+            f"{name} of experiment {index} has shape {arr.shape}: fewer samples than channels; "
+            f"time runs down the rows, pass {name} as (n_samples, n_channels) (transpose it?)"
+        )
+    check_finite(arr, f"{name} of experiment {index}")
+    return arr
+
+
+def _experiments(experiments: Any) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Normalise ``(u, y)`` or ``[(u, y), ...]`` to a list of validated 2-D float arrays."""
+    if isinstance(experiments, tuple) and len(experiments) == 2 and not isinstance(
+        experiments[0], (tuple, list)
+    ):
+        items: Sequence[Any] = [experiments]
+    elif isinstance(experiments, (list, tuple)):
+        items = experiments
+    else:
+        raise TypeError(
+            f"experiments must be a tuple (u, y) or a list of (u, y) tuples, got "
+            f"{type(experiments).__name__}"
+        )
+    if len(items) == 0:
+        raise ValueError("experiments is empty: pass at least one (u, y) pair")
+    out = []
+    for i, item in enumerate(items):
+        if not isinstance(item, (tuple, list)) or len(item) != 2:
+            what = f"a {type(item).__name__}" + (
+                f" of length {len(item)}" if isinstance(item, (tuple, list)) else ""
+            )
+            raise TypeError(
+                f"experiment {i} must be a (u, y) pair, got {what}; for a single experiment "
+                "pass the tuple (u, y) or the list [(u, y)]"
+            )
+        u = _channels(item[0], "u", i)
+        y = _channels(item[1], "y", i)
+        if u.shape[0] != y.shape[0]:
+            raise ValueError(
+                f"experiment {i}: u has {u.shape[0]} samples but y has {y.shape[0]}; u and y must "
+                "be sampled together (same number of rows)"
+            )
+        out.append((u, y))
+    n_in, n_out = out[0][0].shape[1], out[0][1].shape[1]
+    for i, (u, y) in enumerate(out):
+        if u.shape[1] != n_in or y.shape[1] != n_out:
+            raise ValueError(
+                f"experiment {i} has {u.shape[1]} inputs and {y.shape[1]} outputs but experiment 0 "
+                f"has {n_in} inputs and {n_out} outputs; every experiment must measure the same "
+                "channels"
+            )
+    return out
+
+
+def _window(window: Any, nperseg: int) -> np.ndarray:
+    if isinstance(window, (str, tuple)):
+        try:
+            w = signal.get_window(window, nperseg, fftbins=True)
+        except (ValueError, TypeError) as exc:
+            raise ValueError(
+                f"window {window!r} is not a window scipy.signal.get_window knows ({exc}); use "
+                "e.g. 'hann', 'hamming', ('tukey', 0.25) or an array of nperseg weights"
+            ) from None
+    else:
+        w = as_float_array(window, "window")
+        if w.shape != (nperseg,):
+            raise ValueError(
+                f"window given as an array must have shape (nperseg,) = ({nperseg},), got {w.shape}"
+            )
+        check_finite(w, "window")
+    w = np.asarray(w, dtype=np.float64)
+    if not np.any(w != 0):
+        raise ValueError("window is identically zero")
+    return w
+
+
+def _bad_freqs(freq: np.ndarray, bad: np.ndarray) -> str:
+    f = freq[bad]
+    shown = ", ".join(f"{x:g}" for x in f[:8])
+    more = f" and {f.size - 8} more" if f.size > 8 else ""
+    return (f"{f.size} of {freq.size} frequencies ({shown}{more} Hz; range "
+            f"{f.min():g}-{f.max():g} Hz)")
+
+
+def _rcond(S: np.ndarray) -> np.ndarray:
+    """Reciprocal 2-norm condition number of each Hermitian ``S[k]`` after diagonal scaling.
+
+    The scaling ``D^-1/2 S D^-1/2`` (``D = diag S``) makes the test independent of
+    the inputs' units; a zero diagonal entry (an input absent) gives 0.
+    """
+    d = np.real(np.einsum("kii->ki", S))
+    ok = np.all(d > 0, axis=1)
+    out = np.zeros(S.shape[0])
+    if ok.any():
+        s = 1.0 / np.sqrt(d[ok])
+        R = S[ok] * s[:, :, None] * s[:, None, :]
+        ev = np.linalg.eigvalsh(R)
+        out[ok] = np.clip(ev[:, 0], 0.0, None) / ev[:, -1]
+    return out
+
+
+# -- H1 -------------------------------------------------------------------------------------------
+def _segments(x: np.ndarray, nperseg: int, step: int, w: np.ndarray) -> np.ndarray:
+    """Windowed one-sided DFTs of the segments of ``x`` (n_samples, n_ch): (n_seg, n_ch, n_bins)."""
+    frames = sliding_window_view(x, nperseg, axis=0)[::step]  # (n_seg, n_ch, nperseg), a view
+    return np.fft.rfft(frames * w, axis=-1)
+
+
+def estimate_frf(
+    experiments: Experiment | Sequence[Experiment],
+    fs: float,
+    *,
+    nperseg: int | None = None,
+    window: Any = "hann",
+    overlap: float = 0.5,
+) -> FRF:
+    r"""Multi-experiment H1 estimate of a MIMO FRF from time records (Welch segments).
+
+    Every experiment is cut into segments of ``nperseg`` samples (overlapping by
+    ``overlap``), each segment is windowed and Fourier transformed, and the
+    cross-spectra of *all segments of all experiments* are summed:
+    ``S_uu = sum U U^H``, ``S_yu = sum Y U^H``. Then, per frequency,
+    ``H = S_yu S_uu^-1``. Because the sums run over all experiments, several
+    runs that each excite only one input direction (e.g. a symmetric and an
+    antisymmetric run) combine into the full MIMO FRF, as long as together
+    they excite every input direction at every frequency.
+
+    Parameters
+    ----------
+    experiments : tuple (u, y) or list of tuples
+        One experiment ``(u, y)`` or a list of them. ``u`` is
+        ``(n_samples, n_in)`` (input / actuator signals), ``y`` is
+        ``(n_samples, n_out)`` (measured outputs), sampled together at ``fs``;
+        1-D arrays are one channel. Experiments may differ in length.
+    fs : float
+        Sampling frequency in Hz (> 0).
+    nperseg : int, optional
+        Segment length in samples; it sets the frequency resolution
+        ``fs / nperseg``. Default: the largest power of two not above an
+        eighth of the shortest record (so about 15 half-overlapping segments
+        per experiment), at least 8. Use segments much longer than the decay
+        time of the system's lightest-damped mode, or the estimate is biased by
+        leakage (which the reported ``std`` does not include).
+    window : str, tuple or array_like, optional
+        Window applied to each segment: anything :func:`scipy.signal.get_window`
+        accepts (default ``"hann"``) or ``nperseg`` weights.
+    overlap : float, optional
+        Fraction of ``nperseg`` by which consecutive segments overlap, in
+        ``[0, 1)`` (default 0.5).
+
+    Returns
+    -------
+    FRF
+        Frequencies ``k fs / nperseg`` for ``k = 1 .. nperseg // 2`` (the 0 Hz
+        bin is dropped), with ``std`` (standard deviation of the random error
+        of each complex entry) and ``coherence`` (multiple coherence of each
+        output with all inputs) filled. Inputs are named ``u1, u2, ...`` and
+        outputs ``y1, y2, ...``; rename them with ``replace(inputs=...,
+        outputs=...)``.
+
+    Raises
+    ------
+    ValueError
+        Bad shapes, NaN/Inf, mismatched lengths, records shorter than
+        ``nperseg``, fewer segments than needed, or inputs that are not
+        persistently exciting at some frequencies (the message lists them):
+        an input with no power there (below ``1e-14`` of its power at its
+        strongest frequency), or ``S_uu`` singular or, after scaling to unit
+        diagonal, with reciprocal condition number below ``1e-10`` (inputs
+        that are not independent, e.g. one single-direction run alone).
+    TypeError
+        ``experiments`` not a ``(u, y)`` pair or a list of them; non-numeric data.
+
+    Notes
+    -----
+    The mean of every channel of every experiment is removed before
+    segmenting (sensor offsets would otherwise leak into the lowest bins); the
+    segments themselves are not detrended, so the processing is linear and the
+    same for ``u`` and ``y``.
+
+    **Random error.** Write each segment's spectra as ``Y_s = H U_s + V_s``,
+    with ``V_s`` output noise independent of the inputs. Then, given the
+    inputs, ``H_est - H = (sum_s V_s U_s^H) S_uu^-1`` is a linear
+    least-squares error, and for output ``i``
+
+    .. math::
+
+        \operatorname{Var} \hat H_{ij} = \sigma_i^2 \,[S_{uu}^{-1} M S_{uu}^{-1}]_{jj},
+        \qquad M = \sum_{s,t} c_{ts}\, U_s U_t^H ,
+
+    where ``sigma_i^2 = E|V_si|^2`` and ``c_ts`` is the correlation of the
+    windowed noise DFTs of segments ``s`` and ``t``, which is 0 unless they
+    overlap: ``c = sum_n w[n] w[n + d D] / sum_n w[n]^2`` times the phase
+    ``exp(+-2 pi j k d D / nperseg)`` for segments ``d`` steps of ``D``
+    samples apart (Welch's overlap correlation, for noise that is white over
+    the window's bandwidth). Without overlap ``M = S_uu`` and this is the
+    textbook ``sigma_i^2 [S_uu^-1]_jj``. ``sigma_i^2`` is estimated from the
+    residual spectrum ``S_vv,ii = S_yy,ii - (H_est S_uy)_ii`` as
+    ``S_vv,ii / (n_seg - tr(S_uu^-1 M))``, unbiased in the same model (it
+    reduces to ``n_seg - n_in`` degrees of freedom without overlap). ``std``
+    is the square root: the root-mean-square size of the complex error. The
+    multiple coherence of output ``i`` is ``1 - S_vv,ii / S_yy,ii``.
+
+    The estimate assumes noise on the outputs only (noise on the measured
+    inputs biases H1 towards zero) and ignores leakage (segments must be long
+    compared with the system's impulse response).
+
+    References
+    ----------
+    .. [1] J. S. Bendat and A. G. Piersol, *Random Data: Analysis and
+       Measurement Procedures*, 4th ed., Wiley, 2010, ch. 7 (multiple-input /
+       output relationships: conditioned spectra, multiple coherence) and
+       ch. 9 (statistical errors of the estimated frequency response functions).
+    .. [2] R. Pintelon and J. Schoukens, *System Identification: A Frequency
+       Domain Approach*, 2nd ed., Wiley-IEEE Press, 2012, ch. 2 (FRF
+       measurement of MIMO systems, H1 from multiple experiments).
+    .. [3] P. D. Welch, "The use of fast Fourier transform for the estimation
+       of power spectra", IEEE Trans. Audio Electroacoust. 15(2), 1967
+       (overlapped segments and their correlation).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from frfdecouple import estimate_frf
+    >>> rng = np.random.default_rng(0)
+    >>> u = rng.standard_normal((8192, 2))
+    >>> y = u @ np.array([[1.0, 0.5], [0.2, -1.0]]).T + 0.01 * rng.standard_normal((8192, 2))
+    >>> frf = estimate_frf((u, y), fs=100.0, nperseg=256)
+    >>> frf.H.shape, float(frf.freq[0])
+    ((2, 2, 128), 0.390625)
+    >>> bool(np.allclose(frf.H[:, :, 10].real, [[1.0, 0.5], [0.2, -1.0]], atol=0.01))
+    True
+    """
+    exps = _experiments(experiments)
+    fs = check_real(fs, "fs", positive=True)
+    n_in, n_out = exps[0][0].shape[1], exps[0][1].shape[1]
+    n_min = min(u.shape[0] for u, _ in exps)
+    if nperseg is None:
+        nperseg = max(8, 1 << max(int(np.floor(np.log2(max(n_min // 8, 1)))), 0))
+    else:
+        nperseg = check_int(nperseg, "nperseg", minimum=4)
+    if nperseg > n_min:
+        short = [i for i, (u, _) in enumerate(exps) if u.shape[0] < nperseg]
+        raise ValueError(
+            f"nperseg={nperseg} is longer than experiment(s) {short} (the shortest has {n_min} "
+            f"samples); choose nperseg <= {n_min} or drop the short records"
+        )
+    overlap = check_real(overlap, "overlap", nonnegative=True)
+    if overlap >= 1.0:
+        raise ValueError(f"overlap must be in [0, 1), got {overlap:g}")
+    step = nperseg - int(round(overlap * nperseg))
+    if step < 1:
+        raise ValueError(
+            f"overlap={overlap:g} leaves no step between segments of {nperseg} samples"
+        )
+    w = _window(window, nperseg)
+    # Correlation of the windowed DFTs of white noise in segments d steps apart.
+    lags = []
+    d = 1
+    while d * step < nperseg:
+        c = float(np.dot(w[: nperseg - d * step], w[d * step:]) / np.dot(w, w))
+        if c != 0.0:
+            lags.append((d, c))
+        d += 1
+
+    n_bins = nperseg // 2 + 1
+    Suu = np.zeros((n_bins, n_in, n_in), dtype=complex)
+    Syu = np.zeros((n_bins, n_out, n_in), dtype=complex)
+    Syy = np.zeros((n_bins, n_out))
+    M = np.zeros((n_bins, n_in, n_in), dtype=complex)
+    phase_k = np.exp(2j * np.pi * np.arange(n_bins) * step / nperseg)
+    n_seg = 0
+    for i, (u, y) in enumerate(exps):
+        U = _segments(u - u.mean(axis=0), nperseg, step, w)  # (n_s, n_in, n_bins)
+        Y = _segments(y - y.mean(axis=0), nperseg, step, w)
+        n_seg += U.shape[0]
+        Suu += np.einsum("sik,sjk->kij", U, U.conj())
+        Syu += np.einsum("sik,sjk->kij", Y, U.conj())
+        Syy += np.einsum("sik,sik->ki", Y, Y.conj()).real
+        for d, c in lags:
+            if U.shape[0] > d:
+                B = np.einsum("sik,sjk->kij", U[:-d], U[d:].conj())  # sum_s U_s U_{s+d}^H
+                B *= (c * phase_k**d)[:, None, None]
+                M += B + B.conj().transpose(0, 2, 1)
+        logger.info("experiment %d: %d samples, %d segments of %d", i, u.shape[0], U.shape[0],
+                    nperseg)
+    M += Suu
+    if n_seg <= n_in:
+        raise ValueError(
+            f"{n_seg} segment(s) of {nperseg} samples in all experiments, but estimating {n_in} "
+            f"inputs and the noise needs more than {n_in}; use a smaller nperseg or longer records"
+        )
+    freq_all = np.arange(n_bins) * fs / nperseg
+    Suu, Syu, Syy, M = Suu[1:], Syu[1:], Syy[1:], M[1:]
+    freq = freq_all[1:]
+    power = np.real(np.einsum("kii->ki", Suu))  # (n_freq, n_in)
+    absent = power <= ABSENT_MIN * power.max(axis=0)
+    rc = _rcond(Suu)
+    bad = ~(rc >= RCOND_MIN) | absent.any(axis=1)
+    if bad.any():
+        missing = [f"u{j + 1}" for j in range(n_in) if absent[:, j].any()]
+        why = (f"input(s) {', '.join(missing)} have no power there (below {ABSENT_MIN:g} of "
+               "their strongest frequency) or " if missing else "")
+        raise ValueError(
+            f"the inputs are not persistently exciting at {_bad_freqs(freq, bad)}: {why}the "
+            f"input spectral matrix S_uu is singular or ill-conditioned there (reciprocal "
+            f"condition number after scaling to unit diagonal < {RCOND_MIN:g}; smallest "
+            f"{rc.min():.3g}); every input direction must be excited at every frequency: add "
+            f"experiments that excite the missing directions, or use independent inputs"
+        )
+    Suu_inv = np.linalg.inv(Suu)
+    H = Syu @ Suu_inv  # (n_freq, n_out, n_in)
+    Svv = np.clip(Syy - np.einsum("kij,kij->ki", H, Syu.conj()).real, 0.0, None)
+    dof = n_seg - np.einsum("kij,kji->k", Suu_inv, M).real
+    dof = np.clip(dof, 1.0, None)
+    G = np.einsum("kjj->kj", Suu_inv @ M @ Suu_inv).real  # (n_freq, n_in)
+    var = (Svv / dof[:, None])[:, :, None] * np.clip(G, 0.0, None)[:, None, :]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        coh = np.where(Syy > 0, 1.0 - Svv / np.where(Syy > 0, Syy, 1.0), 0.0)
+    logger.info("H1 from %d experiment(s), %d segments, %d frequencies %.4g-%.4g Hz",
+                len(exps), n_seg, freq.size, freq[0], freq[-1])
+    return FRF(freq, H.transpose(1, 2, 0), std=np.sqrt(var).transpose(1, 2, 0),
+               coherence=np.clip(coh, 0.0, 1.0).T)
+
+
+# -- periodic -------------------------------------------------------------------------------------
+def estimate_frf_periodic(
+    experiments: Experiment | Sequence[Experiment],
+    fs: float,
+    period: int,
+) -> FRF:
+    r"""FRF from periodic (e.g. multisine) excitation, averaged over periods.
+
+    Each experiment is cut into its whole periods of ``period`` samples
+    (trailing samples after the last whole period are ignored). The DFT of
+    every period gives ``U_ep``, ``Y_ep`` per experiment ``e`` and period
+    ``p``; they are averaged over the periods of each experiment, and per
+    frequency line the experiments together determine ``H``:
+    ``H = Ybar Ubar^+`` with ``Ubar`` the ``(n_in, n_exp)`` matrix of the
+    experiments' mean input spectra (a plain inverse for ``n_exp = n_in``, a
+    least-squares fit for more experiments).
+
+    Parameters
+    ----------
+    experiments : tuple (u, y) or list of tuples
+        As for :func:`estimate_frf`: ``u`` ``(n_samples, n_in)``, ``y``
+        ``(n_samples, n_out)``, 1-D for one channel. A MIMO FRF needs at least
+        ``n_in`` experiments whose inputs are independent at every excited line
+        (e.g. orthogonal multisines: the same multisine with the input signs
+        permuted by a Hadamard matrix). The records should be in steady state:
+        drop the transient (e.g. the first period) before calling.
+    fs : float
+        Sampling frequency in Hz (> 0).
+    period : int
+        Period of the excitation in samples; every experiment needs at least
+        two whole periods (their spread gives the ``std``).
+
+    Returns
+    -------
+    FRF
+        At the excited lines ``k fs / period`` (``k >= 1``; lines whose total
+        input power is below ``1e-8`` of the strongest line are left out),
+        with ``std`` filled; ``coherence`` is ``None``.
+
+    Raises
+    ------
+    ValueError
+        Bad shapes, NaN/Inf, fewer than two whole periods, fewer experiments
+        than inputs, no excited line, or inputs that are not independent at
+        some excited lines (the message lists them).
+    TypeError
+        ``experiments`` not a ``(u, y)`` pair or a list of them; non-numeric data.
+
+    Notes
+    -----
+    **Random error.** With ``Z_ep = Y_ep - H U_ep`` (the part of each
+    period's spectra not explained by ``H``; it contains the output noise and,
+    to first order, the effect of input noise), ``H_est - H`` is, to first
+    order, ``Zbar Ubar^+``. The variance of the mean ``Zbar_ie`` is
+    estimated from the sample spread of ``Z_iep`` across the ``P_e`` periods,
+    divided by ``P_e``; experiments are independent, so
+
+    .. math::
+
+        \operatorname{Var} \hat H_{ij} = \sum_e |[\bar U^+]_{ej}|^2\,
+        \frac{\widehat{\operatorname{var}}_p(Z_{iep})}{P_e}.
+
+    For a single-input experiment this is exactly the sample standard
+    deviation of the per-period FRFs divided by the square root of the number
+    of periods.
+
+    References
+    ----------
+    .. [1] R. Pintelon and J. Schoukens, *System Identification: A Frequency
+       Domain Approach*, 2nd ed., Wiley-IEEE Press, 2012, ch. 2 (FRF
+       measurement with periodic excitation, MIMO with orthogonal multisines,
+       sample (co)variances over periods).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from frfdecouple import estimate_frf_periodic
+    >>> rng = np.random.default_rng(1)
+    >>> one = np.fft.irfft(np.exp(2j * np.pi * rng.random(65)) * (np.arange(65) > 0), 128)
+    >>> u1 = np.tile(np.stack([one, one], axis=1), (4, 1))
+    >>> u2 = np.tile(np.stack([one, -one], axis=1), (4, 1))
+    >>> A = np.array([[1.0, 0.5], [0.2, -1.0]])
+    >>> y1 = u1 @ A.T + 1e-3 * rng.standard_normal(u1.shape)
+    >>> y2 = u2 @ A.T + 1e-3 * rng.standard_normal(u2.shape)
+    >>> frf = estimate_frf_periodic([(u1, y1), (u2, y2)], fs=128.0, period=128)
+    >>> frf.n_freq, bool(np.allclose(frf.H[:, :, 5].real, A, atol=0.01))
+    (64, True)
+    """
+    exps = _experiments(experiments)
+    fs = check_real(fs, "fs", positive=True)
+    period = check_int(period, "period", minimum=2)
+    n_in, n_out = exps[0][0].shape[1], exps[0][1].shape[1]
+    n_exp = len(exps)
+    if n_exp < n_in:
+        raise ValueError(
+            f"{n_in} inputs need at least {n_in} experiments with independent inputs (one "
+            f"periodic experiment excites a single input direction per frequency line), got "
+            f"{n_exp}; repeat the measurement with e.g. the input signs permuted"
+        )
+    Ubar = []
+    Ydat = []
+    Udat = []
+    for i, (u, y) in enumerate(exps):
+        n_per = u.shape[0] // period
+        if n_per < 2:
+            raise ValueError(
+                f"experiment {i} has {u.shape[0]} samples, {n_per} whole period(s) of {period}; "
+                "at least two periods are needed (their spread gives the std)"
+            )
+        if u.shape[0] % period:
+            logger.info("experiment %d: ignoring %d trailing samples after %d whole periods",
+                        i, u.shape[0] % period, n_per)
+        n = n_per * period
+        Uep = np.fft.rfft(u[:n].reshape(n_per, period, n_in), axis=1)  # (P, n_bins, n_in)
+        Yep = np.fft.rfft(y[:n].reshape(n_per, period, n_out), axis=1)
+        Udat.append(Uep)
+        Ydat.append(Yep)
+        Ubar.append(Uep.mean(axis=0))
+    n_bins = period // 2 + 1
+    freq_all = np.arange(n_bins) * fs / period
+    Ub = np.stack(Ubar, axis=-1)  # (n_bins, n_in, n_exp)
+    Yb = np.stack([Y.mean(axis=0) for Y in Ydat], axis=-1)  # (n_bins, n_out, n_exp)
+    power = np.sum(np.abs(Ub) ** 2, axis=(1, 2))
+    power[0] = 0.0
+    excited = power > EXCITED_MIN * power.max() if power.max() > 0 else np.zeros_like(power, bool)
+    if not excited.any():
+        raise ValueError("the inputs excite no frequency line above 0 Hz (all inputs are constant)")
+    dropped = int(excited[1:].size - excited[1:].sum())
+    if dropped:
+        logger.info("%d of %d lines not excited; left out", dropped, n_bins - 1)
+    freq = freq_all[excited]
+    Ub, Yb = Ub[excited], Yb[excited]
+    scale = np.sqrt(np.sum(np.abs(Ub) ** 2, axis=2))  # per input row
+    with np.errstate(invalid="ignore", divide="ignore"):
+        Un = Ub / np.where(scale > 0, scale, 1.0)[:, :, None]
+        svn = np.linalg.svd(Un, compute_uv=False)
+        rc = np.where(np.all(scale > 0, axis=1), svn[:, -1] / svn[:, 0], 0.0) ** 2
+    bad = ~(rc >= RCOND_MIN)
+    if bad.any():
+        raise ValueError(
+            f"the experiments' inputs are not independent at {_bad_freqs(freq, bad)} "
+            f"(reciprocal condition number of the input matrix < {RCOND_MIN:g}; smallest "
+            f"{rc.min():.3g}): the {n_exp} experiments must together excite all {n_in} input "
+            "directions at every excited line"
+        )
+    Upinv = np.linalg.pinv(Ub)  # (n_freq, n_exp, n_in)
+    H = Yb @ Upinv  # (n_freq, n_out, n_in)
+    var = np.zeros(H.shape)
+    for e in range(n_exp):
+        Z = Ydat[e][:, excited] - np.einsum("kij,pkj->pki", H, Udat[e][:, excited])
+        P = Z.shape[0]
+        vz = np.sum(np.abs(Z - Z.mean(axis=0)) ** 2, axis=0) / (P - 1) / P  # (n_freq, n_out)
+        var += vz[:, :, None] * (np.abs(Upinv[:, e, :]) ** 2)[:, None, :]
+    logger.info("periodic FRF from %d experiment(s), %d lines %.4g-%.4g Hz", n_exp, freq.size,
+                freq[0], freq[-1])
+    return FRF(freq, H.transpose(1, 2, 0), std=np.sqrt(var).transpose(1, 2, 0))

@@ -1,0 +1,348 @@
+"""Tests of the FRF estimators (``estimate_frf``, ``estimate_frf_periodic``).
+
+Ground truth: a known 2x2 discrete-time system of two lightly damped modes
+(scipy.signal.lfilter / freqz), driven by random noise or multisines, with
+coloured output noise. The reported ``std`` must cover the true error: for a
+complex circular Gaussian error of variance ``std**2``,
+``P(|e| < 2 std) = 1 - exp(-4) = 98.2 %`` and the median of ``|e| / std`` is
+``sqrt(ln 2) = 0.833`` (Rayleigh); we require >= 90 % inside 2 std and a
+median ratio in [0.7, 1.0] (so the std is neither too small nor inflated).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import signal
+
+from frfdecouple import FRF, estimate_frf, estimate_frf_periodic
+
+FS = 1000.0
+#: Modes (pole radius, frequency as a fraction of fs): decay times 1/(1-r) of
+#: 50 and 67 samples, damping ratios about 0.08 and 0.018.
+MODES = [(0.98, 0.04), (0.985, 0.13)]
+PHI = np.array([[1.0, 0.6], [0.4, -1.0]])  # outputs x modes
+PSI = np.array([[1.0, 0.5], [-0.3, 1.0]])  # modes x inputs
+D0 = 0.02  # direct feedthrough on the diagonal
+
+
+def _mode(r: float, nu: float) -> tuple[np.ndarray, np.ndarray]:
+    a = np.array([1.0, -2 * r * np.cos(2 * np.pi * nu), r * r])
+    return np.array([0.0, 4.0 * (1.0 - r), 0.0]), a
+
+
+def simulate(u: np.ndarray) -> np.ndarray:
+    """Response of the planted system to ``u`` (n, 2), starting at rest."""
+    y = D0 * u.copy()
+    for m, (r, nu) in enumerate(MODES):
+        b, a = _mode(r, nu)
+        y += np.outer(signal.lfilter(b, a, u @ PSI[m]), PHI[:, m])
+    return y
+
+
+def true_frf(f: np.ndarray) -> np.ndarray:
+    H = D0 * np.eye(2)[:, :, None] * np.ones(f.size)
+    for m, (r, nu) in enumerate(MODES):
+        b, a = _mode(r, nu)
+        _, g = signal.freqz(b, a, worN=f, fs=FS)
+        H = H + np.einsum("i,j,k->ijk", PHI[:, m], PSI[m], g)
+    return H
+
+
+def noise(rng: np.random.Generator, n: int, level: float) -> np.ndarray:
+    """Coloured (first-order low-pass) output noise, independent per channel."""
+    return level * signal.lfilter([1.0], [1.0, -0.7], rng.standard_normal((n, 2)), axis=0)
+
+
+def coverage(est: FRF, H: np.ndarray) -> tuple[float, float]:
+    z = np.abs(est.H - H) / est.std
+    return float(np.mean(z < 2.0)), float(np.median(z))
+
+
+# -- H1 -----------------------------------------------------------------------------------------
+NPERSEG = 4096  # about 60x the longest decay time (67 samples): leakage is small, see below
+
+
+@pytest.fixture(scope="module")
+def random_runs():
+    """Two single-direction runs (u1 = u2 and u1 = -u2), noiseless and noisy."""
+    rng = np.random.default_rng(20240501)
+    clean, noisy = [], []
+    for d in ([1.0, 1.0], [1.0, -1.0]):
+        u = np.outer(rng.standard_normal(20 * NPERSEG), d)
+        y = simulate(u)
+        clean.append((u, y))
+        noisy.append((u, y + noise(rng, u.shape[0], 0.05)))
+    return clean, noisy
+
+
+def test_h1_single_direction_runs_combine_into_full_frf(random_runs):
+    _, noisy = random_runs
+    est = estimate_frf(noisy, FS, nperseg=NPERSEG)
+    assert est.H.shape == (2, 2, NPERSEG // 2)
+    np.testing.assert_allclose(est.freq, np.arange(1, NPERSEG // 2 + 1) * FS / NPERSEG)
+    H = true_frf(est.freq)
+    inside, med = coverage(est, H)
+    assert inside >= 0.90, inside
+    assert 0.7 <= med <= 1.0, med
+    # and it is an estimate of the right thing: small relative error where the FRF is large
+    big = np.abs(H) > 0.3 * np.abs(H).max(axis=-1, keepdims=True)
+    assert np.median(np.abs(est.H - H)[big] / np.abs(H)[big]) < 0.05
+    assert est.coherence is not None and est.coherence.shape == (2, est.n_freq)
+
+
+def test_h1_one_run_alone_is_not_persistently_exciting(random_runs):
+    _, noisy = random_runs
+    with pytest.raises(ValueError, match=r"not persistently exciting at 2048 of 2048 frequencies"):
+        estimate_frf(noisy[0], FS, nperseg=NPERSEG)
+
+
+def test_h1_leakage_is_small_compared_with_the_random_error(random_runs):
+    # The premise of the coverage test: with the same inputs and no output noise
+    # the remaining (leakage / transient) error is well below the noisy run's std.
+    clean, noisy = random_runs
+    e0 = estimate_frf(clean, FS, nperseg=NPERSEG)
+    e1 = estimate_frf(noisy, FS, nperseg=NPERSEG)
+    H = true_frf(e0.freq)
+    r = np.abs(e0.H - H) / e1.std
+    assert np.median(r) < 0.1
+    assert np.mean(r > 1.0) < 0.01
+    # and what leakage there is acts like noise: the residual spectra of the
+    # noiseless run see it, so the noiseless estimate is covered by its own std
+    inside, _ = coverage(e0, H)
+    assert inside >= 0.90, inside
+
+
+def test_h1_independent_inputs_with_overlap_and_without():
+    rng = np.random.default_rng(7)
+    u = rng.standard_normal((16 * 2048, 2))
+    y = simulate(u) + noise(rng, u.shape[0], 0.1)
+    for overlap in (0.0, 0.5, 0.75):
+        est = estimate_frf((u, y), FS, nperseg=2048, overlap=overlap)
+        inside, med = coverage(est, true_frf(est.freq))
+        assert inside >= 0.90, (overlap, inside)
+        assert 0.7 <= med <= 1.0, (overlap, med)
+
+
+def test_h1_std_matches_monte_carlo_spread():
+    # The reported std is the spread of the estimate over noise realisations:
+    # same inputs, 40 independent noise draws (overlapping Hann segments).
+    rng = np.random.default_rng(11)
+    u = rng.standard_normal((8 * 512, 2))
+    y = simulate(u)
+    ests = [estimate_frf((u, y + noise(rng, u.shape[0], 0.2)), FS, nperseg=512) for _ in range(40)]
+    H = np.stack([e.H for e in ests])
+    spread = np.sqrt(np.mean(np.abs(H - H.mean(axis=0)) ** 2, axis=0) * 40 / 39)
+    reported = np.sqrt(np.mean(np.stack([e.std for e in ests]) ** 2, axis=0))
+    ratio = np.median(spread / reported)
+    assert 0.9 < ratio < 1.1, ratio
+
+
+def test_h1_coherence_is_one_without_noise_and_lower_with():
+    rng = np.random.default_rng(3)
+    u = rng.standard_normal((8192, 2))
+    A = np.array([[1.0, 0.5], [0.2, -1.0]])
+    clean = estimate_frf((u, u @ A.T), FS, nperseg=256)
+    np.testing.assert_allclose(clean.H, np.broadcast_to(A[:, :, None], clean.H.shape), atol=1e-10)
+    np.testing.assert_allclose(clean.coherence, 1.0, atol=1e-10)
+    noisy = estimate_frf((u, u @ A.T + rng.standard_normal(u.shape)), FS, nperseg=256)
+    # output power 1.25 (or 1.04) signal + 1 noise: coherence about 0.56 (0.51)
+    np.testing.assert_allclose(np.median(noisy.coherence, axis=1), [1.25 / 2.25, 1.04 / 2.04],
+                               atol=0.03)
+
+
+def test_h1_single_channel_1d_and_mean_removal():
+    rng = np.random.default_rng(4)
+    u = rng.standard_normal(4096)
+    y = 3.0 * u + 5.0  # a sensor offset does not leak into the low bins
+    est = estimate_frf((u, y), 10.0, nperseg=128)
+    assert est.H.shape == (1, 1, 64)
+    np.testing.assert_allclose(est.H, 3.0, atol=1e-10)
+    # default nperseg: largest power of two <= n/8
+    assert estimate_frf((u, y), 10.0).n_freq == 256
+
+
+def test_h1_window_array_equals_named_window():
+    rng = np.random.default_rng(5)
+    u = rng.standard_normal((2048, 2))
+    y = simulate(u)
+    a = estimate_frf((u, y), FS, nperseg=128, window="hamming")
+    b = estimate_frf((u, y), FS, nperseg=128, window=signal.get_window("hamming", 128))
+    np.testing.assert_allclose(a.H, b.H)
+    np.testing.assert_allclose(a.std, b.std)
+
+
+def test_h1_h_matches_scipy_csd_for_siso():
+    # Reference: scipy.signal.csd / welch give the same H1 = P_yu / P_uu for one input.
+    rng = np.random.default_rng(6)
+    u = rng.standard_normal(8192)
+    y = signal.lfilter([0.5, 0.2], [1.0, -0.6], u) + 0.1 * rng.standard_normal(8192)
+    est = estimate_frf((u, y), FS, nperseg=256)
+    u, y = u - u.mean(), y - y.mean()
+    _, pyu = signal.csd(u, y, fs=FS, nperseg=256, detrend=False)  # conj(U) Y
+    _, puu = signal.welch(u, fs=FS, nperseg=256, detrend=False)
+    np.testing.assert_allclose(est.H[0, 0], (pyu / puu)[1:], rtol=1e-9)
+
+
+@settings(max_examples=15, deadline=None)
+@given(d=st.lists(st.floats(0.1, 10.0), min_size=2, max_size=2),
+       c=st.lists(st.floats(0.1, 10.0), min_size=2, max_size=2),
+       seed=st.integers(0, 2**16))
+def test_h1_channel_scaling_equivariance(d, c, seed):
+    # u -> u D, y -> y C gives H -> C H D^-1 and std likewise (linear estimator).
+    rng = np.random.default_rng(seed)
+    u = rng.standard_normal((1024, 2))
+    y = simulate(u) + noise(rng, 1024, 0.1)
+    D, C = np.diag(d), np.diag(c)
+    a = estimate_frf((u, y), FS, nperseg=64)
+    b = estimate_frf((u @ D, y @ C), FS, nperseg=64)
+    scale = np.asarray(c)[:, None, None] / np.asarray(d)[None, :, None]
+    np.testing.assert_allclose(b.H, a.H * scale, rtol=1e-8, atol=1e-12)
+    np.testing.assert_allclose(b.std, a.std * scale, rtol=1e-6, atol=1e-12)
+    np.testing.assert_allclose(b.coherence, a.coherence, atol=1e-9)
+
+
+def test_h1_experiment_order_does_not_matter():
+    rng = np.random.default_rng(8)
+    runs = [(rng.standard_normal((1500, 2)), rng.standard_normal((1500, 3))) for _ in range(3)]
+    a = estimate_frf(runs, FS, nperseg=128)
+    b = estimate_frf(runs[::-1], FS, nperseg=128)
+    np.testing.assert_allclose(a.H, b.H, rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(a.std, b.std, rtol=1e-10, atol=1e-14)
+
+
+# -- H1 errors ----------------------------------------------------------------------------------
+U = np.random.default_rng(0).standard_normal((1024, 2))
+Y = U @ np.array([[1.0, 0.5], [0.2, -1.0]]).T
+
+
+@pytest.mark.parametrize(
+    ("args", "kwargs", "exc", "match"),
+    [
+        (((U, Y[:-1]), FS), {}, ValueError, "u has 1024 samples but y has 1023"),
+        (((U, Y), 0.0), {}, ValueError, "fs must be > 0"),
+        (((U, Y), -1.0), {}, ValueError, "fs must be > 0"),
+        (((U, Y), "1k"), {}, TypeError, "fs must be a real number"),
+        (((U, Y), FS), {"nperseg": 2048}, ValueError, r"nperseg=2048 is longer than experiment"),
+        (((U, Y), FS), {"nperseg": 2}, ValueError, "nperseg must be >= 4"),
+        (((U, Y), FS), {"nperseg": 64.0}, TypeError, "nperseg must be an integer"),
+        (((U, Y), FS), {"overlap": 1.0}, ValueError, r"overlap must be in \[0, 1\)"),
+        (((U, Y), FS), {"window": "nosuchwindow"}, ValueError, "window 'nosuchwindow' is not"),
+        (((U, Y), FS), {"nperseg": 64, "window": np.ones(32)}, ValueError, r"shape \(nperseg,\)"),
+        (((U, Y), FS), {"nperseg": 1024}, ValueError, "1 segment"),
+        (((U.T, Y), FS), {}, ValueError, "fewer samples than channels"),
+        (((U[:, :, None], Y), FS), {}, ValueError, r"must be 1-D .* or 2-D"),
+        (((np.where(U > 3, np.nan, U), Y), FS), {}, ValueError, "non-finite"),
+        (((U, Y.astype(complex)), FS), {}, TypeError, "must be real"),
+        (([(U, Y), (U[:, :1], Y)], FS), {}, ValueError, "experiment 1 has 1 inputs and 2 outputs"),
+        (([], FS), {}, ValueError, "experiments is empty"),
+        (([U, Y], FS), {}, TypeError, r"experiment 0 must be a \(u, y\) pair"),
+        ((U, FS), {}, TypeError, "experiments must be a tuple"),
+        (((np.column_stack([U[:, 0], U[:, 0]]), Y), FS), {"nperseg": 128}, ValueError,
+         "not persistently exciting"),
+    ],
+)
+def test_h1_errors(args, kwargs, exc, match):
+    with pytest.raises(exc, match=match):
+        estimate_frf(*args, **kwargs)
+
+
+def test_h1_error_names_the_unexcited_frequencies():
+    # input 2 a pure tone on bin 20 of nperseg = 256 (78.125 Hz at fs = 1 kHz): the Hann
+    # window confines it to bins 19-21; at the other 125 frequencies it is absent
+    rng = np.random.default_rng(9)
+    n = np.arange(4096)
+    u = np.column_stack([rng.standard_normal(4096), np.sin(2 * np.pi * 20 * n / 256)])
+    with pytest.raises(ValueError, match=r"not persistently exciting at 125 of 128 frequencies "
+                                         r"\(3.90625, 7.8125, .*input\(s\) u2 have no power"):
+        estimate_frf((u, simulate(u)), FS, nperseg=256)
+
+
+# -- periodic -----------------------------------------------------------------------------------
+PERIOD = 1024
+
+
+def multisine(rng: np.random.Generator, period: int) -> np.ndarray:
+    """Random-phase multisine exciting every line from 1 to period/2 - 1."""
+    k = np.arange(period // 2 + 1)
+    spec = np.exp(2j * np.pi * rng.random(k.size)) * ((k > 0) & (k < period // 2))
+    x = np.fft.irfft(spec, period)
+    return x / x.std()
+
+
+def periodic_runs(rng, directions, n_periods=8, level=0.05, transient=3):
+    """Steady-state periodic runs (the first ``transient`` periods simulated and dropped)."""
+    x = multisine(rng, PERIOD)
+    runs = []
+    for d in directions:
+        u = np.outer(np.tile(x, n_periods + transient), d)
+        y = simulate(u)[transient * PERIOD:] + noise(rng, n_periods * PERIOD, level)
+        runs.append((u[transient * PERIOD:], y))
+    return runs
+
+
+def test_periodic_two_single_direction_runs_recover_frf_within_std():
+    rng = np.random.default_rng(12)
+    runs = periodic_runs(rng, ([1.0, 1.0], [1.0, -1.0]))
+    est = estimate_frf_periodic(runs, FS, PERIOD)
+    assert est.n_freq == PERIOD // 2 - 1  # the Nyquist line is not excited
+    np.testing.assert_allclose(est.freq, np.arange(1, PERIOD // 2) * FS / PERIOD)
+    inside, med = coverage(est, true_frf(est.freq))
+    # with the std from 8 periods (14 real degrees of freedom), |e|^2/std^2 is F(2, 14):
+    # P(< 4) = 1 - (1 + 8/14)^-7 = 95.8 %, median 0.86
+    assert inside >= 0.90, inside
+    assert 0.7 <= med <= 1.0, med
+    assert est.coherence is None
+
+
+def test_periodic_noiseless_is_exact():
+    rng = np.random.default_rng(13)
+    runs = periodic_runs(rng, ([1.0, 0.0], [0.0, 1.0], [1.0, 1.0]), n_periods=2, level=0.0,
+                         transient=4)
+    est = estimate_frf_periodic(runs, FS, PERIOD)  # 3 experiments: least squares
+    H = true_frf(est.freq)
+    np.testing.assert_allclose(est.H, H, rtol=0, atol=1e-7 * np.abs(H).max())
+
+
+def test_periodic_siso_std_is_spread_of_per_period_frfs():
+    rng = np.random.default_rng(14)
+    x = np.tile(multisine(rng, 256), 6)
+    y = signal.lfilter([0.3, 0.1], [1.0, -0.5], x) + 0.05 * rng.standard_normal(x.size)
+    x, y = x[256:], y[256:]
+    est = estimate_frf_periodic((x, y), 100.0, 256)
+    Hp = np.fft.rfft(y.reshape(5, 256), axis=1) / np.fft.rfft(x.reshape(5, 256), axis=1)
+    Hp = Hp[:, 1:128]
+    np.testing.assert_allclose(est.H[0, 0], Hp.mean(axis=0), rtol=1e-10)
+    np.testing.assert_allclose(est.std[0, 0], Hp.std(axis=0, ddof=1) / np.sqrt(5), rtol=1e-8)
+
+
+def test_periodic_leaves_out_unexcited_lines_and_trailing_samples():
+    rng = np.random.default_rng(15)
+    k = np.arange(65)
+    odd = np.fft.irfft(np.exp(2j * np.pi * rng.random(65)) * (k % 2 == 1), 128)
+    odd /= odd.std()
+    u = np.concatenate([np.tile(odd, 4), odd[:50]])
+    y = 2.0 * u + 0.01 * rng.standard_normal(u.size)
+    est = estimate_frf_periodic((u, y), 128.0, 128)
+    np.testing.assert_allclose(est.freq, np.arange(1, 64, 2))
+    np.testing.assert_allclose(est.H, 2.0, atol=0.01)
+
+
+@pytest.mark.parametrize(
+    ("args", "exc", "match"),
+    [
+        (((U, Y), FS, 256), ValueError, "2 inputs need at least 2 experiments"),
+        (([(U[:, 0], Y)], FS, 600), ValueError, "1 whole period"),
+        (([(U[:, 0], Y)], FS, 1), ValueError, "period must be >= 2"),
+        (([(U[:, 0], Y)], FS, 256.0), TypeError, "period must be an integer"),
+        (([(U[:, 0], Y)], -FS, 256), ValueError, "fs must be > 0"),
+        (([(np.ones(1024), Y)], FS, 256), ValueError, "excite no frequency line"),
+        (([(U, Y), (U, Y)], FS, 256), ValueError, "not independent at"),
+        (([(U, Y), (U[:-1], Y)], FS, 256), ValueError, "u has 1023 samples but y has 1024"),
+    ],
+)
+def test_periodic_errors(args, exc, match):
+    with pytest.raises(exc, match=match):
+        estimate_frf_periodic(*args)
