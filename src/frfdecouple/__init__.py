@@ -41,6 +41,7 @@ from .analysis._interaction import (
     rga_number,
 )
 from .analysis._compare import Comparison, ComparisonRow, compare
+from .analysis._experiment import CouplingExperiment, coupling_experiment
 
 # -- presentation -------------------------------------------------------------
 from .presentation._bode import BodeMatrixPlot, plot_bode_matrix
@@ -80,6 +81,8 @@ __all__ = [
     "compare",
     "Comparison",
     "ComparisonRow",
+    "coupling_experiment",
+    "CouplingExperiment",
     "BodeMatrixPlot",
     "plot_bode_matrix",
     "examples",
