@@ -126,8 +126,10 @@ def plot_bode_matrix(
                     axp.semilogx(f, np.degrees(np.angle(item.H[i, j, keep])),
                                  color=colors[k % len(colors)], lw=lw)
         all_lines.append(tuple(lines))
-    names_in = items[0].inputs
-    names_out = items[0].outputs
+    # panel titles: the signal names, joined with "|" where the FRFs name them differently
+    names_in = tuple("|".join(dict.fromkeys(it.inputs[j] for it in items)) for j in range(n_in))
+    names_out = tuple("|".join(dict.fromkeys(it.outputs[i] for it in items))
+                      for i in range(n_out))
     for i in range(n_out):
         for j in range(n_in):
             ax = axes[2 * i if phase else i, j]

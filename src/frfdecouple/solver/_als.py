@@ -66,7 +66,7 @@ def als(X: np.ndarray, A: np.ndarray, B: np.ndarray, W: np.ndarray | None, *, ma
         history.append(err)
         if callback is not None:
             callback(it, err)
-        if abs(prev - err) <= tol * max(prev, 1e-300) or err < 16 * np.finfo(float).eps:
+        if (np.isfinite(prev) and abs(prev - err) <= tol * prev) or err < 16 * np.finfo(float).eps:
             converged = True
             break
         prev = err

@@ -1,0 +1,151 @@
+"""``frfdecouple demo`` and ``frfdecouple decouple``."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import shutil
+from pathlib import Path
+
+from ._common import CLIError, add_fit_options, fit_options, output_path, read_frf
+
+__all__ = ["register"]
+
+log = logging.getLogger("frfdecouple.cli")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    d = subparsers.add_parser(
+        "demo",
+        help="run the bundled published and measured examples, write plots and a report",
+        description=(
+            "Runs the published 2x2 simulation and the bundled measured examples, prints the "
+            "summaries and writes Bode matrices (PNG), JSON results and an HTML report into DIR. "
+            "The demo owns DIR and replaces its own files there."
+        ),
+    )
+    d.add_argument("-o", "--output", default="frfdecouple-demo", metavar="DIR",
+                   help="output folder (default ./frfdecouple-demo)")
+    d.add_argument("--quick", action="store_true",
+                   help="only the published simulation (seconds); skip the measured data")
+    d.set_defaults(func=run_demo)
+
+    p = subparsers.add_parser(
+        "decouple",
+        help="decouple an FRF file and write the JSON result (and a Bode plot)",
+        description=(
+            "Decouple the FRF in IN (.npz with freq [Hz] and H (n_out, n_in, n_freq); other "
+            "formats by extension). Prints the summary; --json writes the result format, "
+            "--plot a before/after Bode matrix."
+        ),
+    )
+    p.add_argument("input", metavar="IN", help="FRF file")
+    add_fit_options(p)
+    p.add_argument("--method", choices=("robust", "cpd"), default="robust",
+                   help="robust: candidate search never worse than raw (default); cpd: the plain "
+                        "published method")
+    p.add_argument("--json", default=None, metavar="OUT.json", help="write the result (JSON)")
+    p.add_argument("--plot", default=None, metavar="OUT.png", help="write a before/after Bode matrix")
+    p.add_argument("--force", action="store_true", help="overwrite existing output files")
+    p.set_defaults(func=run_decouple)
+
+
+def _robust_available() -> bool:
+    try:
+        from .. import robust_decouple  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def run_decouple(args: argparse.Namespace) -> int:
+    import frfdecouple as fd
+
+    json_out = output_path(args.json, args, inputs=(args.input,))
+    plot_out = output_path(args.plot, args, inputs=(args.input,))
+    if json_out is not None and json_out.suffix.lower() != ".json":
+        raise CLIError(f"--json output must end in .json, got {str(json_out)!r}")
+    if plot_out is not None and plot_out.suffix.lower() not in (".png", ".pdf", ".svg"):
+        raise CLIError(f"--plot output must end in .png, .pdf or .svg, got {str(plot_out)!r}")
+    frf = read_frf(args.input)
+    opts = fit_options(args)
+    if args.method == "robust" and _robust_available():
+        band = opts.pop("band", None)
+        if band is None:
+            band = (float(frf.freq[0]), float(frf.freq[-1]))
+        result = fd.robust_decouple(frf, band=band, seed=opts.pop("seed"),
+                                    decouple_options=opts)
+        dec = result.best
+        print(result.table())
+        print()
+    else:
+        dec = fd.decouple(frf, **opts)
+    print(dec.summary())
+    if json_out is not None:
+        dec.save(json_out, force=True)
+        print(f"wrote {json_out}")
+    if plot_out is not None:
+        _bode_before_after(dec, plot_out)
+        print(f"wrote {plot_out}")
+    return 0
+
+
+def _bode_before_after(dec, path: Path) -> None:  # type: ignore[no-untyped-def]
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .. import plot_bode_matrix
+    from ..io._atomic import atomic_path
+
+    raw = dec.frf
+    if (raw.n_out, raw.n_in) != (dec.decoupled.n_out, dec.decoupled.n_in):
+        fig = plot_bode_matrix([dec.decoupled], labels=[f"decoupled ({dec.method})"],
+                               band=dec.band, emphasize_diagonal=True,
+                               title="decoupled plant pinv(Ty) H pinv(Tu)").figure
+    else:
+        fig = plot_bode_matrix(
+            [raw, dec.decoupled],
+            labels=["raw H", f"decoupled ({dec.method})"], band=dec.band,
+            emphasize_diagonal=True, title="before / after decoupling").figure
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format=path.suffix.lstrip(".").lower())
+    plt.close(fig)
+
+
+def _clean_demo_dir(out: Path) -> None:
+    """The demo owns its folder: remove its own earlier files, keep anything else."""
+    marker = out / ".frfdecouple-demo"
+    if out.exists() and not out.is_dir():
+        raise CLIError(f"demo output {str(out)!r} exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not marker.exists():
+        raise CLIError(
+            f"demo output folder {str(out)!r} exists and was not made by the demo; choose "
+            "another folder with -o"
+        )
+    if out.is_dir():
+        for item in out.iterdir():
+            if item.name == marker.name:
+                continue
+            if item.is_dir():
+                shutil.rmtree(item)
+            else:
+                item.unlink()
+    out.mkdir(parents=True, exist_ok=True)
+    marker.write_text("This folder is written by `frfdecouple demo`; it replaces its files.\n")
+
+
+def run_demo(args: argparse.Namespace) -> int:
+    from ._demo import paper_demo, real_data_demo
+
+    out = Path(args.output)
+    _clean_demo_dir(out)
+    paper_demo(out)
+    if not args.quick:
+        real_data_demo(out)
+    print(f"\ndemo files written to {out}/")
+    for item in sorted(out.iterdir()):
+        if not item.name.startswith("."):
+            print(f"  {item.name}")
+    return 0
