@@ -5,12 +5,17 @@
   ground truth (:class:`PlantedSystem`; :func:`factor_congruence` scores a fit).
 - :func:`avis_like`: a simulated AVIS-like 6x8 vibration isolation benchmark
   (:class:`AvisLike`).
+- :func:`beam_tank`: the 2x2 FRF estimated from measured beam-tank time records
+  (:func:`beam_tank_records` gives the raw records; BSD-2-Clause data, see
+  ``_data/BEAM_TANK_LICENSE``).
 """
 
 from ._avis import AvisLike, AvisParams, avis_like
+from ._beam_tank import BeamTankRecords, BeamTankRun, beam_tank, beam_tank_records
 from ._paper import PaperExample, paper_example
 from ._planted import PlantedSystem, factor_congruence, planted_system, swamp_system
 
 __all__ = ["PaperExample", "paper_example",
            "PlantedSystem", "planted_system", "swamp_system", "factor_congruence",
-           "AvisLike", "AvisParams", "avis_like"]
+           "AvisLike", "AvisParams", "avis_like",
+           "beam_tank", "beam_tank_records", "BeamTankRecords", "BeamTankRun"]
