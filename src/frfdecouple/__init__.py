@@ -45,6 +45,8 @@ from .analysis._experiment import CouplingExperiment, coupling_experiment
 
 # -- presentation -------------------------------------------------------------
 from .presentation._bode import BodeMatrixPlot, plot_bode_matrix
+from .presentation._interaction_plot import InteractionPlot, plot_interaction
+from .presentation._report import render_report, report, write_report
 
 from . import examples  # noqa: E402  (subpackage with the bundled examples)
 
@@ -85,5 +87,10 @@ __all__ = [
     "CouplingExperiment",
     "BodeMatrixPlot",
     "plot_bode_matrix",
+    "plot_interaction",
+    "InteractionPlot",
+    "report",
+    "render_report",
+    "write_report",
     "examples",
 ]

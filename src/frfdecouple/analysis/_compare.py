@@ -156,6 +156,10 @@ class Comparison:
         Interaction of the raw plant over the band (square plants).
     results : dict of str to Decoupling
         The decoupling of every method that ran.
+    frf : FRF or None
+        The compared FRF.
+    decouple_options : dict
+        The options given to the tensor method.
     """
 
     rows: tuple[ComparisonRow, ...]
@@ -165,6 +169,8 @@ class Comparison:
     at: float
     raw: InteractionSummary | None = field(default=None, repr=False)
     results: dict[str, Decoupling] = field(default_factory=dict, repr=False)
+    frf: FRF | None = field(default=None, repr=False)
+    decouple_options: dict[str, Any] = field(default_factory=dict)
 
     def row(self, method: str) -> ComparisonRow:
         """The row of ``method``."""
@@ -180,11 +186,14 @@ class Comparison:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable dictionary of the whole comparison."""
+        from ..io._results import _jsonable
+
         return {
             "criterion": self.criterion,
             "best": self.best,
             "band": None if self.band is None else [float(self.band[0]), float(self.band[1])],
             "at": float(self.at),
+            "decouple_options": _jsonable(self.decouple_options),
             "raw": None if self.raw is None else self.raw.to_dict(),
             "rows": self.to_dicts(),
         }
@@ -405,4 +414,4 @@ def compare(
         if not math.isnan(v) and (best is None or v < best_val):
             best, best_val = r.method, v
     return Comparison(rows=tuple(rows), best=best, criterion=criterion, band=band, at=float(at),
-                      raw=raw, results=results)
+                      raw=raw, results=results, frf=frf, decouple_options=opts)

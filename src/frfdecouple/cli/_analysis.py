@@ -1,0 +1,136 @@
+"""``frfdecouple analyze``, ``compare`` and ``report``: interaction analysis and comparison."""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+from ._common import add_fit_options, fit_options, output_path, read_frf
+
+__all__ = ["register"]
+
+_METHODS = ("tensor", "svd", "static", "none")
+
+
+def _comparison_options(p: argparse.ArgumentParser) -> None:
+    add_fit_options(p)
+    p.add_argument("--at", type=float, default=None, metavar="F0",
+                   help="frequency in Hz for the SVD and static decouplers (default: the grid "
+                        "frequency nearest the band's geometric centre)")
+    p.add_argument("--methods", nargs="+", default=list(_METHODS), metavar="NAME",
+                   help=f"methods to compare (default: {' '.join(_METHODS)})")
+    p.add_argument("--criterion", default="interaction_bound",
+                   help="measure whose band median names the best method (default "
+                        "interaction_bound, i.e. rho(|E|))")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "analyze",
+        help="interaction summary of the raw FRF (RGA, Gershgorin, rho(|E|))",
+        description="Print the median, 90th percentile and maximum over the band of the "
+                    "interaction measures of a square FRF, and the fraction of frequencies with "
+                    "generalised diagonal dominance (rho(|E|) < 1).",
+    )
+    p.add_argument("input", metavar="IN", help="FRF file")
+    p.add_argument("--band", type=float, nargs=2, metavar=("LO", "HI"), default=None,
+                   help="band in Hz (edges inclusive; default all frequencies)")
+    p.add_argument("--json", default=None, metavar="OUT", help="also write the summary as JSON")
+    p.add_argument("--force", action="store_true", help="overwrite existing output files")
+    p.set_defaults(func=run_analyze)
+
+    p = subparsers.add_parser(
+        "compare",
+        help="compare the tensor, SVD, static and no decoupling on one FRF",
+        description="Run each decoupler on the same FRF and print the band's interaction "
+                    "statistics of each decoupled plant, the condition numbers of the "
+                    "transforms, the time taken and the best method.",
+    )
+    p.add_argument("input", metavar="IN", help="FRF file")
+    _comparison_options(p)
+    p.add_argument("--csv", default=None, metavar="OUT", help="write the table as CSV")
+    p.add_argument("--json", default=None, metavar="OUT", help="write the table as JSON")
+    p.add_argument("--force", action="store_true", help="overwrite existing output files")
+    p.set_defaults(func=run_compare)
+
+    p = subparsers.add_parser(
+        "report",
+        help="write one self-contained HTML report (analysis, comparison, plots, transforms)",
+        description="Compare the decouplers and write one HTML page with the data description, "
+                    "options, raw interaction summary, comparison table, interaction plots, "
+                    "Bode matrices before and after, the recovered Ty and Tu, the diagnostics "
+                    "and every warning. Images are embedded; the page has no external links.",
+    )
+    p.add_argument("input", metavar="IN", help="FRF file")
+    p.add_argument("-o", "--output", default="report.html", metavar="OUT",
+                   help="output HTML file (default report.html)")
+    _comparison_options(p)
+    p.add_argument("--title", default=None, help="page title")
+    p.add_argument("--force", action="store_true", help="overwrite an existing output file")
+    p.set_defaults(func=run_report)
+
+
+def run_analyze(args: argparse.Namespace) -> int:
+    import json
+
+    from .. import interaction_summary
+    from ..io._atomic import atomic_path
+
+    out = output_path(args.json, args, inputs=(args.input,))
+    frf = read_frf(args.input)
+    band = None if args.band is None else tuple(args.band)
+    summary = interaction_summary(frf, band=band)
+    print(f"{args.input}: {frf.n_out} outputs x {frf.n_in} inputs, {frf.n_freq} frequencies "
+          f"{frf.freq[0]:g}-{frf.freq[-1]:g} Hz")
+    print(summary)
+    if out is not None:
+        with atomic_path(out) as tmp:
+            tmp.write_text(json.dumps(summary.to_dict(), indent=2, allow_nan=False) + "\n",
+                           encoding="utf-8")
+        print(f"wrote {out}")
+    return 0
+
+
+def _split(args: argparse.Namespace) -> tuple[object, dict[str, object]]:
+    opts = fit_options(args)
+    band = opts.pop("band", None)
+    return band, opts
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    from .. import compare
+
+    csv_out = output_path(args.csv, args, inputs=(args.input,))
+    json_out = output_path(args.json, args, inputs=(args.input,))
+    if csv_out is not None and json_out is not None and \
+            os.path.abspath(csv_out) == os.path.abspath(json_out):
+        raise ValueError(f"--csv and --json name the same file {str(csv_out)!r}")
+    frf = read_frf(args.input)
+    band, opts = _split(args)
+    result = compare(frf, band=band, at=args.at, methods=tuple(args.methods),  # type: ignore[arg-type]
+                     criterion=args.criterion, decouple_options=opts)
+    print(result)
+    if csv_out is not None:
+        result.to_csv(csv_out, force=True)
+        print(f"wrote {csv_out}")
+    if json_out is not None:
+        result.to_json(json_out, force=True)
+        print(f"wrote {json_out}")
+    return 0
+
+
+def run_report(args: argparse.Namespace) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from .. import report
+
+    out = output_path(args.output, args, inputs=(args.input,))
+    frf = read_frf(args.input)
+    band, opts = _split(args)
+    result = report(frf, out, band=band, at=args.at, methods=tuple(args.methods),  # type: ignore[arg-type]
+                    criterion=args.criterion, decouple_options=opts, title=args.title,
+                    source=os.path.basename(args.input), force=True)
+    print(result)
+    print(f"wrote {out}")
+    return 0
