@@ -48,13 +48,11 @@ def paper_demo(out: Path) -> None:
 
 
 def _report(frf, path: Path, *, title: str, band, **kwargs) -> None:  # type: ignore[no-untyped-def]
-    try:
-        from frfdecouple import write_report
-    except ImportError:
-        return
+    from frfdecouple import report
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        write_report(frf, path, title=title, band=band, **kwargs)
+        report(frf, path, title=title, band=band, force=True, **kwargs)
 
 
 def real_data_demo(out: Path) -> None:

@@ -488,7 +488,7 @@ def _check_band(frf: FRF, band: Any, *, min_freq: int = 1) -> tuple[float, float
     if hi <= lo:
         raise ValueError(f"band must satisfy low < high, got ({lo:g}, {hi:g}) Hz")
     n = int(frf.band_mask(lo, hi).sum())
-    if n == 0:
+    if hi < frf.freq[0] or lo > frf.freq[-1]:
         raise ValueError(
             f"band ({lo:g}, {hi:g}) Hz lies outside the data, which spans "
             f"{frf.freq[0]:g}-{frf.freq[-1]:g} Hz"

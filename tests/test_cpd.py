@@ -1,0 +1,147 @@
+"""The generic CPD solver: planted ground truth, the swamp, errors, determinism."""
+
+import numpy as np
+import pytest
+
+from frfdecouple import CPDResult, cpd
+from frfdecouple.examples import swamp_system
+from frfdecouple.preprocessing._weighting import stack_real_imag
+from frfdecouple.solver._diagnostics import congruence, core_consistency, reconstruct
+
+
+def planted(shape, r, seed, noise=0.0):
+    rng = np.random.default_rng(seed)
+    A = rng.standard_normal((shape[0], r))
+    B = rng.standard_normal((shape[1], r))
+    C = rng.standard_normal((shape[2], r))
+    X = reconstruct((A, B, C))
+    if noise:
+        X = X + noise * np.std(X) * rng.standard_normal(X.shape)
+    return X, (A, B, C)
+
+
+@pytest.mark.parametrize("shape, r", [((2, 2, 50), 2), ((3, 5, 200), 3), ((6, 4, 300), 4),
+                                      ((10, 10, 400), 10), ((5, 7, 80), 2), ((8, 8, 30), 8)])
+@pytest.mark.parametrize("method", ["gn"])
+def test_exact_planted_recovered(shape, r, method):
+    X, (A, B, C) = planted(shape, r, seed=sum(shape) + r)
+    res = cpd(X, r, method=method)
+    assert isinstance(res, CPDResult)
+    assert res.rel_error < 1e-12
+    assert 1 - congruence(A, res.factors[0]) < 1e-10
+    assert 1 - congruence(B, res.factors[1]) < 1e-10
+    assert 1 - congruence(C, res.factors[2]) < 1e-10
+    assert res.converged
+
+
+def test_rank_above_two_modes_uses_svd_init():
+    # rank 4 > min(I, J) = 3: GEVD is not applicable, the SVD start is used
+    X, (A, B, C) = planted((3, 3, 60), 4, seed=3)
+    res = cpd(X, 4, max_iter=2000)
+    assert res.init == "svd"
+    assert res.rel_error < 1e-6
+
+
+def test_noisy_planted_recovered_and_full_data_refined():
+    X, (A, B, C) = planted((12, 12, 3000), 12, seed=5, noise=1e-3)
+    res = cpd(X, 12)
+    assert res.compressed is not None and res.compressed < 12 * 12
+    assert 1 - congruence(A, res.factors[0]) < 1e-6
+    # the refined fit is at least as good as plain ALS run to convergence from the same start
+    als = cpd(X, 12, method="als", max_iter=3000, tol=1e-14)
+    assert res.rel_error <= als.rel_error * (1 + 1e-7)
+
+
+def test_weighted_fit_matches_unweighted_for_uniform_weights():
+    X, _ = planted((4, 3, 100), 3, seed=2, noise=1e-2)
+    a = cpd(X, 3)
+    b = cpd(X, 3, weights=np.full(X.shape, 2.0))
+    assert abs(a.rel_error - b.rel_error) < 1e-9
+    assert 1 - congruence(a.factors[0], b.factors[0]) < 1e-9
+
+
+def test_weighted_fit_ignores_zero_weight_outliers():
+    X, (A, B, C) = planted((4, 4, 200), 3, seed=7)
+    W = np.ones(X.shape)
+    Xo = X.copy()
+    Xo[1, 2, 10:20] += 50.0  # gross outliers ...
+    W[1, 2, 10:20] = 0.0  # ... given zero weight
+    res = cpd(Xo, 3, weights=W)
+    assert 1 - congruence(A, res.factors[0]) < 1e-9
+    assert res.rel_error < 1e-10
+
+
+def test_swamp_gn_recovers_where_als_does_not():
+    """6x6, 400 frequencies, modes 1 % apart, noise 1e-3 (METHOD.md section 5).
+
+    Plain ALS from an SVD or random start crawls through the swamp and stops at
+    1000 iterations with wrong factors; the Gauss-Newton pipeline recovers them.
+    (ALS started from the algebraic GEVD solution does recover: the
+    initialisation does the heavy lifting there.)
+    """
+    sw = swamp_system(seed=0)
+    X = stack_real_imag(sw.frf.H)
+    gn = cpd(X, 6)
+    assert sw.congruence(gn.factors[0], gn.factors[1].T) >= 0.999
+    for init in ("svd", "random"):
+        als = cpd(X, 6, method="als", init=init, max_iter=1000)
+        assert sw.congruence(als.factors[0], als.factors[1].T) < 0.999
+        assert als.n_iter == 1000 and not als.converged
+
+
+def test_same_seed_same_result_and_seed_matters_only_through_randomness():
+    X, _ = planted((6, 6, 500), 6, seed=11, noise=1e-3)
+    a = cpd(X, 6, seed=3)
+    b = cpd(X, 6, seed=3)
+    for fa, fb in zip(a.factors, b.factors):
+        np.testing.assert_array_equal(fa, fb)
+    assert a.history == b.history
+
+
+def test_callback_and_history():
+    X, _ = planted((5, 5, 100), 5, seed=1, noise=1e-2)
+    seen = []
+    res = cpd(X, 5, init="random", callback=lambda it, err: seen.append((it, err)))
+    assert len(seen) == res.n_iter and len(res.history) == res.n_iter + 1
+    assert "relative error" in str(res)
+    # without compression (a weighted fit) the objective never increases
+    w = cpd(X, 5, init="random", weights=np.ones(X.shape))
+    assert all(b <= a * (1 + 1e-12) for a, b in zip(w.history, w.history[1:]))
+
+
+def test_given_init():
+    X, (A, B, C) = planted((4, 4, 60), 2, seed=4)
+    res = cpd(X, 2, init=(A + 0.01, B - 0.01))
+    assert res.init == "given" and res.rel_error < 1e-12
+
+
+def test_core_consistency_exact_model_is_100():
+    X, f = planted((4, 4, 50), 3, seed=9)
+    assert abs(core_consistency(X, f) - 100.0) < 1e-8
+
+
+@pytest.mark.parametrize(
+    "args, kwargs, exc, match",
+    [
+        ((np.ones((2, 2)), 1), {}, ValueError, "3-way"),
+        ((np.zeros((2, 2, 5)), 1), {}, ValueError, "all zero"),
+        ((np.full((2, 2, 5), np.nan), 1), {}, ValueError, "non-finite"),
+        ((np.ones((2, 2, 5)), 0), {}, ValueError, "rank must be >= 1"),
+        ((np.ones((2, 2, 5)), 1.5), {}, TypeError, "rank must be an integer"),
+        ((np.ones((2, 2, 5)) + 0j, 1), {}, TypeError, "X must be real"),
+        ((np.ones((2, 2, 5)), 1), {"method": "newton"}, ValueError, "method must be"),
+        ((np.ones((2, 2, 5)), 1), {"init": "kmeans"}, ValueError, "init must be"),
+        ((np.ones((2, 2, 5)), 1), {"max_iter": 0}, ValueError, "max_iter must be >= 1"),
+        ((np.ones((2, 2, 5)), 1), {"tol": -1.0}, ValueError, "tol must be >= 0"),
+        ((np.ones((2, 2, 5)), 1), {"weights": np.ones((2, 2))}, ValueError,
+         "weights must have the shape"),
+        ((np.ones((2, 2, 5)), 1), {"weights": -np.ones((2, 2, 5))}, ValueError, "non-negative"),
+        ((np.ones((2, 2, 5)), 1), {"weights": np.zeros((2, 2, 5))}, ValueError, "leave nothing"),
+        ((np.ones((2, 2, 5)), 1), {"seed": -1}, ValueError, "seed must be >= 0"),
+        ((np.ones((2, 2, 5)), 1), {"init": (np.ones((3, 1)), np.ones((2, 1)))}, ValueError,
+         "init factors must have shapes"),
+    ],
+)
+def test_errors(args, kwargs, exc, match):
+    with pytest.raises(exc, match=match):
+        cpd(*args, **kwargs)
