@@ -346,3 +346,153 @@ def test_periodic_leaves_out_unexcited_lines_and_trailing_samples():
 def test_periodic_errors(args, exc, match):
     with pytest.raises(exc, match=match):
         estimate_frf_periodic(*args)
+
+
+# -- CLI: frfdecouple estimate --------------------------------------------------------------------
+def _cli(*args: str, cwd=None):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "frfdecouple", *args], capture_output=True,
+                          text=True, cwd=cwd, timeout=120)
+
+
+@pytest.fixture(scope="module")
+def record_files(tmp_path_factory):
+    """Two single-direction runs as MAT (with time stamps), NPZ and CSV files."""
+    import scipy.io as sio
+
+    folder = tmp_path_factory.mktemp("records")
+    rng = np.random.default_rng(21)
+    runs = []
+    for i, d in enumerate(([1.0, 1.0], [1.0, -1.0])):
+        u = np.outer(rng.standard_normal(4096), d)
+        y = simulate(u) + noise(rng, 4096, 0.05)
+        t = np.arange(4096) / FS
+        runs.append((u, y))
+        sio.savemat(folder / f"run{i}.mat", {"inputvalues": u, "outputvalues": y,
+                                               "times": t[None, :-1]})  # one stamp fewer
+        np.savez(folder / f"run{i}.npz", u=u, y1=y[:, 0], y2=y[:, 1])
+        with open(folder / f"run{i}.csv", "w", encoding="utf-8") as fh:
+            fh.write("# simulated run\nt,a,b,s1,s2\n")
+            np.savetxt(fh, np.column_stack([t, u, y]), delimiter=",", fmt="%.17g")
+    return folder, runs
+
+
+def test_cli_estimate_mat_with_time_stamps(record_files, tmp_path):
+    folder, runs = record_files
+    out = tmp_path / "frf.npz"
+    res = _cli("estimate", str(folder / "run0.mat"), str(folder / "run1.mat"), "--u",
+               "inputvalues", "--y", "outputvalues", "--time", "times", "--nperseg", "256",
+               "-o", str(out))
+    assert res.returncode == 0, res.stderr
+    assert "wrote" in res.stdout and "2x2 FRF from 2 record(s) at fs = 1000 Hz" in res.stdout
+    got = fd_load(out)
+    ref = estimate_frf(runs, FS, nperseg=256)
+    np.testing.assert_array_equal(got.H, ref.H)
+    np.testing.assert_array_equal(got.std, ref.std)
+    assert got.inputs == ("inputvalues1", "inputvalues2")
+    # the output exists now: refused without --force, and the file is left as it was
+    before = out.read_bytes()
+    res = _cli("estimate", str(folder / "run0.mat"), str(folder / "run1.mat"), "--u",
+               "inputvalues", "--y", "outputvalues", "--fs", "1000", "-o", str(out))
+    assert res.returncode == 2 and res.stderr.startswith("error: ") and "--force" in res.stderr
+    assert out.read_bytes() == before
+
+
+def test_cli_estimate_csv_and_npz_agree(record_files, tmp_path):
+    folder, runs = record_files
+    a, b = tmp_path / "a.npz", tmp_path / "b.npz"
+    res = _cli("estimate", str(folder / "run0.csv"), str(folder / "run1.csv"), "--u", "a,b",
+               "--y", "s1,s2", "--time", "t", "--nperseg", "256", "-o", str(a))
+    assert res.returncode == 0, res.stderr
+    res = _cli("estimate", str(folder / "run0.npz"), str(folder / "run1.npz"), "--u", "u",
+               "--y", "y1,y2", "--fs", "1000", "--nperseg", "256", "-o", str(b))
+    assert res.returncode == 0, res.stderr
+    fa, fb = fd_load(a), fd_load(b)
+    assert fa.inputs == ("a", "b") and fa.outputs == ("s1", "s2")
+    assert fb.inputs == ("u1", "u2") and fb.outputs == ("y1", "y2")
+    np.testing.assert_allclose(fa.H, fb.H, rtol=1e-12)
+    np.testing.assert_allclose(fa.freq, fb.freq, rtol=1e-12)
+
+
+def test_cli_estimate_bad_input_exit_2(record_files, tmp_path):
+    folder, _ = record_files
+    res = _cli("estimate", str(folder / "run0.mat"), "--u", "inputvalues", "--y",
+               "outputvalues", "--fs", "1000", "-o", str(tmp_path / "x.npz"))
+    assert res.returncode == 2
+    assert res.stderr.startswith("error: the inputs are not persistently exciting")
+    assert not (tmp_path / "x.npz").exists()
+    res = _cli("estimate", str(folder / "run0.mat"), "--u", "nope", "--y", "outputvalues",
+               "--fs", "1000", "-o", str(tmp_path / "x.npz"))
+    assert res.returncode == 2 and "has no variable 'nope'" in res.stderr
+    assert "inputvalues (4096x2)" in res.stderr
+
+
+@pytest.mark.parametrize(
+    ("extra", "match"),
+    [
+        (["run0.mat", "run1.mat", "--u", "inputvalues", "--y", "outputvalues", "-o", "o.npz"],
+         "one of the arguments --fs --time is required"),
+        (["run0.mat", "run1.mat", "--u", "inputvalues", "--y", "outputvalues", "--fs", "1000",
+          "--time", "times", "-o", "o.npz"], "not allowed with argument"),
+        (["run0.mat", "run1.mat", "--u", "inputvalues", "--y", "outputvalues", "--fs", "-5",
+          "-o", "o.npz"], "--fs must be > 0"),
+        (["run0.mat", "run1.mat", "--u", "inputvalues", "--y", "outputvalues", "--fs", "1000",
+          "-o", "o.xyz"], "the extension must be one of"),
+        (["run0.mat", "run1.mat", "--u", "inputvalues", "--y", "outputvalues", "--fs", "1000",
+          "-o", "run0.mat", "--force"], "same file as the input"),
+        (["run0.mat", "run1.mat", "--u", "inputvalues", "--y", "outputvalues", "--fs", "1000",
+          "-o", "nofolder/o.npz"], "does not exist"),
+        (["run0.mat", "missing.mat", "--u", "inputvalues", "--y", "outputvalues", "--fs",
+          "1000", "-o", "o.npz"], "'missing.mat' does not exist"),
+        (["run0.mat", "run1.npz", "--u", "inputvalues", "--y", "outputvalues", "--fs",
+          "1000", "-o", "o.npz"], "has no array 'inputvalues'"),
+        (["run0.mat", "run1.mat", "--u", "inputvalues", "--y", "inputvalues", "--fs",
+          "1000", "-o", "o.npz"], "both input"),
+        (["run0.mat", "run1.mat", "--u", "inputvalues", "--y", "outputvalues", "--fs",
+          "1000", "--nperseg", "8192", "-o", "o.npz"], "nperseg=8192 is longer"),
+        (["run0.csv", "run1.csv", "--u", "a,b", "--y", "s1,s2", "--time", "s1",
+          "-o", "o.npz"], "not uniformly spaced"),
+        (["run0.csv", "run1.csv", "--u", "a,,b", "--y", "s1,s2", "--fs", "1000",
+          "-o", "o.npz"], "comma-separated list of names"),
+    ],
+)
+def test_cli_estimate_errors_in_process(record_files, extra, match, capsys, monkeypatch):
+    # the same main() as the subprocess tests above, run in-process to keep the suite fast
+    from frfdecouple.cli import main
+
+    folder, _ = record_files
+    monkeypatch.chdir(folder)
+    assert main(["estimate", *extra]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and match in err, err
+    assert not (folder / "o.npz").exists()
+
+
+def test_read_csv_records_errors(tmp_path):
+    from frfdecouple.io._records import read_time_record
+
+    p = tmp_path / "r.csv"
+    p.write_text("t,a,a\n0,1,2\n")
+    with pytest.raises(ValueError, match="unique, non-empty name"):
+        read_time_record(p, u="a", y="t")
+    p.write_text("t;a;b\n0;1;2\n0.1;x;3\n")
+    with pytest.raises(ValueError, match=r"line 3, column 'a': 'x' is not a number"):
+        read_time_record(p, u="a", y="b")
+    p.write_text("t,a,b\n0,1\n")
+    with pytest.raises(ValueError, match="line 2 has 2 cells but the header has 3"):
+        read_time_record(p, u="a", y="b")
+    p.write_text("# only a comment\n")
+    with pytest.raises(ValueError, match="no header line"):
+        read_time_record(p, u="a", y="b")
+    q = tmp_path / "r.dat"
+    q.write_text("1")
+    with pytest.raises(ValueError, match="extension must be one of"):
+        read_time_record(q, u="a", y="b")
+
+
+def fd_load(path):
+    from frfdecouple import load
+
+    return load(path)

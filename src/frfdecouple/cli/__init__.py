@@ -17,7 +17,7 @@ from ._common import CLIError
 __all__ = ["main", "build_parser"]
 
 #: Modules that register subcommands, in the order shown by ``--help``.
-_COMMAND_MODULES = ("_core", "_experiment", "_analysis")
+_COMMAND_MODULES = ("_core", "_experiment", "_analysis", "_estimate")
 
 
 class _Parser(argparse.ArgumentParser):

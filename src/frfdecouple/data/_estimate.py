@@ -57,7 +57,7 @@ def _channels(value: Any, name: str, index: int) -> np.ndarray:
             f"time runs down the rows, pass {name} as (n_samples, n_channels) (transpose it?)"
         )
     check_finite(arr, f"{name} of experiment {index}")
-    return arr
+    return np.ascontiguousarray(arr)  # same round-off whatever the memory layout
 
 
 def _experiments(experiments: Any) -> list[tuple[np.ndarray, np.ndarray]]:
