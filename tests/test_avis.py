@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 from scipy.linalg import eigh
@@ -246,3 +248,83 @@ def test_errors(kwargs: dict, exc: type, match: str) -> None:
 def test_jacobian_shape_error() -> None:
     with pytest.raises(ValueError, match="points and directions must both be"):
         rigid_body_jacobian(np.zeros((2, 3)), np.zeros((3, 3)))
+
+
+# -- the issue's claim (issue 4): full 6x8, rank 6, integrator 1, Butterworth(5, 0.5, 60) ----
+BAND = (1.0, 60.0)
+_CACHE: dict[tuple[int, float], dict[str, float]] = {}
+
+
+def _medians(seed: int, snr_db: float) -> dict[str, float]:
+    """Median rho(|E|) over 1-60 Hz of the tensor, kinematic, svd (10 Hz) and static decouplings."""
+    key = (seed, snr_db)
+    if key not in _CACHE:
+        a = avis_like(seed=seed, snr_db=snr_db)
+        frf = a.frf
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", fd.DecouplingWarning)
+            plants = {
+                "tensor": fd.decouple(frf, 6, band=BAND, integrator=1,
+                                      weighting=fd.Butterworth(order=5, low=0.5, high=60.0)),
+                "kinematic": fd.apply(frf, a.Ty_kinematic, a.Tu_kinematic),
+                "svd": fd.svd_decouple(frf, at=10.0),
+                # static (DC) decoupling of the non-square plant: H pinv(H_r(lowest frequency))
+                "static": fd.apply(frf, np.eye(6), fd.real_approximation(frf.H[:, :, 0])),
+            }
+            _CACHE[key] = {k: float(np.median(fd.interaction_bound(d.decoupled.band(*BAND))))
+                           for k, d in plants.items()}
+    return _CACHE[key]
+
+
+CASES = [(0, 40.0), (1, 40.0), (2, 40.0), (0, 60.0), (0, 30.0)]
+
+
+@pytest.mark.parametrize(("seed", "snr_db"), CASES)
+def test_claim_tensor_no_worse_than_kinematic(seed: int, snr_db: float) -> None:
+    m = _medians(seed, snr_db)
+    assert m["tensor"] <= m["kinematic"], m
+
+
+@pytest.mark.parametrize(("seed", "snr_db"), CASES)
+def test_claim_tensor_below_half_of_static(seed: int, snr_db: float) -> None:
+    m = _medians(seed, snr_db)
+    assert m["tensor"] < 0.5 * m["static"], m
+
+
+@pytest.mark.parametrize(("seed", "snr_db"), CASES)
+def test_tensor_better_than_svd(seed: int, snr_db: float) -> None:
+    m = _medians(seed, snr_db)
+    assert m["tensor"] < m["svd"], m
+
+
+_SVD_REASON = (
+    "measured (docs/validation.md): the claim 'below half of svd_decouple at 10 Hz' does not hold "
+    "on this benchmark; tensor/svd median ratio 0.54-0.84 here: above the suspension modes the "
+    "rigid-body FRF is the mass line C M^-1 B / s, one gain shape that the SVD at 10 Hz "
+    "decouples nearly exactly, and the flexible modes' quasi-static part sets a common floor"
+)
+
+
+@pytest.mark.parametrize(
+    ("seed", "snr_db"),
+    [pytest.param(*c, marks=pytest.mark.xfail(strict=True, reason=_SVD_REASON))
+     if c != (2, 40.0) else c for c in CASES],
+)
+def test_claim_tensor_below_half_of_svd(seed: int, snr_db: float) -> None:
+    m = _medians(seed, snr_db)
+    assert m["tensor"] < 0.5 * m["svd"], m
+
+
+def test_claim_holds_without_flexible_modes_and_noise() -> None:
+    # the explanation of the xfail above: remove the flexible modes and the noise and the tensor
+    # decoupling is far below half of every static alternative
+    a = avis_like(seed=0, snr_db=np.inf, n_flex=0)
+    frf = a.frf
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", fd.DecouplingWarning)
+        t = fd.decouple(frf, 6, band=BAND, integrator=1,
+                        weighting=fd.Butterworth(order=5, low=0.5, high=60.0))
+        others = [fd.apply(frf, a.Ty_kinematic, a.Tu_kinematic), fd.svd_decouple(frf, at=10.0),
+                  fd.apply(frf, np.eye(6), fd.real_approximation(frf.H[:, :, 0]))]
+    med = [float(np.median(fd.interaction_bound(d.decoupled.band(*BAND)))) for d in [t, *others]]
+    assert all(med[0] < 0.5 * m for m in med[1:]), med
