@@ -279,6 +279,7 @@ def lm_vp(
         diag_ref = np.diag(S) if S is not None else _diag_blocks(A, B, C)
         if lam is None:
             lam = 1e-6 * float(np.max(diag_ref))
+        stationary = False
         while True:
             if S is not None:
                 Sd = S + lam * np.diag(np.maximum(np.diag(S), 1e-300))
@@ -287,8 +288,6 @@ def lm_vp(
                 step = -_pcg(mv_dense, g, A, B, C, lam, I, J, r)  # type: ignore[arg-type]
             dA = step[: I * r].reshape(I, r)
             dB = step[I * r:].reshape(J, r)
-            An, Bn = A + dA, B + dB
-            Cn, fn = data.evaluate(An, Bn)
             # predicted decrease of the Gauss-Newton model
             if S is not None:
                 Sstep = S @ step
@@ -296,19 +295,25 @@ def lm_vp(
                 yA, yB = mv_dense(dA, dB)  # type: ignore[misc]
                 Sstep = np.concatenate([yA.ravel(), yB.ravel()])
             pred = -(g @ step) - 0.5 * (step @ Sstep)
-            rho = (f - fn) / pred if pred > 0 else -1.0
+            if not pred > max(tol, 8 * np.finfo(float).eps) * f:
+                # the model promises no measurable decrease: stationary
+                stationary = True
+                break
+            An, Bn = A + dA, B + dB
+            Cn, fn = data.evaluate(An, Bn)
+            rho = (f - fn) / pred
             if fn < f and rho > 0:
                 lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
                 nu = 2.0
                 break
             lam *= nu
             nu *= 2.0
-            if nu > 2.0**40:
+            if nu > 2.0**30:
+                stationary = True
                 break
-        if not (fn < f):
-            # no decrease possible: stationary to working precision
+        if stationary:
             converged = True
-            history.append(history[-1])
+            it -= 1
             break
         rel_dec = (f - fn) / max(f, 1e-300)
         step_rel = float(np.linalg.norm(step)) / max(
