@@ -210,8 +210,28 @@ def avis_like(
 ) -> AvisLike:
     """Simulated AVIS-like active vibration isolation plant: 8 actuators, 6 geophones.
 
-    Physics
+    Parameters
+    ----------
+    seed : int
+        Seeds everything random: stiffness spread, inertia tilt, centre of
+        gravity offset, flexible modes, noise. Same seed, same plant.
+    snr_db : float
+        Signal-to-noise ratio in dB as defined in the Notes (``inf``: no noise).
+    n_freq : int
+        Number of frequencies (>= 2).
+    f_min, f_max : float
+        Grid edges in Hz, ``0 < f_min < f_max``.
+    n_flex : int
+        Number of flexible payload modes, 0 to 6 (default 4).
+
+    Returns
     -------
+    AvisLike
+
+    Notes
+    -----
+    **Physics.**
+
     *Payload.* A rigid body of 600 kg (inertia about its centre of gravity
     about 48, 80, 113 kg m^2 about x, y, z; principal axes tilted by a
     seeded angle of a few degrees, so the inertia tensor has small products
@@ -281,24 +301,6 @@ def avis_like(
     by the off-diagonal stiffness from the low mount plane, by the products
     of inertia, by the offset of the true centre of gravity, and by the
     flexible modes).
-
-    Parameters
-    ----------
-    seed : int
-        Seeds everything random: stiffness spread, inertia tilt, centre of
-        gravity offset, flexible modes, noise. Same seed, same plant.
-    snr_db : float
-        Signal-to-noise ratio in dB as defined above (``inf``: no noise).
-    n_freq : int
-        Number of frequencies (>= 2).
-    f_min, f_max : float
-        Grid edges in Hz, ``0 < f_min < f_max``.
-    n_flex : int
-        Number of flexible payload modes, 0 to 6 (default 4).
-
-    Returns
-    -------
-    AvisLike
 
     References
     ----------
