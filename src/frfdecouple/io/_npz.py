@@ -35,6 +35,18 @@ def read_npz_arrays(path: str | os.PathLike[str], what: str = "FRF file") -> dic
     executed; a truncated or corrupt archive gives ``ValueError`` too.
     """
     p = check_input_file(path, what)
+    with open(p, "rb") as fh:
+        magic = fh.read(6)
+    if magic[:1] == b"\x80" and magic[1:2] in (b"\x02", b"\x03", b"\x04", b"\x05"):
+        raise ValueError(f"{str(p)!r} {_PICKLE_MSG}")
+    if magic == b"\x93NUMPY":
+        raise ValueError(
+            f"{str(p)!r} is a single .npy array, not an .npz archive of named arrays; "
+            "save it with np.savez(path, freq=..., H=...)"
+        )
+    if magic[:2] != b"PK":
+        raise ValueError(f"{str(p)!r} is not a readable .npz file (not a zip archive; "
+                         f"it starts with {magic!r})")
     try:
         data = np.load(p, allow_pickle=False)
     except ValueError as exc:

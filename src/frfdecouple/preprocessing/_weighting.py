@@ -94,6 +94,14 @@ def frequency_weight(freq: np.ndarray, weighting: Butterworth | Callable[[np.nda
             f"weighting gives zero weight to every frequency in {freq[0]:g}-{freq[-1]:g} Hz; its "
             "pass band weights no data: move its edges into the data range"
         )
+    if isinstance(weighting, Butterworth) and not np.any(
+            (freq >= weighting.low) & (freq <= weighting.high)):
+        # the roll-off is never exactly zero: test the pass band itself
+        raise ValueError(
+            f"Butterworth pass band {weighting.low:g}-{weighting.high:g} Hz weights no data: "
+            f"no frequency of {freq[0]:g}-{freq[-1]:g} Hz lies in it; move its edges into the "
+            "data range (edges beyond the data are fine)"
+        )
     return np.array(w, dtype=float)
 
 

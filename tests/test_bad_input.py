@@ -1,0 +1,603 @@
+"""The bad-input catalogue: one row per bad input, across the API and the CLI.
+
+Each row is ``Bad(id, doc, setup, expect, match)``:
+
+* API rows: ``setup(tmp)`` builds whatever files it needs in the temporary
+  folder and returns a zero-argument callable; ``expect`` is the exception
+  type and ``match`` a regex searched in its message.
+* CLI rows: ``setup(tmp)`` returns the argument list after ``frfdecouple``;
+  the command runs as ``[sys.executable, "-m", "frfdecouple", ...]`` and must
+  exit with status 2, print exactly one stderr line ``error: ...`` matching
+  ``match``, and no traceback (``expect`` is ``None``).
+
+Every row also checks that the call leaves the folder exactly as ``setup``
+made it: no partial output file, no input modified, and nothing a pickle
+payload might have created.
+
+To extend the catalogue, add a row to ``API`` or ``CLI``;
+``python tests/test_bad_input.py > docs/errors.md`` regenerates the listing
+(``test_docs_list_every_row`` keeps the two in sync).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import pickle
+import re
+import subprocess
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import scipy.io
+
+import frfdecouple as fd
+from frfdecouple import FRF, Butterworth
+
+ROOT = Path(__file__).resolve().parents[1]
+F = np.linspace(1.0, 100.0, 60)  # Hz; no bin in (10.1, 11.7): spacing 99/59 = 1.678 Hz
+
+
+# -- building blocks --------------------------------------------------------------------
+def plant(freq: np.ndarray = F) -> FRF:
+    """A 2x2 planted system: two resonances mixed by real transforms."""
+    s = 2j * np.pi * freq
+    S = np.stack([1 / (s**2 + 2 * 0.05 * w * s + w**2) for w in 2 * np.pi * np.array([5.0, 30.0])])
+    H = np.einsum("ik,kf,kj->ijf", np.array([[1.0, 0.3], [0.2, 1.0]]), S,
+                  np.array([[1.0, -0.4], [0.1, 1.0]]))
+    return FRF(freq, H)
+
+
+def npz(tmp: Path, name: str = "in.npz", **arrays: Any) -> Path:
+    p = tmp / name
+    if not arrays:
+        fd.save(plant(), p)
+    else:
+        np.savez(p, **arrays)
+    return p
+
+
+def empty(tmp: Path, name: str) -> Path:
+    p = tmp / name
+    p.write_bytes(b"")
+    return p
+
+
+def truncated(p: Path, frac: float = 0.6) -> Path:
+    data = p.read_bytes()
+    p.write_bytes(data[: int(len(data) * frac)])
+    return p
+
+
+def garbage(tmp: Path, name: str) -> Path:
+    p = tmp / name
+    p.write_bytes(np.random.default_rng(0).integers(0, 256, 4000, dtype=np.uint8).tobytes())
+    return p
+
+
+class _Payload:
+    """Unpickling this would create the file ``marker``: proof of code execution."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = str(marker)
+
+    def __reduce__(self) -> tuple:
+        return (open, (self.marker, "w"))
+
+
+def pickle_as_npz(tmp: Path) -> Path:
+    p = tmp / "in.npz"
+    p.write_bytes(pickle.dumps({"freq": F, "H": _Payload(tmp / "PWNED")}))
+    return p
+
+
+def object_array_npz(tmp: Path) -> Path:
+    p = tmp / "in.npz"
+    obj = np.empty(1, dtype=object)
+    obj[0] = _Payload(tmp / "PWNED")
+    np.savez(p, freq=F, H=obj)  # np.savez pickles object arrays inside the archive
+    return p
+
+
+def mat(tmp: Path, name: str = "in.mat", **variables: Any) -> Path:
+    p = tmp / name
+    scipy.io.savemat(p, variables or {"H": plant().H, "freq": F})
+    return p
+
+
+def uff(tmp: Path, name: str = "in.uff", frf: FRF | None = None) -> Path:
+    p = tmp / name
+    fd.save(frf if frf is not None else plant(), p)
+    return p
+
+
+def uff_records(tmp: Path, xs: list[np.ndarray], pairs: list[tuple[int, int]],
+                func_type: int = 4) -> Path:
+    import pyuff
+
+    sets = [pyuff.prepare_58(binary=0, func_type=func_type, rsp_node=o, rsp_dir=3, ref_node=i,
+                             ref_dir=3, data=np.ones(x.size) * (1 + 1j), x=x, id1="rec",
+                             abscissa_spacing=0, abscissa_spec_data_type=18,
+                             ordinate_spec_data_type=0, orddenom_spec_data_type=0)
+            for x, (o, i) in zip(xs, pairs, strict=True)]
+    p = tmp / "in.uff"
+    pyuff.UFF(str(p)).write_sets(sets, mode="add")
+    return p
+
+
+def csv_file(tmp: Path, text: str) -> Path:
+    p = tmp / "in.csv"
+    p.write_text(text)
+    return p
+
+
+GOOD_CSV_HEADER = 'freq_hz,"Re H[y1,u1]","Im H[y1,u1]"\n'
+
+
+def result_json(tmp: Path) -> Path:
+    p = tmp / "r.json"
+    fd.apply(plant(), np.eye(2), np.eye(2)).save(p)
+    return p
+
+
+def existing(tmp: Path, name: str) -> Path:
+    p = tmp / name
+    p.write_text("precious\n")
+    return p
+
+
+def with_zero_hz() -> FRF:
+    return plant(np.concatenate([[0.0], F]))
+
+
+# -- the catalogue ----------------------------------------------------------------------
+@dataclass(frozen=True)
+class Bad:
+    id: str
+    doc: str
+    setup: Callable[[Path], Any]
+    expect: type[BaseException] | None
+    match: str
+
+
+def _with(build: Callable[[Path], Any], use: Callable[[Any, Path], Any]
+          ) -> Callable[[Path], Callable[[], Any]]:
+    """Setup ``build(tmp)`` now; the call under test is ``use(built, tmp)``."""
+    def setup(tmp: Path) -> Callable[[], Any]:
+        made = build(tmp)
+        return lambda: use(made, tmp)
+    return setup
+
+
+def _load(build: Callable[[Path], Path], **options: Any) -> Callable[[Path], Any]:
+    return _with(build, lambda p, _: fd.load(p, **options))
+
+
+def _call(fn: Callable[[], Any]) -> Callable[[Path], Any]:
+    return lambda tmp: fn
+
+
+def _dec(**options: Any) -> Callable[[Path], Any]:
+    return lambda tmp: (lambda: fd.decouple(plant(), **options))
+
+
+API = [
+    # -- files ------------------------------------------------------------------------------
+    Bad("missing-file", "FRF file that does not exist",
+        lambda tmp: (lambda: fd.load(tmp / "nope.npz")), FileNotFoundError, "does not exist"),
+    Bad("empty-npz", "empty (0-byte) .npz", _load(lambda t: empty(t, "in.npz")),
+        ValueError, r"is empty \(0 bytes\)"),
+    Bad("empty-mat", "empty .mat", _load(lambda t: empty(t, "in.mat")), ValueError, "is empty"),
+    Bad("empty-uff", "empty .uff", _load(lambda t: empty(t, "in.uff")), ValueError, "is empty"),
+    Bad("empty-csv", "empty .csv", _load(lambda t: empty(t, "in.csv")), ValueError, "is empty"),
+    Bad("folder-as-input", "a folder named like an FRF file",
+        _load(lambda t: (t / "d.npz").mkdir() or t / "d.npz"), IsADirectoryError, "is a folder"),
+    Bad("unknown-extension", "file extension of no known format",
+        _load(lambda t: existing(t, "in.xlsx")), ValueError, "cannot tell the format"),
+    Bad("unknown-format-option", "format= naming no known format",
+        _load(npz, format="xls"), ValueError, "format must be one of"),
+    Bad("unknown-load-option", "an option the format does not have",
+        _load(npz, bogus=1), TypeError, r"unknown option\(s\) \['bogus'\] for the 'npz' format"),
+    Bad("bad-layout", "layout= other than out_in_freq / freq_out_in",
+        _load(npz, layout="in_out_freq"), ValueError, "layout must be one of"),
+    Bad("truncated-npz", ".npz cut short", _load(lambda t: truncated(npz(t))),
+        ValueError, "not a readable .npz file"),
+    Bad("corrupt-npz", ".npz holding random bytes", _load(lambda t: garbage(t, "in.npz")),
+        ValueError, "not a readable .npz file"),
+    Bad("npy-as-npz", "a single .npy array named .npz",
+        _load(lambda t: (np.save(t / "a.npy", F), (t / "a.npy").rename(t / "in.npz"))[1]),
+        ValueError, "single .npy array"),
+    Bad("pickle-as-npz", "a pickle disguised as .npz (its payload would create a file)",
+        _load(pickle_as_npz), ValueError, "pickled Python objects; frfdecouple never unpickles"),
+    Bad("object-array-npz", "an .npz whose H is a pickled object array",
+        _load(object_array_npz), ValueError, "pickled Python objects"),
+    Bad("npz-missing-H", ".npz without an array named H",
+        _load(lambda t: npz(t, freq=F, resp=plant().H)), ValueError,
+        r"has no array 'H' for H; it holds \['freq', 'resp'\]"),
+    Bad("npz-wrong-name-option", "H= naming an array the .npz does not have",
+        _load(npz, H="G"), ValueError, "has no array 'G'"),
+    Bad("truncated-mat", "MAT v5 file cut short", _load(lambda t: truncated(mat(t), 0.5)),
+        ValueError, "not a readable MAT-file"),
+    Bad("corrupt-mat", ".mat holding random bytes", _load(lambda t: garbage(t, "in.mat")),
+        ValueError, "not a MAT-file"),
+    Bad("truncated-mat-v73", "MAT v7.3 (HDF5) file cut short",
+        _load(lambda t: truncated((fd.save(plant(), t / "in.mat", version="7.3"),
+                                   t / "in.mat")[1], 0.5)),
+        ValueError, "not a readable MAT-file v7.3"),
+    Bad("mat-wrong-variable", "H= naming a variable the .mat does not have",
+        _load(mat, H="X"), ValueError, r"has no variable 'X' \(H\); it holds H \(2x2x60"),
+    Bad("mat-no-frequency", ".mat without a recognisable frequency vector",
+        _load(lambda t: mat(t, H=plant().H, grid=F)), ValueError,
+        "cannot tell which variable holds the frequencies.*grid"),
+    Bad("mat-omega-units", ".mat with only w (rad/s or Hz?)",
+        _load(lambda t: mat(t, H=plant().H, w=2 * np.pi * F)), ValueError,
+        "looks like angular frequency; pass omega='w'"),
+    Bad("mat-ambiguous-H", ".mat with two candidate 3-D arrays and no H name",
+        _load(lambda t: mat(t, freq=F, A=plant().H, B=plant().H)), ValueError,
+        r"cannot tell which variable holds H: several \(\['A', 'B'\]\)"),
+    Bad("mat-freq-not-vector", ".mat whose frequency variable is a matrix",
+        _load(lambda t: mat(t, H=plant().H, freq=np.ones((3, 20)))), ValueError,
+        "'freq' must be a vector"),
+    Bad("truncated-uff", "universal file cut short", _load(lambda t: truncated(uff(t))),
+        ValueError, r"does not end with the '    -1' delimiter \(truncated\?\)"),
+    Bad("corrupt-uff-record", "dataset 58 record with missing data lines",
+        _load(lambda t: (lambda p: (p.write_bytes(p.read_bytes()[:int(p.stat().st_size * 0.6)]
+                                                  + b"\n    -1\n"), p)[1])(uff(t))),
+        ValueError, "record 3 announces 60 points but holds"),
+    Bad("not-a-uff", "text that holds no universal-file dataset",
+        _load(lambda t: csv_file(t, "hello\n    -1\n").rename(t / "in.uff")), ValueError,
+        "holds no universal-file datasets"),
+    Bad("uff-mixed-abscissae", "UFF records on different frequency grids",
+        _load(lambda t: uff_records(t, [F, F[:-1]], [(1, 1), (1, 2)])), ValueError,
+        "records do not share one abscissa"),
+    Bad("uff-incomplete", "UFF missing one output/input pair",
+        _load(lambda t: uff_records(t, [F, F, F], [(1, 1), (1, 2), (2, 1)])), ValueError,
+        r"incomplete: no record for the response / reference pair\(s\) \['2:\+Z / 2:\+Z'\]"),
+    Bad("uff-duplicate-pair", "UFF holding one pair twice",
+        _load(lambda t: uff_records(t, [F, F], [(1, 1), (1, 1)])), ValueError,
+        "records 1 and 2 both hold the pair"),
+    Bad("uff-no-frf", "UFF with coherence records only",
+        _load(lambda t: uff_records(t, [F], [(1, 1)], func_type=6)), ValueError,
+        r"no dataset 58 record of function type 4 .* present: \['6 \(coherence\)'\]"),
+    Bad("csv-bad-first-column", "CSV whose first column is not the frequency",
+        _load(lambda t: csv_file(t, 'time,"Re H[y1,u1]","Im H[y1,u1]"\n1,2,3\n')), ValueError,
+        "first column must be the frequency in Hz headed 'freq_hz'"),
+    Bad("csv-non-numeric", "CSV cell that is not a number",
+        _load(lambda t: csv_file(t, GOOD_CSV_HEADER + "1,0.5,abc\n")), ValueError,
+        r"line 2, column 'Im H\[y1,u1\]': 'abc' is not a number"),
+    Bad("csv-decimal-comma", "CSV with a decimal comma",
+        _load(lambda t: csv_file(t, 'freq_hz;"Re H[y1,u1]";"Im H[y1,u1]"\n1;0,5;1\n')),
+        ValueError, r"'0,5' is not a number \(the decimal mark is '.'\)"),
+    Bad("csv-ragged-row", "CSV row with a missing value",
+        _load(lambda t: csv_file(t, GOOD_CSV_HEADER + "1,0.5,1\n2,0.5\n")), ValueError,
+        "line 3: 2 values, the header has 3 columns"),
+    Bad("csv-missing-part", "CSV with Re but no Im column",
+        _load(lambda t: csv_file(t, 'freq_hz,"Re H[y1,u1]"\n1,2\n')), ValueError,
+        r"H\[y1,u1\] has columns \['re'\]; it needs Re and Im"),
+    Bad("csv-unknown-column", "CSV column header of no known kind",
+        _load(lambda t: csv_file(t, GOOD_CSV_HEADER.strip() + ",speed\n1,2,3,4\n")), ValueError,
+        "header 'speed' is not 'Re H"),
+    Bad("csv-header-only", "CSV with a header but no rows",
+        _load(lambda t: csv_file(t, GOOD_CSV_HEADER)), ValueError, "header but no data rows"),
+    # -- data -------------------------------------------------------------------------------
+    Bad("H-1d", "1-D H", _call(lambda: FRF(F, np.ones(60))), ValueError,
+        r"H must be 3-D with shape \(n_out, n_in, n_freq\), got 1-D"),
+    Bad("H-2d", "2-D H", _call(lambda: FRF(F, np.ones((2, 60)))), ValueError,
+        "a 2-D array is ambiguous"),
+    Bad("H-2d-in-file", "2-D H in an .npz (the message names the file)",
+        _load(lambda t: npz(t, freq=F, H=np.ones((2, 60)))), ValueError,
+        r"in\.npz': H must be 3-D"),
+    Bad("length-mismatch", "H and freq of different lengths",
+        _call(lambda: FRF(F[:-1], plant().H)), ValueError,
+        "H has 60 frequencies on its last axis but freq has 59"),
+    Bad("nan-in-H", "NaN in H", _call(lambda: FRF(F, np.where(F > 50, np.nan, 1.0)[None, None])),
+        ValueError, r"H contains 30 non-finite value\(s\)"),
+    Bad("inf-in-freq", "Inf frequency", _call(lambda: FRF(np.r_[F[:-1], np.inf], plant().H)),
+        ValueError, r"freq contains 1 non-finite value\(s\)"),
+    Bad("nan-in-file", "NaN in the H of a MAT-file",
+        _load(lambda t: mat(t, freq=F, H=np.where(F > 99, np.nan, 1.0)[None, None])), ValueError,
+        r"in\.mat': H contains 1 non-finite"),
+    Bad("negative-freq", "negative frequency", _call(lambda: FRF(F - 2.0, plant().H)),
+        ValueError, "freq must be non-negative"),
+    Bad("duplicate-freq", "repeated frequency", _call(lambda: FRF(np.r_[F[:1], F[:-1]],
+                                                                plant().H)),
+        ValueError, "duplicate frequencies at indices 0 and 1"),
+    Bad("decreasing-freq", "frequencies not increasing", _call(lambda: FRF(F[::-1], plant().H)),
+        ValueError, "decreasing frequencies"),
+    Bad("non-numeric-H", "H of strings", _call(lambda: FRF([1.0], [[["a"]]])), TypeError,
+        "H must be numeric"),
+    Bad("all-zero-data", "H identically zero", _call(lambda: fd.decouple(
+        plant().replace(H=np.zeros((2, 2, 60))))), ValueError, "H is all zero"),
+    # -- decoupling options ----------------------------------------------------------------
+    Bad("rank-too-large", "rank > min(n_out, n_in)", _dec(rank=3), ValueError,
+        "rank must be <= 2, got 3"),
+    Bad("rank-zero", "rank < 1", _dec(rank=0), ValueError, "rank must be >= 1, got 0"),
+    Bad("rank-not-integer", "rank 1.5", _dec(rank=1.5), TypeError, "rank must be an integer"),
+    Bad("rank-string", "rank as text (non-numeric option)", _dec(rank="2"), TypeError,
+        "rank must be an integer, got '2'"),
+    Bad("integrator-string", "integrator as text (non-numeric option)", _dec(integrator="one"),
+        TypeError, "integrator must be an integer"),
+    Bad("band-too-few", "band holding fewer frequencies than the fit needs",
+        _dec(band=(10.0, 12.0)), ValueError,
+        r"contains 1 frequencies; the fit needs at least 2"),
+    Bad("band-outside", "band beyond the data", _dec(band=(200.0, 300.0)), ValueError,
+        r"band \(200, 300\) Hz lies outside the data, which spans 1-100 Hz"),
+    Bad("band-reversed", "band with low > high", _dec(band=(50.0, 10.0)), ValueError,
+        "band must satisfy low < high"),
+    Bad("band-not-pair", "band that is not a pair", _dec(band=5.0), TypeError,
+        r"band must be a pair \(low, high\)"),
+    Bad("butter-reversed", "Butterworth edges reversed",
+        _call(lambda: Butterworth(order=4, low=50.0, high=10.0)), ValueError,
+        "0 < low < high"),
+    Bad("butter-zero-edge", "Butterworth edge at 0 Hz",
+        _call(lambda: Butterworth(order=4, low=0.0, high=10.0)), ValueError,
+        "edges must be positive"),
+    Bad("butter-negative-edge", "Butterworth negative edge",
+        _call(lambda: Butterworth(order=4, low=-1.0, high=10.0)), ValueError,
+        "edges must be positive"),
+    Bad("butter-order-zero", "Butterworth order 0",
+        _call(lambda: Butterworth(order=0, low=1.0, high=10.0)), ValueError,
+        "Butterworth order must be >= 1"),
+    Bad("butter-no-data", "Butterworth pass band that weights no data (far above the data)",
+        _dec(weighting=Butterworth(order=4, low=1e5, high=2e5)), ValueError,
+        "weights no data"),
+    Bad("weighting-not-callable", "weighting=5", _dec(weighting=5), TypeError,
+        "weighting must be a Butterworth"),
+    Bad("integrator-at-0hz", "integrator=-1 with a 0 Hz bin (division by zero)",
+        _call(lambda: fd.decouple(with_zero_hz(), integrator=-1)), ValueError,
+        "undefined at the 0 Hz bin"),
+    # -- outputs -----------------------------------------------------------------------------
+    Bad("save-missing-folder", "output in a folder that does not exist",
+        lambda tmp: (lambda: fd.save(plant(), tmp / "nodir" / "x.npz")), FileNotFoundError,
+        "output folder .*nodir' does not exist"),
+    Bad("save-no-force", "existing output without force",
+        _with(lambda t: existing(t, "x.npz"), lambda p, _: fd.save(plant(), p, force=False)),
+        FileExistsError, "exists; pass --force"),
+    Bad("output-equals-input", "output path naming the input file",
+        _with(npz, lambda p, t: fd.io._atomic.check_output_path(
+            t / "." / "in.npz", force=True, inputs=(p,))), ValueError,
+        "is the same file as the input"),
+    Bad("save-not-frf", "save() given an array", _call(lambda: fd.save(np.ones(3), "x.npz")),
+        TypeError, "frf must be an FRF, got ndarray"),
+    Bad("save-uff-ascii-collision", "frequencies ASCII UFF cannot tell apart",
+        lambda tmp: (lambda: fd.save(plant(np.r_[1.0, 1.000001, F[2:]]), tmp / "x.uff")),
+        ValueError, "would merge; save with binary=True"),
+    Bad("save-csv-bad-name", "signal name with a comma in a CSV header",
+        lambda tmp: (lambda: fd.save(plant().replace(inputs=["a,b", "c"]), tmp / "x.csv")),
+        ValueError, "signal name 'a,b' cannot appear in a CSV header"),
+    Bad("save-mat-bad-name", "invalid MATLAB variable name",
+        lambda tmp: (lambda: fd.save(plant(), tmp / "x.mat", H="1H")), ValueError,
+        "H must be a valid MATLAB variable name"),
+    Bad("save-unknown-option", "save() option the format does not have",
+        lambda tmp: (lambda: fd.save(plant(), tmp / "x.csv", binary=True)), TypeError,
+        r"save\(\) got unknown option\(s\) \['binary'\] for the 'csv' format"),
+    # -- results -----------------------------------------------------------------------------
+    Bad("result-truncated-json", "result JSON cut short",
+        _with(lambda t: truncated(result_json(t), 0.5), lambda p, _: fd.load_decoupling(p)),
+        ValueError, r"is not valid JSON \(line \d+"),
+    Bad("result-not-ours", "JSON that is not a frfdecouple result",
+        _with(lambda t: csv_file(t, '{"format": "other"}').rename(t / "r.json"),
+              lambda p, _: fd.load_decoupling(p)), ValueError,
+        "is not a frfdecouple result file"),
+    Bad("result-wrong-frf", "re-evaluating a result on an FRF of another shape",
+        _with(result_json, lambda p, _: fd.load_decoupling(p, frf=FRF(F, np.ones((3, 2, 60))))),
+        ValueError,
+        "frf has 3 outputs x 2 inputs but the result"),
+    Bad("result-bad-extension", "result file of unknown extension",
+        _with(lambda t: existing(t, "r.txt"), lambda p, _: fd.load_decoupling(p)), ValueError,
+        "use .json or .npz"),
+    Bad("export-existing", "transform CSVs that exist, without force",
+        _with(lambda t: (existing(t, "ax_Tu.csv"), fd.apply(plant(), np.eye(2), np.eye(2)))[1],
+              lambda d, t: fd.export_transforms(d, t / "ax")), FileExistsError,
+        "ax_Tu.csv' exists"),
+    Bad("from-control-not-frd", "from_control given a number",
+        _call(lambda: FRF.from_control(5)), TypeError,
+        "expects a python-control FrequencyResponseData"),
+]
+
+
+def _cli(*args: str, build: Callable[[Path], Any] | None = None) -> Callable[[Path], list[str]]:
+    def setup(tmp: Path) -> list[str]:
+        if build is not None:
+            build(tmp)
+        return [a.replace("{tmp}", str(tmp)) for a in args]
+    return setup
+
+
+IN = "{tmp}/in.npz"
+CLI = [
+    Bad("cli-missing-input", "input file that does not exist",
+        _cli("decouple", "{tmp}/nope.npz"), None, "does not exist"),
+    Bad("cli-empty-input", "empty input file", _cli("decouple", IN, build=lambda t: empty(
+        t, "in.npz")), None, "is empty"),
+    Bad("cli-truncated-npz", "truncated .npz",
+        _cli("decouple", IN, build=lambda t: truncated(npz(t))), None, "not a readable .npz"),
+    Bad("cli-pickle-npz", "pickle disguised as .npz (payload must not run)",
+        _cli("decouple", IN, build=pickle_as_npz), None, "pickled Python objects"),
+    Bad("cli-corrupt-mat", "random bytes as .mat",
+        _cli("decouple", "{tmp}/in.mat", build=lambda t: garbage(t, "in.mat")), None,
+        "not a MAT-file"),
+    Bad("cli-truncated-uff", "truncated universal file",
+        _cli("decouple", "{tmp}/in.uff", build=lambda t: truncated(uff(t))), None,
+        "truncated"),
+    Bad("cli-mixed-uff", "UFF records on different grids",
+        _cli("decouple", "{tmp}/in.uff",
+             build=lambda t: uff_records(t, [F, F[:-1]], [(1, 1), (1, 2)])), None,
+        "do not share one abscissa"),
+    Bad("cli-unknown-extension", "input of no known format",
+        _cli("decouple", "{tmp}/in.xyz", build=lambda t: existing(t, "in.xyz")), None,
+        "cannot tell the format"),
+    Bad("cli-rank-too-large", "--rank 3 on a 2x2 plant",
+        _cli("decouple", IN, "--rank", "3", build=npz), None, "rank must be <= 2"),
+    Bad("cli-rank-zero", "--rank 0", _cli("decouple", IN, "--rank", "0", build=npz), None,
+        "rank must be >= 1"),
+    Bad("cli-rank-non-numeric", "--rank two",
+        _cli("decouple", IN, "--rank", "two", build=npz), None,
+        "argument --rank: invalid int value: 'two'"),
+    Bad("cli-band-outside", "--band beyond the data",
+        _cli("decouple", IN, "--band", "200", "300", build=npz), None, "lies outside the data"),
+    Bad("cli-band-too-few", "--band holding one frequency",
+        _cli("decouple", IN, "--band", "10", "12", build=npz), None, "the fit needs at least"),
+    Bad("cli-butter-reversed", "--butter edges reversed",
+        _cli("decouple", IN, "--butter", "4", "50", "10", build=npz), None, "0 < low < high"),
+    Bad("cli-butter-non-positive", "--butter low edge 0",
+        _cli("decouple", IN, "--butter", "4", "0", "10", build=npz), None,
+        "edges must be positive"),
+    Bad("cli-butter-fractional-order", "--butter order 2.5",
+        _cli("decouple", IN, "--butter", "2.5", "1", "10", build=npz), None,
+        "ORDER must be a whole number"),
+    Bad("cli-json-missing-folder", "--json into a missing folder",
+        _cli("decouple", IN, "--json", "{tmp}/nodir/out.json", build=npz), None,
+        "output folder .* does not exist"),
+    Bad("cli-plot-missing-folder", "--plot into a missing folder",
+        _cli("decouple", IN, "--plot", "{tmp}/nodir/out.png", build=npz), None,
+        "output folder .* does not exist"),
+    Bad("cli-output-exists", "--json onto an existing file without --force",
+        _cli("decouple", IN, "--json", "{tmp}/out.json",
+             build=lambda t: (npz(t), existing(t, "out.json"))), None, "exists; pass --force"),
+    Bad("cli-output-equals-input", "--json naming the input, even with --force",
+        _cli("decouple", IN, "--json", "{tmp}/./in.npz", "--force", build=npz), None,
+        "same file as the input"),
+]
+
+ALL = API + CLI
+
+
+def _snapshot(tmp: Path) -> dict[str, str]:
+    return {str(p.relative_to(tmp)): (hashlib.sha256(p.read_bytes()).hexdigest() if p.is_file()
+                                      else "<dir>")
+            for p in sorted(tmp.rglob("*"))}
+
+
+@pytest.mark.parametrize("case", API, ids=[c.id for c in API])
+def test_api_bad_input(case: Bad, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    call = case.setup(tmp_path)
+    before = _snapshot(tmp_path)
+    assert case.expect is not None
+    with pytest.raises(case.expect, match=case.match) as info:
+        call()
+    assert "\n" not in str(info.value).strip(), "the message must be one line"
+    assert _snapshot(tmp_path) == before, "the failed call changed the folder"
+    assert not (tmp_path / "PWNED").exists()
+
+
+_HAS_DECOUPLE_CLI = importlib.util.find_spec("frfdecouple.cli._core") is not None
+
+
+def _run_cli(case: Bad, tmp: Path) -> tuple[subprocess.CompletedProcess[str], dict[str, str]]:
+    argv = case.setup(tmp)
+    before = _snapshot(tmp)
+    proc = subprocess.run([sys.executable, "-m", "frfdecouple", *argv], capture_output=True,
+                          text=True, cwd=tmp, timeout=300)
+    return proc, before
+
+
+@pytest.fixture(scope="module")
+def cli_runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """Run every CLI row once, a few subprocesses at a time (each row its own process)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    tmps = {c.id: tmp_path_factory.mktemp(c.id) for c in CLI}
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        futures = {c.id: pool.submit(_run_cli, c, tmps[c.id]) for c in CLI}
+        return {k: (*f.result(), tmps[k]) for k, f in futures.items()}
+
+
+@pytest.mark.skipif(not _HAS_DECOUPLE_CLI, reason="the CLI decouple command has not landed")
+@pytest.mark.parametrize("case", CLI, ids=[c.id for c in CLI])
+def test_cli_bad_input(case: Bad, cli_runs: dict[str, Any]) -> None:
+    proc, before, tmp = cli_runs[case.id]
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
+    assert re.search(case.match, lines[0]), lines[0]
+    assert _snapshot(tmp) == before, "the failed command changed the folder"
+    assert not (tmp / "PWNED").exists()
+
+
+# -- legitimate edge cases that must be accepted ---------------------------------------------
+def test_zero_hz_is_accepted_everywhere(tmp_path: Path) -> None:
+    frf = with_zero_hz()
+    for name in ("z.npz", "z.mat", "z.csv", "z.uff"):
+        assert fd.load(fd.save(frf, tmp_path / name) or tmp_path / name).freq[0] == 0.0
+    # integrator removal multiplies by (j 2 pi f)^P: weight 0 at 0 Hz, the fit proceeds
+    dec = fd.decouple(frf, integrator=1, rank=2)
+    assert dec.Ty.shape == (2, 2) and np.isfinite(dec.rel_error)
+
+
+def test_zero_hz_log_plot() -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    frf = with_zero_hz()
+    plot = fd.plot_bode_matrix([frf], labels=["raw"])
+    xs = [np.asarray(line.get_xdata()) for line in plot.lines[0]]
+    plt.close(plot.figure)
+    assert xs and all(x.size == frf.n_freq - 1 and x.min() > 0 for x in xs)  # 0 Hz left out
+
+
+def test_pickle_payload_is_live(tmp_path: Path) -> None:
+    """The catalogue's pickle rows could fail: unpickling the payload does create the marker."""
+    pickle.loads(pickle_as_npz(tmp_path).read_bytes())  # noqa: S301 - our own test payload
+    assert (tmp_path / "PWNED").exists()
+
+
+def test_butterworth_edges_beyond_data_are_fine() -> None:
+    dec = fd.decouple(plant(), weighting=Butterworth(order=2, low=0.01, high=1e4))
+    assert dec.Ty.shape == (2, 2)
+
+
+def test_catalogue_is_big_and_ids_unique() -> None:
+    ids = [c.id for c in ALL]
+    assert len(ids) == len(set(ids))
+    assert len(ids) >= 30
+
+
+def render_markdown() -> str:
+    """docs/errors.md, generated from the table."""
+    out = [
+        "# The bad-input catalogue",
+        "",
+        "Every row is a test in `tests/test_bad_input.py` (the row id is the test id).",
+        "API rows raise the listed exception with a one-line message matching the pattern;",
+        "CLI rows (`frfdecouple ...`) exit with status 2 and print one line `error: ...`",
+        "matching the pattern, without a traceback. No row leaves a partial output file,",
+        "modifies an input, or lets a pickle payload run.",
+        "",
+        "Accepted edge cases (tested too): a 0 Hz bin is legitimate data in every format;",
+        "integrator removal (`integrator=P > 0`) multiplies by `(j 2 pi f)^P`, so the 0 Hz bin",
+        "gets weight zero (a negative `P` divides by it and is refused); log-scale Bode plots",
+        "leave the 0 Hz bin out. Butterworth edges beyond the data range are fine.",
+        "",
+        "To add a case: append a `Bad(...)` row to `API` or `CLI` in `tests/test_bad_input.py`",
+        "and regenerate this file with `python tests/test_bad_input.py > docs/errors.md`.",
+        "",
+    ]
+    for title, rows in (("API", API), ("CLI", CLI)):
+        out += [f"## {title}", "", "| id | bad input | error | message pattern |",
+                "|---|---|---|---|"]
+        for c in rows:
+            err = "exit 2, `error: ...`" if c.expect is None else f"`{c.expect.__name__}`"
+            pat = c.match.replace("|", "\\|")
+            out.append(f"| `{c.id}` | {c.doc} | {err} | `{pat}` |")
+        out.append("")
+    return "\n".join(out)
+
+
+def test_docs_list_every_row() -> None:
+    doc = (ROOT / "docs" / "errors.md").read_text(encoding="utf-8")
+    missing = [c.id for c in ALL if f"`{c.id}`" not in doc]
+    assert not missing, f"docs/errors.md lacks {missing}: regenerate it (see its header)"
+
+
+if __name__ == "__main__":
+    print(render_markdown())
