@@ -1,0 +1,534 @@
+"""BENCHMARKS.md writer and the log-log scaling plots."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import platform
+import subprocess
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from cases import Case
+from harness import Measurement
+from solvers import Solver
+
+SECTIONS = (
+    "## How to reproduce",
+    "## Machine and versions",
+    "## Settings and caps",
+    "## What the columns mean",
+    "## Targets",
+    "## Named cases",
+    "## Scaling with n",
+    "## Scaling with n_freq",
+    "## Peers not installed",
+)
+
+
+# -- environment ----------------------------------------------------------------
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def _mem_total_gb() -> str:
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemTotal"):
+                    return f"{int(line.split()[1]) / 2**20:.1f} GiB"
+    except OSError:
+        pass
+    return "unknown"
+
+
+def _blas() -> str:
+    try:
+        cfg: Any = np.show_config(mode="dicts")  # type: ignore[func-returns-value]
+        b = cfg["Build Dependencies"]["blas"]
+        return f"{b.get('name', '?')} {b.get('version', '')}".strip()
+    except Exception:  # noqa: BLE001
+        return "unknown"
+
+
+def _version(module: str) -> str:
+    try:
+        mod = __import__(module)
+    except Exception:  # noqa: BLE001
+        return "not installed"
+    return str(getattr(mod, "__version__", "installed (version unknown)"))
+
+
+def _git_commit() -> str:
+    try:
+        root = Path(__file__).resolve().parent.parent
+        sha = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, text=True,
+                             capture_output=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=root, text=True, capture_output=True, timeout=10).stdout
+        return (sha or "unknown") + (" (with uncommitted changes)" if dirty.strip() else "")
+    except Exception:  # noqa: BLE001
+        return "unknown"
+
+
+def environment() -> list[tuple[str, str]]:
+    threads = [f"{k}={os.environ[k]}" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS",
+                                                "MKL_NUM_THREADS") if k in os.environ]
+    return [
+        ("CPU", f"{_cpu_model()}, {os.cpu_count()} logical cores"),
+        ("memory", _mem_total_gb()),
+        ("OS", platform.platform()),
+        ("Python", sys.version.split()[0]),
+        ("numpy", f"{np.__version__} (BLAS: {_blas()}; "
+                  f"{', '.join(threads) if threads else 'default BLAS threads'})"),
+        ("scipy", _version("scipy")),
+        ("frfdecouple", f"{_version('frfdecouple')}, git {_git_commit()}"),
+        ("TensorLy", _version("tensorly")),
+        ("pyttb", _version("pyttb")),
+        ("pytensorlab", _version("pytensorlab")),
+    ]
+
+
+# -- formatting -----------------------------------------------------------------
+def _fmt_t(x: float) -> str:
+    if not np.isfinite(x):
+        return "-"
+    if x >= 100:
+        return f"{x:.0f}"
+    if x >= 1:
+        return f"{x:.2f}"
+    return f"{x:.3g}"
+
+
+def _fmt_e(x: float | None) -> str:
+    return "-" if x is None or not np.isfinite(x) else f"{x:.1e}"
+
+
+def _status(m: Measurement) -> str:
+    runs = m.runs
+    if not runs:
+        return "-"
+    counts: dict[str, int] = {}
+    for r in runs:
+        counts[r.status] = counts.get(r.status, 0) + 1
+    parts = []
+    for st, c in counts.items():
+        label = {"time cap": "not converged at the time cap",
+                 "iteration cap": "not converged at the iteration cap"}.get(st, st)
+        parts.append(label if c == len(runs) else f"{label} ({c}/{len(runs)})")
+    errors = [r.message for r in runs if r.status == "error" and r.message]
+    if errors:
+        parts.append(f"`{errors[0][:80]}`")
+    return "; ".join(parts)
+
+
+def summary(m: Measurement) -> dict[str, Any]:
+    """Median/min/max time, median error, worst congruence, largest peak of a measurement."""
+    ok = m.ok_runs
+    t = np.array([r.seconds for r in ok], dtype=float)
+    errs = [r.rel_error for r in ok if r.rel_error is not None]
+    congs = [r.congruence for r in ok if r.congruence is not None]
+    peaks = [r.peak_mb for r in ok if r.peak_mb is not None]
+    iters = [r.n_iter for r in ok if r.n_iter is not None]
+    return {
+        "n": len(ok),
+        "median": float(np.median(t)) if t.size else np.nan,
+        "min": float(t.min()) if t.size else np.nan,
+        "max": float(t.max()) if t.size else np.nan,
+        "err": float(np.median(errs)) if errs else None,
+        "cong": float(min(congs)) if congs else None,
+        "peak": float(max(peaks)) if peaks else None,
+        "iters": int(np.median(iters)) if iters else None,
+        "capped": any(r.status in ("time cap", "iteration cap") for r in ok),
+        "timecap": any(r.status == "time cap" for r in ok),
+        "killed": any(r.status == "time cap" and r.rel_error is None for r in ok),
+    }
+
+
+def _time_cell(s: dict[str, Any]) -> str:
+    if s["n"] == 0:
+        return "-"
+    if s["killed"]:
+        return f">= {_fmt_t(s['median'])} (cap)"
+    return f"{_fmt_t(s['median'])} [{_fmt_t(s['min'])}, {_fmt_t(s['max'])}]"
+
+
+# -- the document -----------------------------------------------------------------
+def write_markdown(path: Path, *, cases: Sequence[Case], solvers: Sequence[Solver],
+                   results: dict[tuple[str, str], Measurement],
+                   one_pass: dict[str, float], sizes: dict[str, int],
+                   figures: dict[str, Path], smoke: bool, iter_cap: int, command: str,
+                   wall: float, overrides: str) -> None:
+    lines: list[str] = []
+    add = lines.append
+    today = _dt.datetime.now().strftime("%Y-%m-%d %H:%M")
+    add("# Benchmarks: frfdecouple's CPD against TensorLy, pyttb and pytensorlab")
+    add("")
+    if smoke:
+        add("**Smoke run** (tiny sizes, one repeat): checks that the script works; the "
+            "numbers mean nothing.")
+        add("")
+    add(f"Written by `benchmarks/run.py` on {today}; the whole run took {wall:.0f} s of "
+        "wall time. Every solver runs on the same stacked real tensor "
+        "`X = concat(Re H, Im H)` (frequency axis), built once in the benchmark process; "
+        "each solver runs in a worker forked from it (same array in memory, so the time cap "
+        "can be enforced by killing the worker).")
+    add("")
+    add("## How to reproduce")
+    add("")
+    add("```")
+    add("make bench            # = .venv/bin/python benchmarks/run.py --output BENCHMARKS.md")
+    add(f"# this file: {command}")
+    add("```")
+    add("")
+    add("Options: `--smoke` (tiny sizes, seconds), `--cases NAME,...` (names below or the "
+        "groups `named`, `n`, `nfreq`), `--solvers NAME,...`, `--repeats N`, "
+        "`--cap-seconds S`, `--iter-cap N`, `--peer-path DIR` (extra import path, e.g. for a "
+        "pytensorlab installed outside the venv), `--output FILE`.")
+    add("")
+    add("## Machine and versions")
+    add("")
+    add("| what | value |")
+    add("| --- | --- |")
+    for k, v in environment():
+        add(f"| {k} | {v} |")
+    add("")
+    add("The machine has 2 cores; BLAS uses its default thread count. Timings of other work "
+        "running at the same time on the machine would inflate the numbers; the min column "
+        "is the least disturbed.")
+    add("")
+    add("## Settings and caps")
+    add("")
+    add(f"- Iteration cap `ITER_CAP = {iter_cap}` for every solver that takes one (ours with "
+        "`method=\"gn\"` keeps its default `max_iter=500`; pytensorlab keeps its defaults).")
+    add("- Time cap per run: the `cap` column of the case table below. TensorLy checks it "
+        "between iterations (callback) and returns its current factors; the other solvers are "
+        "killed at the cap plus a grace of 2 s + 2 % (their run then has no factors). A run "
+        "that hits the time cap is not repeated.")
+    add("- Repeats: up to `repeats` timed runs per solver and case; no further repeat starts "
+        "once the solver has spent `budget` seconds on the case (so slow peers on the large "
+        "cases get fewer runs: the `runs` column says how many). Each worker first runs its "
+        "solver once on a tiny tensor, untimed (imports, JIT).")
+    if overrides:
+        add(f"- Overrides from the command line: {overrides}.")
+    add("")
+    add("| case | what | rank | X size (MB) | repeats | budget (s) | cap (s) | one pass (s) |")
+    add("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    for c in cases:
+        add(f"| {c.name} | {c.title} | {c.n} | {sizes.get(c.name, 0) / 1e6:.1f} | {c.repeats} "
+            f"| {c.budget:g} | {c.cap:g} | {_fmt_t(one_pass.get(c.name, np.nan))} |")
+    add("")
+    add("| solver | settings |")
+    add("| --- | --- |")
+    for s in solvers:
+        add(f"| {s.label} | {s.settings} |")
+    add("")
+    add("Cases are planted: `frfdecouple.examples.planted_system(n, n, n_freq, noise=..., "
+        "cond=..., seed=0)` (random mixing matrices with the condition number in the case "
+        "title: 3 for the easy cases, 10 for 32x32; lightly damped "
+        "second-order channels with distinct natural frequencies, complex noise of the given "
+        "fraction of the mean magnitude), `swamp_system()` (6x6, 400 frequencies, modes 1 % "
+        "apart, cond 30, damping 0.05-0.1, noise 1e-3) and `paper_example(n_freq=4000)`.")
+    add("")
+    add("## What the columns mean")
+    add("")
+    add("- **runs**: timed runs that finished (errors excluded).")
+    add("- **time (s)**: wall time of the solver call, median [min, max] over the runs; "
+        "`>= cap` when the run was killed at the time cap.")
+    add("- **status**: converged by the solver's own criterion, or not converged at the "
+        "iteration / time cap.")
+    add("- **iters**: iterations reported by the solver (median).")
+    add("- **rel. error**: `||X - [[A, B, C]]||_F / ||X||_F`, computed by the harness from "
+        "the returned factors (median).")
+    add("- **congruence**: smallest over channels of `|cos|` between a planted column of "
+        "`Ty` (row of `Tu`) and the optimally matched recovered column of A (B); the worst "
+        "over A and B and over the runs. 1 = right factors; >= 0.999 is the target.")
+    add("- **peak MB**: peak extra resident memory of the run (the worker's `VmHWM` minus "
+        "its `VmRSS` before the run, high-water mark reset by `/proc/self/clear_refs`), all "
+        "allocations, largest over the runs; `(x X)` divides by the stacked tensor's size.")
+    add("- **x one pass**: median time divided by the one-pass reference time of the case: "
+        "the fastest of 5 products of the `(2 n_freq) x n^2` unfolding of X with an "
+        "`n^2 x n` matrix, timed in the same run.")
+    add("- **vs ours**: the solver's median time divided by that of `frfdecouple cpd (gn)` "
+        "(> 1: ours is faster).")
+    add("")
+    add("## Targets")
+    add("")
+    lines.extend(_targets(cases, results, one_pass, sizes))
+    add("")
+    add("## Named cases")
+    add("")
+    for c in [c for c in cases if c.group == "named"]:
+        add(f"### {c.name}: {c.title}")
+        add("")
+        lines.extend(_case_table(c, solvers, results, one_pass, sizes))
+        add("")
+    for group, heading, var in (("n", "## Scaling with n", "n"),
+                                ("nfreq", "## Scaling with n_freq", "n_freq")):
+        add(heading)
+        add("")
+        sub = [c for c in cases if c.group == group]
+        if not sub:
+            add("(not run)")
+            add("")
+            continue
+        if group in figures:
+            rel = os.path.relpath(figures[group], path.parent)
+            add(f"![time against {var}]({rel})")
+            add("")
+        lines.extend(_series_table(sub, solvers, results, one_pass, var))
+        add("")
+        for c in sub:
+            add(f"<details><summary>{c.name}: {c.title}</summary>")
+            add("")
+            lines.extend(_case_table(c, solvers, results, one_pass, sizes))
+            add("")
+            add("</details>")
+            add("")
+    add("## Peers not installed")
+    add("")
+    missing = {s.label: m.unavailable for s in solvers for (sn, _), m in results.items()
+               if sn == s.name and m.unavailable}
+    if missing:
+        for label, why in missing.items():
+            add(f"- {label}: {why}; reported as such in every table, not silently skipped.")
+    else:
+        add("None: every solver was importable.")
+    add("")
+    path.write_text("\n".join(lines))
+
+
+def _case_table(c: Case, solvers: Sequence[Solver], results: dict[tuple[str, str], Measurement],
+                one_pass: dict[str, float], sizes: dict[str, int]) -> list[str]:
+    out = ["| solver | runs | time (s) | status | iters | rel. error | congruence | peak MB "
+           "(x X) | x one pass | vs ours |",
+           "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    ours = results.get(("ours-gn", c.name))
+    t_ours = summary(ours)["median"] if ours and ours.runs else np.nan
+    op = one_pass.get(c.name, np.nan)
+    xsize = sizes.get(c.name, 0) / 2**20
+    for s in solvers:
+        m = results.get((s.name, c.name))
+        if m is None:
+            continue
+        if m.unavailable:
+            out.append(f"| {s.label} | 0 | - | {m.unavailable} | - | - | - | - | - | - |")
+            continue
+        if not m.runs:
+            out.append(f"| {s.label} | 0 | - | not run | - | - | - | - | - | - |")
+            continue
+        st = summary(m)
+        peak = "-" if st["peak"] is None else (
+            f"{st['peak']:.1f} ({st['peak'] / xsize:.2f})" if xsize else f"{st['peak']:.1f}")
+        mult = st["median"] / op if op > 0 else np.nan
+        vs = st["median"] / t_ours if t_ours > 0 else np.nan
+        cong = "-" if st["cong"] is None else f"{st['cong']:.6f}"
+        iters = "-" if st["iters"] is None else str(st["iters"])
+        out.append(f"| {s.label} | {st['n']} | {_time_cell(st)} | {_status(m)} | {iters} | "
+                   f"{_fmt_e(st['err'])} | {cong} | {peak} | {_fmt_t(mult)} | {_fmt_t(vs)} |")
+    return out
+
+
+def _series_table(cases: Sequence[Case], solvers: Sequence[Solver],
+                  results: dict[tuple[str, str], Measurement], one_pass: dict[str, float],
+                  var: str) -> list[str]:
+    present = [s for s in solvers if any(((s.name, c.name) in results) for c in cases)]
+    labels = " | ".join(s.label for s in present)
+    head = f"| {var} | one pass (s) | {labels} | ours / one pass |"
+    out = [head, "| " + " | ".join(["---"] * (len(present) + 3)) + " |"]
+    for c in cases:
+        x = c.n if var == "n" else c.n_freq
+        cells = []
+        t_ours = np.nan
+        for s in present:
+            m = results.get((s.name, c.name))
+            if m is None or m.unavailable or not m.runs:
+                cells.append("n/a" if m is not None and m.unavailable else "-")
+                continue
+            st = summary(m)
+            mark = ""
+            if st["timecap"]:
+                mark = " (time cap)"
+            elif st["capped"]:
+                mark = " (iter cap)"
+            if st["cong"] is not None and st["cong"] < 0.999:
+                mark += f" cong {st['cong']:.2f}"
+            cells.append(f"{_fmt_t(st['median'])}{mark}")
+            if s.name == "ours-gn":
+                t_ours = st["median"]
+        op = one_pass.get(c.name, np.nan)
+        out.append(f"| {x} | {_fmt_t(op)} | " + " | ".join(cells)
+                   + f" | {_fmt_t(t_ours / op if op > 0 else np.nan)} |")
+    return out
+
+
+def _median(results: dict[tuple[str, str], Measurement], solver: str, case: str
+            ) -> dict[str, Any] | None:
+    m = results.get((solver, case))
+    if m is None or m.unavailable or not m.ok_runs:
+        return None
+    return summary(m)
+
+
+def _targets(cases: Sequence[Case], results: dict[tuple[str, str], Measurement],
+             one_pass: dict[str, float], sizes: dict[str, int]) -> list[str]:
+    names = {c.name for c in cases}
+    out = ["Ratios from this run (issue 5's targets). `met` / `NOT met` / `n/a` (a solver or "
+           "case missing from the run).", "",
+           "| target | measured | verdict |", "| --- | --- | --- |"]
+
+    def verdict(ok: bool | None) -> str:
+        return "n/a" if ok is None else ("met" if ok else "NOT met")
+
+    for case in ("paper", "8x8"):
+        if case not in names:
+            continue
+        ours = _median(results, "ours-gn", case)
+        tls = [s for s in (_median(results, "tensorly-als", case),
+                           _median(results, "tensorly-ls", case)) if s is not None]
+        ptl = _median(results, "pytensorlab", case)
+        if ours is None or not tls:
+            out.append(f"| {case}: >= 10x faster than TensorLy's best, error <= | - | n/a |")
+        else:
+            best = min(tls, key=lambda s: s["median"])
+            ratio = best["median"] / ours["median"]
+            fast = ratio >= 10 and (ours["err"] or 0) <= (best["err"] or 0) * (1 + 1e-6) + 1e-15
+            out.append(f"| {case}: >= 10x faster than TensorLy's best setting at equal or "
+                       f"better rel. error | {ratio:.1f}x (ours {_fmt_t(ours['median'])} s, "
+                       f"err {_fmt_e(ours['err'])}; TensorLy {_fmt_t(best['median'])} s, err "
+                       f"{_fmt_e(best['err'])}) | {verdict(fast)} |")
+        if ours is not None and ptl is not None:
+            r = ptl["median"] / ours["median"]
+            out.append(f"| {case}: no slower than pytensorlab | {r:.2f}x | {verdict(r >= 1)} |")
+        else:
+            out.append(f"| {case}: no slower than pytensorlab | - | n/a |")
+    if "swamp" in names:
+        ours = _median(results, "ours-gn", "swamp")
+        ptl = _median(results, "pytensorlab", "swamp")
+        if ours is None:
+            out.append("| swamp: congruence >= 0.999 at <= pytensorlab's time | - | n/a |")
+        else:
+            cong_ok = ours["cong"] is not None and ours["cong"] >= 0.999
+            txt = f"congruence {ours['cong']:.6f}, {_fmt_t(ours['median'])} s"
+            ok: bool | None = cong_ok
+            if ptl is not None:
+                txt += f" (pytensorlab {_fmt_t(ptl['median'])} s)"
+                ok = cong_ok and ours["median"] <= ptl["median"]
+            out.append(f"| swamp: congruence >= 0.999 at <= pytensorlab's time | {txt} | "
+                       f"{verdict(ok)} |")
+    if "32x32" in names:
+        ours = _median(results, "ours-gn", "32x32")
+        ptl = _median(results, "pytensorlab", "32x32")
+        op = one_pass.get("32x32", np.nan)
+        if ours is None:
+            out.append("| 32x32: within 20 one-pass times, right factors | - | n/a |")
+        else:
+            mult = ours["median"] / op
+            passes = mult <= 20 and ours["cong"] is not None and ours["cong"] >= 0.999
+            out.append(f"| 32x32: within 20 one-pass times, right factors | {mult:.1f} passes "
+                       f"({_fmt_t(ours['median'])} s, one pass {_fmt_t(op)} s), congruence "
+                       f"{ours['cong']:.6f} | {verdict(passes)} |")
+            if ptl is not None:
+                r = ptl["median"] / ours["median"]
+                out.append(f"| 32x32: >= 20x faster than pytensorlab | {r:.1f}x | "
+                           f"{verdict(r >= 20)} |")
+            else:
+                out.append("| 32x32: >= 20x faster than pytensorlab | - | n/a |")
+    fser = [c for c in cases if c.group == "nfreq"]
+    pts: list[tuple[int, float]] = []
+    for c in fser:
+        st = _median(results, "ours-gn", c.name)
+        if st is not None and st["median"] > 0:
+            pts.append((c.n_freq, st["median"]))
+    if len(pts) >= 2:
+        lf = np.log10([p[0] for p in pts])
+        lt = np.log10([p[1] for p in pts])
+        slope = float(np.polyfit(lf, lt, 1)[0])
+        out.append(f"| time linear in n_freq (log-log slope <= 1.1) | slope {slope:.2f} over "
+                   f"n_freq {pts[0][0]:g} to {pts[-1][0]:g} | {verdict(slope <= 1.1)} |")
+    else:
+        out.append("| time linear in n_freq | - | n/a |")
+    ratios = []
+    for c in cases:
+        s = _median(results, "ours-gn", c.name)
+        if s is not None and s["peak"] is not None and sizes.get(c.name):
+            ratios.append((s["peak"] * 2**20 / sizes[c.name], c.name))
+    big = [r for r in ratios if sizes.get(r[1], 0) >= 50e6]
+    use = big or ratios
+    if use:
+        worst = max(use)
+        scope = "cases with X >= 50 MB" if big else "all cases (none >= 50 MB)"
+        out.append(f"| peak extra memory <= 3x the stacked tensor ({scope}) | worst "
+                   f"{worst[0]:.2f}x ({worst[1]}) | {verdict(worst[0] <= 3)} |")
+    else:
+        out.append("| peak extra memory <= 3x the stacked tensor | - | n/a |")
+    out.append("")
+    out.append("Small tensors' peak memory is dominated by fixed costs (BLAS buffers, Python "
+               "objects), so the memory target is judged on the large cases.")
+    return out
+
+
+# -- plots ----------------------------------------------------------------------
+def plot_series(path: Path, cases: Sequence[Case], solvers: Sequence[Solver],
+                results: dict[tuple[str, str], Measurement], one_pass: dict[str, float],
+                var: str) -> Path | None:
+    """Log-log plot of median time against ``var`` ("n" or "n_freq"); None if nothing to plot."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not cases:
+        return None
+    xs_all = [c.n if var == "n" else c.n_freq for c in cases]
+    fig, ax = plt.subplots(figsize=(7, 4.8))
+    drawn = False
+    for s in solvers:
+        xs: list[float] = []
+        ys: list[float] = []
+        cx: list[float] = []
+        cy: list[float] = []
+        for c, x in zip(cases, xs_all, strict=True):
+            st = _median(results, s.name, c.name)
+            if st is None or not np.isfinite(st["median"]):
+                continue
+            (cx if st["capped"] else xs).append(x)
+            (cy if st["capped"] else ys).append(st["median"])
+        if not xs and not cx:
+            continue
+        line = ax.plot(xs, ys, "o-", label=s.label)[0] if xs else None
+        color = line.get_color() if line is not None else None
+        if cx:
+            ax.plot(cx, cy, "x", color=color, markersize=9,
+                    label=None if line is not None else f"{s.label} (capped)")
+        drawn = True
+    op = [(x, one_pass[c.name]) for c, x in zip(cases, xs_all, strict=True) if c.name in one_pass]
+    if op:
+        ax.plot([p[0] for p in op], [p[1] for p in op], "k--", label="one pass (reference)")
+        drawn = True
+    if not drawn:
+        plt.close(fig)
+        return None
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("n (square n x n, 2000 frequencies)" if var == "n"
+                  else "n_freq (8x8)")
+    ax.set_ylabel("wall time, median (s)")
+    ax.set_title(f"CPD time against {var} (x: stopped at a cap)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
