@@ -212,3 +212,48 @@ def test_single_method_string_accepted():
     c = compare(frf, methods="none")
     assert [r.method for r in c.rows] == ["none"]
     assert c.row("none").summary == interaction_summary(frf, _quiet=True)
+
+
+# -- CLI -------------------------------------------------------------------------------
+def _cli(*args, cwd):
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, MPLBACKEND="Agg")
+    return subprocess.run([sys.executable, "-m", "frfdecouple", *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_cli_analyze_and_compare(tmp_path):
+    from frfdecouple import save
+
+    frf, _, _ = _planted(0)
+    save(frf, tmp_path / "plant.npz")
+    done = _cli("analyze", "plant.npz", "--band", "2", "200", "--json", "a.json", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    s = interaction_summary(frf, band=(2.0, 200.0))
+    assert f"{s.stats['interaction_bound'].median:.4g}" in done.stdout
+    assert json.loads((tmp_path / "a.json").read_text())["n_freq"] == s.n_freq
+
+    done = _cli("compare", "plant.npz", "--band", "2", "200", "--csv", "c.csv", "--json",
+                "c.json", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "best: tensor" in done.stdout
+    rows = list(csv.DictReader((tmp_path / "c.csv").open()))
+    assert [r["method"] for r in rows] == ["tensor", "svd", "static", "none"]
+    assert float(rows[0]["interaction_bound_median"]) < 1e-9
+    assert json.loads((tmp_path / "c.json").read_text())["best"] == "tensor"
+
+    # outputs are checked before anything is computed; no overwrite without --force
+    again = _cli("compare", "plant.npz", "--json", "c.json", "--methods", "none", cwd=tmp_path)
+    assert again.returncode == 2 and "exists; pass --force" in again.stderr
+    forced = _cli("compare", "plant.npz", "--json", "c.json", "--methods", "none", "--at", "10",
+                  "--force", cwd=tmp_path)
+    assert forced.returncode == 0, forced.stderr
+    assert json.loads((tmp_path / "c.json").read_text())["best"] == "none"
+
+    missing = _cli("analyze", "nope.npz", cwd=tmp_path)
+    assert missing.returncode == 2 and missing.stderr.startswith("error:")
+    bad = _cli("compare", "plant.npz", "--criterion", "mu", cwd=tmp_path)
+    assert bad.returncode == 2 and "criterion must be one of" in bad.stderr
