@@ -135,6 +135,14 @@ def test_frf_python_control_round_trip() -> None:
     assert np.allclose(siso.freq, w / (2 * np.pi), rtol=1e-15)
 
 
+def test_decouple_and_apply_accept_an_frd() -> None:
+    pytest.importorskip("control")
+    frf = _frf(2, 2, 30, extras=False)
+    dec = apply(frf.to_control(), np.eye(2), np.eye(2))
+    assert np.array_equal(dec.frf.H, frf.H)
+    assert fd.decouple(frf.to_control()).Ty.shape == (2, 2)
+
+
 @settings(max_examples=15, deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(n_out=st.integers(1, 3), n_in=st.integers(1, 3), n_freq=st.integers(1, 6),

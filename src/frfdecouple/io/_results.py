@@ -338,10 +338,7 @@ def load_decoupling(path: str | os.PathLike[str], frf: Any = None
             f"frf has {target.n_out} outputs x {target.n_in} inputs but the result in "
             f"{str(p)!r} is for {rec.Ty.shape[0]} x {rec.Tu.shape[1]}"
         )
-    band = rec.band
-    if band is not None and not target.band_mask(*band).any():
-        band = None
-    return apply(target, rec.Ty, rec.Tu, band=band, method=rec.method)
+    return apply(target, rec.Ty, rec.Tu, band=rec.band, method=rec.method)
 
 
 # -- transforms as CSV for a controller configuration -----------------------------------
@@ -402,6 +399,20 @@ def export_transforms(dec: Any, prefix: str | os.PathLike[str], *, force: bool =
     -------
     tuple of Path
         The files written.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> from frfdecouple import FRF, apply, export_transforms, load_transforms
+    >>> f = np.linspace(1.0, 10.0, 8)
+    >>> dec = apply(FRF(f, np.ones((2, 2, 8), complex)), np.eye(2), [[1.0, 0.5], [0.0, 1.0]])
+    >>> prefix = os.path.join(tempfile.mkdtemp(), "axis")
+    >>> [p.name for p in export_transforms(dec, prefix)]
+    ['axis_Ty.csv', 'axis_Tu.csv', 'axis_Ty_pinv.csv', 'axis_Tu_pinv.csv']
+    >>> Ty, Tu = load_transforms(prefix)
+    >>> bool(np.array_equal(Tu, dec.Tu))
+    True
     """
     if not hasattr(dec, "Ty") or not hasattr(dec, "Tu"):
         raise TypeError(f"dec must be a Decoupling or LoadedDecoupling, got {type(dec).__name__}")
