@@ -93,7 +93,7 @@ def test_same_seed_same_result_and_seed_matters_only_through_randomness():
     X, _ = planted((6, 6, 500), 6, seed=11, noise=1e-3)
     a = cpd(X, 6, seed=3)
     b = cpd(X, 6, seed=3)
-    for fa, fb in zip(a.factors, b.factors):
+    for fa, fb in zip(a.factors, b.factors, strict=False):
         np.testing.assert_array_equal(fa, fb)
     assert a.history == b.history
 
@@ -106,7 +106,7 @@ def test_callback_and_history():
     assert "relative error" in str(res)
     # without compression (a weighted fit) the objective never increases
     w = cpd(X, 5, init="random", weights=np.ones(X.shape))
-    assert all(b <= a * (1 + 1e-12) for a, b in zip(w.history, w.history[1:]))
+    assert all(b <= a * (1 + 1e-12) for a, b in zip(w.history, w.history[1:], strict=False))
 
 
 def test_given_init():

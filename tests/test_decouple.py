@@ -199,7 +199,7 @@ def test_permuting_signals_permutes_factors(po, pi):
     # rows of Ty and columns of Tu follow the permutation (up to channel order/sign)
     assert congruence(BASE.Ty[po], d.Ty) > 1 - 1e-9
     assert congruence(BASE.Tu[:, pi].T, d.Tu.T) > 1 - 1e-9
-    for a, b in zip(_channel_set(BASE), _channel_set(d)):
+    for a, b in zip(_channel_set(BASE), _channel_set(d), strict=False):
         np.testing.assert_allclose(a, b, atol=1e-8)
 
 

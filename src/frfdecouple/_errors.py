@@ -30,7 +30,9 @@ def as_float_array(value: Any, name: str) -> np.ndarray:
     try:
         arr = np.asarray(value)
     except Exception as exc:  # pragma: no cover - numpy raises many types
-        raise TypeError(f"{name} must be array-like of numbers, got {type(value).__name__}") from exc
+        raise TypeError(
+            f"{name} must be array-like of numbers, got {type(value).__name__}"
+        ) from exc
     if arr.dtype == object or not (
         np.issubdtype(arr.dtype, np.number) or np.issubdtype(arr.dtype, np.bool_)
     ):
@@ -45,7 +47,9 @@ def as_complex_array(value: Any, name: str) -> np.ndarray:
     try:
         arr = np.asarray(value)
     except Exception as exc:  # pragma: no cover
-        raise TypeError(f"{name} must be array-like of numbers, got {type(value).__name__}") from exc
+        raise TypeError(
+            f"{name} must be array-like of numbers, got {type(value).__name__}"
+        ) from exc
     if arr.dtype == object or not (
         np.issubdtype(arr.dtype, np.number) or np.issubdtype(arr.dtype, np.bool_)
     ):

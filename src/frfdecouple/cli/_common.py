@@ -33,7 +33,8 @@ def output_path(path: str | os.PathLike[str] | None, args: argparse.Namespace,
 
 def add_fit_options(p: argparse.ArgumentParser) -> None:
     """The tensor-decoupling options shared by decouple, compare, report, experiment."""
-    p.add_argument("--rank", type=int, default=None, help="number of channels (default min(n_out, n_in))")
+    p.add_argument("--rank", type=int, default=None,
+                   help="number of channels (default min(n_out, n_in))")
     p.add_argument("--band", type=float, nargs=2, metavar=("LO", "HI"), default=None,
                    help="fit band in Hz (edges inclusive)")
     p.add_argument("--integrator", type=int, default=0, metavar="P",

@@ -45,14 +45,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="robust: candidate search never worse than raw (default); cpd: the plain "
                         "published method")
     p.add_argument("--json", default=None, metavar="OUT.json", help="write the result (JSON)")
-    p.add_argument("--plot", default=None, metavar="OUT.png", help="write a before/after Bode matrix")
+    p.add_argument("--plot", default=None, metavar="OUT.png",
+                   help="write a before/after Bode matrix")
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
     p.set_defaults(func=run_decouple)
 
 
 def _robust_available() -> bool:
     try:
-        from .. import robust_decouple  # noqa: F401
+        from .. import robust_decouple  # type: ignore[attr-defined]  # noqa: F401
     except ImportError:
         return False
     return True
@@ -73,8 +74,8 @@ def run_decouple(args: argparse.Namespace) -> int:
         band = opts.pop("band", None)
         if band is None:
             band = (float(frf.freq[0]), float(frf.freq[-1]))
-        result = fd.robust_decouple(frf, band=band, seed=opts.pop("seed"),
-                                    decouple_options=opts)
+        result = fd.robust_decouple(  # type: ignore[attr-defined]
+            frf, band=band, seed=opts.pop("seed"), decouple_options=opts)
         dec = result.best
         print(result.table())
         print()

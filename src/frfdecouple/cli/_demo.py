@@ -113,7 +113,7 @@ def _beam_tank_demo(out: Path) -> None:
     _report(frf, out / "beam_tank_report.html", title="Measured beam-tank data", band=band)
     with open(out / "beam_tank_summary.json", "w", encoding="utf-8") as fh:
         json.dump([dict(zip(("method", "rho_median", "rho_p90", "gersh_row_median",
-                             "gersh_row_p90"), r)) for r in rows], fh, indent=2)
+                             "gersh_row_p90"), r, strict=False)) for r in rows], fh, indent=2)
 
 
 def _avis_demo(out: Path) -> None:

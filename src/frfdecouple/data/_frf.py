@@ -22,10 +22,14 @@ def _names(value: Sequence[str] | None, n: int, name: str, default: str) -> tupl
     if value is None:
         return tuple(f"{default}{i + 1}" for i in range(n))
     if isinstance(value, str):
-        raise TypeError(f"{name} must be a sequence of {n} strings, got the single string {value!r}")
+        raise TypeError(
+            f"{name} must be a sequence of {n} strings, got the single string {value!r}"
+        )
     names = tuple(value)
     if len(names) != n:
-        raise ValueError(f"{name} must have {n} names (one per {default}), got {len(names)}: {names!r}")
+        raise ValueError(
+            f"{name} must have {n} names (one per {default}), got {len(names)}: {names!r}"
+        )
     for item in names:
         if not isinstance(item, str):
             raise TypeError(f"{name} must contain strings, got {item!r} ({type(item).__name__})")
@@ -236,7 +240,9 @@ class FRF:
         low = check_real(low, "low", nonnegative=True)
         high = check_real(high, "high", nonnegative=True)
         if high < low:
-            raise ValueError(f"band edges must satisfy low <= high, got low={low:g}, high={high:g} Hz")
+            raise ValueError(
+                f"band edges must satisfy low <= high, got low={low:g}, high={high:g} Hz"
+            )
         return (self._freq >= low) & (self._freq <= high)
 
     def band(self, low: float, high: float) -> FRF:
@@ -266,7 +272,9 @@ class FRF:
         allowed = {"freq", "H", "inputs", "outputs", "std", "coherence"}
         unknown = set(changes) - allowed
         if unknown:
-            raise TypeError(f"replace() got unknown field(s) {sorted(unknown)}; allowed: {sorted(allowed)}")
+            raise TypeError(
+                f"replace() got unknown field(s) {sorted(unknown)}; allowed: {sorted(allowed)}"
+            )
         fields = {
             "freq": self._freq, "H": self._H, "inputs": self._inputs, "outputs": self._outputs,
             "std": self._std, "coherence": self._coherence,

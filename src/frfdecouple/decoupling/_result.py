@@ -188,7 +188,7 @@ class Decoupling:
         return self.summary()
 
     def save(self, path: str | os.PathLike[str], *, force: bool = True) -> None:
-        """Write the result: JSON (``.json``) or NPZ (``.npz``, adds ``siso`` and the decoupled plant).
+        """Write the result as JSON (``.json``) or NPZ (``.npz``: adds ``siso``, decoupled plant).
 
         The JSON result format holds ``Ty``, ``Tu``, rank, ``rel_error``,
         method, options, diagnostics, band and the package version; the CLI

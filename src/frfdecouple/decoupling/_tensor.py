@@ -173,7 +173,12 @@ def decouple(
     rmax = min(frf.n_out, frf.n_in)
     if rank is None:
         rank = rmax
-    rank = check_int(rank, "rank", minimum=1, maximum=rmax)
+    rank = check_int(rank, "rank", minimum=1)
+    if rank > rmax:
+        raise ValueError(
+            f"rank must be <= {rmax} = min(n_out, n_in) for a {frf.n_out} x {frf.n_in} FRF, "
+            f"got {rank}"
+        )
     integrator = check_int(integrator, "integrator", minimum=-4, maximum=4)
     seed = check_int(seed, "seed", minimum=0)
     if band is not None:

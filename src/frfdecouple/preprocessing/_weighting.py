@@ -135,5 +135,5 @@ def stack_real_imag(H: Any) -> np.ndarray:
 
 
 def unstack_real_imag(C: np.ndarray, n_freq: int) -> np.ndarray:
-    """Inverse of the stacking on a frequency factor ``(2 n_freq, r)`` -> ``(n_freq, r)`` complex."""
+    """Undo the stacking on a frequency factor: ``(2 n_freq, r)`` -> complex ``(n_freq, r)``."""
     return C[:n_freq] + 1j * C[n_freq:2 * n_freq]

@@ -11,9 +11,9 @@ from typing import Any, Literal
 import numpy as np
 
 from .._errors import as_float_array, check_finite, check_int, check_real
-from ._als import als
+from ._als import ALSOutcome, als
 from ._diagnostics import khatri_rao
-from ._gn import UnweightedData, WeightedData, lm_vp
+from ._gn import LMOutcome, UnweightedData, WeightedData, lm_vp
 from ._init import gevd_init, random_init, svd_init
 
 __all__ = ["cpd", "CPDResult"]
@@ -72,7 +72,8 @@ class CPDResult:
 
     def __str__(self) -> str:
         A, B, C = self.factors
-        comp = "" if self.compressed is None else f", frequency mode compressed to {self.compressed}"
+        comp = ("" if self.compressed is None
+                else f", frequency mode compressed to {self.compressed}")
         return (
             f"CPD rank {self.rank} of a {A.shape[0]}x{B.shape[0]}x{C.shape[0]} tensor "
             f"({self.method}, init {self.init}{comp}): relative error {self.rel_error:.3e} after "
@@ -211,7 +212,8 @@ def cpd(
     >>> import numpy as np
     >>> from frfdecouple import cpd
     >>> rng = np.random.default_rng(1)
-    >>> A, B, C = rng.standard_normal((3, 2)), rng.standard_normal((4, 2)), rng.standard_normal((50, 2))
+    >>> A, B = rng.standard_normal((3, 2)), rng.standard_normal((4, 2))
+    >>> C = rng.standard_normal((50, 2))
     >>> X = np.einsum("ir,jr,kr->ijk", A, B, C)
     >>> res = cpd(X, 2)
     >>> res.rel_error < 1e-13, res.converged
@@ -249,6 +251,7 @@ def cpd(
         A0, B0 = random_init(T.shape, rank, rng)  # type: ignore[arg-type]
         return A0, B0, "random"
 
+    out: ALSOutcome | LMOutcome
     if method == "als":
         A0, B0, used = start(X)
         out = als(X, A0, B0, W, max_iter=max_iter, tol=tol, callback=callback)
