@@ -315,7 +315,7 @@ API = [
         plant().replace(H=np.zeros((2, 2, 60))))), ValueError, "H is all zero"),
     # -- decoupling options ----------------------------------------------------------------
     Bad("rank-too-large", "rank > min(n_out, n_in)", _dec(rank=3), ValueError,
-        "rank must be <= 2, got 3"),
+        r"rank must be <= 2 = min\(n_out, n_in\) for a 2 x 2 FRF, got 3"),
     Bad("rank-zero", "rank < 1", _dec(rank=0), ValueError, "rank must be >= 1, got 0"),
     Bad("rank-not-integer", "rank 1.5", _dec(rank=1.5), TypeError, "rank must be an integer"),
     Bad("rank-string", "rank as text (non-numeric option)", _dec(rank="2"), TypeError,
