@@ -232,7 +232,7 @@ def _plots(c: Comparison) -> tuple[str, str]:
             ("rga_number", "RGA number per frequency (0 for a diagonal or triangular plant)."),
         ):
             ip = plot_interaction(plants, labels=labels, measure=measure,  # type: ignore[arg-type]
-                                  band=c.band, fig=Figure(figsize=(8.5, 3.8)))
+                                  band=c.band, fig=Figure(figsize=(10.0, 3.9)))
             inter.append(_figure(ip.figure, caption, f"{measure} plot"))
     bode = []
     if frf is not None:
