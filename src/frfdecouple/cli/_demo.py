@@ -14,7 +14,10 @@ __all__ = ["paper_demo", "real_data_demo"]
 def _savefig(fig, path: Path) -> None:  # type: ignore[no-untyped-def]
     import matplotlib.pyplot as plt
 
-    fig.savefig(path, dpi=110)
+    from ..io._atomic import atomic_path
+
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
 
 
@@ -111,9 +114,11 @@ def _beam_tank_demo(out: Path) -> None:
         title="Beam-tank: raw, symmetric/antisymmetric and tensor decoupling")
     _savefig(p.figure, out / "beam_tank_bode.png")
     _report(frf, out / "beam_tank_report.html", title="Measured beam-tank data", band=band)
-    with open(out / "beam_tank_summary.json", "w", encoding="utf-8") as fh:
-        json.dump([dict(zip(("method", "rho_median", "rho_p90", "gersh_row_median",
-                             "gersh_row_p90"), r, strict=False)) for r in rows], fh, indent=2)
+    from ..io._atomic import atomic_path
+
+    keys = ("method", "rho_median", "rho_p90", "gersh_row_median", "gersh_row_p90")
+    with atomic_path(out / "beam_tank_summary.json") as tmp:
+        tmp.write_text(json.dumps([dict(zip(keys, r, strict=True)) for r in rows], indent=2))
 
 
 def _avis_demo(out: Path) -> None:

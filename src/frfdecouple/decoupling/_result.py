@@ -53,8 +53,8 @@ class Diagnostics:
     warnings : tuple of str
         Every warning text (each also issued as a ``DecouplingWarning``).
     interaction_before, interaction_after : InteractionSummary or None
-        Interaction summary of the raw and decoupled plant over the fit band
-        (square plants; ``None`` otherwise).
+        Interaction summary of the raw plant (square plants only, else
+        ``None``) and of the ``r x r`` decoupled plant over the fit band.
     notes : tuple of str
         Further information (for example which candidate a search chose).
     history : tuple of float
@@ -167,12 +167,15 @@ class Decoupling:
             lines.append(f"  largest |cos| between SISO channels: {d.max_channel_cosine:.4f}")
         off = offdiagonal_ratio(self.decoupled.H)
         lines.append(f"  largest off-diagonal/diagonal ratio of the decoupled plant: {off:.3e}")
-        if d.interaction_before is not None and d.interaction_after is not None:
-            b = d.interaction_before.stats["interaction_bound"]
+        if d.interaction_after is not None:
             a = d.interaction_after.stats["interaction_bound"]
+            raw = ""
+            if d.interaction_before is not None:
+                b = d.interaction_before.stats["interaction_bound"]
+                raw = f"raw {b.median:.3g} / {b.p90:.3g}, "
             lines.append(
-                f"  rho(|E|) over the band, median / p90: raw {b.median:.3g} / {b.p90:.3g}, "
-                f"decoupled {a.median:.3g} / {a.p90:.3g}"
+                f"  rho(|E|) over the band, median / p90: {raw}decoupled {a.median:.3g} / "
+                f"{a.p90:.3g}"
             )
         lines.append("  Ty =")
         lines.append(_fmt_matrix(self.Ty))
@@ -390,12 +393,12 @@ def build(
             "direction"
         )
     before = after = None
-    square = frf.n_out == frf.n_in == Ty.shape[1]
-    if square:
-        from ..analysis._interaction import interaction_summary
+    from ..analysis._interaction import interaction_summary
 
+    # the decoupled plant is always r x r; the raw plant only when it is square
+    after = interaction_summary(decoupled, band=band, _quiet=True)
+    if frf.n_out == frf.n_in:
         before = interaction_summary(frf, band=band, _quiet=True)
-        after = interaction_summary(decoupled, band=band, _quiet=True)
         b = before.stats["interaction_bound"].median
         a = after.stats["interaction_bound"].median
         if np.isfinite(b) and (not np.isfinite(a) or a > b * (1 + 1e-9) + 1e-12):

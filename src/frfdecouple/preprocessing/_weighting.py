@@ -7,7 +7,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import signal
 
 from .._errors import as_complex_array, check_finite, check_int, check_real
 
@@ -59,6 +58,8 @@ class Butterworth:
 
     def __call__(self, freq: Any) -> np.ndarray:
         """Weight (magnitude of the band-pass response) at ``freq`` Hz."""
+        from scipy import signal  # imported here: scipy.signal is slow to import
+
         f = np.asarray(freq, dtype=float)
         z, p, k = signal.butter(self.order, [2 * np.pi * self.low, 2 * np.pi * self.high],
                                 btype="bandpass", analog=True, output="zpk")
