@@ -250,6 +250,19 @@ def swamp_system(n: int = 6, n_freq: int = 400, *, separation: float = 0.01,
     (congruence well below 0.999) while a Gauss-Newton CPD (pytensorlab
     ``cpd``) recovers them to better than 0.9999, for seeds 0 to 2.
 
+    Parameters
+    ----------
+    n : int
+        Number of inputs, outputs and channels.
+    n_freq : int
+        Number of frequencies.
+    separation : float
+        Relative spacing of the clustered natural frequencies.
+    noise : float
+        Noise level relative to the mean magnitude of the clean ``H``.
+    seed : int
+        Seed of the random generator.
+
     Examples
     --------
     >>> from frfdecouple.examples import swamp_system

@@ -460,7 +460,19 @@ def read_matrix_csv(path: str | os.PathLike[str]) -> tuple[np.ndarray, list[str]
 
 
 def load_transforms(prefix: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
-    """Read ``(Ty, Tu)`` back from the files of :func:`export_transforms`."""
+    """Read ``(Ty, Tu)`` back from the files of :func:`export_transforms`.
+
+    Parameters
+    ----------
+    prefix : str or path
+        The prefix given to :func:`export_transforms` (the files are
+        ``<prefix>_Ty.csv`` and ``<prefix>_Tu.csv``).
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        ``Ty`` ``(n_out, r)`` and ``Tu`` ``(r, n_in)``, exactly as written.
+    """
     paths = transform_paths(prefix, inverses=False)
     Ty = read_matrix_csv(paths["Ty"])[0]
     Tu = read_matrix_csv(paths["Tu"])[0]

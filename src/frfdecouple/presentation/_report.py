@@ -388,7 +388,21 @@ def write_report(comparison: Comparison, path: str | os.PathLike[str], *,
                  extra_warnings: Sequence[str] = (), force: bool = False) -> Path:
     """Write :func:`render_report` to ``path`` atomically; refuses to overwrite unless ``force``.
 
-    Returns the path written.
+    Parameters
+    ----------
+    comparison : Comparison
+        From :func:`~frfdecouple.compare`.
+    path : str or path
+        The HTML file to write (its folder must exist).
+    title, source, extra_warnings
+        As in :func:`render_report`.
+    force : bool
+        Overwrite an existing file.
+
+    Returns
+    -------
+    Path
+        The path written.
     """
     from ..io._atomic import atomic_path, check_output_path
 
