@@ -18,7 +18,10 @@ def _targets():
         yield f"frfdecouple.examples.{name}", getattr(fd.examples, name)
 
 
-@pytest.mark.parametrize("qualname, obj", list(_targets()), ids=lambda x: x if isinstance(x, str) else "")
+TARGETS = list(_targets())
+
+
+@pytest.mark.parametrize("qualname, obj", TARGETS, ids=[t[0] for t in TARGETS])
 def test_documented(qualname, obj):
     doc = inspect.getdoc(obj)
     assert doc, f"{qualname} has no docstring"
