@@ -333,7 +333,10 @@ def test_periodic_leaves_out_unexcited_lines_and_trailing_samples():
 @pytest.mark.parametrize(
     ("args", "exc", "match"),
     [
-        (((U, Y), FS, 256), ValueError, "2 inputs need at least 2 experiments"),
+        # one experiment: the local polynomial method (tests/test_estimate_local.py), which
+        # refuses a single-direction run
+        (((np.column_stack([U[:, 0], -U[:, 0]]), Y), FS, 256), ValueError,
+         "locally rank deficient"),
         (([(U[:, 0], Y)], FS, 600), ValueError, "1 whole period"),
         (([(U[:, 0], Y)], FS, 1), ValueError, "period must be >= 2"),
         (([(U[:, 0], Y)], FS, 256.0), TypeError, "period must be an integer"),

@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
-from scipy import signal
+from scipy import signal, stats
 
-from .._errors import as_float_array, check_finite, check_int, check_real
+from .._errors import as_float_array, check_finite, check_int, check_real, warn
 from ._frf import FRF
 
 __all__ = ["estimate_frf", "estimate_frf_periodic"]
@@ -35,6 +35,9 @@ ABSENT_MIN = 1e-14
 #: Lines of a periodic record whose input power is below this fraction of the
 #: strongest line are taken as not excited and left out.
 EXCITED_MIN = 1e-8
+
+#: Per-line false-alarm probability of the local polynomial method's lack-of-fit test.
+LACK_OF_FIT_ALPHA = 1e-3
 
 Experiment = tuple[Any, Any]
 
@@ -376,56 +379,235 @@ def estimate_frf(
 
 
 # -- periodic -------------------------------------------------------------------------------------
+PeriodicMethod = Literal["auto", "per_line", "local"]
+_PERIODIC_METHODS = ("auto", "per_line", "local")
+
+
+def _default_local_lines(n_in: int, n_exp: int, order: int) -> int:
+    """Smallest odd window with ``n_in + 1`` equations per output beyond the unknowns."""
+    n_lines = -(-(n_in * (order + 1) + n_in + 1) // n_exp)  # ceil
+    return n_lines + 1 - n_lines % 2
+
+
+def _local_polynomial(
+    lines: np.ndarray,
+    freq: np.ndarray,
+    Ub: np.ndarray,
+    Yb: np.ndarray,
+    Us: list[np.ndarray],
+    Ys: list[np.ndarray],
+    order: int,
+    n_lines: int | None,
+) -> tuple[np.ndarray, np.ndarray, int, tuple[np.ndarray | None, int, int]]:
+    """Local polynomial estimate of ``H`` at every excited line, and its variance.
+
+    ``lines`` are the DFT indices of the ``n_f`` excited lines, ``Ub`` ``(n_f, n_in,
+    n_exp)`` and ``Yb`` ``(n_f, n_out, n_exp)`` the period-averaged spectra there,
+    ``Us[e]`` ``(P_e, n_f, n_in)`` and ``Ys[e]`` ``(P_e, n_f, n_out)`` the spectra of
+    every period. Returns ``H`` ``(n_f, n_out, n_in)``, its variance, the window
+    length used and the lack-of-fit statistic per line and output (``None``
+    without residual degrees of freedom; NaN where the data are noiseless) with
+    its numerator and denominator degrees of freedom.
+    """
+    n_f, n_in, n_exp = Ub.shape
+    n_out = Yb.shape[1]
+    n_par = n_in * (order + 1)  # unknowns per output: H0, H1, ... each 1 x n_in
+    n_fit = -(-n_par // n_exp)  # fewest lines that determine them
+    if n_lines is None:
+        n_lines = _default_local_lines(n_in, n_exp, order)
+    elif n_lines < n_fit:
+        raise ValueError(
+            f"local_lines={n_lines} gives {n_lines * n_exp} equation(s) per output for "
+            f"{n_par} unknowns ({n_in} inputs x polynomial order {order} + 1); use local_lines "
+            f">= {n_fit}, a lower local_order, or more experiments"
+        )
+    if n_f < n_lines:
+        raise ValueError(
+            f"only {n_f} excited line(s), but the local polynomial method (order {order}, "
+            f"{n_in} inputs, {n_exp} experiment(s)) needs a window of {n_lines} excited lines; "
+            f"excite more lines (a longer period or a denser multisine), lower local_order or "
+            f"local_lines, or measure {n_in} experiments with independent inputs"
+        )
+    # Window of n_lines consecutive excited lines around each line; one-sided at the edges.
+    start = np.clip(np.arange(n_f) - n_lines // 2, 0, n_f - n_lines)
+    idx = start[:, None] + np.arange(n_lines)  # (n_f, N)
+    r = (lines[idx] - lines[:, None]).astype(np.float64)  # offset in DFT lines
+    half = np.abs(r).max(axis=1, keepdims=True)
+    r /= np.where(half > 0, half, 1.0)  # in [-1, 1]: conditioning only, H0 is unchanged
+    powers = r[:, :, None] ** np.arange(order + 1)  # (n_f, N, R + 1)
+    M = n_lines * n_exp
+    # K[f, (l, e), (s, j)] = r_l^s U_j(l, e): Y_o(l, e) = sum_{s, j} H_s[o, j] K[...]
+    K = np.einsum("fls,flje->flesj", powers, Ub[idx]).reshape(n_f, M, n_par)
+    cn = np.linalg.norm(K, axis=1)  # (n_f, n_par)
+    present = np.all(cn > 0, axis=1)
+    Ks = K / np.where(cn > 0, cn, 1.0)[:, None, :]
+    W, sv, Vh = np.linalg.svd(Ks, full_matrices=False)  # sv (n_f, n_par): M >= n_par
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rc = np.where(present, (sv[:, -1] / np.where(sv[:, 0] > 0, sv[:, 0], 1.0)) ** 2, 0.0)
+    bad = ~(rc >= RCOND_MIN)
+    if bad.any():
+        raise ValueError(
+            f"the inputs are locally rank deficient at {_bad_freqs(freq, bad)} (centre of "
+            f"the window): over {n_lines} neighbouring excited lines the {n_exp} experiment(s) "
+            f"do not excite the {n_in} inputs independently enough to fit a polynomial of order "
+            f"{order} per FRF entry (reciprocal condition number of the column-scaled local "
+            f"regression matrix < {RCOND_MIN:g}; smallest {rc.min():.3g}), or an input has no "
+            "power there. One experiment needs input spectra that vary independently from line "
+            "to line, e.g. a different random-phase multisine or random periodic signal on each "
+            "input; inputs that are scaled, sign-flipped or smoothly filtered copies of one "
+            f"signal cannot be separated: measure {n_in} experiments with independent inputs"
+        )
+    Kp = (Vh.conj().transpose(0, 2, 1) / sv[:, None, :]) @ W.conj().transpose(0, 2, 1)
+    Kp /= cn[:, :, None]  # pinv(K) = D^-1 pinv(K D^-1), (n_f, n_par, M)
+    Yw = Yb[idx].transpose(0, 2, 1, 3).reshape(n_f, n_out, M)
+    theta = Yw @ Kp.transpose(0, 2, 1)  # (n_f, n_out, n_par)
+    H = theta[:, :, :n_in]
+    # The local polynomial at every line of its window, Hl[f, l, o, j].
+    Hl = np.einsum("fls,fosj->floj", powers, theta.reshape(n_f, n_out, order + 1, n_in))
+    B = Kp[:, :n_in, :].reshape(n_f, n_in, n_lines, n_exp)  # H0 = sum_(l, e) Y(l, e) B
+    var = np.zeros(H.shape)
+    pure = np.zeros((n_f, n_out))  # sum over the window's rows of Var(Zbar(l, e))
+    dof_pure = 0
+    for e, (Ue, Ye) in enumerate(zip(Us, Ys, strict=True)):
+        P = Ue.shape[0]
+        Be = B[:, :, :, e]  # (n_f, n_in, N): experiment e's share of the fit
+        est = np.empty((P, n_f, n_out, n_in), dtype=complex)
+        s1 = np.zeros((n_f, n_lines, n_out), dtype=complex)
+        s2 = np.zeros((n_f, n_lines, n_out))
+        for p in range(P):
+            Z = Ye[p][idx] - np.einsum("floj,flj->flo", Hl, Ue[p][idx])  # (n_f, N, n_out)
+            est[p] = np.einsum("flo,fjl->foj", Z, Be)
+            s1 += Z
+            s2 += np.abs(Z) ** 2
+        var += np.sum(np.abs(est - est.mean(axis=0)) ** 2, axis=0) / (P - 1) / P
+        pure += np.sum(np.clip(s2 - np.abs(s1) ** 2 / P, 0.0, None), axis=1) / (P - 1) / P
+        dof_pure += 2 * (P - 1) * n_lines
+    lof = None
+    if M > n_par:
+        # Lack of fit: residual mean square of the fit to the averaged spectra over the
+        # pure-error (period-to-period) variance of the averages, per window and output.
+        res = Yw - theta @ K.transpose(0, 2, 1)  # (n_f, n_out, M)
+        ms_res = np.sum(np.abs(res) ** 2, axis=2) / (M - n_par)
+        ms_pure = pure / M
+        testable = ms_pure > 1e-20 * np.mean(np.abs(Yw) ** 2, axis=2)  # noise above round-off
+        lof = np.full((n_f, n_out), np.nan)
+        lof[testable] = ms_res[testable] / ms_pure[testable]
+    return H, var, n_lines, (lof, 2 * (M - n_par), dof_pure)
+
+
+def _report_lack_of_fit(freq: np.ndarray, lof: np.ndarray, dfn: int, dfd: int,
+                        n_lines: int) -> None:
+    """Log the local fit's lack-of-fit statistics; warn when H is clearly not smooth."""
+    testable = np.isfinite(lof)
+    if not testable.any():
+        logger.info("local polynomial method: noiseless data, no lack-of-fit test")
+        return
+    n_out = lof.shape[1]
+    crit = float(stats.f.isf(LACK_OF_FIT_ALPHA / n_out, dfn, dfd))
+    flagged = np.any(np.where(testable, lof, 0.0) > crit, axis=1)
+    n_tested = int(testable.any(axis=1).sum())
+    expected = LACK_OF_FIT_ALPHA * n_tested
+    logger.info(
+        "local polynomial method: median ratio of the residual-based to the period-based std "
+        "%.3g (about 1 when H is smooth over the window); %d of %d lines fail the lack-of-fit "
+        "F test at the %g level (%.1f expected by chance)",
+        float(np.sqrt(np.nanmedian(lof))), int(flagged.sum()), n_tested, LACK_OF_FIT_ALPHA,
+        expected)
+    if flagged.sum() > max(5.0, 5.0 * expected):
+        warn(
+            f"estimate_frf_periodic: the local polynomial model does not fit the data at "
+            f"{_bad_freqs(freq, flagged)}: there the residual of the local fit exceeds the "
+            f"period-to-period noise (lack-of-fit F test at the {LACK_OF_FIT_ALPHA:g} level; "
+            f"{expected:.1f} such lines expected by chance). H is probably not smooth over the "
+            f"{n_lines}-line window there (a resonance whose half-power bandwidth spans few "
+            "lines: use a longer period), or the system is nonlinear or not in steady state; "
+            "the estimate is biased there and the bias is not included in std"
+        )
+
+
 def estimate_frf_periodic(
     experiments: Experiment | Sequence[Experiment],
     fs: float,
     period: int,
+    *,
+    method: PeriodicMethod = "auto",
+    local_order: int = 2,
+    local_lines: int | None = None,
 ) -> FRF:
     r"""FRF from periodic (e.g. multisine) excitation, averaged over periods.
 
     Each experiment is cut into its whole periods of ``period`` samples
     (trailing samples after the last whole period are ignored). The DFT of
     every period gives ``U_ep``, ``Y_ep`` per experiment ``e`` and period
-    ``p``; they are averaged over the periods of each experiment, and per
-    frequency line the experiments together determine ``H``:
-    ``H = Ybar Ubar^+`` with ``Ubar`` the ``(n_in, n_exp)`` matrix of the
-    experiments' mean input spectra (a plain inverse for ``n_exp = n_in``, a
-    least-squares fit for more experiments).
+    ``p``; they are averaged over the periods of each experiment. Then:
+
+    * **per line** (``n_in`` or more experiments): at every excited line the
+      experiments together determine ``H``: ``H = Ybar Ubar^+`` with ``Ubar``
+      the ``(n_in, n_exp)`` matrix of the experiments' mean input spectra (a
+      plain inverse for ``n_exp = n_in``, a least-squares fit for more
+      experiments);
+    * **local polynomial method** (fewer experiments than inputs, in
+      particular ONE experiment in which all inputs are excited together by
+      different periodic signals): ``H`` at line ``k`` is fitted to the
+      ``2w + 1`` neighbouring excited lines, assuming it is smooth there (see
+      Notes).
 
     Parameters
     ----------
     experiments : tuple (u, y) or list of tuples
         As for :func:`estimate_frf`: ``u`` ``(n_samples, n_in)``, ``y``
-        ``(n_samples, n_out)``, 1-D for one channel. A MIMO FRF needs at least
-        ``n_in`` experiments whose inputs are independent at every excited line
-        (e.g. orthogonal multisines: the same multisine with the input signs
-        permuted by a Hadamard matrix). The records should be in steady state:
-        drop the transient (e.g. the first period) before calling.
+        ``(n_samples, n_out)``, 1-D for one channel. Either at least ``n_in``
+        experiments whose inputs are independent at every excited line (e.g.
+        orthogonal multisines: the same multisine with the input signs
+        permuted by a Hadamard matrix), or fewer (e.g. one) whose inputs are
+        different periodic signals whose spectra vary independently from line
+        to line (e.g. an independent random-phase multisine or random periodic
+        signal on each input). The records should be in steady state: drop the
+        transient (e.g. the first period) before calling.
     fs : float
         Sampling frequency in Hz (> 0).
     period : int
         Period of the excitation in samples; every experiment needs at least
         two whole periods (their spread gives the ``std``).
+    method : {"auto", "per_line", "local"}, optional
+        ``"auto"`` (default): per line when there are at least ``n_in``
+        experiments (the behaviour of earlier versions, unchanged), the local
+        polynomial method otherwise. ``"per_line"`` or ``"local"`` force one.
+    local_order : int, optional
+        Degree ``R >= 0`` of the local polynomial in the line offset (default 2).
+        Only used by the local polynomial method.
+    local_lines : int, optional
+        Number of neighbouring excited lines (the line itself included) in each
+        local fit, at least ``ceil(n_in (R + 1) / n_exp)``. Default: the
+        smallest odd number giving ``n_in + 1`` equations per output more than
+        the ``n_in (R + 1)`` unknowns, i.e. ``n_exp * lines >= n_in (R + 2) + 1``
+        (9 lines for one experiment with 2 inputs and ``R = 2``; 13 for 3
+        inputs). Only used by the local polynomial method.
 
     Returns
     -------
     FRF
         At the excited lines ``k fs / period`` (``k >= 1``; lines whose total
         input power is below ``1e-8`` of the strongest line are left out),
-        with ``std`` filled; ``coherence`` is ``None``.
+        with ``std`` filled; ``coherence`` is ``None`` (no segment averaging
+        from which a coherence could be formed, with either method).
 
     Raises
     ------
     ValueError
-        Bad shapes, NaN/Inf, fewer than two whole periods, fewer experiments
-        than inputs, no excited line, or inputs that are not independent at
-        some excited lines (the message lists them).
+        Bad shapes, NaN/Inf, fewer than two whole periods, no excited line,
+        an unknown ``method``; per line: fewer experiments than inputs (with
+        ``method="per_line"``) or inputs not independent at some excited lines
+        (the message lists them); local polynomial method: too few excited
+        lines for the window, ``local_lines`` too small for the unknowns, or
+        input spectra locally rank deficient (the message lists the lines).
     TypeError
-        ``experiments`` not a ``(u, y)`` pair or a list of them; non-numeric data.
+        ``experiments`` not a ``(u, y)`` pair or a list of them; non-numeric
+        data; ``period``, ``local_order`` or ``local_lines`` not an integer.
 
     Notes
     -----
-    **Random error.** With ``Z_ep = Y_ep - H U_ep`` (the part of each
+    **Random error, per line.** With ``Z_ep = Y_ep - H U_ep`` (the part of each
     period's spectra not explained by ``H``; it contains the output noise and,
     to first order, the effect of input noise), ``H_est - H`` is, to first
     order, ``Zbar Ubar^+``. The variance of the mean ``Zbar_ie`` is
@@ -441,15 +623,79 @@ def estimate_frf_periodic(
     deviation of the per-period FRFs divided by the square root of the number
     of periods.
 
+    **Local polynomial method** ([2]_, [3]_). One experiment gives one input
+    vector per line, too few for ``n_in`` unknowns per output. Around every
+    excited line ``k`` take the ``2w + 1`` neighbouring excited lines
+    ``k + r`` (``r`` the offset in DFT lines; the window is shifted to be
+    one-sided near the band edges, where the estimate is an extrapolation and
+    noisier) and model
+
+    .. math::
+
+        \bar Y(k + r) = \Bigl(\sum_{s=0}^{R} H_s\, r^s\Bigr) \bar U(k + r)
+
+    on the period-averaged spectra (every experiment contributing its own
+    equations at each line); the ``n_in (R + 1)`` unknowns of each output
+    follow by linear least squares, and ``H(k) = H_0``. Columns are scaled to
+    unit norm and ``r`` to ``[-1, 1]`` before the fit (which changes neither
+    the fit nor ``H_0``); a window whose scaled regression matrix has
+    squared-singular-value ratio below ``1e-10`` is refused. Steady-state
+    periodic data have no leakage/transient term, so, unlike the LPM for
+    arbitrary excitation, none is estimated.
+
+    *The smoothness assumption.* The approximation error is that of a degree
+    ``R`` polynomial over the window: it is negligible when every resonance's
+    half-power bandwidth ``2 zeta f_n`` spans many times the window
+    (``local_lines * fs / period``), and becomes a bias near sharp
+    resonances. That bias is **not** in ``std``.
+
+    *Random error.* ``std`` is the period-to-period spread of the local
+    estimates: the same linear fit (built from the mean input spectra) is
+    applied to ``Z_ep(l) = Y_ep(l) - H_k(l) U_ep(l)`` of every period, with
+    ``H_k(l)`` the fitted polynomial at line ``l`` of the window, and the
+    sample variance of the results across periods is divided by ``P_e``
+    (summed over experiments). For exactly periodic inputs this is the spread
+    of the per-period local estimates divided by ``sqrt(P)``. It is chosen
+    over the least-squares residual because it measures the noise alone,
+    with ``2 (P - 1)`` real degrees of freedom, like the per-line method,
+    whereas the residual over the window also contains the polynomial
+    approximation error and, for random-phase multisines, nonlinear
+    distortions (which are periodic and thus absent from the period spread;
+    [2]_). The residual is still used, as a check of the smoothness
+    assumption: at every line the residual mean square of the local fit (with
+    ``2 (n_exp N - n_in (R + 1))`` real degrees of freedom, ``N`` the window
+    length) is compared with the period-to-period variance of the averaged
+    spectra pooled over the window (``2 sum_e (P_e - 1) N``), a classical
+    lack-of-fit F test with the periods as replicates. Its summary (median
+    ratio of residual-based to period-based ``std``, number of lines failing
+    at the ``1e-3`` level) is logged, and a :class:`DecouplingWarning` names
+    the lines when clearly more fail than chance explains (more than 5 and
+    more than 5 times the expected number): there ``H`` is not smooth over
+    the window (a resonance too sharp for the line spacing), or the system is
+    nonlinear or not in steady state, and the estimate is biased. Noiseless
+    data cannot be tested.
+
+    The method used (and the window) is logged at ``logging.INFO``.
+
     References
     ----------
     .. [1] R. Pintelon and J. Schoukens, *System Identification: A Frequency
        Domain Approach*, 2nd ed., Wiley-IEEE Press, 2012, ch. 2 (FRF
        measurement with periodic excitation, MIMO with orthogonal multisines,
-       sample (co)variances over periods).
+       sample (co)variances over periods) and ch. 7 (local polynomial method).
+    .. [2] R. Pintelon, G. Vandersteen, J. Schoukens and Y. Rolain, "Improved
+       (non-)parametric identification of dynamic systems excited by periodic
+       signals -- The multivariate case", *Mechanical Systems and Signal
+       Processing* 25(8), 2892-2922, 2011.
+    .. [3] R. Pintelon, J. Schoukens, G. Vandersteen and K. Barbé,
+       "Estimation of nonparametric noise and FRF models for multivariable
+       systems -- Part I: Theory", *Mechanical Systems and Signal Processing*
+       24(3), 573-595, 2010.
 
     Examples
     --------
+    Two orthogonal experiments, per line:
+
     >>> import numpy as np
     >>> from frfdecouple import estimate_frf_periodic
     >>> rng = np.random.default_rng(1)
@@ -462,17 +708,34 @@ def estimate_frf_periodic(
     >>> frf = estimate_frf_periodic([(u1, y1), (u2, y2)], fs=128.0, period=128)
     >>> frf.n_freq, bool(np.allclose(frf.H[:, :, 5].real, A, atol=0.01))
     (64, True)
+
+    One experiment, both inputs excited at once by different random periodic
+    signals (local polynomial method):
+
+    >>> u = np.tile(rng.standard_normal((128, 2)), (4, 1))
+    >>> frf = estimate_frf_periodic((u, u @ A.T), fs=128.0, period=128)
+    >>> frf.H.shape, bool(np.allclose(frf.H, A[:, :, None]))
+    ((2, 2, 64), True)
     """
     exps = _experiments(experiments)
     fs = check_real(fs, "fs", positive=True)
     period = check_int(period, "period", minimum=2)
+    if not isinstance(method, str) or method not in _PERIODIC_METHODS:
+        raise ValueError(
+            f"method must be one of 'auto', 'per_line', 'local', got {method!r}"
+        )
+    local_order = check_int(local_order, "local_order", minimum=0)
+    if local_lines is not None:
+        local_lines = check_int(local_lines, "local_lines", minimum=1)
     n_in, n_out = exps[0][0].shape[1], exps[0][1].shape[1]
     n_exp = len(exps)
-    if n_exp < n_in:
+    local = method == "local" or (method == "auto" and n_exp < n_in)
+    if not local and n_exp < n_in:
         raise ValueError(
             f"{n_in} inputs need at least {n_in} experiments with independent inputs (one "
-            f"periodic experiment excites a single input direction per frequency line), got "
-            f"{n_exp}; repeat the measurement with e.g. the input signs permuted"
+            f"periodic experiment gives one input vector per frequency line), got {n_exp}, for "
+            "method='per_line'; repeat the measurement with e.g. the input signs permuted, or "
+            "use method='local' (the local polynomial method, from neighbouring lines)"
         )
     Ubar = []
     Ydat = []
@@ -507,6 +770,17 @@ def estimate_frf_periodic(
         logger.info("%d of %d lines not excited; left out", dropped, n_bins - 1)
     freq = freq_all[excited]
     Ub, Yb = Ub[excited], Yb[excited]
+    if local:
+        H, var, n_lines, (lof, dfn, dfd) = _local_polynomial(
+            np.flatnonzero(excited), freq, Ub, Yb, [U[:, excited] for U in Udat],
+            [Y[:, excited] for Y in Ydat], local_order, local_lines)
+        logger.info(
+            "periodic FRF by the local polynomial method (order %d, windows of %d excited "
+            "lines, one-sided at the band edges) from %d experiment(s) for %d inputs, %d lines "
+            "%.4g-%.4g Hz", local_order, n_lines, n_exp, n_in, freq.size, freq[0], freq[-1])
+        if lof is not None:
+            _report_lack_of_fit(freq, lof, dfn, dfd, n_lines)
+        return FRF(freq, H.transpose(1, 2, 0), std=np.sqrt(var).transpose(1, 2, 0))
     scale = np.sqrt(np.sum(np.abs(Ub) ** 2, axis=2))  # per input row
     with np.errstate(invalid="ignore", divide="ignore"):
         Un = Ub / np.where(scale > 0, scale, 1.0)[:, :, None]
@@ -518,7 +792,8 @@ def estimate_frf_periodic(
             f"the experiments' inputs are not independent at {_bad_freqs(freq, bad)} "
             f"(reciprocal condition number of the input matrix < {RCOND_MIN:g}; smallest "
             f"{rc.min():.3g}): the {n_exp} experiments must together excite all {n_in} input "
-            "directions at every excited line"
+            "directions at every excited line (or, with inputs that differ from line to line, "
+            "use method='local')"
         )
     Upinv = np.linalg.pinv(Ub)  # (n_freq, n_exp, n_in)
     H = Yb @ Upinv  # (n_freq, n_out, n_in)
@@ -528,6 +803,6 @@ def estimate_frf_periodic(
         P = Z.shape[0]
         vz = np.sum(np.abs(Z - Z.mean(axis=0)) ** 2, axis=0) / (P - 1) / P  # (n_freq, n_out)
         var += vz[:, :, None] * (np.abs(Upinv[:, e, :]) ** 2)[:, None, :]
-    logger.info("periodic FRF from %d experiment(s), %d lines %.4g-%.4g Hz", n_exp, freq.size,
-                freq[0], freq[-1])
+    logger.info("periodic FRF per line from %d experiment(s), %d lines %.4g-%.4g Hz", n_exp,
+                freq.size, freq[0], freq[-1])
     return FRF(freq, H.transpose(1, 2, 0), std=np.sqrt(var).transpose(1, 2, 0))
