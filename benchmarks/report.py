@@ -168,7 +168,8 @@ def write_markdown(path: Path, *, cases: Sequence[Case], solvers: Sequence[Solve
                    results: dict[tuple[str, str], Measurement],
                    one_pass: dict[str, float], sizes: dict[str, int],
                    figures: dict[str, Path], smoke: bool, iter_cap: int, command: str,
-                   wall: float, overrides: str) -> None:
+                   wall: float, overrides: str,
+                   load: tuple[tuple[float, ...], tuple[float, ...]] | None = None) -> None:
     lines: list[str] = []
     add = lines.append
     today = _dt.datetime.now().strftime("%Y-%m-%d %H:%M")
@@ -193,8 +194,8 @@ def write_markdown(path: Path, *, cases: Sequence[Case], solvers: Sequence[Solve
     add("")
     add("Options: `--smoke` (tiny sizes, seconds), `--cases NAME,...` (names below or the "
         "groups `named`, `n`, `nfreq`), `--solvers NAME,...`, `--repeats N`, "
-        "`--cap-seconds S`, `--iter-cap N`, `--peer-path DIR` (extra import path, e.g. for a "
-        "pytensorlab installed outside the venv), `--output FILE`.")
+        "`--cap-seconds S`, `--iter-cap N`, `--blas-threads N`, `--peer-path DIR` (extra "
+        "import path, e.g. for a pytensorlab installed outside the venv), `--output FILE`.")
     add("")
     add("## Machine and versions")
     add("")
@@ -202,10 +203,15 @@ def write_markdown(path: Path, *, cases: Sequence[Case], solvers: Sequence[Solve
     add("| --- | --- |")
     for k, v in environment():
         add(f"| {k} | {v} |")
+    if load is not None:
+        add(f"| load average (1, 5, 15 min) at start / end | "
+            f"{', '.join(f'{x:.2f}' for x in load[0])} / "
+            f"{', '.join(f'{x:.2f}' for x in load[1])} |")
     add("")
-    add("The machine has 2 cores; BLAS uses its default thread count. Timings of other work "
-        "running at the same time on the machine would inflate the numbers; the min column "
-        "is the least disturbed.")
+    add("Other work running on the machine at the same time inflates the numbers (a load "
+        "average above the number of cores means the solvers shared the CPU); the min "
+        "column is the least disturbed. With OpenBLAS, a loaded machine hurts multi-threaded "
+        "BLAS badly (spinning threads): compare runs made under similar load only.")
     add("")
     add("## Settings and caps")
     add("")

@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import shlex
 import sys
 import time
@@ -23,6 +24,22 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 if str(HERE) not in sys.path:
     sys.path.insert(0, str(HERE))
+
+
+def _blas_threads_from_argv(argv: list[str]) -> str | None:
+    """``--blas-threads N`` must act before numpy is imported (BLAS reads it at load)."""
+    for i, a in enumerate(argv):
+        if a == "--blas-threads" and i + 1 < len(argv):
+            return argv[i + 1]
+        if a.startswith("--blas-threads="):
+            return a.split("=", 1)[1]
+    return None
+
+
+_threads = _blas_threads_from_argv(sys.argv[1:])
+if _threads is not None and _threads.isdigit() and int(_threads) > 0:
+    for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[_var] = _threads
 
 import cases as _cases  # noqa: E402
 import harness  # noqa: E402
@@ -49,6 +66,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="override every case's time cap per run (seconds)")
     p.add_argument("--iter-cap", type=int, default=None,
                    help="iteration cap for the solvers that take one (default 2000; smoke 50)")
+    p.add_argument("--blas-threads", type=int, default=None,
+                   help="BLAS threads for every solver (sets OPENBLAS/OMP/MKL_NUM_THREADS "
+                        "before numpy loads; default: the BLAS default)")
     p.add_argument("--peer-path", action="append", default=[],
                    help="extra import path (appended to sys.path), e.g. a pytensorlab "
                         "installed with pip --target outside the venv")
@@ -57,6 +77,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         p.error(f"--repeats must be >= 1, got {args.repeats}")
     if args.cap_seconds is not None and args.cap_seconds <= 0:
         p.error(f"--cap-seconds must be > 0, got {args.cap_seconds}")
+    if args.blas_threads is not None and args.blas_threads < 1:
+        p.error(f"--blas-threads must be >= 1, got {args.blas_threads}")
     if args.iter_cap is not None and args.iter_cap < 1:
         p.error(f"--iter-cap must be >= 1, got {args.iter_cap}")
     return args
@@ -80,6 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     for extra in args.peer_path:
         sys.path.append(str(Path(extra).resolve()))
     t_start = time.perf_counter()
+    load_start = os.getloadavg()
     iter_cap = args.iter_cap or (50 if args.smoke else 2000)
     cases = select_cases(_cases.all_cases(smoke=args.smoke), args.cases)
     overrides = []
@@ -133,7 +156,8 @@ def main(argv: list[str] | None = None) -> int:
     report.write_markdown(output, cases=cases, solvers=solvers, results=results,
                           one_pass=one_pass, sizes=sizes, figures=figures, smoke=args.smoke,
                           iter_cap=iter_cap, command=command,
-                          wall=time.perf_counter() - t_start, overrides="; ".join(overrides))
+                          wall=time.perf_counter() - t_start, overrides="; ".join(overrides),
+                          load=(load_start, os.getloadavg()))
     raw = {
         "cases": [{"name": c.name, "title": c.title, "n": c.n, "n_freq": c.n_freq,
                    "noise": c.noise, "repeats": c.repeats, "budget": c.budget, "cap": c.cap,
