@@ -145,3 +145,14 @@ def test_core_consistency_exact_model_is_100():
 def test_errors(args, kwargs, exc, match):
     with pytest.raises(exc, match=match):
         cpd(*args, **kwargs)
+
+
+@pytest.mark.parametrize("shape, r", [((12, 12, 3000), 12), ((6, 6, 800), 6), ((2, 2, 500), 2)])
+def test_reported_error_is_the_full_data_error(shape, r):
+    X, _ = planted(shape, r, seed=21, noise=1e-3)
+    res = cpd(X, r)
+    explicit = np.linalg.norm(X - reconstruct(res.factors)) / np.linalg.norm(X)
+    assert res.rel_error == pytest.approx(explicit, rel=1e-9)
+    w = cpd(X, r, weights=np.ones(X.shape))
+    assert w.rel_error == pytest.approx(
+        np.linalg.norm(X - reconstruct(w.factors)) / np.linalg.norm(X), rel=1e-9)

@@ -135,9 +135,28 @@ def _compress(X: np.ndarray, rank: int, rng: np.random.Generator
         return X, None
     X3 = X.reshape(m, K)
     Omega = rng.standard_normal((m, L)) if L < m else np.eye(m)
-    Q, _ = np.linalg.qr(X3.T @ Omega)
-    core = (X3 @ Q).reshape(I, J, L)
+    Q = _orthonormal_basis(X3.T @ Omega)
+    core = (X3 @ Q).reshape(I, J, Q.shape[1])
     return core, Q
+
+
+def _orthonormal_basis(Z: np.ndarray) -> np.ndarray:
+    """Orthonormal basis of the range of a tall ``Z`` by two Gram/eigen passes.
+
+    Like CholeskyQR2 (Fukaya, Nakatsukasa, Yanagisawa, Yamamoto, "CholeskyQR2:
+    a simple and communication-avoiding algorithm for computing a tall-skinny
+    QR factorization", ScalA 2014) but with an eigendecomposition of the small
+    Gram matrix, so directions below ``sqrt(eps)`` of the largest are dropped
+    (a rank-revealing basis) instead of breaking down. Two passes over ``Z``
+    each time, much faster than Householder QR for very tall ``Z``; the
+    second round restores orthogonality to working precision.
+    """
+    W = Z
+    for _ in range(2):
+        w, V = np.linalg.eigh(W.T @ W)
+        keep = w > w[-1] * 1e3 * W.shape[1] * np.finfo(float).eps
+        W = W @ (V[:, keep] / np.sqrt(w[keep]))
+    return W
 
 
 def cpd(
@@ -280,7 +299,7 @@ def cpd(
             n_iter += ref.n_iter
             history.extend(ref.history[1:])
             converged = converged and (ref.converged or ref.n_iter < budget)
-            res2 = 2.0 * 0.5 * (history[-1] ** 2) * full.norm2
+            res2 = ref.history[-1] ** 2 * full.norm2  # full-data error, not the core's
         else:
             C, f = full.evaluate(A, B)
             res2 = 2.0 * f
