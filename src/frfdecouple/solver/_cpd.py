@@ -299,10 +299,10 @@ def cpd(
             n_iter += ref.n_iter
             history.extend(ref.history[1:])
             converged = converged and (ref.converged or ref.n_iter < budget)
-            res2 = ref.history[-1] ** 2 * full.norm2  # full-data error, not the core's
         else:
-            C, f = full.evaluate(A, B)
-            res2 = 2.0 * f
+            C = full.project_C(A, B)
+        # the reported error: explicit residual on the full data (one more pass)
+        res2 = full.residual_norm2(A, B, C)
         den = full.norm2
     if W is not None:
         E = X - (khatri_rao(A, B) @ C.T).reshape(X.shape)
