@@ -14,7 +14,6 @@ from typing import Any, Literal
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
-from scipy import signal, stats
 
 from .._errors import as_float_array, check_finite, check_int, check_real, warn
 from ._frf import FRF
@@ -110,6 +109,8 @@ def _experiments(experiments: Any) -> list[tuple[np.ndarray, np.ndarray]]:
 def _window(window: Any, nperseg: int) -> np.ndarray:
     if isinstance(window, (str, tuple)):
         try:
+            from scipy import signal  # imported here: slow to import
+
             w = signal.get_window(window, nperseg, fftbins=True)
         except (ValueError, TypeError) as exc:
             raise ValueError(
@@ -503,6 +504,8 @@ def _report_lack_of_fit(freq: np.ndarray, lof: np.ndarray, dfn: int, dfd: int,
         logger.info("local polynomial method: noiseless data, no lack-of-fit test")
         return
     n_out = lof.shape[1]
+    from scipy import stats  # imported here: slow to import
+
     crit = float(stats.f.isf(LACK_OF_FIT_ALPHA / n_out, dfn, dfd))
     flagged = np.any(np.where(testable, lof, 0.0) > crit, axis=1)
     n_tested = int(testable.any(axis=1).sum())
