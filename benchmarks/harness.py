@@ -158,7 +158,8 @@ def measure(solver: Solver, case_name: str, built: Built, *, repeats: int, cap: 
 
     No further repeat starts once ``budget`` seconds were spent (at least one
     run always happens); a run still going after ``cap`` (+ grace) seconds is
-    killed and recorded as ``time cap``; a run that hit the cap ends the series.
+    killed and recorded as ``time cap``; a run that hit the cap ends the series,
+    and so does a worker that died (recorded as ``error``).
     """
     m = Measurement(solver.name, case_name)
     reason = solver.available()
@@ -167,50 +168,51 @@ def measure(solver: Solver, case_name: str, built: Built, *, repeats: int, cap: 
         return m
     spent = 0.0
     remaining = repeats
+    parent, child = _CTX.Pipe(duplex=False)
+    proc = _CTX.Process(target=_child, args=(child, solver, built, repeats, cap, max_iter),
+                        daemon=True)
+    proc.start()
+    child.close()
+    grace = 2.0 + 0.02 * cap
+    warm_allowance = 120.0  # imports, JIT and input conversion before the first run
+    start_wait = time.perf_counter()
+    finished = False
     while remaining > 0:
-        # One worker per batch; a new batch only after a kill.
-        parent, child = _CTX.Pipe(duplex=False)
-        proc = _CTX.Process(target=_child, args=(child, solver, built, remaining, cap, max_iter),
-                            daemon=True)
-        proc.start()
-        child.close()
-        grace = 2.0 + 0.02 * cap
-        start_wait = time.perf_counter()
-        warm_allowance = 120.0  # imports and JIT on the first message
-        killed = False
-        while True:
-            limit = cap + grace + (warm_allowance if not m.runs and remaining == repeats else 0.0)
-            if not parent.poll(max(limit - (time.perf_counter() - start_wait), 0.0)):
-                proc.kill()
-                proc.join()
-                m.runs.append(Run(cap, "time cap", message="killed at the time cap"))
-                killed = True
-                break
-            try:
-                msg = parent.recv()
-            except EOFError:
-                msg = None
-            if msg is None:
-                break
-            m.runs.append(msg)
-            spent += msg.seconds
-            remaining -= 1
+        limit = cap + grace + (warm_allowance if not m.runs else 0.0)
+        if not parent.poll(max(limit - (time.perf_counter() - start_wait), 0.0)):
+            waited = time.perf_counter() - start_wait
+            m.runs.append(Run(waited, "time cap", message="killed at the time cap"))
             if log is not None:
-                log(f"    {solver.name:13s} {case_name:8s} {msg.seconds:9.4f} s  {msg.status}"
-                    + (f"  err {msg.rel_error:.2e} cong {msg.congruence:.6f}"
-                       if msg.rel_error is not None else f"  {msg.message}"))
-            if msg.status == "time cap" or (spent >= budget and remaining > 0):
-                proc.kill()
-                proc.join()
-                remaining = 0
-                break
-            start_wait = time.perf_counter()
-        if proc.is_alive():
-            proc.join(timeout=10)
-            if proc.is_alive():
-                proc.kill()
-                proc.join()
-        parent.close()
-        if killed:
+                log(f"    {solver.name:13s} {case_name:8s} killed at the time cap ({cap:g} s)")
             break
+        try:
+            msg = parent.recv()
+        except EOFError:
+            code = proc.exitcode if not proc.is_alive() else None
+            m.runs.append(Run(0.0, "error", message=f"worker died (exit code {code})"))
+            if log is not None:
+                log(f"    {solver.name:13s} {case_name:8s} worker died (exit code {code})")
+            break
+        if msg is None:
+            finished = True
+            break
+        m.runs.append(msg)
+        spent += msg.seconds
+        remaining -= 1
+        if log is not None:
+            log(f"    {solver.name:13s} {case_name:8s} {msg.seconds:9.4f} s  {msg.status}"
+                + (f"  err {msg.rel_error:.2e} cong {msg.congruence:.6f}"
+                   if msg.rel_error is not None else f"  {msg.message}"))
+        if msg.status == "time cap" or spent >= budget:
+            break
+        start_wait = time.perf_counter()
+    if not finished and remaining == 0:
+        # all runs received: let the worker send its end marker and exit
+        parent.poll(10.0)
+    if proc.is_alive():
+        proc.join(timeout=0.5 if finished or remaining == 0 else 0.0)
+    if proc.is_alive():
+        proc.kill()
+    proc.join()
+    parent.close()
     return m

@@ -151,16 +151,19 @@ def summary(m: Measurement) -> dict[str, Any]:
         "iters": int(np.median(iters)) if iters else None,
         "capped": any(r.status in ("time cap", "iteration cap") for r in ok),
         "timecap": any(r.status == "time cap" for r in ok),
-        "killed": any(r.status == "time cap" and r.rel_error is None for r in ok),
+        "killed": sum(r.status == "time cap" and r.rel_error is None for r in ok),
     }
 
 
 def _time_cell(s: dict[str, Any]) -> str:
     if s["n"] == 0:
         return "-"
+    if s["killed"] == s["n"]:
+        return f">= {_fmt_t(s['min'])} (killed at the cap)"
+    cell = f"{_fmt_t(s['median'])} [{_fmt_t(s['min'])}, {_fmt_t(s['max'])}]"
     if s["killed"]:
-        return f">= {_fmt_t(s['median'])} (cap)"
-    return f"{_fmt_t(s['median'])} [{_fmt_t(s['min'])}, {_fmt_t(s['max'])}]"
+        cell += f" ({s['killed']} killed at the cap)"
+    return cell
 
 
 # -- the document -----------------------------------------------------------------
@@ -250,7 +253,8 @@ def write_markdown(path: Path, *, cases: Sequence[Case], solvers: Sequence[Solve
     add("")
     add("- **runs**: timed runs that finished (errors excluded).")
     add("- **time (s)**: wall time of the solver call, median [min, max] over the runs; "
-        "`>= cap` when the run was killed at the time cap.")
+        "`>= t (killed at the cap)` when the run was killed at the time cap (t: how long it "
+        "had run, cap plus grace).")
     add("- **status**: converged by the solver's own criterion, or not converged at the "
         "iteration / time cap.")
     add("- **iters**: iterations reported by the solver (median).")

@@ -146,8 +146,9 @@ def all_solvers() -> list[Solver]:
                'init="gevd", max_iter=500, tol=1e-12', _importable("frfdecouple"), _identity,
                _ours("gn"), peer=False),
         Solver("ours-als", "frfdecouple cpd (als)", 'cpd(X, r, method="als", '
-               "max_iter=ITER_CAP), tol=1e-12", _importable("frfdecouple"), _identity,
-               _ours("als"), peer=False),
+               "max_iter=ITER_CAP), tol=1e-12; starts from the same GEVD initialisation as gn "
+               "(TensorLy and pyttb start from SVD-based ones)", _importable("frfdecouple"),
+               _identity, _ours("als"), peer=False),
         Solver("tensorly-als", "TensorLy parafac", "parafac(init='svd', n_iter_max=ITER_CAP, "
                f"tol={TOL:g}), time cap checked between iterations (callback)",
                _importable("tensorly"), _identity, _tensorly(False)),
