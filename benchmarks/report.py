@@ -228,6 +228,11 @@ def write_markdown(path: Path, *, cases: Sequence[Case], solvers: Sequence[Solve
         "once the solver has spent `budget` seconds on the case (so slow peers on the large "
         "cases get fewer runs: the `runs` column says how many). Each worker first runs its "
         "solver once on a tiny tensor, untimed (imports, JIT).")
+    add("- Run length: the full run is sized to finish within about an hour on the 2-core "
+        "machine (about 40 minutes when the peers hit their caps on the large cases): 5 "
+        "repeats for the three small named cases (30 s budget per solver), 3 for 32x32 "
+        "(300 s cap, 60 s budget, so a peer that needs a minute runs once) and for the "
+        "scaling series (60 s cap, 30 s budget), 1 for n_freq = 10^6.")
     if overrides:
         add(f"- Overrides from the command line: {overrides}.")
     add("")
