@@ -20,6 +20,7 @@ from .io._results import LoadedDecoupling, export_transforms, load_decoupling, l
 
 # -- preprocessing ------------------------------------------------------------
 from .preprocessing._weighting import Butterworth
+from .preprocessing._strategies import weighting_strategies
 
 # -- solver -------------------------------------------------------------------
 from .solver._cpd import CPDResult, cpd
@@ -28,6 +29,7 @@ from .solver._cpd import CPDResult, cpd
 from .decoupling._result import Decoupling, Diagnostics, apply
 from .decoupling._tensor import decouple
 from .decoupling._classical import real_approximation, static_decouple, svd_decouple
+from .decoupling._robust import RobustResult, robust_decouple
 
 # -- analysis -----------------------------------------------------------------
 from .analysis._interaction import (
@@ -63,6 +65,7 @@ __all__ = [
     "load_transforms",
     "DecouplingWarning",
     "Butterworth",
+    "weighting_strategies",
     "CPDResult",
     "cpd",
     "Decoupling",
@@ -72,6 +75,8 @@ __all__ = [
     "real_approximation",
     "static_decouple",
     "svd_decouple",
+    "robust_decouple",
+    "RobustResult",
     "rga",
     "rga_number",
     "gershgorin_ratio",

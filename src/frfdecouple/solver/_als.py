@@ -75,9 +75,18 @@ def als(X: np.ndarray, A: np.ndarray, B: np.ndarray, W: np.ndarray | None, *, ma
 
 def _rowwise(W2: np.ndarray, X: np.ndarray, P: np.ndarray, Q: np.ndarray) -> np.ndarray:
     """Weighted LS for every row ``n`` of the first mode: ``X[n] ~ P diag(f_n) Q^T``."""
-    G = np.einsum("njk,jr,kr,js,ks->nrs", W2, P, Q, P, Q, optimize=True)
-    rhs = np.einsum("njk,jr,kr->nr", W2 * X, P, Q, optimize=True)
     r = P.shape[1]
+    n, J, K = W2.shape
+    if K > 4 * J:  # long last mode: one matrix product per Gramian (einsum's path is slow)
+        # KR[(j, k), r] = P[j, r] Q[k, r]
+        KR = (P[:, None, :] * Q[None, :, :]).reshape(J * K, r)
+        Z = (KR[:, :, None] * KR[:, None, :]).reshape(J * K, r * r)
+        W2f = np.ascontiguousarray(W2).reshape(n, J * K)
+        G = (W2f @ Z).reshape(n, r, r)
+        rhs = (W2f * np.ascontiguousarray(X).reshape(n, J * K)) @ KR
+    else:
+        G = np.einsum("njk,jr,kr,js,ks->nrs", W2, P, Q, P, Q, optimize=True)
+        rhs = np.einsum("njk,jr,kr->nr", W2 * X, P, Q, optimize=True)
     scale = np.maximum(np.einsum("nrr->n", G), 1e-300) * 1e-13
     G = G + scale[:, None, None] * np.eye(r)
     return np.linalg.solve(G, rhs[..., None])[..., 0]

@@ -1,0 +1,264 @@
+"""Named residual-weighting strategies for the CPD fit (``decouple(..., weights="name")``).
+
+A weight per entry ``W[i, j, k]`` multiplies the residual ``H - Ty S Tu`` of
+entry ``(i, j)`` at frequency ``k`` (real and imaginary parts alike), which
+turns the fit into a weighted least-squares CPD (``METHOD.md`` section 3).
+A weight that is the same for every entry of a frequency slice is absorbed
+by the SISO channels and only changes which frequencies dominate; a weight
+that differs between entries changes which entries dominate.
+
+Every strategy returns finite, non-negative weights of the shape of ``H``;
+their overall scale is irrelevant to the fit (they are normalised to a
+median of 1 over the non-zero weights, so printed numbers are comparable).
+They combine with the per-frequency ``weighting`` (Butterworth etc.) and the
+integrator removal of :func:`frfdecouple.decouple` by multiplication.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._errors import check_real
+from ..data._frf import FRF
+
+__all__ = [
+    "strategy_weights",
+    "weighting_strategies",
+    "STRATEGIES",
+    "RELATIVE_WINDOW",
+    "RELATIVE_FLOOR",
+    "STD_FLOOR",
+    "COHERENCE_MAX",
+]
+
+#: Half-width in octaves of the smoothing window of the ``"relative"`` strategy.
+RELATIVE_WINDOW = 1.0 / 12.0
+#: Floor of the ``"relative"`` strategy, relative to the RMS entry magnitude of the slice.
+RELATIVE_FLOOR = 0.1
+#: Floor of the ``"std"`` strategy, relative to the median positive ``std``.
+STD_FLOOR = 1e-3
+#: Largest squared coherence used by the ``"coherence"`` strategy (caps the SNR at
+#: ``COHERENCE_MAX / (1 - COHERENCE_MAX)``).
+COHERENCE_MAX = 1.0 - 1e-4
+
+#: The strategies: name -> one-line description (display order).
+STRATEGIES: dict[str, str] = {
+    "none": "all ones: the published, unweighted CPD",
+    "slice": "each frequency slice divided by its Frobenius norm (every frequency counts equally)",
+    "relative": "each entry divided by its own magnitude, smoothed over frequency, with a floor",
+    "std": "1 / std: maximum likelihood for Gaussian noise (needs frf.std)",
+    "coherence": "sqrt(SNR) of each output from its coherence over the output row's magnitude "
+                 "(needs frf.coherence)",
+}
+
+
+def weighting_strategies() -> tuple[str, ...]:
+    """Names of the residual-weighting strategies, in display order.
+
+    ``"none"``, ``"slice"``, ``"relative"``, ``"std"``, ``"coherence"``; see
+    :func:`strategy_weights` for each one's definition, rationale and source.
+
+    Examples
+    --------
+    >>> from frfdecouple import weighting_strategies
+    >>> weighting_strategies()
+    ('none', 'slice', 'relative', 'std', 'coherence')
+    """
+    return tuple(STRATEGIES)
+
+
+def applicable_strategies(frf: FRF) -> tuple[str, ...]:
+    """The strategies the data support (``"std"`` needs ``std``, ``"coherence"`` ``coherence``)."""
+    out = []
+    for name in STRATEGIES:
+        if name == "std" and frf.std is None:
+            continue
+        if name == "coherence" and frf.coherence is None:
+            continue
+        out.append(name)
+    return tuple(out)
+
+
+def _smooth_log(freq: np.ndarray, values: np.ndarray, half_octaves: float) -> np.ndarray:
+    """Centred moving average over ``[f 2^-h, f 2^h]`` along the last axis (window in octaves).
+
+    Frequencies at or below 0 Hz are not smoothed (they have no octave); the
+    window is truncated at the ends of the grid. Implemented with cumulative
+    sums, ``O(n_freq)``.
+    """
+    f = np.asarray(freq, dtype=float)
+    out = np.array(values, dtype=float, copy=True)
+    pos = f > 0
+    if half_octaves <= 0 or not pos.any():
+        return out
+    fp = f[pos]
+    vp = values[..., pos]
+    factor = 2.0 ** half_octaves
+    lo = np.searchsorted(fp, fp / factor, side="left")
+    hi = np.searchsorted(fp, fp * factor, side="right")
+    csum = np.concatenate([np.zeros(vp.shape[:-1] + (1,)), np.cumsum(vp, axis=-1)], axis=-1)
+    out[..., pos] = (csum[..., hi] - csum[..., lo]) / (hi - lo)
+    return out
+
+
+def _normalised(W: np.ndarray) -> np.ndarray:
+    pos = W[W > 0]
+    if pos.size:
+        W = W / float(np.median(pos))
+    return np.ascontiguousarray(W, dtype=np.float64)
+
+
+def strategy_weights(
+    frf: FRF,
+    name: str,
+    *,
+    window: float = RELATIVE_WINDOW,
+    floor: float | None = None,
+) -> np.ndarray:
+    """Residual weights ``(n_out, n_in, n_freq)`` of a named strategy.
+
+    Parameters
+    ----------
+    frf : FRF
+        The FRF to be fitted.
+    name : str
+        One of :func:`weighting_strategies`:
+
+        ``"none"``
+            All ones: the published, unweighted least-squares CPD. Large
+            entries (resonances, the rigid-body low-frequency range) dominate
+            the fit.
+        ``"slice"``
+            ``W[:, :, k] = 1 / ||H[:, :, k]||_F`` (0 for an all-zero slice).
+            A scalar per frequency, so it is absorbed by the SISO channels
+            for exactly decouplable data; on real data it makes every
+            frequency count equally instead of letting a few resonance
+            peaks decide the transforms (the normalisation of each slice
+            used for multi-frequency joint diagonalisation, e.g. Cardoso and
+            Souloumiac, SIAM J. Matrix Anal. Appl. 17(1), 1996).
+        ``"relative"``
+            ``W[i, j, k] = 1 / max(m_ij(f_k), floor * rms(f_k))`` where
+            ``m_ij`` is ``|H_ij|`` averaged over a window of ``window``
+            octaves either side of each frequency (default 1/12 octave, a
+            window one sixth of an octave wide: narrow enough to follow a
+            resolution) and ``rms(f_k)`` is the RMS entry magnitude of the
+            smoothed slice; ``floor`` defaults to :data:`RELATIVE_FLOOR`
+            (0.1), so an entry much smaller than its slice (a near-zero
+            coupling term, a diagonal element through an anti-resonance)
+            gets at most ten times the weight of a typical entry and cannot
+            explode. The residual is then (close to) a relative error per
+            entry: small couplings count as much as the large diagonal
+            terms, which is what a dominance measure such as ``rho(|E|)``
+            rewards. Relative (logarithmic) error criteria for FRF fitting:
+            R. Pintelon and J. Schoukens, *System Identification: A
+            Frequency Domain Approach*, 2nd ed., Wiley-IEEE 2012, section
+            9.13 (logarithmic least squares).
+        ``"std"``
+            ``W = 1 / max(std, floor * median(std > 0))`` with ``floor``
+            default :data:`STD_FLOOR` (1e-3): for independent circular
+            complex Gaussian errors of known standard deviation the
+            maximum-likelihood estimate is this weighted least-squares fit
+            (Pintelon and Schoukens 2012, chapter 7 and section 9.2). The
+            floor keeps an entry reported as noise-free from taking all the
+            weight. Needs ``frf.std`` (for example from
+            :func:`frfdecouple.estimate_frf`).
+        ``"coherence"``
+            ``W[i, j, k] = sqrt(g_i / (1 - g_i)) / ||H[i, :, k]||`` with
+            ``g_i = min(coherence[i, k], 1 - 1e-4)``, the multiple coherence
+            of output ``i``. ``g / (1 - g)`` is the signal-to-noise ratio of
+            that output (coherent over non-coherent output power), and the
+            normalised random error of an H1 estimate is
+            ``sqrt(1 - g) / sqrt(2 n_d g)`` (J. S. Bendat and A. G. Piersol,
+            *Random Data: Analysis and Measurement Procedures*, 4th ed.,
+            Wiley 2010, sections 9.2.4 and 9.3.4). With uncorrelated inputs
+            of equal spectra the coherent power of output ``i`` is
+            proportional to ``||H[i, :, k]||^2``, so this weight is
+            proportional to ``1 / std`` of the entries of row ``i``: the
+            maximum-likelihood weighting estimated from the coherence alone.
+            Needs ``frf.coherence``.
+    window : float
+        Half-width in octaves of the ``"relative"`` smoothing (``>= 0``; 0
+        disables smoothing).
+    floor : float, optional
+        Floor of ``"relative"`` (default :data:`RELATIVE_FLOOR`) or ``"std"``
+        (default :data:`STD_FLOOR`), ``> 0``.
+
+    Returns
+    -------
+    ndarray, shape (n_out, n_in, n_freq)
+        Finite, non-negative weights with a median of 1 over the positive
+        weights.
+
+    Raises
+    ------
+    ValueError
+        For an unknown name (the message lists the names), ``"std"`` without
+        ``frf.std`` (or with ``std`` zero everywhere), ``"coherence"``
+        without ``frf.coherence``, or a bad ``window`` / ``floor``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from frfdecouple import FRF
+    >>> from frfdecouple.preprocessing._strategies import strategy_weights
+    >>> f = np.array([1.0, 2.0])
+    >>> H = np.stack([np.eye(2), 2 * np.eye(2)], axis=2)
+    >>> np.round(strategy_weights(FRF(f, H), "slice")[0, 0], 3)
+    array([1.333, 0.667])
+    """
+    if not isinstance(name, str):
+        raise TypeError(f"the strategy name must be a string, got {type(name).__name__}")
+    if name not in STRATEGIES:
+        raise ValueError(
+            f"unknown weighting strategy {name!r}; allowed: {', '.join(STRATEGIES)}"
+        )
+    window = check_real(window, "window", nonnegative=True)
+    if floor is not None:
+        floor = check_real(floor, "floor", positive=True)
+    H = np.asarray(frf.H)
+    mag = np.abs(H)
+    if name == "none":
+        return np.ones(H.shape)
+    if name == "slice":
+        norm = np.sqrt(np.sum(mag**2, axis=(0, 1)))
+        with np.errstate(divide="ignore"):
+            w = np.where(norm > 0, 1.0 / np.where(norm > 0, norm, 1.0), 0.0)
+        return _normalised(np.broadcast_to(w, H.shape).copy())
+    if name == "relative":
+        fl = RELATIVE_FLOOR if floor is None else floor
+        m = _smooth_log(frf.freq, mag, window)
+        rms = np.sqrt(np.mean(m**2, axis=(0, 1)))
+        den = np.maximum(m, fl * rms)
+        with np.errstate(divide="ignore"):
+            W = np.where(den > 0, 1.0 / np.where(den > 0, den, 1.0), 0.0)
+        return _normalised(W)
+    if name == "std":
+        if frf.std is None:
+            raise ValueError(
+                "weighting strategy 'std' needs the FRF's standard deviations (frf.std is None); "
+                "estimate the FRF with estimate_frf(), pass FRF(..., std=...), or choose another "
+                f"strategy: {', '.join(n for n in STRATEGIES if n != 'std')}"
+            )
+        fl = STD_FLOOR if floor is None else floor
+        s = np.asarray(frf.std, dtype=float)
+        pos = s[s > 0]
+        if pos.size == 0:
+            raise ValueError(
+                "weighting strategy 'std' needs a positive std somewhere; frf.std is zero "
+                "everywhere (noise-free data): use 'none' or 'relative'"
+            )
+        return _normalised(1.0 / np.maximum(s, fl * float(np.median(pos))))
+    # coherence
+    if frf.coherence is None:
+        raise ValueError(
+            "weighting strategy 'coherence' needs the FRF's multiple coherence (frf.coherence is "
+            "None); estimate the FRF with estimate_frf(), pass FRF(..., coherence=...), or choose "
+            f"another strategy: {', '.join(n for n in STRATEGIES if n != 'coherence')}"
+        )
+    g = np.clip(np.asarray(frf.coherence, dtype=float), 0.0, COHERENCE_MAX)
+    snr = np.sqrt(g / (1.0 - g))  # (n_out, n_freq)
+    row = np.sqrt(np.sum(mag**2, axis=1))  # (n_out, n_freq)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = np.where(row > 0, snr / np.where(row > 0, row, 1.0), 0.0)
+    return _normalised(np.broadcast_to(w[:, None, :], H.shape).copy())
+
