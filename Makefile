@@ -3,6 +3,8 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 DEMO_DIR ?= frfdecouple-demo
+# extra options for benchmarks/run.py, e.g. BENCH_ARGS="--peer-path DIR"
+BENCH_ARGS ?=
 
 .PHONY: demo test lint bench clean
 
@@ -34,7 +36,7 @@ lint: $(VENV)/.installed-test
 	$(PY) -m mypy
 
 bench: $(VENV)/.installed-bench
-	$(PY) benchmarks/run.py --output BENCHMARKS.md
+	$(PY) benchmarks/run.py --output BENCHMARKS.md $(BENCH_ARGS)
 
 clean:
 	rm -rf $(VENV) $(DEMO_DIR) build *.egg-info

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import logging
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -216,6 +218,12 @@ def cpd(
     -------
     CPDResult
 
+    Notes
+    -----
+    Tensors with fewer than ``2**20`` entries are solved with BLAS limited to
+    one thread (via threadpoolctl, restored on return): for such sizes the
+    threading overhead dominates. Larger ones use the BLAS default.
+
     References
     ----------
     L. Sorber, M. Van Barel, L. De Lathauwer, "Optimization-based algorithms
@@ -241,6 +249,40 @@ def cpd(
     t0 = time.perf_counter()
     X, rank, W = _validate(X, rank, weights, method, init, max_iter, tol)
     seed = check_int(seed, "seed", minimum=0)
+    with _blas_threads(X.size):
+        return _cpd(X, rank, W, init=init, method=method, max_iter=max_iter, tol=tol, seed=seed,
+                    callback=callback, t0=t0)
+
+
+#: Tensors with fewer entries than this are solved with single-threaded BLAS:
+#: there the thread start-up and synchronisation of multi-threaded BLAS cost
+#: more than they gain (measured in BENCHMARKS.md), badly so on a loaded machine.
+SINGLE_THREAD_BELOW = 2**20
+
+
+@functools.lru_cache(maxsize=1)
+def _threadpool_controller() -> Any:
+    try:
+        from threadpoolctl import ThreadpoolController
+    except ImportError:  # pragma: no cover - threadpoolctl is a core dependency
+        return None
+    return ThreadpoolController()
+
+
+@contextlib.contextmanager
+def _blas_threads(size: int) -> Iterator[None]:
+    """Limit BLAS to one thread for the duration of a small solve (restored after)."""
+    ctl = _threadpool_controller() if size < SINGLE_THREAD_BELOW else None
+    if ctl is None:
+        yield
+        return
+    with ctl.limit(limits=1, user_api="blas"):
+        yield
+
+
+def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: str,
+         max_iter: int, tol: float, seed: int, callback: Callable[[int, float], None] | None,
+         t0: float) -> CPDResult:
     rng = np.random.default_rng(seed)
     I, J, K = X.shape
 

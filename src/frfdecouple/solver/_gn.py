@@ -43,11 +43,21 @@ DENSE_MAX_PARAMS = 900
 
 def _solve_spd(M: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     """Solve with a symmetric positive (semi)definite matrix, robustly."""
-    try:
-        return cho_solve(cho_factor(M, lower=False, check_finite=False), rhs, check_finite=False)
-    except (LinAlgError, ValueError):
-        sol, *_ = np.linalg.lstsq(M, rhs, rcond=None)
-        return sol
+    if M.shape[0] <= 64:  # small: numpy's solve has far less call overhead
+        try:
+            sol = np.linalg.solve(M, rhs)
+            if np.all(np.isfinite(sol)):
+                return sol
+        except np.linalg.LinAlgError:
+            pass
+    else:
+        try:
+            return cho_solve(cho_factor(M, lower=False, check_finite=False), rhs,
+                             check_finite=False)
+        except (LinAlgError, ValueError):
+            pass
+    sol, *_ = np.linalg.lstsq(M, rhs, rcond=None)
+    return sol
 
 
 class UnweightedData:
@@ -176,6 +186,15 @@ class WeightedData:
         return 0.5 * (S + S.T)
 
 
+def _spd_inverse(M: np.ndarray) -> np.ndarray:
+    """Inverse of a symmetric positive definite matrix (pseudo-inverse if singular)."""
+    try:
+        c = cho_factor(M, lower=False, check_finite=False)
+        return cho_solve(c, np.eye(M.shape[0]), check_finite=False)
+    except (LinAlgError, ValueError):
+        return np.linalg.pinv(M, rcond=1e-13, hermitian=True)
+
+
 def _structured_matvec(A: np.ndarray, B: np.ndarray, CtC: np.ndarray
                        ) -> Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
     """Product with the Schur complement of the unweighted Gauss-Newton Gramian."""
@@ -184,7 +203,7 @@ def _structured_matvec(A: np.ndarray, B: np.ndarray, CtC: np.ndarray
     WA = BtB * CtC
     WB = AtA * CtC
     WC = AtA * BtB
-    WC_inv = np.linalg.pinv(WC, rcond=1e-13, hermitian=True)
+    WC_inv = _spd_inverse(WC)
 
     def mv(dA: np.ndarray, dB: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         # works on single (I, r), (J, r) blocks or on stacks (n, I, r), (n, J, r)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
+from ._diagnostics import khatri_rao
+
 __all__ = ["gevd_init", "svd_init", "random_init"]
 
 
@@ -38,8 +40,11 @@ def gevd_init(T: np.ndarray, r: int, rng: np.random.Generator, n_try: int = 3
     frequency-mode slices give the pencil ``(S1, S2) = (A D1 B^T, A D2 B^T)``
     whose generalised eigenvectors give ``A``; each slice of
     ``T x1 pinv(A)`` is then rank one, giving ``B``. Exact for exact data when
-    the eigenvalues are distinct (Kruskal-type uniqueness). The pair of
-    combinations with the smallest residual out of ``n_try`` is kept.
+    the eigenvalues are distinct (Kruskal-type uniqueness). The first pencil
+    uses the two dominant frequency-mode directions; when its spectrum is
+    not real (noise or nearly proportional channels), up to ``n_try - 1``
+    random combinations are tried as well and the start with the smallest
+    residual is kept.
 
     References
     ----------
@@ -54,9 +59,12 @@ def gevd_init(T: np.ndarray, r: int, rng: np.random.Generator, n_try: int = 3
         return None
     U1 = _leading(T.reshape(I, J * K), r)
     U2 = _leading(T.transpose(1, 0, 2).reshape(J, I * K), r)
-    Tp = np.einsum("ijk,ia,jb->abk", T, U1, U2, optimize=True)  # (r, r, K)
+    # Tp = T x1 U1^T x2 U2^T, (r, r, K), by two matrix products
+    T1 = (U1.T @ T.reshape(I, J * K)).reshape(r, J, K)
+    Tp = np.ascontiguousarray((T1.transpose(0, 2, 1) @ U2).transpose(0, 2, 1))
     _, _, Vt = np.linalg.svd(Tp.reshape(r * r, K), full_matrices=False)
     V = Vt[: min(r, K)].T  # dominant frequency-mode directions (K, <=r)
+    T3 = T.reshape(I * J, K)
     best: tuple[float, np.ndarray, np.ndarray] | None = None
     for t in range(n_try):
         if t == 0 and V.shape[1] >= 2:
@@ -67,7 +75,7 @@ def gevd_init(T: np.ndarray, r: int, rng: np.random.Generator, n_try: int = 3
         S1 = Tp @ w1
         S2 = Tp @ w2
         try:
-            w, X = scipy.linalg.eig(S1.T, S2.T)
+            w, X = scipy.linalg.eig(S1.T, S2.T, check_finite=False)
         except (np.linalg.LinAlgError, ValueError):
             continue
         if not np.all(np.isfinite(w)):
@@ -78,18 +86,16 @@ def gevd_init(T: np.ndarray, r: int, rng: np.random.Generator, n_try: int = 3
         except np.linalg.LinAlgError:
             continue
         A = U1 @ Asmall
-        Apinv = np.linalg.pinv(A)
-        R = np.einsum("ai,ijk->ajk", Apinv, T, optimize=True)  # (r, J, K)
-        B = np.empty((J, r))
-        Cm = np.empty((K, r))
-        for m in range(r):
-            u, s, vt = np.linalg.svd(R[m], full_matrices=False)
-            B[:, m] = u[:, 0] * s[0]
-            Cm[:, m] = vt[0]
-        model = np.einsum("ir,jr,kr->ijk", A, B, Cm, optimize=True)
-        err = float(np.sum((T - model) ** 2))
+        R = (np.linalg.pinv(A) @ T.reshape(I, J * K)).reshape(r, J, K)
+        u, sv, vt = np.linalg.svd(R, full_matrices=False)  # batched over the r slices
+        B = (u[:, :, 0] * sv[:, :1]).T
+        Cm = vt[:, 0, :].T
+        E = T3 - khatri_rao(A, B) @ Cm.T
+        err = float(np.einsum("pk,pk->", E, E))
         if best is None or err < best[0]:
             best = (err, A, B)
+        if t == 0 and np.all(np.abs(w.imag) <= 1e-12 * np.abs(w)):
+            break  # a real spectrum: the deterministic pencil is well posed
     if best is None:
         return None
     return best[1], best[2]
