@@ -54,6 +54,15 @@ def _none(frf: FRF, *, band: tuple[float, float] | None, at: float,
     return apply(frf, np.eye(frf.n_out, r), np.eye(r, frf.n_in), band=band, method="none")
 
 
+def _robust(frf: FRF, *, band: tuple[float, float] | None, at: float,
+            options: Mapping[str, Any]) -> Decoupling:
+    from ..decoupling._robust import robust_decouple
+
+    opts = {k: v for k, v in options.items() if k not in ("seed", "weights")}
+    return robust_decouple(frf, band=band, seed=int(options.get("seed", 0)),
+                           decouple_options=opts).best
+
+
 #: The registry of comparable methods: name -> ``fn(frf, *, band, at, options)``.
 #: ``options`` is ``decouple_options`` (used by ``"tensor"``); ``at`` is in Hz.
 METHODS: dict[str, MethodFunc] = {
@@ -61,6 +70,7 @@ METHODS: dict[str, MethodFunc] = {
     "svd": _svd,
     "static": _static,
     "none": _none,
+    "robust": _robust,  # robust_decouple (issue 7): candidate search, never worse than raw
 }
 
 

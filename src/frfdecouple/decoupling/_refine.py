@@ -33,6 +33,8 @@ __all__ = ["refine_transforms", "RefineOutcome", "perron_root"]
 #: The optimisation uses at most ``MAX_ENTRIES / r^2`` frequencies of the band (an evenly
 #: spaced subset; 3000 for 2x2, 333 for 6x6) to stay fast.
 MAX_ENTRIES = 12000
+#: Width (in quantile) of the rank kernel of the smoothed median.
+MEDIAN_WIDTH = 0.1
 #: Weight of the quadratic hinge on ``log p90`` above its target.
 P90_WEIGHT = 100.0
 #: Target of the 90th percentile, relative to the start's (aim slightly below it).
@@ -159,6 +161,9 @@ def refine_transforms(
         G0 = G0[np.unique(np.linspace(0, G0.shape[0] - 1, n_keep).round().astype(int))]
     q90_0 = float(np.quantile(rho0[finite], 0.9)) if finite.any() else 1.0
     nb = max(G0.shape[0], 1)
+    qr = np.linspace(0.0, 1.0, nb)
+    kernel = np.exp(-0.5 * ((qr - 0.5) / MEDIAN_WIDTH) ** 2)
+    kernel /= kernel.sum()
     eye = np.eye(r)
     log_max = np.log(max_cond)
     pen_w = 10.0
@@ -191,10 +196,13 @@ def refine_transforms(
         fin = np.isfinite(rho)
         if not fin.all():
             return 1e6, np.zeros_like(x)
-        f = float(np.mean(np.log(rho + delta)))
-        dw = (1.0 / (rho + delta) / nb).copy()
-        # hinge on the 90th percentile (linear interpolation of two order statistics)
+        # smoothed median of log(rho): an L-estimator, weights by rank around the middle
         order = np.argsort(rho)
+        c = np.empty_like(rho)
+        c[order] = kernel
+        f = float(np.sum(c * np.log(rho + delta)))
+        dw = c / (rho + delta)
+        # hinge on the 90th percentile (linear interpolation of two order statistics)
         pos = 0.9 * (rho.size - 1)
         lo = int(np.floor(pos))
         hi = min(lo + 1, rho.size - 1)

@@ -8,14 +8,19 @@
 - :func:`beam_tank`: the 2x2 FRF estimated from measured beam-tank time records
   (:func:`beam_tank_records` gives the raw records; BSD-2-Clause data, see
   ``_data/BEAM_TANK_LICENSE``).
+- :func:`realistic_plant`, :func:`realistic_family`: simulated plants that are
+  not exactly decouplable (flexible modes, coloured noise, a vanishing
+  diagonal, an already diagonal plant; :class:`RealisticPlant`).
 """
 
 from ._avis import AvisLike, AvisParams, avis_like
 from ._beam_tank import BeamTankRecords, BeamTankRun, beam_tank, beam_tank_records
 from ._paper import PaperExample, paper_example
 from ._planted import PlantedSystem, factor_congruence, planted_system, swamp_system
+from ._realistic import REALISTIC_KINDS, RealisticPlant, realistic_family, realistic_plant
 
 __all__ = ["PaperExample", "paper_example",
            "PlantedSystem", "planted_system", "swamp_system", "factor_congruence",
            "AvisLike", "AvisParams", "avis_like",
-           "beam_tank", "beam_tank_records", "BeamTankRecords", "BeamTankRun"]
+           "beam_tank", "beam_tank_records", "BeamTankRecords", "BeamTankRun",
+           "realistic_plant", "realistic_family", "RealisticPlant", "REALISTIC_KINDS"]

@@ -1,0 +1,296 @@
+"""robust_decouple (issue 7): never worse than raw, at least the best single strategy, invariances.
+
+The single strategies are :func:`frfdecouple.decouple` with ``weights=name`` in the data's own
+units; the search fits on the equilibrated plant (so that its choice is unit-invariant), so the
+comparison allows 1 % (relative) for the difference between the two fits of the same strategy.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import frfdecouple as fd
+from frfdecouple import FRF
+from frfdecouple.decoupling._robust import IDENTITY_NOTE, criterion_values, equilibrate
+
+SLACK = 1.01  # see the module docstring
+
+
+def _median_rho(dec: fd.Decoupling, band: tuple[float, float]) -> float:
+    m = dec.frf.band_mask(*band)
+    G = FRF(dec.frf.freq[m], dec.decoupled.H[:, :, m])
+    return float(np.median(criterion_values(G, "interaction_bound")))
+
+
+def _singles(frf: FRF, band: tuple[float, float], **opts) -> dict[str, float]:  # type: ignore[no-untyped-def]
+    out = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for name in fd.weighting_strategies():
+            if (name == "std" and frf.std is None) or (name == "coherence" and
+                                                       frf.coherence is None):
+                continue
+            d = fd.decouple(frf, band=band, weights=name, **opts)
+            if max(d.diagnostics.cond_Ty, d.diagnostics.cond_Tu) <= 100:
+                out[name] = _median_rho(d, band)
+    return out
+
+
+def _search(frf: FRF, band, **kw):  # type: ignore[no-untyped-def]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return fd.robust_decouple(frf, band=band, **kw)
+
+
+def _check_case(res: fd.RobustResult, singles: dict[str, float], square: bool) -> None:
+    best = res.chosen_candidate
+    # the returned Decoupling is the chosen candidate (its criterion recomputed independently)
+    assert _median_rho(res.best, res.band) == pytest.approx(best.median, rel=1e-9, abs=1e-15)
+    if square:
+        assert best.median <= res.raw_median
+    assert best.median <= min(singles.values()) * SLACK
+    # and no admissible candidate of the table beats it
+    assert best.median <= min(c.median for c in res.candidates if c.admissible)
+
+
+# -- beam-tank (measured) ---------------------------------------------------------
+@pytest.fixture(scope="module")
+def beam_tank() -> FRF:
+    return fd.examples.beam_tank()
+
+
+def test_beam_tank_1_60_hz(beam_tank: FRF) -> None:
+    band = (1.0, 60.0)
+    res = _search(beam_tank, band)
+    singles = _singles(beam_tank, band)
+    _check_case(res, singles, square=True)
+    # the issue's target: the best single weighting reached about 0.17 there
+    assert res.chosen_candidate.median <= 0.19
+    # the published (unweighted) fit is clearly worse than the search on this data
+    assert res.chosen_candidate.median < 0.75 * singles["none"]
+    names = {c.name for c in res.candidates}
+    assert {"identity", "cpd/none", "cpd/slice", "cpd/relative", "cpd/std",
+            "cpd/coherence"} <= names
+    assert res.best.method == "robust"
+    assert res.best.options["chosen"] == res.chosen
+    assert any(res.chosen in n for n in res.best.diagnostics.notes)
+
+
+# -- AVIS-like (simulated, 6x8) ---------------------------------------------------
+@pytest.mark.parametrize(("seed", "snr"), [(0, 40.0), (1, 30.0), (2, 50.0)])
+def test_avis_like(seed: int, snr: float) -> None:
+    a = fd.examples.avis_like(seed=seed, snr_db=snr, n_freq=700)
+    band = (1.0, 60.0)
+    res = _search(a.frf, band, decouple_options={"rank": 6})
+    singles = _singles(a.frf, band, rank=6)
+    _check_case(res, singles, square=False)
+    assert not any(c.name == "identity" for c in res.candidates)
+    assert any("identity is not a candidate" in n for n in res.best.diagnostics.notes)
+    kin = fd.apply(a.frf, a.Ty_kinematic, a.Tu_kinematic)
+    assert res.chosen_candidate.median <= _median_rho(kin, band)
+
+
+# -- realistic simulated plants ------------------------------------------------------
+@pytest.mark.parametrize("kind", list(fd.examples.REALISTIC_KINDS))
+@pytest.mark.parametrize("seed", [0, 1])
+def test_realistic_family(kind: str, seed: int) -> None:
+    p = fd.examples.realistic_plant(kind, seed=seed, n_freq=300)
+    res = _search(p.frf, p.band)
+    _check_case(res, _singles(p.frf, p.band), square=p.frf.n_out == p.frf.n_in)
+    if kind in ("nearly_decoupled", "coupled", "vanishing_diagonal"):
+        # not exactly decouplable, but far better than raw
+        assert res.chosen_candidate.median < 0.5 * res.raw_median
+
+
+def test_diagonal_plant_returns_the_identity_and_says_so() -> None:
+    p = fd.examples.realistic_plant("diagonal", n_freq=200)
+    res = _search(p.frf, p.band)
+    assert res.chosen == "identity"
+    assert np.array_equal(res.best.Ty, np.eye(3)) and np.array_equal(res.best.Tu, np.eye(3))
+    assert any(IDENTITY_NOTE in n for n in res.best.diagnostics.notes)
+    assert IDENTITY_NOTE in str(res)
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 10_000), st.floats(0.05, 0.5))
+def test_property_diagonal_plant_gives_identity(seed: int, zeta: float) -> None:
+    rng = np.random.default_rng(seed)
+    f = np.geomspace(1.0, 100.0, 60)
+    fn = rng.uniform(2.0, 50.0, 3)
+    g = rng.uniform(0.1, 10.0, 3)
+    H = np.zeros((3, 3, f.size), complex)
+    for i in range(3):
+        H[i, i] = g[i] / (1 - (f / fn[i]) ** 2 + 2j * zeta * f / fn[i])
+    res = _search(FRF(f, H), (1.0, 100.0), restarts=0)
+    assert res.chosen == "identity"
+    assert np.array_equal(res.best.Ty, np.eye(3))
+
+
+@settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.floats(-3.0, 3.0), min_size=6, max_size=6))
+def test_property_channel_scaling_does_not_change_the_choice(logs: list[float]) -> None:
+    p = fd.examples.realistic_plant("coupled", seed=2, n_freq=120)
+    s_out = 10.0 ** np.array(logs[:3])
+    s_in = 10.0 ** np.array(logs[3:])
+    scale = s_out[:, None, None] * s_in[None, :, None]
+    scaled = FRF(p.frf.freq, p.frf.H * scale, std=p.frf.std * scale, coherence=p.frf.coherence)
+    a = _search(p.frf, p.band, restarts=1)
+    b = _search(scaled, p.band, restarts=1)
+    assert b.chosen == a.chosen
+    assert b.chosen_candidate.median == pytest.approx(a.chosen_candidate.median, rel=1e-6)
+    assert b.chosen_candidate.p90 == pytest.approx(a.chosen_candidate.p90, rel=1e-6)
+
+
+def test_equilibration_is_exactly_equivariant() -> None:
+    rng = np.random.default_rng(0)
+    H = rng.standard_normal((3, 4, 50)) + 1j * rng.standard_normal((3, 4, 50))
+    H[0, 2] = 0.0
+    d1, d2 = equilibrate(H)
+    s1, s2 = rng.uniform(0.01, 100, 3), rng.uniform(0.01, 100, 4)
+    e1, e2 = equilibrate(H * s1[:, None, None] * s2[None, :, None])
+    Hb = H * (d1[:, None] * d2[None, :])[:, :, None]
+    Hb2 = H * ((s1 * e1)[:, None] * (s2 * e2)[None, :])[:, :, None]
+    assert np.allclose(Hb, Hb2, rtol=1e-10)
+
+
+def test_same_seed_same_result_and_seed_is_used() -> None:
+    p = fd.examples.realistic_plant("vanishing_diagonal", seed=3, n_freq=200)
+    a = _search(p.frf, p.band, seed=5)
+    b = _search(p.frf, p.band, seed=5)
+    assert a.chosen == b.chosen
+    assert np.array_equal(a.best.Ty, b.best.Ty) and np.array_equal(a.best.Tu, b.best.Tu)
+    assert [(c.name, c.median, c.p90) for c in a.candidates] == \
+        [(c.name, c.median, c.p90) for c in b.candidates]
+    assert a.candidate("cpd/none").seed == 5 and a.candidate("cpd/none#1").seed == 6
+
+
+def test_refinement_is_kept_only_when_it_helps() -> None:
+    p = fd.examples.realistic_plant("coupled", seed=1, n_freq=300)
+    with_ref = _search(p.frf, p.band)
+    without = _search(p.frf, p.band, refine=False)
+    assert not any(c.strategy == "refine" for c in without.candidates)
+    ref = next(c for c in with_ref.candidates if c.strategy == "refine")
+    start = without.chosen_candidate
+    if ref.admissible:
+        assert with_ref.chosen == ref.name
+        assert ref.median < start.median and ref.p90 <= start.p90
+    else:
+        assert with_ref.chosen == without.chosen
+    assert with_ref.chosen_candidate.median <= start.median
+
+
+def test_ill_conditioned_candidates_are_rejected() -> None:
+    p = fd.examples.realistic_plant("coupled", seed=0, n_freq=200)
+    res = _search(p.frf, p.band, max_cond=1.0 + 1e-9, classical=False)
+    for c in res.candidates:
+        if c.strategy not in ("identity", "refine"):
+            assert c.rejected is not None and "max_cond" in c.rejected
+    assert res.chosen == "identity"
+    # orthogonal transforms (the SVD decoupler) have cond 1 and stay admissible
+    res = _search(p.frf, p.band, max_cond=1.0 + 1e-9, restarts=0)
+    svd = next(c for c in res.candidates if c.strategy == "svd")
+    assert svd.admissible and svd.cond_Ty == pytest.approx(1.0)
+    # the same with a generous bound: something better than raw is found
+    assert _search(p.frf, p.band).chosen != "identity"
+
+
+def test_nonsquare_all_rejected_is_an_error() -> None:
+    p = fd.examples.realistic_plant("nonsquare", n_freq=150)
+    with pytest.raises(ValueError, match="every candidate was rejected"):
+        _search(p.frf, p.band, max_cond=1.0, refine=False)
+
+
+def test_table_exports_and_str(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    p = fd.examples.realistic_plant("nearly_decoupled", n_freq=150)
+    res = _search(p.frf, p.band, restarts=0)
+    text = res.table()
+    assert "(raw plant)" in text and "cpd/std" in text
+    star = [line for line in text.splitlines() if line.startswith("*")]
+    assert len(star) == 1 and res.chosen in star[0]
+    assert "chosen:" in str(res)
+    res.to_csv(tmp_path / "t.csv")
+    lines = (tmp_path / "t.csv").read_text().splitlines()
+    assert lines[0].startswith("name,strategy,seed,median,p90")
+    assert len(lines) == 1 + len(res.candidates)
+    res.to_json(tmp_path / "t.json")
+    data = json.loads((tmp_path / "t.json").read_text())
+    assert data["chosen"] == res.chosen and len(data["candidates"]) == len(res.candidates)
+    with pytest.raises(FileExistsError):
+        res.to_json(tmp_path / "t.json", force=False)
+    with pytest.raises(KeyError, match="no candidate"):
+        res.candidate("nope")
+    res.best.save(tmp_path / "best.json")  # options are JSON-serialisable
+
+
+@pytest.mark.parametrize(("kwargs", "exc", "match"), [
+    ({"criterion": "bogus"}, ValueError, "criterion must be one of"),
+    ({"strategies": ("none", "bogus")}, ValueError, "unknown weighting strategy 'bogus'"),
+    ({"strategies": ("none", "none")}, ValueError, "must not repeat"),
+    ({"restarts": -1}, ValueError, "restarts"),
+    ({"max_cond": 0.5}, ValueError, "max_cond must be >= 1"),
+    ({"refine": "yes"}, TypeError, "refine must be True or False"),
+    ({"classical": 1}, TypeError, "classical must be True or False"),
+    ({"decouple_options": {"band": (1, 2)}}, ValueError, "must not contain 'band'"),
+    ({"decouple_options": {"seed": 1}}, ValueError, "must not contain 'seed'"),
+    ({"decouple_options": {"weights": "std"}}, ValueError, "must not contain 'weights'"),
+    ({"decouple_options": {"bogus": 1}}, ValueError, "unknown decouple_options"),
+    ({"decouple_options": {"rank": 9}}, ValueError, "rank"),
+    ({"decouple_options": [1]}, TypeError, "must be a mapping"),
+    ({"band": (1000.0, 2000.0)}, ValueError, "outside the data"),
+])
+def test_errors(kwargs, exc, match) -> None:  # type: ignore[no-untyped-def]
+    p = fd.examples.realistic_plant("nearly_decoupled", n_freq=60)
+    kw = {"band": p.band, **kwargs}
+    with pytest.raises(exc, match=match):
+        fd.robust_decouple(p.frf, **kw)
+
+
+def test_strategy_needing_missing_data_is_an_error() -> None:
+    p = fd.examples.realistic_plant("nearly_decoupled", n_freq=60)
+    bare = FRF(p.frf.freq, p.frf.H)
+    with pytest.raises(ValueError, match="strategy 'std' needs frf.std"):
+        fd.robust_decouple(bare, band=p.band, strategies=("std",))
+    with pytest.raises(ValueError, match="strategy 'coherence' needs frf.coherence"):
+        fd.robust_decouple(bare, band=p.band, strategies=("coherence",))
+    # by default only the applicable strategies run
+    res = _search(bare, p.band, restarts=0)
+    assert {c.strategy for c in res.candidates} >= {"none", "slice", "relative"}
+    assert not {"std", "coherence"} & {c.strategy for c in res.candidates}
+
+
+def test_other_criterion_is_used_for_the_choice() -> None:
+    p = fd.examples.realistic_plant("coupled", seed=0, n_freq=150)
+    res = _search(p.frf, p.band, criterion="offdiagonal_energy", restarts=0)
+    m = p.frf.band_mask(*p.band)
+    vals = criterion_values(FRF(p.frf.freq[m], res.best.decoupled.H[:, :, m]),
+                            "offdiagonal_energy")
+    assert float(np.median(vals)) == pytest.approx(res.chosen_candidate.median, rel=1e-9)
+    assert res.chosen_candidate.median <= res.raw_median
+
+
+def test_compare_has_the_robust_method() -> None:
+    p = fd.examples.realistic_plant("coupled", seed=0, n_freq=150)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        c = fd.compare(p.frf, band=p.band, methods=("robust", "tensor", "none"))
+    assert c.row("robust").value("interaction_bound") <= c.row("none").value("interaction_bound")
+    assert c.results["robust"].method == "robust"
+
+
+def test_cli_decouple_uses_the_search(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    p = fd.examples.realistic_plant("nearly_decoupled", n_freq=150)
+    path = tmp_path / "p.npz"
+    fd.save(p.frf, path)
+    out = subprocess.run([sys.executable, "-m", "frfdecouple", "decouple", str(path),
+                          "--band", "1", "60"], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "candidates (interaction_bound over 1-60 Hz" in out.stdout
+    assert "Decoupling (robust)" in out.stdout
