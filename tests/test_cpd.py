@@ -156,3 +156,28 @@ def test_reported_error_is_the_full_data_error(shape, r):
     w = cpd(X, r, weights=np.ones(X.shape))
     assert w.rel_error == pytest.approx(
         np.linalg.norm(X - reconstruct(w.factors)) / np.linalg.norm(X), rel=1e-9)
+
+
+def test_structured_gramian_matches_matrix_free_products():
+    from frfdecouple.solver._gn import _assemble, _structured_matvec, structured_gramian
+
+    rng = np.random.default_rng(0)
+    A, B, C = rng.standard_normal((4, 3)), rng.standard_normal((5, 3)), rng.standard_normal((30, 3))
+    CtC = C.T @ C
+    S = structured_gramian(A, B, CtC)
+    S2 = _assemble(_structured_matvec(A, B, CtC), 4, 5, 3)
+    np.testing.assert_allclose(S, S2, rtol=1e-12, atol=1e-12 * np.abs(S).max())
+    # and it is the Schur complement of the explicit Jacobian's Gram matrix
+    J = []
+    for M in (A, B, C):
+        for idx in np.ndindex(M.shape):
+            dM = [np.zeros_like(A), np.zeros_like(B), np.zeros_like(C)]
+            k = [A is M, B is M, C is M].index(True)
+            dM[k][idx] = 1.0
+            f = [dM[0] if k == 0 else A, dM[1] if k == 1 else B, dM[2] if k == 2 else C]
+            J.append(reconstruct(f).ravel())
+    J = np.array(J).T
+    G = J.T @ J
+    p = (4 + 5) * 3
+    schur = G[:p, :p] - G[:p, p:] @ np.linalg.solve(G[p:, p:], G[p:, :p])
+    np.testing.assert_allclose(S, schur, rtol=1e-9, atol=1e-9 * np.abs(S).max())

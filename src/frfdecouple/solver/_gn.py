@@ -293,7 +293,7 @@ def lm_vp(
             mv = _structured_matvec(A, B, CtC)
             S = None
             if P <= dense_max:
-                S = _assemble(mv, I, J, r)
+                S = structured_gramian(A, B, CtC)
             mv_dense = mv
         diag_ref = np.diag(S) if S is not None else _diag_blocks(A, B, C)
         if lam is None:
@@ -355,6 +355,39 @@ def _assemble(mv: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarra
     E = np.eye(P)
     yA, yB = mv(E[:, : I * r].reshape(P, I, r), E[:, I * r:].reshape(P, J, r))
     S = np.concatenate([yA.reshape(P, I * r), yB.reshape(P, J * r)], axis=1)
+    return 0.5 * (S + S.T)
+
+
+def structured_gramian(A: np.ndarray, B: np.ndarray, CtC: np.ndarray) -> np.ndarray:
+    """The Schur complement onto ``(A, B)`` of the unweighted Gauss-Newton Gramian, assembled.
+
+    Parameters are ordered ``vec(A)`` (row-major, ``(i, r)``) then ``vec(B)``.
+    With ``W_A = B^T B * C^T C``, ``W_B = A^T A * C^T C``,
+    ``W_C = A^T A * B^T B``: the Gramian blocks are ``I (x) W_A``,
+    ``I (x) W_B`` and ``[A_is B_jr (C^T C)_rs]``, and the eliminated-``C``
+    correction is ``(P W_C^-1 P^T) * tile(C^T C)`` with
+    ``P[(i, r), s] = A_is (B^T B)_rs`` (and likewise for ``B``). Costs
+    ``O(P^2 r)`` for ``P = (I + J) r`` parameters.
+    """
+    I, r = A.shape
+    J = B.shape[0]
+    AtA = A.T @ A
+    BtB = B.T @ B
+    WA = BtB * CtC
+    WB = AtA * CtC
+    WC_inv = _spd_inverse(AtA * BtB)
+    nA, nB = I * r, J * r
+    S = np.zeros((nA + nB, nA + nB))
+    for i in range(I):
+        S[i * r:(i + 1) * r, i * r:(i + 1) * r] = WA
+    for j in range(J):
+        S[nA + j * r:nA + (j + 1) * r, nA + j * r:nA + (j + 1) * r] = WB
+    GAB = np.einsum("is,jr,rs->irjs", A, B, CtC).reshape(nA, nB)
+    S[:nA, nA:] = GAB
+    S[nA:, :nA] = GAB.T
+    PX = np.concatenate([(A[:, None, :] * BtB[None, :, :]).reshape(nA, r),
+                         (B[:, None, :] * AtA[None, :, :]).reshape(nB, r)])
+    S -= (PX @ WC_inv @ PX.T) * np.tile(CtC, (I + J, I + J))
     return 0.5 * (S + S.T)
 
 
