@@ -181,3 +181,25 @@ def test_structured_gramian_matches_matrix_free_products():
     p = (4 + 5) * 3
     schur = G[:p, :p] - G[:p, p:] @ np.linalg.solve(G[p:, p:], G[p:, :p])
     np.testing.assert_allclose(S, schur, rtol=1e-9, atol=1e-9 * np.abs(S).max())
+
+
+def test_weighted_gramian_is_the_schur_complement_of_the_weighted_jacobian():
+    from frfdecouple.solver._gn import WeightedData
+
+    rng = np.random.default_rng(1)
+    A, B, C = rng.standard_normal((3, 2)), rng.standard_normal((4, 2)), rng.standard_normal((7, 2))
+    W = rng.uniform(0.2, 2.0, (3, 4, 7))
+    data = WeightedData(rng.standard_normal((3, 4, 7)), W)
+    S = data.gramian(A, B, C)
+    J = []
+    for k, M in enumerate((A, B, C)):
+        for idx in np.ndindex(M.shape):
+            f = [A, B, C]
+            f = [np.zeros_like(x) if n == k else x for n, x in enumerate(f)]
+            f[k][idx] = 1.0
+            J.append((W * reconstruct(f)).ravel())
+    J = np.array(J).T
+    G = J.T @ J
+    p = (3 + 4) * 2
+    schur = G[:p, :p] - G[:p, p:] @ np.linalg.solve(G[p:, p:], G[p:, :p])
+    np.testing.assert_allclose(S, schur, rtol=1e-8, atol=1e-8 * np.abs(S).max())

@@ -116,28 +116,34 @@ class UnweightedData:
 
 
 class WeightedData:
-    """Data with a residual weight per entry: minimise ``||W * (X - [[A, B, C]])||^2``."""
+    """Data with a residual weight per entry: minimise ``||W * (X - [[A, B, C]])||^2``.
+
+    Every operation is a handful of matrix products over the ``(I J) x K``
+    unfolding; the Gauss-Newton Schur complement costs ``O(I J K r^2 +
+    K P^2 r)`` for ``P = (I + J) r`` parameters.
+    """
 
     def __init__(self, X: np.ndarray, W: np.ndarray) -> None:
         self.shape = X.shape
-        self.X = X
-        self.W2 = W * W
-        self.WX = self.W2 * X
-        self.norm2 = float(np.sum(self.W2 * X * X))
+        I, J, K = X.shape
+        self.X3 = np.ascontiguousarray(X.reshape(I * J, K))
+        self.W2 = np.ascontiguousarray((W * W).reshape(I * J, K))
+        self.WX3 = self.W2 * self.X3
+        self.norm2 = float(np.einsum("pk,pk->", self.WX3, self.X3))
 
-    def _gcc(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
-        M = khatri_rao(A, B)
-        W2 = self.W2.reshape(-1, self.shape[2])
-        return np.einsum("pk,pr,ps->krs", W2, M, M, optimize=True)
+    def _gcc(self, M: np.ndarray) -> np.ndarray:
+        """Per-frequency-row Gram matrices ``sum_p W2[p, k] M[p, r] M[p, s]``, ``(K, r, r)``."""
+        r = M.shape[1]
+        MM = (M[:, :, None] * M[:, None, :]).reshape(M.shape[0], r * r)
+        G = (self.W2.T @ MM).reshape(-1, r, r)
+        scale = np.maximum(np.einsum("krr->k", G), 1e-300) * 1e-13
+        return G + scale[:, None, None] * np.eye(r)
 
     def project_C(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
         """Row-wise weighted least-squares ``C``."""
-        G = self._gcc(A, B)
-        rhs = np.einsum("ijk,ir,jr->kr", self.WX, A, B, optimize=True)
-        r = A.shape[1]
-        scale = np.maximum(np.einsum("krr->k", G), 1e-300) * 1e-13
-        G = G + scale[:, None, None] * np.eye(r)
-        return np.linalg.solve(G, rhs[..., None])[..., 0]
+        M = khatri_rao(A, B)
+        rhs = self.WX3.T @ M
+        return np.linalg.solve(self._gcc(M), rhs[..., None])[..., 0]
 
     def evaluate(self, A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, float]:
         """Optimal ``C`` and the objective ``0.5 ||W * (X - [[A, B, C]])||^2``."""
@@ -146,43 +152,47 @@ class WeightedData:
 
     def residual_norm2(self, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> float:
         """Weighted squared residual norm."""
-        E = np.einsum("ir,jr,kr->ijk", A, B, C, optimize=True) - self.X
-        return float(np.sum(self.W2 * E * E))
+        E = khatri_rao(A, B) @ C.T - self.X3
+        return float(np.einsum("pk,pk->", self.W2 * E, E))
 
     def gradient(self, A: np.ndarray, B: np.ndarray, C: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray]:
         """Gradient of the weighted objective with respect to ``A`` and ``B``."""
-        E = self.W2 * (np.einsum("ir,jr,kr->ijk", A, B, C, optimize=True) - self.X)
-        gA = np.einsum("ijk,jr,kr->ir", E, B, C, optimize=True)
-        gB = np.einsum("ijk,ir,kr->jr", E, A, C, optimize=True)
-        return gA, gB
+        I, J = A.shape[0], B.shape[0]
+        E = self.W2 * (khatri_rao(A, B) @ C.T - self.X3)
+        Y = (E @ C).reshape(I, J, -1)
+        return np.einsum("ijr,jr->ir", Y, B), np.einsum("ijr,ir->jr", Y, A)
 
     def gramian(self, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
         """Schur complement (onto ``A``, ``B``) of the weighted Gauss-Newton Gramian."""
         I, r = A.shape
         J = B.shape[0]
         K = C.shape[0]
-        W2 = self.W2
-        T1 = np.einsum("ijk,jr,js->ikrs", W2, B, B, optimize=True)
-        T2 = np.einsum("ijk,ir,is->jkrs", W2, A, A, optimize=True)
-        GAA = np.einsum("ikrs,kr,ks->irs", T1, C, C, optimize=True)
-        GBB = np.einsum("jkrs,kr,ks->jrs", T2, C, C, optimize=True)
-        GAB = np.einsum("ijk,kr,ks,jr,is->irjs", W2, C, C, B, A, optimize=True)
-        GAC = np.einsum("ikrs,kr,is->irks", T1, C, A, optimize=True)
-        GBC = np.einsum("jkrs,kr,js->jrks", T2, C, B, optimize=True)
-        GCC = self._gcc(A, B)
-        scale = np.maximum(np.einsum("krr->k", GCC), 1e-300) * 1e-13
-        GCC = GCC + scale[:, None, None] * np.eye(r)
+        q = r * r
+        W2 = self.W2.reshape(I, J, K)
+        AA = (A[:, :, None] * A[:, None, :]).reshape(I, q)
+        BB = (B[:, :, None] * B[:, None, :]).reshape(J, q)
+        CC = (C[:, :, None] * C[:, None, :]).reshape(K, q)
+        T1 = (W2.transpose(0, 2, 1) @ BB).reshape(I, K, r, r)  # sum_j W2 B_jr B_js
+        T2 = (W2.transpose(1, 2, 0) @ AA).reshape(J, K, r, r)  # sum_i W2 A_ir A_is
+        GAA = np.einsum("ikq,kq->iq", T1.reshape(I, K, q), CC).reshape(I, r, r)
+        GBB = np.einsum("jkq,kq->jq", T2.reshape(J, K, q), CC).reshape(J, r, r)
+        U = (self.W2 @ CC).reshape(I, J, r, r)  # sum_k W2 C_kr C_ks
+        GAB = (U * B[None, :, :, None] * A[:, None, None, :]).transpose(0, 2, 1, 3)
+        GAC = (T1 * C[None, :, :, None] * A[:, None, None, :]).transpose(0, 2, 1, 3)
+        GBC = (T2 * C[None, :, :, None] * B[:, None, None, :]).transpose(0, 2, 1, 3)
+        GCC_inv = np.linalg.inv(self._gcc(khatri_rao(A, B)))
         P = (I + J) * r
         GXC = np.concatenate([GAC.reshape(I * r, K, r), GBC.reshape(J * r, K, r)], axis=0)
-        # Q[p, k, :] = G_CC[k]^-1 G_CX[k, :, p]
-        Q = np.linalg.solve(GCC[None, :, :, :], GXC[..., None])[..., 0]
+        Q = np.einsum("kst,pkt->pks", GCC_inv, GXC)  # G_CC^-1 G_CX, per frequency row
         S = np.zeros((P, P))
-        S[: I * r, : I * r] = np.einsum("irs,ij->irjs", GAA, np.eye(I)).reshape(I * r, I * r)
-        S[I * r:, I * r:] = np.einsum("jrs,jl->jrls", GBB, np.eye(J)).reshape(J * r, J * r)
+        for i in range(I):
+            S[i * r:(i + 1) * r, i * r:(i + 1) * r] = GAA[i]
+        for j in range(J):
+            S[I * r + j * r:I * r + (j + 1) * r, I * r + j * r:I * r + (j + 1) * r] = GBB[j]
         S[: I * r, I * r:] = GAB.reshape(I * r, J * r)
         S[I * r:, : I * r] = S[: I * r, I * r:].T
-        S -= np.einsum("pks,qks->pq", GXC, Q, optimize=True)
+        S -= GXC.reshape(P, K * r) @ Q.reshape(P, K * r).T
         return 0.5 * (S + S.T)
 
 
