@@ -1,4 +1,4 @@
-"""Write ``docs/validation.md``: the AVIS-like benchmark and the published experimental protocol.
+"""Write ``docs/validation.md``: AVIS-like benchmark, published protocol, robust search.
 
 Every number on the page is computed here; nothing is typed in.
 ``tests/test_validation_page.py`` runs this script into a temporary folder and
@@ -331,6 +331,19 @@ def _figures(cases: list[AvisCase], protocol: list[ProtocolCase], fig_dir: Path)
     return {k: f"figures/{v}" for k, v in names.items()}
 
 
+def _robust_section() -> str:
+    """The robust-search section (issue 7), computed by ``examples/robust_table.py``."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "_robust_table", Path(__file__).with_name("robust_table.py"))
+    if spec is None or spec.loader is None:  # pragma: no cover
+        raise ImportError("examples/robust_table.py not found next to validation.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return str(module.robust_section())
+
+
 def main(out_dir: str | Path | None = None) -> Path:
     """Compute everything and write ``out_dir/validation.md`` and ``out_dir/figures/``."""
     out = Path(out_dir) if out_dir is not None else DOCS
@@ -339,9 +352,10 @@ def main(out_dir: str | Path | None = None) -> Path:
         warnings.simplefilter("ignore", fd.DecouplingWarning)
         cases = [avis_case(seed, snr) for seed in SEEDS for snr in SNRS]
         protocol = protocol_cases()
+        robust = _robust_section()
     figures = _figures(cases, protocol, out / "figures")
     page = out / "validation.md"
-    page.write_text(render(cases, protocol, figures) + "\n", encoding="utf-8")
+    page.write_text(render(cases, protocol, figures) + "\n\n" + robust + "\n", encoding="utf-8")
     return page
 
 
