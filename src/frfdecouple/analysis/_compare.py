@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import csv
-import io
-import json
 import math
 import os
 import time
@@ -59,6 +56,8 @@ def _robust(frf: FRF, *, band: tuple[float, float] | None, at: float,
     from ..decoupling._robust import robust_decouple
 
     opts = {k: v for k, v in options.items() if k not in ("seed", "weights")}
+    if band is None:
+        band = (float(frf.freq[0]), float(frf.freq[-1]))
     return robust_decouple(frf, band=band, seed=int(options.get("seed", 0)),
                            decouple_options=opts).best
 
@@ -262,28 +261,18 @@ class Comparison:
 
     def to_csv(self, path: str | os.PathLike[str], *, force: bool = True) -> None:
         """Write the rows as CSV (one line per method, every statistic), atomically."""
-        from ..io._atomic import atomic_path, check_output_path
+        from ..io._tables import write_csv_rows
 
         rows = self.to_dicts()
         for r in rows:
             r["warnings"] = " | ".join(r["warnings"])
-            r["error"] = "" if r["error"] is None else r["error"]
-        buf = io.StringIO()
-        writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(rows)
-        out = check_output_path(path, force=force)
-        with atomic_path(out) as tmp:
-            tmp.write_text(buf.getvalue(), encoding="utf-8")
+        write_csv_rows(rows, path, force=force)
 
     def to_json(self, path: str | os.PathLike[str], *, force: bool = True) -> None:
         """Write :meth:`to_dict` as JSON (strict: no NaN/Infinity literals), atomically."""
-        from ..io._atomic import atomic_path, check_output_path
+        from ..io._tables import write_json
 
-        text = json.dumps(self.to_dict(), indent=2, allow_nan=False)
-        out = check_output_path(path, force=force)
-        with atomic_path(out) as tmp:
-            tmp.write_text(text + "\n", encoding="utf-8")
+        write_json(self.to_dict(), path, force=force)
 
 
 def _default_at(frf: FRF, band: tuple[float, float] | None) -> float:

@@ -9,7 +9,9 @@ from ._common import add_fit_options, fit_options, output_path, read_frf
 
 __all__ = ["register"]
 
-_METHODS = ("tensor", "svd", "static", "none")
+#: The CLI compares the robust search (its recommended path, issue 7) with the
+#: plain published method, the classical decouplers and no decoupling.
+_METHODS = ("robust", "tensor", "svd", "static", "none")
 
 
 def _comparison_options(p: argparse.ArgumentParser) -> None:

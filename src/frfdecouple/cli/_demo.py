@@ -55,7 +55,8 @@ def _report(frf, path: Path, *, title: str, band, **kwargs) -> None:  # type: ig
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        report(frf, path, title=title, band=band, force=True, **kwargs)
+        report(frf, path, title=title, band=band, force=True,
+               methods=("robust", "tensor", "svd", "static", "none"), **kwargs)
 
 
 def real_data_demo(out: Path) -> None:

@@ -10,9 +10,6 @@ table.
 
 from __future__ import annotations
 
-import csv
-import io
-import json
 import math
 import os
 import time
@@ -258,28 +255,15 @@ class RobustResult:
 
     def to_csv(self, path: str | os.PathLike[str], *, force: bool = True) -> None:
         """Write the candidate table as CSV (one line per candidate), atomically."""
-        from ..io._atomic import atomic_path, check_output_path
+        from ..io._tables import write_csv_rows
 
-        rows = self.to_dicts()
-        for r in rows:
-            r["rejected"] = "" if r["rejected"] is None else r["rejected"]
-            r["seed"] = "" if r["seed"] is None else r["seed"]
-        buf = io.StringIO()
-        writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(rows)
-        out = check_output_path(path, force=force)
-        with atomic_path(out) as tmp:
-            tmp.write_text(buf.getvalue(), encoding="utf-8")
+        write_csv_rows(self.to_dicts(), path, force=force)
 
     def to_json(self, path: str | os.PathLike[str], *, force: bool = True) -> None:
         """Write :meth:`to_dict` as strict JSON (no NaN/Infinity literals), atomically."""
-        from ..io._atomic import atomic_path, check_output_path
+        from ..io._tables import write_json
 
-        text = json.dumps(self.to_dict(), indent=2, allow_nan=False)
-        out = check_output_path(path, force=force)
-        with atomic_path(out) as tmp:
-            tmp.write_text(text + "\n", encoding="utf-8")
+        write_json(self.to_dict(), path, force=force)
 
 
 # -- helpers -------------------------------------------------------------------

@@ -3,23 +3,12 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
-from ._diagnostics import khatri_rao
+from ._diagnostics import Outcome, khatri_rao
 
-__all__ = ["als", "ALSOutcome"]
-
-
-@dataclass
-class ALSOutcome:
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    n_iter: int
-    converged: bool
-    history: list[float]
+__all__ = ["als"]
 
 
 def _lstsq_spd(G: np.ndarray, rhs: np.ndarray) -> np.ndarray:
@@ -31,7 +20,7 @@ def _lstsq_spd(G: np.ndarray, rhs: np.ndarray) -> np.ndarray:
 
 
 def als(X: np.ndarray, A: np.ndarray, B: np.ndarray, W: np.ndarray | None, *, max_iter: int,
-        tol: float, callback: Callable[[int, float], None] | None = None) -> ALSOutcome:
+        tol: float, callback: Callable[[int, float], None] | None = None) -> Outcome:
     """Alternating least squares (Carroll & Chang 1970; Harshman 1970; Kolda & Bader 2009).
 
     Each sweep solves exactly for ``C``, then ``A``, then ``B``; with weights
@@ -70,7 +59,7 @@ def als(X: np.ndarray, A: np.ndarray, B: np.ndarray, W: np.ndarray | None, *, ma
             converged = True
             break
         prev = err
-    return ALSOutcome(A=A, B=B, C=C, n_iter=it, converged=converged, history=history)
+    return Outcome(A=A, B=B, C=C, n_iter=it, converged=converged, history=history)
 
 
 def _rowwise(W2: np.ndarray, X: np.ndarray, P: np.ndarray, Q: np.ndarray) -> np.ndarray:

@@ -13,9 +13,9 @@ from typing import Any, Literal
 import numpy as np
 
 from .._errors import as_float_array, check_finite, check_int, check_real
-from ._als import ALSOutcome, als
-from ._diagnostics import khatri_rao
-from ._gn import LMOutcome, UnweightedData, WeightedData, lm_vp
+from ._als import als
+from ._diagnostics import Outcome, khatri_rao
+from ._gn import UnweightedData, WeightedData, lm_vp, unit_columns
 from ._init import gevd_init, random_init, svd_init
 
 __all__ = ["cpd", "CPDResult"]
@@ -312,7 +312,7 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
         A0, B0 = random_init(T.shape, rank, rng)  # type: ignore[arg-type]
         return A0, B0, "random"
 
-    out: ALSOutcome | LMOutcome
+    out: Outcome
     if method == "als":
         A0, B0, used = start(X)
         out = als(X, A0, B0, W, max_iter=max_iter, tol=tol, callback=callback)
@@ -350,7 +350,7 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
         E = X - (khatri_rao(A, B) @ C.T).reshape(X.shape)
         res2 = float(np.sum((W * E) ** 2))
         den = float(np.sum((W * X) ** 2))
-    A, B, C = _scale(A, B, C)
+    A, B, C = unit_columns(A, B, C)
     rel = float(np.sqrt(res2 / den))
     seconds = time.perf_counter() - t0
     log.info("cpd rank %d %s: rel error %.3e, %d iterations, %.3g s", rank, method, rel, n_iter,
@@ -360,13 +360,3 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
         history=tuple(float(h) for h in history), method=method, init=used,
         compressed=compressed, seconds=seconds,
     )
-
-
-def _scale(A: np.ndarray, B: np.ndarray, C: np.ndarray
-           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Unit-norm columns of ``A`` and ``B``; ``C`` absorbs the scale."""
-    na = np.linalg.norm(A, axis=0)
-    nb = np.linalg.norm(B, axis=0)
-    na[na == 0] = 1.0
-    nb[nb == 0] = 1.0
-    return A / na, B / nb, C * (na * nb)

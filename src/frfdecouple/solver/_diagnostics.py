@@ -3,11 +3,24 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-__all__ = ["khatri_rao", "core_consistency", "congruence", "reconstruct"]
+__all__ = ["khatri_rao", "core_consistency", "congruence", "reconstruct", "Outcome"]
+
+
+@dataclass
+class Outcome:
+    """What an iterative CPD solver returns to :func:`frfdecouple.cpd`."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    n_iter: int
+    converged: bool
+    history: list[float]
 
 
 def khatri_rao(A: np.ndarray, B: np.ndarray) -> np.ndarray:

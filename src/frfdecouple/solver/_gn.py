@@ -27,14 +27,13 @@ problems", 2nd ed., DTU (2004), section 3.2 (damping update).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import LinAlgError, cho_factor, cho_solve
 
-from ._diagnostics import khatri_rao
+from ._diagnostics import Outcome, khatri_rao
 
-__all__ = ["lm_vp", "LMOutcome", "UnweightedData", "WeightedData"]
+__all__ = ["lm_vp", "UnweightedData", "WeightedData", "unit_columns", "structured_gramian"]
 
 #: Largest number of (A, B) parameters for which the Gauss-Newton system is
 #: assembled and factorised directly; above it PCG is used.
@@ -232,16 +231,6 @@ def _structured_matvec(A: np.ndarray, B: np.ndarray, CtC: np.ndarray
     return mv
 
 
-@dataclass
-class LMOutcome:
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    n_iter: int
-    converged: bool
-    history: list[float]
-
-
 def _balance(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     na = np.linalg.norm(A, axis=0)
     nb = np.linalg.norm(B, axis=0)
@@ -250,8 +239,9 @@ def _balance(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return A / na, B / nb
 
 
-def _balance3(A: np.ndarray, B: np.ndarray, C: np.ndarray
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def unit_columns(A: np.ndarray, B: np.ndarray, C: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unit-norm columns of ``A`` and ``B``; ``C`` absorbs the scale (the model is unchanged)."""
     na = np.linalg.norm(A, axis=0)
     nb = np.linalg.norm(B, axis=0)
     na[na == 0] = 1.0
@@ -268,7 +258,7 @@ def lm_vp(
     tol: float,
     callback: Callable[[int, float], None] | None = None,
     dense_max: int = DENSE_MAX_PARAMS,
-) -> LMOutcome:
+) -> Outcome:
     """Levenberg-Marquardt on ``(A, B)`` with ``C`` eliminated.
 
     Stops when the relative decrease of the objective, the relative step, or
@@ -347,7 +337,7 @@ def lm_vp(
         rel_dec = (f - fn) / max(f, 1e-300)
         step_rel = float(np.linalg.norm(step)) / max(
             float(np.sqrt(np.sum(A * A) + np.sum(B * B))), 1e-300)
-        A, B, C = _balance3(An, Bn, Cn)
+        A, B, C = unit_columns(An, Bn, Cn)
         f = fn
         history.append(float(np.sqrt(2 * f / norm2)))
         if callback is not None:
@@ -355,7 +345,7 @@ def lm_vp(
         if rel_dec < tol or step_rel < tol:
             converged = True
             break
-    return LMOutcome(A=A, B=B, C=C, n_iter=it, converged=converged, history=history)
+    return Outcome(A=A, B=B, C=C, n_iter=it, converged=converged, history=history)
 
 
 def _assemble(mv: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
