@@ -22,6 +22,10 @@ __all__ = ["cpd", "CPDResult"]
 
 log = logging.getLogger("frfdecouple.solver")
 
+#: The Gram square-root core (size ``I J``) is used when ``I J`` is at most this
+#: many times the randomised core size ``r + min(r, 10)``.
+LOSSLESS_FACTOR = 4
+
 #: Relative decrease of the objective per iteration below which the refinement
 #: on the full (uncompressed) data stops: it no longer pays.
 REFINE_TOL = 1e-8
@@ -117,29 +121,39 @@ def _validate(X: Any, rank: Any, weights: Any, method: Any, init: Any, max_iter:
 
 
 def _compress(X: np.ndarray, rank: int, rng: np.random.Generator
-              ) -> tuple[np.ndarray, np.ndarray | None]:
-    """Compress the long (third) mode by a randomised range finder.
+              ) -> tuple[np.ndarray, int | None]:
+    """Compress the long (third) mode; returns the core ``(I, J, L)`` and ``L`` (or ``None``).
 
-    Returns the core ``(I, J, L)`` and the orthonormal basis ``Q`` ``(K, L)``
-    with ``X3 ~ X3 Q Q^T`` (``None`` when not compressed). ``L = min(I J,
-    K, r + min(r, 10))``; with ``L = I J`` the compression is lossless;
-    otherwise the refinement on the full data corrects what it lost.
+    The objective in ``A``, ``B`` (``C`` eliminated) depends on the data only
+    through the Gram matrix ``G = X3 X3^T`` of the ``(I J) x K`` unfolding
+    ``X3``, so any core ``T3`` with ``T3 T3^T = G`` gives the same problem.
 
-    References
-    ----------
-    N. Halko, P.-G. Martinsson, J. A. Tropp, "Finding structure with
-    randomness", SIAM Review 53 (2011) 217-288 (algorithm 4.1).
+    - When ``I J`` is at most ``LOSSLESS_FACTOR`` times ``r + min(r, 10)``,
+      the core is the symmetric square root of ``G`` (``L = I J``): one
+      product over the data, lossless up to rounding (``sqrt(eps)`` relative
+      in the directions the data do not span, which the refinement on the
+      full data removes).
+    - Otherwise a randomised range finder (Halko, Martinsson, Tropp, "Finding
+      structure with randomness", SIAM Review 53 (2011) 217-288, algorithm
+      4.1) keeps ``L = r + min(r, 10)`` directions of the frequency mode:
+      ``Q`` orthonormal with ``X3 ~ X3 Q Q^T``, core ``X3 Q``; the refinement
+      on the full data corrects what it lost.
+    - No compression (``None``) when ``K <= L``.
     """
     I, J, K = X.shape
     m = I * J
     L = min(m, K, rank + min(rank, 10))
+    X3 = X.reshape(m, K)
+    if m <= LOSSLESS_FACTOR * L:
+        if m >= K:
+            return X, None
+        w, V = np.linalg.eigh(X3 @ X3.T)
+        core = V * np.sqrt(np.clip(w, 0.0, None))
+        return np.ascontiguousarray(core).reshape(I, J, m), m
     if L >= K:
         return X, None
-    X3 = X.reshape(m, K)
-    Omega = rng.standard_normal((m, L)) if L < m else np.eye(m)
-    Q = _orthonormal_basis(X3.T @ Omega)
-    core = (X3 @ Q).reshape(I, J, Q.shape[1])
-    return core, Q
+    Q = _orthonormal_basis(X3.T @ rng.standard_normal((m, L)))
+    return (X3 @ Q).reshape(I, J, Q.shape[1]), int(Q.shape[1])
 
 
 def _orthonormal_basis(Z: np.ndarray) -> np.ndarray:
@@ -326,15 +340,14 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
         A, B, C = out.A, out.B, out.C
         n_iter, converged, history, compressed = out.n_iter, out.converged, out.history, None
     else:
-        core, Q = _compress(X, rank, rng)
-        compressed = None if Q is None else core.shape[2]
+        core, compressed = _compress(X, rank, rng)
         A0, B0, used = start(core)
         out = lm_vp(UnweightedData(core), A0, B0, max_iter=max_iter, tol=tol, callback=callback)
         A, B = out.A, out.B
         n_iter, converged, history = out.n_iter, out.converged, list(out.history)
         full = UnweightedData(X)
-        if Q is not None and core.shape[2] < I * J:
-            # lossy compression: refine on the full data as far as it pays
+        if compressed is not None:
+            # refine on the full data as far as it pays
             budget = max(1, min(10, max_iter - n_iter))
             ref = lm_vp(full, A, B, max_iter=budget, tol=max(tol, REFINE_TOL), callback=callback)
             A, B, C = ref.A, ref.B, ref.C
