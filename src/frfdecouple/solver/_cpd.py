@@ -26,6 +26,10 @@ log = logging.getLogger("frfdecouple.solver")
 #: many times the randomised core size ``r + min(r, 10)``.
 LOSSLESS_FACTOR = 4
 
+#: After the Gram square-root core, the full-data refinement runs only when the
+#: core's relative error is below this (only then can the root's rounding matter).
+GRAM_REFINE_BELOW = 1e-5
+
 #: Relative decrease of the objective per iteration below which the refinement
 #: on the full (uncompressed) data stops: it no longer pays.
 REFINE_TOL = 1e-8
@@ -121,8 +125,11 @@ def _validate(X: Any, rank: Any, weights: Any, method: Any, init: Any, max_iter:
 
 
 def _compress(X: np.ndarray, rank: int, rng: np.random.Generator
-              ) -> tuple[np.ndarray, int | None]:
-    """Compress the long (third) mode; returns the core ``(I, J, L)`` and ``L`` (or ``None``).
+              ) -> tuple[np.ndarray, int | None, bool]:
+    """Compress the long (third) mode.
+
+    Returns the core ``(I, J, L)``, ``L`` (``None`` without compression) and
+    whether the core is the Gram square root (lossless up to rounding).
 
     The objective in ``A``, ``B`` (``C`` eliminated) depends on the data only
     through the Gram matrix ``G = X3 X3^T`` of the ``(I J) x K`` unfolding
@@ -146,14 +153,14 @@ def _compress(X: np.ndarray, rank: int, rng: np.random.Generator
     X3 = X.reshape(m, K)
     if m <= LOSSLESS_FACTOR * L:
         if m >= K:
-            return X, None
+            return X, None, False
         w, V = np.linalg.eigh(X3 @ X3.T)
         core = V * np.sqrt(np.clip(w, 0.0, None))
-        return np.ascontiguousarray(core).reshape(I, J, m), m
+        return np.ascontiguousarray(core).reshape(I, J, m), m, True
     if L >= K:
-        return X, None
+        return X, None, False
     Q = _orthonormal_basis(X3.T @ rng.standard_normal((m, L)))
-    return (X3 @ Q).reshape(I, J, Q.shape[1]), int(Q.shape[1])
+    return (X3 @ Q).reshape(I, J, Q.shape[1]), int(Q.shape[1]), False
 
 
 def _orthonormal_basis(Z: np.ndarray) -> np.ndarray:
@@ -340,14 +347,16 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
         A, B, C = out.A, out.B, out.C
         n_iter, converged, history, compressed = out.n_iter, out.converged, out.history, None
     else:
-        core, compressed = _compress(X, rank, rng)
+        core, compressed, gram_root = _compress(X, rank, rng)
         A0, B0, used = start(core)
         out = lm_vp(UnweightedData(core), A0, B0, max_iter=max_iter, tol=tol, callback=callback)
         A, B = out.A, out.B
         n_iter, converged, history = out.n_iter, out.converged, list(out.history)
         full = UnweightedData(X)
-        if compressed is not None:
-            # refine on the full data as far as it pays
+        # refine on the full data as far as it pays: always after the randomised
+        # compression; after the Gram square root only when the fit is so close
+        # that its rounding (sqrt(eps) relative) could matter
+        if compressed is not None and (not gram_root or history[-1] < GRAM_REFINE_BELOW):
             budget = max(1, min(10, max_iter - n_iter))
             ref = lm_vp(full, A, B, max_iter=budget, tol=max(tol, REFINE_TOL), callback=callback)
             A, B, C = ref.A, ref.B, ref.C

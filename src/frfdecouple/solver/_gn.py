@@ -95,11 +95,17 @@ class UnweightedData:
     def residual_norm2(self, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> float:
         """``||X - [[A, B, C]]||^2`` computed explicitly, in blocks (no cancellation)."""
         M = khatri_rao(A, B)
-        n = 0.0
+        K = self.X3.shape[1]
         step = max(1, int(2_000_000 // max(1, self.X3.shape[0])))
-        for k0 in range(0, self.X3.shape[1], step):
-            E = self.X3[:, k0:k0 + step] - M @ C[k0:k0 + step].T
-            n += float(np.einsum("pk,pk->", E, E))
+        if step >= K:
+            E = M @ C.T
+            E -= self.X3
+            return float(np.vdot(E, E))
+        n = 0.0
+        for k0 in range(0, K, step):
+            E = M @ C[k0:k0 + step].T
+            E -= self.X3[:, k0:k0 + step]
+            n += float(np.vdot(E, E))
         return n
 
     def gradient(self, A: np.ndarray, B: np.ndarray, C: np.ndarray
