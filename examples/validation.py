@@ -14,6 +14,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import sys
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -340,6 +341,7 @@ def _robust_section() -> str:
     if spec is None or spec.loader is None:  # pragma: no cover
         raise ImportError("examples/robust_table.py not found next to validation.py")
     module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
     spec.loader.exec_module(module)
     return str(module.robust_section())
 
