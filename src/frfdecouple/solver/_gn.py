@@ -86,6 +86,11 @@ class UnweightedData:
             f = 0.5 * self.residual_norm2(A, B, C)
         return C, f
 
+    def resolution(self, f: float) -> float:
+        """Absolute precision of an objective value ``f`` from :meth:`evaluate`."""
+        eps = 64 * np.finfo(float).eps
+        return eps * (self.norm2 if f >= self.EXPLICIT_BELOW * self.norm2 else f)
+
     def project_C(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
         """Optimal ``C`` for given ``A``, ``B``."""
         M = khatri_rao(A, B)
@@ -149,6 +154,10 @@ class WeightedData:
         M = khatri_rao(A, B)
         rhs = self.WX3.T @ M
         return np.linalg.solve(self._gcc(M), rhs[..., None])[..., 0]
+
+    def resolution(self, f: float) -> float:
+        """Absolute precision of an objective value (computed from the explicit residual)."""
+        return 64 * np.finfo(float).eps * f
 
     def evaluate(self, A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, float]:
         """Optimal ``C`` and the objective ``0.5 ||W * (X - [[A, B, C]])||^2``."""
@@ -320,7 +329,9 @@ def lm_vp(
                 yA, yB = mv_dense(dA, dB)  # type: ignore[misc]
                 Sstep = np.concatenate([yA.ravel(), yB.ravel()])
             pred = -(g @ step) - 0.5 * (step @ Sstep)
-            if not pred > max(tol, 8 * np.finfo(float).eps) * f:
+            # the objective is resolved to about eps ||X||^2 (the expanded formula of
+            # evaluate()), so a smaller predicted decrease cannot be measured
+            if not pred > max(tol * f, data.resolution(f)):
                 # the model promises no measurable decrease: stationary
                 stationary = True
                 break
