@@ -239,11 +239,15 @@ def test_cli_analyze_and_compare(tmp_path):
     done = _cli("compare", "plant.npz", "--band", "2", "200", "--csv", "c.csv", "--json",
                 "c.json", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
-    assert "best: tensor" in done.stdout
+    # the CLI compares the robust search too; on an exactly decouplable plant both it and the
+    # plain tensor method reach the numerical floor
+    assert "best: robust" in done.stdout or "best: tensor" in done.stdout
     rows = list(csv.DictReader((tmp_path / "c.csv").open()))
-    assert [r["method"] for r in rows] == ["tensor", "svd", "static", "none"]
+    assert [r["method"] for r in rows] == ["robust", "tensor", "svd", "static", "none"]
     assert float(rows[0]["interaction_bound_median"]) < 1e-9
-    assert json.loads((tmp_path / "c.json").read_text())["best"] == "tensor"
+    assert float(rows[1]["interaction_bound_median"]) < 1e-9
+    assert min(float(r["interaction_bound_median"]) for r in rows[2:]) > 1e-3
+    assert json.loads((tmp_path / "c.json").read_text())["best"] in ("robust", "tensor")
 
     # outputs are checked before anything is computed; no overwrite without --force
     again = _cli("compare", "plant.npz", "--json", "c.json", "--methods", "none", cwd=tmp_path)

@@ -156,6 +156,20 @@ def realistic_family(seed: int = 0, *, n_freq: int = 600, snr_db: float = 40.0
                      ) -> tuple[RealisticPlant, ...]:
     """One plant of every kind of :data:`REALISTIC_KINDS` (same seed, grid and noise level).
 
+    Parameters
+    ----------
+    seed : int
+        Seed of every random choice.
+    n_freq : int
+        Number of frequencies of each plant's grid.
+    snr_db : float
+        Signal-to-noise ratio of the added measurement noise, in dB (as in
+        :func:`realistic_plant`).
+
+    Returns
+    -------
+    tuple of RealisticPlant
+
     Examples
     --------
     >>> from frfdecouple.examples import realistic_family
