@@ -43,7 +43,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     p = subparsers.add_parser(
         "compare",
-        help="compare the tensor, SVD, static and no decoupling on one FRF",
+        help="compare the robust search, tensor, SVD, static and no decoupling on one FRF",
         description="Run each decoupler on the same FRF and print the band's interaction "
                     "statistics of each decoupled plant, the condition numbers of the "
                     "transforms, the time taken and the best method.",

@@ -51,14 +51,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run_decouple)
 
 
-def _robust_available() -> bool:
-    try:
-        from .. import robust_decouple  # type: ignore[attr-defined]  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
 def run_decouple(args: argparse.Namespace) -> int:
     import frfdecouple as fd
 
@@ -70,11 +62,11 @@ def run_decouple(args: argparse.Namespace) -> int:
         raise CLIError(f"--plot output must end in .png, .pdf or .svg, got {str(plot_out)!r}")
     frf = read_frf(args.input)
     opts = fit_options(args)
-    if args.method == "robust" and _robust_available():
+    if args.method == "robust":
         band = opts.pop("band", None)
         if band is None:
             band = (float(frf.freq[0]), float(frf.freq[-1]))
-        result = fd.robust_decouple(  # type: ignore[attr-defined]
+        result = fd.robust_decouple(
             frf, band=band, seed=opts.pop("seed"), decouple_options=opts)
         dec = result.best
         print(result.table())

@@ -60,14 +60,9 @@ def _report(frf, path: Path, *, title: str, band, **kwargs) -> None:  # type: ig
 
 
 def real_data_demo(out: Path) -> None:
-    """The measured beam-tank data and the AVIS-like benchmark, where available."""
-    import frfdecouple as fd
-
-    examples = fd.examples
-    if hasattr(examples, "beam_tank"):
-        _beam_tank_demo(out)
-    if hasattr(examples, "avis_like"):
-        _avis_demo(out)
+    """The measured beam-tank data and the AVIS-like benchmark."""
+    _beam_tank_demo(out)
+    _avis_demo(out)
 
 
 def _beam_tank_demo(out: Path) -> None:
@@ -87,13 +82,10 @@ def _beam_tank_demo(out: Path) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         sym = fd.apply(frf, P, P, band=band, method="sym/antisym")
-        if hasattr(fd, "robust_decouple"):
-            search = fd.robust_decouple(frf, band=band)
-            print("\nCandidate table (robust_decouple):")
-            print(search.table())
-            dec = search.best
-        else:
-            dec = fd.decouple(frf, band=band)
+        search = fd.robust_decouple(frf, band=band)
+        print("\nCandidate table (robust_decouple):")
+        print(search.table())
+        dec = search.best
     print()
     print(dec.summary())
     rows = []
