@@ -158,8 +158,17 @@ def test_reported_error_is_the_full_data_error(shape, r):
         np.linalg.norm(X - reconstruct(w.factors)) / np.linalg.norm(X), rel=1e-9)
 
 
+def _assemble(mv, I, J, r):
+    """Assemble a Gramian column by column from its matrix-free products (the test oracle)."""
+    P = (I + J) * r
+    E = np.eye(P)
+    yA, yB = mv(E[:, : I * r].reshape(P, I, r), E[:, I * r:].reshape(P, J, r))
+    S = np.concatenate([yA.reshape(P, I * r), yB.reshape(P, J * r)], axis=1)
+    return 0.5 * (S + S.T)
+
+
 def test_structured_gramian_matches_matrix_free_products():
-    from frfdecouple.solver._gn import _assemble, _structured_matvec, structured_gramian
+    from frfdecouple.solver._gn import _structured_matvec, structured_gramian
 
     rng = np.random.default_rng(0)
     A, B, C = rng.standard_normal((4, 3)), rng.standard_normal((5, 3)), rng.standard_normal((30, 3))

@@ -365,16 +365,6 @@ def lm_vp(
     return Outcome(A=A, B=B, C=C, n_iter=it, converged=converged, history=history)
 
 
-def _assemble(mv: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
-              I: int, J: int, r: int) -> np.ndarray:
-    """Assemble the structured Gramian column by column (vectorised over columns)."""
-    P = (I + J) * r
-    E = np.eye(P)
-    yA, yB = mv(E[:, : I * r].reshape(P, I, r), E[:, I * r:].reshape(P, J, r))
-    S = np.concatenate([yA.reshape(P, I * r), yB.reshape(P, J * r)], axis=1)
-    return 0.5 * (S + S.T)
-
-
 def structured_gramian(A: np.ndarray, B: np.ndarray, CtC: np.ndarray) -> np.ndarray:
     """The Schur complement onto ``(A, B)`` of the unweighted Gauss-Newton Gramian, assembled.
 
