@@ -87,6 +87,52 @@ class ProtocolCase:
     experiment: fd.CouplingExperiment
 
 
+@dataclass(frozen=True)
+class AblationCase:
+    """Where the gap between the tensor and the SVD decoupling comes from (one seed)."""
+
+    seed: int
+    rigid: dict[str, float]  # method -> median rho, noise-free plant without flexible modes
+    flex: dict[str, float]  # method -> median rho, noise-free plant with the flexible modes
+    flex_bands: dict[str, list[float]]  # method -> median rho per SUB_BANDS, with flexible modes
+    floor: dict[float, float]  # SNR -> median rho of the noise-free fit applied to the noisy plant
+    fitted: dict[float, float]  # SNR -> median rho of the tensor fit on the noisy plant
+    flex_amplitude: float  # RMS |flexible mode shape| at the module points, times sqrt(mass)
+
+
+#: Sub-bands (Hz) of the ablation table; the last edge is the band's upper edge.
+SUB_BANDS = ((1.0, 5.0), (5.0, 10.0), (10.0, 20.0), (20.0, 40.0), (40.0, 60.0))
+
+
+def _median_rho(frf: FRF, lo: float = BAND[0], hi: float = BAND[1]) -> float:
+    return float(np.median(fd.interaction_bound(frf.band(lo, hi))))
+
+
+def _tensor_and_svd(frf: FRF) -> dict[str, fd.Decoupling]:
+    return {"tensor": fd.decouple(frf, 6, band=BAND, integrator=INTEGRATOR, weighting=WEIGHTING),
+            "svd": fd.svd_decouple(frf, at=SVD_AT, band=BAND)}
+
+
+def ablation_case(seed: int) -> AblationCase:
+    """Remove the noise, then the flexible modes, and measure tensor and SVD again."""
+    rigid_plant = fd.examples.avis_like(seed=seed, snr_db=np.inf, n_flex=0)
+    flex_plant = fd.examples.avis_like(seed=seed, snr_db=np.inf)
+    rigid = {k: _median_rho(d.decoupled) for k, d in _tensor_and_svd(rigid_plant.frf).items()}
+    decs = _tensor_and_svd(flex_plant.frf)
+    flex = {k: _median_rho(d.decoupled) for k, d in decs.items()}
+    bands = {k: [_median_rho(d.decoupled, lo, hi) for lo, hi in SUB_BANDS]
+             for k, d in decs.items()}
+    clean = decs["tensor"]
+    floor, fitted = {}, {}
+    for snr in SNRS:
+        noisy = fd.examples.avis_like(seed=seed, snr_db=snr).frf
+        floor[snr] = _median_rho(fd.apply(noisy, clean.Ty, clean.Tu).decoupled)
+        fitted[snr] = _median_rho(_tensor_and_svd(noisy)["tensor"].decoupled)
+    shapes = flex_plant.params.flex_shapes  # (n_flex, 4, 3)
+    amp = float(np.sqrt(np.mean(np.sum(shapes**2, axis=2))) * np.sqrt(flex_plant.params.mass))
+    return AblationCase(seed, rigid, flex, bands, floor, fitted, amp)
+
+
 def protocol_cases() -> list[ProtocolCase]:
     opts = {"integrator": INTEGRATOR, "weighting": WEIGHTING}
     out = []
@@ -122,7 +168,8 @@ def _yes(b: bool) -> str:
     return "yes" if b else "**no**"
 
 
-def render(cases: list[AvisCase], protocol: list[ProtocolCase], figures: dict[str, str]) -> str:
+def render(cases: list[AvisCase], ablation: list[AblationCase], protocol: list[ProtocolCase],
+           figures: dict[str, str]) -> str:
     lo, hi = BAND
     L = []
     L.append("# Validation: the AVIS-like benchmark and the published experimental protocol")
@@ -217,6 +264,7 @@ def render(cases: list[AvisCase], protocol: list[ProtocolCase], figures: dict[st
                  "flexible modes (which no static transform decouples) and the noise set a "
                  "floor common to all methods.")
         L.append("")
+    L.extend(_render_ablation(ablation))
     fig_seed, fig_snr = FIGURE_CASE
     L.append(f"![rho(|E|) against frequency, seed {fig_seed}, {fig_snr:g} dB]"
              f"({figures['avis']})")
@@ -276,6 +324,65 @@ def render(cases: list[AvisCase], protocol: list[ProtocolCase], figures: dict[st
     L.append(f"![Recovered channels against G]({figures['protocol']})")
     L.append("")
     return "\n".join(L)
+
+
+def _render_ablation(ablation: list[AblationCase]) -> list[str]:
+    lo, hi = BAND
+    L = ["### Where the gap to the SVD comes from", ""]
+    L.append("The same plants decoupled the same way, with the noise removed "
+             "(`avis_like(seed, snr_db=inf)`) and then also the flexible modes "
+             f"(`n_flex=0`); median `rho(|E|)` over {lo:g}-{hi:g} Hz:")
+    L.append("")
+    L.append("| seed | rigid body only: tensor | svd | tensor/svd | with flexible modes: tensor "
+             "| svd | tensor/svd |")
+    L.append("| ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    for a in ablation:
+        L.append(f"| {a.seed} | {_f3(a.rigid['tensor'])} | {_f3(a.rigid['svd'])} | "
+                 f"{_f3(a.rigid['tensor'] / a.rigid['svd'])} | {_f3(a.flex['tensor'])} | "
+                 f"{_f3(a.flex['svd'])} | {_f3(a.flex['tensor'] / a.flex['svd'])} |")
+    L.append("")
+    shown = next(a for a in ablation if a.seed == FIGURE_CASE[0])
+    L.append(f"Per sub-band (seed {shown.seed}, noise-free, with the flexible modes; median "
+             "`rho(|E|)`):")
+    L.append("")
+    L.append("| method | " + " | ".join(f"{a:g}-{b:g} Hz" for a, b in SUB_BANDS) + " |")
+    L.append("| --- | " + " | ".join("---:" for _ in SUB_BANDS) + " |")
+    for m in ("tensor", "svd"):
+        L.append(f"| {m} | " + " | ".join(_f3(v) for v in shown.flex_bands[m]) + " |")
+    L.append("")
+    L.append("Noise: the transforms fitted on the noise-free plant, applied to the noisy plant "
+             "(*floor*), against the fit on the noisy plant itself (*fitted*), median "
+             "`rho(|E|)`:")
+    L.append("")
+    L.append("| seed | " + " | ".join(f"{snr:g} dB floor | {snr:g} dB fitted" for snr in SNRS)
+             + " |")
+    L.append("| ---: | " + " | ".join("---: | ---:" for _ in SNRS) + " |")
+    for a in ablation:
+        L.append(f"| {a.seed} | " + " | ".join(f"{_f3(a.floor[snr])} | {_f3(a.fitted[snr])}"
+                                              for snr in SNRS) + " |")
+    L.append("")
+    r_rigid = [a.rigid["tensor"] / a.rigid["svd"] for a in ablation]
+    r_flex = [a.flex["tensor"] / a.flex["svd"] for a in ablation]
+    gap = max(abs(a.fitted[snr] - a.floor[snr]) for a in ablation for snr in SNRS)
+    amps = [a.flex_amplitude for a in ablation]
+    L.append(f"On the rigid-body physics alone the claim holds with a wide margin (tensor/svd "
+             f"{_f3(min(r_rigid))}-{_f3(max(r_rigid))}). The flexible modes add a quasi-static, "
+             "frequency-dependent coupling, growing like `(f / f_k)^2` toward the top of the "
+             "band, that no static transform removes. It lifts both methods, most in the top "
+             f"sub-band, and leaves tensor/svd at {_f3(min(r_flex))}-{_f3(max(r_flex))} "
+             "without any noise. Noise then adds a floor: the noise-free transforms applied to "
+             "the noisy plant give the same median as the fit on the noisy data (largest "
+             f"difference {gap:.4f}): the noise does not mislead the fit, it adds interaction "
+             "that no static transform removes. "
+             "The flexible modes are not exaggerated: their mass-normalised shapes have an RMS "
+             f"amplitude of {min(amps):.2f}-{max(amps):.2f}/sqrt(m) at the module points, "
+             "against 2/sqrt(m) at the free ends of a uniform free-free beam (the textbook "
+             "normalisation, e.g. R. D. Blevins, *Formulas for Natural Frequency and Mode "
+             "Shape*). Whether the claim holds on the real AVIS therefore depends on how "
+             f"strongly its payload modes couple below {hi:g} Hz, which only the AVIS "
+             "measurements can tell; they are not available here.")
+    L.append("")
+    return L
 
 
 def _fraction_above(freq: np.ndarray, f0: float) -> float:
@@ -353,11 +460,13 @@ def main(out_dir: str | Path | None = None) -> Path:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", fd.DecouplingWarning)
         cases = [avis_case(seed, snr) for seed in SEEDS for snr in SNRS]
+        ablation = [ablation_case(seed) for seed in SEEDS]
         protocol = protocol_cases()
         robust = _robust_section()
     figures = _figures(cases, protocol, out / "figures")
     page = out / "validation.md"
-    page.write_text(render(cases, protocol, figures) + "\n\n" + robust + "\n", encoding="utf-8")
+    text = render(cases, ablation, protocol, figures) + "\n\n" + robust + "\n"
+    page.write_text(text, encoding="utf-8")
     return page
 
 

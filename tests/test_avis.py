@@ -301,7 +301,9 @@ _SVD_REASON = (
     "measured (docs/validation.md): the claim 'below half of svd_decouple at 10 Hz' does not hold "
     "on this benchmark; tensor/svd median ratio 0.54-0.84 here: above the suspension modes the "
     "rigid-body FRF is the mass line C M^-1 B / s, one gain shape that the SVD at 10 Hz "
-    "decouples nearly exactly, and the flexible modes' quasi-static part sets a common floor"
+    "decouples nearly exactly, and the flexible modes' quasi-static part sets a common floor "
+    "(docs/validation.md, 'Where the gap to the SVD comes from': without flexible modes and "
+    "noise the ratio is 0.08-0.14)"
 )
 
 
@@ -315,10 +317,11 @@ def test_claim_tensor_below_half_of_svd(seed: int, snr_db: float) -> None:
     assert m["tensor"] < 0.5 * m["svd"], m
 
 
-def test_claim_holds_without_flexible_modes_and_noise() -> None:
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_claim_holds_without_flexible_modes_and_noise(seed: int) -> None:
     # the explanation of the xfail above: remove the flexible modes and the noise and the tensor
     # decoupling is far below half of every static alternative
-    a = avis_like(seed=0, snr_db=np.inf, n_flex=0)
+    a = avis_like(seed=seed, snr_db=np.inf, n_flex=0)
     frf = a.frf
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", fd.DecouplingWarning)
