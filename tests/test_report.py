@@ -289,7 +289,7 @@ def test_cli_report(tmp_path, paper):
     done = _cli("report", str(src), "--band", "1", "200", "--methods", "tensor", "static",
                 "none", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
-    assert "best: tensor" in done.stdout and "wrote report.html" in done.stdout
+    assert "best: tensor" in done.stdout and "wrote report.html" in done.stderr
     text = (tmp_path / "report.html").read_text(encoding="utf-8")  # the default -o
     assert len(_images(text)) == 5 and "plant.npz" in text
     again = _cli("report", str(src), "-o", "report.html", cwd=tmp_path)

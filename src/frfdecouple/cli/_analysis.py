@@ -3,9 +3,18 @@
 from __future__ import annotations
 
 import argparse
-import os
 
-from ._common import add_fit_options, fit_options, output_path, read_frf
+from ._common import (
+    add_command,
+    add_fit_options,
+    add_input_options,
+    distinct_outputs,
+    fit_options,
+    note,
+    output_path,
+    progress,
+    read_frf,
+)
 
 __all__ = ["register"]
 
@@ -15,6 +24,7 @@ _METHODS = ("robust", "tensor", "svd", "static", "none")
 
 
 def _comparison_options(p: argparse.ArgumentParser) -> None:
+    add_input_options(p)
     add_fit_options(p)
     p.add_argument("--at", type=float, default=None, metavar="F0",
                    help="frequency in Hz for the SVD and static decouplers (default: the grid "
@@ -27,26 +37,32 @@ def _comparison_options(p: argparse.ArgumentParser) -> None:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser(
-        "analyze",
+    p = add_command(
+        subparsers, "analyze",
         help="interaction summary of the raw FRF (RGA, Gershgorin, rho(|E|))",
         description="Print the median, 90th percentile and maximum over the band of the "
                     "interaction measures of a square FRF, and the fraction of frequencies with "
                     "generalised diagonal dominance (rho(|E|) < 1).",
+        examples=("frfdecouple analyze plant.npz",
+                  "frfdecouple analyze plant.mat --H frf --freq f --band 1 60 --json raw.json"),
     )
     p.add_argument("input", metavar="IN", help="FRF file")
+    add_input_options(p)
     p.add_argument("--band", type=float, nargs=2, metavar=("LO", "HI"), default=None,
                    help="band in Hz (edges inclusive; default all frequencies)")
     p.add_argument("--json", default=None, metavar="OUT", help="also write the summary as JSON")
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
     p.set_defaults(func=run_analyze)
 
-    p = subparsers.add_parser(
-        "compare",
+    p = add_command(
+        subparsers, "compare",
         help="compare the robust search, tensor, SVD, static and no decoupling on one FRF",
         description="Run each decoupler on the same FRF and print the band's interaction "
                     "statistics of each decoupled plant, the condition numbers of the "
                     "transforms, the time taken and the best method.",
+        examples=("frfdecouple compare plant.npz --band 1 60",
+                  "frfdecouple compare plant.npz --band 1 60 --methods tensor svd none \\\n"
+                  "      --csv table.csv --json table.json"),
     )
     p.add_argument("input", metavar="IN", help="FRF file")
     _comparison_options(p)
@@ -55,13 +71,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
     p.set_defaults(func=run_compare)
 
-    p = subparsers.add_parser(
-        "report",
+    p = add_command(
+        subparsers, "report",
         help="write one self-contained HTML report (analysis, comparison, plots, transforms)",
         description="Compare the decouplers and write one HTML page with the data description, "
                     "options, raw interaction summary, comparison table, interaction plots, "
                     "Bode matrices before and after, the recovered Ty and Tu, the diagnostics "
-                    "and every warning. Images are embedded; the page has no external links.",
+                    "and every warning. Images are embedded; the page has no external links. "
+                    "The comparison table is also printed on stdout.",
+        examples=("frfdecouple report plant.npz -o report.html",
+                  "frfdecouple report plant.npz --band 1 60 --integrator 1 \\\n"
+                  "      --title 'x-y stage' -o stage.html --force"),
     )
     p.add_argument("input", metavar="IN", help="FRF file")
     p.add_argument("-o", "--output", default="report.html", metavar="OUT",
@@ -79,7 +99,7 @@ def run_analyze(args: argparse.Namespace) -> int:
     from ..io._atomic import atomic_path
 
     out = output_path(args.json, args, inputs=(args.input,))
-    frf = read_frf(args.input)
+    frf = read_frf(args.input, args)
     band = None if args.band is None else tuple(args.band)
     summary = interaction_summary(frf, band=band)
     print(f"{args.input}: {frf.n_out} outputs x {frf.n_in} inputs, {frf.n_freq} frequencies "
@@ -89,7 +109,7 @@ def run_analyze(args: argparse.Namespace) -> int:
         with atomic_path(out) as tmp:
             tmp.write_text(json.dumps(summary.to_dict(), indent=2, allow_nan=False) + "\n",
                            encoding="utf-8")
-        print(f"wrote {out}")
+        note(f"wrote {out}")
     return 0
 
 
@@ -104,35 +124,37 @@ def run_compare(args: argparse.Namespace) -> int:
 
     csv_out = output_path(args.csv, args, inputs=(args.input,))
     json_out = output_path(args.json, args, inputs=(args.input,))
-    if csv_out is not None and json_out is not None and \
-            os.path.abspath(csv_out) == os.path.abspath(json_out):
-        raise ValueError(f"--csv and --json name the same file {str(csv_out)!r}")
-    frf = read_frf(args.input)
+    distinct_outputs(csv_out, json_out)
+    frf = read_frf(args.input, args)
     band, opts = _split(args)
+    progress(f"comparing {', '.join(args.methods)}")
     result = compare(frf, band=band, at=args.at, methods=tuple(args.methods),  # type: ignore[arg-type]
                      criterion=args.criterion, decouple_options=opts)
     print(result)
     if csv_out is not None:
         result.to_csv(csv_out, force=True)
-        print(f"wrote {csv_out}")
+        note(f"wrote {csv_out}")
     if json_out is not None:
         result.to_json(json_out, force=True)
-        print(f"wrote {json_out}")
+        note(f"wrote {json_out}")
     return 0
 
 
 def run_report(args: argparse.Namespace) -> int:
+    import os
+
     import matplotlib
 
     matplotlib.use("Agg")
     from .. import report
 
     out = output_path(args.output, args, inputs=(args.input,))
-    frf = read_frf(args.input)
+    frf = read_frf(args.input, args)
     band, opts = _split(args)
+    progress(f"comparing {', '.join(args.methods)} and drawing the report")
     result = report(frf, out, band=band, at=args.at, methods=tuple(args.methods),  # type: ignore[arg-type]
                     criterion=args.criterion, decouple_options=opts, title=args.title,
                     source=os.path.basename(args.input), force=True)
     print(result)
-    print(f"wrote {out}")
+    note(f"wrote {out}")
     return 0

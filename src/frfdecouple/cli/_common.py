@@ -1,24 +1,97 @@
-"""Helpers shared by the CLI subcommands (no decoupling logic lives here)."""
+"""Helpers shared by the CLI subcommands (no decoupling logic lives here).
+
+Output conventions: a command's result (summary, table) goes to stdout;
+messages (``wrote FILE``, progress, warnings, errors) go to stderr through
+the ``frfdecouple.cli`` loggers, whose levels ``main`` sets from ``-q`` /
+``-v``.
+"""
 
 from __future__ import annotations
 
 import argparse
+import logging
 import os
+import textwrap
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["CLIError", "read_frf", "output_path", "add_fit_options", "fit_options"]
+__all__ = ["CLIError", "add_command", "read_frf", "add_input_options", "output_path",
+           "distinct_outputs", "add_fit_options", "fit_options", "note", "progress",
+           "EXIT_STATUS"]
+
+#: The exit statuses, shown at the end of every ``--help``.
+EXIT_STATUS = """\
+exit status:
+  0  success
+  1  unexpected failure (a bug or a numerical breakdown): one 'error: ...' line;
+     --debug shows the traceback
+  2  the input was refused: a bad command line, a missing or unreadable file,
+     a missing variable, data the method cannot use, or an output that exists
+     (pass --force); one 'error: ...' line on stderr and nothing written
+  130 interrupted (Ctrl-C)"""
+
+_log = logging.getLogger("frfdecouple.cli")
+_progress = logging.getLogger("frfdecouple.cli.progress")
 
 
 class CLIError(Exception):
     """Bad command-line input: printed as one ``error: ...`` line, exit status 2."""
 
 
-def read_frf(path: str, **options: Any) -> Any:
-    """Read an FRF file with :func:`frfdecouple.load` (format by extension)."""
+def note(message: str) -> None:
+    """An informational message on stderr (``wrote FILE``); hidden by ``-q``."""
+    _log.info(message)
+
+
+def progress(message: str) -> None:
+    """A progress message on stderr: with ``-v``, or when stderr is a terminal; never with -q."""
+    _progress.info(message)
+
+
+def add_command(subparsers: argparse._SubParsersAction, name: str, *, help: str,
+                description: str, examples: Sequence[str]) -> argparse.ArgumentParser:
+    """A subcommand parser whose ``--help`` ends with examples and the exit statuses."""
+    text = "\n\n".join(textwrap.fill(par, width=79)
+                       for par in textwrap.dedent(description).strip().split("\n\n"))
+    epilog = "examples:\n" + "\n".join(f"  {ex}" for ex in examples) + "\n\n" + EXIT_STATUS
+    return subparsers.add_parser(name, help=help, description=text, epilog=epilog,  # type: ignore[no-any-return]
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+
+
+def add_input_options(p: argparse.ArgumentParser) -> None:
+    """Options that tell :func:`frfdecouple.load` how to read the FRF file IN."""
+    g = p.add_argument_group(
+        "reading IN", "format from the extension; variables found by their usual names")
+    g.add_argument("--format", choices=("npz", "mat", "uff", "csv"), default=None,
+                   help="read IN in this format whatever its extension")
+    g.add_argument("--H", default=None, metavar="NAME",
+                   help="variable (MAT) or array (NPZ) holding the response H")
+    freq = g.add_mutually_exclusive_group()
+    freq.add_argument("--freq", default=None, metavar="NAME",
+                      help="variable / array holding the frequencies in Hz")
+    freq.add_argument("--omega", default=None, metavar="NAME",
+                      help="MAT variable holding the frequencies in rad/s")
+    g.add_argument("--layout", default=None, metavar="ORDER",
+                   help="axis order of H in the file: out_in_freq (MATLAB's frd order, the "
+                        "default) or freq_out_in")
+
+
+def read_frf(path: str, args: argparse.Namespace | None = None) -> Any:
+    """Read an FRF file with :func:`frfdecouple.load`, with the options of ``add_input_options``."""
     from ..io._load import load
 
-    return load(path, **options)
+    options: dict[str, Any] = {}
+    if args is not None:
+        for name in ("format", "H", "freq", "omega", "layout"):
+            value = getattr(args, name, None)
+            if value is not None:
+                options[name] = value
+    progress(f"reading {path}")
+    frf = load(path, **options)
+    progress(f"read {path}: {frf.n_out} outputs x {frf.n_in} inputs, {frf.n_freq} frequencies "
+             f"{frf.freq[0]:g}-{frf.freq[-1]:g} Hz")
+    return frf
 
 
 def output_path(path: str | os.PathLike[str] | None, args: argparse.Namespace,
@@ -31,17 +104,40 @@ def output_path(path: str | os.PathLike[str] | None, args: argparse.Namespace,
     return check_output_path(path, force=bool(getattr(args, "force", False)), inputs=inputs)
 
 
+def distinct_outputs(*paths: Path | None) -> None:
+    """Refuse two output options that name the same file."""
+    seen: dict[str, Path] = {}
+    for p in paths:
+        if p is None:
+            continue
+        key = os.path.abspath(p)
+        if key in seen:
+            raise CLIError(f"two outputs name the same file {str(p)!r}")
+        seen[key] = p
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid int value: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {value}")
+    return value
+
+
 def add_fit_options(p: argparse.ArgumentParser) -> None:
     """The tensor-decoupling options shared by decouple, compare, report, experiment."""
-    p.add_argument("--rank", type=int, default=None,
+    g = p.add_argument_group("fit options")
+    g.add_argument("--rank", type=_positive_int, default=None, metavar="N",
                    help="number of channels (default min(n_out, n_in))")
-    p.add_argument("--band", type=float, nargs=2, metavar=("LO", "HI"), default=None,
-                   help="fit band in Hz (edges inclusive)")
-    p.add_argument("--integrator", type=int, default=0, metavar="P",
+    g.add_argument("--band", type=float, nargs=2, metavar=("LO", "HI"), default=None,
+                   help="fit band in Hz (edges inclusive; default all frequencies)")
+    g.add_argument("--integrator", type=int, default=0, metavar="P",
                    help="multiply H by (j 2 pi f)^P before the fit (integrator removal)")
-    p.add_argument("--butter", type=float, nargs=3, metavar=("ORDER", "LO", "HI"), default=None,
-                   help="Butterworth band-pass weighting: order and edges in Hz")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    g.add_argument("--butter", type=float, nargs=3, metavar=("ORDER", "LO", "HI"),
+                   default=None, help="Butterworth band-pass weighting: order and edges in Hz")
+    g.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
 
 
 def fit_options(args: argparse.Namespace) -> dict[str, Any]:
@@ -55,5 +151,8 @@ def fit_options(args: argparse.Namespace) -> dict[str, Any]:
         order, lo, hi = args.butter
         if order != int(order):
             raise CLIError(f"--butter ORDER must be a whole number, got {order:g}")
-        opts["weighting"] = Butterworth(order=int(order), low=lo, high=hi)
+        try:
+            opts["weighting"] = Butterworth(order=int(order), low=lo, high=hi)
+        except ValueError as exc:
+            raise CLIError(f"--butter {order:g} {lo:g} {hi:g}: {exc}") from None
     return opts

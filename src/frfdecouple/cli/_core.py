@@ -7,7 +7,18 @@ import logging
 import shutil
 from pathlib import Path
 
-from ._common import CLIError, add_fit_options, fit_options, output_path, read_frf
+from ._common import (
+    CLIError,
+    add_command,
+    add_fit_options,
+    add_input_options,
+    distinct_outputs,
+    fit_options,
+    note,
+    output_path,
+    progress,
+    read_frf,
+)
 
 __all__ = ["register"]
 
@@ -15,14 +26,17 @@ log = logging.getLogger("frfdecouple.cli")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    d = subparsers.add_parser(
-        "demo",
+    d = add_command(
+        subparsers, "demo",
         help="run the bundled published and measured examples, write plots and a report",
         description=(
             "Runs the published 2x2 simulation and the bundled measured examples, prints the "
             "summaries and writes Bode matrices (PNG), JSON results and an HTML report into DIR. "
-            "The demo owns DIR and replaces its own files there."
+            "The demo owns DIR and replaces its own files there; it refuses a folder it did not "
+            "make."
         ),
+        examples=("frfdecouple demo --quick -o demo    # the published example only, seconds",
+                  "frfdecouple demo                    # also the measured data, ~1 minute"),
     )
     d.add_argument("-o", "--output", default="frfdecouple-demo", metavar="DIR",
                    help="output folder (default ./frfdecouple-demo)")
@@ -30,25 +44,69 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="only the published simulation (seconds); skip the measured data")
     d.set_defaults(func=run_demo)
 
-    p = subparsers.add_parser(
-        "decouple",
-        help="decouple an FRF file and write the JSON result (and a Bode plot)",
+    p = add_command(
+        subparsers, "decouple",
+        help="decouple an FRF file; write the result (JSON), the transforms (CSV), a Bode plot",
         description=(
             "Decouple the FRF in IN (.npz with freq [Hz] and H (n_out, n_in, n_freq); other "
-            "formats by extension). Prints the summary; --json writes the result format, "
-            "--plot a before/after Bode matrix."
+            "formats by extension). Prints the summary (and, for the robust search, its "
+            "candidate table) on stdout. --json writes the result format, --transforms the "
+            "matrices a controller applies as labelled CSV files, --plot a before/after Bode "
+            "matrix. Every output is checked before the fit and written atomically; an "
+            "existing file is kept unless --force."
+        ),
+        examples=(
+            "frfdecouple decouple plant.npz --band 1 60 --json result.json",
+            "frfdecouple decouple plant.npz --method cpd --band 1 60 --integrator 1 \\\n"
+            "      --butter 5 0.5 60 --plot bode.png",
+            "frfdecouple decouple plant.mat --H frf --freq f --transforms axis\n"
+            "      # writes axis_Ty.csv axis_Tu.csv axis_Ty_pinv.csv axis_Tu_pinv.csv",
         ),
     )
     p.add_argument("input", metavar="IN", help="FRF file")
+    add_input_options(p)
     add_fit_options(p)
     p.add_argument("--method", choices=("robust", "cpd"), default="robust",
                    help="robust: candidate search never worse than raw (default); cpd: the plain "
                         "published method")
     p.add_argument("--json", default=None, metavar="OUT.json", help="write the result (JSON)")
+    p.add_argument("--transforms", default=None, metavar="PREFIX",
+                   help="write Ty, Tu, pinv(Ty), pinv(Tu) as PREFIX_Ty.csv, PREFIX_Tu.csv, "
+                        "PREFIX_Ty_pinv.csv, PREFIX_Tu_pinv.csv")
     p.add_argument("--plot", default=None, metavar="OUT.png",
-                   help="write a before/after Bode matrix")
+                   help="write a before/after Bode matrix (.png, .pdf or .svg)")
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
     p.set_defaults(func=run_decouple)
+
+    e = add_command(
+        subparsers, "export",
+        help="write the transforms of a saved result (JSON or NPZ) as labelled CSV matrices",
+        description=(
+            "Read a result written by `frfdecouple decouple --json` (or Decoupling.save) and "
+            "write PREFIX_Ty.csv, PREFIX_Tu.csv and the matrices a controller applies, "
+            "PREFIX_Ty_pinv.csv (sensors -> decoupled measurements) and PREFIX_Tu_pinv.csv "
+            "(decoupled controller outputs -> actuators). Layout in docs/formats.md; "
+            "frfdecouple.load_transforms(PREFIX) reads them back bit-identical."
+        ),
+        examples=("frfdecouple export result.json axis",
+                  "frfdecouple export result.json controller/axis --no-inverses --force"),
+    )
+    e.add_argument("result", metavar="RESULT", help="result file (.json or .npz)")
+    e.add_argument("prefix", metavar="PREFIX", help="output path prefix of the CSV files")
+    e.add_argument("--no-inverses", action="store_true",
+                   help="only Ty and Tu, not their pseudo-inverses")
+    e.add_argument("--force", action="store_true", help="overwrite existing output files")
+    e.set_defaults(func=run_export)
+
+
+def _transform_outputs(prefix: str | None, args: argparse.Namespace, inputs: tuple[str, ...],
+                       inverses: bool = True) -> list[Path]:
+    if prefix is None:
+        return []
+    from ..io._results import transform_paths
+
+    return [output_path(p, args, inputs=inputs)  # type: ignore[misc]
+            for p in transform_paths(prefix, inverses=inverses).values()]
 
 
 def run_decouple(args: argparse.Namespace) -> int:
@@ -60,26 +118,45 @@ def run_decouple(args: argparse.Namespace) -> int:
         raise CLIError(f"--json output must end in .json, got {str(json_out)!r}")
     if plot_out is not None and plot_out.suffix.lower() not in (".png", ".pdf", ".svg"):
         raise CLIError(f"--plot output must end in .png, .pdf or .svg, got {str(plot_out)!r}")
-    frf = read_frf(args.input)
+    transforms = _transform_outputs(args.transforms, args, (args.input,))
+    distinct_outputs(json_out, plot_out, *transforms)
+    frf = read_frf(args.input, args)
     opts = fit_options(args)
     if args.method == "robust":
         band = opts.pop("band", None)
         if band is None:
             band = (float(frf.freq[0]), float(frf.freq[-1]))
+        progress(f"robust search over {band[0]:g}-{band[1]:g} Hz")
         result = fd.robust_decouple(
             frf, band=band, seed=opts.pop("seed"), decouple_options=opts)
         dec = result.best
         print(result.table())
         print()
     else:
+        progress("tensor decoupling (cpd)")
         dec = fd.decouple(frf, **opts)
     print(dec.summary())
     if json_out is not None:
         dec.save(json_out, force=True)
-        print(f"wrote {json_out}")
+        note(f"wrote {json_out}")
+    if transforms:
+        for path in fd.export_transforms(dec, args.transforms, force=True):
+            note(f"wrote {path}")
     if plot_out is not None:
+        progress("drawing the Bode matrix")
         _bode_before_after(dec, plot_out)
-        print(f"wrote {plot_out}")
+        note(f"wrote {plot_out}")
+    return 0
+
+
+def run_export(args: argparse.Namespace) -> int:
+    import frfdecouple as fd
+
+    inverses = not args.no_inverses
+    _transform_outputs(args.prefix, args, (args.result,), inverses=inverses)
+    dec = fd.load_decoupling(args.result)
+    for path in fd.export_transforms(dec, args.prefix, force=True, inverses=inverses):
+        note(f"wrote {path}")
     return 0
 
 
