@@ -114,6 +114,39 @@ def test_realistic_family(kind: str, seed: int) -> None:
         assert res.chosen_candidate.median < 0.5 * res.raw_median
 
 
+def _heteroscedastic_planted(seed: int) -> tuple[fd.examples.PlantedSystem, FRF]:
+    """Exactly decouplable 3x3 plant plus complex noise whose level differs 100x between entries."""
+    p = fd.examples.planted_system(3, n_freq=300, cond=5.0, f_range=(1.0, 100.0), seed=seed)
+    rng = np.random.default_rng(100 + seed)
+    rms = np.sqrt(np.mean(np.abs(p.frf.H) ** 2, axis=2, keepdims=True))
+    level = 10.0 ** rng.uniform(-3.0, -1.0, (3, 3, 1))
+    std = np.broadcast_to(level * rms * np.sqrt(1 + 10.0 / p.frf.freq), p.frf.H.shape)
+    noise = (rng.standard_normal(std.shape) + 1j * rng.standard_normal(std.shape)) / np.sqrt(2)
+    return p, FRF(p.frf.freq, p.frf.H + std * noise, std=std)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_weighted_candidates_recover_planted_factors(seed: int) -> None:
+    p, frf = _heteroscedastic_planted(seed)
+    res = _search(frf, (1.0, 100.0), restarts=0, refine=False)
+    std = res.candidate("cpd/std")
+    # the maximum-likelihood weighting recovers the planted transforms, at least as well as
+    # the unweighted fit (measured: 1 - congruence about 1e-5 for std, 1e-4 for none)
+    assert p.congruence(std.Ty, std.Tu) > 0.9999
+    none = res.candidate("cpd/none")
+    assert p.congruence(std.Ty, std.Tu) >= p.congruence(none.Ty, none.Tu) - 1e-6
+    # the relative weighting ignores the noise level but still finds the planted structure
+    rel = res.candidate("cpd/relative")
+    assert p.congruence(rel.Ty, rel.Tu) > 0.98
+    # the weighted candidate is the converged weighted fit: the same optimum as a fit of the
+    # std-weighted problem from the algebraic start in the data's units (1/std weights make
+    # it unit-independent)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        d = fd.decouple(frf, band=(1.0, 100.0), weights="std")
+    assert fd.examples.factor_congruence((d.Ty, d.Tu.T), (std.Ty, std.Tu.T)) > 1 - 1e-8
+
+
 def test_diagonal_plant_returns_the_identity_and_says_so() -> None:
     p = fd.examples.realistic_plant("diagonal", n_freq=200)
     res = _search(p.frf, p.band)
@@ -151,6 +184,10 @@ def test_property_channel_scaling_does_not_change_the_choice(logs: list[float]) 
     assert b.chosen == a.chosen
     assert b.chosen_candidate.median == pytest.approx(a.chosen_candidate.median, rel=1e-6)
     assert b.chosen_candidate.p90 == pytest.approx(a.chosen_candidate.p90, rel=1e-6)
+    # every candidate, the warm-started weighted fits included, is unit-independent
+    assert [c.name for c in b.candidates] == [c.name for c in a.candidates]
+    for ca, cb in zip(a.candidates, b.candidates, strict=True):
+        assert cb.median == pytest.approx(ca.median, rel=1e-6, nan_ok=True), ca.name
 
 
 def test_equilibration_is_exactly_equivariant() -> None:

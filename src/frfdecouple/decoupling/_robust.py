@@ -47,9 +47,6 @@ IDENTITY_NOTE = ("this plant is already as decoupled as a static transform can m
 #: Relative margin a later candidate must beat the current best's median by (ties go to the
 #: earlier candidate, so the identity wins ties).
 _TIE = 1e-9
-#: Sweeps and tolerance of the warm-started weighted ALS fits of the per-entry strategies.
-WEIGHTED_SWEEPS = 100
-WEIGHTED_TOL = 1e-8
 
 
 # -- criterion -----------------------------------------------------------------
@@ -445,8 +442,12 @@ def robust_decouple(
     1. the identity (square plants with ``rank = n``; for other plants it is
        not defined, which the notes say);
     2. the tensor decoupling (:func:`frfdecouple.decouple`) with each
-       weighting strategy, started from the algebraic (GEVD) initialisation,
-       plus ``restarts`` random restarts (seeds ``seed + 1, ...``) for the
+       weighting strategy, started from the algebraic (GEVD) initialisation
+       (the per-entry strategies ``"relative"``, ``"std"`` and
+       ``"coherence"`` from the unweighted fit ``"none"`` when it ran, with
+       the same solver, iteration cap and tolerance: by default the weighted
+       Gauss-Newton to its own stopping rule), plus ``restarts`` random
+       restarts (seeds ``seed + 1, ...``) for the
        strategies whose fit is cheap (``"none"``, ``"slice"``) and for any
        other whose first fit did not converge or returned nearly
        proportional channels (a sign that the fit is not unique);
@@ -628,26 +629,21 @@ def robust_decouple(
             return search.add(name, strat, s, Ty, Tu, time.perf_counter() - t0)
 
         init: Any = "gevd"
-        kw = fit_kw
         warm = search.eq.get("cpd/none")
-        if not cheap and warm is not None and "method" not in opts:
-            # warm start from the unweighted fit; weighted ALS sweeps are cheap, weighted GN
-            # without compression is not
+        if not cheap and warm is not None:
+            # a per-entry weighted fit starts from the unweighted one (the same solver, cap and
+            # tolerance): an algebraic start on the weighted tensor can land in a worse optimum
             init = (warm[0], warm[1].T)
-            kw = {**fit_kw, "method": "als", "max_iter": min(WEIGHTED_SWEEPS, fit_kw["max_iter"]),
-                  "tol": max(WEIGHTED_TOL, fit_kw["tol"])}
-        first = run(f"cpd/{strat}", seed, init, kw=kw)
+        first = run(f"cpd/{strat}", seed, init)
         doubtful = True
         res = search.fits.get(first.name)
         if res is not None and first.Ty is not None and first.Tu is not None:
             Ty_e, Tu_e = search.eq[first.name]
             cos = channel_cosines(siso_least_squares(feq.H[:, :, search.mask], Ty_e, Tu_e))
-            doubtful = cos is not None and cos > PROPORTIONAL_COS
-            if cheap or init == "gevd":
-                doubtful = doubtful or not res.converged
+            doubtful = (cos is not None and cos > PROPORTIONAL_COS) or not res.converged
         if cheap or doubtful:
             for k in range(1, restarts + 1):
-                run(f"cpd/{strat}#{k}", seed + k, "random", kw=kw)
+                run(f"cpd/{strat}#{k}", seed + k, "random")
 
     # 3. classical decouplers
     if classical:
