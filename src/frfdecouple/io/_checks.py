@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import os
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -11,13 +12,18 @@ import numpy as np
 
 from ..data._frf import FRF
 
-__all__ = ["LAYOUTS", "Layout", "check_input_file", "check_layout", "to_out_in_freq",
-           "from_out_in_freq", "frf_or_error", "check_options"]
+__all__ = ["LAYOUTS", "Layout", "FixedLayout", "check_input_file", "check_layout",
+           "resolve_layout", "to_out_in_freq", "from_out_in_freq", "frf_or_error",
+           "check_options"]
 
 #: Axis orders accepted for ``H`` in files: output, input, frequency (MATLAB's
-#: ``frd`` / python-control order, the default) or frequency first.
-LAYOUTS = ("out_in_freq", "freq_out_in")
-Layout = Literal["out_in_freq", "freq_out_in"]
+#: ``frd`` / python-control order) or frequency first (MATLAB ``tfestimate(...,
+#: 'mimo')``); ``"auto"`` (reading only) tells them apart by the frequency count.
+LAYOUTS = ("auto", "out_in_freq", "freq_out_in")
+Layout = Literal["auto", "out_in_freq", "freq_out_in"]
+FixedLayout = Literal["out_in_freq", "freq_out_in"]
+
+logger = logging.getLogger(__name__)
 
 T = TypeVar("T")
 
@@ -36,23 +42,65 @@ def check_input_file(path: str | os.PathLike[str], what: str = "FRF file") -> Pa
     return p
 
 
-def check_layout(layout: Any) -> Layout:
-    """Validate the ``layout`` option."""
-    if layout not in LAYOUTS:
-        raise ValueError(f"layout must be one of {list(LAYOUTS)}, got {layout!r}")
-    return layout  # type: ignore[no-any-return]
+def check_layout(layout: Any, *, reading: bool = True) -> Layout:
+    """Validate the ``layout`` option (``"auto"`` only when reading)."""
+    allowed = LAYOUTS if reading else LAYOUTS[1:]
+    if not isinstance(layout, str) or layout not in allowed:
+        raise ValueError(f"layout must be one of {list(allowed)}, got {layout!r}")
+    return layout  # type: ignore[return-value]
 
 
-def to_out_in_freq(H: np.ndarray, layout: Layout, n_freq: int | None = None) -> np.ndarray:
+def _shape(shape: tuple[int, ...]) -> str:
+    return "x".join(str(s) for s in shape) or "scalar"
+
+
+def resolve_layout(shape: tuple[int, ...], layout: Layout, n_freq: int,
+                   name: str = "H") -> FixedLayout:
+    """The axis order of an array of ``shape`` holding ``n_freq`` frequencies.
+
+    ``"auto"``: ``out_in_freq`` when the last axis has ``n_freq`` entries (also
+    when the first has too: the documented default wins), else ``freq_out_in``
+    when the first axis has them (logged); a 2-D array is read as
+    ``out_in_freq`` (and then restored or rejected by :func:`to_out_in_freq`).
+    An explicit layout is checked against the shape: a 3-D array whose
+    frequencies sit on the other end raises ``ValueError`` naming the layout
+    to pass.
+    """
+    if layout == "auto":
+        if len(shape) == 3 and shape[2] != n_freq and shape[0] == n_freq:
+            logger.info("%s, shape %s, has the %d frequencies on its first axis: read as (n_freq, "
+                        "n_out, n_in) (layout='freq_out_in')", name, _shape(shape), n_freq)
+            return "freq_out_in"
+        return "out_in_freq"
+    if len(shape) == 3:
+        axis, other = (2, 0) if layout == "out_in_freq" else (0, 2)
+        if shape[axis] != n_freq and shape[other] == n_freq:
+            hint = "freq_out_in" if layout == "out_in_freq" else "out_in_freq"
+            order = "(n_out, n_in, n_freq)" if layout == "out_in_freq" else \
+                "(n_freq, n_out, n_in)"
+            raise ValueError(
+                f"{name} has shape {_shape(shape)}: the {n_freq} frequencies are on its "
+                f"{'first' if other == 0 else 'last'} axis, but layout={layout!r} reads it as "
+                f"{order}; pass layout={hint!r} (or 'auto')"
+            )
+    return layout
+
+
+def to_out_in_freq(H: np.ndarray, layout: FixedLayout, n_freq: int | None = None) -> np.ndarray:
     """Reorder ``H`` from ``layout`` to ``(n_out, n_in, n_freq)``.
 
-    MATLAB drops trailing singleton dimensions, so a frequency-first array of
-    one input arrives 2-D ``(n_freq, n_out)`` and an output-first array of
-    one frequency arrives ``(n_out, n_in)``; both are restored when
-    ``n_freq`` confirms the reading. Other shapes are passed on unchanged for
+    A vector of ``n_freq > 1`` values (``(n,)``, ``(n, 1)``, ``(1, n)``, ...)
+    is a single-input single-output response in any layout. MATLAB drops
+    trailing singleton dimensions, so a frequency-first array of one input
+    arrives 2-D ``(n_freq, n_out)`` and an output-first array of one
+    frequency arrives ``(n_out, n_in)``; both are restored when ``n_freq``
+    confirms the reading. Other shapes are passed on unchanged for
     :class:`FRF` to reject with its own message.
     """
     H = np.asarray(H)
+    if (n_freq is not None and n_freq > 1 and H.size == n_freq
+            and sum(s > 1 for s in H.shape) == 1):
+        return H.reshape(1, 1, n_freq)
     if layout == "freq_out_in":
         if H.ndim == 2 and n_freq is not None and H.shape[0] == n_freq:
             H = H[:, :, None]

@@ -26,13 +26,14 @@ from ._checks import (
     check_layout,
     frf_or_error,
     from_out_in_freq,
+    resolve_layout,
     to_out_in_freq,
 )
 
 __all__ = ["read_mat", "write_mat", "read_mat_variables", "FREQ_NAMES", "H_NAMES"]
 
 #: Variable names taken as the frequency vector in Hz (case-insensitive).
-FREQ_NAMES = ("freq", "freq_hz", "f", "f_hz", "frequency", "frequencies", "hz")
+FREQ_NAMES = ("freq", "freqs", "freq_hz", "f", "f_hz", "frequency", "frequencies", "hz")
 #: Variable names taken as the response (case-insensitive).
 H_NAMES = ("h", "frf", "g", "resp", "response", "frdata")
 #: Names that look like angular frequency: never taken silently (units unknown).
@@ -73,6 +74,23 @@ def _mat_version(p: Path) -> str:
     return "4" if major == 0 else "5"
 
 
+def _flatten_v5(name: str, value: Any, out: dict[str, Any]) -> None:
+    """Store ``value`` under ``name``; the fields of a scalar struct as ``name.field``."""
+    if isinstance(value, np.ndarray) and value.dtype.names is not None:
+        if value.size != 1:
+            out[name] = _Unsupported(f"{_dims(value.shape)} struct array")
+            return
+        record = value.ravel()[0]
+        for field in value.dtype.names:
+            _flatten_v5(f"{name}.{field}", record[field], out)
+        return
+    out[name] = _convert_v5(value)
+
+
+def _dims(shape: tuple[int, ...]) -> str:
+    return "x".join(str(s) for s in shape) or "scalar"
+
+
 def _convert_v5(value: Any) -> Any:
     if isinstance(value, np.ndarray):
         if value.dtype.names is not None:
@@ -98,7 +116,11 @@ def _read_v5(p: Path) -> dict[str, Any]:
         raise ValueError(
             f"{str(p)!r} is not a readable MAT-file ({type(exc).__name__}: {exc})"
         ) from None
-    return {k: _convert_v5(v) for k, v in raw.items() if not k.startswith("__")}
+    out: dict[str, Any] = {}
+    for k, v in raw.items():
+        if not k.startswith("__"):
+            _flatten_v5(k, v, out)
+    return out
 
 
 def _decode_class(obj: Any) -> str:
@@ -143,13 +165,34 @@ def _h5_value(f: Any, ds: Any) -> Any:
     return arr.T  # undo the axis reversal of column-major storage
 
 
+def _h5_flatten(f: Any, name: str, obj: Any, out: dict[str, Any]) -> None:
+    """Store ``obj`` under ``name``; the fields of a scalar struct (a group) as ``name.field``."""
+    import h5py
+
+    if isinstance(obj, h5py.Group):
+        cls = _decode_class(obj)
+        if cls not in ("", "struct"):
+            out[name] = _Unsupported(cls)
+            return
+        for field in obj:
+            _h5_flatten(f, f"{name}.{field}", obj[field], out)
+        return
+    if obj.dtype == h5py.ref_dtype and _decode_class(obj) != "cell":
+        out[name] = _Unsupported("struct array")  # fields of a struct array are references
+        return
+    out[name] = _h5_value(f, obj)
+
+
 def _read_v73(p: Path) -> dict[str, Any]:
     import h5py
 
     try:
         with h5py.File(p, "r") as f:
-            return {name: _h5_value(f, f[name]) for name in f
-                    if name not in ("#refs#", "#subsystem#")}
+            out: dict[str, Any] = {}
+            for name in f:
+                if name not in ("#refs#", "#subsystem#"):
+                    _h5_flatten(f, name, f[name], out)
+            return out
     except (OSError, KeyError, ValueError, TypeError) as exc:
         raise ValueError(
             f"{str(p)!r} is not a readable MAT-file v7.3 / HDF5 file ({type(exc).__name__}: {exc})"
@@ -157,7 +200,12 @@ def _read_v73(p: Path) -> dict[str, Any]:
 
 
 def read_mat_variables(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """Every variable of a MAT-file: numeric arrays, lists of strings, or placeholders."""
+    """Every variable of a MAT-file: numeric arrays, lists of strings, or placeholders.
+
+    The fields of a scalar struct are variables named ``struct.field`` (nested
+    structs ``a.b.c``); struct arrays, objects and sparse arrays are listed
+    as placeholders.
+    """
     p = check_input_file(path)
     return _read_v73(p) if _mat_version(p) == "7.3" else _read_v5(p)
 
@@ -169,7 +217,7 @@ def _describe(variables: dict[str, Any]) -> str:
     for name in sorted(variables):
         v = variables[name]
         if isinstance(v, np.ndarray):
-            shape = "x".join(str(s) for s in v.shape) or "scalar"
+            shape = _dims(v.shape)
             kind = "complex" if np.iscomplexobj(v) else str(v.dtype)
             parts.append(f"{name} ({shape} {kind})")
         elif isinstance(v, list):
@@ -179,9 +227,23 @@ def _describe(variables: dict[str, Any]) -> str:
     return ", ".join(parts)
 
 
-def _find(variables: dict[str, Any], candidates: tuple[str, ...]) -> list[str]:
+def _leaf(name: str) -> str:
+    return name.rsplit(".", 1)[-1]
+
+
+def _container(name: str) -> str:
+    return name.rsplit(".", 1)[0] if "." in name else ""
+
+
+def _find(variables: dict[str, Any], candidates: tuple[str, ...],
+          container: str | None = None) -> list[str]:
+    """Variables whose name (a struct field's own name) is one of ``candidates``.
+
+    ``container``: only top-level variables (``""``) or the fields of that struct.
+    """
     lower = {c.lower() for c in candidates}
-    return [name for name in variables if name.lower() in lower]
+    return [name for name in variables if _leaf(name).lower() in lower
+            and (container is None or _container(name) == container)]
 
 
 def _vector(value: Any, name: str, p: Path) -> np.ndarray:
@@ -214,7 +276,7 @@ def _pick(variables: dict[str, Any], given: str | None, auto: tuple[str, ...], r
 
 def frf_from_variables(variables: dict[str, Any], p: Path, *, H: str | None = None,
                        freq: str | None = None, omega: str | None = None,
-                       layout: Layout = "out_in_freq") -> FRF:
+                       layout: Layout = "auto") -> FRF:
     """Assemble an FRF from named variables (shared by the MAT reader)."""
     layout = check_layout(layout)
     if freq is not None and omega is not None:
@@ -243,14 +305,16 @@ def frf_from_variables(variables: dict[str, Any], p: Path, *, H: str | None = No
     n = f_values.size
     h_name = _pick(variables, H, H_NAMES, "the response H", p, "H")
     if h_name is None:
-        axis = 2 if layout == "out_in_freq" else 0
+        axes = {"out_in_freq": (2,), "freq_out_in": (0,), "auto": (2, 0)}[layout]
         cands = [k for k, v in variables.items() if k != f_name and isinstance(v, np.ndarray)
-                 and v.ndim == 3 and v.shape[axis] == n]
+                 and v.ndim == 3 and any(v.shape[a] == n for a in axes)]
         if len(cands) != 1:
             what = "no" if not cands else f"several ({sorted(cands)})"
+            where = {"out_in_freq": "last", "freq_out_in": "first",
+                     "auto": "first or last"}[layout]
             raise ValueError(
                 f"{str(p)!r}: cannot tell which variable holds H: {what} 3-D numeric variables "
-                f"with {n} frequencies along the {layout} frequency axis (looked for names "
+                f"with {n} frequencies along the {where} axis (looked for names "
                 f"{list(H_NAMES)}); the file holds {_describe(variables)}; pass H='NAME'"
             )
         h_name = cands[0]
@@ -258,27 +322,29 @@ def frf_from_variables(variables: dict[str, Any], p: Path, *, H: str | None = No
     if not isinstance(h_value, np.ndarray):
         raise TypeError(f"{str(p)!r}: variable {h_name!r} (H) must be a numeric array, got a "
                         f"{getattr(h_value, 'kind', 'list of strings')}")
+    container = _container(h_name)
 
     def build() -> FRF:
+        lay = resolve_layout(h_value.shape, layout, n, name=f"H (variable {h_name!r})")
         kwargs: dict[str, Any] = {}
         for key, names in _NAME_VARS.items():
-            found = _find(variables, names)
+            found = _find(variables, names, container)
             if found and isinstance(variables[found[0]], list):
                 kwargs[key] = variables[found[0]]
-        std = _find(variables, _STD_NAMES)
+        std = _find(variables, _STD_NAMES, container)
         if std and isinstance(variables[std[0]], np.ndarray):
-            kwargs["std"] = to_out_in_freq(variables[std[0]], layout, n)
-        coh = _find(variables, _COH_NAMES)
+            kwargs["std"] = to_out_in_freq(variables[std[0]], lay, n)
+        coh = _find(variables, _COH_NAMES, container)
         if coh and isinstance(variables[coh[0]], np.ndarray):
             c = variables[coh[0]]
-            kwargs["coherence"] = c.T if layout == "freq_out_in" and c.ndim == 2 else c
-        return FRF(f_values, to_out_in_freq(h_value, layout, n), **kwargs)
+            kwargs["coherence"] = c.T if lay == "freq_out_in" and c.ndim == 2 else c
+        return FRF(f_values, to_out_in_freq(h_value, lay, n), **kwargs)
 
     return frf_or_error(p, build)
 
 
 def read_mat(path: str | os.PathLike[str], *, H: str | None = None, freq: str | None = None,
-             omega: str | None = None, layout: Layout = "out_in_freq") -> FRF:
+             omega: str | None = None, layout: Layout = "auto") -> FRF:
     """Read an FRF from a MATLAB MAT-file (v4 to v7.3).
 
     Parameters
@@ -294,13 +360,20 @@ def read_mat(path: str | os.PathLike[str], *, H: str | None = None, freq: str | 
     omega : str, optional
         Name of a frequency vector in rad/s (e.g. ``w`` from MATLAB's
         ``[resp, w] = frdata(sys)``); converted to Hz.
-    layout : {"out_in_freq", "freq_out_in"}
+    layout : {"auto", "out_in_freq", "freq_out_in"}
         ``out_in_freq``: ``H(out, in, k)``, MATLAB ``frd``/``frdata`` order.
-        ``freq_out_in``: ``H(k, out, in)``. MATLAB drops trailing singleton
-        dimensions; the reader restores them.
+        ``freq_out_in``: ``H(k, out, in)``, MATLAB ``tfestimate(..., 'mimo')``
+        order. ``auto`` (default): ``out_in_freq`` when the last axis of ``H``
+        has ``n_freq`` entries, else ``freq_out_in`` when the first has
+        (logged at INFO). MATLAB drops trailing singleton dimensions; the
+        reader restores them. A vector is a SISO response in any layout.
 
-    Optional variables ``inputs``/``InputName``, ``outputs``/``OutputName``
-    (cell arrays of char), ``std`` and ``coherence`` are used when present.
+    The fields of a scalar struct are variables named ``struct.field`` (pass
+    e.g. ``H="meas.H"``); auto-detection looks at field names too and fails
+    when several variables qualify. Optional variables ``inputs``/
+    ``InputName``, ``outputs``/``OutputName`` (cell arrays of char), ``std``
+    and ``coherence`` are used when present beside ``H`` (in the same struct,
+    or at the top level for a top-level ``H``).
     """
     layout = check_layout(layout)
     p = check_input_file(path)
@@ -358,7 +431,7 @@ def write_mat(frf: FRF, path: str | os.PathLike[str], *, version: str = "5",
     (Hz, column vector), ``inputs`` and ``outputs`` (cell arrays of char),
     ``std`` and ``coherence`` when present.
     """
-    layout = check_layout(layout)
+    layout = check_layout(layout, reading=False)
     if version not in ("5", "7.3"):
         raise ValueError(f"version must be '5' (MATLAB v5/v7) or '7.3' (HDF5), got {version!r}")
     for opt, name in (("H", H), ("freq", freq)):

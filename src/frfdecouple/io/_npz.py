@@ -19,6 +19,7 @@ from ._checks import (
     check_layout,
     frf_or_error,
     from_out_in_freq,
+    resolve_layout,
     to_out_in_freq,
 )
 
@@ -79,7 +80,7 @@ def _names(arr: np.ndarray, key: str, p: Path) -> list[str]:
 
 
 def read_npz(path: str | os.PathLike[str], *, H: str = "H", freq: str = "freq",
-             layout: Layout = "out_in_freq") -> FRF:
+             layout: Layout = "auto") -> FRF:
     """Read an FRF from an ``.npz`` file (never unpickles).
 
     Parameters
@@ -87,8 +88,10 @@ def read_npz(path: str | os.PathLike[str], *, H: str = "H", freq: str = "freq",
     path : path-like
     H, freq : str
         Names of the response and frequency (Hz) arrays.
-    layout : {"out_in_freq", "freq_out_in"}
-        Axis order of ``H`` (and ``std``) in the file.
+    layout : {"auto", "out_in_freq", "freq_out_in"}
+        Axis order of ``H`` (and ``std``) in the file. ``auto`` (default):
+        ``out_in_freq`` when the last axis of ``H`` has ``n_freq`` entries,
+        else ``freq_out_in`` when the first has (logged at INFO).
     """
     layout = check_layout(layout)
     p = Path(path)
@@ -104,23 +107,26 @@ def read_npz(path: str | os.PathLike[str], *, H: str = "H", freq: str = "freq",
     def build() -> FRF:
         f = np.asarray(arrays[freq])
         n = f.size if f.ndim == 1 else None
+        h = np.asarray(arrays[H])
+        lay = resolve_layout(h.shape, layout, n, name=f"H (array {H!r})") if n else (
+            "freq_out_in" if layout == "freq_out_in" else "out_in_freq")
         kwargs: dict[str, Any] = {}
         for key in ("inputs", "outputs"):
             if key in arrays:
                 kwargs[key] = _names(arrays[key], key, p)
         if "std" in arrays:
-            kwargs["std"] = to_out_in_freq(arrays["std"], layout, n)
+            kwargs["std"] = to_out_in_freq(arrays["std"], lay, n)
         if "coherence" in arrays:
             c = np.asarray(arrays["coherence"])
-            kwargs["coherence"] = c.T if layout == "freq_out_in" and c.ndim == 2 else c
-        return FRF(f, to_out_in_freq(arrays[H], layout, n), **kwargs)
+            kwargs["coherence"] = c.T if lay == "freq_out_in" and c.ndim == 2 else c
+        return FRF(f, to_out_in_freq(h, lay, n), **kwargs)
 
     return frf_or_error(p, build)
 
 
 def write_npz(frf: FRF, path: str | os.PathLike[str], *, layout: Layout = "out_in_freq") -> None:
     """Write ``frf`` to ``path`` (``.npz``) atomically; names as unicode arrays."""
-    layout = check_layout(layout)
+    layout = check_layout(layout, reading=False)
     arrays: dict[str, np.ndarray] = {
         "freq": frf.freq, "H": from_out_in_freq(frf.H, layout),
         "inputs": np.array(frf.inputs, dtype=str), "outputs": np.array(frf.outputs, dtype=str),

@@ -1,0 +1,215 @@
+"""Files as other tools write them: MATLAB (v5 and v7.3), pyuff dataset 58, analyser CSVs.
+
+Every file is generated here, in a temporary folder, the way the other tool
+writes it (scipy.io.savemat for MATLAB v5 files, h5py with MATLAB's on-disk
+conventions for v7.3, pyuff for universal files, plain text for CSV), from a
+planted FRF; loading must give back exactly what was written (or, for formats
+that round, within the precision the format keeps, stated per test), or a
+ValueError that names the file and the variable or column.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+import pytest
+import scipy.io
+
+import frfdecouple as fd
+from frfdecouple import load
+
+RNG = np.random.default_rng(20240611)
+N_FREQ = 37
+FREQ = np.sort(RNG.uniform(0.5, 400.0, N_FREQ))
+H23 = RNG.standard_normal((2, 3, N_FREQ)) + 1j * RNG.standard_normal((2, 3, N_FREQ))
+
+
+def _rel(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
+
+
+# -- MATLAB v5/v7 (scipy.io.savemat writes what MATLAB's save writes) ---------------------
+@pytest.mark.parametrize("h_name", ["H", "frf", "FRF", "G"])
+@pytest.mark.parametrize(("f_name", "f_shape"), [("f", "row"), ("freq", "col"),
+                                                ("freqs", "row"), ("Hz", "col")])
+@pytest.mark.parametrize("layout", ["out_in_freq", "freq_out_in"])
+def test_mat_common_names_orientations_and_layouts(tmp_path: Path, h_name: str, f_name: str,
+                                                   f_shape: str, layout: str) -> None:
+    # frd/frdata give H(out, in, k); tfestimate(u, y, ..., 'mimo') gives H(k, out, in)
+    H = H23 if layout == "out_in_freq" else np.transpose(H23, (2, 0, 1))
+    f = FREQ[None, :] if f_shape == "row" else FREQ[:, None]
+    scipy.io.savemat(tmp_path / "m.mat", {h_name: H, f_name: f, "fs": 1024.0})
+    back = load(tmp_path / "m.mat")  # layout "auto": the frequency count locates the axis
+    assert np.array_equal(back.H, H23) and np.array_equal(back.freq, FREQ)
+    assert load(tmp_path / "m.mat", layout=layout) == back
+
+
+def test_mat_auto_layout_is_logged_and_explicit_layout_checked(tmp_path: Path,
+                                                               caplog: Any) -> None:
+    scipy.io.savemat(tmp_path / "t.mat", {"Txy": np.transpose(H23, (2, 0, 1)), "f": FREQ})
+    with caplog.at_level(logging.INFO, logger="frfdecouple"):
+        back = load(tmp_path / "t.mat")
+    assert np.array_equal(back.H, H23)
+    assert "frequencies on its first axis" in caplog.text and "freq_out_in" in caplog.text
+    with pytest.raises(ValueError, match=r"t\.mat'.*'Txy'.*37 frequencies are on its first axis"
+                                         r".*pass layout='freq_out_in'"):
+        load(tmp_path / "t.mat", H="Txy", layout="out_in_freq")
+    scipy.io.savemat(tmp_path / "o.mat", {"H": H23, "f": FREQ})
+    with pytest.raises(ValueError, match="on its last axis.*pass layout='out_in_freq'"):
+        load(tmp_path / "o.mat", layout="freq_out_in")
+
+
+def test_mat_auto_layout_prefers_out_in_freq_when_both_ends_match(tmp_path: Path) -> None:
+    # 3 outputs and 3 frequencies: both readings fit; the documented default wins
+    H = RNG.standard_normal((3, 2, 3)) + 0j
+    scipy.io.savemat(tmp_path / "a.mat", {"H": H, "f": [1.0, 2.0, 3.0]})
+    assert np.array_equal(load(tmp_path / "a.mat").H, H)
+    assert np.array_equal(load(tmp_path / "a.mat", layout="freq_out_in").H,
+                          np.transpose(H, (1, 2, 0)))
+
+
+@pytest.mark.parametrize("shape", [(N_FREQ,), (N_FREQ, 1), (1, N_FREQ)])
+@pytest.mark.parametrize("layout", ["auto", "out_in_freq", "freq_out_in"])
+def test_mat_siso_vector(tmp_path: Path, shape: tuple[int, ...], layout: str) -> None:
+    h = H23[0, 0]
+    scipy.io.savemat(tmp_path / "s.mat", {"Txy": h.reshape(shape), "f": FREQ}, oned_as="column")
+    back = load(tmp_path / "s.mat", H="Txy", layout=layout)
+    assert back.H.shape == (1, 1, N_FREQ) and np.array_equal(back.H[0, 0], h)
+
+
+def test_mat_single_precision_values_are_kept(tmp_path: Path) -> None:
+    H32, f32 = H23.astype(np.complex64), FREQ.astype(np.float32)
+    scipy.io.savemat(tmp_path / "s.mat", {"H": H32, "f": f32})
+    back = load(tmp_path / "s.mat")
+    assert back.H.dtype == np.complex128 and np.array_equal(back.H, H32.astype(np.complex128))
+    assert np.array_equal(back.freq, f32.astype(np.float64))
+
+
+def test_mat_struct_fields(tmp_path: Path) -> None:
+    meas = {"H": H23, "f": FREQ[:, None], "InputName": np.array(["a", "b", "c"], dtype=object),
+            "info": {"operator": "jd", "fs": 2048.0}}
+    scipy.io.savemat(tmp_path / "s.mat", {"meas": meas, "comment": "lab"})
+    back = load(tmp_path / "s.mat")
+    assert np.array_equal(back.H, H23) and np.array_equal(back.freq, FREQ)
+    assert back.inputs == ("a", "b", "c")  # the names beside H in the struct
+    assert load(tmp_path / "s.mat", H="meas.H", freq="meas.f") == back
+    variables = fd.io._mat.read_mat_variables(tmp_path / "s.mat")
+    assert variables["meas.info.fs"].item() == 2048.0 and variables["comment"] == ["lab"]
+
+
+def test_mat_struct_and_top_level_candidates_are_ambiguous(tmp_path: Path) -> None:
+    scipy.io.savemat(tmp_path / "s.mat", {"H": H23, "f": FREQ, "raw": {"f": FREQ, "H": H23}})
+    with pytest.raises(ValueError, match=r"s\.mat': several variables could be the frequency "
+                                         r"vector: \['f', 'raw\.f'\]; pass freq='NAME'"):
+        load(tmp_path / "s.mat")
+    back = load(tmp_path / "s.mat", H="raw.H", freq="raw.f")
+    assert np.array_equal(back.H, H23)
+
+
+def test_mat_struct_array_is_listed_not_read(tmp_path: Path) -> None:
+    runs = np.empty((1, 2), dtype=[("H", object), ("f", object)])
+    for k in range(2):
+        runs[0, k] = (H23, FREQ)
+    scipy.io.savemat(tmp_path / "s.mat", {"runs": runs})
+    with pytest.raises(ValueError, match=r"cannot tell which variable holds the frequencies.*"
+                                         r"runs \(1x2 struct array\)"):
+        load(tmp_path / "s.mat")
+
+
+def test_mat_rad_per_s_only_when_told(tmp_path: Path) -> None:
+    w = 2 * np.pi * FREQ
+    scipy.io.savemat(tmp_path / "w.mat", {"resp": H23, "w": w})
+    with pytest.raises(ValueError, match="looks like angular frequency; pass omega='w'"):
+        load(tmp_path / "w.mat")
+    back = load(tmp_path / "w.mat", omega="w")
+    assert np.allclose(back.freq, FREQ, rtol=1e-15, atol=0.0)
+    assert np.array_equal(back.H, H23)
+    assert np.array_equal(load(tmp_path / "w.mat", freq="w").freq, w)  # "w is in Hz": as told
+    scipy.io.savemat(tmp_path / "sw.mat", {"sys": {"resp": H23, "w": w}})
+    assert np.array_equal(load(tmp_path / "sw.mat", omega="sys.w").H, H23)
+
+
+# -- MATLAB v7.3 (HDF5 as MATLAB writes it) ---------------------------------------------
+_CLASS = {np.dtype("float64"): "double", np.dtype("float32"): "single",
+          np.dtype("int16"): "int16", np.dtype("int32"): "int32", np.dtype("uint8"): "uint8"}
+
+
+def _h5_put(group: Any, refs: Any, name: str, value: Any) -> None:
+    """One MATLAB variable (or struct field): column-major, so axes reversed in HDF5."""
+    if isinstance(value, dict):  # scalar struct: a group of fields
+        sub = group.create_group(name)
+        sub.attrs["MATLAB_class"] = np.bytes_("struct")
+        for key, v in value.items():
+            _h5_put(sub, refs, key, v)
+        return
+    if isinstance(value, str):
+        ds = group.create_dataset(name, data=np.array([[ord(c)] for c in value], np.uint16))
+        ds.attrs["MATLAB_class"] = np.bytes_("char")
+        ds.attrs["MATLAB_int_decode"] = np.int32(2)
+        return
+    if isinstance(value, list):  # cellstr 1 x n
+        arr = np.empty((len(value), 1), dtype=h5py.ref_dtype)
+        for k, text in enumerate(value):
+            d = refs.create_dataset(f"{name}_{k}_{id(value)}",
+                                    data=np.array([[ord(c)] for c in text], np.uint16))
+            d.attrs["MATLAB_class"] = np.bytes_("char")
+            d.attrs["MATLAB_int_decode"] = np.int32(2)
+            arr[k, 0] = d.ref
+        ds = group.create_dataset(name, data=arr)
+        ds.attrs["MATLAB_class"] = np.bytes_("cell")
+        return
+    arr = np.asarray(value)
+    if arr.ndim < 2:  # MATLAB has no 1-D arrays: a vector is 1 x n
+        arr = arr.reshape(1, -1)
+    if np.iscomplexobj(arr):
+        part = arr.real.dtype
+        data = np.empty(arr.shape, dtype=[("real", part), ("imag", part)])
+        data["real"], data["imag"] = arr.real, arr.imag
+        cls = _CLASS[np.dtype(part)]
+    else:
+        data, cls = arr, _CLASS[arr.dtype]
+    ds = group.create_dataset(name, data=data.T)
+    ds.attrs["MATLAB_class"] = np.bytes_(cls)
+
+
+def write_matlab_v73(path: Path, variables: dict[str, Any]) -> None:
+    """A v7.3 MAT-file as MATLAB's ``save -v7.3`` lays it out, independently of frfdecouple."""
+    with h5py.File(path, "w", userblock_size=512) as f:
+        refs = f.create_group("#refs#")
+        for name, value in variables.items():
+            _h5_put(f, refs, name, value)
+    header = (b"MATLAB 7.3 MAT-file, Platform: GLNXA64, Created on: Tue Jun 11 09:00:00 2024 "
+              b"HDF5 schema 1.00 .").ljust(116, b" ") + b"\x00" * 8 + b"\x00\x02IM"
+    with open(path, "r+b") as fh:
+        fh.write(header)
+
+
+@pytest.mark.parametrize("precision", [np.float64, np.float32])
+@pytest.mark.parametrize("layout", ["out_in_freq", "freq_out_in"])
+def test_v73_complex_compound_orientation(tmp_path: Path, precision: type,
+                                          layout: str) -> None:
+    ctype = np.complex128 if precision is np.float64 else np.complex64
+    H = H23.astype(ctype)
+    Hm = H if layout == "out_in_freq" else np.transpose(H, (2, 0, 1))
+    write_matlab_v73(tmp_path / "m.mat", {"FRF": Hm, "freq": FREQ.astype(precision)[:, None],
+                                          "OutputName": ["s1", "s2"]})
+    with h5py.File(tmp_path / "m.mat", "r") as f:  # what MATLAB's layout looks like on disk
+        assert f["FRF"].shape == Hm.shape[::-1] and f["FRF"].dtype.names == ("real", "imag")
+    back = load(tmp_path / "m.mat")
+    assert np.array_equal(back.H, H.astype(np.complex128))  # (2, 3, n): not transposed
+    assert np.array_equal(back.freq, FREQ.astype(precision).astype(np.float64))
+    assert back.outputs == ("s1", "s2")
+
+
+def test_v73_struct_group(tmp_path: Path) -> None:
+    write_matlab_v73(tmp_path / "m.mat", {
+        "test": {"G": H23, "Hz": FREQ, "inputs": ["x", "y", "z"], "meta": {"note": "run 3"}}})
+    back = load(tmp_path / "m.mat")
+    assert np.array_equal(back.H, H23) and np.array_equal(back.freq, FREQ)
+    assert back.inputs == ("x", "y", "z")
+    variables = fd.io._mat.read_mat_variables(tmp_path / "m.mat")
+    assert variables["test.meta.note"] == ["run 3"]
