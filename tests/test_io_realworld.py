@@ -213,3 +213,99 @@ def test_v73_struct_group(tmp_path: Path) -> None:
     assert back.inputs == ("x", "y", "z")
     variables = fd.io._mat.read_mat_variables(tmp_path / "m.mat")
     assert variables["test.meta.note"] == ["run 3"]
+
+
+# -- universal files (pyuff writes dataset 58 as the analysers do) ---------------------------
+def _uff_header_sets() -> list[dict[str, Any]]:
+    """Datasets an analyser writes before its FRFs: header 151, units 164, nodes 15."""
+    import pyuff
+
+    return [
+        pyuff.prepare_151(model_name="plate", description="MIMO test", db_app="Testlab",
+                          date_db_created="11-Jun-24", time_db_created="09:00:00",
+                          version_db1=1, version_db2=1, file_type=0,
+                          date_db_saved="11-Jun-24", time_db_saved="09:00:00",
+                          program="Testlab", date_db_written="11-Jun-24",
+                          time_db_written="09:00:00"),
+        pyuff.prepare_164(units_code=1, units_description="SI", temp_mode=1, length=1.0,
+                          force=1.0, temp=1.0, temp_offset=273.15),
+        pyuff.prepare_15(node_nums=[1, 2, 3, 101, 102], def_cs=[0] * 5, disp_cs=[0] * 5,
+                         color=[1] * 5, x=[0.0, 1.0, 2.0, 3.0, 4.0], y=[0.0] * 5, z=[0.0] * 5),
+    ]
+
+
+RSP = [(101, 3), (102, -2)]  # response node, direction: outputs
+REF = [(1, 3), (2, -3), (3, 1)]  # reference node, direction: inputs
+
+
+def _write_uff_2x3(path: Path, x: np.ndarray, H: np.ndarray, *, ord_type: int, even: bool,
+                   binary: bool = False, order: str = "rsp", extra: bool = True,
+                   func_type: int = 4, x_type: int = 18) -> None:
+    import pyuff
+
+    pairs = [(a, b) for a in range(2) for b in range(3)]
+    if order == "ref":
+        pairs = [(a, b) for b in range(3) for a in range(2)]
+    sets = _uff_header_sets() if extra else []
+    for a, b in pairs:
+        sets.append(pyuff.prepare_58(
+            binary=int(binary), func_type=func_type, rsp_node=RSP[a][0], rsp_dir=RSP[a][1],
+            ref_node=REF[b][0], ref_dir=REF[b][1], data=H[a, b], x=x, id1="FRF",
+            ord_data_type=ord_type, abscissa_spacing=int(even), abscissa_spec_data_type=x_type,
+            ordinate_spec_data_type=12, orddenom_spec_data_type=13))
+    # force_double=False keeps ordinate data type 5 (single precision, 6E13.5 fields)
+    pyuff.UFF(str(path)).write_sets(sets, mode="add", force_double=ord_type in (4, 6))
+
+
+# stated precision: ASCII double E20.11 -> 5e-12 relative per value; ASCII single E13.5
+# -> 5e-6 relative per value (relative to max |H|: 1e-11 and 1e-5); binary double exact
+UFF_CASES = [("double-even", 6, True, False, 1e-11), ("double-uneven", 6, False, False, 1e-11),
+             ("single-even", 5, True, False, 1e-5), ("single-uneven", 5, False, False, 1e-5),
+             ("binary-double-uneven", 6, False, True, 0.0),
+             ("binary-double-even", 6, True, True, 0.0)]
+
+
+@pytest.mark.parametrize(("ord_type", "even", "binary", "tol"), [c[1:] for c in UFF_CASES],
+                         ids=[c[0] for c in UFF_CASES])
+def test_uff_2x3_mimo_with_other_datasets(tmp_path: Path, ord_type: int, even: bool,
+                                         binary: bool, tol: float) -> None:
+    x = np.arange(1, N_FREQ + 1) * 0.25 if even else FREQ  # 0.25 Hz: exact in E13.5
+    _write_uff_2x3(tmp_path / "t.uff", x, H23, ord_type=ord_type, even=even, binary=binary)
+    back = load(tmp_path / "t.uff")
+    assert back.outputs == ("101:+Z", "102:-Y") and back.inputs == ("1:+Z", "2:-Z", "3:+X")
+    assert back.H.shape == (2, 3, N_FREQ)
+    assert _rel(back.H, H23) <= tol
+    # uneven ASCII abscissae are E13.5: 6 significant digits (5e-6 relative)
+    assert np.allclose(back.freq, x, rtol=0.0 if binary or even else 5e-6, atol=0.0)
+
+
+def test_uff_reference_major_record_order_gives_the_same_matrix(tmp_path: Path) -> None:
+    x = np.arange(1, N_FREQ + 1) * 0.25
+    _write_uff_2x3(tmp_path / "a.uff", x, H23, ord_type=6, even=True, binary=True)
+    _write_uff_2x3(tmp_path / "b.uff", x, H23, ord_type=6, even=True, binary=True, order="ref")
+    a, b = load(tmp_path / "a.uff"), load(tmp_path / "b.uff")
+    assert a == b and np.array_equal(a.H, H23)
+
+
+def test_uff_real_ordinate_is_refused(tmp_path: Path) -> None:
+    x = np.arange(1, N_FREQ + 1) * 0.25
+    _write_uff_2x3(tmp_path / "m.uff", x, np.abs(H23), ord_type=4, even=True)
+    with pytest.raises(ValueError, match=r"m\.uff': record 1 \(101:\+Z / 1:\+Z\) holds real "
+                                         r"ordinates \(ordinate data type 4, real double\)"):
+        load(tmp_path / "m.uff")
+
+
+def test_uff_time_abscissa_is_refused(tmp_path: Path) -> None:
+    x = np.arange(1, N_FREQ + 1) * 0.25
+    _write_uff_2x3(tmp_path / "t.uff", x, H23, ord_type=6, even=True, x_type=17)
+    with pytest.raises(ValueError, match=r"record 1 .* has abscissa data type 17 \(time\)"):
+        load(tmp_path / "t.uff")
+
+
+def test_uff_other_function_type_only_when_asked(tmp_path: Path) -> None:
+    x = np.arange(1, N_FREQ + 1) * 0.25
+    _write_uff_2x3(tmp_path / "t.uff", x, H23, ord_type=6, even=True, func_type=0)
+    with pytest.raises(ValueError, match=r"function types present: \['0 \(general\)'\]"
+                                         ": pass function_type="):
+        load(tmp_path / "t.uff")
+    assert _rel(load(tmp_path / "t.uff", function_type=0).H, H23) <= 1e-11

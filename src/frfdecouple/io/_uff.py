@@ -46,6 +46,9 @@ _ID1 = re.compile(r"^H\[([^,\[\]]+),([^,\[\]]+)\]$")
 _FUNC_TYPES = {0: "general", 1: "time response", 2: "auto spectrum", 3: "cross spectrum",
                4: "frequency response function", 5: "transmissibility", 6: "coherence",
                9: "PSD", 26: "multiple coherence"}
+#: Record 8 field 1 (abscissa specific data type) values taken as frequency in Hz.
+_FREQ_ABSCISSA = (0, 18)
+_ABSCISSA_TYPES = {17: "time", 19: "order", 20: "RPM"}
 
 
 def node_label(node: int, direction: int) -> str:
@@ -116,7 +119,11 @@ def read_uff(path: str | os.PathLike[str], *, function_type: int = 4) -> FRF:
         Records of other function types (coherence, spectra) are ignored.
 
     Every (response, reference) pair must appear exactly once and all
-    records must share one abscissa (frequency in Hz).
+    records must share one abscissa (frequency in Hz: abscissa data type 18,
+    or 0 "unknown"; time, order or RPM abscissae are refused). The ordinate
+    must be complex (data type 5, single, or 6, double precision): a record
+    of real values (magnitude only?) is refused. Datasets other than 58
+    (units 164, header 151, nodes 15/2411, ...) are skipped.
     """
     if isinstance(function_type, bool) or not isinstance(function_type, (int, np.integer)):
         raise TypeError(f"function_type must be an integer, got {function_type!r}")
@@ -142,6 +149,21 @@ def read_uff(path: str | os.PathLike[str], *, function_type: int = 4) -> FRF:
         for d in (rsp[1], ref[1]):
             if d not in _DIRS:
                 raise ValueError(f"{str(p)!r}: record {k} has direction {d}, outside -6..6")
+        ord_type = int(rec.get("ord_data_type", 6))
+        if ord_type in (2, 4):
+            raise ValueError(
+                f"{str(p)!r}: record {k} ({node_label(*rsp)} / {node_label(*ref)}) holds real "
+                f"ordinates (ordinate data type {ord_type}, real "
+                f"{'single' if ord_type == 2 else 'double'}), not complex: an FRF needs both "
+                "magnitude and phase (export it as complex, data type 5 or 6)"
+            )
+        x_type = int(rec.get("abscissa_spec_data_type", 18))
+        if x_type not in _FREQ_ABSCISSA:
+            raise ValueError(
+                f"{str(p)!r}: record {k} ({node_label(*rsp)} / {node_label(*ref)}) has abscissa "
+                f"data type {x_type} ({_ABSCISSA_TYPES.get(x_type, 'not frequency')}); an FRF "
+                "needs frequency in Hz (type 18, or 0 'unknown')"
+            )
         x = np.asarray(rec["x"], dtype=float)
         data = np.asarray(rec["data"])
         n_pts = int(rec.get("num_pts", x.size))
