@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import logging
 import time
@@ -136,10 +137,16 @@ def _compress(X: np.ndarray, rank: int, rng: np.random.Generator
     ``X3``, so any core ``T3`` with ``T3 T3^T = G`` gives the same problem.
 
     - When ``I J`` is at most ``LOSSLESS_FACTOR`` times ``r + min(r, 10)``,
-      the core is the symmetric square root of ``G`` (``L = I J``): one
-      product over the data, lossless up to rounding (``sqrt(eps)`` relative
-      in the directions the data do not span, which the refinement on the
-      full data removes).
+      the core is a square root of ``G`` (``L = I J``): one product over the
+      data, lossless up to rounding (``sqrt(eps)`` relative in the directions
+      the data do not span, which the refinement on the full data removes).
+      ``G`` is Jacobi-scaled before its eigendecomposition (``D G D`` with
+      ``D`` powers of two bringing its diagonal within a factor 2 of its
+      largest entry; the core is ``D^-1`` times the root of ``D G D``): the
+      eigensolver's error is ``eps ||G||`` absolute, so without the scaling
+      the rows of small norm (sensors or actuators in small units) lose
+      ``||G|| / G_pp`` times more digits (van der Sluis: the diagonal
+      scaling is near optimal).
     - Otherwise a randomised range finder (Halko, Martinsson, Tropp, "Finding
       structure with randomness", SIAM Review 53 (2011) 217-288, algorithm
       4.1) keeps ``L = r + min(r, 10)`` directions of the frequency mode:
@@ -154,8 +161,15 @@ def _compress(X: np.ndarray, rank: int, rng: np.random.Generator
     if m <= LOSSLESS_FACTOR * L:
         if m >= K:
             return X, None, False
-        w, V = np.linalg.eigh(X3 @ X3.T)
-        core = V * np.sqrt(np.clip(w, 0.0, None))
+        G = X3 @ X3.T
+        d = np.diag(G)
+        e = np.zeros(m)
+        pos = d > 0
+        if pos.any():  # exponents relative to the largest row: balanced data unchanged
+            e[pos] = np.round(0.5 * np.log2(d[pos] / d[pos].max()))
+        s = np.exp2(-e)  # powers of two: the scaling itself is exact
+        w, V = np.linalg.eigh(G * s[:, None] * s[None, :])
+        core = (V * np.sqrt(np.clip(w, 0.0, None))) / s[:, None]
         return np.ascontiguousarray(core).reshape(I, J, m), m, True
     if L >= K:
         return X, None, False
@@ -270,9 +284,33 @@ def cpd(
     t0 = time.perf_counter()
     X, rank, W = _validate(X, rank, weights, method, init, max_iter, tol)
     seed = check_int(seed, "seed", minimum=0)
+    unit = _range_scale(X)
+    if unit != 1.0:  # data whose squares under/overflow: solve on 2^k X, exact scaling
+        X = X / unit
+    if W is not None and _range_scale(W) != 1.0:
+        W = W / _range_scale(W)  # the objective is homogeneous in W: same minimiser
     with _blas_threads(X.size):
-        return _cpd(X, rank, W, init=init, method=method, max_iter=max_iter, tol=tol, seed=seed,
-                    callback=callback, t0=t0)
+        res = _cpd(X, rank, W, init=init, method=method, max_iter=max_iter, tol=tol, seed=seed,
+                   callback=callback, t0=t0)
+    if unit != 1.0:
+        A, B, C = res.factors
+        res = dataclasses.replace(res, factors=(A, B, C * unit))
+    return res
+
+
+#: Data whose largest magnitude lies in ``[2^-RANGE_EXP, 2^RANGE_EXP]`` are
+#: solved as given; outside, on ``X / 2^k`` (exact): the solver forms sums of
+#: squares of the data and of residuals ``eps`` times smaller, which must
+#: neither overflow nor underflow.
+RANGE_EXP = 400
+
+
+def _range_scale(X: np.ndarray) -> float:
+    """Power of two bringing ``max |X|`` near 1 when it lies outside the safe range, else 1."""
+    top = float(np.max(np.abs(X)))
+    if 2.0**-RANGE_EXP <= top <= 2.0**RANGE_EXP:
+        return 1.0
+    return float(np.exp2(np.round(np.log2(top))))
 
 
 #: Tensors with fewer entries than this are solved with single-threaded BLAS:
