@@ -313,8 +313,12 @@ def interaction_bound(frf: Any) -> np.ndarray:
 
 
 def _offdiagonal_energy(frf: FRF, quiet: bool) -> np.ndarray:
-    mag2 = np.abs(np.asarray(frf.H)) ** 2
-    diag = _diag(frf)
+    mag = np.abs(np.asarray(frf.H))
+    top = float(mag.max())
+    if top > 0:  # exact power-of-two scaling: the squares neither overflow nor underflow
+        mag = mag / np.exp2(np.clip(np.round(np.log2(top)), -1000, 1000))
+    mag2 = mag**2
+    diag = mag[np.arange(min(frf.n_out, frf.n_in)), np.arange(min(frf.n_out, frf.n_in))]
     r = diag.shape[0]
     mag2[np.arange(r), np.arange(r)] = 0.0  # off-diagonal part only
     off = np.sqrt(mag2.sum(axis=(0, 1)))

@@ -7,7 +7,6 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from .._errors import as_float_array, check_finite, warn
 from ..data._frf import FRF
@@ -48,8 +47,11 @@ class Diagnostics:
     converged : bool or None
         Whether the solver met its tolerance (``None`` without a solver).
     max_channel_cosine : float or None
-        Largest |cosine| between two recovered SISO channels over the fit band
-        (near 1: nearly proportional channels, an ill-posed decomposition).
+        Largest |cosine| between two recovered SISO channels (stacked real
+        vectors) over the fit band, each frequency weighted as the fit
+        weighted it (integrator removal, frequency weighting; the RMS of the
+        entry weights); near 1: nearly proportional channels, an ill-posed
+        decomposition.
     warnings : tuple of str
         Every warning text (each also issued as a ``DecouplingWarning``).
     interaction_before, interaction_after : InteractionSummary or None
@@ -264,6 +266,8 @@ def normalise(Ty: np.ndarray, Tu: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
     Tu = Tu / nu[:, None]
     n_out, r = Ty.shape
     n_in = Tu.shape[1]
+    from scipy.optimize import linear_sum_assignment  # imported here: CLI start-up
+
     if n_out == n_in:
         score = np.abs(Ty).T * np.abs(Tu)  # (r, n): channel m to loop p
         rows, cols = linear_sum_assignment(-score)
@@ -302,6 +306,15 @@ def _validate_transforms(frf: FRF, Ty: Any, Tu: Any) -> tuple[np.ndarray, np.nda
             f"Ty has {Ty.shape[1]} columns but Tu has {Tu.shape[0]} rows; both must equal the "
             "number of decoupled channels r"
         )
+    r = Ty.shape[1]
+    if r > min(frf.n_out, frf.n_in):
+        raise ValueError(
+            f"Ty {Ty.shape} and Tu {Tu.shape} give r = {r} channels, more than "
+            f"min(n_out, n_in) = {min(frf.n_out, frf.n_in)} for a {frf.n_out} x {frf.n_in} FRF: "
+            "pinv(Ty) is then not a left inverse of Ty (or pinv(Tu) not a right inverse of "
+            "Tu), so the decoupled plant pinv(Ty) H pinv(Tu) cannot be diagonal; use at most "
+            "min(n_out, n_in) channels"
+        )
     check_finite(Ty, "Ty")
     check_finite(Tu, "Tu")
     if not np.any(Ty) or not np.any(Tu):
@@ -314,18 +327,54 @@ def _cond(M: np.ndarray) -> float:
     return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
 
 
-def channel_cosines(siso: np.ndarray) -> float | None:
-    """Largest |cosine| between two SISO channels as stacked real vectors (None for r=1)."""
-    r = siso.shape[0]
-    if r < 2:
-        return None
+def _pow2_unit(a: np.ndarray) -> float:
+    """The power of two nearest ``max |a|`` (1 for an all-zero array).
+
+    Dividing by it is exact and brings the data to magnitude ~1, so sums of
+    squares neither overflow nor underflow whatever the units.
+    """
+    top = float(np.max(np.abs(a))) if a.size else 0.0
+    if not top > 0:
+        return 1.0
+    # the exponent is clipped so that the unit and its reciprocal are normal numbers
+    return float(np.exp2(np.clip(np.round(np.log2(top)), -1000, 1000)))
+
+
+def _norm(a: np.ndarray) -> float:
+    """Frobenius norm, exact power-of-two scaling first (no under/overflow of the squares)."""
+    unit = _pow2_unit(a)
+    return float(np.linalg.norm(a / unit)) * unit
+
+
+def _cosine_matrix(siso: np.ndarray) -> np.ndarray:
+    """|cosines| between the channels as stacked real vectors, zero diagonal, in [0, 1]."""
     V = np.concatenate([siso.real, siso.imag], axis=1)
+    units = np.array([_pow2_unit(v) for v in V])
+    V = V / units[:, None]  # exact: each row at magnitude ~1 whatever its units
     n = np.linalg.norm(V, axis=1)
     n[n == 0] = 1.0
     V = V / n[:, None]
-    G = np.abs(V @ V.T)
+    G = np.minimum(np.abs(V @ V.T), 1.0)  # rounding can exceed 1 by an ulp
     np.fill_diagonal(G, 0.0)
-    return float(G.max())
+    return G
+
+
+def channel_cosines(siso: np.ndarray) -> float | None:
+    """Largest |cosine| between two SISO channels as stacked real vectors (None for r=1)."""
+    if siso.shape[0] < 2:
+        return None
+    return float(_cosine_matrix(siso).max())
+
+
+def _frequency_weight(fit_weights: np.ndarray) -> np.ndarray:
+    """One weight per frequency from the fit's residual weights ``(n_out, n_in, n_band)``.
+
+    The RMS over the entries: exactly the per-frequency weight (integrator
+    removal, weighting) when no entry weights were used.
+    """
+    fw = np.asarray(fit_weights, dtype=float)
+    unit = _pow2_unit(fw)
+    return np.sqrt(np.mean((fw / unit) ** 2, axis=(0, 1))) * unit
 
 
 def _band_mask(frf: FRF, band: tuple[float, float] | None) -> np.ndarray:
@@ -367,17 +416,18 @@ def build(
     if fit_weights is not None:
         resid = resid * fit_weights
         Hb = Hb * fit_weights
-    denom = float(np.linalg.norm(Hb))
-    rel = float(np.linalg.norm(resid)) / denom if denom > 0 else float("inf")
+    denom = _norm(Hb)
+    rel = _norm(resid) / denom if denom > 0 else float("inf")
     cond_y, cond_u = _cond(Ty), _cond(Tu)
     msgs = list(extra_warnings)
-    max_cos = channel_cosines(siso[:, mask]) if check_proportional else None
+    # proportionality is judged on the channels as fitted: weighted per frequency
+    # (integrator removal, weighting), which decides whether the fit is unique
+    sub = siso[:, mask]
+    if fit_weights is not None:
+        sub = sub * _frequency_weight(fit_weights)[None, :]
+    max_cos = channel_cosines(sub) if check_proportional else None
     if max_cos is not None and max_cos > PROPORTIONAL_COS:
-        sub = siso[:, mask]
-        V = np.concatenate([sub.real, sub.imag], axis=1)
-        V = V / np.maximum(np.linalg.norm(V, axis=1), 1e-300)[:, None]
-        G = np.abs(V @ V.T)
-        np.fill_diagonal(G, 0)
+        G = _cosine_matrix(sub)
         i, j = np.unravel_index(np.argmax(G), G.shape)
         msgs.append(
             f"decoupled channels c{min(i, j) + 1} and c{max(i, j) + 1} are nearly proportional "
@@ -436,7 +486,10 @@ def apply(frf: FRF, Ty: Any, Tu: Any, *, band: tuple[float, float] | None = None
     Ty : array_like, shape (n_out, r)
     Tu : array_like, shape (r, n_in)
         Real transforms, for example a kinematic (Jacobian) decoupling. The
-        decoupled plant is ``pinv(Ty) H pinv(Tu)``.
+        decoupled plant is ``pinv(Ty) H pinv(Tu)``; ``r <= min(n_out, n_in)``
+        (with more channels ``pinv(Ty)`` is not a left inverse of ``Ty``, or
+        ``pinv(Tu)`` not a right inverse of ``Tu``, and the decoupled plant
+        cannot be diagonal: refused).
     band : (float, float), optional
         Band (Hz, edges inclusive) over which ``rel_error`` and the
         interaction summaries are evaluated; default all frequencies.

@@ -83,6 +83,17 @@ def fit_tensor(
         fit_w = fit_w * Wb
         if not np.any(W * X):
             raise ValueError("the entry weights are zero wherever the data are non-zero")
+    # a frequency with zero weight carries no information: the fit is determined only
+    # by the weighted ones, and needs as many as an unweighted fit needs frequencies
+    n_live = int(np.count_nonzero(np.any(fit_w > 0, axis=(0, 1))))
+    need = max(2, rank)
+    if n_live < need:
+        raise ValueError(
+            f"the integrator removal, frequency weighting and entry weights leave non-zero "
+            f"weight at {n_live} of the {f.size} frequencies of the fit band; a rank-{rank} fit "
+            f"needs at least {need}: widen the weighting's pass band or the band, or lower the "
+            "rank"
+        )
     if not np.any(X):
         raise ValueError("H is all zero over the fit band: there is nothing to decouple")
     res = cpd(X, rank, weights=W, seed=seed, method=method, max_iter=max_iter, tol=tol,  # type: ignore[arg-type]
