@@ -309,3 +309,88 @@ def test_uff_other_function_type_only_when_asked(tmp_path: Path) -> None:
                                          ": pass function_type="):
         load(tmp_path / "t.uff")
     assert _rel(load(tmp_path / "t.uff", function_type=0).H, H23) <= 1e-11
+
+
+# -- CSV as analysers and spreadsheets export it ------------------------------------------
+def _csv_text(H: np.ndarray, f: np.ndarray, *, form: str, delim: str = ",",
+              decimal: str = ".", preamble: str = "", siso_bare: bool = False) -> str:
+    parts = {"reim": ("Real", "Imag"), "magphase_deg": ("Magnitude", "Phase [deg]"),
+             "db_deg": ("Magnitude (dB)", "Phase (deg)"), "magphase_rad": ("Mag", "Phase_rad")}
+    a_name, b_name = parts[form]
+    header = ["Frequency [Hz]"]
+    cols = [f]
+    for a in range(H.shape[0]):
+        for b in range(H.shape[1]):
+            h = H[a, b]
+            suffix = "" if siso_bare else f" H[y{a + 1},u{b + 1}]"
+            header += [a_name + suffix, b_name + suffix]
+            if form == "reim":
+                cols += [h.real, h.imag]
+            elif form == "magphase_rad":
+                cols += [np.abs(h), np.angle(h)]
+            else:
+                mag = 20 * np.log10(np.abs(h)) if form == "db_deg" else np.abs(h)
+                cols += [mag, np.rad2deg(np.angle(h))]
+    quote = '"' if delim == "," else ""
+    lines = [delim.join(quote + c + quote if "," in c else c for c in header)]
+    for row in np.stack(cols, axis=1):
+        cells = [repr(float(v)) for v in row]
+        if decimal == ",":
+            cells = [c.replace(".", ",") for c in cells]
+        lines.append(delim.join(cells))
+    return preamble + "\n".join(lines) + "\n"
+
+
+PREAMBLE = ("Project;plate test\nDate;11.06.2024\nAnalyser;FFT 3000, 8 channels\n"
+            "Averages;40\n\n")
+
+
+@pytest.mark.parametrize("form", ["reim", "magphase_deg", "db_deg", "magphase_rad"])
+@pytest.mark.parametrize(("delim", "decimal"), [(",", "."), (";", "."), ("\t", "."),
+                                                (";", ","), ("\t", ",")])
+def test_csv_analyser_export(tmp_path: Path, form: str, delim: str, decimal: str) -> None:
+    text = _csv_text(H23, FREQ, form=form, delim=delim, decimal=decimal,
+                     preamble=PREAMBLE.replace(";", delim))
+    (tmp_path / "x.csv").write_text(text, encoding="utf-8")
+    back = load(tmp_path / "x.csv", decimal=decimal)
+    assert back.outputs == ("y1", "y2") and back.inputs == ("u1", "u2", "u3")
+    assert np.array_equal(back.freq, FREQ)  # repr text of float64: exact
+    # Re/Im exact; polar forms one exp/log rounding (1e-13 relative to max |H|)
+    assert _rel(back.H, H23) <= (0.0 if form == "reim" else 1e-13)
+
+
+def test_csv_siso_export_without_matrix_names(tmp_path: Path) -> None:
+    h = H23[:1, :1]
+    (tmp_path / "s.csv").write_text(_csv_text(h, FREQ, form="db_deg", siso_bare=True))
+    back = load(tmp_path / "s.csv")
+    assert back.H.shape == (1, 1, N_FREQ) and _rel(back.H, h) <= 1e-13
+
+
+def test_csv_phase_without_unit_is_refused(tmp_path: Path) -> None:
+    (tmp_path / "p.csv").write_text("freq,Magnitude,Phase\n1.0,2.0,30.0\n")
+    with pytest.raises(ValueError, match=r"p\.csv': column 3 header 'Phase' .*a phase column "
+                                         r"must give its unit"):
+        load(tmp_path / "p.csv")
+
+
+def test_csv_decimal_comma_errors(tmp_path: Path) -> None:
+    text = _csv_text(H23, FREQ, form="reim", delim=";", decimal=",")
+    (tmp_path / "d.csv").write_text(text)
+    with pytest.raises(ValueError, match=r"d\.csv' line 2, column 'Frequency \[Hz\]': .* is "
+                                         r"not a number \(the decimal mark is '.'; pass "
+                                         r"decimal=','"):
+        load(tmp_path / "d.csv")
+    with pytest.raises(ValueError, match="decimal must be '.' or ','"):
+        load(tmp_path / "d.csv", decimal=";")
+    with pytest.raises(ValueError, match="decimal=',' needs a delimiter other than ','"):
+        load(tmp_path / "d.csv", decimal=",", delimiter=",")
+    (tmp_path / "c.csv").write_text(_csv_text(H23, FREQ, form="reim"))
+    with pytest.raises(ValueError, match="c.csv': decimal=',' needs a delimiter other than ','"):
+        load(tmp_path / "c.csv", decimal=",")
+
+
+def test_csv_preamble_without_header_names_the_first_row(tmp_path: Path) -> None:
+    (tmp_path / "n.csv").write_text(PREAMBLE + "t;a;b\n1;2;3\n")
+    with pytest.raises(ValueError, match=r"n\.csv': no header row whose first column is the "
+                                         r"frequency.*first row 'Project;plate test'"):
+        load(tmp_path / "n.csv")

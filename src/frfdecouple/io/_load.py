@@ -31,7 +31,7 @@ _FORMATS: dict[str, _Format] = {
     "mat": _Format(read_mat, ("H", "freq", "omega", "layout"), write_mat,
                    ("version", "layout", "H", "freq")),
     "uff": _Format(read_uff, ("function_type",), write_uff, ("binary",)),
-    "csv": _Format(read_csv, ("delimiter",), write_csv, ("form", "delimiter")),
+    "csv": _Format(read_csv, ("delimiter", "decimal"), write_csv, ("form", "delimiter")),
 }
 #: File extensions and the format each selects.
 FORMATS = {".npz": "npz", ".mat": "mat", ".uff": "uff", ".unv": "uff", ".csv": "csv",
@@ -65,9 +65,12 @@ def load(path: str | os.PathLike[str], *, format: str | None = None, **options: 
     **options
         Format options: ``npz``: ``H``, ``freq`` (array names), ``layout``;
         ``mat``: ``H``, ``freq`` (Hz) or ``omega`` (rad/s) variable names,
-        ``layout`` (``"out_in_freq"``, MATLAB's ``frd`` order, default, or
-        ``"freq_out_in"``); ``uff``: ``function_type`` (default 4, FRF);
-        ``csv``: ``delimiter``. Unknown options raise ``TypeError``.
+        ``layout`` (``"auto"``, the default: ``"out_in_freq"``, MATLAB's
+        ``frd`` order, when the last axis of ``H`` has ``n_freq`` entries,
+        else ``"freq_out_in"``, ``tfestimate``'s, when the first has; or
+        either explicitly); ``npz``: the same ``layout``; ``uff``:
+        ``function_type`` (default 4, FRF); ``csv``: ``delimiter``,
+        ``decimal`` (``"."`` or ``","``). Unknown options raise ``TypeError``.
 
     Returns
     -------
