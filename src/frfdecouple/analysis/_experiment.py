@@ -7,7 +7,6 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from .._errors import as_float_array, check_finite
 from ..data._frf import FRF
@@ -167,6 +166,8 @@ def _align(S: np.ndarray, Gd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nd
         c = np.where(den[:, None] > 0, num / den[:, None], 0.0)  # [m, i]
     resid = np.linalg.norm(c[:, :, None] * S[:, None, :] - Gd[None, :, :], axis=2)
     cost = resid / gnorm_safe[None, :]
+    from scipy.optimize import linear_sum_assignment  # imported here: CLI start-up
+
     rows, cols = linear_sum_assignment(cost)  # rows: decoupled m, cols: G channel i
     perm = np.empty(n, dtype=int)
     perm[cols] = rows

@@ -26,7 +26,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import minimize
 
 __all__ = ["refine_transforms", "RefineOutcome", "perron_root"]
 
@@ -236,6 +235,8 @@ def refine_transforms(
 
     x0 = np.zeros(2 * r * r)
     f0, _ = fun(x0)
+    from scipy.optimize import minimize  # imported here: CLI start-up
+
     res = minimize(fun, x0, jac=True, method="L-BFGS-B",
                    options={"maxiter": max_iter, "gtol": 1e-9, "ftol": 1e-12})
     x = np.asarray(res.x, dtype=float)

@@ -14,7 +14,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from .._errors import check_int, check_real
 from ..data._frf import FRF
@@ -117,6 +116,8 @@ def factor_congruence(true: Sequence[Any], estimated: Sequence[Any]) -> float:
             c = np.abs(t.T @ e) / np.outer(tn, en)
         cosines.append(np.nan_to_num(np.clip(c, 0.0, 1.0), nan=0.0))
     score = np.prod(cosines, axis=0)
+    from scipy.optimize import linear_sum_assignment  # imported here: CLI start-up
+
     rows, cols = linear_sum_assignment(score, maximize=True)
     return float(min(c[rows, cols].min() for c in cosines))
 

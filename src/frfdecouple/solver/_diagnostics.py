@@ -6,7 +6,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 __all__ = ["khatri_rao", "core_consistency", "congruence", "reconstruct", "Outcome"]
 
@@ -78,5 +77,7 @@ def congruence(true: np.ndarray, estimate: np.ndarray) -> float:
     a = a / np.linalg.norm(a, axis=0)
     b = b / np.linalg.norm(b, axis=0)
     cos = np.abs(a.T @ b)
+    from scipy.optimize import linear_sum_assignment  # imported here: CLI start-up
+
     rows, cols = linear_sum_assignment(-cos)
     return float(cos[rows, cols].min())
