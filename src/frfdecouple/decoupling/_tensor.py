@@ -165,6 +165,14 @@ def decouple(
         fitted, and diagnostics (warnings also issued as
         ``DecouplingWarning``).
 
+    Raises
+    ------
+    ValueError
+        For ``rank > min(n_out, n_in)`` (``pinv(Ty)`` would not be a left
+        inverse), or when the fit band holds fewer than ``max(2, rank)``
+        frequencies with non-zero weight (after integrator removal, frequency
+        weighting and entry weights), among other invalid arguments.
+
     References
     ----------
     The method of the 2016 IFAC SYSID paper on tensor-based decoupling of
