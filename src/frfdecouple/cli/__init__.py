@@ -174,6 +174,8 @@ _HINTS: tuple[tuple[re.Pattern[str], Any], ...] = (
     (re.compile(rf"pass ({_FLAGS})=(?=[\s)]|$)"), r"pass --\1"),
     (re.compile(r"\(or 'auto'\)"), "(or auto)"),
     (re.compile(r"pass --force \(force=True\)"), "pass --force"),
+    (re.compile(r"pass an invertible real (\d+)x(\d+) (L|R)\b"),
+     r"pass --\3 with \1x\2 numbers, row by row, of an invertible matrix"),
 )
 
 

@@ -61,6 +61,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "      --butter 5 0.5 60 --plot bode.png",
             "frfdecouple decouple plant.mat --H frf --freq f --transforms axis\n"
             "      # writes axis_Ty.csv axis_Tu.csv axis_Ty_pinv.csv axis_Tu_pinv.csv",
+            "frfdecouple decouple plant.npz --band 1 60 --decoupled siso.mat   "
+            "# the SISO loops",
         ),
     )
     p.add_argument("input", metavar="IN", help="FRF file")
@@ -73,6 +75,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--transforms", default=None, metavar="PREFIX",
                    help="write Ty, Tu, pinv(Ty), pinv(Tu) as PREFIX_Ty.csv, PREFIX_Tu.csv, "
                         "PREFIX_Ty_pinv.csv, PREFIX_Tu_pinv.csv")
+    p.add_argument("--decoupled", default=None, metavar="OUT",
+                   help="write the decoupled plant pinv(Ty) H pinv(Tu) as an FRF file (.npz, "
+                        ".mat, .uff, .csv by extension), e.g. to tune the SISO loops on it")
     p.add_argument("--plot", default=None, metavar="OUT.png",
                    help="write a before/after Bode matrix (.png, .pdf or .svg)")
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
@@ -118,8 +123,15 @@ def run_decouple(args: argparse.Namespace) -> int:
         raise CLIError(f"--json output must end in .json, got {str(json_out)!r}")
     if plot_out is not None and plot_out.suffix.lower() not in (".png", ".pdf", ".svg"):
         raise CLIError(f"--plot output must end in .png, .pdf or .svg, got {str(plot_out)!r}")
+    plant_out = output_path(args.decoupled, args, inputs=(args.input,))
+    if plant_out is not None:
+        from ..io._load import FORMATS
+
+        if plant_out.suffix.lower() not in FORMATS:
+            raise CLIError(f"--decoupled output {str(plant_out)!r}: the extension must be one "
+                           f"of {sorted(FORMATS)}")
     transforms = _transform_outputs(args.transforms, args, (args.input,))
-    distinct_outputs(json_out, plot_out, *transforms)
+    distinct_outputs(json_out, plot_out, plant_out, *transforms)
     frf = read_frf(args.input, args)
     opts = fit_options(args)
     if args.method == "robust":
@@ -142,6 +154,9 @@ def run_decouple(args: argparse.Namespace) -> int:
     if transforms:
         for path in fd.export_transforms(dec, args.transforms, force=True):
             note(f"wrote {path}")
+    if plant_out is not None:
+        fd.save(dec.decoupled, plant_out, force=True)
+        note(f"wrote {plant_out}")
     if plot_out is not None:
         progress("drawing the Bode matrix")
         _bode_before_after(dec, plot_out)
