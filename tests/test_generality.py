@@ -400,3 +400,20 @@ def test_same_seed_is_bit_identical(n_out, n_in, r, method):
     b = quiet_decouple(frf, r, seed=3, method=method)
     assert np.array_equal(a.Ty, b.Ty) and np.array_equal(a.Tu, b.Tu)
     assert np.array_equal(a.siso, b.siso)
+
+
+@pytest.mark.parametrize("scale", [1e-300, 1e300])
+def test_classical_decouplers_in_extreme_units(scale):
+    # the ALIGN phase depends only on each row's direction: no overflow of its sums of
+    # squares (1e300 gave NaN and "SVD did not converge")
+    from frfdecouple import real_approximation, static_decouple, svd_decouple
+
+    rng = np.random.default_rng(4)
+    M = rng.standard_normal((3, 3)) + 1j * rng.standard_normal((3, 3))
+    np.testing.assert_allclose(real_approximation(scale * M) / scale, real_approximation(M),
+                               rtol=1e-14, atol=0)
+    f, H, *_ = planted(3, 3, 3, seed=3)
+    for fn in (lambda frf: svd_decouple(frf, at=f[50]), lambda frf: static_decouple(frf, at=f[50])):
+        d1, d2 = (fn(FRF(f, s * H)) for s in (1.0, scale))
+        np.testing.assert_allclose(d2.Ty, d1.Ty, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(d2.Tu, d1.Tu, rtol=0, atol=1e-13)

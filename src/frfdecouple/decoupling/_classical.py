@@ -68,7 +68,12 @@ def real_approximation(M: Any) -> np.ndarray:
     if A.ndim != 2:
         raise ValueError(f"M must be a 2-D matrix, got an array of shape {A.shape}")
     check_finite(A, "M")
-    a, b = A.real, A.imag
+    # the phase depends only on each row's direction: exact power-of-two row scaling first,
+    # so the sums of squares neither overflow nor underflow whatever the units
+    top = np.max(np.abs(A), axis=1) if A.size else np.zeros(A.shape[0])
+    expo = np.where(top > 0, np.round(np.log2(np.where(top > 0, top, 1.0))), 0.0)
+    As = A / np.exp2(np.clip(expo, -1000, 1000))[:, None]
+    a, b = As.real, As.imag
     aa = np.sum(a * a, axis=1)
     bb = np.sum(b * b, axis=1)
     ab = np.sum(a * b, axis=1)

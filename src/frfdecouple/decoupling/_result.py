@@ -258,6 +258,10 @@ def normalise(Ty: np.ndarray, Tu: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
     """
     Ty = np.array(Ty, dtype=float)
     Tu = np.array(Tu, dtype=float)
+    # exact power-of-two scaling of each column / row first: the norms neither overflow
+    # nor underflow whatever the units (a static decoupler's Tu is H_r in data units)
+    Ty = Ty / np.array([_pow2_unit(c) for c in Ty.T])[None, :]
+    Tu = Tu / np.array([_pow2_unit(row) for row in Tu])[:, None]
     ny = np.linalg.norm(Ty, axis=0)
     nu = np.linalg.norm(Tu, axis=1)
     ny[ny == 0] = 1.0
