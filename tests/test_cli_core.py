@@ -1,4 +1,5 @@
-"""The CLI's demo and decouple commands, through a subprocess."""
+"""The CLI's demo and decouple commands: the entry point through a subprocess, the
+error paths in-process through ``main`` (the same code, faster)."""
 
 import json
 import subprocess
@@ -25,16 +26,24 @@ def npz(tmp_path_factory):
 
 def test_help_lists_commands():
     r = run("--help")
-    assert r.returncode == 0
-    for cmd in ("demo", "decouple"):
-        assert cmd in r.stdout
+    assert r.returncode == 0 and r.stderr == ""
+    for cmd in ("demo", "decouple", "export", "analyze", "compare", "report", "estimate",
+                "experiment"):
+        assert f"\n    {cmd} " in r.stdout
+
+
+def test_entry_point_error_is_one_line_exit_2(tmp_path):
+    r = run("decouple", str(tmp_path / "missing.npz"))
+    assert r.returncode == 2 and r.stdout == ""
+    assert r.stderr == f"error: FRF file {str(tmp_path / 'missing.npz')!r} does not exist\n"
 
 
 def test_decouple_writes_json_and_plot(npz, tmp_path):
     out, png = tmp_path / "r.json", tmp_path / "b.png"
     r = run("decouple", str(npz), "--method", "cpd", "--json", str(out), "--plot", str(png))
     assert r.returncode == 0, r.stderr
-    assert "Ty =" in r.stdout
+    assert "Ty =" in r.stdout and "wrote" not in r.stdout
+    assert r.stderr == f"wrote {out}\nwrote {png}\n"
     data = json.loads(out.read_text())
     assert data["rank"] == 2 and np.array(data["Ty"]).shape == (2, 2)
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -78,7 +87,9 @@ def test_refuses_to_overwrite_without_force(npz, tmp_path):
         (["decouple"], "required"),
     ],
 )
-def test_cli_errors(args, match, npz, tmp_path):
+def test_cli_errors(args, match, npz, tmp_path, capsys):
+    from frfdecouple.cli import main
+
     nan = tmp_path / "nan.npz"
     ex = paper_example(n_freq=20)
     H = ex.frf.H.copy()
@@ -87,12 +98,12 @@ def test_cli_errors(args, match, npz, tmp_path):
     bad = tmp_path / "bad.npz"
     np.savez(bad, freq=ex.frf.freq, G=ex.frf.H)
     argv = [a.format(npz=npz, tmp=tmp_path, nan=nan, bad=bad) for a in args]
-    r = run(*argv)
-    assert r.returncode == 2
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), r.stderr
-    assert match in lines[0]
-    assert "Traceback" not in r.stderr
+    assert main(argv) == 2
+    cap = capsys.readouterr()
+    lines = cap.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), cap.err
+    assert match in lines[0] and cap.out == ""
+    assert "Traceback" not in cap.err
     assert not (tmp_path / "nofolder").exists()
 
 
