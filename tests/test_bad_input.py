@@ -375,6 +375,22 @@ API = [
     Bad("integrator-at-0hz", "integrator=-1 with a 0 Hz bin (division by zero)",
         _call(lambda: fd.decouple(with_zero_hz(), integrator=-1)), ValueError,
         "undefined at the 0 Hz bin"),
+    # -- estimation from time records ---------------------------------------------------------
+    Bad("estimate-nan-sample", "NaN samples in one channel of a time record",
+        _call(lambda: fd.estimate_frf([(np.ones((512, 2)), np.ones(512)),
+                                       (np.where(np.arange(512)[:, None] == [[9, -1]], np.nan,
+                                                 1.0), np.ones(512))], 100.0, nperseg=64)),
+        ValueError, r"u of experiment 1 contains NaN or Inf: channel 0 \(u1\): 1 sample\(s\), "
+        "first at sample 9"),
+    Bad("estimate-constant-input", "an input channel that is constant in every experiment",
+        _call(lambda: fd.estimate_frf((np.column_stack([np.sin(np.arange(512.0)),
+                                                        np.full(512, 3.0)]), np.ones(512)),
+                                      100.0, nperseg=64)),
+        ValueError, r"input\(s\) u2 \(column 1 of u\) are constant in every experiment"),
+    Bad("estimate-bad-detrend", "detrend= of no known kind",
+        _call(lambda: fd.estimate_frf((np.sin(np.arange(512.0)), np.ones(512)), 100.0,
+                                      detrend="poly")),
+        ValueError, r"detrend must be one of \['mean', 'constant', 'linear', 'none'\]"),
     # -- outputs -----------------------------------------------------------------------------
     Bad("save-missing-folder", "output in a folder that does not exist",
         lambda tmp: (lambda: fd.save(plant(), tmp / "nodir" / "x.npz")), FileNotFoundError,

@@ -234,7 +234,8 @@ Y = U @ np.array([[1.0, 0.5], [0.2, -1.0]]).T
         (((U, Y), FS), {"nperseg": 1024}, ValueError, "1 segment"),
         (((U.T, Y), FS), {}, ValueError, "fewer samples than channels"),
         (((U[:, :, None], Y), FS), {}, ValueError, r"must be 1-D .* or 2-D"),
-        (((np.where(U > 3, np.nan, U), Y), FS), {}, ValueError, "non-finite"),
+        (((np.where(U > 3, np.nan, U), Y), FS), {}, ValueError,
+         r"u of experiment 0 contains NaN or Inf: channel \d \(u\d\): \d+ sample\(s\), first at"),
         (((U, Y.astype(complex)), FS), {}, TypeError, "must be real"),
         (([(U, Y), (U[:, :1], Y)], FS), {}, ValueError, "experiment 1 has 1 inputs and 2 outputs"),
         (([], FS), {}, ValueError, "experiments is empty"),
@@ -341,7 +342,8 @@ def test_periodic_leaves_out_unexcited_lines_and_trailing_samples():
         (([(U[:, 0], Y)], FS, 1), ValueError, "period must be >= 2"),
         (([(U[:, 0], Y)], FS, 256.0), TypeError, "period must be an integer"),
         (([(U[:, 0], Y)], -FS, 256), ValueError, "fs must be > 0"),
-        (([(np.ones(1024), Y)], FS, 256), ValueError, "excite no frequency line"),
+        (([(np.ones(1024), Y)], FS, 256), ValueError,
+         r"input\(s\) u1 \(column 0 of u\) are constant in every experiment"),
         (([(U, Y), (U, Y)], FS, 256), ValueError, "not independent at"),
         (([(U, Y), (U[:-1], Y)], FS, 256), ValueError, "u has 1023 samples but y has 1024"),
     ],
@@ -499,3 +501,134 @@ def fd_load(path):
     from frfdecouple import load
 
     return load(path)
+
+
+# -- realistic records: offsets, drift, unequal lengths, bad channels, long records ----------
+def test_h1_detrend_matches_scipy_csd_for_siso():
+    # Reference: scipy.signal.csd / welch with the same per-segment detrending.
+    rng = np.random.default_rng(16)
+    u = rng.standard_normal(8192) + 2.0
+    y = signal.lfilter([0.5, 0.2], [1.0, -0.6], u) + 0.1 * rng.standard_normal(8192)
+    y += np.linspace(0.0, 3.0, 8192)  # drift
+    for kind in ("constant", "linear"):
+        est = estimate_frf((u, y), FS, nperseg=256, detrend=kind)
+        _, pyu = signal.csd(u, y, fs=FS, nperseg=256, detrend=kind)
+        _, puu = signal.welch(u, fs=FS, nperseg=256, detrend=kind)
+        np.testing.assert_allclose(est.H[0, 0], (pyu / puu)[1:], rtol=1e-9)
+    none = estimate_frf((u - u.mean(), y - y.mean()), FS, nperseg=256, detrend="none")
+    assert none == estimate_frf((u, y), FS, nperseg=256)  # "mean" = record mean removed
+
+
+def test_h1_drift_mean_reports_it_in_std_linear_removes_it():
+    # Output drift of 20 units over the record (the response's std is about 1). The default
+    # ("mean") never alters segments, so the drift is noise to H1: the lowest bins are badly
+    # off but their std says so; detrend="linear" removes it. Bound: 5 std (for a complex
+    # Gaussian error, P(|e| > 5 std) = exp(-25)).
+    rng = np.random.default_rng(17)
+    n = 32 * 1024
+    u = rng.standard_normal((n, 2)) + 3.0
+    y = simulate(u) + noise(rng, n, 0.05) + 5.0 + np.outer(np.linspace(0, 1, n), [20.0, -10.0])
+    clean = estimate_frf((u, simulate(u) + noise(rng, n, 0.05)), FS, nperseg=1024)
+    H = true_frf(clean.freq)
+    scale = np.abs(H).max()
+    mean = estimate_frf((u, y), FS, nperseg=1024)
+    linear = estimate_frf((u, y), FS, nperseg=1024, detrend="linear")
+    for est in (mean, linear):
+        assert np.all(np.abs(est.H - H) < 5 * est.std + 0.02 * scale)  # + leakage allowance
+    low = slice(0, 3)
+    assert np.abs(mean.H - H)[:, :, low].max() > 10 * np.abs(linear.H - H)[:, :, low].max()
+    assert np.abs(linear.H - H)[:, :, low].max() < 3 * np.abs(clean.H - H)[:, :, low].max()
+
+
+def test_h1_records_of_unequal_length():
+    # Noiseless static mixing: H1 is exact at every bin whatever the lengths.
+    rng = np.random.default_rng(18)
+    A = np.array([[1.0, 0.5, -0.2], [0.3, -1.0, 0.7]])
+    runs = [(u, u @ A.T) for u in (rng.standard_normal((3000, 3)),
+                                   rng.standard_normal((5321, 3)))]
+    est = estimate_frf(runs, FS, nperseg=256)
+    np.testing.assert_allclose(est.H, np.broadcast_to(A[:, :, None], est.H.shape), atol=1e-12)
+
+
+def test_h1_int16_and_float32_records():
+    rng = np.random.default_rng(19)
+    u = rng.integers(-3000, 3000, (4096, 2)).astype(np.int16)
+    y = (u.astype(np.float64) @ np.array([[1.0, 0.5], [0.25, -1.0]]).T).astype(np.float32)
+    a = estimate_frf((u, y), FS, nperseg=256)
+    b = estimate_frf((u.astype(np.float64), y.astype(np.float64)), FS, nperseg=256)
+    assert a == b
+
+
+def test_h1_nan_names_experiment_and_channel():
+    rng = np.random.default_rng(20)
+    u = rng.standard_normal((2048, 3))
+    y = u @ rng.standard_normal((3, 2))
+    bad = u.copy()
+    bad[700:705, 2] = np.nan
+    bad[900, 0] = np.inf
+    with pytest.raises(ValueError, match=r"u of experiment 1 contains NaN or Inf: channel 0 "
+                                         r"\(u1\): 1 sample\(s\), first at sample 900, channel 2 "
+                                         r"\(u3\): 5 sample\(s\), first at sample 700"):
+        estimate_frf([(u, y), (bad, y)], FS, nperseg=256)
+
+
+def test_h1_constant_input_is_named_constant_output_warned():
+    rng = np.random.default_rng(21)
+    u = rng.standard_normal((4096, 3))
+    y = u @ rng.standard_normal((3, 2))
+    stuck = u.copy()
+    stuck[:, 1] = 0.25  # an actuator channel that was never driven
+    with pytest.raises(ValueError, match=r"input\(s\) u2 \(column 1 of u\) are constant in every "
+                                         "experiment: not excited"):
+        estimate_frf((stuck, y), FS, nperseg=256)
+    # constant in one experiment only: the other excites it, which is fine
+    ok = estimate_frf([(stuck, stuck @ np.ones((3, 2))), (u, u @ np.ones((3, 2)))], FS,
+                      nperseg=256)
+    np.testing.assert_allclose(ok.H, 1.0, atol=1e-12)
+    dead = np.column_stack([y, np.full(4096, -7.0)])
+    with pytest.warns(UserWarning, match=r"output\(s\) y3 \(column 2 of y\) are constant"):
+        est = estimate_frf((u, dead), FS, nperseg=256)
+    assert np.all(est.H[2] == 0)
+
+
+def test_h1_chunked_segments_equal_one_pass(monkeypatch):
+    # Segments are transformed a chunk at a time; the overlap correlation (lags across chunk
+    # boundaries) must come out as from all segments at once: equal to round-off.
+    import frfdecouple.data._estimate as est_mod
+
+    rng = np.random.default_rng(22)
+    u = rng.standard_normal((20_000, 2))
+    y = simulate(u) + noise(rng, 20_000, 0.1)
+    runs = [(u, y), (u[:9000] * -1.0, y[:9000] * -1.0 + 0.01)]
+    ref = estimate_frf(runs, FS, nperseg=512, overlap=0.75)
+    monkeypatch.setattr(est_mod, "CHUNK_BYTES", 1)  # the fewest segments a chunk may hold
+    small = estimate_frf(runs, FS, nperseg=512, overlap=0.75)
+    for a, b in ((small.H, ref.H), (small.std, ref.std), (small.coherence, ref.coherence)):
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-14 * np.abs(b).max())
+
+
+def test_h1_working_memory_does_not_grow_with_the_record(monkeypatch):
+    import tracemalloc
+
+    import frfdecouple.data._estimate as est_mod
+
+    monkeypatch.setattr(est_mod, "CHUNK_BYTES", 2**20)
+    rng = np.random.default_rng(23)
+    peaks = []
+    for n in (2**16, 2**18):
+        u = rng.standard_normal((n, 4))
+        y = u @ rng.standard_normal((4, 3))
+        tracemalloc.start()
+        estimate_frf((u, y), FS, nperseg=512)
+        peaks.append(tracemalloc.get_traced_memory()[1])
+        tracemalloc.stop()
+    # 4x the samples: the segments' spectra alone would be 4x (about 8 MB more); chunked,
+    # the working set is the same up to the per-record validation masks (n x 7 booleans)
+    assert peaks[1] - peaks[0] < 3 * 7 * (2**18 - 2**16)
+
+
+def test_h1_detrend_option_is_checked():
+    u = np.random.default_rng(24).standard_normal((1024, 1))
+    with pytest.raises(ValueError, match=r"detrend must be one of \['mean', 'constant', "
+                                         r"'linear', 'none'\], got 'quadratic'"):
+        estimate_frf((u, u), FS, nperseg=128, detrend="quadratic")

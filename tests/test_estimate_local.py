@@ -262,7 +262,7 @@ Y = U @ A.T
         (((np.column_stack([U[:, 0], -U[:, 0]]), Y), FS, 256), {}, ValueError,
          r"locally rank deficient at 128 of 128 frequencies .* scaled, sign-flipped"),
         (((np.column_stack([U[:, 0], 0 * U[:, 0]]), Y), FS, 256), {}, ValueError,
-         "locally rank deficient at 128 of 128 frequencies"),
+         r"input\(s\) u2 \(column 1 of u\) are constant in every experiment"),
         (([(U, Y), (U, Y)], FS, 256), {}, ValueError, "not independent at .* method='local'"),
     ],
 )

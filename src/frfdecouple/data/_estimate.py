@@ -58,7 +58,17 @@ def _channels(value: Any, name: str, index: int) -> np.ndarray:
             f"{name} of experiment {index} has shape {arr.shape}: fewer samples than channels; "
             f"time runs down the rows, pass {name} as (n_samples, n_channels) (transpose it?)"
         )
-    check_finite(arr, f"{name} of experiment {index}")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        cols = np.flatnonzero(bad.any(axis=0))
+        where = ", ".join(
+            f"channel {j} ({name}{j + 1}): {int(bad[:, j].sum())} sample(s), first at sample "
+            f"{int(np.argmax(bad[:, j]))}" for j in cols[:4])
+        more = f" and {cols.size - 4} more channel(s)" if cols.size > 4 else ""
+        raise ValueError(
+            f"{name} of experiment {index} contains NaN or Inf: {where}{more}; remove or "
+            "interpolate them (or cut the record) before estimating"
+        )
     return np.ascontiguousarray(arr)  # same round-off whatever the memory layout
 
 
@@ -156,10 +166,58 @@ def _rcond(S: np.ndarray) -> np.ndarray:
 
 
 # -- H1 -------------------------------------------------------------------------------------------
-def _segments(x: np.ndarray, nperseg: int, step: int, w: np.ndarray) -> np.ndarray:
-    """Windowed one-sided DFTs of the segments of ``x`` (n_samples, n_ch): (n_seg, n_ch, n_bins)."""
+DetrendKind = Literal["mean", "constant", "linear", "none"]
+_DETRENDS = ("mean", "constant", "linear", "none")
+
+#: Bytes of windowed segments (per signal) transformed at once: bounds the
+#: working memory of long records.
+CHUNK_BYTES = 8 * 2**20
+
+
+def _segment_spectra(x: np.ndarray, nperseg: int, step: int, w: np.ndarray, detrend: str,
+                     chunk: int) -> Any:
+    """Windowed one-sided DFTs of the segments of ``x`` (n_samples, n_ch), ``chunk`` at a time.
+
+    Yields arrays ``(n_chunk_seg, n_ch, n_bins)``. ``detrend``: ``"mean"`` (the
+    record's mean removed), ``"constant"`` / ``"linear"`` (each segment's mean /
+    least-squares line removed, as :func:`scipy.signal.detrend`), ``"none"``.
+    """
     frames = sliding_window_view(x, nperseg, axis=0)[::step]  # (n_seg, n_ch, nperseg), a view
-    return np.fft.rfft(frames * w, axis=-1)
+    mean = x.mean(axis=0)[None, :, None] if detrend == "mean" else None
+    t = None
+    if detrend == "linear":
+        t = np.arange(nperseg, dtype=np.float64) - (nperseg - 1) / 2.0
+        t /= np.sqrt(np.dot(t, t))  # unit norm, orthogonal to the constant
+    for s0 in range(0, frames.shape[0], chunk):
+        fr = frames[s0:s0 + chunk]
+        if mean is not None:
+            fr = fr - mean
+        elif detrend in ("constant", "linear"):
+            fr = fr - fr.mean(axis=-1, keepdims=True)
+            if t is not None:
+                fr -= (fr @ t)[..., None] * t
+        yield np.fft.rfft(fr * w, axis=-1)
+
+
+def _excitation_checks(exps: list[tuple[np.ndarray, np.ndarray]]) -> None:
+    """Refuse inputs that are constant in every experiment; warn about constant outputs."""
+    n_in, n_out = exps[0][0].shape[1], exps[0][1].shape[1]
+    still_u = np.ones(n_in, dtype=bool)
+    still_y = np.ones(n_out, dtype=bool)
+    for u, y in exps:
+        still_u &= np.all(u == u[:1], axis=0)
+        still_y &= np.all(y == y[:1], axis=0)
+    if still_u.any():
+        names = [f"u{j + 1} (column {j} of u)" for j in np.flatnonzero(still_u)]
+        raise ValueError(
+            f"input(s) {', '.join(names)} are constant in every experiment: not excited, so "
+            "their FRF columns cannot be estimated; check the actuator channel, or leave the "
+            "input out"
+        )
+    if still_y.any():
+        names = [f"y{j + 1} (column {j} of y)" for j in np.flatnonzero(still_y)]
+        warn(f"output(s) {', '.join(names)} are constant in every experiment (a dead or "
+             "saturated sensor?): their rows of H are zero", stacklevel=4)
 
 
 def estimate_frf(
@@ -169,6 +227,7 @@ def estimate_frf(
     nperseg: int | None = None,
     window: Any = "hann",
     overlap: float = 0.5,
+    detrend: DetrendKind = "mean",
 ) -> FRF:
     r"""Multi-experiment H1 estimate of a MIMO FRF from time records (Welch segments).
 
@@ -203,6 +262,13 @@ def estimate_frf(
     overlap : float, optional
         Fraction of ``nperseg`` by which consecutive segments overlap, in
         ``[0, 1)`` (default 0.5).
+    detrend : {"mean", "constant", "linear", "none"}, optional
+        ``"mean"`` (default): the mean of every channel of every record is
+        removed, segments are left as they are. ``"constant"`` / ``"linear"``:
+        each segment's mean / least-squares line is removed from ``u`` and
+        ``y`` alike (as ``scipy.signal.csd(detrend=...)``), which removes
+        sensor drift from the lowest bins. ``"none"``: nothing removed. See
+        Notes for why the default is ``"mean"``.
 
     Returns
     -------
@@ -217,8 +283,10 @@ def estimate_frf(
     Raises
     ------
     ValueError
-        Bad shapes, NaN/Inf, mismatched lengths, records shorter than
-        ``nperseg``, fewer segments than needed, or inputs that are not
+        Bad shapes, NaN/Inf (the message names the experiment, the channels
+        and the first bad sample), mismatched lengths, records shorter than
+        ``nperseg``, fewer segments than needed, an unknown ``detrend``, an
+        input constant in every experiment, or inputs that are not
         persistently exciting at some frequencies (the message lists them):
         an input with no power there (below ``1e-14`` of its power at its
         strongest frequency), or ``S_uu`` singular or, after scaling to unit
@@ -229,10 +297,29 @@ def estimate_frf(
 
     Notes
     -----
-    The mean of every channel of every experiment is removed before
-    segmenting (sensor offsets would otherwise leak into the lowest bins); the
-    segments themselves are not detrended, so the processing is linear and the
-    same for ``u`` and ``y``.
+    **Offsets and drift.** By default the mean of every channel of every
+    experiment is removed before segmenting (sensor offsets would otherwise
+    leak into the lowest bins); the segments themselves are not detrended, so
+    the processing is linear, the same for ``u`` and ``y``, and never creates
+    input power where there was none. Slow drift (a ramp or random walk on a
+    sensor) then acts as output noise at the lowest two or three bins: H1 is
+    off there but ``std`` and ``coherence`` say so. ``detrend="linear"``
+    removes the drift (tested: 20 units of ramp on outputs of unit std leave
+    the lowest bins as accurate as without drift), at a price: detrending a
+    narrow-band input (a sine, a sparse multisine) spreads part of it over
+    the lowest bins, so inputs look excited where they are not and the
+    "not persistently exciting" check no longer fires there. Use it for
+    broadband records with drift. An input constant in every experiment is
+    refused (not excited); an output constant in every experiment gets a
+    :class:`DecouplingWarning` (dead sensor?).
+
+    **Memory.** Segments are windowed and transformed a chunk of about 8 MiB
+    per signal at a time, so the working memory does not grow with the record
+    length beyond the ``(n_freq, n_in, n_in)`` spectral matrices (measured
+    with tracemalloc, 10 min at 2 kHz, 8 inputs, 6 outputs: 62 MB above the
+    134 MB of records with ``nperseg=2048``; 645 MB with the default
+    ``nperseg`` of 131072, i.e. 65536 frequencies, where the spectral
+    matrices dominate).
 
     **Random error.** Write each segment's spectra as ``Y_s = H U_s + V_s``,
     with ``V_s`` output noise independent of the inputs. Then, given the
@@ -289,6 +376,9 @@ def estimate_frf(
     """
     exps = _experiments(experiments)
     fs = check_real(fs, "fs", positive=True)
+    if not isinstance(detrend, str) or detrend not in _DETRENDS:
+        raise ValueError(f"detrend must be one of {list(_DETRENDS)}, got {detrend!r}")
+    _excitation_checks(exps)
     n_in, n_out = exps[0][0].shape[1], exps[0][1].shape[1]
     n_min = min(u.shape[0] for u, _ in exps)
     if nperseg is None:
@@ -326,19 +416,31 @@ def estimate_frf(
     M = np.zeros((n_bins, n_in, n_in), dtype=complex)
     phase_k = np.exp(2j * np.pi * np.arange(n_bins) * step / nperseg)
     n_seg = 0
+    max_lag = lags[-1][0] if lags else 0
+    chunk = max(max_lag + 1, CHUNK_BYTES // (16 * max(n_in, n_out) * n_bins))
     for i, (u, y) in enumerate(exps):
-        U = _segments(u - u.mean(axis=0), nperseg, step, w)  # (n_s, n_in, n_bins)
-        Y = _segments(y - y.mean(axis=0), nperseg, step, w)
-        n_seg += U.shape[0]
-        Suu += np.einsum("sik,sjk->kij", U, U.conj())
-        Syu += np.einsum("sik,sjk->kij", Y, U.conj())
-        Syy += np.einsum("sik,sik->ki", Y, Y.conj()).real
-        for d, c in lags:
-            if U.shape[0] > d:
-                B = np.einsum("sik,sjk->kij", U[:-d], U[d:].conj())  # sum_s U_s U_{s+d}^H
-                B *= (c * phase_k**d)[:, None, None]
-                M += B + B.conj().transpose(0, 2, 1)
-        logger.info("experiment %d: %d samples, %d segments of %d", i, u.shape[0], U.shape[0],
+        tail = np.zeros((0, n_in, n_bins), dtype=complex)  # the previous chunk's last segments
+        n_exp_seg = 0
+        for U, Y in zip(_segment_spectra(u, nperseg, step, w, detrend, chunk),
+                        _segment_spectra(y, nperseg, step, w, detrend, chunk),
+                        strict=True):  # (n_s, n_ch, n_bins) each
+            n_exp_seg += U.shape[0]
+            Suu += np.einsum("sik,sjk->kij", U, U.conj())
+            Syu += np.einsum("sik,sjk->kij", Y, U.conj())
+            Syy += np.einsum("sik,sik->ki", Y, Y.conj()).real
+            both = np.concatenate([tail, U]) if tail.shape[0] else U
+            t0 = tail.shape[0]
+            for d, c in lags:
+                first = max(t0, d)  # pairs (s - d, s) with s in this chunk
+                if both.shape[0] > first:
+                    # sum_s U_{s-d} U_s^H
+                    B = np.einsum("sik,sjk->kij", both[first - d:both.shape[0] - d],
+                                  both[first:].conj())
+                    B *= (c * phase_k**d)[:, None, None]
+                    M += B + B.conj().transpose(0, 2, 1)
+            tail = both[-max_lag:] if max_lag else tail
+        n_seg += n_exp_seg
+        logger.info("experiment %d: %d samples, %d segments of %d", i, u.shape[0], n_exp_seg,
                     nperseg)
     M += Suu
     if n_seg <= n_in:
@@ -723,6 +825,7 @@ def estimate_frf_periodic(
     exps = _experiments(experiments)
     fs = check_real(fs, "fs", positive=True)
     period = check_int(period, "period", minimum=2)
+    _excitation_checks(exps)
     if not isinstance(method, str) or method not in _PERIODIC_METHODS:
         raise ValueError(
             f"method must be one of 'auto', 'per_line', 'local', got {method!r}"
