@@ -510,6 +510,17 @@ CLI = [
              "{tmp}/rec.npz", "--force",
              build=lambda t: np.savez(t / "rec.npz", u=np.ones(64), y=np.ones(64))), None,
         "same file as the input"),
+    Bad("cli-estimate-nan-record", "estimate: a time record with NaN samples",
+        _cli("estimate", "{tmp}/rec.npz", "--u", "u", "--y", "y", "--fs", "100", "-o",
+             "{tmp}/frf.npz",
+             build=lambda t: np.savez(t / "rec.npz", u=np.r_[np.ones(60), np.nan, np.ones(3)],
+                                      y=np.ones(64))), None,
+        r"rec\.npz': array 'u' \(--u\) has 1 NaN or Inf sample\(s\), first at sample 60"),
+    Bad("cli-estimate-square-record", "estimate: a square matrix record (samples or channels?)",
+        _cli("estimate", "{tmp}/rec.npz", "--u", "u", "--y", "y", "--fs", "100", "-o",
+             "{tmp}/frf.npz",
+             build=lambda t: np.savez(t / "rec.npz", u=np.ones((8, 8)), y=np.ones(8))), None,
+        "is a square 8x8 matrix: cannot tell samples from channels"),
 ]
 
 ALL = API + CLI

@@ -394,3 +394,69 @@ def test_csv_preamble_without_header_names_the_first_row(tmp_path: Path) -> None
     with pytest.raises(ValueError, match=r"n\.csv': no header row whose first column is the "
                                          r"frequency.*first row 'Project;plate test'"):
         load(tmp_path / "n.csv")
+
+
+# -- time records for `estimate` ------------------------------------------------------------
+def _records(n: int = 3000) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    u = RNG.integers(-2000, 2000, (n, 3)).astype(np.int16)  # ADC counts
+    y = (u.astype(np.float64) @ RNG.standard_normal((3, 2))).astype(np.float32)
+    return u, y, np.arange(n) / 1000.0
+
+
+@pytest.mark.parametrize("orientation", ["samples_first", "channels_first"])
+@pytest.mark.parametrize("with_time", [True, False])
+def test_records_mat_v5_both_orientations(tmp_path: Path, orientation: str,
+                                          with_time: bool) -> None:
+    from frfdecouple.io._records import read_time_record
+
+    u, y, t = _records()
+    tr = (lambda a: a) if orientation == "samples_first" else (lambda a: a.T)
+    content = {"data": {"u": tr(u), "y": tr(y)}}
+    if with_time:
+        content["t"] = t[:, None]
+    scipy.io.savemat(tmp_path / "r.mat", content)
+    rec = read_time_record(tmp_path / "r.mat", u="data.u", y="data.y",
+                           time="t" if with_time else None)
+    assert np.array_equal(rec.u, u.astype(np.float64))
+    assert np.array_equal(rec.y, y.astype(np.float64))
+    assert rec.inputs == ("data.u1", "data.u2", "data.u3")
+
+
+def test_records_v73_single_precision_channels_first(tmp_path: Path) -> None:
+    from frfdecouple.io._records import read_time_record
+
+    u, y, t = _records()
+    write_matlab_v73(tmp_path / "r.mat", {"u": u.T.astype(np.float32), "y": y.T, "t": t})
+    rec = read_time_record(tmp_path / "r.mat", u="u", y="y", time="t")
+    assert np.array_equal(rec.u, u.astype(np.float32).astype(np.float64))
+    assert np.array_equal(rec.y, y.astype(np.float64)) and np.array_equal(rec.time, t)
+
+
+def test_records_time_stamps_decide_a_wide_record(tmp_path: Path) -> None:
+    # 3 samples of 5 channels would be read "along the longer axis" wrongly; the stamps
+    # say time runs down the rows
+    from frfdecouple.io._records import read_time_record
+
+    u = RNG.standard_normal((6, 5))
+    np.savez(tmp_path / "w.npz", u=u, y=u[:, :2], t=np.arange(6) / 10.0)
+    rec = read_time_record(tmp_path / "w.npz", u="u", y="y", time="t")
+    assert np.array_equal(rec.u, u)
+
+
+def test_records_errors_name_file_and_variable(tmp_path: Path) -> None:
+    from frfdecouple.io._records import read_time_record
+
+    u, y, _ = _records()
+    bad = u.astype(np.float64)
+    bad[100:103, 1] = np.nan
+    np.savez(tmp_path / "n.npz", u=bad, y=y)
+    with pytest.raises(ValueError, match=r"n\.npz': array 'u column 2' \(--u\) has 3 NaN or Inf "
+                                         r"sample\(s\), first at sample 100"):
+        read_time_record(tmp_path / "n.npz", u="u", y="y")
+    np.savez(tmp_path / "s.npz", u=np.ones((4, 4)), y=np.ones(4))
+    with pytest.raises(ValueError, match=r"s\.npz': array 'u' \(--u\) is a square 4x4 matrix"):
+        read_time_record(tmp_path / "s.npz", u="u", y="y")
+    np.savez(tmp_path / "l.npz", u=u, y=y[:-10])
+    with pytest.raises(ValueError, match=r"l\.npz': the inputs \(--u\) have 3000 samples but the "
+                                         r"outputs \(--y\) have 2990"):
+        read_time_record(tmp_path / "l.npz", u="u", y="y")

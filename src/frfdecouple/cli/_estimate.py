@@ -18,7 +18,9 @@ summed, so several runs that each excite one input direction combine into the
 full FRF). Each RECORD is one experiment: a MAT-file (v5 or v7.3), an .npz or a
 CSV file. --u / --y / --time name the variables (MAT, NPZ) or columns (CSV);
 a comma-separated list stacks several as channels in that order; a 2-D
-variable is (n_samples, n_channels). CSV layout: optional '#' comment lines,
+variable is (n_samples, n_channels) or (n_channels, n_samples): time runs
+along the axis matching --time, else the longer one; a struct field is
+named struct.field. CSV layout: optional '#' comment lines,
 one header line naming every column, then one row per sample (',' ';' or tab
 separated). The sampling frequency is --fs, or comes from the time stamps
 --time (mean interval; they must be uniform; all files must agree). The FRF
@@ -45,6 +47,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--nperseg", type=int, default=None, metavar="N",
                    help="segment length in samples: resolution fs/N (default: a power of two "
                         "near an eighth of the shortest record)")
+    p.add_argument("--detrend", choices=("mean", "constant", "linear", "none"), default="mean",
+                   help="what is removed before the spectra: the record mean (default), each "
+                        "segment's mean or least-squares line (for sensor drift; broadband "
+                        "inputs only), or nothing")
     p.add_argument("-o", "--output", required=True, metavar="OUT",
                    help="FRF file to write (.npz recommended)")
     p.add_argument("--force", action="store_true", help="overwrite OUT if it exists")
@@ -81,7 +87,8 @@ def run_estimate(args: argparse.Namespace) -> int:
         if r.inputs != first.inputs or r.outputs != first.outputs:
             raise CLIError(f"{r.path!r} has channels {r.inputs} -> {r.outputs} but "
                            f"{first.path!r} has {first.inputs} -> {first.outputs}")
-    frf = fd.estimate_frf([(r.u, r.y) for r in records], fs, nperseg=args.nperseg)
+    frf = fd.estimate_frf([(r.u, r.y) for r in records], fs, nperseg=args.nperseg,
+                          detrend=args.detrend)
     frf = frf.replace(inputs=first.inputs, outputs=first.outputs)
     fd.save(frf, out, force=True)
     print(f"estimated {frf.n_out}x{frf.n_in} FRF from {len(records)} record(s) at fs = {fs:g} Hz: "

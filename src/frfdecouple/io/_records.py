@@ -2,10 +2,15 @@
 
 Used by ``frfdecouple estimate``. A record is selected by *names*: each of
 ``u``, ``y`` and ``time`` is a comma-separated list of variable names
-(MAT-files, ``.npz``) or column names (CSV). The named items are stacked as
-channels, in the order given: a vector is one channel, a 2-D variable
-``(n_samples, k)`` is ``k`` channels (time down the rows, MATLAB's usual
-layout).
+(MAT-files, ``.npz``; a struct field is ``struct.field``) or column names
+(CSV). The named items are stacked as channels, in the order given: a vector
+is one channel, a 2-D variable is ``k`` channels: ``(n_samples, k)`` (time
+down the rows, MATLAB's usual layout) or ``(k, n_samples)``. Time runs along
+the axis whose length matches the ``time`` stamps (within one sample) when
+exactly one does, else along the longer axis (logged at INFO; a record has
+far more samples than channels); a square matrix is an error. Integer (ADC
+counts) and single-precision data are converted to float64. NaN or Inf
+samples are an error naming the file, the variable and the first bad sample.
 
 CSV layout: an optional block of comment lines starting with ``#``, then one
 header line with a unique name per column, then one line per sample, all
@@ -128,8 +133,36 @@ def _read_csv(p: Path) -> dict[str, Any]:
     return {name: data[:, c] for c, name in enumerate(names)}
 
 
+def _orient(arr: np.ndarray, name: str, p: Path, option: str, kind: str,
+            n_time: int | None) -> np.ndarray:
+    """``arr`` (2-D, both sides > 1) as ``(n_samples, n_channels)``.
+
+    Time runs along the axis whose length matches the time stamps (within one
+    sample) when exactly one does, else along the longer axis; a square
+    matrix without time stamps to decide is an error.
+    """
+    rows, cols = arr.shape
+    if n_time is not None:
+        fit = [abs(rows - n_time) <= 1, abs(cols - n_time) <= 1]
+        if fit == [True, False]:
+            return arr
+        if fit == [False, True]:
+            logger.info("%s: %s %r (%s) is %dx%d: %d channels along the rows (time stamps "
+                        "along the columns)", p, kind, name, option, rows, cols, rows)
+            return arr.T
+    if rows > cols:
+        return arr
+    if cols > rows:
+        logger.info("%s: %s %r (%s) is %dx%d: read as %d channels of %d samples (time runs "
+                    "along the longer axis)", p, kind, name, option, rows, cols, rows, cols)
+        return arr.T
+    raise ValueError(f"{str(p)!r}: {kind} {name!r} ({option}) is a square {rows}x{cols} matrix: "
+                     "cannot tell samples from channels; store it as (n_samples, n_channels) "
+                     "or give --time stamps")
+
+
 def _channels(variables: dict[str, Any], names: list[str], p: Path, option: str,
-              kind: str) -> tuple[np.ndarray, tuple[str, ...]]:
+              kind: str, n_time: int | None = None) -> tuple[np.ndarray, tuple[str, ...]]:
     columns = []
     labels: list[str] = []
     for name in names:
@@ -154,6 +187,15 @@ def _channels(variables: dict[str, Any], names: list[str], p: Path, option: str,
         if arr.ndim != 2:
             raise ValueError(f"{str(p)!r}: {kind} {name!r} ({option}) must be a vector or a "
                              f"(n_samples, n_channels) matrix, got shape {arr.shape}")
+        if arr.shape[1] > 1:
+            arr = _orient(arr, name, p, option, kind, n_time)
+        bad = ~np.isfinite(arr)
+        if bad.any():
+            j = int(np.flatnonzero(bad.any(axis=0))[0])
+            label = name if arr.shape[1] == 1 else f"{name} column {j + 1}"
+            raise ValueError(f"{str(p)!r}: {kind} {label!r} ({option}) has "
+                             f"{int(bad[:, j].sum())} NaN or Inf sample(s), first at sample "
+                             f"{int(np.argmax(bad[:, j]))}; remove or interpolate them")
         columns.append(arr)
         labels += [name] if arr.shape[1] == 1 else [f"{name}{i + 1}" for i in range(arr.shape[1])]
     lengths = {c.shape[0] for c in columns}
@@ -185,15 +227,24 @@ def read_time_record(path: str | os.PathLike[str], *, u: str, y: str,
     both = set(u_names) & set(y_names)
     if both:
         raise ValueError(f"{sorted(both)} given as both input (--u) and output (--y)")
-    U, inputs = _channels(variables, u_names, p, "--u", kind)
-    Y, outputs = _channels(variables, y_names, p, "--y", kind)
     t = None
     if time is not None:
-        T, _ = _channels(variables, _split(time, "--time"), p, "--time", kind)
+        t_names = _split(time, "--time")
+        t_value = variables.get(t_names[0]) if len(t_names) == 1 else None
+        if isinstance(t_value, np.ndarray) and sum(s > 1 for s in t_value.shape) > 1:
+            raise ValueError(f"{str(p)!r}: --time {time!r} must be one vector of time stamps, "
+                             f"got shape {t_value.shape}")
+        T, _ = _channels(variables, t_names, p, "--time", kind)
         if T.shape[1] != 1:
             raise ValueError(f"{str(p)!r}: --time {time!r} must be one vector of time stamps, "
                              f"got {T.shape[1]} columns")
         t = T[:, 0]
+    n_time = None if t is None else t.size
+    U, inputs = _channels(variables, u_names, p, "--u", kind, n_time)
+    Y, outputs = _channels(variables, y_names, p, "--y", kind, n_time)
+    if U.shape[0] != Y.shape[0]:
+        raise ValueError(f"{str(p)!r}: the inputs (--u) have {U.shape[0]} samples but the outputs "
+                         f"(--y) have {Y.shape[0]}")
     logger.info("%s: %d samples, inputs %s, outputs %s", p, U.shape[0], inputs, outputs)
     return TimeRecord(path=str(p), u=U, y=Y, inputs=inputs, outputs=outputs, time=t)
 
