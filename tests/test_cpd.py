@@ -1,5 +1,7 @@
 """The generic CPD solver: planted ground truth, the swamp, errors, determinism."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -212,3 +214,22 @@ def test_weighted_gramian_is_the_schur_complement_of_the_weighted_jacobian():
     p = (3 + 4) * 2
     schur = G[:p, :p] - G[:p, p:] @ np.linalg.solve(G[p:, p:], G[p:, :p])
     np.testing.assert_allclose(S, schur, rtol=1e-8, atol=1e-8 * np.abs(S).max())
+
+
+@pytest.mark.parametrize("seed", [1, 2, 4])
+@pytest.mark.parametrize("weighted", [False, True])
+def test_fit_of_an_undetermined_scale_does_not_overflow(seed, weighted):
+    # a rank-1 fit of a noisy 1 x 8 plant: the Gramian's diagonal entry of the free scale is
+    # about 0; a damping floor relative to the largest entry keeps the trial steps finite
+    # (an absolute floor of 1e-300 let these seeds overflow in 30 rejected trial steps)
+    rng = np.random.default_rng(seed)
+    f = np.linspace(1.0, 100.0, 200)
+    H = rng.standard_normal((1, 8))[:, :, None] / (1 + 1j * f / 10.0)
+    H = H + 1e-3 * (rng.standard_normal(H.shape) + 1j * rng.standard_normal(H.shape))
+    X = np.concatenate([H.real, H.imag], axis=2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        res = cpd(X, 1, weights=np.ones(X.shape) if weighted else None)
+    # the rank-1 least-squares optimum is the leading singular pair of the 8 x 400 unfolding
+    sv = np.linalg.svd(X.reshape(8, -1), compute_uv=False)
+    assert res.rel_error == pytest.approx(np.sqrt(np.sum(sv[1:] ** 2) / np.sum(sv**2)), rel=1e-6)

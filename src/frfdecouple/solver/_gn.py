@@ -316,7 +316,7 @@ def lm_vp(
         stationary = False
         while True:
             if S is not None:
-                Sd = S + lam * np.diag(np.maximum(np.diag(S), 1e-300))
+                Sd = S + lam * np.diag(_damping_floor(np.diag(S)))
                 step = -_solve_spd(Sd, g)
             else:
                 step = -_pcg(mv_dense, g, A, B, C, lam, I, J, r)  # type: ignore[arg-type]
@@ -403,6 +403,18 @@ def _diag_blocks(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
     return np.concatenate([np.diag((B.T @ B) * CtC), np.diag((A.T @ A) * CtC)])
 
 
+#: Smallest Levenberg-Marquardt damping of a parameter, relative to the largest diagonal entry
+#: of the Gramian: a parameter the data does not determine (the Gramian's diagonal about 0, as
+#: the free scale of a rank-1 fit of a 1 x N slice) is damped like a weakly determined one
+#: instead of taking a trial step of 1e290 and overflowing.
+_DAMPING_FLOOR = float(np.finfo(float).eps)
+
+
+def _damping_floor(d: np.ndarray) -> np.ndarray:
+    """The Gramian's diagonal ``d`` with entries below ``eps * max(d)`` raised to that floor."""
+    return np.maximum(d, _DAMPING_FLOOR * max(float(d.max()), 1e-300))
+
+
 def _pcg(mv: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]], g: np.ndarray,
          A: np.ndarray, B: np.ndarray, C: np.ndarray, lam: float, I: int, J: int, r: int,
          max_cg: int = 30, rtol: float = 1e-6) -> np.ndarray:
@@ -412,8 +424,9 @@ def _pcg(mv: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]], 
     WB = (A.T @ A) * CtC
     dA_diag = np.diag(WA)
     dB_diag = np.diag(WB)
-    PA = np.linalg.inv(WA + lam * np.diag(np.maximum(dA_diag, 1e-300)))
-    PB = np.linalg.inv(WB + lam * np.diag(np.maximum(dB_diag, 1e-300)))
+    floor = _DAMPING_FLOOR * max(float(dA_diag.max()), float(dB_diag.max()), 1e-300)
+    PA = np.linalg.inv(WA + lam * np.diag(np.maximum(dA_diag, floor)))
+    PB = np.linalg.inv(WB + lam * np.diag(np.maximum(dB_diag, floor)))
     D = np.concatenate([np.tile(dA_diag, I), np.tile(dB_diag, J)])
 
     def op(x: np.ndarray) -> np.ndarray:
