@@ -309,6 +309,7 @@ def mat_frf(tmp_path_factory):
     f = np.linspace(1.0, 100.0, 60)
     H = true_H(f)
     sio.savemat(p, {"frf": np.moveaxis(H, 2, 0), "w": 2 * np.pi * f, "note": "x"})
+    sio.savemat(p.with_name("odd.mat"), {"resp": H, "fvec": f})
     return p, f, H
 
 
@@ -327,6 +328,8 @@ def test_input_options_read_a_matlab_file(mat_frf, capsys):
     ("argv", "match"),
     [
         (["analyze", "{mat}", "--H", "nope", "--omega", "w"], "nope"),
+        (["analyze", "{mat}"], "pass --omega w if it is in rad/s or --freq w if it is in Hz"),
+        (["analyze", "{odd}"], "pass --freq NAME (Hz) or --omega NAME (rad/s)"),
         (["analyze", "{plant}", "--omega", "w"],
          "--omega cannot be used with the 'npz' format; it accepts --H, --freq, --layout"),
         (["analyze", "{plant}", "--freq", "f", "--omega", "w"], "not allowed with argument"),
@@ -344,7 +347,8 @@ def test_input_options_read_a_matlab_file(mat_frf, capsys):
     ],
 )
 def test_refused_input_is_one_line_exit_2(argv, match, plant, mat_frf, tmp_path, capsys):
-    argv = [a.format(plant=plant, mat=mat_frf[0], w=tmp_path) for a in argv]
+    argv = [a.format(plant=plant, mat=mat_frf[0], odd=mat_frf[0].with_name("odd.mat"),
+                     w=tmp_path) for a in argv]
     code, out, err = _run(capsys, *argv)
     assert code == 2 and out == ""
     assert match in _one_error(err)

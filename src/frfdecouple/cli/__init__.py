@@ -170,13 +170,15 @@ _HINTS: tuple[tuple[re.Pattern[str], Any], ...] = (
     (re.compile(r"load\(\) got unknown option\(s\) \[([^\]]*)\] for the '(\w+)' format; "
                 r"it accepts (\[[^\]]*\]|no options)"), _flag_list),
     (re.compile(r"pass H=/freq="), "pass --H/--freq"),
-    (re.compile(rf"pass ({_FLAGS})='([^']*)'"), r"pass --\1 \2"),
     (re.compile(rf"pass ({_FLAGS})=(?=[\s)]|$)"), r"pass --\1"),
     (re.compile(r"\(or 'auto'\)"), "(or auto)"),
     (re.compile(r"pass --force \(force=True\)"), "pass --force"),
     (re.compile(r"pass an invertible real (\d+)x(\d+) (L|R)\b"),
      r"pass --\3 with \1x\2 numbers, row by row, of an invertible matrix"),
 )
+
+
+_KEYWORD = re.compile(rf"(?<![\w-])({_FLAGS})='([^']*)'")
 
 
 def _message(exc: BaseException) -> str:
@@ -187,6 +189,8 @@ def _message(exc: BaseException) -> str:
     msg = text.splitlines()[0] if text else type(exc).__name__
     for pattern, repl in _HINTS:
         msg = pattern.sub(repl, msg)
+    if "pass " in msg:  # a hint: every keyword it names is a flag here
+        msg = _KEYWORD.sub(r"--\1 \2", msg)
     return msg
 
 
