@@ -391,7 +391,8 @@ def test_cli_estimate_mat_with_time_stamps(record_files, tmp_path):
                "inputvalues", "--y", "outputvalues", "--time", "times", "--nperseg", "256",
                "-o", str(out))
     assert res.returncode == 0, res.stderr
-    assert "wrote" in res.stdout and "2x2 FRF from 2 record(s) at fs = 1000 Hz" in res.stdout
+    assert "2x2 FRF from 2 record(s) at fs = 1000 Hz" in res.stdout  # the result: stdout
+    assert "wrote" in res.stderr and "wrote" not in res.stdout  # messages: stderr
     got = fd_load(out)
     ref = estimate_frf(runs, FS, nperseg=256)
     np.testing.assert_array_equal(got.H, ref.H)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 
-from ._common import CLIError, output_path
+from ._common import CLIError, note, output_path
 
 __all__ = ["register"]
 
@@ -94,5 +94,5 @@ def run_estimate(args: argparse.Namespace) -> int:
     print(f"estimated {frf.n_out}x{frf.n_in} FRF from {len(records)} record(s) at fs = {fs:g} Hz: "
           f"{frf.n_freq} frequencies {frf.freq[0]:g}-{frf.freq[-1]:g} Hz "
           f"(resolution {frf.freq[1] - frf.freq[0] if frf.n_freq > 1 else frf.freq[0]:g} Hz)")
-    print(f"wrote {out}")
+    note(f"wrote {out}")
     return 0
