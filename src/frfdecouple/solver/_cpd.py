@@ -307,7 +307,7 @@ RANGE_EXP = 400
 
 def _range_scale(X: np.ndarray) -> float:
     """Power of two bringing ``max |X|`` near 1 when it lies outside the safe range, else 1."""
-    top = float(np.max(np.abs(X)))
+    top = max(float(X.max()), -float(X.min()))  # two passes, no temporary copy of X
     if 2.0**-RANGE_EXP <= top <= 2.0**RANGE_EXP:
         return 1.0
     return float(np.exp2(np.round(np.log2(top))))
