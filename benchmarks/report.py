@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as _dt
+import functools
 import os
 import platform
 import subprocess
@@ -69,7 +70,10 @@ def _version(module: str) -> str:
     return str(getattr(mod, "__version__", "installed (version unknown)"))
 
 
+@functools.lru_cache(maxsize=1)
 def _git_commit() -> str:
+    """The commit measured, read once: ``run.py`` asks at its start, before it writes its
+    own outputs (which are tracked files, so asking at the end always saw changes)."""
     try:
         root = Path(__file__).resolve().parent.parent
         sha = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, text=True,

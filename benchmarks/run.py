@@ -101,6 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     for extra in args.peer_path:
         sys.path.append(str(Path(extra).resolve()))
+    report._git_commit()  # the commit measured, before this run writes its outputs
     t_start = time.perf_counter()
     load_start = os.getloadavg()
     iter_cap = args.iter_cap or (50 if args.smoke else 2000)
