@@ -147,6 +147,30 @@ def test_weighted_candidates_recover_planted_factors(seed: int) -> None:
     assert fd.examples.factor_congruence((d.Ty, d.Tu.T), (std.Ty, std.Tu.T)) > 1 - 1e-8
 
 
+def test_weighted_gauss_newton_budget() -> None:
+    from frfdecouple.decoupling._robust import _weighted_gn_too_costly
+
+    # the AVIS-like 6x8 plant over 1-60 Hz (237 bins, 474 stacked): a few MiB, Gauss-Newton
+    assert _weighted_gn_too_costly(6, 8, 474, 6) is None
+    # 16x16 with 2000 band frequencies: 3 (I + J) K r^2 floats = 750 MiB, over the budget
+    why = _weighted_gn_too_costly(16, 16, 4000, 16)
+    assert why is not None and "750 MiB" in why and "1.7e+10 flops" in why
+
+
+def test_over_budget_weighted_candidates_use_als_sweeps_and_say_so(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    import frfdecouple.decoupling._robust as robust
+
+    p, frf = _heteroscedastic_planted(0)
+    monkeypatch.setattr(robust, "WEIGHTED_GN_MAX_BYTES", 0)
+    res = _search(frf, (1.0, 100.0), restarts=0, refine=False)
+    notes = " ".join(res.best.diagnostics.notes)
+    assert "weighted ALS sweeps" in notes and "MiB" in notes
+    # the sweeps still recover the planted transforms from the unweighted warm start
+    std = res.candidate("cpd/std")
+    assert p.congruence(std.Ty, std.Tu) > 0.999
+
+
 def test_diagonal_plant_returns_the_identity_and_says_so() -> None:
     p = fd.examples.realistic_plant("diagonal", n_freq=200)
     res = _search(p.frf, p.band)

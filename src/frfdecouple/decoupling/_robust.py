@@ -49,6 +49,28 @@ IDENTITY_NOTE = ("this plant is already as decoupled as a static transform can m
 _TIE = 1e-9
 
 
+#: Budgets of one per-entry weighted Gauss-Newton iteration (``solver/_gn.py``,
+#: ``WeightedData``): its intermediates hold about ``3 (I + J) K r^2`` floats and its Schur
+#: complement costs about ``K P^2 r`` flops (``P = (I + J) r``, ``K`` the stacked frequencies
+#: of the band). Above either budget (a 16 x 16 plant with over about 1400 band frequencies) the
+#: search fits its per-entry weighted candidates by warm-started weighted ALS sweeps instead,
+#: whose cost per sweep is about ``3 I J K r^2``, and says so in its notes.
+WEIGHTED_GN_MAX_BYTES = 512 * 2**20
+WEIGHTED_GN_MAX_FLOPS = 2.0e10
+#: Sweeps and tolerance of those ALS fits.
+WEIGHTED_ALS_SWEEPS = 100
+WEIGHTED_ALS_TOL = 1e-8
+
+
+def _weighted_gn_too_costly(n_out: int, n_in: int, k_stacked: int, rank: int) -> str | None:
+    """Why a per-entry weighted Gauss-Newton iteration is over budget, or ``None``."""
+    n_bytes = 8.0 * 3 * (n_out + n_in) * k_stacked * rank**2
+    flops = float(k_stacked) * ((n_out + n_in) * rank) ** 2 * rank
+    if n_bytes <= WEIGHTED_GN_MAX_BYTES and flops <= WEIGHTED_GN_MAX_FLOPS:
+        return None
+    return f"about {n_bytes / 2**20:.0f} MiB and {flops:.2g} flops"
+
+
 # -- criterion -----------------------------------------------------------------
 def criterion_values(frf: FRF, criterion: str) -> np.ndarray:
     """Per-frequency values of a criterion on a square plant (the keys of ``MEASURES``).
@@ -446,7 +468,10 @@ def robust_decouple(
        (the per-entry strategies ``"relative"``, ``"std"`` and
        ``"coherence"`` from the unweighted fit ``"none"`` when it ran, with
        the same solver, iteration cap and tolerance: by default the weighted
-       Gauss-Newton to its own stopping rule), plus ``restarts`` random
+       Gauss-Newton to its own stopping rule; on large plants, where one
+       weighted Gauss-Newton iteration would exceed ``WEIGHTED_GN_MAX_BYTES``
+       or ``WEIGHTED_GN_MAX_FLOPS``, at most ``WEIGHTED_ALS_SWEEPS`` weighted
+       ALS sweeps, which the notes say), plus ``restarts`` random
        restarts (seeds ``seed + 1, ...``) for the
        strategies whose fit is cheap (``"none"``, ``"slice"``) and for any
        other whose first fit did not converge or returned nearly
@@ -629,21 +654,36 @@ def robust_decouple(
             return search.add(name, strat, s, Ty, Tu, time.perf_counter() - t0)
 
         init: Any = "gevd"
+        kw = fit_kw
         warm = search.eq.get("cpd/none")
         if not cheap and warm is not None:
             # a per-entry weighted fit starts from the unweighted one (the same solver, cap and
             # tolerance): an algebraic start on the weighted tensor can land in a worse optimum
             init = (warm[0], warm[1].T)
-        first = run(f"cpd/{strat}", seed, init)
+        sweeps = False
+        if not cheap and fit_kw["method"] == "gn" and "method" not in opts:
+            why = _weighted_gn_too_costly(frf.n_out, frf.n_in, 2 * int(search.mask.sum()), rank)
+            if why is not None:
+                sweeps = True
+                kw = {**fit_kw, "method": "als",
+                      "max_iter": min(WEIGHTED_ALS_SWEEPS, fit_kw["max_iter"]),
+                      "tol": max(WEIGHTED_ALS_TOL, fit_kw["tol"])}
+                if not any(n.startswith("per-entry weighted candidates") for n in notes):
+                    notes.append(f"per-entry weighted candidates fitted by at most "
+                                 f"{kw['max_iter']} weighted ALS sweeps from the unweighted fit: "
+                                 f"weighted Gauss-Newton would need {why} per iteration")
+        first = run(f"cpd/{strat}", seed, init, kw=kw)
         doubtful = True
         res = search.fits.get(first.name)
         if res is not None and first.Ty is not None and first.Tu is not None:
             Ty_e, Tu_e = search.eq[first.name]
             cos = channel_cosines(siso_least_squares(feq.H[:, :, search.mask], Ty_e, Tu_e))
-            doubtful = (cos is not None and cos > PROPORTIONAL_COS) or not res.converged
+            doubtful = cos is not None and cos > PROPORTIONAL_COS
+            if not sweeps:  # capped sweeps rarely converge; that alone is no reason to restart
+                doubtful = doubtful or not res.converged
         if cheap or doubtful:
             for k in range(1, restarts + 1):
-                run(f"cpd/{strat}#{k}", seed + k, "random")
+                run(f"cpd/{strat}#{k}", seed + k, "random", kw=kw)
 
     # 3. classical decouplers
     if classical:
