@@ -152,9 +152,11 @@ def test_weighted_gauss_newton_budget() -> None:
 
     # the AVIS-like 6x8 plant over 1-60 Hz (237 bins, 474 stacked): a few MiB, Gauss-Newton
     assert _weighted_gn_too_costly(6, 8, 474, 6) is None
-    # 16x16 with 2000 band frequencies: 3 (I + J) K r^2 floats = 750 MiB, over the budget
-    why = _weighted_gn_too_costly(16, 16, 4000, 16)
-    assert why is not None and "750 MiB" in why and "1.7e+10 flops" in why
+    # 16x16 with 2000 band frequencies: K P^2 r = 4000 * 512^2 * 16 = 1.7e10 flops, within
+    assert _weighted_gn_too_costly(16, 16, 4000, 16) is None
+    # 32x32 with 1000: 2000 * 2048^2 * 32 = 2.7e11 flops, over the budget
+    why = _weighted_gn_too_costly(32, 32, 2000, 32)
+    assert why is not None and "2.7e+11 flops" in why
 
 
 def test_over_budget_weighted_candidates_use_als_sweeps_and_say_so(
@@ -162,10 +164,10 @@ def test_over_budget_weighted_candidates_use_als_sweeps_and_say_so(
     import frfdecouple.decoupling._robust as robust
 
     p, frf = _heteroscedastic_planted(0)
-    monkeypatch.setattr(robust, "WEIGHTED_GN_MAX_BYTES", 0)
+    monkeypatch.setattr(robust, "WEIGHTED_GN_MAX_FLOPS", 0.0)
     res = _search(frf, (1.0, 100.0), restarts=0, refine=False)
     notes = " ".join(res.best.diagnostics.notes)
-    assert "weighted ALS sweeps" in notes and "MiB" in notes
+    assert "weighted ALS sweeps" in notes and "flops" in notes
     # the sweeps still recover the planted transforms from the unweighted warm start
     std = res.candidate("cpd/std")
     assert p.congruence(std.Ty, std.Tu) > 0.999

@@ -49,13 +49,12 @@ IDENTITY_NOTE = ("this plant is already as decoupled as a static transform can m
 _TIE = 1e-9
 
 
-#: Budgets of one per-entry weighted Gauss-Newton iteration (``solver/_gn.py``,
-#: ``WeightedData``): its intermediates hold about ``3 (I + J) K r^2`` floats and its Schur
-#: complement costs about ``K P^2 r`` flops (``P = (I + J) r``, ``K`` the stacked frequencies
-#: of the band). Above either budget (a 16 x 16 plant with over about 1400 band frequencies) the
-#: search fits its per-entry weighted candidates by warm-started weighted ALS sweeps instead,
-#: whose cost per sweep is about ``3 I J K r^2``, and says so in its notes.
-WEIGHTED_GN_MAX_BYTES = 512 * 2**20
+#: Budget (flops) of one per-entry weighted Gauss-Newton iteration (``solver/_gn.py``,
+#: ``WeightedData``; its memory is bounded by blocks): its Schur complement costs about
+#: ``K P^2 r`` flops (``P = (I + J) r``, ``K`` the stacked frequencies of the band). Above the
+#: budget (a 16 x 16 plant with over about 2400 band frequencies, a 32 x 32 plant with over
+#: about 75) the search fits its per-entry weighted candidates by warm-started weighted ALS
+#: sweeps instead, whose cost per sweep is about ``3 I J K r^2``, and says so in its notes.
 WEIGHTED_GN_MAX_FLOPS = 2.0e10
 #: Sweeps and tolerance of those ALS fits.
 WEIGHTED_ALS_SWEEPS = 100
@@ -64,11 +63,10 @@ WEIGHTED_ALS_TOL = 1e-8
 
 def _weighted_gn_too_costly(n_out: int, n_in: int, k_stacked: int, rank: int) -> str | None:
     """Why a per-entry weighted Gauss-Newton iteration is over budget, or ``None``."""
-    n_bytes = 8.0 * 3 * (n_out + n_in) * k_stacked * rank**2
     flops = float(k_stacked) * ((n_out + n_in) * rank) ** 2 * rank
-    if n_bytes <= WEIGHTED_GN_MAX_BYTES and flops <= WEIGHTED_GN_MAX_FLOPS:
+    if flops <= WEIGHTED_GN_MAX_FLOPS:
         return None
-    return f"about {n_bytes / 2**20:.0f} MiB and {flops:.2g} flops"
+    return f"about {flops:.2g} flops (budget {WEIGHTED_GN_MAX_FLOPS:.2g})"
 
 
 # -- criterion -----------------------------------------------------------------
@@ -469,8 +467,8 @@ def robust_decouple(
        ``"coherence"`` from the unweighted fit ``"none"`` when it ran, with
        the same solver, iteration cap and tolerance: by default the weighted
        Gauss-Newton to its own stopping rule; on large plants, where one
-       weighted Gauss-Newton iteration would exceed ``WEIGHTED_GN_MAX_BYTES``
-       or ``WEIGHTED_GN_MAX_FLOPS``, at most ``WEIGHTED_ALS_SWEEPS`` weighted
+       weighted Gauss-Newton iteration would cost more than
+       ``WEIGHTED_GN_MAX_FLOPS``, at most ``WEIGHTED_ALS_SWEEPS`` weighted
        ALS sweeps, which the notes say), plus ``restarts`` random
        restarts (seeds ``seed + 1, ...``) for the
        strategies whose fit is cheap (``"none"``, ``"slice"``) and for any

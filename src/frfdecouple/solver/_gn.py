@@ -178,35 +178,55 @@ class WeightedData:
         return np.einsum("ijr,jr->ir", Y, B), np.einsum("ijr,ir->jr", Y, A)
 
     def gramian(self, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
-        """Schur complement (onto ``A``, ``B``) of the weighted Gauss-Newton Gramian."""
+        """Schur complement (onto ``A``, ``B``) of the weighted Gauss-Newton Gramian.
+
+        Every term is a sum over the frequency rows ``k``; they are accumulated over blocks
+        of rows whose intermediates (about ``3 (I + J) r^2`` floats a row) fit in
+        ``GRAMIAN_BLOCK_BYTES``, so the memory does not grow with ``K`` (one block, the
+        whole sum at once, for small problems).
+        """
         I, r = A.shape
         J = B.shape[0]
         K = C.shape[0]
         q = r * r
+        P = (I + J) * r
         W2 = self.W2.reshape(I, J, K)
         AA = (A[:, :, None] * A[:, None, :]).reshape(I, q)
         BB = (B[:, :, None] * B[:, None, :]).reshape(J, q)
-        CC = (C[:, :, None] * C[:, None, :]).reshape(K, q)
-        T1 = (W2.transpose(0, 2, 1) @ BB).reshape(I, K, r, r)  # sum_j W2 B_jr B_js
-        T2 = (W2.transpose(1, 2, 0) @ AA).reshape(J, K, r, r)  # sum_i W2 A_ir A_is
-        GAA = np.einsum("ikq,kq->iq", T1.reshape(I, K, q), CC).reshape(I, r, r)
-        GBB = np.einsum("jkq,kq->jq", T2.reshape(J, K, q), CC).reshape(J, r, r)
-        U = (self.W2 @ CC).reshape(I, J, r, r)  # sum_k W2 C_kr C_ks
-        GAB = (U * B[None, :, :, None] * A[:, None, None, :]).transpose(0, 2, 1, 3)
-        GAC = (T1 * C[None, :, :, None] * A[:, None, None, :]).transpose(0, 2, 1, 3)
-        GBC = (T2 * C[None, :, :, None] * B[:, None, None, :]).transpose(0, 2, 1, 3)
         GCC_inv = np.linalg.inv(self._gcc(khatri_rao(A, B)))
-        P = (I + J) * r
-        GXC = np.concatenate([GAC.reshape(I * r, K, r), GBC.reshape(J * r, K, r)], axis=0)
-        Q = np.einsum("kst,pkt->pks", GCC_inv, GXC)  # G_CC^-1 G_CX, per frequency row
+        step = max(1, int(GRAMIAN_BLOCK_BYTES // (8 * 3 * (I + J) * q)))
+        GAA = np.zeros((I, q))
+        GBB = np.zeros((J, q))
+        Uq = np.zeros((I * J, q))
+        schur = np.zeros((P, P))
+        for k0 in range(0, K, step):
+            ks = slice(k0, min(K, k0 + step))
+            Cb = C[ks]
+            Kb = Cb.shape[0]
+            CC = (Cb[:, :, None] * Cb[:, None, :]).reshape(Kb, q)
+            Wb = W2[:, :, ks]
+            T1 = (Wb.transpose(0, 2, 1) @ BB).reshape(I, Kb, r, r)  # sum_j W2 B_jr B_js
+            T2 = (Wb.transpose(1, 2, 0) @ AA).reshape(J, Kb, r, r)  # sum_i W2 A_ir A_is
+            GAA += np.einsum("ikq,kq->iq", T1.reshape(I, Kb, q), CC)
+            GBB += np.einsum("jkq,kq->jq", T2.reshape(J, Kb, q), CC)
+            Uq += Wb.reshape(I * J, Kb) @ CC  # sum_k W2 C_kr C_ks
+            GAC = (T1 * Cb[None, :, :, None] * A[:, None, None, :]).transpose(0, 2, 1, 3)
+            GBC = (T2 * Cb[None, :, :, None] * B[:, None, None, :]).transpose(0, 2, 1, 3)
+            GXC = np.concatenate([GAC.reshape(I * r, Kb, r), GBC.reshape(J * r, Kb, r)], axis=0)
+            Q = np.einsum("kst,pkt->pks", GCC_inv[ks], GXC)  # G_CC^-1 G_CX, per frequency row
+            schur += GXC.reshape(P, Kb * r) @ Q.reshape(P, Kb * r).T
+        U = Uq.reshape(I, J, r, r)
+        GAB = (U * B[None, :, :, None] * A[:, None, None, :]).transpose(0, 2, 1, 3)
         S = np.zeros((P, P))
+        GAA3 = GAA.reshape(I, r, r)
+        GBB3 = GBB.reshape(J, r, r)
         for i in range(I):
-            S[i * r:(i + 1) * r, i * r:(i + 1) * r] = GAA[i]
+            S[i * r:(i + 1) * r, i * r:(i + 1) * r] = GAA3[i]
         for j in range(J):
-            S[I * r + j * r:I * r + (j + 1) * r, I * r + j * r:I * r + (j + 1) * r] = GBB[j]
+            S[I * r + j * r:I * r + (j + 1) * r, I * r + j * r:I * r + (j + 1) * r] = GBB3[j]
         S[: I * r, I * r:] = GAB.reshape(I * r, J * r)
         S[I * r:, : I * r] = S[: I * r, I * r:].T
-        S -= GXC.reshape(P, K * r) @ Q.reshape(P, K * r).T
+        S -= schur
         return 0.5 * (S + S.T)
 
 
@@ -401,6 +421,10 @@ def structured_gramian(A: np.ndarray, B: np.ndarray, CtC: np.ndarray) -> np.ndar
 def _diag_blocks(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
     CtC = C.T @ C
     return np.concatenate([np.diag((B.T @ B) * CtC), np.diag((A.T @ A) * CtC)])
+
+
+#: Memory budget (bytes) of the per-block intermediates of the weighted Gauss-Newton Gramian.
+GRAMIAN_BLOCK_BYTES = 64 * 2**20
 
 
 #: Smallest Levenberg-Marquardt damping of a parameter, relative to the largest diagonal entry
