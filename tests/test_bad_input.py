@@ -22,7 +22,6 @@ To extend the catalogue, add a row to ``API`` or ``CLI``;
 from __future__ import annotations
 
 import hashlib
-import importlib.util
 import pickle
 import re
 import subprocess
@@ -545,9 +544,6 @@ def test_api_bad_input(case: Bad, tmp_path: Path, monkeypatch: pytest.MonkeyPatc
     assert not (tmp_path / "PWNED").exists()
 
 
-_HAS_DECOUPLE_CLI = importlib.util.find_spec("frfdecouple.cli._core") is not None
-
-
 def _run_cli(case: Bad, tmp: Path) -> tuple[subprocess.CompletedProcess[str], dict[str, str]]:
     argv = case.setup(tmp)
     before = _snapshot(tmp)
@@ -567,7 +563,6 @@ def cli_runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
         return {k: (*f.result(), tmps[k]) for k, f in futures.items()}
 
 
-@pytest.mark.skipif(not _HAS_DECOUPLE_CLI, reason="the CLI decouple command has not landed")
 @pytest.mark.parametrize("case", CLI, ids=[c.id for c in CLI])
 def test_cli_bad_input(case: Bad, cli_runs: dict[str, Any]) -> None:
     proc, before, tmp = cli_runs[case.id]
