@@ -239,3 +239,35 @@ def test_fit_of_an_undetermined_scale_does_not_overflow(seed, weighted):
     # the rank-1 least-squares optimum is the leading singular pair of the 8 x 400 unfolding
     sv = np.linalg.svd(X.reshape(8, -1), compute_uv=False)
     assert res.rel_error == pytest.approx(np.sqrt(np.sum(sv[1:] ** 2) / np.sum(sv**2)), rel=1e-6)
+
+
+def test_weighted_matrix_free_product_equals_the_assembled_gramian():
+    from frfdecouple.solver._gn import WeightedData
+
+    rng = np.random.default_rng(3)
+    I, J, K, r = 4, 5, 30, 3
+    data = WeightedData(rng.standard_normal((I, J, K)), rng.uniform(0.2, 2.0, (I, J, K)))
+    A, B, C = rng.standard_normal((I, r)), rng.standard_normal((J, r)), rng.standard_normal((K, r))
+    S = data.gramian(A, B, C)
+    mv = data.schur_matvec(A, B, C)
+    for _ in range(3):
+        v = rng.standard_normal((I + J) * r)
+        yA, yB = mv(v[: I * r].reshape(I, r), v[I * r:].reshape(J, r))
+        np.testing.assert_allclose(np.concatenate([yA.ravel(), yB.ravel()]), S @ v,
+                                   rtol=1e-10, atol=1e-10 * np.abs(S @ v).max())
+
+
+def test_weighted_fit_by_pcg_reaches_the_dense_optimum():
+    # above DENSE_MAX_PARAMS the weighted Levenberg-Marquardt uses the matrix-free product and
+    # PCG; forced here on a small planted problem, it must find the same optimum
+    from frfdecouple.solver._gn import WeightedData, lm_vp
+
+    X, _ = planted((6, 7, 200), 3, seed=5, noise=1e-2)
+    rng = np.random.default_rng(5)
+    W = rng.uniform(0.3, 3.0, X.shape)
+    A0, B0 = rng.standard_normal((6, 3)), rng.standard_normal((7, 3))
+    dense = lm_vp(WeightedData(X, W), A0, B0, max_iter=300, tol=1e-12)
+    free = lm_vp(WeightedData(X, W), A0, B0, max_iter=300, tol=1e-12, dense_max=0)
+    assert dense.converged and free.converged
+    assert free.history[-1] == pytest.approx(dense.history[-1], rel=1e-8)
+    assert 1 - congruence(dense.A, free.A) < 1e-8 and 1 - congruence(dense.B, free.B) < 1e-8

@@ -154,9 +154,11 @@ def test_weighted_gauss_newton_budget() -> None:
     assert _weighted_gn_too_costly(6, 8, 474, 6) is None
     # 16x16 with 2000 band frequencies: K P^2 r = 4000 * 512^2 * 16 = 1.7e10 flops, within
     assert _weighted_gn_too_costly(16, 16, 4000, 16) is None
-    # 32x32 with 1000: 2000 * 2048^2 * 32 = 2.7e11 flops, over the budget
-    why = _weighted_gn_too_costly(32, 32, 2000, 32)
-    assert why is not None and "2.7e+11 flops" in why
+    # 16x16 with 5000: 10^4 * 512^2 * 16 = 4.2e10 flops for the assembled Schur complement
+    why = _weighted_gn_too_costly(16, 16, 10_000, 16)
+    assert why is not None and "4.2e+10 flops" in why
+    # 32x32 (P = 2048 > DENSE_MAX_PARAMS): matrix-free PCG, 30 * 6 * 1024 * 2000 * 32 = 1.2e10
+    assert _weighted_gn_too_costly(32, 32, 2000, 32) is None
 
 
 def test_over_budget_weighted_candidates_use_als_sweeps_and_say_so(

@@ -50,11 +50,12 @@ _TIE = 1e-9
 
 
 #: Budget (flops) of one per-entry weighted Gauss-Newton iteration (``solver/_gn.py``,
-#: ``WeightedData``; its memory is bounded by blocks): its Schur complement costs about
-#: ``K P^2 r`` flops (``P = (I + J) r``, ``K`` the stacked frequencies of the band). Above the
-#: budget (a 16 x 16 plant with over about 2400 band frequencies, a 32 x 32 plant with over
-#: about 75) the search fits its per-entry weighted candidates by warm-started weighted ALS
-#: sweeps instead, whose cost per sweep is about ``3 I J K r^2``, and says so in its notes.
+#: ``WeightedData``). Up to ``DENSE_MAX_PARAMS`` parameters ``P = (I + J) r`` the solver
+#: assembles the Schur complement, about ``K P^2 r`` flops (``K`` the stacked frequencies of
+#: the band); above, it runs PCG on matrix-free products, at most ``30`` of about
+#: ``6 I J K r`` flops each. Above the budget (a 16 x 16 plant with over about 2400 band
+#: frequencies) the search fits its per-entry weighted candidates by warm-started weighted
+#: ALS sweeps instead, whose cost per sweep is about ``3 I J K r^2``, and says so in its notes.
 WEIGHTED_GN_MAX_FLOPS = 2.0e10
 #: Sweeps and tolerance of those ALS fits.
 WEIGHTED_ALS_SWEEPS = 100
@@ -63,7 +64,13 @@ WEIGHTED_ALS_TOL = 1e-8
 
 def _weighted_gn_too_costly(n_out: int, n_in: int, k_stacked: int, rank: int) -> str | None:
     """Why a per-entry weighted Gauss-Newton iteration is over budget, or ``None``."""
-    flops = float(k_stacked) * ((n_out + n_in) * rank) ** 2 * rank
+    from ..solver._gn import DENSE_MAX_PARAMS
+
+    n_par = (n_out + n_in) * rank
+    if n_par <= DENSE_MAX_PARAMS:
+        flops = float(k_stacked) * n_par**2 * rank
+    else:
+        flops = 30 * 6.0 * n_out * n_in * k_stacked * rank
     if flops <= WEIGHTED_GN_MAX_FLOPS:
         return None
     return f"about {flops:.2g} flops (budget {WEIGHTED_GN_MAX_FLOPS:.2g})"

@@ -140,6 +140,8 @@ class WeightedData:
         self.W2 = np.ascontiguousarray((W * W).reshape(I * J, K))
         self.WX3 = self.W2 * self.X3
         self.norm2 = float(np.einsum("pk,pk->", self.WX3, self.X3))
+        #: Mean squared weight: scales the unweighted block-Jacobi preconditioner of PCG.
+        self.mean_w2 = float(np.mean(self.W2))
 
     def _gcc(self, M: np.ndarray) -> np.ndarray:
         """Per-frequency-row Gram matrices ``sum_p W2[p, k] M[p, r] M[p, s]``, ``(K, r, r)``."""
@@ -176,6 +178,30 @@ class WeightedData:
         E = self.W2 * (khatri_rao(A, B) @ C.T - self.X3)
         Y = (E @ C).reshape(I, J, -1)
         return np.einsum("ijr,jr->ir", Y, B), np.einsum("ijr,ir->jr", Y, A)
+
+    def schur_matvec(self, A: np.ndarray, B: np.ndarray, C: np.ndarray
+                     ) -> Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
+        """Matrix-free product with the Schur complement of :meth:`gramian`.
+
+        ``S v = J_X^T W^2 (J_X v - J_C c)`` with ``c = G_CC^-1 J_C^T W^2 J_X v``
+        (``J_X`` the Jacobian in ``A``, ``B``; ``G_CC`` block diagonal, one
+        ``r x r`` block per frequency row): a few products over the
+        ``(I J) x K`` unfolding, ``O(I J K r)`` a product and no ``P x P``
+        matrix, for the preconditioned conjugate gradients of large problems.
+        """
+        I, r = A.shape
+        J = B.shape[0]
+        M = khatri_rao(A, B)
+        GCC_inv = np.linalg.inv(self._gcc(M))
+        W2 = self.W2
+
+        def mv(dA: np.ndarray, dB: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            WY = W2 * ((khatri_rao(dA, B) + khatri_rao(A, dB)) @ C.T)  # W^2 J_X v
+            c = np.einsum("kst,kt->ks", GCC_inv, WY.T @ M)
+            Y = ((WY - W2 * (M @ c.T)) @ C).reshape(I, J, r)
+            return np.einsum("ijr,jr->ir", Y, B), np.einsum("ijr,ir->jr", Y, A)
+
+        return mv
 
     def gramian(self, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
         """Schur complement (onto ``A``, ``B``) of the weighted Gauss-Newton Gramian.
@@ -320,9 +346,15 @@ def lm_vp(
             break
         gA, gB = data.gradient(A, B, C)
         g = np.concatenate([gA.ravel(), gB.ravel()])
+        pcg_weight = 1.0
         if weighted:
-            S = data.gramian(A, B, C)  # type: ignore[union-attr]
-            mv_dense = None
+            if P <= dense_max:
+                S = data.gramian(A, B, C)  # type: ignore[union-attr]
+                mv_dense = None
+            else:  # matrix-free: the dense Schur complement costs O(K P^2 r)
+                S = None
+                mv_dense = data.schur_matvec(A, B, C)  # type: ignore[union-attr]
+                pcg_weight = data.mean_w2  # type: ignore[union-attr]
         else:
             CtC = C.T @ C
             mv = _structured_matvec(A, B, CtC)
@@ -330,7 +362,7 @@ def lm_vp(
             if P <= dense_max:
                 S = structured_gramian(A, B, CtC)
             mv_dense = mv
-        diag_ref = np.diag(S) if S is not None else _diag_blocks(A, B, C)
+        diag_ref = np.diag(S) if S is not None else pcg_weight * _diag_blocks(A, B, C)
         if lam is None:
             lam = 1e-6 * float(np.max(diag_ref))
         stationary = False
@@ -339,7 +371,8 @@ def lm_vp(
                 Sd = S + lam * np.diag(_damping_floor(np.diag(S)))
                 step = -_solve_spd(Sd, g)
             else:
-                step = -_pcg(mv_dense, g, A, B, C, lam, I, J, r)  # type: ignore[arg-type]
+                step = -_pcg(mv_dense, g, A, B, C, lam, I, J, r,  # type: ignore[arg-type]
+                             weight=pcg_weight)
             dA = step[: I * r].reshape(I, r)
             dB = step[I * r:].reshape(J, r)
             # predicted decrease of the Gauss-Newton model
@@ -441,11 +474,16 @@ def _damping_floor(d: np.ndarray) -> np.ndarray:
 
 def _pcg(mv: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]], g: np.ndarray,
          A: np.ndarray, B: np.ndarray, C: np.ndarray, lam: float, I: int, J: int, r: int,
-         max_cg: int = 30, rtol: float = 1e-6) -> np.ndarray:
-    """Block-Jacobi preconditioned CG on ``(S + lam D) x = g`` (Sorber et al. 2013)."""
+         max_cg: int = 30, rtol: float = 1e-6, weight: float = 1.0) -> np.ndarray:
+    """Block-Jacobi preconditioned CG on ``(S + lam D) x = g`` (Sorber et al. 2013).
+
+    The blocks (and ``D``) are those of the unweighted Gramian times ``weight``
+    (for weighted data its mean squared weight: an approximate but SPD
+    preconditioner, and damping on the data's scale).
+    """
     CtC = C.T @ C
-    WA = (B.T @ B) * CtC
-    WB = (A.T @ A) * CtC
+    WA = (B.T @ B) * CtC * weight
+    WB = (A.T @ A) * CtC * weight
     dA_diag = np.diag(WA)
     dB_diag = np.diag(WB)
     floor = _DAMPING_FLOOR * max(float(dA_diag.max()), float(dB_diag.max()), 1e-300)
