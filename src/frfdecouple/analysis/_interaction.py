@@ -14,6 +14,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .._errors import warn
+from .._scaling import pow2_unit
 from ..data._frf import FRF
 
 __all__ = [
@@ -314,9 +315,7 @@ def interaction_bound(frf: Any) -> np.ndarray:
 
 def _offdiagonal_energy(frf: FRF, quiet: bool) -> np.ndarray:
     mag = np.abs(np.asarray(frf.H))
-    top = float(mag.max())
-    if top > 0:  # exact power-of-two scaling: the squares neither overflow nor underflow
-        mag = mag / np.exp2(np.clip(np.round(np.log2(top)), -1000, 1000))
+    mag = mag / pow2_unit(mag)  # exact: the squares neither overflow nor underflow
     mag2 = mag**2
     diag = mag[np.arange(min(frf.n_out, frf.n_in)), np.arange(min(frf.n_out, frf.n_in))]
     r = diag.shape[0]

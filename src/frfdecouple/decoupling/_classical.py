@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from .._errors import as_complex_array, check_finite, check_real
+from .._scaling import pow2_unit
 from ..data._frf import FRF
 from ._result import Decoupling, _check_band, _coerce_frf, build, normalise
 
@@ -70,9 +71,7 @@ def real_approximation(M: Any) -> np.ndarray:
     check_finite(A, "M")
     # the phase depends only on each row's direction: exact power-of-two row scaling first,
     # so the sums of squares neither overflow nor underflow whatever the units
-    top = np.max(np.abs(A), axis=1) if A.size else np.zeros(A.shape[0])
-    expo = np.where(top > 0, np.round(np.log2(np.where(top > 0, top, 1.0))), 0.0)
-    As = A / np.exp2(np.clip(expo, -1000, 1000))[:, None]
+    As = A / pow2_unit(A, axis=1)[:, None]
     a, b = As.real, As.imag
     aa = np.sum(a * a, axis=1)
     bb = np.sum(b * b, axis=1)

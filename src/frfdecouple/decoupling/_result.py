@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._errors import as_float_array, check_finite, warn
+from .._scaling import pow2_unit
 from ..data._frf import FRF
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -260,8 +261,8 @@ def normalise(Ty: np.ndarray, Tu: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
     Tu = np.array(Tu, dtype=float)
     # exact power-of-two scaling of each column / row first: the norms neither overflow
     # nor underflow whatever the units (a static decoupler's Tu is H_r in data units)
-    Ty = Ty / np.array([_pow2_unit(c) for c in Ty.T])[None, :]
-    Tu = Tu / np.array([_pow2_unit(row) for row in Tu])[:, None]
+    Ty = Ty / np.array([pow2_unit(c) for c in Ty.T])[None, :]
+    Tu = Tu / np.array([pow2_unit(row) for row in Tu])[:, None]
     ny = np.linalg.norm(Ty, axis=0)
     nu = np.linalg.norm(Tu, axis=1)
     ny[ny == 0] = 1.0
@@ -331,29 +332,16 @@ def _cond(M: np.ndarray) -> float:
     return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
 
 
-def _pow2_unit(a: np.ndarray) -> float:
-    """The power of two nearest ``max |a|`` (1 for an all-zero array).
-
-    Dividing by it is exact and brings the data to magnitude ~1, so sums of
-    squares neither overflow nor underflow whatever the units.
-    """
-    top = float(np.max(np.abs(a))) if a.size else 0.0
-    if not top > 0:
-        return 1.0
-    # the exponent is clipped so that the unit and its reciprocal are normal numbers
-    return float(np.exp2(np.clip(np.round(np.log2(top)), -1000, 1000)))
-
-
 def _norm(a: np.ndarray) -> float:
     """Frobenius norm, exact power-of-two scaling first (no under/overflow of the squares)."""
-    unit = _pow2_unit(a)
+    unit = pow2_unit(a)
     return float(np.linalg.norm(a / unit)) * unit
 
 
 def _cosine_matrix(siso: np.ndarray) -> np.ndarray:
     """|cosines| between the channels as stacked real vectors, zero diagonal, in [0, 1]."""
     V = np.concatenate([siso.real, siso.imag], axis=1)
-    units = np.array([_pow2_unit(v) for v in V])
+    units = np.array([pow2_unit(v) for v in V])
     V = V / units[:, None]  # exact: each row at magnitude ~1 whatever its units
     n = np.linalg.norm(V, axis=1)
     n[n == 0] = 1.0
@@ -377,7 +365,7 @@ def _frequency_weight(fit_weights: np.ndarray) -> np.ndarray:
     removal, weighting) when no entry weights were used.
     """
     fw = np.asarray(fit_weights, dtype=float)
-    unit = _pow2_unit(fw)
+    unit = pow2_unit(fw)
     return np.sqrt(np.mean((fw / unit) ** 2, axis=(0, 1))) * unit
 
 

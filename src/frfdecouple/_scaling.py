@@ -1,0 +1,35 @@
+"""Exact power-of-two scaling, shared by every layer that forms sums of squares."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+__all__ = ["pow2_unit"]
+
+
+def pow2_unit(a: np.ndarray, axis: int | None = None) -> Any:
+    """The power of two nearest ``max |a|`` (over ``axis``; 1 where it is zero or empty).
+
+    Dividing by it is exact and brings the data to magnitude about 1, so sums of
+    squares neither overflow nor underflow whatever the units. The exponent is
+    clipped to [-1000, 1000] so that the unit and its reciprocal are normal
+    numbers. A float for ``axis=None``, else an array without that axis.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> pow2_unit(np.array([3.0, -5.0]))
+    4.0
+    >>> pow2_unit(np.array([[1.0, 5.0], [0.0, 0.0]]), axis=1).tolist()
+    [4.0, 1.0]
+    """
+    a = np.asarray(a)
+    if a.size == 0:
+        return 1.0 if axis is None else np.ones(np.delete(a.shape, axis))
+    top = np.max(np.abs(a), axis=axis)
+    pos = top > 0
+    expo = np.where(pos, np.round(np.log2(np.where(pos, top, 1.0))), 0.0)
+    unit = np.exp2(np.clip(expo, -1000, 1000))
+    return float(unit) if axis is None else unit
