@@ -34,6 +34,7 @@ test: $(VENV)/.installed-test
 lint: $(VENV)/.installed-test
 	$(PY) -m ruff check src tests benchmarks examples
 	$(PY) -m mypy
+	$(VENV)/bin/lint-imports
 
 bench: $(VENV)/.installed-bench
 	$(PY) benchmarks/run.py --output BENCHMARKS.md $(BENCH_ARGS)

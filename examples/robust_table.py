@@ -25,7 +25,7 @@ import numpy as np
 
 import frfdecouple as fd
 from frfdecouple import FRF
-from frfdecouple.decoupling._robust import criterion_values
+from frfdecouple.interaction import criterion_values
 
 #: The AVIS-like cases (as in examples/validation.py): seeds and SNRs in dB.
 AVIS_SEEDS = (0, 1, 2)

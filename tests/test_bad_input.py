@@ -424,7 +424,7 @@ API = [
               lambda p, _: fd.load_decoupling(p)), ValueError,
         "is not a frfdecouple result file"),
     Bad("result-wrong-frf", "re-evaluating a result on an FRF of another shape",
-        _with(result_json, lambda p, _: fd.load_decoupling(p, frf=FRF(F, np.ones((3, 2, 60))))),
+        _with(result_json, lambda p, _: fd.load_decoupling(p).apply(FRF(F, np.ones((3, 2, 60))))),
         ValueError,
         "frf has 3 outputs x 2 inputs but the result"),
     Bad("result-bad-extension", "result file of unknown extension",

@@ -40,7 +40,7 @@ def test_entry_point_error_is_one_line_exit_2(tmp_path):
 
 def test_decouple_writes_json_and_plot(npz, tmp_path):
     out, png = tmp_path / "r.json", tmp_path / "b.png"
-    r = run("decouple", str(npz), "--method", "cpd", "--json", str(out), "--plot", str(png))
+    r = run("decouple", str(npz), "--method", "tensor", "--json", str(out), "--plot", str(png))
     assert r.returncode == 0, r.stderr
     assert "Ty =" in r.stdout and "wrote" not in r.stdout
     assert r.stderr == f"wrote {out}\nwrote {png}\n"
@@ -51,7 +51,7 @@ def test_decouple_writes_json_and_plot(npz, tmp_path):
 
 def test_decouple_options_recorded(npz, tmp_path):
     out = tmp_path / "r.json"
-    r = run("decouple", str(npz), "--method", "cpd", "--band", "1", "300", "--integrator", "1",
+    r = run("decouple", str(npz), "--method", "tensor", "--band", "1", "300", "--integrator", "1",
             "--butter", "5", "0.5", "60", "--json", str(out))
     assert r.returncode == 0, r.stderr
     opts = json.loads(out.read_text())["options"]
@@ -62,10 +62,10 @@ def test_decouple_options_recorded(npz, tmp_path):
 def test_refuses_to_overwrite_without_force(npz, tmp_path):
     out = tmp_path / "r.json"
     out.write_text("keep me")
-    r = run("decouple", str(npz), "--method", "cpd", "--json", str(out))
+    r = run("decouple", str(npz), "--method", "tensor", "--json", str(out))
     assert r.returncode == 2 and r.stderr.startswith("error: ") and "--force" in r.stderr
     assert out.read_text() == "keep me"
-    r = run("decouple", str(npz), "--method", "cpd", "--json", str(out), "--force")
+    r = run("decouple", str(npz), "--method", "tensor", "--json", str(out), "--force")
     assert r.returncode == 0 and json.loads(out.read_text())["rank"] == 2
 
 
@@ -123,3 +123,16 @@ def test_demo_refuses_foreign_folder(tmp_path):
     r = run("demo", "--quick", "-o", str(tmp_path))
     assert r.returncode == 2 and "was not made by the demo" in r.stderr
     assert (tmp_path / "mine.txt").exists()
+
+
+def test_decouple_method_cpd_is_the_tensor_method_with_a_deprecation_note(npz, tmp_path):
+    from frfdecouple.cli import main
+
+    old, new = tmp_path / "old.json", tmp_path / "new.json"
+    assert main(["-q", "decouple", str(npz), "--method", "tensor", "--json", str(new)]) == 0
+    r = run("decouple", str(npz), "--method", "cpd", "--json", str(old))
+    assert r.returncode == 0, r.stderr
+    note = "warning: --method cpd is deprecated: it is now --method tensor"
+    assert r.stderr.splitlines()[0] == note
+    a, b = json.loads(old.read_text()), json.loads(new.read_text())
+    assert a["method"] == b["method"] == "tensor" and a["Ty"] == b["Ty"] and a["Tu"] == b["Tu"]

@@ -3,7 +3,7 @@
 A planted 3x3 plant ``H = Ty diag(s) Tu`` (three discrete second-order modes,
 scipy.signal) is measured in three single-direction runs with noise, written
 as MAT, NPZ and CSV time records, and taken through estimate -> analyze ->
-decouple (robust and cpd) -> export -> compare -> report -> experiment.
+decouple (robust and tensor) -> export -> compare -> report -> experiment.
 Checked: results on stdout and messages on stderr, the exit statuses, no
 overwrite without --force, atomic outputs, one-line errors, the ground truth.
 """
@@ -159,7 +159,7 @@ def test_workflow_analyze_decouple_export_compare_report_experiment(plant, tmp_p
     assert (w / "bode.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
     # decouple, the published method with band, integrator and weighting: planted Ty, Tu
-    code, out, err = _run(capsys, "decouple", plant, "--method", "cpd", "--band", *BAND,
+    code, out, err = _run(capsys, "decouple", plant, "--method", "tensor", "--band", *BAND,
                           "--integrator", "1", "--butter", "4", "1", "100",
                           "--json", w / "cpd.json")
     assert code == 0, err
@@ -207,17 +207,17 @@ def test_workflow_analyze_decouple_export_compare_report_experiment(plant, tmp_p
 
 def test_quiet_leaves_stderr_empty_and_flags_go_either_side(plant, tmp_path, capsys):
     out_a, out_b = tmp_path / "a.json", tmp_path / "b.json"
-    code, out, err = _run(capsys, "-q", "decouple", plant, "--method", "cpd", "--json", out_a)
+    code, out, err = _run(capsys, "-q", "decouple", plant, "--method", "tensor", "--json", out_a)
     assert code == 0 and err == "" and "Ty =" in out
-    code, out2, err = _run(capsys, "decouple", plant, "--method", "cpd", "--json", out_b, "-q")
+    code, out2, err = _run(capsys, "decouple", plant, "--method", "tensor", "--json", out_b, "-q")
     assert code == 0 and err == "" and out2 == out
     assert json.loads(out_a.read_text())["Ty"] == json.loads(out_b.read_text())["Ty"]
 
 
 def test_verbose_shows_progress_and_the_library_log(plant, capsys):
-    code, _, err = _run(capsys, "decouple", plant, "--method", "cpd", "-v")
+    code, _, err = _run(capsys, "decouple", plant, "--method", "tensor", "-v")
     assert code == 0
-    assert f"reading {plant}" in err and "tensor decoupling (cpd)" in err
+    assert f"reading {plant}" in err and "tensor decoupling" in err
     assert "frfdecouple.solver: cpd rank 3" in err
     code, _, err = _run(capsys, "-v", "analyze", plant, "-q")
     assert code == 2 and "exclude each other" in _one_error(err)
@@ -242,11 +242,11 @@ def test_warning_is_one_stderr_line(tmp_path, capsys):
     ("argv", "existing", "others"),
     [
         (["analyze", "{plant}", "--json", "{w}/x.json"], "x.json", []),
-        (["decouple", "{plant}", "--method", "cpd", "--plot", "{w}/b.png", "--json",
+        (["decouple", "{plant}", "--method", "tensor", "--plot", "{w}/b.png", "--json",
           "{w}/x.json"], "x.json", ["b.png"]),
-        (["decouple", "{plant}", "--method", "cpd", "--json", "{w}/r.json", "--transforms",
+        (["decouple", "{plant}", "--method", "tensor", "--json", "{w}/r.json", "--transforms",
           "{w}/x"], "x_Tu_pinv.csv", ["r.json", "x_Ty.csv", "x_Tu.csv", "x_Ty_pinv.csv"]),
-        (["decouple", "{plant}", "--method", "cpd", "--decoupled", "{w}/x.mat"], "x.mat", []),
+        (["decouple", "{plant}", "--method", "tensor", "--decoupled", "{w}/x.mat"], "x.mat", []),
         (["compare", "{plant}", "--methods", "none", "--csv", "{w}/t.csv", "--json",
           "{w}/x.json"], "x.json", ["t.csv"]),
         (["report", "{plant}", "--methods", "none", "-o", "{w}/x.html"], "x.html", []),
@@ -292,7 +292,7 @@ def test_failed_write_leaves_no_partial_file(plant, tmp_path, capsys, monkeypatc
     monkeypatch.setattr(matplotlib.figure.Figure, "savefig", broken_savefig)
     out = tmp_path / "b.png"
     out.write_bytes(b"old picture")
-    code, _, err = _run(capsys, "decouple", plant, "--method", "cpd", "--plot", out, "--force",
+    code, _, err = _run(capsys, "decouple", plant, "--method", "tensor", "--plot", out, "--force",
                         "-q")
     assert code == 1
     line = _one_error(err)
@@ -357,13 +357,12 @@ def test_refused_input_is_one_line_exit_2(argv, match, plant, mat_frf, tmp_path,
 
 def test_unexpected_failure_is_exit_1_and_debug_shows_the_traceback(plant, capsys,
                                                                     monkeypatch):
-    import frfdecouple.analysis._interaction as interaction
+    import frfdecouple.interaction as interaction
 
     def boom(*args, **kwargs):
         raise ZeroDivisionError("a bug")
 
     monkeypatch.setattr(interaction, "interaction_summary", boom)
-    monkeypatch.setattr(fd, "interaction_summary", boom)
     code, _, err = _run(capsys, "analyze", plant)
     assert code == 1
     assert _one_error(err) == ("error: ZeroDivisionError: a bug; rerun with --debug for the "
@@ -377,10 +376,12 @@ def test_unexpected_failure_is_exit_1_and_debug_shows_the_traceback(plant, capsy
 
 
 def test_interrupt_is_exit_130(plant, capsys, monkeypatch):
+    import frfdecouple.interaction as interaction
+
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(fd, "interaction_summary", interrupted)
+    monkeypatch.setattr(interaction, "interaction_summary", interrupted)
     code, _, err = _run(capsys, "analyze", plant)
     assert code == 130 and _one_error(err) == "error: interrupted"
 

@@ -252,6 +252,8 @@ FRF22 = paper_example(n_freq=50).frf
         ({"weights": np.zeros((2, 2, 50))}, ValueError, "zero wherever"),
         ({"seed": -3}, ValueError, "seed must be >= 0"),
         ({"method": "lbfgs"}, ValueError, "method must be"),
+        ({"solver": "lbfgs"}, ValueError, r"solver must be one of \['gn', 'als'\], got 'lbfgs'"),
+        ({"solver": "als", "method": "gn"}, ValueError, "pass the solver once"),
     ],
 )
 def test_decouple_errors(kwargs, exc, match):

@@ -310,10 +310,17 @@ def test_json_result_round_trip_exact(tmp_path: Path) -> None:
     assert rec.outputs == frf.outputs and rec.inputs == frf.inputs
     assert rec.siso is None and rec.decoupled is None
     assert "kinematic" in str(rec)
-    again = load_decoupling(tmp_path / "r.json", frf=frf)
-    assert isinstance(again, fd.Decoupling)
+    again = rec.apply(frf)
+    assert isinstance(again, fd.Decoupling) and again.method == "kinematic"
     assert np.array_equal(again.decoupled.H, dec.decoupled.H)
     assert again.rel_error == dec.rel_error
+    # the old spelling still gives the evaluated Decoupling, as .evaluated, and warns
+    with pytest.warns(DeprecationWarning, match=r"load_decoupling\(path\)\.apply\(frf\)"):
+        old = load_decoupling(tmp_path / "r.json", frf=frf)
+    assert isinstance(old, fd.LoadedDecoupling) and isinstance(old.evaluated, fd.Decoupling)
+    assert np.array_equal(old.Ty, dec.Ty) and old.evaluated.rel_error == dec.rel_error
+    assert old.decoupled is not None and np.array_equal(old.decoupled.H, dec.decoupled.H)
+    assert rec.evaluated is None
 
 
 def test_npz_result_round_trip(tmp_path: Path) -> None:

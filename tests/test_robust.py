@@ -1,4 +1,4 @@
-"""robust_decouple (issue 7): never worse than raw, at least the best single strategy, invariances.
+"""robust_decouple: never worse than raw, at least the best single strategy, invariances.
 
 The search runs every single strategy itself, on the channel-equilibrated plant (so that its
 choice does not depend on the units of the signals); it must be at least as good as the best of
@@ -22,7 +22,9 @@ from hypothesis import strategies as st
 
 import frfdecouple as fd
 from frfdecouple import FRF
-from frfdecouple.decoupling._robust import IDENTITY_NOTE, criterion_values, equilibrate
+from frfdecouple.decoupling import IDENTITY_NOTE
+from frfdecouple.interaction import criterion_values
+from frfdecouple.preprocessing import equilibrate
 
 
 def _median_rho(dec: fd.Decoupling, band: tuple[float, float]) -> float:
@@ -148,7 +150,7 @@ def test_weighted_candidates_recover_planted_factors(seed: int) -> None:
 
 
 def test_weighted_gauss_newton_budget() -> None:
-    from frfdecouple.decoupling._robust import _weighted_gn_too_costly
+    from frfdecouple.decoupling._candidates import _weighted_gn_too_costly
 
     # the AVIS-like 6x8 plant over 1-60 Hz (237 bins, 474 stacked): a few MiB, Gauss-Newton
     assert _weighted_gn_too_costly(6, 8, 474, 6) is None
@@ -163,7 +165,7 @@ def test_weighted_gauss_newton_budget() -> None:
 
 def test_over_budget_weighted_candidates_use_als_sweeps_and_say_so(
         monkeypatch: pytest.MonkeyPatch) -> None:
-    import frfdecouple.decoupling._robust as robust
+    import frfdecouple.decoupling._candidates as robust
 
     p, frf = _heteroscedastic_planted(0)
     monkeypatch.setattr(robust, "WEIGHTED_GN_MAX_FLOPS", 0.0)
@@ -363,3 +365,33 @@ def test_cli_decouple_uses_the_search(tmp_path) -> None:  # type: ignore[no-unty
     assert out.returncode == 0, out.stderr
     assert "candidates (interaction_bound over 1-60 Hz" in out.stdout
     assert "Decoupling (robust)" in out.stdout
+
+
+def _one_gain_shape(M: np.ndarray) -> FRF:
+    f = np.geomspace(1.0, 100.0, 40)
+    return FRF(f, M[:, :, None] * (1 / (1 + 1j * f / 10))[None, None, :])
+
+
+def test_classical_candidates_share_the_classical_singularity_threshold() -> None:
+    """The search's static and SVD candidates are _classical.py's: one singularity threshold."""
+    band = (1.0, 100.0)
+    kw = {"strategies": (), "restarts": 0, "refine": False}
+    # an exactly singular real gain: both the decoupler and the candidate refuse it
+    singular = _one_gain_shape(np.array([[1.0, 1.0], [1.0, 1.0]]))
+    res = _search(singular, band, **kw)
+    static = next(c for c in res.candidates if c.strategy == "static")
+    svd = next(c for c in res.candidates if c.strategy == "svd")
+    assert static.rejected is not None and static.rejected.endswith("is singular")
+    assert svd.rejected is not None and svd.rejected.endswith("is rank deficient")
+    f0 = float(static.name.split("@")[1].split()[0])
+    with pytest.raises(ValueError, match="is singular"):
+        fd.static_decouple(singular, at=f0)
+    # nearly singular (s_min / s_max ~ 1e-15, above n eps): computed by both, and the
+    # candidate is then rejected for its conditioning, not as singular
+    nearly = _one_gain_shape(np.array([[1.0, 1.0], [1.0, 1.0 + 1e-14]]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fd.static_decouple(nearly, at=f0)
+    res = _search(nearly, band, **kw)
+    static = next(c for c in res.candidates if c.strategy == "static")
+    assert static.rejected is not None and static.rejected.startswith("cond(Ty) = ")

@@ -9,30 +9,21 @@ The public API is the names in ``__all__``; everything else is private.
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
+from ._version import __version__
 
 # -- data and I/O -------------------------------------------------------------
 from ._errors import DecouplingWarning
-from .data._frf import FRF
-from .data._estimate import estimate_frf, estimate_frf_periodic
-from .io._load import load, save
-from .io._results import LoadedDecoupling, export_transforms, load_decoupling, load_transforms
+from .data import FRF, estimate_frf, estimate_frf_periodic
+from .io import export_transforms, load, load_transforms, save
 
 # -- preprocessing ------------------------------------------------------------
-from .preprocessing._weighting import Butterworth
-from .preprocessing._strategies import weighting_strategies
+from .preprocessing import Butterworth, weighting_strategies
 
 # -- solver -------------------------------------------------------------------
-from .solver._cpd import CPDResult, cpd
+from .solver import CPDResult, cpd
 
-# -- decoupling ---------------------------------------------------------------
-from .decoupling._result import Decoupling, Diagnostics, apply
-from .decoupling._tensor import decouple
-from .decoupling._classical import real_approximation, static_decouple, svd_decouple
-from .decoupling._robust import RobustResult, robust_decouple
-
-# -- analysis -----------------------------------------------------------------
-from .analysis._interaction import (
+# -- interaction measures -----------------------------------------------------
+from .interaction import (
     InteractionSummary,
     MeasureStats,
     gershgorin_ratio,
@@ -42,13 +33,35 @@ from .analysis._interaction import (
     rga,
     rga_number,
 )
-from .analysis._compare import Comparison, ComparisonRow, compare
-from .analysis._experiment import CouplingExperiment, coupling_experiment
+
+# -- decoupling ---------------------------------------------------------------
+from .decoupling import (
+    Decoupling,
+    Diagnostics,
+    LoadedDecoupling,
+    RobustResult,
+    apply,
+    decouple,
+    load_decoupling,
+    real_approximation,
+    robust_decouple,
+    static_decouple,
+    svd_decouple,
+)
+
+# -- analysis -----------------------------------------------------------------
+from .analysis import Comparison, ComparisonRow, CouplingExperiment, compare, coupling_experiment
 
 # -- presentation -------------------------------------------------------------
-from .presentation._bode import BodeMatrixPlot, plot_bode_matrix
-from .presentation._interaction_plot import InteractionPlot, plot_interaction
-from .presentation._report import render_report, report, write_report
+from .presentation import (
+    BodeMatrixPlot,
+    InteractionPlot,
+    plot_bode_matrix,
+    plot_interaction,
+    render_report,
+    report,
+    write_report,
+)
 
 from . import examples  # noqa: E402  (subpackage with the bundled examples)
 

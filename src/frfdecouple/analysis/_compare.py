@@ -12,9 +12,19 @@ from typing import Any
 
 import numpy as np
 
-from ..data._frf import FRF
-from ..decoupling._result import Decoupling, _check_band, _coerce_frf
-from ._interaction import MEASURES, InteractionSummary, interaction_summary
+from .._errors import check_real
+from ..data import FRF, _check_band, _coerce_frf
+from ..decoupling import (
+    Decoupling,
+    apply,
+    decouple,
+    robust_decouple,
+    solver_options,
+    static_decouple,
+    svd_decouple,
+)
+from ..interaction import MEASURES, InteractionSummary, interaction_summary
+from ..io import jsonable, write_csv_rows, write_json
 
 __all__ = ["compare", "Comparison", "ComparisonRow", "METHODS", "register_method"]
 
@@ -24,37 +34,27 @@ MethodFunc = Callable[..., Decoupling]
 
 def _tensor(frf: FRF, *, band: tuple[float, float] | None, at: float,
             options: Mapping[str, Any]) -> Decoupling:
-    from ..decoupling._tensor import decouple
-
     return decouple(frf, band=band, **dict(options))
 
 
 def _svd(frf: FRF, *, band: tuple[float, float] | None, at: float,
          options: Mapping[str, Any]) -> Decoupling:
-    from ..decoupling._classical import svd_decouple
-
     return svd_decouple(frf, at, band=band)
 
 
 def _static(frf: FRF, *, band: tuple[float, float] | None, at: float,
             options: Mapping[str, Any]) -> Decoupling:
-    from ..decoupling._classical import static_decouple
-
     return static_decouple(frf, at, band=band)
 
 
 def _none(frf: FRF, *, band: tuple[float, float] | None, at: float,
           options: Mapping[str, Any]) -> Decoupling:
-    from ..decoupling._result import apply
-
     r = min(frf.n_out, frf.n_in)
     return apply(frf, np.eye(frf.n_out, r), np.eye(r, frf.n_in), band=band, method="none")
 
 
 def _robust(frf: FRF, *, band: tuple[float, float] | None, at: float,
             options: Mapping[str, Any]) -> Decoupling:
-    from ..decoupling._robust import robust_decouple
-
     opts = {k: v for k, v in options.items() if k not in ("seed", "weights")}
     if band is None:
         band = (float(frf.freq[0]), float(frf.freq[-1]))
@@ -69,7 +69,7 @@ METHODS: dict[str, MethodFunc] = {
     "svd": _svd,
     "static": _static,
     "none": _none,
-    "robust": _robust,  # robust_decouple (issue 7): candidate search, never worse than raw
+    "robust": _robust,  # robust_decouple: the candidate search, never worse than the raw plant
 }
 
 
@@ -195,14 +195,12 @@ class Comparison:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable dictionary of the whole comparison."""
-        from ..io._results import _jsonable
-
         return {
             "criterion": self.criterion,
             "best": self.best,
             "band": None if self.band is None else [float(self.band[0]), float(self.band[1])],
             "at": float(self.at),
-            "decouple_options": _jsonable(self.decouple_options),
+            "decouple_options": jsonable(self.decouple_options),
             "raw": None if self.raw is None else self.raw.to_dict(),
             "rows": self.to_dicts(),
         }
@@ -261,8 +259,6 @@ class Comparison:
 
     def to_csv(self, path: str | os.PathLike[str], *, force: bool = True) -> None:
         """Write the rows as CSV (one line per method, every statistic), atomically."""
-        from ..io._tables import write_csv_rows
-
         rows = self.to_dicts()
         for r in rows:
             r["warnings"] = " | ".join(r["warnings"])
@@ -270,8 +266,6 @@ class Comparison:
 
     def to_json(self, path: str | os.PathLike[str], *, force: bool = True) -> None:
         """Write :meth:`to_dict` as JSON (strict: no NaN/Infinity literals), atomically."""
-        from ..io._tables import write_json
-
         write_json(self.to_dict(), path, force=force)
 
 
@@ -368,7 +362,7 @@ def compare(
         raise ValueError(f"methods must not repeat a name, got {list(methods)}")
     if criterion not in MEASURES:
         raise ValueError(f"criterion must be one of {list(MEASURES)}, got {criterion!r}")
-    opts = dict(decouple_options or {})
+    opts = solver_options(decouple_options or {}, "decouple_options")
     if "band" in opts:
         raise ValueError("pass band to compare(band=...), not inside decouple_options")
     if band is not None:
@@ -376,8 +370,6 @@ def compare(
     if at is None:
         at = _default_at(frf, band)
     else:
-        from .._errors import check_real
-
         at = check_real(at, "at", nonnegative=True)
     raw = None
     if frf.n_out == frf.n_in:

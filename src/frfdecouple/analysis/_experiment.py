@@ -4,16 +4,14 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from .._errors import as_float_array, check_finite
-from ..data._frf import FRF
-from ._interaction import MeasureStats, interaction_bound
-
-if TYPE_CHECKING:  # pragma: no cover
-    from ..decoupling._result import Decoupling
+from ..data import FRF, _check_band, _coerce_frf
+from ..decoupling import Decoupling, decouple
+from ..interaction import MeasureStats, interaction_bound
 
 __all__ = ["CouplingExperiment", "coupling_experiment", "PAPER_L", "PAPER_R"]
 
@@ -108,8 +106,6 @@ class CouplingExperiment:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable dictionary (the decoupling in the JSON result format)."""
-        from ..io._results import decoupling_to_dict
-
         return {
             "band": None if self.band is None else [float(self.band[0]), float(self.band[1])],
             "L": self.L.tolist(),
@@ -120,7 +116,7 @@ class CouplingExperiment:
             "rho_G": self.rho_G.to_dict(),
             "rho_H": self.rho_H.to_dict(),
             "rho_decoupled": self.rho_decoupled.to_dict(),
-            "decoupling": decoupling_to_dict(self.decoupling),
+            "decoupling": self.decoupling.to_dict(),
         }
 
 
@@ -252,9 +248,6 @@ def coupling_experiment(
     >>> bool(np.all(e.rel_diff < 1e-8))
     True
     """
-    from ..decoupling._result import _check_band, _coerce_frf
-    from ..decoupling._tensor import decouple
-
     G = _coerce_frf(frf)
     if G.n_out != G.n_in:
         raise ValueError(

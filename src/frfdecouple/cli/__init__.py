@@ -20,6 +20,7 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any
 
+from .._version import __version__
 from ._common import EXIT_STATUS, CLIError
 
 __all__ = ["main", "build_parser"]
@@ -75,11 +76,9 @@ def _add_output_flags(p: argparse.ArgumentParser, *, top: bool) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand registered."""
-    from .. import __version__
-
     parser = _Parser(
         prog="frfdecouple",
-        description="Static decoupling of MIMO systems from measured FRFs (tensor / CPD method).",
+        description="Static decoupling of MIMO systems from measured FRFs (the tensor method).",
         epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"frfdecouple {__version__}")

@@ -18,7 +18,7 @@ from ._common import (
 
 __all__ = ["register"]
 
-#: The CLI compares the robust search (its recommended path, issue 7) with the
+#: The CLI compares the robust search (its recommended path) with the
 #: plain published method, the classical decouplers and no decoupling.
 _METHODS = ("robust", "tensor", "svd", "static", "none")
 
@@ -95,8 +95,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run_analyze(args: argparse.Namespace) -> int:
     import json
 
-    from .. import interaction_summary
-    from ..io._atomic import atomic_path
+    from ..interaction import interaction_summary
+    from ..io import atomic_path
 
     out = output_path(args.json, args, inputs=(args.input,))
     frf = read_frf(args.input, args)
@@ -120,7 +120,7 @@ def _split(args: argparse.Namespace) -> tuple[object, dict[str, object]]:
 
 
 def run_compare(args: argparse.Namespace) -> int:
-    from .. import compare
+    from ..analysis import compare
 
     csv_out = output_path(args.csv, args, inputs=(args.input,))
     json_out = output_path(args.json, args, inputs=(args.input,))
@@ -146,7 +146,7 @@ def run_report(args: argparse.Namespace) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
-    from .. import report
+    from ..presentation import report
 
     out = output_path(args.output, args, inputs=(args.input,))
     frf = read_frf(args.input, args)

@@ -79,7 +79,7 @@ def add_input_options(p: argparse.ArgumentParser) -> None:
 
 def read_frf(path: str, args: argparse.Namespace | None = None) -> Any:
     """Read an FRF file with :func:`frfdecouple.load`, with the options of ``add_input_options``."""
-    from ..io._load import load
+    from ..io import load
 
     options: dict[str, Any] = {}
     if args is not None:
@@ -99,7 +99,7 @@ def output_path(path: str | os.PathLike[str] | None, args: argparse.Namespace,
     """Validate an output path up front (folder exists, no overwrite unless --force)."""
     if path is None:
         return None
-    from ..io._atomic import check_output_path
+    from ..io import check_output_path
 
     return check_output_path(path, force=bool(getattr(args, "force", False)), inputs=inputs)
 
@@ -142,7 +142,7 @@ def add_fit_options(p: argparse.ArgumentParser) -> None:
 
 def fit_options(args: argparse.Namespace) -> dict[str, Any]:
     """Keyword arguments for :func:`frfdecouple.decouple` from the parsed options."""
-    from .. import Butterworth
+    from ..preprocessing import Butterworth
 
     opts: dict[str, Any] = {"rank": args.rank, "integrator": args.integrator, "seed": args.seed}
     if args.band is not None:

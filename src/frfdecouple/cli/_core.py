@@ -57,7 +57,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ),
         examples=(
             "frfdecouple decouple plant.npz --band 1 60 --json result.json",
-            "frfdecouple decouple plant.npz --method cpd --band 1 60 --integrator 1 \\\n"
+            "frfdecouple decouple plant.npz --method tensor --band 1 60 --integrator 1 \\\n"
             "      --butter 5 0.5 60 --plot bode.png",
             "frfdecouple decouple plant.mat --H frf --freq f --transforms axis\n"
             "      # writes axis_Ty.csv axis_Tu.csv axis_Ty_pinv.csv axis_Tu_pinv.csv",
@@ -68,9 +68,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("input", metavar="IN", help="FRF file")
     add_input_options(p)
     add_fit_options(p)
-    p.add_argument("--method", choices=("robust", "cpd"), default="robust",
-                   help="robust: candidate search never worse than raw (default); cpd: the plain "
-                        "published method")
+    p.add_argument("--method", choices=("robust", "tensor", "cpd"), default="robust",
+                   help="robust: candidate search never worse than raw (default); tensor: the "
+                        "plain published method (cpd: its old name, deprecated)")
     p.add_argument("--json", default=None, metavar="OUT.json", help="write the result (JSON)")
     p.add_argument("--transforms", default=None, metavar="PREFIX",
                    help="write Ty, Tu, pinv(Ty), pinv(Tu) as PREFIX_Ty.csv, PREFIX_Tu.csv, "
@@ -108,14 +108,15 @@ def _transform_outputs(prefix: str | None, args: argparse.Namespace, inputs: tup
                        inverses: bool = True) -> list[Path]:
     if prefix is None:
         return []
-    from ..io._results import transform_paths
+    from ..io import transform_paths
 
     return [output_path(p, args, inputs=inputs)  # type: ignore[misc]
             for p in transform_paths(prefix, inverses=inverses).values()]
 
 
 def run_decouple(args: argparse.Namespace) -> int:
-    import frfdecouple as fd
+    from ..decoupling import decouple, robust_decouple
+    from ..io import FORMATS, export_transforms, save
 
     json_out = output_path(args.json, args, inputs=(args.input,))
     plot_out = output_path(args.plot, args, inputs=(args.input,))
@@ -125,13 +126,13 @@ def run_decouple(args: argparse.Namespace) -> int:
         raise CLIError(f"--plot output must end in .png, .pdf or .svg, got {str(plot_out)!r}")
     plant_out = output_path(args.decoupled, args, inputs=(args.input,))
     if plant_out is not None:
-        from ..io._load import FORMATS
-
         if plant_out.suffix.lower() not in FORMATS:
             raise CLIError(f"--decoupled output {str(plant_out)!r}: the extension must be one "
                            f"of {sorted(FORMATS)}")
     transforms = _transform_outputs(args.transforms, args, (args.input,))
     distinct_outputs(json_out, plot_out, plant_out, *transforms)
+    if args.method == "cpd":
+        log.warning("--method cpd is deprecated: it is now --method tensor")
     frf = read_frf(args.input, args)
     opts = fit_options(args)
     if args.method == "robust":
@@ -139,23 +140,23 @@ def run_decouple(args: argparse.Namespace) -> int:
         if band is None:
             band = (float(frf.freq[0]), float(frf.freq[-1]))
         progress(f"robust search over {band[0]:g}-{band[1]:g} Hz")
-        result = fd.robust_decouple(
+        result = robust_decouple(
             frf, band=band, seed=opts.pop("seed"), decouple_options=opts)
         dec = result.best
         print(result.table())
         print()
     else:
-        progress("tensor decoupling (cpd)")
-        dec = fd.decouple(frf, **opts)
+        progress("tensor decoupling")
+        dec = decouple(frf, **opts)
     print(dec.summary())
     if json_out is not None:
         dec.save(json_out, force=True)
         note(f"wrote {json_out}")
     if transforms:
-        for path in fd.export_transforms(dec, args.transforms, force=True):
+        for path in export_transforms(dec, args.transforms, force=True):
             note(f"wrote {path}")
     if plant_out is not None:
-        fd.save(dec.decoupled, plant_out, force=True)
+        save(dec.decoupled, plant_out, force=True)
         note(f"wrote {plant_out}")
     if plot_out is not None:
         progress("drawing the Bode matrix")
@@ -165,12 +166,13 @@ def run_decouple(args: argparse.Namespace) -> int:
 
 
 def run_export(args: argparse.Namespace) -> int:
-    import frfdecouple as fd
+    from ..decoupling import load_decoupling
+    from ..io import export_transforms
 
     inverses = not args.no_inverses
     _transform_outputs(args.prefix, args, (args.result,), inverses=inverses)
-    dec = fd.load_decoupling(args.result)
-    for path in fd.export_transforms(dec, args.prefix, force=True, inverses=inverses):
+    dec = load_decoupling(args.result)
+    for path in export_transforms(dec, args.prefix, force=True, inverses=inverses):
         note(f"wrote {path}")
     return 0
 
@@ -181,8 +183,8 @@ def _bode_before_after(dec, path: Path) -> None:  # type: ignore[no-untyped-def]
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .. import plot_bode_matrix
-    from ..io._atomic import atomic_path
+    from ..io import atomic_path
+    from ..presentation import plot_bode_matrix
 
     raw = dec.frf
     if (raw.n_out, raw.n_in) != (dec.decoupled.n_out, dec.decoupled.n_in):

@@ -8,13 +8,20 @@ from pathlib import Path
 
 import numpy as np
 
+from ..decoupling import apply, decouple, robust_decouple
+from ..decoupling._result import offdiagonal_ratio
+from ..examples import avis_like, beam_tank, paper_example
+from ..interaction import interaction_bound, interaction_summary
+from ..io import atomic_path
+from ..preprocessing import Butterworth
+from ..presentation import plot_bode_matrix, report
+from ..solver import congruence
+
 __all__ = ["paper_demo", "real_data_demo"]
 
 
 def _savefig(fig, path: Path) -> None:  # type: ignore[no-untyped-def]
     import matplotlib.pyplot as plt
-
-    from ..io._atomic import atomic_path
 
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
@@ -26,13 +33,9 @@ def paper_demo(out: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
-    import frfdecouple as fd
-    from frfdecouple.decoupling._result import offdiagonal_ratio
-    from frfdecouple.examples import paper_example
-    from frfdecouple.solver._diagnostics import congruence
 
     ex = paper_example()
-    dec = fd.decouple(ex.frf)
+    dec = decouple(ex.frf)
     print("=" * 78)
     print("Published simulation (2x2, s1 ~ 10 Hz, s2 ~ 100 Hz, mixed by the paper's Ty, Tu)")
     print("=" * 78)
@@ -43,7 +46,7 @@ def paper_demo(out: Path) -> None:
     print(f"  largest off-diagonal / diagonal of pinv(Ty) H pinv(Tu): "
           f"{offdiagonal_ratio(dec.decoupled.H):.2e}")
     dec.save(out / "paper_result.json")
-    p = fd.plot_bode_matrix([ex.frf, dec.decoupled], labels=["coupled H", "pinv(Ty) H pinv(Tu)"],
+    p = plot_bode_matrix([ex.frf, dec.decoupled], labels=["coupled H", "pinv(Ty) H pinv(Tu)"],
                             phase=False, emphasize_diagonal=True,
                             title="Published example: before / after tensor decoupling")
     _savefig(p.figure, out / "paper_bode.png")
@@ -51,8 +54,6 @@ def paper_demo(out: Path) -> None:
 
 
 def _report(frf, path: Path, *, title: str, band, **kwargs) -> None:  # type: ignore[no-untyped-def]
-    from frfdecouple import report
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         report(frf, path, title=title, band=band, force=True,
@@ -66,30 +67,28 @@ def real_data_demo(out: Path) -> None:
 
 
 def _beam_tank_demo(out: Path) -> None:
-    import frfdecouple as fd
-
     print()
     print("=" * 78)
     print("Measured beam-tank data (2x2, real records; BSD-2-Clause, see the README)")
     print("=" * 78)
-    frf = fd.examples.beam_tank()
+    frf = beam_tank()
     print(frf)
     band = (1.0, 60.0)
     print("\nRaw plant over 1-60 Hz (the band where the repeated runs agree and the paper's "
           "weighting band):")
-    print(fd.interaction_summary(frf, band=band).table())
+    print(interaction_summary(frf, band=band).table())
     P = np.array([[1.0, 1.0], [1.0, -1.0]]) / np.sqrt(2.0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        sym = fd.apply(frf, P, P, band=band, method="sym/antisym")
-        search = fd.robust_decouple(frf, band=band)
+        sym = apply(frf, P, P, band=band, method="sym/antisym")
+        search = robust_decouple(frf, band=band)
         print("\nCandidate table (robust_decouple):")
         print(search.table())
         dec = search.best
     print()
     print(dec.summary())
     rows = []
-    for name, d in (("raw", fd.apply(frf, np.eye(2), np.eye(2), band=band, method="none")),
+    for name, d in (("raw", apply(frf, np.eye(2), np.eye(2), band=band, method="none")),
                     ("sym/antisym P", sym), (f"tensor ({dec.method})", dec)):
         s = d.diagnostics.interaction_after
         if s is None:
@@ -101,39 +100,35 @@ def _beam_tank_demo(out: Path) -> None:
     for name, a, b, c, e in rows:
         print(f"  {name:<18} {a:12.3f} {b:8.3f} {c:18.3f} {e:9.3f}")
     dec.save(out / "beam_tank_result.json")
-    p = fd.plot_bode_matrix(
+    p = plot_bode_matrix(
         [frf, sym.decoupled, dec.decoupled],
         labels=["raw", "sym/antisym P", "tensor"], band=band, emphasize_diagonal=True,
         title="Beam-tank: raw, symmetric/antisymmetric and tensor decoupling")
     _savefig(p.figure, out / "beam_tank_bode.png")
     _report(frf, out / "beam_tank_report.html", title="Measured beam-tank data", band=band)
-    from ..io._atomic import atomic_path
-
     keys = ("method", "rho_median", "rho_p90", "gersh_row_median", "gersh_row_p90")
     with atomic_path(out / "beam_tank_summary.json") as tmp:
         tmp.write_text(json.dumps([dict(zip(keys, r, strict=True)) for r in rows], indent=2))
 
 
 def _avis_demo(out: Path) -> None:
-    import frfdecouple as fd
-
     print()
     print("=" * 78)
     print("AVIS-like benchmark (simulated 6x8 vibration isolation system)")
     print("=" * 78)
-    av = fd.examples.avis_like(seed=0)
+    av = avis_like(seed=0)
     band = (1.0, 60.0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        dec = fd.decouple(av.frf, band=band, integrator=1,
-                          weighting=fd.Butterworth(order=5, low=0.5, high=60.0))
-        kin = fd.apply(av.frf, av.Ty_kinematic, av.Tu_kinematic, band=band, method="kinematic")
+        dec = decouple(av.frf, band=band, integrator=1,
+                          weighting=Butterworth(order=5, low=0.5, high=60.0))
+        kin = apply(av.frf, av.Ty_kinematic, av.Tu_kinematic, band=band, method="kinematic")
     print(dec.summary())
     for name, d in (("kinematic", kin), ("tensor", dec)):
-        b = fd.interaction_bound(d.decoupled.band(*band))
+        b = interaction_bound(d.decoupled.band(*band))
         print(f"  {name:<10} median rho(|E|) over 1-60 Hz: {float(np.median(b)):.4f}")
     dec.save(out / "avis_like_result.json")
-    p = fd.plot_bode_matrix([kin.decoupled, dec.decoupled], labels=["kinematic", "tensor"],
+    p = plot_bode_matrix([kin.decoupled, dec.decoupled], labels=["kinematic", "tensor"],
                             band=band, emphasize_diagonal=True,
                             title="AVIS-like: kinematic vs tensor decoupling")
     _savefig(p.figure, out / "avis_like_bode.png")

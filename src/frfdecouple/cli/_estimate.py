@@ -58,10 +58,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_estimate(args: argparse.Namespace) -> int:
-    import frfdecouple as fd
-
-    from ..io._load import FORMATS
-    from ..io._records import read_time_record, sampling_frequency
+    from ..data import estimate_frf
+    from ..io import FORMATS, read_time_record, sampling_frequency, save
 
     out = output_path(args.output, args, inputs=tuple(args.records))
     if out is None:  # pragma: no cover - argparse makes -o required
@@ -87,10 +85,10 @@ def run_estimate(args: argparse.Namespace) -> int:
         if r.inputs != first.inputs or r.outputs != first.outputs:
             raise CLIError(f"{r.path!r} has channels {r.inputs} -> {r.outputs} but "
                            f"{first.path!r} has {first.inputs} -> {first.outputs}")
-    frf = fd.estimate_frf([(r.u, r.y) for r in records], fs, nperseg=args.nperseg,
+    frf = estimate_frf([(r.u, r.y) for r in records], fs, nperseg=args.nperseg,
                           detrend=args.detrend)
     frf = frf.replace(inputs=first.inputs, outputs=first.outputs)
-    fd.save(frf, out, force=True)
+    save(frf, out, force=True)
     print(f"estimated {frf.n_out}x{frf.n_in} FRF from {len(records)} record(s) at fs = {fs:g} Hz: "
           f"{frf.n_freq} frequencies {frf.freq[0]:g}-{frf.freq[-1]:g} Hz "
           f"(resolution {frf.freq[1] - frf.freq[0] if frf.n_freq > 1 else frf.freq[0]:g} Hz)")

@@ -62,9 +62,8 @@ def _matrix(values: list[float] | None, flag: str) -> list[list[float]] | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .. import coupling_experiment
-    from ..io._atomic import atomic_path
-    from ..io._results import _jsonable
+    from ..analysis import coupling_experiment
+    from ..io import atomic_path, jsonable
 
     out = output_path(args.json, args, inputs=(args.input,))
     L = _matrix(args.L, "--L")
@@ -77,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     print(result.summary())
     if out is not None:
         with atomic_path(out) as tmp:
-            tmp.write_text(json.dumps(_jsonable(result.to_dict()), indent=2) + "\n",
+            tmp.write_text(json.dumps(jsonable(result.to_dict()), indent=2) + "\n",
                            encoding="utf-8")
         note(f"wrote {out}")
     return 0

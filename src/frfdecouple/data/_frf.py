@@ -317,3 +317,43 @@ class FRF:
         outputs = list(getattr(frd, "output_labels", None) or []) or None
         return cls(np.asarray(omega, dtype=float) / (2 * np.pi), resp, inputs=inputs,
                    outputs=outputs)
+
+
+# -- boundary coercion and band checks, shared by every layer above ---------------------
+def _coerce_frf(frf: Any) -> FRF:
+    """Accept an FRF or a python-control FrequencyResponseData (converted, frequencies in Hz)."""
+    if isinstance(frf, FRF):
+        return frf
+    if hasattr(frf, "omega") and hasattr(frf, "ninputs"):
+        return FRF.from_control(frf)
+    raise TypeError(
+        f"frf must be an FRF (or a python-control FrequencyResponseData), got {type(frf).__name__}"
+    )
+
+
+def _check_band(frf: FRF, band: Any, *, min_freq: int = 1) -> tuple[float, float]:
+    """Validate ``band = (low, high)`` in Hz against the data; return it as floats.
+
+    Raises ``TypeError`` for a non-pair and ``ValueError`` for ``high <= low``,
+    a band outside the data or one holding fewer than ``min_freq`` frequencies.
+    """
+    try:
+        lo, hi = band
+    except (TypeError, ValueError):
+        raise TypeError(f"band must be a pair (low, high) in Hz, got {band!r}") from None
+    lo = check_real(lo, "band low edge", nonnegative=True)
+    hi = check_real(hi, "band high edge", nonnegative=True)
+    if hi <= lo:
+        raise ValueError(f"band must satisfy low < high, got ({lo:g}, {hi:g}) Hz")
+    n = int(frf.band_mask(lo, hi).sum())
+    if hi < frf.freq[0] or lo > frf.freq[-1]:
+        raise ValueError(
+            f"band ({lo:g}, {hi:g}) Hz lies outside the data, which spans "
+            f"{frf.freq[0]:g}-{frf.freq[-1]:g} Hz"
+        )
+    if n < min_freq:
+        raise ValueError(
+            f"band ({lo:g}, {hi:g}) Hz contains {n} frequencies; the fit needs at least "
+            f"{min_freq}; widen the band"
+        )
+    return (lo, hi)

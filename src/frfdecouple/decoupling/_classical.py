@@ -1,7 +1,8 @@
 """Classical static decouplers: the real approximation (ALIGN), static inverse and SVD.
 
-These are the baselines the tensor method has to beat (``METHOD.md``
-section 7). Each returns the same :class:`~frfdecouple.Decoupling` as
+These are the baselines the tensor method has to beat (see
+[method, section 7](../../../docs/method.md#7-classical-decouplers)). Each
+returns the same :class:`~frfdecouple.Decoupling` as
 :func:`~frfdecouple.decouple`, assembled by the shared ``build``.
 """
 
@@ -13,10 +14,11 @@ import numpy as np
 
 from .._errors import as_complex_array, check_finite, check_real
 from .._scaling import pow2_unit
-from ..data._frf import FRF
-from ._result import Decoupling, _check_band, _coerce_frf, build, normalise
+from ..data import FRF, _check_band, _coerce_frf
+from ._result import Decoupling, build, normalise
 
-__all__ = ["real_approximation", "static_decouple", "svd_decouple"]
+__all__ = ["real_approximation", "static_decouple", "svd_decouple", "static_transforms",
+           "svd_transforms", "singular"]
 
 
 def real_approximation(M: Any) -> np.ndarray:
@@ -94,14 +96,47 @@ def _at_index(frf: FRF, at: Any, name: str = "at") -> int:
     return int(np.argmin(np.abs(frf.freq - f0)))
 
 
-def _invertible(Hr: np.ndarray, f0: float, what: str) -> None:
+def singular(s: np.ndarray, shape: tuple[int, ...]) -> bool:
+    """Whether singular values ``s`` (descending) of a matrix of ``shape`` are numerically
+    rank deficient: the smallest at most ``max(shape) * eps`` times the largest.
+
+    The one singularity threshold of the classical decouplers (the search's
+    SVD and static candidates use it too).
+    """
+    return bool(s[-1] <= max(shape) * np.finfo(float).eps * s[0])
+
+
+def static_transforms(Hr: np.ndarray, f0: float, what: str = "static_decouple"
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """``(Ty, Tu) = (I, H_r)`` of the static inverse of a square real gain ``H_r`` at ``f0`` Hz.
+
+    Not normalised. Raises ``ValueError`` (naming ``what``) when ``H_r`` is
+    singular (:func:`singular`).
+    """
     s = np.linalg.svd(Hr, compute_uv=False)
-    if s[-1] <= Hr.shape[0] * np.finfo(float).eps * s[0]:
+    if singular(s, Hr.shape):
         raise ValueError(
             f"{what}: the real approximation of H at {f0:g} Hz is singular "
             f"(singular values {np.array2string(s, precision=3)}); choose another frequency "
             "'at' where every loop has gain"
         )
+    return np.eye(Hr.shape[0]), Hr
+
+
+def svd_transforms(Hr: np.ndarray, f0: float, what: str = "svd_decouple"
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(Ty, Tu, s) = (U, V^T, s)`` of the reduced SVD ``H_r = U diag(s) V^T`` at ``f0`` Hz.
+
+    Not normalised; ``r = min(H_r.shape)`` channels. Raises ``ValueError``
+    (naming ``what``) when ``H_r`` is rank deficient (:func:`singular`).
+    """
+    U, s, Vt = np.linalg.svd(Hr, full_matrices=False)
+    if singular(s, Hr.shape):
+        raise ValueError(
+            f"{what}: the real approximation of H at {f0:g} Hz is rank deficient "
+            f"(singular values {np.array2string(s, precision=3)}); choose another 'at'"
+        )
+    return U, Vt, s
 
 
 def static_decouple(frf: Any, at: float | None = None, *,
@@ -166,8 +201,7 @@ def static_decouple(frf: Any, at: float | None = None, *,
         band = _check_band(frf, band)
     f0 = float(frf.freq[k])
     Hr = real_approximation(frf.H[:, :, k])
-    _invertible(Hr, f0, "static_decouple")
-    Ty, Tu, _ = normalise(np.eye(frf.n_out), Hr)
+    Ty, Tu, _ = normalise(*static_transforms(Hr, f0))
     options = {"method": "static", "at": None if at is None else float(at), "at_used": f0,
                "band": band}
     return build(frf, Ty, Tu, method="static", options=options, band=band,
@@ -237,12 +271,7 @@ def svd_decouple(frf: Any, at: float, *,
         band = _check_band(frf, band)
     f0 = float(frf.freq[k])
     Hr = real_approximation(frf.H[:, :, k])
-    U, s, Vt = np.linalg.svd(Hr, full_matrices=False)
-    if s[-1] <= max(Hr.shape) * np.finfo(float).eps * s[0]:
-        raise ValueError(
-            f"svd_decouple: the real approximation of H at {f0:g} Hz is rank deficient "
-            f"(singular values {np.array2string(s, precision=3)}); choose another 'at'"
-        )
+    U, Vt, s = svd_transforms(Hr, f0)
     Ty, Tu, _ = normalise(U, Vt)
     options = {"method": "svd", "at": float(at), "at_used": f0, "band": band}
     notes = (f"SVD of the real approximation of H at {f0:g} Hz, singular values "

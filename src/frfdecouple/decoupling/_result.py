@@ -4,19 +4,21 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from .._errors import as_float_array, check_finite, warn
 from .._scaling import pow2_unit
-from ..data._frf import FRF
-
-if TYPE_CHECKING:  # pragma: no cover
-    from ..analysis._interaction import InteractionSummary
+from .._version import __version__
+from ..data import FRF, _check_band, _coerce_frf
+from ..interaction import InteractionSummary, interaction_summary
+from ..io import RESULT_FORMAT, jsonable, write_result
 
 __all__ = ["Decoupling", "Diagnostics", "apply", "normalise", "siso_least_squares",
            "COND_WARN", "PROPORTIONAL_COS"]
+# ``_coerce_frf`` and ``_check_band`` live in ``data``; imported here, the old import path
+# ``decoupling._result`` keeps working for code in the layers above.
 
 #: Condition number of ``Ty`` or ``Tu`` above which a warning is issued: the
 #: transforms then amplify sensor noise or actuator effort by that factor.
@@ -193,16 +195,42 @@ class Decoupling:
     def __str__(self) -> str:
         return self.summary()
 
+    def to_dict(self) -> dict[str, Any]:
+        """The result format as a JSON-serialisable dictionary (what :meth:`save` writes).
+
+        ``Ty``, ``Tu``, rank, ``rel_error``, method, options, diagnostics,
+        band, the package version and the shape, frequency range and signal
+        names of the FRF; non-finite floats as strings (``"inf"``).
+        """
+        return {
+            "format": RESULT_FORMAT,
+            "version": __version__,
+            "method": self.method,
+            "rank": self.rank,
+            "Ty": self.Ty.tolist(),
+            "Tu": self.Tu.tolist(),
+            "rel_error": jsonable(float(self.rel_error)),
+            "band": None if self.band is None else list(self.band),
+            "options": jsonable(self.options),
+            "diagnostics": jsonable(self.diagnostics.to_dict()),
+            "frf": {
+                "n_out": self.frf.n_out, "n_in": self.frf.n_in, "n_freq": self.frf.n_freq,
+                "freq_min_hz": float(self.frf.freq[0]), "freq_max_hz": float(self.frf.freq[-1]),
+                "inputs": list(self.frf.inputs), "outputs": list(self.frf.outputs),
+            },
+        }
+
     def save(self, path: str | os.PathLike[str], *, force: bool = True) -> None:
         """Write the result as JSON (``.json``) or NPZ (``.npz``: adds ``siso``, decoupled plant).
 
-        The JSON result format holds ``Ty``, ``Tu``, rank, ``rel_error``,
-        method, options, diagnostics, band and the package version; the CLI
-        writes the same format. The write is atomic.
+        The JSON result format is :meth:`to_dict` (see ``docs/formats.md``);
+        the CLI writes the same format and :func:`frfdecouple.load_decoupling`
+        reads it back. The write is atomic; ``force=False`` keeps an existing
+        file.
         """
-        from ..io._results import save_decoupling
-
-        save_decoupling(self, path, force=force)
+        arrays = {"Ty": self.Ty, "Tu": self.Tu, "siso": self.siso, "freq": self.frf.freq,
+                  "decoupled": self.decoupled.H}
+        write_result(self.to_dict(), path, arrays=arrays, force=force)
 
 
 def offdiagonal_ratio(G: np.ndarray) -> float:
@@ -435,8 +463,6 @@ def build(
             "direction"
         )
     before = after = None
-    from ..analysis._interaction import interaction_summary
-
     # the decoupled plant is always r x r; the raw plant only when it is square
     after = interaction_summary(decoupled, band=band, _quiet=True)
     if frf.n_out == frf.n_in:
@@ -512,38 +538,3 @@ def apply(frf: FRF, Ty: Any, Tu: Any, *, band: tuple[float, float] | None = None
     return build(frf, Ty, Tu, method=method, options={"method": method, "band": band},
                  band=band)
 
-
-def _coerce_frf(frf: Any) -> FRF:
-    """Accept an FRF or a python-control FrequencyResponseData."""
-    if isinstance(frf, FRF):
-        return frf
-    if hasattr(frf, "omega") and hasattr(frf, "ninputs"):
-        return FRF.from_control(frf)
-    raise TypeError(
-        f"frf must be an FRF (or a python-control FrequencyResponseData), got {type(frf).__name__}"
-    )
-
-
-def _check_band(frf: FRF, band: Any, *, min_freq: int = 1) -> tuple[float, float]:
-    try:
-        lo, hi = band
-    except (TypeError, ValueError):
-        raise TypeError(f"band must be a pair (low, high) in Hz, got {band!r}") from None
-    from .._errors import check_real
-
-    lo = check_real(lo, "band low edge", nonnegative=True)
-    hi = check_real(hi, "band high edge", nonnegative=True)
-    if hi <= lo:
-        raise ValueError(f"band must satisfy low < high, got ({lo:g}, {hi:g}) Hz")
-    n = int(frf.band_mask(lo, hi).sum())
-    if hi < frf.freq[0] or lo > frf.freq[-1]:
-        raise ValueError(
-            f"band ({lo:g}, {hi:g}) Hz lies outside the data, which spans "
-            f"{frf.freq[0]:g}-{frf.freq[-1]:g} Hz"
-        )
-    if n < min_freq:
-        raise ValueError(
-            f"band ({lo:g}, {hi:g}) Hz contains {n} frequencies; the fit needs at least "
-            f"{min_freq}; widen the band"
-        )
-    return (lo, hi)

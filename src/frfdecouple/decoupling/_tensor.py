@@ -3,34 +3,77 @@
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
+import warnings
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
 
 from .._errors import as_float_array, check_finite, check_int
-from ..data._frf import FRF
-from ..preprocessing._weighting import (
+from ..data import FRF, _check_band, _coerce_frf
+from ..preprocessing import (
     Butterworth,
     frequency_weight,
     integrator_factor,
     stack_real_imag,
+    strategy_weights,
 )
-from ..solver._cpd import cpd
-from ..solver._diagnostics import core_consistency
-from ._result import Decoupling, _check_band, _coerce_frf, build, normalise
+from ..solver import core_consistency, cpd
+from ._result import Decoupling, build, normalise
 
-__all__ = ["decouple", "fit_tensor"]
+__all__ = ["decouple", "fit_tensor", "SOLVERS", "solver_options", "upgrade_solver_option"]
 
 log = logging.getLogger("frfdecouple.decoupling")
+
+#: The CPD solvers of :func:`decouple` (``solver=``): Gauss-Newton / Levenberg-Marquardt
+#: and alternating least squares (see :func:`frfdecouple.cpd`).
+SOLVERS = ("gn", "als")
+
+
+def _solver(solver: Any, method: Any, where: str) -> str:
+    """``solver``, or the deprecated ``method`` spelling of it (with a DeprecationWarning)."""
+    name = "solver"
+    if method is not None:
+        warnings.warn(f"{where}(method=...) is deprecated: the CPD solver is now solver=... "
+                      f"({where}(solver={method!r}))", DeprecationWarning, stacklevel=3)
+        if solver is not None and solver != method:
+            raise ValueError(f"{where}: pass the solver once, as solver=, got solver={solver!r} "
+                             f"and the deprecated method={method!r}")
+        solver, name = method, "method"
+    if solver is None:
+        solver = "gn"
+    if solver not in SOLVERS:
+        raise ValueError(f"{name} must be one of {list(SOLVERS)}, got {solver!r}")
+    return str(solver)
+
+
+def upgrade_solver_option(options: Mapping[str, Any]) -> dict[str, Any]:
+    """A copy of tensor-fit options with the old key ``"method"`` (the solver) as ``"solver"``."""
+    opts = dict(options)
+    if "method" in opts and "solver" not in opts:
+        opts["solver"] = opts.pop("method")
+    return opts
+
+
+def solver_options(options: Mapping[str, Any], where: str) -> dict[str, Any]:
+    """:func:`upgrade_solver_option` for options a user passed, with a DeprecationWarning.
+
+    ``where`` names the argument in the message, e.g. ``"decouple_options"``.
+    """
+    if "method" in options:
+        if "solver" in options:
+            raise ValueError(f"{where} holds both 'solver' and the deprecated 'method'; keep "
+                             "'solver'")
+        warnings.warn(f"{where}['method'] is deprecated: the CPD solver is now {where}"
+                      f"['solver'] ({{'solver': {options['method']!r}}})", DeprecationWarning,
+                      stacklevel=3)
+    return upgrade_solver_option(options)
 
 
 def _entry_weights(frf: FRF, weights: Any) -> np.ndarray | None:
     if weights is None:
         return None
     if isinstance(weights, str):
-        from ..preprocessing._strategies import strategy_weights
-
         return strategy_weights(frf, weights)
     W = as_float_array(weights, "weights")
     if W.shape != frf.H.shape:
@@ -53,7 +96,7 @@ def fit_tensor(
     weighting: Butterworth | Callable[[np.ndarray], Any] | None,
     entry_weights: np.ndarray | None,
     seed: int,
-    method: str = "gn",
+    solver: str = "gn",
     max_iter: int = 500,
     tol: float = 1e-12,
     init: Any = "gevd",
@@ -96,7 +139,7 @@ def fit_tensor(
         )
     if not np.any(X):
         raise ValueError("H is all zero over the fit band: there is nothing to decouple")
-    res = cpd(X, rank, weights=W, seed=seed, method=method, max_iter=max_iter, tol=tol,  # type: ignore[arg-type]
+    res = cpd(X, rank, weights=W, seed=seed, method=solver, max_iter=max_iter, tol=tol,  # type: ignore[arg-type]
               init=init)
     A, B, _ = res.factors
     Ty, Tu, _order = normalise(A, B.T)
@@ -112,9 +155,10 @@ def decouple(
     weighting: Butterworth | Callable[[np.ndarray], Any] | None = None,
     weights: Any = None,
     seed: int = 0,
-    method: str = "gn",
+    solver: str | None = None,
     max_iter: int = 500,
     tol: float = 1e-12,
+    method: str | None = None,
 ) -> Decoupling:
     """Static decoupling ``H(f) ~ Ty diag(s(f)) Tu`` from a measured FRF by a real CPD.
 
@@ -151,10 +195,14 @@ def decouple(
         (``"none"``, ``"slice"``, ``"relative"``, ``"std"``, ``"coherence"``).
     seed : int
         Seed for the solver's random choices (deterministic per seed).
-    method : {"gn", "als"}
-        CPD solver (see :func:`frfdecouple.cpd`).
+    solver : {"gn", "als"}
+        CPD solver (see :func:`frfdecouple.cpd`); default ``"gn"``.
     max_iter, tol
         Solver iteration cap and tolerance.
+    method : {"gn", "als"}, optional
+        Deprecated spelling of ``solver`` (a ``DeprecationWarning``);
+        ``Decoupling.method`` names the decoupler (``"tensor"``), not the
+        solver.
 
     Returns
     -------
@@ -189,6 +237,7 @@ def decouple(
     ((2, 2), (2, 2), True)
     """
     frf = _coerce_frf(frf)
+    solver = _solver(solver, method, "decouple")
     rmax = min(frf.n_out, frf.n_in)
     if rank is None:
         rank = rmax
@@ -214,7 +263,7 @@ def decouple(
     entry = _entry_weights(frf, weights)
     Ty, Tu, res, X, fit_w = fit_tensor(
         frf, rank, band=band, integrator=integrator, weighting=weighting, entry_weights=entry,
-        seed=seed, method=method, max_iter=max_iter, tol=tol,
+        seed=seed, solver=solver, max_iter=max_iter, tol=tol,
     )
     msgs = []
     if not res.converged:
@@ -231,7 +280,7 @@ def decouple(
         "rank": rank, "band": band, "integrator": integrator,
         "weighting": None if weighting is None else repr(weighting),
         "weights": None if weights is None else (weights if isinstance(weights, str) else "array"),
-        "seed": seed, "method": method, "max_iter": max_iter, "tol": tol,
+        "seed": seed, "solver": solver, "max_iter": max_iter, "tol": tol,
     }
     log.info("decouple: rank %d, band %s, rel error %.3e", rank, band, res.rel_error)
     return build(

@@ -1,4 +1,10 @@
-"""The JSON (and NPZ) result format written by ``Decoupling.save`` and the CLI."""
+"""The result file format (JSON, or NPZ with the JSON as ``meta``): dictionaries and arrays.
+
+This module knows the format, not the result types: ``Decoupling.to_dict()``
+gives the dictionary :func:`write_result` writes, and
+:func:`frfdecouple.load_decoupling` builds a ``LoadedDecoupling`` from what
+:func:`read_result` reads.
+"""
 
 from __future__ import annotations
 
@@ -6,82 +12,45 @@ import csv
 import io
 import json
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from ..data._frf import FRF
+from ..data import FRF
 from ._atomic import atomic_path, check_output_path
+from ._checks import check_input_file
+from ._tables import restore_floats
 
-if TYPE_CHECKING:  # pragma: no cover
-    from ..decoupling._result import Decoupling
-
-__all__ = ["save_decoupling", "decoupling_to_dict", "RESULT_FORMAT", "LoadedDecoupling",
-           "load_decoupling", "export_transforms", "load_transforms", "read_matrix_csv",
-           "transform_paths"]
+__all__ = ["RESULT_FORMAT", "write_result", "read_result", "ResultFile", "export_transforms",
+           "load_transforms", "read_matrix_csv", "transform_paths"]
 
 #: Identifier and version of the JSON result format.
 RESULT_FORMAT = "frfdecouple-result/1"
 
 
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        if np.iscomplexobj(value):
-            return {"real": value.real.tolist(), "imag": value.imag.tolist()}
-        return value.tolist()
-    if isinstance(value, (np.floating, np.integer, np.bool_)):
-        return value.item()
-    if isinstance(value, float) and not np.isfinite(value):
-        return str(value)
-    if value is None or isinstance(value, (str, int, float, bool)):
-        return value
-    return repr(value)
+def write_result(meta: Mapping[str, Any], path: str | os.PathLike[str], *,
+                 arrays: Mapping[str, np.ndarray] | None = None, force: bool = True) -> None:
+    """Write a result dictionary as JSON (``.json``) or NPZ (``.npz``), atomically.
 
-
-def decoupling_to_dict(dec: Decoupling) -> dict[str, Any]:
-    """The JSON result format as a dictionary."""
-    from .. import __version__
-
-    return {
-        "format": RESULT_FORMAT,
-        "version": __version__,
-        "method": dec.method,
-        "rank": dec.rank,
-        "Ty": dec.Ty.tolist(),
-        "Tu": dec.Tu.tolist(),
-        "rel_error": _jsonable(float(dec.rel_error)),
-        "band": None if dec.band is None else list(dec.band),
-        "options": _jsonable(dec.options),
-        "diagnostics": _jsonable(dec.diagnostics.to_dict()),
-        "frf": {
-            "n_out": dec.frf.n_out, "n_in": dec.frf.n_in, "n_freq": dec.frf.n_freq,
-            "freq_min_hz": float(dec.frf.freq[0]), "freq_max_hz": float(dec.frf.freq[-1]),
-            "inputs": list(dec.frf.inputs), "outputs": list(dec.frf.outputs),
-        },
-    }
-
-
-def save_decoupling(dec: Decoupling, path: str | os.PathLike[str], *, force: bool = True) -> None:
-    """Write ``dec`` as JSON (``.json``) or NPZ (``.npz``), atomically."""
+    ``meta`` must be JSON-serialisable (strict: no NaN/Infinity literals) and
+    hold ``"format": RESULT_FORMAT``. The NPZ file holds ``arrays`` and the
+    JSON text of ``meta`` as its ``meta`` entry; the JSON file holds ``meta``
+    only.
+    """
     out = check_output_path(path, force=force)
     suffix = out.suffix.lower()
     if suffix == ".json":
-        text = json.dumps(decoupling_to_dict(dec), indent=2, allow_nan=False)
+        text = json.dumps(meta, indent=2, allow_nan=False)
         with atomic_path(out) as tmp:
             tmp.write_text(text + "\n", encoding="utf-8")
     elif suffix == ".npz":
-        meta = json.dumps(decoupling_to_dict(dec), allow_nan=False)
+        text = json.dumps(meta, allow_nan=False)
         with atomic_path(out) as tmp, open(tmp, "wb") as fh:
-            np.savez(
-                fh, Ty=dec.Ty, Tu=dec.Tu, siso=dec.siso, freq=dec.frf.freq,
-                decoupled=dec.decoupled.H, meta=np.array(meta),
-            )
+            entries: dict[str, Any] = {**dict(arrays or {}), "meta": np.array(text)}
+            np.savez(fh, **entries)
     else:
         raise ValueError(
             f"cannot tell the result format from the extension of {str(out)!r}: use .json or .npz"
@@ -89,17 +58,6 @@ def save_decoupling(dec: Decoupling, path: str | os.PathLike[str], *, force: boo
 
 
 # -- reading results back ---------------------------------------------------------------
-def _restore_floats(value: Any) -> Any:
-    """Undo :func:`_jsonable`'s text for non-finite floats ("inf", "-inf", "nan")."""
-    if isinstance(value, dict):
-        return {k: _restore_floats(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_restore_floats(v) for v in value]
-    if isinstance(value, str) and value in ("inf", "-inf", "nan"):
-        return float(value)
-    return value
-
-
 def _readonly(arr: np.ndarray) -> np.ndarray:
     arr = np.array(arr, copy=True)
     arr.setflags(write=False)
@@ -107,96 +65,31 @@ def _readonly(arr: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class LoadedDecoupling:
-    """A decoupling result read back from a file by :func:`load_decoupling`.
+class ResultFile:
+    """What a result file holds, checked against the format.
 
     Attributes
     ----------
-    Ty : ndarray, shape (n_out, r)
-    Tu : ndarray, shape (r, n_in)
-        The real transforms, bit-identical to those saved.
-    rel_error : float
-    method : str
-    options : dict
-        The options as stored (JSON types: lists instead of arrays; objects
-        such as a ``Butterworth`` weighting as their ``repr``).
-    diagnostics : dict
-        ``Diagnostics.to_dict()`` as stored.
+    meta : dict
+        The JSON dictionary, non-finite floats restored (``"inf"`` -> ``inf``).
+    Ty, Tu : ndarray
+        Finite real 2-D transforms that agree on the rank (read-only).
     band : tuple of float or None
-    version : str
-        frfdecouple version that wrote the file.
-    frf_info : dict
-        Shape, frequency range (Hz) and signal names of the decoupled FRF.
-    siso : ndarray, shape (r, n_freq), or None
-        SISO FRFs (NPZ results only).
+    siso : ndarray or None
     freq : ndarray or None
-        Frequencies in Hz of ``siso`` and ``decoupled`` (NPZ results only).
     decoupled : FRF or None
-        The decoupled plant (NPZ results only).
+        The SISO FRFs, their frequencies (Hz) and the decoupled plant (NPZ only).
     path : str
-        The file read.
     """
 
+    meta: dict[str, Any] = field(repr=False)
     Ty: np.ndarray
     Tu: np.ndarray
-    rel_error: float
-    method: str
-    options: dict[str, Any]
-    diagnostics: dict[str, Any]
     band: tuple[float, float] | None
-    version: str
-    frf_info: dict[str, Any] = field(repr=False)
     siso: np.ndarray | None = field(default=None, repr=False)
     freq: np.ndarray | None = field(default=None, repr=False)
     decoupled: FRF | None = field(default=None, repr=False)
     path: str = ""
-
-    @property
-    def rank(self) -> int:
-        """Number of decoupled channels ``r``."""
-        return int(self.Ty.shape[1])
-
-    @property
-    def output_transform(self) -> np.ndarray:
-        """``pinv(Ty)`` ``(r, n_out)``: sensors -> decoupled measurements."""
-        return np.linalg.pinv(self.Ty)
-
-    @property
-    def input_transform(self) -> np.ndarray:
-        """``pinv(Tu)`` ``(n_in, r)``: decoupled controller outputs -> actuators."""
-        return np.linalg.pinv(self.Tu)
-
-    @property
-    def inputs(self) -> tuple[str, ...]:
-        """Input names of the decoupled FRF (``u1..`` when not stored)."""
-        names = self.frf_info.get("inputs") or [f"u{j + 1}" for j in range(self.Tu.shape[1])]
-        return tuple(str(n) for n in names)
-
-    @property
-    def outputs(self) -> tuple[str, ...]:
-        """Output names of the decoupled FRF (``y1..`` when not stored)."""
-        names = self.frf_info.get("outputs") or [f"y{i + 1}" for i in range(self.Ty.shape[0])]
-        return tuple(str(n) for n in names)
-
-    def summary(self) -> str:
-        """A readable multi-line report."""
-        band = "all frequencies" if self.band is None else f"{self.band[0]:g}-{self.band[1]:g} Hz"
-        lines = [
-            f"Decoupling ({self.method}) read from {self.path!r} (frfdecouple {self.version}): "
-            f"{self.Ty.shape[0]} outputs x {self.Tu.shape[1]} inputs -> {self.rank} channels, "
-            f"band {band}",
-            f"  relative reconstruction error: {self.rel_error:.3e}",
-            "  Ty =", _fmt(self.Ty), "  Tu =", _fmt(self.Tu),
-        ]
-        lines += [f"  WARNING: {w}" for w in self.diagnostics.get("warnings", [])]
-        return "\n".join(lines)
-
-    def __str__(self) -> str:
-        return self.summary()
-
-
-def _fmt(M: np.ndarray) -> str:
-    return "\n".join("    [" + " ".join(f"{v:+.4f}" for v in row) + "]" for row in M)
 
 
 def _matrix(value: Any, name: str, p: Path) -> np.ndarray:
@@ -229,7 +122,7 @@ def _from_meta(meta: Any, p: Path) -> dict[str, Any]:
 
 
 def _record(meta: dict[str, Any], p: Path, Ty: np.ndarray, Tu: np.ndarray,
-            **extra: Any) -> LoadedDecoupling:
+            **extra: Any) -> ResultFile:
     if Ty.shape[1] != Tu.shape[0]:
         raise ValueError(f"{str(p)!r}: Ty {Ty.shape} and Tu {Tu.shape} disagree on the rank")
     band = meta.get("band")
@@ -237,16 +130,11 @@ def _record(meta: dict[str, Any], p: Path, Ty: np.ndarray, Tu: np.ndarray,
         if not (isinstance(band, list) and len(band) == 2):
             raise ValueError(f"{str(p)!r}: band must be [low, high] or null, got {band!r}")
         band = (float(band[0]), float(band[1]))
-    return LoadedDecoupling(
-        Ty=_readonly(Ty), Tu=_readonly(Tu), rel_error=float(_restore_floats(meta["rel_error"])),
-        method=str(meta["method"]), options=_restore_floats(meta.get("options") or {}),
-        diagnostics=_restore_floats(meta.get("diagnostics") or {}), band=band,
-        version=str(meta.get("version", "")), frf_info=dict(meta.get("frf") or {}),
-        path=str(p), **extra,
-    )
+    return ResultFile(meta=restore_floats(meta), Ty=_readonly(Ty), Tu=_readonly(Tu), band=band,
+                      path=str(p), **extra)
 
 
-def _load_json(p: Path) -> LoadedDecoupling:
+def _load_json(p: Path) -> ResultFile:
     try:
         meta = json.loads(p.read_text(encoding="utf-8"))
     except UnicodeDecodeError as exc:
@@ -258,7 +146,7 @@ def _load_json(p: Path) -> LoadedDecoupling:
     return _record(meta, p, _matrix(meta["Ty"], "Ty", p), _matrix(meta["Tu"], "Tu", p))
 
 
-def _load_npz(p: Path) -> LoadedDecoupling:
+def _load_npz(p: Path) -> ResultFile:
     from ._npz import read_npz_arrays
 
     arrays = read_npz_arrays(p, "result file")
@@ -284,61 +172,16 @@ def _load_npz(p: Path) -> LoadedDecoupling:
     return _record(meta, p, Ty, Tu, **extra)
 
 
-def load_decoupling(path: str | os.PathLike[str], frf: Any = None
-                    ) -> LoadedDecoupling | Decoupling:
-    """Read a decoupling result written by ``Decoupling.save`` or the CLI (JSON or NPZ).
-
-    Parameters
-    ----------
-    path : path-like
-        A ``.json`` or ``.npz`` result file.
-    frf : FRF or python-control FrequencyResponseData, optional
-        When given, the stored transforms are re-evaluated on it with
-        :func:`frfdecouple.apply` (over the stored band) and a full
-        :class:`Decoupling` is returned.
-
-    Returns
-    -------
-    LoadedDecoupling or Decoupling
-        Without ``frf``: a frozen record of what the file holds (``Ty``,
-        ``Tu`` bit-identical to those saved). With ``frf``: a Decoupling.
-
-    Examples
-    --------
-    >>> import os, tempfile
-    >>> import numpy as np
-    >>> from frfdecouple import FRF, apply, load_decoupling
-    >>> f = np.linspace(1.0, 10.0, 8)
-    >>> H = np.zeros((2, 2, 8), complex); H[0, 0] = 1 / (1 + 1j * f); H[1, 1] = 2.0
-    >>> dec = apply(FRF(f, H), np.eye(2), np.eye(2))
-    >>> path = os.path.join(tempfile.mkdtemp(), "dec.json")
-    >>> dec.save(path)
-    >>> rec = load_decoupling(path)
-    >>> bool(np.array_equal(rec.Ty, dec.Ty)), rec.method
-    (True, 'user')
-    """
-    from ._checks import check_input_file
-
+def read_result(path: str | os.PathLike[str]) -> ResultFile:
+    """Read and check a result file (``.json`` or ``.npz``) written by :func:`write_result`."""
     p = check_input_file(path, "result file")
     suffix = p.suffix.lower()
     if suffix == ".json":
-        rec = _load_json(p)
-    elif suffix == ".npz":
-        rec = _load_npz(p)
-    else:
-        raise ValueError(f"cannot tell the result format of {str(p)!r} from its extension: "
-                         "use .json or .npz")
-    if frf is None:
-        return rec
-    from ..decoupling._result import _coerce_frf, apply
-
-    target = _coerce_frf(frf)
-    if (target.n_out, target.n_in) != (rec.Ty.shape[0], rec.Tu.shape[1]):
-        raise ValueError(
-            f"frf has {target.n_out} outputs x {target.n_in} inputs but the result in "
-            f"{str(p)!r} is for {rec.Ty.shape[0]} x {rec.Tu.shape[1]}"
-        )
-    return apply(target, rec.Ty, rec.Tu, band=rec.band, method=rec.method)
+        return _load_json(p)
+    if suffix == ".npz":
+        return _load_npz(p)
+    raise ValueError(f"cannot tell the result format of {str(p)!r} from its extension: "
+                     "use .json or .npz")
 
 
 # -- transforms as CSV for a controller configuration -----------------------------------
@@ -348,10 +191,11 @@ _TRANSFORMS = ("Ty", "Tu", "Ty_pinv", "Tu_pinv")
 def _transform_tables(dec: Any) -> dict[str, tuple[np.ndarray, list[str], list[str], str]]:
     Ty = np.asarray(dec.Ty, dtype=float)
     Tu = np.asarray(dec.Tu, dtype=float)
-    if isinstance(dec, LoadedDecoupling):
-        outputs, inputs = list(dec.outputs), list(dec.inputs)
+    frf = getattr(dec, "frf", None)  # a Decoupling knows its FRF; a LoadedDecoupling the names
+    if isinstance(frf, FRF):
+        outputs, inputs = list(frf.outputs), list(frf.inputs)
     else:
-        outputs, inputs = list(dec.frf.outputs), list(dec.frf.inputs)
+        outputs, inputs = list(dec.outputs), list(dec.inputs)
     ch = [f"c{m + 1}" for m in range(Ty.shape[1])]
     return {
         "Ty": (Ty, outputs, ch, "Ty (n_out x r): H ~ Ty diag(s) Tu; rows outputs, columns "
@@ -438,8 +282,6 @@ def read_matrix_csv(path: str | os.PathLike[str]) -> tuple[np.ndarray, list[str]
 
     Returns ``(M, row_labels, column_labels)``.
     """
-    from ._checks import check_input_file
-
     p = check_input_file(path, "matrix file")
     lines = [ln for ln in p.read_text(encoding="utf-8").splitlines()
              if ln.strip() and not ln.lstrip().startswith("#")]

@@ -1,4 +1,4 @@
-"""Writing result tables: CSV from rows of dictionaries, strict JSON; both atomic."""
+"""Writing result tables: CSV from rows of dictionaries, strict JSON (both atomic); JSON types."""
 
 from __future__ import annotations
 
@@ -9,9 +9,43 @@ import os
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import numpy as np
+
 from ._atomic import atomic_path, check_output_path
 
-__all__ = ["write_csv_rows", "write_json"]
+__all__ = ["write_csv_rows", "write_json", "jsonable", "restore_floats"]
+
+
+def jsonable(value: Any) -> Any:
+    """``value`` in JSON types: arrays as (nested) lists, complex arrays as ``{"real", "imag"}``,
+    non-finite floats as the strings ``"inf"``, ``"-inf"``, ``"nan"``, other objects as their
+    ``repr``."""
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        if np.iscomplexobj(value):
+            return {"real": value.real.tolist(), "imag": value.imag.tolist()}
+        return value.tolist()
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        return value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return str(value)
+    if value is None or isinstance(value, (str, int, float, bool)):
+        return value
+    return repr(value)
+
+
+def restore_floats(value: Any) -> Any:
+    """Undo :func:`jsonable`'s text for non-finite floats ("inf", "-inf", "nan")."""
+    if isinstance(value, dict):
+        return {k: restore_floats(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [restore_floats(v) for v in value]
+    if isinstance(value, str) and value in ("inf", "-inf", "nan"):
+        return float(value)
+    return value
 
 
 def write_csv_rows(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike[str], *,

@@ -16,14 +16,20 @@ integrator removal of :func:`frfdecouple.decouple` by multiplication.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 
 from .._errors import check_real
-from ..data._frf import FRF
+from ..data import FRF
+from ._weighting import frequency_weight
 
 __all__ = [
     "strategy_weights",
     "weighting_strategies",
+    "applicable_strategies",
+    "slice_weighting",
     "STRATEGIES",
     "RELATIVE_WINDOW",
     "RELATIVE_FLOOR",
@@ -262,3 +268,22 @@ def strategy_weights(
         w = np.where(row > 0, snr / np.where(row > 0, row, 1.0), 0.0)
     return _normalised(np.broadcast_to(w[:, None, :], H.shape).copy())
 
+
+
+def slice_weighting(frf: FRF, base: Callable[[np.ndarray], Any] | None
+                    ) -> Callable[[np.ndarray], np.ndarray]:
+    """The ``"slice"`` strategy as a per-frequency weighting ``f_hz -> weight``.
+
+    The same weights as ``strategy_weights(frf, "slice")`` (one per frequency
+    of ``frf``, looked up at the nearest grid frequency at or above ``f``),
+    times the per-frequency weighting ``base``; a per-frequency weighting
+    keeps the weighted fit compressible, unlike per-entry weights.
+    """
+    w = strategy_weights(frf, "slice")[0, 0]
+    freq = np.asarray(frf.freq)
+
+    def weighting(f: np.ndarray) -> np.ndarray:
+        idx = np.clip(np.searchsorted(freq, f), 0, freq.size - 1)
+        return frequency_weight(np.asarray(f, float), base) * w[idx]
+
+    return weighting

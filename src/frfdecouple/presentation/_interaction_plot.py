@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
 
-from ..data._frf import FRF
+from ..data import FRF, _coerce_frf
+from ..interaction import gershgorin_ratio, interaction_bound, rga_number
 
 __all__ = ["InteractionPlot", "plot_interaction", "INTERACTION_PLOT_MEASURES"]
 
@@ -103,10 +105,6 @@ def plot_interaction(
     >>> len(p.lines)
     1
     """
-    import warnings
-
-    from ..analysis._interaction import _frf, gershgorin_ratio, interaction_bound, rga_number
-
     if measure not in INTERACTION_PLOT_MEASURES:
         raise ValueError(
             f"measure must be one of {list(INTERACTION_PLOT_MEASURES)}, got {measure!r}"
@@ -117,7 +115,7 @@ def plot_interaction(
     plants: list[FRF] = []
     for k, item in enumerate(items):
         try:
-            plant = _frf(item)
+            plant = _coerce_frf(item)
         except TypeError:
             raise TypeError(f"frfs[{k}] must be an FRF, got {type(item).__name__}") from None
         if plant.n_out != plant.n_in:

@@ -18,9 +18,11 @@ from typing import Any
 
 import numpy as np
 
-from ..analysis._compare import Comparison, compare
-from ..analysis._interaction import MEASURES, InteractionSummary, interaction_summary
-from ..data._frf import FRF
+from .._version import __version__
+from ..analysis import Comparison, compare
+from ..data import FRF
+from ..interaction import MEASURES, InteractionSummary, interaction_summary
+from ..io import atomic_path, check_output_path
 
 __all__ = ["render_report", "write_report", "report"]
 
@@ -291,8 +293,6 @@ def render_report(comparison: Comparison, *, title: str | None = None,
     >>> page.startswith("<!DOCTYPE html>"), page.count("data:image/png;base64,")
     (True, 5)
     """
-    from .. import __version__
-
     if not isinstance(comparison, Comparison):
         raise TypeError(f"comparison must be a Comparison (from compare()), got "
                         f"{type(comparison).__name__}")
@@ -404,8 +404,6 @@ def write_report(comparison: Comparison, path: str | os.PathLike[str], *,
     Path
         The path written.
     """
-    from ..io._atomic import atomic_path, check_output_path
-
     out = check_output_path(path, force=force)
     page = render_report(comparison, title=title, source=source, extra_warnings=extra_warnings)
     with atomic_path(out) as tmp:
@@ -470,8 +468,6 @@ def report(
     >>> report(FRF(f, H), out, methods=("static", "none")).best
     'static'
     """
-    from ..io._atomic import check_output_path
-
     check_output_path(path, force=force)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

@@ -1,0 +1,307 @@
+"""The candidates of :func:`~frfdecouple.robust_decouple`, a function each, and their scoring.
+
+Every candidate works on the equilibrated plant of a :class:`SearchState`
+and is recorded (scored, checked for conditioning, mapped back to the
+units of the data) by :meth:`SearchState.add`. The order in which the
+search tries them, and the choice, are in ``_robust.py``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from ..data import FRF
+from ..interaction import criterion_stats, criterion_values
+from ..preprocessing import equilibrate, slice_weighting, strategy_weights
+from ..solver import DENSE_MAX_PARAMS
+from ._classical import real_approximation, static_transforms, svd_transforms
+from ._refine import _cond_unit, refine_transforms
+from ._result import PROPORTIONAL_COS, channel_cosines, normalise, siso_least_squares
+from ._robust_result import Candidate
+from ._tensor import fit_tensor
+
+__all__ = ["SearchState", "identity_candidate", "tensor_candidates", "svd_candidate",
+           "static_candidate", "refined_candidate", "band_centre", "WEIGHTED_GN_MAX_FLOPS",
+           "WEIGHTED_ALS_SWEEPS", "WEIGHTED_ALS_TOL"]
+
+#: Budget (flops) of one per-entry weighted Gauss-Newton iteration (``solver/_gn.py``,
+#: ``WeightedData``). Up to ``DENSE_MAX_PARAMS`` parameters ``P = (I + J) r`` the solver
+#: assembles the Schur complement, about ``K P^2 r`` flops (``K`` the stacked frequencies of
+#: the band); above, it runs PCG on matrix-free products, at most ``30`` of about
+#: ``6 I J K r`` flops each. Above the budget (a 16 x 16 plant with over about 2400 band
+#: frequencies) the search fits its per-entry weighted candidates by warm-started weighted
+#: ALS sweeps instead, whose cost per sweep is about ``3 I J K r^2``, and says so in its notes.
+WEIGHTED_GN_MAX_FLOPS = 2.0e10
+#: Sweeps and tolerance of those ALS fits.
+WEIGHTED_ALS_SWEEPS = 100
+WEIGHTED_ALS_TOL = 1e-8
+
+
+def _weighted_gn_too_costly(n_out: int, n_in: int, k_stacked: int, rank: int) -> str | None:
+    """Why a per-entry weighted Gauss-Newton iteration is over budget, or ``None``."""
+    n_par = (n_out + n_in) * rank
+    if n_par <= DENSE_MAX_PARAMS:
+        flops = float(k_stacked) * n_par**2 * rank
+    else:
+        flops = 30 * 6.0 * n_out * n_in * k_stacked * rank
+    if flops <= WEIGHTED_GN_MAX_FLOPS:
+        return None
+    return f"about {flops:.2g} flops (budget {WEIGHTED_GN_MAX_FLOPS:.2g})"
+
+
+def band_centre(freq: np.ndarray) -> float:
+    """The grid frequency nearest the geometric centre of the positive frequencies."""
+    pos = freq[freq > 0]
+    if pos.size == 0:
+        return float(freq[0])
+    centre = math.sqrt(float(pos[0]) * float(pos[-1]))
+    return float(freq[np.argmin(np.abs(freq - centre))])
+
+
+class SearchState:
+    """The equilibrated plant of one search and the candidates recorded so far.
+
+    The search works on ``D_out H D_in`` (:func:`frfdecouple.preprocessing.equilibrate`
+    over the band); :meth:`add` scores a candidate's transforms there by the
+    criterion and maps them back to the units of the data.
+    """
+
+    def __init__(self, frf: FRF, band: tuple[float, float] | None, criterion: str,
+                 max_cond: float) -> None:
+        self.frf = frf
+        self.band = band
+        self.criterion = criterion
+        self.max_cond = max_cond
+        self.mask = np.ones(frf.n_freq, bool) if band is None else frf.band_mask(*band)
+        self.fb = frf.freq[self.mask]
+        self.Hb = np.asarray(frf.H)[:, :, self.mask]
+        self.d_out, self.d_in = equilibrate(self.Hb)
+        scale = self.d_out[:, None, None] * self.d_in[None, :, None]
+        std = None if frf.std is None else np.asarray(frf.std) * scale
+        self.frf_eq = FRF(frf.freq, np.asarray(frf.H) * scale, inputs=frf.inputs,
+                          outputs=frf.outputs, std=std, coherence=frf.coherence)
+        self.rows: list[Candidate] = []
+        self.eq: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # name -> equilibrated Ty, Tu
+        self.fits: dict[str, Any] = {}  # name -> CPDResult
+
+    def score(self, Ty: np.ndarray, Tu: np.ndarray) -> tuple[float, float]:
+        """Median and p90 of the criterion of ``pinv(Ty) H pinv(Tu)`` over the band."""
+        G = np.einsum("mi,ijf,jn->mnf", np.linalg.pinv(Ty), self.Hb, np.linalg.pinv(Tu))
+        return criterion_stats(criterion_values(FRF(self.fb, G), self.criterion))
+
+    def physical(self, Ty_eq: np.ndarray, Tu_eq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Equilibrated transforms in the units of the data, normalised."""
+        Ty, Tu, _ = normalise(Ty_eq / self.d_out[:, None], Tu_eq / self.d_in[None, :])
+        return Ty, Tu
+
+    def add(self, name: str, strategy: str, seed: int | None, Ty_eq: np.ndarray | None,
+            Tu_eq: np.ndarray | None, seconds: float, rejected: str | None = None) -> Candidate:
+        """Record a candidate from its equilibrated transforms (``None``: not computed)."""
+        if Ty_eq is None or Tu_eq is None:
+            row = Candidate(name, strategy, seed, math.nan, math.nan, math.nan, math.nan,
+                            rejected or "could not be computed", seconds)
+            self.rows.append(row)
+            return row
+        Ty, Tu = self.physical(Ty_eq, Tu_eq)
+        Ty_n, Tu_n, _ = normalise(Ty_eq, Tu_eq)
+        cy, cu = _cond_unit(Ty_n, 0), _cond_unit(Tu_n, 1)
+        med, p90 = self.score(Ty, Tu)
+        if rejected is None and (not cy <= self.max_cond or not cu <= self.max_cond):
+            rejected = (f"cond(Ty) = {cy:.3g}, cond(Tu) = {cu:.3g} > max_cond = "
+                        f"{self.max_cond:g}")
+        if rejected is None and math.isnan(med):
+            rejected = "the criterion is undefined over the band"
+        for arr in (Ty, Tu):
+            arr.setflags(write=False)
+        row = Candidate(name, strategy, seed, med, p90, cy, cu, rejected, seconds, Ty, Tu)
+        self.rows.append(row)
+        self.eq[name] = (Ty_n, Tu_n)
+        return row
+
+
+# -- 1. the identity -------------------------------------------------------------------
+def identity_candidate(state: SearchState, rank: int) -> Candidate:
+    """The identity (a square plant decoupled to full rank): the raw plant itself."""
+    return state.add("identity", "identity", None, np.eye(rank) * state.d_out[:, None],
+                     np.eye(rank) * state.d_in[None, :], 0.0)
+
+
+# -- 2. the tensor fits ------------------------------------------------------------------
+def _fit_candidate(state: SearchState, name: str, strategy: str, seed: int, init: Any, *,
+                   rank: int, weighting: Any, entry: np.ndarray | None,
+                   fit_kw: dict[str, Any]) -> Candidate:
+    t0 = time.perf_counter()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            Ty, Tu, res, _, _ = fit_tensor(
+                state.frf_eq, rank, band=state.band, weighting=weighting, entry_weights=entry,
+                seed=seed, init=init, **fit_kw)
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        return state.add(name, strategy, seed, None, None, time.perf_counter() - t0,
+                         rejected=f"fit failed: {str(exc).splitlines()[0]}")
+    state.fits[name] = res
+    return state.add(name, strategy, seed, Ty, Tu, time.perf_counter() - t0)
+
+
+def _strategy_weighting(state: SearchState, strategy: str, base: Callable[..., Any] | None
+                        ) -> tuple[Any, np.ndarray | None]:
+    """The per-frequency weighting and per-entry weights (or ``None``) of a strategy."""
+    feq = state.frf_eq
+    if strategy == "slice":
+        return slice_weighting(feq, base), None
+    if strategy == "none":
+        return base, None
+    return base, strategy_weights(feq, strategy)
+
+
+def _doubtful(state: SearchState, first: Candidate, sweeps: bool) -> bool:
+    """Whether a first fit calls for restarts: nearly proportional channels, or no convergence.
+
+    Capped ALS sweeps rarely converge; that alone is no reason to restart.
+    """
+    res = state.fits.get(first.name)
+    if res is None or first.Ty is None or first.Tu is None:
+        return True
+    Ty_e, Tu_e = state.eq[first.name]
+    cos = channel_cosines(siso_least_squares(state.frf_eq.H[:, :, state.mask], Ty_e, Tu_e))
+    doubtful = cos is not None and cos > PROPORTIONAL_COS
+    return doubtful or (not sweeps and not res.converged)
+
+
+def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
+                      base_weighting: Callable[..., Any] | None, fit_kw: dict[str, Any],
+                      solver_chosen: bool, seed: int, restarts: int, notes: list[str]) -> None:
+    """The tensor fit with one weighting strategy, and its random restarts when called for.
+
+    The first fit starts from the GEVD initialisation; a per-entry weighted
+    strategy starts from the unweighted fit ``"cpd/none"`` when it ran (an
+    algebraic start on the weighted tensor can land in a worse optimum) and,
+    when one weighted Gauss-Newton iteration is over budget and the user did
+    not choose the solver (``solver_chosen``), runs capped weighted ALS
+    sweeps instead (said once in ``notes``). Restarts (seeds ``seed + 1, ...``)
+    follow for the cheap strategies and for a doubtful first fit.
+    """
+    weighting, entry = _strategy_weighting(state, strategy, base_weighting)
+    cheap = entry is None
+    init: Any = "gevd"
+    kw = fit_kw
+    warm = state.eq.get("cpd/none")
+    if not cheap and warm is not None:
+        init = (warm[0], warm[1].T)
+    sweeps = False
+    if not cheap and fit_kw["solver"] == "gn" and not solver_chosen:
+        frf = state.frf
+        why = _weighted_gn_too_costly(frf.n_out, frf.n_in, 2 * int(state.mask.sum()), rank)
+        if why is not None:
+            sweeps = True
+            kw = {**fit_kw, "solver": "als",
+                  "max_iter": min(WEIGHTED_ALS_SWEEPS, fit_kw["max_iter"]),
+                  "tol": max(WEIGHTED_ALS_TOL, fit_kw["tol"])}
+            if not any(n.startswith("per-entry weighted candidates") for n in notes):
+                notes.append(f"per-entry weighted candidates fitted by at most "
+                             f"{kw['max_iter']} weighted ALS sweeps from the unweighted fit: "
+                             f"weighted Gauss-Newton would need {why} per iteration")
+    fit = {"rank": rank, "weighting": weighting, "entry": entry, "fit_kw": kw}
+    first = _fit_candidate(state, f"cpd/{strategy}", strategy, seed, init, **fit)
+    if cheap or _doubtful(state, first, sweeps):
+        for k in range(1, restarts + 1):
+            _fit_candidate(state, f"cpd/{strategy}#{k}", strategy, seed + k, "random", **fit)
+
+
+# -- 3. the classical decouplers ---------------------------------------------------------
+def _real_gain(state: SearchState) -> tuple[float, np.ndarray]:
+    """The band centre ``f0`` and the real approximation of the equilibrated plant there."""
+    f0 = band_centre(state.fb)
+    k0 = int(np.argmin(np.abs(state.frf_eq.freq - f0)))
+    return f0, real_approximation(state.frf_eq.H[:, :, k0])
+
+
+def svd_candidate(state: SearchState, rank: int) -> Candidate:
+    """:func:`frfdecouple.svd_decouple` of the equilibrated plant at the band centre."""
+    f0, Hr = _real_gain(state)
+    name = f"svd@{f0:.3g} Hz"
+    rmax = min(state.frf.n_out, state.frf.n_in)
+    if rank != rmax:
+        return state.add(name, "svd", None, None, None, 0.0,
+                         rejected=f"needs rank = min(n_out, n_in) = {rmax}")
+    t0 = time.perf_counter()
+    try:
+        U, Vt, _ = svd_transforms(Hr, f0, "svd")
+    except ValueError:
+        return state.add(name, "svd", None, None, None, time.perf_counter() - t0,
+                         rejected=f"the real gain at {f0:.3g} Hz is rank deficient")
+    return state.add(name, "svd", None, U, Vt, time.perf_counter() - t0)
+
+
+def static_candidate(state: SearchState, square: bool) -> Candidate:
+    """:func:`frfdecouple.static_decouple` of the equilibrated plant at the band centre."""
+    f0, Hr = _real_gain(state)
+    name = f"static@{f0:.3g} Hz"
+    if not square:
+        return state.add(name, "static", None, None, None, 0.0,
+                         rejected="needs a square plant decoupled to full rank")
+    t0 = time.perf_counter()
+    try:
+        Ty, Tu = static_transforms(Hr, f0, "static")
+    except ValueError:
+        return state.add(name, "static", None, None, None, 0.0,
+                         rejected=f"the real gain at {f0:.3g} Hz is singular")
+    return state.add(name, "static", None, Ty, Tu, time.perf_counter() - t0)
+
+
+# -- 4. the refinement -------------------------------------------------------------------
+def refined_candidate(state: SearchState, start: Candidate) -> tuple[Candidate, str]:
+    """Direct refinement of ``Ty``, ``Tu`` from ``start``; returns the one to keep and a note.
+
+    Kept only when it lowers the median without raising the p90; when the
+    optimum raises the p90, points half- and a quarter of the way back are
+    tried.
+    """
+    t0 = time.perf_counter()
+    Ty0, Tu0 = state.eq[start.name]
+    Heq = np.asarray(state.frf_eq.H)[:, :, state.mask]
+    G0 = np.einsum("mi,ijf,jn->fmn", np.linalg.pinv(Ty0), Heq, np.linalg.pinv(Tu0))
+    name = f"refined ({start.name})"
+    try:
+        out = refine_transforms(G0, Ty0, Tu0, max_cond=state.max_cond)
+    except (ValueError, np.linalg.LinAlgError) as exc:  # pragma: no cover - defensive
+        state.add(name, "refine", None, None, None, time.perf_counter() - t0,
+                  rejected=f"refinement failed: {exc}")
+        return start, f"the refinement from {start.name} failed ({exc}); kept {start.name}"
+    chosen = None
+    first = None
+    for alpha in (1.0, 0.5, 0.25):
+        try:
+            Ty, Tu = out.at(alpha)
+        except np.linalg.LinAlgError:
+            continue
+        med, p90 = state.score(*state.physical(Ty, Tu))
+        cand = (alpha, Ty, Tu, med, p90)
+        first = first or cand
+        if med < start.median * (1 - 1e-6) and p90 <= start.p90 * (1 + 1e-12):
+            chosen = cand
+            break
+    alpha, Ty, Tu, med, p90 = chosen or first or (1.0, Ty0, Tu0, start.median, start.p90)
+    improved = med < start.median * (1 - 1e-6)
+    not_worse = p90 <= start.p90 * (1 + 1e-12)
+    reason = None
+    if not improved:
+        reason = f"did not lower the median below {start.name}'s"
+    elif not not_worse:
+        reason = f"raised the p90 above {start.name}'s {start.p90:.4g}"
+    row = state.add(name, "refine", None, Ty, Tu, time.perf_counter() - t0, rejected=reason)
+    how = "" if alpha == 1.0 else f" ({alpha:g} of the way to the optimum)"
+    if row.admissible:
+        return row, (f"direct refinement of Ty, Tu (optimal static decoupling, Vaes et al. 2003) "
+                     f"from {start.name}{how} lowered the median {state.criterion} from "
+                     f"{start.median:.4g} to {row.median:.4g} (p90 {start.p90:.4g} -> "
+                     f"{row.p90:.4g}) in {out.n_iter} iterations")
+    return start, (f"the direct refinement from {start.name} was not kept: it {row.rejected}"
+                   f" (median {row.median:.4g}, p90 {row.p90:.4g})")

@@ -1,0 +1,219 @@
+"""Decoupling results read back from a file: :class:`LoadedDecoupling`, :func:`load_decoupling`."""
+
+from __future__ import annotations
+
+import os
+import warnings
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..data import FRF, _coerce_frf
+from ..io import read_result
+from ._result import Decoupling, _fmt_matrix, apply
+from ._tensor import upgrade_solver_option
+
+__all__ = ["LoadedDecoupling", "load_decoupling"]
+
+
+@dataclass(frozen=True)
+class LoadedDecoupling:
+    """A decoupling result read back from a file by :func:`load_decoupling`.
+
+    Attributes
+    ----------
+    Ty : ndarray, shape (n_out, r)
+    Tu : ndarray, shape (r, n_in)
+        The real transforms, bit-identical to those saved.
+    rel_error : float
+    method : str
+    options : dict
+        The options as stored (JSON types: lists instead of arrays; objects
+        such as a ``Butterworth`` weighting as their ``repr``). A tensor
+        result's solver is ``options["solver"]`` also in files written before
+        the option was renamed (they stored it as ``"method"``).
+    diagnostics : dict
+        ``Diagnostics.to_dict()`` as stored.
+    band : tuple of float or None
+    version : str
+        frfdecouple version that wrote the file.
+    frf_info : dict
+        Shape, frequency range (Hz) and signal names of the decoupled FRF.
+    siso : ndarray, shape (r, n_freq), or None
+        SISO FRFs (NPZ results only).
+    freq : ndarray or None
+        Frequencies in Hz of ``siso`` and ``decoupled`` (NPZ results only).
+    decoupled : FRF or None
+        The decoupled plant (NPZ results only).
+    path : str
+        The file read.
+    evaluated : Decoupling or None
+        Only from the deprecated ``load_decoupling(path, frf)``: the stored
+        transforms evaluated on ``frf`` (what that call returned before), the
+        same as ``load_decoupling(path).apply(frf)``.
+    """
+
+    Ty: np.ndarray
+    Tu: np.ndarray
+    rel_error: float
+    method: str
+    options: dict[str, Any]
+    diagnostics: dict[str, Any]
+    band: tuple[float, float] | None
+    version: str
+    frf_info: dict[str, Any] = field(repr=False)
+    siso: np.ndarray | None = field(default=None, repr=False)
+    freq: np.ndarray | None = field(default=None, repr=False)
+    decoupled: FRF | None = field(default=None, repr=False)
+    path: str = ""
+    evaluated: Decoupling | None = field(default=None, repr=False)
+
+    @property
+    def rank(self) -> int:
+        """Number of decoupled channels ``r``."""
+        return int(self.Ty.shape[1])
+
+    @property
+    def output_transform(self) -> np.ndarray:
+        """``pinv(Ty)`` ``(r, n_out)``: sensors -> decoupled measurements."""
+        return np.linalg.pinv(self.Ty)
+
+    @property
+    def input_transform(self) -> np.ndarray:
+        """``pinv(Tu)`` ``(n_in, r)``: decoupled controller outputs -> actuators."""
+        return np.linalg.pinv(self.Tu)
+
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        """Input names of the decoupled FRF (``u1..`` when not stored)."""
+        names = self.frf_info.get("inputs") or [f"u{j + 1}" for j in range(self.Tu.shape[1])]
+        return tuple(str(n) for n in names)
+
+    @property
+    def outputs(self) -> tuple[str, ...]:
+        """Output names of the decoupled FRF (``y1..`` when not stored)."""
+        names = self.frf_info.get("outputs") or [f"y{i + 1}" for i in range(self.Ty.shape[0])]
+        return tuple(str(n) for n in names)
+
+    def apply(self, frf: Any) -> Decoupling:
+        """The stored transforms evaluated on ``frf`` over the stored band.
+
+        Parameters
+        ----------
+        frf : FRF or python-control FrequencyResponseData
+            A plant with as many outputs and inputs as the stored result.
+
+        Returns
+        -------
+        Decoupling
+            :func:`frfdecouple.apply` of ``Ty``, ``Tu`` on ``frf``, labelled
+            with the stored method.
+
+        Raises
+        ------
+        ValueError
+            When ``frf`` has another number of outputs or inputs.
+        """
+        target = _coerce_frf(frf)
+        if (target.n_out, target.n_in) != (self.Ty.shape[0], self.Tu.shape[1]):
+            raise ValueError(
+                f"frf has {target.n_out} outputs x {target.n_in} inputs but the result in "
+                f"{self.path!r} is for {self.Ty.shape[0]} x {self.Tu.shape[1]}"
+            )
+        return apply(target, self.Ty, self.Tu, band=self.band, method=self.method)
+
+    def summary(self) -> str:
+        """A readable multi-line report."""
+        band = "all frequencies" if self.band is None else f"{self.band[0]:g}-{self.band[1]:g} Hz"
+        lines = [
+            f"Decoupling ({self.method}) read from {self.path!r} (frfdecouple {self.version}): "
+            f"{self.Ty.shape[0]} outputs x {self.Tu.shape[1]} inputs -> {self.rank} channels, "
+            f"band {band}",
+            f"  relative reconstruction error: {self.rel_error:.3e}",
+            "  Ty =", _fmt_matrix(self.Ty), "  Tu =", _fmt_matrix(self.Tu),
+        ]
+        lines += [f"  WARNING: {w}" for w in self.diagnostics.get("warnings", [])]
+        return "\n".join(lines)
+
+    def __str__(self) -> str:
+        return self.summary()
+
+
+def _upgrade_options(method: str, options: dict[str, Any]) -> dict[str, Any]:
+    """Options of files written before ``method=`` (the solver) was renamed ``solver=``."""
+    if method == "tensor":
+        return upgrade_solver_option(options)
+    inner = options.get("decouple_options")
+    if method == "robust" and isinstance(inner, dict):
+        return {**options, "decouple_options": upgrade_solver_option(inner)}
+    return options
+
+
+def load_decoupling(path: str | os.PathLike[str], frf: Any = None) -> LoadedDecoupling:
+    """Read a decoupling result written by ``Decoupling.save`` or the CLI (JSON or NPZ).
+
+    Parameters
+    ----------
+    path : path-like
+        A ``.json`` or ``.npz`` result file.
+    frf : FRF or python-control FrequencyResponseData, optional
+        Deprecated: write ``load_decoupling(path).apply(frf)``, which returns
+        the :class:`~frfdecouple.Decoupling` this argument used to return.
+        Given, it issues a ``DeprecationWarning`` and the result's
+        ``evaluated`` is that Decoupling (and ``siso``, ``freq``,
+        ``decoupled`` are its, on ``frf``'s grid).
+
+    Returns
+    -------
+    LoadedDecoupling
+        A frozen record of what the file holds (``Ty``, ``Tu`` bit-identical
+        to those saved); :meth:`LoadedDecoupling.apply` evaluates it on a
+        plant.
+
+    Raises
+    ------
+    ValueError
+        For a file that is not a result file of this format, or (with
+        ``frf``) a plant of another shape.
+    FileNotFoundError
+        For a missing file.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> from frfdecouple import FRF, apply, load_decoupling
+    >>> f = np.linspace(1.0, 10.0, 8)
+    >>> H = np.zeros((2, 2, 8), complex); H[0, 0] = 1 / (1 + 1j * f); H[1, 1] = 2.0
+    >>> dec = apply(FRF(f, H), np.eye(2), np.eye(2))
+    >>> path = os.path.join(tempfile.mkdtemp(), "dec.json")
+    >>> dec.save(path)
+    >>> rec = load_decoupling(path)
+    >>> bool(np.array_equal(rec.Ty, dec.Ty)), rec.method
+    (True, 'user')
+    >>> float(rec.apply(FRF(f, H)).rel_error)
+    0.0
+    """
+    res = read_result(path)
+    meta = res.meta
+    method = str(meta["method"])
+    rec = LoadedDecoupling(
+        Ty=res.Ty, Tu=res.Tu, rel_error=float(meta["rel_error"]), method=method,
+        options=_upgrade_options(method, dict(meta.get("options") or {})),
+        diagnostics=dict(meta.get("diagnostics") or {}), band=res.band,
+        version=str(meta.get("version", "")), frf_info=dict(meta.get("frf") or {}),
+        siso=res.siso, freq=res.freq, decoupled=res.decoupled, path=res.path,
+    )
+    if frf is None:
+        return rec
+    warnings.warn(
+        "load_decoupling(path, frf) is deprecated: use load_decoupling(path).apply(frf), which "
+        "returns the Decoupling on frf (this call returns the LoadedDecoupling, with that "
+        "Decoupling as .evaluated)", DeprecationWarning, stacklevel=2)
+    dec = rec.apply(frf)
+    return LoadedDecoupling(
+        Ty=rec.Ty, Tu=rec.Tu, rel_error=rec.rel_error, method=rec.method, options=rec.options,
+        diagnostics=rec.diagnostics, band=rec.band, version=rec.version, frf_info=rec.frf_info,
+        siso=dec.siso, freq=dec.frf.freq, decoupled=dec.decoupled, path=rec.path, evaluated=dec,
+    )

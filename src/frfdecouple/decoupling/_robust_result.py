@@ -1,0 +1,194 @@
+"""The result types of :func:`~frfdecouple.robust_decouple`: the candidate table and the choice."""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..io import write_csv_rows, write_json
+from ._result import Decoupling
+
+__all__ = ["Candidate", "RobustResult"]
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One row of the candidate table of :func:`robust_decouple`.
+
+    Attributes
+    ----------
+    name : str
+        ``"identity"``, ``"cpd/<strategy>"`` (GEVD start), ``"cpd/<strategy>#k"``
+        (random restart ``k``), ``"svd@<f> Hz"``, ``"static@<f> Hz"`` or
+        ``"refined (<start>)"``.
+    strategy : str
+        The weighting strategy, or ``"identity"``, ``"svd"``, ``"static"``,
+        ``"refine"``.
+    seed : int or None
+        Solver seed of a tensor fit.
+    median, p90 : float
+        Median and 90th percentile of the criterion over the band (NaN when the
+        candidate could not be computed).
+    cond_Ty, cond_Tu : float
+        Condition numbers of the unit-norm transforms in the search's
+        equilibrated units (see :func:`robust_decouple`, Notes).
+    rejected : str or None
+        Why the candidate cannot be chosen (``None``: admissible).
+    seconds : float
+        Wall-clock time it took (informative only).
+    Ty, Tu : ndarray or None
+        Its transforms in the units of the data, normalised by the documented
+        convention (``None`` when it could not be computed): ``apply(frf, Ty,
+        Tu)`` reproduces it.
+    """
+
+    name: str
+    strategy: str
+    seed: int | None
+    median: float
+    p90: float
+    cond_Ty: float
+    cond_Tu: float
+    rejected: str | None
+    seconds: float
+    Ty: np.ndarray | None = field(default=None, repr=False, compare=False)
+    Tu: np.ndarray | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def admissible(self) -> bool:
+        """Whether it could be chosen (computed and not rejected)."""
+        return self.rejected is None
+
+    def to_dict(self) -> dict[str, Any]:
+        """Flat, JSON-serialisable dictionary (non-finite floats as strings)."""
+        return {
+            "name": self.name, "strategy": self.strategy, "seed": self.seed,
+            "median": _jf(self.median), "p90": _jf(self.p90),
+            "cond_Ty": _jf(self.cond_Ty), "cond_Tu": _jf(self.cond_Tu),
+            "rejected": self.rejected, "seconds": float(self.seconds),
+        }
+
+
+def _jf(x: float) -> float | str:
+    return float(x) if math.isfinite(x) else str(float(x))
+
+
+@dataclass(frozen=True)
+class RobustResult:
+    """The outcome of :func:`robust_decouple`.
+
+    Attributes
+    ----------
+    best : Decoupling
+        The chosen decoupling (``method = "robust"``); its
+        ``diagnostics.notes`` say which candidate won and why, and
+        ``options["chosen"]`` names it.
+    candidates : tuple of Candidate
+        Every candidate in the order tried (the refinement last).
+    chosen : str
+        Name of the chosen candidate.
+    criterion : str
+        The criterion (a key of ``MEASURES``), compared by its median over
+        the band.
+    band : tuple of float or None
+        The band in Hz (edges inclusive); ``None``: every frequency.
+    raw_median, raw_p90 : float
+        The criterion of the raw plant over the band (NaN for a non-square
+        plant, where it is not defined).
+    seconds : float
+        Wall-clock time of the whole search.
+    output_scaling, input_scaling : ndarray
+        The diagonal equilibration ``D_out``, ``D_in`` the search worked in
+        (the equilibrated plant is ``D_out H D_in``).
+    """
+
+    best: Decoupling
+    candidates: tuple[Candidate, ...]
+    chosen: str
+    criterion: str
+    band: tuple[float, float] | None
+    raw_median: float
+    raw_p90: float
+    seconds: float
+    output_scaling: np.ndarray = field(repr=False)
+    input_scaling: np.ndarray = field(repr=False)
+
+    def candidate(self, name: str) -> Candidate:
+        """The candidate called ``name``."""
+        for c in self.candidates:
+            if c.name == name:
+                return c
+        raise KeyError(f"no candidate {name!r}; have {[c.name for c in self.candidates]}")
+
+    @property
+    def chosen_candidate(self) -> Candidate:
+        """The row of the chosen candidate."""
+        return self.candidate(self.chosen)
+
+    def to_dicts(self) -> list[dict[str, Any]]:
+        """The table as flat dictionaries (the CSV columns), with a ``chosen`` flag."""
+        return [{**c.to_dict(), "chosen": c.name == self.chosen} for c in self.candidates]
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable dictionary of the search (without the transforms' arrays)."""
+        return {
+            "criterion": self.criterion,
+            "band": None if self.band is None else [float(self.band[0]), float(self.band[1])],
+            "chosen": self.chosen,
+            "raw": {"median": _jf(self.raw_median), "p90": _jf(self.raw_p90)},
+            "seconds": float(self.seconds),
+            "Ty": self.best.Ty.tolist(), "Tu": self.best.Tu.tolist(),
+            "notes": list(self.best.diagnostics.notes),
+            "candidates": self.to_dicts(),
+        }
+
+    def table(self) -> str:
+        """Aligned text table of the candidates (``*`` marks the chosen one)."""
+        head = ["", "candidate", "strategy", "seed", "med", "p90", "cond Ty", "cond Tu",
+                "time s", "status"]
+        rows = []
+        for c in self.candidates:
+            status = "ok" if c.rejected is None else f"rejected: {c.rejected}"
+            rows.append([
+                "*" if c.name == self.chosen else "", c.name, c.strategy,
+                "-" if c.seed is None else str(c.seed),
+                "-" if math.isnan(c.median) else f"{c.median:.4g}",
+                "-" if math.isnan(c.p90) else f"{c.p90:.4g}",
+                "-" if math.isnan(c.cond_Ty) else f"{c.cond_Ty:.3g}",
+                "-" if math.isnan(c.cond_Tu) else f"{c.cond_Tu:.3g}",
+                f"{c.seconds:.2f}", status,
+            ])
+        if not math.isnan(self.raw_median):
+            rows.insert(0, ["", "(raw plant)", "-", "-", f"{self.raw_median:.4g}",
+                            f"{self.raw_p90:.4g}", "1", "1", "-", "reference"])
+        widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
+        left = {0, 1, 2, 9}
+
+        def line(cells: Sequence[str]) -> str:
+            return "  ".join(c.ljust(widths[i]) if i in left else c.rjust(widths[i])
+                             for i, c in enumerate(cells)).rstrip()
+
+        crit = f"{self.criterion} over " + (
+            "all frequencies" if self.band is None else f"{self.band[0]:g}-{self.band[1]:g} Hz")
+        return "\n".join([f"candidates ({crit}; med = median):", line(head)]
+                         + [line(r) for r in rows])
+
+    def __str__(self) -> str:
+        c = self.chosen_candidate
+        lines = [self.table(), f"chosen: {self.chosen} (median {c.median:.4g}, p90 {c.p90:.4g}); "
+                 f"search took {self.seconds:.2f} s"]
+        lines += [f"note: {n}" for n in self.best.diagnostics.notes]
+        return "\n".join(lines)
+
+    def to_csv(self, path: str | os.PathLike[str], *, force: bool = True) -> None:
+        """Write the candidate table as CSV (one line per candidate), atomically."""
+        write_csv_rows(self.to_dicts(), path, force=force)
+
+    def to_json(self, path: str | os.PathLike[str], *, force: bool = True) -> None:
+        """Write :meth:`to_dict` as strict JSON (no NaN/Infinity literals), atomically."""
+        write_json(self.to_dict(), path, force=force)

@@ -1,0 +1,57 @@
+"""An interaction measure by name, per frequency: the criterion a decoupler is scored by."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from ..data import FRF
+from ._measures import (
+    MEASURES,
+    MeasureStats,
+    _gershgorin,
+    _interaction_bound,
+    _offdiagonal_energy,
+    rga_number,
+)
+
+__all__ = ["criterion_values", "criterion_stats"]
+
+
+def criterion_values(frf: FRF, criterion: str) -> np.ndarray:
+    """Per-frequency values of a criterion on a square plant (the keys of ``MEASURES``).
+
+    ``"gershgorin_row"`` / ``"gershgorin_column"`` are the worst row / column
+    ratio at each frequency, as in :func:`frfdecouple.interaction_summary`.
+    No warning is issued for a zero diagonal element (the value is ``inf``
+    there) or a singular plant (the RGA number is NaN there).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from frfdecouple import FRF
+    >>> from frfdecouple.interaction import criterion_values
+    >>> G = np.array([[2.0, 0.5], [0.2, 1.0]])[:, :, None] * np.ones(3)
+    >>> np.round(criterion_values(FRF([1.0, 2.0, 3.0], G), "gershgorin_row"), 3)
+    array([0.25, 0.25, 0.25])
+    """
+    if criterion == "interaction_bound":
+        return _interaction_bound(frf, quiet=True)
+    if criterion == "gershgorin_row":
+        return np.asarray(np.max(_gershgorin(frf, "row", quiet=True), axis=0))
+    if criterion == "gershgorin_column":
+        return np.asarray(np.max(_gershgorin(frf, "column", quiet=True), axis=0))
+    if criterion == "offdiagonal_energy":
+        return _offdiagonal_energy(frf, quiet=True)
+    if criterion == "rga_number":
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return rga_number(frf)
+    raise ValueError(f"criterion must be one of {list(MEASURES)}, got {criterion!r}")
+
+
+def criterion_stats(values: np.ndarray) -> tuple[float, float]:
+    """Median and 90th percentile of per-frequency criterion values (as ``MeasureStats``)."""
+    s = MeasureStats.of(values)
+    return s.median, s.p90

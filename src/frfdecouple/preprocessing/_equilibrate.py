@@ -1,0 +1,51 @@
+"""Channel equilibration: diagonal scalings that make a plant independent of its channels' units."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["equilibrate"]
+
+
+def equilibrate(H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Diagonal scalings ``(d_out, d_in)`` making ``log`` RMS magnitudes balanced.
+
+    With ``M_ij`` the RMS of ``|H_ij|`` over the last axis, ``a = log d_out``
+    and ``b = log d_in`` are the minimum-norm least-squares solution of
+    ``log M_ij + a_i + b_j = 0`` over the non-zero entries. The equilibrated
+    plant ``diag(d_out) H diag(d_in)`` is then the same for ``H`` and for
+    ``S1 H S2`` with any positive diagonal ``S1``, ``S2`` (the additive
+    log-model absorbs them exactly).
+
+    Parameters
+    ----------
+    H : ndarray, shape (n_out, n_in, n_freq)
+        The plant, frequency last (complex or real).
+
+    Returns
+    -------
+    d_out : ndarray, shape (n_out,)
+    d_in : ndarray, shape (n_in,)
+        Positive scalings (ones for an all-zero plant).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from frfdecouple.preprocessing import equilibrate
+    >>> H = np.array([[1.0, 100.0], [0.01, 1.0]])[:, :, None] * np.ones(4)
+    >>> d_out, d_in = equilibrate(H)
+    >>> np.round(np.abs(d_out[:, None] * H[:, :, 0] * d_in[None, :]), 6)
+    array([[1., 1.],
+           [1., 1.]])
+    """
+    n_out, n_in = H.shape[:2]
+    M = np.sqrt(np.mean(np.abs(H) ** 2, axis=2))
+    pos = np.argwhere(M > 0)
+    if pos.size == 0:
+        return np.ones(n_out), np.ones(n_in)
+    D = np.zeros((len(pos), n_out + n_in))
+    D[np.arange(len(pos)), pos[:, 0]] = 1.0
+    D[np.arange(len(pos)), n_out + pos[:, 1]] = 1.0
+    y = -np.log(M[pos[:, 0], pos[:, 1]])
+    x = np.linalg.pinv(D) @ y
+    return np.exp(x[:n_out]), np.exp(x[n_out:])
