@@ -402,8 +402,8 @@ def _median(results: dict[tuple[str, str], Measurement], solver: str, case: str
 def _targets(cases: Sequence[Case], results: dict[tuple[str, str], Measurement],
              one_pass: dict[str, float], sizes: dict[str, int]) -> list[str]:
     names = {c.name for c in cases}
-    out = ["Ratios from this run (issue 5's targets). `met` / `NOT met` / `n/a` (a solver or "
-           "case missing from the run).", "",
+    out = ["Ratios from this run against the solver's performance targets. `met` / `NOT met` / "
+           "`n/a` (a solver or case missing from the run).", "",
            "| target | measured | verdict |", "| --- | --- | --- |"]
 
     def verdict(ok: bool | None) -> str:

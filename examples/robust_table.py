@@ -1,4 +1,4 @@
-"""Candidate tables of :func:`frfdecouple.robust_decouple` per validation case (issue 7).
+"""Candidate tables of :func:`frfdecouple.robust_decouple` per validation case.
 
 :func:`robust_section` returns the Markdown section for ``docs/validation.md``:
 for the measured beam-tank data (1-60 Hz), the AVIS-like benchmark (several

@@ -178,8 +178,9 @@ def render(cases: list[AvisCase], ablation: list[AblationCase], protocol: list[P
              "`tests/test_validation_page.py` reruns it and fails when any number here differs.")
     L.append("")
     L.append("Comparison criterion: `rho(|E|)` (`frfdecouple.interaction_bound`, the Perron root "
-             "of the interaction matrix, invariant to scaling of inputs and outputs; METHOD.md "
-             f"section 2), its median and 90th percentile (p90) over the {lo:g}-{hi:g} Hz band "
+             "of the interaction matrix, invariant to scaling of inputs and outputs; see "
+             "[method, section 2](method.md#the-comparison-criterion)), "
+             f"its median and 90th percentile (p90) over the {lo:g}-{hi:g} Hz band "
              "(all grid frequencies in the band, edges inclusive).")
     L.append("")
     L.append("## (a) AVIS-like benchmark, full 6x8 plant")
@@ -222,9 +223,9 @@ def render(cases: list[AvisCase], ablation: list[AblationCase], protocol: list[P
         cells = [f"{_f3(c.rho[m].median)} ({_f3(c.rho[m].p90)})" for m in METHODS]
         L.append(f"| {c.seed} | {c.snr_db:g} | " + " | ".join(cells) + " |")
     L.append("")
-    L.append("The issue's claim, case by case: the tensor decoupling's median is no worse than "
-             "the kinematic decoupling's, and below half of the SVD's and of the static "
-             "decoupler's. Ratios are tensor median / other median.")
+    L.append("The targets set for this benchmark, case by case: the tensor decoupling's median "
+             "is no worse than the kinematic decoupling's, and below half of the SVD's and of "
+             "the static decoupler's. Ratios are tensor median / other median.")
     L.append("")
     L.append("| seed | SNR (dB) | tensor/kinematic | <= 1 | tensor/svd | < 0.5 | tensor/static "
              "| < 0.5 |")
@@ -287,7 +288,8 @@ def render(cases: list[AvisCase], ablation: list[AblationCase], protocol: list[P
     L.append("")
     L.append("`coupling_experiment(G, band=(1, 60), decouple_options=...)`: a nearly decoupled "
              "plant `G` is coupled as `H = L G R` with the paper's `L = [[1, 0.07], [0.031, 1]]`, "
-             "`R = [[1, 0.1], [0.05, 1]]` (METHOD.md section 4), decoupled by the tensor method, "
+             "`R = [[1, 0.1], [0.05, 1]]` ([method, section 4]"
+             "(method.md#the-published-experimental-protocol)), decoupled by the tensor method, "
              "its channels matched to `G`'s and scaled (real least squares); the relative "
              "difference of channel i is `||scale_i s_p(i) - g_ii|| / ||g_ii||` over the band.")
     L.append("")
@@ -440,7 +442,7 @@ def _figures(cases: list[AvisCase], protocol: list[ProtocolCase], fig_dir: Path)
 
 
 def _robust_section() -> str:
-    """The robust-search section (issue 7), computed by ``examples/robust_table.py``."""
+    """The robust-search section, computed by ``examples/robust_table.py``."""
     import importlib.util
 
     spec = importlib.util.spec_from_file_location(

@@ -1,5 +1,5 @@
-"""The CLI's demo and decouple commands: the entry point through a subprocess, the
-error paths in-process through ``main`` (the same code, faster)."""
+"""The CLI's demo and decouple commands: the entry point once through a subprocess, the rest
+in-process through ``main`` (the ``cli`` fixture of ``conftest.py``: the same code, faster)."""
 
 import json
 import subprocess
@@ -11,11 +11,6 @@ import pytest
 from frfdecouple.examples import paper_example
 
 
-def run(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "frfdecouple", *args], capture_output=True,
-                          text=True, cwd=cwd, timeout=300)
-
-
 @pytest.fixture(scope="module")
 def npz(tmp_path_factory):
     p = tmp_path_factory.mktemp("in") / "paper.npz"
@@ -24,23 +19,25 @@ def npz(tmp_path_factory):
     return p
 
 
-def test_help_lists_commands():
+def test_entry_point_help_and_error_line(tmp_path):
+    # the one subprocess test: `python -m frfdecouple` runs main, exit status and streams
+    def run(*args):
+        return subprocess.run([sys.executable, "-m", "frfdecouple", *args], capture_output=True,
+                              text=True, timeout=300)
+
     r = run("--help")
     assert r.returncode == 0 and r.stderr == ""
     for cmd in ("demo", "decouple", "export", "analyze", "compare", "report", "estimate",
                 "experiment"):
         assert f"\n    {cmd} " in r.stdout
-
-
-def test_entry_point_error_is_one_line_exit_2(tmp_path):
     r = run("decouple", str(tmp_path / "missing.npz"))
     assert r.returncode == 2 and r.stdout == ""
     assert r.stderr == f"error: FRF file {str(tmp_path / 'missing.npz')!r} does not exist\n"
 
 
-def test_decouple_writes_json_and_plot(npz, tmp_path):
+def test_decouple_writes_json_and_plot(npz, tmp_path, cli):
     out, png = tmp_path / "r.json", tmp_path / "b.png"
-    r = run("decouple", str(npz), "--method", "cpd", "--json", str(out), "--plot", str(png))
+    r = cli("decouple", str(npz), "--method", "cpd", "--json", str(out), "--plot", str(png))
     assert r.returncode == 0, r.stderr
     assert "Ty =" in r.stdout and "wrote" not in r.stdout
     assert r.stderr == f"wrote {out}\nwrote {png}\n"
@@ -49,9 +46,9 @@ def test_decouple_writes_json_and_plot(npz, tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_decouple_options_recorded(npz, tmp_path):
+def test_decouple_options_recorded(npz, tmp_path, cli):
     out = tmp_path / "r.json"
-    r = run("decouple", str(npz), "--method", "cpd", "--band", "1", "300", "--integrator", "1",
+    r = cli("decouple", str(npz), "--method", "cpd", "--band", "1", "300", "--integrator", "1",
             "--butter", "5", "0.5", "60", "--json", str(out))
     assert r.returncode == 0, r.stderr
     opts = json.loads(out.read_text())["options"]
@@ -59,13 +56,13 @@ def test_decouple_options_recorded(npz, tmp_path):
     assert "Butterworth" in opts["weighting"]
 
 
-def test_refuses_to_overwrite_without_force(npz, tmp_path):
+def test_refuses_to_overwrite_without_force(npz, tmp_path, cli):
     out = tmp_path / "r.json"
     out.write_text("keep me")
-    r = run("decouple", str(npz), "--method", "cpd", "--json", str(out))
+    r = cli("decouple", str(npz), "--method", "cpd", "--json", str(out))
     assert r.returncode == 2 and r.stderr.startswith("error: ") and "--force" in r.stderr
     assert out.read_text() == "keep me"
-    r = run("decouple", str(npz), "--method", "cpd", "--json", str(out), "--force")
+    r = cli("decouple", str(npz), "--method", "cpd", "--json", str(out), "--force")
     assert r.returncode == 0 and json.loads(out.read_text())["rank"] == 2
 
 
@@ -87,9 +84,7 @@ def test_refuses_to_overwrite_without_force(npz, tmp_path):
         (["decouple"], "required"),
     ],
 )
-def test_cli_errors(args, match, npz, tmp_path, capsys):
-    from frfdecouple.cli import main
-
+def test_cli_errors(args, match, npz, tmp_path, cli):
     nan = tmp_path / "nan.npz"
     ex = paper_example(n_freq=20)
     H = ex.frf.H.copy()
@@ -98,28 +93,29 @@ def test_cli_errors(args, match, npz, tmp_path, capsys):
     bad = tmp_path / "bad.npz"
     np.savez(bad, freq=ex.frf.freq, G=ex.frf.H)
     argv = [a.format(npz=npz, tmp=tmp_path, nan=nan, bad=bad) for a in args]
-    assert main(argv) == 2
-    cap = capsys.readouterr()
-    lines = cap.err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), cap.err
-    assert match in lines[0] and cap.out == ""
-    assert "Traceback" not in cap.err
+    r = cli(*argv)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), r.stderr
+    assert match in lines[0] and r.stdout == ""
+    assert "Traceback" not in r.stderr
     assert not (tmp_path / "nofolder").exists()
 
 
-def test_demo_quick(tmp_path):
+@pytest.mark.slow
+def test_demo_quick(tmp_path, cli):
     out = tmp_path / "demo"
-    r = run("demo", "--quick", "-o", str(out))
+    r = cli("demo", "--quick", "-o", str(out))
     assert r.returncode == 0, r.stderr
     assert (out / "paper_bode.png").exists() and (out / "paper_result.json").exists()
     assert "congruence with the published Ty" in r.stdout
     # the demo owns its folder: a second run replaces its files
-    r = run("demo", "--quick", "-o", str(out))
+    r = cli("demo", "--quick", "-o", str(out))
     assert r.returncode == 0, r.stderr
 
 
-def test_demo_refuses_foreign_folder(tmp_path):
+def test_demo_refuses_foreign_folder(tmp_path, cli):
     (tmp_path / "mine.txt").write_text("x")
-    r = run("demo", "--quick", "-o", str(tmp_path))
+    r = cli("demo", "--quick", "-o", str(tmp_path))
     assert r.returncode == 2 and "was not made by the demo" in r.stderr
     assert (tmp_path / "mine.txt").exists()

@@ -89,12 +89,6 @@ def plant(records, tmp_path_factory):
     return out
 
 
-def _run(capsys, *argv: str) -> tuple[int, str, str]:
-    code = main([str(a) for a in argv])
-    cap = capsys.readouterr()
-    return code, cap.out, cap.err
-
-
 def _one_error(err: str) -> str:
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: "), err
@@ -104,13 +98,13 @@ def _one_error(err: str) -> str:
 
 # -- estimate ---------------------------------------------------------------------------
 def test_estimate_from_mat_npz_csv_agree_with_the_api_and_the_plant(records, plant, tmp_path,
-                                                                   capsys):
+                                                                   cli):
     folder, runs = records
     a, b = tmp_path / "a.npz", tmp_path / "b.npz"
-    code, out, _ = _run(capsys, "estimate", *(folder / f"run{i}.npz" for i in range(3)),
+    code, out, _ = cli("estimate", *(folder / f"run{i}.npz" for i in range(3)),
                         "--u", "u", "--y", "y", "--fs", FS, "--nperseg", NPERSEG, "-o", a)
     assert code == 0 and "3x3 FRF from 3 record(s)" in out
-    code, _, _ = _run(capsys, "estimate", *(folder / f"run{i}.csv" for i in range(3)),
+    code, _, _ = cli("estimate", *(folder / f"run{i}.csv" for i in range(3)),
                       "--u", "f1,f2,f3", "--y", "a1,a2,a3", "--time", "time",
                       "--nperseg", NPERSEG, "-o", b)
     assert code == 0
@@ -130,17 +124,17 @@ def test_estimate_from_mat_npz_csv_agree_with_the_api_and_the_plant(records, pla
 
 
 # -- the whole chain --------------------------------------------------------------------
-def test_workflow_analyze_decouple_export_compare_report_experiment(plant, tmp_path, capsys):
+def test_workflow_analyze_decouple_export_compare_report_experiment(plant, tmp_path, cli):
     w = tmp_path
     # analyze: the raw plant is coupled
-    code, out, err = _run(capsys, "analyze", plant, "--band", *BAND, "--json", w / "raw.json")
+    code, out, err = cli("analyze", plant, "--band", *BAND, "--json", w / "raw.json")
     assert code == 0 and "interaction_bound" in out and err == f"wrote {w / 'raw.json'}\n"
     raw = json.loads((w / "raw.json").read_text())
     raw_rho = raw["stats"]["interaction_bound"]["median"]
     assert raw_rho > 1.0
 
     # decouple, default robust search: result, transforms, decoupled plant, plot
-    code, out, err = _run(capsys, "decouple", plant, "--band", *BAND, "--json", w / "r.json",
+    code, out, err = cli("decouple", plant, "--band", *BAND, "--json", w / "r.json",
                           "--transforms", w / "axis", "--decoupled", w / "G.npz",
                           "--plot", w / "bode.png")
     assert code == 0, err
@@ -159,7 +153,7 @@ def test_workflow_analyze_decouple_export_compare_report_experiment(plant, tmp_p
     assert (w / "bode.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
     # decouple, the published method with band, integrator and weighting: planted Ty, Tu
-    code, out, err = _run(capsys, "decouple", plant, "--method", "cpd", "--band", *BAND,
+    code, out, err = cli("decouple", plant, "--method", "cpd", "--band", *BAND,
                           "--integrator", "1", "--butter", "4", "1", "100",
                           "--json", w / "cpd.json")
     assert code == 0, err
@@ -171,14 +165,14 @@ def test_workflow_analyze_decouple_export_compare_report_experiment(plant, tmp_p
     assert _matched_cosines(np.array(cpd["Tu"]).T, TU.T).min() > 0.99
 
     # export the transforms of a saved result
-    code, out, err = _run(capsys, "export", w / "cpd.json", w / "ctl")
+    code, out, err = cli("export", w / "cpd.json", w / "ctl")
     assert code == 0 and out == "" and err.count("wrote") == 4
     np.testing.assert_array_equal(fd.load_transforms(w / "ctl")[1], np.array(cpd["Tu"]))
     M = np.loadtxt(w / "ctl_Tu_pinv.csv", delimiter=",", skiprows=2, usecols=(1, 2, 3))
     np.testing.assert_allclose(M, np.linalg.pinv(np.array(cpd["Tu"])), rtol=1e-12, atol=1e-15)
 
     # compare (table on stdout, CSV and JSON files)
-    code, out, err = _run(capsys, "compare", plant, "--band", *BAND, "--methods", "tensor",
+    code, out, err = cli("compare", plant, "--band", *BAND, "--methods", "tensor",
                           "svd", "none", "--csv", w / "c.csv", "--json", w / "c.json")
     assert code == 0 and "best: tensor" in out
     assert "wrote" not in out and err.count("wrote") == 2
@@ -186,7 +180,7 @@ def test_workflow_analyze_decouple_export_compare_report_experiment(plant, tmp_p
     assert [row["method"] for row in table["rows"]] == ["tensor", "svd", "none"]
 
     # report: one HTML page
-    code, out, err = _run(capsys, "report", plant, "--band", *BAND, "--methods", "tensor",
+    code, out, err = cli("report", plant, "--band", *BAND, "--methods", "tensor",
                           "none", "-o", w / "report.html", "--title", "3x3 shaker")
     assert code == 0 and err == f"wrote {w / 'report.html'}\n"
     page = (w / "report.html").read_text(encoding="utf-8")
@@ -195,7 +189,7 @@ def test_workflow_analyze_decouple_export_compare_report_experiment(plant, tmp_p
     # experiment on the decoupled (nearly diagonal) plant with a known 3x3 coupling
     L = ["1", ".1", "0", "0", "1", ".05", ".02", "0", "1"]
     R = ["1", "0", ".1", ".05", "1", "0", "0", ".1", "1"]
-    code, out, err = _run(capsys, "experiment", w / "G.npz", "--band", *BAND, "--L", *L,
+    code, out, err = cli("experiment", w / "G.npz", "--band", *BAND, "--L", *L,
                           "--R", *R, "--json", w / "exp.json")
     assert code == 0, err
     assert "H = L G R" in out
@@ -205,25 +199,25 @@ def test_workflow_analyze_decouple_export_compare_report_experiment(plant, tmp_p
     assert not list(w.glob(".*tmp*"))
 
 
-def test_quiet_leaves_stderr_empty_and_flags_go_either_side(plant, tmp_path, capsys):
+def test_quiet_leaves_stderr_empty_and_flags_go_either_side(plant, tmp_path, cli):
     out_a, out_b = tmp_path / "a.json", tmp_path / "b.json"
-    code, out, err = _run(capsys, "-q", "decouple", plant, "--method", "cpd", "--json", out_a)
+    code, out, err = cli("-q", "decouple", plant, "--method", "cpd", "--json", out_a)
     assert code == 0 and err == "" and "Ty =" in out
-    code, out2, err = _run(capsys, "decouple", plant, "--method", "cpd", "--json", out_b, "-q")
+    code, out2, err = cli("decouple", plant, "--method", "cpd", "--json", out_b, "-q")
     assert code == 0 and err == "" and out2 == out
     assert json.loads(out_a.read_text())["Ty"] == json.loads(out_b.read_text())["Ty"]
 
 
-def test_verbose_shows_progress_and_the_library_log(plant, capsys):
-    code, _, err = _run(capsys, "decouple", plant, "--method", "cpd", "-v")
+def test_verbose_shows_progress_and_the_library_log(plant, cli):
+    code, _, err = cli("decouple", plant, "--method", "cpd", "-v")
     assert code == 0
     assert f"reading {plant}" in err and "tensor decoupling (cpd)" in err
     assert "frfdecouple.solver: cpd rank 3" in err
-    code, _, err = _run(capsys, "-v", "analyze", plant, "-q")
+    code, _, err = cli("-v", "analyze", plant, "-q")
     assert code == 2 and "exclude each other" in _one_error(err)
 
 
-def test_warning_is_one_stderr_line(tmp_path, capsys):
+def test_warning_is_one_stderr_line(tmp_path, cli):
     f = np.linspace(1.0, 10.0, 20)
     H = np.ones((2, 2, 20), complex)
     H[0, 1] *= 0.1
@@ -231,7 +225,7 @@ def test_warning_is_one_stderr_line(tmp_path, capsys):
     H[0, 0, 5] = 0.0
     src = tmp_path / "zero.npz"
     np.savez(src, freq=f, H=H)
-    code, out, err = _run(capsys, "analyze", src)
+    code, out, err = cli("analyze", src)
     assert code == 0 and "interaction_bound" in out
     assert err.startswith("warning: interaction_summary: diagonal element (y1, u1) is zero")
     assert len(err.strip().splitlines()) == 1
@@ -258,31 +252,31 @@ def test_warning_is_one_stderr_line(tmp_path, capsys):
     ],
 )
 def test_existing_output_is_kept_and_nothing_else_written(argv, existing, others, plant, records,
-                                                          tmp_path, capsys):
+                                                          tmp_path, cli):
     (tmp_path / existing).write_text("keep me")
     argv = [a.format(plant=plant, w=tmp_path, rec=records[0]) for a in argv]
-    code, out, err = _run(capsys, *argv)
+    code, out, err = cli(*argv)
     assert code == 2 and out == ""
     assert "exists; pass --force" in _one_error(err)
     assert (tmp_path / existing).read_text() == "keep me"
     assert sorted(p.name for p in tmp_path.iterdir()) == [existing]
-    code, _, err = _run(capsys, *argv, "--force")
+    code, _, err = cli(*argv, "--force")
     assert code == 0, err
     assert (tmp_path / existing).read_bytes() != b"keep me"
     assert all((tmp_path / name).exists() for name in others)
 
 
-def test_two_outputs_naming_one_file_are_refused(plant, tmp_path, capsys):
-    code, _, err = _run(capsys, "decouple", plant, "--transforms", tmp_path / "t",
+def test_two_outputs_naming_one_file_are_refused(plant, tmp_path, cli):
+    code, _, err = cli("decouple", plant, "--transforms", tmp_path / "t",
                         "--decoupled", tmp_path / "t_Ty.csv")
     assert code == 2 and "two outputs name the same file" in _one_error(err)
-    code, _, err = _run(capsys, "compare", plant, "--csv", tmp_path / "t", "--json",
+    code, _, err = cli("compare", plant, "--csv", tmp_path / "t", "--json",
                         tmp_path / "t")
     assert code == 2 and "same file" in _one_error(err)
     assert not list(tmp_path.iterdir())
 
 
-def test_failed_write_leaves_no_partial_file(plant, tmp_path, capsys, monkeypatch):
+def test_failed_write_leaves_no_partial_file(plant, tmp_path, cli, monkeypatch):
     import matplotlib.figure
 
     def broken_savefig(self, fname, **kwargs):
@@ -292,7 +286,7 @@ def test_failed_write_leaves_no_partial_file(plant, tmp_path, capsys, monkeypatc
     monkeypatch.setattr(matplotlib.figure.Figure, "savefig", broken_savefig)
     out = tmp_path / "b.png"
     out.write_bytes(b"old picture")
-    code, _, err = _run(capsys, "decouple", plant, "--method", "cpd", "--plot", out, "--force",
+    code, _, err = cli("decouple", plant, "--method", "cpd", "--plot", out, "--force",
                         "-q")
     assert code == 1
     line = _one_error(err)
@@ -313,9 +307,9 @@ def mat_frf(tmp_path_factory):
     return p, f, H
 
 
-def test_input_options_read_a_matlab_file(mat_frf, capsys):
+def test_input_options_read_a_matlab_file(mat_frf, cli):
     path, f, H = mat_frf
-    code, out, err = _run(capsys, "analyze", path, "--H", "frf", "--omega", "w",
+    code, out, err = cli("analyze", path, "--H", "frf", "--omega", "w",
                           "--layout", "freq_out_in")
     assert code == 0, err
     assert "3 outputs x 3 inputs, 60 frequencies 1-100 Hz" in out
@@ -346,16 +340,16 @@ def test_input_options_read_a_matlab_file(mat_frf, capsys):
         (["analyze"], "required: IN"),
     ],
 )
-def test_refused_input_is_one_line_exit_2(argv, match, plant, mat_frf, tmp_path, capsys):
+def test_refused_input_is_one_line_exit_2(argv, match, plant, mat_frf, tmp_path, cli):
     argv = [a.format(plant=plant, mat=mat_frf[0], odd=mat_frf[0].with_name("odd.mat"),
                      w=tmp_path) for a in argv]
-    code, out, err = _run(capsys, *argv)
+    code, out, err = cli(*argv)
     assert code == 2 and out == ""
     assert match in _one_error(err)
     assert not list(tmp_path.iterdir())
 
 
-def test_unexpected_failure_is_exit_1_and_debug_shows_the_traceback(plant, capsys,
+def test_unexpected_failure_is_exit_1_and_debug_shows_the_traceback(plant, cli,
                                                                     monkeypatch):
     import frfdecouple.analysis._interaction as interaction
 
@@ -364,29 +358,29 @@ def test_unexpected_failure_is_exit_1_and_debug_shows_the_traceback(plant, capsy
 
     monkeypatch.setattr(interaction, "interaction_summary", boom)
     monkeypatch.setattr(fd, "interaction_summary", boom)
-    code, _, err = _run(capsys, "analyze", plant)
+    code, _, err = cli("analyze", plant)
     assert code == 1
     assert _one_error(err) == ("error: ZeroDivisionError: a bug; rerun with --debug for the "
                                "traceback")
-    code, _, err = _run(capsys, "analyze", plant, "--debug")
+    code, _, err = cli("analyze", plant, "--debug")
     assert code == 1 and "Traceback (most recent call last)" in err
     assert err.strip().splitlines()[-1] == "error: ZeroDivisionError: a bug"
     # --debug also shows where refused input was refused
-    code, _, err = _run(capsys, "--debug", "analyze", "missing.npz")
+    code, _, err = cli("--debug", "analyze", "missing.npz")
     assert code == 2 and "Traceback" in err and "FileNotFoundError" in err
 
 
-def test_interrupt_is_exit_130(plant, capsys, monkeypatch):
+def test_interrupt_is_exit_130(plant, cli, monkeypatch):
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(fd, "interaction_summary", interrupted)
-    code, _, err = _run(capsys, "analyze", plant)
+    code, _, err = cli("analyze", plant)
     assert code == 130 and _one_error(err) == "error: interrupted"
 
 
-def test_no_command_prints_help_on_stderr_exit_2(capsys):
-    code, out, err = _run(capsys)
+def test_no_command_prints_help_on_stderr_exit_2(cli):
+    code, out, err = cli()
     assert code == 2 and out == "" and "usage: frfdecouple" in err
 
 
@@ -396,8 +390,8 @@ def _commands() -> list[str]:
 
 
 @pytest.mark.parametrize("command", ["", *_commands()])
-def test_every_help_has_examples_and_exit_statuses(command, capsys):
-    code, out, err = _run(capsys, *([command] if command else []), "--help")
+def test_every_help_has_examples_and_exit_statuses(command, cli):
+    code, out, err = cli(*([command] if command else []), "--help")
     assert code == 0 and err == ""
     assert "examples:\n  frfdecouple " in out
     assert "exit status:\n  0  success\n  1  unexpected failure" in out

@@ -215,28 +215,18 @@ def test_single_method_string_accepted():
 
 
 # -- CLI -------------------------------------------------------------------------------
-def _cli(*args, cwd):
-    import os
-    import subprocess
-    import sys
-
-    env = dict(os.environ, MPLBACKEND="Agg")
-    return subprocess.run([sys.executable, "-m", "frfdecouple", *args], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=300)
-
-
-def test_cli_analyze_and_compare(tmp_path):
+def test_cli_analyze_and_compare(tmp_path, cli):
     from frfdecouple import save
 
     frf, _, _ = _planted(0)
     save(frf, tmp_path / "plant.npz")
-    done = _cli("analyze", "plant.npz", "--band", "2", "200", "--json", "a.json", cwd=tmp_path)
+    done = cli("analyze", "plant.npz", "--band", "2", "200", "--json", "a.json", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     s = interaction_summary(frf, band=(2.0, 200.0))
     assert f"{s.stats['interaction_bound'].median:.4g}" in done.stdout
     assert json.loads((tmp_path / "a.json").read_text())["n_freq"] == s.n_freq
 
-    done = _cli("compare", "plant.npz", "--band", "2", "200", "--csv", "c.csv", "--json",
+    done = cli("compare", "plant.npz", "--band", "2", "200", "--csv", "c.csv", "--json",
                 "c.json", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     # the CLI compares the robust search too; on an exactly decouplable plant both it and the
@@ -250,14 +240,14 @@ def test_cli_analyze_and_compare(tmp_path):
     assert json.loads((tmp_path / "c.json").read_text())["best"] in ("robust", "tensor")
 
     # outputs are checked before anything is computed; no overwrite without --force
-    again = _cli("compare", "plant.npz", "--json", "c.json", "--methods", "none", cwd=tmp_path)
+    again = cli("compare", "plant.npz", "--json", "c.json", "--methods", "none", cwd=tmp_path)
     assert again.returncode == 2 and "exists; pass --force" in again.stderr
-    forced = _cli("compare", "plant.npz", "--json", "c.json", "--methods", "none", "--at", "10",
+    forced = cli("compare", "plant.npz", "--json", "c.json", "--methods", "none", "--at", "10",
                   "--force", cwd=tmp_path)
     assert forced.returncode == 0, forced.stderr
     assert json.loads((tmp_path / "c.json").read_text())["best"] == "none"
 
-    missing = _cli("analyze", "nope.npz", cwd=tmp_path)
+    missing = cli("analyze", "nope.npz", cwd=tmp_path)
     assert missing.returncode == 2 and missing.stderr.startswith("error:")
-    bad = _cli("compare", "plant.npz", "--criterion", "mu", cwd=tmp_path)
+    bad = cli("compare", "plant.npz", "--criterion", "mu", cwd=tmp_path)
     assert bad.returncode == 2 and "criterion must be one of" in bad.stderr

@@ -26,8 +26,9 @@ def paper_dec(paper):
 
 
 def test_paper_example_reproduced(paper, paper_dec):
-    """METHOD.md section 4 / the 2016 paper, section 5.1: factors equal to the published
-    ones up to permutation and scaling, off-diagonals at the numerical floor."""
+    """The paper's section 5.1, [method, section 4](../docs/method.md#the-published-simulation):
+    factors equal to the published ones up to permutation and scaling, off-diagonals at the
+    numerical floor."""
     d = paper_dec
     assert isinstance(d, Decoupling)
     assert 1 - congruence(paper.Ty, d.Ty) <= 1e-9

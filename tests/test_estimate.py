@@ -354,14 +354,6 @@ def test_periodic_errors(args, exc, match):
 
 
 # -- CLI: frfdecouple estimate --------------------------------------------------------------------
-def _cli(*args: str, cwd=None):
-    import subprocess
-    import sys
-
-    return subprocess.run([sys.executable, "-m", "frfdecouple", *args], capture_output=True,
-                          text=True, cwd=cwd, timeout=120)
-
-
 @pytest.fixture(scope="module")
 def record_files(tmp_path_factory):
     """Two single-direction runs as MAT (with time stamps), NPZ and CSV files."""
@@ -384,10 +376,10 @@ def record_files(tmp_path_factory):
     return folder, runs
 
 
-def test_cli_estimate_mat_with_time_stamps(record_files, tmp_path):
+def test_cli_estimate_mat_with_time_stamps(record_files, tmp_path, cli):
     folder, runs = record_files
     out = tmp_path / "frf.npz"
-    res = _cli("estimate", str(folder / "run0.mat"), str(folder / "run1.mat"), "--u",
+    res = cli("estimate", str(folder / "run0.mat"), str(folder / "run1.mat"), "--u",
                "inputvalues", "--y", "outputvalues", "--time", "times", "--nperseg", "256",
                "-o", str(out))
     assert res.returncode == 0, res.stderr
@@ -400,19 +392,19 @@ def test_cli_estimate_mat_with_time_stamps(record_files, tmp_path):
     assert got.inputs == ("inputvalues1", "inputvalues2")
     # the output exists now: refused without --force, and the file is left as it was
     before = out.read_bytes()
-    res = _cli("estimate", str(folder / "run0.mat"), str(folder / "run1.mat"), "--u",
+    res = cli("estimate", str(folder / "run0.mat"), str(folder / "run1.mat"), "--u",
                "inputvalues", "--y", "outputvalues", "--fs", "1000", "-o", str(out))
     assert res.returncode == 2 and res.stderr.startswith("error: ") and "--force" in res.stderr
     assert out.read_bytes() == before
 
 
-def test_cli_estimate_csv_and_npz_agree(record_files, tmp_path):
+def test_cli_estimate_csv_and_npz_agree(record_files, tmp_path, cli):
     folder, runs = record_files
     a, b = tmp_path / "a.npz", tmp_path / "b.npz"
-    res = _cli("estimate", str(folder / "run0.csv"), str(folder / "run1.csv"), "--u", "a,b",
+    res = cli("estimate", str(folder / "run0.csv"), str(folder / "run1.csv"), "--u", "a,b",
                "--y", "s1,s2", "--time", "t", "--nperseg", "256", "-o", str(a))
     assert res.returncode == 0, res.stderr
-    res = _cli("estimate", str(folder / "run0.npz"), str(folder / "run1.npz"), "--u", "u",
+    res = cli("estimate", str(folder / "run0.npz"), str(folder / "run1.npz"), "--u", "u",
                "--y", "y1,y2", "--fs", "1000", "--nperseg", "256", "-o", str(b))
     assert res.returncode == 0, res.stderr
     fa, fb = fd_load(a), fd_load(b)
@@ -422,14 +414,14 @@ def test_cli_estimate_csv_and_npz_agree(record_files, tmp_path):
     np.testing.assert_allclose(fa.freq, fb.freq, rtol=1e-12)
 
 
-def test_cli_estimate_bad_input_exit_2(record_files, tmp_path):
+def test_cli_estimate_bad_input_exit_2(record_files, tmp_path, cli):
     folder, _ = record_files
-    res = _cli("estimate", str(folder / "run0.mat"), "--u", "inputvalues", "--y",
+    res = cli("estimate", str(folder / "run0.mat"), "--u", "inputvalues", "--y",
                "outputvalues", "--fs", "1000", "-o", str(tmp_path / "x.npz"))
     assert res.returncode == 2
     assert res.stderr.startswith("error: the inputs are not persistently exciting")
     assert not (tmp_path / "x.npz").exists()
-    res = _cli("estimate", str(folder / "run0.mat"), "--u", "nope", "--y", "outputvalues",
+    res = cli("estimate", str(folder / "run0.mat"), "--u", "nope", "--y", "outputvalues",
                "--fs", "1000", "-o", str(tmp_path / "x.npz"))
     assert res.returncode == 2 and "has no variable 'nope'" in res.stderr
     assert "inputvalues (4096x2)" in res.stderr

@@ -1,10 +1,9 @@
-"""coupling_experiment (the paper's protocol, METHOD.md section 4) and its CLI."""
+"""coupling_experiment and its CLI: the paper's protocol, [method, section 4]
+(../docs/method.md#the-published-experimental-protocol)."""
 
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 import warnings
 from pathlib import Path
 
@@ -28,7 +27,7 @@ def _diag_plant(n: int = 2, n_freq: int = 300) -> FRF:
 
 
 def test_paper_matrices() -> None:
-    # METHOD.md section 4 (our reading of the printed matrices)
+    # ../docs/method.md#the-published-experimental-protocol (our reading of the printed matrices)
     np.testing.assert_array_equal(PAPER_L, [[1, 0.07], [0.031, 1]])
     np.testing.assert_array_equal(PAPER_R, [[1, 0.1], [0.05, 1]])
 
@@ -41,7 +40,8 @@ def test_exactly_diagonal_plant_is_recovered() -> None:
     np.testing.assert_array_equal(e.L, PAPER_L)
     np.testing.assert_allclose(e.H.H, np.einsum("ik,klf,lj->ijf", PAPER_L, G.H, PAPER_R))
     assert e.rho_G.median == 0.0
-    # rho(|E|) of the coupled 2x2 plant: sqrt(|h12 h21| / |h11 h22|) (METHOD.md section 2)
+    # rho(|E|) of the coupled 2x2 plant: sqrt(|h12 h21| / |h11 h22|)
+    # (../docs/method.md#the-comparison-criterion)
     Hb = e.H.H
     expect = np.sqrt(np.abs(Hb[0, 1] * Hb[1, 0]) / np.abs(Hb[0, 0] * Hb[1, 1]))
     assert e.rho_H.median == pytest.approx(np.median(expect), rel=1e-9)
@@ -133,11 +133,6 @@ def test_errors_on_plant() -> None:
 
 
 # -- CLI ---------------------------------------------------------------------------------
-def _cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "frfdecouple", *args], capture_output=True,
-                          text=True, timeout=120)
-
-
 @pytest.fixture(scope="module")
 def plant_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("exp") / "G.npz"
@@ -145,9 +140,9 @@ def plant_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
-def test_cli_experiment(plant_file: Path, tmp_path: Path) -> None:
+def test_cli_experiment(plant_file: Path, tmp_path: Path, cli) -> None:
     out = tmp_path / "exp.json"
-    r = _cli("experiment", str(plant_file), "--band", "2", "90", "--json", str(out))
+    r = cli("experiment", str(plant_file), "--band", "2", "90", "--json", str(out))
     assert r.returncode == 0, r.stderr
     assert "relative difference" in r.stdout
     d = json.loads(out.read_text())
@@ -157,9 +152,9 @@ def test_cli_experiment(plant_file: Path, tmp_path: Path) -> None:
     e = coupling_experiment(fd.load(plant_file), band=(2.0, 90.0))
     np.testing.assert_allclose(d["rel_diff"], e.rel_diff, atol=1e-12)
     # refuses to overwrite without --force
-    r = _cli("experiment", str(plant_file), "--json", str(out))
+    r = cli("experiment", str(plant_file), "--json", str(out))
     assert r.returncode == 2 and "exists" in r.stderr
-    r = _cli("experiment", str(plant_file), "--json", str(out), "--force",
+    r = cli("experiment", str(plant_file), "--json", str(out), "--force",
              "--L", "1", "0.2", "0.1", "1", "--R", "1", "0", "0.3", "1", "--integrator", "1")
     assert r.returncode == 0, r.stderr
     assert json.loads(out.read_text())["L"] == [[1.0, 0.2], [0.1, 1.0]]
@@ -173,15 +168,15 @@ def test_cli_experiment(plant_file: Path, tmp_path: Path) -> None:
         (["--L", "1", "1", "1", "1"], "L must be invertible"),
     ],
 )
-def test_cli_errors(plant_file: Path, extra: list[str], match: str) -> None:
+def test_cli_errors(plant_file: Path, extra: list[str], match: str, cli) -> None:
     import re
 
-    r = _cli("experiment", str(plant_file), *extra)
+    r = cli("experiment", str(plant_file), *extra)
     assert r.returncode == 2
     assert re.search(match, r.stderr), r.stderr
     assert r.stderr.startswith("error:")
 
 
-def test_cli_missing_file(tmp_path: Path) -> None:
-    r = _cli("experiment", str(tmp_path / "nope.npz"))
+def test_cli_missing_file(tmp_path: Path, cli) -> None:
+    r = cli("experiment", str(tmp_path / "nope.npz"))
     assert r.returncode == 2 and r.stderr.startswith("error:")

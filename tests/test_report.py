@@ -4,12 +4,8 @@ from __future__ import annotations
 
 import base64
 import html
-import os
 import re
-import shutil
 import subprocess
-import sys
-from pathlib import Path
 
 import matplotlib
 
@@ -206,39 +202,9 @@ def test_write_report_and_report_files(tmp_path, comparison, paper):
         render_report(paper)  # type: ignore[arg-type]
 
 
-# -- headless Chromium -------------------------------------------------------------------
-def _chromium() -> str:
-    """Path of the chromium binary; installs the Debian package when missing (root only)."""
-    for name in ("chromium", "chromium-browser"):
-        path = shutil.which(name)
-        if path:
-            return path
-    if os.environ.get("FRFDECOUPLE_NO_APT"):
-        pytest.skip("chromium is not installed and FRFDECOUPLE_NO_APT forbids installing it")
-    if not hasattr(os, "geteuid") or os.geteuid() != 0 or shutil.which("apt-get") is None:
-        pytest.skip("chromium is not installed and cannot be installed here (needs root and "
-                    "apt-get: `apt-get install -y chromium`)")
-    env = dict(os.environ, DEBIAN_FRONTEND="noninteractive")
-    try:
-        for cmd in (["apt-get", "install", "-y", "-q", "chromium"],
-                    ["sh", "-c", "apt-get update -q && apt-get install -y -q chromium"]):
-            done = subprocess.run(cmd, env=env, capture_output=True, timeout=600)
-            if done.returncode == 0 and shutil.which("chromium"):
-                return str(shutil.which("chromium"))
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        pytest.skip(f"chromium is not installed and installing it failed: {exc}")
-    pytest.skip("chromium is not installed and `apt-get install -y chromium` failed")
-
-
-def _chromium_args(binary: str, profile: Path) -> list[str]:
-    return [binary, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
-            "--no-first-run", "--disable-background-networking", "--disable-component-update",
-            "--disable-sync", "--disable-extensions", f"--user-data-dir={profile}",
-            "--virtual-time-budget=10000"]
-
-
-def test_report_renders_in_headless_chromium(tmp_path, page):
-    binary = _chromium()
+# -- headless Chromium (the `chromium` fixture of conftest.py) ------------------------------
+@pytest.mark.slow
+def test_report_renders_in_headless_chromium(tmp_path, page, chromium):
     report_file = tmp_path / "report.html"
     report_file.write_text(page, encoding="utf-8")
     # A test-only copy with a probe that records, after load, how many images decoded;
@@ -250,8 +216,7 @@ def test_report_renders_in_headless_chromium(tmp_path, page):
              "});</script></body>")
     probed = tmp_path / "probed.html"
     probed.write_text(page.replace("</body>", probe), encoding="utf-8")
-    dom = subprocess.run(_chromium_args(binary, tmp_path / "p1") + ["--dump-dom",
-                                                                    probed.as_uri()],
+    dom = subprocess.run(chromium.command(tmp_path / "p1", "--dump-dom", probed.as_uri()),
                          capture_output=True, text=True, timeout=180)
     assert dom.returncode == 0, dom.stderr[-2000:]
     m = re.search(r'data-images="(\d+)/(\d+)"', dom.stdout)
@@ -259,9 +224,10 @@ def test_report_renders_in_headless_chromium(tmp_path, page):
     assert m.group(1) == m.group(2) == "5"
     assert "Comparison of decouplers" in dom.stdout
     shot = tmp_path / "shot.png"
-    done = subprocess.run(_chromium_args(binary, tmp_path / "p2") + [
-        "--window-size=1280,2400", "--hide-scrollbars", f"--screenshot={shot}",
-        report_file.as_uri()], capture_output=True, text=True, timeout=180)
+    done = subprocess.run(chromium.command(tmp_path / "p2", "--window-size=1280,2400",
+                                          "--hide-scrollbars", f"--screenshot={shot}",
+                                          report_file.as_uri()),
+                          capture_output=True, text=True, timeout=180)
     assert done.returncode == 0, done.stderr[-2000:]
     data = shot.read_bytes()
     assert data[:8] == PNG_MAGIC
@@ -274,26 +240,32 @@ def test_report_renders_in_headless_chromium(tmp_path, page):
     assert dark > 0.02
 
 
+@pytest.mark.parametrize(("require", "outcome"), [("", "skip"), ("0", "skip"), ("1", "fail")])
+def test_missing_chromium_skips_with_the_command_or_fails_when_required(monkeypatch, tmp_path,
+                                                                        require, outcome):
+    from conftest import REQUIRE_CHROMIUM, require_chromium
+
+    monkeypatch.setenv("PATH", str(tmp_path))  # no chromium on this PATH
+    monkeypatch.setenv(REQUIRE_CHROMIUM, require)
+    expected = pytest.fail.Exception if outcome == "fail" else pytest.skip.Exception
+    with pytest.raises(expected, match="apt-get install -y chromium"):
+        require_chromium()
+
+
 # -- CLI -------------------------------------------------------------------------------
-def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    env = dict(os.environ, MPLBACKEND="Agg")
-    return subprocess.run([sys.executable, "-m", "frfdecouple", *args], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=300)
-
-
-def test_cli_report(tmp_path, paper):
+def test_cli_report(tmp_path, paper, cli):
     from frfdecouple import save
 
     src = tmp_path / "plant.npz"
     save(paper, src)
-    done = _cli("report", str(src), "--band", "1", "200", "--methods", "tensor", "static",
+    done = cli("report", str(src), "--band", "1", "200", "--methods", "tensor", "static",
                 "none", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert "best: tensor" in done.stdout and "wrote report.html" in done.stderr
     text = (tmp_path / "report.html").read_text(encoding="utf-8")  # the default -o
     assert len(_images(text)) == 5 and "plant.npz" in text
-    again = _cli("report", str(src), "-o", "report.html", cwd=tmp_path)
+    again = cli("report", str(src), "-o", "report.html", cwd=tmp_path)
     assert again.returncode == 2 and "exists; pass --force" in again.stderr
-    bad = _cli("report", str(src), "-o", "x.html", "--methods", "magic", cwd=tmp_path)
+    bad = cli("report", str(src), "-o", "x.html", "--methods", "magic", cwd=tmp_path)
     assert bad.returncode == 2 and "unknown method" in bad.stderr
     assert not (tmp_path / "x.html").exists()

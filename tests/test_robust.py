@@ -1,18 +1,16 @@
-"""robust_decouple (issue 7): never worse than raw, at least the best single strategy, invariances.
+"""robust_decouple: never worse than raw, at least the best single strategy, invariances.
 
 The search runs every single strategy itself, on the channel-equilibrated plant (so that its
 choice does not depend on the units of the signals); it must be at least as good as the best of
 those single-strategy fits, exactly. :func:`frfdecouple.decouple` with ``weights=name`` in the
 data's own units solves the same weighted problem in other units and can stop in another local
 optimum of a not exactly decouplable plant (measured within about 1 % of the search's fit of
-the same strategy); the tests compare with it only where the issue states a margin.
+the same strategy); the tests compare with it only where a target states a margin.
 """
 
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 import warnings
 
 import numpy as np
@@ -76,7 +74,7 @@ def test_beam_tank_1_60_hz(beam_tank: FRF) -> None:
     res = _search(beam_tank, band)
     singles = _singles(beam_tank, band)
     _check_case(res, singles, square=True)
-    # the issue's target: the best single weighting reached about 0.17 there
+    # the target: the best single weighting reached about 0.17 there
     assert res.chosen_candidate.median <= 0.19
     # the published (unweighted) fit is clearly worse than the search on this data
     assert res.chosen_candidate.median < 0.75 * singles["none"]
@@ -354,12 +352,11 @@ def test_compare_has_the_robust_method() -> None:
     assert c.results["robust"].method == "robust"
 
 
-def test_cli_decouple_uses_the_search(tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_cli_decouple_uses_the_search(tmp_path, cli) -> None:  # type: ignore[no-untyped-def]
     p = fd.examples.realistic_plant("nearly_decoupled", n_freq=150)
     path = tmp_path / "p.npz"
     fd.save(p.frf, path)
-    out = subprocess.run([sys.executable, "-m", "frfdecouple", "decouple", str(path),
-                          "--band", "1", "60"], capture_output=True, text=True, timeout=120)
+    out = cli("decouple", path, "--band", "1", "60")
     assert out.returncode == 0, out.stderr
     assert "candidates (interaction_bound over 1-60 Hz" in out.stdout
     assert "Decoupling (robust)" in out.stdout

@@ -1,4 +1,4 @@
-"""Residual-weighting strategies (issue 7): definitions, guards, errors, use through decouple."""
+"""Residual-weighting strategies: definitions, guards, errors, use through decouple."""
 
 from __future__ import annotations
 
