@@ -6,7 +6,7 @@ DEMO_DIR ?= frfdecouple-demo
 # extra options for benchmarks/run.py, e.g. BENCH_ARGS="--peer-path DIR"
 BENCH_ARGS ?=
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test test-fast lint bench docs clean
 
 $(VENV)/.installed-base: pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -25,11 +25,21 @@ $(VENV)/.installed-bench: pyproject.toml
 	$(PY) -m pip install --quiet -e ".[all]"
 	touch $@
 
+$(VENV)/.installed-docs: pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e ".[docs]"
+	touch $@
+
 demo: $(VENV)/.installed-base
 	$(VENV)/bin/frfdecouple demo -o $(DEMO_DIR)
 
 test: $(VENV)/.installed-test
 	$(PY) -m pytest -q
+
+# everything but the tests marked slow (see CONTRIBUTING.md): under a minute on 2 cores
+test-fast: $(VENV)/.installed-test
+	$(PY) -m pytest -q -m "not slow"
 
 lint: $(VENV)/.installed-test
 	$(PY) -m ruff check src tests benchmarks examples
@@ -38,5 +48,10 @@ lint: $(VENV)/.installed-test
 bench: $(VENV)/.installed-bench
 	$(PY) benchmarks/run.py --output BENCHMARKS.md $(BENCH_ARGS)
 
+# the API reference site, warnings as errors, offline; lands in docs/_build/html
+docs: $(VENV)/.installed-docs
+	rm -rf docs/_build docs/api docs/gallery
+	$(PY) -m sphinx -b html -W --keep-going -q docs docs/_build/html
+
 clean:
-	rm -rf $(VENV) $(DEMO_DIR) build *.egg-info
+	rm -rf $(VENV) $(DEMO_DIR) build *.egg-info docs/_build docs/api docs/gallery

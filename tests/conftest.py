@@ -20,6 +20,19 @@ import pytest
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 
+#: Doctests (collected from src/) that take seconds: marked ``slow`` like the slow tests.
+SLOW_DOCTESTS = frozenset({
+    "frfdecouple.presentation._report.render_report",
+    "frfdecouple.presentation._report.report",
+})
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        if item.name in SLOW_DOCTESTS:
+            item.add_marker(pytest.mark.slow)
+
+
 class CLIResult(NamedTuple):
     """What one CLI call did; unpacks as ``code, out, err``."""
 

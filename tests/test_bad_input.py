@@ -564,6 +564,7 @@ def cli_runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
 
 
 @pytest.mark.parametrize("case", CLI, ids=[c.id for c in CLI])
+@pytest.mark.slow  # the rows run in subprocesses (isolation), several seconds in all
 def test_cli_bad_input(case: Bad, cli_runs: dict[str, Any]) -> None:
     proc, before, tmp = cli_runs[case.id]
     lines = proc.stderr.strip().splitlines()

@@ -15,7 +15,9 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 RUN = ROOT / "benchmarks" / "run.py"
 
-pytestmark = pytest.mark.skipif(not RUN.exists(), reason="benchmarks/ not in this checkout")
+# each test runs the benchmark script in a subprocess
+pytestmark = [pytest.mark.skipif(not RUN.exists(), reason="benchmarks/ not in this checkout"),
+              pytest.mark.slow]
 
 
 def _run(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:

@@ -35,6 +35,7 @@ def test_entry_point_help_and_error_line(tmp_path):
     assert r.stderr == f"error: FRF file {str(tmp_path / 'missing.npz')!r} does not exist\n"
 
 
+@pytest.mark.slow
 def test_decouple_writes_json_and_plot(npz, tmp_path, cli):
     out, png = tmp_path / "r.json", tmp_path / "b.png"
     r = cli("decouple", str(npz), "--method", "cpd", "--json", str(out), "--plot", str(png))

@@ -124,6 +124,7 @@ def test_estimate_from_mat_npz_csv_agree_with_the_api_and_the_plant(records, pla
 
 
 # -- the whole chain --------------------------------------------------------------------
+@pytest.mark.slow
 def test_workflow_analyze_decouple_export_compare_report_experiment(plant, tmp_path, cli):
     w = tmp_path
     # analyze: the raw plant is coupled
@@ -236,14 +237,15 @@ def test_warning_is_one_stderr_line(tmp_path, cli):
     ("argv", "existing", "others"),
     [
         (["analyze", "{plant}", "--json", "{w}/x.json"], "x.json", []),
-        (["decouple", "{plant}", "--method", "cpd", "--plot", "{w}/b.png", "--json",
-          "{w}/x.json"], "x.json", ["b.png"]),
+        pytest.param(["decouple", "{plant}", "--method", "cpd", "--plot", "{w}/b.png", "--json",
+                      "{w}/x.json"], "x.json", ["b.png"], marks=pytest.mark.slow),
         (["decouple", "{plant}", "--method", "cpd", "--json", "{w}/r.json", "--transforms",
           "{w}/x"], "x_Tu_pinv.csv", ["r.json", "x_Ty.csv", "x_Tu.csv", "x_Ty_pinv.csv"]),
         (["decouple", "{plant}", "--method", "cpd", "--decoupled", "{w}/x.mat"], "x.mat", []),
         (["compare", "{plant}", "--methods", "none", "--csv", "{w}/t.csv", "--json",
           "{w}/x.json"], "x.json", ["t.csv"]),
-        (["report", "{plant}", "--methods", "none", "-o", "{w}/x.html"], "x.html", []),
+        pytest.param(["report", "{plant}", "--methods", "none", "-o", "{w}/x.html"], "x.html", [],
+                     marks=pytest.mark.slow),
         (["experiment", "{plant}", "--L", "1", "0", "0", "0", "1", "0", "0", "0", "1",
           "--R", "1", "0", "0", "0", "1", "0", "0", "0", "1", "--json", "{w}/x.json"],
          "x.json", []),
@@ -276,6 +278,7 @@ def test_two_outputs_naming_one_file_are_refused(plant, tmp_path, cli):
     assert not list(tmp_path.iterdir())
 
 
+@pytest.mark.slow
 def test_failed_write_leaves_no_partial_file(plant, tmp_path, cli, monkeypatch):
     import matplotlib.figure
 

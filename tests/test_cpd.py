@@ -150,7 +150,8 @@ def test_errors(args, kwargs, exc, match):
         cpd(*args, **kwargs)
 
 
-@pytest.mark.parametrize("shape, r", [((12, 12, 3000), 12), ((6, 6, 800), 6), ((2, 2, 500), 2)])
+@pytest.mark.parametrize("shape, r", [pytest.param((12, 12, 3000), 12, marks=pytest.mark.slow),
+                                      ((6, 6, 800), 6), ((2, 2, 500), 2)])
 def test_reported_error_is_the_full_data_error(shape, r):
     X, _ = planted(shape, r, seed=21, noise=1e-3)
     res = cpd(X, r)

@@ -123,6 +123,7 @@ def _images(page: str) -> list[str]:
     return IMG_RE.findall(page)
 
 
+@pytest.mark.slow
 def test_report_is_self_contained_with_png_images(page):
     assert page.startswith("<!DOCTYPE html>")
     srcs = _images(page)
@@ -136,6 +137,7 @@ def test_report_is_self_contained_with_png_images(page):
         assert forbidden not in lowered, forbidden
 
 
+@pytest.mark.slow
 def test_report_content(page, comparison, paper):
     assert "<title>Paper &lt;example&gt;</title>" in page  # escaped
     for anchor in ("data", "options", "raw", "comparison", "plots", "bode", "methods", "warnings"):
@@ -161,6 +163,7 @@ def test_report_content(page, comparison, paper):
     assert "No warnings were issued." in page
 
 
+@pytest.mark.slow
 def test_report_lists_every_warning():
     c = compare(_worse_plant(), at=20.0, methods=("static", "none"))
     texts = [w for r in c.rows for w in r.warnings]
@@ -172,6 +175,7 @@ def test_report_lists_every_warning():
     assert f"{len(texts) + 1} warning(s)" in page
 
 
+@pytest.mark.slow
 def test_report_non_square_plant():
     rng = np.random.default_rng(0)
     f = np.geomspace(1.0, 100.0, 80)
@@ -184,6 +188,7 @@ def test_report_non_square_plant():
     assert len(_images(page)) == 5  # 3 interaction plots (svd), raw and decoupled Bode
 
 
+@pytest.mark.slow
 def test_write_report_and_report_files(tmp_path, comparison, paper):
     out = tmp_path / "r.html"
     assert write_report(comparison, out) == out
@@ -253,6 +258,7 @@ def test_missing_chromium_skips_with_the_command_or_fails_when_required(monkeypa
 
 
 # -- CLI -------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_cli_report(tmp_path, paper, cli):
     from frfdecouple import save
 

@@ -87,6 +87,7 @@ def test_beam_tank_1_60_hz(beam_tank: FRF) -> None:
 
 
 # -- AVIS-like (simulated, 6x8) ---------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize(("seed", "snr"), [(0, 40.0), (1, 30.0), (2, 50.0)])
 def test_avis_like(seed: int, snr: float) -> None:
     a = fd.examples.avis_like(seed=seed, snr_db=snr, n_freq=700)
@@ -197,6 +198,7 @@ def test_property_diagonal_plant_gives_identity(seed: int, zeta: float) -> None:
     assert np.array_equal(res.best.Ty, np.eye(3))
 
 
+@pytest.mark.slow
 @settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.floats(-3.0, 3.0), min_size=6, max_size=6))
 def test_property_channel_scaling_does_not_change_the_choice(logs: list[float]) -> None:
@@ -228,6 +230,7 @@ def test_equilibration_is_exactly_equivariant() -> None:
     assert np.allclose(Hb, Hb2, rtol=1e-10)
 
 
+@pytest.mark.slow
 def test_same_seed_same_result_and_seed_is_used() -> None:
     p = fd.examples.realistic_plant("vanishing_diagonal", seed=3, n_freq=200)
     a = _search(p.frf, p.band, seed=5)
@@ -254,6 +257,7 @@ def test_refinement_is_kept_only_when_it_helps() -> None:
     assert with_ref.chosen_candidate.median <= start.median
 
 
+@pytest.mark.slow
 def test_ill_conditioned_candidates_are_rejected() -> None:
     p = fd.examples.realistic_plant("coupled", seed=0, n_freq=200)
     res = _search(p.frf, p.band, max_cond=1.0 + 1e-9, classical=False)

@@ -17,6 +17,9 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 SCRIPT = ROOT / "examples" / "validation.py"
 PAGE = ROOT / "docs" / "validation.md"
+
+# the script computes every case of the page: about half a minute
+pytestmark = pytest.mark.slow
 NUMBER = re.compile(r"(?<![\w.])[-+]?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?")
 
 

@@ -208,7 +208,7 @@ class Comparison:
         }
 
     def table(self) -> str:
-        """Aligned text table: medians (and the p90 of rho(|E|)), conditioning, time."""
+        """Aligned text table: medians (and the p90 of ``rho(|E|)``), conditioning, time."""
         head = ["method", "rho med", "rho p90", "gersh row", "gersh col", "RGA num",
                 "offdiag", "dominant", "cond Ty", "cond Tu", "rel err", "time s"]
         lines = []

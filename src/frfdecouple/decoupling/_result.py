@@ -48,7 +48,7 @@ class Diagnostics:
     converged : bool or None
         Whether the solver met its tolerance (``None`` without a solver).
     max_channel_cosine : float or None
-        Largest |cosine| between two recovered SISO channels (stacked real
+        Largest ``|cosine|`` between two recovered SISO channels (stacked real
         vectors) over the fit band, each frequency weighted as the fit
         weighted it (integrator removal, frequency weighting; the RMS of the
         entry weights); near 1: nearly proportional channels, an ill-posed
