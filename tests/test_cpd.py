@@ -74,7 +74,8 @@ def test_weighted_fit_ignores_zero_weight_outliers():
 
 
 def test_swamp_gn_recovers_where_als_does_not():
-    """6x6, 400 frequencies, modes 1 % apart, noise 1e-3 (METHOD.md section 5).
+    """6x6, 400 frequencies, modes 1 % apart, noise 1e-3 (see
+    [method, section 5](../docs/method.md#5-cpd-algorithms)).
 
     Plain ALS from an SVD or random start crawls through the swamp and stops at
     1000 iterations with wrong factors; the Gauss-Newton pipeline recovers them.
@@ -149,7 +150,8 @@ def test_errors(args, kwargs, exc, match):
         cpd(*args, **kwargs)
 
 
-@pytest.mark.parametrize("shape, r", [((12, 12, 3000), 12), ((6, 6, 800), 6), ((2, 2, 500), 2)])
+@pytest.mark.parametrize("shape, r", [pytest.param((12, 12, 3000), 12, marks=pytest.mark.slow),
+                                      ((6, 6, 800), 6), ((2, 2, 500), 2)])
 def test_reported_error_is_the_full_data_error(shape, r):
     X, _ = planted(shape, r, seed=21, noise=1e-3)
     res = cpd(X, r)
