@@ -357,12 +357,12 @@ def test_refused_input_is_one_line_exit_2(argv, match, plant, mat_frf, tmp_path,
 
 def test_unexpected_failure_is_exit_1_and_debug_shows_the_traceback(plant, capsys,
                                                                     monkeypatch):
-    import frfdecouple.interaction as interaction
+    import frfdecouple.cli._analysis as analyze_command
 
     def boom(*args, **kwargs):
         raise ZeroDivisionError("a bug")
 
-    monkeypatch.setattr(interaction, "interaction_summary", boom)
+    monkeypatch.setattr(analyze_command, "interaction_summary", boom)
     code, _, err = _run(capsys, "analyze", plant)
     assert code == 1
     assert _one_error(err) == ("error: ZeroDivisionError: a bug; rerun with --debug for the "
@@ -376,12 +376,12 @@ def test_unexpected_failure_is_exit_1_and_debug_shows_the_traceback(plant, capsy
 
 
 def test_interrupt_is_exit_130(plant, capsys, monkeypatch):
-    import frfdecouple.interaction as interaction
+    import frfdecouple.cli._analysis as analyze_command
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(interaction, "interaction_summary", interrupted)
+    monkeypatch.setattr(analyze_command, "interaction_summary", interrupted)
     code, _, err = _run(capsys, "analyze", plant)
     assert code == 130 and _one_error(err) == "error: interrupted"
 

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from .._errors import check_real
+from .._html import block, line_figure, table
 from ..data import FRF, _check_band, _coerce_frf
 from ..decoupling import (
     Decoupling,
@@ -23,7 +24,7 @@ from ..decoupling import (
     static_decouple,
     svd_decouple,
 )
-from ..interaction import MEASURES, InteractionSummary, interaction_summary
+from ..interaction import MEASURES, InteractionSummary, criterion_values, interaction_summary
 from ..io import jsonable, write_csv_rows, write_json
 
 __all__ = ["compare", "Comparison", "ComparisonRow", "METHODS", "register_method"]
@@ -256,6 +257,45 @@ class Comparison:
             lines.append(f"{n_warn} warning(s): " + "; ".join(
                 f"{r.method}: {len(r.warnings)}" for r in self.rows if r.warnings))
         return "\n".join(lines)
+
+    def _repr_html_(self) -> str:
+        """Notebook display: the table of medians, the best method and rho(|E|) per method."""
+        where = "all frequencies" if self.band is None else \
+            f"{self.band[0]:g}-{self.band[1]:g} Hz"
+        head = ["", "method", "rho med", "rho p90", "gersh row", "gersh col", "RGA num",
+                "offdiag", "dominant", "cond Ty", "cond Tu", "rel err"]
+        rows = []
+        for r in self.rows:
+            mark = "*" if r.method == self.best else ""
+            if r.summary is None:
+                rows.append([mark, r.method, f"not run: {r.error}"] + [""] * (len(head) - 3))
+                continue
+            medians = [f"{r.value(m):.3g}" for m in ("gershgorin_row", "gershgorin_column",
+                                                      "rga_number", "offdiagonal_energy")]
+            rows.append([mark, r.method, f"{r.value('interaction_bound'):.3g}",
+                         f"{r.value('interaction_bound', 'p90'):.3g}", *medians,
+                         f"{100 * r.summary.dominant_fraction:.0f}%", f"{r.cond_Ty:.3g}",
+                         f"{r.cond_Tu:.3g}", f"{r.rel_error:.2g}"])
+        info = [["band", where], ["svd / static at", f"{self.at:g} Hz"],
+                ["best (median " + self.criterion + ")", self.best or "none (every method failed)"]]
+        return block("Comparison", table(info, numeric_from=2),
+                     table(rows, header=head, numeric_from=2), self._figure())
+
+    def _figure(self) -> str:
+        if self.frf is None:
+            return ""
+        lines = {}
+        if self.frf.n_out == self.frf.n_in:
+            lines["raw"] = criterion_values(self.frf, "interaction_bound")
+        for name, dec in self.results.items():
+            if name == "none" and "raw" in lines:
+                continue  # the identity's decoupled plant is the raw plant
+            lines[name] = criterion_values(dec.decoupled, "interaction_bound")
+        lines = {k: v for k, v in lines.items() if np.any(np.isfinite(v) & (v > 0))}
+        if not lines:
+            return ""
+        return line_figure(self.frf.freq, lines, ylabel="rho(|E|)", band=self.band,
+                           width=5.0, height=2.6)
 
     def to_csv(self, path: str | os.PathLike[str], *, force: bool = True) -> None:
         """Write the rows as CSV (one line per method, every statistic), atomically."""

@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import argparse
 
+from ..analysis import compare
+from ..interaction import interaction_summary
+from ..io import atomic_path
+from ..presentation import report
 from ._common import (
     add_command,
     add_fit_options,
@@ -95,9 +99,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run_analyze(args: argparse.Namespace) -> int:
     import json
 
-    from ..interaction import interaction_summary
-    from ..io import atomic_path
-
     out = output_path(args.json, args, inputs=(args.input,))
     frf = read_frf(args.input, args)
     band = None if args.band is None else tuple(args.band)
@@ -120,8 +121,6 @@ def _split(args: argparse.Namespace) -> tuple[object, dict[str, object]]:
 
 
 def run_compare(args: argparse.Namespace) -> int:
-    from ..analysis import compare
-
     csv_out = output_path(args.csv, args, inputs=(args.input,))
     json_out = output_path(args.json, args, inputs=(args.input,))
     distinct_outputs(csv_out, json_out)
@@ -146,7 +145,6 @@ def run_report(args: argparse.Namespace) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
-    from ..presentation import report
 
     out = output_path(args.output, args, inputs=(args.input,))
     frf = read_frf(args.input, args)

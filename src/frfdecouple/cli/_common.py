@@ -16,6 +16,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from ..io import check_output_path, load
+from ..preprocessing import Butterworth
+
 __all__ = ["CLIError", "add_command", "read_frf", "add_input_options", "output_path",
            "distinct_outputs", "add_fit_options", "fit_options", "note", "progress",
            "EXIT_STATUS"]
@@ -79,8 +82,6 @@ def add_input_options(p: argparse.ArgumentParser) -> None:
 
 def read_frf(path: str, args: argparse.Namespace | None = None) -> Any:
     """Read an FRF file with :func:`frfdecouple.load`, with the options of ``add_input_options``."""
-    from ..io import load
-
     options: dict[str, Any] = {}
     if args is not None:
         for name in ("format", "H", "freq", "omega", "layout"):
@@ -99,8 +100,6 @@ def output_path(path: str | os.PathLike[str] | None, args: argparse.Namespace,
     """Validate an output path up front (folder exists, no overwrite unless --force)."""
     if path is None:
         return None
-    from ..io import check_output_path
-
     return check_output_path(path, force=bool(getattr(args, "force", False)), inputs=inputs)
 
 
@@ -142,8 +141,6 @@ def add_fit_options(p: argparse.ArgumentParser) -> None:
 
 def fit_options(args: argparse.Namespace) -> dict[str, Any]:
     """Keyword arguments for :func:`frfdecouple.decouple` from the parsed options."""
-    from ..preprocessing import Butterworth
-
     opts: dict[str, Any] = {"rank": args.rank, "integrator": args.integrator, "seed": args.seed}
     if args.band is not None:
         opts["band"] = tuple(args.band)

@@ -7,6 +7,9 @@ import logging
 import shutil
 from pathlib import Path
 
+from ..decoupling import decouple, load_decoupling, robust_decouple
+from ..io import FORMATS, atomic_path, export_transforms, save, transform_paths
+from ..presentation import plot_bode_matrix
 from ._common import (
     CLIError,
     add_command,
@@ -108,16 +111,12 @@ def _transform_outputs(prefix: str | None, args: argparse.Namespace, inputs: tup
                        inverses: bool = True) -> list[Path]:
     if prefix is None:
         return []
-    from ..io import transform_paths
 
     return [output_path(p, args, inputs=inputs)  # type: ignore[misc]
             for p in transform_paths(prefix, inverses=inverses).values()]
 
 
 def run_decouple(args: argparse.Namespace) -> int:
-    from ..decoupling import decouple, robust_decouple
-    from ..io import FORMATS, export_transforms, save
-
     json_out = output_path(args.json, args, inputs=(args.input,))
     plot_out = output_path(args.plot, args, inputs=(args.input,))
     if json_out is not None and json_out.suffix.lower() != ".json":
@@ -166,9 +165,6 @@ def run_decouple(args: argparse.Namespace) -> int:
 
 
 def run_export(args: argparse.Namespace) -> int:
-    from ..decoupling import load_decoupling
-    from ..io import export_transforms
-
     inverses = not args.no_inverses
     _transform_outputs(args.prefix, args, (args.result,), inverses=inverses)
     dec = load_decoupling(args.result)
@@ -182,9 +178,6 @@ def _bode_before_after(dec, path: Path) -> None:  # type: ignore[no-untyped-def]
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from ..io import atomic_path
-    from ..presentation import plot_bode_matrix
 
     raw = dec.frf
     if (raw.n_out, raw.n_in) != (dec.decoupled.n_out, dec.decoupled.n_in):

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import logging
 
+from ..data import estimate_frf
+from ..io import FORMATS, read_time_record, sampling_frequency, save
 from ._common import CLIError, note, output_path
 
 __all__ = ["register"]
@@ -58,9 +60,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_estimate(args: argparse.Namespace) -> int:
-    from ..data import estimate_frf
-    from ..io import FORMATS, read_time_record, sampling_frequency, save
-
     out = output_path(args.output, args, inputs=tuple(args.records))
     if out is None:  # pragma: no cover - argparse makes -o required
         raise CLIError("-o OUT is required")

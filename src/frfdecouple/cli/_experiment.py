@@ -6,6 +6,8 @@ import argparse
 import json
 import math
 
+from ..analysis import coupling_experiment
+from ..io import atomic_path, jsonable
 from ._common import (
     CLIError,
     add_command,
@@ -62,9 +64,6 @@ def _matrix(values: list[float] | None, flag: str) -> list[list[float]] | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..analysis import coupling_experiment
-    from ..io import atomic_path, jsonable
-
     out = output_path(args.json, args, inputs=(args.input,))
     L = _matrix(args.L, "--L")
     R = _matrix(args.R, "--R")

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from .._errors import as_complex_array, as_float_array, check_finite, check_real
+from .._html import block, table
 
 __all__ = ["FRF"]
 
@@ -218,6 +219,19 @@ class FRF:
             f"{self._freq[0]:g}-{self._freq[-1]:g} Hz{more}; outputs={list(self._outputs)}, "
             f"inputs={list(self._inputs)})"
         )
+
+    def _repr_html_(self) -> str:
+        """Notebook display: shape, frequency grid, signal names, what else it carries."""
+        names = ", ".join
+        rows = [
+            ["shape", f"{self.n_out} outputs x {self.n_in} inputs"],
+            ["frequencies", f"{self.n_freq}, {self._freq[0]:g}-{self._freq[-1]:g} Hz"],
+            ["outputs", names(self._outputs)],
+            ["inputs", names(self._inputs)],
+            ["std", "yes" if self._std is not None else "no"],
+            ["coherence", "yes" if self._coherence is not None else "no"],
+        ]
+        return block("FRF H[out, in, freq]", table(rows, numeric_from=2))
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, FRF):

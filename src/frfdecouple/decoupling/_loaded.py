@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from .._html import block, matrix_table, table
 from ..data import FRF, _coerce_frf
 from ..io import read_result
 from ._result import Decoupling, _fmt_matrix, apply
@@ -138,6 +139,19 @@ class LoadedDecoupling:
 
     def __str__(self) -> str:
         return self.summary()
+
+    def _repr_html_(self) -> str:
+        """Notebook display: what the file holds and ``Ty``, ``Tu``."""
+        band = "all frequencies" if self.band is None else f"{self.band[0]:g}-{self.band[1]:g} Hz"
+        rows = [["file", self.path], ["written by", f"frfdecouple {self.version}"],
+                ["channels", f"{self.Ty.shape[0]} outputs x {self.Tu.shape[1]} inputs -> "
+                             f"{self.rank}"],
+                ["band", band], ["relative reconstruction error", f"{self.rel_error:.3e}"]]
+        rows += [["warning", w] for w in self.diagnostics.get("warnings", [])]
+        ch = [f"c{m + 1}" for m in range(self.rank)]
+        return block(f"LoadedDecoupling ({self.method})", table(rows, numeric_from=2),
+                     matrix_table(self.Ty, self.outputs, ch, "Ty"),
+                     matrix_table(self.Tu, ch, self.inputs, "Tu"))
 
 
 def _upgrade_options(method: str, options: dict[str, Any]) -> dict[str, Any]:

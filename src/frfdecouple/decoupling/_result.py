@@ -9,10 +9,11 @@ from typing import Any
 import numpy as np
 
 from .._errors import as_float_array, check_finite, warn
+from .._html import block, line_figure, matrix_table, table
 from .._scaling import pow2_unit
 from .._version import __version__
 from ..data import FRF, _check_band, _coerce_frf
-from ..interaction import InteractionSummary, interaction_summary
+from ..interaction import InteractionSummary, criterion_values, interaction_summary
 from ..io import RESULT_FORMAT, jsonable, write_result
 
 __all__ = ["Decoupling", "Diagnostics", "apply", "normalise", "siso_least_squares",
@@ -195,6 +196,13 @@ class Decoupling:
     def __str__(self) -> str:
         return self.summary()
 
+    def _repr_html_(self) -> str:
+        """Notebook display: the diagnostics, ``Ty``, ``Tu`` and rho(|E|) against frequency."""
+        return block(f"Decoupling ({self.method})", diagnostics_table(self),
+                     matrix_table(self.Ty, self.frf.outputs, _channels(self.rank), "Ty"),
+                     matrix_table(self.Tu, _channels(self.rank), self.frf.inputs, "Tu"),
+                     rho_figure(self.frf, self.decoupled, self.band))
+
     def to_dict(self) -> dict[str, Any]:
         """The result format as a JSON-serialisable dictionary (what :meth:`save` writes).
 
@@ -231,6 +239,45 @@ class Decoupling:
         arrays = {"Ty": self.Ty, "Tu": self.Tu, "siso": self.siso, "freq": self.frf.freq,
                   "decoupled": self.decoupled.H}
         write_result(self.to_dict(), path, arrays=arrays, force=force)
+
+
+def _channels(r: int) -> list[str]:
+    return [f"c{m + 1}" for m in range(r)]
+
+
+def diagnostics_table(dec: Decoupling) -> str:
+    """The HTML table of a decoupling's shape, error, conditioning and interaction."""
+    d = dec.diagnostics
+    band = "all frequencies" if dec.band is None else f"{dec.band[0]:g}-{dec.band[1]:g} Hz"
+    rows: list[list[Any]] = [
+        ["channels", f"{dec.frf.n_out} outputs x {dec.frf.n_in} inputs -> {dec.rank}"],
+        ["band", band],
+        ["relative reconstruction error", f"{dec.rel_error:.3e}"],
+        ["cond(Ty), cond(Tu)", f"{d.cond_Ty:.3g}, {d.cond_Tu:.3g}"],
+    ]
+    if d.core_consistency is not None:
+        rows.append(["core consistency", f"{d.core_consistency:.2f} %"])
+    if d.n_iter is not None:
+        rows.append(["solver", f"{d.n_iter} iterations, converged: {d.converged}"])
+    for label, s in (("rho(|E|) raw, median / p90", d.interaction_before),
+                     ("rho(|E|) decoupled, median / p90", d.interaction_after)):
+        if s is not None:
+            st = s.stats["interaction_bound"]
+            rows.append([label, f"{st.median:.4g} / {st.p90:.4g}"])
+    rows += [["note", n] for n in d.notes]
+    rows += [["warning", w] for w in d.warnings]
+    return table(rows, numeric_from=2)
+
+
+def rho_figure(raw: FRF, decoupled: FRF, band: tuple[float, float] | None) -> str:
+    """rho(|E|) against frequency of the decoupled plant (and the raw one when square)."""
+    lines = {"decoupled": criterion_values(decoupled, "interaction_bound")}
+    if raw.n_out == raw.n_in:
+        lines = {"raw": criterion_values(raw, "interaction_bound"), **lines}
+    lines = {k: v for k, v in lines.items() if np.any(np.isfinite(v) & (v > 0))}
+    if not lines:
+        return ""  # one channel, or an exactly diagonal plant: rho(|E|) = 0 everywhere
+    return line_figure(decoupled.freq, lines, ylabel="rho(|E|)", band=band)
 
 
 def offdiagonal_ratio(G: np.ndarray) -> float:

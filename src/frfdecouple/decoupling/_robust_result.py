@@ -10,6 +10,9 @@ from typing import Any
 
 import numpy as np
 
+from .._html import block, line_figure, table
+from ..data import FRF
+from ..interaction import criterion_values
 from ..io import write_csv_rows, write_json
 from ._result import Decoupling
 
@@ -184,6 +187,43 @@ class RobustResult:
                  f"search took {self.seconds:.2f} s"]
         lines += [f"note: {n}" for n in self.best.diagnostics.notes]
         return "\n".join(lines)
+
+    def _repr_html_(self) -> str:
+        """Notebook display: the choice, the candidate table and the criterion over the band."""
+        c = self.chosen_candidate
+        where = "all frequencies" if self.band is None else \
+            f"{self.band[0]:g}-{self.band[1]:g} Hz"
+        head = [["chosen", self.chosen], ["criterion", f"median {self.criterion} over {where}"],
+                ["chosen median / p90", f"{c.median:.4g} / {c.p90:.4g}"]]
+        if not math.isnan(self.raw_median):
+            head.append(["raw plant median / p90", f"{self.raw_median:.4g} / {self.raw_p90:.4g}"])
+        head += [["note", n] for n in self.best.diagnostics.notes]
+
+        def num(x: float, fmt: str) -> str:
+            return "-" if math.isnan(x) else format(x, fmt)
+
+        rows = [["*" if r.name == self.chosen else "", r.name, r.strategy,
+                 "-" if r.seed is None else str(r.seed), num(r.median, ".4g"),
+                 num(r.p90, ".4g"), num(r.cond_Ty, ".3g"), num(r.cond_Tu, ".3g"),
+                 "ok" if r.rejected is None else f"rejected: {r.rejected}"]
+                for r in self.candidates]
+        cand = table(rows, header=["", "candidate", "strategy", "seed", "median", "p90",
+                                   "cond Ty", "cond Tu", "status"], numeric_from=3)
+        return block(f"RobustResult ({len(self.candidates)} candidates)",
+                     table(head, numeric_from=2), cand, self._figure())
+
+    def _figure(self) -> str:
+        frf = self.best.frf
+        mask = np.ones(frf.n_freq, bool) if self.band is None else frf.band_mask(*self.band)
+        f = frf.freq[mask]
+        lines = {}
+        if frf.n_out == frf.n_in == self.best.rank:
+            lines["raw"] = criterion_values(FRF(f, frf.H[:, :, mask]), self.criterion)
+        G = self.best.decoupled.H[:, :, mask]
+        lines[f"chosen: {self.chosen}"] = criterion_values(FRF(f, G), self.criterion)
+        lines = {k: v for k, v in lines.items() if np.any(np.isfinite(v) & (v > 0))}
+        label = "rho(|E|)" if self.criterion == "interaction_bound" else self.criterion
+        return line_figure(f, lines, ylabel=label) if lines else ""
 
     def to_csv(self, path: str | os.PathLike[str], *, force: bool = True) -> None:
         """Write the candidate table as CSV (one line per candidate), atomically."""
