@@ -250,7 +250,7 @@ def test_jacobian_shape_error() -> None:
         rigid_body_jacobian(np.zeros((2, 3)), np.zeros((3, 3)))
 
 
-# -- the issue's claim (issue 4): full 6x8, rank 6, integrator 1, Butterworth(5, 0.5, 60) ----
+# -- the published claim: full 6x8, rank 6, integrator 1, Butterworth(5, 0.5, 60) ----
 BAND = (1.0, 60.0)
 _CACHE: dict[tuple[int, float], dict[str, float]] = {}
 

@@ -74,7 +74,9 @@ def test_weighted_fit_ignores_zero_weight_outliers():
 
 
 def test_swamp_gn_recovers_where_als_does_not():
-    """6x6, 400 frequencies, modes 1 % apart, noise 1e-3 (METHOD.md section 5).
+    """6x6, 400 frequencies, modes 1 % apart, noise 1e-3.
+
+    See [method, section 5](../docs/method.md#5-cpd-algorithms).
 
     Plain ALS from an SVD or random start crawls through the swamp and stops at
     1000 iterations with wrong factors; the Gauss-Newton pipeline recovers them.

@@ -26,8 +26,10 @@ def paper_dec(paper):
 
 
 def test_paper_example_reproduced(paper, paper_dec):
-    """METHOD.md section 4 / the 2016 paper, section 5.1: factors equal to the published
-    ones up to permutation and scaling, off-diagonals at the numerical floor."""
+    """The 2016 paper, section 5.1: factors equal to the published ones up to permutation and
+    scaling, off-diagonals at the numerical floor.
+
+    See [method, section 4](../docs/method.md#4-reference-results)."""
     d = paper_dec
     assert isinstance(d, Decoupling)
     assert 1 - congruence(paper.Ty, d.Ty) <= 1e-9

@@ -1,4 +1,7 @@
-"""coupling_experiment (the paper's protocol, METHOD.md section 4) and its CLI."""
+"""coupling_experiment (the paper's protocol) and its CLI.
+
+See [method, section 4](../docs/method.md#4-reference-results).
+"""
 
 from __future__ import annotations
 
@@ -28,7 +31,8 @@ def _diag_plant(n: int = 2, n_freq: int = 300) -> FRF:
 
 
 def test_paper_matrices() -> None:
-    # METHOD.md section 4 (our reading of the printed matrices)
+    # our reading of the printed matrices,
+    # [method, section 4](../docs/method.md#4-reference-results)
     np.testing.assert_array_equal(PAPER_L, [[1, 0.07], [0.031, 1]])
     np.testing.assert_array_equal(PAPER_R, [[1, 0.1], [0.05, 1]])
 
@@ -41,7 +45,8 @@ def test_exactly_diagonal_plant_is_recovered() -> None:
     np.testing.assert_array_equal(e.L, PAPER_L)
     np.testing.assert_allclose(e.H.H, np.einsum("ik,klf,lj->ijf", PAPER_L, G.H, PAPER_R))
     assert e.rho_G.median == 0.0
-    # rho(|E|) of the coupled 2x2 plant: sqrt(|h12 h21| / |h11 h22|) (METHOD.md section 2)
+    # rho(|E|) of the coupled 2x2 plant: sqrt(|h12 h21| / |h11 h22|),
+    # [method, section 2](../docs/method.md#2-the-model)
     Hb = e.H.H
     expect = np.sqrt(np.abs(Hb[0, 1] * Hb[1, 0]) / np.abs(Hb[0, 0] * Hb[1, 1]))
     assert e.rho_H.median == pytest.approx(np.median(expect), rel=1e-9)

@@ -97,7 +97,8 @@ def test_channel_scaling_leaves_the_decoupled_interaction_unchanged(case, logs):
 @PROPS
 @given(plants(), st.integers(0, 10_000))
 def test_scalar_frequency_weighting_leaves_exact_factors_unchanged(case, wseed):
-    # a scalar weight per frequency is absorbed by the SISO channels (METHOD.md 3)
+    # a scalar weight per frequency is absorbed by the SISO channels,
+    # [method, section 3](../docs/method.md#3-preprocessing)
     n_out, n_in, r, seed = case
     f, H, *_ = _planted(n_out, n_in, r, seed)
     w = 10.0 ** np.random.default_rng(wseed).uniform(-2, 2, f.size)

@@ -1,4 +1,4 @@
-"""Residual-weighting strategies (issue 7): definitions, guards, errors, use through decouple."""
+"""Residual-weighting strategies (of the robust search): definitions, guards, errors, decouple."""
 
 from __future__ import annotations
 

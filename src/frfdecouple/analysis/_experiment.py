@@ -15,9 +15,11 @@ from ..interaction import MeasureStats, interaction_bound
 
 __all__ = ["CouplingExperiment", "coupling_experiment", "PAPER_L", "PAPER_R"]
 
-#: Output-side coupling of the paper's experiment (METHOD.md section 4).
+#: Output-side coupling of the paper's experiment, see
+#: [method, section 4](../../../docs/method.md#4-reference-results).
 PAPER_L = np.array([[1.0, 0.07], [0.031, 1.0]])
-#: Input-side coupling of the paper's experiment (METHOD.md section 4).
+#: Input-side coupling of the paper's experiment, see
+#: [method, section 4](../../../docs/method.md#4-reference-results).
 PAPER_R = np.array([[1.0, 0.1], [0.05, 1.0]])
 PAPER_L.setflags(write=False)
 PAPER_R.setflags(write=False)
@@ -207,7 +209,8 @@ def coupling_experiment(
     L, R : array_like (n, n), optional
         Real invertible coupling matrices. Default (2x2 plants only) the
         paper's ``L = [[1, 0.07], [0.031, 1]]``, ``R = [[1, 0.1], [0.05, 1]]``
-        (METHOD.md section 4); required for other sizes.
+        (see [method, section 4](../../../docs/method.md#4-reference-results)); required for
+        other sizes.
     band : (float, float), optional
         Fit and comparison band in Hz (edges inclusive); default all
         frequencies. Passed to :func:`frfdecouple.decouple`.

@@ -4,7 +4,8 @@ Given transforms ``Ty0`` ``(n_out, r)`` and ``Tu0`` ``(r, n_in)`` and the
 decoupled plant ``G0 = pinv(Ty0) H pinv(Tu0)`` over a band, search
 ``G = A G0 B`` (``A``, ``B`` real ``r x r`` near the identity) minimising the
 mean over the band of ``log(rho(|E(G)|) + delta)`` (``rho`` the Perron root
-of the interaction, ``METHOD.md`` section 6; the log-mean follows the median
+of the interaction, see [method, section 6](../../../docs/method.md#6-interaction-measures); the
+log-mean follows the median
 rather than the few worst frequencies; ``delta`` is 1e-3 times the start's
 median), plus a quadratic hinge on ``log`` of the 90th percentile of ``rho``
 above 0.98 times the start's (so the tail is not traded for the median), plus

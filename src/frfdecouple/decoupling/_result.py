@@ -310,7 +310,9 @@ def siso_least_squares(H: np.ndarray, Ty: np.ndarray, Tu: np.ndarray) -> np.ndar
 
 
 def normalise(Ty: np.ndarray, Tu: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Apply the documented normalisation convention (METHOD.md section 2).
+    """Apply the documented normalisation convention.
+
+    See [method, section 2](../../../docs/method.md#2-the-model).
 
     Every column of ``Ty`` and every row of ``Tu`` is scaled to unit Euclidean
     norm; channels are ordered so that decoupled channel ``m`` goes with the

@@ -225,7 +225,8 @@ def decouple(
     ----------
     The method of the 2016 IFAC SYSID paper on tensor-based decoupling of
     MIMO FRFs (validated on the Eindhoven AVIS benchmark) and its 2017
-    Mechatronics extension; see ``METHOD.md``.
+    Mechatronics extension; see [method, section 2](../../../docs/method.md#2-the-model) and
+    [section 5](../../../docs/method.md#5-cpd-algorithms).
 
     Examples
     --------

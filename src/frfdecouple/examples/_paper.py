@@ -1,4 +1,7 @@
-"""The published 2x2 simulation example (METHOD.md section 4)."""
+"""The published 2x2 simulation example.
+
+See [method, section 4](../../../docs/method.md#4-reference-results).
+"""
 
 from __future__ import annotations
 

@@ -2,7 +2,8 @@
 
 Every measure takes an :class:`~frfdecouple.FRF` ``H[out, in, freq]`` (or a
 python-control ``FrequencyResponseData``) and returns one value (or vector)
-per frequency, frequency last. See ``METHOD.md`` section 6.
+per frequency, frequency last. See
+[method, section 6](../../../docs/method.md#6-interaction-measures).
 """
 
 from __future__ import annotations

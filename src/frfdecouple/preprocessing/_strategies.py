@@ -2,7 +2,8 @@
 
 A weight per entry ``W[i, j, k]`` multiplies the residual ``H - Ty S Tu`` of
 entry ``(i, j)`` at frequency ``k`` (real and imaginary parts alike), which
-turns the fit into a weighted least-squares CPD (``METHOD.md`` section 3).
+turns the fit into a weighted least-squares CPD (see
+[method, section 3](../../../docs/method.md#3-preprocessing)).
 A weight that is the same for every entry of a frequency slice is absorbed
 by the SISO channels and only changes which frequencies dominate; a weight
 that differs between entries changes which entries dominate.

@@ -1,4 +1,8 @@
-"""Per-frequency weightings and the real stacked tensor of METHOD.md sections 2-3."""
+"""Per-frequency weightings and the real stacked tensor.
+
+See [method, section 2](../../../docs/method.md#2-the-model) and
+[section 3](../../../docs/method.md#3-preprocessing).
+"""
 
 from __future__ import annotations
 
@@ -129,7 +133,7 @@ def stack_real_imag(H: Any) -> np.ndarray:
 
     Real matrices commute with taking real and imaginary parts, so a real CPD
     of the stacked tensor gives real ``Ty``, ``Tu`` that diagonalise complex
-    ``H`` (METHOD.md section 2).
+    ``H`` (see [method, section 2](../../../docs/method.md#2-the-model)).
     """
     h = as_complex_array(H, "H")
     return np.concatenate([h.real, h.imag], axis=-1)
