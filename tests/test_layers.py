@@ -213,3 +213,11 @@ def test_lint_imports_catches_an_upward_import_inside_a_function(tmp_path: Path)
     assert done.returncode == 1, done.stdout + done.stderr
     assert "layercopy.data._frf -> layercopy.decoupling" in done.stdout
     assert "1 broken" in done.stdout
+    # and an import of the package root, inside a function too: both contracts break
+    with open(copy / "io" / "_tables.py", "a", encoding="utf-8") as fh:
+        fh.write("\n\ndef _planted():\n    from .. import __version__\n\n"
+                 "    return __version__\n")
+    done = _lint_imports(tmp_path, tmp_path)
+    assert "Illegal imports of protected package layercopy" in done.stdout
+    assert "- layercopy.io._tables -> layercopy (l." in done.stdout
+    assert "2 broken" in done.stdout

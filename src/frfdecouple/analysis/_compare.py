@@ -157,7 +157,7 @@ class Comparison:
         Method with the smallest median of ``criterion`` over the band
         (``None`` when every method failed). Ties go to the earlier method.
     criterion : str
-        Key of :data:`~frfdecouple.analysis._interaction.MEASURES`.
+        Key of :data:`~frfdecouple.interaction.MEASURES`.
     band : tuple of float or None
         Band in Hz (edges inclusive); ``None``: every frequency.
     at : float
