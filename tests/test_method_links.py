@@ -105,13 +105,6 @@ def _citations(area: str) -> list[tuple[Path, int, re.Match[str]]]:
 
 AREAS = [*FOLDERS, "top level"]
 
-# The citations inside src/ still name the method file of the developers' notes; the
-# architecture change (layers) rewrites them as relative links. Drop this mark when it lands:
-# the test then passes and, being strict, an unexpected pass fails until the mark goes.
-_SRC_PENDING = pytest.mark.xfail(
-    strict=True, reason="src/ citations are rewritten by the layers change (arch branch)")
-
-
 def test_method_page_has_the_fixed_sections() -> None:
     have = anchors(ROOT / "docs" / "method.md")
     expected = ["1-why-decouple", "2-the-model", "3-preprocessing", "4-reference-results",
@@ -144,8 +137,7 @@ def test_method_page_local_links_resolve() -> None:
     assert not bad, f"docs/method.md links to missing anchors {bad}"
 
 
-@pytest.mark.parametrize(
-    "area", [pytest.param(a, marks=_SRC_PENDING) if a == "src" else a for a in AREAS])
+@pytest.mark.parametrize("area", AREAS)
 def test_no_method_citation_points_outside_the_repository(area: str) -> None:
     bad = []
     for path in _files():
