@@ -18,8 +18,9 @@ from ..io import RESULT_FORMAT, jsonable, write_result
 
 __all__ = ["Decoupling", "Diagnostics", "apply", "normalise", "siso_least_squares",
            "COND_WARN", "PROPORTIONAL_COS"]
-# ``_coerce_frf`` and ``_check_band`` live in ``data``; imported here, the old import path
-# ``decoupling._result`` keeps working for code in the layers above.
+
+# ``_coerce_frf`` and ``_check_band`` live in ``data``; imported above, they also stay
+# importable from here (their old home) for code in the layers above.
 
 #: Condition number of ``Ty`` or ``Tu`` above which a warning is issued: the
 #: transforms then amplify sensor noise or actuator effort by that factor.
