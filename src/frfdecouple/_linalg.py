@@ -1,0 +1,287 @@
+"""Batched small-matrix linear algebra: Perron roots and inverses of stacks of matrices.
+
+Generic kernels on arrays of shape ``(..., n, n)``: every operation is one
+vectorised call over the whole stack (no Python loop over the matrices), so a
+stack of ``10^4`` frequency slices costs a few passes over the data. Nothing
+here knows what the matrices mean.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+__all__ = ["perron_root", "inverse_stack", "relative_gain_stack", "PERRON_RTOL"]
+
+#: Default relative tolerance of :func:`perron_root`: the returned value is within
+#: ``PERRON_RTOL / 2`` times the Perron root of the exact one (Collatz-Wielandt bounds).
+PERRON_RTOL = 1e-12
+
+#: Power iterations after which the matrices whose bounds have not met the tolerance
+#: (reducible matrices with a defective Perron root, or nearly equal dominant moduli) are
+#: handed to ``np.linalg.eigvals``.
+PERRON_MAX_ITER = 300
+
+#: Entries of the iterate below this fraction of its largest are left out of the
+#: support-restricted lower bound (rigorous for any support; it lets the bound close on
+#: reducible matrices whose Perron vector has zeros).
+_SUPPORT_CUT = 1e-8
+
+#: Relative gap of the bounds below which a matrix takes Noda steps (shifted inverse
+#: iteration, quadratically convergent) instead of power steps.
+_NODA_BELOW = 0.1
+
+
+def _check_square_stack(A: np.ndarray, name: str) -> None:
+    if A.ndim < 2 or A.shape[-1] != A.shape[-2]:
+        raise ValueError(f"{name} must be a stack of square matrices (..., n, n), got shape "
+                         f"{A.shape}")
+
+
+def _perron_small(A: np.ndarray) -> np.ndarray | None:
+    """Closed forms for ``n <= 2`` (``None`` for larger ``n``)."""
+    n = A.shape[-1]
+    if n == 1:
+        return np.array(A[..., 0, 0], dtype=float)
+    if n == 2:
+        a, b = A[..., 0, 0], A[..., 1, 1]
+        half = 0.5 * (a - b)
+        return 0.5 * (a + b) + np.sqrt(half * half + A[..., 0, 1] * A[..., 1, 0])
+    return None
+
+
+def perron_root(A: Any, *, rtol: float = PERRON_RTOL,
+                max_iter: int = PERRON_MAX_ITER) -> np.ndarray:
+    """Perron root (spectral radius) of each matrix of a stack of nonnegative matrices.
+
+    Shifted power iteration ``x <- (A / s + I) x`` from the positive vector of ones, with
+    ``s`` the current Collatz-Wielandt upper bound (the iteration on ``A + I`` of the
+    reference, made independent of the scale of ``A``). The shift keeps the iteration
+    convergent on periodic (cyclic) matrices, whose spectrum holds ``rho e^{2 pi i k / p}``
+    (a 2x2 matrix with zero diagonal has ``+-sqrt(ab)``): for every eigenvalue
+    ``lambda != rho`` of modulus at most ``rho``, ``|lambda + s| < rho + s``. Each step
+    gives the rigorous bounds
+
+    - ``max_i (A x)_i / x_i >= rho(A)`` (``x > 0``),
+    - ``min_{i in S} (A x_S)_i / (x_S)_i <= rho(A)`` for ``x_S``, ``x`` restricted to any
+      support ``S`` (the full one, and the entries above ``1e-8`` of the largest, which
+      closes the bound on reducible matrices whose Perron vector has zeros),
+
+    and a matrix is done when they agree to ``rtol`` relative; the midpoint is returned.
+    Matrices still open after ``max_iter`` steps (a defective Perron root of a reducible
+    matrix, or eigenvalues of nearly the Perron root's modulus) are finished by
+    ``np.linalg.eigvals``. Sizes 1 and 2 use the closed form
+    ``(a + d) / 2 + sqrt(((a - d) / 2)^2 + b c)``.
+
+    Parameters
+    ----------
+    A : array_like, shape (..., n, n)
+        Real nonnegative finite matrices.
+    rtol : float
+        Relative tolerance of the result (``> 0``; default ``1e-12``): the bounds meet
+        ``upper - lower <= rtol * upper``.
+    max_iter : int
+        Power iterations before the eigenvalue fallback (``>= 1``).
+
+    Returns
+    -------
+    ndarray, shape (...)
+        ``rho(A)`` for each matrix (0 for a nilpotent one such as a zero matrix).
+
+    Raises
+    ------
+    ValueError
+        When ``A`` is not a stack of square matrices, holds a negative, NaN or Inf entry,
+        or ``rtol`` / ``max_iter`` are out of range.
+
+    References
+    ----------
+    R. A. Horn and C. R. Johnson, *Matrix Analysis*, 2nd ed., Cambridge University Press
+    2013, sections 8.1-8.5 (Collatz-Wielandt bounds, primitivity of ``A + I`` for
+    irreducible ``A``, eigenvectors of reducible nonnegative matrices).
+    L. Collatz, "Einschliessungssatz fuer die charakteristischen Zahlen von Matrizen",
+    Math. Z. 48 (1942) 221-226.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> perron_root(np.array([[0.0, 4.0], [1.0, 0.0]]))  # periodic: eigenvalues +-2
+    array(2.)
+    >>> A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [8.0, 0.0, 0.0]])  # 3-cycle
+    >>> float(np.round(perron_root(A), 12))
+    2.0
+    """
+    A = np.asarray(A, dtype=float)
+    _check_square_stack(A, "A")
+    if not (isinstance(rtol, (int, float)) and 0.0 < rtol < 1.0):
+        raise ValueError(f"rtol must be a number in (0, 1), got {rtol!r}")
+    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
+        raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
+    if A.size and not np.all(np.isfinite(A)):
+        raise ValueError("A must be finite, got NaN or Inf entries")
+    if A.size and float(A.min()) < 0.0:
+        raise ValueError(f"A must be nonnegative, got a smallest entry {float(A.min()):g}")
+    batch = A.shape[:-2]
+    small = _perron_small(A)
+    if small is not None:
+        return np.asarray(small)
+    n = A.shape[-1]
+    M = A.reshape(-1, n, n)
+    out = np.empty(M.shape[0])
+    if M.shape[0] == 0:
+        return out.reshape(batch)
+    active = np.arange(M.shape[0])
+    Ma = M
+    x = np.ones((M.shape[0], n))
+    live = np.ones(M.shape[0], dtype=bool)  # not yet done, within the working stack Ma
+    eye = np.eye(n)
+    for _ in range(max_iter):
+        Ax = np.matmul(Ma, x[:, :, None])[:, :, 0]
+        upper = np.max(Ax / x, axis=1)
+        lower = np.min(Ax / x, axis=1)
+        keep = x >= _SUPPORT_CUT * np.max(x, axis=1, keepdims=True)
+        cut = ~np.all(keep, axis=1)
+        if cut.any():  # the bound on the support of the large entries only
+            xs = np.where(keep[cut], x[cut], 0.0)
+            Axs = np.matmul(Ma[cut], xs[:, :, None])[:, :, 0]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratio = np.where(keep[cut], Axs / np.where(keep[cut], xs, 1.0), np.inf)
+            lower[cut] = np.maximum(lower[cut], np.min(ratio, axis=1))
+        gap = upper - lower
+        done = (gap <= rtol * upper) & live
+        if done.any():
+            out[active[done]] = 0.5 * (upper[done] + lower[done])
+            live &= ~done
+            if not live.any():
+                break
+            if live.sum() <= 0.5 * live.size:  # compact: copying the stack pays now
+                active, Ma, x, Ax = active[live], Ma[live], x[live], Ax[live]
+                upper, lower, gap = upper[live], lower[live], gap[live]
+                live = np.ones(active.size, dtype=bool)
+        # shifted power step x <- (A / s + I) x, s the midpoint of the bounds (> 0 here)
+        shift = np.maximum(0.5 * (upper + lower), np.finfo(float).tiny)  # finished rows: 0
+        x = Ax / shift[:, None] + x
+        # close to the root, a Noda step x <- (s I - A)^-1 x with s = upper >= rho: the
+        # inverse is nonnegative (Neumann series), and the bounds converge quadratically
+        near = (gap <= _NODA_BELOW * upper) & live
+        if near.any():
+            with np.errstate(all="ignore"):
+                try:
+                    y = np.linalg.solve(upper[near, None, None] * eye - Ma[near],
+                                        x[near, :, None])[:, :, 0]
+                except np.linalg.LinAlgError:
+                    y = x[near]
+            y = np.abs(y)
+            y[~np.all(np.isfinite(y), axis=1)] = x[near][~np.all(np.isfinite(y), axis=1)]
+            x[near] = y
+        x /= np.max(x, axis=1, keepdims=True)
+        np.maximum(x, 1e-150, out=x)  # every ratio stays defined; the bounds hold for any x > 0
+    else:
+        if live.any():
+            out[active[live]] = np.max(np.abs(np.linalg.eigvals(Ma[live])), axis=1)
+    return out.reshape(batch)
+
+
+def inverse_stack(G: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Inverses of a stack of square matrices by one batched solve, with a singularity mask.
+
+    A matrix counts as numerically singular when its smallest singular value is at most
+    ``n * eps`` times its largest. The test is decided cheaply from the inverse: the
+    Frobenius condition number ``||G||_F ||G^-1||_F`` is at least the 2-norm one, so below
+    ``1 / (n eps)`` the matrix is regular; only the matrices above it (rare) get the exact
+    singular-value test.
+
+    Parameters
+    ----------
+    G : array_like, shape (..., n, n)
+        Real or complex matrices (finite).
+
+    Returns
+    -------
+    inv : ndarray, shape (..., n, n)
+        ``G^-1``, NaN where ``G`` is numerically singular.
+    regular : ndarray of bool, shape (...)
+        False where ``G`` is numerically singular.
+
+    Raises
+    ------
+    ValueError
+        When ``G`` is not a stack of square matrices.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> G = np.array([[[2.0, 0.0], [0.0, 4.0]], [[1.0, 2.0], [2.0, 4.0]]])
+    >>> inv, regular = inverse_stack(G)
+    >>> inv[0], regular
+    (array([[0.5 , 0.  ],
+           [0.  , 0.25]]), array([ True, False]))
+    """
+    G = np.asarray(G)
+    _check_square_stack(G, "G")
+    dtype = np.result_type(G.dtype, np.float64)
+    G = G.astype(dtype, copy=False)
+    batch = G.shape[:-2]
+    n = G.shape[-1]
+    Gs = G.reshape(-1, n, n)
+    eps = np.finfo(float).eps
+    with np.errstate(all="ignore"):
+        try:
+            inv = np.linalg.inv(Gs)
+        except np.linalg.LinAlgError:  # an exactly singular member: invert one by one below
+            inv = np.full(Gs.shape, np.nan, dtype=dtype)
+            suspect = np.ones(Gs.shape[0], dtype=bool)
+        else:
+            cond_f = np.linalg.norm(Gs, axis=(1, 2)) * np.linalg.norm(inv, axis=(1, 2))
+            suspect = ~(cond_f < 1.0 / (n * eps))  # NaN or Inf included
+    regular = np.ones(Gs.shape[0], dtype=bool)
+    if suspect.any():
+        idx = np.flatnonzero(suspect)
+        s = np.linalg.svd(Gs[idx], compute_uv=False)
+        ok = s[:, -1] > n * eps * s[:, 0]
+        regular[idx[~ok]] = False
+        good = idx[ok]
+        if good.size:
+            inv[good] = np.linalg.inv(Gs[good])
+        inv[idx[~ok]] = np.nan
+    return inv.reshape(G.shape), regular.reshape(batch)
+
+
+def relative_gain_stack(G: Any) -> tuple[np.ndarray, np.ndarray]:
+    """``G * (G^-1)^T`` (element-wise) for a stack of square matrices, by one batched solve.
+
+    Parameters
+    ----------
+    G : array_like, shape (..., n, n)
+        Real or complex matrices (finite).
+
+    Returns
+    -------
+    gain : ndarray, shape (..., n, n)
+        ``G * (G^-1)^T``; NaN where ``G`` is numerically singular (see
+        :func:`inverse_stack`).
+    regular : ndarray of bool, shape (...)
+        False where ``G`` is numerically singular.
+
+    Raises
+    ------
+    ValueError
+        When ``G`` is not a stack of square matrices.
+
+    References
+    ----------
+    E. H. Bristol, "On a new measure of interaction for multivariable process control",
+    IEEE Trans. Automatic Control 11(1), 1966 (the Hadamard product ``G * G^-T``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> gain, regular = relative_gain_stack(np.array([[1.0, 0.5], [0.5, 1.0]]))
+    >>> np.round(gain, 4)
+    array([[ 1.3333, -0.3333],
+           [-0.3333,  1.3333]])
+    """
+    G = np.asarray(G)
+    inv, regular = inverse_stack(G)
+    return G * np.swapaxes(inv, -1, -2), regular
