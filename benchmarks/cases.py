@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from frfdecouple.examples import paper_example, planted_system, swamp_system
+from frfdecouple.examples import modal_system, paper_example, planted_system, swamp_system
 from frfdecouple.preprocessing._weighting import stack_real_imag
 
 
@@ -34,7 +34,8 @@ class Case:
 
     ``repeats`` is the wanted number of timed runs per solver; ``budget`` the
     seconds after which no further repeat of one solver is started (a run that
-    hits the time cap is never repeated); ``cap`` the time cap of one run.
+    hits the time cap is never repeated); ``cap`` the time cap of one run;
+    ``solvers`` the names of the solvers run on it (``None``: every solver).
     """
 
     name: str
@@ -47,6 +48,7 @@ class Case:
     repeats: int = 3
     budget: float = 60.0
     cap: float = 300.0
+    solvers: tuple[str, ...] | None = None
 
     def build(self) -> Built:
         return self.build_fn()
@@ -77,6 +79,38 @@ def _swamp(n: int, n_freq: int) -> Callable[[], Built]:
     return build
 
 
+def _modal(n: int, n_freq: int, seed: int = 0, **kwargs: object) -> Callable[[], Built]:
+    def build() -> Built:
+        p = modal_system(n, n_freq, seed=seed, **kwargs)  # type: ignore[arg-type]
+        X = np.ascontiguousarray(stack_real_imag(p.frf.H))
+        return Built(X, n, np.array(p.Ty), np.array(p.Tu).T)
+    return build
+
+
+#: The harder plants (issue 12): ``modal_system`` variants, ours only (the peers' times on
+#: 32x32 x 10^4 are in the named 32x32 case).
+HARD = (
+    ("modal", "velocity sensors, modes over two decades (2-200 Hz), log grid", {}),
+    ("grid", "as modal, on an irregular grid (sorted uniform draws in Hz)", {"grid": "random"}),
+    ("weak", "as modal, one channel excited 100x weaker", {"weak": 0.01}),
+)
+
+
+def _hard_cases(n: int, n_freq: int, smoke: bool) -> list[Case]:
+    out = []
+    for key, what, kwargs in HARD:
+        title = f"{n}x{n}, {n_freq} frequencies, {what}, noise 1e-3, cond 10"
+        if smoke:
+            out.append(Case(f"hard-{key}", title + " (smoke stand-in for 32x32)", "hard", n,
+                            n_freq, 1e-3, _modal(n, n_freq, **kwargs), repeats=1, budget=2.0,
+                            cap=5.0, solvers=("ours-gn",)))
+        else:
+            out.append(Case(f"hard-{key}", title, "hard", n, n_freq, 1e-3,
+                            _modal(n, n_freq, **kwargs), repeats=3, budget=60.0, cap=300.0,
+                            solvers=("ours-gn",)))
+    return out
+
+
 def all_cases(smoke: bool = False) -> list[Case]:
     """The case list of the full benchmark, or tiny versions of it (``smoke``)."""
     if smoke:
@@ -94,7 +128,7 @@ def all_cases(smoke: bool = False) -> list[Case]:
                        _planted(n, 100, 1e-3), repeats=1, budget=2.0, cap=5.0) for n in (2, 3)]
         cases += [Case(f"f{f}", f"3x3, {f} frequencies, noise 1e-3", "nfreq", 3, f, 1e-3,
                        _planted(3, f, 1e-3), repeats=1, budget=2.0, cap=5.0) for f in (50, 100)]
-        return cases
+        return cases + _hard_cases(5, 200, smoke=True)
     cases = [
         Case("paper", "published 2x2 example, 4000 frequencies, exact", "named", 2, 4000, 0.0,
              _paper(4000), repeats=5, budget=30.0),
@@ -114,4 +148,4 @@ def all_cases(smoke: bool = False) -> list[Case]:
         cases.append(Case(f"f{f}", title,
                           "nfreq", 8, f, 1e-3, _planted(8, f, 1e-3),
                           repeats=3 if f <= 100_000 else 1, budget=30.0, cap=60.0))
-    return cases
+    return cases + _hard_cases(32, 10_000, smoke=False)

@@ -24,6 +24,7 @@ SECTIONS = (
     "## What the columns mean",
     "## Targets",
     "## Named cases",
+    "## Harder plants",
     "## Scaling with n",
     "## Scaling with n_freq",
     "## Peers not installed",
@@ -200,7 +201,7 @@ def write_markdown(path: Path, *, cases: Sequence[Case], solvers: Sequence[Solve
     add("```")
     add("")
     add("Options: `--smoke` (tiny sizes, seconds), `--cases NAME,...` (names below or the "
-        "groups `named`, `n`, `nfreq`), `--solvers NAME,...`, `--repeats N`, "
+        "groups `named`, `hard`, `n`, `nfreq`), `--solvers NAME,...`, `--repeats N`, "
         "`--cap-seconds S`, `--iter-cap N`, `--blas-threads N`, `--peer-path DIR` (extra "
         "import path, e.g. for a pytensorlab installed outside the venv), `--output FILE`.")
     add("")
@@ -291,6 +292,25 @@ def write_markdown(path: Path, *, cases: Sequence[Case], solvers: Sequence[Solve
         add(f"### {c.name}: {c.title}")
         add("")
         lines.extend(_case_table(c, solvers, results, one_pass, sizes))
+        add("")
+    add("## Harder plants")
+    add("")
+    hard = [c for c in cases if c.group == "hard"]
+    if hard:
+        add("Plants from `frfdecouple.examples.modal_system(n, n_freq, seed=0, ...)`: modal "
+            "channels seen by velocity sensors (unit modal stiffness, so the resonance peaks "
+            "grow with the natural frequency and the channels' magnitudes spread over two "
+            "decades), mixing condition 10, noise 1e-3 of the mean magnitude. The algebraic "
+            "start lands further from the optimum than on `planted_system`. Ours only: the "
+            "peers' times at this size are in the 32x32 case above.")
+        add("")
+        for c in hard:
+            add(f"### {c.name}: {c.title}")
+            add("")
+            lines.extend(_case_table(c, solvers, results, one_pass, sizes))
+            add("")
+    else:
+        add("(not run)")
         add("")
     for group, heading, var in (("n", "## Scaling with n", "n"),
                                 ("nfreq", "## Scaling with n_freq", "n_freq")):
@@ -463,6 +483,18 @@ def _targets(cases: Sequence[Case], results: dict[tuple[str, str], Measurement],
                            f"{verdict(r >= 20)} |")
             else:
                 out.append("| 32x32: >= 20x faster than pytensorlab | - | n/a |")
+    for c in [c for c in cases if c.group == "hard"]:
+        ours = _median(results, "ours-gn", c.name)
+        op = one_pass.get(c.name, np.nan)
+        label = f"{c.name}: within 20 one-pass times, right factors"
+        if ours is None:
+            out.append(f"| {label} | - | n/a |")
+            continue
+        mult = ours["median"] / op
+        passes = mult <= 20 and ours["cong"] is not None and ours["cong"] >= 0.999
+        cong = "-" if ours["cong"] is None else f"{ours['cong']:.6f}"
+        out.append(f"| {label} | {mult:.1f} passes ({_fmt_t(ours['median'])} s, "
+                   f"{ours['iters']} iterations), congruence {cong} | {verdict(passes)} |")
     fser = [c for c in cases if c.group == "nfreq"]
     pts: list[tuple[int, float]] = []
     for c in fser:

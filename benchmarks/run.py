@@ -137,6 +137,8 @@ def main(argv: list[str] | None = None) -> int:
         _log(f"case {c.name}: X {built.X.shape} ({built.X.nbytes / 1e6:.1f} MB) built in "
              f"{time.perf_counter() - t:.1f} s; one pass {one_pass[c.name]:.2e} s")
         for s in solvers:
+            if c.solvers is not None and s.name not in c.solvers:
+                continue
             results[(s.name, c.name)] = harness.measure(
                 s, c.name, built, repeats=c.repeats, cap=c.cap, budget=c.budget,
                 max_iter=iter_cap, log=_log)
@@ -161,7 +163,8 @@ def main(argv: list[str] | None = None) -> int:
                           load=(load_start, os.getloadavg()))
     raw = {
         "cases": [{"name": c.name, "title": c.title, "n": c.n, "n_freq": c.n_freq,
-                   "noise": c.noise, "repeats": c.repeats, "budget": c.budget, "cap": c.cap,
+                   "noise": c.noise, "group": c.group, "repeats": c.repeats,
+                   "budget": c.budget, "cap": c.cap,
                    "one_pass_s": one_pass.get(c.name), "x_bytes": sizes.get(c.name)}
                   for c in cases],
         "measurements": [{"solver": m.solver, "case": m.case, "unavailable": m.unavailable,

@@ -40,7 +40,8 @@ def test_every_section_is_written(smoke: Path):
     text = smoke.read_text()
     for heading in report.SECTIONS:
         assert heading in text, heading
-    for case in ("### paper", "### 8x8", "### swamp", "### 32x32"):
+    for case in ("### paper", "### 8x8", "### swamp", "### 32x32", "### hard-modal",
+                 "### hard-grid", "### hard-weak"):
         assert case in text
     # every solver appears in the tables, installed or not
     for label in ("frfdecouple cpd (gn)", "frfdecouple cpd (als)", "TensorLy parafac",
@@ -59,7 +60,11 @@ def test_figures_and_raw_results(smoke: Path):
     raw = json.loads((smoke.parent / "benchmarks" / "results.json").read_text())
     assert raw["smoke"] is True
     ours = [m for m in raw["measurements"] if m["solver"] == "ours-gn"]
-    assert len(ours) == len(raw["cases"]) == 8
+    assert len(ours) == len(raw["cases"]) == 11
+    # the harder plants run ours only
+    hard = {c["name"] for c in raw["cases"] if c["group"] == "hard"}
+    assert hard == {"hard-modal", "hard-grid", "hard-weak"}
+    assert all(m["solver"] == "ours-gn" for m in raw["measurements"] if m["case"] in hard)
     # our solver ran on every case and recovered the planted factors of the easy ones
     for m in ours:
         assert m["unavailable"] is None

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from frfdecouple import CPDResult, cpd
-from frfdecouple.examples import swamp_system
+from frfdecouple.examples import modal_system, swamp_system
 from frfdecouple.preprocessing._weighting import stack_real_imag
 from frfdecouple.solver._diagnostics import congruence, core_consistency, reconstruct
 
@@ -52,6 +52,19 @@ def test_noisy_planted_recovered_and_full_data_refined():
     # the refined fit is at least as good as plain ALS run to convergence from the same start
     als = cpd(X, 12, method="als", max_iter=3000, tol=1e-14)
     assert res.rel_error <= als.rel_error * (1 + 1e-7)
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"grid": "random"}, {"weak": 0.01}],
+                         ids=["modal", "irregular-grid", "weak-channel"])
+def test_harder_modal_plants_recovered(kwargs):
+    # the benchmark's harder plants at a test size: velocity-sensed modes over two decades
+    p = modal_system(10, 3000, seed=1, **kwargs)
+    X = stack_real_imag(p.frf.H)
+    res = cpd(X, 10)
+    assert res.converged
+    A, B, _ = res.factors
+    assert p.congruence(A, B.T) >= 0.999
+    assert res.rel_error < 3 * 1e-3  # the noise floor (noise 1e-3 of the mean magnitude)
 
 
 def test_weighted_fit_matches_unweighted_for_uniform_weights():

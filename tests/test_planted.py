@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from frfdecouple.examples import factor_congruence, planted_system, swamp_system
+from frfdecouple.examples import factor_congruence, modal_system, planted_system, swamp_system
 
 
 def test_exact_system_is_ty_s_tu():
@@ -101,3 +101,46 @@ def test_congruence_errors():
         factor_congruence([np.eye(2)], [])
     with pytest.raises(ValueError, match=r"factor 0: need true \(n, r\)"):
         factor_congruence([np.eye(3)], [np.eye(2)])
+
+
+# -- modal_system: velocity-sensed modal channels (the harder benchmark plants) ------------
+def test_modal_system_is_ty_s_tu_with_velocity_channels():
+    p = modal_system(4, 300, noise=0.0, seed=3)
+    H = np.einsum("im,mf,mj->ijf", p.Ty, p.siso, p.Tu)
+    np.testing.assert_allclose(p.frf.H, H, rtol=0, atol=1e-15)
+    s = 2j * np.pi * p.frf.freq
+    w = 2 * np.pi * p.natural_freq[:, None]
+    expected = s * w**2 / (2 * np.pi * 200.0 * (s**2 + 2 * p.damping[:, None] * w * s + w**2))
+    np.testing.assert_allclose(p.siso, expected, rtol=1e-13)
+    # the modes span the documented two decades, the peaks grow with the natural frequency
+    assert 2.0 <= p.natural_freq.min() and p.natural_freq.max() <= 200.0
+    assert p.natural_freq.max() / p.natural_freq.min() > 30
+    assert np.linalg.cond(p.Ty) == pytest.approx(10.0, rel=1e-10)
+
+
+def test_modal_system_grids_and_weak_channel():
+    log = modal_system(3, 100, grid="log", seed=1)
+    lin = modal_system(3, 100, grid="linear", seed=1)
+    rnd = modal_system(3, 100, grid="random", seed=1)
+    np.testing.assert_allclose(np.diff(np.log(log.frf.freq)), np.log(2000.0) / 99, rtol=1e-9)
+    np.testing.assert_allclose(np.diff(lin.frf.freq), 999.5 / 99, rtol=1e-9)
+    gaps = np.diff(rnd.frf.freq)
+    assert np.all(gaps > 0) and gaps.max() / gaps.min() > 10  # irregular
+    assert (rnd.frf.freq[0], rnd.frf.freq[-1]) == (0.5, 1000.0)
+    strong = modal_system(3, 100, noise=0.0, seed=1)
+    weak = modal_system(3, 100, noise=0.0, weak=0.01, seed=1)
+    ratio = np.max(np.abs(weak.siso), axis=1) / np.max(np.abs(strong.siso), axis=1)
+    np.testing.assert_allclose(np.sort(ratio), [0.01, 1.0, 1.0], rtol=1e-12)
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    ({"grid": "mel"}, r"grid must be one of \('log', 'linear', 'random'\), got 'mel'"),
+    ({"weak": 0.0}, r"weak must be > 0, got 0.0"),
+    ({"modes": (0.1, 10.0)}, r"modes must be \(low, high\) Hz inside f_range"),
+    ({"f_range": (5.0, 1.0)}, r"f_range must be \(low, high\) Hz with 0 < low < high"),
+    ({"cond": 0.5}, r"cond must be >= 1, got 0.5"),
+    ({"damping": (0.0, 0.1)}, r"damping must be \(low, high\) with 0 < low <= high"),
+])
+def test_modal_system_refuses_bad_options(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        modal_system(3, 50, **kwargs)

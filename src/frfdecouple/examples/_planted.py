@@ -11,14 +11,15 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
 from .._errors import check_int, check_real
 from ..data._frf import FRF
 
-__all__ = ["PlantedSystem", "planted_system", "swamp_system", "factor_congruence"]
+__all__ = ["PlantedSystem", "planted_system", "swamp_system", "modal_system",
+           "factor_congruence"]
 
 
 @dataclass(frozen=True)
@@ -275,3 +276,121 @@ def swamp_system(n: int = 6, n_freq: int = 400, *, separation: float = 0.01,
     """
     return planted_system(n, n, n_freq, cond=30.0, noise=noise, separation=separation,
                           damping=(0.05, 0.1), seed=seed)
+
+
+#: Frequency grids of :func:`modal_system`.
+GRIDS = ("log", "linear", "random")
+
+
+def modal_system(n: int, n_freq: int = 2000, *, modes: tuple[float, float] = (2.0, 200.0),
+                 f_range: tuple[float, float] = (0.5, 1000.0),
+                 grid: Literal["log", "linear", "random"] = "log", weak: float = 1.0,
+                 cond: float = 10.0, noise: float = 1e-3,
+                 damping: tuple[float, float] = (0.01, 0.05), seed: int = 0) -> PlantedSystem:
+    """Square planted system of modal channels seen by velocity sensors.
+
+    Harder for the CPD than :func:`planted_system`: each channel is the velocity
+    response of a mode of unit modal stiffness, ``s_m(s) = s w_m^2 / (s^2 + 2 zeta_m w_m
+    s + w_m^2)`` divided by ``w_top = 2 pi modes[1]``, so its resonance peak
+    ``w_m / (2 zeta_m w_top)`` grows with the natural frequency: the channels' magnitudes
+    spread over as many decades as their natural frequencies, and the low-frequency
+    channels are the weak ones of the fit (the algebraic start lands further from the
+    optimum than on :func:`planted_system`).
+    ``H = Ty diag(s) Tu + E`` with ``Ty``, ``Tu`` of condition number ``cond`` (as in
+    :func:`planted_system`) and complex noise ``E`` of ``noise`` times the mean magnitude.
+
+    Parameters
+    ----------
+    n : int
+        Number of inputs, outputs and channels (``>= 1``).
+    n_freq : int
+        Number of frequencies (``>= 2``).
+    modes : (float, float)
+        Range of the natural frequencies in Hz (log-spaced with a random jitter of a
+        quarter of the spacing, randomly assigned to the channels); the default spans
+        two decades.
+    f_range : (float, float)
+        Frequency grid edges in Hz (``0 < low < high``).
+    grid : {"log", "linear", "random"}
+        ``"log"``: log-spaced; ``"linear"``: evenly spaced in Hz (an FFT grid, few points
+        on the low-frequency resonances); ``"random"``: sorted uniform draws in Hz
+        (irregular spacing, the edges included).
+    weak : float
+        Gain (``> 0``) of one randomly chosen channel relative to its modal response: a
+        weakly excited channel for ``weak < 1``.
+    cond : float
+        Condition number (``>= 1``) of ``Ty`` and ``Tu``.
+    noise : float
+        Noise level relative to the mean magnitude of the clean ``H`` (``>= 0``).
+    damping : (float, float)
+        Range of the damping ratios (``0 < low <= high``).
+    seed : int
+        Seed of the random generator.
+
+    Returns
+    -------
+    PlantedSystem
+
+    Examples
+    --------
+    >>> from frfdecouple.examples import modal_system
+    >>> p = modal_system(4, 300, grid="random", weak=0.01, seed=2)
+    >>> p.frf.H.shape, bool(p.frf.freq[0] == 0.5 and p.frf.freq[-1] == 1000.0)
+    ((4, 4, 300), True)
+    >>> bool(2.0 <= p.natural_freq.min() and p.natural_freq.max() <= 200.0)
+    True
+    """
+    n = check_int(n, "n", minimum=1)
+    n_freq = check_int(n_freq, "n_freq", minimum=2)
+    cond = check_real(cond, "cond")
+    if cond < 1.0:
+        raise ValueError(f"cond must be >= 1, got {cond}")
+    noise = check_real(noise, "noise", nonnegative=True)
+    weak = check_real(weak, "weak", positive=True)
+    seed = check_int(seed, "seed", minimum=0)
+    if grid not in GRIDS:
+        raise ValueError(f"grid must be one of {GRIDS}, got {grid!r}")
+    m_lo, m_hi = (check_real(f, "modes") for f in modes)
+    f_lo, f_hi = (check_real(f, "f_range") for f in f_range)
+    if not 0.0 < f_lo < f_hi:
+        raise ValueError(f"f_range must be (low, high) Hz with 0 < low < high, got {f_range}")
+    if not f_lo <= m_lo <= m_hi <= f_hi:
+        raise ValueError(f"modes must be (low, high) Hz inside f_range {f_range} with "
+                         f"low <= high, got {modes}")
+    z_lo, z_hi = (check_real(z, "damping") for z in damping)
+    if not 0.0 < z_lo <= z_hi:
+        raise ValueError(f"damping must be (low, high) with 0 < low <= high, got {damping}")
+
+    rng = np.random.default_rng(seed)
+    Ty = _mixing(rng, n, n, cond)
+    Tu = _mixing(rng, n, n, cond)
+    logf = np.linspace(np.log10(m_lo), np.log10(m_hi), n)
+    step = logf[1] - logf[0] if n > 1 else 0.0
+    logf = logf + rng.uniform(-0.25, 0.25, n) * step
+    natural_freq = np.clip(10.0 ** rng.permutation(logf), m_lo, m_hi)
+    zeta = rng.uniform(z_lo, z_hi, n)
+    gain = np.ones(n)
+    gain[rng.integers(n)] = weak
+    if grid == "log":
+        freq = np.logspace(np.log10(f_lo), np.log10(f_hi), n_freq)
+    elif grid == "linear":
+        freq = np.linspace(f_lo, f_hi, n_freq)
+    else:
+        inner = np.sort(rng.uniform(f_lo, f_hi, n_freq - 2))
+        freq = np.concatenate([[f_lo], inner, [f_hi]])
+    s = 2j * np.pi * freq
+    wn = 2.0 * np.pi * natural_freq[:, None]
+    w_top = 2.0 * np.pi * m_hi
+    siso = gain[:, None] * s * wn**2 / (w_top * (s**2 + 2.0 * zeta[:, None] * wn * s + wn**2))
+    H = np.einsum("im,mf,mj->ijf", Ty, siso, Tu, optimize=True)
+    noise_std = 0.0
+    if noise > 0.0:
+        noise_std = noise * float(np.mean(np.abs(H)))
+        E = rng.standard_normal(H.shape) + 1j * rng.standard_normal(H.shape)
+        E *= noise_std / np.sqrt(2.0)
+        H += E
+        del E
+    for a in (Ty, Tu, siso, natural_freq, zeta):
+        a.setflags(write=False)
+    return PlantedSystem(frf=FRF(freq, H), Ty=Ty, Tu=Tu, siso=siso, natural_freq=natural_freq,
+                         damping=zeta, noise_std=noise_std, seed=seed)

@@ -99,8 +99,10 @@ def _validate(X: Any, rank: Any, weights: Any, method: Any, init: Any, max_iter:
         raise ValueError(f"X must be a real 3-way array (I, J, K), got {X.ndim}-D shape {X.shape}")
     if min(X.shape) < 1:
         raise ValueError(f"X must not have an empty mode, got shape {X.shape}")
-    check_finite(X, "X")
-    if not np.any(X):
+    hi, lo = float(X.max()), float(X.min())  # NaN and Inf show in these: no |X| or mask
+    if not (np.isfinite(hi) and np.isfinite(lo)):
+        check_finite(X, "X")
+    if hi == 0.0 and lo == 0.0:
         raise ValueError("X is all zero: there is nothing to decompose")
     rank = check_int(rank, "rank", minimum=1)
     if method not in ("gn", "als"):
@@ -386,8 +388,12 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
         n_iter, converged, history, compressed = out.n_iter, out.converged, out.history, None
     else:
         core, compressed, gram_root = _compress(X, rank, rng)
-        A0, B0, used = start(core)
-        out = lm_vp(UnweightedData(core), A0, B0, max_iter=max_iter, tol=tol, callback=callback)
+        # the core is small even when X is not: multi-threaded BLAS on its small products
+        # costs more in thread start-up and spinning than it gains (badly on a loaded machine)
+        with _blas_threads(core.size):
+            A0, B0, used = start(core)
+            out = lm_vp(UnweightedData(core), A0, B0, max_iter=max_iter, tol=tol,
+                        callback=callback)
         A, B = out.A, out.B
         n_iter, converged, history = out.n_iter, out.converged, list(out.history)
         full = UnweightedData(X)
