@@ -25,6 +25,7 @@ SECTIONS = (
     "## Targets",
     "## Named cases",
     "## Harder plants",
+    "## User path",
     "## Scaling with n",
     "## Scaling with n_freq",
     "## Peers not installed",
@@ -177,7 +178,8 @@ def write_markdown(path: Path, *, cases: Sequence[Case], solvers: Sequence[Solve
                    one_pass: dict[str, float], sizes: dict[str, int],
                    figures: dict[str, Path], smoke: bool, iter_cap: int, command: str,
                    wall: float, overrides: str,
-                   load: tuple[tuple[float, ...], tuple[float, ...]] | None = None) -> None:
+                   load: tuple[tuple[float, ...], tuple[float, ...]] | None = None,
+                   user: dict[str, Any] | None = None) -> None:
     lines: list[str] = []
     add = lines.append
     today = _dt.datetime.now().strftime("%Y-%m-%d %H:%M")
@@ -201,7 +203,8 @@ def write_markdown(path: Path, *, cases: Sequence[Case], solvers: Sequence[Solve
     add("```")
     add("")
     add("Options: `--smoke` (tiny sizes, seconds), `--cases NAME,...` (names below or the "
-        "groups `named`, `hard`, `n`, `nfreq`), `--solvers NAME,...`, `--repeats N`, "
+        "groups `named`, `hard`, `n`, `nfreq`, `user`: the user-path section, run by "
+        "default), `--solvers NAME,...`, `--repeats N`, "
         "`--cap-seconds S`, `--iter-cap N`, `--blas-threads N`, `--peer-path DIR` (extra "
         "import path, e.g. for a pytensorlab installed outside the venv), `--output FILE`.")
     add("")
@@ -311,6 +314,14 @@ def write_markdown(path: Path, *, cases: Sequence[Case], solvers: Sequence[Solve
             add("")
     else:
         add("(not run)")
+        add("")
+    add("## User path")
+    add("")
+    if user is None:
+        add("(not run)")
+        add("")
+    else:
+        lines.extend(user_section(user))
         add("")
     for group, heading, var in (("n", "## Scaling with n", "n"),
                                 ("nfreq", "## Scaling with n_freq", "n_freq")):
@@ -583,3 +594,151 @@ def plot_series(path: Path, cases: Sequence[Case], solvers: Sequence[Solver],
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+# -- the user path ------------------------------------------------------------------------------
+#: What each step of the user path runs.
+USER_STEPS = {
+    "cpd": "`cpd(X, r)` on the stacked tensor of the plant (the reference)",
+    "decouple": "`decouple(frf)`",
+    "decouple+summary": "`decouple(frf)` then `summary()` (what is reported is computed)",
+    "robust": "`robust_decouple(frf, band=None)` (every frequency)",
+    "peer": "TensorLy `parafac` (its faster setting of linesearch off / on) + our "
+            "`normalise` + the decoupled plant `pinv(Ty) H pinv(Tu)`",
+    "cli": "`frfdecouple decouple plant.npz --json out.json` as a process (start-up, read, "
+           "robust search, write)",
+    "report": "`report(frf, 'report.html')` (compare tensor / svd / static / none, HTML; "
+              "not in the smoke run: matplotlib's layout alone takes tens of seconds)",
+    "estimate_frf": "`estimate_frf((u, y), 2000, nperseg=2048)`",
+}
+
+
+def _load_baseline() -> dict[str, Any] | None:
+    import json
+
+    path = Path(__file__).resolve().parent / "userpath_baseline.json"
+    if not path.exists():
+        return None
+    try:
+        return dict(json.loads(path.read_text()))
+    except (OSError, ValueError):
+        return None
+
+
+def user_section(user: dict[str, Any]) -> list[str]:
+    """The user-path tables and targets (issue 12)."""
+    timings = user["timings"]
+    one_pass = user["one_pass"]
+    titles = user["titles"]
+    base = _load_baseline()
+    by: dict[tuple[str, str], dict[str, Any]] = {(t["case"], t["step"]): t for t in timings}
+    out = ["What users run, timed in the same run as `cpd` on the same plant. Each step runs "
+           "once in a worker forked from the benchmark process (peak memory as in the tables "
+           "above). **x cpd**: time over `cpd`'s on the same plant; **x one pass**: time over "
+           "the case's one-pass reference (for `estimate_frf`: one product of the records "
+           "with a 14 x 14 matrix).", ""]
+    out += ["| step | what |", "| --- | --- |"]
+    out += [f"| {k} | {v} |" for k, v in USER_STEPS.items()]
+    out.append("")
+    cases = list(dict.fromkeys(t["case"] for t in timings))
+    out += ["| case | step | time (s) | peak MB | x cpd | x one pass | result |",
+            "| --- | --- | --- | --- | --- | --- | --- |"]
+    for c in cases:
+        cpd_t = by.get((c, "cpd"), {}).get("seconds")
+        op = one_pass.get(c)
+        for t in [t for t in timings if t["case"] == c]:
+            sec = t["seconds"]
+            if sec is None:
+                out.append(f"| {c} | {t['step']} | - | - | - | - | {t['error'][:90]} |")
+                continue
+            xc = "-" if not cpd_t or t["step"] == "cpd" else f"{sec / cpd_t:.1f}"
+            xo = "-" if not op else f"{sec / op:.0f}"
+            info = t["info"]
+            res = ""
+            if "median" in info:
+                res = f"median rho(abs(E)) {info['median']:.4g}"
+                if "chosen" in info:
+                    res = f"chosen {info['chosen']}, " + res
+            elif "best_seconds" in info:
+                res = (f"parafac + construction {info['best_seconds']:.3g} s (linesearch "
+                       f"{info['linesearch']})")
+            elif "rel_error" in info:
+                res = f"rel. error {info['rel_error']:.2e}, {info['n_iter']} iterations"
+            peak = "-" if t["peak_mb"] is None else f"{t['peak_mb']:.0f}"
+            out.append(f"| {c} | {t['step']} | {_fmt_t(sec)} | {peak} | {xc} | {xo} | {res} |")
+    out.append("")
+    out += ["| case | what |", "| --- | --- |"]
+    out += [f"| {c} | {titles.get(c, '')} |" for c in cases]
+    out.append("")
+    out += ["### Robust search: chosen median against main's", ""]
+    if base is not None and bool(base.get("smoke")) != bool(user.get("smoke")):
+        out.append("The recorded baseline (`benchmarks/userpath_baseline.json`) is for the "
+                   f"{'smoke' if base.get('smoke') else 'full'} sizes: not comparable with "
+                   "this run.")
+        base = None
+    elif base is None:
+        out.append("No baseline recorded (`benchmarks/userpath_baseline.json`, written by "
+                   "`python benchmarks/userpath.py --record-baseline ...` on main).")
+    else:
+        out.append(f"Main's figures recorded at commit {base.get('commit', '?')} by "
+                   "`benchmarks/userpath.py --record-baseline` (same plants, same call); the "
+                   "medians must not rise.")
+        out.append("")
+        out += ["| case | main: chosen, median | main: time (s) | this run: chosen, median | "
+                "verdict |", "| --- | --- | --- | --- | --- |"]
+        for c in cases:
+            t = by.get((c, "robust"))
+            b = base.get("cases", {}).get(c)
+            if t is None:
+                continue
+            now = (f"{t['info'].get('chosen')}, {t['info']['median']:.4g}"
+                   if t["seconds"] is not None else "-")
+            if b is None or b.get("median") is None:
+                why = "not recorded" if b is None else (b.get("error") or "-")
+                out.append(f"| {c} | {why[:60]} | - | {now} | n/a |")
+                continue
+            ok = (t["seconds"] is not None
+                  and t["info"]["median"] <= b["median"] * (1 + 1e-9) + 1e-15)
+            out.append(f"| {c} | {b.get('chosen')}, {b['median']:.4g} | "
+                       f"{_fmt_t(b.get('seconds') or float('nan'))} | {now} | "
+                       f"{'met' if ok else 'NOT met'} |")
+    out.append("")
+    out += ["### User-path targets", "", "| target | measured | verdict |",
+            "| --- | --- | --- |"]
+
+    def ratio(case: str, step: str) -> float | None:
+        a = by.get((case, step), {}).get("seconds")
+        b = by.get((case, "cpd"), {}).get("seconds")
+        return None if not a or not b else a / b
+
+    for case in ("8x8", "32x32"):
+        r = ratio(case, "decouple+summary")
+        out.append(f"| {case}: decouple + summary() <= 1.5x cpd | "
+                   f"{'-' if r is None else f'{r:.2f}x'} | "
+                   f"{'n/a' if r is None else ('met' if r <= 1.5 else 'NOT met')} |")
+    for case in ("8x8", "16x16", "32x32"):
+        r = ratio(case, "robust")
+        out.append(f"| {case}: robust_decouple <= 20x cpd | {'-' if r is None else f'{r:.1f}x'} "
+                   f"| {'n/a' if r is None else ('met' if r <= 20 else 'NOT met')} |")
+    t64 = by.get(("64x64", "robust"))
+    if t64 is not None and t64["seconds"] is not None:
+        x_mb = 64 * 64 * 2 * 10_000 * 8 / 2**20
+        peak = t64["peak_mb"]
+        ok = t64["seconds"] < 600 and (peak is None or peak <= 3 * x_mb)
+        out.append(f"| 64x64: robust_decouple < 10 min, peak <= 3x the stacked tensor | "
+                   f"{_fmt_t(t64['seconds'])} s, peak "
+                   f"{'-' if peak is None else f'{peak / x_mb:.2f}x'} | "
+                   f"{'met' if ok else 'NOT met'} |")
+    elif t64 is not None:
+        out.append(f"| 64x64: robust_decouple < 10 min | {t64['error'][:60]} | NOT met |")
+    peer = by.get(("paper", "peer"))
+    dec = by.get(("paper", "decouple"))
+    if peer and dec and peer["seconds"] is not None and dec["seconds"]:
+        r = peer["info"]["best_seconds"] / dec["seconds"]
+        out.append(f"| paper: decouple >= 10x faster than TensorLy's best pipeline | {r:.1f}x "
+                   f"| {'met' if r >= 10 else 'NOT met'} |")
+    else:
+        why = peer["error"][:60] if peer else "not run"
+        out.append(f"| paper: decouple >= 10x faster than TensorLy's best pipeline | {why} "
+                   "| n/a |")
+    return out

@@ -45,6 +45,7 @@ import cases as _cases  # noqa: E402
 import harness  # noqa: E402
 import report  # noqa: E402
 import solvers as _solvers  # noqa: E402
+import userpath  # noqa: E402
 
 
 def _log(msg: str) -> None:
@@ -84,12 +85,16 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return args
 
 
+#: The ``--cases`` group that selects the user-path section (run by default).
+USER_GROUP = "user"
+
+
 def select_cases(all_cases: list[_cases.Case], spec: str | None) -> list[_cases.Case]:
     if not spec:
         return all_cases
     wanted = [w.strip() for w in spec.split(",") if w.strip()]
     names = {c.name for c in all_cases}
-    groups = {c.group for c in all_cases}
+    groups = {c.group for c in all_cases} | {USER_GROUP}
     bad = [w for w in wanted if w not in names and w not in groups]
     if bad:
         raise SystemExit(f"error: unknown case(s) {bad}; known: {sorted(names)} "
@@ -144,6 +149,11 @@ def main(argv: list[str] | None = None) -> int:
                 max_iter=iter_cap, log=_log)
         del built
 
+    user = None
+    if not args.cases or USER_GROUP in [w.strip() for w in args.cases.split(",")]:
+        _log("user path: decouple, robust_decouple, CLI, estimate_frf, report")
+        user = userpath.run_user_path(args.smoke, _log)
+
     output = args.output.resolve()
     output.parent.mkdir(parents=True, exist_ok=True)
     fig_dir = (args.figures or (output.parent / "benchmarks" / "figures")).resolve()
@@ -160,7 +170,7 @@ def main(argv: list[str] | None = None) -> int:
                           one_pass=one_pass, sizes=sizes, figures=figures, smoke=args.smoke,
                           iter_cap=iter_cap, command=command,
                           wall=time.perf_counter() - t_start, overrides="; ".join(overrides),
-                          load=(load_start, os.getloadavg()))
+                          load=(load_start, os.getloadavg()), user=user)
     raw = {
         "cases": [{"name": c.name, "title": c.title, "n": c.n, "n_freq": c.n_freq,
                    "noise": c.noise, "group": c.group, "repeats": c.repeats,
@@ -170,6 +180,7 @@ def main(argv: list[str] | None = None) -> int:
         "measurements": [{"solver": m.solver, "case": m.case, "unavailable": m.unavailable,
                           "runs": [dataclasses.asdict(r) for r in m.runs]}
                          for m in results.values()],
+        "user_path": user,
         "iter_cap": iter_cap,
         "smoke": args.smoke,
     }

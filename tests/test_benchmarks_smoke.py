@@ -69,6 +69,14 @@ def test_figures_and_raw_results(smoke: Path):
     for m in ours:
         assert m["unavailable"] is None
         assert len(m["runs"]) == 1 and m["runs"][0]["status"] != "error", m
+    # the user path ran every step of its smoke cases, each with a time and no error
+    user = raw["user_path"]
+    steps = {(t["case"], t["step"]) for t in user["timings"]}
+    assert {("paper", "decouple+summary"), ("paper", "robust"), ("paper", "peer"),
+            ("8x8", "robust"), ("cli", "cli"), ("estimate", "estimate_frf")} <= steps
+    for t in user["timings"]:
+        assert t["seconds"] is not None and t["error"] == "", t
+    assert "### User-path targets" in text and "| 8x8: robust_decouple <= 20x cpd |" in text
     paper = next(m for m in ours if m["case"] == "paper")["runs"][0]
     assert paper["congruence"] > 1 - 1e-9 and paper["rel_error"] < 1e-10
 
