@@ -178,7 +178,7 @@ def test_the_order_is_the_documented_one() -> None:
     assert _layers() == [
         ["__main__"], ["cli"], ["examples", "presentation"], ["analysis"], ["decoupling"],
         ["interaction"], ["solver"], ["preprocessing"], ["io"], ["data"],
-        ["_errors", "_scaling", "_version"],
+        ["_errors", "_scaling", "_version", "_linalg"],
     ]
 
 
