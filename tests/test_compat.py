@@ -46,8 +46,11 @@ def test_a_010_npz_result_loads_with_its_arrays(frf60) -> None:
     assert rec.options == js.options
     assert rec.siso is not None and rec.siso.shape == (2, 60)
     assert rec.decoupled is not None and np.array_equal(rec.freq, frf60.freq)
-    # the stored decoupled plant is the one the transforms give today
-    assert np.allclose(rec.decoupled.H, rec.apply(frf60).decoupled.H, rtol=1e-12, atol=0)
+    # the stored decoupled plant is the one the transforms give today, to rounding: the
+    # products run in another order now, so entries far below the largest (1e-7 of it here)
+    # agree to eps relative to the largest, not to their own size
+    stored, today = rec.decoupled.H, rec.apply(frf60).decoupled.H
+    assert np.allclose(stored, today, rtol=1e-12, atol=1e-13 * np.abs(stored).max())
 
 
 def test_a_010_robust_result_loads_with_the_solver_renamed_in_its_decouple_options() -> None:

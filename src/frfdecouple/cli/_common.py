@@ -9,16 +9,17 @@ the ``frfdecouple.cli`` loggers, whose levels ``main`` sets from ``-q`` /
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import os
 import textwrap
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 __all__ = ["CLIError", "add_command", "read_frf", "add_input_options", "output_path",
            "distinct_outputs", "add_fit_options", "fit_options", "note", "progress",
-           "EXIT_STATUS"]
+           "progress_bar", "EXIT_STATUS"]
 
 #: The exit statuses, shown at the end of every ``--help``.
 EXIT_STATUS = """\
@@ -47,6 +48,38 @@ def note(message: str) -> None:
 def progress(message: str) -> None:
     """A progress message on stderr: with ``-v``, or when stderr is a terminal; never with -q."""
     _progress.info(message)
+
+
+@contextlib.contextmanager
+def progress_bar(description: str, unit: str) -> Iterator[Callable[..., None] | None]:
+    """A tqdm progress bar on stderr, as a callback ``update(done, total, *_)`` for the
+    library's ``progress=`` (``None`` when no bar is drawn).
+
+    Drawn when progress messages are shown (``-v``, or stderr a terminal; never with ``-q``):
+    candidates or segments done of the total, the elapsed time and the estimated time left.
+    """
+    import sys
+
+    if not _progress.isEnabledFor(logging.INFO):
+        yield None
+        return
+    try:
+        from tqdm import tqdm
+    except ImportError:  # pragma: no cover - tqdm is a dependency; without it, no bar
+        yield None
+        return
+    bar = tqdm(total=0, desc=description, unit=unit, file=sys.stderr, leave=False,
+               dynamic_ncols=True)
+
+    def update(done: int, total: int, *_: Any) -> None:
+        if bar.total != total:
+            bar.total = total
+        bar.update(done - bar.n)
+
+    try:
+        yield update
+    finally:
+        bar.close()
 
 
 def add_command(subparsers: argparse._SubParsersAction, name: str, *, help: str,

@@ -17,6 +17,7 @@ from ._common import (
     note,
     output_path,
     progress,
+    progress_bar,
     read_frf,
 )
 
@@ -140,8 +141,9 @@ def run_decouple(args: argparse.Namespace) -> int:
         if band is None:
             band = (float(frf.freq[0]), float(frf.freq[-1]))
         progress(f"robust search over {band[0]:g}-{band[1]:g} Hz")
-        result = robust_decouple(
-            frf, band=band, seed=opts.pop("seed"), decouple_options=opts)
+        with progress_bar("robust search", "candidate") as bar:
+            result = robust_decouple(
+                frf, band=band, seed=opts.pop("seed"), decouple_options=opts, progress=bar)
         dec = result.best
         print(result.table())
         print()

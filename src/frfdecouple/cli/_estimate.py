@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 
-from ._common import CLIError, note, output_path
+from ._common import CLIError, note, output_path, progress_bar
 
 __all__ = ["register"]
 
@@ -85,8 +85,9 @@ def run_estimate(args: argparse.Namespace) -> int:
         if r.inputs != first.inputs or r.outputs != first.outputs:
             raise CLIError(f"{r.path!r} has channels {r.inputs} -> {r.outputs} but "
                            f"{first.path!r} has {first.inputs} -> {first.outputs}")
-    frf = estimate_frf([(r.u, r.y) for r in records], fs, nperseg=args.nperseg,
-                          detrend=args.detrend)
+    with progress_bar("estimate_frf", "segment") as bar:
+        frf = estimate_frf([(r.u, r.y) for r in records], fs, nperseg=args.nperseg,
+                           detrend=args.detrend, progress=bar)
     frf = frf.replace(inputs=first.inputs, outputs=first.outputs)
     save(frf, out, force=True)
     print(f"estimated {frf.n_out}x{frf.n_in} FRF from {len(records)} record(s) at fs = {fs:g} Hz: "

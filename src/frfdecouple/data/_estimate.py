@@ -9,7 +9,7 @@ deviation of the random error of every entry filled in.
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, Literal
 
 import numpy as np
@@ -228,6 +228,7 @@ def estimate_frf(
     window: Any = "hann",
     overlap: float = 0.5,
     detrend: DetrendKind = "mean",
+    progress: Callable[[int, int], None] | None = None,
 ) -> FRF:
     r"""Multi-experiment H1 estimate of a MIMO FRF from time records (Welch segments).
 
@@ -279,6 +280,11 @@ def estimate_frf(
         output with all inputs) filled. Inputs are named ``u1, u2, ...`` and
         outputs ``y1, y2, ...``; rename them with ``replace(inputs=...,
         outputs=...)``.
+
+    progress : callable, optional
+        ``progress(done, total)`` after each chunk of segments is transformed: segments
+        done and in all (over every experiment). Off by default; the library itself never
+        prints.
 
     Raises
     ------
@@ -418,6 +424,11 @@ def estimate_frf(
     n_seg = 0
     max_lag = lags[-1][0] if lags else 0
     chunk = max(max_lag + 1, CHUNK_BYTES // (16 * max(n_in, n_out) * n_bins))
+    if progress is not None and not callable(progress):
+        raise TypeError(f"progress must be a callable progress(done, total) or None, got "
+                        f"{type(progress).__name__}")
+    total_seg = sum(1 + (u.shape[0] - nperseg) // step for u, _ in exps)
+    done_seg = 0
     for i, (u, y) in enumerate(exps):
         tail = np.zeros((0, n_in, n_bins), dtype=complex)  # the previous chunk's last segments
         n_exp_seg = 0
@@ -439,6 +450,9 @@ def estimate_frf(
                     B *= (c * phase_k**d)[:, None, None]
                     M += B + B.conj().transpose(0, 2, 1)
             tail = both[-max_lag:] if max_lag else tail
+            done_seg += U.shape[0]
+            if progress is not None:
+                progress(min(done_seg, total_seg), total_seg)
         n_seg += n_exp_seg
         logger.info("experiment %d: %d samples, %d segments of %d", i, u.shape[0], n_exp_seg,
                     nperseg)

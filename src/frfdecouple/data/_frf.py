@@ -150,6 +150,26 @@ class FRF:
         self._std = std
         self._coherence = coherence
 
+    @classmethod
+    def _trusted(cls, freq: np.ndarray, H: np.ndarray, *, inputs: tuple[str, ...],
+                 outputs: tuple[str, ...], std: np.ndarray | None = None,
+                 coherence: np.ndarray | None = None) -> FRF:
+        """An FRF from arrays already checked (internal paths only): no copy, no validation.
+
+        ``freq`` float64 and ``H`` complex128 of matching shapes, ``inputs`` / ``outputs``
+        tuples of the right lengths, derived from an FRF that passed ``__init__`` (a subset,
+        a product with real matrices). The arrays are made read-only in place: the caller
+        hands them over and must not write to them afterwards.
+        """
+        obj = object.__new__(cls)
+        for arr in (freq, H, std, coherence):
+            if arr is not None and arr.flags.writeable:
+                arr.setflags(write=False)
+        for name, value in (("_freq", freq), ("_H", H), ("_inputs", inputs),
+                            ("_outputs", outputs), ("_std", std), ("_coherence", coherence)):
+            object.__setattr__(obj, name, value)
+        return obj
+
     # -- read-only attributes -------------------------------------------------
     @property
     def freq(self) -> np.ndarray:
@@ -261,11 +281,19 @@ class FRF:
     def select(self, index: Any) -> FRF:
         """Return the FRF at the frequencies selected by a boolean mask or index array."""
         idx = np.asarray(index)
-        return FRF(
-            self._freq[idx], self._H[:, :, idx], inputs=self._inputs, outputs=self._outputs,
-            std=None if self._std is None else self._std[:, :, idx],
-            coherence=None if self._coherence is None else self._coherence[:, idx],
-        )
+        freq, H = self._freq[idx], self._H[:, :, idx]
+        std = None if self._std is None else self._std[:, :, idx]
+        coherence = None if self._coherence is None else self._coherence[:, idx]
+        # a mask or a sorted index array picks a sorted subset of checked data: checked data
+        # (copied once by the indexing); anything else is checked as new
+        ordered = (idx.dtype == bool and idx.shape == self._freq.shape) or (
+            idx.ndim == 1 and np.issubdtype(idx.dtype, np.integer)
+            and bool(np.all(idx >= 0)) and bool(np.all(np.diff(idx) > 0)))
+        if ordered and freq.size > 0:
+            return FRF._trusted(freq, H, inputs=self._inputs, outputs=self._outputs, std=std,
+                                coherence=coherence)
+        return FRF(freq, H, inputs=self._inputs, outputs=self._outputs, std=std,
+                   coherence=coherence)
 
     def replace(self, **changes: Any) -> FRF:
         """Return a copy with some of ``freq, H, inputs, outputs, std, coherence`` replaced."""

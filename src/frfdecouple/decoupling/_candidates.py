@@ -22,7 +22,13 @@ from ..preprocessing import equilibrate, slice_weighting, strategy_weights
 from ..solver import DENSE_MAX_PARAMS
 from ._classical import real_approximation, static_transforms, svd_transforms
 from ._refine import _cond_unit, refine_transforms
-from ._result import PROPORTIONAL_COS, channel_cosines, normalise, siso_least_squares
+from ._result import (
+    PROPORTIONAL_COS,
+    channel_cosines,
+    normalise,
+    siso_least_squares,
+    transform_stack,
+)
 from ._robust_result import Candidate
 from ._tensor import fit_tensor
 
@@ -73,27 +79,47 @@ class SearchState:
     """
 
     def __init__(self, frf: FRF, band: tuple[float, float] | None, criterion: str,
-                 max_cond: float) -> None:
+                 max_cond: float,
+                 progress: Callable[[int, int, str], None] | None = None,
+                 expected: int = 0) -> None:
         self.frf = frf
         self.band = band
         self.criterion = criterion
         self.max_cond = max_cond
+        self.progress = progress
+        self.expected = expected
         self.mask = np.ones(frf.n_freq, bool) if band is None else frf.band_mask(*band)
         self.fb = frf.freq[self.mask]
         self.Hb = np.asarray(frf.H)[:, :, self.mask]
+        # shared by every score: the band's plant once in C order (its layout decides the
+        # order of the sums in equilibrate, so that one keeps the indexing's own layout)
+        self._Hb_c = np.ascontiguousarray(self.Hb)
         self.d_out, self.d_in = equilibrate(self.Hb)
         scale = self.d_out[:, None, None] * self.d_in[None, :, None]
         std = None if frf.std is None else np.asarray(frf.std) * scale
-        self.frf_eq = FRF(frf.freq, np.asarray(frf.H) * scale, inputs=frf.inputs,
-                          outputs=frf.outputs, std=std, coherence=frf.coherence)
+        # checked data times positive scalings: checked data (no copy, no second validation)
+        self.frf_eq = FRF._trusted(frf.freq, np.asarray(frf.H) * scale, inputs=frf.inputs,
+                                   outputs=frf.outputs, std=std, coherence=frf.coherence)
+        self._names = tuple(f"c{m + 1}" for m in range(min(frf.n_out, frf.n_in)))
         self.rows: list[Candidate] = []
         self.eq: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # name -> equilibrated Ty, Tu
         self.fits: dict[str, Any] = {}  # name -> CPDResult
 
     def score(self, Ty: np.ndarray, Tu: np.ndarray) -> tuple[float, float]:
         """Median and p90 of the criterion of ``pinv(Ty) H pinv(Tu)`` over the band."""
-        G = np.einsum("mi,ijf,jn->mnf", np.linalg.pinv(Ty), self.Hb, np.linalg.pinv(Tu))
-        return criterion_stats(criterion_values(FRF(self.fb, G), self.criterion))
+        G = transform_stack(np.linalg.pinv(Ty), self._Hb_c, np.linalg.pinv(Tu))
+        r = G.shape[0]
+        names = self._names[:r] if len(self._names) >= r else tuple(
+            f"c{m + 1}" for m in range(r))
+        dec = FRF._trusted(self.fb, G, inputs=names, outputs=names)
+        return criterion_stats(criterion_values(dec, self.criterion))
+
+    def _record(self, row: Candidate) -> Candidate:
+        self.rows.append(row)
+        if self.progress is not None:
+            n = len(self.rows)
+            self.progress(n, max(n, self.expected), row.name)
+        return row
 
     def physical(self, Ty_eq: np.ndarray, Tu_eq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Equilibrated transforms in the units of the data, normalised."""
@@ -106,8 +132,7 @@ class SearchState:
         if Ty_eq is None or Tu_eq is None:
             row = Candidate(name, strategy, seed, math.nan, math.nan, math.nan, math.nan,
                             rejected or "could not be computed", seconds)
-            self.rows.append(row)
-            return row
+            return self._record(row)
         Ty, Tu = self.physical(Ty_eq, Tu_eq)
         Ty_n, Tu_n, _ = normalise(Ty_eq, Tu_eq)
         cy, cu = _cond_unit(Ty_n, 0), _cond_unit(Tu_n, 1)
@@ -120,9 +145,8 @@ class SearchState:
         for arr in (Ty, Tu):
             arr.setflags(write=False)
         row = Candidate(name, strategy, seed, med, p90, cy, cu, rejected, seconds, Ty, Tu)
-        self.rows.append(row)
         self.eq[name] = (Ty_n, Tu_n)
-        return row
+        return self._record(row)
 
 
 # -- 1. the identity -------------------------------------------------------------------
@@ -257,6 +281,23 @@ def static_candidate(state: SearchState, square: bool) -> Candidate:
 
 
 # -- 4. the refinement -------------------------------------------------------------------
+#: Up to this many multiply-adds, the refinement's start ``pinv(Ty) H pinv(Tu)`` is the
+#: direct contraction (as the validation page was computed: the refinement's capped L-BFGS
+#: ends elsewhere when its start moves in the last bit, so the page's medians would move);
+#: above, the two batched products of ``transform_stack`` (``O(n^3 F)`` instead of
+#: ``O(n^4 F)``).
+REFINE_DIRECT_MAX = 2e8
+
+
+def _refine_start(L: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """``L H(f) R`` frequency first, ``(n_freq, a, b)``."""
+    a, n_out = L.shape
+    n_in, b = R.shape
+    if float(a) * n_out * n_in * b * H.shape[2] <= REFINE_DIRECT_MAX:
+        return np.einsum("mi,ijf,jn->fmn", L, H, R, optimize=False)
+    return np.ascontiguousarray(np.moveaxis(transform_stack(L, H, R), 2, 0))
+
+
 def refined_candidate(state: SearchState, start: Candidate) -> tuple[Candidate, str]:
     """Direct refinement of ``Ty``, ``Tu`` from ``start``; returns the one to keep and a note.
 
@@ -267,7 +308,7 @@ def refined_candidate(state: SearchState, start: Candidate) -> tuple[Candidate, 
     t0 = time.perf_counter()
     Ty0, Tu0 = state.eq[start.name]
     Heq = np.asarray(state.frf_eq.H)[:, :, state.mask]
-    G0 = np.einsum("mi,ijf,jn->fmn", np.linalg.pinv(Ty0), Heq, np.linalg.pinv(Tu0))
+    G0 = _refine_start(np.linalg.pinv(Ty0), Heq, np.linalg.pinv(Tu0))
     name = f"refined ({start.name})"
     try:
         out = refine_transforms(G0, Ty0, Tu0, max_cond=state.max_cond)

@@ -152,7 +152,7 @@ class Decoupling:
 
     def reconstruct(self) -> np.ndarray:
         """``Ty diag(siso) Tu`` on the full grid, shape ``(n_out, n_in, n_freq)``."""
-        return np.einsum("im,mf,mj->ijf", self.Ty, self.siso, self.Tu)
+        return reconstruct_stack(self.Ty, self.siso, self.Tu)
 
     def summary(self) -> str:
         """A readable multi-line report of the transforms and diagnostics."""
@@ -250,16 +250,56 @@ def offdiagonal_ratio(G: np.ndarray) -> float:
     return worst
 
 
+def _as_real_pairs(H: np.ndarray) -> np.ndarray:
+    """A complex ``(..., n_freq)`` array as float64 ``(..., 2 n_freq)`` (Re, Im interleaved).
+
+    A view when ``H`` is C-contiguous complex128, else one copy: real matrices then act on
+    real and imaginary parts in one real matrix product (half the flops of a complex one).
+    """
+    H = np.ascontiguousarray(H, dtype=np.complex128)
+    return H.view(np.float64)
+
+
+def _from_real_pairs(X: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`_as_real_pairs`."""
+    return np.ascontiguousarray(X).view(np.complex128)
+
+
+def transform_stack(L: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """``L H(f) R`` for every frequency by two real matrix products over the whole stack.
+
+    ``L`` ``(a, n_out)`` and ``R`` ``(n_in, b)`` real, ``H`` ``(n_out, n_in, n_freq)``
+    complex; returns ``(a, b, n_freq)`` complex. ``O((a n_out n_in + a n_in b) n_freq)``,
+    where a three-operand contraction costs ``O(a n_out n_in b n_freq)``.
+    """
+    n_out, n_in, _ = H.shape
+    Hr = _as_real_pairs(H)  # (n_out, n_in, 2 n_freq)
+    T = (L @ Hr.reshape(n_out, -1)).reshape(L.shape[0], n_in, -1)  # (a, n_in, 2 n_freq)
+    return _from_real_pairs(np.matmul(R.T[None, :, :], T))  # (a, b, 2 n_freq) -> complex
+
+
+def khatri_rao_transforms(Ty: np.ndarray, Tu: np.ndarray) -> np.ndarray:
+    """``M[(i, j), m] = Ty[i, m] Tu[m, j]``: ``vec(Ty diag(s) Tu) = M s``, ``(n_out n_in, r)``."""
+    return (Ty[:, None, :] * Tu.T[None, :, :]).reshape(-1, Ty.shape[1])
+
+
+def reconstruct_stack(Ty: np.ndarray, siso: np.ndarray, Tu: np.ndarray) -> np.ndarray:
+    """``Ty diag(siso(f)) Tu`` for every frequency, ``(n_out, n_in, n_freq)``, one product."""
+    M = khatri_rao_transforms(Ty, Tu)
+    out = M @ _as_real_pairs(siso)  # (n_out n_in, 2 n_freq)
+    return _from_real_pairs(out).reshape(Ty.shape[0], Tu.shape[1], -1)
+
+
 def siso_least_squares(H: np.ndarray, Ty: np.ndarray, Tu: np.ndarray) -> np.ndarray:
     """Least-squares diagonal ``s(f) = argmin ||H(f) - Ty diag(s) Tu||_F`` per frequency.
 
-    Returns ``(r, n_freq)`` complex.
+    Returns ``(r, n_freq)`` complex: the minimum-norm solution ``pinv(M) vec(H(f))`` with
+    ``M`` the Khatri-Rao product of the transforms, applied to all frequencies at once.
     """
     # vec(Ty diag(s) Tu) = M s with M[(i, j), m] = Ty[i, m] Tu[m, j]
-    M = np.einsum("im,mj->ijm", Ty, Tu).reshape(-1, Ty.shape[1])
-    rhs = H.reshape(-1, H.shape[2])
-    sol, *_ = np.linalg.lstsq(M, rhs, rcond=None)
-    return np.asarray(sol, dtype=np.complex128)
+    M = khatri_rao_transforms(Ty, Tu)
+    rhs = _as_real_pairs(H).reshape(M.shape[0], -1)
+    return _from_real_pairs(np.linalg.pinv(M) @ rhs)
 
 
 def normalise(Ty: np.ndarray, Tu: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -428,11 +468,13 @@ def build(
     """
     siso = siso_least_squares(frf.H, Ty, Tu)
     names = tuple(f"c{m + 1}" for m in range(Ty.shape[1]))
-    dec_H = np.einsum("mi,ijf,jn->mnf", np.linalg.pinv(Ty), frf.H, np.linalg.pinv(Tu))
-    decoupled = FRF(frf.freq, dec_H, inputs=names, outputs=names)
+    dec_H = transform_stack(np.linalg.pinv(Ty), frf.H, np.linalg.pinv(Tu))
+    # checked data times real matrices: no copy, no second validation
+    decoupled = FRF._trusted(frf.freq, dec_H, inputs=names, outputs=names)
     mask = _band_mask(frf, band)
-    Hb = frf.H[:, :, mask]
-    resid = Hb - np.einsum("im,mf,mj->ijf", Ty, siso[:, mask], Tu)
+    full = bool(mask.all())
+    Hb = frf.H if full else frf.H[:, :, mask]
+    resid = Hb - reconstruct_stack(Ty, siso if full else siso[:, mask], Tu)
     if fit_weights is not None:
         resid = resid * fit_weights
         Hb = Hb * fit_weights

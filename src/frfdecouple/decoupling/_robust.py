@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -22,6 +22,7 @@ from .._errors import check_int, check_real, warn
 from ..data import FRF, _check_band, _coerce_frf
 from ..interaction import MEASURES
 from ..preprocessing import STRATEGIES, applicable_strategies
+from ..solver import blas_threads_for
 from ._candidates import (
     SearchState,
     identity_candidate,
@@ -119,7 +120,7 @@ def _check_criterion(criterion: Any) -> str:
 def robust_decouple(
     frf: Any,
     *,
-    band: tuple[float, float] | None,
+    band: tuple[float, float] | None = None,
     criterion: str = "interaction_bound",
     strategies: Sequence[str] | None = None,
     restarts: int = 2,
@@ -128,6 +129,7 @@ def robust_decouple(
     seed: int = 0,
     decouple_options: Mapping[str, Any] | None = None,
     classical: bool = True,
+    progress: Callable[[int, int, str], None] | None = None,
 ) -> RobustResult:
     """Decouple real data reliably: search weightings, restarts and baselines; keep the best.
 
@@ -170,9 +172,10 @@ def robust_decouple(
     frf : FRF or control.FrequencyResponseData
         The measured FRF ``H[out, in, freq]`` (Hz).
     band : (float, float) or None
-        Fit and evaluation band in Hz (edges inclusive); ``None``: every
-        frequency. Required: decoupling is only meaningful over the band
-        where it matters (around the intended crossover).
+        Fit and evaluation band in Hz (edges inclusive); default ``None``:
+        every frequency, as for :func:`frfdecouple.decouple`. Decoupling is
+        only meaningful over the band where it matters (around the intended
+        crossover): give it when you know it.
     criterion : str
         A key of ``MEASURES``: ``"interaction_bound"`` (``rho(|E|)``, default,
         invariant to channel scaling), ``"gershgorin_row"``,
@@ -198,6 +201,12 @@ def robust_decouple(
         ``DeprecationWarning``.
     classical : bool
         Include the SVD and static decouplers.
+    progress : callable, optional
+        ``progress(done, total, name)`` after each candidate is recorded:
+        candidates done, the expected total (an estimate: restarts of a
+        doubtful fit can add rows, and ``total`` then grows with ``done``)
+        and the candidate's name. Off by default; the library itself never
+        prints.
 
     Returns
     -------
@@ -277,12 +286,30 @@ def robust_decouple(
     classical = _check_bool(classical, "classical")
     seed = check_int(seed, "seed", minimum=0)
     opts = _validate_options(frf, decouple_options)
+    if progress is not None and not callable(progress):
+        raise TypeError(f"progress must be a callable progress(done, total, name) or None, got "
+                        f"{type(progress).__name__}")
     rank = opts["rank"]
-    state = SearchState(frf, band, criterion, max_cond)
+    square = frf.n_out == frf.n_in == rank
+    expected = (int(square) + sum(1 + (restarts if s in ("none", "slice") else 0)
+                                  for s in names)
+                + (2 if classical else 0) + (1 if refine and rank >= 2 else 0))
+    # the many small products of the search run on one BLAS thread for small plants
+    with blas_threads_for(2 * frf.H.size):
+        return _search(frf, band, criterion, names, restarts, max_cond, refine, classical, seed,
+                       opts, rank, square, progress, expected, t_start)
+
+
+def _search(frf: FRF, band: tuple[float, float] | None, criterion: str, names: tuple[str, ...],
+            restarts: int, max_cond: float, refine: bool, classical: bool, seed: int,
+            opts: dict[str, Any], rank: int, square: bool,
+            progress: Callable[[int, int, str], None] | None, expected: int,
+            t_start: float) -> RobustResult:
+    """:func:`robust_decouple` after its checks: the candidates, the choice, the result."""
+    state = SearchState(frf, band, criterion, max_cond, progress=progress, expected=expected)
     if int(state.mask.sum()) < max(2, rank):
         raise ValueError(f"band {band} contains {int(state.mask.sum())} frequencies; a rank-"
                          f"{rank} search needs at least {max(2, rank)}")
-    square = frf.n_out == frf.n_in == rank
     notes: list[str] = []
 
     # 1. the identity

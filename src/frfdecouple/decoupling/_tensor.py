@@ -18,7 +18,7 @@ from ..preprocessing import (
     stack_real_imag,
     strategy_weights,
 )
-from ..solver import core_consistency, cpd
+from ..solver import blas_threads_for, core_consistency, cpd
 from ._result import Decoupling, build, normalise
 
 __all__ = ["decouple", "fit_tensor", "SOLVERS", "solver_options", "upgrade_solver_option"]
@@ -261,6 +261,17 @@ def decouple(
             f"{type(weighting).__name__}"
         )
     entry = _entry_weights(frf, weights)
+    # the products around the fit are small for small plants: one BLAS thread then
+    with blas_threads_for(2 * frf.H.size):
+        return _decouple(frf, rank, band=band, integrator=integrator, weighting=weighting,
+                         weights=weights, entry=entry, seed=seed, solver=solver,
+                         max_iter=max_iter, tol=tol)
+
+
+def _decouple(frf: FRF, rank: int, *, band: tuple[float, float] | None, integrator: int,
+              weighting: Any, weights: Any, entry: np.ndarray | None, seed: int, solver: str,
+              max_iter: int, tol: float) -> Decoupling:
+    """:func:`decouple` after its checks: the fit, the diagnostics and the result."""
     Ty, Tu, res, X, fit_w = fit_tensor(
         frf, rank, band=band, integrator=integrator, weighting=weighting, entry_weights=entry,
         seed=seed, solver=solver, max_iter=max_iter, tol=tol,

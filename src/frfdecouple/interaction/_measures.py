@@ -15,6 +15,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .._errors import warn
+from .._linalg import perron_root, relative_gain_stack
 from .._scaling import pow2_unit
 from ..data import FRF, _check_band, _coerce_frf
 
@@ -128,12 +129,7 @@ def rga(frf: Any) -> np.ndarray:
     G = _stack(frf)
     out = np.full(G.shape, np.nan + 0j, dtype=np.complex128)
     if frf.n_out == frf.n_in:
-        s = np.linalg.svd(G, compute_uv=False)
-        n = frf.n_out
-        ok = s[:, -1] > n * np.finfo(float).eps * s[:, 0]
-        if ok.any():
-            inv = np.linalg.inv(G[ok])
-            out[ok] = G[ok] * np.swapaxes(inv, 1, 2)
+        out, ok = relative_gain_stack(G)  # one batched solve; NaN where G is singular
         if not ok.all():
             k = int(np.argmin(ok))
             warn(
@@ -264,7 +260,7 @@ def _interaction_bound(frf: FRF, quiet: bool) -> np.ndarray:
         elif frf.n_out == 2:
             out[ok] = np.sqrt(E[:, 0, 1] * E[:, 1, 0])
         else:
-            out[ok] = np.max(np.abs(np.linalg.eigvals(E)), axis=1)
+            out[ok] = perron_root(E)  # batched, Collatz-Wielandt bounds to PERRON_RTOL
     return out
 
 
@@ -293,6 +289,12 @@ def interaction_bound(frf: Any) -> np.ndarray:
     ------
     ValueError
         For a non-square plant.
+
+    Notes
+    -----
+    Computed for all frequencies at once by shifted power iteration and Noda steps
+    with Collatz-Wielandt bounds (``frfdecouple._linalg.perron_root``), to a relative
+    tolerance of ``1e-12``; closed form for 2x2.
 
     References
     ----------

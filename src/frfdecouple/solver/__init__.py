@@ -1,8 +1,8 @@
 """Solver layer: a generic real rank-r CPD (knows nothing of control engineering)."""
 
-from ._cpd import CPDResult, cpd
+from ._cpd import CPDResult, blas_threads_for, cpd
 from ._diagnostics import congruence, core_consistency, khatri_rao, reconstruct
 from ._gn import DENSE_MAX_PARAMS
 
-__all__ = ["cpd", "CPDResult", "core_consistency", "congruence", "khatri_rao", "reconstruct",
-           "DENSE_MAX_PARAMS"]
+__all__ = ["cpd", "CPDResult", "blas_threads_for", "core_consistency", "congruence",
+           "khatri_rao", "reconstruct", "DENSE_MAX_PARAMS"]

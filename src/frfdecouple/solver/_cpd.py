@@ -19,7 +19,7 @@ from ._diagnostics import Outcome, khatri_rao
 from ._gn import UnweightedData, WeightedData, lm_vp, unit_columns
 from ._init import gevd_init, random_init, svd_init
 
-__all__ = ["cpd", "CPDResult"]
+__all__ = ["cpd", "CPDResult", "blas_threads_for"]
 
 log = logging.getLogger("frfdecouple.solver")
 
@@ -339,6 +339,13 @@ def _blas_threads(size: int) -> Iterator[None]:
         return
     with ctl.limit(limits=1, user_api="blas"):
         yield
+
+
+def blas_threads_for(size: int) -> contextlib.AbstractContextManager[None]:
+    """Context: BLAS limited to one thread while working on ``size`` entries below
+    ``SINGLE_THREAD_BELOW`` (restored on exit), the BLAS default otherwise. For callers that
+    run many small products around the solver (decoupled plants, interaction measures)."""
+    return _blas_threads(int(size))
 
 
 def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: str,
