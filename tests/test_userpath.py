@@ -138,3 +138,17 @@ def test_cli_bar_silent_when_piped_drawn_with_v(npz, capsys):
     # the result on stdout either way (the bar never goes there)
     assert "Decoupling (robust)" in quiet.out and "Decoupling (robust)" in loud.out
     assert "robust search:" not in loud.out
+
+
+def test_equilibration_of_a_large_plant_stays_finite():
+    # 64 x 64: the log-model's null direction has a rounding singular value of about
+    # 2e-15 of the largest, which numpy's default pinv cut-off kept (exp overflow, NaN)
+    from frfdecouple.preprocessing import equilibrate
+
+    H = np.asarray(planted_system(64, 64, 4, noise=1e-3, cond=3.0, seed=0).frf.H)
+    d_out, d_in = equilibrate(H)
+    assert np.all(np.isfinite(d_out)) and np.all(d_out > 0) and np.all(d_in > 0)
+    M = np.sqrt(np.mean(np.abs(H * (d_out[:, None] * d_in[None, :])[:, :, None]) ** 2, axis=2))
+    # balanced: the log-RMS magnitudes have zero row and column means
+    np.testing.assert_allclose(np.log(M).mean(axis=1), 0.0, atol=1e-10)
+    np.testing.assert_allclose(np.log(M).mean(axis=0), 0.0, atol=1e-10)

@@ -47,5 +47,8 @@ def equilibrate(H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     D[np.arange(len(pos)), pos[:, 0]] = 1.0
     D[np.arange(len(pos)), n_out + pos[:, 1]] = 1.0
     y = -np.log(M[pos[:, 0], pos[:, 1]])
-    x = np.linalg.pinv(D) @ y
+    # the additive model has a null direction (a_i + c, b_j - c); numpy's default cut-off
+    # (1e-15 of the largest singular value) can keep its rounding (2e-15 relative at 64 x 64)
+    # and blow the solution up to exp overflow: cut at max(D.shape) eps, as lstsq does
+    x = np.linalg.pinv(D, rcond=max(D.shape) * np.finfo(float).eps) @ y
     return np.exp(x[:n_out]), np.exp(x[n_out:])
