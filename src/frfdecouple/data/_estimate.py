@@ -270,6 +270,10 @@ def estimate_frf(
         ``y`` alike (as ``scipy.signal.csd(detrend=...)``), which removes
         sensor drift from the lowest bins. ``"none"``: nothing removed. See
         Notes for why the default is ``"mean"``.
+    progress : callable, optional
+        ``progress(done, total)`` after each chunk of segments is transformed: segments
+        done and in all (over every experiment). Off by default; the library itself never
+        prints.
 
     Returns
     -------
@@ -280,11 +284,6 @@ def estimate_frf(
         output with all inputs) filled. Inputs are named ``u1, u2, ...`` and
         outputs ``y1, y2, ...``; rename them with ``replace(inputs=...,
         outputs=...)``.
-
-    progress : callable, optional
-        ``progress(done, total)`` after each chunk of segments is transformed: segments
-        done and in all (over every experiment). Off by default; the library itself never
-        prints.
 
     Raises
     ------
