@@ -93,7 +93,7 @@ class CPDResult:
 
 
 def _validate(X: Any, rank: Any, weights: Any, method: Any, init: Any, max_iter: Any,
-              tol: Any) -> tuple[np.ndarray, int, np.ndarray | None]:
+              tol: Any) -> tuple[np.ndarray, int, np.ndarray | None, float]:
     X = as_float_array(X, "X")
     if X.ndim != 3:
         raise ValueError(f"X must be a real 3-way array (I, J, K), got {X.ndim}-D shape {X.shape}")
@@ -124,7 +124,7 @@ def _validate(X: Any, rank: Any, weights: Any, method: Any, init: Any, max_iter:
         if not np.any(W * X):
             raise ValueError("weights * X is all zero: the weights leave nothing to fit")
         X = np.ascontiguousarray(X)
-    return np.ascontiguousarray(X), rank, W
+    return np.ascontiguousarray(X), rank, W, max(hi, -lo)
 
 
 def _compress(X: np.ndarray, rank: int, rng: np.random.Generator
@@ -284,9 +284,9 @@ def cpd(
     (True, True)
     """
     t0 = time.perf_counter()
-    X, rank, W = _validate(X, rank, weights, method, init, max_iter, tol)
+    X, rank, W, top = _validate(X, rank, weights, method, init, max_iter, tol)
     seed = check_int(seed, "seed", minimum=0)
-    unit = _range_scale(X)
+    unit = _range_scale(X, top)
     if unit != 1.0:  # data whose squares under/overflow: solve on 2^k X, exact scaling
         X = X / unit
     if W is not None and _range_scale(W) != 1.0:
@@ -307,9 +307,11 @@ def cpd(
 RANGE_EXP = 400
 
 
-def _range_scale(X: np.ndarray) -> float:
-    """Power of two bringing ``max |X|`` near 1 when it lies outside the safe range, else 1."""
-    top = max(float(X.max()), -float(X.min()))  # two passes, no temporary copy of X
+def _range_scale(X: np.ndarray, top: float | None = None) -> float:
+    """Power of two bringing ``max |X|`` (``top`` when already known) near 1 when it lies
+    outside the safe range, else 1."""
+    if top is None:
+        top = max(float(X.max()), -float(X.min()))  # two passes, no temporary copy of X
     if 2.0**-RANGE_EXP <= top <= 2.0**RANGE_EXP:
         return 1.0
     return float(np.exp2(np.round(np.log2(top))))
