@@ -45,6 +45,7 @@ import cases as _cases  # noqa: E402
 import harness  # noqa: E402
 import report  # noqa: E402
 import solvers as _solvers  # noqa: E402
+import userpath  # noqa: E402
 
 
 def _log(msg: str) -> None:
@@ -84,12 +85,16 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return args
 
 
+#: The ``--cases`` group that selects the user-path section (run by default).
+USER_GROUP = "user"
+
+
 def select_cases(all_cases: list[_cases.Case], spec: str | None) -> list[_cases.Case]:
     if not spec:
         return all_cases
     wanted = [w.strip() for w in spec.split(",") if w.strip()]
     names = {c.name for c in all_cases}
-    groups = {c.group for c in all_cases}
+    groups = {c.group for c in all_cases} | {USER_GROUP}
     bad = [w for w in wanted if w not in names and w not in groups]
     if bad:
         raise SystemExit(f"error: unknown case(s) {bad}; known: {sorted(names)} "
@@ -137,10 +142,17 @@ def main(argv: list[str] | None = None) -> int:
         _log(f"case {c.name}: X {built.X.shape} ({built.X.nbytes / 1e6:.1f} MB) built in "
              f"{time.perf_counter() - t:.1f} s; one pass {one_pass[c.name]:.2e} s")
         for s in solvers:
+            if c.solvers is not None and s.name not in c.solvers:
+                continue
             results[(s.name, c.name)] = harness.measure(
                 s, c.name, built, repeats=c.repeats, cap=c.cap, budget=c.budget,
                 max_iter=iter_cap, log=_log)
         del built
+
+    user = None
+    if not args.cases or USER_GROUP in [w.strip() for w in args.cases.split(",")]:
+        _log("user path: decouple, robust_decouple, CLI, estimate_frf, report")
+        user = userpath.run_user_path(args.smoke, _log)
 
     output = args.output.resolve()
     output.parent.mkdir(parents=True, exist_ok=True)
@@ -158,15 +170,17 @@ def main(argv: list[str] | None = None) -> int:
                           one_pass=one_pass, sizes=sizes, figures=figures, smoke=args.smoke,
                           iter_cap=iter_cap, command=command,
                           wall=time.perf_counter() - t_start, overrides="; ".join(overrides),
-                          load=(load_start, os.getloadavg()))
+                          load=(load_start, os.getloadavg()), user=user)
     raw = {
         "cases": [{"name": c.name, "title": c.title, "n": c.n, "n_freq": c.n_freq,
-                   "noise": c.noise, "repeats": c.repeats, "budget": c.budget, "cap": c.cap,
+                   "noise": c.noise, "group": c.group, "repeats": c.repeats,
+                   "budget": c.budget, "cap": c.cap,
                    "one_pass_s": one_pass.get(c.name), "x_bytes": sizes.get(c.name)}
                   for c in cases],
         "measurements": [{"solver": m.solver, "case": m.case, "unavailable": m.unavailable,
                           "runs": [dataclasses.asdict(r) for r in m.runs]}
                          for m in results.values()],
+        "user_path": user,
         "iter_cap": iter_cap,
         "smoke": args.smoke,
     }

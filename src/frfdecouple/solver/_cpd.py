@@ -19,7 +19,7 @@ from ._diagnostics import Outcome, khatri_rao
 from ._gn import UnweightedData, WeightedData, lm_vp, unit_columns
 from ._init import gevd_init, random_init, svd_init
 
-__all__ = ["cpd", "CPDResult"]
+__all__ = ["cpd", "CPDResult", "blas_threads_for"]
 
 log = logging.getLogger("frfdecouple.solver")
 
@@ -93,14 +93,16 @@ class CPDResult:
 
 
 def _validate(X: Any, rank: Any, weights: Any, method: Any, init: Any, max_iter: Any,
-              tol: Any) -> tuple[np.ndarray, int, np.ndarray | None]:
+              tol: Any) -> tuple[np.ndarray, int, np.ndarray | None, float]:
     X = as_float_array(X, "X")
     if X.ndim != 3:
         raise ValueError(f"X must be a real 3-way array (I, J, K), got {X.ndim}-D shape {X.shape}")
     if min(X.shape) < 1:
         raise ValueError(f"X must not have an empty mode, got shape {X.shape}")
-    check_finite(X, "X")
-    if not np.any(X):
+    hi, lo = float(X.max()), float(X.min())  # NaN and Inf show in these: no |X| or mask
+    if not (np.isfinite(hi) and np.isfinite(lo)):
+        check_finite(X, "X")
+    if hi == 0.0 and lo == 0.0:
         raise ValueError("X is all zero: there is nothing to decompose")
     rank = check_int(rank, "rank", minimum=1)
     if method not in ("gn", "als"):
@@ -122,7 +124,7 @@ def _validate(X: Any, rank: Any, weights: Any, method: Any, init: Any, max_iter:
         if not np.any(W * X):
             raise ValueError("weights * X is all zero: the weights leave nothing to fit")
         X = np.ascontiguousarray(X)
-    return np.ascontiguousarray(X), rank, W
+    return np.ascontiguousarray(X), rank, W, max(hi, -lo)
 
 
 def _compress(X: np.ndarray, rank: int, rng: np.random.Generator
@@ -282,9 +284,9 @@ def cpd(
     (True, True)
     """
     t0 = time.perf_counter()
-    X, rank, W = _validate(X, rank, weights, method, init, max_iter, tol)
+    X, rank, W, top = _validate(X, rank, weights, method, init, max_iter, tol)
     seed = check_int(seed, "seed", minimum=0)
-    unit = _range_scale(X)
+    unit = _range_scale(X, top)
     if unit != 1.0:  # data whose squares under/overflow: solve on 2^k X, exact scaling
         X = X / unit
     if W is not None and _range_scale(W) != 1.0:
@@ -305,9 +307,11 @@ def cpd(
 RANGE_EXP = 400
 
 
-def _range_scale(X: np.ndarray) -> float:
-    """Power of two bringing ``max |X|`` near 1 when it lies outside the safe range, else 1."""
-    top = max(float(X.max()), -float(X.min()))  # two passes, no temporary copy of X
+def _range_scale(X: np.ndarray, top: float | None = None) -> float:
+    """Power of two bringing ``max |X|`` (``top`` when already known) near 1 when it lies
+    outside the safe range, else 1."""
+    if top is None:
+        top = max(float(X.max()), -float(X.min()))  # two passes, no temporary copy of X
     if 2.0**-RANGE_EXP <= top <= 2.0**RANGE_EXP:
         return 1.0
     return float(np.exp2(np.round(np.log2(top))))
@@ -337,6 +341,13 @@ def _blas_threads(size: int) -> Iterator[None]:
         return
     with ctl.limit(limits=1, user_api="blas"):
         yield
+
+
+def blas_threads_for(size: int) -> contextlib.AbstractContextManager[None]:
+    """Context: BLAS limited to one thread while working on ``size`` entries below
+    ``SINGLE_THREAD_BELOW`` (restored on exit), the BLAS default otherwise. For callers that
+    run many small products around the solver (decoupled plants, interaction measures)."""
+    return _blas_threads(int(size))
 
 
 def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: str,
@@ -386,8 +397,12 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
         n_iter, converged, history, compressed = out.n_iter, out.converged, out.history, None
     else:
         core, compressed, gram_root = _compress(X, rank, rng)
-        A0, B0, used = start(core)
-        out = lm_vp(UnweightedData(core), A0, B0, max_iter=max_iter, tol=tol, callback=callback)
+        # the core is small even when X is not: multi-threaded BLAS on its small products
+        # costs more in thread start-up and spinning than it gains (badly on a loaded machine)
+        with _blas_threads(core.size):
+            A0, B0, used = start(core)
+            out = lm_vp(UnweightedData(core), A0, B0, max_iter=max_iter, tol=tol,
+                        callback=callback)
         A, B = out.A, out.B
         n_iter, converged, history = out.n_iter, out.converged, list(out.history)
         full = UnweightedData(X)
