@@ -48,6 +48,7 @@ import numpy as np
 from ..data._frf import FRF
 from ._atomic import atomic_path
 from ._checks import check_input_file, frf_or_error
+from ._limits import DEFAULT_MAX_BYTES, check_max_bytes, over_limit
 
 __all__ = ["read_csv", "write_csv", "FREQ_HEADERS"]
 
@@ -114,7 +115,7 @@ def _find_header(lines: list[tuple[int, str]], delimiter: str | None) -> int:
 
 
 def read_csv(path: str | os.PathLike[str], *, delimiter: str | None = None,
-             decimal: str = ".") -> FRF:
+             decimal: str = ".", max_bytes: int = DEFAULT_MAX_BYTES) -> FRF:
     """Read an FRF from a CSV file in the documented layout (see the module notes).
 
     Parameters
@@ -126,6 +127,8 @@ def read_csv(path: str | os.PathLike[str], *, delimiter: str | None = None,
     decimal : {".", ","}
         The decimal mark. ``","`` (European spreadsheets) needs a delimiter
         other than ``,``.
+    max_bytes : int
+        Refuse a file larger than this (default 2 GiB).
     """
     if delimiter is not None and (not isinstance(delimiter, str) or len(delimiter) != 1):
         raise ValueError(f"delimiter must be a single character, got {delimiter!r}")
@@ -133,7 +136,10 @@ def read_csv(path: str | os.PathLike[str], *, delimiter: str | None = None,
         raise ValueError(f"decimal must be '.' or ',', got {decimal!r}")
     if decimal == "," and delimiter == ",":
         raise ValueError("decimal=',' needs a delimiter other than ',' (e.g. ';' or a tab)")
+    max_bytes = check_max_bytes(max_bytes)
     p = check_input_file(path)
+    if p.stat().st_size > max_bytes:
+        raise over_limit(p, "the file", p.stat().st_size, max_bytes)
     try:
         text = p.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError as exc:

@@ -11,11 +11,12 @@ from typing import Any
 from ..data._frf import FRF
 from ._checks import check_options, checked_frf
 from ._csv import read_csv, write_csv
+from ._limits import DEFAULT_MAX_BYTES, check_max_bytes, guarded
 from ._mat import read_mat, write_mat
 from ._npz import read_npz, write_npz
 from ._uff import read_uff, write_uff
 
-__all__ = ["load", "save", "FORMATS"]
+__all__ = ["load", "save", "FORMATS", "DEFAULT_MAX_BYTES"]
 
 
 @dataclass(frozen=True)
@@ -33,6 +34,7 @@ _FORMATS: dict[str, _Format] = {
     "uff": _Format(read_uff, ("function_type",), write_uff, ("binary",)),
     "csv": _Format(read_csv, ("delimiter", "decimal"), write_csv, ("form", "delimiter")),
 }
+_KINDS = {"npz": ".npz file", "mat": "MAT-file", "uff": "universal file", "csv": "CSV file"}
 #: File extensions and the format each selects.
 FORMATS = {".npz": "npz", ".mat": "mat", ".uff": "uff", ".unv": "uff", ".csv": "csv",
            ".txt": "csv"}
@@ -52,7 +54,8 @@ def _format(path: Path, format: str | None) -> str:
     return fmt
 
 
-def load(path: str | os.PathLike[str], *, format: str | None = None, **options: Any) -> FRF:
+def load(path: str | os.PathLike[str], *, format: str | None = None,
+         max_bytes: int = DEFAULT_MAX_BYTES, **options: Any) -> FRF:
     """Read an FRF file; the format is chosen by the extension unless ``format`` is given.
 
     Parameters
@@ -62,6 +65,12 @@ def load(path: str | os.PathLike[str], *, format: str | None = None, **options: 
         ``.csv``/``.txt`` (the layout in ``docs/formats.md``).
     format : {"npz", "mat", "uff", "csv"}, optional
         Overrides the extension.
+    max_bytes : int
+        The most bytes of data the file may declare (decoded arrays and
+        decompressed members together; the file's own size too). Default
+        :data:`DEFAULT_MAX_BYTES`, 2 GiB, which admits a 64 x 64 x 10^4
+        complex FRF with its standard deviations; a file declaring more is
+        refused before anything of that size is allocated.
     **options
         Format options: ``npz``: ``H``, ``freq`` (array names), ``layout``;
         ``mat``: ``H``, ``freq`` (Hz) or ``omega`` (rad/s) variable names,
@@ -82,7 +91,20 @@ def load(path: str | os.PathLike[str], *, format: str | None = None, **options: 
         The file does not exist.
     ValueError
         Empty, truncated or corrupt file, a pickle, missing or ambiguous
-        variables, or data the :class:`FRF` rejects; the message names the file.
+        variables, data the :class:`FRF` rejects, or more than ``max_bytes``
+        declared; the message names the file.
+
+    Notes
+    -----
+    **Untrusted files.** Any sequence of bytes, given as any supported
+    format, either loads or raises one of the exceptions above with the
+    file's name and what is wrong: no crash of the calling process, no hang,
+    no unbounded allocation. MAT v4/v5/v7 files are checked element by
+    element before SciPy parses them (SciPy's compiled reader crashes on some
+    corrupt tags), ``.npz`` members by their ``.npy`` headers before
+    allocation, and MAT v7.3 (HDF5) files refuse external links, external
+    storage and virtual datasets, which would read other local files.
+    ``docs/errors.md`` lists the cases and the fuzzing campaign behind them.
 
     Examples
     --------
@@ -101,9 +123,10 @@ def load(path: str | os.PathLike[str], *, format: str | None = None, **options: 
     fmt = _format(p, format)
     spec = _FORMATS[fmt]
     check_options("load", fmt, options, spec.read_options)
+    max_bytes = check_max_bytes(max_bytes)
     if not p.exists():
         raise FileNotFoundError(f"FRF file {str(p)!r} does not exist")
-    return spec.reader(p, **options)
+    return guarded(p, _KINDS[fmt], lambda: spec.reader(p, max_bytes=max_bytes, **options))
 
 
 def save(frf: FRF, path: str | os.PathLike[str], *, format: str | None = None,

@@ -11,8 +11,10 @@ HDF5) and complex numbers as a compound type with fields ``real`` and
 from __future__ import annotations
 
 import datetime
+import io
 import os
 import re
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +31,8 @@ from ._checks import (
     resolve_layout,
     to_out_in_freq,
 )
+from ._limits import DEFAULT_MAX_BYTES, check_max_bytes, over_limit, unreadable
+from ._matwalk import walk_v4, walk_v5
 
 __all__ = ["read_mat", "write_mat", "read_mat_variables", "FREQ_NAMES", "H_NAMES"]
 
@@ -55,15 +59,17 @@ class _Unsupported:
 
 
 # -- reading -------------------------------------------------------------------------
-def _mat_version(p: Path) -> str:
+def _mat_version(p: Path, head: bytes) -> str:
     import h5py
     from scipy.io.matlab import matfile_version
 
-    if h5py.is_hdf5(p):
-        return "7.3"
     try:
-        with open(p, "rb") as fh:
-            major, _minor = matfile_version(fh)
+        if h5py.is_hdf5(p):
+            return "7.3"
+    except Exception as exc:  # libhdf5 reports an unreadable file in several ways
+        raise unreadable(p, "MAT-file", exc) from None
+    try:
+        major, _minor = matfile_version(io.BytesIO(head))
     except Exception as exc:  # scipy raises several types for non-MAT data
         raise ValueError(
             f"{str(p)!r} is not a MAT-file ({type(exc).__name__}: {exc})"
@@ -107,48 +113,132 @@ def _convert_v5(value: Any) -> Any:
     return _Unsupported(type(value).__name__)
 
 
-def _read_v5(p: Path) -> dict[str, Any]:
+def _read_v5(p: Path, raw: bytes, version: str, max_bytes: int) -> dict[str, Any]:
     from scipy.io import loadmat
 
-    try:
-        raw = loadmat(p, squeeze_me=False, chars_as_strings=True, mat_dtype=False)
-    except Exception as exc:  # truncated / corrupt data: scipy raises many types
-        raise ValueError(
-            f"{str(p)!r} is not a readable MAT-file ({type(exc).__name__}: {exc})"
-        ) from None
     out: dict[str, Any] = {}
-    for k, v in raw.items():
+    if version == "4":
+        walk_v4(raw, p, max_bytes)
+        data = raw
+    else:
+        image = walk_v5(raw, p, max_bytes)
+        data = image.data
+        out.update({k: _Unsupported(v) for k, v in image.placeholders.items()})
+    try:
+        loaded = loadmat(io.BytesIO(data), squeeze_me=False, chars_as_strings=True,
+                         mat_dtype=False)
+    except Exception as exc:  # truncated / corrupt data: scipy raises many types
+        raise unreadable(p, "MAT-file", exc) from None
+    for k, v in loaded.items():
         if not k.startswith("__"):
             _flatten_v5(k, v, out)
     return out
 
 
+class _Refused(Exception):
+    """A v7.3 file reaching outside itself or declaring too much: re-raised as ValueError."""
+
+
+@dataclass
+class _H5Walk:
+    """Bounds of one v7.3 read: bytes of data read, objects visited, nesting depth."""
+
+    f: Any
+    p: Path
+    max_bytes: int
+    used: int = 0
+    visits: int = 0
+
+    def visit(self, depth: int) -> None:
+        self.visits += 1
+        if self.visits > _H5_MAX_OBJECTS or depth > _H5_MAX_DEPTH:
+            raise ValueError(f"{str(self.p)!r} is not a readable MAT-file v7.3 / HDF5 file: more "
+                             f"than {_H5_MAX_OBJECTS} objects or nesting deeper than "
+                             f"{_H5_MAX_DEPTH} (cyclic references?)")
+
+    def member(self, group: Any, key: str) -> Any:
+        """``group[key]``, refusing links to other files."""
+        import h5py
+
+        link = group.get(key, getlink=True)
+        if isinstance(link, h5py.ExternalLink):
+            raise _Refused(f"{key!r} is an external link to {link.filename!r}; frfdecouple "
+                           "reads no file but the one given")
+        return group[key]
+
+    def data(self, ds: Any) -> Any:
+        """``ds[()]`` after checking where the data lives and how much it declares."""
+        if ds.is_virtual:
+            raise _Refused(f"dataset {ds.name!r} is a virtual dataset (it maps other files); "
+                           "frfdecouple reads no file but the one given")
+        if ds.external:
+            raise _Refused(f"dataset {ds.name!r} keeps its data in external file(s) "
+                           f"{[e[0] for e in ds.external][:3]}; frfdecouple reads no file but "
+                           "the one given")
+        n = int(np.prod(ds.shape, dtype=object)) if ds.shape else 1
+        itemsize = ds.dtype.itemsize
+        if ds.dtype.names is not None:
+            itemsize = 2 * itemsize  # real/imag pairs become complex, both kept for a moment
+        self.used += n * max(itemsize, 1)
+        if self.used > self.max_bytes:
+            raise over_limit(self.p, f"dataset {ds.name!r} (shape {ds.shape})", self.used,
+                             self.max_bytes)
+        return ds[()]
+
+
+#: Objects visited at most in one v7.3 file (variables, struct fields, cells).
+_H5_MAX_OBJECTS = 100_000
+_H5_MAX_DEPTH = 32
+#: Attributes longer than this are ignored (MATLAB's are a few bytes).
+_H5_MAX_ATTR = 1 << 16
+
+
+def _attr(obj: Any, name: str, default: Any) -> Any:
+    """Attribute ``name`` of ``obj`` when it is small (its size is checked before reading)."""
+    if name not in obj.attrs:
+        return default
+    aid = obj.attrs.get_id(name)
+    n = int(np.prod(aid.shape, dtype=object)) if aid.shape else 1
+    if n * aid.dtype.itemsize > _H5_MAX_ATTR:
+        return default
+    return obj.attrs[name]
+
+
 def _decode_class(obj: Any) -> str:
-    cls = obj.attrs.get("MATLAB_class", b"")
+    cls = _attr(obj, "MATLAB_class", b"")
     if isinstance(cls, np.ndarray):
         cls = cls.tobytes()
     return cls.decode("ascii", "replace") if isinstance(cls, bytes) else str(cls)
 
 
-def _h5_value(f: Any, ds: Any) -> Any:
+def _h5_value(w: _H5Walk, ds: Any, depth: int) -> Any:
     import h5py
 
+    w.visit(depth)
     if isinstance(ds, h5py.Group):
         return _Unsupported(_decode_class(ds) or "struct")
     cls = _decode_class(ds)
-    if ds.attrs.get("MATLAB_empty", 0):
+    if _attr(ds, "MATLAB_empty", 0):
         return [] if cls in ("char", "cell") else np.zeros((0,))
-    if ds.attrs.get("MATLAB_sparse", None) is not None:
+    if _attr(ds, "MATLAB_sparse", None) is not None:
         return _Unsupported("sparse")
-    data = ds[()]
+    if ds.dtype.kind not in "biufc" and ds.dtype.names is None and ds.dtype != h5py.ref_dtype:
+        return _Unsupported(str(ds.dtype))
+    data = w.data(ds)
     if cls == "char":
         codes = np.asarray(data).T  # MATLAB (rows, length)
         codes = np.atleast_2d(codes)
+        if codes.dtype.kind not in "iu":
+            return _Unsupported(f"char of {codes.dtype}")
+        if codes.size and (codes.min() < 0 or codes.max() > 0x10FFFF):
+            raise ValueError(f"character codes out of range in {ds.name!r}")
         return ["".join(chr(int(c)) for c in row).rstrip() for row in codes]
     if cls == "cell":
         out = []
         for ref in np.asarray(data).ravel(order="C"):  # C order of the transpose = MATLAB order
-            item = _h5_value(f, f[ref])
+            if not isinstance(ref, h5py.Reference) or not ref:
+                return _Unsupported("cell")
+            item = _h5_value(w, w.f[ref], depth + 1)
             if not (isinstance(item, list) and len(item) <= 1):
                 return _Unsupported("cell")
             out.append(item[0] if item else "")
@@ -165,49 +255,71 @@ def _h5_value(f: Any, ds: Any) -> Any:
     return arr.T  # undo the axis reversal of column-major storage
 
 
-def _h5_flatten(f: Any, name: str, obj: Any, out: dict[str, Any]) -> None:
+def _h5_flatten(w: _H5Walk, name: str, obj: Any, out: dict[str, Any], depth: int = 0) -> None:
     """Store ``obj`` under ``name``; the fields of a scalar struct (a group) as ``name.field``."""
     import h5py
 
+    w.visit(depth)
     if isinstance(obj, h5py.Group):
         cls = _decode_class(obj)
         if cls not in ("", "struct"):
             out[name] = _Unsupported(cls)
             return
-        for field in obj:
-            _h5_flatten(f, f"{name}.{field}", obj[field], out)
+        for key in obj:
+            _h5_flatten(w, f"{name}.{key}", w.member(obj, key), out, depth + 1)
+        return
+    if not isinstance(obj, h5py.Dataset):
+        out[name] = _Unsupported(type(obj).__name__)
         return
     if obj.dtype == h5py.ref_dtype and _decode_class(obj) != "cell":
         out[name] = _Unsupported("struct array")  # fields of a struct array are references
         return
-    out[name] = _h5_value(f, obj)
+    out[name] = _h5_value(w, obj, depth)
 
 
-def _read_v73(p: Path) -> dict[str, Any]:
+def _read_v73(p: Path, max_bytes: int) -> dict[str, Any]:
     import h5py
 
     try:
         with h5py.File(p, "r") as f:
+            w = _H5Walk(f, p, max_bytes)
             out: dict[str, Any] = {}
             for name in f:
                 if name not in ("#refs#", "#subsystem#"):
-                    _h5_flatten(f, name, f[name], out)
+                    _h5_flatten(w, name, w.member(f, name), out)
             return out
-    except (OSError, KeyError, ValueError, TypeError) as exc:
-        raise ValueError(
-            f"{str(p)!r} is not a readable MAT-file v7.3 / HDF5 file ({type(exc).__name__}: {exc})"
-        ) from None
+    except _Refused as exc:
+        raise ValueError(f"{str(p)!r}: {exc}") from None
+    except ValueError as exc:
+        if str(exc).startswith(repr(str(p))):
+            raise
+        raise unreadable(p, "MAT-file v7.3 / HDF5 file", exc) from None
+    except Exception as exc:  # h5py / libhdf5 raise OSError, RuntimeError, KeyError, ...
+        raise unreadable(p, "MAT-file v7.3 / HDF5 file", exc) from None
 
 
-def read_mat_variables(path: str | os.PathLike[str]) -> dict[str, Any]:
+def read_mat_variables(path: str | os.PathLike[str], *,
+                       max_bytes: int = DEFAULT_MAX_BYTES) -> dict[str, Any]:
     """Every variable of a MAT-file: numeric arrays, lists of strings, or placeholders.
 
     The fields of a scalar struct are variables named ``struct.field`` (nested
     structs ``a.b.c``); struct arrays, objects and sparse arrays are listed
-    as placeholders.
+    as placeholders. The file is checked before it is parsed (see
+    :func:`frfdecouple.load`): any fault raises ``ValueError`` naming the file,
+    and so does a file declaring more than ``max_bytes`` of data.
     """
+    max_bytes = check_max_bytes(max_bytes)
     p = check_input_file(path)
-    return _read_v73(p) if _mat_version(p) == "7.3" else _read_v5(p)
+    size = p.stat().st_size
+    if size > max_bytes:
+        raise over_limit(p, "the file", size, max_bytes)
+    with open(p, "rb") as fh:
+        head = fh.read(128)
+        version = _mat_version(p, head)
+        if version == "7.3":
+            return _read_v73(p, max_bytes)
+        raw = head + fh.read()
+    return _read_v5(p, raw, version, max_bytes)
 
 
 def _describe(variables: dict[str, Any]) -> str:
@@ -344,7 +456,8 @@ def frf_from_variables(variables: dict[str, Any], p: Path, *, H: str | None = No
 
 
 def read_mat(path: str | os.PathLike[str], *, H: str | None = None, freq: str | None = None,
-             omega: str | None = None, layout: Layout = "auto") -> FRF:
+             omega: str | None = None, layout: Layout = "auto",
+             max_bytes: int = DEFAULT_MAX_BYTES) -> FRF:
     """Read an FRF from a MATLAB MAT-file (v4 to v7.3).
 
     Parameters
@@ -367,6 +480,10 @@ def read_mat(path: str | os.PathLike[str], *, H: str | None = None, freq: str | 
         has ``n_freq`` entries, else ``freq_out_in`` when the first has
         (logged at INFO). MATLAB drops trailing singleton dimensions; the
         reader restores them. A vector is a SISO response in any layout.
+    max_bytes : int
+        Refuse a file that declares more bytes of data than this (default
+        :data:`~frfdecouple.io._limits.DEFAULT_MAX_BYTES`, 2 GiB); see
+        :func:`frfdecouple.load`.
 
     The fields of a scalar struct are variables named ``struct.field`` (pass
     e.g. ``H="meas.H"``); auto-detection looks at field names too and fails
@@ -377,7 +494,7 @@ def read_mat(path: str | os.PathLike[str], *, H: str | None = None, freq: str | 
     """
     layout = check_layout(layout)
     p = check_input_file(path)
-    variables = read_mat_variables(p)
+    variables = read_mat_variables(p, max_bytes=max_bytes)
     return frf_from_variables(variables, p, H=H, freq=freq, omega=omega, layout=layout)
 
 

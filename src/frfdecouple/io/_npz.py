@@ -3,9 +3,9 @@
 
 from __future__ import annotations
 
+import math
 import os
 import zipfile
-import zlib
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +22,7 @@ from ._checks import (
     resolve_layout,
     to_out_in_freq,
 )
+from ._limits import DEFAULT_MAX_BYTES, check_max_bytes, over_limit, unreadable
 
 __all__ = ["read_npz", "write_npz", "read_npz_arrays"]
 
@@ -29,12 +30,18 @@ _PICKLE_MSG = ("holds pickled Python objects; frfdecouple never unpickles user f
                "(allow_pickle=False): save plain numeric arrays with np.savez instead")
 
 
-def read_npz_arrays(path: str | os.PathLike[str], what: str = "FRF file") -> dict[str, np.ndarray]:
+def read_npz_arrays(path: str | os.PathLike[str], what: str = "FRF file", *,
+                    max_bytes: int = DEFAULT_MAX_BYTES) -> dict[str, np.ndarray]:
     """Every array of an ``.npz`` file, read with ``allow_pickle=False``.
 
     A pickle (or an object array) is refused with ``ValueError`` and never
-    executed; a truncated or corrupt archive gives ``ValueError`` too.
+    executed; a truncated or corrupt archive gives ``ValueError`` too. Each
+    member's ``.npy`` header is read and checked (its shape and type must
+    account exactly for the member's declared size, and all members together
+    must stay within ``max_bytes``) before its array is allocated, so a
+    header or a compressed member claiming terabytes is refused at once.
     """
+    max_bytes = check_max_bytes(max_bytes)
     p = check_input_file(path, what)
     with open(p, "rb") as fh:
         magic = fh.read(6)
@@ -49,28 +56,56 @@ def read_npz_arrays(path: str | os.PathLike[str], what: str = "FRF file") -> dic
         raise ValueError(f"{str(p)!r} is not a readable .npz file (not a zip archive; "
                          f"it starts with {magic!r})")
     try:
-        data = np.load(p, allow_pickle=False)
+        with zipfile.ZipFile(p) as zf:
+            infos = [i for i in zf.infolist() if i.filename.endswith(".npy")]
+            total = sum(i.file_size for i in infos)
+            if total > max_bytes:
+                raise over_limit(p, f"the archive's {len(infos)} member(s)", total, max_bytes)
+            return {i.filename[:-4]: _member(zf, i, p) for i in infos}
     except ValueError as exc:
-        if "pickle" in str(exc).lower():
-            raise ValueError(f"{str(p)!r} {_PICKLE_MSG}") from None
-        raise ValueError(f"{str(p)!r} is not a readable .npz file ({exc})") from None
-    except (zipfile.BadZipFile, OSError, EOFError, zlib.error) as exc:
-        raise ValueError(f"{str(p)!r} is not a readable .npz file ({exc})") from None
-    if not isinstance(data, np.lib.npyio.NpzFile):
-        raise ValueError(
-            f"{str(p)!r} is a single .npy array, not an .npz archive of named arrays; "
-            "save it with np.savez(path, freq=..., H=...)"
-        )
-    try:
-        with data:
-            return {k: data[k] for k in data.files}
-    except ValueError as exc:
-        if "pickle" in str(exc).lower():
-            raise ValueError(f"{str(p)!r} {_PICKLE_MSG}") from None
-        raise ValueError(f"{str(p)!r} is not a readable .npz file ({exc})") from None
-    except (zipfile.BadZipFile, OSError, EOFError, zlib.error, KeyError) as exc:
-        raise ValueError(f"{str(p)!r} is not a readable .npz file "
-                         f"({type(exc).__name__}: {exc})") from None
+        if str(exc).startswith(repr(str(p))):
+            raise
+        raise unreadable(p, ".npz file", exc) from None
+    except Exception as exc:  # zipfile, zlib and the .npy header parser raise many types
+        raise unreadable(p, ".npz file", exc) from None
+
+
+def _member(zf: zipfile.ZipFile, info: zipfile.ZipInfo, p: Path) -> np.ndarray:
+    """The array of one ``.npy`` member, checked against its declared size before allocation."""
+    from numpy.lib import format as npy
+
+    name = info.filename[:-4]
+    if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
+        raise ValueError(f"{str(p)!r}: member {name!r} uses zip compression method "
+                         f"{info.compress_type} (np.savez writes 0, stored, or 8, deflated)")
+    with zf.open(info) as fp:
+        version = npy.read_magic(fp)
+        if version == (1, 0):
+            shape, fortran, dtype = npy.read_array_header_1_0(fp)
+        elif version in ((2, 0), (3, 0)):
+            shape, fortran, dtype = npy.read_array_header_2_0(fp)
+        else:
+            raise ValueError(f"{str(p)!r}: member {name!r} has .npy format version {version}")
+        if dtype.hasobject:
+            raise ValueError(f"{str(p)!r} {_PICKLE_MSG}")
+        count = math.prod(shape)
+        n_bytes = count * dtype.itemsize
+        header = fp.tell()
+        if header + n_bytes != info.file_size or count > info.file_size:
+            raise ValueError(f"{str(p)!r}: member {name!r} declares a {shape} {dtype} array "
+                             f"({n_bytes:,} bytes) but holds {info.file_size - header:,} bytes")
+        arr = np.empty(shape, dtype=dtype, order="F" if fortran else "C")
+        flat = memoryview(arr.reshape(-1, order="A").view(np.uint8)) if n_bytes else None
+        got = 0
+        while flat is not None and got < n_bytes:
+            k = fp.readinto(flat[got:])
+            if not k:
+                raise ValueError(f"{str(p)!r}: member {name!r} ends after {got:,} of {n_bytes:,} "
+                                 "bytes (truncated?)")
+            got += k
+        if fp.read(1):  # also makes zipfile check the member's CRC
+            raise ValueError(f"{str(p)!r}: member {name!r} holds more than its header declares")
+    return arr
 
 
 def _names(arr: np.ndarray, key: str, p: Path) -> list[str]:
@@ -80,7 +115,7 @@ def _names(arr: np.ndarray, key: str, p: Path) -> list[str]:
 
 
 def read_npz(path: str | os.PathLike[str], *, H: str = "H", freq: str = "freq",
-             layout: Layout = "auto") -> FRF:
+             layout: Layout = "auto", max_bytes: int = DEFAULT_MAX_BYTES) -> FRF:
     """Read an FRF from an ``.npz`` file (never unpickles).
 
     Parameters
@@ -92,10 +127,13 @@ def read_npz(path: str | os.PathLike[str], *, H: str = "H", freq: str = "freq",
         Axis order of ``H`` (and ``std``) in the file. ``auto`` (default):
         ``out_in_freq`` when the last axis of ``H`` has ``n_freq`` entries,
         else ``freq_out_in`` when the first has (logged at INFO).
+    max_bytes : int
+        Refuse an archive whose arrays declare more bytes than this (default
+        2 GiB); see :func:`frfdecouple.load`.
     """
     layout = check_layout(layout)
     p = Path(path)
-    arrays = read_npz_arrays(p)
+    arrays = read_npz_arrays(p, max_bytes=max_bytes)
     names = sorted(arrays)
     for key, role in ((freq, "freq (Hz)"), (H, "H")):
         if key not in arrays:

@@ -28,7 +28,6 @@ from __future__ import annotations
 import csv
 import logging
 import os
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -36,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from ._checks import check_input_file
+from ._limits import DEFAULT_MAX_BYTES, check_max_bytes, guarded, over_limit
 
 __all__ = ["TimeRecord", "read_time_record", "sampling_frequency", "RECORD_EXTENSIONS"]
 
@@ -77,28 +77,21 @@ def _describe(variables: dict[str, Any]) -> str:
     return ", ".join(parts) if parts else "nothing"
 
 
-def _read_mat(p: Path) -> dict[str, Any]:
+def _read_mat(p: Path, max_bytes: int) -> dict[str, Any]:
     from ._mat import read_mat_variables
 
-    return read_mat_variables(p)
+    return read_mat_variables(p, max_bytes=max_bytes)
 
 
-def _read_npz(p: Path) -> dict[str, Any]:
-    try:
-        with np.load(p, allow_pickle=False) as data:
-            return {k: data[k] for k in data.files}
-    except ValueError as exc:
-        if "pickle" in str(exc).lower():
-            raise ValueError(
-                f"{str(p)!r} holds pickled Python objects; frfdecouple never unpickles user "
-                "files: save plain numeric arrays (np.savez) instead"
-            ) from None
-        raise ValueError(f"{str(p)!r} is not a readable .npz file ({exc})") from None
-    except (zipfile.BadZipFile, OSError, EOFError) as exc:
-        raise ValueError(f"{str(p)!r} is not a readable .npz file ({exc})") from None
+def _read_npz(p: Path, max_bytes: int) -> dict[str, Any]:
+    from ._npz import read_npz_arrays
+
+    return dict(read_npz_arrays(p, "time-record file", max_bytes=max_bytes))
 
 
-def _read_csv(p: Path) -> dict[str, Any]:
+def _read_csv(p: Path, max_bytes: int) -> dict[str, Any]:
+    if p.stat().st_size > max_bytes:
+        raise over_limit(p, "the file", p.stat().st_size, max_bytes)
     with open(p, newline="", encoding="utf-8-sig") as fh:
         lines = [(i + 1, line) for i, line in enumerate(fh)]
     body = [(n, line) for n, line in lines if line.strip() and not line.lstrip().startswith("#")]
@@ -206,20 +199,24 @@ def _channels(variables: dict[str, Any], names: list[str], p: Path, option: str,
 
 
 def read_time_record(path: str | os.PathLike[str], *, u: str, y: str,
-                     time: str | None = None) -> TimeRecord:
+                     time: str | None = None,
+                     max_bytes: int = DEFAULT_MAX_BYTES) -> TimeRecord:
     """Read one experiment's inputs ``u``, outputs ``y`` and optional time stamps from a file.
 
     ``u``, ``y`` and ``time`` are comma-separated variable (MAT, NPZ) or column
-    (CSV) names; see the module docstring for the CSV layout.
+    (CSV) names; see the module docstring for the CSV layout. ``max_bytes``
+    bounds the data the file may declare, as for :func:`frfdecouple.load`;
+    any fault of the file raises ``ValueError`` naming it.
     """
+    max_bytes = check_max_bytes(max_bytes)
     p = check_input_file(path, what="time-record file")
     ext = p.suffix.lower()
     if ext == ".mat":
-        variables, kind = _read_mat(p), "variable"
+        variables, kind = guarded(p, "MAT-file", lambda: _read_mat(p, max_bytes)), "variable"
     elif ext == ".npz":
-        variables, kind = _read_npz(p), "array"
+        variables, kind = guarded(p, ".npz file", lambda: _read_npz(p, max_bytes)), "array"
     elif ext in (".csv", ".txt"):
-        variables, kind = _read_csv(p), "column"
+        variables, kind = guarded(p, "CSV file", lambda: _read_csv(p, max_bytes)), "column"
     else:
         raise ValueError(f"cannot read time records from {str(p)!r}: the extension must be one "
                          f"of {list(RECORD_EXTENSIONS)}")

@@ -35,6 +35,7 @@ import numpy as np
 from ..data._frf import FRF
 from ._atomic import atomic_path
 from ._checks import check_input_file, frf_or_error
+from ._limits import DEFAULT_MAX_BYTES, check_max_bytes, over_limit
 
 __all__ = ["read_uff", "write_uff", "node_label", "parse_node_label"]
 
@@ -107,7 +108,8 @@ def _read_records(p: Path) -> list[dict[str, Any]]:
     return records
 
 
-def read_uff(path: str | os.PathLike[str], *, function_type: int = 4) -> FRF:
+def read_uff(path: str | os.PathLike[str], *, function_type: int = 4,
+             max_bytes: int = DEFAULT_MAX_BYTES) -> FRF:
     """Read an FRF matrix from the dataset-58 records of a universal file.
 
     Parameters
@@ -117,6 +119,8 @@ def read_uff(path: str | os.PathLike[str], *, function_type: int = 4) -> FRF:
         Record 6 field 1 of the records to use (4: frequency response
         function, the default; 0: general; 5: transmissibility; ...).
         Records of other function types (coherence, spectra) are ignored.
+    max_bytes : int
+        Refuse a file larger than this (default 2 GiB).
 
     Every (response, reference) pair must appear exactly once and all
     records must share one abscissa (frequency in Hz: abscissa data type 18,
@@ -127,7 +131,10 @@ def read_uff(path: str | os.PathLike[str], *, function_type: int = 4) -> FRF:
     """
     if isinstance(function_type, bool) or not isinstance(function_type, (int, np.integer)):
         raise TypeError(f"function_type must be an integer, got {function_type!r}")
+    max_bytes = check_max_bytes(max_bytes)
     p = check_input_file(path)
+    if p.stat().st_size > max_bytes:
+        raise over_limit(p, "the file", p.stat().st_size, max_bytes)
     records = _read_records(p)
     chosen = [(k, r) for k, r in enumerate(records, 1) if int(r.get("func_type", -1))
               == function_type]
