@@ -6,7 +6,7 @@ DEMO_DIR ?= frfdecouple-demo
 # extra options for benchmarks/run.py, e.g. BENCH_ARGS="--peer-path DIR"
 BENCH_ARGS ?=
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench fuzz clean
 
 $(VENV)/.installed-base: pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -34,6 +34,11 @@ test: $(VENV)/.installed-test
 lint: $(VENV)/.installed-test
 	$(PY) -m ruff check src tests benchmarks examples
 	$(PY) -m mypy
+
+# a long fuzzing campaign of every input format (tests/fuzz/harness.py; counts in docs/errors.md)
+FUZZ_PER_FORMAT ?= 10000
+fuzz: $(VENV)/.installed-test
+	$(PY) tests/fuzz/harness.py --per-format $(FUZZ_PER_FORMAT) --json tests/data/fuzz/campaign.json
 
 bench: $(VENV)/.installed-bench
 	$(PY) benchmarks/run.py --output BENCHMARKS.md $(BENCH_ARGS)

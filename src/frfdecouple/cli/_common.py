@@ -16,7 +16,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["CLIError", "add_command", "read_frf", "add_input_options", "output_path",
+__all__ = ["CLIError", "add_command", "read_frf", "add_input_options", "add_max_bytes_option",
+           "output_path",
            "distinct_outputs", "add_fit_options", "fit_options", "note", "progress",
            "EXIT_STATUS"]
 
@@ -75,6 +76,29 @@ def add_input_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--layout", default=None, metavar="ORDER",
                    help="axis order of H in the file: out_in_freq (MATLAB's frd order, the "
                         "default) or freq_out_in")
+    add_max_bytes_option(g)
+
+
+def byte_count(text: str) -> int:
+    """``--max-bytes`` values: a whole number of bytes, optionally with K, M, G or T (x 1024^n)."""
+    units = {"K": 1 << 10, "M": 1 << 20, "G": 1 << 30, "T": 1 << 40}
+    t = text.strip().upper().removesuffix("B").removesuffix("I")
+    scale = units.get(t[-1:], 1)
+    try:
+        value = int(t[:-1] if scale > 1 else t) * scale
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"invalid byte count {text!r}: a whole number, optionally with K, M, G or T") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1 byte, got {text!r}")
+    return value
+
+
+def add_max_bytes_option(p: Any) -> None:
+    """``--max-bytes N``: the most data an input file may declare (see frfdecouple.load)."""
+    p.add_argument("--max-bytes", type=byte_count, default=None, metavar="N",
+                   help="refuse input files declaring more than N bytes of data (default 2G; "
+                        "K, M, G, T suffixes)")
 
 
 def read_frf(path: str, args: argparse.Namespace | None = None) -> Any:
@@ -83,7 +107,7 @@ def read_frf(path: str, args: argparse.Namespace | None = None) -> Any:
 
     options: dict[str, Any] = {}
     if args is not None:
-        for name in ("format", "H", "freq", "omega", "layout"):
+        for name in ("format", "H", "freq", "omega", "layout", "max_bytes"):
             value = getattr(args, name, None)
             if value is not None:
                 options[name] = value

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 
-from ._common import CLIError, note, output_path
+from ._common import CLIError, add_max_bytes_option, note, output_path
 
 __all__ = ["register"]
 
@@ -54,6 +54,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", required=True, metavar="OUT",
                    help="FRF file to write (.npz recommended)")
     p.add_argument("--force", action="store_true", help="overwrite OUT if it exists")
+    add_max_bytes_option(p)
     p.set_defaults(func=run_estimate)
 
 
@@ -71,7 +72,8 @@ def run_estimate(args: argparse.Namespace) -> int:
                        "(.npz recommended)")
     if args.fs is not None and not args.fs > 0:
         raise CLIError(f"--fs must be > 0 (Hz), got {args.fs:g}")
-    records = [read_time_record(path, u=args.u, y=args.y, time=args.time)
+    limit = {} if args.max_bytes is None else {"max_bytes": args.max_bytes}
+    records = [read_time_record(path, u=args.u, y=args.y, time=args.time, **limit)
                for path in args.records]
     if args.fs is not None:
         fs = float(args.fs)

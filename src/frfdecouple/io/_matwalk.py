@@ -51,7 +51,7 @@ _CLASS_ITEM = {6: 8, 7: 4, 8: 1, 9: 1, 10: 2, 11: 2, 12: 4, 13: 4, 14: 8, 15: 8}
 _DROPPED = {_OBJECT: "object", _SPARSE: "sparse", 16: "function handle", 17: "opaque object"}
 _COMPLEX_FLAG = 0x800
 #: inflate compressed variables this many bytes at a time
-_INFLATE_STEP = 1 << 24
+_INFLATE_STEP = 1 << 22
 
 
 class _Bad(Exception):
@@ -68,7 +68,7 @@ class MatImage:
 
 @dataclass
 class _Walker:
-    buf: bytes
+    buf: bytes | bytearray
     endian: str
     max_bytes: int
     p: Path
@@ -199,24 +199,24 @@ class _Walker:
             return ""
 
 
-def _inflate(payload: memoryview, limit: int, p: Path, max_bytes: int) -> bytes:
+def _inflate(payload: memoryview, already: int, p: Path, max_bytes: int) -> bytearray:
+    """Inflate ``payload`` while ``already`` + its output stays within ``max_bytes``."""
     d = zlib.decompressobj()
-    parts: list[bytes] = []
-    total = 0
+    out = bytearray()
     data: bytes | memoryview = payload
     while True:
         try:
             chunk = d.decompress(data, _INFLATE_STEP)
         except zlib.error as exc:
             raise _Bad(f"a compressed variable does not inflate ({exc})") from None
-        total += len(chunk)
-        if total > limit:
-            raise over_limit(p, "a compressed variable", total, max_bytes)
-        parts.append(chunk)
+        if already + len(out) + len(chunk) > max_bytes:
+            raise over_limit(p, "a compressed variable", already + len(out) + len(chunk),
+                             max_bytes)
+        out += chunk
         data = d.unconsumed_tail
         if d.eof or not data:
             break
-    return b"".join(parts)
+    return out
 
 
 def walk_v5(raw: bytes, p: Path, max_bytes: int) -> MatImage:
@@ -233,10 +233,10 @@ def walk_v5(raw: bytes, p: Path, max_bytes: int) -> MatImage:
                          "b'IM' or b'MI')")
     endian = "<" if mark == b"IM" else ">"
     view = memoryview(raw)
-    pieces: list[bytes | memoryview] = [view[:128]]
+    pieces: list[bytes | bytearray | memoryview] = [view[:128]]
     placeholders: dict[str, str] = {}
     rebuilt = False
-    budget = max_bytes
+    inflated = 0  # bytes inflated so far
     declared = 0
     pos, index = 128, 0
     while pos < len(raw):
@@ -251,22 +251,23 @@ def walk_v5(raw: bytes, p: Path, max_bytes: int) -> MatImage:
                 raise _Bad(f"declares {n:,} bytes but the file ends {len(raw) - start:,} "
                            "bytes later (truncated?)")
             if mdtype == _MI_COMPRESSED:
-                inner = _inflate(view[start:nxt], budget, p, max_bytes)
-                budget -= len(inner)
+                inner = _inflate(view[start:nxt], inflated, p, max_bytes)
+                inflated += len(inner)
                 if len(inner) < 8:
                     raise _Bad("a compressed variable inflates to less than one tag")
                 imd, inn = struct.unpack_from(endian + "II", inner, 0)
                 if imd != _MI_MATRIX or 8 + inn > len(inner):
                     raise _Bad(f"a compressed variable holds data type {imd} of {inn:,} bytes "
                                f"in {len(inner) - 8:,}, not a whole matrix")
-                element, m_start, m_end = inner[:8 + inn], 8, 8 + inn
+                element: bytes | bytearray | memoryview = memoryview(inner)[:8 + inn]
+                src: bytes | bytearray = inner
+                m_start, m_end = 8, 8 + inn
                 rebuilt = True
             elif mdtype == _MI_MATRIX:
-                element, m_start, m_end = view[pos:nxt], start, nxt
+                element, src, m_start, m_end = view[pos:nxt], raw, start, nxt
             else:
                 raise _Bad(f"data type {mdtype} at the top level, not a (compressed) matrix")
-            w = _Walker(bytes(element) if mdtype == _MI_COMPRESSED else raw, endian, max_bytes,
-                        p, declared=declared)
+            w = _Walker(src, endian, max_bytes, p, declared=declared)
             name = w.name(m_start, m_end)
             where = f"variable {name!r}" if name else where
             w.matrix(m_start, m_end, 0)

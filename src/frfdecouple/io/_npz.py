@@ -43,6 +43,8 @@ def read_npz_arrays(path: str | os.PathLike[str], what: str = "FRF file", *,
     """
     max_bytes = check_max_bytes(max_bytes)
     p = check_input_file(path, what)
+    if p.stat().st_size > max_bytes:
+        raise over_limit(p, "the file", p.stat().st_size, max_bytes)
     with open(p, "rb") as fh:
         magic = fh.read(6)
     if magic[:1] == b"\x80" and magic[1:2] in (b"\x02", b"\x03", b"\x04", b"\x05"):
@@ -95,10 +97,11 @@ def _member(zf: zipfile.ZipFile, info: zipfile.ZipInfo, p: Path) -> np.ndarray:
             raise ValueError(f"{str(p)!r}: member {name!r} declares a {shape} {dtype} array "
                              f"({n_bytes:,} bytes) but holds {info.file_size - header:,} bytes")
         arr = np.empty(shape, dtype=dtype, order="F" if fortran else "C")
-        flat = memoryview(arr.reshape(-1, order="A").view(np.uint8)) if n_bytes else None
+        flat = arr.reshape(-1, order="A").view(np.uint8).data if n_bytes else None
         got = 0
+        reader: Any = fp  # a zipfile.ZipExtFile, which has readinto
         while flat is not None and got < n_bytes:
-            k = fp.readinto(flat[got:])
+            k = reader.readinto(flat[got:])
             if not k:
                 raise ValueError(f"{str(p)!r}: member {name!r} ends after {got:,} of {n_bytes:,} "
                                  "bytes (truncated?)")

@@ -14,6 +14,8 @@ import numpy as np
 
 from ..data._frf import FRF
 from ._atomic import atomic_path, check_output_path
+from ._limits import guarded
+from ._safejson import parse_json, read_json
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..decoupling._result import Decoupling
@@ -247,14 +249,7 @@ def _record(meta: dict[str, Any], p: Path, Ty: np.ndarray, Tu: np.ndarray,
 
 
 def _load_json(p: Path) -> LoadedDecoupling:
-    try:
-        meta = json.loads(p.read_text(encoding="utf-8"))
-    except UnicodeDecodeError as exc:
-        raise ValueError(f"{str(p)!r} is not a UTF-8 JSON file ({exc})") from None
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{str(p)!r} is not valid JSON (line {exc.lineno}, column "
-                         f"{exc.colno}: {exc.msg}); truncated?") from None
-    meta = _from_meta(meta, p)
+    meta = _from_meta(read_json(p), p)
     return _record(meta, p, _matrix(meta["Ty"], "Ty", p), _matrix(meta["Tu"], "Tu", p))
 
 
@@ -266,11 +261,7 @@ def _load_npz(p: Path) -> LoadedDecoupling:
     if missing:
         raise ValueError(f"{str(p)!r} is not a frfdecouple result file: it lacks {missing} "
                          f"(it holds {sorted(arrays)})")
-    try:
-        meta = json.loads(str(arrays["meta"]))
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{str(p)!r}: its 'meta' entry is not valid JSON ({exc.msg})") from None
-    meta = _from_meta(meta, p)
+    meta = _from_meta(parse_json(str(arrays["meta"]), p, "its 'meta' entry"), p)
     Ty, Tu = _matrix(arrays["Ty"], "Ty", p), _matrix(arrays["Tu"], "Tu", p)
     extra: dict[str, Any] = {}
     if all(k in arrays for k in ("siso", "freq", "decoupled")):
@@ -322,9 +313,9 @@ def load_decoupling(path: str | os.PathLike[str], frf: Any = None
     p = check_input_file(path, "result file")
     suffix = p.suffix.lower()
     if suffix == ".json":
-        rec = _load_json(p)
+        rec = guarded(p, "result file", lambda: _load_json(p))
     elif suffix == ".npz":
-        rec = _load_npz(p)
+        rec = guarded(p, "result file", lambda: _load_npz(p))
     else:
         raise ValueError(f"cannot tell the result format of {str(p)!r} from its extension: "
                          "use .json or .npz")
