@@ -38,7 +38,9 @@ lint: $(VENV)/.installed-test
 # a long fuzzing campaign of every input format (tests/fuzz/harness.py; counts in docs/errors.md)
 FUZZ_PER_FORMAT ?= 10000
 fuzz: $(VENV)/.installed-test
-	$(PY) tests/fuzz/harness.py --per-format $(FUZZ_PER_FORMAT) --json tests/data/fuzz/campaign.json
+	-$(PY) -m pip install --quiet "atheris>=2.3"
+	$(PY) tests/fuzz/harness.py --atheris --per-format $(FUZZ_PER_FORMAT) \
+		--json tests/data/fuzz/campaign.json
 
 bench: $(VENV)/.installed-bench
 	$(PY) benchmarks/run.py --output BENCHMARKS.md $(BENCH_ARGS)

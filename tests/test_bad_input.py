@@ -150,6 +150,15 @@ def existing(tmp: Path, name: str) -> Path:
     return p
 
 
+FUZZ = ROOT / "tests" / "data" / "fuzz"
+
+
+def _copy(src: Path, tmp: Path) -> Path:
+    p = tmp / "in.mat"
+    p.write_bytes(src.read_bytes())
+    return p
+
+
 def with_zero_hz() -> FRF:
     return plant(np.concatenate([[0.0], F]))
 
@@ -224,6 +233,11 @@ API = [
         ValueError, "not a readable MAT-file"),
     Bad("corrupt-mat", ".mat holding random bytes", _load(lambda t: garbage(t, "in.mat")),
         ValueError, "not a MAT-file"),
+    Bad("mat-non-numeric-data-type", "MAT v5 numeric array whose data tag has type 0 (crashed "
+        "scipy.io.loadmat)", _load(lambda t: _copy(FUZZ / "mat5-real-part-type-0.mat", t)),
+        ValueError, r"variable 'x': numeric data of type 0, which is not a numeric type"),
+    Bad("npz-over-max-bytes", ".npz larger than max_bytes", _load(npz, max_bytes=100),
+        ValueError, r"declares [\d,]+ bytes, more than max_bytes=100 "),
     Bad("truncated-mat-v73", "MAT v7.3 (HDF5) file cut short",
         _load(lambda t: truncated((fd.save(plant(), t / "in.mat", version="7.3"),
                                    t / "in.mat")[1], 0.5)),
@@ -456,6 +470,11 @@ CLI = [
         _cli("decouple", IN, build=lambda t: truncated(npz(t))), None, "not a readable .npz"),
     Bad("cli-pickle-npz", "pickle disguised as .npz (payload must not run)",
         _cli("decouple", IN, build=pickle_as_npz), None, "pickled Python objects"),
+    Bad("cli-max-bytes", "--max-bytes below the file's data",
+        _cli("decouple", IN, "--max-bytes", "1K", build=npz), None,
+        r"more than max_bytes=1,024 .*--max-bytes"),
+    Bad("cli-bad-max-bytes", "--max-bytes that is not a byte count",
+        _cli("decouple", IN, "--max-bytes", "lots", build=npz), None, "invalid byte count"),
     Bad("cli-truncated-uff", "truncated universal file",
         _cli("decouple", "{tmp}/in.uff", build=lambda t: truncated(uff(t))), None,
         "truncated"),
@@ -643,7 +662,18 @@ def render_markdown() -> str:
             pat = c.match.replace("|", "\\|")
             out.append(f"| `{c.id}` | {c.doc} | {err} | `{pat}` |")
         out.append("")
-    return "\n".join(out)
+    return "\n".join(out) + "\n" + _untrusted_sections()
+
+
+def _untrusted_sections() -> str:
+    """The guarantee for untrusted files and the fuzzing campaign (tests/fuzz/report.py)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("fuzz_report", ROOT / "tests/fuzz/report.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return str(module.render())
 
 
 def test_docs_list_every_row() -> None:

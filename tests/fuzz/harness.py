@@ -408,9 +408,11 @@ def _instrument(state: dict[str, bool]) -> None:
 
 def worker_main() -> None:
     """Serve load requests (one JSON line each) on stdin; answer one JSON line each."""
+    import faulthandler
     import resource
     import warnings
 
+    faulthandler.enable()  # a crash prints the Python stack of the dying worker on stderr
     resource.setrlimit(resource.RLIMIT_AS, (4 << 30, 4 << 30))
     warnings.simplefilter("ignore")
     import frfdecouple as fd
@@ -544,6 +546,45 @@ def campaign(folder: Path, per_format: int, seed: int = 0, formats: list[str] | 
     return tallies
 
 
+def atheris_campaign(folder: Path, per_format: int, formats: list[str] | None = None,
+                     keep: Path | None = None) -> dict[str, dict[str, Any]]:
+    """Coverage-guided runs (``atheris_target.py``), one child per format, restarted on a finding.
+
+    Returns per format the executions, the findings (files libFuzzer wrote)
+    and the coverage libFuzzer reported at the end.
+    """
+    import re
+
+    out: dict[str, dict[str, Any]] = {}
+    for fmt in formats or list(FORMATS):
+        done, findings, cov, starts = 0, [], 0, 0
+        prefix = (keep or folder) / f"atheris-{fmt}-"
+        prefix.parent.mkdir(parents=True, exist_ok=True)
+        while done < per_format and starts < 50:
+            starts += 1
+            proc = subprocess.run(
+                [sys.executable, str(HERE / "atheris_target.py"), fmt,
+                 str(folder / f"corpus-{fmt}"),
+                 f"-runs={per_format - done}", f"-timeout={int(HANG_S)}", "-max_len=65536",
+                 "-print_final_stats=1", f"-artifact_prefix={prefix}", f"-seed={starts}"],
+                capture_output=True, text=True, check=False, cwd=str(ROOT),
+                env=dict(os.environ, PYTHONPATH=str(ROOT / "src")))
+            text = proc.stdout + proc.stderr
+            m = re.search(r"stat::number_of_executed_units: (\d+)", text)
+            runs = int(m.group(1)) if m else max([int(x) for x in re.findall(r"^#(\d+)", text,
+                                                                               re.M)] or [0])
+            done += max(runs, 1)
+            covs = re.findall(r"cov: (\d+)", text)
+            cov = max([cov] + [int(c) for c in covs])
+            if proc.returncode != 0:
+                art = re.findall(r"Test unit written to (\S+)", text)
+                findings.append({"file": art[-1] if art else "", "exit": proc.returncode,
+                                 "what": (re.findall(r"(Finding: .*|deadly signal|timeout)",
+                                                     text) or ["?"])[0][:300]})
+        out[fmt] = {"runs": done, "findings": findings, "coverage": cov, "starts": starts}
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     import argparse
     import tempfile
@@ -554,18 +595,33 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--formats", nargs="*", default=None)
     ap.add_argument("--keep", type=Path, default=ROOT / "fuzz-findings")
     ap.add_argument("--json", type=Path, default=None, help="write the counts here")
+    ap.add_argument("--atheris", action="store_true",
+                    help="also run a coverage-guided atheris campaign (if atheris imports)")
     args = ap.parse_args(argv)
     t0 = time.monotonic()
     with tempfile.TemporaryDirectory() as tmp:
         tallies = campaign(Path(tmp), args.per_format, args.seed, args.formats, args.keep)
     duration = time.monotonic() - t0
-    report = {"per_format": args.per_format, "seed": args.seed, "duration_s": round(duration),
-              "formats": {k: {"mutants": t.n, **t.counts, "decoded_share": round(
-                  t.decoded_share, 3)} for k, t in tallies.items()}}
+    report: dict[str, Any] = {
+        "per_format": args.per_format, "seed": args.seed, "duration_s": round(duration),
+        "formats": {k: {"mutants": t.n, **t.counts, "decoded_share": round(
+            t.decoded_share, 3)} for k, t in tallies.items()}}
+    if args.atheris:
+        try:
+            import atheris  # noqa: F401
+        except ImportError:
+            print("atheris does not import here: mutation-based campaign only", file=sys.stderr)
+        else:
+            t1 = time.monotonic()
+            with tempfile.TemporaryDirectory() as tmp:
+                report["atheris"] = atheris_campaign(Path(tmp), args.per_format, args.formats,
+                                                     args.keep)
+            report["atheris_duration_s"] = round(time.monotonic() - t1)
     print(json.dumps(report, indent=1))
     if args.json is not None:
         args.json.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
-    bad = sum(len(t.failures) for t in tallies.values())
+    bad = sum(len(t.failures) for t in tallies.values()) + sum(
+        len(v["findings"]) for v in report.get("atheris", {}).values())
     for t in tallies.values():
         for path, detail in t.failures[:20]:
             print(f"FAILURE {path}: {detail}", file=sys.stderr)

@@ -30,7 +30,8 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 import harness  # noqa: E402
 
-REGRESSIONS = sorted((HERE.parent / "data" / "fuzz").glob("*.*"))
+REGRESSIONS = sorted(p for p in (HERE.parent / "data" / "fuzz").iterdir()
+                     if p.suffix in (".mat", ".npz", ".csv", ".uff", ".json"))
 
 
 @pytest.fixture(scope="module")
@@ -79,15 +80,16 @@ def test_worker_survives_a_crash_and_a_hang(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("path", REGRESSIONS, ids=[p.name for p in REGRESSIONS])
 def test_regression_file_gives_a_clean_error(path: Path, worker: harness.Worker) -> None:
-    """Each file crashed ``scipy.io.loadmat`` (signal 11 or 7); now a ValueError naming it."""
-    result = worker.load(path, "mat5")
+    """Each file crashed the process (``mat5-*``: signal 11 or 7 in ``scipy.io.loadmat``) or
+    raised an undocumented error (``npz-*``: SystemError); now a ValueError naming it."""
+    result = worker.load(path, "json" if path.suffix == ".json" else path.suffix[1:])
     assert result["status"] in ("refused", "ok"), result
     if result["status"] == "refused":
         assert "ValueError" in result["detail"] and path.name in result["detail"]
 
 
 def test_regression_files_are_there() -> None:
-    assert len(REGRESSIONS) >= 6
+    assert len(REGRESSIONS) >= 7
 
 
 def test_regression_segfault_message() -> None:
@@ -357,3 +359,11 @@ def test_time_record_npz_bomb_is_refused(tmp_path: Path) -> None:
     np.savez_compressed(p, u=np.zeros(1 << 22), y=np.zeros(1 << 22))
     with pytest.raises(ValueError, match=r"rec.npz': the archive's 2 member\(s\) declares"):
         read_time_record(p, u="u", y="y", max_bytes=1 << 20)
+
+
+def test_errors_doc_has_the_untrusted_sections() -> None:
+    """docs/errors.md carries report.py's sections with campaign.json's counts (regenerate it)."""
+    import report
+
+    doc = (HERE.parents[1] / "docs" / "errors.md").read_text(encoding="utf-8")
+    assert report.render() in doc

@@ -173,6 +173,10 @@ _DETRENDS = ("mean", "constant", "linear", "none")
 #: working memory of long records.
 CHUNK_BYTES = 8 * 2**20
 
+#: Frequency bins whose spectral sums are updated, inverted and solved at
+#: once: the temporaries of the H1 algebra stay a few MiB whatever ``nperseg``.
+BLOCK_BINS = 2048
+
 
 def _segment_spectra(x: np.ndarray, nperseg: int, step: int, w: np.ndarray, detrend: str,
                      chunk: int) -> Any:
@@ -314,12 +318,16 @@ def estimate_frf(
     :class:`DecouplingWarning` (dead sensor?).
 
     **Memory.** Segments are windowed and transformed a chunk of about 8 MiB
-    per signal at a time, so the working memory does not grow with the record
-    length beyond the ``(n_freq, n_in, n_in)`` spectral matrices (measured
-    with tracemalloc, 10 min at 2 kHz, 8 inputs, 6 outputs: 62 MB above the
-    134 MB of records with ``nperseg=2048``; 645 MB with the default
-    ``nperseg`` of 131072, i.e. 65536 frequencies, where the spectral
-    matrices dominate).
+    per signal at a time (at least the segments one lag needs), and the
+    spectral sums are updated, inverted and solved :data:`BLOCK_BINS`
+    frequencies at a time, so beyond the records the working memory is
+    bounded by the spectral sums (``2 n_in^2 + n_out n_in`` complex values and
+    ``n_out`` reals per frequency), the output, four times one chunk's
+    spectra and 16 MiB of block temporaries; it does not grow with the record
+    length (tested). Measured with tracemalloc, 10 min at 2 kHz, 8 inputs, 6
+    outputs: 62 MB above the 134 MB of records with ``nperseg=2048``; with
+    the default ``nperseg`` of 131072 (65536 frequencies, an output of
+    79 MB) 346 MB, of which the spectral sums are 191 MB.
 
     **Random error.** Write each segment's spectra as ``Y_s = H U_s + V_s``,
     with ``V_s`` output noise independent of the inputs. Then, given the
@@ -425,19 +433,8 @@ def estimate_frf(
                         _segment_spectra(y, nperseg, step, w, detrend, chunk),
                         strict=True):  # (n_s, n_ch, n_bins) each
             n_exp_seg += U.shape[0]
-            Suu += np.einsum("sik,sjk->kij", U, U.conj())
-            Syu += np.einsum("sik,sjk->kij", Y, U.conj())
-            Syy += np.einsum("sik,sik->ki", Y, Y.conj()).real
             both = np.concatenate([tail, U]) if tail.shape[0] else U
-            t0 = tail.shape[0]
-            for d, c in lags:
-                first = max(t0, d)  # pairs (s - d, s) with s in this chunk
-                if both.shape[0] > first:
-                    # sum_s U_{s-d} U_s^H
-                    B = np.einsum("sik,sjk->kij", both[first - d:both.shape[0] - d],
-                                  both[first:].conj())
-                    B *= (c * phase_k**d)[:, None, None]
-                    M += B + B.conj().transpose(0, 2, 1)
+            _accumulate(U, Y, both, tail.shape[0], lags, phase_k, Suu, Syu, Syy, M)
             tail = both[-max_lag:] if max_lag else tail
         n_seg += n_exp_seg
         logger.info("experiment %d: %d samples, %d segments of %d", i, u.shape[0], n_exp_seg,
@@ -453,7 +450,8 @@ def estimate_frf(
     freq = freq_all[1:]
     power = np.real(np.einsum("kii->ki", Suu))  # (n_freq, n_in)
     absent = power <= ABSENT_MIN * power.max(axis=0)
-    rc = _rcond(Suu)
+    rc = np.concatenate([_rcond(Suu[k0:k0 + BLOCK_BINS]) for k0 in range(0, freq.size,
+                                                                          BLOCK_BINS)])
     bad = ~(rc >= RCOND_MIN) | absent.any(axis=1)
     if bad.any():
         missing = [f"u{j + 1}" for j in range(n_in) if absent[:, j].any()]
@@ -466,19 +464,59 @@ def estimate_frf(
             f"{rc.min():.3g}); every input direction must be excited at every frequency: add "
             f"experiments that excite the missing directions, or use independent inputs"
         )
+    std = np.empty((n_out, n_in, freq.size))
+    coh = np.empty((n_out, freq.size))
+    for k0 in range(0, freq.size, BLOCK_BINS):
+        kb = slice(k0, k0 + BLOCK_BINS)
+        H_b, var_b, coh_b = _h1_block(Suu[kb], Syu[kb], Syy[kb], M[kb], n_seg)
+        Syu[kb] = H_b  # H takes the place of S_yu, block by block
+        std[:, :, kb] = np.sqrt(var_b).transpose(1, 2, 0)
+        coh[:, kb] = coh_b.T
+    del Suu, M, power, rc
+    logger.info("H1 from %d experiment(s), %d segments, %d frequencies %.4g-%.4g Hz",
+                len(exps), n_seg, freq.size, freq[0], freq[-1])
+    return FRF(freq, Syu.transpose(1, 2, 0), std=std, coherence=coh)
+
+
+def _accumulate(U: np.ndarray, Y: np.ndarray, both: np.ndarray, t0: int,
+                lags: list[tuple[int, float]], phase_k: np.ndarray, Suu: np.ndarray,
+                Syu: np.ndarray, Syy: np.ndarray, M: np.ndarray) -> None:
+    """Add one chunk of segment spectra to the spectral sums, :data:`BLOCK_BINS` bins at a time.
+
+    ``U``, ``Y``: ``(n_s, n_ch, n_bins)``; ``both``: the previous chunk's last
+    ``t0`` input segments followed by ``U``, for the lag products
+    ``M += c_d e^{...} sum_s U_{s-d} U_s^H + (.)^H`` of the error model.
+    """
+    n_bins = U.shape[2]
+    for k0 in range(0, n_bins, BLOCK_BINS):
+        kb = slice(k0, k0 + BLOCK_BINS)
+        Uk, Yk, Bk = U[:, :, kb], Y[:, :, kb], both[:, :, kb]
+        Suu[kb] += np.einsum("sik,sjk->kij", Uk, Uk.conj())
+        Syu[kb] += np.einsum("sik,sjk->kij", Yk, Uk.conj())
+        Syy[kb] += np.einsum("sik,sik->ki", Yk, Yk.conj()).real
+        for d, c in lags:
+            first = max(t0, d)  # pairs (s - d, s) with s in this chunk
+            if both.shape[0] > first:
+                # sum_s U_{s-d} U_s^H
+                B = np.einsum("sik,sjk->kij", Bk[first - d:both.shape[0] - d],
+                              Bk[first:].conj())
+                B *= (c * phase_k[kb]**d)[:, None, None]
+                M[kb] += B + B.conj().transpose(0, 2, 1)
+
+
+def _h1_block(Suu: np.ndarray, Syu: np.ndarray, Syy: np.ndarray, M: np.ndarray,
+              n_seg: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """H1, the variance of its random error and the coherence on one block of frequencies."""
     Suu_inv = np.linalg.inv(Suu)
-    H = Syu @ Suu_inv  # (n_freq, n_out, n_in)
+    H = Syu @ Suu_inv  # (n_block, n_out, n_in)
     Svv = np.clip(Syy - np.einsum("kij,kij->ki", H, Syu.conj()).real, 0.0, None)
     dof = n_seg - np.einsum("kij,kji->k", Suu_inv, M).real
     dof = np.clip(dof, 1.0, None)
-    G = np.einsum("kjj->kj", Suu_inv @ M @ Suu_inv).real  # (n_freq, n_in)
+    G = np.einsum("kjj->kj", Suu_inv @ M @ Suu_inv).real  # (n_block, n_in)
     var = (Svv / dof[:, None])[:, :, None] * np.clip(G, 0.0, None)[:, None, :]
     with np.errstate(invalid="ignore", divide="ignore"):
         coh = np.where(Syy > 0, 1.0 - Svv / np.where(Syy > 0, Syy, 1.0), 0.0)
-    logger.info("H1 from %d experiment(s), %d segments, %d frequencies %.4g-%.4g Hz",
-                len(exps), n_seg, freq.size, freq[0], freq[-1])
-    return FRF(freq, H.transpose(1, 2, 0), std=np.sqrt(var).transpose(1, 2, 0),
-               coherence=np.clip(coh, 0.0, 1.0).T)
+    return H, var, np.clip(coh, 0.0, 1.0)
 
 
 # -- periodic -------------------------------------------------------------------------------------

@@ -66,7 +66,7 @@ def _parser_errors() -> tuple[type[BaseException], ...]:
     return (UnicodeError, NotImplementedError, zipfile.BadZipFile, zipfile.LargeZipFile,
             struct.error, IndexError, OverflowError, EOFError, KeyError, RuntimeError,
             RecursionError, MemoryError, csv.Error, zlib.error, tokenize.TokenError,
-            SyntaxError, AttributeError, LookupError)
+            SyntaxError, AttributeError, LookupError, SystemError)
 
 
 def guarded(p: Path, kind: str, call: Callable[[], T]) -> T:

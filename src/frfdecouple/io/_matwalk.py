@@ -50,8 +50,6 @@ _CELL, _STRUCT, _OBJECT, _CHAR_CLASS, _SPARSE = 1, 2, 3, 4, 5
 _CLASS_ITEM = {6: 8, 7: 4, 8: 1, 9: 1, 10: 2, 11: 2, 12: 4, 13: 4, 14: 8, 15: 8}
 _DROPPED = {_OBJECT: "object", _SPARSE: "sparse", 16: "function handle", 17: "opaque object"}
 _COMPLEX_FLAG = 0x800
-#: inflate compressed variables this many bytes at a time
-_INFLATE_STEP = 1 << 22
 
 
 class _Bad(Exception):
@@ -199,23 +197,19 @@ class _Walker:
             return ""
 
 
-def _inflate(payload: memoryview, already: int, p: Path, max_bytes: int) -> bytearray:
-    """Inflate ``payload`` while ``already`` + its output stays within ``max_bytes``."""
-    d = zlib.decompressobj()
-    out = bytearray()
-    data: bytes | memoryview = payload
-    while True:
-        try:
-            chunk = d.decompress(data, _INFLATE_STEP)
-        except zlib.error as exc:
-            raise _Bad(f"a compressed variable does not inflate ({exc})") from None
-        if already + len(out) + len(chunk) > max_bytes:
-            raise over_limit(p, "a compressed variable", already + len(out) + len(chunk),
-                             max_bytes)
-        out += chunk
-        data = d.unconsumed_tail
-        if d.eof or not data:
-            break
+def _inflate(payload: memoryview, already: int, p: Path, max_bytes: int) -> bytes:
+    """Inflate ``payload`` while ``already`` + its output stays within ``max_bytes``.
+
+    One bounded call: zlib grows its output in blocks up to the bound, so a
+    decompression bomb stops after ``max_bytes - already + 1`` bytes.
+    """
+    room = max_bytes - already
+    try:
+        out = zlib.decompressobj().decompress(payload, room + 1)
+    except zlib.error as exc:
+        raise _Bad(f"a compressed variable does not inflate ({exc})") from None
+    if len(out) > room:
+        raise over_limit(p, "a compressed variable", already + len(out), max_bytes)
     return out
 
 
@@ -259,8 +253,8 @@ def walk_v5(raw: bytes, p: Path, max_bytes: int) -> MatImage:
                 if imd != _MI_MATRIX or 8 + inn > len(inner):
                     raise _Bad(f"a compressed variable holds data type {imd} of {inn:,} bytes "
                                f"in {len(inner) - 8:,}, not a whole matrix")
-                element: bytes | bytearray | memoryview = memoryview(inner)[:8 + inn]
-                src: bytes | bytearray = inner
+                element: bytes | memoryview = memoryview(inner)[:8 + inn]
+                src: bytes = inner
                 m_start, m_end = 8, 8 + inn
                 rebuilt = True
             elif mdtype == _MI_MATRIX:

@@ -26,6 +26,8 @@ from ._limits import DEFAULT_MAX_BYTES, check_max_bytes, over_limit, unreadable
 
 __all__ = ["read_npz", "write_npz", "read_npz_arrays"]
 
+#: NPZ members are read this many bytes at a time, straight into the array
+_READ_STEP = 1 << 20
 _PICKLE_MSG = ("holds pickled Python objects; frfdecouple never unpickles user files "
                "(allow_pickle=False): save plain numeric arrays with np.savez instead")
 
@@ -101,7 +103,7 @@ def _member(zf: zipfile.ZipFile, info: zipfile.ZipInfo, p: Path) -> np.ndarray:
         got = 0
         reader: Any = fp  # a zipfile.ZipExtFile, which has readinto
         while flat is not None and got < n_bytes:
-            k = reader.readinto(flat[got:])
+            k = reader.readinto(flat[got:got + _READ_STEP])
             if not k:
                 raise ValueError(f"{str(p)!r}: member {name!r} ends after {got:,} of {n_bytes:,} "
                                  "bytes (truncated?)")
@@ -114,6 +116,10 @@ def _member(zf: zipfile.ZipFile, info: zipfile.ZipInfo, p: Path) -> np.ndarray:
 def _names(arr: np.ndarray, key: str, p: Path) -> list[str]:
     if arr.dtype.kind not in "US":
         raise TypeError(f"{str(p)!r}: {key!r} must be an array of strings, got dtype {arr.dtype}")
+    if arr.dtype.kind == "U" and arr.size:
+        codes = np.ascontiguousarray(arr).view(np.uint32)
+        if codes.max() > 0x10FFFF or np.any((codes >= 0xD800) & (codes <= 0xDFFF)):
+            raise ValueError(f"{key!r} holds invalid Unicode characters (corrupt?)")
     return [str(x) for x in np.atleast_1d(arr).tolist()]
 
 
