@@ -372,7 +372,7 @@ def _instrument(state: dict[str, bool]) -> None:
         return wrapped
 
     scipy.io.loadmat = mark(scipy.io.loadmat)  # v4/v5: SciPy decoded the checked image
-    _mat._H5Walk.data = mark(_mat._H5Walk.data)  # type: ignore[method-assign]
+    _mat.run_isolated = mark(_mat.run_isolated)  # v7.3: the child decoded the datasets
     _npz._member = mark(_npz._member)
     find_header = _csv._find_header
 

@@ -48,7 +48,7 @@ def test_fuzz_every_format(tmp_path: Path) -> None:
     tallies = harness.campaign(tmp_path, per_format=300, seed=0)
     failures = {k: t.failures[:3] for k, t in tallies.items() if t.failures}
     assert not failures, failures
-    shares = {k: round(t.decoded_share, 2) for k, t in tallies.items()}
+    shares = {k: round(t.decoded_share, 3) for k, t in tallies.items()}
     assert all(s >= 0.30 for s in shares.values()), shares
     assert all(t.counts.get("refused", 0) > 0 for t in tallies.values())  # the mutators bite
     assert all(t.n == 300 for t in tallies.values())

@@ -33,6 +33,7 @@ from ._checks import (
 )
 from ._limits import DEFAULT_MAX_BYTES, check_max_bytes, over_limit, unreadable
 from ._matwalk import walk_v4, walk_v5
+from ._sandbox import run_isolated
 
 __all__ = ["read_mat", "write_mat", "read_mat_variables", "FREQ_NAMES", "H_NAMES"]
 
@@ -249,7 +250,9 @@ def _h5_value(w: _H5Walk, ds: Any, depth: int) -> Any:
     if arr.dtype.names is not None:
         if set(arr.dtype.names) != {"real", "imag"}:
             return _Unsupported("compound")
-        arr = arr["real"] + 1j * arr["imag"]
+        z = np.empty(arr.shape, dtype=np.result_type(arr["real"].dtype, np.complex64))
+        z.real, z.imag = arr["real"], arr["imag"]  # one allocation, not three
+        arr = z
     if not (np.issubdtype(arr.dtype, np.number) or arr.dtype == np.bool_):
         return _Unsupported(str(arr.dtype))
     return arr.T  # undo the axis reversal of column-major storage
@@ -316,8 +319,9 @@ def read_mat_variables(path: str | os.PathLike[str], *,
     with open(p, "rb") as fh:
         head = fh.read(128)
         version = _mat_version(p, head)
-        if version == "7.3":
-            return _read_v73(p, max_bytes)
+        if version == "7.3":  # libhdf5 cannot be trusted with corrupt files: a child parses
+            return dict(run_isolated(_read_v73, (p, max_bytes), p, "MAT-file v7.3 / HDF5 file",
+                                     max_bytes))
         raw = head + fh.read()
     return _read_v5(p, raw, version, max_bytes)
 

@@ -50,6 +50,9 @@ _CELL, _STRUCT, _OBJECT, _CHAR_CLASS, _SPARSE = 1, 2, 3, 4, 5
 _CLASS_ITEM = {6: 8, 7: 4, 8: 1, 9: 1, 10: 2, 11: 2, 12: 4, 13: 4, 14: 8, 15: 8}
 _DROPPED = {_OBJECT: "object", _SPARSE: "sparse", 16: "function handle", 17: "opaque object"}
 _COMPLEX_FLAG = 0x800
+#: inflate compressed variables this many bytes at a time (bounds a bomb's overshoot)
+_INFLATE_STEP = 4 << 20
+_FEED = 1 << 16
 
 
 class _Bad(Exception):
@@ -197,19 +200,28 @@ class _Walker:
             return ""
 
 
-def _inflate(payload: memoryview, already: int, p: Path, max_bytes: int) -> bytes:
+def _inflate(payload: memoryview, already: int, p: Path, max_bytes: int) -> bytearray:
     """Inflate ``payload`` while ``already`` + its output stays within ``max_bytes``.
 
-    One bounded call: zlib grows its output in blocks up to the bound, so a
-    decompression bomb stops after ``max_bytes - already + 1`` bytes.
+    In steps of :data:`_INFLATE_STEP` bytes, so a decompression bomb stops
+    after ``max_bytes - already`` bytes of output plus one step.
     """
-    room = max_bytes - already
-    try:
-        out = zlib.decompressobj().decompress(payload, room + 1)
-    except zlib.error as exc:
-        raise _Bad(f"a compressed variable does not inflate ({exc})") from None
-    if len(out) > room:
-        raise over_limit(p, "a compressed variable", already + len(out), max_bytes)
+    d = zlib.decompressobj()
+    out = bytearray()
+    for i in range(0, len(payload), _FEED):  # small input pieces: no large tail copies
+        data: bytes | memoryview = payload[i:i + _FEED]
+        while data and not d.eof:
+            try:
+                chunk = d.decompress(data, _INFLATE_STEP)
+            except zlib.error as exc:
+                raise _Bad(f"a compressed variable does not inflate ({exc})") from None
+            if already + len(out) + len(chunk) > max_bytes:
+                raise over_limit(p, "a compressed variable", already + len(out) + len(chunk),
+                                 max_bytes)
+            out += chunk
+            data = d.unconsumed_tail
+        if d.eof:
+            break
     return out
 
 
@@ -254,7 +266,7 @@ def walk_v5(raw: bytes, p: Path, max_bytes: int) -> MatImage:
                     raise _Bad(f"a compressed variable holds data type {imd} of {inn:,} bytes "
                                f"in {len(inner) - 8:,}, not a whole matrix")
                 element: bytes | memoryview = memoryview(inner)[:8 + inn]
-                src: bytes = inner
+                src: bytes | bytearray = inner
                 m_start, m_end = 8, 8 + inn
                 rebuilt = True
             elif mdtype == _MI_MATRIX:
