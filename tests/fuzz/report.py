@@ -28,7 +28,7 @@ How each format is held to it:
 |---|---|---|
 | MAT v4 | every 20-byte matrix header: type code, sizes inside the file, declared bytes | SciPy reads the checked file |
 | MAT v5/v7 | every data element (`io/_matwalk.py`): tags inside their matrix, flags/dimensions/name types and sizes, numeric data of a numeric type and exactly `prod(dims)` items, cells and structs as many matrices as declared, nesting <= 32; compressed variables inflated here in one call bounded by `max_bytes` | SciPy reads an uncompressed image of the checked variables; sparse, object, function-handle and opaque variables become placeholders and never reach SciPy |
-| MAT v7.3 (HDF5) | external links, external storage and virtual datasets refused (they read other local files); every dataset's declared shape x item size counted against `max_bytes` before it is read; attributes over 64 KiB ignored; at most 100,000 objects and 32 levels (reference cycles) | h5py reads the checked datasets |
+| MAT v7.3 (HDF5) | the file is parsed in a child process (`io/_sandbox.py`: forked from a forkserver with NumPy and h5py preloaded, address space limited to 3 x `max_bytes` + 512 MiB, 20 s + 1 s per 50 MB); in the child, external links, external storage and virtual datasets are refused (they read other local files), every dataset's declared shape x item size is counted against `max_bytes` before it is read, attributes over 64 KiB are ignored, at most 100,000 objects and 32 levels are visited (reference cycles) | the arrays come back through a private file mapping; a child that dies or overruns its time is a `ValueError` naming the file |
 | NPZ | the zip directory's declared sizes against `max_bytes`; each member's `.npy` header parsed and checked (no object dtypes, shape x item size == the member's size) before the array is allocated; only stored/deflated members | the member is read straight into the array, CRC checked |
 | CSV, UFF | file size against `max_bytes` | parsed; every cell or field error names file, line and column |
 | result JSON | size <= 64 MiB, nesting <= 64 levels, UTF-8 | parsed with `json`; integers over 4300 digits, NaN tokens and wrong types give the documented error |
@@ -50,17 +50,29 @@ is allocated (tested: under 100 MB of allocations on the way, in milliseconds).
 **The SciPy crash.** SciPy's compiled MAT v5 reader dies with a segmentation fault on a
 numeric data element whose type is not numeric (`docs/scipy-loadmat-segfault.md` has a
 minimal reproducer and the cause, for an upstream report). Two ways to stop it were
-measured on the 190 crashers that 3,000 byte-mutated MAT v5 files gave:
+measured on the 190 crashers that 3,000 byte-mutated MAT v5 files gave, and on the
+libhdf5 crash the first 10,000-mutant campaign found:
 
-| defence | crashers stopped | cost per load of a 10 MB MAT v5 file |
-|---|---|---|
-| element walk before SciPy (chosen) | 190 of 190: 189 refused with the fault named, 1 read with its corrupt variable left out | see below: within the bound |
-| parse in a forkserver child with SciPy and h5py preloaded, RLIMIT_AS and a time limit | 190 of 190 (189 child deaths reported as errors) | 6 ms in process against 204 ms in the child (pickling the arrays back), and 3.0 s for the first load (starting the forkserver) |
+| defence | SciPy crashers stopped | libhdf5 crash | cost per load of a 10 MB file |
+|---|---|---|---|
+| element walk before SciPy | 190 of 190: 189 refused with the fault named, 1 read with its corrupt variable left out | cannot see it | MAT v5: +27 ms (36 -> 63 ms), compressed +38 ms (142 -> 179 ms) |
+| parse in a forkserver child, SciPy/h5py preloaded, RLIMIT_AS, time limit | 190 of 190 (189 child deaths reported as errors) | stopped | first load +3.0 s (the forkserver starts); then +20 ms for a tiny file, MAT v5 +198 ms with the arrays pickled through a pipe, v7.3 +76 ms (37 -> 113 ms) with them in a file mapping |
 
-The walk is chosen: it stops every crasher found, costs little, and names the fault,
-where the child only learns that the parser died. A child process would also contain
-faults inside libhdf5 (MAT v7.3), which a walk cannot see; the fuzzing campaign below
-found none there.
+The combination is chosen: MAT v4/v5/v7 files are walked (every SciPy crasher stopped,
+the fault named, within the load-time bound), and MAT v7.3 files are parsed in the child.
+The campaign found one corrupt v7.3 mutant (in 10,000) after which a *later*, unrelated
+load in the same process died with signal 11 inside h5py (`f[ref]` of a cell's object
+reference); the file alone loads, and in an earlier run the crash struck the JSON reader
+instead, so it is state left corrupt inside libhdf5, which no walk of the file can
+prevent. The child costs a v7.3 load about 40-80 ms (the figure above was measured with
+up to 12 runnable processes on 2 cores; the child's own read is slower than the same read
+in a warm process), above the 50 ms asked for a 10 MB file: the price of not letting
+libhdf5 corrupt the caller's process.
+
+**Load time** (`tests/fuzz/bench_load.py`: main's code and this one in alternating child
+processes, same run, medians of 5 x 7 loads of 10 MB files; the machine was shared):
+NPZ 26.3 -> 31.3 ms (+5 ms), MAT v5 35.8 -> 63.0 ms (+27 ms), compressed MAT v5 141.6 ->
+179.3 ms (+38 ms), MAT v7.3 36.6 -> 112.5 ms (+76 ms, the child).
 """
 
 
@@ -83,8 +95,12 @@ def render(campaign: dict | None = None) -> str:
     )
     out.append("")
     out.append("`make test` runs 300 mutants per format (`tests/fuzz/test_fuzz.py`, marked "
-               "`slow`); `make fuzz` runs 10,000 per format (mutation-based: `atheris` "
-               "publishes no wheel for CPython 3.11 on this platform).")
+               "`slow`). `make fuzz` runs 10,000 per format through the worker, then, where "
+               "`atheris` installs (it does for CPython 3.11 here), a coverage-guided "
+               "campaign of 10,000 executions per format (`tests/fuzz/atheris_target.py`: "
+               "libFuzzer keeps the inputs reaching new code of the instrumented library, and "
+               "its mutations are the same structure-aware mutators), one child per format, "
+               "restarted after a finding.")
     out.append("")
     if campaign is None:
         out.append("The campaign has not been run on this checkout (`make fuzz`).")
@@ -103,6 +119,35 @@ def render(campaign: dict | None = None) -> str:
         out.append(f"| {name} | {v['mutants']:,} | {v.get('ok', 0):,} | "
                    f"{v.get('refused', 0):,} | {fails} | {v['decoded_share']:.0%} |")
     out.append("")
-    for line in campaign.get("findings", []):
+    ath = campaign.get("atheris")
+    if ath:
+        found = sum(len(v["findings"]) for v in ath.values())
+        out.append(f"Coverage-guided (atheris): {campaign.get('atheris_duration_s', '?')} s; "
+                   f"{found} findings.")
+        out.append("")
+        out.append("| format | executions | coverage (edges) | findings |")
+        out.append("|---|---|---|---|")
+        for name, v in ath.items():
+            out.append(f"| {name} | {v['runs']:,} | {v['coverage']} | {len(v['findings'])} |")
+        out.append("")
+    out.append("What the campaigns found, each minimised or kept under `tests/data/fuzz/` with a "
+               "regression test that it now gives a clean error:")
+    out.append("")
+    for line in FINDINGS + campaign.get("findings", []):
         out.append(f"- {line}")
     return "\n".join(out) + "\n"
+
+
+FINDINGS = [
+    "MAT v5, before this work: `scipy.io.loadmat` segfaults (signal 11, sometimes 7) on a "
+    "numeric element of a non-numeric data type, uncompressed or compressed "
+    "(`mat5-real-part-type-*.mat`, `mat5z-real-part-type-0.mat`, "
+    "`mat5-crash-in-dropped-variable.mat`).",
+    "NPZ: a names array (`inputs`/`outputs`) holding code points beyond Unicode raised "
+    "`SystemError` from NumPy (`npz-name-beyond-unicode.npz`); now refused by name.",
+    "MAT v7.3: one mutant left libhdf5 corrupt so that a later load died (signal 11); not "
+    "reproducible alone, so no file is kept; v7.3 files are parsed in a child since.",
+    "JSON (first campaign, same worker, after the v7.3 mutants): a 1000-deep array died "
+    "with signal 11; alone it gives the documented error; the same libhdf5 state, gone "
+    "with the child.",
+]

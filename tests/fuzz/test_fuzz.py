@@ -367,3 +367,43 @@ def test_errors_doc_has_the_untrusted_sections() -> None:
 
     doc = (HERE.parents[1] / "docs" / "errors.md").read_text(encoding="utf-8")
     assert report.render() in doc
+
+
+# -- the v7.3 child process -----------------------------------------------------------------------
+def _n_freq(path: str) -> int:
+    return int(fd.load(path).n_freq)
+
+
+def test_v73_child_from_an_unguarded_script(tmp_path: Path) -> None:
+    """A script without ``if __name__ == "__main__"`` is not run again by the child."""
+    p = tmp_path / "plant.mat"
+    fd.save(harness._frf(), p, version="7.3")
+    script = tmp_path / "script.py"
+    script.write_text(f"import frfdecouple as fd\nprint('ran', fd.load({str(p)!r}).n_freq)\n")
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          check=False, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.splitlines() == ["ran 6"]
+
+
+def test_v73_in_a_daemonic_pool_worker(tmp_path: Path) -> None:
+    """Pool workers may not start children: the file is parsed in the worker itself."""
+    import multiprocessing
+
+    p = tmp_path / "plant.mat"
+    fd.save(harness._frf(), p, version="7.3")
+    with multiprocessing.get_context("spawn").Pool(1) as pool:
+        assert pool.map(_n_freq, [str(p)]) == [6]
+
+
+def test_v73_child_crash_is_an_error(tmp_path: Path) -> None:
+    """A child that dies (here: os.abort, signal 6) becomes a ValueError naming the file."""
+    import os
+
+    from frfdecouple.io._sandbox import run_isolated
+
+    p = tmp_path / "x.mat"
+    p.write_bytes(b"x")
+    with pytest.raises(ValueError, match=r"x.mat' is not a readable thing: its parser crashed "
+                                         r"\(signal 6"):
+        run_isolated(os.abort, (), p, "thing", 1 << 20)

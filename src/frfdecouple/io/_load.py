@@ -102,8 +102,9 @@ def load(path: str | os.PathLike[str], *, format: str | None = None,
     no unbounded allocation. MAT v4/v5/v7 files are checked element by
     element before SciPy parses them (SciPy's compiled reader crashes on some
     corrupt tags), ``.npz`` members by their ``.npy`` headers before
-    allocation, and MAT v7.3 (HDF5) files refuse external links, external
-    storage and virtual datasets, which would read other local files.
+    allocation; MAT v7.3 (HDF5) files are parsed in a child process (a
+    corrupt file can leave libhdf5 unsafe) and refuse external links,
+    external storage and virtual datasets, which would read other local files.
     ``docs/errors.md`` lists the cases and the fuzzing campaign behind them.
 
     Examples

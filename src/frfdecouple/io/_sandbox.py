@@ -12,6 +12,7 @@ or overruns its time becomes a ``ValueError`` naming the file.
 
 from __future__ import annotations
 
+import logging
 import multiprocessing as mp
 import os
 import threading
@@ -20,6 +21,8 @@ from pathlib import Path
 from typing import Any
 
 __all__ = ["run_isolated", "TIME_LIMIT_S"]
+
+logger = logging.getLogger(__name__)
 
 #: Seconds a child may take, plus one per 50 MB of file (a load of a valid
 #: file takes a fraction of that; the bound stops a hang).
@@ -152,6 +155,9 @@ def run_isolated(func: Callable[..., Any], args: tuple[Any, ...], p: Path, kind:
     starts with and :data:`TIME_LIMIT_S` (plus one second per 50 MB of the
     file ``p``) of time.
     """
+    if mp.current_process().daemon:  # e.g. a multiprocessing.Pool worker: no children allowed
+        logger.info("%s: parsed in this process (a daemonic process may not start a child)", p)
+        return func(*args)
     ctx = _ctx()
     receive, send = ctx.Pipe(duplex=False)
     extra = 3 * max_bytes + (512 << 20)
