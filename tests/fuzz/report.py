@@ -45,7 +45,8 @@ Whatever a parser still raises on malformed bytes (`NotImplementedError`,
 data a file may declare, and the file's own size. The default, 2 GiB, admits the largest
 benchmark plant, 64 x 64 x 10^4 complex (0.66 GB; 1 GB with its standard deviations). A
 MAT, HDF5 or NPZ header declaring 10^12 elements is refused before anything of that size
-is allocated (tested: under 100 MB of allocations on the way, in milliseconds).
+is allocated (tested: under 100 MB of allocations on the way; measured 1 ms for MAT v5, 0.3 s
+for v7.3 in its child, 2.3 s for the first v7.3 load of a process, which starts the forkserver).
 
 **The SciPy crash.** SciPy's compiled MAT v5 reader dies with a segmentation fault on a
 numeric data element whose type is not numeric (`docs/scipy-loadmat-segfault.md` has a
@@ -110,7 +111,7 @@ def render(campaign: dict | None = None) -> str:
     bad = sum(v.get(k, 0) for v in fmts.values() for k in ("unexpected", "crash", "hang"))
     out.append(f"Last run: {campaign['per_format']:,} mutants per format, seed "
                f"{campaign['seed']}, {total:,} in all, {campaign['duration_s']} s on 2 shared "
-               f"cores; {bad} failures.")
+               f"cores (beside the coverage-guided campaign); {bad} failures.")
     out.append("")
     out.append("| format | mutants | loaded | refused | unexpected / crash / hang | decoded |")
     out.append("|---|---|---|---|---|---|")
@@ -130,6 +131,10 @@ def render(campaign: dict | None = None) -> str:
         for name, v in ath.items():
             out.append(f"| {name} | {v['runs']:,} | {v['coverage']} | {len(v['findings'])} |")
         out.append("")
+        out.append("For MAT v7.3 the parsing runs in the child process, outside libFuzzer's "
+                   "view: its coverage counts the parent's side only, so that campaign is "
+                   "guided little beyond the mutators' structure.")
+        out.append("")
     out.append("What the campaigns found, each minimised or kept under `tests/data/fuzz/` with a "
                "regression test that it now gives a clean error:")
     out.append("")
@@ -148,6 +153,6 @@ FINDINGS = [
     "MAT v7.3: one mutant left libhdf5 corrupt so that a later load died (signal 11); not "
     "reproducible alone, so no file is kept; v7.3 files are parsed in a child since.",
     "JSON (first campaign, same worker, after the v7.3 mutants): a 1000-deep array died "
-    "with signal 11; alone it gives the documented error; the same libhdf5 state, gone "
-    "with the child.",
+    "with signal 11; alone it gives the documented error; most likely the same libhdf5 "
+    "state (the later campaigns, with the child, saw no crash).",
 ]
