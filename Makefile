@@ -35,11 +35,11 @@ lint: $(VENV)/.installed-test
 	$(PY) -m ruff check src tests benchmarks examples
 	$(PY) -m mypy
 
-# a long fuzzing campaign of every input format (tests/fuzz/harness.py; counts in docs/errors.md)
+# a long fuzzing campaign of every input format (tests/fuzz/fuzz_harness.py; counts in docs/errors.md)
 FUZZ_PER_FORMAT ?= 10000
 fuzz: $(VENV)/.installed-test
 	-$(PY) -m pip install --quiet "atheris>=2.3"
-	$(PY) tests/fuzz/harness.py --atheris --per-format $(FUZZ_PER_FORMAT) \
+	$(PY) tests/fuzz/fuzz_harness.py --atheris --per-format $(FUZZ_PER_FORMAT) \
 		--json tests/data/fuzz/campaign.json
 
 bench: $(VENV)/.installed-bench

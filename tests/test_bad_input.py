@@ -666,10 +666,11 @@ def render_markdown() -> str:
 
 
 def _untrusted_sections() -> str:
-    """The guarantee for untrusted files and the fuzzing campaign (tests/fuzz/report.py)."""
+    """The guarantee for untrusted files and the fuzzing campaign (tests/fuzz/fuzz_report.py)."""
     import importlib.util
 
-    spec = importlib.util.spec_from_file_location("fuzz_report", ROOT / "tests/fuzz/report.py")
+    path = ROOT / "tests" / "fuzz" / "fuzz_report.py"
+    spec = importlib.util.spec_from_file_location("fuzz_report", path)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

@@ -6,7 +6,7 @@ keeps the inputs that reach new code (the library is instrumented), and its
 mutations are :data:`harness.MUTATORS` applied to them, so the mutants keep
 the format's structure. An input that makes a load raise anything but the
 documented errors is a finding (libFuzzer writes it as ``crash-*`` and stops);
-a crash or a hang (``-timeout``) kills this process, which ``harness.py
+a crash or a hang (``-timeout``) kills this process, which ``fuzz_harness.py
 --atheris`` runs in a child per format and restarts.
 """
 
@@ -29,7 +29,7 @@ def main() -> None:
     import atheris  # only here: importing this module (pytest's doctest collection) needs none
 
     sys.path.insert(0, str(HERE))
-    import harness
+    import fuzz_harness as harness
 
     with atheris.instrument_imports(include=["frfdecouple"]):
         import frfdecouple as fd

@@ -60,8 +60,11 @@ def main() -> None:
         for _ in range(rounds):
             for t in trees:
                 env = dict(os.environ, PYTHONPATH=str(Path(t).resolve()))
-                out = subprocess.run([sys.executable, "-c", CHILD, json.dumps(paths)], env=env,
-                                     capture_output=True, text=True, check=True).stdout
+                proc = subprocess.run([sys.executable, "-c", CHILD, json.dumps(paths)], env=env,
+                                      capture_output=True, text=True, check=False)
+                if proc.returncode:
+                    raise SystemExit(f"{t}: {proc.stderr[-2000:]}")
+                out = proc.stdout
                 for k, v in json.loads(out).items():
                     per[t][k].append(v)
     for k in paths:

@@ -1,7 +1,7 @@
 """Untrusted files: no input may crash, hang or exhaust the process (issue 13).
 
 The fuzz test runs a few hundred structure-aware mutants of every format in a
-worker process (``harness.py``) and fails on any crash, hang or undocumented
+worker process (``fuzz_harness.py``) and fails on any crash, hang or undocumented
 exception; the regression files under ``tests/data/fuzz/`` (minimised
 crashers of SciPy's MAT reader) must each give a clean error; resource bombs
 are refused before allocation; MAT v7.3 files may not reach other files.
@@ -28,7 +28,7 @@ from frfdecouple.io._limits import DEFAULT_MAX_BYTES
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-import harness  # noqa: E402
+import fuzz_harness as harness  # noqa: E402
 
 REGRESSIONS = sorted(p for p in (HERE.parent / "data" / "fuzz").iterdir()
                      if p.suffix in (".mat", ".npz", ".csv", ".uff", ".json"))
@@ -363,7 +363,7 @@ def test_time_record_npz_bomb_is_refused(tmp_path: Path) -> None:
 
 def test_errors_doc_has_the_untrusted_sections() -> None:
     """docs/errors.md carries report.py's sections with campaign.json's counts (regenerate it)."""
-    import report
+    import fuzz_report as report
 
     doc = (HERE.parents[1] / "docs" / "errors.md").read_text(encoding="utf-8")
     assert report.render() in doc

@@ -56,24 +56,23 @@ libhdf5 crash the first 10,000-mutant campaign found:
 
 | defence | SciPy crashers stopped | libhdf5 crash | cost per load of a 10 MB file |
 |---|---|---|---|
-| element walk before SciPy | 190 of 190: 189 refused with the fault named, 1 read with its corrupt variable left out | cannot see it | MAT v5: +27 ms (36 -> 63 ms), compressed +38 ms (142 -> 179 ms) |
-| parse in a forkserver child, SciPy/h5py preloaded, RLIMIT_AS, time limit | 190 of 190 (189 child deaths reported as errors) | stopped | first load +3.0 s (the forkserver starts); then +20 ms for a tiny file, MAT v5 +198 ms with the arrays pickled through a pipe, v7.3 +76 ms (37 -> 113 ms) with them in a file mapping |
+| element walk before SciPy | 190 of 190: 189 refused with the fault named, 1 read with its corrupt variable left out | cannot see it | below the noise on a quiet machine (MAT v5 22.4 -> 21.6 ms, compressed 83.7 -> 83.3 ms); +27 ms and +38 ms under heavy load |
+| parse in a forkserver child, SciPy/h5py preloaded, RLIMIT_AS, time limit | 190 of 190 (189 child deaths reported as errors) | stopped | first load of a process +2-3 s (the forkserver starts); then, with the arrays pickled through a pipe, MAT v5 +198 ms; with them in a file mapping (chosen), v7.3 49.2 -> 43.8 ms on a quiet machine, +76 ms under heavy load |
 
 The combination is chosen: MAT v4/v5/v7 files are walked (every SciPy crasher stopped,
 the fault named, within the load-time bound), and MAT v7.3 files are parsed in the child.
 The campaign found one corrupt v7.3 mutant (in 10,000) after which a *later*, unrelated
 load in the same process died with signal 11 inside h5py (`f[ref]` of a cell's object
 reference); the file alone loads, and in an earlier run the crash struck the JSON reader
-instead, so it is state left corrupt inside libhdf5, which no walk of the file can
-prevent. The child costs a v7.3 load about 40-80 ms (the figure above was measured with
-up to 12 runnable processes on 2 cores; the child's own read is slower than the same read
-in a warm process), above the 50 ms asked for a 10 MB file: the price of not letting
-libhdf5 corrupt the caller's process.
+instead: most likely state left corrupt inside libhdf5, which no walk of the file can
+prevent. Under heavy load (12 runnable processes on 2 cores) the child cost a v7.3 load up to
+76 ms, above the 50 ms asked for a 10 MB file; on a quieter machine it was within noise.
 
 **Load time** (`tests/fuzz/bench_load.py`: main's code and this one in alternating child
-processes, same run, medians of 5 x 7 loads of 10 MB files; the machine was shared):
-NPZ 26.3 -> 31.3 ms (+5 ms), MAT v5 35.8 -> 63.0 ms (+27 ms), compressed MAT v5 141.6 ->
-179.3 ms (+38 ms), MAT v7.3 36.6 -> 112.5 ms (+76 ms, the child).
+processes, same run, medians of 5 x 7 loads of 10 MB files, load average 4 on 2 cores):
+NPZ 10.7 -> 11.3 ms, MAT v5 22.4 -> 21.6 ms, compressed MAT v5 83.7 -> 83.3 ms, MAT v7.3
+49.2 -> 43.8 ms: every format within max(50 ms, 10 %). An earlier run at load average 12
+gave +5, +27, +38 and +76 ms.
 """
 
 
@@ -83,7 +82,7 @@ def render(campaign: dict | None = None) -> str:
         campaign = json.loads(CAMPAIGN.read_text(encoding="utf-8"))
     out = [GUARANTEE, "## Fuzzing campaign", ""]
     out.append(
-        "`tests/fuzz/harness.py` mutates small valid seeds it writes itself, with mutators "
+        "`tests/fuzz/fuzz_harness.py` mutates small valid seeds it writes itself, with mutators "
         "that know each format: `.npy` headers and payloads inside re-zipped NPZ members; MAT "
         "v5 tags, dimensions and payloads, also inside inflated-and-recompressed variables; "
         "MAT v4 headers; HDF5 metadata (object headers, heaps, B-trees: every byte outside "

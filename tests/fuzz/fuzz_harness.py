@@ -14,7 +14,7 @@ the load got past the container checks to array decoding. A crash (signal)
 or a hang (over :data:`HANG_S`) kills or loses the child; the parent records
 the mutant and starts a new worker, so the campaign never dies with it.
 
-``python tests/fuzz/harness.py --per-format N`` runs a campaign (``make fuzz``).
+``python tests/fuzz/fuzz_harness.py --per-format N`` runs a campaign (``make fuzz``).
 """
 
 from __future__ import annotations
@@ -461,7 +461,7 @@ class Worker:
                    + os.environ.get("PYTHONPATH", ""))
         return subprocess.Popen([sys.executable, "-c",
                                  f"import sys; sys.path.insert(0, {str(HERE)!r}); "
-                                 "import harness; harness.worker_main()"],
+                                 "import fuzz_harness; fuzz_harness.worker_main()"],
                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
                                 env=env, cwd=str(ROOT))
 
