@@ -24,12 +24,22 @@ from .preprocessing._strategies import weighting_strategies
 
 # -- solver -------------------------------------------------------------------
 from .solver._cpd import CPDResult, cpd
+from .solver._btd import BTDResult, btd
 
 # -- decoupling ---------------------------------------------------------------
 from .decoupling._result import Decoupling, Diagnostics, apply
 from .decoupling._tensor import decouple
 from .decoupling._classical import real_approximation, static_decouple, svd_decouple
 from .decoupling._robust import RobustResult, robust_decouple
+from .decoupling._blocks import (
+    BlockDecoupling,
+    BlockDiagnostics,
+    decouple_blocks,
+    load_block_decoupling,
+)
+from .decoupling._suggest import BlockSuggestion, suggest_blocks
+from .interaction._blocks import block_interaction_bound, offblock_energy
+from .io._block_results import LoadedBlockDecoupling
 
 # -- analysis -----------------------------------------------------------------
 from .analysis._interaction import (
@@ -68,6 +78,17 @@ __all__ = [
     "weighting_strategies",
     "CPDResult",
     "cpd",
+    "BTDResult",
+    "btd",
+    "BlockDecoupling",
+    "BlockDiagnostics",
+    "decouple_blocks",
+    "BlockSuggestion",
+    "suggest_blocks",
+    "block_interaction_bound",
+    "offblock_energy",
+    "LoadedBlockDecoupling",
+    "load_block_decoupling",
     "Decoupling",
     "Diagnostics",
     "apply",

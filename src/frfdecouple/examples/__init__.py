@@ -3,6 +3,9 @@
 - :func:`paper_example`: the published 2x2 simulation.
 - :func:`planted_system`, :func:`swamp_system`: synthetic systems with known
   ground truth (:class:`PlantedSystem`; :func:`factor_congruence` scores a fit).
+- :func:`planted_block_system`, :func:`gyroscopic_plant`: block-decouplable
+  plants with known ground truth (:class:`PlantedBlockSystem`;
+  :func:`largest_block_angle` scores a block fit).
 - :func:`avis_like`: a simulated AVIS-like 6x8 vibration isolation benchmark
   (:class:`AvisLike`).
 - :func:`beam_tank`: the 2x2 FRF estimated from measured beam-tank time records
@@ -15,12 +18,20 @@
 
 from ._avis import AvisLike, AvisParams, avis_like
 from ._beam_tank import BeamTankRecords, BeamTankRun, beam_tank, beam_tank_records
+from ._blocks import (
+    PlantedBlockSystem,
+    gyroscopic_plant,
+    largest_block_angle,
+    planted_block_system,
+)
 from ._paper import PaperExample, paper_example
 from ._planted import PlantedSystem, factor_congruence, planted_system, swamp_system
 from ._realistic import REALISTIC_KINDS, RealisticPlant, realistic_family, realistic_plant
 
 __all__ = ["PaperExample", "paper_example",
            "PlantedSystem", "planted_system", "swamp_system", "factor_congruence",
+           "PlantedBlockSystem", "planted_block_system", "gyroscopic_plant",
+           "largest_block_angle",
            "AvisLike", "AvisParams", "avis_like",
            "beam_tank", "beam_tank_records", "BeamTankRecords", "BeamTankRun",
            "realistic_plant", "realistic_family", "RealisticPlant", "REALISTIC_KINDS"]

@@ -30,6 +30,7 @@ import numpy as np
 
 from .._errors import as_float_array, check_finite, check_int, check_real
 from .._scaling import pow2_unit
+from ._cpd import _blas_threads
 
 __all__ = ["btd", "BTDResult", "MAX_GROUPINGS"]
 
@@ -648,6 +649,14 @@ def btd(
     t0 = time.perf_counter()
     X, sizes, W = _validate(X, blocks, weights, init, max_iter, tol)
     seed = check_int(seed, "seed", minimum=0)
+    with _blas_threads(X.size):
+        return _btd(X, sizes, W, init=init, max_iter=max_iter, tol=tol, seed=seed,
+                    callback=callback, t0=t0)
+
+
+def _btd(X: np.ndarray, sizes: tuple[int, ...], W: np.ndarray | None, *, init: Any,
+         max_iter: int, tol: float, seed: int, callback: Callable[[int, float], None] | None,
+         t0: float) -> BTDResult:
     unit = pow2_unit(X)
     X = X / unit  # exact: the squares neither overflow nor underflow
     if W is not None:

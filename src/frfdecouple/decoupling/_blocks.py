@@ -1,0 +1,647 @@
+"""Block-diagonal decoupling ``H(f) ~ Ty blockdiag(S_1(f), ..., S_n(f)) Tu``.
+
+See [method, section 9](../../../docs/method.md#9-block-decoupling): the model,
+its uniqueness and the normalisation convention implemented here.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .._errors import check_int, warn
+from .._scaling import pow2_unit
+from ..data._frf import FRF
+from ..interaction._blocks import block_interaction_bound, check_blocks, offblock_energy
+from ..io._block_results import LoadedBlockDecoupling, read_block_decoupling
+from ..preprocessing._weighting import (
+    Butterworth,
+    frequency_weight,
+    integrator_factor,
+    stack_real_imag,
+)
+from ..solver._btd import btd
+from ._result import COND_WARN, _check_band, _coerce_frf, _frequency_weight
+from ._tensor import _entry_weights
+
+__all__ = ["BlockDecoupling", "BlockDiagnostics", "decouple_blocks", "block_least_squares",
+           "build_blocks", "normalise_blocks", "apply_blocks", "load_block_decoupling"]
+
+log = logging.getLogger("frfdecouple.decoupling")
+
+
+def _fmt_matrix(M: np.ndarray, indent: str = "    ") -> str:
+    return "\n".join(indent + "[" + " ".join(f"{v:+.4f}" for v in row) + "]"
+                     for row in np.atleast_2d(M))
+
+
+@dataclass(frozen=True)
+class BlockDiagnostics:
+    """Diagnostics of a block decoupling.
+
+    Attributes
+    ----------
+    cond_Ty, cond_Tu : float
+        2-norm condition numbers of the transforms.
+    n_iter : int or None
+        Solver iterations (``None`` without a solver).
+    converged : bool or None
+        Whether the solver met its tolerance.
+    init : str or None
+        The start the solver kept (``"gevd"``, ``"cpd"``, ``"given"``).
+    block_interaction : (float, float)
+        Median and 90th percentile over the band of the block Perron root
+        :func:`frfdecouple.block_interaction_bound` of the decoupled plant.
+    offblock_energy : (float, float)
+        Median and 90th percentile of :func:`frfdecouple.offblock_energy`.
+    within_block_interaction : float
+        Median of ``rho(|E|)`` of the decoupled plant taken as diagonal (the
+        coupling left inside the blocks, for the MIMO controllers to handle).
+    warnings : tuple of str
+        Every warning text (each also issued as a ``DecouplingWarning``).
+    notes : tuple of str
+        Further information.
+    history : tuple of float
+        Solver relative error per iteration.
+    """
+
+    cond_Ty: float
+    cond_Tu: float
+    n_iter: int | None
+    converged: bool | None
+    init: str | None
+    block_interaction: tuple[float, float]
+    offblock_energy: tuple[float, float]
+    within_block_interaction: float
+    warnings: tuple[str, ...] = ()
+    notes: tuple[str, ...] = ()
+    history: tuple[float, ...] = field(default=(), repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable dictionary."""
+        return {
+            "cond_Ty": self.cond_Ty, "cond_Tu": self.cond_Tu, "n_iter": self.n_iter,
+            "converged": self.converged, "init": self.init,
+            "block_interaction": list(self.block_interaction),
+            "offblock_energy": list(self.offblock_energy),
+            "within_block_interaction": self.within_block_interaction,
+            "warnings": list(self.warnings), "notes": list(self.notes),
+        }
+
+
+@dataclass(frozen=True)
+class BlockDecoupling:
+    """A static block decoupling ``H(f) ~ Ty blockdiag(S_1(f), ..., S_n(f)) Tu``.
+
+    Attributes
+    ----------
+    Ty : ndarray, shape (n_out, r)
+        Real output-side factor, ``r = sum(blocks)``; the columns of each
+        block are orthonormal (the convention, see :func:`decouple_blocks`).
+    Tu : ndarray, shape (r, n_in)
+        Real input-side factor; the rows of each block are orthonormal.
+    blocks : tuple of int
+        Block sizes ``L_k`` in the order of the channels ``c1..cr``.
+    block_frfs : tuple of FRF
+        ``S_k``, one ``(L_k, L_k)`` FRF per block on the full grid: the
+        least-squares block diagonal given ``Ty``, ``Tu`` (for square
+        invertible transforms, the diagonal blocks of ``decoupled``). A MIMO
+        controller is designed on each.
+    decoupled : FRF
+        ``pinv(Ty) H pinv(Tu)`` on the full grid, channels ``c1..cr``.
+    rel_error : float
+        Relative reconstruction error of ``H`` from ``Ty``, the blocks and
+        ``Tu`` over the band, weighted as fitted.
+    method : str
+        ``"btd"`` (fitted) or ``"user"`` (given transforms).
+    options : dict
+        Everything passed, for provenance.
+    diagnostics : BlockDiagnostics
+    frf : FRF
+        The FRF that was decoupled.
+    band : tuple of float or None
+        The fit / evaluation band in Hz.
+    """
+
+    Ty: np.ndarray
+    Tu: np.ndarray
+    blocks: tuple[int, ...]
+    block_frfs: tuple[FRF, ...] = field(repr=False)
+    decoupled: FRF = field(repr=False)
+    rel_error: float
+    method: str
+    options: dict[str, Any]
+    diagnostics: BlockDiagnostics
+    frf: FRF = field(repr=False)
+    band: tuple[float, float] | None = None
+
+    @property
+    def rank(self) -> int:
+        """Number of decoupled channels ``r = sum(blocks)``."""
+        return int(self.Ty.shape[1])
+
+    @property
+    def slices(self) -> tuple[slice, ...]:
+        """The channel range of each block."""
+        out, c = [], 0
+        for L in self.blocks:
+            out.append(slice(c, c + L))
+            c += L
+        return tuple(out)
+
+    @property
+    def input_transform(self) -> np.ndarray:
+        """``pinv(Tu)`` ``(n_in, r)``: decoupled controller outputs -> actuators."""
+        return np.linalg.pinv(self.Tu)
+
+    @property
+    def output_transform(self) -> np.ndarray:
+        """``pinv(Ty)`` ``(r, n_out)``: sensors -> decoupled measurements."""
+        return np.linalg.pinv(self.Ty)
+
+    def reconstruct(self) -> np.ndarray:
+        """``Ty blockdiag(S_k) Tu`` on the full grid, shape ``(n_out, n_in, n_freq)``."""
+        out = np.zeros(self.frf.H.shape, dtype=complex)
+        for s, S in zip(self.slices, self.block_frfs, strict=True):
+            out += np.einsum("ia,abf,bj->ijf", self.Ty[:, s], S.H, self.Tu[s], optimize=True)
+        return out
+
+    def summary(self) -> str:
+        """A readable multi-line report of the blocks, transforms and diagnostics."""
+        d = self.diagnostics
+        band = "all frequencies" if self.band is None else f"{self.band[0]:g}-{self.band[1]:g} Hz"
+        names = self.decoupled.outputs
+        groups = ", ".join("(" + " ".join(names[s]) + ")" for s in self.slices)
+        lines = [
+            f"Block decoupling ({self.method}): {self.frf.n_out} outputs x {self.frf.n_in} "
+            f"inputs -> blocks {self.blocks} {groups}, band {band}",
+            f"  relative reconstruction error: {self.rel_error:.3e}",
+            f"  cond(Ty) = {d.cond_Ty:.3g}, cond(Tu) = {d.cond_Tu:.3g}",
+        ]
+        if d.n_iter is not None:
+            lines.append(f"  solver: {d.n_iter} iterations (start {d.init}), converged: "
+                         f"{d.converged}")
+        lines.append(
+            f"  block interaction rho(||E_ij||) over the band, median / p90: "
+            f"{d.block_interaction[0]:.3g} / {d.block_interaction[1]:.3g}")
+        lines.append(
+            f"  off-block energy ratio, median / p90: {d.offblock_energy[0]:.3g} / "
+            f"{d.offblock_energy[1]:.3g}")
+        lines.append(f"  coupling left inside the blocks, median rho(|E|): "
+                     f"{d.within_block_interaction:.3g}")
+        lines += ["  Ty =", _fmt_matrix(self.Ty), "  Tu =", _fmt_matrix(self.Tu)]
+        lines += [f"  note: {n}" for n in d.notes]
+        lines += [f"  WARNING: {w}" for w in d.warnings]
+        return "\n".join(lines)
+
+    def __str__(self) -> str:
+        return self.summary()
+
+    def save(self, path: str | os.PathLike[str], *, force: bool = True) -> None:
+        """Write the result as JSON (``.json``) or NPZ (``.npz``: adds the block FRFs).
+
+        The block result format (``frfdecouple-block-result/1``) holds ``Ty``,
+        ``Tu``, the blocks, ``rel_error``, options, diagnostics, band and the
+        package version; :func:`frfdecouple.load_block_decoupling` reads it.
+        The write is atomic.
+        """
+        from ..io._block_results import save_block_decoupling
+
+        save_block_decoupling(self, path, force=force)
+
+
+# -- the pieces of the result --------------------------------------------------------------
+def _bounds(blocks: Sequence[int]) -> list[slice]:
+    out, c = [], 0
+    for L in blocks:
+        out.append(slice(c, c + L))
+        c += L
+    return out
+
+
+def block_least_squares(H: np.ndarray, Ty: np.ndarray, Tu: np.ndarray,
+                        blocks: Sequence[int]) -> list[np.ndarray]:
+    """Least-squares blocks ``S_k(f) = argmin ||H(f) - sum_k Ty_k S_k(f) Tu_k||_F``.
+
+    Returns one complex ``(L_k, L_k, n_freq)`` array per block.
+    """
+    sl = _bounds(blocks)
+    M = np.concatenate([np.kron(Ty[:, s], Tu[s].T) for s in sl], axis=1)
+    # the small design's pseudo-inverse once, then one product over the frequencies
+    sol = np.linalg.pinv(M) @ H.reshape(-1, H.shape[2])
+    out, q = [], 0
+    for L in blocks:
+        out.append(np.asarray(sol[q:q + L * L], dtype=complex).reshape(L, L, -1))
+        q += L * L
+    return out
+
+
+def _pair_rotation(S: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Rotations ``U``, ``V`` (2x2) maximising ``sum_f |(U^T S V)_11|^2 + |(U^T S V)_22|^2``.
+
+    ``S`` is ``(2, 2, n)``. The objective is a quadratic form in ``u_p kron
+    v_p``; a grid over both angles and a local refinement find its maximum.
+    """
+    from scipy.optimize import minimize
+
+    s = S.reshape(4, -1)
+    Gm = np.real(s @ s.conj().T)  # (4, 4)
+
+    def energy(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
+        w1 = np.stack([ca * cb, ca * sb, sa * cb, sa * sb], axis=-1)
+        w2 = np.stack([sa * sb, -sa * cb, -ca * sb, ca * cb], axis=-1)
+        return np.sum((w1 @ Gm) * w1, axis=-1) + np.sum((w2 @ Gm) * w2, axis=-1)
+
+    grid = np.linspace(0.0, np.pi, 90, endpoint=False)
+    a, b = np.meshgrid(grid, grid, indexing="ij")
+    e = energy(a, b)
+    k = np.unravel_index(np.argmax(e), e.shape)
+    x0 = np.array([grid[k[0]], grid[k[1]]])
+    top = max(float(np.trace(Gm)), 1e-300)
+    res = minimize(lambda x: -float(energy(x[0], x[1])) / top, x0, method="Nelder-Mead",
+                   options={"xatol": 1e-10, "fatol": 1e-15, "maxiter": 400})
+    x = res.x if -res.fun * top >= float(e[k]) else x0
+    a0, b0 = float(x[0]), float(x[1])
+
+    def rot(t: float) -> np.ndarray:
+        return np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
+
+    return rot(a0), rot(b0), float(energy(np.array(a0), np.array(b0)))
+
+
+def _diagonalising_rotation(S: np.ndarray, max_sweeps: int = 12
+                            ) -> tuple[np.ndarray, np.ndarray]:
+    """Orthogonal ``U``, ``V`` maximising the diagonal energy of ``U^T S(f) V`` over ``f``.
+
+    Jacobi sweeps over the pairs of channels: the diagonal entries ``p``, ``q``
+    of ``U^T S V`` depend only on the ``(p, q)`` sub-block, so each pair's
+    optimum (:func:`_pair_rotation`) is exact coordinate ascent.
+    """
+    L = S.shape[0]
+    U = np.eye(L)
+    V = np.eye(L)
+    if L == 1:
+        return U, V
+    cur = np.array(S)
+
+    def diag_energy(T: np.ndarray) -> float:
+        return float(sum(np.vdot(T[i, i], T[i, i]).real for i in range(L)))
+
+    last = diag_energy(cur)
+    for _ in range(max_sweeps):
+        for p in range(L - 1):
+            for q in range(p + 1, L):
+                idx = [p, q]
+                u, v, _ = _pair_rotation(cur[np.ix_(idx, idx)])
+                Up = np.eye(L)
+                Vp = np.eye(L)
+                Up[np.ix_(idx, idx)] = u
+                Vp[np.ix_(idx, idx)] = v
+                cur = np.einsum("ap,abf,bq->pqf", Up, cur, Vp, optimize=True)
+                U = U @ Up
+                V = V @ Vp
+        now = diag_energy(cur)
+        if now <= last * (1 + 1e-12):
+            break
+        last = now
+    return U, V
+
+
+def normalise_blocks(Ty: np.ndarray, Tu: np.ndarray, blocks: Sequence[int],
+                     S_fit: Sequence[np.ndarray]
+                     ) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
+    """Apply the block convention (method section 9); returns ``(Ty, Tu, blocks)``.
+
+    Per block: orthonormal columns of ``Ty_k`` and rows of ``Tu_k`` (QR of
+    each side, the inverse factors absorbed by ``S_k``); then the orthogonal
+    ``U``, ``V`` maximising the diagonal energy of ``U^T S_k V`` over the fit
+    band (weighted as fitted; ``S_fit`` are the blocks of the fit) applied as
+    ``Ty_k U``, ``V^T Tu_k``; channels inside a block by decreasing diagonal
+    energy; each column of ``Ty`` and row of ``Tu`` signed so that its
+    largest-magnitude entry is positive. Blocks keep the order of their sizes
+    as given; blocks of equal size are ordered by the output with the largest
+    row norm of ``Ty_k`` (then the input by ``Tu_k``).
+    """
+    Ty = np.array(Ty, dtype=float)
+    Tu = np.array(Tu, dtype=float)
+    sl = _bounds(blocks)
+    keys = []
+    for s, S in zip(sl, S_fit, strict=True):
+        Qy, Ry = np.linalg.qr(Ty[:, s])
+        Qu, Ru = np.linalg.qr(Tu[s].T)
+        Sk = np.einsum("pa,abf,qb->pqf", Ry, S, Ru, optimize=True)  # Ry S Ru^T
+        U, V = _diagonalising_rotation(Sk)
+        Y = Qy @ U
+        Z = (Qu @ V).T
+        G = np.einsum("ap,abf,bq->pqf", U, Sk, V, optimize=True)
+        energy = np.array([np.vdot(G[i, i], G[i, i]).real for i in range(G.shape[0])])
+        order = np.argsort(-energy, kind="stable")
+        Y = Y[:, order]
+        Z = Z[order]
+        for m in range(Y.shape[1]):
+            if Y[np.argmax(np.abs(Y[:, m])), m] < 0:
+                Y[:, m] = -Y[:, m]
+            if Z[m, np.argmax(np.abs(Z[m]))] < 0:
+                Z[m] = -Z[m]
+        Ty[:, s] = Y
+        Tu[s] = Z
+        keys.append((int(np.argmax(np.linalg.norm(Y, axis=1))),
+                     int(np.argmax(np.linalg.norm(Z, axis=0)))))
+    idx = list(range(len(blocks)))
+    # stable reorder of equal-size blocks only: positions of each size keep their sizes
+    pos: dict[int, list[int]] = {}
+    for k, L in enumerate(blocks):
+        pos.setdefault(L, []).append(k)
+    for ks in pos.values():
+        ranked = sorted(ks, key=lambda k: keys[k])
+        for dest, src in zip(ks, ranked, strict=True):
+            idx[dest] = src
+    Ty2 = np.concatenate([Ty[:, sl[k]] for k in idx], axis=1)
+    Tu2 = np.concatenate([Tu[sl[k]] for k in idx], axis=0)
+    return Ty2, Tu2, tuple(blocks[k] for k in idx)
+
+
+def _cond(M: np.ndarray) -> float:
+    s = np.linalg.svd(M, compute_uv=False)
+    return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
+
+
+def _norm(a: np.ndarray) -> float:
+    unit = pow2_unit(a)
+    return float(np.linalg.norm(a / unit)) * unit
+
+
+def _stats(x: np.ndarray) -> tuple[float, float]:
+    x = np.asarray(x, dtype=float)
+    if x.size == 0:
+        return (float("nan"), float("nan"))
+    return (float(np.median(x)), float(np.percentile(x, 90)))
+
+
+def build_blocks(frf: FRF, Ty: np.ndarray, Tu: np.ndarray, blocks: tuple[int, ...], *,
+                 method: str, options: dict[str, Any], band: tuple[float, float] | None,
+                 fit_weights: np.ndarray | None = None, n_iter: int | None = None,
+                 converged: bool | None = None, init: str | None = None,
+                 history: tuple[float, ...] = (), extra_warnings: tuple[str, ...] = (),
+                 notes: tuple[str, ...] = (), emit: bool = True) -> BlockDecoupling:
+    """Assemble a :class:`BlockDecoupling` from transforms (fitted or given)."""
+    S = block_least_squares(frf.H, Ty, Tu, blocks)
+    r = Ty.shape[1]
+    names = tuple(f"c{m + 1}" for m in range(r))
+    dec_H = np.einsum("mi,ijf,jn->mnf", np.linalg.pinv(Ty), frf.H, np.linalg.pinv(Tu),
+                      optimize=True)
+    decoupled = FRF(frf.freq, dec_H, inputs=names, outputs=names)
+    sl = _bounds(blocks)
+    block_frfs = tuple(FRF(frf.freq, Sk, inputs=names[s], outputs=names[s])
+                       for s, Sk in zip(sl, S, strict=True))
+    mask = np.ones(frf.n_freq, bool) if band is None else frf.band_mask(*band)
+    Hb = frf.H[:, :, mask]
+    model = np.zeros(Hb.shape, dtype=complex)
+    for s, Sk in zip(sl, S, strict=True):
+        model += np.einsum("ia,abf,bj->ijf", Ty[:, s], Sk[:, :, mask], Tu[s], optimize=True)
+    resid = Hb - model
+    if fit_weights is not None:
+        resid = resid * fit_weights
+        Hb = Hb * fit_weights
+    denom = _norm(Hb)
+    rel = _norm(resid) / denom if denom > 0 else float("inf")
+    band_dec = FRF(frf.freq[mask], dec_H[:, :, mask], inputs=names, outputs=names)
+    bi = _stats(block_interaction_bound(band_dec, blocks))
+    oe = _stats(offblock_energy(band_dec, blocks))
+    within = _stats(block_interaction_bound(band_dec, (1,) * r))[0]
+    cond_y, cond_u = _cond(Ty), _cond(Tu)
+    msgs = list(extra_warnings)
+    if cond_y > COND_WARN or cond_u > COND_WARN:
+        msgs.append(
+            f"ill-conditioned transforms: cond(Ty) = {cond_y:.3g}, cond(Tu) = {cond_u:.3g} "
+            f"(> {COND_WARN:g}); pinv(Ty) can amplify sensor noise by up to {cond_y:.3g}x and "
+            f"pinv(Tu) actuator effort by up to {cond_u:.3g}x")
+    if emit:
+        for m in msgs:
+            warn(m, stacklevel=4)
+    diag = BlockDiagnostics(
+        cond_Ty=cond_y, cond_Tu=cond_u, n_iter=n_iter, converged=converged, init=init,
+        block_interaction=bi, offblock_energy=oe, within_block_interaction=within,
+        warnings=tuple(msgs), notes=tuple(notes), history=tuple(float(h) for h in history))
+    Ty = np.array(Ty, dtype=float)
+    Tu = np.array(Tu, dtype=float)
+    Ty.setflags(write=False)
+    Tu.setflags(write=False)
+    return BlockDecoupling(Ty=Ty, Tu=Tu, blocks=tuple(blocks), block_frfs=block_frfs,
+                           decoupled=decoupled, rel_error=rel, method=method,
+                           options=dict(options), diagnostics=diag, frf=frf, band=band)
+
+
+def decouple_blocks(
+    frf: Any,
+    blocks: Sequence[int],
+    *,
+    band: tuple[float, float] | None = None,
+    integrator: int = 0,
+    weighting: Butterworth | Callable[[np.ndarray], Any] | None = None,
+    weights: Any = None,
+    seed: int = 0,
+    init: str = "auto",
+    max_iter: int = 200,
+    tol: float = 1e-12,
+) -> BlockDecoupling:
+    """Static block decoupling ``H(f) ~ Ty blockdiag(S_1(f), ..., S_n(f)) Tu`` from an FRF.
+
+    Where some channels cannot be separated by any static transform (a rotor's
+    gyroscopic tilt pair, a stage whose centre of mass moves), split off
+    blocks of them instead: the real and imaginary parts of the (preprocessed)
+    FRF over the band are stacked along the frequency mode and decomposed in
+    rank-``(L_k, L_k, .)`` block terms by :func:`frfdecouple.btd`.
+
+    Parameters
+    ----------
+    frf : FRF or python-control FrequencyResponseData
+        The measured FRF ``H[out, in, freq]`` (Hz).
+    blocks : sequence of int
+        Block sizes such as ``(2, 1, 1, 1, 1)``; ``r = sum(blocks) <=
+        min(n_out, n_in)``.
+    band, integrator, weighting, weights, seed
+        As for :func:`frfdecouple.decouple`: fit band (Hz), integrator removal
+        ``(j 2 pi f)^p``, per-frequency weighting, per-entry residual weights
+        (array or strategy name), seed.
+    init : {"auto", "gevd", "cpd"}
+        The solver's start (see :func:`frfdecouple.btd`).
+    max_iter, tol
+        Solver iteration cap and tolerance.
+
+    Returns
+    -------
+    BlockDecoupling
+
+    Notes
+    -----
+    **Convention.** The decomposition fixes only the column space of each
+    block of ``Ty`` and the row space of each block of ``Tu``. Each block of
+    ``Ty`` gets orthonormal columns and each block of ``Tu`` orthonormal
+    rows; the orthogonal freedom left inside a block is spent making the
+    block as diagonal as the data allow (the rotations ``U``, ``V``
+    maximising the energy of the diagonal of ``U^T S_k V`` over the fit band,
+    weighted as fitted); channels inside a block are ordered by decreasing
+    diagonal energy, each signed so that its largest entry of ``Ty`` and of
+    ``Tu`` is positive; blocks keep the order of ``blocks``, and blocks of
+    equal size are ordered by the output they most involve.
+
+    **One block over a whole square plant** fits any ``H`` exactly. It gives
+    orthogonal ``Ty = U`` and ``Tu = V^T``: the two-sided rotation that makes
+    ``U^T H V`` as diagonal as possible in energy over the band, a
+    multi-frequency generalisation of SVD decoupling; ``block_frfs[0]`` is
+    then ``U^T H V``, the whole plant rotated.
+
+    References
+    ----------
+    L. De Lathauwer, "Decompositions of a higher-order tensor in block terms
+    -- Part II: definitions and uniqueness", SIAM J. Matrix Anal. Appl. 30(3)
+    (2008) 1033-1066. The diagonal case is the tensor decoupling of the 2016
+    IFAC SYSID paper (see :func:`frfdecouple.decouple`), whose stated further
+    work names "different structures, perhaps not only purely diagonal".
+
+    Examples
+    --------
+    >>> from frfdecouple import decouple_blocks
+    >>> from frfdecouple.examples import planted_block_system
+    >>> p = planted_block_system(4, blocks=(2, 1, 1), n_freq=300, seed=1)
+    >>> d = decouple_blocks(p.frf, (2, 1, 1))
+    >>> d.blocks, d.rel_error < 1e-10, d.block_frfs[0].H.shape
+    ((2, 1, 1), True, (2, 2, 300))
+    """
+    frf = _coerce_frf(frf)
+    rmax = min(frf.n_out, frf.n_in)
+    if isinstance(blocks, (str, bytes)) or not isinstance(blocks, Sequence) or not blocks:
+        raise TypeError(f"blocks must be a non-empty sequence of block sizes such as "
+                        f"(2, 1, 1), got {blocks!r}")
+    sizes = tuple(check_int(L, "blocks entry", minimum=1) for L in blocks)
+    r = sum(sizes)
+    if r > rmax:
+        raise ValueError(
+            f"blocks {sizes} have sum {r} > min(n_out, n_in) = {rmax} for a {frf.n_out} x "
+            f"{frf.n_in} FRF: pinv(Ty) would not be a left inverse; use at most {rmax} channels")
+    check_blocks(sizes, r)
+    integrator = check_int(integrator, "integrator", minimum=-4, maximum=4)
+    seed = check_int(seed, "seed", minimum=0)
+    if band is not None:
+        band = _check_band(frf, band, min_freq=2)
+    elif frf.n_freq < 2:
+        raise ValueError(f"the FRF has {frf.n_freq} frequency; a block fit needs at least 2")
+    if weighting is not None and not callable(weighting):
+        raise TypeError(
+            f"weighting must be a Butterworth(...) or a callable f_hz -> weight, got "
+            f"{type(weighting).__name__}")
+    if init not in ("auto", "gevd", "cpd"):
+        raise ValueError(f"init must be 'auto', 'gevd' or 'cpd', got {init!r}")
+    entry = _entry_weights(frf, weights)
+    mask = np.ones(frf.n_freq, bool) if band is None else frf.band_mask(*band)
+    f = frf.freq[mask]
+    scalar = integrator_factor(f, integrator) * frequency_weight(f, weighting)
+    if not np.any(scalar):
+        raise ValueError("the integrator removal and frequency weighting give zero weight to "
+                         "every frequency of the fit band")
+    Hb = frf.H[:, :, mask]
+    X = stack_real_imag(Hb * scalar)
+    if not np.any(X):
+        raise ValueError("H is all zero over the fit band: there is nothing to decouple")
+    fit_w = np.broadcast_to(np.abs(scalar), Hb.shape)
+    W = None
+    if entry is not None:
+        Wb = entry[:, :, mask]
+        W = np.concatenate([Wb, Wb], axis=2)
+        fit_w = fit_w * Wb
+    res = btd(X, sizes, weights=W, init=init, max_iter=max_iter, tol=tol, seed=seed)
+    A, B = res.A, res.B
+    # the blocks as fitted (weighted per frequency as the fit weighted them) fix the rotation
+    S_fit = block_least_squares(Hb, A, B.T, sizes)
+    fw = _frequency_weight(np.asarray(fit_w))
+    S_fit = [S * fw for S in S_fit]
+    Ty, Tu, sizes = normalise_blocks(A, B.T, sizes, S_fit)
+    msgs = []
+    if not res.converged:
+        msgs.append(f"the block term decomposition did not converge within {res.n_iter} "
+                    f"iterations (max_iter={max_iter}, tol={tol:g}); relative fit error "
+                    f"{res.rel_error:.3g}: raise max_iter or check the blocks and band")
+    options = {
+        "blocks": list(sizes), "band": band, "integrator": integrator,
+        "weighting": None if weighting is None else repr(weighting),
+        "weights": None if weights is None else (weights if isinstance(weights, str) else "array"),
+        "seed": seed, "init": init, "max_iter": max_iter, "tol": tol,
+    }
+    log.info("decouple_blocks: blocks %s, band %s, rel error %.3e", sizes, band, res.rel_error)
+    return build_blocks(frf, Ty, Tu, sizes, method="btd", options=options, band=band,
+                        fit_weights=np.array(fit_w), n_iter=res.n_iter, converged=res.converged,
+                        init=res.init, history=res.history, extra_warnings=tuple(msgs))
+
+
+def apply_blocks(frf: Any, Ty: Any, Tu: Any, blocks: Sequence[int], *,
+                 band: tuple[float, float] | None = None, method: str = "user"
+                 ) -> BlockDecoupling:
+    """Evaluate given block transforms on ``frf``: the :class:`BlockDecoupling` they give.
+
+    ``Ty`` ``(n_out, r)``, ``Tu`` ``(r, n_in)`` and ``blocks`` (summing to
+    ``r``) are used as given (no convention applied); ``band`` is where
+    ``rel_error`` and the block measures are evaluated.
+    """
+    from ._result import _validate_transforms
+
+    frf = _coerce_frf(frf)
+    Ty, Tu = _validate_transforms(frf, Ty, Tu)
+    sizes = check_blocks(blocks, Ty.shape[1])
+    if band is not None:
+        band = _check_band(frf, band)
+    return build_blocks(frf, Ty, Tu, sizes, method=method,
+                        options={"method": method, "band": band, "blocks": list(sizes)},
+                        band=band)
+
+
+def load_block_decoupling(path: str | os.PathLike[str], frf: Any = None
+                          ) -> LoadedBlockDecoupling | BlockDecoupling:
+    """Read a block decoupling written by ``BlockDecoupling.save`` (JSON or NPZ).
+
+    Parameters
+    ----------
+    path : path-like
+        A ``.json`` or ``.npz`` block result file.
+    frf : FRF or python-control FrequencyResponseData, optional
+        When given, the stored transforms are re-evaluated on it (over the
+        stored band) and a full :class:`BlockDecoupling` is returned.
+
+    Returns
+    -------
+    LoadedBlockDecoupling or BlockDecoupling
+        Without ``frf``: a frozen record of the file (``Ty``, ``Tu``
+        bit-identical to those saved, ``blocks``, ``rel_error``, options,
+        diagnostics, band, version).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> from frfdecouple import decouple_blocks, load_block_decoupling
+    >>> from frfdecouple.examples import planted_block_system
+    >>> p = planted_block_system(3, blocks=(2, 1), n_freq=60, seed=0)
+    >>> dec = decouple_blocks(p.frf, (2, 1))
+    >>> path = os.path.join(tempfile.mkdtemp(), "blocks.json")
+    >>> dec.save(path)
+    >>> rec = load_block_decoupling(path)
+    >>> bool(np.array_equal(rec.Ty, dec.Ty)), rec.blocks
+    (True, (2, 1))
+    >>> float(load_block_decoupling(path, p.frf).rel_error) < 1e-10
+    True
+    """
+    rec = read_block_decoupling(path)
+    if frf is None:
+        return rec
+    target = _coerce_frf(frf)
+    if (target.n_out, target.n_in) != (rec.Ty.shape[0], rec.Tu.shape[1]):
+        raise ValueError(
+            f"frf has {target.n_out} outputs x {target.n_in} inputs but the block result in "
+            f"{rec.path!r} is for {rec.Ty.shape[0]} x {rec.Tu.shape[1]}")
+    return apply_blocks(target, rec.Ty, rec.Tu, rec.blocks, band=rec.band, method=rec.method)

@@ -1,0 +1,1 @@
+"""Interaction measures of a MIMO FRF (diagonal and block-diagonal structure)."""

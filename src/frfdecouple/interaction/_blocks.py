@@ -1,0 +1,224 @@
+"""Block interaction measures: the block Perron root and the off-block energy ratio.
+
+The block generalisation of section 6 of the method (see
+[method, section 9](../../../docs/method.md#9-block-decoupling)): for a
+square ``G`` partitioned into diagonal blocks of sizes ``L_1, ..., L_n``,
+
+    E = (G - blockdiag G) blockdiag(G)^-1,
+
+the matrix ``N[i, j] = ||E_ij||_2`` of the spectral norms of its blocks, and
+its Perron root ``rho(N)``. With every block of size 1 it is ``rho(|E|)`` of
+:func:`frfdecouple.interaction_bound`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from .._errors import check_int
+from .._scaling import pow2_unit
+from ..data._frf import FRF
+
+__all__ = ["block_interaction_bound", "offblock_energy", "block_norms", "check_blocks"]
+
+
+def _frf(frf: Any) -> FRF:
+    if isinstance(frf, FRF):
+        return frf
+    if hasattr(frf, "omega") and hasattr(frf, "ninputs"):
+        return FRF.from_control(frf)
+    raise TypeError(
+        f"frf must be an FRF (or a python-control FrequencyResponseData), got {type(frf).__name__}"
+    )
+
+
+def check_blocks(blocks: Any, n: int, what: str = "blocks") -> tuple[int, ...]:
+    """Validate a tuple of block sizes that must sum to ``n``; returns it as ints."""
+    if isinstance(blocks, (str, bytes)) or not isinstance(blocks, Sequence) or not blocks:
+        raise TypeError(f"{what} must be a non-empty sequence of block sizes such as (2, 1, 1), "
+                        f"got {blocks!r}")
+    sizes = tuple(check_int(L, f"{what} entry", minimum=1) for L in blocks)
+    if sum(sizes) != n:
+        raise ValueError(f"{what} {sizes} sum to {sum(sizes)}, but the plant has {n} channels: "
+                         "the block sizes must add up to it")
+    return sizes
+
+
+def _square(frf: FRF, what: str) -> None:
+    if frf.n_out != frf.n_in:
+        raise ValueError(
+            f"{what} needs a square plant (n_out == n_in), got n_out={frf.n_out}, "
+            f"n_in={frf.n_in}; use it on the decoupled plant of a BlockDecoupling")
+
+
+def _bounds(blocks: Sequence[int]) -> list[slice]:
+    out, c = [], 0
+    for L in blocks:
+        out.append(slice(c, c + L))
+        c += L
+    return out
+
+
+def block_norms(frf: Any, blocks: Sequence[int]) -> np.ndarray:
+    """Spectral norms ``||E_ij||_2`` of the blocks of the block interaction, per frequency.
+
+    Parameters
+    ----------
+    frf : FRF or control.FrequencyResponseData
+        Square plant ``G[out, in, freq]``.
+    blocks : sequence of int
+        Block sizes, summing to the number of channels.
+
+    Returns
+    -------
+    ndarray, shape (n_blocks, n_blocks, n_freq)
+        ``N[i, j] = ||G_ij G_jj^-1||_2`` for ``i != j``, 0 on the diagonal;
+        ``inf`` where ``G_jj`` is singular (smallest singular value below
+        ``L eps`` times the largest, or zero).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from frfdecouple import FRF
+    >>> from frfdecouple.interaction._blocks import block_norms
+    >>> G = np.array([[2.0, 0.0, 1.0], [0.0, 2.0, 0.0], [0.0, 0.0, 4.0]])[:, :, None]
+    >>> block_norms(FRF([1.0], G), (2, 1))[:, :, 0]
+    array([[0.  , 0.25],
+           [0.  , 0.  ]])
+    """
+    frf = _frf(frf)
+    _square(frf, "block_norms")
+    sizes = check_blocks(blocks, frf.n_out)
+    G = np.moveaxis(np.asarray(frf.H), 2, 0)  # (n_freq, n, n)
+    G = G / pow2_unit(G)  # exact: the norms neither overflow nor underflow
+    sl = _bounds(sizes)
+    nb = len(sizes)
+    N = np.zeros((nb, nb, frf.n_freq))
+    for j, sj in enumerate(sl):
+        Gjj = G[:, sj, sj]
+        sv = np.linalg.svd(Gjj, compute_uv=False)
+        ok = sv[:, -1] > sizes[j] * np.finfo(float).eps * sv[:, 0]
+        inv = np.zeros_like(Gjj)
+        if ok.any():
+            inv[ok] = np.linalg.inv(Gjj[ok])
+        for i, si in enumerate(sl):
+            if i == j:
+                continue
+            nrm = np.linalg.norm(G[:, si, sj] @ inv, ord=2, axis=(1, 2))
+            N[i, j] = np.where(ok, nrm, np.inf)
+    return N
+
+
+def block_interaction_bound(frf: Any, blocks: Sequence[int]) -> np.ndarray:
+    """Perron root of the matrix of block norms of the block interaction, per frequency.
+
+    ``E = (G - blockdiag G) blockdiag(G)^-1`` and ``N[i, j] = ||E_ij||_2``
+    (block ``(i, j)``, spectral norm); the measure is ``rho(N)``. With every
+    block of size 1 it equals :func:`frfdecouple.interaction_bound`.
+    ``rho(N) < 1`` is block generalised diagonal dominance (Feingold and
+    Varga's block Gershgorin theorem after the best diagonal scaling of the
+    block rows): then no eigenvalue of ``E`` reaches 1 and a block-diagonal
+    controller stable on each block is stable in the MIMO loop when
+    ``rho(N diag(sigma_max(T_j))) < 1`` (section 9 of the method).
+
+    Invariances (tested): unchanged by any block-diagonal invertible
+    transform on the input side ``G -> G blockdiag(N_k)`` and by
+    ``G -> blockdiag(c_k Q_k) G`` on the output side (a scalar ``c_k != 0``
+    times an orthogonal ``Q_k`` per block); changed in general by other
+    block-diagonal output transforms, which are the block decomposition's
+    own freedom, so results are compared under one stated convention.
+
+    Parameters
+    ----------
+    frf : FRF or control.FrequencyResponseData
+        Square plant ``G[out, in, freq]``, for example the decoupled plant of
+        a block decoupling.
+    blocks : sequence of int
+        Block sizes, summing to the number of channels.
+
+    Returns
+    -------
+    ndarray, shape (n_freq,)
+        ``inf`` where a diagonal block is singular; 0 for one block.
+
+    Raises
+    ------
+    ValueError
+        For a non-square plant or block sizes that do not add up to its size.
+
+    References
+    ----------
+    D. G. Feingold and R. S. Varga, "Block diagonally dominant matrices and
+    generalizations of the Gerschgorin circle theorem", Pacific J. Math.
+    12(4) (1962) 1241-1250. P. Grosdidier and M. Morari, "Interaction
+    measures for systems under decentralized control", Automatica 22(3)
+    (1986) 309-319 (the diagonal case).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from frfdecouple import FRF, block_interaction_bound
+    >>> G = np.array([[2.0, 1.0, 0.2], [0.5, 1.0, 0.0], [0.1, 0.0, 1.0]])[:, :, None]
+    >>> float(block_interaction_bound(FRF([1.0], G), (2, 1))[0]) < 1.0
+    True
+    >>> float(block_interaction_bound(FRF([1.0], G), (3,))[0])
+    0.0
+    """
+    N = block_norms(frf, blocks)
+    nb, _, K = N.shape
+    if nb == 1:
+        return np.zeros(K)
+    out = np.full(K, np.inf)
+    ok = np.all(np.isfinite(N), axis=(0, 1))
+    if ok.any():
+        Nk = np.moveaxis(N[:, :, ok], 2, 0)
+        if nb == 2:
+            out[ok] = np.sqrt(Nk[:, 0, 1] * Nk[:, 1, 0])
+        else:
+            out[ok] = np.max(np.abs(np.linalg.eigvals(Nk)), axis=1)
+    return out
+
+
+def offblock_energy(frf: Any, blocks: Sequence[int]) -> np.ndarray:
+    """Off-block energy ratio ``||G - blockdiag G||_F / ||blockdiag G||_F`` per frequency.
+
+    Invariant to a common scalar and to block-diagonal orthogonal transforms
+    on either side (``G -> blockdiag(Q_k) G blockdiag(P_k)``, tested); not to
+    other block-wise transforms, unlike :func:`block_interaction_bound`.
+
+    Parameters
+    ----------
+    frf : FRF or control.FrequencyResponseData
+        Square plant ``G[out, in, freq]``.
+    blocks : sequence of int
+        Block sizes, summing to the number of channels.
+
+    Returns
+    -------
+    ndarray, shape (n_freq,)
+        ``inf`` where the block diagonal is zero.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from frfdecouple import FRF, offblock_energy
+    >>> G = np.array([[3.0, 0.0, 0.0], [0.0, 4.0, 0.0], [0.5, 0.0, 0.0]])[:, :, None]
+    >>> offblock_energy(FRF([1.0], G), (2, 1))
+    array([0.1])
+    """
+    frf = _frf(frf)
+    _square(frf, "offblock_energy")
+    sizes = check_blocks(blocks, frf.n_out)
+    G = np.abs(np.asarray(frf.H))
+    G = G / pow2_unit(G)
+    mask = np.zeros((frf.n_out, frf.n_out), dtype=bool)
+    for s in _bounds(sizes):
+        mask[s, s] = True
+    g2 = G**2
+    on = np.sqrt(np.sum(g2[mask], axis=0))
+    off = np.sqrt(np.sum(g2[~mask], axis=0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.asarray(np.where(on > 0, off / np.where(on > 0, on, 1.0), np.inf), dtype=float)
