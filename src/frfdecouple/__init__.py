@@ -58,6 +58,7 @@ from .analysis._experiment import CouplingExperiment, coupling_experiment
 # -- presentation -------------------------------------------------------------
 from .presentation._bode import BodeMatrixPlot, plot_bode_matrix
 from .presentation._interaction_plot import InteractionPlot, plot_interaction
+from .presentation._blocks import plot_block_bode
 from .presentation._report import render_report, report, write_report
 
 from . import examples  # noqa: E402  (subpackage with the bundled examples)
@@ -115,6 +116,7 @@ __all__ = [
     "plot_bode_matrix",
     "plot_interaction",
     "InteractionPlot",
+    "plot_block_bode",
     "report",
     "render_report",
     "write_report",

@@ -7,6 +7,7 @@ import logging
 import shutil
 from pathlib import Path
 
+from ._blocks import parse_blocks, run_blocks
 from ._common import (
     CLIError,
     add_command,
@@ -63,6 +64,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "      # writes axis_Ty.csv axis_Tu.csv axis_Ty_pinv.csv axis_Tu_pinv.csv",
             "frfdecouple decouple plant.npz --band 1 60 --decoupled siso.mat   "
             "# the SISO loops",
+            "frfdecouple decouple rotor.npz --blocks 2,2,1,1 --plot blocks.png   "
+            "# block-diagonal",
+            "frfdecouple decouple rotor.npz --blocks auto   # blocks chosen from the data",
         ),
     )
     p.add_argument("input", metavar="IN", help="FRF file")
@@ -71,6 +75,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--method", choices=("robust", "cpd"), default="robust",
                    help="robust: candidate search never worse than raw (default); cpd: the plain "
                         "published method")
+    p.add_argument("--blocks", default=None, metavar="SIZES",
+                   help="block-diagonal decoupling: block sizes such as 2,1,1,1,1, or 'auto' "
+                        "to choose them from the data (suggest_blocks); --method does not apply")
     p.add_argument("--json", default=None, metavar="OUT.json", help="write the result (JSON)")
     p.add_argument("--transforms", default=None, metavar="PREFIX",
                    help="write Ty, Tu, pinv(Ty), pinv(Tu) as PREFIX_Ty.csv, PREFIX_Tu.csv, "
@@ -132,8 +139,12 @@ def run_decouple(args: argparse.Namespace) -> int:
                            f"of {sorted(FORMATS)}")
     transforms = _transform_outputs(args.transforms, args, (args.input,))
     distinct_outputs(json_out, plot_out, plant_out, *transforms)
+    blocks = None if args.blocks is None else parse_blocks(args.blocks)
     frf = read_frf(args.input, args)
     opts = fit_options(args)
+    if blocks is not None:
+        return run_blocks(args, frf, opts, blocks, json_out=json_out, plot_out=plot_out,
+                          plant_out=plant_out, transforms=bool(transforms))
     if args.method == "robust":
         band = opts.pop("band", None)
         if band is None:

@@ -1,0 +1,74 @@
+"""``frfdecouple decouple PLANT --blocks 2,1,1`` and ``--blocks auto`` (block decoupling)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from ._common import CLIError, note, progress
+
+__all__ = ["parse_blocks", "run_blocks"]
+
+
+def parse_blocks(text: str) -> tuple[int, ...] | str:
+    """``"auto"`` or comma-separated block sizes such as ``2,1,1`` (each a whole number >= 1)."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        sizes = tuple(int(t) for t in text.split(","))
+    except ValueError:
+        raise CLIError(f"--blocks must be 'auto' or block sizes separated by commas such as "
+                       f"2,1,1, got {text!r}") from None
+    if not sizes or min(sizes) < 1:
+        raise CLIError(f"--blocks sizes must be whole numbers >= 1, got {text!r}")
+    return sizes
+
+
+def run_blocks(args: argparse.Namespace, frf: Any, opts: dict[str, Any],
+               blocks: tuple[int, ...] | str, *, json_out: Path | None, plot_out: Path | None,
+               plant_out: Path | None, transforms: bool) -> int:
+    """Fit (or choose and fit) the blocks, print the summary, write the outputs."""
+    import frfdecouple as fd
+
+    if opts.pop("rank", None) is not None:
+        raise CLIError("--rank does not apply with --blocks: the blocks' sizes add up to the "
+                       "number of channels")
+    try:
+        if blocks == "auto":
+            progress("choosing the block structure (suggest_blocks)")
+            band = opts.pop("band", None)
+            suggestion = fd.suggest_blocks(frf, band, **opts)
+            print(suggestion.summary())
+            print()
+            opts["band"] = band
+            blocks = suggestion.blocks
+        progress(f"block decoupling {blocks}")
+        dec = fd.decouple_blocks(frf, blocks, **opts)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise CLIError(str(exc)) from None
+    print(dec.summary())
+    if json_out is not None:
+        dec.save(json_out, force=True)
+        note(f"wrote {json_out}")
+    if transforms:
+        for path in fd.export_transforms(dec, args.transforms, force=True):
+            note(f"wrote {path}")
+    if plant_out is not None:
+        fd.save(dec.decoupled, plant_out, force=True)
+        note(f"wrote {plant_out}")
+    if plot_out is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        from ..io._atomic import atomic_path
+
+        progress("drawing the block Bode matrix")
+        fig = fd.plot_block_bode(dec).figure
+        with atomic_path(plot_out) as tmp:
+            fig.savefig(tmp, dpi=110, format=plot_out.suffix.lstrip(".").lower())
+        plt.close(fig)
+        note(f"wrote {plot_out}")
+    return 0
