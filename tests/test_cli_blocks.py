@@ -20,8 +20,7 @@ def test_given_blocks_write_every_output(plant, tmp_path, capsys):
     p, path = plant
     out = tmp_path / "r.json"
     code = main(["decouple", str(path), "--blocks", "2,1,1", "--json", str(out),
-                 "--plot", str(tmp_path / "b.png"), "--transforms", str(tmp_path / "ax"),
-                 "--decoupled", str(tmp_path / "dec.npz")])
+                 "--transforms", str(tmp_path / "ax"), "--decoupled", str(tmp_path / "dec.npz")])
     cap = capsys.readouterr()
     assert code == 0
     assert cap.out.startswith("Block decoupling (btd): 4 outputs x 4 inputs -> blocks (2, 1, 1)")
@@ -29,9 +28,17 @@ def test_given_blocks_write_every_output(plant, tmp_path, capsys):
     rec = fd.load_block_decoupling(out)
     assert rec.blocks == (2, 1, 1)
     assert p.largest_angle(rec.Ty, rec.Tu, rec.blocks) < 1e-2
-    assert (tmp_path / "b.png").stat().st_size > 10_000
     assert np.array_equal(fd.load_transforms(tmp_path / "ax")[1], rec.Tu)
     assert fd.load(tmp_path / "dec.npz").H.shape == (4, 4, 200)
+
+
+@pytest.mark.slow
+def test_plot_outlines_the_blocks(plant, tmp_path, capsys):
+    _, path = plant
+    assert main(["decouple", str(path), "--blocks", "2,1,1", "--plot", str(tmp_path / "b.png")]
+                ) == 0
+    assert (tmp_path / "b.png").stat().st_size > 10_000
+    assert f"wrote {tmp_path / 'b.png'}" in capsys.readouterr().err
 
 
 def test_auto_prints_the_suggestion_then_the_fit(plant, capsys):
