@@ -44,8 +44,6 @@ def explicit_jacobians(A, B, C, blocks):
     The model is linear in each of A, B, C separately, so the differences are
     exact up to rounding.
     """
-    I, r = A.shape
-    J = B.shape[0]
     K = C.shape[0]
     h = 1e-6
     cols_t = []

@@ -68,3 +68,38 @@ def plot_block_bode(dec: BlockDecoupling, *, fig: Any = None, phase: bool = Fals
         figure.patches.append(Rectangle((x0, y0), w, h, transform=figure.transFigure,
                                         fill=False, lw=1.8, ec="#3b73c4", figure=figure))
     return plot
+
+
+def block_section_html(dec: BlockDecoupling) -> str:
+    """The report's block-decoupling section: measures, transforms and the outlined Bode matrix."""
+    from matplotlib.figure import Figure
+
+    from ._report import _e, _figure, _matrix, _num, _table
+
+    d = dec.diagnostics
+    chans = dec.decoupled.outputs
+    groups = ", ".join("(" + " ".join(chans[s]) + ")" for s in dec.slices)
+    rows = [
+        ["blocks", _e(f"{dec.blocks}: {groups}")],
+        ["relative error over the band", _num(dec.rel_error, ".3g")],
+        ["block interaction rho(||E_ij||), median / p90",
+         f"{_num(d.block_interaction[0], '.3g')} / {_num(d.block_interaction[1], '.3g')}"],
+        ["off-block energy ratio, median / p90",
+         f"{_num(d.offblock_energy[0], '.3g')} / {_num(d.offblock_energy[1], '.3g')}"],
+        ["coupling left inside the blocks, median rho(|E|)",
+         _num(d.within_block_interaction, ".3g")],
+        ["cond(Ty), cond(Tu)", f"{_num(d.cond_Ty, '.4g')}, {_num(d.cond_Tu, '.4g')}"],
+    ]
+    size = (min(3.0 * dec.rank + 1.0, 24.0), min(2.2 * dec.rank + 0.8, 30.0))
+    plot = plot_block_bode(dec, fig=Figure(figsize=size))
+    parts = ["<p>Block-diagonal decoupling <code>H ~ Ty blockdiag(S_k) Tu</code>: each framed "
+             "block is a MIMO loop to close with its own controller (method, section 9).</p>",
+             _table(["item", "value"], rows, text_cols=(0, 1)),
+             '<div class="grid"><div><b>Ty</b> (n_out &times; r)'
+             + _matrix(dec.Ty, dec.frf.outputs, chans) + "</div><div><b>Tu</b> (r &times; n_in)"
+             + _matrix(dec.Tu, chans, dec.frf.inputs) + "</div></div>",
+             _figure(plot.figure, "Block-decoupled plant: the blocks are framed and shaded; the "
+                     "panels outside them should be small.", "Bode matrix of the block "
+                     "decoupling")]
+    parts += [f'<div class="warn">warning: {_e(w)}</div>' for w in d.warnings]
+    return "".join(parts)

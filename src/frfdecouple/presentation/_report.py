@@ -258,7 +258,8 @@ def _plots(c: Comparison) -> tuple[str, str]:
 
 
 def render_report(comparison: Comparison, *, title: str | None = None,
-                  source: str | None = None, extra_warnings: Sequence[str] = ()) -> str:
+                  source: str | None = None, extra_warnings: Sequence[str] = (),
+                  blocks: Any = None) -> str:
     """Render a :class:`~frfdecouple.Comparison` as one self-contained HTML page.
 
     Parameters
@@ -271,6 +272,9 @@ def render_report(comparison: Comparison, *, title: str | None = None,
         Where the data came from (shown in the data section).
     extra_warnings : sequence of str
         Further warnings to list (for example those issued while reading).
+    blocks : BlockDecoupling, optional
+        A block decoupling of the same plant (:func:`~frfdecouple.decouple_blocks`),
+        shown in its own section with the blocks outlined in its Bode matrix.
 
     Returns
     -------
@@ -369,6 +373,11 @@ def render_report(comparison: Comparison, *, title: str | None = None,
     parts.append('<h2 id="bode">Bode matrices before and after</h2>')
     parts.append(bode_html or "<p>(nothing to plot)</p>")
 
+    if blocks is not None:
+        from ._blocks import block_section_html
+
+        parts.append('<h2 id="blocks">Block decoupling</h2>')
+        parts.append(block_section_html(blocks))
     parts.append('<h2 id="methods">Recovered transforms and diagnostics</h2>')
     for name in c.results:
         parts.append(_method_section(c, name))
@@ -385,7 +394,8 @@ def render_report(comparison: Comparison, *, title: str | None = None,
 
 def write_report(comparison: Comparison, path: str | os.PathLike[str], *,
                  title: str | None = None, source: str | None = None,
-                 extra_warnings: Sequence[str] = (), force: bool = False) -> Path:
+                 extra_warnings: Sequence[str] = (), force: bool = False,
+                 blocks: Any = None) -> Path:
     """Write :func:`render_report` to ``path`` atomically; refuses to overwrite unless ``force``.
 
     Parameters
@@ -394,7 +404,7 @@ def write_report(comparison: Comparison, path: str | os.PathLike[str], *,
         From :func:`~frfdecouple.compare`.
     path : str or path
         The HTML file to write (its folder must exist).
-    title, source, extra_warnings
+    title, source, extra_warnings, blocks
         As in :func:`render_report`.
     force : bool
         Overwrite an existing file.
@@ -407,7 +417,8 @@ def write_report(comparison: Comparison, path: str | os.PathLike[str], *,
     from ..io._atomic import atomic_path, check_output_path
 
     out = check_output_path(path, force=force)
-    page = render_report(comparison, title=title, source=source, extra_warnings=extra_warnings)
+    page = render_report(comparison, title=title, source=source, extra_warnings=extra_warnings,
+                         blocks=blocks)
     with atomic_path(out) as tmp:
         tmp.write_text(page, encoding="utf-8")
     return out
