@@ -29,7 +29,10 @@ def run_blocks(args: argparse.Namespace, frf: Any, opts: dict[str, Any],
                blocks: tuple[int, ...] | str, *, json_out: Path | None, plot_out: Path | None,
                plant_out: Path | None, transforms: bool) -> int:
     """Fit (or choose and fit) the blocks, print the summary, write the outputs."""
-    import frfdecouple as fd
+    from ..decoupling._blocks import decouple_blocks
+    from ..decoupling._suggest import suggest_blocks
+    from ..io._load import save
+    from ..io._results import export_transforms
 
     if opts.pop("rank", None) is not None:
         raise CLIError("--rank does not apply with --blocks: the blocks' sizes add up to the "
@@ -38,13 +41,13 @@ def run_blocks(args: argparse.Namespace, frf: Any, opts: dict[str, Any],
         if blocks == "auto":
             progress("choosing the block structure (suggest_blocks)")
             band = opts.pop("band", None)
-            suggestion = fd.suggest_blocks(frf, band, **opts)
+            suggestion = suggest_blocks(frf, band, **opts)
             print(suggestion.summary())
             print()
             opts["band"] = band
             blocks = suggestion.blocks
         progress(f"block decoupling {blocks}")
-        dec = fd.decouple_blocks(frf, blocks, **opts)  # type: ignore[arg-type]
+        dec = decouple_blocks(frf, blocks, **opts)  # type: ignore[arg-type]
     except (TypeError, ValueError) as exc:
         raise CLIError(str(exc)) from None
     print(dec.summary())
@@ -52,10 +55,10 @@ def run_blocks(args: argparse.Namespace, frf: Any, opts: dict[str, Any],
         dec.save(json_out, force=True)
         note(f"wrote {json_out}")
     if transforms:
-        for path in fd.export_transforms(dec, args.transforms, force=True):
+        for path in export_transforms(dec, args.transforms, force=True):
             note(f"wrote {path}")
     if plant_out is not None:
-        fd.save(dec.decoupled, plant_out, force=True)
+        save(dec.decoupled, plant_out, force=True)
         note(f"wrote {plant_out}")
     if plot_out is not None:
         import matplotlib
@@ -64,9 +67,10 @@ def run_blocks(args: argparse.Namespace, frf: Any, opts: dict[str, Any],
         import matplotlib.pyplot as plt
 
         from ..io._atomic import atomic_path
+        from ..presentation._blocks import plot_block_bode
 
         progress("drawing the block Bode matrix")
-        fig = fd.plot_block_bode(dec).figure
+        fig = plot_block_bode(dec).figure
         with atomic_path(plot_out) as tmp:
             fig.savefig(tmp, dpi=110, format=plot_out.suffix.lstrip(".").lower())
         plt.close(fig)

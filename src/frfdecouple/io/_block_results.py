@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ._atomic import atomic_path, check_output_path
-from ._results import _jsonable, _matrix, _readonly, _restore_floats
+from ._results import _matrix, _readonly
 
 if TYPE_CHECKING:  # pragma: no cover - type names only, no import at run time
     from ..decoupling._blocks import BlockDecoupling
@@ -23,13 +23,48 @@ __all__ = ["BLOCK_RESULT_FORMAT", "save_block_decoupling", "block_decoupling_to_
 BLOCK_RESULT_FORMAT = "frfdecouple-block-result/1"
 
 
+def _jsonable(value: Any) -> Any:
+    """JSON types for a result's options and diagnostics (non-finite floats as text)."""
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        value = value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return str(value)
+    if value is None or isinstance(value, (str, int, float, bool)):
+        return value
+    return repr(value)
+
+
+def _restore_floats(value: Any) -> Any:
+    """Undo :func:`_jsonable`'s text for non-finite floats."""
+    if isinstance(value, dict):
+        return {k: _restore_floats(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_restore_floats(v) for v in value]
+    if isinstance(value, str) and value in ("inf", "-inf", "nan"):
+        return float(value)
+    return value
+
+
+def _package_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("frfdecouple")
+    except PackageNotFoundError:  # pragma: no cover - running from a source tree
+        return "unknown"
+
+
 def block_decoupling_to_dict(dec: BlockDecoupling) -> dict[str, Any]:
     """The JSON block result format as a dictionary."""
-    from .. import __version__
-
     return {
         "format": BLOCK_RESULT_FORMAT,
-        "version": __version__,
+        "version": _package_version(),
         "method": dec.method,
         "blocks": list(dec.blocks),
         "Ty": dec.Ty.tolist(),
