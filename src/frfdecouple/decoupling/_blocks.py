@@ -245,34 +245,42 @@ def _pair_rotation(S: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     """Rotations ``U``, ``V`` (2x2) maximising ``sum_f |(U^T S V)_11|^2 + |(U^T S V)_22|^2``.
 
     ``S`` is ``(2, 2, n)``. The objective is a quadratic form in ``u_p kron
-    v_p``; a grid over both angles and a local refinement find its maximum.
+    v_p``, so for a fixed angle on one side it is ``a + b cos 2t + c sin 2t``
+    in the other, maximised exactly at ``t = atan2(c, b) / 2``: a coarse grid
+    over both angles, then exact alternating maximisation from its best point.
     """
-    from scipy.optimize import minimize
-
     s = S.reshape(4, -1)
     Gm = np.real(s @ s.conj().T)  # (4, 4)
 
-    def energy(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    def energy(a: Any, b: Any) -> Any:
         ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
         w1 = np.stack([ca * cb, ca * sb, sa * cb, sa * sb], axis=-1)
         w2 = np.stack([sa * sb, -sa * cb, -ca * sb, ca * cb], axis=-1)
         return np.sum((w1 @ Gm) * w1, axis=-1) + np.sum((w2 @ Gm) * w2, axis=-1)
 
-    grid = np.linspace(0.0, np.pi, 90, endpoint=False)
-    a, b = np.meshgrid(grid, grid, indexing="ij")
-    e = energy(a, b)
+    def best_angle(f0: float, f45: float, f90: float) -> float:
+        a0 = 0.5 * (f0 + f90)
+        return 0.5 * float(np.arctan2(f45 - a0, f0 - a0))
+
+    grid = np.linspace(0.0, np.pi, 24, endpoint=False)
+    ga, gb = np.meshgrid(grid, grid, indexing="ij")
+    e = energy(ga, gb)
     k = np.unravel_index(np.argmax(e), e.shape)
-    x0 = np.array([grid[k[0]], grid[k[1]]])
-    top = max(float(np.trace(Gm)), 1e-300)
-    res = minimize(lambda x: -float(energy(x[0], x[1])) / top, x0, method="Nelder-Mead",
-                   options={"xatol": 1e-10, "fatol": 1e-15, "maxiter": 400})
-    x = res.x if -res.fun * top >= float(e[k]) else x0
-    a0, b0 = float(x[0]), float(x[1])
+    a, b = float(grid[k[0]]), float(grid[k[1]])
+    last = float(e[k])
+    quarter = np.array([0.0, np.pi / 4, np.pi / 2])
+    for _ in range(200):
+        a = best_angle(*energy(quarter, b))
+        b = best_angle(*energy(a, quarter))
+        now = float(energy(a, b))
+        if now - last <= 1e-15 * max(abs(now), 1e-300):
+            break
+        last = now
 
     def rot(t: float) -> np.ndarray:
         return np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
 
-    return rot(a0), rot(b0), float(energy(np.array(a0), np.array(b0)))
+    return rot(a), rot(b), float(energy(a, b))
 
 
 def _diagonalising_rotation(S: np.ndarray, max_sweeps: int = 12
