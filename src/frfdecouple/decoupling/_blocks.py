@@ -18,7 +18,11 @@ from .._errors import check_int, warn
 from .._scaling import pow2_unit
 from ..data._frf import FRF
 from ..interaction._blocks import block_interaction_bound, check_blocks, offblock_energy
-from ..io._block_results import LoadedBlockDecoupling, read_block_decoupling
+from ..io._block_results import (
+    LoadedBlockDecoupling,
+    read_block_decoupling,
+    save_block_decoupling,
+)
 from ..preprocessing._weighting import (
     Butterworth,
     frequency_weight,
@@ -26,7 +30,7 @@ from ..preprocessing._weighting import (
     stack_real_imag,
 )
 from ..solver._btd import btd
-from ._result import COND_WARN, _check_band, _coerce_frf, _frequency_weight
+from ._result import COND_WARN, _check_band, _coerce_frf, _frequency_weight, _validate_transforms
 from ._tensor import _entry_weights
 
 __all__ = ["BlockDecoupling", "BlockDiagnostics", "decouple_blocks", "block_least_squares",
@@ -210,8 +214,6 @@ class BlockDecoupling:
         package version; :func:`frfdecouple.load_block_decoupling` reads it.
         The write is atomic.
         """
-        from ..io._block_results import save_block_decoupling
-
         save_block_decoupling(self, path, force=force)
 
 
@@ -597,8 +599,6 @@ def apply_blocks(frf: Any, Ty: Any, Tu: Any, blocks: Sequence[int], *,
     ``r``) are used as given (no convention applied); ``band`` is where
     ``rel_error`` and the block measures are evaluated.
     """
-    from ._result import _validate_transforms
-
     frf = _coerce_frf(frf)
     Ty, Tu = _validate_transforms(frf, Ty, Tu)
     sizes = check_blocks(blocks, Ty.shape[1])

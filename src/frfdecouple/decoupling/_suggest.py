@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from .._errors import DecouplingWarning, check_int, check_real
+from ..data._frf import FRF
 from ..interaction._blocks import block_interaction_bound
 from ..preprocessing._weighting import Butterworth
 from ._blocks import BlockDecoupling, decouple_blocks
@@ -255,8 +256,6 @@ def suggest_blocks(
         diag = decouple(frf, r, **opts)
     mask = np.ones(frf.n_freq, bool) if band is None else frf.band_mask(*band)
     Gb = diag.decoupled.H[:, :, mask]
-    from ..data._frf import FRF
-
     rho_diag = _median(block_interaction_bound(FRF(frf.freq[mask], Gb), (1,) * r))
     pairs = _pair_interaction(Gb)
     structures = sorted((p for p in _partitions(r, max_block) if max(p) > 1 and len(p) > 1),

@@ -6,6 +6,7 @@ from typing import Any
 
 from ..decoupling._blocks import BlockDecoupling
 from ._bode import BodeMatrixPlot, plot_bode_matrix
+from ._report import _e, _figure, _matrix, _num, _table
 
 __all__ = ["plot_block_bode"]
 
@@ -73,8 +74,6 @@ def plot_block_bode(dec: BlockDecoupling, *, fig: Any = None, phase: bool = Fals
 def block_section_html(dec: BlockDecoupling) -> str:
     """The report's block-decoupling section: measures, transforms and the outlined Bode matrix."""
     from matplotlib.figure import Figure
-
-    from ._report import _e, _figure, _matrix, _num, _table
 
     d = dec.diagnostics
     chans = dec.decoupled.outputs

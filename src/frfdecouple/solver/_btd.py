@@ -30,7 +30,7 @@ import numpy as np
 
 from .._errors import as_float_array, check_finite, check_int, check_real
 from .._scaling import pow2_unit
-from ._cpd import _blas_threads
+from ._cpd import _blas_threads, cpd
 
 __all__ = ["btd", "BTDResult", "MAX_GROUPINGS"]
 
@@ -497,8 +497,6 @@ def _gevd_start(prob: _Problem, T: np.ndarray, blocks: tuple[int, ...],
 def _cpd_start(prob: _Problem, T: np.ndarray, blocks: tuple[int, ...], seed: int
                ) -> tuple[float, np.ndarray, np.ndarray] | None:
     """Start from a rank-``r`` CPD of the core, its components grouped into blocks."""
-    from ._cpd import cpd
-
     r = sum(blocks)
     try:
         res = cpd(T, r, seed=seed, max_iter=200)
