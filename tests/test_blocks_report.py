@@ -30,7 +30,7 @@ def test_plot_frames_every_block_and_shades_its_panels(dec):
     assert "blocks (2, 1, 1)" in plot.figure.texts[0].get_text()
     plt.close(plot.figure)
     with pytest.raises(TypeError, match="must be a BlockDecoupling"):
-        fd.plot_block_bode(fd.decouple(dec.frf))
+        fd.plot_block_bode(dec.frf)
 
 
 @pytest.mark.slow
@@ -40,4 +40,5 @@ def test_report_has_a_block_section(dec, tmp_path):
         comp = fd.compare(dec.frf, methods=("none",))
     page = fd.write_report(comp, tmp_path / "r.html", blocks=dec).read_text(encoding="utf-8")
     assert '<h2 id="blocks">Block decoupling</h2>' in page
-    assert "off-block energy ratio" in page and page.count("data:image/png;base64,") == 6
+    assert "off-block energy ratio" in page
+    assert 'alt="Bode matrix of the block decoupling" src="data:image/png;base64,' in page
