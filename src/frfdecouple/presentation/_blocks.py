@@ -37,7 +37,7 @@ def plot_block_bode(dec: BlockDecoupling, *, fig: Any = None, phase: bool = Fals
     >>> import matplotlib; matplotlib.use("Agg")
     >>> from frfdecouple import decouple_blocks
     >>> from frfdecouple.examples import planted_block_system
-    >>> from frfdecouple.presentation import plot_block_bode
+    >>> from frfdecouple import plot_block_bode
     >>> p = planted_block_system(3, blocks=(2, 1), n_freq=80, seed=0)
     >>> plot = plot_block_bode(decouple_blocks(p.frf, (2, 1)))
     >>> plot.axes.shape, len(plot.figure.patches)
