@@ -424,7 +424,7 @@ API = [
               lambda p, _: fd.load_decoupling(p)), ValueError,
         "is not a frfdecouple result file"),
     Bad("result-wrong-frf", "re-evaluating a result on an FRF of another shape",
-        _with(result_json, lambda p, _: fd.load_decoupling(p, frf=FRF(F, np.ones((3, 2, 60))))),
+        _with(result_json, lambda p, _: fd.load_decoupling(p).apply(FRF(F, np.ones((3, 2, 60))))),
         ValueError,
         "frf has 3 outputs x 2 inputs but the result"),
     Bad("result-bad-extension", "result file of unknown extension",
@@ -564,6 +564,7 @@ def cli_runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
 
 
 @pytest.mark.parametrize("case", CLI, ids=[c.id for c in CLI])
+@pytest.mark.slow  # the rows run in subprocesses (isolation), several seconds in all
 def test_cli_bad_input(case: Bad, cli_runs: dict[str, Any]) -> None:
     proc, before, tmp = cli_runs[case.id]
     lines = proc.stderr.strip().splitlines()

@@ -126,7 +126,7 @@ def test_summary_save_and_load(tmp_path):
         assert np.array_equal(rec.Ty, d.Ty) and np.array_equal(rec.Tu, d.Tu)
         assert rec.blocks == d.blocks and rec.band == d.band
         assert "Block decoupling (btd) read from" in rec.summary()
-        again = load_block_decoupling(tmp_path / name, p.frf)
+        again = rec.apply(p.frf)
         assert isinstance(again, BlockDecoupling)
         assert abs(again.rel_error - d.rel_error) < 1e-9 * max(d.rel_error, 1e-12) + 1e-15
     with pytest.raises(ValueError, match="use .json or .npz"):
@@ -135,7 +135,7 @@ def test_summary_save_and_load(tmp_path):
     with pytest.raises(ValueError, match="a diagonal result: read it with load_decoupling"):
         load_block_decoupling(tmp_path / "diag.json")
     with pytest.raises(ValueError, match="is for 4 x 4"):
-        load_block_decoupling(tmp_path / "r.json", FRF(p.frf.freq, p.frf.H[:3, :3]))
+        load_block_decoupling(tmp_path / "r.json").apply(FRF(p.frf.freq, p.frf.H[:3, :3]))
     # the transforms export like a Decoupling's
     paths = fd.export_transforms(d, tmp_path / "axis")
     assert np.array_equal(fd.load_transforms(tmp_path / "axis")[0], d.Ty) and len(paths) == 4

@@ -16,13 +16,11 @@ import numpy as np
 
 from .._errors import check_int, warn
 from .._scaling import pow2_unit
+from .._version import __version__
 from ..data._frf import FRF
 from ..interaction._blocks import block_interaction_bound, check_blocks, offblock_energy
-from ..io._block_results import (
-    LoadedBlockDecoupling,
-    read_block_decoupling,
-    save_block_decoupling,
-)
+from ..io._block_results import BLOCK_RESULT_FORMAT, read_block_result, write_block_result
+from ..io._tables import jsonable
 from ..preprocessing._weighting import (
     Butterworth,
     frequency_weight,
@@ -34,7 +32,8 @@ from ._result import COND_WARN, _check_band, _coerce_frf, _frequency_weight, _va
 from ._tensor import _entry_weights
 
 __all__ = ["BlockDecoupling", "BlockDiagnostics", "decouple_blocks", "block_least_squares",
-           "build_blocks", "normalise_blocks", "apply_blocks", "load_block_decoupling"]
+           "build_blocks", "normalise_blocks", "apply_blocks", "load_block_decoupling",
+           "LoadedBlockDecoupling"]
 
 log = logging.getLogger("frfdecouple.decoupling")
 
@@ -214,7 +213,29 @@ class BlockDecoupling:
         package version; :func:`frfdecouple.load_block_decoupling` reads it.
         The write is atomic.
         """
-        save_block_decoupling(self, path, force=force)
+        arrays = {"Ty": self.Ty, "Tu": self.Tu, "freq": self.frf.freq,
+                  "decoupled": self.decoupled.H}
+        write_block_result(self.to_dict(), path, arrays=arrays, force=force)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The block result format as a JSON-serialisable dictionary."""
+        return {
+            "format": BLOCK_RESULT_FORMAT,
+            "version": __version__,
+            "method": self.method,
+            "blocks": list(self.blocks),
+            "Ty": self.Ty.tolist(),
+            "Tu": self.Tu.tolist(),
+            "rel_error": jsonable(float(self.rel_error)),
+            "band": None if self.band is None else list(self.band),
+            "options": jsonable(self.options),
+            "diagnostics": jsonable(self.diagnostics.to_dict()),
+            "frf": {
+                "n_out": self.frf.n_out, "n_in": self.frf.n_in, "n_freq": self.frf.n_freq,
+                "freq_min_hz": float(self.frf.freq[0]), "freq_max_hz": float(self.frf.freq[-1]),
+                "inputs": list(self.frf.inputs), "outputs": list(self.frf.outputs),
+            },
+        }
 
 
 # -- the pieces of the result --------------------------------------------------------------
@@ -609,24 +630,76 @@ def apply_blocks(frf: Any, Ty: Any, Tu: Any, blocks: Sequence[int], *,
                         band=band)
 
 
-def load_block_decoupling(path: str | os.PathLike[str], frf: Any = None
-                          ) -> LoadedBlockDecoupling | BlockDecoupling:
+@dataclass(frozen=True)
+class LoadedBlockDecoupling:
+    """A block decoupling read back from a file by :func:`load_block_decoupling`.
+
+    Attributes
+    ----------
+    Ty : ndarray, shape (n_out, r)
+    Tu : ndarray, shape (r, n_in)
+        Bit-identical to those saved.
+    blocks : tuple of int
+    rel_error : float
+    method : str
+    options, diagnostics : dict
+        As stored (JSON types).
+    band : tuple of float or None
+    version : str
+        frfdecouple version that wrote the file.
+    frf_info : dict
+        Shape, frequency range (Hz) and signal names of the decoupled FRF.
+    path : str
+    """
+
+    Ty: np.ndarray
+    Tu: np.ndarray
+    blocks: tuple[int, ...]
+    rel_error: float
+    method: str
+    options: dict[str, Any]
+    diagnostics: dict[str, Any]
+    band: tuple[float, float] | None
+    version: str
+    frf_info: dict[str, Any] = field(repr=False)
+    path: str = ""
+
+    def apply(self, frf: Any) -> BlockDecoupling:
+        """Re-evaluate the stored transforms on ``frf`` (over the stored band)."""
+        target = _coerce_frf(frf)
+        if (target.n_out, target.n_in) != (self.Ty.shape[0], self.Tu.shape[1]):
+            raise ValueError(
+                f"frf has {target.n_out} outputs x {target.n_in} inputs but the block result in "
+                f"{self.path!r} is for {self.Ty.shape[0]} x {self.Tu.shape[1]}")
+        return apply_blocks(target, self.Ty, self.Tu, self.blocks, band=self.band,
+                            method=self.method)
+
+    def summary(self) -> str:
+        """A readable multi-line report."""
+        band = "all frequencies" if self.band is None else f"{self.band[0]:g}-{self.band[1]:g} Hz"
+        return (f"Block decoupling ({self.method}) read from {self.path!r} (frfdecouple "
+                f"{self.version}): blocks {self.blocks}, band {band}\n"
+                f"  relative reconstruction error: {self.rel_error:.3e}\n"
+                f"  Ty =\n{_fmt_matrix(self.Ty)}\n  Tu =\n{_fmt_matrix(self.Tu)}")
+
+    def __str__(self) -> str:
+        return self.summary()
+
+
+def load_block_decoupling(path: str | os.PathLike[str]) -> LoadedBlockDecoupling:
     """Read a block decoupling written by ``BlockDecoupling.save`` (JSON or NPZ).
 
     Parameters
     ----------
     path : path-like
         A ``.json`` or ``.npz`` block result file.
-    frf : FRF or python-control FrequencyResponseData, optional
-        When given, the stored transforms are re-evaluated on it (over the
-        stored band) and a full :class:`BlockDecoupling` is returned.
 
     Returns
     -------
-    LoadedBlockDecoupling or BlockDecoupling
-        Without ``frf``: a frozen record of the file (``Ty``, ``Tu``
-        bit-identical to those saved, ``blocks``, ``rel_error``, options,
-        diagnostics, band, version).
+    LoadedBlockDecoupling
+        A frozen record of the file (``Ty``, ``Tu`` bit-identical to those
+        saved, ``blocks``, ``rel_error``, options, diagnostics, band,
+        version); its ``apply(frf)`` re-evaluates the transforms on an FRF.
 
     Examples
     --------
@@ -641,15 +714,14 @@ def load_block_decoupling(path: str | os.PathLike[str], frf: Any = None
     >>> rec = load_block_decoupling(path)
     >>> bool(np.array_equal(rec.Ty, dec.Ty)), rec.blocks
     (True, (2, 1))
-    >>> float(load_block_decoupling(path, p.frf).rel_error) < 1e-10
+    >>> float(rec.apply(p.frf).rel_error) < 1e-10
     True
     """
-    rec = read_block_decoupling(path)
-    if frf is None:
-        return rec
-    target = _coerce_frf(frf)
-    if (target.n_out, target.n_in) != (rec.Ty.shape[0], rec.Tu.shape[1]):
-        raise ValueError(
-            f"frf has {target.n_out} outputs x {target.n_in} inputs but the block result in "
-            f"{rec.path!r} is for {rec.Ty.shape[0]} x {rec.Tu.shape[1]}")
-    return apply_blocks(target, rec.Ty, rec.Tu, rec.blocks, band=rec.band, method=rec.method)
+    f = read_block_result(path)
+    meta = f.meta
+    return LoadedBlockDecoupling(
+        Ty=f.Ty, Tu=f.Tu, blocks=f.blocks, rel_error=float(meta["rel_error"]),
+        method=str(meta["method"]), options=dict(meta.get("options") or {}),
+        diagnostics=dict(meta.get("diagnostics") or {}), band=f.band,
+        version=str(meta.get("version", "")), frf_info=dict(meta.get("frf") or {}),
+        path=f.path)

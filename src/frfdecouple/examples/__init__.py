@@ -1,8 +1,8 @@
 """Bundled examples: the published simulation, measured data, benchmarks.
 
 - :func:`paper_example`: the published 2x2 simulation.
-- :func:`planted_system`, :func:`swamp_system`: synthetic systems with known
-  ground truth (:class:`PlantedSystem`; :func:`factor_congruence` scores a fit).
+- :func:`planted_system`, :func:`swamp_system`, :func:`modal_system`: synthetic
+  systems with known ground truth (:class:`PlantedSystem`; :func:`factor_congruence` scores a fit).
 - :func:`planted_block_system`, :func:`gyroscopic_plant`: block-decouplable
   plants with known ground truth (:class:`PlantedBlockSystem`;
   :func:`largest_block_angle` scores a block fit).
@@ -25,11 +25,11 @@ from ._blocks import (
     planted_block_system,
 )
 from ._paper import PaperExample, paper_example
-from ._planted import PlantedSystem, factor_congruence, planted_system, swamp_system
+from ._planted import PlantedSystem, factor_congruence, modal_system, planted_system, swamp_system
 from ._realistic import REALISTIC_KINDS, RealisticPlant, realistic_family, realistic_plant
 
 __all__ = ["PaperExample", "paper_example",
-           "PlantedSystem", "planted_system", "swamp_system", "factor_congruence",
+           "PlantedSystem", "planted_system", "swamp_system", "modal_system", "factor_congruence",
            "PlantedBlockSystem", "planted_block_system", "gyroscopic_plant",
            "largest_block_angle",
            "AvisLike", "AvisParams", "avis_like",

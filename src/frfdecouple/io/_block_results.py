@@ -1,151 +1,82 @@
-"""The block result format of ``BlockDecoupling.save``, read by ``load_block_decoupling``."""
+"""The block result file format (JSON, or NPZ with the JSON as ``meta``): dictionaries and arrays.
+
+This module knows the format, not the result types: ``BlockDecoupling.to_dict()``
+gives the dictionary :func:`write_block_result` writes, and
+``load_block_decoupling`` builds a ``LoadedBlockDecoupling`` from what
+:func:`read_block_result` reads.
+"""
 
 from __future__ import annotations
 
 import json
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from ._atomic import atomic_path, check_output_path
+from ._checks import check_input_file
 from ._results import _matrix, _readonly
+from ._tables import restore_floats
 
-if TYPE_CHECKING:  # pragma: no cover - type names only, no import at run time
-    from ..decoupling._blocks import BlockDecoupling
-
-__all__ = ["BLOCK_RESULT_FORMAT", "save_block_decoupling", "block_decoupling_to_dict",
-           "LoadedBlockDecoupling", "read_block_decoupling"]
+__all__ = ["BLOCK_RESULT_FORMAT", "write_block_result", "read_block_result", "BlockResultFile"]
 
 #: Identifier and version of the JSON block result format.
 BLOCK_RESULT_FORMAT = "frfdecouple-block-result/1"
 
 
-def _jsonable(value: Any) -> Any:
-    """JSON types for a result's options and diagnostics (non-finite floats as text)."""
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
-    if isinstance(value, (np.floating, np.integer, np.bool_)):
-        value = value.item()
-    if isinstance(value, float) and not np.isfinite(value):
-        return str(value)
-    if value is None or isinstance(value, (str, int, float, bool)):
-        return value
-    return repr(value)
+def write_block_result(meta: Mapping[str, Any], path: str | os.PathLike[str], *,
+                       arrays: Mapping[str, np.ndarray] | None = None,
+                       force: bool = True) -> None:
+    """Write a block result dictionary as JSON (``.json``) or NPZ (``.npz``), atomically.
 
-
-def _restore_floats(value: Any) -> Any:
-    """Undo :func:`_jsonable`'s text for non-finite floats."""
-    if isinstance(value, dict):
-        return {k: _restore_floats(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_restore_floats(v) for v in value]
-    if isinstance(value, str) and value in ("inf", "-inf", "nan"):
-        return float(value)
-    return value
-
-
-def _package_version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("frfdecouple")
-    except PackageNotFoundError:  # pragma: no cover - running from a source tree
-        return "unknown"
-
-
-def block_decoupling_to_dict(dec: BlockDecoupling) -> dict[str, Any]:
-    """The JSON block result format as a dictionary."""
-    return {
-        "format": BLOCK_RESULT_FORMAT,
-        "version": _package_version(),
-        "method": dec.method,
-        "blocks": list(dec.blocks),
-        "Ty": dec.Ty.tolist(),
-        "Tu": dec.Tu.tolist(),
-        "rel_error": _jsonable(float(dec.rel_error)),
-        "band": None if dec.band is None else list(dec.band),
-        "options": _jsonable(dec.options),
-        "diagnostics": _jsonable(dec.diagnostics.to_dict()),
-        "frf": {
-            "n_out": dec.frf.n_out, "n_in": dec.frf.n_in, "n_freq": dec.frf.n_freq,
-            "freq_min_hz": float(dec.frf.freq[0]), "freq_max_hz": float(dec.frf.freq[-1]),
-            "inputs": list(dec.frf.inputs), "outputs": list(dec.frf.outputs),
-        },
-    }
-
-
-def save_block_decoupling(dec: BlockDecoupling, path: str | os.PathLike[str], *,
-                          force: bool = True) -> None:
-    """Write ``dec`` as JSON (``.json``) or NPZ (``.npz``, with the decoupled plant), atomically."""
+    ``meta`` must be JSON-serialisable (no NaN/Infinity literals) and hold
+    ``"format": BLOCK_RESULT_FORMAT``; the NPZ file holds ``arrays`` and the
+    JSON text of ``meta`` as its ``meta`` entry.
+    """
     out = check_output_path(path, force=force)
     suffix = out.suffix.lower()
-    meta = block_decoupling_to_dict(dec)
     if suffix == ".json":
         text = json.dumps(meta, indent=2, allow_nan=False)
         with atomic_path(out) as tmp:
             tmp.write_text(text + "\n", encoding="utf-8")
     elif suffix == ".npz":
+        text = json.dumps(meta, allow_nan=False)
         with atomic_path(out) as tmp, open(tmp, "wb") as fh:
-            np.savez(fh, Ty=dec.Ty, Tu=dec.Tu, freq=dec.frf.freq, decoupled=dec.decoupled.H,
-                     meta=np.array(json.dumps(meta, allow_nan=False)))
+            entries: dict[str, Any] = {**dict(arrays or {}), "meta": np.array(text)}
+            np.savez(fh, **entries)
     else:
         raise ValueError(
             f"cannot tell the result format from the extension of {str(out)!r}: use .json or .npz")
 
 
 @dataclass(frozen=True)
-class LoadedBlockDecoupling:
-    """A block decoupling read back from a file by :func:`load_block_decoupling`.
+class BlockResultFile:
+    """What a block result file holds, checked against the format.
 
     Attributes
     ----------
-    Ty : ndarray, shape (n_out, r)
-    Tu : ndarray, shape (r, n_in)
-        Bit-identical to those saved.
+    meta : dict
+        The JSON dictionary, non-finite floats restored.
+    Ty, Tu : ndarray
+        Finite real transforms (read-only) that agree with ``blocks``.
     blocks : tuple of int
-    rel_error : float
-    method : str
-    options, diagnostics : dict
-        As stored (JSON types).
     band : tuple of float or None
-    version : str
-        frfdecouple version that wrote the file.
-    frf_info : dict
-        Shape, frequency range (Hz) and signal names of the decoupled FRF.
     path : str
     """
 
+    meta: dict[str, Any] = field(repr=False)
     Ty: np.ndarray
     Tu: np.ndarray
     blocks: tuple[int, ...]
-    rel_error: float
-    method: str
-    options: dict[str, Any]
-    diagnostics: dict[str, Any]
     band: tuple[float, float] | None
-    version: str
-    frf_info: dict[str, Any] = field(repr=False)
     path: str = ""
 
-    def summary(self) -> str:
-        """A readable multi-line report."""
-        band = "all frequencies" if self.band is None else f"{self.band[0]:g}-{self.band[1]:g} Hz"
-        rows = "\n".join("    [" + " ".join(f"{v:+.4f}" for v in row) + "]" for row in self.Ty)
-        cols = "\n".join("    [" + " ".join(f"{v:+.4f}" for v in row) + "]" for row in self.Tu)
-        return (f"Block decoupling ({self.method}) read from {self.path!r} (frfdecouple "
-                f"{self.version}): blocks {self.blocks}, band {band}\n"
-                f"  relative reconstruction error: {self.rel_error:.3e}\n"
-                f"  Ty =\n{rows}\n  Tu =\n{cols}")
 
-
-def _read(p: Path) -> tuple[dict[str, Any], np.ndarray, np.ndarray]:
+def _read_meta(p: Path) -> dict[str, Any]:
     suffix = p.suffix.lower()
     if suffix == ".json":
         try:
@@ -176,21 +107,21 @@ def _read(p: Path) -> tuple[dict[str, Any], np.ndarray, np.ndarray]:
     missing = [k for k in ("Ty", "Tu", "blocks", "method", "rel_error") if k not in meta]
     if missing:
         raise ValueError(f"{str(p)!r}: block result file lacks {missing}")
-    return meta, _matrix(meta["Ty"], "Ty", p), _matrix(meta["Tu"], "Tu", p)
+    return meta
 
 
-def read_block_decoupling(path: str | os.PathLike[str]) -> LoadedBlockDecoupling:
-    """Read a block result file (JSON or NPZ) into a :class:`LoadedBlockDecoupling`."""
-    from ._checks import check_input_file
-
+def read_block_result(path: str | os.PathLike[str]) -> BlockResultFile:
+    """Read and check a block result file (``.json`` or ``.npz``)."""
     p = check_input_file(path, "block result file")
-    meta, Ty, Tu = _read(p)
+    meta = _read_meta(p)
+    Ty, Tu = _matrix(meta["Ty"], "Ty", p), _matrix(meta["Tu"], "Tu", p)
     try:
         blocks = tuple(int(L) for L in meta["blocks"])
     except (TypeError, ValueError):
         raise ValueError(f"{str(p)!r}: blocks must be a list of integers, got "
                          f"{meta['blocks']!r}") from None
-    if Ty.shape[1] != Tu.shape[0] or sum(blocks) != Ty.shape[1] or min(blocks) < 1:
+    if (not blocks or Ty.shape[1] != Tu.shape[0] or sum(blocks) != Ty.shape[1]
+            or min(blocks) < 1):
         raise ValueError(f"{str(p)!r}: Ty {Ty.shape}, Tu {Tu.shape} and blocks {blocks} "
                          "disagree on the number of channels")
     band = meta.get("band")
@@ -198,9 +129,5 @@ def read_block_decoupling(path: str | os.PathLike[str]) -> LoadedBlockDecoupling
         if not (isinstance(band, list) and len(band) == 2):
             raise ValueError(f"{str(p)!r}: band must be [low, high] or null, got {band!r}")
         band = (float(band[0]), float(band[1]))
-    return LoadedBlockDecoupling(
-        Ty=_readonly(Ty), Tu=_readonly(Tu), blocks=blocks,
-        rel_error=float(_restore_floats(meta["rel_error"])), method=str(meta["method"]),
-        options=_restore_floats(meta.get("options") or {}),
-        diagnostics=_restore_floats(meta.get("diagnostics") or {}), band=band,
-        version=str(meta.get("version", "")), frf_info=dict(meta.get("frf") or {}), path=str(p))
+    return BlockResultFile(meta=restore_floats(meta), Ty=_readonly(Ty), Tu=_readonly(Tu),
+                           blocks=blocks, band=band, path=str(p))
