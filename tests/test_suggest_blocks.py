@@ -101,3 +101,37 @@ def test_two_channels_have_no_coarser_structure_to_try():
         s = suggest_blocks(p.frf)
     assert s.blocks == (1, 1) and s.candidates == ()
     assert np.isfinite(s.diagonal_interaction)
+
+
+@pytest.mark.slow
+def test_robust_decouple_blocks_auto_on_the_gyroscopic_rotor():
+    g = gyroscopic_plant(noise=1e-3, n_freq=300)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", fd.DecouplingWarning)
+        res = fd.robust_decouple(g.frf, blocks="auto", restarts=0)
+    assert res.blocks.blocks == (2, 2, 1, 1)
+    d = res.block_decoupling
+    assert d is not None and d.blocks == (2, 2, 1, 1)
+    assert g.largest_angle(d.Ty, d.Tu, d.blocks) < 1e-2
+    assert isinstance(res.best, fd.Decoupling)  # the diagonal result stays where it was
+    assert "blocks='auto' found blocks (2, 2, 1, 1)" in res.block_reason
+    assert res.block_reason in str(res)
+
+
+@pytest.mark.slow
+def test_robust_decouple_blocks_auto_keeps_a_separable_plant_diagonal():
+    p = planted_block_system(3, blocks=(1, 1, 1), n_freq=200, noise=1e-4, seed=2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", fd.DecouplingWarning)
+        res = fd.robust_decouple(p.frf, blocks="auto", restarts=0)
+        plain = fd.robust_decouple(p.frf, restarts=0)
+    assert res.block_decoupling is None and res.blocks.is_diagonal
+    assert res.block_reason.startswith("blocks='auto' kept the diagonal result")
+    assert np.array_equal(res.best.Ty, plain.best.Ty)
+    assert plain.blocks is None and plain.block_reason == ""
+
+
+def test_robust_decouple_blocks_refuses_sizes():
+    p = planted_block_system(3, blocks=(2, 1), n_freq=50, seed=0)
+    with pytest.raises(ValueError, match="blocks must be None or 'auto'"):
+        fd.robust_decouple(p.frf, blocks=(2, 1))

@@ -11,6 +11,7 @@ table. The candidates are in ``_candidates.py``, the result types in
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -32,6 +33,7 @@ from ._candidates import (
     tensor_candidates,
 )
 from ._result import build
+from ._robust_blocks import block_alternative
 from ._robust_result import Candidate, RobustResult
 from ._tensor import solver_options
 
@@ -130,6 +132,7 @@ def robust_decouple(
     decouple_options: Mapping[str, Any] | None = None,
     classical: bool = True,
     progress: Callable[[int, int, str], None] | None = None,
+    blocks: str | None = None,
 ) -> RobustResult:
     """Decouple real data reliably: search weightings, restarts and baselines; keep the best.
 
@@ -201,6 +204,14 @@ def robust_decouple(
         ``DeprecationWarning``.
     classical : bool
         Include the SVD and static decouplers.
+    blocks : {None, "auto"}
+        ``"auto"``: after the search, :func:`frfdecouple.suggest_blocks`
+        looks for channels no static transform separates; its block
+        decoupling is returned as ``block_decoupling`` when its median block
+        interaction is below the diagonal result's median ``rho(|E|)`` by the
+        factor ``BLOCK_GAIN`` (so it is never worse than the result it
+        would replace), and ``block_reason`` says what was decided and why.
+        ``best`` stays the diagonal result.
     progress : callable, optional
         ``progress(done, total, name)`` after each candidate is recorded:
         candidates done, the expected total (an estimate: restarts of a
@@ -286,6 +297,9 @@ def robust_decouple(
     classical = _check_bool(classical, "classical")
     seed = check_int(seed, "seed", minimum=0)
     opts = _validate_options(frf, decouple_options)
+    if blocks not in (None, "auto"):
+        raise ValueError(f"blocks must be None or 'auto' (block sizes are given to "
+                         f"decouple_blocks), got {blocks!r}")
     if progress is not None and not callable(progress):
         raise TypeError(f"progress must be a callable progress(done, total, name) or None, got "
                         f"{type(progress).__name__}")
@@ -296,8 +310,13 @@ def robust_decouple(
                 + (2 if classical else 0) + (1 if refine and rank >= 2 else 0))
     # the many small products of the search run on one BLAS thread for small plants
     with blas_threads_for(2 * frf.H.size):
-        return _search(frf, band, criterion, names, restarts, max_cond, refine, classical, seed,
-                       opts, rank, square, progress, expected, t_start)
+        result = _search(frf, band, criterion, names, restarts, max_cond, refine, classical,
+                         seed, opts, rank, square, progress, expected, t_start)
+    if blocks == "auto":
+        suggestion, block_dec, why = block_alternative(result.best, band, opts, seed)
+        result = dataclasses.replace(result, blocks=suggestion, block_decoupling=block_dec,
+                                     block_reason=why)
+    return result
 
 
 def _search(frf: FRF, band: tuple[float, float] | None, criterion: str, names: tuple[str, ...],

@@ -108,6 +108,14 @@ class RobustResult:
     output_scaling, input_scaling : ndarray
         The diagonal equilibration ``D_out``, ``D_in`` the search worked in
         (the equilibrated plant is ``D_out H D_in``).
+    blocks : BlockSuggestion or None
+        With ``blocks="auto"``: the block structure suggested, with its
+        evidence (``None`` otherwise).
+    block_decoupling : BlockDecoupling or None
+        The block decoupling, when it beat the diagonal result (see
+        ``block_reason``).
+    block_reason : str
+        What ``blocks="auto"`` decided and why (empty without it).
     """
 
     best: Decoupling
@@ -120,6 +128,9 @@ class RobustResult:
     seconds: float
     output_scaling: np.ndarray = field(repr=False)
     input_scaling: np.ndarray = field(repr=False)
+    blocks: Any = field(default=None, repr=False)
+    block_decoupling: Any = field(default=None, repr=False)
+    block_reason: str = ""
 
     def candidate(self, name: str) -> Candidate:
         """The candidate called ``name``."""
@@ -186,6 +197,8 @@ class RobustResult:
         lines = [self.table(), f"chosen: {self.chosen} (median {c.median:.4g}, p90 {c.p90:.4g}); "
                  f"search took {self.seconds:.2f} s"]
         lines += [f"note: {n}" for n in self.best.diagnostics.notes]
+        if self.block_reason:
+            lines.append(f"note: {self.block_reason}")
         return "\n".join(lines)
 
     def _repr_html_(self) -> str:

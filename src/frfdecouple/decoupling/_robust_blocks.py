@@ -1,0 +1,58 @@
+"""``robust_decouple(..., blocks="auto")``: blocks where the diagonal result cannot separate.
+
+See [method, section 9](../../../docs/method.md#9-block-decoupling).
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import numpy as np
+
+from .._errors import DecouplingWarning
+from ..data import FRF
+from ..interaction._blocks import block_interaction_bound
+from ._blocks import BlockDecoupling
+from ._result import Decoupling
+from ._suggest import BlockSuggestion, suggest_blocks
+
+__all__ = ["block_alternative"]
+
+
+def _median_rho(dec: Decoupling, band: tuple[float, float] | None) -> float:
+    frf = dec.frf
+    mask = np.ones(frf.n_freq, bool) if band is None else frf.band_mask(*band)
+    G = FRF(frf.freq[mask], dec.decoupled.H[:, :, mask])
+    return float(np.median(block_interaction_bound(G, (1,) * G.n_out)))
+
+
+def block_alternative(best: Decoupling, band: tuple[float, float] | None,
+                      opts: dict[str, Any], seed: int
+                      ) -> tuple[BlockSuggestion, BlockDecoupling | None, str]:
+    """Run :func:`suggest_blocks` and keep its blocks only when they beat the search's best.
+
+    The proposal must earn its place twice: against the plain tensor
+    decoupling (inside :func:`suggest_blocks`) and against the diagonal
+    result of the search it would replace, whose median ``rho(|E|)`` its
+    median block interaction must undercut by the same factor. Returns the
+    suggestion, the block decoupling (or ``None``) and the reason, in words.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DecouplingWarning)
+        s = suggest_blocks(best.frf, band, integrator=opts.get("integrator", 0),
+                           weighting=opts.get("weighting"), seed=seed)
+    rho_best = _median_rho(best, band)
+    if s.is_diagonal or s.decoupling is None:
+        return s, None, f"blocks='auto' kept the diagonal result: {s.reason}"
+    rho_b = s.decoupling.diagnostics.block_interaction[0]
+    if not rho_b <= rho_best / s.gain:
+        return s, None, (
+            f"blocks='auto' kept the diagonal result: the suggested blocks {s.blocks} reach a "
+            f"median block interaction of {rho_b:.3g}, not {s.gain:g}x below the search's "
+            f"diagonal result ({rho_best:.3g})")
+    return s, s.decoupling, (
+        f"blocks='auto' found blocks {s.blocks}: median block interaction {rho_b:.3g} against "
+        f"{rho_best:.3g} for the search's diagonal result (more than {s.gain:g}x lower); "
+        f"{s.reason}; the diagonal result stays in best, the block decoupling is in "
+        "block_decoupling")
