@@ -150,8 +150,9 @@ def test_the_interaction_measures_are_importable_from_their_old_homes() -> None:
     import frfdecouple.interaction as interaction
 
     for name in interaction.__all__:
-        if name in ("criterion_values", "criterion_stats"):
-            continue
+        if name in ("criterion_values", "criterion_stats", "block_interaction_bound",
+                    "offblock_energy"):
+            continue  # born in the interaction layer, never in analysis
         assert getattr(analysis, name) is getattr(interaction, name) is getattr(old, name)
     assert fd.interaction_summary is interaction.interaction_summary
 
