@@ -182,3 +182,27 @@ def test_zero_weight_everywhere_refused():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         decouple_blocks(p.frf, (2, 1))  # a clean fit issues no warning
+
+
+def test_bad_block_result_files_are_refused_by_name(tmp_path):
+    import json
+
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json", encoding="utf-8")
+    with pytest.raises(ValueError, match="bad.json.*not valid JSON"):
+        load_block_decoupling(bad)
+    p = planted_block_system(3, blocks=(2, 1), n_freq=40, seed=0)
+    d = decouple_blocks(p.frf, (2, 1))
+    meta = d.to_dict()
+    meta["blocks"] = [1, 1]
+    wrong = tmp_path / "wrong.json"
+    wrong.write_text(json.dumps(meta), encoding="utf-8")
+    with pytest.raises(ValueError, match=r"blocks \(1, 1\) disagree on the number of channels"):
+        load_block_decoupling(wrong)
+    del meta["Ty"]
+    wrong.write_text(json.dumps(meta), encoding="utf-8")
+    with pytest.raises(ValueError, match=r"lacks \['Ty'\]"):
+        load_block_decoupling(wrong)
+    (tmp_path / "x.txt").write_text("1", encoding="utf-8")
+    with pytest.raises(ValueError, match="use .json or .npz"):
+        load_block_decoupling(tmp_path / "x.txt")

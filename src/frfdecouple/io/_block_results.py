@@ -19,7 +19,9 @@ import numpy as np
 
 from ._atomic import atomic_path, check_output_path
 from ._checks import check_input_file
+from ._limits import guarded
 from ._results import _matrix, _readonly
+from ._safejson import parse_json, read_json
 from ._tables import restore_floats
 
 __all__ = ["BLOCK_RESULT_FORMAT", "write_block_result", "read_block_result", "BlockResultFile"]
@@ -79,10 +81,7 @@ class BlockResultFile:
 def _read_meta(p: Path) -> dict[str, Any]:
     suffix = p.suffix.lower()
     if suffix == ".json":
-        try:
-            meta = json.loads(p.read_text(encoding="utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise ValueError(f"{str(p)!r} is not a valid UTF-8 JSON file ({exc})") from None
+        meta = read_json(p)
     elif suffix == ".npz":
         from ._npz import read_npz_arrays
 
@@ -90,11 +89,7 @@ def _read_meta(p: Path) -> dict[str, Any]:
         if "meta" not in arrays:
             raise ValueError(f"{str(p)!r} is not a frfdecouple block result file: it lacks "
                              f"'meta' (it holds {sorted(arrays)})")
-        try:
-            meta = json.loads(str(arrays["meta"]))
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{str(p)!r}: its 'meta' entry is not valid JSON "
-                             f"({exc.msg})") from None
+        meta = parse_json(str(arrays["meta"]), p, "its 'meta' entry")
     else:
         raise ValueError(f"cannot tell the result format of {str(p)!r} from its extension: "
                          "use .json or .npz")
@@ -113,7 +108,7 @@ def _read_meta(p: Path) -> dict[str, Any]:
 def read_block_result(path: str | os.PathLike[str]) -> BlockResultFile:
     """Read and check a block result file (``.json`` or ``.npz``)."""
     p = check_input_file(path, "block result file")
-    meta = _read_meta(p)
+    meta = guarded(p, "block result file", lambda: _read_meta(p))
     Ty, Tu = _matrix(meta["Ty"], "Ty", p), _matrix(meta["Tu"], "Tu", p)
     try:
         blocks = tuple(int(L) for L in meta["blocks"])
