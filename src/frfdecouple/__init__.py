@@ -20,15 +20,17 @@ from .io import export_transforms, load, load_transforms, save
 from .preprocessing import Butterworth, weighting_strategies
 
 # -- solver -------------------------------------------------------------------
-from .solver import CPDResult, cpd
+from .solver import BTDResult, CPDResult, btd, cpd
 
 # -- interaction measures -----------------------------------------------------
 from .interaction import (
     InteractionSummary,
     MeasureStats,
+    block_interaction_bound,
     gershgorin_ratio,
     interaction_bound,
     interaction_summary,
+    offblock_energy,
     offdiagonal_energy,
     rga,
     rga_number,
@@ -36,16 +38,23 @@ from .interaction import (
 
 # -- decoupling ---------------------------------------------------------------
 from .decoupling import (
+    BlockDecoupling,
+    BlockDiagnostics,
+    BlockSuggestion,
     Decoupling,
     Diagnostics,
+    LoadedBlockDecoupling,
     LoadedDecoupling,
     RobustResult,
     apply,
     decouple,
+    decouple_blocks,
+    load_block_decoupling,
     load_decoupling,
     real_approximation,
     robust_decouple,
     static_decouple,
+    suggest_blocks,
     svd_decouple,
 )
 
@@ -56,6 +65,7 @@ from .analysis import Comparison, ComparisonRow, CouplingExperiment, compare, co
 from .presentation import (
     BodeMatrixPlot,
     InteractionPlot,
+    plot_block_bode,
     plot_bode_matrix,
     plot_interaction,
     render_report,
@@ -81,6 +91,17 @@ __all__ = [
     "weighting_strategies",
     "CPDResult",
     "cpd",
+    "BTDResult",
+    "btd",
+    "BlockDecoupling",
+    "BlockDiagnostics",
+    "decouple_blocks",
+    "BlockSuggestion",
+    "suggest_blocks",
+    "block_interaction_bound",
+    "offblock_energy",
+    "LoadedBlockDecoupling",
+    "load_block_decoupling",
     "Decoupling",
     "Diagnostics",
     "apply",
@@ -107,6 +128,7 @@ __all__ = [
     "plot_bode_matrix",
     "plot_interaction",
     "InteractionPlot",
+    "plot_block_bode",
     "report",
     "render_report",
     "write_report",

@@ -4,6 +4,7 @@ Below ``decoupling``, which scores its candidates by these measures (see
 :func:`criterion_values`).
 """
 
+from ._blocks import block_interaction_bound, offblock_energy
 from ._criterion import criterion_stats, criterion_values
 from ._measures import (
     MEASURES,
@@ -29,4 +30,6 @@ __all__ = [
     "MEASURES",
     "criterion_values",
     "criterion_stats",
+    "block_interaction_bound",
+    "offblock_energy",
 ]
