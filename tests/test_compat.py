@@ -163,3 +163,21 @@ def test_boundary_checks_live_in_data_and_keep_their_old_path() -> None:
 
     assert _result._coerce_frf is data._coerce_frf
     assert _result._check_band is data._check_band
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "match"),
+    [("rel_error", "0.1", "rel_error must be a number, got '0.1'"),
+     ("rel_error", True, "rel_error must be a number"),
+     ("options", 3, "'options' must be a JSON object, got int"),
+     ("diagnostics", [1, 2], "'diagnostics' must be a JSON object, got list"),
+     ("frf", "x", "'frf' must be a JSON object, got str")])
+def test_load_decoupling_refuses_result_fields_of_the_wrong_type(
+        tmp_path: Path, frf60, key, value, match) -> None:
+    path = tmp_path / "r.json"
+    fd.decouple(frf60).save(path)
+    meta = json.loads(path.read_text())
+    meta[key] = value
+    path.write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match=match):
+        fd.load_decoupling(path)

@@ -164,6 +164,16 @@ def _upgrade_options(method: str, options: dict[str, Any]) -> dict[str, Any]:
     return options
 
 
+def _section(meta: dict[str, Any], key: str, path: str) -> dict[str, Any]:
+    """The JSON object stored under ``key`` (absent or null: empty), refused when not an object."""
+    value = meta.get(key)
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise ValueError(f"{path!r}: {key!r} must be a JSON object, got {type(value).__name__}")
+    return dict(value)
+
+
 def load_decoupling(path: str | os.PathLike[str], frf: Any = None) -> LoadedDecoupling:
     """Read a decoupling result written by ``Decoupling.save`` or the CLI (JSON or NPZ).
 
@@ -212,11 +222,15 @@ def load_decoupling(path: str | os.PathLike[str], frf: Any = None) -> LoadedDeco
     res = read_result(path)
     meta = res.meta
     method = str(meta["method"])
+    rel_error = meta["rel_error"]
+    if isinstance(rel_error, bool) or not isinstance(rel_error, (int, float)):
+        raise ValueError(f"{res.path!r}: rel_error must be a number, got {rel_error!r}")
+    sections = {key: _section(meta, key, res.path) for key in ("options", "diagnostics", "frf")}
     rec = LoadedDecoupling(
-        Ty=res.Ty, Tu=res.Tu, rel_error=float(meta["rel_error"]), method=method,
-        options=_upgrade_options(method, dict(meta.get("options") or {})),
-        diagnostics=dict(meta.get("diagnostics") or {}), band=res.band,
-        version=str(meta.get("version", "")), frf_info=dict(meta.get("frf") or {}),
+        Ty=res.Ty, Tu=res.Tu, rel_error=float(rel_error), method=method,
+        options=_upgrade_options(method, sections["options"]),
+        diagnostics=sections["diagnostics"], band=res.band,
+        version=str(meta.get("version", "")), frf_info=sections["frf"],
         siso=res.siso, freq=res.freq, decoupled=res.decoupled, path=res.path,
     )
     if frf is None:
