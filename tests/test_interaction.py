@@ -351,3 +351,58 @@ def test_summary_band_errors():
         interaction_summary(frf, band=(50.0, 10.0))
     with pytest.raises(TypeError, match="band must be a pair"):
         interaction_summary(frf, band=5.0)  # type: ignore[arg-type]
+
+
+# -- the summary's rho(|E|) from bounds, the other measures on first read ---------------
+def _coupled(n: int, n_freq: int, seed: int, zero_diag_at: int | None = None):
+    from frfdecouple import FRF
+
+    rng = np.random.default_rng(seed)
+    f = np.linspace(1.0, 100.0, n_freq)
+    H = rng.standard_normal((n, n, n_freq)) + 1j * rng.standard_normal((n, n, n_freq))
+    H *= np.exp(rng.standard_normal((n, n, 1)))  # spread the entries' scales
+    H[np.arange(n), np.arange(n)] *= 1.0 + 3.0 * rng.random((n, 1))
+    if zero_diag_at is not None:
+        H[1, 1, zero_diag_at] = 0.0
+    return FRF(f, H)
+
+
+@pytest.mark.parametrize(("n", "n_freq", "seed", "zero"), [
+    (3, 500, 0, None), (5, 301, 1, None), (8, 1000, 2, 7), (12, 257, 3, None), (4, 80, 4, 3),
+])
+def test_summary_rho_statistics_equal_the_full_computation(n, n_freq, seed, zero):
+    from frfdecouple import interaction_bound, interaction_summary
+    from frfdecouple.interaction._measures import MeasureStats
+
+    frf = _coupled(n, n_freq, seed, zero)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rho = interaction_bound(frf)
+        s = interaction_summary(frf)
+    # exact (not approximately): the selected roots are the ones the full stack gives
+    assert s.stats["interaction_bound"] == MeasureStats.of(rho)
+    assert s.dominant_fraction == float(np.mean(rho < 1.0))
+
+
+def test_summary_other_measures_on_first_read_and_as_a_dict():
+    import pickle
+
+    from frfdecouple import gershgorin_ratio, interaction_summary, rga_number
+    from frfdecouple.interaction import MEASURES
+    from frfdecouple.interaction._measures import MeasureStats
+
+    frf = _coupled(4, 200, 5)
+    s = interaction_summary(frf)
+    assert s.stats._done is None  # nothing but rho(|E|) computed yet
+    assert list(s.stats) == list(MEASURES) and len(s.stats) == len(MEASURES)
+    assert s.stats["rga_number"] == MeasureStats.of(rga_number(frf))
+    assert s.stats["gershgorin_row"] == MeasureStats.of(np.max(gershgorin_ratio(frf), axis=0))
+    assert s.stats._done is not None
+    plain = dict(s.stats)
+    assert s.stats == plain and plain == s.stats
+    back = pickle.loads(pickle.dumps(s))
+    assert back == s and isinstance(back.stats, dict)
+    with pytest.raises(KeyError, match="nope"):
+        s.stats["nope"]
+    with pytest.raises(TypeError, match="does not support item assignment"):
+        s.stats["rga_number"] = plain["rga_number"]  # type: ignore[index]

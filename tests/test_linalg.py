@@ -13,7 +13,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from frfdecouple._linalg import PERRON_RTOL, inverse_stack, perron_root, relative_gain_stack
+from frfdecouple._linalg import (
+    PERRON_RTOL,
+    inverse_stack,
+    perron_bounds,
+    perron_root,
+    relative_gain_stack,
+)
 
 
 def _rho(A: np.ndarray) -> np.ndarray:
@@ -196,3 +202,28 @@ def test_relative_gain_of_a_triangular_matrix_is_identity():
 def test_inverse_stack_refuses_non_square():
     with pytest.raises(ValueError, match=r"G must be a stack of square matrices"):
         inverse_stack(np.ones((2, 3)))
+
+
+# -- perron_bounds ---------------------------------------------------------------------
+@pytest.mark.parametrize("seed", range(4))
+def test_perron_bounds_enclose_the_root_and_tighten(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    A = rng.random((50, 6, 6)) * (rng.random((50, 6, 6)) < 0.6)  # some reducible
+    ref = _rho(A)
+    prev = None
+    for steps in (0, 3, 30):
+        lo, up = perron_bounds(A, steps)
+        assert np.all(lo <= ref * (1 + 1e-12)) and np.all(up >= ref * (1 - 1e-12))
+        if prev is not None:
+            assert np.all(up - lo <= prev + 1e-15)
+        prev = up - lo
+    # step 0: the smallest and largest row sums
+    lo0, up0 = perron_bounds(A, 0)
+    np.testing.assert_allclose(up0, A.sum(axis=2).max(axis=1))
+    np.testing.assert_allclose(lo0, A.sum(axis=2).min(axis=1))
+
+
+def test_perron_bounds_periodic_matrix_closes() -> None:
+    A = np.array([[0.0, 4.0, 0.0], [0.0, 0.0, 1.0], [2.0, 0.0, 0.0]])  # 3-cycle, rho = 2
+    lo, up = perron_bounds(A, 60)
+    assert lo <= 2.0 <= up and up - lo < 1e-8

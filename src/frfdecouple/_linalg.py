@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["perron_root", "inverse_stack", "relative_gain_stack", "PERRON_RTOL"]
+__all__ = ["perron_root", "perron_bounds", "inverse_stack", "relative_gain_stack", "PERRON_RTOL"]
 
 #: Default relative tolerance of :func:`perron_root`: the returned value is within
 #: ``PERRON_RTOL / 2`` times the Perron root of the exact one (Collatz-Wielandt bounds).
@@ -181,6 +181,61 @@ def perron_root(A: Any, *, rtol: float = PERRON_RTOL,
         if live.any():
             out[active[live]] = np.max(np.abs(np.linalg.eigvals(Ma[live])), axis=1)
     return out.reshape(batch)
+
+
+def perron_bounds(A: Any, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rigorous lower and upper bounds on the Perron root of each nonnegative matrix.
+
+    ``steps`` shifted power steps ``x <- (A / s + I) x`` from the vector of ones, as in
+    :func:`perron_root` (no Noda steps, no eigenvalue fallback), keeping the tightest
+    Collatz-Wielandt bounds ``min_i (A x)_i / x_i <= rho(A) <= max_i (A x)_i / x_i``
+    seen. Cheap (one batched matrix-vector product a step); callers that need the exact
+    root only for some matrices (an order statistic, a threshold) refine those with
+    :func:`perron_root`.
+
+    Parameters
+    ----------
+    A : array_like, shape (..., n, n)
+        Real nonnegative finite matrices (not checked: an internal kernel).
+    steps : int
+        Power steps after the bounds of ``x = 1`` (the smallest and largest row sums).
+
+    Returns
+    -------
+    lower, upper : ndarray, shape (...)
+        ``lower <= rho(A) <= upper`` for each matrix.
+
+    References
+    ----------
+    L. Collatz, "Einschliessungssatz fuer die charakteristischen Zahlen von Matrizen",
+    Math. Z. 48 (1942) 221-226.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> lo, up = perron_bounds(np.array([[0.0, 4.0, 0.0], [1.0, 0.0, 1.0], [0.0, 1.0, 0.0]]), 30)
+    >>> bool(lo <= np.sqrt(5.0) <= up), bool(up - lo < 1e-6)
+    (True, True)
+    """
+    A = np.asarray(A, dtype=float)
+    batch = A.shape[:-2]
+    n = A.shape[-1]
+    M = A.reshape(-1, n, n)
+    x = np.ones((M.shape[0], n))
+    lower = np.zeros(M.shape[0])
+    upper = np.full(M.shape[0], np.inf)
+    for k in range(steps + 1):
+        Ax = np.matmul(M, x[:, :, None])[:, :, 0]
+        ratio = Ax / x
+        np.maximum(lower, np.min(ratio, axis=1), out=lower)
+        np.minimum(upper, np.max(ratio, axis=1), out=upper)
+        if k == steps:
+            break
+        shift = np.maximum(0.5 * (upper + lower), np.finfo(float).tiny)
+        x = Ax / shift[:, None] + x
+        x /= np.max(x, axis=1, keepdims=True)
+        np.maximum(x, 1e-150, out=x)
+    return lower.reshape(batch), upper.reshape(batch)
 
 
 def inverse_stack(G: Any) -> tuple[np.ndarray, np.ndarray]:

@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 
 from .._errors import warn
-from .._linalg import perron_root, relative_gain_stack
+from .._linalg import perron_bounds, perron_root, relative_gain_stack
 from .._scaling import pow2_unit
 from ..data import FRF, _check_band, _coerce_frf
 
@@ -245,24 +246,123 @@ def gershgorin_ratio(frf: Any, axis: Literal["row", "column"] = "row") -> np.nda
     return _gershgorin(_frf(frf), axis, quiet=False)
 
 
+def _interaction_matrices(frf: FRF) -> tuple[np.ndarray, np.ndarray]:
+    """``|E|`` of the frequencies with a non-zero diagonal, frequency first, and that mask.
+
+    ``|E_ij| = |G_ij| / |G_jj|`` with a zero diagonal, shape ``(n_ok, n, n)``, C-contiguous
+    (one pass for the magnitudes, one for the division).
+    """
+    n = frf.n_out
+    mag = np.empty((frf.n_freq, n, n))
+    np.abs(_stack(frf), out=mag)
+    idx = np.arange(n)
+    diag = mag[:, idx, idx]  # (n_freq, n), a copy
+    ok = np.all(diag > 0, axis=1)
+    if not ok.all():
+        mag, diag = mag[ok], diag[ok]
+    mag /= diag[:, None, :]
+    mag[:, idx, idx] = 0.0
+    return mag, ok
+
+
+def _perron_of(E: np.ndarray) -> np.ndarray:
+    n = E.shape[-1]
+    if n == 1:
+        return np.zeros(E.shape[0])
+    if n == 2:
+        return np.sqrt(E[:, 0, 1] * E[:, 1, 0])
+    return perron_root(E)  # batched, Collatz-Wielandt bounds to PERRON_RTOL
+
+
 def _interaction_bound(frf: FRF, quiet: bool) -> np.ndarray:
     _require_square(frf, "interaction_bound")
-    mag = np.abs(_stack(frf))  # (n_freq, n, n)
-    diag = _diag(frf)  # (n, n_freq)
-    _warn_zero(frf, diag, "interaction_bound", quiet)
-    ok = np.all(diag > 0, axis=0)
+    if not quiet:
+        _warn_zero(frf, _diag(frf), "interaction_bound", quiet)
+    E, ok = _interaction_matrices(frf)
     out = np.full(frf.n_freq, np.inf)
-    if ok.any():
-        E = mag[ok] / diag.T[ok][:, None, :]  # |E_ij| = |G_ij| / |G_jj|
-        idx = np.arange(frf.n_out)
-        E[:, idx, idx] = 0.0
-        if frf.n_out == 1:
-            out[ok] = 0.0
-        elif frf.n_out == 2:
-            out[ok] = np.sqrt(E[:, 0, 1] * E[:, 1, 0])
-        else:
-            out[ok] = perron_root(E)  # batched, Collatz-Wielandt bounds to PERRON_RTOL
+    if E.shape[0]:
+        out[ok] = _perron_of(E)
     return out
+
+
+#: Power steps of the cheap Perron bounds before the exact roots of the frequencies that
+#: decide a reported statistic (see :func:`_rho_stats`).
+_RHO_BOUND_STEPS = 4
+#: Relative (to the largest row sum) widening of those bounds: the exact roots are
+#: midpoints of bounds within ``PERRON_RTOL``, or eigenvalues from ``eigvals``, and stay
+#: inside the widened interval.
+_RHO_BOUND_MARGIN = 1e-8
+
+
+def _order_stats(lower: np.ndarray, upper: np.ndarray, ranks: set[int],
+                 exact: Callable[[np.ndarray], np.ndarray]) -> dict[int, float]:
+    """Order statistics of values known to lie in ``[lower, upper]``, exact ones computed
+    only where an interval can reach a wanted rank.
+
+    For rank ``k`` the ``k``-th smallest value lies in ``[sort(lower)[k], sort(upper)[k]]``:
+    values whose interval misses it are counted below or above it without being computed.
+    ``exact(idx)`` returns the values of the indices ``idx``.
+    """
+    lo_s, up_s = np.sort(lower), np.sort(upper)
+    need = np.zeros(lower.size, dtype=bool)
+    for k in ranks:
+        need |= (upper >= lo_s[k]) & (lower <= up_s[k])
+    values = np.full(lower.size, np.nan)
+    idx = np.flatnonzero(need)
+    if idx.size:
+        values[idx] = exact(idx)
+    out: dict[int, float] = {}
+    for k in ranks:
+        below = int(np.count_nonzero(upper < lo_s[k]))
+        cand = (upper >= lo_s[k]) & (lower <= up_s[k])
+        out[k] = float(np.sort(values[cand])[k - below])
+    return out
+
+
+def _rho_stats(frf: FRF) -> tuple[MeasureStats, float]:
+    """``MeasureStats`` of ``rho(|E|)`` and the fraction below 1, with exact roots only
+    where they decide a statistic.
+
+    The same numbers as ``MeasureStats.of(_interaction_bound(frf))`` and
+    ``mean(rho < 1)``: cheap Collatz-Wielandt bounds for every frequency, then
+    :func:`frfdecouple._linalg.perron_root` for the frequencies whose bounds can reach
+    the median's, the 90th percentile's or the maximum's rank, or straddle 1.
+    """
+    E, ok = _interaction_matrices(frf)
+    N = frf.n_freq
+    n = frf.n_out
+    if n <= 2 or E.shape[0] <= 64:
+        rho = np.full(N, np.inf)
+        if E.shape[0]:
+            rho[ok] = _perron_of(E)
+        return MeasureStats.of(rho), float(np.mean(rho < 1.0))
+    lo_ok, up_ok = perron_bounds(E, _RHO_BOUND_STEPS)
+    margin = _RHO_BOUND_MARGIN * np.max(E.sum(axis=2), axis=1)  # >= rho: the row sums
+    lower = np.full(N, np.inf)
+    upper = np.full(N, np.inf)
+    lower[ok] = lo_ok - margin
+    upper[ok] = up_ok + margin
+    where = np.flatnonzero(ok)
+    pos = np.full(N, -1)
+    pos[where] = np.arange(where.size)
+    known = np.full(N, np.nan)
+
+    def exact(idx: np.ndarray) -> np.ndarray:
+        todo = idx[np.isnan(known[idx])]
+        fin = todo[ok[todo]]
+        if fin.size:
+            known[fin] = _perron_of(E[pos[fin]])
+        known[todo[~ok[todo]]] = np.inf
+        return known[idx]
+
+    ranks = {*_quantile_ranks(N, 0.5), *_quantile_ranks(N, 0.9), N - 1}
+    got = _order_stats(lower, upper, ranks, exact)
+    stats = MeasureStats(median=_quantile_ranked(got, N, 0.5), p90=_quantile_ranked(got, N, 0.9),
+                         max=got[N - 1])
+    sure = int(np.count_nonzero(upper < 1.0))
+    open_ = np.flatnonzero((upper >= 1.0) & (lower < 1.0))
+    n_below = sure + (int(np.count_nonzero(exact(open_) < 1.0)) if open_.size else 0)
+    return stats, n_below / N
 
 
 def interaction_bound(frf: Any) -> np.ndarray:
@@ -366,11 +466,21 @@ def _quantile(values: np.ndarray, q: float) -> float:
     v = np.sort(values[~np.isnan(values)])
     if v.size == 0:
         return float("nan")
-    pos = q * (v.size - 1)
+    return _quantile_ranked({k: float(v[k]) for k in _quantile_ranks(v.size, q)}, v.size, q)
+
+
+def _quantile_ranks(n: int, q: float) -> tuple[int, int]:
+    lo = int(math.floor(q * (n - 1)))
+    return lo, min(lo + 1, n - 1)
+
+
+def _quantile_ranked(sorted_at: Mapping[int, float], n: int, q: float) -> float:
+    """:func:`_quantile` from the order statistics it needs (``sorted_at[k]``)."""
+    pos = q * (n - 1)
     lo = int(math.floor(pos))
-    hi = min(lo + 1, v.size - 1)
+    hi = min(lo + 1, n - 1)
     t = pos - lo
-    a, b = float(v[lo]), float(v[hi])
+    a, b = float(sorted_at[lo]), float(sorted_at[hi])
     if t == 0 or a == b:
         return a
     if not np.isfinite(b):
@@ -414,11 +524,12 @@ class InteractionSummary:
 
     Attributes
     ----------
-    stats : dict of str to MeasureStats
-        Keyed by ``"interaction_bound"`` (``rho(|E|)``), ``"gershgorin_row"``
+    stats : mapping of str to MeasureStats
+        Read-only; keyed by ``"interaction_bound"`` (``rho(|E|)``), ``"gershgorin_row"``
         and ``"gershgorin_column"`` (per frequency, the worst row / column
         ratio), ``"rga_number"`` and ``"offdiagonal_energy"``; see
-        :data:`MEASURES`.
+        :data:`MEASURES`. ``rho(|E|)`` is computed with the summary, the other
+        measures when first read.
     dominant_fraction : float
         Fraction of the band's frequencies with ``rho(|E|) < 1``
         (generalised diagonal dominance).
@@ -430,7 +541,7 @@ class InteractionSummary:
         Lowest and highest frequency of the data inside the band (Hz).
     """
 
-    stats: dict[str, MeasureStats]
+    stats: Mapping[str, MeasureStats]
     dominant_fraction: float
     band: tuple[float, float] | None
     n_freq: int
@@ -518,27 +629,78 @@ def interaction_summary(
         sub = frf.select(frf.band_mask(band[0], band[1]))
     else:
         sub = frf
-    rho = _interaction_bound(sub, quiet=True)
+    msg = _zero_diag_message(sub, _diag(sub), "interaction_summary")
+    if msg is not None and not _quiet:
+        warn(msg, stacklevel=3)
+    rho_stats, dominant = _rho_stats(sub)
+    return InteractionSummary(
+        stats=_SummaryStats(rho_stats, frf, band),
+        dominant_fraction=dominant,
+        band=band,
+        n_freq=int(sub.n_freq),
+        freq_range=(float(sub.freq[0]), float(sub.freq[-1])),
+    )
+
+
+def _other_stats(frf: FRF, band: tuple[float, float] | None) -> dict[str, MeasureStats]:
+    """The statistics of every measure but ``rho(|E|)`` over the band (warnings silenced)."""
+    sub = frf if band is None else frf.select(frf.band_mask(band[0], band[1]))
     g_row = _gershgorin(sub, "row", quiet=True)
     g_col = _gershgorin(sub, "column", quiet=True)
     energy = _offdiagonal_energy(sub, quiet=True)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         rnum = rga_number(sub)
-    msg = _zero_diag_message(sub, _diag(sub), "interaction_summary")
-    if msg is not None and not _quiet:
-        warn(msg, stacklevel=3)
-    stats = {
-        "interaction_bound": MeasureStats.of(rho),
+    return {
         "gershgorin_row": MeasureStats.of(np.max(g_row, axis=0)),
         "gershgorin_column": MeasureStats.of(np.max(g_col, axis=0)),
         "rga_number": MeasureStats.of(rnum),
         "offdiagonal_energy": MeasureStats.of(energy),
     }
-    return InteractionSummary(
-        stats=stats,
-        dominant_fraction=float(np.mean(rho < 1.0)),
-        band=band,
-        n_freq=int(sub.n_freq),
-        freq_range=(float(sub.freq[0]), float(sub.freq[-1])),
-    )
+
+
+class _SummaryStats(Mapping[str, MeasureStats]):
+    """:attr:`InteractionSummary.stats`: ``rho(|E|)`` computed at once, the other measures
+    on first access (then kept).
+
+    A read-only mapping with the keys of :data:`MEASURES` in their order; it compares equal
+    to the plain dictionary of the same statistics and pickles as one. What a decoupling
+    reports (the median and 90th percentile of ``rho(|E|)`` and the warnings on them) is
+    eager; the RGA number (a batched inverse per frequency), the Gershgorin ratios and the
+    off-diagonal energy are computed when first read.
+    """
+
+    __slots__ = ("_rho", "_frf", "_band", "_done")
+
+    def __init__(self, rho: MeasureStats, frf: FRF, band: tuple[float, float] | None) -> None:
+        self._rho = rho
+        self._frf = frf
+        self._band = band
+        self._done: dict[str, MeasureStats] | None = None
+
+    def _all(self) -> dict[str, MeasureStats]:
+        if self._done is None:
+            other = _other_stats(self._frf, self._band)
+            self._done = {k: self._rho if k == "interaction_bound" else other[k]
+                          for k in MEASURES}
+        return self._done
+
+    def __getitem__(self, key: str) -> MeasureStats:
+        if key == "interaction_bound":
+            return self._rho
+        return self._all()[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(MEASURES)
+
+    def __len__(self) -> int:
+        return len(MEASURES)
+
+    def __contains__(self, key: object) -> bool:
+        return key in MEASURES
+
+    def __repr__(self) -> str:
+        return repr(self._all())
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (dict, (dict(self._all()),))
