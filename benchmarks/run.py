@@ -5,6 +5,8 @@ Usage (``make bench`` runs the first line)::
     python benchmarks/run.py --output BENCHMARKS.md
     python benchmarks/run.py --smoke --output /tmp/b/BENCHMARKS.md   # seconds
     python benchmarks/run.py --cases paper,swamp --solvers ours-gn,tensorly-ls --repeats 1
+    python benchmarks/run.py --cases user --output /tmp/u/BENCHMARKS.md   # user path only
+    python benchmarks/run.py --cases user --user-cases 64x64 --output /tmp/u64/BENCHMARKS.md
 
 The figures go to ``benchmarks/figures/`` next to the output file (``--figures``
 overrides) and the raw runs to ``results.json`` beside the figures folder.
@@ -62,6 +64,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--cases", default=None,
                    help="comma-separated case names or groups (named, n, nfreq)")
     p.add_argument("--solvers", default=None, help="comma-separated solver names")
+    p.add_argument("--user-64x64", action="store_true",
+                   help="the user path also runs the 64x64 x 10^4 plant (tens of minutes)")
+    p.add_argument("--user-cases", default=None,
+                   help="comma-separated user-path cases (paper, 8x8, 16x16, 32x32, 64x64, cli, "
+                        "estimate); default all but 64x64")
     p.add_argument("--repeats", type=int, default=None, help="override every case's repeats")
     p.add_argument("--cap-seconds", type=float, default=None,
                    help="override every case's time cap per run (seconds)")
@@ -152,7 +159,11 @@ def main(argv: list[str] | None = None) -> int:
     user = None
     if not args.cases or USER_GROUP in [w.strip() for w in args.cases.split(",")]:
         _log("user path: decouple, robust_decouple, CLI, estimate_frf, report")
-        user = userpath.run_user_path(args.smoke, _log)
+        only = [w.strip() for w in args.user_cases.split(",") if w.strip()] \
+            if args.user_cases else None
+        user = userpath.run_user_path(args.smoke, _log,
+                                      large=args.user_64x64 or bool(only and "64x64" in only),
+                                      only=only)
 
     output = args.output.resolve()
     output.parent.mkdir(parents=True, exist_ok=True)

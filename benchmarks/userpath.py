@@ -77,8 +77,15 @@ def _paper(n_freq: int) -> Callable[[], Any]:
     return build
 
 
-def user_cases(smoke: bool = False) -> list[UserCase]:
-    """The plants of the user path (the issue's table), or tiny ones (``smoke``)."""
+#: The user case that only runs when asked for (``run.py --user-64x64``): tens of minutes.
+LARGE_CASE = "64x64"
+
+
+def user_cases(smoke: bool = False, large: bool = True) -> list[UserCase]:
+    """The plants of the user path (the issue's table), or tiny ones (``smoke``).
+
+    ``large=False`` leaves out the 64x64 x 10^4 case (:data:`LARGE_CASE`).
+    """
     if smoke:
         return [
             UserCase("paper", "published 2x2 example, 200 frequencies", _paper(200),
@@ -88,7 +95,7 @@ def user_cases(smoke: bool = False) -> list[UserCase]:
             UserCase("cli", "2x2, 100 frequencies, noise 1e-3 (smoke stand-in for 16x16 x 4000)",
                      _planted(2, 100), steps=("cpd", "cli"), cap=60),
         ]
-    return [
+    cases = [
         UserCase("paper", "published 2x2 example, 4000 frequencies, exact", _paper(4000),
                  steps=("cpd", "decouple", "decouple+summary", "robust", "peer")),
         UserCase("8x8", "8x8, 2000 frequencies, noise 1e-3, cond 3", _planted(8, 2000)),
@@ -100,6 +107,7 @@ def user_cases(smoke: bool = False) -> list[UserCase]:
         UserCase("cli", "16x16, 4000 frequencies, noise 1e-3, cond 3 (an .npz file)",
                  _planted(16, 4000), steps=("cpd", "cli")),
     ]
+    return [c for c in cases if large or c.name != LARGE_CASE]
 
 
 # -- workers ------------------------------------------------------------------------------
@@ -311,15 +319,22 @@ def _warm_up() -> None:
         fd.robust_decouple(frf, band=None, restarts=0)
 
 
-def run_user_path(smoke: bool, log: Callable[[str], None]) -> dict[str, Any]:
-    """Measure every user case; returns the raw results for the report and results.json."""
+def run_user_path(smoke: bool, log: Callable[[str], None], *, large: bool = True,
+                  only: list[str] | None = None) -> dict[str, Any]:
+    """Measure every user case; returns the raw results for the report and results.json.
+
+    ``large=False`` leaves out the 64x64 case; ``only`` (case names, ``"estimate"`` for
+    the ``estimate_frf`` row) restricts the run to those.
+    """
     _warm_up()
     timings: list[Timing] = []
     one_pass: dict[str, float] = {}
     titles: dict[str, str] = {}
     with tempfile.TemporaryDirectory(prefix="frfdecouple-userpath-") as tmp:
         work = Path(tmp)
-        for case in user_cases(smoke):
+        for case in user_cases(smoke, large):
+            if only and case.name not in only:
+                continue
             frf = case.build()
             titles[case.name] = case.title
             one_pass[case.name] = one_pass_seconds(frf)
@@ -333,6 +348,9 @@ def run_user_path(smoke: bool, log: Callable[[str], None]) -> dict[str, Any]:
                 timings.append(t)
                 log(f"    user path {case.name:6s} report            "
                     + (f"{t.seconds:9.3f} s" if t.seconds is not None else t.error))
+        if only and "estimate" not in only:
+            return {"timings": [t.__dict__ for t in timings], "one_pass": one_pass,
+                    "titles": titles, "smoke": smoke}
         title, fn, nbytes = estimate_case(smoke)
         titles["estimate"] = title
         t = timed("estimate", "estimate_frf", fn, 1800.0)
