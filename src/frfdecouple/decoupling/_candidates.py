@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..data import FRF
-from ..interaction import criterion_stats, criterion_values
+from ..interaction import criterion_band_stats
 from ..preprocessing import equilibrate, slice_weighting, strategy_weights
 from ..solver import DENSE_MAX_PARAMS
 from ._classical import real_approximation, static_transforms, svd_transforms
@@ -112,7 +112,7 @@ class SearchState:
         names = self._names[:r] if len(self._names) >= r else tuple(
             f"c{m + 1}" for m in range(r))
         dec = FRF._trusted(self.fb, G, inputs=names, outputs=names)
-        return criterion_stats(criterion_values(dec, self.criterion))
+        return criterion_band_stats(dec, self.criterion)  # exact roots only where they decide
 
     def _record(self, row: Candidate) -> Candidate:
         self.rows.append(row)

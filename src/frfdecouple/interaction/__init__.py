@@ -4,7 +4,7 @@ Below ``decoupling``, which scores its candidates by these measures (see
 :func:`criterion_values`).
 """
 
-from ._criterion import criterion_stats, criterion_values
+from ._criterion import criterion_band_stats, criterion_stats, criterion_values
 from ._measures import (
     MEASURES,
     InteractionSummary,
@@ -29,4 +29,5 @@ __all__ = [
     "MEASURES",
     "criterion_values",
     "criterion_stats",
+    "criterion_band_stats",
 ]

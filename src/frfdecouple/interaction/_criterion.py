@@ -13,10 +13,11 @@ from ._measures import (
     _gershgorin,
     _interaction_bound,
     _offdiagonal_energy,
+    _rho_stats,
     rga_number,
 )
 
-__all__ = ["criterion_values", "criterion_stats"]
+__all__ = ["criterion_values", "criterion_stats", "criterion_band_stats"]
 
 
 def criterion_values(frf: FRF, criterion: str) -> np.ndarray:
@@ -55,3 +56,26 @@ def criterion_stats(values: np.ndarray) -> tuple[float, float]:
     """Median and 90th percentile of per-frequency criterion values (as ``MeasureStats``)."""
     s = MeasureStats.of(values)
     return s.median, s.p90
+
+
+
+def criterion_band_stats(frf: FRF, criterion: str) -> tuple[float, float]:
+    """``criterion_stats(criterion_values(frf, criterion))``, computed cheaply.
+
+    For ``"interaction_bound"`` the exact Perron roots are computed only at the
+    frequencies whose Collatz-Wielandt bounds can reach the median's or the 90th
+    percentile's rank (the same two numbers); the other criteria are cheap already.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from frfdecouple import FRF
+    >>> from frfdecouple.interaction import criterion_band_stats
+    >>> G = np.array([[2.0, 0.5], [0.2, 1.0]])[:, :, None] * np.ones(3)
+    >>> [round(v, 4) for v in criterion_band_stats(FRF([1.0, 2.0, 3.0], G), "interaction_bound")]
+    [0.2236, 0.2236]
+    """
+    if criterion == "interaction_bound" and frf.n_out == frf.n_in:
+        s, _ = _rho_stats(frf, tail=False)
+        return s.median, s.p90
+    return criterion_stats(criterion_values(frf, criterion))

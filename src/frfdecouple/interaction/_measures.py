@@ -319,7 +319,7 @@ def _order_stats(lower: np.ndarray, upper: np.ndarray, ranks: set[int],
     return out
 
 
-def _rho_stats(frf: FRF) -> tuple[MeasureStats, float]:
+def _rho_stats(frf: FRF, *, tail: bool = True) -> tuple[MeasureStats, float]:
     """``MeasureStats`` of ``rho(|E|)`` and the fraction below 1, with exact roots only
     where they decide a statistic.
 
@@ -327,6 +327,7 @@ def _rho_stats(frf: FRF) -> tuple[MeasureStats, float]:
     ``mean(rho < 1)``: cheap Collatz-Wielandt bounds for every frequency, then
     :func:`frfdecouple._linalg.perron_root` for the frequencies whose bounds can reach
     the median's, the 90th percentile's or the maximum's rank, or straddle 1.
+    ``tail=False``: the median and 90th percentile only (``max`` and the fraction NaN).
     """
     E, ok = _interaction_matrices(frf)
     N = frf.n_freq
@@ -355,10 +356,12 @@ def _rho_stats(frf: FRF) -> tuple[MeasureStats, float]:
         known[todo[~ok[todo]]] = np.inf
         return known[idx]
 
-    ranks = {*_quantile_ranks(N, 0.5), *_quantile_ranks(N, 0.9), N - 1}
+    ranks = {*_quantile_ranks(N, 0.5), *_quantile_ranks(N, 0.9)} | ({N - 1} if tail else set())
     got = _order_stats(lower, upper, ranks, exact)
     stats = MeasureStats(median=_quantile_ranked(got, N, 0.5), p90=_quantile_ranked(got, N, 0.9),
-                         max=got[N - 1])
+                         max=got[N - 1] if tail else math.nan)
+    if not tail:
+        return stats, math.nan
     sure = int(np.count_nonzero(upper < 1.0))
     open_ = np.flatnonzero((upper >= 1.0) & (lower < 1.0))
     n_below = sure + (int(np.count_nonzero(exact(open_) < 1.0)) if open_.size else 0)
