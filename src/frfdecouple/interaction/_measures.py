@@ -288,10 +288,23 @@ def _interaction_bound(frf: FRF, quiet: bool) -> np.ndarray:
 #: Power steps of the cheap Perron bounds before the exact roots of the frequencies that
 #: decide a reported statistic (see :func:`_rho_stats`).
 _RHO_BOUND_STEPS = 4
+#: Power steps of the second round of bounds, on the frequencies the first left open.
+_RHO_TIGHTEN_STEPS = 16
 #: Relative (to the largest row sum) widening of those bounds: the exact roots are
 #: midpoints of bounds within ``PERRON_RTOL``, or eigenvalues from ``eigvals``, and stay
 #: inside the widened interval.
 _RHO_BOUND_MARGIN = 1e-8
+
+
+def _undecided(lower: np.ndarray, upper: np.ndarray, ranks: set[int],
+               lo_s: np.ndarray | None = None, up_s: np.ndarray | None = None) -> np.ndarray:
+    """Mask of the values whose interval can hold the order statistic of one of ``ranks``."""
+    lo_s = np.sort(lower) if lo_s is None else lo_s
+    up_s = np.sort(upper) if up_s is None else up_s
+    need = np.zeros(lower.size, dtype=bool)
+    for k in ranks:
+        need |= (upper >= lo_s[k]) & (lower <= up_s[k])
+    return need
 
 
 def _order_stats(lower: np.ndarray, upper: np.ndarray, ranks: set[int],
@@ -304,9 +317,7 @@ def _order_stats(lower: np.ndarray, upper: np.ndarray, ranks: set[int],
     ``exact(idx)`` returns the values of the indices ``idx``.
     """
     lo_s, up_s = np.sort(lower), np.sort(upper)
-    need = np.zeros(lower.size, dtype=bool)
-    for k in ranks:
-        need |= (upper >= lo_s[k]) & (lower <= up_s[k])
+    need = _undecided(lower, upper, ranks, lo_s, up_s)
     values = np.full(lower.size, np.nan)
     idx = np.flatnonzero(need)
     if idx.size:
@@ -357,6 +368,16 @@ def _rho_stats(frf: FRF, *, tail: bool = True) -> tuple[MeasureStats, float]:
         return known[idx]
 
     ranks = {*_quantile_ranks(N, 0.5), *_quantile_ranks(N, 0.9)} | ({N - 1} if tail else set())
+    # a second, longer round of bounds on the frequencies still undecided (a few of them)
+    need = _undecided(lower, upper, ranks) & ok
+    if tail:
+        need |= (upper >= 1.0) & (lower < 1.0) & ok
+    idx = np.flatnonzero(need)
+    if idx.size:
+        lo2, up2 = perron_bounds(E[pos[idx]], _RHO_TIGHTEN_STEPS)
+        mk = margin[pos[idx]]
+        lower[idx] = np.maximum(lower[idx], lo2 - mk)
+        upper[idx] = np.minimum(upper[idx], up2 + mk)
     got = _order_stats(lower, upper, ranks, exact)
     stats = MeasureStats(median=_quantile_ranked(got, N, 0.5), p90=_quantile_ranked(got, N, 0.9),
                          max=got[N - 1] if tail else math.nan)
