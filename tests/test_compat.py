@@ -150,7 +150,7 @@ def test_the_interaction_measures_are_importable_from_their_old_homes() -> None:
     import frfdecouple.interaction as interaction
 
     for name in interaction.__all__:
-        if name in ("criterion_values", "criterion_stats"):
+        if name in ("criterion_values", "criterion_stats", "criterion_band_stats"):  # new here
             continue
         assert getattr(analysis, name) is getattr(interaction, name) is getattr(old, name)
     assert fd.interaction_summary is interaction.interaction_summary

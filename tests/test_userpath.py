@@ -152,3 +152,24 @@ def test_equilibration_of_a_large_plant_stays_finite():
     # balanced: the log-RMS magnitudes have zero row and column means
     np.testing.assert_allclose(np.log(M).mean(axis=1), 0.0, atol=1e-10)
     np.testing.assert_allclose(np.log(M).mean(axis=0), 0.0, atol=1e-10)
+
+
+@pytest.mark.parametrize("scale", [1.0, 2.0**-600, 3.0e250, 0.7])
+def test_result_norm_is_exact_whatever_the_scale(scale):
+    from frfdecouple.decoupling._result import _norm
+
+    rng = np.random.default_rng(3)
+    a = rng.standard_normal((3, 4, 50)) + 1j * rng.standard_normal((3, 4, 50))
+    want = float(np.linalg.norm(a))
+    assert _norm(a * scale) == pytest.approx(want * scale, rel=1e-15)
+    assert _norm(a.real * scale) == pytest.approx(float(np.linalg.norm(a.real)) * scale,
+                                                  rel=1e-15)
+    assert _norm(np.zeros((2, 2), complex)) == 0.0
+
+
+def test_unit_weights_give_the_unweighted_error(plant):
+    from frfdecouple import decouple
+
+    d = decouple(plant.frf)
+    w = decouple(plant.frf, weights=np.ones(plant.frf.H.shape))
+    assert w.rel_error == pytest.approx(d.rel_error, rel=1e-10)

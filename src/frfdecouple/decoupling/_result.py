@@ -284,18 +284,17 @@ def rho_figure(raw: FRF, decoupled: FRF, band: tuple[float, float] | None) -> st
 def offdiagonal_ratio(G: np.ndarray) -> float:
     """Largest ``|G_ij| / max(|G_ii|, |G_jj|)`` over ``i != j`` and all frequencies."""
     mag = np.abs(G)
-    r = min(mag.shape[0], mag.shape[1])
-    diag = np.stack([mag[i, i] for i in range(r)])
-    worst = 0.0
-    for i in range(mag.shape[0]):
-        for j in range(mag.shape[1]):
-            if i == j:
-                continue
-            ref = np.maximum(diag[i] if i < r else 0, diag[j] if j < r else 0)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                ratio = np.where(ref > 0, mag[i, j] / ref, np.where(mag[i, j] > 0, np.inf, 0.0))
-            worst = max(worst, float(np.max(ratio)))
-    return worst
+    n_out, n_in = mag.shape[:2]
+    r = min(n_out, n_in)
+    idx = np.arange(r)
+    d_out = np.zeros((n_out,) + mag.shape[2:])
+    d_in = np.zeros((n_in,) + mag.shape[2:])
+    d_out[:r] = d_in[:r] = mag[idx, idx]
+    ref = np.maximum(d_out[:, None], d_in[None, :])  # all pairs at once
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(ref > 0, mag / ref, np.where(mag > 0, np.inf, 0.0))
+    ratio[idx, idx] = 0.0
+    return float(np.max(ratio)) if ratio.size else 0.0
 
 
 def _as_real_pairs(H: np.ndarray) -> np.ndarray:
@@ -323,7 +322,11 @@ def transform_stack(L: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
     n_out, n_in, _ = H.shape
     Hr = _as_real_pairs(H)  # (n_out, n_in, 2 n_freq)
     T = (L @ Hr.reshape(n_out, -1)).reshape(L.shape[0], n_in, -1)  # (a, n_in, 2 n_freq)
-    return _from_real_pairs(np.matmul(R.T[None, :, :], T))  # (a, b, 2 n_freq) -> complex
+    out = np.empty((L.shape[0], R.shape[1], T.shape[2]))
+    Rt = np.ascontiguousarray(R.T)
+    for m in range(L.shape[0]):  # a BLAS product per output row (a broadcast matmul is not)
+        np.matmul(Rt, T[m], out=out[m])
+    return _from_real_pairs(out)  # (a, b, 2 n_freq) -> complex
 
 
 def khatri_rao_transforms(Ty: np.ndarray, Tu: np.ndarray) -> np.ndarray:
@@ -451,9 +454,15 @@ def _cond(M: np.ndarray) -> float:
 
 
 def _norm(a: np.ndarray) -> float:
-    """Frobenius norm, exact power-of-two scaling first (no under/overflow of the squares)."""
-    unit = pow2_unit(a)
-    return float(np.linalg.norm(a / unit)) * unit
+    """Frobenius norm, exact power-of-two scaling first (no under/overflow of the squares).
+
+    Any power of two near the magnitude will do (the scaling is exact), so the unit is read
+    from the real and imaginary parts (no complex magnitudes), and skipped when it is 1.
+    """
+    a = np.asarray(a)
+    unit = pow2_unit(a.view(np.float64) if a.dtype == np.complex128 and a.flags.c_contiguous
+                     else a)
+    return float(np.linalg.norm(a if unit == 1.0 else a / unit)) * unit
 
 
 def _cosine_matrix(siso: np.ndarray) -> np.ndarray:

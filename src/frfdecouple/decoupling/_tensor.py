@@ -295,8 +295,11 @@ def _decouple(frf: FRF, rank: int, *, band: tuple[float, float] | None, integrat
         "seed": seed, "solver": solver, "max_iter": max_iter, "tol": tol,
     }
     log.info("decouple: rank %d, band %s, rel error %.3e", rank, band, res.rel_error)
+    # unit weights (no integrator removal, weighting or entry weights): weighting is a no-op
+    unit = entry is None and bool(np.all(fit_w[0, 0] == 1.0))
     return build(
-        frf, Ty, Tu, method="tensor", options=options, band=band, fit_weights=fit_w,
+        frf, Ty, Tu, method="tensor", options=options, band=band,
+        fit_weights=None if unit else fit_w,
         core_consistency=cc, n_iter=res.n_iter, converged=res.converged, history=res.history,
         extra_warnings=tuple(msgs), check_proportional=True,
     )
