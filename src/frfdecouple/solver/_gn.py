@@ -236,9 +236,13 @@ class WeightedData:
             GAA += np.einsum("ikq,kq->iq", T1.reshape(I, Kb, q), CC)
             GBB += np.einsum("jkq,kq->jq", T2.reshape(J, Kb, q), CC)
             Uq += Wb.reshape(I * J, Kb) @ CC  # sum_k W2 C_kr C_ks
-            GAC = (T1 * Cb[None, :, :, None] * A[:, None, None, :]).transpose(0, 2, 1, 3)
-            GBC = (T2 * Cb[None, :, :, None] * B[:, None, None, :]).transpose(0, 2, 1, 3)
-            GXC = np.concatenate([GAC.reshape(I * r, Kb, r), GBC.reshape(J * r, Kb, r)], axis=0)
+            # G_AC and G_BC written straight into their rows of G_XC (no concatenation copy;
+            # the same products, (T * C) * A, in the same order)
+            GXC = np.empty((P, Kb, r))
+            for T, F, rows in ((T1, A, slice(0, I * r)), (T2, B, slice(I * r, P))):
+                dst = GXC[rows].reshape(F.shape[0], r, Kb, r).transpose(0, 2, 1, 3)
+                np.multiply(T, Cb[None, :, :, None], out=dst)
+                dst *= F[:, None, None, :]
             Q = np.einsum("kst,pkt->pks", GCC_inv[ks], GXC)  # G_CC^-1 G_CX, per frequency row
             schur += GXC.reshape(P, Kb * r) @ Q.reshape(P, Kb * r).T
         U = Uq.reshape(I, J, r, r)
