@@ -456,13 +456,25 @@ def _cond(M: np.ndarray) -> float:
 def _norm(a: np.ndarray) -> float:
     """Frobenius norm, exact power-of-two scaling first (no under/overflow of the squares).
 
-    Any power of two near the magnitude will do (the scaling is exact), so the unit is read
-    from the real and imaginary parts (no complex magnitudes), and skipped when it is 1.
+    The scaling is exact, so the norm of the scaled data times the unit is the plain norm
+    whenever the squares of the largest entries are normal numbers (entries whose squares
+    underflow lie far below the last bit of the sum either way): for a largest magnitude in
+    ``[2^-250, 2^250]`` the plain norm is returned (no scaled copy); outside, the scaled
+    one. The magnitude is read from the real and imaginary parts (no complex moduli).
     """
     a = np.asarray(a)
-    unit = pow2_unit(a.view(np.float64) if a.dtype == np.complex128 and a.flags.c_contiguous
-                     else a)
+    if a.size == 0:
+        return 0.0
+    x = a.view(np.float64) if a.dtype == np.complex128 and a.flags.c_contiguous else a
+    top = float(max(np.max(x), -np.min(x))) if not np.iscomplexobj(x) else float(np.max(np.abs(x)))
+    if _SAFE_LOW <= top <= _SAFE_HIGH:
+        return float(np.linalg.norm(a))
+    unit = pow2_unit(x)
     return float(np.linalg.norm(a if unit == 1.0 else a / unit)) * unit
+
+
+#: Largest magnitudes for which :func:`_norm` needs no scaling.
+_SAFE_LOW, _SAFE_HIGH = 2.0**-250, 2.0**250
 
 
 def _cosine_matrix(siso: np.ndarray) -> np.ndarray:
