@@ -545,7 +545,8 @@ def build(
     mask = _band_mask(frf, band)
     full = bool(mask.all())
     Hb = frf.H if full else frf.H[:, :, mask]
-    resid = Hb - reconstruct_stack(Ty, siso if full else siso[:, mask], Tu)
+    resid = reconstruct_stack(Ty, siso if full else siso[:, mask], Tu)
+    np.subtract(Hb, resid, out=resid)  # H - reconstruction, in place of the reconstruction
     if fit_weights is not None:
         resid = resid * fit_weights
         Hb = Hb * fit_weights
