@@ -284,18 +284,17 @@ def rho_figure(raw: FRF, decoupled: FRF, band: tuple[float, float] | None) -> st
 def offdiagonal_ratio(G: np.ndarray) -> float:
     """Largest ``|G_ij| / max(|G_ii|, |G_jj|)`` over ``i != j`` and all frequencies."""
     mag = np.abs(G)
-    r = min(mag.shape[0], mag.shape[1])
-    diag = np.stack([mag[i, i] for i in range(r)])
-    worst = 0.0
-    for i in range(mag.shape[0]):
-        for j in range(mag.shape[1]):
-            if i == j:
-                continue
-            ref = np.maximum(diag[i] if i < r else 0, diag[j] if j < r else 0)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                ratio = np.where(ref > 0, mag[i, j] / ref, np.where(mag[i, j] > 0, np.inf, 0.0))
-            worst = max(worst, float(np.max(ratio)))
-    return worst
+    n_out, n_in = mag.shape[:2]
+    r = min(n_out, n_in)
+    idx = np.arange(r)
+    d_out = np.zeros((n_out,) + mag.shape[2:])
+    d_in = np.zeros((n_in,) + mag.shape[2:])
+    d_out[:r] = d_in[:r] = mag[idx, idx]
+    ref = np.maximum(d_out[:, None], d_in[None, :])  # all pairs at once
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(ref > 0, mag / ref, np.where(mag > 0, np.inf, 0.0))
+    ratio[idx, idx] = 0.0
+    return float(np.max(ratio)) if ratio.size else 0.0
 
 
 def _as_real_pairs(H: np.ndarray) -> np.ndarray:
@@ -323,7 +322,11 @@ def transform_stack(L: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
     n_out, n_in, _ = H.shape
     Hr = _as_real_pairs(H)  # (n_out, n_in, 2 n_freq)
     T = (L @ Hr.reshape(n_out, -1)).reshape(L.shape[0], n_in, -1)  # (a, n_in, 2 n_freq)
-    return _from_real_pairs(np.matmul(R.T[None, :, :], T))  # (a, b, 2 n_freq) -> complex
+    out = np.empty((L.shape[0], R.shape[1], T.shape[2]))
+    Rt = np.ascontiguousarray(R.T)
+    for m in range(L.shape[0]):  # a BLAS product per output row (a broadcast matmul is not)
+        np.matmul(Rt, T[m], out=out[m])
+    return _from_real_pairs(out)  # (a, b, 2 n_freq) -> complex
 
 
 def khatri_rao_transforms(Ty: np.ndarray, Tu: np.ndarray) -> np.ndarray:
@@ -451,9 +454,27 @@ def _cond(M: np.ndarray) -> float:
 
 
 def _norm(a: np.ndarray) -> float:
-    """Frobenius norm, exact power-of-two scaling first (no under/overflow of the squares)."""
-    unit = pow2_unit(a)
-    return float(np.linalg.norm(a / unit)) * unit
+    """Frobenius norm, exact power-of-two scaling first (no under/overflow of the squares).
+
+    The scaling is exact, so the norm of the scaled data times the unit is the plain norm
+    whenever the squares of the largest entries are normal numbers (entries whose squares
+    underflow lie far below the last bit of the sum either way): for a largest magnitude in
+    ``[2^-250, 2^250]`` the plain norm is returned (no scaled copy); outside, the scaled
+    one. The magnitude is read from the real and imaginary parts (no complex moduli).
+    """
+    a = np.asarray(a)
+    if a.size == 0:
+        return 0.0
+    x = a.view(np.float64) if a.dtype == np.complex128 and a.flags.c_contiguous else a
+    top = float(max(np.max(x), -np.min(x))) if not np.iscomplexobj(x) else float(np.max(np.abs(x)))
+    if _SAFE_LOW <= top <= _SAFE_HIGH:
+        return float(np.linalg.norm(a))
+    unit = pow2_unit(x)
+    return float(np.linalg.norm(a if unit == 1.0 else a / unit)) * unit
+
+
+#: Largest magnitudes for which :func:`_norm` needs no scaling.
+_SAFE_LOW, _SAFE_HIGH = 2.0**-250, 2.0**250
 
 
 def _cosine_matrix(siso: np.ndarray) -> np.ndarray:
@@ -524,7 +545,8 @@ def build(
     mask = _band_mask(frf, band)
     full = bool(mask.all())
     Hb = frf.H if full else frf.H[:, :, mask]
-    resid = Hb - reconstruct_stack(Ty, siso if full else siso[:, mask], Tu)
+    resid = reconstruct_stack(Ty, siso if full else siso[:, mask], Tu)
+    np.subtract(Hb, resid, out=resid)  # H - reconstruction, in place of the reconstruction
     if fit_weights is not None:
         resid = resid * fit_weights
         Hb = Hb * fit_weights

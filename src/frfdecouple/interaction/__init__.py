@@ -5,7 +5,7 @@ Below ``decoupling``, which scores its candidates by these measures (see
 """
 
 from ._blocks import block_interaction_bound, offblock_energy
-from ._criterion import criterion_stats, criterion_values
+from ._criterion import criterion_band_stats, criterion_stats, criterion_values
 from ._measures import (
     MEASURES,
     InteractionSummary,
@@ -32,4 +32,5 @@ __all__ = [
     "criterion_stats",
     "block_interaction_bound",
     "offblock_energy",
+    "criterion_band_stats",
 ]
