@@ -44,6 +44,9 @@ from .analysis._interaction import (
 )
 from .analysis._compare import Comparison, ComparisonRow, compare
 from .analysis._experiment import CouplingExperiment, coupling_experiment
+from .analysis._loops_design import LoopDesign, SISOController, design_loops
+from .analysis._loops_check import LoopCheck, check_loops
+from .analysis._loops_scan import BandwidthScan, max_certified_bandwidth
 
 # -- presentation -------------------------------------------------------------
 from .presentation._bode import BodeMatrixPlot, plot_bode_matrix
@@ -90,6 +93,13 @@ __all__ = [
     "ComparisonRow",
     "coupling_experiment",
     "CouplingExperiment",
+    "design_loops",
+    "LoopDesign",
+    "SISOController",
+    "check_loops",
+    "LoopCheck",
+    "max_certified_bandwidth",
+    "BandwidthScan",
     "BodeMatrixPlot",
     "plot_bode_matrix",
     "plot_interaction",

@@ -1,0 +1,238 @@
+"""Nyquist encirclement counts and small-gain bounds from sampled frequency responses.
+
+Pure maths on arrays, batched over frequency (and over curves): the
+generalized Nyquist count of ``det(I + L(jw))`` with its closures at 0 and
+at infinity, and the D-scaled upper bound of the structured singular value
+for a diagonal structure. See
+[method, section 8](../../../docs/method.md#8-loops-and-stability).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "MAX_PHASE_STEP_DEG",
+    "HIGH_LOOP_MAX",
+    "LOW_SLOPE_TOL",
+    "LOW_ANGLE_TOL_DEG",
+    "Winding",
+    "low_slope",
+    "winding",
+    "spectral_radius",
+    "mu_upper_bound",
+]
+
+#: Largest step (deg) of the phase of ``det(I + L)`` between neighbouring bins
+#: for which the count is trusted: a larger step could hide a turn round the
+#: origin between the bins, and the verdict is then undetermined.
+MAX_PHASE_STEP_DEG = 45.0
+#: The spectral radius of ``L`` at the top of the grid must be below this:
+#: every ``1 + lambda_i`` then has a positive real part (each within
+#: ``asin(0.5) = 30`` deg of the real axis), so ``det(I + L)`` cannot turn
+#: round the origin above the grid as long as ``|lambda_i|`` keeps falling.
+HIGH_LOOP_MAX = 0.5
+#: The low-frequency log-log slope of ``|det(I + L)|`` must lie this close to
+#: an integer ``p`` (the curve is then in its asymptote ``c s^p``, and the
+#: closure at 0 and the indentation are known); otherwise undetermined.
+LOW_SLOPE_TOL = 0.15
+#: ... and the phase at the lowest bin this close (deg) to that asymptote's,
+#: ``p * 90 deg`` or ``p * 90 + 180 deg`` (``c`` is real for a real system).
+LOW_ANGLE_TOL_DEG = 15.0
+
+
+@dataclass(frozen=True)
+class Winding:
+    """The encirclement count of one curve, or why there is none.
+
+    Attributes
+    ----------
+    count : int or None
+        Anticlockwise encirclements of the origin over the whole Nyquist
+        contour (positive and mirrored negative frequencies, closures at 0
+        and infinity, indentation to the right of 0); ``None`` when the data
+        cannot decide.
+    reason : str or None
+        Why ``count`` is ``None``.
+    low_order : int or None
+        The power ``p`` of the low-frequency asymptote ``c s^p`` (``-m`` for
+        ``m`` integrators left in ``det(I + L)``).
+    """
+
+    count: int | None
+    reason: str | None
+    low_order: int | None
+
+
+def low_slope(freq: np.ndarray, mag: np.ndarray) -> np.ndarray:
+    """Least-squares log-log slope of ``mag`` over the lowest octave of ``freq`` (>= 3 bins).
+
+    ``freq`` (n_freq,) positive, increasing; ``mag`` (..., n_freq) positive.
+    Returns the slope per curve, shape ``mag.shape[:-1]``.
+    """
+    n = max(3, int(np.searchsorted(freq, 2.0 * freq[0], side="right")))
+    n = min(n, freq.size)
+    x = np.log(freq[:n])
+    y = np.log(np.maximum(mag[..., :n], np.finfo(float).tiny))
+    xc = x - x.mean()
+    return np.asarray(((y - y.mean(axis=-1, keepdims=True)) * xc).sum(axis=-1) / (xc @ xc))
+
+
+def _wrap_deg(a: np.ndarray | float) -> np.ndarray:
+    """Angles in degrees wrapped into ``(-180, 180]``."""
+    return 180.0 - np.mod(180.0 - np.asarray(a, dtype=float), 360.0)
+
+
+def winding(freq: np.ndarray, phase: np.ndarray, mag: np.ndarray,
+            top_phase: np.ndarray, top_radius: np.ndarray) -> list[Winding]:
+    """Generalized Nyquist counts of sampled curves ``F(j 2 pi f) = mag * exp(j phase)``.
+
+    Parameters
+    ----------
+    freq : ndarray (n_freq,)
+        Positive, strictly increasing grid (Hz).
+    phase : ndarray (m, n_freq)
+        Phase (rad, any branch) of each curve ``F = det(I + L)``.
+    mag : ndarray (m, n_freq)
+        ``|F|``.
+    top_phase : ndarray (m,)
+        ``sum_i arg(1 + lambda_i)`` at the top bin, each term principal: the
+        phase of ``F`` there on the branch that joins it to ``F(inf) = 1``.
+    top_radius : ndarray (m,)
+        Spectral radius of ``L`` at the top bin.
+
+    Returns
+    -------
+    list of Winding, one per curve.
+
+    Notes
+    -----
+    With the contour going up the imaginary axis and closing through the
+    right half plane at infinity (where a strictly proper ``L`` vanishes and
+    ``F = 1``), the total change of ``arg F`` is
+    ``2 (d_low + d_grid + d_high) + p pi``: the positive frequencies and their
+    conjugate mirror contribute alike, ``d_grid`` is the sum of the wrapped
+    steps between bins, ``d_high = -top_phase`` joins the top bin to 1, and
+    below the grid ``F ~ c (j w)^p`` with real ``c``, so ``d_low`` is the
+    small angle between ``F`` at the lowest bin and that asymptote and the
+    indentation ``s = eps exp(j theta)``, ``theta`` from ``-pi/2`` to
+    ``pi/2``, adds ``p pi``.
+    """
+    m = phase.shape[0]
+    steps = _wrap_deg(np.rad2deg(np.diff(phase, axis=1)))
+    worst = np.abs(steps).max(axis=1) if freq.size > 1 else np.zeros(m)
+    slope = low_slope(freq, mag)
+    out: list[Winding] = []
+    for c in range(m):
+        if not np.all(np.isfinite(mag[c])) or np.any(mag[c] == 0):
+            out.append(Winding(None, "det(I + L) is zero or not finite on the grid", None))
+            continue
+        p = int(np.rint(slope[c]))
+        if abs(slope[c] - p) > LOW_SLOPE_TOL:
+            out.append(Winding(None, (
+                f"the grid does not reach low enough for the closure at 0: |det(I + L)| has a "
+                f"log-log slope of {slope[c]:.2f} over the lowest octave from {freq[0]:g} Hz, "
+                f"not within {LOW_SLOPE_TOL} of a whole power of s"), None))
+            continue
+        ph0 = np.rad2deg(phase[c, 0])
+        dev0 = float(_wrap_deg(ph0 - 90.0 * p))
+        dev180 = float(_wrap_deg(ph0 - 90.0 * p - 180.0))
+        d_low = dev0 if abs(dev0) <= abs(dev180) else dev180
+        if abs(d_low) > LOW_ANGLE_TOL_DEG:
+            out.append(Winding(None, (
+                f"the grid does not reach low enough for the closure at 0: the phase of "
+                f"det(I + L) at {freq[0]:g} Hz is {float(_wrap_deg(ph0)):.1f} deg, "
+                f"{abs(d_low):.1f} deg from its s^{p} asymptote (at most {LOW_ANGLE_TOL_DEG:g})"),
+                p))
+            continue
+        if top_radius[c] >= HIGH_LOOP_MAX:
+            out.append(Winding(None, (
+                f"the grid does not reach high enough for |L| to be small: the spectral radius "
+                f"of L at {freq[-1]:g} Hz is {top_radius[c]:.3g} (needs < {HIGH_LOOP_MAX:g})"),
+                p))
+            continue
+        if worst[c] > MAX_PHASE_STEP_DEG:
+            k = int(np.argmax(np.abs(steps[c])))
+            out.append(Winding(None, (
+                f"the phase of det(I + L) steps by {abs(steps[c, k]):.0f} deg between "
+                f"{freq[k]:g} and {freq[k + 1]:g} Hz (more than {MAX_PHASE_STEP_DEG:g} deg: "
+                f"the grid is too coarse to follow it)"), p))
+            continue
+        total = 2.0 * (d_low + steps[c].sum() - np.rad2deg(top_phase[c])) + 180.0 * p
+        turns = total / 360.0
+        out.append(Winding(int(np.rint(turns)), None, p))
+    return out
+
+
+def spectral_radius(M: np.ndarray) -> np.ndarray:
+    """``max |eig|`` of each matrix of a stack ``(n_freq, n, n)``."""
+    return np.abs(np.linalg.eigvals(M)).max(axis=-1)
+
+
+def _perron_scaling(A: np.ndarray) -> np.ndarray:
+    """``d = sqrt(y / x)`` from the Perron vectors of nonnegative ``A`` ``(n_freq, n, n)``.
+
+    ``D A D^-1`` then has equal left and right Perron vectors, so its largest
+    singular value equals the Perron root (for irreducible ``A``).
+    """
+    def perron(B: np.ndarray) -> np.ndarray:
+        w, V = np.linalg.eig(B)
+        k = np.argmax(w.real, axis=-1)
+        v = np.abs(np.take_along_axis(V, k[:, None, None], axis=2)[:, :, 0])
+        return v / np.maximum(v.max(axis=1, keepdims=True), np.finfo(float).tiny)
+
+    x = perron(A)
+    y = perron(np.swapaxes(A, 1, 2))
+    floor = 1e-8
+    return np.sqrt(np.maximum(y, floor) / np.maximum(x, floor))
+
+
+def mu_upper_bound(E: np.ndarray, *, iterations: int = 40) -> np.ndarray:
+    """Upper bound ``min_D sigma_max(D E D^-1)`` of ``mu(E)`` for diagonal structure.
+
+    ``E`` ``(n_freq, n, n)`` complex. Started from the Perron scaling of
+    ``|E|`` (which gives at most ``rho(|E|)``) and improved by gradient steps
+    on ``log d`` (``d sigma / d log d_i = sigma (|u_i|^2 - |v_i|^2)`` with the
+    top singular vectors ``u``, ``v``), each frequency accepting a step only
+    when it lowers ``sigma``. Any positive ``D`` gives a valid bound; the
+    result is also capped by ``rho(|E|)``, itself an upper bound of ``mu``.
+    Returns ``(n_freq,)``.
+
+    References
+    ----------
+    J. C. Doyle, "Analysis of feedback systems with structured
+    uncertainties", IEE Proceedings D 129 (1982); S. Skogestad and
+    I. Postlethwaite, *Multivariable Feedback Control*, 2nd ed., Wiley 2005,
+    section 8.8 (the D-scaled upper bound and the Perron root).
+    """
+    n_f, n, _ = E.shape
+    A = np.abs(E)
+    rho_abs = spectral_radius(A)
+    if n == 1:
+        return A[:, 0, 0].copy()
+    logd = np.log(_perron_scaling(A))
+
+    def sigma(ld: np.ndarray, idx: np.ndarray | slice = slice(None)
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        d = np.exp(ld - ld.mean(axis=1, keepdims=True))
+        M = d[:, :, None] * E[idx] / d[:, None, :]
+        U, s, Vh = np.linalg.svd(M)
+        return s[:, 0], np.abs(U[:, :, 0]) ** 2, np.abs(Vh[:, 0, :]) ** 2
+
+    s, u2, v2 = sigma(logd)
+    step = np.full(n_f, 0.5)
+    active = np.ones(n_f, bool)
+    for _ in range(iterations):
+        idx = np.nonzero(active)[0]
+        if idx.size == 0:
+            break
+        trial = logd[idx] - step[idx, None] * (u2[idx] - v2[idx])
+        s_t, u2_t, v2_t = sigma(trial, idx)
+        better = s_t < s[idx] * (1.0 - 1e-9)
+        b = idx[better]
+        logd[b], s[b], u2[b], v2[b] = trial[better], s_t[better], u2_t[better], v2_t[better]
+        step[idx] = np.where(better, step[idx] * 1.5, step[idx] * 0.25)
+        active[idx] = step[idx] > 1e-3
+    return np.minimum(s, rho_abs)
