@@ -17,7 +17,15 @@ from .._errors import check_int
 from ..data._frf import FRF
 from ..decoupling._result import _coerce_frf
 from ._loops_design import DC_ZERO_SLOPE, LoopDesign
-from ._nyquist import low_slope, mu_upper_bound, spectral_radius, winding
+from ._nyquist import (
+    first_order_low,
+    low_slope,
+    mu_upper_bound,
+    octave_index,
+    siso_windings,
+    spectral_radius,
+    winding,
+)
 
 __all__ = ["LoopCheck", "check_loops"]
 
@@ -287,8 +295,16 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
     sign, logabs = np.linalg.slogdet(I + Ls)
     mag = np.exp(logabs)
     eig_top = np.linalg.eigvals(Ls[-1])
+    k_oct = octave_index(freq)
+    n_oct = k_oct + 1
+    eig_low = np.linalg.eigvals(Ls[:n_oct])
+    rad_low = np.abs(eig_low).max(axis=1)
     w = winding(freq, np.unwrap(np.angle(sign))[None, :], mag[None, :],
-                np.array([np.angle(1.0 + eig_top).sum()]), np.array([np.abs(eig_top).max()]))[0]
+                np.array([np.angle(1.0 + eig_top).sum()]), np.array([np.abs(eig_top).max()]),
+                np.array([np.angle(1.0 + eig_low[0]).sum()]), rad_low[:1],
+                low_slope(freq[:n_oct], rad_low[None, :]),
+                np.array([first_order_low(freq, eig_low)]),
+                np.array([np.angle(1.0 + eig_low[-1]).sum()]), k_oct)[0]
     stable: bool | None = None if w.count is None else w.count == P
     reason = w.reason
     if stable is False:
@@ -306,9 +322,7 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
     Lp = _stack(Lam[:, :, pos])
     r = Lp.shape[1]
     lam = np.einsum("fii->fi", Lp)
-    siso_phase = np.unwrap(np.angle(1.0 + lam.T), axis=1)
-    siso = winding(freq, siso_phase, np.abs(1.0 + lam.T), np.angle(1.0 + lam[-1]),
-                   np.abs(lam[-1]))
+    siso = siso_windings(freq, lam.T)
     siso_stable: list[bool | None] = [None if s.count is None else s.count == 0 for s in siso]
     siso_reasons: list[str | None] = [s.reason for s in siso]
     for i, s in enumerate(siso):

@@ -18,7 +18,7 @@ import numpy as np
 from .._errors import check_real
 from ..data._frf import FRF
 from ..decoupling._result import Decoupling
-from ._nyquist import low_slope, winding
+from ._nyquist import low_slope, siso_windings
 
 __all__ = [
     "SISOController",
@@ -248,10 +248,12 @@ class LoopDesign:
     bandwidth : ndarray (r,)
         Target crossovers (Hz).
     crossover : ndarray (r,)
-        Achieved crossover (Hz): the lowest frequency where ``|g_ii k_i| = 1``
-        on the data (NaN for a refused channel or no crossing).
+        Achieved crossover (Hz): the lowest frequency where ``|g_ii k_i|``
+        falls through 1 on the data (NaN for a refused channel or no
+        crossing).
     other_crossovers : tuple of tuple of float
-        The further crossings of ``|g_ii k_i| = 1`` (Hz), per channel.
+        The other crossings of ``|g_ii k_i| = 1`` (Hz), per channel (rising
+        ones too, e.g. below the suspension modes of a velocity sensor).
     phase_margin : ndarray (r,)
         ``180 + arg(g_ii k_i)`` at the crossover (deg), the phase unwrapped
         from the lowest bin.
@@ -376,13 +378,13 @@ def _interp_log(freq: np.ndarray, y: np.ndarray, f0: float) -> float:
     return float(np.interp(np.log(f0), np.log(freq), y))
 
 
-def _crossings(freq: np.ndarray, y: np.ndarray, level: float) -> np.ndarray:
-    """Frequencies where ``y`` crosses ``level``, interpolated in ``log f``."""
+def _crossings(freq: np.ndarray, y: np.ndarray, level: float) -> tuple[np.ndarray, np.ndarray]:
+    """Frequencies where ``y`` crosses ``level`` (interpolated in ``log f``), and which fall."""
     d = y - level
     k = np.nonzero(np.sign(d[:-1]) * np.sign(d[1:]) < 0)[0]
     t = d[k] / (d[k] - d[k + 1])
     lf = np.log(freq)
-    return np.exp(lf[k] + t * (lf[k + 1] - lf[k]))
+    return np.exp(lf[k] + t * (lf[k + 1] - lf[k])), d[k + 1] < d[k]
 
 
 def _phase_deg(x: np.ndarray) -> np.ndarray:
@@ -394,11 +396,12 @@ def _margins(freq: np.ndarray, loop: np.ndarray) -> tuple[float, tuple[float, ..
                                                         float]:
     """Crossover, the other crossovers, phase, gain and modulus margins of a SISO loop."""
     logmag = np.log(np.maximum(np.abs(loop), np.finfo(float).tiny))
-    fx = _crossings(freq, logmag, 0.0)
+    fx, down = _crossings(freq, logmag, 0.0)
     mm = float(np.min(np.abs(1.0 + loop)))
-    if fx.size == 0:
-        return math.nan, (), math.nan, math.nan, mm
-    fc = float(fx[0])
+    if not down.any():
+        return math.nan, tuple(float(f) for f in fx), math.nan, math.nan, mm
+    k0 = int(np.argmax(down))
+    fc = float(fx[k0])
     ph = _phase_deg(loop)
     pm = float(180.0 - np.mod(180.0 - (180.0 + _interp_log(freq, ph, fc)), 360.0))
     # phase crossovers: phase = -180 mod 360, above the gain crossover, where |L| < 1
@@ -414,7 +417,7 @@ def _margins(freq: np.ndarray, loop: np.ndarray) -> tuple[float, tuple[float, ..
         if f180 > fc and lm < 0:
             gm = float(-20.0 / np.log(10.0) * lm)
             break
-    return fc, tuple(float(f) for f in fx[1:]), pm, gm, mm
+    return fc, tuple(float(f) for k, f in enumerate(fx) if k != k0), pm, gm, mm
 
 
 def _bandwidths(bandwidth: Any, r: int) -> np.ndarray:
@@ -644,9 +647,7 @@ def _siso_verdict(freq: np.ndarray, loop: np.ndarray, c: SISOController) -> bool
     """A channel's own Nyquist verdict (the channel stated stable: 0 encirclements)."""
     if not c.feasible:
         return None
-    F = 1.0 + loop
-    w = winding(freq, np.unwrap(np.angle(F))[None, :], np.abs(F)[None, :],
-                np.angle(F[-1:]), np.abs(loop[-1:]))[0]
+    w = siso_windings(freq, loop[None, :])[0]
     return None if w.count is None else w.count == 0
 
 

@@ -16,11 +16,14 @@ import numpy as np
 __all__ = [
     "MAX_PHASE_STEP_DEG",
     "HIGH_LOOP_MAX",
+    "LOW_LOOP_MAX",
     "LOW_SLOPE_TOL",
     "LOW_ANGLE_TOL_DEG",
     "Winding",
     "low_slope",
     "winding",
+    "siso_windings",
+    "first_order_low",
     "spectral_radius",
     "mu_upper_bound",
 ]
@@ -34,6 +37,11 @@ MAX_PHASE_STEP_DEG = 45.0
 #: ``asin(0.5) = 30`` deg of the real axis), so ``det(I + L)`` cannot turn
 #: round the origin above the grid as long as ``|lambda_i|`` keeps falling.
 HIGH_LOOP_MAX = 0.5
+#: Below the grid the loop may instead be small: spectral radius of ``L``
+#: below this at the lowest bin and not rising toward DC (a zero at DC, as
+#: velocity sensors give); every ``1 + lambda_i`` then keeps a positive real
+#: part down to 0 and ``det(I + L)`` cannot turn round the origin there.
+LOW_LOOP_MAX = 0.9
 #: The low-frequency log-log slope of ``|det(I + L)|`` must lie this close to
 #: an integer ``p`` (the curve is then in its asymptote ``c s^p``, and the
 #: closure at 0 and the indentation are known); otherwise undetermined.
@@ -72,8 +80,7 @@ def low_slope(freq: np.ndarray, mag: np.ndarray) -> np.ndarray:
     ``freq`` (n_freq,) positive, increasing; ``mag`` (..., n_freq) positive.
     Returns the slope per curve, shape ``mag.shape[:-1]``.
     """
-    n = max(3, int(np.searchsorted(freq, 2.0 * freq[0], side="right")))
-    n = min(n, freq.size)
+    n = octave_index(freq) + 1
     x = np.log(freq[:n])
     y = np.log(np.maximum(mag[..., :n], np.finfo(float).tiny))
     xc = x - x.mean()
@@ -86,7 +93,10 @@ def _wrap_deg(a: np.ndarray | float) -> np.ndarray:
 
 
 def winding(freq: np.ndarray, phase: np.ndarray, mag: np.ndarray,
-            top_phase: np.ndarray, top_radius: np.ndarray) -> list[Winding]:
+            top_phase: np.ndarray, top_radius: np.ndarray,
+            bottom_phase: np.ndarray, bottom_radius: np.ndarray,
+            bottom_radius_slope: np.ndarray, bottom_first_order: np.ndarray,
+            first_order_phase: np.ndarray, first_order_index: int) -> list[Winding]:
     """Generalized Nyquist counts of sampled curves ``F(j 2 pi f) = mag * exp(j phase)``.
 
     Parameters
@@ -102,6 +112,19 @@ def winding(freq: np.ndarray, phase: np.ndarray, mag: np.ndarray,
         phase of ``F`` there on the branch that joins it to ``F(inf) = 1``.
     top_radius : ndarray (m,)
         Spectral radius of ``L`` at the top bin.
+    bottom_phase, bottom_radius : ndarray (m,)
+        The same at the lowest bin.
+    bottom_radius_slope : ndarray (m,)
+        Log-log slope of the spectral radius of ``L`` over the lowest octave.
+    bottom_first_order : ndarray of bool (m,)
+        Whether ``L`` is in a first-order asymptote ``L ~ s M`` over the lowest
+        octave (every eigenvalue's magnitude with slope within
+        ``LOW_SLOPE_TOL`` of 1: a zero at DC in every loop and no integrator).
+    first_order_phase : ndarray (m,)
+        ``sum_i arg(1 + lambda_i)`` at bin ``first_order_index`` (the top of
+        the lowest octave): with a first-order asymptote the count starts
+        there, the asymptote accounting for the octave below it.
+    first_order_index : int
 
     Returns
     -------
@@ -115,32 +138,46 @@ def winding(freq: np.ndarray, phase: np.ndarray, mag: np.ndarray,
     ``2 (d_low + d_grid + d_high) + p pi``: the positive frequencies and their
     conjugate mirror contribute alike, ``d_grid`` is the sum of the wrapped
     steps between bins, ``d_high = -top_phase`` joins the top bin to 1, and
-    below the grid ``F ~ c (j w)^p`` with real ``c``, so ``d_low`` is the
+    below the grid either the loop is small (spectral radius below
+    ``LOW_LOOP_MAX`` at the lowest bin and not rising toward DC: as at the
+    top, ``F`` cannot turn round the origin, ``p = 0`` and ``d_low =
+    bottom_phase``), or the loop is in a first-order asymptote ``L ~ s M``
+    (then ``det(I + L) = prod(1 + j w mu_i)`` and each factor runs on a
+    straight segment from 1: again ``p = 0``, ``d_low = bottom_phase``), or
+    ``F ~ c (j w)^p`` with real ``c``, so ``d_low`` is the
     small angle between ``F`` at the lowest bin and that asymptote and the
     indentation ``s = eps exp(j theta)``, ``theta`` from ``-pi/2`` to
     ``pi/2``, adds ``p pi``.
     """
     m = phase.shape[0]
     steps = _wrap_deg(np.rad2deg(np.diff(phase, axis=1)))
-    worst = np.abs(steps).max(axis=1) if freq.size > 1 else np.zeros(m)
     slope = low_slope(freq, mag)
     out: list[Winding] = []
     for c in range(m):
         if not np.all(np.isfinite(mag[c])) or np.any(mag[c] == 0):
             out.append(Winding(None, "det(I + L) is zero or not finite on the grid", None))
             continue
-        p = int(np.rint(slope[c]))
-        if abs(slope[c] - p) > LOW_SLOPE_TOL:
+        start = 0
+        small_low = bool(bottom_first_order[c]) or (
+            bottom_radius[c] < LOW_LOOP_MAX and bottom_radius_slope[c] >= -LOW_SLOPE_TOL)
+        p = 0 if small_low else int(np.rint(slope[c]))
+        if bottom_first_order[c]:
+            start = first_order_index
+            d_low = float(np.rad2deg(first_order_phase[c]))
+        elif small_low:
+            d_low = float(np.rad2deg(bottom_phase[c]))
+        elif abs(slope[c] - p) > LOW_SLOPE_TOL:
             out.append(Winding(None, (
                 f"the grid does not reach low enough for the closure at 0: |det(I + L)| has a "
                 f"log-log slope of {slope[c]:.2f} over the lowest octave from {freq[0]:g} Hz, "
                 f"not within {LOW_SLOPE_TOL} of a whole power of s"), None))
             continue
         ph0 = np.rad2deg(phase[c, 0])
-        dev0 = float(_wrap_deg(ph0 - 90.0 * p))
-        dev180 = float(_wrap_deg(ph0 - 90.0 * p - 180.0))
-        d_low = dev0 if abs(dev0) <= abs(dev180) else dev180
-        if abs(d_low) > LOW_ANGLE_TOL_DEG:
+        if not small_low:
+            dev0 = float(_wrap_deg(ph0 - 90.0 * p))
+            dev180 = float(_wrap_deg(ph0 - 90.0 * p - 180.0))
+            d_low = dev0 if abs(dev0) <= abs(dev180) else dev180
+        if not small_low and abs(d_low) > LOW_ANGLE_TOL_DEG:
             out.append(Winding(None, (
                 f"the grid does not reach low enough for the closure at 0: the phase of "
                 f"det(I + L) at {freq[0]:g} Hz is {float(_wrap_deg(ph0)):.1f} deg, "
@@ -153,17 +190,45 @@ def winding(freq: np.ndarray, phase: np.ndarray, mag: np.ndarray,
                 f"of L at {freq[-1]:g} Hz is {top_radius[c]:.3g} (needs < {HIGH_LOOP_MAX:g})"),
                 p))
             continue
-        if worst[c] > MAX_PHASE_STEP_DEG:
-            k = int(np.argmax(np.abs(steps[c])))
+        worst_c = float(np.abs(steps[c, start:]).max()) if start < steps.shape[1] else 0.0
+        if worst_c > MAX_PHASE_STEP_DEG:
+            k = start + int(np.argmax(np.abs(steps[c, start:])))
             out.append(Winding(None, (
                 f"the phase of det(I + L) steps by {abs(steps[c, k]):.0f} deg between "
                 f"{freq[k]:g} and {freq[k + 1]:g} Hz (more than {MAX_PHASE_STEP_DEG:g} deg: "
                 f"the grid is too coarse to follow it)"), p))
             continue
-        total = 2.0 * (d_low + steps[c].sum() - np.rad2deg(top_phase[c])) + 180.0 * p
+        total = 2.0 * (d_low + steps[c, start:].sum() - np.rad2deg(top_phase[c])) + 180.0 * p
         turns = total / 360.0
         out.append(Winding(int(np.rint(turns)), None, p))
     return out
+
+
+def siso_windings(freq: np.ndarray, loops: np.ndarray) -> list[Winding]:
+    """:func:`winding` of ``1 + l`` for SISO loops ``l`` ``(m, n_freq)`` on positive ``freq``."""
+    F = 1.0 + loops
+    mag_l = np.abs(loops)
+    slope = low_slope(freq, mag_l)
+    quarter = np.abs(_wrap_deg(np.abs(np.rad2deg(np.angle(loops[:, 0]))) - 90.0))
+    first = (np.abs(slope - 1.0) <= LOW_SLOPE_TOL) & (quarter <= LOW_ANGLE_TOL_DEG)
+    k = octave_index(freq)
+    return winding(freq, np.unwrap(np.angle(F), axis=1), np.abs(F), np.angle(F[:, -1]),
+                   mag_l[:, -1], np.angle(F[:, 0]), mag_l[:, 0], slope, first,
+                   np.angle(F[:, k]), k)
+
+
+def octave_index(freq: np.ndarray) -> int:
+    """Index of the last bin of the lowest octave used by :func:`low_slope`."""
+    n = max(3, int(np.searchsorted(freq, 2.0 * freq[0], side="right")))
+    return min(n, freq.size) - 1
+
+
+def first_order_low(freq: np.ndarray, eig_low: np.ndarray) -> bool:
+    """Whether eigenvalues ``(n_oct, n)`` of ``L`` over the lowest octave all grow like ``s``."""
+    mags = np.sort(np.abs(eig_low), axis=1).T  # (n, n_oct)
+    if np.any(mags == 0):
+        return False
+    return bool(np.all(np.abs(low_slope(freq[:eig_low.shape[0]], mags) - 1.0) <= LOW_SLOPE_TOL))
 
 
 def spectral_radius(M: np.ndarray) -> np.ndarray:
@@ -195,9 +260,11 @@ def mu_upper_bound(E: np.ndarray, *, iterations: int = 40) -> np.ndarray:
     ``E`` ``(n_freq, n, n)`` complex. Started from the Perron scaling of
     ``|E|`` (which gives at most ``rho(|E|)``) and improved by gradient steps
     on ``log d`` (``d sigma / d log d_i = sigma (|u_i|^2 - |v_i|^2)`` with the
-    top singular vectors ``u``, ``v``), each frequency accepting a step only
-    when it lowers ``sigma``. Any positive ``D`` gives a valid bound; the
-    result is also capped by ``rho(|E|)``, itself an upper bound of ``mu``.
+    top singular vectors ``u``, ``v``, estimated by power iteration), each
+    frequency accepting a step only when it lowers ``sigma``. Any positive
+    ``D`` gives a valid bound, and the final ``sigma_max(D E D^-1)`` is
+    computed exactly (SVD); the result is also capped by ``rho(|E|)``,
+    itself an upper bound of ``mu``.
     Returns ``(n_freq,)``.
 
     References
@@ -214,14 +281,25 @@ def mu_upper_bound(E: np.ndarray, *, iterations: int = 40) -> np.ndarray:
         return A[:, 0, 0].copy()
     logd = np.log(_perron_scaling(A))
 
-    def sigma(ld: np.ndarray, idx: np.ndarray | slice = slice(None)
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def scaled(ld: np.ndarray, idx: np.ndarray | slice) -> np.ndarray:
         d = np.exp(ld - ld.mean(axis=1, keepdims=True))
-        M = d[:, :, None] * E[idx] / d[:, None, :]
-        U, s, Vh = np.linalg.svd(M)
-        return s[:, 0], np.abs(U[:, :, 0]) ** 2, np.abs(Vh[:, 0, :]) ** 2
+        return d[:, :, None] * E[idx] / d[:, None, :]
 
-    s, u2, v2 = sigma(logd)
+    def sigma(ld: np.ndarray, idx: np.ndarray | slice, v: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        # top singular triplet by warm-started power iteration on M^H M (an estimate
+        # that steers the search; the bound returned is evaluated exactly below)
+        M = scaled(ld, idx)
+        for _ in range(6):
+            v = np.einsum("fji,fj->fi", M.conj(), np.einsum("fij,fj->fi", M, v))
+            v = v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), np.finfo(float).tiny)
+        w = np.einsum("fij,fj->fi", M, v)
+        sv = np.linalg.norm(w, axis=1)
+        u = w / np.maximum(sv, np.finfo(float).tiny)[:, None]
+        return sv, np.abs(u) ** 2, np.abs(v) ** 2, v
+
+    v0 = np.ones((n_f, n), complex) / np.sqrt(n)
+    s, u2, v2, vec = sigma(logd, slice(None), v0)
     step = np.full(n_f, 0.5)
     active = np.ones(n_f, bool)
     for _ in range(iterations):
@@ -229,10 +307,12 @@ def mu_upper_bound(E: np.ndarray, *, iterations: int = 40) -> np.ndarray:
         if idx.size == 0:
             break
         trial = logd[idx] - step[idx, None] * (u2[idx] - v2[idx])
-        s_t, u2_t, v2_t = sigma(trial, idx)
+        s_t, u2_t, v2_t, vec_t = sigma(trial, idx, vec[idx])
         better = s_t < s[idx] * (1.0 - 1e-9)
         b = idx[better]
         logd[b], s[b], u2[b], v2[b] = trial[better], s_t[better], u2_t[better], v2_t[better]
+        vec[b] = vec_t[better]
         step[idx] = np.where(better, step[idx] * 1.5, step[idx] * 0.25)
         active[idx] = step[idx] > 1e-3
+    s = np.linalg.svd(scaled(logd, slice(None)), compute_uv=False)[:, 0]
     return np.minimum(s, rho_abs)
