@@ -182,6 +182,34 @@ class AvisLike:
     params: AvisParams
     H_true: np.ndarray = field(repr=False)
 
+    def state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The noise-free plant as a state-space model ``(A, B, C, D)``.
+
+        State ``x = [q; dq/dt]`` (the generalised coordinates of
+        ``params.M`` and their velocities), input the 8 actuator forces,
+        output the 6 geophone velocities: ``A = [[0, I], [-M^-1 K, -M^-1 D]]``,
+        ``B = [0; M^-1 B]``, ``C = [0, C]``, ``D = 0``, so that
+        ``C (j w I - A)^-1 B`` is :attr:`H_true` at ``w = 2 pi f``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from frfdecouple.examples import avis_like
+        >>> a = avis_like(n_freq=50, snr_db=np.inf)
+        >>> A, B, C, D = a.state_space()
+        >>> s = 2j * np.pi * a.frf.freq[10]
+        >>> H = C @ np.linalg.solve(s * np.eye(A.shape[0]) - A, B)
+        >>> bool(np.allclose(H, a.H_true[:, :, 10]))
+        True
+        """
+        p = self.params
+        n = p.M.shape[0]
+        Minv = np.linalg.inv(p.M)
+        A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ p.K, -Minv @ p.D]])
+        B = np.vstack([np.zeros((n, p.B.shape[1])), Minv @ p.B])
+        C = np.hstack([np.zeros((p.C.shape[0], n)), p.C])
+        return A, B, C, np.zeros((p.C.shape[0], p.B.shape[1]))
+
     def __str__(self) -> str:
         p = self.params
         fr = ", ".join(f"{v:.2f}" for v in p.rigid_freq)
