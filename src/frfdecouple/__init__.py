@@ -52,6 +52,7 @@ from .analysis._loops_scan import BandwidthScan, max_certified_bandwidth
 from .presentation._bode import BodeMatrixPlot, plot_bode_matrix
 from .presentation._interaction_plot import InteractionPlot, plot_interaction
 from .presentation._report import render_report, report, write_report
+from .presentation._loops_plot import LoopsPlot, plot_loops
 
 from . import examples  # noqa: E402  (subpackage with the bundled examples)
 
@@ -104,6 +105,8 @@ __all__ = [
     "plot_bode_matrix",
     "plot_interaction",
     "InteractionPlot",
+    "plot_loops",
+    "LoopsPlot",
     "report",
     "render_report",
     "write_report",

@@ -1,4 +1,4 @@
-"""The closed MIMO loop on the measured, coupled plant: Nyquist verdict and independence certificate.
+"""The closed MIMO loop on the measured, coupled plant: Nyquist verdict and certificate.
 
 :func:`check_loops` judges ``L = H K`` on the raw plant by the generalized
 Nyquist theorem on the data, and certifies (or not) that the independently
@@ -307,7 +307,7 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
                 np.array([np.angle(1.0 + eig_low[-1]).sum()]), k_oct)[0]
     stable: bool | None = None if w.count is None else w.count == P
     reason = w.reason
-    if stable is False:
+    if stable is False and w.count is not None:
         reason = (f"det(I + L) encircles the origin {w.count} time(s) anticlockwise, not "
                   f"{P} (the open-loop RHP poles stated): {P - w.count} closed-loop pole(s) in "
                   "the right half plane")
@@ -391,15 +391,16 @@ def _dc_cancellation(frf: FRF, Kd: np.ndarray, freq: np.ndarray, pos: np.ndarray
             return (f"the integrators of {names} cancel the plant's zero at DC: the closed "
                     "loop keeps a pole at s = 0")
         return None
-    if Kd.shape[0] != Kd.shape[1] or frf.n_out != frf.n_in:
+    # a controller FRF: compare the low-frequency slopes of the products of the singular
+    # values (|det| for square matrices) of K and H over the lowest octave
+    n_oct = octave_index(freq) + 1
+    sk_ = np.linalg.svd(_stack(Kd[:, :, pos][:, :, :n_oct]), compute_uv=False).prod(axis=1)
+    sh_ = np.linalg.svd(_stack(frf.H[:, :, pos][:, :, :n_oct]), compute_uv=False).prod(axis=1)
+    if np.any(sk_ == 0) or np.any(sh_ == 0):
         return None
-    dk = np.abs(np.linalg.det(_stack(Kd[:, :, pos])))
-    dh = np.abs(np.linalg.det(_stack(frf.H[:, :, pos])))
-    if np.any(dk == 0) or np.any(dh == 0):
-        return None
-    sk, sh = low_slope(freq, dk), low_slope(freq, dh)
+    sk, sh = low_slope(freq[:n_oct], sk_), low_slope(freq[:n_oct], sh_)
     if sk <= -DC_ZERO_SLOPE and sh >= DC_ZERO_SLOPE:
-        return (f"the controller's integrators (|det K| slope {float(sk):.2f} at low frequency) "
-                f"cancel the plant's zeros at DC (|det H| slope {float(sh):.2f}): the closed "
-                "loop keeps a pole at s = 0")
+        return (f"the controller's integrators (product of its singular values with slope "
+                f"{float(sk):.2f} at low frequency) cancel the plant's zeros at DC (slope "
+                f"{float(sh):.2f}): the closed loop keeps a pole at s = 0")
     return None

@@ -310,7 +310,7 @@ class LoopDesign:
 
     def summary(self) -> str:
         """A per-channel table of the design."""
-        kind = "digital, Ts = %g s" % self.sample_time if self.sample_time else "continuous"
+        kind = f"digital, Ts = {self.sample_time:g} s" if self.sample_time else "continuous"
         lines = [f"LoopDesign: {len(self.controllers)} SISO loops ({kind}), target phase margin "
                  f"{self.phase_margin_target:g} deg",
                  "  ch  target Hz  crossover Hz  PM deg  GM dB  mod.margin  int.  lead deg  "

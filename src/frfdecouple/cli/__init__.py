@@ -25,7 +25,7 @@ from ._common import EXIT_STATUS, CLIError
 __all__ = ["main", "build_parser"]
 
 #: Modules that register subcommands, in the order shown by ``--help``.
-_COMMAND_MODULES = ("_core", "_experiment", "_analysis", "_estimate")
+_COMMAND_MODULES = ("_core", "_experiment", "_analysis", "_estimate", "_loops")
 
 #: Examples for commands whose module does not give its own (``--help`` epilog).
 _EXAMPLES = {

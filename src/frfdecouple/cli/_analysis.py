@@ -88,6 +88,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="output HTML file (default report.html)")
     _comparison_options(p)
     p.add_argument("--title", default=None, help="page title")
+    p.add_argument("--bandwidth", type=float, default=None, metavar="HZ",
+                   help="add a loops section: independent loops at this crossover (Hz)")
     p.add_argument("--force", action="store_true", help="overwrite an existing output file")
     p.set_defaults(func=run_report)
 
@@ -154,7 +156,8 @@ def run_report(args: argparse.Namespace) -> int:
     progress(f"comparing {', '.join(args.methods)} and drawing the report")
     result = report(frf, out, band=band, at=args.at, methods=tuple(args.methods),  # type: ignore[arg-type]
                     criterion=args.criterion, decouple_options=opts, title=args.title,
-                    source=os.path.basename(args.input), force=True)
+                    source=os.path.basename(args.input), force=True,
+                    bandwidth=args.bandwidth)
     print(result)
     note(f"wrote {out}")
     return 0

@@ -258,7 +258,8 @@ def _plots(c: Comparison) -> tuple[str, str]:
 
 
 def render_report(comparison: Comparison, *, title: str | None = None,
-                  source: str | None = None, extra_warnings: Sequence[str] = ()) -> str:
+                  source: str | None = None, extra_warnings: Sequence[str] = (),
+                  bandwidth: float | None = None) -> str:
     """Render a :class:`~frfdecouple.Comparison` as one self-contained HTML page.
 
     Parameters
@@ -271,6 +272,9 @@ def render_report(comparison: Comparison, *, title: str | None = None,
         Where the data came from (shown in the data section).
     extra_warnings : sequence of str
         Further warnings to list (for example those issued while reading).
+    bandwidth : float, optional
+        When given (Hz), a loops section: independent loops designed for
+        each decoupler at this bandwidth and checked on the raw plant.
 
     Returns
     -------
@@ -373,6 +377,12 @@ def render_report(comparison: Comparison, *, title: str | None = None,
     for name in c.results:
         parts.append(_method_section(c, name))
 
+    if bandwidth is not None:
+        from ._report_loops import loops_section
+
+        parts.append('<h2 id="loops">Independent loops</h2>')
+        parts.append(loops_section(c, bandwidth))
+
     parts.append('<h2 id="warnings">Warnings</h2>')
     if all_warnings:
         parts += [f'<div class="warn"><b>{_e(src)}</b>: {_e(w)}</div>'
@@ -385,7 +395,8 @@ def render_report(comparison: Comparison, *, title: str | None = None,
 
 def write_report(comparison: Comparison, path: str | os.PathLike[str], *,
                  title: str | None = None, source: str | None = None,
-                 extra_warnings: Sequence[str] = (), force: bool = False) -> Path:
+                 extra_warnings: Sequence[str] = (), force: bool = False,
+                 bandwidth: float | None = None) -> Path:
     """Write :func:`render_report` to ``path`` atomically; refuses to overwrite unless ``force``.
 
     Parameters
@@ -394,7 +405,7 @@ def write_report(comparison: Comparison, path: str | os.PathLike[str], *,
         From :func:`~frfdecouple.compare`.
     path : str or path
         The HTML file to write (its folder must exist).
-    title, source, extra_warnings
+    title, source, extra_warnings, bandwidth
         As in :func:`render_report`.
     force : bool
         Overwrite an existing file.
@@ -407,7 +418,8 @@ def write_report(comparison: Comparison, path: str | os.PathLike[str], *,
     from ..io._atomic import atomic_path, check_output_path
 
     out = check_output_path(path, force=force)
-    page = render_report(comparison, title=title, source=source, extra_warnings=extra_warnings)
+    page = render_report(comparison, title=title, source=source, extra_warnings=extra_warnings,
+                         bandwidth=bandwidth)
     with atomic_path(out) as tmp:
         tmp.write_text(page, encoding="utf-8")
     return out
@@ -425,6 +437,7 @@ def report(
     title: str | None = None,
     source: str | None = None,
     force: bool = False,
+    bandwidth: float | None = None,
 ) -> Comparison:
     """Compare decouplers on ``frf`` and write the self-contained HTML report to ``path``.
 
@@ -445,6 +458,8 @@ def report(
         Where the data came from (shown in the report).
     force : bool
         Overwrite an existing file.
+    bandwidth : float, optional
+        Add a loops section at this bandwidth (Hz), see :func:`render_report`.
 
     Returns
     -------
@@ -485,5 +500,6 @@ def report(
         text = str(w.message)
         if text not in known and text not in extra:
             extra.append(text)
-    write_report(comp, path, title=title, source=source, extra_warnings=extra, force=force)
+    write_report(comp, path, title=title, source=source, extra_warnings=extra, force=force,
+                 bandwidth=bandwidth)
     return comp
