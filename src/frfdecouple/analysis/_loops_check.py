@@ -16,8 +16,9 @@ import numpy as np
 from .._errors import check_int
 from ..data._frf import FRF
 from ..decoupling._result import _coerce_frf
-from ._loops_design import DC_ZERO_SLOPE, LoopDesign
+from ._loops_design import COHERENCE_MIN, DC_ZERO_SLOPE, LoopDesign, trusted_bins
 from ._nyquist import (
+    Winding,
     first_order_low,
     low_slope,
     mu_upper_bound,
@@ -139,10 +140,13 @@ class LoopCheck:
                      f"{self.min_inverse_sensitivity_freq:.4g} Hz")
         lines.append(f"  certificate: {'yes' if self.certified else 'no'} "
                      f"({self.certificate_reason})")
+        with np.errstate(invalid="ignore"):
+            tm = self.t_max * self.mu_E
+        tm_max = float(np.nanmax(tm)) if not np.all(np.isnan(tm)) else float("nan")
         lines.append(f"  smallest margin 1 - rho(E T~) {self.worst_margin:.3g} at "
                      f"{self.worst_margin_freq:.4g} Hz; max rho(|E||T~|) "
                      f"{float(np.max(self.rho_abs)):.3g}, max t~ mu(E) "
-                     f"{float(np.max(self.t_max * self.mu_E)):.3g}; conservative forms "
+                     f"{tm_max:.3g}; conservative forms "
                      f"certify: rho(|E||T~|) {'yes' if self.certified_abs else 'no'}, mu "
                      f"{'yes' if self.certified_mu else 'no'}")
         siso = ", ".join(f"c{i + 1} {_word(v)}" for i, v in enumerate(self.siso_stable))
@@ -284,36 +288,22 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
     L = np.einsum("ijf,jkf->ikf", frf.H, Kd)
     if Lam is None:
         Lam = L
-    pos = frf.freq > 0
+    trusted = trusted_bins(frf)
+    pos = (frf.freq > 0) & trusted
     freq = frf.freq[pos]
     if freq.size < 3:
-        raise ValueError(f"the plant has {freq.size} positive frequencies; the check needs "
-                         "at least 3")
+        raise ValueError(f"the plant has {freq.size} positive frequencies with a coherence of "
+                         f"at least {COHERENCE_MIN:g}; the check needs at least 3")
+    if not trusted.all():
+        notes.append(f"{int((~trusted).sum())} of {frf.n_freq} bins have a coherence below "
+                     f"{COHERENCE_MIN:g} on some output and are left out of the check "
+                     f"(it runs on {freq[0]:g}-{freq[-1]:g} Hz)")
     Ls = _stack(L[:, :, pos])
     n = Ls.shape[1]
     I = np.eye(n)
     sign, logabs = np.linalg.slogdet(I + Ls)
     mag = np.exp(logabs)
-    eig_top = np.linalg.eigvals(Ls[-1])
-    k_oct = octave_index(freq)
-    n_oct = k_oct + 1
-    eig_low = np.linalg.eigvals(Ls[:n_oct])
-    rad_low = np.abs(eig_low).max(axis=1)
-    w = winding(freq, np.unwrap(np.angle(sign))[None, :], mag[None, :],
-                np.array([np.angle(1.0 + eig_top).sum()]), np.array([np.abs(eig_top).max()]),
-                np.array([np.angle(1.0 + eig_low[0]).sum()]), rad_low[:1],
-                low_slope(freq[:n_oct], rad_low[None, :]),
-                np.array([first_order_low(freq, eig_low)]),
-                np.array([np.angle(1.0 + eig_low[-1]).sum()]), k_oct)[0]
-    stable: bool | None = None if w.count is None else w.count == P
-    reason = w.reason
-    if stable is False and w.count is not None:
-        reason = (f"det(I + L) encircles the origin {w.count} time(s) anticlockwise, not "
-                  f"{P} (the open-loop RHP poles stated): {P - w.count} closed-loop pole(s) in "
-                  "the right half plane")
-    cancel = _dc_cancellation(frf, Kd, freq, pos, integrators, g_diag)
-    if cancel is not None:
-        stable, reason = False, cancel
+    w = _count(freq, Ls)
     kmin = int(np.argmin(mag))
     sv = np.linalg.svd(I + Ls, compute_uv=False)[:, -1]
     ksv = int(np.argmin(sv))
@@ -328,6 +318,11 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
     for i, s in enumerate(siso):
         if s.count not in (None, 0):
             siso_reasons[i] = f"1 + l_{i + 1} encircles the origin {s.count} time(s)"
+    if isinstance(controller, LoopDesign):
+        for i, c in enumerate(controller.controllers):
+            if not c.feasible:
+                siso_stable[i] = None
+                siso_reasons[i] = f"the crossover was refused ({c.reason}): the loop is open"
     if integrators is not None and g_diag is not None:
         slopes = low_slope(freq, np.abs(g_diag[:, pos]))
         for i, has in enumerate(integrators):
@@ -341,6 +336,24 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
         ET[:, np.arange(r), np.arange(r)] = 0.0
         E = Lp / lam[:, None, :]
         E[:, np.arange(r), np.arange(r)] = 0.0
+    # det(I + L) = det(I + Lam) = prod(1 + lam_ii) det(I + E T~): where the direct count
+    # is undetermined, the factors' counts (each with its own closures and steps) add up
+    if w.count is None and all(x.count is not None for x in siso):
+        wE = _count(freq, ET)
+        if wE.count is not None:
+            notes.append(f"det(I + L) counted as the product of the SISO factors 1 + l_i and "
+                         f"det(I + E T~) (the direct count was undetermined: {w.reason})")
+            w = Winding(sum(int(x.count) for x in siso if x.count is not None) + wE.count,
+                        None, w.low_order)
+    stable: bool | None = None if w.count is None else w.count == P
+    reason = w.reason
+    if stable is False and w.count is not None:
+        reason = (f"det(I + L) encircles the origin {w.count} time(s) anticlockwise, not "
+                  f"{P} (the open-loop RHP poles stated): {P - w.count} closed-loop pole(s) in "
+                  "the right half plane")
+    cancel = _dc_cancellation(frf, Kd, freq, pos, integrators, g_diag)
+    if cancel is not None:
+        stable, reason = False, cancel
     rho_ET = spectral_radius(ET)
     rho_abs = spectral_radius(np.abs(ET))
     finite = np.all(np.isfinite(E), axis=(1, 2))
@@ -348,6 +361,8 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
     if with_mu and finite.any():
         mu[finite] = mu_upper_bound(E[finite])
     t_max = np.abs(t).max(axis=1)
+    with np.errstate(invalid="ignore"):
+        t_mu = t_max * mu  # inf * 0 where E is unbounded and t~ vanishes: undefined (NaN)
     kw = int(np.argmax(rho_ET))
     base_ok = P == 0 and all(v is True for v in siso_stable)
     certified = bool(base_ok and np.all(rho_ET < 1.0))
@@ -372,12 +387,28 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
         rho_abs=rho_abs, mu_E=mu, t_max=t_max, worst_margin=float(1.0 - rho_ET[kw]),
         worst_margin_freq=float(freq[kw]),
         certified_abs=bool(base_ok and np.all(rho_abs < 1.0)),
-        certified_mu=bool(base_ok and np.all(t_max * mu < 1.0)),
+        certified_mu=bool(base_ok and np.all(np.nan_to_num(t_mu, nan=np.inf) < 1.0)),
         siso_stable=tuple(siso_stable), siso_reasons=tuple(siso_reasons),
         min_abs_det=float(mag[kmin]), min_abs_det_freq=float(freq[kmin]),
         min_inverse_sensitivity=float(sv[ksv]), min_inverse_sensitivity_freq=float(freq[ksv]),
         loop=FRF(freq, np.moveaxis(Lp, 0, 2), inputs=names, outputs=names),
         char_loci=loci, notes=tuple(notes))
+
+
+def _count(freq: np.ndarray, M: np.ndarray) -> Winding:
+    """The Nyquist count of ``det(I + M(jw))`` for a stack ``M`` ``(n_freq, n, n)``."""
+    n = M.shape[1]
+    sign, logabs = np.linalg.slogdet(np.eye(n) + M)
+    eig_top = np.linalg.eigvals(M[-1])
+    k_oct = octave_index(freq)
+    eig_low = np.linalg.eigvals(M[:k_oct + 1])
+    rad_low = np.abs(eig_low).max(axis=1)
+    return winding(freq, np.unwrap(np.angle(sign))[None, :], np.exp(logabs)[None, :],
+                   np.array([np.angle(1.0 + eig_top).sum()]), np.array([np.abs(eig_top).max()]),
+                   np.array([np.angle(1.0 + eig_low[0]).sum()]), rad_low[:1],
+                   low_slope(freq[:k_oct + 1], rad_low[None, :]),
+                   np.array([first_order_low(freq, eig_low)]),
+                   np.array([np.angle(1.0 + eig_low[-1]).sum()]), k_oct)[0]
 
 
 def _dc_cancellation(frf: FRF, Kd: np.ndarray, freq: np.ndarray, pos: np.ndarray,

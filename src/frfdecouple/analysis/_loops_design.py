@@ -28,6 +28,7 @@ __all__ = [
     "ROLLOFF_FACTOR",
     "DC_ZERO_SLOPE",
     "COHERENCE_MIN",
+    "trusted_bins",
     "ROLLOFF_CHOICES",
     "CROSSOVER_TOL",
 ]
@@ -458,6 +459,13 @@ def _channel_coherence(dec: Decoupling) -> np.ndarray | None:
     return np.stack([coh[u].min(axis=0) for u in uses])
 
 
+def trusted_bins(frf: FRF) -> np.ndarray:
+    """Bins whose multiple coherence is at least ``COHERENCE_MIN`` on every output (all without)."""
+    if frf.coherence is None:
+        return np.ones(frf.n_freq, bool)
+    return np.asarray(frf.coherence.min(axis=0) >= COHERENCE_MIN)
+
+
 def _zoh_delay(freq: np.ndarray, ts: float) -> np.ndarray:
     """Zero-order hold and one sample of delay: ``sinc(f Ts) exp(-j 3 pi f Ts)``."""
     return np.sinc(freq * ts) * np.exp(-3j * np.pi * freq * ts)
@@ -552,7 +560,10 @@ def design_loops(
     sensors feeding the channel is below ``COHERENCE_MIN`` at ``fc``, or when
     ``fc`` is at or above the Nyquist frequency of ``sample_time``. The
     achieved crossover is the lowest crossing of ``|g_ii k_i| = 1`` on the
-    grid; the others are reported. Margins are computed on the data.
+    grid; the others are reported. Margins and the channel's own Nyquist
+    verdict are computed on the data, leaving out the bins where the
+    coherence of any sensor is below ``COHERENCE_MIN`` (there the FRF is
+    noise).
 
     References
     ----------
@@ -595,7 +606,12 @@ def design_loops(
     g_all = np.einsum("iif->if", G.H)[:, pos]
     coh = _channel_coherence(decoupling)
     coh = None if coh is None else coh[:, pos]
-    slopes = low_slope(freq, np.abs(g_all))
+    # bins whose coherence is poor are noise: crossovers, margins and verdicts skip them
+    trusted = trusted_bins(decoupling.frf)[pos]
+    if trusted.sum() < 3:
+        raise ValueError(f"only {int(trusted.sum())} frequencies have a coherence of at least "
+                         f"{COHERENCE_MIN:g}; loop design needs at least 3")
+    slopes = low_slope(freq[trusted], np.abs(g_all[:, trusted]))
 
     controllers: list[SISOController] = []
     cross, others, pms, gms, mms, verdicts = [], [], [], [], [], []
@@ -612,7 +628,7 @@ def design_loops(
                 "would cancel it and leave a closed-loop pole at s = 0")
         c, k_pos, metrics, verdict = _choose_channel(
             i, g, freq, fc_all[i], None if coh is None else coh[i], pm_target, max_lead, ts,
-            kind, use_int, bool(rolloff), notes)
+            kind, use_int, bool(rolloff), notes, trusted)
         controllers.append(c)
         k_grid[i, pos] = k_pos
         fc, more, pm, gm, mm = metrics
@@ -664,7 +680,7 @@ _Candidate = tuple[SISOController, np.ndarray, tuple[Any, ...], "bool | None"]
 def _choose_channel(i: int, g: np.ndarray, freq: np.ndarray, fc: float,
                     coh: np.ndarray | None, pm_target: float, max_lead: float,
                     ts: float | None, kind: str, use_int: bool, use_roll: bool,
-                    notes: list[str]) -> _Candidate:
+                    notes: list[str], trusted: np.ndarray) -> _Candidate:
     """Design one channel: the admissible candidate structure with the largest modulus margin.
 
     Candidates: the low-frequency part (with integral action: PI ``1 + wi/s``
@@ -697,8 +713,8 @@ def _choose_channel(i: int, g: np.ndarray, freq: np.ndarray, fc: float,
                     sign0 = float(np.sign(c.gain))
                 k = c.response(freq)
                 loop = g * k
-                metrics = _margins(freq, loop)
-                verdict = _siso_verdict(freq, loop, c)
+                metrics = _margins(freq[trusted], loop[trusted])
+                verdict = _siso_verdict(freq[trusted], loop[trusted], c)
                 cand: _Candidate = (c, k, metrics, verdict)
                 if first is None or not first[0].feasible:
                     first = cand
