@@ -402,3 +402,19 @@ def test_undetermined_when_the_grid_is_too_short(paper) -> None:
     assert chk.stable is None and "high enough" in chk.reason
     assert chk.verdict in ("undetermined", "certified")
     assert des.K.n_out == 2
+
+
+@settings(max_examples=12, deadline=None)
+@given(st.floats(0.1, 10.0), st.floats(0.1, 10.0), st.booleans())
+def test_certificate_is_invariant_to_channel_scaling(a: float, b: float, flip: bool) -> None:
+    # scaling (or flipping) a decoupled channel changes its gain, not the loops: the design
+    # compensates, and the loop matrix G diag(k), hence rho(E T~), stays the same
+    ex = fd.examples.paper_example(n_freq=400)
+    d0 = fd.apply(ex.frf, ex.Ty, ex.Tu)
+    D = np.diag([a * (-1.0 if flip else 1.0), b])
+    d1 = fd.apply(ex.frf, ex.Ty, D @ ex.Tu)
+    c0 = fd.check_loops(ex.frf, fd.design_loops(d0, 20.0))
+    c1 = fd.check_loops(ex.frf, fd.design_loops(d1, 20.0))
+    assert c0.verdict == c1.verdict
+    np.testing.assert_allclose(c1.rho_ET, c0.rho_ET, atol=1e-9)
+    np.testing.assert_allclose(c1.loop.H, c0.loop.H, rtol=1e-8, atol=1e-12)
