@@ -15,8 +15,13 @@ import numpy as np
 
 from .._errors import check_int
 from ..data._frf import FRF
-from ..decoupling._result import _coerce_frf
-from ._loops_design import COHERENCE_MIN, DC_ZERO_SLOPE, LoopDesign, trusted_bins
+from ._loops_design import (
+    COHERENCE_MIN,
+    DC_ZERO_SLOPE,
+    LoopDesign,
+    _coerce_frf,
+    trusted_bins,
+)
 from ._nyquist import (
     Winding,
     first_order_low,

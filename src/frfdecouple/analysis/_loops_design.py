@@ -17,7 +17,10 @@ import numpy as np
 
 from .._errors import check_real
 from ..data._frf import FRF
-from ..decoupling._result import Decoupling
+
+# the one import of the decoupling layer's names for the loops modules, which take
+# them from here (the boundary coercion moves to the data layer with issue 11)
+from ..decoupling._result import Decoupling, _coerce_frf  # noqa: F401
 from ._nyquist import low_slope, siso_windings
 
 __all__ = [

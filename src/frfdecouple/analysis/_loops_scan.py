@@ -12,9 +12,8 @@ from typing import Any, Literal
 import numpy as np
 
 from .._errors import as_float_array, check_int
-from ..decoupling._result import Decoupling, _coerce_frf
 from ._loops_check import _check
-from ._loops_design import design_loops
+from ._loops_design import Decoupling, _coerce_frf, design_loops
 
 __all__ = ["BandwidthScan", "max_certified_bandwidth", "DEFAULT_SCAN_POINTS"]
 
