@@ -1,4 +1,4 @@
-"""Candidate tables of :func:`frfdecouple.robust_decouple` per validation case (issue 7).
+"""Candidate tables of :func:`frfdecouple.robust_decouple` per validation case.
 
 :func:`robust_section` returns the Markdown section for ``docs/validation.md``:
 for the measured beam-tank data (1-60 Hz), the AVIS-like benchmark (several
@@ -25,7 +25,7 @@ import numpy as np
 
 import frfdecouple as fd
 from frfdecouple import FRF
-from frfdecouple.decoupling._robust import criterion_values
+from frfdecouple.interaction import criterion_values
 
 #: The AVIS-like cases (as in examples/validation.py): seeds and SNRs in dB.
 AVIS_SEEDS = (0, 1, 2)

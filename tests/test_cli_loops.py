@@ -36,7 +36,8 @@ def test_loops_writes_everything(files, capsys) -> None:
     assert np.shape(ctrl["input_transform"]) == (2, 2)
     assert np.shape(ctrl["output_transform"]) == (2, 2)
     # the JSON coefficients give back the library's controller
-    des = fd.design_loops(fd.load_decoupling(t / "result.json", fd.load(t / "plant.npz")), 20.0)
+    des = fd.design_loops(fd.load_decoupling(t / "result.json").apply(fd.load(t / "plant.npz")),
+                          20.0)
     for c, d in zip(ctrl["channels"], des.controllers, strict=True):
         np.testing.assert_allclose(c["num"], d.num)
         np.testing.assert_allclose(c["den"], d.den)

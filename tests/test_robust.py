@@ -1,18 +1,16 @@
-"""robust_decouple (issue 7): never worse than raw, at least the best single strategy, invariances.
+"""robust_decouple: never worse than raw, at least the best single strategy, invariances.
 
 The search runs every single strategy itself, on the channel-equilibrated plant (so that its
 choice does not depend on the units of the signals); it must be at least as good as the best of
 those single-strategy fits, exactly. :func:`frfdecouple.decouple` with ``weights=name`` in the
 data's own units solves the same weighted problem in other units and can stop in another local
 optimum of a not exactly decouplable plant (measured within about 1 % of the search's fit of
-the same strategy); the tests compare with it only where the issue states a margin.
+the same strategy); the tests compare with it only where a target states a margin.
 """
 
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 import warnings
 
 import numpy as np
@@ -22,7 +20,9 @@ from hypothesis import strategies as st
 
 import frfdecouple as fd
 from frfdecouple import FRF
-from frfdecouple.decoupling._robust import IDENTITY_NOTE, criterion_values, equilibrate
+from frfdecouple.decoupling import IDENTITY_NOTE
+from frfdecouple.interaction import criterion_values
+from frfdecouple.preprocessing import equilibrate
 
 
 def _median_rho(dec: fd.Decoupling, band: tuple[float, float]) -> float:
@@ -76,7 +76,7 @@ def test_beam_tank_1_60_hz(beam_tank: FRF) -> None:
     res = _search(beam_tank, band)
     singles = _singles(beam_tank, band)
     _check_case(res, singles, square=True)
-    # the issue's target: the best single weighting reached about 0.17 there
+    # the target: the best single weighting reached about 0.17 there
     assert res.chosen_candidate.median <= 0.19
     # the published (unweighted) fit is clearly worse than the search on this data
     assert res.chosen_candidate.median < 0.75 * singles["none"]
@@ -89,6 +89,7 @@ def test_beam_tank_1_60_hz(beam_tank: FRF) -> None:
 
 
 # -- AVIS-like (simulated, 6x8) ---------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize(("seed", "snr"), [(0, 40.0), (1, 30.0), (2, 50.0)])
 def test_avis_like(seed: int, snr: float) -> None:
     a = fd.examples.avis_like(seed=seed, snr_db=snr, n_freq=700)
@@ -148,7 +149,7 @@ def test_weighted_candidates_recover_planted_factors(seed: int) -> None:
 
 
 def test_weighted_gauss_newton_budget() -> None:
-    from frfdecouple.decoupling._robust import _weighted_gn_too_costly
+    from frfdecouple.decoupling._candidates import _weighted_gn_too_costly
 
     # the AVIS-like 6x8 plant over 1-60 Hz (237 bins, 474 stacked): a few MiB, Gauss-Newton
     assert _weighted_gn_too_costly(6, 8, 474, 6) is None
@@ -163,7 +164,7 @@ def test_weighted_gauss_newton_budget() -> None:
 
 def test_over_budget_weighted_candidates_use_als_sweeps_and_say_so(
         monkeypatch: pytest.MonkeyPatch) -> None:
-    import frfdecouple.decoupling._robust as robust
+    import frfdecouple.decoupling._candidates as robust
 
     p, frf = _heteroscedastic_planted(0)
     monkeypatch.setattr(robust, "WEIGHTED_GN_MAX_FLOPS", 0.0)
@@ -199,6 +200,7 @@ def test_property_diagonal_plant_gives_identity(seed: int, zeta: float) -> None:
     assert np.array_equal(res.best.Ty, np.eye(3))
 
 
+@pytest.mark.slow
 @settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.floats(-3.0, 3.0), min_size=6, max_size=6))
 def test_property_channel_scaling_does_not_change_the_choice(logs: list[float]) -> None:
@@ -230,6 +232,7 @@ def test_equilibration_is_exactly_equivariant() -> None:
     assert np.allclose(Hb, Hb2, rtol=1e-10)
 
 
+@pytest.mark.slow
 def test_same_seed_same_result_and_seed_is_used() -> None:
     p = fd.examples.realistic_plant("vanishing_diagonal", seed=3, n_freq=200)
     a = _search(p.frf, p.band, seed=5)
@@ -256,6 +259,7 @@ def test_refinement_is_kept_only_when_it_helps() -> None:
     assert with_ref.chosen_candidate.median <= start.median
 
 
+@pytest.mark.slow
 def test_ill_conditioned_candidates_are_rejected() -> None:
     p = fd.examples.realistic_plant("coupled", seed=0, n_freq=200)
     res = _search(p.frf, p.band, max_cond=1.0 + 1e-9, classical=False)
@@ -354,12 +358,41 @@ def test_compare_has_the_robust_method() -> None:
     assert c.results["robust"].method == "robust"
 
 
-def test_cli_decouple_uses_the_search(tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_cli_decouple_uses_the_search(tmp_path, cli) -> None:  # type: ignore[no-untyped-def]
     p = fd.examples.realistic_plant("nearly_decoupled", n_freq=150)
     path = tmp_path / "p.npz"
     fd.save(p.frf, path)
-    out = subprocess.run([sys.executable, "-m", "frfdecouple", "decouple", str(path),
-                          "--band", "1", "60"], capture_output=True, text=True, timeout=120)
+    out = cli("decouple", path, "--band", "1", "60")
     assert out.returncode == 0, out.stderr
     assert "candidates (interaction_bound over 1-60 Hz" in out.stdout
     assert "Decoupling (robust)" in out.stdout
+
+
+def _one_gain_shape(M: np.ndarray) -> FRF:
+    f = np.geomspace(1.0, 100.0, 40)
+    return FRF(f, M[:, :, None] * (1 / (1 + 1j * f / 10))[None, None, :])
+
+
+def test_classical_candidates_share_the_classical_singularity_threshold() -> None:
+    """The search's static and SVD candidates are _classical.py's: one singularity threshold."""
+    band = (1.0, 100.0)
+    kw = {"strategies": (), "restarts": 0, "refine": False}
+    # an exactly singular real gain: both the decoupler and the candidate refuse it
+    singular = _one_gain_shape(np.array([[1.0, 1.0], [1.0, 1.0]]))
+    res = _search(singular, band, **kw)
+    static = next(c for c in res.candidates if c.strategy == "static")
+    svd = next(c for c in res.candidates if c.strategy == "svd")
+    assert static.rejected is not None and static.rejected.endswith("is singular")
+    assert svd.rejected is not None and svd.rejected.endswith("is rank deficient")
+    f0 = float(static.name.split("@")[1].split()[0])
+    with pytest.raises(ValueError, match="is singular"):
+        fd.static_decouple(singular, at=f0)
+    # nearly singular (s_min / s_max ~ 1e-15, above n eps): computed by both, and the
+    # candidate is then rejected for its conditioning, not as singular
+    nearly = _one_gain_shape(np.array([[1.0, 1.0], [1.0, 1.0 + 1e-14]]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fd.static_decouple(nearly, at=f0)
+    res = _search(nearly, band, **kw)
+    static = next(c for c in res.candidates if c.strategy == "static")
+    assert static.rejected is not None and static.rejected.startswith("cond(Ty) = ")

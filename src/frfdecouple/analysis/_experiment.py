@@ -4,22 +4,22 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from .._errors import as_float_array, check_finite
-from ..data._frf import FRF
-from ._interaction import MeasureStats, interaction_bound
-
-if TYPE_CHECKING:  # pragma: no cover
-    from ..decoupling._result import Decoupling
+from ..data import FRF, _check_band, _coerce_frf
+from ..decoupling import Decoupling, decouple
+from ..interaction import MeasureStats, interaction_bound
 
 __all__ = ["CouplingExperiment", "coupling_experiment", "PAPER_L", "PAPER_R"]
 
-#: Output-side coupling of the paper's experiment (METHOD.md section 4).
+#: Output-side coupling of the paper's experiment, see
+#: [method, section 4](../../../docs/method.md#4-reference-results).
 PAPER_L = np.array([[1.0, 0.07], [0.031, 1.0]])
-#: Input-side coupling of the paper's experiment (METHOD.md section 4).
+#: Input-side coupling of the paper's experiment, see
+#: [method, section 4](../../../docs/method.md#4-reference-results).
 PAPER_R = np.array([[1.0, 0.1], [0.05, 1.0]])
 PAPER_L.setflags(write=False)
 PAPER_R.setflags(write=False)
@@ -108,8 +108,6 @@ class CouplingExperiment:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable dictionary (the decoupling in the JSON result format)."""
-        from ..io._results import decoupling_to_dict
-
         return {
             "band": None if self.band is None else [float(self.band[0]), float(self.band[1])],
             "L": self.L.tolist(),
@@ -120,7 +118,7 @@ class CouplingExperiment:
             "rho_G": self.rho_G.to_dict(),
             "rho_H": self.rho_H.to_dict(),
             "rho_decoupled": self.rho_decoupled.to_dict(),
-            "decoupling": decoupling_to_dict(self.decoupling),
+            "decoupling": self.decoupling.to_dict(),
         }
 
 
@@ -211,7 +209,8 @@ def coupling_experiment(
     L, R : array_like (n, n), optional
         Real invertible coupling matrices. Default (2x2 plants only) the
         paper's ``L = [[1, 0.07], [0.031, 1]]``, ``R = [[1, 0.1], [0.05, 1]]``
-        (METHOD.md section 4); required for other sizes.
+        (see [method, section 4](../../../docs/method.md#4-reference-results)); required for
+        other sizes.
     band : (float, float), optional
         Fit and comparison band in Hz (edges inclusive); default all
         frequencies. Passed to :func:`frfdecouple.decouple`.
@@ -252,9 +251,6 @@ def coupling_experiment(
     >>> bool(np.all(e.rel_diff < 1e-8))
     True
     """
-    from ..decoupling._result import _check_band, _coerce_frf
-    from ..decoupling._tensor import decouple
-
     G = _coerce_frf(frf)
     if G.n_out != G.n_in:
         raise ValueError(

@@ -14,10 +14,10 @@ from typing import Any
 import numpy as np
 
 from .._errors import check_int
-from ..data._frf import FRF
 from ._loops_design import (
     COHERENCE_MIN,
     DC_ZERO_SLOPE,
+    FRF,
     LoopDesign,
     _coerce_frf,
     trusted_bins,

@@ -16,11 +16,10 @@ from typing import Any, Literal
 import numpy as np
 
 from .._errors import check_real
-from ..data._frf import FRF
 
-# the one import of the decoupling layer's names for the loops modules, which take
-# them from here (the boundary coercion moves to the data layer with issue 11)
-from ..decoupling._result import Decoupling, _coerce_frf  # noqa: F401
+# the one import of the lower layers' names for the loops modules, which take them from here
+from ..data import FRF, _coerce_frf  # noqa: F401
+from ..decoupling import Decoupling
 from ._nyquist import low_slope, siso_windings
 
 __all__ = [

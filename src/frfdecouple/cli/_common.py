@@ -9,16 +9,21 @@ the ``frfdecouple.cli`` loggers, whose levels ``main`` sets from ``-q`` /
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import os
 import textwrap
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["CLIError", "add_command", "read_frf", "add_input_options", "output_path",
+from ..io import check_output_path, load
+from ..preprocessing import Butterworth
+
+__all__ = ["CLIError", "add_command", "read_frf", "add_input_options", "add_max_bytes_option",
+           "output_path",
            "distinct_outputs", "add_fit_options", "fit_options", "note", "progress",
-           "EXIT_STATUS"]
+           "progress_bar", "EXIT_STATUS"]
 
 #: The exit statuses, shown at the end of every ``--help``.
 EXIT_STATUS = """\
@@ -49,6 +54,38 @@ def progress(message: str) -> None:
     _progress.info(message)
 
 
+@contextlib.contextmanager
+def progress_bar(description: str, unit: str) -> Iterator[Callable[..., None] | None]:
+    """A tqdm progress bar on stderr, as a callback ``update(done, total, *_)`` for the
+    library's ``progress=`` (``None`` when no bar is drawn).
+
+    Drawn when progress messages are shown (``-v``, or stderr a terminal; never with ``-q``):
+    candidates or segments done of the total, the elapsed time and the estimated time left.
+    """
+    import sys
+
+    if not _progress.isEnabledFor(logging.INFO):
+        yield None
+        return
+    try:
+        from tqdm import tqdm
+    except ImportError:  # pragma: no cover - tqdm is a dependency; without it, no bar
+        yield None
+        return
+    bar = tqdm(total=0, desc=description, unit=unit, file=sys.stderr, leave=False,
+               dynamic_ncols=True)
+
+    def update(done: int, total: int, *_: Any) -> None:
+        if bar.total != total:
+            bar.total = total
+        bar.update(done - bar.n)
+
+    try:
+        yield update
+    finally:
+        bar.close()
+
+
 def add_command(subparsers: argparse._SubParsersAction, name: str, *, help: str,
                 description: str, examples: Sequence[str]) -> argparse.ArgumentParser:
     """A subcommand parser whose ``--help`` ends with examples and the exit statuses."""
@@ -75,15 +112,36 @@ def add_input_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--layout", default=None, metavar="ORDER",
                    help="axis order of H in the file: out_in_freq (MATLAB's frd order, the "
                         "default) or freq_out_in")
+    add_max_bytes_option(g)
+
+
+def byte_count(text: str) -> int:
+    """``--max-bytes`` values: a whole number of bytes, optionally with K, M, G or T (x 1024^n)."""
+    units = {"K": 1 << 10, "M": 1 << 20, "G": 1 << 30, "T": 1 << 40}
+    t = text.strip().upper().removesuffix("B").removesuffix("I")
+    scale = units.get(t[-1:], 1)
+    try:
+        value = int(t[:-1] if scale > 1 else t) * scale
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"invalid byte count {text!r}: a whole number, optionally with K, M, G or T") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1 byte, got {text!r}")
+    return value
+
+
+def add_max_bytes_option(p: Any) -> None:
+    """``--max-bytes N``: the most data an input file may declare (see frfdecouple.load)."""
+    p.add_argument("--max-bytes", type=byte_count, default=None, metavar="N",
+                   help="refuse input files declaring more than N bytes of data (default 2G; "
+                        "K, M, G, T suffixes)")
 
 
 def read_frf(path: str, args: argparse.Namespace | None = None) -> Any:
     """Read an FRF file with :func:`frfdecouple.load`, with the options of ``add_input_options``."""
-    from ..io._load import load
-
     options: dict[str, Any] = {}
     if args is not None:
-        for name in ("format", "H", "freq", "omega", "layout"):
+        for name in ("format", "H", "freq", "omega", "layout", "max_bytes"):
             value = getattr(args, name, None)
             if value is not None:
                 options[name] = value
@@ -99,8 +157,6 @@ def output_path(path: str | os.PathLike[str] | None, args: argparse.Namespace,
     """Validate an output path up front (folder exists, no overwrite unless --force)."""
     if path is None:
         return None
-    from ..io._atomic import check_output_path
-
     return check_output_path(path, force=bool(getattr(args, "force", False)), inputs=inputs)
 
 
@@ -142,8 +198,6 @@ def add_fit_options(p: argparse.ArgumentParser) -> None:
 
 def fit_options(args: argparse.Namespace) -> dict[str, Any]:
     """Keyword arguments for :func:`frfdecouple.decouple` from the parsed options."""
-    from .. import Butterworth
-
     opts: dict[str, Any] = {"rank": args.rank, "integrator": args.integrator, "seed": args.seed}
     if args.band is not None:
         opts["band"] = tuple(args.band)

@@ -6,6 +6,8 @@ import argparse
 import json
 import math
 
+from ..analysis import coupling_experiment
+from ..io import atomic_path, jsonable
 from ._common import (
     CLIError,
     add_command,
@@ -62,10 +64,6 @@ def _matrix(values: list[float] | None, flag: str) -> list[list[float]] | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .. import coupling_experiment
-    from ..io._atomic import atomic_path
-    from ..io._results import _jsonable
-
     out = output_path(args.json, args, inputs=(args.input,))
     L = _matrix(args.L, "--L")
     R = _matrix(args.R, "--R")
@@ -77,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     print(result.summary())
     if out is not None:
         with atomic_path(out) as tmp:
-            tmp.write_text(json.dumps(_jsonable(result.to_dict()), indent=2) + "\n",
+            tmp.write_text(json.dumps(jsonable(result.to_dict()), indent=2) + "\n",
                            encoding="utf-8")
         note(f"wrote {out}")
     return 0

@@ -11,6 +11,10 @@ from typing import Any
 
 import numpy as np
 
+from ..analysis import check_loops, design_loops
+from ..decoupling import load_decoupling
+from ..io import atomic_path
+from ..presentation import plot_loops
 from ._common import (
     CLIError,
     add_command,
@@ -168,9 +172,6 @@ def _report_json(design: Any, check: Any) -> dict[str, Any]:
 
 
 def run_loops(args: argparse.Namespace) -> int:
-    from .. import Decoupling, check_loops, design_loops, load_decoupling
-    from ..io._atomic import atomic_path
-
     inputs = (args.input, args.result)
     plot = output_path(args.plot, args, inputs=inputs)
     js = output_path(args.json, args, inputs=inputs)
@@ -183,9 +184,7 @@ def run_loops(args: argparse.Namespace) -> int:
     frf = read_frf(args.input, args)
     if not Path(args.result).is_file():
         raise CLIError(f"--result {args.result!r}: no such file")
-    dec = load_decoupling(args.result, frf)
-    if not isinstance(dec, Decoupling):  # pragma: no cover - given an FRF it always is
-        raise CLIError(f"--result {args.result!r} could not be evaluated on IN")
+    dec = load_decoupling(args.result).apply(frf)
     bw: Any = args.bandwidth[0] if len(args.bandwidth) == 1 else args.bandwidth
     progress(f"designing {dec.rank} loops")
     design = design_loops(dec, bw, phase_margin=args.phase_margin, kind=args.kind,
@@ -211,8 +210,6 @@ def run_loops(args: argparse.Namespace) -> int:
         import matplotlib
 
         matplotlib.use("Agg")
-        from .. import plot_loops
-
         with atomic_path(plot) as tmp:
             plot_loops(check, design).savefig(str(tmp), format=plot.suffix.lstrip(".") or "png")
         note(f"wrote {plot}")

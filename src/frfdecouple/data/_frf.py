@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from .._errors import as_complex_array, as_float_array, check_finite, check_real
+from .._html import block, table
 
 __all__ = ["FRF"]
 
@@ -150,6 +151,26 @@ class FRF:
         self._std = std
         self._coherence = coherence
 
+    @classmethod
+    def _trusted(cls, freq: np.ndarray, H: np.ndarray, *, inputs: tuple[str, ...],
+                 outputs: tuple[str, ...], std: np.ndarray | None = None,
+                 coherence: np.ndarray | None = None) -> FRF:
+        """An FRF from arrays already checked (internal paths only): no copy, no validation.
+
+        ``freq`` float64 and ``H`` complex128 of matching shapes, ``inputs`` / ``outputs``
+        tuples of the right lengths, derived from an FRF that passed ``__init__`` (a subset,
+        a product with real matrices). The arrays are made read-only in place: the caller
+        hands them over and must not write to them afterwards.
+        """
+        obj = object.__new__(cls)
+        for arr in (freq, H, std, coherence):
+            if arr is not None and arr.flags.writeable:
+                arr.setflags(write=False)
+        for name, value in (("_freq", freq), ("_H", H), ("_inputs", inputs),
+                            ("_outputs", outputs), ("_std", std), ("_coherence", coherence)):
+            object.__setattr__(obj, name, value)
+        return obj
+
     # -- read-only attributes -------------------------------------------------
     @property
     def freq(self) -> np.ndarray:
@@ -219,6 +240,19 @@ class FRF:
             f"inputs={list(self._inputs)})"
         )
 
+    def _repr_html_(self) -> str:
+        """Notebook display: shape, frequency grid, signal names, what else it carries."""
+        names = ", ".join
+        rows = [
+            ["shape", f"{self.n_out} outputs x {self.n_in} inputs"],
+            ["frequencies", f"{self.n_freq}, {self._freq[0]:g}-{self._freq[-1]:g} Hz"],
+            ["outputs", names(self._outputs)],
+            ["inputs", names(self._inputs)],
+            ["std", "yes" if self._std is not None else "no"],
+            ["coherence", "yes" if self._coherence is not None else "no"],
+        ]
+        return block("FRF H[out, in, freq]", table(rows, numeric_from=2))
+
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, FRF):
             return NotImplemented
@@ -261,11 +295,19 @@ class FRF:
     def select(self, index: Any) -> FRF:
         """Return the FRF at the frequencies selected by a boolean mask or index array."""
         idx = np.asarray(index)
-        return FRF(
-            self._freq[idx], self._H[:, :, idx], inputs=self._inputs, outputs=self._outputs,
-            std=None if self._std is None else self._std[:, :, idx],
-            coherence=None if self._coherence is None else self._coherence[:, idx],
-        )
+        freq, H = self._freq[idx], self._H[:, :, idx]
+        std = None if self._std is None else self._std[:, :, idx]
+        coherence = None if self._coherence is None else self._coherence[:, idx]
+        # a mask or a sorted index array picks a sorted subset of checked data: checked data
+        # (copied once by the indexing); anything else is checked as new
+        ordered = (idx.dtype == bool and idx.shape == self._freq.shape) or (
+            idx.ndim == 1 and np.issubdtype(idx.dtype, np.integer)
+            and bool(np.all(idx >= 0)) and bool(np.all(np.diff(idx) > 0)))
+        if ordered and freq.size > 0:
+            return FRF._trusted(freq, H, inputs=self._inputs, outputs=self._outputs, std=std,
+                                coherence=coherence)
+        return FRF(freq, H, inputs=self._inputs, outputs=self._outputs, std=std,
+                   coherence=coherence)
 
     def replace(self, **changes: Any) -> FRF:
         """Return a copy with some of ``freq, H, inputs, outputs, std, coherence`` replaced."""
@@ -317,3 +359,43 @@ class FRF:
         outputs = list(getattr(frd, "output_labels", None) or []) or None
         return cls(np.asarray(omega, dtype=float) / (2 * np.pi), resp, inputs=inputs,
                    outputs=outputs)
+
+
+# -- boundary coercion and band checks, shared by every layer above ---------------------
+def _coerce_frf(frf: Any) -> FRF:
+    """Accept an FRF or a python-control FrequencyResponseData (converted, frequencies in Hz)."""
+    if isinstance(frf, FRF):
+        return frf
+    if hasattr(frf, "omega") and hasattr(frf, "ninputs"):
+        return FRF.from_control(frf)
+    raise TypeError(
+        f"frf must be an FRF (or a python-control FrequencyResponseData), got {type(frf).__name__}"
+    )
+
+
+def _check_band(frf: FRF, band: Any, *, min_freq: int = 1) -> tuple[float, float]:
+    """Validate ``band = (low, high)`` in Hz against the data; return it as floats.
+
+    Raises ``TypeError`` for a non-pair and ``ValueError`` for ``high <= low``,
+    a band outside the data or one holding fewer than ``min_freq`` frequencies.
+    """
+    try:
+        lo, hi = band
+    except (TypeError, ValueError):
+        raise TypeError(f"band must be a pair (low, high) in Hz, got {band!r}") from None
+    lo = check_real(lo, "band low edge", nonnegative=True)
+    hi = check_real(hi, "band high edge", nonnegative=True)
+    if hi <= lo:
+        raise ValueError(f"band must satisfy low < high, got ({lo:g}, {hi:g}) Hz")
+    n = int(frf.band_mask(lo, hi).sum())
+    if hi < frf.freq[0] or lo > frf.freq[-1]:
+        raise ValueError(
+            f"band ({lo:g}, {hi:g}) Hz lies outside the data, which spans "
+            f"{frf.freq[0]:g}-{frf.freq[-1]:g} Hz"
+        )
+    if n < min_freq:
+        raise ValueError(
+            f"band ({lo:g}, {hi:g}) Hz contains {n} frequencies; the fit needs at least "
+            f"{min_freq}; widen the band"
+        )
+    return (lo, hi)

@@ -4,19 +4,23 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from .._errors import as_float_array, check_finite, warn
+from .._html import block, line_figure, matrix_table, table
 from .._scaling import pow2_unit
-from ..data._frf import FRF
-
-if TYPE_CHECKING:  # pragma: no cover
-    from ..analysis._interaction import InteractionSummary
+from .._version import __version__
+from ..data import FRF, _check_band, _coerce_frf
+from ..interaction import InteractionSummary, criterion_values, interaction_summary
+from ..io import RESULT_FORMAT, jsonable, write_result
 
 __all__ = ["Decoupling", "Diagnostics", "apply", "normalise", "siso_least_squares",
            "COND_WARN", "PROPORTIONAL_COS"]
+
+# ``_coerce_frf`` and ``_check_band`` live in ``data``; imported above, they also stay
+# importable from here (their old home) for code in the layers above.
 
 #: Condition number of ``Ty`` or ``Tu`` above which a warning is issued: the
 #: transforms then amplify sensor noise or actuator effort by that factor.
@@ -48,7 +52,7 @@ class Diagnostics:
     converged : bool or None
         Whether the solver met its tolerance (``None`` without a solver).
     max_channel_cosine : float or None
-        Largest |cosine| between two recovered SISO channels (stacked real
+        Largest ``|cosine|`` between two recovered SISO channels (stacked real
         vectors) over the fit band, each frequency weighted as the fit
         weighted it (integrator removal, frequency weighting; the RMS of the
         entry weights); near 1: nearly proportional channels, an ill-posed
@@ -150,7 +154,7 @@ class Decoupling:
 
     def reconstruct(self) -> np.ndarray:
         """``Ty diag(siso) Tu`` on the full grid, shape ``(n_out, n_in, n_freq)``."""
-        return np.einsum("im,mf,mj->ijf", self.Ty, self.siso, self.Tu)
+        return reconstruct_stack(self.Ty, self.siso, self.Tu)
 
     def summary(self) -> str:
         """A readable multi-line report of the transforms and diagnostics."""
@@ -193,16 +197,88 @@ class Decoupling:
     def __str__(self) -> str:
         return self.summary()
 
+    def _repr_html_(self) -> str:
+        """Notebook display: the diagnostics, ``Ty``, ``Tu`` and rho(|E|) against frequency."""
+        return block(f"Decoupling ({self.method})", diagnostics_table(self),
+                     matrix_table(self.Ty, self.frf.outputs, _channels(self.rank), "Ty"),
+                     matrix_table(self.Tu, _channels(self.rank), self.frf.inputs, "Tu"),
+                     rho_figure(self.frf, self.decoupled, self.band))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The result format as a JSON-serialisable dictionary (what :meth:`save` writes).
+
+        ``Ty``, ``Tu``, rank, ``rel_error``, method, options, diagnostics,
+        band, the package version and the shape, frequency range and signal
+        names of the FRF; non-finite floats as strings (``"inf"``).
+        """
+        return {
+            "format": RESULT_FORMAT,
+            "version": __version__,
+            "method": self.method,
+            "rank": self.rank,
+            "Ty": self.Ty.tolist(),
+            "Tu": self.Tu.tolist(),
+            "rel_error": jsonable(float(self.rel_error)),
+            "band": None if self.band is None else list(self.band),
+            "options": jsonable(self.options),
+            "diagnostics": jsonable(self.diagnostics.to_dict()),
+            "frf": {
+                "n_out": self.frf.n_out, "n_in": self.frf.n_in, "n_freq": self.frf.n_freq,
+                "freq_min_hz": float(self.frf.freq[0]), "freq_max_hz": float(self.frf.freq[-1]),
+                "inputs": list(self.frf.inputs), "outputs": list(self.frf.outputs),
+            },
+        }
+
     def save(self, path: str | os.PathLike[str], *, force: bool = True) -> None:
         """Write the result as JSON (``.json``) or NPZ (``.npz``: adds ``siso``, decoupled plant).
 
-        The JSON result format holds ``Ty``, ``Tu``, rank, ``rel_error``,
-        method, options, diagnostics, band and the package version; the CLI
-        writes the same format. The write is atomic.
+        The JSON result format is :meth:`to_dict` (see ``docs/formats.md``);
+        the CLI writes the same format and :func:`frfdecouple.load_decoupling`
+        reads it back. The write is atomic; ``force=False`` keeps an existing
+        file.
         """
-        from ..io._results import save_decoupling
+        arrays = {"Ty": self.Ty, "Tu": self.Tu, "siso": self.siso, "freq": self.frf.freq,
+                  "decoupled": self.decoupled.H}
+        write_result(self.to_dict(), path, arrays=arrays, force=force)
 
-        save_decoupling(self, path, force=force)
+
+def _channels(r: int) -> list[str]:
+    return [f"c{m + 1}" for m in range(r)]
+
+
+def diagnostics_table(dec: Decoupling) -> str:
+    """The HTML table of a decoupling's shape, error, conditioning and interaction."""
+    d = dec.diagnostics
+    band = "all frequencies" if dec.band is None else f"{dec.band[0]:g}-{dec.band[1]:g} Hz"
+    rows: list[list[Any]] = [
+        ["channels", f"{dec.frf.n_out} outputs x {dec.frf.n_in} inputs -> {dec.rank}"],
+        ["band", band],
+        ["relative reconstruction error", f"{dec.rel_error:.3e}"],
+        ["cond(Ty), cond(Tu)", f"{d.cond_Ty:.3g}, {d.cond_Tu:.3g}"],
+    ]
+    if d.core_consistency is not None:
+        rows.append(["core consistency", f"{d.core_consistency:.2f} %"])
+    if d.n_iter is not None:
+        rows.append(["solver", f"{d.n_iter} iterations, converged: {d.converged}"])
+    for label, s in (("rho(|E|) raw, median / p90", d.interaction_before),
+                     ("rho(|E|) decoupled, median / p90", d.interaction_after)):
+        if s is not None:
+            st = s.stats["interaction_bound"]
+            rows.append([label, f"{st.median:.4g} / {st.p90:.4g}"])
+    rows += [["note", n] for n in d.notes]
+    rows += [["warning", w] for w in d.warnings]
+    return table(rows, numeric_from=2)
+
+
+def rho_figure(raw: FRF, decoupled: FRF, band: tuple[float, float] | None) -> str:
+    """rho(|E|) against frequency of the decoupled plant (and the raw one when square)."""
+    lines = {"decoupled": criterion_values(decoupled, "interaction_bound")}
+    if raw.n_out == raw.n_in:
+        lines = {"raw": criterion_values(raw, "interaction_bound"), **lines}
+    lines = {k: v for k, v in lines.items() if np.any(np.isfinite(v) & (v > 0))}
+    if not lines:
+        return ""  # one channel, or an exactly diagonal plant: rho(|E|) = 0 everywhere
+    return line_figure(decoupled.freq, lines, ylabel="rho(|E|)", band=band)
 
 
 def offdiagonal_ratio(G: np.ndarray) -> float:
@@ -222,20 +298,62 @@ def offdiagonal_ratio(G: np.ndarray) -> float:
     return worst
 
 
+def _as_real_pairs(H: np.ndarray) -> np.ndarray:
+    """A complex ``(..., n_freq)`` array as float64 ``(..., 2 n_freq)`` (Re, Im interleaved).
+
+    A view when ``H`` is C-contiguous complex128, else one copy: real matrices then act on
+    real and imaginary parts in one real matrix product (half the flops of a complex one).
+    """
+    H = np.ascontiguousarray(H, dtype=np.complex128)
+    return H.view(np.float64)
+
+
+def _from_real_pairs(X: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`_as_real_pairs`."""
+    return np.ascontiguousarray(X).view(np.complex128)
+
+
+def transform_stack(L: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """``L H(f) R`` for every frequency by two real matrix products over the whole stack.
+
+    ``L`` ``(a, n_out)`` and ``R`` ``(n_in, b)`` real, ``H`` ``(n_out, n_in, n_freq)``
+    complex; returns ``(a, b, n_freq)`` complex. ``O((a n_out n_in + a n_in b) n_freq)``,
+    where a three-operand contraction costs ``O(a n_out n_in b n_freq)``.
+    """
+    n_out, n_in, _ = H.shape
+    Hr = _as_real_pairs(H)  # (n_out, n_in, 2 n_freq)
+    T = (L @ Hr.reshape(n_out, -1)).reshape(L.shape[0], n_in, -1)  # (a, n_in, 2 n_freq)
+    return _from_real_pairs(np.matmul(R.T[None, :, :], T))  # (a, b, 2 n_freq) -> complex
+
+
+def khatri_rao_transforms(Ty: np.ndarray, Tu: np.ndarray) -> np.ndarray:
+    """``M[(i, j), m] = Ty[i, m] Tu[m, j]``: ``vec(Ty diag(s) Tu) = M s``, ``(n_out n_in, r)``."""
+    return (Ty[:, None, :] * Tu.T[None, :, :]).reshape(-1, Ty.shape[1])
+
+
+def reconstruct_stack(Ty: np.ndarray, siso: np.ndarray, Tu: np.ndarray) -> np.ndarray:
+    """``Ty diag(siso(f)) Tu`` for every frequency, ``(n_out, n_in, n_freq)``, one product."""
+    M = khatri_rao_transforms(Ty, Tu)
+    out = M @ _as_real_pairs(siso)  # (n_out n_in, 2 n_freq)
+    return _from_real_pairs(out).reshape(Ty.shape[0], Tu.shape[1], -1)
+
+
 def siso_least_squares(H: np.ndarray, Ty: np.ndarray, Tu: np.ndarray) -> np.ndarray:
     """Least-squares diagonal ``s(f) = argmin ||H(f) - Ty diag(s) Tu||_F`` per frequency.
 
-    Returns ``(r, n_freq)`` complex.
+    Returns ``(r, n_freq)`` complex: the minimum-norm solution ``pinv(M) vec(H(f))`` with
+    ``M`` the Khatri-Rao product of the transforms, applied to all frequencies at once.
     """
     # vec(Ty diag(s) Tu) = M s with M[(i, j), m] = Ty[i, m] Tu[m, j]
-    M = np.einsum("im,mj->ijm", Ty, Tu).reshape(-1, Ty.shape[1])
-    rhs = H.reshape(-1, H.shape[2])
-    sol, *_ = np.linalg.lstsq(M, rhs, rcond=None)
-    return np.asarray(sol, dtype=np.complex128)
+    M = khatri_rao_transforms(Ty, Tu)
+    rhs = _as_real_pairs(H).reshape(M.shape[0], -1)
+    return _from_real_pairs(np.linalg.pinv(M) @ rhs)
 
 
 def normalise(Ty: np.ndarray, Tu: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Apply the documented normalisation convention (METHOD.md section 2).
+    """Apply the documented normalisation convention.
+
+    See [method, section 2](../../../docs/method.md#2-the-model).
 
     Every column of ``Ty`` and every row of ``Tu`` is scaled to unit Euclidean
     norm; channels are ordered so that decoupled channel ``m`` goes with the
@@ -400,11 +518,13 @@ def build(
     """
     siso = siso_least_squares(frf.H, Ty, Tu)
     names = tuple(f"c{m + 1}" for m in range(Ty.shape[1]))
-    dec_H = np.einsum("mi,ijf,jn->mnf", np.linalg.pinv(Ty), frf.H, np.linalg.pinv(Tu))
-    decoupled = FRF(frf.freq, dec_H, inputs=names, outputs=names)
+    dec_H = transform_stack(np.linalg.pinv(Ty), frf.H, np.linalg.pinv(Tu))
+    # checked data times real matrices: no copy, no second validation
+    decoupled = FRF._trusted(frf.freq, dec_H, inputs=names, outputs=names)
     mask = _band_mask(frf, band)
-    Hb = frf.H[:, :, mask]
-    resid = Hb - np.einsum("im,mf,mj->ijf", Ty, siso[:, mask], Tu)
+    full = bool(mask.all())
+    Hb = frf.H if full else frf.H[:, :, mask]
+    resid = Hb - reconstruct_stack(Ty, siso if full else siso[:, mask], Tu)
     if fit_weights is not None:
         resid = resid * fit_weights
         Hb = Hb * fit_weights
@@ -435,8 +555,6 @@ def build(
             "direction"
         )
     before = after = None
-    from ..analysis._interaction import interaction_summary
-
     # the decoupled plant is always r x r; the raw plant only when it is square
     after = interaction_summary(decoupled, band=band, _quiet=True)
     if frf.n_out == frf.n_in:
@@ -512,38 +630,3 @@ def apply(frf: FRF, Ty: Any, Tu: Any, *, band: tuple[float, float] | None = None
     return build(frf, Ty, Tu, method=method, options={"method": method, "band": band},
                  band=band)
 
-
-def _coerce_frf(frf: Any) -> FRF:
-    """Accept an FRF or a python-control FrequencyResponseData."""
-    if isinstance(frf, FRF):
-        return frf
-    if hasattr(frf, "omega") and hasattr(frf, "ninputs"):
-        return FRF.from_control(frf)
-    raise TypeError(
-        f"frf must be an FRF (or a python-control FrequencyResponseData), got {type(frf).__name__}"
-    )
-
-
-def _check_band(frf: FRF, band: Any, *, min_freq: int = 1) -> tuple[float, float]:
-    try:
-        lo, hi = band
-    except (TypeError, ValueError):
-        raise TypeError(f"band must be a pair (low, high) in Hz, got {band!r}") from None
-    from .._errors import check_real
-
-    lo = check_real(lo, "band low edge", nonnegative=True)
-    hi = check_real(hi, "band high edge", nonnegative=True)
-    if hi <= lo:
-        raise ValueError(f"band must satisfy low < high, got ({lo:g}, {hi:g}) Hz")
-    n = int(frf.band_mask(lo, hi).sum())
-    if hi < frf.freq[0] or lo > frf.freq[-1]:
-        raise ValueError(
-            f"band ({lo:g}, {hi:g}) Hz lies outside the data, which spans "
-            f"{frf.freq[0]:g}-{frf.freq[-1]:g} Hz"
-        )
-    if n < min_freq:
-        raise ValueError(
-            f"band ({lo:g}, {hi:g}) Hz contains {n} frequencies; the fit needs at least "
-            f"{min_freq}; widen the band"
-        )
-    return (lo, hi)

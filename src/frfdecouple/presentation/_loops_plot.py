@@ -7,8 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from ..analysis._loops_check import LoopCheck
-from ..analysis._loops_design import LoopDesign
+from ..analysis import LoopCheck, LoopDesign
 
 __all__ = ["LoopsPlot", "plot_loops", "GERSHGORIN_BANDS"]
 

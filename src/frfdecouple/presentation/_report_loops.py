@@ -6,9 +6,7 @@ import html
 
 import numpy as np
 
-from ..analysis._compare import Comparison
-from ..analysis._loops_check import check_loops
-from ..analysis._loops_design import design_loops
+from ..analysis import Comparison, check_loops, design_loops
 
 __all__ = ["loops_section"]
 
