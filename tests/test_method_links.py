@@ -29,6 +29,7 @@ SKIP_PARTS = {"_build", "__pycache__", ".venv", "generated", "gallery_build", "_
 #: Scripts that write a page: the links in their text are relative to the page they write.
 GENERATED = {
     "examples/validation.py": "docs/validation.md",
+    "examples/validation_loops.py": "docs/validation_loops.md",
     "tests/test_bad_input.py": "docs/errors.md",
     "benchmarks/report.py": "BENCHMARKS.md",
 }

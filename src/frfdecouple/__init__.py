@@ -60,6 +60,15 @@ from .decoupling import (
 
 # -- analysis -----------------------------------------------------------------
 from .analysis import Comparison, ComparisonRow, CouplingExperiment, compare, coupling_experiment
+from .analysis import (
+    BandwidthScan,
+    LoopCheck,
+    LoopDesign,
+    SISOController,
+    check_loops,
+    design_loops,
+    max_certified_bandwidth,
+)
 
 # -- presentation -------------------------------------------------------------
 from .presentation import (
@@ -72,6 +81,7 @@ from .presentation import (
     report,
     write_report,
 )
+from .presentation import LoopsPlot, plot_loops
 
 from . import examples  # noqa: E402  (subpackage with the bundled examples)
 
@@ -124,11 +134,20 @@ __all__ = [
     "ComparisonRow",
     "coupling_experiment",
     "CouplingExperiment",
+    "design_loops",
+    "LoopDesign",
+    "SISOController",
+    "check_loops",
+    "LoopCheck",
+    "max_certified_bandwidth",
+    "BandwidthScan",
     "BodeMatrixPlot",
     "plot_bode_matrix",
     "plot_interaction",
     "InteractionPlot",
     "plot_block_bode",
+    "plot_loops",
+    "LoopsPlot",
     "report",
     "render_report",
     "write_report",

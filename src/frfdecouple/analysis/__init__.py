@@ -17,6 +17,9 @@ from ..interaction import (
 )
 from ._compare import METHODS, Comparison, ComparisonRow, compare, register_method
 from ._experiment import PAPER_L, PAPER_R, CouplingExperiment, coupling_experiment
+from ._loops_check import LoopCheck, check_loops
+from ._loops_design import LoopDesign, SISOController, design_loops
+from ._loops_scan import BandwidthScan, max_certified_bandwidth
 
 __all__ = [
     "compare",
@@ -28,6 +31,13 @@ __all__ = [
     "CouplingExperiment",
     "PAPER_L",
     "PAPER_R",
+    "design_loops",
+    "LoopDesign",
+    "SISOController",
+    "check_loops",
+    "LoopCheck",
+    "max_certified_bandwidth",
+    "BandwidthScan",
     # the interaction measures, from frfdecouple.interaction
     "rga",
     "rga_number",
