@@ -44,10 +44,14 @@ from .analysis._interaction import (
 )
 from .analysis._compare import Comparison, ComparisonRow, compare
 from .analysis._experiment import CouplingExperiment, coupling_experiment
+from .analysis._sets import (SetComparison, SetDecoupling, RobustSetsResult, compare_sets,
+                             decouple_sets, robust_decouple_sets)
+from .analysis._batch import BatchItem, BatchResult, decouple_many
 
 # -- presentation -------------------------------------------------------------
 from .presentation._bode import BodeMatrixPlot, plot_bode_matrix
 from .presentation._interaction_plot import InteractionPlot, plot_interaction
+from .presentation._sets_plot import plot_sets
 from .presentation._report import render_report, report, write_report
 
 from . import examples  # noqa: E402  (subpackage with the bundled examples)
@@ -90,6 +94,16 @@ __all__ = [
     "ComparisonRow",
     "coupling_experiment",
     "CouplingExperiment",
+    "decouple_sets",
+    "SetDecoupling",
+    "compare_sets",
+    "SetComparison",
+    "robust_decouple_sets",
+    "RobustSetsResult",
+    "decouple_many",
+    "BatchResult",
+    "BatchItem",
+    "plot_sets",
     "BodeMatrixPlot",
     "plot_bode_matrix",
     "plot_interaction",
