@@ -17,6 +17,7 @@ import time
 import warnings
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -289,13 +290,19 @@ def _run_one(task: tuple[int, Any, str, dict[str, Any]]) -> BatchItem:
                      tuple(dict.fromkeys(str(w.message) for w in caught)))
 
 
-def _failed(task: tuple[int, Any, str, dict[str, Any]], exc: BaseException, worker: str
-            ) -> BatchItem:
+#: Added to the error of items whose worker process died.
+_BROKEN_HINT = ("; a worker process died (out of memory, or a script that calls decouple_many "
+                "at its top level without `if __name__ == '__main__':`, which worker processes "
+                "started by spawn or forkserver re-run)")
+
+
+def _failed(task: tuple[int, Any, str, dict[str, Any]], exc: BaseException, worker: str,
+            hint: str = "") -> BatchItem:
     index, item = task[0], task[1]
     label = str(item) if isinstance(item, (str, os.PathLike)) else f"item {index}"
     return BatchItem(index, label, None, None, math.nan, math.nan, math.nan, math.nan, math.nan,
                      math.nan, 0.0, worker, "", (),
-                     error=f"{type(exc).__name__}: {str(exc).strip() or 'no message'}")
+                     error=f"{type(exc).__name__}: {str(exc).strip() or 'no message'}{hint}")
 
 
 # -- the run ------------------------------------------------------------------------------------
@@ -395,7 +402,9 @@ def decouple_many(
     records its worker's :func:`blas_signature`; a worker whose signature
     differs from this process's is warned about. Local workers are started
     with the ``forkserver`` method where available, else ``spawn`` (never
-    ``fork``, which can deadlock a threaded BLAS).
+    ``fork``, which can deadlock a threaded BLAS); like every
+    :mod:`multiprocessing` program, a script that calls this at its top
+    level needs an ``if __name__ == "__main__":`` guard.
 
     Examples
     --------
@@ -448,6 +457,8 @@ def decouple_many(
             for fut in as_completed(pending):
                 try:
                     done(fut.result())
+                except BrokenProcessPool as exc:
+                    done(_failed(pending[fut], exc, "local process", hint=_BROKEN_HINT))
                 except Exception as exc:  # noqa: BLE001 - a crashed worker fails its item
                     done(_failed(pending[fut], exc, "local process"))
     msgs = _blas_warnings(results.values())

@@ -2,7 +2,8 @@
 
 - :func:`paper_example`: the published 2x2 simulation.
 - :func:`planted_system`, :func:`swamp_system`: synthetic systems with known
-  ground truth (:class:`PlantedSystem`; :func:`factor_congruence` scores a fit).
+  ground truth (:class:`PlantedSystem`; :func:`factor_congruence` scores a fit);
+  :func:`planted_sets`, a family of sets with common ``Ty``, ``Tu``.
 - :func:`avis_like`: a simulated AVIS-like 6x8 vibration isolation benchmark
   (:class:`AvisLike`).
 - :func:`beam_tank`: the 2x2 FRF estimated from measured beam-tank time records
@@ -17,10 +18,12 @@ from ._avis import AvisLike, AvisParams, avis_like
 from ._beam_tank import BeamTankRecords, BeamTankRun, beam_tank, beam_tank_records
 from ._paper import PaperExample, paper_example
 from ._planted import PlantedSystem, factor_congruence, planted_system, swamp_system
+from ._planted_sets import PlantedSets, planted_sets
 from ._realistic import REALISTIC_KINDS, RealisticPlant, realistic_family, realistic_plant
 
 __all__ = ["PaperExample", "paper_example",
            "PlantedSystem", "planted_system", "swamp_system", "factor_congruence",
+           "PlantedSets", "planted_sets",
            "AvisLike", "AvisParams", "avis_like",
            "beam_tank", "beam_tank_records", "BeamTankRecords", "BeamTankRun",
            "realistic_plant", "realistic_family", "RealisticPlant", "REALISTIC_KINDS"]
