@@ -25,7 +25,7 @@ from ._common import EXIT_STATUS, CLIError
 __all__ = ["main", "build_parser"]
 
 #: Modules that register subcommands, in the order shown by ``--help``.
-_COMMAND_MODULES = ("_core", "_experiment", "_analysis", "_estimate")
+_COMMAND_MODULES = ("_core", "_experiment", "_analysis", "_estimate", "_batch")
 
 #: Examples for commands whose module does not give its own (``--help`` epilog).
 _EXAMPLES = {
@@ -43,6 +43,7 @@ examples:
   frfdecouple decouple plant.npz --band 1 60 --json result.json --transforms axis
   frfdecouple compare plant.npz --band 1 60 --csv table.csv
   frfdecouple report plant.npz --band 1 60 -o report.html
+  frfdecouple batch runs/*.npz --out results --band 1 60
   frfdecouple COMMAND --help        options and examples of one command
 
 """ + EXIT_STATUS

@@ -63,9 +63,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "      # writes axis_Ty.csv axis_Tu.csv axis_Ty_pinv.csv axis_Tu_pinv.csv",
             "frfdecouple decouple plant.npz --band 1 60 --decoupled siso.mat   "
             "# the SISO loops",
+            "frfdecouple decouple A.npz B.npz C.npz --sets --band 1 60 --plot sets.png",
         ),
     )
-    p.add_argument("input", metavar="IN", help="FRF file")
+    p.add_argument("input", metavar="IN", nargs="+", help="FRF file (several with --sets)")
+    p.add_argument("--sets", action="store_true",
+                   help="several files: one decoupler for all the sets (decouple_sets, or "
+                        "robust_decouple_sets with --method robust)")
     add_input_options(p)
     add_fit_options(p)
     p.add_argument("--method", choices=("robust", "cpd"), default="robust",
@@ -117,6 +121,11 @@ def _transform_outputs(prefix: str | None, args: argparse.Namespace, inputs: tup
 def run_decouple(args: argparse.Namespace) -> int:
     import frfdecouple as fd
 
+    if args.sets or len(args.input) > 1:
+        from ._sets import run_decouple_sets
+
+        return run_decouple_sets(args)
+    args.input = args.input[0]
     json_out = output_path(args.json, args, inputs=(args.input,))
     plot_out = output_path(args.plot, args, inputs=(args.input,))
     if json_out is not None and json_out.suffix.lower() != ".json":

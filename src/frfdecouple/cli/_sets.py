@@ -1,0 +1,78 @@
+"""``frfdecouple decouple A.npz B.npz ... --sets``: one decoupler for several FRF sets."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ._common import CLIError, distinct_outputs, fit_options, note, output_path, progress, read_frf
+
+__all__ = ["run_decouple_sets"]
+
+
+def run_decouple_sets(args: argparse.Namespace) -> int:
+    """The ``decouple`` command with several input files (``--sets``)."""
+    import frfdecouple as fd
+
+    inputs = tuple(args.input)
+    if not args.sets:
+        raise CLIError(f"decouple got {len(inputs)} files; pass --sets to decouple them "
+                       "together (one decoupler for all), or use `frfdecouple batch` to "
+                       "decouple each on its own")
+    if args.decoupled is not None:
+        raise CLIError("--decoupled writes one plant; with --sets use --plot, --json or "
+                       "--transforms")
+    json_out = output_path(args.json, args, inputs=inputs)
+    plot_out = output_path(args.plot, args, inputs=inputs)
+    if json_out is not None and json_out.suffix.lower() != ".json":
+        raise CLIError(f"--json output must end in .json, got {str(json_out)!r}")
+    if plot_out is not None and plot_out.suffix.lower() not in (".png", ".pdf", ".svg"):
+        raise CLIError(f"--plot output must end in .png, .pdf or .svg, got {str(plot_out)!r}")
+    transforms = []
+    if args.transforms is not None:
+        from ..io._results import transform_paths
+
+        transforms = [output_path(p, args, inputs=inputs)
+                      for p in transform_paths(args.transforms).values()]
+    distinct_outputs(json_out, plot_out, *transforms)
+    frfs = [read_frf(path, args) for path in inputs]
+    labels = [Path(p).stem for p in inputs]
+    opts = fit_options(args)
+    if args.method == "robust":
+        band = opts.pop("band", None)
+        if band is None:
+            lo = max(float(h.freq[0]) for h in frfs)
+            hi = min(float(h.freq[-1]) for h in frfs)
+            if hi <= lo:
+                raise CLIError("the sets' frequency ranges do not overlap; pass --band")
+            band = (lo, hi)
+        progress(f"robust search over {len(frfs)} sets, {band[0]:g}-{band[1]:g} Hz")
+        search = fd.robust_decouple_sets(frfs, band=band, seed=opts.pop("seed"),
+                                         decouple_options=opts, labels=labels)
+        result = search.best
+        print(search.table())
+        print()
+    else:
+        progress(f"common tensor decoupling of {len(frfs)} sets (cpd)")
+        result = fd.decouple_sets(frfs, labels=labels, **opts)
+    print(result.summary())
+    if json_out is not None:
+        result.save(json_out, force=True)
+        note(f"wrote {json_out}")
+    if transforms:
+        for path in fd.export_transforms(result.sets[0], args.transforms, force=True):
+            note(f"wrote {path}")
+    if plot_out is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        from ..io._atomic import atomic_path
+
+        fig = fd.plot_sets(result).figure
+        with atomic_path(plot_out) as tmp:
+            fig.savefig(tmp, dpi=110, format=plot_out.suffix.lstrip(".").lower())
+        plt.close(fig)
+        note(f"wrote {plot_out}")
+    return 0
