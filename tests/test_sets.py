@@ -129,7 +129,8 @@ def test_errors() -> None:
     with pytest.raises(TypeError, match=r"frfs\[1\]: frf must be an FRF"):
         fd.decouple_sets([a, "b.npz"])
     three = FRF(b.freq, np.ones((3, 2, b.n_freq)))
-    with pytest.raises(ValueError, match=r"frfs\[1\] has 3 outputs x 2 inputs, frfs\[0\] has 2 x 2"):
+    msg = r"frfs\[1\] has 3 outputs x 2 inputs, frfs\[0\] has 2 x 2"
+    with pytest.raises(ValueError, match=msg):
         fd.decouple_sets([a, three])
     renamed = FRF(b.freq, b.H, inputs=["f1", "f2"])
     with pytest.raises(ValueError, match=r"frfs\[1\] names its inputs \['f1', 'f2'\].*same order"):

@@ -519,7 +519,9 @@ def decouple_sets(
     ...     s = 2j * np.pi * f
     ...     S = np.stack([1 / (s**2 + 0.6 * w * s + w**2) for w in 2 * np.pi * np.array([f1, f2])])
     ...     return FRF(f, np.einsum("im,mf,mj->ijf", Ty, S, Tu, optimize=True))
-    >>> r = decouple_sets([plant(np.linspace(1, 50, 200), 5, 20), plant(np.linspace(2, 80, 150), 8, 30)])
+    >>> a = plant(np.linspace(1, 50, 200), 5, 20)
+    >>> b = plant(np.linspace(2, 80, 150), 8, 30)   # another operating point, another grid
+    >>> r = decouple_sets([a, b])
     >>> r.n_sets, r.Ty.shape, bool(r.worst_median < 1e-8)
     (2, (2, 2), True)
     """
@@ -817,7 +819,8 @@ def compare_sets(
     >>> from frfdecouple import FRF, compare_sets
     >>> f = np.linspace(1, 50, 100); s = 2j * np.pi * f
     >>> S = np.stack([1 / (s + 10), 1 / (s + 100)])
-    >>> H = np.einsum("im,mf,mj->ijf", [[1, 0.3], [0.2, 1]], S, [[1, -0.4], [0.1, 1]], optimize=True)
+    >>> Ty, Tu = [[1, 0.3], [0.2, 1]], [[1, -0.4], [0.1, 1]]
+    >>> H = np.einsum("im,mf,mj->ijf", Ty, S, Tu, optimize=True)
     >>> c = compare_sets([FRF(f, H), FRF(f, 2 * H)], methods=("sets", "none"))
     >>> bool(c.row("sets").worst < 1e-8 < c.row("none").worst)
     True
@@ -861,9 +864,11 @@ def compare_sets(
     }
     todo: list[tuple[str, Callable[[], list[tuple[Any, Any]]]]] = [(m, runners[m])
                                                                    for m in methods]
+    def given(Ty: Any, Tu: Any) -> Callable[[], list[tuple[Any, Any]]]:
+        return lambda: [(as_float_array(Ty, "Ty"), as_float_array(Tu, "Tu"))]
+
     for name, (Ty, Tu) in (transforms or {}).items():
-        todo.append((str(name), lambda Ty=Ty, Tu=Tu: [(as_float_array(Ty, "Ty"),
-                                                       as_float_array(Tu, "Tu"))]))
+        todo.append((str(name), given(Ty, Tu)))
     rows = []
     nan = np.full(len(sets), np.nan)
     for name, run in todo:
@@ -1127,7 +1132,8 @@ def robust_decouple_sets(
     >>> from frfdecouple import FRF, robust_decouple_sets
     >>> f = np.linspace(1, 50, 100); s = 2j * np.pi * f
     >>> S = np.stack([1 / (s + 10), 1 / (s + 100)])
-    >>> H = np.einsum("im,mf,mj->ijf", [[1, 0.3], [0.2, 1]], S, [[1, -0.4], [0.1, 1]], optimize=True)
+    >>> Ty, Tu = [[1, 0.3], [0.2, 1]], [[1, -0.4], [0.1, 1]]
+    >>> H = np.einsum("im,mf,mj->ijf", Ty, S, Tu, optimize=True)
     >>> r = robust_decouple_sets([FRF(f, H), FRF(f, 3 * H)], band=(1, 50), nominal_search=False)
     >>> r.candidate(r.chosen).worst <= r.candidate(r.reference).worst
     True
@@ -1178,10 +1184,13 @@ def robust_decouple_sets(
     else:
         reference = "nominal/cpd"
     todo.append(("nominal/cpd", lambda: _pair(decouple(nom, band=band, seed=seed, **opts))))
+    def stacked(strategy: str) -> Callable[[], tuple[np.ndarray, np.ndarray]]:
+        return lambda: _pair(decouple_sets(
+            sets, band=band, weights=None if strategy == "none" else strategy, seed=seed,
+            normalise_sets=normalise_sets, **opts))
+
     for s in strats:
-        todo.append((f"sets/{s}", lambda s=s: _pair(decouple_sets(
-            sets, band=band, weights=None if s == "none" else s, seed=seed,
-            normalise_sets=normalise_sets, **opts))))
+        todo.append((f"sets/{s}", stacked(s)))
     if classical:
         at = _band_centre(nom, band)
         todo.append((f"svd@{at:g} Hz", lambda: _pair(svd_decouple(nom, at, band=band))))

@@ -76,7 +76,8 @@ def _outputs(files: list[str], out: Path, force: bool) -> list[Path]:
         raise CLIError(f"--out {str(out)!r} exists and is not a folder")
     if not out.parent.is_dir():
         raise CLIError(f"--out {str(out)!r}: the folder {str(out.parent)!r} does not exist")
-    paths, seen = [], {}
+    paths: list[Path] = []
+    seen: dict[str, str] = {}
     for f in files:
         target = out / (Path(f).stem + ".json")
         if target.name in seen:

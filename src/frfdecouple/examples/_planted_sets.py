@@ -50,7 +50,7 @@ class PlantedSets:
 
 def planted_sets(n: int = 3, *, snr_db: float = 60.0, cond: float = 5.0, seed: int = 0
                  ) -> PlantedSets:
-    """``n`` sets with exactly common ``Ty``, ``Tu`` in which set ``k`` resonates only in channel ``k``.
+    """``n`` sets with exactly common ``Ty``, ``Tu``; set ``k`` resonates only in channel ``k``.
 
     Set ``k`` has ``s_k(s) = w_k^2 / (s^2 + 2 zeta w_k s + w_k^2)`` (``zeta =
     0.02``, ``w_k`` spread over 8-60 Hz) and, in every other channel ``m``,

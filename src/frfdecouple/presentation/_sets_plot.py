@@ -51,7 +51,8 @@ def plot_sets(
     >>> from frfdecouple import FRF, decouple_sets, plot_sets
     >>> f = np.linspace(1, 50, 60); s = 2j * np.pi * f
     >>> S = np.stack([1 / (s + 10), 1 / (s + 100)])
-    >>> H = np.einsum("im,mf,mj->ijf", [[1, 0.3], [0.2, 1]], S, [[1, -0.4], [0.1, 1]], optimize=True)
+    >>> Ty, Tu = [[1, 0.3], [0.2, 1]], [[1, -0.4], [0.1, 1]]
+    >>> H = np.einsum("im,mf,mj->ijf", Ty, S, Tu, optimize=True)
     >>> p = plot_sets(decouple_sets([FRF(f, H), FRF(f, 2 * H)]))
     >>> p.axes.shape, len(p.lines)
     ((2, 2), 2)
