@@ -10,6 +10,7 @@ dynamics on springs plus a few flexible payload modes), with a kinematic
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -207,6 +208,11 @@ def avis_like(
     f_min: float = 0.25,
     f_max: float = 500.0,
     n_flex: int = 4,
+    mass: float = 600.0,
+    inertia_scale: tuple[float, float, float] = (1.0, 1.0, 1.0),
+    cog_shift: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    stiffness_scale: Any = 1.0,
+    noise_seed: int | None = None,
 ) -> AvisLike:
     """Simulated AVIS-like active vibration isolation plant: 8 actuators, 6 geophones.
 
@@ -223,6 +229,29 @@ def avis_like(
         Grid edges in Hz, ``0 < f_min < f_max``.
     n_flex : int
         Number of flexible payload modes, 0 to 6 (default 4).
+    mass : float
+        Payload mass in kg (default 600). The isolator damping follows it so
+        that the damping ratios stay as stated below.
+    inertia_scale : (float, float, float)
+        Factors on the principal moments of inertia (the payload's mass
+        distribution: ``(1, 1, 2)`` spreads the mass out in the horizontal
+        plane); default ``(1, 1, 1)``.
+    cog_shift : (float, float, float)
+        Displacement (m) of the payload's true centre of gravity, added to
+        the seeded offset: a payload placed off centre. The kinematic
+        decoupling keeps the nominal geometry, as on a machine whose model
+        does not know the payload.
+    stiffness_scale : float or array_like (4,) or (2, 4)
+        Factors on the isolator stiffness per module (row 0 vertical, row 1
+        horizontal; one row scales both), on top of the seeded spread: for
+        example airmounts set to other pressures, unevenly. The damping
+        follows the stiffness (same damping ratios).
+    noise_seed : int, optional
+        Seed of the measurement noise alone (default: drawn from ``seed``'s
+        generator, after everything else). Sets of one machine with other
+        payloads take the machine's ``seed`` and their own ``noise_seed``.
+
+    The defaults reproduce the plant of earlier versions bit for bit.
 
     Returns
     -------
@@ -332,17 +361,28 @@ def avis_like(
     if f_max <= f_min:
         raise ValueError(f"need 0 < f_min < f_max (Hz), got f_min={f_min:g}, f_max={f_max:g}")
     n_flex = check_int(n_flex, "n_flex", minimum=0, maximum=6)
+    mass = check_real(mass, "mass", positive=True)
+    inertia_factor = _positive_vector(inertia_scale, "inertia_scale", (3,))
+    shift = np.asarray(cog_shift, dtype=float)
+    if shift.shape != (3,) or not np.all(np.isfinite(shift)):
+        raise ValueError(f"cog_shift must be three finite numbers (m), got {cog_shift!r}")
+    k_factor = np.asarray(stiffness_scale, dtype=float)
+    if k_factor.shape in ((), (4,)):
+        k_factor = np.broadcast_to(k_factor, (2, 4))
+    k_factor = _positive_vector(k_factor, "stiffness_scale", (2, 4))
+    if noise_seed is not None:
+        noise_seed = check_int(noise_seed, "noise_seed", minimum=0)
 
     rng = np.random.default_rng(seed)
 
     # -- payload ---------------------------------------------------------------
-    mass = 600.0
     Lx, Ly, Lz = 1.2, 0.9, 0.4  # equivalent block dimensions for the inertia
     J_principal = mass / 12.0 * np.array([Ly**2 + Lz**2, Lx**2 + Lz**2, Lx**2 + Ly**2])
+    J_principal = J_principal * inertia_factor
     angles = np.deg2rad(2.0) * rng.standard_normal(3)
     Rot = _rotation(angles)
     inertia = Rot @ np.diag(J_principal) @ Rot.T
-    cog_offset = np.array([0.015, 0.015, 0.01]) * rng.standard_normal(3)
+    cog_offset = np.array([0.015, 0.015, 0.01]) * rng.standard_normal(3) + shift
 
     # -- isolator modules ------------------------------------------------------
     a, b, h = 0.5, 0.35, 0.2
@@ -351,8 +391,8 @@ def avis_like(
     kv0 = 37.0e3
     kh0 = 13.3e3
     spread = np.clip(1.0 + 0.08 * rng.standard_normal((2, 4)), 0.7, 1.3)
-    kv = kv0 * spread[0]
-    kh = kh0 * spread[1]
+    kv = kv0 * spread[0] * k_factor[0]
+    kh = kh0 * spread[1] * k_factor[1]
     zeta_v, zeta_h = 0.10, 0.08
     cv = 2.0 * zeta_v * np.sqrt(kv * mass / 4.0)
     ch = 2.0 * zeta_h * np.sqrt(kh * mass / 4.0)
@@ -399,7 +439,9 @@ def avis_like(
     else:
         row_rms = np.sqrt(np.mean(np.abs(H_true) ** 2, axis=1, keepdims=True))  # (6, 1, n_freq)
         sigma = np.broadcast_to(10.0 ** (-snr_db / 20.0) * row_rms, H_true.shape).copy()
-    noise = (rng.standard_normal(H_true.shape) + 1j * rng.standard_normal(H_true.shape))
+    noise_rng = rng if noise_seed is None else np.random.default_rng(noise_seed)
+    noise = (noise_rng.standard_normal(H_true.shape)
+             + 1j * noise_rng.standard_normal(H_true.shape))
     H = H_true + sigma * noise / np.sqrt(2.0)
 
     # -- kinematic decoupling from the nominal geometry ------------------------
@@ -424,6 +466,13 @@ def avis_like(
     H_true.setflags(write=False)
     return AvisLike(frf=frf, Ty_kinematic=_readonly(Ty_kin), Tu_kinematic=_readonly(Tu_kin),
                     params=params, H_true=H_true)
+
+
+def _positive_vector(value: Any, name: str, shape: tuple[int, ...]) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != shape or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise ValueError(f"{name} must be {shape} finite positive factors, got {value!r}")
+    return arr
 
 
 def _rotation(angles: np.ndarray) -> np.ndarray:
