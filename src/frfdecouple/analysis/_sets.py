@@ -170,7 +170,12 @@ def _set_tensor(frf: FRF, band: tuple[float, float] | None, integrator: int,
     W = None
     if entry is not None:
         Wb = entry[:, :, mask]
-        W = np.concatenate([Wb, Wb], axis=2)
+        if np.all(Wb == Wb[:1, :1, :]):
+            # one weight per frequency (e.g. "slice"): absorbed by the SISO channels, so it
+            # is a frequency weighting, and the fit stays compressible
+            X = X * np.concatenate([Wb[0, 0], Wb[0, 0]])
+        else:
+            W = np.concatenate([Wb, Wb], axis=2)
         fit_w = fit_w * Wb
     data = X if W is None else W * X
     unit = pow2_unit(data)
@@ -436,6 +441,7 @@ def decouple_sets(
     method: str = "gn",
     max_iter: int = 500,
     tol: float = 1e-12,
+    init: Any = "gevd",
 ) -> SetDecoupling:
     """One static decoupler for several FRF sets: a CPD of their stacked frequency rows.
 
@@ -478,6 +484,9 @@ def decouple_sets(
         A name per set (default ``"set 1"``, ...).
     method : {"gn", "als"}
         CPD solver; ``max_iter``, ``tol`` its cap and tolerance.
+    init : {"gevd", "svd", "random"} or (Ty, Tu)
+        Solver start (see :func:`frfdecouple.cpd`); given transforms start the
+        fit there (for example a weighted fit from the unweighted one).
 
     Returns
     -------
@@ -557,8 +566,19 @@ def decouple_sets(
     if any(t.W is not None for t in tensors):
         W = np.concatenate([t.W if t.W is not None else np.ones(t.X.shape) for t in tensors],
                            axis=2)
+    if not isinstance(init, str):
+        try:
+            Ty0, Tu0 = init
+        except (TypeError, ValueError):
+            raise TypeError("init must be 'gevd', 'svd', 'random' or a pair (Ty, Tu)") from None
+        Ty0, Tu0 = as_float_array(Ty0, "init Ty"), as_float_array(Tu0, "init Tu")
+        if Ty0.shape != (sets[0].n_out, rank) or Tu0.shape != (rank, sets[0].n_in):
+            raise ValueError(
+                f"init (Ty, Tu) must have shapes {(sets[0].n_out, rank)} and "
+                f"{(rank, sets[0].n_in)}, got {Ty0.shape} and {Tu0.shape}")
+        init = (Ty0, Tu0.T)
     res = cpd(X, rank, weights=W, seed=seed, method=method, max_iter=max_iter,  # type: ignore[arg-type]
-              tol=tol)
+              tol=tol, init=init)
     A, B, _ = res.factors
     Ty, Tu, _order = normalise(A, B.T)
     if not res.converged:
@@ -1065,7 +1085,8 @@ def robust_decouple_sets(
        is a further candidate;
     3. :func:`decouple_sets` with each weighting strategy every set
        supports (``"none"``, ``"slice"``, ``"relative"``, ``"std"``,
-       ``"coherence"``);
+       ``"coherence"``; the per-entry weighted ones started from the
+       unweighted fit when it ran);
     4. with ``classical=True``, :func:`frfdecouple.svd_decouple` and (square)
        :func:`frfdecouple.static_decouple` of the nominal set at its grid
        frequency nearest the band's geometric centre.
@@ -1184,10 +1205,19 @@ def robust_decouple_sets(
     else:
         reference = "nominal/cpd"
     todo.append(("nominal/cpd", lambda: _pair(decouple(nom, band=band, seed=seed, **opts))))
+    start: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+
     def stacked(strategy: str) -> Callable[[], tuple[np.ndarray, np.ndarray]]:
-        return lambda: _pair(decouple_sets(
-            sets, band=band, weights=None if strategy == "none" else strategy, seed=seed,
-            normalise_sets=normalise_sets, **opts))
+        def run() -> tuple[np.ndarray, np.ndarray]:
+            # the per-entry weighted fits start from the unweighted one, as robust_decouple's
+            init = start.get("none", "gevd") if strategy in ("relative", "std", "coherence") \
+                else "gevd"
+            pair = _pair(decouple_sets(
+                sets, band=band, weights=None if strategy == "none" else strategy, seed=seed,
+                normalise_sets=normalise_sets, init=init, **opts))
+            start.setdefault(strategy, pair)
+            return pair
+        return run
 
     for s in strats:
         todo.append((f"sets/{s}", stacked(s)))
