@@ -44,8 +44,9 @@ from .analysis._interaction import (
 )
 from .analysis._compare import Comparison, ComparisonRow, compare
 from .analysis._experiment import CouplingExperiment, coupling_experiment
-from .analysis._sets import (SetComparison, SetDecoupling, RobustSetsResult, compare_sets,
-                             decouple_sets, robust_decouple_sets)
+from .analysis._sets import SetDecoupling, decouple_sets
+from .analysis._sets_search import (RobustSetsResult, SetComparison, compare_sets,
+                                    robust_decouple_sets)
 from .analysis._batch import BatchItem, BatchResult, decouple_many
 
 # -- presentation -------------------------------------------------------------
