@@ -173,6 +173,7 @@ def render(avis: list[AvisSets], planted: list[PlantedCase], figure: str) -> str
         + ". Its worst-set median is never above the nominal set's decoupler's (its "
         "reference candidate, admissible by construction): "
         + ("holds for every seed." if not worse else f"FAILS for seeds {worse}."),
+        "",
         "Per set, seed 0 (median rho(|E|), robust_decouple_sets / per-set optimum):",
         "",
         "| set | robust_decouple_sets | per-set optimum |",
@@ -198,16 +199,21 @@ def render(avis: list[AvisSets], planted: list[PlantedCase], figure: str) -> str
         "other two channels are proportional, so no set alone determines the factors. "
         "Congruence is the smallest |cos| between a true and the matched estimated column "
         "(`examples.factor_congruence`); 'within' means every set's median after "
-        "decouple_sets is within 10 % of that set's own optimum, or within 0.01 of it at the "
-        "noise floor.",
+        "decouple_sets is within 10 % of that set's own decoupler's (`decouple` on the set "
+        "alone), or within 0.01 of it at the noise floor.",
         "",
         "| seed | congruence, decouple_sets | worst congruence, each set alone | worst-set "
-        "median, decouple_sets | worst per-set optimum | within |",
+        "median, decouple_sets | worst set, each set's own decouple | within |",
         "| --- | --- | --- | --- | --- | --- |",
     ]
     for c in planted:
         lines.append(f"| {c.seed} | {c.congruence:.6f} | {c.own_congruence:.3f} | "
                      f"{_f(c.worst_common)} | {_f(c.worst_own)} | {'yes' if c.within else 'NO'} |")
+    lost = [c.seed for c in planted if c.worst_own > 2 * c.worst_common]
+    if lost:
+        lines += ["", "For seed(s) " + ", ".join(str(x) for x in lost) + " a set's own fit "
+                  "lands on a wrong decomposition, and its own decoupler is more than twice as "
+                  "coupled as the common one."]
     ok = all(c.congruence >= 0.999 for c in planted)
     lines += ["", "Common factors recovered (congruence >= 0.999) for every seed: "
               + ("yes." if ok else "NO."), ""]

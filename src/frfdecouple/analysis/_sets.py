@@ -475,7 +475,9 @@ def decouple_sets(
     labels : sequence of str, optional
         A name per set (default ``"set 1"``, ...).
     method : {"gn", "als"}
-        CPD solver; ``max_iter``, ``tol`` its cap and tolerance.
+        CPD solver (see :func:`frfdecouple.cpd`).
+    max_iter, tol
+        Solver iteration cap and tolerance.
     init : {"gevd", "svd", "random"} or (Ty, Tu)
         Solver start (see :func:`frfdecouple.cpd`); given transforms start the
         fit there (for example a weighted fit from the unweighted one).
