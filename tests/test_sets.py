@@ -65,7 +65,7 @@ def test_exact_sets_on_different_grids() -> None:
 
 
 def test_result_is_frozen_and_serialisable(tmp_path) -> None:
-    r = fd.decouple_sets(_exact_pair())
+    r = fd.decouple_sets(_exact_pair(), band=(2.0, 40.0))
     with pytest.raises(AttributeError):
         r.Ty = np.eye(2)  # type: ignore[misc]
     with pytest.raises(ValueError):
@@ -74,6 +74,7 @@ def test_result_is_frozen_and_serialisable(tmp_path) -> None:
     data = json.loads((tmp_path / "sets.json").read_text())
     assert data["format"] == "frfdecouple-sets/1" and np.allclose(data["Ty"], r.Ty)
     assert len(data["median"]) == 2
+    assert data["band"] == [2.0, 40.0] and data["options"]["band"] == [2.0, 40.0]
 
 
 def test_dominance_warning_and_normalise_sets() -> None:

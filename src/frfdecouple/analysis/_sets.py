@@ -202,6 +202,16 @@ def _jf(x: float) -> float | str:
     return float(x) if math.isfinite(x) else str(float(x))
 
 
+def _json_option(v: Any) -> Any:
+    if isinstance(v, (tuple, list)):
+        return [_json_option(x) for x in v]
+    if isinstance(v, float):
+        return _jf(v)
+    if isinstance(v, (str, int, bool, type(None))):
+        return v
+    return repr(v)
+
+
 @dataclass(frozen=True)
 class SetDecoupling:
     """One static decoupling shared by several FRF sets (see :func:`decouple_sets`).
@@ -348,8 +358,7 @@ class SetDecoupling:
             "median": [_jf(x) for x in self.median], "p90": [_jf(x) for x in self.p90],
             "rel_error": _jf(self.rel_error), "set_norms": [_jf(x) for x in self.set_norms],
             "normalise_sets": self.normalise_sets,
-            "options": {k: (v if isinstance(v, (str, int, float, bool, type(None))) else repr(v))
-                        for k, v in self.options.items()},
+            "options": {k: _json_option(v) for k, v in self.options.items()},
             "warnings": list(self.warnings), "notes": list(self.notes),
         }
 
