@@ -202,15 +202,32 @@ def test_robust_decouple_sets_never_worse_than_the_nominal_decoupler() -> None:
     assert r.reference == "nominal/robust"
     assert chosen.worst <= ref.worst
     assert chosen.worst <= r.candidate("nominal/cpd").worst
-    assert r.chosen.startswith("sets/")  # only the common fit separates the channels
+    assert "sets/" in r.chosen  # only a common fit (or its refinement) separates the channels
     assert p.congruence(r.best.Ty, r.best.Tu) >= 0.999
     assert r.best.method == "robust_sets" and "chosen" in r.best.notes[0]
     assert "r " in r.table() or "r  nominal" in r.table()
     assert r.to_dict()["chosen"] == r.chosen
     m = fd.robust_decouple_sets(p.frfs, band=(3, 90), score="median", nominal_search=False,
-                                classical=False, strategies=("none",))
+                                classical=False, strategies=("none",), refine=False)
     assert [c.name for c in m.candidates] == ["identity", "nominal/cpd", "sets/none"]
     assert m.candidate(m.chosen).median_of_sets <= m.candidate("nominal/cpd").median_of_sets
+
+
+def test_robust_refinement_is_kept_only_when_it_lowers_the_score() -> None:
+    from frfdecouple.examples import avis_like
+
+    frfs = [avis_like(seed=0, n_freq=400, f_max=100.0, noise_seed=k, cog_shift=(0.03 * k, 0, 0))
+            .frf for k in range(3)]
+    r = fd.robust_decouple_sets(frfs, band=(1, 60), nominal_search=False, classical=False,
+                                strategies=("none",))
+    refined = [c for c in r.candidates if c.name.startswith("refined (")]
+    assert len(refined) == 1 and "refinement" in " ".join(r.best.notes)
+    start = r.candidate(refined[0].name[len("refined ("):-1])
+    if refined[0].rejected is None:
+        assert refined[0].worst < start.worst and r.chosen == refined[0].name
+    else:
+        assert r.chosen != refined[0].name
+    assert r.candidate(r.chosen).worst <= r.candidate(r.reference).worst
 
 
 def test_robust_decouple_sets_errors() -> None:

@@ -22,7 +22,8 @@ from .._errors import DecouplingWarning, as_float_array, check_int, check_real
 # -- names of other layers, in one place (issue 11 moves some of them) ---------------------
 from ..data._frf import FRF
 from ..decoupling._classical import static_decouple, svd_decouple
-from ..decoupling._result import Decoupling
+from ..decoupling._refine import refine_transforms
+from ..decoupling._result import Decoupling, normalise
 from ..decoupling._robust import robust_decouple
 from ..decoupling._tensor import decouple
 from ..preprocessing._strategies import STRATEGIES, applicable_strategies
@@ -506,6 +507,7 @@ def robust_decouple_sets(
     nominal_search: bool = True,
     normalise_sets: bool = True,
     labels: Sequence[str] | None = None,
+    refine: bool = True,
 ) -> RobustSetsResult:
     """One decoupler for several sets, never worse than the nominal set's own on the worst set.
 
@@ -526,7 +528,13 @@ def robust_decouple_sets(
        unweighted fit when it ran);
     4. with ``classical=True``, :func:`frfdecouple.svd_decouple` and (square)
        :func:`frfdecouple.static_decouple` of the nominal set at its grid
-       frequency nearest the band's geometric centre.
+       frequency nearest the band's geometric centre;
+    5. with ``refine=True`` and the criterion ``"interaction_bound"``, the
+       direct refinement of :func:`frfdecouple.robust_decouple` (a smoothed
+       median of ``rho(|E|)`` minimised over ``Ty``, ``Tu``), here over the
+       pooled band frequencies of every set, from the best candidate so far;
+       kept only when it lowers the score (full step, else half or a
+       quarter of the way).
 
     Candidates with ``cond(Ty)`` or ``cond(Tu)`` (unit-norm columns / rows)
     above ``max_cond`` are rejected, except the identity and the reference.
@@ -565,6 +573,8 @@ def robust_decouple_sets(
         Passed to :func:`decouple_sets`.
     labels : sequence of str, optional
         A name per set.
+    refine : bool
+        Run the direct refinement (step 5).
 
     Returns
     -------
@@ -666,35 +676,49 @@ def robust_decouple_sets(
 
     cands: list[SetCandidate] = []
     nan = np.full(len(sets), np.nan)
+
+    def scored(name: str, Ty: np.ndarray, Tu: np.ndarray, t0: float,
+               exempt: bool = False) -> SetCandidate:
+        med, p90 = _set_scores(sets, Ty, Tu, band, criterion)
+        cy, cu = _unit_cond(Ty, 0), _unit_cond(Tu, 1)
+        rejected = None
+        if not exempt and (cy > max_cond or cu > max_cond):
+            rejected = f"cond > max_cond = {max_cond:g}"
+        finite = med[np.isfinite(med)]
+        worst = float(np.max(med)) if finite.size == med.size else math.inf
+        mos = float(np.median(med)) if finite.size == med.size else math.inf
+        return SetCandidate(name, med, p90, worst, mos, cy, cu, rejected,
+                            time.perf_counter() - t0, Ty=Ty, Tu=Tu)
+
     for name, run in todo:
         t0 = time.perf_counter()
         try:
             Ty, Tu = _quiet_call(run)
-            med, p90 = _set_scores(sets, Ty, Tu, band, criterion)
+            cands.append(scored(name, Ty, Tu, t0, exempt=name in ("identity", reference)))
         except (ValueError, np.linalg.LinAlgError) as exc:
             if name == reference:
                 raise
             cands.append(SetCandidate(name, nan, nan, math.nan, math.nan, math.nan, math.nan,
                                       f"failed: {exc}", time.perf_counter() - t0))
-            continue
-        cy, cu = _unit_cond(Ty, 0), _unit_cond(Tu, 1)
-        rejected = None
-        if name not in ("identity", reference) and (cy > max_cond or cu > max_cond):
-            rejected = f"cond > max_cond = {max_cond:g}"
-        finite = med[np.isfinite(med)]
-        worst = float(np.max(med)) if finite.size == med.size else math.inf
-        mos = float(np.median(med)) if finite.size == med.size else math.inf
-        cands.append(SetCandidate(name, med, p90, worst, mos, cy, cu, rejected,
-                                  time.perf_counter() - t0, Ty=Ty, Tu=Tu))
     key = (lambda c: c.worst) if score == "worst" else (lambda c: c.median_of_sets)
-    best = cands[0]
-    for c in cands:
-        if c.rejected is None and c.Ty is not None and (
-                best.rejected is not None or key(c) < key(best) * (1 - 1e-9)):
-            best = c
+
+    def pick() -> SetCandidate:
+        best = cands[0]
+        for c in cands:
+            if c.rejected is None and c.Ty is not None and (
+                    best.rejected is not None or key(c) < key(best) * (1 - 1e-9)):
+                best = c
+        return best
+
+    best = pick()
+    notes = []
+    if refine and criterion == "interaction_bound" and best.Ty is not None \
+            and best.Tu is not None:
+        notes.append(_refine_sets(sets, best, band, max_cond, key, scored, cands))
+        best = pick()
     ref = next(c for c in cands if c.name == reference)
-    notes = [f"chosen: {best.name} ({score} set median {key(best):.4g}; the nominal set's "
-             f"decoupler {reference}: {key(ref):.4g})"]
+    notes.insert(0, f"chosen: {best.name} ({score} set median {key(best):.4g}; the nominal "
+                 f"set's decoupler {reference}: {key(ref):.4g})")
     if best.name == reference:
         notes.append("the nominal set's own decoupler is as good as any common candidate here")
     if best.Ty is None or best.Tu is None:  # pragma: no cover - the reference always ran
@@ -703,7 +727,7 @@ def robust_decouple_sets(
     Ty, Tu = np.array(best.Ty), np.array(best.Tu)
     options = {"band": band, "criterion": criterion, "score": score, "nominal": nominal,
                "strategies": ",".join(strats), "max_cond": max_cond, "seed": seed,
-               "classical": classical, "nominal_search": nominal_search,
+               "classical": classical, "nominal_search": nominal_search, "refine": refine,
                "chosen": best.name, **{k: (v if isinstance(v, (int, float, str)) else repr(v))
                                        for k, v in opts.items()}}
     result = _assemble(
@@ -714,6 +738,47 @@ def robust_decouple_sets(
     return RobustSetsResult(best=result, candidates=tuple(cands), chosen=best.name,
                             reference=reference, criterion=criterion, score=score, band=band,
                             seconds=time.perf_counter() - t_start)
+
+
+def _refine_sets(sets: Sequence[FRF], start: SetCandidate, band: tuple[float, float],
+                 max_cond: float, key: Callable[[SetCandidate], float],
+                 scored: Callable[..., SetCandidate], cands: list[SetCandidate]) -> str:
+    """Refine ``start`` on the pooled band of every set; append the candidate; say what happened."""
+    t0 = time.perf_counter()
+    Ty0, Tu0 = start.Ty, start.Tu
+    if Ty0 is None or Tu0 is None:  # pragma: no cover - checked by the caller
+        return "no refinement: the start has no transforms"
+    Py, Pu = np.linalg.pinv(Ty0), np.linalg.pinv(Tu0)
+    G0 = np.concatenate([
+        np.einsum("mi,ijf,jn->fmn", Py, h.H[:, :, h.band_mask(*band)], Pu, optimize=True)
+        for h in sets])
+    name = f"refined ({start.name})"
+    try:
+        out = refine_transforms(G0, Ty0, Tu0, max_cond=max_cond)
+    except (ValueError, np.linalg.LinAlgError) as exc:  # pragma: no cover - defensive
+        return f"the refinement from {start.name} failed ({exc}); kept {start.name}"
+    first = None
+    for alpha in (1.0, 0.5, 0.25):
+        try:
+            Ty, Tu = out.at(alpha)
+        except np.linalg.LinAlgError:
+            continue
+        Ty, Tu, _ = normalise(Ty, Tu)
+        cand = scored(name, Ty, Tu, t0)
+        first = first or cand
+        if cand.rejected is None and key(cand) < key(start) * (1 - 1e-6):
+            cands.append(cand)
+            how = "" if alpha == 1.0 else f" ({alpha:g} of the way to the optimum)"
+            return (f"direct refinement over every set's band from {start.name}{how} lowered "
+                    f"the score from {key(start):.4g} to {key(cand):.4g}")
+    if first is not None:
+        why = first.rejected or "it did not lower the score"
+        cands.append(SetCandidate(first.name, first.median, first.p90, first.worst,
+                                  first.median_of_sets, first.cond_Ty, first.cond_Tu,
+                                  first.rejected or "did not lower the score", first.seconds,
+                                  Ty=first.Ty, Tu=first.Tu))
+        return f"the direct refinement from {start.name} was not kept: {why}"
+    return f"the direct refinement from {start.name} failed; kept {start.name}"
 
 
 def _pair(d: Any) -> tuple[np.ndarray, np.ndarray]:
