@@ -15,7 +15,9 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 RUN = ROOT / "benchmarks" / "run.py"
 
-pytestmark = pytest.mark.skipif(not RUN.exists(), reason="benchmarks/ not in this checkout")
+# each test runs the benchmark script in a subprocess
+pytestmark = [pytest.mark.skipif(not RUN.exists(), reason="benchmarks/ not in this checkout"),
+              pytest.mark.slow]
 
 
 def _run(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
@@ -40,7 +42,8 @@ def test_every_section_is_written(smoke: Path):
     text = smoke.read_text()
     for heading in report.SECTIONS:
         assert heading in text, heading
-    for case in ("### paper", "### 8x8", "### swamp", "### 32x32"):
+    for case in ("### paper", "### 8x8", "### swamp", "### 32x32", "### hard-modal",
+                 "### hard-grid", "### hard-weak"):
         assert case in text
     # every solver appears in the tables, installed or not
     for label in ("frfdecouple cpd (gn)", "frfdecouple cpd (als)", "TensorLy parafac",
@@ -59,11 +62,23 @@ def test_figures_and_raw_results(smoke: Path):
     raw = json.loads((smoke.parent / "benchmarks" / "results.json").read_text())
     assert raw["smoke"] is True
     ours = [m for m in raw["measurements"] if m["solver"] == "ours-gn"]
-    assert len(ours) == len(raw["cases"]) == 8
+    assert len(ours) == len(raw["cases"]) == 11
+    # the harder plants run ours only
+    hard = {c["name"] for c in raw["cases"] if c["group"] == "hard"}
+    assert hard == {"hard-modal", "hard-grid", "hard-weak"}
+    assert all(m["solver"] == "ours-gn" for m in raw["measurements"] if m["case"] in hard)
     # our solver ran on every case and recovered the planted factors of the easy ones
     for m in ours:
         assert m["unavailable"] is None
         assert len(m["runs"]) == 1 and m["runs"][0]["status"] != "error", m
+    # the user path ran every step of its smoke cases, each with a time and no error
+    user = raw["user_path"]
+    steps = {(t["case"], t["step"]) for t in user["timings"]}
+    assert {("paper", "decouple+summary"), ("paper", "robust"), ("paper", "peer"),
+            ("8x8", "robust"), ("cli", "cli"), ("estimate", "estimate_frf")} <= steps
+    for t in user["timings"]:
+        assert t["seconds"] is not None and t["error"] == "", t
+    assert "### User-path targets" in text and "| 8x8: robust_decouple <= 20x cpd |" in text
     paper = next(m for m in ours if m["case"] == "paper")["runs"][0]
     assert paper["congruence"] > 1 - 1e-9 and paper["rel_error"] < 1e-10
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from frfdecouple import CPDResult, cpd
-from frfdecouple.examples import swamp_system
+from frfdecouple.examples import modal_system, swamp_system
 from frfdecouple.preprocessing._weighting import stack_real_imag
 from frfdecouple.solver._diagnostics import congruence, core_consistency, reconstruct
 
@@ -54,6 +54,19 @@ def test_noisy_planted_recovered_and_full_data_refined():
     assert res.rel_error <= als.rel_error * (1 + 1e-7)
 
 
+@pytest.mark.parametrize("kwargs", [{}, {"grid": "random"}, {"weak": 0.01}],
+                         ids=["modal", "irregular-grid", "weak-channel"])
+def test_harder_modal_plants_recovered(kwargs):
+    # the benchmark's harder plants at a test size: velocity-sensed modes over two decades
+    p = modal_system(10, 3000, seed=1, **kwargs)
+    X = stack_real_imag(p.frf.H)
+    res = cpd(X, 10)
+    assert res.converged
+    A, B, _ = res.factors
+    assert p.congruence(A, B.T) >= 0.999
+    assert res.rel_error < 3 * 1e-3  # the noise floor (noise 1e-3 of the mean magnitude)
+
+
 def test_weighted_fit_matches_unweighted_for_uniform_weights():
     X, _ = planted((4, 3, 100), 3, seed=2, noise=1e-2)
     a = cpd(X, 3)
@@ -74,7 +87,8 @@ def test_weighted_fit_ignores_zero_weight_outliers():
 
 
 def test_swamp_gn_recovers_where_als_does_not():
-    """6x6, 400 frequencies, modes 1 % apart, noise 1e-3 (METHOD.md section 5).
+    """6x6, 400 frequencies, modes 1 % apart, noise 1e-3 (see
+    [method, section 5](../docs/method.md#5-cpd-algorithms)).
 
     Plain ALS from an SVD or random start crawls through the swamp and stops at
     1000 iterations with wrong factors; the Gauss-Newton pipeline recovers them.
@@ -149,7 +163,8 @@ def test_errors(args, kwargs, exc, match):
         cpd(*args, **kwargs)
 
 
-@pytest.mark.parametrize("shape, r", [((12, 12, 3000), 12), ((6, 6, 800), 6), ((2, 2, 500), 2)])
+@pytest.mark.parametrize("shape, r", [pytest.param((12, 12, 3000), 12, marks=pytest.mark.slow),
+                                      ((6, 6, 800), 6), ((2, 2, 500), 2)])
 def test_reported_error_is_the_full_data_error(shape, r):
     X, _ = planted(shape, r, seed=21, noise=1e-3)
     res = cpd(X, r)

@@ -26,8 +26,9 @@ def paper_dec(paper):
 
 
 def test_paper_example_reproduced(paper, paper_dec):
-    """METHOD.md section 4 / the 2016 paper, section 5.1: factors equal to the published
-    ones up to permutation and scaling, off-diagonals at the numerical floor."""
+    """The paper's section 5.1, [method, section 4](../docs/method.md#the-published-simulation):
+    factors equal to the published ones up to permutation and scaling, off-diagonals at the
+    numerical floor."""
     d = paper_dec
     assert isinstance(d, Decoupling)
     assert 1 - congruence(paper.Ty, d.Ty) <= 1e-9
@@ -252,6 +253,8 @@ FRF22 = paper_example(n_freq=50).frf
         ({"weights": np.zeros((2, 2, 50))}, ValueError, "zero wherever"),
         ({"seed": -3}, ValueError, "seed must be >= 0"),
         ({"method": "lbfgs"}, ValueError, "method must be"),
+        ({"solver": "lbfgs"}, ValueError, r"solver must be one of \['gn', 'als'\], got 'lbfgs'"),
+        ({"solver": "als", "method": "gn"}, ValueError, "pass the solver once"),
     ],
 )
 def test_decouple_errors(kwargs, exc, match):

@@ -9,51 +9,74 @@ The public API is the names in ``__all__``; everything else is private.
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
+from ._version import __version__
 
 # -- data and I/O -------------------------------------------------------------
 from ._errors import DecouplingWarning
-from .data._frf import FRF
-from .data._estimate import estimate_frf, estimate_frf_periodic
-from .io._load import load, save
-from .io._results import LoadedDecoupling, export_transforms, load_decoupling, load_transforms
+from .data import FRF, estimate_frf, estimate_frf_periodic
+from .io import export_transforms, load, load_transforms, save
 
 # -- preprocessing ------------------------------------------------------------
-from .preprocessing._weighting import Butterworth
-from .preprocessing._strategies import weighting_strategies
+from .preprocessing import Butterworth, weighting_strategies
 
 # -- solver -------------------------------------------------------------------
-from .solver._cpd import CPDResult, cpd
+from .solver import BTDResult, CPDResult, btd, cpd
 
-# -- decoupling ---------------------------------------------------------------
-from .decoupling._result import Decoupling, Diagnostics, apply
-from .decoupling._tensor import decouple
-from .decoupling._classical import real_approximation, static_decouple, svd_decouple
-from .decoupling._robust import RobustResult, robust_decouple
-
-# -- analysis -----------------------------------------------------------------
-from .analysis._interaction import (
+# -- interaction measures -----------------------------------------------------
+from .interaction import (
     InteractionSummary,
     MeasureStats,
+    block_interaction_bound,
     gershgorin_ratio,
     interaction_bound,
     interaction_summary,
+    offblock_energy,
     offdiagonal_energy,
     rga,
     rga_number,
 )
-from .analysis._compare import Comparison, ComparisonRow, compare
-from .analysis._experiment import CouplingExperiment, coupling_experiment
+
+# -- decoupling ---------------------------------------------------------------
+from .decoupling import (
+    BlockDecoupling,
+    BlockDiagnostics,
+    BlockSuggestion,
+    Decoupling,
+    Diagnostics,
+    LoadedBlockDecoupling,
+    LoadedDecoupling,
+    RobustResult,
+    apply,
+    decouple,
+    decouple_blocks,
+    load_block_decoupling,
+    load_decoupling,
+    real_approximation,
+    robust_decouple,
+    static_decouple,
+    suggest_blocks,
+    svd_decouple,
+)
+
+# -- analysis -----------------------------------------------------------------
+from .analysis import Comparison, ComparisonRow, CouplingExperiment, compare, coupling_experiment
 from .analysis._sets import SetDecoupling, decouple_sets
 from .analysis._sets_search import (RobustSetsResult, SetComparison, compare_sets,
                                     robust_decouple_sets)
 from .analysis._batch import BatchItem, BatchResult, decouple_many
 
 # -- presentation -------------------------------------------------------------
-from .presentation._bode import BodeMatrixPlot, plot_bode_matrix
-from .presentation._interaction_plot import InteractionPlot, plot_interaction
+from .presentation import (
+    BodeMatrixPlot,
+    InteractionPlot,
+    plot_block_bode,
+    plot_bode_matrix,
+    plot_interaction,
+    render_report,
+    report,
+    write_report,
+)
 from .presentation._sets_plot import plot_sets
-from .presentation._report import render_report, report, write_report
 
 from . import examples  # noqa: E402  (subpackage with the bundled examples)
 
@@ -73,6 +96,17 @@ __all__ = [
     "weighting_strategies",
     "CPDResult",
     "cpd",
+    "BTDResult",
+    "btd",
+    "BlockDecoupling",
+    "BlockDiagnostics",
+    "decouple_blocks",
+    "BlockSuggestion",
+    "suggest_blocks",
+    "block_interaction_bound",
+    "offblock_energy",
+    "LoadedBlockDecoupling",
+    "load_block_decoupling",
     "Decoupling",
     "Diagnostics",
     "apply",
@@ -109,6 +143,7 @@ __all__ = [
     "plot_bode_matrix",
     "plot_interaction",
     "InteractionPlot",
+    "plot_block_bode",
     "report",
     "render_report",
     "write_report",

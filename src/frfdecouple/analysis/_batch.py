@@ -28,9 +28,9 @@ import numpy as np
 from .._errors import check_int, warn
 
 # -- names of other layers, in one place (issue 11 moves some of them) ---------------------
-from ..data._frf import FRF
+from ..data import FRF, _coerce_frf
 from ..decoupling._classical import static_decouple, svd_decouple
-from ..decoupling._result import Decoupling, _coerce_frf
+from ..decoupling._result import Decoupling
 from ..decoupling._robust import robust_decouple
 from ..decoupling._tensor import decouple
 from ..io._load import load

@@ -12,9 +12,20 @@ from typing import Any
 
 import numpy as np
 
-from ..data._frf import FRF
-from ..decoupling._result import Decoupling, _check_band, _coerce_frf
-from ._interaction import MEASURES, InteractionSummary, interaction_summary
+from .._errors import check_real
+from .._html import block, line_figure, table
+from ..data import FRF, _check_band, _coerce_frf
+from ..decoupling import (
+    Decoupling,
+    apply,
+    decouple,
+    robust_decouple,
+    solver_options,
+    static_decouple,
+    svd_decouple,
+)
+from ..interaction import MEASURES, InteractionSummary, criterion_values, interaction_summary
+from ..io import jsonable, write_csv_rows, write_json
 
 __all__ = ["compare", "Comparison", "ComparisonRow", "METHODS", "register_method"]
 
@@ -24,37 +35,27 @@ MethodFunc = Callable[..., Decoupling]
 
 def _tensor(frf: FRF, *, band: tuple[float, float] | None, at: float,
             options: Mapping[str, Any]) -> Decoupling:
-    from ..decoupling._tensor import decouple
-
     return decouple(frf, band=band, **dict(options))
 
 
 def _svd(frf: FRF, *, band: tuple[float, float] | None, at: float,
          options: Mapping[str, Any]) -> Decoupling:
-    from ..decoupling._classical import svd_decouple
-
     return svd_decouple(frf, at, band=band)
 
 
 def _static(frf: FRF, *, band: tuple[float, float] | None, at: float,
             options: Mapping[str, Any]) -> Decoupling:
-    from ..decoupling._classical import static_decouple
-
     return static_decouple(frf, at, band=band)
 
 
 def _none(frf: FRF, *, band: tuple[float, float] | None, at: float,
           options: Mapping[str, Any]) -> Decoupling:
-    from ..decoupling._result import apply
-
     r = min(frf.n_out, frf.n_in)
     return apply(frf, np.eye(frf.n_out, r), np.eye(r, frf.n_in), band=band, method="none")
 
 
 def _robust(frf: FRF, *, band: tuple[float, float] | None, at: float,
             options: Mapping[str, Any]) -> Decoupling:
-    from ..decoupling._robust import robust_decouple
-
     opts = {k: v for k, v in options.items() if k not in ("seed", "weights")}
     if band is None:
         band = (float(frf.freq[0]), float(frf.freq[-1]))
@@ -69,7 +70,7 @@ METHODS: dict[str, MethodFunc] = {
     "svd": _svd,
     "static": _static,
     "none": _none,
-    "robust": _robust,  # robust_decouple (issue 7): candidate search, never worse than raw
+    "robust": _robust,  # robust_decouple: the candidate search, never worse than the raw plant
 }
 
 
@@ -156,7 +157,7 @@ class Comparison:
         Method with the smallest median of ``criterion`` over the band
         (``None`` when every method failed). Ties go to the earlier method.
     criterion : str
-        Key of :data:`~frfdecouple.analysis._interaction.MEASURES`.
+        Key of :data:`~frfdecouple.interaction.MEASURES`.
     band : tuple of float or None
         Band in Hz (edges inclusive); ``None``: every frequency.
     at : float
@@ -195,20 +196,18 @@ class Comparison:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable dictionary of the whole comparison."""
-        from ..io._results import _jsonable
-
         return {
             "criterion": self.criterion,
             "best": self.best,
             "band": None if self.band is None else [float(self.band[0]), float(self.band[1])],
             "at": float(self.at),
-            "decouple_options": _jsonable(self.decouple_options),
+            "decouple_options": jsonable(self.decouple_options),
             "raw": None if self.raw is None else self.raw.to_dict(),
             "rows": self.to_dicts(),
         }
 
     def table(self) -> str:
-        """Aligned text table: medians (and the p90 of rho(|E|)), conditioning, time."""
+        """Aligned text table: medians (and the p90 of ``rho(|E|)``), conditioning, time."""
         head = ["method", "rho med", "rho p90", "gersh row", "gersh col", "RGA num",
                 "offdiag", "dominant", "cond Ty", "cond Tu", "rel err", "time s"]
         lines = []
@@ -259,10 +258,47 @@ class Comparison:
                 f"{r.method}: {len(r.warnings)}" for r in self.rows if r.warnings))
         return "\n".join(lines)
 
+    def _repr_html_(self) -> str:
+        """Notebook display: the table of medians, the best method and rho(|E|) per method."""
+        where = "all frequencies" if self.band is None else \
+            f"{self.band[0]:g}-{self.band[1]:g} Hz"
+        head = ["", "method", "rho med", "rho p90", "gersh row", "gersh col", "RGA num",
+                "offdiag", "dominant", "cond Ty", "cond Tu", "rel err"]
+        rows = []
+        for r in self.rows:
+            mark = "*" if r.method == self.best else ""
+            if r.summary is None:
+                rows.append([mark, r.method, f"not run: {r.error}"] + [""] * (len(head) - 3))
+                continue
+            medians = [f"{r.value(m):.3g}" for m in ("gershgorin_row", "gershgorin_column",
+                                                      "rga_number", "offdiagonal_energy")]
+            rows.append([mark, r.method, f"{r.value('interaction_bound'):.3g}",
+                         f"{r.value('interaction_bound', 'p90'):.3g}", *medians,
+                         f"{100 * r.summary.dominant_fraction:.0f}%", f"{r.cond_Ty:.3g}",
+                         f"{r.cond_Tu:.3g}", f"{r.rel_error:.2g}"])
+        info = [["band", where], ["svd / static at", f"{self.at:g} Hz"],
+                ["best (median " + self.criterion + ")", self.best or "none (every method failed)"]]
+        return block("Comparison", table(info, numeric_from=2),
+                     table(rows, header=head, numeric_from=2), self._figure())
+
+    def _figure(self) -> str:
+        if self.frf is None:
+            return ""
+        lines = {}
+        if self.frf.n_out == self.frf.n_in:
+            lines["raw"] = criterion_values(self.frf, "interaction_bound")
+        for name, dec in self.results.items():
+            if name == "none" and "raw" in lines:
+                continue  # the identity's decoupled plant is the raw plant
+            lines[name] = criterion_values(dec.decoupled, "interaction_bound")
+        lines = {k: v for k, v in lines.items() if np.any(np.isfinite(v) & (v > 0))}
+        if not lines:
+            return ""
+        return line_figure(self.frf.freq, lines, ylabel="rho(|E|)", band=self.band,
+                           width=5.0, height=2.6)
+
     def to_csv(self, path: str | os.PathLike[str], *, force: bool = True) -> None:
         """Write the rows as CSV (one line per method, every statistic), atomically."""
-        from ..io._tables import write_csv_rows
-
         rows = self.to_dicts()
         for r in rows:
             r["warnings"] = " | ".join(r["warnings"])
@@ -270,8 +306,6 @@ class Comparison:
 
     def to_json(self, path: str | os.PathLike[str], *, force: bool = True) -> None:
         """Write :meth:`to_dict` as JSON (strict: no NaN/Infinity literals), atomically."""
-        from ..io._tables import write_json
-
         write_json(self.to_dict(), path, force=force)
 
 
@@ -368,7 +402,7 @@ def compare(
         raise ValueError(f"methods must not repeat a name, got {list(methods)}")
     if criterion not in MEASURES:
         raise ValueError(f"criterion must be one of {list(MEASURES)}, got {criterion!r}")
-    opts = dict(decouple_options or {})
+    opts = solver_options(decouple_options or {}, "decouple_options")
     if "band" in opts:
         raise ValueError("pass band to compare(band=...), not inside decouple_options")
     if band is not None:
@@ -376,8 +410,6 @@ def compare(
     if at is None:
         at = _default_at(frf, band)
     else:
-        from .._errors import check_real
-
         at = check_real(at, "at", nonnegative=True)
     raw = None
     if frf.n_out == frf.n_in:

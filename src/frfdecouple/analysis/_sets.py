@@ -19,12 +19,10 @@ from .._errors import as_float_array, check_finite, check_int, warn
 from .._scaling import pow2_unit
 
 # -- names of other layers, in one place (issue 11 moves some of them) ---------------------
-from ..data._frf import FRF
+from ..data import FRF, _check_band, _coerce_frf
 from ..decoupling._result import (
     PROPORTIONAL_COS,
     Decoupling,
-    _check_band,
-    _coerce_frf,
     build,
     channel_cosines,
     normalise,
@@ -348,7 +346,7 @@ class SetDecoupling:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable dictionary (the transforms and the per-set statistics)."""
-        from .. import __version__
+        from .._version import __version__
 
         return {
             "format": "frfdecouple-sets/1", "version": __version__, "method": self.method,

@@ -20,14 +20,14 @@ import numpy as np
 from .._errors import DecouplingWarning, as_float_array, check_int, check_real
 
 # -- names of other layers, in one place (issue 11 moves some of them) ---------------------
-from ..data._frf import FRF
+from ..data import FRF
 from ..decoupling._classical import static_decouple, svd_decouple
 from ..decoupling._refine import refine_transforms
 from ..decoupling._result import Decoupling, normalise
 from ..decoupling._robust import robust_decouple
 from ..decoupling._tensor import decouple
+from ..interaction import MEASURES, interaction_summary
 from ..preprocessing._strategies import STRATEGIES, applicable_strategies
-from ._interaction import MEASURES, interaction_summary
 from ._sets import (
     SetDecoupling,
     _assemble,

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..analysis._batch import decouple_many
 from ._common import CLIError, add_command, add_fit_options, fit_options, note, progress
 
 __all__ = ["register"]
@@ -36,15 +37,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         examples=(
             "frfdecouple batch runs/*.npz --out results --band 1 60",
             "frfdecouple batch 'fleet/*.mat' --out results --scheduler tcp://10.0.0.5:8786",
-            "frfdecouple batch a.npz b.npz --out results --method cpd --workers 2",
+            "frfdecouple batch a.npz b.npz --out results --method tensor --workers 2",
         ),
     )
     p.add_argument("files", metavar="FILES", nargs="+", help="FRF files or shell patterns")
     p.add_argument("--out", required=True, metavar="DIR",
                    help="output folder (created if missing; its parent must exist)")
-    p.add_argument("--method", choices=("robust", "cpd", "svd", "static"), default="robust",
-                   help="robust: candidate search (default); cpd: the published method; svd, "
-                        "static: classical decouplers at the band's centre")
+    p.add_argument("--method", choices=("robust", "tensor", "cpd", "svd", "static"),
+                   default="robust",
+                   help="robust: candidate search (default); tensor: the published method (cpd: "
+                        "its old name); svd, static: classical decouplers at the band's centre")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--scheduler", default=None, metavar="ADDRESS",
                        help="address of a Dask scheduler, e.g. tcp://host:8786")
@@ -94,7 +96,7 @@ def _outputs(files: list[str], out: Path, force: bool) -> list[Path]:
 
 def _method_options(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
     opts = fit_options(args)
-    if args.method == "cpd":
+    if args.method in ("tensor", "cpd"):
         return "tensor", opts
     if args.method == "robust":
         band = opts.pop("band", None)
@@ -144,8 +146,6 @@ def _progress_bar(total: int) -> Any:
 
 
 def run_batch(args: argparse.Namespace) -> int:
-    from .. import decouple_many
-
     files = _expand(args.files)
     out = Path(args.out)
     targets = _outputs(files, out, args.force)

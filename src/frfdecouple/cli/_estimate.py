@@ -5,7 +5,9 @@ from __future__ import annotations
 import argparse
 import logging
 
-from ._common import CLIError, note, output_path
+from ..data import estimate_frf
+from ..io import FORMATS, read_time_record, sampling_frequency, save
+from ._common import CLIError, add_max_bytes_option, note, output_path, progress_bar
 
 __all__ = ["register"]
 
@@ -54,15 +56,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", required=True, metavar="OUT",
                    help="FRF file to write (.npz recommended)")
     p.add_argument("--force", action="store_true", help="overwrite OUT if it exists")
+    add_max_bytes_option(p)
     p.set_defaults(func=run_estimate)
 
 
 def run_estimate(args: argparse.Namespace) -> int:
-    import frfdecouple as fd
-
-    from ..io._load import FORMATS
-    from ..io._records import read_time_record, sampling_frequency
-
     out = output_path(args.output, args, inputs=tuple(args.records))
     if out is None:  # pragma: no cover - argparse makes -o required
         raise CLIError("-o OUT is required")
@@ -71,7 +69,8 @@ def run_estimate(args: argparse.Namespace) -> int:
                        "(.npz recommended)")
     if args.fs is not None and not args.fs > 0:
         raise CLIError(f"--fs must be > 0 (Hz), got {args.fs:g}")
-    records = [read_time_record(path, u=args.u, y=args.y, time=args.time)
+    limit = {} if args.max_bytes is None else {"max_bytes": args.max_bytes}
+    records = [read_time_record(path, u=args.u, y=args.y, time=args.time, **limit)
                for path in args.records]
     if args.fs is not None:
         fs = float(args.fs)
@@ -87,10 +86,11 @@ def run_estimate(args: argparse.Namespace) -> int:
         if r.inputs != first.inputs or r.outputs != first.outputs:
             raise CLIError(f"{r.path!r} has channels {r.inputs} -> {r.outputs} but "
                            f"{first.path!r} has {first.inputs} -> {first.outputs}")
-    frf = fd.estimate_frf([(r.u, r.y) for r in records], fs, nperseg=args.nperseg,
-                          detrend=args.detrend)
+    with progress_bar("estimate_frf", "segment") as bar:
+        frf = estimate_frf([(r.u, r.y) for r in records], fs, nperseg=args.nperseg,
+                           detrend=args.detrend, progress=bar)
     frf = frf.replace(inputs=first.inputs, outputs=first.outputs)
-    fd.save(frf, out, force=True)
+    save(frf, out, force=True)
     print(f"estimated {frf.n_out}x{frf.n_in} FRF from {len(records)} record(s) at fs = {fs:g} Hz: "
           f"{frf.n_freq} frequencies {frf.freq[0]:g}-{frf.freq[-1]:g} Hz "
           f"(resolution {frf.freq[1] - frf.freq[0] if frf.n_freq > 1 else frf.freq[0]:g} Hz)")

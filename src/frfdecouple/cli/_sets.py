@@ -5,6 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..analysis._sets import decouple_sets
+from ..analysis._sets_search import robust_decouple_sets
+from ..io import atomic_path, export_transforms, transform_paths
+from ..presentation._sets_plot import plot_sets
 from ._common import CLIError, distinct_outputs, fit_options, note, output_path, progress, read_frf
 
 __all__ = ["run_decouple_sets"]
@@ -12,9 +16,9 @@ __all__ = ["run_decouple_sets"]
 
 def run_decouple_sets(args: argparse.Namespace) -> int:
     """The ``decouple`` command with several input files (``--sets``)."""
-    import frfdecouple as fd
-
     inputs = tuple(args.input)
+    if getattr(args, "blocks", None) is not None:
+        raise CLIError("--blocks decouples one FRF; it does not apply with --sets")
     if not args.sets:
         raise CLIError(f"decouple got {len(inputs)} files; pass --sets to decouple them "
                        "together (one decoupler for all), or use `frfdecouple batch` to "
@@ -30,8 +34,6 @@ def run_decouple_sets(args: argparse.Namespace) -> int:
         raise CLIError(f"--plot output must end in .png, .pdf or .svg, got {str(plot_out)!r}")
     transforms = []
     if args.transforms is not None:
-        from ..io._results import transform_paths
-
         transforms = [output_path(p, args, inputs=inputs)
                       for p in transform_paths(args.transforms).values()]
     distinct_outputs(json_out, plot_out, *transforms)
@@ -47,20 +49,20 @@ def run_decouple_sets(args: argparse.Namespace) -> int:
                 raise CLIError("the sets' frequency ranges do not overlap; pass --band")
             band = (lo, hi)
         progress(f"robust search over {len(frfs)} sets, {band[0]:g}-{band[1]:g} Hz")
-        search = fd.robust_decouple_sets(frfs, band=band, seed=opts.pop("seed"),
+        search = robust_decouple_sets(frfs, band=band, seed=opts.pop("seed"),
                                          decouple_options=opts, labels=labels)
         result = search.best
         print(search.table())
         print()
     else:
         progress(f"common tensor decoupling of {len(frfs)} sets (cpd)")
-        result = fd.decouple_sets(frfs, labels=labels, **opts)
+        result = decouple_sets(frfs, labels=labels, **opts)
     print(result.summary())
     if json_out is not None:
         result.save(json_out, force=True)
         note(f"wrote {json_out}")
     if transforms:
-        for path in fd.export_transforms(result.sets[0], args.transforms, force=True):
+        for path in export_transforms(result.sets[0], args.transforms, force=True):
             note(f"wrote {path}")
     if plot_out is not None:
         import matplotlib
@@ -68,9 +70,7 @@ def run_decouple_sets(args: argparse.Namespace) -> int:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from ..io._atomic import atomic_path
-
-        fig = fd.plot_sets(result).figure
+        fig = plot_sets(result).figure
         with atomic_path(plot_out) as tmp:
             fig.savefig(tmp, dpi=110, format=plot_out.suffix.lstrip(".").lower())
         plt.close(fig)
