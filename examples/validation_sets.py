@@ -123,14 +123,14 @@ def _f(x: float) -> str:
 
 def render(avis: list[AvisSets], planted: list[PlantedCase], figure: str) -> str:
     lines = [
-        "## Many sets",
+        "# Validation: many sets",
         "",
         "One static decoupler for several FRF sets of one machine (method: "
         "[section 10](method.md#10-many-sets)). Written by `examples/validation_sets.py`; "
         "every number is computed, and `tests/test_validation_sets_page.py` checks that the "
         "page matches the code.",
         "",
-        "### AVIS-like plant with a varied payload",
+        "## AVIS-like plant with a varied payload",
         "",
         f"Each machine (seeds {', '.join(str(s) for s in SEEDS)}; 40 dB SNR, its own noise "
         f"per set) is measured with {len(PAYLOADS)} payloads: the centre of gravity moves, "
@@ -192,7 +192,7 @@ def render(avis: list[AvisSets], planted: list[PlantedCase], figure: str) -> str
         "",
         f"![seed 0: every set decoupled by the common decoupler]({figure})",
         "",
-        "### Planted family: exactly common factors, each set alone rank deficient",
+        "## Planted family: exactly common factors, each set alone rank deficient",
         "",
         "`examples.planted_sets(3)`: three 3x3 sets with exactly common `Ty`, `Tu` (condition "
         "number 5), on different grids, 60 dB SNR; set k resonates only in channel k, and its "
