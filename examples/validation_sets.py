@@ -126,7 +126,7 @@ def render(avis: list[AvisSets], planted: list[PlantedCase], figure: str) -> str
         "# Validation: many sets",
         "",
         "One static decoupler for several FRF sets of one machine (method: "
-        "[section 10](method.md#10-many-sets)). Written by `examples/validation_sets.py`; "
+        "`docs/method.md`, section 10). Written by `examples/validation_sets.py`; "
         "every number is computed, and `tests/test_validation_sets_page.py` checks that the "
         "page matches the code.",
         "",

@@ -514,7 +514,8 @@ def decouple_sets(
     References
     ----------
     The stacked CPD extends the tensor decoupling of MIMO FRFs of the 2016
-    IFAC SYSID paper (see ``METHOD.md``) to several data sets: coupled
+    IFAC SYSID paper (see
+    [method, section 10](../../../docs/method.md#10-many-sets)) to several data sets: coupled
     along the shared modes as in coupled matrix/tensor factorisation
     (Sorber, Van Barel, De Lathauwer, *Structured data fusion*, IEEE J. Sel.
     Topics Signal Process. 9(4), 2015), here simply by concatenation along

@@ -592,7 +592,8 @@ def robust_decouple_sets(
     The candidate search of :func:`frfdecouple.robust_decouple`, lifted to
     several sets with a worst-case score, as in robust (multi-model) static
     decoupling over operating points; the common fits follow
-    :func:`decouple_sets` (see ``METHOD.md``).
+    :func:`decouple_sets` (see
+    [method, section 10](../../../docs/method.md#10-many-sets)).
 
     Examples
     --------
