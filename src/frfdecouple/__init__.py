@@ -69,6 +69,17 @@ from .analysis import (
     design_loops,
     max_certified_bandwidth,
 )
+from .analysis import (
+    BatchItem,
+    BatchResult,
+    RobustSetsResult,
+    SetComparison,
+    SetDecoupling,
+    compare_sets,
+    decouple_many,
+    decouple_sets,
+    robust_decouple_sets,
+)
 
 # -- presentation -------------------------------------------------------------
 from .presentation import (
@@ -82,6 +93,7 @@ from .presentation import (
     write_report,
 )
 from .presentation import LoopsPlot, plot_loops
+from .presentation import plot_sets
 
 from . import examples  # noqa: E402  (subpackage with the bundled examples)
 
@@ -141,6 +153,16 @@ __all__ = [
     "LoopCheck",
     "max_certified_bandwidth",
     "BandwidthScan",
+    "decouple_sets",
+    "SetDecoupling",
+    "compare_sets",
+    "SetComparison",
+    "robust_decouple_sets",
+    "RobustSetsResult",
+    "decouple_many",
+    "BatchResult",
+    "BatchItem",
+    "plot_sets",
     "BodeMatrixPlot",
     "plot_bode_matrix",
     "plot_interaction",

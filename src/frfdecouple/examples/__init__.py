@@ -6,6 +6,7 @@
 - :func:`planted_block_system`, :func:`gyroscopic_plant`: block-decouplable
   plants with known ground truth (:class:`PlantedBlockSystem`;
   :func:`largest_block_angle` scores a block fit).
+- :func:`planted_sets`: a family of sets with common ``Ty``, ``Tu``.
 - :func:`avis_like`: a simulated AVIS-like 6x8 vibration isolation benchmark
   (:class:`AvisLike`).
 - :func:`beam_tank`: the 2x2 FRF estimated from measured beam-tank time records
@@ -26,12 +27,14 @@ from ._blocks import (
 )
 from ._paper import PaperExample, paper_example
 from ._planted import PlantedSystem, factor_congruence, modal_system, planted_system, swamp_system
+from ._planted_sets import PlantedSets, planted_sets
 from ._realistic import REALISTIC_KINDS, RealisticPlant, realistic_family, realistic_plant
 
 __all__ = ["PaperExample", "paper_example",
            "PlantedSystem", "planted_system", "swamp_system", "modal_system", "factor_congruence",
            "PlantedBlockSystem", "planted_block_system", "gyroscopic_plant",
            "largest_block_angle",
+           "PlantedSets", "planted_sets",
            "AvisLike", "AvisParams", "avis_like",
            "beam_tank", "beam_tank_records", "BeamTankRecords", "BeamTankRun",
            "realistic_plant", "realistic_family", "RealisticPlant", "REALISTIC_KINDS"]

@@ -5,7 +5,8 @@ from ._bode import BodeMatrixPlot, plot_bode_matrix
 from ._interaction_plot import INTERACTION_PLOT_MEASURES, InteractionPlot, plot_interaction
 from ._loops_plot import LoopsPlot, plot_loops
 from ._report import render_report, report, write_report
+from ._sets_plot import plot_sets
 
 __all__ = ["BodeMatrixPlot", "plot_bode_matrix", "InteractionPlot", "plot_interaction",
            "INTERACTION_PLOT_MEASURES", "render_report", "report", "write_report",
-           "plot_block_bode", "LoopsPlot", "plot_loops"]
+           "plot_block_bode", "LoopsPlot", "plot_loops", "plot_sets"]
