@@ -99,7 +99,7 @@ def test_frf_items_robust_and_progress() -> None:
                            options={"band": (2.0, 200.0), "refine": False}, max_workers=0,
                            progress=lambda done, total, item: seen.append((done, total)))
     assert seen == [(1, 1)] and run[0].item == "item 0" and run[0].ok
-    assert run[0].chosen is not None and run[0].chosen.startswith("cpd/")
+    assert run[0].chosen is not None and run[0].chosen.startswith("tensor/")
 
 
 def test_plant_that_cannot_be_decoupled_is_an_error_entry() -> None:

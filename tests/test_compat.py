@@ -181,3 +181,12 @@ def test_load_decoupling_refuses_result_fields_of_the_wrong_type(
     path.write_text(json.dumps(meta))
     with pytest.raises(ValueError, match=match):
         fd.load_decoupling(path)
+
+
+def test_robust_candidates_are_tensor_and_the_old_cpd_name_warns(frf60) -> None:
+    res = fd.robust_decouple(frf60, band=(1.0, 60.0))
+    names = [c.name for c in res.candidates]
+    assert "tensor/none" in names and not any(n.startswith("cpd/") for n in names)
+    with pytest.warns(DeprecationWarning, match="now called 'tensor/none'"):
+        old = res.candidate("cpd/none")
+    assert old is res.candidate("tensor/none")

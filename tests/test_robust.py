@@ -59,7 +59,7 @@ def _check_case(res: fd.RobustResult, singles: dict[str, float], square: bool) -
         assert best.median <= res.raw_median
     # at least as good as the best single strategy, each run by the search
     single = [c.median for c in res.candidates
-              if c.strategy in singles and c.admissible and c.name == f"cpd/{c.strategy}"]
+              if c.strategy in singles and c.admissible and c.name == f"tensor/{c.strategy}"]
     assert single and best.median <= min(single)
     # and no admissible candidate of the table beats it
     assert best.median <= min(c.median for c in res.candidates if c.admissible)
@@ -81,8 +81,8 @@ def test_beam_tank_1_60_hz(beam_tank: FRF) -> None:
     # the published (unweighted) fit is clearly worse than the search on this data
     assert res.chosen_candidate.median < 0.75 * singles["none"]
     names = {c.name for c in res.candidates}
-    assert {"identity", "cpd/none", "cpd/slice", "cpd/relative", "cpd/std",
-            "cpd/coherence"} <= names
+    assert {"identity", "tensor/none", "tensor/slice", "tensor/relative", "tensor/std",
+            "tensor/coherence"} <= names
     assert res.best.method == "robust"
     assert res.best.options["chosen"] == res.chosen
     assert any(res.chosen in n for n in res.best.diagnostics.notes)
@@ -130,14 +130,14 @@ def _heteroscedastic_planted(seed: int) -> tuple[fd.examples.PlantedSystem, FRF]
 def test_weighted_candidates_recover_planted_factors(seed: int) -> None:
     p, frf = _heteroscedastic_planted(seed)
     res = _search(frf, (1.0, 100.0), restarts=0, refine=False)
-    std = res.candidate("cpd/std")
+    std = res.candidate("tensor/std")
     # the maximum-likelihood weighting recovers the planted transforms, at least as well as
     # the unweighted fit (measured: 1 - congruence about 1e-5 for std, 1e-4 for none)
     assert p.congruence(std.Ty, std.Tu) > 0.9999
-    none = res.candidate("cpd/none")
+    none = res.candidate("tensor/none")
     assert p.congruence(std.Ty, std.Tu) >= p.congruence(none.Ty, none.Tu) - 1e-6
     # the relative weighting ignores the noise level but still finds the planted structure
-    rel = res.candidate("cpd/relative")
+    rel = res.candidate("tensor/relative")
     assert p.congruence(rel.Ty, rel.Tu) > 0.98
     # the weighted candidate is the converged weighted fit: the same optimum as a fit of the
     # std-weighted problem from the algebraic start in the data's units (1/std weights make
@@ -172,7 +172,7 @@ def test_over_budget_weighted_candidates_use_als_sweeps_and_say_so(
     notes = " ".join(res.best.diagnostics.notes)
     assert "weighted ALS sweeps" in notes and "flops" in notes
     # the sweeps still recover the planted transforms from the unweighted warm start
-    std = res.candidate("cpd/std")
+    std = res.candidate("tensor/std")
     assert p.congruence(std.Ty, std.Tu) > 0.999
 
 
@@ -241,7 +241,7 @@ def test_same_seed_same_result_and_seed_is_used() -> None:
     assert np.array_equal(a.best.Ty, b.best.Ty) and np.array_equal(a.best.Tu, b.best.Tu)
     assert [(c.name, c.median, c.p90) for c in a.candidates] == \
         [(c.name, c.median, c.p90) for c in b.candidates]
-    assert a.candidate("cpd/none").seed == 5 and a.candidate("cpd/none#1").seed == 6
+    assert a.candidate("tensor/none").seed == 5 and a.candidate("tensor/none#1").seed == 6
 
 
 def test_refinement_is_kept_only_when_it_helps() -> None:
@@ -285,7 +285,7 @@ def test_table_exports_and_str(tmp_path) -> None:  # type: ignore[no-untyped-def
     p = fd.examples.realistic_plant("nearly_decoupled", n_freq=150)
     res = _search(p.frf, p.band, restarts=0)
     text = res.table()
-    assert "(raw plant)" in text and "cpd/std" in text
+    assert "(raw plant)" in text and "tensor/std" in text
     star = [line for line in text.splitlines() if line.startswith("*")]
     assert len(star) == 1 and res.chosen in star[0]
     assert "chosen:" in str(res)

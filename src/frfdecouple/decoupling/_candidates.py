@@ -205,7 +205,7 @@ def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
     """The tensor fit with one weighting strategy, and its random restarts when called for.
 
     The first fit starts from the GEVD initialisation; a per-entry weighted
-    strategy starts from the unweighted fit ``"cpd/none"`` when it ran (an
+    strategy starts from the unweighted fit ``"tensor/none"`` when it ran (an
     algebraic start on the weighted tensor can land in a worse optimum) and,
     when one weighted Gauss-Newton iteration is over budget and the user did
     not choose the solver (``solver_chosen``), runs capped weighted ALS
@@ -216,7 +216,7 @@ def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
     cheap = entry is None
     init: Any = "gevd"
     kw = fit_kw
-    warm = state.eq.get("cpd/none")
+    warm = state.eq.get("tensor/none")
     if not cheap and warm is not None:
         init = (warm[0], warm[1].T)
     sweeps = False
@@ -233,10 +233,10 @@ def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
                              f"{kw['max_iter']} weighted ALS sweeps from the unweighted fit: "
                              f"weighted Gauss-Newton would need {why} per iteration")
     fit = {"rank": rank, "weighting": weighting, "entry": entry, "fit_kw": kw}
-    first = _fit_candidate(state, f"cpd/{strategy}", strategy, seed, init, **fit)
+    first = _fit_candidate(state, f"tensor/{strategy}", strategy, seed, init, **fit)
     if cheap or _doubtful(state, first, sweeps):
         for k in range(1, restarts + 1):
-            _fit_candidate(state, f"cpd/{strategy}#{k}", strategy, seed + k, "random", **fit)
+            _fit_candidate(state, f"tensor/{strategy}#{k}", strategy, seed + k, "random", **fit)
 
 
 # -- 3. the classical decouplers ---------------------------------------------------------

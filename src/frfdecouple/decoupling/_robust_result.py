@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -26,7 +27,7 @@ class Candidate:
     Attributes
     ----------
     name : str
-        ``"identity"``, ``"cpd/<strategy>"`` (GEVD start), ``"cpd/<strategy>#k"``
+        ``"identity"``, ``"tensor/<strategy>"`` (GEVD start), ``"tensor/<strategy>#k"``
         (random restart ``k``), ``"svd@<f> Hz"``, ``"static@<f> Hz"`` or
         ``"refined (<start>)"``.
     strategy : str
@@ -133,7 +134,15 @@ class RobustResult:
     block_reason: str = ""
 
     def candidate(self, name: str) -> Candidate:
-        """The candidate called ``name``."""
+        """The candidate called ``name``.
+
+        The tensor candidates were called ``"cpd/<strategy>"`` in 0.1.0; that
+        spelling still finds them, with a ``DeprecationWarning``.
+        """
+        if name.startswith("cpd/"):
+            warnings.warn(f"candidate {name!r} is now called 'tensor/{name[4:]}'",
+                          DeprecationWarning, stacklevel=2)
+            name = "tensor/" + name[4:]
         for c in self.candidates:
             if c.name == name:
                 return c
