@@ -109,6 +109,8 @@ def test_demo_quick(tmp_path, cli):
     r = cli("demo", "--quick", "-o", str(out))
     assert r.returncode == 0, r.stderr
     assert (out / "paper_bode.png").exists() and (out / "paper_result.json").exists()
+    assert (out / "paper_loops.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "Independent loops" in (out / "paper_report.html").read_text(encoding="utf-8")
     assert "congruence with the published Ty" in r.stdout
     # the demo owns its folder: a second run replaces its files
     r = cli("demo", "--quick", "-o", str(out))

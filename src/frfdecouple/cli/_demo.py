@@ -8,13 +8,14 @@ from pathlib import Path
 
 import numpy as np
 
+from ..analysis import check_loops, design_loops
 from ..decoupling import apply, decouple, robust_decouple
 from ..decoupling._result import offdiagonal_ratio
 from ..examples import avis_like, beam_tank, paper_example
 from ..interaction import interaction_bound, interaction_summary
 from ..io import atomic_path
 from ..preprocessing import Butterworth
-from ..presentation import plot_bode_matrix, report
+from ..presentation import plot_bode_matrix, plot_loops, report
 from ..solver import congruence
 
 __all__ = ["paper_demo", "real_data_demo"]
@@ -26,6 +27,10 @@ def _savefig(fig, path: Path) -> None:  # type: ignore[no-untyped-def]
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
+
+
+#: Crossover (Hz) of the loops the demo designs on the published example.
+PAPER_BANDWIDTH = 20.0
 
 
 def paper_demo(out: Path) -> None:
@@ -50,7 +55,15 @@ def paper_demo(out: Path) -> None:
                             phase=False, emphasize_diagonal=True,
                             title="Published example: before / after tensor decoupling")
     _savefig(p.figure, out / "paper_bode.png")
-    _report(ex.frf, out / "paper_report.html", title="Published 2x2 simulation", band=None)
+    # the engineer's next step: one SISO loop per decoupled channel, checked on the coupled plant
+    design = design_loops(dec, PAPER_BANDWIDTH)
+    check = check_loops(ex.frf, design)
+    print(f"  loops at {PAPER_BANDWIDTH:g} Hz, designed channel by channel on the decoupled plant:")
+    print("  " + check.summary().replace("\n", "\n  "))
+    lp = plot_loops(check, design, title=f"Published example: loops at {PAPER_BANDWIDTH:g} Hz")
+    _savefig(lp.figure, out / "paper_loops.png")
+    _report(ex.frf, out / "paper_report.html", title="Published 2x2 simulation", band=None,
+            bandwidth=PAPER_BANDWIDTH)
 
 
 def _report(frf, path: Path, *, title: str, band, **kwargs) -> None:  # type: ignore[no-untyped-def]
