@@ -24,6 +24,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 SLOW_DOCTESTS = frozenset({
     "frfdecouple.presentation._report.render_report",
     "frfdecouple.presentation._report.report",
+    "frfdecouple.presentation._blocks.plot_block_bode",
 })
 
 

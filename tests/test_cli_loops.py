@@ -78,6 +78,7 @@ def test_loops_errors(files, capsys, extra, match) -> None:
     assert len(err) == 1 and err[0].startswith("error: ") and match in err[0], err
 
 
+@pytest.mark.slow
 def test_report_gains_a_loops_section(tmp_path) -> None:
     import matplotlib
 

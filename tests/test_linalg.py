@@ -227,3 +227,11 @@ def test_perron_bounds_periodic_matrix_closes() -> None:
     A = np.array([[0.0, 4.0, 0.0], [0.0, 0.0, 1.0], [2.0, 0.0, 0.0]])  # 3-cycle, rho = 2
     lo, up = perron_bounds(A, 60)
     assert lo <= 2.0 <= up and up - lo < 1e-8
+
+
+@pytest.mark.parametrize("scale", [2.0 ** -1022, 1e-300, 1e300, 1.7e308 / 4])
+def test_perron_root_holds_at_the_ends_of_the_float_range(scale):
+    # all-equal 2x2 and 3x3 blocks: the root is n * scale (b c underflowed to 0 at 2^-1022)
+    for n in (2, 3):
+        got = perron_root(np.full((n, n), scale))
+        assert got == pytest.approx(n * scale, rel=1e-12)

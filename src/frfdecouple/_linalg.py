@@ -123,9 +123,15 @@ def perron_root(A: Any, *, rtol: float = PERRON_RTOL,
     if A.size and float(A.min()) < 0.0:
         raise ValueError(f"A must be nonnegative, got a smallest entry {float(A.min()):g}")
     batch = A.shape[:-2]
+    # each matrix divided by an exact power of two near its largest entry: the products, and
+    # the closed form's b c, neither under- nor overflow whatever the units (bit-identical
+    # results, scaled back, for data in the normal range)
+    _, expo = np.frexp(A.max(axis=(-2, -1)) if A.size else np.zeros(batch))
+    unit = np.ldexp(1.0, np.clip(expo, -1021, 1023))
+    A = A / unit[..., None, None]
     small = _perron_small(A)
     if small is not None:
-        return np.asarray(small)
+        return np.asarray(small * unit)
     n = A.shape[-1]
     M = A.reshape(-1, n, n)
     out = np.empty(M.shape[0])
@@ -180,7 +186,7 @@ def perron_root(A: Any, *, rtol: float = PERRON_RTOL,
     else:
         if live.any():
             out[active[live]] = np.max(np.abs(np.linalg.eigvals(Ma[live])), axis=1)
-    return out.reshape(batch)
+    return np.asarray(out.reshape(batch) * unit)
 
 
 def perron_bounds(A: Any, steps: int) -> tuple[np.ndarray, np.ndarray]:

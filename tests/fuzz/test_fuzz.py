@@ -65,6 +65,7 @@ def test_seeds_load(tmp_path: Path) -> None:
     assert all(r["status"] == "ok" and r["decoded"] for r in results.values()), results
 
 
+@pytest.mark.slow
 def test_worker_survives_a_crash_and_a_hang(tmp_path: Path) -> None:
     seeds = harness.write_seeds(tmp_path)
     w = harness.Worker(hang_s=5.0)
@@ -179,6 +180,7 @@ def test_npz_member_whose_zip_entry_claims_8_gb_is_refused(tmp_path: Path) -> No
                                                           r"member\(s\) declares")
 
 
+@pytest.mark.slow
 def test_decompression_bombs_are_refused(tmp_path: Path) -> None:
     """300 MB of zeros, deflated to about 300 kB, in a compressed MAT and an NPZ member."""
     zeros = np.zeros((1, 1, 300 << 17))  # 300 MiB / 8 bytes, as doubles
