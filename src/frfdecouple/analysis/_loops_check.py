@@ -18,8 +18,10 @@ from ._loops_design import (
     COHERENCE_MIN,
     DC_ZERO_SLOPE,
     FRF,
+    BlockDecoupling,
     LoopDesign,
     _coerce_frf,
+    block_norms,
     trusted_bins,
 )
 from ._nyquist import (
@@ -88,6 +90,14 @@ class LoopCheck:
         Eigenvalues of ``L(jw)`` (characteristic loci), sorted per frequency
         by real part.
     notes : tuple of str
+    blocks : tuple of int or None
+        With a :class:`BlockDecoupling` (block-diagonal controller), the block
+        sizes; ``siso_stable`` then holds each block loop's own Nyquist
+        verdict and ``certified`` is the block certificate.
+    rho_block : ndarray (n_freq,) or None
+        With blocks, ``rho([||E_ij||_2] diag(sigma_max(T~_j)))`` per
+        frequency, the block certificate's measure (``margin = 1 -
+        rho_block`` then, and ``worst_margin`` is its smallest value).
     """
 
     stable: bool | None
@@ -114,10 +124,14 @@ class LoopCheck:
     loop: FRF | None = field(default=None, repr=False)
     char_loci: np.ndarray | None = field(default=None, repr=False)
     notes: tuple[str, ...] = ()
+    blocks: tuple[int, ...] | None = None
+    rho_block: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def margin(self) -> np.ndarray:
-        """The certificate margin ``1 - rho(E T~)`` per frequency."""
+        """The certificate margin per frequency: ``1 - rho(E T~)``, or ``1 - rho_block``."""
+        if self.rho_block is not None:
+            return 1.0 - self.rho_block
         return 1.0 - self.rho_ET
 
     @property
@@ -145,6 +159,18 @@ class LoopCheck:
                      f"{self.min_inverse_sensitivity_freq:.4g} Hz")
         lines.append(f"  certificate: {'yes' if self.certified else 'no'} "
                      f"({self.certificate_reason})")
+        if self.blocks is not None and self.rho_block is not None:
+            lines.append(f"  blocks {self.blocks}: smallest margin 1 - rho([||E_ij||] "
+                         f"diag(sigma_max(T~_j))) {self.worst_margin:.3g} at "
+                         f"{self.worst_margin_freq:.4g} Hz; max rho(E T~) "
+                         f"{float(np.max(self.rho_ET)):.3g}")
+            siso = ", ".join(f"b{i + 1} {_word(v)}" for i, v in enumerate(self.siso_stable))
+            lines.append(f"  block loops stable by their own Nyquist verdict: {siso}")
+            for i, r in enumerate(self.siso_reasons):
+                if r:
+                    lines.append(f"    b{i + 1}: {r}")
+            lines.extend(f"  note: {n}" for n in self.notes)
+            return "\n".join(lines)
         with np.errstate(invalid="ignore"):
             tm = self.t_max * self.mu_E
         tm_max = float(np.nanmax(tm)) if not np.all(np.isnan(tm)) else float("nan")
@@ -183,7 +209,8 @@ def _same_grid(frf: FRF, other: FRF, what: str) -> None:
 
 
 def check_loops(frf: Any, controller: LoopDesign | FRF, *,
-                open_loop_rhp_poles: int = 0) -> LoopCheck:
+                open_loop_rhp_poles: int = 0,
+                decoupling: BlockDecoupling | None = None) -> LoopCheck:
     """Judge the closed MIMO loop ``L = H K`` on the measured plant, and certify the SISO loops.
 
     Parameters
@@ -208,9 +235,13 @@ def check_loops(frf: Any, controller: LoopDesign | FRF, *,
     Raises
     ------
     TypeError
-        ``controller`` is neither; ``open_loop_rhp_poles`` is not an integer.
+        ``controller`` is neither; ``open_loop_rhp_poles`` is not an integer;
+        ``decoupling`` is not a :class:`BlockDecoupling`, or it is given with a
+        controller that is not an FRF.
     ValueError
-        Shapes or grids do not match, ``open_loop_rhp_poles < 0``.
+        Shapes or grids do not match, ``open_loop_rhp_poles < 0``; with
+        ``decoupling``, the controller is not ``(r, r)`` or not block diagonal
+        (an entry outside the blocks above ``1e-12`` times its largest).
 
     Notes
     -----
@@ -236,6 +267,20 @@ def check_loops(frf: Any, controller: LoopDesign | FRF, *,
     ``max_i |t~_i| mu(E) < 1`` (D-scaled upper bound of ``mu``) are reported
     beside it.
 
+    **Blocks.** With a :class:`BlockDecoupling`, ``Lam = G Kd`` with ``G =
+    pinv(Ty) H pinv(Tu)`` (the decoupled plant of ``frf``), ``T~_j =
+    Lam_jj (I + Lam_jj)^-1`` the complementary sensitivity of block ``j``
+    and ``E = (G - blockdiag G) blockdiag(G)^-1``. The loop is certified if
+    the plant is stated stable, every block loop is stable by its own
+    generalized Nyquist verdict (``det(I + Lam_jj)``) and ``rho(N
+    diag(sigma_max(T~_j))) < 1`` at every positive grid frequency, with
+    ``N[i, j] = ||E_ij||_2`` (``inf`` where ``G_jj`` is singular): then
+    ``rho(E T~) <= rho(N diag(sigma_max(T~_j))) < 1`` and ``det(I + L) =
+    prod_j det(I + Lam_jj) det(I + E T~)`` does not encircle the origin more
+    than its block factors. ``rho_ET`` is ``rho(E T~)`` itself, ``rho_abs``
+    ``rho(|E T~|)``; the ``mu`` bound (diagonal structure) is not defined
+    for full blocks and is NaN.
+
     References
     ----------
     A. G. J. MacFarlane and I. Postlethwaite, "The generalized Nyquist
@@ -253,9 +298,170 @@ def check_loops(frf: Any, controller: LoopDesign | FRF, *,
     >>> chk = fd.check_loops(ex.frf, fd.design_loops(d, 20.0))
     >>> chk.verdict
     'certified'
+
+    A block-diagonal controller on a block decoupling (blocks ``(2, 1)``): a
+    low proportional gain on each block's inverse static gain, ``0.01
+    S_j(f_0)^-1``.
+
+    >>> import numpy as np
+    >>> p = fd.examples.planted_block_system(3, blocks=(2, 1), n_freq=800, seed=1)
+    >>> bd = fd.decouple_blocks(p.frf, p.blocks)
+    >>> Kd = np.zeros((3, 3, p.frf.n_freq), complex)
+    >>> for sl, S in zip(bd.slices, bd.block_frfs):
+    ...     Kd[sl, sl] = 0.01 * np.linalg.inv(S.H[:, :, 0].real)[:, :, None]
+    >>> chk = fd.check_loops(p.frf, fd.FRF(p.frf.freq, Kd), decoupling=bd)
+    >>> chk.verdict, chk.blocks
+    ('certified', (2, 1))
     """
-    return _check(_coerce_frf(frf), controller,
-                  check_int(open_loop_rhp_poles, "open_loop_rhp_poles", minimum=0), with_mu=True)
+    P = check_int(open_loop_rhp_poles, "open_loop_rhp_poles", minimum=0)
+    if decoupling is not None:
+        if not isinstance(decoupling, BlockDecoupling):
+            raise TypeError(f"decoupling must be a BlockDecoupling (from decouple_blocks or "
+                            f"apply_blocks), got {type(decoupling).__name__}")
+        return _check_blocks(_coerce_frf(frf), controller, decoupling, P)
+    return _check(_coerce_frf(frf), controller, P, with_mu=True)
+
+
+BLOCK_DIAGONAL_TOL = 1e-12
+"""Largest entry of a block controller outside its blocks, relative to its largest entry."""
+
+
+def _check_blocks(frf: FRF, controller: Any, dec: BlockDecoupling, P: int) -> LoopCheck:
+    """:func:`check_loops` with a block-diagonal controller on a :class:`BlockDecoupling`."""
+    if not isinstance(controller, FRF):
+        raise TypeError(f"with decoupling=, controller must be a block-diagonal controller FRF "
+                        f"(r, r) in the decoupled coordinates, got {type(controller).__name__}")
+    r = dec.rank
+    if (frf.n_out, frf.n_in) != (dec.frf.n_out, dec.frf.n_in):
+        raise ValueError(
+            f"the plant is {frf.n_out} x {frf.n_in} but the block decoupling is of a "
+            f"{dec.frf.n_out} x {dec.frf.n_in} plant")
+    if (controller.n_out, controller.n_in) != (r, r):
+        raise ValueError(
+            f"controller must be the block-diagonal controller in the decoupled coordinates, "
+            f"shape (r, r) = ({r}, {r}) for blocks {dec.blocks}, got "
+            f"({controller.n_out}, {controller.n_in})")
+    _same_grid(frf, controller, "controller")
+    Kd = np.asarray(controller.H)
+    inside = np.zeros((r, r), dtype=bool)
+    for s in dec.slices:
+        inside[s, s] = True
+    big = float(np.max(np.abs(Kd))) if Kd.size else 0.0
+    off = float(np.max(np.abs(Kd[~inside]))) if (~inside).any() else 0.0
+    if not np.isfinite(big) or off > BLOCK_DIAGONAL_TOL * big:
+        bi, bj = (int(x) for x in np.unravel_index(
+            int(np.argmax(np.where(inside[:, :, None], 0.0, np.abs(Kd)))) // Kd.shape[2], (r, r)))
+        raise ValueError(
+            f"controller is not block diagonal for blocks {dec.blocks}: its largest entry "
+            f"outside the blocks, |K[{bi}, {bj}]| = {off:.3g}, exceeds {BLOCK_DIAGONAL_TOL:g} "
+            f"times its largest entry {big:.3g}")
+    notes: list[str] = []
+    Kraw = np.einsum("ia,abf->ibf", dec.input_transform,
+                     np.einsum("abf,bj->ajf", Kd, dec.output_transform))
+    L = np.einsum("ijf,jkf->ikf", frf.H, Kraw)
+    G = np.einsum("ij,jkf->ikf", dec.output_transform,
+                  np.einsum("ijf,jk->ikf", frf.H, dec.input_transform))
+    Lam = np.einsum("ijf,jkf->ikf", G, Kd)
+    trusted = trusted_bins(frf)
+    pos = (frf.freq > 0) & trusted
+    freq = frf.freq[pos]
+    if freq.size < 3:
+        raise ValueError(f"the plant has {freq.size} positive frequencies with a coherence of "
+                         f"at least {COHERENCE_MIN:g}; the check needs at least 3")
+    if not trusted.all():
+        notes.append(f"{int((~trusted).sum())} of {frf.n_freq} bins have a coherence below "
+                     f"{COHERENCE_MIN:g} on some output and are left out of the check "
+                     f"(it runs on {freq[0]:g}-{freq[-1]:g} Hz)")
+    Ls = _stack(L[:, :, pos])
+    n = Ls.shape[1]
+    sign, logabs = np.linalg.slogdet(np.eye(n) + Ls)
+    mag = np.exp(logabs)
+    kmin = int(np.argmin(mag))
+    sv = np.linalg.svd(np.eye(n) + Ls, compute_uv=False)[:, -1]
+    ksv = int(np.argmin(sv))
+    w = _count(freq, Ls)
+
+    Lp = _stack(Lam[:, :, pos])
+    sl = dec.slices
+    nb = len(sl)
+    counts = [_count(freq, Lp[:, s, s]) for s in sl]
+    blk_stable: list[bool | None] = [None if c.count is None else c.count == 0 for c in counts]
+    blk_reasons: list[str | None] = [c.reason for c in counts]
+    for i, c in enumerate(counts):
+        if c.count not in (None, 0):
+            blk_reasons[i] = f"det(I + Lam_{i + 1}{i + 1}) encircles the origin {c.count} time(s)"
+    ET = np.zeros_like(Lp)
+    smax_T = np.zeros((freq.size, nb))
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for j, sj in enumerate(sl):
+            Sj = np.linalg.inv(np.eye(sj.stop - sj.start) + Lp[:, sj, sj])  # (I + Lam_jj)^-1
+            smax_T[:, j] = np.linalg.norm(Lp[:, sj, sj] @ Sj, ord=2, axis=(1, 2))
+            for i, si in enumerate(sl):
+                if i != j:
+                    ET[:, si, sj] = Lp[:, si, sj] @ Sj  # E_ij T~_j = Lam_ij (I + Lam_jj)^-1
+    N = np.moveaxis(block_norms(FRF(freq, G[:, :, pos]), dec.blocks), 2, 0)  # (n_freq, nb, nb)
+    with np.errstate(invalid="ignore"):
+        M = N * smax_T[:, None, :]
+    M = np.where(np.isnan(M), np.inf, M)  # inf * 0: an unbounded E_ij is not certified
+    finite = np.all(np.isfinite(M), axis=(1, 2))
+    rho_block = np.full(freq.size, np.inf)
+    if finite.any():
+        rho_block[finite] = spectral_radius(M[finite])
+    rho_ET = spectral_radius(ET)
+    rho_abs = spectral_radius(np.abs(ET))
+    # det(I + L) = det(I + Lam) = prod_j det(I + Lam_jj) det(I + E T~)
+    if w.count is None and all(c.count is not None for c in counts):
+        wE = _count(freq, ET)
+        if wE.count is not None:
+            notes.append(f"det(I + L) counted as the product of the block factors "
+                         f"det(I + Lam_jj) and det(I + E T~) (the direct count was "
+                         f"undetermined: {w.reason})")
+            w = Winding(sum(int(c.count) for c in counts if c.count is not None) + wE.count,
+                        None, w.low_order)
+    stable: bool | None = None if w.count is None else w.count == P
+    reason = w.reason
+    if stable is False and w.count is not None:
+        reason = (f"det(I + L) encircles the origin {w.count} time(s) anticlockwise, not "
+                  f"{P} (the open-loop RHP poles stated): {P - w.count} closed-loop pole(s) in "
+                  "the right half plane")
+    cancel = _dc_cancellation(frf, Kraw, freq, pos, None, None)
+    if cancel is not None:
+        stable, reason = False, cancel
+    kw = int(np.argmax(rho_block))
+    base_ok = P == 0 and all(v is True for v in blk_stable)
+    certified = bool(base_ok and np.all(rho_block < 1.0))
+    if P != 0:
+        cert_reason = f"the plant is not stated stable (open_loop_rhp_poles = {P})"
+    elif not all(v is True for v in blk_stable):
+        bad = [f"b{i + 1} ({_word(v)})" for i, v in enumerate(blk_stable) if v is not True]
+        cert_reason = ("not every block loop is stable by its own Nyquist verdict: "
+                       + ", ".join(bad))
+    elif not certified:
+        cert_reason = (f"rho([||E_ij||] diag(sigma_max(T~_j))) reaches {rho_block[kw]:.3g} >= 1 "
+                       f"at {freq[kw]:.4g} Hz ({int((rho_block >= 1).sum())} of {freq.size} "
+                       "grid frequencies)")
+    else:
+        cert_reason = (f"all conditions hold: plant stated stable, every block loop stable, "
+                       f"rho([||E_ij||] diag(sigma_max(T~_j))) <= {rho_block[kw]:.3g} < 1 on "
+                       "the grid")
+    if not pos.all():
+        notes.append("the 0 Hz bin is left out of the check")
+    if r < min(frf.n_out, frf.n_in):
+        notes.append(f"the controller acts through {r} decoupled channels of the "
+                     f"{frf.n_out} x {frf.n_in} plant (K = pinv(Tu) Kd pinv(Ty))")
+    loci = np.sort_complex(np.linalg.eigvals(Ls)).T
+    names = tuple(f"c{i + 1}" for i in range(r))
+    return LoopCheck(
+        stable=stable, winding=w.count, open_loop_rhp_poles=P, reason=reason,
+        certified=certified, certificate_reason=cert_reason, freq=freq, rho_ET=rho_ET,
+        rho_abs=rho_abs, mu_E=np.full(freq.size, np.nan), t_max=smax_T.max(axis=1),
+        worst_margin=float(1.0 - rho_block[kw]), worst_margin_freq=float(freq[kw]),
+        certified_abs=bool(base_ok and np.all(rho_abs < 1.0)), certified_mu=False,
+        siso_stable=tuple(blk_stable), siso_reasons=tuple(blk_reasons),
+        min_abs_det=float(mag[kmin]), min_abs_det_freq=float(freq[kmin]),
+        min_inverse_sensitivity=float(sv[ksv]), min_inverse_sensitivity_freq=float(freq[ksv]),
+        loop=FRF(freq, np.moveaxis(Lp, 0, 2), inputs=names, outputs=names),
+        char_loci=loci, notes=tuple(notes), blocks=dec.blocks, rho_block=rho_block)
 
 
 def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> LoopCheck:

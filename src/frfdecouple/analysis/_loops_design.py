@@ -19,7 +19,8 @@ from .._errors import check_real
 
 # the one import of the lower layers' names for the loops modules, which take them from here
 from ..data import FRF, _coerce_frf  # noqa: F401
-from ..decoupling import Decoupling
+from ..decoupling import BlockDecoupling, Decoupling  # noqa: F401
+from ..interaction._blocks import block_norms  # noqa: F401
 from ._nyquist import low_slope, siso_windings
 
 __all__ = [
