@@ -177,7 +177,7 @@ def test_the_package_follows_the_layer_order() -> None:
 def test_the_order_is_the_documented_one() -> None:
     assert _layers() == [
         ["__main__"], ["cli"], ["examples", "presentation"], ["analysis"], ["decoupling"],
-        ["interaction"], ["solver"], ["preprocessing"], ["io"], ["data"],
+        ["control"], ["interaction"], ["solver"], ["preprocessing"], ["io"], ["data"],
         ["_errors", "_scaling", "_version", "_html", "_linalg"],
     ]
 

@@ -22,7 +22,7 @@ from hypothesis import strategies as st
 
 import frfdecouple as fd
 from frfdecouple.analysis._loops_scan import _highest
-from frfdecouple.analysis._nyquist import mu_upper_bound, spectral_radius
+from frfdecouple.control import mu_upper_bound, spectral_radius
 
 LOG_GRID = np.geomspace(0.01, 3000.0, 3000)
 

@@ -14,6 +14,16 @@ from typing import Any
 import numpy as np
 
 from .._errors import check_int
+from ..control import (
+    Winding,
+    first_order_low,
+    low_slope,
+    mu_upper_bound,
+    octave_index,
+    siso_windings,
+    spectral_radius,
+    winding,
+)
 from ._loops_design import (
     COHERENCE_MIN,
     DC_ZERO_SLOPE,
@@ -23,16 +33,6 @@ from ._loops_design import (
     _coerce_frf,
     block_norms,
     trusted_bins,
-)
-from ._nyquist import (
-    Winding,
-    first_order_low,
-    low_slope,
-    mu_upper_bound,
-    octave_index,
-    siso_windings,
-    spectral_radius,
-    winding,
 )
 
 __all__ = ["LoopCheck", "check_loops"]
@@ -227,6 +227,14 @@ def check_loops(frf: Any, controller: LoopDesign | FRF, *,
     open_loop_rhp_poles : int
         Number of right-half-plane poles of ``L`` (of the plant: the
         controllers add none), as the user knows it. The certificate needs 0.
+    decoupling : BlockDecoupling, optional
+        Loops across blocks: ``controller`` is then a block-diagonal
+        controller FRF ``Kd`` of shape ``(r, r)`` in the decoupled
+        coordinates (one MIMO controller per block of ``decoupling.blocks``,
+        zero outside the blocks), designed on its ``block_frfs``. The
+        controller the plant meets is ``K = pinv(Tu) Kd pinv(Ty)``
+        (``decoupling.input_transform @ Kd @ decoupling.output_transform``);
+        the certificate is the block one (see Notes).
 
     Returns
     -------

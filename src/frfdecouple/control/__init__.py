@@ -1,0 +1,58 @@
+"""Control layer: SISO loop design and the stability certificate on arrays.
+
+Between :mod:`~frfdecouple.interaction` and :mod:`~frfdecouple.decoupling`:
+it knows nothing of decoupling objects, so the robust search can score
+candidates by their loops (``criterion="loops"``) and the analysis layer's
+:func:`~frfdecouple.design_loops` / :func:`~frfdecouple.check_loops` call it.
+"""
+
+from ._certificate import LoopsScore, certificate_radius, loops_score
+from ._nyquist import (
+    Winding,
+    first_order_low,
+    low_slope,
+    mu_upper_bound,
+    octave_index,
+    siso_windings,
+    spectral_radius,
+    winding,
+)
+from ._siso import (
+    COHERENCE_MIN,
+    CROSSOVER_TOL,
+    DC_ZERO_SLOPE,
+    INTEGRATOR_FRACTION,
+    ROLLOFF_CHOICES,
+    ROLLOFF_FACTOR,
+    ChannelDesigns,
+    SISOController,
+    _bandwidths,  # noqa: F401 (for design_loops)
+    _check_design_args,  # noqa: F401
+    _zoh_delay,  # noqa: F401
+    design_channels,
+    trusted_bins,
+)
+
+__all__ = [
+    "COHERENCE_MIN",
+    "CROSSOVER_TOL",
+    "DC_ZERO_SLOPE",
+    "INTEGRATOR_FRACTION",
+    "ROLLOFF_CHOICES",
+    "ROLLOFF_FACTOR",
+    "ChannelDesigns",
+    "LoopsScore",
+    "SISOController",
+    "Winding",
+    "certificate_radius",
+    "design_channels",
+    "first_order_low",
+    "loops_score",
+    "low_slope",
+    "mu_upper_bound",
+    "octave_index",
+    "siso_windings",
+    "spectral_radius",
+    "trusted_bins",
+    "winding",
+]
