@@ -9,6 +9,7 @@ diag G) diag(G)^-1``, ``(E T~)_ij = lam_ij / (1 + lam_jj)`` off the diagonal
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal, overload
 
 import numpy as np
 
@@ -66,15 +67,25 @@ class LoopsScore:
     reason: str
 
 
+@overload
 def loops_score(freq: np.ndarray, G: np.ndarray, bandwidth: float, *,
-                trusted: np.ndarray | None = None) -> LoopsScore:
+                trusted: np.ndarray | None = ..., with_radius: Literal[False] = ...
+                ) -> LoopsScore: ...
+@overload
+def loops_score(freq: np.ndarray, G: np.ndarray, bandwidth: float, *,
+                trusted: np.ndarray | None = ..., with_radius: Literal[True]
+                ) -> tuple[LoopsScore, np.ndarray]: ...
+def loops_score(freq: np.ndarray, G: np.ndarray, bandwidth: float, *,
+                trusted: np.ndarray | None = None, with_radius: bool = False
+                ) -> LoopsScore | tuple[LoopsScore, np.ndarray]:
     """Design the SISO loops on ``diag(G)`` at ``bandwidth`` (Hz) and score the certificate.
 
     ``freq`` ``(n,)`` positive and increasing, ``G`` ``(r, r, n)`` the
     decoupled plant; the loops are those of :func:`design_channels` with its
     defaults (45 deg phase margin, integral action, roll-off), and the
     certificate is evaluated on the ``trusted`` bins (all by default). The
-    plant is taken as stable.
+    plant is taken as stable. ``with_radius=True`` also returns ``rho(E T~)``
+    on the trusted bins.
 
     Examples
     --------
@@ -95,12 +106,15 @@ def loops_score(freq: np.ndarray, G: np.ndarray, bandwidth: float, *,
     kw = int(np.argmax(rho))
     margin = float(1.0 - rho[kw])
     f_w = float(freq[trusted][kw])
+
     bad = [f"c{i + 1}" for i, (c, v) in enumerate(zip(d.controllers, d.siso_stable, strict=True))
            if not c.feasible or v is not True]
     if bad:
-        return LoopsScore(False, margin, f_w, "the loop of " + ", ".join(bad) + " is refused "
-                          "or not stable by its own Nyquist verdict")
-    if not rho[kw] < 1.0:
-        return LoopsScore(False, margin, f_w, f"rho(E T~) reaches {rho[kw]:.3g} >= 1 at "
-                          f"{f_w:.4g} Hz")
-    return LoopsScore(True, margin, f_w, f"certified, rho(E T~) <= {rho[kw]:.3g}")
+        out = LoopsScore(False, margin, f_w, "the loop of " + ", ".join(bad) + " is refused "
+                         "or not stable by its own Nyquist verdict")
+    elif not rho[kw] < 1.0:
+        out = LoopsScore(False, margin, f_w, f"rho(E T~) reaches {rho[kw]:.3g} >= 1 at "
+                         f"{f_w:.4g} Hz")
+    else:
+        out = LoopsScore(True, margin, f_w, f"certified, rho(E T~) <= {rho[kw]:.3g}")
+    return (out, rho) if with_radius else out

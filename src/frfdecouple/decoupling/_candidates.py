@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ..control import LoopsScore, loops_score, trusted_bins
 from ..data import FRF
 from ..interaction import criterion_band_stats
 from ..preprocessing import equilibrate, slice_weighting, strategy_weights
@@ -81,8 +82,13 @@ class SearchState:
     def __init__(self, frf: FRF, band: tuple[float, float] | None, criterion: str,
                  max_cond: float,
                  progress: Callable[[int, int, str], None] | None = None,
-                 expected: int = 0) -> None:
+                 expected: int = 0, bandwidth: float | None = None) -> None:
         self.frf = frf
+        #: ``criterion="loops"``: the loops' crossover (Hz) and each candidate's score
+        self.bandwidth = bandwidth
+        self.loop_scores: dict[str, LoopsScore] = {}
+        self._pos = (frf.freq > 0) & trusted_bins(frf)
+        self._H_pos = np.ascontiguousarray(np.asarray(frf.H)[:, :, self._pos])
         self.band = band
         self.criterion = criterion
         self.max_cond = max_cond
@@ -105,8 +111,18 @@ class SearchState:
         self.eq: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # name -> equilibrated Ty, Tu
         self.fits: dict[str, Any] = {}  # name -> CPDResult
 
+    def loops(self, Ty: np.ndarray, Tu: np.ndarray) -> tuple[LoopsScore, np.ndarray]:
+        """The loops at ``bandwidth`` on ``pinv(Ty) H pinv(Tu)``: the score and ``rho(E T~)``."""
+        if self.bandwidth is None:  # pragma: no cover - only called with criterion="loops"
+            raise RuntimeError("internal error: loops scored without a bandwidth")
+        G = transform_stack(np.linalg.pinv(Ty), self._H_pos, np.linalg.pinv(Tu))
+        return loops_score(self.frf.freq[self._pos], G, self.bandwidth, with_radius=True)
+
     def score(self, Ty: np.ndarray, Tu: np.ndarray) -> tuple[float, float]:
         """Median and p90 of the criterion of ``pinv(Ty) H pinv(Tu)`` over the band."""
+        if self.bandwidth is not None:
+            _, rho = self.loops(Ty, Tu)
+            return float(np.median(rho)), float(np.percentile(rho, 90))
         G = transform_stack(np.linalg.pinv(Ty), self._Hb_c, np.linalg.pinv(Tu))
         r = G.shape[0]
         names = self._names[:r] if len(self._names) >= r else tuple(
@@ -136,7 +152,12 @@ class SearchState:
         Ty, Tu = self.physical(Ty_eq, Tu_eq)
         Ty_n, Tu_n, _ = normalise(Ty_eq, Tu_eq)
         cy, cu = _cond_unit(Ty_n, 0), _cond_unit(Tu_n, 1)
-        med, p90 = self.score(Ty, Tu)
+        if self.bandwidth is not None:
+            sc, rho = self.loops(Ty, Tu)
+            self.loop_scores[name] = sc
+            med, p90 = float(np.median(rho)), float(np.percentile(rho, 90))
+        else:
+            med, p90 = self.score(Ty, Tu)
         if rejected is None and (not cy <= self.max_cond or not cu <= self.max_cond):
             rejected = (f"cond(Ty) = {cy:.3g}, cond(Tu) = {cu:.3g} > max_cond = "
                         f"{self.max_cond:g}")

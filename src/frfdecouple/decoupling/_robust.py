@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from .._errors import check_int, check_real, warn
+from ..control import COHERENCE_MIN, trusted_bins
 from ..data import FRF, _check_band, _coerce_frf
 from ..interaction import MEASURES
 from ..preprocessing import STRATEGIES, applicable_strategies
@@ -110,12 +111,40 @@ def _check_bool(value: Any, name: str) -> bool:
     return bool(value)
 
 
+#: The criterion that scores each candidate by its loops (see :func:`robust_decouple`).
+LOOPS_CRITERION = "loops"
+
+
 def _check_criterion(criterion: Any) -> str:
     if not isinstance(criterion, str):
         raise TypeError(f"criterion must be a string, got {type(criterion).__name__}")
-    if criterion not in MEASURES:
-        raise ValueError(f"criterion must be one of {list(MEASURES)}, got {criterion!r}")
+    if criterion not in MEASURES and criterion != LOOPS_CRITERION:
+        raise ValueError(f"criterion must be one of {[*MEASURES, LOOPS_CRITERION]}, got "
+                         f"{criterion!r}")
     return criterion
+
+
+def _check_bandwidth(frf: FRF, criterion: str, bandwidth: Any) -> float | None:
+    """``bandwidth`` (Hz): required with ``criterion="loops"``, refused otherwise."""
+    if criterion != LOOPS_CRITERION:
+        if bandwidth is not None:
+            raise ValueError(f"bandwidth is used only with criterion='loops' (the loops' "
+                             f"crossover in Hz), got bandwidth={bandwidth!r} with "
+                             f"criterion={criterion!r}")
+        return None
+    if bandwidth is None:
+        raise ValueError("criterion='loops' needs bandwidth=, the crossover (Hz) of the SISO "
+                         "loops each candidate is scored by")
+    fc = check_real(bandwidth, "bandwidth", positive=True)
+    pos = (frf.freq > 0) & trusted_bins(frf)
+    if pos.sum() < 3:
+        raise ValueError(f"criterion='loops' needs at least 3 positive frequencies with a "
+                         f"coherence of at least {COHERENCE_MIN:g}, got {int(pos.sum())}")
+    lo, hi = float(frf.freq[pos][0]), float(frf.freq[pos][-1])
+    if not lo <= fc <= hi:
+        raise ValueError(f"bandwidth = {fc:g} Hz lies outside the grid's trusted positive "
+                         f"frequencies ({lo:g}-{hi:g} Hz)")
+    return fc
 
 
 # -- the search ----------------------------------------------------------------
@@ -133,6 +162,7 @@ def robust_decouple(
     classical: bool = True,
     progress: Callable[[int, int, str], None] | None = None,
     blocks: str | None = None,
+    bandwidth: float | None = None,
 ) -> RobustResult:
     """Decouple real data reliably: search weightings, restarts and baselines; keep the best.
 
@@ -182,7 +212,21 @@ def robust_decouple(
     criterion : str
         A key of ``MEASURES``: ``"interaction_bound"`` (``rho(|E|)``, default,
         invariant to channel scaling), ``"gershgorin_row"``,
-        ``"gershgorin_column"``, ``"rga_number"``, ``"offdiagonal_energy"``.
+        ``"gershgorin_column"``, ``"rga_number"``, ``"offdiagonal_energy"``;
+        or ``"loops"``, a control-relevant choice: each candidate's
+        decoupled plant gets the SISO loops of
+        :func:`frfdecouple.design_loops` at ``bandwidth`` (its defaults) and
+        is scored by the independence certificate ``rho(E T~) < 1`` on the
+        whole grid (positive frequencies with trusted coherence, whatever
+        ``band``); the candidate that certifies with the largest smallest
+        margin ``1 - max rho(E T~)`` is kept, else (none certifies) the one
+        with the largest smallest margin, and the notes say which. The
+        table's median and p90 are then those of ``rho(E T~)`` over the
+        grid. The refinement (which lowers an interaction measure) is not
+        run.
+    bandwidth : float, optional
+        The loops' crossover (Hz) for ``criterion="loops"``, where it is
+        required (inside the grid); refused with any other criterion.
     strategies : sequence of str, optional
         Weighting strategies (:func:`frfdecouple.weighting_strategies`); default
         every one the data support (``"std"`` needs ``frf.std``,
@@ -229,7 +273,9 @@ def robust_decouple(
     Raises
     ------
     ValueError
-        For an unknown criterion or strategy, a strategy the data do not
+        For an unknown criterion or strategy, ``bandwidth`` missing with
+        ``criterion="loops"``, given with another criterion or outside the
+        grid, a strategy the data do not
         support, bad ``decouple_options``, a band outside the data, or when
         every candidate is rejected (possible only without the identity,
         i.e. for non-square plants: raise ``max_cond``).
@@ -288,12 +334,14 @@ def robust_decouple(
     if band is not None:
         band = _check_band(frf, band, min_freq=2)
     criterion = _check_criterion(criterion)
+    fc = _check_bandwidth(frf, criterion, bandwidth)
     names = _check_strategies(frf, strategies)
     restarts = check_int(restarts, "restarts", minimum=0, maximum=20)
     max_cond = check_real(max_cond, "max_cond")
     if max_cond < 1:
         raise ValueError(f"max_cond must be >= 1 (a condition number), got {max_cond:g}")
     refine = _check_bool(refine, "refine")
+    refine_run = refine and fc is None
     classical = _check_bool(classical, "classical")
     seed = check_int(seed, "seed", minimum=0)
     opts = _validate_options(frf, decouple_options)
@@ -307,11 +355,11 @@ def robust_decouple(
     square = frf.n_out == frf.n_in == rank
     expected = (int(square) + sum(1 + (restarts if s in ("none", "slice") else 0)
                                   for s in names)
-                + (2 if classical else 0) + (1 if refine and rank >= 2 else 0))
+                + (2 if classical else 0) + (1 if refine_run and rank >= 2 else 0))
     # the many small products of the search run on one BLAS thread for small plants
     with blas_threads_for(2 * frf.H.size):
         result = _search(frf, band, criterion, names, restarts, max_cond, refine, classical,
-                         seed, opts, rank, square, progress, expected, t_start)
+                         seed, opts, rank, square, progress, expected, t_start, fc)
     if blocks == "auto":
         suggestion, block_dec, why = block_alternative(result.best, band, opts, seed)
         result = dataclasses.replace(result, blocks=suggestion, block_decoupling=block_dec,
@@ -323,9 +371,10 @@ def _search(frf: FRF, band: tuple[float, float] | None, criterion: str, names: t
             restarts: int, max_cond: float, refine: bool, classical: bool, seed: int,
             opts: dict[str, Any], rank: int, square: bool,
             progress: Callable[[int, int, str], None] | None, expected: int,
-            t_start: float) -> RobustResult:
+            t_start: float, bandwidth: float | None = None) -> RobustResult:
     """:func:`robust_decouple` after its checks: the candidates, the choice, the result."""
-    state = SearchState(frf, band, criterion, max_cond, progress=progress, expected=expected)
+    state = SearchState(frf, band, criterion, max_cond, progress=progress, expected=expected,
+                        bandwidth=bandwidth)
     if int(state.mask.sum()) < max(2, rank):
         raise ValueError(f"band {band} contains {int(state.mask.sum())} frequencies; a rank-"
                          f"{rank} search needs at least {max(2, rank)}")
@@ -349,13 +398,18 @@ def _search(frf: FRF, band: tuple[float, float] | None, criterion: str, names: t
         svd_candidate(state, rank)
         static_candidate(state, square)
     # the choice
-    best = _pick(state.rows)
+    best = _pick(state.rows) if bandwidth is None else _pick_loops(state)
     if best is None:
         reasons = "; ".join(f"{c.name}: {c.rejected}" for c in state.rows)
         raise ValueError(f"every candidate was rejected ({reasons}); raise max_cond (now "
                          f"{max_cond:g}) or change the band / rank")
     # 4. the refinement
-    if refine and rank >= 2 and math.isfinite(best.median):
+    if bandwidth is not None:
+        notes.append(_loops_note(state, best))
+        if refine:
+            notes.append("the refinement was not run: it lowers an interaction measure, not "
+                         "the loops' certificate margin")
+    elif refine and rank >= 2 and math.isfinite(best.median):
         best, note = refined_candidate(state, best)
         notes.append(note)
 
@@ -374,6 +428,36 @@ def _pick(rows: Sequence[Candidate]) -> Candidate | None:
     return best
 
 
+def _pick_loops(state: SearchState) -> Candidate | None:
+    """``criterion="loops"``: the certifying candidate with the largest smallest margin, else
+    the candidate with the largest smallest margin; ties go to the earlier one."""
+    best: Candidate | None = None
+    key_best: tuple[bool, float] | None = None
+    for c in state.rows:
+        if not c.admissible:
+            continue
+        sc = state.loop_scores[c.name]
+        key = (sc.certified, sc.worst_margin)
+        if key_best is None or key[0] > key_best[0] or (
+                key[0] == key_best[0] and key[1] > key_best[1] + _TIE * abs(key_best[1]) + 1e-15):
+            best, key_best = c, key
+    return best
+
+
+def _loops_note(state: SearchState, best: Candidate) -> str:
+    sc = state.loop_scores[best.name]
+    n_cert = sum(1 for c in state.rows if c.admissible and state.loop_scores[c.name].certified)
+    where = f"the loops of design_loops at {state.bandwidth:g} Hz"
+    if sc.certified:
+        return (f"{best.name} was kept by {where}: it certifies (rho(E T~) < 1 on the whole "
+                f"grid, every SISO loop stable) with the largest smallest margin "
+                f"{sc.worst_margin:.3g} (at {sc.worst_margin_freq:.4g} Hz) of the {n_cert} "
+                "candidates that certify")
+    return (f"no candidate certifies with {where}; {best.name} has the largest smallest margin "
+            f"1 - rho(E T~) = {sc.worst_margin:.3g} (at {sc.worst_margin_freq:.4g} Hz): "
+            f"{sc.reason}")
+
+
 def _finish(state: SearchState, best: Candidate, notes: list[str], seconds: float,
             opts: dict[str, Any], names: tuple[str, ...], restarts: int, refine: bool,
             classical: bool, seed: int) -> RobustResult:
@@ -387,9 +471,17 @@ def _finish(state: SearchState, best: Candidate, notes: list[str], seconds: floa
     n_rej = sum(1 for c in state.rows if not c.admissible)
     where = "all frequencies" if state.band is None else \
         f"{state.band[0]:g}-{state.band[1]:g} Hz"
-    head = (f"robust_decouple chose {best.name} out of {len(state.rows)} candidates "
-            f"({n_rej} not admissible) by the median {state.criterion} over {where}: "
-            f"{best.median:.4g} (p90 {best.p90:.4g})")
+    if state.bandwidth is not None:
+        where, sc = "the whole grid", state.loop_scores[best.name]
+        head = (f"robust_decouple chose {best.name} out of {len(state.rows)} candidates "
+                f"({n_rej} not admissible) by its loops at {state.bandwidth:g} Hz: "
+                f"{'certified' if sc.certified else 'not certified'}, smallest margin "
+                f"1 - rho(E T~) {sc.worst_margin:.4g}; median rho(E T~) over {where} "
+                f"{best.median:.4g} (p90 {best.p90:.4g})")
+    else:
+        head = (f"robust_decouple chose {best.name} out of {len(state.rows)} candidates "
+                f"({n_rej} not admissible) by the median {state.criterion} over {where}: "
+                f"{best.median:.4g} (p90 {best.p90:.4g})")
     if ident is not None:
         head += f"; raw plant {raw_med:.4g} (p90 {raw_p90:.4g})"
     lines = [head]
@@ -400,6 +492,7 @@ def _finish(state: SearchState, best: Candidate, notes: list[str], seconds: floa
                  "does not depend on their units; the table's cond values are in those units")
     options: dict[str, Any] = {
         "method": "robust", "band": state.band, "criterion": state.criterion,
+        "bandwidth": state.bandwidth,
         "strategies": list(names), "restarts": restarts, "max_cond": state.max_cond,
         "refine": refine, "classical": classical, "seed": seed,
         "decouple_options": {k: (repr(v) if k == "weighting" and v is not None else v)
