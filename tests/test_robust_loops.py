@@ -52,6 +52,7 @@ def test_the_chosen_candidate_certifies_with_the_largest_margin(planted) -> None
     assert any(f"{res.chosen} was kept by the loops of design_loops at 3 Hz" in n for n in notes)
     assert any("refinement was not run" in n for n in notes)
     assert res.best.options["criterion"] == "loops" and res.best.options["bandwidth"] == 3.0
+    assert res.table().splitlines()[0].startswith("candidates (loops at 3 Hz: rho(E T~) over")
 
 
 def test_scores_match_check_loops_on_each_candidate(planted) -> None:

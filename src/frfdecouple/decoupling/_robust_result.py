@@ -189,6 +189,9 @@ class RobustResult:
 
         crit = f"{self.criterion} over " + (
             "all frequencies" if self.band is None else f"{self.band[0]:g}-{self.band[1]:g} Hz")
+        if self.criterion == "loops":  # scored on the whole grid, whatever the band
+            bw = self.best.options.get("bandwidth")
+            crit = f"loops at {bw:g} Hz: rho(E T~) over the whole grid"
         return "\n".join([f"candidates ({crit}; med = median):", line(head)]
                          + [line(r) for r in rows])
 
