@@ -50,7 +50,7 @@ def test_the_chosen_candidate_certifies_with_the_largest_margin(planted) -> None
     notes = res.best.diagnostics.notes
     assert "by its loops at 3 Hz: certified" in notes[0]
     assert any(f"{res.chosen} was kept by the loops of design_loops at 3 Hz" in n for n in notes)
-    assert any("refinement was not run" in n for n in notes)
+    assert any("direct refinement" in n and "scored by its loops" in n for n in notes)
     assert res.best.options["criterion"] == "loops" and res.best.options["bandwidth"] == 3.0
     assert res.table().splitlines()[0].startswith("candidates (loops at 3 Hz: rho(E T~) over")
 

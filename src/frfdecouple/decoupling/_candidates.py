@@ -367,3 +367,31 @@ def refined_candidate(state: SearchState, start: Candidate) -> tuple[Candidate, 
                      f"{row.p90:.4g}) in {out.n_iter} iterations")
     return start, (f"the direct refinement from {start.name} was not kept: it {row.rejected}"
                    f" (median {row.median:.4g}, p90 {row.p90:.4g})")
+
+
+def refined_loops_candidate(state: SearchState, start: Candidate) -> str:
+    """``criterion="loops"``: the direct refinement from ``start`` as one more candidate.
+
+    The refinement lowers ``rho(|E|)`` over the band (Vaes et al. 2003), not
+    the loops' margin, so its result is recorded and scored by its loops like
+    every other candidate rather than accepted by the interaction test.
+    """
+    t0 = time.perf_counter()
+    Ty0, Tu0 = state.eq[start.name]
+    Heq = np.asarray(state.frf_eq.H)[:, :, state.mask]
+    G0 = _refine_start(np.linalg.pinv(Ty0), Heq, np.linalg.pinv(Tu0))
+    name = f"refined ({start.name})"
+    try:
+        Ty, Tu = refine_transforms(G0, Ty0, Tu0, max_cond=state.max_cond).at(1.0)
+    except (ValueError, np.linalg.LinAlgError) as exc:  # pragma: no cover - defensive
+        state.add(name, "refine", None, None, None, time.perf_counter() - t0,
+                  rejected=f"refinement failed: {exc}")
+        return f"the refinement from {start.name} failed ({exc})"
+    row = state.add(name, "refine", None, Ty, Tu, time.perf_counter() - t0)
+    sc = state.loop_scores.get(row.name)
+    how = "not scored" if sc is None else (
+        f"{'certified' if sc.certified else 'not certified'}, smallest margin "
+        f"{sc.worst_margin:.3g}")
+    return (f"the direct refinement of Ty, Tu (lowering rho(|E|) over the band, Vaes et al. "
+            f"2003) from {start.name} was added as a candidate and scored by its loops: {how}")
+

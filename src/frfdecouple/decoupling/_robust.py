@@ -29,6 +29,7 @@ from ._candidates import (
     SearchState,
     identity_candidate,
     refined_candidate,
+    refined_loops_candidate,
     static_candidate,
     svd_candidate,
     tensor_candidates,
@@ -222,8 +223,9 @@ def robust_decouple(
         margin ``1 - max rho(E T~)`` is kept, else (none certifies) the one
         with the largest smallest margin, and the notes say which. The
         table's median and p90 are then those of ``rho(E T~)`` over the
-        grid. The refinement (which lowers an interaction measure) is not
-        run.
+        grid. The refinement (which lowers ``rho(|E|)`` over the band) starts
+        from the candidate the loops prefer and is added as one more
+        candidate, scored by its loops like the others.
     bandwidth : float, optional
         The loops' crossover (Hz) for ``criterion="loops"``, where it is
         required (inside the grid); refused with any other criterion.
@@ -341,7 +343,6 @@ def robust_decouple(
     if max_cond < 1:
         raise ValueError(f"max_cond must be >= 1 (a condition number), got {max_cond:g}")
     refine = _check_bool(refine, "refine")
-    refine_run = refine and fc is None
     classical = _check_bool(classical, "classical")
     seed = check_int(seed, "seed", minimum=0)
     opts = _validate_options(frf, decouple_options)
@@ -355,7 +356,7 @@ def robust_decouple(
     square = frf.n_out == frf.n_in == rank
     expected = (int(square) + sum(1 + (restarts if s in ("none", "slice") else 0)
                                   for s in names)
-                + (2 if classical else 0) + (1 if refine_run and rank >= 2 else 0))
+                + (2 if classical else 0) + (1 if refine and rank >= 2 else 0))
     # the many small products of the search run on one BLAS thread for small plants
     with blas_threads_for(2 * frf.H.size):
         result = _search(frf, band, criterion, names, restarts, max_cond, refine, classical,
@@ -405,10 +406,10 @@ def _search(frf: FRF, band: tuple[float, float] | None, criterion: str, names: t
                          f"{max_cond:g}) or change the band / rank")
     # 4. the refinement
     if bandwidth is not None:
+        if refine and rank >= 2:
+            notes.append(refined_loops_candidate(state, best))
+            best = _pick_loops(state) or best
         notes.append(_loops_note(state, best))
-        if refine:
-            notes.append("the refinement was not run: it lowers an interaction measure, not "
-                         "the loops' certificate margin")
     elif refine and rank >= 2 and math.isfinite(best.median):
         best, note = refined_candidate(state, best)
         notes.append(note)
