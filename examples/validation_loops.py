@@ -79,6 +79,8 @@ def beam_rows() -> list[Row]:
         "symmetric/antisymmetric": fd.apply(frf, P, P, method="symmetric"),
         "tensor": fd.decouple(frf, band=BEAM_BAND),
         "robust": fd.robust_decouple(frf, band=BEAM_BAND).best,
+        f"robust, loops at {BEAM_EXAMPLE_BW:g} Hz": fd.robust_decouple(
+            frf, band=BEAM_BAND, criterion="loops", bandwidth=BEAM_EXAMPLE_BW).best,
         "svd": fd.svd_decouple(frf, _f0(BEAM_BAND)),
         "static": fd.static_decouple(frf, _f0(BEAM_BAND)),
     }
@@ -93,6 +95,8 @@ def avis_rows() -> list[Row]:
         "kinematic": fd.apply(frf, a.Ty_kinematic, a.Tu_kinematic, method="kinematic"),
         "tensor": fd.decouple(frf, band=AVIS_BAND),
         "robust": fd.robust_decouple(frf, band=AVIS_BAND).best,
+        f"robust, loops at {AVIS_EXAMPLE_BW:g} Hz": fd.robust_decouple(
+            frf, band=AVIS_BAND, criterion="loops", bandwidth=AVIS_EXAMPLE_BW).best,
         "svd": fd.svd_decouple(frf, _f0(AVIS_BAND)),
     }
     rows = [Row("AVIS-like", "raw", None, "not defined: the raw plant is 6 x 8")]
@@ -161,9 +165,12 @@ def render(rows: list[Row], fig: str) -> str:
              "down to 0.05 Hz so that its suspension modes and the geophones' zero at DC are "
              "resolved.")
     L.append("")
-    L.append("The robust search scored by the loop certificate (`robust_decouple(..., "
-             "criterion=\"loops\", bandwidth=...)`) is not in this table yet: it is the second "
-             "phase of the loops work and was not merged when this page was computed.")
+    L.append("The rows *robust, loops at ... Hz* are the robust search scored by the loop "
+             "certificate (`robust_decouple(..., criterion=\"loops\", bandwidth=...)`, "
+             "[method, section 8](method.md#8-loops-and-stability)): each candidate gets the "
+             "loops of `design_loops` at that one bandwidth and the candidate whose loops "
+             "certify with the largest margin is kept (else the largest smallest margin); the "
+             "decoupler so chosen is then scanned like the others.")
     L.append("")
     L.append(f"![certificate margin of each decoupler's loops on the AVIS-like plant at "
              f"{AVIS_SCAN[4]:g} Hz](figures/{fig})")
