@@ -417,4 +417,7 @@ def test_certificate_is_invariant_to_channel_scaling(a: float, b: float, flip: b
     c1 = fd.check_loops(ex.frf, fd.design_loops(d1, 20.0))
     assert c0.verdict == c1.verdict
     np.testing.assert_allclose(c1.rho_ET, c0.rho_ET, atol=1e-9)
-    np.testing.assert_allclose(c1.loop.H, c0.loop.H, rtol=1e-8, atol=1e-12)
+    # the exactly decoupled off-diagonal entries are rounding (1e-14 of the loop's largest
+    # entry), which the scaling moves: compare them to eps of the largest entry
+    np.testing.assert_allclose(c1.loop.H, c0.loop.H, rtol=1e-8,
+                               atol=1e-12 * float(np.abs(c0.loop.H).max()))
