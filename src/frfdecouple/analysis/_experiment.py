@@ -285,10 +285,10 @@ def coupling_experiment(
             f"{opts['rank']!r}"
         )
 
-    Hc = np.einsum("ik,klf,lj->ijf", Lm, G.H, Rm)
+    Hc = np.einsum("ik,klf,lj->ijf", Lm, G.H, Rm, optimize=True)
     std = None
     if G.std is not None:
-        std = np.sqrt(np.einsum("ik,klf,lj->ijf", Lm**2, G.std**2, Rm**2))
+        std = np.sqrt(np.einsum("ik,klf,lj->ijf", Lm**2, G.std**2, Rm**2, optimize=True))
     H = FRF(G.freq, Hc, inputs=G.inputs, outputs=G.outputs, std=std)
     dec = decouple(H, band=band, **opts)
     if dec.rank != n:  # pragma: no cover - decouple honours rank
