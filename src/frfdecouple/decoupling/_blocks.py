@@ -28,7 +28,14 @@ from ..preprocessing._weighting import (
     stack_real_imag,
 )
 from ..solver._btd import btd
-from ._result import COND_WARN, _check_band, _coerce_frf, _frequency_weight, _validate_transforms
+from ._result import (
+    COND_WARN,
+    _check_band,
+    _coerce_frf,
+    _frequency_weight,
+    _validate_transforms,
+    transform_stack,
+)
 from ._tensor import _entry_weights
 
 __all__ = ["BlockDecoupling", "BlockDiagnostics", "decouple_blocks", "block_least_squares",
@@ -425,8 +432,7 @@ def build_blocks(frf: FRF, Ty: np.ndarray, Tu: np.ndarray, blocks: tuple[int, ..
     S = block_least_squares(frf.H, Ty, Tu, blocks)
     r = Ty.shape[1]
     names = tuple(f"c{m + 1}" for m in range(r))
-    dec_H = np.einsum("mi,ijf,jn->mnf", np.linalg.pinv(Ty), frf.H, np.linalg.pinv(Tu),
-                      optimize=True)
+    dec_H = transform_stack(np.linalg.pinv(Ty), frf.H, np.linalg.pinv(Tu))
     decoupled = FRF(frf.freq, dec_H, inputs=names, outputs=names)
     sl = _bounds(blocks)
     block_frfs = tuple(FRF(frf.freq, Sk, inputs=names[s], outputs=names[s])
