@@ -236,6 +236,10 @@ class Comparison:
                                  for i, c in enumerate(cells)))
         return "\n".join(out)
 
+    def summary(self) -> str:
+        """The readable report: the table of statistics, errors, the best method, warnings."""
+        return str(self)
+
     def __str__(self) -> str:
         where = "all frequencies" if self.band is None else \
             f"band {self.band[0]:g}-{self.band[1]:g} Hz"

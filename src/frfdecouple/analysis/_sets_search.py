@@ -199,6 +199,10 @@ class SetComparison:
         return "\n".join([f"median {self.criterion} per set over {band} (nominal set: "
                           f"{self.labels[self.nominal]}):", line(head), *(line(r) for r in rows)])
 
+    def summary(self) -> str:
+        """The readable report: the per-method table over the sets (the text of ``str(result)``)."""
+        return str(self)
+
     def __str__(self) -> str:
         return self.table()
 
@@ -480,6 +484,10 @@ class RobustSetsResult:
         return "\n".join([f"candidates (median {self.criterion} per set over "
                           f"{self.band[0]:g}-{self.band[1]:g} Hz; score: {self.score}; "
                           "* chosen, r reference):", line(head), *(line(r) for r in rows)])
+
+    def summary(self) -> str:
+        """The readable report: the candidate table and the choice (the text of ``str(result)``)."""
+        return str(self)
 
     def __str__(self) -> str:
         return self.table() + "\n" + "\n".join(f"note: {n}" for n in self.best.notes)

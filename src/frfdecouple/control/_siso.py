@@ -120,6 +120,33 @@ class SISOController:
     tf: float | None = None
     notes: tuple[str, ...] = ()
 
+    def summary(self) -> str:
+        """One readable line: the channel, the structure and its corner frequencies (Hz).
+
+        Examples
+        --------
+        >>> from frfdecouple.control._siso import _controller
+        >>> print(_controller(0, "lead_lag", 2.0, 1.0, None, None, None, None, 10.0).summary())
+        c1: lead_lag at 10 Hz, gain 2, integrator 1 Hz
+        """
+        head = f"c{self.channel + 1}: {self.kind} at {self.bandwidth:g} Hz"
+        if not self.feasible:
+            near = ("" if self.nearest_bandwidth is None
+                    else f"; nearest feasible crossover {self.nearest_bandwidth:g} Hz")
+            return f"{head}, refused (loop left open): {self.reason}{near}"
+        parts = [f"gain {self.gain:.4g}"]
+        for label, value in (("integrator", self.integrator_freq), ("lag", self.lag_freq),
+                             ("lead zero", self.lead_zero_freq),
+                             ("lead pole", self.lead_pole_freq),
+                             ("roll-off", self.rolloff_freq)):
+            if value is not None:
+                parts.append(f"{label} {value:.4g} Hz")
+        if self.lead_phase:
+            parts.append(f"lead {self.lead_phase:.3g} deg")
+        if self.sample_time is not None:
+            parts.append(f"digital, Ts {self.sample_time:g} s")
+        return f"{head}, " + ", ".join(parts)
+
     @property
     def has_integrator(self) -> bool:
         """Whether ``k`` has a pole at ``s = 0``."""

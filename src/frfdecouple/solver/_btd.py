@@ -104,6 +104,10 @@ class BTDResult:
         return sum(np.einsum("ia,jb,abk->ijk", A, B, D, optimize=True)
                    for A, B, D in self.factors)  # type: ignore[return-value]
 
+    def summary(self) -> str:
+        """A readable one-line account of the fit (the text of ``str(result)``)."""
+        return str(self)
+
     def __str__(self) -> str:
         A, B, D = self.factors[0]
         comp = "" if self.compressed is None else f", core of length {self.compressed}"

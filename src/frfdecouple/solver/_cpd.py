@@ -81,6 +81,10 @@ class CPDResult:
         """Number of rank-one terms."""
         return int(self.factors[0].shape[1])
 
+    def summary(self) -> str:
+        """A readable one-line account of the fit (the text of ``str(result)``)."""
+        return str(self)
+
     def __str__(self) -> str:
         A, B, C = self.factors
         comp = ("" if self.compressed is None
