@@ -7,6 +7,8 @@ closed loops (tests/_loops_models.py); see
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 from _loops_models import (
@@ -421,3 +423,38 @@ def test_certificate_is_invariant_to_channel_scaling(a: float, b: float, flip: b
     # entry), which the scaling moves: compare them to eps of the largest entry
     np.testing.assert_allclose(c1.loop.H, c0.loop.H, rtol=1e-8,
                                atol=1e-12 * float(np.abs(c0.loop.H).max()))
+
+
+def test_low_modulus_margin_warns_with_the_peak_frequency() -> None:
+    """A lightly damped mode above the crossover pushes the loop near -1: the modulus
+    margin recomputed here from the design's own loop is below 0.5, and the warning names
+    the channel, that margin and the frequency of the peak sensitivity; the same plant
+    without the mode, at the same crossover, does not warn."""
+    f = np.geomspace(0.1, 200.0, 4000)
+    s = 2j * np.pi * f
+
+    def plant(zeta: float | None) -> fd.FRF:
+        wn = 2 * np.pi * 8.0
+        g = 1.0 / (s * (1 + s / 100.0))
+        if zeta is not None:
+            g = g * wn**2 / (s**2 + 2 * zeta * wn * s + wn**2)
+        H = np.zeros((1, 1, f.size), complex)
+        H[0, 0] = g
+        return fd.FRF(f, H)
+
+    light = fd.apply(plant(0.02), np.eye(1), np.eye(1))
+    with pytest.warns(fd.DecouplingWarning, match=r"channel c1: modulus margin 0\.\d+ < 0\.5"):
+        des = fd.design_loops(light, 2.0)
+    loop = des.loop()[0]
+    mm = float(np.min(np.abs(1 + loop)))
+    assert mm < 0.5
+    assert des.modulus_margin[0] == pytest.approx(mm, rel=1e-12)
+    f_peak = f[np.argmin(np.abs(1 + loop))]
+    assert f"at {f_peak:.4g} Hz" in des.notes[-1]
+    assert abs(np.log(f_peak / 8.0)) < 0.2  # the peak sits at the lightly damped mode
+    plain = fd.apply(plant(None), np.eye(1), np.eye(1))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", fd.DecouplingWarning)
+        calm = fd.design_loops(plain, 2.0)
+    assert calm.modulus_margin[0] >= 0.5
+    assert not any("modulus margin" in n for n in calm.notes)

@@ -8,12 +8,14 @@ See [method, section 8](../../../docs/method.md#8-loops-and-stability).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 
+from .._errors import warn
 from ..control import (  # noqa: F401
     COHERENCE_MIN,
     CROSSOVER_TOL,
@@ -33,6 +35,11 @@ from ..control import (  # noqa: F401
 from ..data import FRF, _coerce_frf  # noqa: F401
 from ..decoupling import BlockDecoupling, Decoupling  # noqa: F401
 from ..interaction._blocks import block_norms  # noqa: F401
+
+#: Modulus margin (``min |1 + L|``, the inverse of the peak sensitivity) below which
+#: :func:`design_loops` warns: 0.5 is a peak ``|S|`` of 2 (6 dB), the usual upper limit
+#: (Skogestad and Postlethwaite 2005, section 2.4.3: ``M_S`` below 2).
+MODULUS_MARGIN_WARN = 0.5
 
 __all__ = [
     "SISOController",
@@ -217,6 +224,7 @@ def design_loops(
     rolloff: bool = True,
     max_lead: float = 60.0,
     sample_time: float | None = None,
+    _quiet: bool = False,
 ) -> LoopDesign:
     """Tune one SISO controller per decoupled channel on the measured FRF.
 
@@ -285,6 +293,14 @@ def design_loops(
         A bandwidth is not positive, or their number is not 1 or ``r``;
         ``phase_margin``, ``max_lead``, ``sample_time`` or ``kind`` out of
         range; the decoupled plant is not square.
+
+    Warns
+    -----
+    DecouplingWarning
+        A designed channel whose modulus margin ``min |1 + g_ii k_i|`` is below
+        ``MODULUS_MARGIN_WARN`` (0.5: a peak sensitivity above 2, 6 dB), naming the
+        channel, the margin and the frequency of the peak; the same text is kept in
+        ``notes``.
 
     Notes
     -----
@@ -360,6 +376,20 @@ def design_loops(
     frf = decoupling.frf
     K_frf = FRF(G.freq, K, inputs=frf.outputs, outputs=frf.inputs)
     design_notes = []
+    for i, c in enumerate(ch.controllers):
+        mm = float(ch.modulus_margin[i])
+        if c.feasible and mm < MODULUS_MARGIN_WARN:
+            loop_i = g_all[i] * ch.k[i] * (1.0 if ts is None else _zoh_delay(freq, ts))
+            f_peak = float(freq[trusted][np.argmin(np.abs(1.0 + loop_i[trusted]))])
+            peak = 1 / mm if mm > 0 else math.inf
+            msg = (f"channel c{i + 1}: modulus margin {mm:.3g} < {MODULUS_MARGIN_WARN:g} "
+                   f"(peak sensitivity |1/(1 + L)| = {peak:.3g}, "
+                   f"{20 * math.log10(peak):.1f} dB, at {f_peak:.4g} Hz): the loop comes "
+                   "close to -1 there and amplifies disturbances and model error; lower the "
+                   "bandwidth or add damping (a notch) near that frequency")
+            design_notes.append(msg)
+            if not _quiet:
+                warn(msg, stacklevel=3)
     if not pos.all():
         design_notes.append("the 0 Hz bin is left out of the design (the controller is set to 0 "
                             "there)")

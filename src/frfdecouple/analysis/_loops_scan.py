@@ -164,7 +164,7 @@ def max_certified_bandwidth(
     for k, b in enumerate(bw):
         des = design_loops(decoupling, float(b), phase_margin=phase_margin, kind=kind,
                            integral_action=integral_action, rolloff=rolloff, max_lead=max_lead,
-                           sample_time=sample_time)
+                           sample_time=sample_time, _quiet=True)
         designed[k] = bool(des.feasible.all())
         if not designed[k]:
             stable.append(False)
