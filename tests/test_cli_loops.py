@@ -92,3 +92,33 @@ def test_report_gains_a_loops_section(tmp_path) -> None:
     plain = tmp_path / "p.html"
     fd.report(ex.frf, plain, methods=("static", "none"))
     assert 'id="loops"' not in plain.read_text()
+
+
+def test_decouple_searches_by_the_loops_criterion(files, cli) -> None:
+    """``decouple --criterion loops --bandwidth 20`` is robust_decouple(criterion="loops",
+    bandwidth=20): the same chosen candidate and transforms as the library call."""
+    t = files
+    res = cli("decouple", t / "plant.npz", "--band", 1, 60, "--criterion", "loops",
+              "--bandwidth", 20, "--json", t / "robust_loops.json", "--force")
+    assert res.returncode == 0, res.stderr
+    frf = fd.load(t / "plant.npz")
+    lib = fd.robust_decouple(frf, band=(1.0, 60.0), criterion="loops", bandwidth=20.0)
+    saved = fd.load_decoupling(t / "robust_loops.json")
+    assert saved.options["chosen"] == lib.chosen
+    np.testing.assert_array_equal(saved.Ty, lib.best.Ty)
+    np.testing.assert_array_equal(saved.Tu, lib.best.Tu)
+    assert "loops" in res.stdout  # the candidate table names its criterion
+
+
+@pytest.mark.parametrize("extra, match", [
+    (["--criterion", "loops"], "needs bandwidth="),
+    (["--criterion", "bogus"], "criterion must be one of"),
+    (["--bandwidth", "20"], "bandwidth is used only with criterion='loops'"),
+    (["--method", "tensor", "--criterion", "loops", "--bandwidth", "20"], "need --method robust"),
+    (["--blocks", "1,1", "--criterion", "loops", "--bandwidth", "20"],
+     "do not combine with --sets or --blocks"),
+])
+def test_decouple_criterion_errors(files, cli, extra, match) -> None:
+    res = cli("decouple", files / "plant.npz", *extra)
+    assert res.returncode == 2
+    assert match in res.stderr and res.stderr.count("error:") == 1

@@ -71,6 +71,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "frfdecouple decouple rotor.npz --blocks 2,2,1,1 --plot blocks.png   "
             "# block-diagonal",
             "frfdecouple decouple rotor.npz --blocks auto   # blocks chosen from the data",
+            "frfdecouple decouple plant.npz --band 1 60 --criterion loops --bandwidth 20   "
+            "# the decoupler whose 20 Hz loops are certified with the widest margin",
             "frfdecouple decouple A.npz B.npz C.npz --sets --band 1 60 --plot sets.png",
         ),
     )
@@ -83,6 +85,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--method", choices=("robust", "tensor", "cpd"), default="robust",
                    help="robust: candidate search never worse than raw (default); tensor: the "
                         "plain published method (cpd: its old name, deprecated)")
+    p.add_argument("--criterion", default="interaction_bound", metavar="NAME",
+                   help="what the robust search minimises over the band: an interaction "
+                        "measure (default interaction_bound, i.e. median rho(|E|)) or 'loops' "
+                        "(SISO loops designed at --bandwidth on each candidate, scored by the "
+                        "MIMO certificate's worst margin); --method robust only")
+    p.add_argument("--bandwidth", type=float, default=None, metavar="HZ",
+                   help="crossover of the loops in Hz, required with --criterion loops")
     p.add_argument("--blocks", default=None, metavar="SIZES",
                    help="block-diagonal decoupling: block sizes such as 2,1,1,1,1, or 'auto' "
                         "to choose them from the data (suggest_blocks); --method does not apply")
@@ -129,6 +138,10 @@ def _transform_outputs(prefix: str | None, args: argparse.Namespace, inputs: tup
 
 
 def run_decouple(args: argparse.Namespace) -> int:
+    if args.criterion != "interaction_bound" or args.bandwidth is not None:
+        if args.sets or len(args.input) > 1 or args.blocks is not None:
+            raise CLIError("--criterion and --bandwidth apply to the robust search of one FRF; "
+                           "they do not combine with --sets or --blocks")
     if args.sets or len(args.input) > 1:
         from ._sets import run_decouple_sets
 
@@ -149,6 +162,10 @@ def run_decouple(args: argparse.Namespace) -> int:
     distinct_outputs(json_out, plot_out, plant_out, *transforms)
     if args.method == "cpd":
         log.warning("--method cpd is deprecated: it is now --method tensor")
+    if args.method != "robust" and (args.criterion != "interaction_bound"
+                                    or args.bandwidth is not None):
+        raise CLIError("--criterion and --bandwidth choose what the robust search minimises: "
+                       f"they need --method robust, got --method {args.method}")
     blocks = None if args.blocks is None else parse_blocks(args.blocks)
     frf = read_frf(args.input, args)
     opts = fit_options(args)
@@ -162,7 +179,8 @@ def run_decouple(args: argparse.Namespace) -> int:
         progress(f"robust search over {band[0]:g}-{band[1]:g} Hz")
         with progress_bar("robust search", "candidate") as bar:
             result = robust_decouple(
-                frf, band=band, seed=opts.pop("seed"), decouple_options=opts, progress=bar)
+                frf, band=band, seed=opts.pop("seed"), decouple_options=opts, progress=bar,
+                criterion=args.criterion, bandwidth=args.bandwidth)
         dec = result.best
         print(result.table())
         print()
