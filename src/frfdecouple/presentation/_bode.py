@@ -12,6 +12,23 @@ from ..data._frf import FRF
 
 __all__ = ["BodeMatrixPlot", "plot_bode_matrix"]
 
+#: Above this many panels the Bode matrix is laid out by fixed margins (in inches) instead
+#: of ``tight_layout``, with major ticks and grid lines only: ``tight_layout`` measures
+#: every tick label of every panel, which took most of a 64-panel figure's 25 s.
+MANY_PANELS = 16
+
+
+def _fixed_layout(fig: Any, rows: int, cols: int, *, title: bool) -> None:
+    """Margins and gaps in inches, converted to the figure's fractions: room for the y
+    tick labels left of every panel, a panel title above each, the x labels below."""
+    w, h = fig.get_size_inches()
+    left, right, bottom, top = 0.75, 0.15, 0.55, 0.30 + (0.35 if title else 0.0)
+    gap_w, gap_h = 0.55, 0.35
+    ax_w = max((w - left - right - gap_w * (cols - 1)) / cols, 0.2)
+    ax_h = max((h - top - bottom - gap_h * (rows - 1)) / rows, 0.2)
+    fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
+                        wspace=gap_w / ax_w, hspace=gap_h / ax_h)
+
 
 @dataclass(frozen=True)
 class BodeMatrixPlot:
@@ -83,6 +100,7 @@ def plot_bode_matrix(
     (2, 2)
     """
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullLocator
 
     items = [frfs] if isinstance(frfs, FRF) else list(frfs)
     if not items:
@@ -106,6 +124,15 @@ def plot_bode_matrix(
     else:
         fig.clf()
     axes = np.array(fig.subplots(rows, n_in, sharex=True, squeeze=False))
+    # many panels: major ticks and grid lines only (matplotlib's tick and layout machinery
+    # costs grow with the panel count times the ticks per panel)
+    many = rows * n_in > MANY_PANELS
+    grid_which = "major" if many else "both"
+    # each axis gets its scales once (``loglog`` per line re-sets them, at a cost per call)
+    axes[0, 0].set_xscale("log")  # shared by every panel
+    for i in range(n_out):
+        for j in range(n_in):
+            axes[2 * i if phase else i, j].set_yscale("log")
     all_lines = []
     colors = plt.rcParams["axes.prop_cycle"].by_key().get("color", ["C0", "C1", "C2", "C3"])
     for k, item in enumerate(items):
@@ -118,13 +145,13 @@ def plot_bode_matrix(
                 mag = np.abs(item.H[i, j, keep])
                 lw = 1.4 if (not emphasize_diagonal or i == j) else 0.8
                 label = labels[k] if (labels is not None and i == 0 and j == 0) else None
-                (ln,) = ax.loglog(f, np.where(mag > 0, mag, np.nan), color=colors[k % len(colors)],
-                                  lw=lw, label=label)
+                (ln,) = ax.plot(f, np.where(mag > 0, mag, np.nan), color=colors[k % len(colors)],
+                                lw=lw, label=label)
                 lines.append(ln)
                 if phase:
                     axp = axes[2 * i + 1, j]
-                    axp.semilogx(f, np.degrees(np.angle(item.H[i, j, keep])),
-                                 color=colors[k % len(colors)], lw=lw)
+                    axp.plot(f, np.degrees(np.angle(item.H[i, j, keep])),
+                             color=colors[k % len(colors)], lw=lw)
         all_lines.append(tuple(lines))
     # panel titles: the signal names, joined with "|" where the FRFs name them differently
     names_in = tuple("|".join(dict.fromkeys(it.inputs[j] for it in items)) for j in range(n_in))
@@ -133,8 +160,10 @@ def plot_bode_matrix(
     for i in range(n_out):
         for j in range(n_in):
             ax = axes[2 * i if phase else i, j]
-            ax.set_title(f"{names_out[i]} / {names_in[j]}", fontsize=8)
-            ax.grid(True, which="both", alpha=0.3)
+            # a fixed title height: no per-panel search for overlapping top decorations
+            # (there are none: the x tick labels are below)
+            ax.set_title(f"{names_out[i]} / {names_in[j]}", fontsize=8, y=1.0)
+            ax.grid(True, which=grid_which, alpha=0.3)
             if emphasize_diagonal and i == j:
                 ax.set_facecolor("#f3f6fb")
             if band is not None:
@@ -143,12 +172,18 @@ def plot_bode_matrix(
                 ax.set_ylabel("|H|")
             if phase:
                 axes[2 * i + 1, j].set_ylabel("phase [deg]" if j == 0 else "")
-                axes[2 * i + 1, j].grid(True, which="both", alpha=0.3)
+                axes[2 * i + 1, j].grid(True, which=grid_which, alpha=0.3)
     for j in range(n_in):
         axes[-1, j].set_xlabel("frequency [Hz]")
     if labels is not None:
         axes[0, 0].legend(fontsize=7, loc="best")
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
+    if many:
+        _fixed_layout(fig, rows, n_in, title=bool(title))
+        for ax in axes.flat:
+            ax.xaxis.set_minor_locator(NullLocator())
+            ax.yaxis.set_minor_locator(NullLocator())
+    else:
+        fig.tight_layout()
     return BodeMatrixPlot(figure=fig, axes=axes, lines=tuple(all_lines))
