@@ -11,7 +11,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
-__all__ = ["DEFAULT_MAX_BYTES", "check_max_bytes", "over_limit", "unreadable", "guarded"]
+__all__ = ["DEFAULT_MAX_BYTES", "check_max_bytes", "over_limit", "unreadable", "unreadable_text",
+           "guarded"]
 
 T = TypeVar("T")
 
@@ -52,8 +53,13 @@ def over_limit(p: Path, what: str, n_bytes: int, max_bytes: int) -> ValueError:
 def unreadable(p: Path, kind: str, exc: BaseException) -> ValueError:
     """The error for a file a parser rejected: names the file, the format and the cause."""
     detail = str(exc).strip().splitlines()[0][:200] if str(exc).strip() else ""
-    cause = f"{type(exc).__name__}: {detail}" if detail else type(exc).__name__
-    return ValueError(f"{str(p)!r} is not a readable {kind} (corrupt or truncated? {cause})")
+    return ValueError(unreadable_text(p, kind, type(exc).__name__, detail))
+
+
+def unreadable_text(p: Path, kind: str, exc_name: str, detail: str) -> str:
+    """The message of :func:`unreadable` from the exception's type name and first line."""
+    cause = f"{exc_name}: {detail}" if detail else exc_name
+    return f"{str(p)!r} is not a readable {kind} (corrupt or truncated? {cause})"
 
 
 def _parser_errors() -> tuple[type[BaseException], ...]:

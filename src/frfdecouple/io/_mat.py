@@ -14,7 +14,6 @@ import datetime
 import io
 import os
 import re
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -136,169 +135,34 @@ def _read_v5(p: Path, raw: bytes, version: str, max_bytes: int) -> dict[str, Any
     return out
 
 
-class _Refused(Exception):
-    """A v7.3 file reaching outside itself or declaring too much: re-raised as ValueError."""
-
-
-@dataclass
-class _H5Walk:
-    """Bounds of one v7.3 read: bytes of data read, objects visited, nesting depth."""
-
-    f: Any
-    p: Path
-    max_bytes: int
-    used: int = 0
-    visits: int = 0
-
-    def visit(self, depth: int) -> None:
-        self.visits += 1
-        if self.visits > _H5_MAX_OBJECTS or depth > _H5_MAX_DEPTH:
-            raise ValueError(f"{str(self.p)!r} is not a readable MAT-file v7.3 / HDF5 file: more "
-                             f"than {_H5_MAX_OBJECTS} objects or nesting deeper than "
-                             f"{_H5_MAX_DEPTH} (cyclic references?)")
-
-    def member(self, group: Any, key: str) -> Any:
-        """``group[key]``, refusing links to other files."""
-        import h5py
-
-        link = group.get(key, getlink=True)
-        if isinstance(link, h5py.ExternalLink):
-            raise _Refused(f"{key!r} is an external link to {link.filename!r}; frfdecouple "
-                           "reads no file but the one given")
-        return group[key]
-
-    def data(self, ds: Any) -> Any:
-        """``ds[()]`` after checking where the data lives and how much it declares."""
-        if ds.is_virtual:
-            raise _Refused(f"dataset {ds.name!r} is a virtual dataset (it maps other files); "
-                           "frfdecouple reads no file but the one given")
-        if ds.external:
-            raise _Refused(f"dataset {ds.name!r} keeps its data in external file(s) "
-                           f"{[e[0] for e in ds.external][:3]}; frfdecouple reads no file but "
-                           "the one given")
-        n = int(np.prod(ds.shape, dtype=object)) if ds.shape else 1
-        itemsize = ds.dtype.itemsize
-        if ds.dtype.names is not None:
-            itemsize = 2 * itemsize  # real/imag pairs become complex, both kept for a moment
-        self.used += n * max(itemsize, 1)
-        if self.used > self.max_bytes:
-            raise over_limit(self.p, f"dataset {ds.name!r} (shape {ds.shape})", self.used,
-                             self.max_bytes)
-        return ds[()]
-
-
-#: Objects visited at most in one v7.3 file (variables, struct fields, cells).
-_H5_MAX_OBJECTS = 100_000
-_H5_MAX_DEPTH = 32
-#: Attributes longer than this are ignored (MATLAB's are a few bytes).
-_H5_MAX_ATTR = 1 << 16
-
-
-def _attr(obj: Any, name: str, default: Any) -> Any:
-    """Attribute ``name`` of ``obj`` when it is small (its size is checked before reading)."""
-    if name not in obj.attrs:
-        return default
-    aid = obj.attrs.get_id(name)
-    n = int(np.prod(aid.shape, dtype=object)) if aid.shape else 1
-    if n * aid.dtype.itemsize > _H5_MAX_ATTR:
-        return default
-    return obj.attrs[name]
-
-
-def _decode_class(obj: Any) -> str:
-    cls = _attr(obj, "MATLAB_class", b"")
-    if isinstance(cls, np.ndarray):
-        cls = cls.tobytes()
-    return cls.decode("ascii", "replace") if isinstance(cls, bytes) else str(cls)
-
-
-def _h5_value(w: _H5Walk, ds: Any, depth: int) -> Any:
-    import h5py
-
-    w.visit(depth)
-    if isinstance(ds, h5py.Group):
-        return _Unsupported(_decode_class(ds) or "struct")
-    cls = _decode_class(ds)
-    if _attr(ds, "MATLAB_empty", 0):
-        return [] if cls in ("char", "cell") else np.zeros((0,))
-    if _attr(ds, "MATLAB_sparse", None) is not None:
-        return _Unsupported("sparse")
-    if ds.dtype.kind not in "biufc" and ds.dtype.names is None and ds.dtype != h5py.ref_dtype:
-        return _Unsupported(str(ds.dtype))
-    data = w.data(ds)
-    if cls == "char":
-        codes = np.asarray(data).T  # MATLAB (rows, length)
-        codes = np.atleast_2d(codes)
-        if codes.dtype.kind not in "iu":
-            return _Unsupported(f"char of {codes.dtype}")
-        if codes.size and (codes.min() < 0 or codes.max() > 0x10FFFF):
-            raise ValueError(f"character codes out of range in {ds.name!r}")
-        return ["".join(chr(int(c)) for c in row).rstrip() for row in codes]
-    if cls == "cell":
-        out = []
-        for ref in np.asarray(data).ravel(order="C"):  # C order of the transpose = MATLAB order
-            if not isinstance(ref, h5py.Reference) or not ref:
-                return _Unsupported("cell")
-            item = _h5_value(w, w.f[ref], depth + 1)
-            if not (isinstance(item, list) and len(item) <= 1):
-                return _Unsupported("cell")
-            out.append(item[0] if item else "")
-        return out
-    if cls and cls not in _NUMERIC_CLASSES:
-        return _Unsupported(cls)
-    arr = np.asarray(data)
-    if arr.dtype.names is not None:
-        if set(arr.dtype.names) != {"real", "imag"}:
-            return _Unsupported("compound")
-        z = np.empty(arr.shape, dtype=np.result_type(arr["real"].dtype, np.complex64))
-        z.real, z.imag = arr["real"], arr["imag"]  # one allocation, not three
-        arr = z
-    if not (np.issubdtype(arr.dtype, np.number) or arr.dtype == np.bool_):
-        return _Unsupported(str(arr.dtype))
-    return arr.T  # undo the axis reversal of column-major storage
-
-
-def _h5_flatten(w: _H5Walk, name: str, obj: Any, out: dict[str, Any], depth: int = 0) -> None:
-    """Store ``obj`` under ``name``; the fields of a scalar struct (a group) as ``name.field``."""
-    import h5py
-
-    w.visit(depth)
-    if isinstance(obj, h5py.Group):
-        cls = _decode_class(obj)
-        if cls not in ("", "struct"):
-            out[name] = _Unsupported(cls)
-            return
-        for key in obj:
-            _h5_flatten(w, f"{name}.{key}", w.member(obj, key), out, depth + 1)
-        return
-    if not isinstance(obj, h5py.Dataset):
-        out[name] = _Unsupported(type(obj).__name__)
-        return
-    if obj.dtype == h5py.ref_dtype and _decode_class(obj) != "cell":
-        out[name] = _Unsupported("struct array")  # fields of a struct array are references
-        return
-    out[name] = _h5_value(w, obj, depth)
-
-
 def _read_v73(p: Path, max_bytes: int) -> dict[str, Any]:
-    import h5py
+    """The variables of a v7.3 file, parsed in a child process (``io/_h5child.py``).
 
-    try:
-        with h5py.File(p, "r") as f:
-            w = _H5Walk(f, p, max_bytes)
-            out: dict[str, Any] = {}
-            for name in f:
-                if name not in ("#refs#", "#subsystem#"):
-                    _h5_flatten(w, name, w.member(f, name), out)
-            return out
-    except _Refused as exc:
-        raise ValueError(f"{str(p)!r}: {exc}") from None
-    except ValueError as exc:
-        if str(exc).startswith(repr(str(p))):
-            raise
-        raise unreadable(p, "MAT-file v7.3 / HDF5 file", exc) from None
-    except Exception as exc:  # h5py / libhdf5 raise OSError, RuntimeError, KeyError, ...
-        raise unreadable(p, "MAT-file v7.3 / HDF5 file", exc) from None
+    The child walks the file within bounds and refuses what reaches other
+    files (see :func:`frfdecouple.io._h5child.read_v73`); its arrays arrive in
+    one buffer, in HDF5 order, and are transposed here to undo the axis
+    reversal of column-major storage.
+    """
+    kind = "MAT-file v7.3 / HDF5 file"
+    values, buffer = run_isolated("read_v73", (str(p), max_bytes), p, kind, max_bytes)
+    out: dict[str, Any] = {}
+    for name, v in values.items():
+        if isinstance(v, list):
+            out[name] = v
+        elif v[0] == "array":
+            _tag, shape, dtype, offset = v
+            n_bytes = int(np.prod(shape, dtype=object)) * dtype.itemsize
+            if offset + n_bytes > buffer.size:
+                raise ValueError(f"{str(p)!r} is not a readable {kind} (its parser returned "
+                                 "an array beyond its buffer)")
+            arr = (np.ndarray(shape, dtype=dtype, buffer=buffer, offset=offset) if n_bytes
+                   else np.zeros(shape, dtype=dtype))
+            out[name] = arr.T
+        elif v[0] == "empty":
+            out[name] = np.zeros((0,))
+        else:
+            out[name] = _Unsupported(str(v[1]))
+    return out
 
 
 def read_mat_variables(path: str | os.PathLike[str], *,
@@ -320,8 +184,7 @@ def read_mat_variables(path: str | os.PathLike[str], *,
         head = fh.read(128)
         version = _mat_version(p, head)
         if version == "7.3":  # libhdf5 cannot be trusted with corrupt files: a child parses
-            return dict(run_isolated(_read_v73, (p, max_bytes), p, "MAT-file v7.3 / HDF5 file",
-                                     max_bytes))
+            return _read_v73(p, max_bytes)
         raw = head + fh.read()
     return _read_v5(p, raw, version, max_bytes)
 
