@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import frfdecouple as fd
-from frfdecouple.io import _sandbox
+from frfdecouple.io import _mat, _sandbox
 from frfdecouple.io._mat import _Unsupported, read_mat_variables
 
 RNG = np.random.default_rng(7)
@@ -83,13 +83,12 @@ def test_every_kind_of_dataset_arrives_bit_for_bit(tmp_path: Path) -> None:
 
 def test_in_process_reading_gives_the_same_variables(tmp_path: Path,
                                                      monkeypatch: pytest.MonkeyPatch) -> None:
-    """Where no child may start (a daemonic process), the same reader runs in the process."""
+    """Where no child can be forked (Windows), the same reader runs in the process."""
     cases = _cases()
     p = tmp_path / "kinds.mat"
     _write(p, {k: (d, c, o) for k, (d, c, o, _e) in cases.items()})
     child = read_mat_variables(p)
-    monkeypatch.setattr(_sandbox.mp.current_process(), "_config",
-                        {**_sandbox.mp.current_process()._config, "daemon": True})
+    monkeypatch.setattr(_mat, "run_isolated", _sandbox._in_process)
     here = read_mat_variables(p)
     assert set(here) == set(child)
     for name in child:
@@ -101,8 +100,7 @@ def test_in_process_refusals_are_the_documented_errors(tmp_path: Path,
     p = tmp_path / "huge.mat"
     _write(p, {"H": (None, "double", {"shape": (10**6, 10**6), "dtype": "<f8",
                                       "chunks": (64, 64)})})
-    monkeypatch.setattr(_sandbox.mp.current_process(), "_config",
-                        {**_sandbox.mp.current_process()._config, "daemon": True})
+    monkeypatch.setattr(_mat, "run_isolated", _sandbox._in_process)
     with pytest.raises(ValueError, match=r"huge.mat': dataset '/H' \(shape \(1000000, 1000000\)\) "
                                          r"declares 8,000,000,000,000 bytes, more than"):
         read_mat_variables(p)
@@ -158,3 +156,83 @@ def test_the_buffer_file_is_removed(tmp_path: Path, monkeypatch: pytest.MonkeyPa
         with pytest.raises(ValueError, match="declares 8,000,000,000,128 bytes, more than "):
             fd.load(p)
     assert len(names) == 1 and not Path(names[0]).exists()
+
+
+# -- the server and its spare children -------------------------------------------------------
+def _plant(tmp_path: Path, name: str = "plant.mat") -> tuple[Path, fd.FRF]:
+    p = tmp_path / name
+    frf = fd.FRF(np.arange(1.0, 9.0), RNG.standard_normal((2, 2, 8)) + 0j)
+    fd.save(frf, p, version="7.3")
+    return p, frf
+
+
+def test_a_crash_leaves_the_next_load_working(tmp_path: Path) -> None:
+    import os
+
+    p, frf = _plant(tmp_path)
+    with pytest.raises(ValueError, match=r"plant.mat' is not a readable thing: its parser "
+                                         r"crashed \(signal 6; corrupt file\?\)"):
+        _sandbox.run_isolated(os.abort, (), p, "thing", 1 << 20)
+    assert fd.load(p) == frf
+
+
+def test_a_hang_is_stopped_and_the_next_load_works(tmp_path: Path,
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    import time
+
+    p, frf = _plant(tmp_path)
+    fd.load(p)
+    server = _sandbox._server
+    assert server is not None
+    monkeypatch.setattr(_sandbox, "TIME_LIMIT_S", 0.5)
+    with pytest.raises(ValueError, match=r"plant.mat' is not a readable thing: reading it took "
+                                         r"more than \d+ s \(corrupt\?\)"):
+        _sandbox.run_isolated(time.sleep, (60,), p, "thing", 1 << 20)
+    assert server.proc.poll() is not None  # that server (and its hung child) were stopped
+    monkeypatch.undo()
+    assert fd.load(p) == frf
+
+
+def test_threads_share_the_server(tmp_path: Path) -> None:
+    from concurrent.futures import ThreadPoolExecutor
+
+    plants = [_plant(tmp_path, f"p{k}.mat") for k in range(4)]
+    with ThreadPoolExecutor(4) as pool:
+        loaded = list(pool.map(lambda pf: fd.load(pf[0]), plants * 3))
+    assert loaded == [frf for _p, frf in plants * 3]
+
+
+def _load_n_freq(path: str) -> int:
+    return fd.load(path).n_freq
+
+
+def test_a_forked_process_starts_its_own_server(tmp_path: Path) -> None:
+    import multiprocessing
+
+    p, frf = _plant(tmp_path)
+    fd.load(p)  # this process's server exists before the fork
+    with multiprocessing.get_context("fork").Pool(2) as pool:
+        assert pool.map(_load_n_freq, [str(p)] * 4) == [8] * 4
+    assert fd.load(p) == frf  # and is still this process's
+
+
+def test_the_server_ends_with_its_process(tmp_path: Path) -> None:
+    import os
+    import subprocess
+    import sys
+    import time
+
+    p, _frf = _plant(tmp_path)
+    code = ("import sys, frfdecouple as fd; from frfdecouple.io import _sandbox; "
+            "fd.load(sys.argv[1]); print(_sandbox._server.proc.pid)")
+    out = subprocess.run([sys.executable, "-c", code, str(p)], capture_output=True, text=True,
+                         check=True)
+    pid = int(out.stdout)
+    for _ in range(200):  # it sees the socket close and exits: wait for it, at most 20 s
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    with pytest.raises(ProcessLookupError):
+        os.kill(pid, 0)

@@ -302,5 +302,63 @@ def _serve(conn: Any, entry: Any, args: tuple[Any, ...], extra: int, shared: str
         conn.close()
 
 
-if __name__ == "__frfdecouple_child__":  # run by runpy.run_path in the sandbox's child
-    _serve(*globals()["_REQUEST"])
+def _warm_up() -> None:
+    """Read a small v7.3-like file once, so that children start with libhdf5 initialised."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="frfdecouple-") as folder:
+        path = os.path.join(folder, "warm.mat")
+        with h5py.File(path, "w") as f:
+            z = np.zeros((3, 2), dtype=[("real", "<f8"), ("imag", "<f8")])
+            f.create_dataset("H", data=z).attrs["MATLAB_class"] = np.bytes_("double")
+            f.create_dataset("f", data=np.ones((3, 1))).attrs["MATLAB_class"] = np.bytes_("double")
+            text = f.create_group("#refs#").create_dataset("a", data=np.array([[97]], "<u2"))
+            text.attrs["MATLAB_class"] = np.bytes_("char")
+            cell = f.create_dataset("names", data=np.array([[text.ref]], dtype=h5py.ref_dtype))
+            cell.attrs["MATLAB_class"] = np.bytes_("cell")
+        read_v73(path, 1 << 20, alloc=lambda n: np.empty(n, dtype=np.uint8))
+
+
+def _spare(conn: Any) -> int:
+    """A spare child: wait for one request, answer it; 3 when the parent has gone."""
+    try:
+        entry, args, extra, shared = conn.recv()
+    except (EOFError, OSError):
+        return 3
+    conn.send(("pid", os.getpid()))
+    _serve(conn, entry, args, extra, shared)
+    return 0
+
+
+def _server(fd: int) -> None:
+    """Fork a spare child, reap it, report its exit status; until the parent goes."""
+    import signal
+    from multiprocessing.connection import Connection
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    conn = Connection(fd)
+    try:
+        _warm_up()
+    except Exception:  # noqa: BLE001 - a failed warm-up only costs the children time
+        pass
+    while True:
+        pid = os.fork()
+        if pid == 0:
+            code = 1
+            try:
+                signal.signal(signal.SIGINT, signal.SIG_DFL)
+                code = _spare(conn)
+            finally:
+                os._exit(code)
+        _pid, status = os.waitpid(pid, 0)
+        code = os.waitstatus_to_exitcode(status)
+        if code == 3:
+            return
+        try:
+            conn.send(("exit", code))
+        except OSError:
+            return
+
+
+if __name__ == "__frfdecouple_server__":  # run by the sandbox: python -I -c ... this file
+    _server(int(os.environ["FRFDECOUPLE_SERVER_FD"]))

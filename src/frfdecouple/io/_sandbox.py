@@ -3,30 +3,41 @@
 Used for MAT v7.3 (HDF5) files: libhdf5 is C code that trusts the file's
 object headers, and no walk of ours can check all of them. The fuzzing
 campaign found corrupt v7.3 files that leave libhdf5 in a state that crashes
-a *later* load in the same process, so each v7.3 file is parsed in a child
-forked from a forkserver, with an address-space limit (``RLIMIT_AS``) and a
-time limit. A child that dies or overruns its time becomes a ``ValueError``
-naming the file.
+a *later* load in the same process, so each v7.3 file is parsed in a fresh
+child process, with an address-space limit (``RLIMIT_AS``) and a time limit;
+a child that dies or overruns its time becomes a ``ValueError`` naming the
+file.
 
-The forkserver preloads NumPy and h5py only, and the child runs
-``io/_h5child.py`` (which imports nothing else) with :func:`runpy.run_path`:
-neither imports SciPy or the rest of frfdecouple, so the first v7.3 load of a
-process pays for NumPy and h5py, not for the package. The child reads the
-arrays straight into a file it maps shared (in ``/dev/shm`` where there is
-one), named by the parent; the parent maps the same file privately: the data
-is written once, neither pickled nor copied through the pipe.
+The children come from a small server process started on the first v7.3
+load: an interpreter that imports NumPy and h5py only (``io/_h5child.py``, run
+by path, imports nothing else: no SciPy, no other part of frfdecouple), reads
+one small file to initialise libhdf5, then forks one *spare* child at a time,
+which waits for the next request. A load therefore neither starts an
+interpreter nor waits for a fork: the spare child reads the file, the server
+reaps it and forks the next. The server ends when this process closes its
+end of the socket (at exit, or when it dies).
+
+The child reads the arrays straight into a file it maps shared (in
+``/dev/shm`` where there is one), named here; this process maps the same file
+privately: the data is written once, neither pickled nor copied through the
+socket.
 """
 
 from __future__ import annotations
 
+import atexit
 import logging
-import multiprocessing as mp
 import os
-import runpy
 import secrets
+import signal
+import socket
+import subprocess
+import sys
 import tempfile
 import threading
+import time
 from collections.abc import Callable
+from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
 
@@ -42,28 +53,67 @@ logger = logging.getLogger(__name__)
 #: Seconds a child may take, plus one per 50 MB of file (a load of a valid
 #: file takes a fraction of that; the bound stops a hang).
 TIME_LIMIT_S = 20.0
-#: The file each child runs; it imports the standard library, NumPy and h5py only.
+#: The file the server runs; it imports the standard library, NumPy and h5py only.
 CHILD_FILE = _h5child.__file__
-#: Modules the forkserver imports once, so that a child starts in milliseconds.
-_PRELOAD = ["numpy", "h5py"]
-_context: Any = None
-_start_lock = threading.Lock()
+#: How the server starts: isolated mode (no current folder or PYTHONPATH on the
+#: path), then this process's ``sys.path`` (the arguments after the file), then the file.
+_BOOT = ("import sys, runpy; sys.path[:] = sys.argv[2:]; "
+         "runpy.run_path(sys.argv[1], run_name='__frfdecouple_server__')")
+_lock = threading.Lock()
 
 
-def _ctx() -> Any:
-    global _context
-    if _context is None:
-        if "forkserver" in mp.get_all_start_methods():
-            _context = mp.get_context("forkserver")
-            _context.set_forkserver_preload(_PRELOAD)
-        else:  # pragma: no cover - Windows
-            _context = mp.get_context("spawn")
-    return _context
+class _Server:
+    """The server process and this process's end of its socket."""
+
+    def __init__(self) -> None:
+        ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
+        fd = theirs.fileno()
+        env = dict(os.environ, FRFDECOUPLE_SERVER_FD=str(fd))
+        try:
+            self.proc = subprocess.Popen(
+                [sys.executable, "-I", "-c", _BOOT, _child_code(), *sys.path],
+                pass_fds=(fd,), env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                start_new_session=True)  # its own process group: ^C in a terminal is ours
+        finally:
+            theirs.close()
+        self.conn = Connection(ours.detach())
+        self.owner = os.getpid()
+        self.exit_due = False  # the last child's exit report is still to be read
+
+    def alive(self) -> bool:
+        return self.owner == os.getpid() and self.proc.poll() is None and not self.conn.closed
+
+    def close(self) -> None:
+        """Stop the server and any child of it (they share its process group)."""
+        if self.owner != os.getpid():
+            return  # inherited by a fork: the server is the parent's
+        try:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        except OSError:
+            pass
+        self.conn.close()
+        self.proc.wait()
+
+
+_server: _Server | None = None
+
+
+def _shutdown() -> None:
+    """At exit: close the socket, so that the server and its spare child end."""
+    if _server is not None and _server.owner == os.getpid():
+        _server.conn.close()
+        try:
+            _server.proc.wait(2.0)
+        except subprocess.TimeoutExpired:
+            _server.close()
+
+
+atexit.register(_shutdown)
 
 
 def _child_code() -> str:
-    """The child's file: its bytecode as the import above cached it (checked against the
-    source then), else the source (compiled afresh in each child, about 7 ms)."""
+    """The server's file: its bytecode as the import above cached it (checked against the
+    source then), else the source."""
     cached = getattr(_h5child.__spec__, "cached", None)
     return cached if cached and os.path.isfile(cached) else str(CHILD_FILE)
 
@@ -87,30 +137,20 @@ def _map(name: str, size: int) -> Any:
                              dtype=np.uint8)
 
 
-def _start(proc: Any) -> None:
-    """``proc.start()`` without re-running the caller's main script in the child.
-
-    multiprocessing's forkserver and spawn children import the parent's
-    ``__main__`` (a script without an ``if __name__ == "__main__"`` guard would
-    run again); the child here needs nothing of it, so the preparation data
-    leaves it out.
-    """
-    from multiprocessing import spawn
-
-    original = spawn.get_preparation_data
-
-    def without_main(name: str) -> dict[str, Any]:
-        data = dict(original(name))
-        data.pop("init_main_from_path", None)
-        data.pop("init_main_from_name", None)
-        return data
-
-    with _start_lock:
-        spawn.get_preparation_data = without_main  # type: ignore[assignment]
-        try:
-            proc.start()
-        finally:
-            spawn.get_preparation_data = original  # type: ignore[assignment]
+def _ready_server() -> _Server:
+    """The server, started if need be, with the previous child's exit report read."""
+    global _server
+    if _server is not None and _server.alive() and _server.exit_due:
+        try:  # the previous child sent its result and exits: the server reports it
+            if _server.conn.poll(5.0) and _server.conn.recv()[0] == "exit":
+                _server.exit_due = False
+        except (EOFError, OSError, ValueError, TypeError, IndexError):
+            pass
+    if _server is None or not _server.alive() or _server.exit_due:
+        if _server is not None:
+            _server.close()
+        _server = _Server()
+    return _server
 
 
 def run_isolated(entry: str | Callable[..., Any], args: tuple[Any, ...], p: Path, kind: str,
@@ -119,54 +159,66 @@ def run_isolated(entry: str | Callable[..., Any], args: tuple[Any, ...], p: Path
 
     ``entry`` names a function of ``io/_h5child.py`` (called with ``alloc=``,
     which gives the buffer; the result must pickle with the standard library
-    and NumPy alone) or is any picklable callable (then the buffer is empty).
-    A fault reported by the child, its death or its overrunning the time is
-    raised here as a ``ValueError`` naming the file ``p`` (``kind`` says what
-    it should have been). The child may use ``3 * max_bytes + 512 MiB`` of
-    address space beyond what it starts with and :data:`TIME_LIMIT_S` (plus
-    one second per 50 MB of ``p``) of time.
+    and NumPy alone) or is any picklable callable of the standard library,
+    NumPy or h5py (then the buffer is empty). A fault reported by the child,
+    its death or its overrunning the time is raised here as a ``ValueError``
+    naming the file ``p`` (``kind`` says what it should have been). The child
+    may use ``3 * max_bytes + 512 MiB`` of address space beyond what it
+    starts with and :data:`TIME_LIMIT_S` (plus one second per 50 MB of ``p``)
+    of time. Where there is no ``os.fork`` (Windows) the file is parsed in
+    this process.
     """
-    if mp.current_process().daemon:  # e.g. a multiprocessing.Pool worker: no children allowed
-        logger.info("%s: parsed in this process (a daemonic process may not start a child)", p)
+    if not hasattr(os, "fork"):  # pragma: no cover - Windows
+        logger.info("%s: parsed in this process (no fork on this platform)", p)
         return _in_process(entry, args, p, kind, max_bytes)
-    ctx = _ctx()
-    receive, send = ctx.Pipe(duplex=False)
     extra = 3 * max_bytes + (512 << 20)
     shared = _shared_name()
-    request = (send, entry, args, extra, shared)
-    proc = ctx.Process(target=runpy.run_path, args=(_child_code(),),
-                       kwargs={"init_globals": {"_REQUEST": request},
-                               "run_name": "__frfdecouple_child__"}, daemon=True)
-    status = None
+    timeout = TIME_LIMIT_S + os.path.getsize(p) / 50e6
     try:
-        _start(proc)
-        send.close()
-        timeout = TIME_LIMIT_S + os.path.getsize(p) / 50e6
-        try:
-            if not receive.poll(timeout):
-                raise ValueError(f"{str(p)!r} is not a readable {kind}: reading it took more "
-                                 f"than {timeout:.0f} s (corrupt?)")
-            status, payload, size = receive.recv()
-        except (EOFError, ConnectionError, OSError):
-            proc.join(5)
-            code = proc.exitcode
-            how = f"signal {-code}" if code is not None and code < 0 else f"exit status {code}"
-            raise ValueError(f"{str(p)!r} is not a readable {kind}: its parser crashed ({how}; "
-                             "corrupt file?)") from None
-        finally:
-            receive.close()
-            if status is None and proc.is_alive():
-                proc.kill()  # overran its time: stopped here
-                proc.join()
-            # else the child exits by itself once it has sent its result; multiprocessing reaps
-        if status == "ok":
-            return payload, _map(shared, size)
+        with _lock:
+            status, payload, size = _ask(entry, args, extra, shared, timeout)
+            if status == "ok":
+                return payload, _map(shared, size)
     finally:
         try:
             os.unlink(shared)  # mapped already, if it was made: the memory stays with the map
         except FileNotFoundError:
             pass
     raise _error(status, payload, p, kind, max_bytes)
+
+
+def _ask(entry: Any, args: tuple[Any, ...], extra: int, shared: str,
+         timeout: float) -> tuple[str, Any, int]:
+    """Send one request to the spare child: its answer, ``crashed`` or a ``fault`` (hang)."""
+    global _server
+    server = _ready_server()
+    deadline = time.monotonic() + timeout
+    pid = None
+    fault = None
+    try:
+        server.conn.send((entry, args, extra, shared))
+        while fault is None:
+            if not server.conn.poll(max(deadline - time.monotonic(), 0.0)):
+                fault = f"reading it took more than {timeout:.0f} s (corrupt?)"
+                if pid is not None:
+                    os.kill(pid, signal.SIGKILL)
+                break
+            message = server.conn.recv()
+            if message[0] == "pid":
+                pid = int(message[1])
+            elif message[0] == "exit":  # the child died before it answered
+                code = int(message[1])
+                how = f"signal {-code}" if code < 0 else f"exit status {code}"
+                return "crashed", how, 0
+            else:
+                status, payload, size = message
+                server.exit_due = True
+                return str(status), payload, int(size)
+    except Exception:  # the socket closed or held garbage: the server or the child died
+        fault = "its parser crashed (corrupt file?)"
+    server.close()  # the stream may hold half a message: a fresh server next time
+    _server = None
+    return "fault", fault, 0
 
 
 def _error(status: Any, payload: Any, p: Path, kind: str, max_bytes: int) -> ValueError:
@@ -179,6 +231,11 @@ def _error(status: Any, payload: Any, p: Path, kind: str, max_bytes: int) -> Val
     if status == "unreadable":
         name, detail = payload
         return ValueError(unreadable_text(p, kind, str(name), str(detail)))
+    if status == "crashed":
+        return ValueError(f"{str(p)!r} is not a readable {kind}: its parser crashed ({payload}; "
+                          "corrupt file?)")
+    if status == "fault":
+        return ValueError(f"{str(p)!r} is not a readable {kind}: {payload}")
     return ValueError(f"{str(p)!r} is not a readable {kind} ({payload})")
 
 
