@@ -28,7 +28,7 @@ How each format is held to it:
 |---|---|---|
 | MAT v4 | every 20-byte matrix header: type code, sizes inside the file, declared bytes | SciPy reads the checked file |
 | MAT v5/v7 | every data element (`io/_matwalk.py`): tags inside their matrix, flags/dimensions/name types and sizes, numeric data of a numeric type and exactly `prod(dims)` items, cells and structs as many matrices as declared, nesting <= 32; compressed variables inflated here in one call bounded by `max_bytes` | SciPy reads an uncompressed image of the checked variables; sparse, object, function-handle and opaque variables become placeholders and never reach SciPy |
-| MAT v7.3 (HDF5) | the file is parsed in a child process (`io/_sandbox.py`: forked from a forkserver with NumPy and h5py preloaded, address space limited to 3 x `max_bytes` + 512 MiB, 20 s + 1 s per 50 MB); in the child, external links, external storage and virtual datasets are refused (they read other local files), every dataset's declared shape x item size is counted against `max_bytes` before it is read, attributes over 64 KiB are ignored, at most 100,000 objects and 32 levels are visited (reference cycles) | the arrays come back through a private file mapping; a child that dies or overruns its time is a `ValueError` naming the file |
+| MAT v7.3 (HDF5) | the file is parsed in a child process (`io/_sandbox.py`: a spare child forked from a small server that runs `io/_h5child.py`, which imports NumPy and h5py only, never SciPy or the rest of frfdecouple; address space limited to 3 x `max_bytes` + 512 MiB, 20 s + 1 s per 50 MB); in the child, external links, external storage and virtual datasets are refused (they read other local files), every dataset's declared shape x item size is counted against `max_bytes` before it is read, attributes over 64 KiB are ignored, at most 100,000 objects and 32 levels are visited (reference cycles) | libhdf5 reads the arrays straight into a shared file this process maps (no pickling, no copy); a child that dies or overruns its time is a `ValueError` naming the file, and the next load gets a fresh child |
 | NPZ | the zip directory's declared sizes against `max_bytes`; each member's `.npy` header parsed and checked (no object dtypes, shape x item size == the member's size) before the array is allocated; only stored/deflated members | the member is read straight into the array, CRC checked |
 | CSV, UFF | file size against `max_bytes` | parsed; every cell or field error names file, line and column |
 | result JSON | size <= 64 MiB, nesting <= 64 levels, UTF-8 | parsed with `json`; integers over 4300 digits, NaN tokens and wrong types give the documented error |
@@ -45,8 +45,10 @@ Whatever a parser still raises on malformed bytes (`NotImplementedError`,
 data a file may declare, and the file's own size. The default, 2 GiB, admits the largest
 benchmark plant, 64 x 64 x 10^4 complex (0.66 GB; 1 GB with its standard deviations). A
 MAT, HDF5 or NPZ header declaring 10^12 elements is refused before anything of that size
-is allocated (tested: under 100 MB of allocations on the way; measured 1 ms for MAT v5, 0.3 s
-for v7.3 in its child, 2.3 s for the first v7.3 load of a process, which starts the forkserver).
+is allocated (tested: under 100 MB of allocations on the way). Measured: 1 ms for MAT v5; for
+v7.3, 24 ms in its child and 0.25 s as the first v7.3 load of a process, which starts the
+sandbox's server (0.53 s at load average 9 on 2 cores, where the earlier forkserver, which
+imported the whole package and SciPy, took 2.2 s; see "Load time").
 
 **The SciPy crash.** SciPy's compiled MAT v5 reader dies with a segmentation fault on a
 numeric data element whose type is not numeric (`docs/scipy-loadmat-segfault.md` has a
@@ -57,7 +59,7 @@ libhdf5 crash the first 10,000-mutant campaign found:
 | defence | SciPy crashers stopped | libhdf5 crash | cost per load of a 10 MB file |
 |---|---|---|---|
 | element walk before SciPy | 190 of 190: 189 refused with the fault named, 1 read with its corrupt variable left out | cannot see it | below the noise on a quiet machine (MAT v5 22.4 -> 21.6 ms, compressed 83.7 -> 83.3 ms); +27 ms and +38 ms under heavy load |
-| parse in a forkserver child, SciPy/h5py preloaded, RLIMIT_AS, time limit | 190 of 190 (189 child deaths reported as errors) | stopped | first load of a process +2-3 s (the forkserver starts); then, with the arrays pickled through a pipe, MAT v5 +198 ms; with them in a file mapping (chosen), v7.3 49.2 -> 43.8 ms on a quiet machine, +76 ms under heavy load |
+| parse in a child process, RLIMIT_AS, time limit | 190 of 190 (189 child deaths reported as errors) | stopped | first load of a process +2-3 s with a multiprocessing forkserver that preloaded the package (now +0.25 s: a server importing NumPy and h5py only); per load, with the arrays pickled through a pipe, MAT v5 +198 ms; with them in a file mapping, v7.3 +41 ms over h5py; with a spare child already forked and libhdf5 reading into the shared file (chosen), +24 ms over the same reader in the process (see "Load time") |
 
 The combination is chosen: MAT v4/v5/v7 files are walked (every SciPy crasher stopped,
 the fault named, within the load-time bound), and MAT v7.3 files are parsed in the child.
@@ -65,14 +67,20 @@ The campaign found one corrupt v7.3 mutant (in 10,000) after which a *later*, un
 load in the same process died with signal 11 inside h5py (`f[ref]` of a cell's object
 reference); the file alone loads, and in an earlier run the crash struck the JSON reader
 instead: most likely state left corrupt inside libhdf5, which no walk of the file can
-prevent. Under heavy load (12 runnable processes on 2 cores) the child cost a v7.3 load up to
-76 ms, above the 50 ms asked for a 10 MB file; on a quieter machine it was within noise.
+prevent.
 
 **Load time** (`tests/fuzz/bench_load.py`: main's code and this one in alternating child
 processes, same run, medians of 5 x 7 loads of 10 MB files, load average 4 on 2 cores):
-NPZ 10.7 -> 11.3 ms, MAT v5 22.4 -> 21.6 ms, compressed MAT v5 83.7 -> 83.3 ms, MAT v7.3
-49.2 -> 43.8 ms: every format within max(50 ms, 10 %). An earlier run at load average 12
-gave +5, +27, +38 and +76 ms.
+NPZ 10.7 -> 11.3 ms, MAT v5 22.4 -> 21.6 ms, compressed MAT v5 83.7 -> 83.3 ms: within
+max(50 ms, 10 %). An earlier run at load average 12 gave +5, +27 and +38 ms.
+
+MAT v7.3 (`tests/fuzz/bench_v73.py`: the multiprocessing-forkserver sandbox and this one in
+alternating fresh processes, 5 rounds, medians of 15 paired loads of the same 10 MB file;
+the machine was shared with other jobs, load average 9 on 2 cores, so every figure is
+inflated): h5py reading it directly 51-56 ms; `frfdecouple.load` 196 ms before (128.8 ms
+over h5py), 82 ms now (32.4 ms over h5py, within the 50 ms asked); the same reader without
+the child 59 ms. The first v7.3 load of a process: 2.16 s before, 0.53 s now. On a quieter
+machine (load average 2) the overhead was 41 ms before.
 """
 
 

@@ -1,10 +1,12 @@
-"""MAT v7.3 (HDF5) parsing, as run in the child process of :mod:`._sandbox`.
+"""MAT v7.3 (HDF5) parsing, as run in the sandbox's server and its children (``_sandbox.py``).
 
 This module imports the standard library, NumPy and h5py, nothing else (no
-SciPy, no other part of frfdecouple): the sandbox's forkserver preloads just
-NumPy and h5py, and each child runs this file with :func:`runpy.run_path`, so
-neither the forkserver nor a child imports the rest of the package. The first
-v7.3 load of a process therefore waits only for NumPy and h5py to import.
+SciPy, no other part of frfdecouple): the sandbox runs this file by path
+(``python -I -c ... _h5child.py``) as a small server that forks one spare
+child at a time, so neither the server nor a child imports the rest of the
+package, and the first v7.3 load of a process waits only for NumPy and h5py
+to import. The server is single-threaded (BLAS thread pools are kept to one
+thread by its environment), so forking it is safe.
 
 :func:`read_v73` walks the file with bounds (objects visited, nesting depth,
 declared bytes against ``max_bytes``, attribute sizes), refuses external

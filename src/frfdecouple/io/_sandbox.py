@@ -43,7 +43,6 @@ from typing import Any
 
 import numpy as np
 
-from . import _h5child
 from ._limits import over_limit, unreadable_text
 
 __all__ = ["run_isolated", "TIME_LIMIT_S", "CHILD_FILE"]
@@ -54,7 +53,7 @@ logger = logging.getLogger(__name__)
 #: file takes a fraction of that; the bound stops a hang).
 TIME_LIMIT_S = 20.0
 #: The file the server runs; it imports the standard library, NumPy and h5py only.
-CHILD_FILE = _h5child.__file__
+CHILD_FILE = str(Path(__file__).with_name("_h5child.py"))
 #: How the server starts: isolated mode (no current folder or PYTHONPATH on the
 #: path), then this process's ``sys.path`` (the arguments after the file), then the file.
 _BOOT = ("import sys, runpy; sys.path[:] = sys.argv[2:]; "
@@ -68,7 +67,8 @@ class _Server:
     def __init__(self) -> None:
         ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
         fd = theirs.fileno()
-        env = dict(os.environ, FRFDECOUPLE_SERVER_FD=str(fd))
+        env = dict(os.environ, FRFDECOUPLE_SERVER_FD=str(fd), OPENBLAS_NUM_THREADS="1",
+                   OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")  # no threads: safe to fork
         try:
             self.proc = subprocess.Popen(
                 [sys.executable, "-I", "-c", _BOOT, _child_code(), *sys.path],
@@ -112,8 +112,10 @@ atexit.register(_shutdown)
 
 
 def _child_code() -> str:
-    """The server's file: its bytecode as the import above cached it (checked against the
+    """The server's file: its bytecode as importing it here cached it (checked against the
     source then), else the source."""
+    from . import _h5child  # imported here (h5py with it), not when the package is imported
+
     cached = getattr(_h5child.__spec__, "cached", None)
     return cached if cached and os.path.isfile(cached) else str(CHILD_FILE)
 
@@ -242,6 +244,8 @@ def _error(status: Any, payload: Any, p: Path, kind: str, max_bytes: int) -> Val
 def _in_process(entry: str | Callable[..., Any], args: tuple[Any, ...], p: Path, kind: str,
                 max_bytes: int) -> tuple[Any, np.ndarray]:
     """:func:`run_isolated` without the child: the same outcomes, in this process."""
+    from . import _h5child
+
     if not isinstance(entry, str):
         return entry(*args), np.empty(0, dtype=np.uint8)
     buffers: list[np.ndarray] = []
