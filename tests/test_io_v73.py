@@ -236,3 +236,12 @@ def test_the_server_ends_with_its_process(tmp_path: Path) -> None:
         time.sleep(0.1)
     with pytest.raises(ProcessLookupError):
         os.kill(pid, 0)
+
+
+def test_the_child_has_an_alarm_of_its_own(tmp_path: Path) -> None:
+    """Should this process die while a child hangs, the child's alarm still ends it."""
+    import signal
+
+    p, _frf = _plant(tmp_path)
+    remaining, _buffer = _sandbox.run_isolated(signal.alarm, (0,), p, "thing", 1 << 20)
+    assert 0 < remaining <= int(_sandbox.TIME_LIMIT_S) + 5

@@ -270,8 +270,13 @@ def _vm_bytes() -> int:
     return 0
 
 
-def _serve(conn: Any, entry: Any, args: tuple[Any, ...], extra: int, shared: str) -> None:
+def _serve(conn: Any, entry: Any, args: tuple[Any, ...], extra: int, shared: str,
+           seconds: int) -> None:
     """The child's work: limits, then ``entry(*args)``; the outcome sent to the parent as data.
+
+    The limits: ``extra`` bytes of address space beyond the child's own, and an
+    alarm after ``seconds`` (the parent stops the child at its own time limit,
+    which comes first; the alarm ends a child whose parent is gone).
 
     ``entry`` is the name of a function of this module (called with ``alloc=``,
     a shared file named ``shared`` the parent maps) or any picklable callable
@@ -284,6 +289,9 @@ def _serve(conn: Any, entry: Any, args: tuple[Any, ...], extra: int, shared: str
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
     except (ImportError, ValueError, OSError):  # pragma: no cover - no rlimits here
         pass
+    import signal
+
+    signal.alarm(max(int(seconds), 1))
     try:
         if isinstance(entry, str):
             alloc = _SharedFile(shared)
@@ -324,11 +332,11 @@ def _warm_up() -> None:
 def _spare(conn: Any) -> int:
     """A spare child: wait for one request, answer it; 3 when the parent has gone."""
     try:
-        entry, args, extra, shared = conn.recv()
+        entry, args, extra, shared, seconds = conn.recv()
     except (EOFError, OSError):
         return 3
     conn.send(("pid", os.getpid()))
-    _serve(conn, entry, args, extra, shared)
+    _serve(conn, entry, args, extra, shared, seconds)
     return 0
 
 

@@ -198,7 +198,7 @@ def _ask(entry: Any, args: tuple[Any, ...], extra: int, shared: str,
     pid = None
     fault = None
     try:
-        server.conn.send((entry, args, extra, shared))
+        server.conn.send((entry, args, extra, shared, int(timeout) + 5))
         while fault is None:
             if not server.conn.poll(max(deadline - time.monotonic(), 0.0)):
                 fault = f"reading it took more than {timeout:.0f} s (corrupt?)"
