@@ -46,9 +46,9 @@ data a file may declare, and the file's own size. The default, 2 GiB, admits the
 benchmark plant, 64 x 64 x 10^4 complex (0.66 GB; 1 GB with its standard deviations). A
 MAT, HDF5 or NPZ header declaring 10^12 elements is refused before anything of that size
 is allocated (tested: under 100 MB of allocations on the way). Measured: 1 ms for MAT v5; for
-v7.3, 24 ms in its child and 0.25 s as the first v7.3 load of a process, which starts the
-sandbox's server (0.53 s at load average 9 on 2 cores, where the earlier forkserver, which
-imported the whole package and SciPy, took 2.2 s; see "Load time").
+v7.3 16 ms, and 0.29 s as the first v7.3 load of a process, which starts the sandbox's server
+(at load average 6 on 2 cores, where the earlier forkserver, which imported the whole package
+and SciPy, took 0.97 s, and 2.2 s at load average 9; see "Load time").
 
 **The SciPy crash.** SciPy's compiled MAT v5 reader dies with a segmentation fault on a
 numeric data element whose type is not numeric (`docs/scipy-loadmat-segfault.md` has a
@@ -59,7 +59,7 @@ libhdf5 crash the first 10,000-mutant campaign found:
 | defence | SciPy crashers stopped | libhdf5 crash | cost per load of a 10 MB file |
 |---|---|---|---|
 | element walk before SciPy | 190 of 190: 189 refused with the fault named, 1 read with its corrupt variable left out | cannot see it | below the noise on a quiet machine (MAT v5 22.4 -> 21.6 ms, compressed 83.7 -> 83.3 ms); +27 ms and +38 ms under heavy load |
-| parse in a child process, RLIMIT_AS, time limit | 190 of 190 (189 child deaths reported as errors) | stopped | first load of a process +2-3 s with a multiprocessing forkserver that preloaded the package (now +0.25 s: a server importing NumPy and h5py only); per load, with the arrays pickled through a pipe, MAT v5 +198 ms; with them in a file mapping, v7.3 +41 ms over h5py; with a spare child already forked and libhdf5 reading into the shared file (chosen), +24 ms over the same reader in the process (see "Load time") |
+| parse in a child process, RLIMIT_AS, time limit | 190 of 190 (189 child deaths reported as errors) | stopped | first load of a process +2-3 s with a multiprocessing forkserver that preloaded the package (now +0.29 s under load: a server importing NumPy and h5py only); per load, with the arrays pickled through a pipe, MAT v5 +198 ms; with them in a file mapping, v7.3 +41 ms over h5py; with a spare child already forked and libhdf5 reading into the shared file (chosen), v7.3 +34 ms over h5py at load average 6 (see "Load time") |
 
 The combination is chosen: MAT v4/v5/v7 files are walked (every SciPy crasher stopped,
 the fault named, within the load-time bound), and MAT v7.3 files are parsed in the child.
@@ -75,12 +75,13 @@ NPZ 10.7 -> 11.3 ms, MAT v5 22.4 -> 21.6 ms, compressed MAT v5 83.7 -> 83.3 ms: 
 max(50 ms, 10 %). An earlier run at load average 12 gave +5, +27 and +38 ms.
 
 MAT v7.3 (`tests/fuzz/bench_v73.py`: the multiprocessing-forkserver sandbox and this one in
-alternating fresh processes, 5 rounds, medians of 15 paired loads of the same 10 MB file;
-the machine was shared with other jobs, load average 9 on 2 cores, so every figure is
-inflated): h5py reading it directly 51-56 ms; `frfdecouple.load` 196 ms before (128.8 ms
-over h5py), 82 ms now (32.4 ms over h5py, within the 50 ms asked); the same reader without
-the child 59 ms. The first v7.3 load of a process: 2.16 s before, 0.53 s now. On a quieter
-machine (load average 2) the overhead was 41 ms before.
+alternating fresh processes, 7 rounds, medians of 15 paired loads of the same 10 MB file; the
+machine was shared with other jobs, load average 6-7 on 2 cores, so every figure is
+inflated): h5py reading it directly 28-31 ms; `frfdecouple.load` 95.7 ms before (67.9 ms over
+h5py), 60.7 ms now (34.1 ms over h5py: within the 50 ms asked); the same reader without the
+child 25.9 ms. Refusing the 10^12 header: 28.8 -> 16.0 ms, and as the first v7.3 load of a
+process 0.97 -> 0.29 s. At load average 9: overhead 128.8 -> 32.4 ms, first load 2.16 ->
+0.53 s; at load average 2, before this change, the overhead was 41 ms.
 """
 
 
