@@ -200,7 +200,9 @@ def _segment_spectra(x: np.ndarray, nperseg: int, step: int, w: np.ndarray, detr
             fr = fr - fr.mean(axis=-1, keepdims=True)
             if t is not None:
                 fr -= (fr @ t)[..., None] * t
-        yield np.fft.rfft(fr * w, axis=-1)
+        spectra = np.fft.rfft(fr * w, axis=-1)
+        del fr  # not kept alive while the caller works on the spectra
+        yield spectra
 
 
 def _excitation_checks(exps: list[tuple[np.ndarray, np.ndarray]]) -> None:
@@ -330,9 +332,11 @@ def estimate_frf(
     ``n_out`` reals per frequency), the output, four times one chunk's
     spectra and 16 MiB of block temporaries; it does not grow with the record
     length (tested). Measured with tracemalloc, 10 min at 2 kHz, 8 inputs, 6
-    outputs: 62 MB above the 134 MB of records with ``nperseg=2048``; with
+    outputs: 73 MB above the 134 MB of records with ``nperseg=2048``; with
     the default ``nperseg`` of 131072 (65536 frequencies, an output of
-    79 MB) 346 MB, of which the spectral sums are 191 MB.
+    79 MB) 308 MB, of which the spectral sums are 188 MB: they hold every
+    frequency until the last segment is in, about 2.4 times the output for
+    8 inputs and 6 outputs (the ratio grows with ``n_in / n_out``).
 
     **Random error.** Write each segment's spectra as ``Y_s = H U_s + V_s``,
     with ``V_s`` output noise independent of the inputs. Then, given the
@@ -443,12 +447,14 @@ def estimate_frf(
                         _segment_spectra(y, nperseg, step, w, detrend, chunk),
                         strict=True):  # (n_s, n_ch, n_bins) each
             n_exp_seg += U.shape[0]
-            both = np.concatenate([tail, U]) if tail.shape[0] else U
-            _accumulate(U, Y, both, tail.shape[0], lags, phase_k, Suu, Syu, Syy, M)
-            tail = both[-max_lag:] if max_lag else tail
+            _accumulate(U, Y, tail, lags, phase_k, Suu, Syu, Syy, M)
+            if max_lag:  # a copy, so that U goes before the next chunk is transformed
+                tail = (U[-max_lag:].copy() if U.shape[0] >= max_lag
+                        else np.concatenate([tail, U])[-max_lag:])
             done_seg += U.shape[0]
             if progress is not None:
                 progress(min(done_seg, total_seg), total_seg)
+            del U, Y
         n_seg += n_exp_seg
         logger.info("experiment %d: %d samples, %d segments of %d", i, u.shape[0], n_exp_seg,
                     nperseg)
@@ -491,28 +497,32 @@ def estimate_frf(
     return FRF(freq, Syu.transpose(1, 2, 0), std=std, coherence=coh)
 
 
-def _accumulate(U: np.ndarray, Y: np.ndarray, both: np.ndarray, t0: int,
+def _accumulate(U: np.ndarray, Y: np.ndarray, tail: np.ndarray,
                 lags: list[tuple[int, float]], phase_k: np.ndarray, Suu: np.ndarray,
                 Syu: np.ndarray, Syy: np.ndarray, M: np.ndarray) -> None:
     """Add one chunk of segment spectra to the spectral sums, :data:`BLOCK_BINS` bins at a time.
 
-    ``U``, ``Y``: ``(n_s, n_ch, n_bins)``; ``both``: the previous chunk's last
-    ``t0`` input segments followed by ``U``, for the lag products
-    ``M += c_d e^{...} sum_s U_{s-d} U_s^H + (.)^H`` of the error model.
+    ``U``, ``Y``: ``(n_s, n_ch, n_bins)``; ``tail``: the previous chunk's last
+    input segments, which precede ``U`` in the lag products
+    ``M += c_d e^{...} sum_s U_{s-d} U_s^H + (.)^H`` of the error model (joined
+    to ``U`` one block of bins at a time, not for the whole spectrum).
     """
     n_bins = U.shape[2]
+    t0 = tail.shape[0]
     for k0 in range(0, n_bins, BLOCK_BINS):
         kb = slice(k0, k0 + BLOCK_BINS)
-        Uk, Yk, Bk = U[:, :, kb], Y[:, :, kb], both[:, :, kb]
+        Uk, Yk = U[:, :, kb], Y[:, :, kb]
         Suu[kb] += np.einsum("sik,sjk->kij", Uk, Uk.conj())
         Syu[kb] += np.einsum("sik,sjk->kij", Yk, Uk.conj())
         Syy[kb] += np.einsum("sik,sik->ki", Yk, Yk.conj()).real
+        if not lags:
+            continue
+        Bk = np.concatenate([tail[:, :, kb], Uk]) if t0 else Uk
         for d, c in lags:
             first = max(t0, d)  # pairs (s - d, s) with s in this chunk
-            if both.shape[0] > first:
+            if Bk.shape[0] > first:
                 # sum_s U_{s-d} U_s^H
-                B = np.einsum("sik,sjk->kij", Bk[first - d:both.shape[0] - d],
-                              Bk[first:].conj())
+                B = np.einsum("sik,sjk->kij", Bk[first - d:Bk.shape[0] - d], Bk[first:].conj())
                 B *= (c * phase_k[kb]**d)[:, None, None]
                 M[kb] += B + B.conj().transpose(0, 2, 1)
 
