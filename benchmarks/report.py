@@ -633,23 +633,29 @@ def user_section(user: dict[str, Any]) -> list[str]:
     base = _load_baseline()
     by: dict[tuple[str, str], dict[str, Any]] = {(t["case"], t["step"]): t for t in timings}
     out = ["What users run, timed in the same run as `cpd` on the same plant. Each step runs "
-           "once in a worker forked from the benchmark process (peak memory as in the tables "
-           "above). **x cpd**: time over `cpd`'s on the same plant; **x one pass**: time over "
-           "the case's one-pass reference (for `estimate_frf`: one product of the records "
-           "with a 14 x 14 matrix).", ""]
+           "in a worker forked from the benchmark process, which has already paid the imports "
+           "and first calls (one untimed `cpd`, `decouple` + `summary()` and robust search on "
+           "a tiny plant). The worker repeats the step: up to 7 timed runs, no further run "
+           "once 10 s were spent (at least one); **time** is the median of the runs, **runs** "
+           "their number, **peak MB** the peak extra resident memory of the first run (as in "
+           "the tables above). The peer runs both of TensorLy's settings in each run and "
+           "keeps the one with the lower median. **x cpd**: time over `cpd`'s on the same "
+           "plant, measured the same way; **x one pass**: time over the case's one-pass "
+           "reference (for `estimate_frf`: one product of the records with a 14 x 14 "
+           "matrix).", ""]
     out += ["| step | what |", "| --- | --- |"]
     out += [f"| {k} | {v} |" for k, v in USER_STEPS.items()]
     out.append("")
     cases = list(dict.fromkeys(t["case"] for t in timings))
-    out += ["| case | step | time (s) | peak MB | x cpd | x one pass | result |",
-            "| --- | --- | --- | --- | --- | --- | --- |"]
+    out += ["| case | step | time (s) | runs | peak MB | x cpd | x one pass | result |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for c in cases:
         cpd_t = by.get((c, "cpd"), {}).get("seconds")
         op = one_pass.get(c)
         for t in [t for t in timings if t["case"] == c]:
             sec = t["seconds"]
             if sec is None:
-                out.append(f"| {c} | {t['step']} | - | - | - | - | {t['error'][:90]} |")
+                out.append(f"| {c} | {t['step']} | - | - | - | - | - | {t['error'][:90]} |")
                 continue
             xc = "-" if not cpd_t or t["step"] == "cpd" else f"{sec / cpd_t:.1f}"
             xo = "-" if not op else f"{sec / op:.0f}"
@@ -665,7 +671,9 @@ def user_section(user: dict[str, Any]) -> list[str]:
             elif "rel_error" in info:
                 res = f"rel. error {info['rel_error']:.2e}, {info['n_iter']} iterations"
             peak = "-" if t["peak_mb"] is None else f"{t['peak_mb']:.0f}"
-            out.append(f"| {c} | {t['step']} | {_fmt_t(sec)} | {peak} | {xc} | {xo} | {res} |")
+            runs = t.get("repeats") or 1
+            out.append(f"| {c} | {t['step']} | {_fmt_t(sec)} | {runs} | {peak} | {xc} | {xo} | "
+                       f"{res} |")
     out.append("")
     out += ["| case | what |", "| --- | --- |"]
     out += [f"| {c} | {titles.get(c, '')} |" for c in cases]

@@ -3,8 +3,11 @@
 
 Every measurement runs in a worker forked from the benchmark process (as in ``harness``):
 the plant is built once, the time cap is enforced by killing the worker, and the peak
-extra resident memory is read from ``/proc/self/status``. The CLI row times the whole
-process (``frfdecouple decouple FILE --json OUT``: start-up, read, search, write).
+extra resident memory is read from ``/proc/self/status``. The worker repeats the step (up
+to :data:`REPEATS` runs; no further run starts once :data:`BUDGET` seconds were spent; at
+least one), and the step's time is the median of the runs, the peak memory that of the
+first run. The CLI row times the whole process (``frfdecouple decouple FILE --json OUT``:
+start-up, read, search, write).
 
 ``python benchmarks/userpath.py --record-baseline FILE`` runs only the robust search of
 every user case with whatever ``frfdecouple`` is importable (point ``PYTHONPATH`` at
@@ -34,6 +37,11 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 _CTX = mp.get_context("fork")
 
+#: Timed runs of a step at most (the median is reported), as in the solver benchmark.
+REPEATS = 7
+#: Seconds of timed runs after which no further run of a step starts (at least one runs).
+BUDGET = 10.0
+
 #: Main's figures (``--record-baseline``), read by the report when present.
 BASELINE = HERE / "userpath_baseline.json"
 
@@ -51,7 +59,7 @@ class UserCase:
 
 @dataclass
 class Timing:
-    """One measured step."""
+    """One measured step: the median of its runs (``times``), the first run's peak memory."""
 
     case: str
     step: str
@@ -59,6 +67,8 @@ class Timing:
     peak_mb: float | None = None
     info: dict[str, Any] = field(default_factory=dict)
     error: str = ""
+    repeats: int = 0
+    times: list[float] = field(default_factory=list)
 
 
 def _planted(n: int, n_freq: int, cond: float = 3.0) -> Callable[[], Any]:
@@ -133,44 +143,90 @@ def _reset_peak() -> bool:
         return False
 
 
-def _child(conn: Any, fn: Callable[[], dict[str, Any]]) -> None:
+def _child(conn: Any, fn: Callable[[], dict[str, Any]], repeats: int, budget: float) -> None:
+    """Run ``fn`` up to ``repeats`` times (none starts after ``budget`` seconds of runs), each
+    result sent as ``(seconds, peak_mb, info, error)``; ``None`` at the end. The peak
+    memory is measured on the first run only (later runs reuse what it allocated)."""
     try:
-        gc.collect()
-        has_peak = _reset_peak()
-        rss0 = _status_kb().get("VmRSS")
-        t = time.perf_counter()
-        info = fn()
-        dt = time.perf_counter() - t
-        st = _status_kb()
-        peak = None
-        if has_peak and rss0 is not None and "VmHWM" in st:
-            peak = max(st["VmHWM"] - rss0, 0) / 1024.0
-        conn.send((dt, peak, info, ""))
+        spent = 0.0
+        for k in range(repeats):
+            gc.collect()
+            has_peak = _reset_peak() if k == 0 else False
+            rss0 = _status_kb().get("VmRSS")
+            t = time.perf_counter()
+            info = fn()
+            dt = time.perf_counter() - t
+            peak = None
+            if has_peak and rss0 is not None:
+                st = _status_kb()
+                if "VmHWM" in st:
+                    peak = max(st["VmHWM"] - rss0, 0) / 1024.0
+            conn.send((dt, peak, info, ""))
+            spent += dt
+            if spent >= budget:
+                break
     except Exception:  # noqa: BLE001 - report, do not crash the benchmark
         conn.send((None, None, {}, traceback.format_exc().strip().splitlines()[-1][:200]))
     finally:
+        conn.send(None)
         conn.close()
 
 
-def timed(case: str, step: str, fn: Callable[[], dict[str, Any]], cap: float) -> Timing:
-    """Run ``fn`` once in a forked worker; kill it after ``cap`` seconds."""
+def _merge(infos: list[dict[str, Any]]) -> dict[str, Any]:
+    """The info of a step's runs: the first run's, with the peer's setting times as medians
+    over the runs and its best setting the one with the lower median."""
+    info = dict(infos[0])
+    if "setting_seconds" in info:
+        med = {key: float(np.median([i["setting_seconds"][key] for i in infos]))
+               for key in info["setting_seconds"]}
+        best = min(med, key=lambda key: med[key])
+        info.update(setting_seconds=med, best_seconds=med[best], linesearch=best == "True")
+    return info
+
+
+def timed(case: str, step: str, fn: Callable[[], dict[str, Any]], cap: float, *,
+          repeats: int = REPEATS, budget: float = BUDGET) -> Timing:
+    """Run ``fn`` up to ``repeats`` times in a forked worker (see :func:`_child`); the
+    median time of the runs. A run still going after ``cap`` seconds is killed: the runs
+    finished before it count, and with none the step records the kill."""
     parent, child = _CTX.Pipe(duplex=False)
-    proc = _CTX.Process(target=_child, args=(child, fn), daemon=True)
+    proc = _CTX.Process(target=_child, args=(child, fn, repeats, budget), daemon=True)
     t0 = time.perf_counter()
     proc.start()
     child.close()
-    if not parent.poll(cap):
-        proc.kill()
-        proc.join()
-        return Timing(case, step, None, error=f"killed at the time cap ({cap:g} s, ran "
-                      f"{time.perf_counter() - t0:.0f} s)")
-    try:
-        dt, peak, info, err = parent.recv()
-    except EOFError:
-        dt, peak, info, err = None, None, {}, f"worker died (exit code {proc.exitcode})"
+    times: list[float] = []
+    infos: list[dict[str, Any]] = []
+    peak = None
+    error = ""
+    while True:
+        if not parent.poll(cap):
+            proc.kill()
+            if not times:
+                error = (f"killed at the time cap ({cap:g} s, ran "
+                         f"{time.perf_counter() - t0:.0f} s)")
+            break
+        try:
+            msg = parent.recv()
+        except EOFError:
+            if not times:
+                error = f"worker died (exit code {proc.exitcode})"
+            break
+        if msg is None:
+            break
+        dt, pk, info, err = msg
+        if err:
+            error = err
+            continue
+        if not times:
+            peak = pk
+        times.append(float(dt))
+        infos.append(info)
     proc.join()
     parent.close()
-    return Timing(case, step, dt, peak, info, err)
+    if error and not times:
+        return Timing(case, step, None, error=error)
+    return Timing(case, step, float(np.median(times)), peak, _merge(infos), "",
+                  repeats=len(times), times=times)
 
 
 # -- the steps ------------------------------------------------------------------------------
@@ -245,19 +301,19 @@ def _peer_pipeline(frf: Any) -> Callable[[], dict[str, Any]]:
 
         from frfdecouple.decoupling._result import normalise
 
-        best: dict[str, Any] = {}
+        setting: dict[str, float] = {}
         for linesearch in (False, True):
             t = time.perf_counter()
             cp = parafac(X, r, n_iter_max=2000, init="svd", tol=1e-12, linesearch=linesearch)
             A, B, C = (np.asarray(f) for f in cp.factors)
             C = C * np.asarray(cp.weights)
             Ty, Tu = normalise(A, B.T)[:2]
-            G = np.matmul(np.matmul(np.linalg.pinv(Ty), np.moveaxis(np.asarray(frf.H), 2, 0)),
-                          np.linalg.pinv(Tu))
-            dt = time.perf_counter() - t
-            if not best or dt < best["seconds"]:
-                best = {"seconds": dt, "linesearch": linesearch, "decoupled": G.shape}
-        return {"best_seconds": best["seconds"], "linesearch": best["linesearch"]}
+            np.matmul(np.matmul(np.linalg.pinv(Ty), np.moveaxis(np.asarray(frf.H), 2, 0)),
+                      np.linalg.pinv(Tu))
+            setting[str(linesearch)] = time.perf_counter() - t
+        best = min(setting, key=lambda key: setting[key])
+        return {"best_seconds": setting[best], "linesearch": best == "True",
+                "setting_seconds": setting}
     return run
 
 
@@ -342,7 +398,8 @@ def run_user_path(smoke: bool, log: Callable[[str], None], *, large: bool = True
                 t = timed(case.name, step, step_fn(step, frf, work), case.cap)
                 timings.append(t)
                 log(f"    user path {case.name:6s} {step:17s} "
-                    + (f"{t.seconds:9.3f} s {t.info}" if t.seconds is not None else t.error))
+                    + (f"{t.seconds:9.3f} s (median of {t.repeats}) {t.info}"
+                       if t.seconds is not None else t.error))
             if case.name == "8x8" and not smoke:  # matplotlib's layout: tens of seconds
                 t = timed(case.name, "report", report_fn(frf, work), case.cap)
                 timings.append(t)

@@ -142,18 +142,20 @@ def perron_root(A: Any, *, rtol: float = PERRON_RTOL,
     x = np.ones((M.shape[0], n))
     live = np.ones(M.shape[0], dtype=bool)  # not yet done, within the working stack Ma
     eye = np.eye(n)
+    tiny = np.finfo(float).tiny
     for _ in range(max_iter):
         Ax = np.matmul(Ma, x[:, :, None])[:, :, 0]
-        upper = np.max(Ax / x, axis=1)
-        lower = np.min(Ax / x, axis=1)
-        keep = x >= _SUPPORT_CUT * np.max(x, axis=1, keepdims=True)
-        cut = ~np.all(keep, axis=1)
+        ratio = Ax / x
+        upper = ratio.max(axis=1)
+        lower = ratio.min(axis=1)
+        keep = x >= _SUPPORT_CUT * x.max(axis=1, keepdims=True)
+        cut = ~keep.all(axis=1)
         if cut.any():  # the bound on the support of the large entries only
             xs = np.where(keep[cut], x[cut], 0.0)
             Axs = np.matmul(Ma[cut], xs[:, :, None])[:, :, 0]
             with np.errstate(divide="ignore", invalid="ignore"):
                 ratio = np.where(keep[cut], Axs / np.where(keep[cut], xs, 1.0), np.inf)
-            lower[cut] = np.maximum(lower[cut], np.min(ratio, axis=1))
+            lower[cut] = np.maximum(lower[cut], ratio.min(axis=1))
         gap = upper - lower
         done = (gap <= rtol * upper) & live
         if done.any():
@@ -166,7 +168,7 @@ def perron_root(A: Any, *, rtol: float = PERRON_RTOL,
                 upper, lower, gap = upper[live], lower[live], gap[live]
                 live = np.ones(active.size, dtype=bool)
         # shifted power step x <- (A / s + I) x, s the midpoint of the bounds (> 0 here)
-        shift = np.maximum(0.5 * (upper + lower), np.finfo(float).tiny)  # finished rows: 0
+        shift = np.maximum(0.5 * (upper + lower), tiny)  # finished rows: 0
         x = Ax / shift[:, None] + x
         # close to the root, a Noda step x <- (s I - A)^-1 x with s = upper >= rho: the
         # inverse is nonnegative (Neumann series), and the bounds converge quadratically
@@ -179,9 +181,11 @@ def perron_root(A: Any, *, rtol: float = PERRON_RTOL,
                 except np.linalg.LinAlgError:
                     y = x[near]
             y = np.abs(y)
-            y[~np.all(np.isfinite(y), axis=1)] = x[near][~np.all(np.isfinite(y), axis=1)]
+            bad = ~np.isfinite(y).all(axis=1)
+            if bad.any():
+                y[bad] = x[near][bad]
             x[near] = y
-        x /= np.max(x, axis=1, keepdims=True)
+        x /= x.max(axis=1, keepdims=True)
         np.maximum(x, 1e-150, out=x)  # every ratio stays defined; the bounds hold for any x > 0
     else:
         if live.any():

@@ -13,7 +13,8 @@ from .._html import block, line_figure, matrix_table, table
 from .._scaling import pow2_unit
 from .._version import __version__
 from ..data import FRF, _check_band, _coerce_frf
-from ..interaction import InteractionSummary, criterion_values, interaction_summary
+from ..interaction import InteractionSummary, criterion_values
+from ..interaction._measures import _summary_ratio
 from ..io import RESULT_FORMAT, jsonable, write_result
 
 __all__ = ["Decoupling", "Diagnostics", "apply", "normalise", "siso_least_squares",
@@ -172,7 +173,9 @@ class Decoupling:
             lines.append(f"  solver: {d.n_iter} iterations, converged: {d.converged}")
         if d.max_channel_cosine is not None:
             lines.append(f"  largest |cos| between SISO channels: {d.max_channel_cosine:.4f}")
-        off = offdiagonal_ratio(self.decoupled.H)
+        off = self.__dict__.get("_offdiagonal_ratio")  # computed with the result, or now
+        if off is None:
+            off = offdiagonal_ratio(self.decoupled.H)
         lines.append(f"  largest off-diagonal/diagonal ratio of the decoupled plant: {off:.3e}")
         if d.interaction_after is not None:
             a = d.interaction_after.stats["interaction_bound"]
@@ -287,6 +290,14 @@ def offdiagonal_ratio(G: np.ndarray) -> float:
     n_out, n_in = mag.shape[:2]
     r = min(n_out, n_in)
     idx = np.arange(r)
+    if mag.size == 0:
+        return 0.0
+    if n_out == n_in and mag.ndim == 3 and bool(np.all(mag[idx, idx] > 0)):
+        # every diagonal entry non-zero (the usual case): the same divisions, in place
+        d = mag[idx, idx]  # (n, n_freq), a copy
+        mag /= np.maximum(d[:, None, :], d[None, :, :])
+        mag[idx, idx] = 0.0
+        return float(mag.max())
     d_out = np.zeros((n_out,) + mag.shape[2:])
     d_in = np.zeros((n_in,) + mag.shape[2:])
     d_out[:r] = d_in[:r] = mag[idx, idx]
@@ -294,7 +305,7 @@ def offdiagonal_ratio(G: np.ndarray) -> float:
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(ref > 0, mag / ref, np.where(mag > 0, np.inf, 0.0))
     ratio[idx, idx] = 0.0
-    return float(np.max(ratio)) if ratio.size else 0.0
+    return float(np.max(ratio))
 
 
 def _as_real_pairs(H: np.ndarray) -> np.ndarray:
@@ -322,9 +333,15 @@ def transform_stack(L: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
     n_out, n_in, _ = H.shape
     Hr = _as_real_pairs(H)  # (n_out, n_in, 2 n_freq)
     T = (L @ Hr.reshape(n_out, -1)).reshape(L.shape[0], n_in, -1)  # (a, n_in, 2 n_freq)
-    out = np.empty((L.shape[0], R.shape[1], T.shape[2]))
     Rt = np.ascontiguousarray(R.T)
-    for m in range(L.shape[0]):  # a BLAS product per output row (a broadcast matmul is not)
+    if R.shape[1] == n_in:  # b == n_in: each row of the result overwrites its row of T
+        row = np.empty(T.shape[1:])
+        for m in range(L.shape[0]):  # a BLAS product per output row (a broadcast matmul is not)
+            np.matmul(Rt, T[m], out=row)
+            T[m] = row
+        return _from_real_pairs(T)
+    out = np.empty((L.shape[0], R.shape[1], T.shape[2]))
+    for m in range(L.shape[0]):
         np.matmul(Rt, T[m], out=out[m])
     return _from_real_pairs(out)  # (a, b, 2 n_freq) -> complex
 
@@ -339,6 +356,25 @@ def reconstruct_stack(Ty: np.ndarray, siso: np.ndarray, Tu: np.ndarray) -> np.nd
     M = khatri_rao_transforms(Ty, Tu)
     out = M @ _as_real_pairs(siso)  # (n_out n_in, 2 n_freq)
     return _from_real_pairs(out).reshape(Ty.shape[0], Tu.shape[1], -1)
+
+
+def _residual_norm(H: np.ndarray, Ty: np.ndarray, siso: np.ndarray, Tu: np.ndarray) -> float:
+    """``||H - Ty diag(siso) Tu||_F`` over all frequencies, one output row at a time.
+
+    The residual of each row ``(n_in, n_freq)`` is formed, measured (:func:`_norm`) and
+    dropped: no residual of the whole stack is held. The norms of the rows combine by
+    their squares, the rows first brought to a common power-of-two scale (exact).
+    """
+    S = _as_real_pairs(siso)  # (r, 2 n_freq)
+    norms = np.empty(H.shape[0])
+    Hr = _as_real_pairs(H) if H.flags.c_contiguous else None
+    for i in range(H.shape[0]):
+        rec = (Ty[i][:, None] * Tu).T @ S  # (n_in, 2 n_freq): row i of the reconstruction
+        hi = Hr[i] if Hr is not None else _as_real_pairs(H[i])
+        np.subtract(hi, rec, out=rec)
+        norms[i] = _norm(rec)
+    unit = pow2_unit(norms)
+    return float(np.linalg.norm(norms / unit)) * unit
 
 
 def siso_least_squares(H: np.ndarray, Ty: np.ndarray, Tu: np.ndarray) -> np.ndarray:
@@ -545,13 +581,17 @@ def build(
     mask = _band_mask(frf, band)
     full = bool(mask.all())
     Hb = frf.H if full else frf.H[:, :, mask]
-    resid = reconstruct_stack(Ty, siso if full else siso[:, mask], Tu)
-    np.subtract(Hb, resid, out=resid)  # H - reconstruction, in place of the reconstruction
-    if fit_weights is not None:
+    if fit_weights is None:
+        denom = _norm(Hb)
+        rel = _residual_norm(Hb, Ty, siso if full else siso[:, mask], Tu) / denom \
+            if denom > 0 else float("inf")
+    else:
+        resid = reconstruct_stack(Ty, siso if full else siso[:, mask], Tu)
+        np.subtract(Hb, resid, out=resid)  # H - reconstruction, in place of the reconstruction
         resid = resid * fit_weights
         Hb = Hb * fit_weights
-    denom = _norm(Hb)
-    rel = _norm(resid) / denom if denom > 0 else float("inf")
+        denom = _norm(Hb)
+        rel = _norm(resid) / denom if denom > 0 else float("inf")
     cond_y, cond_u = _cond(Ty), _cond(Tu)
     msgs = list(extra_warnings)
     # proportionality is judged on the channels as fitted: weighted per frequency
@@ -577,10 +617,12 @@ def build(
             "direction"
         )
     before = after = None
-    # the decoupled plant is always r x r; the raw plant only when it is square
-    after = interaction_summary(decoupled, band=band, _quiet=True)
+    # the decoupled plant is always r x r; the raw plant only when it is square. The
+    # largest off-diagonal ratio that summary() reports comes from the same magnitudes.
+    ib = None if band is None else _check_band(frf, band)
+    after, off = _summary_ratio(decoupled, ib, ratio=True)
     if frf.n_out == frf.n_in:
-        before = interaction_summary(frf, band=band, _quiet=True)
+        before, _ = _summary_ratio(frf, ib)
         b = before.stats["interaction_bound"].median
         a = after.stats["interaction_bound"].median
         if np.isfinite(b) and (not np.isfinite(a) or a > b * (1 + 1e-9) + 1e-12):
@@ -602,10 +644,13 @@ def build(
     Tu = np.array(Tu, dtype=float)
     for arr in (Ty, Tu, siso):
         arr.setflags(write=False)
-    return Decoupling(
+    dec = Decoupling(
         Ty=Ty, Tu=Tu, siso=siso, decoupled=decoupled, rel_error=rel, method=method,
         options=dict(options), diagnostics=diag, frf=frf, band=band,
     )
+    if off is not None:  # a cache of a function of the (read-only) decoupled plant
+        object.__setattr__(dec, "_offdiagonal_ratio", off)
+    return dec
 
 
 def apply(frf: FRF, Ty: Any, Tu: Any, *, band: tuple[float, float] | None = None,

@@ -87,6 +87,19 @@ def _entry_weights(frf: FRF, weights: Any) -> np.ndarray | None:
     return W
 
 
+def _band_slice(frf: FRF, band: tuple[float, float] | None) -> slice:
+    """The frequencies of ``band`` (edges inclusive; all for ``None``) as a slice.
+
+    The grid is strictly increasing, so a band is a contiguous range: a slice gives views
+    (C-contiguous along frequency), where a boolean mask copies.
+    """
+    if band is None:
+        return slice(None)
+    lo, hi = int(np.searchsorted(frf.freq, band[0], side="left")), int(
+        np.searchsorted(frf.freq, band[1], side="right"))
+    return slice(lo, hi)
+
+
 def fit_tensor(
     frf: FRF,
     rank: int,
@@ -107,28 +120,39 @@ def fit_tensor(
     weights applied to ``H`` over the band (per-frequency weight times entry
     weight), used to report the error weighted as fitted.
     """
-    mask = np.ones(frf.n_freq, bool) if band is None else frf.band_mask(*band)
-    f = frf.freq[mask]
-    Hb = frf.H[:, :, mask]
-    scalar = integrator_factor(f, integrator) * frequency_weight(f, weighting)
-    if not np.any(scalar):
-        raise ValueError(
-            "the integrator removal and frequency weighting give zero weight to every "
-            "frequency of the fit band"
-        )
-    Hw = Hb * scalar
-    X = stack_real_imag(Hw)
-    W = None
-    fit_w = np.broadcast_to(np.abs(scalar), Hb.shape)
-    if entry_weights is not None:
-        Wb = entry_weights[:, :, mask]
-        W = np.concatenate([Wb, Wb], axis=2)
-        fit_w = fit_w * Wb
-        if not np.any(W * X):
-            raise ValueError("the entry weights are zero wherever the data are non-zero")
-    # a frequency with zero weight carries no information: the fit is determined only
-    # by the weighted ones, and needs as many as an unweighted fit needs frequencies
-    n_live = int(np.count_nonzero(np.any(fit_w > 0, axis=(0, 1))))
+    sel = _band_slice(frf, band)
+    f = frf.freq[sel]
+    Hb = frf.H[:, :, sel]  # a view: the band of a sorted grid is a contiguous range
+    if integrator == 0 and weighting is None and entry_weights is None:
+        # unit weights: the weighting passes are no-ops (every frequency is live, each
+        # weight is exactly 1); the stacked tensor is C-contiguous, as the solver wants it
+        n_live = f.size
+        X = stack_real_imag(Hb)
+        W = None
+        fit_w = np.broadcast_to(np.ones(1), Hb.shape)
+    else:
+        scalar = integrator_factor(f, integrator) * frequency_weight(f, weighting)
+        if not np.any(scalar):
+            raise ValueError(
+                "the integrator removal and frequency weighting give zero weight to every "
+                "frequency of the fit band"
+            )
+        X = stack_real_imag(Hb * scalar)
+        W = None
+        fw = np.abs(scalar)
+        live = fw > 0
+        if entry_weights is not None:
+            Wb = entry_weights[:, :, sel]
+            W = np.concatenate([Wb, Wb], axis=2)
+            fit_w = fw * Wb
+            live = np.any(fit_w > 0, axis=(0, 1))
+            if not np.any(W * X):
+                raise ValueError("the entry weights are zero wherever the data are non-zero")
+        else:
+            fit_w = np.array(np.broadcast_to(fw, Hb.shape))
+        # a frequency with zero weight carries no information: the fit is determined only
+        # by the weighted ones, and needs as many as an unweighted fit needs frequencies
+        n_live = int(np.count_nonzero(live))
     need = max(2, rank)
     if n_live < need:
         raise ValueError(
@@ -143,7 +167,7 @@ def fit_tensor(
               init=init)
     A, B, _ = res.factors
     Ty, Tu, _order = normalise(A, B.T)
-    return Ty, Tu, res, X, np.array(fit_w)
+    return Ty, Tu, res, X, fit_w
 
 
 def decouple(
@@ -288,6 +312,7 @@ def _decouple(frf: FRF, rank: int, *, band: tuple[float, float] | None, integrat
         cc = core_consistency(X, res.factors)
     except np.linalg.LinAlgError:
         cc = None
+    del X  # the stacked tensor is not needed by the result: freed before it is built
     options = {
         "rank": rank, "band": band, "integrator": integrator,
         "weighting": None if weighting is None else repr(weighting),

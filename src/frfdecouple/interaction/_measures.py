@@ -17,7 +17,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .._errors import warn
-from .._linalg import perron_bounds, perron_root, relative_gain_stack
+from .._linalg import perron_root, relative_gain_stack
 from .._scaling import pow2_unit
 from ..data import FRF, _check_band, _coerce_frf
 
@@ -285,11 +285,94 @@ def _interaction_bound(frf: FRF, quiet: bool) -> np.ndarray:
     return out
 
 
-#: Power steps of the cheap Perron bounds before the exact roots of the frequencies that
-#: decide a reported statistic (see :func:`_rho_stats`).
+def _interaction_stack(frf: FRF, *, ratio: bool = False
+                       ) -> tuple[np.ndarray, np.ndarray, float | None]:
+    """``|E|`` frequency last, ``(n, n, n_freq)`` C-contiguous, the mask of the frequencies
+    with a non-zero diagonal (``|E|`` is zero at the others) and, for ``ratio=True`` when
+    every diagonal entry is non-zero, the largest ``|G_ij| / max(|G_ii|, |G_jj|)``
+    (``i != j``) from the same magnitudes (else ``None``).
+
+    The entries are those of :func:`_interaction_matrices` (the same divisions), laid out
+    as ``H`` is: one pass for the magnitudes, no transpose, and the batched steps of
+    :func:`_bound_steps` run over contiguous rows of frequencies.
+    """
+    n = frf.n_out
+    mag = np.abs(frf.H)
+    idx = np.arange(n)
+    diag = mag[idx, idx]  # (n, n_freq), a copy
+    ok = np.all(diag > 0, axis=0)
+    top = None
+    if ratio and ok.all():
+        top = 0.0
+        for i in range(n):  # one output row at a time: blocks that stay in cache
+            q = mag[i] / np.maximum(diag[i][None, :], diag)
+            q[i] = 0.0
+            top = max(top, float(q.max()))
+    if not ok.all():
+        diag[:, ~ok] = 1.0
+        mag[:, :, ~ok] = 0.0
+    mag /= diag[None, :, :]
+    mag[idx, idx] = 0.0
+    return mag, ok, top
+
+
+def _bound_steps(E: np.ndarray, x: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                 steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Shifted power steps on ``E`` ``(n, n, m)`` (matrices frequency last) from the positive
+    iterates ``x`` ``(n, m)``; ``lower``, ``upper`` ``(m,)`` tightened in place to the
+    Collatz-Wielandt bounds ``min_i (E x)_i / x_i <= rho(E) <= max_i (E x)_i / x_i`` of
+    every iterate. Returns the last iterate (scaled to a largest entry of 1) and the first
+    product ``E x`` (the row sums when ``x`` is all ones).
+
+    The steps of :func:`frfdecouple._linalg.perron_bounds` (``x <- (E / s + I) x``), with
+    the frequency axis last: elementwise passes over contiguous rows instead of products
+    of tiny matrices. ``x`` never decreases (``E x >= 0``, ``s > 0``): it is rescaled
+    every fourth step only.
+    """
+    tiny = np.finfo(float).tiny
+    first = None
+    for k in range(steps + 1):
+        Ax = np.einsum("ijf,jf->if", E, x)
+        if first is None:
+            first = Ax.copy() if steps else Ax
+        ratio = Ax / x
+        np.maximum(lower, ratio.min(axis=0), out=lower)
+        np.minimum(upper, ratio.max(axis=0), out=upper)
+        if k == steps:
+            break
+        shift = np.maximum(_RHO_SHIFT * (upper + lower), tiny)
+        Ax /= shift
+        x = Ax + x
+        if k % 4 == 3:  # now and then: a step multiplies x by at most 1 + max(E x / x) / s
+            x = _rescaled(x)
+    return _rescaled(x), first
+
+
+def _rescaled(x: np.ndarray) -> np.ndarray:
+    """Each column of positive iterates scaled to a largest entry of 1 (none below 1e-150:
+    the Collatz-Wielandt bounds hold for any positive vector)."""
+    x = x / x.max(axis=0)
+    np.maximum(x, 1e-150, out=x)
+    return x
+
+
+#: The shift of the power steps of :func:`_bound_steps` as a fraction of the sum of the
+#: bounds: ``x <- (E / s + I) x`` with ``s = 0.1 (lower + upper)``, about ``rho / 5``.
+#: Any ``s > 0`` converges on periodic matrices (``|lambda + s| < rho + s`` for every
+#: other eigenvalue on the spectral circle); a small one converges faster on the
+#: interaction matrices of plants (measured on planted 8x8 and 32x32 plants, raw and
+#: decoupled: a quarter of the frequencies left open after 2 steps, 2 % after 4).
+_RHO_SHIFT = 0.1
+#: Power steps of the cheap Perron bounds on every frequency before the exact roots of
+#: the frequencies that decide a reported statistic (see :func:`_rho_stats`).
 _RHO_BOUND_STEPS = 4
-#: Power steps of the second round of bounds, on the frequencies the first left open.
-_RHO_TIGHTEN_STEPS = 16
+#: Power steps of each further round of bounds, on the frequencies still undecided.
+_RHO_TIGHTEN_STEPS = 8
+#: Rounds of further bounds at most; they stop earlier once at most
+#: :data:`_RHO_EXACT_FEW` frequencies are undecided or a round decides none.
+_RHO_ROUNDS = 4
+#: Undecided frequencies few enough to compute their roots exactly at once.
+_RHO_EXACT_FEW = 16
 #: Relative (to the largest row sum) widening of those bounds: the exact roots are
 #: midpoints of bounds within ``PERRON_RTOL``, or eigenvalues from ``eigvals``, and stay
 #: inside the widened interval.
@@ -330,63 +413,104 @@ def _order_stats(lower: np.ndarray, upper: np.ndarray, ranks: set[int],
     return out
 
 
+def _rho_small(frf: FRF) -> np.ndarray:
+    """``rho(|E|)`` per frequency for ``n <= 2`` (closed forms, frequency last; ``inf`` where
+    a diagonal element is zero): the values of :func:`_interaction_bound`."""
+    mag = np.abs(frf.H)
+    if frf.n_out == 1:
+        return np.where(mag[0, 0] > 0, 0.0, np.inf)
+    d0, d1 = mag[0, 0], mag[1, 1]
+    ok = (d0 > 0) & (d1 > 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        e01 = mag[0, 1] / d1
+        e10 = mag[1, 0] / d0
+        return np.where(ok, np.sqrt(e01 * e10), np.inf)
+
+
 def _rho_stats(frf: FRF, *, tail: bool = True) -> tuple[MeasureStats, float]:
+    """``MeasureStats`` of ``rho(|E|)`` and the fraction below 1 (see :func:`_rho_stats_ratio`)."""
+    stats, frac, _ = _rho_stats_ratio(frf, tail=tail)
+    return stats, frac
+
+
+def _rho_stats_ratio(frf: FRF, *, tail: bool = True, ratio: bool = False
+                     ) -> tuple[MeasureStats, float, float | None]:
     """``MeasureStats`` of ``rho(|E|)`` and the fraction below 1, with exact roots only
-    where they decide a statistic.
+    where they decide a statistic; with ``ratio=True`` also the largest off-diagonal to
+    diagonal ratio of ``frf`` from the same magnitudes (``None`` when it is not computed:
+    a zero diagonal entry, ``n <= 2`` or few frequencies).
 
     The same numbers as ``MeasureStats.of(_interaction_bound(frf))`` and
-    ``mean(rho < 1)``: cheap Collatz-Wielandt bounds for every frequency, then
-    :func:`frfdecouple._linalg.perron_root` for the frequencies whose bounds can reach
-    the median's, the 90th percentile's or the maximum's rank, or straddle 1.
+    ``mean(rho < 1)``: cheap Collatz-Wielandt bounds for every frequency, tightened by
+    further rounds on the frequencies whose bounds can reach the median's, the 90th
+    percentile's or the maximum's rank, or straddle 1, then
+    :func:`frfdecouple._linalg.perron_root` for the few still undecided.
     ``tail=False``: the median and 90th percentile only (``max`` and the fraction NaN).
     """
-    E, ok = _interaction_matrices(frf)
     N = frf.n_freq
     n = frf.n_out
-    if n <= 2 or E.shape[0] <= 64:
+    if n <= 2:
+        rho = _rho_small(frf)
+        return MeasureStats.of(rho), float(np.mean(rho < 1.0)), None
+    if N <= 64:
+        E0, ok0 = _interaction_matrices(frf)
         rho = np.full(N, np.inf)
-        if E.shape[0]:
-            rho[ok] = _perron_of(E)
-        return MeasureStats.of(rho), float(np.mean(rho < 1.0))
-    lo_ok, up_ok = perron_bounds(E, _RHO_BOUND_STEPS)
-    margin = _RHO_BOUND_MARGIN * np.max(E.sum(axis=2), axis=1)  # >= rho: the row sums
-    lower = np.full(N, np.inf)
+        if E0.shape[0]:
+            rho[ok0] = _perron_of(E0)
+        return MeasureStats.of(rho), float(np.mean(rho < 1.0)), None
+    E, ok, top = _interaction_stack(frf, ratio=ratio)
+    lower = np.zeros(N)
     upper = np.full(N, np.inf)
-    lower[ok] = lo_ok - margin
-    upper[ok] = up_ok + margin
-    where = np.flatnonzero(ok)
-    pos = np.full(N, -1)
-    pos[where] = np.arange(where.size)
+    x, row_sums = _bound_steps(E, np.ones((n, N)), lower, upper, _RHO_BOUND_STEPS)
+    # >= rho, and the scale of the rounding of the bounds and of the exact roots
+    margin = _RHO_BOUND_MARGIN * row_sums.max(axis=0)
+    lower -= margin
+    upper += margin
+    lower[~ok] = np.inf
+    upper[~ok] = np.inf
     known = np.full(N, np.nan)
 
     def exact(idx: np.ndarray) -> np.ndarray:
         todo = idx[np.isnan(known[idx])]
         fin = todo[ok[todo]]
         if fin.size:
-            known[fin] = _perron_of(E[pos[fin]])
+            known[fin] = _perron_of(np.ascontiguousarray(np.moveaxis(E.take(fin, axis=2), 2, 0)))
         known[todo[~ok[todo]]] = np.inf
         return known[idx]
 
     ranks = {*_quantile_ranks(N, 0.5), *_quantile_ranks(N, 0.9)} | ({N - 1} if tail else set())
-    # a second, longer round of bounds on the frequencies still undecided (a few of them)
-    need = _undecided(lower, upper, ranks) & ok
-    if tail:
-        need |= (upper >= 1.0) & (lower < 1.0) & ok
-    idx = np.flatnonzero(need)
-    if idx.size:
-        lo2, up2 = perron_bounds(E[pos[idx]], _RHO_TIGHTEN_STEPS)
-        mk = margin[pos[idx]]
-        lower[idx] = np.maximum(lower[idx], lo2 - mk)
-        upper[idx] = np.minimum(upper[idx], up2 + mk)
+
+    def open_set() -> np.ndarray:
+        need = _undecided(lower, upper, ranks)
+        if tail:
+            need |= (upper >= 1.0) & (lower < 1.0)
+        return np.flatnonzero(need & ok)
+
+    # further rounds of bounds on the frequencies still undecided (fewer each round)
+    idx = open_set()
+    for _ in range(_RHO_ROUNDS):
+        if idx.size <= _RHO_EXACT_FEW:
+            break
+        lo2 = lower[idx] + margin[idx]
+        up2 = upper[idx] - margin[idx]
+        x2, _ = _bound_steps(E.take(idx, axis=2), x.take(idx, axis=1), lo2, up2,
+                             _RHO_TIGHTEN_STEPS)
+        lower[idx] = lo2 - margin[idx]
+        upper[idx] = up2 + margin[idx]
+        x[:, idx] = x2
+        nxt = open_set()
+        if nxt.size == idx.size:
+            break
+        idx = nxt
     got = _order_stats(lower, upper, ranks, exact)
     stats = MeasureStats(median=_quantile_ranked(got, N, 0.5), p90=_quantile_ranked(got, N, 0.9),
                          max=got[N - 1] if tail else math.nan)
     if not tail:
-        return stats, math.nan
+        return stats, math.nan, top
     sure = int(np.count_nonzero(upper < 1.0))
     open_ = np.flatnonzero((upper >= 1.0) & (lower < 1.0))
     n_below = sure + (int(np.count_nonzero(exact(open_) < 1.0)) if open_.size else 0)
-    return stats, n_below / N
+    return stats, n_below / N, top
 
 
 def interaction_bound(frf: Any) -> np.ndarray:
@@ -650,20 +774,34 @@ def interaction_summary(
     _require_square(frf, "interaction_summary")
     if band is not None:
         band = _check_band(frf, band)
-        sub = frf.select(frf.band_mask(band[0], band[1]))
+    summary, _ = _summary_ratio(frf, band, quiet=_quiet, stacklevel=4)
+    return summary
+
+
+def _summary_ratio(frf: FRF, band: tuple[float, float] | None, *, quiet: bool = True,
+                   ratio: bool = False, stacklevel: int = 3
+                   ) -> tuple[InteractionSummary, float | None]:
+    """:func:`interaction_summary` of a square FRF and a checked band; ``ratio=True``: also
+    the largest off-diagonal to diagonal ratio of the whole grid from the same magnitudes,
+    when the band holds every frequency (``None`` when not computed)."""
+    if band is not None:
+        mask = frf.band_mask(band[0], band[1])
+        whole = bool(mask.all())
+        sub = frf if whole else frf.select(mask)
     else:
-        sub = frf
+        whole, sub = True, frf
     msg = _zero_diag_message(sub, _diag(sub), "interaction_summary")
-    if msg is not None and not _quiet:
-        warn(msg, stacklevel=3)
-    rho_stats, dominant = _rho_stats(sub)
-    return InteractionSummary(
+    if msg is not None and not quiet:
+        warn(msg, stacklevel=stacklevel)
+    rho_stats, dominant, top = _rho_stats_ratio(sub, ratio=ratio and whole)
+    summary = InteractionSummary(
         stats=_SummaryStats(rho_stats, frf, band),
         dominant_fraction=dominant,
         band=band,
         n_freq=int(sub.n_freq),
         freq_range=(float(sub.freq[0]), float(sub.freq[-1])),
     )
+    return summary, top
 
 
 def _other_stats(frf: FRF, band: tuple[float, float] | None) -> dict[str, MeasureStats]:

@@ -52,12 +52,16 @@ def core_consistency(X: np.ndarray, factors: Sequence[np.ndarray]) -> float:
     number of components in PARAFAC models", J. Chemometrics 17 (2003) 274-286.
     """
     A, B, C = factors
+    I, J, K = X.shape
     r = A.shape[1]
-    G = np.einsum("ijk,ai,bj,ck->abc", X, np.linalg.pinv(A), np.linalg.pinv(B),
-                  np.linalg.pinv(C), optimize=True)
-    T = np.zeros((r, r, r))
-    T[np.arange(r), np.arange(r), np.arange(r)] = 1.0
-    return float(100.0 * (1.0 - np.sum((G - T) ** 2) / r))
+    # the contraction mode by mode, largest mode first, by matrix products:
+    # X x3 C^+ (the only pass over X), then x1 A^+, then x2 B^+
+    Y = np.reshape(X, (I * J, K)) @ np.linalg.pinv(C).T  # (I J, r)
+    Y = np.linalg.pinv(A) @ Y.reshape(I, J * r)  # (r, J r)
+    G = np.matmul(np.linalg.pinv(B), Y.reshape(r, J, r))  # (r, r, r): G[a, b, c]
+    idx = np.arange(r)
+    G[idx, idx, idx] -= 1.0
+    return float(100.0 * (1.0 - np.sum(G * G) / r))
 
 
 def congruence(true: np.ndarray, estimate: np.ndarray) -> float:
