@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass, field
 from typing import Any
@@ -418,8 +419,8 @@ def normalise(Ty: np.ndarray, Tu: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
     Tu = np.array(Tu, dtype=float)
     # exact power-of-two scaling of each column / row first: the norms neither overflow
     # nor underflow whatever the units (a static decoupler's Tu is H_r in data units)
-    Ty = Ty / np.array([pow2_unit(c) for c in Ty.T])[None, :]
-    Tu = Tu / np.array([pow2_unit(row) for row in Tu])[:, None]
+    Ty = Ty / pow2_unit(Ty, axis=0)[None, :]
+    Tu = Tu / pow2_unit(Tu, axis=1)[:, None]
     ny = np.linalg.norm(Ty, axis=0)
     nu = np.linalg.norm(Tu, axis=1)
     ny[ny == 0] = 1.0
@@ -501,10 +502,16 @@ def _norm(a: np.ndarray) -> float:
     a = np.asarray(a)
     if a.size == 0:
         return 0.0
+    # the plain norm first: within these limits the largest magnitude (of a real or
+    # imaginary part) lies in the safe range, top <= norm <= top sqrt(2 size), which is
+    # the condition for the plain norm below
+    plain = float(np.linalg.norm(a))
+    if _SAFE_LOW * math.sqrt(2.0 * a.size) <= plain <= _SAFE_HIGH:
+        return plain
     x = a.view(np.float64) if a.dtype == np.complex128 and a.flags.c_contiguous else a
     top = float(max(np.max(x), -np.min(x))) if not np.iscomplexobj(x) else float(np.max(np.abs(x)))
     if _SAFE_LOW <= top <= _SAFE_HIGH:
-        return float(np.linalg.norm(a))
+        return plain
     unit = pow2_unit(x)
     return float(np.linalg.norm(a if unit == 1.0 else a / unit)) * unit
 
@@ -516,8 +523,7 @@ _SAFE_LOW, _SAFE_HIGH = 2.0**-250, 2.0**250
 def _cosine_matrix(siso: np.ndarray) -> np.ndarray:
     """|cosines| between the channels as stacked real vectors, zero diagonal, in [0, 1]."""
     V = np.concatenate([siso.real, siso.imag], axis=1)
-    units = np.array([pow2_unit(v) for v in V])
-    V = V / units[:, None]  # exact: each row at magnitude ~1 whatever its units
+    V = V / pow2_unit(V, axis=1)[:, None]  # exact: each row at magnitude ~1 whatever its units
     n = np.linalg.norm(V, axis=1)
     n[n == 0] = 1.0
     V = V / n[:, None]

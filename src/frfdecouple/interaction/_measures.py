@@ -330,10 +330,10 @@ def _bound_steps(E: np.ndarray, x: np.ndarray, lower: np.ndarray, upper: np.ndar
     every fourth step only.
     """
     tiny = np.finfo(float).tiny
-    first = None
+    first = x
     for k in range(steps + 1):
         Ax = np.einsum("ijf,jf->if", E, x)
-        if first is None:
+        if k == 0:
             first = Ax.copy() if steps else Ax
         ratio = Ax / x
         np.maximum(lower, ratio.min(axis=0), out=lower)
