@@ -245,7 +245,7 @@ def test_timed_repeats_and_reports_the_median(userpath):
     t = userpath.timed("c", "s", step, cap=30.0, repeats=5, budget=60.0)
     assert t.repeats == 5 and len(t.times) == 5 and t.error == ""
     assert t.seconds == pytest.approx(float(np.median(t.times)))
-    assert t.times == sorted(t.times)  # each run sleeps longer
+    assert all(dt >= 0.002 * (k + 1) for k, dt in enumerate(t.times))  # in order, each timed
     assert t.info == {"k": 0}  # the first run's
     # the budget stops the series (at least one run)
     t = userpath.timed("c", "s", lambda: time.sleep(0.05) or {}, cap=30.0, repeats=7,

@@ -15,7 +15,7 @@ from .._scaling import pow2_unit
 from .._version import __version__
 from ..data import FRF, _check_band, _coerce_frf
 from ..interaction import InteractionSummary, criterion_values
-from ..interaction._measures import _summary_ratio
+from ..interaction._measures import _summaries_ratio
 from ..io import RESULT_FORMAT, jsonable, write_result
 
 __all__ = ["Decoupling", "Diagnostics", "apply", "normalise", "siso_least_squares",
@@ -626,9 +626,12 @@ def build(
     # the decoupled plant is always r x r; the raw plant only when it is square. The
     # largest off-diagonal ratio that summary() reports comes from the same magnitudes.
     ib = None if band is None else _check_band(frf, band)
-    after, off = _summary_ratio(decoupled, ib, ratio=True)
-    if frf.n_out == frf.n_in:
-        before, _ = _summary_ratio(frf, ib)
+    square = frf.n_out == frf.n_in
+    got = _summaries_ratio([decoupled, frf] if square else [decoupled], ib,
+                           ratio=[True, False] if square else [True])
+    after, off = got[0]
+    if square:
+        before = got[1][0]
         b = before.stats["interaction_bound"].median
         a = after.stats["interaction_bound"].median
         if np.isfinite(b) and (not np.isfinite(a) or a > b * (1 + 1e-9) + 1e-12):

@@ -444,73 +444,114 @@ def _rho_stats_ratio(frf: FRF, *, tail: bool = True, ratio: bool = False
     ``mean(rho < 1)``: cheap Collatz-Wielandt bounds for every frequency, tightened by
     further rounds on the frequencies whose bounds can reach the median's, the 90th
     percentile's or the maximum's rank, or straddle 1, then
-    :func:`frfdecouple._linalg.perron_root` for the few still undecided.
-    ``tail=False``: the median and 90th percentile only (``max`` and the fraction NaN).
+    :func:`frfdecouple._linalg.perron_root` for the few still undecided (see
+    :class:`_RhoBounds`). ``tail=False``: the median and 90th percentile only (``max``
+    and the fraction NaN).
     """
-    N = frf.n_freq
-    n = frf.n_out
-    if n <= 2:
-        rho = _rho_small(frf)
-        return MeasureStats.of(rho), float(np.mean(rho < 1.0)), None
-    if N <= 64:
-        E0, ok0 = _interaction_matrices(frf)
-        rho = np.full(N, np.inf)
-        if E0.shape[0]:
-            rho[ok0] = _perron_of(E0)
-        return MeasureStats.of(rho), float(np.mean(rho < 1.0)), None
-    E, ok, top = _interaction_stack(frf, ratio=ratio)
-    lower = np.zeros(N)
-    upper = np.full(N, np.inf)
-    x, row_sums = _bound_steps(E, np.ones((n, N)), lower, upper, _RHO_BOUND_STEPS)
-    # >= rho, and the scale of the rounding of the bounds and of the exact roots
-    margin = _RHO_BOUND_MARGIN * row_sums.max(axis=0)
-    lower -= margin
-    upper += margin
-    lower[~ok] = np.inf
-    upper[~ok] = np.inf
-    known = np.full(N, np.nan)
+    return _rho_stats_many([frf], tail=tail, ratio=[ratio])[0]
 
-    def exact(idx: np.ndarray) -> np.ndarray:
-        todo = idx[np.isnan(known[idx])]
-        fin = todo[ok[todo]]
-        if fin.size:
-            known[fin] = _perron_of(np.ascontiguousarray(np.moveaxis(E.take(fin, axis=2), 2, 0)))
-        known[todo[~ok[todo]]] = np.inf
-        return known[idx]
 
-    ranks = {*_quantile_ranks(N, 0.5), *_quantile_ranks(N, 0.9)} | ({N - 1} if tail else set())
+def _rho_stats_many(frfs: list[FRF], *, tail: bool = True, ratio: list[bool]
+                    ) -> list[tuple[MeasureStats, float, float | None]]:
+    """:func:`_rho_stats_ratio` of several square FRFs, the exact Perron roots of all of
+    them in one batched call per matrix size (each root is the one the FRF alone gets)."""
+    states = [_RhoBounds(f, tail=tail, ratio=r) for f, r in zip(frfs, ratio, strict=True)]
+    open_ = [(st, st.wanted()) for st in states if st.done is None]
+    for n in {st.n for st, _ in open_}:
+        group = [(st, idx) for st, idx in open_ if st.n == n and idx.size]
+        if not group:
+            continue
+        stack = np.concatenate([st.matrices(idx) for st, idx in group], axis=0)
+        roots = _perron_of(stack)
+        at = 0
+        for st, idx in group:
+            st.known[idx] = roots[at:at + idx.size]
+            at += idx.size
+    return [st.done if st.done is not None else st.finish() for st in states]
 
-    def open_set() -> np.ndarray:
-        need = _undecided(lower, upper, ranks)
-        if tail:
+
+class _RhoBounds:
+    """Collatz-Wielandt bounds on ``rho(|E|)`` of one FRF, tightened where they can decide
+    a statistic, and the statistics once the exact roots of :meth:`wanted` are known.
+
+    ``done`` holds the finished result of the small cases (``n <= 2``: closed forms; at
+    most 64 frequencies: every root exactly), else ``None``.
+    """
+
+    def __init__(self, frf: FRF, *, tail: bool, ratio: bool) -> None:
+        N = self.N = frf.n_freq
+        n = self.n = frf.n_out
+        self.tail = tail
+        self.done: tuple[MeasureStats, float, float | None] | None = None
+        if n <= 2 or N <= 64:
+            if n <= 2:
+                rho = _rho_small(frf)
+            else:
+                E0, ok0 = _interaction_matrices(frf)
+                rho = np.full(N, np.inf)
+                if E0.shape[0]:
+                    rho[ok0] = _perron_of(E0)
+            self.done = (MeasureStats.of(rho), float(np.mean(rho < 1.0)), None)
+            return
+        E, ok, self.top = _interaction_stack(frf, ratio=ratio)
+        self.E, self.ok = E, ok
+        lower = self.lower = np.zeros(N)
+        upper = self.upper = np.full(N, np.inf)
+        x, row_sums = _bound_steps(E, np.ones((n, N)), lower, upper, _RHO_BOUND_STEPS)
+        # >= rho, and the scale of the rounding of the bounds and of the exact roots
+        margin = _RHO_BOUND_MARGIN * row_sums.max(axis=0)
+        lower -= margin
+        upper += margin
+        lower[~ok] = np.inf
+        upper[~ok] = np.inf
+        self.ranks = ({*_quantile_ranks(N, 0.5), *_quantile_ranks(N, 0.9)}
+                      | ({N - 1} if tail else set()))
+        self.known = np.full(N, np.nan)
+        self.known[~ok] = np.inf
+        # further rounds of bounds on the frequencies still undecided (fewer each round)
+        idx = self.wanted()
+        for _ in range(_RHO_ROUNDS):
+            if idx.size <= _RHO_EXACT_FEW:
+                break
+            lo2 = lower[idx] + margin[idx]
+            up2 = upper[idx] - margin[idx]
+            x2, _ = _bound_steps(E.take(idx, axis=2), x.take(idx, axis=1), lo2, up2,
+                                 _RHO_TIGHTEN_STEPS)
+            lower[idx] = lo2 - margin[idx]
+            upper[idx] = up2 + margin[idx]
+            x[:, idx] = x2
+            nxt = self.wanted()
+            if nxt.size == idx.size:
+                break
+            idx = nxt
+
+    def wanted(self) -> np.ndarray:
+        """The frequencies (non-zero diagonal) whose bounds can reach a wanted rank, or
+        straddle 1 (``tail``): their exact roots decide the statistics."""
+        lower, upper = self.lower, self.upper
+        need = _undecided(lower, upper, self.ranks)
+        if self.tail:
             need |= (upper >= 1.0) & (lower < 1.0)
-        return np.flatnonzero(need & ok)
+        return np.flatnonzero(need & self.ok)
 
-    # further rounds of bounds on the frequencies still undecided (fewer each round)
-    idx = open_set()
-    for _ in range(_RHO_ROUNDS):
-        if idx.size <= _RHO_EXACT_FEW:
-            break
-        lo2 = lower[idx] + margin[idx]
-        up2 = upper[idx] - margin[idx]
-        x2, _ = _bound_steps(E.take(idx, axis=2), x.take(idx, axis=1), lo2, up2,
-                             _RHO_TIGHTEN_STEPS)
-        lower[idx] = lo2 - margin[idx]
-        upper[idx] = up2 + margin[idx]
-        x[:, idx] = x2
-        nxt = open_set()
-        if nxt.size == idx.size:
-            break
-        idx = nxt
-    got = _order_stats(lower, upper, ranks, exact)
-    stats = MeasureStats(median=_quantile_ranked(got, N, 0.5), p90=_quantile_ranked(got, N, 0.9),
-                         max=got[N - 1] if tail else math.nan)
-    if not tail:
-        return stats, math.nan, top
-    sure = int(np.count_nonzero(upper < 1.0))
-    open_ = np.flatnonzero((upper >= 1.0) & (lower < 1.0))
-    n_below = sure + (int(np.count_nonzero(exact(open_) < 1.0)) if open_.size else 0)
-    return stats, n_below / N, top
+    def matrices(self, idx: np.ndarray) -> np.ndarray:
+        """``|E|`` at the frequencies ``idx``, ``(k, n, n)`` C-contiguous (frequency first,
+        as :func:`_interaction_matrices` lays them out: the same roots)."""
+        return np.ascontiguousarray(np.moveaxis(self.E.take(idx, axis=2), 2, 0))
+
+    def finish(self) -> tuple[MeasureStats, float, float | None]:
+        """The statistics, the exact roots of :meth:`wanted` in ``known``."""
+        N, lower, upper, known = self.N, self.lower, self.upper, self.known
+        got = _order_stats(lower, upper, self.ranks, lambda idx: known[idx])
+        stats = MeasureStats(median=_quantile_ranked(got, N, 0.5),
+                             p90=_quantile_ranked(got, N, 0.9),
+                             max=got[N - 1] if self.tail else math.nan)
+        if not self.tail:
+            return stats, math.nan, self.top
+        sure = int(np.count_nonzero(upper < 1.0))
+        open_ = np.flatnonzero((upper >= 1.0) & (lower < 1.0))
+        n_below = sure + int(np.count_nonzero(known[open_] < 1.0))
+        return stats, n_below / N, self.top
 
 
 def interaction_bound(frf: Any) -> np.ndarray:
@@ -784,24 +825,40 @@ def _summary_ratio(frf: FRF, band: tuple[float, float] | None, *, quiet: bool = 
     """:func:`interaction_summary` of a square FRF and a checked band; ``ratio=True``: also
     the largest off-diagonal to diagonal ratio of the whole grid from the same magnitudes,
     when the band holds every frequency (``None`` when not computed)."""
-    if band is not None:
-        mask = frf.band_mask(band[0], band[1])
-        whole = bool(mask.all())
-        sub = frf if whole else frf.select(mask)
-    else:
-        whole, sub = True, frf
-    msg = _zero_diag_message(sub, _diag(sub), "interaction_summary")
-    if msg is not None and not quiet:
-        warn(msg, stacklevel=stacklevel)
-    rho_stats, dominant, top = _rho_stats_ratio(sub, ratio=ratio and whole)
-    summary = InteractionSummary(
-        stats=_SummaryStats(rho_stats, frf, band),
-        dominant_fraction=dominant,
-        band=band,
-        n_freq=int(sub.n_freq),
-        freq_range=(float(sub.freq[0]), float(sub.freq[-1])),
-    )
-    return summary, top
+    return _summaries_ratio([frf], band, quiet=quiet, ratio=[ratio],
+                            stacklevel=stacklevel + 1)[0]
+
+
+def _summaries_ratio(frfs: list[FRF], band: tuple[float, float] | None, *, quiet: bool = True,
+                     ratio: list[bool], stacklevel: int = 3
+                     ) -> list[tuple[InteractionSummary, float | None]]:
+    """:func:`_summary_ratio` of several square FRFs on the same band, their exact Perron
+    roots computed together (:func:`_rho_stats_many`)."""
+    subs, wholes = [], []
+    for frf in frfs:
+        if band is not None:
+            mask = frf.band_mask(band[0], band[1])
+            whole = bool(mask.all())
+            sub = frf if whole else frf.select(mask)
+        else:
+            whole, sub = True, frf
+        msg = _zero_diag_message(sub, _diag(sub), "interaction_summary")
+        if msg is not None and not quiet:
+            warn(msg, stacklevel=stacklevel)
+        subs.append(sub)
+        wholes.append(whole)
+    got = _rho_stats_many(subs, ratio=[r and w for r, w in zip(ratio, wholes, strict=True)])
+    out = []
+    for frf, sub, (rho_stats, dominant, top) in zip(frfs, subs, got, strict=True):
+        summary = InteractionSummary(
+            stats=_SummaryStats(rho_stats, frf, band),
+            dominant_fraction=dominant,
+            band=band,
+            n_freq=int(sub.n_freq),
+            freq_range=(float(sub.freq[0]), float(sub.freq[-1])),
+        )
+        out.append((summary, top))
+    return out
 
 
 def _other_stats(frf: FRF, band: tuple[float, float] | None) -> dict[str, MeasureStats]:
