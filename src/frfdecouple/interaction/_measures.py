@@ -455,16 +455,22 @@ def _rho_stats_many(frfs: list[FRF], *, tail: bool = True, ratio: list[bool]
                     ) -> list[tuple[MeasureStats, float, float | None]]:
     """:func:`_rho_stats_ratio` of several square FRFs, the exact Perron roots of all of
     them in one batched call per matrix size (each root is the one the FRF alone gets)."""
-    states = [_RhoBounds(f, tail=tail, ratio=r) for f, r in zip(frfs, ratio, strict=True)]
-    open_ = [(st, st.wanted()) for st in states if st.done is None]
-    for n in {st.n for st, _ in open_}:
-        group = [(st, idx) for st, idx in open_ if st.n == n and idx.size]
+    states = []
+    open_ = []
+    for f, r in zip(frfs, ratio, strict=True):
+        st = _RhoBounds(f, tail=tail, ratio=r)
+        states.append(st)
+        if st.done is None:
+            idx = st.wanted()
+            open_.append((st, idx, st.matrices(idx)))
+            del st.E  # one |E| stack alive at a time
+    for n in {st.n for st, _, _ in open_}:
+        group = [(st, idx, mats) for st, idx, mats in open_ if st.n == n and idx.size]
         if not group:
             continue
-        stack = np.concatenate([st.matrices(idx) for st, idx in group], axis=0)
-        roots = _perron_of(stack)
+        roots = _perron_of(np.concatenate([mats for _, _, mats in group], axis=0))
         at = 0
-        for st, idx in group:
+        for st, idx, _ in group:
             st.known[idx] = roots[at:at + idx.size]
             at += idx.size
     return [st.done if st.done is not None else st.finish() for st in states]
