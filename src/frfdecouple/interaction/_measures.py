@@ -365,12 +365,12 @@ def _rescaled(x: np.ndarray) -> np.ndarray:
 _RHO_SHIFT = 0.1
 #: Power steps of the cheap Perron bounds on every frequency before the exact roots of
 #: the frequencies that decide a reported statistic (see :func:`_rho_stats`).
-_RHO_BOUND_STEPS = 4
+_RHO_BOUND_STEPS = 3
 #: Power steps of each further round of bounds, on the frequencies still undecided.
-_RHO_TIGHTEN_STEPS = 8
+_RHO_TIGHTEN_STEPS = 4
 #: Rounds of further bounds at most; they stop earlier once at most
 #: :data:`_RHO_EXACT_FEW` frequencies are undecided or a round decides none.
-_RHO_ROUNDS = 4
+_RHO_ROUNDS = 6
 #: Undecided frequencies few enough to compute their roots exactly at once.
 _RHO_EXACT_FEW = 16
 #: Relative (to the largest row sum) widening of those bounds: the exact roots are
