@@ -118,7 +118,9 @@ def fit_tensor(
 
     ``fit_w`` (``(n_out, n_in, n_band)``) are the magnitudes of the residual
     weights applied to ``H`` over the band (per-frequency weight times entry
-    weight), used to report the error weighted as fitted.
+    weight), used to report the error weighted as fitted; a read-only broadcast
+    of ones without integrator removal, weighting or entry weights. ``X`` is
+    C-contiguous.
     """
     sel = _band_slice(frf, band)
     f = frf.freq[sel]
