@@ -136,13 +136,17 @@ def _cyclic_plant(n: int, n_freq: int, seed: int) -> FRF:
     return FRF(np.linspace(1.0, 50.0, n_freq), H)
 
 
-@pytest.mark.parametrize("which", ["raw", "decoupled", "cyclic", "zero"])
+@pytest.mark.parametrize("which", ["raw", "decoupled", "cyclic", "zero", "masked"])
 def test_rho_statistics_equal_the_full_computation(which):
     if which == "cyclic":
         frf = _cyclic_plant(6, 400, 2)
     else:
         p = planted_system(6, 6, 700, noise=1e-3, cond=4.0, seed=3)
         frf = p.frf if which != "decoupled" else fd.decouple(p.frf).decoupled
+        if which == "masked":  # a band taken by a mask: H not C-contiguous
+            frf = frf.select(frf.freq > 30.0)
+            assert not frf.H.flags.c_contiguous
+            assert _interaction_stack(frf)[0].flags.c_contiguous
         if which == "zero":
             H = np.array(frf.H)
             H[2, 2, [10, 400]] = 0.0

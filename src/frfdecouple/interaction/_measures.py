@@ -297,7 +297,8 @@ def _interaction_stack(frf: FRF, *, ratio: bool = False
     :func:`_bound_steps` run over contiguous rows of frequencies.
     """
     n = frf.n_out
-    mag = np.abs(frf.H)
+    mag = np.empty(frf.H.shape)
+    np.abs(frf.H, out=mag)  # C-contiguous whatever the layout of H (a masked band's is not)
     idx = np.arange(n)
     diag = mag[idx, idx]  # (n, n_freq), a copy
     ok = np.all(diag > 0, axis=0)
