@@ -362,7 +362,7 @@ def _rescaled(x: np.ndarray) -> np.ndarray:
 #: Any ``s > 0`` converges on periodic matrices (``|lambda + s| < rho + s`` for every
 #: other eigenvalue on the spectral circle); a small one converges faster on the
 #: interaction matrices of plants (measured on planted 8x8 and 32x32 plants, raw and
-#: decoupled: a quarter of the frequencies left open after 2 steps, 2 % after 4).
+#: decoupled: at most a third of the frequencies left open after 2 steps, 4 % after 4).
 _RHO_SHIFT = 0.1
 #: Power steps of the cheap Perron bounds on every frequency before the exact roots of
 #: the frequencies that decide a reported statistic (see :func:`_rho_stats`).
