@@ -505,7 +505,8 @@ def _norm(a: np.ndarray) -> float:
     # the plain norm first: within these limits the largest magnitude (of a real or
     # imaginary part) lies in the safe range, top <= norm <= top sqrt(2 size), which is
     # the condition for the plain norm below
-    plain = float(np.linalg.norm(a))
+    with np.errstate(over="ignore", under="ignore"):  # then scaled below
+        plain = float(np.linalg.norm(a))
     if _SAFE_LOW * math.sqrt(2.0 * a.size) <= plain <= _SAFE_HIGH:
         return plain
     x = a.view(np.float64) if a.dtype == np.complex128 and a.flags.c_contiguous else a
