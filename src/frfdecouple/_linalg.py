@@ -346,3 +346,203 @@ def relative_gain_stack(G: Any) -> tuple[np.ndarray, np.ndarray]:
     G = np.asarray(G)
     inv, regular = inverse_stack(G)
     return G * np.swapaxes(inv, -1, -2), regular
+
+
+def _perron_fallback(M: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Root and right / left vectors by ``np.linalg.eig`` (dominant real part, moduli taken)."""
+    k = np.arange(M.shape[0])
+    w, V = np.linalg.eig(M)
+    j = np.argmax(w.real, axis=1)
+    wl, Vl = np.linalg.eig(np.swapaxes(M, 1, 2))
+    jl = np.argmax(wl.real, axis=1)
+    u = np.abs(V[k, :, j])
+    v = np.abs(Vl[k, :, jl])
+    u /= np.maximum(np.max(u, axis=1, keepdims=True), np.finfo(float).tiny)
+    v /= np.maximum(np.max(v, axis=1, keepdims=True), np.finfo(float).tiny)
+    return np.maximum(w.real[k, j], 0.0), u, v
+
+
+def perron_vectors(A: Any, *, rtol: float = PERRON_RTOL, max_iter: int = PERRON_MAX_ITER,
+                   start: tuple[Any, Any] | None = None
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Perron root and right and left Perron vectors of each matrix of a nonnegative stack.
+
+    The right vector ``u`` (``A u = rho u``) and the left one ``v`` (``A^T v = rho v``)
+    are found together, as one batched iteration on the stack of ``A`` and ``A^T``: the
+    shifted power steps ``x <- (A / s + I) x`` of :func:`perron_root` (convergent on
+    periodic matrices), then, once the Collatz-Wielandt bounds are within 10 %, Noda steps
+    ``x <- (s I - A)^-1 x`` with ``s`` the upper bound (quadratically convergent). A
+    vector is done when its own bounds meet
+
+    ``max_i (A x)_i / x_i - min_{i in S} (A x)_i / x_i <= rtol * max_i (A x)_i / x_i``
+
+    (``S`` the entries above ``1e-8`` of the largest, as in :func:`perron_root`), i.e.
+    every component of ``x`` on ``S`` is an eigenvector component to a relative residual
+    ``rtol``: ``|(A x)_i - rho x_i| <= rtol rho x_i``. The returned ``rho`` is the
+    midpoint of the intersection of the four bounds (right and left bound the same root),
+    within ``rtol / 2`` of the exact one. Vectors still open after ``max_iter`` steps (a
+    Perron root that is not simple, or eigenvalues of nearly its modulus) are taken from
+    ``np.linalg.eig`` (the eigenvalue of largest real part, moduli of its vector), as is
+    the root. Vectors are scaled to a largest entry of 1.
+
+    For a simple Perron root the derivative follows, ``d rho = v^T dA u / v^T u`` (Horn and
+    Johnson, section 6.3); where ``v^T u`` is 0 relative to ``||u|| ||v||`` the root is not
+    simple (a reducible matrix with two blocks of the same root, or a defective root) and
+    that formula does not apply: callers test it.
+
+    Parameters
+    ----------
+    A : array_like, shape (..., n, n)
+        Real nonnegative finite matrices.
+    rtol : float
+        Relative tolerance of the bounds of each vector (``> 0``; default ``1e-12``).
+    max_iter : int
+        Iterations before the ``np.linalg.eig`` fallback (``>= 1``).
+    start : (array_like, array_like), optional
+        Right and left starting vectors, each ``(..., n)`` (for example the previous
+        solution of a nearby stack: a warm start, deterministic for the same input).
+        Entries are floored at ``1e-150`` times the largest (any positive vector gives
+        rigorous bounds). Default: vectors of ones.
+
+    Returns
+    -------
+    rho : ndarray, shape (...)
+        ``rho(A)`` (0 for a nilpotent matrix).
+    u, v : ndarray, shape (..., n)
+        Nonnegative right and left Perron vectors, largest entry 1.
+
+    Raises
+    ------
+    ValueError
+        When ``A`` is not a stack of square matrices, holds a negative, NaN or Inf entry,
+        ``rtol`` / ``max_iter`` are out of range, or ``start`` does not match ``A``.
+
+    References
+    ----------
+    R. A. Horn and C. R. Johnson, *Matrix Analysis*, 2nd ed., Cambridge University Press
+    2013, sections 6.3 (derivative of a simple eigenvalue) and 8.1-8.5.
+    T. Noda, "Note on the computation of the maximal eigenvalue of a non-negative
+    irreducible matrix", Numer. Math. 17 (1971) 382-386.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A = np.array([[0.0, 4.0], [1.0, 0.0]])  # periodic: eigenvalues +-2
+    >>> rho, u, v = perron_vectors(A)
+    >>> float(rho), np.round(u, 12), np.round(v, 12)
+    (2.0, array([1. , 0.5]), array([0.5, 1. ]))
+    """
+    A = np.asarray(A, dtype=float)
+    _check_square_stack(A, "A")
+    if not (isinstance(rtol, (int, float)) and 0.0 < rtol < 1.0):
+        raise ValueError(f"rtol must be a number in (0, 1), got {rtol!r}")
+    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
+        raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
+    if A.size and not np.all(np.isfinite(A)):
+        raise ValueError("A must be finite, got NaN or Inf entries")
+    if A.size and float(A.min()) < 0.0:
+        raise ValueError(f"A must be nonnegative, got a smallest entry {float(A.min()):g}")
+    batch = A.shape[:-2]
+    n = A.shape[-1]
+    M = A.reshape(-1, n, n)
+    N = M.shape[0]
+    if start is None:
+        x = np.ones((2 * N, n))
+    else:
+        if len(start) != 2:
+            raise ValueError(f"start must be a pair (u, v) of arrays {batch + (n,)}")
+        u0, v0 = (np.asarray(s, dtype=float) for s in start)
+        for nm, s in (("u", u0), ("v", v0)):
+            if s.shape != batch + (n,) or not np.all(np.isfinite(s)) or (s.size and s.min() < 0):
+                raise ValueError(f"start {nm} must be a finite nonnegative array of shape "
+                                 f"{batch + (n,)}, got shape {s.shape}")
+        x = np.concatenate([u0.reshape(N, n), v0.reshape(N, n)])
+        top = np.max(x, axis=1, keepdims=True) if x.size else np.ones((0, 1))
+        x = np.where(top > 0, x / np.where(top > 0, top, 1.0), 1.0)
+        np.maximum(x, 1e-150, out=x)
+    if N == 0:
+        return np.zeros(batch), np.zeros(batch + (n,)), np.zeros(batch + (n,))
+    # scaled by an exact power of two near the largest entry (as perron_root)
+    _, expo = np.frexp(M.max(axis=(1, 2)))
+    unit = np.ldexp(1.0, np.clip(expo, -1021, 1023))
+    M = M / unit[:, None, None]
+    S = np.concatenate([M, np.swapaxes(M, 1, 2)])  # right problems, then left ones
+    vec = x.copy()
+    open_ = np.ones(2 * N, dtype=bool)  # over the whole stack
+    live = np.ones(2 * N, dtype=bool)  # over the working stack Sa
+    active = np.arange(2 * N)
+    Sa = S
+    eye = np.eye(n)
+    noda_below = _NODA_BELOW if start is None else np.inf  # a start is taken as near
+    for _ in range(max_iter):
+        Ax = np.matmul(Sa, x[:, :, None])[:, :, 0]
+        # the residual of the best multiple of x (theta = x^T A x / x^T x), normwise
+        theta = np.einsum("ij,ij->i", x, Ax) / np.einsum("ij,ij->i", x, x)
+        res = np.max(np.abs(Ax - theta[:, None] * x), axis=1)
+        done = (res <= rtol * theta) & live
+        if done.any():
+            vec[active[done]] = x[done]
+            open_[active[done]] = False
+            live &= ~done
+            if not live.any():
+                break
+            if live.sum() <= 0.5 * live.size:  # compact: copying the stack pays now
+                active, Sa, x, Ax = active[live], Sa[live], x[live], Ax[live]
+                live = np.ones(active.size, dtype=bool)
+        ratio = Ax / x
+        upper = np.max(ratio, axis=1)
+        lower = np.min(ratio, axis=1)
+        # shifted power step x <- (A / s + I) x (s the midpoint of the bounds: cheap, and
+        # convergent on periodic matrices); within 10 % of the root (from a given start:
+        # from the first step), a Noda step x <- (s I - A)^-1 x with s = upper >= rho
+        # instead: the inverse is nonnegative (Neumann series), so x stays positive, and
+        # the convergence is quadratic. Where the solve fails (s equal to rho in floating
+        # point) the power step stands.
+        near = (upper - lower <= noda_below * upper) & live
+        if not near.all():
+            shift = np.maximum(0.5 * (upper + lower), np.finfo(float).tiny)
+            x = np.where(near[:, None], x, Ax / shift[:, None] + x)
+        if near.any():
+            with np.errstate(all="ignore"):
+                try:
+                    y = np.linalg.solve(upper[near, None, None] * eye - Sa[near],
+                                        x[near, :, None])[:, :, 0]
+                except np.linalg.LinAlgError:
+                    y = np.full((int(near.sum()), n), np.nan)
+            y = np.abs(y)
+            top = np.max(y, axis=1)
+            good = np.isfinite(top) & (top > 0)
+            if not good.all():  # the power step instead
+                xn = x[near]
+                sh = np.maximum(0.5 * (upper[near] + lower[near]), np.finfo(float).tiny)
+                y[~good] = Ax[near][~good] / sh[~good, None] + xn[~good]
+            x[near] = y
+        x /= np.max(x, axis=1, keepdims=True)
+        np.maximum(x, 1e-150, out=x)
+    # rigorous Collatz-Wielandt bounds of the returned vectors (the lower one on the support
+    # of the entries above 1e-8 of the largest: it closes on reducible matrices)
+    V = np.maximum(vec, 1e-150)
+    AV = np.matmul(S, V[:, :, None])[:, :, 0]
+    up_all = np.max(AV / V, axis=1)
+    keep = V >= _SUPPORT_CUT * np.max(V, axis=1, keepdims=True)
+    Vs = np.where(keep, V, 0.0)
+    AVs = np.matmul(S, Vs[:, :, None])[:, :, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lo_all = np.min(np.where(keep, AVs / np.where(keep, Vs, 1.0), np.inf), axis=1)
+    lo = np.maximum(lo_all[:N], lo_all[N:])
+    up = np.minimum(up_all[:N], up_all[N:])
+    u, v = vec[:N], vec[N:]
+    # the quotient v^T A u / v^T u: second-order accurate in the vectors' error, kept inside
+    # the bounds (the midpoint where v^T u vanishes: a root that is not simple)
+    vu = np.sum(v * u, axis=1)
+    vAu = np.sum(v * np.matmul(M, u[:, :, None])[:, :, 0], axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        quo = np.where(vu > 0, vAu / np.where(vu > 0, vu, 1.0), 0.5 * (lo + up))
+    rho = np.clip(quo, lo, up)
+    late = open_[:N] | open_[N:]
+    if late.any():
+        rho[late], u[late], v[late] = _perron_fallback(M[late])
+    return ((rho * unit).reshape(batch), u.reshape(batch + (n,)), v.reshape(batch + (n,)))
+
+
+__all__ += ["perron_vectors"]

@@ -28,11 +28,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._linalg import perron_root as _perron_root_stack
+from .._linalg import perron_vectors
+
 __all__ = ["refine_transforms", "RefineOutcome", "perron_root"]
 
 #: The optimisation uses at most ``MAX_ENTRIES / r^2`` frequencies of the band (an evenly
 #: spaced subset; 3000 for 2x2, 333 for 6x6) to stay fast.
 MAX_ENTRIES = 12000
+#: L-BFGS iterations of the refinement (the budget; each takes one or a few evaluations).
+MAX_ITER = 60
 #: Width (in quantile) of the rank kernel of the smoothed median.
 MEDIAN_WIDTH = 0.1
 #: Weight of the quadratic hinge on ``log p90`` above its target.
@@ -73,29 +78,51 @@ def _phase(G: np.ndarray, mag: np.ndarray) -> np.ndarray:
         return np.where(mag > 0, G / np.where(mag > 0, mag, 1.0), 0.0)
 
 
-def perron_root(G: np.ndarray, *, gradient: bool = False
-                ) -> tuple[np.ndarray, np.ndarray | None]:
-    """``rho(|E|)`` per frequency of ``G`` ``(n_freq, r, r)`` and, optionally, ``d rho / d G``.
+#: Relative tolerance of the Perron vectors of the refinement (``perron_vectors``): the
+#: objective and its gradient to about ``1e-14`` relative, as ``np.linalg.eig`` gave them.
+REFINE_PERRON_RTOL = 1e-14
+#: Below this cosine of the right and left Perron vectors the root counts as not simple
+#: (``v^T u = 0`` for a reducible ``|E|`` with a defective root; ``1 / cosine`` is the
+#: root's condition number): ``rho`` is not differentiable there (or its derivative is not
+#: to be trusted) and that frequency's gradient is set to 0.
+SIMPLE_COSINE = 1e-6
+#: Iterations of ``perron_vectors`` per evaluation before its ``eig`` fallback (warm starts
+#: take a few; a defective root never converges, and goes to the fallback at this count).
+REFINE_PERRON_MAX_ITER = 60
 
-    Returns ``(rho, Gamma)`` with ``d rho_k = Re sum_ij conj(Gamma[k, i, j]) dG[k, i, j]``;
-    frequencies with a zero diagonal element give ``rho = inf`` and a zero gradient.
-    """
-    nf, r, _ = G.shape
+
+def _interaction(G: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``|G|``, its diagonal, the rows with a nonzero diagonal and ``|E|`` on those rows."""
+    r = G.shape[1]
     mag = np.abs(G)
     idx = np.arange(r)
     d = mag[:, idx, idx]  # (nf, r)
     ok = np.all(d > 0, axis=1)
+    E = mag[ok] / d[ok][:, None, :]
+    E[:, idx, idx] = 0.0
+    return mag, d, ok, E
+
+
+def _perron(G: np.ndarray, *, gradient: bool, start: tuple[np.ndarray, np.ndarray] | None
+            ) -> tuple[np.ndarray, np.ndarray | None, tuple[np.ndarray, np.ndarray] | None]:
+    """``rho``, ``d rho / d G`` and the Perron vectors of the rows with a nonzero diagonal.
+
+    ``start``: the vectors of a previous call on a stack of the same shape (a warm start;
+    ignored when the rows with a nonzero diagonal differ).
+    """
+    nf, r, _ = G.shape
+    mag, d, ok, E = _interaction(G)
     rho = np.full(nf, np.inf)
     Gamma = np.zeros_like(G) if gradient else None
     if r == 1:
         rho[:] = 0.0
-        return rho, Gamma
+        return rho, Gamma, None
     if not ok.any():
-        return rho, Gamma
+        return rho, Gamma, None
     m = mag[ok]
     dk = d[ok]
-    E = m / dk[:, None, :]
-    E[:, idx, idx] = 0.0
+    idx = np.arange(r)
+    vecs = None
     if r == 2:
         p = E[:, 0, 1] * E[:, 1, 0]
         rr = np.sqrt(p)
@@ -106,26 +133,38 @@ def perron_root(G: np.ndarray, *, gradient: bool = False
                 Q[:, 0, 1] = np.where(rr > 0, E[:, 1, 0] / (2 * rr), 0.0)
                 Q[:, 1, 0] = np.where(rr > 0, E[:, 0, 1] / (2 * rr), 0.0)
     else:
-        w, V = np.linalg.eig(E)
-        k = np.argmax(w.real, axis=1)
-        rr = np.maximum(w.real[np.arange(w.shape[0]), k], 0.0)
+        warm = start if start is not None and start[0].shape == (E.shape[0], r) else None
+        rr, u, v = perron_vectors(E, rtol=REFINE_PERRON_RTOL, max_iter=REFINE_PERRON_MAX_ITER,
+                                  start=warm)
         rho[ok] = rr
+        vecs = (u, v)
         if gradient:
-            u = np.abs(V[np.arange(V.shape[0]), :, k])  # right Perron vectors
-            wl, Vl = np.linalg.eig(np.swapaxes(E, 1, 2))
-            kl = np.argmax(wl.real, axis=1)
-            v = np.abs(Vl[np.arange(Vl.shape[0]), :, kl])  # left Perron vectors
             vu = np.sum(v * u, axis=1)
-            vu[vu == 0] = np.inf
+            simple = vu > SIMPLE_COSINE * np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1)
+            vu = np.where(simple, vu, np.inf)  # not simple: no derivative, a zero gradient
             Q = v[:, :, None] * u[:, None, :] / vu[:, None, None]
             Q[:, idx, idx] = 0.0
     if Gamma is not None:
         ph = _phase(G[ok], m)
         Gk = Q / dk[:, None, :] * ph  # off-diagonal entries
-        Gk[:, idx, idx] = 0.0
         diag_coef = -np.sum(Q * m, axis=1) / dk**2  # (n, r): sum_i Q_ij |G_ij| / d_j^2
         Gk[:, idx, idx] = diag_coef * ph[:, idx, idx]
         Gamma[ok] = Gk
+    return rho, Gamma, vecs
+
+
+def perron_root(G: np.ndarray, *, gradient: bool = False
+                ) -> tuple[np.ndarray, np.ndarray | None]:
+    """``rho(|E|)`` per frequency of ``G`` ``(n_freq, r, r)`` and, optionally, ``d rho / d G``.
+
+    Returns ``(rho, Gamma)`` with ``d rho_k = Re sum_ij conj(Gamma[k, i, j]) dG[k, i, j]``;
+    frequencies with a zero diagonal element give ``rho = inf`` and a zero gradient, and
+    so do (for the gradient only) those whose Perron root is not simple. The root and the
+    right and left Perron vectors come from the batched
+    :func:`frfdecouple._linalg.perron_vectors` (to ``REFINE_PERRON_RTOL``); ``r = 2`` by
+    the closed form ``sqrt(E_01 E_10)``.
+    """
+    rho, Gamma, _ = _perron(G, gradient=gradient, start=None)
     return rho, Gamma
 
 
@@ -136,13 +175,35 @@ def _cond_unit(M: np.ndarray, axis: int) -> float:
     return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
 
 
+def _log_cond_columns(T0: np.ndarray, A: np.ndarray) -> tuple[float, np.ndarray]:
+    """``log cond`` of ``T = T0 A^-1`` with unit-norm columns, and its gradient in ``A``.
+
+    With ``N = T D^-1`` (``D`` the column norms) and ``N = U S V^T``,
+    ``d log(s_1 / s_n) = <u_1 v_1^T / s_1 - u_n v_n^T / s_n, dN>`` (simple extreme singular
+    values), ``dN_j = (I - N_j N_j^T) dT_j / D_j`` and ``dT = -T dA A^-1``. Raises
+    ``LinAlgError`` for a singular ``A``; returns ``inf`` (and a zero gradient) for a
+    rank-deficient ``T``.
+    """
+    Ainv = np.linalg.inv(A)
+    T = T0 @ Ainv
+    c = np.linalg.norm(T, axis=0)
+    c[c == 0] = 1.0
+    N = T / c
+    U, s, Vt = np.linalg.svd(N, full_matrices=False)
+    if not (s[-1] > 0 and np.isfinite(s[0])):
+        return float("inf"), np.zeros_like(A)
+    GN = np.outer(U[:, 0], Vt[0]) / s[0] - np.outer(U[:, -1], Vt[-1]) / s[-1]
+    GT = (GN - N * np.sum(N * GN, axis=0)) / c
+    return float(np.log(s[0] / s[-1])), -(T.T @ GT) @ Ainv.T
+
+
 def refine_transforms(
     G0: np.ndarray,
     Ty0: np.ndarray,
     Tu0: np.ndarray,
     *,
     max_cond: float,
-    max_iter: int = 60,
+    max_iter: int | None = None,
 ) -> RefineOutcome:
     """Minimise the surrogate from ``(Ty0, Tu0)``; see the module docstring.
 
@@ -151,7 +212,12 @@ def refine_transforms(
     ``Ty`` and rows of ``Tu`` (the documented normalisation).
     """
     nf, r, _ = G0.shape
-    rho0, _ = perron_root(G0)
+    if r >= 3:  # only the root over the whole band: the one-sided kernel
+        _, _, ok0, E0 = _interaction(G0)
+        rho0 = np.full(nf, np.inf)
+        rho0[ok0] = _perron_root_stack(E0)
+    else:
+        rho0, _ = perron_root(G0)
     finite = np.isfinite(rho0)
     scale = float(np.median(rho0[finite])) if finite.any() else 1.0
     delta = max(1e-3 * scale, 1e-12)
@@ -172,27 +238,34 @@ def refine_transforms(
     def split(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return eye + x[: r * r].reshape(r, r), eye + x[r * r:].reshape(r, r)
 
-    def penalty(x: np.ndarray) -> float:
+    def penalty(x: np.ndarray) -> tuple[float, np.ndarray]:
+        """The hinge on ``log cond`` of both transforms and its (analytic) gradient in ``x``."""
         A, B = split(x)
         try:
-            Ty = Ty0 @ np.linalg.inv(A)
-            Tu = np.linalg.inv(B) @ Tu0
+            lc_y, g_y = _log_cond_columns(Ty0, A)
+            lc_u, g_u = _log_cond_columns(Tu0.T, B.T)  # unit rows of Tu: columns of Tu^T
         except np.linalg.LinAlgError:
-            return 1e6
+            return 1e6, np.zeros_like(x)
+        if not (np.isfinite(lc_y) and np.isfinite(lc_u)):
+            return 1e6, np.zeros_like(x)
         p = 0.0
-        for c in (_cond_unit(Ty, 0), _cond_unit(Tu, 1)):
-            if not np.isfinite(c):
-                return 1e6
-            excess = np.log(c) - (log_max - 0.05)
+        gp = np.zeros_like(x)
+        for lc, gm, sl in ((lc_y, g_y, slice(0, r * r)), (lc_u, g_u.T, slice(r * r, None))):
+            excess = lc - (log_max - 0.05)
             if excess > 0:
                 p += pen_w * excess**2
-        return p
+                gp[sl] = 2 * pen_w * excess * gm.ravel()
+        return p, gp
+
+    warm: list[tuple[np.ndarray, np.ndarray] | None] = [None]  # the last evaluation's vectors
 
     def fun(x: np.ndarray) -> tuple[float, np.ndarray]:
         A, B = split(x)
         G0B = G0 @ B
         G = A @ G0B
-        rho, Gam = perron_root(G, gradient=True)
+        rho, Gam, vecs = _perron(G, gradient=True, start=warm[0])
+        if vecs is not None:
+            warm[0] = vecs
         fin = np.isfinite(rho)
         if not fin.all():
             return 1e6, np.zeros_like(x)
@@ -216,21 +289,19 @@ def refine_transforms(
             dw[order[hi]] += c * t
         wgt = dw[:, None, None]
         Gw = np.zeros_like(G) if Gam is None else Gam * wgt
-        gA = np.real(np.einsum("kij,klj->il", Gw, np.conj(G0B)))
+        # the two contractions as one real matrix product each (sums over frequency and one
+        # index): gA = Re sum_k Gw_k G0B_k^H, gB = Re sum_k (A G0_k)^H Gw_k
+        Gw_r = np.concatenate([Gw.real, Gw.imag], axis=0)  # (2 nf, r, r)
+        gA = (np.concatenate([G0B.real, G0B.imag], axis=0).transpose(1, 0, 2).reshape(r, -1)
+              @ Gw_r.transpose(1, 0, 2).reshape(r, -1).T).T
         AG0 = A @ G0
-        gB = np.real(np.einsum("kil,kij->lj", np.conj(AG0), Gw))
+        gB = np.concatenate([AG0.real, AG0.imag], axis=0).reshape(-1, r).T @ Gw_r.reshape(-1, r)
         g = np.concatenate([gA.ravel(), gB.ravel()])
-        # penalty (finite differences) and a tiny ridge against drifting along the gauge
-        p0 = penalty(x)
+        # penalty (analytic gradient) and a tiny ridge against drifting along the gauge
+        p0, gp = penalty(x)
         f += p0 + reg * float(x @ x)
         g = g + 2 * reg * x
         if p0 > 0:
-            h = 1e-6
-            gp = np.empty_like(x)
-            for i in range(x.size):
-                xi = x.copy()
-                xi[i] += h
-                gp[i] = (penalty(xi) - p0) / h
             g = g + gp
         return f, g
 
@@ -239,7 +310,8 @@ def refine_transforms(
     from scipy.optimize import minimize  # imported here: CLI start-up
 
     res = minimize(fun, x0, jac=True, method="L-BFGS-B",
-                   options={"maxiter": max_iter, "gtol": 1e-9, "ftol": 1e-12})
+                   options={"maxiter": MAX_ITER if max_iter is None else max_iter,
+                            "gtol": 1e-9, "ftol": 1e-12})
     x = np.asarray(res.x, dtype=float)
     A, B = split(x)
     try:
