@@ -154,9 +154,11 @@ def test_refinement_is_deterministic():
 
 
 def test_refinement_keeps_the_conditioning_bound():
-    # a tight bound: the penalty (analytic gradient) keeps the transforms near it
+    # the planted mixing has cond about 1.4; a bound of 1.1 (a soft quadratic penalty with an
+    # analytic gradient) holds the transforms near it, at the price of a higher objective
     G0, Ty0, Tu0 = _planted(5)
-    out = refine_transforms(G0, Ty0, Tu0, max_cond=1.3)
-    assert _cond_unit(out.Ty, 0) <= 1.3 * 1.05 and _cond_unit(out.Tu, 1) <= 1.3 * 1.05
+    tight = refine_transforms(G0, Ty0, Tu0, max_cond=1.1)
     free = refine_transforms(G0, Ty0, Tu0, max_cond=100.0)
-    assert max(_cond_unit(free.Ty, 0), _cond_unit(free.Tu, 1)) > 1.3 * 1.05
+    assert max(_cond_unit(tight.Ty, 0), _cond_unit(tight.Tu, 1)) <= 1.1 * 1.06
+    assert max(_cond_unit(free.Ty, 0), _cond_unit(free.Tu, 1)) > 1.3
+    assert tight.objective_end > free.objective_end
