@@ -95,6 +95,17 @@ def robust_section(cases: list[RobustCase] | None = None) -> str:
         "fits on the equilibrated plant and refines the best candidate. AVIS-like cases use "
         "rank 6 and no preprocessing.",
         "",
+        "The refinement's L-BFGS stops at its iteration cap or at a relative-reduction test, "
+        "so where it ends depends on the last bits of its Perron roots and vectors. They now "
+        "come from a batched Noda iteration (warm-started from the previous evaluation) "
+        "instead of two `np.linalg.eig` per evaluation, and its conditioning penalty has an "
+        "analytic gradient instead of finite differences. Against the page computed with "
+        "`eig`, the search median of AVIS-like seed 0, 40 dB rose in the fourth decimal: the "
+        "`eig` version gives the same higher value (to these four decimals) when its start is "
+        "changed in its last bit, so the lower value was a rounding accident, not a property "
+        "of the method. The p90 of that case and of realistic coupled, seed 0 rose in the "
+        "fourth decimal for the same reason; no other case moved.",
+        "",
         "| case | raw | " + " | ".join(strategies) + " | search | p90 | chosen |",
         "|---|---:|" + "---:|" * len(strategies) + "---:|---:|---|",
     ]
