@@ -370,32 +370,36 @@ def perron_vectors(A: Any, *, rtol: float = PERRON_RTOL, max_iter: int = PERRON_
     The right vector ``u`` (``A u = rho u``) and the left one ``v`` (``A^T v = rho v``)
     are found together, as one batched iteration on the stack of ``A`` and ``A^T``: the
     shifted power steps ``x <- (A / s + I) x`` of :func:`perron_root` (convergent on
-    periodic matrices), then, once the Collatz-Wielandt bounds are within 10 %, Noda steps
-    ``x <- (s I - A)^-1 x`` with ``s`` the upper bound (quadratically convergent). A
-    vector is done when its own bounds meet
+    periodic matrices) until the Collatz-Wielandt bounds are within 10 %, then Noda steps
+    ``x <- (s I - A)^-1 x`` with ``s`` the upper bound (``(s I - A)^-1 >= 0``, so ``x``
+    stays positive; quadratic convergence). With a ``start`` (a warm start, assumed near)
+    the Noda steps begin at once. A vector is done when its normwise residual meets
 
-    ``max_i (A x)_i / x_i - min_{i in S} (A x)_i / x_i <= rtol * max_i (A x)_i / x_i``
+    ``||A x - theta x||_inf <= rtol * theta * ||x||_inf``, ``theta = x^T A x / x^T x``
 
-    (``S`` the entries above ``1e-8`` of the largest, as in :func:`perron_root`), i.e.
-    every component of ``x`` on ``S`` is an eigenvector component to a relative residual
-    ``rtol``: ``|(A x)_i - rho x_i| <= rtol rho x_i``. The returned ``rho`` is the
-    midpoint of the intersection of the four bounds (right and left bound the same root),
-    within ``rtol / 2`` of the exact one. Vectors still open after ``max_iter`` steps (a
-    Perron root that is not simple, or eigenvalues of nearly its modulus) are taken from
+    (the residual a backward-stable eigensolver guarantees; a componentwise test would
+    stall on vectors whose entries span many decades). The returned root is the two-sided
+    quotient ``v^T A u / v^T u`` (second order in the vectors' error: about ``rtol^2``
+    over ``v^T u`` plus rounding), clipped to the rigorous Collatz-Wielandt bounds of the
+    returned vectors (the lower one on the support of the entries above ``1e-8`` of the
+    largest, as in :func:`perron_root`). Vectors still open after ``max_iter`` steps (a
+    defective Perron root, or eigenvalues of nearly its modulus) are taken from
     ``np.linalg.eig`` (the eigenvalue of largest real part, moduli of its vector), as is
     the root. Vectors are scaled to a largest entry of 1.
 
     For a simple Perron root the derivative follows, ``d rho = v^T dA u / v^T u`` (Horn and
-    Johnson, section 6.3); where ``v^T u`` is 0 relative to ``||u|| ||v||`` the root is not
-    simple (a reducible matrix with two blocks of the same root, or a defective root) and
-    that formula does not apply: callers test it.
+    Johnson, section 6.3). Where ``v^T u`` is 0 relative to ``||u|| ||v||`` the root is not
+    simple (a reducible matrix with a defective root) and that formula does not apply:
+    callers test it. For a semisimple multiple root (``diag(B, B)``) the formula gives a
+    convex combination of the blocks' derivatives.
 
     Parameters
     ----------
     A : array_like, shape (..., n, n)
         Real nonnegative finite matrices.
     rtol : float
-        Relative tolerance of the bounds of each vector (``> 0``; default ``1e-12``).
+        Relative tolerance of each vector's normwise residual (in ``(0, 1)``; default
+        ``1e-12``).
     max_iter : int
         Iterations before the ``np.linalg.eig`` fallback (``>= 1``).
     start : (array_like, array_like), optional

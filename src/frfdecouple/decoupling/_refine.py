@@ -18,8 +18,13 @@ The gradient of the Perron root is analytic: for a simple Perron root with
 right and left Perron vectors ``u``, ``v``, ``d rho = v^T d|E| u / v^T u``
 (the derivative of a simple eigenvalue, e.g. Horn and Johnson, *Matrix
 Analysis*, 2nd ed., Cambridge 2013, section 6.3), chained through
-``|E_ij| = |G_ij| / |G_jj|`` and ``G = A G0 B``. The penalty gradient is by
-finite differences (it costs a few small SVDs).
+``|E_ij| = |G_ij| / |G_jj|`` and ``G = A G0 B``. The root and both vectors come
+from the batched Noda iteration ``frfdecouple._linalg.perron_vectors``, warm-started
+from the previous evaluation's vectors (deterministic: the L-BFGS sequence of points
+is); a root that is not simple gets a zero gradient at that frequency. The
+penalty's gradient is analytic too (the derivative of ``log(s_1 / s_n)`` of the
+unit-normalised transforms through ``A^-1``, see ``_log_cond_columns``). The budget
+is ``MAX_ITER`` L-BFGS iterations, never wall-clock time.
 """
 
 from __future__ import annotations
