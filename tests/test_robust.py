@@ -303,6 +303,23 @@ def test_table_exports_and_str(tmp_path) -> None:  # type: ignore[no-untyped-def
     res.best.save(tmp_path / "best.json")  # options are JSON-serialisable
 
 
+def test_summary_reports_the_table_the_choice_and_every_note() -> None:
+    p = fd.examples.realistic_plant("coupled", n_freq=150)
+    res = _search(p.frf, p.band, restarts=1)
+    text = res.summary()
+    assert text == str(res)
+    lines = text.splitlines()
+    assert lines[: len(res.table().splitlines())] == res.table().splitlines()
+    c = res.chosen_candidate
+    assert f"chosen: {res.chosen} (median {c.median:.4g}, p90 {c.p90:.4g})" in text
+    for note in res.best.diagnostics.notes:
+        assert f"note: {note}" in lines
+    # every candidate has its own row, the chosen one starred
+    for cand in res.candidates:
+        assert any(cand.name in line for line in lines)
+    assert sum(line.startswith("*") for line in lines) == 1
+
+
 @pytest.mark.parametrize(("kwargs", "exc", "match"), [
     ({"criterion": "bogus"}, ValueError, "criterion must be one of"),
     ({"strategies": ("none", "bogus")}, ValueError, "unknown weighting strategy 'bogus'"),

@@ -204,7 +204,22 @@ class RobustResult:
         return "\n".join([f"candidates ({crit}; med = median):", line(head)]
                          + [line(r) for r in rows])
 
-    def __str__(self) -> str:
+    def summary(self) -> str:
+        """A readable report of the search: the candidate table, the choice and the notes.
+
+        The same text as ``str(result)``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from frfdecouple import FRF, robust_decouple
+        >>> f = np.linspace(1.0, 50.0, 40)
+        >>> s = np.stack([1 / (1 + 1j * f / 5), 1 / (1 + 1j * f / 30)])
+        >>> M = np.array([[1.0, 0.3], [0.2, 1.0]])
+        >>> res = robust_decouple(FRF(f, np.einsum("im,mf,mj->ijf", M, s, M.T)), restarts=0)
+        >>> print(res.summary().splitlines()[0])
+        candidates (interaction_bound over all frequencies; med = median):
+        """
         c = self.chosen_candidate
         lines = [self.table(), f"chosen: {self.chosen} (median {c.median:.4g}, p90 {c.p90:.4g}); "
                  f"search took {self.seconds:.2f} s"]
@@ -212,6 +227,9 @@ class RobustResult:
         if self.block_reason:
             lines.append(f"note: {self.block_reason}")
         return "\n".join(lines)
+
+    def __str__(self) -> str:
+        return self.summary()
 
     def _repr_html_(self) -> str:
         """Notebook display: the choice, the candidate table and the criterion over the band."""
