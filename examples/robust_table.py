@@ -95,6 +95,14 @@ def robust_section(cases: list[RobustCase] | None = None) -> str:
         "fits on the equilibrated plant and refines the best candidate. AVIS-like cases use "
         "rank 6 and no preprocessing.",
         "",
+        "The search runs a strategy's random restarts one after the other and ends them when "
+        "one reaches an optimum found before (the candidate tables list the restarts that ran; "
+        "the notes of each result say which were not run). Since it does, two searches start "
+        "their refinement from another restart at the same optimum (the transforms agree to "
+        "about 1e-7), and the capped refinement ends elsewhere: AVIS-like seed 1 at 60 dB moved "
+        "from 0.0354 to 0.0356 (p90 unchanged), at 40 dB from 0.0546 to 0.0544 (p90 0.2786 to "
+        "0.2789); no other search result moved.",
+        "",
         "| case | raw | " + " | ".join(strategies) + " | search | p90 | chosen |",
         "|---|---:|" + "---:|" * len(strategies) + "---:|---:|---|",
     ]

@@ -11,6 +11,7 @@ the same strategy); the tests compare with it only where a target states a margi
 from __future__ import annotations
 
 import json
+import math
 import warnings
 
 import numpy as np
@@ -162,18 +163,106 @@ def test_weighted_gauss_newton_budget() -> None:
     assert _weighted_gn_too_costly(32, 32, 2000, 32) is None
 
 
-def test_over_budget_weighted_candidates_use_als_sweeps_and_say_so(
+def test_weighted_fit_budget_plan() -> None:
+    from frfdecouple.decoupling._candidates import (
+        WEIGHTED_FIT_MAX_FLOPS,
+        _weighted_gn_flops,
+        weighted_plan,
+    )
+
+    # the AVIS-like 6x8 plant of the validation page (237 bins, 474 stacked, rank 6): one
+    # Gauss-Newton iteration 474 * 84^2 * 6 = 2.0e7 flops, 49 of them in the budget (the page's
+    # slowest weighted fit converged in 46)
+    plan = weighted_plan(6, 8, 474, 6, 500, 1e-12)
+    assert not isinstance(plan, str)
+    assert plan[0] == {"solver": "gn", "max_iter": 49, "tol": 1e-12}
+    assert 49 * _weighted_gn_flops(6, 8, 474, 6) <= WEIGHTED_FIT_MAX_FLOPS
+    assert 50 * _weighted_gn_flops(6, 8, 474, 6) > WEIGHTED_FIT_MAX_FLOPS
+    # the user's cap wins when it is lower
+    plan = weighted_plan(6, 8, 474, 6, 7, 1e-12)
+    assert not isinstance(plan, str) and plan[0]["max_iter"] == 7
+    # 8x8 x 2000: one Gauss-Newton iteration (4000 * 128^2 * 8 = 5.2e8 flops)
+    plan = weighted_plan(8, 8, 4000, 8, 500, 1e-12)
+    assert not isinstance(plan, str) and plan[0] == {"solver": "gn", "max_iter": 1, "tol": 1e-12}
+    assert "1 weighted Gauss-Newton iteration of about 5.2e+08 flops" in plan[1]
+    # 16x16 x 2000: a Gauss-Newton iteration (1.7e10) is over the budget, one ALS sweep
+    # (3 * 256 * 4000 * 256 = 7.9e8) is not
+    plan = weighted_plan(16, 16, 4000, 16, 500, 1e-12)
+    assert not isinstance(plan, str)
+    assert plan[0] == {"solver": "als", "max_iter": 1, "tol": 1e-8}
+    assert "1 weighted ALS sweep of about 7.9e+08 flops" in plan[1]
+    # 32x32 x 10^4: an ALS sweep (6.3e10 flops) would hold 8 * 32 * 20000 * 32^2 bytes =
+    # 5.2 GB of temporaries: one matrix-free Gauss-Newton iteration (1.2e11 flops) instead
+    plan = weighted_plan(32, 32, 20_000, 32, 500, 1e-12)
+    assert not isinstance(plan, str)
+    assert plan[0] == {"solver": "gn", "max_iter": 1, "tol": 1e-12}
+    assert "5.2 GB of temporaries" in plan[1]
+    # 64x64 x 10^4: a single sweep would cost 1e12 flops: not fitted, and why
+    why = weighted_plan(64, 64, 20_000, 64, 500, 1e-12)
+    assert isinstance(why, str) and "1e+12 flops" in why
+
+
+def test_budgeted_weighted_candidates_say_so_and_keep_their_quality(
         monkeypatch: pytest.MonkeyPatch) -> None:
     import frfdecouple.decoupling._candidates as robust
 
     p, frf = _heteroscedastic_planted(0)
+    full = _search(frf, (1.0, 100.0), restarts=0, refine=False)
+    assert not any("budget stopped" in n for n in full.best.diagnostics.notes)
+    # a budget of two Gauss-Newton iterations of this plant
+    monkeypatch.setattr(robust, "WEIGHTED_FIT_MAX_FLOPS",
+                        2 * robust._weighted_gn_flops(3, 3, 2 * 300, 3))
+    res = _search(frf, (1.0, 100.0), restarts=0, refine=False)
+    notes = " ".join(res.best.diagnostics.notes)
+    assert "the budget stopped tensor/std before convergence: at most 2 weighted " \
+           "Gauss-Newton iterations" in notes
+    std, std_full = res.candidate("tensor/std"), full.candidate("tensor/std")
+    assert p.congruence(std.Ty, std.Tu) > 0.9999
+    assert std.median <= std_full.median * 1.01
+    # no Gauss-Newton iteration allowed: weighted ALS sweeps from the unweighted fit
     monkeypatch.setattr(robust, "WEIGHTED_GN_MAX_FLOPS", 0.0)
     res = _search(frf, (1.0, 100.0), restarts=0, refine=False)
     notes = " ".join(res.best.diagnostics.notes)
-    assert "weighted ALS sweeps" in notes and "flops" in notes
-    # the sweeps still recover the planted transforms from the unweighted warm start
+    assert "weighted ALS sweep" in notes and "from the unweighted fit" in notes
     std = res.candidate("tensor/std")
     assert p.congruence(std.Ty, std.Tu) > 0.999
+    # a single step over its cap: the candidate is a row that was not fitted, and the notes
+    # say why
+    monkeypatch.setattr(robust, "WEIGHTED_STEP_MAX_FLOPS", 0.0)
+    res = _search(frf, (1.0, 100.0), restarts=0, refine=False)
+    row = res.candidate("tensor/std")
+    assert row.rejected is not None and row.rejected.startswith("not fitted: one weighted ALS")
+    assert row.Ty is None and math.isnan(row.median)
+    assert any(n.startswith("tensor/std was not fitted") for n in res.best.diagnostics.notes)
+
+
+def test_a_restart_that_finds_the_same_optimum_ends_the_restarts(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    import frfdecouple.decoupling._candidates as robust
+
+    frf = fd.examples.planted_system(4, 4, 300, noise=1e-3, seed=3).frf
+    seen: list[tuple[int, int, str]] = []
+    res = fd.robust_decouple(frf, restarts=3, strategies=("none", "slice"), refine=False,
+                             progress=lambda d, t, n: seen.append((d, t, n)))
+    names = [c.name for c in res.candidates]
+    # the first restart reaches the GEVD fit's optimum again: #2 and #3 are not run
+    assert "tensor/none#1" in names and "tensor/none#2" not in names
+    assert "tensor/slice#1" in names and "tensor/slice#2" not in names
+    a, b = res.candidate("tensor/none"), res.candidate("tensor/none#1")
+    assert a.Ty is not None and b.Ty is not None
+    np.testing.assert_allclose(b.Ty, a.Ty, atol=1e-4)
+    assert abs(a.median - b.median) <= 1e-5 * a.median
+    notes = res.best.diagnostics.notes
+    assert ("tensor/none#1 reached the optimum of tensor/none again (transforms within 1e-05): "
+            "the remaining 2 restarts of none were not run") in notes
+    # the progress total shrinks with them
+    assert seen[-1][0] == seen[-1][1] == len(res.candidates)
+    # restarts that find other optima all run
+    monkeypatch.setattr(robust, "SAME_OPTIMUM_TOL", -1.0)
+    every = fd.robust_decouple(frf, restarts=3, strategies=("none", "slice"), refine=False)
+    assert {f"tensor/{s}#{k}" for s in ("none", "slice") for k in (1, 2, 3)} <= \
+        {c.name for c in every.candidates}
+    assert not any("were not run" in n for n in every.best.diagnostics.notes)
 
 
 def test_diagonal_plant_returns_the_identity_and_says_so() -> None:

@@ -34,29 +34,55 @@ from ._robust_result import Candidate
 from ._tensor import fit_tensor
 
 __all__ = ["SearchState", "identity_candidate", "tensor_candidates", "svd_candidate",
-           "static_candidate", "refined_candidate", "band_centre", "WEIGHTED_GN_MAX_FLOPS",
-           "WEIGHTED_ALS_SWEEPS", "WEIGHTED_ALS_TOL"]
+           "static_candidate", "refined_candidate", "band_centre", "weighted_plan",
+           "WEIGHTED_GN_MAX_FLOPS", "WEIGHTED_FIT_MAX_FLOPS", "WEIGHTED_GN_MIN_ITER",
+           "WEIGHTED_STEP_MAX_FLOPS", "WEIGHTED_ALS_MAX_BYTES", "WEIGHTED_ALS_SWEEPS",
+           "WEIGHTED_ALS_TOL", "SAME_OPTIMUM_TOL"]
 
 #: Budget (flops) of one per-entry weighted Gauss-Newton iteration (``solver/_gn.py``,
 #: ``WeightedData``). Up to ``DENSE_MAX_PARAMS`` parameters ``P = (I + J) r`` the solver
 #: assembles the Schur complement, about ``K P^2 r`` flops (``K`` the stacked frequencies of
 #: the band); above, it runs PCG on matrix-free products, at most ``30`` of about
-#: ``6 I J K r`` flops each. Above the budget (a 16 x 16 plant with over about 2400 band
-#: frequencies) the search fits its per-entry weighted candidates by warm-started weighted
-#: ALS sweeps instead, whose cost per sweep is about ``3 I J K r^2``, and says so in its notes.
+#: ``6 I J K r`` flops each. Above it the search fits its per-entry weighted candidates by
+#: warm-started weighted ALS sweeps instead, whose cost per sweep is about ``3 I J K r^2``.
 WEIGHTED_GN_MAX_FLOPS = 2.0e10
-#: Sweeps and tolerance of those ALS fits.
+#: Budget (flops) of the whole fit of one per-entry weighted candidate, every iteration
+#: together (see :func:`weighted_plan`): enough for the weighted Gauss-Newton to converge
+#: from the unweighted fit on the plants of the validation pages (at most 46 iterations of
+#: 2e7 flops there), one iteration or sweep on large plants (from the unweighted fit, one
+#: weighted Gauss-Newton iteration on an 8 x 8 plant with 2000 frequencies brings the
+#: weighted error to 4e-6 of its converged value).
+WEIGHTED_FIT_MAX_FLOPS = 1.0e9
+#: Fewest weighted Gauss-Newton iterations worth running; below, ALS sweeps.
+WEIGHTED_GN_MIN_ITER = 1
+#: Largest cost (flops) of a single weighted step, a Gauss-Newton iteration or an ALS sweep:
+#: when both cost more (a 64 x 64 plant with 10^4 frequencies: about 1e12) the per-entry
+#: weighted candidate is not fitted, and the notes say so.
+WEIGHTED_STEP_MAX_FLOPS = 1.5e11
+#: Largest temporaries (bytes) of a weighted ALS sweep (``solver/_als.py`` holds the
+#: ``(J K, r^2)`` products of the Khatri-Rao columns): 32 x 32 with 10^4 frequencies would
+#: need 5 GB, 32 times the stacked tensor; above, one Gauss-Newton iteration instead.
+WEIGHTED_ALS_MAX_BYTES = 2.5e8
+#: Most sweeps and tolerance of those ALS fits.
 WEIGHTED_ALS_SWEEPS = 100
 WEIGHTED_ALS_TOL = 1e-8
+#: Largest entry difference of two fits' normalised transforms (equilibrated units) for
+#: them to be the same optimum (random restarts reaching a fit found before agree to
+#: about 1e-7; distinct optima differ in the second digit).
+SAME_OPTIMUM_TOL = 1e-5
+
+
+def _weighted_gn_flops(n_out: int, n_in: int, k_stacked: int, rank: int) -> float:
+    """About the flops of one per-entry weighted Gauss-Newton iteration."""
+    n_par = (n_out + n_in) * rank
+    if n_par <= DENSE_MAX_PARAMS:
+        return float(k_stacked) * n_par**2 * rank
+    return 30 * 6.0 * n_out * n_in * k_stacked * rank
 
 
 def _weighted_gn_too_costly(n_out: int, n_in: int, k_stacked: int, rank: int) -> str | None:
     """Why a per-entry weighted Gauss-Newton iteration is over budget, or ``None``."""
-    n_par = (n_out + n_in) * rank
-    if n_par <= DENSE_MAX_PARAMS:
-        flops = float(k_stacked) * n_par**2 * rank
-    else:
-        flops = 30 * 6.0 * n_out * n_in * k_stacked * rank
+    flops = _weighted_gn_flops(n_out, n_in, k_stacked, rank)
     if flops <= WEIGHTED_GN_MAX_FLOPS:
         return None
     return f"about {flops:.2g} flops (budget {WEIGHTED_GN_MAX_FLOPS:.2g})"
@@ -69,6 +95,14 @@ def band_centre(freq: np.ndarray) -> float:
         return float(freq[0])
     centre = math.sqrt(float(pos[0]) * float(pos[-1]))
     return float(freq[np.argmin(np.abs(freq - centre))])
+
+
+def _band(H: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """``H[:, :, mask]``: the C-ordered array itself, not a copy, when ``mask`` keeps every
+    frequency (the same values in the same layout as the copy, so the same sums)."""
+    if H.flags.c_contiguous and bool(mask.all()):
+        return H
+    return H[:, :, mask]
 
 
 class SearchState:
@@ -88,7 +122,7 @@ class SearchState:
         self.bandwidth = bandwidth
         self.loop_scores: dict[str, LoopsScore] = {}
         self._pos = (frf.freq > 0) & trusted_bins(frf)
-        self._H_pos = np.ascontiguousarray(np.asarray(frf.H)[:, :, self._pos])
+        self._H_pos_c: np.ndarray | None = None  # criterion="loops" only, on first use
         self.band = band
         self.criterion = criterion
         self.max_cond = max_cond
@@ -96,7 +130,7 @@ class SearchState:
         self.expected = expected
         self.mask = np.ones(frf.n_freq, bool) if band is None else frf.band_mask(*band)
         self.fb = frf.freq[self.mask]
-        self.Hb = np.asarray(frf.H)[:, :, self.mask]
+        self.Hb = _band(np.asarray(frf.H), self.mask)
         # shared by every score: the band's plant once in C order (its layout decides the
         # order of the sums in equilibrate, so that one keeps the indexing's own layout)
         self._Hb_c = np.ascontiguousarray(self.Hb)
@@ -110,6 +144,17 @@ class SearchState:
         self.rows: list[Candidate] = []
         self.eq: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # name -> equilibrated Ty, Tu
         self.fits: dict[str, Any] = {}  # name -> CPDResult
+
+    @property
+    def _H_pos(self) -> np.ndarray:
+        """The plant at the positive trusted frequencies (``criterion="loops"``), kept once."""
+        if self._H_pos_c is None:
+            self._H_pos_c = np.ascontiguousarray(_band(np.asarray(self.frf.H), self._pos))
+        return self._H_pos_c
+
+    def band_eq(self) -> np.ndarray:
+        """The equilibrated plant over the band (the array itself when the band is the grid)."""
+        return _band(np.asarray(self.frf_eq.H), self.mask)
 
     def loops(self, Ty: np.ndarray, Tu: np.ndarray) -> tuple[LoopsScore, np.ndarray]:
         """The loops at ``bandwidth`` on ``pinv(Ty) H pinv(Tu)``: the score and ``rho(E T~)``."""
@@ -206,18 +251,85 @@ def _strategy_weighting(state: SearchState, strategy: str, base: Callable[..., A
     return base, strategy_weights(feq, strategy)
 
 
-def _doubtful(state: SearchState, first: Candidate, sweeps: bool) -> bool:
+def _doubtful(state: SearchState, first: Candidate, capped: bool) -> bool:
     """Whether a first fit calls for restarts: nearly proportional channels, or no convergence.
 
-    Capped ALS sweeps rarely converge; that alone is no reason to restart.
+    A fit stopped by its budget (``capped``) rarely converges; that alone is no reason to
+    restart.
     """
     res = state.fits.get(first.name)
     if res is None or first.Ty is None or first.Tu is None:
         return True
     Ty_e, Tu_e = state.eq[first.name]
-    cos = channel_cosines(siso_least_squares(state.frf_eq.H[:, :, state.mask], Ty_e, Tu_e))
+    cos = channel_cosines(siso_least_squares(state.band_eq(), Ty_e, Tu_e))
     doubtful = cos is not None and cos > PROPORTIONAL_COS
-    return doubtful or (not sweeps and not res.converged)
+    return doubtful or (not capped and not res.converged)
+
+
+def weighted_plan(n_out: int, n_in: int, k_stacked: int, rank: int, max_iter: int,
+                  tol: float) -> tuple[dict[str, Any], str] | str:
+    """The budgeted fit of one per-entry weighted candidate, or why it is not fitted.
+
+    Returns ``(solver options, description)``: weighted Gauss-Newton when one
+    iteration costs at most ``WEIGHTED_GN_MAX_FLOPS`` and at least
+    ``WEIGHTED_GN_MIN_ITER`` iterations fit in ``WEIGHTED_FIT_MAX_FLOPS``
+    (as many as fit, at most ``max_iter``); else weighted ALS sweeps of about
+    ``3 I J K r^2`` flops each, as many as fit (at least one, at most
+    ``WEIGHTED_ALS_SWEEPS``), when one costs at most ``WEIGHTED_STEP_MAX_FLOPS``
+    and its temporaries (about ``8 max(I, J) K r^2`` bytes) at most
+    ``WEIGHTED_ALS_MAX_BYTES``; else one weighted Gauss-Newton iteration when it
+    costs at most ``WEIGHTED_STEP_MAX_FLOPS``; else a string, the reason the
+    candidate is not fitted. ``k_stacked`` is the number of stacked
+    frequencies (twice the band's). The budget is in flops and bytes, never in
+    time, so the search stays deterministic.
+    """
+    gn = _weighted_gn_flops(n_out, n_in, k_stacked, rank)
+    if gn <= WEIGHTED_GN_MAX_FLOPS:
+        n_gn = int(WEIGHTED_FIT_MAX_FLOPS // gn)
+        if n_gn >= WEIGHTED_GN_MIN_ITER:
+            n = min(max_iter, n_gn)
+            return ({"solver": "gn", "max_iter": n, "tol": tol},
+                    f"at most {_count(n, 'weighted Gauss-Newton iteration')} of about "
+                    f"{gn:.2g} flops")
+    als = 3.0 * n_out * n_in * k_stacked * rank * rank
+    als_bytes = 8.0 * max(n_out, n_in) * k_stacked * rank * rank
+    if als <= WEIGHTED_STEP_MAX_FLOPS and als_bytes <= WEIGHTED_ALS_MAX_BYTES:
+        n = max(1, min(WEIGHTED_ALS_SWEEPS, max_iter, int(WEIGHTED_FIT_MAX_FLOPS // als)))
+        return ({"solver": "als", "max_iter": n, "tol": max(WEIGHTED_ALS_TOL, tol)},
+                f"at most {_count(n, 'weighted ALS sweep')} of about {als:.2g} flops (a "
+                f"weighted Gauss-Newton iteration would cost about {gn:.2g})")
+    if gn <= WEIGHTED_STEP_MAX_FLOPS:
+        return ({"solver": "gn", "max_iter": 1, "tol": tol},
+                f"1 weighted Gauss-Newton iteration of about {gn:.2g} flops (a weighted ALS "
+                f"sweep would hold {als_bytes / 1e9:.2g} GB of temporaries)")
+    return (f"one weighted ALS sweep would cost about {als:.2g} flops and "
+            f"{als_bytes / 1e9:.2g} GB, a weighted Gauss-Newton iteration about {gn:.2g} "
+            f"flops (the cap of one step is {WEIGHTED_STEP_MAX_FLOPS:.2g})")
+
+
+def _count(n: int, what: str) -> str:
+    return f"{n} {what}{'' if n == 1 else 's'}"
+
+
+def _same_optimum(state: SearchState, row: Candidate, earlier: list[Candidate]) -> str | None:
+    """The earlier fit whose optimum ``row`` reached again, or ``None``.
+
+    Compared on the normalised transforms in the search's equilibrated units
+    (unit-norm columns of ``Ty`` and rows of ``Tu``, channels in the documented
+    order and sign): the same optimum when no entry differs by more than
+    ``SAME_OPTIMUM_TOL``.
+    """
+    if row.name not in state.eq:
+        return None
+    Ty, Tu = state.eq[row.name]
+    for e in earlier:
+        if e.name not in state.eq:
+            continue
+        Ty0, Tu0 = state.eq[e.name]
+        if max(float(np.max(np.abs(Ty - Ty0))), float(np.max(np.abs(Tu - Tu0)))) \
+                <= SAME_OPTIMUM_TOL:
+            return e.name
+    return None
 
 
 def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
@@ -228,36 +340,64 @@ def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
     The first fit starts from the GEVD initialisation; a per-entry weighted
     strategy starts from the unweighted fit ``"tensor/none"`` when it ran (an
     algebraic start on the weighted tensor can land in a worse optimum) and,
-    when one weighted Gauss-Newton iteration is over budget and the user did
-    not choose the solver (``solver_chosen``), runs capped weighted ALS
-    sweeps instead (said once in ``notes``). Restarts (seeds ``seed + 1, ...``)
-    follow for the cheap strategies and for a doubtful first fit.
+    unless the user chose the solver (``solver_chosen``), gets the budget of
+    :func:`weighted_plan`: a fit the budget stopped before convergence, or a
+    candidate not fitted at all (recorded as a rejected row), is said in
+    ``notes``. Restarts (seeds ``seed + 1, ...``) follow for the cheap
+    strategies and for a doubtful first fit, one after the other; when one
+    reaches the optimum of an earlier fit of the strategy again
+    (:func:`_same_optimum`), the remaining restarts are not run (they are left
+    out of the table) and ``notes`` says so.
     """
-    weighting, entry = _strategy_weighting(state, strategy, base_weighting)
-    cheap = entry is None
-    init: Any = "gevd"
+    cheap = strategy in ("none", "slice")
     kw = fit_kw
+    capped = False
+    if not cheap and not solver_chosen:
+        frf = state.frf
+        plan = weighted_plan(frf.n_out, frf.n_in, 2 * int(state.mask.sum()), rank,
+                             fit_kw["max_iter"], fit_kw["tol"])
+        if isinstance(plan, str):
+            state.add(f"tensor/{strategy}", strategy, seed, None, None, 0.0,
+                      rejected=f"not fitted: {plan}")
+            notes.append(f"tensor/{strategy} was not fitted: {plan}")
+            return
+        opts, how = plan
+        kw = {**fit_kw, **opts}
+        capped = kw["max_iter"] < fit_kw["max_iter"] or kw["solver"] != fit_kw["solver"]
+    weighting, entry = _strategy_weighting(state, strategy, base_weighting)
+    init: Any = "gevd"
     warm = state.eq.get("tensor/none")
     if not cheap and warm is not None:
         init = (warm[0], warm[1].T)
-    sweeps = False
-    if not cheap and fit_kw["solver"] == "gn" and not solver_chosen:
-        frf = state.frf
-        why = _weighted_gn_too_costly(frf.n_out, frf.n_in, 2 * int(state.mask.sum()), rank)
-        if why is not None:
-            sweeps = True
-            kw = {**fit_kw, "solver": "als",
-                  "max_iter": min(WEIGHTED_ALS_SWEEPS, fit_kw["max_iter"]),
-                  "tol": max(WEIGHTED_ALS_TOL, fit_kw["tol"])}
-            if not any(n.startswith("per-entry weighted candidates") for n in notes):
-                notes.append(f"per-entry weighted candidates fitted by at most "
-                             f"{kw['max_iter']} weighted ALS sweeps from the unweighted fit: "
-                             f"weighted Gauss-Newton would need {why} per iteration")
     fit = {"rank": rank, "weighting": weighting, "entry": entry, "fit_kw": kw}
     first = _fit_candidate(state, f"tensor/{strategy}", strategy, seed, init, **fit)
-    if cheap or _doubtful(state, first, sweeps):
-        for k in range(1, restarts + 1):
-            _fit_candidate(state, f"tensor/{strategy}#{k}", strategy, seed + k, "random", **fit)
+    res = state.fits.get(first.name)
+    if capped and res is not None and not res.converged:
+        start = "the unweighted fit" if warm is not None else "the GEVD start"
+        notes.append(f"the budget stopped tensor/{strategy} before convergence: {how} from "
+                     f"{start} (weighted relative error {res.rel_error:.3g} after "
+                     f"{_count(res.n_iter, 'iteration' if kw['solver'] == 'gn' else 'sweep')})")
+    del entry, fit  # the (n_out, n_in, n_freq) weights are not needed any more
+    if not (cheap or _doubtful(state, first, capped)):
+        return
+    weighting, entry = _strategy_weighting(state, strategy, base_weighting) if not cheap \
+        else (weighting, None)
+    fit = {"rank": rank, "weighting": weighting, "entry": entry, "fit_kw": kw}
+    done = [first]
+    for k in range(1, restarts + 1):
+        row = _fit_candidate(state, f"tensor/{strategy}#{k}", strategy, seed + k, "random",
+                             **fit)
+        same = _same_optimum(state, row, done)
+        done.append(row)
+        if same is not None and k < restarts:
+            left = restarts - k
+            if cheap:  # the expected total counted them
+                state.expected -= left
+            notes.append(f"{row.name} reached the optimum of {same} again (transforms within "
+                         f"{SAME_OPTIMUM_TOL:g}): the remaining "
+                         + (f"{left} restarts of {strategy} were" if left > 1 else
+                            f"restart of {strategy} was") + " not run")
+            break
 
 
 # -- 3. the classical decouplers ---------------------------------------------------------
@@ -303,11 +443,12 @@ def static_candidate(state: SearchState, square: bool) -> Candidate:
 
 # -- 4. the refinement -------------------------------------------------------------------
 #: Up to this many multiply-adds, the refinement's start ``pinv(Ty) H pinv(Tu)`` is the
-#: direct contraction (as the validation page was computed: the refinement's capped L-BFGS
-#: ends elsewhere when its start moves in the last bit, so the page's medians would move);
-#: above, the two batched products of ``transform_stack`` (``O(n^3 F)`` instead of
-#: ``O(n^4 F)``).
-REFINE_DIRECT_MAX = 2e8
+#: direct contraction (as the validation pages were computed: the refinement's capped L-BFGS
+#: ends elsewhere when its start moves in the last bit, so the pages' medians would move; their
+#: plants need at most 4e5); above, the two batched products of ``transform_stack``
+#: (``O(n^3 F)`` instead of ``O(n^4 F)``: a 16 x 16 plant with 2000 frequencies, 1.3e8, took a
+#: second the direct way).
+REFINE_DIRECT_MAX = 2e6
 
 
 def _refine_start(L: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
@@ -328,7 +469,7 @@ def refined_candidate(state: SearchState, start: Candidate) -> tuple[Candidate, 
     """
     t0 = time.perf_counter()
     Ty0, Tu0 = state.eq[start.name]
-    Heq = np.asarray(state.frf_eq.H)[:, :, state.mask]
+    Heq = state.band_eq()
     G0 = _refine_start(np.linalg.pinv(Ty0), Heq, np.linalg.pinv(Tu0))
     name = f"refined ({start.name})"
     try:
@@ -378,7 +519,7 @@ def refined_loops_candidate(state: SearchState, start: Candidate) -> str:
     """
     t0 = time.perf_counter()
     Ty0, Tu0 = state.eq[start.name]
-    Heq = np.asarray(state.frf_eq.H)[:, :, state.mask]
+    Heq = state.band_eq()
     G0 = _refine_start(np.linalg.pinv(Ty0), Heq, np.linalg.pinv(Tu0))
     name = f"refined ({start.name})"
     try:

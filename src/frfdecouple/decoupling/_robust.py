@@ -178,16 +178,25 @@ def robust_decouple(
     2. the tensor decoupling (:func:`frfdecouple.decouple`) with each
        weighting strategy, started from the algebraic (GEVD) initialisation
        (the per-entry strategies ``"relative"``, ``"std"`` and
-       ``"coherence"`` from the unweighted fit ``"none"`` when it ran, with
-       the same solver, iteration cap and tolerance: by default the weighted
-       Gauss-Newton to its own stopping rule; on large plants, where one
-       weighted Gauss-Newton iteration would cost more than
-       ``WEIGHTED_GN_MAX_FLOPS``, at most ``WEIGHTED_ALS_SWEEPS`` weighted
-       ALS sweeps, which the notes say), plus ``restarts`` random
-       restarts (seeds ``seed + 1, ...``) for the
+       ``"coherence"`` from the unweighted fit ``"none"`` when it ran), plus
+       ``restarts`` random restarts (seeds ``seed + 1, ...``) for the
        strategies whose fit is cheap (``"none"``, ``"slice"``) and for any
        other whose first fit did not converge or returned nearly
-       proportional channels (a sign that the fit is not unique);
+       proportional channels (a sign that the fit is not unique). The
+       restarts run one after the other: when one reaches the optimum of an
+       earlier fit of its strategy again (normalised transforms equal within
+       ``SAME_OPTIMUM_TOL``), the remaining ones are not run; they are left
+       out of the table, and the notes say which and why. Each per-entry
+       weighted fit has a budget in flops (never in time, so the search stays
+       deterministic): weighted Gauss-Newton iterations, or weighted ALS
+       sweeps where an iteration would cost too much, as many as
+       ``WEIGHTED_FIT_MAX_FLOPS`` allows (at least one; enough for the plants
+       of the validation pages to converge); the notes say when the budget
+       stopped a fit before convergence, and a candidate whose single step
+       would exceed ``WEIGHTED_STEP_MAX_FLOPS`` (a 64 x 64 plant with 10^4
+       frequencies) stays in the table as not fitted, with the reason. With
+       ``decouple_options["solver"]`` given, the weighted fits run that
+       solver to its own stopping rule instead;
     3. with ``classical=True``, :func:`frfdecouple.svd_decouple` and (square)
        :func:`frfdecouple.static_decouple` at the grid frequency nearest the
        band's geometric centre;

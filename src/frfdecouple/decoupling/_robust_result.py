@@ -93,7 +93,11 @@ class RobustResult:
         ``diagnostics.notes`` say which candidate won and why, and
         ``options["chosen"]`` names it.
     candidates : tuple of Candidate
-        Every candidate in the order tried (the refinement last).
+        Every candidate in the order tried (the refinement last). Restarts
+        that were not run, because an earlier restart reached the same optimum
+        again, are not listed (the notes say which); a per-entry weighted
+        candidate over the search's budget is listed, not fitted, with the
+        reason in ``rejected``.
     chosen : str
         Name of the chosen candidate.
     criterion : str
