@@ -188,8 +188,13 @@ class SearchState:
         return Ty, Tu
 
     def add(self, name: str, strategy: str, seed: int | None, Ty_eq: np.ndarray | None,
-            Tu_eq: np.ndarray | None, seconds: float, rejected: str | None = None) -> Candidate:
-        """Record a candidate from its equilibrated transforms (``None``: not computed)."""
+            Tu_eq: np.ndarray | None, seconds: float, rejected: str | None = None,
+            scored: tuple[float, float] | None = None) -> Candidate:
+        """Record a candidate from its equilibrated transforms (``None``: not computed).
+
+        ``scored``: the ``(median, p90)`` of :meth:`score` on these very transforms when the
+        caller has them already (the same numbers: they are not computed twice).
+        """
         if Ty_eq is None or Tu_eq is None:
             row = Candidate(name, strategy, seed, math.nan, math.nan, math.nan, math.nan,
                             rejected or "could not be computed", seconds)
@@ -201,6 +206,8 @@ class SearchState:
             sc, rho = self.loops(Ty, Tu)
             self.loop_scores[name] = sc
             med, p90 = float(np.median(rho)), float(np.percentile(rho, 90))
+        elif scored is not None:
+            med, p90 = scored
         else:
             med, p90 = self.score(Ty, Tu)
         if rejected is None and (not cy <= self.max_cond or not cu <= self.max_cond):
@@ -499,7 +506,9 @@ def refined_candidate(state: SearchState, start: Candidate) -> tuple[Candidate, 
         reason = f"did not lower the median below {start.name}'s"
     elif not not_worse:
         reason = f"raised the p90 above {start.name}'s {start.p90:.4g}"
-    row = state.add(name, "refine", None, Ty, Tu, time.perf_counter() - t0, rejected=reason)
+    scored = None if chosen is None and first is None else (med, p90)  # scored just above
+    row = state.add(name, "refine", None, Ty, Tu, time.perf_counter() - t0, rejected=reason,
+                    scored=scored)
     how = "" if alpha == 1.0 else f" ({alpha:g} of the way to the optimum)"
     if row.admissible:
         return row, (f"direct refinement of Ty, Tu (optimal static decoupling, Vaes et al. 2003) "
