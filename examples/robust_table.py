@@ -80,6 +80,22 @@ def _f(x: float) -> str:
     return "-" if not np.isfinite(x) else f"{x:.4f}"
 
 
+#: What changed in the search since the previous version of the page (said on the page).
+CHANGE_NOTE = (
+    "The refinement's L-BFGS stops at its iteration cap or at a relative-reduction test, so "
+    "where it ends depends on the last bits of its Perron roots and vectors. They now come "
+    "from a batched Noda iteration (warm-started from the previous evaluation) instead of two "
+    "`np.linalg.eig` per evaluation, and its conditioning penalty has an analytic gradient "
+    "instead of finite differences (the refinement is 1.7-2.8x faster). Against the page "
+    "computed with `eig`, the search median of AVIS-like seed 0, 40 dB rose in the fourth "
+    "decimal (0.0397 to 0.0399, p90 0.0782 to 0.0783), and the p90 of realistic coupled, "
+    "seed 0 from 0.7508 to 0.7509; no other case moved. The `eig` version itself gives "
+    "0.0399 on that case when its start is changed in its last bit (scaled by 1 +- 2^-52), "
+    "so the lower value was a rounding accident of the capped optimiser, not a property of "
+    "the method."
+)
+
+
 def robust_section(cases: list[RobustCase] | None = None) -> str:
     """The Markdown section (a summary table, then each case's candidate table)."""
     if cases is None:
@@ -95,16 +111,7 @@ def robust_section(cases: list[RobustCase] | None = None) -> str:
         "fits on the equilibrated plant and refines the best candidate. AVIS-like cases use "
         "rank 6 and no preprocessing.",
         "",
-        "The refinement's L-BFGS stops at its iteration cap or at a relative-reduction test, "
-        "so where it ends depends on the last bits of its Perron roots and vectors. They now "
-        "come from a batched Noda iteration (warm-started from the previous evaluation) "
-        "instead of two `np.linalg.eig` per evaluation, and its conditioning penalty has an "
-        "analytic gradient instead of finite differences. Against the page computed with "
-        "`eig`, the search median of AVIS-like seed 0, 40 dB rose in the fourth decimal: the "
-        "`eig` version gives the same higher value (to these four decimals) when its start is "
-        "changed in its last bit, so the lower value was a rounding accident, not a property "
-        "of the method. The p90 of that case and of realistic coupled, seed 0 rose in the "
-        "fourth decimal for the same reason; no other case moved.",
+        CHANGE_NOTE,
         "",
         "| case | raw | " + " | ".join(strategies) + " | search | p90 | chosen |",
         "|---|---:|" + "---:|" * len(strategies) + "---:|---:|---|",
