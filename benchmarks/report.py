@@ -607,8 +607,8 @@ USER_STEPS = {
             "`normalise` + the decoupled plant `pinv(Ty) H pinv(Tu)`",
     "cli": "`frfdecouple decouple plant.npz --json out.json` as a process (start-up, read, "
            "robust search, write)",
-    "report": "`report(frf, 'report.html')` (compare tensor / svd / static / none, HTML; "
-              "not in the smoke run: matplotlib's layout alone takes tens of seconds)",
+    "report": "`report(frf, 'report.html')` (compare robust / tensor / svd / static / none, "
+              "the HTML page with its plots; not in the smoke run)",
     "estimate_frf": "`estimate_frf((u, y), 2000, nperseg=2048)`",
 }
 

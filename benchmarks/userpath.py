@@ -400,7 +400,7 @@ def run_user_path(smoke: bool, log: Callable[[str], None], *, large: bool = True
                 log(f"    user path {case.name:6s} {step:17s} "
                     + (f"{t.seconds:9.3f} s (median of {t.repeats}) {t.info}"
                        if t.seconds is not None else t.error))
-            if case.name == "8x8" and not smoke:  # matplotlib's layout: tens of seconds
+            if case.name == "8x8" and not smoke:  # the HTML report with its plots: seconds
                 t = timed(case.name, "report", report_fn(frf, work), case.cap)
                 timings.append(t)
                 log(f"    user path {case.name:6s} report            "
