@@ -82,6 +82,11 @@ h5py), 60.7 ms now (34.1 ms over h5py: within the 50 ms asked); the same reader 
 child 25.9 ms. Refusing the 10^12 header: 28.8 -> 16.0 ms, and as the first v7.3 load of a
 process 0.97 -> 0.29 s. At load average 9: overhead 128.8 -> 32.4 ms, first load 2.16 ->
 0.53 s; at load average 2, before this change, the overhead was 41 ms.
+
+On the quiet machine (load average 0.9, the same script, 1087a27's code against this one,
+2026-12-16): h5py directly 15.1 ms; `frfdecouple.load` 51.8 -> 40.6 ms (36.7 -> 25.2 ms over
+h5py); refusing the 10^12 header 15.6 -> 8.4 ms, and as the first v7.3 load of a process
+0.58 -> 0.24 s.
 """
 
 
