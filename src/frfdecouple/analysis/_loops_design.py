@@ -332,9 +332,9 @@ def design_loops(
     >>> import frfdecouple as fd
     >>> ex = fd.examples.paper_example(n_freq=400)
     >>> d = fd.apply(ex.frf, ex.Ty, ex.Tu)
-    >>> des = fd.design_loops(d, 5.0)
+    >>> des = fd.design_loops(d, 20.0)
     >>> [round(float(f), 2) for f in des.crossover]
-    [5.0, 5.0]
+    [20.0, 20.0]
     >>> bool((des.phase_margin > 42).all())
     True
     """
