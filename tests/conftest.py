@@ -76,8 +76,9 @@ def cli(capsys: pytest.CaptureFixture[str]) -> Iterator[CLIRunner]:
 #: With this variable set to 1 (``.ci/run`` sets it), a missing Chromium fails the browser tests
 #: instead of skipping them, so that CI cannot silently lose them.
 REQUIRE_CHROMIUM = "FRFDECOUPLE_REQUIRE_CHROMIUM"
-#: How to get Chromium on Debian (as root); tests never install anything themselves.
-INSTALL_CHROMIUM = "apt-get update && apt-get install -y chromium"
+#: Where Chromium comes from: ``.ci/run`` provisions the Debian package; tests never install
+#: anything themselves.
+INSTALL_CHROMIUM = "the Debian package `chromium`, which `.ci/run` provisions (as root)"
 
 
 class Chromium(NamedTuple):
@@ -108,7 +109,7 @@ def require_chromium() -> Chromium:
     """The installed Chromium; skips without it (fails when ``FRFDECOUPLE_REQUIRE_CHROMIUM=1``)."""
     path = find_chromium()
     if path is None:
-        msg = f"chromium is not installed; install it (as root) with `{INSTALL_CHROMIUM}`"
+        msg = f"chromium is not installed; install {INSTALL_CHROMIUM}"
         if os.environ.get(REQUIRE_CHROMIUM, "") not in ("", "0"):
             pytest.fail(f"{msg}: {REQUIRE_CHROMIUM}={os.environ[REQUIRE_CHROMIUM]} requires it")
         pytest.skip(msg)

@@ -253,7 +253,8 @@ def test_missing_chromium_skips_with_the_command_or_fails_when_required(monkeypa
     monkeypatch.setenv("PATH", str(tmp_path))  # no chromium on this PATH
     monkeypatch.setenv(REQUIRE_CHROMIUM, require)
     expected = pytest.fail.Exception if outcome == "fail" else pytest.skip.Exception
-    with pytest.raises(expected, match="apt-get install -y chromium"):
+    with pytest.raises(expected,
+                       match=r"install the Debian package `chromium`, which `\.ci/run` provisions"):
         require_chromium()
 
 

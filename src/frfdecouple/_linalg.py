@@ -39,6 +39,22 @@ def _check_square_stack(A: np.ndarray, name: str) -> None:
                          f"{A.shape}")
 
 
+def _checked_nonnegative_stack(A: Any, rtol: Any, max_iter: Any) -> np.ndarray:
+    """``A`` as a float stack of square, finite, nonnegative matrices, with the Perron
+    kernels' ``rtol`` and ``max_iter`` checked (the documented ``ValueError`` otherwise)."""
+    A = np.asarray(A, dtype=float)
+    _check_square_stack(A, "A")
+    if not (isinstance(rtol, (int, float)) and 0.0 < rtol < 1.0):
+        raise ValueError(f"rtol must be a number in (0, 1), got {rtol!r}")
+    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
+        raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
+    if A.size and not np.all(np.isfinite(A)):
+        raise ValueError("A must be finite, got NaN or Inf entries")
+    if A.size and float(A.min()) < 0.0:
+        raise ValueError(f"A must be nonnegative, got a smallest entry {float(A.min()):g}")
+    return A
+
+
 def _perron_small(A: np.ndarray) -> np.ndarray | None:
     """Closed forms for ``n <= 2`` (``None`` for larger ``n``)."""
     n = A.shape[-1]
@@ -112,16 +128,7 @@ def perron_root(A: Any, *, rtol: float = PERRON_RTOL,
     >>> float(np.round(perron_root(A), 12))
     2.0
     """
-    A = np.asarray(A, dtype=float)
-    _check_square_stack(A, "A")
-    if not (isinstance(rtol, (int, float)) and 0.0 < rtol < 1.0):
-        raise ValueError(f"rtol must be a number in (0, 1), got {rtol!r}")
-    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
-        raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
-    if A.size and not np.all(np.isfinite(A)):
-        raise ValueError("A must be finite, got NaN or Inf entries")
-    if A.size and float(A.min()) < 0.0:
-        raise ValueError(f"A must be nonnegative, got a smallest entry {float(A.min()):g}")
+    A = _checked_nonnegative_stack(A, rtol, max_iter)
     batch = A.shape[:-2]
     # each matrix divided by an exact power of two near its largest entry: the products, and
     # the closed form's b c, neither under- nor overflow whatever the units (bit-identical
@@ -440,16 +447,7 @@ def perron_vectors(A: Any, *, rtol: float = PERRON_RTOL, max_iter: int = PERRON_
     >>> float(rho), np.round(u, 12), np.round(v, 12)
     (2.0, array([1. , 0.5]), array([0.5, 1. ]))
     """
-    A = np.asarray(A, dtype=float)
-    _check_square_stack(A, "A")
-    if not (isinstance(rtol, (int, float)) and 0.0 < rtol < 1.0):
-        raise ValueError(f"rtol must be a number in (0, 1), got {rtol!r}")
-    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
-        raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
-    if A.size and not np.all(np.isfinite(A)):
-        raise ValueError("A must be finite, got NaN or Inf entries")
-    if A.size and float(A.min()) < 0.0:
-        raise ValueError(f"A must be nonnegative, got a smallest entry {float(A.min()):g}")
+    A = _checked_nonnegative_stack(A, rtol, max_iter)
     batch = A.shape[:-2]
     n = A.shape[-1]
     M = A.reshape(-1, n, n)

@@ -256,7 +256,7 @@ def svd_decouple(frf: Any, at: float, *,
     >>> c, s = np.cos(0.4), np.sin(0.4)
     >>> U = np.array([[c, -s], [s, c]])
     >>> S = np.stack([1 / (1 + 1j * f / 5), 0.2 / (1 + 1j * f / 40)])
-    >>> H = np.einsum("im,mf,jm->ijf", U, S, U)  # U diag(S) U^T
+    >>> H = np.einsum("im,mf,jm->ijf", U, S, U, optimize=True)  # U diag(S) U^T
     >>> d = svd_decouple(FRF(f, H), at=0.0)
     >>> bool(np.allclose(np.abs(d.Ty), np.abs(U)))
     True

@@ -331,7 +331,7 @@ def robust_decouple(
     >>> f = np.linspace(1.0, 50.0, 80)
     >>> s = np.stack([1 / (1 + 1j * f / 5), 1 / (1 + 1j * f / 30)])
     >>> M = np.array([[1.0, 0.3], [0.2, 1.0]])
-    >>> frf = FRF(f, np.einsum("im,mf,mj->ijf", M, s, M.T))
+    >>> frf = FRF(f, np.einsum("im,mf,mj->ijf", M, s, M.T, optimize=True))
     >>> res = robust_decouple(frf, band=(1.0, 50.0), restarts=0)
     >>> res.chosen_candidate.median < 1e-8 < res.raw_median
     True

@@ -218,7 +218,8 @@ class RobustResult:
         >>> f = np.linspace(1.0, 50.0, 40)
         >>> s = np.stack([1 / (1 + 1j * f / 5), 1 / (1 + 1j * f / 30)])
         >>> M = np.array([[1.0, 0.3], [0.2, 1.0]])
-        >>> res = robust_decouple(FRF(f, np.einsum("im,mf,mj->ijf", M, s, M.T)), restarts=0)
+        >>> H = np.einsum("im,mf,mj->ijf", M, s, M.T, optimize=True)
+        >>> res = robust_decouple(FRF(f, H), restarts=0)
         >>> print(res.summary().splitlines()[0])
         candidates (interaction_bound over all frequencies; med = median):
         """

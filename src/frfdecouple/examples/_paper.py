@@ -11,6 +11,7 @@ import numpy as np
 
 from .._errors import check_int
 from ..data._frf import FRF
+from ._compose import mix_channels
 
 __all__ = ["PaperExample", "paper_example", "PAPER_TY", "PAPER_TU"]
 
@@ -69,7 +70,7 @@ def paper_example(n_freq: int = 2000, f_min: float = 0.1, f_max: float = 1000.0)
     s1 = 3948.0 / (s**2 + 25.13 * s + 3948.0)
     s2 = 3.948e5 / (s**2 + 251.3 * s + 3.948e5)
     S = np.stack([s1, s2])
-    H = np.einsum("im,mf,mj->ijf", PAPER_TY, S, PAPER_TU)
+    H = mix_channels(PAPER_TY, S, PAPER_TU)
     Ty, Tu = PAPER_TY.copy(), PAPER_TU.copy()
     for a in (Ty, Tu, S):
         a.setflags(write=False)

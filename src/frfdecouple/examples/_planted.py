@@ -17,6 +17,7 @@ import numpy as np
 
 from .._errors import check_int, check_real
 from ..data._frf import FRF
+from ._compose import mix_channels
 
 __all__ = ["PlantedSystem", "planted_system", "swamp_system", "modal_system",
            "factor_congruence"]
@@ -225,7 +226,7 @@ def planted_system(n_out: int, n_in: int | None = None, n_freq: int = 2000, *,
     s = 2j * np.pi * freq
     wn = 2.0 * np.pi * natural_freq[:, None]
     siso = wn**2 / (s**2 + 2.0 * zeta[:, None] * wn * s + wn**2)
-    H = np.einsum("im,mf,mj->ijf", Ty, siso, Tu)
+    H = mix_channels(Ty, siso, Tu)
     noise_std = 0.0
     if noise > 0.0:
         noise_std = noise * float(np.mean(np.abs(H)))

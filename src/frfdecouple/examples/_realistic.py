@@ -16,6 +16,7 @@ import numpy as np
 
 from .._errors import check_int, check_real
 from ..data._frf import FRF
+from ._compose import mix_channels, outer_term
 
 __all__ = ["RealisticPlant", "realistic_plant", "realistic_family", "REALISTIC_KINDS"]
 
@@ -124,7 +125,7 @@ def realistic_plant(kind: str = "nearly_decoupled", *, seed: int = 0, n_freq: in
            "diagonal": 0.0, "nonsquare": 0.5}[kind]
     Ty = np.eye(n_out, r) + eps * rng.standard_normal((n_out, r))
     Tu = np.eye(r, n_in) + eps * rng.standard_normal((r, n_in))
-    H = np.einsum("im,mf,mj->ijf", Ty, S, Tu)
+    H = mix_channels(Ty, S, Tu)
     flex = [] if kind == "diagonal" else ([70.0] if kind == "nonsquare" else [70.0, 130.0])
     diag_level = np.sqrt(np.mean(np.abs(S) ** 2, axis=0))
     modes = []
@@ -133,7 +134,7 @@ def realistic_plant(kind: str = "nearly_decoupled", *, seed: int = 0, n_freq: in
         psi = rng.standard_normal(n_in)
         k = int(np.argmin(np.abs(f - fk)))
         amp = 0.3 * diag_level[k] * 0.02  # peak (1 / 2 zeta = 50) about 30 % of the diagonal
-        H = H + amp * np.einsum("i,j,f->ijf", phi, psi, _second_order(f, fk, 0.01))
+        H = H + amp * outer_term(phi, psi, _second_order(f, fk, 0.01))
         modes.append({"freq_hz": fk, "zeta": 0.01, "phi": phi.tolist(), "psi": psi.tolist()})
     rms = np.sqrt(np.mean(np.abs(H) ** 2, axis=(0, 1)))
     sigma = rms * 10.0 ** (-snr_db / 20.0) * np.sqrt(1.0 + 10.0 / f)  # (n_freq,)

@@ -642,8 +642,8 @@ def btd(
     >>> rng = np.random.default_rng(0)
     >>> A, B = rng.standard_normal((4, 3)), rng.standard_normal((5, 3))
     >>> D2, D1 = rng.standard_normal((2, 2, 60)), rng.standard_normal((1, 1, 60))
-    >>> X = (np.einsum("ia,jb,abk->ijk", A[:, :2], B[:, :2], D2)
-    ...      + np.einsum("ia,jb,abk->ijk", A[:, 2:], B[:, 2:], D1))
+    >>> X = (np.einsum("ia,jb,abk->ijk", A[:, :2], B[:, :2], D2, optimize=True)
+    ...      + np.einsum("ia,jb,abk->ijk", A[:, 2:], B[:, 2:], D1, optimize=True))
     >>> res = btd(X, (2, 1))
     >>> res.rel_error < 1e-12, res.blocks
     (True, (2, 1))

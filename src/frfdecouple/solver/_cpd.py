@@ -282,7 +282,7 @@ def cpd(
     >>> rng = np.random.default_rng(1)
     >>> A, B = rng.standard_normal((3, 2)), rng.standard_normal((4, 2))
     >>> C = rng.standard_normal((50, 2))
-    >>> X = np.einsum("ir,jr,kr->ijk", A, B, C)
+    >>> X = np.einsum("ir,jr,kr->ijk", A, B, C, optimize=True)
     >>> res = cpd(X, 2)
     >>> res.rel_error < 1e-13, res.converged
     (True, True)

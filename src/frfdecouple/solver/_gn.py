@@ -446,7 +446,10 @@ def structured_gramian(A: np.ndarray, B: np.ndarray, CtC: np.ndarray) -> np.ndar
         S[i * r:(i + 1) * r, i * r:(i + 1) * r] = WA
     for j in range(J):
         S[nA + j * r:nA + (j + 1) * r, nA + j * r:nA + (j + 1) * r] = WB
-    GAB = np.einsum("is,jr,rs->irjs", A, B, CtC).reshape(nA, nB)
+    # GAB[i, r, j, s] = A[i, s] B[j, r] CtC[r, s]: an outer product (no index summed), in
+    # the order einsum multiplied it, (A B) CtC, so the Gramian is bit for bit the same
+    GAB = ((A[:, None, None, :] * B.T[None, :, :, None])
+           * CtC[None, :, None, :]).reshape(nA, nB)
     S[:nA, nA:] = GAB
     S[nA:, :nA] = GAB.T
     PX = np.concatenate([(A[:, None, :] * BtB[None, :, :]).reshape(nA, r),
