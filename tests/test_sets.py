@@ -230,10 +230,27 @@ def test_robust_refinement_is_kept_only_when_it_lowers_the_score() -> None:
     assert r.candidate(r.chosen).worst <= r.candidate(r.reference).worst
 
 
+def test_robust_decouple_sets_without_band_uses_the_span_every_set_covers() -> None:
+    p = planted_sets(2, seed=3)
+    a = p.frfs[0]
+    # the second set, trimmed at both ends: the common span is narrower than either grid
+    f1, H1 = p.frfs[1].freq, p.frfs[1].H
+    b = fd.FRF(f1[5:-5], H1[:, :, 5:-5])
+    kw = {"nominal_search": False, "classical": False, "strategies": ("none",), "refine": False}
+    auto = fd.robust_decouple_sets([a, b], **kw)
+    span = (max(float(a.freq[0]), float(f1[5])), min(float(a.freq[-1]), float(f1[-6])))
+    given = fd.robust_decouple_sets([a, b], band=span, **kw)
+    assert auto.band == given.band == span
+    assert [c.name for c in auto.candidates] == [c.name for c in given.candidates]
+    np.testing.assert_array_equal(auto.best.Ty, given.best.Ty)
+    np.testing.assert_array_equal(auto.best.Tu, given.best.Tu)
+
+
 def test_robust_decouple_sets_errors() -> None:
     p = planted_sets(2, seed=0)
-    with pytest.raises(ValueError, match="band is required"):
-        fd.robust_decouple_sets(p.frfs, band=None)  # type: ignore[arg-type]
+    far = fd.FRF(p.frfs[0].freq + 1e3, p.frfs[0].H)
+    with pytest.raises(ValueError, match="frequency ranges do not overlap"):
+        fd.robust_decouple_sets([p.frfs[0], far])
     with pytest.raises(ValueError, match="score must be 'worst' or 'median'"):
         fd.robust_decouple_sets(p.frfs, band=(3, 90), score="mean")
     with pytest.raises(ValueError, match="strategy 'std' needs frf.std on every set"):

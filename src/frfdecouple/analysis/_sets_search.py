@@ -500,10 +500,21 @@ class RobustSetsResult:
                 "candidates": [c.to_dict() for c in self.candidates]}
 
 
+def _common_span(sets: Sequence[FRF]) -> tuple[float, float]:
+    """The frequencies (Hz) every set covers: the largest first one to the smallest last one."""
+    lo = max(float(h.freq[0]) for h in sets)
+    hi = min(float(h.freq[-1]) for h in sets)
+    if not hi > lo:
+        spans = ", ".join(f"{float(h.freq[0]):g}-{float(h.freq[-1]):g} Hz" for h in sets)
+        raise ValueError(f"the sets' frequency ranges do not overlap ({spans}): no band lies "
+                         "inside every set, so one decoupler cannot be scored on all of them")
+    return lo, hi
+
+
 def robust_decouple_sets(
     frfs: Sequence[Any],
     *,
-    band: tuple[float, float],
+    band: tuple[float, float] | None = None,
     criterion: str = "interaction_bound",
     score: str = "worst",
     nominal: int = 0,
@@ -555,8 +566,12 @@ def robust_decouple_sets(
     ----------
     frfs : sequence of FRF
         The sets (same channels).
-    band : (float, float)
-        Fit and evaluation band in Hz (edges inclusive). Required.
+    band : (float, float), optional
+        Fit and evaluation band in Hz (edges inclusive); default ``None``: the
+        span every set covers, from the largest first frequency to the
+        smallest last one (the whole grid when the sets share it, as for
+        :func:`frfdecouple.robust_decouple`). Decoupling is only meaningful
+        over the band where it matters: give it when you know it.
     criterion : str
         A key of ``MEASURES`` (default ``"interaction_bound"``, ``rho(|E|)``).
     score : {"worst", "median"}
@@ -593,7 +608,8 @@ def robust_decouple_sets(
     ------
     ValueError
         For bad arguments (unknown criterion, score or strategy, mismatched
-        sets, a band outside a set).
+        sets, a band outside a set, or sets whose frequency ranges do not
+        overlap).
 
     References
     ----------
@@ -622,8 +638,7 @@ def robust_decouple_sets(
         raise ValueError(f"score must be 'worst' or 'median', got {score!r}")
     nominal = check_int(nominal, "nominal", minimum=0, maximum=len(sets) - 1)
     if band is None:
-        raise ValueError("band is required: pass the band (low, high) in Hz where decoupling "
-                         "matters")
+        band = _common_span(sets)
     lo, hi = _set_bands(sets, band) or band
     band = (float(lo), float(hi))
     max_cond = check_real(max_cond, "max_cond", positive=True)

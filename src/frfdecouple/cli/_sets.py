@@ -42,13 +42,9 @@ def run_decouple_sets(args: argparse.Namespace) -> int:
     opts = fit_options(args)
     if args.method == "robust":
         band = opts.pop("band", None)
-        if band is None:
-            lo = max(float(h.freq[0]) for h in frfs)
-            hi = min(float(h.freq[-1]) for h in frfs)
-            if hi <= lo:
-                raise CLIError("the sets' frequency ranges do not overlap; pass --band")
-            band = (lo, hi)
-        progress(f"robust search over {len(frfs)} sets, {band[0]:g}-{band[1]:g} Hz")
+        where = ("the span every set covers" if band is None
+                 else f"{band[0]:g}-{band[1]:g} Hz")
+        progress(f"robust search over {len(frfs)} sets, {where}")
         search = robust_decouple_sets(frfs, band=band, seed=opts.pop("seed"),
                                          decouple_options=opts, labels=labels)
         result = search.best
