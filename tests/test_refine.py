@@ -162,3 +162,29 @@ def test_refinement_keeps_the_conditioning_bound():
     assert max(_cond_unit(tight.Ty, 0), _cond_unit(tight.Tu, 1)) <= 1.1 * 1.06
     assert max(_cond_unit(free.Ty, 0), _cond_unit(free.Tu, 1)) > 1.3
     assert tight.objective_end > free.objective_end
+
+
+@pytest.mark.parametrize("nf", [300, 2000])
+def test_start_statistics_from_ranked_roots_give_the_same_refinement(monkeypatch, nf):
+    # the start's median and 90th percentile come from roots exact only at the ranks those
+    # read (perron_root_ranked): the refinement must be bit for bit the one computed from
+    # every root of the band (2000 frequencies of 4x4: the subset rule applies too)
+    from frfdecouple import _linalg
+    from frfdecouple.decoupling import _refine
+
+    rng = np.random.default_rng(7)
+    G0 = _random_plant(rng, nf, 4, 0.3)
+    Ty0, Tu0 = np.eye(4), np.eye(4)
+    fast = refine_transforms(G0, Ty0, Tu0, max_cond=100.0, max_iter=15)
+    calls = []
+
+    def whole(A, ranks):
+        calls.append(len(A))
+        return _linalg.perron_root(A)
+
+    monkeypatch.setattr(_refine, "perron_root_ranked", whole)
+    ref = refine_transforms(G0, Ty0, Tu0, max_cond=100.0, max_iter=15)
+    assert calls == [nf]
+    np.testing.assert_array_equal(fast.x, ref.x)
+    assert fast.objective_start == ref.objective_start
+    assert fast.objective_end == ref.objective_end

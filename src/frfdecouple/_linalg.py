@@ -255,6 +255,101 @@ def perron_bounds(A: Any, steps: int) -> tuple[np.ndarray, np.ndarray]:
     return lower.reshape(batch), upper.reshape(batch)
 
 
+#: Power steps of the first round of bounds of :func:`perron_root_ranked` (on every matrix),
+#: and of each further round (on the matrices still undecided, from the vector of ones).
+_RANKED_STEPS = (4, 16, 48)
+#: Undecided matrices few enough to take their exact roots without a further round.
+_RANKED_FEW = 32
+#: Relative (to the largest row sum) widening of the bounds of :func:`perron_root_ranked`:
+#: the computed roots are within ``rtol`` of the exact ones and the computed bounds within
+#: rounding of theirs, so every computed root stays inside its widened interval.
+_RANKED_MARGIN = 1e-8
+
+
+def perron_root_ranked(A: Any, ranks: Any, *, rtol: float = PERRON_RTOL,
+                       max_iter: int = PERRON_MAX_ITER) -> np.ndarray:
+    """Perron roots of a stack, exact only where they decide the order statistics ``ranks``.
+
+    Returns ``rho`` of shape ``(N,)`` for ``A`` ``(N, n, n)`` whose sorted values at the
+    positions ``ranks`` are those of :func:`perron_root` (``A``, ``rtol``, ``max_iter``)
+    bit for bit, so ``np.median`` and ``np.quantile`` of ``rho`` that read only those
+    positions are too. The other entries are the midpoints of rigorous bounds that lie
+    entirely below or above every wanted order statistic: ranked correctly, not exact.
+
+    For rank ``k`` the ``k``-th smallest root lies in ``[sort(lower)[k], sort(upper)[k]]``
+    for any lower and upper bounds; a matrix whose interval misses that range is below or
+    above it without being computed. Bounds come from :func:`perron_bounds` (a few
+    batched power steps on every matrix, more on the undecided ones), widened by
+    ``1e-8`` times the largest row sum; the exact roots of the undecided matrices from
+    :func:`perron_root` on their stack (each matrix's root does not depend on the others
+    in the stack). Sizes ``n <= 2`` use the closed forms on the whole stack.
+
+    Parameters
+    ----------
+    A : array_like, shape (N, n, n)
+        Real nonnegative finite matrices.
+    ranks : iterable of int
+        Positions in ``0 .. N - 1`` of the sorted roots that must be exact.
+    rtol, max_iter
+        As for :func:`perron_root`.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+
+    Raises
+    ------
+    ValueError
+        As :func:`perron_root`, or when a rank is outside ``0 .. N - 1``.
+
+    References
+    ----------
+    L. Collatz, "Einschliessungssatz fuer die charakteristischen Zahlen von Matrizen",
+    Math. Z. 48 (1942) 221-226.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> A = rng.random((200, 4, 4))
+    >>> rho = perron_root_ranked(A, [99, 100])
+    >>> bool(np.median(rho) == np.median(perron_root(A)))
+    True
+    """
+    A = _checked_nonnegative_stack(A, rtol, max_iter)
+    if A.ndim != 3:
+        raise ValueError(f"A must be a stack (N, n, n), got shape {A.shape}")
+    N, n = A.shape[0], A.shape[-1]
+    want = sorted({int(k) for k in ranks})
+    if want and not (0 <= want[0] and want[-1] < N):
+        raise ValueError(f"ranks must lie in 0 .. {N - 1}, got {want[0]} .. {want[-1]}")
+    if n <= 2 or N <= _RANKED_FEW:
+        return perron_root(A, rtol=rtol, max_iter=max_iter)
+    margin = _RANKED_MARGIN * A.sum(axis=2).max(axis=1)
+    lower, upper = perron_bounds(A, _RANKED_STEPS[0])
+    lower, upper = lower - margin, upper + margin
+
+    def undecided() -> np.ndarray:
+        lo_s, up_s = np.sort(lower), np.sort(upper)
+        need = np.zeros(N, dtype=bool)
+        for k in want:
+            need |= (upper >= lo_s[k]) & (lower <= up_s[k])
+        return np.flatnonzero(need)
+
+    idx = undecided()
+    for steps in _RANKED_STEPS[1:]:
+        if idx.size <= _RANKED_FEW:
+            break
+        lo2, up2 = perron_bounds(A[idx], steps)
+        lower[idx] = np.maximum(lower[idx], lo2 - margin[idx])
+        upper[idx] = np.minimum(upper[idx], up2 + margin[idx])
+        idx = undecided()
+    rho = 0.5 * (lower + upper)
+    if idx.size:
+        rho[idx] = perron_root(np.ascontiguousarray(A[idx]), rtol=rtol, max_iter=max_iter)
+    return rho
+
+
 def inverse_stack(G: Any) -> tuple[np.ndarray, np.ndarray]:
     """Inverses of a stack of square matrices by one batched solve, with a singularity mask.
 
@@ -551,4 +646,4 @@ def perron_vectors(A: Any, *, rtol: float = PERRON_RTOL, max_iter: int = PERRON_
     return ((rho * unit).reshape(batch), u.reshape(batch + (n,)), v.reshape(batch + (n,)))
 
 
-__all__ += ["perron_vectors"]
+__all__ += ["perron_vectors", "perron_root_ranked"]

@@ -33,8 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._linalg import perron_root as _perron_root_stack
-from .._linalg import perron_vectors
+from .._linalg import perron_root_ranked, perron_vectors
+from ..solver import blas_threads_for
 
 __all__ = ["refine_transforms", "RefineOutcome", "perron_root"]
 
@@ -202,6 +202,16 @@ def _log_cond_columns(T0: np.ndarray, A: np.ndarray) -> tuple[float, np.ndarray]
     return float(np.log(s[0] / s[-1])), -(T.T @ GT) @ Ainv.T
 
 
+def _stat_ranks(n: int) -> set[int]:
+    """Positions of the sorted values that ``np.median`` and ``np.quantile(., 0.9)`` of
+    ``n`` values read (with their neighbours, whatever the rounding of the position)."""
+    out = {n // 2 - 1, n // 2}
+    for q in (0.5, 0.9):
+        lo = int(np.floor(q * (n - 1)))
+        out |= {lo - 1, lo, lo + 1}
+    return {k for k in out if 0 <= k < n}
+
+
 def refine_transforms(
     G0: np.ndarray,
     Ty0: np.ndarray,
@@ -217,10 +227,13 @@ def refine_transforms(
     ``Ty`` and rows of ``Tu`` (the documented normalisation).
     """
     nf, r, _ = G0.shape
-    if r >= 3:  # only the root over the whole band: the one-sided kernel
+    if r >= 3:  # only the median and the 90th percentile over the band are read
         _, _, ok0, E0 = _interaction(G0)
         rho0 = np.full(nf, np.inf)
-        rho0[ok0] = _perron_root_stack(E0)
+        n_ok = E0.shape[0]
+        if n_ok:
+            rho0[ok0] = perron_root_ranked(E0, _stat_ranks(n_ok))
+        del E0
     else:
         rho0, _ = perron_root(G0)
     finite = np.isfinite(rho0)
@@ -311,12 +324,15 @@ def refine_transforms(
         return f, g
 
     x0 = np.zeros(2 * r * r)
-    f0, _ = fun(x0)
     from scipy.optimize import minimize  # imported here: CLI start-up
 
-    res = minimize(fun, x0, jac=True, method="L-BFGS-B",
-                   options={"maxiter": MAX_ITER if max_iter is None else max_iter,
-                            "gtol": 1e-9, "ftol": 1e-12})
+    # the subset's products and L-BFGS's vector operations are small: BLAS threads only
+    # add synchronisation (a no-op under robust_decouple's own limit for small plants)
+    with blas_threads_for(2 * G0.size):
+        f0, _ = fun(x0)
+        res = minimize(fun, x0, jac=True, method="L-BFGS-B",
+                       options={"maxiter": MAX_ITER if max_iter is None else max_iter,
+                                "gtol": 1e-9, "ftol": 1e-12})
     x = np.asarray(res.x, dtype=float)
     A, B = split(x)
     try:
