@@ -108,6 +108,22 @@ def _interaction(G: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
     return mag, d, ok, E
 
 
+def _interaction_only(G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rows with a nonzero diagonal and ``|E|`` on those rows, as :func:`_interaction`
+    gives them (the same divisions) with one stack of magnitudes fewer (the band's start)."""
+    r = G.shape[1]
+    E = np.abs(G)
+    idx = np.arange(r)
+    d = E[:, idx, idx]  # (nf, r), a copy
+    ok = np.all(d > 0, axis=1)
+    if ok.all():
+        E /= d[:, None, :]
+    else:
+        E = E[ok] / d[ok][:, None, :]
+    E[:, idx, idx] = 0.0
+    return ok, E
+
+
 def _perron(G: np.ndarray, *, gradient: bool, start: tuple[np.ndarray, np.ndarray] | None
             ) -> tuple[np.ndarray, np.ndarray | None, tuple[np.ndarray, np.ndarray] | None]:
     """``rho``, ``d rho / d G`` and the Perron vectors of the rows with a nonzero diagonal.
@@ -228,7 +244,7 @@ def refine_transforms(
     """
     nf, r, _ = G0.shape
     if r >= 3:  # only the median and the 90th percentile over the band are read
-        _, _, ok0, E0 = _interaction(G0)
+        ok0, E0 = _interaction_only(G0)
         rho0 = np.full(nf, np.inf)
         n_ok = E0.shape[0]
         if n_ok:
@@ -239,10 +255,11 @@ def refine_transforms(
     finite = np.isfinite(rho0)
     scale = float(np.median(rho0[finite])) if finite.any() else 1.0
     delta = max(1e-3 * scale, 1e-12)
-    G0 = G0[finite]
+    keep = np.flatnonzero(finite)
     n_keep = max(MAX_ENTRIES // (r * r), 50)
-    if G0.shape[0] > n_keep:  # evenly spaced subset: the acceptance test uses the whole band
-        G0 = G0[np.unique(np.linspace(0, G0.shape[0] - 1, n_keep).round().astype(int))]
+    if keep.size > n_keep:  # evenly spaced subset: the acceptance test uses the whole band
+        keep = keep[np.unique(np.linspace(0, keep.size - 1, n_keep).round().astype(int))]
+    G0 = G0[keep]  # one copy of the frequencies used, not of the band
     q90_0 = float(np.quantile(rho0[finite], 0.9)) if finite.any() else 1.0
     nb = max(G0.shape[0], 1)
     qr = np.linspace(0.0, 1.0, nb)
