@@ -422,12 +422,14 @@ REFINE_DIRECT_MAX = 2e6
 
 
 def _refine_start(L: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """``L H(f) R`` frequency first, ``(n_freq, a, b)``."""
+    """``L H(f) R`` frequency first, ``(n_freq, a, b)``: above ``REFINE_DIRECT_MAX`` a view
+    of the frequency-last products (the refinement reads the band elementwise and copies
+    only the frequencies it fits on: the same numbers without a transposed copy)."""
     a, n_out = L.shape
     n_in, b = R.shape
     if float(a) * n_out * n_in * b * H.shape[2] <= REFINE_DIRECT_MAX:
         return np.einsum("mi,ijf,jn->fmn", L, H, R, optimize=False)
-    return np.ascontiguousarray(np.moveaxis(transform_stack(L, H, R), 2, 0))
+    return np.moveaxis(transform_stack(L, H, R), 2, 0)
 
 
 def refined_candidate(state: SearchState, start: Candidate) -> tuple[Candidate, str]:

@@ -259,7 +259,7 @@ def refine_transforms(
     n_keep = max(MAX_ENTRIES // (r * r), 50)
     if keep.size > n_keep:  # evenly spaced subset: the acceptance test uses the whole band
         keep = keep[np.unique(np.linspace(0, keep.size - 1, n_keep).round().astype(int))]
-    G0 = G0[keep]  # one copy of the frequencies used, not of the band
+    G0 = np.ascontiguousarray(G0[keep])  # one copy of the frequencies used, not of the band
     q90_0 = float(np.quantile(rho0[finite], 0.9)) if finite.any() else 1.0
     nb = max(G0.shape[0], 1)
     qr = np.linspace(0.0, 1.0, nb)
