@@ -188,3 +188,37 @@ def test_start_statistics_from_ranked_roots_give_the_same_refinement(monkeypatch
     np.testing.assert_array_equal(fast.x, ref.x)
     assert fast.objective_start == ref.objective_start
     assert fast.objective_end == ref.objective_end
+
+
+def test_a_frequency_last_view_of_the_band_gives_the_same_refinement():
+    # refined_candidate passes a frequency-first view of frequency-last products above
+    # REFINE_DIRECT_MAX: the refinement must not depend on the layout of its start
+    rng = np.random.default_rng(11)
+    G0 = _random_plant(rng, 900, 5, 0.3)  # 900 x 25 entries: the subset rule applies
+    view = np.moveaxis(np.ascontiguousarray(np.moveaxis(G0, 0, 2)), 2, 0)
+    assert not view.flags["C_CONTIGUOUS"]
+    a = refine_transforms(G0, np.eye(5), np.eye(5), max_cond=100.0, max_iter=10)
+    b = refine_transforms(view, np.eye(5), np.eye(5), max_cond=100.0, max_iter=10)
+    np.testing.assert_array_equal(a.x, b.x)
+    assert a.objective_start == b.objective_start and a.objective_end == b.objective_end
+
+
+def test_the_optimisation_runs_under_a_blas_thread_limit_sized_by_the_subset(monkeypatch):
+    import contextlib
+
+    from frfdecouple.decoupling import _refine
+
+    sizes = []
+
+    @contextlib.contextmanager
+    def record(size):
+        sizes.append(size)
+        yield
+
+    monkeypatch.setattr(_refine, "blas_threads_for", record)
+    rng = np.random.default_rng(12)
+    G0 = _random_plant(rng, 2000, 4, 0.3)
+    refine_transforms(G0, np.eye(4), np.eye(4), max_cond=100.0, max_iter=3)
+    # the real entries (two per complex one) of the 12000 // 16 = 750 fitted frequencies,
+    # not of the band
+    assert sizes == [2 * 750 * 16]
