@@ -222,3 +222,29 @@ def test_the_optimisation_runs_under_a_blas_thread_limit_sized_by_the_subset(mon
     # the real entries (two per complex one) of the 12000 // 16 = 750 fitted frequencies,
     # not of the band
     assert sizes == [2 * 750 * 16]
+
+
+@pytest.mark.parametrize("max_cond", [100.0, 1.2])
+def test_the_inactive_hinge_shortcut_gives_the_same_refinement(monkeypatch, max_cond):
+    # _log_cond_below skips the conditioning gradient when both hinges are clearly inactive;
+    # with it disabled (always "in doubt") the refinement must be bit for bit the same, with
+    # the hinge inactive (max_cond 100) and often active (1.2: the planted mixing exceeds it)
+    from frfdecouple.decoupling import _refine
+
+    G0, Ty0, Tu0 = _planted(2)
+    a = refine_transforms(G0, Ty0, Tu0, max_cond=max_cond, max_iter=12)
+    monkeypatch.setattr(_refine, "_log_cond_below", lambda T0, A, limit: False)
+    b = refine_transforms(G0, Ty0, Tu0, max_cond=max_cond, max_iter=12)
+    np.testing.assert_array_equal(a.x, b.x)
+    assert a.objective_end == b.objective_end
+
+
+def test_log_cond_below_decides_with_a_margin():
+    from frfdecouple.decoupling._refine import _HINGE_MARGIN, _log_cond_below
+
+    T0 = np.diag([1.0, 4.0, 1.0])
+    T0[0, 1] = 1.0  # unit columns: not diagonal
+    lc, _ = _log_cond_columns(T0, np.eye(3))
+    assert _log_cond_below(T0, np.eye(3), lc + 2 * _HINGE_MARGIN)
+    assert not _log_cond_below(T0, np.eye(3), lc + 0.5 * _HINGE_MARGIN)
+    assert not _log_cond_below(T0, np.zeros((3, 3)), 10.0)  # singular A: in doubt

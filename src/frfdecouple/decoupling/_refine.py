@@ -228,6 +228,27 @@ def _stat_ranks(n: int) -> set[int]:
     return {k for k in out if 0 <= k < n}
 
 
+#: Margin (in ``log cond``) by which :func:`_log_cond_below` must find a transform below the
+#: hinge: far above the rounding of singular values computed with or without vectors.
+_HINGE_MARGIN = 1e-6
+
+
+def _log_cond_below(T0: np.ndarray, A: np.ndarray, limit: float) -> bool:
+    """Whether ``log cond`` of ``T0 A^-1`` with unit-norm columns is clearly below ``limit``
+    (singular values only: the cheap test before :func:`_log_cond_columns` and its
+    gradient, needed only when the hinge is active). False when in doubt or singular."""
+    try:
+        T = T0 @ np.linalg.inv(A)
+    except np.linalg.LinAlgError:
+        return False
+    c = np.linalg.norm(T, axis=0)
+    c[c == 0] = 1.0
+    s = np.linalg.svd(T / c, compute_uv=False)
+    if not (s[-1] > 0 and np.isfinite(s[0])):
+        return False
+    return bool(np.log(s[0] / s[-1]) < limit - _HINGE_MARGIN)
+
+
 def refine_transforms(
     G0: np.ndarray,
     Ty0: np.ndarray,
@@ -276,6 +297,9 @@ def refine_transforms(
     def penalty(x: np.ndarray) -> tuple[float, np.ndarray]:
         """The hinge on ``log cond`` of both transforms and its (analytic) gradient in ``x``."""
         A, B = split(x)
+        hinge = log_max - 0.05
+        if _log_cond_below(Ty0, A, hinge) and _log_cond_below(Tu0.T, B.T, hinge):
+            return 0.0, np.zeros_like(x)  # both hinges inactive: no gradient to compute
         try:
             lc_y, g_y = _log_cond_columns(Ty0, A)
             lc_u, g_u = _log_cond_columns(Tu0.T, B.T)  # unit rows of Tu: columns of Tu^T
