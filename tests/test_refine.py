@@ -162,3 +162,89 @@ def test_refinement_keeps_the_conditioning_bound():
     assert max(_cond_unit(tight.Ty, 0), _cond_unit(tight.Tu, 1)) <= 1.1 * 1.06
     assert max(_cond_unit(free.Ty, 0), _cond_unit(free.Tu, 1)) > 1.3
     assert tight.objective_end > free.objective_end
+
+
+@pytest.mark.parametrize("nf", [300, 2000])
+def test_start_statistics_from_ranked_roots_give_the_same_refinement(monkeypatch, nf):
+    # the start's median and 90th percentile come from roots exact only at the ranks those
+    # read (perron_root_ranked): the refinement must be bit for bit the one computed from
+    # every root of the band (2000 frequencies of 4x4: the subset rule applies too)
+    from frfdecouple import _linalg
+    from frfdecouple.decoupling import _refine
+
+    rng = np.random.default_rng(7)
+    G0 = _random_plant(rng, nf, 4, 0.3)
+    Ty0, Tu0 = np.eye(4), np.eye(4)
+    fast = refine_transforms(G0, Ty0, Tu0, max_cond=100.0, max_iter=15)
+    calls = []
+
+    def whole(A, ranks):
+        calls.append(len(A))
+        return _linalg.perron_root(A)
+
+    monkeypatch.setattr(_refine, "perron_root_ranked", whole)
+    ref = refine_transforms(G0, Ty0, Tu0, max_cond=100.0, max_iter=15)
+    assert calls == [nf]
+    np.testing.assert_array_equal(fast.x, ref.x)
+    assert fast.objective_start == ref.objective_start
+    assert fast.objective_end == ref.objective_end
+
+
+def test_a_frequency_last_view_of_the_band_gives_the_same_refinement():
+    # refined_candidate passes a frequency-first view of frequency-last products above
+    # REFINE_DIRECT_MAX: the refinement must not depend on the layout of its start
+    rng = np.random.default_rng(11)
+    G0 = _random_plant(rng, 900, 5, 0.3)  # 900 x 25 entries: the subset rule applies
+    view = np.moveaxis(np.ascontiguousarray(np.moveaxis(G0, 0, 2)), 2, 0)
+    assert not view.flags["C_CONTIGUOUS"]
+    a = refine_transforms(G0, np.eye(5), np.eye(5), max_cond=100.0, max_iter=10)
+    b = refine_transforms(view, np.eye(5), np.eye(5), max_cond=100.0, max_iter=10)
+    np.testing.assert_array_equal(a.x, b.x)
+    assert a.objective_start == b.objective_start and a.objective_end == b.objective_end
+
+
+def test_the_optimisation_runs_under_a_blas_thread_limit_sized_by_the_subset(monkeypatch):
+    import contextlib
+
+    from frfdecouple.decoupling import _refine
+
+    sizes = []
+
+    @contextlib.contextmanager
+    def record(size):
+        sizes.append(size)
+        yield
+
+    monkeypatch.setattr(_refine, "blas_threads_for", record)
+    rng = np.random.default_rng(12)
+    G0 = _random_plant(rng, 2000, 4, 0.3)
+    refine_transforms(G0, np.eye(4), np.eye(4), max_cond=100.0, max_iter=3)
+    # the real entries (two per complex one) of the 12000 // 16 = 750 fitted frequencies,
+    # not of the band
+    assert sizes == [2 * 750 * 16]
+
+
+@pytest.mark.parametrize("max_cond", [100.0, 1.2])
+def test_the_inactive_hinge_shortcut_gives_the_same_refinement(monkeypatch, max_cond):
+    # _log_cond_below skips the conditioning gradient when both hinges are clearly inactive;
+    # with it disabled (always "in doubt") the refinement must be bit for bit the same, with
+    # the hinge inactive (max_cond 100) and often active (1.2: the planted mixing exceeds it)
+    from frfdecouple.decoupling import _refine
+
+    G0, Ty0, Tu0 = _planted(2)
+    a = refine_transforms(G0, Ty0, Tu0, max_cond=max_cond, max_iter=12)
+    monkeypatch.setattr(_refine, "_log_cond_below", lambda T0, A, limit: False)
+    b = refine_transforms(G0, Ty0, Tu0, max_cond=max_cond, max_iter=12)
+    np.testing.assert_array_equal(a.x, b.x)
+    assert a.objective_end == b.objective_end
+
+
+def test_log_cond_below_decides_with_a_margin():
+    from frfdecouple.decoupling._refine import _HINGE_MARGIN, _log_cond_below
+
+    T0 = np.diag([1.0, 4.0, 1.0])
+    T0[0, 1] = 1.0  # unit columns: not diagonal
+    lc, _ = _log_cond_columns(T0, np.eye(3))
+    assert _log_cond_below(T0, np.eye(3), lc + 2 * _HINGE_MARGIN)
+    assert not _log_cond_below(T0, np.eye(3), lc + 0.5 * _HINGE_MARGIN)
+    assert not _log_cond_below(T0, np.zeros((3, 3)), 10.0)  # singular A: in doubt

@@ -33,8 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._linalg import perron_root as _perron_root_stack
-from .._linalg import perron_vectors
+from .._linalg import perron_root_ranked, perron_vectors
+from ..solver import blas_threads_for
 
 __all__ = ["refine_transforms", "RefineOutcome", "perron_root"]
 
@@ -106,6 +106,22 @@ def _interaction(G: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
     E = mag[ok] / d[ok][:, None, :]
     E[:, idx, idx] = 0.0
     return mag, d, ok, E
+
+
+def _interaction_only(G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rows with a nonzero diagonal and ``|E|`` on those rows, as :func:`_interaction`
+    gives them (the same divisions) with one stack of magnitudes fewer (the band's start)."""
+    r = G.shape[1]
+    E = np.abs(G)
+    idx = np.arange(r)
+    d = E[:, idx, idx]  # (nf, r), a copy
+    ok = np.all(d > 0, axis=1)
+    if ok.all():
+        E /= d[:, None, :]
+    else:
+        E = E[ok] / d[ok][:, None, :]
+    E[:, idx, idx] = 0.0
+    return ok, E
 
 
 def _perron(G: np.ndarray, *, gradient: bool, start: tuple[np.ndarray, np.ndarray] | None
@@ -202,6 +218,37 @@ def _log_cond_columns(T0: np.ndarray, A: np.ndarray) -> tuple[float, np.ndarray]
     return float(np.log(s[0] / s[-1])), -(T.T @ GT) @ Ainv.T
 
 
+def _stat_ranks(n: int) -> set[int]:
+    """Positions of the sorted values that ``np.median`` and ``np.quantile(., 0.9)`` of
+    ``n`` values read (with their neighbours, whatever the rounding of the position)."""
+    out = {n // 2 - 1, n // 2}
+    for q in (0.5, 0.9):
+        lo = int(np.floor(q * (n - 1)))
+        out |= {lo - 1, lo, lo + 1}
+    return {k for k in out if 0 <= k < n}
+
+
+#: Margin (in ``log cond``) by which :func:`_log_cond_below` must find a transform below the
+#: hinge: far above the rounding of singular values computed with or without vectors.
+_HINGE_MARGIN = 1e-6
+
+
+def _log_cond_below(T0: np.ndarray, A: np.ndarray, limit: float) -> bool:
+    """Whether ``log cond`` of ``T0 A^-1`` with unit-norm columns is clearly below ``limit``
+    (singular values only: the cheap test before :func:`_log_cond_columns` and its
+    gradient, needed only when the hinge is active). False when in doubt or singular."""
+    try:
+        T = T0 @ np.linalg.inv(A)
+    except np.linalg.LinAlgError:
+        return False
+    c = np.linalg.norm(T, axis=0)
+    c[c == 0] = 1.0
+    s = np.linalg.svd(T / c, compute_uv=False)
+    if not (s[-1] > 0 and np.isfinite(s[0])):
+        return False
+    return bool(np.log(s[0] / s[-1]) < limit - _HINGE_MARGIN)
+
+
 def refine_transforms(
     G0: np.ndarray,
     Ty0: np.ndarray,
@@ -217,19 +264,23 @@ def refine_transforms(
     ``Ty`` and rows of ``Tu`` (the documented normalisation).
     """
     nf, r, _ = G0.shape
-    if r >= 3:  # only the root over the whole band: the one-sided kernel
-        _, _, ok0, E0 = _interaction(G0)
+    if r >= 3:  # only the median and the 90th percentile over the band are read
+        ok0, E0 = _interaction_only(G0)
         rho0 = np.full(nf, np.inf)
-        rho0[ok0] = _perron_root_stack(E0)
+        n_ok = E0.shape[0]
+        if n_ok:
+            rho0[ok0] = perron_root_ranked(E0, _stat_ranks(n_ok))
+        del E0
     else:
         rho0, _ = perron_root(G0)
     finite = np.isfinite(rho0)
     scale = float(np.median(rho0[finite])) if finite.any() else 1.0
     delta = max(1e-3 * scale, 1e-12)
-    G0 = G0[finite]
+    keep = np.flatnonzero(finite)
     n_keep = max(MAX_ENTRIES // (r * r), 50)
-    if G0.shape[0] > n_keep:  # evenly spaced subset: the acceptance test uses the whole band
-        G0 = G0[np.unique(np.linspace(0, G0.shape[0] - 1, n_keep).round().astype(int))]
+    if keep.size > n_keep:  # evenly spaced subset: the acceptance test uses the whole band
+        keep = keep[np.unique(np.linspace(0, keep.size - 1, n_keep).round().astype(int))]
+    G0 = np.ascontiguousarray(G0[keep])  # one copy of the frequencies used, not of the band
     q90_0 = float(np.quantile(rho0[finite], 0.9)) if finite.any() else 1.0
     nb = max(G0.shape[0], 1)
     qr = np.linspace(0.0, 1.0, nb)
@@ -246,6 +297,9 @@ def refine_transforms(
     def penalty(x: np.ndarray) -> tuple[float, np.ndarray]:
         """The hinge on ``log cond`` of both transforms and its (analytic) gradient in ``x``."""
         A, B = split(x)
+        hinge = log_max - 0.05
+        if _log_cond_below(Ty0, A, hinge) and _log_cond_below(Tu0.T, B.T, hinge):
+            return 0.0, np.zeros_like(x)  # both hinges inactive: no gradient to compute
         try:
             lc_y, g_y = _log_cond_columns(Ty0, A)
             lc_u, g_u = _log_cond_columns(Tu0.T, B.T)  # unit rows of Tu: columns of Tu^T
@@ -311,12 +365,15 @@ def refine_transforms(
         return f, g
 
     x0 = np.zeros(2 * r * r)
-    f0, _ = fun(x0)
     from scipy.optimize import minimize  # imported here: CLI start-up
 
-    res = minimize(fun, x0, jac=True, method="L-BFGS-B",
-                   options={"maxiter": MAX_ITER if max_iter is None else max_iter,
-                            "gtol": 1e-9, "ftol": 1e-12})
+    # the subset's products and L-BFGS's vector operations are small: BLAS threads only
+    # add synchronisation (a no-op under robust_decouple's own limit for small plants)
+    with blas_threads_for(2 * G0.size):
+        f0, _ = fun(x0)
+        res = minimize(fun, x0, jac=True, method="L-BFGS-B",
+                       options={"maxiter": MAX_ITER if max_iter is None else max_iter,
+                                "gtol": 1e-9, "ftol": 1e-12})
     x = np.asarray(res.x, dtype=float)
     A, B = split(x)
     try:
