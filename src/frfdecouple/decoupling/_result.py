@@ -574,13 +574,19 @@ def build(
     notes: tuple[str, ...] = (),
     check_proportional: bool = False,
     emit: bool = True,
+    siso: np.ndarray | None = None,
+    rel_error: float | None = None,
 ) -> Decoupling:
     """Assemble a :class:`Decoupling` from transforms (shared by every decoupler).
 
     ``fit_weights`` (shape of ``frf.H`` restricted to the band) are the
-    residual weights the fit used; ``rel_error`` is weighted by them.
+    residual weights the fit used; ``rel_error`` is weighted by them. A caller that
+    already holds the least-squares diagonal ``siso`` (``(r, n_freq)`` complex, on the full
+    grid) and the relative error over the band weighted as fitted (``rel_error``) passes
+    them (both or neither): they are not computed again.
     """
-    siso = siso_least_squares(frf.H, Ty, Tu)
+    if siso is None:
+        siso = siso_least_squares(frf.H, Ty, Tu)
     names = tuple(f"c{m + 1}" for m in range(Ty.shape[1]))
     dec_H = transform_stack(np.linalg.pinv(Ty), frf.H, np.linalg.pinv(Tu))
     # checked data times real matrices: no copy, no second validation
@@ -588,7 +594,9 @@ def build(
     mask = _band_mask(frf, band)
     full = bool(mask.all())
     Hb = frf.H if full else frf.H[:, :, mask]
-    if fit_weights is None:
+    if rel_error is not None:
+        rel = float(rel_error)
+    elif fit_weights is None:
         denom = _norm(Hb)
         rel = _residual_norm(Hb, Ty, siso if full else siso[:, mask], Tu) / denom \
             if denom > 0 else float("inf")

@@ -19,7 +19,7 @@ from ..preprocessing import (
     strategy_weights,
 )
 from ..solver import blas_threads_for, core_consistency, cpd
-from ._result import Decoupling, build, normalise
+from ._result import Decoupling, build, normalise, siso_least_squares
 
 __all__ = ["decouple", "fit_tensor", "SOLVERS", "solver_options", "upgrade_solver_option"]
 
@@ -122,6 +122,29 @@ def fit_tensor(
     of ones without integrator removal, weighting or entry weights. ``X`` is
     C-contiguous.
     """
+    res, X, fit_w = _fit(frf, rank, band=band, integrator=integrator, weighting=weighting,
+                         entry_weights=entry_weights, seed=seed, solver=solver,
+                         max_iter=max_iter, tol=tol, init=init)
+    A, B, _ = res.factors
+    Ty, Tu, _order = normalise(A, B.T)
+    return Ty, Tu, res, X, fit_w
+
+
+def _fit(
+    frf: FRF,
+    rank: int,
+    *,
+    band: tuple[float, float] | None,
+    integrator: int,
+    weighting: Butterworth | Callable[[np.ndarray], Any] | None,
+    entry_weights: np.ndarray | None,
+    seed: int,
+    solver: str = "gn",
+    max_iter: int = 500,
+    tol: float = 1e-12,
+    init: Any = "gevd",
+) -> tuple[Any, np.ndarray, np.ndarray]:
+    """:func:`fit_tensor` before the normalisation: ``(result, X, fit_w)``."""
     sel = _band_slice(frf, band)
     f = frf.freq[sel]
     Hb = frf.H[:, :, sel]  # a view: the band of a sorted grid is a contiguous range
@@ -167,9 +190,36 @@ def fit_tensor(
         raise ValueError("H is all zero over the fit band: there is nothing to decouple")
     res = cpd(X, rank, weights=W, seed=seed, method=solver, max_iter=max_iter, tol=tol,  # type: ignore[arg-type]
               init=init)
-    A, B, _ = res.factors
-    Ty, Tu, _order = normalise(A, B.T)
-    return Ty, Tu, res, X, fit_w
+    return res, X, fit_w
+
+
+def _siso_from_fit(res: Any, Ty: np.ndarray, Tu: np.ndarray, order: np.ndarray, frf: FRF,
+                   band: tuple[float, float] | None) -> np.ndarray:
+    """The least-squares diagonal on the full grid from an unweighted Gauss-Newton fit.
+
+    The solver's ``C`` is the least-squares frequency factor for its ``A``, ``B`` over the
+    band (variable projection: ``C`` is eliminated, and recomputed for the final ``A``,
+    ``B`` on the full data), and the least-squares diagonal is separable by frequency: so
+    over the band ``siso`` is ``C`` mapped through the normalisation's order, scales and
+    signs (``Ty[:, m] Tu[m, :] kappa_m = A[:, o_m] B[:, o_m]^T``); only the frequencies
+    outside it need the solve of :func:`siso_least_squares`. Equal to that solve up to
+    rounding (the normal equations of the solver against the pseudo-inverse).
+    """
+    A, B, C = res.factors
+    a, b = A[:, order], B[:, order]
+    kappa = np.einsum("ir,ir->r", a, Ty) * np.einsum("jr,rj->r", b, Tu)
+    sel = _band_slice(frf, band)
+    nb = C.shape[0] // 2
+    Cm = C[:, order] * kappa  # (2 n_band, r): real parts, then imaginary parts
+    siso = np.empty((Ty.shape[1], frf.n_freq), dtype=np.complex128)
+    inner = siso[:, sel]
+    inner.real = Cm[:nb].T
+    inner.imag = Cm[nb:].T
+    lo, hi, _ = sel.indices(frf.n_freq)
+    for part in (slice(0, lo), slice(hi, frf.n_freq)):
+        if part.stop > part.start:
+            siso[:, part] = siso_least_squares(frf.H[:, :, part], Ty, Tu)
+    return siso
 
 
 def decouple(
@@ -299,10 +349,12 @@ def _decouple(frf: FRF, rank: int, *, band: tuple[float, float] | None, integrat
               weighting: Any, weights: Any, entry: np.ndarray | None, seed: int, solver: str,
               max_iter: int, tol: float) -> Decoupling:
     """:func:`decouple` after its checks: the fit, the diagnostics and the result."""
-    Ty, Tu, res, X, fit_w = fit_tensor(
+    res, X, fit_w = _fit(
         frf, rank, band=band, integrator=integrator, weighting=weighting, entry_weights=entry,
         seed=seed, solver=solver, max_iter=max_iter, tol=tol,
     )
+    A, B, _ = res.factors
+    Ty, Tu, order = normalise(A, B.T)
     msgs = []
     if not res.converged:
         msgs.append(
@@ -324,9 +376,15 @@ def _decouple(frf: FRF, rank: int, *, band: tuple[float, float] | None, integrat
     log.info("decouple: rank %d, band %s, rel error %.3e", rank, band, res.rel_error)
     # unit weights (no integrator removal, weighting or entry weights): weighting is a no-op
     unit = entry is None and bool(np.all(fit_w[0, 0] == 1.0))
+    siso = rel = None
+    if solver == "gn" and entry is None and integrator == 0 and weighting is None:
+        # the unweighted fit's C is the least-squares diagonal over the band, and its
+        # relative error the one build() reports: neither is computed twice
+        siso = _siso_from_fit(res, Ty, Tu, order, frf, band)
+        rel = float(res.rel_error)
     return build(
         frf, Ty, Tu, method="tensor", options=options, band=band,
         fit_weights=None if unit else fit_w,
         core_consistency=cc, n_iter=res.n_iter, converged=res.converged, history=res.history,
-        extra_warnings=tuple(msgs), check_proportional=True,
+        extra_warnings=tuple(msgs), check_proportional=True, siso=siso, rel_error=rel,
     )
