@@ -523,7 +523,9 @@ _SAFE_LOW, _SAFE_HIGH = 2.0**-250, 2.0**250
 
 def _cosine_matrix(siso: np.ndarray) -> np.ndarray:
     """|cosines| between the channels as stacked real vectors, zero diagonal, in [0, 1]."""
-    V = np.concatenate([siso.real, siso.imag], axis=1)
+    # real and imaginary parts side by side (a view of complex128 data): the same entries as
+    # the stacked vectors, so the same norms and inner products up to the order of the sums
+    V = _as_real_pairs(siso) if np.iscomplexobj(siso) else np.asarray(siso, dtype=float)
     V = V / pow2_unit(V, axis=1)[:, None]  # exact: each row at magnitude ~1 whatever its units
     n = np.linalg.norm(V, axis=1)
     n[n == 0] = 1.0
@@ -611,7 +613,7 @@ def build(
     msgs = list(extra_warnings)
     # proportionality is judged on the channels as fitted: weighted per frequency
     # (integrator removal, weighting), which decides whether the fit is unique
-    sub = siso[:, mask]
+    sub = siso if full else siso[:, mask]
     if fit_weights is not None:
         sub = sub * _frequency_weight(fit_weights)[None, :]
     max_cos = channel_cosines(sub) if check_proportional else None

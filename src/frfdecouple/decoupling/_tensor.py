@@ -143,8 +143,17 @@ def _fit(
     max_iter: int = 500,
     tol: float = 1e-12,
     init: Any = "gevd",
+    interleaved: bool = False,
 ) -> tuple[Any, np.ndarray, np.ndarray]:
-    """:func:`fit_tensor` before the normalisation: ``(result, X, fit_w)``."""
+    """:func:`fit_tensor` before the normalisation: ``(result, X, fit_w)``.
+
+    ``interleaved=True`` (unit weights on a C-contiguous band only): ``X`` is ``H`` itself
+    viewed as real numbers, ``(n_out, n_in, 2 n_band)`` with the real and imaginary part of
+    each frequency side by side, instead of the stacked copy. The same tensor up to the
+    order of its frequency mode, which a CPD carries over to the rows of ``C`` (the
+    compression sketches the other modes, the algebraic start uses the dominant
+    frequency-mode directions): the same fit up to rounding, without a copy of the data.
+    """
     sel = _band_slice(frf, band)
     f = frf.freq[sel]
     Hb = frf.H[:, :, sel]  # a view: the band of a sorted grid is a contiguous range
@@ -152,7 +161,10 @@ def _fit(
         # unit weights: the weighting passes are no-ops (every frequency is live, each
         # weight is exactly 1); the stacked tensor is C-contiguous, as the solver wants it
         n_live = f.size
-        X = stack_real_imag(Hb)
+        if interleaved and Hb.flags.c_contiguous and Hb.dtype == np.complex128:
+            X = Hb.view(np.float64)  # read-only, as H is
+        else:
+            X = stack_real_imag(Hb)
         W = None
         fit_w = np.broadcast_to(np.ones(1), Hb.shape)
     else:
@@ -194,7 +206,8 @@ def _fit(
 
 
 def _siso_from_fit(res: Any, Ty: np.ndarray, Tu: np.ndarray, order: np.ndarray, frf: FRF,
-                   band: tuple[float, float] | None) -> np.ndarray:
+                   band: tuple[float, float] | None, *, interleaved: bool = False
+                   ) -> np.ndarray:
     """The least-squares diagonal on the full grid from an unweighted Gauss-Newton fit.
 
     The solver's ``C`` is the least-squares frequency factor for its ``A``, ``B`` over the
@@ -204,6 +217,8 @@ def _siso_from_fit(res: Any, Ty: np.ndarray, Tu: np.ndarray, order: np.ndarray, 
     signs (``Ty[:, m] Tu[m, :] kappa_m = A[:, o_m] B[:, o_m]^T``); only the frequencies
     outside it need the solve of :func:`siso_least_squares`. Equal to that solve up to
     rounding (the normal equations of the solver against the pseudo-inverse).
+    ``interleaved``: the rows of ``C`` alternate real and imaginary parts (see
+    :func:`_fit`), else the real parts come first.
     """
     A, B, C = res.factors
     a, b = A[:, order], B[:, order]
@@ -213,8 +228,11 @@ def _siso_from_fit(res: Any, Ty: np.ndarray, Tu: np.ndarray, order: np.ndarray, 
     Cm = C[:, order] * kappa  # (2 n_band, r): real parts, then imaginary parts
     siso = np.empty((Ty.shape[1], frf.n_freq), dtype=np.complex128)
     inner = siso[:, sel]
-    inner.real = Cm[:nb].T
-    inner.imag = Cm[nb:].T
+    if interleaved:
+        inner[...] = np.ascontiguousarray(Cm.T).view(np.complex128)
+    else:
+        inner.real = Cm[:nb].T
+        inner.imag = Cm[nb:].T
     lo, hi, _ = sel.indices(frf.n_freq)
     for part in (slice(0, lo), slice(hi, frf.n_freq)):
         if part.stop > part.start:
@@ -349,10 +367,12 @@ def _decouple(frf: FRF, rank: int, *, band: tuple[float, float] | None, integrat
               weighting: Any, weights: Any, entry: np.ndarray | None, seed: int, solver: str,
               max_iter: int, tol: float) -> Decoupling:
     """:func:`decouple` after its checks: the fit, the diagnostics and the result."""
+    fast = solver == "gn" and entry is None and integrator == 0 and weighting is None
     res, X, fit_w = _fit(
         frf, rank, band=band, integrator=integrator, weighting=weighting, entry_weights=entry,
-        seed=seed, solver=solver, max_iter=max_iter, tol=tol,
+        seed=seed, solver=solver, max_iter=max_iter, tol=tol, interleaved=fast,
     )
+    interleaved = bool(np.may_share_memory(X, frf.H))  # H viewed as reals, not stacked
     A, B, _ = res.factors
     Ty, Tu, order = normalise(A, B.T)
     msgs = []
@@ -377,10 +397,10 @@ def _decouple(frf: FRF, rank: int, *, band: tuple[float, float] | None, integrat
     # unit weights (no integrator removal, weighting or entry weights): weighting is a no-op
     unit = entry is None and bool(np.all(fit_w[0, 0] == 1.0))
     siso = rel = None
-    if solver == "gn" and entry is None and integrator == 0 and weighting is None:
+    if fast:
         # the unweighted fit's C is the least-squares diagonal over the band, and its
         # relative error the one build() reports: neither is computed twice
-        siso = _siso_from_fit(res, Ty, Tu, order, frf, band)
+        siso = _siso_from_fit(res, Ty, Tu, order, frf, band, interleaved=interleaved)
         rel = float(res.rel_error)
     return build(
         frf, Ty, Tu, method="tensor", options=options, band=band,

@@ -357,6 +357,173 @@ def _rescaled(x: np.ndarray) -> np.ndarray:
     return x
 
 
+def _magnitude_stack(frf: FRF, *, ratio: bool = False, out: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float | None,
+                                np.ndarray | None]:
+    """``|G|`` with a zero diagonal, frequency last ``(n, n, n_freq)`` C-contiguous, the
+    diagonal ``|G_jj|`` ``(n, n_freq)`` (1 where a diagonal entry is zero), the mask of
+    the frequencies with a non-zero diagonal (``|G|`` is zero at the others) and the ratio
+    of :func:`_interaction_stack`.
+
+    ``|E| = |G| diag(|G_jj|)^-1``: the power steps of :func:`_shrinking_bounds` divide the
+    iterate (``n`` values a frequency) instead of the stack (a pass saved), and
+    ``|E|`` at a few frequencies is these magnitudes divided as
+    :func:`_interaction_stack` divides them (the same entries). ``out``: an
+    ``(n, n, n_freq)`` float array (a view into a larger stack) to write ``|G|`` into.
+    The last item: the row sums of ``|E|`` ``(n, n_freq)`` when computed on the way (large
+    plants, :func:`_magnitude_rows`), else ``None``.
+    """
+    n = frf.n_out
+    mag = np.empty(frf.H.shape) if out is None else out
+    if out is None and frf.H.size >= _ROW_PASS_MIN:
+        return _magnitude_rows(frf, mag, ratio=ratio)
+    np.abs(frf.H, out=mag)
+    idx = np.arange(n)
+    diag = mag[idx, idx]  # (n, n_freq), a copy
+    ok = np.all(diag > 0, axis=0)
+    top = None
+    if ratio and ok.all():
+        top = 0.0
+        for i in range(n):  # one output row at a time: blocks that stay in cache
+            q = mag[i] / np.maximum(diag[i][None, :], diag)
+            q[i] = 0.0
+            top = max(top, float(q.max()))
+    if not ok.all():
+        diag[:, ~ok] = 1.0
+        mag[:, :, ~ok] = 0.0
+    mag[idx, idx] = 0.0
+    return mag, diag, ok, top, None
+
+
+#: Entries of ``H`` from which :func:`_magnitude_stack` works one output row at a time
+#: (:func:`_magnitude_rows`): rows of large plants stay in cache between the steps.
+_ROW_PASS_MIN = 2**20
+
+
+def _magnitude_rows(frf: FRF, mag: np.ndarray, *, ratio: bool
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float | None, np.ndarray]:
+    """:func:`_magnitude_stack` one output row at a time, with the row sums of ``|E|``.
+
+    Each row of magnitudes is formed, measured for the off-diagonal ratio, its diagonal
+    zeroed and its ``|E|`` row sums taken (the power step from ones of
+    :func:`_shrinking_bounds`) while it is in cache: one pass over ``H`` instead of four.
+    The same magnitudes and ratio as the whole-stack passes (the same operations on the
+    same numbers).
+    """
+    n = frf.n_out
+    idx = np.arange(n)
+    diag = np.abs(frf.H[idx, idx])  # (n, n_freq): the diagonal of |H|
+    ok = np.all(diag > 0, axis=0)
+    every = bool(ok.all())
+    top = 0.0 if ratio and every else None
+    ref = diag
+    if not every:
+        diag[:, ~ok] = 1.0
+    y = 1.0 / diag
+    rows = np.empty(diag.shape)
+    ub = np.empty(diag.shape) if top is not None else None
+    for i in range(n):
+        m = mag[i]
+        np.abs(frf.H[i], out=m)
+        if not every:
+            m[:, ~ok] = 0.0
+        m[i] = 0.0
+        if ub is not None:  # >= |G_ij| / max(|G_ii|, |G_jj|) for every j (rounding is monotone)
+            np.divide(m.max(axis=0), ref[i], out=ub[i])
+        np.einsum("jf,jf->f", m, y, out=rows[i])
+    if ub is not None:
+        top = _largest_ratio(mag, ref, ub)
+    return mag, diag, ok, top, rows
+
+
+def _largest_ratio(mag: np.ndarray, d: np.ndarray, ub: np.ndarray) -> float:
+    """``max |G_ij| / max(|G_ii|, |G_jj|)`` (``i != j``) from ``|G|`` with a zero diagonal,
+    its diagonal ``d`` and upper bounds ``ub[i, f] >= max_j`` of row ``i``'s ratios.
+
+    The exact ratio of the largest entry of each row at its largest bound is a lower bound;
+    only the rows and frequencies whose bound reaches it are divided out (the same
+    divisions as the whole stack: the same maximum).
+    """
+    n = mag.shape[0]
+    f_star = ub.argmax(axis=1)
+    rows = np.arange(n)
+    cols = mag[rows, :, f_star]  # (n, n): row i of |G| at its frequency f_star[i]
+    j_star = cols.argmax(axis=1)
+    low = float(np.max(cols[rows, j_star] / np.maximum(d[rows, f_star], d[j_star, f_star])))
+    ii, ff = np.nonzero(ub >= low)
+    q = mag[ii, :, ff] / np.maximum(d[ii, ff][:, None], d[:, ff].T)  # (k, n)
+    return max(low, float(q.max()))
+
+
+def _shrinking_bounds(mag: np.ndarray, d: np.ndarray, ok: np.ndarray,
+                      need: Callable[[np.ndarray, np.ndarray], np.ndarray],
+                      first: np.ndarray | None = None
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Collatz-Wielandt bounds ``lower <= rho(|E|) <= upper`` per frequency, by shifted power
+    steps on the frequencies still undecided only, and the margin of their rounding.
+
+    ``|E| = mag diag(d)^-1`` (:func:`_magnitude_stack`). The steps of :func:`_bound_steps`
+    (``x <- (|E| / s + I) x`` from ones, ``s`` :data:`_RHO_SHIFT` times the sum of the
+    bounds), with ``need(lower - margin, upper + margin)`` (a mask over all frequencies)
+    after each step: the working stack is cut down to the frequencies it keeps once they
+    are at most half of it, so later steps cost what is left. Any positive iterate gives
+    rigorous bounds, so the steps only decide which frequencies need an exact root, never
+    its value. ``inf`` bounds at the frequencies with a zero diagonal; ``margin`` is
+    :data:`_RHO_BOUND_MARGIN` times the largest row sum of ``|E|``. ``first``: those row
+    sums ``(n, n_freq)`` when already known (the first step).
+    """
+    n, _, N = mag.shape
+    lower = np.zeros(N)
+    upper = np.full(N, np.inf)
+    lower[~ok] = np.inf
+    margin = np.zeros(N)
+    act = None if ok.all() else np.flatnonzero(ok)
+    M, D = (mag, d) if act is None else (mag.take(act, axis=2), d[:, act])
+    x = np.ones(D.shape)
+    tiny = np.finfo(float).tiny
+    best, stall = N + 1, 0
+    for k in range(_RHO_MAX_STEPS + 1):
+        if k == 0 and first is not None:
+            Ax = first if act is None else first[:, act]
+        else:
+            Ax = np.einsum("ijf,jf->if", M, x / D)  # |E| x
+        ratio = Ax / x
+        lo_k, up_k = ratio.min(axis=0), ratio.max(axis=0)
+        if act is None:
+            np.maximum(lower, lo_k, out=lower)
+            np.minimum(upper, up_k, out=upper)
+            lo, up = lower, upper
+        else:
+            lo = lower[act] = np.maximum(lower[act], lo_k)
+            up = upper[act] = np.minimum(upper[act], up_k)
+        if k == 0:  # x = 1: the row sums, >= rho
+            rows = Ax.max(axis=0) * _RHO_BOUND_MARGIN
+            if act is None:
+                margin = rows
+            else:
+                margin[act] = rows
+        if k == _RHO_MAX_STEPS:
+            break
+        if k >= _RHO_FIRST_CHECK:
+            keep = need(lower - margin, upper + margin)
+            count = int(np.count_nonzero(keep))
+            stall = 0 if count < best else stall + 1
+            best = min(best, count)
+            if count <= _RHO_EXACT_FEW or stall >= _RHO_STALL:
+                break
+        shift = np.maximum(_RHO_SHIFT * (up + lo), tiny)
+        Ax /= shift
+        x = Ax + x
+        if k % 4 == 3:  # now and then: a step multiplies x by at most 1 + max(E x / x) / s
+            x = _rescaled(x)
+        size = N if act is None else act.size
+        if k >= _RHO_FIRST_CHECK and count <= size // 2:  # compact: copying pays now
+            pos = np.flatnonzero(keep if act is None else keep[act])
+            act = pos if act is None else act[pos]
+            M, D, x = M.take(pos, axis=2), D[:, pos], x[:, pos]
+    return lower, upper, margin
+
+
 #: The shift of the power steps of :func:`_bound_steps` as a fraction of the sum of the
 #: bounds: ``x <- (E / s + I) x`` with ``s = 0.1 (lower + upper)``, about ``rho / 5``.
 #: Any ``s > 0`` converges on periodic matrices (``|lambda + s| < rho + s`` for every
@@ -364,14 +531,16 @@ def _rescaled(x: np.ndarray) -> np.ndarray:
 #: interaction matrices of plants (measured on planted 8x8 and 32x32 plants, raw and
 #: decoupled: at most a third of the frequencies left open after 2 steps, 4 % after 4).
 _RHO_SHIFT = 0.1
-#: Power steps of the cheap Perron bounds on every frequency before the exact roots of
-#: the frequencies that decide a reported statistic (see :func:`_rho_stats`).
-_RHO_BOUND_STEPS = 3
-#: Power steps of each further round of bounds, on the frequencies still undecided.
-_RHO_TIGHTEN_STEPS = 4
-#: Rounds of further bounds at most; they stop earlier once at most
-#: :data:`_RHO_EXACT_FEW` frequencies are undecided or a round decides none.
-_RHO_ROUNDS = 6
+#: Power steps of the Perron bounds at most (see :func:`_shrinking_bounds`); they stop
+#: earlier once at most :data:`_RHO_EXACT_FEW` frequencies are undecided, or after
+#: :data:`_RHO_STALL` steps that decide none.
+_RHO_MAX_STEPS = 27
+#: Steps without a newly decided frequency after which the bounds stop.
+_RHO_STALL = 4
+#: Power steps on every frequency before the first look at which are decided (the
+#: first steps decide few: on planted 8x8 and 32x32 plants, raw and decoupled, at most a
+#: third of the frequencies are left open after 2 steps, 4 % after 4).
+_RHO_FIRST_CHECK = 2
 #: Undecided frequencies few enough to compute their roots exactly at once.
 _RHO_EXACT_FEW = 16
 #: Relative (to the largest row sum) widening of those bounds: the exact roots are
@@ -456,25 +625,66 @@ def _rho_stats_many(frfs: list[FRF], *, tail: bool = True, ratio: list[bool]
                     ) -> list[tuple[MeasureStats, float, float | None]]:
     """:func:`_rho_stats_ratio` of several square FRFs, the exact Perron roots of all of
     them in one batched call per matrix size (each root is the one the FRF alone gets)."""
-    states = []
+    states = [_RhoBounds(f, tail=tail, ratio=r) for f, r in zip(frfs, ratio, strict=True)]
+    live = [st for st in states if st.done is None]
+    # small stacks of one size share their power steps (one call a step for all of them:
+    # the per-call cost dominates there); large ones go one at a time, one magnitude
+    # stack alive at a time
+    groups: list[list[_RhoBounds]] = []
+    for n in dict.fromkeys(st.n for st in live):
+        same = [st for st in live if st.n == n]
+        if n * n * sum(st.N for st in same) <= _RHO_SHARED_MAX:
+            groups.append(same)
+        else:
+            groups.extend([st] for st in same)
     open_ = []
-    for f, r in zip(frfs, ratio, strict=True):
-        st = _RhoBounds(f, tail=tail, ratio=r)
-        states.append(st)
-        if st.done is None:
+    for group in groups:
+        _group_bounds(group)
+        for st in group:
             idx = st.wanted()
             open_.append((st, idx, st.matrices(idx)))
-            del st.E  # one |E| stack alive at a time
+            del st.mag, st.first
     for n in {st.n for st, _, _ in open_}:
-        group = [(st, idx, mats) for st, idx, mats in open_ if st.n == n and idx.size]
-        if not group:
+        same = [(st, idx, mats) for st, idx, mats in open_ if st.n == n and idx.size]
+        if not same:
             continue
-        roots = _perron_of(np.concatenate([mats for _, _, mats in group], axis=0))
+        roots = _perron_of(np.concatenate([mats for _, _, mats in same], axis=0))
         at = 0
-        for st, idx, _ in group:
+        for st, idx, _ in same:
             st.known[idx] = roots[at:at + idx.size]
             at += idx.size
     return [st.done if st.done is not None else st.finish() for st in states]
+
+
+#: Largest number of magnitudes (``n^2`` times the frequencies, summed over the FRFs)
+#: whose Perron bounds are computed in one shared stack (:func:`_rho_stats_many`).
+_RHO_SHARED_MAX = 2**21
+
+
+def _group_bounds(group: list[_RhoBounds]) -> None:
+    """:func:`_shrinking_bounds` of FRFs of one size in one stack, frequencies side by side
+    (one call a step for all of them; the bounds differ from those each gets alone, where
+    the steps stop elsewhere, but they decide the same exact roots)."""
+    if len(group) == 1:
+        st = group[0]
+        st.fill()
+        st.set_bounds(*_shrinking_bounds(st.mag, st.d, st.ok, st._need, st.first))
+        return
+    n = group[0].n
+    cuts = np.cumsum([0] + [st.N for st in group])
+    mag = np.empty((n, n, int(cuts[-1])))
+    for st, a, b in zip(group, cuts[:-1], cuts[1:], strict=True):
+        st.fill(mag[:, :, a:b])
+    d = np.concatenate([st.d for st in group], axis=1)
+    ok = np.concatenate([st.ok for st in group])
+
+    def need(lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+        return np.concatenate([st._need(lower[a:b], upper[a:b])
+                               for st, a, b in zip(group, cuts[:-1], cuts[1:], strict=True)])
+
+    lower, upper, margin = _shrinking_bounds(mag, d, ok, need)
+    for st, a, b in zip(group, cuts[:-1], cuts[1:], strict=True):
+        st.set_bounds(lower[a:b], upper[a:b], margin[a:b])
 
 
 class _RhoBounds:
@@ -500,51 +710,43 @@ class _RhoBounds:
                     rho[ok0] = _perron_of(E0)
             self.done = (MeasureStats.of(rho), float(np.mean(rho < 1.0)), None)
             return
-        E, ok, self.top = _interaction_stack(frf, ratio=ratio)
-        self.E, self.ok = E, ok
-        lower = self.lower = np.zeros(N)
-        upper = self.upper = np.full(N, np.inf)
-        x, row_sums = _bound_steps(E, np.ones((n, N)), lower, upper, _RHO_BOUND_STEPS)
-        # >= rho, and the scale of the rounding of the bounds and of the exact roots
-        margin = _RHO_BOUND_MARGIN * row_sums.max(axis=0)
-        lower -= margin
-        upper += margin
-        lower[~ok] = np.inf
-        upper[~ok] = np.inf
+        self.frf, self.ratio = frf, ratio
         self.ranks = ({*_quantile_ranks(N, 0.5), *_quantile_ranks(N, 0.9)}
                       | ({N - 1} if tail else set()))
-        self.known = np.full(N, np.nan)
-        self.known[~ok] = np.inf
-        # further rounds of bounds on the frequencies still undecided (fewer each round)
-        idx = self.wanted()
-        for _ in range(_RHO_ROUNDS):
-            if idx.size <= _RHO_EXACT_FEW:
-                break
-            lo2 = lower[idx] + margin[idx]
-            up2 = upper[idx] - margin[idx]
-            x2, _ = _bound_steps(E.take(idx, axis=2), x.take(idx, axis=1), lo2, up2,
-                                 _RHO_TIGHTEN_STEPS)
-            lower[idx] = lo2 - margin[idx]
-            upper[idx] = up2 + margin[idx]
-            x[:, idx] = x2
-            nxt = self.wanted()
-            if nxt.size == idx.size:
-                break
-            idx = nxt
+
+    def fill(self, out: np.ndarray | None = None) -> None:
+        """The magnitudes (:func:`_magnitude_stack`, into ``out`` when given)."""
+        self.mag, self.d, self.ok, self.top, self.first = _magnitude_stack(
+            self.frf, ratio=self.ratio, out=out)
+
+    def set_bounds(self, lower: np.ndarray, upper: np.ndarray, margin: np.ndarray) -> None:
+        """Keep the bounds of :func:`_shrinking_bounds`, widened by their margin."""
+        # >= rho, and the scale of the rounding of the bounds and of the exact roots
+        self.lower = lower - margin
+        self.upper = upper + margin
+        self.known = np.full(self.N, np.nan)
+        self.known[~self.ok] = np.inf
+
+    def _need(self, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+        """Mask of the frequencies whose bounds (margins included) can reach a wanted rank
+        or straddle 1 (``tail``), among those with a non-zero diagonal."""
+        need = _undecided(lower, upper, self.ranks)
+        if self.tail:
+            need |= (upper >= 1.0) & (lower < 1.0)
+        need &= self.ok
+        return need
 
     def wanted(self) -> np.ndarray:
         """The frequencies (non-zero diagonal) whose bounds can reach a wanted rank, or
         straddle 1 (``tail``): their exact roots decide the statistics."""
-        lower, upper = self.lower, self.upper
-        need = _undecided(lower, upper, self.ranks)
-        if self.tail:
-            need |= (upper >= 1.0) & (lower < 1.0)
-        return np.flatnonzero(need & self.ok)
+        return np.flatnonzero(self._need(self.lower, self.upper))
 
     def matrices(self, idx: np.ndarray) -> np.ndarray:
         """``|E|`` at the frequencies ``idx``, ``(k, n, n)`` C-contiguous (frequency first,
-        as :func:`_interaction_matrices` lays them out: the same roots)."""
-        return np.ascontiguousarray(np.moveaxis(self.E.take(idx, axis=2), 2, 0))
+        as :func:`_interaction_matrices` lays them out, by the same divisions: the same
+        roots)."""
+        E = self.mag.take(idx, axis=2) / self.d[None, :, idx]
+        return np.ascontiguousarray(np.moveaxis(E, 2, 0))
 
     def finish(self) -> tuple[MeasureStats, float, float | None]:
         """The statistics, the exact roots of :meth:`wanted` in ``known``."""
