@@ -645,12 +645,12 @@ def _rho_stats_many(frfs: list[FRF], *, tail: bool = True, ratio: list[bool]
             open_.append((st, idx, st.matrices(idx)))
             del st.mag, st.first
     for n in {st.n for st, _, _ in open_}:
-        same = [(st, idx, mats) for st, idx, mats in open_ if st.n == n and idx.size]
-        if not same:
+        batch = [(st, idx, mats) for st, idx, mats in open_ if st.n == n and idx.size]
+        if not batch:
             continue
-        roots = _perron_of(np.concatenate([mats for _, _, mats in same], axis=0))
+        roots = _perron_of(np.concatenate([mats for _, _, mats in batch], axis=0))
         at = 0
-        for st, idx, _ in same:
+        for st, idx, _ in batch:
             st.known[idx] = roots[at:at + idx.size]
             at += idx.size
     return [st.done if st.done is not None else st.finish() for st in states]
