@@ -457,8 +457,8 @@ def _largest_ratio(mag: np.ndarray, d: np.ndarray, ub: np.ndarray) -> float:
 
 def _shrinking_bounds(mag: np.ndarray, d: np.ndarray, ok: np.ndarray,
                       need: Callable[[np.ndarray, np.ndarray], np.ndarray],
-                      first: np.ndarray | None = None
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                      first: np.ndarray | None = None, check_from: int = 2,
+                      few: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Collatz-Wielandt bounds ``lower <= rho(|E|) <= upper`` per frequency, by shifted power
     steps on the frequencies still undecided only, and the margin of their rounding.
 
@@ -470,8 +470,12 @@ def _shrinking_bounds(mag: np.ndarray, d: np.ndarray, ok: np.ndarray,
     rigorous bounds, so the steps only decide which frequencies need an exact root, never
     its value. ``inf`` bounds at the frequencies with a zero diagonal; ``margin`` is
     :data:`_RHO_BOUND_MARGIN` times the largest row sum of ``|E|``. ``first``: those row
-    sums ``(n, n_freq)`` when already known (the first step).
+    sums ``(n, n_freq)`` when already known (the first step). ``check_from``: the first
+    step after which ``need`` is asked (each look costs a few passes over the frequencies,
+    cheap against a step on a large stack, not on a small one). The steps stop once at
+    most ``few`` (default :data:`_RHO_EXACT_FEW`) frequencies are undecided.
     """
+    few = _RHO_EXACT_FEW if few is None else few
     n, _, N = mag.shape
     lower = np.zeros(N)
     upper = np.full(N, np.inf)
@@ -504,12 +508,12 @@ def _shrinking_bounds(mag: np.ndarray, d: np.ndarray, ok: np.ndarray,
                 margin[act] = rows
         if k == _RHO_MAX_STEPS:
             break
-        if k >= _RHO_FIRST_CHECK:
+        if k >= check_from:
             keep = need(lower - margin, upper + margin)
             count = int(np.count_nonzero(keep))
             stall = 0 if count < best else stall + 1
             best = min(best, count)
-            if count <= _RHO_EXACT_FEW or stall >= _RHO_STALL:
+            if count <= few or stall >= _RHO_STALL:
                 break
         shift = np.maximum(_RHO_SHIFT * (up + lo), tiny)
         Ax /= shift
@@ -517,7 +521,7 @@ def _shrinking_bounds(mag: np.ndarray, d: np.ndarray, ok: np.ndarray,
         if k % 4 == 3:  # now and then: a step multiplies x by at most 1 + max(E x / x) / s
             x = _rescaled(x)
         size = N if act is None else act.size
-        if k >= _RHO_FIRST_CHECK and count <= size // 2:  # compact: copying pays now
+        if k >= check_from and count <= size // 2:  # compact: copying pays now
             pos = np.flatnonzero(keep if act is None else keep[act])
             act = pos if act is None else act[pos]
             M, D, x = M.take(pos, axis=2), D[:, pos], x[:, pos]
@@ -537,9 +541,10 @@ _RHO_SHIFT = 0.1
 _RHO_MAX_STEPS = 27
 #: Steps without a newly decided frequency after which the bounds stop.
 _RHO_STALL = 4
-#: Power steps on every frequency before the first look at which are decided (the
-#: first steps decide few: on planted 8x8 and 32x32 plants, raw and decoupled, at most a
-#: third of the frequencies are left open after 2 steps, 4 % after 4).
+#: Power steps on every frequency of a small stack before the first look at which are
+#: decided (the first steps decide few: on planted 8x8 and 32x32 plants, raw and
+#: decoupled, at most a third of the frequencies are left open after 2 steps, 4 % after
+#: 4). Large stacks look after every step.
 _RHO_FIRST_CHECK = 2
 #: Undecided frequencies few enough to compute their roots exactly at once.
 _RHO_EXACT_FEW = 16
@@ -668,7 +673,8 @@ def _group_bounds(group: list[_RhoBounds]) -> None:
     if len(group) == 1:
         st = group[0]
         st.fill()
-        st.set_bounds(*_shrinking_bounds(st.mag, st.d, st.ok, st._need, st.first))
+        st.set_bounds(*_shrinking_bounds(st.mag, st.d, st.ok, st._need, st.first,
+                                         _RHO_FIRST_CHECK if st.first is None else 0))
         return
     n = group[0].n
     cuts = np.cumsum([0] + [st.N for st in group])
@@ -682,7 +688,8 @@ def _group_bounds(group: list[_RhoBounds]) -> None:
         return np.concatenate([st._need(lower[a:b], upper[a:b])
                                for st, a, b in zip(group, cuts[:-1], cuts[1:], strict=True)])
 
-    lower, upper, margin = _shrinking_bounds(mag, d, ok, need)
+    lower, upper, margin = _shrinking_bounds(mag, d, ok, need, check_from=_RHO_FIRST_CHECK,
+                                             few=_RHO_EXACT_FEW * len(group))
     for st, a, b in zip(group, cuts[:-1], cuts[1:], strict=True):
         st.set_bounds(lower[a:b], upper[a:b], margin[a:b])
 
