@@ -1,7 +1,7 @@
 """What ``decouple`` reuses from the fit instead of recomputing, each against the plain formula.
 
 Reference values: ``siso_least_squares`` (the pseudo-inverse solve per frequency), the
-explicit relative residual, the fit on the stacked tensor of ``stack_real_imag``,
+explicit relative residual, the fit of ``fit_tensor`` on the stacked tensor,
 ``np.linalg.pinv``, the concatenated real vectors of the channel cosines, the per-frequency
 Perron roots of ``interaction_bound`` and ``offdiagonal_ratio`` of the whole stack.
 """
@@ -20,7 +20,6 @@ from frfdecouple.decoupling._result import (
     _norm,
     _residual_norm,
     channel_cosines,
-    normalise,
     offdiagonal_ratio,
     siso_least_squares,
 )
@@ -51,21 +50,17 @@ def test_siso_and_error_from_the_fit_are_the_least_squares_ones(n_out, n_in, ran
         assert factor_congruence((p.Ty, p.Tu.T), (d.Ty, d.Tu.T)) > 0.99
 
 
-def test_the_fit_on_h_viewed_as_reals_is_the_stacked_fit():
+def test_decouple_fits_the_stacked_tensor():
+    """The transforms are exactly those of the stacked fit (no reordered tensor: fits close to
+    non-unique would land elsewhere), and so is the core consistency."""
     p = planted_system(6, 6, 500, noise=1e-3, cond=4.0, seed=11)
-    res, X, _ = _tensor._fit(p.frf, 6, band=None, integrator=0, weighting=None,
-                             entry_weights=None, seed=0, interleaved=True)
-    assert np.shares_memory(X, p.frf.H)  # no copy of the data
-    Ty, Tu, _res, Xs, _ = _tensor.fit_tensor(p.frf, 6, band=None, integrator=0,
-                                             weighting=None, entry_weights=None, seed=0)
-    assert not np.shares_memory(Xs, p.frf.H)
-    Ty1, Tu1, _ = normalise(res.factors[0], res.factors[1].T)
-    np.testing.assert_allclose(Ty1, Ty, atol=1e-10)
-    np.testing.assert_allclose(Tu1, Tu, atol=1e-10)
-    assert res.rel_error == pytest.approx(_res.rel_error, rel=1e-9)
-    # the same core consistency from either ordering of the frequency mode
-    assert core_consistency(X, res.factors) == pytest.approx(
-        core_consistency(Xs, _res.factors), rel=1e-9)
+    Ty, Tu, res, X, _ = _tensor.fit_tensor(p.frf, 6, band=None, integrator=0, weighting=None,
+                                           entry_weights=None, seed=0)
+    d = fd.decouple(p.frf)
+    np.testing.assert_array_equal(d.Ty, Ty)
+    np.testing.assert_array_equal(d.Tu, Tu)
+    assert d.rel_error == res.rel_error
+    assert d.diagnostics.core_consistency == core_consistency(X, res.factors)
 
 
 def test_weighted_and_als_fits_keep_the_least_squares_solve():

@@ -143,16 +143,13 @@ def _fit(
     max_iter: int = 500,
     tol: float = 1e-12,
     init: Any = "gevd",
-    interleaved: bool = False,
 ) -> tuple[Any, np.ndarray, np.ndarray]:
     """:func:`fit_tensor` before the normalisation: ``(result, X, fit_w)``.
 
-    ``interleaved=True`` (unit weights on a C-contiguous band only): ``X`` is ``H`` itself
-    viewed as real numbers, ``(n_out, n_in, 2 n_band)`` with the real and imaginary part of
-    each frequency side by side, instead of the stacked copy. The same tensor up to the
-    order of its frequency mode, which a CPD carries over to the rows of ``C`` (the
-    compression sketches the other modes, the algebraic start uses the dominant
-    frequency-mode directions): the same fit up to rounding, without a copy of the data.
+    The tensor stays the stacked copy even where ``H`` viewed as real numbers (real and
+    imaginary parts side by side, no copy) would do: the CPD of that reordering is the same
+    fit only up to rounding, and fits that are close to non-unique (the validation pages'
+    ill-posed cases) then land in other local optima.
     """
     sel = _band_slice(frf, band)
     f = frf.freq[sel]
@@ -161,10 +158,7 @@ def _fit(
         # unit weights: the weighting passes are no-ops (every frequency is live, each
         # weight is exactly 1); the stacked tensor is C-contiguous, as the solver wants it
         n_live = f.size
-        if interleaved and Hb.flags.c_contiguous and Hb.dtype == np.complex128:
-            X = Hb.view(np.float64)  # read-only, as H is
-        else:
-            X = stack_real_imag(Hb)
+        X = stack_real_imag(Hb)
         W = None
         fit_w = np.broadcast_to(np.ones(1), Hb.shape)
     else:
@@ -206,8 +200,7 @@ def _fit(
 
 
 def _siso_from_fit(res: Any, Ty: np.ndarray, Tu: np.ndarray, order: np.ndarray, frf: FRF,
-                   band: tuple[float, float] | None, *, interleaved: bool = False
-                   ) -> np.ndarray:
+                   band: tuple[float, float] | None) -> np.ndarray:
     """The least-squares diagonal on the full grid from an unweighted Gauss-Newton fit.
 
     The solver's ``C`` is the least-squares frequency factor for its ``A``, ``B`` over the
@@ -217,8 +210,6 @@ def _siso_from_fit(res: Any, Ty: np.ndarray, Tu: np.ndarray, order: np.ndarray, 
     signs (``Ty[:, m] Tu[m, :] kappa_m = A[:, o_m] B[:, o_m]^T``); only the frequencies
     outside it need the solve of :func:`siso_least_squares`. Equal to that solve up to
     rounding (the normal equations of the solver against the pseudo-inverse).
-    ``interleaved``: the rows of ``C`` alternate real and imaginary parts (see
-    :func:`_fit`), else the real parts come first.
     """
     A, B, C = res.factors
     a, b = A[:, order], B[:, order]
@@ -228,11 +219,8 @@ def _siso_from_fit(res: Any, Ty: np.ndarray, Tu: np.ndarray, order: np.ndarray, 
     Cm = C[:, order] * kappa  # (2 n_band, r): real parts, then imaginary parts
     siso = np.empty((Ty.shape[1], frf.n_freq), dtype=np.complex128)
     inner = siso[:, sel]
-    if interleaved:
-        inner[...] = np.ascontiguousarray(Cm.T).view(np.complex128)
-    else:
-        inner.real = Cm[:nb].T
-        inner.imag = Cm[nb:].T
+    inner.real = Cm[:nb].T
+    inner.imag = Cm[nb:].T
     lo, hi, _ = sel.indices(frf.n_freq)
     for part in (slice(0, lo), slice(hi, frf.n_freq)):
         if part.stop > part.start:
@@ -370,9 +358,8 @@ def _decouple(frf: FRF, rank: int, *, band: tuple[float, float] | None, integrat
     fast = solver == "gn" and entry is None and integrator == 0 and weighting is None
     res, X, fit_w = _fit(
         frf, rank, band=band, integrator=integrator, weighting=weighting, entry_weights=entry,
-        seed=seed, solver=solver, max_iter=max_iter, tol=tol, interleaved=fast,
+        seed=seed, solver=solver, max_iter=max_iter, tol=tol,
     )
-    interleaved = bool(np.may_share_memory(X, frf.H))  # H viewed as reals, not stacked
     A, B, _ = res.factors
     Ty, Tu, order = normalise(A, B.T)
     msgs = []
@@ -400,7 +387,7 @@ def _decouple(frf: FRF, rank: int, *, band: tuple[float, float] | None, integrat
     if fast:
         # the unweighted fit's C is the least-squares diagonal over the band, and its
         # relative error the one build() reports: neither is computed twice
-        siso = _siso_from_fit(res, Ty, Tu, order, frf, band, interleaved=interleaved)
+        siso = _siso_from_fit(res, Ty, Tu, order, frf, band)
         rel = float(res.rel_error)
     return build(
         frf, Ty, Tu, method="tensor", options=options, band=band,
