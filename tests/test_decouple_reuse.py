@@ -1,7 +1,7 @@
 """What ``decouple`` reuses from the fit instead of recomputing, each against the plain formula.
 
 Reference values: ``siso_least_squares`` (the pseudo-inverse solve per frequency), the
-explicit relative residual, the fit of ``fit_tensor`` on the stacked tensor,
+explicit relative residual, the fit of ``fit_tensor`` on the stacked tensor, products with
 ``np.linalg.pinv``, the concatenated real vectors of the channel cosines, the per-frequency
 Perron roots of ``interaction_bound`` and ``offdiagonal_ratio`` of the whole stack.
 """
@@ -27,7 +27,7 @@ from frfdecouple.examples import factor_congruence, planted_system
 from frfdecouple.interaction import _measures
 from frfdecouple.interaction._measures import MeasureStats, _rho_stats_many
 from frfdecouple.solver import core_consistency
-from frfdecouple.solver._diagnostics import _pinv_tall
+from frfdecouple.solver._diagnostics import _times_pinv_t
 
 
 def _plain_rel(frf: FRF, d: fd.Decoupling) -> float:
@@ -70,19 +70,21 @@ def test_weighted_and_als_fits_keep_the_least_squares_solve():
         np.testing.assert_array_equal(d.siso, siso_least_squares(p.frf.H, d.Ty, d.Tu))
 
 
-def test_pinv_tall_is_the_pseudo_inverse():
+def test_times_pinv_t_is_the_product_with_the_pseudo_inverse():
     rng = np.random.default_rng(5)
     C = rng.standard_normal((500, 6)) * np.array([1e-3, 1.0, 1e4, 2.0, 3.0, 1e-8])
-    np.testing.assert_allclose(_pinv_tall(C), np.linalg.pinv(C), rtol=1e-12,
-                               atol=1e-12 * np.abs(np.linalg.pinv(C)).max())
+    M = rng.standard_normal((7, 500))
+    want = M @ np.linalg.pinv(C).T
+    np.testing.assert_allclose(_times_pinv_t(M, C), want, rtol=0,
+                               atol=1e-12 * np.abs(want).max())
     bad = C.copy()
     bad[:, 1] = bad[:, 2] * 3.0  # rank deficient: the SVD's minimum-norm inverse
-    np.testing.assert_array_equal(_pinv_tall(bad), np.linalg.pinv(bad))
     short = C[:20]  # K <= 4 r: the SVD
-    np.testing.assert_array_equal(_pinv_tall(short), np.linalg.pinv(short))
     zero = C.copy()
     zero[:, 0] = 0.0
-    np.testing.assert_array_equal(_pinv_tall(zero), np.linalg.pinv(zero))
+    for c in (bad, short, zero):
+        m = M[:, :c.shape[0]]
+        np.testing.assert_array_equal(_times_pinv_t(m, c), m @ np.linalg.pinv(c).T)
 
 
 def test_channel_cosines_are_those_of_the_stacked_vectors():

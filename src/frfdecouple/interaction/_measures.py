@@ -663,7 +663,7 @@ def _rho_stats_many(frfs: list[FRF], *, tail: bool = True, ratio: list[bool]
 
 #: Largest number of magnitudes (``n^2`` times the frequencies, summed over the FRFs)
 #: whose Perron bounds are computed in one shared stack (:func:`_rho_stats_many`).
-_RHO_SHARED_MAX = 2**21
+_RHO_SHARED_MAX = 2**17
 
 
 def _group_bounds(group: list[_RhoBounds]) -> None:

@@ -56,7 +56,7 @@ def core_consistency(X: np.ndarray, factors: Sequence[np.ndarray]) -> float:
     r = A.shape[1]
     # the contraction mode by mode, largest mode first, by matrix products:
     # X x3 C^+ (the only pass over X), then x1 A^+, then x2 B^+
-    Y = np.reshape(X, (I * J, K)) @ _pinv_tall(C).T  # (I J, r)
+    Y = _times_pinv_t(np.reshape(X, (I * J, K)), C)  # X3 pinv(C)^T, (I J, r)
     Y = np.linalg.pinv(A) @ Y.reshape(I, J * r)  # (r, J r)
     G = np.matmul(np.linalg.pinv(B), Y.reshape(r, J, r))  # (r, r, r): G[a, b, c]
     idx = np.arange(r)
@@ -65,32 +65,32 @@ def core_consistency(X: np.ndarray, factors: Sequence[np.ndarray]) -> float:
 
 
 #: Largest condition number of the column-scaled Gram matrix ``C^T C`` for which
-#: :func:`_pinv_tall` uses it (the pseudo-inverse then carries a relative error of about
+#: :func:`_times_pinv_t` uses it (the result then carries a relative error of about
 #: ``GRAM_COND_MAX * eps``, 2e-12); above it, the SVD.
 GRAM_COND_MAX = 1e4
 
 
-def _pinv_tall(C: np.ndarray) -> np.ndarray:
-    """``pinv(C)`` of a tall ``(K, r)`` matrix by its ``r x r`` Gram matrix when well posed.
+def _times_pinv_t(M: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """``M @ pinv(C).T`` for a tall ``(K, r)`` ``C``, by its ``r x r`` Gram matrix when well
+    posed.
 
-    ``pinv(C) = (C^T C)^-1 C^T`` for full column rank. The columns are scaled to unit norm
+    ``pinv(C)^T = C (C^T C)^-1`` for full column rank. The columns are scaled to unit norm
     first (Jacobi: the Gram matrix of the scaled columns is near its best condition), so
     the normal equations lose digits only where the columns are nearly dependent; there,
     and for rank-deficient ``C``, the SVD-based ``np.linalg.pinv``. One product over the
-    long mode instead of an SVD of ``C``.
+    long mode and a solve with ``r x r`` matrices instead of an SVD of ``C``.
     """
     K, r = C.shape
-    if K <= 4 * r:
-        return np.linalg.pinv(C)
-    cn = np.linalg.norm(C, axis=0)
-    if not np.all(cn > 0):
-        return np.linalg.pinv(C)
-    Cs = C / cn
-    Gc = Cs.T @ Cs
-    w = np.linalg.eigvalsh(Gc)
-    if not w[0] > w[-1] / GRAM_COND_MAX:
-        return np.linalg.pinv(C)
-    return np.linalg.solve(Gc, Cs.T) / cn[:, None]
+    if K > 4 * r:
+        cn = np.linalg.norm(C, axis=0)
+        if np.all(cn > 0):
+            Cs = C / cn
+            Gc = Cs.T @ Cs
+            w = np.linalg.eigvalsh(Gc)
+            if w[0] > w[-1] / GRAM_COND_MAX:
+                Y = M @ Cs
+                return np.linalg.solve(Gc, Y.T).T / cn
+    return M @ np.linalg.pinv(C).T
 
 
 def congruence(true: np.ndarray, estimate: np.ndarray) -> float:
