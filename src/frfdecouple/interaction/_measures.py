@@ -381,17 +381,14 @@ def _magnitude_stack(frf: FRF, *, ratio: bool = False, out: np.ndarray | None = 
     idx = np.arange(n)
     diag = mag[idx, idx]  # (n, n_freq), a copy
     ok = np.all(diag > 0, axis=0)
-    top = None
-    if ratio and ok.all():
-        top = 0.0
-        for i in range(n):  # one output row at a time: blocks that stay in cache
-            q = mag[i] / np.maximum(diag[i][None, :], diag)
-            q[i] = 0.0
-            top = max(top, float(q.max()))
-    if not ok.all():
+    every = bool(ok.all())
+    if not every:
         diag[:, ~ok] = 1.0
         mag[:, :, ~ok] = 0.0
     mag[idx, idx] = 0.0
+    top = None
+    if ratio and every:  # bounds per row and frequency, then the few exact divisions
+        top = _largest_ratio(mag, diag, mag.max(axis=1) / diag)
     return mag, diag, ok, top, None
 
 
