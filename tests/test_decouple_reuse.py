@@ -85,6 +85,10 @@ def test_times_pinv_t_is_the_product_with_the_pseudo_inverse():
     for c in (bad, short, zero):
         m = M[:, :c.shape[0]]
         np.testing.assert_array_equal(_times_pinv_t(m, c), m @ np.linalg.pinv(c).T)
+    with np.errstate(over="raise", under="ignore"):  # units whose squares overflow
+        for scale in (1e300, 1e-300):
+            got = _times_pinv_t(M * scale, C * scale)
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max())
 
 
 def test_channel_cosines_are_those_of_the_stacked_vectors():

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._scaling import pow2_unit
+
 __all__ = ["khatri_rao", "core_consistency", "congruence", "reconstruct", "Outcome"]
 
 
@@ -82,14 +84,16 @@ def _times_pinv_t(M: np.ndarray, C: np.ndarray) -> np.ndarray:
     """
     K, r = C.shape
     if K > 4 * r:
-        cn = np.linalg.norm(C, axis=0)
+        unit = pow2_unit(C, axis=0)  # exact: the squares of the norms neither over- nor
+        Cu = C / unit                # underflow whatever the units of the data
+        cn = np.linalg.norm(Cu, axis=0)
         if np.all(cn > 0):
-            Cs = C / cn
+            Cs = Cu / cn
             Gc = Cs.T @ Cs
             w = np.linalg.eigvalsh(Gc)
             if w[0] > w[-1] / GRAM_COND_MAX:
                 Y = M @ Cs
-                return np.linalg.solve(Gc, Y.T).T / cn
+                return np.linalg.solve(Gc, Y.T).T / cn / unit
     return M @ np.linalg.pinv(C).T
 
 
