@@ -375,7 +375,7 @@ def _magnitude_stack(frf: FRF, *, ratio: bool = False, out: np.ndarray | None = 
     """
     n = frf.n_out
     mag = np.empty(frf.H.shape) if out is None else out
-    if out is None and frf.H.size >= _ROW_PASS_MIN:
+    if frf.H.size >= _ROW_PASS_MIN:
         return _magnitude_rows(frf, mag, ratio=ratio)
     np.abs(frf.H, out=mag)
     idx = np.arange(n)
@@ -640,8 +640,11 @@ def _rho_stats_many(frfs: list[FRF], *, tail: bool = True, ratio: list[bool]
         else:
             groups.extend([st] for st in same)
     open_ = []
+    spare: np.ndarray | None = None  # the last plant's magnitude stack, written over next
     for group in groups:
-        _group_bounds(group)
+        one = len(group) == 1 and spare is not None and spare.shape == group[0].frf.H.shape
+        _group_bounds(group, spare if one else None)
+        spare = group[0].mag if len(group) == 1 else None
         for st in group:
             idx = st.wanted()
             open_.append((st, idx, st.matrices(idx)))
@@ -663,13 +666,13 @@ def _rho_stats_many(frfs: list[FRF], *, tail: bool = True, ratio: list[bool]
 _RHO_SHARED_MAX = 2**17
 
 
-def _group_bounds(group: list[_RhoBounds]) -> None:
+def _group_bounds(group: list[_RhoBounds], out: np.ndarray | None = None) -> None:
     """:func:`_shrinking_bounds` of FRFs of one size in one stack, frequencies side by side
     (one call a step for all of them; the bounds differ from those each gets alone, where
     the steps stop elsewhere, but they decide the same exact roots)."""
-    if len(group) == 1:
+    if len(group) == 1:  # ``out``: a stack of its shape to write the magnitudes into
         st = group[0]
-        st.fill()
+        st.fill(out)
         st.set_bounds(*_shrinking_bounds(st.mag, st.d, st.ok, st._need, st.first,
                                          _RHO_FIRST_CHECK if st.first is None else 0))
         return
