@@ -523,7 +523,9 @@ _SAFE_LOW, _SAFE_HIGH = 2.0**-250, 2.0**250
 
 def _cosine_matrix(siso: np.ndarray) -> np.ndarray:
     """|cosines| between the channels as stacked real vectors, zero diagonal, in [0, 1]."""
-    V = np.concatenate([siso.real, siso.imag], axis=1)
+    # real and imaginary parts side by side (a view of complex128 data): the same entries as
+    # the stacked vectors, so the same norms and inner products up to the order of the sums
+    V = _as_real_pairs(siso) if np.iscomplexobj(siso) else np.asarray(siso, dtype=float)
     V = V / pow2_unit(V, axis=1)[:, None]  # exact: each row at magnitude ~1 whatever its units
     n = np.linalg.norm(V, axis=1)
     n[n == 0] = 1.0
@@ -574,13 +576,19 @@ def build(
     notes: tuple[str, ...] = (),
     check_proportional: bool = False,
     emit: bool = True,
+    siso: np.ndarray | None = None,
+    rel_error: float | None = None,
 ) -> Decoupling:
     """Assemble a :class:`Decoupling` from transforms (shared by every decoupler).
 
     ``fit_weights`` (shape of ``frf.H`` restricted to the band) are the
-    residual weights the fit used; ``rel_error`` is weighted by them.
+    residual weights the fit used; ``rel_error`` is weighted by them. A caller that
+    already holds the least-squares diagonal ``siso`` (``(r, n_freq)`` complex, on the full
+    grid) and the relative error over the band weighted as fitted (``rel_error``) passes
+    them (both or neither): they are not computed again.
     """
-    siso = siso_least_squares(frf.H, Ty, Tu)
+    if siso is None:
+        siso = siso_least_squares(frf.H, Ty, Tu)
     names = tuple(f"c{m + 1}" for m in range(Ty.shape[1]))
     dec_H = transform_stack(np.linalg.pinv(Ty), frf.H, np.linalg.pinv(Tu))
     # checked data times real matrices: no copy, no second validation
@@ -588,7 +596,9 @@ def build(
     mask = _band_mask(frf, band)
     full = bool(mask.all())
     Hb = frf.H if full else frf.H[:, :, mask]
-    if fit_weights is None:
+    if rel_error is not None:
+        rel = float(rel_error)
+    elif fit_weights is None:
         denom = _norm(Hb)
         rel = _residual_norm(Hb, Ty, siso if full else siso[:, mask], Tu) / denom \
             if denom > 0 else float("inf")
@@ -603,7 +613,7 @@ def build(
     msgs = list(extra_warnings)
     # proportionality is judged on the channels as fitted: weighted per frequency
     # (integrator removal, weighting), which decides whether the fit is unique
-    sub = siso[:, mask]
+    sub = siso if full else siso[:, mask]
     if fit_weights is not None:
         sub = sub * _frequency_weight(fit_weights)[None, :]
     max_cos = channel_cosines(sub) if check_proportional else None

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._scaling import pow2_unit
+
 __all__ = ["khatri_rao", "core_consistency", "congruence", "reconstruct", "Outcome"]
 
 
@@ -56,12 +58,43 @@ def core_consistency(X: np.ndarray, factors: Sequence[np.ndarray]) -> float:
     r = A.shape[1]
     # the contraction mode by mode, largest mode first, by matrix products:
     # X x3 C^+ (the only pass over X), then x1 A^+, then x2 B^+
-    Y = np.reshape(X, (I * J, K)) @ np.linalg.pinv(C).T  # (I J, r)
+    Y = _times_pinv_t(np.reshape(X, (I * J, K)), C)  # X3 pinv(C)^T, (I J, r)
     Y = np.linalg.pinv(A) @ Y.reshape(I, J * r)  # (r, J r)
     G = np.matmul(np.linalg.pinv(B), Y.reshape(r, J, r))  # (r, r, r): G[a, b, c]
     idx = np.arange(r)
     G[idx, idx, idx] -= 1.0
     return float(100.0 * (1.0 - np.sum(G * G) / r))
+
+
+#: Largest condition number of the column-scaled Gram matrix ``C^T C`` for which
+#: :func:`_times_pinv_t` uses it (the result then carries a relative error of about
+#: ``GRAM_COND_MAX * eps``, 2e-12); above it, the SVD.
+GRAM_COND_MAX = 1e4
+
+
+def _times_pinv_t(M: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """``M @ pinv(C).T`` for a tall ``(K, r)`` ``C``, by its ``r x r`` Gram matrix when well
+    posed.
+
+    ``pinv(C)^T = C (C^T C)^-1`` for full column rank. The columns are scaled to unit norm
+    first (Jacobi: the Gram matrix of the scaled columns is near its best condition), so
+    the normal equations lose digits only where the columns are nearly dependent; there,
+    and for rank-deficient ``C``, the SVD-based ``np.linalg.pinv``. One product over the
+    long mode and a solve with ``r x r`` matrices instead of an SVD of ``C``.
+    """
+    K, r = C.shape
+    if K > 4 * r:
+        unit = pow2_unit(C, axis=0)  # exact: the squares of the norms neither over- nor
+        Cu = C / unit                # underflow whatever the units of the data
+        cn = np.linalg.norm(Cu, axis=0)
+        if np.all(cn > 0):
+            Cs = Cu / cn
+            Gc = Cs.T @ Cs
+            w = np.linalg.eigvalsh(Gc)
+            if w[0] > w[-1] / GRAM_COND_MAX:
+                Y = M @ Cs
+                return np.linalg.solve(Gc, Y.T).T / cn / unit
+    return M @ np.linalg.pinv(C).T
 
 
 def congruence(true: np.ndarray, estimate: np.ndarray) -> float:
