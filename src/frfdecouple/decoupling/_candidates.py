@@ -31,7 +31,7 @@ from ._result import (
     transform_stack,
 )
 from ._robust_result import Candidate
-from ._tensor import fit_tensor
+from ._tensor import StackedFit, fit_tensor, stack_for_fit
 
 __all__ = ["SearchState", "identity_candidate", "tensor_candidates", "svd_candidate",
            "static_candidate", "refined_candidate", "band_centre", "weighted_plan",
@@ -228,14 +228,25 @@ def identity_candidate(state: SearchState, rank: int) -> Candidate:
 # -- 2. the tensor fits ------------------------------------------------------------------
 def _fit_candidate(state: SearchState, name: str, strategy: str, seed: int, init: Any, *,
                    rank: int, weighting: Any, entry: np.ndarray | None,
-                   fit_kw: dict[str, Any]) -> Candidate:
+                   fit_kw: dict[str, Any], shared: dict[str, StackedFit] | None = None
+                   ) -> Candidate:
+    """One tensor fit, recorded. ``shared``: where the strategy's stacked tensor is kept once
+    built (it depends on neither the seed nor the start, so the restarts of a strategy fit the
+    very tensor its first fit built, not a rebuilt copy)."""
     t0 = time.perf_counter()
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
+            stacked = None if shared is None else shared.get("stack")
+            if stacked is None:
+                stacked = stack_for_fit(state.frf_eq, rank, band=state.band,
+                                        integrator=fit_kw["integrator"], weighting=weighting,
+                                        entry_weights=entry)
+                if shared is not None:
+                    shared["stack"] = stacked
             Ty, Tu, res, _, _ = fit_tensor(
                 state.frf_eq, rank, band=state.band, weighting=weighting, entry_weights=entry,
-                seed=seed, init=init, **fit_kw)
+                seed=seed, init=init, stacked=stacked, **fit_kw)
     except (ValueError, np.linalg.LinAlgError) as exc:
         return state.add(name, strategy, seed, None, None, time.perf_counter() - t0,
                          rejected=f"fit failed: {str(exc).splitlines()[0]}")
@@ -352,7 +363,9 @@ def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
     warm = state.eq.get("tensor/none")
     if not cheap and warm is not None:
         init = (warm[0], warm[1].T)
-    fit = {"rank": rank, "weighting": weighting, "entry": entry, "fit_kw": kw}
+    # the stacked tensor is built once, by the first fit, for it and the restarts
+    shared: dict[str, StackedFit] = {}
+    fit = {"rank": rank, "weighting": weighting, "entry": entry, "fit_kw": kw, "shared": shared}
     first = _fit_candidate(state, f"tensor/{strategy}", strategy, seed, init, **fit)
     res = state.fits.get(first.name)
     if capped and res is not None and not res.converged:
@@ -360,12 +373,11 @@ def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
         notes.append(f"the budget stopped tensor/{strategy} before convergence: {how} from "
                      f"{start} (weighted relative error {res.rel_error:.3g} after "
                      f"{_count(res.n_iter, 'iteration' if kw['solver'] == 'gn' else 'sweep')})")
-    del entry, fit  # the (n_out, n_in, n_freq) weights are not needed any more
+    # the (n_out, n_in, n_freq) weights are not needed any more: the stack holds them, stacked
+    del entry
+    fit["entry"] = None
     if not (cheap or _doubtful(state, first, capped)):
         return
-    weighting, entry = _strategy_weighting(state, strategy, base_weighting) if not cheap \
-        else (weighting, None)
-    fit = {"rank": rank, "weighting": weighting, "entry": entry, "fit_kw": kw}
     for k in range(1, restarts + 1):
         _fit_candidate(state, f"tensor/{strategy}#{k}", strategy, seed + k, "random", **fit)
 

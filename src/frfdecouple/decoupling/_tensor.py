@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 import warnings
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -21,7 +21,8 @@ from ..preprocessing import (
 from ..solver import blas_threads_for, core_consistency, cpd
 from ._result import Decoupling, build, normalise
 
-__all__ = ["decouple", "fit_tensor", "SOLVERS", "solver_options", "upgrade_solver_option"]
+__all__ = ["decouple", "fit_tensor", "stack_for_fit", "StackedFit", "SOLVERS", "solver_options",
+           "upgrade_solver_option"]
 
 log = logging.getLogger("frfdecouple.decoupling")
 
@@ -100,7 +101,22 @@ def _band_slice(frf: FRF, band: tuple[float, float] | None) -> slice:
     return slice(lo, hi)
 
 
-def fit_tensor(
+class StackedFit(NamedTuple):
+    """The stacked (weighted) tensor of one fit over a band, as :func:`fit_tensor` fits it.
+
+    ``X`` (C-contiguous) is the stacked real tensor, ``W`` the stacked entry weights (or
+    ``None``), ``fit_w`` the magnitudes of the residual weights over the band (see
+    :func:`fit_tensor`). It depends on the data, the band, the integrator removal and the
+    weights only, not on the seed or the start: fits that differ only in those (the random
+    restarts of :func:`frfdecouple.robust_decouple`) share one.
+    """
+
+    X: np.ndarray
+    W: np.ndarray | None
+    fit_w: np.ndarray
+
+
+def stack_for_fit(
     frf: FRF,
     rank: int,
     *,
@@ -108,20 +124,8 @@ def fit_tensor(
     integrator: int,
     weighting: Butterworth | Callable[[np.ndarray], Any] | None,
     entry_weights: np.ndarray | None,
-    seed: int,
-    solver: str = "gn",
-    max_iter: int = 500,
-    tol: float = 1e-12,
-    init: Any = "gevd",
-) -> tuple[np.ndarray, np.ndarray, Any, np.ndarray, np.ndarray]:
-    """Build the stacked tensor over the band, fit it, return ``(Ty, Tu, result, X, fit_w)``.
-
-    ``fit_w`` (``(n_out, n_in, n_band)``) are the magnitudes of the residual
-    weights applied to ``H`` over the band (per-frequency weight times entry
-    weight), used to report the error weighted as fitted; a read-only broadcast
-    of ones without integrator removal, weighting or entry weights. ``X`` is
-    C-contiguous.
-    """
+) -> StackedFit:
+    """The stacked tensor :func:`fit_tensor` fits, checked (raises as :func:`fit_tensor`)."""
     sel = _band_slice(frf, band)
     f = frf.freq[sel]
     Hb = frf.H[:, :, sel]  # a view: the band of a sorted grid is a contiguous range
@@ -165,6 +169,37 @@ def fit_tensor(
         )
     if not np.any(X):
         raise ValueError("H is all zero over the fit band: there is nothing to decouple")
+    return StackedFit(X, W, fit_w)
+
+
+def fit_tensor(
+    frf: FRF,
+    rank: int,
+    *,
+    band: tuple[float, float] | None,
+    integrator: int,
+    weighting: Butterworth | Callable[[np.ndarray], Any] | None,
+    entry_weights: np.ndarray | None,
+    seed: int,
+    solver: str = "gn",
+    max_iter: int = 500,
+    tol: float = 1e-12,
+    init: Any = "gevd",
+    stacked: StackedFit | None = None,
+) -> tuple[np.ndarray, np.ndarray, Any, np.ndarray, np.ndarray]:
+    """Build the stacked tensor over the band, fit it, return ``(Ty, Tu, result, X, fit_w)``.
+
+    ``fit_w`` (``(n_out, n_in, n_band)``) are the magnitudes of the residual
+    weights applied to ``H`` over the band (per-frequency weight times entry
+    weight), used to report the error weighted as fitted; a read-only broadcast
+    of ones without integrator removal, weighting or entry weights. ``X`` is
+    C-contiguous. ``stacked``: the :func:`stack_for_fit` of these very arguments,
+    built once for several fits of it (the same tensor, so the same fit).
+    """
+    if stacked is None:
+        stacked = stack_for_fit(frf, rank, band=band, integrator=integrator,
+                                weighting=weighting, entry_weights=entry_weights)
+    X, W, fit_w = stacked
     res = cpd(X, rank, weights=W, seed=seed, method=solver, max_iter=max_iter, tol=tol,  # type: ignore[arg-type]
               init=init)
     A, B, _ = res.factors

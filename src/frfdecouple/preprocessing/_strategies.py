@@ -108,6 +108,22 @@ def _smooth_log(freq: np.ndarray, values: np.ndarray, half_octaves: float) -> np
     return out
 
 
+def _slice_weights(mag: np.ndarray) -> np.ndarray:
+    """The ``"slice"`` weight of every frequency, ``(n_freq,)``, from ``|H|``, normalised.
+
+    Normalised to the median of the positive weights, as :func:`_normalised` normalises
+    them broadcast to every entry: each weight repeated ``n_out n_in`` times has the same
+    two middle values, so the same median and bit for bit the same weights.
+    """
+    norm = np.sqrt(np.sum(mag**2, axis=(0, 1)))
+    with np.errstate(divide="ignore"):
+        w = np.where(norm > 0, 1.0 / np.where(norm > 0, norm, 1.0), 0.0)
+    pos = w[w > 0]
+    if pos.size:
+        w = w / float(np.median(pos))
+    return np.ascontiguousarray(w, dtype=np.float64)
+
+
 def _normalised(W: np.ndarray) -> np.ndarray:
     pos = W[W > 0]
     if pos.size:
@@ -227,10 +243,7 @@ def strategy_weights(
     if name == "none":
         return np.ones(H.shape)
     if name == "slice":
-        norm = np.sqrt(np.sum(mag**2, axis=(0, 1)))
-        with np.errstate(divide="ignore"):
-            w = np.where(norm > 0, 1.0 / np.where(norm > 0, norm, 1.0), 0.0)
-        return _normalised(np.broadcast_to(w, H.shape).copy())
+        return np.ascontiguousarray(np.broadcast_to(_slice_weights(mag), H.shape))
     if name == "relative":
         fl = RELATIVE_FLOOR if floor is None else floor
         m = _smooth_log(frf.freq, mag, window)
@@ -280,7 +293,8 @@ def slice_weighting(frf: FRF, base: Callable[[np.ndarray], Any] | None
     times the per-frequency weighting ``base``; a per-frequency weighting
     keeps the weighted fit compressible, unlike per-entry weights.
     """
-    w = strategy_weights(frf, "slice")[0, 0]
+    # the weights of strategy_weights(frf, "slice") without broadcasting them to every entry
+    w = _slice_weights(np.abs(np.asarray(frf.H)))
     freq = np.asarray(frf.freq)
 
     def weighting(f: np.ndarray) -> np.ndarray:
