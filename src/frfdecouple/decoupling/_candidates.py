@@ -8,6 +8,7 @@ search tries them, and the choice, are in ``_robust.py``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 import warnings
@@ -226,32 +227,52 @@ def identity_candidate(state: SearchState, rank: int) -> Candidate:
 
 
 # -- 2. the tensor fits ------------------------------------------------------------------
-def _fit_candidate(state: SearchState, name: str, strategy: str, seed: int, init: Any, *,
-                   rank: int, weighting: Any, entry: np.ndarray | None,
-                   fit_kw: dict[str, Any], shared: dict[str, StackedFit] | None = None
-                   ) -> Candidate:
-    """One tensor fit, recorded. ``shared``: where the strategy's stacked tensor is kept once
-    built (it depends on neither the seed nor the start, so the restarts of a strategy fit the
-    very tensor its first fit built, not a rebuilt copy)."""
+@dataclasses.dataclass
+class _Fit:
+    """One tensor fit of the search, not yet recorded: its equilibrated transforms and
+    result, or why it failed."""
+
+    name: str
+    seed: int
+    Ty: np.ndarray | None
+    Tu: np.ndarray | None
+    res: Any
+    seconds: float
+    failed: str | None = None
+
+
+def _fit_one(state: SearchState, name: str, seed: int, init: Any, *, rank: int,
+             weighting: Any, entry: np.ndarray | None, fit_kw: dict[str, Any],
+             shared: dict[str, StackedFit]) -> _Fit:
+    """One tensor fit. ``shared``: where the strategy's stacked tensor is kept once built (it
+    depends on neither the seed nor the start, so the restarts of a strategy fit the very
+    tensor its first fit built, not a rebuilt copy)."""
     t0 = time.perf_counter()
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            stacked = None if shared is None else shared.get("stack")
+            stacked = shared.get("stack")
             if stacked is None:
                 stacked = stack_for_fit(state.frf_eq, rank, band=state.band,
                                         integrator=fit_kw["integrator"], weighting=weighting,
                                         entry_weights=entry)
-                if shared is not None:
-                    shared["stack"] = stacked
+                shared["stack"] = stacked
             Ty, Tu, res, _, _ = fit_tensor(
                 state.frf_eq, rank, band=state.band, weighting=weighting, entry_weights=entry,
                 seed=seed, init=init, stacked=stacked, **fit_kw)
     except (ValueError, np.linalg.LinAlgError) as exc:
-        return state.add(name, strategy, seed, None, None, time.perf_counter() - t0,
-                         rejected=f"fit failed: {str(exc).splitlines()[0]}")
-    state.fits[name] = res
-    return state.add(name, strategy, seed, Ty, Tu, time.perf_counter() - t0)
+        return _Fit(name, seed, None, None, None, time.perf_counter() - t0,
+                    failed=f"fit failed: {str(exc).splitlines()[0]}")
+    return _Fit(name, seed, Ty, Tu, res, time.perf_counter() - t0)
+
+
+def _record_fit(state: SearchState, strategy: str, fit: _Fit) -> Candidate:
+    """Record (score) a tensor fit."""
+    if fit.failed is not None:
+        return state.add(fit.name, strategy, fit.seed, None, None, fit.seconds,
+                         rejected=fit.failed)
+    state.fits[fit.name] = fit.res
+    return state.add(fit.name, strategy, fit.seed, fit.Ty, fit.Tu, fit.seconds)
 
 
 def _strategy_weighting(state: SearchState, strategy: str, base: Callable[..., Any] | None
@@ -265,19 +286,19 @@ def _strategy_weighting(state: SearchState, strategy: str, base: Callable[..., A
     return base, strategy_weights(feq, strategy)
 
 
-def _doubtful(state: SearchState, first: Candidate, capped: bool) -> bool:
+def _doubtful(state: SearchState, first: _Fit, capped: bool) -> bool:
     """Whether a first fit calls for restarts: nearly proportional channels, or no convergence.
 
     A fit stopped by its budget (``capped``) rarely converges; that alone is no reason to
-    restart.
+    restart. (Judged on the fit before it is recorded: the transforms :meth:`SearchState.add`
+    keeps, normalised.)
     """
-    res = state.fits.get(first.name)
-    if res is None or first.Ty is None or first.Tu is None:
+    if first.res is None or first.Ty is None or first.Tu is None:
         return True
-    Ty_e, Tu_e = state.eq[first.name]
+    Ty_e, Tu_e, _ = normalise(first.Ty, first.Tu)
     cos = channel_cosines(siso_least_squares(state.band_eq(), Ty_e, Tu_e))
     doubtful = cos is not None and cos > PROPORTIONAL_COS
-    return doubtful or (not capped and not res.converged)
+    return doubtful or (not capped and not first.res.converged)
 
 
 def weighted_plan(n_out: int, n_in: int, k_stacked: int, rank: int, max_iter: int,
@@ -363,11 +384,15 @@ def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
     warm = state.eq.get("tensor/none")
     if not cheap and warm is not None:
         init = (warm[0], warm[1].T)
-    # the stacked tensor is built once, by the first fit, for it and the restarts
+    # the stacked tensor is built once, by the first fit, for it and the restarts; the fits
+    # are recorded (scored) after the last of them, once the stack is freed, so that it and
+    # the scores' decoupled plants are not held together
     shared: dict[str, StackedFit] = {}
-    fit = {"rank": rank, "weighting": weighting, "entry": entry, "fit_kw": kw, "shared": shared}
-    first = _fit_candidate(state, f"tensor/{strategy}", strategy, seed, init, **fit)
-    res = state.fits.get(first.name)
+    kwargs = {"rank": rank, "weighting": weighting, "entry": entry, "fit_kw": kw,
+              "shared": shared}
+    first = _fit_one(state, f"tensor/{strategy}", seed, init, **kwargs)
+    fits = [first]
+    res = first.res
     if capped and res is not None and not res.converged:
         start = "the unweighted fit" if warm is not None else "the GEVD start"
         notes.append(f"the budget stopped tensor/{strategy} before convergence: {how} from "
@@ -375,11 +400,14 @@ def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
                      f"{_count(res.n_iter, 'iteration' if kw['solver'] == 'gn' else 'sweep')})")
     # the (n_out, n_in, n_freq) weights are not needed any more: the stack holds them, stacked
     del entry
-    fit["entry"] = None
-    if not (cheap or _doubtful(state, first, capped)):
-        return
-    for k in range(1, restarts + 1):
-        _fit_candidate(state, f"tensor/{strategy}#{k}", strategy, seed + k, "random", **fit)
+    kwargs["entry"] = None
+    if cheap or _doubtful(state, first, capped):
+        for k in range(1, restarts + 1):
+            fits.append(_fit_one(state, f"tensor/{strategy}#{k}", seed + k, "random", **kwargs))
+    shared.clear()
+    del kwargs
+    for fit in fits:
+        _record_fit(state, strategy, fit)
 
 
 # -- 3. the classical decouplers ---------------------------------------------------------

@@ -142,14 +142,31 @@ class WeightedData:
         self.norm2 = float(np.einsum("pk,pk->", self.WX3, self.X3))
         #: Mean squared weight: scales the unweighted block-Jacobi preconditioner of PCG.
         self.mean_w2 = float(np.mean(self.W2))
+        self._gcc_last: tuple[np.ndarray, np.ndarray] | None = None
 
     def _gcc(self, M: np.ndarray) -> np.ndarray:
-        """Per-frequency-row Gram matrices ``sum_p W2[p, k] M[p, r] M[p, s]``, ``(K, r, r)``."""
+        """Per-frequency-row Gram matrices ``sum_p W2[p, k] M[p, r] M[p, s]``, ``(K, r, r)``.
+
+        The ``(K, I J) x (I J, r^2)`` product is the cost (``I J K r^2``); the matrices are
+        symmetric (column ``(r, s)`` of the products ``M_r M_s`` is column ``(s, r)``), so only
+        the ``r (r + 1) / 2`` columns ``r <= s`` are multiplied and the others copied: the
+        same dot products, half the flops. The last result is kept for the next call with the
+        same ``M`` (a Gauss-Newton iteration evaluates ``C`` and then assembles its step at
+        the same point).
+        """
+        if self._gcc_last is not None and self._gcc_last[0].shape == M.shape and \
+                np.array_equal(self._gcc_last[0], M):
+            return self._gcc_last[1]
         r = M.shape[1]
-        MM = (M[:, :, None] * M[:, None, :]).reshape(M.shape[0], r * r)
-        G = (self.W2.T @ MM).reshape(-1, r, r)
+        iu, ju = np.triu_indices(r)
+        MM = M[:, iu] * M[:, ju]  # the columns r <= s of M_r M_s
+        pos = np.empty((r, r), dtype=np.intp)
+        pos[iu, ju] = pos[ju, iu] = np.arange(iu.size)
+        G = np.take(self.W2.T @ MM, pos.ravel(), axis=1).reshape(-1, r, r)
         scale = np.maximum(np.einsum("krr->k", G), 1e-300) * 1e-13
-        return G + scale[:, None, None] * np.eye(r)
+        G += scale[:, None, None] * np.eye(r)
+        self._gcc_last = (M.copy(), G)
+        return G
 
     def project_C(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
         """Row-wise weighted least-squares ``C``."""
@@ -243,8 +260,13 @@ class WeightedData:
                 dst = GXC[rows].reshape(F.shape[0], r, Kb, r).transpose(0, 2, 1, 3)
                 np.multiply(T, Cb[None, :, :, None], out=dst)
                 dst *= F[:, None, None, :]
-            Q = np.einsum("kst,pkt->pks", GCC_inv[ks], GXC)  # G_CC^-1 G_CX, per frequency row
-            schur += GXC.reshape(P, Kb * r) @ Q.reshape(P, Kb * r).T
+            # G_CC^-1 G_CX, per frequency row
+            if float(Kb) * P * q <= GRAMIAN_EINSUM_MAX:
+                Q = np.einsum("kst,pkt->pks", GCC_inv[ks], GXC)
+            else:
+                Q = np.matmul(GXC.transpose(1, 0, 2), GCC_inv[ks].transpose(0, 2, 1)
+                              ).transpose(1, 0, 2)
+            schur += GXC.reshape(P, Kb * r) @ np.ascontiguousarray(Q).reshape(P, Kb * r).T
         U = Uq.reshape(I, J, r, r)
         GAB = (U * B[None, :, :, None] * A[:, None, None, :]).transpose(0, 2, 1, 3)
         S = np.zeros((P, P))
@@ -465,6 +487,14 @@ def _diag_blocks(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
 
 #: Memory budget (bytes) of the per-block intermediates of the weighted Gauss-Newton Gramian.
 GRAMIAN_BLOCK_BYTES = 64 * 2**20
+
+#: Up to this many multiply-adds per block (``K_b P r^2``), the weighted Gramian's products
+#: ``G_CC^-1 G_CX`` of every frequency row are one ``einsum``; above, a batched matrix
+#: product. The ``einsum`` runs at a few hundred Mflop/s and costs at most about 5 ms here (the
+#: plants of the validation pages need at most 1.5e6); the batched product runs at BLAS speed
+#: (an 8 x 8 plant with 2000 frequencies, 3.3e7 in two blocks: 0.11 s by ``einsum``, 0.01 s
+#: batched) but rounds differently, so below the threshold the results stay those of before.
+GRAMIAN_EINSUM_MAX = 2e6
 
 
 #: Smallest Levenberg-Marquardt damping of a parameter, relative to the largest diagonal entry
