@@ -102,6 +102,12 @@ def _band(H: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return H[:, :, mask]
 
 
+def _is_identity(T: np.ndarray) -> bool:
+    """Whether ``T`` is exactly a square identity matrix."""
+    return T.ndim == 2 and T.shape[0] == T.shape[1] and bool(
+        np.array_equal(T, np.eye(T.shape[0])))
+
+
 class SearchState:
     """The equilibrated plant of one search and the candidates recorded so far.
 
@@ -131,6 +137,8 @@ class SearchState:
         # shared by every score: the band's plant once in C order (its layout decides the
         # order of the sums in equilibrate, so that one keeps the indexing's own layout)
         self._Hb_c = np.ascontiguousarray(self.Hb)
+        self._Hb_ro = self._Hb_c.view()
+        self._Hb_ro.setflags(write=False)
         self.d_out, self.d_in = equilibrate(self.Hb)
         scale = self.d_out[:, None, None] * self.d_in[None, :, None]
         std = None if frf.std is None else np.asarray(frf.std) * scale
@@ -165,7 +173,13 @@ class SearchState:
         if self.bandwidth is not None:
             _, rho = self.loops(Ty, Tu)
             return float(np.median(rho)), float(np.percentile(rho, 90))
-        G = transform_stack(np.linalg.pinv(Ty), self._Hb_c, np.linalg.pinv(Tu))
+        L, R = np.linalg.pinv(Ty), np.linalg.pinv(Tu)
+        if _is_identity(L) and _is_identity(R):
+            # the identity candidate: the products with exact ones and zeros return the band's
+            # plant itself (up to the sign of exact zeros), so it is scored as it is, read-only
+            G = self._Hb_ro
+        else:
+            G = transform_stack(L, self._Hb_c, R)
         r = G.shape[0]
         names = self._names[:r] if len(self._names) >= r else tuple(
             f"c{m + 1}" for m in range(r))

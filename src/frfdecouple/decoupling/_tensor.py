@@ -116,6 +116,24 @@ class StackedFit(NamedTuple):
     fit_w: np.ndarray
 
 
+def _stack_scaled(Hb: np.ndarray, scalar: np.ndarray) -> np.ndarray:
+    """``stack_real_imag(Hb * scalar)`` (``scalar`` one factor per frequency).
+
+    A real factor (no integrator removal; its imaginary parts exactly 0) multiplies the real
+    and imaginary parts straight into their halves of the stacked tensor, without the complex
+    product ``Hb * scalar`` of the size of the data: the same products (``(a + j b)(w + 0 j)``
+    is ``a w - b 0 + j (a 0 + b w)``), the same values up to the sign of an exact zero.
+    """
+    if np.iscomplexobj(scalar) and np.any(scalar.imag):
+        return stack_real_imag(Hb * scalar)
+    w = np.real(scalar)
+    n = Hb.shape[2]
+    X = np.empty(Hb.shape[:2] + (2 * n,))
+    np.multiply(Hb.real, w, out=X[:, :, :n])
+    np.multiply(Hb.imag, w, out=X[:, :, n:])
+    return X
+
+
 def stack_for_fit(
     frf: FRF,
     rank: int,
@@ -143,7 +161,7 @@ def stack_for_fit(
                 "the integrator removal and frequency weighting give zero weight to every "
                 "frequency of the fit band"
             )
-        X = stack_real_imag(Hb * scalar)
+        X = _stack_scaled(Hb, scalar)
         W = None
         fw = np.abs(scalar)
         live = fw > 0

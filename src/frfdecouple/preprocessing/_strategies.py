@@ -94,17 +94,26 @@ def _smooth_log(freq: np.ndarray, values: np.ndarray, half_octaves: float) -> np
     sums, ``O(n_freq)``.
     """
     f = np.asarray(freq, dtype=float)
-    out = np.array(values, dtype=float, copy=True)
     pos = f > 0
     if half_octaves <= 0 or not pos.any():
-        return out
-    fp = f[pos]
-    vp = values[..., pos]
+        return np.array(values, dtype=float, copy=True)
+    every = bool(pos.all())  # the usual grid: no copy of the values, no scatter of the result
+    fp = f if every else f[pos]
+    vp = np.asarray(values, dtype=float) if every else values[..., pos]
     factor = 2.0 ** half_octaves
     lo = np.searchsorted(fp, fp / factor, side="left")
     hi = np.searchsorted(fp, fp * factor, side="right")
-    csum = np.concatenate([np.zeros(vp.shape[:-1] + (1,)), np.cumsum(vp, axis=-1)], axis=-1)
-    out[..., pos] = (csum[..., hi] - csum[..., lo]) / (hi - lo)
+    # the running sums after a leading zero, summed in place (the same sums in the same order)
+    csum = np.empty(vp.shape[:-1] + (vp.shape[-1] + 1,))
+    csum[..., 0] = 0.0
+    np.cumsum(vp, axis=-1, out=csum[..., 1:])
+    smooth = np.take(csum, hi, axis=-1)
+    smooth -= np.take(csum, lo, axis=-1)
+    smooth /= hi - lo
+    if every:
+        return smooth
+    out = np.array(values, dtype=float, copy=True)
+    out[..., pos] = smooth
     return out
 
 
@@ -243,7 +252,7 @@ def strategy_weights(
     if name == "none":
         return np.ones(H.shape)
     if name == "slice":
-        return np.ascontiguousarray(np.broadcast_to(_slice_weights(mag), H.shape))
+        return np.broadcast_to(_slice_weights(mag), H.shape).copy()
     if name == "relative":
         fl = RELATIVE_FLOOR if floor is None else floor
         m = _smooth_log(frf.freq, mag, window)

@@ -1,0 +1,174 @@
+"""The robust search's shared precomputation: the same results as computing everything anew.
+
+Each weighting strategy's stacked tensor is built once for its first fit and its restarts,
+the slice weights are computed per frequency, the ``"relative"`` smoothing without copies,
+the weighted Gauss-Newton's per-frequency Gram matrices from their distinct columns (and kept
+for the next call at the same point), and the identity candidate is scored on the band's plant
+itself. Each is checked against the direct computation it replaces.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import frfdecouple as fd
+from frfdecouple import FRF
+from frfdecouple.decoupling import _candidates
+from frfdecouple.decoupling._tensor import fit_tensor, stack_for_fit
+from frfdecouple.examples import planted_system
+from frfdecouple.preprocessing import slice_weighting, strategy_weights
+from frfdecouple.preprocessing._strategies import _normalised, _smooth_log
+from frfdecouple.solver._diagnostics import khatri_rao
+from frfdecouple.solver._gn import WeightedData
+
+
+def _plant(n: int = 4, n_freq: int = 120, seed: int = 0) -> FRF:
+    return planted_system(n, n, n_freq, noise=1e-3, seed=seed).frf
+
+
+# -- the stacked tensor, built once ------------------------------------------------------------
+@pytest.mark.parametrize("weighted", [False, True])
+def test_fit_of_a_given_stack_is_the_fit_of_the_rebuilt_one(weighted: bool) -> None:
+    frf = _plant()
+    entry = strategy_weights(frf, "relative") if weighted else None
+    kw = {"band": (2.0, 80.0), "integrator": 0, "weighting": None, "entry_weights": entry}
+    stacked = stack_for_fit(frf, 4, **kw)
+    for seed, init in ((0, "gevd"), (3, "random")):
+        Ty, Tu, res, X, fit_w = fit_tensor(frf, 4, seed=seed, init=init, **kw)
+        Ty2, Tu2, res2, X2, fit_w2 = fit_tensor(frf, 4, seed=seed, init=init, stacked=stacked,
+                                                **kw)
+        assert np.array_equal(Ty, Ty2) and np.array_equal(Tu, Tu2)
+        assert res.rel_error == res2.rel_error and X2 is stacked.X
+        assert np.array_equal(X, X2) and np.array_equal(fit_w, fit_w2)
+    assert (stacked.W is None) == (not weighted)
+
+
+def test_stack_errors_are_those_of_the_fit() -> None:
+    frf = FRF(np.linspace(1.0, 10.0, 5), np.zeros((2, 2, 5), complex))
+    with pytest.raises(ValueError, match="all zero over the fit band"):
+        stack_for_fit(frf, 2, band=None, integrator=0, weighting=None, entry_weights=None)
+    frf = _plant(2, 30)
+    with pytest.raises(ValueError, match="zero weight to every frequency"):
+        stack_for_fit(frf, 2, band=None, integrator=0, weighting=lambda f: 0 * f,
+                      entry_weights=None)
+
+
+def test_each_strategy_builds_its_stack_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    calls: list[bool] = []
+    real = _candidates.stack_for_fit
+
+    def counting(*args, **kwargs):  # type: ignore[no-untyped-def]
+        calls.append(kwargs["entry_weights"] is not None)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(_candidates, "stack_for_fit", counting)
+    res = fd.robust_decouple(_plant(), restarts=2, refine=False)
+    fits = [c for c in res.candidates if c.name.startswith("tensor/")]
+    # none, none#1, none#2, slice, slice#1, slice#2, relative: three stacks for seven fits
+    assert len(fits) == 7 and all(c.admissible for c in fits)
+    assert calls == [False, False, True]
+
+
+def test_search_result_is_that_of_rebuilding_every_stack(monkeypatch: pytest.MonkeyPatch
+                                                         ) -> None:
+    frf = _plant(3, 90, seed=2)
+    res = fd.robust_decouple(frf, restarts=2)
+
+    def fresh(state, name, seed, init, *, shared, **kw):  # type: ignore[no-untyped-def]
+        return real(state, name, seed, init, shared={}, **kw)  # nothing kept between fits
+
+    real = _candidates._fit_one
+    monkeypatch.setattr(_candidates, "_fit_one", fresh)
+    again = fd.robust_decouple(frf, restarts=2)
+    assert [c.name for c in res.candidates] == [c.name for c in again.candidates]
+    for a, b in zip(res.candidates, again.candidates, strict=True):
+        assert (a.median, a.p90) == (b.median, b.p90) or (np.isnan(a.median)
+                                                          and np.isnan(b.median))
+    assert np.array_equal(res.best.Ty, again.best.Ty)
+
+
+def test_progress_reports_every_row_in_table_order() -> None:
+    seen: list[tuple[int, str]] = []
+    res = fd.robust_decouple(_plant(), restarts=1,
+                             progress=lambda done, total, name: seen.append((done, name)))
+    assert seen == [(k + 1, c.name) for k, c in enumerate(res.candidates)]
+
+
+# -- the weights ------------------------------------------------------------------------------
+def _slice_broadcast(H: np.ndarray) -> np.ndarray:
+    """The ``"slice"`` weights as defined: per slice, broadcast, normalised over every entry."""
+    norm = np.sqrt(np.sum(np.abs(H) ** 2, axis=(0, 1)))
+    w = np.where(norm > 0, 1.0 / np.where(norm > 0, norm, 1.0), 0.0)
+    return _normalised(np.broadcast_to(w, H.shape).copy())
+
+
+@pytest.mark.parametrize("shape", [(3, 3, 7), (4, 2, 10), (2, 3, 11), (1, 1, 4)])
+def test_slice_weights_are_the_broadcast_definition(shape: tuple[int, int, int]) -> None:
+    rng = np.random.default_rng(sum(shape))
+    H = rng.standard_normal(shape) + 1j * rng.standard_normal(shape)
+    H[:, :, 1] = 0  # an all-zero slice gets weight 0
+    frf = FRF(np.arange(1.0, shape[2] + 1), H)
+    W = strategy_weights(frf, "slice")
+    assert np.array_equal(W, _slice_broadcast(H)) and W.flags.c_contiguous and W.flags.writeable
+    assert np.array_equal(slice_weighting(frf, None)(frf.freq), W[0, 0])
+
+
+def _smooth_reference(freq: np.ndarray, values: np.ndarray, h: float) -> np.ndarray:
+    """The moving average over ``[f 2^-h, f 2^h]`` by running sums, positive frequencies only."""
+    out = np.array(values, dtype=float)
+    pos = freq > 0
+    if h <= 0 or not pos.any():
+        return out
+    fp, vp = freq[pos], values[..., pos]
+    lo = np.searchsorted(fp, fp / 2.0**h, side="left")
+    hi = np.searchsorted(fp, fp * 2.0**h, side="right")
+    csum = np.concatenate([np.zeros(vp.shape[:-1] + (1,)), np.cumsum(vp, axis=-1)], axis=-1)
+    out[..., pos] = (csum[..., hi] - csum[..., lo]) / (hi - lo)
+    return out
+
+
+@pytest.mark.parametrize("freq", [np.geomspace(1.0, 100.0, 50), np.linspace(0.0, 50.0, 40),
+                                  np.array([0.0, 0.0, 1.0, 2.0, 3.0]), np.zeros(3)])
+@pytest.mark.parametrize("h", [1 / 12, 0.5, 0.0])
+def test_relative_smoothing_is_the_running_mean(freq: np.ndarray, h: float) -> None:
+    rng = np.random.default_rng(freq.size)
+    values = np.abs(rng.standard_normal((2, 3, freq.size)))
+    got = _smooth_log(freq, values, h)
+    assert np.array_equal(got, _smooth_reference(freq, values, h))
+    assert not np.shares_memory(got, values)
+    # a brute-force mean over each window, to rounding
+    if h > 0 and (freq > 0).all():
+        for k, f in enumerate(freq):
+            inside = (freq >= f / 2.0**h) & (freq <= f * 2.0**h)
+            np.testing.assert_allclose(got[..., k], values[..., inside].mean(axis=-1),
+                                       rtol=1e-12)
+
+
+# -- the weighted Gauss-Newton's Gram matrices -------------------------------------------------
+def test_per_frequency_gram_matrices_and_their_reuse() -> None:
+    rng = np.random.default_rng(5)
+    I, J, K, r = 3, 4, 25, 3
+    data = WeightedData(rng.standard_normal((I, J, K)), rng.uniform(0.2, 2.0, (I, J, K)))
+    A, B = rng.standard_normal((I, r)), rng.standard_normal((J, r))
+    M = khatri_rao(A, B)
+    G = data._gcc(M)
+    W2 = data.W2
+    direct = np.einsum("pk,pr,ps->krs", W2, M, M, optimize=True)
+    ridge = np.maximum(np.einsum("krr->k", direct), 1e-300) * 1e-13
+    np.testing.assert_allclose(G, direct + ridge[:, None, None] * np.eye(r), rtol=1e-12)
+    assert np.array_equal(G, G.transpose(0, 2, 1))  # exactly symmetric
+    assert data._gcc(M.copy()) is G  # the same point: kept
+    G2 = data._gcc(khatri_rao(A + 1.0, B))
+    assert G2 is not G and not np.allclose(G2, G)
+
+
+# -- the identity candidate --------------------------------------------------------------------
+def test_identity_is_scored_on_the_plant_itself() -> None:
+    frf = _plant(3, 80, seed=4)
+    state = _candidates.SearchState(frf, (2.0, 60.0), "rga_number", 100.0)
+    row = _candidates.identity_candidate(state, 3)
+    G = _candidates.transform_stack(np.eye(3), state._Hb_c, np.eye(3))
+    dec = FRF(state.fb, G)
+    assert (row.median, row.p90) == fd.interaction.criterion_band_stats(dec, "rga_number")
+    assert state._Hb_c.flags.writeable and not state._Hb_ro.flags.writeable
