@@ -172,3 +172,37 @@ def test_identity_is_scored_on_the_plant_itself() -> None:
     dec = FRF(state.fb, G)
     assert (row.median, row.p90) == fd.interaction.criterion_band_stats(dec, "rga_number")
     assert state._Hb_c.flags.writeable and not state._Hb_ro.flags.writeable
+
+
+# -- the restarts' budget ----------------------------------------------------------------------
+def test_restart_budget_never_binds_on_small_plants_and_is_in_flops() -> None:
+    # the validation pages' plants (up to 6 x 8, 237 band frequencies) and 8 x 8 x 2000: the
+    # budget is above max_iter; 16 x 16 x 2000: 22 iterations of the dense P^3 / 3 solve
+    for n_out, n_in, k in ((2, 2, 1200), (3, 3, 1200), (6, 8, 474), (8, 8, 4000)):
+        assert _candidates.restart_plan(n_out, n_in, k, min(n_out, n_in), 500)[0] == 500
+    n, per = _candidates.restart_plan(16, 16, 4000, 16, 500)
+    assert per == pytest.approx((32 * 16) ** 3 / 3, rel=0.02)
+    assert n == int(_candidates.RESTART_MAX_FLOPS // per) == 22
+    assert _candidates.restart_plan(64, 64, 20000, 64, 500)[0] == _candidates.RESTART_MIN_ITER
+    assert _candidates.restart_plan(16, 16, 4000, 16, 5)[0] == 5  # never above max_iter
+
+
+def test_restart_stopped_by_its_budget_stays_a_candidate_and_is_said(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    frf = _plant()
+    monkeypatch.setattr(_candidates, "RESTART_MAX_FLOPS", 1.0)
+    monkeypatch.setattr(_candidates, "RESTART_MIN_ITER", 1)
+    res = fd.robust_decouple(frf, restarts=2, refine=False)
+    names = [c.name for c in res.candidates]
+    assert {"tensor/none#1", "tensor/none#2", "tensor/slice#1", "tensor/slice#2"} <= set(names)
+    notes = " ".join(res.best.diagnostics.notes)
+    assert "the budget of a restart (1 Gauss-Newton iteration of about" in notes
+    assert "stopped tensor/none#1, tensor/none#2 before convergence" in notes
+    assert res.candidate("tensor/none").admissible and res.candidate("tensor/none#1").admissible
+    # max_iter given by the user: the restarts run to the user's stopping rule, unbudgeted
+    free = fd.robust_decouple(frf, restarts=2, refine=False,
+                              decouple_options={"max_iter": 500})
+    assert "the budget of a restart" not in " ".join(free.best.diagnostics.notes)
+    free_rows = {c.name: c for c in free.candidates}
+    capped = {c.name: c for c in res.candidates}
+    assert free_rows["tensor/none#1"].median < capped["tensor/none#1"].median

@@ -38,7 +38,7 @@ __all__ = ["SearchState", "identity_candidate", "tensor_candidates", "svd_candid
            "static_candidate", "refined_candidate", "band_centre", "weighted_plan",
            "WEIGHTED_GN_MAX_FLOPS", "WEIGHTED_FIT_MAX_FLOPS", "WEIGHTED_GN_MIN_ITER",
            "WEIGHTED_STEP_MAX_FLOPS", "WEIGHTED_ALS_MAX_BYTES", "WEIGHTED_ALS_SWEEPS",
-           "WEIGHTED_ALS_TOL"]
+           "WEIGHTED_ALS_TOL", "RESTART_MAX_FLOPS", "RESTART_MIN_ITER", "restart_plan"]
 
 #: Budget (flops) of one per-entry weighted Gauss-Newton iteration (``solver/_gn.py``,
 #: ``WeightedData``). Up to ``DENSE_MAX_PARAMS`` parameters ``P = (I + J) r`` the solver
@@ -67,6 +67,16 @@ WEIGHTED_ALS_MAX_BYTES = 2.5e8
 #: Most sweeps and tolerance of those ALS fits.
 WEIGHTED_ALS_SWEEPS = 100
 WEIGHTED_ALS_TOL = 1e-8
+#: Budget (flops) of one random restart (``"none"``, ``"slice"`` and doubtful fits; see
+#: :func:`restart_plan`). A restart starts from random factors and needs more Gauss-Newton
+#: iterations than the algebraically started first fit: 7-15 on planted plants, up to 69 on the
+#: plants of the validation pages, where an iteration costs at most 1e6 flops (a budget of 1000
+#: iterations, never reached). On a 16 x 16 plant (about 4.5e7 flops an iteration, the
+#: ``P^3 / 3`` of the dense solve) it allows 22 iterations, about 20 times the cost of the first
+#: fit, where one restart took 53.
+RESTART_MAX_FLOPS = 1.0e9
+#: Fewest Gauss-Newton iterations a restart is given, whatever they cost.
+RESTART_MIN_ITER = 10
 
 
 def _weighted_gn_flops(n_out: int, n_in: int, k_stacked: int, rank: int) -> float:
@@ -356,13 +366,43 @@ def weighted_plan(n_out: int, n_in: int, k_stacked: int, rank: int, max_iter: in
             f"flops (the cap of one step is {WEIGHTED_STEP_MAX_FLOPS:.2g})")
 
 
+def _gn_iteration_flops(n_out: int, n_in: int, k_stacked: int, rank: int) -> float:
+    """About the flops of one unweighted Gauss-Newton iteration of :func:`frfdecouple.cpd`.
+
+    On its compressed core (the Gram square root, ``I J`` long, or ``r + min(r, 10)``
+    frequencies of the randomised one): the solve of the step (dense Cholesky, ``P^3 / 3`` for
+    ``P = (I + J) r`` parameters, up to ``DENSE_MAX_PARAMS``; above, 30 PCG products of about
+    ``4 P r``) and the passes over the core (about ``4 I J L r``).
+    """
+    m = n_out * n_in
+    L = min(m, k_stacked, rank + min(rank, 10))
+    if m <= 4 * L:  # solver/_cpd.py LOSSLESS_FACTOR: the Gram square-root core
+        L = min(m, k_stacked)
+    n_par = (n_out + n_in) * rank
+    solve = n_par**3 / 3.0 if n_par <= DENSE_MAX_PARAMS else 30 * 4.0 * n_par * rank
+    return solve + 4.0 * m * L * rank
+
+
+def restart_plan(n_out: int, n_in: int, k_stacked: int, rank: int, max_iter: int
+                 ) -> tuple[int, float]:
+    """The iteration budget of one random restart and the flops of an iteration.
+
+    As many Gauss-Newton iterations as ``RESTART_MAX_FLOPS`` allows, at least
+    ``RESTART_MIN_ITER``, at most ``max_iter``: flops, never time, so the search stays
+    deterministic (and batch runs bit-identical to serial ones).
+    """
+    per = _gn_iteration_flops(n_out, n_in, k_stacked, rank)
+    return max(1, min(max_iter, max(RESTART_MIN_ITER, int(RESTART_MAX_FLOPS // per)))), per
+
+
 def _count(n: int, what: str) -> str:
     return f"{n} {what}{'' if n == 1 else 's'}"
 
 
 def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
                       base_weighting: Callable[..., Any] | None, fit_kw: dict[str, Any],
-                      solver_chosen: bool, seed: int, restarts: int, notes: list[str]) -> None:
+                      solver_chosen: bool, seed: int, restarts: int, notes: list[str],
+                      iter_chosen: bool = False) -> None:
     """The tensor fit with one weighting strategy, and its random restarts when called for.
 
     The first fit starts from the GEVD initialisation; a per-entry weighted
@@ -376,7 +416,10 @@ def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
     from the algebraic start, so none repeats an earlier fit; all of them run
     (stopping at the first one that reaches an earlier optimum again changed
     which of several fits of one optimum the refinement starts from, and with it
-    the validation pages' results in the fourth digit).
+    the validation pages' results in the fourth digit). Unless the user chose the
+    solver or ``max_iter`` (``iter_chosen``), each restart of a Gauss-Newton fit
+    has the iteration budget of :func:`restart_plan`; a restart it stopped
+    before convergence stays a candidate, and ``notes`` say so.
     """
     cheap = strategy in ("none", "slice")
     kw = fit_kw
@@ -415,9 +458,26 @@ def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
     # the (n_out, n_in, n_freq) weights are not needed any more: the stack holds them, stacked
     del entry
     kwargs["entry"] = None
-    if cheap or _doubtful(state, first, capped):
+    if restarts and (cheap or _doubtful(state, first, capped)):
+        n_budget = None
+        if cheap and not (solver_chosen or iter_chosen) and kw["solver"] == "gn":
+            frf = state.frf
+            n_budget, per = restart_plan(frf.n_out, frf.n_in, 2 * int(state.mask.sum()), rank,
+                                         kw["max_iter"])
+            if n_budget < kw["max_iter"]:
+                kwargs["fit_kw"] = {**kw, "max_iter": n_budget}
+            else:
+                n_budget = None
         for k in range(1, restarts + 1):
             fits.append(_fit_one(state, f"tensor/{strategy}#{k}", seed + k, "random", **kwargs))
+        stopped = [f.name for f in fits[1:]
+                   if n_budget is not None and f.res is not None and not f.res.converged]
+        if stopped:
+            its = _count(n_budget or 0, "Gauss-Newton iteration")
+            notes.append(f"the budget of a restart ({its} of about {per:.2g} flops, "
+                         f"RESTART_MAX_FLOPS = "
+                         f"{RESTART_MAX_FLOPS:.2g}) stopped {', '.join(stopped)} before "
+                         "convergence; each stays a candidate")
     shared.clear()
     del kwargs
     for fit in fits:

@@ -182,7 +182,12 @@ def robust_decouple(
        ``restarts`` random restarts (seeds ``seed + 1, ...``) for the
        strategies whose fit is cheap (``"none"``, ``"slice"``) and for any
        other whose first fit did not converge or returned nearly
-       proportional channels (a sign that the fit is not unique). Each per-entry
+       proportional channels (a sign that the fit is not unique). Each restart of
+       ``"none"`` and ``"slice"`` has a budget of ``RESTART_MAX_FLOPS`` flops
+       of Gauss-Newton iterations (at least ``RESTART_MIN_ITER`` iterations; it
+       never binds on plants up to 8 x 8 with a few thousand frequencies, and
+       not when ``decouple_options`` gives ``solver`` or ``max_iter``); a
+       restart it stopped stays a candidate, and the notes say so. Each per-entry
        weighted fit has a budget in flops (never in time, so the search stays
        deterministic): weighted Gauss-Newton iterations, or weighted ALS
        sweeps where an iteration would cost too much, as many as
@@ -398,7 +403,7 @@ def _search(frf: FRF, band: tuple[float, float] | None, criterion: str, names: t
     for strategy in names:
         tensor_candidates(state, strategy, rank=rank, base_weighting=opts.get("weighting"),
                           fit_kw=fit_kw, solver_chosen="solver" in opts, seed=seed,
-                          restarts=restarts, notes=notes)
+                          restarts=restarts, notes=notes, iter_chosen="max_iter" in opts)
     # 3. the classical decouplers
     if classical:
         svd_candidate(state, rank)
