@@ -206,3 +206,28 @@ def test_restart_stopped_by_its_budget_stays_a_candidate_and_is_said(
     free_rows = {c.name: c for c in free.candidates}
     capped = {c.name: c for c in res.candidates}
     assert free_rows["tensor/none#1"].median < capped["tensor/none#1"].median
+
+
+def test_weighted_gradient_after_the_residual_at_the_same_point_is_the_same() -> None:
+    rng = np.random.default_rng(6)
+    I, J, K, r = 3, 4, 20, 2
+    X, W = rng.standard_normal((I, J, K)), rng.uniform(0.2, 2.0, (I, J, K))
+    A, B, C = rng.standard_normal((I, r)), rng.standard_normal((J, r)), rng.standard_normal((K, r))
+    fresh = WeightedData(X, W).gradient(A, B, C)
+    data = WeightedData(X, W)
+    data.residual_norm2(A, B, C)
+    kept = data.gradient(A, B, C)  # from the kept weighted residual
+    assert all(np.array_equal(a, b) for a, b in zip(fresh, kept, strict=True))
+    data.residual_norm2(A, B, C)
+    moved = data.gradient(A, B, 2 * C)  # another point: computed anew
+    again = WeightedData(X, W).gradient(A, B, 2 * C)
+    assert all(np.array_equal(a, b) for a, b in zip(moved, again, strict=True))
+    # the gradient is that of 0.5 ||W (X - [[A, B, C]])||^2, by central differences
+    def f(A_: np.ndarray) -> float:
+        return 0.5 * WeightedData(X, W).residual_norm2(A_, B, C)
+    h, num = 1e-6, np.zeros_like(A)
+    for idx in np.ndindex(A.shape):
+        d = np.zeros_like(A)
+        d[idx] = h
+        num[idx] = (f(A + d) - f(A - d)) / (2 * h)
+    np.testing.assert_allclose(kept[0], num, rtol=1e-6, atol=1e-8)

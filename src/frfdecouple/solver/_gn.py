@@ -143,6 +143,7 @@ class WeightedData:
         #: Mean squared weight: scales the unweighted block-Jacobi preconditioner of PCG.
         self.mean_w2 = float(np.mean(self.W2))
         self._gcc_last: tuple[np.ndarray, np.ndarray] | None = None
+        self._res_last: tuple[tuple[np.ndarray, ...], np.ndarray] | None = None
 
     def _gcc(self, M: np.ndarray) -> np.ndarray:
         """Per-frequency-row Gram matrices ``sum_p W2[p, k] M[p, r] M[p, s]``, ``(K, r, r)``.
@@ -184,15 +185,34 @@ class WeightedData:
         return C, 0.5 * self.residual_norm2(A, B, C)
 
     def residual_norm2(self, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> float:
-        """Weighted squared residual norm."""
+        """Weighted squared residual norm.
+
+        The weighted residual ``W^2 E`` is kept for :meth:`gradient` at the same point (the
+        first Gauss-Newton iteration takes the gradient where the start was evaluated): the
+        same array it would compute, one product and two passes over the data fewer.
+        """
         E = khatri_rao(A, B) @ C.T - self.X3
-        return float(np.einsum("pk,pk->", self.W2 * E, E))
+        WE = self.W2 * E
+        self._res_last = ((A.copy(), B.copy(), C.copy()), WE)
+        return float(np.einsum("pk,pk->", WE, E))
+
+    def _kept_residual(self, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray | None:
+        """The weighted residual :meth:`residual_norm2` kept, when it was at ``A, B, C``."""
+        if self._res_last is None:
+            return None
+        point, WE = self._res_last
+        self._res_last = None  # used at most once: not held longer than one step
+        same = all(p.shape == x.shape and np.array_equal(p, x) for p, x in zip(point, (A, B, C),
+                                                                                  strict=True))
+        return WE if same else None
 
     def gradient(self, A: np.ndarray, B: np.ndarray, C: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray]:
         """Gradient of the weighted objective with respect to ``A`` and ``B``."""
         I, J = A.shape[0], B.shape[0]
-        E = self.W2 * (khatri_rao(A, B) @ C.T - self.X3)
+        E = self._kept_residual(A, B, C)
+        if E is None:
+            E = self.W2 * (khatri_rao(A, B) @ C.T - self.X3)
         Y = (E @ C).reshape(I, J, -1)
         return np.einsum("ijr,jr->ir", Y, B), np.einsum("ijr,ir->jr", Y, A)
 
