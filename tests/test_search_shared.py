@@ -231,3 +231,33 @@ def test_weighted_gradient_after_the_residual_at_the_same_point_is_the_same() ->
         d[idx] = h
         num[idx] = (f(A + d) - f(A - d)) / (2 * h)
     np.testing.assert_allclose(kept[0], num, rtol=1e-6, atol=1e-8)
+
+
+@pytest.mark.parametrize("half", [False, True])
+def test_symmetric_gram_is_the_weighted_gram_of_every_row(half: bool,
+                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    from frfdecouple.solver import _als
+
+    if half:  # the r (r + 1) / 2 distinct columns only, whatever the size
+        monkeypatch.setattr(_als, "SYMMETRIC_GRAM_MIN", 0.0)
+    rng = np.random.default_rng(7)
+    W, M = rng.uniform(0.1, 2.0, (9, 40)), rng.standard_normal((40, 4))
+    G = _als.symmetric_gram(W, M)
+    np.testing.assert_allclose(G, np.einsum("np,pr,ps->nrs", W, M, M, optimize=True),
+                               rtol=1e-12)
+    assert np.array_equal(G, G.transpose(0, 2, 1))
+
+
+def test_weighted_als_with_half_gramians_fits_the_weighted_optimum(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from frfdecouple.solver import _als
+
+    rng = np.random.default_rng(8)
+    A, B, C = rng.standard_normal((4, 3)), rng.standard_normal((5, 3)), rng.standard_normal((90, 3))
+    X = np.einsum("ir,jr,kr->ijk", A, B, C, optimize=True)
+    W = rng.uniform(0.5, 2.0, X.shape)
+    full = fd.cpd(X, 3, weights=W, method="als", max_iter=400, tol=1e-14)
+    monkeypatch.setattr(_als, "SYMMETRIC_GRAM_MIN", 0.0)
+    half = fd.cpd(X, 3, weights=W, method="als", max_iter=400, tol=1e-14)
+    assert full.rel_error < 1e-8 and half.rel_error < 1e-8  # exact data: the planted model
+    np.testing.assert_allclose(half.rel_error, full.rel_error, atol=1e-10)

@@ -8,7 +8,7 @@ import numpy as np
 
 from ._diagnostics import Outcome, khatri_rao
 
-__all__ = ["als"]
+__all__ = ["als", "symmetric_gram", "SYMMETRIC_GRAM_MIN"]
 
 
 def _lstsq_spd(G: np.ndarray, rhs: np.ndarray) -> np.ndarray:
@@ -62,6 +62,32 @@ def als(X: np.ndarray, A: np.ndarray, B: np.ndarray, W: np.ndarray | None, *, ma
     return Outcome(A=A, B=B, C=C, n_iter=it, converged=converged, history=history)
 
 
+#: From this many multiply-adds on, :func:`symmetric_gram` multiplies only the
+#: ``r (r + 1) / 2`` distinct columns. Below, the whole product: it costs at most a few
+#: milliseconds there, and BLAS may round a product with fewer columns differently (another
+#: kernel for a narrow right-hand side), which would move the small fits (the validation
+#: plants' need at most 1e6) in their last bits.
+SYMMETRIC_GRAM_MIN = 1e8
+
+
+def symmetric_gram(W: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """``G[n, r, s] = sum_p W[n, p] M[p, r] M[p, s]``, ``(N, r, r)``, by one matrix product.
+
+    ``W`` ``(N, p)``, ``M`` ``(p, r)``. The matrices are symmetric: column ``(r, s)`` of the
+    products ``M_r M_s`` is column ``(s, r)``, so above ``SYMMETRIC_GRAM_MIN`` multiply-adds
+    only the columns ``r <= s`` are multiplied (half the flops and the memory of the
+    ``(p, r^2)`` products) and the others copied; every ``G[n]`` is exactly symmetric.
+    """
+    N, p = W.shape
+    r = M.shape[1]
+    if float(N) * p * r * r < SYMMETRIC_GRAM_MIN:
+        return (W @ (M[:, :, None] * M[:, None, :]).reshape(p, r * r)).reshape(N, r, r)
+    iu, ju = np.triu_indices(r)
+    pos = np.empty((r, r), dtype=np.intp)
+    pos[iu, ju] = pos[ju, iu] = np.arange(iu.size)
+    return np.take(W @ (M[:, iu] * M[:, ju]), pos.ravel(), axis=1).reshape(N, r, r)
+
+
 def _rowwise(W2: np.ndarray, X: np.ndarray, P: np.ndarray, Q: np.ndarray) -> np.ndarray:
     """Weighted LS for every row ``n`` of the first mode: ``X[n] ~ P diag(f_n) Q^T``."""
     r = P.shape[1]
@@ -69,9 +95,8 @@ def _rowwise(W2: np.ndarray, X: np.ndarray, P: np.ndarray, Q: np.ndarray) -> np.
     if K > 4 * J:  # long last mode: one matrix product per Gramian (einsum's path is slow)
         # KR[(j, k), r] = P[j, r] Q[k, r]
         KR = (P[:, None, :] * Q[None, :, :]).reshape(J * K, r)
-        Z = (KR[:, :, None] * KR[:, None, :]).reshape(J * K, r * r)
         W2f = np.ascontiguousarray(W2).reshape(n, J * K)
-        G = (W2f @ Z).reshape(n, r, r)
+        G = symmetric_gram(W2f, KR)
         rhs = (W2f * np.ascontiguousarray(X).reshape(n, J * K)) @ KR
     else:
         G = np.einsum("njk,jr,kr,js,ks->nrs", W2, P, Q, P, Q, optimize=True)

@@ -31,6 +31,7 @@ from collections.abc import Callable
 import numpy as np
 from scipy.linalg import LinAlgError, cho_factor, cho_solve
 
+from ._als import symmetric_gram
 from ._diagnostics import Outcome, khatri_rao
 
 __all__ = ["lm_vp", "UnweightedData", "WeightedData", "unit_columns", "structured_gramian"]
@@ -148,22 +149,16 @@ class WeightedData:
     def _gcc(self, M: np.ndarray) -> np.ndarray:
         """Per-frequency-row Gram matrices ``sum_p W2[p, k] M[p, r] M[p, s]``, ``(K, r, r)``.
 
-        The ``(K, I J) x (I J, r^2)`` product is the cost (``I J K r^2``); the matrices are
-        symmetric (column ``(r, s)`` of the products ``M_r M_s`` is column ``(s, r)``), so only
-        the ``r (r + 1) / 2`` columns ``r <= s`` are multiplied and the others copied: the
-        same dot products, half the flops. The last result is kept for the next call with the
-        same ``M`` (a Gauss-Newton iteration evaluates ``C`` and then assembles its step at
-        the same point).
+        The ``(K, I J) x (I J, r^2)`` product is the cost (``I J K r^2``); on large problems
+        only its ``r (r + 1) / 2`` distinct columns are multiplied (:func:`symmetric_gram`).
+        The last result is kept for the next call with the same ``M`` (a Gauss-Newton
+        iteration evaluates ``C`` and then assembles its step at the same point).
         """
         if self._gcc_last is not None and self._gcc_last[0].shape == M.shape and \
                 np.array_equal(self._gcc_last[0], M):
             return self._gcc_last[1]
         r = M.shape[1]
-        iu, ju = np.triu_indices(r)
-        MM = M[:, iu] * M[:, ju]  # the columns r <= s of M_r M_s
-        pos = np.empty((r, r), dtype=np.intp)
-        pos[iu, ju] = pos[ju, iu] = np.arange(iu.size)
-        G = np.take(self.W2.T @ MM, pos.ravel(), axis=1).reshape(-1, r, r)
+        G = symmetric_gram(self.W2.T, M)
         scale = np.maximum(np.einsum("krr->k", G), 1e-300) * 1e-13
         G += scale[:, None, None] * np.eye(r)
         self._gcc_last = (M.copy(), G)
