@@ -209,17 +209,14 @@ def test_structured_gramian_matches_matrix_free_products():
     np.testing.assert_allclose(S, schur, rtol=1e-9, atol=1e-9 * np.abs(S).max())
 
 
-@pytest.mark.parametrize("einsum_max", [None, 0.0])
 @pytest.mark.parametrize("block_bytes", [None, 1, 3000])
 def test_weighted_gramian_is_the_schur_complement_of_the_weighted_jacobian(
-        block_bytes, einsum_max, monkeypatch):
+        block_bytes, monkeypatch):
     import frfdecouple.solver._gn as gn
     from frfdecouple.solver._gn import WeightedData
 
     if block_bytes is not None:  # accumulated over blocks of 1 and of 4 frequency rows
         monkeypatch.setattr(gn, "GRAMIAN_BLOCK_BYTES", block_bytes)
-    if einsum_max is not None:  # G_CC^-1 G_CX by the batched product instead of einsum
-        monkeypatch.setattr(gn, "GRAMIAN_EINSUM_MAX", einsum_max)
 
     rng = np.random.default_rng(1)
     A, B, C = rng.standard_normal((3, 2)), rng.standard_normal((4, 2)), rng.standard_normal((7, 2))

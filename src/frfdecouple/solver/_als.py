@@ -63,10 +63,11 @@ def als(X: np.ndarray, A: np.ndarray, B: np.ndarray, W: np.ndarray | None, *, ma
 
 
 #: From this many multiply-adds on, :func:`symmetric_gram` multiplies only the
-#: ``r (r + 1) / 2`` distinct columns. Below, the whole product: it costs at most a few
-#: milliseconds there, and BLAS may round a product with fewer columns differently (another
-#: kernel for a narrow right-hand side), which would move the small fits (the validation
-#: plants' need at most 1e6) in their last bits.
+#: ``r (r + 1) / 2`` distinct columns (the cost that matters: 2e10 for a 32 x 32 plant with
+#: 10^4 frequencies). Below, the whole product: it costs at most about 10 ms there, and BLAS
+#: may round a product with fewer columns differently (another kernel for a narrow right-hand
+#: side, seen on 6 x 8 plants with a few hundred frequencies), which would move small fits in
+#: their last bits for no measurable gain.
 SYMMETRIC_GRAM_MIN = 1e8
 
 

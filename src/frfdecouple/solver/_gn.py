@@ -275,13 +275,8 @@ class WeightedData:
                 dst = GXC[rows].reshape(F.shape[0], r, Kb, r).transpose(0, 2, 1, 3)
                 np.multiply(T, Cb[None, :, :, None], out=dst)
                 dst *= F[:, None, None, :]
-            # G_CC^-1 G_CX, per frequency row
-            if float(Kb) * P * q <= GRAMIAN_EINSUM_MAX:
-                Q = np.einsum("kst,pkt->pks", GCC_inv[ks], GXC)
-            else:
-                Q = np.matmul(GXC.transpose(1, 0, 2), GCC_inv[ks].transpose(0, 2, 1)
-                              ).transpose(1, 0, 2)
-            schur += GXC.reshape(P, Kb * r) @ np.ascontiguousarray(Q).reshape(P, Kb * r).T
+            Q = np.einsum("kst,pkt->pks", GCC_inv[ks], GXC)  # G_CC^-1 G_CX, per frequency row
+            schur += GXC.reshape(P, Kb * r) @ Q.reshape(P, Kb * r).T
         U = Uq.reshape(I, J, r, r)
         GAB = (U * B[None, :, :, None] * A[:, None, None, :]).transpose(0, 2, 1, 3)
         S = np.zeros((P, P))
@@ -502,14 +497,6 @@ def _diag_blocks(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
 
 #: Memory budget (bytes) of the per-block intermediates of the weighted Gauss-Newton Gramian.
 GRAMIAN_BLOCK_BYTES = 64 * 2**20
-
-#: Up to this many multiply-adds per block (``K_b P r^2``), the weighted Gramian's products
-#: ``G_CC^-1 G_CX`` of every frequency row are one ``einsum``; above, a batched matrix
-#: product. The ``einsum`` runs at a few hundred Mflop/s and costs at most about 5 ms here (the
-#: plants of the validation pages need at most 1.5e6); the batched product runs at BLAS speed
-#: (an 8 x 8 plant with 2000 frequencies, 3.3e7 in two blocks: 0.11 s by ``einsum``, 0.01 s
-#: batched) but rounds differently, so below the threshold the results stay those of before.
-GRAMIAN_EINSUM_MAX = 2e6
 
 
 #: Smallest Levenberg-Marquardt damping of a parameter, relative to the largest diagonal entry
