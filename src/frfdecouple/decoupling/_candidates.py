@@ -67,8 +67,9 @@ WEIGHTED_ALS_MAX_BYTES = 2.5e8
 #: Most sweeps and tolerance of those ALS fits.
 WEIGHTED_ALS_SWEEPS = 100
 WEIGHTED_ALS_TOL = 1e-8
-#: Budget (flops) of one random restart (``"none"``, ``"slice"`` and doubtful fits; see
-#: :func:`restart_plan`). A restart starts from random factors and needs more Gauss-Newton
+#: Budget (flops) of one random restart of ``"none"`` or ``"slice"`` (see
+#: :func:`restart_plan`; the restarts of a doubtful per-entry weighted fit keep the budget of
+#: :func:`weighted_plan`). A restart starts from random factors and needs more Gauss-Newton
 #: iterations than the algebraically started first fit: 7-15 on planted plants, up to 69 on the
 #: plants of the validation pages, where an iteration costs at most 1e6 flops (a budget of 1000
 #: iterations, never reached). On a 16 x 16 plant (about 4.5e7 flops an iteration, the
