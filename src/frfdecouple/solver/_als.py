@@ -83,10 +83,18 @@ def symmetric_gram(W: np.ndarray, M: np.ndarray) -> np.ndarray:
     r = M.shape[1]
     if float(N) * p * r * r < SYMMETRIC_GRAM_MIN:
         return (W @ (M[:, :, None] * M[:, None, :]).reshape(p, r * r)).reshape(N, r, r)
-    iu, ju = np.triu_indices(r)
+    iu, ju = np.triu_indices(r)  # row by row: (0, 0..r-1), (1, 1..r-1), ...
     pos = np.empty((r, r), dtype=np.intp)
     pos[iu, ju] = pos[ju, iu] = np.arange(iu.size)
-    return np.take(W @ (M[:, iu] * M[:, ju]), pos.ravel(), axis=1).reshape(N, r, r)
+    # the products M_a M_b (b >= a) as rows of a contiguous (r (r + 1) / 2, p) array, a row
+    # block of broadcast products per a (a gather of columns would cost several times more)
+    Mt = np.ascontiguousarray(M.T)
+    Zt = np.empty((iu.size, p))
+    o = 0
+    for a in range(r):
+        np.multiply(Mt[a], Mt[a:], out=Zt[o:o + r - a])
+        o += r - a
+    return np.take(W @ Zt.T, pos.ravel(), axis=1).reshape(N, r, r)
 
 
 def _rowwise(W2: np.ndarray, X: np.ndarray, P: np.ndarray, Q: np.ndarray) -> np.ndarray:
