@@ -8,6 +8,7 @@ search tries them, and the choice, are in ``_robust.py``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 import warnings
@@ -31,13 +32,13 @@ from ._result import (
     transform_stack,
 )
 from ._robust_result import Candidate
-from ._tensor import fit_tensor
+from ._tensor import StackedFit, fit_tensor, stack_for_fit
 
 __all__ = ["SearchState", "identity_candidate", "tensor_candidates", "svd_candidate",
            "static_candidate", "refined_candidate", "band_centre", "weighted_plan",
            "WEIGHTED_GN_MAX_FLOPS", "WEIGHTED_FIT_MAX_FLOPS", "WEIGHTED_GN_MIN_ITER",
            "WEIGHTED_STEP_MAX_FLOPS", "WEIGHTED_ALS_MAX_BYTES", "WEIGHTED_ALS_SWEEPS",
-           "WEIGHTED_ALS_TOL"]
+           "WEIGHTED_ALS_TOL", "RESTART_MAX_FLOPS", "RESTART_MIN_ITER", "restart_plan"]
 
 #: Budget (flops) of one per-entry weighted Gauss-Newton iteration (``solver/_gn.py``,
 #: ``WeightedData``). Up to ``DENSE_MAX_PARAMS`` parameters ``P = (I + J) r`` the solver
@@ -66,6 +67,17 @@ WEIGHTED_ALS_MAX_BYTES = 2.5e8
 #: Most sweeps and tolerance of those ALS fits.
 WEIGHTED_ALS_SWEEPS = 100
 WEIGHTED_ALS_TOL = 1e-8
+#: Budget (flops) of one random restart of ``"none"`` or ``"slice"`` (see
+#: :func:`restart_plan`; the restarts of a doubtful per-entry weighted fit keep the budget of
+#: :func:`weighted_plan`). A restart starts from random factors and needs more Gauss-Newton
+#: iterations than the algebraically started first fit: 7-15 on planted plants, up to 69 on the
+#: plants of the validation pages, where an iteration costs at most 1e6 flops (a budget of 1000
+#: iterations, never reached). On a 16 x 16 plant (about 4.5e7 flops an iteration, the
+#: ``P^3 / 3`` of the dense solve) it allows 22 iterations, about 20 times the cost of the first
+#: fit, where one restart took 53.
+RESTART_MAX_FLOPS = 1.0e9
+#: Fewest Gauss-Newton iterations a restart is given, whatever they cost.
+RESTART_MIN_ITER = 10
 
 
 def _weighted_gn_flops(n_out: int, n_in: int, k_stacked: int, rank: int) -> float:
@@ -101,6 +113,12 @@ def _band(H: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return H[:, :, mask]
 
 
+def _is_identity(T: np.ndarray) -> bool:
+    """Whether ``T`` is exactly a square identity matrix."""
+    return T.ndim == 2 and T.shape[0] == T.shape[1] and bool(
+        np.array_equal(T, np.eye(T.shape[0])))
+
+
 class SearchState:
     """The equilibrated plant of one search and the candidates recorded so far.
 
@@ -130,6 +148,8 @@ class SearchState:
         # shared by every score: the band's plant once in C order (its layout decides the
         # order of the sums in equilibrate, so that one keeps the indexing's own layout)
         self._Hb_c = np.ascontiguousarray(self.Hb)
+        self._Hb_ro = self._Hb_c.view()
+        self._Hb_ro.setflags(write=False)
         self.d_out, self.d_in = equilibrate(self.Hb)
         scale = self.d_out[:, None, None] * self.d_in[None, :, None]
         std = None if frf.std is None else np.asarray(frf.std) * scale
@@ -164,7 +184,13 @@ class SearchState:
         if self.bandwidth is not None:
             _, rho = self.loops(Ty, Tu)
             return float(np.median(rho)), float(np.percentile(rho, 90))
-        G = transform_stack(np.linalg.pinv(Ty), self._Hb_c, np.linalg.pinv(Tu))
+        L, R = np.linalg.pinv(Ty), np.linalg.pinv(Tu)
+        if _is_identity(L) and _is_identity(R):
+            # the identity candidate: the products with exact ones and zeros return the band's
+            # plant itself (up to the sign of exact zeros), so it is scored as it is, read-only
+            G = self._Hb_ro
+        else:
+            G = transform_stack(L, self._Hb_c, R)
         r = G.shape[0]
         names = self._names[:r] if len(self._names) >= r else tuple(
             f"c{m + 1}" for m in range(r))
@@ -226,21 +252,52 @@ def identity_candidate(state: SearchState, rank: int) -> Candidate:
 
 
 # -- 2. the tensor fits ------------------------------------------------------------------
-def _fit_candidate(state: SearchState, name: str, strategy: str, seed: int, init: Any, *,
-                   rank: int, weighting: Any, entry: np.ndarray | None,
-                   fit_kw: dict[str, Any]) -> Candidate:
+@dataclasses.dataclass
+class _Fit:
+    """One tensor fit of the search, not yet recorded: its equilibrated transforms and
+    result, or why it failed."""
+
+    name: str
+    seed: int
+    Ty: np.ndarray | None
+    Tu: np.ndarray | None
+    res: Any
+    seconds: float
+    failed: str | None = None
+
+
+def _fit_one(state: SearchState, name: str, seed: int, init: Any, *, rank: int,
+             weighting: Any, entry: np.ndarray | None, fit_kw: dict[str, Any],
+             shared: dict[str, StackedFit]) -> _Fit:
+    """One tensor fit. ``shared``: where the strategy's stacked tensor is kept once built (it
+    depends on neither the seed nor the start, so the restarts of a strategy fit the very
+    tensor its first fit built, not a rebuilt copy)."""
     t0 = time.perf_counter()
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
+            stacked = shared.get("stack")
+            if stacked is None:
+                stacked = stack_for_fit(state.frf_eq, rank, band=state.band,
+                                        integrator=fit_kw["integrator"], weighting=weighting,
+                                        entry_weights=entry)
+                shared["stack"] = stacked
             Ty, Tu, res, _, _ = fit_tensor(
                 state.frf_eq, rank, band=state.band, weighting=weighting, entry_weights=entry,
-                seed=seed, init=init, **fit_kw)
+                seed=seed, init=init, stacked=stacked, **fit_kw)
     except (ValueError, np.linalg.LinAlgError) as exc:
-        return state.add(name, strategy, seed, None, None, time.perf_counter() - t0,
-                         rejected=f"fit failed: {str(exc).splitlines()[0]}")
-    state.fits[name] = res
-    return state.add(name, strategy, seed, Ty, Tu, time.perf_counter() - t0)
+        return _Fit(name, seed, None, None, None, time.perf_counter() - t0,
+                    failed=f"fit failed: {str(exc).splitlines()[0]}")
+    return _Fit(name, seed, Ty, Tu, res, time.perf_counter() - t0)
+
+
+def _record_fit(state: SearchState, strategy: str, fit: _Fit) -> Candidate:
+    """Record (score) a tensor fit."""
+    if fit.failed is not None:
+        return state.add(fit.name, strategy, fit.seed, None, None, fit.seconds,
+                         rejected=fit.failed)
+    state.fits[fit.name] = fit.res
+    return state.add(fit.name, strategy, fit.seed, fit.Ty, fit.Tu, fit.seconds)
 
 
 def _strategy_weighting(state: SearchState, strategy: str, base: Callable[..., Any] | None
@@ -254,19 +311,19 @@ def _strategy_weighting(state: SearchState, strategy: str, base: Callable[..., A
     return base, strategy_weights(feq, strategy)
 
 
-def _doubtful(state: SearchState, first: Candidate, capped: bool) -> bool:
+def _doubtful(state: SearchState, first: _Fit, capped: bool) -> bool:
     """Whether a first fit calls for restarts: nearly proportional channels, or no convergence.
 
     A fit stopped by its budget (``capped``) rarely converges; that alone is no reason to
-    restart.
+    restart. (Judged on the fit before it is recorded: the transforms :meth:`SearchState.add`
+    keeps, normalised.)
     """
-    res = state.fits.get(first.name)
-    if res is None or first.Ty is None or first.Tu is None:
+    if first.res is None or first.Ty is None or first.Tu is None:
         return True
-    Ty_e, Tu_e = state.eq[first.name]
+    Ty_e, Tu_e, _ = normalise(first.Ty, first.Tu)
     cos = channel_cosines(siso_least_squares(state.band_eq(), Ty_e, Tu_e))
     doubtful = cos is not None and cos > PROPORTIONAL_COS
-    return doubtful or (not capped and not res.converged)
+    return doubtful or (not capped and not first.res.converged)
 
 
 def weighted_plan(n_out: int, n_in: int, k_stacked: int, rank: int, max_iter: int,
@@ -310,13 +367,43 @@ def weighted_plan(n_out: int, n_in: int, k_stacked: int, rank: int, max_iter: in
             f"flops (the cap of one step is {WEIGHTED_STEP_MAX_FLOPS:.2g})")
 
 
+def _gn_iteration_flops(n_out: int, n_in: int, k_stacked: int, rank: int) -> float:
+    """About the flops of one unweighted Gauss-Newton iteration of :func:`frfdecouple.cpd`.
+
+    On its compressed core (the Gram square root, ``I J`` long, or ``r + min(r, 10)``
+    frequencies of the randomised one): the solve of the step (dense Cholesky, ``P^3 / 3`` for
+    ``P = (I + J) r`` parameters, up to ``DENSE_MAX_PARAMS``; above, 30 PCG products of about
+    ``4 P r``) and the passes over the core (about ``4 I J L r``).
+    """
+    m = n_out * n_in
+    L = min(m, k_stacked, rank + min(rank, 10))
+    if m <= 4 * L:  # solver/_cpd.py LOSSLESS_FACTOR: the Gram square-root core
+        L = min(m, k_stacked)
+    n_par = (n_out + n_in) * rank
+    solve = n_par**3 / 3.0 if n_par <= DENSE_MAX_PARAMS else 30 * 4.0 * n_par * rank
+    return solve + 4.0 * m * L * rank
+
+
+def restart_plan(n_out: int, n_in: int, k_stacked: int, rank: int, max_iter: int
+                 ) -> tuple[int, float]:
+    """The iteration budget of one random restart and the flops of an iteration.
+
+    As many Gauss-Newton iterations as ``RESTART_MAX_FLOPS`` allows, at least
+    ``RESTART_MIN_ITER``, at most ``max_iter``: flops, never time, so the search stays
+    deterministic (and batch runs bit-identical to serial ones).
+    """
+    per = _gn_iteration_flops(n_out, n_in, k_stacked, rank)
+    return max(1, min(max_iter, max(RESTART_MIN_ITER, int(RESTART_MAX_FLOPS // per)))), per
+
+
 def _count(n: int, what: str) -> str:
     return f"{n} {what}{'' if n == 1 else 's'}"
 
 
 def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
                       base_weighting: Callable[..., Any] | None, fit_kw: dict[str, Any],
-                      solver_chosen: bool, seed: int, restarts: int, notes: list[str]) -> None:
+                      solver_chosen: bool, seed: int, restarts: int, notes: list[str],
+                      iter_chosen: bool = False) -> None:
     """The tensor fit with one weighting strategy, and its random restarts when called for.
 
     The first fit starts from the GEVD initialisation; a per-entry weighted
@@ -330,7 +417,10 @@ def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
     from the algebraic start, so none repeats an earlier fit; all of them run
     (stopping at the first one that reaches an earlier optimum again changed
     which of several fits of one optimum the refinement starts from, and with it
-    the validation pages' results in the fourth digit).
+    the validation pages' results in the fourth digit). Unless the user chose the
+    solver or ``max_iter`` (``iter_chosen``), each restart of a Gauss-Newton fit
+    has the iteration budget of :func:`restart_plan`; a restart it stopped
+    before convergence stays a candidate, and ``notes`` say so.
     """
     cheap = strategy in ("none", "slice")
     kw = fit_kw
@@ -352,22 +442,47 @@ def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
     warm = state.eq.get("tensor/none")
     if not cheap and warm is not None:
         init = (warm[0], warm[1].T)
-    fit = {"rank": rank, "weighting": weighting, "entry": entry, "fit_kw": kw}
-    first = _fit_candidate(state, f"tensor/{strategy}", strategy, seed, init, **fit)
-    res = state.fits.get(first.name)
+    # the stacked tensor is built once, by the first fit, for it and the restarts; the fits
+    # are recorded (scored) after the last of them, once the stack is freed, so that it and
+    # the scores' decoupled plants are not held together
+    shared: dict[str, StackedFit] = {}
+    kwargs = {"rank": rank, "weighting": weighting, "entry": entry, "fit_kw": kw,
+              "shared": shared}
+    first = _fit_one(state, f"tensor/{strategy}", seed, init, **kwargs)
+    fits = [first]
+    res = first.res
     if capped and res is not None and not res.converged:
         start = "the unweighted fit" if warm is not None else "the GEVD start"
         notes.append(f"the budget stopped tensor/{strategy} before convergence: {how} from "
                      f"{start} (weighted relative error {res.rel_error:.3g} after "
                      f"{_count(res.n_iter, 'iteration' if kw['solver'] == 'gn' else 'sweep')})")
-    del entry, fit  # the (n_out, n_in, n_freq) weights are not needed any more
-    if not (cheap or _doubtful(state, first, capped)):
-        return
-    weighting, entry = _strategy_weighting(state, strategy, base_weighting) if not cheap \
-        else (weighting, None)
-    fit = {"rank": rank, "weighting": weighting, "entry": entry, "fit_kw": kw}
-    for k in range(1, restarts + 1):
-        _fit_candidate(state, f"tensor/{strategy}#{k}", strategy, seed + k, "random", **fit)
+    # the (n_out, n_in, n_freq) weights are not needed any more: the stack holds them, stacked
+    del entry
+    kwargs["entry"] = None
+    if restarts and (cheap or _doubtful(state, first, capped)):
+        n_budget = None
+        if cheap and not (solver_chosen or iter_chosen) and kw["solver"] == "gn":
+            frf = state.frf
+            n_budget, per = restart_plan(frf.n_out, frf.n_in, 2 * int(state.mask.sum()), rank,
+                                         kw["max_iter"])
+            if n_budget < kw["max_iter"]:
+                kwargs["fit_kw"] = {**kw, "max_iter": n_budget}
+            else:
+                n_budget = None
+        for k in range(1, restarts + 1):
+            fits.append(_fit_one(state, f"tensor/{strategy}#{k}", seed + k, "random", **kwargs))
+        stopped = [f.name for f in fits[1:]
+                   if n_budget is not None and f.res is not None and not f.res.converged]
+        if stopped:
+            its = _count(n_budget or 0, "Gauss-Newton iteration")
+            notes.append(f"the budget of a restart ({its} of about {per:.2g} flops, "
+                         f"RESTART_MAX_FLOPS = "
+                         f"{RESTART_MAX_FLOPS:.2g}) stopped {', '.join(stopped)} before "
+                         "convergence; each stays a candidate")
+    shared.clear()
+    del kwargs
+    for fit in fits:
+        _record_fit(state, strategy, fit)
 
 
 # -- 3. the classical decouplers ---------------------------------------------------------

@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 import warnings
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -21,7 +21,8 @@ from ..preprocessing import (
 from ..solver import blas_threads_for, core_consistency, cpd
 from ._result import Decoupling, build, normalise, siso_least_squares
 
-__all__ = ["decouple", "fit_tensor", "SOLVERS", "solver_options", "upgrade_solver_option"]
+__all__ = ["decouple", "fit_tensor", "stack_for_fit", "StackedFit", "SOLVERS", "solver_options",
+           "upgrade_solver_option"]
 
 log = logging.getLogger("frfdecouple.decoupling")
 
@@ -100,37 +101,40 @@ def _band_slice(frf: FRF, band: tuple[float, float] | None) -> slice:
     return slice(lo, hi)
 
 
-def fit_tensor(
-    frf: FRF,
-    rank: int,
-    *,
-    band: tuple[float, float] | None,
-    integrator: int,
-    weighting: Butterworth | Callable[[np.ndarray], Any] | None,
-    entry_weights: np.ndarray | None,
-    seed: int,
-    solver: str = "gn",
-    max_iter: int = 500,
-    tol: float = 1e-12,
-    init: Any = "gevd",
-) -> tuple[np.ndarray, np.ndarray, Any, np.ndarray, np.ndarray]:
-    """Build the stacked tensor over the band, fit it, return ``(Ty, Tu, result, X, fit_w)``.
+class StackedFit(NamedTuple):
+    """The stacked (weighted) tensor of one fit over a band, as :func:`fit_tensor` fits it.
 
-    ``fit_w`` (``(n_out, n_in, n_band)``) are the magnitudes of the residual
-    weights applied to ``H`` over the band (per-frequency weight times entry
-    weight), used to report the error weighted as fitted; a read-only broadcast
-    of ones without integrator removal, weighting or entry weights. ``X`` is
-    C-contiguous.
+    ``X`` (C-contiguous) is the stacked real tensor, ``W`` the stacked entry weights (or
+    ``None``), ``fit_w`` the magnitudes of the residual weights over the band (see
+    :func:`fit_tensor`). It depends on the data, the band, the integrator removal and the
+    weights only, not on the seed or the start: fits that differ only in those (the random
+    restarts of :func:`frfdecouple.robust_decouple`) share one.
     """
-    res, X, fit_w = _fit(frf, rank, band=band, integrator=integrator, weighting=weighting,
-                         entry_weights=entry_weights, seed=seed, solver=solver,
-                         max_iter=max_iter, tol=tol, init=init)
-    A, B, _ = res.factors
-    Ty, Tu, _order = normalise(A, B.T)
-    return Ty, Tu, res, X, fit_w
+
+    X: np.ndarray
+    W: np.ndarray | None
+    fit_w: np.ndarray
 
 
-def _fit(
+def _stack_scaled(Hb: np.ndarray, scalar: np.ndarray) -> np.ndarray:
+    """``stack_real_imag(Hb * scalar)`` (``scalar`` one factor per frequency).
+
+    A real factor (no integrator removal; its imaginary parts exactly 0) multiplies the real
+    and imaginary parts straight into their halves of the stacked tensor, without the complex
+    product ``Hb * scalar`` of the size of the data: the same products (``(a + j b)(w + 0 j)``
+    is ``a w - b 0 + j (a 0 + b w)``), the same values up to the sign of an exact zero.
+    """
+    if np.iscomplexobj(scalar) and np.any(scalar.imag):
+        return stack_real_imag(Hb * scalar)
+    w = np.real(scalar)
+    n = Hb.shape[2]
+    X = np.empty(Hb.shape[:2] + (2 * n,))
+    np.multiply(Hb.real, w, out=X[:, :, :n])
+    np.multiply(Hb.imag, w, out=X[:, :, n:])
+    return X
+
+
+def stack_for_fit(
     frf: FRF,
     rank: int,
     *,
@@ -138,13 +142,8 @@ def _fit(
     integrator: int,
     weighting: Butterworth | Callable[[np.ndarray], Any] | None,
     entry_weights: np.ndarray | None,
-    seed: int,
-    solver: str = "gn",
-    max_iter: int = 500,
-    tol: float = 1e-12,
-    init: Any = "gevd",
-) -> tuple[Any, np.ndarray, np.ndarray]:
-    """:func:`fit_tensor` before the normalisation: ``(result, X, fit_w)``.
+) -> StackedFit:
+    """The stacked tensor :func:`fit_tensor` fits, checked (raises as :func:`fit_tensor`).
 
     The tensor stays the stacked copy even where ``H`` viewed as real numbers (real and
     imaginary parts side by side, no copy) would do: the CPD of that reordering is the same
@@ -168,7 +167,7 @@ def _fit(
                 "the integrator removal and frequency weighting give zero weight to every "
                 "frequency of the fit band"
             )
-        X = stack_real_imag(Hb * scalar)
+        X = _stack_scaled(Hb, scalar)
         W = None
         fw = np.abs(scalar)
         live = fw > 0
@@ -194,6 +193,61 @@ def _fit(
         )
     if not np.any(X):
         raise ValueError("H is all zero over the fit band: there is nothing to decouple")
+    return StackedFit(X, W, fit_w)
+
+
+def fit_tensor(
+    frf: FRF,
+    rank: int,
+    *,
+    band: tuple[float, float] | None,
+    integrator: int,
+    weighting: Butterworth | Callable[[np.ndarray], Any] | None,
+    entry_weights: np.ndarray | None,
+    seed: int,
+    solver: str = "gn",
+    max_iter: int = 500,
+    tol: float = 1e-12,
+    init: Any = "gevd",
+    stacked: StackedFit | None = None,
+) -> tuple[np.ndarray, np.ndarray, Any, np.ndarray, np.ndarray]:
+    """Build the stacked tensor over the band, fit it, return ``(Ty, Tu, result, X, fit_w)``.
+
+    ``fit_w`` (``(n_out, n_in, n_band)``) are the magnitudes of the residual
+    weights applied to ``H`` over the band (per-frequency weight times entry
+    weight), used to report the error weighted as fitted; a read-only broadcast
+    of ones without integrator removal, weighting or entry weights. ``X`` is
+    C-contiguous. ``stacked``: the :func:`stack_for_fit` of these very arguments,
+    built once for several fits of it (the same tensor, so the same fit).
+    """
+    res, X, fit_w = _fit(frf, rank, band=band, integrator=integrator, weighting=weighting,
+                         entry_weights=entry_weights, seed=seed, solver=solver,
+                         max_iter=max_iter, tol=tol, init=init, stacked=stacked)
+    A, B, _ = res.factors
+    Ty, Tu, _order = normalise(A, B.T)
+    return Ty, Tu, res, X, fit_w
+
+
+def _fit(
+    frf: FRF,
+    rank: int,
+    *,
+    band: tuple[float, float] | None,
+    integrator: int,
+    weighting: Butterworth | Callable[[np.ndarray], Any] | None,
+    entry_weights: np.ndarray | None,
+    seed: int,
+    solver: str = "gn",
+    max_iter: int = 500,
+    tol: float = 1e-12,
+    init: Any = "gevd",
+    stacked: StackedFit | None = None,
+) -> tuple[Any, np.ndarray, np.ndarray]:
+    """:func:`fit_tensor` before the normalisation: ``(result, X, fit_w)``."""
+    if stacked is None:
+        stacked = stack_for_fit(frf, rank, band=band, integrator=integrator,
+                                weighting=weighting, entry_weights=entry_weights)
+    X, W, fit_w = stacked
     res = cpd(X, rank, weights=W, seed=seed, method=solver, max_iter=max_iter, tol=tol,  # type: ignore[arg-type]
               init=init)
     return res, X, fit_w

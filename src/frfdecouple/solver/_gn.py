@@ -31,6 +31,7 @@ from collections.abc import Callable
 import numpy as np
 from scipy.linalg import LinAlgError, cho_factor, cho_solve
 
+from ._als import symmetric_gram
 from ._diagnostics import Outcome, khatri_rao
 
 __all__ = ["lm_vp", "UnweightedData", "WeightedData", "unit_columns", "structured_gramian"]
@@ -142,14 +143,26 @@ class WeightedData:
         self.norm2 = float(np.einsum("pk,pk->", self.WX3, self.X3))
         #: Mean squared weight: scales the unweighted block-Jacobi preconditioner of PCG.
         self.mean_w2 = float(np.mean(self.W2))
+        self._gcc_last: tuple[np.ndarray, np.ndarray] | None = None
+        self._res_last: tuple[tuple[np.ndarray, ...], np.ndarray] | None = None
 
     def _gcc(self, M: np.ndarray) -> np.ndarray:
-        """Per-frequency-row Gram matrices ``sum_p W2[p, k] M[p, r] M[p, s]``, ``(K, r, r)``."""
+        """Per-frequency-row Gram matrices ``sum_p W2[p, k] M[p, r] M[p, s]``, ``(K, r, r)``.
+
+        The ``(K, I J) x (I J, r^2)`` product is the cost (``I J K r^2``); on large problems
+        only its ``r (r + 1) / 2`` distinct columns are multiplied (:func:`symmetric_gram`).
+        The last result is kept for the next call with the same ``M`` (a Gauss-Newton
+        iteration evaluates ``C`` and then assembles its step at the same point).
+        """
+        if self._gcc_last is not None and self._gcc_last[0].shape == M.shape and \
+                np.array_equal(self._gcc_last[0], M):
+            return self._gcc_last[1]
         r = M.shape[1]
-        MM = (M[:, :, None] * M[:, None, :]).reshape(M.shape[0], r * r)
-        G = (self.W2.T @ MM).reshape(-1, r, r)
+        G = symmetric_gram(self.W2.T, M)
         scale = np.maximum(np.einsum("krr->k", G), 1e-300) * 1e-13
-        return G + scale[:, None, None] * np.eye(r)
+        G += scale[:, None, None] * np.eye(r)
+        self._gcc_last = (M.copy(), G)
+        return G
 
     def project_C(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
         """Row-wise weighted least-squares ``C``."""
@@ -167,15 +180,34 @@ class WeightedData:
         return C, 0.5 * self.residual_norm2(A, B, C)
 
     def residual_norm2(self, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> float:
-        """Weighted squared residual norm."""
+        """Weighted squared residual norm.
+
+        The weighted residual ``W^2 E`` is kept for :meth:`gradient` at the same point (the
+        first Gauss-Newton iteration takes the gradient where the start was evaluated): the
+        same array it would compute, one product and two passes over the data fewer.
+        """
         E = khatri_rao(A, B) @ C.T - self.X3
-        return float(np.einsum("pk,pk->", self.W2 * E, E))
+        WE = self.W2 * E
+        self._res_last = ((A.copy(), B.copy(), C.copy()), WE)
+        return float(np.einsum("pk,pk->", WE, E))
+
+    def _kept_residual(self, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray | None:
+        """The weighted residual :meth:`residual_norm2` kept, when it was at ``A, B, C``."""
+        if self._res_last is None:
+            return None
+        point, WE = self._res_last
+        self._res_last = None  # used at most once: not held longer than one step
+        same = all(p.shape == x.shape and np.array_equal(p, x) for p, x in zip(point, (A, B, C),
+                                                                                  strict=True))
+        return WE if same else None
 
     def gradient(self, A: np.ndarray, B: np.ndarray, C: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray]:
         """Gradient of the weighted objective with respect to ``A`` and ``B``."""
         I, J = A.shape[0], B.shape[0]
-        E = self.W2 * (khatri_rao(A, B) @ C.T - self.X3)
+        E = self._kept_residual(A, B, C)
+        if E is None:
+            E = self.W2 * (khatri_rao(A, B) @ C.T - self.X3)
         Y = (E @ C).reshape(I, J, -1)
         return np.einsum("ijr,jr->ir", Y, B), np.einsum("ijr,ir->jr", Y, A)
 
