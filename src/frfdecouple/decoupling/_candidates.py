@@ -556,8 +556,8 @@ def refined_candidate(state: SearchState, start: Candidate) -> tuple[Candidate, 
     """
     t0 = time.perf_counter()
     Ty0, Tu0 = state.eq[start.name]
-    Heq = state.band_eq()
-    G0 = _refine_start(np.linalg.pinv(Ty0), Heq, np.linalg.pinv(Tu0))
+    # the equilibrated band (a copy for a band inside the grid) only for the products
+    G0 = _refine_start(np.linalg.pinv(Ty0), state.band_eq(), np.linalg.pinv(Tu0))
     name = f"refined ({start.name})"
     try:
         out = refine_transforms(G0, Ty0, Tu0, max_cond=state.max_cond)
@@ -565,6 +565,7 @@ def refined_candidate(state: SearchState, start: Candidate) -> tuple[Candidate, 
         state.add(name, "refine", None, None, None, time.perf_counter() - t0,
                   rejected=f"refinement failed: {exc}")
         return start, f"the refinement from {start.name} failed ({exc}); kept {start.name}"
+    del G0  # the band's decoupled start is not held while the steps back are scored
     chosen = None
     first = None
     for alpha in (1.0, 0.5, 0.25):
@@ -608,8 +609,8 @@ def refined_loops_candidate(state: SearchState, start: Candidate) -> str:
     """
     t0 = time.perf_counter()
     Ty0, Tu0 = state.eq[start.name]
-    Heq = state.band_eq()
-    G0 = _refine_start(np.linalg.pinv(Ty0), Heq, np.linalg.pinv(Tu0))
+    # the equilibrated band (a copy for a band inside the grid) only for the products
+    G0 = _refine_start(np.linalg.pinv(Ty0), state.band_eq(), np.linalg.pinv(Tu0))
     name = f"refined ({start.name})"
     try:
         Ty, Tu = refine_transforms(G0, Ty0, Tu0, max_cond=state.max_cond).at(1.0)
@@ -617,6 +618,7 @@ def refined_loops_candidate(state: SearchState, start: Candidate) -> str:
         state.add(name, "refine", None, None, None, time.perf_counter() - t0,
                   rejected=f"refinement failed: {exc}")
         return f"the refinement from {start.name} failed ({exc})"
+    del G0  # not held while the candidate is scored
     row = state.add(name, "refine", None, Ty, Tu, time.perf_counter() - t0)
     sc = state.loop_scores.get(row.name)
     how = "not scored" if sc is None else (
