@@ -27,9 +27,6 @@ from frfdecouple.decoupling._tensor import _band_slice, fit_tensor
 from frfdecouple.examples import factor_congruence, planted_system
 from frfdecouple.interaction._measures import (
     MeasureStats,
-    _bound_steps,
-    _interaction_matrices,
-    _interaction_stack,
     _rho_stats,
 )
 from frfdecouple.preprocessing import stack_real_imag
@@ -146,7 +143,6 @@ def test_rho_statistics_equal_the_full_computation(which):
         if which == "masked":  # a band taken by a mask: H not C-contiguous
             frf = frf.select(frf.freq > 30.0)
             assert not frf.H.flags.c_contiguous
-            assert _interaction_stack(frf)[0].flags.c_contiguous
         if which == "zero":
             H = np.array(frf.H)
             H[2, 2, [10, 400]] = 0.0
@@ -159,43 +155,6 @@ def test_rho_statistics_equal_the_full_computation(which):
     assert frac == float(np.mean(rho < 1.0))
     head, nan = _rho_stats(frf, tail=False)
     assert (head.median, head.p90) == (stats.median, stats.p90) and np.isnan(nan)
-
-
-def test_interaction_stack_is_the_interaction_matrices_frequency_last():
-    frf = planted_system(4, 4, 90, noise=1e-3, seed=5).frf
-    H = np.array(frf.H)
-    H[1, 1, 7] = 0.0
-    frf = FRF(frf.freq, H)
-    E, ok, top = _interaction_stack(frf, ratio=True)
-    E0, ok0 = _interaction_matrices(frf)
-    np.testing.assert_array_equal(ok, ok0)
-    np.testing.assert_array_equal(np.moveaxis(E, 2, 0)[ok], E0)
-    assert np.all(E[:, :, ~ok] == 0.0) and top is None  # a zero diagonal: not computed here
-    E, ok, top = _interaction_stack(planted_system(4, 4, 90, noise=1e-3, seed=5).frf,
-                                    ratio=True)
-    assert top == offdiagonal_ratio(planted_system(4, 4, 90, noise=1e-3, seed=5).frf.H)
-
-
-def test_bound_steps_enclose_the_perron_roots():
-    rng = np.random.default_rng(4)
-    n, m = 5, 300
-    A = rng.random((m, n, n)) ** 4
-    A[:, np.arange(n), np.arange(n)] = 0.0
-    A[:20] = 0.0
-    A[:20, np.arange(n), (np.arange(n) + 1) % n] = 1.0 + rng.random((20, n))  # periodic
-    A[20:30] = 0.0  # nilpotent: rho = 0
-    rho = np.max(np.abs(np.linalg.eigvals(A)), axis=1)
-    E = np.ascontiguousarray(np.moveaxis(A, 0, 2))
-    lo, up = np.zeros(m), np.full(m, np.inf)
-    x, first = _bound_steps(E, np.ones((n, m)), lo, up, 12)
-    np.testing.assert_allclose(first, A.sum(axis=2).T, rtol=1e-15)  # row sums
-    assert np.all(lo <= rho * (1 + 1e-12) + 1e-300) and np.all(up >= rho * (1 - 1e-12))
-    assert np.all(x > 0) and np.all(x <= 1.0)
-    # further steps from the iterate only tighten
-    lo2, up2 = lo.copy(), up.copy()
-    _bound_steps(E, x, lo2, up2, 4)
-    assert np.all(lo2 >= lo) and np.all(up2 <= up)
-    assert np.all(lo2 <= rho * (1 + 1e-12) + 1e-300) and np.all(up2 >= rho * (1 - 1e-12))
 
 
 def test_summary_reports_the_off_diagonal_ratio_of_the_decoupled_plant(plant):

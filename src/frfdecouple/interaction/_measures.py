@@ -285,70 +285,6 @@ def _interaction_bound(frf: FRF, quiet: bool) -> np.ndarray:
     return out
 
 
-def _interaction_stack(frf: FRF, *, ratio: bool = False
-                       ) -> tuple[np.ndarray, np.ndarray, float | None]:
-    """``|E|`` frequency last, ``(n, n, n_freq)`` C-contiguous, the mask of the frequencies
-    with a non-zero diagonal (``|E|`` is zero at the others) and, for ``ratio=True`` when
-    every diagonal entry is non-zero, the largest ``|G_ij| / max(|G_ii|, |G_jj|)``
-    (``i != j``) from the same magnitudes (else ``None``).
-
-    The entries are those of :func:`_interaction_matrices` (the same divisions), laid out
-    as ``H`` is: one pass for the magnitudes, no transpose, and the batched steps of
-    :func:`_bound_steps` run over contiguous rows of frequencies.
-    """
-    n = frf.n_out
-    mag = np.empty(frf.H.shape)
-    np.abs(frf.H, out=mag)  # C-contiguous whatever the layout of H (a masked band's is not)
-    idx = np.arange(n)
-    diag = mag[idx, idx]  # (n, n_freq), a copy
-    ok = np.all(diag > 0, axis=0)
-    top = None
-    if ratio and ok.all():
-        top = 0.0
-        for i in range(n):  # one output row at a time: blocks that stay in cache
-            q = mag[i] / np.maximum(diag[i][None, :], diag)
-            q[i] = 0.0
-            top = max(top, float(q.max()))
-    if not ok.all():
-        diag[:, ~ok] = 1.0
-        mag[:, :, ~ok] = 0.0
-    mag /= diag[None, :, :]
-    mag[idx, idx] = 0.0
-    return mag, ok, top
-
-
-def _bound_steps(E: np.ndarray, x: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-                 steps: int) -> tuple[np.ndarray, np.ndarray]:
-    """Shifted power steps on ``E`` ``(n, n, m)`` (matrices frequency last) from the positive
-    iterates ``x`` ``(n, m)``; ``lower``, ``upper`` ``(m,)`` tightened in place to the
-    Collatz-Wielandt bounds ``min_i (E x)_i / x_i <= rho(E) <= max_i (E x)_i / x_i`` of
-    every iterate. Returns the last iterate (scaled to a largest entry of 1) and the first
-    product ``E x`` (the row sums when ``x`` is all ones).
-
-    The steps of :func:`frfdecouple._linalg.perron_bounds` (``x <- (E / s + I) x``), with
-    the frequency axis last: elementwise passes over contiguous rows instead of products
-    of tiny matrices. ``x`` never decreases (``E x >= 0``, ``s > 0``): it is rescaled
-    every fourth step only.
-    """
-    tiny = np.finfo(float).tiny
-    first = x
-    for k in range(steps + 1):
-        Ax = np.einsum("ijf,jf->if", E, x)
-        if k == 0:
-            first = Ax.copy() if steps else Ax
-        ratio = Ax / x
-        np.maximum(lower, ratio.min(axis=0), out=lower)
-        np.minimum(upper, ratio.max(axis=0), out=upper)
-        if k == steps:
-            break
-        shift = np.maximum(_RHO_SHIFT * (upper + lower), tiny)
-        Ax /= shift
-        x = Ax + x
-        if k % 4 == 3:  # now and then: a step multiplies x by at most 1 + max(E x / x) / s
-            x = _rescaled(x)
-    return _rescaled(x), first
-
-
 def _rescaled(x: np.ndarray) -> np.ndarray:
     """Each column of positive iterates scaled to a largest entry of 1 (none below 1e-150:
     the Collatz-Wielandt bounds hold for any positive vector)."""
@@ -362,13 +298,14 @@ def _magnitude_stack(frf: FRF, *, ratio: bool = False, out: np.ndarray | None = 
                                 np.ndarray | None]:
     """``|G|`` with a zero diagonal, frequency last ``(n, n, n_freq)`` C-contiguous, the
     diagonal ``|G_jj|`` ``(n, n_freq)`` (1 where a diagonal entry is zero), the mask of
-    the frequencies with a non-zero diagonal (``|G|`` is zero at the others) and the ratio
-    of :func:`_interaction_stack`.
+    the frequencies with a non-zero diagonal (``|G|`` is zero at the others) and, for
+    ``ratio=True`` when every diagonal entry is non-zero, the largest
+    ``|G_ij| / max(|G_ii|, |G_jj|)`` (``i != j``), else ``None``.
 
     ``|E| = |G| diag(|G_jj|)^-1``: the power steps of :func:`_shrinking_bounds` divide the
     iterate (``n`` values a frequency) instead of the stack (a pass saved), and
     ``|E|`` at a few frequencies is these magnitudes divided as
-    :func:`_interaction_stack` divides them (the same entries). ``out``: an
+    :func:`_interaction_matrices` divides them (the same entries). ``out``: an
     ``(n, n, n_freq)`` float array (a view into a larger stack) to write ``|G|`` into.
     The last item: the row sums of ``|E|`` ``(n, n_freq)`` when computed on the way (large
     plants, :func:`_magnitude_rows`), else ``None``.
@@ -459,7 +396,8 @@ def _shrinking_bounds(mag: np.ndarray, d: np.ndarray, ok: np.ndarray,
     """Collatz-Wielandt bounds ``lower <= rho(|E|) <= upper`` per frequency, by shifted power
     steps on the frequencies still undecided only, and the margin of their rounding.
 
-    ``|E| = mag diag(d)^-1`` (:func:`_magnitude_stack`). The steps of :func:`_bound_steps`
+    ``|E| = mag diag(d)^-1`` (:func:`_magnitude_stack`). The shifted power steps of
+    :func:`frfdecouple._linalg.perron_bounds` with the frequency axis last
     (``x <- (|E| / s + I) x`` from ones, ``s`` :data:`_RHO_SHIFT` times the sum of the
     bounds), with ``need(lower - margin, upper + margin)`` (a mask over all frequencies)
     after each step: the working stack is cut down to the frequencies it keeps once they
@@ -525,7 +463,7 @@ def _shrinking_bounds(mag: np.ndarray, d: np.ndarray, ok: np.ndarray,
     return lower, upper, margin
 
 
-#: The shift of the power steps of :func:`_bound_steps` as a fraction of the sum of the
+#: The shift of the power steps of :func:`_shrinking_bounds` as a fraction of the sum of the
 #: bounds: ``x <- (E / s + I) x`` with ``s = 0.1 (lower + upper)``, about ``rho / 5``.
 #: Any ``s > 0`` converges on periodic matrices (``|lambda + s| < rho + s`` for every
 #: other eigenvalue on the spectral circle); a small one converges faster on the
