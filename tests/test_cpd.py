@@ -286,3 +286,20 @@ def test_weighted_fit_by_pcg_reaches_the_dense_optimum():
     assert dense.converged and free.converged
     assert free.history[-1] == pytest.approx(dense.history[-1], rel=1e-8)
     assert 1 - congruence(dense.A, free.A) < 1e-8 and 1 - congruence(dense.B, free.B) < 1e-8
+
+
+def test_unweighted_fit_by_pcg_reaches_the_dense_optimum():
+    # above STRUCTURED_DENSE_MAX_PARAMS the unweighted Levenberg-Marquardt solves its step by PCG
+    # on the structured product; both ways must reach the same optimum from the same start
+    from frfdecouple.solver._gn import STRUCTURED_DENSE_MAX_PARAMS, UnweightedData, lm_vp
+
+    X, (A, B, _) = planted((9, 8, 300), 4, seed=7, noise=1e-3)
+    assert (9 + 8) * 4 <= STRUCTURED_DENSE_MAX_PARAMS  # the default: assembled here
+    rng = np.random.default_rng(7)
+    A0, B0 = rng.standard_normal((9, 4)), rng.standard_normal((8, 4))
+    dense = lm_vp(UnweightedData(X), A0, B0, max_iter=300, tol=1e-12)
+    free = lm_vp(UnweightedData(X), A0, B0, max_iter=300, tol=1e-12, structured_dense_max=0)
+    assert dense.converged and free.converged
+    assert free.history[-1] == pytest.approx(dense.history[-1], rel=1e-8)
+    assert 1 - congruence(dense.A, free.A) < 1e-8 and 1 - congruence(dense.B, free.B) < 1e-8
+    assert 1 - congruence(free.A, A) < 1e-3  # and it is the planted one, to the noise

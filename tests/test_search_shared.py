@@ -176,13 +176,18 @@ def test_identity_is_scored_on_the_plant_itself() -> None:
 
 # -- the restarts' budget ----------------------------------------------------------------------
 def test_restart_budget_never_binds_on_small_plants_and_is_in_flops() -> None:
-    # the validation pages' plants (up to 6 x 8, 237 band frequencies) and 8 x 8 x 2000: the
-    # budget is above max_iter; 16 x 16 x 2000: 22 iterations of the dense P^3 / 3 solve
-    for n_out, n_in, k in ((2, 2, 1200), (3, 3, 1200), (6, 8, 474), (8, 8, 4000)):
+    # the validation pages' plants (up to 6 x 8, 237 band frequencies), 8 x 8 and 16 x 16 x
+    # 2000: the budget is above max_iter (8 x 8: the dense P^3 / 3 solve; 16 x 16, P = 512:
+    # 30 PCG products of 4 P r); 32 x 32 x 10^4: as many iterations as the budget allows
+    for n_out, n_in, k in ((2, 2, 1200), (3, 3, 1200), (6, 8, 474), (8, 8, 4000),
+                           (16, 16, 4000)):
         assert _candidates.restart_plan(n_out, n_in, k, min(n_out, n_in), 500)[0] == 500
+    n, per = _candidates.restart_plan(8, 8, 4000, 8, 500)
+    assert (16 * 8) ** 3 / 3 < per < 1.5 * (16 * 8) ** 3 / 3  # the solve, and the core passes
     n, per = _candidates.restart_plan(16, 16, 4000, 16, 500)
-    assert per == pytest.approx((32 * 16) ** 3 / 3, rel=0.02)
-    assert n == int(_candidates.RESTART_MAX_FLOPS // per) == 22
+    assert per == pytest.approx(30 * 4 * 512 * 16, rel=0.5)
+    n, per = _candidates.restart_plan(32, 32, 20000, 32, 500)
+    assert n == int(_candidates.RESTART_MAX_FLOPS // per) < 500
     assert _candidates.restart_plan(64, 64, 20000, 64, 500)[0] == _candidates.RESTART_MIN_ITER
     assert _candidates.restart_plan(16, 16, 4000, 16, 5)[0] == 5  # never above max_iter
 

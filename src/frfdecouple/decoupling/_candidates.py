@@ -21,7 +21,7 @@ from ..control import LoopsScore, loops_score, trusted_bins
 from ..data import FRF
 from ..interaction import criterion_band_stats
 from ..preprocessing import equilibrate, slice_weighting, strategy_weights
-from ..solver import DENSE_MAX_PARAMS
+from ..solver import DENSE_MAX_PARAMS, STRUCTURED_DENSE_MAX_PARAMS
 from ._classical import real_approximation, static_transforms, svd_transforms
 from ._refine import _cond_unit, refine_transforms
 from ._result import (
@@ -72,9 +72,9 @@ WEIGHTED_ALS_TOL = 1e-8
 #: :func:`weighted_plan`). A restart starts from random factors and needs more Gauss-Newton
 #: iterations than the algebraically started first fit: 7-15 on planted plants, up to 69 on the
 #: plants of the validation pages, where an iteration costs at most 1e6 flops (a budget of 1000
-#: iterations, never reached). On a 16 x 16 plant (about 4.5e7 flops an iteration, the
-#: ``P^3 / 3`` of the dense solve) it allows 22 iterations, about 20 times the cost of the first
-#: fit, where one restart took 53.
+#: iterations, never reached). On a 32 x 32 plant with 10^4 frequencies (about 1.3e7 flops an
+#: iteration: 30 PCG products and the passes over the compressed core) it allows 74
+#: iterations; on 64 x 64, ``RESTART_MIN_ITER``.
 RESTART_MAX_FLOPS = 1.0e9
 #: Fewest Gauss-Newton iterations a restart is given, whatever they cost.
 RESTART_MIN_ITER = 10
@@ -372,15 +372,15 @@ def _gn_iteration_flops(n_out: int, n_in: int, k_stacked: int, rank: int) -> flo
 
     On its compressed core (the Gram square root, ``I J`` long, or ``r + min(r, 10)``
     frequencies of the randomised one): the solve of the step (dense Cholesky, ``P^3 / 3`` for
-    ``P = (I + J) r`` parameters, up to ``DENSE_MAX_PARAMS``; above, 30 PCG products of about
-    ``4 P r``) and the passes over the core (about ``4 I J L r``).
+    ``P = (I + J) r`` parameters, up to ``STRUCTURED_DENSE_MAX_PARAMS``; above, 30 PCG products
+    of about ``4 P r``) and the passes over the core (about ``4 I J L r``).
     """
     m = n_out * n_in
     L = min(m, k_stacked, rank + min(rank, 10))
     if m <= 4 * L:  # solver/_cpd.py LOSSLESS_FACTOR: the Gram square-root core
         L = min(m, k_stacked)
     n_par = (n_out + n_in) * rank
-    solve = n_par**3 / 3.0 if n_par <= DENSE_MAX_PARAMS else 30 * 4.0 * n_par * rank
+    solve = n_par**3 / 3.0 if n_par <= STRUCTURED_DENSE_MAX_PARAMS else 30 * 4.0 * n_par * rank
     return solve + 4.0 * m * L * rank
 
 

@@ -185,7 +185,7 @@ def robust_decouple(
        proportional channels (a sign that the fit is not unique). Each restart of
        ``"none"`` and ``"slice"`` has a budget of ``RESTART_MAX_FLOPS`` flops
        of Gauss-Newton iterations (at least ``RESTART_MIN_ITER`` iterations; it
-       never binds on plants up to 8 x 8 with a few thousand frequencies, and
+       never binds on plants up to 16 x 16 with a few thousand frequencies, and
        not when ``decouple_options`` gives ``solver`` or ``max_iter``); a
        restart it stopped stays a candidate, and the notes say so. Each per-entry
        weighted fit has a budget in flops (never in time, so the search stays

@@ -3,7 +3,8 @@
 from ._btd import BTDResult, btd
 from ._cpd import CPDResult, blas_threads_for, cpd
 from ._diagnostics import congruence, core_consistency, khatri_rao, reconstruct
-from ._gn import DENSE_MAX_PARAMS
+from ._gn import DENSE_MAX_PARAMS, STRUCTURED_DENSE_MAX_PARAMS
 
 __all__ = ["cpd", "CPDResult", "btd", "BTDResult", "blas_threads_for", "core_consistency",
-           "congruence", "khatri_rao", "reconstruct", "DENSE_MAX_PARAMS"]
+           "congruence", "khatri_rao", "reconstruct", "DENSE_MAX_PARAMS",
+           "STRUCTURED_DENSE_MAX_PARAMS"]

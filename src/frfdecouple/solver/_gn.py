@@ -34,11 +34,20 @@ from scipy.linalg import LinAlgError, cho_factor, cho_solve
 from ._als import symmetric_gram
 from ._diagnostics import Outcome, khatri_rao
 
-__all__ = ["lm_vp", "UnweightedData", "WeightedData", "unit_columns", "structured_gramian"]
+__all__ = ["lm_vp", "UnweightedData", "WeightedData", "unit_columns", "structured_gramian",
+           "DENSE_MAX_PARAMS", "STRUCTURED_DENSE_MAX_PARAMS"]
 
-#: Largest number of (A, B) parameters for which the Gauss-Newton system is
-#: assembled and factorised directly; above it PCG is used.
+#: Largest number of (A, B) parameters for which the weighted Gauss-Newton system is
+#: assembled and factorised directly; above it PCG is used (its matrix-free product costs
+#: about ``6 I J K r`` flops and its preconditioner is the unweighted one, approximate).
 DENSE_MAX_PARAMS = 900
+#: The same for unweighted data, whose Schur complement has Kronecker structure: its exact
+#: product costs ``O((I + J) r^2)`` (:func:`_structured_matvec`), against ``O(P^2 r)`` to
+#: assemble and ``P^3 / 3`` to factorise it (once per damping trial) for ``P = (I + J) r``.
+#: Measured on planted plants with 2000 frequencies (one BLAS thread): about equal at
+#: ``P = 200`` (10 x 10), PCG 1.2x faster at ``P = 288`` (12 x 12), 2.3x at 512 (16 x 16), 6x
+#: at 800 (20 x 20), to the same optimum (relative errors equal to about 1e-9).
+STRUCTURED_DENSE_MAX_PARAMS = 200
 
 
 def _solve_spd(M: np.ndarray, rhs: np.ndarray) -> np.ndarray:
@@ -355,12 +364,15 @@ def lm_vp(
     tol: float,
     callback: Callable[[int, float], None] | None = None,
     dense_max: int = DENSE_MAX_PARAMS,
+    structured_dense_max: int = STRUCTURED_DENSE_MAX_PARAMS,
 ) -> Outcome:
     """Levenberg-Marquardt on ``(A, B)`` with ``C`` eliminated.
 
-    Stops when the relative decrease of the objective, the relative step, or
-    the relative gradient falls below ``tol``, or the relative error reaches
-    the rounding floor, or after ``max_iter`` iterations.
+    The step's system is assembled and solved directly up to ``dense_max`` parameters for
+    weighted data and ``structured_dense_max`` for unweighted data, by preconditioned
+    conjugate gradients above. Stops when the relative decrease of the objective, the
+    relative step, or the relative gradient falls below ``tol``, or the relative error
+    reaches the rounding floor, or after ``max_iter`` iterations.
     """
     I, r = A.shape
     J = B.shape[0]
@@ -395,7 +407,7 @@ def lm_vp(
             CtC = C.T @ C
             mv = _structured_matvec(A, B, CtC)
             S = None
-            if P <= dense_max:
+            if P <= structured_dense_max:
                 S = structured_gramian(A, B, CtC)
             mv_dense = mv
         diag_ref = np.diag(S) if S is not None else pcg_weight * _diag_blocks(A, B, C)
