@@ -21,7 +21,6 @@ from frfdecouple.decoupling._result import (
     _residual_norm,
     offdiagonal_ratio,
     reconstruct_stack,
-    transform_stack,
 )
 from frfdecouple.decoupling._tensor import _band_slice, fit_tensor
 from frfdecouple.examples import factor_congruence, planted_system
@@ -83,16 +82,6 @@ def test_decouple_on_a_band_reports_its_diagnostics(plant):
 
 
 # -- products and norms ----------------------------------------------------------------------
-def test_square_transform_stack_in_place_equals_the_contraction(plant):
-    rng = np.random.default_rng(1)
-    L, R = rng.standard_normal((3, 5)), rng.standard_normal((5, 5))
-    H = np.asarray(plant.frf.H)
-    want = np.einsum("mi,ijf,jn->mnf", L, H, R, optimize=True)
-    got = transform_stack(L, H, R)
-    assert got.shape == (3, 5, 300) and got.flags.c_contiguous
-    np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-14 * np.abs(want).max())
-
-
 @pytest.mark.parametrize("scale", [1.0, 2.0**-700, 2.0**700])
 def test_residual_norm_is_the_norm_of_the_residual(plant, scale):
     H = np.asarray(plant.frf.H) * scale

@@ -15,7 +15,7 @@ import pytest
 import frfdecouple as fd
 from frfdecouple import FRF
 from frfdecouple.decoupling import _candidates
-from frfdecouple.decoupling._tensor import fit_tensor, stack_for_fit
+from frfdecouple.decoupling._tensor import StackedFit, fit_tensor, stack_for_fit
 from frfdecouple.examples import planted_system
 from frfdecouple.preprocessing import slice_weighting, strategy_weights
 from frfdecouple.preprocessing._strategies import _normalised, _smooth_log
@@ -70,13 +70,15 @@ def test_each_strategy_builds_its_stack_once(monkeypatch: pytest.MonkeyPatch) ->
     assert calls == [False, False, True]
 
 
-def test_search_result_is_that_of_rebuilding_every_stack(monkeypatch: pytest.MonkeyPatch
-                                                         ) -> None:
+def test_search_result_is_that_of_a_fresh_stack_for_every_fit(
+        monkeypatch: pytest.MonkeyPatch) -> None:
     frf = _plant(3, 90, seed=2)
     res = fd.robust_decouple(frf, restarts=2)
 
-    def fresh(state, name, seed, init, *, shared, **kw):  # type: ignore[no-untyped-def]
-        return real(state, name, seed, init, shared={}, **kw)  # nothing kept between fits
+    def fresh(state, name, seed, init, *, stacked, **kw):  # type: ignore[no-untyped-def]
+        if not isinstance(stacked, str):  # a copy for every fit: none sees another's memory
+            stacked = StackedFit(*(None if a is None else np.array(a) for a in stacked))
+        return real(state, name, seed, init, stacked=stacked, **kw)
 
     real = _candidates._fit_one
     monkeypatch.setattr(_candidates, "_fit_one", fresh)
@@ -86,6 +88,27 @@ def test_search_result_is_that_of_rebuilding_every_stack(monkeypatch: pytest.Mon
         assert (a.median, a.p90) == (b.median, b.p90) or (np.isnan(a.median)
                                                           and np.isnan(b.median))
     assert np.array_equal(res.best.Ty, again.best.Ty)
+
+
+def test_a_stack_that_cannot_be_built_fails_every_fit_of_its_strategy(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # a weighted strategy whose stack is refused: its first fit fails, which calls for
+    # restarts; they fail for the same reason (never an unweighted fit under its name)
+    real = _candidates.stack_for_fit
+
+    def refuse_weighted(*args, **kwargs):  # type: ignore[no-untyped-def]
+        if kwargs["entry_weights"] is not None:
+            raise ValueError("the entry weights are zero wherever the data are non-zero")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(_candidates, "stack_for_fit", refuse_weighted)
+    res = fd.robust_decouple(_plant(), strategies=("none", "relative"), restarts=2,
+                             refine=False, classical=False)
+    rows = {c.name: c for c in res.candidates}
+    for name in ("tensor/relative", "tensor/relative#1", "tensor/relative#2"):
+        assert rows[name].rejected == ("fit failed: the entry weights are zero wherever the "
+                                       "data are non-zero")
+    assert rows["tensor/none"].admissible
 
 
 def test_progress_reports_every_row_in_table_order() -> None:

@@ -26,13 +26,14 @@ def plant() -> fd.examples.PlantedSystem:
 
 
 # -- batched products ----------------------------------------------------------------------
-def test_transform_stack_is_the_three_operand_contraction(plant):
+@pytest.mark.parametrize("b", [5, 3])  # b == n_in: each row written over in place
+def test_transform_stack_is_the_three_operand_contraction(plant, b):
     rng = np.random.default_rng(0)
-    L, R = rng.standard_normal((2, 4)), rng.standard_normal((3, 5))
+    L, R = rng.standard_normal((2, 4)), rng.standard_normal((3, b))
     H = np.asarray(plant.frf.H)
     want = np.einsum("mi,ijf,jn->mnf", L, H, R, optimize=True)
     got = transform_stack(L, H, R)
-    assert got.shape == (2, 5, 150) and got.dtype == np.complex128
+    assert got.shape == (2, b, 150) and got.dtype == np.complex128 and got.flags.c_contiguous
     np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-14 * np.abs(want).max())
     # non-contiguous input (a band taken by a mask) gives the same
     mask = plant.frf.freq > 10.0

@@ -113,12 +113,6 @@ def _band(H: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return H[:, :, mask]
 
 
-def _is_identity(T: np.ndarray) -> bool:
-    """Whether ``T`` is exactly a square identity matrix."""
-    return T.ndim == 2 and T.shape[0] == T.shape[1] and bool(
-        np.array_equal(T, np.eye(T.shape[0])))
-
-
 class SearchState:
     """The equilibrated plant of one search and the candidates recorded so far.
 
@@ -184,13 +178,10 @@ class SearchState:
         if self.bandwidth is not None:
             _, rho = self.loops(Ty, Tu)
             return float(np.median(rho)), float(np.percentile(rho, 90))
-        L, R = np.linalg.pinv(Ty), np.linalg.pinv(Tu)
-        if _is_identity(L) and _is_identity(R):
-            # the identity candidate: the products with exact ones and zeros return the band's
-            # plant itself (up to the sign of exact zeros), so it is scored as it is, read-only
-            G = self._Hb_ro
-        else:
-            G = transform_stack(L, self._Hb_c, R)
+        return self.stats(transform_stack(np.linalg.pinv(Ty), self._Hb_c, np.linalg.pinv(Tu)))
+
+    def stats(self, G: np.ndarray) -> tuple[float, float]:
+        """Median and p90 of the criterion of a decoupled plant ``G`` over the band."""
         r = G.shape[0]
         names = self._names[:r] if len(self._names) >= r else tuple(
             f"c{m + 1}" for m in range(r))
@@ -246,9 +237,12 @@ class SearchState:
 
 # -- 1. the identity -------------------------------------------------------------------
 def identity_candidate(state: SearchState, rank: int) -> Candidate:
-    """The identity (a square plant decoupled to full rank): the raw plant itself."""
+    """The identity (a square plant decoupled to full rank): the raw plant itself, scored as
+    it is (read-only; products with the identity would return it, up to the sign of exact
+    zeros)."""
+    scored = None if state.bandwidth is not None else state.stats(state._Hb_ro)
     return state.add("identity", "identity", None, np.eye(rank) * state.d_out[:, None],
-                     np.eye(rank) * state.d_in[None, :], 0.0)
+                     np.eye(rank) * state.d_in[None, :], 0.0, scored=scored)
 
 
 # -- 2. the tensor fits ------------------------------------------------------------------
@@ -266,24 +260,36 @@ class _Fit:
     failed: str | None = None
 
 
-def _fit_one(state: SearchState, name: str, seed: int, init: Any, *, rank: int,
-             weighting: Any, entry: np.ndarray | None, fit_kw: dict[str, Any],
-             shared: dict[str, StackedFit]) -> _Fit:
-    """One tensor fit. ``shared``: where the strategy's stacked tensor is kept once built (it
-    depends on neither the seed nor the start, so the restarts of a strategy fit the very
-    tensor its first fit built, not a rebuilt copy)."""
+def _stack(state: SearchState, rank: int, integrator: int, weighting: Any,
+           entry: np.ndarray | None) -> tuple[StackedFit | str, float]:
+    """A strategy's stacked tensor over the band, built once for its first fit and its
+    restarts (it depends on neither the seed nor the start), or why it cannot be built (then
+    no fit of the strategy runs); and the seconds it took."""
     t0 = time.perf_counter()
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            stacked = shared.get("stack")
-            if stacked is None:
-                stacked = stack_for_fit(state.frf_eq, rank, band=state.band,
-                                        integrator=fit_kw["integrator"], weighting=weighting,
-                                        entry_weights=entry)
-                shared["stack"] = stacked
+            stacked: StackedFit | str = stack_for_fit(
+                state.frf_eq, rank, band=state.band, integrator=integrator,
+                weighting=weighting, entry_weights=entry)
+    except ValueError as exc:
+        stacked = f"fit failed: {str(exc).splitlines()[0]}"
+    return stacked, time.perf_counter() - t0
+
+
+def _fit_one(state: SearchState, name: str, seed: int, init: Any, *, rank: int,
+             fit_kw: dict[str, Any], stacked: StackedFit | str, seconds: float = 0.0) -> _Fit:
+    """One tensor fit of a strategy's stacked tensor (:func:`_stack`: a string when it could
+    not be built, the fit then fails with that reason). ``seconds``: time already spent on it
+    (the first fit's share of building the stack)."""
+    if isinstance(stacked, str):
+        return _Fit(name, seed, None, None, None, seconds, failed=stacked)
+    t0 = time.perf_counter() - seconds
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
             Ty, Tu, res, _, _ = fit_tensor(
-                state.frf_eq, rank, band=state.band, weighting=weighting, entry_weights=entry,
+                state.frf_eq, rank, band=state.band, weighting=None, entry_weights=None,
                 seed=seed, init=init, stacked=stacked, **fit_kw)
     except (ValueError, np.linalg.LinAlgError) as exc:
         return _Fit(name, seed, None, None, None, time.perf_counter() - t0,
@@ -442,13 +448,14 @@ def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
     warm = state.eq.get("tensor/none")
     if not cheap and warm is not None:
         init = (warm[0], warm[1].T)
-    # the stacked tensor is built once, by the first fit, for it and the restarts; the fits
-    # are recorded (scored) after the last of them, once the stack is freed, so that it and
-    # the scores' decoupled plants are not held together
-    shared: dict[str, StackedFit] = {}
-    kwargs = {"rank": rank, "weighting": weighting, "entry": entry, "fit_kw": kw,
-              "shared": shared}
-    first = _fit_one(state, f"tensor/{strategy}", seed, init, **kwargs)
+    # the stacked tensor is built once for the first fit and the restarts; the fits are
+    # recorded (scored) after the last of them, once the stack is freed, so that it and the
+    # scores' decoupled plants are not held together
+    stacked, t_stack = _stack(state, rank, kw["integrator"], weighting, entry)
+    del entry  # the (n_out, n_in, n_freq) weights: the stack holds them, stacked
+    kwargs: dict[str, Any] = {"rank": rank, "fit_kw": kw, "stacked": stacked}
+    del stacked
+    first = _fit_one(state, f"tensor/{strategy}", seed, init, seconds=t_stack, **kwargs)
     fits = [first]
     res = first.res
     if capped and res is not None and not res.converged:
@@ -456,9 +463,6 @@ def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
         notes.append(f"the budget stopped tensor/{strategy} before convergence: {how} from "
                      f"{start} (weighted relative error {res.rel_error:.3g} after "
                      f"{_count(res.n_iter, 'iteration' if kw['solver'] == 'gn' else 'sweep')})")
-    # the (n_out, n_in, n_freq) weights are not needed any more: the stack holds them, stacked
-    del entry
-    kwargs["entry"] = None
     if restarts and (cheap or _doubtful(state, first, capped)):
         n_budget = None
         if cheap and not (solver_chosen or iter_chosen) and kw["solver"] == "gn":
@@ -479,8 +483,7 @@ def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
                          f"RESTART_MAX_FLOPS = "
                          f"{RESTART_MAX_FLOPS:.2g}) stopped {', '.join(stopped)} before "
                          "convergence; each stays a candidate")
-    shared.clear()
-    del kwargs
+    del kwargs  # the stack
     for fit in fits:
         _record_fit(state, strategy, fit)
 

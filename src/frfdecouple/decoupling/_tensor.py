@@ -220,33 +220,20 @@ def fit_tensor(
     C-contiguous. ``stacked``: the :func:`stack_for_fit` of these very arguments,
     built once for several fits of it (the same tensor, so the same fit).
     """
-    res, X, fit_w = _fit(frf, rank, band=band, integrator=integrator, weighting=weighting,
-                         entry_weights=entry_weights, seed=seed, solver=solver,
-                         max_iter=max_iter, tol=tol, init=init, stacked=stacked)
+    if stacked is None:
+        stacked = stack_for_fit(frf, rank, band=band, integrator=integrator,
+                                weighting=weighting, entry_weights=entry_weights)
+    res, X, fit_w = _fit_stacked(stacked, rank, seed=seed, solver=solver, max_iter=max_iter,
+                                 tol=tol, init=init)
     A, B, _ = res.factors
     Ty, Tu, _order = normalise(A, B.T)
     return Ty, Tu, res, X, fit_w
 
 
-def _fit(
-    frf: FRF,
-    rank: int,
-    *,
-    band: tuple[float, float] | None,
-    integrator: int,
-    weighting: Butterworth | Callable[[np.ndarray], Any] | None,
-    entry_weights: np.ndarray | None,
-    seed: int,
-    solver: str = "gn",
-    max_iter: int = 500,
-    tol: float = 1e-12,
-    init: Any = "gevd",
-    stacked: StackedFit | None = None,
-) -> tuple[Any, np.ndarray, np.ndarray]:
-    """:func:`fit_tensor` before the normalisation: ``(result, X, fit_w)``."""
-    if stacked is None:
-        stacked = stack_for_fit(frf, rank, band=band, integrator=integrator,
-                                weighting=weighting, entry_weights=entry_weights)
+def _fit_stacked(stacked: StackedFit, rank: int, *, seed: int, solver: str, max_iter: int,
+                 tol: float, init: Any = "gevd") -> tuple[Any, np.ndarray, np.ndarray]:
+    """The CPD of a :func:`stack_for_fit` tensor: ``(result, X, fit_w)`` (before the
+    normalisation of :func:`fit_tensor`)."""
     X, W, fit_w = stacked
     res = cpd(X, rank, weights=W, seed=seed, method=solver, max_iter=max_iter, tol=tol,  # type: ignore[arg-type]
               init=init)
@@ -410,10 +397,10 @@ def _decouple(frf: FRF, rank: int, *, band: tuple[float, float] | None, integrat
               max_iter: int, tol: float) -> Decoupling:
     """:func:`decouple` after its checks: the fit, the diagnostics and the result."""
     fast = solver == "gn" and entry is None and integrator == 0 and weighting is None
-    res, X, fit_w = _fit(
-        frf, rank, band=band, integrator=integrator, weighting=weighting, entry_weights=entry,
-        seed=seed, solver=solver, max_iter=max_iter, tol=tol,
-    )
+    res, X, fit_w = _fit_stacked(
+        stack_for_fit(frf, rank, band=band, integrator=integrator, weighting=weighting,
+                      entry_weights=entry), rank, seed=seed, solver=solver, max_iter=max_iter,
+        tol=tol)
     A, B, _ = res.factors
     Ty, Tu, order = normalise(A, B.T)
     msgs = []
