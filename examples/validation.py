@@ -13,12 +13,18 @@ Usage::
 
 from __future__ import annotations
 
+if __name__ == "__main__":  # rerun under the pages' pinned numerics, before numpy loads
+    import _pinned
+
+    _pinned.pin()
+
 import argparse
 import sys
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
+import _pinned  # examples/_pinned.py: the pages' pinned numerics
 import numpy as np
 
 import frfdecouple as fd
@@ -467,7 +473,8 @@ def main(out_dir: str | Path | None = None) -> Path:
         robust = _robust_section()
     figures = _figures(cases, protocol, out / "figures")
     page = out / "validation.md"
-    text = render(cases, ablation, protocol, figures) + "\n\n" + robust + "\n"
+    text = (render(cases, ablation, protocol, figures) + "\n\n" + robust + "\n\n"
+            + _pinned.NOTE + "\n")
     page.write_text(text, encoding="utf-8")
     return page
 

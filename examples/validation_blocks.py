@@ -13,10 +13,17 @@ Usage::
 
 from __future__ import annotations
 
+if __name__ == "__main__":  # rerun under the pages' pinned numerics, before numpy loads
+    import _pinned
+
+    _pinned.pin()
+
 import argparse
 import sys
 import warnings
 from pathlib import Path
+
+import _pinned  # examples/_pinned.py: the pages' pinned numerics
 
 import frfdecouple as fd
 from frfdecouple.decoupling._blocks import apply_blocks
@@ -187,7 +194,7 @@ def main(output: Path | None = None) -> Path:
     out = DOCS if output is None else Path(output)
     out.mkdir(parents=True, exist_ok=True)
     page = out / "validation_blocks.md"
-    page.write_text(render(), encoding="utf-8")
+    page.write_text(render() + "\n" + _pinned.NOTE + "\n", encoding="utf-8")
     return page
 
 

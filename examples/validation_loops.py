@@ -11,10 +11,16 @@ compares every number with the committed page.
 
 from __future__ import annotations
 
+if __name__ == "__main__":  # rerun under the pages' pinned numerics, before numpy loads
+    import _pinned
+
+    _pinned.pin()
+
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+import _pinned  # examples/_pinned.py: the pages' pinned numerics
 import numpy as np
 
 import frfdecouple as fd
@@ -217,7 +223,8 @@ def main(out_dir: str | Path | None = None) -> Path:
     rows = beam_rows() + avis_rows()
     _figure(out / "figures" / fig)
     page = out / "validation_loops.md"
-    page.write_text(render(rows, fig), encoding="utf-8")
+    page.write_text(render(rows, fig).rstrip("\n") + "\n\n" + _pinned.NOTE + "\n",
+                    encoding="utf-8")
     return page
 
 

@@ -13,11 +13,17 @@ Usage::
 
 from __future__ import annotations
 
+if __name__ == "__main__":  # rerun under the pages' pinned numerics, before numpy loads
+    import _pinned
+
+    _pinned.pin()
+
 import argparse
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
+import _pinned  # examples/_pinned.py: the pages' pinned numerics
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
@@ -245,7 +251,8 @@ def main(out_dir: str | Path | None = None) -> Path:
         planted = [planted_case(seed) for seed in PLANTED_SEEDS]
     figure = _figure(avis[0], out / "figures")
     page = out / "validation_sets.md"
-    page.write_text(render(avis, planted, figure) + "\n", encoding="utf-8")
+    page.write_text(render(avis, planted, figure) + "\n\n" + _pinned.NOTE + "\n",
+                    encoding="utf-8")
     return page
 
 
