@@ -45,7 +45,10 @@ def test_a_010_npz_result_loads_with_its_arrays(frf60) -> None:
     assert np.array_equal(rec.Ty, js.Ty) and np.array_equal(rec.Tu, js.Tu)
     assert rec.options == js.options
     assert rec.siso is not None and rec.siso.shape == (2, 60)
-    assert rec.decoupled is not None and np.array_equal(rec.freq, frf60.freq)
+    # the stored grid is np.logspace of the machine that wrote the file: numpy's SIMD pow
+    # differs by up to 1 ulp between CPUs (an AVX2 AMD against the AVX-512 Intel here)
+    assert rec.decoupled is not None
+    assert np.allclose(rec.freq, frf60.freq, rtol=2 * np.finfo(float).eps, atol=0.0)
     # the stored decoupled plant is the one the transforms give today, to rounding: the
     # products run in another order now, so entries far below the largest (1e-7 of it here)
     # agree to eps relative to the largest, not to their own size

@@ -351,8 +351,11 @@ def test_ill_conditioned_candidates_are_rejected() -> None:
 
 def test_nonsquare_all_rejected_is_an_error() -> None:
     p = fd.examples.realistic_plant("nonsquare", n_freq=150)
+    # without the classical decouplers: the SVD's orthogonal transforms have cond 1 to
+    # rounding, above or at 1.0 by the CPU's last bit (rejected on an AVX-512 Intel, admitted
+    # on an AVX2 AMD); the tensor fits' cond 1.13-1.14 is clearly above the bound
     with pytest.raises(ValueError, match="every candidate was rejected"):
-        _search(p.frf, p.band, max_cond=1.0, refine=False)
+        _search(p.frf, p.band, max_cond=1.0, refine=False, classical=False)
 
 
 def test_table_exports_and_str(tmp_path) -> None:  # type: ignore[no-untyped-def]
