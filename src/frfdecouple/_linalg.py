@@ -547,9 +547,8 @@ def perron_vectors(A: Any, *, rtol: float = PERRON_RTOL, max_iter: int = PERRON_
     n = A.shape[-1]
     M = A.reshape(-1, n, n)
     N = M.shape[0]
-    if start is None:
-        x = np.ones((2 * N, n))
-    else:
+    x0 = None
+    if start is not None:
         if len(start) != 2:
             raise ValueError(f"start must be a pair (u, v) of arrays {batch + (n,)}")
         u0, v0 = (np.asarray(s, dtype=float) for s in start)
@@ -557,79 +556,140 @@ def perron_vectors(A: Any, *, rtol: float = PERRON_RTOL, max_iter: int = PERRON_
             if s.shape != batch + (n,) or not np.all(np.isfinite(s)) or (s.size and s.min() < 0):
                 raise ValueError(f"start {nm} must be a finite nonnegative array of shape "
                                  f"{batch + (n,)}, got shape {s.shape}")
-        x = np.concatenate([u0.reshape(N, n), v0.reshape(N, n)])
-        top = np.max(x, axis=1, keepdims=True) if x.size else np.ones((0, 1))
-        x = np.where(top > 0, x / np.where(top > 0, top, 1.0), 1.0)
-        np.maximum(x, 1e-150, out=x)
+        x0 = (u0.reshape(N, n), v0.reshape(N, n))
     if N == 0:
         return np.zeros(batch), np.zeros(batch + (n,)), np.zeros(batch + (n,))
+    rho, u, v = _perron_vectors_stack(M, M.max(axis=(1, 2)), rtol, max_iter, x0)
+    return rho.reshape(batch), u.reshape(batch + (n,)), v.reshape(batch + (n,))
+
+
+def _row_max(a: np.ndarray) -> np.ndarray:
+    """``np.max(a, axis=1)`` of a 2-D array (exact: the same values), by a reduction over the
+    leading axis of its transposed copy (one pass of long vector operations instead of one
+    short reduction per row; several times faster for rows of a few entries)."""
+    return np.ascontiguousarray(a.T).max(axis=0)
+
+
+def _row_min(a: np.ndarray) -> np.ndarray:
+    """``np.min(a, axis=1)`` of a 2-D array, as :func:`_row_max`."""
+    return np.ascontiguousarray(a.T).min(axis=0)
+
+
+def perron_vectors_unchecked(M: np.ndarray, *, rtol: float, max_iter: int,
+                             start: tuple[np.ndarray, np.ndarray] | None = None
+                             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`perron_vectors` of a flat stack without its checks of ``rtol``, ``max_iter``
+    and ``start`` (an internal entry for callers that built them, such as the refinement's
+    warm-started evaluations); the result is the same, bit for bit.
+
+    ``M`` is a float64 stack ``(N, n, n)`` known nonnegative (the largest entry of each
+    matrix is still checked finite: NaN or Inf raise :func:`perron_vectors`'s
+    ``ValueError``); ``start`` two ``(N, n)`` finite nonnegative arrays or ``None``.
+    """
+    if M.shape[0] == 0:
+        return perron_vectors(M, rtol=rtol, max_iter=max_iter, start=start)
+    top = M.max(axis=(1, 2))  # NaN propagates
+    if not np.all(np.isfinite(top)):
+        raise ValueError("A must be finite, got NaN or Inf entries")
+    return _perron_vectors_stack(M, top, rtol, max_iter, start)
+
+
+def _perron_vectors_stack(M: np.ndarray, top: np.ndarray, rtol: float, max_iter: int,
+                          start: tuple[np.ndarray, np.ndarray] | None
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The iteration of :func:`perron_vectors` on a checked nonempty stack ``M`` ``(N, n, n)``
+    with its largest entries ``top`` ``(N,)`` and the starting vectors ``start`` (or None).
+
+    Each vector's iterates depend on its own matrix only (every batched operation here is
+    one per matrix: ``np.matmul``, the row dot products and ``np.linalg.solve`` give the
+    same bits whatever the other matrices of the stack; maxima and minima are exact), so
+    the working stack is compacted to the open vectors after every step that closes some.
+    The one coupling is kept: a solve that raises ``LinAlgError`` (a matrix exactly
+    singular) sends every vector of that step's Noda stack to the power step.
+    """
+    N, n = M.shape[0], M.shape[-1]
+    tiny = np.finfo(float).tiny
+    if start is None:
+        x = np.ones((2 * N, n))
+    else:
+        x = np.concatenate([start[0], start[1]])
+        xtop = _row_max(x)[:, None]
+        x = np.where(xtop > 0, x / np.where(xtop > 0, xtop, 1.0), 1.0)
+        np.maximum(x, 1e-150, out=x)
     # scaled by an exact power of two near the largest entry (as perron_root)
-    _, expo = np.frexp(M.max(axis=(1, 2)))
+    _, expo = np.frexp(top)
     unit = np.ldexp(1.0, np.clip(expo, -1021, 1023))
     M = M / unit[:, None, None]
     S = np.concatenate([M, np.swapaxes(M, 1, 2)])  # right problems, then left ones
     vec = x.copy()
     open_ = np.ones(2 * N, dtype=bool)  # over the whole stack
-    live = np.ones(2 * N, dtype=bool)  # over the working stack Sa
-    active = np.arange(2 * N)
+    active = np.arange(2 * N)  # the open vectors: rows of the working stack Sa
     Sa = S
     eye = np.eye(n)
     noda_below = _NODA_BELOW if start is None else np.inf  # a start is taken as near
-    for _ in range(max_iter):
-        Ax = np.matmul(Sa, x[:, :, None])[:, :, 0]
-        # the residual of the best multiple of x (theta = x^T A x / x^T x), normwise
-        theta = np.einsum("ij,ij->i", x, Ax) / np.einsum("ij,ij->i", x, x)
-        res = np.max(np.abs(Ax - theta[:, None] * x), axis=1)
-        done = (res <= rtol * theta) & live
-        if done.any():
-            vec[active[done]] = x[done]
-            open_[active[done]] = False
-            live &= ~done
-            if not live.any():
-                break
-            if live.sum() <= 0.5 * live.size:  # compact: copying the stack pays now
+    with np.errstate(all="ignore"):  # only the solves can produce Inf or NaN
+        for _ in range(max_iter):
+            Ax = np.matmul(Sa, x[:, :, None])[:, :, 0]
+            # the residual of the best multiple of x (theta = x^T A x / x^T x), normwise
+            theta = np.einsum("ij,ij->i", x, Ax) / np.einsum("ij,ij->i", x, x)
+            xT, AxT = np.ascontiguousarray(x.T), np.ascontiguousarray(Ax.T)
+            res = np.abs(AxT - theta * xT).max(axis=0)
+            done = res <= rtol * theta
+            if done.any():
+                vec[active[done]] = x[done]
+                open_[active[done]] = False
+                live = ~done
+                if not live.any():
+                    break
                 active, Sa, x, Ax = active[live], Sa[live], x[live], Ax[live]
-                live = np.ones(active.size, dtype=bool)
-        ratio = Ax / x
-        upper = np.max(ratio, axis=1)
-        lower = np.min(ratio, axis=1)
-        # shifted power step x <- (A / s + I) x (s the midpoint of the bounds: cheap, and
-        # convergent on periodic matrices); within 10 % of the root (from a given start:
-        # from the first step), a Noda step x <- (s I - A)^-1 x with s = upper >= rho
-        # instead: the inverse is nonnegative (Neumann series), so x stays positive, and
-        # the convergence is quadratic. Where the solve fails (s equal to rho in floating
-        # point) the power step stands.
-        near = (upper - lower <= noda_below * upper) & live
-        if not near.all():
-            shift = np.maximum(0.5 * (upper + lower), np.finfo(float).tiny)
-            x = np.where(near[:, None], x, Ax / shift[:, None] + x)
-        if near.any():
-            with np.errstate(all="ignore"):
+                xT, AxT = xT[:, live], AxT[:, live]
+            ratio = AxT / xT
+            upper = ratio.max(axis=0)
+            lower = ratio.min(axis=0)
+            # shifted power step x <- (A / s + I) x (s the midpoint of the bounds: cheap, and
+            # convergent on periodic matrices); within 10 % of the root (from a given start:
+            # from the first step), a Noda step x <- (s I - A)^-1 x with s = upper >= rho
+            # instead: the inverse is nonnegative (Neumann series), so x stays positive, and
+            # the convergence is quadratic. Where the solve fails (s equal to rho in floating
+            # point) the power step stands.
+            near = upper - lower <= noda_below * upper
+            every = near.all()
+            if not every:
+                shift = np.maximum(0.5 * (upper + lower), tiny)
+                x = np.where(near[:, None], x, Ax / shift[:, None] + x)
+            if every or near.any():
+                Sn, xn = (Sa, x) if every else (Sa[near], x[near])
                 try:
-                    y = np.linalg.solve(upper[near, None, None] * eye - Sa[near],
-                                        x[near, :, None])[:, :, 0]
+                    y = np.linalg.solve(upper[near, None, None] * eye - Sn,
+                                        xn[:, :, None])[:, :, 0]
                 except np.linalg.LinAlgError:
-                    y = np.full((int(near.sum()), n), np.nan)
-            y = np.abs(y)
-            top = np.max(y, axis=1)
-            good = np.isfinite(top) & (top > 0)
-            if not good.all():  # the power step instead
-                xn = x[near]
-                sh = np.maximum(0.5 * (upper[near] + lower[near]), np.finfo(float).tiny)
-                y[~good] = Ax[near][~good] / sh[~good, None] + xn[~good]
-            x[near] = y
-        x /= np.max(x, axis=1, keepdims=True)
-        np.maximum(x, 1e-150, out=x)
+                    y = np.full(xn.shape, np.nan)
+                y = np.abs(y)
+                ytop = _row_max(y)
+                good = np.isfinite(ytop) & (ytop > 0)
+                if not good.all():  # the power step instead
+                    bad = ~good
+                    sh = np.maximum(0.5 * (upper[near][bad] + lower[near][bad]), tiny)
+                    y[bad] = Ax[near][bad] / sh[:, None] + xn[bad]
+                    ytop[bad] = _row_max(y[bad])
+                if every:
+                    x = y / ytop[:, None]
+                else:
+                    x[near] = y
+                    x /= _row_max(x)[:, None]
+            else:
+                x /= _row_max(x)[:, None]
+            np.maximum(x, 1e-150, out=x)
     # rigorous Collatz-Wielandt bounds of the returned vectors (the lower one on the support
     # of the entries above 1e-8 of the largest: it closes on reducible matrices)
     V = np.maximum(vec, 1e-150)
     AV = np.matmul(S, V[:, :, None])[:, :, 0]
-    up_all = np.max(AV / V, axis=1)
-    keep = V >= _SUPPORT_CUT * np.max(V, axis=1, keepdims=True)
+    up_all = _row_max(AV / V)
+    keep = V >= _SUPPORT_CUT * _row_max(V)[:, None]
     Vs = np.where(keep, V, 0.0)
     AVs = np.matmul(S, Vs[:, :, None])[:, :, 0]
     with np.errstate(divide="ignore", invalid="ignore"):
-        lo_all = np.min(np.where(keep, AVs / np.where(keep, Vs, 1.0), np.inf), axis=1)
+        lo_all = _row_min(np.where(keep, AVs / np.where(keep, Vs, 1.0), np.inf))
     lo = np.maximum(lo_all[:N], lo_all[N:])
     up = np.minimum(up_all[:N], up_all[N:])
     u, v = vec[:N], vec[N:]
@@ -643,7 +703,7 @@ def perron_vectors(A: Any, *, rtol: float = PERRON_RTOL, max_iter: int = PERRON_
     late = open_[:N] | open_[N:]
     if late.any():
         rho[late], u[late], v[late] = _perron_fallback(M[late])
-    return ((rho * unit).reshape(batch), u.reshape(batch + (n,)), v.reshape(batch + (n,)))
+    return rho * unit, u, v
 
 
 __all__ += ["perron_vectors", "perron_root_ranked"]

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._linalg import perron_root_ranked, perron_vectors
+from .._linalg import perron_root_ranked, perron_vectors_unchecked
 from ..solver import blas_threads_for
 
 __all__ = ["refine_transforms", "RefineOutcome", "perron_root"]
@@ -79,6 +79,8 @@ class RefineOutcome:
 
 
 def _phase(G: np.ndarray, mag: np.ndarray) -> np.ndarray:
+    if mag.size and mag.min() > 0:  # the same divisions, without the masks
+        return G / mag
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(mag > 0, G / np.where(mag > 0, mag, 1.0), 0.0)
 
@@ -103,7 +105,7 @@ def _interaction(G: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
     idx = np.arange(r)
     d = mag[:, idx, idx]  # (nf, r)
     ok = np.all(d > 0, axis=1)
-    E = mag[ok] / d[ok][:, None, :]
+    E = mag / d[:, None, :] if ok.all() else mag[ok] / d[ok][:, None, :]  # the same divisions
     E[:, idx, idx] = 0.0
     return mag, d, ok, E
 
@@ -134,14 +136,14 @@ def _perron(G: np.ndarray, *, gradient: bool, start: tuple[np.ndarray, np.ndarra
     nf, r, _ = G.shape
     mag, d, ok, E = _interaction(G)
     rho = np.full(nf, np.inf)
-    Gamma = np.zeros_like(G) if gradient else None
+    every = bool(ok.all())  # every frequency has a nonzero diagonal: views, not copies
+    Gamma = np.zeros_like(G) if gradient and not (every and r > 1) else None
     if r == 1:
         rho[:] = 0.0
         return rho, Gamma, None
     if not ok.any():
         return rho, Gamma, None
-    m = mag[ok]
-    dk = d[ok]
+    m, dk, Gok = (mag, d, G) if every else (mag[ok], d[ok], G[ok])
     idx = np.arange(r)
     vecs = None
     if r == 2:
@@ -155,8 +157,9 @@ def _perron(G: np.ndarray, *, gradient: bool, start: tuple[np.ndarray, np.ndarra
                 Q[:, 1, 0] = np.where(rr > 0, E[:, 0, 1] / (2 * rr), 0.0)
     else:
         warm = start if start is not None and start[0].shape == (E.shape[0], r) else None
-        rr, u, v = perron_vectors(E, rtol=REFINE_PERRON_RTOL, max_iter=REFINE_PERRON_MAX_ITER,
-                                  start=warm)
+        # E is a float64 stack, nonnegative by construction (finiteness is still checked)
+        rr, u, v = perron_vectors_unchecked(E, rtol=REFINE_PERRON_RTOL,
+                                            max_iter=REFINE_PERRON_MAX_ITER, start=warm)
         rho[ok] = rr
         vecs = (u, v)
         if gradient:
@@ -165,12 +168,15 @@ def _perron(G: np.ndarray, *, gradient: bool, start: tuple[np.ndarray, np.ndarra
             vu = np.where(simple, vu, np.inf)  # not simple: no derivative, a zero gradient
             Q = v[:, :, None] * u[:, None, :] / vu[:, None, None]
             Q[:, idx, idx] = 0.0
-    if Gamma is not None:
-        ph = _phase(G[ok], m)
+    if gradient:
+        ph = _phase(Gok, m)
         Gk = Q / dk[:, None, :] * ph  # off-diagonal entries
         diag_coef = -np.sum(Q * m, axis=1) / dk**2  # (n, r): sum_i Q_ij |G_ij| / d_j^2
         Gk[:, idx, idx] = diag_coef * ph[:, idx, idx]
-        Gamma[ok] = Gk
+        if Gamma is None:  # every frequency: Gk is the whole gradient
+            Gamma = Gk
+        else:
+            Gamma[ok] = Gk
     return rho, Gamma, vecs
 
 
