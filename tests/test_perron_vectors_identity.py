@@ -35,6 +35,8 @@ def _stacks() -> list[tuple[str, np.ndarray]]:
         out.append((f"sparse{n}", B))
     big = rng.random((30, 6, 6)) * np.logspace(-200, 200, 30)[:, None, None]  # scaled
     out.append(("scaled", big))
+    edge = rng.random((4, 4, 4)) * np.array([1e-310, 1e-300, 1e300, 1e307])[:, None, None]
+    out.append(("extreme", edge))  # the scaling's exponent clipped (subnormal, near overflow)
     return out
 
 

@@ -614,11 +614,15 @@ def _perron_vectors_stack(M: np.ndarray, top: np.ndarray, rtol: float, max_iter:
     else:
         x = np.concatenate([start[0], start[1]])
         xtop = _row_max(x)[:, None]
-        x = np.where(xtop > 0, x / np.where(xtop > 0, xtop, 1.0), 1.0)
+        if np.all(xtop > 0):  # the same divisions, without the masks
+            x /= xtop
+        else:
+            x = np.where(xtop > 0, x / np.where(xtop > 0, xtop, 1.0), 1.0)
         np.maximum(x, 1e-150, out=x)
-    # scaled by an exact power of two near the largest entry (as perron_root)
+    # scaled by an exact power of two near the largest entry (as perron_root; the clip by
+    # maximum and minimum: the same integers without np.clip's bound checks)
     _, expo = np.frexp(top)
-    unit = np.ldexp(1.0, np.clip(expo, -1021, 1023))
+    unit = np.ldexp(1.0, np.minimum(np.maximum(expo, -1021), 1023))
     M = M / unit[:, None, None]
     S = np.concatenate([M, np.swapaxes(M, 1, 2)])  # right problems, then left ones
     vec = x.copy()
