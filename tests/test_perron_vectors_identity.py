@@ -90,3 +90,18 @@ def test_unchecked_entry_still_rejects_non_finite(bad: float) -> None:
     A[2, 1, 0] = bad
     with pytest.raises(ValueError, match="finite"):
         perron_vectors_unchecked(A, rtol=1e-12, max_iter=10)
+
+
+@pytest.mark.parametrize("entries, message", [
+    ([[1.0, -2.0], [np.nan, 1.0]], "finite"),  # NaN and a negative entry: NaN is named first
+    ([[1.0, -np.inf], [1.0, 1.0]], "finite"),
+    ([[1.0, 2.0], [3.0, np.inf]], "finite"),
+    ([[1.0, -0.5], [1.0, 1.0]], r"nonnegative, got a smallest entry -0.5"),
+])
+def test_input_check_messages_keep_their_order(entries: list[list[float]], message: str) -> None:
+    from frfdecouple._linalg import perron_root
+
+    A = np.array(entries)
+    for f in (perron_root, perron_vectors, perron_vectors_reference):
+        with pytest.raises(ValueError, match=message):
+            f(A)

@@ -48,9 +48,11 @@ def _checked_nonnegative_stack(A: Any, rtol: Any, max_iter: Any) -> np.ndarray:
         raise ValueError(f"rtol must be a number in (0, 1), got {rtol!r}")
     if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
         raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
-    if A.size and not np.all(np.isfinite(A)):
-        raise ValueError("A must be finite, got NaN or Inf entries")
-    if A.size and float(A.min()) < 0.0:
+    # two reductions decide the common case (NaN propagates through both); the messages
+    # below keep their order: NaN or Inf first, then a negative entry
+    if A.size and not (float(A.min()) >= 0.0 and np.isfinite(A.max())):
+        if not np.all(np.isfinite(A)):
+            raise ValueError("A must be finite, got NaN or Inf entries")
         raise ValueError(f"A must be nonnegative, got a smallest entry {float(A.min()):g}")
     return A
 
