@@ -639,11 +639,13 @@ def _perron_vectors_stack(M: np.ndarray, top: np.ndarray, rtol: float, max_iter:
             # the residual of the best multiple of x (theta = x^T A x / x^T x), normwise
             theta = np.einsum("ij,ij->i", x, Ax) / np.einsum("ij,ij->i", x, x)
             xT, AxT = np.ascontiguousarray(x.T), np.ascontiguousarray(Ax.T)
-            res = np.abs(AxT - theta * xT).max(axis=0)
-            done = res <= rtol * theta
+            dev = theta * xT
+            np.subtract(AxT, dev, out=dev)
+            done = np.abs(dev, out=dev).max(axis=0) <= rtol * theta
             if done.any():
-                vec[active[done]] = x[done]
-                open_[active[done]] = False
+                closed = active[done]
+                vec[closed] = x[done]
+                open_[closed] = False
                 live = ~done
                 if not live.any():
                     break
@@ -664,13 +666,12 @@ def _perron_vectors_stack(M: np.ndarray, top: np.ndarray, rtol: float, max_iter:
                 shift = np.maximum(0.5 * (upper + lower), tiny)
                 x = np.where(near[:, None], x, Ax / shift[:, None] + x)
             if every or near.any():
-                Sn, xn = (Sa, x) if every else (Sa[near], x[near])
+                Sn, xn, sn = (Sa, x, upper) if every else (Sa[near], x[near], upper[near])
                 try:
-                    y = np.linalg.solve(upper[near, None, None] * eye - Sn,
-                                        xn[:, :, None])[:, :, 0]
+                    y = np.linalg.solve(sn[:, None, None] * eye - Sn, xn[:, :, None])[:, :, 0]
                 except np.linalg.LinAlgError:
                     y = np.full(xn.shape, np.nan)
-                y = np.abs(y)
+                np.abs(y, out=y)
                 ytop = _row_max(y)
                 good = np.isfinite(ytop) & (ytop > 0)
                 if not good.all():  # the power step instead
