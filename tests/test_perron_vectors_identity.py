@@ -105,3 +105,23 @@ def test_input_check_messages_keep_their_order(entries: list[list[float]], messa
     for f in (perron_root, perron_vectors, perron_vectors_reference):
         with pytest.raises(ValueError, match=message):
             f(A)
+
+
+@pytest.mark.parametrize("n", [3, 8, 16, 32])
+def test_premise_batched_kernels_do_not_depend_on_the_stack(n: int) -> None:
+    # the iteration compacts its working stack after every step: that leaves the bits as
+    # they were because np.matmul, the einsum row dots and np.linalg.solve of one matrix
+    # give the same result in any stack (checked here, subsets down to a single matrix)
+    rng = np.random.default_rng(n)
+    S, x = rng.random((40, n, n)) ** 3, rng.random((40, n))
+
+    def step(S: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, ...]:
+        Ax = np.matmul(S, x[:, :, None])[:, :, 0]
+        th = np.einsum("ij,ij->i", x, Ax) / np.einsum("ij,ij->i", x, x)
+        y = np.linalg.solve(th[:, None, None] * np.eye(n) - S, x[:, :, None])[:, :, 0]
+        return Ax, th, y
+
+    full = step(S, x)
+    for sel in (np.arange(1), np.array([7]), np.arange(3, 40, 3), np.arange(20, 40)):
+        assert all(np.array_equal(a[sel], b) for a, b in zip(full, step(S[sel], x[sel]),
+                                                           strict=True))

@@ -691,12 +691,16 @@ def _perron_vectors_stack(M: np.ndarray, top: np.ndarray, rtol: float, max_iter:
     # of the entries above 1e-8 of the largest: it closes on reducible matrices)
     V = np.maximum(vec, 1e-150)
     AV = np.matmul(S, V[:, :, None])[:, :, 0]
-    up_all = _row_max(AV / V)
+    ratio = AV / V
+    up_all = _row_max(ratio)
     keep = V >= _SUPPORT_CUT * _row_max(V)[:, None]
-    Vs = np.where(keep, V, 0.0)
-    AVs = np.matmul(S, Vs[:, :, None])[:, :, 0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        lo_all = _row_min(np.where(keep, AVs / np.where(keep, Vs, 1.0), np.inf))
+    if keep.all():  # the support is every entry: the restricted bound is the full one
+        lo_all = _row_min(ratio)
+    else:
+        Vs = np.where(keep, V, 0.0)
+        AVs = np.matmul(S, Vs[:, :, None])[:, :, 0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lo_all = _row_min(np.where(keep, AVs / np.where(keep, Vs, 1.0), np.inf))
     lo = np.maximum(lo_all[:N], lo_all[N:])
     up = np.minimum(up_all[:N], up_all[N:])
     u, v = vec[:N], vec[N:]
