@@ -166,6 +166,7 @@ def test_weighted_gauss_newton_budget() -> None:
 def test_weighted_fit_budget_plan() -> None:
     from frfdecouple.decoupling._candidates import (
         WEIGHTED_FIT_MAX_FLOPS,
+        WEIGHTED_GN_MAX_FLOPS,
         _weighted_gn_flops,
         weighted_plan,
     )
@@ -192,11 +193,18 @@ def test_weighted_fit_budget_plan() -> None:
     assert plan[0] == {"solver": "als", "max_iter": 1, "tol": 1e-8}
     assert "1 weighted ALS sweep of about 7.9e+08 flops" in plan[1]
     # 32x32 x 10^4: an ALS sweep (6.3e10 flops) would hold 8 * 32 * 20000 * 32^2 bytes =
-    # 5.2 GB of temporaries: one matrix-free Gauss-Newton iteration (1.2e11 flops) instead
+    # 5.2 GB of temporaries: one matrix-free Gauss-Newton iteration instead, which over the
+    # whole band would cost 1.2e11 flops: on the 10^4 * 2e10 / 1.2e11 = 1695 evenly spaced
+    # band frequencies whose iteration fits in WEIGHTED_GN_MAX_FLOPS
     plan = weighted_plan(32, 32, 20_000, 32, 500, 1e-12)
     assert not isinstance(plan, str)
-    assert plan[0] == {"solver": "gn", "max_iter": 1, "tol": 1e-12}
-    assert "5.2 GB of temporaries" in plan[1]
+    assert plan[0] == {"solver": "gn", "max_iter": 1, "tol": 1e-12, "subset": 1695}
+    assert _weighted_gn_flops(32, 32, 2 * 1695, 32) <= WEIGHTED_GN_MAX_FLOPS
+    assert _weighted_gn_flops(32, 32, 2 * 1696, 32) > WEIGHTED_GN_MAX_FLOPS
+    assert "5.2 GB of temporaries" in plan[1] and "on 1695 evenly spaced of the 10000" in plan[1]
+    # a band whose full iteration fits: the whole band, as before
+    plan = weighted_plan(32, 32, 2000, 32, 500, 1e-12)
+    assert not isinstance(plan, str) and "subset" not in plan[0]
     # 64x64 x 10^4: a single sweep would cost 1e12 flops: not fitted, and why
     why = weighted_plan(64, 64, 20_000, 64, 500, 1e-12)
     assert isinstance(why, str) and "1e+12 flops" in why
@@ -490,3 +498,61 @@ def test_classical_candidates_share_the_classical_singularity_threshold() -> Non
     res = _search(nearly, band, **kw)
     static = next(c for c in res.candidates if c.strategy == "static")
     assert static.rejected is not None and static.rejected.startswith("cond(Ty) = ")
+
+
+def test_weighted_step_on_a_frequency_subset_reports_the_whole_band(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Over WEIGHTED_GN_MAX_FLOPS (and an ALS sweep over its memory) the one weighted
+    Gauss-Newton iteration runs on evenly spaced band frequencies: the notes say so, C and the
+    error are those of its A, B on every band frequency, and the candidate stays close to the
+    one of the whole band."""
+    import frfdecouple.decoupling._candidates as robust
+    from frfdecouple.decoupling._tensor import stack_for_fit
+    from frfdecouple.preprocessing import strategy_weights
+    from frfdecouple.solver._gn import WeightedData
+
+    p, frf = _heteroscedastic_planted(0)
+    monkeypatch.setattr(robust, "WEIGHTED_ALS_MAX_BYTES", 0.0)
+    per = robust._weighted_gn_flops(3, 3, 2 * 300, 3)
+    monkeypatch.setattr(robust, "WEIGHTED_GN_MAX_FLOPS", per / 2)  # half the band fits
+    monkeypatch.setattr(robust, "WEIGHTED_SUBSET_MIN_FREQ", 8)
+    plan = robust.weighted_plan(3, 3, 600, 3, 500, 1e-12)
+    assert not isinstance(plan, str) and plan[0]["subset"] == 150
+    state = robust.SearchState(frf, None, "interaction_bound", 100.0)
+    notes: list[str] = []
+    kw = {"rank": 3, "base_weighting": None, "solver_chosen": False, "seed": 0, "restarts": 0,
+          "fit_kw": {"integrator": 0, "solver": "gn", "max_iter": 500, "tol": 1e-12}}
+    robust.tensor_candidates(state, "none", notes=notes, **kw)
+    robust.tensor_candidates(state, "std", notes=notes, **kw)
+    assert any("on 150 evenly spaced of the 300 band frequencies" in n for n in notes)
+    res = state.fits["tensor/std"]
+    A, B, C = res.factors
+    assert C.shape == (600, 3)  # every band frequency, real and imaginary parts
+    whole = stack_for_fit(state.frf_eq, 3, band=None, integrator=0, weighting=None,
+                          entry_weights=strategy_weights(state.frf_eq, "std"))
+    assert whole.W is not None
+    data = WeightedData(whole.X, whole.W)
+    np.testing.assert_allclose(C, data.project_C(A, B), rtol=1e-10, atol=1e-12)
+    assert res.rel_error == pytest.approx(
+        np.sqrt(data.residual_norm2(A, B, C) / data.norm2), rel=1e-10)
+    std = state.rows[-1]
+    assert std.name == "tensor/std" and p.congruence(std.Ty, std.Tu) > 0.999
+
+
+def test_frequency_subset_is_evenly_spaced_and_keeps_the_pairs() -> None:
+    from frfdecouple.decoupling._candidates import _subset_stack
+    from frfdecouple.decoupling._tensor import StackedFit
+
+    n = 11
+    X = np.arange(2 * 3 * 2 * n, dtype=float).reshape(2, 3, 2 * n)
+    W = X + 100.0
+    fit_w = np.ones((2, 3, n))
+    sub = _subset_stack(StackedFit(X, W, fit_w), 6, 2)
+    assert sub is not None
+    idx = np.array([0, 2, 4, 6, 8, 10])  # both ends, evenly spaced
+    cols = np.concatenate([idx, n + idx])
+    assert np.array_equal(sub.X, X[:, :, cols]) and np.array_equal(sub.W, W[:, :, cols])
+    assert sub.X.flags.c_contiguous and sub.fit_w.shape == (2, 3, 6)
+    # too few frequencies of non-zero weight among them: the whole band
+    fit_w[:, :, ::2] = 0.0
+    assert _subset_stack(StackedFit(X, W, fit_w), 6, 2) is None

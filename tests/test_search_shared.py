@@ -289,3 +289,88 @@ def test_weighted_als_with_half_gramians_fits_the_weighted_optimum(
     half = fd.cpd(X, 3, weights=W, method="als", max_iter=400, tol=1e-14)
     assert full.rel_error < 1e-8 and half.rel_error < 1e-8  # exact data: the planted model
     np.testing.assert_allclose(half.rel_error, full.rel_error, atol=1e-10)
+
+
+# -- the paired Gram matrices of the stacked real and imaginary parts ------------------------
+def _paired_data(I: int, J: int, K: int, r: int, seed: int = 11
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Data and weights as ``stack_for_fit`` stacks them: ``W = [W_f, W_f]`` along ``K``."""
+    rng = np.random.default_rng(seed)
+    A, B = rng.standard_normal((I, r)), rng.standard_normal((J, r))
+    X = np.einsum("ir,jr,kr->ijk", A, B, rng.standard_normal((K, r)), optimize=True)
+    X += 0.05 * rng.standard_normal(X.shape)
+    Wf = rng.uniform(0.2, 2.0, (I, J, K // 2))
+    return X, np.concatenate([Wf, Wf], axis=2), A, B
+
+
+def test_paired_gram_matrices_are_the_whole_product(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Above SYMMETRIC_GRAM_MIN the Gram matrices of rows k and k + K/2 (the same weights) are
+    computed once: the same matrices, C and inverses as the whole product, to rounding."""
+    from frfdecouple.solver import _gn
+
+    X, W, A, B = _paired_data(4, 5, 60, 3)
+    M = khatri_rao(A, B)
+    whole = WeightedData(X, W)
+    assert whole._half(3) is None  # 4 * 5 * 60 * 9 multiply-adds: below, the whole product
+    G0, C0 = whole._gcc(M), whole.project_C(A, B)
+    inv0 = whole._gcc_inv(M)
+    monkeypatch.setattr(_gn, "SYMMETRIC_GRAM_MIN", 0.0)
+    paired = WeightedData(X, W)
+    assert paired._half(3) == 30
+    Gh, is_paired = paired._gcc_pair(M)
+    assert is_paired and Gh.shape == (30, 3, 3)
+    np.testing.assert_allclose(paired._gcc(M), G0, rtol=1e-13)
+    np.testing.assert_allclose(paired.project_C(A, B), C0, rtol=1e-11, atol=1e-13)
+    np.testing.assert_allclose(paired._gcc_inv(M), inv0, rtol=1e-11, atol=1e-13)
+    # weights whose halves differ: never paired
+    W2 = W.copy()
+    W2[0, 0, -1] *= 1.5
+    assert WeightedData(X, W2)._half(3) is None
+
+
+def test_projected_error_is_the_explicit_weighted_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The error from the projection's right-hand sides (Pythagoras, less the ridge) is the
+    explicit weighted residual of the same C, paired or not, and on exact data (below
+    EXPLICIT_BELOW) the explicit one."""
+    from frfdecouple.solver import _gn
+
+    X, W, A, B = _paired_data(5, 4, 80, 3, seed=12)
+    for gram_min in (1e8, 0.0):
+        monkeypatch.setattr(_gn, "SYMMETRIC_GRAM_MIN", gram_min)
+        data = WeightedData(X, W)
+        C, rel = data.projected_error(A, B)
+        np.testing.assert_array_equal(C, WeightedData(X, W).project_C(A, B))
+        explicit = np.sqrt(data.residual_norm2(A, B, C) / data.norm2)
+        assert rel == pytest.approx(explicit, rel=1e-11)
+    rng = np.random.default_rng(3)
+    A, B = rng.standard_normal((3, 2)), rng.standard_normal((4, 2))
+    Cp = rng.standard_normal((40, 2))
+    exact = np.einsum("ir,jr,kr->ijk", A, B, Cp, optimize=True)
+    _, rel = WeightedData(exact, rng.uniform(0.5, 2.0, exact.shape)).projected_error(A, B)
+    assert rel < 1e-12
+
+
+def test_relative_weights_are_the_where_formula_bit_for_bit() -> None:
+    """The in-place ``"relative"`` weights are the where/where/divide formula's, normalised by
+    the median of the positive ones (the formula kept here as the oracle)."""
+    rng = np.random.default_rng(21)
+    f = np.concatenate([[0.0], np.logspace(0, 2, 79)])
+    H = rng.standard_normal((3, 4, 80)) + 1j * rng.standard_normal((3, 4, 80))
+    H[0, 1, :30] = 0.0
+    H[:, :, 40] = 0.0
+    frf = FRF(f, H)
+    for window, floor in ((1.0 / 12.0, 0.1), (0.0, 0.1), (0.25, 1e-9)):
+        m = _smooth_log(f, np.abs(H), window)
+        den = np.maximum(m, floor * np.sqrt(np.mean(m**2, axis=(0, 1))))
+        with np.errstate(divide="ignore"):
+            W = np.where(den > 0, 1.0 / np.where(den > 0, den, 1.0), 0.0)
+        W = W / float(np.median(W[W > 0]))
+        got = strategy_weights(frf, "relative", window=window, floor=floor)
+        assert got.tobytes() == W.tobytes() and got.flags.c_contiguous
+    # _normalised leaves the caller's array alone unless told otherwise
+    A = rng.uniform(0.0, 2.0, (2, 3, 5))
+    before = A.copy()
+    out = _normalised(A)
+    assert np.array_equal(A, before) and out is not A
+    assert _normalised(A, in_place=True) is A
+    assert np.array_equal(A, out)

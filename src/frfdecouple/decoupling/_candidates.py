@@ -22,6 +22,7 @@ from ..data import FRF
 from ..interaction import criterion_band_stats
 from ..preprocessing import equilibrate, slice_weighting, strategy_weights
 from ..solver import DENSE_MAX_PARAMS, STRUCTURED_DENSE_MAX_PARAMS
+from ..solver._gn import WeightedData
 from ._classical import real_approximation, static_transforms, svd_transforms
 from ._refine import _cond_unit, refine_transforms
 from ._result import (
@@ -38,7 +39,8 @@ __all__ = ["SearchState", "identity_candidate", "tensor_candidates", "svd_candid
            "static_candidate", "refined_candidate", "band_centre", "weighted_plan",
            "WEIGHTED_GN_MAX_FLOPS", "WEIGHTED_FIT_MAX_FLOPS", "WEIGHTED_GN_MIN_ITER",
            "WEIGHTED_STEP_MAX_FLOPS", "WEIGHTED_ALS_MAX_BYTES", "WEIGHTED_ALS_SWEEPS",
-           "WEIGHTED_ALS_TOL", "RESTART_MAX_FLOPS", "RESTART_MIN_ITER", "restart_plan"]
+           "WEIGHTED_ALS_TOL", "WEIGHTED_SUBSET_MIN_FREQ", "RESTART_MAX_FLOPS",
+           "RESTART_MIN_ITER", "restart_plan"]
 
 #: Budget (flops) of one per-entry weighted Gauss-Newton iteration (``solver/_gn.py``,
 #: ``WeightedData``). Up to ``DENSE_MAX_PARAMS`` parameters ``P = (I + J) r`` the solver
@@ -64,6 +66,10 @@ WEIGHTED_STEP_MAX_FLOPS = 1.5e11
 #: ``(J K, r^2)`` products of the Khatri-Rao columns): 32 x 32 with 10^4 frequencies would
 #: need 5 GB, 32 times the stacked tensor; above, one Gauss-Newton iteration instead.
 WEIGHTED_ALS_MAX_BYTES = 2.5e8
+#: Fewest band frequencies the Gauss-Newton iteration of :func:`weighted_plan` is run on when
+#: it runs on a subset of them (a weighted Gauss-Newton iteration over the whole band costing
+#: more than ``WEIGHTED_GN_MAX_FLOPS``, and an ALS sweep too much memory).
+WEIGHTED_SUBSET_MIN_FREQ = 64
 #: Most sweeps and tolerance of those ALS fits.
 WEIGHTED_ALS_SWEEPS = 100
 WEIGHTED_ALS_TOL = 1e-8
@@ -278,10 +284,13 @@ def _stack(state: SearchState, rank: int, integrator: int, weighting: Any,
 
 
 def _fit_one(state: SearchState, name: str, seed: int, init: Any, *, rank: int,
-             fit_kw: dict[str, Any], stacked: StackedFit | str, seconds: float = 0.0) -> _Fit:
+             fit_kw: dict[str, Any], stacked: StackedFit | str, seconds: float = 0.0,
+             whole: StackedFit | None = None) -> _Fit:
     """One tensor fit of a strategy's stacked tensor (:func:`_stack`: a string when it could
     not be built, the fit then fails with that reason). ``seconds``: time already spent on it
-    (the first fit's share of building the stack)."""
+    (the first fit's share of building the stack). ``whole``: the band's stack when
+    ``stacked`` is a subset of its frequencies (:func:`_subset_stack`); the fit's ``C`` and
+    error are then those of its ``A``, ``B`` on the whole band (:func:`_on_whole_band`)."""
     if isinstance(stacked, str):
         return _Fit(name, seed, None, None, None, seconds, failed=stacked)
     t0 = time.perf_counter() - seconds
@@ -294,7 +303,37 @@ def _fit_one(state: SearchState, name: str, seed: int, init: Any, *, rank: int,
     except (ValueError, np.linalg.LinAlgError) as exc:
         return _Fit(name, seed, None, None, None, time.perf_counter() - t0,
                     failed=f"fit failed: {str(exc).splitlines()[0]}")
+    if whole is not None:
+        res = _on_whole_band(whole, res)
     return _Fit(name, seed, Ty, Tu, res, time.perf_counter() - t0)
+
+
+def _subset_stack(stacked: StackedFit, m: int, rank: int) -> StackedFit | None:
+    """The stacked tensor on ``m`` evenly spaced frequencies of the band (index
+    ``k (n - 1) // (m - 1)``, both ends included), the real and the imaginary part of each; or
+    ``None`` when those leave fewer than ``max(2, rank)`` frequencies of non-zero weight (the
+    fit then runs on the whole band)."""
+    X, W, fit_w = stacked
+    n = X.shape[2] // 2
+    idx = np.arange(m) * (n - 1) // max(m - 1, 1)
+    if int(np.count_nonzero(np.any(fit_w[:, :, idx] > 0, axis=(0, 1)))) < max(2, rank):
+        return None
+    cols = np.concatenate([idx, n + idx])
+    return StackedFit(np.ascontiguousarray(X[:, :, cols]),
+                      None if W is None else np.ascontiguousarray(W[:, :, cols]),
+                      fit_w[:, :, idx])
+
+
+def _on_whole_band(whole: StackedFit, res: Any) -> Any:
+    """A fit's result with ``C`` the weighted least-squares frequency factor of its ``A``,
+    ``B`` on every frequency of the band (the variable projection of
+    ``solver/_gn.py`` ``WeightedData``, one pass over the band's data) and its error the
+    weighted relative error there (``WeightedData.projected_error``); the iteration history
+    stays that of the fit."""
+    X, W, _ = whole
+    A, B, _ = res.factors
+    C, rel = WeightedData(X, np.ones(X.shape) if W is None else W).projected_error(A, B)
+    return dataclasses.replace(res, factors=(A, B, C), rel_error=rel)
 
 
 def _record_fit(state: SearchState, strategy: str, fit: _Fit) -> Candidate:
@@ -365,6 +404,16 @@ def weighted_plan(n_out: int, n_in: int, k_stacked: int, rank: int, max_iter: in
                 f"at most {_count(n, 'weighted ALS sweep')} of about {als:.2g} flops (a "
                 f"weighted Gauss-Newton iteration would cost about {gn:.2g})")
     if gn <= WEIGHTED_STEP_MAX_FLOPS:
+        n_band = k_stacked // 2
+        m = max(min(n_band, WEIGHTED_SUBSET_MIN_FREQ),
+                int(n_band * (WEIGHTED_GN_MAX_FLOPS / gn)))
+        if m < n_band:
+            sub = _weighted_gn_flops(n_out, n_in, 2 * m, rank)
+            return ({"solver": "gn", "max_iter": 1, "tol": tol, "subset": m},
+                    f"1 weighted Gauss-Newton iteration of about {sub:.2g} flops on {m} evenly "
+                    f"spaced of the {n_band} band frequencies (on all of them about {gn:.2g} "
+                    f"flops; a weighted ALS sweep would hold {als_bytes / 1e9:.2g} GB of "
+                    "temporaries), C then projected on every band frequency")
         return ({"solver": "gn", "max_iter": 1, "tol": tol},
                 f"1 weighted Gauss-Newton iteration of about {gn:.2g} flops (a weighted ALS "
                 f"sweep would hold {als_bytes / 1e9:.2g} GB of temporaries)")
@@ -453,8 +502,17 @@ def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
     # scores' decoupled plants are not held together
     stacked, t_stack = _stack(state, rank, kw["integrator"], weighting, entry)
     del entry  # the (n_out, n_in, n_freq) weights: the stack holds them, stacked
-    kwargs: dict[str, Any] = {"rank": rank, "fit_kw": kw, "stacked": stacked}
-    del stacked
+    subset = kw.get("subset")
+    whole: StackedFit | None = None  # the band's stack when the fits run on a subset of it
+    if subset is not None:
+        kw = {k: v for k, v in kw.items() if k != "subset"}
+        if not isinstance(stacked, str):
+            sub = _subset_stack(stacked, int(subset), rank)
+            if sub is not None:
+                whole, stacked = stacked, sub
+    kwargs: dict[str, Any] = {"rank": rank, "fit_kw": kw, "stacked": stacked,
+                              "whole": whole}
+    del stacked, whole
     first = _fit_one(state, f"tensor/{strategy}", seed, init, seconds=t_stack, **kwargs)
     fits = [first]
     res = first.res

@@ -133,10 +133,20 @@ def _slice_weights(mag: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(w, dtype=np.float64)
 
 
-def _normalised(W: np.ndarray) -> np.ndarray:
+def _normalised(W: np.ndarray, in_place: bool = False) -> np.ndarray:
+    """``W`` divided by the median of its positive entries (unchanged when none is).
+
+    ``in_place``: ``W`` is a C-contiguous float64 array of the caller's own, divided in place
+    (the same quotients; the median is that of the same positive entries, selected in their
+    copy).
+    """
     pos = W[W > 0]
     if pos.size:
-        W = W / float(np.median(pos))
+        med = float(np.median(pos, overwrite_input=True))
+        if in_place and W.dtype == np.float64 and W.flags.c_contiguous:
+            W /= med
+            return W
+        W = W / med
     return np.ascontiguousarray(W, dtype=np.float64)
 
 
@@ -256,11 +266,16 @@ def strategy_weights(
     if name == "relative":
         fl = RELATIVE_FLOOR if floor is None else floor
         m = _smooth_log(frf.freq, mag, window)
+        del mag
         rms = np.sqrt(np.mean(m**2, axis=(0, 1)))
-        den = np.maximum(m, fl * rms)
-        with np.errstate(divide="ignore"):
-            W = np.where(den > 0, 1.0 / np.where(den > 0, den, 1.0), 0.0)
-        return _normalised(W)
+        # the same operations as 1 / max(m, floor rms) where positive, 0 elsewhere, in place
+        # of the smoothed magnitudes (a new array) and into one output: bit for bit the
+        # weights of the where/where/divide formula, three passes over the data fewer
+        den = np.maximum(m, fl * rms, out=m)
+        W = np.zeros_like(den)
+        np.divide(1.0, den, out=W, where=den > 0)
+        del den, m
+        return _normalised(W, in_place=True)
     if name == "std":
         if frf.std is None:
             raise ValueError(

@@ -31,7 +31,7 @@ from collections.abc import Callable
 import numpy as np
 from scipy.linalg import LinAlgError, cho_factor, cho_solve
 
-from ._als import symmetric_gram
+from ._als import SYMMETRIC_GRAM_MIN, symmetric_gram
 from ._diagnostics import Outcome, khatri_rao
 
 __all__ = ["lm_vp", "UnweightedData", "WeightedData", "unit_columns", "structured_gramian",
@@ -152,32 +152,110 @@ class WeightedData:
         self.norm2 = float(np.einsum("pk,pk->", self.WX3, self.X3))
         #: Mean squared weight: scales the unweighted block-Jacobi preconditioner of PCG.
         self.mean_w2 = float(np.mean(self.W2))
-        self._gcc_last: tuple[np.ndarray, np.ndarray] | None = None
+        self._gcc_last: tuple[np.ndarray, np.ndarray, bool] | None = None
         self._res_last: tuple[tuple[np.ndarray, ...], np.ndarray] | None = None
+        self._paired: bool | None = None  # whether the two halves of the rows' weights agree
+        self._ridge_last = np.zeros(0)  # the ridge of each matrix of _gcc_last
 
-    def _gcc(self, M: np.ndarray) -> np.ndarray:
-        """Per-frequency-row Gram matrices ``sum_p W2[p, k] M[p, r] M[p, s]``, ``(K, r, r)``.
+    def _half(self, r: int) -> int | None:
+        """``K / 2`` when frequency rows ``k`` and ``k + K / 2`` have the same weights and the
+        Gram product costs at least ``SYMMETRIC_GRAM_MIN`` multiply-adds, else ``None``.
+
+        The stacked real and imaginary parts of a frequency (``decoupling/_tensor.py``
+        ``stack_for_fit``: ``W = [W_f, W_f]`` along the frequency mode) share their weights,
+        so their ``r x r`` Gram matrices ``sum_p W2[p, k] M[p, r] M[p, s]`` are the same
+        matrix: it is computed, inverted and factorised once for both (half the
+        ``I J K r^2 / 2`` of :meth:`_gcc`). Below the threshold the whole product, as before,
+        bit for bit (the validation pages' fits). The comparison of the halves, one pass over
+        the weights, is made once.
+        """
+        IJ, K = self.W2.shape
+        if K % 2 or float(K) * IJ * r * r < SYMMETRIC_GRAM_MIN:
+            return None
+        if self._paired is None:
+            h = K // 2
+            self._paired = bool(np.array_equal(self.W2[:, :h], self.W2[:, h:]))
+        return K // 2 if self._paired else None
+
+    def _gcc_pair(self, M: np.ndarray) -> tuple[np.ndarray, bool]:
+        """Per-frequency-row Gram matrices ``sum_p W2[p, k] M[p, r] M[p, s]``, ``(K, r, r)``,
+        or only their first half (``K / 2`` rows, ``True``) when the two halves are the
+        same matrices (:meth:`_half`).
 
         The ``(K, I J) x (I J, r^2)`` product is the cost (``I J K r^2``); on large problems
-        only its ``r (r + 1) / 2`` distinct columns are multiplied (:func:`symmetric_gram`).
+        only its ``r (r + 1) / 2`` distinct columns are multiplied (:func:`symmetric_gram`),
+        for half the rows when the weights of the stacked real and imaginary parts agree.
         The last result is kept for the next call with the same ``M`` (a Gauss-Newton
         iteration evaluates ``C`` and then assembles its step at the same point).
         """
         if self._gcc_last is not None and self._gcc_last[0].shape == M.shape and \
                 np.array_equal(self._gcc_last[0], M):
-            return self._gcc_last[1]
+            return self._gcc_last[1], self._gcc_last[2]
         r = M.shape[1]
-        G = symmetric_gram(self.W2.T, M)
+        h = self._half(r)
+        G = symmetric_gram(self.W2.T if h is None else self.W2.T[:h], M)
         scale = np.maximum(np.einsum("krr->k", G), 1e-300) * 1e-13
         G += scale[:, None, None] * np.eye(r)
-        self._gcc_last = (M.copy(), G)
-        return G
+        self._gcc_last = (M.copy(), G, h is not None)
+        self._ridge_last = scale
+        return G, h is not None
+
+    def _gcc(self, M: np.ndarray) -> np.ndarray:
+        """Per-frequency-row Gram matrices ``(K, r, r)`` (:meth:`_gcc_pair`, whole)."""
+        G, paired = self._gcc_pair(M)
+        return np.concatenate([G, G]) if paired else G
+
+    def _gcc_inv(self, M: np.ndarray) -> np.ndarray:
+        """The inverses of :meth:`_gcc`, each pair of equal matrices inverted once."""
+        G, paired = self._gcc_pair(M)
+        inv = np.linalg.inv(G)
+        return np.concatenate([inv, inv]) if paired else inv
 
     def project_C(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
-        """Row-wise weighted least-squares ``C``."""
-        M = khatri_rao(A, B)
+        """Row-wise weighted least-squares ``C``.
+
+        With paired rows (:meth:`_half`) each shared matrix is factorised once, for the two
+        right-hand sides of its pair.
+        """
+        return self._project(khatri_rao(A, B))[0]
+
+    def _project(self, M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`project_C` for ``M = khatri_rao(A, B)`` and its right-hand sides
+        ``M^T W2_k x_k`` (one row per frequency row ``k``)."""
         rhs = self.WX3.T @ M
-        return np.linalg.solve(self._gcc(M), rhs[..., None])[..., 0]
+        G, paired = self._gcc_pair(M)
+        if not paired:
+            return np.linalg.solve(G, rhs[..., None])[..., 0], rhs
+        h = G.shape[0]
+        sol = np.linalg.solve(G, np.stack([rhs[:h], rhs[h:]], axis=-1))
+        return np.concatenate([sol[..., 0], sol[..., 1]]), rhs
+
+    def projected_error(self, A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, float]:
+        """The row-wise weighted least-squares ``C`` at ``A``, ``B`` and the weighted relative
+        error ``||W * (X - [[A, B, C]])|| / ||W * X||`` there.
+
+        At the least-squares ``c_k`` of each frequency row the weighted residual is
+        orthogonal to the fit (Pythagoras): ``||W_k (x_k - M c_k)||^2 = ||W_k x_k||^2 - c_k .
+        (M^T W2_k x_k)`` (less the ridge of the normal matrices, ``ridge_k |c_k|^2``), so
+        the error needs no residual, only the right-hand sides of the projection (one pass
+        over the data fewer, and no ``(I J) x K`` temporaries). Below
+        ``UnweightedData.EXPLICIT_BELOW`` times ``||W X||^2``, where the difference loses
+        digits by cancellation, the residual is formed explicitly.
+        """
+        M = khatri_rao(A, B)
+        C, rhs = self._project(M)
+        norm2 = max(self.norm2, 1e-300)
+        # the normal matrices carry a ridge (_gcc_pair): c_k . rhs_k = c_k^T G_k c_k + ridge_k
+        # |c_k|^2, the second term not part of the fit
+        c2 = np.einsum("kr,kr->k", C, C)
+        ridge = self._ridge_last
+        ridge_term = float(ridge @ (c2[:ridge.size] + c2[ridge.size:])) if \
+            2 * ridge.size == c2.size else float(ridge @ c2)
+        res2 = self.norm2 - float(np.einsum("kr,kr->", C, rhs)) - ridge_term
+        if res2 < UnweightedData.EXPLICIT_BELOW * norm2:
+            res2 = self.residual_norm2(A, B, C)
+            self._res_last = None
+        return C, float(np.sqrt(max(res2, 0.0) / norm2))
 
     def resolution(self, f: float) -> float:
         """Absolute precision of an objective value (computed from the explicit residual)."""
@@ -233,7 +311,7 @@ class WeightedData:
         I, r = A.shape
         J = B.shape[0]
         M = khatri_rao(A, B)
-        GCC_inv = np.linalg.inv(self._gcc(M))
+        GCC_inv = self._gcc_inv(M)
         W2 = self.W2
 
         def mv(dA: np.ndarray, dB: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -260,7 +338,7 @@ class WeightedData:
         W2 = self.W2.reshape(I, J, K)
         AA = (A[:, :, None] * A[:, None, :]).reshape(I, q)
         BB = (B[:, :, None] * B[:, None, :]).reshape(J, q)
-        GCC_inv = np.linalg.inv(self._gcc(khatri_rao(A, B)))
+        GCC_inv = self._gcc_inv(khatri_rao(A, B))
         step = max(1, int(GRAMIAN_BLOCK_BYTES // (8 * 3 * (I + J) * q)))
         GAA = np.zeros((I, q))
         GBB = np.zeros((J, q))
