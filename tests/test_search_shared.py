@@ -374,3 +374,21 @@ def test_relative_weights_are_the_where_formula_bit_for_bit() -> None:
     assert np.array_equal(A, before) and out is not A
     assert _normalised(A, in_place=True) is A
     assert np.array_equal(A, out)
+
+
+def test_batched_weighted_gramian_is_the_einsum_one(monkeypatch: pytest.MonkeyPatch) -> None:
+    """From GRAMIAN_BATCHED_MIN_PARAMS parameters on, G_CC^-1 G_CX by batched matrix products:
+    the einsum's Gramian to rounding; the validation pages' plants (at most 84 parameters) stay
+    below the threshold."""
+    from frfdecouple.solver import _gn
+
+    assert _gn.GRAMIAN_BATCHED_MIN_PARAMS > 84
+    X, W, A, B = _paired_data(4, 5, 60, 3, seed=13)
+    data = WeightedData(X, W)
+    C = data.project_C(A, B)
+    monkeypatch.setattr(_gn, "GRAMIAN_BATCHED_MIN_PARAMS", 10**9)
+    loops = data.gramian(A, B, C)
+    monkeypatch.setattr(_gn, "GRAMIAN_BATCHED_MIN_PARAMS", 1)
+    batched = data.gramian(A, B, C)
+    np.testing.assert_allclose(batched, loops, rtol=1e-12, atol=1e-12 * np.abs(loops).max())
+    assert np.array_equal(batched, batched.T)
