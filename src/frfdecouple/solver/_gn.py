@@ -598,9 +598,9 @@ GRAMIAN_BLOCK_BYTES = 64 * 2**20
 #: products ``G_CC,k^-1 G_CX,k`` by batched matrix products instead of ``np.einsum``'s loops
 #: (the same sums in another order, so equal to rounding): the Gramian of 8 x 8 with 2000
 #: frequencies (``P = 128``, ``K = 4000``) took 0.52 s with the einsum, 0.34 s batched (one
-#: BLAS thread, median of 7, interleaved, on a machine loaded by other jobs). The validation pages' weighted fits have at
-#: most 84 parameters (their largest Gramian, 6 x 8 at rank 6 with 7980 stacked frequencies,
-#: 3.4e8 flops) and keep the einsum, bit for bit.
+#: BLAS thread, median of 7, interleaved, on a machine loaded by other jobs). The validation
+#: pages' weighted fits have at most 84 parameters (their largest Gramian, 6 x 8 at rank 6
+#: with 7980 stacked frequencies, 3.4e8 flops) and keep the einsum, bit for bit.
 GRAMIAN_BATCHED_MIN_PARAMS = 100
 
 
