@@ -332,16 +332,21 @@ def transform_stack(L: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
     where a three-operand contraction costs ``O(a n_out n_in b n_freq)``.
     """
     n_out, n_in, _ = H.shape
+    a = L.shape[0]
     Hr = _as_real_pairs(H)  # (n_out, n_in, 2 n_freq)
-    T = (L @ Hr.reshape(n_out, -1)).reshape(L.shape[0], n_in, -1)  # (a, n_in, 2 n_freq)
     Rt = np.ascontiguousarray(R.T)
-    if R.shape[1] == n_in:  # b == n_in: each row of the result overwrites its row of T
-        row = np.empty(T.shape[1:])
-        for m in range(L.shape[0]):  # a BLAS product per output row (a broadcast matmul is not)
-            np.matmul(Rt, T[m], out=row)
-            T[m] = row
-        return _from_real_pairs(T)
-    out = np.empty((L.shape[0], R.shape[1], T.shape[2]))
+    if R.shape[1] == n_in:
+        # b == n_in: T = L H sits one row down in a buffer of a + 1 rows, and output row m
+        # is written over the slot of T's row m - 1 (already used): no copy of a row back,
+        # and the result is the first a rows, C-contiguous. The same BLAS products as
+        # forming T and each row apart (the same bits).
+        buf = np.empty((a + 1, n_in, Hr.shape[2]))
+        np.matmul(L, Hr.reshape(n_out, -1), out=buf[1:].reshape(a, -1))
+        for m in range(a):  # a BLAS product per output row (a broadcast matmul is not)
+            np.matmul(Rt, buf[m + 1], out=buf[m])
+        return _from_real_pairs(buf[:a])
+    T = (L @ Hr.reshape(n_out, -1)).reshape(a, n_in, -1)  # (a, n_in, 2 n_freq)
+    out = np.empty((a, R.shape[1], T.shape[2]))
     for m in range(L.shape[0]):
         np.matmul(Rt, T[m], out=out[m])
     return _from_real_pairs(out)  # (a, b, 2 n_freq) -> complex

@@ -1,0 +1,49 @@
+"""Bit-identity of the user path's rewritten kernels against the formulas they replace.
+
+Each oracle below is the previous implementation, kept verbatim: the rewritten kernels must
+give the same bits (the reported numbers of ``decouple`` and of the search do not move).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from frfdecouple.decoupling._result import _as_real_pairs, _from_real_pairs, transform_stack
+from frfdecouple.examples import planted_system
+
+
+def _transform_stack_oracle(L: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """The previous ``transform_stack``: ``T = L H`` whole, then each row overwritten in
+    place through a temporary row."""
+    n_out, n_in, _ = H.shape
+    Hr = _as_real_pairs(H)
+    T = (L @ Hr.reshape(n_out, -1)).reshape(L.shape[0], n_in, -1)
+    Rt = np.ascontiguousarray(R.T)
+    if R.shape[1] == n_in:
+        row = np.empty(T.shape[1:])
+        for m in range(L.shape[0]):
+            np.matmul(Rt, T[m], out=row)
+            T[m] = row
+        return _from_real_pairs(T)
+    out = np.empty((L.shape[0], R.shape[1], T.shape[2]))
+    for m in range(L.shape[0]):
+        np.matmul(Rt, T[m], out=out[m])
+    return _from_real_pairs(out)
+
+
+@pytest.mark.parametrize(("n", "r", "n_freq"), [(4, 4, 150), (4, 3, 150), (8, 8, 2000),
+                                                (12, 12, 700), (1, 1, 30)])
+def test_transform_stack_bits_equal_the_previous_formula(n, r, n_freq):
+    frf = planted_system(n, n, n_freq, noise=1e-3, cond=5.0, seed=3).frf
+    rng = np.random.default_rng(n)
+    for a, b in ((r, n), (r, r), (n, n)):
+        L, R = rng.standard_normal((a, n)), rng.standard_normal((n, b))
+        got = transform_stack(L, frf.H, R)
+        want = _transform_stack_oracle(L, frf.H, R)
+        assert got.shape == want.shape and got.flags.c_contiguous
+        assert np.array_equal(got.view(np.float64), want.view(np.float64))
+        # a band taken by a mask (a copy of the rows) gives the same bits too
+        mask = frf.freq > frf.freq[n_freq // 3]
+        assert np.array_equal(transform_stack(L, frf.H[:, :, mask], R),
+                              _transform_stack_oracle(L, frf.H[:, :, mask], R))
