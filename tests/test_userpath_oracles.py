@@ -9,8 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from frfdecouple import decouple
 from frfdecouple.decoupling._result import _as_real_pairs, _from_real_pairs, transform_stack
 from frfdecouple.examples import planted_system
+from frfdecouple.interaction._measures import _summaries_ratio
 
 
 def _transform_stack_oracle(L: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
@@ -47,3 +49,26 @@ def test_transform_stack_bits_equal_the_previous_formula(n, r, n_freq):
         mask = frf.freq > frf.freq[n_freq // 3]
         assert np.array_equal(transform_stack(L, frf.H[:, :, mask], R),
                               _transform_stack_oracle(L, frf.H[:, :, mask], R))
+
+
+@pytest.mark.parametrize(("n", "b", "n_freq"), [(4, 4, 150), (4, 3, 150), (8, 8, 2000)])
+def test_transform_stack_magnitudes_are_abs_of_the_result(n, b, n_freq):
+    frf = planted_system(n, n, n_freq, noise=1e-3, cond=5.0, seed=3).frf
+    rng = np.random.default_rng(1)
+    L, R = rng.standard_normal((3, n)), rng.standard_normal((n, b))
+    mag = np.empty((3, b, n_freq))
+    got = transform_stack(L, frf.H, R, magnitudes=mag)
+    assert np.array_equal(got, _transform_stack_oracle(L, frf.H, R))
+    assert np.array_equal(mag, np.abs(got))
+
+
+@pytest.mark.parametrize(("n", "n_freq"), [(3, 200), (8, 2000), (6, 40000)])  # 6x6x40000:
+def test_summaries_from_given_magnitudes_are_the_same(n, n_freq):  # the row-by-row pass
+    frf = planted_system(n, n, n_freq, noise=1e-3, cond=5.0, seed=2).frf
+    d = decouple(frf)
+    want = _summaries_ratio([d.decoupled, frf], None, ratio=[True, False])
+    got = _summaries_ratio([d.decoupled, frf], None, ratio=[True, False],
+                           mags=[np.abs(d.decoupled.H), None])
+    for (s0, t0), (s1, t1) in zip(want, got, strict=True):
+        assert dict(s0.stats) == dict(s1.stats) and t0 == t1
+        assert s0.dominant_fraction == s1.dominant_fraction

@@ -324,12 +324,17 @@ def _from_real_pairs(X: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(X).view(np.complex128)
 
 
-def transform_stack(L: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
+def transform_stack(L: np.ndarray, H: np.ndarray, R: np.ndarray, *,
+                    magnitudes: np.ndarray | None = None) -> np.ndarray:
     """``L H(f) R`` for every frequency by two real matrix products over the whole stack.
 
     ``L`` ``(a, n_out)`` and ``R`` ``(n_in, b)`` real, ``H`` ``(n_out, n_in, n_freq)``
     complex; returns ``(a, b, n_freq)`` complex. ``O((a n_out n_in + a n_in b) n_freq)``,
     where a three-operand contraction costs ``O(a n_out n_in b n_freq)``.
+
+    ``magnitudes``: an ``(a, b, n_freq)`` float64 array that receives ``np.abs`` of the
+    result, each output row as soon as it is formed (while it is in cache: no second pass
+    over the result from memory); the same values as ``np.abs`` of the returned stack.
     """
     n_out, n_in, _ = H.shape
     a = L.shape[0]
@@ -340,16 +345,17 @@ def transform_stack(L: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
         # is written over the slot of T's row m - 1 (already used): no copy of a row back,
         # and the result is the first a rows, C-contiguous. The same BLAS products as
         # forming T and each row apart (the same bits).
-        buf = np.empty((a + 1, n_in, Hr.shape[2]))
-        np.matmul(L, Hr.reshape(n_out, -1), out=buf[1:].reshape(a, -1))
-        for m in range(a):  # a BLAS product per output row (a broadcast matmul is not)
-            np.matmul(Rt, buf[m + 1], out=buf[m])
-        return _from_real_pairs(buf[:a])
-    T = (L @ Hr.reshape(n_out, -1)).reshape(a, n_in, -1)  # (a, n_in, 2 n_freq)
-    out = np.empty((a, R.shape[1], T.shape[2]))
-    for m in range(L.shape[0]):
-        np.matmul(Rt, T[m], out=out[m])
-    return _from_real_pairs(out)  # (a, b, 2 n_freq) -> complex
+        out = np.empty((a + 1, n_in, Hr.shape[2]))
+        np.matmul(L, Hr.reshape(n_out, -1), out=out[1:].reshape(a, -1))
+        src = out[1:]
+    else:
+        src = (L @ Hr.reshape(n_out, -1)).reshape(a, n_in, -1)  # (a, n_in, 2 n_freq)
+        out = np.empty((a, R.shape[1], src.shape[2]))
+    for m in range(a):  # a BLAS product per output row (a broadcast matmul is not)
+        np.matmul(Rt, src[m], out=out[m])
+        if magnitudes is not None:
+            np.abs(out[m].view(np.complex128), out=magnitudes[m])
+    return _from_real_pairs(out[:a])  # (a, b, 2 n_freq) -> complex
 
 
 def khatri_rao_transforms(Ty: np.ndarray, Tu: np.ndarray) -> np.ndarray:
@@ -595,11 +601,15 @@ def build(
     if siso is None:
         siso = siso_least_squares(frf.H, Ty, Tu)
     names = tuple(f"c{m + 1}" for m in range(Ty.shape[1]))
-    dec_H = transform_stack(np.linalg.pinv(Ty), frf.H, np.linalg.pinv(Tu))
-    # checked data times real matrices: no copy, no second validation
-    decoupled = FRF._trusted(frf.freq, dec_H, inputs=names, outputs=names)
     mask = _band_mask(frf, band)
     full = bool(mask.all())
+    r = Ty.shape[1]
+    # |decoupled plant| for its interaction summary over the whole grid below, formed row
+    # by row with the plant (while each row is in cache)
+    dec_mag = np.empty((r, r, frf.n_freq)) if full else None
+    dec_H = transform_stack(np.linalg.pinv(Ty), frf.H, np.linalg.pinv(Tu), magnitudes=dec_mag)
+    # checked data times real matrices: no copy, no second validation
+    decoupled = FRF._trusted(frf.freq, dec_H, inputs=names, outputs=names)
     Hb = frf.H if full else frf.H[:, :, mask]
     if rel_error is not None:
         rel = float(rel_error)
@@ -644,7 +654,9 @@ def build(
     ib = None if band is None else _check_band(frf, band)
     square = frf.n_out == frf.n_in
     got = _summaries_ratio([decoupled, frf] if square else [decoupled], ib,
-                           ratio=[True, False] if square else [True])
+                           ratio=[True, False] if square else [True],
+                           mags=[dec_mag, None] if square else [dec_mag])
+    del dec_mag
     after, off = got[0]
     if square:
         before = got[1][0]

@@ -293,7 +293,8 @@ def _rescaled(x: np.ndarray) -> np.ndarray:
     return x
 
 
-def _magnitude_stack(frf: FRF, *, ratio: bool = False, out: np.ndarray | None = None
+def _magnitude_stack(frf: FRF, *, ratio: bool = False, out: np.ndarray | None = None,
+                     filled: bool = False
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float | None,
                                 np.ndarray | None]:
     """``|G|`` with a zero diagonal, frequency last ``(n, n, n_freq)`` C-contiguous, the
@@ -306,15 +307,18 @@ def _magnitude_stack(frf: FRF, *, ratio: bool = False, out: np.ndarray | None = 
     iterate (``n`` values a frequency) instead of the stack (a pass saved), and
     ``|E|`` at a few frequencies is these magnitudes divided as
     :func:`_interaction_matrices` divides them (the same entries). ``out``: an
-    ``(n, n, n_freq)`` float array (a view into a larger stack) to write ``|G|`` into.
+    ``(n, n, n_freq)`` float array (a view into a larger stack) to write ``|G|`` into;
+    ``filled``: ``out`` already holds ``np.abs(frf.H)`` (formed with the plant, see
+    :func:`frfdecouple.decoupling._result.transform_stack`), so the pass is not repeated.
     The last item: the row sums of ``|E|`` ``(n, n_freq)`` when computed on the way (large
     plants, :func:`_magnitude_rows`), else ``None``.
     """
     n = frf.n_out
     mag = np.empty(frf.H.shape) if out is None else out
     if frf.H.size >= _ROW_PASS_MIN:
-        return _magnitude_rows(frf, mag, ratio=ratio)
-    np.abs(frf.H, out=mag)
+        return _magnitude_rows(frf, mag, ratio=ratio, filled=filled)
+    if not filled:
+        np.abs(frf.H, out=mag)
     idx = np.arange(n)
     diag = mag[idx, idx]  # (n, n_freq), a copy
     ok = np.all(diag > 0, axis=0)
@@ -334,7 +338,7 @@ def _magnitude_stack(frf: FRF, *, ratio: bool = False, out: np.ndarray | None = 
 _ROW_PASS_MIN = 2**20
 
 
-def _magnitude_rows(frf: FRF, mag: np.ndarray, *, ratio: bool
+def _magnitude_rows(frf: FRF, mag: np.ndarray, *, ratio: bool, filled: bool = False
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float | None, np.ndarray]:
     """:func:`_magnitude_stack` one output row at a time, with the row sums of ``|E|``.
 
@@ -342,7 +346,7 @@ def _magnitude_rows(frf: FRF, mag: np.ndarray, *, ratio: bool
     zeroed and its ``|E|`` row sums taken (the power step from ones of
     :func:`_shrinking_bounds`) while it is in cache: one pass over ``H`` instead of four.
     The same magnitudes and ratio as the whole-stack passes (the same operations on the
-    same numbers).
+    same numbers). ``filled``: ``mag`` already holds ``np.abs(frf.H)``.
     """
     n = frf.n_out
     idx = np.arange(n)
@@ -358,7 +362,8 @@ def _magnitude_rows(frf: FRF, mag: np.ndarray, *, ratio: bool
     ub = np.empty(diag.shape) if top is not None else None
     for i in range(n):
         m = mag[i]
-        np.abs(frf.H[i], out=m)
+        if not filled:
+            np.abs(frf.H[i], out=m)
         if not every:
             m[:, ~ok] = 0.0
         m[i] = 0.0
@@ -561,11 +566,18 @@ def _rho_stats_ratio(frf: FRF, *, tail: bool = True, ratio: bool = False
     return _rho_stats_many([frf], tail=tail, ratio=[ratio])[0]
 
 
-def _rho_stats_many(frfs: list[FRF], *, tail: bool = True, ratio: list[bool]
+def _rho_stats_many(frfs: list[FRF], *, tail: bool = True, ratio: list[bool],
+                    mags: list[np.ndarray | None] | None = None
                     ) -> list[tuple[MeasureStats, float, float | None]]:
     """:func:`_rho_stats_ratio` of several square FRFs, the exact Perron roots of all of
-    them in one batched call per matrix size (each root is the one the FRF alone gets)."""
-    states = [_RhoBounds(f, tail=tail, ratio=r) for f, r in zip(frfs, ratio, strict=True)]
+    them in one batched call per matrix size (each root is the one the FRF alone gets).
+
+    ``mags``: per FRF ``np.abs(frf.H)`` when already formed (C-contiguous float64, handed
+    over: it is written over), else ``None``.
+    """
+    mags = [None] * len(frfs) if mags is None else mags
+    states = [_RhoBounds(f, tail=tail, ratio=r, mag=m)
+              for f, r, m in zip(frfs, ratio, mags, strict=True)]
     live = [st for st in states if st.done is None]
     # small stacks of one size share their power steps (one call a step for all of them:
     # the per-call cost dominates there); large ones go one at a time, one magnitude
@@ -580,7 +592,8 @@ def _rho_stats_many(frfs: list[FRF], *, tail: bool = True, ratio: list[bool]
     open_ = []
     spare: np.ndarray | None = None  # the last plant's magnitude stack, written over next
     for group in groups:
-        one = len(group) == 1 and spare is not None and spare.shape == group[0].frf.H.shape
+        one = (len(group) == 1 and group[0].given is None and spare is not None
+               and spare.shape == group[0].frf.H.shape)
         _group_bounds(group, spare if one else None)
         spare = group[0].mag if len(group) == 1 else None
         for st in group:
@@ -640,7 +653,8 @@ class _RhoBounds:
     most 64 frequencies: every root exactly), else ``None``.
     """
 
-    def __init__(self, frf: FRF, *, tail: bool, ratio: bool) -> None:
+    def __init__(self, frf: FRF, *, tail: bool, ratio: bool,
+                 mag: np.ndarray | None = None) -> None:
         N = self.N = frf.n_freq
         n = self.n = frf.n_out
         self.tail = tail
@@ -655,14 +669,22 @@ class _RhoBounds:
                     rho[ok0] = _perron_of(E0)
             self.done = (MeasureStats.of(rho), float(np.mean(rho < 1.0)), None)
             return
-        self.frf, self.ratio = frf, ratio
+        self.frf, self.ratio, self.given = frf, ratio, mag
         self.ranks = ({*_quantile_ranks(N, 0.5), *_quantile_ranks(N, 0.9)}
                       | ({N - 1} if tail else set()))
 
     def fill(self, out: np.ndarray | None = None) -> None:
-        """The magnitudes (:func:`_magnitude_stack`, into ``out`` when given)."""
+        """The magnitudes (:func:`_magnitude_stack`, into ``out`` when given; from the
+        magnitudes handed to the constructor when there are some)."""
+        filled = self.given is not None
+        if self.given is not None:
+            if out is None:
+                out = self.given
+            else:
+                np.copyto(out, self.given)
+            self.given = None
         self.mag, self.d, self.ok, self.top, self.first = _magnitude_stack(
-            self.frf, ratio=self.ratio, out=out)
+            self.frf, ratio=self.ratio, out=out, filled=filled)
 
     def set_bounds(self, lower: np.ndarray, upper: np.ndarray, margin: np.ndarray) -> None:
         """Keep the bounds of :func:`_shrinking_bounds`, widened by their margin."""
@@ -984,10 +1006,13 @@ def _summary_ratio(frf: FRF, band: tuple[float, float] | None, *, quiet: bool = 
 
 
 def _summaries_ratio(frfs: list[FRF], band: tuple[float, float] | None, *, quiet: bool = True,
-                     ratio: list[bool], stacklevel: int = 3
+                     ratio: list[bool], stacklevel: int = 3,
+                     mags: list[np.ndarray | None] | None = None
                      ) -> list[tuple[InteractionSummary, float | None]]:
     """:func:`_summary_ratio` of several square FRFs on the same band, their exact Perron
-    roots computed together (:func:`_rho_stats_many`)."""
+    roots computed together (:func:`_rho_stats_many`). ``mags``: per FRF ``np.abs(frf.H)``
+    on its whole grid when already formed (handed over; used when the band is the grid)."""
+    mags = [None] * len(frfs) if mags is None else mags
     subs, wholes = [], []
     for frf in frfs:
         if band is not None:
@@ -1001,7 +1026,8 @@ def _summaries_ratio(frfs: list[FRF], band: tuple[float, float] | None, *, quiet
             warn(msg, stacklevel=stacklevel)
         subs.append(sub)
         wholes.append(whole)
-    got = _rho_stats_many(subs, ratio=[r and w for r, w in zip(ratio, wholes, strict=True)])
+    got = _rho_stats_many(subs, ratio=[r and w for r, w in zip(ratio, wholes, strict=True)],
+                          mags=[m if w else None for m, w in zip(mags, wholes, strict=True)])
     out = []
     for frf, sub, (rho_stats, dominant, top) in zip(frfs, subs, got, strict=True):
         summary = InteractionSummary(
