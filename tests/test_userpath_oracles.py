@@ -12,7 +12,7 @@ import pytest
 from frfdecouple import decouple
 from frfdecouple.decoupling._result import _as_real_pairs, _from_real_pairs, transform_stack
 from frfdecouple.examples import planted_system
-from frfdecouple.interaction._measures import _summaries_ratio
+from frfdecouple.interaction._measures import _largest_ratio, _magnitude_rows, _summaries_ratio
 
 
 def _transform_stack_oracle(L: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
@@ -72,3 +72,20 @@ def test_summaries_from_given_magnitudes_are_the_same(n, n_freq):  # the row-by-
     for (s0, t0), (s1, t1) in zip(want, got, strict=True):
         assert dict(s0.stats) == dict(s1.stats) and t0 == t1
         assert s0.dominant_fraction == s1.dominant_fraction
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_row_ratio_is_the_largest_of_all_divisions(seed):
+    """The row-by-row off-diagonal ratio equals the whole-stack bound-and-divide one (the
+    previous formula, ``_largest_ratio``) and the brute-force maximum, to the bit."""
+    frf = planted_system(6, 6, 40000, noise=1e-2, cond=20.0, seed=seed).frf
+    mag = np.empty(frf.H.shape)
+    _, d, ok, top, _ = _magnitude_rows(frf, mag, ratio=True)
+    assert ok.all() and top is not None
+    full = np.abs(frf.H)
+    idx = np.arange(6)
+    dd = full[idx, idx].copy()
+    full[idx, idx] = 0.0
+    assert top == _largest_ratio(full, dd, full.max(axis=1) / dd)
+    brute = full / np.maximum(dd[:, None, :], dd[None, :, :])
+    assert top == float(brute.max())

@@ -347,6 +347,10 @@ def _magnitude_rows(frf: FRF, mag: np.ndarray, *, ratio: bool, filled: bool = Fa
     :func:`_shrinking_bounds`) while it is in cache: one pass over ``H`` instead of four.
     The same magnitudes and ratio as the whole-stack passes (the same operations on the
     same numbers). ``filled``: ``mag`` already holds ``np.abs(frf.H)``.
+
+    The ratio is found row by row too (:func:`_row_ratio`): the exact ratios of a row are
+    divided out, in cache, only at the frequencies whose bound reaches the largest ratio
+    found so far; the largest of them is the largest of all the divisions.
     """
     n = frf.n_out
     idx = np.arange(n)
@@ -359,7 +363,6 @@ def _magnitude_rows(frf: FRF, mag: np.ndarray, *, ratio: bool, filled: bool = Fa
         diag[:, ~ok] = 1.0
     y = 1.0 / diag
     rows = np.empty(diag.shape)
-    ub = np.empty(diag.shape) if top is not None else None
     for i in range(n):
         m = mag[i]
         if not filled:
@@ -367,12 +370,31 @@ def _magnitude_rows(frf: FRF, mag: np.ndarray, *, ratio: bool, filled: bool = Fa
         if not every:
             m[:, ~ok] = 0.0
         m[i] = 0.0
-        if ub is not None:  # >= |G_ij| / max(|G_ii|, |G_jj|) for every j (rounding is monotone)
-            np.divide(m.max(axis=0), ref[i], out=ub[i])
+        if top is not None:
+            top = _row_ratio(m, ref, i, top)
         np.einsum("jf,jf->f", m, y, out=rows[i])
-    if ub is not None:
-        top = _largest_ratio(mag, ref, ub)
     return mag, diag, ok, top, rows
+
+
+def _row_ratio(m: np.ndarray, d: np.ndarray, i: int, top: float) -> float:
+    """``max(top, max_j |G_ij| / max(|G_ii|, |G_jj|))`` over ``j != i`` and the frequencies,
+    from row ``i`` of ``|G|`` (``m``, ``(n, n_freq)``, zero diagonal) and the diagonal ``d``.
+
+    ``max_j |G_ij| / |G_ii|`` bounds the row's ratios at each frequency from above (rounding
+    is monotone); the exact ratio at the largest bound raises ``top``, and only the
+    frequencies whose bound reaches ``top`` are divided out (the divisions of
+    :func:`_largest_ratio`, on the same numbers). A frequency left out holds no ratio above
+    ``top``: the running maximum over the rows is the largest ratio of the stack.
+    """
+    ub = m.max(axis=0) / d[i]
+    f = int(ub.argmax())
+    j = int(m[:, f].argmax())
+    top = max(top, float(m[j, f] / max(d[i, f], d[j, f])))
+    F = np.flatnonzero(ub >= top)
+    if F.size:
+        q = m[:, F] / np.maximum(d[i, F][None, :], d[:, F])
+        top = max(top, float(q.max()))
+    return top
 
 
 def _largest_ratio(mag: np.ndarray, d: np.ndarray, ub: np.ndarray) -> float:
