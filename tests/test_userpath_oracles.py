@@ -13,6 +13,7 @@ from frfdecouple import decouple
 from frfdecouple.decoupling._result import _as_real_pairs, _from_real_pairs, transform_stack
 from frfdecouple.examples import planted_system
 from frfdecouple.interaction._measures import _largest_ratio, _magnitude_rows, _summaries_ratio
+from frfdecouple.preprocessing import stack_real_imag
 
 
 def _transform_stack_oracle(L: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
@@ -89,3 +90,14 @@ def test_row_ratio_is_the_largest_of_all_divisions(seed):
     assert top == _largest_ratio(full, dd, full.max(axis=1) / dd)
     brute = full / np.maximum(dd[:, None, :], dd[None, :, :])
     assert top == float(brute.max())
+
+
+def test_stack_real_imag_is_the_concatenation_of_the_parts():
+    frf = planted_system(5, 4, 300, noise=1e-3, cond=5.0, seed=1).frf
+    H = np.array(frf.H)
+    H[0, 0, 0] = complex(-0.0, np.nan)  # every bit copied, the sign of zero and NaN too
+    for h in (H, H[:, :, 10:200], H[:, :, ::2], H[1], H[1, 2], H.real, H.astype(np.complex64)):
+        want = np.concatenate([np.asarray(h).real, np.asarray(h).imag], axis=-1)
+        got = stack_real_imag(h)
+        assert got.dtype == np.float64 and got.shape == want.shape
+        assert got.tobytes() == want.astype(np.float64).tobytes()

@@ -136,6 +136,14 @@ def stack_real_imag(H: Any) -> np.ndarray:
     ``H`` (see [method, section 2](../../../docs/method.md#2-the-model)).
     """
     h = as_complex_array(H, "H")
+    if h.ndim >= 1 and h.dtype == np.complex128 and h.strides[-1] == h.itemsize:
+        # one strided copy: each (Re, Im) pair of the data read once, into both halves
+        # (the concatenation of the two parts reads the data twice); the same values
+        n = h.shape[-1]
+        out = np.empty(h.shape[:-1] + (2 * n,))
+        pairs = h.view(np.float64).reshape(h.shape + (2,))
+        np.copyto(out.reshape(h.shape[:-1] + (2, n)), np.moveaxis(pairs, -1, -2))
+        return out
     return np.concatenate([h.real, h.imag], axis=-1)
 
 
