@@ -556,3 +556,24 @@ def test_frequency_subset_is_evenly_spaced_and_keeps_the_pairs() -> None:
     # too few frequencies of non-zero weight among them: the whole band
     fit_w[:, :, ::2] = 0.0
     assert _subset_stack(StackedFit(X, W, fit_w), 6, 2) is None
+
+
+def test_whole_band_projection_of_an_unweighted_stack_equals_unit_weights() -> None:
+    # _on_whole_band without entry weights projects on the data itself (no data-sized unit
+    # weights): the same C and error as the weighted projection with every weight 1
+    import dataclasses
+
+    from frfdecouple.decoupling._candidates import _on_whole_band
+    from frfdecouple.decoupling._tensor import StackedFit
+    from frfdecouple.solver import cpd
+
+    p = fd.examples.planted_system(3, 3, 40, noise=1e-3, seed=4)
+    H = p.frf.H
+    X = np.ascontiguousarray(np.concatenate([H.real, H.imag], axis=2))
+    res = cpd(X[:, :, ::4], 3, seed=0)  # a fit on a subset of the stacked frequencies
+    plain = _on_whole_band(StackedFit(X, None, np.ones(H.shape)), res)
+    unit = _on_whole_band(StackedFit(X, np.ones(X.shape), np.ones(H.shape)), res)
+    assert plain.factors[2].shape == (X.shape[2], 3)
+    np.testing.assert_allclose(plain.factors[2], unit.factors[2], rtol=1e-9, atol=1e-12)
+    assert plain.rel_error == pytest.approx(unit.rel_error, rel=1e-9)
+    assert dataclasses.replace(plain, factors=res.factors, rel_error=res.rel_error) == res

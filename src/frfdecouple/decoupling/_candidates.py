@@ -22,7 +22,7 @@ from ..data import FRF
 from ..interaction import criterion_band_stats
 from ..preprocessing import equilibrate, slice_weighting, strategy_weights
 from ..solver import DENSE_MAX_PARAMS, STRUCTURED_DENSE_MAX_PARAMS
-from ..solver._gn import WeightedData
+from ..solver._gn import UnweightedData, WeightedData
 from ._classical import real_approximation, static_transforms, svd_transforms
 from ._refine import _cond_unit, refine_transforms
 from ._result import (
@@ -332,7 +332,12 @@ def _on_whole_band(whole: StackedFit, res: Any) -> Any:
     stays that of the fit."""
     X, W, _ = whole
     A, B, _ = res.factors
-    C, rel = WeightedData(X, np.ones(X.shape) if W is None else W).projected_error(A, B)
+    if W is None:  # an unweighted stack: its own projection, no data-sized unit weights
+        data = UnweightedData(X)
+        C = data.project_C(A, B)
+        rel = float(np.sqrt(data.residual_norm2(A, B, C) / max(data.norm2, 1e-300)))
+    else:
+        C, rel = WeightedData(X, W).projected_error(A, B)
     return dataclasses.replace(res, factors=(A, B, C), rel_error=rel)
 
 

@@ -698,13 +698,13 @@ class _RhoBounds:
     def fill(self, out: np.ndarray | None = None) -> None:
         """The magnitudes (:func:`_magnitude_stack`, into ``out`` when given; from the
         magnitudes handed to the constructor when there are some)."""
-        filled = self.given is not None
-        if self.given is not None:
+        given, self.given = self.given, None
+        filled = given is not None
+        if given is not None:
             if out is None:
-                out = self.given
+                out = given
             else:
-                np.copyto(out, self.given)
-            self.given = None
+                np.copyto(out, given)
         self.mag, self.d, self.ok, self.top, self.first = _magnitude_stack(
             self.frf, ratio=self.ratio, out=out, filled=filled)
 
