@@ -303,3 +303,41 @@ def test_unweighted_fit_by_pcg_reaches_the_dense_optimum():
     assert free.history[-1] == pytest.approx(dense.history[-1], rel=1e-8)
     assert 1 - congruence(dense.A, free.A) < 1e-8 and 1 - congruence(dense.B, free.B) < 1e-8
     assert 1 - congruence(free.A, A) < 1e-3  # and it is the planted one, to the noise
+
+
+@pytest.mark.parametrize("shape, r, noise", [
+    ((8, 8, 400), 3, 1e-3),   # randomised compression: refined on the full data
+    ((8, 8, 400), 3, 0.0),    # the same, exact: the explicit residual below EXPLICIT_BELOW
+    ((3, 3, 200), 3, 1e-3),   # Gram square-root core, not refined
+    ((2, 2, 500), 2, 0.0),    # Gram square-root core, exact: refined
+    ((4, 3, 90), 2, 1e-2),
+])
+def test_unreported_error_fit_has_the_same_factors(shape, r, noise):
+    # the search's entry: the same checks, iterations and factors as cpd, bit for bit; only
+    # rel_error comes from the last evaluation, within UnweightedData.resolution of the
+    # explicit full-data error
+    from frfdecouple.solver._cpd import cpd_unreported_error
+
+    X, _ = planted(shape, r, seed=5, noise=noise)
+    a = cpd(X, r, seed=3)
+    b = cpd_unreported_error(X, r, seed=3)
+    for fa, fb in zip(a.factors, b.factors, strict=True):
+        assert np.array_equal(fa, fb)
+    assert (a.n_iter, a.converged, a.history, a.init, a.compressed) == (
+        b.n_iter, b.converged, b.history, b.init, b.compressed)
+    explicit = np.linalg.norm(X - reconstruct(b.factors)) / np.linalg.norm(X)
+    assert b.rel_error == pytest.approx(explicit, rel=1e-5, abs=1e-15)
+    if noise:
+        assert b.rel_error == pytest.approx(a.rel_error, rel=1e-6)
+
+
+def test_unreported_error_fit_keeps_the_weighted_error_and_the_checks():
+    from frfdecouple.solver._cpd import cpd_unreported_error
+
+    X, _ = planted((4, 4, 120), 2, seed=8, noise=1e-3)
+    W = np.random.default_rng(2).uniform(0.5, 2.0, X.shape)
+    a, b = cpd(X, 2, weights=W), cpd_unreported_error(X, 2, weights=W)
+    assert a.rel_error == b.rel_error  # weighted: explicit in both
+    assert all(np.array_equal(fa, fb) for fa, fb in zip(a.factors, b.factors, strict=True))
+    with pytest.raises(ValueError, match="rank"):
+        cpd_unreported_error(X, 0)

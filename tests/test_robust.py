@@ -500,12 +500,13 @@ def test_classical_candidates_share_the_classical_singularity_threshold() -> Non
     assert static.rejected is not None and static.rejected.startswith("cond(Ty) = ")
 
 
-def test_weighted_step_on_a_frequency_subset_reports_the_whole_band(
+def test_weighted_step_on_a_frequency_subset_reports_the_subset(
         monkeypatch: pytest.MonkeyPatch) -> None:
     """Over WEIGHTED_GN_MAX_FLOPS (and an ALS sweep over its memory) the one weighted
-    Gauss-Newton iteration runs on evenly spaced band frequencies: the notes say so, C and the
-    error are those of its A, B on every band frequency, and the candidate stays close to the
-    one of the whole band."""
+    Gauss-Newton iteration runs on evenly spaced band frequencies: the notes say so and that
+    the error is the one on those frequencies (C and the error are those of the subset, not
+    projected on the whole band: the transforms depend on A, B only), and the candidate stays
+    close to the planted one."""
     import frfdecouple.decoupling._candidates as robust
     from frfdecouple.decoupling._tensor import stack_for_fit
     from frfdecouple.preprocessing import strategy_weights
@@ -524,56 +525,53 @@ def test_weighted_step_on_a_frequency_subset_reports_the_whole_band(
           "fit_kw": {"integrator": 0, "solver": "gn", "max_iter": 500, "tol": 1e-12}}
     robust.tensor_candidates(state, "none", notes=notes, **kw)
     robust.tensor_candidates(state, "std", notes=notes, **kw)
-    assert any("on 150 evenly spaced of the 300 band frequencies" in n for n in notes)
+    note = next(n for n in notes if "on 150 evenly spaced of the 300 band frequencies" in n)
+    assert "weighted relative error" in note and "on those frequencies after 1 iteration" in note
+    assert "projected" not in note
     res = state.fits["tensor/std"]
     A, B, C = res.factors
-    assert C.shape == (600, 3)  # every band frequency, real and imaginary parts
-    whole = stack_for_fit(state.frf_eq, 3, band=None, integrator=0, weighting=None,
-                          entry_weights=strategy_weights(state.frf_eq, "std"))
-    assert whole.W is not None
-    data = WeightedData(whole.X, whole.W)
-    np.testing.assert_allclose(C, data.project_C(A, B), rtol=1e-10, atol=1e-12)
+    assert C.shape == (300, 3)  # the subset's 150 frequencies, real and imaginary parts
+    sub = stack_for_fit(state.frf_eq, 3, band=None, integrator=0, weighting=None,
+                        entry_weights=strategy_weights(state.frf_eq, "std"),
+                        freq_index=robust._subset_index(300, 150))
+    assert sub.W is not None
+    data = WeightedData(sub.X, sub.W)
+    np.testing.assert_allclose(C, data.project_C(A, B), rtol=1e-8, atol=1e-10)
     assert res.rel_error == pytest.approx(
         np.sqrt(data.residual_norm2(A, B, C) / data.norm2), rel=1e-10)
+    assert f"weighted relative error {res.rel_error:.3g} on those" in note
     std = state.rows[-1]
     assert std.name == "tensor/std" and p.congruence(std.Ty, std.Tu) > 0.999
 
 
-def test_frequency_subset_is_evenly_spaced_and_keeps_the_pairs() -> None:
-    from frfdecouple.decoupling._candidates import _subset_stack
-    from frfdecouple.decoupling._tensor import StackedFit
+def test_frequency_subset_is_evenly_spaced_and_stacked_alone() -> None:
+    # the subset's stack is built on its frequencies alone: the same values as the band's
+    # stack at those frequencies (real parts, then imaginary parts), weights included
+    from frfdecouple.decoupling._candidates import SearchState, _stack, _subset_index
+    from frfdecouple.decoupling._tensor import stack_for_fit
+    from frfdecouple.preprocessing import strategy_weights
 
-    n = 11
-    X = np.arange(2 * 3 * 2 * n, dtype=float).reshape(2, 3, 2 * n)
-    W = X + 100.0
-    fit_w = np.ones((2, 3, n))
-    sub = _subset_stack(StackedFit(X, W, fit_w), 6, 2)
-    assert sub is not None
-    idx = np.array([0, 2, 4, 6, 8, 10])  # both ends, evenly spaced
-    cols = np.concatenate([idx, n + idx])
-    assert np.array_equal(sub.X, X[:, :, cols]) and np.array_equal(sub.W, W[:, :, cols])
-    assert sub.X.flags.c_contiguous and sub.fit_w.shape == (2, 3, 6)
-    # too few frequencies of non-zero weight among them: the whole band
-    fit_w[:, :, ::2] = 0.0
-    assert _subset_stack(StackedFit(X, W, fit_w), 6, 2) is None
-
-
-def test_whole_band_projection_of_an_unweighted_stack_equals_unit_weights() -> None:
-    # _on_whole_band without entry weights projects on the data itself (no data-sized unit
-    # weights): the same C and error as the weighted projection with every weight 1
-    import dataclasses
-
-    from frfdecouple.decoupling._candidates import _on_whole_band
-    from frfdecouple.decoupling._tensor import StackedFit
-    from frfdecouple.solver import cpd
-
-    p = fd.examples.planted_system(3, 3, 40, noise=1e-3, seed=4)
-    H = p.frf.H
-    X = np.ascontiguousarray(np.concatenate([H.real, H.imag], axis=2))
-    res = cpd(X[:, :, ::4], 3, seed=0)  # a fit on a subset of the stacked frequencies
-    plain = _on_whole_band(StackedFit(X, None, np.ones(H.shape)), res)
-    unit = _on_whole_band(StackedFit(X, np.ones(X.shape), np.ones(H.shape)), res)
-    assert plain.factors[2].shape == (X.shape[2], 3)
-    np.testing.assert_allclose(plain.factors[2], unit.factors[2], rtol=1e-9, atol=1e-12)
-    assert plain.rel_error == pytest.approx(unit.rel_error, rel=1e-9)
-    assert dataclasses.replace(plain, factors=res.factors, rel_error=res.rel_error) == res
+    assert np.array_equal(_subset_index(11, 6), [0, 2, 4, 6, 8, 10])  # both ends
+    assert np.array_equal(_subset_index(10, 10), np.arange(10))
+    raw = fd.examples.planted_system(3, 3, 60, noise=1e-3, seed=2).frf
+    band = (float(raw.freq[5]), float(raw.freq[50]))
+    state = SearchState(raw, band, "interaction_bound", 100.0)
+    frf = state.frf_eq  # the search stacks the equilibrated plant
+    W = strategy_weights(frf, "relative")
+    whole = stack_for_fit(frf, 3, band=band, integrator=1, weighting=None, entry_weights=W)
+    idx = _subset_index(46, 9)
+    sub = stack_for_fit(frf, 3, band=band, integrator=1, weighting=None, entry_weights=W,
+                        freq_index=idx)
+    cols = np.concatenate([idx, 46 + idx])
+    assert whole.W is not None and sub.W is not None
+    assert np.array_equal(sub.X, whole.X[:, :, cols]) and np.array_equal(sub.W, whole.W[:, :, cols])
+    assert np.array_equal(sub.fit_w, whole.fit_w[:, :, idx]) and sub.X.flags.c_contiguous
+    got, _, on_subset = _stack(state, 3, 1, None, W, 9)
+    assert on_subset and not isinstance(got, str) and np.array_equal(got.X, sub.X)
+    # too few frequencies of non-zero weight among them: the band's stack instead
+    W0 = W.copy()
+    band_idx = np.flatnonzero(state.mask)
+    W0[:, :, band_idx[idx[1:]]] = 0.0
+    got, _, on_subset = _stack(state, 3, 1, None, W0, 9)
+    full = stack_for_fit(frf, 3, band=band, integrator=1, weighting=None, entry_weights=W0)
+    assert not on_subset and not isinstance(got, str) and np.array_equal(got.X, full.X)

@@ -22,7 +22,6 @@ from ..data import FRF
 from ..interaction import criterion_band_stats
 from ..preprocessing import equilibrate, slice_weighting, strategy_weights
 from ..solver import DENSE_MAX_PARAMS, STRUCTURED_DENSE_MAX_PARAMS
-from ..solver._gn import UnweightedData, WeightedData
 from ._classical import real_approximation, static_transforms, svd_transforms
 from ._refine import _cond_unit, refine_transforms
 from ._result import (
@@ -267,30 +266,43 @@ class _Fit:
 
 
 def _stack(state: SearchState, rank: int, integrator: int, weighting: Any,
-           entry: np.ndarray | None) -> tuple[StackedFit | str, float]:
+           entry: np.ndarray | None, subset: int | None = None
+           ) -> tuple[StackedFit | str, float, bool]:
     """A strategy's stacked tensor over the band, built once for its first fit and its
     restarts (it depends on neither the seed nor the start), or why it cannot be built (then
-    no fit of the strategy runs); and the seconds it took."""
+    no fit of the strategy runs); the seconds it took; and whether it holds only ``subset``
+    evenly spaced band frequencies (:func:`_subset_index`). Those are stacked alone, not
+    taken from the band's stack; when they leave too few frequencies of non-zero weight
+    (``stack_for_fit`` raises for them) the stack is the band's (whose checks then decide)."""
     t0 = time.perf_counter()
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        if subset is not None:
+            idx = _subset_index(int(state.mask.sum()), subset)
+            try:
+                sub = stack_for_fit(state.frf_eq, rank, band=state.band, integrator=integrator,
+                                    weighting=weighting, entry_weights=entry, freq_index=idx)
+                return sub, time.perf_counter() - t0, True
+            except ValueError:
+                pass
+        try:
             stacked: StackedFit | str = stack_for_fit(
                 state.frf_eq, rank, band=state.band, integrator=integrator,
                 weighting=weighting, entry_weights=entry)
-    except ValueError as exc:
-        stacked = f"fit failed: {str(exc).splitlines()[0]}"
-    return stacked, time.perf_counter() - t0
+        except ValueError as exc:
+            stacked = f"fit failed: {str(exc).splitlines()[0]}"
+    return stacked, time.perf_counter() - t0, False
 
 
 def _fit_one(state: SearchState, name: str, seed: int, init: Any, *, rank: int,
-             fit_kw: dict[str, Any], stacked: StackedFit | str, seconds: float = 0.0,
-             whole: StackedFit | None = None) -> _Fit:
+             fit_kw: dict[str, Any], stacked: StackedFit | str, seconds: float = 0.0) -> _Fit:
     """One tensor fit of a strategy's stacked tensor (:func:`_stack`: a string when it could
     not be built, the fit then fails with that reason). ``seconds``: time already spent on it
-    (the first fit's share of building the stack). ``whole``: the band's stack when
-    ``stacked`` is a subset of its frequencies (:func:`_subset_stack`); the fit's ``C`` and
-    error are then those of its ``A``, ``B`` on the whole band (:func:`_on_whole_band`)."""
+    (the first fit's share of building the stack). The search scores a fit by its decoupled
+    plant, never by its error: an unweighted fit's ``rel_error`` comes without the explicit
+    residual pass (``fit_tensor(report_error=False)``, the same factors); a fit on a subset of
+    the band's frequencies (:func:`_subset_stack`) keeps the ``C`` and the error of those
+    frequencies (the transforms depend on ``A``, ``B`` only)."""
     if isinstance(stacked, str):
         return _Fit(name, seed, None, None, None, seconds, failed=stacked)
     t0 = time.perf_counter() - seconds
@@ -299,46 +311,17 @@ def _fit_one(state: SearchState, name: str, seed: int, init: Any, *, rank: int,
             warnings.simplefilter("ignore")
             Ty, Tu, res, _, _ = fit_tensor(
                 state.frf_eq, rank, band=state.band, weighting=None, entry_weights=None,
-                seed=seed, init=init, stacked=stacked, **fit_kw)
+                seed=seed, init=init, stacked=stacked, report_error=False, **fit_kw)
     except (ValueError, np.linalg.LinAlgError) as exc:
         return _Fit(name, seed, None, None, None, time.perf_counter() - t0,
                     failed=f"fit failed: {str(exc).splitlines()[0]}")
-    if whole is not None:
-        res = _on_whole_band(whole, res)
     return _Fit(name, seed, Ty, Tu, res, time.perf_counter() - t0)
 
 
-def _subset_stack(stacked: StackedFit, m: int, rank: int) -> StackedFit | None:
-    """The stacked tensor on ``m`` evenly spaced frequencies of the band (index
-    ``k (n - 1) // (m - 1)``, both ends included), the real and the imaginary part of each; or
-    ``None`` when those leave fewer than ``max(2, rank)`` frequencies of non-zero weight (the
-    fit then runs on the whole band)."""
-    X, W, fit_w = stacked
-    n = X.shape[2] // 2
-    idx = np.arange(m) * (n - 1) // max(m - 1, 1)
-    if int(np.count_nonzero(np.any(fit_w[:, :, idx] > 0, axis=(0, 1)))) < max(2, rank):
-        return None
-    cols = np.concatenate([idx, n + idx])
-    return StackedFit(np.ascontiguousarray(X[:, :, cols]),
-                      None if W is None else np.ascontiguousarray(W[:, :, cols]),
-                      fit_w[:, :, idx])
-
-
-def _on_whole_band(whole: StackedFit, res: Any) -> Any:
-    """A fit's result with ``C`` the weighted least-squares frequency factor of its ``A``,
-    ``B`` on every frequency of the band (the variable projection of
-    ``solver/_gn.py`` ``WeightedData``, one pass over the band's data) and its error the
-    weighted relative error there (``WeightedData.projected_error``); the iteration history
-    stays that of the fit."""
-    X, W, _ = whole
-    A, B, _ = res.factors
-    if W is None:  # an unweighted stack: its own projection, no data-sized unit weights
-        data = UnweightedData(X)
-        C = data.project_C(A, B)
-        rel = float(np.sqrt(data.residual_norm2(A, B, C) / max(data.norm2, 1e-300)))
-    else:
-        C, rel = WeightedData(X, W).projected_error(A, B)
-    return dataclasses.replace(res, factors=(A, B, C), rel_error=rel)
+def _subset_index(n: int, m: int) -> np.ndarray:
+    """``m`` evenly spaced indices of ``n`` band frequencies, both ends included (index
+    ``k (n - 1) // (m - 1)``)."""
+    return np.arange(m) * (n - 1) // max(m - 1, 1)
 
 
 def _record_fit(state: SearchState, strategy: str, fit: _Fit) -> Candidate:
@@ -418,7 +401,7 @@ def weighted_plan(n_out: int, n_in: int, k_stacked: int, rank: int, max_iter: in
                     f"1 weighted Gauss-Newton iteration of about {sub:.2g} flops on {m} evenly "
                     f"spaced of the {n_band} band frequencies (on all of them about {gn:.2g} "
                     f"flops; a weighted ALS sweep would hold {als_bytes / 1e9:.2g} GB of "
-                    "temporaries), C then projected on every band frequency")
+                    "temporaries)")
         return ({"solver": "gn", "max_iter": 1, "tol": tol},
                 f"1 weighted Gauss-Newton iteration of about {gn:.2g} flops (a weighted ALS "
                 f"sweep would hold {als_bytes / 1e9:.2g} GB of temporaries)")
@@ -505,26 +488,23 @@ def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
     # the stacked tensor is built once for the first fit and the restarts; the fits are
     # recorded (scored) after the last of them, once the stack is freed, so that it and the
     # scores' decoupled plants are not held together
-    stacked, t_stack = _stack(state, rank, kw["integrator"], weighting, entry)
-    del entry  # the (n_out, n_in, n_freq) weights: the stack holds them, stacked
     subset = kw.get("subset")
-    whole: StackedFit | None = None  # the band's stack when the fits run on a subset of it
     if subset is not None:
         kw = {k: v for k, v in kw.items() if k != "subset"}
-        if not isinstance(stacked, str):
-            sub = _subset_stack(stacked, int(subset), rank)
-            if sub is not None:
-                whole, stacked = stacked, sub
-    kwargs: dict[str, Any] = {"rank": rank, "fit_kw": kw, "stacked": stacked,
-                              "whole": whole}
-    del stacked, whole
+    # on_subset: the fits run on a subset of the band's frequencies
+    stacked, t_stack, on_subset = _stack(state, rank, kw["integrator"], weighting, entry,
+                                         None if subset is None else int(subset))
+    del entry  # the (n_out, n_in, n_freq) weights: the stack holds them, stacked
+    kwargs: dict[str, Any] = {"rank": rank, "fit_kw": kw, "stacked": stacked}
+    del stacked
     first = _fit_one(state, f"tensor/{strategy}", seed, init, seconds=t_stack, **kwargs)
     fits = [first]
     res = first.res
     if capped and res is not None and not res.converged:
         start = "the unweighted fit" if warm is not None else "the GEVD start"
         notes.append(f"the budget stopped tensor/{strategy} before convergence: {how} from "
-                     f"{start} (weighted relative error {res.rel_error:.3g} after "
+                     f"{start} (weighted relative error {res.rel_error:.3g}"
+                     f"{' on those frequencies' if on_subset else ''} after "
                      f"{_count(res.n_iter, 'iteration' if kw['solver'] == 'gn' else 'sweep')})")
     if restarts and (cheap or _doubtful(state, first, capped)):
         n_budget = None

@@ -19,6 +19,7 @@ from ..preprocessing import (
     strategy_weights,
 )
 from ..solver import blas_threads_for, core_consistency, cpd
+from ..solver._cpd import cpd_unreported_error
 from ._result import Decoupling, build, normalise, siso_least_squares
 
 __all__ = ["decouple", "fit_tensor", "stack_for_fit", "StackedFit", "SOLVERS", "solver_options",
@@ -142,8 +143,13 @@ def stack_for_fit(
     integrator: int,
     weighting: Butterworth | Callable[[np.ndarray], Any] | None,
     entry_weights: np.ndarray | None,
+    freq_index: np.ndarray | None = None,
 ) -> StackedFit:
     """The stacked tensor :func:`fit_tensor` fits, checked (raises as :func:`fit_tensor`).
+
+    ``freq_index``: only these frequencies of the band (increasing indices into it), as if
+    the band held no others: the same values as the band's stack at those frequencies (the
+    weights are per frequency or per entry), and the same checks on them.
 
     The tensor stays the stacked copy even where ``H`` viewed as real numbers (real and
     imaginary parts side by side, no copy) would do: the CPD of that reordering is the same
@@ -153,6 +159,12 @@ def stack_for_fit(
     sel = _band_slice(frf, band)
     f = frf.freq[sel]
     Hb = frf.H[:, :, sel]  # a view: the band of a sorted grid is a contiguous range
+    if freq_index is not None:
+        # (C-ordered copies: an index on the last axis may return another memory order)
+        f, Hb = f[freq_index], np.ascontiguousarray(Hb[:, :, freq_index])
+        if entry_weights is not None:
+            entry_weights = np.ascontiguousarray(entry_weights[:, :, sel][:, :, freq_index])
+            sel = slice(None)
     if integrator == 0 and weighting is None and entry_weights is None:
         # unit weights: the weighting passes are no-ops (every frequency is live, each
         # weight is exactly 1); the stacked tensor is C-contiguous, as the solver wants it
@@ -210,6 +222,7 @@ def fit_tensor(
     tol: float = 1e-12,
     init: Any = "gevd",
     stacked: StackedFit | None = None,
+    report_error: bool = True,
 ) -> tuple[np.ndarray, np.ndarray, Any, np.ndarray, np.ndarray]:
     """Build the stacked tensor over the band, fit it, return ``(Ty, Tu, result, X, fit_w)``.
 
@@ -219,23 +232,28 @@ def fit_tensor(
     of ones without integrator removal, weighting or entry weights. ``X`` is
     C-contiguous. ``stacked``: the :func:`stack_for_fit` of these very arguments,
     built once for several fits of it (the same tensor, so the same fit).
+    ``report_error=False``: the caller does not report the result's ``rel_error``, which
+    then comes without the explicit residual pass (``solver._cpd.cpd_unreported_error``:
+    the same factors, bit for bit).
     """
     if stacked is None:
         stacked = stack_for_fit(frf, rank, band=band, integrator=integrator,
                                 weighting=weighting, entry_weights=entry_weights)
     res, X, fit_w = _fit_stacked(stacked, rank, seed=seed, solver=solver, max_iter=max_iter,
-                                 tol=tol, init=init)
+                                 tol=tol, init=init, report_error=report_error)
     A, B, _ = res.factors
     Ty, Tu, _order = normalise(A, B.T)
     return Ty, Tu, res, X, fit_w
 
 
 def _fit_stacked(stacked: StackedFit, rank: int, *, seed: int, solver: str, max_iter: int,
-                 tol: float, init: Any = "gevd") -> tuple[Any, np.ndarray, np.ndarray]:
+                 tol: float, init: Any = "gevd", report_error: bool = True
+                 ) -> tuple[Any, np.ndarray, np.ndarray]:
     """The CPD of a :func:`stack_for_fit` tensor: ``(result, X, fit_w)`` (before the
-    normalisation of :func:`fit_tensor`)."""
+    normalisation of :func:`fit_tensor`; ``report_error``: as there)."""
     X, W, fit_w = stacked
-    res = cpd(X, rank, weights=W, seed=seed, method=solver, max_iter=max_iter, tol=tol,  # type: ignore[arg-type]
+    fit = cpd if report_error else cpd_unreported_error
+    res = fit(X, rank, weights=W, seed=seed, method=solver, max_iter=max_iter, tol=tol,  # type: ignore[arg-type]
               init=init)
     return res, X, fit_w
 

@@ -19,7 +19,7 @@ from ._diagnostics import Outcome, khatri_rao
 from ._gn import UnweightedData, WeightedData, lm_vp, unit_columns
 from ._init import gevd_init, random_init, svd_init
 
-__all__ = ["cpd", "CPDResult", "blas_threads_for"]
+__all__ = ["cpd", "CPDResult", "blas_threads_for", "cpd_unreported_error"]
 
 log = logging.getLogger("frfdecouple.solver")
 
@@ -287,6 +287,36 @@ def cpd(
     >>> res.rel_error < 1e-13, res.converged
     (True, True)
     """
+    return _run(X, rank, weights=weights, init=init, method=method, max_iter=max_iter,
+                tol=tol, seed=seed, callback=callback, explicit_error=True)
+
+
+def cpd_unreported_error(X: Any, rank: int, *, weights: Any = None,
+                         init: Init | tuple[np.ndarray, ...] = "gevd", method: Method = "gn",
+                         max_iter: int = 500, tol: float = 1e-12, seed: int = 0,
+                         callback: Callable[[int, float], None] | None = None) -> CPDResult:
+    """:func:`cpd` for a caller that does not report ``rel_error`` (the robust search's
+    candidate fits, scored by their decoupled plants, never by their error): the same
+    checks, iterations and factors, bit for bit; only the unweighted Gauss-Newton fit's
+    ``rel_error`` differs, taken from the objective its last iteration evaluated instead of
+    one more explicit pass over the full data.
+
+    That objective is the expanded formula ``||X||^2 - <C, X3^T M>`` of
+    ``UnweightedData.evaluate``, recomputed from the explicit residual below
+    ``EXPLICIT_BELOW`` (relative, squared): within ``UnweightedData.resolution``, so
+    ``rel_error`` to about ``1e-5`` relative at worst (far better at the usual noise levels).
+    Where no iteration ran on the full data (a Gram square-root core not refined), the
+    frequency factor and the error come from one :meth:`UnweightedData.evaluate` pass instead
+    of a projection and an explicit residual (then ``C`` is the same least-squares solve).
+    """
+    return _run(X, rank, weights=weights, init=init, method=method, max_iter=max_iter,
+                tol=tol, seed=seed, callback=callback, explicit_error=False)
+
+
+def _run(X: Any, rank: int, *, weights: Any, init: Any, method: Any, max_iter: Any, tol: Any,
+         seed: Any, callback: Callable[[int, float], None] | None,
+         explicit_error: bool) -> CPDResult:
+    """:func:`cpd` after its signature: the checks, the range scaling and the fit."""
     t0 = time.perf_counter()
     X, rank, W, top = _validate(X, rank, weights, method, init, max_iter, tol)
     seed = check_int(seed, "seed", minimum=0)
@@ -297,7 +327,7 @@ def cpd(
         W = W / _range_scale(W)  # the objective is homogeneous in W: same minimiser
     with _blas_threads(X.size):
         res = _cpd(X, rank, W, init=init, method=method, max_iter=max_iter, tol=tol, seed=seed,
-                   callback=callback, t0=t0)
+                   callback=callback, t0=t0, explicit_error=explicit_error)
     if unit != 1.0:
         A, B, C = res.factors
         res = dataclasses.replace(res, factors=(A, B, C * unit))
@@ -356,7 +386,7 @@ def blas_threads_for(size: int) -> contextlib.AbstractContextManager[None]:
 
 def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: str,
          max_iter: int, tol: float, seed: int, callback: Callable[[int, float], None] | None,
-         t0: float) -> CPDResult:
+         t0: float, explicit_error: bool = True) -> CPDResult:
     rng = np.random.default_rng(seed)
     I, J, K = X.shape
 
@@ -410,6 +440,7 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
         A, B = out.A, out.B
         n_iter, converged, history = out.n_iter, out.converged, list(out.history)
         full = UnweightedData(X)
+        den = full.norm2
         # refine on the full data as far as it pays: always after the randomised
         # compression; after the Gram square root only when the fit is so close
         # that its rounding (sqrt(eps) relative) could matter
@@ -420,11 +451,15 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
             n_iter += ref.n_iter
             history.extend(ref.history[1:])
             converged = converged and (ref.converged or ref.n_iter < budget)
-        else:
+            # (the error its last evaluation gave at these A, B, C: 2 f / ||X||^2 squared)
+            res2 = ref.history[-1] ** 2 * max(den, 1e-300)
+        elif explicit_error:
             C = full.project_C(A, B)
-        # the reported error: explicit residual on the full data (one more pass)
-        res2 = full.residual_norm2(A, B, C)
-        den = full.norm2
+        else:  # C and the objective in one pass (evaluate: the same solve as project_C)
+            C, f = full.evaluate(A, B)
+            res2 = 2.0 * f
+        if explicit_error:  # the reported error: explicit residual on the full data
+            res2 = full.residual_norm2(A, B, C)
     if W is not None:
         E = X - (khatri_rao(A, B) @ C.T).reshape(X.shape)
         res2 = float(np.sum((W * E) ** 2))
