@@ -341,3 +341,44 @@ def test_unreported_error_fit_keeps_the_weighted_error_and_the_checks():
     assert all(np.array_equal(fa, fb) for fa, fb in zip(a.factors, b.factors, strict=True))
     with pytest.raises(ValueError, match="rank"):
         cpd_unreported_error(X, 0)
+
+
+def _rowwise_oracle(W2, X, P, Q):
+    """The previous weighted ALS row solve (``solver/_als.py`` before the structured
+    Gramian): the Khatri-Rao products for a long last mode, einsum otherwise."""
+    from frfdecouple.solver._als import symmetric_gram
+
+    r = P.shape[1]
+    n, J, K = W2.shape
+    if K > 4 * J:
+        KR = (P[:, None, :] * Q[None, :, :]).reshape(J * K, r)
+        W2f = np.ascontiguousarray(W2).reshape(n, J * K)
+        G = symmetric_gram(W2f, KR)
+        rhs = (W2f * np.ascontiguousarray(X).reshape(n, J * K)) @ KR
+    else:
+        G = np.einsum("njk,jr,kr,js,ks->nrs", W2, P, Q, P, Q, optimize=True)
+        rhs = np.einsum("njk,jr,kr->nr", W2 * X, P, Q, optimize=True)
+    scale = np.maximum(np.einsum("nrr->n", G), 1e-300) * 1e-13
+    G = G + scale[:, None, None] * np.eye(r)
+    return np.linalg.solve(G, rhs[..., None])[..., 0]
+
+
+@pytest.mark.parametrize("n, J, K, r", [
+    (16, 16, 4000, 16),  # long last mode, large products: the structured Gramian
+    (4000, 16, 16, 16),  # the frequency step of a 16 x 16 plant: Khatri-Rao products
+    (3, 3, 400, 3),      # small: Khatri-Rao products, as before
+    (40, 30, 50, 5),     # neither long nor small: einsum, as before
+])
+def test_weighted_als_row_solve_equals_the_previous_formula(n, J, K, r, monkeypatch):
+    from frfdecouple.solver import _als
+
+    if (n, J, K) == (40, 30, 50):
+        monkeypatch.setattr(_als, "ROWWISE_KR_MAX_BYTES", 0.0)
+    rng = np.random.default_rng(n + J + K)
+    W2 = rng.uniform(0.2, 3.0, (n, J, K))
+    X = rng.standard_normal((n, J, K))
+    P, Q = rng.standard_normal((J, r)), rng.standard_normal((K, r))
+    got, want = _als._rowwise(W2, X, P, Q), _rowwise_oracle(W2, X, P, Q)
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12 * np.max(np.abs(want)))
+    if (n, J, K) in ((3, 3, 400), (40, 30, 50)):  # the branches that did not change
+        assert np.array_equal(got, want)

@@ -97,16 +97,42 @@ def symmetric_gram(W: np.ndarray, M: np.ndarray) -> np.ndarray:
     return np.take(W @ Zt.T, pos.ravel(), axis=1).reshape(N, r, r)
 
 
+#: Largest products of the Khatri-Rao columns (``J K`` rows of ``r (r + 1) / 2`` floats, in
+#: bytes) :func:`_rowwise` forms for a row-wise Gramian; above, the long mode is contracted
+#: first (a matrix product with the ``K x r (r + 1) / 2`` products of ``Q``'s columns), so
+#: that no intermediate the size of the data times ``r`` is written (16 x 16 with 4000
+#: stacked frequencies: 70 MB of products, three times slower than the structured form).
+ROWWISE_KR_MAX_BYTES = 4.0e6
+
+
 def _rowwise(W2: np.ndarray, X: np.ndarray, P: np.ndarray, Q: np.ndarray) -> np.ndarray:
-    """Weighted LS for every row ``n`` of the first mode: ``X[n] ~ P diag(f_n) Q^T``."""
+    """Weighted LS for every row ``n`` of the first mode: ``X[n] ~ P diag(f_n) Q^T``.
+
+    Row ``n`` solves ``G_n f_n = rhs_n`` with ``G_n = sum_jk W2[n, j, k] (p_j * q_k)
+    (p_j * q_k)^T`` and ``rhs_n = sum_jk W2[n, j, k] X[n, j, k] (p_j * q_k)`` (Kolda and
+    Bader 2009, section 3.4, with per-entry weights). Three ways to the same sums: when the
+    Khatri-Rao products are small, one matrix product with them (:func:`symmetric_gram`);
+    when the last mode is long, the structured form ``G_n = sum_j (p_j p_j^T) * (sum_k
+    W2[n, j, k] q_k q_k^T)`` (the inner sums one matrix product over ``k``); else einsum.
+    """
     r = P.shape[1]
     n, J, K = W2.shape
-    if K > 4 * J:  # long last mode: one matrix product per Gramian (einsum's path is slow)
-        # KR[(j, k), r] = P[j, r] Q[k, r]
-        KR = (P[:, None, :] * Q[None, :, :]).reshape(J * K, r)
+    q = r * (r + 1) // 2
+    if 8.0 * J * K * q <= ROWWISE_KR_MAX_BYTES:  # small products: one matrix product
+        KR = (P[:, None, :] * Q[None, :, :]).reshape(J * K, r)  # KR[(j, k)] = P[j] * Q[k]
         W2f = np.ascontiguousarray(W2).reshape(n, J * K)
         G = symmetric_gram(W2f, KR)
         rhs = (W2f * np.ascontiguousarray(X).reshape(n, J * K)) @ KR
+    elif K > 4 * J:  # long last mode: contracted first, against the products of Q's columns
+        iu, ju = np.triu_indices(r)
+        pos = np.empty((r, r), dtype=np.intp)
+        pos[iu, ju] = pos[ju, iu] = np.arange(iu.size)
+        W2f = np.ascontiguousarray(W2).reshape(n * J, K)
+        T = (W2f @ (Q[:, iu] * Q[:, ju])).reshape(n, J, q)  # sum_k W2 Q_kr Q_ks
+        Gq = np.einsum("njq,jq->nq", T, P[:, iu] * P[:, ju])
+        G = np.take(Gq, pos.ravel(), axis=1).reshape(n, r, r)
+        Y = ((W2f * np.ascontiguousarray(X).reshape(n * J, K)) @ Q).reshape(n, J, r)
+        rhs = np.einsum("njr,jr->nr", Y, P)
     else:
         G = np.einsum("njk,jr,kr,js,ks->nrs", W2, P, Q, P, Q, optimize=True)
         rhs = np.einsum("njk,jr,kr->nr", W2 * X, P, Q, optimize=True)
