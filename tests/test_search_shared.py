@@ -392,3 +392,29 @@ def test_batched_weighted_gramian_is_the_einsum_one(monkeypatch: pytest.MonkeyPa
     batched = data.gramian(A, B, C)
     np.testing.assert_allclose(batched, loops, rtol=1e-12, atol=1e-12 * np.abs(loops).max())
     assert np.array_equal(batched, batched.T)
+
+
+def test_batched_weighted_gramian_without_cholesky_takes_the_plain_product(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The batched Schur complement is a symmetric rank-k update through the Cholesky
+    factors of G_CC^-1; where a factorisation fails it falls back to the plain product, and
+    both are the einsum's Gramian to rounding."""
+    from frfdecouple.solver import _gn
+
+    X, W, A, B = _paired_data(4, 5, 60, 3, seed=14)
+    data = WeightedData(X, W)
+    C = data.project_C(A, B)
+    monkeypatch.setattr(_gn, "GRAMIAN_BATCHED_MIN_PARAMS", 10**9)
+    loops = data.gramian(A, B, C)
+    monkeypatch.setattr(_gn, "GRAMIAN_BATCHED_MIN_PARAMS", 1)
+    syrk = data.gramian(A, B, C)
+
+    def fail(M: np.ndarray) -> np.ndarray:
+        raise np.linalg.LinAlgError("Matrix is not positive definite")
+
+    monkeypatch.setattr(_gn.np.linalg, "cholesky", fail)
+    plain = data.gramian(A, B, C)
+    for got in (syrk, plain):
+        np.testing.assert_allclose(got, loops, rtol=1e-12, atol=1e-12 * np.abs(loops).max())
+        assert np.array_equal(got, got.T)
+    assert not np.array_equal(syrk, plain)  # two ways, not one taken twice
