@@ -157,9 +157,11 @@ def perron_root(A: Any, *, rtol: float = PERRON_RTOL,
         ratio = Ax / x
         upper = ratio.max(axis=1)
         lower = ratio.min(axis=1)
-        keep = x >= _SUPPORT_CUT * x.max(axis=1, keepdims=True)
-        cut = ~keep.all(axis=1)
-        if cut.any():  # the bound on the support of the large entries only
+        # every row of x has the largest entry exactly 1 (ones, then divided by its largest
+        # below; a NaN row compares false either way): the cut needs no reduction
+        keep = x >= _SUPPORT_CUT
+        if not keep.all():  # the bound on the support of the large entries only
+            cut = ~keep.all(axis=1)
             xs = np.where(keep[cut], x[cut], 0.0)
             Axs = np.matmul(Ma[cut], xs[:, :, None])[:, :, 0]
             with np.errstate(divide="ignore", invalid="ignore"):

@@ -325,7 +325,8 @@ def _from_real_pairs(X: np.ndarray) -> np.ndarray:
 
 
 def transform_stack(L: np.ndarray, H: np.ndarray, R: np.ndarray, *,
-                    magnitudes: np.ndarray | None = None) -> np.ndarray:
+                    magnitudes: np.ndarray | None = None,
+                    scratch: np.ndarray | None = None) -> np.ndarray:
     """``L H(f) R`` for every frequency by two real matrix products over the whole stack.
 
     ``L`` ``(a, n_out)`` and ``R`` ``(n_in, b)`` real, ``H`` ``(n_out, n_in, n_freq)``
@@ -335,22 +336,45 @@ def transform_stack(L: np.ndarray, H: np.ndarray, R: np.ndarray, *,
     ``magnitudes``: an ``(a, b, n_freq)`` float64 array that receives ``np.abs`` of the
     result, each output row as soon as it is formed (while it is in cache: no second pass
     over the result from memory); the same values as ``np.abs`` of the returned stack.
+
+    ``scratch``: a C-contiguous float64 array of exactly ``a n_in 2 n_freq`` entries that the
+    caller gives up (for example a stacked tensor no longer needed, see :func:`build`), for
+    ``b <= n_in``: the result is formed in its memory (and returned as a view of it) instead
+    of in a newly allocated stack, whose page faults cost more on large plants than the
+    products (measured on 32x32 x 10^4: a fresh 160 MB stack written took about 6 times as
+    long as one already touched). ``L H`` then fills it, and each output row, formed in a
+    buffer of one row, is copied over the rows of ``L H`` already used. The same BLAS
+    products on the same operands either way (the same bits).
     """
     n_out, n_in, _ = H.shape
     a = L.shape[0]
+    b = R.shape[1]
     Hr = _as_real_pairs(H)  # (n_out, n_in, 2 n_freq)
     Rt = np.ascontiguousarray(R.T)
-    if R.shape[1] == n_in:
+    width = Hr.shape[2]
+    if (scratch is not None and b <= n_in and scratch.dtype == np.float64
+            and scratch.flags.c_contiguous and scratch.size == a * n_in * width):
+        flat = scratch.reshape(-1)
+        src = flat.reshape(a, n_in, width)
+        np.matmul(L, Hr.reshape(n_out, -1), out=src.reshape(a, -1))
+        row = np.empty((b, width))
+        for m in range(a):  # row m of the result over rows <= m of L H: those are used
+            np.matmul(Rt, src[m], out=row)
+            if magnitudes is not None:
+                np.abs(row.view(np.complex128), out=magnitudes[m])
+            flat[m * b * width:(m + 1) * b * width].reshape(b, width)[...] = row
+        return _from_real_pairs(flat[:a * b * width].reshape(a, b, width))
+    if b == n_in:
         # b == n_in: T = L H sits one row down in a buffer of a + 1 rows, and output row m
         # is written over the slot of T's row m - 1 (already used): no copy of a row back,
         # and the result is the first a rows, C-contiguous. The same BLAS products as
         # forming T and each row apart (the same bits).
-        out = np.empty((a + 1, n_in, Hr.shape[2]))
+        out = np.empty((a + 1, n_in, width))
         np.matmul(L, Hr.reshape(n_out, -1), out=out[1:].reshape(a, -1))
         src = out[1:]
     else:
         src = (L @ Hr.reshape(n_out, -1)).reshape(a, n_in, -1)  # (a, n_in, 2 n_freq)
-        out = np.empty((a, R.shape[1], src.shape[2]))
+        out = np.empty((a, b, width))
     for m in range(a):  # a BLAS product per output row (a broadcast matmul is not)
         np.matmul(Rt, src[m], out=out[m])
         if magnitudes is not None:
@@ -589,6 +613,7 @@ def build(
     emit: bool = True,
     siso: np.ndarray | None = None,
     rel_error: float | None = None,
+    scratch: np.ndarray | None = None,
 ) -> Decoupling:
     """Assemble a :class:`Decoupling` from transforms (shared by every decoupler).
 
@@ -597,6 +622,11 @@ def build(
     already holds the least-squares diagonal ``siso`` (``(r, n_freq)`` complex, on the full
     grid) and the relative error over the band weighted as fitted (``rel_error``) passes
     them (both or neither): they are not computed again.
+
+    ``scratch``: a C-contiguous float64 array the caller gives up, of ``r n_in 2 n_freq``
+    entries (the stacked tensor of a fit of all of a square plant's frequencies, once its
+    core consistency is taken): the decoupled plant is formed in its memory
+    (:func:`transform_stack`), not in a newly allocated stack. Ignored when of another size.
     """
     if siso is None:
         siso = siso_least_squares(frf.H, Ty, Tu)
@@ -607,7 +637,9 @@ def build(
     # |decoupled plant| for its interaction summary over the whole grid below, formed row
     # by row with the plant (while each row is in cache)
     dec_mag = np.empty((r, r, frf.n_freq)) if full else None
-    dec_H = transform_stack(np.linalg.pinv(Ty), frf.H, np.linalg.pinv(Tu), magnitudes=dec_mag)
+    dec_H = transform_stack(np.linalg.pinv(Ty), frf.H, np.linalg.pinv(Tu), magnitudes=dec_mag,
+                            scratch=scratch)
+    del scratch  # its memory is the decoupled plant's now (or unused)
     # checked data times real matrices: no copy, no second validation
     decoupled = FRF._trusted(frf.freq, dec_H, inputs=names, outputs=names)
     Hb = frf.H if full else frf.H[:, :, mask]

@@ -414,7 +414,9 @@ def _decouple(frf: FRF, rank: int, *, band: tuple[float, float] | None, integrat
         cc = core_consistency(X, res.factors)
     except np.linalg.LinAlgError:
         cc = None
-    del X  # the stacked tensor is not needed by the result: freed before it is built
+    # the stacked tensor is not needed by the result: its memory is given up to build(), which
+    # forms the decoupled plant in it when the sizes agree (a square plant fitted on all its
+    # frequencies); nothing else holds it (the solver keeps no reference to its input)
     options = {
         "rank": rank, "band": band, "integrator": integrator,
         "weighting": None if weighting is None else repr(weighting),
@@ -435,4 +437,5 @@ def _decouple(frf: FRF, rank: int, *, band: tuple[float, float] | None, integrat
         fit_weights=None if unit else fit_w,
         core_consistency=cc, n_iter=res.n_iter, converged=res.converged, history=res.history,
         extra_warnings=tuple(msgs), check_proportional=True, siso=siso, rel_error=rel,
+        scratch=X,
     )
