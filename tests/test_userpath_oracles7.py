@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from test_userpath_oracles import _transform_stack_oracle
 
-from frfdecouple import Butterworth, decouple
+from frfdecouple import FRF, Butterworth, DecouplingWarning, decouple
 from frfdecouple._linalg import _NODA_BELOW, _SUPPORT_CUT, perron_root
 from frfdecouple.decoupling._result import transform_stack
 from frfdecouple.examples import planted_system
@@ -206,3 +206,40 @@ def test_compacted_bounds_give_the_exact_statistics(n, n_freq, monkeypatch):
         want = _measures.MeasureStats.of(rho)
         assert (stats.median, stats.p90, stats.max) == (want.median, want.p90, want.max)
         assert frac == float(np.mean(rho < 1.0))
+
+
+def test_zero_diagonal_message_from_the_entries_is_that_of_the_moduli():
+    rng = np.random.default_rng(7)
+    H = rng.standard_normal((3, 3, 50)) + 1j * rng.standard_normal((3, 3, 50))
+    H[1, 1, [4, 9]] = 0.0
+    H[2, 2, 9] = -0.0 + 0.0j
+    H[0, 0, 20] = 5e-324  # a subnormal entry is not zero, nor is its modulus
+
+    frf = FRF(np.arange(1.0, 51.0), H)
+    idx = np.arange(3)
+    got = _measures._zero_diag_message(frf, frf.H[idx, idx], "x")
+    assert got is not None and got == _measures._zero_diag_message(frf, _measures._diag(frf), "x")
+    H[0, 0, 20] = 1.0
+    with pytest.warns(DecouplingWarning, match=r"\(y2, u2\) is zero at 5 Hz \(2 frequency"):
+        _measures.interaction_summary(FRF(frf.freq, H))
+
+
+@pytest.mark.parametrize(("n", "n_freq", "seed"), [(8, 2000, 0), (5, 300, 1), (12, 900, 2)])
+def test_finish_order_statistics_are_those_of_order_stats(n, n_freq, seed):
+    """finish() reads the order statistics from the exact roots of wanted() and its sorted
+    bounds: the values of the general _order_stats on the same bounds."""
+    frf = planted_system(n, n, n_freq, noise=1e-3, cond=5.0, seed=seed).frf
+    for plant in (frf, decouple(frf).decoupled):
+        st = _measures._RhoBounds(plant, tail=True, ratio=False)
+        _measures._group_bounds([st])
+        idx = st.wanted()
+        st.known[idx] = _measures._perron_of(st.matrices(idx))
+        stats, _, _ = st.finish()
+        want = _measures._order_stats(st.lower, st.upper, st.ranks, lambda i, k=st.known: k[i])
+        N = st.N
+        assert stats.median == _measures._quantile_ranked(want, N, 0.5)
+        assert stats.p90 == _measures._quantile_ranked(want, N, 0.9)
+        assert stats.max == want[N - 1]
+        rho = _measures._interaction_bound(plant, quiet=True)
+        full = _measures.MeasureStats.of(rho)
+        assert (stats.median, stats.p90, stats.max) == (full.median, full.p90, full.max)

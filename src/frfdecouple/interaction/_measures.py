@@ -69,6 +69,8 @@ def _diag(frf: FRF) -> np.ndarray:
 
 
 def _zero_diag_message(frf: FRF, diag: np.ndarray, what: str) -> str | None:
+    """The warning text for zero diagonal entries (``diag``: ``|G_ii|`` or the entries
+    ``G_ii`` themselves, ``(r, n_freq)``; only where they are zero is read), else ``None``."""
     zero = diag == 0
     if not zero.any():
         return None
@@ -448,6 +450,10 @@ def _shrinking_bounds(mag: np.ndarray, d: np.ndarray, ok: np.ndarray,
     x = np.ones(D.shape)
     tiny = np.finfo(float).tiny
     best, stall = N + 1, 0
+    # a small stack looks every other step while far from ``few`` (a look costs about a
+    # step there); a large one after every step (a step costs many looks)
+    small = mag.size <= _RHO_SHARED_MAX
+    next_look = 0
     for k in range(_RHO_MAX_STEPS + 1):
         if k == 0 and first is not None:
             Ax = first if act is None else first[:, act]
@@ -470,20 +476,23 @@ def _shrinking_bounds(mag: np.ndarray, d: np.ndarray, ok: np.ndarray,
                 margin[act] = rows
         if k == _RHO_MAX_STEPS:
             break
-        if k >= check_from:
+        look = k >= check_from and k >= next_look
+        if look:
             keep = need(lower - margin, upper + margin)
             count = int(np.count_nonzero(keep))
             stall = 0 if count < best else stall + 1
             best = min(best, count)
             if count <= few or stall >= _RHO_STALL:
                 break
+            if small and count > _RHO_SKIP_ABOVE * few:  # far from few: the next look
+                next_look = k + 2                        # would not stop the steps
         shift = np.maximum(_RHO_SHIFT * (up + lo), tiny)
         Ax /= shift
         x = Ax + x
         if k % 4 == 3:  # now and then: a step multiplies x by at most 1 + max(E x / x) / s
             x = _rescaled(x)
         size = N if act is None else act.size
-        if k >= check_from and count <= size // 2:  # compact: copying pays now
+        if look and count <= size // 2:  # compact: copying pays now
             sel = keep if act is None else keep[act]
             pos = np.flatnonzero(sel)
             act = pos if act is None else act[pos]
@@ -513,6 +522,10 @@ _RHO_STALL = 4
 _RHO_FIRST_CHECK = 2
 #: Undecided frequencies few enough to compute their roots exactly at once.
 _RHO_EXACT_FEW = 16
+#: Undecided frequencies, in multiples of the few of :func:`_shrinking_bounds`, above which a
+#: small stack skips its next look (on planted 8x8 plants, raw and decoupled, the count
+#: falls by about 2.5 a step: from above 4 times the few, one step does not reach it).
+_RHO_SKIP_ABOVE = 4
 #: Relative (to the largest row sum) widening of those bounds: the exact roots are
 #: midpoints of bounds within ``PERRON_RTOL``, or eigenvalues from ``eigvals``, and stay
 #: inside the widened interval.
@@ -737,10 +750,12 @@ class _RhoBounds:
         self.known = np.full(self.N, np.nan)
         self.known[~self.ok] = np.inf
 
-    def _need(self, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    def _need(self, lower: np.ndarray, upper: np.ndarray, lo_s: np.ndarray | None = None,
+              up_s: np.ndarray | None = None) -> np.ndarray:
         """Mask of the frequencies whose bounds (margins included) can reach a wanted rank
-        or straddle 1 (``tail``), among those with a non-zero diagonal."""
-        need = _undecided(lower, upper, self.ranks)
+        or straddle 1 (``tail``), among those with a non-zero diagonal (``lo_s``, ``up_s``:
+        the sorted bounds when already known)."""
+        need = _undecided(lower, upper, self.ranks, lo_s, up_s)
         if self.tail:
             need |= (upper >= 1.0) & (lower < 1.0)
         need &= self.ok
@@ -749,7 +764,8 @@ class _RhoBounds:
     def wanted(self) -> np.ndarray:
         """The frequencies (non-zero diagonal) whose bounds can reach a wanted rank, or
         straddle 1 (``tail``): their exact roots decide the statistics."""
-        return np.flatnonzero(self._need(self.lower, self.upper))
+        self.sorted = np.sort(self.lower), np.sort(self.upper)  # for finish() too
+        return np.flatnonzero(self._need(self.lower, self.upper, *self.sorted))
 
     def matrices(self, idx: np.ndarray) -> np.ndarray:
         """``|E|`` at the frequencies ``idx``, ``(k, n, n)`` C-contiguous (frequency first,
@@ -761,7 +777,15 @@ class _RhoBounds:
     def finish(self) -> tuple[MeasureStats, float, float | None]:
         """The statistics, the exact roots of :meth:`wanted` in ``known``."""
         N, lower, upper, known = self.N, self.lower, self.upper, self.known
-        got = _order_stats(lower, upper, self.ranks, lambda idx: known[idx])
+        # _order_stats with the exact values of wanted() (``known``: every frequency whose
+        # interval meets a rank's window holds its root, or inf at a zero diagonal) and the
+        # sorted bounds wanted() took: the same order statistics without sorting again
+        lo_s, up_s = self.sorted
+        got: dict[int, float] = {}
+        for k in self.ranks:
+            below = int(np.count_nonzero(upper < lo_s[k]))
+            cand = (upper >= lo_s[k]) & (lower <= up_s[k])
+            got[k] = float(np.sort(known[cand])[k - below])
         stats = MeasureStats(median=_quantile_ranked(got, N, 0.5),
                              p90=_quantile_ranked(got, N, 0.9),
                              max=got[N - 1] if self.tail else math.nan)
@@ -1064,9 +1088,13 @@ def _summaries_ratio(frfs: list[FRF], band: tuple[float, float] | None, *, quiet
             sub = frf if whole else frf.select(mask)
         else:
             whole, sub = True, frf
-        msg = _zero_diag_message(sub, _diag(sub), "interaction_summary")
-        if msg is not None and not quiet:
-            warn(msg, stacklevel=stacklevel)
+        if not quiet:  # the message only to warn: a quiet summary does not form it
+            # the diagonal entries themselves: a complex entry is zero exactly where its
+            # modulus is (the mask of _diag, without the moduli of the diagonal)
+            idx = np.arange(min(sub.n_out, sub.n_in))
+            msg = _zero_diag_message(sub, sub.H[idx, idx], "interaction_summary")
+            if msg is not None:
+                warn(msg, stacklevel=stacklevel)
         subs.append(sub)
         wholes.append(whole)
     got = _rho_stats_many(subs, ratio=[r and w for r, w in zip(ratio, wholes, strict=True)],
