@@ -168,6 +168,7 @@ def test_decouple_is_unchanged_by_the_given_up_tensor(case, monkeypatch):
                           "weighting": {"weighting": Butterworth(3, 0.5, 20.0)}}.get(case, {})
     import frfdecouple.decoupling._result as result
 
+    monkeypatch.setattr(result, "SCRATCH_MIN", 0)  # the given-up tensor at any size
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         got = decouple(p.frf, **kw)
@@ -182,15 +183,28 @@ def test_decouple_is_unchanged_by_the_given_up_tensor(case, monkeypatch):
     assert _fields(got) == _fields(want)
 
 
-def test_stacked_tensor_is_given_up_only_where_the_sizes_agree():
-    p = planted_system(5, 5, 300, noise=1e-3, cond=5.0, seed=5)
-    X = stack_real_imag(p.frf.H)
-    assert X.size == 5 * 5 * 2 * 300
-    d = decouple(p.frf)
-    base = d.decoupled.H.base
+def _root_base(a: np.ndarray) -> Any:
+    base = a.base
     while getattr(base, "base", None) is not None:
         base = base.base
-    assert base is not None and base.size == X.size  # the stacked tensor's memory
+    return base
+
+
+def test_stacked_tensor_is_given_up_by_large_plants(monkeypatch):
+    import frfdecouple.decoupling._result as result
+
+    p = planted_system(5, 5, 300, noise=1e-3, cond=5.0, seed=5)
+    X = stack_real_imag(p.frf.H)
+    assert X.size == 5 * 5 * 2 * 300 and p.frf.H.size < result.SCRATCH_MIN
+    small = decouple(p.frf)  # below the threshold: a fresh stack of r + 1 rows
+    assert _root_base(small.decoupled.H).size == 6 * 5 * 2 * 300
+    monkeypatch.setattr(result, "SCRATCH_MIN", 0)
+    large = decouple(p.frf)
+    assert _root_base(large.decoupled.H).size == X.size  # the stacked tensor's memory
+    assert _fields(large) == _fields(small)
+    monkeypatch.setattr(result, "SCRATCH_MIN", 0)
+    ranked = decouple(p.frf, rank=3)  # of another size than r n_in 2 n_freq: not used
+    assert _root_base(ranked.decoupled.H).size != X.size
 
 
 @pytest.mark.parametrize(("n", "n_freq"), [(32, 600), (12, 3000)])

@@ -27,6 +27,11 @@ __all__ = ["Decoupling", "Diagnostics", "apply", "normalise", "siso_least_square
 #: Condition number of ``Ty`` or ``Tu`` above which a warning is issued: the
 #: transforms then amplify sensor noise or actuator effort by that factor.
 COND_WARN = 100.0
+#: Entries of ``H`` from which :func:`build` forms the decoupled plant in the memory a
+#: caller gives up (``scratch``) rather than in a fresh stack: measured on this session's
+#: machine, 32x32 x 10^4 (1e7 entries) 8 % faster, 16x16 x 3000 (7.7e5) 10 % and 8x8 x 2000
+#: 10 % slower (there a fresh stack is cheap and the copies of the rows are not).
+SCRATCH_MIN = 2**22
 #: |cosine| between two recovered SISO channels (stacked real vectors over the
 #: fit band) above which they are reported as nearly proportional.
 PROPORTIONAL_COS = 0.99
@@ -625,8 +630,9 @@ def build(
 
     ``scratch``: a C-contiguous float64 array the caller gives up, of ``r n_in 2 n_freq``
     entries (the stacked tensor of a fit of all of a square plant's frequencies, once its
-    core consistency is taken): the decoupled plant is formed in its memory
-    (:func:`transform_stack`), not in a newly allocated stack. Ignored when of another size.
+    core consistency is taken): the decoupled plant of a large plant (:data:`SCRATCH_MIN`
+    entries of ``H`` or more) is formed in its memory (:func:`transform_stack`), not in a
+    newly allocated stack. Ignored when of another size. The same bits either way.
     """
     if siso is None:
         siso = siso_least_squares(frf.H, Ty, Tu)
@@ -637,6 +643,8 @@ def build(
     # |decoupled plant| for its interaction summary over the whole grid below, formed row
     # by row with the plant (while each row is in cache)
     dec_mag = np.empty((r, r, frf.n_freq)) if full else None
+    if frf.H.size < SCRATCH_MIN:
+        scratch = None  # a small plant: a fresh stack is cheap, the rows' copies are not
     dec_H = transform_stack(np.linalg.pinv(Ty), frf.H, np.linalg.pinv(Tu), magnitudes=dec_mag,
                             scratch=scratch)
     del scratch  # its memory is the decoupled plant's now (or unused)
