@@ -608,6 +608,13 @@ def _perron_vectors_stack(M: np.ndarray, top: np.ndarray, rtol: float, max_iter:
     the working stack is compacted to the open vectors after every step that closes some.
     The one coupling is kept: a solve that raises ``LinAlgError`` (a matrix exactly
     singular) sends every vector of that step's Noda stack to the power step.
+
+    The bounds of a step are taken before its compaction (on every row of the step: the
+    same values row by row, and two short vectors to compact instead of two stacks), and
+    the Noda matrix ``s I - A`` is built as ``(0 - A) + s`` on the diagonal (the same
+    roundings as ``s * I - A``: ``s * 0 = +0`` for the finite ``s >= 0`` of a positive
+    ``x``, and ``(0 - a) + s`` rounds ``s - a`` once), by copies and additions over the
+    stack instead of a broadcast product.
     """
     N, n = M.shape[0], M.shape[-1]
     tiny = np.finfo(float).tiny
@@ -616,7 +623,7 @@ def _perron_vectors_stack(M: np.ndarray, top: np.ndarray, rtol: float, max_iter:
     else:
         x = np.concatenate([start[0], start[1]])
         xtop = _row_max(x)[:, None]
-        if np.all(xtop > 0):  # the same divisions, without the masks
+        if xtop.min() > 0:  # the same divisions, without the masks (False for a NaN)
             x /= xtop
         else:
             x = np.where(xtop > 0, x / np.where(xtop > 0, xtop, 1.0), 1.0)
@@ -631,7 +638,6 @@ def _perron_vectors_stack(M: np.ndarray, top: np.ndarray, rtol: float, max_iter:
     open_ = np.ones(2 * N, dtype=bool)  # over the whole stack
     active = np.arange(2 * N)  # the open vectors: rows of the working stack Sa
     Sa = S
-    eye = np.eye(n)
     noda_below = _NODA_BELOW if start is None else np.inf  # a start is taken as near
     with np.errstate(all="ignore"):  # only the solves can produce Inf or NaN
         for _ in range(max_iter):
@@ -642,18 +648,22 @@ def _perron_vectors_stack(M: np.ndarray, top: np.ndarray, rtol: float, max_iter:
             dev = theta * xT
             np.subtract(AxT, dev, out=dev)
             done = np.abs(dev, out=dev).max(axis=0) <= rtol * theta
-            if done.any():
+            n_done = np.count_nonzero(done)
+            if n_done == done.size:
+                vec[active] = x
+                open_[active] = False
+                break
+            ratio = AxT / xT  # (AxT may be a view of Ax: a single row)
+            upper = ratio.max(axis=0)
+            lower = ratio.min(axis=0)
+            live = None
+            if n_done:
                 closed = active[done]
                 vec[closed] = x[done]
                 open_[closed] = False
                 live = ~done
-                if not live.any():
-                    break
-                active, Sa, x, Ax = active[live], Sa[live], x[live], Ax[live]
-                xT, AxT = xT[:, live], AxT[:, live]
-            ratio = AxT / xT
-            upper = ratio.max(axis=0)
-            lower = ratio.min(axis=0)
+                active, upper, lower = active[live], upper[live], lower[live]
+                Sa, x = np.compress(live, Sa, axis=0), np.compress(live, x, axis=0)
             # shifted power step x <- (A / s + I) x (s the midpoint of the bounds: cheap, and
             # convergent on periodic matrices); within 10 % of the root (from a given start:
             # from the first step), a Noda step x <- (s I - A)^-1 x with s = upper >= rho
@@ -663,19 +673,31 @@ def _perron_vectors_stack(M: np.ndarray, top: np.ndarray, rtol: float, max_iter:
             near = upper - lower <= noda_below * upper
             every = near.all()
             if not every:
+                if live is not None:
+                    Ax = np.compress(live, Ax, axis=0)
+                    live = None
                 shift = np.maximum(0.5 * (upper + lower), tiny)
                 x = np.where(near[:, None], x, Ax / shift[:, None] + x)
             if every or near.any():
-                Sn, xn, sn = (Sa, x, upper) if every else (Sa[near], x[near], upper[near])
+                if every:
+                    Sn, xn, sn = Sa, x, upper
+                    D = np.subtract(0.0, Sn)
+                else:
+                    Sn, xn, sn = Sa[near], x[near], upper[near]
+                    D = np.subtract(0.0, Sn, out=Sn)  # Sn is a copy
+                dg = D.reshape(D.shape[0], n * n)[:, :: n + 1].T  # the diagonals, (n, k)
+                dg += sn
                 try:
-                    y = np.linalg.solve(sn[:, None, None] * eye - Sn, xn[:, :, None])[:, :, 0]
+                    y = np.linalg.solve(D, xn[:, :, None])[:, :, 0]
                 except np.linalg.LinAlgError:
                     y = np.full(xn.shape, np.nan)
                 np.abs(y, out=y)
                 ytop = _row_max(y)
-                good = np.isfinite(ytop) & (ytop > 0)
-                if not good.all():  # the power step instead
-                    bad = ~good
+                if not (ytop.min() > 0 and ytop.max() < np.inf):  # some not finite, > 0
+                    bad = ~(np.isfinite(ytop) & (ytop > 0))  # the power step instead
+                    if live is not None:
+                        Ax = np.compress(live, Ax, axis=0)
+                        live = None
                     sh = np.maximum(0.5 * (upper[near][bad] + lower[near][bad]), tiny)
                     y[bad] = Ax[near][bad] / sh[:, None] + xn[bad]
                     ytop[bad] = _row_max(y[bad])

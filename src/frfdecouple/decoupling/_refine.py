@@ -98,16 +98,37 @@ SIMPLE_COSINE = 1e-6
 REFINE_PERRON_MAX_ITER = 60
 
 
+def _stacked_transposed(Z: np.ndarray) -> np.ndarray:
+    """``np.concatenate([Z.real, Z.imag]).transpose(1, 0, 2)`` of a complex stack ``Z``
+    ``(nf, r, r)`` as a C-contiguous ``(r, 2 nf, r)`` array (the same values; written by
+    two strided copies, many times faster than the transposed copy of the concatenation
+    for ``r = 32``)."""
+    nf, r, _ = Z.shape
+    out = np.empty((r, 2 * nf, r))
+    out[:, :nf] = Z.real.transpose(1, 0, 2)
+    out[:, nf:] = Z.imag.transpose(1, 0, 2)
+    return out
+
+
 def _interaction(G: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``|G|``, its diagonal, the rows with a nonzero diagonal and ``|E|`` on those rows."""
-    r = G.shape[1]
+    nf, r, _ = G.shape
     mag = np.abs(G)
-    idx = np.arange(r)
-    d = mag[:, idx, idx]  # (nf, r)
-    ok = np.all(d > 0, axis=1)
-    E = mag / d[:, None, :] if ok.all() else mag[ok] / d[ok][:, None, :]  # the same divisions
-    E[:, idx, idx] = 0.0
+    d = np.diagonal(mag, axis1=1, axis2=2)  # (nf, r), a view
+    if d.min() > 0:  # every row (False for a NaN): no masks
+        ok = np.ones(nf, dtype=bool)
+        E = mag / d[:, None, :]
+    else:
+        ok = np.all(d > 0, axis=1)
+        E = mag[ok] / d[ok][:, None, :]  # the same divisions
+    _diagonal(E)[...] = 0.0
     return mag, d, ok, E
+
+
+def _diagonal(Z: np.ndarray) -> np.ndarray:
+    """The diagonals of a C-contiguous stack ``Z`` ``(k, r, r)``: a writable ``(k, r)`` view."""
+    k, r, _ = Z.shape
+    return Z.reshape(k, r * r)[:, :: r + 1]
 
 
 def _interaction_only(G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -135,8 +156,8 @@ def _perron(G: np.ndarray, *, gradient: bool, start: tuple[np.ndarray, np.ndarra
     """
     nf, r, _ = G.shape
     mag, d, ok, E = _interaction(G)
+    every = E.shape[0] == nf  # every frequency has a nonzero diagonal: views, not copies
     rho = np.full(nf, np.inf)
-    every = bool(ok.all())  # every frequency has a nonzero diagonal: views, not copies
     Gamma = np.zeros_like(G) if gradient and not (every and r > 1) else None
     if r == 1:
         rho[:] = 0.0
@@ -144,7 +165,6 @@ def _perron(G: np.ndarray, *, gradient: bool, start: tuple[np.ndarray, np.ndarra
     if not ok.any():
         return rho, Gamma, None
     m, dk, Gok = (mag, d, G) if every else (mag[ok], d[ok], G[ok])
-    idx = np.arange(r)
     vecs = None
     if r == 2:
         p = E[:, 0, 1] * E[:, 1, 0]
@@ -160,19 +180,25 @@ def _perron(G: np.ndarray, *, gradient: bool, start: tuple[np.ndarray, np.ndarra
         # E is a float64 stack, nonnegative by construction (finiteness is still checked)
         rr, u, v = perron_vectors_unchecked(E, rtol=REFINE_PERRON_RTOL,
                                             max_iter=REFINE_PERRON_MAX_ITER, start=warm)
-        rho[ok] = rr
+        if every:
+            rho = rr
+        else:
+            rho[ok] = rr
         vecs = (u, v)
         if gradient:
             vu = np.sum(v * u, axis=1)
-            simple = vu > SIMPLE_COSINE * np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1)
-            vu = np.where(simple, vu, np.inf)  # not simple: no derivative, a zero gradient
+            # the norms as np.linalg.norm(., axis=1) computes them (without its checks)
+            nu, nv = np.sqrt(np.sum(u * u, axis=1)), np.sqrt(np.sum(v * v, axis=1))
+            simple = vu > SIMPLE_COSINE * nu * nv
+            if not simple.all():
+                vu = np.where(simple, vu, np.inf)  # not simple: no derivative, a zero gradient
             Q = v[:, :, None] * u[:, None, :] / vu[:, None, None]
-            Q[:, idx, idx] = 0.0
+            _diagonal(Q)[...] = 0.0
     if gradient:
         ph = _phase(Gok, m)
         Gk = Q / dk[:, None, :] * ph  # off-diagonal entries
         diag_coef = -np.sum(Q * m, axis=1) / dk**2  # (n, r): sum_i Q_ij |G_ij| / d_j^2
-        Gk[:, idx, idx] = diag_coef * ph[:, idx, idx]
+        _diagonal(Gk)[...] = diag_coef * np.diagonal(ph, axis1=1, axis2=2)
         if Gamma is None:  # every frequency: Gk is the whole gradient
             Gamma = Gk
         else:
@@ -338,8 +364,9 @@ def refine_transforms(
         order = np.argsort(rho)
         c = np.empty_like(rho)
         c[order] = kernel
-        f = float(np.sum(c * np.log(rho + delta)))
-        dw = c / (rho + delta)
+        rd = rho + delta
+        f = float(np.sum(c * np.log(rd)))
+        dw = c / rd
         # hinge on the 90th percentile (linear interpolation of two order statistics)
         pos = 0.9 * (rho.size - 1)
         lo = int(np.floor(pos))
@@ -356,9 +383,11 @@ def refine_transforms(
         Gw = np.zeros_like(G) if Gam is None else Gam * wgt
         # the two contractions as one real matrix product each (sums over frequency and one
         # index): gA = Re sum_k Gw_k G0B_k^H, gB = Re sum_k (A G0_k)^H Gw_k
+        # (the operands of gA written in their (r, 2 nf, r) layout by two strided copies each:
+        # the same arrays as the transposed copies of the stacked real and imaginary parts)
         Gw_r = np.concatenate([Gw.real, Gw.imag], axis=0)  # (2 nf, r, r)
-        gA = (np.concatenate([G0B.real, G0B.imag], axis=0).transpose(1, 0, 2).reshape(r, -1)
-              @ Gw_r.transpose(1, 0, 2).reshape(r, -1).T).T
+        gA = (_stacked_transposed(G0B).reshape(r, -1)
+              @ _stacked_transposed(Gw).reshape(r, -1).T).T
         AG0 = A @ G0
         gB = np.concatenate([AG0.real, AG0.imag], axis=0).reshape(-1, r).T @ Gw_r.reshape(-1, r)
         g = np.concatenate([gA.ravel(), gB.ravel()])
