@@ -112,3 +112,35 @@ def test_stacked_transposed_is_the_transposed_concatenation() -> None:
     ref = np.concatenate([Z.real, Z.imag], axis=0).transpose(1, 0, 2).reshape(6, -1)
     got = _stacked_transposed(Z).reshape(6, -1)
     assert got.flags["C_CONTIGUOUS"] and np.array_equal(got, ref)
+
+
+def test_the_cond_bound_implies_the_exact_hinge_test() -> None:
+    # _log_cond_bounded_below may skip _log_cond_below's SVD only where that test would
+    # pass: random transforms (tall, square; conditioning 1..1e3, unbalanced columns),
+    # perturbations up to the bound's reach and limits on both sides of the bound
+    from frfdecouple.decoupling._refine import (
+        _cond_bound_start,
+        _log_cond_below,
+        _log_cond_bounded_below,
+    )
+
+    rng = np.random.default_rng(21)
+    fired = decided = 0
+    for trial in range(400):
+        n_out, r = [(3, 3), (5, 3), (8, 8), (12, 6), (32, 32)][trial % 5]
+        U, _ = np.linalg.qr(rng.standard_normal((n_out, r)))
+        V, _ = np.linalg.qr(rng.standard_normal((r, r)))
+        T0 = (U * np.logspace(0, rng.uniform(0, 3), r)) @ V
+        T0 *= np.logspace(-2, 2, r)[rng.permutation(r)]  # column norms spanning decades
+        X = rng.standard_normal((r, r)) * 10.0 ** rng.uniform(-6, -0.3)
+        start = _cond_bound_start(T0)
+        assert start is not None
+        A = np.eye(r) + X
+        for limit in start[1] + np.array([-0.5, 0.0, 0.01, 0.1, 0.5, 2.0]):
+            if _log_cond_bounded_below(A - np.eye(r), start, float(limit)):
+                fired += 1
+                assert _log_cond_below(T0, A, float(limit))
+            decided += 1
+    assert fired >= 20 and decided == 2400  # the premise: cases where the bound decides
+    assert _cond_bound_start(np.array([[1.0, 0.0], [2.0, 0.0]])) is None  # a zero column
+    assert not _log_cond_bounded_below(np.full((2, 2), np.nan), (np.ones(2), 0.0), 10.0)

@@ -281,6 +281,48 @@ def _log_cond_below(T0: np.ndarray, A: np.ndarray, limit: float) -> bool:
     return bool(np.log(s[0] / s[-1]) < limit - _HINGE_MARGIN)
 
 
+#: Slack (in ``log cond``) of :func:`_log_cond_bounded_below` beyond ``_HINGE_MARGIN``: many
+#: orders of magnitude above the rounding of the singular values that
+#: :func:`_log_cond_below` computes (relative ``~ r eps cond``, below ``1e-11`` here).
+_BOUND_SLACK = 1e-3
+
+
+def _cond_bound_start(T0: np.ndarray) -> tuple[np.ndarray, float] | None:
+    """The column norms ``c0`` of ``T0`` and ``log(sqrt(r) cond(N0))`` (``N0 = T0`` with unit
+    columns), for :func:`_log_cond_bounded_below`; ``None`` for a zero column or a
+    rank-deficient ``T0``."""
+    c0 = np.linalg.norm(T0, axis=0)
+    k0 = _cond_unit(T0, 0)
+    if not (np.all(c0 > 0) and np.isfinite(k0)):
+        return None
+    return c0, float(np.log(np.sqrt(T0.shape[1]) * k0))
+
+
+def _log_cond_bounded_below(X: np.ndarray, start: tuple[np.ndarray, float] | None,
+                            limit: float) -> bool:
+    """A sufficient condition for :func:`_log_cond_below` ``(T0, I + X, limit)``, from a
+    bound and without a singular value decomposition: True only where that test is True.
+
+    With ``T = T0 (I + X)^-1``, ``D0`` the column norms of ``T0`` and ``N0 = T0 D0^-1``:
+    ``T D0^-1 = N0 (I + Y)^-1`` with ``Y = D0 X D0^-1``, so ``cond(T D0^-1) <= cond(N0)
+    (1 + ||Y||) / (1 - ||Y||)`` for ``||Y||_2 <= ||Y||_F < 1``, and by van der Sluis's
+    theorem the unit-column scaling is within ``sqrt(r)`` of the best column scaling:
+    ``cond(T D^-1) <= sqrt(r) cond(T D0^-1)`` (N. J. Higham, *Accuracy and Stability of
+    Numerical Algorithms*, 2nd ed., SIAM 2002, theorem 7.5). The bound is tested below
+    ``limit`` with the margin of :func:`_log_cond_below` plus ``_BOUND_SLACK``; ``||Y||_F``
+    is kept below 1/2 (``I + X`` far from singular, where the computed test is exact to
+    rounding).
+    """
+    if start is None:
+        return False
+    c0, log_bound0 = start
+    Y = c0[:, None] * X / c0[None, :]
+    d = float(np.sqrt(np.sum(Y * Y)))
+    if not d < 0.5:  # NaN too
+        return False
+    return log_bound0 + float(np.log((1.0 + d) / (1.0 - d))) < limit - _HINGE_MARGIN - _BOUND_SLACK
+
+
 def refine_transforms(
     G0: np.ndarray,
     Ty0: np.ndarray,
@@ -326,11 +368,18 @@ def refine_transforms(
     def split(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return eye + x[: r * r].reshape(r, r), eye + x[r * r:].reshape(r, r)
 
+    bound_y, bound_u = _cond_bound_start(Ty0), _cond_bound_start(Tu0.T)
+
     def penalty(x: np.ndarray) -> tuple[float, np.ndarray]:
         """The hinge on ``log cond`` of both transforms and its (analytic) gradient in ``x``."""
         A, B = split(x)
         hinge = log_max - 0.05
-        if _log_cond_below(Ty0, A, hinge) and _log_cond_below(Tu0.T, B.T, hinge):
+        # A - I and B^T - I exactly (Sterbenz: the diagonals stay within [1/2, 2] wherever
+        # the bound can hold), for the bound; the exact test where it does not decide
+        if ((_log_cond_bounded_below(A - eye, bound_y, hinge)
+             or _log_cond_below(Ty0, A, hinge))
+                and (_log_cond_bounded_below(B.T - eye, bound_u, hinge)
+                     or _log_cond_below(Tu0.T, B.T, hinge))):
             return 0.0, np.zeros_like(x)  # both hinges inactive: no gradient to compute
         try:
             lc_y, g_y = _log_cond_columns(Ty0, A)
