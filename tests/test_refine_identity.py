@@ -144,3 +144,17 @@ def test_the_cond_bound_implies_the_exact_hinge_test() -> None:
     assert fired >= 20 and decided == 2400  # the premise: cases where the bound decides
     assert _cond_bound_start(np.array([[1.0, 0.0], [2.0, 0.0]])) is None  # a zero column
     assert not _log_cond_bounded_below(np.full((2, 2), np.nan), (np.ones(2), 0.0), 10.0)
+
+
+@pytest.mark.parametrize("nf, r", [(700, 5), (1030, 3), (33, 16)])
+def test_frequency_first_magnitudes_of_a_frequency_last_view(nf: int, r: int) -> None:
+    # the band's start magnitudes written tile by tile (sizes not multiples of the tile)
+    from frfdecouple.decoupling._refine import _interaction_only, _magnitudes_frequency_first
+
+    G = _plant(12, nf, r, 0.3)
+    view = np.moveaxis(np.ascontiguousarray(np.moveaxis(G, 0, 2)), 2, 0)
+    got = _magnitudes_frequency_first(view)
+    assert got.flags["C_CONTIGUOUS"] and np.array_equal(got, np.abs(G))
+    ok, E = _interaction_only(view)
+    ok_ref, E_ref = _interaction_only(G)
+    assert E.flags["C_CONTIGUOUS"] and np.array_equal(E, E_ref) and np.array_equal(ok, ok_ref)

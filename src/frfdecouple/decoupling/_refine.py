@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._linalg import perron_root_ranked, perron_vectors_unchecked
+from .._linalg import _RANKED_FEW, perron_root_ranked, perron_vectors_unchecked
 from ..solver import blas_threads_for
 
 __all__ = ["refine_transforms", "RefineOutcome", "perron_root"]
@@ -131,11 +131,38 @@ def _diagonal(Z: np.ndarray) -> np.ndarray:
     return Z.reshape(k, r * r)[:, :: r + 1]
 
 
+#: Frequencies and entries per tile of :func:`_magnitudes_frequency_first` (a block of
+#: ``512 x 16`` complex inputs, 128 KiB, and its 64 KiB of outputs: within the L2 cache).
+_TILE = (512, 16)
+
+
+def _magnitudes_frequency_first(G: np.ndarray) -> np.ndarray:
+    """``np.abs(G)`` as a C-contiguous (frequency-first) stack, for a frequency-last view
+    ``G`` ``(nf, r, r)`` (the layout of the robust search's large bands): the same values,
+    written tile by tile (two to three times faster than the transposed copy of the
+    frequency-last magnitudes)."""
+    nf, r, _ = G.shape
+    out = np.empty((nf, r * r))
+    Gv = G.reshape(nf, r * r)  # a view for the frequency-last layout
+    bf, be = _TILE
+    for a in range(0, nf, bf):
+        for c in range(0, r * r, be):
+            np.abs(Gv[a:a + bf, c:c + be], out=out[a:a + bf, c:c + be])
+    return out.reshape(nf, r, r)
+
+
 def _interaction_only(G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The rows with a nonzero diagonal and ``|E|`` on those rows, as :func:`_interaction`
-    gives them (the same divisions) with one stack of magnitudes fewer (the band's start)."""
-    r = G.shape[1]
-    E = np.abs(G)
+    gives them (the same divisions) with one stack of magnitudes fewer (the band's start).
+
+    ``|E|`` is C-contiguous for a frequency-last ``G`` too when the band has more than
+    ``_RANKED_FEW`` frequencies (:func:`frfdecouple._linalg.perron_root_ranked` then
+    bounds the roots by power steps, about twice as fast on a C-contiguous stack, and takes
+    its exact roots on a C-contiguous copy either way: the same order statistics)."""
+    nf, r, _ = G.shape
+    # the layout of np.moveaxis(T, 2, 0) for a C-contiguous T (r, r, nf)
+    frequency_last = G.strides == (G.itemsize, r * nf * G.itemsize, nf * G.itemsize)
+    E = _magnitudes_frequency_first(G) if frequency_last and nf > _RANKED_FEW else np.abs(G)
     idx = np.arange(r)
     d = E[:, idx, idx]  # (nf, r), a copy
     ok = np.all(d > 0, axis=1)
