@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._linalg import perron_root_ranked, perron_vectors_unchecked
+from .._linalg import _RANKED_FEW, perron_root_ranked, perron_vectors_unchecked
 from ..solver import blas_threads_for
 
 __all__ = ["refine_transforms", "RefineOutcome", "perron_root"]
@@ -98,23 +98,71 @@ SIMPLE_COSINE = 1e-6
 REFINE_PERRON_MAX_ITER = 60
 
 
+def _stacked_transposed(Z: np.ndarray) -> np.ndarray:
+    """``np.concatenate([Z.real, Z.imag]).transpose(1, 0, 2)`` of a complex stack ``Z``
+    ``(nf, r, r)`` as a C-contiguous ``(r, 2 nf, r)`` array (the same values; written by
+    two strided copies, many times faster than the transposed copy of the concatenation
+    for ``r = 32``)."""
+    nf, r, _ = Z.shape
+    out = np.empty((r, 2 * nf, r))
+    out[:, :nf] = Z.real.transpose(1, 0, 2)
+    out[:, nf:] = Z.imag.transpose(1, 0, 2)
+    return out
+
+
 def _interaction(G: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``|G|``, its diagonal, the rows with a nonzero diagonal and ``|E|`` on those rows."""
-    r = G.shape[1]
+    nf, r, _ = G.shape
     mag = np.abs(G)
-    idx = np.arange(r)
-    d = mag[:, idx, idx]  # (nf, r)
-    ok = np.all(d > 0, axis=1)
-    E = mag / d[:, None, :] if ok.all() else mag[ok] / d[ok][:, None, :]  # the same divisions
-    E[:, idx, idx] = 0.0
+    d = np.diagonal(mag, axis1=1, axis2=2)  # (nf, r), a view
+    if d.min() > 0:  # every row (False for a NaN): no masks
+        ok = np.ones(nf, dtype=bool)
+        E = mag / d[:, None, :]
+    else:
+        ok = np.all(d > 0, axis=1)
+        E = mag[ok] / d[ok][:, None, :]  # the same divisions
+    _diagonal(E)[...] = 0.0
     return mag, d, ok, E
+
+
+def _diagonal(Z: np.ndarray) -> np.ndarray:
+    """The diagonals of a C-contiguous stack ``Z`` ``(k, r, r)``: a writable ``(k, r)`` view."""
+    k, r, _ = Z.shape
+    return Z.reshape(k, r * r)[:, :: r + 1]
+
+
+#: Frequencies and entries per tile of :func:`_magnitudes_frequency_first` (a block of
+#: ``512 x 16`` complex inputs, 128 KiB, and its 64 KiB of outputs: within the L2 cache).
+_TILE = (512, 16)
+
+
+def _magnitudes_frequency_first(G: np.ndarray) -> np.ndarray:
+    """``np.abs(G)`` as a C-contiguous (frequency-first) stack, for a frequency-last view
+    ``G`` ``(nf, r, r)`` (the layout of the robust search's large bands): the same values,
+    written tile by tile (two to three times faster than the transposed copy of the
+    frequency-last magnitudes)."""
+    nf, r, _ = G.shape
+    out = np.empty((nf, r * r))
+    Gv = G.reshape(nf, r * r)  # a view for the frequency-last layout
+    bf, be = _TILE
+    for a in range(0, nf, bf):
+        for c in range(0, r * r, be):
+            np.abs(Gv[a:a + bf, c:c + be], out=out[a:a + bf, c:c + be])
+    return out.reshape(nf, r, r)
 
 
 def _interaction_only(G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The rows with a nonzero diagonal and ``|E|`` on those rows, as :func:`_interaction`
-    gives them (the same divisions) with one stack of magnitudes fewer (the band's start)."""
-    r = G.shape[1]
-    E = np.abs(G)
+    gives them (the same divisions) with one stack of magnitudes fewer (the band's start).
+
+    ``|E|`` is C-contiguous for a frequency-last ``G`` too when the band has more than
+    ``_RANKED_FEW`` frequencies (:func:`frfdecouple._linalg.perron_root_ranked` then
+    bounds the roots by power steps, about twice as fast on a C-contiguous stack, and takes
+    its exact roots on a C-contiguous copy either way: the same order statistics)."""
+    nf, r, _ = G.shape
+    # the layout of np.moveaxis(T, 2, 0) for a C-contiguous T (r, r, nf)
+    frequency_last = G.strides == (G.itemsize, r * nf * G.itemsize, nf * G.itemsize)
+    E = _magnitudes_frequency_first(G) if frequency_last and nf > _RANKED_FEW else np.abs(G)
     idx = np.arange(r)
     d = E[:, idx, idx]  # (nf, r), a copy
     ok = np.all(d > 0, axis=1)
@@ -135,8 +183,8 @@ def _perron(G: np.ndarray, *, gradient: bool, start: tuple[np.ndarray, np.ndarra
     """
     nf, r, _ = G.shape
     mag, d, ok, E = _interaction(G)
+    every = E.shape[0] == nf  # every frequency has a nonzero diagonal: views, not copies
     rho = np.full(nf, np.inf)
-    every = bool(ok.all())  # every frequency has a nonzero diagonal: views, not copies
     Gamma = np.zeros_like(G) if gradient and not (every and r > 1) else None
     if r == 1:
         rho[:] = 0.0
@@ -144,7 +192,6 @@ def _perron(G: np.ndarray, *, gradient: bool, start: tuple[np.ndarray, np.ndarra
     if not ok.any():
         return rho, Gamma, None
     m, dk, Gok = (mag, d, G) if every else (mag[ok], d[ok], G[ok])
-    idx = np.arange(r)
     vecs = None
     if r == 2:
         p = E[:, 0, 1] * E[:, 1, 0]
@@ -160,19 +207,25 @@ def _perron(G: np.ndarray, *, gradient: bool, start: tuple[np.ndarray, np.ndarra
         # E is a float64 stack, nonnegative by construction (finiteness is still checked)
         rr, u, v = perron_vectors_unchecked(E, rtol=REFINE_PERRON_RTOL,
                                             max_iter=REFINE_PERRON_MAX_ITER, start=warm)
-        rho[ok] = rr
+        if every:
+            rho = rr
+        else:
+            rho[ok] = rr
         vecs = (u, v)
         if gradient:
             vu = np.sum(v * u, axis=1)
-            simple = vu > SIMPLE_COSINE * np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1)
-            vu = np.where(simple, vu, np.inf)  # not simple: no derivative, a zero gradient
+            # the norms as np.linalg.norm(., axis=1) computes them (without its checks)
+            nu, nv = np.sqrt(np.sum(u * u, axis=1)), np.sqrt(np.sum(v * v, axis=1))
+            simple = vu > SIMPLE_COSINE * nu * nv
+            if not simple.all():
+                vu = np.where(simple, vu, np.inf)  # not simple: no derivative, a zero gradient
             Q = v[:, :, None] * u[:, None, :] / vu[:, None, None]
-            Q[:, idx, idx] = 0.0
+            _diagonal(Q)[...] = 0.0
     if gradient:
         ph = _phase(Gok, m)
         Gk = Q / dk[:, None, :] * ph  # off-diagonal entries
         diag_coef = -np.sum(Q * m, axis=1) / dk**2  # (n, r): sum_i Q_ij |G_ij| / d_j^2
-        Gk[:, idx, idx] = diag_coef * ph[:, idx, idx]
+        _diagonal(Gk)[...] = diag_coef * np.diagonal(ph, axis1=1, axis2=2)
         if Gamma is None:  # every frequency: Gk is the whole gradient
             Gamma = Gk
         else:
@@ -255,6 +308,48 @@ def _log_cond_below(T0: np.ndarray, A: np.ndarray, limit: float) -> bool:
     return bool(np.log(s[0] / s[-1]) < limit - _HINGE_MARGIN)
 
 
+#: Slack (in ``log cond``) of :func:`_log_cond_bounded_below` beyond ``_HINGE_MARGIN``: many
+#: orders of magnitude above the rounding of the singular values that
+#: :func:`_log_cond_below` computes (relative ``~ r eps cond``, below ``1e-11`` here).
+_BOUND_SLACK = 1e-3
+
+
+def _cond_bound_start(T0: np.ndarray) -> tuple[np.ndarray, float] | None:
+    """The column norms ``c0`` of ``T0`` and ``log(sqrt(r) cond(N0))`` (``N0 = T0`` with unit
+    columns), for :func:`_log_cond_bounded_below`; ``None`` for a zero column or a
+    rank-deficient ``T0``."""
+    c0 = np.linalg.norm(T0, axis=0)
+    k0 = _cond_unit(T0, 0)
+    if not (np.all(c0 > 0) and np.isfinite(k0)):
+        return None
+    return c0, float(np.log(np.sqrt(T0.shape[1]) * k0))
+
+
+def _log_cond_bounded_below(X: np.ndarray, start: tuple[np.ndarray, float] | None,
+                            limit: float) -> bool:
+    """A sufficient condition for :func:`_log_cond_below` ``(T0, I + X, limit)``, from a
+    bound and without a singular value decomposition: True only where that test is True.
+
+    With ``T = T0 (I + X)^-1``, ``D0`` the column norms of ``T0`` and ``N0 = T0 D0^-1``:
+    ``T D0^-1 = N0 (I + Y)^-1`` with ``Y = D0 X D0^-1``, so ``cond(T D0^-1) <= cond(N0)
+    (1 + ||Y||) / (1 - ||Y||)`` for ``||Y||_2 <= ||Y||_F < 1``, and by van der Sluis's
+    theorem the unit-column scaling is within ``sqrt(r)`` of the best column scaling:
+    ``cond(T D^-1) <= sqrt(r) cond(T D0^-1)`` (N. J. Higham, *Accuracy and Stability of
+    Numerical Algorithms*, 2nd ed., SIAM 2002, theorem 7.5). The bound is tested below
+    ``limit`` with the margin of :func:`_log_cond_below` plus ``_BOUND_SLACK``; ``||Y||_F``
+    is kept below 1/2 (``I + X`` far from singular, where the computed test is exact to
+    rounding).
+    """
+    if start is None:
+        return False
+    c0, log_bound0 = start
+    Y = c0[:, None] * X / c0[None, :]
+    d = float(np.sqrt(np.sum(Y * Y)))
+    if not d < 0.5:  # NaN too
+        return False
+    return log_bound0 + float(np.log((1.0 + d) / (1.0 - d))) < limit - _HINGE_MARGIN - _BOUND_SLACK
+
+
 def refine_transforms(
     G0: np.ndarray,
     Ty0: np.ndarray,
@@ -300,11 +395,18 @@ def refine_transforms(
     def split(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return eye + x[: r * r].reshape(r, r), eye + x[r * r:].reshape(r, r)
 
+    bound_y, bound_u = _cond_bound_start(Ty0), _cond_bound_start(Tu0.T)
+
     def penalty(x: np.ndarray) -> tuple[float, np.ndarray]:
         """The hinge on ``log cond`` of both transforms and its (analytic) gradient in ``x``."""
         A, B = split(x)
         hinge = log_max - 0.05
-        if _log_cond_below(Ty0, A, hinge) and _log_cond_below(Tu0.T, B.T, hinge):
+        # A - I and B^T - I exactly (Sterbenz: the diagonals stay within [1/2, 2] wherever
+        # the bound can hold), for the bound; the exact test where it does not decide
+        if ((_log_cond_bounded_below(A - eye, bound_y, hinge)
+             or _log_cond_below(Ty0, A, hinge))
+                and (_log_cond_bounded_below(B.T - eye, bound_u, hinge)
+                     or _log_cond_below(Tu0.T, B.T, hinge))):
             return 0.0, np.zeros_like(x)  # both hinges inactive: no gradient to compute
         try:
             lc_y, g_y = _log_cond_columns(Ty0, A)
@@ -338,8 +440,9 @@ def refine_transforms(
         order = np.argsort(rho)
         c = np.empty_like(rho)
         c[order] = kernel
-        f = float(np.sum(c * np.log(rho + delta)))
-        dw = c / (rho + delta)
+        rd = rho + delta
+        f = float(np.sum(c * np.log(rd)))
+        dw = c / rd
         # hinge on the 90th percentile (linear interpolation of two order statistics)
         pos = 0.9 * (rho.size - 1)
         lo = int(np.floor(pos))
@@ -356,9 +459,11 @@ def refine_transforms(
         Gw = np.zeros_like(G) if Gam is None else Gam * wgt
         # the two contractions as one real matrix product each (sums over frequency and one
         # index): gA = Re sum_k Gw_k G0B_k^H, gB = Re sum_k (A G0_k)^H Gw_k
+        # (the operands of gA written in their (r, 2 nf, r) layout by two strided copies each:
+        # the same arrays as the transposed copies of the stacked real and imaginary parts)
         Gw_r = np.concatenate([Gw.real, Gw.imag], axis=0)  # (2 nf, r, r)
-        gA = (np.concatenate([G0B.real, G0B.imag], axis=0).transpose(1, 0, 2).reshape(r, -1)
-              @ Gw_r.transpose(1, 0, 2).reshape(r, -1).T).T
+        gA = (_stacked_transposed(G0B).reshape(r, -1)
+              @ _stacked_transposed(Gw).reshape(r, -1).T).T
         AG0 = A @ G0
         gB = np.concatenate([AG0.real, AG0.imag], axis=0).reshape(-1, r).T @ Gw_r.reshape(-1, r)
         g = np.concatenate([gA.ravel(), gB.ravel()])
