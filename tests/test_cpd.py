@@ -382,3 +382,22 @@ def test_weighted_als_row_solve_equals_the_previous_formula(n, J, K, r, monkeypa
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12 * np.max(np.abs(want)))
     if (n, J, K) in ((3, 3, 400), (40, 30, 50)):  # the branches that did not change
         assert np.array_equal(got, want)
+
+
+def test_unreported_error_fit_stops_refining_at_its_tolerance():
+    # a looser refine_tol stops the full-data refinement sooner (the robust search's
+    # SEARCH_REFINE_TOL), from the same compressed fit; the default is cpd's REFINE_TOL
+    from frfdecouple.examples import planted_system
+    from frfdecouple.solver._cpd import REFINE_TOL, cpd_unreported_error
+
+    frf = planted_system(12, 12, 600, noise=1e-2, cond=10, seed=3).frf
+    w = 1.0 / np.maximum(np.linalg.norm(frf.H, axis=(0, 1)), 1e-300)  # a slice weighting
+    X = stack_real_imag(frf.H * w)
+    tight = cpd_unreported_error(X, 12, refine_tol=REFINE_TOL)
+    loose = cpd_unreported_error(X, 12, refine_tol=1e-3)
+    assert tight.compressed is not None  # randomised compression: refined on the full data
+    assert loose.n_iter < tight.n_iter
+    assert loose.history == tight.history[:len(loose.history)]
+    assert loose.rel_error == pytest.approx(tight.rel_error, rel=1e-3)
+    with pytest.raises(ValueError, match="refine_tol must be > 0, got 0"):
+        cpd_unreported_error(X, 12, refine_tol=0.0)

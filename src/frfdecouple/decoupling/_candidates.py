@@ -83,6 +83,15 @@ WEIGHTED_ALS_TOL = 1e-8
 RESTART_MAX_FLOPS = 1.0e9
 #: Fewest Gauss-Newton iterations a restart is given, whatever they cost.
 RESTART_MIN_ITER = 10
+#: Relative decrease of the objective per iteration below which a candidate fit's refinement
+#: on the full data stops (``cpd`` uses ``solver._cpd.REFINE_TOL``, 1e-8). The candidates are
+#: scored by their decoupled plants and the best is then refined on ``rho(|E|)`` itself, so
+#: the fit's last few digits of least-squares error buy nothing: on a 32 x 32 plant with 10^4
+#: frequencies the slice-weighted fits spent two more full-data iterations lowering the error
+#: by about 1e-7 each (0.8 s against 0.24 s a fit). Only fits refined on the full data after a
+#: randomised compression are concerned (plants with ``n_out n_in > 4 (r + min(r, 10))``);
+#: the validation pages' plants use the Gram square root and are unchanged.
+SEARCH_REFINE_TOL = 1e-6
 
 
 def _weighted_gn_flops(n_out: int, n_in: int, k_stacked: int, rank: int) -> float:
@@ -300,7 +309,8 @@ def _fit_one(state: SearchState, name: str, seed: int, init: Any, *, rank: int,
     not be built, the fit then fails with that reason). ``seconds``: time already spent on it
     (the first fit's share of building the stack). The search scores a fit by its decoupled
     plant, never by its error: an unweighted fit's ``rel_error`` comes without the explicit
-    residual pass (``fit_tensor(report_error=False)``, the same factors); a fit on a subset of
+    residual pass (``fit_tensor(report_error=False)``) and its refinement on the full data
+    stops at ``SEARCH_REFINE_TOL``; a fit on a subset of
     the band's frequencies (:func:`_subset_stack`) keeps the ``C`` and the error of those
     frequencies (the transforms depend on ``A``, ``B`` only)."""
     if isinstance(stacked, str):
@@ -311,7 +321,8 @@ def _fit_one(state: SearchState, name: str, seed: int, init: Any, *, rank: int,
             warnings.simplefilter("ignore")
             Ty, Tu, res, _, _ = fit_tensor(
                 state.frf_eq, rank, band=state.band, weighting=None, entry_weights=None,
-                seed=seed, init=init, stacked=stacked, report_error=False, **fit_kw)
+                seed=seed, init=init, stacked=stacked, report_error=False,
+                refine_tol=SEARCH_REFINE_TOL, **fit_kw)
     except (ValueError, np.linalg.LinAlgError) as exc:
         return _Fit(name, seed, None, None, None, time.perf_counter() - t0,
                     failed=f"fit failed: {str(exc).splitlines()[0]}")

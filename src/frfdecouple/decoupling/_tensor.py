@@ -19,7 +19,7 @@ from ..preprocessing import (
     strategy_weights,
 )
 from ..solver import blas_threads_for, core_consistency, cpd
-from ..solver._cpd import cpd_unreported_error
+from ..solver._cpd import REFINE_TOL, cpd_unreported_error
 from ._result import Decoupling, build, normalise, siso_least_squares
 
 __all__ = ["decouple", "fit_tensor", "stack_for_fit", "StackedFit", "SOLVERS", "solver_options",
@@ -223,6 +223,7 @@ def fit_tensor(
     init: Any = "gevd",
     stacked: StackedFit | None = None,
     report_error: bool = True,
+    refine_tol: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray, Any, np.ndarray, np.ndarray]:
     """Build the stacked tensor over the band, fit it, return ``(Ty, Tu, result, X, fit_w)``.
 
@@ -234,27 +235,33 @@ def fit_tensor(
     built once for several fits of it (the same tensor, so the same fit).
     ``report_error=False``: the caller does not report the result's ``rel_error``, which
     then comes without the explicit residual pass (``solver._cpd.cpd_unreported_error``:
-    the same factors, bit for bit).
+    the same factors, bit for bit), and ``refine_tol`` (when given) is its
+    ``refine_tol``: the relative decrease at which the refinement on the full data stops.
     """
     if stacked is None:
         stacked = stack_for_fit(frf, rank, band=band, integrator=integrator,
                                 weighting=weighting, entry_weights=entry_weights)
     res, X, fit_w = _fit_stacked(stacked, rank, seed=seed, solver=solver, max_iter=max_iter,
-                                 tol=tol, init=init, report_error=report_error)
+                                 tol=tol, init=init, report_error=report_error,
+                                 refine_tol=refine_tol)
     A, B, _ = res.factors
     Ty, Tu, _order = normalise(A, B.T)
     return Ty, Tu, res, X, fit_w
 
 
 def _fit_stacked(stacked: StackedFit, rank: int, *, seed: int, solver: str, max_iter: int,
-                 tol: float, init: Any = "gevd", report_error: bool = True
-                 ) -> tuple[Any, np.ndarray, np.ndarray]:
+                 tol: float, init: Any = "gevd", report_error: bool = True,
+                 refine_tol: float | None = None) -> tuple[Any, np.ndarray, np.ndarray]:
     """The CPD of a :func:`stack_for_fit` tensor: ``(result, X, fit_w)`` (before the
     normalisation of :func:`fit_tensor`; ``report_error``: as there)."""
     X, W, fit_w = stacked
-    fit = cpd if report_error else cpd_unreported_error
-    res = fit(X, rank, weights=W, seed=seed, method=solver, max_iter=max_iter, tol=tol,  # type: ignore[arg-type]
-              init=init)
+    if report_error:
+        res = cpd(X, rank, weights=W, seed=seed, method=solver, max_iter=max_iter, tol=tol,  # type: ignore[arg-type]
+                  init=init)
+    else:
+        res = cpd_unreported_error(X, rank, weights=W, seed=seed, method=solver,  # type: ignore[arg-type]
+                                   max_iter=max_iter, tol=tol, init=init,
+                                   refine_tol=REFINE_TOL if refine_tol is None else refine_tol)
     return res, X, fit_w
 
 

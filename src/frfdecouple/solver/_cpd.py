@@ -288,13 +288,15 @@ def cpd(
     (True, True)
     """
     return _run(X, rank, weights=weights, init=init, method=method, max_iter=max_iter,
-                tol=tol, seed=seed, callback=callback, explicit_error=True)
+                tol=tol, seed=seed, callback=callback, explicit_error=True,
+                refine_tol=REFINE_TOL)
 
 
 def cpd_unreported_error(X: Any, rank: int, *, weights: Any = None,
                          init: Init | tuple[np.ndarray, ...] = "gevd", method: Method = "gn",
                          max_iter: int = 500, tol: float = 1e-12, seed: int = 0,
-                         callback: Callable[[int, float], None] | None = None) -> CPDResult:
+                         callback: Callable[[int, float], None] | None = None,
+                         refine_tol: float = REFINE_TOL) -> CPDResult:
     """:func:`cpd` for a caller that does not report ``rel_error`` (the robust search's
     candidate fits, scored by their decoupled plants, never by their error): the same
     checks, iterations and factors, bit for bit; only the unweighted Gauss-Newton fit's
@@ -308,14 +310,20 @@ def cpd_unreported_error(X: Any, rank: int, *, weights: Any = None,
     Where no iteration ran on the full data (a Gram square-root core not refined), the
     frequency factor and the error come from one :meth:`UnweightedData.evaluate` pass instead
     of a projection and an explicit residual (then ``C`` is the same least-squares solve).
+
+    ``refine_tol``: the relative decrease of the objective per iteration below which the
+    refinement on the full data stops (``REFINE_TOL``, as :func:`cpd`, by default: then the
+    factors are :func:`cpd`'s); a caller that needs the factors to fewer digits (the robust
+    search) passes a larger one and stops sooner.
     """
     return _run(X, rank, weights=weights, init=init, method=method, max_iter=max_iter,
-                tol=tol, seed=seed, callback=callback, explicit_error=False)
+                tol=tol, seed=seed, callback=callback, explicit_error=False,
+                refine_tol=check_real(refine_tol, "refine_tol", positive=True))
 
 
 def _run(X: Any, rank: int, *, weights: Any, init: Any, method: Any, max_iter: Any, tol: Any,
          seed: Any, callback: Callable[[int, float], None] | None,
-         explicit_error: bool) -> CPDResult:
+         explicit_error: bool, refine_tol: float) -> CPDResult:
     """:func:`cpd` after its signature: the checks, the range scaling and the fit."""
     t0 = time.perf_counter()
     X, rank, W, top = _validate(X, rank, weights, method, init, max_iter, tol)
@@ -327,7 +335,8 @@ def _run(X: Any, rank: int, *, weights: Any, init: Any, method: Any, max_iter: A
         W = W / _range_scale(W)  # the objective is homogeneous in W: same minimiser
     with _blas_threads(X.size):
         res = _cpd(X, rank, W, init=init, method=method, max_iter=max_iter, tol=tol, seed=seed,
-                   callback=callback, t0=t0, explicit_error=explicit_error)
+                   callback=callback, t0=t0, explicit_error=explicit_error,
+                   refine_tol=refine_tol)
     if unit != 1.0:
         A, B, C = res.factors
         res = dataclasses.replace(res, factors=(A, B, C * unit))
@@ -386,7 +395,8 @@ def blas_threads_for(size: int) -> contextlib.AbstractContextManager[None]:
 
 def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: str,
          max_iter: int, tol: float, seed: int, callback: Callable[[int, float], None] | None,
-         t0: float, explicit_error: bool = True) -> CPDResult:
+         t0: float, explicit_error: bool = True, refine_tol: float = REFINE_TOL
+         ) -> CPDResult:
     rng = np.random.default_rng(seed)
     I, J, K = X.shape
 
@@ -446,7 +456,7 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
         # that its rounding (sqrt(eps) relative) could matter
         if compressed is not None and (not gram_root or history[-1] < GRAM_REFINE_BELOW):
             budget = max(1, min(10, max_iter - n_iter))
-            ref = lm_vp(full, A, B, max_iter=budget, tol=max(tol, REFINE_TOL), callback=callback)
+            ref = lm_vp(full, A, B, max_iter=budget, tol=max(tol, refine_tol), callback=callback)
             A, B, C = ref.A, ref.B, ref.C
             n_iter += ref.n_iter
             history.extend(ref.history[1:])
