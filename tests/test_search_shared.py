@@ -377,9 +377,11 @@ def test_relative_weights_are_the_where_formula_bit_for_bit() -> None:
 
 
 def test_batched_weighted_gramian_is_the_einsum_one(monkeypatch: pytest.MonkeyPatch) -> None:
-    """From GRAMIAN_BATCHED_MIN_PARAMS parameters on, G_CC^-1 G_CX by batched matrix products:
-    the einsum's Gramian to rounding; the validation pages' plants (at most 84 parameters) stay
-    below the threshold."""
+    """From GRAMIAN_BATCHED_MIN_PARAMS parameters on, G_CC^-1 G_CX by batched matrix products
+    and the Schur complement by a symmetric rank-k update through the Cholesky factors of
+    G_CC^-1 (the plain product where a factorisation fails): the einsum's Gramian to
+    rounding either way; the validation pages' plants (at most 84 parameters) stay below
+    the threshold."""
     from frfdecouple.solver import _gn
 
     assert _gn.GRAMIAN_BATCHED_MIN_PARAMS > 84
@@ -390,31 +392,13 @@ def test_batched_weighted_gramian_is_the_einsum_one(monkeypatch: pytest.MonkeyPa
     loops = data.gramian(A, B, C)
     monkeypatch.setattr(_gn, "GRAMIAN_BATCHED_MIN_PARAMS", 1)
     batched = data.gramian(A, B, C)
-    np.testing.assert_allclose(batched, loops, rtol=1e-12, atol=1e-12 * np.abs(loops).max())
-    assert np.array_equal(batched, batched.T)
-
-
-def test_batched_weighted_gramian_without_cholesky_takes_the_plain_product(
-        monkeypatch: pytest.MonkeyPatch) -> None:
-    """The batched Schur complement is a symmetric rank-k update through the Cholesky
-    factors of G_CC^-1; where a factorisation fails it falls back to the plain product, and
-    both are the einsum's Gramian to rounding."""
-    from frfdecouple.solver import _gn
-
-    X, W, A, B = _paired_data(4, 5, 60, 3, seed=14)
-    data = WeightedData(X, W)
-    C = data.project_C(A, B)
-    monkeypatch.setattr(_gn, "GRAMIAN_BATCHED_MIN_PARAMS", 10**9)
-    loops = data.gramian(A, B, C)
-    monkeypatch.setattr(_gn, "GRAMIAN_BATCHED_MIN_PARAMS", 1)
-    syrk = data.gramian(A, B, C)
 
     def fail(M: np.ndarray) -> np.ndarray:
         raise np.linalg.LinAlgError("Matrix is not positive definite")
 
     monkeypatch.setattr(_gn.np.linalg, "cholesky", fail)
     plain = data.gramian(A, B, C)
-    for got in (syrk, plain):
+    for got in (batched, plain):
         np.testing.assert_allclose(got, loops, rtol=1e-12, atol=1e-12 * np.abs(loops).max())
         assert np.array_equal(got, got.T)
-    assert not np.array_equal(syrk, plain)  # two ways, not one taken twice
+    assert not np.array_equal(batched, plain)  # two ways, not one taken twice
