@@ -328,28 +328,6 @@ def test_paired_gram_matrices_are_the_whole_product(monkeypatch: pytest.MonkeyPa
     assert WeightedData(X, W2)._half(3) is None
 
 
-def test_projected_error_is_the_explicit_weighted_error(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The error from the projection's right-hand sides (Pythagoras, less the ridge) is the
-    explicit weighted residual of the same C, paired or not, and on exact data (below
-    EXPLICIT_BELOW) the explicit one."""
-    from frfdecouple.solver import _gn
-
-    X, W, A, B = _paired_data(5, 4, 80, 3, seed=12)
-    for gram_min in (1e8, 0.0):
-        monkeypatch.setattr(_gn, "SYMMETRIC_GRAM_MIN", gram_min)
-        data = WeightedData(X, W)
-        C, rel = data.projected_error(A, B)
-        np.testing.assert_array_equal(C, WeightedData(X, W).project_C(A, B))
-        explicit = np.sqrt(data.residual_norm2(A, B, C) / data.norm2)
-        assert rel == pytest.approx(explicit, rel=1e-11)
-    rng = np.random.default_rng(3)
-    A, B = rng.standard_normal((3, 2)), rng.standard_normal((4, 2))
-    Cp = rng.standard_normal((40, 2))
-    exact = np.einsum("ir,jr,kr->ijk", A, B, Cp, optimize=True)
-    _, rel = WeightedData(exact, rng.uniform(0.5, 2.0, exact.shape)).projected_error(A, B)
-    assert rel < 1e-12
-
-
 def test_relative_weights_are_the_where_formula_bit_for_bit() -> None:
     """The in-place ``"relative"`` weights are the where/where/divide formula's, normalised by
     the median of the positive ones (the formula kept here as the oracle)."""

@@ -658,14 +658,13 @@ def _perron_vectors_stack(M: np.ndarray, top: np.ndarray, rtol: float, max_iter:
             ratio = AxT / xT  # (AxT may be a view of Ax: a single row)
             upper = ratio.max(axis=0)
             lower = ratio.min(axis=0)
-            live = None
             if n_done:
                 closed = active[done]
                 vec[closed] = x[done]
                 open_[closed] = False
                 live = ~done
                 active, upper, lower = active[live], upper[live], lower[live]
-                Sa, x = np.compress(live, Sa, axis=0), np.compress(live, x, axis=0)
+                Sa, x, Ax = (np.compress(live, Z, axis=0) for Z in (Sa, x, Ax))
             # shifted power step x <- (A / s + I) x (s the midpoint of the bounds: cheap, and
             # convergent on periodic matrices); within 10 % of the root (from a given start:
             # from the first step), a Noda step x <- (s I - A)^-1 x with s = upper >= rho
@@ -675,9 +674,6 @@ def _perron_vectors_stack(M: np.ndarray, top: np.ndarray, rtol: float, max_iter:
             near = upper - lower <= noda_below * upper
             every = near.all()
             if not every:
-                if live is not None:
-                    Ax = np.compress(live, Ax, axis=0)
-                    live = None
                 shift = np.maximum(0.5 * (upper + lower), tiny)
                 x = np.where(near[:, None], x, Ax / shift[:, None] + x)
             if every or near.any():
@@ -697,9 +693,6 @@ def _perron_vectors_stack(M: np.ndarray, top: np.ndarray, rtol: float, max_iter:
                 ytop = _row_max(y)
                 if not (ytop.min() > 0 and ytop.max() < np.inf):  # some not finite, > 0
                     bad = ~(np.isfinite(ytop) & (ytop > 0))  # the power step instead
-                    if live is not None:
-                        Ax = np.compress(live, Ax, axis=0)
-                        live = None
                     sh = np.maximum(0.5 * (upper[near][bad] + lower[near][bad]), tiny)
                     y[bad] = Ax[near][bad] / sh[:, None] + xn[bad]
                     ytop[bad] = _row_max(y[bad])

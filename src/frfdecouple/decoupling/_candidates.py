@@ -311,7 +311,7 @@ def _fit_one(state: SearchState, name: str, seed: int, init: Any, *, rank: int,
     plant, never by its error: an unweighted fit's ``rel_error`` comes without the explicit
     residual pass (``fit_tensor(report_error=False)``) and its refinement on the full data
     stops at ``SEARCH_REFINE_TOL``; a fit on a subset of
-    the band's frequencies (:func:`_subset_stack`) keeps the ``C`` and the error of those
+    the band's frequencies (:func:`_stack` with ``subset``) keeps the ``C`` and the error of those
     frequencies (the transforms depend on ``A``, ``B`` only)."""
     if isinstance(stacked, str):
         return _Fit(name, seed, None, None, None, seconds, failed=stacked)

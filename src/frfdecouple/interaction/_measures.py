@@ -576,6 +576,14 @@ def _order_stats(lower: np.ndarray, upper: np.ndarray, ranks: set[int],
     idx = np.flatnonzero(need)
     if idx.size:
         values[idx] = exact(idx)
+    return _ranked(values, lower, upper, ranks, lo_s, up_s)
+
+
+def _ranked(values: np.ndarray, lower: np.ndarray, upper: np.ndarray, ranks: set[int],
+            lo_s: np.ndarray, up_s: np.ndarray) -> dict[int, float]:
+    """The order statistics of :func:`_order_stats` from ``values`` known (exact) at every
+    index whose interval meets a wanted rank's window, and the sorted bounds ``lo_s``,
+    ``up_s``: the values below a window are counted, the window's own are sorted."""
     out: dict[int, float] = {}
     for k in ranks:
         below = int(np.count_nonzero(upper < lo_s[k]))
@@ -777,15 +785,10 @@ class _RhoBounds:
     def finish(self) -> tuple[MeasureStats, float, float | None]:
         """The statistics, the exact roots of :meth:`wanted` in ``known``."""
         N, lower, upper, known = self.N, self.lower, self.upper, self.known
-        # _order_stats with the exact values of wanted() (``known``: every frequency whose
-        # interval meets a rank's window holds its root, or inf at a zero diagonal) and the
-        # sorted bounds wanted() took: the same order statistics without sorting again
-        lo_s, up_s = self.sorted
-        got: dict[int, float] = {}
-        for k in self.ranks:
-            below = int(np.count_nonzero(upper < lo_s[k]))
-            cand = (upper >= lo_s[k]) & (lower <= up_s[k])
-            got[k] = float(np.sort(known[cand])[k - below])
+        # the exact values of wanted() (``known``: every frequency whose interval meets a
+        # rank's window holds its root, or inf at a zero diagonal) and the sorted bounds
+        # wanted() took: _order_stats's statistics without sorting again
+        got = _ranked(known, lower, upper, self.ranks, *self.sorted)
         stats = MeasureStats(median=_quantile_ranked(got, N, 0.5),
                              p90=_quantile_ranked(got, N, 0.9),
                              max=got[N - 1] if self.tail else math.nan)

@@ -461,15 +461,15 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
             n_iter += ref.n_iter
             history.extend(ref.history[1:])
             converged = converged and (ref.converged or ref.n_iter < budget)
-            # (the error its last evaluation gave at these A, B, C: 2 f / ||X||^2 squared)
-            res2 = ref.history[-1] ** 2 * max(den, 1e-300)
+            last = ref.history[-1] ** 2 * max(den, 1e-300)  # 2 f of its last evaluation
         elif explicit_error:
             C = full.project_C(A, B)
         else:  # C and the objective in one pass (evaluate: the same solve as project_C)
             C, f = full.evaluate(A, B)
-            res2 = 2.0 * f
-        if explicit_error:  # the reported error: explicit residual on the full data
-            res2 = full.residual_norm2(A, B, C)
+            last = 2.0 * f
+        # the reported error: explicit residual on the full data (one more pass), unless the
+        # caller does not report it (cpd_unreported_error)
+        res2 = full.residual_norm2(A, B, C) if explicit_error else last
     if W is not None:
         E = X - (khatri_rao(A, B) @ C.T).reshape(X.shape)
         res2 = float(np.sum((W * E) ** 2))

@@ -156,7 +156,6 @@ class WeightedData:
         self._gcc_last: tuple[np.ndarray, np.ndarray, bool] | None = None
         self._res_last: tuple[tuple[np.ndarray, ...], np.ndarray] | None = None
         self._paired: bool | None = None  # whether the two halves of the rows' weights agree
-        self._ridge_last = np.zeros(0)  # the ridge of each matrix of _gcc_last
 
     def _half(self, r: int) -> int | None:
         """``K / 2`` when frequency rows ``k`` and ``k + K / 2`` have the same weights and the
@@ -198,7 +197,6 @@ class WeightedData:
         scale = np.maximum(np.einsum("krr->k", G), 1e-300) * 1e-13
         G += scale[:, None, None] * np.eye(r)
         self._gcc_last = (M.copy(), G, h is not None)
-        self._ridge_last = scale
         return G, h is not None
 
     def _gcc(self, M: np.ndarray) -> np.ndarray:
@@ -218,45 +216,14 @@ class WeightedData:
         With paired rows (:meth:`_half`) each shared matrix is factorised once, for the two
         right-hand sides of its pair.
         """
-        return self._project(khatri_rao(A, B))[0]
-
-    def _project(self, M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`project_C` for ``M = khatri_rao(A, B)`` and its right-hand sides
-        ``M^T W2_k x_k`` (one row per frequency row ``k``)."""
+        M = khatri_rao(A, B)
         rhs = self.WX3.T @ M
         G, paired = self._gcc_pair(M)
         if not paired:
-            return np.linalg.solve(G, rhs[..., None])[..., 0], rhs
+            return np.linalg.solve(G, rhs[..., None])[..., 0]
         h = G.shape[0]
         sol = np.linalg.solve(G, np.stack([rhs[:h], rhs[h:]], axis=-1))
-        return np.concatenate([sol[..., 0], sol[..., 1]]), rhs
-
-    def projected_error(self, A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, float]:
-        """The row-wise weighted least-squares ``C`` at ``A``, ``B`` and the weighted relative
-        error ``||W * (X - [[A, B, C]])|| / ||W * X||`` there.
-
-        At the least-squares ``c_k`` of each frequency row the weighted residual is
-        orthogonal to the fit (Pythagoras): ``||W_k (x_k - M c_k)||^2 = ||W_k x_k||^2 - c_k .
-        (M^T W2_k x_k)`` (less the ridge of the normal matrices, ``ridge_k |c_k|^2``), so
-        the error needs no residual, only the right-hand sides of the projection (one pass
-        over the data fewer, and no ``(I J) x K`` temporaries). Below
-        ``UnweightedData.EXPLICIT_BELOW`` times ``||W X||^2``, where the difference loses
-        digits by cancellation, the residual is formed explicitly.
-        """
-        M = khatri_rao(A, B)
-        C, rhs = self._project(M)
-        norm2 = max(self.norm2, 1e-300)
-        # the normal matrices carry a ridge (_gcc_pair): c_k . rhs_k = c_k^T G_k c_k + ridge_k
-        # |c_k|^2, the second term not part of the fit
-        c2 = np.einsum("kr,kr->k", C, C)
-        ridge = self._ridge_last
-        ridge_term = float(ridge @ (c2[:ridge.size] + c2[ridge.size:])) if \
-            2 * ridge.size == c2.size else float(ridge @ c2)
-        res2 = self.norm2 - float(np.einsum("kr,kr->", C, rhs)) - ridge_term
-        if res2 < UnweightedData.EXPLICIT_BELOW * norm2:
-            res2 = self.residual_norm2(A, B, C)
-            self._res_last = None
-        return C, float(np.sqrt(max(res2, 0.0) / norm2))
+        return np.concatenate([sol[..., 0], sol[..., 1]])
 
     def resolution(self, f: float) -> float:
         """Absolute precision of an objective value (computed from the explicit residual)."""
