@@ -192,16 +192,28 @@ def test_weighted_fit_budget_plan() -> None:
     assert not isinstance(plan, str)
     assert plan[0] == {"solver": "als", "max_iter": 1, "tol": 1e-8}
     assert "1 weighted ALS sweep of about 7.9e+08 flops" in plan[1]
-    # 32x32 x 10^4: an ALS sweep (6.3e10 flops) would hold 8 * 32 * 20000 * 32^2 bytes =
-    # 5.2 GB of temporaries: one matrix-free Gauss-Newton iteration instead, which over the
-    # whole band would cost 1.2e11 flops: on the 10^4 * 2e10 / 1.2e11 = 1695 evenly spaced
-    # band frequencies whose iteration fits in WEIGHTED_GN_MAX_FLOPS
+    # 16x16 x 4000: the dense Gauss-Newton iteration (3.4e10) is over WEIGHTED_GN_MAX_FLOPS and
+    # costs 21 sweeps; the sweep's temporaries (5 * 8 * 256 * 8000 + the Gramians, 0.13 GB)
+    # are within WEIGHTED_ALS_MAX_BYTES: one sweep over the whole band, no subset
+    plan = weighted_plan(16, 16, 8000, 16, 500, 1e-12)
+    assert not isinstance(plan, str)
+    assert plan[0] == {"solver": "als", "max_iter": 1, "tol": 1e-8}
+    assert "1 weighted ALS sweep of about 1.6e+09 flops" in plan[1]
+    # 24x24 x 2000: the iteration runs PCG and costs 2.5 sweeps (< WEIGHTED_GN_SWEEPS): the
+    # iteration, over the whole band, and the note says why not the sweep
+    plan = weighted_plan(24, 24, 4000, 24, 500, 1e-12)
+    assert not isinstance(plan, str) and plan[0] == {"solver": "gn", "max_iter": 1, "tol": 1e-12}
+    assert "a weighted ALS sweep, about 4e+09 flops, would cost more than 1/4" in plan[1]
+    # 32x32 x 10^4: an ALS sweep (6.3e10 flops) would hold 1.2 GB of temporaries: one
+    # matrix-free Gauss-Newton iteration instead, which over the whole band would cost 1.2e11
+    # flops: on the 10^4 * 2e10 / 1.2e11 = 1695 evenly spaced band frequencies whose
+    # iteration fits in WEIGHTED_GN_MAX_FLOPS
     plan = weighted_plan(32, 32, 20_000, 32, 500, 1e-12)
     assert not isinstance(plan, str)
     assert plan[0] == {"solver": "gn", "max_iter": 1, "tol": 1e-12, "subset": 1695}
     assert _weighted_gn_flops(32, 32, 2 * 1695, 32) <= WEIGHTED_GN_MAX_FLOPS
     assert _weighted_gn_flops(32, 32, 2 * 1696, 32) > WEIGHTED_GN_MAX_FLOPS
-    assert "5.2 GB of temporaries" in plan[1] and "on 1695 evenly spaced of the 10000" in plan[1]
+    assert "1.2 GB of temporaries" in plan[1] and "on 1695 evenly spaced of the 10000" in plan[1]
     # a band whose full iteration fits: the whole band, as before
     plan = weighted_plan(32, 32, 2000, 32, 500, 1e-12)
     assert not isinstance(plan, str) and "subset" not in plan[0]
@@ -227,8 +239,10 @@ def test_budgeted_weighted_candidates_say_so_and_keep_their_quality(
     std, std_full = res.candidate("tensor/std"), full.candidate("tensor/std")
     assert p.congruence(std.Ty, std.Tu) > 0.9999
     assert std.median <= std_full.median * 1.01
-    # no Gauss-Newton iteration allowed: weighted ALS sweeps from the unweighted fit
+    # no Gauss-Newton iteration allowed, and a sweep worth taking whatever it costs against
+    # an iteration: weighted ALS sweeps from the unweighted fit
     monkeypatch.setattr(robust, "WEIGHTED_GN_MAX_FLOPS", 0.0)
+    monkeypatch.setattr(robust, "WEIGHTED_GN_SWEEPS", 0.0)
     res = _search(frf, (1.0, 100.0), restarts=0, refine=False)
     notes = " ".join(res.best.diagnostics.notes)
     assert "weighted ALS sweep" in notes and "from the unweighted fit" in notes

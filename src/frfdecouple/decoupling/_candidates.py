@@ -21,7 +21,7 @@ from ..control import LoopsScore, loops_score, trusted_bins
 from ..data import FRF
 from ..interaction import criterion_band_stats
 from ..preprocessing import equilibrate, slice_weighting, strategy_weights
-from ..solver import DENSE_MAX_PARAMS, STRUCTURED_DENSE_MAX_PARAMS
+from ..solver import DENSE_MAX_PARAMS, STRUCTURED_DENSE_MAX_PARAMS, weighted_sweep_bytes
 from ._classical import real_approximation, static_transforms, svd_transforms
 from ._refine import _cond_unit, refine_transforms
 from ._result import (
@@ -38,6 +38,7 @@ __all__ = ["SearchState", "identity_candidate", "tensor_candidates", "svd_candid
            "static_candidate", "refined_candidate", "band_centre", "weighted_plan",
            "WEIGHTED_GN_MAX_FLOPS", "WEIGHTED_FIT_MAX_FLOPS", "WEIGHTED_GN_MIN_ITER",
            "WEIGHTED_STEP_MAX_FLOPS", "WEIGHTED_ALS_MAX_BYTES", "WEIGHTED_ALS_SWEEPS",
+           "WEIGHTED_GN_SWEEPS",
            "WEIGHTED_ALS_TOL", "WEIGHTED_SUBSET_MIN_FREQ", "RESTART_MAX_FLOPS",
            "RESTART_MIN_ITER", "restart_plan"]
 
@@ -61,10 +62,23 @@ WEIGHTED_GN_MIN_ITER = 1
 #: when both cost more (a 64 x 64 plant with 10^4 frequencies: about 1e12) the per-entry
 #: weighted candidate is not fitted, and the notes say so.
 WEIGHTED_STEP_MAX_FLOPS = 1.5e11
-#: Largest temporaries (bytes) of a weighted ALS sweep (``solver/_als.py`` holds the
-#: ``(J K, r^2)`` products of the Khatri-Rao columns): 32 x 32 with 10^4 frequencies would
-#: need 5 GB, 32 times the stacked tensor; above, one Gauss-Newton iteration instead.
+#: Largest temporaries (bytes) of a weighted ALS sweep, as
+#: :func:`frfdecouple.solver.weighted_sweep_bytes` estimates them (about five times the
+#: stacked tensor since its row solves contract the long mode first, no longer the
+#: ``(J K, r^2)`` Khatri-Rao products once estimated here, 32 times the tensor): 16 x 16
+#: with 4000 frequencies 0.13 GB, 32 x 32 with 10^4 frequencies 1.2 GB; above, one
+#: Gauss-Newton iteration instead.
 WEIGHTED_ALS_MAX_BYTES = 2.5e8
+#: What one weighted Gauss-Newton iteration over the whole band is worth in weighted ALS
+#: sweeps, both from the unweighted fit: the budgeted plan takes the sweeps only when one costs
+#: less than ``1 / WEIGHTED_GN_SWEEPS`` of the iteration. Measured on planted plants (noise
+#: 1e-3, the candidate's median of ``rho(|E|)`` and its time): where the iteration assembles
+#: its dense Schur complement (up to ``DENSE_MAX_PARAMS`` parameters) it costs 11-27 sweeps,
+#: and one sweep over the whole band gave a lower median than the iteration on a subset of it,
+#: 3-9 times faster (12 x 12 with 8000 frequencies, 16 x 16 with 4000 and 6000, 20 x 20 with
+#: 3000); where it runs PCG it costs about 2 sweeps, and it gave the lower median (24 x 24 with
+#: 2000 frequencies, three seeds, and 32 x 32 with 2000) in about the same time.
+WEIGHTED_GN_SWEEPS = 4.0
 #: Fewest band frequencies the Gauss-Newton iteration of :func:`weighted_plan` is run on when
 #: it runs on a subset of them (a weighted Gauss-Newton iteration over the whole band costing
 #: more than ``WEIGHTED_GN_MAX_FLOPS``, and an ALS sweep too much memory).
@@ -380,10 +394,12 @@ def weighted_plan(n_out: int, n_in: int, k_stacked: int, rank: int, max_iter: in
     (as many as fit, at most ``max_iter``); else weighted ALS sweeps of about
     ``3 I J K r^2`` flops each, as many as fit (at least one, at most
     ``WEIGHTED_ALS_SWEEPS``), when one costs at most ``WEIGHTED_STEP_MAX_FLOPS``
-    and its temporaries (about ``8 max(I, J) K r^2`` bytes) at most
-    ``WEIGHTED_ALS_MAX_BYTES``; else one weighted Gauss-Newton iteration when it
-    costs at most ``WEIGHTED_STEP_MAX_FLOPS``; else a string, the reason the
-    candidate is not fitted. ``k_stacked`` is the number of stacked
+    and less than ``1 / WEIGHTED_GN_SWEEPS`` of a weighted Gauss-Newton iteration over
+    the whole band, and its temporaries (:func:`frfdecouple.solver.weighted_sweep_bytes`,
+    about five times the stacked tensor) at most ``WEIGHTED_ALS_MAX_BYTES``; else one
+    weighted Gauss-Newton iteration when it costs at most ``WEIGHTED_STEP_MAX_FLOPS`` (on
+    an evenly spaced subset of the band when over ``WEIGHTED_GN_MAX_FLOPS``); else a
+    string, the reason the candidate is not fitted. ``k_stacked`` is the number of stacked
     frequencies (twice the band's). The budget is in flops and bytes, never in
     time, so the search stays deterministic.
     """
@@ -396,12 +412,20 @@ def weighted_plan(n_out: int, n_in: int, k_stacked: int, rank: int, max_iter: in
                     f"at most {_count(n, 'weighted Gauss-Newton iteration')} of about "
                     f"{gn:.2g} flops")
     als = 3.0 * n_out * n_in * k_stacked * rank * rank
-    als_bytes = 8.0 * max(n_out, n_in) * k_stacked * rank * rank
-    if als <= WEIGHTED_STEP_MAX_FLOPS and als_bytes <= WEIGHTED_ALS_MAX_BYTES:
+    als_bytes = weighted_sweep_bytes(n_out, n_in, k_stacked, rank)
+    if (als <= WEIGHTED_STEP_MAX_FLOPS and als_bytes <= WEIGHTED_ALS_MAX_BYTES
+            and gn > WEIGHTED_GN_SWEEPS * als):
         n = max(1, min(WEIGHTED_ALS_SWEEPS, max_iter, int(WEIGHTED_FIT_MAX_FLOPS // als)))
         return ({"solver": "als", "max_iter": n, "tol": max(WEIGHTED_ALS_TOL, tol)},
                 f"at most {_count(n, 'weighted ALS sweep')} of about {als:.2g} flops (a "
                 f"weighted Gauss-Newton iteration would cost about {gn:.2g})")
+    if als > WEIGHTED_STEP_MAX_FLOPS:
+        no_als = f"a weighted ALS sweep would cost about {als:.2g} flops"
+    elif als_bytes > WEIGHTED_ALS_MAX_BYTES:
+        no_als = f"a weighted ALS sweep would hold {als_bytes / 1e9:.2g} GB of temporaries"
+    else:
+        no_als = (f"a weighted ALS sweep, about {als:.2g} flops, would cost more than "
+                  f"1/{WEIGHTED_GN_SWEEPS:g} of the iteration over the whole band")
     if gn <= WEIGHTED_STEP_MAX_FLOPS:
         n_band = k_stacked // 2
         m = max(min(n_band, WEIGHTED_SUBSET_MIN_FREQ),
@@ -411,11 +435,9 @@ def weighted_plan(n_out: int, n_in: int, k_stacked: int, rank: int, max_iter: in
             return ({"solver": "gn", "max_iter": 1, "tol": tol, "subset": m},
                     f"1 weighted Gauss-Newton iteration of about {sub:.2g} flops on {m} evenly "
                     f"spaced of the {n_band} band frequencies (on all of them about {gn:.2g} "
-                    f"flops; a weighted ALS sweep would hold {als_bytes / 1e9:.2g} GB of "
-                    "temporaries)")
+                    f"flops; {no_als})")
         return ({"solver": "gn", "max_iter": 1, "tol": tol},
-                f"1 weighted Gauss-Newton iteration of about {gn:.2g} flops (a weighted ALS "
-                f"sweep would hold {als_bytes / 1e9:.2g} GB of temporaries)")
+                f"1 weighted Gauss-Newton iteration of about {gn:.2g} flops ({no_als})")
     return (f"one weighted ALS sweep would cost about {als:.2g} flops and "
             f"{als_bytes / 1e9:.2g} GB, a weighted Gauss-Newton iteration about {gn:.2g} "
             f"flops (the cap of one step is {WEIGHTED_STEP_MAX_FLOPS:.2g})")

@@ -8,7 +8,7 @@ import numpy as np
 
 from ._diagnostics import Outcome, khatri_rao
 
-__all__ = ["als", "symmetric_gram", "SYMMETRIC_GRAM_MIN"]
+__all__ = ["als", "symmetric_gram", "SYMMETRIC_GRAM_MIN", "weighted_sweep_bytes"]
 
 
 def _lstsq_spd(G: np.ndarray, rhs: np.ndarray) -> np.ndarray:
@@ -103,6 +103,24 @@ def symmetric_gram(W: np.ndarray, M: np.ndarray) -> np.ndarray:
 #: that no intermediate the size of the data times ``r`` is written (16 x 16 with 4000
 #: stacked frequencies: 70 MB of products, three times slower than the structured form).
 ROWWISE_KR_MAX_BYTES = 4.0e6
+
+
+def weighted_sweep_bytes(I: int, J: int, K: int, r: int) -> float:
+    """An upper estimate of the temporaries (bytes) of one weighted :func:`als` sweep on an
+    ``I x J x K`` tensor at rank ``r``, beyond the data and the weights.
+
+    Each mode's solve (:func:`_rowwise`) holds about four stacks the size of the tensor (its
+    transposed copies of the squared weights and the data, their product, and the
+    contraction's operands: ``np.einsum`` with ``optimize=True`` keeps its intermediates
+    within the largest operand), the error of the sweep a fifth; the Gramians and their
+    regularised copies two ``(n, r, r)`` stacks of the longest mode; the Khatri-Rao products
+    of the small-product path at most ``ROWWISE_KR_MAX_BYTES`` (and their products with
+    ``r`` columns). Measured with ``tracemalloc`` (tests/test_als.py): 5.0 times the tensor
+    on 16 x 16 x 8000 and on 32 x 32 x 20000 at full rank, within this estimate on every path.
+    """
+    size = 8.0 * I * J * K
+    gram = 2 * 8.0 * max(I, J, K) * r * r
+    return 5.0 * size + gram + 3.0 * ROWWISE_KR_MAX_BYTES
 
 
 def _rowwise(W2: np.ndarray, X: np.ndarray, P: np.ndarray, Q: np.ndarray) -> np.ndarray:
