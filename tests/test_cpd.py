@@ -8,7 +8,7 @@ import pytest
 from frfdecouple import CPDResult, cpd
 from frfdecouple.examples import modal_system, swamp_system
 from frfdecouple.preprocessing._weighting import stack_real_imag
-from frfdecouple.solver._diagnostics import congruence, core_consistency, reconstruct
+from frfdecouple.solver._diagnostics import congruence, core_consistency, khatri_rao, reconstruct
 
 
 def planted(shape, r, seed, noise=0.0):
@@ -401,3 +401,24 @@ def test_unreported_error_fit_stops_refining_at_its_tolerance():
     assert loose.rel_error == pytest.approx(tight.rel_error, rel=1e-3)
     with pytest.raises(ValueError, match="refine_tol must be > 0, got 0"):
         cpd_unreported_error(X, 12, refine_tol=0.0)
+
+
+@pytest.mark.parametrize("block", [None, 5000, 100])
+def test_explicit_residual_by_row_blocks_is_the_residual(monkeypatch: pytest.MonkeyPatch,
+                                                         block: int | None) -> None:
+    """Above RESIDUAL_WHOLE_MAX entries the explicit residual is summed over blocks of whole
+    rows of the unfolding (uneven last block; a block smaller than one row: one row a block):
+    the same sum as the residual formed at once, to rounding."""
+    from frfdecouple.solver import _gn
+
+    rng = np.random.default_rng(3)
+    I, J, K, r = 40, 41, 1300, 4  # 2.1e6 entries: over RESIDUAL_WHOLE_MAX
+    A, B, C = (rng.standard_normal((n, r)) for n in (I, J, K))
+    X = np.einsum("ir,jr,kr->ijk", A, B, C, optimize=True) + rng.standard_normal((I, J, K))
+    assert X.size > _gn.RESIDUAL_WHOLE_MAX
+    if block is not None:
+        monkeypatch.setattr(_gn, "RESIDUAL_BLOCK", block)
+    data = _gn.UnweightedData(X)
+    E = (khatri_rao(A, B) @ C.T).reshape(I, J, K) - X
+    want = float(np.sum(np.square(E, dtype=np.longdouble)))
+    assert data.residual_norm2(A, B, C) == pytest.approx(want, rel=1e-13)

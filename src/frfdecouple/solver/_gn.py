@@ -51,6 +51,16 @@ DENSE_MAX_PARAMS = 900
 STRUCTURED_DENSE_MAX_PARAMS = 200
 
 
+#: Largest unfolding (entries) whose explicit residual :meth:`UnweightedData.residual_norm2`
+#: forms in one product (the planted plants up to 16 x 16 with 4000 stacked frequencies and
+#: every plant of the validation pages: the same single product as before the row blocks).
+RESIDUAL_WHOLE_MAX = 2_000_000
+#: Entries of one row block of that residual above ``RESIDUAL_WHOLE_MAX`` (8 MB: within
+#: the last-level cache, and few enough blocks that their Python overhead does not count;
+#: on 32 x 32 x 20000, 2^18 to 2^21 entries took 47, 33, 30 and 34 ms).
+RESIDUAL_BLOCK = 1 << 20
+
+
 def _solve_spd(M: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     """Solve with a symmetric positive (semi)definite matrix, robustly."""
     if M.shape[0] <= 64:  # small: numpy's solve has far less call overhead
@@ -109,18 +119,30 @@ class UnweightedData:
         return _solve_spd(W, (self.X3.T @ M).T).T
 
     def residual_norm2(self, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> float:
-        """``||X - [[A, B, C]]||^2`` computed explicitly, in blocks (no cancellation)."""
+        """``||X - [[A, B, C]]||^2`` computed explicitly (no cancellation).
+
+        Up to ``RESIDUAL_WHOLE_MAX`` entries of ``X`` in one product; above, by blocks of
+        whole rows of the ``(I J) x K`` unfolding of about ``RESIDUAL_BLOCK`` entries, each
+        formed, subtracted and summed in one preallocated buffer while it is in cache (a row
+        block is contiguous in ``X3``; measured on 32 x 32 x 20000: 0.03 s against 0.055 s for
+        the blocks of whole columns that it replaces, whose 16 MB residual went to memory and
+        back twice).
+        """
         M = khatri_rao(A, B)
-        K = self.X3.shape[1]
-        step = max(1, int(2_000_000 // max(1, self.X3.shape[0])))
-        if step >= K:
+        rows, K = self.X3.shape
+        if rows * K <= RESIDUAL_WHOLE_MAX:
             E = M @ C.T
             E -= self.X3
             return float(np.vdot(E, E))
+        step = max(1, RESIDUAL_BLOCK // max(K, 1))
+        Ct = np.ascontiguousarray(C.T)
+        buf = np.empty((min(step, rows), K))
         n = 0.0
-        for k0 in range(0, K, step):
-            E = M @ C[k0:k0 + step].T
-            E -= self.X3[:, k0:k0 + step]
+        for i0 in range(0, rows, step):
+            i1 = min(rows, i0 + step)
+            E = buf[:i1 - i0]
+            np.matmul(M[i0:i1], Ct, out=E)
+            E -= self.X3[i0:i1]
             n += float(np.vdot(E, E))
         return n
 
