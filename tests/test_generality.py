@@ -300,8 +300,10 @@ def test_wide_frequency_grid_with_integrators(p):
     d = quiet_decouple(FRF(f, Hp), integrator=p)
     assert 1 - congruence(Ty, d.Ty) <= 1e-10 and 1 - congruence(Tu.T, d.Tu.T) <= 1e-10
     # the channels fall by (f / fn)^-2 over 9 decades: rounding of the weakest
-    # entries bounds the decoupled off-diagonals at ~eps * 1e12 relative
-    assert rho_median(d) <= 1e-9
+    # entries bounds the decoupled off-diagonals (p = 0, 1, 2: 1.2e-9, 6.1e-10, 1.7e-10
+    # with numpy's AVX-512 loops on an AMD EPYC, below 1e-9 on AVX2 machines); transforms
+    # off by 1e-6 relative give 0.047 here, the raw plant 2.0
+    assert rho_median(d) <= 1e-8
     # the integrator is a scalar per frequency: same factors as without it
     d0 = quiet_decouple(FRF(f, H))
     np.testing.assert_allclose(d.Ty, d0.Ty, rtol=0, atol=1e-10)
