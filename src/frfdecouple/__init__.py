@@ -84,10 +84,12 @@ from .analysis import (
 # -- presentation -------------------------------------------------------------
 from .presentation import (
     BodeMatrixPlot,
+    InteractionMapPlot,
     InteractionPlot,
     plot_block_bode,
     plot_bode_matrix,
     plot_interaction,
+    plot_interaction_map,
     render_report,
     report,
     write_report,
@@ -167,6 +169,8 @@ __all__ = [
     "plot_bode_matrix",
     "plot_interaction",
     "InteractionPlot",
+    "plot_interaction_map",
+    "InteractionMapPlot",
     "plot_block_bode",
     "plot_loops",
     "LoopsPlot",

@@ -10,6 +10,7 @@ from __future__ import annotations
 import base64
 import html
 import io
+import math
 import os
 import warnings
 from collections.abc import Mapping, Sequence
@@ -206,11 +207,58 @@ def _method_section(c: Comparison, name: str) -> str:
     return "".join(parts)
 
 
+#: Largest plant (channels on its larger side) whose report draws the Bode matrices of every
+#: output / input pair. Above, the report shows the interaction map of the raw and decoupled
+#: plants and the decoupled loops instead: matplotlib's cost grows with the panels (an 8x8
+#: report drew its two 64-panel matrices in about 6 of its 6.6 s, a 16x16 one its two of 256
+#: panels in 20-27 s), and a panel of a 16 x 16 matrix is too small to read on the page.
+#: :func:`~frfdecouple.plot_bode_matrix` still draws the full matrix of any plant.
+REPORT_BODE_MAX_CHANNELS = 8
+
+
+def _loop_panels(plants: Sequence[FRF], labels: Sequence[str],
+                 band: tuple[float, float] | None, fig: Any) -> Any:
+    """The diagonal ``|G_mm|`` of each decoupled plant (the SISO loops), one panel a channel
+    in a near-square grid, the plants overlaid; the figure."""
+    from matplotlib.ticker import NullLocator
+
+    n = min(p.n_out for p in plants)
+    cols = math.ceil(math.sqrt(n))
+    rows = math.ceil(n / cols)
+    axes = np.array(fig.subplots(rows, cols, sharex=True, squeeze=False))
+    axes[0, 0].set_xscale("log")
+    for m in range(n):
+        ax = axes[m // cols, m % cols]
+        ax.set_yscale("log")
+        for k, (p, label) in enumerate(zip(plants, labels, strict=True)):
+            keep = p.freq > 0
+            mag = np.abs(p.H[m, m, keep])
+            ax.plot(p.freq[keep], np.where(mag > 0, mag, np.nan), color=f"C{k % 10}", lw=1.1,
+                    label=label if m == 0 else None)
+        if band is not None:
+            ax.axvspan(band[0], band[1], color="0.85", alpha=0.4, lw=0)
+        ax.set_title(f"loop c{m + 1}", fontsize=8, y=1.0)
+        ax.tick_params(labelsize=7)
+        ax.grid(True, which="major", alpha=0.3)
+        ax.xaxis.set_minor_locator(NullLocator())
+        ax.yaxis.set_minor_locator(NullLocator())
+    for m in range(n, rows * cols):
+        axes[m // cols, m % cols].set_visible(False)
+    for j in range(min(cols, n)):  # the lowest panel of each column: m = j + cols k < n
+        m = j + cols * ((n - 1 - j) // cols)
+        axes[m // cols, j].set_xlabel("frequency [Hz]", fontsize=7)
+    axes[0, 0].legend(fontsize=7, loc="best")
+    fig.suptitle("decoupled loops |(pinv(Ty) H pinv(Tu))_mm|", fontsize=10)
+    fig.subplots_adjust(left=0.06, right=0.99, bottom=0.05, top=0.93, wspace=0.35, hspace=0.45)
+    return fig
+
+
 def _plots(c: Comparison) -> tuple[str, str]:
     """(interaction plots HTML, Bode plots HTML)."""
     from matplotlib.figure import Figure
 
     from ._bode import plot_bode_matrix
+    from ._interaction_map import plot_interaction_map
     from ._interaction_plot import plot_interaction
 
     frf = c.frf
@@ -237,6 +285,30 @@ def _plots(c: Comparison) -> tuple[str, str]:
                                   band=c.band, fig=Figure(figsize=(10.0, 3.9)))
             inter.append(_figure(ip.figure, caption, f"{measure} plot"))
     bode = []
+    if frf is not None and max(frf.n_out, frf.n_in) > REPORT_BODE_MAX_CHANNELS:
+        decs = [(n, d.decoupled) for n, d in c.results.items() if n != "none"]
+        if plants:
+            cols = min(len(plants), 4)
+            rows = -(-len(plants) // cols)
+            mp = plot_interaction_map(plants, labels=labels, band=c.band,
+                                      fig=Figure(figsize=(3.4 * cols + 1.0, 3.4 * rows + 0.4)))
+            bode.append(_figure(
+                mp.figure, f"Interaction map: |G_ij| / |G_jj| (90th percentile over the "
+                f"{'band' if c.band is not None else 'frequencies'}, dB) of every pair, the raw "
+                "plant and each decoupled plant; dark cells are the couplings left. The plant "
+                f"has {max(frf.n_out, frf.n_in)} channels: its Bode matrices (above "
+                f"{REPORT_BODE_MAX_CHANNELS} channels) are left out of the report; "
+                "plot_bode_matrix draws them.", "interaction map of the raw and decoupled plants"))
+        if decs:
+            n = min(d.n_out for _, d in decs)
+            side = math.ceil(math.sqrt(n))
+            fig = Figure(figsize=(min(2.8 * side + 0.6, 24.0),
+                                  min(2.1 * math.ceil(n / side) + 0.8, 30.0)))
+            _loop_panels([d for _, d in decs], [name for name, _ in decs], c.band, fig)
+            bode.append(_figure(fig, "Decoupled loops: the diagonal of each decoupled plant, "
+                                     "one panel a channel; the band is shaded.",
+                                "decoupled loops"))
+        return "".join(inter), "".join(bode)
     if frf is not None:
         size = (min(3.0 * frf.n_in + 1.0, 24.0), min(2.2 * frf.n_out + 0.8, 30.0))
         p = plot_bode_matrix(frf, labels=["raw"], fig=Figure(figsize=size), band=c.band,
