@@ -608,7 +608,8 @@ USER_STEPS = {
     "cli": "`frfdecouple decouple plant.npz --json out.json` as a process (start-up, read, "
            "robust search, write)",
     "report": "`report(frf, 'report.html')` (compare robust / tensor / svd / static / none, "
-              "the HTML page with its plots; not in the smoke run)",
+              "the HTML page with its plots: the Bode matrices of every pair on 8x8, the "
+              "interaction map and the loops on 16x16; not in the smoke run)",
     "estimate_frf": "`estimate_frf((u, y), 2000, nperseg=2048)`",
 }
 

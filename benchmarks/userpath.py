@@ -400,7 +400,9 @@ def run_user_path(smoke: bool, log: Callable[[str], None], *, large: bool = True
                 log(f"    user path {case.name:6s} {step:17s} "
                     + (f"{t.seconds:9.3f} s (median of {t.repeats}) {t.info}"
                        if t.seconds is not None else t.error))
-            if case.name == "8x8" and not smoke:  # the HTML report with its plots: seconds
+            # the HTML report with its plots: seconds (8x8: the Bode matrices of every pair;
+            # 16x16: above REPORT_BODE_MAX_CHANNELS, the interaction map and the loops)
+            if case.name in ("8x8", "16x16") and not smoke:
                 t = timed(case.name, "report", report_fn(frf, work), case.cap)
                 timings.append(t)
                 log(f"    user path {case.name:6s} report            "
