@@ -140,10 +140,13 @@ def test_a_large_plant_report_shows_the_map_and_the_loops_not_the_bode_matrices(
     assert alts == ["interaction_bound plot", "gershgorin plot", "rga_number plot",
                     "interaction map of the raw and decoupled plants", "decoupled loops"]
     assert "plot_bode_matrix draws them" in page and "has 3 channels" in page
+    assert '<h2 id="bode">Interaction map and decoupled loops</h2>' in page
     # at the threshold itself: the Bode matrices, as before
     monkeypatch.setattr(_report, "REPORT_BODE_MAX_CHANNELS", 3)
-    alts = ALT_RE.findall(_report.render_report(large_comparison))
-    assert alts[3:] == ["Bode matrix of the raw plant", "Bode matrix of the decoupled plants"]
+    page = _report.render_report(large_comparison)
+    assert ALT_RE.findall(page)[3:] == ["Bode matrix of the raw plant",
+                                        "Bode matrix of the decoupled plants"]
+    assert '<h2 id="bode">Bode matrices before and after</h2>' in page
 
 
 def test_the_loop_panels_are_the_diagonals_of_the_decoupled_plants(large_comparison) -> None:

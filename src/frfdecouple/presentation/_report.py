@@ -445,7 +445,9 @@ def render_report(comparison: Comparison, *, title: str | None = None,
 
     parts.append('<h2 id="plots">Interaction against frequency</h2>')
     parts.append(inter_html or "<p>(nothing to plot)</p>")
-    parts.append('<h2 id="bode">Bode matrices before and after</h2>')
+    large = frf is not None and max(frf.n_out, frf.n_in) > REPORT_BODE_MAX_CHANNELS
+    parts.append('<h2 id="bode">' + ("Interaction map and decoupled loops" if large else
+                                     "Bode matrices before and after") + "</h2>")
     parts.append(bode_html or "<p>(nothing to plot)</p>")
 
     if blocks is not None:
