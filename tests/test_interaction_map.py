@@ -69,6 +69,10 @@ def test_a_zero_diagonal_entry_gives_the_top_of_the_scale_not_a_crash():
     got = interaction_map(FRF(frf.freq, H), statistic="median")
     assert got[0, 1] == got[2, 1] == 1e300
     assert np.isfinite(got[1, 0]) and got[1, 0] < 1e300
+    # the colour scale keeps the finite ratios' top; the clipped cells take the top colour
+    p = plot_interaction_map(FRF(frf.freq, H), statistic="median", fig=Figure())
+    finite = p.values[0][np.isfinite(p.values[0]) & (p.values[0] < 1e300)]
+    assert p.images[0].get_clim()[1] == pytest.approx(20 * np.log10(finite.max()))
 
 
 @settings(max_examples=25, deadline=None)

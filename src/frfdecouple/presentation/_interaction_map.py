@@ -148,7 +148,8 @@ def plot_interaction_map(
     One panel per plant (for example the raw plant and each method's decoupled plant),
     output ``i`` down, input channel ``j`` across, one colour scale for all of them: its
     top is the largest ratio shown, its range :data:`MAP_RANGE_DB` (smaller ratios take
-    the bottom colour). The diagonal, always 0 dB, is left blank.
+    the bottom colour; a pair whose column has a zero diagonal entry takes the top one).
+    The diagonal, always 0 dB, is left blank.
 
     Parameters
     ----------
@@ -205,7 +206,9 @@ def plot_interaction_map(
     stat = _statistic(statistic)
     values = tuple(interaction_map(item, band=band, statistic=stat)  # type: ignore[arg-type]
                    for item in items)
-    finite = [v[np.isfinite(v) & (v > 0)] for v in values]
+    # the top of the scale: the largest ratio that is not a zero diagonal's (clipped ones
+    # take the top colour)
+    finite = [v[np.isfinite(v) & (v > 0) & (v < _RATIO_CLIP)] for v in values]
     top = max((float(v.max()) for v in finite if v.size), default=1.0)
     vmax = 20.0 * math.log10(top)
     vmin = vmax - MAP_RANGE_DB
