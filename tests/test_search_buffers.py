@@ -56,20 +56,3 @@ def test_reused_stacks_give_the_scores_of_fresh_ones(plant, monkeypatch: pytest.
                   np.linalg.pinv(plant.Tu), optimize=True)
     med, p90 = criterion_band_stats(FRF(plant.frf.freq, G), "interaction_bound")
     assert fresh[0] == pytest.approx((med, p90), rel=1e-9)
-
-
-def test_a_given_stack_takes_the_plants_and_a_wrong_one_is_left(plant, monkeypatch) -> None:
-    """The stacked tensor given up to the scores holds their decoupled plants (its memory,
-    no new stack) when its size is theirs; one of another size is not used."""
-    monkeypatch.setattr(cand, "SCRATCH_MIN", 0)
-    state = cand.SearchState(plant.frf, None, "interaction_bound", 100.0)
-    want = state.score(plant.Ty, plant.Tu)
-    given = np.full(5 * 5 * 2 * 400, np.nan)
-    with state.reusing_buffers(given):
-        assert state.score(plant.Ty, plant.Tu) == want
-        assert np.shares_memory(state._buffers[0], given)
-    other = np.full(5 * 5 * 2 * 399, np.nan)
-    with state.reusing_buffers(other):
-        assert state.score(plant.Ty, plant.Tu) == want
-        assert not np.shares_memory(state._buffers[0], other)
-    assert np.isnan(other).all()  # left as it was

@@ -188,29 +188,22 @@ class SearchState:
         # written over by the next (None: a score allocates its own)
         self._reuse = False
         self._buffers: tuple[np.ndarray, np.ndarray] | None = None
-        self._given: np.ndarray | None = None
 
     @contextlib.contextmanager
-    def reusing_buffers(self, given: np.ndarray | None = None) -> Iterator[None]:
+    def reusing_buffers(self) -> Iterator[None]:
         """Scores in a row (a strategy's fits, the classical decouplers, the refinement's
         steps back) write their decoupled plants and its magnitudes into the same two stacks,
         for plants of :data:`SCRATCH_MIN` band entries or more: no newly allocated stacks,
         whose first writes (the kernel's page faults and zeroing) cost more there than the
         products. The stacks are freed on leaving, so that they are never held while a fit
         or the refinement runs (one plant and its magnitudes at a time, as without them).
-        The same products on the same numbers: the same scores to the bit.
-
-        ``given``: a writeable C-contiguous float64 array the caller gives up (the stacked
-        tensor of the fits just scored), the plants' stack when its size is theirs.
-        """
+        The same products on the same numbers: the same scores to the bit."""
         self._reuse = True
-        self._given = given
         try:
             yield
         finally:
             self._reuse = False
             self._buffers = None
-            self._given = None
 
     @property
     def _H_pos(self) -> np.ndarray:
@@ -242,14 +235,8 @@ class SearchState:
         r, n_in, n_f = L.shape[0], self._Hb_c.shape[1], self._Hb_c.shape[2]
         scratch = None
         if self._reuse and self._Hb_c.size >= SCRATCH_MIN and R.shape[1] <= n_in:
-            size = r * n_in * 2 * n_f
-            if self._buffers is None or self._buffers[0].size != size:
-                g, self._given = self._given, None
-                plant = (g.reshape(-1) if g is not None and g.size == size
-                         and g.dtype == np.float64 and g.flags.c_contiguous
-                         and g.flags.writeable else np.empty(size))
-                del g
-                self._buffers = (plant, np.empty((r, R.shape[1], n_f)))
+            if self._buffers is None or self._buffers[0].size != r * n_in * 2 * n_f:
+                self._buffers = (np.empty(r * n_in * 2 * n_f), np.empty((r, R.shape[1], n_f)))
             scratch, mag = self._buffers
         else:
             mag = np.empty((r, R.shape[1], n_f))
@@ -609,11 +596,8 @@ def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
                          f"RESTART_MAX_FLOPS = "
                          f"{RESTART_MAX_FLOPS:.2g}) stopped {', '.join(stopped)} before "
                          "convergence; each stays a candidate")
-    # the stack's tensor is given up to the scores (its memory takes their decoupled plants)
-    given = kwargs["stacked"].X if isinstance(kwargs["stacked"], StackedFit) else None
-    del kwargs  # the rest of the stack
-    with state.reusing_buffers(given):
-        del given
+    del kwargs  # the stack
+    with state.reusing_buffers():
         for fit in fits:
             _record_fit(state, strategy, fit)
 
