@@ -8,12 +8,11 @@ search tries them, and the choice, are in ``_robust.py``.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import math
 import time
 import warnings
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -27,7 +26,6 @@ from ._classical import real_approximation, static_transforms, svd_transforms
 from ._refine import _cond_unit, refine_transforms
 from ._result import (
     PROPORTIONAL_COS,
-    SCRATCH_MIN,
     channel_cosines,
     normalise,
     siso_least_squares,
@@ -184,26 +182,6 @@ class SearchState:
         self.rows: list[Candidate] = []
         self.eq: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # name -> equilibrated Ty, Tu
         self.fits: dict[str, Any] = {}  # name -> CPDResult
-        # within reusing_buffers(): the decoupled plant and its magnitudes of the last score,
-        # written over by the next (None: a score allocates its own)
-        self._reuse = False
-        self._buffers: tuple[np.ndarray, np.ndarray] | None = None
-
-    @contextlib.contextmanager
-    def reusing_buffers(self) -> Iterator[None]:
-        """Scores in a row (a strategy's fits, the classical decouplers, the refinement's
-        steps back) write their decoupled plants and its magnitudes into the same two stacks,
-        for plants of :data:`SCRATCH_MIN` band entries or more: no newly allocated stacks,
-        whose first writes (the kernel's page faults and zeroing) cost more there than the
-        products. The stacks are freed on leaving, so that they are never held while a fit
-        or the refinement runs (one plant and its magnitudes at a time, as without them).
-        The same products on the same numbers: the same scores to the bit."""
-        self._reuse = True
-        try:
-            yield
-        finally:
-            self._reuse = False
-            self._buffers = None
 
     @property
     def _H_pos(self) -> np.ndarray:
@@ -228,30 +206,15 @@ class SearchState:
         if self.bandwidth is not None:
             _, rho = self.loops(Ty, Tu)
             return float(np.median(rho)), float(np.percentile(rho, 90))
-        L, R = np.linalg.pinv(Ty), np.linalg.pinv(Tu)
-        if self.criterion != "interaction_bound":
-            return self.stats(transform_stack(L, self._Hb_c, R))
-        # |G| formed with the plant, row by row in cache (the same values as np.abs of it)
-        r, n_in, n_f = L.shape[0], self._Hb_c.shape[1], self._Hb_c.shape[2]
-        scratch = None
-        if self._reuse and self._Hb_c.size >= SCRATCH_MIN and R.shape[1] <= n_in:
-            if self._buffers is None or self._buffers[0].size != r * n_in * 2 * n_f:
-                self._buffers = (np.empty(r * n_in * 2 * n_f), np.empty((r, R.shape[1], n_f)))
-            scratch, mag = self._buffers
-        else:
-            mag = np.empty((r, R.shape[1], n_f))
-        G = transform_stack(L, self._Hb_c, R, magnitudes=mag, scratch=scratch)
-        return self.stats(G, magnitudes=mag)
+        return self.stats(transform_stack(np.linalg.pinv(Ty), self._Hb_c, np.linalg.pinv(Tu)))
 
-    def stats(self, G: np.ndarray, magnitudes: np.ndarray | None = None) -> tuple[float, float]:
-        """Median and p90 of the criterion of a decoupled plant ``G`` over the band
-        (``magnitudes``: ``np.abs(G)`` when already formed, written over)."""
+    def stats(self, G: np.ndarray) -> tuple[float, float]:
+        """Median and p90 of the criterion of a decoupled plant ``G`` over the band."""
         r = G.shape[0]
         names = self._names[:r] if len(self._names) >= r else tuple(
             f"c{m + 1}" for m in range(r))
         dec = FRF._trusted(self.fb, G, inputs=names, outputs=names)
-        # exact roots only where they decide
-        return criterion_band_stats(dec, self.criterion, magnitudes=magnitudes)
+        return criterion_band_stats(dec, self.criterion)  # exact roots only where they decide
 
     def _record(self, row: Candidate) -> Candidate:
         self.rows.append(row)
@@ -597,9 +560,8 @@ def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
                          f"{RESTART_MAX_FLOPS:.2g}) stopped {', '.join(stopped)} before "
                          "convergence; each stays a candidate")
     del kwargs  # the stack
-    with state.reusing_buffers():
-        for fit in fits:
-            _record_fit(state, strategy, fit)
+    for fit in fits:
+        _record_fit(state, strategy, fit)
 
 
 # -- 3. the classical decouplers ---------------------------------------------------------
@@ -685,18 +647,17 @@ def refined_candidate(state: SearchState, start: Candidate) -> tuple[Candidate, 
     del G0  # the band's decoupled start is not held while the steps back are scored
     chosen = None
     first = None
-    with state.reusing_buffers():
-        for alpha in (1.0, 0.5, 0.25):
-            try:
-                Ty, Tu = out.at(alpha)
-            except np.linalg.LinAlgError:
-                continue
-            med, p90 = state.score(*state.physical(Ty, Tu))
-            cand = (alpha, Ty, Tu, med, p90)
-            first = first or cand
-            if med < start.median * (1 - 1e-6) and p90 <= start.p90 * (1 + 1e-12):
-                chosen = cand
-                break
+    for alpha in (1.0, 0.5, 0.25):
+        try:
+            Ty, Tu = out.at(alpha)
+        except np.linalg.LinAlgError:
+            continue
+        med, p90 = state.score(*state.physical(Ty, Tu))
+        cand = (alpha, Ty, Tu, med, p90)
+        first = first or cand
+        if med < start.median * (1 - 1e-6) and p90 <= start.p90 * (1 + 1e-12):
+            chosen = cand
+            break
     alpha, Ty, Tu, med, p90 = chosen or first or (1.0, Ty0, Tu0, start.median, start.p90)
     improved = med < start.median * (1 - 1e-6)
     not_worse = p90 <= start.p90 * (1 + 1e-12)

@@ -406,9 +406,8 @@ def _search(frf: FRF, band: tuple[float, float] | None, criterion: str, names: t
                           restarts=restarts, notes=notes, iter_chosen="max_iter" in opts)
     # 3. the classical decouplers
     if classical:
-        with state.reusing_buffers():
-            svd_candidate(state, rank)
-            static_candidate(state, square)
+        svd_candidate(state, rank)
+        static_candidate(state, square)
     # the choice
     best = _pick(state.rows) if bandwidth is None else _pick_loops(state)
     if best is None:

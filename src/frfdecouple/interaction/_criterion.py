@@ -59,25 +59,12 @@ def criterion_stats(values: np.ndarray) -> tuple[float, float]:
 
 
 
-def criterion_band_stats(frf: FRF, criterion: str, *, magnitudes: np.ndarray | None = None
-                         ) -> tuple[float, float]:
+def criterion_band_stats(frf: FRF, criterion: str) -> tuple[float, float]:
     """``criterion_stats(criterion_values(frf, criterion))``, computed cheaply.
 
     For ``"interaction_bound"`` the exact Perron roots are computed only at the
     frequencies whose Collatz-Wielandt bounds can reach the median's or the 90th
     percentile's rank (the same two numbers); the other criteria are cheap already.
-
-    Parameters
-    ----------
-    frf : FRF
-        The plant (square for ``"interaction_bound"``'s shortcut).
-    criterion : str
-        A name of ``MEASURES``.
-    magnitudes : ndarray, optional
-        ``np.abs(frf.H)`` when the caller formed it already (a C-contiguous float64 array
-        of the shape of ``frf.H``, for example written row by row with the plant by
-        ``transform_stack``): used for ``"interaction_bound"`` instead of a second pass
-        over the plant, and written over. The same two numbers either way.
 
     Examples
     --------
@@ -89,17 +76,6 @@ def criterion_band_stats(frf: FRF, criterion: str, *, magnitudes: np.ndarray | N
     [0.2236, 0.2236]
     """
     if criterion == "interaction_bound" and frf.n_out == frf.n_in:
-        mag = None
-        if magnitudes is not None:
-            if (not isinstance(magnitudes, np.ndarray) or magnitudes.dtype != np.float64
-                    or magnitudes.shape != frf.H.shape or not magnitudes.flags.c_contiguous
-                    or not magnitudes.flags.writeable):
-                raise ValueError(
-                    f"magnitudes must be a writeable C-contiguous float64 array of shape "
-                    f"{frf.H.shape} (np.abs of the plant), got "
-                    f"{getattr(magnitudes, 'dtype', type(magnitudes).__name__)} of shape "
-                    f"{getattr(magnitudes, 'shape', '?')}")
-            mag = magnitudes
-        s, _ = _rho_stats(frf, tail=False, mag=mag)
+        s, _ = _rho_stats(frf, tail=False)
         return s.median, s.p90
     return criterion_stats(criterion_values(frf, criterion))

@@ -606,14 +606,9 @@ def _rho_small(frf: FRF) -> np.ndarray:
         return np.where(ok, np.sqrt(e01 * e10), np.inf)
 
 
-def _rho_stats(frf: FRF, *, tail: bool = True, mag: np.ndarray | None = None
-               ) -> tuple[MeasureStats, float]:
-    """``MeasureStats`` of ``rho(|E|)`` and the fraction below 1 (see :func:`_rho_stats_ratio`).
-
-    ``mag``: ``np.abs(frf.H)`` when already formed (C-contiguous float64, handed over: it is
-    written over), as :func:`_rho_stats_many` takes it.
-    """
-    stats, frac, _ = _rho_stats_many([frf], tail=tail, ratio=[False], mags=[mag])[0]
+def _rho_stats(frf: FRF, *, tail: bool = True) -> tuple[MeasureStats, float]:
+    """``MeasureStats`` of ``rho(|E|)`` and the fraction below 1 (see :func:`_rho_stats_ratio`)."""
+    stats, frac, _ = _rho_stats_ratio(frf, tail=tail)
     return stats, frac
 
 
