@@ -80,7 +80,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="write one self-contained HTML report (analysis, comparison, plots, transforms)",
         description="Compare the decouplers and write one HTML page with the data description, "
                     "options, raw interaction summary, comparison table, interaction plots, "
-                    "Bode matrices before and after, the recovered Ty and Tu, the diagnostics "
+                    "Bode matrices before and after (above 8 channels: the interaction map "
+                    "and the decoupled loops), the recovered Ty and Tu, the diagnostics "
                     "and every warning. Images are embedded; the page has no external links. "
                     "The comparison table is also printed on stdout.",
         examples=("frfdecouple report plant.npz -o report.html",

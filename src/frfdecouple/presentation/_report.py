@@ -357,9 +357,11 @@ def render_report(comparison: Comparison, *, title: str | None = None,
     -------
     str
         The HTML page: data description, options, raw interaction summary,
-        comparison table, interaction plots, Bode matrices before and after,
-        each method's ``Ty``, ``Tu``, transforms and diagnostics, and every
-        warning. PNG images are base64-embedded; no external resources.
+        comparison table, interaction plots, Bode matrices before and after
+        (above ``REPORT_BODE_MAX_CHANNELS`` channels: the interaction map of the
+        raw and decoupled plants and the decoupled loops instead), each method's
+        ``Ty``, ``Tu``, transforms and diagnostics, and every warning. PNG images
+        are base64-embedded; no external resources.
 
     Examples
     --------
