@@ -59,6 +59,14 @@ class InteractionMapPlot:
         self.figure.savefig(path, **kwargs)
 
 
+def _map_grid(n_plants: int) -> tuple[int, int, tuple[float, float]]:
+    """Rows, columns (at most 4 panels a row) and figure size (inches) of a map of
+    ``n_plants`` panels."""
+    cols = min(max(n_plants, 1), 4)
+    rows = -(-max(n_plants, 1) // cols)
+    return rows, cols, (3.4 * cols + 1.0, 3.4 * rows + 0.4)
+
+
 def _statistic(name: str) -> str:
     if not isinstance(name, str) or name not in INTERACTION_MAP_STATISTICS:
         raise ValueError(f"statistic must be one of {', '.join(INTERACTION_MAP_STATISTICS)}, "
@@ -212,10 +220,9 @@ def plot_interaction_map(
     top = max((float(v.max()) for v in finite if v.size), default=1.0)
     vmax = 20.0 * math.log10(top)
     vmin = vmax - MAP_RANGE_DB
-    cols = min(len(items), 4)
-    rows = -(-len(items) // cols)
+    rows, cols, size = _map_grid(len(items))
     if fig is None:
-        fig = plt.figure(figsize=(3.4 * cols + 1.0, 3.4 * rows + 0.4))
+        fig = plt.figure(figsize=size)
     else:
         fig.clf()
     fig.set_layout_engine("constrained")  # square panels and the colour bar, no gaps

@@ -258,7 +258,7 @@ def _plots(c: Comparison) -> tuple[str, str]:
     from matplotlib.figure import Figure
 
     from ._bode import plot_bode_matrix
-    from ._interaction_map import plot_interaction_map
+    from ._interaction_map import _map_grid, plot_interaction_map
     from ._interaction_plot import plot_interaction
 
     frf = c.frf
@@ -288,10 +288,8 @@ def _plots(c: Comparison) -> tuple[str, str]:
     if frf is not None and max(frf.n_out, frf.n_in) > REPORT_BODE_MAX_CHANNELS:
         decs = [(n, d.decoupled) for n, d in c.results.items() if n != "none"]
         if plants:
-            cols = min(len(plants), 4)
-            rows = -(-len(plants) // cols)
             mp = plot_interaction_map(plants, labels=labels, band=c.band,
-                                      fig=Figure(figsize=(3.4 * cols + 1.0, 3.4 * rows + 0.4)))
+                                      fig=Figure(figsize=_map_grid(len(plants))[2]))
             bode.append(_figure(
                 mp.figure, f"Interaction map: |G_ij| / |G_jj| (90th percentile over the "
                 f"{'band' if c.band is not None else 'frequencies'}, dB) of every pair, the raw "

@@ -115,8 +115,9 @@ def weighted_sweep_bytes(I: int, J: int, K: int, r: int) -> float:
     within the largest operand), the error of the sweep a fifth; the Gramians and their
     regularised copies two ``(n, r, r)`` stacks of the longest mode; the Khatri-Rao products
     of the small-product path at most ``ROWWISE_KR_MAX_BYTES`` (and their products with
-    ``r`` columns). Measured with ``tracemalloc`` (tests/test_als.py): 5.0 times the tensor
-    on 16 x 16 x 8000 and on 32 x 32 x 20000 at full rank, within this estimate on every path.
+    ``r`` columns). Measured with ``tracemalloc`` (tests/test_als_memory.py): 5.0 times the
+    tensor on 16 x 16 x 8000 and on 32 x 32 x 20000 at full rank, within this estimate on
+    every path.
     """
     size = 8.0 * I * J * K
     gram = 2 * 8.0 * max(I, J, K) * r * r
