@@ -633,30 +633,31 @@ def user_section(user: dict[str, Any]) -> list[str]:
     titles = user["titles"]
     base = _load_baseline()
     by: dict[tuple[str, str], dict[str, Any]] = {(t["case"], t["step"]): t for t in timings}
-    out = ["What users run, timed in the same run as `cpd` on the same plant. Each step runs "
-           "in a worker forked from the benchmark process, which has already paid the imports "
-           "and first calls (one untimed `cpd`, `decouple` + `summary()` and robust search on "
-           "a tiny plant). The worker repeats the step: up to 7 timed runs, no further run "
-           "once 10 s were spent (at least one); **time** is the median of the runs, **runs** "
-           "their number, **peak MB** the peak extra resident memory of the first run (as in "
-           "the tables above). The peer runs both of TensorLy's settings in each run and "
-           "keeps the one with the lower median. **x cpd**: time over `cpd`'s on the same "
-           "plant, measured the same way; **x one pass**: time over the case's one-pass "
-           "reference (for `estimate_frf`: one product of the records with a 14 x 14 "
-           "matrix).", ""]
+    out = ["What users run, timed in the same run as `cpd` on the same plant. Each step runs in "
+           "a worker forked from the benchmark process, which has already paid the imports and "
+           "first calls (one untimed `cpd`, `decouple` + `summary()` and robust search on a tiny"
+           " plant). The worker repeats the step: up to 7 timed runs, no further run once 10 s "
+           "were spent and 3 runs are done (or after a single run of 10 s or more); **time** is "
+           "the median of the runs, **first** the first run's time (which pays the fresh "
+           "worker's first large allocations), **runs** their number, **peak MB** the peak extra"
+           " resident memory of the first run (as in the tables above). The peer runs both of "
+           "TensorLy's settings in each run and keeps the one with the lower median. **x cpd**: "
+           "time over `cpd`'s on the same plant, measured the same way; **x one pass**: time "
+           "over the case's one-pass reference (for `estimate_frf`: one product of the records "
+           "with a 14 x 14 matrix).", ""]
     out += ["| step | what |", "| --- | --- |"]
     out += [f"| {k} | {v} |" for k, v in USER_STEPS.items()]
     out.append("")
     cases = list(dict.fromkeys(t["case"] for t in timings))
-    out += ["| case | step | time (s) | runs | peak MB | x cpd | x one pass | result |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    out += ["| case | step | time (s) | first (s) | runs | peak MB | x cpd | x one pass | "
+            "result |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for c in cases:
         cpd_t = by.get((c, "cpd"), {}).get("seconds")
         op = one_pass.get(c)
         for t in [t for t in timings if t["case"] == c]:
             sec = t["seconds"]
             if sec is None:
-                out.append(f"| {c} | {t['step']} | - | - | - | - | - | {t['error'][:90]} |")
+                out.append(f"| {c} | {t['step']} | - | - | - | - | - | - | {t['error'][:90]} |")
                 continue
             xc = "-" if not cpd_t or t["step"] == "cpd" else f"{sec / cpd_t:.1f}"
             xo = "-" if not op else f"{sec / op:.0f}"
@@ -673,8 +674,9 @@ def user_section(user: dict[str, Any]) -> list[str]:
                 res = f"rel. error {info['rel_error']:.2e}, {info['n_iter']} iterations"
             peak = "-" if t["peak_mb"] is None else f"{t['peak_mb']:.0f}"
             runs = t.get("repeats") or 1
-            out.append(f"| {c} | {t['step']} | {_fmt_t(sec)} | {runs} | {peak} | {xc} | {xo} | "
-                       f"{res} |")
+            times = t.get("times") or [sec]
+            out.append(f"| {c} | {t['step']} | {_fmt_t(sec)} | {_fmt_t(times[0])} | {runs} | "
+                       f"{peak} | {xc} | {xo} | {res} |")
     out.append("")
     out += ["| case | what |", "| --- | --- |"]
     out += [f"| {c} | {titles.get(c, '')} |" for c in cases]

@@ -4,10 +4,11 @@
 Every measurement runs in a worker forked from the benchmark process (as in ``harness``):
 the plant is built once, the time cap is enforced by killing the worker, and the peak
 extra resident memory is read from ``/proc/self/status``. The worker repeats the step (up
-to :data:`REPEATS` runs; no further run starts once :data:`BUDGET` seconds were spent; at
-least one), and the step's time is the median of the runs, the peak memory that of the
-first run. The CLI row times the whole process (``frfdecouple decouple FILE --json OUT``:
-start-up, read, search, write).
+to :data:`REPEATS` runs; no further run starts once :data:`BUDGET` seconds were spent and
+:data:`MIN_RUNS` runs are done, or once a single run took the whole budget), and the step's
+time is the median of the runs, the peak memory that of the first run. The CLI row times
+the whole process (``frfdecouple decouple FILE --json OUT``: start-up, read, search,
+write).
 
 ``python benchmarks/userpath.py --record-baseline FILE`` runs only the robust search of
 every user case with whatever ``frfdecouple`` is importable (point ``PYTHONPATH`` at
@@ -39,8 +40,14 @@ _CTX = mp.get_context("fork")
 
 #: Timed runs of a step at most (the median is reported), as in the solver benchmark.
 REPEATS = 7
-#: Seconds of timed runs after which no further run of a step starts (at least one runs).
+#: Seconds of timed runs after which no further run of a step starts (once
+#: :data:`MIN_RUNS` ran, or after a single run longer than this).
 BUDGET = 10.0
+#: Runs of a step at least, unless a single run takes :data:`BUDGET` or more: the median of
+#: three drops the first run's one-off costs (the fresh worker's first large allocations,
+#: which the kernel backs with huge pages by compacting memory: on 32x32 x 10^4 the first
+#: run took 5.4 s and the next ones 4.5-5.0 s), as the median of ``cpd``'s seven runs does.
+MIN_RUNS = 3
 
 #: Main's figures (``--record-baseline``), read by the report when present.
 BASELINE = HERE / "userpath_baseline.json"
@@ -144,9 +151,10 @@ def _reset_peak() -> bool:
 
 
 def _child(conn: Any, fn: Callable[[], dict[str, Any]], repeats: int, budget: float) -> None:
-    """Run ``fn`` up to ``repeats`` times (none starts after ``budget`` seconds of runs), each
-    result sent as ``(seconds, peak_mb, info, error)``; ``None`` at the end. The peak
-    memory is measured on the first run only (later runs reuse what it allocated)."""
+    """Run ``fn`` up to ``repeats`` times (none starts after ``budget`` seconds of runs once
+    :data:`MIN_RUNS` ran, or after one run of ``budget`` seconds or more), each result sent
+    as ``(seconds, peak_mb, info, error)``; ``None`` at the end. The peak memory is measured
+    on the first run only (later runs reuse what it allocated)."""
     try:
         spent = 0.0
         for k in range(repeats):
@@ -163,7 +171,7 @@ def _child(conn: Any, fn: Callable[[], dict[str, Any]], repeats: int, budget: fl
                     peak = max(st["VmHWM"] - rss0, 0) / 1024.0
             conn.send((dt, peak, info, ""))
             spent += dt
-            if spent >= budget:
+            if spent >= budget and (k + 1 >= MIN_RUNS or dt >= budget):
                 break
     except Exception:  # noqa: BLE001 - report, do not crash the benchmark
         conn.send((None, None, {}, traceback.format_exc().strip().splitlines()[-1][:200]))
