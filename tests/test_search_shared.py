@@ -380,3 +380,69 @@ def test_batched_weighted_gramian_is_the_einsum_one(monkeypatch: pytest.MonkeyPa
         np.testing.assert_allclose(got, loops, rtol=1e-12, atol=1e-12 * np.abs(loops).max())
         assert np.array_equal(got, got.T)
     assert not np.array_equal(batched, plain)  # two ways, not one taken twice
+
+
+def test_batched_weighted_gramian_blocks(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The batched Gramian sums blocks of GRAMIAN_BATCHED_BLOCK_BYTES, never fewer than
+    ``P / r`` frequency rows (the last block excepted): the one-block sum to rounding."""
+    from frfdecouple.solver import _gn
+
+    I, J, K, r = 4, 5, 60, 3
+    P = (I + J) * r
+    X, W, A, B = _paired_data(I, J, K, r, seed=17)
+    data = WeightedData(X, W)
+    C = data.project_C(A, B)
+    monkeypatch.setattr(_gn, "GRAMIAN_BATCHED_MIN_PARAMS", 1)
+    whole = data.gramian(A, B, C)  # 60 rows of 1.9 KiB: one block of 1 MiB
+    rows: list[int] = []
+    real_syrk = _gn.dsyrk
+
+    def syrk(alpha: float, a: np.ndarray, **kw: object) -> np.ndarray:
+        rows.append(a.shape[0] // r)  # a: the (Kb r, P) update of one block
+        return real_syrk(alpha, a, **kw)
+
+    monkeypatch.setattr(_gn, "dsyrk", syrk)
+    monkeypatch.setattr(_gn, "GRAMIAN_BATCHED_BLOCK_BYTES", 1)  # the floor: P / r rows
+    blocked = data.gramian(A, B, C)
+    assert rows == [P // r] * (K // (P // r)) + ([K % (P // r)] if K % (P // r) else [])
+    np.testing.assert_allclose(blocked, whole, rtol=1e-12, atol=1e-12 * np.abs(whole).max())
+    assert np.array_equal(blocked, blocked.T)
+    rows.clear()
+    monkeypatch.setattr(_gn, "GRAMIAN_BATCHED_BLOCK_BYTES", 8 * 3 * (I + J) * r * r * 20)
+    data.gramian(A, B, C)
+    assert rows == [20, 20, 20]
+
+
+def test_weighted_gramian_runs_blas_on_one_thread(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The Gramian's many small products run on one BLAS thread (OpenBLAS's threads cost more
+    than they gain there), whatever the caller's setting, and give the same bits under it."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from frfdecouple.solver import _gn
+
+    X, W, A, B = _paired_data(6, 7, 80, 8, seed=19)  # P = 104: the batched path
+    data = WeightedData(X, W)
+    C = data.project_C(A, B)
+    seen: list[int] = []
+    real_syrk = _gn.dsyrk
+
+    def syrk(alpha: float, a: np.ndarray, **kw: object) -> np.ndarray:
+        seen.extend(lib["num_threads"] for lib in threadpool_info()
+                    if lib["user_api"] == "blas")
+        return real_syrk(alpha, a, **kw)
+
+    monkeypatch.setattr(_gn, "dsyrk", syrk)
+    with threadpool_limits(2, user_api="blas"):
+        two = data.gramian(A, B, C)
+    with threadpool_limits(1, user_api="blas"):
+        one = data.gramian(A, B, C)
+    assert seen and set(seen) == {1}
+    assert np.array_equal(one, two)
+    seen.clear()
+    monkeypatch.setattr(_gn, "GRAMIAN_ONE_THREAD", False)  # the caller's setting stands
+    with threadpool_limits(2, user_api="blas"):
+        expect = {lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"}
+        data.gramian(A, B, C)
+    assert seen and set(seen) == expect
+    if max(expect) < 2:  # pragma: no cover - a BLAS built for one thread
+        pytest.skip("this BLAS runs one thread only")

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import functools
 import logging
 import time
 from collections.abc import Callable, Iterator
@@ -16,7 +15,7 @@ import numpy as np
 from .._errors import as_float_array, check_finite, check_int, check_real
 from ._als import als
 from ._diagnostics import Outcome, khatri_rao
-from ._gn import UnweightedData, WeightedData, lm_vp, unit_columns
+from ._gn import UnweightedData, WeightedData, _threadpool_controller, lm_vp, unit_columns
 from ._init import gevd_init, random_init, svd_init
 
 __all__ = ["cpd", "CPDResult", "blas_threads_for", "cpd_unreported_error"]
@@ -364,15 +363,6 @@ def _range_scale(X: np.ndarray, top: float | None = None) -> float:
 #: there the thread start-up and synchronisation of multi-threaded BLAS cost
 #: more than they gain (measured in BENCHMARKS.md), badly so on a loaded machine.
 SINGLE_THREAD_BELOW = 2**20
-
-
-@functools.lru_cache(maxsize=1)
-def _threadpool_controller() -> Any:
-    try:
-        from threadpoolctl import ThreadpoolController
-    except ImportError:  # pragma: no cover - threadpoolctl is a core dependency
-        return None
-    return ThreadpoolController()
 
 
 @contextlib.contextmanager

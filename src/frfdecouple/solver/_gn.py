@@ -26,7 +26,10 @@ problems", 2nd ed., DTU (2004), section 3.2 (damping update).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import contextlib
+import functools
+from collections.abc import Callable, Iterator
+from typing import Any
 
 import numpy as np
 from scipy.linalg import LinAlgError, cho_factor, cho_solve
@@ -37,6 +40,27 @@ from ._diagnostics import Outcome, khatri_rao
 
 __all__ = ["lm_vp", "UnweightedData", "WeightedData", "unit_columns", "structured_gramian",
            "DENSE_MAX_PARAMS", "STRUCTURED_DENSE_MAX_PARAMS"]
+
+
+@functools.lru_cache(maxsize=1)
+def _threadpool_controller() -> Any:
+    """threadpoolctl's controller of the BLAS libraries loaded (``None`` without it)."""
+    try:
+        from threadpoolctl import ThreadpoolController
+    except ImportError:  # pragma: no cover - threadpoolctl is a core dependency
+        return None
+    return ThreadpoolController()
+
+
+@contextlib.contextmanager
+def _one_blas_thread() -> Iterator[None]:
+    """BLAS limited to one thread for the duration of the block (restored after)."""
+    ctl = _threadpool_controller()
+    if ctl is None:  # pragma: no cover - threadpoolctl is a core dependency
+        yield
+        return
+    with ctl.limit(limits=1, user_api="blas"):
+        yield
 
 #: Largest number of (A, B) parameters for which the weighted Gauss-Newton system is
 #: assembled and factorised directly; above it PCG is used (its matrix-free product costs
@@ -318,8 +342,21 @@ class WeightedData:
         Every term is a sum over the frequency rows ``k``; they are accumulated over blocks
         of rows whose intermediates (about ``3 (I + J) r^2`` floats a row) fit in
         ``GRAMIAN_BLOCK_BYTES``, so the memory does not grow with ``K`` (one block, the
-        whole sum at once, for small problems).
+        whole sum at once, for small problems). From ``GRAMIAN_BATCHED_MIN_PARAMS``
+        parameters on, the blocks are smaller (``GRAMIAN_BATCHED_BLOCK_BYTES``, at least
+        ``P / r`` rows): their intermediates stay in cache.
+
+        BLAS runs on one thread here (``GRAMIAN_ONE_THREAD``): the products are many and
+        small (one ``P x r`` by ``r x r`` product per frequency row, and a rank-``Kb r``
+        update of a ``P x P`` matrix per block), and OpenBLAS's threads cost more than they
+        gain on them.
         """
+        if not GRAMIAN_ONE_THREAD:
+            return self._gramian(A, B, C)
+        with _one_blas_thread():
+            return self._gramian(A, B, C)
+
+    def _gramian(self, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
         I, r = A.shape
         J = B.shape[0]
         K = C.shape[0]
@@ -330,7 +367,10 @@ class WeightedData:
         BB = (B[:, :, None] * B[:, None, :]).reshape(J, q)
         GCC_inv = self._gcc_inv(khatri_rao(A, B))
         batched = P >= GRAMIAN_BATCHED_MIN_PARAMS
-        step = max(1, int(GRAMIAN_BLOCK_BYTES // (8 * 3 * (I + J) * q)))
+        row_bytes = 8 * 3 * (I + J) * q
+        step = max(1, int(GRAMIAN_BLOCK_BYTES // row_bytes))
+        if batched:  # at least P / r rows: the update's P x P matrix is read once a block
+            step = min(step, max(int(GRAMIAN_BATCHED_BLOCK_BYTES // row_bytes), -(-P // r)))
         GAA = np.zeros((I, q))
         GBB = np.zeros((J, q))
         Uq = np.zeros((I * J, q))
@@ -612,6 +652,20 @@ GRAMIAN_BLOCK_BYTES = 64 * 2**20
 #: pages' weighted fits have at most 84 parameters (their largest Gramian, 6 x 8 at rank 6
 #: with 7980 stacked frequencies, 3.4e8 flops) and keep the einsum, bit for bit.
 GRAMIAN_BATCHED_MIN_PARAMS = 100
+#: Memory budget (bytes) of the per-block intermediates of that batched Gramian (at least
+#: ``P / r`` frequency rows a block): 1 MiB stays in cache. Measured on random weighted
+#: problems with paired weights (one BLAS thread, best of 3): 8 x 8 at rank 8 with 10^5
+#: stacked frequencies 1.38 s with the 64 MiB blocks -> 0.99 s, 10 x 10 with 6 10^4
+#: 1.96 -> 1.29 s, 16 x 16 with 4000 0.74 -> 0.68 s, 8 x 8 with 4000 0.070 -> 0.038 s; 20 x 20
+#: with 4000 (``P = 800``, 40 rows a block) 1.83 -> 1.80 s. The Schur complement agrees with
+#: the 64 MiB blocks' to about 5e-15 of its largest entry (the same sums, grouped otherwise).
+GRAMIAN_BATCHED_BLOCK_BYTES = 2**20
+#: Whether :meth:`WeightedData.gramian` limits BLAS to one thread. Measured as above, the
+#: 64 MiB blocks on two cores (two threads -> one): 8 x 8 with 10^5 stacked frequencies
+#: 3.11 -> 1.33 s, 10 x 10 with 6 10^4 3.73 -> 1.71 s, 16 x 16 with 4000 0.98 -> 0.64 s,
+#: 20 x 20 with 4000 2.84 -> 1.88 s, and no slower on the small ones (6 x 8 at rank 6 with
+#: 7980, 0.11 -> 0.09 s). The validation pages run on one thread already (``examples/_pinned.py``).
+GRAMIAN_ONE_THREAD = True
 
 
 #: Smallest Levenberg-Marquardt damping of a parameter, relative to the largest diagonal entry
