@@ -600,6 +600,30 @@ def test_h1_chunked_segments_equal_one_pass(monkeypatch):
         np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-14 * np.abs(b).max())
 
 
+@pytest.mark.parametrize("n_in", [3, 5])
+def test_h1_sums_by_blas_equal_the_loops(n_in, monkeypatch):
+    # From SUMS_BLAS_MIN_INPUTS inputs on, the sums of outer products over the segments (and
+    # the lag products of the overlap, across chunk boundaries) are batched matrix products:
+    # the einsum loops' estimate to round-off. Fewer inputs keep the loops, bit for bit.
+    import frfdecouple.data._estimate as est_mod
+
+    assert est_mod.SUMS_BLAS_MIN_INPUTS == 4
+    rng = np.random.default_rng(31)
+    u = rng.standard_normal((12_000, n_in))
+    y = u @ rng.standard_normal((n_in, 3)) + noise(rng, 12_000, 0.1)[:, :1]
+    monkeypatch.setattr(est_mod, "CHUNK_BYTES", 40_000)  # a few segments a chunk
+    got = estimate_frf((u, y), FS, nperseg=256, overlap=0.75)
+    monkeypatch.setattr(est_mod, "SUMS_BLAS_MIN_INPUTS", 10**6)
+    loops = estimate_frf((u, y), FS, nperseg=256, overlap=0.75)
+    monkeypatch.setattr(est_mod, "SUMS_BLAS_MIN_INPUTS", 1)
+    blas = estimate_frf((u, y), FS, nperseg=256, overlap=0.75)
+    for a, b in ((blas.H, loops.H), (blas.std, loops.std), (blas.coherence, loops.coherence)):
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-14 * np.abs(b).max())
+    assert not np.array_equal(blas.H, loops.H)  # two computations, not one taken twice
+    same = loops if n_in < 4 else blas
+    assert np.array_equal(got.H, same.H) and np.array_equal(got.std, same.std)
+
+
 def test_h1_working_memory_does_not_grow_with_the_record(monkeypatch):
     import tracemalloc
 

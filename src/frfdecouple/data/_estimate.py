@@ -497,6 +497,35 @@ def estimate_frf(
     return FRF(freq, Syu.transpose(1, 2, 0), std=std, coherence=coh)
 
 
+#: Fewest inputs from which :func:`_accumulate` forms its sums of outer products over the
+#: segments by batched matrix products (one BLAS product per frequency bin) instead of
+#: ``np.einsum``'s loops: the same sums to rounding (added in another order), 2.3-3.5 times
+#: faster from 4 inputs on (measured on a chunk of 2048-sample segments, 1025 bins: 8 inputs
+#: 4.97 -> 1.25 ms a sum, 4 inputs 2.54 -> 1.03 ms), hardly at 2 or 3. The estimates of 2- and
+#: 3-input records (the bundled beam-tank records among them) keep their einsum, bit for bit.
+SUMS_BLAS_MIN_INPUTS = 4
+
+
+def _conj_rows(Q: np.ndarray) -> np.ndarray:
+    """``conj(Q)`` of segment spectra ``(n_s, n_ch, n_bins)`` laid out ``(n_bins, n_s, n_ch)``
+    C-contiguous: the right operand of :func:`_outer_sums_blas`."""
+    out = np.empty((Q.shape[2], Q.shape[0], Q.shape[1]), dtype=complex)
+    np.conjugate(Q.transpose(2, 0, 1), out=out)
+    return out
+
+
+def _outer_sums_blas(P: np.ndarray, Qh: np.ndarray) -> np.ndarray:
+    """``sum_s P[s, i, k] conj(Q[s, j, k])`` as ``(n_bins, i, j)``, from ``P`` ``(n_s, n_i,
+    n_bins)`` and ``Qh = _conj_rows(Q)``: one matrix product per bin."""
+    return np.ascontiguousarray(P.transpose(2, 1, 0)) @ Qh
+
+
+def _outer_sums_loops(P: np.ndarray, Qc: np.ndarray) -> np.ndarray:
+    """The sums of :func:`_outer_sums_blas` from ``P`` and ``Qc = conj(Q)`` (both ``(n_s,
+    n_ch, n_bins)``) by ``np.einsum``'s loops."""
+    return np.einsum("sik,sjk->kij", P, Qc)
+
+
 def _accumulate(U: np.ndarray, Y: np.ndarray, tail: np.ndarray,
                 lags: list[tuple[int, float]], phase_k: np.ndarray, Suu: np.ndarray,
                 Syu: np.ndarray, Syy: np.ndarray, M: np.ndarray) -> None:
@@ -509,11 +538,13 @@ def _accumulate(U: np.ndarray, Y: np.ndarray, tail: np.ndarray,
     """
     n_bins = U.shape[2]
     t0 = tail.shape[0]
+    outer = _outer_sums_blas if U.shape[1] >= SUMS_BLAS_MIN_INPUTS else _outer_sums_loops
     for k0 in range(0, n_bins, BLOCK_BINS):
         kb = slice(k0, k0 + BLOCK_BINS)
         Uk, Yk = U[:, :, kb], Y[:, :, kb]
-        Suu[kb] += np.einsum("sik,sjk->kij", Uk, Uk.conj())
-        Syu[kb] += np.einsum("sik,sjk->kij", Yk, Uk.conj())
+        Uh = _conj_rows(Uk) if outer is _outer_sums_blas else Uk.conj()
+        Suu[kb] += outer(Uk, Uh)
+        Syu[kb] += outer(Yk, Uh)
         Syy[kb] += np.einsum("sik,sik->ki", Yk, Yk.conj()).real
         if not lags:
             continue
@@ -522,7 +553,9 @@ def _accumulate(U: np.ndarray, Y: np.ndarray, tail: np.ndarray,
             first = max(t0, d)  # pairs (s - d, s) with s in this chunk
             if Bk.shape[0] > first:
                 # sum_s U_{s-d} U_s^H
-                B = np.einsum("sik,sjk->kij", Bk[first - d:Bk.shape[0] - d], Bk[first:].conj())
+                Q = Bk[first:]
+                B = outer(Bk[first - d:Bk.shape[0] - d],
+                          _conj_rows(Q) if outer is _outer_sums_blas else Q.conj())
                 B *= (c * phase_k[kb]**d)[:, None, None]
                 M[kb] += B + B.conj().transpose(0, 2, 1)
 
