@@ -538,11 +538,13 @@ def _accumulate(U: np.ndarray, Y: np.ndarray, tail: np.ndarray,
     """
     n_bins = U.shape[2]
     t0 = tail.shape[0]
-    outer = _outer_sums_blas if U.shape[1] >= SUMS_BLAS_MIN_INPUTS else _outer_sums_loops
+    # the sums of outer products and the conjugated operand they take
+    outer, conj = ((_outer_sums_blas, _conj_rows) if U.shape[1] >= SUMS_BLAS_MIN_INPUTS
+                   else (_outer_sums_loops, np.conjugate))
     for k0 in range(0, n_bins, BLOCK_BINS):
         kb = slice(k0, k0 + BLOCK_BINS)
         Uk, Yk = U[:, :, kb], Y[:, :, kb]
-        Uh = _conj_rows(Uk) if outer is _outer_sums_blas else Uk.conj()
+        Uh = conj(Uk)
         Suu[kb] += outer(Uk, Uh)
         Syu[kb] += outer(Yk, Uh)
         Syy[kb] += np.einsum("sik,sik->ki", Yk, Yk.conj()).real
@@ -553,9 +555,7 @@ def _accumulate(U: np.ndarray, Y: np.ndarray, tail: np.ndarray,
             first = max(t0, d)  # pairs (s - d, s) with s in this chunk
             if Bk.shape[0] > first:
                 # sum_s U_{s-d} U_s^H
-                Q = Bk[first:]
-                B = outer(Bk[first - d:Bk.shape[0] - d],
-                          _conj_rows(Q) if outer is _outer_sums_blas else Q.conj())
+                B = outer(Bk[first - d:Bk.shape[0] - d], conj(Bk[first:]))
                 B *= (c * phase_k[kb]**d)[:, None, None]
                 M[kb] += B + B.conj().transpose(0, 2, 1)
 

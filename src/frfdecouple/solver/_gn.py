@@ -62,6 +62,7 @@ def _one_blas_thread() -> Iterator[None]:
     with ctl.limit(limits=1, user_api="blas"):
         yield
 
+
 #: Largest number of (A, B) parameters for which the weighted Gauss-Newton system is
 #: assembled and factorised directly; above it PCG is used (its matrix-free product costs
 #: about ``6 I J K r`` flops and its preconditioner is the unweighted one, approximate).
