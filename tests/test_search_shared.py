@@ -443,6 +443,4 @@ def test_weighted_gramian_runs_blas_on_one_thread(monkeypatch: pytest.MonkeyPatc
     with threadpool_limits(2, user_api="blas"):
         expect = {lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"}
         data.gramian(A, B, C)
-    assert seen and set(seen) == expect
-    if max(expect) < 2:  # pragma: no cover - a BLAS built for one thread
-        pytest.skip("this BLAS runs one thread only")
+    assert seen and set(seen) == expect  # two threads where the BLAS has them

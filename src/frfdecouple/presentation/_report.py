@@ -216,15 +216,21 @@ def _method_section(c: Comparison, name: str) -> str:
 REPORT_BODE_MAX_CHANNELS = 8
 
 
+def _loop_grid(n: int) -> tuple[int, int, tuple[float, float]]:
+    """Rows, columns (a near-square grid) and figure size (inches) of ``n`` loop panels."""
+    cols = math.ceil(math.sqrt(n))
+    rows = math.ceil(n / cols)
+    return rows, cols, (min(2.8 * cols + 0.6, 24.0), min(2.1 * rows + 0.8, 30.0))
+
+
 def _loop_panels(plants: Sequence[FRF], labels: Sequence[str],
                  band: tuple[float, float] | None, fig: Any) -> Any:
     """The diagonal ``|G_mm|`` of each decoupled plant (the SISO loops), one panel a channel
-    in a near-square grid, the plants overlaid; the figure."""
+    in a near-square grid (:func:`_loop_grid`), the plants overlaid; the figure."""
     from matplotlib.ticker import NullLocator
 
     n = min(p.n_out for p in plants)
-    cols = math.ceil(math.sqrt(n))
-    rows = math.ceil(n / cols)
+    rows, cols, _ = _loop_grid(n)
     axes = np.array(fig.subplots(rows, cols, sharex=True, squeeze=False))
     axes[0, 0].set_xscale("log")
     for m in range(n):
@@ -298,10 +304,7 @@ def _plots(c: Comparison) -> tuple[str, str]:
                 f"{REPORT_BODE_MAX_CHANNELS} channels) are left out of the report; "
                 "plot_bode_matrix draws them.", "interaction map of the raw and decoupled plants"))
         if decs:
-            n = min(d.n_out for _, d in decs)
-            side = math.ceil(math.sqrt(n))
-            fig = Figure(figsize=(min(2.8 * side + 0.6, 24.0),
-                                  min(2.1 * math.ceil(n / side) + 0.8, 30.0)))
+            fig = Figure(figsize=_loop_grid(min(d.n_out for _, d in decs))[2])
             _loop_panels([d for _, d in decs], [name for name, _ in decs], c.band, fig)
             bode.append(_figure(fig, "Decoupled loops: the diagonal of each decoupled plant, "
                                      "one panel a channel; the band is shaded.",

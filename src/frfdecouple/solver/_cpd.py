@@ -15,7 +15,7 @@ import numpy as np
 from .._errors import as_float_array, check_finite, check_int, check_real
 from ._als import als
 from ._diagnostics import Outcome, khatri_rao
-from ._gn import UnweightedData, WeightedData, _threadpool_controller, lm_vp, unit_columns
+from ._gn import UnweightedData, WeightedData, _one_blas_thread, lm_vp, unit_columns
 from ._init import gevd_init, random_init, svd_init
 
 __all__ = ["cpd", "CPDResult", "blas_threads_for", "cpd_unreported_error"]
@@ -368,11 +368,10 @@ SINGLE_THREAD_BELOW = 2**20
 @contextlib.contextmanager
 def _blas_threads(size: int) -> Iterator[None]:
     """Limit BLAS to one thread for the duration of a small solve (restored after)."""
-    ctl = _threadpool_controller() if size < SINGLE_THREAD_BELOW else None
-    if ctl is None:
+    if size >= SINGLE_THREAD_BELOW:
         yield
         return
-    with ctl.limit(limits=1, user_api="blas"):
+    with _one_blas_thread():
         yield
 
 

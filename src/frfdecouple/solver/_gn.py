@@ -658,7 +658,7 @@ GRAMIAN_BATCHED_MIN_PARAMS = 100
 #: problems with paired weights (one BLAS thread, best of 3): 8 x 8 at rank 8 with 10^5
 #: stacked frequencies 1.38 s with the 64 MiB blocks -> 0.99 s, 10 x 10 with 6 10^4
 #: 1.96 -> 1.29 s, 16 x 16 with 4000 0.74 -> 0.68 s, 8 x 8 with 4000 0.070 -> 0.038 s; 20 x 20
-#: with 4000 (``P = 800``, 40 rows a block) 1.83 -> 1.80 s. The Schur complement agrees with
+#: with 4000 (``P = 800``, 40 rows a block) 1.83 -> 1.60 s. The Schur complement agrees with
 #: the 64 MiB blocks' to about 5e-15 of its largest entry (the same sums, grouped otherwise).
 GRAMIAN_BATCHED_BLOCK_BYTES = 2**20
 #: Whether :meth:`WeightedData.gramian` limits BLAS to one thread. Measured as above, the
