@@ -20,6 +20,7 @@ import numpy as np
 from ..control import LoopsScore, loops_score, trusted_bins
 from ..data import FRF
 from ..interaction import criterion_band_stats
+from ..interaction._measures import _magnitude_rows_usable, _rho_stats_magnitudes
 from ..preprocessing import equilibrate, slice_weighting, strategy_weights
 from ..solver import DENSE_MAX_PARAMS, STRUCTURED_DENSE_MAX_PARAMS, weighted_sweep_bytes
 from ._classical import real_approximation, static_transforms, svd_transforms
@@ -29,6 +30,7 @@ from ._result import (
     channel_cosines,
     normalise,
     siso_least_squares,
+    transform_magnitudes,
     transform_stack,
 )
 from ._robust_result import Candidate
@@ -190,6 +192,17 @@ class SearchState:
             self._H_pos_c = np.ascontiguousarray(_band(np.asarray(self.frf.H), self._pos))
         return self._H_pos_c
 
+    def release_plants(self) -> None:
+        """Give up the search's copies of the plant (the equilibrated one, the band's).
+
+        Called once the candidates are scored and refined: the chosen candidate is then
+        built on the caller's plant, and these copies (the equilibrated plant is one more
+        stack of the plant's size) are not held while it is (on 64x64 x 10^4 the final
+        build was the search's peak of memory). Nothing reads them afterwards.
+        """
+        del self.frf_eq, self.Hb, self._Hb_c, self._Hb_ro
+        self._H_pos_c = None
+
     def band_eq(self) -> np.ndarray:
         """The equilibrated plant over the band (the array itself when the band is the grid)."""
         return _band(np.asarray(self.frf_eq.H), self.mask)
@@ -206,7 +219,14 @@ class SearchState:
         if self.bandwidth is not None:
             _, rho = self.loops(Ty, Tu)
             return float(np.median(rho)), float(np.percentile(rho, 90))
-        return self.stats(transform_stack(np.linalg.pinv(Ty), self._Hb_c, np.linalg.pinv(Tu)))
+        L, R = np.linalg.pinv(Ty), np.linalg.pinv(Tu)
+        if (self.criterion == "interaction_bound"
+                and _magnitude_rows_usable((L.shape[0], R.shape[1], self._Hb_c.shape[2]))):
+            # a large plant scored by rho(|E|): its magnitudes alone (the same numbers as
+            # from the decoupled plant, without holding or writing it)
+            s = _rho_stats_magnitudes(transform_magnitudes(L, self._Hb_c, R))
+            return s.median, s.p90
+        return self.stats(transform_stack(L, self._Hb_c, R))
 
     def stats(self, G: np.ndarray) -> tuple[float, float]:
         """Median and p90 of the criterion of a decoupled plant ``G`` over the band."""

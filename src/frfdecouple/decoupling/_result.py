@@ -387,6 +387,35 @@ def transform_stack(L: np.ndarray, H: np.ndarray, R: np.ndarray, *,
     return _from_real_pairs(out[:a])  # (a, b, 2 n_freq) -> complex
 
 
+def transform_magnitudes(L: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """``np.abs(transform_stack(L, H, R))``, ``(a, b, n_freq)`` float64, without the result.
+
+    The same two real products as :func:`transform_stack` (``L H`` over the whole stack,
+    then one product per output row), but each output row is formed in a buffer of one
+    row and only its magnitudes are kept, while it is in cache: the complex result (twice
+    the memory of its magnitudes) is never written, nor read again for its magnitudes.
+    For a caller that needs ``|L H R|`` alone, such as the robust search's scoring by
+    ``rho(|E|)``: on 32x32 x 10^4 the magnitudes took about 20 % less time than the plant
+    and its magnitudes, and the scoring holds 1.5 instead of 2 stacks of the plant's size.
+    The same values as ``np.abs`` of :func:`transform_stack`'s result (the same BLAS
+    products on the same operands; ``np.abs`` of a value does not depend on where it sits).
+    """
+    n_out, n_in, _ = H.shape
+    a = L.shape[0]
+    b = R.shape[1]
+    Hr = _as_real_pairs(H)  # (n_out, n_in, 2 n_freq)
+    Rt = np.ascontiguousarray(R.T)
+    width = Hr.shape[2]
+    src = np.empty((a, n_in, width))
+    np.matmul(L, Hr.reshape(n_out, -1), out=src.reshape(a, -1))
+    row = np.empty((b, width))
+    mag = np.empty((a, b, width // 2))
+    for m in range(a):
+        np.matmul(Rt, src[m], out=row)
+        np.abs(row.view(np.complex128), out=mag[m])
+    return mag
+
+
 def khatri_rao_transforms(Ty: np.ndarray, Tu: np.ndarray) -> np.ndarray:
     """``M[(i, j), m] = Ty[i, m] Tu[m, j]``: ``vec(Ty diag(s) Tu) = M s``, ``(n_out n_in, r)``."""
     return (Ty[:, None, :] * Tu.T[None, :, :]).reshape(-1, Ty.shape[1])

@@ -513,6 +513,7 @@ def _finish(state: SearchState, best: Candidate, notes: list[str], seconds: floa
     fit = state.fits.get(best.name)
     if best.Ty is None or best.Tu is None:  # pragma: no cover - admissible rows have transforms
         raise RuntimeError("internal error: the chosen candidate has no transforms")
+    state.release_plants()  # not held while the chosen candidate is built
     dec = build(frf, best.Ty, best.Tu, method="robust", options=options, band=state.band,
                 n_iter=None if fit is None else fit.n_iter,
                 converged=None if fit is None else fit.converged,

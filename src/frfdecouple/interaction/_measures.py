@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -340,7 +340,8 @@ def _magnitude_stack(frf: FRF, *, ratio: bool = False, out: np.ndarray | None = 
 _ROW_PASS_MIN = 2**20
 
 
-def _magnitude_rows(frf: FRF, mag: np.ndarray, *, ratio: bool, filled: bool = False
+def _magnitude_rows(frf: FRF | None, mag: np.ndarray, *, ratio: bool,
+                    filled: bool = False
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float | None, np.ndarray]:
     """:func:`_magnitude_stack` one output row at a time, with the row sums of ``|E|``.
 
@@ -348,15 +349,18 @@ def _magnitude_rows(frf: FRF, mag: np.ndarray, *, ratio: bool, filled: bool = Fa
     zeroed and its ``|E|`` row sums taken (the power step from ones of
     :func:`_shrinking_bounds`) while it is in cache: one pass over ``H`` instead of four.
     The same magnitudes and ratio as the whole-stack passes (the same operations on the
-    same numbers). ``filled``: ``mag`` already holds ``np.abs(frf.H)``.
+    same numbers). ``filled``: ``mag`` already holds ``np.abs(frf.H)``; then ``frf`` may be
+    ``None`` (the diagonal is read from ``mag``: ``np.abs`` of a value does not depend on
+    where it sits in an array, so the same numbers as ``np.abs(frf.H[idx, idx])``).
 
     The ratio is found row by row too (:func:`_row_ratio`): the exact ratios of a row are
     divided out, in cache, only at the frequencies whose bound reaches the largest ratio
     found so far; the largest of them is the largest of all the divisions.
     """
-    n = frf.n_out
+    n = mag.shape[0]
     idx = np.arange(n)
-    diag = np.abs(frf.H[idx, idx])  # (n, n_freq): the diagonal of |H|
+    # (n, n_freq): the diagonal of |H| (a copy, taken before the rows' diagonals are zeroed)
+    diag = mag[idx, idx] if filled else np.abs(frf.H[idx, idx])  # type: ignore[union-attr]
     ok = np.all(diag > 0, axis=0)
     every = bool(ok.all())
     top = 0.0 if ratio and every else None
@@ -368,7 +372,7 @@ def _magnitude_rows(frf: FRF, mag: np.ndarray, *, ratio: bool, filled: bool = Fa
     for i in range(n):
         m = mag[i]
         if not filled:
-            np.abs(frf.H[i], out=m)
+            np.abs(frf.H[i], out=m)  # type: ignore[union-attr]
         if not every:
             m[:, ~ok] = 0.0
         m[i] = 0.0
@@ -606,6 +610,29 @@ def _rho_small(frf: FRF) -> np.ndarray:
         return np.where(ok, np.sqrt(e01 * e10), np.inf)
 
 
+def _rho_stats_magnitudes(mag: np.ndarray) -> MeasureStats:
+    """The median and 90th percentile (``max`` NaN) of ``rho(|E|)`` from ``|G|`` alone.
+
+    ``mag``: ``np.abs(G)`` of a square stack ``G`` ``(n, n, n_freq)``, C-contiguous float64,
+    handed over (written over), with ``n >= 3``, more than 64 frequencies and at least
+    :data:`_ROW_PASS_MIN` entries (:func:`_magnitude_rows_usable`). The same numbers as
+    ``_rho_stats(FRF(f, G), tail=False)`` (the same operations on the same magnitudes: the
+    row pass of :func:`_magnitude_rows`, the power steps and the exact roots), without
+    ``G`` itself: a caller that needs only these statistics need not keep the complex
+    stack (twice the memory of the magnitudes) while the bounds are tightened.
+    """
+    if not _magnitude_rows_usable(mag.shape):
+        raise ValueError(f"internal error: magnitudes of shape {mag.shape} need the FRF path")
+    return _rho_stats_many([None], tail=False, ratio=[False], mags=[mag])[0][0]
+
+
+def _magnitude_rows_usable(shape: tuple[int, ...]) -> bool:
+    """Whether :func:`_rho_stats_magnitudes` takes a stack of this shape (square, ``n >= 3``,
+    more than 64 frequencies, at least :data:`_ROW_PASS_MIN` entries)."""
+    return (len(shape) == 3 and shape[0] == shape[1] and shape[0] >= 3 and shape[2] > 64
+            and shape[0] * shape[1] * shape[2] >= _ROW_PASS_MIN)
+
+
 def _rho_stats(frf: FRF, *, tail: bool = True) -> tuple[MeasureStats, float]:
     """``MeasureStats`` of ``rho(|E|)`` and the fraction below 1 (see :func:`_rho_stats_ratio`)."""
     stats, frac, _ = _rho_stats_ratio(frf, tail=tail)
@@ -630,14 +657,15 @@ def _rho_stats_ratio(frf: FRF, *, tail: bool = True, ratio: bool = False
     return _rho_stats_many([frf], tail=tail, ratio=[ratio])[0]
 
 
-def _rho_stats_many(frfs: list[FRF], *, tail: bool = True, ratio: list[bool],
+def _rho_stats_many(frfs: Sequence[FRF | None], *, tail: bool = True, ratio: list[bool],
                     mags: list[np.ndarray | None] | None = None
                     ) -> list[tuple[MeasureStats, float, float | None]]:
     """:func:`_rho_stats_ratio` of several square FRFs, the exact Perron roots of all of
     them in one batched call per matrix size (each root is the one the FRF alone gets).
 
     ``mags``: per FRF ``np.abs(frf.H)`` when already formed (C-contiguous float64, handed
-    over: it is written over), else ``None``.
+    over: it is written over), else ``None``. An FRF given as ``None`` is known by its
+    magnitudes alone (:func:`_rho_stats_magnitudes`).
     """
     mags = [None] * len(frfs) if mags is None else mags
     states = [_RhoBounds(f, tail=tail, ratio=r, mag=m)
@@ -657,7 +685,7 @@ def _rho_stats_many(frfs: list[FRF], *, tail: bool = True, ratio: list[bool],
     spare: np.ndarray | None = None  # the last plant's magnitude stack, written over next
     for group in groups:
         one = (len(group) == 1 and group[0].given is None and spare is not None
-               and spare.shape == group[0].frf.H.shape)
+               and spare.shape == group[0].shape)
         _group_bounds(group, spare if one else None)
         spare = group[0].mag if len(group) == 1 else None
         for st in group:
@@ -717,13 +745,17 @@ class _RhoBounds:
     most 64 frequencies: every root exactly), else ``None``.
     """
 
-    def __init__(self, frf: FRF, *, tail: bool, ratio: bool,
+    def __init__(self, frf: FRF | None, *, tail: bool, ratio: bool,
                  mag: np.ndarray | None = None) -> None:
-        N = self.N = frf.n_freq
-        n = self.n = frf.n_out
+        # frf None: the magnitudes alone (see _rho_stats_magnitudes), a large stack
+        if frf is None and mag is None:
+            raise ValueError("internal error: Perron bounds need an FRF or its magnitudes")
+        shape = self.shape = mag.shape if frf is None else frf.H.shape  # type: ignore[union-attr]
+        N = self.N = shape[2]
+        n = self.n = shape[0]
         self.tail = tail
         self.done: tuple[MeasureStats, float, float | None] | None = None
-        if n <= 2 or N <= 64:
+        if frf is not None and (n <= 2 or N <= 64):
             if n <= 2:
                 rho = _rho_small(frf)
             else:
@@ -747,8 +779,14 @@ class _RhoBounds:
                 out = given
             else:
                 np.copyto(out, given)
-        self.mag, self.d, self.ok, self.top, self.first = _magnitude_stack(
-            self.frf, ratio=self.ratio, out=out, filled=filled)
+        got: tuple[np.ndarray, np.ndarray, np.ndarray, float | None, np.ndarray | None]
+        if self.frf is None:  # the magnitudes alone, of a large stack: its row pass
+            if out is None:  # pragma: no cover - the constructor takes them with frf=None
+                raise RuntimeError("internal error: Perron bounds without an FRF or magnitudes")
+            got = _magnitude_rows(None, out, ratio=self.ratio, filled=True)
+        else:
+            got = _magnitude_stack(self.frf, ratio=self.ratio, out=out, filled=filled)
+        self.mag, self.d, self.ok, self.top, self.first = got
 
     def set_bounds(self, lower: np.ndarray, upper: np.ndarray, margin: np.ndarray) -> None:
         """Keep the bounds of :func:`_shrinking_bounds`, widened by their margin."""
