@@ -395,8 +395,10 @@ def transform_magnitudes(L: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndar
     row and only its magnitudes are kept, while it is in cache: the complex result (twice
     the memory of its magnitudes) is never written, nor read again for its magnitudes.
     For a caller that needs ``|L H R|`` alone, such as the robust search's scoring by
-    ``rho(|E|)``: on 32x32 x 10^4 the magnitudes took about 20 % less time than the plant
-    and its magnitudes, and the scoring holds 1.5 instead of 2 stacks of the plant's size.
+    ``rho(|E|)``: measured on 64x64 x 10^4, 0.36 s against 0.45 s for the plant and its
+    magnitudes (one score 0.71 s -> 0.46 s); on 32x32 x 10^4 the same time. The scoring
+    then holds at most about 1.5 times the plant's size (``L H`` and the magnitudes)
+    instead of about 1.9 (the plant, its magnitudes and the bounds' working copies).
     The same values as ``np.abs`` of :func:`transform_stack`'s result (the same BLAS
     products on the same operands; ``np.abs`` of a value does not depend on where it sits).
     """
