@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -89,7 +90,7 @@ def _modal(n: int, n_freq: int, seed: int = 0, **kwargs: object) -> Callable[[],
 
 #: The harder plants (issue 12): ``modal_system`` variants, ours only (the peers' times on
 #: 32x32 x 10^4 are in the named 32x32 case).
-HARD = (
+HARD: tuple[tuple[str, str, dict[str, Any]], ...] = (
     ("modal", "velocity sensors, modes over two decades (2-200 Hz), log grid", {}),
     ("grid", "as modal, on an irregular grid (sorted uniform draws in Hz)", {"grid": "random"}),
     ("weak", "as modal, one channel excited 100x weaker", {"weak": 0.01}),

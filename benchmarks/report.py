@@ -606,7 +606,8 @@ USER_STEPS = {
     "peer": "TensorLy `parafac` (its faster setting of linesearch off / on) + our "
             "`normalise` + the decoupled plant `pinv(Ty) H pinv(Tu)`",
     "cli": "`frfdecouple decouple plant.npz --json out.json` as a process (start-up, read, "
-           "robust search, write)",
+           "robust search, write; the package's bytecode cached after the first run, as in a "
+           "user's installation: the benchmark lifts PYTHONDONTWRITEBYTECODE for it)",
     "report": "`report(frf, 'report.html')` (compare robust / tensor / svd / static / none, "
               "the HTML page with its plots: the Bode matrices of every pair on 8x8, the "
               "interaction map and the loops on 16x16; not in the smoke run)",

@@ -278,11 +278,16 @@ def step_fn(step: str, frf: Any, workdir: Path) -> Callable[[], dict[str, Any]]:
         fd.save(frf, path)
         out = workdir / "result.json"
 
+        # as installed and run before: the modules' bytecode cached (an environment that sets
+        # PYTHONDONTWRITEBYTECODE, as this project's sandbox does, would otherwise compile
+        # every module of the package from source at each start-up, about 0.2 s here)
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
         def run_cli() -> dict[str, Any]:
             exe = Path(sys.executable).with_name("frfdecouple")
             cmd = ([str(exe)] if exe.exists() else [sys.executable, "-m", "frfdecouple.cli"])
             proc = subprocess.run([*cmd, "decouple", str(path), "--json", str(out), "--force",
-                                   "-q"], capture_output=True, text=True, timeout=3600)
+                                   "-q"], capture_output=True, text=True, timeout=3600, env=env)
             if proc.returncode != 0:
                 raise RuntimeError(f"exit {proc.returncode}: {proc.stderr.strip()[-200:]}")
             data = json.loads(out.read_text())
@@ -416,8 +421,7 @@ def run_user_path(smoke: bool, log: Callable[[str], None], *, large: bool = True
                 log(f"    user path {case.name:6s} report            "
                     + (f"{t.seconds:9.3f} s" if t.seconds is not None else t.error))
         if only and "estimate" not in only:
-            return {"timings": [t.__dict__ for t in timings], "one_pass": one_pass,
-                    "titles": titles, "smoke": smoke}
+            return _user_result(timings, one_pass, titles, smoke)
         title, fn, nbytes = estimate_case(smoke)
         titles["estimate"] = title
         t = timed("estimate", "estimate_frf", fn, 1800.0)
@@ -433,9 +437,16 @@ def run_user_path(smoke: bool, log: Callable[[str], None], *, large: bool = True
         one_pass["estimate"] = float(best)
         log("    user path estimate estimate_frf      "
             + (f"{t.seconds:9.3f} s" if t.seconds is not None else t.error))
+    return _user_result(timings, one_pass, titles, smoke)
+
+
+def _user_result(timings: list[Timing], one_pass: dict[str, float], titles: dict[str, str],
+                 smoke: bool) -> dict[str, Any]:
+    """The user path's results as recorded (a CLI step's peak memory is not measured: the
+    work runs in a child process of the worker, which the worker's peak does not see)."""
     for t in timings:
         if t.step == "cli":
-            t.peak_mb = None  # the work runs in a child process of the worker: not seen
+            t.peak_mb = None
     return {"timings": [t.__dict__ for t in timings], "one_pass": one_pass, "titles": titles,
             "smoke": smoke}
 

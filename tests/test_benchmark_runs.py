@@ -6,7 +6,10 @@ exact whatever the machine's speed (no timing is measured or asserted).
 
 from __future__ import annotations
 
+import json
+import os
 import sys
+import types
 from pathlib import Path
 from typing import Any
 
@@ -72,3 +75,34 @@ def test_a_failing_step_is_reported(userpath: Any) -> None:
     userpath._child(pipe, step, 7, 10.0)
     assert pipe.sent[-1] is None
     assert pipe.sent[0][0] is None and "boom" in pipe.sent[0][3]
+
+
+def test_a_cli_step_has_no_peak_memory_whatever_the_cases(userpath: Any) -> None:
+    """The CLI's work runs in a child process of the worker: its peak is not recorded, also
+    when only some cases run (the early return without ``estimate_frf``)."""
+    timings = [userpath.Timing("cli", "cpd", 0.02, peak_mb=9.0),
+               userpath.Timing("cli", "cli", 1.4, peak_mb=0.3)]
+    got = userpath._user_result(timings, {"cli": 1e-3}, {"cli": "a plant"}, False)
+    assert [t["peak_mb"] for t in got["timings"]] == [9.0, None]
+    assert got["one_pass"] == {"cli": 1e-3} and got["smoke"] is False
+
+
+def test_the_cli_step_runs_with_bytecode_caching(userpath: Any, monkeypatch: pytest.MonkeyPatch,
+                                                 tmp_path: Path) -> None:
+    """The timed CLI process is started without PYTHONDONTWRITEBYTECODE (as a user's
+    installation runs it after its first start), whatever the benchmark's environment."""
+    monkeypatch.setenv("PYTHONDONTWRITEBYTECODE", "1")
+    seen: list[dict[str, str]] = []
+
+    def fake_run(cmd: list[str], **kw: Any) -> Any:
+        seen.append(kw["env"])
+        Path(cmd[cmd.index("--json") + 1]).write_text(json.dumps({"options": {"chosen": "x"}}))
+        return types.SimpleNamespace(returncode=0, stderr="")
+
+    monkeypatch.setattr(userpath.subprocess, "run", fake_run)
+    from frfdecouple.examples import planted_system
+
+    run = userpath.step_fn("cli", planted_system(2, 2, 20, noise=1e-3, seed=0).frf, tmp_path)
+    assert run() == {"chosen": "x"}
+    assert "PYTHONDONTWRITEBYTECODE" not in seen[0]
+    assert seen[0].get("PATH") == os.environ.get("PATH")  # the rest of the environment stands
