@@ -329,6 +329,13 @@ def _from_real_pairs(X: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(X).view(np.complex128)
 
 
+def _transform_operands(L: np.ndarray, H: np.ndarray, R: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """The operands of ``L H R``'s two real products: ``H`` as real pairs ``(n_out, n_in,
+    2 n_freq)`` (:func:`_as_real_pairs`), ``R^T`` C-contiguous, and the sizes ``a``, ``b``."""
+    return _as_real_pairs(H), np.ascontiguousarray(R.T), L.shape[0], R.shape[1]
+
+
 def transform_stack(L: np.ndarray, H: np.ndarray, R: np.ndarray, *,
                     magnitudes: np.ndarray | None = None,
                     scratch: np.ndarray | None = None) -> np.ndarray:
@@ -351,12 +358,8 @@ def transform_stack(L: np.ndarray, H: np.ndarray, R: np.ndarray, *,
     buffer of one row, is copied over the rows of ``L H`` already used. The same BLAS
     products on the same operands either way (the same bits).
     """
-    n_out, n_in, _ = H.shape
-    a = L.shape[0]
-    b = R.shape[1]
-    Hr = _as_real_pairs(H)  # (n_out, n_in, 2 n_freq)
-    Rt = np.ascontiguousarray(R.T)
-    width = Hr.shape[2]
+    Hr, Rt, a, b = _transform_operands(L, H, R)
+    n_out, n_in, width = Hr.shape
     if (scratch is not None and b <= n_in and scratch.dtype == np.float64
             and scratch.flags.c_contiguous and scratch.size == a * n_in * width):
         flat = scratch.reshape(-1)
@@ -402,12 +405,8 @@ def transform_magnitudes(L: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndar
     The same values as ``np.abs`` of :func:`transform_stack`'s result (the same BLAS
     products on the same operands; ``np.abs`` of a value does not depend on where it sits).
     """
-    n_out, n_in, _ = H.shape
-    a = L.shape[0]
-    b = R.shape[1]
-    Hr = _as_real_pairs(H)  # (n_out, n_in, 2 n_freq)
-    Rt = np.ascontiguousarray(R.T)
-    width = Hr.shape[2]
+    Hr, Rt, a, b = _transform_operands(L, H, R)
+    n_out, n_in, width = Hr.shape
     src = np.empty((a, n_in, width))
     np.matmul(L, Hr.reshape(n_out, -1), out=src.reshape(a, -1))
     row = np.empty((b, width))
