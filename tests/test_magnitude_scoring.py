@@ -84,6 +84,12 @@ def test_search_scores_a_large_plant_as_from_its_decoupled_plant(monkeypatch):
     monkeypatch.setattr(_candidates, "transform_magnitudes", counted)
     assert state.score(d.Ty, d.Tu) == want
     assert calls == [1]
+    # another criterion: the decoupled plant itself, as before
+    other = SearchState(frf, None, "gershgorin_row", 100.0)
+    want_g = criterion_band_stats(FRF._trusted(frf.freq, G, inputs=_names(12),
+                                               outputs=_names(12)), "gershgorin_row")
+    assert other.score(d.Ty, d.Tu) == want_g
+    assert calls == [1]
     monkeypatch.setattr(_measures, "_ROW_PASS_MIN", 2**40)  # every plant "small" now
     assert state.score(d.Ty, d.Tu) == want
     assert calls == [1]
