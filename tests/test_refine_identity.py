@@ -51,8 +51,8 @@ def _case(name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, int]:
         return _plant(1, 300, 2, 0.3), np.eye(2), np.eye(2), 100.0, 30
     if name.startswith("square"):
         r = int(name[6:])
-        nf = {3: 200, 4: 120, 5: 900, 8: 400, 16: 120}[r]  # 5, 8 and 16: the subset rule
-        return _plant(r, nf, r, 0.3), np.eye(r), np.eye(r), 100.0, {16: 12}.get(r, 40)
+        nf = {3: 200, 4: 120, 5: 900, 8: 400, 16: 120, 32: 60}[r]  # 5, 8, 16: the subset rule
+        return _plant(r, nf, r, 0.3), np.eye(r), np.eye(r), 100.0, {16: 12, 32: 6}.get(r, 40)
     if name == "non-square":
         G0 = _plant(6, 150, 4, 0.3)
         return G0, rng.standard_normal((7, 4)), rng.standard_normal((4, 5)), 100.0, 30
@@ -67,8 +67,8 @@ def _case(name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, int]:
     raise AssertionError(name)
 
 
-CASES = ["2x2", "square3", "square4", "square5", "square8", "square16", "non-square", "hinge",
-         "reducible", "zero-diagonal"]
+CASES = ["2x2", "square3", "square4", "square5", "square8", "square16", "square32", "non-square",
+         "hinge", "reducible", "zero-diagonal"]
 
 
 @pytest.mark.parametrize("name", CASES)

@@ -426,10 +426,21 @@ def refine_transforms(
 
     warm: list[tuple[np.ndarray, np.ndarray] | None] = [None]  # the last evaluation's vectors
 
+    # the start's real and imaginary parts stacked, (2 nf, r, r): the real transforms act on
+    # them by real matrix products, half the flops of the complex products of the complex
+    # stack by a real matrix (which multiply by its zero imaginary parts) and, with
+    # OpenBLAS's kernels, the same bits (each entry the same sequence of fused
+    # multiply-adds; checked from 3 to 64 channels)
+    S0 = np.concatenate([G0.real, G0.imag])
+    nk = G0.shape[0]
+
     def fun(x: np.ndarray) -> tuple[float, np.ndarray]:
         A, B = split(x)
-        G0B = G0 @ B
-        G = A @ G0B
+        S0B = S0 @ B  # G0 B, stacked
+        SG = A @ S0B  # A G0 B, stacked
+        G = np.empty(G0.shape, dtype=np.complex128)
+        G.real = SG[:nk]
+        G.imag = SG[nk:]
         rho, Gam, vecs = _perron(G, gradient=True, start=warm[0])
         if vecs is not None:
             warm[0] = vecs
@@ -462,10 +473,9 @@ def refine_transforms(
         # (the operands of gA written in their (r, 2 nf, r) layout by two strided copies each:
         # the same arrays as the transposed copies of the stacked real and imaginary parts)
         Gw_r = np.concatenate([Gw.real, Gw.imag], axis=0)  # (2 nf, r, r)
-        gA = (_stacked_transposed(G0B).reshape(r, -1)
+        gA = (np.ascontiguousarray(S0B.transpose(1, 0, 2)).reshape(r, -1)
               @ _stacked_transposed(Gw).reshape(r, -1).T).T
-        AG0 = A @ G0
-        gB = np.concatenate([AG0.real, AG0.imag], axis=0).reshape(-1, r).T @ Gw_r.reshape(-1, r)
+        gB = (A @ S0).reshape(-1, r).T @ Gw_r.reshape(-1, r)  # A G0, stacked
         g = np.concatenate([gA.ravel(), gB.ravel()])
         # penalty (analytic gradient) and a tiny ridge against drifting along the gauge
         p0, gp = penalty(x)
