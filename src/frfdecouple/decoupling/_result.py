@@ -394,9 +394,9 @@ def transform_magnitudes(L: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndar
     """``np.abs(transform_stack(L, H, R))``, ``(a, b, n_freq)`` float64, without the result.
 
     The same two real products as :func:`transform_stack` (``L H`` over the whole stack,
-    then one product per output row), but each output row is formed in a buffer of one
-    row and only its magnitudes are kept, while it is in cache: the complex result (twice
-    the memory of its magnitudes) is never written, nor read again for its magnitudes.
+    then one product per output row), but each output row is formed in one reused buffer
+    of one row and only its magnitudes are kept: the complex result (twice the memory of
+    its magnitudes) is never written, nor read again for its magnitudes.
     For a caller that needs ``|L H R|`` alone, such as the robust search's scoring by
     ``rho(|E|)``: measured on 64x64 x 10^4, 0.36 s against 0.45 s for the plant and its
     magnitudes (one score 0.71 s -> 0.46 s); on 32x32 x 10^4 the same time. The scoring
