@@ -111,3 +111,18 @@ def test_release_plants_gives_up_the_search_copies():
 def test_perron_bounds_need_an_frf_or_its_magnitudes():
     with pytest.raises(ValueError, match="need an FRF or its magnitudes"):
         _measures._RhoBounds(None, tail=False, ratio=False)
+
+
+def test_magnitudes_without_their_frf_must_be_filled_in():
+    with pytest.raises(ValueError, match="magnitudes without their FRF must be filled in"):
+        _measures._magnitude_stack(None, out=np.ones((3, 3, 100)))
+    with pytest.raises(ValueError, match="magnitudes without their FRF must be filled in"):
+        _measures._magnitude_stack(None, filled=True)
+    # below the row pass, the whole-stack path takes them alone too (the same numbers)
+    frf = planted_system(4, 4, 300, noise=1e-3, seed=6).frf
+    mag = np.abs(frf.H)
+    alone = _measures._magnitude_stack(None, out=mag.copy(), filled=True)
+    full = _measures._magnitude_stack(frf)
+    for a, b in zip(alone[:3], full[:3], strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert alone[3] == full[3] and alone[4] is full[4] is None

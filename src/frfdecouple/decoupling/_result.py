@@ -400,8 +400,10 @@ def transform_magnitudes(L: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndar
     For a caller that needs ``|L H R|`` alone, such as the robust search's scoring by
     ``rho(|E|)``: measured on 64x64 x 10^4, 0.36 s against 0.45 s for the plant and its
     magnitudes (one score 0.71 s -> 0.46 s); on 32x32 x 10^4 the same time. The scoring
-    then holds at most about 1.5 times the plant's size (``L H`` and the magnitudes)
-    instead of about 1.9 (the plant, its magnitudes and the bounds' working copies).
+    then holds ``L H`` and the magnitudes (1.5 times the plant's size) at most, where it
+    held the plant, its magnitudes and the bounds' working copies together (the 64x64
+    search's peak fell from 2.93 to 2.66 times the stacked tensor, with the release of its
+    plant copies).
     The same values as ``np.abs`` of :func:`transform_stack`'s result (the same BLAS
     products on the same operands; ``np.abs`` of a value does not depend on where it sits).
     """

@@ -295,7 +295,7 @@ def _rescaled(x: np.ndarray) -> np.ndarray:
     return x
 
 
-def _magnitude_stack(frf: FRF, *, ratio: bool = False, out: np.ndarray | None = None,
+def _magnitude_stack(frf: FRF | None, *, ratio: bool = False, out: np.ndarray | None = None,
                      filled: bool = False
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float | None,
                                 np.ndarray | None]:
@@ -312,15 +312,22 @@ def _magnitude_stack(frf: FRF, *, ratio: bool = False, out: np.ndarray | None = 
     ``(n, n, n_freq)`` float array (a view into a larger stack) to write ``|G|`` into;
     ``filled``: ``out`` already holds ``np.abs(frf.H)`` (formed with the plant, see
     :func:`frfdecouple.decoupling._result.transform_stack`), so the pass is not repeated.
+    ``frf`` may be ``None`` when ``out`` holds the magnitudes (``filled``): everything
+    here is read from them (see :func:`_rho_stats_magnitudes`).
     The last item: the row sums of ``|E|`` ``(n, n_freq)`` when computed on the way (large
     plants, :func:`_magnitude_rows`), else ``None``.
     """
-    n = frf.n_out
-    mag = np.empty(frf.H.shape) if out is None else out
-    if frf.H.size >= _ROW_PASS_MIN:
+    if frf is None:
+        if out is None or not filled:
+            raise ValueError("internal error: magnitudes without their FRF must be filled in")
+        mag = out
+    else:
+        mag = np.empty(frf.H.shape) if out is None else out
+    n = mag.shape[0]
+    if mag.size >= _ROW_PASS_MIN:
         return _magnitude_rows(frf, mag, ratio=ratio, filled=filled)
     if not filled:
-        np.abs(frf.H, out=mag)
+        np.abs(frf.H, out=mag)  # type: ignore[union-attr]
     idx = np.arange(n)
     diag = mag[idx, idx]  # (n, n_freq), a copy
     ok = np.all(diag > 0, axis=0)
@@ -747,7 +754,7 @@ class _RhoBounds:
 
     def __init__(self, frf: FRF | None, *, tail: bool, ratio: bool,
                  mag: np.ndarray | None = None) -> None:
-        # frf None: the magnitudes alone (see _rho_stats_magnitudes), a large stack
+        # frf None: the magnitudes alone (see _rho_stats_magnitudes)
         if frf is None and mag is None:
             raise ValueError("internal error: Perron bounds need an FRF or its magnitudes")
         shape = self.shape = mag.shape if frf is None else frf.H.shape  # type: ignore[union-attr]
@@ -779,14 +786,8 @@ class _RhoBounds:
                 out = given
             else:
                 np.copyto(out, given)
-        got: tuple[np.ndarray, np.ndarray, np.ndarray, float | None, np.ndarray | None]
-        if self.frf is None:  # the magnitudes alone, of a large stack: its row pass
-            if out is None:  # pragma: no cover - the constructor takes them with frf=None
-                raise RuntimeError("internal error: Perron bounds without an FRF or magnitudes")
-            got = _magnitude_rows(None, out, ratio=self.ratio, filled=True)
-        else:
-            got = _magnitude_stack(self.frf, ratio=self.ratio, out=out, filled=filled)
-        self.mag, self.d, self.ok, self.top, self.first = got
+        self.mag, self.d, self.ok, self.top, self.first = _magnitude_stack(
+            self.frf, ratio=self.ratio, out=out, filled=filled)
 
     def set_bounds(self, lower: np.ndarray, upper: np.ndarray, margin: np.ndarray) -> None:
         """Keep the bounds of :func:`_shrinking_bounds`, widened by their margin."""
