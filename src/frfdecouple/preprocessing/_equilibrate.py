@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._scaling import pow2_unit
+
 __all__ = ["equilibrate"]
 
 
@@ -39,7 +41,12 @@ def equilibrate(H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
            [1., 1.]])
     """
     n_out, n_in = H.shape[:2]
-    M = np.sqrt(np.mean(np.abs(H) ** 2, axis=2))
+    mag = np.abs(H)
+    # each entry's RMS from its magnitudes over an exact power of two near their largest:
+    # the squares neither overflow (|H| above 1e154) nor underflow (below 1e-154), and for
+    # data between those the same bits as the unscaled RMS (every step scales exactly)
+    unit = pow2_unit(mag, axis=2)
+    M = np.sqrt(np.mean((mag / unit[:, :, None]) ** 2, axis=2)) * unit
     pos = np.argwhere(M > 0)
     if pos.size == 0:
         return np.ones(n_out), np.ones(n_in)

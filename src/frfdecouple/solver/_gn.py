@@ -546,7 +546,7 @@ def lm_vp(
             mv_dense = mv
         diag_ref = np.diag(S) if S is not None else pcg_weight * _diag_blocks(A, B, C)
         if lam is None:
-            lam = 1e-6 * float(np.max(diag_ref))
+            lam = _start_damping(float(np.max(diag_ref)))
         stationary = False
         while True:
             if S is not None:
@@ -674,6 +674,31 @@ GRAMIAN_ONE_THREAD = True
 #: the free scale of a rank-1 fit of a 1 x N slice) is damped like a weakly determined one
 #: instead of taking a trial step of 1e290 and overflowing.
 _DAMPING_FLOOR = float(np.finfo(float).eps)
+
+
+#: Bounds of the first iteration's damping ``lam`` (the factor of ``diag(S)`` in Marquardt's
+#: scaled form ``S + lam diag(S)``, a pure number): see :func:`_start_damping`.
+DAMPING_START_MIN = 2.0**-30
+DAMPING_START_MAX = 2.0**10
+
+
+def _start_damping(diag_max: float) -> float:
+    """The first iteration's damping: ``1e-6 max diag(S)``, within ``[DAMPING_START_MIN,
+    DAMPING_START_MAX]``.
+
+    The rule ``1e-6 max diag(S)`` is in the data's units: ``lam`` multiplies ``diag(S)`` and
+    is a pure number (Marquardt 1963), but ``max diag(S)`` grows with the square of the
+    data's scale. Unbounded, data in large units (``H`` about 1e9 with noise: ``lam`` about
+    1e15) took a first step so damped that its predicted decrease was below the objective's
+    resolution, and the fit stopped at its start as stationary (0 iterations, converged,
+    the GEVD start's error); data in small units ran without damping. The bounds leave the
+    rule, bit for bit, wherever it gives ``2^-30 <= lam <= 2^10`` (every plant of the
+    benchmarks and the validation pages, raw or equilibrated: 1e-3 to 64 there), and
+    elsewhere start from an undamped-like ``2^-30`` or an over-damped ``2^10`` that the
+    adaptive update (a factor of at least 1/3 per accepted step) leaves in a few
+    iterations: the fit then reaches the same optimum in any units.
+    """
+    return min(max(1e-6 * diag_max, DAMPING_START_MIN), DAMPING_START_MAX)
 
 
 def _damping_floor(d: np.ndarray) -> np.ndarray:

@@ -1,0 +1,109 @@
+"""The fit and the search in any units: noisy plants scaled by factors from 1e-30 to 1e30.
+
+Exact planted data (tests/test_generality.py) converge from their algebraic start in any
+units; noisy data need Gauss-Newton iterations, whose damping (Levenberg-Marquardt) must not
+depend on the units. The optimum of ``c H`` is that of ``H`` with ``siso`` scaled by ``c``,
+so the relative error, ``Ty`` and ``Tu`` are the same: the tolerances below are those of
+two converged runs of the iteration (its stopping rule resolves the objective to about
+``1e-14 ||X||^2``), not what a run gave.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from frfdecouple import FRF, DecouplingWarning, cpd, decouple, robust_decouple
+from frfdecouple.examples import planted_system
+from frfdecouple.preprocessing import equilibrate
+from frfdecouple.solver._diagnostics import congruence
+from frfdecouple.solver._gn import DAMPING_START_MAX, DAMPING_START_MIN, _start_damping
+
+PLANT = planted_system(4, 4, 200, noise=1e-3, seed=0)  # noisy: the fit iterates
+X0 = np.concatenate([PLANT.frf.H.real, PLANT.frf.H.imag], axis=2)
+REF = cpd(X0, 4)
+
+
+@pytest.mark.parametrize("scale", [1e-30, 1e-9, 1e-3, 1e3, 1e9, 1e30, 2.0**-300, 2.0**300])
+def test_cpd_of_noisy_data_reaches_the_same_optimum_in_any_units(scale):
+    res = cpd(scale * X0, 4)
+    assert res.converged and res.n_iter >= 1  # before the bounds: 0 iterations from 1e9 up
+    # the same optimum: the relative error to 1e-7 of itself (unbounded damping left the
+    # start's 0.022 against the optimum's 3.6e-4), the factors to 1e-9
+    assert abs(res.rel_error / REF.rel_error - 1) <= 1e-7
+    assert 1 - congruence(REF.factors[0], res.factors[0]) <= 1e-9
+    assert 1 - congruence(REF.factors[1], res.factors[1]) <= 1e-9
+
+
+@pytest.mark.parametrize("scale", [1e-12, 1e9])
+def test_decouple_of_noisy_data_is_independent_of_the_units(scale):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DecouplingWarning)
+        d0 = decouple(PLANT.frf)
+        d = decouple(FRF(PLANT.frf.freq, scale * PLANT.frf.H))
+    assert abs(d.rel_error / d0.rel_error - 1) <= 1e-7
+    # the factors to a cosine of 1e-9 (an angle of 4.5e-5): the stopping rule resolves the
+    # objective, not the factors, whose last digits follow the path (measured: 1.5e-6 apart
+    # in their entries from 1e9)
+    assert 1 - congruence(d0.Ty, d.Ty) <= 1e-9
+    assert 1 - congruence(d0.Tu.T, d.Tu.T) <= 1e-9
+
+
+def test_the_start_damping_is_the_rule_inside_its_bounds_and_clipped_outside():
+    for d in (1e3, 1.0e4, 2.5e5, 6.3e7):  # 1e-3 .. 63: the rule, bit for bit
+        assert _start_damping(d) == 1e-6 * d
+    assert _start_damping(0.0) == DAMPING_START_MIN
+    assert _start_damping(1e-300) == DAMPING_START_MIN
+    assert _start_damping(1e30) == DAMPING_START_MAX
+    assert _start_damping(float(np.finfo(float).max)) == DAMPING_START_MAX
+
+
+@pytest.mark.parametrize("scale", [1e-300, 1e-200, 1e200, 1e300])
+def test_equilibration_of_data_whose_squares_under_or_overflow(scale):
+    H = PLANT.frf.H * scale
+    d_out, d_in = equilibrate(H)
+    assert np.all(np.isfinite(d_out)) and np.all(np.isfinite(d_in))
+    assert np.all(d_out > 0) and np.all(d_in > 0)
+    # the equilibrated plant is that of the unscaled data: entries' RMS of magnitude ~1
+    Heq = d_out[:, None, None] * H * d_in[None, :, None]
+    e_out, e_in = equilibrate(PLANT.frf.H)
+    ref = e_out[:, None, None] * PLANT.frf.H * e_in[None, :, None]
+    np.testing.assert_allclose(np.abs(Heq), np.abs(ref), rtol=1e-12)
+
+
+def test_equilibration_keeps_the_bits_of_ordinary_data():
+    # the RMS over an exact power of two is the unscaled RMS, bit for bit, while the squares
+    # neither under- nor overflow (the previous formula, kept here as the reference)
+    rng = np.random.default_rng(3)
+    for shape, spread in (((3, 4, 50), 1.0), ((6, 6, 300), 1e6), ((2, 2, 7), 1e-80)):
+        H = (rng.standard_normal(shape) + 1j * rng.standard_normal(shape)) * spread
+        H *= np.exp(rng.uniform(-20, 20, shape[:2]))[:, :, None]
+        n_out, n_in = shape[:2]
+        M = np.sqrt(np.mean(np.abs(H) ** 2, axis=2))
+        pos = np.argwhere(M > 0)
+        D = np.zeros((len(pos), n_out + n_in))
+        D[np.arange(len(pos)), pos[:, 0]] = 1.0
+        D[np.arange(len(pos)), n_out + pos[:, 1]] = 1.0
+        x = np.linalg.pinv(D, rcond=max(D.shape) * np.finfo(float).eps) @ -np.log(M[pos[:, 0],
+                                                                                 pos[:, 1]])
+        d_out, d_in = equilibrate(H)
+        assert np.array_equal(d_out, np.exp(x[:n_out]))
+        assert np.array_equal(d_in, np.exp(x[n_out:]))
+
+
+@pytest.mark.parametrize("scale", [1e-300, 1e300])
+def test_the_search_runs_on_plants_whose_squares_under_or_overflow(scale):
+    # before: the equilibration's squares gave inf (or 0) scalings and the search stopped
+    # with numpy's "matrix contains invalid numeric entries"
+    p = planted_system(3, 3, 60, noise=1e-3, seed=1)
+    frf = FRF(p.frf.freq, scale * p.frf.H)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DecouplingWarning)
+        r = robust_decouple(frf)
+        r0 = robust_decouple(p.frf)
+    # the same decoupling to the refinement's sensitivity to the last bits of its start
+    # (docs/validation.md): the chosen median to 5 %, far below the raw plant's
+    assert r.chosen_candidate.median <= 1.05 * r0.chosen_candidate.median
+    assert r.chosen_candidate.median < 0.1 * r.raw_median
