@@ -3,9 +3,10 @@
 Exact planted data (tests/test_generality.py) converge from their algebraic start in any
 units; noisy data need Gauss-Newton iterations, whose damping (Levenberg-Marquardt) must not
 depend on the units. The optimum of ``c H`` is that of ``H`` with ``siso`` scaled by ``c``,
-so the relative error, ``Ty`` and ``Tu`` are the same: the tolerances below are those of
-two converged runs of the iteration (its stopping rule resolves the objective to about
-``1e-14 ||X||^2``), not what a run gave.
+so the relative error, ``Ty`` and ``Tu`` are the same to what the iteration resolves: its
+stopping rule resolves the objective ``f = r^2 ||X||^2 / 2`` (``r`` the relative error) to
+``64 eps ||X||^2``, so two converged runs may differ in ``r`` by ``64 eps / r^2`` relative
+(1.1e-7 here, and measured at that from 1e-12); the tests allow twice that.
 """
 
 from __future__ import annotations
@@ -24,15 +25,17 @@ from frfdecouple.solver._gn import DAMPING_START_MAX, DAMPING_START_MIN, _start_
 PLANT = planted_system(4, 4, 200, noise=1e-3, seed=0)  # noisy: the fit iterates
 X0 = np.concatenate([PLANT.frf.H.real, PLANT.frf.H.imag], axis=2)
 REF = cpd(X0, 4)
+#: Twice the relative difference of two converged runs' errors the stopping rule allows.
+ERR_RTOL = 2 * 64 * np.finfo(float).eps / REF.rel_error**2
 
 
 @pytest.mark.parametrize("scale", [1e-30, 1e-9, 1e-3, 1e3, 1e9, 1e30, 2.0**-300, 2.0**300])
 def test_cpd_of_noisy_data_reaches_the_same_optimum_in_any_units(scale):
     res = cpd(scale * X0, 4)
     assert res.converged and res.n_iter >= 1  # before the bounds: 0 iterations from 1e9 up
-    # the same optimum: the relative error to 1e-7 of itself (unbounded damping left the
-    # start's 0.022 against the optimum's 3.6e-4), the factors to 1e-9
-    assert abs(res.rel_error / REF.rel_error - 1) <= 1e-7
+    # the same optimum: the relative error to ERR_RTOL of itself (unbounded damping left
+    # the start's 0.022 against the optimum's 3.6e-4), the factors to a cosine of 1e-9
+    assert abs(res.rel_error / REF.rel_error - 1) <= ERR_RTOL
     assert 1 - congruence(REF.factors[0], res.factors[0]) <= 1e-9
     assert 1 - congruence(REF.factors[1], res.factors[1]) <= 1e-9
 
@@ -43,7 +46,7 @@ def test_decouple_of_noisy_data_is_independent_of_the_units(scale):
         warnings.simplefilter("ignore", DecouplingWarning)
         d0 = decouple(PLANT.frf)
         d = decouple(FRF(PLANT.frf.freq, scale * PLANT.frf.H))
-    assert abs(d.rel_error / d0.rel_error - 1) <= 1e-7
+    assert abs(d.rel_error / d0.rel_error - 1) <= ERR_RTOL
     # the factors to a cosine of 1e-9 (an angle of 4.5e-5): the stopping rule resolves the
     # objective, not the factors, whose last digits follow the path (measured: 1.5e-6 apart
     # in their entries from 1e9)
@@ -52,7 +55,7 @@ def test_decouple_of_noisy_data_is_independent_of_the_units(scale):
 
 
 def test_the_start_damping_is_the_rule_inside_its_bounds_and_clipped_outside():
-    for d in (1e3, 1.0e4, 2.5e5, 6.3e7):  # 1e-3 .. 63: the rule, bit for bit
+    for d in (1e-8, 1e3, 1.0e4, 2.5e5, 6.3e7):  # 1e-14 .. 63 measured: the rule, bit for bit
         assert _start_damping(d) == 1e-6 * d
     assert _start_damping(0.0) == DAMPING_START_MIN
     assert _start_damping(1e-300) == DAMPING_START_MIN

@@ -677,8 +677,9 @@ _DAMPING_FLOOR = float(np.finfo(float).eps)
 
 
 #: Bounds of the first iteration's damping ``lam`` (the factor of ``diag(S)`` in Marquardt's
-#: scaled form ``S + lam diag(S)``, a pure number): see :func:`_start_damping`.
-DAMPING_START_MIN = 2.0**-30
+#: scaled form ``S + lam diag(S)``, a pure number): see :func:`_start_damping`. Above, the
+#: rule in the data's units over-damps; below, the bound only keeps ``lam`` positive.
+DAMPING_START_MIN = 2.0**-100
 DAMPING_START_MAX = 2.0**10
 
 
@@ -688,15 +689,20 @@ def _start_damping(diag_max: float) -> float:
 
     The rule ``1e-6 max diag(S)`` is in the data's units: ``lam`` multiplies ``diag(S)`` and
     is a pure number (Marquardt 1963), but ``max diag(S)`` grows with the square of the
-    data's scale. Unbounded, data in large units (``H`` about 1e9 with noise: ``lam`` about
-    1e15) took a first step so damped that its predicted decrease was below the objective's
-    resolution, and the fit stopped at its start as stationary (0 iterations, converged,
-    the GEVD start's error); data in small units ran without damping. The bounds leave the
-    rule, bit for bit, wherever it gives ``2^-30 <= lam <= 2^10`` (every plant of the
-    benchmarks and the validation pages, raw or equilibrated: 1e-3 to 64 there), and
-    elsewhere start from an undamped-like ``2^-30`` or an over-damped ``2^10`` that the
-    adaptive update (a factor of at least 1/3 per accepted step) leaves in a few
-    iterations: the fit then reaches the same optimum in any units.
+    data's scale. Unbounded above, data in large units (a noisy plant with ``H`` about 1e9:
+    ``lam`` about 1e15) took a first step so damped that its predicted decrease was below
+    the objective's resolution, and the fit stopped at its start as stationary (0
+    iterations, "converged", the GEVD start's error: 60 times the optimum's). From
+    ``2^10`` (a first step about 1/1000 of a Gauss-Newton step) the adaptive update (a
+    factor of at least 1/3 per accepted step) reaches the undamped regime in a few
+    iterations, and the fit the same optimum in any units. The bound below only keeps
+    ``lam`` positive, so that the multiplicative updates can raise it (29 rejected steps
+    raise it by ``2^435``); a start that small takes Gauss-Newton steps, as the rule's
+    small values do.
+
+    Inside the bounds the rule is kept bit for bit. Measured: ``1e-14`` to ``5.4`` on the
+    validation pages' fits, ``1e-3`` to ``63`` on the benchmarks' plants (paper, 8 x 8 to
+    64 x 64; ``decouple``, ``robust_decouple`` and ``cpd``).
     """
     return min(max(1e-6 * diag_max, DAMPING_START_MIN), DAMPING_START_MAX)
 
