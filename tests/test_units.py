@@ -110,3 +110,71 @@ def test_the_search_runs_on_plants_whose_squares_under_or_overflow(scale):
     # (docs/validation.md): the chosen median to 5 %, far below the raw plant's
     assert r.chosen_candidate.median <= 1.05 * r0.chosen_candidate.median
     assert r.chosen_candidate.median < 0.1 * r.raw_median
+
+
+# -- weighted data far from the data's own range ------------------------------------------
+W0 = np.random.default_rng(4).uniform(0.5, 2.0, X0.shape)
+WREF = cpd(X0, 4, weights=W0)
+
+
+@pytest.mark.parametrize("w_scale, x_scale", [(1e-100, 1e-100), (1e100, 1e100), (1e-180, 1.0),
+                                              (1e110, 1e100)])
+def test_weighted_fit_whose_weighted_squares_under_or_overflow(w_scale, x_scale):
+    # weights and data each inside the safe range, their products' squares outside it:
+    # before, the weighted objective underflowed to 0 (ZeroDivisionError in the reported
+    # error) or overflowed (NaN steps); the objective is homogeneous in the weights
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        res = cpd(x_scale * X0, 4, weights=w_scale * W0)
+    assert abs(res.rel_error / WREF.rel_error - 1) <= ERR_RTOL
+    assert 1 - congruence(WREF.factors[0], res.factors[0]) <= 1e-9
+
+
+def test_weights_in_ordinary_ranges_are_used_as_given():
+    from frfdecouple.solver._cpd import _weight_scale
+    assert _weight_scale(W0, X0, float(np.abs(X0).max())) == 1.0
+    assert _weight_scale(W0 * 1e-100, X0 * 1e-100, float(np.abs(X0).max()) * 1e-100) != 1.0
+
+
+def test_sum_of_squares_is_the_plain_sum_in_range_and_scaled_outside():
+    from frfdecouple.solver._cpd import _sum_squares
+    Z = np.random.default_rng(5).standard_normal((3, 4, 50))
+    assert _sum_squares(Z) == (float(np.sum(Z**2)), 1.0)
+    for c in (1e-200, 1e200):
+        s, u = _sum_squares(c * Z)
+        assert u != 1.0 and 0 < s < np.inf
+        np.testing.assert_allclose(np.sqrt(s) * u, c * np.sqrt(np.sum(Z**2)), rtol=1e-14)
+    assert _sum_squares(np.zeros(3)) == (0.0, 1.0)
+
+
+def test_a_gauss_newton_system_with_nan_is_refused_before_lapack(capfd):
+    from scipy.linalg import LinAlgError
+
+    from frfdecouple.solver._gn import _solve_spd
+    for n in (3, 80):  # numpy's solve, and the Cholesky path
+        M = np.eye(n)
+        M[0, 1] = M[1, 0] = np.nan
+        with pytest.raises(LinAlgError, match="NaN or Inf entries"):
+            _solve_spd(M, np.ones(n))
+    out, err = capfd.readouterr()
+    assert "DLASCL" not in out + err  # LAPACK's complaint about an illegal value
+
+
+def test_a_refinement_whose_optimum_is_not_finite_is_a_failed_candidate(monkeypatch):
+    import dataclasses
+
+    import frfdecouple.decoupling._candidates as cands
+    real = cands.refine_transforms
+
+    def broken(*args, **kwargs):
+        out = real(*args, **kwargs)
+        return dataclasses.replace(out, x=np.full_like(out.x, np.nan))
+
+    monkeypatch.setattr(cands, "refine_transforms", broken)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DecouplingWarning)
+        r = robust_decouple(PLANT.frf)
+    row = next(c for c in r.candidates if c.strategy == "refine")
+    assert row.rejected is not None
+    assert row.rejected.startswith("refinement failed: the L-BFGS optimum is not finite")
+    assert not r.chosen.startswith("refined")

@@ -13,6 +13,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .._errors import as_float_array, check_finite, check_int, check_real
+from .._scaling import pow2_unit
 from ._als import als
 from ._diagnostics import Outcome, khatri_rao
 from ._gn import UnweightedData, WeightedData, _one_blas_thread, lm_vp, unit_columns
@@ -330,8 +331,10 @@ def _run(X: Any, rank: int, *, weights: Any, init: Any, method: Any, max_iter: A
     unit = _range_scale(X, top)
     if unit != 1.0:  # data whose squares under/overflow: solve on 2^k X, exact scaling
         X = X / unit
-    if W is not None and _range_scale(W) != 1.0:
-        W = W / _range_scale(W)  # the objective is homogeneous in W: same minimiser
+    if W is not None:
+        unit_w = _weight_scale(W, X, top / unit)
+        if unit_w != 1.0:
+            W = W / unit_w  # the objective is homogeneous in W: same minimiser
     with _blas_threads(X.size):
         res = _cpd(X, rank, W, init=init, method=method, max_iter=max_iter, tol=tol, seed=seed,
                    callback=callback, t0=t0, explicit_error=explicit_error,
@@ -340,6 +343,40 @@ def _run(X: Any, rank: int, *, weights: Any, init: Any, method: Any, max_iter: A
         A, B, C = res.factors
         res = dataclasses.replace(res, factors=(A, B, C * unit))
     return res
+
+
+def _weight_scale(W: np.ndarray, X: np.ndarray, top_x: float) -> float:
+    """The power of two that the weights are divided by (1: as given).
+
+    The weights' own largest magnitude is brought into the safe range (as the data's, see
+    :func:`_range_scale`); then the weighted data's: ``max |W X|`` outside it (weights and
+    data each within it, their products up to ``2^(2 RANGE_EXP)``, whose squares overflow)
+    is brought near 1 too. The cheap bound ``max |W| max |X|`` decides; ``max |W X|`` itself
+    (one pass) only when the bound lies above the range.
+    """
+    top_w = max(float(W.max()), -float(W.min()))
+    unit_w = _range_scale(W, top_w)
+    bound = top_w / unit_w * top_x
+    if bound == 0.0 or 2.0**-RANGE_EXP <= bound <= 2.0**RANGE_EXP:
+        return unit_w
+    top_wx = bound if bound < 2.0**-RANGE_EXP else float(np.max(np.abs(W * X))) / unit_w
+    if top_wx == 0.0 or 2.0**-RANGE_EXP <= top_wx <= 2.0**RANGE_EXP:
+        return unit_w
+    return unit_w * float(np.exp2(np.round(np.log2(top_wx))))
+
+
+def _sum_squares(Z: np.ndarray) -> tuple[float, float]:
+    """``sum(Z ** 2)`` as ``(s, unit)`` with the sum equal to ``s unit^2``: the plain sum
+    and ``unit = 1`` when it is a normal number (the common case: the same bits as before,
+    no further pass), else the sum of ``(Z / unit) ** 2`` with ``unit`` the power of two
+    nearest ``max |Z|`` (exact), whose squares neither under- nor overflow. Weighted data
+    can lie far from the data's own safe range (weights of 1e-200 on data of 1e-150)."""
+    with np.errstate(over="ignore", under="ignore"):
+        s = float(np.sum(Z**2))
+    if np.finfo(float).tiny <= s < np.inf or not np.any(Z):
+        return s, 1.0
+    unit = pow2_unit(Z)
+    return float(np.sum((Z / unit) ** 2)), unit
 
 
 #: Data whose largest magnitude lies in ``[2^-RANGE_EXP, 2^RANGE_EXP]`` are
@@ -459,12 +496,18 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
         # the reported error: explicit residual on the full data (one more pass), unless the
         # caller does not report it (cpd_unreported_error)
         res2 = full.residual_norm2(A, B, C) if explicit_error else last
+    ratio_unit = 1.0
     if W is not None:
         E = X - (khatri_rao(A, B) @ C.T).reshape(X.shape)
-        res2 = float(np.sum((W * E) ** 2))
-        den = float(np.sum((W * X) ** 2))
+        res2, unit_r = _sum_squares(W * E)
+        den, unit_d = _sum_squares(W * X)
+        if not den > 0:
+            raise ValueError("weights: the weighted data W * X are zero everywhere (the "
+                             "weights vanish wherever the data do not); there is nothing "
+                             "to fit")
+        ratio_unit = unit_r / unit_d
     A, B, C = unit_columns(A, B, C)
-    rel = float(np.sqrt(res2 / den))
+    rel = float(np.sqrt(res2 / den)) * ratio_unit
     seconds = time.perf_counter() - t0
     log.info("cpd rank %d %s: rel error %.3e, %d iterations, %.3g s", rank, method, rel, n_iter,
              seconds)

@@ -97,10 +97,17 @@ def _solve_spd(M: np.ndarray, rhs: np.ndarray) -> np.ndarray:
             pass
     else:
         try:
-            return cho_solve(cho_factor(M, lower=False, check_finite=False), rhs,
-                             check_finite=False)
+            sol = cho_solve(cho_factor(M, lower=False, check_finite=False), rhs,
+                            check_finite=False)
+            if np.all(np.isfinite(sol)):
+                return sol
         except (LinAlgError, ValueError):
             pass
+    if not (np.all(np.isfinite(M)) and np.all(np.isfinite(rhs))):
+        # raised before LAPACK's least squares sees it: its dlascl prints a complaint of an
+        # "illegal value" on NaN input, and then fails anyway
+        raise LinAlgError("the Gauss-Newton system has NaN or Inf entries (the objective "
+                          "overflowed: data or weights spanning most of the float64 range)")
     sol, *_ = np.linalg.lstsq(M, rhs, rcond=None)
     return sol
 
