@@ -178,3 +178,38 @@ def test_a_refinement_whose_optimum_is_not_finite_is_a_failed_candidate(monkeypa
     assert row.rejected is not None
     assert row.rejected.startswith("refinement failed: the L-BFGS optimum is not finite")
     assert not r.chosen.startswith("refined")
+
+
+# -- block decoupling ---------------------------------------------------------------------
+@pytest.mark.parametrize("scale", [1e-300, 1e300])
+def test_block_decoupling_in_units_whose_squares_under_or_overflow(scale):
+    # the block term decomposition solves on exactly rescaled data; the blocks' rotations
+    # (sums of squares of the fitted blocks over the band) overflowed into NaN transforms
+    from frfdecouple import decouple_blocks, suggest_blocks
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DecouplingWarning)
+        d0 = decouple_blocks(PLANT.frf, [2, 2])
+        d = decouple_blocks(FRF(PLANT.frf.freq, scale * PLANT.frf.H), [2, 2])
+        suggest_blocks(FRF(PLANT.frf.freq, scale * PLANT.frf.H))
+    np.testing.assert_allclose(d.Ty, d0.Ty, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(d.Tu, d0.Tu, rtol=0, atol=1e-9)
+    assert abs(d.rel_error / d0.rel_error - 1) <= 1e-9
+
+
+def test_block_rotation_input_is_rescaled_only_outside_the_safe_range():
+    from frfdecouple.decoupling._blocks import _in_safe_range
+    S = np.random.default_rng(6).standard_normal((2, 2, 30)) + 0j
+    assert _in_safe_range(S) is S
+    assert _in_safe_range(np.zeros((2, 2, 3))).shape == (2, 2, 3)
+    big = _in_safe_range(1e300 * S)
+    assert 0.5 <= np.abs(big).max() <= 2.0
+
+
+def test_pair_interaction_of_blocks_in_units_of_1e300():
+    from frfdecouple.decoupling._suggest import _pair_interaction
+    G = np.random.default_rng(7).standard_normal((3, 3, 40)) + 1j
+    ref = _pair_interaction(G)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        big = _pair_interaction(1e300 * G)  # the products |G_ij G_ji| overflow
+    np.testing.assert_allclose(big, ref, rtol=1e-14)

@@ -351,6 +351,23 @@ def _diagonalising_rotation(S: np.ndarray, max_sweeps: int = 12
     return U, V
 
 
+#: Blocks whose largest magnitude lies in ``[2^-SAFE_EXP, 2^SAFE_EXP]`` are rotated as they are
+#: (their energies, sums of squares over the frequencies, neither over- nor underflow).
+SAFE_EXP = 250
+
+
+def _in_safe_range(S: np.ndarray) -> np.ndarray:
+    """``S`` itself in the safe range, else divided by the power of two nearest its largest
+    magnitude (exact): the rotations depend on the block's shape, not on its scale, and a
+    block of 1e300 (data in such units, or one corrupted sample) overflowed their energies
+    into NaN transforms."""
+    S = np.asarray(S)
+    top = float(np.max(np.abs(S))) if S.size else 0.0
+    if top == 0.0 or 2.0**-SAFE_EXP <= top <= 2.0**SAFE_EXP:
+        return S
+    return S / pow2_unit(S)
+
+
 def normalise_blocks(Ty: np.ndarray, Tu: np.ndarray, blocks: Sequence[int],
                      S_fit: Sequence[np.ndarray]
                      ) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
@@ -371,6 +388,7 @@ def normalise_blocks(Ty: np.ndarray, Tu: np.ndarray, blocks: Sequence[int],
     sl = _bounds(blocks)
     keys = []
     for s, S in zip(sl, S_fit, strict=True):
+        S = _in_safe_range(S)
         Qy, Ry = np.linalg.qr(Ty[:, s])
         Qu, Ru = np.linalg.qr(Tu[s].T)
         Sk = np.einsum("pa,abf,qb->pqf", Ry, S, Ru, optimize=True)  # Ry S Ru^T

@@ -146,8 +146,12 @@ def _pair_interaction(G: np.ndarray) -> np.ndarray:
     mag = np.abs(G)
     r = mag.shape[0]
     d = np.stack([mag[i, i] for i in range(r)])
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
         P = np.sqrt(mag * np.swapaxes(mag, 0, 1) / (d[:, None, :] * d[None, :, :]))
+        redo = ~np.isfinite(P) & (d[:, None, :] > 0) & (d[None, :, :] > 0)
+        if redo.any():  # products beyond the float range (data of 1e300): ratios first
+            E = mag / d[:, None, :]  # E[i, j] = |G_ij| / |G_ii|
+            P[redo] = np.sqrt(E * np.swapaxes(E, 0, 1))[redo]
     P = np.where(np.isfinite(P), P, np.inf)
     out = np.median(P, axis=2)
     np.fill_diagonal(out, 0.0)
