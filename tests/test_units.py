@@ -213,3 +213,15 @@ def test_pair_interaction_of_blocks_in_units_of_1e300():
         warnings.simplefilter("error", RuntimeWarning)
         big = _pair_interaction(1e300 * G)  # the products |G_ij G_ji| overflow
     np.testing.assert_allclose(big, ref, rtol=1e-14)
+
+
+def test_equilibration_of_tiny_data_with_an_all_zero_entry():
+    H = PLANT.frf.H * 1e-300
+    H[0, 1] = 0.0  # a zero entry stays out of the balance, the others are rescaled
+    d_out, d_in = equilibrate(H)
+    H0 = PLANT.frf.H.copy()
+    H0[0, 1] = 0.0
+    e_out, e_in = equilibrate(H0)
+    Heq = d_out[:, None, None] * H * d_in[None, :, None]
+    ref = e_out[:, None, None] * H0 * e_in[None, :, None]
+    np.testing.assert_allclose(np.abs(Heq), np.abs(ref), rtol=1e-12)

@@ -8,6 +8,12 @@ from .._scaling import pow2_unit
 
 __all__ = ["equilibrate"]
 
+#: Root mean squares of magnitudes in ``(_RMS_SAFE_MIN, _RMS_SAFE_MAX)`` (or 0) come from
+#: squares that neither overflow nor reach the subnormal range; others are recomputed
+#: scaled (:func:`equilibrate`).
+_RMS_SAFE_MIN = 2.0**-500
+_RMS_SAFE_MAX = 2.0**500
+
 
 def equilibrate(H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Diagonal scalings ``(d_out, d_in)`` making ``log`` RMS magnitudes balanced.
@@ -42,11 +48,15 @@ def equilibrate(H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """
     n_out, n_in = H.shape[:2]
     mag = np.abs(H)
-    # each entry's RMS from its magnitudes over an exact power of two near their largest:
-    # the squares neither overflow (|H| above 1e154) nor underflow (below 1e-154), and for
-    # data between those the same bits as the unscaled RMS (every step scales exactly)
-    unit = pow2_unit(mag, axis=2)
-    M = np.sqrt(np.mean((mag / unit[:, :, None]) ** 2, axis=2)) * unit
+    with np.errstate(over="ignore", under="ignore"):
+        M = np.sqrt(np.mean(mag**2, axis=2))
+    low = ~(M > _RMS_SAFE_MIN)  # small, or 0 (an all-zero entry is 0 either way)
+    if not np.all(M < _RMS_SAFE_MAX) or (low.any() and np.any(mag[low])):
+        # squares beyond the float range (|H| above about 1e154, or below 1e-151 where they
+        # lose digits or vanish): each entry's RMS over an exact power of two near its
+        # largest magnitude (exact scaling: the same value the squares would give)
+        unit = pow2_unit(mag, axis=2)
+        M = np.sqrt(np.mean((mag / unit[:, :, None]) ** 2, axis=2)) * unit
     pos = np.argwhere(M > 0)
     if pos.size == 0:
         return np.ones(n_out), np.ones(n_in)
