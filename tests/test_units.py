@@ -225,3 +225,72 @@ def test_equilibration_of_tiny_data_with_an_all_zero_entry():
     Heq = d_out[:, None, None] * H * d_in[None, :, None]
     ref = e_out[:, None, None] * H0 * e_in[None, :, None]
     np.testing.assert_allclose(np.abs(Heq), np.abs(ref), rtol=1e-12)
+
+
+# -- estimation from time records ---------------------------------------------------------
+def _records(n=20000, seed=0):
+    rng = np.random.default_rng(seed)
+    u = rng.standard_normal((n, 2))
+    y = u @ np.array([[1.0, 0.5], [0.3, -1.0]]).T + 1e-3 * rng.standard_normal((n, 2))
+    return u, y
+
+
+@pytest.mark.parametrize("cu, cy", [(2.0**1000, 2.0**990), (2.0**-1000, 2.0**-1010),
+                                    (2.0**600, 1.0), (2.0**-700, 2.0**-650)])
+def test_h1_estimate_in_power_of_two_units_beyond_the_range_is_exact(cu, cy):
+    # before: S_uu overflowed (underflowed) and the inputs were reported as not
+    # persistently exciting at every frequency; records scaled by powers of two are
+    # estimated on exactly rescaled records: the same bits, H and std scaled by cy / cu
+    from frfdecouple import estimate_frf
+    u, y = _records()
+    ref = estimate_frf((u, y), fs=1000.0)
+    got = estimate_frf((cu * u, cy * y), fs=1000.0)
+    assert np.array_equal(got.H, ref.H * (cy / cu))
+    assert np.array_equal(got.std, ref.std * (cy / cu))
+    assert np.array_equal(got.coherence, ref.coherence)
+
+
+@pytest.mark.parametrize("cu, cy", [(1e300, 1e300), (1e-300, 1e-300), (1e160, 1.0)])
+def test_h1_estimate_in_units_whose_spectral_sums_under_or_overflow(cu, cy):
+    from frfdecouple import estimate_frf
+    u, y = _records()
+    ref = estimate_frf((u, y), fs=1000.0)
+    got = estimate_frf((cu * u, cy * y), fs=1000.0)
+    np.testing.assert_allclose(got.H, ref.H * (cy / cu), rtol=1e-12)
+    # std and coherence come from the residual spectrum S_yy - H S_uy, whose cancellation
+    # turns the records' rounding (eps) into about eps / (1 - coherence) relative
+    rtol = 100 * np.finfo(float).eps / float(np.min(1 - ref.coherence))
+    np.testing.assert_allclose(got.std, ref.std * (cy / cu), rtol=rtol)
+    np.testing.assert_allclose(got.coherence, ref.coherence, rtol=0, atol=1e-12)
+
+
+def test_h1_estimate_in_ordinary_units_is_used_as_given():
+    from frfdecouple.data._estimate import _in_safe_units
+    u, y = _records(200)
+    exps = [(u, y)]
+    tops = ([float(np.abs(u).max())], [float(np.abs(y).max())])
+    assert _in_safe_units(exps, tops) == (exps, 1.0, 1.0)
+
+
+@pytest.mark.parametrize("cu, cy, match", [
+    (1e-300, 1e300, "exceeds the float64 range"),
+    (1e200, 1e-200, "lies below the float64 range"),
+])
+def test_h1_estimate_beyond_the_float_range_is_refused(cu, cy, match):
+    from frfdecouple import estimate_frf
+    u, y = _records()
+    with pytest.raises(ValueError, match=match):
+        estimate_frf((cu * u, cy * y), fs=1000.0)
+
+
+@pytest.mark.parametrize("c", [1e300, 1e-300])
+def test_periodic_estimate_in_units_of_1e300(c):
+    from frfdecouple import estimate_frf_periodic
+    rng = np.random.default_rng(1)
+    period = 128
+    one = [rng.standard_normal((period, 2)) for _ in range(2)]
+    A = np.array([[1.0, 0.5], [0.3, -1.0]])
+    exps = [(np.tile(p, (4, 1)), np.tile(p, (4, 1)) @ A.T) for p in one]
+    ref = estimate_frf_periodic(exps, fs=128.0, period=period)
+    got = estimate_frf_periodic([(c * u, c * y) for u, y in exps], fs=128.0, period=period)
+    np.testing.assert_allclose(got.H, ref.H, rtol=1e-12, atol=1e-12)

@@ -42,7 +42,10 @@ Experiment = tuple[Any, Any]
 
 
 # -- validation ---------------------------------------------------------------------------------
-def _channels(value: Any, name: str, index: int) -> np.ndarray:
+def _channels(value: Any, name: str, index: int, tops: list[float] | None = None
+              ) -> np.ndarray:
+    """One record as a validated 2-D float array; its largest magnitude is appended to
+    ``tops`` when given (from the two reductions that also check it finite)."""
     arr = as_float_array(value, f"{name} of experiment {index}")
     if arr.ndim == 1:
         arr = arr[:, None]
@@ -58,8 +61,9 @@ def _channels(value: Any, name: str, index: int) -> np.ndarray:
             f"{name} of experiment {index} has shape {arr.shape}: fewer samples than channels; "
             f"time runs down the rows, pass {name} as (n_samples, n_channels) (transpose it?)"
         )
-    bad = ~np.isfinite(arr)
-    if bad.any():
+    hi, lo = float(arr.max()), float(arr.min())  # NaN propagates; finite iff both are
+    if not (np.isfinite(hi) and np.isfinite(lo)):
+        bad = ~np.isfinite(arr)
         cols = np.flatnonzero(bad.any(axis=0))
         where = ", ".join(
             f"channel {j} ({name}{j + 1}): {int(bad[:, j].sum())} sample(s), first at sample "
@@ -69,11 +73,15 @@ def _channels(value: Any, name: str, index: int) -> np.ndarray:
             f"{name} of experiment {index} contains NaN or Inf: {where}{more}; remove or "
             "interpolate them (or cut the record) before estimating"
         )
+    if tops is not None:
+        tops.append(max(hi, -lo))
     return np.ascontiguousarray(arr)  # same round-off whatever the memory layout
 
 
-def _experiments(experiments: Any) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Normalise ``(u, y)`` or ``[(u, y), ...]`` to a list of validated 2-D float arrays."""
+def _experiments(experiments: Any, tops: tuple[list[float], list[float]] | None = None
+                 ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Normalise ``(u, y)`` or ``[(u, y), ...]`` to a list of validated 2-D float arrays
+    (the records' largest magnitudes appended to ``tops = (inputs', outputs')`` when given)."""
     if isinstance(experiments, tuple) and len(experiments) == 2 and not isinstance(
         experiments[0], (tuple, list)
     ):
@@ -97,8 +105,8 @@ def _experiments(experiments: Any) -> list[tuple[np.ndarray, np.ndarray]]:
                 f"experiment {i} must be a (u, y) pair, got {what}; for a single experiment "
                 "pass the tuple (u, y) or the list [(u, y)]"
             )
-        u = _channels(item[0], "u", i)
-        y = _channels(item[1], "y", i)
+        u = _channels(item[0], "u", i, None if tops is None else tops[0])
+        y = _channels(item[1], "y", i, None if tops is None else tops[1])
         if u.shape[0] != y.shape[0]:
             raise ValueError(
                 f"experiment {i}: u has {u.shape[0]} samples but y has {y.shape[0]}; u and y must "
@@ -224,6 +232,60 @@ def _excitation_checks(exps: list[tuple[np.ndarray, np.ndarray]]) -> None:
         names = [f"y{j + 1} (column {j} of y)" for j in np.flatnonzero(still_y)]
         warn(f"output(s) {', '.join(names)} are constant in every experiment (a dead or "
              "saturated sensor?): their rows of H are zero", stacklevel=4)
+
+
+#: Records whose largest magnitude lies in ``[2^-RECORD_RANGE_EXP, 2^RECORD_RANGE_EXP]`` are
+#: transformed as given; outside, the estimators work on records divided by an exact power
+#: of two (the spectral sums, up to ``n_seg nperseg^2`` times a squared sample, then neither
+#: over- nor underflow) and scale ``H`` and its ``std`` back.
+RECORD_RANGE_EXP = 200
+
+
+def _record_unit(tops: Sequence[float]) -> float:
+    """The power of two nearest the largest of the records' magnitudes ``tops`` when it lies
+    outside the safe range, else 1."""
+    top = max(tops)
+    if top == 0.0 or 2.0**-RECORD_RANGE_EXP <= top <= 2.0**RECORD_RANGE_EXP:
+        return 1.0
+    return float(np.exp2(np.round(np.log2(top))))
+
+
+def _in_safe_units(exps: list[tuple[np.ndarray, np.ndarray]],
+                   tops: tuple[list[float], list[float]]
+                   ) -> tuple[list[tuple[np.ndarray, np.ndarray]], float, float]:
+    """The experiments with inputs and outputs each in the safe range, and the units
+    ``(unit_u, unit_y)`` they were divided by: one unit for all the inputs of all
+    experiments and one for all the outputs (the sums run over experiments); ``tops``: the
+    records' largest magnitudes from :func:`_experiments`. H1 and the periodic estimates
+    are equivariant: ``u / a`` and ``y / b`` give ``H a / b`` exactly for powers of two
+    ``a``, ``b``. Records of 1e160 (or 1e-300) otherwise overflowed (underflowed) their
+    spectral sums, and the inputs were reported as not persistently exciting."""
+    unit_u = _record_unit(tops[0])
+    unit_y = _record_unit(tops[1])
+    if unit_u == 1.0 and unit_y == 1.0:
+        return exps, 1.0, 1.0
+    return [(u / unit_u, y / unit_y) for u, y in exps], unit_u, unit_y
+
+
+def _frf_in_units(freq: np.ndarray, H: np.ndarray, std: np.ndarray, coherence: np.ndarray | None,
+                  unit_u: float, unit_y: float) -> FRF:
+    """The FRF of the estimate made in safe units (:func:`_in_safe_units`), in the records'
+    units: ``H`` and ``std`` times ``unit_y / unit_u`` (exact), refused when that leaves the
+    float64 range."""
+    gain = unit_y / unit_u
+    if gain != 1.0:
+        top = float(np.max(np.abs(H))) if H.size else 0.0
+        with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+            H, std = H * gain, std * gain
+        if not (np.all(np.isfinite(H)) and np.all(np.isfinite(std))):
+            raise ValueError(
+                f"the estimated H exceeds the float64 range (outputs of about {unit_y:.3g} per "
+                f"input of about {unit_u:.3g}): express the records in other units")
+        if top > 0 and not top * gain >= np.finfo(float).tiny:
+            raise ValueError(
+                f"the estimated H lies below the float64 range (outputs of about {unit_y:.3g} "
+                f"per input of about {unit_u:.3g}): express the records in other units")
+    return FRF(freq, H, std=std, coherence=coherence)
 
 
 def estimate_frf(
@@ -391,8 +453,10 @@ def estimate_frf(
     >>> bool(np.allclose(frf.H[:, :, 10].real, [[1.0, 0.5], [0.2, -1.0]], atol=0.01))
     True
     """
-    exps = _experiments(experiments)
+    tops: tuple[list[float], list[float]] = ([], [])
+    exps = _experiments(experiments, tops)
     fs = check_real(fs, "fs", positive=True)
+    exps, unit_u, unit_y = _in_safe_units(exps, tops)
     if not isinstance(detrend, str) or detrend not in _DETRENDS:
         raise ValueError(f"detrend must be one of {list(_DETRENDS)}, got {detrend!r}")
     _excitation_checks(exps)
@@ -494,7 +558,7 @@ def estimate_frf(
     del Suu, M, power, rc
     logger.info("H1 from %d experiment(s), %d segments, %d frequencies %.4g-%.4g Hz",
                 len(exps), n_seg, freq.size, freq[0], freq[-1])
-    return FRF(freq, Syu.transpose(1, 2, 0), std=std, coherence=coh)
+    return _frf_in_units(freq, Syu.transpose(1, 2, 0), std, coh, unit_u, unit_y)
 
 
 #: Fewest inputs from which :func:`_accumulate` forms its sums of outer products over the
@@ -916,8 +980,10 @@ def estimate_frf_periodic(
     >>> frf.H.shape, bool(np.allclose(frf.H, A[:, :, None]))
     ((2, 2, 64), True)
     """
-    exps = _experiments(experiments)
+    tops: tuple[list[float], list[float]] = ([], [])
+    exps = _experiments(experiments, tops)
     fs = check_real(fs, "fs", positive=True)
+    exps, unit_u, unit_y = _in_safe_units(exps, tops)
     period = check_int(period, "period", minimum=2)
     _excitation_checks(exps)
     if not isinstance(method, str) or method not in _PERIODIC_METHODS:
@@ -980,7 +1046,8 @@ def estimate_frf_periodic(
             "%.4g-%.4g Hz", local_order, n_lines, n_exp, n_in, freq.size, freq[0], freq[-1])
         if lof is not None:
             _report_lack_of_fit(freq, lof, dfn, dfd, n_lines)
-        return FRF(freq, H.transpose(1, 2, 0), std=np.sqrt(var).transpose(1, 2, 0))
+        return _frf_in_units(freq, H.transpose(1, 2, 0), np.sqrt(var).transpose(1, 2, 0), None,
+                             unit_u, unit_y)
     scale = np.sqrt(np.sum(np.abs(Ub) ** 2, axis=2))  # per input row
     with np.errstate(invalid="ignore", divide="ignore"):
         Un = Ub / np.where(scale > 0, scale, 1.0)[:, :, None]
@@ -1005,4 +1072,5 @@ def estimate_frf_periodic(
         var += vz[:, :, None] * (np.abs(Upinv[:, e, :]) ** 2)[:, None, :]
     logger.info("periodic FRF per line from %d experiment(s), %d lines %.4g-%.4g Hz", n_exp,
                 freq.size, freq[0], freq[-1])
-    return FRF(freq, H.transpose(1, 2, 0), std=np.sqrt(var).transpose(1, 2, 0))
+    return _frf_in_units(freq, H.transpose(1, 2, 0), np.sqrt(var).transpose(1, 2, 0), None,
+                             unit_u, unit_y)
