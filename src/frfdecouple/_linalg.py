@@ -131,11 +131,36 @@ def perron_root(A: Any, *, rtol: float = PERRON_RTOL,
     2.0
     """
     A = _checked_nonnegative_stack(A, rtol, max_iter)
+    return _perron_root_stack(A, A.max(axis=(-2, -1)) if A.size else np.zeros(A.shape[:-2]),
+                              rtol, max_iter)
+
+
+def perron_root_unchecked(M: np.ndarray, top: np.ndarray, *, rtol: float = PERRON_RTOL,
+                          max_iter: int = PERRON_MAX_ITER) -> np.ndarray:
+    """:func:`perron_root` of a stack known nonnegative and finite, given the largest entry
+    of each matrix: the same roots, bit for bit, without the checks' passes over the stack.
+
+    An internal entry for callers that built the stack and have its maxima on the way (the
+    interaction measures, which also read them to find the matrices with an infinite
+    entry). ``M`` is a float64 array ``(..., n, n)`` with nonnegative finite entries (not
+    checked), ``top`` the array ``M.max(axis=(-2, -1))`` (checked finite: a cheap test on
+    one value per matrix); ``rtol`` and ``max_iter`` are not checked.
+    """
+    if top.size and not np.isfinite(top).all():
+        raise ValueError("internal error: perron_root_unchecked needs finite matrices; "
+                         "leave out those whose largest entry is not finite")
+    return _perron_root_stack(M, top, rtol, max_iter)
+
+
+def _perron_root_stack(A: np.ndarray, top: np.ndarray, rtol: float,
+                       max_iter: int) -> np.ndarray:
+    """The iteration of :func:`perron_root` on a checked float stack ``A`` with its
+    per-matrix maxima ``top``."""
     batch = A.shape[:-2]
     # each matrix divided by an exact power of two near its largest entry: the products, and
     # the closed form's b c, neither under- nor overflow whatever the units (bit-identical
     # results, scaled back, for data in the normal range)
-    _, expo = np.frexp(A.max(axis=(-2, -1)) if A.size else np.zeros(batch))
+    _, expo = np.frexp(top)
     unit = np.ldexp(1.0, np.clip(expo, -1021, 1023))
     A = A / unit[..., None, None]
     small = _perron_small(A)
@@ -734,4 +759,4 @@ def _perron_vectors_stack(M: np.ndarray, top: np.ndarray, rtol: float, max_iter:
     return rho * unit, u, v
 
 
-__all__ += ["perron_vectors", "perron_root_ranked"]
+__all__ += ["perron_vectors", "perron_root_ranked", "perron_root_unchecked"]

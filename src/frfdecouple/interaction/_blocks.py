@@ -77,7 +77,9 @@ def block_norms(frf: Any, blocks: Sequence[int]) -> np.ndarray:
     ndarray, shape (n_blocks, n_blocks, n_freq)
         ``N[i, j] = ||G_ij G_jj^-1||_2`` for ``i != j``, 0 on the diagonal;
         ``inf`` where ``G_jj`` is singular (smallest singular value below
-        ``L eps`` times the largest, or zero).
+        ``L eps`` times the largest, or zero), and where ``G_ij G_jj^-1``
+        overflows float64 (a 1x1 block: ``|G_ij| / |G_jj|`` above about
+        ``1.8e308``).
 
     Examples
     --------
@@ -107,9 +109,27 @@ def block_norms(frf: Any, blocks: Sequence[int]) -> np.ndarray:
         for i, si in enumerate(sl):
             if i == j:
                 continue
-            nrm = np.linalg.norm(G[:, si, sj] @ inv, ord=2, axis=(1, 2))
-            N[i, j] = np.where(ok, nrm, np.inf)
+            N[i, j] = np.where(ok, _spectral_norms(G[:, si, sj], inv), np.inf)
     return N
+
+
+def _spectral_norms(Gij: np.ndarray, inv: np.ndarray) -> np.ndarray:
+    """``||Gij @ inv||_2`` per frequency (stacks ``(n_freq, Li, Lj)``, ``(n_freq, Lj, Lj)``);
+    ``inf`` where the product is not finite (an entry above the float64 range: a block ratio
+    that overflows, the convention of a singular diagonal block)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        P = Gij @ inv
+    try:
+        nrm: np.ndarray | None = np.linalg.norm(P, ord=2, axis=(1, 2))
+    except np.linalg.LinAlgError:  # the SVD of a non-finite product
+        nrm = None
+    if nrm is not None and nrm.max(initial=0.0) < np.inf:
+        return nrm
+    fin = np.isfinite(P).all(axis=(1, 2))  # found only once a norm is not finite
+    out = np.full(P.shape[0], np.inf)
+    if fin.any():
+        out[fin] = nrm[fin] if nrm is not None else np.linalg.norm(P[fin], ord=2, axis=(1, 2))
+    return out
 
 
 def block_interaction_bound(frf: Any, blocks: Sequence[int]) -> np.ndarray:
@@ -142,7 +162,10 @@ def block_interaction_bound(frf: Any, blocks: Sequence[int]) -> np.ndarray:
     Returns
     -------
     ndarray, shape (n_freq,)
-        ``inf`` where a diagonal block is singular; 0 for one block.
+        ``inf`` where a diagonal block is singular or a block norm is not
+        finite (``G_ij G_jj^-1`` overflows float64: with blocks of size 1,
+        where :func:`frfdecouple.interaction_bound` is ``inf`` for an
+        overflowing ratio); 0 for one block.
 
     Raises
     ------

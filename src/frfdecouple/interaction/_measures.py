@@ -8,6 +8,7 @@ per frequency, frequency last. See
 
 from __future__ import annotations
 
+import contextlib
 import math
 import warnings
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -17,7 +18,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .._errors import warn
-from .._linalg import perron_root, relative_gain_stack
+from .._linalg import perron_root_unchecked, relative_gain_stack
 from .._scaling import pow2_unit
 from ..data import FRF, _check_band, _coerce_frf
 
@@ -88,6 +89,35 @@ def _warn_zero(frf: FRF, diag: np.ndarray, what: str, quiet: bool) -> None:
     msg = _zero_diag_message(frf, diag, what)
     if msg is not None and not quiet:
         warn(msg, stacklevel=4)
+
+
+def _overflow_message(frf: FRF, what: str) -> str | None:
+    """The warning text for the frequencies with a non-zero diagonal at which a ratio
+    ``|G_ij| / |G_jj|`` overflows float64 (``rho(|E|)`` is ``inf`` there, as at a zero
+    diagonal element), else ``None``. A pass over the whole stack: called only once an
+    ``inf`` has been seen."""
+    n = frf.n_out
+    mag = np.abs(np.asarray(frf.H))
+    idx = np.arange(n)
+    diag = mag[idx, idx]  # (n, n_freq), a copy
+    ok = np.all(diag > 0, axis=0)
+    if not ok.any():
+        return None
+    with np.errstate(over="ignore"):
+        E = mag[:, :, ok] / diag[None, :, ok]
+    over = np.isinf(E)  # finite / positive: inf only by overflow (the diagonal is 1)
+    hit = over.any(axis=(0, 1))
+    if not hit.any():
+        return None
+    f = int(np.flatnonzero(hit)[0])
+    i, j = (int(v) for v in np.argwhere(over[:, :, f])[0])
+    k = int(np.flatnonzero(ok)[f])
+    return (
+        f"{what}: the ratio |G_ij| / |G_jj| of ({frf.outputs[i]}, {frf.inputs[j]}) to "
+        f"({frf.outputs[j]}, {frf.inputs[j]}) overflows float64 at {frf.freq[k]:g} Hz "
+        f"({int(hit.sum())} frequency/ies with an overflowing ratio in all); the measure is "
+        "inf there, as at a zero diagonal element"
+    )
 
 
 # -- measures ------------------------------------------------------------------
@@ -195,7 +225,7 @@ def _gershgorin(frf: FRF, axis: str, quiet: bool) -> np.ndarray:
     mag[np.arange(frf.n_out), np.arange(frf.n_out)] = 0.0  # off-diagonal part only
     off = mag.sum(axis=1 if axis == "row" else 0)  # (n, n_freq)
     _warn_zero(frf, diag, f"gershgorin_ratio(axis={axis!r})", quiet)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # overflow: inf
         ratio = np.where(diag > 0, off / np.where(diag > 0, diag, 1.0), np.inf)
     return np.asarray(ratio, dtype=float)
 
@@ -217,7 +247,9 @@ def gershgorin_ratio(frf: Any, axis: Literal["row", "column"] = "row") -> np.nda
     Returns
     -------
     ndarray, shape (n, n_freq)
-        ``inf`` (with a ``DecouplingWarning``) where the diagonal element is 0.
+        ``inf`` (with a ``DecouplingWarning``) where the diagonal element is 0;
+        ``inf`` also where a ratio overflows float64 (an off-diagonal sum
+        above about ``1.8e308`` times the diagonal element).
 
     Raises
     ------
@@ -252,7 +284,8 @@ def _interaction_matrices(frf: FRF) -> tuple[np.ndarray, np.ndarray]:
     """``|E|`` of the frequencies with a non-zero diagonal, frequency first, and that mask.
 
     ``|E_ij| = |G_ij| / |G_jj|`` with a zero diagonal, shape ``(n_ok, n, n)``, C-contiguous
-    (one pass for the magnitudes, one for the division).
+    (one pass for the magnitudes, one for the division); ``inf`` where a ratio overflows
+    (:func:`_perron_of` gives those matrices ``inf``).
     """
     n = frf.n_out
     mag = np.empty((frf.n_freq, n, n))
@@ -262,28 +295,62 @@ def _interaction_matrices(frf: FRF) -> tuple[np.ndarray, np.ndarray]:
     ok = np.all(diag > 0, axis=1)
     if not ok.all():
         mag, diag = mag[ok], diag[ok]
-    mag /= diag[:, None, :]
+    with np.errstate(over="ignore"):  # a ratio above the float64 range: inf
+        mag /= diag[:, None, :]
     mag[:, idx, idx] = 0.0
     return mag, ok
 
 
 def _perron_of(E: np.ndarray) -> np.ndarray:
+    """``rho(|E|)`` of a stack of interaction matrices ``(k, n, n)``, C-contiguous, entries
+    nonnegative and finite or ``inf``: ``inf`` for a matrix with an ``inf`` entry (a ratio
+    that overflows float64; the convention of a zero diagonal element)."""
     n = E.shape[-1]
     if n == 1:
         return np.zeros(E.shape[0])
     if n == 2:
-        return np.sqrt(E[:, 0, 1] * E[:, 1, 0])
-    return perron_root(E)  # batched, Collatz-Wielandt bounds to PERRON_RTOL
+        return _sqrt_product(E[:, 0, 1], E[:, 1, 0])
+    # the maxima perron_root would take for its scaling, read here for the inf entries too
+    top = E.max(axis=(1, 2)) if E.size else np.zeros(E.shape[0])
+    if top.size == 0 or top.max() < np.inf:  # batched, Collatz-Wielandt bounds to PERRON_RTOL
+        return perron_root_unchecked(E, top)
+    fin = top < np.inf
+    out = np.full(E.shape[0], np.inf)
+    if fin.any():
+        out[fin] = perron_root_unchecked(E[fin], top[fin])
+    return out
+
+
+def _sqrt_product(e01: np.ndarray, e10: np.ndarray) -> np.ndarray:
+    """``rho(|E|) = sqrt(|E_01| |E_10|)`` of 2x2 interaction matrices; ``inf`` where an
+    entry is ``inf`` (an overflowing ratio), also when the other one is 0 (``inf * 0``)."""
+    with np.errstate(invalid="ignore"):
+        rho = np.sqrt(e01 * e10)
+    nan = np.isnan(rho)
+    if nan.any():
+        rho[nan] = np.inf
+    return rho
+
+
+def _rho_exact(frf: FRF) -> np.ndarray:
+    """``rho(|E|)`` at every frequency of a square FRF (``inf`` at a zero diagonal element
+    or an overflowing ratio), each root computed exactly."""
+    E, ok = _interaction_matrices(frf)
+    out = np.full(frf.n_freq, np.inf)
+    if E.shape[0]:
+        out[ok] = _perron_of(E)
+    return out
 
 
 def _interaction_bound(frf: FRF, quiet: bool) -> np.ndarray:
     _require_square(frf, "interaction_bound")
     if not quiet:
         _warn_zero(frf, _diag(frf), "interaction_bound", quiet)
-    E, ok = _interaction_matrices(frf)
-    out = np.full(frf.n_freq, np.inf)
-    if E.shape[0]:
-        out[ok] = _perron_of(E)
+    out = _rho_exact(frf)
+    if not quiet and not out.max(initial=0.0) < np.inf:
+        msg = _overflow_message(frf, "interaction_bound")
+        if msg is not None:
+            warn(msg, stacklevel=4)
     return out
 
 
@@ -298,7 +365,7 @@ def _rescaled(x: np.ndarray) -> np.ndarray:
 def _magnitude_stack(frf: FRF | None, *, ratio: bool = False, out: np.ndarray | None = None,
                      filled: bool = False
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float | None,
-                                np.ndarray | None]:
+                                np.ndarray | None, bool]:
     """``|G|`` with a zero diagonal, frequency last ``(n, n, n_freq)`` C-contiguous, the
     diagonal ``|G_jj|`` ``(n, n_freq)`` (1 where a diagonal entry is zero), the mask of
     the frequencies with a non-zero diagonal (``|G|`` is zero at the others) and, for
@@ -314,8 +381,11 @@ def _magnitude_stack(frf: FRF | None, *, ratio: bool = False, out: np.ndarray | 
     :func:`frfdecouple.decoupling._result.transform_stack`), so the pass is not repeated.
     ``frf`` may be ``None`` when ``out`` holds the magnitudes (``filled``): everything
     here is read from them (see :func:`_rho_stats_magnitudes`).
-    The last item: the row sums of ``|E|`` ``(n, n_freq)`` when computed on the way (large
-    plants, :func:`_magnitude_rows`), else ``None``.
+    The fifth item: the row sums of ``|E|`` ``(n, n_freq)`` when computed on the way
+    (large plants, :func:`_magnitude_rows`), else ``None``. The last: whether a frequency
+    with a non-zero diagonal has an entry below :data:`_RHO_DIAG_MIN` (found with the mask,
+    by one comparison; always ``False`` with row sums, which mark those frequencies
+    ``inf`` instead), for :func:`_shrinking_bounds`.
     """
     if frf is None:
         if out is None or not filled:
@@ -325,21 +395,29 @@ def _magnitude_stack(frf: FRF | None, *, ratio: bool = False, out: np.ndarray | 
         mag = np.empty(frf.H.shape) if out is None else out
     n = mag.shape[0]
     if mag.size >= _ROW_PASS_MIN:
-        return _magnitude_rows(frf, mag, ratio=ratio, filled=filled)
+        return (*_magnitude_rows(frf, mag, ratio=ratio, filled=filled), False)
     if not filled:
         np.abs(frf.H, out=mag)  # type: ignore[union-attr]
     idx = np.arange(n)
     diag = mag[idx, idx]  # (n, n_freq), a copy
-    ok = np.all(diag > 0, axis=0)
-    every = bool(ok.all())
+    # non-zero and not below _RHO_DIAG_MIN (usually every entry: one comparison for both)
+    safe = np.all(diag >= _RHO_DIAG_MIN, axis=0)
+    small = False
+    if safe.all():
+        ok, every = safe, True
+    else:
+        ok = np.all(diag > 0, axis=0)
+        every = bool(ok.all())
+        small = bool(np.any(ok & ~safe))
     if not every:
         diag[:, ~ok] = 1.0
         mag[:, :, ~ok] = 0.0
     mag[idx, idx] = 0.0
     top = None
     if ratio and every:  # bounds per row and frequency, then the few exact divisions
-        top = _largest_ratio(mag, diag, mag.max(axis=1) / diag)
-    return mag, diag, ok, top, None
+        with np.errstate(over="ignore"):  # a ratio above the float64 range: inf
+            top = _largest_ratio(mag, diag, mag.max(axis=1) / diag)
+    return mag, diag, ok, top, None, small
 
 
 #: Entries of ``H`` from which :func:`_magnitude_stack` works one output row at a time
@@ -363,29 +441,46 @@ def _magnitude_rows(frf: FRF | None, mag: np.ndarray, *, ratio: bool,
     The ratio is found row by row too (:func:`_row_ratio`): the exact ratios of a row are
     divided out, in cache, only at the frequencies whose bound reaches the largest ratio
     found so far; the largest of them is the largest of all the divisions.
+
+    A ratio ``|G_ij| / |G_jj|`` that overflows float64 makes that frequency's row sums
+    ``inf`` (or NaN: ``inf * 0``), and they are set to ``inf`` where a diagonal entry is
+    below :data:`_RHO_DIAG_MIN`: :func:`_shrinking_bounds` leaves those frequencies to the
+    exact roots.
     """
     n = mag.shape[0]
     idx = np.arange(n)
     # (n, n_freq): the diagonal of |H| (a copy, taken before the rows' diagonals are zeroed)
     diag = mag[idx, idx] if filled else np.abs(frf.H[idx, idx])  # type: ignore[union-attr]
-    ok = np.all(diag > 0, axis=0)
-    every = bool(ok.all())
+    # non-zero and not below _RHO_DIAG_MIN (usually every entry: one comparison for both)
+    safe = np.all(diag >= _RHO_DIAG_MIN, axis=0)
+    tiny = None
+    if safe.all():
+        ok, every = safe, True
+    else:
+        ok = np.all(diag > 0, axis=0)
+        every = bool(ok.all())
+        tiny = ok & ~safe
     top = 0.0 if ratio and every else None
     ref = diag
     if not every:
         diag[:, ~ok] = 1.0
-    y = 1.0 / diag
+    with np.errstate(over="ignore"):  # 1 / |G_jj| of a subnormal entry: inf
+        y = 1.0 / diag
     rows = np.empty(diag.shape)
-    for i in range(n):
-        m = mag[i]
-        if not filled:
-            np.abs(frf.H[i], out=m)  # type: ignore[union-attr]
-        if not every:
-            m[:, ~ok] = 0.0
-        m[i] = 0.0
-        if top is not None:
-            top = _row_ratio(m, ref, i, top)
-        np.einsum("jf,jf->f", m, y, out=rows[i])
+    # the ratios of _row_ratio: inf where one overflows float64 (einsum does not warn)
+    with np.errstate(over="ignore") if top is not None else contextlib.nullcontext():
+        for i in range(n):
+            m = mag[i]
+            if not filled:
+                np.abs(frf.H[i], out=m)  # type: ignore[union-attr]
+            if not every:
+                m[:, ~ok] = 0.0
+            m[i] = 0.0
+            if top is not None:
+                top = _row_ratio(m, ref, i, top)
+            np.einsum("jf,jf->f", m, y, out=rows[i])
+    if tiny is not None and tiny.any():  # marked for _shrinking_bounds: no power steps there
+        rows[:, tiny] = np.inf
     return mag, diag, ok, top, rows
 
 
@@ -432,7 +527,8 @@ def _largest_ratio(mag: np.ndarray, d: np.ndarray, ub: np.ndarray) -> float:
 def _shrinking_bounds(mag: np.ndarray, d: np.ndarray, ok: np.ndarray,
                       need: Callable[[np.ndarray, np.ndarray], np.ndarray],
                       first: np.ndarray | None = None, check_from: int = 2,
-                      few: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                      few: int | None = None, small_d: bool = False
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Collatz-Wielandt bounds ``lower <= rho(|E|) <= upper`` per frequency, by shifted power
     steps on the frequencies still undecided only, and the margin of their rounding.
 
@@ -449,6 +545,16 @@ def _shrinking_bounds(mag: np.ndarray, d: np.ndarray, ok: np.ndarray,
     step after which ``need`` is asked (each look costs a few passes over the frequencies,
     cheap against a step on a large stack, not on a small one). The steps stop once at
     most ``few`` (default :data:`_RHO_EXACT_FEW`) frequencies are undecided.
+
+    A frequency whose largest row sum of ``|E|`` (the first upper bound) is not below
+    :data:`_RHO_STEP_MAX` (a ratio that overflows float64 makes it ``inf``), or whose
+    diagonal holds an entry below :data:`_RHO_DIAG_MIN`, leaves the steps after the first
+    with the bounds ``[0, inf]`` and margin 0: a later step's ``|E| x`` or ``x / |G_jj|``
+    could overflow there. Such frequencies always reach the exact roots, where ``|E|`` with
+    an ``inf`` entry gives ``inf`` (:func:`_perron_of`). They are found from the first upper
+    bound, which the margin reads too, and from the diagonal when ``small_d`` says that one
+    of its entries is that small (the mask of :func:`_magnitude_stack`); ``first`` marks
+    them by ``inf`` row sums instead (:func:`_magnitude_rows`).
     """
     few = _RHO_EXACT_FEW if few is None else few
     n, _, N = mag.shape
@@ -460,6 +566,11 @@ def _shrinking_bounds(mag: np.ndarray, d: np.ndarray, ok: np.ndarray,
     M, D = (mag, d) if act is None else (mag.take(act, axis=2), d[:, act])
     x = np.ones(D.shape)
     tiny = np.finfo(float).tiny
+    if first is not None:
+        first = first if act is None else first[:, act]
+    elif small_d:  # the first step's 1 / |G_jj| may overflow: inf, without numpy's warning
+        with np.errstate(over="ignore"):
+            first = np.einsum("ijf,jf->if", M, x / D)
     best, stall = N + 1, 0
     # a small stack looks every other step while far from ``few`` (a look costs about a
     # step there); a large one after every step (a step costs many looks)
@@ -467,7 +578,7 @@ def _shrinking_bounds(mag: np.ndarray, d: np.ndarray, ok: np.ndarray,
     next_look = 0
     for k in range(_RHO_MAX_STEPS + 1):
         if k == 0 and first is not None:
-            Ax = first if act is None else first[:, act]
+            Ax = first
         else:
             Ax = np.einsum("ijf,jf->if", M, x / D)  # |E| x
         ratio = Ax / x
@@ -479,8 +590,18 @@ def _shrinking_bounds(mag: np.ndarray, d: np.ndarray, ok: np.ndarray,
         else:
             lo = lower[act] = np.maximum(lower[act], lo_k)
             up = upper[act] = np.minimum(upper[act], up_k)
-        if k == 0:  # x = 1: the row sums, >= rho
-            rows = Ax.max(axis=0) * _RHO_BOUND_MARGIN
+        if k == 0:  # x = 1: up_k is the largest row sum (Ax / 1 is Ax), >= rho
+            if small_d or not up_k.max(initial=0.0) < _RHO_STEP_MAX:  # (NaN compares false)
+                bad = ~(up_k < _RHO_STEP_MAX)
+                if small_d:
+                    bad |= D.min(axis=0) < _RHO_DIAG_MIN
+                at = np.flatnonzero(bad) if act is None else act[bad]
+                lower[at], upper[at] = 0.0, np.inf  # left to the exact roots
+                sel = ~bad
+                act = np.flatnonzero(sel) if act is None else act[sel]
+                M, D, x, Ax = np.compress(sel, M, axis=2), D[:, sel], x[:, sel], Ax[:, sel]
+                up_k, lo, up = up_k[sel], lower[act], upper[act]
+            rows = up_k * _RHO_BOUND_MARGIN
             if act is None:
                 margin = rows
             else:
@@ -537,6 +658,14 @@ _RHO_EXACT_FEW = 16
 #: small stack skips its next look (on planted 8x8 plants, raw and decoupled, the count
 #: falls by about 2.5 a step: from above 4 times the few, one step does not reach it).
 _RHO_SKIP_ABOVE = 4
+#: Largest first upper bound (row sum of ``|E|``), and reciprocal of the smallest diagonal
+#: entry ``|G_jj|``, with which a frequency takes the power steps of
+#: :func:`_shrinking_bounds`; beyond them ``|E| x`` or ``x / |G_jj|`` could overflow float64
+#: (a step multiplies the iterate by at most ``1 + 1 / 0.1``, and four steps separate its
+#: rescalings: a margin of ``2^124``), and the frequency is left to the exact roots.
+_RHO_STEP_MAX = 2.0**900
+#: Smallest diagonal entry ``|G_jj|`` with which a frequency takes those power steps.
+_RHO_DIAG_MIN = 1.0 / _RHO_STEP_MAX
 #: Relative (to the largest row sum) widening of those bounds: the exact roots are
 #: midpoints of bounds within ``PERRON_RTOL``, or eigenvalues from ``eigvals``, and stay
 #: inside the widened interval.
@@ -605,16 +734,18 @@ def _ranked(values: np.ndarray, lower: np.ndarray, upper: np.ndarray, ranks: set
 
 def _rho_small(frf: FRF) -> np.ndarray:
     """``rho(|E|)`` per frequency for ``n <= 2`` (closed forms, frequency last; ``inf`` where
-    a diagonal element is zero): the values of :func:`_interaction_bound`."""
+    a diagonal element is zero or a ratio overflows): the values of
+    :func:`_interaction_bound`."""
     mag = np.abs(frf.H)
     if frf.n_out == 1:
         return np.where(mag[0, 0] > 0, 0.0, np.inf)
     d0, d1 = mag[0, 0], mag[1, 1]
     ok = (d0 > 0) & (d1 > 0)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         e01 = mag[0, 1] / d1
         e10 = mag[1, 0] / d0
-        return np.where(ok, np.sqrt(e01 * e10), np.inf)
+        # an overflowing ratio: inf (and inf * 0, NaN, is inf too), as at a zero diagonal
+        return np.where(ok, _sqrt_product(e01, e10), np.inf)
 
 
 def _rho_stats_magnitudes(mag: np.ndarray) -> MeasureStats:
@@ -724,7 +855,8 @@ def _group_bounds(group: list[_RhoBounds], out: np.ndarray | None = None) -> Non
         st = group[0]
         st.fill(out)
         st.set_bounds(*_shrinking_bounds(st.mag, st.d, st.ok, st._need, st.first,
-                                         _RHO_FIRST_CHECK if st.first is None else 0))
+                                         _RHO_FIRST_CHECK if st.first is None else 0,
+                                         small_d=st.small))
         return
     n = group[0].n
     cuts = np.cumsum([0] + [st.N for st in group])
@@ -739,7 +871,8 @@ def _group_bounds(group: list[_RhoBounds], out: np.ndarray | None = None) -> Non
                                for st, a, b in zip(group, cuts[:-1], cuts[1:], strict=True)])
 
     lower, upper, margin = _shrinking_bounds(mag, d, ok, need, check_from=_RHO_FIRST_CHECK,
-                                             few=_RHO_EXACT_FEW * len(group))
+                                             few=_RHO_EXACT_FEW * len(group),
+                                             small_d=any(st.small for st in group))
     for st, a, b in zip(group, cuts[:-1], cuts[1:], strict=True):
         st.set_bounds(lower[a:b], upper[a:b], margin[a:b])
 
@@ -763,13 +896,7 @@ class _RhoBounds:
         self.tail = tail
         self.done: tuple[MeasureStats, float, float | None] | None = None
         if frf is not None and (n <= 2 or N <= 64):
-            if n <= 2:
-                rho = _rho_small(frf)
-            else:
-                E0, ok0 = _interaction_matrices(frf)
-                rho = np.full(N, np.inf)
-                if E0.shape[0]:
-                    rho[ok0] = _perron_of(E0)
+            rho = _rho_small(frf) if n <= 2 else _rho_exact(frf)
             self.done = (MeasureStats.of(rho), float(np.mean(rho < 1.0)), None)
             return
         self.frf, self.ratio, self.given = frf, ratio, mag
@@ -786,7 +913,7 @@ class _RhoBounds:
                 out = given
             else:
                 np.copyto(out, given)
-        self.mag, self.d, self.ok, self.top, self.first = _magnitude_stack(
+        self.mag, self.d, self.ok, self.top, self.first, self.small = _magnitude_stack(
             self.frf, ratio=self.ratio, out=out, filled=filled)
 
     def set_bounds(self, lower: np.ndarray, upper: np.ndarray, margin: np.ndarray) -> None:
@@ -811,14 +938,22 @@ class _RhoBounds:
     def wanted(self) -> np.ndarray:
         """The frequencies (non-zero diagonal) whose bounds can reach a wanted rank, or
         straddle 1 (``tail``): their exact roots decide the statistics."""
-        self.sorted = np.sort(self.lower), np.sort(self.upper)  # for finish() too
+        lo_s = np.sort(self.lower)
+        if lo_s.size and np.isnan(lo_s[-1]):
+            # NaN bounds (sorted last): a power step overflowed, which _RHO_STEP_MAX should
+            # prevent; those frequencies are left to the exact roots
+            sick = np.isnan(self.lower)
+            self.lower[sick], self.upper[sick] = 0.0, np.inf
+            lo_s = np.sort(self.lower)
+        self.sorted = lo_s, np.sort(self.upper)  # for finish() too
         return np.flatnonzero(self._need(self.lower, self.upper, *self.sorted))
 
     def matrices(self, idx: np.ndarray) -> np.ndarray:
         """``|E|`` at the frequencies ``idx``, ``(k, n, n)`` C-contiguous (frequency first,
         as :func:`_interaction_matrices` lays them out, by the same divisions: the same
         roots)."""
-        E = self.mag.take(idx, axis=2) / self.d[None, :, idx]
+        with np.errstate(over="ignore"):  # a ratio above the float64 range: inf
+            E = self.mag.take(idx, axis=2) / self.d[None, :, idx]
         return np.ascontiguousarray(np.moveaxis(E, 2, 0))
 
     def finish(self) -> tuple[MeasureStats, float, float | None]:
@@ -858,7 +993,11 @@ def interaction_bound(frf: Any) -> np.ndarray:
     Returns
     -------
     ndarray, shape (n_freq,)
-        ``inf`` (with a ``DecouplingWarning``) where a diagonal element is 0.
+        ``inf`` (with a ``DecouplingWarning``) where a diagonal element is 0,
+        and likewise where a ratio ``|G_ij| / |G_jj|`` overflows float64
+        (above about ``1.8e308``, for example ``|G_ij| = 1e300`` over
+        ``|G_jj| = 1e-300``): ``|E|`` has no finite entry to take there, so
+        the frequency counts as one without a usable diagonal.
 
     Raises
     ------
@@ -890,23 +1029,49 @@ def interaction_bound(frf: Any) -> np.ndarray:
 
 
 def _offdiagonal_energy(frf: FRF, quiet: bool) -> np.ndarray:
-    mag = np.abs(np.asarray(frf.H))
-    mag = mag / pow2_unit(mag)  # exact: the squares neither overflow nor underflow
+    raw = np.abs(np.asarray(frf.H))
+    mag = raw / pow2_unit(raw)  # exact: the squares neither overflow nor underflow
     mag2 = mag**2
-    diag = mag[np.arange(min(frf.n_out, frf.n_in)), np.arange(min(frf.n_out, frf.n_in))]
-    r = diag.shape[0]
-    mag2[np.arange(r), np.arange(r)] = 0.0  # off-diagonal part only
+    idx = np.arange(min(frf.n_out, frf.n_in))
+    diag = mag[idx, idx]
+    mag2[idx, idx] = 0.0  # off-diagonal part only
     off = np.sqrt(mag2.sum(axis=(0, 1)))
     dn = np.sqrt(np.sum(diag**2, axis=0))
-    if not quiet and np.any(dn == 0):
-        k = int(np.argmax(dn == 0))
+    zero = dn == 0
+    lost = None
+    if zero.any():  # a zero diagonal, or one whose squares underflow on the common unit
+        lost = np.flatnonzero(zero & np.any(raw[idx, idx] > 0, axis=0))
+        zero[lost] = False
+    if not quiet and np.any(zero):
+        k = int(np.argmax(zero))
         warn(
             f"offdiagonal_energy: every diagonal element is zero at {frf.freq[k]:g} Hz "
-            f"({int((dn == 0).sum())} frequency/ies); the measure is inf there",
+            f"({int(zero.sum())} frequency/ies); the measure is inf there",
             stacklevel=3,
         )
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(dn > 0, off / np.where(dn > 0, dn, 1.0), np.inf)
+        out = np.where(dn > 0, off / np.where(dn > 0, dn, 1.0), np.inf)
+    if lost is not None and lost.size:
+        out[lost] = _energy_ratio(raw[:, :, lost], idx)
+    return out
+
+
+def _energy_ratio(mag: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """``||G - diag G||_F / ||diag G||_F`` from ``|G|`` ``(n_out, n_in, k)`` with a non-zero
+    diagonal at each frequency, the two norms on units of their own per frequency: for the
+    frequencies whose diagonal the plant's common unit lets underflow (an entry of another
+    frequency, or an off-diagonal one, some 1e150 times larger). ``inf`` where the ratio
+    overflows float64."""
+    d = mag[idx, idx]  # (r, k), a copy
+    off = mag.copy()
+    off[idx, idx] = 0.0
+    off = off.reshape(-1, off.shape[2])  # (n_out n_in, k)
+    ud, uo = pow2_unit(d, axis=0), pow2_unit(off, axis=0)
+    dn = np.sqrt(np.sum((d / ud) ** 2, axis=0))
+    on = np.sqrt(np.sum((off / uo) ** 2, axis=0))
+    shift = np.frexp(uo)[1] - np.frexp(ud)[1]  # the units' ratio as a power of two
+    with np.errstate(over="ignore", under="ignore"):
+        return np.asarray(np.ldexp(on / dn, shift))
 
 
 def offdiagonal_energy(frf: Any) -> np.ndarray:
@@ -921,7 +1086,9 @@ def offdiagonal_energy(frf: Any) -> np.ndarray:
     Returns
     -------
     ndarray, shape (n_freq,)
-        ``inf`` (with a ``DecouplingWarning``) where the whole diagonal is 0.
+        ``inf`` (with a ``DecouplingWarning``) where the whole diagonal is 0;
+        ``inf`` also where the ratio overflows float64 (above about
+        ``1.8e308``).
 
     Examples
     --------
@@ -967,8 +1134,8 @@ class MeasureStats:
     """Median, 90th percentile and maximum of one measure over a band.
 
     NaN values (frequencies where the measure is undefined) are ignored; an
-    ``inf`` (zero diagonal element) is kept, so a ``max`` of ``inf`` says the
-    band contains such a frequency.
+    ``inf`` (a zero diagonal element, or a ratio to it that overflows float64)
+    is kept, so a ``max`` of ``inf`` says the band contains such a frequency.
     """
 
     median: float
@@ -1083,6 +1250,9 @@ def interaction_summary(
     -----
     A zero diagonal element makes the diagonal-based measures ``inf`` at that
     frequency: one ``DecouplingWarning`` names the first such frequency.
+    ``rho(|E|)`` is ``inf`` too where a ratio ``|G_ij| / |G_jj|`` overflows
+    float64 (another ``DecouplingWarning`` names the first such frequency),
+    so such a frequency counts as one above 1 in ``dominant_fraction``.
     Frequencies where the plant is singular give a NaN RGA number, which is
     left out of its statistics.
 
@@ -1143,6 +1313,10 @@ def _summaries_ratio(frfs: list[FRF], band: tuple[float, float] | None, *, quiet
                           mags=[m if w else None for m, w in zip(mags, wholes, strict=True)])
     out = []
     for frf, sub, (rho_stats, dominant, top) in zip(frfs, subs, got, strict=True):
+        if not quiet and not rho_stats.max < np.inf:  # an inf: a zero diagonal, or overflow
+            msg = _overflow_message(sub, "interaction_summary")
+            if msg is not None:
+                warn(msg, stacklevel=stacklevel)
         summary = InteractionSummary(
             stats=_SummaryStats(rho_stats, frf, band),
             dominant_fraction=dominant,
