@@ -15,6 +15,8 @@ import warnings
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from frfdecouple import FRF, DecouplingWarning, cpd, decouple, robust_decouple
 from frfdecouple.examples import planted_system
@@ -294,3 +296,23 @@ def test_periodic_estimate_in_units_of_1e300(c):
     ref = estimate_frf_periodic(exps, fs=128.0, period=period)
     got = estimate_frf_periodic([(c * u, c * y) for u, y in exps], fs=128.0, period=period)
     np.testing.assert_allclose(got.H, ref.H, rtol=1e-12, atol=1e-12)
+
+
+# -- the invariance, as a property ---------------------------------------------------------
+PLANTS = [planted_system(3, 3, 80, noise=1e-3, seed=s) for s in range(4)]
+REFS = [cpd(np.concatenate([p.frf.H.real, p.frf.H.imag], axis=2), 3) for p in PLANTS]
+
+
+@settings(max_examples=25, deadline=None)
+@given(e=st.integers(min_value=-1000, max_value=1000), seed=st.integers(0, 3))
+def test_cpd_reaches_the_same_optimum_at_any_power_of_two_scale(e, seed):
+    # the optimum of 2^e X is that of X, C scaled: the same error to what the stopping rule
+    # resolves and the same factors, from 2^-1000 to 2^1000
+    X = np.concatenate([PLANTS[seed].frf.H.real, PLANTS[seed].frf.H.imag], axis=2)
+    ref = REFS[seed]
+    res = cpd(2.0**e * X, 3)
+    tol = 2 * 64 * np.finfo(float).eps / ref.rel_error**2
+    assert res.converged
+    assert abs(res.rel_error / ref.rel_error - 1) <= tol
+    assert 1 - congruence(ref.factors[0], res.factors[0]) <= 1e-9
+    assert 1 - congruence(ref.factors[1], res.factors[1]) <= 1e-9
