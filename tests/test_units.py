@@ -162,17 +162,29 @@ def test_a_gauss_newton_system_with_nan_is_refused_before_lapack(capfd):
     assert "DLASCL" not in out + err  # LAPACK's complaint about an illegal value
 
 
-def test_a_refinement_whose_optimum_is_not_finite_is_a_failed_candidate(monkeypatch):
-    import dataclasses
-
-    import frfdecouple.decoupling._candidates as cands
-    real = cands.refine_transforms
+def _nan_lbfgs(monkeypatch):
+    """L-BFGS returning a NaN optimum, as it does when the objective overflows on the way."""
+    import scipy.optimize
+    real = scipy.optimize.minimize
 
     def broken(*args, **kwargs):
-        out = real(*args, **kwargs)
-        return dataclasses.replace(out, x=np.full_like(out.x, np.nan))
+        res = real(*args, **kwargs)
+        res.x = np.full_like(res.x, np.nan)
+        return res
 
-    monkeypatch.setattr(cands, "refine_transforms", broken)
+    monkeypatch.setattr(scipy.optimize, "minimize", broken)
+
+
+def test_a_refinement_whose_optimum_is_not_finite_raises(monkeypatch):
+    from frfdecouple.decoupling._refine import refine_transforms
+    _nan_lbfgs(monkeypatch)
+    G0 = np.random.default_rng(8).standard_normal((60, 3, 3)) + 3 * np.eye(3) + 0j
+    with pytest.raises(ValueError, match="the L-BFGS optimum is not finite"):
+        refine_transforms(G0, np.eye(3), np.eye(3), max_cond=100.0)
+
+
+def test_a_refinement_whose_optimum_is_not_finite_is_a_failed_candidate(monkeypatch):
+    _nan_lbfgs(monkeypatch)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DecouplingWarning)
         r = robust_decouple(PLANT.frf)
@@ -180,6 +192,31 @@ def test_a_refinement_whose_optimum_is_not_finite_is_a_failed_candidate(monkeypa
     assert row.rejected is not None
     assert row.rejected.startswith("refinement failed: the L-BFGS optimum is not finite")
     assert not r.chosen.startswith("refined")
+
+
+def test_the_refinement_of_a_start_in_units_of_1e_300():
+    # the surrogate reads G through ratios only: an exactly rescaled start, the same steps
+    from frfdecouple.decoupling._refine import _in_safe_range, refine_transforms
+    G0 = np.random.default_rng(9).standard_normal((80, 3, 3)) + 3 * np.eye(3) + 0.3j
+    ref = refine_transforms(G0, np.eye(3), np.eye(3), max_cond=100.0)
+    for c in (2.0**-1000, 2.0**900):
+        Z = c * G0
+        assert _in_safe_range(Z) is not Z  # rescaled
+        got = refine_transforms(Z, np.eye(3), np.eye(3), max_cond=100.0)
+        assert np.array_equal(got.x, ref.x)
+    assert _in_safe_range(G0) is G0
+
+
+def test_the_sets_search_in_units_of_1e_300():
+    # before: the refinement's optimum came out NaN and the search stopped with numpy's
+    # "matrix contains invalid numeric entries"
+    from frfdecouple import robust_decouple_sets
+    p = planted_system(3, 3, 100, noise=1e-3, seed=0)
+    sets = [FRF(p.frf.freq, p.frf.H * (1 + 0.05 * s) * 1e-300) for s in range(3)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DecouplingWarning)
+        r = robust_decouple_sets(sets)
+    assert np.all(np.isfinite(r.best.Ty)) and np.all(np.isfinite(r.best.Tu))
 
 
 # -- block decoupling ---------------------------------------------------------------------

@@ -779,7 +779,7 @@ def _refine_sets(sets: Sequence[FRF], start: SetCandidate, band: tuple[float, fl
     name = f"refined ({start.name})"
     try:
         out = refine_transforms(G0, Ty0, Tu0, max_cond=max_cond)
-    except (ValueError, np.linalg.LinAlgError) as exc:  # pragma: no cover - defensive
+    except (ValueError, np.linalg.LinAlgError) as exc:
         return f"the refinement from {start.name} failed ({exc}); kept {start.name}"
     first = None
     for alpha in (1.0, 0.5, 0.25):

@@ -24,7 +24,7 @@ from ..interaction._measures import _magnitude_rows_usable, _rho_stats_magnitude
 from ..preprocessing import equilibrate, slice_weighting, strategy_weights
 from ..solver import DENSE_MAX_PARAMS, STRUCTURED_DENSE_MAX_PARAMS, weighted_sweep_bytes
 from ._classical import real_approximation, static_transforms, svd_transforms
-from ._refine import RefineOutcome, _cond_unit, refine_transforms
+from ._refine import _cond_unit, refine_transforms
 from ._result import (
     PROPORTIONAL_COS,
     channel_cosines,
@@ -646,22 +646,6 @@ def _refine_start(L: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
     return np.moveaxis(transform_stack(L, H, R), 2, 0)
 
 
-def _refined(G0: np.ndarray, Ty0: np.ndarray, Tu0: np.ndarray, max_cond: float
-             ) -> RefineOutcome:
-    """:func:`refine_transforms`, with an optimum that is not finite raised as a
-    ``ValueError`` (the search then records the refinement as failed and keeps its start).
-
-    It is not finite when the objective overflowed on the way: a band's decoupled plant
-    whose entries span most of the float64 range (one corrupted sample of 1e300 beside
-    entries of 1): seen with L-BFGS stopping on a NaN gradient.
-    """
-    out = refine_transforms(G0, Ty0, Tu0, max_cond=max_cond)
-    if not np.all(np.isfinite(out.x)):
-        raise ValueError("the L-BFGS optimum is not finite (the objective overflowed: the "
-                         "band's decoupled plant spans most of the float64 range)")
-    return out
-
-
 def refined_candidate(state: SearchState, start: Candidate) -> tuple[Candidate, str]:
     """Direct refinement of ``Ty``, ``Tu`` from ``start``; returns the one to keep and a note.
 
@@ -675,7 +659,7 @@ def refined_candidate(state: SearchState, start: Candidate) -> tuple[Candidate, 
     G0 = _refine_start(np.linalg.pinv(Ty0), state.band_eq(), np.linalg.pinv(Tu0))
     name = f"refined ({start.name})"
     try:
-        out = _refined(G0, Ty0, Tu0, state.max_cond)
+        out = refine_transforms(G0, Ty0, Tu0, max_cond=state.max_cond)
     except (ValueError, np.linalg.LinAlgError) as exc:
         state.add(name, "refine", None, None, None, time.perf_counter() - t0,
                   rejected=f"refinement failed: {exc}")
@@ -728,7 +712,7 @@ def refined_loops_candidate(state: SearchState, start: Candidate) -> str:
     G0 = _refine_start(np.linalg.pinv(Ty0), state.band_eq(), np.linalg.pinv(Tu0))
     name = f"refined ({start.name})"
     try:
-        Ty, Tu = _refined(G0, Ty0, Tu0, state.max_cond).at(1.0)
+        Ty, Tu = refine_transforms(G0, Ty0, Tu0, max_cond=state.max_cond).at(1.0)
     except (ValueError, np.linalg.LinAlgError) as exc:
         state.add(name, "refine", None, None, None, time.perf_counter() - t0,
                   rejected=f"refinement failed: {exc}")

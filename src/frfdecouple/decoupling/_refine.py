@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._linalg import _RANKED_FEW, perron_root_ranked, perron_vectors_unchecked
+from .._scaling import pow2_unit
 from ..solver import blas_threads_for
 
 __all__ = ["refine_transforms", "RefineOutcome", "perron_root"]
@@ -350,6 +351,31 @@ def _log_cond_bounded_below(X: np.ndarray, start: tuple[np.ndarray, float] | Non
     return log_bound0 + float(np.log((1.0 + d) / (1.0 - d))) < limit - _HINGE_MARGIN - _BOUND_SLACK
 
 
+#: A start whose diagonal's largest magnitude lies in ``[2^-SAFE_EXP, 2^SAFE_EXP]`` is
+#: refined as it is; outside, divided by an exact power of two (:func:`_in_safe_range`).
+SAFE_EXP = 250
+
+
+def _in_safe_range(G0: np.ndarray) -> np.ndarray:
+    """``G0`` itself when its diagonal's largest magnitude lies in the safe range, else
+    ``G0`` divided by the power of two nearest it (exact).
+
+    The surrogate depends on ``G`` through the ratios ``|G_ij| / |G_jj|`` only, so the
+    scaling changes no iterate; squares of the magnitudes of a plant in units of 1e-300
+    underflowed, and the L-BFGS optimum came out NaN (seen in ``robust_decouple_sets``,
+    which refines on the sets as measured). The diagonal alone is read (``r`` entries a
+    frequency, not ``r^2``): off it, the entries are the diagonal's times ratios.
+    """
+    r = G0.shape[1]
+    if G0.size == 0:
+        return G0
+    d = np.abs(G0[:, np.arange(r), np.arange(r)])
+    top = float(d.max())
+    if not np.isfinite(top) or top == 0.0 or 2.0**-SAFE_EXP <= top <= 2.0**SAFE_EXP:
+        return G0
+    return G0 / pow2_unit(d)
+
+
 def refine_transforms(
     G0: np.ndarray,
     Ty0: np.ndarray,
@@ -365,6 +391,7 @@ def refine_transforms(
     ``Ty`` and rows of ``Tu`` (the documented normalisation).
     """
     nf, r, _ = G0.shape
+    G0 = _in_safe_range(G0)
     if r >= 3:  # only the median and the 90th percentile over the band are read
         ok0, E0 = _interaction_only(G0)
         rho0 = np.full(nf, np.inf)
@@ -496,6 +523,11 @@ def refine_transforms(
                        options={"maxiter": MAX_ITER if max_iter is None else max_iter,
                                 "gtol": 1e-9, "ftol": 1e-12})
     x = np.asarray(res.x, dtype=float)
+    if not np.all(np.isfinite(x)):
+        # the objective overflowed on the way (a start spanning most of the float64 range:
+        # one corrupted sample of 1e300 beside entries of 1): L-BFGS stopped on a NaN gradient
+        raise ValueError("the L-BFGS optimum is not finite (the objective overflowed: the "
+                         "band's decoupled plant spans most of the float64 range)")
     A, B = split(x)
     try:
         Ty = Ty0 @ np.linalg.inv(A)
