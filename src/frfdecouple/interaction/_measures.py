@@ -362,6 +362,18 @@ def _rescaled(x: np.ndarray) -> np.ndarray:
     return x
 
 
+def _diagonal_masks(diag: np.ndarray) -> tuple[np.ndarray, bool, np.ndarray | None]:
+    """The frequencies whose diagonal ``diag`` ``(n, n_freq)`` has no zero entry, whether
+    that is every frequency, and (``None`` when every entry is at least
+    :data:`_RHO_DIAG_MIN`: usually, found by one comparison for both) those of them with an
+    entry below it."""
+    safe = np.all(diag >= _RHO_DIAG_MIN, axis=0)
+    if safe.all():
+        return safe, True, None
+    ok = np.all(diag > 0, axis=0)
+    return ok, bool(ok.all()), ok & ~safe
+
+
 def _magnitude_stack(frf: FRF | None, *, ratio: bool = False, out: np.ndarray | None = None,
                      filled: bool = False
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float | None,
@@ -400,15 +412,8 @@ def _magnitude_stack(frf: FRF | None, *, ratio: bool = False, out: np.ndarray | 
         np.abs(frf.H, out=mag)  # type: ignore[union-attr]
     idx = np.arange(n)
     diag = mag[idx, idx]  # (n, n_freq), a copy
-    # non-zero and not below _RHO_DIAG_MIN (usually every entry: one comparison for both)
-    safe = np.all(diag >= _RHO_DIAG_MIN, axis=0)
-    small = False
-    if safe.all():
-        ok, every = safe, True
-    else:
-        ok = np.all(diag > 0, axis=0)
-        every = bool(ok.all())
-        small = bool(np.any(ok & ~safe))
+    ok, every, tiny = _diagonal_masks(diag)
+    small = tiny is not None and bool(tiny.any())
     if not every:
         diag[:, ~ok] = 1.0
         mag[:, :, ~ok] = 0.0
@@ -451,15 +456,7 @@ def _magnitude_rows(frf: FRF | None, mag: np.ndarray, *, ratio: bool,
     idx = np.arange(n)
     # (n, n_freq): the diagonal of |H| (a copy, taken before the rows' diagonals are zeroed)
     diag = mag[idx, idx] if filled else np.abs(frf.H[idx, idx])  # type: ignore[union-attr]
-    # non-zero and not below _RHO_DIAG_MIN (usually every entry: one comparison for both)
-    safe = np.all(diag >= _RHO_DIAG_MIN, axis=0)
-    tiny = None
-    if safe.all():
-        ok, every = safe, True
-    else:
-        ok = np.all(diag > 0, axis=0)
-        every = bool(ok.all())
-        tiny = ok & ~safe
+    ok, every, tiny = _diagonal_masks(diag)
     top = 0.0 if ratio and every else None
     ref = diag
     if not every:
