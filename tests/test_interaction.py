@@ -160,7 +160,10 @@ def test_interaction_bound_invariant_to_diagonal_scaling(seed, n):
     rng = np.random.default_rng(seed)
     frf = _random_frf(rng, n, n)
     d1 = rng.uniform(0.01, 100, n) * np.exp(1j * rng.uniform(-np.pi, np.pi, n))
-    d2 = rng.uniform(0.01, 100, n) * np.exp(1j * rng.uniform(-np.pi, np.pi, n))
+    # input scalings of distinct magnitudes (a factor of at least 10^(2 / (n - 1)) apart, in
+    # random order): row Gershgorin ratios are invariant to scalings of equal magnitude, and
+    # independent uniform draws came within 0.1 % of that by chance (seed 16113085)
+    d2 = rng.permutation(np.logspace(-1, 1, n)) * np.exp(1j * rng.uniform(-np.pi, np.pi, n))
     scaled = FRF(frf.freq, d1[:, None, None] * frf.H * d2[None, :, None])
     np.testing.assert_allclose(interaction_bound(scaled), interaction_bound(frf), rtol=1e-9)
     # the Gershgorin ratios, by contrast, are not invariant
