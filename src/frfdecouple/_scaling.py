@@ -6,7 +6,12 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["pow2_unit"]
+__all__ = ["pow2_unit", "pow2_unit_outside", "SAFE_EXP"]
+
+#: Magnitudes in ``[2^-SAFE_EXP, 2^SAFE_EXP]`` are safe for the sums of squares over the
+#: entries of the arrays this project forms (squares within ``2^+-500``): the callers of
+#: :func:`pow2_unit_outside` work on them as given.
+SAFE_EXP = 250
 
 
 def pow2_unit(a: np.ndarray, axis: int | None = None) -> Any:
@@ -33,3 +38,19 @@ def pow2_unit(a: np.ndarray, axis: int | None = None) -> Any:
     expo = np.where(pos, np.round(np.log2(np.where(pos, top, 1.0))), 0.0)
     unit = np.exp2(np.clip(expo, -1000, 1000))
     return float(unit) if axis is None else unit
+
+
+def pow2_unit_outside(top: float, exp: float = SAFE_EXP) -> float:
+    """1 when the largest magnitude ``top`` lies in ``[2^-exp, 2^exp]`` (or is 0 or not
+    finite), else :func:`pow2_unit` of it: the unit that brings data outside the safe range
+    near magnitude 1, while data inside keep their bits (no division at all).
+
+    Examples
+    --------
+    >>> pow2_unit_outside(3.0), pow2_unit_outside(0.0), pow2_unit_outside(3.0e300) == 2.0**998
+    (1.0, 1.0, True)
+    """
+    if top == 0.0 or not np.isfinite(top) or 2.0**-exp <= top <= 2.0**exp:
+        return 1.0
+    return float(pow2_unit(np.float64(top)))
+

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 from .._errors import as_float_array, check_finite, check_int, check_real, warn
+from .._scaling import pow2_unit_outside
 from ._frf import FRF
 
 __all__ = ["estimate_frf", "estimate_frf_periodic"]
@@ -244,10 +245,7 @@ RECORD_RANGE_EXP = 200
 def _record_unit(tops: Sequence[float]) -> float:
     """The power of two nearest the largest of the records' magnitudes ``tops`` when it lies
     outside the safe range, else 1."""
-    top = max(tops)
-    if top == 0.0 or 2.0**-RECORD_RANGE_EXP <= top <= 2.0**RECORD_RANGE_EXP:
-        return 1.0
-    return float(np.exp2(np.round(np.log2(top))))
+    return pow2_unit_outside(max(tops), RECORD_RANGE_EXP)
 
 
 def _in_safe_units(exps: list[tuple[np.ndarray, np.ndarray]],

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from .._errors import check_int, warn
-from .._scaling import pow2_unit
+from .._scaling import pow2_unit, pow2_unit_outside
 from .._version import __version__
 from ..data._frf import FRF
 from ..interaction._blocks import block_interaction_bound, check_blocks, offblock_energy
@@ -351,21 +351,15 @@ def _diagonalising_rotation(S: np.ndarray, max_sweeps: int = 12
     return U, V
 
 
-#: Blocks whose largest magnitude lies in ``[2^-SAFE_EXP, 2^SAFE_EXP]`` are rotated as they are
-#: (their energies, sums of squares over the frequencies, neither over- nor underflow).
-SAFE_EXP = 250
-
-
 def _in_safe_range(S: np.ndarray) -> np.ndarray:
-    """``S`` itself in the safe range, else divided by the power of two nearest its largest
-    magnitude (exact): the rotations depend on the block's shape, not on its scale, and a
+    """``S`` itself when its largest magnitude lies in ``[2^-SAFE_EXP, 2^SAFE_EXP]``
+    (:func:`frfdecouple._scaling.pow2_unit_outside`), else divided by the power of two
+    nearest it (exact): the rotations depend on the block's shape, not on its scale, and a
     block of 1e300 (data in such units, or one corrupted sample) overflowed their energies
     into NaN transforms."""
     S = np.asarray(S)
-    top = float(np.max(np.abs(S))) if S.size else 0.0
-    if top == 0.0 or 2.0**-SAFE_EXP <= top <= 2.0**SAFE_EXP:
-        return S
-    return S / pow2_unit(S)
+    unit = pow2_unit_outside(float(np.max(np.abs(S))) if S.size else 0.0)
+    return S if unit == 1.0 else S / unit
 
 
 def normalise_blocks(Ty: np.ndarray, Tu: np.ndarray, blocks: Sequence[int],

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._linalg import _RANKED_FEW, perron_root_ranked, perron_vectors_unchecked
-from .._scaling import pow2_unit
+from .._scaling import pow2_unit_outside
 from ..solver import blas_threads_for
 
 __all__ = ["refine_transforms", "RefineOutcome", "perron_root"]
@@ -351,14 +351,10 @@ def _log_cond_bounded_below(X: np.ndarray, start: tuple[np.ndarray, float] | Non
     return log_bound0 + float(np.log((1.0 + d) / (1.0 - d))) < limit - _HINGE_MARGIN - _BOUND_SLACK
 
 
-#: A start whose diagonal's largest magnitude lies in ``[2^-SAFE_EXP, 2^SAFE_EXP]`` is
-#: refined as it is; outside, divided by an exact power of two (:func:`_in_safe_range`).
-SAFE_EXP = 250
-
-
 def _in_safe_range(G0: np.ndarray) -> np.ndarray:
-    """``G0`` itself when its diagonal's largest magnitude lies in the safe range, else
-    ``G0`` divided by the power of two nearest it (exact).
+    """``G0`` itself when its diagonal's largest magnitude lies in ``[2^-SAFE_EXP,
+    2^SAFE_EXP]`` (:func:`frfdecouple._scaling.pow2_unit_outside`), else ``G0`` divided by
+    the power of two nearest it (exact).
 
     The surrogate depends on ``G`` through the ratios ``|G_ij| / |G_jj|`` only, so the
     scaling changes no iterate; squares of the magnitudes of a plant in units of 1e-300
@@ -369,11 +365,8 @@ def _in_safe_range(G0: np.ndarray) -> np.ndarray:
     r = G0.shape[1]
     if G0.size == 0:
         return G0
-    d = np.abs(G0[:, np.arange(r), np.arange(r)])
-    top = float(d.max())
-    if not np.isfinite(top) or top == 0.0 or 2.0**-SAFE_EXP <= top <= 2.0**SAFE_EXP:
-        return G0
-    return G0 / pow2_unit(d)
+    unit = pow2_unit_outside(float(np.abs(G0[:, np.arange(r), np.arange(r)]).max()))
+    return G0 if unit == 1.0 else G0 / unit
 
 
 def refine_transforms(

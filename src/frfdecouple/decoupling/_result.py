@@ -11,7 +11,7 @@ import numpy as np
 
 from .._errors import as_float_array, check_finite, warn
 from .._html import block, line_figure, matrix_table, table
-from .._scaling import pow2_unit
+from .._scaling import SAFE_EXP, pow2_unit
 from .._version import __version__
 from ..data import FRF, _check_band, _coerce_frf
 from ..interaction import InteractionSummary, criterion_values
@@ -590,7 +590,7 @@ def _norm(a: np.ndarray) -> float:
 
 
 #: Largest magnitudes for which :func:`_norm` needs no scaling.
-_SAFE_LOW, _SAFE_HIGH = 2.0**-250, 2.0**250
+_SAFE_LOW, _SAFE_HIGH = 2.0**-SAFE_EXP, 2.0**SAFE_EXP
 
 
 def _cosine_matrix(siso: np.ndarray) -> np.ndarray:

@@ -13,7 +13,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .._errors import as_float_array, check_finite, check_int, check_real
-from .._scaling import pow2_unit
+from .._scaling import pow2_unit, pow2_unit_outside
 from ._als import als
 from ._diagnostics import Outcome, khatri_rao
 from ._gn import UnweightedData, WeightedData, _one_blas_thread, lm_vp, unit_columns
@@ -360,9 +360,7 @@ def _weight_scale(W: np.ndarray, X: np.ndarray, top_x: float) -> float:
     if bound == 0.0 or 2.0**-RANGE_EXP <= bound <= 2.0**RANGE_EXP:
         return unit_w
     top_wx = bound if bound < 2.0**-RANGE_EXP else float(np.max(np.abs(W * X))) / unit_w
-    if top_wx == 0.0 or 2.0**-RANGE_EXP <= top_wx <= 2.0**RANGE_EXP:
-        return unit_w
-    return unit_w * float(np.exp2(np.round(np.log2(top_wx))))
+    return unit_w * pow2_unit_outside(top_wx, RANGE_EXP)
 
 
 def _sum_squares(Z: np.ndarray) -> tuple[float, float]:
@@ -391,9 +389,7 @@ def _range_scale(X: np.ndarray, top: float | None = None) -> float:
     outside the safe range, else 1."""
     if top is None:
         top = max(float(X.max()), -float(X.min()))  # two passes, no temporary copy of X
-    if 2.0**-RANGE_EXP <= top <= 2.0**RANGE_EXP:
-        return 1.0
-    return float(np.exp2(np.round(np.log2(top))))
+    return pow2_unit_outside(top, RANGE_EXP)
 
 
 #: Tensors with fewer entries than this are solved with single-threaded BLAS:
@@ -500,11 +496,7 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
     if W is not None:
         E = X - (khatri_rao(A, B) @ C.T).reshape(X.shape)
         res2, unit_r = _sum_squares(W * E)
-        den, unit_d = _sum_squares(W * X)
-        if not den > 0:
-            raise ValueError("weights: the weighted data W * X are zero everywhere (the "
-                             "weights vanish wherever the data do not); there is nothing "
-                             "to fit")
+        den, unit_d = _sum_squares(W * X)  # > 0: _validate refuses W * X all zero
         ratio_unit = unit_r / unit_d
     A, B, C = unit_columns(A, B, C)
     rel = float(np.sqrt(res2 / den)) * ratio_unit
