@@ -69,3 +69,16 @@ def test_siso_controller_summary_gives_corners_and_refusals() -> None:
     assert not refused.feasible
     assert "refused (loop left open)" in refused.summary()
     assert refused.reason in refused.summary()
+
+
+def test_interaction_summary_summary_states_the_dominance() -> None:
+    # a diagonal plant: rho(|E|) = 0 at every frequency, dominant everywhere
+    freq = np.linspace(1.0, 50.0, 30)
+    H = np.zeros((3, 3, 30), dtype=complex)
+    for i in range(3):
+        H[i, i] = 1.0 / (1.0 + 1j * freq / (5.0 * (i + 1)))
+    s = fd.interaction_summary(fd.FRF(freq, H))
+    text = s.summary()
+    assert text == str(s)
+    assert "30 frequencies, 1-50 Hz" in text
+    assert "at 100.0% of the frequencies" in text

@@ -1205,6 +1205,19 @@ class InteractionSummary:
             )
         return "\n".join(lines)
 
+    def summary(self) -> str:
+        """A readable report: the band, the dominant fraction and :meth:`table`.
+
+        Examples
+        --------
+        >>> from frfdecouple import interaction_summary
+        >>> from frfdecouple.examples import paper_example
+        >>> text = interaction_summary(paper_example(n_freq=200).frf).summary()
+        >>> text.splitlines()[0].startswith("Interaction summary over all frequencies")
+        True
+        """
+        return str(self)
+
     def __str__(self) -> str:
         if self.band is None:
             where = "all frequencies"

@@ -248,7 +248,11 @@ class WeightedData:
         r = M.shape[1]
         h = self._half(r)
         G = symmetric_gram(self.W2.T if h is None else self.W2.T[:h], M)
-        scale = np.maximum(np.einsum("krr->k", G), 1e-300) * 1e-13
+        # a ridge of 1e-13 of the trace, and at least 1e-300: a frequency row whose weights
+        # are all zero (a zero Gram matrix) then gets a finite inverse and a zero row of C,
+        # where a ridge of 1e-313 overflowed its inverse into NaN steps (the same ridge as
+        # before wherever the trace is 1e-287 or more)
+        scale = np.maximum(np.einsum("krr->k", G) * 1e-13, 1e-300)
         G += scale[:, None, None] * np.eye(r)
         self._gcc_last = (M.copy(), G, h is not None)
         return G, h is not None
