@@ -350,6 +350,9 @@ API = [
         "H must be numeric"),
     Bad("all-zero-data", "H identically zero", _call(lambda: fd.decouple(
         plant().replace(H=np.zeros((2, 2, 60))))), ValueError, "H is all zero"),
+    Bad("all-zero-search", "H identically zero, robust search", _call(
+        lambda: fd.robust_decouple(plant().replace(H=np.zeros((2, 2, 60))))), ValueError,
+        "H is all zero over the band: there is nothing to decouple"),
     # -- decoupling options ----------------------------------------------------------------
     Bad("rank-too-large", "rank > min(n_out, n_in)", _dec(rank=3), ValueError,
         r"rank must be <= 2 = min\(n_out, n_in\) for a 2 x 2 FRF, got 3"),

@@ -288,9 +288,10 @@ def robust_decouple(
         For an unknown criterion or strategy, ``bandwidth`` missing with
         ``criterion="loops"``, given with another criterion or outside the
         grid, a strategy the data do not
-        support, bad ``decouple_options``, a band outside the data, or when
-        every candidate is rejected (possible only without the identity,
-        i.e. for non-square plants: raise ``max_cond``).
+        support, bad ``decouple_options``, a band outside the data, a plant
+        that is all zero over the band, or when every candidate is rejected
+        (possible only without the identity, i.e. for non-square plants: raise
+        ``max_cond``).
     TypeError
         For arguments of the wrong type.
 
@@ -389,6 +390,9 @@ def _search(frf: FRF, band: tuple[float, float] | None, criterion: str, names: t
     if int(state.mask.sum()) < max(2, rank):
         raise ValueError(f"band {band} contains {int(state.mask.sum())} frequencies; a rank-"
                          f"{rank} search needs at least {max(2, rank)}")
+    if state.band_all_zero():  # as decouple refuses it
+        raise ValueError("H is all zero over the band: there is nothing to decouple (every "
+                         "candidate would fail and the identity win by default)")
     notes: list[str] = []
 
     # 1. the identity
