@@ -421,3 +421,34 @@ def test_nan_bounds_are_left_to_the_exact_roots(monkeypatch) -> None:
         stats, frac = M._rho_stats(_frf(H))
     _same_stats(stats, MeasureStats.of(rho))
     assert frac == np.mean(rho < 1.0)
+
+
+@pytest.mark.parametrize("e", [1e200, 1e-200, 1e300, 1e-300])
+def test_two_by_two_root_of_ratios_whose_product_leaves_the_range(e) -> None:
+    # |E_01| = |E_10| = e: rho = e exactly, though e * e over- or underflows float64
+    G = np.array([[1.0, e], [e, 1.0]], dtype=complex)[:, :, None] * np.ones(4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # and no numpy overflow / underflow warning
+        rho = fd.interaction_bound(fd.FRF([1.0, 2.0, 3.0, 4.0], G))
+    np.testing.assert_allclose(rho, e, rtol=4e-16)
+
+
+def test_two_by_two_root_keeps_the_plain_product_in_range() -> None:
+    rng = np.random.default_rng(5)
+    a, b = rng.uniform(0, 3, 1000), rng.uniform(0, 3, 1000)
+    a[:10] = 0.0
+    b[5:15] = np.inf
+    got = M._sqrt_product(a, b)
+    with np.errstate(invalid="ignore"):
+        want = np.sqrt(a * b)
+    want[np.isnan(want)] = np.inf
+    assert np.array_equal(got, want)  # bit for bit where the product is representable
+
+
+def test_offdiagonal_ratio_beyond_the_range_is_inf_without_a_warning() -> None:
+    G = np.full((3, 3, 4), 1e-300, dtype=complex)
+    G[0, 1] = 1e300
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert offdiagonal_ratio(G) == np.inf
+        assert offdiagonal_ratio(G[:, :2]) == np.inf  # non-square: the masked path

@@ -301,14 +301,15 @@ def offdiagonal_ratio(G: np.ndarray) -> float:
     if n_out == n_in and mag.ndim == 3 and bool(np.all(mag[idx, idx] > 0)):
         # every diagonal entry non-zero (the usual case): the same divisions, in place
         d = mag[idx, idx]  # (n, n_freq), a copy
-        mag /= np.maximum(d[:, None, :], d[None, :, :])
+        with np.errstate(over="ignore"):  # a ratio beyond the float64 range is inf
+            mag /= np.maximum(d[:, None, :], d[None, :, :])
         mag[idx, idx] = 0.0
         return float(mag.max())
     d_out = np.zeros((n_out,) + mag.shape[2:])
     d_in = np.zeros((n_in,) + mag.shape[2:])
     d_out[:r] = d_in[:r] = mag[idx, idx]
     ref = np.maximum(d_out[:, None], d_in[None, :])  # all pairs at once
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         ratio = np.where(ref > 0, mag / ref, np.where(mag > 0, np.inf, 0.0))
     ratio[idx, idx] = 0.0
     return float(np.max(ratio))

@@ -321,11 +321,27 @@ def _perron_of(E: np.ndarray) -> np.ndarray:
     return out
 
 
+#: The smallest normal float64: a product of two ratios below it has lost digits.
+_TINY = float(np.finfo(float).tiny)
+
+
 def _sqrt_product(e01: np.ndarray, e10: np.ndarray) -> np.ndarray:
     """``rho(|E|) = sqrt(|E_01| |E_10|)`` of 2x2 interaction matrices; ``inf`` where an
-    entry is ``inf`` (an overflowing ratio), also when the other one is 0 (``inf * 0``)."""
-    with np.errstate(invalid="ignore"):
-        rho = np.sqrt(e01 * e10)
+    entry is ``inf`` (an overflowing ratio), also when the other one is 0 (``inf * 0``).
+
+    Where the product of two finite positive ratios leaves the float64 range (both near
+    ``1e200``, or both near ``1e-200``: it would overflow to ``inf`` or lose its digits
+    below the normal range) the root is ``sqrt(e01) sqrt(e10)`` instead; elsewhere the
+    plain product's root, as before.
+    """
+    with np.errstate(invalid="ignore", over="ignore", under="ignore"):
+        prod = e01 * e10
+        rho = np.sqrt(prod)
+    if not (prod.size == 0 or (prod.min() >= _TINY and prod.max() < np.inf)):
+        fix = (((prod < _TINY) & (e01 > 0) & (e10 > 0))
+               | ((prod == np.inf) & (e01 < np.inf) & (e10 < np.inf)))
+        if fix.any():
+            rho[fix] = np.sqrt(e01[fix]) * np.sqrt(e10[fix])
     nan = np.isnan(rho)
     if nan.any():
         rho[nan] = np.inf
