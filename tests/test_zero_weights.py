@@ -71,3 +71,50 @@ def test_the_coherence_candidate_runs_where_the_coherence_is_zero():
     assert rows, "no coherence candidate in the search"
     assert all(c.rejected is None for c in rows), [c.rejected for c in rows]
     assert all(np.isfinite(c.median) for c in rows)
+
+
+def _weighted_case(seed: int, kind: str) -> tuple[np.ndarray, np.ndarray, int, object]:
+    """The planted plants of the measurement behind the weighted fit's start (random sizes,
+    noise and conditioning; weights: 30 % of the entries zero, or 1 / |H|)."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(3, 7))
+    n_freq = int(rng.choice([60, 200]))
+    ps = planted_system(n, n, n_freq, noise=float(rng.choice([1e-3, 1e-2])),
+                        cond=float(rng.choice([3, 10])), seed=seed)
+    H = ps.frf.H
+    zero30 = (rng.random(H.shape) > 0.3).astype(float)
+    Wf = zero30 if kind == "zero30" else 1.0 / np.maximum(np.abs(H), 1e-3 * np.abs(H).max())
+    X = np.concatenate([H.real, H.imag], axis=2)
+    return X, np.concatenate([Wf, Wf], axis=2), n, ps
+
+
+@pytest.mark.parametrize(("seed", "kind"), [(1, "zero30"), (12, "zero30"), (4, "relative"),
+                                            (12, "relative"), (0, "zero30"), (7, "relative")])
+def test_weighted_gauss_newton_reaches_the_weighted_optimum(seed, kind):
+    # the first four: the GEVD start of W * X alone led Gauss-Newton to a worse stationary
+    # point (4 to 20 times the error ALS reaches from the GEVD of X); the start of lower
+    # weighted error of the two is now kept
+    X, W, n, _ = _weighted_case(seed, kind)
+    gn = cpd(X, n, weights=W, method="gn")
+    als = cpd(X, n, weights=W, method="als", max_iter=3000)
+    assert gn.converged
+    assert gn.rel_error <= als.rel_error * (1 + 1e-6)
+
+
+def test_a_wild_value_under_a_zero_weight_does_not_reach_the_result():
+    ps = planted_system(4, 4, 100, noise=1e-3, seed=0)
+    H = ps.frf.H.copy()
+    W = np.ones(H.shape)
+    H[1, 2, 37], W[1, 2, 37] = 1e6, 0.0  # a corrupted sample, weighted out
+    H[3, 0, 5:9], W[3, 0, 5:9] = -3e5j, 0.0
+    data = FRF(ps.frf.freq, H)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DecouplingWarning)
+        d = decouple(data, weights=W)
+    assert ps.congruence(d.Ty, d.Tu) > 0.99999
+    # the reported error is the fit's weighted one (it weighed the residual of the
+    # unweighted diagonal, which the 1e6 sample distorts at its frequency: 1e4 before)
+    X = np.concatenate([H.real, H.imag], axis=2)
+    ref = cpd(X, 4, weights=np.concatenate([W, W], axis=2))
+    assert d.rel_error == pytest.approx(ref.rel_error, rel=1e-9)
+    assert d.rel_error < 1e-3

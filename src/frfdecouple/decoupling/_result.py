@@ -121,7 +121,10 @@ class Decoupling:
         ``c1..cr``.
     rel_error : float
         Relative reconstruction error of ``H`` from ``Ty``, ``siso``, ``Tu``
-        over the fit band, weighted as fitted.
+        over the fit band, weighted as fitted; for a fit with per-entry
+        ``weights``, the fit's own weighted error (``Ty``, ``Tu`` and the
+        weighted least-squares diagonal of the band, where ``siso`` is the
+        unweighted one).
     method : str
         ``"tensor"``, ``"svd"``, ``"static"``, ``"none"``, ``"user"``, ...
     options : dict

@@ -457,6 +457,12 @@ def _decouple(frf: FRF, rank: int, *, band: tuple[float, float] | None, integrat
         # relative error the one build() reports: neither is computed twice
         siso = _siso_from_fit(res, Ty, Tu, order, frf, band)
         rel = float(res.rel_error)
+    elif entry is not None:
+        # per-entry weights: the fit's own weighted error (its C is the weighted least-squares
+        # diagonal). build() would weigh the residual of the unweighted least-squares diagonal
+        # ``siso``, which a wild value under a zero weight distorts at its frequency (a
+        # 1e6 sample weighted 0 gave 1e4 for a fit of 3.6e-4)
+        rel = float(res.rel_error)
     return build(
         frf, Ty, Tu, method="tensor", options=options, band=band,
         fit_weights=None if unit else fit_w,
