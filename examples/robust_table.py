@@ -92,7 +92,11 @@ CHANGE_NOTE = (
     "seed 0 from 0.7508 to 0.7509; no other case moved. The `eig` version itself gives "
     "0.0399 on that case when its start is changed in its last bit (scaled by 1 +- 2^-52), "
     "so the lower value was a rounding accident of the capped optimiser, not a property of "
-    "the method."
+    "the method. Since then, a fit with per-entry weights (the single-strategy columns "
+    "`relative`, `std` and `coherence`) also runs from the algebraic start of the unweighted "
+    "data and keeps the fit of lower weighted error: the `relative` column of realistic "
+    "vanishing_diagonal, seed 0 fell from 0.2600 to 0.0545 (weighted error 0.357 to 0.128: "
+    "the start of `W * H` had led to a worse stationary point); no other cell moved."
 )
 
 

@@ -92,8 +92,8 @@ def _weighted_case(seed: int, kind: str) -> tuple[np.ndarray, np.ndarray, int, o
                                             (12, "relative"), (0, "zero30"), (7, "relative")])
 def test_weighted_gauss_newton_reaches_the_weighted_optimum(seed, kind):
     # the first four: the GEVD start of W * X alone led Gauss-Newton to a worse stationary
-    # point (4 to 20 times the error ALS reaches from the GEVD of X); the start of lower
-    # weighted error of the two is now kept
+    # point (4 to 20 times the error ALS reaches from the GEVD of X); the fit from the
+    # start of X runs too, and the lower of the two is kept
     X, W, n, _ = _weighted_case(seed, kind)
     gn = cpd(X, n, weights=W, method="gn")
     als = cpd(X, n, weights=W, method="als", max_iter=3000)

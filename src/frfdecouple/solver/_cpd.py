@@ -237,8 +237,9 @@ def cpd(
         exact data; falls back to ``"svd"`` when ``rank > min(I, J)``);
         ``"svd"``: leading singular vectors; ``"random"``: seeded normal;
         or given factors ``(A, B)`` or ``(A, B, C)``. A weighted Gauss-Newton
-        fit computes the algebraic start of ``weights * X`` and of ``X`` and
-        keeps the one of lower weighted error (ALS starts from ``X``).
+        fit from an algebraic start runs twice, from the start of
+        ``weights * X`` and from that of ``X``, and keeps the fit of lower
+        weighted error (``callback`` sees both; ALS starts from ``X``).
     method : {"gn", "als"}
         ``"gn"`` (default): compression of the long mode, initialisation on
         the core, Levenberg-Marquardt with variable projection (the long
@@ -461,17 +462,19 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
     elif W is not None:
         data = WeightedData(X, W)
         A0, B0, used = start(X * W)
-        if used in ("gevd", "svd"):
-            # the algebraic start of the data too (as ALS starts), and the one of lower
-            # weighted error kept: per-entry weights break the trilinear structure of W * X
-            # (its GEVD lands in a worse basin in 6 of 48 planted weighted fits measured,
-            # with 4 to 20 times the optimum's error), but W * X is the safer start where
-            # zero weights hide wild values of X
-            A1, B1, used1 = start(X)
-            if not (np.array_equal(A0, A1) and np.array_equal(B0, B1)) \
-                    and data.evaluate(A1, B1)[1] < data.evaluate(A0, B0)[1]:
-                A0, B0, used = A1, B1, used1
         out = lm_vp(data, A0, B0, max_iter=max_iter, tol=tol, callback=callback)
+        if used in ("gevd", "svd"):
+            # a second fit from the algebraic start of the data (as ALS starts), the one of
+            # lower final weighted error kept (the first on a tie): per-entry weights break
+            # the trilinear structure of W * X, whose start led to a worse stationary point
+            # in 6 of 48 planted weighted fits measured (4 to 20 times the error), while
+            # W * X is the safer start where zero weights hide wild values of X, and either
+            # start can end lower on real data
+            A1, B1, used1 = start(X)
+            if not (np.array_equal(A0, A1) and np.array_equal(B0, B1)):
+                out1 = lm_vp(data, A1, B1, max_iter=max_iter, tol=tol, callback=callback)
+                if out1.history[-1] < out.history[-1]:
+                    out, used = out1, used1
         A, B, C = out.A, out.B, out.C
         n_iter, converged, history, compressed = out.n_iter, out.converged, out.history, None
     else:
