@@ -28,7 +28,7 @@ import numpy as np
 from .._errors import check_int, warn
 
 # -- names of other layers, in one place (issue 11 moves some of them) ---------------------
-from ..data import FRF, _coerce_frf
+from ..data import FRF, _check_band, _coerce_frf
 from ..decoupling._classical import static_decouple, svd_decouple
 from ..decoupling._result import Decoupling
 from ..decoupling._robust import robust_decouple
@@ -217,7 +217,7 @@ class BatchResult(Sequence[BatchItem]):
                 rows.append([r.item, r.chosen or "-", g(r.median_before), g(r.p90_before),
                              g(r.median_after), g(r.p90_after), g(r.cond_Ty, ".3g"),
                              g(r.cond_Tu, ".3g"), f"{r.seconds:.2f}"])
-        widths = [max(len(h), *(len(x[i]) for x in rows)) for i, h in enumerate(head)]
+        widths = [max([len(h), *(len(x[i]) for x in rows)]) for i, h in enumerate(head)]
 
         def line(cells: Sequence[str]) -> str:
             text = "  ".join(c.ljust(widths[i]) if i < 2 else c.rjust(widths[i])
@@ -258,6 +258,10 @@ def _decouple_one(frf: FRF, method: str, options: Mapping[str, Any]) -> tuple[De
         res = robust_decouple(frf, **opts)
         return res.best, res.chosen
     if method in ("svd", "static") and opts.get("at") is None:
+        if opts.get("band") is not None:
+            # the method's own message for a band outside the data or holding no frequency
+            # (the centre of an empty band was an IndexError)
+            _check_band(frf, opts["band"])
         f = frf.freq if opts.get("band") is None else frf.freq[frf.band_mask(*opts["band"])]
         pos = f[f > 0]
         centre = math.sqrt(float(pos[0]) * float(pos[-1])) if pos.size else float(f[0])
@@ -326,6 +330,9 @@ def _check_items(items: Any) -> list[Any]:
 def _check_options(method: str, options: Mapping[str, Any] | None) -> dict[str, Any]:
     if method not in BATCH_METHODS:
         raise ValueError(f"method must be one of {list(BATCH_METHODS)}, got {method!r}")
+    if options is not None and not isinstance(options, Mapping):
+        raise TypeError(f"options must be a mapping of keyword arguments of method {method!r}, "
+                        f"got {type(options).__name__}")
     opts = dict(options or {})
     params = inspect.signature(BATCH_METHODS[method]).parameters
     allowed = [p for p in params if p != "frf"]

@@ -75,10 +75,17 @@ def _coerce_sets(frfs: Any, labels: Sequence[str] | None) -> tuple[list[FRF], tu
     if labels is None:
         names = tuple(f"set {k + 1}" for k in range(len(items)))
     else:
+        if isinstance(labels, (str, bytes)) or not isinstance(labels, Sequence):
+            raise TypeError(f"labels must be a sequence of names (one per set), got {labels!r}")
         names = tuple(str(x) for x in labels)
         if len(names) != len(items):
             raise ValueError(
                 f"labels must have {len(items)} entries (one per set), got {len(names)}")
+        dup = sorted({x for x in names if names.count(x) > 1})
+        if dup:
+            # the per-set columns of the tables and CSV files are named by them
+            raise ValueError(f"labels must be distinct (they name the per-set columns), got "
+                             f"{dup} more than once")
     return items, names
 
 
@@ -574,6 +581,8 @@ def decouple_sets(
         except (TypeError, ValueError):
             raise TypeError("init must be 'gevd', 'svd', 'random' or a pair (Ty, Tu)") from None
         Ty0, Tu0 = as_float_array(Ty0, "init Ty"), as_float_array(Tu0, "init Tu")
+        check_finite(Ty0, "init Ty")
+        check_finite(Tu0, "init Tu")
         if Ty0.shape != (sets[0].n_out, rank) or Tu0.shape != (rank, sets[0].n_in):
             raise ValueError(
                 f"init (Ty, Tu) must have shapes {(sets[0].n_out, rank)} and "

@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from .._errors import DecouplingWarning, as_float_array, check_int, check_real
+from .._errors import DecouplingWarning, as_float_array, check_finite, check_int, check_real
+from .._scaling import pow2_unit_outside
 
 # -- names of other layers, in one place (issue 11 moves some of them) ---------------------
 from ..data import FRF
@@ -63,6 +64,41 @@ def _unit_cond(M: np.ndarray, axis: int) -> float:
     n[n == 0] = 1.0
     s = np.linalg.svd(M / n, compute_uv=False)
     return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
+
+
+#: The keys of ``decouple_options`` every tensor fit of the set searches takes.
+_FIT_OPTIONS = ("rank", "integrator", "weighting", "method", "max_iter", "tol")
+
+
+def _check_options(options: Any) -> dict[str, Any]:
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise TypeError(f"decouple_options must be a mapping (a dict of options), got "
+                        f"{type(options).__name__}")
+    return dict(options)
+
+
+def _single_options(opts: Mapping[str, Any]) -> dict[str, Any]:
+    """``decouple_options`` for :func:`decouple` and :func:`robust_decouple`, whose CPD solver
+    is ``solver`` (``method`` there is deprecated and warned about): the same fit."""
+    out = dict(opts)
+    if "method" in out:
+        out["solver"] = out.pop("method")
+    return out
+
+
+def _check_names(names: Any, what: str) -> tuple[str, ...]:
+    if isinstance(names, (str, bytes)) or not isinstance(names, (Sequence, set, frozenset)):
+        raise TypeError(f"{what} must be a sequence of names such as ('sets', 'none'), got "
+                        f"{names!r}")
+    return tuple(names)
+
+
+def _check_bool(value: Any, name: str) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
 
 
 def _check_criterion(criterion: Any) -> str:
@@ -185,7 +221,7 @@ class SetComparison:
                 continue
             rows.append([r.method, *(f"{v:.4g}" for v in r.median), f"{r.worst:.4g}",
                          f"{r.median_of_sets:.4g}", f"{r.cond_Ty:.3g}", f"{r.cond_Tu:.3g}"])
-        widths = [max(len(h), *(len(x[i]) for x in rows if i < len(x)))
+        widths = [max([len(h), *(len(x[i]) for x in rows if i < len(x))])
                   for i, h in enumerate(head)]
         band = ("all frequencies" if self.band is None
                 else f"{self.band[0]:g}-{self.band[1]:g} Hz")
@@ -291,19 +327,29 @@ def compare_sets(
     criterion = _check_criterion(criterion)
     nominal = check_int(nominal, "nominal", minimum=0, maximum=len(sets) - 1)
     band = _set_bands(sets, band)
+    methods = _check_names(methods, "methods")
     for m in methods:
         if m not in SET_METHODS:
             raise ValueError(f"unknown method {m!r}; choose from {list(SET_METHODS)}")
-    opts = dict(decouple_options or {})
+    opts = _check_options(decouple_options)
     if "band" in opts or "weights" in opts:
         raise ValueError("decouple_options must not hold band or weights (pass band= itself)")
+    bad = sorted(set(opts) - {*_FIT_OPTIONS, "seed"})
+    if bad:
+        raise ValueError(
+            f"decouple_options may hold {', '.join(_FIT_OPTIONS)}, seed; got {bad}")
+    if transforms is not None and not isinstance(transforms, Mapping):
+        raise TypeError(f"transforms must be a mapping of names to (Ty, Tu) pairs, got "
+                        f"{type(transforms).__name__}")
     nom = sets[nominal]
     if at is None:
         at = _band_centre(nom, band)
     at = check_real(at, "at", nonnegative=True)
     rband = band if band is not None else (float(nom.freq[0]), float(nom.freq[-1]))
-    seed = int(opts.get("seed", 0))
-    robust_opts = {k: v for k, v in opts.items() if k != "seed"}
+    seed = check_int(opts.get("seed", 0), "decouple_options['seed']", minimum=0)
+    sets_opts = {k: v for k, v in opts.items() if k != "seed"}  # robust_decouple_sets's
+    robust_opts = _single_options(sets_opts)  # robust_decouple's (the solver is "solver")
+    single_opts = _single_options(opts)
 
     def single(fn: Callable[[FRF], Decoupling]) -> Callable[[], list[tuple[Any, Any]]]:
         return lambda: [(d.Ty, d.Tu) for d in [fn(nom)]]
@@ -312,25 +358,37 @@ def compare_sets(
         "sets": lambda: [(r.Ty, r.Tu) for r in [decouple_sets(sets, band=band, **opts)]],
         "robust_sets": lambda: [(r.best.Ty, r.best.Tu) for r in [robust_decouple_sets(
             sets, band=rband, nominal=nominal, criterion=criterion, seed=seed,
-            decouple_options=robust_opts)]],
-        "nominal": single(lambda h: decouple(h, band=band, **opts)),
+            decouple_options=sets_opts)]],
+        "nominal": single(lambda h: decouple(h, band=band, **single_opts)),
         "nominal_robust": single(lambda h: robust_decouple(
             h, band=rband, criterion=criterion, seed=seed, decouple_options=robust_opts).best),
         "svd": single(lambda h: svd_decouple(h, at, band=band)),
         "static": single(lambda h: static_decouple(h, at, band=band)),
         "none": lambda: [_identity(nom)],
-        "per_set": lambda: [(d.Ty, d.Tu) for d in (decouple(h, band=band, **opts) for h in sets)],
+        "per_set": lambda: [(d.Ty, d.Tu) for d in (decouple(h, band=band, **single_opts)
+                                                    for h in sets)],
         "per_set_robust": lambda: [(d.Ty, d.Tu) for d in (robust_decouple(
             h, band=rband, criterion=criterion, seed=seed, decouple_options=robust_opts).best
             for h in sets)],
     }
     todo: list[tuple[str, Callable[[], list[tuple[Any, Any]]]]] = [(m, runners[m])
                                                                    for m in methods]
-    def given(Ty: Any, Tu: Any) -> Callable[[], list[tuple[Any, Any]]]:
-        return lambda: [(as_float_array(Ty, "Ty"), as_float_array(Tu, "Tu"))]
+    def given(name: str, Ty: Any, Tu: Any) -> Callable[[], list[tuple[Any, Any]]]:
+        def run() -> list[tuple[Any, Any]]:
+            pair = (as_float_array(Ty, f"transforms[{name!r}] Ty"),
+                    as_float_array(Tu, f"transforms[{name!r}] Tu"))
+            for M, side in zip(pair, ("Ty", "Tu"), strict=True):
+                check_finite(M, f"transforms[{name!r}] {side}")
+            return [pair]
+        return run
 
-    for name, (Ty, Tu) in (transforms or {}).items():
-        todo.append((str(name), given(Ty, Tu)))
+    for name, pair in (transforms or {}).items():
+        try:
+            Ty, Tu = pair
+        except (TypeError, ValueError):
+            raise TypeError(f"transforms[{name!r}] must be a pair (Ty, Tu), got "
+                            f"{type(pair).__name__}") from None
+        todo.append((str(name), given(str(name), Ty, Tu)))
     rows = []
     nan = np.full(len(sets), np.nan)
     for name, run in todo:
@@ -645,17 +703,21 @@ def robust_decouple_sets(
     if max_cond < 1:
         raise ValueError(f"max_cond must be >= 1, got {max_cond:g}")
     seed = check_int(seed, "seed", minimum=0)
-    opts = dict(decouple_options or {})
-    bad = sorted(set(opts) - {"rank", "integrator", "weighting", "method", "max_iter", "tol"})
+    classical = _check_bool(classical, "classical")
+    nominal_search = _check_bool(nominal_search, "nominal_search")
+    refine = _check_bool(refine, "refine")
+    opts = _check_options(decouple_options)
+    bad = sorted(set(opts) - set(_FIT_OPTIONS))
     if bad:
         raise ValueError(
             f"decouple_options may hold rank, integrator, weighting, method, max_iter, tol; got "
             f"{bad}")
+    single = _single_options(opts)
     common = set.intersection(*(set(applicable_strategies(h)) for h in sets))
     if strategies is None:
         strats = tuple(s for s in STRATEGIES if s in common)
     else:
-        strats = tuple(strategies)
+        strats = _check_names(strategies, "strategies")
         for s in strats:
             if s not in STRATEGIES:
                 raise ValueError(f"unknown strategy {s!r}; choose from {list(STRATEGIES)}")
@@ -672,10 +734,10 @@ def robust_decouple_sets(
         reference = "nominal/robust"
         todo.append((reference, lambda: _pair(robust_decouple(
             nom, band=band, criterion=criterion, max_cond=max_cond, seed=seed,
-            decouple_options=opts).best)))
+            decouple_options=single).best)))
     else:
         reference = "nominal/cpd"
-    todo.append(("nominal/cpd", lambda: _pair(decouple(nom, band=band, seed=seed, **opts))))
+    todo.append(("nominal/cpd", lambda: _pair(decouple(nom, band=band, seed=seed, **single))))
     start: dict[str, tuple[np.ndarray, np.ndarray]] = {}
 
     def stacked(strategy: str) -> Callable[[], tuple[np.ndarray, np.ndarray]]:
@@ -736,7 +798,8 @@ def robust_decouple_sets(
 
     best = pick()
     notes = []
-    if refine and criterion == "interaction_bound" and best.Ty is not None \
+    # one channel has no interaction to lower (as robust_decouple, rank >= 2 only)
+    if refine and criterion == "interaction_bound" and rank >= 2 and best.Ty is not None \
             and best.Tu is not None:
         notes.append(_refine_sets(sets, best, band, max_cond, key, scored, cands))
         best = pick()
@@ -757,7 +820,7 @@ def robust_decouple_sets(
     result = _assemble(
         sets, names, Ty, Tu, band=band, method="robust_sets", options=options,
         fit_ws=[None] * len(sets), rel_error=None, set_norms=np.array(
-            [float(np.linalg.norm(h.H[:, :, h.band_mask(*band)])) for h in sets]),
+            [_band_norm(h.H[:, :, h.band_mask(*band)]) for h in sets]),
         normalise_sets=normalise_sets, notes=notes)
     return RobustSetsResult(best=result, candidates=tuple(cands), chosen=best.name,
                             reference=reference, criterion=criterion, score=score, band=band,
@@ -774,7 +837,8 @@ def _refine_sets(sets: Sequence[FRF], start: SetCandidate, band: tuple[float, fl
         return "no refinement: the start has no transforms"
     Py, Pu = np.linalg.pinv(Ty0), np.linalg.pinv(Tu0)
     G0 = np.concatenate([
-        np.einsum("mi,ijf,jn->fmn", Py, h.H[:, :, h.band_mask(*band)], Pu, optimize=True)
+        _set_in_safe_range(
+            np.einsum("mi,ijf,jn->fmn", Py, h.H[:, :, h.band_mask(*band)], Pu, optimize=True))
         for h in sets])
     name = f"refined ({start.name})"
     try:
@@ -803,6 +867,26 @@ def _refine_sets(sets: Sequence[FRF], start: SetCandidate, band: tuple[float, fl
                                   Ty=first.Ty, Tu=first.Tu))
         return f"the direct refinement from {start.name} was not kept: {why}"
     return f"the direct refinement from {start.name} failed; kept {start.name}"
+
+
+def _band_norm(Hb: np.ndarray) -> float:
+    """``||Hb||``, through an exact power of two when its largest magnitude leaves the safe
+    range (the norm of data in units of 1e300 overflowed to inf)."""
+    unit = pow2_unit_outside(float(np.abs(Hb).max()) if Hb.size else 0.0)
+    return float(np.linalg.norm(Hb)) if unit == 1.0 else float(np.linalg.norm(Hb / unit)) * unit
+
+
+def _set_in_safe_range(G: np.ndarray) -> np.ndarray:
+    """One set's decoupled band ``(n_f, r, r)``, divided by an exact power of two when its
+    diagonal's largest magnitude leaves the safe range (:func:`pow2_unit_outside`; sets
+    inside keep their bits). The refinement reads each frequency through the ratios
+    ``|G_ij| / |G_jj|`` only, so a scale per set changes no iterate; pooled as measured, a
+    set in units of 1e-300 beside one in units of 1 overflowed its phases."""
+    if G.size == 0:
+        return G
+    r = G.shape[1]
+    unit = pow2_unit_outside(float(np.abs(G[:, np.arange(r), np.arange(r)]).max()))
+    return G if unit == 1.0 else G / unit
 
 
 def _pair(d: Any) -> tuple[np.ndarray, np.ndarray]:

@@ -14,6 +14,19 @@ from ._common import CLIError, distinct_outputs, fit_options, note, output_path,
 __all__ = ["run_decouple_sets"]
 
 
+def _labels(inputs: tuple[str, ...]) -> list[str]:
+    """A distinct name per file: its stem, or the path as given where stems collide (and
+    ``#k`` after the k-th repeat of a path given more than once)."""
+    stems = [Path(p).stem for p in inputs]
+    labels = [p if stems.count(s) > 1 else s for p, s in zip(inputs, stems, strict=True)]
+    seen: dict[str, int] = {}
+    out = []
+    for x in labels:
+        seen[x] = seen.get(x, 0) + 1
+        out.append(x if seen[x] == 1 else f"{x} #{seen[x]}")
+    return out
+
+
 def run_decouple_sets(args: argparse.Namespace) -> int:
     """The ``decouple`` command with several input files (``--sets``)."""
     inputs = tuple(args.input)
@@ -38,7 +51,7 @@ def run_decouple_sets(args: argparse.Namespace) -> int:
                       for p in transform_paths(args.transforms).values()]
     distinct_outputs(json_out, plot_out, *transforms)
     frfs = [read_frf(path, args) for path in inputs]
-    labels = [Path(p).stem for p in inputs]
+    labels = _labels(inputs)
     opts = fit_options(args)
     if args.method == "robust":
         band = opts.pop("band", None)

@@ -19,6 +19,7 @@ from .._scaling import pow2_unit, pow2_unit_outside
 from .._version import __version__
 from ..data._frf import FRF
 from ..interaction._blocks import block_interaction_bound, check_blocks, offblock_energy
+from ..interaction._measures import _quantile
 from ..io._block_results import BLOCK_RESULT_FORMAT, read_block_result, write_block_result
 from ..io._tables import jsonable
 from ..preprocessing._weighting import (
@@ -431,6 +432,10 @@ def _stats(x: np.ndarray) -> tuple[float, float]:
     x = np.asarray(x, dtype=float)
     if x.size == 0:
         return (float("nan"), float("nan"))
+    if not np.all(np.isfinite(x)):
+        # inf where a diagonal block is singular: np.percentile's interpolation between two
+        # infinite order statistics gave NaN with a RuntimeWarning (inf - inf)
+        return (_quantile(x, 0.5), _quantile(x, 0.9))
     return (float(np.median(x)), float(np.percentile(x, 90)))
 
 

@@ -403,6 +403,9 @@ def refine_transforms(
         keep = keep[np.unique(np.linspace(0, keep.size - 1, n_keep).round().astype(int))]
     G0 = np.ascontiguousarray(G0[keep])  # one copy of the frequencies used, not of the band
     q90_0 = float(np.quantile(rho0[finite], 0.9)) if finite.any() else 1.0
+    # an exactly decoupled start (rho = 0 over the band) has q90_0 = 0: log(0) warned
+    target = P90_TARGET * q90_0
+    log_target = np.log(target) if target > 0 else np.log(1e-300)
     nb = max(G0.shape[0], 1)
     qr = np.linspace(0.0, 1.0, nb)
     kernel = np.exp(-0.5 * ((qr - 0.5) / MEDIAN_WIDTH) ** 2)
@@ -480,7 +483,7 @@ def refine_transforms(
         hi = min(lo + 1, rho.size - 1)
         t = pos - lo
         q = (1 - t) * rho[order[lo]] + t * rho[order[hi]]
-        excess = np.log(max(q, 1e-300)) - np.log(P90_TARGET * q90_0)
+        excess = np.log(max(q, 1e-300)) - log_target
         if excess > 0:
             f += P90_WEIGHT * excess**2
             c = 2 * P90_WEIGHT * excess / q

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from .._errors import check_real
+from .._scaling import pow2_unit_outside
 from ..data import FRF
 from ._weighting import frequency_weight
 
@@ -115,6 +116,20 @@ def _smooth_log(freq: np.ndarray, values: np.ndarray, half_octaves: float) -> np
     out = np.array(values, dtype=float, copy=True)
     out[..., pos] = smooth
     return out
+
+
+def _magnitudes(H: np.ndarray) -> np.ndarray:
+    """``|H|``, divided by an exact power of two when its largest entry leaves the safe range
+    (:func:`frfdecouple._scaling.pow2_unit_outside`; data inside keep their bits).
+
+    Every strategy read from the magnitudes (``"slice"``, ``"relative"``, ``"coherence"``)
+    is normalised to the median of its weights, so it does not depend on a common scale of
+    ``|H|``; their squares overflowed for data in units of 1e300 and underflowed to zero
+    weights for data in units of 1e-300.
+    """
+    mag = np.abs(H)
+    unit = pow2_unit_outside(float(mag.max()) if mag.size else 0.0)
+    return mag if unit == 1.0 else mag / unit
 
 
 def _slice_weights(mag: np.ndarray) -> np.ndarray:
@@ -258,7 +273,7 @@ def strategy_weights(
     if floor is not None:
         floor = check_real(floor, "floor", positive=True)
     H = np.asarray(frf.H)
-    mag = np.abs(H)
+    mag = _magnitudes(H)
     if name == "none":
         return np.ones(H.shape)
     if name == "slice":
@@ -318,7 +333,7 @@ def slice_weighting(frf: FRF, base: Callable[[np.ndarray], Any] | None
     keeps the weighted fit compressible, unlike per-entry weights.
     """
     # the weights of strategy_weights(frf, "slice") without broadcasting them to every entry
-    w = _slice_weights(np.abs(np.asarray(frf.H)))
+    w = _slice_weights(_magnitudes(np.asarray(frf.H)))
     freq = np.asarray(frf.freq)
 
     def weighting(f: np.ndarray) -> np.ndarray:

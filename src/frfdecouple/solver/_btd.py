@@ -511,8 +511,8 @@ def _cpd_start(prob: _Problem, T: np.ndarray, blocks: tuple[int, ...], seed: int
 
 
 # -- validation and the public entry point ------------------------------------------------
-def _validate(X: Any, blocks: Any, weights: Any, init: Any, max_iter: Any, tol: Any
-              ) -> tuple[np.ndarray, tuple[int, ...], np.ndarray | None]:
+def _validate(X: Any, blocks: Any, weights: Any, init: Any, max_iter: Any, tol: Any,
+              callback: Any = None) -> tuple[np.ndarray, tuple[int, ...], np.ndarray | None]:
     X = as_float_array(X, "X")
     if X.ndim != 3:
         raise ValueError(f"X must be a real 3-way array (I, J, K), got {X.ndim}-D shape {X.shape}")
@@ -535,6 +535,9 @@ def _validate(X: Any, blocks: Any, weights: Any, init: Any, max_iter: Any, tol: 
                          f"got {init!r}")
     check_int(max_iter, "max_iter", minimum=1)
     check_real(tol, "tol", nonnegative=True)
+    if callback is not None and not callable(callback):
+        raise TypeError(f"callback must be callable (iteration, rel_error), got "
+                        f"{type(callback).__name__}")
     W = None
     if weights is not None:
         W = as_float_array(weights, "weights")
@@ -543,7 +546,9 @@ def _validate(X: Any, blocks: Any, weights: Any, init: Any, max_iter: Any, tol: 
         check_finite(W, "weights")
         if np.any(W < 0):
             raise ValueError("weights must be non-negative")
-        if not np.any(W * X):
+        # entry by entry, not W * X: the product underflows to zero (or overflows) for data
+        # and weights in units far from 1, which the fit itself handles by exact scaling
+        if not np.any((W != 0) & (X != 0)):
             raise ValueError("weights * X is all zero: the weights leave nothing to fit")
     return np.ascontiguousarray(X), sizes, W
 
@@ -649,7 +654,7 @@ def btd(
     (True, (2, 1))
     """
     t0 = time.perf_counter()
-    X, sizes, W = _validate(X, blocks, weights, init, max_iter, tol)
+    X, sizes, W = _validate(X, blocks, weights, init, max_iter, tol, callback)
     seed = check_int(seed, "seed", minimum=0)
     with _blas_threads(X.size):
         return _btd(X, sizes, W, init=init, max_iter=max_iter, tol=tol, seed=seed,
@@ -673,7 +678,8 @@ def _btd(X: np.ndarray, sizes: tuple[int, ...], W: np.ndarray | None, *, init: A
     work = 8 * R * T.shape[2] * (I + J) * r
     if work > MAX_WORK_BYTES:
         raise ValueError(
-            f"a BTD with blocks {sizes} of a {I}x{J}x{K} tensor{' (weighted)' if W else ''} "
+            f"a BTD with blocks {sizes} of a {I}x{J}x{K} tensor"
+            f"{' (weighted)' if W is not None else ''} "
             f"needs about {work / 2**20:.0f} MiB per iteration (limit "
             f"{MAX_WORK_BYTES / 2**20:.0f} MiB): use fewer channels, fewer frequencies for a "
             "weighted fit, or no weights")
@@ -688,6 +694,8 @@ def _btd(X: np.ndarray, sizes: tuple[int, ...], W: np.ndarray | None, *, init: A
         if A0.shape != (I, r) or B0.shape != (J, r):
             raise ValueError(f"init factors must have shapes {(I, r)} and {(J, r)}, got "
                              f"{A0.shape} and {B0.shape}")
+        check_finite(A0, "init A")
+        check_finite(B0, "init B")
         starts.append(("given", A0, B0))
     else:
         Tz = T if W is None else T * W

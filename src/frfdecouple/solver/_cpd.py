@@ -433,6 +433,8 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
                     f"init factors must have shapes {(I, rank)} and {(J, rank)}, got "
                     f"{A0.shape} and {B0.shape}"
                 )
+            check_finite(A0, "init A")
+            check_finite(B0, "init B")
             return A0.copy(), B0.copy(), "given"
         if init == "gevd":
             got = gevd_init(T, rank, rng)
