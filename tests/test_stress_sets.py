@@ -246,3 +246,21 @@ def test_batch_classical_band_without_frequencies_is_a_value_error(band: tuple[f
     a, _ = _pair()
     run = fd.decouple_many([a], method="svd", options={"band": band}, max_workers=0)
     assert run[0].error is not None and run[0].error.startswith("ValueError: band (")
+
+
+# -- plots -------------------------------------------------------------------------------------
+def test_plot_flags_and_figure_are_checked() -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    a, _ = _pair()
+    r = fd.decouple_sets([a])
+    with pytest.raises(TypeError, match="decoupled must be True or False, got 'no'"):
+        fd.plot_sets(r, decoupled="no")  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="phase must be True or False, got 'no'"):
+        fd.plot_sets(r, phase="no")  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="fig must be a matplotlib Figure.*got int"):
+        fd.plot_sets(r, fig=3)
+    b = fd.decouple_blocks(a, (1, 1))
+    with pytest.raises(TypeError, match="phase must be True or False, got 1"):
+        fd.plot_block_bode(b, phase=1)  # type: ignore[arg-type]

@@ -117,6 +117,11 @@ def plot_bode_matrix(
             )
     if labels is not None and len(labels) != len(items):
         raise ValueError(f"labels must have {len(items)} entries (one per FRF), got {len(labels)}")
+    for flag, name in ((phase, "phase"), (emphasize_diagonal, "emphasize_diagonal")):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise TypeError(f"{name} must be True or False, got {flag!r}")
+    if fig is not None and not (hasattr(fig, "clf") and hasattr(fig, "subplots")):
+        raise TypeError(f"fig must be a matplotlib Figure (or None), got {type(fig).__name__}")
     n_out, n_in = shape
     rows = 2 * n_out if phase else n_out
     if fig is None:

@@ -5,6 +5,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+
 from ..analysis._sets import SetDecoupling
 from ._bode import BodeMatrixPlot, plot_bode_matrix
 
@@ -59,6 +61,8 @@ def plot_sets(
     """
     if not isinstance(result, SetDecoupling):
         raise TypeError(f"result must be a SetDecoupling, got {type(result).__name__}")
+    if not isinstance(decoupled, (bool, np.bool_)):
+        raise TypeError(f"decoupled must be True or False, got {decoupled!r}")
     if labels is None:
         labels = [lab + (" (worst)" if k == result.worst_set else "")
                   for k, lab in enumerate(result.labels)]
