@@ -264,3 +264,20 @@ def test_plot_flags_and_figure_are_checked() -> None:
     b = fd.decouple_blocks(a, (1, 1))
     with pytest.raises(TypeError, match="phase must be True or False, got 1"):
         fd.plot_block_bode(b, phase=1)  # type: ignore[arg-type]
+
+
+def test_degenerate_given_starts() -> None:
+    a, b = _pair()
+    with pytest.raises(ValueError, match="init Ty has an all-zero column 1"):
+        fd.decouple_sets([a, b], init=(np.array([[1.0, 0.0], [0.0, 0.0]]), np.eye(2)))
+    with pytest.raises(ValueError, match="init Tu has an all-zero row 0"):
+        fd.decouple_sets([a, b], init=(np.eye(2), np.array([[0.0, 0.0], [0.0, 1.0]])))
+    X = np.random.default_rng(0).standard_normal((3, 3, 12))
+    with pytest.raises(ValueError, match="init B has an all-zero column 2"):
+        fd.cpd(X, 3, init=(np.eye(3), np.diag([1.0, 1.0, 0.0])))
+    # a start's scale is the model's own freedom: 1e300 overflowed, 1e-300 did not move
+    ref = fd.decouple_sets([a, b], init=(np.eye(2), np.eye(2)))
+    for unit in (1e300, 1e-300):
+        got = fd.decouple_sets([a, b], init=(unit * np.eye(2), unit * np.eye(2)))
+        assert got.worst_median < 1e-8
+        np.testing.assert_allclose(got.Ty, ref.Ty, atol=1e-10)

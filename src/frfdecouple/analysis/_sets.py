@@ -583,6 +583,12 @@ def decouple_sets(
         Ty0, Tu0 = as_float_array(Ty0, "init Ty"), as_float_array(Tu0, "init Tu")
         check_finite(Ty0, "init Ty")
         check_finite(Tu0, "init Tu")
+        for zero, what in ((~np.any(Ty0, axis=0), "column"), (~np.any(Tu0, axis=1), "row")):
+            if zero.any():
+                raise ValueError(
+                    f"init {'Ty' if what == 'column' else 'Tu'} has an all-zero {what} "
+                    f"{int(np.argmax(zero))}: a zero start is a stationary point of the fit; "
+                    "give a non-zero start or init='gevd'")
         if Ty0.shape != (sets[0].n_out, rank) or Tu0.shape != (rank, sets[0].n_in):
             raise ValueError(
                 f"init (Ty, Tu) must have shapes {(sets[0].n_out, rank)} and "

@@ -415,6 +415,23 @@ def blas_threads_for(size: int) -> contextlib.AbstractContextManager[None]:
     return _blas_threads(int(size))
 
 
+def _given_start(M: np.ndarray, name: str) -> np.ndarray:
+    """A copy of a given factor; a zero column refused (a stationary point: the fit stayed
+    there and gave zero transforms), a column whose largest magnitude leaves the safe range
+    divided by an exact power of two (the model's own scaling freedom; a start of 1e300
+    overflowed the objective, one of 1e-300 underflowed it and the fit did not move)."""
+    out = M.copy()
+    top = np.max(np.abs(out), axis=0)
+    for k, t in enumerate(top):
+        if t == 0:
+            raise ValueError(f"{name} has an all-zero column {k}: a zero start is a stationary "
+                             "point of the fit; give a non-zero start or init='gevd'")
+        unit = pow2_unit_outside(float(t))
+        if unit != 1.0:
+            out[:, k] /= unit
+    return out
+
+
 def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: str,
          max_iter: int, tol: float, seed: int, callback: Callable[[int, float], None] | None,
          t0: float, explicit_error: bool = True, refine_tol: float = REFINE_TOL
@@ -435,7 +452,7 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
                 )
             check_finite(A0, "init A")
             check_finite(B0, "init B")
-            return A0.copy(), B0.copy(), "given"
+            return _given_start(A0, "init A"), _given_start(B0, "init B"), "given"
         if init == "gevd":
             got = gevd_init(T, rank, rng)
             if got is not None:
