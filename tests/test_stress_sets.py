@@ -281,3 +281,10 @@ def test_degenerate_given_starts() -> None:
         got = fd.decouple_sets([a, b], init=(unit * np.eye(2), unit * np.eye(2)))
         assert got.worst_median < 1e-8
         np.testing.assert_allclose(got.Ty, ref.Ty, atol=1e-10)
+
+
+def test_robust_decouple_sets_refuses_a_set_that_is_zero_over_the_band() -> None:
+    a, _ = _pair()
+    zero = FRF(a.freq, np.zeros(a.H.shape))
+    with pytest.raises(ValueError, match=r"frfs\[1\] is zero over the band 1-50 Hz"):
+        fd.robust_decouple_sets([a, zero])

@@ -699,6 +699,12 @@ def robust_decouple_sets(
         band = _common_span(sets)
     lo, hi = _set_bands(sets, band) or band
     band = (float(lo), float(hi))
+    for k, h in enumerate(sets):
+        if not np.any(h.H[:, :, h.band_mask(*band)]):
+            # its interaction is undefined: every candidate's worst-set score was inf and
+            # the first candidate won whatever it did on the other sets
+            raise ValueError(f"frfs[{k}] is zero over the band {band[0]:g}-{band[1]:g} Hz: it "
+                             "carries nothing to decouple; drop it or change the band")
     max_cond = check_real(max_cond, "max_cond", positive=True)
     if max_cond < 1:
         raise ValueError(f"max_cond must be >= 1, got {max_cond:g}")
