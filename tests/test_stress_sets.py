@@ -288,3 +288,13 @@ def test_robust_decouple_sets_refuses_a_set_that_is_zero_over_the_band() -> None
     zero = FRF(a.freq, np.zeros(a.H.shape))
     with pytest.raises(ValueError, match=r"frfs\[1\] is zero over the band 1-50 Hz"):
         fd.robust_decouple_sets([a, zero])
+
+
+def test_compare_sets_worst_is_inf_when_a_set_is_inf() -> None:
+    a, _ = _pair()
+    H = a.H.copy()
+    H[1] = 0.0  # output 2 never measured in this set: its raw rho(|E|) is inf
+    c = fd.compare_sets([a, FRF(a.freq, H)], methods=("none",))
+    row = c.row("none")
+    assert np.isinf(row.median[1]) and row.worst == np.inf
+    assert c.to_dicts()[0]["worst"] == "inf"

@@ -147,8 +147,8 @@ class SetComparisonRow:
 
     @property
     def worst(self) -> float:
-        """The worst set's median."""
-        return float(np.max(self.median)) if np.all(np.isfinite(self.median)) else float("nan")
+        """The worst set's median (``inf`` when a set's is; NaN when the method failed)."""
+        return float("nan") if np.any(np.isnan(self.median)) else float(np.max(self.median))
 
     @property
     def median_of_sets(self) -> float:
