@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -81,7 +82,7 @@ def _coerce_sets(frfs: Any, labels: Sequence[str] | None) -> tuple[list[FRF], tu
         if len(names) != len(items):
             raise ValueError(
                 f"labels must have {len(items)} entries (one per set), got {len(names)}")
-        dup = sorted({x for x in names if names.count(x) > 1})
+        dup = sorted(x for x, n in Counter(names).items() if n > 1)
         if dup:
             # the per-set columns of the tables and CSV files are named by them
             raise ValueError(f"labels must be distinct (they name the per-set columns), got "

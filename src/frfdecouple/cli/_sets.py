@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from collections import Counter
 from pathlib import Path
 
 from ..analysis._sets import decouple_sets
@@ -18,7 +19,8 @@ def _labels(inputs: tuple[str, ...]) -> list[str]:
     """A distinct name per file: its stem, or the path as given where stems collide (and
     ``#k`` after the k-th repeat of a path given more than once)."""
     stems = [Path(p).stem for p in inputs]
-    labels = [p if stems.count(s) > 1 else s for p, s in zip(inputs, stems, strict=True)]
+    many = {s for s, n in Counter(stems).items() if n > 1}
+    labels = [p if s in many else s for p, s in zip(inputs, stems, strict=True)]
     seen: dict[str, int] = {}
     out = []
     for x in labels:
