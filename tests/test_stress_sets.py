@@ -298,3 +298,33 @@ def test_compare_sets_worst_is_inf_when_a_set_is_inf() -> None:
     row = c.row("none")
     assert np.isinf(row.median[1]) and row.worst == np.inf
     assert c.to_dicts()[0]["worst"] == "inf"
+
+
+# -- weighted block fits ------------------------------------------------------------------------
+@pytest.mark.parametrize("seed", [0, 1])
+def test_weighted_block_fit_recovers_exact_planted_blocks(seed: int) -> None:
+    from frfdecouple.examples import planted_block_system
+
+    p = planted_block_system(4, blocks=(2, 1, 1), n_freq=100, seed=seed)
+    d = fd.decouple_blocks(p.frf, (2, 1, 1), weights="relative")
+    assert d.rel_error < 1e-10  # was 0.17 (seed 0), 0.34 (seed 1): a local minimum
+    assert p.largest_angle(d.Ty, d.Tu, d.blocks) < 1e-8
+
+
+def test_weighted_block_fit_on_noisy_planted_blocks() -> None:
+    from frfdecouple.examples import planted_block_system
+
+    p = planted_block_system(4, blocks=(2, 1, 1), n_freq=200, noise=1e-3, seed=1)
+    d = fd.decouple_blocks(p.frf, (2, 1, 1), weights="relative")
+    assert p.largest_angle(d.Ty, d.Tu, d.blocks) < 0.02  # was 1.49 rad
+
+
+def test_uniform_weights_keep_the_unweighted_fit() -> None:
+    rng = np.random.default_rng(3)
+    A, B = rng.standard_normal((4, 3)), rng.standard_normal((4, 3))
+    X = (np.einsum("ia,jb,abk->ijk", A[:, :2], B[:, :2], rng.standard_normal((2, 2, 50)))
+         + np.einsum("ia,jb,abk->ijk", A[:, 2:], B[:, 2:], rng.standard_normal((1, 1, 50))))
+    X += 1e-3 * rng.standard_normal(X.shape)
+    a = fd.btd(X, (2, 1))
+    b = fd.btd(X, (2, 1), weights=np.full(X.shape, 2.0))
+    assert b.init in ("gevd", "cpd") and abs(a.rel_error - b.rel_error) < 1e-8 * a.rel_error

@@ -64,7 +64,8 @@ class BlockDiagnostics:
     converged : bool or None
         Whether the solver met its tolerance.
     init : str or None
-        The start the solver kept (``"gevd"``, ``"cpd"``, ``"given"``).
+        The start the solver kept (``"gevd"``, ``"cpd"``, ``"given"``;
+        ``"gevd-data"`` for a weighted fit, see :func:`frfdecouple.btd`).
     block_interaction : (float, float)
         Median and 90th percentile over the band of the block Perron root
         :func:`frfdecouple.block_interaction_bound` of the decoupled plant.

@@ -71,7 +71,9 @@ class BTDResult:
     history : tuple of float
         Relative error after each iteration (the start first).
     init : str
-        ``"gevd"``, ``"cpd"`` or ``"given"``: where the accepted start came from.
+        ``"gevd"``, ``"cpd"`` or ``"given"``: where the accepted start came from
+        (``"gevd-data"``: a weighted fit's start from the pencil of the data themselves,
+        not of the weighted data; see :func:`btd`).
     compressed : int or None
         Length of the third mode of the lossless core the fit ran on (``None``:
         the data themselves).
@@ -592,7 +594,9 @@ def btd(
         ``"gevd"``: the algebraic start of a pencil of two slice combinations
         (see Notes); ``"cpd"``: a rank-``sum L_k`` CPD of the core with its
         components grouped into blocks; ``"auto"`` (default): both, refined,
-        the better kept; or given ``A`` ``(I, sum L_k)`` and ``B``
+        the better kept (a weighted fit that is not exact also refines the
+        pencil of ``X`` itself, kept when it lowers the error); or given
+        ``A`` ``(I, sum L_k)`` and ``B``
         ``(J, sum L_k)``, columns in block order.
     max_iter : int
         Levenberg-Marquardt iteration cap (per start).
@@ -719,6 +723,17 @@ def _btd(X: np.ndarray, sizes: tuple[int, ...], W: np.ndarray | None, *, init: A
             break  # exact: no other start can do better
     if best is None:  # pragma: no cover - starts is never empty here
         raise np.linalg.LinAlgError("btd: no start could be refined")
+    if W is not None and init == "auto" and best[5][-1] > 16 * np.finfo(float).eps:
+        # the model is one of X, not of W * X: with weights that vary per entry the starts
+        # above (pencils of W * X) can lead to a local minimum (exact block data, 'relative'
+        # weights: relative error 0.17 for 1e-12). The pencil of X itself, kept only when
+        # it lowers the error by more than rounding (the fits above stay as they were).
+        got = _gevd_start(prob, X, sizes, rng)
+        if got is not None:
+            A, B, n_iter, conv, hist = _lm(prob, got[1], got[2], max_iter=max_iter, tol=tol,
+                                           callback=callback)
+            if hist[-1] < best[5][-1] * (1 - 1e-6):
+                best = ("gevd-data", A, B, n_iter, conv, hist)
     name, A, B, n_iter, conv, hist = best
     full = _Problem(X, W, sizes)
     M = _design(A, B, sizes)
