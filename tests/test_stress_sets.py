@@ -328,3 +328,9 @@ def test_uniform_weights_keep_the_unweighted_fit() -> None:
     a = fd.btd(X, (2, 1))
     b = fd.btd(X, (2, 1), weights=np.full(X.shape, 2.0))
     assert b.init in ("gevd", "cpd") and abs(a.rel_error - b.rel_error) < 1e-8 * a.rel_error
+
+
+def test_compare_sets_methods_from_a_generator() -> None:
+    a, b = _pair()
+    c = fd.compare_sets([a, b], methods=(m for m in ("sets", "none")))
+    assert [r.method for r in c.rows] == ["sets", "none"]  # was no row at all

@@ -11,7 +11,7 @@ import math
 import os
 import time
 import warnings
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -89,7 +89,8 @@ def _single_options(opts: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _check_names(names: Any, what: str) -> tuple[str, ...]:
-    if isinstance(names, (str, bytes)) or not isinstance(names, (Sequence, set, frozenset)):
+    """A tuple of the names (a str was iterated letter by letter: "unknown method 's'")."""
+    if isinstance(names, (str, bytes)) or not isinstance(names, Iterable):
         raise TypeError(f"{what} must be a sequence of names such as ('sets', 'none'), got "
                         f"{names!r}")
     return tuple(names)
