@@ -334,3 +334,12 @@ def test_compare_sets_methods_from_a_generator() -> None:
     a, b = _pair()
     c = fd.compare_sets([a, b], methods=(m for m in ("sets", "none")))
     assert [r.method for r in c.rows] == ["sets", "none"]  # was no row at all
+
+
+def test_solver_option_is_named_as_given() -> None:
+    a, b = _pair()
+    msg = r"decouple_options\['method'\] must be 'gn' or 'als', got 'x'"
+    with pytest.raises(ValueError, match=msg):
+        fd.robust_decouple_sets([a, b], decouple_options={"method": "x"})
+    with pytest.raises(ValueError, match=msg):
+        fd.compare_sets([a, b], decouple_options={"method": "x"})

@@ -79,6 +79,14 @@ def _check_options(options: Any) -> dict[str, Any]:
     return dict(options)
 
 
+def _check_solver(opts: Mapping[str, Any]) -> None:
+    """``decouple_options['method']`` by its own name (passed on as ``solver``, whose
+    message named an option the caller never gave)."""
+    if "method" in opts and opts["method"] not in ("gn", "als"):
+        raise ValueError(f"decouple_options['method'] must be 'gn' or 'als', got "
+                         f"{opts['method']!r}")
+
+
 def _single_options(opts: Mapping[str, Any]) -> dict[str, Any]:
     """``decouple_options`` for :func:`decouple` and :func:`robust_decouple`, whose CPD solver
     is ``solver`` (``method`` there is deprecated and warned about): the same fit."""
@@ -309,8 +317,12 @@ def compare_sets(
     ------
     ValueError
         For an unknown method or criterion, mismatched sets, a bad nominal
-        index or a band outside a set. A method that fails on these data
-        gives a row with its error instead.
+        index, a band outside a set, or ``decouple_options`` other than those
+        listed (or a ``method`` other than ``"gn"``, ``"als"``). A method that
+        fails on these data gives a row with its error instead.
+    TypeError
+        For arguments of the wrong type (``methods`` a str,
+        ``decouple_options`` or ``transforms`` not a mapping).
 
     Examples
     --------
@@ -339,6 +351,7 @@ def compare_sets(
     if bad:
         raise ValueError(
             f"decouple_options may hold {', '.join(_FIT_OPTIONS)}, seed; got {bad}")
+    _check_solver(opts)
     if transforms is not None and not isinstance(transforms, Mapping):
         raise TypeError(f"transforms must be a mapping of names to (Ty, Tu) pairs, got "
                         f"{type(transforms).__name__}")
@@ -667,8 +680,12 @@ def robust_decouple_sets(
     ------
     ValueError
         For bad arguments (unknown criterion, score or strategy, mismatched
-        sets, a band outside a set, or sets whose frequency ranges do not
-        overlap).
+        sets, a band outside a set or a set that is zero over it, or sets
+        whose frequency ranges do not overlap).
+    TypeError
+        For arguments of the wrong type (``classical``, ``nominal_search``,
+        ``refine`` not bools, ``strategies`` a str, ``decouple_options`` not
+        a mapping).
 
     References
     ----------
@@ -719,6 +736,7 @@ def robust_decouple_sets(
         raise ValueError(
             f"decouple_options may hold rank, integrator, weighting, method, max_iter, tol; got "
             f"{bad}")
+    _check_solver(opts)
     single = _single_options(opts)
     common = set.intersection(*(set(applicable_strategies(h)) for h in sets))
     if strategies is None:
