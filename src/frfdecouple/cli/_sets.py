@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from collections import Counter
 from pathlib import Path
 
 from ..analysis._sets import decouple_sets
@@ -12,6 +13,20 @@ from ..presentation._sets_plot import plot_sets
 from ._common import CLIError, distinct_outputs, fit_options, note, output_path, progress, read_frf
 
 __all__ = ["run_decouple_sets"]
+
+
+def _labels(inputs: tuple[str, ...]) -> list[str]:
+    """A distinct name per file: its stem, or the path as given where stems collide (and
+    ``#k`` after the k-th repeat of a path given more than once)."""
+    stems = [Path(p).stem for p in inputs]
+    many = {s for s, n in Counter(stems).items() if n > 1}
+    labels = [p if s in many else s for p, s in zip(inputs, stems, strict=True)]
+    seen: dict[str, int] = {}
+    out = []
+    for x in labels:
+        seen[x] = seen.get(x, 0) + 1
+        out.append(x if seen[x] == 1 else f"{x} #{seen[x]}")
+    return out
 
 
 def run_decouple_sets(args: argparse.Namespace) -> int:
@@ -38,7 +53,7 @@ def run_decouple_sets(args: argparse.Namespace) -> int:
                       for p in transform_paths(args.transforms).values()]
     distinct_outputs(json_out, plot_out, *transforms)
     frfs = [read_frf(path, args) for path in inputs]
-    labels = [Path(p).stem for p in inputs]
+    labels = _labels(inputs)
     opts = fit_options(args)
     if args.method == "robust":
         band = opts.pop("band", None)
