@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from .._errors import as_float_array, check_finite
+from .._scaling import pow2_unit_outside
 from ..data import FRF, _check_band, _coerce_frf
 from ..decoupling import Decoupling, decouple
 from ..interaction import MeasureStats, interaction_bound
@@ -156,6 +157,14 @@ def _align(S: np.ndarray, Gd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nd
     channel for channel ``i``; ``scale`` the real least-squares factor.
     """
     n = Gd.shape[0]
+    # the sums of squares below over/underflow for data in units far from 1 (rel_diff became
+    # 1, or 0 whatever the recovery): each array is brought near 1 by an exact power of two,
+    # data in the safe range keep their bits, and the scale is given back in G's units over S's
+    uS = pow2_unit_outside(float(np.abs(S).max()) if S.size else 0.0)
+    uG = pow2_unit_outside(float(np.abs(Gd).max()) if Gd.size else 0.0)
+    if uS != 1.0 or uG != 1.0:
+        perm, scale, rel = _align(S / uS, Gd / uG)
+        return perm, scale * (uG / uS), rel
     num = np.real(np.conj(S) @ Gd.T)  # [m, i] = Re <s_m, g_i>
     den = np.sum(np.abs(S) ** 2, axis=1)  # [m]
     gnorm = np.linalg.norm(Gd, axis=1)

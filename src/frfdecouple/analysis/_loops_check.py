@@ -247,7 +247,8 @@ def check_loops(frf: Any, controller: LoopDesign | FRF, *,
         ``decoupling`` is not a :class:`BlockDecoupling`, or it is given with a
         controller that is not an FRF.
     ValueError
-        Shapes or grids do not match, ``open_loop_rhp_poles < 0``; with
+        Shapes or grids do not match, ``open_loop_rhp_poles < 0``; the loop
+        overflows (an entry of ``H K`` beyond ``1e308``); with
         ``decoupling``, the controller is not ``(r, r)`` or not block diagonal
         (an entry outside the blocks above ``1e-12`` times its largest).
 
@@ -370,6 +371,7 @@ def _check_blocks(frf: FRF, controller: Any, dec: BlockDecoupling, P: int) -> Lo
     G = np.einsum("ij,jkf->ikf", dec.output_transform,
                   np.einsum("ijf,jk->ikf", frf.H, dec.input_transform))
     Lam = np.einsum("ijf,jkf->ikf", G, Kd)
+    _check_loop_finite(L, Lam)
     trusted = trusted_bins(frf)
     pos = (frf.freq > 0) & trusted
     freq = frf.freq[pos]
@@ -383,7 +385,8 @@ def _check_blocks(frf: FRF, controller: Any, dec: BlockDecoupling, P: int) -> Lo
     Ls = _stack(L[:, :, pos])
     n = Ls.shape[1]
     sign, logabs = np.linalg.slogdet(np.eye(n) + Ls)
-    mag = np.exp(logabs)
+    with np.errstate(over="ignore"):  # |det(I + L)| beyond 1e308: inf, not a minimum
+        mag = np.exp(logabs)
     kmin = int(np.argmin(mag))
     sv = np.linalg.svd(np.eye(n) + Ls, compute_uv=False)[:, -1]
     ksv = int(np.argmin(sv))
@@ -402,7 +405,7 @@ def _check_blocks(frf: FRF, controller: Any, dec: BlockDecoupling, P: int) -> Lo
     smax_T = np.zeros((freq.size, nb))
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for j, sj in enumerate(sl):
-            Sj = np.linalg.inv(np.eye(sj.stop - sj.start) + Lp[:, sj, sj])  # (I + Lam_jj)^-1
+            Sj = _inv_or_inf(np.eye(sj.stop - sj.start) + Lp[:, sj, sj])  # (I + Lam_jj)^-1
             smax_T[:, j] = np.linalg.norm(Lp[:, sj, sj] @ Sj, ord=2, axis=(1, 2))
             for i, si in enumerate(sl):
                 if i != j:
@@ -415,8 +418,8 @@ def _check_blocks(frf: FRF, controller: Any, dec: BlockDecoupling, P: int) -> Lo
     rho_block = np.full(freq.size, np.inf)
     if finite.any():
         rho_block[finite] = spectral_radius(M[finite])
-    rho_ET = spectral_radius(ET)
-    rho_abs = spectral_radius(np.abs(ET))
+    rho_ET = _radius(ET)
+    rho_abs = _radius(np.abs(ET))
     # det(I + L) = det(I + Lam) = prod_j det(I + Lam_jj) det(I + E T~)
     if w.count is None and all(c.count is not None for c in counts):
         wE = _count(freq, ET)
@@ -504,9 +507,11 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
     else:
         raise TypeError(f"controller must be a LoopDesign or an FRF (n_in, n_out), got "
                         f"{type(controller).__name__}")
-    L = np.einsum("ijf,jkf->ikf", frf.H, Kd)
+    with np.errstate(over="ignore", invalid="ignore"):
+        L = np.einsum("ijf,jkf->ikf", frf.H, Kd)
     if Lam is None:
         Lam = L
+    _check_loop_finite(L, Lam)
     trusted = trusted_bins(frf)
     pos = (frf.freq > 0) & trusted
     freq = frf.freq[pos]
@@ -521,7 +526,8 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
     n = Ls.shape[1]
     I = np.eye(n)
     sign, logabs = np.linalg.slogdet(I + Ls)
-    mag = np.exp(logabs)
+    with np.errstate(over="ignore"):  # |det(I + L)| beyond 1e308: inf, not a minimum
+        mag = np.exp(logabs)
     w = _count(freq, Ls)
     kmin = int(np.argmin(mag))
     sv = np.linalg.svd(I + Ls, compute_uv=False)[:, -1]
@@ -573,8 +579,8 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
     cancel = _dc_cancellation(frf, Kd, freq, pos, integrators, g_diag)
     if cancel is not None:
         stable, reason = False, cancel
-    rho_ET = spectral_radius(ET)
-    rho_abs = spectral_radius(np.abs(ET))
+    rho_ET = _radius(ET)
+    rho_abs = _radius(np.abs(ET))
     finite = np.all(np.isfinite(E), axis=(1, 2))
     mu = np.full(freq.size, np.inf if with_mu else np.nan)
     if with_mu and finite.any():
@@ -614,15 +620,53 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
         char_loci=loci, notes=tuple(notes))
 
 
+def _check_loop_finite(L: np.ndarray, Lam: np.ndarray) -> None:
+    """Refuse a loop that overflows (plant and controller both in units far from 1)."""
+    for name, M in (("H K", L), ("the loop in the decoupled coordinates", Lam)):
+        if not np.all(np.isfinite(M)):
+            raise ValueError(
+                f"the loop {name} overflows (an entry beyond 1e308): the plant and the "
+                "controller are in units too far apart; rescale them (their product is what "
+                "the check needs)")
+
+
+def _radius(M: np.ndarray) -> np.ndarray:
+    """:func:`spectral_radius` per frequency, ``inf`` where ``M`` is not finite (some
+    ``1 + lam_jj`` vanishes on the grid)."""
+    ok = np.all(np.isfinite(M), axis=(1, 2))
+    if ok.all():
+        return spectral_radius(M)
+    out = np.full(M.shape[0], np.inf)
+    if ok.any():
+        out[ok] = spectral_radius(M[ok])
+    return out
+
+
+def _inv_or_inf(A: np.ndarray) -> np.ndarray:
+    """``inv`` of each matrix of a stack, ``inf`` entries where one is singular."""
+    try:
+        return np.asarray(np.linalg.inv(A))
+    except np.linalg.LinAlgError:
+        out = np.full(A.shape, np.inf, dtype=complex)
+        for k in range(A.shape[0]):
+            try:
+                out[k] = np.linalg.inv(A[k])
+            except np.linalg.LinAlgError:
+                pass
+        return out
+
+
 def _count(freq: np.ndarray, M: np.ndarray) -> Winding:
     """The Nyquist count of ``det(I + M(jw))`` for a stack ``M`` ``(n_freq, n, n)``."""
     n = M.shape[1]
     sign, logabs = np.linalg.slogdet(np.eye(n) + M)
+    with np.errstate(over="ignore"):  # beyond 1e308: not finite, the count is undetermined
+        mag = np.exp(logabs)
     eig_top = np.linalg.eigvals(M[-1])
     k_oct = octave_index(freq)
     eig_low = np.linalg.eigvals(M[:k_oct + 1])
     rad_low = np.abs(eig_low).max(axis=1)
-    return winding(freq, np.unwrap(np.angle(sign))[None, :], np.exp(logabs)[None, :],
+    return winding(freq, np.unwrap(np.angle(sign))[None, :], mag[None, :],
                    np.array([np.angle(1.0 + eig_top).sum()]), np.array([np.abs(eig_top).max()]),
                    np.array([np.angle(1.0 + eig_low[0]).sum()]), rad_low[:1],
                    low_slope(freq[:k_oct + 1], rad_low[None, :]),

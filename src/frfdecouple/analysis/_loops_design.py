@@ -278,7 +278,11 @@ def design_loops(
         hold and one sample of computation delay are included in the loop
         (``sinc(f Ts) exp(-j 3 pi f Ts)``, about ``1.5 w Ts`` of phase), and
         the controllers are discretised by Tustin's rule prewarped at ``fc``
-        (``num_z``, ``den_z``). Needs ``fc < 1 / (2 Ts)``.
+        (``num_z``, ``den_z``). Needs ``fc < 1 / (2 Ts)``. When the
+        sampling is so much faster than ``fc`` that the expanded polynomials in
+        ``z`` miss the response (relative error above ``1e-4`` at ``fc``, or
+        coefficients that over/underflow), the controller's notes say so; the
+        design itself uses the Tustin response, not the coefficients.
 
     Returns
     -------
@@ -292,7 +296,9 @@ def design_loops(
     ValueError
         A bandwidth is not positive, or their number is not 1 or ``r``;
         ``phase_margin``, ``max_lead``, ``sample_time`` or ``kind`` out of
-        range; the decoupled plant is not square.
+        range; the decoupled plant is not square; the controller for the raw
+        plant overflows (loops of gain beyond ``1e300`` through ill-conditioned
+        transforms).
 
     Warns
     -----
@@ -310,7 +316,9 @@ def design_loops(
     when ``fc`` lies outside the grid, when ``phase_margin`` there would need
     more than ``max_lead`` of lead, when the lowest multiple coherence of the
     sensors feeding the channel is below ``COHERENCE_MIN`` at ``fc``, or when
-    ``fc`` is at or above the Nyquist frequency of ``sample_time``. The
+    ``fc`` is at or above the Nyquist frequency of ``sample_time``, or when
+    the gain that crosses over at ``fc`` would make the controller's response
+    overflow (a channel that is zero, or in units below about ``1e-300``). The
     achieved crossover is the lowest crossing of ``|g_ii k_i| = 1`` on the
     grid; the others are reported. Margins and the channel's own Nyquist
     verdict are computed on the data, leaving out the bins where the
@@ -372,7 +380,14 @@ def design_loops(
     diag = np.zeros((r, r, G.n_freq), dtype=complex)
     diag[np.arange(r), np.arange(r)] = k_grid
     Pu, Py = decoupling.input_transform, decoupling.output_transform
-    K = np.einsum("imf,mj->ijf", Pu[:, :, None] * k_grid[None, :, :], Py)
+    with np.errstate(over="ignore", invalid="ignore"):
+        K = np.einsum("imf,mj->ijf", Pu[:, :, None] * k_grid[None, :, :], Py)
+    if not np.all(np.isfinite(K)):
+        raise ValueError(
+            f"the controller for the raw plant, pinv(Tu) diag(k_i) pinv(Ty), overflows: "
+            f"the largest |k_i| is {float(np.abs(k_grid).max()):.3g} and the transforms' "
+            f"largest entries are {float(np.abs(Pu).max()):.3g} and "
+            f"{float(np.abs(Py).max()):.3g}; rescale the data (units nearer 1)")
     frf = decoupling.frf
     K_frf = FRF(G.freq, K, inputs=frf.outputs, outputs=frf.inputs)
     design_notes = []

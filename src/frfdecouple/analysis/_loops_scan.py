@@ -133,7 +133,9 @@ def max_certified_bandwidth(
     ------
     TypeError, ValueError
         As :func:`design_loops` and :func:`check_loops`; ``bandwidths`` empty,
-        not positive or not finite.
+        not positive or not finite; ``bandwidths=None`` on a grid whose highest
+        positive frequency is not above 50 times its lowest (the default scan
+        would be empty).
 
     Examples
     --------
@@ -150,6 +152,12 @@ def max_certified_bandwidth(
         raise TypeError(f"decoupling must be a Decoupling, got {type(decoupling).__name__}")
     if bandwidths is None:
         fpos = frf.freq[frf.freq > 0]
+        if fpos.size == 0 or not 10.0 * fpos[0] < fpos[-1] / 5.0:
+            span = "no positive frequency" if fpos.size == 0 else f"{fpos[0]:g}-{fpos[-1]:g} Hz"
+            raise ValueError(
+                f"bandwidths=None scans from 10 times the lowest positive grid frequency to a "
+                f"fifth of the highest, an empty range on this grid ({span}: it needs a ratio "
+                "above 50); give the bandwidths to scan (Hz)")
         bw = np.geomspace(10.0 * fpos[0], fpos[-1] / 5.0, DEFAULT_SCAN_POINTS)
     else:
         bw = np.sort(np.atleast_1d(as_float_array(bandwidths, "bandwidths")).ravel())

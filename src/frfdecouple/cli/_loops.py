@@ -80,10 +80,12 @@ def _stem(path: str) -> tuple[str, str]:
 
 
 def _floats(a: Any) -> Any:
+    """A list of floats, or ``None`` (JSON null) when absent or not finite (strict JSON
+    has no NaN: the Tustin coefficients of a sampling decades faster than fc overflow)."""
     if a is None:
         return None
     arr = np.asarray(a, dtype=float)
-    return arr.tolist()
+    return arr.tolist() if np.all(np.isfinite(arr)) else None
 
 
 def controllers_json(design: Any) -> dict[str, Any]:
@@ -162,7 +164,7 @@ def _report_json(design: Any, check: Any) -> dict[str, Any]:
         "verdict": check.verdict, "stable": check.stable, "winding": check.winding,
         "reason": check.reason, "open_loop_rhp_poles": check.open_loop_rhp_poles,
         "certified": check.certified, "certificate_reason": check.certificate_reason,
-        "worst_margin": float(check.worst_margin),
+        "worst_margin": _finite(check.worst_margin),
         "worst_margin_hz": float(check.worst_margin_freq),
         "certified_abs": check.certified_abs, "certified_mu": check.certified_mu,
         "min_abs_det": float(check.min_abs_det),

@@ -84,7 +84,8 @@ def low_slope(freq: np.ndarray, mag: np.ndarray) -> np.ndarray:
     x = np.log(freq[:n])
     y = np.log(np.maximum(mag[..., :n], np.finfo(float).tiny))
     xc = x - x.mean()
-    return np.asarray(((y - y.mean(axis=-1, keepdims=True)) * xc).sum(axis=-1) / (xc @ xc))
+    with np.errstate(invalid="ignore"):  # an infinite mag: NaN slope (its curve is refused)
+        return np.asarray(((y - y.mean(axis=-1, keepdims=True)) * xc).sum(axis=-1) / (xc @ xc))
 
 
 def _wrap_deg(a: np.ndarray | float) -> np.ndarray:
@@ -307,7 +308,10 @@ def mu_upper_bound(E: np.ndarray, *, iterations: int = 40) -> np.ndarray:
         if idx.size == 0:
             break
         trial = logd[idx] - step[idx, None] * (u2[idx] - v2[idx])
-        s_t, u2_t, v2_t, vec_t = sigma(trial, idx, vec[idx])
+        # a nearly triangular E drives the steps toward an infinite scaling: a trial whose
+        # exp overflows gives a non-finite sigma and is rejected like any that does not lower it
+        with np.errstate(over="ignore", invalid="ignore"):
+            s_t, u2_t, v2_t, vec_t = sigma(trial, idx, vec[idx])
         better = s_t < s[idx] * (1.0 - 1e-9)
         b = idx[better]
         logd[b], s[b], u2[b], v2[b] = trial[better], s_t[better], u2_t[better], v2_t[better]

@@ -169,7 +169,10 @@ class SISOController:
         else:
             fc = self.bandwidth
             c = 2 * np.pi * fc / math.tan(math.pi * fc * self.sample_time)
-            s = 1j * c * np.tan(np.pi * f * self.sample_time)
+            # c overflows only for fc * sample_time below about 1e-308, where the prewarped
+            # Tustin map is s = j w to rounding
+            s = (1j * c * np.tan(np.pi * f * self.sample_time) if math.isfinite(c)
+                 else 2j * np.pi * f)
         return _factors(s, self.gain, self.integrator_freq, self.lag_freq, self.lead_zero_freq,
                         self.lead_pole_freq, self.rolloff_freq)
 
@@ -185,7 +188,7 @@ class SISOController:
 def _factors(s: np.ndarray, gain: float, fi: float | None, fl: float | None,
              fz: float | None, fp: float | None, fr: float | None) -> np.ndarray:
     """Product form of the controller at complex ``s`` (frequencies in Hz)."""
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         k = np.full(np.shape(s), gain, dtype=complex)
         if fi is not None:
             k = k * (1.0 + 2 * np.pi * fi / s)
@@ -196,6 +199,36 @@ def _factors(s: np.ndarray, gain: float, fi: float | None, fl: float | None,
         if fr is not None:
             k = k / (1.0 + s / (2 * np.pi * fr))
     return np.asarray(k)
+
+
+#: Largest relative error at the crossover of the discrete coefficients ``num_z / den_z``
+#: against the Tustin response they stand for, beyond which a note says so.
+TUSTIN_RTOL = 1e-4
+
+
+def _tustin_accuracy(num_z: np.ndarray, den_z: np.ndarray, gain: float, fi: float | None,
+                     fl: float | None, fz: float | None, fp: float | None, fr: float | None,
+                     fc: float, ts: float) -> str | None:
+    """A note when ``num_z / den_z`` at ``fc`` misses the response they discretise.
+
+    The expanded polynomials in ``z`` have their roots crowded near ``z = 1`` when the
+    sampling is many times faster than the crossover; their coefficients then lose the
+    response to rounding (or over/underflow for a ``sample_time`` decades below ``1/fc``).
+    """
+    want = complex(_factors(np.array([2j * np.pi * fc]), gain, fi, fl, fz, fp, fr)[0])
+    z = np.exp(2j * np.pi * fc * ts)
+    with np.errstate(over="ignore", under="ignore", invalid="ignore", divide="ignore"):
+        got = complex(np.polyval(num_z, z) / np.polyval(den_z, z))
+        err = abs(got - want) / abs(want) if want != 0 else 0.0
+    finite = bool(np.all(np.isfinite(num_z)) and np.all(np.isfinite(den_z)))
+    if finite and err <= TUSTIN_RTOL:
+        return None
+    what = (f"reproduce k at fc = {fc:g} Hz only to a relative error of {err:.2g}"
+            if finite and math.isfinite(err) else "over- or underflow")
+    return (f"num_z/den_z {what} "
+            f"(fc * sample_time = {fc * ts:.3g}: with the sampling that much faster than the "
+            "crossover the expanded polynomials in z lose the response to rounding); implement "
+            "the controller from its factors (the corner frequencies, discretised one by one)")
 
 
 def _controller(channel: int, kind: str, gain: float, fi: float | None, fl: float | None,
@@ -234,9 +267,14 @@ def _controller(channel: int, kind: str, gain: float, fi: float | None, fl: floa
         c = 2 * np.pi * fc / math.tan(math.pi * fc * sample_time)
         # k(s) = K_zpk prod(s - z) / prod(s - p): gain from the product form at s = 1
         k_zpk = float(np.real(num[0] / den[0]))
-        z_d, p_d, k_d = bilinear_zpk(np.array(zeros), np.array(poles), k_zpk, c / 2.0)
-        nz, dz = zpk2tf(z_d, p_d, k_d)
+        # a sample_time many decades below 1/fc over- or underflows the products (checked below)
+        with np.errstate(over="ignore", under="ignore", invalid="ignore", divide="ignore"):
+            z_d, p_d, k_d = bilinear_zpk(np.array(zeros), np.array(poles), k_zpk, c / 2.0)
+            nz, dz = zpk2tf(z_d, p_d, k_d)
         num_z, den_z = np.atleast_1d(np.real(nz)), np.atleast_1d(np.real(dz))
+        tustin_note = _tustin_accuracy(num_z, den_z, gain, fi, fl, fz, fp, fr, fc, sample_time)
+        if tustin_note is not None:
+            notes = [*notes, tustin_note]
     kp = ki = kd = tf = None
     if kind == "pid" and (fl is None or fl == fi):
         wi = 0.0 if fi is None else 2 * np.pi * fi
@@ -392,14 +430,16 @@ def _choose_channel(i: int, g: np.ndarray, freq: np.ndarray, fc: float,
                 c = _design_channel(i, g, freq, fc, coh, pm_target, max_lead, ts, kind, use_int,
                                     lag, roll, notes,
                                     force_sign=-sign0 if flip and sign0 is not None else None)
-                if not c.feasible:
+                k = c.response(freq) if c.feasible else None
+                if k is not None and not np.all(np.isfinite(k)):
+                    c, k = _refuse_overflow(c, g, freq, notes), None
+                if k is None:  # refused
                     if first is None:
                         first = (c, np.zeros(freq.size, complex),
                                  (math.nan, (), math.nan, math.nan, 1.0), None)
                     continue
                 if sign0 is None:
                     sign0 = float(np.sign(c.gain))
-                k = c.response(freq)
                 loop = g * k
                 metrics = _margins(freq[trusted], loop[trusted])
                 verdict = _siso_verdict(freq[trusted], loop[trusted], c)
@@ -424,6 +464,20 @@ def _choose_channel(i: int, g: np.ndarray, freq: np.ndarray, fc: float,
                             "own Nyquist verdict and crosses over within "
                             f"{100 * CROSSOVER_TOL:g} % of fc; the first is kept"))
     return (c, *first[1:])
+
+
+def _refuse_overflow(c: SISOController, g: np.ndarray, freq: np.ndarray,
+                     notes: Sequence[str]) -> SISOController:
+    """The refusal of a design whose response overflows on the grid (``|g(fc)|`` zero or
+    below about ``1e-300``: the gain that crosses over there is not representable)."""
+    fc = c.bandwidth
+    mag = _interp_log(freq, np.abs(g), fc)
+    return _controller(c.channel, c.kind, 0.0, None, None, None, None, None, fc,
+                       feasible=False, notes=notes, reason=(
+                           f"|g_{c.channel + 1}{c.channel + 1}| at fc = {fc:g} Hz is {mag:.3g}: "
+                           f"the gain that crosses over there ({abs(c.gain):.3g}) makes the "
+                           "controller's response overflow on the grid (the channel is zero, "
+                           "or in units too small: rescale the data)"))
 
 
 def _with_notes(c: SISOController, notes: Sequence[str]) -> SISOController:

@@ -141,6 +141,8 @@ def _loci(ax: Any, lam: np.ndarray, loci: np.ndarray | None) -> None:
 def _open_loops(ax: Any, freq: np.ndarray, lam: np.ndarray, design: LoopDesign | None) -> None:
     diag = np.einsum("iif->if", lam)
     for i in range(diag.shape[0]):
+        if not np.any(np.abs(diag[i]) > 0):  # an open (refused) loop: nothing on a log scale
+            continue
         ax.loglog(freq, np.abs(diag[i]), color=f"C{i % 10}", lw=1.0, label=f"|l_{i + 1}|")
         if design is not None and np.isfinite(design.crossover[i]):
             fc = design.crossover[i]
@@ -152,7 +154,8 @@ def _open_loops(ax: Any, freq: np.ndarray, lam: np.ndarray, design: LoopDesign |
     ax.set_xlabel("frequency (Hz)")
     ax.set_title("SISO open loops with their crossovers", fontsize=9)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7, loc="lower left")
+    if ax.get_legend_handles_labels()[1]:
+        ax.legend(fontsize=7, loc="lower left")
 
 
 def _margin(ax: Any, check: LoopCheck) -> None:
@@ -160,8 +163,9 @@ def _margin(ax: Any, check: LoopCheck) -> None:
     ax.semilogx(f, 1.0 - check.rho_ET, lw=1.4, label="1 - rho(E T~)")
     ax.semilogx(f, 1.0 - check.rho_abs, lw=0.9, ls="--", label="1 - rho(|E| |T~|)")
     if np.any(np.isfinite(check.mu_E)):
-        ax.semilogx(f, 1.0 - check.t_max * check.mu_E, lw=0.9, ls=":",
-                    label="1 - max|t~| mu(E)")
+        with np.errstate(invalid="ignore"):  # inf * 0 where E is unbounded and t~ vanishes
+            t_mu = check.t_max * check.mu_E
+        ax.semilogx(f, 1.0 - t_mu, lw=0.9, ls=":", label="1 - max|t~| mu(E)")
     ax.axhline(0.0, color="k", lw=0.8)
     ax.plot([check.worst_margin_freq], [check.worst_margin], "rv", ms=7)
     ax.set_ylim(max(-1.0, min(-0.1, float(np.nanmin(1.0 - check.rho_abs)))), 1.05)
