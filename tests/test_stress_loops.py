@@ -257,3 +257,46 @@ def test_design_channels_on_a_zero_channel() -> None:
     d = design_channels(F, g, np.array([2.0, 2.0]))
     assert d.controllers[0].feasible and not d.controllers[1].feasible
     assert np.all(np.isfinite(d.k)) and np.all(d.k[1] == 0)
+
+
+# -- wrong verdicts ------------------------------------------------------------------------
+def test_a_negative_integral_gain_is_not_closed_as_a_small_loop_below_the_grid() -> None:
+    """A stable plant with two light resonances between the integrator corner and fc: the
+    phase at fc (+73 deg) gives a negative gain, so the loop is -K/s toward DC and the
+    closed loop has a real pole at +0.33 rad/s, below the grid (0.154 Hz). |l| at the
+    lowest bin was below 0.9 and not rising, so the count closed it as a small loop and
+    check_loops said 'certified'; the integrator makes |l| grow without bound there."""
+    from _loops_models import Model, channel_ss, closed_loop_eigs, controller_ss, eig_stable
+
+    num = [212.5531087]
+    den = [1.0, 3.10183187, 31.87773379, 59.45261406, 212.5531087]
+    A, B, C, _ = channel_ss(np.array(num), np.array(den))
+    model = Model(A=A, B=B, C=C)
+    f = np.geomspace(0.1536231925953016, 215.42461618047855, 3000)
+    frf = model.frf(f)
+    des = fd.design_loops(fd.apply(frf, np.eye(1), np.eye(1)), 0.7782127801031189,
+                          phase_margin=63.93454423738268)
+    c = des.controllers[0]
+    assert c.gain < 0 and c.has_integrator
+    assert not eig_stable(closed_loop_eigs(model, *controller_ss(des)))
+    chk = fd.check_loops(frf, des)
+    assert not chk.certified and chk.stable is not True
+    assert chk.siso_stable == (None,)
+    assert "integrator rules out closing it as a small loop" in (chk.reason or "")
+
+
+def test_a_count_above_the_stated_rhp_poles_is_undetermined_not_unstable() -> None:
+    # 1/(s - 2 pi) under k = 20: stable, and det(I + L) encircles the origin once. With the
+    # plant stated stable that count is impossible; it was 'unstable' with "-1 closed-loop
+    # pole(s) in the right half plane"
+    f = np.geomspace(0.01, 1000.0, 2000)
+    s = 2j * np.pi * f
+    H = fd.FRF(f, (1 / (s - 2 * np.pi))[None, None, :])
+    K = fd.FRF(f, 20.0 * np.ones((1, 1, f.size)))
+    chk = fd.check_loops(H, K)
+    assert chk.winding == 1 and chk.stable is None and chk.verdict == "undetermined"
+    assert chk.reason is not None and "more than the 0 open-loop RHP pole(s) stated" in chk.reason
+    assert chk.siso_stable == (None,) and not chk.certified
+    assert fd.check_loops(H, K, open_loop_rhp_poles=1).stable is True
+    two = fd.check_loops(H, K, open_loop_rhp_poles=2)
+    assert two.stable is False and "1 closed-loop pole(s) in the right half plane" in two.reason

@@ -261,7 +261,10 @@ def check_loops(frf: Any, controller: LoopDesign | FRF, *,
     to the asymptote's; the contour is indented to the right of 0 round the
     integrators) and at infinity by 1 (the spectral radius of ``L`` at the top
     of the grid must be below 0.5). The phase must not step by more than
-    45 deg between neighbouring bins. Otherwise ``stable`` is ``None``.
+    45 deg between neighbouring bins. Otherwise ``stable`` is ``None``. A
+    designed loop with an integrator is never closed at 0 as a small loop (its
+    ``|L|`` grows without bound below the grid), and a count above
+    ``open_loop_rhp_poles`` (impossible) is undetermined, not unstable.
     Integrators that cancel plant zeros at DC (an imaginary-axis pole-zero
     cancellation, which the theorem excludes) give ``stable = False``: the
     closed loop keeps a pole at ``s = 0``.
@@ -429,12 +432,7 @@ def _check_blocks(frf: FRF, controller: Any, dec: BlockDecoupling, P: int) -> Lo
                          f"undetermined: {w.reason})")
             w = Winding(sum(int(c.count) for c in counts if c.count is not None) + wE.count,
                         None, w.low_order)
-    stable: bool | None = None if w.count is None else w.count == P
-    reason = w.reason
-    if stable is False and w.count is not None:
-        reason = (f"det(I + L) encircles the origin {w.count} time(s) anticlockwise, not "
-                  f"{P} (the open-loop RHP poles stated): {P - w.count} closed-loop pole(s) in "
-                  "the right half plane")
+    stable, reason = _nyquist_verdict(w, P)
     cancel = _dc_cancellation(frf, Kraw, freq, pos, None, None)
     if cancel is not None:
         stable, reason = False, cancel
@@ -528,7 +526,7 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
     sign, logabs = np.linalg.slogdet(I + Ls)
     with np.errstate(over="ignore"):  # |det(I + L)| beyond 1e308: inf, not a minimum
         mag = np.exp(logabs)
-    w = _count(freq, Ls)
+    w = _count(freq, Ls, unbounded_low=integrators is not None and any(integrators))
     kmin = int(np.argmin(mag))
     sv = np.linalg.svd(I + Ls, compute_uv=False)[:, -1]
     ksv = int(np.argmin(sv))
@@ -537,7 +535,14 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
     Lp = _stack(Lam[:, :, pos])
     r = Lp.shape[1]
     lam = np.einsum("fii->fi", Lp)
-    siso = siso_windings(freq, lam.T)
+    siso = siso_windings(freq, lam.T, integrators=None if integrators is None
+                         else np.array(integrators, dtype=bool))
+    if P == 0:  # a stable loop's 1 + l_i cannot encircle the origin anticlockwise
+        siso = [Winding(None, f"1 + l_{i + 1} encircles the origin {s.count} time(s) "
+                        "anticlockwise, impossible with the plant stated stable (it would "
+                        "leave a negative number of closed-loop RHP poles): the data miss part "
+                        "of the curve", s.low_order)
+                if s.count is not None and s.count > 0 else s for i, s in enumerate(siso)]
     siso_stable: list[bool | None] = [None if s.count is None else s.count == 0 for s in siso]
     siso_reasons: list[str | None] = [s.reason for s in siso]
     for i, s in enumerate(siso):
@@ -570,12 +575,7 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
                          f"det(I + E T~) (the direct count was undetermined: {w.reason})")
             w = Winding(sum(int(x.count) for x in siso if x.count is not None) + wE.count,
                         None, w.low_order)
-    stable: bool | None = None if w.count is None else w.count == P
-    reason = w.reason
-    if stable is False and w.count is not None:
-        reason = (f"det(I + L) encircles the origin {w.count} time(s) anticlockwise, not "
-                  f"{P} (the open-loop RHP poles stated): {P - w.count} closed-loop pole(s) in "
-                  "the right half plane")
+    stable, reason = _nyquist_verdict(w, P)
     cancel = _dc_cancellation(frf, Kd, freq, pos, integrators, g_diag)
     if cancel is not None:
         stable, reason = False, cancel
@@ -620,6 +620,27 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
         char_loci=loci, notes=tuple(notes))
 
 
+def _nyquist_verdict(w: Winding, P: int) -> tuple[bool | None, str | None]:
+    """``stable`` and ``reason`` from the count: stable iff it equals ``P``.
+
+    A count above ``P`` is impossible (``Z = P - N`` closed-loop RHP poles would be
+    negative): ``P`` is understated or the data miss part of the curve; undetermined.
+    """
+    if w.count is None:
+        return None, w.reason
+    if w.count == P:
+        return True, w.reason
+    if w.count > P:
+        return None, (f"det(I + L) encircles the origin {w.count} time(s) anticlockwise, more "
+                      f"than the {P} open-loop RHP pole(s) stated, which is impossible (the "
+                      "closed loop would have a negative number of RHP poles): either more "
+                      "poles are unstable than stated, or the data miss part of the curve (the "
+                      "closure at 0 or at infinity, or a turn between bins)")
+    return False, (f"det(I + L) encircles the origin {w.count} time(s) anticlockwise, not "
+                   f"{P} (the open-loop RHP poles stated): {P - w.count} closed-loop pole(s) in "
+                   "the right half plane")
+
+
 def _check_loop_finite(L: np.ndarray, Lam: np.ndarray) -> None:
     """Refuse a loop that overflows (plant and controller both in units far from 1)."""
     for name, M in (("H K", L), ("the loop in the decoupled coordinates", Lam)):
@@ -656,8 +677,12 @@ def _inv_or_inf(A: np.ndarray) -> np.ndarray:
         return out
 
 
-def _count(freq: np.ndarray, M: np.ndarray) -> Winding:
-    """The Nyquist count of ``det(I + M(jw))`` for a stack ``M`` ``(n_freq, n, n)``."""
+def _count(freq: np.ndarray, M: np.ndarray, *, unbounded_low: bool = False) -> Winding:
+    """The Nyquist count of ``det(I + M(jw))`` for a stack ``M`` ``(n_freq, n, n)``.
+
+    ``unbounded_low``: ``M`` is known to grow without bound toward DC (a designed loop with
+    an integrator), so the small-loop closure at 0 is not used.
+    """
     n = M.shape[1]
     sign, logabs = np.linalg.slogdet(np.eye(n) + M)
     with np.errstate(over="ignore"):  # beyond 1e308: not finite, the count is undetermined
@@ -671,7 +696,8 @@ def _count(freq: np.ndarray, M: np.ndarray) -> Winding:
                    np.array([np.angle(1.0 + eig_low[0]).sum()]), rad_low[:1],
                    low_slope(freq[:k_oct + 1], rad_low[None, :]),
                    np.array([first_order_low(freq, eig_low)]),
-                   np.array([np.angle(1.0 + eig_low[-1]).sum()]), k_oct)[0]
+                   np.array([np.angle(1.0 + eig_low[-1]).sum()]), k_oct,
+                   unbounded_low=np.array([unbounded_low]))[0]
 
 
 def _dc_cancellation(frf: FRF, Kd: np.ndarray, freq: np.ndarray, pos: np.ndarray,

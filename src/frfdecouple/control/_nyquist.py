@@ -97,7 +97,8 @@ def winding(freq: np.ndarray, phase: np.ndarray, mag: np.ndarray,
             top_phase: np.ndarray, top_radius: np.ndarray,
             bottom_phase: np.ndarray, bottom_radius: np.ndarray,
             bottom_radius_slope: np.ndarray, bottom_first_order: np.ndarray,
-            first_order_phase: np.ndarray, first_order_index: int) -> list[Winding]:
+            first_order_phase: np.ndarray, first_order_index: int, *,
+            unbounded_low: np.ndarray | None = None) -> list[Winding]:
     """Generalized Nyquist counts of sampled curves ``F(j 2 pi f) = mag * exp(j phase)``.
 
     Parameters
@@ -126,6 +127,10 @@ def winding(freq: np.ndarray, phase: np.ndarray, mag: np.ndarray,
         the lowest octave): with a first-order asymptote the count starts
         there, the asymptote accounting for the octave below it.
     first_order_index : int
+    unbounded_low : ndarray of bool (m,), optional
+        Curves known to grow without bound toward DC (a controller's integrator in
+        the loop): the small-loop closure, which assumes the loop stays small below
+        the grid, is not used for them.
 
     Returns
     -------
@@ -153,14 +158,11 @@ def winding(freq: np.ndarray, phase: np.ndarray, mag: np.ndarray,
     m = phase.shape[0]
     steps = _wrap_deg(np.rad2deg(np.diff(phase, axis=1)))
     slope = low_slope(freq, mag)
-    out: list[Winding] = []
-    for c in range(m):
-        if not np.all(np.isfinite(mag[c])) or np.any(mag[c] == 0):
-            out.append(Winding(None, "det(I + L) is zero or not finite on the grid", None))
-            continue
+    def one(c: int, allow_small: bool) -> Winding:
         start = 0
         small_low = bool(bottom_first_order[c]) or (
-            bottom_radius[c] < LOW_LOOP_MAX and bottom_radius_slope[c] >= -LOW_SLOPE_TOL)
+            allow_small and bottom_radius[c] < LOW_LOOP_MAX
+            and bottom_radius_slope[c] >= -LOW_SLOPE_TOL)
         p = 0 if small_low else int(np.rint(slope[c]))
         if bottom_first_order[c]:
             start = first_order_index
@@ -168,45 +170,65 @@ def winding(freq: np.ndarray, phase: np.ndarray, mag: np.ndarray,
         elif small_low:
             d_low = float(np.rad2deg(bottom_phase[c]))
         elif abs(slope[c] - p) > LOW_SLOPE_TOL:
-            out.append(Winding(None, (
+            return Winding(None, (
                 f"the grid does not reach low enough for the closure at 0: |det(I + L)| has a "
                 f"log-log slope of {slope[c]:.2f} over the lowest octave from {freq[0]:g} Hz, "
-                f"not within {LOW_SLOPE_TOL} of a whole power of s"), None))
-            continue
+                f"not within {LOW_SLOPE_TOL} of a whole power of s"), None)
         ph0 = np.rad2deg(phase[c, 0])
         if not small_low:
             dev0 = float(_wrap_deg(ph0 - 90.0 * p))
             dev180 = float(_wrap_deg(ph0 - 90.0 * p - 180.0))
             d_low = dev0 if abs(dev0) <= abs(dev180) else dev180
         if not small_low and abs(d_low) > LOW_ANGLE_TOL_DEG:
-            out.append(Winding(None, (
+            return Winding(None, (
                 f"the grid does not reach low enough for the closure at 0: the phase of "
                 f"det(I + L) at {freq[0]:g} Hz is {float(_wrap_deg(ph0)):.1f} deg, "
                 f"{abs(d_low):.1f} deg from its s^{p} asymptote (at most {LOW_ANGLE_TOL_DEG:g})"),
-                p))
-            continue
+                p)
         if top_radius[c] >= HIGH_LOOP_MAX:
-            out.append(Winding(None, (
+            return Winding(None, (
                 f"the grid does not reach high enough for |L| to be small: the spectral radius "
                 f"of L at {freq[-1]:g} Hz is {top_radius[c]:.3g} (needs < {HIGH_LOOP_MAX:g})"),
-                p))
-            continue
+                p)
         worst_c = float(np.abs(steps[c, start:]).max()) if start < steps.shape[1] else 0.0
         if worst_c > MAX_PHASE_STEP_DEG:
             k = start + int(np.argmax(np.abs(steps[c, start:])))
-            out.append(Winding(None, (
+            return Winding(None, (
                 f"the phase of det(I + L) steps by {abs(steps[c, k]):.0f} deg between "
                 f"{freq[k]:g} and {freq[k + 1]:g} Hz (more than {MAX_PHASE_STEP_DEG:g} deg: "
-                f"the grid is too coarse to follow it)"), p))
-            continue
+                f"the grid is too coarse to follow it)"), p)
         total = 2.0 * (d_low + steps[c, start:].sum() - np.rad2deg(top_phase[c])) + 180.0 * p
         turns = total / 360.0
-        out.append(Winding(int(np.rint(turns)), None, p))
+        return Winding(int(np.rint(turns)), None, p)
+
+    out: list[Winding] = []
+    for c in range(m):
+        if not np.all(np.isfinite(mag[c])) or np.any(mag[c] == 0):
+            out.append(Winding(None, "det(I + L) is zero or not finite on the grid", None))
+            continue
+        w = one(c, True)
+        small = (not bottom_first_order[c] and bottom_radius[c] < LOW_LOOP_MAX
+                 and bottom_radius_slope[c] >= -LOW_SLOPE_TOL)
+        if w.count is not None and small and unbounded_low is not None and unbounded_low[c]:
+            # the count closed the loop at 0 as small, but an integrator makes it grow without
+            # bound below the grid: the closure must come from the integrator's asymptote
+            # (a negative integral gain, -K/s, hides a right-half-plane pole there)
+            w = one(c, False)
+            if w.count is None and w.reason is not None:
+                w = Winding(None, w.reason + " (the loop's integrator rules out closing it as "
+                            "a small loop below the grid)", w.low_order)
+        out.append(w)
     return out
 
 
-def siso_windings(freq: np.ndarray, loops: np.ndarray) -> list[Winding]:
-    """:func:`winding` of ``1 + l`` for SISO loops ``l`` ``(m, n_freq)`` on positive ``freq``."""
+def siso_windings(freq: np.ndarray, loops: np.ndarray, *,
+                  integrators: np.ndarray | None = None) -> list[Winding]:
+    """:func:`winding` of ``1 + l`` for SISO loops ``l`` ``(m, n_freq)`` on positive ``freq``.
+
+    ``integrators`` (bool per loop): loops whose controller has a pole at ``s = 0``; their
+    ``|l|`` grows without bound toward DC, so the closure at 0 needs the grid to reach the
+    integrator's asymptote (the small-loop closure is not used).
+    """
     F = 1.0 + loops
     mag_l = np.abs(loops)
     slope = low_slope(freq, mag_l)
@@ -215,7 +237,7 @@ def siso_windings(freq: np.ndarray, loops: np.ndarray) -> list[Winding]:
     k = octave_index(freq)
     return winding(freq, np.unwrap(np.angle(F), axis=1), np.abs(F), np.angle(F[:, -1]),
                    mag_l[:, -1], np.angle(F[:, 0]), mag_l[:, 0], slope, first,
-                   np.angle(F[:, k]), k)
+                   np.angle(F[:, k]), k, unbounded_low=integrators)
 
 
 def octave_index(freq: np.ndarray) -> int:

@@ -389,7 +389,7 @@ def _siso_verdict(freq: np.ndarray, loop: np.ndarray, c: SISOController) -> bool
     """A channel's own Nyquist verdict (the channel stated stable: 0 encirclements)."""
     if not c.feasible:
         return None
-    w = siso_windings(freq, loop[None, :])[0]
+    w = siso_windings(freq, loop[None, :], integrators=np.array([c.has_integrator]))[0]
     return None if w.count is None else w.count == 0
 
 
