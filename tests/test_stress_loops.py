@@ -300,3 +300,22 @@ def test_a_count_above_the_stated_rhp_poles_is_undetermined_not_unstable() -> No
     assert fd.check_loops(H, K, open_loop_rhp_poles=1).stable is True
     two = fd.check_loops(H, K, open_loop_rhp_poles=2)
     assert two.stable is False and "1 closed-loop pole(s) in the right half plane" in two.reason
+
+
+def test_an_open_channel_on_an_integrating_plant_is_not_called_stable() -> None:
+    # c2's crossover is refused (outside the grid): its loop is open and its plant's pole
+    # at s = 0 stays in the closed loop (K = 0 there: a cancellation the count cannot
+    # see). check_loops said stable = True
+    s = 2j * np.pi * F
+    H = np.zeros((2, 2, F.size), complex)
+    H[0, 0] = _g(F)
+    H[1, 1] = 1 / s
+    frf = fd.FRF(F, H)
+    des = fd.design_loops(fd.apply(frf, np.eye(2), np.eye(2)), [2.0, 1e4])
+    assert des.feasible.tolist() == [True, False]
+    chk = fd.check_loops(frf, des)
+    assert chk.winding == 0 and chk.stable is None and chk.verdict == "undetermined"
+    assert "the loops of c2 (slope -1.00) are open" in (chk.reason or "")
+    # with both loops closed the same plant is judged (and is) stable
+    both = fd.check_loops(frf, fd.design_loops(fd.apply(frf, np.eye(2), np.eye(2)), 2.0))
+    assert both.stable is True

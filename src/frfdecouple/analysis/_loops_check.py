@@ -579,6 +579,20 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
     cancel = _dc_cancellation(frf, Kd, freq, pos, integrators, g_diag)
     if cancel is not None:
         stable, reason = False, cancel
+    if stable is True and isinstance(controller, LoopDesign) and g_diag is not None:
+        # an open (refused) channel whose plant integrates: K does not act on that pole at
+        # s = 0, a cancellation in H K that the count cannot see; the closed loop keeps it
+        # (or moves it through the coupling, either way)
+        slopes = low_slope(freq, np.abs(g_diag[:, pos]))
+        held = [i for i, c in enumerate(controller.controllers)
+                if not c.feasible and slopes[i] < -DC_ZERO_SLOPE]
+        if held:
+            open_ = ", ".join(f"c{i + 1} (slope {slopes[i]:.2f})" for i in held)
+            stable, reason = None, (
+                f"the loops of {open_} are open (their crossovers were refused) and their "
+                "plants integrate at low frequency: the controller does not act on that pole "
+                "at s = 0, which the count cannot see; the closed loop keeps it, or moves it "
+                "through the coupling")
     rho_ET = _radius(ET)
     rho_abs = _radius(np.abs(ET))
     finite = np.all(np.isfinite(E), axis=(1, 2))
