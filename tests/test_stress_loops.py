@@ -319,3 +319,13 @@ def test_an_open_channel_on_an_integrating_plant_is_not_called_stable() -> None:
     # with both loops closed the same plant is judged (and is) stable
     both = fd.check_loops(frf, fd.design_loops(fd.apply(frf, np.eye(2), np.eye(2)), 2.0))
     assert both.stable is True
+
+
+def test_a_digital_design_on_a_grid_in_units_of_1e200_hz_warns_nothing() -> None:
+    # the corners' products underflow the leading coefficient of den: 'divide by zero
+    # encountered in scalar divide' in the Tustin gain
+    u = 1e200
+    frf = fd.FRF(F * u, _plant())
+    des = fd.design_loops(fd.apply(frf, np.eye(2), np.eye(2)), 2.0 * u, sample_time=1e-3 / u)
+    assert des.feasible.all() and fd.check_loops(frf, des).stable is True
+    assert any(n.startswith("num_z/den_z over- or underflow") for n in des.controllers[0].notes)

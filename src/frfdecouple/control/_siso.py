@@ -226,9 +226,10 @@ def _tustin_accuracy(num_z: np.ndarray, den_z: np.ndarray, gain: float, fi: floa
     what = (f"reproduce k at fc = {fc:g} Hz only to a relative error of {err:.2g}"
             if finite and math.isfinite(err) else "over- or underflow")
     return (f"num_z/den_z {what} "
-            f"(fc * sample_time = {fc * ts:.3g}: with the sampling that much faster than the "
-            "crossover the expanded polynomials in z lose the response to rounding); implement "
-            "the controller from its factors (the corner frequencies, discretised one by one)")
+            f"(fc * sample_time = {fc * ts:.3g}; the expanded polynomials in z lose the "
+            "response to rounding when the sampling is much faster than the crossover, and "
+            "over/underflow at the ends of the float range); implement the controller from its "
+            "factors (the corner frequencies, discretised one by one)")
 
 
 def _controller(channel: int, kind: str, gain: float, fi: float | None, fl: float | None,
@@ -266,9 +267,10 @@ def _controller(channel: int, kind: str, gain: float, fi: float | None, fl: floa
 
         c = 2 * np.pi * fc / math.tan(math.pi * fc * sample_time)
         # k(s) = K_zpk prod(s - z) / prod(s - p): gain from the product form at s = 1
-        k_zpk = float(np.real(num[0] / den[0]))
-        # a sample_time many decades below 1/fc over- or underflows the products (checked below)
+        # a sample_time many decades below 1/fc over- or underflows the products, as do
+        # corners beyond 1e100 Hz the leading coefficients (noted by _tustin_accuracy)
         with np.errstate(over="ignore", under="ignore", invalid="ignore", divide="ignore"):
+            k_zpk = float(np.real(num[0] / den[0]))
             z_d, p_d, k_d = bilinear_zpk(np.array(zeros), np.array(poles), k_zpk, c / 2.0)
             nz, dz = zpk2tf(z_d, p_d, k_d)
         num_z, den_z = np.atleast_1d(np.real(nz)), np.atleast_1d(np.real(dz))
