@@ -329,3 +329,17 @@ def test_a_digital_design_on_a_grid_in_units_of_1e200_hz_warns_nothing() -> None
     des = fd.design_loops(fd.apply(frf, np.eye(2), np.eye(2)), 2.0 * u, sample_time=1e-3 / u)
     assert des.feasible.all() and fd.check_loops(frf, des).stable is True
     assert any(n.startswith("num_z/den_z over- or underflow") for n in des.controllers[0].notes)
+
+
+def test_plot_loops_with_a_design_of_another_size_is_a_value_error() -> None:
+    # it raised IndexError (index 2 is out of bounds) from the crossover annotations
+    pytest.importorskip("matplotlib")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    H3 = (np.eye(3) + 0.1 * (1 - np.eye(3)))[:, :, None] * _g(F)
+    frf3 = fd.FRF(F, H3)
+    chk3 = fd.check_loops(frf3, fd.design_loops(fd.apply(frf3, np.eye(3), np.eye(3)), 2.0))
+    des2 = fd.design_loops(fd.apply(fd.FRF(F, _plant()), np.eye(2), np.eye(2)), 2.0)
+    with pytest.raises(ValueError, match="design has 2 channels but the check's loop has 3"):
+        fd.plot_loops(chk3, des2)

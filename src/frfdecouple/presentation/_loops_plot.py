@@ -57,6 +57,13 @@ def plot_loops(check: LoopCheck, design: LoopDesign | None = None, *, fig: Any =
     -------
     LoopsPlot
 
+    Raises
+    ------
+    TypeError
+        ``check`` is not a :class:`LoopCheck` or ``design`` not a :class:`LoopDesign`.
+    ValueError
+        ``design`` has not as many channels as the checked loop.
+
     Notes
     -----
     The loci panel shows, in the coordinates the loops were designed in
@@ -86,6 +93,11 @@ def plot_loops(check: LoopCheck, design: LoopDesign | None = None, *, fig: Any =
                         f"{type(check).__name__}")
     if design is not None and not isinstance(design, LoopDesign):
         raise TypeError(f"design must be a LoopDesign or None, got {type(design).__name__}")
+    if (design is not None and check.loop is not None
+            and len(design.controllers) != check.loop.n_out):
+        raise ValueError(
+            f"design has {len(design.controllers)} channels but the check's loop has "
+            f"{check.loop.n_out}: pass the LoopDesign that was checked (or none)")
     if fig is None:
         fig = plt.figure(figsize=(13.0, 4.4))
     else:
