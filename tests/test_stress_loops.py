@@ -343,3 +343,24 @@ def test_plot_loops_with_a_design_of_another_size_is_a_value_error() -> None:
     des2 = fd.design_loops(fd.apply(fd.FRF(F, _plant()), np.eye(2), np.eye(2)), 2.0)
     with pytest.raises(ValueError, match="design has 2 channels but the check's loop has 3"):
         fd.plot_loops(chk3, des2)
+
+
+def test_a_small_loop_still_rising_toward_dc_is_not_in_its_asymptote() -> None:
+    """An integrating plant 25/(s (s + 3.4)) under a small negative static gain: L is
+    -K/s toward DC (a closed-loop pole at +0.037 rad/s) but only 0.2 at the lowest bin
+    (0.029 Hz), so |det(I + L)| is flat there and passed as the s^0 asymptote; the count
+    missed the encirclement below the grid and check_loops said 'certified'."""
+    from _loops_models import Model, channel_ss, closed_loop_eigs, eig_stable
+
+    A, B, C, _ = channel_ss(np.array([25.0514253]), np.array([1.0, 3.40753321, 0.0]))
+    model = Model(A=A, B=B, C=C)
+    f = np.geomspace(0.028959834821187625, 207.37393281333414, 1000)
+    k = -0.00508754
+    assert not eig_stable(closed_loop_eigs(model, np.zeros((0, 0)), np.zeros((0, 1)),
+                                           np.zeros((1, 0)), np.array([[k]])))
+    chk = fd.check_loops(model.frf(f), fd.FRF(f, np.full((1, 1, f.size), k)))
+    assert chk.stable is None and not chk.certified
+    assert "the loop grows toward DC" in (chk.reason or "")
+    # the same plant under a positive gain: stable, and judged so
+    ok = fd.check_loops(model.frf(f), fd.FRF(f, np.full((1, 1, f.size), 0.5)))
+    assert ok.stable is True

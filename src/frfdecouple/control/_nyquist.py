@@ -197,6 +197,15 @@ def winding(freq: np.ndarray, phase: np.ndarray, mag: np.ndarray,
                 f"the phase of det(I + L) steps by {abs(steps[c, k]):.0f} deg between "
                 f"{freq[k]:g} and {freq[k + 1]:g} Hz (more than {MAX_PHASE_STEP_DEG:g} deg: "
                 f"the grid is too coarse to follow it)"), p)
+        if not small_low and p == 0 and bottom_radius_slope[c] < -LOW_SLOPE_TOL:
+            # |det(I + L)| flat only because L is still small: L grows toward DC, and where
+            # it passes 1 below the grid det(I + L) leaves that asymptote (a negative
+            # integral gain, -K/s, hides a right-half-plane pole there)
+            return Winding(None, (
+                f"the grid does not reach low enough for the closure at 0: the loop grows "
+                f"toward DC (its spectral radius has a log-log slope of "
+                f"{bottom_radius_slope[c]:.2f} over the lowest octave) but is "
+                f"{bottom_radius[c]:.3g} at {freq[0]:g} Hz, not yet in its asymptote"), p)
         total = 2.0 * (d_low + steps[c, start:].sum() - np.rad2deg(top_phase[c])) + 180.0 * p
         turns = total / 360.0
         return Winding(int(np.rint(turns)), None, p)
