@@ -364,3 +364,13 @@ def test_a_small_loop_still_rising_toward_dc_is_not_in_its_asymptote() -> None:
     # the same plant under a positive gain: stable, and judged so
     ok = fd.check_loops(model.frf(f), fd.FRF(f, np.full((1, 1, f.size), 0.5)))
     assert ok.stable is True
+
+
+def test_a_channel_that_reads_no_sensor_with_coherence_is_refused_not_a_reduction_error() -> None:
+    # Ty with a zero column: pinv(Ty) has a zero row, and the channel's coherence was the
+    # minimum over no sensor ("zero-size array to reduction operation minimum")
+    frf = fd.FRF(F, _plant(), coherence=np.full((2, F.size), 0.95))
+    d = fd.apply(frf, np.array([[1.0, 0.0], [0.0, 0.0]]), np.eye(2))
+    des = fd.design_loops(d, 2.0)
+    assert des.feasible.tolist() == [True, False]
+    assert "overflow on the grid" in (des.controllers[1].reason or "")

@@ -209,7 +209,8 @@ def _channel_coherence(dec: Decoupling) -> np.ndarray | None:
         return None
     Py = dec.output_transform
     uses = np.abs(Py) > 1e-12 * np.abs(Py).max(axis=1, keepdims=True)
-    return np.stack([coh[u].min(axis=0) for u in uses])
+    # a channel that reads no sensor (a zero row of pinv(Ty)) gets the lowest of all
+    return np.stack([coh[u].min(axis=0) if u.any() else coh.min(axis=0) for u in uses])
 
 
 
