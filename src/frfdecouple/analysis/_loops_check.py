@@ -247,7 +247,8 @@ def check_loops(frf: Any, controller: LoopDesign | FRF, *,
         ``decoupling`` is not a :class:`BlockDecoupling`, or it is given with a
         controller that is not an FRF.
     ValueError
-        Shapes or grids do not match, ``open_loop_rhp_poles < 0``; with
+        Shapes or grids do not match, ``open_loop_rhp_poles < 0``; the loop
+        overflows (an entry of ``H K`` beyond ``1e308``); with
         ``decoupling``, the controller is not ``(r, r)`` or not block diagonal
         (an entry outside the blocks above ``1e-12`` times its largest).
 
@@ -260,7 +261,10 @@ def check_loops(frf: Any, controller: LoopDesign | FRF, *,
     to the asymptote's; the contour is indented to the right of 0 round the
     integrators) and at infinity by 1 (the spectral radius of ``L`` at the top
     of the grid must be below 0.5). The phase must not step by more than
-    45 deg between neighbouring bins. Otherwise ``stable`` is ``None``.
+    45 deg between neighbouring bins. Otherwise ``stable`` is ``None``. A
+    designed loop with an integrator is never closed at 0 as a small loop (its
+    ``|L|`` grows without bound below the grid), and a count above
+    ``open_loop_rhp_poles`` (impossible) is undetermined, not unstable.
     Integrators that cancel plant zeros at DC (an imaginary-axis pole-zero
     cancellation, which the theorem excludes) give ``stable = False``: the
     closed loop keeps a pole at ``s = 0``.
@@ -370,6 +374,7 @@ def _check_blocks(frf: FRF, controller: Any, dec: BlockDecoupling, P: int) -> Lo
     G = np.einsum("ij,jkf->ikf", dec.output_transform,
                   np.einsum("ijf,jk->ikf", frf.H, dec.input_transform))
     Lam = np.einsum("ijf,jkf->ikf", G, Kd)
+    _check_loop_finite(L, Lam)
     trusted = trusted_bins(frf)
     pos = (frf.freq > 0) & trusted
     freq = frf.freq[pos]
@@ -383,7 +388,8 @@ def _check_blocks(frf: FRF, controller: Any, dec: BlockDecoupling, P: int) -> Lo
     Ls = _stack(L[:, :, pos])
     n = Ls.shape[1]
     sign, logabs = np.linalg.slogdet(np.eye(n) + Ls)
-    mag = np.exp(logabs)
+    with np.errstate(over="ignore"):  # |det(I + L)| beyond 1e308: inf, not a minimum
+        mag = np.exp(logabs)
     kmin = int(np.argmin(mag))
     sv = np.linalg.svd(np.eye(n) + Ls, compute_uv=False)[:, -1]
     ksv = int(np.argmin(sv))
@@ -402,7 +408,7 @@ def _check_blocks(frf: FRF, controller: Any, dec: BlockDecoupling, P: int) -> Lo
     smax_T = np.zeros((freq.size, nb))
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for j, sj in enumerate(sl):
-            Sj = np.linalg.inv(np.eye(sj.stop - sj.start) + Lp[:, sj, sj])  # (I + Lam_jj)^-1
+            Sj = _inv_or_inf(np.eye(sj.stop - sj.start) + Lp[:, sj, sj])  # (I + Lam_jj)^-1
             smax_T[:, j] = np.linalg.norm(Lp[:, sj, sj] @ Sj, ord=2, axis=(1, 2))
             for i, si in enumerate(sl):
                 if i != j:
@@ -415,8 +421,8 @@ def _check_blocks(frf: FRF, controller: Any, dec: BlockDecoupling, P: int) -> Lo
     rho_block = np.full(freq.size, np.inf)
     if finite.any():
         rho_block[finite] = spectral_radius(M[finite])
-    rho_ET = spectral_radius(ET)
-    rho_abs = spectral_radius(np.abs(ET))
+    rho_ET = _radius(ET)
+    rho_abs = _radius(np.abs(ET))
     # det(I + L) = det(I + Lam) = prod_j det(I + Lam_jj) det(I + E T~)
     if w.count is None and all(c.count is not None for c in counts):
         wE = _count(freq, ET)
@@ -426,12 +432,7 @@ def _check_blocks(frf: FRF, controller: Any, dec: BlockDecoupling, P: int) -> Lo
                          f"undetermined: {w.reason})")
             w = Winding(sum(int(c.count) for c in counts if c.count is not None) + wE.count,
                         None, w.low_order)
-    stable: bool | None = None if w.count is None else w.count == P
-    reason = w.reason
-    if stable is False and w.count is not None:
-        reason = (f"det(I + L) encircles the origin {w.count} time(s) anticlockwise, not "
-                  f"{P} (the open-loop RHP poles stated): {P - w.count} closed-loop pole(s) in "
-                  "the right half plane")
+    stable, reason = _nyquist_verdict(w, P)
     cancel = _dc_cancellation(frf, Kraw, freq, pos, None, None)
     if cancel is not None:
         stable, reason = False, cancel
@@ -504,9 +505,11 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
     else:
         raise TypeError(f"controller must be a LoopDesign or an FRF (n_in, n_out), got "
                         f"{type(controller).__name__}")
-    L = np.einsum("ijf,jkf->ikf", frf.H, Kd)
+    with np.errstate(over="ignore", invalid="ignore"):
+        L = np.einsum("ijf,jkf->ikf", frf.H, Kd)
     if Lam is None:
         Lam = L
+    _check_loop_finite(L, Lam)
     trusted = trusted_bins(frf)
     pos = (frf.freq > 0) & trusted
     freq = frf.freq[pos]
@@ -521,8 +524,9 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
     n = Ls.shape[1]
     I = np.eye(n)
     sign, logabs = np.linalg.slogdet(I + Ls)
-    mag = np.exp(logabs)
-    w = _count(freq, Ls)
+    with np.errstate(over="ignore"):  # |det(I + L)| beyond 1e308: inf, not a minimum
+        mag = np.exp(logabs)
+    w = _count(freq, Ls, unbounded_low=integrators is not None and any(integrators))
     kmin = int(np.argmin(mag))
     sv = np.linalg.svd(I + Ls, compute_uv=False)[:, -1]
     ksv = int(np.argmin(sv))
@@ -531,7 +535,14 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
     Lp = _stack(Lam[:, :, pos])
     r = Lp.shape[1]
     lam = np.einsum("fii->fi", Lp)
-    siso = siso_windings(freq, lam.T)
+    siso = siso_windings(freq, lam.T, integrators=None if integrators is None
+                         else np.array(integrators, dtype=bool))
+    if P == 0:  # a stable loop's 1 + l_i cannot encircle the origin anticlockwise
+        siso = [Winding(None, f"1 + l_{i + 1} encircles the origin {s.count} time(s) "
+                        "anticlockwise, impossible with the plant stated stable (it would "
+                        "leave a negative number of closed-loop RHP poles): the data miss part "
+                        "of the curve", s.low_order)
+                if s.count is not None and s.count > 0 else s for i, s in enumerate(siso)]
     siso_stable: list[bool | None] = [None if s.count is None else s.count == 0 for s in siso]
     siso_reasons: list[str | None] = [s.reason for s in siso]
     for i, s in enumerate(siso):
@@ -564,17 +575,26 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
                          f"det(I + E T~) (the direct count was undetermined: {w.reason})")
             w = Winding(sum(int(x.count) for x in siso if x.count is not None) + wE.count,
                         None, w.low_order)
-    stable: bool | None = None if w.count is None else w.count == P
-    reason = w.reason
-    if stable is False and w.count is not None:
-        reason = (f"det(I + L) encircles the origin {w.count} time(s) anticlockwise, not "
-                  f"{P} (the open-loop RHP poles stated): {P - w.count} closed-loop pole(s) in "
-                  "the right half plane")
+    stable, reason = _nyquist_verdict(w, P)
     cancel = _dc_cancellation(frf, Kd, freq, pos, integrators, g_diag)
     if cancel is not None:
         stable, reason = False, cancel
-    rho_ET = spectral_radius(ET)
-    rho_abs = spectral_radius(np.abs(ET))
+    if stable is True and isinstance(controller, LoopDesign) and g_diag is not None:
+        # an open (refused) channel whose plant integrates: K does not act on that pole at
+        # s = 0, a cancellation in H K that the count cannot see; the closed loop keeps it
+        # (or moves it through the coupling, either way)
+        slopes = low_slope(freq, np.abs(g_diag[:, pos]))
+        held = [i for i, c in enumerate(controller.controllers)
+                if not c.feasible and slopes[i] < -DC_ZERO_SLOPE]
+        if held:
+            open_ = ", ".join(f"c{i + 1} (slope {slopes[i]:.2f})" for i in held)
+            stable, reason = None, (
+                f"the loops of {open_} are open (their crossovers were refused) and their "
+                "plants integrate at low frequency: the controller does not act on that pole "
+                "at s = 0, which the count cannot see; the closed loop keeps it, or moves it "
+                "through the coupling")
+    rho_ET = _radius(ET)
+    rho_abs = _radius(np.abs(ET))
     finite = np.all(np.isfinite(E), axis=(1, 2))
     mu = np.full(freq.size, np.inf if with_mu else np.nan)
     if with_mu and finite.any():
@@ -614,20 +634,84 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
         char_loci=loci, notes=tuple(notes))
 
 
-def _count(freq: np.ndarray, M: np.ndarray) -> Winding:
-    """The Nyquist count of ``det(I + M(jw))`` for a stack ``M`` ``(n_freq, n, n)``."""
+def _nyquist_verdict(w: Winding, P: int) -> tuple[bool | None, str | None]:
+    """``stable`` and ``reason`` from the count: stable iff it equals ``P``.
+
+    A count above ``P`` is impossible (``Z = P - N`` closed-loop RHP poles would be
+    negative): ``P`` is understated or the data miss part of the curve; undetermined.
+    """
+    if w.count is None:
+        return None, w.reason
+    if w.count == P:
+        return True, w.reason
+    if w.count > P:
+        return None, (f"det(I + L) encircles the origin {w.count} time(s) anticlockwise, more "
+                      f"than the {P} open-loop RHP pole(s) stated, which is impossible (the "
+                      "closed loop would have a negative number of RHP poles): either more "
+                      "poles are unstable than stated, or the data miss part of the curve (the "
+                      "closure at 0 or at infinity, or a turn between bins)")
+    return False, (f"det(I + L) encircles the origin {w.count} time(s) anticlockwise, not "
+                   f"{P} (the open-loop RHP poles stated): {P - w.count} closed-loop pole(s) in "
+                   "the right half plane")
+
+
+def _check_loop_finite(L: np.ndarray, Lam: np.ndarray) -> None:
+    """Refuse a loop that overflows (plant and controller both in units far from 1)."""
+    for name, M in (("H K", L), ("the loop in the decoupled coordinates", Lam)):
+        if not np.all(np.isfinite(M)):
+            raise ValueError(
+                f"the loop {name} overflows (an entry beyond 1e308): the plant and the "
+                "controller are in units too far apart; rescale them (their product is what "
+                "the check needs)")
+
+
+def _radius(M: np.ndarray) -> np.ndarray:
+    """:func:`spectral_radius` per frequency, ``inf`` where ``M`` is not finite (some
+    ``1 + lam_jj`` vanishes on the grid)."""
+    ok = np.all(np.isfinite(M), axis=(1, 2))
+    if ok.all():
+        return spectral_radius(M)
+    out = np.full(M.shape[0], np.inf)
+    if ok.any():
+        out[ok] = spectral_radius(M[ok])
+    return out
+
+
+def _inv_or_inf(A: np.ndarray) -> np.ndarray:
+    """``inv`` of each matrix of a stack, ``inf`` entries where one is singular."""
+    try:
+        return np.asarray(np.linalg.inv(A))
+    except np.linalg.LinAlgError:
+        out = np.full(A.shape, np.inf, dtype=complex)
+        for k in range(A.shape[0]):
+            try:
+                out[k] = np.linalg.inv(A[k])
+            except np.linalg.LinAlgError:
+                pass
+        return out
+
+
+def _count(freq: np.ndarray, M: np.ndarray, *, unbounded_low: bool = False) -> Winding:
+    """The Nyquist count of ``det(I + M(jw))`` for a stack ``M`` ``(n_freq, n, n)``.
+
+    ``unbounded_low``: ``M`` is known to grow without bound toward DC (a designed loop with
+    an integrator), so the small-loop closure at 0 is not used.
+    """
     n = M.shape[1]
     sign, logabs = np.linalg.slogdet(np.eye(n) + M)
+    with np.errstate(over="ignore"):  # beyond 1e308: not finite, the count is undetermined
+        mag = np.exp(logabs)
     eig_top = np.linalg.eigvals(M[-1])
     k_oct = octave_index(freq)
     eig_low = np.linalg.eigvals(M[:k_oct + 1])
     rad_low = np.abs(eig_low).max(axis=1)
-    return winding(freq, np.unwrap(np.angle(sign))[None, :], np.exp(logabs)[None, :],
+    return winding(freq, np.unwrap(np.angle(sign))[None, :], mag[None, :],
                    np.array([np.angle(1.0 + eig_top).sum()]), np.array([np.abs(eig_top).max()]),
                    np.array([np.angle(1.0 + eig_low[0]).sum()]), rad_low[:1],
                    low_slope(freq[:k_oct + 1], rad_low[None, :]),
                    np.array([first_order_low(freq, eig_low)]),
-                   np.array([np.angle(1.0 + eig_low[-1]).sum()]), k_oct)[0]
+                   np.array([np.angle(1.0 + eig_low[-1]).sum()]), k_oct,
+                   unbounded_low=np.array([unbounded_low]))[0]
 
 
 def _dc_cancellation(frf: FRF, Kd: np.ndarray, freq: np.ndarray, pos: np.ndarray,
