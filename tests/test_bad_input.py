@@ -350,6 +350,9 @@ API = [
         "H must be numeric"),
     Bad("all-zero-data", "H identically zero", _call(lambda: fd.decouple(
         plant().replace(H=np.zeros((2, 2, 60))))), ValueError, "H is all zero"),
+    Bad("report-bandwidth-outside", "report loops section beyond the grid",
+        lambda tmp: (lambda: fd.report(plant(), tmp / "r.html", bandwidth=1e6)), ValueError,
+        "Hz lies outside the grid's trusted positive frequencies"),
     Bad("all-zero-search", "H identically zero, robust search", _call(
         lambda: fd.robust_decouple(plant().replace(H=np.zeros((2, 2, 60))))), ValueError,
         "H is all zero over the band: there is nothing to decouple"),

@@ -29,6 +29,7 @@ from ._siso import (
     _bandwidths,  # noqa: F401 (for design_loops)
     _check_design_args,  # noqa: F401
     _zoh_delay,  # noqa: F401
+    check_loops_bandwidth,
     design_channels,
     trusted_bins,
 )
@@ -45,6 +46,7 @@ __all__ = [
     "SISOController",
     "Winding",
     "certificate_radius",
+    "check_loops_bandwidth",
     "design_channels",
     "first_order_low",
     "loops_score",

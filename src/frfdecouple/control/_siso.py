@@ -382,6 +382,26 @@ def trusted_bins(frf: FRF) -> np.ndarray:
     return np.asarray(frf.coherence.min(axis=0) >= COHERENCE_MIN)
 
 
+def check_loops_bandwidth(frf: FRF, bandwidth: Any, *, what: str = "the loops") -> float:
+    """``bandwidth`` (Hz) checked for loops designed on ``frf``: a positive real number
+    inside the span of the trusted positive frequencies (:func:`trusted_bins`), of which
+    there must be at least 3; returned as a float.
+
+    ``what`` names the caller in the message (``"criterion='loops'"``, ``"the report's
+    loops section"``). Raises ``TypeError`` / ``ValueError`` naming ``bandwidth``.
+    """
+    fc = check_real(bandwidth, "bandwidth", positive=True)
+    pos = (frf.freq > 0) & trusted_bins(frf)
+    if pos.sum() < 3:
+        raise ValueError(f"{what} needs at least 3 positive frequencies with a coherence of "
+                         f"at least {COHERENCE_MIN:g}, got {int(pos.sum())}")
+    lo, hi = float(frf.freq[pos][0]), float(frf.freq[pos][-1])
+    if not lo <= fc <= hi:
+        raise ValueError(f"bandwidth = {fc:g} Hz lies outside the grid's trusted positive "
+                         f"frequencies ({lo:g}-{hi:g} Hz)")
+    return fc
+
+
 def _zoh_delay(freq: np.ndarray, ts: float) -> np.ndarray:
     """Zero-order hold and one sample of delay: ``sinc(f Ts) exp(-j 3 pi f Ts)``."""
     return np.sinc(freq * ts) * np.exp(-3j * np.pi * freq * ts)

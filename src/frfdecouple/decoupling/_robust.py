@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from .._errors import check_int, check_real, warn
-from ..control import COHERENCE_MIN, trusted_bins
+from ..control import check_loops_bandwidth
 from ..data import FRF, _check_band, _coerce_frf
 from ..interaction import MEASURES
 from ..preprocessing import STRATEGIES, applicable_strategies
@@ -136,16 +136,7 @@ def _check_bandwidth(frf: FRF, criterion: str, bandwidth: Any) -> float | None:
     if bandwidth is None:
         raise ValueError("criterion='loops' needs bandwidth=, the crossover (Hz) of the SISO "
                          "loops each candidate is scored by")
-    fc = check_real(bandwidth, "bandwidth", positive=True)
-    pos = (frf.freq > 0) & trusted_bins(frf)
-    if pos.sum() < 3:
-        raise ValueError(f"criterion='loops' needs at least 3 positive frequencies with a "
-                         f"coherence of at least {COHERENCE_MIN:g}, got {int(pos.sum())}")
-    lo, hi = float(frf.freq[pos][0]), float(frf.freq[pos][-1])
-    if not lo <= fc <= hi:
-        raise ValueError(f"bandwidth = {fc:g} Hz lies outside the grid's trusted positive "
-                         f"frequencies ({lo:g}-{hi:g} Hz)")
-    return fc
+    return check_loops_bandwidth(frf, bandwidth, what="criterion='loops'")
 
 
 # -- the search ----------------------------------------------------------------

@@ -21,7 +21,8 @@ import numpy as np
 
 from .._version import __version__
 from ..analysis import Comparison, compare
-from ..data import FRF
+from ..control import check_loops_bandwidth
+from ..data import FRF, _coerce_frf
 from ..interaction import MEASURES, InteractionSummary, interaction_summary
 from ..io import atomic_path, check_output_path
 
@@ -555,6 +556,10 @@ def report(
         When ``path`` exists and ``force`` is false.
     FileNotFoundError
         When the folder of ``path`` does not exist.
+    ValueError
+        For a ``bandwidth`` outside the span of the trusted positive
+        frequencies (or not positive), and the errors of
+        :func:`~frfdecouple.compare`.
 
     Examples
     --------
@@ -569,6 +574,9 @@ def report(
     'static'
     """
     check_output_path(path, force=force)
+    frf = _coerce_frf(frf)
+    if bandwidth is not None:  # checked before anything is computed, as the path is
+        bandwidth = check_loops_bandwidth(frf, bandwidth, what="the report's loops section")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         comp = compare(frf, band=band, at=at, methods=methods, criterion=criterion,
