@@ -276,10 +276,28 @@ _CELLS = ["nan", "inf", "-inf", "1e309", "", "-0", "1,5", "0x10", "1" * 5000, "a
           "Re H[y1,u1]", "H[", "\x00", "é", "  ", "1;2", "\"", "Phase_deg H[y1,u1]"]
 
 
+def _wide_header(lines: list[str], rng: random.Random) -> list[str]:
+    """Header shapes whose checks were quadratic: thousands of pairs that leave most of the
+    matrix missing, or a cell with a long blank run (the header pattern backtracked)."""
+    k = next((i for i, line in enumerate(lines) if line.lower().startswith(("freq", "t,"))), 0)
+    if rng.random() < 0.5:
+        n = 5000
+        lines[k] = lines[k] + "," + ",".join(f'"Re H[w{i},v{i}]","Im H[w{i},v{i}]"'
+                                             for i in range(n))
+    else:
+        cells = lines[k].split(",")
+        j = rng.randrange(len(cells))
+        cells[j] = cells[j][:4] + " " * 60_000 + cells[j][4:]
+        lines[k] = ",".join(cells)
+    return lines
+
+
 def mutate_csv(d: bytes, rng: random.Random) -> bytes:
     if rng.random() < 0.2:
         return _bytes_mutate(d, rng)
     lines = d.decode("utf-8", "replace").split("\n")
+    if rng.random() < 0.04:
+        return "\n".join(_wide_header(lines, rng)).encode("utf-8", "surrogatepass")
     for _ in range(rng.randint(1, 3)):
         k = rng.randrange(len(lines))
         cells = lines[k].split(",")
@@ -374,14 +392,14 @@ def _instrument(state: dict[str, bool]) -> None:
     scipy.io.loadmat = mark(scipy.io.loadmat)  # v4/v5: SciPy decoded the checked image
     _mat.run_isolated = mark(_mat.run_isolated)  # v7.3: the child decoded the datasets
     _npz._member = mark(_npz._member)
-    find_header = _csv._find_header
+    is_header = _csv._is_header
 
-    def header_found(*a: Any, **k: Any) -> int:
-        start = find_header(*a, **k)
-        state["decoded"] = state["decoded"] or start >= 0  # past the header, to the rows
-        return start
+    def header_found(*a: Any, **k: Any) -> bool:
+        found = is_header(*a, **k)
+        state["decoded"] = state["decoded"] or found  # past the header, to the rows
+        return found
 
-    _csv._find_header = header_found
+    _csv._is_header = header_found
     import pyuff
 
     read_sets = pyuff.UFF.read_sets

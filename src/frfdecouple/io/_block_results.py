@@ -20,7 +20,7 @@ import numpy as np
 from ._atomic import atomic_path, check_output_path
 from ._checks import check_input_file
 from ._limits import guarded
-from ._results import _matrix, _readonly
+from ._results import _matrix, _readonly, check_band, check_sections
 from ._safejson import parse_json, read_json
 from ._tables import restore_floats
 
@@ -108,21 +108,23 @@ def _read_meta(p: Path) -> dict[str, Any]:
 def read_block_result(path: str | os.PathLike[str]) -> BlockResultFile:
     """Read and check a block result file (``.json`` or ``.npz``)."""
     p = check_input_file(path, "block result file")
-    meta = guarded(p, "block result file", lambda: _read_meta(p))
+    return guarded(p, "block result file", lambda: _read(p))
+
+
+def _read(p: Path) -> BlockResultFile:
+    meta = _read_meta(p)
     Ty, Tu = _matrix(meta["Ty"], "Ty", p), _matrix(meta["Tu"], "Tu", p)
-    try:
-        blocks = tuple(int(L) for L in meta["blocks"])
-    except (TypeError, ValueError):
+    raw = meta["blocks"]
+    if not isinstance(raw, list) or not all(
+            isinstance(L, int) and not isinstance(L, bool) for L in raw):
         raise ValueError(f"{str(p)!r}: blocks must be a list of integers, got "
-                         f"{meta['blocks']!r}") from None
+                         f"{str(raw)[:60]!r}")
+    blocks = tuple(raw)
     if (not blocks or Ty.shape[1] != Tu.shape[0] or sum(blocks) != Ty.shape[1]
             or min(blocks) < 1):
-        raise ValueError(f"{str(p)!r}: Ty {Ty.shape}, Tu {Tu.shape} and blocks {blocks} "
-                         "disagree on the number of channels")
-    band = meta.get("band")
-    if band is not None:
-        if not (isinstance(band, list) and len(band) == 2):
-            raise ValueError(f"{str(p)!r}: band must be [low, high] or null, got {band!r}")
-        band = (float(band[0]), float(band[1]))
+        raise ValueError(f"{str(p)!r}: Ty {Ty.shape}, Tu {Tu.shape} and blocks "
+                         f"{str(blocks)[:60]} disagree on the number of channels")
+    band = check_band(meta.get("band"), p)
+    check_sections(meta, p, Ty, Tu)
     return BlockResultFile(meta=restore_floats(meta), Ty=_readonly(Ty), Tu=_readonly(Tu),
                            blocks=blocks, band=band, path=str(p))

@@ -38,9 +38,12 @@ from __future__ import annotations
 
 import csv
 import io
+import itertools
 import logging
 import os
 import re
+from array import array
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -57,9 +60,8 @@ logger = logging.getLogger(__name__)
 #: Accepted headers of the frequency column (case-insensitive).
 FREQ_HEADERS = ("freq_hz", "freq", "f", "f_hz", "frequency", "frequency_hz", "hz",
                 "freq [hz]", "f [hz]", "frequency [hz]", "freq (hz)", "frequency (hz)")
-_PAIR = re.compile(r"^\s*(.*?)\s*H\s*\[\s*([^,\[\]]+?)\s*,\s*([^,\[\]]+?)\s*\]\s*$",
-                   re.IGNORECASE)
-_COH = re.compile(r"^\s*coh\s*\[\s*([^,\[\]]+?)\s*\]\s*$", re.IGNORECASE)
+#: The line breaks of ``str.splitlines``
+_BREAK = re.compile("\r\n|[\n\r\x0b\x0c\x1c\x1d\x1e\x85\u2028\u2029]")
 _FORMS = {"reim": ("re", "im"), "magphase": ("mag", "phase_deg")}
 #: Spellings of each column part (lower case, spaces squeezed, brackets as written).
 _PARTS = {
@@ -85,15 +87,90 @@ def _part(text: str) -> str | None:
     return _PART_OF.get(re.sub(r"\s+", " ", text.strip().lower()))
 
 
+def _name(text: str) -> str:
+    """``text`` stripped, as ``\\s*(x+?)\\s*`` matches it: its last character when all blank."""
+    return text.strip() or text[-1:]
+
+
+def _pair(name: str) -> tuple[str, str, str] | None:
+    """``(part, output, input)`` of a ``<part> H[<output>,<input>]`` header, else ``None``.
+
+    Parsed by hand (a regular expression for it backtracks quadratically on
+    long blank runs): the ``[`` is the last one in ``name``, ``H`` (either
+    case) precedes it, the part holds no newline.
+    """
+    k = name.rfind("[")
+    head = name[:k].rstrip()
+    if k < 0 or head[-1:] not in ("H", "h"):
+        return None
+    part = head[:-1].strip()
+    inner = name[k + 1:].rstrip()
+    if "\n" in part or not inner.endswith("]"):
+        return None
+    inner = inner[:-1]
+    if inner.count(",") != 1 or "]" in inner:
+        return None
+    o, i = inner.split(",")
+    if not o or not i:
+        return None
+    return part, _name(o), _name(i)
+
+
+def _coh(name: str) -> str | None:
+    """The output of a ``Coh[<output>]`` header (either case), else ``None``."""
+    text = name.strip()
+    rest = text[3:].lstrip()
+    if text[:3].lower() != "coh" or rest[:1] != "[" or rest[-1:] != "]":
+        return None
+    inner = rest[1:-1]
+    if not inner or any(c in inner for c in ",[]"):
+        return None
+    return _name(inner)
+
+
 def _merge_brackets(cells: list[str]) -> list[str]:
     """Re-join cells split at the comma inside an unquoted ``H[out,in]``."""
     out: list[str] = []
+    parts: list[str] = []  # the cell being re-joined
+    depth = 0  # its '[' count less its ']' count
     for cell in cells:
-        if out and out[-1].count("[") > out[-1].count("]"):
-            out[-1] = out[-1] + "," + cell
+        if parts and depth > 0:
+            parts.append(cell)
         else:
-            out.append(cell)
+            if parts:
+                out.append(",".join(parts))
+            parts, depth = [cell], 0
+        depth += cell.count("[") - cell.count("]")
+    if parts:
+        out.append(",".join(parts))
     return out
+
+
+def _kept_lines(text: str) -> Iterator[tuple[int, str]]:
+    """``(number, line)`` of the lines that are neither blank nor comments, numbered as
+    ``text.splitlines()`` numbers them (one at a time: no list of every line)."""
+    pos, n = 0, 0
+    for m in _BREAK.finditer(text):
+        line = text[pos:m.start()]
+        pos, n = m.end(), n + 1
+        if line and not line.isspace() and not line.lstrip().startswith("#"):
+            yield n, line
+    line = text[pos:]
+    if line and not line.isspace() and not line.lstrip().startswith("#"):
+        yield n + 1, line
+
+
+def _joined(first: tuple[int, str], rest: Iterator[tuple[int, str]],
+            where: list[int]) -> Iterator[str]:
+    """The lines from ``first`` on as ``"\\n".join`` would give them to ``csv.reader``;
+    ``where[0]``: the number of the line last given."""
+    n, line = first
+    for nxt in rest:
+        where[0] = n
+        yield line + "\n"
+        n, line = nxt
+    where[0] = n
+    yield line
 
 
 def _detect_delimiter(header: str) -> str:
@@ -104,14 +181,13 @@ def _detect_delimiter(header: str) -> str:
     return ","
 
 
-def _find_header(lines: list[tuple[int, str]], delimiter: str | None) -> int:
-    """Index in ``lines`` of the header row: the first whose first cell is a frequency header."""
-    for k, (_, line) in enumerate(lines):
-        delim = delimiter or _detect_delimiter(line)
-        first = next(csv.reader([line], delimiter=delim), [""])
-        if first and first[0].strip().lower() in FREQ_HEADERS:
-            return k
-    return -1
+def _is_header(line: str, delimiter: str | None) -> bool:
+    """Whether ``line``'s first cell is a frequency header."""
+    if line.lstrip()[:1] not in ("f", "F", "h", "H", '"'):  # cheap: no CSV parse of the rest
+        return False
+    delim = delimiter or _detect_delimiter(line)
+    first = next(csv.reader([line], delimiter=delim), [""])
+    return bool(first) and first[0].strip().lower() in FREQ_HEADERS
 
 
 def read_csv(path: str | os.PathLike[str], *, delimiter: str | None = None,
@@ -144,61 +220,64 @@ def read_csv(path: str | os.PathLike[str], *, delimiter: str | None = None,
         text = p.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError as exc:
         raise ValueError(f"{str(p)!r} is not a UTF-8 text (CSV) file ({exc})") from None
-    lines = [(n, line) for n, line in enumerate(text.splitlines(), 1)
-             if line.strip() and not line.lstrip().startswith("#")]
-    if not lines:
-        raise ValueError(f"{str(p)!r} holds no header and no data (only comments or blanks)")
-    start = _find_header(lines, delimiter)
-    if start < 0:
-        first = lines[0][1].strip()
+    lines = _kept_lines(text)  # read one at a time: memory stays near the file's size
+    first_row: str | None = None
+    start = 0
+    for header_line in lines:
+        if _is_header(header_line[1], delimiter):
+            break
+        first_row = header_line[1] if first_row is None else first_row
+        start += 1
+    else:
+        if first_row is None:
+            raise ValueError(f"{str(p)!r} holds no header and no data (only comments or blanks)")
         raise ValueError(f"{str(p)!r}: no header row whose first column is the frequency in Hz "
                          f"headed 'freq_hz' (or {list(FREQ_HEADERS[1:4])} ...); first row "
-                         f"{first[:60]!r}")
+                         f"{first_row.strip()[:60]!r}")
     if start:
         logger.info("%s: skipped %d preamble line(s) before the header on line %d", p, start,
-                    lines[start][0])
-        lines = lines[start:]
-    delim = delimiter or _detect_delimiter(lines[0][1])
+                    header_line[0])
+    delim = delimiter or _detect_delimiter(header_line[1])
     if decimal == "," and delim == ",":
         raise ValueError(f"{str(p)!r}: decimal=',' needs a delimiter other than ',' but the "
                          "header is comma-separated; pass delimiter=")
-    rows = list(csv.reader(io.StringIO("\n".join(line for _, line in lines)), delimiter=delim))
-    header = [c.strip() for c in rows[0]]
+    where = [0]
+    rows = csv.reader(_joined(header_line, lines, where), delimiter=delim)
+    header = [c.strip() for c in next(rows)]
     if delim == ",":
         header = _merge_brackets(header)
-    # column roles
-    outputs: list[str] = []
-    inputs: list[str] = []
+    # column roles (outputs and inputs: dictionaries as ordered sets)
+    outputs: dict[str, None] = {}
+    inputs: dict[str, None] = {}
     cols: dict[tuple[str, str], dict[str, int]] = {}
     coh_cols: dict[str, int] = {}
     bare: dict[str, int] = {}
     for c, name in enumerate(header[1:], 1):
-        m = _PAIR.match(name)
-        part = _part(m.group(1)) if m is not None else None
+        m = _pair(name)
+        part = _part(m[0]) if m is not None else None
         if m is not None and part is not None:
-            o, i = m.group(2), m.group(3)
+            o, i = m[1], m[2]
             entry = cols.setdefault((o, i), {})
             if part in entry:
-                raise ValueError(f"{str(p)!r}: column {name!r} appears twice")
+                raise ValueError(f"{str(p)!r}: column {name[:200]!r} appears twice")
             entry[part] = c
-            if o not in outputs:
-                outputs.append(o)
-            if i not in inputs:
-                inputs.append(i)
+            outputs.setdefault(o)
+            inputs.setdefault(i)
             continue
-        m2 = _COH.match(name)
+        m2 = _coh(name)
         if m2 is not None:
-            coh_cols[m2.group(1)] = c
+            coh_cols[m2] = c
             continue
         part = _part(name)
         if part is not None and m is None:
             if part in bare:
-                raise ValueError(f"{str(p)!r}: column {name!r} appears twice")
+                raise ValueError(f"{str(p)!r}: column {name[:200]!r} appears twice")
             bare[part] = c
             continue
         hint = (" (a phase column must give its unit: 'Phase_deg' / 'Phase [deg]' or "
                 "'Phase_rad' / 'Phase [rad]')" if "phase" in name.lower() else "")
-        raise ValueError(f"{str(p)!r}: column {c + 1} header {name!r} is not '<part> H[out,in]' "
+        raise ValueError(f"{str(p)!r}: column {c + 1} header {name[:200]!r} is not "
+                         "'<part> H[out,in]' "
                          "with <part> Re, Im, Mag, Mag_dB, Phase_deg, Phase_rad or Std, nor "
                          f"'Coh[out]'{hint}")
     if bare:
@@ -207,7 +286,7 @@ def read_csv(path: str | os.PathLike[str], *, delimiter: str | None = None,
                              "name no H[out,in] entry but other columns do; name every column "
                              "'<part> H[out,in]'")
         cols[("y1", "u1")] = bare  # a single-input single-output export
-        outputs, inputs = ["y1"], ["u1"]
+        outputs, inputs = {"y1": None}, {"u1": None}
     if not cols:
         raise ValueError(f"{str(p)!r}: no H[out,in] columns after the frequency column")
     for (o, i), parts in cols.items():
@@ -216,17 +295,17 @@ def read_csv(path: str | os.PathLike[str], *, delimiter: str | None = None,
                         {"mag", "phase_rad"}, {"mag_db", "phase_rad"}):
             raise ValueError(f"{str(p)!r}: H[{o},{i}] has columns {sorted(parts)}; it needs "
                              "Re and Im, or Mag or Mag_dB with Phase_deg or Phase_rad")
-    missing = [f"H[{o},{i}]" for o in outputs for i in inputs if (o, i) not in cols]
-    if missing:
-        raise ValueError(f"{str(p)!r}: the FRF matrix is incomplete: no columns for {missing[:6]}"
-                         f"{' ...' if len(missing) > 6 else ''}")
-    # values
-    body = rows[1:]
-    if not body:
-        raise ValueError(f"{str(p)!r} has a header but no data rows")
-    data = np.empty((len(body), len(header)))
-    for r, row in enumerate(body):
-        line_no = lines[r + 1][0]
+    n_missing = len(outputs) * len(inputs) - len(cols)  # every key of cols is a pair of them
+    if n_missing:
+        missing = itertools.islice((f"H[{o},{i}]" for o in outputs for i in inputs
+                                    if (o, i) not in cols), 6)
+        raise ValueError(f"{str(p)!r}: the FRF matrix is incomplete: no columns for "
+                         f"{list(missing)}{' ...' if n_missing > 6 else ''}")
+    # values, row by row into one flat buffer (8 bytes a cell)
+    values = array("d")
+    n = 0
+    for row in rows:
+        line_no = where[0]
         if len(row) != len(header):
             raise ValueError(f"{str(p)!r} line {line_no}: {len(row)} values, the header has "
                              f"{len(header)} columns")
@@ -235,26 +314,30 @@ def read_csv(path: str | os.PathLike[str], *, delimiter: str | None = None,
             if decimal == ",":
                 text_value = text_value.replace(",", ".")
             try:
-                data[r, c] = float(text_value)
+                values.append(float(text_value))
             except ValueError:
                 hint = (f" (the decimal mark is {decimal!r})" if decimal == "," or "," not in cell
                         else " (the decimal mark is '.'; pass decimal=',' for a decimal comma)")
-                raise ValueError(f"{str(p)!r} line {line_no}, column {header[c]!r}: {cell!r} is "
-                                 f"not a number{hint}") from None
-    n = len(body)
+                raise ValueError(f"{str(p)!r} line {line_no}, column {header[c][:200]!r}: "
+                                 f"{cell[:200]!r} is not a number{hint}") from None
+        n += 1
+    if not n:
+        raise ValueError(f"{str(p)!r} has a header but no data rows")
+    data = np.frombuffer(values, dtype=float).reshape(n, len(header))
     H = np.empty((len(outputs), len(inputs), n), dtype=complex)
     std = np.zeros(H.shape) if any("std" in v for v in cols.values()) else None
     for a, o in enumerate(outputs):
         for b, i in enumerate(inputs):
             parts = cols[(o, i)]
-            if "re" in parts:
-                H[a, b] = data[:, parts["re"]] + 1j * data[:, parts["im"]]
-            else:
-                mag = (data[:, parts["mag"]] if "mag" in parts
-                       else 10.0 ** (data[:, parts["mag_db"]] / 20.0))
-                phase = (np.deg2rad(data[:, parts["phase_deg"]]) if "phase_deg" in parts
-                         else data[:, parts["phase_rad"]])
-                H[a, b] = mag * np.exp(1j * phase)
+            with np.errstate(over="ignore", invalid="ignore"):  # FRF refuses Inf and NaN
+                if "re" in parts:
+                    H[a, b] = data[:, parts["re"]] + 1j * data[:, parts["im"]]
+                else:
+                    mag = (data[:, parts["mag"]] if "mag" in parts
+                           else 10.0 ** (data[:, parts["mag_db"]] / 20.0))
+                    phase = (np.deg2rad(data[:, parts["phase_deg"]]) if "phase_deg" in parts
+                             else data[:, parts["phase_rad"]])
+                    H[a, b] = mag * np.exp(1j * phase)
             if std is not None:
                 if "std" not in parts:
                     raise ValueError(f"{str(p)!r}: Std columns are given for some pairs but not "
@@ -266,8 +349,8 @@ def read_csv(path: str | os.PathLike[str], *, delimiter: str | None = None,
             raise ValueError(f"{str(p)!r}: Coh[] columns {sorted(coh_cols)} must cover exactly "
                              f"the outputs {outputs}")
         coherence = np.stack([data[:, coh_cols[o]] for o in outputs])
-    return frf_or_error(p, lambda: FRF(data[:, 0], H, inputs=inputs, outputs=outputs, std=std,
-                                       coherence=coherence))
+    return frf_or_error(p, lambda: FRF(data[:, 0], H, inputs=list(inputs), outputs=list(outputs),
+                                       std=std, coherence=coherence))
 
 
 def write_csv(frf: FRF, path: str | os.PathLike[str], *, form: str = "reim",

@@ -39,8 +39,9 @@ import numpy as np
 
 __all__ = ["read_v73", "Refused", "OverLimit", "MAX_OBJECTS", "MAX_DEPTH", "MAX_ATTR"]
 
-#: Objects visited at most in one v7.3 file (variables, struct fields, cells).
-MAX_OBJECTS = 100_000
+#: Objects visited at most in one v7.3 file (variables, struct fields, cells): each
+#: visit costs libhdf5 lookups (0.1-0.5 ms), so the count bounds the time a file takes.
+MAX_OBJECTS = 10_000
 #: Nesting levels visited at most (structs in structs, cells in cells).
 MAX_DEPTH = 32
 #: Attributes longer than this are ignored (MATLAB's are a few bytes).
@@ -74,8 +75,9 @@ class _Walk:
     def visit(self, depth: int) -> None:
         self.visits += 1
         if self.visits > MAX_OBJECTS or depth > MAX_DEPTH:
-            raise Refused(f"is not a readable MAT-file v7.3 / HDF5 file: more than {MAX_OBJECTS} "
-                          f"objects or nesting deeper than {MAX_DEPTH} (cyclic references?)")
+            raise Refused(f"is not a readable MAT-file v7.3 / HDF5 file: more than "
+                          f"{MAX_OBJECTS:,} objects or nesting deeper than {MAX_DEPTH} (cyclic "
+                          "references?)")
 
     def member(self, group: Any, key: str) -> Any:
         """``group[key]``, refusing links to other files."""
@@ -170,6 +172,8 @@ def _value(w: _Walk, ds: Any, depth: int, in_cell: bool = False) -> Any:
     w.visit(depth)
     if isinstance(ds, h5py.Group):
         return ("unsupported", _decode_class(ds) or "struct")
+    if ds.shape is None:  # a null dataspace (h5py.Empty): MATLAB writes none
+        return ("unsupported", "null dataspace")
     cls = _decode_class(ds)
     if _attr(ds, "MATLAB_empty", 0):
         return [] if cls in ("char", "cell") else ("empty", cls)

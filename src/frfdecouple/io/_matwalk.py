@@ -14,6 +14,8 @@ checked here anyway, so that SciPy only sees what MATLAB itself would write:
   numeric data has a numeric type and exactly ``prod(dims)`` items;
 * cells and structs hold as many matrices as their dimensions say, nested at
   most :data:`MAX_DEPTH` deep; struct field-name lengths are 1..64;
+* an array has at most :data:`MAX_DIMS` dimensions, a file at most
+  :data:`MAX_OBJECTS` matrices (each is a Python object in SciPy's reader);
 * the decoded arrays and the decompressed bytes stay within ``max_bytes``;
   compressed variables are inflated here, in bounded steps, so a
   decompression bomb is refused after ``max_bytes`` of output, never more.
@@ -34,11 +36,17 @@ from pathlib import Path
 
 from ._limits import over_limit
 
-__all__ = ["MatImage", "walk_v5", "walk_v4", "MAX_DEPTH"]
+__all__ = ["MatImage", "walk_v5", "walk_v4", "MAX_DEPTH", "MAX_DIMS", "MAX_OBJECTS"]
 
 #: Deepest nesting of cells and structs accepted (MATLAB files holding FRFs
 #: nest two or three levels; the bound keeps the walk and SciPy's recursion short).
 MAX_DEPTH = 32
+#: Most dimensions of one array (NumPy's own limit is 64; a longer dimensions
+#: element would only make the walk multiply huge integers).
+MAX_DIMS = 64
+#: Most matrices (variables, cells, struct fields) in one file: each becomes a
+#: Python object in SciPy's reader, so the count bounds its time and memory.
+MAX_OBJECTS = 100_000
 
 _MI_INT8, _MI_INT32, _MI_UINT32, _MI_MATRIX, _MI_COMPRESSED = 1, 5, 6, 14, 15
 #: bytes per item of the MAT v5 numeric data types (miINT8 .. miUINT64)
@@ -75,6 +83,7 @@ class _Walker:
     p: Path
     declared: int = 0
     dropped: str | None = None
+    objects: int = 0
 
     def u32(self, pos: int) -> int:
         return int(struct.unpack_from(self.endian + "I", self.buf, pos)[0])
@@ -104,6 +113,9 @@ class _Walker:
 
     def matrix(self, pos: int, end: int, depth: int) -> None:
         """Check the miMATRIX element whose data runs from ``pos`` to ``end``."""
+        self.objects += 1
+        if self.objects > MAX_OBJECTS:
+            raise _Bad(f"more than {MAX_OBJECTS:,} matrices (variables, cells and struct fields)")
         if pos == end:
             return  # an empty matrix: SciPy reads a 0x0 double
         if depth > MAX_DEPTH:
@@ -117,6 +129,8 @@ class _Walker:
         if mdtype != _MI_INT32 or n % 4 or n < 8:
             raise _Bad(f"dimensions must be >= 2 values of type miINT32, got {n} bytes of type "
                        f"{mdtype}")
+        if n // 4 > MAX_DIMS:
+            raise _Bad(f"{n // 4:,} dimensions (at most {MAX_DIMS})")
         dims = struct.unpack_from(f"{self.endian}{n // 4}i", self.buf, start)
         if min(dims) < 0:
             raise _Bad(f"negative dimension in {list(dims)}")
@@ -167,7 +181,8 @@ class _Walker:
             if size * n_fields * 8 > end - pos:
                 raise _Bad(f"a struct array declares {size:,} x {n_fields} fields, more than "
                            "its bytes can hold")
-            self.count(size * n_fields, 8, "a struct array")
+            # SciPy makes an array of size elements even when there are no fields
+            self.count(size * max(n_fields, 1), 8, "a struct array")
             for _k in range(size * n_fields):
                 pos = self.child(pos, end, depth)
         elif cls in _DROPPED:
@@ -244,6 +259,7 @@ def walk_v5(raw: bytes, p: Path, max_bytes: int) -> MatImage:
     rebuilt = False
     inflated = 0  # bytes inflated so far
     declared = 0
+    objects = 0  # matrices walked so far
     pos, index = 128, 0
     while pos < len(raw):
         index += 1
@@ -273,11 +289,11 @@ def walk_v5(raw: bytes, p: Path, max_bytes: int) -> MatImage:
                 element, src, m_start, m_end = view[pos:nxt], raw, start, nxt
             else:
                 raise _Bad(f"data type {mdtype} at the top level, not a (compressed) matrix")
-            w = _Walker(src, endian, max_bytes, p, declared=declared)
+            w = _Walker(src, endian, max_bytes, p, declared=declared, objects=objects)
             name = w.name(m_start, m_end)
             where = f"variable {name!r}" if name else where
             w.matrix(m_start, m_end, 0)
-            declared = w.declared
+            declared, objects = w.declared, w.objects
         except _Bad as exc:
             raise ValueError(f"{str(p)!r} is not a readable MAT-file: {where}: {exc}") from None
         except struct.error as exc:

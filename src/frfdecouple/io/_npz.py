@@ -28,6 +28,11 @@ __all__ = ["read_npz", "write_npz", "read_npz_arrays"]
 
 #: NPZ members are read this many bytes at a time, straight into the array
 _READ_STEP = 1 << 20
+#: Most members an archive may hold (``np.savez`` writes one per array; each is
+#: parsed and read, so the count bounds the time a file can take)
+MAX_MEMBERS = 10_000
+#: Largest zip directory read (room for MAX_MEMBERS entries with long names)
+_MAX_DIRECTORY = MAX_MEMBERS * 400
 _PICKLE_MSG = ("holds pickled Python objects; frfdecouple never unpickles user files "
                "(allow_pickle=False): save plain numeric arrays with np.savez instead")
 
@@ -60,7 +65,11 @@ def read_npz_arrays(path: str | os.PathLike[str], what: str = "FRF file", *,
         raise ValueError(f"{str(p)!r} is not a readable .npz file (not a zip archive; "
                          f"it starts with {magic!r})")
     try:
+        _check_directory(p)
         with zipfile.ZipFile(p) as zf:
+            if len(zf.infolist()) > MAX_MEMBERS:
+                raise ValueError(f"{str(p)!r}: the archive holds {len(zf.infolist()):,} members, "
+                                 f"more than {MAX_MEMBERS:,} (corrupt?)")
             infos = [i for i in zf.infolist() if i.filename.endswith(".npy")]
             total = sum(i.file_size for i in infos)
             if total > max_bytes:
@@ -72,6 +81,23 @@ def read_npz_arrays(path: str | os.PathLike[str], what: str = "FRF file", *,
         raise unreadable(p, ".npz file", exc) from None
     except Exception as exc:  # zipfile, zlib and the .npy header parser raise many types
         raise unreadable(p, ".npz file", exc) from None
+
+
+def _check_directory(p: Path) -> None:
+    """Refuse a zip directory too large for :data:`MAX_MEMBERS` members before it is parsed.
+
+    ``zipfile`` makes a Python object of every directory entry (46 bytes and
+    more in the file, several hundred in memory), so the directory's declared
+    size is checked first, as the end-of-directory record gives it.
+    """
+    end_record = getattr(zipfile, "_EndRecData", None)  # what ZipFile itself reads
+    if end_record is None:  # pragma: no cover - a future zipfile without it
+        return
+    with open(p, "rb") as fh:
+        end = end_record(fh)
+    if end and end[5] > _MAX_DIRECTORY:  # index 5: the directory's size in bytes
+        raise ValueError(f"{str(p)!r}: the archive's directory declares {end[5]:,} bytes, more "
+                         f"than {_MAX_DIRECTORY:,} (thousands of members? corrupt?)")
 
 
 def _member(zf: zipfile.ZipFile, info: zipfile.ZipInfo, p: Path) -> np.ndarray:
@@ -117,7 +143,8 @@ def _names(arr: np.ndarray, key: str, p: Path) -> list[str]:
     if arr.dtype.kind not in "US":
         raise TypeError(f"{str(p)!r}: {key!r} must be an array of strings, got dtype {arr.dtype}")
     if arr.dtype.kind == "U" and arr.size:
-        codes = np.ascontiguousarray(arr).view(np.uint32)
+        order = arr.dtype.byteorder  # '<', '>' or '=': a big-endian file's names are valid too
+        codes = np.ascontiguousarray(arr).view(np.dtype(np.uint32).newbyteorder(order))
         if codes.max() > 0x10FFFF or np.any((codes >= 0xD800) & (codes <= 0xDFFF)):
             raise ValueError(f"{key!r} holds invalid Unicode characters (corrupt?)")
     return [str(x) for x in np.atleast_1d(arr).tolist()]

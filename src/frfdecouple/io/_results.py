@@ -22,8 +22,8 @@ import numpy as np
 from ..data import FRF
 from ._atomic import atomic_path, check_output_path
 from ._checks import check_input_file
-from ._limits import guarded
-from ._safejson import parse_json, read_json
+from ._limits import guarded, over_limit
+from ._safejson import MAX_JSON_BYTES, parse_json, read_json
 from ._tables import restore_floats
 
 __all__ = ["RESULT_FORMAT", "write_result", "read_result", "ResultFile", "export_transforms",
@@ -123,15 +123,54 @@ def _from_meta(meta: Any, p: Path) -> dict[str, Any]:
     return meta
 
 
+def check_sections(meta: dict[str, Any], p: Path, Ty: np.ndarray, Tu: np.ndarray) -> None:
+    """Check what the loaded records use later: ``rel_error`` a number, ``options``,
+    ``diagnostics`` and ``frf`` objects (or null), the signal names in ``frf`` lists of
+    strings as long as ``Ty`` has rows and ``Tu`` columns, ``diagnostics.warnings`` a list."""
+    rel_error = meta.get("rel_error")
+    if rel_error in ("inf", "-inf", "nan"):  # non-finite, as jsonable writes it
+        rel_error = 0.0
+    if isinstance(rel_error, bool) or not isinstance(rel_error, (int, float)):
+        raise ValueError(f"{str(p)!r}: rel_error must be a number, got {str(rel_error)[:60]!r}")
+    for key in ("options", "diagnostics", "frf"):
+        if not isinstance(meta.get(key), (dict, type(None))):
+            raise ValueError(f"{str(p)!r}: {key!r} must be a JSON object, got "
+                             f"{type(meta[key]).__name__}")
+    info = meta.get("frf") or {}
+    for key, n in (("outputs", Ty.shape[0]), ("inputs", Tu.shape[1])):
+        names = info.get(key)
+        if names in (None, []):
+            continue
+        if (not isinstance(names, list) or len(names) != n
+                or not all(isinstance(x, str) for x in names)):
+            raise ValueError(f"{str(p)!r}: frf {key!r} must be a list of {n} names, got "
+                             f"{str(names)[:60]!r}")
+    warns = (meta.get("diagnostics") or {}).get("warnings")
+    if warns is not None and not isinstance(warns, list):
+        raise ValueError(f"{str(p)!r}: diagnostics 'warnings' must be a list, got "
+                         f"{str(warns)[:60]!r}")
+
+
+def check_band(band: Any, p: Path) -> tuple[float, float] | None:
+    """The stored band: null, or two numbers (``"inf"``, as :func:`jsonable` writes it, too)."""
+    if band is None:
+        return None
+    if not (isinstance(band, list) and len(band) == 2) or any(
+            isinstance(b, bool) or not isinstance(b, (int, float, str)) for b in band):
+        raise ValueError(f"{str(p)!r}: band must be [low, high] or null, got {str(band)[:60]!r}")
+    try:
+        return float(band[0]), float(band[1])
+    except (ValueError, OverflowError):
+        raise ValueError(f"{str(p)!r}: band must be [low, high] or null, got "
+                         f"{str(band)[:60]!r}") from None
+
+
 def _record(meta: dict[str, Any], p: Path, Ty: np.ndarray, Tu: np.ndarray,
             **extra: Any) -> ResultFile:
     if Ty.shape[1] != Tu.shape[0]:
         raise ValueError(f"{str(p)!r}: Ty {Ty.shape} and Tu {Tu.shape} disagree on the rank")
-    band = meta.get("band")
-    if band is not None:
-        if not (isinstance(band, list) and len(band) == 2):
-            raise ValueError(f"{str(p)!r}: band must be [low, high] or null, got {band!r}")
-        band = (float(band[0]), float(band[1]))
+    band = check_band(meta.get("band"), p)
+    check_sections(meta, p, Ty, Tu)
     return ResultFile(meta=restore_floats(meta), Ty=_readonly(Ty), Tu=_readonly(Tu), band=band,
                       path=str(p), **extra)
 
@@ -271,11 +310,26 @@ def export_transforms(dec: Any, prefix: str | os.PathLike[str], *, force: bool =
 def read_matrix_csv(path: str | os.PathLike[str]) -> tuple[np.ndarray, list[str], list[str]]:
     """Read a labelled CSV matrix written by :func:`export_transforms`.
 
-    Returns ``(M, row_labels, column_labels)``.
+    Returns ``(M, row_labels, column_labels)``. A file that is not such a matrix
+    (not UTF-8 text, ragged, non-numeric or non-finite values, larger than
+    64 MiB) raises ``ValueError`` naming it.
     """
     p = check_input_file(path, "matrix file")
-    lines = [ln for ln in p.read_text(encoding="utf-8").splitlines()
-             if ln.strip() and not ln.lstrip().startswith("#")]
+    size = p.stat().st_size
+    if size > MAX_JSON_BYTES:
+        raise over_limit(p, "the matrix file", size, MAX_JSON_BYTES)
+    M, labels, cols = guarded(p, "matrix file (CSV)", lambda: _read_matrix_csv(p))
+    if M.size and not np.all(np.isfinite(M)):
+        raise ValueError(f"{str(p)!r}: the matrix contains NaN or Inf")
+    return M, labels, cols
+
+
+def _read_matrix_csv(p: Path) -> tuple[np.ndarray, list[str], list[str]]:
+    try:
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{str(p)!r} is not a UTF-8 text (CSV) file ({exc})") from None
+    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
     rows = list(csv.reader(lines))
     if len(rows) < 2:
         raise ValueError(f"{str(p)!r}: a matrix file needs a header row and at least one row")

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import itertools
 import os
 import re
 from pathlib import Path
@@ -144,8 +145,8 @@ def read_uff(path: str | os.PathLike[str], *, function_type: int = 4,
         raise ValueError(f"{str(p)!r} has no dataset 58 record of function type {function_type}"
                          f" ({_FUNC_TYPES.get(function_type, 'other')}); function types present: "
                          f"{desc}: pass function_type=")
-    outs: list[tuple[int, int]] = []
-    ins: list[tuple[int, int]] = []
+    outs: dict[tuple[int, int], None] = {}  # ordered sets
+    ins: dict[tuple[int, int], None] = {}
     x0: np.ndarray | None = None
     first = 0
     cells: dict[tuple[tuple[int, int], tuple[int, int]], tuple[int, np.ndarray]] = {}
@@ -191,25 +192,24 @@ def read_uff(path: str | os.PathLike[str], *, function_type: int = 4,
                              f"pair response {node_label(*rsp)} / reference {node_label(*ref)}")
         cells[(rsp, ref)] = (k, data)
         id1[(rsp, ref)] = str(rec.get("id1", "")).strip()
-        if rsp not in outs:
-            outs.append(rsp)
-        if ref not in ins:
-            ins.append(ref)
+        outs.setdefault(rsp)
+        ins.setdefault(ref)
     if x0 is None:  # unreachable: chosen is non-empty
         raise ValueError(f"{str(p)!r} holds no usable dataset 58 record")
-    missing = [f"{node_label(*o)} / {node_label(*i)}" for o in outs for i in ins
-               if (o, i) not in cells]
-    if missing:
+    n_missing = len(outs) * len(ins) - len(cells)  # every key of cells is a pair of them
+    if n_missing:
+        missing = itertools.islice((f"{node_label(*o)} / {node_label(*i)}" for o in outs
+                                    for i in ins if (o, i) not in cells), 6)
         raise ValueError(f"{str(p)!r}: the FRF matrix is incomplete: no record for the "
-                         f"response / reference pair(s) {missing[:6]}"
-                         f"{' ...' if len(missing) > 6 else ''} ({len(missing)} missing)")
+                         f"response / reference pair(s) {list(missing)}"
+                         f"{' ...' if n_missing > 6 else ''} ({n_missing} missing)")
     H = np.empty((len(outs), len(ins), x0.size), dtype=complex)
     for a, o in enumerate(outs):
         for b, i in enumerate(ins):
             H[a, b] = cells[(o, i)][1]
     outputs = [node_label(*o) for o in outs]
     inputs = [node_label(*i) for i in ins]
-    named = _names_from_id1(id1, outs, ins)
+    named = _names_from_id1(id1, list(outs), list(ins))
     if named is not None:
         outputs, inputs = named
     return frf_or_error(p, lambda: FRF(x0, H, inputs=inputs, outputs=outputs))
