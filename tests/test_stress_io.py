@@ -251,6 +251,22 @@ def test_csv_line_breaks_and_line_numbers_are_kept(tmp_path: Path) -> None:
     assert frf.H[0, 0].tolist() == [1 + 0j, 1j]
 
 
+def test_time_record_csv_memory_stays_near_the_file_size(tmp_path: Path) -> None:
+    """The time-record reader held every line, then every row of cells (11 MB -> 428 MB)."""
+    from frfdecouple.io import read_time_record
+
+    n = 20_000
+    p = _csv(tmp_path, "# rig 1\nt,u,y\n" + "".join(f"{k / 1000},{k % 5}.5,-{k % 3}\n"
+                                                     for k in range(n)), "rec.csv")
+    with bounded(seconds=2.0, megabytes=10 * p.stat().st_size / 1e6):
+        rec = read_time_record(p, u="u", y="y", time="t")
+    assert rec.u.shape == (n, 1) and rec.y[4, 0] == -1.0 and rec.time is not None
+    assert rec.time[-1] == (n - 1) / 1000
+    bad = _csv(tmp_path, "t,u,y\n0,1,2\n\n1,1,x\n", "bad.csv")
+    with pytest.raises(ValueError, match=r"bad.csv' line 4, column 'y': 'x' is not a number"):
+        read_time_record(bad, u="u", y="y")
+
+
 # -- UFF ----------------------------------------------------------------------------------------
 def _uff58(rsp: int, ref: int) -> str:
     head = ["    -1", "    58", f"H[y{rsp},u{ref}]", "x", "NONE", "NONE", "NONE",

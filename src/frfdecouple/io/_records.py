@@ -28,6 +28,8 @@ from __future__ import annotations
 import csv
 import logging
 import os
+from array import array
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -92,37 +94,50 @@ def _read_npz(p: Path, max_bytes: int) -> dict[str, Any]:
 def _read_csv(p: Path, max_bytes: int) -> dict[str, Any]:
     if p.stat().st_size > max_bytes:
         raise over_limit(p, "the file", p.stat().st_size, max_bytes)
-    with open(p, newline="", encoding="utf-8-sig") as fh:
-        lines = [(i + 1, line) for i, line in enumerate(fh)]
-    body = [(n, line) for n, line in lines if line.strip() and not line.lstrip().startswith("#")]
-    if not body:
-        raise ValueError(f"{str(p)!r} has no header line (only comments or blank lines)")
-    header_no, header = body[0]
-    delimiter = max((",", ";", "\t"), key=header.count)
-    rows = list(csv.reader([line for _, line in body], delimiter=delimiter))
-    names = [c.strip() for c in rows[0]]
-    if any(not n for n in names) or len(set(names)) != len(names):
-        raise ValueError(
-            f"{str(p)!r} line {header_no}: the header must give a unique, non-empty name to every "
-            f"column, got {names}"
-        )
-    if len(rows) < 2:
-        raise ValueError(f"{str(p)!r} has a header but no samples")
-    data = np.empty((len(rows) - 1, len(names)))
-    for r, ((line_no, _), row) in enumerate(zip(body[1:], rows[1:], strict=True)):
-        if len(row) != len(names):
+    with open(p, newline="", encoding="utf-8-sig") as fh:  # one line at a time, into one array
+        body = ((i + 1, line) for i, line in enumerate(fh)
+                if line.strip() and not line.lstrip().startswith("#"))
+        first = next(body, None)
+        if first is None:
+            raise ValueError(f"{str(p)!r} has no header line (only comments or blank lines)")
+        header_no, header = first
+        delimiter = max((",", ";", "\t"), key=header.count)
+        where = [header_no]
+
+        def feed() -> Iterator[str]:
+            yield header
+            for n, line in body:
+                where[0] = n
+                yield line
+
+        rows = csv.reader(feed(), delimiter=delimiter)
+        names = [c.strip() for c in next(rows)]
+        if any(not n for n in names) or len(set(names)) != len(names):
             raise ValueError(
-                f"{str(p)!r} line {line_no} has {len(row)} cells but the header has "
-                f"{len(names)} columns"
+                f"{str(p)!r} line {header_no}: the header must give a unique, non-empty name to "
+                f"every column, got {str(names)[:200]}"
             )
-        for c, cell in enumerate(row):
-            try:
-                data[r, c] = float(cell)
-            except ValueError:
+        values = array("d")
+        n_rows = 0
+        for row in rows:
+            line_no = where[0]
+            if len(row) != len(names):
                 raise ValueError(
-                    f"{str(p)!r} line {line_no}, column {names[c]!r}: {cell.strip()!r} is not "
-                    "a number"
-                ) from None
+                    f"{str(p)!r} line {line_no} has {len(row)} cells but the header has "
+                    f"{len(names)} columns"
+                )
+            for c, cell in enumerate(row):
+                try:
+                    values.append(float(cell))
+                except ValueError:
+                    raise ValueError(
+                        f"{str(p)!r} line {line_no}, column {names[c][:200]!r}: "
+                        f"{cell.strip()[:200]!r} is not a number"
+                    ) from None
+            n_rows += 1
+    if not n_rows:
+        raise ValueError(f"{str(p)!r} has a header but no samples")
+    data = np.frombuffer(values, dtype=np.float64).reshape(n_rows, len(names))
     return {name: data[:, c] for c, name in enumerate(names)}
 
 
