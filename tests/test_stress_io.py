@@ -76,6 +76,23 @@ F8 = np.linspace(1.0, 10.0, 8)
 H22 = (np.arange(32.0).reshape(2, 2, 8) + 1j)
 
 
+# -- special files ------------------------------------------------------------------------------
+@pytest.mark.parametrize("make", ["fifo", "device"])
+def test_pipes_and_devices_are_not_read(tmp_path: Path, make: str) -> None:
+    """A pipe or /dev/zero was reported as 'is empty (0 bytes)'; they are not regular files."""
+    import os
+
+    p = tmp_path / "plant.npz"
+    if make == "fifo":
+        os.mkfifo(p)
+    else:
+        p.symlink_to("/dev/zero")
+    with bounded(), pytest.raises(ValueError, match=r"plant.npz' is not a regular file"):
+        fd.load(p)
+    with pytest.raises(ValueError, match=r"plant.npz' is not a regular file"):
+        fd.load_decoupling(p)
+
+
 # -- MAT v5 -------------------------------------------------------------------------------------
 def test_mat5_dimensions_element_of_50000_dimensions(tmp_path: Path) -> None:
     """The walk multiplied 50,000 dimensions of 2^31 - 1 as Python integers (13 s for

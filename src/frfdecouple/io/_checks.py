@@ -37,6 +37,8 @@ def check_input_file(path: str | os.PathLike[str], what: str = "FRF file") -> Pa
         raise FileNotFoundError(f"{what} {str(p)!r} does not exist")
     if p.is_dir():
         raise IsADirectoryError(f"{what} {str(p)!r} is a folder, not a file")
+    if not p.is_file():  # a pipe, socket or device: reading it could block or never end
+        raise ValueError(f"{what} {str(p)!r} is not a regular file (a pipe or a device?)")
     if p.stat().st_size == 0:
         raise ValueError(f"{what} {str(p)!r} is empty (0 bytes)")
     return p
