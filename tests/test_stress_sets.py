@@ -343,3 +343,31 @@ def test_solver_option_is_named_as_given() -> None:
         fd.robust_decouple_sets([a, b], decouple_options={"method": "x"})
     with pytest.raises(ValueError, match=msg):
         fd.compare_sets([a, b], decouple_options={"method": "x"})
+
+
+def test_weighted_grouping_scores_stay_within_their_budget(monkeypatch) -> None:
+    """A weighted start whose groupings would cost more than GROUPING_MAX_FLOPS to score on
+    the weighted objective is scored on the unweighted problem (2000 groupings of a 12 x 12
+    x 1000 plant in blocks (4, 4, 4) took 550 s), and still recovers planted blocks."""
+    from frfdecouple.examples import planted_block_system
+    from frfdecouple.solver import _btd
+
+    p = planted_block_system(6, blocks=(2, 2, 2), n_freq=120, noise=1e-4, seed=2)
+    ref = fd.decouple_blocks(p.frf, (2, 2, 2), weights="relative")
+    scored: list[bool] = []
+    orig = _btd._scoring_problem
+
+    def spy(prob, T, n):  # type: ignore[no-untyped-def]
+        out = orig(prob, T, n)
+        scored.append(out is prob)
+        return out
+
+    monkeypatch.setattr(_btd, "_scoring_problem", spy)
+    fd.decouple_blocks(p.frf, (2, 2, 2), weights="relative")
+    assert scored and all(scored)  # below the budget: the weighted objective, as before
+    scored.clear()
+    monkeypatch.setattr(_btd, "GROUPING_MAX_FLOPS", 0.0)
+    d = fd.decouple_blocks(p.frf, (2, 2, 2), weights="relative")
+    assert scored and not any(scored)  # above it: the unweighted problem of the start
+    assert p.largest_angle(d.Ty, d.Tu, d.blocks) < 0.01
+    assert d.rel_error <= ref.rel_error * (1 + 1e-6)

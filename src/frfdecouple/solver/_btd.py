@@ -40,6 +40,11 @@ log = logging.getLogger("frfdecouple.solver")
 #: scored one by one; beyond it the first this many (in a fixed order) are scored.
 MAX_GROUPINGS = 2000
 
+#: Largest cost (multiply-adds) of scoring the groupings of a weighted start on the weighted
+#: objective; above it they are scored on the unweighted problem (:func:`_scoring_problem`).
+#: Small block plants stay well below it (4 x 4 x 2000 in blocks (2, 1, 1): 3e7).
+GROUPING_MAX_FLOPS = 2e10
+
 #: Largest memory (bytes) of the per-iteration Jacobian products (``R K P`` floats);
 #: a larger problem is refused with the sizes named (the BTD targets plants with a
 #: few dozen channels at most).
@@ -426,26 +431,54 @@ def _b_from_a(T: np.ndarray, A: np.ndarray, blocks: Sequence[int]) -> np.ndarray
     return B
 
 
+def _scoring_problem(prob: _Problem, T: np.ndarray, n_groupings: int) -> _Problem:
+    """The problem the groupings of a start are scored on: ``prob`` itself, unless it is
+    weighted and scoring ``n_groupings`` on it would cost more than
+    ``GROUPING_MAX_FLOPS`` (each score is a weighted projection, ``I J K R^2``
+    multiply-adds: 2000 groupings of a 12 x 12 x 1000 plant in blocks (4, 4, 4) took 550 s);
+    then the unweighted problem of ``T``, the tensor whose directions are grouped (its
+    lossless core: one Gramian a score)."""
+    if prob.W2 is None:
+        return prob
+    I, J, K = prob.shape
+    R = sum(L * L for L in prob.blocks)
+    if float(n_groupings) * I * J * K * R * R <= GROUPING_MAX_FLOPS:
+        return prob
+    core, _ = _lossless_core(np.ascontiguousarray(T))
+    return _Problem(core, None, prob.blocks)
+
+
 def _best_grouping(prob: _Problem, T: np.ndarray, A: np.ndarray, B: np.ndarray | None,
                    units: list[list[int]], blocks: tuple[int, ...]
                    ) -> tuple[float, np.ndarray, np.ndarray] | None:
-    """Score every grouping of the start's directions into blocks by the eliminated objective."""
+    """Score every grouping of the start's directions into blocks by the eliminated objective
+    (of the problem :func:`_scoring_problem` chooses)."""
     best: tuple[float, np.ndarray, np.ndarray] | None = None
-    for n, grouping in enumerate(_groupings(units, blocks)):
-        if n >= MAX_GROUPINGS:
-            log.info("btd: more than %d groupings of the start; scored the first ones",
-                     MAX_GROUPINGS)
-            break
+    groupings = list(itertools.islice(_groupings(units, blocks), MAX_GROUPINGS + 1))
+    if len(groupings) > MAX_GROUPINGS:
+        log.info("btd: more than %d groupings of the start; scored the first ones",
+                 MAX_GROUPINGS)
+        del groupings[MAX_GROUPINGS:]
+    scorer = _scoring_problem(prob, T, len(groupings))
+    for grouping in groupings:
         order = [i for g in grouping for i in g]
         Ag = A[:, order]
         Bg = _b_from_a(T, Ag, blocks) if B is None else B[:, order]
         try:
-            _, _, f = _evaluate(prob, _orthonormal_blocks(Ag, blocks),
+            _, _, f = _evaluate(scorer, _orthonormal_blocks(Ag, blocks),
                                 _orthonormal_blocks(Bg, blocks))
         except np.linalg.LinAlgError:
             continue
         if np.isfinite(f) and (best is None or f < best[0]):
             best = (f, Ag, Bg)
+    if best is not None and scorer is not prob:  # the chosen one's own (weighted) objective,
+        # so that the scores of several starts compare on the problem they are fitted on
+        try:
+            f = _evaluate(prob, _orthonormal_blocks(best[1], blocks),
+                          _orthonormal_blocks(best[2], blocks))[2]
+        except np.linalg.LinAlgError:
+            return None
+        best = (f, best[1], best[2]) if np.isfinite(f) else None
     return best
 
 
