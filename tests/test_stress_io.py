@@ -435,3 +435,17 @@ def test_v73_null_dataspace_is_left_out(tmp_path: Path) -> None:
     """A dataset without a dataspace (h5py.Empty) beside H made the whole file unreadable."""
     p = _v73(tmp_path / "null.mat", lambda f: f.create_dataset("x", data=h5py.Empty("f8")))
     assert fd.load(p).n_freq == 8
+
+
+def test_result_json_with_millions_of_values_is_refused_before_parsing(tmp_path: Path) -> None:
+    # 42 MB of '{}' took 2 GB and 20 s in json.loads; the count of values bounds it first
+    from frfdecouple.io._safejson import MAX_JSON_VALUES
+
+    p = tmp_path / "junk.json"
+    p.write_text("[" + ",".join(["{}"] * (MAX_JSON_VALUES // 2 + 1)) + "]")
+    with pytest.raises(ValueError, match=r"junk\.json' holds about [\d,]+ JSON values, more than"):
+        fd.load_decoupling(p)
+    ok = tmp_path / "ok.json"  # a legitimate document far below the bound still parses
+    ok.write_text('{"format": "x", "Ty": ' + str([[1.0] * 100] * 100) + "}")
+    with pytest.raises(ValueError, match="is not a frfdecouple result file"):
+        fd.load_decoupling(ok)

@@ -5,7 +5,8 @@ Python's ``json`` module raises ``UnicodeDecodeError``, ``JSONDecodeError``,
 than 4300 digits) on malformed input; here each becomes a ``ValueError``
 naming the file and the fault, and a file larger than :data:`MAX_JSON_BYTES`
 or nested deeper than :data:`MAX_JSON_DEPTH` is refused before it is parsed
-or used.
+or used, and so is one holding more than :data:`MAX_JSON_VALUES` values (Python's objects
+would take 30-60 times the text's memory).
 """
 
 from __future__ import annotations
@@ -16,12 +17,17 @@ from typing import Any
 
 from ._limits import over_limit
 
-__all__ = ["read_json", "parse_json", "MAX_JSON_BYTES", "MAX_JSON_DEPTH"]
+__all__ = ["read_json", "parse_json", "MAX_JSON_BYTES", "MAX_JSON_DEPTH", "MAX_JSON_VALUES"]
 
 #: Largest JSON document read (a result file is a few kilobytes).
 MAX_JSON_BYTES = 64 << 20
 #: Deepest nesting of arrays and objects accepted (a result file nests 4 levels).
 MAX_JSON_DEPTH = 64
+#: Most values (counted as the commas, ``[`` and ``{`` of the text, an upper bound) a JSON
+#: document may hold: a result of a 1000-channel plant has about 2 10^6 (``Ty`` and ``Tu``).
+#: Python's objects cost 30-60 times the text: 42 MB of ``{}`` took 2 GB; this bound keeps a
+#: document within about 250 MB.
+MAX_JSON_VALUES = 4_000_000
 
 
 def _depth_ok(value: Any) -> bool:
@@ -43,6 +49,12 @@ def parse_json(text: str | bytes, p: Path, what: str = "") -> Any:
     where = f"{str(p)!r}{': ' + what if what else ''}"
     if len(text) > MAX_JSON_BYTES:
         raise over_limit(p, what or "the JSON text", len(text), MAX_JSON_BYTES)
+    n_values = sum(text.count(c) for c in ((b",", b"[", b"{") if isinstance(text, bytes)
+                                             else (",", "[", "{")))
+    if n_values > MAX_JSON_VALUES:
+        raise ValueError(f"{where} holds about {n_values:,} JSON values, more than "
+                         f"{MAX_JSON_VALUES:,} (a result file holds a few thousand): corrupt, or "
+                         "not a result file")
     try:
         if isinstance(text, bytes):
             text = text.decode("utf-8")
