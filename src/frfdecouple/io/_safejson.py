@@ -49,8 +49,10 @@ def parse_json(text: str | bytes, p: Path, what: str = "") -> Any:
     where = f"{str(p)!r}{': ' + what if what else ''}"
     if len(text) > MAX_JSON_BYTES:
         raise over_limit(p, what or "the JSON text", len(text), MAX_JSON_BYTES)
-    n_values = sum(text.count(c) for c in ((b",", b"[", b"{") if isinstance(text, bytes)
-                                             else (",", "[", "{")))
+    if isinstance(text, bytes):
+        n_values = text.count(b",") + text.count(b"[") + text.count(b"{")
+    else:
+        n_values = text.count(",") + text.count("[") + text.count("{")
     if n_values > MAX_JSON_VALUES:
         raise ValueError(f"{where} holds about {n_values:,} JSON values, more than "
                          f"{MAX_JSON_VALUES:,} (a result file holds a few thousand): corrupt, or "
