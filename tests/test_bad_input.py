@@ -394,6 +394,13 @@ API = [
     Bad("integrator-at-0hz", "integrator=-1 with a 0 Hz bin (division by zero)",
         _call(lambda: fd.decouple(with_zero_hz(), integrator=-1)), ValueError,
         "undefined at the 0 Hz bin"),
+    Bad("search-integrator-at-0hz", "robust search, integrator=-1 with a 0 Hz bin",
+        _call(lambda: fd.robust_decouple(with_zero_hz(), decouple_options={"integrator": -1})),
+        ValueError, "undefined at the 0 Hz bin"),
+    Bad("sets-search-integrator-at-0hz", "sets search, integrator=-1 with a 0 Hz bin",
+        _call(lambda: fd.robust_decouple_sets([with_zero_hz(), with_zero_hz()],
+                                              decouple_options={"integrator": -1})),
+        ValueError, "undefined at the 0 Hz bin"),
     # -- estimation from time records ---------------------------------------------------------
     Bad("estimate-nan-sample", "NaN samples in one channel of a time record",
         _call(lambda: fd.estimate_frf([(np.ones((512, 2)), np.ones(512)),

@@ -28,6 +28,7 @@ from ..decoupling._result import Decoupling, normalise
 from ..decoupling._robust import robust_decouple
 from ..decoupling._tensor import decouple
 from ..interaction import MEASURES, interaction_summary
+from ..preprocessing import integrator_factor
 from ..preprocessing._strategies import STRATEGIES, applicable_strategies
 from ._sets import (
     SetDecoupling,
@@ -737,6 +738,11 @@ def robust_decouple_sets(
             f"decouple_options may hold rank, integrator, weighting, method, max_iter, tol; got "
             f"{bad}")
     _check_solver(opts)
+    if "integrator" in opts:  # checked on every set's band (a 0 Hz bin and integrator < 0:
+        # the common fits failed as candidates while the nominal search ran), as decouple_sets
+        p = check_int(opts["integrator"], "integrator", minimum=-4, maximum=4)
+        for h in sets:
+            integrator_factor(h.freq[h.band_mask(*band)], p)
     single = _single_options(opts)
     common = set.intersection(*(set(applicable_strategies(h)) for h in sets))
     if strategies is None:

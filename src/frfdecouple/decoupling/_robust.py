@@ -23,7 +23,7 @@ from .._errors import check_int, check_real, warn
 from ..control import check_loops_bandwidth
 from ..data import FRF, _check_band, _coerce_frf
 from ..interaction import MEASURES
-from ..preprocessing import STRATEGIES, applicable_strategies
+from ..preprocessing import STRATEGIES, applicable_strategies, integrator_factor
 from ..solver import blas_threads_for
 from ._candidates import (
     SearchState,
@@ -348,6 +348,10 @@ def robust_decouple(
     classical = _check_bool(classical, "classical")
     seed = check_int(seed, "seed", minimum=0)
     opts = _validate_options(frf, decouple_options)
+    if opts["integrator"] < 0:  # undefined at a 0 Hz bin: refused as decouple refuses it (every
+        # tensor candidate failed with it, and a classical decoupler won by default)
+        integrator_factor(frf.freq if band is None else frf.freq[frf.band_mask(*band)],
+                          opts["integrator"])
     if blocks not in (None, "auto"):
         raise ValueError(f"blocks must be None or 'auto' (block sizes are given to "
                          f"decouple_blocks), got {blocks!r}")
