@@ -68,6 +68,14 @@ def check_finite(arr: np.ndarray, name: str) -> None:
         )
 
 
+def check_bool(value: Any, name: str) -> bool:
+    """``value`` as a bool; ``TypeError`` naming ``name`` for anything but a (numpy) bool
+    (``"no"`` or 1 would pass for true)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
 def check_int(value: Any, name: str, *, minimum: int | None = None,
               maximum: int | None = None) -> int:
     """Validate an integer option (bool rejected) within ``[minimum, maximum]``."""

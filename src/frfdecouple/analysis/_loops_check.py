@@ -682,12 +682,13 @@ def _inv_or_inf(A: np.ndarray) -> np.ndarray:
     try:
         return np.asarray(np.linalg.inv(A))
     except np.linalg.LinAlgError:
+        # the singular matrices by numpy's rank rule (smallest singular value at most
+        # n eps of the largest), inverted batched without them
+        s = np.linalg.svd(A, compute_uv=False)
+        ok = s[:, -1] > s[:, 0] * A.shape[-1] * np.finfo(float).eps
         out = np.full(A.shape, np.inf, dtype=complex)
-        for k in range(A.shape[0]):
-            try:
-                out[k] = np.linalg.inv(A[k])
-            except np.linalg.LinAlgError:
-                pass
+        if ok.any():
+            out[ok] = np.linalg.inv(A[ok])
         return out
 
 

@@ -17,14 +17,20 @@ from typing import Any
 
 import numpy as np
 
-from .._errors import DecouplingWarning, as_float_array, check_finite, check_int, check_real
-from .._scaling import pow2_unit_outside
+from .._errors import (
+    DecouplingWarning,
+    as_float_array,
+    check_bool,
+    check_finite,
+    check_int,
+    check_real,
+)
 
 # -- names of other layers, in one place (issue 11 moves some of them) ---------------------
 from ..data import FRF
 from ..decoupling._classical import static_decouple, svd_decouple
-from ..decoupling._refine import refine_transforms
-from ..decoupling._result import Decoupling, normalise
+from ..decoupling._refine import _in_safe_range, refine_transforms
+from ..decoupling._result import Decoupling, _norm, normalise
 from ..decoupling._robust import robust_decouple
 from ..decoupling._tensor import decouple
 from ..interaction import MEASURES, interaction_summary
@@ -104,11 +110,6 @@ def _check_names(names: Any, what: str) -> tuple[str, ...]:
                         f"{names!r}")
     return tuple(names)
 
-
-def _check_bool(value: Any, name: str) -> bool:
-    if not isinstance(value, (bool, np.bool_)):
-        raise TypeError(f"{name} must be True or False, got {value!r}")
-    return bool(value)
 
 
 def _check_criterion(criterion: Any) -> str:
@@ -728,9 +729,9 @@ def robust_decouple_sets(
     if max_cond < 1:
         raise ValueError(f"max_cond must be >= 1, got {max_cond:g}")
     seed = check_int(seed, "seed", minimum=0)
-    classical = _check_bool(classical, "classical")
-    nominal_search = _check_bool(nominal_search, "nominal_search")
-    refine = _check_bool(refine, "refine")
+    classical = check_bool(classical, "classical")
+    nominal_search = check_bool(nominal_search, "nominal_search")
+    refine = check_bool(refine, "refine")
     opts = _check_options(decouple_options)
     bad = sorted(set(opts) - set(_FIT_OPTIONS))
     if bad:
@@ -851,7 +852,7 @@ def robust_decouple_sets(
     result = _assemble(
         sets, names, Ty, Tu, band=band, method="robust_sets", options=options,
         fit_ws=[None] * len(sets), rel_error=None, set_norms=np.array(
-            [_band_norm(h.H[:, :, h.band_mask(*band)]) for h in sets]),
+            [_norm(h.H[:, :, h.band_mask(*band)]) for h in sets]),
         normalise_sets=normalise_sets, notes=notes)
     return RobustSetsResult(best=result, candidates=tuple(cands), chosen=best.name,
                             reference=reference, criterion=criterion, score=score, band=band,
@@ -868,7 +869,7 @@ def _refine_sets(sets: Sequence[FRF], start: SetCandidate, band: tuple[float, fl
         return "no refinement: the start has no transforms"
     Py, Pu = np.linalg.pinv(Ty0), np.linalg.pinv(Tu0)
     G0 = np.concatenate([
-        _set_in_safe_range(
+        _in_safe_range(
             np.einsum("mi,ijf,jn->fmn", Py, h.H[:, :, h.band_mask(*band)], Pu, optimize=True))
         for h in sets])
     name = f"refined ({start.name})"
@@ -898,26 +899,6 @@ def _refine_sets(sets: Sequence[FRF], start: SetCandidate, band: tuple[float, fl
                                   Ty=first.Ty, Tu=first.Tu))
         return f"the direct refinement from {start.name} was not kept: {why}"
     return f"the direct refinement from {start.name} failed; kept {start.name}"
-
-
-def _band_norm(Hb: np.ndarray) -> float:
-    """``||Hb||``, through an exact power of two when its largest magnitude leaves the safe
-    range (the norm of data in units of 1e300 overflowed to inf)."""
-    unit = pow2_unit_outside(float(np.abs(Hb).max()) if Hb.size else 0.0)
-    return float(np.linalg.norm(Hb)) if unit == 1.0 else float(np.linalg.norm(Hb / unit)) * unit
-
-
-def _set_in_safe_range(G: np.ndarray) -> np.ndarray:
-    """One set's decoupled band ``(n_f, r, r)``, divided by an exact power of two when its
-    diagonal's largest magnitude leaves the safe range (:func:`pow2_unit_outside`; sets
-    inside keep their bits). The refinement reads each frequency through the ratios
-    ``|G_ij| / |G_jj|`` only, so a scale per set changes no iterate; pooled as measured, a
-    set in units of 1e-300 beside one in units of 1 overflowed its phases."""
-    if G.size == 0:
-        return G
-    r = G.shape[1]
-    unit = pow2_unit_outside(float(np.abs(G[:, np.arange(r), np.arange(r)]).max()))
-    return G if unit == 1.0 else G / unit
 
 
 def _pair(d: Any) -> tuple[np.ndarray, np.ndarray]:

@@ -17,9 +17,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-import numpy as np
-
-from .._errors import check_int, check_real, warn
+from .._errors import check_bool, check_int, check_real, warn
 from ..control import check_loops_bandwidth
 from ..data import FRF, _check_band, _coerce_frf
 from ..interaction import MEASURES
@@ -105,11 +103,6 @@ def _check_strategies(frf: FRF, strategies: Any) -> tuple[str, ...]:
                          "strategies or leave strategies=None (every applicable strategy)")
     return names
 
-
-def _check_bool(value: Any, name: str) -> bool:
-    if not isinstance(value, (bool, np.bool_)):
-        raise TypeError(f"{name} must be True or False, got {value!r}")
-    return bool(value)
 
 
 #: The criterion that scores each candidate by its loops (see :func:`robust_decouple`).
@@ -344,8 +337,8 @@ def robust_decouple(
     max_cond = check_real(max_cond, "max_cond")
     if max_cond < 1:
         raise ValueError(f"max_cond must be >= 1 (a condition number), got {max_cond:g}")
-    refine = _check_bool(refine, "refine")
-    classical = _check_bool(classical, "classical")
+    refine = check_bool(refine, "refine")
+    classical = check_bool(classical, "classical")
     seed = check_int(seed, "seed", minimum=0)
     opts = _validate_options(frf, decouple_options)
     if opts["integrator"] < 0:  # undefined at a 0 Hz bin: refused as decouple refuses it (every

@@ -482,8 +482,9 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
         data = WeightedData(X, W)
         A0, B0, used = start(X * W)
         out = lm_vp(data, A0, B0, max_iter=max_iter, tol=tol, callback=callback)
-        if used in ("gevd", "svd"):
-            # a second fit from the algebraic start of the data (as ALS starts), the one of
+        if used in ("gevd", "svd") and out.history[-1] > 16 * np.finfo(float).eps:
+            # a second fit (none after an exact one, at the rounding floor) from the
+            # algebraic start of the data (as ALS starts), the one of
             # lower final weighted error kept (the first on a tie): per-entry weights break
             # the trilinear structure of W * X, whose start led to a worse stationary point
             # in 6 of 48 planted weighted fits measured (4 to 20 times the error), while
