@@ -422,3 +422,34 @@ def test_explicit_residual_by_row_blocks_is_the_residual(monkeypatch: pytest.Mon
     E = (khatri_rao(A, B) @ C.T).reshape(I, J, K) - X
     want = float(np.sum(np.square(E, dtype=np.longdouble)))
     assert data.residual_norm2(A, B, C) == pytest.approx(want, rel=1e-13)
+
+
+@pytest.mark.parametrize("r", [1, 2])
+def test_small_rank_products_of_the_weighted_gramian_are_einsums_bit_for_bit(r):
+    # the weighted Gramian's G_CC^-1 G_CX products of ranks 1 and 2 are formed element-wise
+    # (einsum's loops over axes of length 2 were most of a weighted 2 x 2 fit on a long
+    # grid); the validation pages' weighted fits of 2 x 2 plants keep their bits only if
+    # these are the einsum's numbers exactly, on every layout the Gramian hands over
+    from frfdecouple.solver._gn import _small_q
+
+    rng = np.random.default_rng(r)
+    for P, Kb, scale in ((2 * r, 1, 1.0), (4 * r, 37, 1e-150), (8, 4000, 1e150), (3, 999, 1.0)):
+        G = rng.standard_normal((Kb, r, r)) * scale
+        X = rng.standard_normal((P, Kb, r))
+        for g in (G, np.ascontiguousarray(G.transpose(0, 2, 1)).transpose(0, 2, 1)):
+            want = np.einsum("kst,pkt->pks", g, X)
+            np.testing.assert_array_equal(_small_q(g, X), want)
+    with pytest.raises(ValueError, match="rank 1 or 2, not 3"):
+        _small_q(np.ones((4, 3, 3)), np.ones((2, 4, 3)))
+
+
+def test_weighted_gramian_of_rank_two_is_the_einsum_gramian_bit_for_bit(monkeypatch):
+    # the whole Gramian of a weighted rank-2 fit, element-wise products against the einsum
+    import frfdecouple.solver._gn as gn
+
+    rng = np.random.default_rng(7)
+    A, B, C = (rng.standard_normal((n, 2)) for n in (2, 3, 500))
+    data = gn.WeightedData(rng.standard_normal((2, 3, 500)), rng.uniform(0.1, 3.0, (2, 3, 500)))
+    S = data.gramian(A, B, C)
+    monkeypatch.setattr(gn, "_small_q", lambda G, X: np.einsum("kst,pkt->pks", G, X))
+    np.testing.assert_array_equal(S, data.gramian(A, B, C))

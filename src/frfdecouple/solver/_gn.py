@@ -426,6 +426,8 @@ class WeightedData:
                 Q = np.empty_like(GXC)
                 np.matmul(GXC.transpose(1, 0, 2), GCC_inv[ks].transpose(0, 2, 1),
                           out=Q.transpose(1, 0, 2))
+            elif r <= 2:  # the sum over t of einsum's loops below, element-wise (see _small_q)
+                Q = _small_q(GCC_inv[ks], GXC)
             else:  # the same products by einsum's loops, as the validation pages were computed
                 Q = np.einsum("kst,pkt->pks", GCC_inv[ks], GXC)
             schur += GXC.reshape(P, Kb * r) @ Q.reshape(P, Kb * r).T
@@ -444,6 +446,28 @@ class WeightedData:
         S[I * r:, : I * r] = S[: I * r, I * r:].T
         S -= schur
         return 0.5 * (S + S.T)
+
+
+def _small_q(G: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """``np.einsum("kst,pkt->pks", G, X)`` for ``r = G.shape[-1] <= 2``, element-wise.
+
+    ``G`` ``(Kb, r, r)``, ``X`` ``(P, Kb, r)``. Each entry is ``G[k, s, 0] X[p, k, 0]`` (plus
+    ``G[k, s, 1] X[p, k, 1]`` for ``r = 2``): one product, or two products and their sum,
+    which is the same in any order, so the same numbers as einsum's loops wherever they
+    round each product and the sum (they do with this project's numpy builds: checked bit
+    for bit in tests/test_cpd.py). einsum's loops over axes of length 2 cost
+    most of a weighted fit of a 2 x 2 plant on a long grid: measured on ``P = 8``, ``Kb =
+    4 10^5``, 0.26 s against 0.039 s element-wise. From ``r = 3`` on, einsum's sums follow
+    its SIMD reduction (on this machine ``(t0 + t2) + t1`` for ``r = 3``), which depends
+    on the CPU; those keep the einsum.
+    """
+    r = G.shape[-1]
+    if r not in (1, 2):
+        raise ValueError(f"internal error: _small_q takes rank 1 or 2, not {r}")
+    Q = G[None, :, :, 0] * X[:, :, None, 0]
+    if r == 2:
+        Q += G[None, :, :, 1] * X[:, :, None, 1]
+    return Q
 
 
 def _spd_inverse(M: np.ndarray) -> np.ndarray:
