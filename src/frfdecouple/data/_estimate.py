@@ -83,9 +83,9 @@ def _experiments(experiments: Any, tops: tuple[list[float], list[float]] | None 
                  ) -> list[tuple[np.ndarray, np.ndarray]]:
     """Normalise ``(u, y)`` or ``[(u, y), ...]`` to a list of validated 2-D float arrays
     (the records' largest magnitudes appended to ``tops = (inputs', outputs')`` when given)."""
-    if isinstance(experiments, tuple) and len(experiments) == 2 and not isinstance(
-        experiments[0], (tuple, list)
-    ):
+    if isinstance(experiments, tuple) and len(experiments) == 2 and not (
+        isinstance(experiments[0], (tuple, list)) and len(experiments[0]) == 2
+    ):  # (u, y); u may be a nested list of samples, which is no (u, y) pair
         items: Sequence[Any] = [experiments]
     elif isinstance(experiments, (list, tuple)):
         items = experiments
@@ -126,7 +126,8 @@ def _experiments(experiments: Any, tops: tuple[list[float], list[float]] | None 
 
 
 def _window(window: Any, nperseg: int) -> np.ndarray:
-    if isinstance(window, (str, tuple)):
+    if isinstance(window, str) or (isinstance(window, tuple) and len(window) > 0
+                                   and isinstance(window[0], str)):  # ('tukey', 0.25)
         try:
             from scipy import signal  # imported here: slow to import
 
@@ -147,6 +148,27 @@ def _window(window: Any, nperseg: int) -> np.ndarray:
     if not np.any(w != 0):
         raise ValueError("window is identically zero")
     return w
+
+
+def _frequency_grid(n_bins: int, fs: float, n: int, name: str) -> np.ndarray:
+    """The DFT lines ``k fs / n`` Hz, ``k = 0 .. n_bins - 1``, of records sampled at ``fs``.
+
+    ``k fs`` overflows for ``fs`` near the float64 maximum: the lines are then formed as
+    ``k (fs / n)`` (an ordinary ``fs`` keeps its bits). A spacing ``fs / n`` so small that
+    the lines underflow to the same subnormal numbers is refused, naming ``fs`` (the FRF's
+    own check named a ``freq`` the caller never gave).
+    """
+    with np.errstate(over="ignore"):
+        freq = np.arange(n_bins) * fs / n
+    if not np.all(np.isfinite(freq)):
+        freq = np.arange(n_bins) * (fs / n)
+    if not np.all(np.diff(freq) > 0):
+        raise ValueError(
+            f"fs={fs:g} Hz with {name}={n} gives lines fs / {name} = {fs / n:g} Hz apart: "
+            "they underflow and cannot be told apart in float64; give fs (and so the "
+            f"frequencies) in a unit in which fs / {name} is a normal float64 (above "
+            f"{np.finfo(float).tiny:.3g})")
+    return freq
 
 
 def _bad_freqs(freq: np.ndarray, bad: np.ndarray) -> str:
@@ -489,6 +511,7 @@ def estimate_frf(
         d += 1
 
     n_bins = nperseg // 2 + 1
+    freq_all = _frequency_grid(n_bins, fs, nperseg, "nperseg")
     Suu = np.zeros((n_bins, n_in, n_in), dtype=complex)
     Syu = np.zeros((n_bins, n_out, n_in), dtype=complex)
     Syy = np.zeros((n_bins, n_out))
@@ -526,7 +549,6 @@ def estimate_frf(
             f"{n_seg} segment(s) of {nperseg} samples in all experiments, but estimating {n_in} "
             f"inputs and the noise needs more than {n_in}; use a smaller nperseg or longer records"
         )
-    freq_all = np.arange(n_bins) * fs / nperseg
     Suu, Syu, Syy, M = Suu[1:], Syu[1:], Syy[1:], M[1:]
     freq = freq_all[1:]
     power = np.real(np.einsum("kii->ki", Suu))  # (n_freq, n_in)
@@ -786,6 +808,51 @@ def _report_lack_of_fit(freq: np.ndarray, lof: np.ndarray, dfn: int, dfd: int,
         )
 
 
+#: Level of the test, per line of a periodic record, that the period-averaged input spectra
+#: stand above the period-to-period noise of the measured inputs (its critical value is
+#: below 100 for every number of inputs, experiments and periods).
+INPUT_NOISE_ALPHA = 1e-2
+
+
+def _report_input_noise_lines(freq: np.ndarray, excited: np.ndarray, power: np.ndarray,
+                              Us: list[np.ndarray], Ubar: list[np.ndarray]) -> None:
+    """Warn about kept lines whose input power is not above the inputs' own noise.
+
+    ``power``: the total power of the period-averaged input spectra per line (all inputs,
+    all experiments), ``Us[e]`` ``(P_e, n_bins, n_in)`` the spectra of every period and
+    ``Ubar[e]`` their mean. The variance of the means is estimated from the spread over
+    the periods; on a line without excitation the ratio of ``power`` to it is about
+    ``F(2 n_in n_exp, 2 n_in sum_e (P_e - 1))`` distributed. A line is kept by the
+    ``1e-8`` power threshold (:data:`EXCITED_MIN`) but fails this test when measured input
+    noise lifts the unexcited lines of an odd or sparse multisine above the threshold:
+    ``H`` there is the ratio of two noises. Warns only; the estimate is unchanged.
+    """
+    noise = np.zeros(power.shape)
+    dfd = 0
+    for U, Um in zip(Us, Ubar, strict=True):
+        P = U.shape[0]
+        noise += np.sum(np.abs(U - Um) ** 2, axis=(0, 2)) / ((P - 1) * P)
+        dfd += 2 * U.shape[2] * (P - 1)
+    suspect = excited & ~(power > 100.0 * noise)  # every critical value is below 100
+    if not suspect.any():
+        return
+    from scipy import stats  # imported here: slow to import
+
+    n_in, n_exp = Us[0].shape[2], len(Us)
+    crit = float(stats.f.isf(INPUT_NOISE_ALPHA, 2 * n_in * n_exp, dfd))
+    flagged = excited & ~(power > crit * noise)
+    if flagged.any():
+        warn(
+            f"estimate_frf_periodic: at {_bad_freqs(freq[excited], flagged[excited])} (of the "
+            "kept lines) the period-averaged input "
+            "spectra do not stand above the period-to-period noise of the measured inputs (F "
+            f"test at the {INPUT_NOISE_ALPHA:g} level): those lines are probably not excited "
+            "(e.g. the lines between the excited ones of an odd or sparse multisine, lifted "
+            f"above the {EXCITED_MIN:g} power threshold by input noise) or excited below the "
+            "input noise, and their H is the ratio of two noises; leave them out (e.g. "
+            "frf.select(...) with the excited lines)", stacklevel=4)
+
+
 def estimate_frf_periodic(
     experiments: Experiment | Sequence[Experiment],
     fs: float,
@@ -851,7 +918,12 @@ def estimate_frf_periodic(
         At the excited lines ``k fs / period`` (``k >= 1``; lines whose total
         input power is below ``1e-8`` of the strongest line are left out),
         with ``std`` filled; ``coherence`` is ``None`` (no segment averaging
-        from which a coherence could be formed, with either method).
+        from which a coherence could be formed, with either method). A
+        :class:`DecouplingWarning` names the kept lines whose mean input
+        spectra do not stand above the period-to-period input noise (F test at
+        the ``1e-2`` level): the unexcited lines of an odd or sparse multisine
+        measured with input noise pass the power threshold, and their H is
+        noise over noise.
 
     Raises
     ------
@@ -1001,6 +1073,7 @@ def estimate_frf_periodic(
             "method='per_line'; repeat the measurement with e.g. the input signs permuted, or "
             "use method='local' (the local polynomial method, from neighbouring lines)"
         )
+    freq_all = _frequency_grid(period // 2 + 1, fs, period, "period")
     Ubar = []
     Ydat = []
     Udat = []
@@ -1021,7 +1094,6 @@ def estimate_frf_periodic(
         Ydat.append(Yep)
         Ubar.append(Uep.mean(axis=0))
     n_bins = period // 2 + 1
-    freq_all = np.arange(n_bins) * fs / period
     Ub = np.stack(Ubar, axis=-1)  # (n_bins, n_in, n_exp)
     Yb = np.stack([Y.mean(axis=0) for Y in Ydat], axis=-1)  # (n_bins, n_out, n_exp)
     power = np.sum(np.abs(Ub) ** 2, axis=(1, 2))
@@ -1044,6 +1116,7 @@ def estimate_frf_periodic(
             "%.4g-%.4g Hz", local_order, n_lines, n_exp, n_in, freq.size, freq[0], freq[-1])
         if lof is not None:
             _report_lack_of_fit(freq, lof, dfn, dfd, n_lines)
+        _report_input_noise_lines(freq_all, excited, power, Udat, Ubar)
         return _frf_in_units(freq, H.transpose(1, 2, 0), np.sqrt(var).transpose(1, 2, 0), None,
                              unit_u, unit_y)
     scale = np.sqrt(np.sum(np.abs(Ub) ** 2, axis=2))  # per input row
@@ -1070,5 +1143,6 @@ def estimate_frf_periodic(
         var += vz[:, :, None] * (np.abs(Upinv[:, e, :]) ** 2)[:, None, :]
     logger.info("periodic FRF per line from %d experiment(s), %d lines %.4g-%.4g Hz", n_exp,
                 freq.size, freq[0], freq[-1])
+    _report_input_noise_lines(freq_all, excited, power, Udat, Ubar)
     return _frf_in_units(freq, H.transpose(1, 2, 0), np.sqrt(var).transpose(1, 2, 0), None,
                              unit_u, unit_y)

@@ -11,6 +11,9 @@ exactly one does, else along the longer axis (logged at INFO; a record has
 far more samples than channels); a square matrix is an error. Integer (ADC
 counts) and single-precision data are converted to float64. NaN or Inf
 samples are an error naming the file, the variable and the first bad sample.
+Time stamps must be the samples': as many as the record has samples, or one
+fewer or one more (some loggers write one fewer); other counts are an error
+(the stamps give the sampling frequency).
 
 CSV layout: an optional block of comment lines starting with ``#``, then one
 header line with a unique name per column, then one line per sample, all
@@ -221,7 +224,8 @@ def read_time_record(path: str | os.PathLike[str], *, u: str, y: str,
     ``u``, ``y`` and ``time`` are comma-separated variable (MAT, NPZ) or column
     (CSV) names; see the module docstring for the CSV layout. ``max_bytes``
     bounds the data the file may declare, as for :func:`frfdecouple.load`;
-    any fault of the file raises ``ValueError`` naming it.
+    any fault of the file raises ``ValueError`` naming it, among them time
+    stamps whose count differs from the samples' by more than one.
     """
     max_bytes = check_max_bytes(max_bytes)
     p = check_input_file(path, what="time-record file")
@@ -257,6 +261,12 @@ def read_time_record(path: str | os.PathLike[str], *, u: str, y: str,
     if U.shape[0] != Y.shape[0]:
         raise ValueError(f"{str(p)!r}: the inputs (--u) have {U.shape[0]} samples but the outputs "
                          f"(--y) have {Y.shape[0]}")
+    if t is not None and abs(t.size - U.shape[0]) > 1:
+        # the stamps give the sampling frequency: stamps of another record (or every other
+        # sample's) gave a wrong fs without a word
+        raise ValueError(f"{str(p)!r}: --time {time!r} has {t.size} time stamps but the record "
+                         f"has {U.shape[0]} samples; the stamps must be the samples' (one fewer "
+                         "or one more is accepted)")
     logger.info("%s: %d samples, inputs %s, outputs %s", p, U.shape[0], inputs, outputs)
     return TimeRecord(path=str(p), u=U, y=Y, inputs=inputs, outputs=outputs, time=t)
 
@@ -269,19 +279,35 @@ def sampling_frequency(time: np.ndarray, where: str) -> float:
     digits. The number of stamps need not equal the number of samples (some
     loggers write one fewer).
     """
-    t = np.asarray(time, dtype=np.float64)
+    t = np.asarray(time)
+    if t.dtype == object or np.iscomplexobj(t) or not (
+            np.issubdtype(t.dtype, np.number) or t.dtype == np.bool_):
+        raise TypeError(f"{where}: the time stamps must be real numbers (seconds), got an array "
+                        f"of dtype {t.dtype}")
+    t = t.astype(np.float64, copy=False)
+    if t.ndim != 1:
+        raise ValueError(f"{where}: the time stamps must be one vector (seconds), got shape "
+                         f"{t.shape}")
     if t.size < 2:
         raise ValueError(f"{where}: need at least two time stamps to get the sampling interval")
     if not np.all(np.isfinite(t)):
         raise ValueError(f"{where}: the time stamps contain NaN or Inf")
-    d = np.diff(t)
-    dt = (t[-1] - t[0]) / (t.size - 1)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        d = np.diff(t)
+        dt = (t[-1] - t[0]) / (t.size - 1)
+        fs = 1.0 / dt
+    if not (np.isfinite(dt) and np.all(np.isfinite(d))):
+        raise ValueError(f"{where}: the time stamps span more than the float64 range "
+                         f"({t[0]:g} to {t[-1]:g} s); give them in other units or give --fs")
     if dt <= 0 or np.max(np.abs(d - dt)) > 0.01 * dt:
         k = int(np.argmax(np.abs(d - dt)))
         raise ValueError(
             f"{where}: the time stamps are not uniformly spaced and increasing (mean interval "
             f"{dt:g} s, interval {d[k]:g} s at sample {k}); resample the record or give --fs"
         )
+    if not np.isfinite(fs):
+        raise ValueError(f"{where}: the sampling interval {dt:g} s is too small: its reciprocal "
+                         "overflows float64; give the time stamps in other units or give --fs")
     # 12 significant digits: the stamps' own round-off (0.001 s steps summed in
     # binary) would otherwise give e.g. 999.9999999999999 Hz
-    return float(f"{1.0 / dt:.12g}")
+    return float(f"{fs:.12g}")
