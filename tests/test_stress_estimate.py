@@ -18,7 +18,13 @@ import pytest
 from scipy import io as sio
 from scipy import signal
 
-from frfdecouple import DecouplingWarning, estimate_frf, estimate_frf_periodic
+from frfdecouple import (
+    FRF,
+    DecouplingWarning,
+    coupling_experiment,
+    estimate_frf,
+    estimate_frf_periodic,
+)
 from frfdecouple.data import _estimate
 from frfdecouple.io import read_time_record, sampling_frequency
 
@@ -329,3 +335,23 @@ def test_read_time_record_refuses_stamps_that_are_not_the_samples(tmp_path):
                                          for i in range(20)))
     rec = read_time_record(csv, u="u1", y="y1", time="t")
     assert rec.time is not None and rec.time.size == 20
+
+
+# -- the coupling experiment ----------------------------------------------------------------------
+def test_coupling_experiment_refuses_a_diagonal_channel_that_is_zero_over_the_band():
+    """G = diag(g1, 0): the second channel's relative difference was 0 / 0, reported as 0
+    (a perfect recovery, with scale 0). Now refused naming the entry; a channel that is zero
+    only outside the band is fine."""
+    f = np.linspace(1.0, 100.0, 120)
+    s = 2j * np.pi * f
+    g1, g2 = 1 / (s**2 + 5 * s + 4e3), 1 / (s**2 + 40 * s + 2e5)
+    with pytest.raises(ValueError, match=r"the diagonal entry \(y2, u2\) of G is zero over all "
+                                         r"frequencies: nothing to recover"):
+        coupling_experiment(FRF(f, np.einsum("kf,kl->klf", np.stack([g1, 0 * g2]), np.eye(2))))
+    part = np.where(f > 50.0, g2, 0.0)
+    with pytest.raises(ValueError, match=r"entry \(y2, u2\) of G is zero over the band 2-40 Hz"):
+        coupling_experiment(FRF(f, np.einsum("kf,kl->klf", np.stack([g1, part]), np.eye(2))),
+                            band=(2.0, 40.0))
+    ok = coupling_experiment(FRF(f, np.einsum("kf,kl->klf", np.stack([g1, part]), np.eye(2))),
+                             band=(55.0, 100.0))
+    assert np.all(ok.rel_diff < 1e-8) and np.all(ok.scale != 0)

@@ -237,8 +237,9 @@ def coupling_experiment(
     ------
     ValueError
         For a non-square plant, missing ``L``/``R`` on a plant that is not
-        2x2, coupling matrices of the wrong shape or singular, or bad
-        ``decouple_options``.
+        2x2, coupling matrices of the wrong shape or singular, a diagonal
+        entry of ``G`` that is zero over the whole band (nothing to recover),
+        or bad ``decouple_options``.
     TypeError
         For ``frf`` that is not an FRF or ``decouple_options`` that is not a
         mapping.
@@ -294,6 +295,20 @@ def coupling_experiment(
             f"{opts['rank']!r}"
         )
 
+    mask = np.ones(G.n_freq, dtype=bool) if band is None else G.band_mask(band[0], band[1])
+    idx = np.arange(n)
+    dead = np.flatnonzero(~np.any(G.H[idx, idx][:, mask] != 0, axis=1))
+    if dead.size:
+        # its relative difference was 0 / 0, reported as 0 (a perfect recovery) with scale 0
+        names = ", ".join(f"({G.outputs[i]}, {G.inputs[i]})" for i in dead)
+        where = "all frequencies" if band is None else f"the band {band[0]:g}-{band[1]:g} Hz"
+        raise ValueError(
+            f"coupling_experiment: the diagonal {'entry' if dead.size == 1 else 'entries'} "
+            f"{names} of G {'is' if dead.size == 1 else 'are'} zero over {where}: nothing to "
+            "recover there, so the relative difference is undefined (it was reported as 0); "
+            "select the channels that carry signal (or another band)"
+        )
+
     Hc = np.einsum("ik,klf,lj->ijf", Lm, G.H, Rm, optimize=True)
     std = None
     if G.std is not None:
@@ -303,9 +318,7 @@ def coupling_experiment(
     if dec.rank != n:  # pragma: no cover - decouple honours rank
         raise ValueError(f"decouple returned {dec.rank} channels, expected {n}")
 
-    mask = np.ones(G.n_freq, dtype=bool) if band is None else G.band_mask(band[0], band[1])
     S = dec.decoupled.H
-    idx = np.arange(n)
     perm, scale, rel = _align(S[idx, idx][:, mask], G.H[idx, idx][:, mask])
     a = np.sign(scale) * np.sqrt(np.abs(scale))
     b = np.sqrt(np.abs(scale))
