@@ -20,6 +20,7 @@ from scipy import signal
 
 from frfdecouple import (
     FRF,
+    Butterworth,
     DecouplingWarning,
     coupling_experiment,
     estimate_frf,
@@ -355,3 +356,35 @@ def test_coupling_experiment_refuses_a_diagonal_channel_that_is_zero_over_the_ba
     ok = coupling_experiment(FRF(f, np.einsum("kf,kl->klf", np.stack([g1, part]), np.eye(2))),
                              band=(55.0, 100.0))
     assert np.all(ok.rel_diff < 1e-8) and np.all(ok.scale != 0)
+
+
+# -- the Butterworth weighting --------------------------------------------------------------------
+def _scipy_butterworth(order: int, low: float, high: float, f: np.ndarray) -> np.ndarray:
+    z, p, k = signal.butter(order, [2 * np.pi * low, 2 * np.pi * high], btype="bandpass",
+                            analog=True, output="zpk")
+    return np.abs(signal.freqs_zpk(z, p, k, worN=2 * np.pi * f)[1])
+
+
+def test_butterworth_over_many_decades_stays_finite_in_its_pass_band():
+    """Order 20 from 1e-6 to 1e8 Hz: the products over the 40 poles overflowed and the
+    weight was NaN at 1 MHz, in the pass band (decouple then refused 'weighting(freq)
+    contains NaN'); edges near 1e200 Hz raised OverflowError. Those entries now come from
+    the closed form of the same magnitude; every finite weight keeps scipy's bits."""
+    f = np.array([1e-4, 1.0, 1e3, 1e6, 3e7])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        w = Butterworth(20, 1e-6, 1e8)(f)
+        huge = Butterworth(5, 1e200, 1e201)(np.array([1e199, 3e200, 5e201]))
+    np.testing.assert_allclose(w, 1.0, rtol=1e-5)
+    # the magnitude depends on f / low and high / low only
+    np.testing.assert_allclose(huge, Butterworth(5, 1.0, 10.0)(np.array([0.1, 3.0, 50.0])),
+                               rtol=1e-12)
+    ordinary = np.r_[0.0, np.logspace(-3, 4, 400)]
+    for order, low, high in ((5, 0.5, 60.0), (20, 1e-3, 1e4), (1, 100.0, 101.0)):
+        assert np.array_equal(Butterworth(order, low, high)(ordinary),
+                              _scipy_butterworth(order, low, high, ordinary))
+    band = np.logspace(-2, 3, 300)  # where both are accurate: the closed form agrees
+    for order in (1, 5, 20):
+        np.testing.assert_allclose(Butterworth(order, 0.5, 60.0)._closed_form(band),
+                                   _scipy_butterworth(order, 0.5, 60.0, band), rtol=1e-12,
+                                   atol=1e-300)

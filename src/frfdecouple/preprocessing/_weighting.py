@@ -65,10 +65,29 @@ class Butterworth:
         from scipy import signal  # imported here: scipy.signal is slow to import
 
         f = np.asarray(freq, dtype=float)
-        z, p, k = signal.butter(self.order, [2 * np.pi * self.low, 2 * np.pi * self.high],
-                                btype="bandpass", analog=True, output="zpk")
-        _, h = signal.freqs_zpk(z, p, k, worN=2 * np.pi * np.atleast_1d(f))
-        return np.abs(h).reshape(f.shape)
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            try:
+                z, p, k = signal.butter(self.order, [2 * np.pi * self.low, 2 * np.pi * self.high],
+                                        btype="bandpass", analog=True, output="zpk")
+                _, h = signal.freqs_zpk(z, p, k, worN=2 * np.pi * np.atleast_1d(f))
+                w = np.abs(h).reshape(f.shape)
+            except OverflowError:  # the gain bw^order of edges near 1e60 Hz and beyond
+                w = np.full(f.shape, np.nan)
+            bad = ~np.isfinite(w)
+            if bad.any():
+                # the products over the 2 order zeros and poles overflowed (order 20 over
+                # many decades: NaN in the pass band): the same magnitude in closed form
+                w[bad] = self._closed_form(f[bad])
+        return w
+
+    def _closed_form(self, f: np.ndarray) -> np.ndarray:
+        """``1 / sqrt(1 + W^(2 order))`` with ``W = (f^2 - f0^2) / (f bw)``, ``f0^2 = low
+        high``, ``bw = high - low``: the low-pass prototype under the band-pass transform
+        that scipy.signal.butter applies, evaluated without the products that overflow."""
+        f0 = np.sqrt(self.low) * np.sqrt(self.high)
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            W = np.abs(f / f0 - f0 / f) * (f0 / (self.high - self.low))
+            return 1.0 / np.sqrt(1.0 + W ** (2 * self.order))
 
 
 def frequency_weight(freq: np.ndarray, weighting: Butterworth | Callable[[np.ndarray], Any] | None,
