@@ -388,3 +388,21 @@ def test_butterworth_over_many_decades_stays_finite_in_its_pass_band():
         np.testing.assert_allclose(Butterworth(order, 0.5, 60.0)._closed_form(band),
                                    _scipy_butterworth(order, 0.5, 60.0, band), rtol=1e-12,
                                    atol=1e-300)
+
+
+@pytest.mark.parametrize(("data", "fault"), [
+    ("t,u [V],y [µm]\n0,1,2\n1,2,3\n".encode("latin-1"), "0xb5 in position 11"),
+    ("t\tu [V]\ty [µm]\n0\t1\t2\n".encode("utf-16"), "0xff in position 0"),
+])
+def test_read_time_record_names_a_csv_that_is_not_utf8(tmp_path, data, fault):
+    """A Latin-1 export with a 'µm' header (or a UTF-16 one) was 'not a readable CSV file
+    (corrupt or truncated? ...)'; it is neither: the message says UTF-8, as the FRF CSV
+    reader's does. The same header in UTF-8 reads."""
+    path = tmp_path / "rec.csv"
+    path.write_bytes(data)
+    with pytest.raises(ValueError, match=r"rec\.csv' is not a UTF-8 text \(CSV\) file \(.*"
+                                         + fault + r".*\); save it as UTF-8"):
+        read_time_record(path, u="u [V]", y="y [µm]")
+    path.write_text("t,u [V],y [µm]\n0,1,2\n1,2,3\n", encoding="utf-8")
+    rec = read_time_record(path, u="u [V]", y="y [µm]")
+    assert rec.outputs == ("y [µm]",) and rec.y[:, 0].tolist() == [2.0, 3.0]

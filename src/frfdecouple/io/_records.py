@@ -97,6 +97,16 @@ def _read_npz(p: Path, max_bytes: int) -> dict[str, Any]:
 def _read_csv(p: Path, max_bytes: int) -> dict[str, Any]:
     if p.stat().st_size > max_bytes:
         raise over_limit(p, "the file", p.stat().st_size, max_bytes)
+    try:
+        return _read_csv_utf8(p)
+    except UnicodeDecodeError as exc:
+        # was 'not a readable CSV file (corrupt or truncated?)' for a Latin-1 'µm' header
+        raise ValueError(
+            f"{str(p)!r} is not a UTF-8 text (CSV) file ({exc}); save it as UTF-8 (a "
+            "spreadsheet's 'CSV UTF-8'), as the FRF CSV reader requires too") from None
+
+
+def _read_csv_utf8(p: Path) -> dict[str, Any]:
     with open(p, newline="", encoding="utf-8-sig") as fh:  # one line at a time, into one array
         body = ((i + 1, line) for i, line in enumerate(fh)
                 if line.strip() and not line.lstrip().startswith("#"))
