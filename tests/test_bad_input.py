@@ -194,6 +194,16 @@ def _dec(**options: Any) -> Callable[[Path], Any]:
     return lambda tmp: (lambda: fd.decouple(plant(), **options))
 
 
+def _saved_mat(path: Path, arrays: dict[str, Any]) -> Path:
+    scipy.io.savemat(path, arrays)
+    return path
+
+
+def _written(path: Path, data: bytes) -> Path:
+    path.write_bytes(data)
+    return path
+
+
 API = [
     # -- files ------------------------------------------------------------------------------
     Bad("missing-file", "FRF file that does not exist",
@@ -417,6 +427,25 @@ API = [
         _call(lambda: fd.estimate_frf((np.sin(np.arange(512.0)), np.ones(512)), 100.0,
                                       detrend="poly")),
         ValueError, r"detrend must be one of \['mean', 'constant', 'linear', 'none'\]"),
+    Bad("estimate-fs-underflow", "fs so small that the lines fs / nperseg underflow",
+        _call(lambda: fd.estimate_frf((np.sin(np.arange(512.0)), np.sin(np.arange(512.0))),
+                                      5e-324, nperseg=64)),
+        ValueError, r"fs=\S+ Hz with nperseg=64 gives lines fs / nperseg = 0 Hz apart: they "
+        "underflow"),
+    Bad("record-time-count", "time stamps that do not number the samples",
+        _with(lambda t: _saved_mat(t / "rec.mat", {"t50": np.arange(50) / 1e3,
+                                                   "u": np.ones(100), "y": np.ones(100)}),
+              lambda p, _: fd.io.read_time_record(p, u="u", y="y", time="t50")),
+        ValueError, r"--time 't50' has 50 time stamps but the record has 100 samples"),
+    Bad("record-csv-not-utf8", "a time-record CSV that is not UTF-8 text",
+        _with(lambda t: _written(t / "rec.csv", "t,u,y [\u00b5m]\n0,1,2\n1,2,3\n"
+                                 .encode("latin-1")),
+              lambda p, _: fd.io.read_time_record(p, u="u", y="y [\u00b5m]")),
+        ValueError, r"is not a UTF-8 text \(CSV\) file .*; save it as UTF-8"),
+    Bad("coupling-zero-diagonal", "coupling_experiment with a diagonal entry zero over the band",
+        _call(lambda: fd.coupling_experiment(fd.FRF(F, np.einsum(
+            "f,kl->klf", 1.0 / (1.0 + 1j * F), np.diag([1.0, 0.0]), optimize=True)))),
+        ValueError, r"the diagonal entry \(y2, u2\) of G is zero over all frequencies"),
     # -- outputs -----------------------------------------------------------------------------
     Bad("save-missing-folder", "output in a folder that does not exist",
         lambda tmp: (lambda: fd.save(plant(), tmp / "nodir" / "x.npz")), FileNotFoundError,
