@@ -406,3 +406,66 @@ def test_read_time_record_names_a_csv_that_is_not_utf8(tmp_path, data, fault):
     path.write_text("t,u [V],y [µm]\n0,1,2\n1,2,3\n", encoding="utf-8")
     rec = read_time_record(path, u="u [V]", y="y [µm]")
     assert rec.outputs == ("y [µm]",) and rec.y[:, 0].tolist() == [2.0, 3.0]
+
+
+# -- band-limited excitation ---------------------------------------------------------------------
+def _band_limited(n: int = 32768, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Noise through an 8th-order low-pass at half the Nyquist frequency (no input power in
+    the top lines) into a static 2 x 2 system G, with output noise."""
+    from scipy.signal import butter, lfilter
+
+    rng = np.random.default_rng(seed)
+    G = np.array([[1.0, 0.2], [0.3, 1.0]])
+    u = lfilter(*butter(8, 0.5), rng.standard_normal((n, 2)), axis=0)
+    y = u @ G.T + 1e-3 * rng.standard_normal((n, 2))
+    return u, y, G
+
+
+def test_band_limited_excitation_is_estimated_over_its_band():
+    """Band-limited noise: the whole-spectrum H1 is refused (the top lines carry no input
+    power), and the message names the band to pass; with it, the estimate recovers G
+    there."""
+    u, y, G = _band_limited()
+    with pytest.raises(ValueError, match=r"not persistently exciting at 28 of 512 .* pass "
+                                         r"band=\(0\.9765625, 472\.65625\) to estimate the "
+                                         r"longest run of excited lines \(484 of 512\)"):
+        estimate_frf((u, y), 1000.0, nperseg=1024)
+    frf = estimate_frf((u, y), 1000.0, nperseg=1024, band=(0.9765625, 472.65625))
+    assert frf.n_freq == 484 and frf.freq[0] == 0.9765625 and frf.freq[-1] == 472.65625
+    # within its own error bars: the input power falls past the cut-off, the error rises
+    z = np.abs(frf.H - G[:, :, None]) / frf.std
+    assert z.max() < 6.0 and 0.5 < np.sqrt(np.mean(z**2)) < 1.5
+    np.testing.assert_allclose(frf.H[:, :, :200], G[:, :, None] * np.ones(200), atol=2e-3)
+
+
+def test_band_keeps_the_bits_of_the_whole_spectrum_estimate():
+    """Each line is estimated on its own: the lines of a band are those of the whole
+    spectrum to the bit (H, std and coherence), whatever the band's edges."""
+    rng = np.random.default_rng(3)
+    u = rng.standard_normal((8192, 3))
+    y = u @ rng.standard_normal((3, 2)) + 1e-2 * rng.standard_normal((8192, 2))
+    whole = estimate_frf((u, y), 100.0, nperseg=256)
+    for lo, hi, a, b in ((0.0, 50.0, 0, 128), (10.0, 20.0, 25, 51), (10.1, 10.2, 25, 26),
+                         (0.390625, 0.390625, 0, 1), (49.0, 1e9, 125, 128)):
+        part = estimate_frf((u, y), 100.0, nperseg=256, band=(lo, hi) if lo < hi else
+                            (lo, np.nextafter(hi, np.inf)))
+        np.testing.assert_array_equal(part.freq, whole.freq[a:b])
+        np.testing.assert_array_equal(part.H, whole.H[:, :, a:b])
+        np.testing.assert_array_equal(part.std, whole.std[:, :, a:b])
+        np.testing.assert_array_equal(part.coherence, whole.coherence[:, a:b])
+
+
+@pytest.mark.parametrize(("band", "exc", "match"), [
+    ((20.0, 10.0), ValueError, r"band must satisfy low < high, got \(20, 10\) Hz"),
+    ((10.0,), TypeError, r"band must be a pair \(low, high\) in Hz, got \(10.0,\)"),
+    ((-1.0, 10.0), ValueError, "band low edge must be >= 0"),
+    ((0.0, 0.2), ValueError, r"band \(0, 0.2\) Hz holds none of the estimate's lines k fs / "
+                             r"nperseg \(nperseg=256: 0.390625 Hz apart, from 0.390625 to 50 Hz\)"),
+    ((60.0, 70.0), ValueError, r"band \(60, 70\) Hz holds none of the estimate's lines"),
+    ((10.2, 10.5), ValueError, r"band \(10.2, 10.5\) Hz holds none"),
+])
+def test_band_errors(band, exc, match):
+    rng = np.random.default_rng(0)
+    u = rng.standard_normal((2048, 2))
+    with pytest.raises(exc, match=match):
+        estimate_frf((u, u @ np.eye(2)), 100.0, nperseg=256, band=band)

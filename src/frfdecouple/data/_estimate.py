@@ -17,7 +17,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 
 from .._errors import as_float_array, check_finite, check_int, check_real, warn
 from .._scaling import pow2_unit_outside
-from ._frf import FRF
+from ._frf import FRF, _band_pair
 
 __all__ = ["estimate_frf", "estimate_frf_periodic"]
 
@@ -171,6 +171,36 @@ def _frequency_grid(n_bins: int, fs: float, n: int, name: str) -> np.ndarray:
     return freq
 
 
+def _band_lines(freq_all: np.ndarray, band: Any, nperseg: int) -> slice:
+    """The lines ``k >= 1`` of the grid ``freq_all`` (``k fs / nperseg``, increasing) within
+    ``band`` (Hz, edges inclusive), as a slice; ``band`` checked (it must hold a line)."""
+    lo, hi = _band_pair(band)
+    a = max(int(np.searchsorted(freq_all, lo, side="left")), 1)
+    b = int(np.searchsorted(freq_all, hi, side="right"))
+    if b <= a:
+        raise ValueError(
+            f"band ({lo:g}, {hi:g}) Hz holds none of the estimate's lines k fs / nperseg "
+            f"(nperseg={nperseg}: {freq_all[1]:g} Hz apart, from {freq_all[1]:g} to "
+            f"{freq_all[-1]:g} Hz); widen the band or raise nperseg")
+    return slice(a, b)
+
+
+def _band_hint(freq: np.ndarray, bad: np.ndarray) -> str:
+    """``"; or pass band=(lo, hi) ..."`` naming the longest run of good lines (``~bad``), or
+    ``""`` when there is none."""
+    good = np.concatenate([[False], ~bad, [False]])
+    edges = np.flatnonzero(np.diff(good.astype(np.int8)))
+    if edges.size == 0:
+        return ""
+    starts, stops = edges[::2], edges[1::2]  # runs [start, stop) of good lines
+    k = int(np.argmax(stops - starts))
+    a, b = int(starts[k]), int(stops[k]) - 1
+    return (f"; or, for inputs excited over part of the spectrum only (band-limited noise), "
+            f"pass band=({float(freq[a])!r}, {float(freq[b])!r}) to estimate the longest run of "
+            "excited "
+            f"lines ({b - a + 1} of {freq.size})")
+
+
 def _bad_freqs(freq: np.ndarray, bad: np.ndarray) -> str:
     f = freq[bad]
     shown = ", ".join(f"{x:g}" for x in f[:8])
@@ -317,6 +347,7 @@ def estimate_frf(
     overlap: float = 0.5,
     detrend: DetrendKind = "mean",
     progress: Callable[[int, int], None] | None = None,
+    band: tuple[float, float] | None = None,
 ) -> FRF:
     r"""Multi-experiment H1 estimate of a MIMO FRF from time records (Welch segments).
 
@@ -362,16 +393,23 @@ def estimate_frf(
         ``progress(done, total)`` after each chunk of segments is transformed: segments
         done and in all (over every experiment). Off by default; the library itself never
         prints.
+    band : (float, float), optional
+        ``(low, high)`` in Hz (edges inclusive): estimate only the lines in this band,
+        for inputs excited over part of the spectrum (band-limited noise: the lines
+        above its cut-off carry no input power, and without ``band`` the estimate is
+        refused as not persistently exciting there). The lines kept are the same
+        numbers as those of the whole-spectrum estimate (each line is estimated on its
+        own). Default: every line from ``fs / nperseg`` to ``fs / 2``.
 
     Returns
     -------
     FRF
         Frequencies ``k fs / nperseg`` for ``k = 1 .. nperseg // 2`` (the 0 Hz
-        bin is dropped), with ``std`` (standard deviation of the random error
-        of each complex entry) and ``coherence`` (multiple coherence of each
-        output with all inputs) filled. Inputs are named ``u1, u2, ...`` and
-        outputs ``y1, y2, ...``; rename them with ``replace(inputs=...,
-        outputs=...)``.
+        bin is dropped; only those in ``band`` when given), with ``std``
+        (standard deviation of the random error of each complex entry) and
+        ``coherence`` (multiple coherence of each output with all inputs) filled.
+        Inputs are named ``u1, u2, ...`` and outputs ``y1, y2, ...``; rename
+        them with ``replace(inputs=..., outputs=...)``.
 
     Raises
     ------
@@ -384,7 +422,9 @@ def estimate_frf(
         an input with no power there (below ``1e-14`` of its power at its
         strongest frequency), or ``S_uu`` singular or, after scaling to unit
         diagonal, with reciprocal condition number below ``1e-10`` (inputs
-        that are not independent, e.g. one single-direction run alone).
+        that are not independent, e.g. one single-direction run alone); the
+        message suggests the ``band`` of the longest run of excited lines. A
+        ``band`` with bad edges or holding none of the lines.
     TypeError
         ``experiments`` not a ``(u, y)`` pair or a list of them; non-numeric data.
 
@@ -512,6 +552,8 @@ def estimate_frf(
 
     n_bins = nperseg // 2 + 1
     freq_all = _frequency_grid(n_bins, fs, nperseg, "nperseg")
+    # the lines kept (the 0 Hz bin is always dropped): a contiguous range of the grid
+    lines = slice(1, n_bins) if band is None else _band_lines(freq_all, band, nperseg)
     Suu = np.zeros((n_bins, n_in, n_in), dtype=complex)
     Syu = np.zeros((n_bins, n_out, n_in), dtype=complex)
     Syy = np.zeros((n_bins, n_out))
@@ -549,8 +591,8 @@ def estimate_frf(
             f"{n_seg} segment(s) of {nperseg} samples in all experiments, but estimating {n_in} "
             f"inputs and the noise needs more than {n_in}; use a smaller nperseg or longer records"
         )
-    Suu, Syu, Syy, M = Suu[1:], Syu[1:], Syy[1:], M[1:]
-    freq = freq_all[1:]
+    Suu, Syu, Syy, M = Suu[lines], Syu[lines], Syy[lines], M[lines]
+    freq = freq_all[lines]
     power = np.real(np.einsum("kii->ki", Suu))  # (n_freq, n_in)
     absent = power <= ABSENT_MIN * power.max(axis=0)
     rc = np.concatenate([_rcond(Suu[k0:k0 + BLOCK_BINS]) for k0 in range(0, freq.size,
@@ -566,6 +608,7 @@ def estimate_frf(
             f"condition number after scaling to unit diagonal < {RCOND_MIN:g}; smallest "
             f"{rc.min():.3g}); every input direction must be excited at every frequency: add "
             f"experiments that excite the missing directions, or use independent inputs"
+            f"{_band_hint(freq, bad)}"
         )
     std = np.empty((n_out, n_in, freq.size))
     coh = np.empty((n_out, freq.size))

@@ -373,12 +373,9 @@ def _coerce_frf(frf: Any) -> FRF:
     )
 
 
-def _check_band(frf: FRF, band: Any, *, min_freq: int = 1) -> tuple[float, float]:
-    """Validate ``band = (low, high)`` in Hz against the data; return it as floats.
-
-    Raises ``TypeError`` for a non-pair and ``ValueError`` for ``high <= low``,
-    a band outside the data or one holding fewer than ``min_freq`` frequencies.
-    """
+def _band_pair(band: Any) -> tuple[float, float]:
+    """``band = (low, high)`` in Hz as floats, ``0 <= low < high`` (``TypeError`` for a
+    non-pair, ``ValueError`` for bad edges); not checked against any data."""
     try:
         lo, hi = band
     except (TypeError, ValueError):
@@ -387,6 +384,16 @@ def _check_band(frf: FRF, band: Any, *, min_freq: int = 1) -> tuple[float, float
     hi = check_real(hi, "band high edge", nonnegative=True)
     if hi <= lo:
         raise ValueError(f"band must satisfy low < high, got ({lo:g}, {hi:g}) Hz")
+    return lo, hi
+
+
+def _check_band(frf: FRF, band: Any, *, min_freq: int = 1) -> tuple[float, float]:
+    """Validate ``band = (low, high)`` in Hz against the data; return it as floats.
+
+    Raises ``TypeError`` for a non-pair and ``ValueError`` for ``high <= low``,
+    a band outside the data or one holding fewer than ``min_freq`` frequencies.
+    """
+    lo, hi = _band_pair(band)
     n = int(frf.band_mask(lo, hi).sum())
     if hi < frf.freq[0] or lo > frf.freq[-1]:
         raise ValueError(
