@@ -313,12 +313,101 @@ def _perron_of(E: np.ndarray) -> np.ndarray:
     # the maxima perron_root would take for its scaling, read here for the inf entries too
     top = E.max(axis=(1, 2)) if E.size else np.zeros(E.shape[0])
     if top.size == 0 or top.max() < np.inf:  # batched, Collatz-Wielandt bounds to PERRON_RTOL
-        return perron_root_unchecked(E, top)
+        return _finite_roots(E, top)
     fin = top < np.inf
     out = np.full(E.shape[0], np.inf)
     if fin.any():
-        out[fin] = perron_root_unchecked(E[fin], top[fin])
+        out[fin] = _finite_roots(E[fin], top[fin])
     return out
+
+
+#: Spread (largest over smallest positive entry) of an interaction matrix ``|E|`` above
+#: which its Perron root is taken from a balanced copy (:func:`_finite_roots`). Below it
+#: the products of the power steps stay normal numbers (an entry times an iterate of at
+#: least ``1e-150``, about ``2^-498``, on the scale of the largest entry).
+_RHO_WIDE = 2.0**500
+
+
+def _finite_roots(E: np.ndarray, top: np.ndarray) -> np.ndarray:
+    """``rho(|E|)`` of finite interaction matrices ``(k, n, n)``, ``n >= 3``, with their
+    largest entries ``top``.
+
+    A matrix whose positive entries span more than :data:`_RHO_WIDE` (channels in units some
+    1e150 apart: ``|E_ij| = |G_ij| / |G_jj|`` then spans their square) is first balanced
+    by an exact diagonal similarity of powers of two (:func:`_balanced`), which leaves its
+    eigenvalues unchanged: scaled by its largest entry, such a matrix loses its small
+    entries below the float64 range, and with them cycles whose products decide the root
+    (a fully coupled plant got a root of 0). The others are computed as they are (the
+    same roots as before, bit for bit).
+    """
+    wide = _wide_matrices(E, top)
+    if wide is None:
+        return perron_root_unchecked(E, top)
+    out = np.empty(E.shape[0])
+    plain = ~wide
+    if plain.any():
+        out[plain] = perron_root_unchecked(np.ascontiguousarray(E[plain]), top[plain])
+    B, s = _balanced(E[wide])
+    out[wide] = np.ldexp(perron_root_unchecked(B, B.max(axis=(1, 2))), s)
+    return out
+
+
+def _wide_matrices(E: np.ndarray, top: np.ndarray) -> np.ndarray | None:
+    """Mask of the matrices of ``E`` ``(k, n, n)`` (nonnegative, finite, zero diagonal,
+    largest entries ``top``) whose positive entries span more than :data:`_RHO_WIDE`, or
+    ``None`` when there are none (usually, found by one reduction when no off-diagonal
+    entry is zero). ``E`` is the caller's own stack: its diagonal is set aside in place
+    for the reduction and restored."""
+    if E.shape[0] == 0:
+        return None
+    idx = np.arange(E.shape[-1])
+    E[:, idx, idx] = np.inf  # left out of the minimum below (restored to 0 after it)
+    low = E.min(axis=(1, 2))  # the smallest off-diagonal entry of each matrix
+    zero = low == 0
+    if zero.any():  # the smallest positive one where some entry is zero
+        Z = E[zero]
+        low[zero] = np.where(Z > 0, Z, np.inf).min(axis=(1, 2))
+    E[:, idx, idx] = 0.0
+    with np.errstate(over="ignore"):
+        wide = top > low * _RHO_WIDE  # low inf (no positive entry): False
+    return wide if wide.any() else None
+
+
+def _balanced(E: np.ndarray, sweeps: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``2^-s D E D^-1`` with ``D = diag(2^t)`` balancing the largest entries of each row
+    and column (max-balancing by Gauss-Seidel sweeps on the exponents), and ``s``.
+
+    The same eigenvalues times ``2^-s`` (an exact similarity: every entry is multiplied by
+    a power of two), entries within a range that float64 represents whatever the units;
+    ``s >= 0`` per matrix only keeps the largest entry below ``2^1000``. ``E`` ``(k, n, n)``
+    nonnegative, finite; the exponents are whole numbers, found in the log domain (no
+    overflow).
+    """
+    k, n, _ = E.shape
+    idx = np.arange(n)
+    with np.errstate(divide="ignore"):
+        L = np.log2(E)  # -inf at the zeros
+    L[:, idx, idx] = -np.inf  # the diagonal is not moved by D
+    t = np.zeros((k, n))
+    for _ in range(4 * n + 8 if sweeps is None else sweeps):
+        moved = 0.0
+        for i in range(n):
+            r = np.max(L[:, i, :] - t, axis=1)  # row i's largest, less t_i
+            c = np.max(L[:, :, i] + t, axis=1)  # column i's largest, plus t_i
+            ok = np.isfinite(r) & np.isfinite(c)  # an empty row or column: t_i kept
+            with np.errstate(invalid="ignore"):  # -inf - -inf where not ok
+                new = np.where(ok, np.rint(0.5 * (c - r)), t[:, i])  # then equal, to 2^0.5
+            moved = max(moved, float(np.max(np.abs(new - t[:, i]))))
+            t[:, i] = new
+        if moved <= 1.0:
+            break
+    shift = t[:, :, None] - t[:, None, :]  # entry (i, j) times 2^(t_i - t_j)
+    with np.errstate(invalid="ignore"):  # -inf + finite: -inf at the zeros
+        top = np.max(L + shift, axis=(1, 2))
+    s = np.maximum(np.ceil(np.where(np.isfinite(top), top, 0.0)) - 1000.0, 0.0)
+    with np.errstate(under="ignore"):
+        B = np.ldexp(E, (shift - s[:, None, None]).astype(np.int64))
+    return np.ascontiguousarray(B), s.astype(np.int64)
 
 
 #: The smallest normal float64: a product of two ratios below it has lost digits.

@@ -1,0 +1,115 @@
+"""Exactness, invariance and generality sweep of the decouplers and interaction measures.
+
+Edge cases the other suites do not reach: channels in units far apart (the measures are
+invariant to any positive diagonal scaling, see
+[method, section 6](../docs/method.md#6-interaction-measures)), singular-looking but
+merely badly scaled plants, and option combinations of the robust search. Every plant
+has a known answer: either a closed form or the same plant in balanced units.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from frfdecouple import (
+    FRF,
+    DecouplingWarning,
+    MeasureStats,
+    decouple,
+    interaction_bound,
+    interaction_summary,
+)
+from frfdecouple.interaction import _measures
+
+
+def _plant(n: int, N: int, seed: int) -> FRF:
+    """A square coupled plant of random complex entries with a dominant-ish diagonal."""
+    rng = np.random.default_rng(seed)
+    G = rng.standard_normal((n, n, N)) + 1j * rng.standard_normal((n, n, N))
+    G[np.arange(n), np.arange(n)] *= rng.uniform(0.5, 4.0, (n, N))
+    return FRF(np.arange(1.0, N + 1.0), G)
+
+
+def _in_units(frf: FRF, out_exp: np.ndarray, in_exp: np.ndarray) -> FRF:
+    """``diag(10^out_exp) H diag(10^in_exp)``: the same plant, its channels in other units."""
+    d1, d2 = 10.0 ** np.asarray(out_exp), 10.0 ** np.asarray(in_exp)
+    return FRF(frf.freq, d1[:, None, None] * frf.H * d2[None, :, None])
+
+
+# -- 1. rho(|E|) of channels in units far apart ----------------------------------------
+# |E_ij| = |G_ij| / |G_jj| scales by d1_i / d1_j: outputs 1e145 apart make |E| span 1e290
+# both ways. Before the fix the Perron iteration, which scales each matrix by its largest
+# entry, lost the small entries below the float64 range and with them the cycles that set
+# the root: a fully coupled 3x3 plant got rho 2.2 for 3.8, a 4x4 plant in units 1e150
+# apart a root of 0, and an 8x8 one roots off by 1e114.
+@pytest.mark.parametrize("n, N", [(3, 5), (4, 5), (6, 40), (4, 100), (8, 200)])
+@pytest.mark.parametrize("spread", [170.0, 250.0, 290.0])
+def test_interaction_bound_is_invariant_to_units_far_apart(n, N, spread):
+    frf = _plant(n, N, seed=n * N)
+    rng = np.random.default_rng(int(spread))
+    exps = np.linspace(-spread / 2, spread / 2, n)
+    scaled = _in_units(frf, rng.permutation(exps), rng.permutation(exps) / 2)
+    ref = interaction_bound(frf)
+    got = interaction_bound(scaled)
+    # the roots are computed to PERRON_RTOL = 1e-12 relative (two of them: 2e-12)
+    np.testing.assert_allclose(got, ref, rtol=2e-12, atol=0)
+    want = MeasureStats.of(ref)
+    s = interaction_summary(scaled)
+    st = s.stats["interaction_bound"]
+    for key in ("median", "p90", "max"):
+        assert getattr(st, key) == pytest.approx(getattr(want, key), rel=2e-12), key
+    assert s.dominant_fraction == float(np.mean(ref < 1.0))
+
+
+def test_decoupling_reports_the_raw_interaction_of_a_plant_in_units_far_apart():
+    """``interaction_before`` of a decoupling is the raw plant's, whatever its units."""
+    frf = _plant(3, 30, seed=7)
+    scaled = _in_units(frf, np.array([0.0, -150.0, 140.0]), np.zeros(3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DecouplingWarning)
+        d = decouple(scaled)
+    before = d.diagnostics.interaction_before.stats["interaction_bound"]
+    want = MeasureStats.of(interaction_bound(frf))
+    assert before.median == pytest.approx(want.median, rel=2e-12)
+    assert before.p90 == pytest.approx(want.p90, rel=2e-12)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_perron_roots_of_wide_interaction_matrices_are_similarity_invariant(seed):
+    """The exact roots of ``D E D^-1 2^s`` (powers of two: an exact similarity) are
+    ``2^s rho(E)``, for matrices with zeros (reducible ones) and spreads up to 2^1000."""
+    rng = np.random.default_rng(seed)
+    k, n = 12, int(rng.integers(3, 9))
+    E0 = rng.random((k, n, n)) * (rng.random((k, n, n)) < rng.uniform(0.3, 1.0))
+    E0[:, np.arange(n), np.arange(n)] = 0.0
+    ref = np.max(np.abs(np.linalg.eigvals(E0)), axis=1)
+    t = np.rint(rng.uniform(-1.0, 1.0, (k, n)) * 220.0)
+    s = int(rng.integers(-200, 200))
+    E = np.ldexp(E0, (t[:, :, None] - t[:, None, :] + s).astype(np.int64))
+    assert np.isfinite(E).all()
+    got = _measures._perron_of(E.copy())
+    regular = ref > 1e-8  # nilpotent ones: eigvals gives rounding, the root is 0
+    np.testing.assert_allclose(got[regular], np.ldexp(ref, s)[regular], rtol=1e-11)
+    assert np.all(got[~regular] <= np.ldexp(1e-8, s))
+
+
+def test_balancing_is_an_exact_similarity():
+    """A 3-cycle of entries 2^900, 2^-950, 2^-940 (root 2^-330) with a smaller 2-cycle: the
+    balanced copy multiplies every entry by a power of two that cancels around each cycle,
+    and the root is the 3-cycle's."""
+    E = np.zeros((1, 3, 3))
+    E[0, 0, 1], E[0, 1, 2], E[0, 2, 0] = 2.0**900, 2.0**-950, 2.0**-940
+    E[0, 0, 2] = 2.0**-100  # the cycle 0 -> 2 -> 0: product 2^-1040, root 2^-520
+    B, s = _measures._balanced(E.copy())
+    assert B.max() < 2.0**1000 and int(s[0]) == 0
+    ratio = np.log2(B[E > 0]) - np.log2(E[E > 0])
+    assert np.all(ratio == np.rint(ratio))  # powers of two
+    logs = np.zeros((3, 3))
+    logs[E[0] > 0] = ratio
+    assert logs[0, 1] + logs[1, 2] + logs[2, 0] == 0.0
+    assert logs[0, 2] + logs[2, 0] == 0.0
+    root = _measures._perron_of(E.copy())[0]
+    assert root == pytest.approx(2.0 ** ((900 - 950 - 940) / 3), rel=1e-12)
