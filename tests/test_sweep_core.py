@@ -113,3 +113,49 @@ def test_balancing_is_an_exact_similarity():
     assert logs[0, 2] + logs[2, 0] == 0.0
     root = _measures._perron_of(E.copy())[0]
     assert root == pytest.approx(2.0 ** ((900 - 950 - 940) / 3), rel=1e-12)
+
+
+# -- 2. the RGA of a badly scaled plant ------------------------------------------------
+# Lambda(D1 G D2) = Lambda(G) for nonsingular diagonal D1, D2. The singularity test
+# (smallest singular value against the largest) is not invariant, and before the fix a
+# plant with channels 1e8 apart, or the diagonal diag(1, 1e-20), got a NaN RGA and a
+# warning that it was singular.
+def test_rga_of_a_diagonal_plant_with_channels_far_apart_is_the_identity():
+    from frfdecouple import rga, rga_number
+
+    G = np.zeros((2, 2, 3), complex)
+    G[0, 0] = 1.0 + 0.5j
+    G[1, 1] = 1e-20
+    frf = FRF([1.0, 2.0, 3.0], G)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DecouplingWarning)
+        L = rga(frf)
+        num = rga_number(frf)
+    np.testing.assert_array_equal(L, np.eye(2)[:, :, None] * np.ones(3))
+    np.testing.assert_array_equal(num, np.zeros(3))
+
+
+@pytest.mark.parametrize("spread", [8.0, 20.0, 100.0, 150.0])
+def test_rga_is_invariant_to_the_units_of_the_channels(spread):
+    from frfdecouple import rga
+
+    frf = _plant(3, 6, seed=11)
+    scaled = _in_units(frf, np.array([0.0, -spread, spread / 2]),
+                       np.array([spread / 3, 0.0, -spread]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DecouplingWarning)
+        got = rga(scaled)
+    ref = rga(frf)
+    # a backward-stable inverse of the equilibrated copy: rounding times cond(G) (about 1e2)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+
+
+def test_rga_of_a_singular_plant_in_other_units_stays_undefined():
+    from frfdecouple import rga
+
+    u = np.array([1.0, 2.0, -1.0])
+    G = np.outer(u, [0.5, 1.0, 3.0])[:, :, None] * np.ones(2)  # rank 1 at both frequencies
+    frf = _in_units(FRF([1.0, 2.0], G + 0j), np.array([0.0, 100.0, -100.0]), np.zeros(3))
+    with pytest.warns(DecouplingWarning, match=r"rga: the plant is singular at 2 frequency"):
+        L = rga(frf)
+    assert np.isnan(L).all()

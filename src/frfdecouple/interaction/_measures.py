@@ -140,8 +140,10 @@ def rga(frf: Any) -> np.ndarray:
         every row and column sums to 1. For a non-square plant only the sums
         along the smaller dimension are 1 (and only when ``G`` has full rank).
         At a frequency where a square ``G`` is singular (smallest singular
-        value below ``n * eps`` times the largest) the RGA is undefined: that
-        slice is NaN and a ``DecouplingWarning`` is issued.
+        value below ``n * eps`` times the largest, also once its rows and
+        columns are scaled by powers of two to largest entries near 1, a
+        scaling the RGA does not depend on) the RGA is undefined: that slice
+        is NaN and a ``DecouplingWarning`` is issued.
 
     References
     ----------
@@ -164,6 +166,8 @@ def rga(frf: Any) -> np.ndarray:
     out = np.full(G.shape, np.nan + 0j, dtype=np.complex128)
     if frf.n_out == frf.n_in:
         out, ok = relative_gain_stack(G)  # one batched solve; NaN where G is singular
+        if not ok.all():  # singular, or only badly scaled: channels in units far apart
+            _rga_equilibrated(G, out, ok)
         if not ok.all():
             k = int(np.argmin(ok))
             warn(
@@ -175,6 +179,27 @@ def rga(frf: Any) -> np.ndarray:
         pinv = np.linalg.pinv(G)
         out = G * np.swapaxes(pinv, 1, 2)
     return np.moveaxis(out, 0, 2)
+
+
+def _rga_equilibrated(G: np.ndarray, out: np.ndarray, ok: np.ndarray) -> None:
+    """The RGA at the frequencies ``~ok`` of ``G`` ``(n_freq, n, n)`` from its rows, then its
+    columns, scaled by powers of two to largest entries near 1, written into ``out`` and
+    ``ok`` where that copy is regular.
+
+    ``Lambda(D1 G D2) = Lambda(G)`` for any nonsingular diagonal ``D1``, ``D2``, but the
+    singularity test of :func:`frfdecouple._linalg.relative_gain_stack` (smallest singular
+    value against the largest) is not invariant: a diagonal plant ``diag(1, 1e-20)``, whose
+    RGA is the identity, counted as singular. The scaling is exact; only the frequencies
+    that the test refused are computed again (the others keep their bits).
+    """
+    bad = np.flatnonzero(~ok)
+    Gb = G[bad]
+    Gb = Gb / pow2_unit(Gb, axis=2)[:, :, None]  # rows
+    Gb = Gb / pow2_unit(Gb, axis=1)[:, None, :]  # then columns
+    lam, regular = relative_gain_stack(Gb)
+    if regular.any():
+        out[bad[regular]] = lam[regular]
+        ok[bad[regular]] = True
 
 
 def rga_number(frf: Any) -> np.ndarray:
