@@ -159,3 +159,76 @@ def test_rga_of_a_singular_plant_in_other_units_stays_undefined():
     with pytest.warns(DecouplingWarning, match=r"rga: the plant is singular at 2 frequency"):
         L = rga(frf)
     assert np.isnan(L).all()
+
+
+# -- 3. the robust search with every option ----------------------------------------------
+def _noisy(n_out: int, n_in: int, seed: int = 5) -> FRF:
+    rng = np.random.default_rng(seed)
+    f = np.geomspace(1.0, 100.0, 40)
+    r = min(n_out, n_in)
+    Ty, Tu = rng.standard_normal((n_out, r)), rng.standard_normal((r, n_in))
+    w = f[None, :] / np.geomspace(2.0, 50.0, r)[:, None]
+    S = 1.0 / (1.0 - w**2 + 0.2j * w)
+    H = np.einsum("im,mf,mj->ijf", Ty, S, Tu, optimize=True)
+    H = H + 1e-3 * (rng.standard_normal(H.shape) + 1j * rng.standard_normal(H.shape))
+    return FRF(f, H)
+
+
+@pytest.mark.parametrize("criterion", ["interaction_bound", "loops"])
+def test_robust_search_without_any_candidate_says_so(criterion):
+    """A non-square plant (no identity candidate) with ``strategies=()`` and
+    ``classical=False`` has nothing to choose from. Before the fix the search ran and
+    said "every candidate was rejected (); raise max_cond", which cannot help."""
+    from frfdecouple import robust_decouple
+
+    kw = {"bandwidth": 10.0} if criterion == "loops" else {}
+    with pytest.raises(ValueError, match=r"no candidate to choose from: the identity is not "
+                       r"one for a 3 x 2 plant decoupled to 2 channels, strategies=\(\)"):
+        robust_decouple(_noisy(3, 2), strategies=(), classical=False, criterion=criterion, **kw)
+
+
+_CRITERIA = ["interaction_bound", "gershgorin_row", "gershgorin_column", "rga_number",
+             "offdiagonal_energy"]
+
+
+@pytest.mark.parametrize("shape", [(3, 3), (3, 2)])
+@pytest.mark.parametrize("criterion", _CRITERIA)
+@pytest.mark.parametrize("refine, classical, strategies, band", [
+    (True, True, None, None),
+    (False, True, ("none",), (2.0, 50.0)),
+    (True, False, ("slice", "relative"), (2.0, 50.0)),
+    (False, False, ("none",), None),
+    (True, True, (), (2.0, 50.0)),
+])
+def test_robust_search_options_choose_the_best_admissible_candidate(
+        shape, criterion, refine, classical, strategies, band):
+    """Every option combination either runs or raises a clear error; the chosen candidate
+    is never worse by its own criterion than any admissible candidate it reports (the
+    identity included), its median is the best decoupling's, and the table lists every
+    candidate with the chosen one marked."""
+    from frfdecouple import robust_decouple
+    from frfdecouple.interaction import criterion_values
+
+    frf = _noisy(*shape)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DecouplingWarning)
+        res = robust_decouple(frf, criterion=criterion, refine=refine, classical=classical,
+                              strategies=strategies, band=band, restarts=1)
+    chosen = res.chosen_candidate
+    assert chosen.admissible
+    for c in res.candidates:
+        if c.admissible:
+            assert chosen.median <= c.median * (1 + 1e-12) + 1e-15, c.name
+    if shape[0] == shape[1]:
+        assert res.candidates[0].name == "identity"
+        assert chosen.median <= res.raw_median * (1 + 1e-12) + 1e-15
+    sub = res.best.decoupled if band is None else \
+        res.best.decoupled.select(res.best.decoupled.band_mask(*band))
+    # scored in the search's equilibrated units: the same to rounding (an ulp seen)
+    assert MeasureStats.of(criterion_values(sub, criterion)).median == pytest.approx(
+        chosen.median, rel=1e-12, abs=1e-15)
+    table = res.table().splitlines()
+    assert len(table) == 2 + len(res.candidates) + int(shape[0] == shape[1])
+    marked = [row for row in table[2:] if row.startswith("*")]
+    assert len(marked) == 1 and marked[0][1:].split("  ")[1] == res.chosen
+    assert f"chosen: {res.chosen} (median {chosen.median:.4g}" in res.summary()

@@ -273,9 +273,10 @@ def robust_decouple(
         ``criterion="loops"``, given with another criterion or outside the
         grid, a strategy the data do not
         support, bad ``decouple_options``, a band outside the data, a plant
-        that is all zero over the band, or when every candidate is rejected
-        (possible only without the identity, i.e. for non-square plants: raise
-        ``max_cond``).
+        that is all zero over the band, no candidate at all (a plant without the
+        identity candidate, ``strategies=()`` and ``classical=False``), or when
+        every candidate is rejected (possible only without the identity, i.e. for
+        non-square plants: raise ``max_cond``).
     TypeError
         For arguments of the wrong type.
 
@@ -353,6 +354,13 @@ def robust_decouple(
                         f"{type(progress).__name__}")
     rank = opts["rank"]
     square = frf.n_out == frf.n_in == rank
+    if not (square or names or classical):  # not one candidate: say so, not "rejected"
+        raise ValueError(
+            f"robust_decouple has no candidate to choose from: the identity is not one for a "
+            f"{frf.n_out} x {frf.n_in} plant decoupled to {rank} channels, strategies=() fits "
+            "no tensor decoupling and classical=False leaves out the SVD and static "
+            "decouplers; give at least one strategy or classical=True"
+        )
     expected = (int(square) + sum(1 + (restarts if s in ("none", "slice") else 0)
                                   for s in names)
                 + (2 if classical else 0) + (1 if refine and rank >= 2 else 0))
