@@ -232,3 +232,67 @@ def test_robust_search_options_choose_the_best_admissible_candidate(
     marked = [row for row in table[2:] if row.startswith("*")]
     assert len(marked) == 1 and marked[0][1:].split("  ")[1] == res.chosen
     assert f"chosen: {res.chosen} (median {chosen.median:.4g}" in res.summary()
+
+
+# -- 4. transforms in units far apart --------------------------------------------------
+# The decoupled plant is pinv(Ty) H pinv(Tu). For a square transform whose channels are in
+# units 1e8 or more apart, numpy's SVD-based pinv blurs (cond above 1e8) or drops (above
+# 1e15) the small singular values: before the fix the exact kinematic transforms of a
+# plant with inputs 1e12 apart gave a decoupled plant with rho(|E|) = 1 instead of 0, and
+# static_decouple of such a plant refused it as singular.
+def _exact(n: int = 3, N: int = 20, seed: int = 2):
+    rng = np.random.default_rng(seed)
+    f = np.geomspace(1.0, 100.0, N)
+    Ty, Tu = rng.standard_normal((n, n)), rng.standard_normal((n, n))
+    w = f[None, :] / np.geomspace(2.0, 50.0, n)[:, None]
+    S = 1.0 / (1.0 - w**2 + 0.2j * w)
+    return f, Ty, S, Tu
+
+
+@pytest.mark.parametrize("side", ["out", "in", "both"])
+@pytest.mark.parametrize("e", [8.0, 12.0, 20.0, 100.0])
+def test_exact_transforms_in_units_far_apart_decouple_exactly(side, e):
+    from frfdecouple import apply
+
+    f, Ty, S, Tu = _exact()
+    d = 10.0 ** np.array([0.0, -e, e / 2])
+    d1 = d if side in ("out", "both") else np.ones(3)
+    d2 = d[::-1] if side in ("in", "both") else np.ones(3)
+    Ty, Tu = d1[:, None] * Ty, Tu * d2[None, :]
+    H = np.einsum("im,mf,mj->ijf", Ty, S, Tu, optimize=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DecouplingWarning)  # cond(Ty), cond(Tu) in these units
+        dec = apply(FRF(f, H), Ty, Tu)
+    # exact data: rounding of H times the conditioning of the balanced transforms (~1e2)
+    assert interaction_bound(dec.decoupled).max() < 1e-12
+    eye = np.eye(3)
+    np.testing.assert_allclose(Tu @ dec.input_transform, eye, atol=1e-12)
+    np.testing.assert_allclose(dec.output_transform @ Ty, eye, atol=1e-12)
+
+
+@pytest.mark.parametrize("d1, d2", [([1.0, 1e-20, 1e10], [1.0, 1.0, 1.0]),
+                                    ([1.0, 1.0, 1.0], [1.0, 1e-20, 1e10]),
+                                    ([1e5, 1e-20, 1.0], [1.0, 1e12, 1e-9])])
+def test_static_decouple_of_one_gain_shape_in_units_far_apart_is_exact(d1, d2):
+    """``H(f) = g(f) M``: the static inverse is exact at every frequency (method,
+    section 7), whatever the units of the channels."""
+    from frfdecouple import static_decouple
+
+    f = np.arange(1.0, 6.0)
+    M = np.array([[1.0, 0.3, 0.1], [0.2, 1.0, 0.4], [0.1, 0.2, 1.0]])
+    M = np.asarray(d1)[:, None] * M * np.asarray(d2)[None, :]
+    H = M[:, :, None] / (1.0 + 1j * f / 10.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DecouplingWarning)
+        dec = static_decouple(FRF(f, H))
+    assert interaction_bound(dec.decoupled).max() < 1e-12
+
+
+def test_static_decouple_still_refuses_a_singular_gain_in_other_units():
+    from frfdecouple import static_decouple
+
+    M = np.outer([1.0, 2.0, 3.0], [1.0, -1.0, 0.5]) * np.array([1.0, 1e-20, 1e10])[:, None]
+    H = M[:, :, None] * np.ones(4)
+    with pytest.raises(ValueError, match="static_decouple: the real approximation of H at 1 Hz "
+                                         "is singular"):
+        static_decouple(FRF(np.arange(1.0, 5.0), H + 0j))

@@ -106,6 +106,15 @@ def singular(s: np.ndarray, shape: tuple[int, ...]) -> bool:
     return bool(s[-1] <= max(shape) * np.finfo(float).eps * s[0])
 
 
+def _equilibrated_values(M: np.ndarray) -> np.ndarray:
+    """Singular values of ``M`` with its rows, then its columns, scaled by powers of two to
+    largest entries near 1 (exact): a matrix that is regular in some units of its channels
+    is regular here, where the plain singular values of ``diag(1, 1e-20)`` say singular."""
+    M = M / pow2_unit(M, axis=1)[:, None]
+    M = M / pow2_unit(M, axis=0)[None, :]
+    return np.asarray(np.linalg.svd(M, compute_uv=False))
+
+
 def static_transforms(Hr: np.ndarray, f0: float, what: str = "static_decouple"
                       ) -> tuple[np.ndarray, np.ndarray]:
     """``(Ty, Tu) = (I, H_r)`` of the static inverse of a square real gain ``H_r`` at ``f0`` Hz.
@@ -114,7 +123,7 @@ def static_transforms(Hr: np.ndarray, f0: float, what: str = "static_decouple"
     singular (:func:`singular`).
     """
     s = np.linalg.svd(Hr, compute_uv=False)
-    if singular(s, Hr.shape):
+    if singular(s, Hr.shape) and singular(_equilibrated_values(Hr), Hr.shape):
         raise ValueError(
             f"{what}: the real approximation of H at {f0:g} Hz is singular "
             f"(singular values {np.array2string(s, precision=3)}); choose another frequency "

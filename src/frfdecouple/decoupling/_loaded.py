@@ -12,7 +12,7 @@ import numpy as np
 from .._html import block, matrix_table, table
 from ..data import FRF, _coerce_frf
 from ..io import read_result
-from ._result import Decoupling, _fmt_matrix, apply
+from ._result import Decoupling, _fmt_matrix, apply, transform_inverse
 from ._tensor import upgrade_solver_option
 
 __all__ = ["LoadedDecoupling", "load_decoupling"]
@@ -78,12 +78,12 @@ class LoadedDecoupling:
     @property
     def output_transform(self) -> np.ndarray:
         """``pinv(Ty)`` ``(r, n_out)``: sensors -> decoupled measurements."""
-        return np.linalg.pinv(self.Ty)
+        return transform_inverse(self.Ty)
 
     @property
     def input_transform(self) -> np.ndarray:
         """``pinv(Tu)`` ``(n_in, r)``: decoupled controller outputs -> actuators."""
-        return np.linalg.pinv(self.Tu)
+        return transform_inverse(self.Tu)
 
     @property
     def inputs(self) -> tuple[str, ...]:

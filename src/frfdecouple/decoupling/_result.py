@@ -154,13 +154,15 @@ class Decoupling:
 
     @property
     def input_transform(self) -> np.ndarray:
-        """``pinv(Tu)`` ``(n_in, r)``: decoupled controller outputs -> actuators."""
-        return np.linalg.pinv(self.Tu)
+        """``pinv(Tu)`` ``(n_in, r)``: decoupled controller outputs -> actuators (the
+        inverse that forms :attr:`decoupled`, see :func:`transform_inverse`)."""
+        return transform_inverse(self.Tu)
 
     @property
     def output_transform(self) -> np.ndarray:
-        """``pinv(Ty)`` ``(r, n_out)``: sensors -> decoupled measurements."""
-        return np.linalg.pinv(self.Ty)
+        """``pinv(Ty)`` ``(r, n_out)``: sensors -> decoupled measurements (the inverse
+        that forms :attr:`decoupled`, see :func:`transform_inverse`)."""
+        return transform_inverse(self.Ty)
 
     def reconstruct(self) -> np.ndarray:
         """``Ty diag(siso) Tu`` on the full grid, shape ``(n_out, n_in, n_freq)``."""
@@ -566,6 +568,41 @@ def _cond(M: np.ndarray) -> float:
     return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
 
 
+#: ``cond(T)`` of a square transform above which :func:`transform_inverse` inverts an exactly
+#: rescaled copy instead of taking ``pinv(T)``: beyond ``1 / sqrt(eps)`` the SVD-based
+#: pseudo-inverse has lost half the digits of a badly scaled ``T``, and beyond ``1e15`` it
+#: drops singular values outright.
+INVERSE_COND = 2.0**26
+
+
+def transform_inverse(T: np.ndarray, cond: float | None = None) -> np.ndarray:
+    """``pinv(T)`` of a transform, accurate also for a square ``T`` in units far apart.
+
+    ``np.linalg.pinv(T)``, except for a square ``T`` whose condition number (``cond``, when
+    known) exceeds :data:`INVERSE_COND` but which is regular once its rows, then its
+    columns, are scaled by powers of two to largest entries near 1 (``D1 T D2``, exact):
+    then ``D2 inv(D1 T D2) D1``, its inverse to rounding. A kinematic ``Tu`` whose inputs are
+    in units 1e12 apart (``cond`` about 1e12) otherwise gave a decoupled plant with
+    ``rho(|E|)`` of 1 instead of 0, the pseudo-inverse having dropped or blurred its small
+    singular values. Transforms of ordinary condition (every result of the validation
+    pages) keep ``pinv`` and its bits; a ``T`` singular in any units too.
+    """
+    P = np.linalg.pinv(T)
+    if T.shape[0] != T.shape[1]:
+        return P
+    c = _cond(T) if cond is None else cond
+    if not c > INVERSE_COND:
+        return P
+    r = pow2_unit(T, axis=1)
+    Te = T / r[:, None]
+    u = pow2_unit(Te, axis=0)
+    Te = Te / u[None, :]
+    s = np.linalg.svd(Te, compute_uv=False)
+    if not s[-1] > Te.shape[0] * np.finfo(float).eps * s[0]:
+        return P  # singular in these units too
+    return np.asarray(np.linalg.inv(Te) / u[:, None] / r[None, :])
+
+
 def _norm(a: np.ndarray) -> float:
     """Frobenius norm, exact power-of-two scaling first (no under/overflow of the squares).
 
@@ -681,8 +718,9 @@ def build(
     dec_mag = np.empty((r, r, frf.n_freq)) if full else None
     if frf.H.size < SCRATCH_MIN:
         scratch = None  # a small plant: a fresh stack is cheap, the rows' copies are not
-    dec_H = transform_stack(np.linalg.pinv(Ty), frf.H, np.linalg.pinv(Tu), magnitudes=dec_mag,
-                            scratch=scratch)
+    cond_y, cond_u = _cond(Ty), _cond(Tu)
+    dec_H = transform_stack(transform_inverse(Ty, cond_y), frf.H, transform_inverse(Tu, cond_u),
+                            magnitudes=dec_mag, scratch=scratch)
     del scratch  # its memory is the decoupled plant's now (or unused)
     # checked data times real matrices: no copy, no second validation
     decoupled = FRF._trusted(frf.freq, dec_H, inputs=names, outputs=names)
@@ -700,7 +738,6 @@ def build(
         Hb = Hb * fit_weights
         denom = _norm(Hb)
         rel = _norm(resid) / denom if denom > 0 else float("inf")
-    cond_y, cond_u = _cond(Ty), _cond(Tu)
     msgs = list(extra_warnings)
     # proportionality is judged on the channels as fitted: weighted per frequency
     # (integrator removal, weighting), which decides whether the fit is unique
