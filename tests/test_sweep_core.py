@@ -296,3 +296,90 @@ def test_static_decouple_still_refuses_a_singular_gain_in_other_units():
     with pytest.raises(ValueError, match="static_decouple: the real approximation of H at 1 Hz "
                                          "is singular"):
         static_decouple(FRF(np.arange(1.0, 5.0), H + 0j))
+
+
+# -- 5. a rank above the plant's --------------------------------------------------------
+# An exact rank-2 4x4 plant decoupled to 4 channels fits exactly (rel_error 5e-16) with two
+# channels near 1e-15 of the others: the CPD is then not unique and the decoupled plant was
+# far from diagonal (rho(|E|) median 0.7), with no warning (the channels are not
+# proportional, |cos| 0.98). It now says so.
+@pytest.mark.parametrize("n, r", [(4, 2), (3, 1), (5, 3)])
+def test_a_rank_above_the_plants_is_reported(n, r):
+    rng = np.random.default_rng(4)
+    f = np.geomspace(1.0, 100.0, 30)
+    Ty, Tu = rng.standard_normal((n, r)), rng.standard_normal((r, n))
+    w = f[None, :] / np.geomspace(2.0, 50.0, r)[:, None]
+    H = np.einsum("im,mf,mj->ijf", Ty, 1.0 / (1.0 - w**2 + 0.2j * w), Tu, optimize=True)
+    frf = FRF(f, H)
+    with pytest.warns(DecouplingWarning, match=rf"are negligible over the fit band .* the data "
+                      rf"hold fewer than {n} channels.* lower the rank to {r}"):
+        d = decouple(frf)
+    assert any("negligible" in w for w in d.diagnostics.warnings)
+    assert "negligible" in d.summary()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DecouplingWarning)
+        exact = decouple(frf, rank=r)  # the plant's own rank: exact and silent
+    assert exact.rel_error < 1e-13
+
+
+# -- 6. the summaries against an independent computation -------------------------------
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_SWEEP = settings(max_examples=25, deadline=None, derandomize=True,
+                  suppress_health_check=[HealthCheck.too_slow])
+
+
+def _eig_rho(H: np.ndarray) -> np.ndarray:
+    """``max |eigvals(|E|)|`` per frequency, ``inf`` at a zero diagonal (the definition)."""
+    A = np.moveaxis(np.abs(H), 2, 0)
+    n = A.shape[1]
+    d = A[:, np.arange(n), np.arange(n)]
+    out = np.full(A.shape[0], np.inf)
+    ok = np.all(d > 0, axis=1)
+    E = A[ok] / d[ok][:, None, :]
+    E[:, np.arange(n), np.arange(n)] = 0.0
+    out[ok] = np.max(np.abs(np.linalg.eigvals(E)), axis=1) if n > 1 else 0.0
+    return out
+
+
+@_SWEEP
+@given(n=st.integers(1, 6), N=st.sampled_from([1, 2, 7, 64, 65, 150]),
+       pattern=st.sampled_from(["full", "triangular", "cyclic", "sparse", "zero-diag"]),
+       seed=st.integers(0, 2**16))
+def test_summary_statistics_are_numpy_statistics_of_the_per_frequency_values(n, N, pattern,
+                                                                             seed):
+    """``interaction_summary``'s median / p90 / max are ``np.median`` / ``np.quantile``
+    (linear) / ``max`` of ``interaction_bound``, which is ``max |eigvals(|E|)|`` per
+    frequency to 1e-12; ``dominant_fraction`` is the share below 1. Reducible (triangular,
+    zero-patterned) and periodic (cyclic) ``|E|`` included, and zero diagonals (inf)."""
+    rng = np.random.default_rng(seed)
+    H = rng.standard_normal((n, n, N)) + 1j * rng.standard_normal((n, n, N))
+    if pattern == "triangular":
+        H *= np.triu(np.ones((n, n)))[:, :, None]
+    elif pattern == "cyclic" and n > 1:
+        P = np.roll(np.eye(n), 1, axis=1) + np.eye(n)
+        H *= P[:, :, None]
+    elif pattern == "sparse":
+        H *= (rng.random((n, n, 1)) < 0.5) | np.eye(n, dtype=bool)[:, :, None]
+    elif pattern == "zero-diag":
+        H[0, 0, :: 3] = 0.0
+    frf = FRF(np.arange(1.0, N + 1.0), H)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DecouplingWarning)
+        rho = interaction_bound(frf)
+        s = interaction_summary(frf)
+    ref = _eig_rho(H)
+    fin = np.isfinite(ref)
+    assert np.array_equal(np.isfinite(rho), fin)
+    # eigvals of a nonnegative matrix: the root to 1e-12, or rounding (~1e-15) when it is 0
+    np.testing.assert_allclose(rho[fin], ref[fin], rtol=1e-11, atol=1e-13)
+    st_ = s.stats["interaction_bound"]
+    assert st_.max == rho.max()
+    if fin.all():
+        assert st_.median == pytest.approx(float(np.median(rho)), rel=1e-15, abs=1e-300)
+        assert st_.p90 == pytest.approx(float(np.quantile(rho, 0.9)), rel=1e-15, abs=1e-300)
+    assert s.dominant_fraction == float(np.mean(rho < 1.0))
+    assert s.n_freq == N
+    text = s.summary()
+    assert f"({N} frequencies" in text and f"{100 * s.dominant_fraction:.1f}%" in text

@@ -35,6 +35,11 @@ SCRATCH_MIN = 2**22
 #: |cosine| between two recovered SISO channels (stacked real vectors over the
 #: fit band) above which they are reported as nearly proportional.
 PROPORTIONAL_COS = 0.99
+#: Norm of a recovered SISO channel over the fit band, relative to the strongest, below which
+#: it is reported as negligible: with unit-norm columns of ``Ty`` and rows of ``Tu`` it is the
+#: channel's share of the plant, and one this small is at the rounding level of the fit (a
+#: rank above the plant's: the extra channels come out near 1e-15).
+NEGLIGIBLE_CHANNEL = 1e-10
 
 
 def _fmt_matrix(M: np.ndarray, indent: str = "    ") -> str:
@@ -648,6 +653,24 @@ def _cosine_matrix(siso: np.ndarray) -> np.ndarray:
     return G
 
 
+def negligible_channels(siso: np.ndarray) -> tuple[list[int], float] | None:
+    """The channels whose norm over the band is below :data:`NEGLIGIBLE_CHANNEL` times the
+    strongest one's (indices, and the largest such ratio), else ``None`` (also for ``r = 1``
+    or an all-zero band). ``siso`` ``(r, n_band)`` as fitted."""
+    if siso.shape[0] < 2:
+        return None
+    V = _as_real_pairs(siso) if np.iscomplexobj(siso) else np.asarray(siso, dtype=float)
+    V = V / pow2_unit(V)  # exact: the squares neither overflow nor underflow
+    n = np.linalg.norm(V, axis=1)
+    top = float(n.max())
+    if not top > 0:
+        return None
+    weak = np.flatnonzero(n < NEGLIGIBLE_CHANNEL * top)
+    if not weak.size:
+        return None
+    return [int(m) for m in weak], float(n[weak].max() / top)
+
+
 def channel_cosines(siso: np.ndarray) -> float | None:
     """Largest |cosine| between two SISO channels as stacked real vectors (None for r=1)."""
     if siso.shape[0] < 2:
@@ -753,6 +776,16 @@ def build(
             f"over the fit band (|cos| = {max_cos:.4f} > {PROPORTIONAL_COS}); the decomposition "
             "is close to non-unique and Ty, Tu may be poorly determined: narrow the band to where "
             "their dynamics differ, or lower the rank"
+        )
+    weak = negligible_channels(sub) if check_proportional else None
+    if weak is not None:
+        idx, ratio = weak
+        names_w = ", ".join(f"c{m + 1}" for m in idx)
+        msgs.append(
+            f"decoupled channel(s) {names_w} are negligible over the fit band (at most "
+            f"{ratio:.2g} of the strongest channel's norm): the data hold fewer than {r} "
+            f"channels, so the fit is not unique and the decoupled plant need not be diagonal; "
+            f"lower the rank to {r - len(idx)}"
         )
     if cond_y > COND_WARN or cond_u > COND_WARN:
         msgs.append(
