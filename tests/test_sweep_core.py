@@ -383,3 +383,24 @@ def test_summary_statistics_are_numpy_statistics_of_the_per_frequency_values(n, 
     assert s.n_freq == N
     text = s.summary()
     assert f"({N} frequencies" in text and f"{100 * s.dominant_fraction:.1f}%" in text
+
+
+@pytest.mark.parametrize("side", ["out", "in"])
+@pytest.mark.parametrize("e", [12.0, 40.0])
+def test_robust_search_of_an_exact_plant_in_units_far_apart_decouples_it(side, e):
+    """The search equilibrates the plant, so its fits do not depend on the units; before
+    the fix it scored each candidate through numpy's pinv of the transforms in the data's
+    units, which blurred them: every tensor candidate of an exact plant with channels 1e12
+    apart scored rho(|E|) = 1, and at 1e40 the identity (2.0) won."""
+    from frfdecouple import robust_decouple
+
+    f, Ty, S, Tu = _exact()
+    d = 10.0 ** np.array([0.0, -e, e / 2])
+    H = np.einsum("im,mf,mj->ijf", Ty, S, Tu, optimize=True)
+    H = H * (d[:, None, None] if side == "out" else d[None, :, None])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DecouplingWarning)
+        res = robust_decouple(FRF(f, H), restarts=0, refine=False)
+    assert res.chosen.startswith("tensor/")
+    assert res.chosen_candidate.median < 1e-12
+    assert interaction_bound(res.best.decoupled).max() < 1e-12

@@ -30,6 +30,7 @@ from ._result import (
     channel_cosines,
     normalise,
     siso_least_squares,
+    transform_inverse,
     transform_magnitudes,
     transform_stack,
 )
@@ -216,7 +217,7 @@ class SearchState:
         """The loops at ``bandwidth`` on ``pinv(Ty) H pinv(Tu)``: the score and ``rho(E T~)``."""
         if self.bandwidth is None:  # pragma: no cover - only called with criterion="loops"
             raise RuntimeError("internal error: loops scored without a bandwidth")
-        G = transform_stack(np.linalg.pinv(Ty), self._H_pos, np.linalg.pinv(Tu))
+        G = transform_stack(transform_inverse(Ty), self._H_pos, transform_inverse(Tu))
         return loops_score(self.frf.freq[self._pos], G, self.bandwidth, with_radius=True)
 
     def score(self, Ty: np.ndarray, Tu: np.ndarray) -> tuple[float, float]:
@@ -224,7 +225,7 @@ class SearchState:
         if self.bandwidth is not None:
             _, rho = self.loops(Ty, Tu)
             return float(np.median(rho)), float(np.percentile(rho, 90))
-        L, R = np.linalg.pinv(Ty), np.linalg.pinv(Tu)
+        L, R = transform_inverse(Ty), transform_inverse(Tu)
         if (self.criterion == "interaction_bound"
                 and _magnitude_rows_usable((L.shape[0], R.shape[1], self._Hb_c.shape[2]))):
             # a large plant scored by rho(|E|): its magnitudes alone (the same numbers as
