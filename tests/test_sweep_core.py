@@ -404,3 +404,43 @@ def test_robust_search_of_an_exact_plant_in_units_far_apart_decouples_it(side, e
     assert res.chosen.startswith("tensor/")
     assert res.chosen_candidate.median < 1e-12
     assert interaction_bound(res.best.decoupled).max() < 1e-12
+
+
+# -- 7. seeds and the summary text --------------------------------------------------------
+@pytest.mark.parametrize("shape", [(3, 3, 3), (4, 3, 3), (3, 5, 2)])
+def test_other_seeds_give_the_same_decoupling_of_a_well_posed_exact_plant(shape):
+    n_out, n_in, r = shape
+    rng = np.random.default_rng(sum(shape))
+    f = np.geomspace(1.0, 100.0, 30)
+    Ty, Tu = rng.standard_normal((n_out, r)), rng.standard_normal((r, n_in))
+    w = f[None, :] / np.geomspace(2.0, 50.0, r)[:, None]
+    H = np.einsum("im,mf,mj->ijf", Ty, 1.0 / (1.0 - w**2 + 0.2j * w), Tu, optimize=True)
+    frf = FRF(f, H)
+    ref = decouple(frf, rank=r, seed=0)
+    again = decouple(frf, rank=r, seed=0)
+    assert np.array_equal(ref.Ty, again.Ty) and np.array_equal(ref.Tu, again.Tu)
+    for seed in (1, 7, 123):
+        d = decouple(frf, rank=r, seed=seed)
+        # the normalisation fixes scale, sign and order: the same factors to rounding
+        # times the conditioning of the planted transforms (about 10)
+        np.testing.assert_allclose(d.Ty, ref.Ty, atol=1e-12)
+        np.testing.assert_allclose(d.Tu, ref.Tu, atol=1e-12)
+        assert d.rel_error < 1e-13
+
+
+def test_summary_text_is_the_fields():
+    f, Ty, S, Tu = _exact()
+    H = np.einsum("im,mf,mj->ijf", Ty, S, Tu, optimize=True)
+    d = decouple(FRF(f, H), band=(2.0, 50.0))
+    text = d.summary()
+    diag = d.diagnostics
+    a = diag.interaction_after.stats["interaction_bound"]
+    b = diag.interaction_before.stats["interaction_bound"]
+    assert f"relative reconstruction error: {d.rel_error:.3e}" in text
+    assert f"cond(Ty) = {diag.cond_Ty:.3g}, cond(Tu) = {diag.cond_Tu:.3g}" in text
+    assert (f"raw {b.median:.3g} / {b.p90:.3g}, decoupled {a.median:.3g} / {a.p90:.3g}"
+            in text)
+    assert "band 2-50 Hz" in text
+    # the reported interaction is the decoupled plant's over the band, recomputed
+    sub = d.decoupled.select(d.decoupled.band_mask(2.0, 50.0))
+    assert a == MeasureStats.of(interaction_bound(sub))
