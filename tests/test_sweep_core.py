@@ -1,0 +1,446 @@
+"""Exactness, invariance and generality sweep of the decouplers and interaction measures.
+
+Edge cases the other suites do not reach: channels in units far apart (the measures are
+invariant to any positive diagonal scaling, see
+[method, section 6](../docs/method.md#6-interaction-measures)), singular-looking but
+merely badly scaled plants, and option combinations of the robust search. Every plant
+has a known answer: either a closed form or the same plant in balanced units.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from frfdecouple import (
+    FRF,
+    DecouplingWarning,
+    MeasureStats,
+    decouple,
+    interaction_bound,
+    interaction_summary,
+)
+from frfdecouple.interaction import _measures
+
+
+def _plant(n: int, N: int, seed: int) -> FRF:
+    """A square coupled plant of random complex entries with a dominant-ish diagonal."""
+    rng = np.random.default_rng(seed)
+    G = rng.standard_normal((n, n, N)) + 1j * rng.standard_normal((n, n, N))
+    G[np.arange(n), np.arange(n)] *= rng.uniform(0.5, 4.0, (n, N))
+    return FRF(np.arange(1.0, N + 1.0), G)
+
+
+def _in_units(frf: FRF, out_exp: np.ndarray, in_exp: np.ndarray) -> FRF:
+    """``diag(10^out_exp) H diag(10^in_exp)``: the same plant, its channels in other units."""
+    d1, d2 = 10.0 ** np.asarray(out_exp), 10.0 ** np.asarray(in_exp)
+    return FRF(frf.freq, d1[:, None, None] * frf.H * d2[None, :, None])
+
+
+# -- 1. rho(|E|) of channels in units far apart ----------------------------------------
+# |E_ij| = |G_ij| / |G_jj| scales by d1_i / d1_j: outputs 1e145 apart make |E| span 1e290
+# both ways. Before the fix the Perron iteration, which scales each matrix by its largest
+# entry, lost the small entries below the float64 range and with them the cycles that set
+# the root: a fully coupled 3x3 plant got rho 2.2 for 3.8, a 4x4 plant in units 1e150
+# apart a root of 0, and an 8x8 one roots off by 1e114.
+@pytest.mark.parametrize("n, N", [(3, 5), (4, 5), (6, 40), (4, 100), (8, 200)])
+@pytest.mark.parametrize("spread", [170.0, 250.0, 290.0])
+def test_interaction_bound_is_invariant_to_units_far_apart(n, N, spread):
+    frf = _plant(n, N, seed=n * N)
+    rng = np.random.default_rng(int(spread))
+    exps = np.linspace(-spread / 2, spread / 2, n)
+    scaled = _in_units(frf, rng.permutation(exps), rng.permutation(exps) / 2)
+    ref = interaction_bound(frf)
+    got = interaction_bound(scaled)
+    # the roots are computed to PERRON_RTOL = 1e-12 relative (two of them: 2e-12)
+    np.testing.assert_allclose(got, ref, rtol=2e-12, atol=0)
+    want = MeasureStats.of(ref)
+    s = interaction_summary(scaled)
+    st = s.stats["interaction_bound"]
+    for key in ("median", "p90", "max"):
+        assert getattr(st, key) == pytest.approx(getattr(want, key), rel=2e-12), key
+    assert s.dominant_fraction == float(np.mean(ref < 1.0))
+
+
+def test_decoupling_reports_the_raw_interaction_of_a_plant_in_units_far_apart():
+    """``interaction_before`` of a decoupling is the raw plant's, whatever its units."""
+    frf = _plant(3, 30, seed=7)
+    scaled = _in_units(frf, np.array([0.0, -150.0, 140.0]), np.zeros(3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DecouplingWarning)
+        d = decouple(scaled)
+    before = d.diagnostics.interaction_before.stats["interaction_bound"]
+    want = MeasureStats.of(interaction_bound(frf))
+    assert before.median == pytest.approx(want.median, rel=2e-12)
+    assert before.p90 == pytest.approx(want.p90, rel=2e-12)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_perron_roots_of_wide_interaction_matrices_are_similarity_invariant(seed):
+    """The exact roots of ``D E D^-1 2^s`` (powers of two: an exact similarity) are
+    ``2^s rho(E)``, for matrices with zeros (reducible ones) and spreads up to 2^1000."""
+    rng = np.random.default_rng(seed)
+    k, n = 12, int(rng.integers(3, 9))
+    E0 = rng.random((k, n, n)) * (rng.random((k, n, n)) < rng.uniform(0.3, 1.0))
+    E0[:, np.arange(n), np.arange(n)] = 0.0
+    ref = np.max(np.abs(np.linalg.eigvals(E0)), axis=1)
+    t = np.rint(rng.uniform(-1.0, 1.0, (k, n)) * 220.0)
+    s = int(rng.integers(-200, 200))
+    E = np.ldexp(E0, (t[:, :, None] - t[:, None, :] + s).astype(np.int64))
+    assert np.isfinite(E).all()
+    got = _measures._perron_of(E.copy())
+    regular = ref > 1e-8  # nilpotent ones: eigvals gives rounding, the root is 0
+    np.testing.assert_allclose(got[regular], np.ldexp(ref, s)[regular], rtol=1e-11)
+    assert np.all(got[~regular] <= np.ldexp(1e-8, s))
+
+
+def test_balancing_is_an_exact_similarity():
+    """A 3-cycle of entries 2^900, 2^-950, 2^-940 (root 2^-330) with a smaller 2-cycle: the
+    balanced copy multiplies every entry by a power of two that cancels around each cycle,
+    and the root is the 3-cycle's."""
+    E = np.zeros((1, 3, 3))
+    E[0, 0, 1], E[0, 1, 2], E[0, 2, 0] = 2.0**900, 2.0**-950, 2.0**-940
+    E[0, 0, 2] = 2.0**-100  # the cycle 0 -> 2 -> 0: product 2^-1040, root 2^-520
+    B, s = _measures._balanced(E.copy())
+    assert B.max() < 2.0**1000 and int(s[0]) == 0
+    ratio = np.log2(B[E > 0]) - np.log2(E[E > 0])
+    assert np.all(ratio == np.rint(ratio))  # powers of two
+    logs = np.zeros((3, 3))
+    logs[E[0] > 0] = ratio
+    assert logs[0, 1] + logs[1, 2] + logs[2, 0] == 0.0
+    assert logs[0, 2] + logs[2, 0] == 0.0
+    root = _measures._perron_of(E.copy())[0]
+    assert root == pytest.approx(2.0 ** ((900 - 950 - 940) / 3), rel=1e-12)
+
+
+# -- 2. the RGA of a badly scaled plant ------------------------------------------------
+# Lambda(D1 G D2) = Lambda(G) for nonsingular diagonal D1, D2. The singularity test
+# (smallest singular value against the largest) is not invariant, and before the fix a
+# plant with channels 1e8 apart, or the diagonal diag(1, 1e-20), got a NaN RGA and a
+# warning that it was singular.
+def test_rga_of_a_diagonal_plant_with_channels_far_apart_is_the_identity():
+    from frfdecouple import rga, rga_number
+
+    G = np.zeros((2, 2, 3), complex)
+    G[0, 0] = 1.0 + 0.5j
+    G[1, 1] = 1e-20
+    frf = FRF([1.0, 2.0, 3.0], G)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DecouplingWarning)
+        L = rga(frf)
+        num = rga_number(frf)
+    np.testing.assert_array_equal(L, np.eye(2)[:, :, None] * np.ones(3))
+    np.testing.assert_array_equal(num, np.zeros(3))
+
+
+@pytest.mark.parametrize("spread", [8.0, 20.0, 100.0, 150.0])
+def test_rga_is_invariant_to_the_units_of_the_channels(spread):
+    from frfdecouple import rga
+
+    frf = _plant(3, 6, seed=11)
+    scaled = _in_units(frf, np.array([0.0, -spread, spread / 2]),
+                       np.array([spread / 3, 0.0, -spread]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DecouplingWarning)
+        got = rga(scaled)
+    ref = rga(frf)
+    # a backward-stable inverse of the equilibrated copy: rounding times cond(G) (about 1e2)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+
+
+def test_rga_of_a_singular_plant_in_other_units_stays_undefined():
+    from frfdecouple import rga
+
+    u = np.array([1.0, 2.0, -1.0])
+    G = np.outer(u, [0.5, 1.0, 3.0])[:, :, None] * np.ones(2)  # rank 1 at both frequencies
+    frf = _in_units(FRF([1.0, 2.0], G + 0j), np.array([0.0, 100.0, -100.0]), np.zeros(3))
+    with pytest.warns(DecouplingWarning, match=r"rga: the plant is singular at 2 frequency"):
+        L = rga(frf)
+    assert np.isnan(L).all()
+
+
+# -- 3. the robust search with every option ----------------------------------------------
+def _noisy(n_out: int, n_in: int, seed: int = 5) -> FRF:
+    rng = np.random.default_rng(seed)
+    f = np.geomspace(1.0, 100.0, 40)
+    r = min(n_out, n_in)
+    Ty, Tu = rng.standard_normal((n_out, r)), rng.standard_normal((r, n_in))
+    w = f[None, :] / np.geomspace(2.0, 50.0, r)[:, None]
+    S = 1.0 / (1.0 - w**2 + 0.2j * w)
+    H = np.einsum("im,mf,mj->ijf", Ty, S, Tu, optimize=True)
+    H = H + 1e-3 * (rng.standard_normal(H.shape) + 1j * rng.standard_normal(H.shape))
+    return FRF(f, H)
+
+
+@pytest.mark.parametrize("criterion", ["interaction_bound", "loops"])
+def test_robust_search_without_any_candidate_says_so(criterion):
+    """A non-square plant (no identity candidate) with ``strategies=()`` and
+    ``classical=False`` has nothing to choose from. Before the fix the search ran and
+    said "every candidate was rejected (); raise max_cond", which cannot help."""
+    from frfdecouple import robust_decouple
+
+    kw = {"bandwidth": 10.0} if criterion == "loops" else {}
+    with pytest.raises(ValueError, match=r"no candidate to choose from: the identity is not "
+                       r"one for a 3 x 2 plant decoupled to 2 channels, strategies=\(\)"):
+        robust_decouple(_noisy(3, 2), strategies=(), classical=False, criterion=criterion, **kw)
+
+
+_CRITERIA = ["interaction_bound", "gershgorin_row", "gershgorin_column", "rga_number",
+             "offdiagonal_energy"]
+
+
+@pytest.mark.parametrize("shape", [(3, 3), (3, 2)])
+@pytest.mark.parametrize("criterion", _CRITERIA)
+@pytest.mark.parametrize("refine, classical, strategies, band", [
+    (True, True, None, None),
+    (False, True, ("none",), (2.0, 50.0)),
+    (True, False, ("slice", "relative"), (2.0, 50.0)),
+    (False, False, ("none",), None),
+    (True, True, (), (2.0, 50.0)),
+])
+def test_robust_search_options_choose_the_best_admissible_candidate(
+        shape, criterion, refine, classical, strategies, band):
+    """Every option combination either runs or raises a clear error; the chosen candidate
+    is never worse by its own criterion than any admissible candidate it reports (the
+    identity included), its median is the best decoupling's, and the table lists every
+    candidate with the chosen one marked."""
+    from frfdecouple import robust_decouple
+    from frfdecouple.interaction import criterion_values
+
+    frf = _noisy(*shape)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DecouplingWarning)
+        res = robust_decouple(frf, criterion=criterion, refine=refine, classical=classical,
+                              strategies=strategies, band=band, restarts=1)
+    chosen = res.chosen_candidate
+    assert chosen.admissible
+    for c in res.candidates:
+        if c.admissible:
+            assert chosen.median <= c.median * (1 + 1e-12) + 1e-15, c.name
+    if shape[0] == shape[1]:
+        assert res.candidates[0].name == "identity"
+        assert chosen.median <= res.raw_median * (1 + 1e-12) + 1e-15
+    sub = res.best.decoupled if band is None else \
+        res.best.decoupled.select(res.best.decoupled.band_mask(*band))
+    # scored in the search's equilibrated units: the same to rounding (an ulp seen)
+    assert MeasureStats.of(criterion_values(sub, criterion)).median == pytest.approx(
+        chosen.median, rel=1e-12, abs=1e-15)
+    table = res.table().splitlines()
+    assert len(table) == 2 + len(res.candidates) + int(shape[0] == shape[1])
+    marked = [row for row in table[2:] if row.startswith("*")]
+    assert len(marked) == 1 and marked[0][1:].split("  ")[1] == res.chosen
+    assert f"chosen: {res.chosen} (median {chosen.median:.4g}" in res.summary()
+
+
+# -- 4. transforms in units far apart --------------------------------------------------
+# The decoupled plant is pinv(Ty) H pinv(Tu). For a square transform whose channels are in
+# units 1e8 or more apart, numpy's SVD-based pinv blurs (cond above 1e8) or drops (above
+# 1e15) the small singular values: before the fix the exact kinematic transforms of a
+# plant with inputs 1e12 apart gave a decoupled plant with rho(|E|) = 1 instead of 0, and
+# static_decouple of such a plant refused it as singular.
+def _exact(n: int = 3, N: int = 20, seed: int = 2):
+    rng = np.random.default_rng(seed)
+    f = np.geomspace(1.0, 100.0, N)
+    Ty, Tu = rng.standard_normal((n, n)), rng.standard_normal((n, n))
+    w = f[None, :] / np.geomspace(2.0, 50.0, n)[:, None]
+    S = 1.0 / (1.0 - w**2 + 0.2j * w)
+    return f, Ty, S, Tu
+
+
+@pytest.mark.parametrize("side", ["out", "in", "both"])
+@pytest.mark.parametrize("e", [8.0, 12.0, 20.0, 100.0])
+def test_exact_transforms_in_units_far_apart_decouple_exactly(side, e):
+    from frfdecouple import apply
+
+    f, Ty, S, Tu = _exact()
+    d = 10.0 ** np.array([0.0, -e, e / 2])
+    d1 = d if side in ("out", "both") else np.ones(3)
+    d2 = d[::-1] if side in ("in", "both") else np.ones(3)
+    Ty, Tu = d1[:, None] * Ty, Tu * d2[None, :]
+    H = np.einsum("im,mf,mj->ijf", Ty, S, Tu, optimize=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DecouplingWarning)  # cond(Ty), cond(Tu) in these units
+        dec = apply(FRF(f, H), Ty, Tu)
+    # exact data: rounding of H times the conditioning of the balanced transforms (~1e2)
+    assert interaction_bound(dec.decoupled).max() < 1e-12
+    eye = np.eye(3)
+    np.testing.assert_allclose(Tu @ dec.input_transform, eye, atol=1e-12)
+    np.testing.assert_allclose(dec.output_transform @ Ty, eye, atol=1e-12)
+
+
+@pytest.mark.parametrize("d1, d2", [([1.0, 1e-20, 1e10], [1.0, 1.0, 1.0]),
+                                    ([1.0, 1.0, 1.0], [1.0, 1e-20, 1e10]),
+                                    ([1e5, 1e-20, 1.0], [1.0, 1e12, 1e-9])])
+def test_static_decouple_of_one_gain_shape_in_units_far_apart_is_exact(d1, d2):
+    """``H(f) = g(f) M``: the static inverse is exact at every frequency (method,
+    section 7), whatever the units of the channels."""
+    from frfdecouple import static_decouple
+
+    f = np.arange(1.0, 6.0)
+    M = np.array([[1.0, 0.3, 0.1], [0.2, 1.0, 0.4], [0.1, 0.2, 1.0]])
+    M = np.asarray(d1)[:, None] * M * np.asarray(d2)[None, :]
+    H = M[:, :, None] / (1.0 + 1j * f / 10.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DecouplingWarning)
+        dec = static_decouple(FRF(f, H))
+    assert interaction_bound(dec.decoupled).max() < 1e-12
+
+
+def test_static_decouple_still_refuses_a_singular_gain_in_other_units():
+    from frfdecouple import static_decouple
+
+    M = np.outer([1.0, 2.0, 3.0], [1.0, -1.0, 0.5]) * np.array([1.0, 1e-20, 1e10])[:, None]
+    H = M[:, :, None] * np.ones(4)
+    with pytest.raises(ValueError, match="static_decouple: the real approximation of H at 1 Hz "
+                                         "is singular"):
+        static_decouple(FRF(np.arange(1.0, 5.0), H + 0j))
+
+
+# -- 5. a rank above the plant's --------------------------------------------------------
+# An exact rank-2 4x4 plant decoupled to 4 channels fits exactly (rel_error 5e-16) with two
+# channels near 1e-15 of the others: the CPD is then not unique and the decoupled plant was
+# far from diagonal (rho(|E|) median 0.7), with no warning (the channels are not
+# proportional, |cos| 0.98). It now says so.
+@pytest.mark.parametrize("n, r", [(4, 2), (3, 1), (5, 3)])
+def test_a_rank_above_the_plants_is_reported(n, r):
+    rng = np.random.default_rng(4)
+    f = np.geomspace(1.0, 100.0, 30)
+    Ty, Tu = rng.standard_normal((n, r)), rng.standard_normal((r, n))
+    w = f[None, :] / np.geomspace(2.0, 50.0, r)[:, None]
+    H = np.einsum("im,mf,mj->ijf", Ty, 1.0 / (1.0 - w**2 + 0.2j * w), Tu, optimize=True)
+    frf = FRF(f, H)
+    with pytest.warns(DecouplingWarning, match=rf"are negligible over the fit band .* the data "
+                      rf"hold fewer than {n} channels.* lower the rank to {r}"):
+        d = decouple(frf)
+    assert any("negligible" in w for w in d.diagnostics.warnings)
+    assert "negligible" in d.summary()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DecouplingWarning)
+        exact = decouple(frf, rank=r)  # the plant's own rank: exact and silent
+    assert exact.rel_error < 1e-13
+
+
+# -- 6. the summaries against an independent computation -------------------------------
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_SWEEP = settings(max_examples=25, deadline=None, derandomize=True,
+                  suppress_health_check=[HealthCheck.too_slow])
+
+
+def _eig_rho(H: np.ndarray) -> np.ndarray:
+    """``max |eigvals(|E|)|`` per frequency, ``inf`` at a zero diagonal (the definition)."""
+    A = np.moveaxis(np.abs(H), 2, 0)
+    n = A.shape[1]
+    d = A[:, np.arange(n), np.arange(n)]
+    out = np.full(A.shape[0], np.inf)
+    ok = np.all(d > 0, axis=1)
+    E = A[ok] / d[ok][:, None, :]
+    E[:, np.arange(n), np.arange(n)] = 0.0
+    out[ok] = np.max(np.abs(np.linalg.eigvals(E)), axis=1) if n > 1 else 0.0
+    return out
+
+
+@_SWEEP
+@given(n=st.integers(1, 6), N=st.sampled_from([1, 2, 7, 64, 65, 150]),
+       pattern=st.sampled_from(["full", "triangular", "cyclic", "sparse", "zero-diag"]),
+       seed=st.integers(0, 2**16))
+def test_summary_statistics_are_numpy_statistics_of_the_per_frequency_values(n, N, pattern,
+                                                                             seed):
+    """``interaction_summary``'s median / p90 / max are ``np.median`` / ``np.quantile``
+    (linear) / ``max`` of ``interaction_bound``, which is ``max |eigvals(|E|)|`` per
+    frequency to 1e-12; ``dominant_fraction`` is the share below 1. Reducible (triangular,
+    zero-patterned) and periodic (cyclic) ``|E|`` included, and zero diagonals (inf)."""
+    rng = np.random.default_rng(seed)
+    H = rng.standard_normal((n, n, N)) + 1j * rng.standard_normal((n, n, N))
+    if pattern == "triangular":
+        H *= np.triu(np.ones((n, n)))[:, :, None]
+    elif pattern == "cyclic" and n > 1:
+        P = np.roll(np.eye(n), 1, axis=1) + np.eye(n)
+        H *= P[:, :, None]
+    elif pattern == "sparse":
+        H *= (rng.random((n, n, 1)) < 0.5) | np.eye(n, dtype=bool)[:, :, None]
+    elif pattern == "zero-diag":
+        H[0, 0, :: 3] = 0.0
+    frf = FRF(np.arange(1.0, N + 1.0), H)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DecouplingWarning)
+        rho = interaction_bound(frf)
+        s = interaction_summary(frf)
+    ref = _eig_rho(H)
+    fin = np.isfinite(ref)
+    assert np.array_equal(np.isfinite(rho), fin)
+    # eigvals of a nonnegative matrix: the root to 1e-12, or rounding (~1e-15) when it is 0
+    np.testing.assert_allclose(rho[fin], ref[fin], rtol=1e-11, atol=1e-13)
+    st_ = s.stats["interaction_bound"]
+    assert st_.max == rho.max()
+    if fin.all():
+        assert st_.median == pytest.approx(float(np.median(rho)), rel=1e-15, abs=1e-300)
+        assert st_.p90 == pytest.approx(float(np.quantile(rho, 0.9)), rel=1e-15, abs=1e-300)
+    assert s.dominant_fraction == float(np.mean(rho < 1.0))
+    assert s.n_freq == N
+    text = s.summary()
+    assert f"({N} frequencies" in text and f"{100 * s.dominant_fraction:.1f}%" in text
+
+
+@pytest.mark.parametrize("side", ["out", "in"])
+@pytest.mark.parametrize("e", [12.0, 40.0])
+def test_robust_search_of_an_exact_plant_in_units_far_apart_decouples_it(side, e):
+    """The search equilibrates the plant, so its fits do not depend on the units; before
+    the fix it scored each candidate through numpy's pinv of the transforms in the data's
+    units, which blurred them: every tensor candidate of an exact plant with channels 1e12
+    apart scored rho(|E|) = 1, and at 1e40 the identity (2.0) won."""
+    from frfdecouple import robust_decouple
+
+    f, Ty, S, Tu = _exact()
+    d = 10.0 ** np.array([0.0, -e, e / 2])
+    H = np.einsum("im,mf,mj->ijf", Ty, S, Tu, optimize=True)
+    H = H * (d[:, None, None] if side == "out" else d[None, :, None])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DecouplingWarning)
+        res = robust_decouple(FRF(f, H), restarts=0, refine=False)
+    assert res.chosen.startswith("tensor/")
+    assert res.chosen_candidate.median < 1e-12
+    assert interaction_bound(res.best.decoupled).max() < 1e-12
+
+
+# -- 7. seeds and the summary text --------------------------------------------------------
+@pytest.mark.parametrize("shape", [(3, 3, 3), (4, 3, 3), (3, 5, 2)])
+def test_other_seeds_give_the_same_decoupling_of_a_well_posed_exact_plant(shape):
+    n_out, n_in, r = shape
+    rng = np.random.default_rng(sum(shape))
+    f = np.geomspace(1.0, 100.0, 30)
+    Ty, Tu = rng.standard_normal((n_out, r)), rng.standard_normal((r, n_in))
+    w = f[None, :] / np.geomspace(2.0, 50.0, r)[:, None]
+    H = np.einsum("im,mf,mj->ijf", Ty, 1.0 / (1.0 - w**2 + 0.2j * w), Tu, optimize=True)
+    frf = FRF(f, H)
+    ref = decouple(frf, rank=r, seed=0)
+    again = decouple(frf, rank=r, seed=0)
+    assert np.array_equal(ref.Ty, again.Ty) and np.array_equal(ref.Tu, again.Tu)
+    for seed in (1, 7, 123):
+        d = decouple(frf, rank=r, seed=seed)
+        # the normalisation fixes scale, sign and order: the same factors to rounding
+        # times the conditioning of the planted transforms (about 10)
+        np.testing.assert_allclose(d.Ty, ref.Ty, atol=1e-12)
+        np.testing.assert_allclose(d.Tu, ref.Tu, atol=1e-12)
+        assert d.rel_error < 1e-13
+
+
+def test_summary_text_is_the_fields():
+    f, Ty, S, Tu = _exact()
+    H = np.einsum("im,mf,mj->ijf", Ty, S, Tu, optimize=True)
+    d = decouple(FRF(f, H), band=(2.0, 50.0))
+    text = d.summary()
+    diag = d.diagnostics
+    a = diag.interaction_after.stats["interaction_bound"]
+    b = diag.interaction_before.stats["interaction_bound"]
+    assert f"relative reconstruction error: {d.rel_error:.3e}" in text
+    assert f"cond(Ty) = {diag.cond_Ty:.3g}, cond(Tu) = {diag.cond_Tu:.3g}" in text
+    assert (f"raw {b.median:.3g} / {b.p90:.3g}, decoupled {a.median:.3g} / {a.p90:.3g}"
+            in text)
+    assert "band 2-50 Hz" in text
+    # the reported interaction is the decoupled plant's over the band, recomputed
+    sub = d.decoupled.select(d.decoupled.band_mask(2.0, 50.0))
+    assert a == MeasureStats.of(interaction_bound(sub))
