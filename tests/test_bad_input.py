@@ -404,6 +404,11 @@ API = [
     Bad("integrator-at-0hz", "integrator=-1 with a 0 Hz bin (division by zero)",
         _call(lambda: fd.decouple(with_zero_hz(), integrator=-1)), ValueError,
         "undefined at the 0 Hz bin"),
+    Bad("robust-no-candidate", "robust search of a non-square plant with no candidate at all",
+        _call(lambda: fd.robust_decouple(fd.FRF(F, np.ones((3, 2, F.size))), strategies=(),
+                                         classical=False)),
+        ValueError, r"no candidate to choose from: the identity is not one for a 3 x 2 plant "
+        r"decoupled to 2 channels, strategies=\(\)"),
     Bad("search-integrator-at-0hz", "robust search, integrator=-1 with a 0 Hz bin",
         _call(lambda: fd.robust_decouple(with_zero_hz(), decouple_options={"integrator": -1})),
         ValueError, "undefined at the 0 Hz bin"),

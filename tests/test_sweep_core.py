@@ -444,3 +444,75 @@ def test_summary_text_is_the_fields():
     # the reported interaction is the decoupled plant's over the band, recomputed
     sub = d.decoupled.select(d.decoupled.band_mask(2.0, 50.0))
     assert a == MeasureStats.of(interaction_bound(sub))
+
+
+# -- decouple of a plant whose channels are in units far apart -----------------------------------
+def _exact_modal(n: int = 3, seed: int = 0) -> tuple[FRF, np.ndarray, np.ndarray]:
+    """An exact ``Ty diag(s) Tu`` plant of lightly damped channels, with its ``Ty``, ``Tu``."""
+    rng = np.random.default_rng(seed)
+    f = np.linspace(1.0, 100.0, 200)
+    s = 2j * np.pi * f
+    wn = 2 * np.pi * np.linspace(2.0, 80.0, n)
+    S = 1.0 / (s[None, :] ** 2 + 0.1 * wn[:, None] * s[None, :] + wn[:, None] ** 2)
+    Ty, Tu = rng.standard_normal((n, n)), rng.standard_normal((n, n))
+    return FRF(f, np.einsum("im,mf,mj->ijf", Ty, S, Tu, optimize=True)), Ty, Tu
+
+
+@pytest.mark.parametrize("out_exp, in_exp", [
+    ([0, -5, 2.5], [0, 0, 0]),    # a spread of 10^7.5, above the threshold (2^20)
+    ([0, -8, 4], [0, 0, 0]),      # 1e12: fitted in the data's units, rho(|E|) was 2.4
+    ([0, 0, 0], [30, 0, -12]),    # inputs 1e42 apart
+    ([0, -40, 20], [-60, 0, 30]),
+])
+def test_decouple_is_exact_for_channels_in_units_far_apart(out_exp, in_exp):
+    """An exact plant is decoupled to rounding whatever the units of its channels: a fit in
+    the data's units all but ignored the small channels (median rho(|E|) 1e-8 at a spread of
+    1e9, 2.4 at 1e15); the plant is now fitted balanced by exact powers of two, and the
+    transforms are the planted ones in the data's units."""
+    base, Ty0, Tu0 = _exact_modal()
+    frf = _in_units(base, out_exp, in_exp)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no warning: nothing is wrong with this plant
+        dec = decouple(frf)
+    assert dec.rel_error < 1e-13
+    assert dec.diagnostics.interaction_after.stats["interaction_bound"].max < 1e-12
+    assert any("units far apart" in n for n in dec.diagnostics.notes)
+    # the planted columns of Ty and rows of Tu, in the data's units, up to scale and order
+    d1, d2 = 10.0 ** np.asarray(out_exp, float), 10.0 ** np.asarray(in_exp, float)
+    for got, want in ((dec.Ty / d1[:, None], Ty0), ((dec.Tu / d2[None, :]).T, Tu0.T)):
+        g = got / np.linalg.norm(got, axis=0)
+        w = want / np.linalg.norm(want, axis=0)
+        assert np.abs(g.T @ w).max(axis=1).min() > 1 - 1e-12
+    # the transforms' inverses are those that formed the decoupled plant
+    G = np.einsum("ij,jkf,kl->ilf", dec.output_transform, frf.H, dec.input_transform,
+                  optimize=True)
+    np.testing.assert_allclose(G, dec.decoupled.H, rtol=0, atol=1e-12 * np.abs(G).max())
+
+
+@pytest.mark.filterwarnings("ignore:ill-conditioned transforms")
+def test_decouple_in_ordinary_units_is_fitted_as_it_is():
+    """Below the threshold the plant is fitted in its units, as before (no note)."""
+    base, _, _ = _exact_modal()
+    for frf in (base, _in_units(base, [0, -3, 2], [1, 0, 0])):
+        dec = decouple(frf)
+        assert not any("units far apart" in n for n in dec.diagnostics.notes)
+        assert dec.rel_error < 1e-13
+
+
+def test_negligible_channels_are_told_in_balanced_units():
+    """A rank above the plant's is reported also when its channels are in units far apart,
+    and channels in units far apart are not called negligible for their units alone."""
+    base, _, _ = _exact_modal(4, seed=2)
+    rng = np.random.default_rng(3)
+    f = base.freq
+    s = 2j * np.pi * f
+    S = np.stack([1.0 / (s**2 + 2.0 * s + 400.0), 1.0 / (s**2 + 5.0 * s + 9e4)])
+    H = np.einsum("im,mf,mj->ijf", rng.standard_normal((4, 2)), S, rng.standard_normal((2, 4)),
+                  optimize=True)
+    low_rank = _in_units(FRF(f, H), [0, -12, 6, 0], [0, 0, 0, 0])
+    with pytest.warns(DecouplingWarning, match=r"negligible over the fit band .* lower the rank "
+                                               r"to 2"):
+        decouple(low_rank)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        decouple(_in_units(base, [0, -12, 6, 0], [0, 0, 0, 0]))

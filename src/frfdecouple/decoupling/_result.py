@@ -161,13 +161,13 @@ class Decoupling:
     def input_transform(self) -> np.ndarray:
         """``pinv(Tu)`` ``(n_in, r)``: decoupled controller outputs -> actuators (the
         inverse that forms :attr:`decoupled`, see :func:`transform_inverse`)."""
-        return transform_inverse(self.Tu)
+        return transform_inverse(self.Tu, rescale=bool(self.__dict__.get("_far_units")))
 
     @property
     def output_transform(self) -> np.ndarray:
         """``pinv(Ty)`` ``(r, n_out)``: sensors -> decoupled measurements (the inverse
         that forms :attr:`decoupled`, see :func:`transform_inverse`)."""
-        return transform_inverse(self.Ty)
+        return transform_inverse(self.Ty, rescale=bool(self.__dict__.get("_far_units")))
 
     def reconstruct(self) -> np.ndarray:
         """``Ty diag(siso) Tu`` on the full grid, shape ``(n_out, n_in, n_freq)``."""
@@ -580,7 +580,8 @@ def _cond(M: np.ndarray) -> float:
 INVERSE_COND = 2.0**26
 
 
-def transform_inverse(T: np.ndarray, cond: float | None = None) -> np.ndarray:
+def transform_inverse(T: np.ndarray, cond: float | None = None, *,
+                      rescale: bool = False) -> np.ndarray:
     """``pinv(T)`` of a transform, accurate also for a square ``T`` in units far apart.
 
     ``np.linalg.pinv(T)``, except for a square ``T`` whose condition number (``cond``, when
@@ -590,13 +591,15 @@ def transform_inverse(T: np.ndarray, cond: float | None = None) -> np.ndarray:
     in units 1e12 apart (``cond`` about 1e12) otherwise gave a decoupled plant with
     ``rho(|E|)`` of 1 instead of 0, the pseudo-inverse having dropped or blurred its small
     singular values. Transforms of ordinary condition (every result of the validation
-    pages) keep ``pinv`` and its bits; a ``T`` singular in any units too.
+    pages) keep ``pinv`` and its bits; a ``T`` singular in any units too. ``rescale=True``:
+    a square ``T`` is inverted rescaled whatever its condition (for transforms known to be in
+    units far apart: a fit of a balanced plant mapped back).
     """
     P = np.linalg.pinv(T)
     if T.shape[0] != T.shape[1]:
         return P
     c = _cond(T) if cond is None else cond
-    if not c > INVERSE_COND:
+    if not (rescale or c > INVERSE_COND):
         return P
     r = pow2_unit(T, axis=1)
     Te = T / r[:, None]
@@ -653,15 +656,19 @@ def _cosine_matrix(siso: np.ndarray) -> np.ndarray:
     return G
 
 
-def negligible_channels(siso: np.ndarray) -> tuple[list[int], float] | None:
+def negligible_channels(siso: np.ndarray, scale: np.ndarray | None = None
+                        ) -> tuple[list[int], float] | None:
     """The channels whose norm over the band is below :data:`NEGLIGIBLE_CHANNEL` times the
     strongest one's (indices, and the largest such ratio), else ``None`` (also for ``r = 1``
-    or an all-zero band). ``siso`` ``(r, n_band)`` as fitted."""
+    or an all-zero band). ``siso`` ``(r, n_band)`` as fitted; ``scale`` ``(r,)``: positive
+    factors of the channels' norms (the units they are compared in), default ones."""
     if siso.shape[0] < 2:
         return None
     V = _as_real_pairs(siso) if np.iscomplexobj(siso) else np.asarray(siso, dtype=float)
     V = V / pow2_unit(V)  # exact: the squares neither overflow nor underflow
     n = np.linalg.norm(V, axis=1)
+    if scale is not None:
+        n = n * (scale / pow2_unit(scale))
     top = float(n.max())
     if not top > 0:
         return None
@@ -715,6 +722,7 @@ def build(
     siso: np.ndarray | None = None,
     rel_error: float | None = None,
     scratch: np.ndarray | None = None,
+    channel_units: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Decoupling:
     """Assemble a :class:`Decoupling` from transforms (shared by every decoupler).
 
@@ -722,13 +730,18 @@ def build(
     residual weights the fit used; ``rel_error`` is weighted by them. A caller that
     already holds the least-squares diagonal ``siso`` (``(r, n_freq)`` complex, on the full
     grid) and the relative error over the band weighted as fitted (``rel_error``) passes
-    them (both or neither): they are not computed again.
+    them: they are not computed again (``siso`` alone: ``rel_error`` is computed from it).
 
     ``scratch``: a C-contiguous float64 array the caller gives up, of ``r n_in 2 n_freq``
     entries (the stacked tensor of a fit of all of a square plant's frequencies, once its
     core consistency is taken): the decoupled plant of a large plant (:data:`SCRATCH_MIN`
     entries of ``H`` or more) is formed in its memory (:func:`transform_stack`), not in a
     newly allocated stack. Ignored when of another size. The same bits either way.
+
+    ``channel_units``: the scalings ``(d_out, d_in)`` of a plant fitted balanced (channels in
+    units far apart, see :func:`frfdecouple.decoupling._tensor._unit_scalings`): the
+    channels are told negligible by their norms in the balanced units, ``|s_m|
+    |d_out Ty_m| |Tu_m d_in|``, not in the data's, where units alone set them apart.
     """
     if siso is None:
         siso = siso_least_squares(frf.H, Ty, Tu)
@@ -742,7 +755,9 @@ def build(
     if frf.H.size < SCRATCH_MIN:
         scratch = None  # a small plant: a fresh stack is cheap, the rows' copies are not
     cond_y, cond_u = _cond(Ty), _cond(Tu)
-    dec_H = transform_stack(transform_inverse(Ty, cond_y), frf.H, transform_inverse(Tu, cond_u),
+    far = channel_units is not None  # units far apart: square transforms inverted rescaled
+    dec_H = transform_stack(transform_inverse(Ty, cond_y, rescale=far), frf.H,
+                            transform_inverse(Tu, cond_u, rescale=far),
                             magnitudes=dec_mag, scratch=scratch)
     del scratch  # its memory is the decoupled plant's now (or unused)
     # checked data times real matrices: no copy, no second validation
@@ -777,7 +792,12 @@ def build(
             "is close to non-unique and Ty, Tu may be poorly determined: narrow the band to where "
             "their dynamics differ, or lower the rank"
         )
-    weak = negligible_channels(sub) if check_proportional else None
+    if channel_units is None or not check_proportional:
+        unit_scale = None
+    else:
+        unit_scale = (np.linalg.norm(channel_units[0][:, None] * Ty, axis=0)
+                      * np.linalg.norm(Tu * channel_units[1][None, :], axis=1))
+    weak = negligible_channels(sub, unit_scale) if check_proportional else None
     if weak is not None:
         idx, ratio = weak
         names_w = ", ".join(f"c{m + 1}" for m in idx)
@@ -787,7 +807,18 @@ def build(
             f"channels, so the fit is not unique and the decoupled plant need not be diagonal; "
             f"lower the rank to {r - len(idx)}"
         )
-    if cond_y > COND_WARN or cond_u > COND_WARN:
+    if channel_units is not None:  # channels in units far apart: judged in balanced units
+        bal_y = _cond(channel_units[0][:, None] * Ty)
+        bal_u = _cond(Tu * channel_units[1][None, :])
+        if bal_y > COND_WARN or bal_u > COND_WARN:
+            msgs.append(
+                f"ill-conditioned transforms: in units that balance the channels cond(Ty) = "
+                f"{bal_y:.3g}, cond(Tu) = {bal_u:.3g} (> {COND_WARN:g}; in the data's units "
+                f"{cond_y:.3g} and {cond_u:.3g}); pinv(Ty) can amplify sensor noise by up to "
+                f"{bal_y:.3g}x and pinv(Tu) actuator effort by up to {bal_u:.3g}x relative to "
+                "the best-conditioned direction, each sensor and actuator in those units"
+            )
+    elif cond_y > COND_WARN or cond_u > COND_WARN:
         msgs.append(
             f"ill-conditioned transforms: cond(Ty) = {cond_y:.3g}, cond(Tu) = {cond_u:.3g} "
             f"(> {COND_WARN:g}); pinv(Ty) can amplify sensor noise by up to {cond_y:.3g}x and "
@@ -833,6 +864,8 @@ def build(
     )
     if off is not None:  # a cache of a function of the (read-only) decoupled plant
         object.__setattr__(dec, "_offdiagonal_ratio", off)
+    if far:  # the inverses of input_transform / output_transform: those that formed decoupled
+        object.__setattr__(dec, "_far_units", True)
     return dec
 
 

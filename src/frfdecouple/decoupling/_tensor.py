@@ -13,6 +13,7 @@ from .._errors import as_float_array, check_finite, check_int
 from ..data import FRF, _check_band, _coerce_frf
 from ..preprocessing import (
     Butterworth,
+    equilibrate,
     frequency_weight,
     integrator_factor,
     stack_real_imag,
@@ -30,6 +31,14 @@ log = logging.getLogger("frfdecouple.decoupling")
 #: The CPD solvers of :func:`decouple` (``solver=``): Gauss-Newton / Levenberg-Marquardt
 #: and alternating least squares (see :func:`frfdecouple.cpd`).
 SOLVERS = ("gn", "als")
+
+#: Spread (largest over smallest, a power of two) of the exact power-of-two scalings that
+#: balance the rows, or the columns, of the plant's magnitudes above which :func:`decouple`
+#: fits the balanced plant instead of the plant in its units (see :func:`_unit_scalings`).
+UNIT_SPREAD_MAX = 2.0**20
+#: Frequencies of the band (evenly spaced) from which :func:`_unit_scalings` estimates the
+#: scalings: only their order of magnitude matters.
+UNIT_PROBE = 64
 
 
 def _solver(solver: Any, method: Any, where: str) -> str:
@@ -369,6 +378,15 @@ def decouple(
         frequencies with non-zero weight (after integrator removal, frequency
         weighting and entry weights), among other invalid arguments.
 
+    Notes
+    -----
+    A plant whose channels are in units far apart (the scalings that balance its rows or
+    its columns spread more than ``2^20``, about ``10^6``) is fitted balanced by exact
+    powers of two, without entry weights, and its transforms are mapped back: the fit in
+    the data's units all but ignores the small channels (an exact plant with a spread of
+    ``10^15`` was not decoupled at all). ``diagnostics.notes`` then says so; see
+    [method, section 3](../../../docs/method.md#channels-in-units-far-apart).
+
     References
     ----------
     The method of the 2016 IFAC SYSID paper on tensor-based decoupling of
@@ -417,16 +435,61 @@ def decouple(
                          max_iter=max_iter, tol=tol)
 
 
+def _unit_scalings(frf: FRF, band: tuple[float, float] | None
+                   ) -> tuple[np.ndarray, np.ndarray] | None:
+    """Powers of two ``(d_out, d_in)`` balancing a plant whose channels are in units far
+    apart, or ``None`` (usually).
+
+    The scalings of :func:`frfdecouple.preprocessing.equilibrate` on :data:`UNIT_PROBE`
+    frequencies of the band, rounded to powers of two (exact to apply and undo), when the
+    rows' or the columns' spread more than :data:`UNIT_SPREAD_MAX`. The least-squares fit in
+    the data's units then all but ignores the small channels (they weigh ``spread^-2`` in
+    the objective): measured on an exact 3 x 3 plant with outputs scaled ``1, 10^-e,
+    10^(e/2)`` (a spread of ``10^(1.5 e)``), the decoupled plant's median ``rho(|E|)`` fitted
+    in the data's units was 5e-14 at ``e = 0``, 6.9e-13 at ``e = 3``, 4.5e-12 at ``e = 4``,
+    1e-8 at ``e = 6``, 1e-4 at ``e = 9`` and 2.4 (no decoupling) at ``e = 10``; fitted
+    balanced, below 1e-14 at every ``e`` from 6 to 40. Every example plant of the project
+    spreads over at most ``2^4``, far below the threshold (their fits keep their bits).
+    """
+    sel = _band_slice(frf, band)
+    nb = len(range(*sel.indices(frf.n_freq)))
+    idx = np.unique(np.linspace(0, nb - 1, min(nb, UNIT_PROBE)).round().astype(int))
+    d_out, d_in = equilibrate(frf.H[:, :, sel][:, :, idx])
+    e_out, e_in = np.rint(np.log2(d_out)), np.rint(np.log2(d_in))
+    if max(np.ptp(e_out), np.ptp(e_in)) <= np.log2(UNIT_SPREAD_MAX):
+        return None
+    # centred, so that the balanced plant stays near the data's own magnitudes
+    e_out -= np.rint(np.median(e_out))
+    e_in -= np.rint(np.median(e_in))
+    return np.ldexp(1.0, e_out.astype(int)), np.ldexp(1.0, e_in.astype(int))
+
+
 def _decouple(frf: FRF, rank: int, *, band: tuple[float, float] | None, integrator: int,
               weighting: Any, weights: Any, entry: np.ndarray | None, seed: int, solver: str,
               max_iter: int, tol: float) -> Decoupling:
     """:func:`decouple` after its checks: the fit, the diagnostics and the result."""
-    fast = solver == "gn" and entry is None and integrator == 0 and weighting is None
+    units = _unit_scalings(frf, band) if entry is None else None
+    notes: tuple[str, ...] = ()
+    fit_frf = frf
+    if units is not None:
+        d_out, d_in = units
+        fit_frf = FRF._trusted(frf.freq, frf.H * d_out[:, None, None] * d_in[None, :, None],
+                               inputs=frf.inputs, outputs=frf.outputs)
+        spread = max(float(d_out.max() / d_out.min()), float(d_in.max() / d_in.min()))
+        notes = (f"the channels are in units far apart (their balancing scalings spread over "
+                 f"2^{int(np.log2(spread))}, more than 2^{int(np.log2(UNIT_SPREAD_MAX))}): the "
+                 "CPD was fitted to the plant with its rows and columns scaled by exact powers "
+                 "of two to balance them, and Ty, Tu mapped back; rel_error is in the data's "
+                 "units",)
+    fast = (solver == "gn" and entry is None and integrator == 0 and weighting is None
+            and units is None)
     res, X, fit_w = _fit_stacked(
-        stack_for_fit(frf, rank, band=band, integrator=integrator, weighting=weighting,
+        stack_for_fit(fit_frf, rank, band=band, integrator=integrator, weighting=weighting,
                       entry_weights=entry), rank, seed=seed, solver=solver, max_iter=max_iter,
         tol=tol)
     A, B, _ = res.factors
+    if units is not None:  # H ~ diag(d_out)^-1 A diag(c) B^T diag(d_in)^-1
+        A, B = A / units[0][:, None], B / units[1][:, None]
     Ty, Tu, order = normalise(A, B.T)
     msgs = []
     if not res.converged:
@@ -452,6 +515,12 @@ def _decouple(frf: FRF, rank: int, *, band: tuple[float, float] | None, integrat
     # unit weights (no integrator removal, weighting or entry weights): weighting is a no-op
     unit = entry is None and bool(np.all(fit_w[0, 0] == 1.0))
     siso = rel = None
+    if units is not None:
+        # the least-squares diagonal of the transforms, solved in the balanced units (in the
+        # data's, the Khatri-Rao columns of the transforms are nearly parallel and the solve
+        # loses the small channels): D_out Ty diag(s) Tu D_in ~ D_out H D_in
+        siso = siso_least_squares(fit_frf.H, units[0][:, None] * Ty, Tu * units[1][None, :])
+    del fit_frf
     if fast:
         # the unweighted fit's C is the least-squares diagonal over the band, and its
         # relative error the one build() reports: neither is computed twice
@@ -468,5 +537,5 @@ def _decouple(frf: FRF, rank: int, *, band: tuple[float, float] | None, integrat
         fit_weights=None if unit else fit_w,
         core_consistency=cc, n_iter=res.n_iter, converged=res.converged, history=res.history,
         extra_warnings=tuple(msgs), check_proportional=True, siso=siso, rel_error=rel,
-        scratch=X,
+        scratch=X, notes=notes, channel_units=units,
     )
