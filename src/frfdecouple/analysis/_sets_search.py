@@ -30,7 +30,7 @@ from .._errors import (
 from ..data import FRF
 from ..decoupling._classical import static_decouple, svd_decouple
 from ..decoupling._refine import _in_safe_range, refine_transforms
-from ..decoupling._result import Decoupling, _norm, normalise
+from ..decoupling._result import Decoupling, _norm, normalise, transform_inverse
 from ..decoupling._robust import robust_decouple
 from ..decoupling._tensor import decouple
 from ..interaction import MEASURES, interaction_summary
@@ -54,7 +54,9 @@ __all__ = ["compare_sets", "SetComparison", "SetComparisonRow", "robust_decouple
 def _set_scores(frfs: Sequence[FRF], Ty: np.ndarray, Tu: np.ndarray,
                 band: tuple[float, float] | None, criterion: str) -> tuple[np.ndarray, np.ndarray]:
     """Per set, median and p90 of ``criterion`` on ``pinv(Ty) H_s pinv(Tu)`` over the band."""
-    Py, Pu = np.linalg.pinv(Ty), np.linalg.pinv(Tu)
+    # pinv, or for square transforms in units far apart their exact inverse (as build() forms
+    # the decoupled plant the sets' decouplers report)
+    Py, Pu = transform_inverse(Ty), transform_inverse(Tu)
     med, p90 = [], []
     names = tuple(f"c{m + 1}" for m in range(Ty.shape[1]))
     for frf in frfs:
@@ -867,7 +869,7 @@ def _refine_sets(sets: Sequence[FRF], start: SetCandidate, band: tuple[float, fl
     Ty0, Tu0 = start.Ty, start.Tu
     if Ty0 is None or Tu0 is None:  # pragma: no cover - checked by the caller
         return "no refinement: the start has no transforms"
-    Py, Pu = np.linalg.pinv(Ty0), np.linalg.pinv(Tu0)
+    Py, Pu = transform_inverse(Ty0), transform_inverse(Tu0)
     G0 = np.concatenate([
         _in_safe_range(
             np.einsum("mi,ijf,jn->fmn", Py, h.H[:, :, h.band_mask(*band)], Pu, optimize=True))

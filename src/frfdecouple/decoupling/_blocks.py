@@ -35,6 +35,7 @@ from ._result import (
     _coerce_frf,
     _frequency_weight,
     _validate_transforms,
+    transform_inverse,
     transform_stack,
 )
 from ._tensor import _entry_weights
@@ -168,13 +169,15 @@ class BlockDecoupling:
 
     @property
     def input_transform(self) -> np.ndarray:
-        """``pinv(Tu)`` ``(n_in, r)``: decoupled controller outputs -> actuators."""
-        return np.linalg.pinv(self.Tu)
+        """``pinv(Tu)`` ``(n_in, r)``: decoupled controller outputs -> actuators (the inverse
+        that forms :attr:`decoupled`, see :func:`._result.transform_inverse`)."""
+        return transform_inverse(self.Tu)
 
     @property
     def output_transform(self) -> np.ndarray:
-        """``pinv(Ty)`` ``(r, n_out)``: sensors -> decoupled measurements."""
-        return np.linalg.pinv(self.Ty)
+        """``pinv(Ty)`` ``(r, n_out)``: sensors -> decoupled measurements (the inverse that
+        forms :attr:`decoupled`)."""
+        return transform_inverse(self.Ty)
 
     def reconstruct(self) -> np.ndarray:
         """``Ty blockdiag(S_k) Tu`` on the full grid, shape ``(n_out, n_in, n_freq)``."""
@@ -450,7 +453,7 @@ def build_blocks(frf: FRF, Ty: np.ndarray, Tu: np.ndarray, blocks: tuple[int, ..
     S = block_least_squares(frf.H, Ty, Tu, blocks)
     r = Ty.shape[1]
     names = tuple(f"c{m + 1}" for m in range(r))
-    dec_H = transform_stack(np.linalg.pinv(Ty), frf.H, np.linalg.pinv(Tu))
+    dec_H = transform_stack(transform_inverse(Ty), frf.H, transform_inverse(Tu))
     decoupled = FRF(frf.freq, dec_H, inputs=names, outputs=names)
     sl = _bounds(blocks)
     block_frfs = tuple(FRF(frf.freq, Sk, inputs=names[s], outputs=names[s])
