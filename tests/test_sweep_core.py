@@ -516,3 +516,25 @@ def test_negligible_channels_are_told_in_balanced_units():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         decouple(_in_units(base, [0, -12, 6, 0], [0, 0, 0, 0]))
+
+
+@pytest.mark.parametrize("k", [8, 14, 30])
+def test_decouple_blocks_is_exact_for_channels_in_units_far_apart(k):
+    """A planted block plant with inputs 10^k apart: fitted in the data's units its
+    rel_error was 1.8e-11 (k = 8) to 7e-9 (k = 14); fitted balanced, with the blocks solved
+    and the block convention's orthonormal factors formed row by row, it is exact, and the
+    transforms are not called ill-conditioned for their units."""
+    from frfdecouple import decouple_blocks
+    from frfdecouple.examples import planted_block_system
+
+    p = planted_block_system(5, blocks=(2, 2, 1), n_freq=300, seed=0)
+    frf = _in_units(p.frf, np.zeros(5), np.linspace(-k / 2, k / 2, 5))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        b = decouple_blocks(frf, (2, 2, 1))
+    assert b.rel_error < 1e-13
+    assert b.diagnostics.block_interaction[1] < 1e-11  # p90 of the block interaction bound
+    assert any("units far apart" in n for n in b.diagnostics.notes)
+    G = np.einsum("ij,jkf,kl->ilf", b.output_transform, frf.H, b.input_transform,
+                  optimize=True)
+    np.testing.assert_allclose(G, b.decoupled.H, rtol=0, atol=1e-12 * np.abs(G).max())

@@ -31,14 +31,16 @@ from ..preprocessing._weighting import (
 from ..solver._btd import btd
 from ._result import (
     COND_WARN,
+    _balanced_conds,
     _check_band,
     _coerce_frf,
     _frequency_weight,
     _validate_transforms,
+    pinv_columns_scaled,
     transform_inverse,
     transform_stack,
 )
-from ._tensor import _entry_weights
+from ._tensor import _entry_weights, _unit_notes, _unit_scalings
 
 __all__ = ["BlockDecoupling", "BlockDiagnostics", "decouple_blocks", "block_least_squares",
            "build_blocks", "normalise_blocks", "apply_blocks", "load_block_decoupling",
@@ -171,13 +173,13 @@ class BlockDecoupling:
     def input_transform(self) -> np.ndarray:
         """``pinv(Tu)`` ``(n_in, r)``: decoupled controller outputs -> actuators (the inverse
         that forms :attr:`decoupled`, see :func:`._result.transform_inverse`)."""
-        return transform_inverse(self.Tu)
+        return transform_inverse(self.Tu, rescale=bool(self.__dict__.get("_far_units")))
 
     @property
     def output_transform(self) -> np.ndarray:
         """``pinv(Ty)`` ``(r, n_out)``: sensors -> decoupled measurements (the inverse that
         forms :attr:`decoupled`)."""
-        return transform_inverse(self.Ty)
+        return transform_inverse(self.Ty, rescale=bool(self.__dict__.get("_far_units")))
 
     def reconstruct(self) -> np.ndarray:
         """``Ty blockdiag(S_k) Tu`` on the full grid, shape ``(n_out, n_in, n_freq)``."""
@@ -260,15 +262,19 @@ def _bounds(blocks: Sequence[int]) -> list[slice]:
 
 
 def block_least_squares(H: np.ndarray, Ty: np.ndarray, Tu: np.ndarray,
-                        blocks: Sequence[int]) -> list[np.ndarray]:
+                        blocks: Sequence[int], *, scale_columns: bool = False
+                        ) -> list[np.ndarray]:
     """Least-squares blocks ``S_k(f) = argmin ||H(f) - sum_k Ty_k S_k(f) Tu_k||_F``.
 
-    Returns one complex ``(L_k, L_k, n_freq)`` array per block.
+    Returns one complex ``(L_k, L_k, n_freq)`` array per block. ``scale_columns``: the
+    design's columns scaled by exact powers of two first (see
+    :func:`._result.pinv_columns_scaled`), for transforms in units far apart.
     """
     sl = _bounds(blocks)
     M = np.concatenate([np.kron(Ty[:, s], Tu[s].T) for s in sl], axis=1)
     # the small design's pseudo-inverse once, then one product over the frequencies
-    sol = np.linalg.pinv(M) @ H.reshape(-1, H.shape[2])
+    P = pinv_columns_scaled(M) if scale_columns else np.linalg.pinv(M)
+    sol = P @ H.reshape(-1, H.shape[2])
     out, q = [], 0
     for L in blocks:
         out.append(np.asarray(sol[q:q + L * L], dtype=complex).reshape(L, L, -1))
@@ -367,8 +373,23 @@ def _in_safe_range(S: np.ndarray) -> np.ndarray:
     return S if unit == 1.0 else S / unit
 
 
+def _qr_rowwise(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``T = Q R`` with ``R`` of the QR factorisation and ``Q = T R^-1`` row by row: each row of
+    ``Q`` as accurate as the same row of ``T``, where Householder's ``Q`` is accurate relative
+    to the largest rows only (rows in units far apart lose their digits). ``R`` with a zero
+    diagonal entry: Householder's factors."""
+    R = np.asarray(np.linalg.qr(T, mode="r"))
+    if not np.all(np.abs(np.diag(R)) > 0):
+        Qh, Rh = np.linalg.qr(T)
+        return Qh, Rh
+    from scipy.linalg import solve_triangular  # imported here: slow to import
+
+    Q = solve_triangular(R, T.T, trans="T", lower=False).T  # T R^-1
+    return Q, R
+
+
 def normalise_blocks(Ty: np.ndarray, Tu: np.ndarray, blocks: Sequence[int],
-                     S_fit: Sequence[np.ndarray]
+                     S_fit: Sequence[np.ndarray], *, rowwise: bool = False
                      ) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
     """Apply the block convention (method section 9); returns ``(Ty, Tu, blocks)``.
 
@@ -380,7 +401,8 @@ def normalise_blocks(Ty: np.ndarray, Tu: np.ndarray, blocks: Sequence[int],
     energy; each column of ``Ty`` and row of ``Tu`` signed so that its
     largest-magnitude entry is positive. Blocks keep the order of their sizes
     as given; blocks of equal size are ordered by the output with the largest
-    row norm of ``Ty_k`` (then the input by ``Tu_k``).
+    row norm of ``Ty_k`` (then the input by ``Tu_k``). ``rowwise``: the orthonormal factors
+    formed row by row (:func:`_qr_rowwise`), for transforms in units far apart.
     """
     Ty = np.array(Ty, dtype=float)
     Tu = np.array(Tu, dtype=float)
@@ -388,8 +410,9 @@ def normalise_blocks(Ty: np.ndarray, Tu: np.ndarray, blocks: Sequence[int],
     keys = []
     for s, S in zip(sl, S_fit, strict=True):
         S = _in_safe_range(S)
-        Qy, Ry = np.linalg.qr(Ty[:, s])
-        Qu, Ru = np.linalg.qr(Tu[s].T)
+        qr = _qr_rowwise if rowwise else np.linalg.qr
+        Qy, Ry = qr(Ty[:, s])
+        Qu, Ru = qr(Tu[s].T)
         Sk = np.einsum("pa,abf,qb->pqf", Ry, S, Ru, optimize=True)  # Ry S Ru^T
         U, V = _diagonalising_rotation(Sk)
         Y = Qy @ U
@@ -448,12 +471,27 @@ def build_blocks(frf: FRF, Ty: np.ndarray, Tu: np.ndarray, blocks: tuple[int, ..
                  fit_weights: np.ndarray | None = None, n_iter: int | None = None,
                  converged: bool | None = None, init: str | None = None,
                  history: tuple[float, ...] = (), extra_warnings: tuple[str, ...] = (),
-                 notes: tuple[str, ...] = (), emit: bool = True) -> BlockDecoupling:
-    """Assemble a :class:`BlockDecoupling` from transforms (fitted or given)."""
-    S = block_least_squares(frf.H, Ty, Tu, blocks)
+                 notes: tuple[str, ...] = (), emit: bool = True,
+                 channel_units: tuple[np.ndarray, np.ndarray] | None = None
+                 ) -> BlockDecoupling:
+    """Assemble a :class:`BlockDecoupling` from transforms (fitted or given).
+
+    ``channel_units``: the power-of-two scalings ``(d_out, d_in)`` of a plant fitted balanced
+    (channels in units far apart, see :func:`frfdecouple.decoupling._tensor._unit_scalings`):
+    the blocks are then solved in the balanced units, square transforms are inverted
+    rescaled, and the conditioning is judged in the balanced units."""
+    if channel_units is None:
+        S = block_least_squares(frf.H, Ty, Tu, blocks)
+    else:
+        d_out, d_in = channel_units
+        S = block_least_squares(frf.H * d_out[:, None, None] * d_in[None, :, None],
+                                d_out[:, None] * Ty, Tu * d_in[None, :], blocks,
+                                scale_columns=True)
     r = Ty.shape[1]
     names = tuple(f"c{m + 1}" for m in range(r))
-    dec_H = transform_stack(transform_inverse(Ty), frf.H, transform_inverse(Tu))
+    far = channel_units is not None
+    dec_H = transform_stack(transform_inverse(Ty, rescale=far), frf.H,
+                            transform_inverse(Tu, rescale=far))
     decoupled = FRF(frf.freq, dec_H, inputs=names, outputs=names)
     sl = _bounds(blocks)
     block_frfs = tuple(FRF(frf.freq, Sk, inputs=names[s], outputs=names[s])
@@ -475,7 +513,15 @@ def build_blocks(frf: FRF, Ty: np.ndarray, Tu: np.ndarray, blocks: tuple[int, ..
     within = _stats(block_interaction_bound(band_dec, (1,) * r))[0]
     cond_y, cond_u = _cond(Ty), _cond(Tu)
     msgs = list(extra_warnings)
-    if cond_y > COND_WARN or cond_u > COND_WARN:
+    if channel_units is not None:  # channels in units far apart: judged in balanced units
+        bal_y, bal_u = _balanced_conds(Ty, Tu, channel_units)
+        if bal_y > COND_WARN or bal_u > COND_WARN:
+            msgs.append(
+                f"ill-conditioned transforms: in units that balance the channels cond(Ty) = "
+                f"{bal_y:.3g}, cond(Tu) = {bal_u:.3g} (> {COND_WARN:g}; in the data's units "
+                f"{cond_y:.3g} and {cond_u:.3g}); pinv(Ty) can amplify sensor noise by up to "
+                f"{bal_y:.3g}x and pinv(Tu) actuator effort by up to {bal_u:.3g}x")
+    elif cond_y > COND_WARN or cond_u > COND_WARN:
         msgs.append(
             f"ill-conditioned transforms: cond(Ty) = {cond_y:.3g}, cond(Tu) = {cond_u:.3g} "
             f"(> {COND_WARN:g}); pinv(Ty) can amplify sensor noise by up to {cond_y:.3g}x and "
@@ -491,9 +537,12 @@ def build_blocks(frf: FRF, Ty: np.ndarray, Tu: np.ndarray, blocks: tuple[int, ..
     Tu = np.array(Tu, dtype=float)
     Ty.setflags(write=False)
     Tu.setflags(write=False)
-    return BlockDecoupling(Ty=Ty, Tu=Tu, blocks=tuple(blocks), block_frfs=block_frfs,
-                           decoupled=decoupled, rel_error=rel, method=method,
-                           options=dict(options), diagnostics=diag, frf=frf, band=band)
+    dec = BlockDecoupling(Ty=Ty, Tu=Tu, blocks=tuple(blocks), block_frfs=block_frfs,
+                          decoupled=decoupled, rel_error=rel, method=method,
+                          options=dict(options), diagnostics=diag, frf=frf, band=band)
+    if far:  # the inverses of input_transform / output_transform: those that formed decoupled
+        object.__setattr__(dec, "_far_units", True)
+    return dec
 
 
 def decouple_blocks(
@@ -605,7 +654,11 @@ def decouple_blocks(
         raise ValueError("the integrator removal and frequency weighting give zero weight to "
                          "every frequency of the fit band")
     Hb = frf.H[:, :, mask]
-    X = stack_real_imag(Hb * scalar)
+    units = _unit_scalings(frf, band) if entry is None else None
+    if units is None:
+        X = stack_real_imag(Hb * scalar)
+    else:  # channels in units far apart: the balanced plant is fitted (see decouple)
+        X = stack_real_imag(Hb * scalar * units[0][:, None, None] * units[1][None, :, None])
     if not np.any(X):
         raise ValueError("H is all zero over the fit band: there is nothing to decouple")
     fit_w = np.broadcast_to(np.abs(scalar), Hb.shape)
@@ -617,10 +670,15 @@ def decouple_blocks(
     res = btd(X, sizes, weights=W, init=init, max_iter=max_iter, tol=tol, seed=seed)
     A, B = res.A, res.B
     # the blocks as fitted (weighted per frequency as the fit weighted them) fix the rotation
-    S_fit = block_least_squares(Hb, A, B.T, sizes)
+    if units is None:
+        S_fit = block_least_squares(Hb, A, B.T, sizes)
+    else:  # solved in the balanced units, then A, B mapped back to the data's
+        S_fit = block_least_squares(Hb * units[0][:, None, None] * units[1][None, :, None],
+                                    A, B.T, sizes, scale_columns=True)
+        A, B = A / units[0][:, None], B / units[1][:, None]
     fw = _frequency_weight(np.asarray(fit_w))
     S_fit = [S * fw for S in S_fit]
-    Ty, Tu, sizes = normalise_blocks(A, B.T, sizes, S_fit)
+    Ty, Tu, sizes = normalise_blocks(A, B.T, sizes, S_fit, rowwise=units is not None)
     msgs = []
     if not res.converged:
         msgs.append(f"the block term decomposition did not converge within {res.n_iter} "
@@ -635,7 +693,8 @@ def decouple_blocks(
     log.info("decouple_blocks: blocks %s, band %s, rel error %.3e", sizes, band, res.rel_error)
     return build_blocks(frf, Ty, Tu, sizes, method="btd", options=options, band=band,
                         fit_weights=np.array(fit_w), n_iter=res.n_iter, converged=res.converged,
-                        init=res.init, history=res.history, extra_warnings=tuple(msgs))
+                        init=res.init, history=res.history, extra_warnings=tuple(msgs),
+                        notes=_unit_notes(units), channel_units=units)
 
 
 def apply_blocks(frf: Any, Ty: Any, Tu: Any, blocks: Sequence[int], *,

@@ -461,16 +461,36 @@ def _residual_norm(H: np.ndarray, Ty: np.ndarray, siso: np.ndarray, Tu: np.ndarr
     return float(np.linalg.norm(norms / unit)) * unit
 
 
-def siso_least_squares(H: np.ndarray, Ty: np.ndarray, Tu: np.ndarray) -> np.ndarray:
+def siso_least_squares(H: np.ndarray, Ty: np.ndarray, Tu: np.ndarray, *,
+                       scale_columns: bool = False) -> np.ndarray:
     """Least-squares diagonal ``s(f) = argmin ||H(f) - Ty diag(s) Tu||_F`` per frequency.
 
     Returns ``(r, n_freq)`` complex: the minimum-norm solution ``pinv(M) vec(H(f))`` with
     ``M`` the Khatri-Rao product of the transforms, applied to all frequencies at once.
+    ``scale_columns=True``: ``M``'s columns scaled to norms near 1 by exact powers of two
+    first (:func:`pinv_columns_scaled`), for transforms whose channels differ in scale by
+    many orders (the same solution for full column rank, without the pseudo-inverse's
+    cut-off of the small columns).
     """
     # vec(Ty diag(s) Tu) = M s with M[(i, j), m] = Ty[i, m] Tu[m, j]
     M = khatri_rao_transforms(Ty, Tu)
     rhs = _as_real_pairs(H).reshape(M.shape[0], -1)
-    return _from_real_pairs(np.linalg.pinv(M) @ rhs)
+    P = pinv_columns_scaled(M) if scale_columns else np.linalg.pinv(M)
+    return _from_real_pairs(P @ rhs)
+
+
+def pinv_columns_scaled(M: np.ndarray) -> np.ndarray:
+    """``pinv(M)`` computed as ``diag(c)^-1 pinv(M diag(c)^-1)`` with ``c`` the powers of two
+    nearest the columns' largest entries (:func:`pow2_unit`: exact scalings, 1 for a zero
+    column).
+
+    For full column rank it is ``pinv(M)``; where the columns' norms span many orders (the
+    design of transforms whose channels are in units far apart) ``np.linalg.pinv`` cuts the
+    small columns off at ``1e-15`` of the largest singular value, or loses their digits,
+    and the scaled form does not.
+    """
+    c = pow2_unit(M, axis=0)
+    return np.asarray(np.linalg.pinv(M / c[None, :]) / c[:, None])
 
 
 def normalise(Ty: np.ndarray, Tu: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -609,6 +629,19 @@ def transform_inverse(T: np.ndarray, cond: float | None = None, *,
     if not s[-1] > Te.shape[0] * np.finfo(float).eps * s[0]:
         return P  # singular in these units too
     return np.asarray(np.linalg.inv(Te) / u[:, None] / r[None, :])
+
+
+def _balanced_conds(Ty: np.ndarray, Tu: np.ndarray,
+                    units: tuple[np.ndarray, np.ndarray]) -> tuple[float, float]:
+    """``cond`` of ``diag(d_out) Ty`` and ``Tu diag(d_in)`` with unit-norm columns (rows): the
+    conditioning of transforms in the units that balance the plant's channels, where each
+    channel's scale is a unit, not a direction."""
+    Y = units[0][:, None] * Ty
+    U = Tu * units[1][None, :]
+    Y = Y / pow2_unit(Y, axis=0)[None, :]
+    U = U / pow2_unit(U, axis=1)[:, None]
+    return (_cond(Y / np.linalg.norm(Y, axis=0)[None, :]),
+            _cond(U / np.linalg.norm(U, axis=1)[:, None]))
 
 
 def _norm(a: np.ndarray) -> float:
@@ -808,8 +841,7 @@ def build(
             f"lower the rank to {r - len(idx)}"
         )
     if channel_units is not None:  # channels in units far apart: judged in balanced units
-        bal_y = _cond(channel_units[0][:, None] * Ty)
-        bal_u = _cond(Tu * channel_units[1][None, :])
+        bal_y, bal_u = _balanced_conds(Ty, Tu, channel_units)
         if bal_y > COND_WARN or bal_u > COND_WARN:
             msgs.append(
                 f"ill-conditioned transforms: in units that balance the channels cond(Ty) = "

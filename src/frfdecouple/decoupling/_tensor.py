@@ -464,23 +464,30 @@ def _unit_scalings(frf: FRF, band: tuple[float, float] | None
     return np.ldexp(1.0, e_out.astype(int)), np.ldexp(1.0, e_in.astype(int))
 
 
+def _unit_notes(units: tuple[np.ndarray, np.ndarray] | None) -> tuple[str, ...]:
+    """The note of a fit of a plant balanced by :func:`_unit_scalings` (none without)."""
+    if units is None:
+        return ()
+    d_out, d_in = units
+    spread = max(float(d_out.max() / d_out.min()), float(d_in.max() / d_in.min()))
+    return (f"the channels are in units far apart (their balancing scalings spread over "
+            f"2^{int(np.log2(spread))}, more than 2^{int(np.log2(UNIT_SPREAD_MAX))}): the "
+            "decomposition was fitted to the plant with its rows and columns scaled by exact "
+            "powers of two to balance them, and Ty, Tu mapped back; rel_error is in the "
+            "data's units",)
+
+
 def _decouple(frf: FRF, rank: int, *, band: tuple[float, float] | None, integrator: int,
               weighting: Any, weights: Any, entry: np.ndarray | None, seed: int, solver: str,
               max_iter: int, tol: float) -> Decoupling:
     """:func:`decouple` after its checks: the fit, the diagnostics and the result."""
     units = _unit_scalings(frf, band) if entry is None else None
-    notes: tuple[str, ...] = ()
+    notes = _unit_notes(units)
     fit_frf = frf
     if units is not None:
         d_out, d_in = units
         fit_frf = FRF._trusted(frf.freq, frf.H * d_out[:, None, None] * d_in[None, :, None],
                                inputs=frf.inputs, outputs=frf.outputs)
-        spread = max(float(d_out.max() / d_out.min()), float(d_in.max() / d_in.min()))
-        notes = (f"the channels are in units far apart (their balancing scalings spread over "
-                 f"2^{int(np.log2(spread))}, more than 2^{int(np.log2(UNIT_SPREAD_MAX))}): the "
-                 "CPD was fitted to the plant with its rows and columns scaled by exact powers "
-                 "of two to balance them, and Ty, Tu mapped back; rel_error is in the data's "
-                 "units",)
     fast = (solver == "gn" and entry is None and integrator == 0 and weighting is None
             and units is None)
     res, X, fit_w = _fit_stacked(
@@ -519,7 +526,8 @@ def _decouple(frf: FRF, rank: int, *, band: tuple[float, float] | None, integrat
         # the least-squares diagonal of the transforms, solved in the balanced units (in the
         # data's, the Khatri-Rao columns of the transforms are nearly parallel and the solve
         # loses the small channels): D_out Ty diag(s) Tu D_in ~ D_out H D_in
-        siso = siso_least_squares(fit_frf.H, units[0][:, None] * Ty, Tu * units[1][None, :])
+        siso = siso_least_squares(fit_frf.H, units[0][:, None] * Ty, Tu * units[1][None, :],
+                                  scale_columns=True)
     del fit_frf
     if fast:
         # the unweighted fit's C is the least-squares diagonal over the band, and its
