@@ -538,3 +538,20 @@ def test_decouple_blocks_is_exact_for_channels_in_units_far_apart(k):
     G = np.einsum("ij,jkf,kl->ilf", b.output_transform, frf.H, b.input_transform,
                   optimize=True)
     np.testing.assert_allclose(G, b.decoupled.H, rtol=0, atol=1e-12 * np.abs(G).max())
+
+
+@pytest.mark.parametrize("out_exp", [[0, -4, 2], [0, -8, 4], [0, -20, 10]])
+def test_decouple_sets_is_exact_for_channels_in_units_far_apart(out_exp):
+    """Two exact sets of one plant (other grids, other gains) in units far apart: the pooled
+    fit in the data's units gave rel_error 6e-13 at 1e12 and 3.6e-4 at 1e30 (and a set 'less
+    diagonally dominant than the raw plant'); fitted balanced, it is exact."""
+    from frfdecouple import decouple_sets
+
+    base, _, _ = _exact_modal()
+    other = FRF(base.freq[::2], 1.5 * base.H[:, :, ::2])
+    sets = [_in_units(base, out_exp, [0, 0, 0]), _in_units(other, out_exp, [0, 0, 0])]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = decouple_sets(sets)
+    assert r.rel_error < 1e-13 and r.worst_median < 1e-12
+    assert any("units far apart" in n for n in r.notes)

@@ -28,6 +28,7 @@ from ..decoupling._result import (
     channel_cosines,
     normalise,
 )
+from ..decoupling._tensor import UNIT_PROBE, _unit_notes, unit_scalings_of
 from ..preprocessing._strategies import STRATEGIES, applicable_strategies, strategy_weights
 from ..preprocessing._weighting import (
     Butterworth,
@@ -175,14 +176,18 @@ def _set_tensor(frf: FRF, band: tuple[float, float] | None, integrator: int,
         else:
             W = np.concatenate([Wb, Wb], axis=2)
         fit_w = fit_w * Wb
-    data = X if W is None else W * X
-    unit = pow2_unit(data)
-    norm = float(np.linalg.norm(data / unit)) * unit
+    norm = _tensor_norm(X if W is None else W * X)
     if norm == 0:
         raise ValueError(
             f"frfs[{k}] is zero over the fit band once weighted (integrator removal, frequency "
             "weighting, entry weights): it carries nothing to fit; drop it or widen the band")
     return _SetTensor(X=X, W=W, fit_w=np.array(fit_w), norm=norm)
+
+
+def _tensor_norm(data: np.ndarray) -> float:
+    """Frobenius norm with an exact power-of-two scaling first (no under/overflow)."""
+    unit = pow2_unit(data)
+    return float(np.linalg.norm(data / unit)) * unit
 
 
 def _dominance_message(norms: np.ndarray, labels: Sequence[str]) -> str | None:
@@ -381,15 +386,17 @@ def _assemble(frfs: Sequence[FRF], labels: tuple[str, ...], Ty: np.ndarray, Tu: 
               set_norms: np.ndarray,
               normalise_sets: bool, core_cc: float | None = None, n_iter: int | None = None,
               converged: bool | None = None, warnings_: Sequence[str] = (),
-              notes: Sequence[str] = (), emit: bool = True) -> SetDecoupling:
-    """Evaluate the common ``Ty``, ``Tu`` on every set and build the result."""
+              notes: Sequence[str] = (), emit: bool = True,
+              channel_units: tuple[np.ndarray, np.ndarray] | None = None) -> SetDecoupling:
+    """Evaluate the common ``Ty``, ``Tu`` on every set and build the result
+    (``channel_units``: the scalings of a fit of the sets balanced, see :func:`build`)."""
     per_set = []
     msgs = list(warnings_)
     for frf, lab, fw in zip(frfs, labels, fit_ws, strict=True):
         # each set alone may be rank deficient (channels proportional within it): the
         # uniqueness check belongs to the stacked channels below, not to each set
         d = build(frf, Ty, Tu, method=method, options=options, band=band, fit_weights=fw,
-                  emit=False)
+                  emit=False, channel_units=channel_units)
         per_set.append(d)
         msgs += [f"{lab}: {w}" for w in d.diagnostics.warnings if not w.startswith("ill-cond")]
     cond_msgs = [w for w in per_set[0].diagnostics.warnings if w.startswith("ill-cond")]
@@ -570,7 +577,26 @@ def decouple_sets(
         dom = _dominance_message(norms, names)
         if dom is not None:
             msgs.append(dom)
-    scale = 1.0 / norms if normalise_sets else np.ones(len(sets))
+    # channels in units far apart (the same units in every set): the sets are fitted
+    # balanced by exact powers of two, as decouple fits one plant (see its Notes)
+    units = None
+    if all(t.W is None for t in tensors):
+        probes = []
+        for frf in sets:
+            mask = np.flatnonzero(np.ones(frf.n_freq, bool) if band is None
+                                  else frf.band_mask(*band))
+            pick = np.unique(np.linspace(0, mask.size - 1, min(mask.size, UNIT_PROBE))
+                             .round().astype(int))
+            probes.append(frf.H[:, :, mask[pick]])
+        units = unit_scalings_of(probes)
+    if units is None:
+        fit_norms = norms
+    else:
+        D = units[0][:, None, None] * units[1][None, :, None]
+        tensors = [_SetTensor(X=t.X * D, W=None, fit_w=t.fit_w, norm=_tensor_norm(t.X * D))
+                   for t in tensors]
+        fit_norms = np.array([t.norm for t in tensors])
+    scale = 1.0 / fit_norms if normalise_sets else np.ones(len(sets))
     X = np.concatenate([t.X * c for t, c in zip(tensors, scale, strict=True)], axis=2)
     W = None
     if any(t.W is not None for t in tensors):
@@ -594,10 +620,13 @@ def decouple_sets(
             raise ValueError(
                 f"init (Ty, Tu) must have shapes {(sets[0].n_out, rank)} and "
                 f"{(rank, sets[0].n_in)}, got {Ty0.shape} and {Tu0.shape}")
-        init = (Ty0, Tu0.T)
+        init = ((Ty0, Tu0.T) if units is None
+                else (units[0][:, None] * Ty0, (Tu0 * units[1][None, :]).T))
     res = cpd(X, rank, weights=W, seed=seed, method=method, max_iter=max_iter,  # type: ignore[arg-type]
               tol=tol, init=init)
     A, B, _ = res.factors
+    if units is not None:  # H ~ diag(d_out)^-1 A diag(c) B^T diag(d_in)^-1
+        A, B = A / units[0][:, None], B / units[1][:, None]
     Ty, Tu, _order = normalise(A, B.T)
     if not res.converged:
         msgs.append(
@@ -614,9 +643,11 @@ def decouple_sets(
         "seed": seed, "normalise_sets": bool(normalise_sets), "method": method,
         "max_iter": max_iter, "tol": tol,
     }
-    notes = [f"{len(sets)} sets, {X.shape[2] // 2} stacked frequencies"]
+    notes = [f"{len(sets)} sets, {X.shape[2] // 2} stacked frequencies", *_unit_notes(units)]
     return _assemble(
         sets, names, Ty, Tu, band=band, method="sets", options=options,
-        fit_ws=[t.fit_w for t in tensors], rel_error=res.rel_error, set_norms=norms,
+        fit_ws=[t.fit_w for t in tensors],
+        # fitted balanced: the sets' RMS relative error in the data's units
+        rel_error=res.rel_error if units is None else None, set_norms=norms,
         normalise_sets=bool(normalise_sets), core_cc=cc, n_iter=res.n_iter,
-        converged=res.converged, warnings_=msgs, notes=notes)
+        converged=res.converged, warnings_=msgs, notes=notes, channel_units=units)

@@ -772,11 +772,20 @@ def build(
     newly allocated stack. Ignored when of another size. The same bits either way.
 
     ``channel_units``: the scalings ``(d_out, d_in)`` of a plant fitted balanced (channels in
-    units far apart, see :func:`frfdecouple.decoupling._tensor._unit_scalings`): the
-    channels are told negligible by their norms in the balanced units, ``|s_m|
-    |d_out Ty_m| |Tu_m d_in|``, not in the data's, where units alone set them apart.
+    units far apart, see :func:`frfdecouple.decoupling._tensor._unit_scalings`): ``siso``
+    (when not given) is solved in the balanced units, square transforms are inverted
+    rescaled, and the conditioning and the negligible channels are judged in the balanced
+    units (``|s_m| |d_out Ty_m| |Tu_m d_in|`` for a channel), not in the data's, where units
+    alone set them apart.
     """
-    if siso is None:
+    if siso is None and channel_units is not None:
+        # the least-squares diagonal solved in the balanced units (in the data's, the
+        # Khatri-Rao columns of the transforms are nearly parallel and the solve loses the
+        # small channels): D_out Ty diag(s) Tu D_in ~ D_out H D_in
+        d_out, d_in = channel_units
+        siso = siso_least_squares(frf.H * d_out[:, None, None] * d_in[None, :, None],
+                                  d_out[:, None] * Ty, Tu * d_in[None, :], scale_columns=True)
+    elif siso is None:
         siso = siso_least_squares(frf.H, Ty, Tu)
     names = tuple(f"c{m + 1}" for m in range(Ty.shape[1]))
     mask = _band_mask(frf, band)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import logging
 import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -437,24 +437,32 @@ def decouple(
 
 def _unit_scalings(frf: FRF, band: tuple[float, float] | None
                    ) -> tuple[np.ndarray, np.ndarray] | None:
-    """Powers of two ``(d_out, d_in)`` balancing a plant whose channels are in units far
-    apart, or ``None`` (usually).
-
-    The scalings of :func:`frfdecouple.preprocessing.equilibrate` on :data:`UNIT_PROBE`
-    frequencies of the band, rounded to powers of two (exact to apply and undo), when the
-    rows' or the columns' spread more than :data:`UNIT_SPREAD_MAX`. The least-squares fit in
-    the data's units then all but ignores the small channels (they weigh ``spread^-2`` in
-    the objective): measured on an exact 3 x 3 plant with outputs scaled ``1, 10^-e,
-    10^(e/2)`` (a spread of ``10^(1.5 e)``), the decoupled plant's median ``rho(|E|)`` fitted
-    in the data's units was 5e-14 at ``e = 0``, 6.9e-13 at ``e = 3``, 4.5e-12 at ``e = 4``,
-    1e-8 at ``e = 6``, 1e-4 at ``e = 9`` and 2.4 (no decoupling) at ``e = 10``; fitted
-    balanced, below 1e-14 at every ``e`` from 6 to 40. Every example plant of the project
-    spreads over at most ``2^4``, far below the threshold (their fits keep their bits).
-    """
+    """:func:`unit_scalings_of` the plant on :data:`UNIT_PROBE` frequencies of the band
+    (evenly spaced)."""
     sel = _band_slice(frf, band)
     nb = len(range(*sel.indices(frf.n_freq)))
     idx = np.unique(np.linspace(0, nb - 1, min(nb, UNIT_PROBE)).round().astype(int))
-    d_out, d_in = equilibrate(frf.H[:, :, sel][:, :, idx])
+    return unit_scalings_of([frf.H[:, :, sel][:, :, idx]])
+
+
+def unit_scalings_of(stacks: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray] | None:
+    """Powers of two ``(d_out, d_in)`` balancing a plant whose channels are in units far
+    apart, or ``None`` (usually).
+
+    ``stacks``: samples ``(n_out, n_in, k)`` of the plant (of several sets of the same
+    channels: their frequencies side by side). The scalings of
+    :func:`frfdecouple.preprocessing.equilibrate`, rounded to powers of two (exact to apply
+    and undo), when the rows' or the columns' spread more than :data:`UNIT_SPREAD_MAX`. The
+    least-squares fit in the data's units then all but ignores the small channels (they
+    weigh ``spread^-2`` in the objective): measured on an exact 3 x 3 plant with outputs
+    scaled ``1, 10^-e, 10^(e/2)`` (a spread of ``10^(1.5 e)``), the decoupled plant's median
+    ``rho(|E|)`` fitted in the data's units was 5e-14 at ``e = 0``, 6.9e-13 at ``e = 3``,
+    4.5e-12 at ``e = 4``, 1e-8 at ``e = 6``, 1e-4 at ``e = 9`` and 2.4 (no decoupling) at
+    ``e = 10``; fitted balanced, below 1e-14 at every ``e`` from 4 to 40. Every example
+    plant of the project spreads over at most ``2^4``, far below the threshold (their fits
+    keep their bits).
+    """
+    d_out, d_in = equilibrate(np.concatenate(list(stacks), axis=2))
     e_out, e_in = np.rint(np.log2(d_out)), np.rint(np.log2(d_in))
     if max(np.ptp(e_out), np.ptp(e_in)) <= np.log2(UNIT_SPREAD_MAX):
         return None
@@ -522,13 +530,7 @@ def _decouple(frf: FRF, rank: int, *, band: tuple[float, float] | None, integrat
     # unit weights (no integrator removal, weighting or entry weights): weighting is a no-op
     unit = entry is None and bool(np.all(fit_w[0, 0] == 1.0))
     siso = rel = None
-    if units is not None:
-        # the least-squares diagonal of the transforms, solved in the balanced units (in the
-        # data's, the Khatri-Rao columns of the transforms are nearly parallel and the solve
-        # loses the small channels): D_out Ty diag(s) Tu D_in ~ D_out H D_in
-        siso = siso_least_squares(fit_frf.H, units[0][:, None] * Ty, Tu * units[1][None, :],
-                                  scale_columns=True)
-    del fit_frf
+    del fit_frf  # with units: build() solves siso in the balanced units
     if fast:
         # the unweighted fit's C is the least-squares diagonal over the band, and its
         # relative error the one build() reports: neither is computed twice
