@@ -9,6 +9,7 @@ from ..interaction import interaction_summary
 from ..io import atomic_path
 from ..presentation import report
 from ._common import (
+    CLIError,
     add_command,
     add_fit_options,
     add_input_options,
@@ -150,6 +151,9 @@ def run_report(args: argparse.Namespace) -> int:
     matplotlib.use("Agg")
 
     out = output_path(args.output, args, inputs=(args.input,))
+    if out is not None and out.suffix.lower() not in (".html", ".htm"):
+        raise CLIError(f"-o/--output must end in .html or .htm (the report is one HTML page), "
+                       f"got {str(out)!r}")
     frf = read_frf(args.input, args)
     band, opts = _split(args)
     progress(f"comparing {', '.join(args.methods)} and drawing the report")

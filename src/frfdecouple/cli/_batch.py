@@ -102,9 +102,9 @@ def _method_options(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
         band = opts.pop("band", None)
         seed = opts.pop("seed")
         return "robust", {"band": band, "seed": seed, "decouple_options": opts}
-    if any(opts.get(k) for k in ("rank", "integrator")) or "weighting" in opts:
+    if any(opts.get(k) for k in ("rank", "integrator", "seed")) or "weighting" in opts:
         raise CLIError(f"--method {args.method} takes --band only (no --rank, --integrator, "
-                       "--butter)")
+                       "--butter, --seed: the classical decouplers have no fit)")
     return args.method, {"band": opts.get("band")}
 
 

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from ._common import CLIError, note, progress
+from ._common import CLIError, note, progress, save_figure
 
 __all__ = ["parse_blocks", "run_blocks"]
 
@@ -64,15 +64,10 @@ def run_blocks(args: argparse.Namespace, frf: Any, opts: dict[str, Any],
         import matplotlib
 
         matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
 
-        from ..io._atomic import atomic_path
         from ..presentation._blocks import plot_block_bode
 
         progress("drawing the block Bode matrix")
-        fig = plot_block_bode(dec).figure
-        with atomic_path(plot_out) as tmp:
-            fig.savefig(tmp, dpi=110, format=plot_out.suffix.lstrip(".").lower())
-        plt.close(fig)
+        save_figure(plot_block_bode(dec).figure, plot_out)
         note(f"wrote {plot_out}")
     return 0

@@ -21,7 +21,8 @@ from ..io import check_output_path, load
 from ..preprocessing import Butterworth
 
 __all__ = ["CLIError", "add_command", "read_frf", "add_input_options", "add_max_bytes_option",
-           "output_path",
+           "output_path", "plot_path", "save_figure", "transforms_prefix", "PLOT_SUFFIXES",
+           "warn_deprecated_method",
            "distinct_outputs", "add_fit_options", "fit_options", "note", "progress",
            "progress_bar", "EXIT_STATUS"]
 
@@ -86,6 +87,12 @@ def progress_bar(description: str, unit: str) -> Iterator[Callable[..., None] | 
         bar.close()
 
 
+def warn_deprecated_method(args: argparse.Namespace) -> None:
+    """The note for ``--method cpd`` (after the command line is accepted, before the fit)."""
+    if getattr(args, "method", None) == "cpd":
+        _log.warning("--method cpd is deprecated: it is now --method tensor")
+
+
 def add_command(subparsers: argparse._SubParsersAction, name: str, *, help: str,
                 description: str, examples: Sequence[str]) -> argparse.ArgumentParser:
     """A subcommand parser whose ``--help`` ends with examples and the exit statuses."""
@@ -110,8 +117,10 @@ def add_input_options(p: argparse.ArgumentParser) -> None:
     freq.add_argument("--omega", default=None, metavar="NAME",
                       help="MAT variable holding the frequencies in rad/s")
     g.add_argument("--layout", default=None, metavar="ORDER",
-                   help="axis order of H in the file: out_in_freq (MATLAB's frd order, the "
-                        "default) or freq_out_in")
+                   help="axis order of H in the file: auto (the default: out_in_freq when the "
+                        "last axis holds the frequencies, else freq_out_in when the first "
+                        "does), out_in_freq (MATLAB's frd order) or freq_out_in "
+                        "(tfestimate's)")
     add_max_bytes_option(g)
 
 
@@ -154,10 +163,57 @@ def read_frf(path: str, args: argparse.Namespace | None = None) -> Any:
 
 def output_path(path: str | os.PathLike[str] | None, args: argparse.Namespace,
                 inputs: tuple[str, ...] = ()) -> Path | None:
-    """Validate an output path up front (folder exists, no overwrite unless --force)."""
+    """Validate an output path up front (folder exists, no overwrite unless --force).
+
+    ``-`` is refused: it is the usual spelling of stdout, which no output option writes
+    (results are printed on stdout anyway); a file named ``-`` is ``./-``.
+    """
     if path is None:
         return None
+    if os.fspath(path) == "-":
+        raise CLIError("output '-': writing an output file to stdout is not supported (the "
+                       "summary is printed there); give a file name (./- for a file named '-')")
     return check_output_path(path, force=bool(getattr(args, "force", False)), inputs=inputs)
+
+
+#: Extensions of the figures the command line writes (``--plot``).
+PLOT_SUFFIXES = (".png", ".pdf", ".svg")
+
+
+def plot_path(path: str | None, args: argparse.Namespace, inputs: tuple[str, ...] = (),
+              flag: str = "--plot") -> Path | None:
+    """:func:`output_path` for a figure: its extension must be one of :data:`PLOT_SUFFIXES`
+    (checked before anything is computed or written)."""
+    out = output_path(path, args, inputs=inputs)
+    if out is not None and out.suffix.lower() not in PLOT_SUFFIXES:
+        raise CLIError(f"{flag} output must end in .png, .pdf or .svg, got {str(out)!r}")
+    return out
+
+
+def save_figure(fig: Any, path: Path, dpi: int = 110) -> None:
+    """Write a pyplot figure atomically in the format of ``path``'s extension, and close it,
+    also when the write fails (no figure is left open: ``plt.get_fignums()``)."""
+    import matplotlib.pyplot as plt
+
+    from ..io import atomic_path
+
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".").lower())
+    finally:
+        plt.close(fig)
+
+
+def transforms_prefix(prefix: str | None, flag: str = "--transforms") -> str | None:
+    """The prefix of the transform CSV files, refused when it names a folder (``out/``
+    would write ``out/_Ty.csv``); ``out/axis`` writes ``out/axis_Ty.csv``."""
+    if prefix is None:
+        return None
+    if prefix.endswith(("/", os.sep)) or Path(prefix).is_dir():
+        raise CLIError(f"{flag} {prefix!r} names a folder; give a file prefix inside it such "
+                       f"as {os.path.join(prefix, 'axis')!r} (writes ..._Ty.csv, ..._Tu.csv, "
+                       "...)")
+    return prefix
 
 
 def distinct_outputs(*paths: Path | None) -> None:

@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import logging
-import shutil
 from pathlib import Path
 
 from ..decoupling import decouple, load_decoupling, robust_decouple
-from ..io import FORMATS, atomic_path, export_transforms, save, transform_paths
+from ..io import FORMATS, export_transforms, save, transform_paths
 from ..presentation import plot_bode_matrix
 from ._blocks import parse_blocks, run_blocks
 from ._common import (
@@ -20,14 +18,16 @@ from ._common import (
     fit_options,
     note,
     output_path,
+    plot_path,
     progress,
     progress_bar,
     read_frf,
+    save_figure,
+    transforms_prefix,
+    warn_deprecated_method,
 )
 
 __all__ = ["register"]
-
-log = logging.getLogger("frfdecouple.cli")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -37,8 +37,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description=(
             "Runs the published 2x2 simulation and the bundled measured examples, prints the "
             "summaries and writes Bode matrices (PNG), JSON results and an HTML report into DIR. "
-            "The demo owns DIR and replaces its own files there; it refuses a folder it did not "
-            "make."
+            "The demo owns DIR and replaces its own files there (any other file in DIR is kept); "
+            "it refuses a folder it did not make."
         ),
         examples=("frfdecouple demo --quick -o demo    # the published example only, seconds",
                   "frfdecouple demo                    # also the measured data, ~1 minute"),
@@ -82,9 +82,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "robust_decouple_sets with --method robust)")
     add_input_options(p)
     add_fit_options(p)
-    p.add_argument("--method", choices=("robust", "tensor", "cpd"), default="robust",
+    p.add_argument("--method", choices=("robust", "tensor", "cpd"), default=None,
                    help="robust: candidate search never worse than raw (default); tensor: the "
-                        "plain published method (cpd: its old name, deprecated)")
+                        "plain published method (cpd: its old name, deprecated); not with "
+                        "--blocks")
     p.add_argument("--criterion", default="interaction_bound", metavar="NAME",
                    help="what the robust search minimises over the band: an interaction "
                         "measure (default interaction_bound, i.e. median rho(|E|)) or 'loops' "
@@ -94,7 +95,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="crossover of the loops in Hz, required with --criterion loops")
     p.add_argument("--blocks", default=None, metavar="SIZES",
                    help="block-diagonal decoupling: block sizes such as 2,1,1,1,1, or 'auto' "
-                        "to choose them from the data (suggest_blocks); --method does not apply")
+                        "to choose them from the data (suggest_blocks); --method does not apply "
+                        "and is refused")
     p.add_argument("--json", default=None, metavar="OUT.json", help="write the result (JSON)")
     p.add_argument("--transforms", default=None, metavar="PREFIX",
                    help="write Ty, Tu, pinv(Ty), pinv(Tu) as PREFIX_Ty.csv, PREFIX_Tu.csv, "
@@ -129,7 +131,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _transform_outputs(prefix: str | None, args: argparse.Namespace, inputs: tuple[str, ...],
-                       inverses: bool = True) -> list[Path]:
+                       inverses: bool = True, flag: str = "--transforms") -> list[Path]:
+    prefix = transforms_prefix(prefix, flag)
     if prefix is None:
         return []
 
@@ -138,6 +141,11 @@ def _transform_outputs(prefix: str | None, args: argparse.Namespace, inputs: tup
 
 
 def run_decouple(args: argparse.Namespace) -> int:
+    if args.blocks is not None and args.method is not None:
+        raise CLIError(f"--method {args.method} does not apply with --blocks (block "
+                       "decoupling has its own fit); leave --method out")
+    if args.method is None:
+        args.method = "robust"
     if args.criterion != "interaction_bound" or args.bandwidth is not None:
         if args.sets or len(args.input) > 1 or args.blocks is not None:
             raise CLIError("--criterion and --bandwidth apply to the robust search of one FRF; "
@@ -148,11 +156,9 @@ def run_decouple(args: argparse.Namespace) -> int:
         return run_decouple_sets(args)
     args.input = args.input[0]
     json_out = output_path(args.json, args, inputs=(args.input,))
-    plot_out = output_path(args.plot, args, inputs=(args.input,))
+    plot_out = plot_path(args.plot, args, inputs=(args.input,))
     if json_out is not None and json_out.suffix.lower() != ".json":
         raise CLIError(f"--json output must end in .json, got {str(json_out)!r}")
-    if plot_out is not None and plot_out.suffix.lower() not in (".png", ".pdf", ".svg"):
-        raise CLIError(f"--plot output must end in .png, .pdf or .svg, got {str(plot_out)!r}")
     plant_out = output_path(args.decoupled, args, inputs=(args.input,))
     if plant_out is not None:
         if plant_out.suffix.lower() not in FORMATS:
@@ -160,13 +166,12 @@ def run_decouple(args: argparse.Namespace) -> int:
                            f"of {sorted(FORMATS)}")
     transforms = _transform_outputs(args.transforms, args, (args.input,))
     distinct_outputs(json_out, plot_out, plant_out, *transforms)
-    if args.method == "cpd":
-        log.warning("--method cpd is deprecated: it is now --method tensor")
     if args.method != "robust" and (args.criterion != "interaction_bound"
                                     or args.bandwidth is not None):
         raise CLIError("--criterion and --bandwidth choose what the robust search minimises: "
                        f"they need --method robust, got --method {args.method}")
     blocks = None if args.blocks is None else parse_blocks(args.blocks)
+    warn_deprecated_method(args)
     frf = read_frf(args.input, args)
     opts = fit_options(args)
     if blocks is not None:
@@ -206,7 +211,7 @@ def run_decouple(args: argparse.Namespace) -> int:
 
 def run_export(args: argparse.Namespace) -> int:
     inverses = not args.no_inverses
-    _transform_outputs(args.prefix, args, (args.result,), inverses=inverses)
+    _transform_outputs(args.prefix, args, (args.result,), inverses=inverses, flag="PREFIX")
     dec = load_decoupling(args.result)
     for path in export_transforms(dec, args.prefix, force=True, inverses=inverses):
         note(f"wrote {path}")
@@ -217,7 +222,6 @@ def _bode_before_after(dec, path: Path) -> None:  # type: ignore[no-untyped-def]
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     raw = dec.frf
     if (raw.n_out, raw.n_in) != (dec.decoupled.n_out, dec.decoupled.n_in):
@@ -229,13 +233,13 @@ def _bode_before_after(dec, path: Path) -> None:  # type: ignore[no-untyped-def]
             [raw, dec.decoupled],
             labels=["raw H", f"decoupled ({dec.method})"], band=dec.band,
             emphasize_diagonal=True, title="before / after decoupling").figure
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format=path.suffix.lstrip(".").lower())
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def _clean_demo_dir(out: Path) -> None:
     """The demo owns its folder: remove its own earlier files, keep anything else."""
+    from ._demo import DEMO_FILES
+
     marker = out / ".frfdecouple-demo"
     if out.exists() and not out.is_dir():
         raise CLIError(f"demo output {str(out)!r} exists and is not a folder")
@@ -245,12 +249,9 @@ def _clean_demo_dir(out: Path) -> None:
             "another folder with -o"
         )
     if out.is_dir():
-        for item in out.iterdir():
-            if item.name == marker.name:
-                continue
-            if item.is_dir():
-                shutil.rmtree(item)
-            else:
+        for name in DEMO_FILES:  # only the demo's own files: never the user's
+            item = out / name
+            if item.is_file() or item.is_symlink():
                 item.unlink()
     out.mkdir(parents=True, exist_ok=True)
     marker.write_text("This folder is written by `frfdecouple demo`; it replaces its files.\n")
@@ -264,8 +265,10 @@ def run_demo(args: argparse.Namespace) -> int:
     paper_demo(out)
     if not args.quick:
         real_data_demo(out)
+    from ._demo import DEMO_FILES
+
     print(f"\ndemo files written to {out}/")
-    for item in sorted(out.iterdir()):
-        if not item.name.startswith("."):
-            print(f"  {item.name}")
+    for name in sorted(DEMO_FILES):
+        if (out / name).is_file():
+            print(f"  {name}")
     return 0

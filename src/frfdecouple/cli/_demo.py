@@ -18,15 +18,19 @@ from ..preprocessing import Butterworth
 from ..presentation import plot_bode_matrix, plot_loops, report
 from ..solver import congruence
 
-__all__ = ["paper_demo", "real_data_demo"]
+__all__ = ["paper_demo", "real_data_demo", "DEMO_FILES"]
+
+#: Every file the demo writes into its folder (``--quick``: the ``paper_`` ones). A rerun
+#: replaces these and nothing else: files of the user's own in the folder are kept.
+DEMO_FILES = ("paper_result.json", "paper_bode.png", "paper_loops.png", "paper_report.html",
+              "beam_tank_result.json", "beam_tank_bode.png", "beam_tank_report.html",
+              "beam_tank_summary.json", "avis_like_result.json", "avis_like_bode.png")
 
 
 def _savefig(fig, path: Path) -> None:  # type: ignore[no-untyped-def]
-    import matplotlib.pyplot as plt
+    from ._common import save_figure
 
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 #: Crossover (Hz) of the loops the demo designs on the published example.

@@ -22,8 +22,10 @@ from ._common import (
     distinct_outputs,
     note,
     output_path,
+    plot_path,
     progress,
     read_frf,
+    save_figure,
 )
 
 __all__ = ["register", "run_loops", "controllers_json", "controllers_csv"]
@@ -64,7 +66,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="design a digital controller with this period (s)")
     p.add_argument("--rhp-poles", type=int, default=0, metavar="N",
                    help="open-loop right-half-plane poles of the plant (default 0)")
-    p.add_argument("--plot", default=None, metavar="FILE", help="draw the loops figure (PNG, ...)")
+    p.add_argument("--plot", default=None, metavar="FILE",
+                   help="draw the loops figure (.png, .pdf or .svg)")
     p.add_argument("--json", default=None, metavar="FILE",
                    help="write the design and the verdict as JSON")
     p.add_argument("--controllers", default=None, metavar="FILE",
@@ -75,7 +78,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _stem(path: str) -> tuple[str, str]:
-    base = path[:-5] if path.endswith(".json") else path[:-4] if path.endswith(".csv") else path
+    low = path.lower()  # ctrl.JSON is ctrl.json's spelling, not a stem ending in .JSON
+    base = path[:-5] if low.endswith(".json") else path[:-4] if low.endswith(".csv") else path
     return base + ".json", base + ".csv"
 
 
@@ -175,7 +179,7 @@ def _report_json(design: Any, check: Any) -> dict[str, Any]:
 
 def run_loops(args: argparse.Namespace) -> int:
     inputs = (args.input, args.result)
-    plot = output_path(args.plot, args, inputs=inputs)
+    plot = plot_path(args.plot, args, inputs=inputs)
     js = output_path(args.json, args, inputs=inputs)
     ctrl_json = ctrl_csv = None
     if args.controllers is not None:
@@ -184,6 +188,8 @@ def run_loops(args: argparse.Namespace) -> int:
                                                                                 inputs=inputs)
     distinct_outputs(plot, js, ctrl_json, ctrl_csv)
     frf = read_frf(args.input, args)
+    if Path(args.result).is_dir():
+        raise CLIError(f"--result {args.result!r} is a folder, not a result file (.json or .npz)")
     if not Path(args.result).is_file():
         raise CLIError(f"--result {args.result!r}: no such file")
     dec = load_decoupling(args.result).apply(frf)
@@ -212,7 +218,6 @@ def run_loops(args: argparse.Namespace) -> int:
         import matplotlib
 
         matplotlib.use("Agg")
-        with atomic_path(plot) as tmp:
-            plot_loops(check, design).savefig(str(tmp), format=plot.suffix.lstrip(".") or "png")
+        save_figure(plot_loops(check, design).figure, plot)
         note(f"wrote {plot}")
     return 0

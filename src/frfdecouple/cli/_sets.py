@@ -8,9 +8,21 @@ from pathlib import Path
 
 from ..analysis._sets import decouple_sets
 from ..analysis._sets_search import robust_decouple_sets
-from ..io import atomic_path, export_transforms, transform_paths
+from ..io import export_transforms, transform_paths
 from ..presentation._sets_plot import plot_sets
-from ._common import CLIError, distinct_outputs, fit_options, note, output_path, progress, read_frf
+from ._common import (
+    CLIError,
+    distinct_outputs,
+    fit_options,
+    note,
+    output_path,
+    plot_path,
+    progress,
+    read_frf,
+    save_figure,
+    transforms_prefix,
+    warn_deprecated_method,
+)
 
 __all__ = ["run_decouple_sets"]
 
@@ -42,16 +54,15 @@ def run_decouple_sets(args: argparse.Namespace) -> int:
         raise CLIError("--decoupled writes one plant; with --sets use --plot, --json or "
                        "--transforms")
     json_out = output_path(args.json, args, inputs=inputs)
-    plot_out = output_path(args.plot, args, inputs=inputs)
+    plot_out = plot_path(args.plot, args, inputs=inputs)
     if json_out is not None and json_out.suffix.lower() != ".json":
         raise CLIError(f"--json output must end in .json, got {str(json_out)!r}")
-    if plot_out is not None and plot_out.suffix.lower() not in (".png", ".pdf", ".svg"):
-        raise CLIError(f"--plot output must end in .png, .pdf or .svg, got {str(plot_out)!r}")
     transforms = []
-    if args.transforms is not None:
+    if transforms_prefix(args.transforms) is not None:
         transforms = [output_path(p, args, inputs=inputs)
                       for p in transform_paths(args.transforms).values()]
     distinct_outputs(json_out, plot_out, *transforms)
+    warn_deprecated_method(args)
     frfs = [read_frf(path, args) for path in inputs]
     labels = _labels(inputs)
     opts = fit_options(args)
@@ -79,11 +90,6 @@ def run_decouple_sets(args: argparse.Namespace) -> int:
         import matplotlib
 
         matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig = plot_sets(result).figure
-        with atomic_path(plot_out) as tmp:
-            fig.savefig(tmp, dpi=110, format=plot_out.suffix.lstrip(".").lower())
-        plt.close(fig)
+        save_figure(plot_sets(result).figure, plot_out)
         note(f"wrote {plot_out}")
     return 0

@@ -7,6 +7,7 @@ from typing import Any
 from ..decoupling._blocks import BlockDecoupling
 from ._bode import BodeMatrixPlot, plot_bode_matrix
 from ._report import _e, _figure, _matrix, _num, _table
+from ._text import closed_on_error
 
 __all__ = ["plot_block_bode"]
 
@@ -54,20 +55,21 @@ def plot_block_bode(dec: BlockDecoupling, *, fig: Any = None, phase: bool = Fals
     plot = plot_bode_matrix([dec.decoupled], labels=[f"blocks {dec.blocks}"], phase=phase,
                             fig=fig, band=dec.band, title=title)
     figure, axes = plot.figure, plot.axes
-    rows_per = 2 if phase else 1
-    figure.canvas.draw()  # the axes positions are final after the layout
-    for s in dec.slices:
-        for i in range(s.start, s.stop):
-            for j in range(s.start, s.stop):
-                for k in range(rows_per):
-                    axes[rows_per * i + k, j].set_facecolor("#eef3fb")
-        top_left = axes[rows_per * s.start, s.start].get_position()
-        bottom_right = axes[rows_per * s.stop - 1, s.stop - 1].get_position()
-        pad = 0.006
-        x0, y0 = top_left.x0 - pad, bottom_right.y0 - pad
-        w, h = bottom_right.x1 - top_left.x0 + 2 * pad, top_left.y1 - bottom_right.y0 + 2 * pad
-        figure.patches.append(Rectangle((x0, y0), w, h, transform=figure.transFigure,
-                                        fill=False, lw=1.8, ec="#3b73c4", figure=figure))
+    with closed_on_error(figure, fig is None):
+        rows_per = 2 if phase else 1
+        figure.canvas.draw()  # the axes positions are final after the layout
+        for s in dec.slices:
+            for i in range(s.start, s.stop):
+                for j in range(s.start, s.stop):
+                    for k in range(rows_per):
+                        axes[rows_per * i + k, j].set_facecolor("#eef3fb")
+            top_left = axes[rows_per * s.start, s.start].get_position()
+            bottom_right = axes[rows_per * s.stop - 1, s.stop - 1].get_position()
+            pad = 0.006
+            x0, y0 = top_left.x0 - pad, bottom_right.y0 - pad
+            w, h = bottom_right.x1 - top_left.x0 + 2 * pad, top_left.y1 - bottom_right.y0 + 2 * pad
+            figure.patches.append(Rectangle((x0, y0), w, h, transform=figure.transFigure,
+                                            fill=False, lw=1.8, ec="#3b73c4", figure=figure))
     return plot
 
 

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from ..data._frf import FRF
+from ._text import closed_on_error, plain
 
 __all__ = ["BodeMatrixPlot", "plot_bode_matrix"]
 
@@ -124,71 +125,73 @@ def plot_bode_matrix(
         raise TypeError(f"fig must be a matplotlib Figure (or None), got {type(fig).__name__}")
     n_out, n_in = shape
     rows = 2 * n_out if phase else n_out
+    created = fig is None
     if fig is None:
         fig = plt.figure(figsize=(min(3.0 * n_in + 1.0, 24.0), min(2.2 * rows + 0.8, 30.0)))
     else:
         fig.clf()
-    axes = np.array(fig.subplots(rows, n_in, sharex=True, squeeze=False))
-    # many panels: major ticks and grid lines only (matplotlib's tick and layout machinery
-    # costs grow with the panel count times the ticks per panel)
-    many = rows * n_in > MANY_PANELS
-    grid_which = "major" if many else "both"
-    # each axis gets its scales once (``loglog`` per line re-sets them, at a cost per call)
-    axes[0, 0].set_xscale("log")  # shared by every panel
-    for i in range(n_out):
-        for j in range(n_in):
-            axes[2 * i if phase else i, j].set_yscale("log")
-    all_lines = []
-    colors = plt.rcParams["axes.prop_cycle"].by_key().get("color", ["C0", "C1", "C2", "C3"])
-    for k, item in enumerate(items):
-        keep = item.freq > 0
-        f = item.freq[keep]
-        lines = []
+    with closed_on_error(fig, created):
+        axes = np.array(fig.subplots(rows, n_in, sharex=True, squeeze=False))
+        # many panels: major ticks and grid lines only (matplotlib's tick and layout machinery
+        # costs grow with the panel count times the ticks per panel)
+        many = rows * n_in > MANY_PANELS
+        grid_which = "major" if many else "both"
+        # each axis gets its scales once (``loglog`` per line re-sets them, at a cost per call)
+        axes[0, 0].set_xscale("log")  # shared by every panel
+        for i in range(n_out):
+            for j in range(n_in):
+                axes[2 * i if phase else i, j].set_yscale("log")
+        all_lines = []
+        colors = plt.rcParams["axes.prop_cycle"].by_key().get("color", ["C0", "C1", "C2", "C3"])
+        for k, item in enumerate(items):
+            keep = item.freq > 0
+            f = item.freq[keep]
+            lines = []
+            for i in range(n_out):
+                for j in range(n_in):
+                    ax = axes[2 * i if phase else i, j]
+                    mag = np.abs(item.H[i, j, keep])
+                    lw = 1.4 if (not emphasize_diagonal or i == j) else 0.8
+                    label = labels[k] if (labels is not None and i == 0 and j == 0) else None
+                    (ln,) = ax.plot(f, np.where(mag > 0, mag, np.nan),
+                                    color=colors[k % len(colors)], lw=lw, label=label)
+                    lines.append(ln)
+                    if phase:
+                        axp = axes[2 * i + 1, j]
+                        axp.plot(f, np.degrees(np.angle(item.H[i, j, keep])),
+                                 color=colors[k % len(colors)], lw=lw)
+            all_lines.append(tuple(lines))
+        # panel titles: the signal names, joined with "|" where the FRFs name them differently
+        names_in = tuple("|".join(dict.fromkeys(it.inputs[j] for it in items)) for j in range(n_in))
+        names_out = tuple("|".join(dict.fromkeys(it.outputs[i] for it in items))
+                          for i in range(n_out))
         for i in range(n_out):
             for j in range(n_in):
                 ax = axes[2 * i if phase else i, j]
-                mag = np.abs(item.H[i, j, keep])
-                lw = 1.4 if (not emphasize_diagonal or i == j) else 0.8
-                label = labels[k] if (labels is not None and i == 0 and j == 0) else None
-                (ln,) = ax.plot(f, np.where(mag > 0, mag, np.nan), color=colors[k % len(colors)],
-                                lw=lw, label=label)
-                lines.append(ln)
+                # a fixed title height: no per-panel search for overlapping top decorations
+                # (there are none: the x tick labels are below)
+                ax.set_title(plain(f"{names_out[i]} / {names_in[j]}"), fontsize=8, y=1.0)
+                ax.grid(True, which=grid_which, alpha=0.3)
+                if emphasize_diagonal and i == j:
+                    ax.set_facecolor("#f3f6fb")
+                if band is not None:
+                    ax.axvspan(band[0], band[1], color="0.85", alpha=0.4, lw=0)
+                if j == 0:
+                    ax.set_ylabel("|H|")
                 if phase:
-                    axp = axes[2 * i + 1, j]
-                    axp.plot(f, np.degrees(np.angle(item.H[i, j, keep])),
-                             color=colors[k % len(colors)], lw=lw)
-        all_lines.append(tuple(lines))
-    # panel titles: the signal names, joined with "|" where the FRFs name them differently
-    names_in = tuple("|".join(dict.fromkeys(it.inputs[j] for it in items)) for j in range(n_in))
-    names_out = tuple("|".join(dict.fromkeys(it.outputs[i] for it in items))
-                      for i in range(n_out))
-    for i in range(n_out):
+                    axes[2 * i + 1, j].set_ylabel("phase [deg]" if j == 0 else "")
+                    axes[2 * i + 1, j].grid(True, which=grid_which, alpha=0.3)
         for j in range(n_in):
-            ax = axes[2 * i if phase else i, j]
-            # a fixed title height: no per-panel search for overlapping top decorations
-            # (there are none: the x tick labels are below)
-            ax.set_title(f"{names_out[i]} / {names_in[j]}", fontsize=8, y=1.0)
-            ax.grid(True, which=grid_which, alpha=0.3)
-            if emphasize_diagonal and i == j:
-                ax.set_facecolor("#f3f6fb")
-            if band is not None:
-                ax.axvspan(band[0], band[1], color="0.85", alpha=0.4, lw=0)
-            if j == 0:
-                ax.set_ylabel("|H|")
-            if phase:
-                axes[2 * i + 1, j].set_ylabel("phase [deg]" if j == 0 else "")
-                axes[2 * i + 1, j].grid(True, which=grid_which, alpha=0.3)
-    for j in range(n_in):
-        axes[-1, j].set_xlabel("frequency [Hz]")
-    if labels is not None:
-        axes[0, 0].legend(fontsize=7, loc="best")
-    if title:
-        fig.suptitle(title)
-    if many:
-        _fixed_layout(fig, rows, n_in, title=bool(title))
-        for ax in axes.flat:
-            ax.xaxis.set_minor_locator(NullLocator())
-            ax.yaxis.set_minor_locator(NullLocator())
-    else:
-        fig.tight_layout()
+            axes[-1, j].set_xlabel("frequency [Hz]")
+        if labels is not None:
+            axes[0, 0].legend(fontsize=7, loc="best")
+        if title:
+            fig.suptitle(title)
+        if many:
+            _fixed_layout(fig, rows, n_in, title=bool(title))
+            for ax in axes.flat:
+                ax.xaxis.set_minor_locator(NullLocator())
+                ax.yaxis.set_minor_locator(NullLocator())
+        else:
+            fig.tight_layout()
     return BodeMatrixPlot(figure=fig, axes=axes, lines=tuple(all_lines))

@@ -15,6 +15,7 @@ from typing import Any, Literal
 import numpy as np
 
 from ..data import FRF, _check_band
+from ._text import closed_on_error, plain
 
 __all__ = ["InteractionMapPlot", "plot_interaction_map", "interaction_map",
            "INTERACTION_MAP_STATISTICS"]
@@ -221,34 +222,36 @@ def plot_interaction_map(
     vmax = 20.0 * math.log10(top)
     vmin = vmax - MAP_RANGE_DB
     rows, cols, size = _map_grid(len(items))
+    created = fig is None
     if fig is None:
         fig = plt.figure(figsize=size)
     else:
         fig.clf()
-    fig.set_layout_engine("constrained")  # square panels and the colour bar, no gaps
-    grid = fig.subplots(rows, cols, squeeze=False)
-    cmap = colormaps["magma_r"].with_extremes(bad="#e8ebf0")  # bad: the diagonal
-    axes, images = [], []
-    for k, (item, v) in enumerate(zip(items, values, strict=True)):
-        ax = grid[k // cols, k % cols]
-        with np.errstate(divide="ignore"):
-            db = 20.0 * np.log10(v)
-        im = ax.imshow(db, cmap=cmap, vmin=vmin, vmax=vmax, interpolation="nearest")
-        n = v.shape[0]
-        step = max(1, -(-n // 16))  # at most 16 tick labels a side
-        ticks = np.arange(0, n, step)
-        ax.set_xticks(ticks, [item.inputs[j] for j in ticks], rotation=90, fontsize=7)
-        ax.set_yticks(ticks, [item.outputs[i] for i in ticks], fontsize=7)
-        ax.set_title(labels[k] if labels is not None else f"plant {k + 1}", fontsize=9)
-        ax.set_xlabel("input channel j", fontsize=8)
-        if k % cols == 0:
-            ax.set_ylabel("output i", fontsize=8)
-        axes.append(ax)
-        images.append(im)
-    for k in range(len(items), rows * cols):
-        grid[k // cols, k % cols].set_visible(False)
-    bar = fig.colorbar(images[0], ax=grid.ravel().tolist(), shrink=0.9, fraction=0.03)
-    bar.set_label(f"|G_ij| / |G_jj| [dB], {INTERACTION_MAP_STATISTICS[stat]} over the "
-                  f"{'band' if band is not None else 'frequencies'}", fontsize=8)
-    bar.ax.tick_params(labelsize=7)
+    with closed_on_error(fig, created):
+        fig.set_layout_engine("constrained")  # square panels and the colour bar, no gaps
+        grid = fig.subplots(rows, cols, squeeze=False)
+        cmap = colormaps["magma_r"].with_extremes(bad="#e8ebf0")  # bad: the diagonal
+        axes, images = [], []
+        for k, (item, v) in enumerate(zip(items, values, strict=True)):
+            ax = grid[k // cols, k % cols]
+            with np.errstate(divide="ignore"):
+                db = 20.0 * np.log10(v)
+            im = ax.imshow(db, cmap=cmap, vmin=vmin, vmax=vmax, interpolation="nearest")
+            n = v.shape[0]
+            step = max(1, -(-n // 16))  # at most 16 tick labels a side
+            ticks = np.arange(0, n, step)
+            ax.set_xticks(ticks, [plain(item.inputs[j]) for j in ticks], rotation=90, fontsize=7)
+            ax.set_yticks(ticks, [plain(item.outputs[i]) for i in ticks], fontsize=7)
+            ax.set_title(labels[k] if labels is not None else f"plant {k + 1}", fontsize=9)
+            ax.set_xlabel("input channel j", fontsize=8)
+            if k % cols == 0:
+                ax.set_ylabel("output i", fontsize=8)
+            axes.append(ax)
+            images.append(im)
+        for k in range(len(items), rows * cols):
+            grid[k // cols, k % cols].set_visible(False)
+        bar = fig.colorbar(images[0], ax=grid.ravel().tolist(), shrink=0.9, fraction=0.03)
+        bar.set_label(f"|G_ij| / |G_jj| [dB], {INTERACTION_MAP_STATISTICS[stat]} over the "
+                      f"{'band' if band is not None else 'frequencies'}", fontsize=8)
+        bar.ax.tick_params(labelsize=7)
     return InteractionMapPlot(figure=fig, axes=tuple(axes), images=tuple(images), values=values)

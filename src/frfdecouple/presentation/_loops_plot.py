@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from ..analysis import LoopCheck, LoopDesign
+from ._text import closed_on_error
 
 __all__ = ["LoopsPlot", "plot_loops", "GERSHGORIN_BANDS"]
 
@@ -98,22 +99,24 @@ def plot_loops(check: LoopCheck, design: LoopDesign | None = None, *, fig: Any =
         raise ValueError(
             f"design has {len(design.controllers)} channels but the check's loop has "
             f"{check.loop.n_out}: pass the LoopDesign that was checked (or none)")
+    created = fig is None
     if fig is None:
         fig = plt.figure(figsize=(13.0, 4.4))
     else:
         fig.clear()
-    gs = fig.add_gridspec(1, 3, width_ratios=(1.0, 1.2, 1.2))
-    ax_loci = fig.add_subplot(gs[0, 0])
-    ax_open = fig.add_subplot(gs[0, 1])
-    ax_margin = fig.add_subplot(gs[0, 2])
-    freq = check.freq
-    lam = None if check.loop is None else check.loop.H
-    if lam is not None:
-        _loci(ax_loci, lam, check.char_loci)
-        _open_loops(ax_open, freq, lam, design)
-    _margin(ax_margin, check)
-    fig.suptitle(title or f"Loops: {check.verdict}")
-    fig.tight_layout()
+    with closed_on_error(fig, created):
+        gs = fig.add_gridspec(1, 3, width_ratios=(1.0, 1.2, 1.2))
+        ax_loci = fig.add_subplot(gs[0, 0])
+        ax_open = fig.add_subplot(gs[0, 1])
+        ax_margin = fig.add_subplot(gs[0, 2])
+        freq = check.freq
+        lam = None if check.loop is None else check.loop.H
+        if lam is not None:
+            _loci(ax_loci, lam, check.char_loci)
+            _open_loops(ax_open, freq, lam, design)
+        _margin(ax_margin, check)
+        fig.suptitle(title or f"Loops: {check.verdict}")
+        fig.tight_layout()
     return LoopsPlot(figure=fig, axes={"loci": ax_loci, "open_loops": ax_open,
                                        "margin": ax_margin})
 

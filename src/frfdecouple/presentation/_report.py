@@ -128,7 +128,8 @@ def _data_section(frf: FRF, source: str | None) -> str:
             spacing = f"linear, {d[0]:g} Hz"
         elif pos.size == f.size and np.allclose(np.diff(np.log(f)), np.log(f[1] / f[0]),
                                                 rtol=1e-6):
-            spacing = f"logarithmic, {f.size / np.log10(f[-1] / f[0]):.4g} per decade"
+            # points per decade: the intervals, as a grid of N per decade has ratio 10^(1/N)
+            spacing = f"logarithmic, {(f.size - 1) / np.log10(f[-1] / f[0]):.4g} per decade"
         else:
             spacing = "irregular"
     mag = np.abs(frf.H)
@@ -388,6 +389,13 @@ def render_report(comparison: Comparison, *, title: str | None = None,
         if r.error is not None:
             all_warnings.append((r.method, f"not run: {r.error}"))
     inter_html, bode_html = _plots(c)
+    loops_html = ""
+    if bandwidth is not None:  # before the verdict: its warnings are counted and listed
+        from ._report_loops import loops_section
+
+        loop_warnings: list[tuple[str, str]] = []
+        loops_html = loops_section(c, bandwidth, warnings_out=loop_warnings)
+        all_warnings += loop_warnings
 
     parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
              '<meta name="viewport" content="width=device-width, initial-scale=1">',
@@ -464,10 +472,8 @@ def render_report(comparison: Comparison, *, title: str | None = None,
         parts.append(_method_section(c, name))
 
     if bandwidth is not None:
-        from ._report_loops import loops_section
-
         parts.append('<h2 id="loops">Independent loops</h2>')
-        parts.append(loops_section(c, bandwidth))
+        parts.append(loops_html)
 
     parts.append('<h2 id="warnings">Warnings</h2>')
     if all_warnings:

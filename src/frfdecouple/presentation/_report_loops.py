@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import html
+import warnings
+from collections.abc import MutableSequence
 
 import numpy as np
 
@@ -15,7 +17,8 @@ def _fmt(x: float, spec: str = ".3g") -> str:
     return "&ndash;" if not np.isfinite(x) else format(float(x), spec)
 
 
-def loops_section(comparison: Comparison, bandwidth: float, *, png: bool = True) -> str:
+def loops_section(comparison: Comparison, bandwidth: float, *, png: bool = True,
+                  warnings_out: MutableSequence[tuple[str, str]] | None = None) -> str:
     """HTML: per decoupler, loops designed by ``design_loops`` at ``bandwidth`` and checked.
 
     Each decoupler of ``comparison`` (square decoupled plants only) gets
@@ -23,6 +26,10 @@ def loops_section(comparison: Comparison, bandwidth: float, *, png: bool = True)
     checked by :func:`frfdecouple.check_loops` on the comparison's FRF: a
     table of the verdicts, the smallest certificate margin and the
     crossovers, and the loops figure of the comparison's best method.
+
+    The warnings of the designs and checks (a small modulus margin, ...) are
+    appended to ``warnings_out`` as ``("loops (method)", message)`` pairs, for
+    the report's warnings section; without it they are issued as warnings.
     """
     from ._loops_plot import plot_loops
     from ._report import _figure, _table
@@ -34,11 +41,18 @@ def loops_section(comparison: Comparison, bandwidth: float, *, png: bool = True)
         if c.frf is None or dec.decoupled.n_out != dec.decoupled.n_in:
             continue
         try:
-            des = design_loops(dec, bandwidth)
-            chk = check_loops(c.frf, des)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                des = design_loops(dec, bandwidth)
+                chk = check_loops(c.frf, des)
         except (ValueError, TypeError) as exc:
             rows.append([html.escape(name), f"not run: {html.escape(str(exc))}", "", "", "", ""])
             continue
+        for w in caught:
+            if warnings_out is None:
+                warnings.warn(w.message, w.category, stacklevel=2)
+            elif (f"loops ({name})", str(w.message)) not in warnings_out:
+                warnings_out.append((f"loops ({name})", str(w.message)))
         refused = [f"c{i + 1}" for i, ok in enumerate(des.feasible) if not ok]
         rows.append([
             html.escape(name), html.escape(chk.verdict),

@@ -9,6 +9,7 @@ import numpy as np
 
 from ..analysis._sets import SetDecoupling
 from ._bode import BodeMatrixPlot, plot_bode_matrix
+from ._text import plain
 
 __all__ = ["plot_sets"]
 
@@ -64,7 +65,7 @@ def plot_sets(
     if not isinstance(decoupled, (bool, np.bool_)):
         raise TypeError(f"decoupled must be True or False, got {decoupled!r}")
     if labels is None:
-        labels = [lab + (" (worst)" if k == result.worst_set else "")
+        labels = [plain(lab) + (" (worst)" if k == result.worst_set else "")
                   for k, lab in enumerate(result.labels)]
     frfs = list(result.decoupled if decoupled else result.frfs)
     if title is None:

@@ -1,0 +1,257 @@
+"""Adversarial pass over the command line and the presentation layer: what a user gets
+wrong (paths, extensions, contradictory options), odd signal names, and figures left open.
+
+Each test names the defect it guards against; all run the CLI in-process (the ``cli``
+fixture of ``conftest.py``) on small plants whose answer is known (the published 2x2
+example and planted systems).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import frfdecouple as fd
+from frfdecouple.examples import paper_example, planted_system
+
+
+@pytest.fixture(autouse=True)
+def _agg():
+    import matplotlib
+
+    matplotlib.use("Agg")
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory: pytest.TempPathFactory):
+    t = tmp_path_factory.mktemp("stress_cli")
+    ex = paper_example(n_freq=200)
+    fd.save(ex.frf, t / "plant.npz")
+    fd.apply(ex.frf, ex.Ty, ex.Tu).save(t / "result.json")
+    # signal names that matplotlib would read as mathtext: "a$^$" cannot be parsed at all
+    f = np.geomspace(1.0, 100.0, 40)
+    H = planted_system(2, 2, 40, noise=0.0, seed=0).frf.H
+    fd.save(fd.FRF(f, H, inputs=["F$^$", "u 2"], outputs=["a$", "$x$"]), t / "dollar.npz")
+    return t
+
+
+def _fignums() -> list[int]:
+    import matplotlib.pyplot as plt
+
+    return list(plt.get_fignums())
+
+
+# -- names with "$": drawn as written, never parsed as mathtext ------------------------------
+def test_bode_matrix_draws_dollar_names_literally(files) -> None:
+    # was: the panel title "a$ / F$^$" went to mathtext and savefig raised ValueError
+    import io
+
+    import matplotlib.pyplot as plt
+
+    frf = fd.load(files / "dollar.npz")
+    p = fd.plot_bode_matrix(frf)
+    try:
+        p.figure.savefig(io.BytesIO(), format="png")
+        titles = [ax.get_title() for ax in p.axes.flat]
+        # escaped: matplotlib draws "\$" as "$", so the panel shows the names themselves
+        assert titles[0] == r"a\$ / F\$^\$" and titles[3] == r"\$x\$ / u 2"
+    finally:
+        plt.close(p.figure)
+
+
+def test_interaction_map_ticks_draw_dollar_names_literally(files) -> None:
+    import io
+
+    import matplotlib.pyplot as plt
+
+    mp = fd.plot_interaction_map(fd.load(files / "dollar.npz"))
+    try:
+        mp.figure.savefig(io.BytesIO(), format="png")  # was: ValueError from mathtext
+        ticks = [t.get_text() for t in mp.axes[0].get_xticklabels()]
+        assert ticks == [r"F\$^\$", "u 2"]
+    finally:
+        plt.close(mp.figure)
+
+
+def test_cli_plot_and_report_of_dollar_names(files, cli, tmp_path) -> None:
+    # was: exit 2 with the message "error: ^" after the summary was printed
+    r = cli("decouple", files / "dollar.npz", "--method", "tensor", "--plot", tmp_path / "b.png")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "b.png").read_bytes()[:4] == b"\x89PNG"
+    r = cli("report", files / "dollar.npz", "--methods", "none", "-o", tmp_path / "r.html")
+    assert r.returncode == 0, r.stderr
+    page = (tmp_path / "r.html").read_text(encoding="utf-8")
+    assert "F$^$" in page  # the HTML tables keep the names as they are
+
+
+# -- figures: closed after every CLI plot, and when drawing fails ------------------------------
+def test_cli_plots_leave_no_open_figure(files, cli, tmp_path) -> None:
+    before = _fignums()
+    r = cli("loops", files / "plant.npz", "--result", files / "result.json", "--bandwidth", 20,
+            "--plot", tmp_path / "l.png")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "l.png").exists()
+    assert _fignums() == before  # was: every loops --plot left its figure open
+    r = cli("decouple", files / "plant.npz", "--blocks", "1,1", "--plot", tmp_path / "b.png")
+    assert r.returncode == 0, r.stderr
+    assert _fignums() == before
+
+
+@pytest.mark.parametrize("draw", ["bode", "loops"])
+def test_a_plot_that_fails_closes_its_figure(files, draw) -> None:
+    # a title matplotlib cannot parse: the plot function raises and leaves no figure open
+    frf = fd.load(files / "plant.npz")
+    before = _fignums()
+    with pytest.raises(ValueError):
+        if draw == "bode":
+            fd.plot_bode_matrix(frf, title="$^$")
+        else:
+            dec = fd.load_decoupling(files / "result.json").apply(frf)
+            des = fd.design_loops(dec, 20.0)
+            fd.plot_loops(fd.check_loops(frf, des), des, title="$^$")
+    assert _fignums() == before
+
+
+def test_save_figure_closes_and_leaves_no_file_on_failure(tmp_path) -> None:
+    import matplotlib.pyplot as plt
+
+    from frfdecouple.cli._common import save_figure
+
+    before = _fignums()
+    fig = plt.figure()
+    fig.suptitle("$^$")  # refused by mathtext when the figure is drawn
+    with pytest.raises(ValueError):
+        save_figure(fig, tmp_path / "x.png")
+    assert _fignums() == before
+    assert list(tmp_path.iterdir()) == []
+
+
+# -- loops: outputs checked before anything is written --------------------------------------
+def test_loops_refuses_an_unknown_plot_extension_before_writing(files, cli, tmp_path) -> None:
+    js = tmp_path / "l.json"
+    r = cli("loops", files / "plant.npz", "--result", files / "result.json", "--bandwidth", 20,
+            "--plot", tmp_path / "l.txt", "--json", js)
+    assert r.returncode == 2
+    assert r.stderr.strip() == f"error: --plot output must end in .png, .pdf or .svg, got " \
+                               f"{str(tmp_path / 'l.txt')!r}"
+    assert r.stdout == ""  # was: the table printed, l.json written, then matplotlib's error
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_loops_controllers_extension_any_case(files, cli, tmp_path) -> None:
+    r = cli("loops", files / "plant.npz", "--result", files / "result.json", "--bandwidth", 20,
+            "--controllers", tmp_path / "ctrl.JSON")
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ctrl.csv", "ctrl.json"]  # was
+    # ctrl.JSON.json and ctrl.JSON.csv
+
+
+def test_loops_result_that_is_a_folder(files, cli, tmp_path) -> None:
+    r = cli("loops", files / "plant.npz", "--result", tmp_path, "--bandwidth", 20)
+    assert r.returncode == 2
+    assert "is a folder, not a result file" in r.stderr  # was: "no such file"
+
+
+# -- contradictory or misspelt outputs, refused up front ------------------------------------
+def test_method_with_blocks_is_refused(files, cli) -> None:
+    # was: --method tensor silently ignored, a block decoupling printed
+    r = cli("decouple", files / "plant.npz", "--method", "tensor", "--blocks", "1,1")
+    assert r.returncode == 2 and r.stdout == ""
+    assert "--method tensor does not apply with --blocks" in r.stderr
+
+
+def test_sets_with_the_deprecated_method_name_warn(files, cli) -> None:
+    # was: --method cpd warned for one file but not with --sets
+    p = files / "plant.npz"
+    r = cli("decouple", p, p, "--sets", "--method", "cpd")
+    assert r.returncode == 0, r.stderr
+    assert "warning: --method cpd is deprecated: it is now --method tensor" in r.stderr
+
+
+@pytest.mark.parametrize("cmd", ["decouple", "export"])
+def test_transforms_prefix_naming_a_folder_is_refused(files, cli, tmp_path, cmd) -> None:
+    # was: "out/" wrote out/_Ty.csv, out/_Tu.csv, ...
+    prefix = str(tmp_path) + "/"
+    if cmd == "decouple":
+        r = cli("decouple", files / "plant.npz", "--method", "tensor", "--transforms", prefix)
+        flag = "--transforms"
+    else:
+        r = cli("export", files / "result.json", prefix)
+        flag = "PREFIX"
+    assert r.returncode == 2 and r.stdout == ""
+    assert f"error: {flag} {prefix!r} names a folder" in r.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_dash_is_not_a_file_name_for_outputs(files, cli, tmp_path) -> None:
+    # was: analyze --json - wrote a file named "-" in the working folder
+    r = cli("analyze", files / "plant.npz", "--json", "-", cwd=tmp_path)
+    assert r.returncode == 2 and "output '-': writing an output file to stdout" in r.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_report_output_must_be_html(files, cli, tmp_path) -> None:
+    # was: -o r.png wrote the HTML page into r.png
+    r = cli("report", files / "plant.npz", "-o", tmp_path / "r.png")
+    assert r.returncode == 2 and "must end in .html or .htm" in r.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_batch_classical_methods_refuse_a_seed(files, cli, tmp_path) -> None:
+    # was: --seed accepted and ignored by the classical decouplers
+    r = cli("batch", files / "plant.npz", "--out", tmp_path / "o", "--method", "svd",
+            "--seed", 3, "--workers", 0)
+    assert r.returncode == 2 and "--seed" in r.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_layout_help_names_the_auto_default(cli) -> None:
+    r = cli("analyze", "--help")
+    assert r.returncode == 0
+    text = " ".join(r.stdout.split())
+    assert "--layout ORDER axis order of H in the file: auto (the default" in text
+
+
+# -- the demo keeps the user's files in its folder --------------------------------------------
+def test_demo_rerun_keeps_files_it_did_not_write(tmp_path) -> None:
+    from frfdecouple.cli._core import _clean_demo_dir
+    from frfdecouple.cli._demo import DEMO_FILES
+
+    out = tmp_path / "demo"
+    out.mkdir()
+    (out / ".frfdecouple-demo").write_text("x")
+    (out / "paper_bode.png").write_bytes(b"old")
+    (out / "my_notes.txt").write_text("keep me")
+    (out / "mine").mkdir()
+    _clean_demo_dir(out)
+    assert not (out / "paper_bode.png").exists()  # its own file: replaced
+    assert (out / "my_notes.txt").read_text() == "keep me"  # was: deleted with the folder's
+    assert (out / "mine").is_dir()  # every other item
+    assert "paper_bode.png" in DEMO_FILES and "my_notes.txt" not in DEMO_FILES
+
+
+# -- the report's text -----------------------------------------------------------------------
+def test_report_grid_counts_points_per_decade() -> None:
+    # 51 log-spaced points over 2 decades: 25 per decade (ratio 10^(1/25)); was 25.5
+    f = np.geomspace(1.0, 100.0, 51)
+    H = np.array([[1.0, 0.4], [0.3, 2.0]])[:, :, None] / (1 + 1j * f / 10)
+    page = fd.render_report(fd.compare(fd.FRF(f, H), methods=("none",)))
+    assert "logarithmic, 25 per decade" in page
+
+
+def test_report_lists_the_warnings_of_its_loops_section(tmp_path) -> None:
+    # static decoupling of the published example at 20 Hz: channel c1's modulus margin is
+    # below 0.5; the loops section's warning was issued to the caller and the page said
+    # "No warnings were issued."
+    ex = paper_example(n_freq=400)
+    out = tmp_path / "r.html"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fd.report(ex.frf, out, methods=("static",), bandwidth=20.0)
+    assert not [w for w in caught if "modulus margin" in str(w.message)]
+    page = out.read_text(encoding="utf-8")
+    warn = page[page.index('<h2 id="warnings">'):]
+    assert "<b>loops (static)</b>: channel c1: modulus margin 0.178 &lt; 0.5" in warn
+    assert "No warnings were issued" not in page
