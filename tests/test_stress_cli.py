@@ -255,3 +255,26 @@ def test_report_lists_the_warnings_of_its_loops_section(tmp_path) -> None:
     warn = page[page.index('<h2 id="warnings">'):]
     assert "<b>loops (static)</b>: channel c1: modulus margin 0.178 &lt; 0.5" in warn
     assert "No warnings were issued" not in page
+
+
+# -- the robust search behind `decouple` and `compare` ----------------------------------------
+def test_robust_search_leaves_an_identity_with_an_infinite_median(cli, tmp_path) -> None:
+    # a planted plant whose raw diagonal is zero: H = P diag(s) with P the 2x2 swap. The
+    # identity's median rho(|E|) is inf, and inf - 1e-9 * inf is NaN: no candidate could beat
+    # it, so robust_decouple chose the identity (inf) over exact tensor fits (about 1e-16)
+    f = np.geomspace(1.0, 100.0, 60)
+    s = 2j * np.pi * f
+    S = np.stack([1 / (s + 2 * np.pi * 5), 1 / (s + 2 * np.pi * 50)])
+    P = np.array([[0.0, 1.0], [1.0, 0.0]])
+    H = np.einsum("im,mf,mj->ijf", P, S, np.eye(2), optimize=True)
+    frf = fd.FRF(f, H)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the raw plant's zero-diagonal warning
+        res = fd.robust_decouple(frf)
+    assert res.chosen != "identity"
+    assert res.best.diagnostics.interaction_after.stats["interaction_bound"].median < 1e-12
+    fd.save(frf, tmp_path / "swap.npz")
+    r = cli("compare", tmp_path / "swap.npz", "--methods", "robust", "none")
+    assert r.returncode == 0, r.stderr
+    row = next(ln for ln in r.stdout.splitlines() if ln.startswith("robust"))
+    assert float(row.split()[1]) < 1e-12  # was: inf

@@ -426,9 +426,18 @@ def _pick(rows: Sequence[Candidate]) -> Candidate | None:
     for c in rows:
         if not c.admissible:
             continue
-        if best is None or c.median < best.median - (_TIE * abs(best.median) + 1e-15):
+        if best is None or _below(c.median, best.median):
             best = c
     return best
+
+
+def _below(value: float, best: float) -> bool:
+    """``value`` beats ``best`` by the tie margin; any finite value beats an infinite best
+    (a zero diagonal element makes the identity's median inf, and ``inf - _TIE * inf`` is
+    NaN, which no candidate could beat)."""
+    if math.isinf(best):
+        return value < best
+    return value < best - (_TIE * abs(best) + 1e-15)
 
 
 def _pick_loops(state: SearchState) -> Candidate | None:
@@ -442,7 +451,7 @@ def _pick_loops(state: SearchState) -> Candidate | None:
         sc = state.loop_scores[c.name]
         key = (sc.certified, sc.worst_margin)
         if key_best is None or key[0] > key_best[0] or (
-                key[0] == key_best[0] and key[1] > key_best[1] + _TIE * abs(key_best[1]) + 1e-15):
+                key[0] == key_best[0] and _below(-key[1], -key_best[1])):
             best, key_best = c, key
     return best
 
