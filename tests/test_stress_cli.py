@@ -278,3 +278,30 @@ def test_robust_search_leaves_an_identity_with_an_infinite_median(cli, tmp_path)
     assert r.returncode == 0, r.stderr
     row = next(ln for ln in r.stdout.splitlines() if ln.startswith("robust"))
     assert float(row.split()[1]) < 1e-12  # was: inf
+
+
+def test_report_loop_panels_keep_titles_and_labels_apart() -> None:
+    # the report's decoupled-loops figure (plants above 8 channels) had its margins as
+    # fractions of the figure: on the 3-loop grid the suptitle sat on the first row's panel
+    # titles, the x labels fell below the canvas, and the panel above the hidden fourth had
+    # no tick labels
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from frfdecouple.presentation import _report
+
+    plants = [planted_system(3, 3, 30, noise=0.0, seed=k).frf for k in (0, 1)]
+    fig = Figure(figsize=_report._loop_grid(3)[2])
+    FigureCanvasAgg(fig)
+    _report._loop_panels(plants, ["a", "b"], None, fig)
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    sup = fig._suptitle.get_window_extent(r)
+    axes = [a for a in fig.axes if a.get_visible()]
+    assert all(sup.y0 >= a.title.get_window_extent(r).y1 for a in axes)
+    labelled = [a for a in axes if a.get_xlabel()]
+    assert len(labelled) == 2 and all(a.xaxis.label.get_window_extent(r).y0 >= 0
+                                      for a in labelled)
+    # the lowest panel of the second column (above the hidden one) shows its frequencies
+    top_right = axes[1]
+    assert any(t.get_visible() and t.get_text() for t in top_right.get_xticklabels())

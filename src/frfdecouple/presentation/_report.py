@@ -231,6 +231,8 @@ def _loop_panels(plants: Sequence[FRF], labels: Sequence[str],
     in a near-square grid (:func:`_loop_grid`), the plants overlaid; the figure."""
     from matplotlib.ticker import NullLocator
 
+    from ._bode import _fixed_layout
+
     n = min(p.n_out for p in plants)
     rows, cols, _ = _loop_grid(n)
     axes = np.array(fig.subplots(rows, cols, sharex=True, squeeze=False))
@@ -254,10 +256,15 @@ def _loop_panels(plants: Sequence[FRF], labels: Sequence[str],
         axes[m // cols, m % cols].set_visible(False)
     for j in range(min(cols, n)):  # the lowest panel of each column: m = j + cols k < n
         m = j + cols * ((n - 1 - j) // cols)
-        axes[m // cols, j].set_xlabel("frequency [Hz]", fontsize=7)
+        ax = axes[m // cols, j]
+        ax.set_xlabel("frequency [Hz]", fontsize=7)
+        # above a hidden panel: sharex left it without tick labels, as an inner row
+        ax.xaxis.set_tick_params(labelbottom=True)
     axes[0, 0].legend(fontsize=7, loc="best")
     fig.suptitle("decoupled loops |(pinv(Ty) H pinv(Tu))_mm|", fontsize=10)
-    fig.subplots_adjust(left=0.06, right=0.99, bottom=0.05, top=0.93, wspace=0.35, hspace=0.45)
+    # margins in inches (the figure grows with the grid): fractions of a small figure put
+    # the suptitle on the first row's panel titles and the x labels below the canvas
+    _fixed_layout(fig, rows, cols, title=True)
     return fig
 
 
