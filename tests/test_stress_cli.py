@@ -305,3 +305,26 @@ def test_report_loop_panels_keep_titles_and_labels_apart() -> None:
     # the lowest panel of the second column (above the hidden one) shows its frequencies
     top_right = axes[1]
     assert any(t.get_visible() and t.get_text() for t in top_right.get_xticklabels())
+
+
+def test_sets_plot_draws_dollar_file_names_literally(files) -> None:
+    # `decouple --sets` labels the sets by their file stems; 'a$^$' made the legend mathtext
+    import io
+
+    import matplotlib.pyplot as plt
+
+    frf = fd.load(files / "plant.npz")
+    res = fd.decouple_sets([frf, frf.replace(H=2 * frf.H)], labels=["a$^$", "b$"])
+    p = fd.plot_sets(res)
+    try:
+        p.figure.savefig(io.BytesIO(), format="png")
+        texts = [t.get_text() for t in p.axes[0, 0].get_legend().get_texts()]
+        assert [t.removesuffix(" (worst)") for t in texts] == [r"a\$^\$", r"b\$"]
+    finally:
+        plt.close(p.figure)
+
+
+def test_batch_names_a_folder_given_as_a_file(cli, tmp_path) -> None:
+    r = cli("batch", tmp_path, "--out", tmp_path / "o")
+    assert r.returncode == 2 and "is a folder, not an FRF file" in r.stderr  # was: "does
+    # not exist"

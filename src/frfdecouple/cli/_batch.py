@@ -66,6 +66,9 @@ def _expand(patterns: list[str]) -> list[str]:
             if not hits:
                 raise CLIError(f"no file matches {pat!r}")
             files.extend(hits)
+        elif Path(pat).is_dir():
+            raise CLIError(f"{pat!r} is a folder, not an FRF file; pass its files, e.g. "
+                           f"{str(Path(pat) / '*.npz')!r}")
         elif not Path(pat).is_file():
             raise CLIError(f"FRF file {pat!r} does not exist")
         else:
