@@ -328,3 +328,22 @@ def test_batch_names_a_folder_given_as_a_file(cli, tmp_path) -> None:
     r = cli("batch", tmp_path, "--out", tmp_path / "o")
     assert r.returncode == 2 and "is a folder, not an FRF file" in r.stderr  # was: "does
     # not exist"
+
+
+def test_bode_matrix_suptitle_clear_of_the_panel_titles_on_a_tall_figure() -> None:
+    # many panels (> 16) are laid out in inches, but the suptitle stayed at y = 0.98 of the
+    # figure: 0.6 inch down a 30-inch figure (14 outputs), on the first row's panel titles
+    import matplotlib.pyplot as plt
+
+    f = np.geomspace(1.0, 100.0, 20)
+    frf = fd.FRF(f, np.ones((14, 2, 20)) / (1 + 1j * f))
+    p = fd.plot_bode_matrix(frf, title="before / after")
+    try:
+        assert p.figure.get_size_inches()[1] == 30.0
+        p.figure.canvas.draw()
+        r = p.figure.canvas.get_renderer()
+        sup = p.figure._suptitle.get_window_extent(r)
+        assert sup.y1 <= p.figure.bbox.y1
+        assert all(sup.y0 >= ax.title.get_window_extent(r).y1 for ax in p.axes[0])
+    finally:
+        plt.close(p.figure)

@@ -29,6 +29,10 @@ def _fixed_layout(fig: Any, rows: int, cols: int, *, title: bool) -> None:
     ax_h = max((h - top - bottom - gap_h * (rows - 1)) / rows, 0.2)
     fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
                         wspace=gap_w / ax_w, hspace=gap_h / ax_h)
+    if title and fig._suptitle is not None:
+        # its top 0.08 inch below the figure's edge: the default y = 0.98 is a fraction,
+        # 0.6 inch down a 30-inch figure, where the first row's panel titles are
+        fig._suptitle.set_y(1 - 0.08 / h)
 
 
 @dataclass(frozen=True)
