@@ -347,3 +347,17 @@ def test_bode_matrix_suptitle_clear_of_the_panel_titles_on_a_tall_figure() -> No
         assert all(sup.y0 >= ax.title.get_window_extent(r).y1 for ax in p.axes[0])
     finally:
         plt.close(p.figure)
+
+
+@pytest.mark.parametrize(("band", "exc", "match"), [
+    ((60.0, 1.0), ValueError, r"band must satisfy low < high, got \(60, 1\) Hz"),
+    ("ab", TypeError, r"band low edge must be a real number"),
+    ((1.0,), TypeError, r"band must be a pair \(low, high\) in Hz, got \(1.0,\)"),
+    ((float("nan"), 5.0), ValueError, r"band low edge must be finite"),
+])
+def test_bode_matrix_checks_its_band_before_drawing(files, band, exc, match) -> None:
+    # was: accepted as given ('ab' and (60, 1) drew a figure; (1,) raised IndexError mid-way)
+    before = _fignums()
+    with pytest.raises(exc, match=match):
+        fd.plot_bode_matrix(fd.load(files / "plant.npz"), band=band)
+    assert _fignums() == before
