@@ -361,3 +361,9 @@ def test_bode_matrix_checks_its_band_before_drawing(files, band, exc, match) -> 
     with pytest.raises(exc, match=match):
         fd.plot_bode_matrix(fd.load(files / "plant.npz"), band=band)
     assert _fignums() == before
+
+
+def test_integrator_help_gives_its_range(cli) -> None:
+    r = cli("decouple", "--help")
+    text = " ".join(r.stdout.split())
+    assert "P from -4 to 4" in text  # the library's check_int(minimum=-4, maximum=4)
