@@ -367,3 +367,23 @@ def test_integrator_help_gives_its_range(cli) -> None:
     r = cli("decouple", "--help")
     text = " ".join(r.stdout.split())
     assert "P from -4 to 4" in text  # the library's check_int(minimum=-4, maximum=4)
+
+
+def test_a_single_frequency_is_drawn_as_a_point() -> None:
+    # one positive frequency: a line through one point draws nothing (an empty Bode panel
+    # and interaction plot in the report of a one-frequency measurement)
+    import matplotlib.pyplot as plt
+
+    one = fd.FRF(np.array([5.0]), np.array([[1.0, 0.2], [0.1, 2.0]])[:, :, None] + 0j)
+    p = fd.plot_bode_matrix(one, phase=True)
+    try:
+        assert {ln.get_marker() for ax in p.axes.flat for ln in ax.lines} == {"o"}
+    finally:
+        plt.close(p.figure)
+    ip = fd.plot_interaction([one])
+    assert ip.lines[0][0].get_marker() == "o"
+    many = fd.plot_bode_matrix(fd.FRF(np.array([1.0, 5.0]), np.ones((1, 1, 2)) + 0j))
+    try:
+        assert many.lines[0][0].get_marker() == "None"  # curves stay lines
+    finally:
+        plt.close(many.figure)

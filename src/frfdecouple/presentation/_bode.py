@@ -163,6 +163,8 @@ def plot_bode_matrix(
         for k, item in enumerate(items):
             keep = item.freq > 0
             f = item.freq[keep]
+            # a single frequency is a point: a line through it draws nothing
+            marker = "o" if f.size == 1 else None
             lines = []
             for i in range(n_out):
                 for j in range(n_in):
@@ -171,12 +173,13 @@ def plot_bode_matrix(
                     lw = 1.4 if (not emphasize_diagonal or i == j) else 0.8
                     label = labels[k] if (labels is not None and i == 0 and j == 0) else None
                     (ln,) = ax.plot(f, np.where(mag > 0, mag, np.nan),
-                                    color=colors[k % len(colors)], lw=lw, label=label)
+                                    color=colors[k % len(colors)], lw=lw, label=label,
+                                    marker=marker, ms=4)
                     lines.append(ln)
                     if phase:
                         axp = axes[2 * i + 1, j]
                         axp.plot(f, np.degrees(np.angle(item.H[i, j, keep])),
-                                 color=colors[k % len(colors)], lw=lw)
+                                 color=colors[k % len(colors)], lw=lw, marker=marker, ms=4)
             all_lines.append(tuple(lines))
         # panel titles: the signal names, joined with "|" where the FRFs name them differently
         names_in = tuple("|".join(dict.fromkeys(it.inputs[j] for it in items)) for j in range(n_in))

@@ -160,7 +160,8 @@ def plot_interaction(
                           (col, "--", None if label is None else f"{label} (column)")]
         lines = []
         for values, style, lab in curves:
-            (ln,) = ax.loglog(f, _loggable(values), style, color=color, lw=1.3, label=lab)
+            (ln,) = ax.loglog(f, _loggable(values), style, color=color, lw=1.3, label=lab,
+                              marker="o" if f.size == 1 else None, ms=4)  # a point: visible
             lines.append(ln)
         all_lines.append(tuple(lines))
     if measure != "rga_number":

@@ -244,7 +244,8 @@ def _loop_panels(plants: Sequence[FRF], labels: Sequence[str],
             keep = p.freq > 0
             mag = np.abs(p.H[m, m, keep])
             ax.plot(p.freq[keep], np.where(mag > 0, mag, np.nan), color=f"C{k % 10}", lw=1.1,
-                    label=label if m == 0 else None)
+                    label=label if m == 0 else None,
+                    marker="o" if keep.sum() == 1 else None, ms=4)  # a point: visible
         if band is not None:
             ax.axvspan(band[0], band[1], color="0.85", alpha=0.4, lw=0)
         ax.set_title(f"loop c{m + 1}", fontsize=8, y=1.0)
