@@ -387,3 +387,20 @@ def test_a_single_frequency_is_drawn_as_a_point() -> None:
         assert many.lines[0][0].get_marker() == "None"  # curves stay lines
     finally:
         plt.close(many.figure)
+
+
+@pytest.mark.parametrize(("argv", "name"), [
+    (["batch", "{p}", "--out", ""], "--out"),
+    (["analyze", "{p}", "--json", ""], "--json"),
+    (["export", "", "x"], "RESULT"),
+    (["loops", "{p}", "--result", "", "--bandwidth", "20"], "--result"),
+    (["demo", "--quick", "-o", ""], "-o/--output"),
+])
+def test_empty_file_names_are_refused(files, cli, tmp_path, argv, name) -> None:
+    # an unset shell variable: `batch --out ""` wrote p.json and summary.csv into the
+    # working folder; "" as RESULT or --result was reported as the folder '.'
+    argv = [a.replace("{p}", str(files / "plant.npz")) for a in argv]
+    r = cli(*argv, cwd=tmp_path)
+    assert r.returncode == 2
+    assert r.stderr.startswith(f"error: argument {name}: empty value")
+    assert list(tmp_path.iterdir()) == []

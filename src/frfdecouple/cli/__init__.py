@@ -89,6 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
         importlib.import_module(f"{__name__}.{name}").register(sub)
     for name, p in sub.choices.items():
         _add_output_flags(p, top=False)
+        p.set_defaults(command_parser=p)  # for _refuse_empty: the command's own options
         if p.epilog is None:
             examples = "\n".join(f"  {ex}" for ex in _EXAMPLES.get(name, ()))
             p.epilog = (f"examples:\n{examples}\n\n" if examples else "") + EXIT_STATUS
@@ -194,6 +195,24 @@ def _message(exc: BaseException) -> str:
     return msg
 
 
+#: Options whose empty value means "the default" (every other string names a file, a
+#: variable or a choice, where '' is a mistake such as an unset shell variable).
+_MAY_BE_EMPTY = frozenset({"title"})
+
+
+def _refuse_empty(args: argparse.Namespace) -> None:
+    """Refuse an empty file name or value: ``--out ""`` wrote into the working folder, ``""``
+    as IN or --result was reported as the folder '.'."""
+    for action in args.command_parser._actions:
+        if action.dest in _MAY_BE_EMPTY or not hasattr(args, action.dest):
+            continue
+        value = getattr(args, action.dest)
+        values = value if isinstance(value, list) else [value]
+        if any(isinstance(v, str) and not v.strip() for v in values):
+            name = "/".join(action.option_strings) or str(action.metavar or action.dest)
+            raise CLIError(f"argument {name}: empty value {value!r}; give a file name or value")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI and return its exit status.
 
@@ -214,6 +233,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return EXIT_REFUSED
         if args.verbose and args.quiet:
             raise CLIError("-v/--verbose and -q/--quiet exclude each other")
+        _refuse_empty(args)
         debug = args.debug
         with _output(args.verbose, args.quiet):
             return int(args.func(args) or EXIT_OK)
