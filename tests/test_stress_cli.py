@@ -404,3 +404,17 @@ def test_empty_file_names_are_refused(files, cli, tmp_path, argv, name) -> None:
     assert r.returncode == 2
     assert r.stderr.startswith(f"error: argument {name}: empty value")
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("cmd", ["compare", "report"])
+def test_fit_options_without_a_fitted_method_are_refused(files, cli, tmp_path, cmd) -> None:
+    # was: --integrator 1 / --rank 1 accepted and ignored (svd, static, none have no fit)
+    extra = ["-o", tmp_path / "r.html"] if cmd == "report" else []
+    r = cli(cmd, files / "plant.npz", "--methods", "svd", "none", "--integrator", 1,
+            "--rank", 1, *extra)
+    assert r.returncode == 2 and r.stdout == ""
+    assert ("error: --rank, --integrator set the tensor fit of the robust and tensor methods; "
+            "--methods svd none has neither") in r.stderr
+    assert list(tmp_path.iterdir()) == []
+    ok = cli(cmd, files / "plant.npz", "--methods", "svd", "none", "--band", 1, 60, *extra)
+    assert ok.returncode == 0, ok.stderr  # --band applies to every method

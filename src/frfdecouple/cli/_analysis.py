@@ -118,9 +118,21 @@ def run_analyze(args: argparse.Namespace) -> int:
     return 0
 
 
+#: The methods the fit options (--rank, --integrator, --butter, --seed) apply to.
+_FITTED = ("robust", "tensor")
+
+
 def _split(args: argparse.Namespace) -> tuple[object, dict[str, object]]:
     opts = fit_options(args)
     band = opts.pop("band", None)
+    given = [flag for flag, on in (("--rank", opts.get("rank") is not None),
+                                   ("--integrator", bool(opts.get("integrator"))),
+                                   ("--butter", "weighting" in opts),
+                                   ("--seed", bool(opts.get("seed")))) if on]
+    if given and not any(m in _FITTED for m in args.methods):
+        raise CLIError(f"{', '.join(given)} set the tensor fit of the robust and tensor methods; "
+                       f"--methods {' '.join(args.methods)} has neither (svd, static and none "
+                       "have no fit)")
     return band, opts
 
 
