@@ -418,3 +418,24 @@ def test_fit_options_without_a_fitted_method_are_refused(files, cli, tmp_path, c
     assert list(tmp_path.iterdir()) == []
     ok = cli(cmd, files / "plant.npz", "--methods", "svd", "none", "--band", 1, 60, *extra)
     assert ok.returncode == 0, ok.stderr  # --band applies to every method
+
+
+def test_loops_plot_says_when_every_loop_is_open(files) -> None:
+    # 5000 Hz is beyond the grid: every channel is refused (an open loop); the open-loop
+    # panel was an empty linear 0..1 axis without a word
+    import matplotlib.pyplot as plt
+
+    frf = fd.load(files / "plant.npz")
+    dec = fd.load_decoupling(files / "result.json").apply(frf)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        des = fd.design_loops(dec, 5000.0)
+    assert not any(des.feasible)
+    p = fd.plot_loops(fd.check_loops(frf, des), des)
+    try:
+        ax = p.axes["open_loops"]
+        assert [t.get_text() for t in ax.texts] == [
+            "no loop closed:\nevery channel's design was refused"]
+        assert ax.get_xscale() == "log"
+    finally:
+        plt.close(p.figure)

@@ -165,6 +165,13 @@ def _open_loops(ax: Any, freq: np.ndarray, lam: np.ndarray, design: LoopDesign |
             ax.annotate(f"{fc:.3g} Hz, PM {design.phase_margin[i]:.0f}", (fc, 1.0),
                         textcoords="offset points", xytext=(4, 4 + 9 * i), fontsize=7,
                         color=f"C{i % 10}")
+    if not ax.lines:  # every loop open (refused): say so rather than an empty 0..1 axis
+        ax.set_xscale("log")
+        pos = freq[freq > 0]
+        if pos.size:
+            ax.set_xlim(pos[0], pos[-1])
+        ax.text(0.5, 0.5, "no loop closed:\nevery channel's design was refused",
+                transform=ax.transAxes, ha="center", va="center", fontsize=9, color="0.3")
     ax.axhline(1.0, color="k", lw=0.6)
     ax.set_xlabel("frequency (Hz)")
     ax.set_title("SISO open loops with their crossovers", fontsize=9)
