@@ -9,6 +9,7 @@ from ..interaction import interaction_summary
 from ..io import atomic_path
 from ..presentation import report
 from ._common import (
+    CLIError,
     add_command,
     add_fit_options,
     add_input_options,
@@ -117,9 +118,21 @@ def run_analyze(args: argparse.Namespace) -> int:
     return 0
 
 
+#: The methods the fit options (--rank, --integrator, --butter, --seed) apply to.
+_FITTED = ("robust", "tensor")
+
+
 def _split(args: argparse.Namespace) -> tuple[object, dict[str, object]]:
     opts = fit_options(args)
     band = opts.pop("band", None)
+    given = [flag for flag, on in (("--rank", opts.get("rank") is not None),
+                                   ("--integrator", bool(opts.get("integrator"))),
+                                   ("--butter", "weighting" in opts),
+                                   ("--seed", bool(opts.get("seed")))) if on]
+    if given and not any(m in _FITTED for m in args.methods):
+        raise CLIError(f"{', '.join(given)} set the tensor fit of the robust and tensor methods; "
+                       f"--methods {' '.join(args.methods)} has neither (svd, static and none "
+                       "have no fit)")
     return band, opts
 
 
@@ -150,6 +163,9 @@ def run_report(args: argparse.Namespace) -> int:
     matplotlib.use("Agg")
 
     out = output_path(args.output, args, inputs=(args.input,))
+    if out is not None and out.suffix.lower() not in (".html", ".htm"):
+        raise CLIError(f"-o/--output must end in .html or .htm (the report is one HTML page), "
+                       f"got {str(out)!r}")
     frf = read_frf(args.input, args)
     band, opts = _split(args)
     progress(f"comparing {', '.join(args.methods)} and drawing the report")

@@ -66,6 +66,9 @@ def _expand(patterns: list[str]) -> list[str]:
             if not hits:
                 raise CLIError(f"no file matches {pat!r}")
             files.extend(hits)
+        elif Path(pat).is_dir():
+            raise CLIError(f"{pat!r} is a folder, not an FRF file; pass its files, e.g. "
+                           f"{str(Path(pat) / '*.npz')!r}")
         elif not Path(pat).is_file():
             raise CLIError(f"FRF file {pat!r} does not exist")
         else:
@@ -102,9 +105,9 @@ def _method_options(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
         band = opts.pop("band", None)
         seed = opts.pop("seed")
         return "robust", {"band": band, "seed": seed, "decouple_options": opts}
-    if any(opts.get(k) for k in ("rank", "integrator")) or "weighting" in opts:
+    if any(opts.get(k) for k in ("rank", "integrator", "seed")) or "weighting" in opts:
         raise CLIError(f"--method {args.method} takes --band only (no --rank, --integrator, "
-                       "--butter)")
+                       "--butter, --seed: the classical decouplers have no fit)")
     return args.method, {"band": opts.get("band")}
 
 

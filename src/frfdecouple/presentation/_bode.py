@@ -8,7 +8,9 @@ from typing import Any
 
 import numpy as np
 
+from .._errors import check_real
 from ..data._frf import FRF
+from ._text import closed_on_error, plain
 
 __all__ = ["BodeMatrixPlot", "plot_bode_matrix"]
 
@@ -28,6 +30,10 @@ def _fixed_layout(fig: Any, rows: int, cols: int, *, title: bool) -> None:
     ax_h = max((h - top - bottom - gap_h * (rows - 1)) / rows, 0.2)
     fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
                         wspace=gap_w / ax_w, hspace=gap_h / ax_h)
+    if title and fig._suptitle is not None:
+        # its top 0.08 inch below the figure's edge: the default y = 0.98 is a fraction,
+        # 0.6 inch down a 30-inch figure, where the first row's panel titles are
+        fig._suptitle.set_y(1 - 0.08 / h)
 
 
 @dataclass(frozen=True)
@@ -82,7 +88,8 @@ def plot_bode_matrix(
         Shade the diagonal panels and draw off-diagonal curves thinner, so
         several methods' decoupled plants compare at a glance.
     band : (float, float), optional
-        Shade this frequency band (Hz) in every panel.
+        Shade this frequency band (Hz, ``0 <= low < high``, finite) in every panel;
+        ``TypeError`` / ``ValueError`` otherwise.
     title : str, optional
 
     Returns
@@ -120,75 +127,91 @@ def plot_bode_matrix(
     for flag, name in ((phase, "phase"), (emphasize_diagonal, "emphasize_diagonal")):
         if not isinstance(flag, (bool, np.bool_)):
             raise TypeError(f"{name} must be True or False, got {flag!r}")
+    if band is not None:  # checked before drawing (it was used as given: 'ab' shaded
+        # nothing, (60, 1) was accepted, (1,) raised IndexError half way through the figure)
+        try:
+            lo, hi = band
+        except (TypeError, ValueError):
+            raise TypeError(f"band must be a pair (low, high) in Hz, got {band!r}") from None
+        lo = check_real(lo, "band low edge", nonnegative=True)
+        hi = check_real(hi, "band high edge", nonnegative=True)
+        if not hi > lo:
+            raise ValueError(f"band must satisfy low < high, got ({lo:g}, {hi:g}) Hz")
+        band = (lo, hi)
     if fig is not None and not (hasattr(fig, "clf") and hasattr(fig, "subplots")):
         raise TypeError(f"fig must be a matplotlib Figure (or None), got {type(fig).__name__}")
     n_out, n_in = shape
     rows = 2 * n_out if phase else n_out
+    created = fig is None
     if fig is None:
         fig = plt.figure(figsize=(min(3.0 * n_in + 1.0, 24.0), min(2.2 * rows + 0.8, 30.0)))
     else:
         fig.clf()
-    axes = np.array(fig.subplots(rows, n_in, sharex=True, squeeze=False))
-    # many panels: major ticks and grid lines only (matplotlib's tick and layout machinery
-    # costs grow with the panel count times the ticks per panel)
-    many = rows * n_in > MANY_PANELS
-    grid_which = "major" if many else "both"
-    # each axis gets its scales once (``loglog`` per line re-sets them, at a cost per call)
-    axes[0, 0].set_xscale("log")  # shared by every panel
-    for i in range(n_out):
-        for j in range(n_in):
-            axes[2 * i if phase else i, j].set_yscale("log")
-    all_lines = []
-    colors = plt.rcParams["axes.prop_cycle"].by_key().get("color", ["C0", "C1", "C2", "C3"])
-    for k, item in enumerate(items):
-        keep = item.freq > 0
-        f = item.freq[keep]
-        lines = []
+    with closed_on_error(fig, created):
+        axes = np.array(fig.subplots(rows, n_in, sharex=True, squeeze=False))
+        # many panels: major ticks and grid lines only (matplotlib's tick and layout machinery
+        # costs grow with the panel count times the ticks per panel)
+        many = rows * n_in > MANY_PANELS
+        grid_which = "major" if many else "both"
+        # each axis gets its scales once (``loglog`` per line re-sets them, at a cost per call)
+        axes[0, 0].set_xscale("log")  # shared by every panel
+        for i in range(n_out):
+            for j in range(n_in):
+                axes[2 * i if phase else i, j].set_yscale("log")
+        all_lines = []
+        colors = plt.rcParams["axes.prop_cycle"].by_key().get("color", ["C0", "C1", "C2", "C3"])
+        for k, item in enumerate(items):
+            keep = item.freq > 0
+            f = item.freq[keep]
+            # a single frequency is a point: a line through it draws nothing
+            marker = "o" if f.size == 1 else None
+            lines = []
+            for i in range(n_out):
+                for j in range(n_in):
+                    ax = axes[2 * i if phase else i, j]
+                    mag = np.abs(item.H[i, j, keep])
+                    lw = 1.4 if (not emphasize_diagonal or i == j) else 0.8
+                    label = labels[k] if (labels is not None and i == 0 and j == 0) else None
+                    (ln,) = ax.plot(f, np.where(mag > 0, mag, np.nan),
+                                    color=colors[k % len(colors)], lw=lw, label=label,
+                                    marker=marker, ms=4)
+                    lines.append(ln)
+                    if phase:
+                        axp = axes[2 * i + 1, j]
+                        axp.plot(f, np.degrees(np.angle(item.H[i, j, keep])),
+                                 color=colors[k % len(colors)], lw=lw, marker=marker, ms=4)
+            all_lines.append(tuple(lines))
+        # panel titles: the signal names, joined with "|" where the FRFs name them differently
+        names_in = tuple("|".join(dict.fromkeys(it.inputs[j] for it in items)) for j in range(n_in))
+        names_out = tuple("|".join(dict.fromkeys(it.outputs[i] for it in items))
+                          for i in range(n_out))
         for i in range(n_out):
             for j in range(n_in):
                 ax = axes[2 * i if phase else i, j]
-                mag = np.abs(item.H[i, j, keep])
-                lw = 1.4 if (not emphasize_diagonal or i == j) else 0.8
-                label = labels[k] if (labels is not None and i == 0 and j == 0) else None
-                (ln,) = ax.plot(f, np.where(mag > 0, mag, np.nan), color=colors[k % len(colors)],
-                                lw=lw, label=label)
-                lines.append(ln)
+                # a fixed title height: no per-panel search for overlapping top decorations
+                # (there are none: the x tick labels are below)
+                ax.set_title(plain(f"{names_out[i]} / {names_in[j]}"), fontsize=8, y=1.0)
+                ax.grid(True, which=grid_which, alpha=0.3)
+                if emphasize_diagonal and i == j:
+                    ax.set_facecolor("#f3f6fb")
+                if band is not None:
+                    ax.axvspan(band[0], band[1], color="0.85", alpha=0.4, lw=0)
+                if j == 0:
+                    ax.set_ylabel("|H|")
                 if phase:
-                    axp = axes[2 * i + 1, j]
-                    axp.plot(f, np.degrees(np.angle(item.H[i, j, keep])),
-                             color=colors[k % len(colors)], lw=lw)
-        all_lines.append(tuple(lines))
-    # panel titles: the signal names, joined with "|" where the FRFs name them differently
-    names_in = tuple("|".join(dict.fromkeys(it.inputs[j] for it in items)) for j in range(n_in))
-    names_out = tuple("|".join(dict.fromkeys(it.outputs[i] for it in items))
-                      for i in range(n_out))
-    for i in range(n_out):
+                    axes[2 * i + 1, j].set_ylabel("phase [deg]" if j == 0 else "")
+                    axes[2 * i + 1, j].grid(True, which=grid_which, alpha=0.3)
         for j in range(n_in):
-            ax = axes[2 * i if phase else i, j]
-            # a fixed title height: no per-panel search for overlapping top decorations
-            # (there are none: the x tick labels are below)
-            ax.set_title(f"{names_out[i]} / {names_in[j]}", fontsize=8, y=1.0)
-            ax.grid(True, which=grid_which, alpha=0.3)
-            if emphasize_diagonal and i == j:
-                ax.set_facecolor("#f3f6fb")
-            if band is not None:
-                ax.axvspan(band[0], band[1], color="0.85", alpha=0.4, lw=0)
-            if j == 0:
-                ax.set_ylabel("|H|")
-            if phase:
-                axes[2 * i + 1, j].set_ylabel("phase [deg]" if j == 0 else "")
-                axes[2 * i + 1, j].grid(True, which=grid_which, alpha=0.3)
-    for j in range(n_in):
-        axes[-1, j].set_xlabel("frequency [Hz]")
-    if labels is not None:
-        axes[0, 0].legend(fontsize=7, loc="best")
-    if title:
-        fig.suptitle(title)
-    if many:
-        _fixed_layout(fig, rows, n_in, title=bool(title))
-        for ax in axes.flat:
-            ax.xaxis.set_minor_locator(NullLocator())
-            ax.yaxis.set_minor_locator(NullLocator())
-    else:
-        fig.tight_layout()
+            axes[-1, j].set_xlabel("frequency [Hz]")
+        if labels is not None:
+            axes[0, 0].legend(fontsize=7, loc="best")
+        if title:
+            fig.suptitle(title)
+        if many:
+            _fixed_layout(fig, rows, n_in, title=bool(title))
+            for ax in axes.flat:
+                ax.xaxis.set_minor_locator(NullLocator())
+                ax.yaxis.set_minor_locator(NullLocator())
+        else:
+            fig.tight_layout()
     return BodeMatrixPlot(figure=fig, axes=axes, lines=tuple(all_lines))

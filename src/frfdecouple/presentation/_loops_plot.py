@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from ..analysis import LoopCheck, LoopDesign
+from ._text import closed_on_error
 
 __all__ = ["LoopsPlot", "plot_loops", "GERSHGORIN_BANDS"]
 
@@ -98,22 +99,24 @@ def plot_loops(check: LoopCheck, design: LoopDesign | None = None, *, fig: Any =
         raise ValueError(
             f"design has {len(design.controllers)} channels but the check's loop has "
             f"{check.loop.n_out}: pass the LoopDesign that was checked (or none)")
+    created = fig is None
     if fig is None:
         fig = plt.figure(figsize=(13.0, 4.4))
     else:
         fig.clear()
-    gs = fig.add_gridspec(1, 3, width_ratios=(1.0, 1.2, 1.2))
-    ax_loci = fig.add_subplot(gs[0, 0])
-    ax_open = fig.add_subplot(gs[0, 1])
-    ax_margin = fig.add_subplot(gs[0, 2])
-    freq = check.freq
-    lam = None if check.loop is None else check.loop.H
-    if lam is not None:
-        _loci(ax_loci, lam, check.char_loci)
-        _open_loops(ax_open, freq, lam, design)
-    _margin(ax_margin, check)
-    fig.suptitle(title or f"Loops: {check.verdict}")
-    fig.tight_layout()
+    with closed_on_error(fig, created):
+        gs = fig.add_gridspec(1, 3, width_ratios=(1.0, 1.2, 1.2))
+        ax_loci = fig.add_subplot(gs[0, 0])
+        ax_open = fig.add_subplot(gs[0, 1])
+        ax_margin = fig.add_subplot(gs[0, 2])
+        freq = check.freq
+        lam = None if check.loop is None else check.loop.H
+        if lam is not None:
+            _loci(ax_loci, lam, check.char_loci)
+            _open_loops(ax_open, freq, lam, design)
+        _margin(ax_margin, check)
+        fig.suptitle(title or f"Loops: {check.verdict}")
+        fig.tight_layout()
     return LoopsPlot(figure=fig, axes={"loci": ax_loci, "open_loops": ax_open,
                                        "margin": ax_margin})
 
@@ -162,6 +165,13 @@ def _open_loops(ax: Any, freq: np.ndarray, lam: np.ndarray, design: LoopDesign |
             ax.annotate(f"{fc:.3g} Hz, PM {design.phase_margin[i]:.0f}", (fc, 1.0),
                         textcoords="offset points", xytext=(4, 4 + 9 * i), fontsize=7,
                         color=f"C{i % 10}")
+    if not ax.lines:  # every loop open (refused): say so rather than an empty 0..1 axis
+        ax.set_xscale("log")
+        pos = freq[freq > 0]
+        if pos.size:
+            ax.set_xlim(pos[0], pos[-1])
+        ax.text(0.5, 0.5, "no loop closed:\nevery channel's design was refused",
+                transform=ax.transAxes, ha="center", va="center", fontsize=9, color="0.3")
     ax.axhline(1.0, color="k", lw=0.6)
     ax.set_xlabel("frequency (Hz)")
     ax.set_title("SISO open loops with their crossovers", fontsize=9)

@@ -128,7 +128,8 @@ def _data_section(frf: FRF, source: str | None) -> str:
             spacing = f"linear, {d[0]:g} Hz"
         elif pos.size == f.size and np.allclose(np.diff(np.log(f)), np.log(f[1] / f[0]),
                                                 rtol=1e-6):
-            spacing = f"logarithmic, {f.size / np.log10(f[-1] / f[0]):.4g} per decade"
+            # points per decade: the intervals, as a grid of N per decade has ratio 10^(1/N)
+            spacing = f"logarithmic, {(f.size - 1) / np.log10(f[-1] / f[0]):.4g} per decade"
         else:
             spacing = "irregular"
     mag = np.abs(frf.H)
@@ -230,6 +231,8 @@ def _loop_panels(plants: Sequence[FRF], labels: Sequence[str],
     in a near-square grid (:func:`_loop_grid`), the plants overlaid; the figure."""
     from matplotlib.ticker import NullLocator
 
+    from ._bode import _fixed_layout
+
     n = min(p.n_out for p in plants)
     rows, cols, _ = _loop_grid(n)
     axes = np.array(fig.subplots(rows, cols, sharex=True, squeeze=False))
@@ -241,7 +244,8 @@ def _loop_panels(plants: Sequence[FRF], labels: Sequence[str],
             keep = p.freq > 0
             mag = np.abs(p.H[m, m, keep])
             ax.plot(p.freq[keep], np.where(mag > 0, mag, np.nan), color=f"C{k % 10}", lw=1.1,
-                    label=label if m == 0 else None)
+                    label=label if m == 0 else None,
+                    marker="o" if keep.sum() == 1 else None, ms=4)  # a point: visible
         if band is not None:
             ax.axvspan(band[0], band[1], color="0.85", alpha=0.4, lw=0)
         ax.set_title(f"loop c{m + 1}", fontsize=8, y=1.0)
@@ -253,10 +257,15 @@ def _loop_panels(plants: Sequence[FRF], labels: Sequence[str],
         axes[m // cols, m % cols].set_visible(False)
     for j in range(min(cols, n)):  # the lowest panel of each column: m = j + cols k < n
         m = j + cols * ((n - 1 - j) // cols)
-        axes[m // cols, j].set_xlabel("frequency [Hz]", fontsize=7)
+        ax = axes[m // cols, j]
+        ax.set_xlabel("frequency [Hz]", fontsize=7)
+        # above a hidden panel: sharex left it without tick labels, as an inner row
+        ax.xaxis.set_tick_params(labelbottom=True)
     axes[0, 0].legend(fontsize=7, loc="best")
     fig.suptitle("decoupled loops |(pinv(Ty) H pinv(Tu))_mm|", fontsize=10)
-    fig.subplots_adjust(left=0.06, right=0.99, bottom=0.05, top=0.93, wspace=0.35, hspace=0.45)
+    # margins in inches (the figure grows with the grid): fractions of a small figure put
+    # the suptitle on the first row's panel titles and the x labels below the canvas
+    _fixed_layout(fig, rows, cols, title=True)
     return fig
 
 
@@ -388,6 +397,13 @@ def render_report(comparison: Comparison, *, title: str | None = None,
         if r.error is not None:
             all_warnings.append((r.method, f"not run: {r.error}"))
     inter_html, bode_html = _plots(c)
+    loops_html = ""
+    if bandwidth is not None:  # before the verdict: its warnings are counted and listed
+        from ._report_loops import loops_section
+
+        loop_warnings: list[tuple[str, str]] = []
+        loops_html = loops_section(c, bandwidth, warnings_out=loop_warnings)
+        all_warnings += loop_warnings
 
     parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
              '<meta name="viewport" content="width=device-width, initial-scale=1">',
@@ -464,10 +480,8 @@ def render_report(comparison: Comparison, *, title: str | None = None,
         parts.append(_method_section(c, name))
 
     if bandwidth is not None:
-        from ._report_loops import loops_section
-
         parts.append('<h2 id="loops">Independent loops</h2>')
-        parts.append(loops_section(c, bandwidth))
+        parts.append(loops_html)
 
     parts.append('<h2 id="warnings">Warnings</h2>')
     if all_warnings:
