@@ -469,3 +469,24 @@ def test_band_errors(band, exc, match):
     u = rng.standard_normal((2048, 2))
     with pytest.raises(exc, match=match):
         estimate_frf((u, u @ np.eye(2)), 100.0, nperseg=256, band=band)
+
+
+def test_cli_estimate_band_is_the_api_band(tmp_path, capsys):
+    """``frfdecouple estimate --band LO HI`` estimates the lines of the band, the API's
+    numbers; without it the band-limited records are refused, naming the band to pass."""
+    from frfdecouple import load
+    from frfdecouple.cli import main
+
+    u, y, _ = _band_limited()
+    rec = tmp_path / "run.npz"
+    np.savez(rec, u=u, y=y)
+    out = tmp_path / "frf.npz"
+    args = ["-q", "estimate", str(rec), "--u", "u", "--y", "y", "--fs", "1000", "--nperseg",
+            "1024", "-o", str(out)]
+    assert main(args) == 2
+    assert "pass band=(0.9765625, 472.65625)" in capsys.readouterr().err
+    assert main([*args, "--band", "0.9765625", "472.65625"]) == 0
+    got = load(out)
+    want = estimate_frf((u, y), 1000.0, nperseg=1024, band=(0.9765625, 472.65625))
+    np.testing.assert_array_equal(got.freq, want.freq)
+    np.testing.assert_array_equal(got.H, want.H)

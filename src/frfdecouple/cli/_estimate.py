@@ -53,6 +53,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="what is removed before the spectra: the record mean (default), each "
                         "segment's mean or least-squares line (for sensor drift; broadband "
                         "inputs only), or nothing")
+    p.add_argument("--band", type=float, nargs=2, metavar=("LO", "HI"), default=None,
+                   help="estimate only the lines from LO to HI Hz (edges inclusive), for "
+                        "band-limited excitation: the lines above a low-pass excitation's "
+                        "cut-off carry no input power (default: every line up to fs/2)")
     p.add_argument("-o", "--output", required=True, metavar="OUT",
                    help="FRF file to write (.npz recommended)")
     p.add_argument("--force", action="store_true", help="overwrite OUT if it exists")
@@ -88,7 +92,8 @@ def run_estimate(args: argparse.Namespace) -> int:
                            f"{first.path!r} has {first.inputs} -> {first.outputs}")
     with progress_bar("estimate_frf", "segment") as bar:
         frf = estimate_frf([(r.u, r.y) for r in records], fs, nperseg=args.nperseg,
-                           detrend=args.detrend, progress=bar)
+                           detrend=args.detrend, progress=bar,
+                           band=None if args.band is None else tuple(args.band))
     frf = frf.replace(inputs=first.inputs, outputs=first.outputs)
     save(frf, out, force=True)
     print(f"estimated {frf.n_out}x{frf.n_in} FRF from {len(records)} record(s) at fs = {fs:g} Hz: "

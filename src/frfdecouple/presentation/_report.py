@@ -198,9 +198,9 @@ def _method_section(c: Comparison, name: str) -> str:
                  _matrix(dec.Tu, chans, frf.inputs) + "</div></div>")
     parts.append('<div class="grid"><div><b>output transform pinv(Ty)</b> '
                  "(measured outputs &rarr; decoupled)" +
-                 _matrix(np.linalg.pinv(dec.Ty), chans, frf.outputs) +
+                 _matrix(dec.output_transform, chans, frf.outputs) +
                  "</div><div><b>input transform pinv(Tu)</b> (decoupled &rarr; actuators)" +
-                 _matrix(np.linalg.pinv(dec.Tu), frf.inputs, chans) + "</div></div>")
+                 _matrix(dec.input_transform, frf.inputs, chans) + "</div></div>")
     for note in d.notes:
         parts.append(f'<div class="box">note: {_e(note)}</div>')
     row = c.row(name)
