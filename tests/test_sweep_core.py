@@ -555,3 +555,13 @@ def test_decouple_sets_is_exact_for_channels_in_units_far_apart(out_exp):
         r = decouple_sets(sets)
     assert r.rel_error < 1e-13 and r.worst_median < 1e-12
     assert any("units far apart" in n for n in r.notes)
+
+
+def test_band_messages_keep_the_edges_digits():
+    """A band between two close edges was printed '(1000, 1000)': the edges keep 12 digits."""
+    frf = FRF(np.linspace(1.0, 1000.0, 50), np.ones((2, 2, 50)))
+    with pytest.raises(ValueError, match=r"band \(999\.9999, 999\.99999\) Hz contains 0 "
+                                         r"frequencies; the fit needs at least 2"):
+        decouple(frf, band=(999.9999, 999.99999))
+    with pytest.raises(ValueError, match=r"got \(1000\.5, 1000\.25\) Hz"):
+        decouple(frf, band=(1000.5, 1000.25))

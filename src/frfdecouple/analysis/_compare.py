@@ -249,7 +249,7 @@ class Comparison:
             if r.error is not None:
                 lines.append(f"  {r.method}: not run: {r.error}")
         if self.best is None:
-            lines.append("best: none (every method failed)")
+            lines.append("best: no method (every method failed)")
         else:
             b = self.row(self.best)
             lines.append(f"best: {self.best} (median {self.criterion} "
@@ -281,7 +281,7 @@ class Comparison:
                          f"{100 * r.summary.dominant_fraction:.0f}%", f"{r.cond_Ty:.3g}",
                          f"{r.cond_Tu:.3g}", f"{r.rel_error:.2g}"])
         info = [["band", where], ["svd / static at", f"{self.at:g} Hz"],
-                ["best (median " + self.criterion + ")", self.best or "none (every method failed)"]]
+                ["best (median " + self.criterion + ")", self.best or "no method (every method failed)"]]
         return block("Comparison", table(info, numeric_from=2),
                      table(rows, header=head, numeric_from=2), self._figure())
 

@@ -275,7 +275,7 @@ class FRF:
         high = check_real(high, "high", nonnegative=True)
         if high < low:
             raise ValueError(
-                f"band edges must satisfy low <= high, got low={low:g}, high={high:g} Hz"
+                f"band edges must satisfy low <= high, got low={low:.12g}, high={high:.12g} Hz"
             )
         return (self._freq >= low) & (self._freq <= high)
 
@@ -287,7 +287,7 @@ class FRF:
         mask = self.band_mask(low, high)
         if not mask.any():
             raise ValueError(
-                f"band ({low:g}, {high:g}) Hz contains no frequency of the data, which spans "
+                f"band ({low:.12g}, {high:.12g}) Hz contains no frequency of the data, which spans "
                 f"{self._freq[0]:g}-{self._freq[-1]:g} Hz"
             )
         return self.select(mask)
@@ -383,7 +383,7 @@ def _band_pair(band: Any) -> tuple[float, float]:
     lo = check_real(lo, "band low edge", nonnegative=True)
     hi = check_real(hi, "band high edge", nonnegative=True)
     if hi <= lo:
-        raise ValueError(f"band must satisfy low < high, got ({lo:g}, {hi:g}) Hz")
+        raise ValueError(f"band must satisfy low < high, got ({lo:.12g}, {hi:.12g}) Hz")
     return lo, hi
 
 
@@ -397,12 +397,12 @@ def _check_band(frf: FRF, band: Any, *, min_freq: int = 1) -> tuple[float, float
     n = int(frf.band_mask(lo, hi).sum())
     if hi < frf.freq[0] or lo > frf.freq[-1]:
         raise ValueError(
-            f"band ({lo:g}, {hi:g}) Hz lies outside the data, which spans "
+            f"band ({lo:.12g}, {hi:.12g}) Hz lies outside the data, which spans "
             f"{frf.freq[0]:g}-{frf.freq[-1]:g} Hz"
         )
     if n < min_freq:
         raise ValueError(
-            f"band ({lo:g}, {hi:g}) Hz contains {n} frequencies; the fit needs at least "
+            f"band ({lo:.12g}, {hi:.12g}) Hz contains {n} frequencies; the fit needs at least "
             f"{min_freq}; widen the band"
         )
     return (lo, hi)
