@@ -281,7 +281,8 @@ class Comparison:
                          f"{100 * r.summary.dominant_fraction:.0f}%", f"{r.cond_Ty:.3g}",
                          f"{r.cond_Tu:.3g}", f"{r.rel_error:.2g}"])
         info = [["band", where], ["svd / static at", f"{self.at:g} Hz"],
-                ["best (median " + self.criterion + ")", self.best or "no method (every method failed)"]]
+                ["best (median " + self.criterion + ")",
+                 self.best or "no method (every method failed)"]]
         return block("Comparison", table(info, numeric_from=2),
                      table(rows, header=head, numeric_from=2), self._figure())
 
