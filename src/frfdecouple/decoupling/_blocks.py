@@ -30,12 +30,11 @@ from ..preprocessing._weighting import (
 )
 from ..solver._btd import btd
 from ._result import (
-    COND_WARN,
-    _balanced_conds,
     _check_band,
     _coerce_frf,
     _frequency_weight,
     _validate_transforms,
+    conditioning_message,
     pinv_columns_scaled,
     transform_inverse,
     transform_stack,
@@ -513,19 +512,9 @@ def build_blocks(frf: FRF, Ty: np.ndarray, Tu: np.ndarray, blocks: tuple[int, ..
     within = _stats(block_interaction_bound(band_dec, (1,) * r))[0]
     cond_y, cond_u = _cond(Ty), _cond(Tu)
     msgs = list(extra_warnings)
-    if channel_units is not None:  # channels in units far apart: judged in balanced units
-        bal_y, bal_u = _balanced_conds(Ty, Tu, channel_units)
-        if bal_y > COND_WARN or bal_u > COND_WARN:
-            msgs.append(
-                f"ill-conditioned transforms: in units that balance the channels cond(Ty) = "
-                f"{bal_y:.3g}, cond(Tu) = {bal_u:.3g} (> {COND_WARN:g}; in the data's units "
-                f"{cond_y:.3g} and {cond_u:.3g}); pinv(Ty) can amplify sensor noise by up to "
-                f"{bal_y:.3g}x and pinv(Tu) actuator effort by up to {bal_u:.3g}x")
-    elif cond_y > COND_WARN or cond_u > COND_WARN:
-        msgs.append(
-            f"ill-conditioned transforms: cond(Ty) = {cond_y:.3g}, cond(Tu) = {cond_u:.3g} "
-            f"(> {COND_WARN:g}); pinv(Ty) can amplify sensor noise by up to {cond_y:.3g}x and "
-            f"pinv(Tu) actuator effort by up to {cond_u:.3g}x")
+    cond_msg = conditioning_message(Ty, Tu, cond_y, cond_u, channel_units)
+    if cond_msg is not None:
+        msgs.append(cond_msg)
     if emit:
         for m in msgs:
             warn(m, stacklevel=4)

@@ -644,6 +644,29 @@ def _balanced_conds(Ty: np.ndarray, Tu: np.ndarray,
             _cond(U / np.linalg.norm(U, axis=1)[:, None]))
 
 
+def conditioning_message(Ty: np.ndarray, Tu: np.ndarray, cond_y: float, cond_u: float,
+                         channel_units: tuple[np.ndarray, np.ndarray] | None, *,
+                         tail: str = "") -> str | None:
+    """The warning on ill-conditioned transforms (``cond`` above :data:`COND_WARN`), or
+    ``None``; for transforms of a plant fitted balanced (``channel_units``) judged in the
+    balanced units (:func:`_balanced_conds`), where units alone do not count. ``tail``
+    ends the noise-amplification sentence."""
+    if channel_units is not None:
+        bal_y, bal_u = _balanced_conds(Ty, Tu, channel_units)
+        if not (bal_y > COND_WARN or bal_u > COND_WARN):
+            return None
+        return (f"ill-conditioned transforms: in units that balance the channels cond(Ty) = "
+                f"{bal_y:.3g}, cond(Tu) = {bal_u:.3g} (> {COND_WARN:g}; in the data's units "
+                f"{cond_y:.3g} and {cond_u:.3g}); pinv(Ty) can amplify sensor noise by up to "
+                f"{bal_y:.3g}x and pinv(Tu) actuator effort by up to {bal_u:.3g}x{tail}, each "
+                "sensor and actuator in those units")
+    if not (cond_y > COND_WARN or cond_u > COND_WARN):
+        return None
+    return (f"ill-conditioned transforms: cond(Ty) = {cond_y:.3g}, cond(Tu) = {cond_u:.3g} "
+            f"(> {COND_WARN:g}); pinv(Ty) can amplify sensor noise by up to {cond_y:.3g}x and "
+            f"pinv(Tu) actuator effort by up to {cond_u:.3g}x{tail}")
+
+
 def _norm(a: np.ndarray) -> float:
     """Frobenius norm, exact power-of-two scaling first (no under/overflow of the squares).
 
@@ -849,23 +872,10 @@ def build(
             f"channels, so the fit is not unique and the decoupled plant need not be diagonal; "
             f"lower the rank to {r - len(idx)}"
         )
-    if channel_units is not None:  # channels in units far apart: judged in balanced units
-        bal_y, bal_u = _balanced_conds(Ty, Tu, channel_units)
-        if bal_y > COND_WARN or bal_u > COND_WARN:
-            msgs.append(
-                f"ill-conditioned transforms: in units that balance the channels cond(Ty) = "
-                f"{bal_y:.3g}, cond(Tu) = {bal_u:.3g} (> {COND_WARN:g}; in the data's units "
-                f"{cond_y:.3g} and {cond_u:.3g}); pinv(Ty) can amplify sensor noise by up to "
-                f"{bal_y:.3g}x and pinv(Tu) actuator effort by up to {bal_u:.3g}x relative to "
-                "the best-conditioned direction, each sensor and actuator in those units"
-            )
-    elif cond_y > COND_WARN or cond_u > COND_WARN:
-        msgs.append(
-            f"ill-conditioned transforms: cond(Ty) = {cond_y:.3g}, cond(Tu) = {cond_u:.3g} "
-            f"(> {COND_WARN:g}); pinv(Ty) can amplify sensor noise by up to {cond_y:.3g}x and "
-            f"pinv(Tu) actuator effort by up to {cond_u:.3g}x relative to the best-conditioned "
-            "direction"
-        )
+    cond_msg = conditioning_message(Ty, Tu, cond_y, cond_u, channel_units,
+                                    tail=" relative to the best-conditioned direction")
+    if cond_msg is not None:
+        msgs.append(cond_msg)
     before = after = None
     # the decoupled plant is always r x r; the raw plant only when it is square. The
     # largest off-diagonal ratio that summary() reports comes from the same magnitudes.

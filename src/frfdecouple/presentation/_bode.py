@@ -8,8 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from .._errors import check_real
-from ..data._frf import FRF
+from ..data._frf import FRF, _band_pair
 from ._text import closed_on_error, plain
 
 __all__ = ["BodeMatrixPlot", "plot_bode_matrix"]
@@ -129,15 +128,7 @@ def plot_bode_matrix(
             raise TypeError(f"{name} must be True or False, got {flag!r}")
     if band is not None:  # checked before drawing (it was used as given: 'ab' shaded
         # nothing, (60, 1) was accepted, (1,) raised IndexError half way through the figure)
-        try:
-            lo, hi = band
-        except (TypeError, ValueError):
-            raise TypeError(f"band must be a pair (low, high) in Hz, got {band!r}") from None
-        lo = check_real(lo, "band low edge", nonnegative=True)
-        hi = check_real(hi, "band high edge", nonnegative=True)
-        if not hi > lo:
-            raise ValueError(f"band must satisfy low < high, got ({lo:g}, {hi:g}) Hz")
-        band = (lo, hi)
+        band = _band_pair(band)
     if fig is not None and not (hasattr(fig, "clf") and hasattr(fig, "subplots")):
         raise TypeError(f"fig must be a matplotlib Figure (or None), got {type(fig).__name__}")
     n_out, n_in = shape
