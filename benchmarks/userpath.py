@@ -364,8 +364,10 @@ def report_fn(frf: Any, workdir: Path) -> Callable[[], dict[str, Any]]:
     return run
 
 
-def one_pass_seconds(frf: Any, repeats: int = 5) -> float:
-    """The harness's one-pass reference on the stacked tensor of ``frf``."""
+def one_pass_seconds(frf: Any, repeats: int = 25) -> float:
+    """The harness's one-pass reference on the stacked tensor of ``frf``: the fastest of 25
+    products (5 left the 8x8 reference at 6.6 ms in one run, 70 times its usual 0.095 ms:
+    a product of 2 MFlop that every repeat caught while BLAS's threads woke up)."""
     sys.path.insert(0, str(HERE))
     import harness
 
