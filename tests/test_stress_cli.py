@@ -439,3 +439,22 @@ def test_loops_plot_says_when_every_loop_is_open(files) -> None:
         assert ax.get_xscale() == "log"
     finally:
         plt.close(p.figure)
+
+
+def test_cli_plot_of_a_large_plant_is_its_interaction_map(cli, tmp_path) -> None:
+    """Above 8 channels ``decouple --plot`` draws the interaction map of the raw and the
+    decoupled plant, as the report does (a 20x20 Bode matrix took 28 s for 400 panels);
+    8 channels keep the Bode matrix."""
+    from PIL import Image
+
+    for n, expect_map in ((9, True), (8, False)):
+        path = tmp_path / f"p{n}.npz"
+        fd.save(planted_system(n, n, 60, noise=1e-3, seed=1).frf, path)
+        png = tmp_path / f"p{n}.png"
+        r = cli("-v", "decouple", path, "--method", "tensor", "--plot", png)
+        assert r.returncode == 0, r.stderr
+        assert ("draws the interaction map" in r.stderr) is expect_map
+        with Image.open(png) as im:
+            w, h = im.size
+        # the map: two square panels side by side; the Bode matrix: an n x n grid of panels
+        assert (w > 1.5 * h) is expect_map

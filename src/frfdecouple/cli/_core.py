@@ -7,7 +7,8 @@ from pathlib import Path
 
 from ..decoupling import decouple, load_decoupling, robust_decouple
 from ..io import FORMATS, export_transforms, save, transform_paths
-from ..presentation import plot_bode_matrix
+from ..presentation import plot_bode_matrix, plot_interaction_map
+from ..presentation._report import REPORT_BODE_MAX_CHANNELS
 from ._blocks import parse_blocks, run_blocks
 from ._common import (
     CLIError,
@@ -105,7 +106,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="write the decoupled plant pinv(Ty) H pinv(Tu) as an FRF file (.npz, "
                         ".mat, .uff, .csv by extension), e.g. to tune the SISO loops on it")
     p.add_argument("--plot", default=None, metavar="OUT.png",
-                   help="write a before/after Bode matrix (.png, .pdf or .svg)")
+                   help="write a before/after Bode matrix (.png, .pdf or .svg); above 8 "
+                        "channels, as the report, the interaction map |G_ij| / |G_jj| of the "
+                        "raw and the decoupled plant instead (a readable Bode matrix of a "
+                        "20x20 plant would be 400 panels)")
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
     p.set_defaults(func=run_decouple)
 
@@ -224,7 +228,16 @@ def _bode_before_after(dec, path: Path) -> None:  # type: ignore[no-untyped-def]
     matplotlib.use("Agg")
 
     raw = dec.frf
-    if (raw.n_out, raw.n_in) != (dec.decoupled.n_out, dec.decoupled.n_in):
+    if max(raw.n_out, raw.n_in) > REPORT_BODE_MAX_CHANNELS:
+        # as the report: the Bode matrix of a large plant is unreadable (and slow: 28 s for
+        # a 20x20 one), its interaction map says which couplings are left
+        plants = [raw, dec.decoupled] if raw.n_out == raw.n_in else [dec.decoupled]
+        names = ["raw H", f"decoupled ({dec.method})"][-len(plants):]
+        fig = plot_interaction_map(plants, labels=names, band=dec.band).figure
+        note(f"the plant has {max(raw.n_out, raw.n_in)} channels (more than "
+             f"{REPORT_BODE_MAX_CHANNELS}): --plot draws the interaction map of the raw and "
+             "decoupled plants, not their Bode matrices")
+    elif (raw.n_out, raw.n_in) != (dec.decoupled.n_out, dec.decoupled.n_in):
         fig = plot_bode_matrix([dec.decoupled], labels=[f"decoupled ({dec.method})"],
                                band=dec.band, emphasize_diagonal=True,
                                title="decoupled plant pinv(Ty) H pinv(Tu)").figure
