@@ -565,3 +565,18 @@ def test_band_messages_keep_the_edges_digits():
         decouple(frf, band=(999.9999, 999.99999))
     with pytest.raises(ValueError, match=r"got \(1000\.5, 1000\.25\) Hz"):
         decouple(frf, band=(1000.5, 1000.25))
+
+
+def test_robust_decouple_sets_in_units_far_apart_is_exact_and_quiet():
+    """The robust sets search chose exact transforms of sets 1e30 apart but warned that they
+    were ill-conditioned (cond(Ty) = inf in the data's units); the sets are now evaluated
+    as decouple_sets evaluates them, in balanced units."""
+    from frfdecouple import robust_decouple_sets
+
+    base, _, _ = _exact_modal()
+    other = FRF(base.freq[::2], 1.5 * base.H[:, :, ::2])
+    sets = [_in_units(base, [0, -20, 10], [0, 0, 0]), _in_units(other, [0, -20, 10], [0, 0, 0])]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = robust_decouple_sets(sets)
+    assert r.best.worst_median < 1e-12 and r.best.rel_error < 1e-13

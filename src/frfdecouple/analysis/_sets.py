@@ -184,6 +184,20 @@ def _set_tensor(frf: FRF, band: tuple[float, float] | None, integrator: int,
     return _SetTensor(X=X, W=W, fit_w=np.array(fit_w), norm=norm)
 
 
+def sets_unit_scalings(sets: Sequence[FRF], band: tuple[float, float] | None
+                       ) -> tuple[np.ndarray, np.ndarray] | None:
+    """:func:`frfdecouple.decoupling._tensor.unit_scalings_of` the sets (the same channels):
+    :data:`~frfdecouple.decoupling._tensor.UNIT_PROBE` frequencies of each set's band."""
+    probes = []
+    for frf in sets:
+        mask = np.flatnonzero(np.ones(frf.n_freq, bool) if band is None
+                              else frf.band_mask(*band))
+        pick = np.unique(np.linspace(0, mask.size - 1, min(mask.size, UNIT_PROBE))
+                         .round().astype(int))
+        probes.append(frf.H[:, :, mask[pick]])
+    return unit_scalings_of(probes)
+
+
 def _tensor_norm(data: np.ndarray) -> float:
     """Frobenius norm with an exact power-of-two scaling first (no under/overflow)."""
     unit = pow2_unit(data)
@@ -579,16 +593,7 @@ def decouple_sets(
             msgs.append(dom)
     # channels in units far apart (the same units in every set): the sets are fitted
     # balanced by exact powers of two, as decouple fits one plant (see its Notes)
-    units = None
-    if all(t.W is None for t in tensors):
-        probes = []
-        for frf in sets:
-            mask = np.flatnonzero(np.ones(frf.n_freq, bool) if band is None
-                                  else frf.band_mask(*band))
-            pick = np.unique(np.linspace(0, mask.size - 1, min(mask.size, UNIT_PROBE))
-                             .round().astype(int))
-            probes.append(frf.H[:, :, mask[pick]])
-        units = unit_scalings_of(probes)
+    units = sets_unit_scalings(sets, band) if all(t.W is None for t in tensors) else None
     if units is None:
         fit_norms = norms
     else:

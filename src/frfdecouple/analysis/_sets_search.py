@@ -44,6 +44,7 @@ from ._sets import (
     _jf,
     _set_bands,
     decouple_sets,
+    sets_unit_scalings,
 )
 
 __all__ = ["compare_sets", "SetComparison", "SetComparisonRow", "robust_decouple_sets",
@@ -855,7 +856,10 @@ def robust_decouple_sets(
         sets, names, Ty, Tu, band=band, method="robust_sets", options=options,
         fit_ws=[None] * len(sets), rel_error=None, set_norms=np.array(
             [_norm(h.H[:, :, h.band_mask(*band)]) for h in sets]),
-        normalise_sets=normalise_sets, notes=notes)
+        normalise_sets=normalise_sets, notes=notes,
+        # sets in units far apart: siso solved and the conditioning judged balanced, as for
+        # decouple_sets (every candidate was searched on the equilibrated sets)
+        channel_units=sets_unit_scalings(sets, band))
     return RobustSetsResult(best=result, candidates=tuple(cands), chosen=best.name,
                             reference=reference, criterion=criterion, score=score, band=band,
                             seconds=time.perf_counter() - t_start)
