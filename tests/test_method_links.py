@@ -77,7 +77,10 @@ def _files() -> list[Path]:
     for folder in FOLDERS:
         for p in sorted((ROOT / folder).rglob("*")):
             rel = p.relative_to(ROOT)
-            if p.is_file() and p.suffix in SUFFIXES and not SKIP_PARTS & set(rel.parts):
+            # an editable install's metadata (src/*.egg-info/PKG-INFO holds a copy of the
+            # README, whose links are relative to the repository root) is not a source
+            if (p.is_file() and p.suffix in SUFFIXES and not SKIP_PARTS & set(rel.parts)
+                    and not any(part.endswith(".egg-info") for part in rel.parts)):
                 found.append(p)
     return found
 
