@@ -122,3 +122,18 @@ def test_decouple_several_files_need_sets(set_files: list[str], capsys) -> None:
     assert "pass --sets" in capsys.readouterr().err
     assert main(["decouple", *set_files[:2], "--sets", "--decoupled", "x.npz"]) == 2
     assert "--decoupled writes one plant" in capsys.readouterr().err
+
+
+def test_sets_json_feeds_export_and_loops(set_files: list[str], tmp_path: Path,  # type: ignore[no-untyped-def]
+                                          capsys) -> None:
+    """``decouple --sets --json`` wrote a file that ``export`` and ``loops --result`` refused
+    (no loader for the sets format): both take it now, with the common transforms."""
+    js = tmp_path / "sets.json"
+    assert main(["-q", "decouple", *set_files, "--sets", "--method", "tensor", "--json",
+                 str(js)]) == 0
+    assert main(["-q", "export", str(js), str(tmp_path / "axis")]) == 0
+    Ty, Tu = fd.load_transforms(tmp_path / "axis")
+    data = json.loads(js.read_text())
+    assert np.array_equal(Ty, np.array(data["Ty"])) and np.array_equal(Tu, np.array(data["Tu"]))
+    assert main(["-q", "loops", set_files[0], "--result", str(js), "--bandwidth", "2"]) == 0
+    capsys.readouterr()

@@ -279,3 +279,34 @@ def test_plot_sets() -> None:
     plt.close("all")
     with pytest.raises(TypeError, match="result must be a SetDecoupling"):
         fd.plot_sets(r.sets[0])  # type: ignore[arg-type]
+
+
+# -- a sets result read back as a decoupling ------------------------------------------------------
+def _two_exact_sets() -> list[FRF]:
+    return list(planted_sets(3, seed=3).frfs)[:2]
+
+
+def test_a_sets_result_reads_back_as_a_decoupling(tmp_path):
+    """``decouple_sets(...).save`` (and ``decouple --sets --json``) wrote a format that
+    ``load_decoupling``, ``export`` and ``loops --result`` refused; its common transforms now
+    read back bit-identical, and apply to any set."""
+    sets = _two_exact_sets()
+    r = fd.decouple_sets(sets)
+    r.save(tmp_path / "s.json")
+    rec = fd.load_decoupling(tmp_path / "s.json")
+    np.testing.assert_array_equal(rec.Ty, r.Ty)
+    np.testing.assert_array_equal(rec.Tu, r.Tu)
+    assert rec.method == r.method and rec.rel_error == pytest.approx(r.rel_error, rel=1e-15)
+    assert rec.frf_info["inputs"] == list(sets[0].inputs)
+    dec = rec.apply(sets[1])
+    np.testing.assert_allclose(dec.decoupled.H, r.sets[1].decoupled.H, rtol=0,
+                               atol=1e-12 * np.abs(r.sets[1].decoupled.H).max())
+    paths = fd.export_transforms(rec, tmp_path / "axis")
+    assert sorted(p.name for p in paths) == ["axis_Tu.csv", "axis_Tu_pinv.csv", "axis_Ty.csv",
+                                             "axis_Ty_pinv.csv"]
+    meta = json.loads((tmp_path / "s.json").read_text())
+    meta["warnings"] = "none"
+    (tmp_path / "bad.json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match=r"bad\.json': 'warnings' of a sets result must be a "
+                                         r"list"):
+        fd.load_decoupling(tmp_path / "bad.json")

@@ -385,6 +385,9 @@ class SetDecoupling:
             "normalise_sets": self.normalise_sets,
             "options": {k: _json_option(v) for k, v in self.options.items()},
             "warnings": list(self.warnings), "notes": list(self.notes),
+            # the signal names (every set has the same channels), as a result file holds them
+            "frf": {"inputs": list(self.sets[0].frf.inputs),
+                    "outputs": list(self.sets[0].frf.outputs)},
         }
 
     def save(self, path: str | os.PathLike[str], *, force: bool = True) -> None:

@@ -31,6 +31,9 @@ __all__ = ["RESULT_FORMAT", "write_result", "read_result", "ResultFile", "export
 
 #: Identifier and version of the JSON result format.
 RESULT_FORMAT = "frfdecouple-result/1"
+#: The JSON format of a decoupling of many sets (``SetDecoupling.save``): its common ``Ty``,
+#: ``Tu`` are read as a result file's (:func:`_sets_as_result`).
+SETS_FORMAT = "frfdecouple-sets/1"
 
 
 def write_result(meta: Mapping[str, Any], path: str | os.PathLike[str], *,
@@ -111,6 +114,9 @@ def _from_meta(meta: Any, p: Path) -> dict[str, Any]:
     if not isinstance(meta, dict):
         raise ValueError(f"{str(p)!r} is not a frfdecouple result file (no JSON object)")
     fmt = meta.get("format")
+    if fmt == SETS_FORMAT:
+        meta = _sets_as_result(meta, p)
+        fmt = RESULT_FORMAT
     if not isinstance(fmt, str) or not fmt.startswith("frfdecouple-result/"):
         raise ValueError(f"{str(p)!r} is not a frfdecouple result file (format {fmt!r}, "
                          f"expected {RESULT_FORMAT!r})")
@@ -121,6 +127,24 @@ def _from_meta(meta: Any, p: Path) -> dict[str, Any]:
     if missing:
         raise ValueError(f"{str(p)!r}: result file lacks {missing}")
     return meta
+
+
+def _sets_as_result(meta: dict[str, Any], p: Path) -> dict[str, Any]:
+    """A :data:`SETS_FORMAT` dictionary as a result file's: the common transforms, the method,
+    the RMS relative error over the sets, the band, the options, and the warnings and notes
+    as the diagnostics (the per-set statistics stay in ``meta["sets"]``)."""
+    for key, kind in (("warnings", list), ("notes", list), ("options", (dict, type(None)))):
+        if not isinstance(meta.get(key, [] if kind is list else None), kind):
+            raise ValueError(f"{str(p)!r}: {key!r} of a sets result must be a "
+                             f"{'list' if kind is list else 'JSON object'}")
+    out: dict[str, Any] = {k: meta[k] for k in ("Ty", "Tu", "method", "rel_error", "band",
+                                                "version", "frf") if k in meta}
+    out["format"] = RESULT_FORMAT
+    out["options"] = meta.get("options")
+    out["diagnostics"] = {"warnings": meta.get("warnings", []), "notes": meta.get("notes", [])}
+    out["sets"] = {k: meta[k] for k in ("labels", "median", "p90", "worst_set", "set_norms")
+                   if k in meta}
+    return out
 
 
 def check_sections(meta: dict[str, Any], p: Path, Ty: np.ndarray, Tu: np.ndarray) -> None:
