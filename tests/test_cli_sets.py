@@ -137,3 +137,22 @@ def test_sets_json_feeds_export_and_loops(set_files: list[str], tmp_path: Path, 
     assert np.array_equal(Ty, np.array(data["Ty"])) and np.array_equal(Tu, np.array(data["Tu"]))
     assert main(["-q", "loops", set_files[0], "--result", str(js), "--bandwidth", "2"]) == 0
     capsys.readouterr()
+
+
+def test_batch_force_removes_a_failed_files_earlier_result(plant_dir: Path, tmp_path: Path,  # type: ignore[no-untyped-def]
+                                                           capsys) -> None:
+    """A file that decoupled in an earlier run and fails now left that run's JSON beside this
+    run's error line (the help says a failed file gets no JSON); --force now removes it."""
+    folder = tmp_path / "plants"
+    folder.mkdir()
+    for p in sorted(plant_dir.glob("p*.npz")):
+        (folder / p.name).write_bytes(p.read_bytes())
+    out = tmp_path / "res"
+    args = ["batch", str(folder / "*.npz"), "--out", str(out), "--method", "tensor",
+            "--workers", "0", "--force"]
+    assert main(args) == 0
+    assert (out / "p0.json").is_file()
+    (folder / "p0.npz").write_bytes(b"not an npz any more")
+    assert main(args) == 2
+    assert sorted(p.name for p in out.iterdir()) == ["p1.json", "summary.csv"]
+    capsys.readouterr()

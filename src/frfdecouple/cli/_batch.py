@@ -31,8 +31,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "rho(|E|) before and after, cond, time, worker, error). Runs in local worker "
             "processes, or on the Dask cluster at --scheduler (the [dask] extra; the workers "
             "must see the files). A file that cannot be read or decoupled gets an error line "
-            "in summary.csv and no JSON; the others are still written, and the exit status is "
-            "then 2. Nothing is overwritten without --force."
+            "in summary.csv and no JSON (with --force, an earlier run's DIR/<name>.json of it "
+            "is removed); the others are still written, and the exit status is then 2. "
+            "Nothing is overwritten without --force."
         ),
         examples=(
             "frfdecouple batch runs/*.npz --out results --band 1 60",
@@ -171,6 +172,10 @@ def run_batch(args: argparse.Namespace) -> int:
             note(f"wrote {target}")
         else:
             log.warning("%s: %s", item.item, item.error)
+            if target.is_file():  # a result of an earlier run (--force): not this file's now
+                target.unlink()
+                note(f"removed {target}: an earlier run's result; this run has none for "
+                     f"{item.item}")
     run.to_csv(out / "summary.csv", force=True)
     note(f"wrote {out / 'summary.csv'}")
     print(run.table())
