@@ -367,7 +367,7 @@ def report_fn(frf: Any, workdir: Path) -> Callable[[], dict[str, Any]]:
 def one_pass_seconds(frf: Any, repeats: int = 25) -> float:
     """The harness's one-pass reference on the stacked tensor of ``frf``: the fastest of 25
     products (5 left the 8x8 reference at 6.6 ms in one run, 70 times its usual 0.095 ms:
-    a product of 2 MFlop that every repeat caught while BLAS's threads woke up)."""
+    every one of the 5 products of 2 MFlop was slow, for a cause not established)."""
     sys.path.insert(0, str(HERE))
     import harness
 

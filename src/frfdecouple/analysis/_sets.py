@@ -24,11 +24,13 @@ from ..data import FRF, _check_band, _coerce_frf
 from ..decoupling._result import (
     PROPORTIONAL_COS,
     Decoupling,
+    _norm,
+    balanced,
     build,
     channel_cosines,
     normalise,
 )
-from ..decoupling._tensor import UNIT_PROBE, _unit_notes, unit_scalings_of
+from ..decoupling._tensor import _unit_notes, unit_probe, unit_scalings_of
 from ..preprocessing._strategies import STRATEGIES, applicable_strategies, strategy_weights
 from ..preprocessing._weighting import (
     Butterworth,
@@ -176,7 +178,7 @@ def _set_tensor(frf: FRF, band: tuple[float, float] | None, integrator: int,
         else:
             W = np.concatenate([Wb, Wb], axis=2)
         fit_w = fit_w * Wb
-    norm = _tensor_norm(X if W is None else W * X)
+    norm = _norm(X if W is None else W * X)
     if norm == 0:
         raise ValueError(
             f"frfs[{k}] is zero over the fit band once weighted (integrator removal, frequency "
@@ -186,22 +188,9 @@ def _set_tensor(frf: FRF, band: tuple[float, float] | None, integrator: int,
 
 def sets_unit_scalings(sets: Sequence[FRF], band: tuple[float, float] | None
                        ) -> tuple[np.ndarray, np.ndarray] | None:
-    """:func:`frfdecouple.decoupling._tensor.unit_scalings_of` the sets (the same channels):
-    :data:`~frfdecouple.decoupling._tensor.UNIT_PROBE` frequencies of each set's band."""
-    probes = []
-    for frf in sets:
-        mask = np.flatnonzero(np.ones(frf.n_freq, bool) if band is None
-                              else frf.band_mask(*band))
-        pick = np.unique(np.linspace(0, mask.size - 1, min(mask.size, UNIT_PROBE))
-                         .round().astype(int))
-        probes.append(frf.H[:, :, mask[pick]])
-    return unit_scalings_of(probes)
-
-
-def _tensor_norm(data: np.ndarray) -> float:
-    """Frobenius norm with an exact power-of-two scaling first (no under/overflow)."""
-    unit = pow2_unit(data)
-    return float(np.linalg.norm(data / unit)) * unit
+    """:func:`frfdecouple.decoupling._tensor.unit_scalings_of` the sets (the same channels),
+    from the :func:`~frfdecouple.decoupling._tensor.unit_probe` of each set's band."""
+    return unit_scalings_of([unit_probe(frf, band) for frf in sets])
 
 
 def _dominance_message(norms: np.ndarray, labels: Sequence[str]) -> str | None:
@@ -600,9 +589,8 @@ def decouple_sets(
     if units is None:
         fit_norms = norms
     else:
-        D = units[0][:, None, None] * units[1][None, :, None]
-        tensors = [_SetTensor(X=t.X * D, W=None, fit_w=t.fit_w, norm=_tensor_norm(t.X * D))
-                   for t in tensors]
+        tensors = [_SetTensor(X=X, W=None, fit_w=t.fit_w, norm=_norm(X))
+                   for t in tensors for X in (balanced(t.X, units),)]
         fit_norms = np.array([t.norm for t in tensors])
     scale = 1.0 / fit_norms if normalise_sets else np.ones(len(sets))
     X = np.concatenate([t.X * c for t, c in zip(tensors, scale, strict=True)], axis=2)

@@ -34,6 +34,7 @@ from ._result import (
     _coerce_frf,
     _frequency_weight,
     _validate_transforms,
+    balanced,
     conditioning_message,
     pinv_columns_scaled,
     transform_inverse,
@@ -483,9 +484,8 @@ def build_blocks(frf: FRF, Ty: np.ndarray, Tu: np.ndarray, blocks: tuple[int, ..
         S = block_least_squares(frf.H, Ty, Tu, blocks)
     else:
         d_out, d_in = channel_units
-        S = block_least_squares(frf.H * d_out[:, None, None] * d_in[None, :, None],
-                                d_out[:, None] * Ty, Tu * d_in[None, :], blocks,
-                                scale_columns=True)
+        S = block_least_squares(balanced(frf.H, channel_units), d_out[:, None] * Ty,
+                                Tu * d_in[None, :], blocks, scale_columns=True)
     r = Ty.shape[1]
     names = tuple(f"c{m + 1}" for m in range(r))
     far = channel_units is not None
@@ -644,10 +644,9 @@ def decouple_blocks(
                          "every frequency of the fit band")
     Hb = frf.H[:, :, mask]
     units = _unit_scalings(frf, band) if entry is None else None
-    if units is None:
-        X = stack_real_imag(Hb * scalar)
-    else:  # channels in units far apart: the balanced plant is fitted (see decouple)
-        X = stack_real_imag(Hb * scalar * units[0][:, None, None] * units[1][None, :, None])
+    # channels in units far apart: the balanced plant is fitted (see decouple)
+    Hfit = Hb if units is None else balanced(Hb, units)
+    X = stack_real_imag(Hfit * scalar)
     if not np.any(X):
         raise ValueError("H is all zero over the fit band: there is nothing to decouple")
     fit_w = np.broadcast_to(np.abs(scalar), Hb.shape)
@@ -659,11 +658,9 @@ def decouple_blocks(
     res = btd(X, sizes, weights=W, init=init, max_iter=max_iter, tol=tol, seed=seed)
     A, B = res.A, res.B
     # the blocks as fitted (weighted per frequency as the fit weighted them) fix the rotation
-    if units is None:
-        S_fit = block_least_squares(Hb, A, B.T, sizes)
-    else:  # solved in the balanced units, then A, B mapped back to the data's
-        S_fit = block_least_squares(Hb * units[0][:, None, None] * units[1][None, :, None],
-                                    A, B.T, sizes, scale_columns=True)
+    # solved in the units fitted; balanced: then A, B mapped back to the data's
+    S_fit = block_least_squares(Hfit, A, B.T, sizes, scale_columns=units is not None)
+    if units is not None:
         A, B = A / units[0][:, None], B / units[1][:, None]
     fw = _frequency_weight(np.asarray(fit_w))
     S_fit = [S * fw for S in S_fit]

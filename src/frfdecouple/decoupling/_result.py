@@ -615,20 +615,23 @@ def transform_inverse(T: np.ndarray, cond: float | None = None, *,
     a square ``T`` is inverted rescaled whatever its condition (for transforms known to be in
     units far apart: a fit of a balanced plant mapped back).
     """
-    P = np.linalg.pinv(T)
-    if T.shape[0] != T.shape[1]:
-        return P
-    c = _cond(T) if cond is None else cond
-    if not (rescale or c > INVERSE_COND):
-        return P
+    if T.shape[0] != T.shape[1] or not (rescale or
+                                        (_cond(T) if cond is None else cond) > INVERSE_COND):
+        return np.linalg.pinv(T)
     r = pow2_unit(T, axis=1)
     Te = T / r[:, None]
     u = pow2_unit(Te, axis=0)
     Te = Te / u[None, :]
     s = np.linalg.svd(Te, compute_uv=False)
     if not s[-1] > Te.shape[0] * np.finfo(float).eps * s[0]:
-        return P  # singular in these units too
+        return np.linalg.pinv(T)  # singular in these units too
     return np.asarray(np.linalg.inv(Te) / u[:, None] / r[None, :])
+
+
+def balanced(H: np.ndarray, units: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """``diag(d_out) H diag(d_in)`` of a stack ``(n_out, n_in, n_freq)`` for the power-of-two
+    scalings ``units = (d_out, d_in)`` of a plant in units far apart (exact)."""
+    return H * units[0][:, None, None] * units[1][None, :, None]
 
 
 def _balanced_conds(Ty: np.ndarray, Tu: np.ndarray,
@@ -806,8 +809,8 @@ def build(
         # Khatri-Rao columns of the transforms are nearly parallel and the solve loses the
         # small channels): D_out Ty diag(s) Tu D_in ~ D_out H D_in
         d_out, d_in = channel_units
-        siso = siso_least_squares(frf.H * d_out[:, None, None] * d_in[None, :, None],
-                                  d_out[:, None] * Ty, Tu * d_in[None, :], scale_columns=True)
+        siso = siso_least_squares(balanced(frf.H, channel_units), d_out[:, None] * Ty,
+                                  Tu * d_in[None, :], scale_columns=True)
     elif siso is None:
         siso = siso_least_squares(frf.H, Ty, Tu)
     names = tuple(f"c{m + 1}" for m in range(Ty.shape[1]))
@@ -857,11 +860,9 @@ def build(
             "is close to non-unique and Ty, Tu may be poorly determined: narrow the band to where "
             "their dynamics differ, or lower the rank"
         )
-    if channel_units is None or not check_proportional:
-        unit_scale = None
-    else:
-        unit_scale = (np.linalg.norm(channel_units[0][:, None] * Ty, axis=0)
-                      * np.linalg.norm(Tu * channel_units[1][None, :], axis=1))
+    unit_scale = None if channel_units is None else (  # the channels' norms in balanced units
+        np.linalg.norm(channel_units[0][:, None] * Ty, axis=0)
+        * np.linalg.norm(Tu * channel_units[1][None, :], axis=1))
     weak = negligible_channels(sub, unit_scale) if check_proportional else None
     if weak is not None:
         idx, ratio = weak

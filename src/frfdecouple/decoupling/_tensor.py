@@ -21,7 +21,7 @@ from ..preprocessing import (
 )
 from ..solver import blas_threads_for, core_consistency, cpd
 from ..solver._cpd import REFINE_TOL, cpd_unreported_error
-from ._result import Decoupling, build, normalise, siso_least_squares
+from ._result import Decoupling, balanced, build, normalise, siso_least_squares
 
 __all__ = ["decouple", "fit_tensor", "stack_for_fit", "StackedFit", "SOLVERS", "solver_options",
            "upgrade_solver_option"]
@@ -435,14 +435,19 @@ def decouple(
                          max_iter=max_iter, tol=tol)
 
 
-def _unit_scalings(frf: FRF, band: tuple[float, float] | None
-                   ) -> tuple[np.ndarray, np.ndarray] | None:
-    """:func:`unit_scalings_of` the plant on :data:`UNIT_PROBE` frequencies of the band
-    (evenly spaced)."""
+def unit_probe(frf: FRF, band: tuple[float, float] | None) -> np.ndarray:
+    """``H`` at :data:`UNIT_PROBE` evenly spaced frequencies of the band (all when fewer),
+    the samples :func:`unit_scalings_of` reads."""
     sel = _band_slice(frf, band)
     nb = len(range(*sel.indices(frf.n_freq)))
     idx = np.unique(np.linspace(0, nb - 1, min(nb, UNIT_PROBE)).round().astype(int))
-    return unit_scalings_of([frf.H[:, :, sel][:, :, idx]])
+    return frf.H[:, :, sel][:, :, idx]
+
+
+def _unit_scalings(frf: FRF, band: tuple[float, float] | None
+                   ) -> tuple[np.ndarray, np.ndarray] | None:
+    """:func:`unit_scalings_of` the plant on its :func:`unit_probe` of the band."""
+    return unit_scalings_of([unit_probe(frf, band)])
 
 
 def unit_scalings_of(stacks: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray] | None:
@@ -493,9 +498,8 @@ def _decouple(frf: FRF, rank: int, *, band: tuple[float, float] | None, integrat
     notes = _unit_notes(units)
     fit_frf = frf
     if units is not None:
-        d_out, d_in = units
-        fit_frf = FRF._trusted(frf.freq, frf.H * d_out[:, None, None] * d_in[None, :, None],
-                               inputs=frf.inputs, outputs=frf.outputs)
+        fit_frf = FRF._trusted(frf.freq, balanced(frf.H, units), inputs=frf.inputs,
+                               outputs=frf.outputs)
     fast = (solver == "gn" and entry is None and integrator == 0 and weighting is None
             and units is None)
     res, X, fit_w = _fit_stacked(
