@@ -489,6 +489,40 @@ def test_decouple_is_exact_for_channels_in_units_far_apart(out_exp, in_exp):
     np.testing.assert_allclose(G, dec.decoupled.H, rtol=0, atol=1e-12 * np.abs(G).max())
 
 
+def test_the_units_shortcut_answers_as_the_solve_of_the_scalings():
+    """``unit_scalings_of`` skips the scalings' solve when the entries' RMS magnitudes spread
+    over at most 2^19.5 (the solve cannot then find a spread above 2^20): on plants whose
+    channels spread from 2^0 to 2^40, with and without zero entries, its answer is the
+    solve's, and the shortcut is taken only where the bound says so."""
+    from frfdecouple.decoupling._tensor import _units_near, _units_solved, unit_scalings_of
+
+    rng = np.random.default_rng(7)
+    taken = solved = 0
+    for k in range(400):
+        n_out, n_in = rng.integers(1, 7, size=2)
+        spread = rng.uniform(0.0, 40.0)
+        e_out = rng.uniform(0.0, spread, n_out)
+        e_in = rng.uniform(0.0, spread, n_in) * rng.integers(0, 2)
+        H = (rng.standard_normal((n_out, n_in, 16)) + 1j * rng.standard_normal((n_out, n_in, 16)))
+        H *= np.exp2(e_out)[:, None, None] * np.exp2(e_in)[None, :, None]
+        if k % 5 == 0:
+            H[rng.integers(n_out), rng.integers(n_in)] = 0.0  # an all-zero entry: the solve
+        got, want = unit_scalings_of([H]), _units_solved(H)
+        if want is None:
+            assert got is None
+        else:
+            assert got is not None
+            np.testing.assert_array_equal(got[0], want[0])
+            np.testing.assert_array_equal(got[1], want[1])
+        near = _units_near(H)
+        if near:
+            M = np.sqrt(np.mean(np.abs(H) ** 2, axis=2))
+            assert M.min() > 0 and np.log2(M.max() / M.min()) <= 19.5
+        taken += near
+        solved += want is not None
+    assert taken > 50 and solved > 50  # both paths were exercised
+
+
 @pytest.mark.filterwarnings("ignore:ill-conditioned transforms")
 def test_decouple_in_ordinary_units_is_fitted_as_it_is():
     """Below the threshold the plant is fitted in its units, as before (no note)."""

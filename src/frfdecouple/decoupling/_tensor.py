@@ -467,7 +467,14 @@ def unit_scalings_of(stacks: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarr
     plant of the project spreads over at most ``2^4``, far below the threshold (their fits
     keep their bits).
     """
-    d_out, d_in = equilibrate(np.concatenate(list(stacks), axis=2))
+    probe = np.concatenate(list(stacks), axis=2)
+    return None if _units_near(probe) else _units_solved(probe)
+
+
+def _units_solved(probe: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """:func:`unit_scalings_of` by the scalings' solve (without :func:`_units_near`'s
+    shortcut)."""
+    d_out, d_in = equilibrate(probe)
     e_out, e_in = np.rint(np.log2(d_out)), np.rint(np.log2(d_in))
     if max(np.ptp(e_out), np.ptp(e_in)) <= np.log2(UNIT_SPREAD_MAX):
         return None
@@ -475,6 +482,27 @@ def unit_scalings_of(stacks: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarr
     e_out -= np.rint(np.median(e_out))
     e_in -= np.rint(np.median(e_in))
     return np.ldexp(1.0, e_out.astype(int)), np.ldexp(1.0, e_in.astype(int))
+
+
+def _units_near(probe: np.ndarray) -> bool:
+    """True when :func:`unit_scalings_of` is sure to return ``None`` without solving for the
+    scalings: every entry's RMS magnitude ``M_ij`` over the probe is positive, in the range
+    where its squares are exact to rounding, and the largest over the smallest is at most
+    ``UNIT_SPREAD_MAX / 2^0.5``.
+
+    With every ``M_ij > 0`` the minimum-norm least squares of
+    :func:`~frfdecouple.preprocessing.equilibrate` gives ``log d_out_i = c - mean_j log M_ij``
+    (and so for ``d_in``), so the rows' and the columns' ``log2`` scalings spread over at
+    most ``log2(max M / min M)``; rounded to integers, over at most that plus one, which is
+    within ``log2(UNIT_SPREAD_MAX)`` here with half a binade to spare for the solve's
+    rounding. The full solve (a pseudo-inverse of ``n_out n_in`` equations: 29 ms on
+    64 x 64) then only runs for plants whose entries spread more.
+    """
+    with np.errstate(all="ignore"):
+        M = np.sqrt(np.mean(np.abs(probe) ** 2, axis=2))
+    lo, hi = M.min(initial=np.inf), M.max(initial=0.0)
+    return bool(lo > 2.0**-500 and hi < 2.0**500
+                and np.log2(hi / lo) <= np.log2(UNIT_SPREAD_MAX) - 0.5)
 
 
 def _unit_notes(units: tuple[np.ndarray, np.ndarray] | None) -> tuple[str, ...]:
