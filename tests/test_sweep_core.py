@@ -250,7 +250,7 @@ def _exact(n: int = 3, N: int = 20, seed: int = 2):
 
 
 @pytest.mark.parametrize("side", ["out", "in", "both"])
-@pytest.mark.parametrize("e", [8.0, 12.0, 20.0, 100.0])
+@pytest.mark.parametrize("e", [3.5, 4.0, 8.0, 12.0, 20.0, 100.0])
 def test_exact_transforms_in_units_far_apart_decouple_exactly(side, e):
     from frfdecouple import apply
 
@@ -487,6 +487,45 @@ def test_decouple_is_exact_for_channels_in_units_far_apart(out_exp, in_exp):
     G = np.einsum("ij,jkf,kl->ilf", dec.output_transform, frf.H, dec.input_transform,
                   optimize=True)
     np.testing.assert_allclose(G, dec.decoupled.H, rtol=0, atol=1e-12 * np.abs(G).max())
+
+
+@pytest.mark.parametrize("e", [4.5, 5.0, 5.3])
+def test_a_fit_in_units_far_apart_keeps_its_accuracy_through_save_load_and_apply(e, tmp_path):
+    """A fit of a plant whose outputs are 10^6 to 10^7 apart (fitted balanced) has transforms
+    of condition 4e6 to 5e7, below the condition at which an inverse is taken rescaled:
+    saved and loaded, or given to apply, its decoupled plant was formed by pinv and kept
+    rho(|E|) of 1.4e-11 to 4.8e-11 instead of the fit's 1e-13. The transforms' rows spread
+    over 2^20 and more: they are now inverted rescaled from the transforms alone."""
+    from frfdecouple import apply, load_decoupling
+
+    base, _, _ = _exact_modal()
+    frf = _in_units(base, [0.0, -e, e / 3], [0.0, 0.0, 0.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DecouplingWarning)
+        dec = decouple(frf)
+        assert any("units far apart" in n for n in dec.diagnostics.notes)
+        dec.save(tmp_path / "dec.json")
+        again = (load_decoupling(tmp_path / "dec.json").apply(frf), apply(frf, dec.Ty, dec.Tu))
+    own = interaction_bound(dec.decoupled)
+    for other in again:
+        rho = interaction_bound(other.decoupled)
+        assert np.median(rho) < 1e-12  # the fit's own: 3e-14 to 3e-13
+        assert rho.max() < 2 * own.max() + 1e-13
+        # the same inverses to rounding (a well-conditioned Tu: pinv here, the rescaled
+        # inverse in the fit, which knows its units; they differ in the last bits)
+        for got, want in ((other.input_transform, dec.input_transform),
+                          (other.output_transform, dec.output_transform)):
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-13 * np.abs(want).max())
+
+
+def test_ordinary_square_transforms_keep_the_pseudo_inverse():
+    """Transforms of rows and columns within three decades keep numpy's pinv, bit for bit."""
+    from frfdecouple.decoupling._result import transform_inverse
+
+    rng = np.random.default_rng(3)
+    for n in (2, 3, 5, 8):
+        T = rng.standard_normal((n, n)) * np.exp2(rng.uniform(0, 9, n))[:, None]
+        np.testing.assert_array_equal(transform_inverse(T), np.linalg.pinv(T))
 
 
 def test_the_units_shortcut_answers_as_the_solve_of_the_scalings():

@@ -598,6 +598,17 @@ def _cond(M: np.ndarray) -> float:
 #: pseudo-inverse has lost half the digits of a badly scaled ``T``, and beyond ``1e15`` it
 #: drops singular values outright.
 INVERSE_COND = 2.0**26
+#: A square transform whose rows' or columns' largest entries spread over more than this
+#: (three decades) is inverted rescaled by :func:`transform_inverse` whatever its
+#: condition: its channels are in units apart, and below :data:`INVERSE_COND` its
+#: pseudo-inverse is still only accurate to about ``cond * eps``. Measured: exact
+#: kinematic transforms of a plant with outputs and inputs ``10^5.25`` apart (spread
+#: ``2^15``, ``cond`` 1e5) gave a decoupled plant with ``rho(|E|)`` up to 7.8e-12 by
+#: ``pinv``, 3.2e-14 rescaled; a fit of a plant with outputs ``10^6`` to ``10^7`` apart,
+#: saved and loaded (or given to :func:`apply`), 1.4e-11 to 4.8e-11 instead of the fit's
+#: 3e-14 to 3e-13. The transforms of every validation page spread over less (their bits
+#: are kept).
+INVERSE_SPREAD = 2.0**10
 
 
 def transform_inverse(T: np.ndarray, cond: float | None = None, *,
@@ -605,7 +616,8 @@ def transform_inverse(T: np.ndarray, cond: float | None = None, *,
     """``pinv(T)`` of a transform, accurate also for a square ``T`` in units far apart.
 
     ``np.linalg.pinv(T)``, except for a square ``T`` whose condition number (``cond``, when
-    known) exceeds :data:`INVERSE_COND` but which is regular once its rows, then its
+    known) exceeds :data:`INVERSE_COND`, or whose rows' or columns' largest entries spread
+    over more than :data:`INVERSE_SPREAD`, but which is regular once its rows, then its
     columns, are scaled by powers of two to largest entries near 1 (``D1 T D2``, exact):
     then ``D2 inv(D1 T D2) D1``, its inverse to rounding. A kinematic ``Tu`` whose inputs are
     in units 1e12 apart (``cond`` about 1e12) otherwise gave a decoupled plant with
@@ -615,17 +627,24 @@ def transform_inverse(T: np.ndarray, cond: float | None = None, *,
     a square ``T`` is inverted rescaled whatever its condition (for transforms known to be in
     units far apart: a fit of a balanced plant mapped back).
     """
-    if T.shape[0] != T.shape[1] or not (rescale or
-                                        (_cond(T) if cond is None else cond) > INVERSE_COND):
+    if T.shape[0] != T.shape[1]:
         return np.linalg.pinv(T)
     r = pow2_unit(T, axis=1)
     Te = T / r[:, None]
     u = pow2_unit(Te, axis=0)
+    if not (rescale or max(_spread(r), _spread(u)) > INVERSE_SPREAD
+            or (_cond(T) if cond is None else cond) > INVERSE_COND):
+        return np.linalg.pinv(T)
     Te = Te / u[None, :]
     s = np.linalg.svd(Te, compute_uv=False)
     if not s[-1] > Te.shape[0] * np.finfo(float).eps * s[0]:
         return np.linalg.pinv(T)  # singular in these units too
     return np.asarray(np.linalg.inv(Te) / u[:, None] / r[None, :])
+
+
+def _spread(scales: np.ndarray) -> float:
+    """Largest over smallest of :func:`~frfdecouple._scaling.pow2_unit` scalings (positive)."""
+    return float(scales.max() / scales.min())
 
 
 def balanced(H: np.ndarray, units: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
