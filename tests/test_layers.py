@@ -221,3 +221,25 @@ def test_lint_imports_catches_an_upward_import_inside_a_function(tmp_path: Path)
     assert "Illegal imports of protected package layercopy" in done.stdout
     assert "- layercopy.io._tables -> layercopy (l." in done.stdout
     assert "2 broken" in done.stdout
+
+
+def _private_imports(path: Path) -> list[str]:
+    """The ``from ..layer._module import ...`` imports of a CLI module (relative imports that
+    reach into another layer's private module)."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom) and node.level >= 2 and node.module:
+            if any(part.startswith("_") for part in node.module.split(".")):
+                found.append(f"{path.name}:{node.lineno}: from {'.' * node.level}{node.module}")
+    return found
+
+
+def test_the_command_line_uses_only_the_public_api(tmp_path: Path) -> None:
+    """The CLI is a thin layer over the public API: no CLI module imports another layer's
+    private module (it imported four, among them ``presentation._report``'s constant). The
+    check is tried on a planted module first, so that it cannot pass vacuously."""
+    planted = tmp_path / "planted.py"
+    planted.write_text("def f():\n    from ..decoupling._result import build\n")
+    assert _private_imports(planted) == ["planted.py:2: from ..decoupling._result"]
+    found = [hit for p in sorted((PACKAGE / "cli").glob("*.py")) for hit in _private_imports(p)]
+    assert found == []

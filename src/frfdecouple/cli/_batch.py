@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..analysis._batch import decouple_many
+from ..analysis import decouple_many
 from ._common import CLIError, add_command, add_fit_options, fit_options, note, progress
 
 __all__ = ["register"]

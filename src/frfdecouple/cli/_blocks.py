@@ -29,10 +29,8 @@ def run_blocks(args: argparse.Namespace, frf: Any, opts: dict[str, Any],
                blocks: tuple[int, ...] | str, *, json_out: Path | None, plot_out: Path | None,
                plant_out: Path | None, transforms: bool) -> int:
     """Fit (or choose and fit) the blocks, print the summary, write the outputs."""
-    from ..decoupling._blocks import decouple_blocks
-    from ..decoupling._suggest import suggest_blocks
-    from ..io._load import save
-    from ..io._results import export_transforms
+    from ..decoupling import decouple_blocks, suggest_blocks
+    from ..io import export_transforms, save
 
     if opts.pop("rank", None) is not None:
         raise CLIError("--rank does not apply with --blocks: the blocks' sizes add up to the "
@@ -65,7 +63,7 @@ def run_blocks(args: argparse.Namespace, frf: Any, opts: dict[str, Any],
 
         matplotlib.use("Agg")
 
-        from ..presentation._blocks import plot_block_bode
+        from ..presentation import plot_block_bode
 
         progress("drawing the block Bode matrix")
         save_figure(plot_block_bode(dec).figure, plot_out)

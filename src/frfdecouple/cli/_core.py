@@ -7,8 +7,7 @@ from pathlib import Path
 
 from ..decoupling import decouple, load_decoupling, robust_decouple
 from ..io import FORMATS, export_transforms, save, transform_paths
-from ..presentation import plot_bode_matrix, plot_interaction_map
-from ..presentation._report import REPORT_BODE_MAX_CHANNELS
+from ..presentation import REPORT_BODE_MAX_CHANNELS, plot_bode_matrix, plot_interaction_map
 from ._blocks import parse_blocks, run_blocks
 from ._common import (
     CLIError,

@@ -10,7 +10,6 @@ import numpy as np
 
 from ..analysis import check_loops, design_loops
 from ..decoupling import apply, decouple, robust_decouple
-from ..decoupling._result import offdiagonal_ratio
 from ..examples import avis_like, beam_tank, paper_example
 from ..interaction import interaction_bound, interaction_summary
 from ..io import atomic_path
@@ -52,8 +51,6 @@ def paper_demo(out: Path) -> None:
     cy = congruence(ex.Ty, dec.Ty)
     cu = congruence(ex.Tu.T, dec.Tu.T)
     print(f"  congruence with the published Ty: 1 - {1 - cy:.1e}; with Tu^T: 1 - {1 - cu:.1e}")
-    print(f"  largest off-diagonal / diagonal of pinv(Ty) H pinv(Tu): "
-          f"{offdiagonal_ratio(dec.decoupled.H):.2e}")
     dec.save(out / "paper_result.json")
     p = plot_bode_matrix([ex.frf, dec.decoupled], labels=["coupled H", "pinv(Ty) H pinv(Tu)"],
                             phase=False, emphasize_diagonal=True,

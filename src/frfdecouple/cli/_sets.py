@@ -6,10 +6,9 @@ import argparse
 from collections import Counter
 from pathlib import Path
 
-from ..analysis._sets import decouple_sets
-from ..analysis._sets_search import robust_decouple_sets
+from ..analysis import decouple_sets, robust_decouple_sets
 from ..io import export_transforms, transform_paths
-from ..presentation._sets_plot import plot_sets
+from ..presentation import plot_sets
 from ._common import (
     CLIError,
     distinct_outputs,
