@@ -225,11 +225,12 @@ def test_lint_imports_catches_an_upward_import_inside_a_function(tmp_path: Path)
 
 def _private_imports(path: Path) -> list[str]:
     """The ``from ..layer._module import ...`` imports of a CLI module (relative imports that
-    reach into another layer's private module)."""
+    reach into another layer's private module; the package's own bottom modules such as
+    ``.._version`` and ``.._errors`` are the base every layer builds on)."""
     found = []
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
         if isinstance(node, ast.ImportFrom) and node.level >= 2 and node.module:
-            if any(part.startswith("_") for part in node.module.split(".")):
+            if any(part.startswith("_") for part in node.module.split(".")[1:]):
                 found.append(f"{path.name}:{node.lineno}: from {'.' * node.level}{node.module}")
     return found
 
