@@ -29,14 +29,20 @@ import frfdecouple as fd
 from frfdecouple.cli import main
 from frfdecouple.io import load_transforms
 
-
 # -- helpers ------------------------------------------------------------------------------------
+#: CPU seconds (this process) a block may take: a guard against hangs (the defects these tests
+#: pin took minutes, or never ended), not a speed measurement. Speed is measured by the
+#: benchmarks (BENCHMARKS.md); a wall-clock bound of 1.5 s here failed on a loaded machine.
+HANG_GUARD_S = 30.0
+
+
 @contextlib.contextmanager
-def bounded(seconds: float = 1.5, megabytes: float | None = None) -> Iterator[None]:
-    """The block must take less than ``seconds`` and (traced) ``megabytes`` at its peak."""
+def bounded(megabytes: float | None = None) -> Iterator[None]:
+    """The block must end within :data:`HANG_GUARD_S` of CPU time, issue no warning and, with
+    ``megabytes``, peak below that much (traced by ``tracemalloc``: deterministic)."""
     if megabytes is not None:
         tracemalloc.start()
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error")  # no NumPy / h5py warning may leak
@@ -47,8 +53,8 @@ def bounded(seconds: float = 1.5, megabytes: float | None = None) -> Iterator[No
     finally:
         if megabytes is not None:
             tracemalloc.stop()
-    elapsed = time.perf_counter() - t0
-    assert elapsed < seconds, f"took {elapsed:.2f} s"
+    elapsed = time.process_time() - t0
+    assert elapsed < HANG_GUARD_S, f"took {elapsed:.2f} s of CPU time"
 
 
 def _tag(mdtype: int, data: bytes) -> bytes:
@@ -230,7 +236,7 @@ def test_csv_memory_stays_near_the_file_size(tmp_path: Path) -> None:
     rows = "".join(f"{k + 1},1{k % 7}.5,-{k % 3}.25\n" for k in range(n))
     p = _csv(tmp_path, "# analyser export\n" + 'freq_hz,"Re H[y1,u1]","Im H[y1,u1]"\n' + rows)
     size_mb = p.stat().st_size / 1e6
-    with bounded(seconds=2.0, megabytes=10 * size_mb):  # it was 31 x the file
+    with bounded(megabytes=10 * size_mb):  # it was 31 x the file
         frf = fd.load(p)
     assert frf.n_freq == n
     assert frf.H[0, 0, 3] == complex(13.5, -0.25) and frf.freq[-1] == n
@@ -275,7 +281,7 @@ def test_time_record_csv_memory_stays_near_the_file_size(tmp_path: Path) -> None
     n = 20_000
     p = _csv(tmp_path, "# rig 1\nt,u,y\n" + "".join(f"{k / 1000},{k % 5}.5,-{k % 3}\n"
                                                      for k in range(n)), "rec.csv")
-    with bounded(seconds=2.0, megabytes=10 * p.stat().st_size / 1e6):
+    with bounded(megabytes=10 * p.stat().st_size / 1e6):
         rec = read_time_record(p, u="u", y="y", time="t")
     assert rec.u.shape == (n, 1) and rec.y[4, 0] == -1.0 and rec.time is not None
     assert rec.time[-1] == (n - 1) / 1000
@@ -300,7 +306,7 @@ def test_uff_sparse_pairs_do_not_list_every_missing_one(tmp_path: Path) -> None:
     """2,000 diagonal records (1.7 MB): the 4 million missing pairs were formatted (326 MB)."""
     p = tmp_path / "diag.uff"
     p.write_text("".join(_uff58(k + 1, k + 1) for k in range(600)))
-    with bounded(seconds=3.0, megabytes=25), pytest.raises(
+    with bounded(megabytes=25), pytest.raises(
             ValueError, match=r"diag.uff': the FRF matrix is incomplete: .*\['1:\+Z / 2:\+Z', "
                               r".*\] \.\.\. \(359400 missing\)"):
         fd.load(p)
@@ -426,7 +432,7 @@ def test_v73_object_bound_keeps_a_load_short(tmp_path: Path) -> None:
             g[f"l{k}"] = h5py.SoftLink("/freq")
 
     p = _v73(tmp_path / "links.mat", links)
-    with bounded(seconds=8.0), pytest.raises(ValueError, match=r"links.mat': is not a readable "
+    with bounded(), pytest.raises(ValueError, match=r"links.mat': is not a readable "
                                                                r".* more than 10,000 objects"):
         fd.load(p)
 

@@ -511,11 +511,9 @@ def test_a_fit_in_units_far_apart_keeps_its_accuracy_through_save_load_and_apply
         rho = interaction_bound(other.decoupled)
         assert np.median(rho) < 1e-12  # the fit's own: 3e-14 to 3e-13
         assert rho.max() < 2 * own.max() + 1e-13
-        # the same inverses to rounding (a well-conditioned Tu: pinv here, the rescaled
-        # inverse in the fit, which knows its units; they differ in the last bits)
-        for got, want in ((other.input_transform, dec.input_transform),
-                          (other.output_transform, dec.output_transform)):
-            np.testing.assert_allclose(got, want, rtol=0, atol=1e-13 * np.abs(want).max())
+        # the same inverses, bit for bit: the rule reads the transforms alone
+        np.testing.assert_array_equal(other.input_transform, dec.input_transform)
+        np.testing.assert_array_equal(other.output_transform, dec.output_transform)
 
 
 def test_ordinary_square_transforms_keep_the_pseudo_inverse():

@@ -173,13 +173,13 @@ class BlockDecoupling:
     def input_transform(self) -> np.ndarray:
         """``pinv(Tu)`` ``(n_in, r)``: decoupled controller outputs -> actuators (the inverse
         that forms :attr:`decoupled`, see :func:`._result.transform_inverse`)."""
-        return transform_inverse(self.Tu, rescale=bool(self.__dict__.get("_far_units")))
+        return transform_inverse(self.Tu)
 
     @property
     def output_transform(self) -> np.ndarray:
         """``pinv(Ty)`` ``(r, n_out)``: sensors -> decoupled measurements (the inverse that
         forms :attr:`decoupled`)."""
-        return transform_inverse(self.Ty, rescale=bool(self.__dict__.get("_far_units")))
+        return transform_inverse(self.Ty)
 
     def reconstruct(self) -> np.ndarray:
         """``Ty blockdiag(S_k) Tu`` on the full grid, shape ``(n_out, n_in, n_freq)``."""
@@ -478,8 +478,9 @@ def build_blocks(frf: FRF, Ty: np.ndarray, Tu: np.ndarray, blocks: tuple[int, ..
 
     ``channel_units``: the power-of-two scalings ``(d_out, d_in)`` of a plant fitted balanced
     (channels in units far apart, see :func:`frfdecouple.decoupling._tensor._unit_scalings`):
-    the blocks are then solved in the balanced units, square transforms are inverted
-    rescaled, and the conditioning is judged in the balanced units."""
+    the blocks are then solved in the balanced units, and the conditioning is judged in the
+    balanced units (square transforms are inverted by :func:`transform_inverse`, whose rule
+    reads the transforms alone)."""
     if channel_units is None:
         S = block_least_squares(frf.H, Ty, Tu, blocks)
     else:
@@ -488,9 +489,7 @@ def build_blocks(frf: FRF, Ty: np.ndarray, Tu: np.ndarray, blocks: tuple[int, ..
                                 Tu * d_in[None, :], blocks, scale_columns=True)
     r = Ty.shape[1]
     names = tuple(f"c{m + 1}" for m in range(r))
-    far = channel_units is not None
-    dec_H = transform_stack(transform_inverse(Ty, rescale=far), frf.H,
-                            transform_inverse(Tu, rescale=far))
+    dec_H = transform_stack(transform_inverse(Ty), frf.H, transform_inverse(Tu))
     decoupled = FRF(frf.freq, dec_H, inputs=names, outputs=names)
     sl = _bounds(blocks)
     block_frfs = tuple(FRF(frf.freq, Sk, inputs=names[s], outputs=names[s])
@@ -529,8 +528,6 @@ def build_blocks(frf: FRF, Ty: np.ndarray, Tu: np.ndarray, blocks: tuple[int, ..
     dec = BlockDecoupling(Ty=Ty, Tu=Tu, blocks=tuple(blocks), block_frfs=block_frfs,
                           decoupled=decoupled, rel_error=rel, method=method,
                           options=dict(options), diagnostics=diag, frf=frf, band=band)
-    if far:  # the inverses of input_transform / output_transform: those that formed decoupled
-        object.__setattr__(dec, "_far_units", True)
     return dec
 
 

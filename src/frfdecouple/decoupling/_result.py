@@ -161,13 +161,13 @@ class Decoupling:
     def input_transform(self) -> np.ndarray:
         """``pinv(Tu)`` ``(n_in, r)``: decoupled controller outputs -> actuators (the
         inverse that forms :attr:`decoupled`, see :func:`transform_inverse`)."""
-        return transform_inverse(self.Tu, rescale=bool(self.__dict__.get("_far_units")))
+        return transform_inverse(self.Tu)
 
     @property
     def output_transform(self) -> np.ndarray:
         """``pinv(Ty)`` ``(r, n_out)``: sensors -> decoupled measurements (the inverse
         that forms :attr:`decoupled`, see :func:`transform_inverse`)."""
-        return transform_inverse(self.Ty, rescale=bool(self.__dict__.get("_far_units")))
+        return transform_inverse(self.Ty)
 
     def reconstruct(self) -> np.ndarray:
         """``Ty diag(siso) Tu`` on the full grid, shape ``(n_out, n_in, n_freq)``."""
@@ -611,8 +611,7 @@ INVERSE_COND = 2.0**26
 INVERSE_SPREAD = 2.0**10
 
 
-def transform_inverse(T: np.ndarray, cond: float | None = None, *,
-                      rescale: bool = False) -> np.ndarray:
+def transform_inverse(T: np.ndarray, cond: float | None = None) -> np.ndarray:
     """``pinv(T)`` of a transform, accurate also for a square ``T`` in units far apart.
 
     ``np.linalg.pinv(T)``, except for a square ``T`` whose condition number (``cond``, when
@@ -623,16 +622,16 @@ def transform_inverse(T: np.ndarray, cond: float | None = None, *,
     in units 1e12 apart (``cond`` about 1e12) otherwise gave a decoupled plant with
     ``rho(|E|)`` of 1 instead of 0, the pseudo-inverse having dropped or blurred its small
     singular values. Transforms of ordinary condition (every result of the validation
-    pages) keep ``pinv`` and its bits; a ``T`` singular in any units too. ``rescale=True``:
-    a square ``T`` is inverted rescaled whatever its condition (for transforms known to be in
-    units far apart: a fit of a balanced plant mapped back).
+    pages) keep ``pinv`` and its bits; a ``T`` singular in any units too. The rule reads
+    ``T`` alone, so a fit, its saved and loaded result and :func:`apply` of its transforms
+    invert them alike.
     """
     if T.shape[0] != T.shape[1]:
         return np.linalg.pinv(T)
     r = pow2_unit(T, axis=1)
     Te = T / r[:, None]
     u = pow2_unit(Te, axis=0)
-    if not (rescale or max(_spread(r), _spread(u)) > INVERSE_SPREAD
+    if not (max(_spread(r), _spread(u)) > INVERSE_SPREAD
             or (_cond(T) if cond is None else cond) > INVERSE_COND):
         return np.linalg.pinv(T)
     Te = Te / u[None, :]
@@ -818,10 +817,9 @@ def build(
 
     ``channel_units``: the scalings ``(d_out, d_in)`` of a plant fitted balanced (channels in
     units far apart, see :func:`frfdecouple.decoupling._tensor._unit_scalings`): ``siso``
-    (when not given) is solved in the balanced units, square transforms are inverted
-    rescaled, and the conditioning and the negligible channels are judged in the balanced
-    units (``|s_m| |d_out Ty_m| |Tu_m d_in|`` for a channel), not in the data's, where units
-    alone set them apart.
+    (when not given) is solved in the balanced units, and the conditioning and the
+    negligible channels are judged in the balanced units (``|s_m| |d_out Ty_m| |Tu_m d_in|``
+    for a channel), not in the data's, where units alone set them apart.
     """
     if siso is None and channel_units is not None:
         # the least-squares diagonal solved in the balanced units (in the data's, the
@@ -842,10 +840,8 @@ def build(
     if frf.H.size < SCRATCH_MIN:
         scratch = None  # a small plant: a fresh stack is cheap, the rows' copies are not
     cond_y, cond_u = _cond(Ty), _cond(Tu)
-    far = channel_units is not None  # units far apart: square transforms inverted rescaled
-    dec_H = transform_stack(transform_inverse(Ty, cond_y, rescale=far), frf.H,
-                            transform_inverse(Tu, cond_u, rescale=far),
-                            magnitudes=dec_mag, scratch=scratch)
+    dec_H = transform_stack(transform_inverse(Ty, cond_y), frf.H,
+                            transform_inverse(Tu, cond_u), magnitudes=dec_mag, scratch=scratch)
     del scratch  # its memory is the decoupled plant's now (or unused)
     # checked data times real matrices: no copy, no second validation
     decoupled = FRF._trusted(frf.freq, dec_H, inputs=names, outputs=names)
@@ -935,8 +931,6 @@ def build(
     )
     if off is not None:  # a cache of a function of the (read-only) decoupled plant
         object.__setattr__(dec, "_offdiagonal_ratio", off)
-    if far:  # the inverses of input_transform / output_transform: those that formed decoupled
-        object.__setattr__(dec, "_far_units", True)
     return dec
 
 
