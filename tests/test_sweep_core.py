@@ -459,7 +459,9 @@ def _exact_modal(n: int = 3, seed: int = 0) -> tuple[FRF, np.ndarray, np.ndarray
 
 
 @pytest.mark.parametrize("out_exp, in_exp", [
-    ([0, -5, 2.5], [0, 0, 0]),    # a spread of 10^7.5, above the threshold (2^20)
+    ([0, -2, 1], [0, 0, 0]),      # a spread of 10^3 (2^10), above the threshold (2^8)
+    ([0, 0, 0], [0, 1.5, -1.5]),  # inputs 10^3 apart
+    ([0, -5, 2.5], [0, 0, 0]),    # 10^7.5, above the threshold until session 14 (2^20)
     ([0, -8, 4], [0, 0, 0]),      # 1e12: fitted in the data's units, rho(|E|) was 2.4
     ([0, 0, 0], [30, 0, -12]),    # inputs 1e42 apart
     ([0, -40, 20], [-60, 0, 30]),
@@ -564,7 +566,7 @@ def test_the_units_shortcut_answers_as_the_solve_of_the_scalings():
 def test_decouple_in_ordinary_units_is_fitted_as_it_is():
     """Below the threshold the plant is fitted in its units, as before (no note)."""
     base, _, _ = _exact_modal()
-    for frf in (base, _in_units(base, [0, -3, 2], [1, 0, 0])):
+    for frf in (base, _in_units(base, [0, -0.5, 0.5], [0.25, 0, 0])):  # 10 apart at most
         dec = decouple(frf)
         assert not any("units far apart" in n for n in dec.diagnostics.notes)
         assert dec.rel_error < 1e-13

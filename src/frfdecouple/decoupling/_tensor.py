@@ -35,7 +35,13 @@ SOLVERS = ("gn", "als")
 #: Spread (largest over smallest, a power of two) of the exact power-of-two scalings that
 #: balance the rows, or the columns, of the plant's magnitudes above which :func:`decouple`
 #: fits the balanced plant instead of the plant in its units (see :func:`_unit_scalings`).
-UNIT_SPREAD_MAX = 2.0**20
+#: Every example plant of the project spreads over at most ``2^4``. Between ``2^8`` and
+#: ``2^20`` (the threshold until session 14) an exact 4 x 4 plant fitted in the data's units
+#: kept a median ``rho(|E|)`` of 1e-13 to 1.1e-11 (spreads ``10^2.5`` and ``10^4``), fitted
+#: balanced 8e-15 to 6e-13; with noise of 1e-3 and 1e-2 relative to each channel the two
+#: fits' medians differ by a percent either way (six seeds): the balanced fit does not
+#: depend on the units.
+UNIT_SPREAD_MAX = 2.0**8
 #: Frequencies of the band (evenly spaced) from which :func:`_unit_scalings` estimates the
 #: scalings: only their order of magnitude matters.
 UNIT_PROBE = 64
@@ -381,7 +387,7 @@ def decouple(
     Notes
     -----
     A plant whose channels are in units far apart (the scalings that balance its rows or
-    its columns spread more than ``2^20``, about ``10^6``) is fitted balanced by exact
+    its columns spread more than ``2^8``, about ``250``) is fitted balanced by exact
     powers of two, without entry weights, and its transforms are mapped back: the fit in
     the data's units all but ignores the small channels (an exact plant with a spread of
     ``10^15`` was not decoupled at all). ``diagnostics.notes`` then says so; see
