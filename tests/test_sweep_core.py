@@ -530,10 +530,16 @@ def test_ordinary_square_transforms_keep_the_pseudo_inverse():
 
 def test_the_units_shortcut_answers_as_the_solve_of_the_scalings():
     """``unit_scalings_of`` skips the scalings' solve when the entries' RMS magnitudes spread
-    over at most 2^19.5 (the solve cannot then find a spread above 2^20): on plants whose
-    channels spread from 2^0 to 2^40, with and without zero entries, its answer is the
+    over at most half a binade below UNIT_SPREAD_MAX (the solve cannot then find a spread
+    above it): on plants whose channels spread from 2^0 to 2^40, with and without zero
+    entries, its answer is the
     solve's, and the shortcut is taken only where the bound says so."""
-    from frfdecouple.decoupling._tensor import _units_near, _units_solved, unit_scalings_of
+    from frfdecouple.decoupling._tensor import (
+        UNIT_SPREAD_MAX,
+        _units_near,
+        _units_solved,
+        unit_scalings_of,
+    )
 
     rng = np.random.default_rng(7)
     taken = solved = 0
@@ -556,7 +562,7 @@ def test_the_units_shortcut_answers_as_the_solve_of_the_scalings():
         near = _units_near(H)
         if near:
             M = np.sqrt(np.mean(np.abs(H) ** 2, axis=2))
-            assert M.min() > 0 and np.log2(M.max() / M.min()) <= 19.5
+            assert M.min() > 0 and np.log2(M.max() / M.min()) <= np.log2(UNIT_SPREAD_MAX) - 0.5
         taken += near
         solved += want is not None
     assert taken > 50 and solved > 50  # both paths were exercised
