@@ -518,6 +518,28 @@ def test_a_fit_in_units_far_apart_keeps_its_accuracy_through_save_load_and_apply
         np.testing.assert_array_equal(other.output_transform, dec.output_transform)
 
 
+@pytest.mark.parametrize("e", [3.0, 12.0])
+def test_apply_and_the_search_judge_a_plant_in_units_far_apart_as_decouple_does(e):
+    """apply of a fit's transforms and robust_decouple's chosen result treat a plant whose
+    channels are in units far apart as decouple does: the diagonal solved and the
+    conditioning judged in the balanced units. They warned 'ill-conditioned transforms:
+    cond(Ty) = 1.4e5' (4e18 at a spread of 1e18) for transforms that units alone set apart,
+    and apply's diagonal was solved in the data's units."""
+    from frfdecouple import apply, robust_decouple
+
+    base, _, _ = _exact_modal()
+    frf = _in_units(base, [0.0, -e, e / 2], [0.0, 0.0, 0.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # nothing is wrong with this plant: no warning
+        dec = decouple(frf)
+        again = apply(frf, dec.Ty, dec.Tu)
+        best = robust_decouple(frf).best
+    np.testing.assert_array_equal(again.siso, dec.siso)
+    assert again.rel_error == dec.rel_error
+    assert best.rel_error < 1e-13
+    assert np.median(interaction_bound(best.decoupled)) < 1e-13
+
+
 def test_ordinary_square_transforms_keep_the_pseudo_inverse():
     """Transforms of rows and columns within three decades keep numpy's pinv, bit for bit."""
     from frfdecouple.decoupling._result import transform_inverse
@@ -534,7 +556,7 @@ def test_the_units_shortcut_answers_as_the_solve_of_the_scalings():
     above it): on plants whose channels spread from 2^0 to 2^40, with and without zero
     entries, its answer is the
     solve's, and the shortcut is taken only where the bound says so."""
-    from frfdecouple.decoupling._tensor import (
+    from frfdecouple.decoupling._units import (
         UNIT_SPREAD_MAX,
         _units_near,
         _units_solved,

@@ -30,7 +30,7 @@ from ..decoupling._result import (
     channel_cosines,
     normalise,
 )
-from ..decoupling._tensor import _unit_notes, unit_probe, unit_scalings_of
+from ..decoupling._units import _unit_notes, unit_probe, unit_scalings_of
 from ..preprocessing._strategies import STRATEGIES, applicable_strategies, strategy_weights
 from ..preprocessing._weighting import (
     Butterworth,
@@ -188,8 +188,8 @@ def _set_tensor(frf: FRF, band: tuple[float, float] | None, integrator: int,
 
 def sets_unit_scalings(sets: Sequence[FRF], band: tuple[float, float] | None
                        ) -> tuple[np.ndarray, np.ndarray] | None:
-    """:func:`frfdecouple.decoupling._tensor.unit_scalings_of` the sets (the same channels),
-    from the :func:`~frfdecouple.decoupling._tensor.unit_probe` of each set's band."""
+    """:func:`frfdecouple.decoupling._units.unit_scalings_of` the sets (the same channels),
+    from the :func:`~frfdecouple.decoupling._units.unit_probe` of each set's band."""
     return unit_scalings_of([unit_probe(frf, band) for frf in sets])
 
 

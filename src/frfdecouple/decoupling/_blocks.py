@@ -40,7 +40,8 @@ from ._result import (
     transform_inverse,
     transform_stack,
 )
-from ._tensor import _entry_weights, _unit_notes, _unit_scalings
+from ._tensor import _entry_weights
+from ._units import _unit_notes, _unit_scalings
 
 __all__ = ["BlockDecoupling", "BlockDiagnostics", "decouple_blocks", "block_least_squares",
            "build_blocks", "normalise_blocks", "apply_blocks", "load_block_decoupling",
@@ -477,7 +478,7 @@ def build_blocks(frf: FRF, Ty: np.ndarray, Tu: np.ndarray, blocks: tuple[int, ..
     """Assemble a :class:`BlockDecoupling` from transforms (fitted or given).
 
     ``channel_units``: the power-of-two scalings ``(d_out, d_in)`` of a plant fitted balanced
-    (channels in units far apart, see :func:`frfdecouple.decoupling._tensor._unit_scalings`):
+    (channels in units far apart, see :func:`frfdecouple.decoupling._units._unit_scalings`):
     the blocks are then solved in the balanced units, and the conditioning is judged in the
     balanced units (square transforms are inverted by :func:`transform_inverse`, whose rule
     reads the transforms alone)."""
@@ -687,7 +688,8 @@ def apply_blocks(frf: Any, Ty: Any, Tu: Any, blocks: Sequence[int], *,
 
     ``Ty`` ``(n_out, r)``, ``Tu`` ``(r, n_in)`` and ``blocks`` (summing to
     ``r``) are used as given (no convention applied); ``band`` is where
-    ``rel_error`` and the block measures are evaluated.
+    ``rel_error`` and the block measures are evaluated. For channels in units far apart
+    the blocks are solved in the balanced units, as :func:`decouple_blocks` does.
     """
     frf = _coerce_frf(frf)
     Ty, Tu = _validate_transforms(frf, Ty, Tu)
@@ -696,7 +698,7 @@ def apply_blocks(frf: Any, Ty: Any, Tu: Any, blocks: Sequence[int], *,
         band = _check_band(frf, band)
     return build_blocks(frf, Ty, Tu, sizes, method=method,
                         options={"method": method, "band": band, "blocks": list(sizes)},
-                        band=band)
+                        band=band, channel_units=_unit_scalings(frf, band))
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,7 @@ from ..data import FRF, _check_band, _coerce_frf
 from ..interaction import InteractionSummary, criterion_values
 from ..interaction._measures import _summaries_ratio
 from ..io import RESULT_FORMAT, jsonable, write_result
+from ._units import _unit_scalings
 
 __all__ = ["Decoupling", "Diagnostics", "apply", "normalise", "siso_least_squares",
            "COND_WARN", "PROPORTIONAL_COS"]
@@ -816,7 +817,7 @@ def build(
     newly allocated stack. Ignored when of another size. The same bits either way.
 
     ``channel_units``: the scalings ``(d_out, d_in)`` of a plant fitted balanced (channels in
-    units far apart, see :func:`frfdecouple.decoupling._tensor._unit_scalings`): ``siso``
+    units far apart, see :func:`frfdecouple.decoupling._units._unit_scalings`): ``siso``
     (when not given) is solved in the balanced units, and the conditioning and the
     negligible channels are judged in the balanced units (``|s_m| |d_out Ty_m| |Tu_m d_in|``
     for a channel), not in the data's, where units alone set them apart.
@@ -960,6 +961,13 @@ def apply(frf: FRF, Ty: Any, Tu: Any, *, band: tuple[float, float] | None = None
         Solver diagnostics (iterations, convergence, core consistency) are
         ``None``.
 
+    Notes
+    -----
+    For a plant whose channels are in units far apart (the test of
+    :func:`~frfdecouple.decouple`), the least-squares diagonal is solved and the
+    conditioning judged in the balanced units, as for a fit: the same result as the
+    fit's for its own transforms.
+
     Examples
     --------
     >>> import numpy as np
@@ -976,5 +984,5 @@ def apply(frf: FRF, Ty: Any, Tu: Any, *, band: tuple[float, float] | None = None
     if band is not None:
         band = _check_band(frf, band)
     return build(frf, Ty, Tu, method=method, options={"method": method, "band": band},
-                 band=band)
+                 band=band, channel_units=_unit_scalings(frf, band))
 

@@ -36,6 +36,7 @@ from ._result import build
 from ._robust_blocks import block_alternative
 from ._robust_result import Candidate, RobustResult
 from ._tensor import solver_options
+from ._units import _unit_scalings
 
 __all__ = ["robust_decouple", "RobustResult", "Candidate", "DECOUPLE_OPTION_KEYS",
            "IDENTITY_NOTE"]
@@ -523,11 +524,15 @@ def _finish(state: SearchState, best: Candidate, notes: list[str], seconds: floa
     if best.Ty is None or best.Tu is None:  # pragma: no cover - admissible rows have transforms
         raise RuntimeError("internal error: the chosen candidate has no transforms")
     state.release_plants()  # not held while the chosen candidate is built
+    # channels in units far apart (decouple's test): the diagonal solved and the conditioning
+    # judged in the balanced units, as decouple does (in the data's units the least squares
+    # loses the small channels, and units alone made the transforms "ill-conditioned")
+    units = _unit_scalings(frf, state.band)
     dec = build(frf, best.Ty, best.Tu, method="robust", options=options, band=state.band,
                 n_iter=None if fit is None else fit.n_iter,
                 converged=None if fit is None else fit.converged,
                 notes=tuple(lines), check_proportional=best.strategy not in ("identity",),
-                emit=False)
+                emit=False, channel_units=units)
     for w in dec.diagnostics.warnings:
         warn(w, stacklevel=3)
     return RobustResult(
