@@ -47,7 +47,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--method", choices=("robust", "tensor", "cpd", "svd", "static"),
                    default="robust",
                    help="robust: candidate search (default); tensor: the published method (cpd: "
-                        "its old name); svd, static: classical decouplers at the band's centre")
+                        "its old name); svd, static: classical decouplers at the grid frequency "
+                        "nearest the band's geometric centre")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--scheduler", default=None, metavar="ADDRESS",
                        help="address of a Dask scheduler, e.g. tcp://host:8786")

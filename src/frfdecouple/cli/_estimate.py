@@ -17,7 +17,7 @@ _DESCRIPTION = """\
 Estimate the MIMO FRF from measured time records with frfdecouple.estimate_frf
 (multi-experiment H1: the cross-spectra of all segments of all RECORD files are
 summed, so several runs that each excite one input direction combine into the
-full FRF). Each RECORD is one experiment: a MAT-file (v5 or v7.3), an .npz or a
+full FRF). Each RECORD is one experiment: a MAT-file (v4 to v7.3), an .npz or a
 CSV file. --u / --y / --time name the variables (MAT, NPZ) or columns (CSV);
 a comma-separated list stacks several as channels in that order; a 2-D
 variable is (n_samples, n_channels) or (n_channels, n_samples): time runs

@@ -244,6 +244,8 @@ def avis_like(
 ) -> AvisLike:
     """Simulated AVIS-like active vibration isolation plant: 8 actuators, 6 geophones.
 
+    The defaults reproduce the plant of earlier versions bit for bit.
+
     Parameters
     ----------
     seed : int
@@ -278,8 +280,6 @@ def avis_like(
         Seed of the measurement noise alone (default: drawn from ``seed``'s
         generator, after everything else). Sets of one machine with other
         payloads take the machine's ``seed`` and their own ``noise_seed``.
-
-    The defaults reproduce the plant of earlier versions bit for bit.
 
     Returns
     -------

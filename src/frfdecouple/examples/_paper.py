@@ -51,9 +51,16 @@ def paper_example(n_freq: int = 2000, f_min: float = 0.1, f_max: float = 1000.0)
     Parameters
     ----------
     n_freq : int
-        Number of log-spaced frequencies between ``f_min`` and ``f_max`` Hz.
+        Number of log-spaced frequencies between ``f_min`` and ``f_max`` Hz
+        (default 2000).
     f_min, f_max : float
         Grid edges in Hz (default 0.1 to 1000 Hz).
+
+    Returns
+    -------
+    PaperExample
+        ``frf`` (the mixed 2x2 plant), ``Ty``, ``Tu`` (the published
+        matrices) and ``siso`` (the two SISO FRFs, ``(2, n_freq)``).
 
     Examples
     --------

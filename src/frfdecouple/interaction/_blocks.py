@@ -171,6 +171,10 @@ def block_interaction_bound(frf: Any, blocks: Sequence[int]) -> np.ndarray:
     ------
     ValueError
         For a non-square plant or block sizes that do not add up to its size.
+    TypeError
+        When ``frf`` is neither an :class:`FRF` nor a python-control
+        ``FrequencyResponseData``, or ``blocks`` is not a sequence of
+        integers.
 
     References
     ----------
@@ -223,6 +227,15 @@ def offblock_energy(frf: Any, blocks: Sequence[int]) -> np.ndarray:
     -------
     ndarray, shape (n_freq,)
         ``inf`` where the block diagonal is zero.
+
+    Raises
+    ------
+    ValueError
+        For a non-square plant or block sizes that do not add up to its size.
+    TypeError
+        When ``frf`` is neither an :class:`FRF` nor a python-control
+        ``FrequencyResponseData``, or ``blocks`` is not a sequence of
+        integers.
 
     Examples
     --------

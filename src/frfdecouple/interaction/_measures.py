@@ -137,13 +137,21 @@ def rga(frf: Any) -> np.ndarray:
     -------
     ndarray, shape (n_out, n_in, n_freq), complex
         The RGA at each frequency (show ``np.abs`` of it). For a square plant
-        every row and column sums to 1. For a non-square plant only the sums
-        along the smaller dimension are 1 (and only when ``G`` has full rank).
+        every row and column sums to 1. For a non-square plant only the
+        ``min(n_out, n_in)`` sums over the longer dimension are 1 (each row of
+        a wide plant, each column of a tall one; and only when ``G`` has full
+        rank).
         At a frequency where a square ``G`` is singular (smallest singular
         value below ``n * eps`` times the largest, also once its rows and
         columns are scaled by powers of two to largest entries near 1, a
         scaling the RGA does not depend on) the RGA is undefined: that slice
         is NaN and a ``DecouplingWarning`` is issued.
+
+    Raises
+    ------
+    TypeError
+        When ``frf`` is neither an :class:`FRF` nor a python-control
+        ``FrequencyResponseData``.
 
     References
     ----------
@@ -220,6 +228,9 @@ def rga_number(frf: Any) -> np.ndarray:
     ------
     ValueError
         For a non-square plant.
+    TypeError
+        When ``frf`` is neither an :class:`FRF` nor a python-control
+        ``FrequencyResponseData``.
 
     References
     ----------
@@ -280,6 +291,9 @@ def gershgorin_ratio(frf: Any, axis: Literal["row", "column"] = "row") -> np.nda
     ------
     ValueError
         For a non-square plant or an unknown ``axis``.
+    TypeError
+        When ``frf`` is neither an :class:`FRF` nor a python-control
+        ``FrequencyResponseData``.
 
     Notes
     -----
@@ -1130,6 +1144,9 @@ def interaction_bound(frf: Any) -> np.ndarray:
     ------
     ValueError
         For a non-square plant.
+    TypeError
+        When ``frf`` is neither an :class:`FRF` nor a python-control
+        ``FrequencyResponseData``.
 
     Notes
     -----
@@ -1216,6 +1233,12 @@ def offdiagonal_energy(frf: Any) -> np.ndarray:
         ``inf`` (with a ``DecouplingWarning``) where the whole diagonal is 0;
         ``inf`` also where the ratio overflows float64 (above about
         ``1.8e308``).
+
+    Raises
+    ------
+    TypeError
+        When ``frf`` is neither an :class:`FRF` nor a python-control
+        ``FrequencyResponseData``.
 
     Examples
     --------
@@ -1385,6 +1408,9 @@ def interaction_summary(
         to pair each output with one input; use :func:`rga` or
         :func:`offdiagonal_energy` per frequency, or decouple to ``r``
         channels first), or a band holding no frequency of the data.
+    TypeError
+        When ``frf`` is neither an :class:`FRF` nor a python-control
+        ``FrequencyResponseData``, or ``band`` is not a pair of numbers.
 
     Notes
     -----

@@ -89,10 +89,16 @@ def load(path: str | os.PathLike[str], *, format: str | None = None,
     ------
     FileNotFoundError
         The file does not exist.
+    IsADirectoryError
+        ``path`` is a folder.
     ValueError
         Empty, truncated or corrupt file, a pickle, missing or ambiguous
         variables, data the :class:`FRF` rejects, or more than ``max_bytes``
-        declared; the message names the file.
+        declared; the message names the file. Also an unknown ``format`` or
+        extension, a bad ``max_bytes`` or a bad option value.
+    TypeError
+        ``path`` is not path-like, or an option the format does not take (the
+        message lists those it does).
 
     Notes
     -----
@@ -152,6 +158,22 @@ def save(frf: FRF, path: str | os.PathLike[str], *, format: str | None = None,
         ``layout``, ``H``, ``freq`` (variable names); ``uff``: ``binary``;
         ``csv``: ``form``, ``delimiter``.
 
+    Raises
+    ------
+    TypeError
+        ``frf`` is not an :class:`FRF`, ``path`` is not path-like, or an
+        option the format does not take (the message lists those it does).
+    ValueError
+        An unknown ``format`` or extension, or a bad option value (e.g.
+        ``version="4"``, ``form="abc"``, an ASCII UFF whose rounding would
+        merge two frequencies).
+    FileExistsError
+        ``path`` exists and ``force`` is false.
+    FileNotFoundError
+        The folder of ``path`` does not exist.
+
+    Notes
+    -----
     The file is written to a temporary file in the same folder and renamed
     onto ``path`` only when complete, so a failure never leaves a partial file.
     """

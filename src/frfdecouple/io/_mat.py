@@ -352,6 +352,12 @@ def read_mat(path: str | os.PathLike[str], *, H: str | None = None, freq: str | 
         :data:`~frfdecouple.io._limits.DEFAULT_MAX_BYTES`, 2 GiB); see
         :func:`frfdecouple.load`.
 
+    Returns
+    -------
+    FRF
+
+    Notes
+    -----
     The fields of a scalar struct are variables named ``struct.field`` (pass
     e.g. ``H="meas.H"``); auto-detection looks at field names too and fails
     when several variables qualify. Optional variables ``inputs``/

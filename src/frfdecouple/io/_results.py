@@ -298,6 +298,16 @@ def export_transforms(dec: Any, prefix: str | os.PathLike[str], *, force: bool =
     tuple of Path
         The files written.
 
+    Raises
+    ------
+    TypeError
+        When ``dec`` has no ``Ty`` and ``Tu`` (not a decoupling result).
+    FileExistsError
+        When one of the files exists and ``force`` is false (nothing is
+        written).
+    FileNotFoundError
+        When the folder of ``prefix`` does not exist.
+
     Examples
     --------
     >>> import os, tempfile
@@ -383,6 +393,15 @@ def load_transforms(prefix: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndar
     -------
     (ndarray, ndarray)
         ``Ty`` ``(n_out, r)`` and ``Tu`` ``(r, n_in)``, exactly as written.
+
+    Raises
+    ------
+    FileNotFoundError
+        When ``<prefix>_Ty.csv`` or ``<prefix>_Tu.csv`` does not exist.
+    ValueError
+        When a file is not such a matrix (not UTF-8 text, ragged, non-numeric
+        or non-finite values, larger than 64 MiB), or ``Ty`` and ``Tu``
+        disagree on the rank; the message names the file.
     """
     paths = transform_paths(prefix, inverses=False)
     Ty = read_matrix_csv(paths["Ty"])[0]

@@ -123,6 +123,12 @@ def read_uff(path: str | os.PathLike[str], *, function_type: int = 4,
     max_bytes : int
         Refuse a file larger than this (default 2 GiB).
 
+    Returns
+    -------
+    FRF
+
+    Notes
+    -----
     Every (response, reference) pair must appear exactly once and all
     records must share one abscissa (frequency in Hz: abscissa data type 18,
     or 0 "unknown"; time, order or RPM abscissae are refused). The ordinate

@@ -33,6 +33,11 @@ def plot_block_bode(dec: BlockDecoupling, *, fig: Any = None, phase: bool = Fals
         The panels inside a block (the MIMO loops to design) are shaded, and a
         frame is drawn around every block; the off-block panels should be small.
 
+    Raises
+    ------
+    TypeError
+        When ``dec`` is not a :class:`~frfdecouple.BlockDecoupling`.
+
     Examples
     --------
     >>> import matplotlib; matplotlib.use("Agg")

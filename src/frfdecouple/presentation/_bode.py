@@ -95,6 +95,16 @@ def plot_bode_matrix(
     -------
     BodeMatrixPlot
 
+    Raises
+    ------
+    TypeError
+        When an item of ``frfs`` is not an :class:`FRF`, ``phase`` or
+        ``emphasize_diagonal`` is not a bool, ``band`` is not a pair or ``fig``
+        is not a matplotlib Figure.
+    ValueError
+        For an empty ``frfs``, FRFs of different shapes, a wrong number of
+        labels or a bad ``band``.
+
     Examples
     --------
     >>> import matplotlib; matplotlib.use("Agg")

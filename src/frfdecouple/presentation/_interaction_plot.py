@@ -85,6 +85,9 @@ def plot_interaction(
 
     Raises
     ------
+    TypeError
+        When an item of ``frfs`` is not an :class:`FRF`, or ``band`` is not a
+        pair.
     ValueError
         For an unknown measure, an empty ``frfs``, a non-square plant or a
         wrong number of labels.

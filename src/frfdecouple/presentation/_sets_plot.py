@@ -47,6 +47,12 @@ def plot_sets(
     BodeMatrixPlot
         ``figure``, ``axes`` and ``lines`` (one tuple per set).
 
+    Raises
+    ------
+    TypeError
+        When ``result`` is not a :class:`~frfdecouple.SetDecoupling`, or
+        ``decoupled`` is not a bool.
+
     Examples
     --------
     >>> import matplotlib; matplotlib.use("Agg")
