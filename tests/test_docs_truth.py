@@ -573,3 +573,54 @@ def test_io_raises_sections_match_what_is_raised(tmp_path):
         assert exc.__name__ in listed(func), (func.__name__, exc.__name__)
         with pytest.raises(exc):
             call()
+
+
+def test_method_one_block_over_a_diagonal_plant_sorts_by_energy():
+    """Section 9: one block over a square plant gives orthogonal ``Ty``, ``Tu``; over an already
+    diagonal plant the identity up to the channels' order, sorted by decreasing energy."""
+    ex = fd.examples.paper_example(n_freq=200)
+    H = np.zeros((3, 3, 200), complex)
+    H[0, 0], H[1, 1], H[2, 2] = ex.siso[0], 3 * ex.siso[1], 0.2 / (1 + 1j * ex.frf.freq / 3)
+    b = fd.decouple_blocks(fd.FRF(ex.frf.freq, H), (3,))
+    np.testing.assert_allclose(b.Ty.T @ b.Ty, np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(b.Tu @ b.Tu.T, np.eye(3), atol=1e-12)
+    order = np.argsort([-np.linalg.norm(H[i, i]) for i in range(3)])
+    assert list(order) != [0, 1, 2]
+    np.testing.assert_allclose(b.Ty, np.eye(3)[:, order], atol=1e-10)
+    np.testing.assert_allclose(b.Tu, np.eye(3)[order, :], atol=1e-10)
+    # the diagonal tensor decoupling keeps the plant's own order: Ty = Tu = I
+    d = fd.decouple(fd.FRF(ex.frf.freq, H))
+    np.testing.assert_allclose(d.Ty, np.eye(3), atol=1e-10)
+    np.testing.assert_allclose(d.Tu, np.eye(3), atol=1e-10)
+
+
+def test_method_block_measure_invariances():
+    """Section 9's table: ``rho(N)`` is invariant to any invertible input-side block transform
+    and to ``blockdiag(c_k Q_k)`` on the output side; the off-block energy is invariant to
+    block orthogonal transforms on both sides but not to a general input-side one."""
+    rng = np.random.default_rng(5)
+    frf = _plant(3, 3, seed=4)
+    blocks = (2, 1)
+    rho, off = fd.block_interaction_bound(frf, blocks), fd.offblock_energy(frf, blocks)
+
+    def blockdiag(a, b):
+        out = np.zeros((3, 3))
+        out[:2, :2], out[2:, 2:] = a, b
+        return out
+
+    def q(n):
+        return np.linalg.qr(rng.standard_normal((n, n)))[0]
+
+    def moved(left, right):
+        return fd.FRF(frf.freq, np.einsum("ij,jkf,kl->ilf", left, frf.H, right, optimize=True))
+
+    general_in = blockdiag(rng.standard_normal((2, 2)) + 2 * np.eye(2), [[3.0]])
+    np.testing.assert_allclose(fd.block_interaction_bound(moved(np.eye(3), general_in), blocks),
+                               rho, rtol=1e-10)
+    assert np.abs(fd.offblock_energy(moved(np.eye(3), general_in), blocks) - off).max() > 1e-3
+    scaled_q = blockdiag(2.0 * q(2), [[-7.0]])
+    np.testing.assert_allclose(fd.block_interaction_bound(moved(scaled_q, np.eye(3)), blocks),
+                               rho, rtol=1e-10)
+    both = moved(blockdiag(q(2), [[1.0]]), blockdiag(q(2), [[-1.0]]))
+    np.testing.assert_allclose(fd.offblock_energy(both, blocks), off, rtol=1e-10)
+    np.testing.assert_allclose(fd.block_interaction_bound(both, blocks), rho, rtol=1e-10)

@@ -374,6 +374,11 @@ def render_report(comparison: Comparison, *, title: str | None = None,
         ``Ty``, ``Tu``, transforms and diagnostics, and every warning. PNG images
         are base64-embedded; no external resources.
 
+    Raises
+    ------
+    TypeError
+        When ``comparison`` is not a :class:`~frfdecouple.Comparison`.
+
     Examples
     --------
     >>> import matplotlib; matplotlib.use("Agg")
@@ -514,6 +519,15 @@ def write_report(comparison: Comparison, path: str | os.PathLike[str], *,
     -------
     Path
         The path written.
+
+    Raises
+    ------
+    TypeError
+        When ``comparison`` is not a :class:`~frfdecouple.Comparison`.
+    FileExistsError
+        When ``path`` exists and ``force`` is false.
+    FileNotFoundError
+        When the folder of ``path`` does not exist.
     """
     out = check_output_path(path, force=force)
     page = render_report(comparison, title=title, source=source, extra_warnings=extra_warnings,
@@ -566,6 +580,10 @@ def report(
 
     Raises
     ------
+    TypeError
+        When ``frf`` is neither an :class:`FRF` nor a python-control
+        ``FrequencyResponseData``, and the type errors of
+        :func:`~frfdecouple.compare`.
     FileExistsError
         When ``path`` exists and ``force`` is false.
     FileNotFoundError
