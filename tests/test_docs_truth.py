@@ -96,6 +96,16 @@ def test_every_option_the_pages_name_exists():
         assert not missing, f"{page.name} names options no command has: {missing}"
 
 
+def test_every_option_has_a_help_text():
+    """Every option and argument of every command says what it does in ``--help``."""
+    for name, p in _subparsers().items():
+        for action in p._actions:
+            if isinstance(action, argparse._HelpAction):
+                continue
+            label = "/".join(action.option_strings) or action.dest
+            assert action.help and action.help != argparse.SUPPRESS, f"{name} {label}: no help"
+
+
 def test_every_help_example_parses():
     """The examples in each command's ``--help`` epilog are accepted by its parser."""
     subs = _subparsers()
@@ -164,6 +174,9 @@ def test_estimate_reads_mat_v4_as_its_help_says(cli, tmp_path):
             cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     frf = fd.load(tmp_path / "frf.npz")
+    # --nperseg's default: the largest power of two not above an eighth of the record (512)
+    assert "not above an eighth" in " ".join(help_text.split())
+    assert frf.freq[0] == 1000.0 / 512
     np.testing.assert_allclose(frf.H[:, :, 1:-1].real.mean(axis=2), [[1.0, 0.2], [0.1, 1.0]],
                                atol=1e-9)
 

@@ -143,7 +143,7 @@ def add_max_bytes_option(p: Any) -> None:
     """``--max-bytes N``: the most data an input file may declare (see frfdecouple.load)."""
     p.add_argument("--max-bytes", type=byte_count, default=None, metavar="N",
                    help="refuse input files declaring more than N bytes of data (default 2G; "
-                        "K, M, G, T suffixes)")
+                        "K, M, G, T suffixes, powers of 1024)")
 
 
 def read_frf(path: str, args: argparse.Namespace | None = None) -> Any:

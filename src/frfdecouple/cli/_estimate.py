@@ -47,8 +47,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     src.add_argument("--fs", type=float, metavar="HZ", help="sampling frequency in Hz")
     src.add_argument("--time", metavar="NAME", help="variable / column of time stamps in seconds")
     p.add_argument("--nperseg", type=int, default=None, metavar="N",
-                   help="segment length in samples: resolution fs/N (default: a power of two "
-                        "near an eighth of the shortest record)")
+                   help="segment length in samples: resolution fs/N (default: the largest power "
+                        "of two not above an eighth of the shortest record, at least 8)")
     p.add_argument("--detrend", choices=("mean", "constant", "linear", "none"), default="mean",
                    help="what is removed before the spectra: the record mean (default), each "
                         "segment's mean or least-squares line (for sensor drift; broadband "
