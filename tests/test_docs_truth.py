@@ -637,3 +637,18 @@ def test_method_block_measure_invariances():
     both = moved(blockdiag(q(2), [[1.0]]), blockdiag(q(2), [[-1.0]]))
     np.testing.assert_allclose(fd.offblock_energy(both, blocks), off, rtol=1e-10)
     np.testing.assert_allclose(fd.block_interaction_bound(both, blocks), rho, rtol=1e-10)
+
+
+def test_band_statistics_are_numpys_percentiles():
+    """``median`` / ``p90`` of every summary (README, method section 6) are the 50th and 90th
+    percentiles over the band's frequencies, edges inclusive, as ``numpy.percentile``
+    computes them."""
+    frf = _plant(3, 3, seed=6, n_freq=57)
+    band = (frf.freq[4], frf.freq[40])        # grid points: the edges are inside
+    s = fd.interaction_summary(frf, band)
+    rho = fd.interaction_bound(frf)[4:41]
+    assert s.n_freq == 37
+    stats = s.stats["interaction_bound"]
+    assert stats.median == pytest.approx(np.percentile(rho, 50), rel=1e-12)
+    assert stats.p90 == pytest.approx(np.percentile(rho, 90), rel=1e-12)
+    assert stats.max == pytest.approx(rho.max(), rel=1e-12)

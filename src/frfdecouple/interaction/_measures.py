@@ -1286,6 +1286,15 @@ class MeasureStats:
     NaN values (frequencies where the measure is undefined) are ignored; an
     ``inf`` (a zero diagonal element, or a ratio to it that overflows float64)
     is kept, so a ``max`` of ``inf`` says the band contains such a frequency.
+
+    Attributes
+    ----------
+    median, p90 : float
+        The 50th and 90th percentiles over the band's frequencies, interpolated
+        linearly between order statistics (``numpy.percentile``'s default
+        method; an ``inf`` neighbour gives ``inf``).
+    max : float
+        The largest value (``inf`` included).
     """
 
     median: float
