@@ -652,3 +652,51 @@ def test_band_statistics_are_numpys_percentiles():
     assert stats.median == pytest.approx(np.percentile(rho, 50), rel=1e-12)
     assert stats.p90 == pytest.approx(np.percentile(rho, 90), rel=1e-12)
     assert stats.max == pytest.approx(rho.max(), rel=1e-12)
+
+
+@pytest.mark.parametrize("kind, sample_time", [("lead_lag", None), ("pid", 5e-4)])
+def test_method_loop_design_formulas(kind, sample_time):
+    """Section 8, loop design: ``k(s)`` is the product of its documented factors (and for
+    ``kind="pid"`` the parallel PID times the roll-off), ``|g_ii k_i| = 1`` at the crossover,
+    the phase margin is ``180 + arg L`` unwrapped, a digital loop carries
+    ``sinc(f Ts) exp(-j 3 pi f Ts)`` and Tustin prewarped at ``fc`` matches ``k`` there."""
+    ex = fd.examples.paper_example(n_freq=800)
+    d = fd.decouple(ex.frf, band=(1.0, 60.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", fd.DecouplingWarning)
+        design = fd.design_loops(d, bandwidth=20.0, kind=kind, sample_time=sample_time)
+    f = ex.frf.freq
+    s = 2j * np.pi * f
+
+    def w(hz):
+        return 2 * np.pi * hz
+
+    for c in design.controllers:
+        assert c.feasible
+        k = c.gain * np.ones_like(s)
+        if c.integrator_freq is not None:
+            k = k * (1 + 2 * np.pi * c.integrator_freq / s)
+        if c.lag_freq is not None:
+            k = k / (1 + s / (2 * np.pi * c.lag_freq))
+        if c.lead_zero_freq is not None:
+            k = k * (1 + s / w(c.lead_zero_freq)) / (1 + s / w(c.lead_pole_freq))
+        if c.rolloff_freq is not None:
+            k = k / (1 + s / (2 * np.pi * c.rolloff_freq))
+        np.testing.assert_allclose(np.polyval(c.num, s) / np.polyval(c.den, s), k, rtol=1e-12)
+        if kind == "pid":
+            pid = (c.kp + c.ki / s + c.kd * s / (1 + s * c.tf)) / (1 + s / w(c.rolloff_freq))
+            np.testing.assert_allclose(pid, k, rtol=1e-12)
+        if sample_time is not None:
+            zc, sc = np.exp(2j * np.pi * c.bandwidth * sample_time), 2j * np.pi * c.bandwidth
+            kz = np.polyval(c.num_z, zc) / np.polyval(c.den_z, zc)
+            assert kz == pytest.approx(np.polyval(c.num, sc) / np.polyval(c.den, sc), rel=1e-10)
+    if sample_time is not None:
+        np.testing.assert_allclose(design.loop_delay, np.sinc(f * sample_time)
+                                   * np.exp(-3j * np.pi * f * sample_time), rtol=1e-13)
+    L = design.loop()
+    for i, fc in enumerate(design.crossover):
+        assert fc == pytest.approx(20.0, rel=0.05)                   # within 5 % of the target
+        mag = np.exp(np.interp(np.log(fc), np.log(f), np.log(np.abs(L[i]))))
+        assert mag == pytest.approx(1.0, rel=1e-9)
+        phase = np.interp(np.log(fc), np.log(f), np.degrees(np.unwrap(np.angle(L[i]))))
+        assert design.phase_margin[i] == pytest.approx(180.0 + phase, abs=1e-9)
