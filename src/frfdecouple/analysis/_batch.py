@@ -399,7 +399,9 @@ def decouple_many(
         decoupled) does not raise: it gives an error entry and the others
         finish.
     TypeError
-        For items that are neither FRFs nor paths.
+        For items that are neither FRFs nor paths, ``options`` that is not a
+        mapping, a ``max_workers`` that is not an integer, or a ``progress``
+        that is not callable.
 
     Notes
     -----

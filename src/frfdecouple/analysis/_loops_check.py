@@ -243,7 +243,8 @@ def check_loops(frf: Any, controller: LoopDesign | FRF, *,
     Raises
     ------
     TypeError
-        ``controller`` is neither; ``open_loop_rhp_poles`` is not an integer;
+        ``frf`` is not an FRF (or a python-control FRD); ``controller`` is neither
+        a LoopDesign nor an FRF; ``open_loop_rhp_poles`` is not an integer;
         ``decoupling`` is not a :class:`BlockDecoupling`, or it is given with a
         controller that is not an FRF.
     ValueError

@@ -409,7 +409,7 @@ def estimate_frf(
         (standard deviation of the random error of each complex entry) and
         ``coherence`` (multiple coherence of each output with all inputs) filled.
         Inputs are named ``u1, u2, ...`` and outputs ``y1, y2, ...``; rename
-        them with ``replace(inputs=..., outputs=...)``.
+        them with ``frf.replace(inputs=..., outputs=...)``.
 
     Raises
     ------
