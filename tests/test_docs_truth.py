@@ -700,3 +700,14 @@ def test_method_loop_design_formulas(kind, sample_time):
         assert mag == pytest.approx(1.0, rel=1e-9)
         phase = np.interp(np.log(fc), np.log(f), np.degrees(np.unwrap(np.angle(L[i]))))
         assert design.phase_margin[i] == pytest.approx(180.0 + phase, abs=1e-9)
+
+
+def test_method_avis_like_modes():
+    """Section 4 and ``avis_like``'s docstring: suspension modes between 1 and 4 Hz (the
+    docstring's 1 to 5), flexible modes drawn in 85-380 Hz, 600 kg and about 48, 80, 113 kg m^2."""
+    for seed in (0, 1, 2):
+        p = fd.examples.avis_like(seed=seed, n_freq=20).params
+        assert np.all((p.rigid_freq > 1.0) & (p.rigid_freq < 4.0)), p.rigid_freq
+        assert np.all((p.flex_freq >= 85.0) & (p.flex_freq <= 380.0)), p.flex_freq
+        assert p.mass == 600.0
+        np.testing.assert_allclose(np.sort(np.linalg.eigvalsh(p.inertia)), [48, 80, 113], rtol=0.02)
