@@ -711,3 +711,20 @@ def test_method_avis_like_modes():
         assert np.all((p.flex_freq >= 85.0) & (p.flex_freq <= 380.0)), p.flex_freq
         assert p.mass == 600.0
         np.testing.assert_allclose(np.sort(np.linalg.eigvalsh(p.inertia)), [48, 80, 113], rtol=0.02)
+
+
+def test_integrator_and_a_0_hz_bin(cli, tmp_path):
+    """``--integrator P`` (method section 3): with ``P > 0`` a 0 Hz bin gets no weight (the fit
+    is that of the plant without it), with ``P < 0`` it is refused."""
+    ex = fd.examples.paper_example(n_freq=200)
+    f = np.concatenate([[0.0], ex.frf.freq])
+    H = np.concatenate([ex.frf.H[:, :, :1].real + 0j, ex.frf.H], axis=2)
+    with0 = fd.decouple(fd.FRF(f, H), integrator=1)
+    without = fd.decouple(ex.frf, integrator=1)
+    np.testing.assert_allclose(with0.Ty, without.Ty, atol=1e-9)
+    np.testing.assert_allclose(with0.Tu, without.Tu, atol=1e-9)
+    help_text = " ".join(_subparsers()["decouple"].format_help().split())
+    assert "with P > 0 a 0 Hz bin gets no weight, with P < 0 it is refused" in help_text
+    fd.save(fd.FRF(f, H), tmp_path / "dc.npz")
+    r = cli("decouple", "dc.npz", "--method", "tensor", "--integrator", -1, cwd=tmp_path)
+    assert r.returncode == 2 and "0 Hz" in r.stderr

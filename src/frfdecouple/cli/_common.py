@@ -247,7 +247,8 @@ def add_fit_options(p: argparse.ArgumentParser) -> None:
                    help="fit band in Hz (edges inclusive; default all frequencies)")
     g.add_argument("--integrator", type=int, default=0, metavar="P",
                    help="multiply H by (j 2 pi f)^P before the fit, P from -4 to 4 (1 removes "
-                        "the integrator of velocity sensors; a 0 Hz bin then gets no weight)")
+                        "the integrator of velocity sensors; with P > 0 a 0 Hz bin gets no "
+                        "weight, with P < 0 it is refused)")
     g.add_argument("--butter", type=float, nargs=3, metavar=("ORDER", "LO", "HI"),
                    default=None, help="Butterworth band-pass weighting: order and edges in Hz")
     g.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
