@@ -728,3 +728,29 @@ def test_integrator_and_a_0_hz_bin(cli, tmp_path):
     fd.save(fd.FRF(f, H), tmp_path / "dc.npz")
     r = cli("decouple", "dc.npz", "--method", "tensor", "--integrator", -1, cwd=tmp_path)
     assert r.returncode == 2 and "0 Hz" in r.stderr
+
+
+#: Paths the pages name as examples of files to create, not files that exist.
+PLACEHOLDERS = {"src/frfdecouple/io/_x.py"}
+
+
+@pytest.mark.parametrize("page", ["README.md", "CONTRIBUTING.md"])
+def test_relative_links_resolve(page):
+    """Every relative link of the top-level pages names an existing file (anchors into
+    ``docs/method.md`` are checked by ``tests/test_method_links.py``; ``docs/`` by Sphinx)."""
+    text = (ROOT / page).read_text(encoding="utf-8")
+    links = re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text)
+    assert links
+    for link in links:
+        if "://" in link:
+            continue
+        assert (ROOT / link).exists(), f"{page} links to {link}, which does not exist"
+    # the files the README names in backticks as documentation exist too
+    for name in re.findall(r"`((?:docs|examples|src|benchmarks|tests)/[\w./-]+)`", text):
+        if "*" in name or "_build" in name or name in PLACEHOLDERS:
+            continue
+        module, _, attr = name.rpartition(".")
+        if not (ROOT / name).exists() and (ROOT / f"{module}.py").is_file():   # module.function
+            assert f"def {attr}(" in (ROOT / f"{module}.py").read_text(encoding="utf-8"), name
+            continue
+        assert (ROOT / name).exists(), f"{page} names {name}, which does not exist"
