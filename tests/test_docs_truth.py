@@ -754,3 +754,34 @@ def test_relative_links_resolve(page):
             assert f"def {attr}(" in (ROOT / f"{module}.py").read_text(encoding="utf-8"), name
             continue
         assert (ROOT / name).exists(), f"{page} names {name}, which does not exist"
+
+
+def test_readme_other_snippets_run(tmp_path, monkeypatch):
+    """The README's snippets after the Quick start run in order on the published example (its
+    grid shortened; three grids of it as the sets) and give what their comments say."""
+    blocks = _blocks(README, "python")
+    first = blocks[0].replace("fd.examples.paper_example()", "fd.examples.paper_example(n_freq=400)")
+    assert first != blocks[0]
+    sets = [fd.examples.paper_example(n_freq=n).frf for n in (200, 250, 300)]
+    for k, frf in enumerate(sets):
+        fd.save(frf, tmp_path / f"set{k}.npz")
+    monkeypatch.chdir(tmp_path)
+    env: dict = {"print": lambda *a: None, "frf_a": sets[0], "frf_b": sets[1],
+                 "frf_c": sets[2], "paths": [f"set{k}.npz" for k in range(3)]}
+    exec(compile(first, "README.md", "exec"), env)  # noqa: S102 - the README's own code
+    for block in blocks[1:]:
+        # in-process (max_workers=0): worker processes re-import the caller's main module
+        block = block.replace('method="robust")', 'method="robust", max_workers=0)')
+        exec(compile(block, "README.md", "exec"), env)  # noqa: S102
+    d = env["d"]
+    assert isinstance(d, fd.Decoupling) and d.method == "robust"
+    assert any("chose" in n for n in d.diagnostics.notes)             # which candidate won
+    assert "candidate" in env["search"].table()
+    assert isinstance(env["s"], fd.BlockSuggestion)
+    assert [b.H.shape[:2] for b in env["b"].block_frfs] == [(k, k) for k in env["s"].blocks]
+    assert "worst set" in env["common"].summary()
+    assert isinstance(env["best"], fd.SetDecoupling)
+    run = env["run"]
+    assert len(run) == 3 and all(r.ok for r in run)
+    header = (tmp_path / "summary.csv").read_text().splitlines()[0]
+    assert header.startswith("item,method,chosen,median_before,p90_before,median_after")
