@@ -760,7 +760,8 @@ def test_readme_other_snippets_run(tmp_path, monkeypatch):
     """The README's snippets after the Quick start run in order on the published example (its
     grid shortened; three grids of it as the sets) and give what their comments say."""
     blocks = _blocks(README, "python")
-    first = blocks[0].replace("fd.examples.paper_example()", "fd.examples.paper_example(n_freq=400)")
+    first = blocks[0].replace("fd.examples.paper_example()",
+                              "fd.examples.paper_example(n_freq=400)")
     assert first != blocks[0]
     sets = [fd.examples.paper_example(n_freq=n).frf for n in (200, 250, 300)]
     for k, frf in enumerate(sets):
