@@ -786,3 +786,17 @@ def test_readme_other_snippets_run(tmp_path, monkeypatch):
     assert len(run) == 3 and all(r.ok for r in run)
     header = (tmp_path / "summary.csv").read_text().splitlines()[0]
     assert header.startswith("item,method,chosen,median_before,p90_before,median_after")
+
+
+def test_method_sets_weights():
+    """Section 10: each set's weight is ``1 / ||X_s||_F`` (``set_norms``, the stacked real
+    tensor over the band); without ``normalise_sets`` a set above ``DOMINANCE_RATIO`` times the
+    median of the others is warned about."""
+    a = fd.examples.paper_example(n_freq=200).frf
+    b = fd.examples.paper_example(n_freq=250).frf
+    big = fd.FRF(b.freq, 100 * b.H)
+    res = fd.decouple_sets([a, big])
+    norms = [np.linalg.norm(np.concatenate([f.H.real, f.H.imag], axis=2)) for f in (a, big)]
+    np.testing.assert_allclose(res.set_norms, norms, rtol=1e-12)
+    with pytest.warns(fd.DecouplingWarning, match="dominates the common fit"):
+        fd.decouple_sets([a, big], normalise_sets=False)
