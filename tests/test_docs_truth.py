@@ -505,14 +505,18 @@ def test_formats_result_files(tmp_path):
 # -- the docstrings the API pages are built from -------------------------------------------
 
 def _public_functions():
-    for name in fd.__all__:
-        obj = getattr(fd, name, None)
-        if inspect.isfunction(obj):
-            yield f"frfdecouple.{name}", obj
-    for name in fd.examples.__all__:
-        obj = getattr(fd.examples, name)
-        if inspect.isfunction(obj):
-            yield f"frfdecouple.examples.{name}", obj
+    """Public functions, and the public methods of the public classes."""
+    for module, names in ((fd, fd.__all__), (fd.examples, fd.examples.__all__)):
+        for name in names:
+            obj = getattr(module, name, None)
+            if inspect.isfunction(obj):
+                yield f"{module.__name__}.{name}", obj
+            elif inspect.isclass(obj):
+                for attr, member in vars(obj).items():
+                    if isinstance(member, (classmethod, staticmethod)):
+                        member = member.__func__
+                    if inspect.isfunction(member) and not attr.startswith("_") and member.__doc__:
+                        yield f"{module.__name__}.{name}.{attr}", member
 
 
 PUBLIC_FUNCTIONS = list(_public_functions())
@@ -529,7 +533,7 @@ def test_parameters_section_holds_only_parameters(qualname, func):
         warnings.simplefilter("error")
         doc = FunctionDoc(func)
     names = {n.strip().lstrip("*") for p in doc["Parameters"] for n in p.name.split(",")}
-    params = set(inspect.signature(func).parameters)
+    params = set(inspect.signature(func).parameters) - {"self", "cls"}
     assert names <= params | {"kwargs", "options"}, sorted(names - params)
 
 
@@ -800,3 +804,27 @@ def test_method_sets_weights():
     np.testing.assert_allclose(res.set_norms, norms, rtol=1e-12)
     with pytest.warns(fd.DecouplingWarning, match="dominates the common fit"):
         fd.decouple_sets([a, big], normalise_sets=False)
+
+
+def test_method_zero_diagonal_and_overflow():
+    """Section 6: a zero diagonal element makes ``rho(|E|)`` and the Gershgorin ratios ``inf``
+    there (with a warning), the off-diagonal energy only a zero diagonal as a whole; a ratio
+    that overflows float64 makes ``rho(|E|)`` ``inf``, counted above 1 in the statistics."""
+    f = np.array([1.0, 2.0, 3.0])
+    H = np.ones((2, 2, 3), complex) * np.array([[1.0, 0.5], [0.5, 1.0]])[:, :, None]
+    H[1, 1, 1] = 0.0
+    frf = fd.FRF(f, H)
+    with pytest.warns(fd.DecouplingWarning):
+        assert np.isinf(fd.interaction_bound(frf)).tolist() == [False, True, False]
+    with pytest.warns(fd.DecouplingWarning):
+        assert np.isinf(fd.gershgorin_ratio(frf)[1, 1])
+    assert np.all(np.isfinite(fd.offdiagonal_energy(frf)))
+    H[:, :, 1] = [[0.0, 0.5], [0.5, 0.0]]
+    with pytest.warns(fd.DecouplingWarning):
+        assert np.isinf(fd.offdiagonal_energy(fd.FRF(f, H))[1])
+    big = np.ones((2, 2, 3), complex) * np.array([[1.0, 0.1], [0.1, 1.0]])[:, :, None]
+    big[0, 1, 2], big[1, 1, 2] = 1e300, 1e-300
+    with pytest.warns(fd.DecouplingWarning):
+        s = fd.interaction_summary(fd.FRF(f, big))
+    assert s.stats["interaction_bound"].max == np.inf
+    assert s.dominant_fraction == pytest.approx(2 / 3)      # the overflowing bin counts above 1
