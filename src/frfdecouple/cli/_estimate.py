@@ -17,7 +17,7 @@ _DESCRIPTION = """\
 Estimate the MIMO FRF from measured time records with frfdecouple.estimate_frf
 (multi-experiment H1: the cross-spectra of all segments of all RECORD files are
 summed, so several runs that each excite one input direction combine into the
-full FRF). Each RECORD is one experiment: a MAT-file (v5 or v7.3), an .npz or a
+full FRF). Each RECORD is one experiment: a MAT-file (v4 to v7.3), an .npz or a
 CSV file. --u / --y / --time name the variables (MAT, NPZ) or columns (CSV);
 a comma-separated list stacks several as channels in that order; a 2-D
 variable is (n_samples, n_channels) or (n_channels, n_samples): time runs
@@ -47,8 +47,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     src.add_argument("--fs", type=float, metavar="HZ", help="sampling frequency in Hz")
     src.add_argument("--time", metavar="NAME", help="variable / column of time stamps in seconds")
     p.add_argument("--nperseg", type=int, default=None, metavar="N",
-                   help="segment length in samples: resolution fs/N (default: a power of two "
-                        "near an eighth of the shortest record)")
+                   help="segment length in samples: resolution fs/N (default: the largest power "
+                        "of two not above an eighth of the shortest record, at least 8)")
     p.add_argument("--detrend", choices=("mean", "constant", "linear", "none"), default="mean",
                    help="what is removed before the spectra: the record mean (default), each "
                         "segment's mean or least-squares line (for sensor drift; broadband "
