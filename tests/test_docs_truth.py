@@ -358,9 +358,9 @@ def test_method_named_constants():
     from frfdecouple.analysis import _loops_design as design
     from frfdecouple.analysis import _sets
     from frfdecouple.control import _nyquist
-    from frfdecouple.decoupling import _candidates, _suggest, _tensor
+    from frfdecouple.decoupling import _candidates, _suggest, _units
 
-    assert _tensor.UNIT_SPREAD_MAX == 2.0**20 and _tensor.UNIT_PROBE == 64       # section 3
+    assert _units.UNIT_SPREAD_MAX == 2.0**8 and _units.UNIT_PROBE == 64         # section 3
     assert _candidates.SEARCH_REFINE_TOL == 1e-6                                    # section 7
     for name in ("WEIGHTED_GN_SWEEPS", "WEIGHTED_ALS_MAX_BYTES", "WEIGHTED_SUBSET_MIN_FREQ",
                  "RESTART_MAX_FLOPS", "RESTART_MIN_ITER"):
