@@ -37,7 +37,7 @@ demo: $(VENV)/.installed-base
 test: $(VENV)/.installed-test
 	$(PY) -m pytest -q
 
-# everything but the tests marked slow (see CONTRIBUTING.md): under a minute on 2 cores
+# everything but the tests marked slow (see CONTRIBUTING.md): about three minutes on 2 cores
 test-fast: $(VENV)/.installed-test
 	$(PY) -m pytest -q -m "not slow"
 

@@ -111,9 +111,9 @@ def test_decouple_searches_by_the_loops_criterion(files, cli) -> None:
 
 
 @pytest.mark.parametrize("extra, match", [
-    (["--criterion", "loops"], "needs bandwidth="),
+    (["--criterion", "loops"], "--criterion loops needs --bandwidth HZ"),
     (["--criterion", "bogus"], "criterion must be one of"),
-    (["--bandwidth", "20"], "bandwidth is used only with criterion='loops'"),
+    (["--bandwidth", "20"], "--bandwidth is used only with --criterion loops"),
     (["--method", "tensor", "--criterion", "loops", "--bandwidth", "20"], "need --method robust"),
     (["--blocks", "1,1", "--criterion", "loops", "--bandwidth", "20"],
      "do not combine with --sets or --blocks"),

@@ -173,6 +173,12 @@ def run_decouple(args: argparse.Namespace) -> int:
                                     or args.bandwidth is not None):
         raise CLIError("--criterion and --bandwidth choose what the robust search minimises: "
                        f"they need --method robust, got --method {args.method}")
+    if args.criterion == "loops" and args.bandwidth is None:  # before reading the file
+        raise CLIError("--criterion loops needs --bandwidth HZ, the crossover of the SISO "
+                       "loops designed on each candidate")
+    if args.bandwidth is not None and args.criterion != "loops":
+        raise CLIError(f"--bandwidth is used only with --criterion loops, got --criterion "
+                       f"{args.criterion}")
     blocks = None if args.blocks is None else parse_blocks(args.blocks)
     warn_deprecated_method(args)
     frf = read_frf(args.input, args)

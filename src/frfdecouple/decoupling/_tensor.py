@@ -324,7 +324,8 @@ def decouple(
         ``p``: multiply ``H`` by ``(j 2 pi f)^p`` before the fit (``p = 1``
         removes the integrator of velocity sensors). A scalar per frequency:
         it changes which frequencies dominate, not ``Ty``, ``Tu`` of exact
-        data. A 0 Hz bin then gets zero weight.
+        data. With ``p > 0`` a 0 Hz bin gets zero weight; with ``p < 0`` (a
+        division by ``j 2 pi f``) a 0 Hz bin in the fit band is refused.
     weighting : Butterworth or callable, optional
         Per-frequency weight ``f_hz -> weight`` (magnitude used), e.g.
         ``Butterworth(order=5, low=0.5, high=60.0)`` as in the paper.

@@ -15,10 +15,13 @@ def check_output_path(path: str | os.PathLike[str], *, force: bool = False,
                       inputs: tuple[str | os.PathLike[str], ...] = ()) -> Path:
     """Validate an output path before anything is computed or written.
 
-    Raises ``FileNotFoundError`` when the folder does not exist,
+    Raises ``TypeError`` for a ``path`` that is not a str or os.PathLike,
+    ``FileNotFoundError`` when the folder does not exist,
     ``FileExistsError`` when the file exists and ``force`` is false, and
     ``ValueError`` when it names one of ``inputs``.
     """
+    if not isinstance(path, (str, os.PathLike)):  # Path() raised "expected str, bytes ..."
+        raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}")
     out = Path(path)
     parent = out.parent if str(out.parent) else Path(".")
     if not parent.is_dir():

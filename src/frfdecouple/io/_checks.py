@@ -69,6 +69,17 @@ def resolve_layout(shape: tuple[int, ...], layout: Layout, n_freq: int,
     to pass.
     """
     if layout == "auto":
+        if (len(shape) == 2 and n_freq > 1 and shape[0] == n_freq and shape[1] != n_freq
+                and shape[1] > 1):
+            # MATLAB drops the trailing singleton of a frequency-first (n_freq, n_out, 1):
+            # read as output-first it fails in FRF, whose hint (reshape H) a file cannot take
+            raise ValueError(
+                f"{name} has shape {_shape(shape)}: 2-D with the {n_freq} frequencies on its "
+                f"first axis, which 'auto' does not guess; for a frequency-first response of "
+                f"one input ({n_freq} frequencies x {shape[1]} outputs) pass "
+                f"layout='freq_out_in' (the CLI's --layout freq_out_in), or store H as "
+                f"(n_out, n_in, n_freq)"
+            )
         if len(shape) == 3 and shape[2] != n_freq and shape[0] == n_freq:
             logger.info("%s, shape %s, has the %d frequencies on its first axis: read as (n_freq, "
                         "n_out, n_in) (layout='freq_out_in')", name, _shape(shape), n_freq)

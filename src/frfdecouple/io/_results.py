@@ -265,6 +265,8 @@ def _transform_tables(dec: Any) -> dict[str, tuple[np.ndarray, list[str], list[s
 def transform_paths(prefix: str | os.PathLike[str], inverses: bool = True) -> dict[str, Path]:
     """The files :func:`export_transforms` writes for ``prefix``: ``<prefix>_Ty.csv``, ..."""
     names = _TRANSFORMS if inverses else _TRANSFORMS[:2]
+    if not isinstance(prefix, (str, os.PathLike)):  # os.fspath: "expected str, bytes ..."
+        raise TypeError(f"prefix must be a str or os.PathLike, got {type(prefix).__name__}")
     base = os.fspath(prefix)
     return {n: Path(f"{base}_{n}.csv") for n in names}
 

@@ -270,7 +270,8 @@ def write_uff(frf: FRF, path: str | os.PathLike[str], *, binary: bool = False) -
             k = int(np.argmax(np.diff(rounded) <= 0))
             raise ValueError(
                 f"ASCII universal files keep 6 significant digits of the frequency: "
-                f"{frf.freq[k]!r} and {frf.freq[k + 1]!r} Hz would merge; save with binary=True"
+                f"{float(frf.freq[k])!r} and {float(frf.freq[k + 1])!r} Hz would merge; save with "
+                "binary=True"
             )
     outs, ins = _nodes(frf.outputs), _nodes(frf.inputs)
     sets: list[dict[str, Any]] = []
