@@ -540,7 +540,8 @@ def test_parameters_section_holds_only_parameters(qualname, func):
 #: Public functions whose first argument is a plant (FRF or python-control FRD) and which have
 #: a Raises section: a non-FRF argument raises TypeError, which the section must list.
 FRF_FIRST = ("rga", "rga_number", "gershgorin_ratio", "interaction_bound", "offdiagonal_energy",
-             "interaction_summary", "plot_bode_matrix", "plot_interaction")
+             "interaction_summary", "plot_bode_matrix", "plot_interaction", "decouple",
+             "decouple_blocks", "suggest_blocks")
 
 
 @pytest.mark.parametrize("name", FRF_FIRST)
@@ -551,7 +552,7 @@ def test_raises_section_lists_the_type_error(name):
     raises = {r.type for r in FunctionDoc(func)["Raises"]}
     assert "TypeError" in raises, f"{name}: Raises section {sorted(raises)}"
     with pytest.raises(TypeError, match="must be an FRF"):
-        func("not a plant")
+        func("not a plant", *([[1, 1]] if name == "decouple_blocks" else []))
 
 
 def test_io_raises_sections_match_what_is_raised(tmp_path):

@@ -573,6 +573,16 @@ def decouple_blocks(
     -------
     BlockDecoupling
 
+    Raises
+    ------
+    ValueError
+        For block sizes that are not positive or add up to more than
+        ``min(n_out, n_in)``, a band with too few frequencies, among other invalid
+        arguments.
+    TypeError
+        For ``frf`` that is not an FRF (or python-control FRD), and arguments of the
+        wrong type.
+
     Notes
     -----
     **Convention.** The decomposition fixes only the column space of each

@@ -961,6 +961,14 @@ def apply(frf: FRF, Ty: Any, Tu: Any, *, band: tuple[float, float] | None = None
         Solver diagnostics (iterations, convergence, core consistency) are
         ``None``.
 
+    Raises
+    ------
+    ValueError
+        For transforms of the wrong shape, not finite, or with more channels than
+        ``min(n_out, n_in)``, and an invalid band.
+    TypeError
+        For ``frf`` that is not an FRF (or python-control FRD).
+
     Notes
     -----
     For a plant whose channels are in units far apart (the test of

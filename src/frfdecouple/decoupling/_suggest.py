@@ -227,6 +227,14 @@ def suggest_blocks(
     -------
     BlockSuggestion
 
+    Raises
+    ------
+    ValueError
+        For a ``max_block`` below 2, an invalid band, among other invalid arguments.
+    TypeError
+        For ``frf`` that is not an FRF (or python-control FRD), and arguments of the
+        wrong type.
+
     Examples
     --------
     >>> import warnings

@@ -362,6 +362,9 @@ def decouple(
         inverse), or when the fit band holds fewer than ``max(2, rank)``
         frequencies with non-zero weight (after integrator removal, frequency
         weighting and entry weights), among other invalid arguments.
+    TypeError
+        For ``frf`` that is not an FRF (or python-control FRD), and arguments of the
+        wrong type.
 
     Notes
     -----
