@@ -286,6 +286,54 @@ def _two_exact_sets() -> list[FRF]:
     return list(planted_sets(3, seed=3).frfs)[:2]
 
 
+def test_a_sets_result_reads_back_its_per_set_statistics(tmp_path):
+    """load_decoupling of a sets file dropped its per-set figures (labels, medians, p90s, the
+    worst set, the set norms); they are now its ``sets``, equal to the saved ones, and
+    summary() lists them with the worst set marked."""
+    sets = _two_exact_sets()
+    r = fd.decouple_sets(sets, labels=["left", "right"])
+    r.save(tmp_path / "s.json")
+    rec = fd.load_decoupling(tmp_path / "s.json")
+    st = rec.sets
+    assert isinstance(st, fd.SetStatistics)
+    assert st.labels == ("left", "right") and st.worst_set == r.worst_set
+    for got, want in ((st.median, r.median), (st.p90, r.p90), (st.set_norms, r.set_norms)):
+        np.testing.assert_array_equal(got, np.asarray(want, dtype=float))
+        assert not got.flags.writeable
+    text = rec.summary()
+    assert "2 sets, median rho(|E|)" in text
+    assert f"* {['left', 'right'][r.worst_set]}" in text
+    # an ordinary result has none, also when its file carries the reader's own entry
+    r.sets[0].save(tmp_path / "one.json")
+    assert fd.load_decoupling(tmp_path / "one.json").sets is None
+    meta = json.loads((tmp_path / "one.json").read_text())
+    meta[" set statistics"] = {"labels": 1}
+    (tmp_path / "spoof.json").write_text(json.dumps(meta))
+    assert fd.load_decoupling(tmp_path / "spoof.json").sets is None
+
+
+@pytest.mark.parametrize("key, value, match", [
+    ("median", [0.1], r"'median' of a sets result must be a list of 2 numbers"),
+    ("p90", ["x", 1.0], r"'p90' of a sets result must be a list of 2 numbers"),
+    ("set_norms", [1.0, True], r"'set_norms' of a sets result must be a list of 2 numbers"),
+    ("labels", [1, 2], r"'labels' of a sets result must be a non-empty list of strings"),
+    ("worst_set", 2, r"'worst_set' of a sets result must be an index from 0 to 1, got '2'"),
+    ("worst_set", None, r"'worst_set' of a sets result must be an index"),
+    ("p90", None, r"a sets result holds .* but lacks \['p90'\]"),
+])
+def test_a_sets_result_with_bad_statistics_is_refused(tmp_path, key, value, match):
+    r = fd.decouple_sets(_two_exact_sets())
+    r.save(tmp_path / "s.json")
+    meta = json.loads((tmp_path / "s.json").read_text())
+    if value is None and key == "p90":
+        del meta[key]
+    else:
+        meta[key] = value
+    (tmp_path / "bad.json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match=r"bad\.json': " + match):
+        fd.load_decoupling(tmp_path / "bad.json")
+
+
 def test_a_sets_result_reads_back_as_a_decoupling(tmp_path):
     """``decouple_sets(...).save`` (and ``decouple --sets --json``) wrote a format that
     ``load_decoupling``, ``export`` and ``loops --result`` refused; its common transforms now

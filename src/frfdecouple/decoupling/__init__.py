@@ -9,7 +9,7 @@ from ._blocks import (
 )
 from ._candidates import SearchState
 from ._classical import real_approximation, static_decouple, svd_decouple
-from ._loaded import LoadedDecoupling, load_decoupling
+from ._loaded import LoadedDecoupling, SetStatistics, load_decoupling
 from ._result import COND_WARN, PROPORTIONAL_COS, Decoupling, Diagnostics, apply, normalise
 from ._robust import DECOUPLE_OPTION_KEYS, IDENTITY_NOTE, robust_decouple
 from ._robust_result import Candidate, RobustResult
@@ -36,6 +36,7 @@ __all__ = [
     "DECOUPLE_OPTION_KEYS",
     "IDENTITY_NOTE",
     "LoadedDecoupling",
+    "SetStatistics",
     "load_decoupling",
     "decouple_blocks",
     "BlockDecoupling",

@@ -15,7 +15,41 @@ from ..io import read_result
 from ._result import Decoupling, _fmt_matrix, apply, transform_inverse
 from ._tensor import upgrade_solver_option
 
-__all__ = ["LoadedDecoupling", "load_decoupling"]
+__all__ = ["LoadedDecoupling", "SetStatistics", "load_decoupling"]
+
+
+@dataclass(frozen=True)
+class SetStatistics:
+    """The per-set figures of a decoupling of many sets, as its file stores them.
+
+    Attributes
+    ----------
+    labels : tuple of str
+        The sets' names, in the order of the other fields.
+    median, p90 : ndarray, shape (n_sets,)
+        Median and 90th percentile over the band of each set's ``rho(|E|)`` with the common
+        transforms (``inf`` where a set's decoupled diagonal vanishes), read-only.
+    worst_set : int
+        Index of the set with the largest median.
+    set_norms : ndarray, shape (n_sets,)
+        Each set's ``||H_s||_F`` over the band (the weights of the joint fit), read-only.
+    """
+
+    labels: tuple[str, ...]
+    median: np.ndarray
+    p90: np.ndarray
+    worst_set: int
+    set_norms: np.ndarray
+
+    def summary(self) -> str:
+        """One line per set: its median and p90, the worst marked."""
+        width = max(len(x) for x in self.labels)
+        return "\n".join(
+            f"  {'*' if k == self.worst_set else ' '} {label:<{width}}  median "
+            f"{self.median[k]:.4g}  p90 {self.p90[k]:.4g}" for k, label in enumerate(self.labels))
+
+    def __str__(self) -> str:
+        return self.summary()
 
 
 @dataclass(frozen=True)
@@ -53,6 +87,9 @@ class LoadedDecoupling:
         Only from the deprecated ``load_decoupling(path, frf)``: the stored
         transforms evaluated on ``frf`` (what that call returned before), the
         same as ``load_decoupling(path).apply(frf)``.
+    sets : SetStatistics or None
+        The per-set statistics of a decoupling of many sets (a ``frfdecouple-sets/1``
+        file); ``None`` for other results.
     """
 
     Ty: np.ndarray
@@ -69,6 +106,7 @@ class LoadedDecoupling:
     decoupled: FRF | None = field(default=None, repr=False)
     path: str = ""
     evaluated: Decoupling | None = field(default=None, repr=False)
+    sets: SetStatistics | None = field(default=None, repr=False)
 
     @property
     def rank(self) -> int:
@@ -134,6 +172,9 @@ class LoadedDecoupling:
             f"  relative reconstruction error: {self.rel_error:.3e}",
             "  Ty =", _fmt_matrix(self.Ty), "  Tu =", _fmt_matrix(self.Tu),
         ]
+        if self.sets is not None:
+            lines += [f"  {len(self.sets.labels)} sets, median rho(|E|) over the band "
+                      "(* the worst):", self.sets.summary()]
         lines += [f"  WARNING: {w}" for w in self.diagnostics.get("warnings", [])]
         return "\n".join(lines)
 
@@ -226,12 +267,14 @@ def load_decoupling(path: str | os.PathLike[str], frf: Any = None) -> LoadedDeco
     if isinstance(rel_error, bool) or not isinstance(rel_error, (int, float)):
         raise ValueError(f"{res.path!r}: rel_error must be a number, got {rel_error!r}")
     sections = {key: _section(meta, key, res.path) for key in ("options", "diagnostics", "frf")}
+    stats = res.sets  # a sets file's statistics, checked by the reader
     rec = LoadedDecoupling(
         Ty=res.Ty, Tu=res.Tu, rel_error=float(rel_error), method=method,
         options=_upgrade_options(method, sections["options"]),
         diagnostics=sections["diagnostics"], band=res.band,
         version=str(meta.get("version", "")), frf_info=sections["frf"],
         siso=res.siso, freq=res.freq, decoupled=res.decoupled, path=res.path,
+        sets=None if stats is None else SetStatistics(**stats),
     )
     if frf is None:
         return rec
@@ -244,4 +287,5 @@ def load_decoupling(path: str | os.PathLike[str], frf: Any = None) -> LoadedDeco
         Ty=rec.Ty, Tu=rec.Tu, rel_error=rec.rel_error, method=rec.method, options=rec.options,
         diagnostics=rec.diagnostics, band=rec.band, version=rec.version, frf_info=rec.frf_info,
         siso=dec.siso, freq=dec.frf.freq, decoupled=dec.decoupled, path=rec.path, evaluated=dec,
+        sets=rec.sets,
     )

@@ -85,6 +85,10 @@ class ResultFile:
     decoupled : FRF or None
         The SISO FRFs, their frequencies (Hz) and the decoupled plant (NPZ only).
     path : str
+    sets : dict or None
+        A sets file's per-set statistics, checked: ``labels`` (tuple of str), ``median``,
+        ``p90``, ``set_norms`` (read-only float arrays, one per label) and ``worst_set``
+        (an index); ``None`` for other files.
     """
 
     meta: dict[str, Any] = field(repr=False)
@@ -95,6 +99,7 @@ class ResultFile:
     freq: np.ndarray | None = field(default=None, repr=False)
     decoupled: FRF | None = field(default=None, repr=False)
     path: str = ""
+    sets: dict[str, Any] | None = field(default=None, repr=False)
 
 
 def _matrix(value: Any, name: str, p: Path) -> np.ndarray:
@@ -114,6 +119,7 @@ def _from_meta(meta: Any, p: Path) -> dict[str, Any]:
     if not isinstance(meta, dict):
         raise ValueError(f"{str(p)!r} is not a frfdecouple result file (no JSON object)")
     fmt = meta.get("format")
+    meta = {k: v for k, v in meta.items() if k != _SETS_ENTRY}  # the reader's own entry
     if fmt == SETS_FORMAT:
         meta = _sets_as_result(meta, p)
         fmt = RESULT_FORMAT
@@ -132,7 +138,8 @@ def _from_meta(meta: Any, p: Path) -> dict[str, Any]:
 def _sets_as_result(meta: dict[str, Any], p: Path) -> dict[str, Any]:
     """A :data:`SETS_FORMAT` dictionary as a result file's: the common transforms, the method,
     the RMS relative error over the sets, the band, the options, and the warnings and notes
-    as the diagnostics (the per-set statistics stay in ``meta["sets"]``)."""
+    as the diagnostics; the per-set statistics, checked (:func:`_set_statistics`), under
+    :data:`_SETS_ENTRY` for :class:`ResultFile`'s ``sets``."""
     for key, kind in (("warnings", list), ("notes", list), ("options", (dict, type(None)))):
         if not isinstance(meta.get(key, [] if kind is list else None), kind):
             raise ValueError(f"{str(p)!r}: {key!r} of a sets result must be a "
@@ -142,8 +149,47 @@ def _sets_as_result(meta: dict[str, Any], p: Path) -> dict[str, Any]:
     out["format"] = RESULT_FORMAT
     out["options"] = meta.get("options")
     out["diagnostics"] = {"warnings": meta.get("warnings", []), "notes": meta.get("notes", [])}
-    out["sets"] = {k: meta[k] for k in ("labels", "median", "p90", "worst_set", "set_norms")
-                   if k in meta}
+    out[_SETS_ENTRY] = _set_statistics(meta, p)
+    return out
+
+
+#: Where :func:`_sets_as_result` leaves a sets file's checked statistics for
+#: :class:`ResultFile`'s ``sets`` (a key no file's own entry is read as).
+_SETS_ENTRY = " set statistics"
+_SET_KEYS = ("labels", "median", "p90", "worst_set", "set_norms")
+
+
+def _set_statistics(meta: dict[str, Any], p: Path) -> dict[str, Any] | None:
+    """The per-set statistics of a sets result, checked: ``labels`` strings, ``median``,
+    ``p90`` and ``set_norms`` numbers (``"inf"``/``"nan"`` as :func:`jsonable` writes
+    them), one per label, and ``worst_set`` an index into them; ``None`` when the file holds
+    none of them."""
+    present = [k for k in _SET_KEYS if k in meta]
+    if not present:
+        return None
+    if len(present) < len(_SET_KEYS):
+        raise ValueError(f"{str(p)!r}: a sets result holds {present} of its per-set "
+                         f"statistics but lacks {[k for k in _SET_KEYS if k not in meta]}")
+    labels = meta["labels"]
+    if (not isinstance(labels, list) or not labels
+            or not all(isinstance(x, str) for x in labels)):
+        raise ValueError(f"{str(p)!r}: 'labels' of a sets result must be a non-empty list of "
+                         f"strings, got {str(labels)[:60]!r}")
+    k = len(labels)
+    out: dict[str, Any] = {"labels": tuple(labels)}
+    for key in ("median", "p90", "set_norms"):
+        vals = restore_floats(meta[key])
+        if (not isinstance(vals, list) or len(vals) != k
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                           for v in vals)):
+            raise ValueError(f"{str(p)!r}: {key!r} of a sets result must be a list of {k} "
+                             f"numbers (one per label), got {str(meta[key])[:60]!r}")
+        out[key] = _readonly(np.array(vals, dtype=float))
+    worst = meta["worst_set"]
+    if isinstance(worst, bool) or not isinstance(worst, int) or not 0 <= worst < k:
+        raise ValueError(f"{str(p)!r}: 'worst_set' of a sets result must be an index from 0 "
+                         f"to {k - 1}, got {str(worst)[:60]!r}")
+    out["worst_set"] = worst
     return out
 
 
@@ -195,8 +241,9 @@ def _record(meta: dict[str, Any], p: Path, Ty: np.ndarray, Tu: np.ndarray,
         raise ValueError(f"{str(p)!r}: Ty {Ty.shape} and Tu {Tu.shape} disagree on the rank")
     band = check_band(meta.get("band"), p)
     check_sections(meta, p, Ty, Tu)
+    sets = meta.pop(_SETS_ENTRY, None)
     return ResultFile(meta=restore_floats(meta), Ty=_readonly(Ty), Tu=_readonly(Tu), band=band,
-                      path=str(p), **extra)
+                      path=str(p), sets=sets, **extra)
 
 
 def _load_json(p: Path) -> ResultFile:
