@@ -344,8 +344,9 @@ def compare(
         Band in Hz (edges inclusive): the tensor fit band and the band of every
         interaction summary. Default every frequency.
     at : float, optional
-        Frequency in Hz for the SVD and static methods; default the grid
-        frequency nearest the band's geometric centre.
+        Frequency in Hz for the SVD and static methods, within the data (the
+        nearest grid frequency is used); default the grid frequency nearest
+        the band's geometric centre.
     methods : sequence of str
         Names in :data:`METHODS`: ``"tensor"`` (:func:`~frfdecouple.decouple`
         with ``decouple_options``), ``"svd"``, ``"static"``, ``"none"``
@@ -368,7 +369,8 @@ def compare(
     ------
     ValueError
         For an unknown method or criterion, an empty or duplicated method list,
-        ``band`` inside ``decouple_options``, or a band outside the data.
+        ``band`` inside ``decouple_options``, a band outside the data, or
+        ``at`` outside the data.
 
     Notes
     -----
@@ -416,6 +418,11 @@ def compare(
         at = _default_at(frf, band)
     else:
         at = check_real(at, "at", nonnegative=True)
+        lo, hi = float(frf.freq[0]), float(frf.freq[-1])
+        tol = 1e-9 * max(hi, 1.0)  # as svd_decouple and static_decouple check it
+        if at < lo - tol or at > hi + tol:  # (it failed every method that uses it, as a row)
+            raise ValueError(f"at = {at:g} Hz lies outside the data, which spans "
+                             f"{lo:g}-{hi:g} Hz")
     raw = None
     if frf.n_out == frf.n_in:
         raw = interaction_summary(frf, band, _quiet=True)

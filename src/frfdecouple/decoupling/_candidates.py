@@ -652,6 +652,18 @@ def _refine_start(L: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
     return np.moveaxis(transform_stack(L, H, R), 2, 0)
 
 
+#: Absolute margin (besides the relative 1e-6) by which the refinement must lower its start's
+#: median to be kept: the search's tie margin (``_robust._below``), so that on an exactly
+#: decoupled plant (medians of 1e-16) a refinement that did not move (0 iterations) is not
+#: kept, with a note that it "lowered" the median, for the rounding of its transforms.
+REFINE_MIN_GAIN = 1e-15
+
+
+def _lowers(med: float, start: float) -> bool:
+    """Whether the refinement's median ``med`` lowers its start's ``start`` enough to keep it."""
+    return med < start * (1 - 1e-6) - REFINE_MIN_GAIN
+
+
 def refined_candidate(state: SearchState, start: Candidate) -> tuple[Candidate, str]:
     """Direct refinement of ``Ty``, ``Tu`` from ``start``; returns the one to keep and a note.
 
@@ -681,14 +693,17 @@ def refined_candidate(state: SearchState, start: Candidate) -> tuple[Candidate, 
         med, p90 = state.score(*state.physical(Ty, Tu))
         cand = (alpha, Ty, Tu, med, p90)
         first = first or cand
-        if med < start.median * (1 - 1e-6) and p90 <= start.p90 * (1 + 1e-12):
+        if _lowers(med, start.median) and p90 <= start.p90 * (1 + 1e-12):
             chosen = cand
             break
     alpha, Ty, Tu, med, p90 = chosen or first or (1.0, Ty0, Tu0, start.median, start.p90)
-    improved = med < start.median * (1 - 1e-6)
+    improved = _lowers(med, start.median)
     not_worse = p90 <= start.p90 * (1 + 1e-12)
     reason = None
-    if not improved:
+    if not improved and med < start.median * (1 - 1e-6):  # only by the rounding of 1e-16
+        reason = (f"lowered the median below {start.name}'s by less than "
+                  f"{REFINE_MIN_GAIN:g}, the search's margin of a tie")
+    elif not improved:
         reason = f"did not lower the median below {start.name}'s"
     elif not not_worse:
         reason = f"raised the p90 above {start.name}'s {start.p90:.4g}"

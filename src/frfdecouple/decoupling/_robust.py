@@ -77,6 +77,12 @@ def _validate_options(frf: FRF, options: Mapping[str, Any] | None) -> dict[str, 
     if opts.get("solver", "gn") not in ("gn", "als"):
         raise ValueError(f"decouple_options['solver'] must be 'gn' or 'als', got "
                          f"{opts['solver']!r}")
+    # checked here as decouple checks them (every tensor fit failed with a bad value, and a
+    # classical candidate won by default; a tol of the wrong type escaped from the first fit)
+    if "max_iter" in opts:
+        check_int(opts["max_iter"], "decouple_options['max_iter']", minimum=1)
+    if "tol" in opts:
+        check_real(opts["tol"], "decouple_options['tol']", nonnegative=True)
     return opts
 
 
@@ -85,6 +91,11 @@ def _check_strategies(frf: FRF, strategies: Any) -> tuple[str, ...]:
         return applicable_strategies(frf)
     if isinstance(strategies, str):
         strategies = (strategies,)
+    if isinstance(strategies, (set, frozenset)):  # no order of its own (a string set's order
+        # changes with the hash seed, and with it the candidates' order and warm starts)
+        order = list(STRATEGIES)
+        strategies = sorted(strategies, key=lambda n: (order.index(n) if n in order
+                                                       else len(order), repr(n)))
     try:
         names = tuple(strategies)
     except TypeError:
@@ -226,7 +237,9 @@ def robust_decouple(
     strategies : sequence of str, optional
         Weighting strategies (:func:`frfdecouple.weighting_strategies`); default
         every one the data support (``"std"`` needs ``frf.std``,
-        ``"coherence"`` needs ``frf.coherence``). May be empty.
+        ``"coherence"`` needs ``frf.coherence``). May be empty. A set (no
+        order of its own) is taken in the order of
+        :func:`~frfdecouple.weighting_strategies`.
     restarts : int
         Random restarts per strategy (see above), ``0 <= restarts <= 20``.
     max_cond : float
@@ -250,7 +263,9 @@ def robust_decouple(
         decoupling is returned as ``block_decoupling`` when its median block
         interaction is below the diagonal result's median ``rho(|E|)`` by the
         factor ``BLOCK_GAIN`` (so it is never worse than the result it
-        would replace), and ``block_reason`` says what was decided and why.
+        would replace), and ``block_reason`` says what was decided and why
+        (also where ``suggest_blocks`` cannot run: a plant of one channel, a
+        band too short for the block fits; ``blocks`` is then ``None``).
         ``best`` stays the diagonal result.
     progress : callable, optional
         ``progress(done, total, name)`` after each candidate is recorded:
@@ -423,6 +438,12 @@ def _search(frf: FRF, band: tuple[float, float] | None, criterion: str, names: t
     elif refine and rank >= 2 and math.isfinite(best.median):
         best, note = refined_candidate(state, best)
         notes.append(note)
+    elif refine and rank >= 2:
+        notes.append(f"the direct refinement was skipped: the median {criterion} of "
+                     f"{best.name}, its start, is {best.median:g}, which it cannot lower")
+    if refine and rank < 2:
+        notes.append("the direct refinement was skipped: a decoupling to one channel has no "
+                     "interaction to lower")
 
     seconds = time.perf_counter() - t_start
     return _finish(state, best, notes, seconds, opts, names, restarts, refine, classical, seed)
@@ -505,7 +526,16 @@ def _finish(state: SearchState, best: Candidate, notes: list[str], seconds: floa
     if ident is not None:
         head += f"; raw plant {raw_med:.4g} (p90 {raw_p90:.4g})"
     lines = [head]
-    if best.name == "identity":
+    if not math.isfinite(best.median) and state.bandwidth is None:
+        # a zero diagonal element makes the criterion infinite: the plant is not decoupled
+        lines.append(
+            f"no admissible candidate has a finite median {state.criterion} over {where}: it "
+            f"is infinite wherever a diagonal element of the decoupled plant is zero (a zero "
+            f"output or input channel makes it so for every transform kept by max_cond); "
+            f"{best.name} won by the order of the candidates, not because the plant is "
+            f"decoupled (a decoupling to fewer channels, decouple_options={{'rank': ...}}, "
+            f"may be what this plant needs)")
+    elif best.name == "identity":
         lines.append(f"the identity won: {IDENTITY_NOTE}")
     lines += notes
     lines.append("the search equilibrated the channels by diagonal scalings first, so its choice "

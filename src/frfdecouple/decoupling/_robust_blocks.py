@@ -29,19 +29,30 @@ def _median_rho(dec: Decoupling, band: tuple[float, float] | None) -> float:
 
 def block_alternative(best: Decoupling, band: tuple[float, float] | None,
                       opts: dict[str, Any], seed: int
-                      ) -> tuple[BlockSuggestion, BlockDecoupling | None, str]:
+                      ) -> tuple[BlockSuggestion | None, BlockDecoupling | None, str]:
     """Run :func:`suggest_blocks` and keep its blocks only when they beat the search's best.
 
     The proposal must earn its place twice: against the plain tensor
     decoupling (inside :func:`suggest_blocks`) and against the diagonal
     result of the search it would replace, whose median ``rho(|E|)`` its
     median block interaction must undercut by the same factor. Returns the
-    suggestion, the block decoupling (or ``None``) and the reason, in words.
+    suggestion, the block decoupling (or ``None``) and the reason, in words. Where
+    :func:`suggest_blocks` cannot run (a plant of one channel; a band too short for its
+    block fits) the suggestion is ``None`` and the reason says why: the search's result
+    is returned all the same (it was lost to the error raised after the whole search).
     """
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DecouplingWarning)
-        s = suggest_blocks(best.frf, band, integrator=opts.get("integrator", 0),
-                           weighting=opts.get("weighting"), seed=seed)
+    frf = best.frf
+    if min(frf.n_out, frf.n_in) < 2:
+        return None, None, (f"blocks='auto' kept the diagonal result: a {frf.n_out} x "
+                            f"{frf.n_in} plant has one channel, so no blocks")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DecouplingWarning)
+            s = suggest_blocks(frf, band, integrator=opts.get("integrator", 0),
+                               weighting=opts.get("weighting"), seed=seed)
+    except ValueError as exc:  # the arguments were checked by the search: the data decide
+        return None, None, (f"blocks='auto' kept the diagonal result: suggest_blocks could "
+                            f"not run here: {str(exc).splitlines()[0]}")
     rho_best = _median_rho(best, band)
     if s.is_diagonal or s.decoupling is None:
         return s, None, f"blocks='auto' kept the diagonal result: {s.reason}"

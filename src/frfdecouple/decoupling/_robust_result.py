@@ -113,7 +113,9 @@ class RobustResult:
         (the equilibrated plant is ``D_out H D_in``).
     blocks : BlockSuggestion or None
         With ``blocks="auto"``: the block structure suggested, with its
-        evidence (``None`` otherwise).
+        evidence (``None`` otherwise, and where no structure could be
+        suggested: a plant of one channel, a band too short for the block
+        fits; ``block_reason`` says which).
     block_decoupling : BlockDecoupling or None
         The block decoupling, when it beat the diagonal result (see
         ``block_reason``).

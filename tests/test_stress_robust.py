@@ -1,0 +1,572 @@
+"""Adversarial pass over the robust search, its refinement, the classical decouplers and compare.
+
+Plants whose answer is known (exactly decouplable ones with real static transforms of known
+condition, diagonal plants, plants real at one frequency), plant shapes and options at their
+edges, and the honesty of the result: every row of the candidate table recomputed from its
+transforms with the public measures, the choice redone by the documented rule, the notes
+saying what was skipped and why. ``tests/test_sweep_core.py`` sweeps the options on ordinary
+plants; this file does not repeat it.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tracemalloc
+import warnings
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+
+from frfdecouple import (
+    FRF,
+    apply,
+    compare,
+    real_approximation,
+    robust_decouple,
+    static_decouple,
+    svd_decouple,
+)
+from frfdecouple.decoupling import IDENTITY_NOTE
+from frfdecouple.interaction import criterion_values
+
+
+# -- plants ---------------------------------------------------------------------------
+def _orthogonal(n: int, rng: np.random.Generator) -> np.ndarray:
+    return np.linalg.qr(rng.standard_normal((n, n)))[0]
+
+
+def _known_transform(n_out: int, r: int, cond: float, rng: np.random.Generator) -> np.ndarray:
+    """A real ``(n_out, r)`` matrix of condition number ``cond`` (singular values geometric)."""
+    s = np.geomspace(1.0, 1.0 / cond, r)
+    return _orthogonal(n_out, rng)[:, :r] @ np.diag(s) @ _orthogonal(r, rng)
+
+
+def _channels(f: np.ndarray, r: int) -> np.ndarray:
+    """``r`` distinct first-order channels with distinct phases, ``(r, n_freq)``."""
+    poles = np.geomspace(2.0, 80.0, r)
+    return np.stack([(1 + 0.3j * k) / (1 + 1j * f / p) for k, p in enumerate(poles)])
+
+
+def _exact(n_out: int, n_in: int, r: int | None = None, cond: float = 5.0, n_freq: int = 60,
+           seed: int = 0) -> tuple[FRF, np.ndarray, np.ndarray]:
+    """``H = Ty diag(s(f)) Tu``, real static ``Ty``, ``Tu`` of condition ``cond``."""
+    rng = np.random.default_rng(seed)
+    r = min(n_out, n_in) if r is None else r
+    f = np.geomspace(1.0, 100.0, n_freq)
+    Ty = _known_transform(n_out, r, cond, rng)
+    Tu = _known_transform(n_in, r, cond, rng).T
+    H = np.einsum("ir,rf,rj->ijf", Ty, _channels(f, r), Tu, optimize=True)
+    return FRF(f, H), Ty, Tu
+
+
+def _noisy(n_out: int, n_in: int, n_freq: int = 50, noise: float = 0.05, seed: int = 1) -> FRF:
+    frf, _, _ = _exact(n_out, n_in, n_freq=n_freq, seed=seed)
+    rng = np.random.default_rng(seed + 100)
+    H = np.asarray(frf.H)
+    E = rng.standard_normal(H.shape) + 1j * rng.standard_normal(H.shape)
+    return FRF(frf.freq, H + noise * np.abs(H).mean() * E)
+
+
+def _search(frf: FRF, **kw) -> object:  # type: ignore[no-untyped-def]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return robust_decouple(frf, **kw)
+
+
+def _column_match(T: np.ndarray, T0: np.ndarray) -> float:
+    """``1 -`` the worst |cosine| of a column of ``T`` with its closest column of ``T0``."""
+    a = T / np.linalg.norm(T, axis=0)
+    b = T0 / np.linalg.norm(T0, axis=0)
+    return float(1.0 - np.abs(a.T @ b).max(axis=1).min())
+
+
+def _offdiagonal(G: np.ndarray) -> float:
+    """Largest off-diagonal magnitude of ``G`` relative to its largest entry."""
+    return float(np.abs(G - np.diag(np.diag(G))).max() / np.abs(G).max())
+
+
+# -- 1. plants of every shape with a known answer -------------------------------------------
+@pytest.mark.parametrize("shape", [(3, 5), (5, 3)])
+def test_non_square_exact_plant_is_recovered_and_the_notes_say_what_was_left_out(shape):
+    frf, Ty, Tu = _exact(*shape, cond=10.0)
+    res = _search(frf, restarts=1)
+    c = res.chosen_candidate
+    assert c.median < 1e-12
+    assert _column_match(res.best.Ty, Ty) < 1e-12
+    assert _column_match(res.best.Tu.T, Tu.T) < 1e-12
+    notes = " ".join(res.best.diagnostics.notes)
+    assert "the identity is not a candidate" in notes
+    assert math.isnan(res.raw_median)
+    static = next(x for x in res.candidates if x.strategy == "static")
+    assert static.rejected == "needs a square plant decoupled to full rank"
+
+
+@pytest.mark.parametrize("shape, r", [((4, 4), 2), ((5, 3), 2), ((3, 5), 1)])
+def test_rank_below_the_plants_is_recovered_exactly(shape, r):
+    frf, Ty, _ = _exact(*shape, r=r, cond=3.0)
+    res = _search(frf, decouple_options={"rank": r}, restarts=1)
+    assert res.best.rank == r
+    assert res.chosen_candidate.median < 1e-12
+    assert _column_match(res.best.Ty, Ty) < 1e-12
+    svd = next(x for x in res.candidates if x.strategy == "svd")
+    assert svd.rejected == f"needs rank = min(n_out, n_in) = {min(shape)}"
+
+
+@pytest.mark.parametrize("n, cond", [(2, 1.0), (3, 10.0), (4, 30.0), (5, 30.0)])
+def test_exact_plant_of_known_condition_is_recovered_to_rounding(n, cond):
+    frf, Ty, Tu = _exact(n, n, cond=cond, seed=n)
+    res = _search(frf, restarts=1)
+    c = res.chosen_candidate
+    assert c.admissible and c.median < 1e-12 and c.p90 < 1e-12
+    assert _column_match(res.best.Ty, Ty) < 1e-12
+    assert _column_match(res.best.Tu.T, Tu.T) < 1e-12
+    G = res.best.decoupled.H
+    assert max(_offdiagonal(G[:, :, k]) for k in range(G.shape[2])) < 1e-11
+    assert res.raw_median > 0.1  # the raw plant is coupled
+
+
+def test_diagonal_plant_is_recognised_as_decoupled():
+    f = np.geomspace(1.0, 100.0, 40)
+    H = np.zeros((3, 3, f.size), complex)
+    for k, g in enumerate(_channels(f, 3)):
+        H[k, k] = g * 10.0 ** (3 * k - 3)  # channels in units 1e3 apart
+    res = _search(FRF(f, H))
+    assert res.chosen == "identity" and res.chosen_candidate.median == 0.0
+    assert res.raw_median == 0.0
+    assert f"the identity won: {IDENTITY_NOTE}" in res.best.diagnostics.notes
+    np.testing.assert_array_equal(res.best.decoupled.H != 0, H != 0)
+
+
+def test_one_by_one_plant_says_the_refinement_was_skipped():
+    """A 1 x 1 plant (or a decoupling to one channel) has no interaction to lower: before the
+    fix the refinement was left out without a word."""
+    f = np.linspace(1.0, 10.0, 5)
+    res = _search(FRF(f, (1 / (1 + 1j * f))[None, None, :]))
+    assert res.chosen == "identity" and res.chosen_candidate.median == 0.0
+    assert not any(c.strategy == "refine" for c in res.candidates)
+    assert any("refinement was skipped: a decoupling to one channel" in n
+               for n in res.best.diagnostics.notes)
+    res = _search(FRF(f, (1 / (1 + 1j * f))[None, None, :]), refine=False)
+    assert not any("refinement" in n for n in res.best.diagnostics.notes)
+
+
+def test_two_frequencies_are_enough_and_one_is_refused():
+    rng = np.random.default_rng(2)
+    H = rng.standard_normal((2, 2, 2)) + 1j * rng.standard_normal((2, 2, 2))
+    res = _search(FRF(np.array([1.0, 2.0]), H), restarts=0)
+    assert res.chosen_candidate.admissible
+    with pytest.raises(ValueError, match=r"band None contains 1 frequencies; a rank-2 search "
+                                         r"needs at least 2"):
+        robust_decouple(FRF(np.array([1.0]), H[:, :, :1]))
+    frf = _noisy(2, 2)
+    f = frf.freq
+    with pytest.raises(ValueError, match=r"band \(.*\) Hz contains 1 frequencies; the fit "
+                                         r"needs at least 2; widen the band"):
+        robust_decouple(frf, band=(f[3] - 1e-6, f[3] + 1e-6))
+
+
+def test_zero_output_channel_is_not_called_decoupled():
+    """A zero output makes ``rho(|E|)`` infinite for every transform (a zero diagonal element):
+    before the fix the identity won with median inf and the note said the plant "is already
+    as decoupled as a static transform can make it"; nor was the skipped refinement told."""
+    frf, _, _ = _exact(3, 3, cond=5.0)
+    H = np.array(frf.H)
+    H[1] = 0.0
+    res = _search(FRF(frf.freq, H))
+    assert res.chosen == "identity" and math.isinf(res.chosen_candidate.median)
+    notes = res.best.diagnostics.notes
+    assert not any(IDENTITY_NOTE in n for n in notes)
+    assert any("no admissible candidate has a finite median interaction_bound" in n
+               and "decouple_options={'rank': ...}" in n for n in notes)
+    assert any("refinement was skipped" in n and "is inf" in n for n in notes)
+    # the decoupling it points to: rank 2 has a finite, small interaction
+    res2 = _search(FRF(frf.freq, H), decouple_options={"rank": 2})
+    assert res2.chosen_candidate.median < 0.5
+
+
+def test_channel_far_below_the_others_is_decoupled_as_an_ordinary_one():
+    frf, Ty, _ = _exact(3, 3, cond=5.0)
+    H = np.array(frf.H)
+    H[1] *= 1e-12
+    res = _search(FRF(frf.freq, H), restarts=1)
+    assert res.chosen_candidate.median < 1e-12
+    Ty_scaled = Ty.copy()
+    Ty_scaled[1] *= 1e-12
+    assert _column_match(np.diag([1, 1e12, 1]) @ res.best.Ty,
+                         np.diag([1, 1e12, 1]) @ Ty_scaled) < 1e-12
+
+
+@pytest.mark.parametrize("kind", ["symmetric", "noise"])
+def test_plants_no_static_transform_decouples_are_never_worse_than_raw(kind):
+    rng = np.random.default_rng(5)
+    n, N = 3, 60
+    A = rng.standard_normal((n, n, N)) + 1j * rng.standard_normal((n, n, N))
+    if kind == "symmetric":
+        A = A + A.transpose(1, 0, 2)
+    else:
+        A *= 1e-3
+    res = _search(FRF(np.linspace(1.0, 100.0, N), A))
+    assert res.chosen_candidate.median <= res.raw_median
+    assert res.chosen_candidate.p90 <= res.raw_p90 * (1 + 1e-12) or res.chosen == "identity"
+
+
+# -- 2. options at their edges ------------------------------------------------------------
+@pytest.mark.parametrize("band, match", [
+    ((50.0, 10.0), r"band must satisfy low < high, got \(50, 10\) Hz"),
+    ((10.0, 10.0), r"band must satisfy low < high"),
+    ((math.nan, 10.0), r"band low edge must be finite, got nan"),
+    ((1.0, math.inf), r"band high edge must be finite, got inf"),
+    ((200.0, 300.0), r"band \(200, 300\) Hz lies outside the data"),
+])
+def test_band_edges_are_refused_by_name(band, match):
+    with pytest.raises(ValueError, match=match):
+        robust_decouple(_noisy(2, 2), band=band)
+
+
+def test_band_at_and_beyond_the_grid_edges_is_the_whole_grid():
+    frf = _noisy(2, 2)
+    f = frf.freq
+    a = _search(frf, restarts=0)
+    b = _search(frf, band=(float(f[0]), float(f[-1])), restarts=0)
+    c = _search(frf, band=(0.5 * float(f[0]), 2.0 * float(f[-1])), restarts=0)
+    for r in (b, c):
+        assert [x.median for x in r.candidates] == [x.median for x in a.candidates]
+        np.testing.assert_array_equal(r.best.Ty, a.best.Ty)
+
+
+@pytest.mark.parametrize("opts, exc, match", [
+    ({"max_iter": 0}, ValueError, r"decouple_options\['max_iter'\] must be >= 1, got 0"),
+    ({"max_iter": -3}, ValueError, r"decouple_options\['max_iter'\] must be >= 1, got -3"),
+    ({"max_iter": 2.5}, TypeError, r"decouple_options\['max_iter'\] must be an integer"),
+    ({"tol": -1.0}, ValueError, r"decouple_options\['tol'\] must be >= 0, got -1.0"),
+    ({"tol": math.nan}, ValueError, r"decouple_options\['tol'\] must be finite, got nan"),
+    ({"tol": "a"}, TypeError, r"decouple_options\['tol'\] must be a real number, got 'a'"),
+])
+def test_decouple_options_iterations_and_tolerance_are_checked_at_the_boundary(opts, exc,
+                                                                               match):
+    """Before the fix a bad ``max_iter`` or ``tol`` failed every tensor fit (each row
+    "fit failed: ...") and a classical decoupler won by default; ``tol="a"`` escaped as a
+    TypeError from inside the first fit."""
+    with pytest.raises(exc, match=match):
+        robust_decouple(_noisy(2, 2), decouple_options=opts)
+
+
+def test_valid_iteration_options_still_reach_the_fits():
+    res = _search(_noisy(2, 2), decouple_options={"max_iter": np.int64(3), "tol": 0},
+                  restarts=0)
+    assert res.best.options["decouple_options"]["max_iter"] == 3
+    assert all(c.admissible for c in res.candidates if c.strategy == "none")
+
+
+class _ReversedSet(set):  # type: ignore[type-arg]
+    """A set whose iteration order is the reverse of the documented one (as a string set's
+    order may be under another hash seed)."""
+
+    def __iter__(self) -> Iterator[str]:
+        order = ["none", "slice", "relative", "std", "coherence"]
+        return iter(sorted(set.__iter__(self), key=order.index, reverse=True))
+
+
+def test_a_set_of_strategies_is_searched_in_the_documented_order():
+    """A set has no order: before the fix its iteration order (for strings, the hash seed's)
+    set the order of the candidates, and with it the ties and the warm start of the
+    per-entry weighted fits from "tensor/none"."""
+    frf = _noisy(2, 2)
+    want = _search(frf, strategies=("none", "slice", "relative"), restarts=0)
+    got = _search(frf, strategies=_ReversedSet({"relative", "slice", "none"}), restarts=0)
+    assert [c.name for c in got.candidates] == [c.name for c in want.candidates]
+    assert [c.median for c in got.candidates] == [c.median for c in want.candidates]
+    got = _search(frf, strategies=frozenset({"slice", "none"}), restarts=0)
+    assert [c.name for c in got.candidates][1:3] == ["tensor/none", "tensor/slice"]
+
+
+@pytest.mark.parametrize("strategies, match", [
+    (("none", "none"), r"strategies must not repeat a name, got \['none', 'none'\]"),
+    (("bogus",), r"unknown weighting strategy 'bogus' in strategies"),
+    ({"none", "bogus"}, r"unknown weighting strategy 'bogus' in strategies"),
+    (("std",), r"strategy 'std' needs frf.std"),
+])
+def test_bad_strategies_are_refused_by_name(strategies, match):
+    with pytest.raises(ValueError, match=match):
+        robust_decouple(_noisy(2, 2), strategies=strategies)
+
+
+def test_no_strategy_leaves_the_identity_and_the_classical_decouplers():
+    res = _search(_noisy(3, 3), strategies=(), refine=False)
+    assert [c.strategy for c in res.candidates] == ["identity", "svd", "static"]
+    with pytest.raises(ValueError, match="has no candidate to choose from"):
+        robust_decouple(_noisy(3, 5), strategies=(), classical=False)
+
+
+def test_max_cond_is_inclusive_at_its_edge():
+    frf = _noisy(2, 2)
+    base = _search(frf, strategies=("none",), restarts=0, refine=False, classical=False)
+    c = base.candidate("tensor/none")
+    edge = max(c.cond_Ty, c.cond_Tu)
+    at = _search(frf, strategies=("none",), restarts=0, refine=False, classical=False,
+                 max_cond=edge)
+    assert at.candidate("tensor/none").admissible
+    below = _search(frf, strategies=("none",), restarts=0, refine=False, classical=False,
+                    max_cond=float(np.nextafter(edge, 0.0)))
+    assert "> max_cond" in (below.candidate("tensor/none").rejected or "")
+    one = _search(frf, max_cond=1.0)
+    assert one.chosen_candidate.cond_Ty <= 1.0 and one.chosen_candidate.cond_Tu <= 1.0
+
+
+def test_progress_is_called_once_per_row_with_monotone_counts():
+    calls: list[tuple[int, int, str]] = []
+    res = _search(_noisy(3, 3), progress=lambda d, t, n: calls.append((d, t, n)))
+    assert [c[2] for c in calls] == [c.name for c in res.candidates]
+    assert [c[0] for c in calls] == list(range(1, len(res.candidates) + 1))
+    totals = [c[1] for c in calls]
+    assert totals == sorted(totals) and all(t >= d for d, t, _ in calls)
+    assert totals[-1] == len(res.candidates)
+
+
+def test_a_progress_callback_that_raises_stops_the_search_with_its_error():
+    seen: list[int] = []
+
+    def bad(done: int, total: int, name: str) -> None:
+        seen.append(done)
+        if done == 2:
+            raise KeyboardInterrupt("stop")
+
+    with pytest.raises(KeyboardInterrupt, match="stop"):
+        robust_decouple(_noisy(2, 2), progress=bad)
+    assert seen == [1, 2]
+
+
+def test_refine_off_and_on():
+    frf = _noisy(3, 3)
+    off = _search(frf, refine=False)
+    on = _search(frf)
+    assert not any(c.strategy == "refine" for c in off.candidates)
+    assert on.candidates[-1].strategy == "refine"
+    assert [c.median for c in on.candidates[:-1]] == [c.median for c in off.candidates]
+    assert on.chosen_candidate.median <= off.chosen_candidate.median
+
+
+# -- 3. honesty of the result -------------------------------------------------------------
+def _rule(rows: list) -> object:  # type: ignore[type-arg]
+    """The documented choice among the rows before the refinement: the admissible one with
+    the smallest median, ties (1e-9 relative, 1e-15 absolute) to the earlier one."""
+    best = None
+    for c in rows:
+        if c.admissible and (best is None or (
+                c.median < best.median if math.isinf(best.median)
+                else c.median < best.median - (1e-9 * abs(best.median) + 1e-15))):
+            best = c
+    return best
+
+
+@pytest.mark.parametrize("shape, criterion, band", [
+    ((3, 3), "interaction_bound", None),
+    ((3, 3), "gershgorin_row", (5.0, 50.0)),
+    ((2, 2), "rga_number", None),
+    ((3, 5), "offdiagonal_energy", (3.0, 60.0)),
+    ((5, 3), "gershgorin_column", None),
+])
+def test_every_row_is_its_transforms_scored_by_the_public_measures(shape, criterion, band):
+    frf = _noisy(*shape, noise=0.03)
+    res = _search(frf, criterion=criterion, band=band, restarts=1)
+    mask = np.ones(frf.n_freq, bool) if band is None else frf.band_mask(*band)
+    for c in res.candidates:
+        if c.Ty is None:
+            assert c.rejected and math.isnan(c.median)
+            continue
+        G = apply(frf, c.Ty, c.Tu).decoupled.H[:, :, mask]
+        v = criterion_values(FRF(frf.freq[mask], G), criterion)
+        assert c.median == pytest.approx(float(np.median(v)), rel=1e-9, abs=1e-14), c.name
+        assert c.p90 == pytest.approx(float(np.percentile(v, 90)), rel=1e-9, abs=1e-14)
+    # the choice: the documented rule, then the refinement only if it lowered the median
+    rows = [c for c in res.candidates if c.strategy != "refine"]
+    start = _rule(rows)
+    chosen = res.chosen_candidate
+    if chosen.strategy == "refine":
+        assert chosen.name == f"refined ({start.name})"
+        assert chosen.median < start.median * (1 - 1e-6) - 1e-15
+        assert chosen.p90 <= start.p90 * (1 + 1e-12)
+    else:
+        assert chosen is start
+    np.testing.assert_allclose(res.best.decoupled.H,
+                               apply(frf, chosen.Ty, chosen.Tu).decoupled.H, rtol=0, atol=0)
+    # the summary tells the table, the choice and every note
+    text = res.summary()
+    assert f"chosen: {res.chosen} (median {chosen.median:.4g}" in text
+    for c in res.candidates:
+        assert c.name in text
+    for n in res.best.diagnostics.notes:
+        assert n in text
+
+
+def _random_exact(shape: tuple[int, int], r: int, seed: int) -> FRF:
+    """``Ty diag(s(f)) Tu`` with Gaussian ``Ty``, ``Tu`` and real first-order channels."""
+    rng = np.random.default_rng(seed)
+    f = np.linspace(1.0, 100.0, 60)
+    Ty, Tu = rng.standard_normal((shape[0], r)), rng.standard_normal((r, shape[1]))
+    S = np.stack([1 / (1 + 1j * f / p) for p in rng.uniform(2.0, 80.0, r)])
+    return FRF(f, np.einsum("ir,rf,rj->ijf", Ty, S, Tu, optimize=True))
+
+
+@pytest.mark.parametrize("shape, r, seed", [((4, 4), 2, 0), ((3, 5), 3, 7), ((3, 3), 3, 1)])
+def test_a_refinement_that_only_rounds_is_not_kept(shape, r, seed):
+    """On an exactly decoupled plant the medians are rounding (1e-16): before the fix a
+    refinement of 0 iterations "lowered the median from 3.564e-16 to 3.145e-16" (the rounding
+    of its re-normalised transforms; 4 x 4 at rank 2, seed 0) and was chosen, though the
+    search's own tie margin (1e-15) calls such medians equal."""
+    res = _search(_random_exact(shape, r, seed), decouple_options={"rank": r})
+    ref = res.candidates[-1]
+    assert ref.strategy == "refine"
+    start = _rule([c for c in res.candidates if c.strategy != "refine"])
+    assert start.median < 1e-13
+    assert res.chosen == start.name and ref.rejected is not None
+    if ref.median < start.median * (1 - 1e-6):
+        assert "the search's margin of a tie" in ref.rejected
+    assert not any(n.startswith("direct refinement of Ty, Tu") for n in res.best.diagnostics.notes)
+    assert any(n.startswith(f"the direct refinement from {start.name} was not kept")
+               for n in res.best.diagnostics.notes)
+
+
+def test_two_searches_are_bit_identical():
+    frf = _noisy(3, 3)
+    a, b = _search(frf), _search(frf)
+    assert a.chosen == b.chosen
+    np.testing.assert_array_equal(a.best.Ty, b.best.Ty)
+    np.testing.assert_array_equal(a.best.Tu, b.best.Tu)
+    assert [(c.name, c.median, c.p90, c.cond_Ty, c.cond_Tu, c.rejected)
+            for c in a.candidates] == [(c.name, c.median, c.p90, c.cond_Ty, c.cond_Tu,
+                                        c.rejected) for c in b.candidates]
+    assert a.best.diagnostics.notes == b.best.diagnostics.notes
+
+
+def test_a_long_grid_is_searched_in_bounded_time_and_memory():
+    N = 100_000
+    f = np.linspace(0.1, 1000.0, N)
+    rng = np.random.default_rng(3)
+    S = np.stack([1 / (1 + 1j * f / 3), 1 / (1 + 1j * f / 200)])
+    M = np.array([[1.0, 0.4], [0.3, 1.0]])
+    H = np.einsum("ir,rf,rj->ijf", M, S, M.T, optimize=True)
+    H += 1e-3 * (rng.standard_normal(H.shape) + 1j * rng.standard_normal(H.shape))
+    tracemalloc.start()
+    try:
+        res = _search(FRF(f, H), restarts=1)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 40 * H.nbytes  # measured 29x at restarts=2 (the refinement's subset, stacks)
+    assert res.seconds < 30.0
+    assert res.chosen_candidate.median < 0.1 * res.raw_median
+
+
+# -- 4. blocks="auto" where no block structure can be looked for ---------------------------
+def test_blocks_auto_on_one_channel_returns_the_search():
+    """Before the fix the whole search ran and then ``suggest_blocks`` raised ("needs at
+    least 2 channels"), losing the result."""
+    f = np.linspace(1.0, 10.0, 8)
+    res = _search(FRF(f, (1 / (1 + 1j * f))[None, None, :]), blocks="auto")
+    assert res.chosen == "identity" and res.blocks is None and res.block_decoupling is None
+    assert res.block_reason == ("blocks='auto' kept the diagonal result: a 1 x 1 plant has "
+                                "one channel, so no blocks")
+    assert res.block_reason in res.summary()
+
+
+def test_blocks_auto_on_a_band_too_short_for_block_fits_returns_the_search():
+    frf, _, _ = _exact(4, 4, r=2)
+    f = frf.freq
+    res = _search(frf, band=(float(f[3]), float(f[4])), decouple_options={"rank": 2},
+                  blocks="auto")
+    assert res.chosen_candidate.admissible and res.blocks is None
+    assert res.block_reason.startswith("blocks='auto' kept the diagonal result: "
+                                       "suggest_blocks could not run here: band")
+    assert "contains 2 frequencies" in res.block_reason
+
+
+# -- 5. the classical decouplers and compare -------------------------------------------------
+@pytest.mark.parametrize("shape", [(3, 5), (5, 3), (3, 3), (1, 4), (1, 1)])
+def test_svd_decoupler_diagonalises_a_plant_real_at_its_frequency(shape):
+    rng = np.random.default_rng(sum(shape))
+    f = np.linspace(1.0, 100.0, 30)
+    H = rng.standard_normal(shape + (30,)) + 1j * rng.standard_normal(shape + (30,))
+    k = 11
+    H[:, :, k] = H[:, :, k].real
+    d = svd_decouple(FRF(f, H), float(f[k]) + 0.4)  # the nearest grid frequency is used
+    assert d.options["at_used"] == f[k]
+    G = d.decoupled.H[:, :, k]
+    assert G.shape == (min(shape),) * 2
+    if min(shape) > 1:
+        assert _offdiagonal(G) < 1e-14
+        # and the singular values of H(f0) are the diagonal's magnitudes
+        s = np.linalg.svd(H[:, :, k].real, compute_uv=False)
+        np.testing.assert_allclose(np.sort(np.abs(np.diag(G)) * _scales(d)), np.sort(s),
+                                   rtol=1e-12)
+
+
+def _scales(d) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """The factor of each decoupled channel's magnitude from the normalisation of Ty, Tu (the
+    SVD's U, V^T have unit columns and rows; normalise rescales them)."""
+    return np.linalg.norm(d.Ty, axis=0) * np.linalg.norm(d.Tu, axis=1)
+
+
+@pytest.mark.parametrize("n", [2, 3, 5])
+def test_static_decoupler_diagonalises_a_plant_real_at_its_frequency(n):
+    rng = np.random.default_rng(n)
+    f = np.linspace(1.0, 100.0, 30)
+    H = rng.standard_normal((n, n, 30)) + 1j * rng.standard_normal((n, n, 30))
+    k = 20
+    H[:, :, k] = H[:, :, k].real
+    d = static_decouple(FRF(f, H), float(f[k]))
+    assert _offdiagonal(d.decoupled.H[:, :, k]) < 1e-13
+    np.testing.assert_array_equal(real_approximation(H[:, :, k]), H[:, :, k].real)
+
+
+def test_classical_decouplers_refuse_a_rank_deficient_gain_and_frequencies_off_the_grid():
+    f = np.linspace(1.0, 100.0, 30)
+    rng = np.random.default_rng(0)
+    U, V = rng.standard_normal((3, 1)), rng.standard_normal((1, 3))
+    frf = FRF(f, np.einsum("ir,f,rj->ijf", U, 1 / (1 + 1j * f / 10), V, optimize=True))
+    with pytest.raises(ValueError, match=r"svd_decouple: the real approximation of H at "
+                                         r"[\d.]+ Hz is rank deficient"):
+        svd_decouple(frf, 20.0)
+    with pytest.raises(ValueError, match=r"static_decouple: .* is singular"):
+        static_decouple(frf, 20.0)
+    for fn in (svd_decouple, static_decouple):
+        with pytest.raises(ValueError, match=r"at = 0.5 Hz lies outside the data, which spans "
+                                             r"1-100 Hz"):
+            fn(frf, 0.5)
+        fn(_noisy(2, 2), 100.0 + 1e-8)  # within the edge tolerance
+
+
+@pytest.mark.parametrize("at", [0.5, 101.0, 1e300])
+def test_compare_refuses_at_outside_the_data(at):
+    """Before the fix ``at`` outside the data only failed the SVD and static rows ("not run:
+    at = 0.5 Hz lies outside the data") and compare returned the others."""
+    with pytest.raises(ValueError, match=re.escape(f"at = {at:g} Hz lies outside the data, "
+                                                   "which spans 1-100 Hz")):
+        compare(_noisy(2, 2), at=at)
+
+
+def test_compare_on_non_square_and_rank_deficient_plants():
+    frf = _noisy(3, 5)
+    c = compare(frf, methods=("tensor", "svd", "static", "none"))
+    assert c.row("static").error is not None and "square plant" in c.row("static").error
+    assert c.best != "static" and c.raw is None
+    for name in ("tensor", "svd", "none"):
+        assert c.results[name].decoupled.H.shape[:2] == (3, 3)
+    exact, _, _ = _exact(4, 4, r=2)
+    c = compare(exact, methods=("svd", "tensor", "robust"), decouple_options={"rank": 2})
+    assert c.row("svd").error is not None and "rank deficient" in c.row("svd").error
+    assert c.row("tensor").value("interaction_bound") < 1e-12
+    assert c.row("robust").value("interaction_bound") < 1e-12
+    assert c.best in ("tensor", "robust")
+
+
+def test_compare_ties_go_to_the_earlier_method():
+    f = np.linspace(1.0, 100.0, 40)
+    H = np.zeros((2, 2, 40), complex)
+    H[0, 0], H[1, 1] = 1 / (1 + 1j * f / 10), 2 / (1 + 1j * f / 50)
+    for order in (("svd", "none", "static"), ("static", "svd", "none"), ("none", "static")):
+        c = compare(FRF(f, H), methods=order)
+        assert all(r.value("interaction_bound") == 0.0 for r in c.rows)
+        assert c.best == order[0]
