@@ -570,3 +570,67 @@ def test_compare_ties_go_to_the_earlier_method():
         c = compare(FRF(f, H), methods=order)
         assert all(r.value("interaction_bound") == 0.0 for r in c.rows)
         assert c.best == order[0]
+
+
+# -- 6. criterion="loops" at its edges, and compare with an undefined criterion -------------
+def _integrating(zero_output: bool = False) -> FRF:
+    frf, _, _ = _exact(3, 3, cond=3.0, n_freq=40)
+    H = np.array(frf.H) * (10.0 / (1j * frf.freq))
+    if zero_output:
+        H[1] = 0.0
+    return FRF(frf.freq, H)
+
+
+def test_loops_result_displays_in_a_notebook():
+    """Before the fix ``_repr_html_`` of a criterion="loops" result raised ("criterion must be
+    one of [...], got 'loops'") from the figure."""
+    res = _search(_integrating(), criterion="loops", bandwidth=10.0, restarts=0)
+    html = res._repr_html_()
+    assert "loops at 10 Hz: median rho(E T~) over the whole grid" in html
+    assert "rho(|E|) against frequency: raw, chosen: " in html
+
+
+def test_loops_refinement_from_an_infinite_start_says_why_it_failed():
+    """A zero output makes the start's rho(|E|) infinite at every frequency: before the fix
+    the refinement failed with numpy's "zero-size array to reduction operation minimum which
+    has no identity"."""
+    rng = np.random.default_rng(0)
+    f = np.linspace(1.0, 100.0, 40)
+    M = rng.standard_normal((3, 3))
+    S = np.stack([1 / (1 + 1j * f / p) for p in (3.0, 20.0, 60.0)])
+    H = np.einsum("ir,rf,rj->ijf", M, S, M.T, optimize=True) / (1j * f)
+    H[1] = 0.0
+    res = _search(FRF(f, H), criterion="loops", bandwidth=10.0, restarts=0)
+    assert res.chosen == "identity"
+    ref = res.candidates[-1]
+    assert ref.strategy == "refine"
+    assert ref.rejected == ("refinement failed: rho(|E|) of the start is infinite at every "
+                            "frequency of the band (a zero diagonal element of its decoupled "
+                            "plant): nothing to refine")
+    assert "zero-size" not in res.summary()
+
+
+def test_compare_says_when_the_criterion_is_undefined_rather_than_that_every_method_failed():
+    f = np.linspace(1.0, 100.0, 30)
+    rng = np.random.default_rng(0)
+    U, V = rng.standard_normal((3, 1)), rng.standard_normal((1, 3))
+    frf = FRF(f, np.einsum("ir,f,rj->ijf", U, 1 / (1 + 1j * f / 10), V, optimize=True))
+    c = compare(frf, methods=("none", "static"), criterion="rga_number")  # a singular plant
+    assert c.best is None and c.row("none").summary is not None
+    text = str(c)
+    assert "best: no method (the median rga_number is undefined for every method that ran)" \
+        in text
+    assert "every method failed" not in text
+    assert "undefined for every method that ran" in c._repr_html_()
+
+
+def test_a_square_plant_whose_every_candidate_is_rejected_is_told_to_change_the_criterion():
+    """The docstring said every candidate can be rejected only without the identity (a
+    non-square plant); the identity is rejected too where the criterion is undefined for it
+    (here rho(E T~) of loops with a zero output), and the advice left the criterion out."""
+    with pytest.raises(ValueError, match=r"every candidate was rejected \(identity: the "
+                                         r"criterion is undefined over the band; .*\); raise "
+                                         r"max_cond \(now 100\) or change the band / rank / "
+                                         r"criterion$"):
+        robust_decouple(_integrating(zero_output=True), criterion="loops", bandwidth=10.0,
+                        restarts=0)

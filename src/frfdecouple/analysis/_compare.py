@@ -155,7 +155,8 @@ class Comparison:
         One per method, in the order requested.
     best : str or None
         Method with the smallest median of ``criterion`` over the band
-        (``None`` when every method failed). Ties go to the earlier method.
+        (``None`` when every method failed or the median is undefined, NaN,
+        for every method that ran). Ties go to the earlier method.
     criterion : str
         Key of :data:`~frfdecouple.interaction.MEASURES`.
     band : tuple of float or None
@@ -248,7 +249,11 @@ class Comparison:
         for r in self.rows:
             if r.error is not None:
                 lines.append(f"  {r.method}: not run: {r.error}")
-        if self.best is None:
+        if self.best is None and any(r.summary is not None for r in self.rows):
+            # the methods ran, the criterion is undefined (e.g. the RGA of a singular plant)
+            lines.append(f"best: no method (the median {self.criterion} is undefined for "
+                         "every method that ran)")
+        elif self.best is None:
             lines.append("best: no method (every method failed)")
         else:
             b = self.row(self.best)
@@ -280,9 +285,11 @@ class Comparison:
                          f"{r.value('interaction_bound', 'p90'):.3g}", *medians,
                          f"{100 * r.summary.dominant_fraction:.0f}%", f"{r.cond_Ty:.3g}",
                          f"{r.cond_Tu:.3g}", f"{r.rel_error:.2g}"])
+        ran = any(r.summary is not None for r in self.rows)
         info = [["band", where], ["svd / static at", f"{self.at:g} Hz"],
                 ["best (median " + self.criterion + ")",
-                 self.best or "no method (every method failed)"]]
+                 self.best or ("no method (undefined for every method that ran)" if ran
+                               else "no method (every method failed)")]]
         return block("Comparison", table(info, numeric_from=2),
                      table(rows, header=head, numeric_from=2), self._figure())
 

@@ -37,7 +37,7 @@ from ._result import (
 from ._robust_result import Candidate
 from ._tensor import StackedFit, fit_tensor, stack_for_fit
 
-__all__ = ["SearchState", "identity_candidate", "tensor_candidates", "svd_candidate",
+__all__ = ["SearchState", "UNDEFINED", "identity_candidate", "tensor_candidates", "svd_candidate",
            "static_candidate", "refined_candidate", "band_centre", "weighted_plan",
            "WEIGHTED_GN_MAX_FLOPS", "WEIGHTED_FIT_MAX_FLOPS", "WEIGHTED_GN_MIN_ITER",
            "WEIGHTED_STEP_MAX_FLOPS", "WEIGHTED_ALS_MAX_BYTES", "WEIGHTED_ALS_SWEEPS",
@@ -109,6 +109,10 @@ RESTART_MIN_ITER = 10
 #: randomised compression are concerned (plants with ``n_out n_in > 4 (r + min(r, 10))``);
 #: the validation pages' plants use the Gram square root and are unchanged.
 SEARCH_REFINE_TOL = 1e-6
+
+
+#: Why a candidate whose median criterion is NaN over the band is rejected.
+UNDEFINED = "the criterion is undefined over the band"
 
 
 def _weighted_gn_flops(n_out: int, n_in: int, k_stacked: int, rank: int) -> float:
@@ -281,7 +285,7 @@ class SearchState:
             rejected = (f"cond(Ty) = {cy:.3g}, cond(Tu) = {cu:.3g} > max_cond = "
                         f"{self.max_cond:g}")
         if rejected is None and math.isnan(med):
-            rejected = "the criterion is undefined over the band"
+            rejected = UNDEFINED
         for arr in (Ty, Tu):
             arr.setflags(write=False)
         row = Candidate(name, strategy, seed, med, p90, cy, cu, rejected, seconds, Ty, Tu)

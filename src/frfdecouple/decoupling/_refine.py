@@ -395,14 +395,17 @@ def refine_transforms(
     else:
         rho0, _ = perron_root(G0)
     finite = np.isfinite(rho0)
-    scale = float(np.median(rho0[finite])) if finite.any() else 1.0
+    if not finite.any():  # (the L-BFGS then failed in numpy: "zero-size array to reduction")
+        raise ValueError("rho(|E|) of the start is infinite at every frequency of the band "
+                         "(a zero diagonal element of its decoupled plant): nothing to refine")
+    scale = float(np.median(rho0[finite]))
     delta = max(1e-3 * scale, 1e-12)
     keep = np.flatnonzero(finite)
     n_keep = max(MAX_ENTRIES // (r * r), 50)
     if keep.size > n_keep:  # evenly spaced subset: the acceptance test uses the whole band
         keep = keep[np.unique(np.linspace(0, keep.size - 1, n_keep).round().astype(int))]
     G0 = np.ascontiguousarray(G0[keep])  # one copy of the frequencies used, not of the band
-    q90_0 = float(np.quantile(rho0[finite], 0.9)) if finite.any() else 1.0
+    q90_0 = float(np.quantile(rho0[finite], 0.9))
     # an exactly decoupled start (rho = 0 over the band) has q90_0 = 0: log(0) warned
     target = P90_TARGET * q90_0
     log_target = np.log(target) if target > 0 else np.log(1e-300)

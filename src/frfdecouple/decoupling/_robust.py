@@ -24,6 +24,7 @@ from ..interaction import MEASURES
 from ..preprocessing import STRATEGIES, applicable_strategies, integrator_factor
 from ..solver import blas_threads_for
 from ._candidates import (
+    UNDEFINED,
     SearchState,
     identity_candidate,
     refined_candidate,
@@ -290,8 +291,11 @@ def robust_decouple(
         support, bad ``decouple_options``, a band outside the data, a plant
         that is all zero over the band, no candidate at all (a plant without the
         identity candidate, ``strategies=()`` and ``classical=False``), or when
-        every candidate is rejected (possible only without the identity, i.e. for
-        non-square plants: raise ``max_cond``).
+        every candidate is rejected (without the identity, i.e. for non-square
+        plants: raise ``max_cond``; with it, only where the criterion is
+        undefined, NaN, for the raw plant too, such as ``"rga_number"`` of a
+        singular plant or ``"loops"`` with a zero output: choose another
+        criterion).
     TypeError
         For arguments of the wrong type.
 
@@ -427,8 +431,10 @@ def _search(frf: FRF, band: tuple[float, float] | None, criterion: str, names: t
     best = _pick(state.rows) if bandwidth is None else _pick_loops(state)
     if best is None:
         reasons = "; ".join(f"{c.name}: {c.rejected}" for c in state.rows)
+        # the identity is rejected only where the criterion is undefined (NaN) for it
+        other = " / criterion" if any(c.rejected == UNDEFINED for c in state.rows) else ""
         raise ValueError(f"every candidate was rejected ({reasons}); raise max_cond (now "
-                         f"{max_cond:g}) or change the band / rank")
+                         f"{max_cond:g}) or change the band / rank{other}")
     # 4. the refinement
     if bandwidth is not None:
         if refine and rank >= 2:

@@ -241,7 +241,11 @@ class RobustResult:
         c = self.chosen_candidate
         where = "all frequencies" if self.band is None else \
             f"{self.band[0]:g}-{self.band[1]:g} Hz"
-        head = [["chosen", self.chosen], ["criterion", f"median {self.criterion} over {where}"],
+        crit = f"median {self.criterion} over {where}"
+        if self.criterion == "loops":  # scored on the whole grid, whatever the band
+            crit = (f"loops at {self.best.options.get('bandwidth'):g} Hz: median rho(E T~) "
+                    "over the whole grid")
+        head = [["chosen", self.chosen], ["criterion", crit],
                 ["chosen median / p90", f"{c.median:.4g} / {c.p90:.4g}"]]
         if not math.isnan(self.raw_median):
             head.append(["raw plant median / p90", f"{self.raw_median:.4g} / {self.raw_p90:.4g}"])
@@ -264,13 +268,16 @@ class RobustResult:
         frf = self.best.frf
         mask = np.ones(frf.n_freq, bool) if self.band is None else frf.band_mask(*self.band)
         f = frf.freq[mask]
+        # criterion="loops" has no per-frequency measure of its own here: rho(|E|), the
+        # refinement's surrogate (criterion_values refused "loops" and the display failed)
+        measure = "interaction_bound" if self.criterion == "loops" else self.criterion
         lines = {}
         if frf.n_out == frf.n_in == self.best.rank:
-            lines["raw"] = criterion_values(FRF(f, frf.H[:, :, mask]), self.criterion)
+            lines["raw"] = criterion_values(FRF(f, frf.H[:, :, mask]), measure)
         G = self.best.decoupled.H[:, :, mask]
-        lines[f"chosen: {self.chosen}"] = criterion_values(FRF(f, G), self.criterion)
+        lines[f"chosen: {self.chosen}"] = criterion_values(FRF(f, G), measure)
         lines = {k: v for k, v in lines.items() if np.any(np.isfinite(v) & (v > 0))}
-        label = "rho(|E|)" if self.criterion == "interaction_bound" else self.criterion
+        label = "rho(|E|)" if measure == "interaction_bound" else measure
         return line_figure(f, lines, ylabel=label) if lines else ""
 
     def to_csv(self, path: str | os.PathLike[str], *, force: bool = True) -> None:
