@@ -634,3 +634,18 @@ def test_a_square_plant_whose_every_candidate_is_rejected_is_told_to_change_the_
                                          r"criterion$"):
         robust_decouple(_integrating(zero_output=True), criterion="loops", bandwidth=10.0,
                         restarts=0)
+
+
+def test_a_std_of_zero_everywhere_leaves_a_row_not_an_error():
+    """Noise-free data exported with ``std = 0``: the default strategies include "std" (the
+    FRF has a std), and before the fix its weights raised after the other strategies were
+    fitted, losing the whole search."""
+    frf = _noisy(2, 2)
+    frf = frf.replace(std=np.zeros(frf.H.shape))
+    res = _search(frf, restarts=0)
+    row = res.candidate("tensor/std")
+    assert row.rejected is not None and row.rejected.startswith(
+        "not fitted: weighting strategy 'std' needs a positive std somewhere")
+    assert any(n.startswith("tensor/std was not fitted: weighting strategy 'std'")
+               for n in res.best.diagnostics.notes)
+    assert res.chosen_candidate.admissible and res.chosen_candidate.median < res.raw_median

@@ -543,7 +543,15 @@ def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
         opts, how = plan
         kw = {**fit_kw, **opts}
         capped = kw["max_iter"] < fit_kw["max_iter"] or kw["solver"] != fit_kw["solver"]
-    weighting, entry = _strategy_weighting(state, strategy, base_weighting)
+    try:
+        weighting, entry = _strategy_weighting(state, strategy, base_weighting)
+    except ValueError as exc:  # data the strategy cannot weight (a std zero everywhere): a
+        # row saying so, not an error that loses the candidates already fitted
+        why = str(exc).splitlines()[0]
+        state.add(f"tensor/{strategy}", strategy, seed, None, None, 0.0,
+                  rejected=f"not fitted: {why}")
+        notes.append(f"tensor/{strategy} was not fitted: {why}")
+        return
     init: Any = "gevd"
     warm = state.eq.get("tensor/none")
     if not cheap and warm is not None:

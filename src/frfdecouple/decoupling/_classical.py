@@ -248,7 +248,12 @@ def svd_decouple(frf: Any, at: float, *,
     Raises
     ------
     ValueError
-        For ``at`` outside the data.
+        For ``at`` outside the data, or a numerically rank-deficient ``H_r``
+        (its smallest singular value at most ``max(n_out, n_in) * eps`` times
+        its largest: the trailing singular vectors, and the decoupled channels
+        they give, are then rounding).
+    TypeError
+        For ``at=None``.
 
     References
     ----------

@@ -104,8 +104,9 @@ class RobustResult:
     band : tuple of float or None
         The band in Hz (edges inclusive); ``None``: every frequency.
     raw_median, raw_p90 : float
-        The criterion of the raw plant over the band (NaN for a non-square
-        plant, where it is not defined).
+        The criterion of the raw plant over the band (NaN where the identity
+        is not a candidate: a non-square plant, or a rank below the plant's
+        size, where it is not defined).
     seconds : float
         Wall-clock time of the whole search.
     output_scaling, input_scaling : ndarray
