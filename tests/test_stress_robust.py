@@ -649,3 +649,53 @@ def test_a_std_of_zero_everywhere_leaves_a_row_not_an_error():
     assert any(n.startswith("tensor/std was not fitted: weighting strategy 'std'")
                for n in res.best.diagnostics.notes)
     assert res.chosen_candidate.admissible and res.chosen_candidate.median < res.raw_median
+
+
+_THREADS_SCRIPT = """
+import hashlib, warnings
+import numpy as np
+from frfdecouple import FRF, robust_decouple
+warnings.simplefilter("ignore")
+n, N = 8, 8500  # 2 n^2 N above SINGLE_THREAD_BELOW: the search's BLAS keeps its threads
+f = np.geomspace(1, 100, N)
+rng = np.random.default_rng(5)
+S = np.stack([1 / (1 + 1j * f / p) for p in np.geomspace(2, 80, n)])
+H = np.einsum("ir,rf,rj->ijf", rng.standard_normal((n, n)), S, rng.standard_normal((n, n)),
+              optimize=True)
+H += 1e-3 * (rng.standard_normal(H.shape) + 1j * rng.standard_normal(H.shape))
+r = robust_decouple(FRF(f, H), restarts=1)
+rows = np.array([[c.median, c.p90, c.cond_Ty, c.cond_Tu] for c in r.candidates])
+print(r.chosen, hashlib.sha1(r.best.Ty.tobytes() + r.best.Tu.tobytes()
+                             + rows.tobytes()).hexdigest())
+"""
+
+
+@pytest.mark.slow
+def test_the_search_is_bit_identical_with_one_and_two_blas_threads():
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import frfdecouple
+
+    src = str(Path(frfdecouple.__file__).resolve().parents[1])
+    out = []
+    for threads in ("1", "2"):
+        env = {**os.environ, "OPENBLAS_NUM_THREADS": threads, "OMP_NUM_THREADS": threads,
+               "MKL_NUM_THREADS": threads,
+               "PYTHONPATH": os.pathsep.join([src, os.environ.get("PYTHONPATH", "")])}
+        run = subprocess.run([sys.executable, "-c", _THREADS_SCRIPT], env=env, check=True,
+                             capture_output=True, text=True, timeout=300)
+        out.append(run.stdout.strip())
+    assert out[0] == out[1] and out[0]
+
+
+@pytest.mark.parametrize("seed, exc", [(1.5, TypeError), ("3", TypeError)])
+def test_compare_passes_the_robust_seed_as_given(seed, exc):
+    """Before the fix compare's "robust" method took ``int(seed)``: 1.5 ran seed 1, "3" seed
+    3, where every other entry point refuses them."""
+    with pytest.raises(exc, match=r"seed must be an integer, got "):
+        compare(_noisy(2, 2), methods=("robust",), decouple_options={"seed": seed})
+    c = compare(_noisy(2, 2), methods=("robust",), decouple_options={"seed": np.int64(2)})
+    assert c.results["robust"].options["seed"] == 2

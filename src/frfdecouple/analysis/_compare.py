@@ -59,7 +59,8 @@ def _robust(frf: FRF, *, band: tuple[float, float] | None, at: float,
     opts = {k: v for k, v in options.items() if k not in ("seed", "weights")}
     if band is None:
         band = (float(frf.freq[0]), float(frf.freq[-1]))
-    return robust_decouple(frf, band=band, seed=int(options.get("seed", 0)),
+    # the seed as given: robust_decouple checks it (int() made 1.5 seed 1 and "3" seed 3)
+    return robust_decouple(frf, band=band, seed=options.get("seed", 0),
                            decouple_options=opts).best
 
 
