@@ -699,3 +699,18 @@ def test_compare_passes_the_robust_seed_as_given(seed, exc):
         compare(_noisy(2, 2), methods=("robust",), decouple_options={"seed": seed})
     c = compare(_noisy(2, 2), methods=("robust",), decouple_options={"seed": np.int64(2)})
     assert c.results["robust"].options["seed"] == 2
+
+
+def test_a_condition_just_above_max_cond_is_shown_above_it():
+    """Before the fix the reason read "cond(Ty) = 3.1, cond(Tu) = 3.1 > max_cond = 3.10319"
+    for a condition number just above the bound (3 digits)."""
+    frf = _noisy(2, 2)
+    kw = {"strategies": ("none",), "restarts": 0, "refine": False, "classical": False}
+    c = _search(frf, **kw).candidate("tensor/none")
+    edge = max(c.cond_Ty, c.cond_Tu)
+    for bound in (float(np.nextafter(edge, 0.0)), edge * (1 - 1e-7), edge * (1 - 1e-3)):
+        why = _search(frf, max_cond=bound, **kw).candidate("tensor/none").rejected or ""
+        shown = [float(x) for x in re.findall(r"cond\(T[yu]\) = ([^,> ]+)", why)]
+        assert max(shown) > float(re.search(r"max_cond = (\S+)$", why).group(1)), why
+    why = _search(frf, max_cond=1.0, **kw).candidate("tensor/none").rejected
+    assert why == f"cond(Ty) = {c.cond_Ty:.3g}, cond(Tu) = {c.cond_Tu:.3g} > max_cond = 1"

@@ -282,8 +282,8 @@ class SearchState:
         else:
             med, p90 = self.score(Ty, Tu)
         if rejected is None and (not cy <= self.max_cond or not cu <= self.max_cond):
-            rejected = (f"cond(Ty) = {cy:.3g}, cond(Tu) = {cu:.3g} > max_cond = "
-                        f"{self.max_cond:g}")
+            rejected = (f"cond(Ty) = {_cond_text(cy, self.max_cond)}, cond(Tu) = "
+                        f"{_cond_text(cu, self.max_cond)} > max_cond = {self.max_cond:g}")
         if rejected is None and math.isnan(med):
             rejected = UNDEFINED
         for arr in (Ty, Tu):
@@ -291,6 +291,18 @@ class SearchState:
         row = Candidate(name, strategy, seed, med, p90, cy, cu, rejected, seconds, Ty, Tu)
         self.eq[name] = (Ty_n, Tu_n)
         return self._record(row)
+
+
+def _cond_text(c: float, max_cond: float) -> str:
+    """``c`` to 3 digits, or to as many as show it above ``max_cond`` when it is (3 digits
+    made "cond(Ty) = 3.1, ... > max_cond = 3.10319" of a condition just above the bound)."""
+    text = f"{c:.3g}"
+    if c > max_cond and not float(text) > max_cond:
+        for digits in range(4, 18):
+            text = f"{c:.{digits}g}"
+            if float(text) > max_cond:
+                break
+    return text
 
 
 # -- 1. the identity -------------------------------------------------------------------
