@@ -714,3 +714,27 @@ def test_a_condition_just_above_max_cond_is_shown_above_it():
         assert max(shown) > float(re.search(r"max_cond = (\S+)$", why).group(1)), why
     why = _search(frf, max_cond=1.0, **kw).candidate("tensor/none").rejected
     assert why == f"cond(Ty) = {c.cond_Ty:.3g}, cond(Tu) = {c.cond_Tu:.3g} > max_cond = 1"
+
+
+def test_a_better_candidate_rejected_by_max_cond_is_named_and_the_identity_not_called_best():
+    """An exact decoupling with transforms of condition 1000 (rejected at max_cond=100):
+    before the fix the notes did not say that a rejected candidate decoupled the plant, and
+    with max_cond=1 the identity won with IDENTITY_NOTE, "already as decoupled as a static
+    transform can make it", beside a rejected exact decoupler."""
+    frf, _, _ = _exact(3, 3, cond=1000.0)
+    for kw in ({"max_cond": 1.0}, {}):
+        res = _search(frf, **kw)
+        notes = res.best.diagnostics.notes
+        lower = [n for n in notes if " reached a lower median interaction_bound (" in n]
+        assert len(lower) == 1 and lower[0].startswith("tensor/")
+        name = lower[0].split(" reached")[0]
+        assert res.candidate(name).median < 1e-8
+        assert f"but was rejected: {res.candidate(name).rejected}; raise max_cond" in lower[0]
+        assert not any(IDENTITY_NOTE in n for n in notes)
+    assert res.chosen != "identity"
+    res = _search(frf, max_cond=1.0)
+    assert res.chosen == "identity"
+    assert ("the identity won: no admissible candidate lowers the criterion over this band "
+            "(a transform max_cond rejected does)") in res.best.diagnostics.notes
+    ok = _search(_exact(3, 3, cond=3.0)[0])  # the rejected candidates (if any) are worse
+    assert not any("reached a lower median" in n for n in ok.best.diagnostics.notes)

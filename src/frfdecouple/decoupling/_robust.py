@@ -205,7 +205,8 @@ def robust_decouple(
     (ties go to the earlier one, so the identity wins ties). For a square
     plant the identity is admissible, so the result is never worse than the
     raw plant on the criterion over the band; the notes say so plainly when
-    the identity wins.
+    the identity wins, and name the candidate with the lowest median that
+    ``max_cond`` rejected when it beat the chosen one.
 
     Parameters
     ----------
@@ -541,8 +542,23 @@ def _finish(state: SearchState, best: Candidate, notes: list[str], seconds: floa
             f"{best.name} won by the order of the candidates, not because the plant is "
             f"decoupled (a decoupling to fewer channels, decouple_options={{'rank': ...}}, "
             f"may be what this plant needs)")
-    elif best.name == "identity":
+    # the best candidate max_cond rejected, when it beat the chosen one's median
+    better = None
+    if state.bandwidth is None and math.isfinite(best.median):
+        for c in state.rows:
+            if (c.rejected is not None and c.rejected.startswith("cond(Ty) = ")
+                    and _below(c.median, best.median if better is None else better.median)):
+                better = c
+    if better is None and best.name == "identity" and math.isfinite(best.median):
         lines.append(f"the identity won: {IDENTITY_NOTE}")
+    elif best.name == "identity" and better is not None:  # IDENTITY_NOTE would not be true
+        lines.append("the identity won: no admissible candidate lowers the criterion over "
+                     "this band (a transform max_cond rejected does)")
+    if better is not None:
+        lines.append(f"{better.name} reached a lower median {state.criterion} "
+                     f"({better.median:.4g}) but was rejected: {better.rejected}; raise "
+                     f"max_cond to admit transforms that ill-conditioned (they amplify sensor "
+                     f"noise or actuator effort)")
     lines += notes
     lines.append("the search equilibrated the channels by diagonal scalings first, so its choice "
                  "does not depend on their units; the table's cond values are in those units")
