@@ -738,3 +738,37 @@ def test_a_better_candidate_rejected_by_max_cond_is_named_and_the_identity_not_c
             "(a transform max_cond rejected does)") in res.best.diagnostics.notes
     ok = _search(_exact(3, 3, cond=3.0)[0])  # the rejected candidates (if any) are worse
     assert not any("reached a lower median" in n for n in ok.best.diagnostics.notes)
+
+
+@pytest.mark.parametrize("kwargs, exc, match", [
+    ({"restarts": 21}, ValueError, r"^restarts must be <= 20, got 21$"),
+    ({"restarts": 2.5}, TypeError, r"^restarts must be an integer, got 2.5 \(float\)$"),
+    ({"restarts": True}, TypeError, r"^restarts must be an integer, got True \(bool\)$"),
+    ({"seed": -1}, ValueError, r"^seed must be >= 0, got -1$"),
+    ({"seed": 1.5}, TypeError, r"^seed must be an integer, got 1.5 \(float\)$"),
+    ({"max_cond": 0.99}, ValueError, r"^max_cond must be >= 1 \(a condition number\), got "
+                                     r"0.99$"),
+    ({"max_cond": math.nan}, ValueError, r"^max_cond must be finite, got nan$"),
+    ({"max_cond": math.inf}, ValueError, r"^max_cond must be finite, got inf$"),
+    ({"max_cond": "5"}, TypeError, r"^max_cond must be a real number, got '5' \(str\)$"),
+    ({"criterion": None}, TypeError, r"^criterion must be a string, got NoneType$"),
+    ({"blocks": "x"}, ValueError, r"^blocks must be None or 'auto' .*got 'x'$"),
+    ({"progress": 3}, TypeError, r"^progress must be a callable .*got int$"),
+    ({"strategies": 3}, TypeError, r"^strategies must be a sequence of names, got 3$"),
+    ({"strategies": [1]}, ValueError, r"^unknown weighting strategy 1 in strategies"),
+    ({"bandwidth": 10.0}, ValueError, r"^bandwidth is used only with criterion='loops'.*"
+                                      r"got bandwidth=10.0 with criterion='interaction_bound'$"),
+    ({"criterion": "loops"}, ValueError, r"^criterion='loops' needs bandwidth="),
+    ({"criterion": "loops", "bandwidth": -1.0}, ValueError, r"bandwidth must be > 0, got -1"),
+    ({"criterion": "loops", "bandwidth": 1e6}, ValueError, r"bandwidth = 1e\+06 Hz lies "
+                                                           r"outside the grid"),
+    ({"decouple_options": {"rank": 0}}, ValueError, r"^rank must be >= 1, got 0$"),
+    ({"decouple_options": {"solver": "x"}}, ValueError, r"^decouple_options\['solver'\] must "
+                                                        r"be 'gn' or 'als', got 'x'$"),
+    ({"decouple_options": {"integrator": 5}}, ValueError, r"^integrator must be <= 4, got 5$"),
+    ({"decouple_options": {"weighting": 3}}, TypeError, r"^decouple_options\['weighting'\] "
+                                                        r"must be a Butterworth"),
+])
+def test_every_keyword_beyond_its_range_is_refused_by_name_and_value(kwargs, exc, match):
+    with pytest.raises(exc, match=match):
+        robust_decouple(_noisy(2, 2), **kwargs)
