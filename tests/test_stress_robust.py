@@ -772,3 +772,26 @@ def test_a_better_candidate_rejected_by_max_cond_is_named_and_the_identity_not_c
 def test_every_keyword_beyond_its_range_is_refused_by_name_and_value(kwargs, exc, match):
     with pytest.raises(exc, match=match):
         robust_decouple(_noisy(2, 2), **kwargs)
+
+
+def test_rows_of_a_large_plant_scored_from_magnitudes_match_the_public_measure():
+    """8 x 8 x 16500 frequencies: above ``_ROW_PASS_MIN`` the search scores rho(|E|) from the
+    magnitudes alone (``_rho_stats_magnitudes``), another path than the small plants'."""
+    n, N = 8, 16500
+    f = np.geomspace(1.0, 100.0, N)
+    rng = np.random.default_rng(5)
+    S = np.stack([1 / (1 + 1j * f / p) for p in np.geomspace(2.0, 80.0, n)])
+    H = np.einsum("ir,rf,rj->ijf", rng.standard_normal((n, n)), S, rng.standard_normal((n, n)),
+                  optimize=True)
+    H += 0.05 * (rng.standard_normal(H.shape) + 1j * rng.standard_normal(H.shape))
+    frf = FRF(f, H)
+    band = (2.0, 80.0)
+    res = _search(frf, restarts=0, band=band, strategies=("none",))
+    mask = frf.band_mask(*band)
+    for c in res.candidates:
+        if c.Ty is None:
+            continue
+        G = apply(frf, c.Ty, c.Tu).decoupled.H[:, :, mask]
+        v = criterion_values(FRF(f[mask], G), "interaction_bound")
+        assert c.median == pytest.approx(float(np.median(v)), rel=1e-12), c.name
+        assert c.p90 == pytest.approx(float(np.percentile(v, 90)), rel=1e-12), c.name
