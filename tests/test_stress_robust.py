@@ -795,3 +795,17 @@ def test_rows_of_a_large_plant_scored_from_magnitudes_match_the_public_measure()
         v = criterion_values(FRF(f[mask], G), "interaction_bound")
         assert c.median == pytest.approx(float(np.median(v)), rel=1e-12), c.name
         assert c.p90 == pytest.approx(float(np.percentile(v, 90)), rel=1e-12), c.name
+
+
+@pytest.mark.parametrize("weighting, match", [
+    (lambda f: -np.ones_like(f), r"^weighting must return non-negative weights$"),
+    (lambda f: np.full_like(f, np.nan), r"^weighting\(freq\) contains 50 non-finite value"),
+    (lambda f: np.ones(3), r"^weighting must return one real weight per frequency \(shape "
+                           r"\(50,\)\), got shape \(3,\)$"),
+    (lambda f: np.zeros_like(f), r"^weighting gives zero weight to every frequency in 1-100 Hz"),
+])
+def test_a_bad_weighting_is_refused_at_the_boundary(weighting, match):
+    """Before the fix every tensor fit failed with it ("fit failed: weighting must ...") and
+    the search returned a classical decoupler as if nothing were wrong."""
+    with pytest.raises(ValueError, match=match):
+        robust_decouple(_noisy(2, 2), decouple_options={"weighting": weighting})

@@ -21,7 +21,12 @@ from .._errors import check_bool, check_int, check_real, warn
 from ..control import check_loops_bandwidth
 from ..data import FRF, _check_band, _coerce_frf
 from ..interaction import MEASURES
-from ..preprocessing import STRATEGIES, applicable_strategies, integrator_factor
+from ..preprocessing import (
+    STRATEGIES,
+    applicable_strategies,
+    frequency_weight,
+    integrator_factor,
+)
 from ..solver import blas_threads_for
 from ._candidates import (
     UNDEFINED,
@@ -362,10 +367,14 @@ def robust_decouple(
     classical = check_bool(classical, "classical")
     seed = check_int(seed, "seed", minimum=0)
     opts = _validate_options(frf, decouple_options)
+    f_band = frf.freq if band is None else frf.freq[frf.band_mask(*band)]
     if opts["integrator"] < 0:  # undefined at a 0 Hz bin: refused as decouple refuses it (every
         # tensor candidate failed with it, and a classical decoupler won by default)
-        integrator_factor(frf.freq if band is None else frf.freq[frf.band_mask(*band)],
-                          opts["integrator"])
+        integrator_factor(f_band, opts["integrator"])
+    if opts.get("weighting") is not None:  # as decouple checks it on the band: a weighting
+        # that is negative, NaN, of the wrong shape or zero everywhere failed every tensor fit
+        # ("fit failed: ..." rows), and a classical decoupler won by default
+        frequency_weight(f_band, opts["weighting"])
     if blocks not in (None, "auto"):
         raise ValueError(f"blocks must be None or 'auto' (block sizes are given to "
                          f"decouple_blocks), got {blocks!r}")
