@@ -809,3 +809,21 @@ def test_a_bad_weighting_is_refused_at_the_boundary(weighting, match):
     the search returned a classical decoupler as if nothing were wrong."""
     with pytest.raises(ValueError, match=match):
         robust_decouple(_noisy(2, 2), decouple_options={"weighting": weighting})
+
+
+def test_when_no_tensor_fit_can_be_computed_the_notes_say_so_once():
+    """integrator=1 zeroes the 0 Hz bin and the weighting every other frequency of the band:
+    no tensor fit has a frequency to fit (decouple raises for it). Before the fix only the
+    rows said so, and the notes read as an ordinary search won by a classical decoupler."""
+    f = np.linspace(0.0, 10.0, 11)
+    rng = np.random.default_rng(0)
+    H = rng.standard_normal((2, 2, 11)) + 1j * rng.standard_normal((2, 2, 11))
+    res = _search(FRF(f, H), band=(0.0, 1.0),
+                  decouple_options={"integrator": 1,
+                                    "weighting": lambda x: (x < 0.5).astype(float)})
+    assert res.chosen_candidate.strategy in ("svd", "static", "identity", "refine")
+    assert ("no tensor fit could be computed (fit failed: the integrator removal and frequency "
+            "weighting give zero weight to every frequency of the fit band): the candidates are "
+            "the identity and the classical decouplers") in res.best.diagnostics.notes
+    ok = _search(_noisy(2, 2), restarts=0)
+    assert not any(n.startswith("no tensor fit") for n in ok.best.diagnostics.notes)

@@ -433,6 +433,11 @@ def _search(frf: FRF, band: tuple[float, float] | None, criterion: str, names: t
         tensor_candidates(state, strategy, rank=rank, base_weighting=opts.get("weighting"),
                           fit_kw=fit_kw, solver_chosen="solver" in opts, seed=seed,
                           restarts=restarts, notes=notes, iter_chosen="max_iter" in opts)
+    fitted = [c for c in state.rows if c.strategy in names]
+    if fitted and all(c.Ty is None for c in fitted):  # said once, not only row by row
+        why = "; ".join(dict.fromkeys(c.rejected or "" for c in fitted))
+        notes.append(f"no tensor fit could be computed ({why}): the candidates are the "
+                     "identity and the classical decouplers")
     # 3. the classical decouplers
     if classical:
         svd_candidate(state, rank)
