@@ -827,3 +827,24 @@ def test_when_no_tensor_fit_can_be_computed_the_notes_say_so_once():
             "the identity and the classical decouplers") in res.best.diagnostics.notes
     ok = _search(_noisy(2, 2), restarts=0)
     assert not any(n.startswith("no tensor fit") for n in ok.best.diagnostics.notes)
+
+
+@pytest.mark.parametrize("criterion", ["gershgorin_row", "gershgorin_column", "rga_number"])
+def test_compare_robust_chooses_by_compare_criterion_and_is_never_worse_than_none(criterion):
+    """compare's "robust" ran the search by rho(|E|) whatever compare's criterion: on these
+    random plants it was worse than "none" by the criterion compare ranks (e.g. RGA number
+    108.9 against 6.34, seed 0), though METHODS calls it never worse than the raw plant."""
+    f = np.linspace(1.0, 100.0, 40)
+    rng = np.random.default_rng(0)
+    H = rng.standard_normal((3, 3, 40)) + 1j * rng.standard_normal((3, 3, 40))
+    c = compare(FRF(f, H), methods=("none", "robust"), criterion=criterion)
+    assert c.row("robust").value(criterion) <= c.row("none").value(criterion) * (1 + 1e-9)
+    assert c.results["robust"].options["criterion"] == criterion
+
+
+def test_compare_robust_by_the_default_criterion_is_the_search_itself():
+    frf = _noisy(3, 3)
+    c = compare(frf, methods=("robust",))
+    res = _search(frf, band=(float(frf.freq[0]), float(frf.freq[-1])))
+    np.testing.assert_array_equal(c.results["robust"].Ty, res.best.Ty)
+    np.testing.assert_array_equal(c.results["robust"].Tu, res.best.Tu)

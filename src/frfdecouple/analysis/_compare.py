@@ -55,12 +55,12 @@ def _none(frf: FRF, *, band: tuple[float, float] | None, at: float,
 
 
 def _robust(frf: FRF, *, band: tuple[float, float] | None, at: float,
-            options: Mapping[str, Any]) -> Decoupling:
+            options: Mapping[str, Any], criterion: str = "interaction_bound") -> Decoupling:
     opts = {k: v for k, v in options.items() if k not in ("seed", "weights")}
     if band is None:
         band = (float(frf.freq[0]), float(frf.freq[-1]))
     # the seed as given: robust_decouple checks it (int() made 1.5 seed 1 and "3" seed 3)
-    return robust_decouple(frf, band=band, seed=options.get("seed", 0),
+    return robust_decouple(frf, band=band, criterion=criterion, seed=options.get("seed", 0),
                            decouple_options=opts).best
 
 
@@ -71,7 +71,7 @@ METHODS: dict[str, MethodFunc] = {
     "svd": _svd,
     "static": _static,
     "none": _none,
-    "robust": _robust,  # robust_decouple: the candidate search, never worse than the raw plant
+    "robust": _robust,  # robust_decouple by compare's criterion: never worse than the raw plant
 }
 
 
@@ -358,7 +358,9 @@ def compare(
     methods : sequence of str
         Names in :data:`METHODS`: ``"tensor"`` (:func:`~frfdecouple.decouple`
         with ``decouple_options``), ``"svd"``, ``"static"``, ``"none"``
-        (identity). More can be added with :func:`register_method`.
+        (identity), ``"robust"`` (:func:`~frfdecouple.robust_decouple`
+        choosing by ``criterion``, so never worse than ``"none"`` on a square
+        plant). More can be added with :func:`register_method`.
     criterion : str
         Measure whose median over the band names the best method; one of
         ``"interaction_bound"`` (default, scaling invariant),
@@ -441,7 +443,11 @@ def compare(
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             try:
-                dec = METHODS[name](frf, band=band, at=at, options=opts)
+                if METHODS[name] is _robust:  # the search chooses by compare's criterion (by
+                    # rho(|E|) it was worse than "none" on the other criteria, 24 of 75 plants)
+                    dec = _robust(frf, band=band, at=at, options=opts, criterion=criterion)
+                else:
+                    dec = METHODS[name](frf, band=band, at=at, options=opts)
             except ValueError as exc:
                 seconds = time.perf_counter() - t0
                 rows.append(ComparisonRow(name, None, float("nan"), float("nan"), float("nan"),
