@@ -179,7 +179,8 @@ def robust_decouple(
     2. the tensor decoupling (:func:`frfdecouple.decouple`) with each
        weighting strategy, started from the algebraic (GEVD) initialisation
        (the per-entry strategies ``"relative"``, ``"std"`` and
-       ``"coherence"`` from the unweighted fit ``"none"`` when it ran), plus
+       ``"coherence"`` from the unweighted fit ``"none"`` when it ran before
+       them: the strategies are fitted in the order given), plus
        ``restarts`` random restarts (seeds ``seed + 1, ...``) for the
        strategies whose fit is cheap (``"none"``, ``"slice"``) and for any
        other whose first fit did not converge or returned nearly
