@@ -848,3 +848,17 @@ def test_compare_robust_by_the_default_criterion_is_the_search_itself():
     res = _search(frf, band=(float(frf.freq[0]), float(frf.freq[-1])))
     np.testing.assert_array_equal(c.results["robust"].Ty, res.best.Ty)
     np.testing.assert_array_equal(c.results["robust"].Tu, res.best.Tu)
+
+
+def test_compare_on_a_non_square_plant_does_not_call_none_the_raw_plant():
+    """"none" of a 2 x 3 plant is its first 2 inputs (the raw plant is 2 x 3, with no
+    interaction measure): the text said "no decoupler beats the raw plant"."""
+    f = np.linspace(1.0, 100.0, 30)
+    H = np.zeros((2, 3, 30), complex)
+    H[0, 0], H[1, 1], H[:, 2] = 1 / (1 + 1j * f), 2 / (1 + 1j * f / 30), 0.01
+    c = compare(FRF(f, H), methods=("none", "svd"))
+    assert c.best == "none" and c.raw is None
+    text = str(c)
+    assert "raw plant" not in text
+    assert ("no decoupler beats the plant's first 2 outputs and inputs as they are (\"none\") "
+            "over this band") in text
