@@ -264,8 +264,8 @@ class Comparison:
             if self.best == "none" and square:
                 lines.append("  no decoupler beats the raw plant over this band")
             elif self.best == "none":  # "none" of a non-square plant: its first r channels
-                r = min(self.frf.n_out, self.frf.n_in) if self.frf is not None else 0
-                lines.append(f"  no decoupler beats the plant's first {r} outputs and "
+                n_ch = min(self.frf.n_out, self.frf.n_in) if self.frf is not None else 0
+                lines.append(f"  no decoupler beats the plant's first {n_ch} outputs and "
                              f"inputs as they are (\"none\") over this band")
         n_warn = sum(len(r.warnings) for r in self.rows)
         if n_warn:
