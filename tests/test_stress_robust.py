@@ -157,9 +157,13 @@ def test_two_frequencies_are_enough_and_one_is_refused():
     H = rng.standard_normal((2, 2, 2)) + 1j * rng.standard_normal((2, 2, 2))
     res = _search(FRF(np.array([1.0, 2.0]), H), restarts=0)
     assert res.chosen_candidate.admissible
-    with pytest.raises(ValueError, match=r"band None contains 1 frequencies; a rank-2 search "
-                                         r"needs at least 2"):
-        robust_decouple(FRF(np.array([1.0]), H[:, :, :1]))
+    with pytest.raises(ValueError, match=r"^the data hold 1 frequency; a rank-2 search needs "
+                                         r"at least 2$"):  # it said "band None contains 1
+        robust_decouple(FRF(np.array([1.0]), H[:, :, :1]))  # frequencies"
+    with pytest.raises(ValueError, match=r"^band \(1.0, 2.0\) Hz contains 2 frequencies; a "
+                                         r"rank-3 search needs at least 3$"):
+        robust_decouple(FRF(np.array([1.0, 2.0, 3.0]), np.ones((3, 3, 3)) + 0j),
+                        band=(1.0, 2.0))
     frf = _noisy(2, 2)
     f = frf.freq
     with pytest.raises(ValueError, match=r"band \(.*\) Hz contains 1 frequencies; the fit "

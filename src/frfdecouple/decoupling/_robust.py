@@ -414,8 +414,10 @@ def _search(frf: FRF, band: tuple[float, float] | None, criterion: str, names: t
     state = SearchState(frf, band, criterion, max_cond, progress=progress, expected=expected,
                         bandwidth=bandwidth)
     if int(state.mask.sum()) < max(2, rank):
-        raise ValueError(f"band {band} contains {int(state.mask.sum())} frequencies; a rank-"
-                         f"{rank} search needs at least {max(2, rank)}")
+        n = int(state.mask.sum())
+        where = "the data hold" if band is None else f"band {band} Hz contains"
+        raise ValueError(f"{where} {n} frequenc{'y' if n == 1 else 'ies'}; a rank-{rank} "
+                         f"search needs at least {max(2, rank)}")
     if state.band_all_zero():  # as decouple refuses it
         raise ValueError("H is all zero over the band: there is nothing to decouple (every "
                          "candidate would fail and the identity win by default)")
