@@ -866,3 +866,15 @@ def test_compare_on_a_non_square_plant_does_not_call_none_the_raw_plant():
     assert "raw plant" not in text
     assert ("no decoupler beats the plant's first 2 outputs and inputs as they are (\"none\") "
             "over this band") in text
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"methods": 5}, r"^methods must be a sequence of method names, got 5$"),
+    ({"decouple_options": [1]}, r"^decouple_options must be a mapping \(dict\), got list$"),
+    ({"decouple_options": "rank=2"}, r"^decouple_options must be a mapping \(dict\), got str$"),
+])
+def test_compare_arguments_of_the_wrong_type_are_refused_by_name(kwargs, match):
+    """Before the fix: "'int' object is not iterable" and "cannot convert dictionary update
+    sequence element #0 to a sequence"."""
+    with pytest.raises(TypeError, match=match):
+        compare(_noisy(2, 2), **kwargs)

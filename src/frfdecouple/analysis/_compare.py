@@ -414,7 +414,11 @@ def compare(
     frf = _coerce_frf(frf)
     if isinstance(methods, str):
         methods = (methods,)
-    methods = tuple(methods)
+    try:
+        methods = tuple(methods)
+    except TypeError:  # ("'int' object is not iterable")
+        raise TypeError(f"methods must be a sequence of method names, got {methods!r}"
+                        ) from None
     if not methods:
         raise ValueError("methods must name at least one method, got an empty sequence")
     unknown = [m for m in methods if m not in METHODS]
@@ -424,6 +428,10 @@ def compare(
         raise ValueError(f"methods must not repeat a name, got {list(methods)}")
     if criterion not in MEASURES:
         raise ValueError(f"criterion must be one of {list(MEASURES)}, got {criterion!r}")
+    if decouple_options is not None and not isinstance(decouple_options, Mapping):
+        # (a list failed in dict(): "cannot convert dictionary update sequence element #0")
+        raise TypeError(f"decouple_options must be a mapping (dict), got "
+                        f"{type(decouple_options).__name__}")
     opts = solver_options(decouple_options or {}, "decouple_options")
     if "band" in opts:
         raise ValueError("pass band to compare(band=...), not inside decouple_options")
