@@ -878,3 +878,14 @@ def test_compare_arguments_of_the_wrong_type_are_refused_by_name(kwargs, match):
     sequence element #0 to a sequence"."""
     with pytest.raises(TypeError, match=match):
         compare(_noisy(2, 2), **kwargs)
+
+
+def test_the_note_on_no_tensor_fit_names_only_the_candidates_left():
+    f = np.linspace(0.0, 10.0, 11)
+    rng = np.random.default_rng(0)
+    H = rng.standard_normal((2, 2, 11)) + 1j * rng.standard_normal((2, 2, 11))
+    opts = {"integrator": 1, "weighting": lambda x: (x < 0.5).astype(float)}
+    res = _search(FRF(f, H), band=(0.0, 1.0), decouple_options=opts, classical=False)
+    assert res.chosen_candidate.strategy in ("identity", "refine")
+    assert any(n.startswith("no tensor fit could be computed") and
+               n.endswith("the candidates are the identity") for n in res.best.diagnostics.notes)

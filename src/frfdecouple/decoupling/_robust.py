@@ -439,8 +439,10 @@ def _search(frf: FRF, band: tuple[float, float] | None, criterion: str, names: t
     fitted = [c for c in state.rows if c.strategy in names]
     if fitted and all(c.Ty is None for c in fitted):  # said once, not only row by row
         why = "; ".join(dict.fromkeys(c.rejected or "" for c in fitted))
-        notes.append(f"no tensor fit could be computed ({why}): the candidates are the "
-                     "identity and the classical decouplers")
+        left = " and ".join([w for w, on in (("the identity", square),
+                                             ("the classical decouplers", classical)) if on])
+        notes.append(f"no tensor fit could be computed ({why}): the candidates are "
+                     f"{left or 'none'}")
     # 3. the classical decouplers
     if classical:
         svd_candidate(state, rank)
