@@ -55,11 +55,12 @@ def _none(frf: FRF, *, band: tuple[float, float] | None, at: float,
 
 
 def _robust(frf: FRF, *, band: tuple[float, float] | None, at: float,
-            options: Mapping[str, Any]) -> Decoupling:
+            options: Mapping[str, Any], criterion: str = "interaction_bound") -> Decoupling:
     opts = {k: v for k, v in options.items() if k not in ("seed", "weights")}
     if band is None:
         band = (float(frf.freq[0]), float(frf.freq[-1]))
-    return robust_decouple(frf, band=band, seed=int(options.get("seed", 0)),
+    # the seed as given: robust_decouple checks it (int() made 1.5 seed 1 and "3" seed 3)
+    return robust_decouple(frf, band=band, criterion=criterion, seed=options.get("seed", 0),
                            decouple_options=opts).best
 
 
@@ -70,7 +71,7 @@ METHODS: dict[str, MethodFunc] = {
     "svd": _svd,
     "static": _static,
     "none": _none,
-    "robust": _robust,  # robust_decouple: the candidate search, never worse than the raw plant
+    "robust": _robust,  # robust_decouple by compare's criterion: never worse than the raw plant
 }
 
 
@@ -155,7 +156,8 @@ class Comparison:
         One per method, in the order requested.
     best : str or None
         Method with the smallest median of ``criterion`` over the band
-        (``None`` when every method failed). Ties go to the earlier method.
+        (``None`` when every method failed or the median is undefined, NaN,
+        for every method that ran). Ties go to the earlier method.
     criterion : str
         Key of :data:`~frfdecouple.interaction.MEASURES`.
     band : tuple of float or None
@@ -248,14 +250,23 @@ class Comparison:
         for r in self.rows:
             if r.error is not None:
                 lines.append(f"  {r.method}: not run: {r.error}")
-        if self.best is None:
+        if self.best is None and any(r.summary is not None for r in self.rows):
+            # the methods ran, the criterion is undefined (e.g. the RGA of a singular plant)
+            lines.append(f"best: no method (the median {self.criterion} is undefined for "
+                         "every method that ran)")
+        elif self.best is None:
             lines.append("best: no method (every method failed)")
         else:
             b = self.row(self.best)
             lines.append(f"best: {self.best} (median {self.criterion} "
                          f"{b.value(self.criterion):.3g})")
-            if self.best == "none":
+            square = self.frf is None or self.frf.n_out == self.frf.n_in
+            if self.best == "none" and square:
                 lines.append("  no decoupler beats the raw plant over this band")
+            elif self.best == "none":  # "none" of a non-square plant: its first r channels
+                n_ch = min(self.frf.n_out, self.frf.n_in) if self.frf is not None else 0
+                lines.append(f"  no decoupler beats the plant's first {n_ch} outputs and "
+                             f"inputs as they are (\"none\") over this band")
         n_warn = sum(len(r.warnings) for r in self.rows)
         if n_warn:
             lines.append(f"{n_warn} warning(s): " + "; ".join(
@@ -280,9 +291,11 @@ class Comparison:
                          f"{r.value('interaction_bound', 'p90'):.3g}", *medians,
                          f"{100 * r.summary.dominant_fraction:.0f}%", f"{r.cond_Ty:.3g}",
                          f"{r.cond_Tu:.3g}", f"{r.rel_error:.2g}"])
+        ran = any(r.summary is not None for r in self.rows)
         info = [["band", where], ["svd / static at", f"{self.at:g} Hz"],
                 ["best (median " + self.criterion + ")",
-                 self.best or "no method (every method failed)"]]
+                 self.best or ("no method (undefined for every method that ran)" if ran
+                               else "no method (every method failed)")]]
         return block("Comparison", table(info, numeric_from=2),
                      table(rows, header=head, numeric_from=2), self._figure())
 
@@ -344,12 +357,15 @@ def compare(
         Band in Hz (edges inclusive): the tensor fit band and the band of every
         interaction summary. Default every frequency.
     at : float, optional
-        Frequency in Hz for the SVD and static methods; default the grid
-        frequency nearest the band's geometric centre.
+        Frequency in Hz for the SVD and static methods, within the data (the
+        nearest grid frequency is used); default the grid frequency nearest
+        the band's geometric centre.
     methods : sequence of str
         Names in :data:`METHODS`: ``"tensor"`` (:func:`~frfdecouple.decouple`
         with ``decouple_options``), ``"svd"``, ``"static"``, ``"none"``
-        (identity). More can be added with :func:`register_method`.
+        (identity), ``"robust"`` (:func:`~frfdecouple.robust_decouple`
+        choosing by ``criterion``, so never worse than ``"none"`` on a square
+        plant). More can be added with :func:`register_method`.
     criterion : str
         Measure whose median over the band names the best method; one of
         ``"interaction_bound"`` (default, scaling invariant),
@@ -368,7 +384,8 @@ def compare(
     ------
     ValueError
         For an unknown method or criterion, an empty or duplicated method list,
-        ``band`` inside ``decouple_options``, or a band outside the data.
+        ``band`` inside ``decouple_options``, a band outside the data, or
+        ``at`` outside the data.
 
     Notes
     -----
@@ -397,7 +414,11 @@ def compare(
     frf = _coerce_frf(frf)
     if isinstance(methods, str):
         methods = (methods,)
-    methods = tuple(methods)
+    try:
+        methods = tuple(methods)
+    except TypeError:  # ("'int' object is not iterable")
+        raise TypeError(f"methods must be a sequence of method names, got {methods!r}"
+                        ) from None
     if not methods:
         raise ValueError("methods must name at least one method, got an empty sequence")
     unknown = [m for m in methods if m not in METHODS]
@@ -407,6 +428,10 @@ def compare(
         raise ValueError(f"methods must not repeat a name, got {list(methods)}")
     if criterion not in MEASURES:
         raise ValueError(f"criterion must be one of {list(MEASURES)}, got {criterion!r}")
+    if decouple_options is not None and not isinstance(decouple_options, Mapping):
+        # (a list failed in dict(): "cannot convert dictionary update sequence element #0")
+        raise TypeError(f"decouple_options must be a mapping (dict), got "
+                        f"{type(decouple_options).__name__}")
     opts = solver_options(decouple_options or {}, "decouple_options")
     if "band" in opts:
         raise ValueError("pass band to compare(band=...), not inside decouple_options")
@@ -416,6 +441,11 @@ def compare(
         at = _default_at(frf, band)
     else:
         at = check_real(at, "at", nonnegative=True)
+        lo, hi = float(frf.freq[0]), float(frf.freq[-1])
+        tol = 1e-9 * max(hi, 1.0)  # as svd_decouple and static_decouple check it
+        if at < lo - tol or at > hi + tol:  # (it failed every method that uses it, as a row)
+            raise ValueError(f"at = {at:g} Hz lies outside the data, which spans "
+                             f"{lo:g}-{hi:g} Hz")
     raw = None
     if frf.n_out == frf.n_in:
         raw = interaction_summary(frf, band, _quiet=True)
@@ -426,7 +456,11 @@ def compare(
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             try:
-                dec = METHODS[name](frf, band=band, at=at, options=opts)
+                if METHODS[name] is _robust:  # the search chooses by compare's criterion (by
+                    # rho(|E|) it was worse than "none" on the other criteria, 24 of 75 plants)
+                    dec = _robust(frf, band=band, at=at, options=opts, criterion=criterion)
+                else:
+                    dec = METHODS[name](frf, band=band, at=at, options=opts)
             except ValueError as exc:
                 seconds = time.perf_counter() - t0
                 rows.append(ComparisonRow(name, None, float("nan"), float("nan"), float("nan"),

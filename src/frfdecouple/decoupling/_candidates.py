@@ -37,7 +37,7 @@ from ._result import (
 from ._robust_result import Candidate
 from ._tensor import StackedFit, fit_tensor, stack_for_fit
 
-__all__ = ["SearchState", "identity_candidate", "tensor_candidates", "svd_candidate",
+__all__ = ["SearchState", "UNDEFINED", "identity_candidate", "tensor_candidates", "svd_candidate",
            "static_candidate", "refined_candidate", "band_centre", "weighted_plan",
            "WEIGHTED_GN_MAX_FLOPS", "WEIGHTED_FIT_MAX_FLOPS", "WEIGHTED_GN_MIN_ITER",
            "WEIGHTED_STEP_MAX_FLOPS", "WEIGHTED_ALS_MAX_BYTES", "WEIGHTED_ALS_SWEEPS",
@@ -109,6 +109,10 @@ RESTART_MIN_ITER = 10
 #: randomised compression are concerned (plants with ``n_out n_in > 4 (r + min(r, 10))``);
 #: the validation pages' plants use the Gram square root and are unchanged.
 SEARCH_REFINE_TOL = 1e-6
+
+
+#: Why a candidate whose median criterion is NaN over the band is rejected.
+UNDEFINED = "the criterion is undefined over the band"
 
 
 def _weighted_gn_flops(n_out: int, n_in: int, k_stacked: int, rank: int) -> float:
@@ -278,15 +282,27 @@ class SearchState:
         else:
             med, p90 = self.score(Ty, Tu)
         if rejected is None and (not cy <= self.max_cond or not cu <= self.max_cond):
-            rejected = (f"cond(Ty) = {cy:.3g}, cond(Tu) = {cu:.3g} > max_cond = "
-                        f"{self.max_cond:g}")
+            rejected = (f"cond(Ty) = {_cond_text(cy, self.max_cond)}, cond(Tu) = "
+                        f"{_cond_text(cu, self.max_cond)} > max_cond = {self.max_cond:g}")
         if rejected is None and math.isnan(med):
-            rejected = "the criterion is undefined over the band"
+            rejected = UNDEFINED
         for arr in (Ty, Tu):
             arr.setflags(write=False)
         row = Candidate(name, strategy, seed, med, p90, cy, cu, rejected, seconds, Ty, Tu)
         self.eq[name] = (Ty_n, Tu_n)
         return self._record(row)
+
+
+def _cond_text(c: float, max_cond: float) -> str:
+    """``c`` to 3 digits, or to as many as show it above ``max_cond`` when it is (3 digits
+    made "cond(Ty) = 3.1, ... > max_cond = 3.10319" of a condition just above the bound)."""
+    text = f"{c:.3g}"
+    if c > max_cond and not float(text) > max_cond:
+        for digits in range(4, 18):
+            text = f"{c:.{digits}g}"
+            if float(text) > max_cond:
+                break
+    return text
 
 
 # -- 1. the identity -------------------------------------------------------------------
@@ -539,7 +555,15 @@ def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
         opts, how = plan
         kw = {**fit_kw, **opts}
         capped = kw["max_iter"] < fit_kw["max_iter"] or kw["solver"] != fit_kw["solver"]
-    weighting, entry = _strategy_weighting(state, strategy, base_weighting)
+    try:
+        weighting, entry = _strategy_weighting(state, strategy, base_weighting)
+    except ValueError as exc:  # data the strategy cannot weight (a std zero everywhere): a
+        # row saying so, not an error that loses the candidates already fitted
+        why = str(exc).splitlines()[0]
+        state.add(f"tensor/{strategy}", strategy, seed, None, None, 0.0,
+                  rejected=f"not fitted: {why}")
+        notes.append(f"tensor/{strategy} was not fitted: {why}")
+        return
     init: Any = "gevd"
     warm = state.eq.get("tensor/none")
     if not cheap and warm is not None:
@@ -652,6 +676,18 @@ def _refine_start(L: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
     return np.moveaxis(transform_stack(L, H, R), 2, 0)
 
 
+#: Absolute margin (besides the relative 1e-6) by which the refinement must lower its start's
+#: median to be kept: the search's tie margin (``_robust._below``), so that on an exactly
+#: decoupled plant (medians of 1e-16) a refinement that did not move (0 iterations) is not
+#: kept, with a note that it "lowered" the median, for the rounding of its transforms.
+REFINE_MIN_GAIN = 1e-15
+
+
+def _lowers(med: float, start: float) -> bool:
+    """Whether the refinement's median ``med`` lowers its start's ``start`` enough to keep it."""
+    return med < start * (1 - 1e-6) - REFINE_MIN_GAIN
+
+
 def refined_candidate(state: SearchState, start: Candidate) -> tuple[Candidate, str]:
     """Direct refinement of ``Ty``, ``Tu`` from ``start``; returns the one to keep and a note.
 
@@ -681,14 +717,17 @@ def refined_candidate(state: SearchState, start: Candidate) -> tuple[Candidate, 
         med, p90 = state.score(*state.physical(Ty, Tu))
         cand = (alpha, Ty, Tu, med, p90)
         first = first or cand
-        if med < start.median * (1 - 1e-6) and p90 <= start.p90 * (1 + 1e-12):
+        if _lowers(med, start.median) and p90 <= start.p90 * (1 + 1e-12):
             chosen = cand
             break
     alpha, Ty, Tu, med, p90 = chosen or first or (1.0, Ty0, Tu0, start.median, start.p90)
-    improved = med < start.median * (1 - 1e-6)
+    improved = _lowers(med, start.median)
     not_worse = p90 <= start.p90 * (1 + 1e-12)
     reason = None
-    if not improved:
+    if not improved and med < start.median * (1 - 1e-6):  # only by the rounding of 1e-16
+        reason = (f"lowered the median below {start.name}'s by less than "
+                  f"{REFINE_MIN_GAIN:g}, the search's margin of a tie")
+    elif not improved:
         reason = f"did not lower the median below {start.name}'s"
     elif not not_worse:
         reason = f"raised the p90 above {start.name}'s {start.p90:.4g}"

@@ -21,9 +21,15 @@ from .._errors import check_bool, check_int, check_real, warn
 from ..control import check_loops_bandwidth
 from ..data import FRF, _check_band, _coerce_frf
 from ..interaction import MEASURES
-from ..preprocessing import STRATEGIES, applicable_strategies, integrator_factor
+from ..preprocessing import (
+    STRATEGIES,
+    applicable_strategies,
+    frequency_weight,
+    integrator_factor,
+)
 from ..solver import blas_threads_for
 from ._candidates import (
+    UNDEFINED,
     SearchState,
     identity_candidate,
     refined_candidate,
@@ -78,6 +84,12 @@ def _validate_options(frf: FRF, options: Mapping[str, Any] | None) -> dict[str, 
     if opts.get("solver", "gn") not in ("gn", "als"):
         raise ValueError(f"decouple_options['solver'] must be 'gn' or 'als', got "
                          f"{opts['solver']!r}")
+    # checked here as decouple checks them (every tensor fit failed with a bad value, and a
+    # classical candidate won by default; a tol of the wrong type escaped from the first fit)
+    if "max_iter" in opts:
+        check_int(opts["max_iter"], "decouple_options['max_iter']", minimum=1)
+    if "tol" in opts:
+        check_real(opts["tol"], "decouple_options['tol']", nonnegative=True)
     return opts
 
 
@@ -86,6 +98,11 @@ def _check_strategies(frf: FRF, strategies: Any) -> tuple[str, ...]:
         return applicable_strategies(frf)
     if isinstance(strategies, str):
         strategies = (strategies,)
+    if isinstance(strategies, (set, frozenset)):  # no order of its own (a string set's order
+        # changes with the hash seed, and with it the candidates' order and warm starts)
+        order = list(STRATEGIES)
+        strategies = sorted(strategies, key=lambda n: (order.index(n) if n in order
+                                                       else len(order), repr(n)))
     try:
         names = tuple(strategies)
     except TypeError:
@@ -163,7 +180,8 @@ def robust_decouple(
     2. the tensor decoupling (:func:`frfdecouple.decouple`) with each
        weighting strategy, started from the algebraic (GEVD) initialisation
        (the per-entry strategies ``"relative"``, ``"std"`` and
-       ``"coherence"`` from the unweighted fit ``"none"`` when it ran), plus
+       ``"coherence"`` from the unweighted fit ``"none"`` when it ran before
+       them: the strategies are fitted in the order given), plus
        ``restarts`` random restarts (seeds ``seed + 1, ...``) for the
        strategies whose fit is cheap (``"none"``, ``"slice"``) and for any
        other whose first fit did not converge or returned nearly
@@ -194,7 +212,8 @@ def robust_decouple(
     (ties go to the earlier one, so the identity wins ties). For a square
     plant the identity is admissible, so the result is never worse than the
     raw plant on the criterion over the band; the notes say so plainly when
-    the identity wins.
+    the identity wins, and name the candidate with the lowest median that
+    ``max_cond`` rejected when it beat the chosen one.
 
     Parameters
     ----------
@@ -227,7 +246,9 @@ def robust_decouple(
     strategies : sequence of str, optional
         Weighting strategies (:func:`frfdecouple.weighting_strategies`); default
         every one the data support (``"std"`` needs ``frf.std``,
-        ``"coherence"`` needs ``frf.coherence``). May be empty.
+        ``"coherence"`` needs ``frf.coherence``). May be empty. A set (no
+        order of its own) is taken in the order of
+        :func:`~frfdecouple.weighting_strategies`.
     restarts : int
         Random restarts per strategy (see above), ``0 <= restarts <= 20``.
     max_cond : float
@@ -251,7 +272,9 @@ def robust_decouple(
         decoupling is returned as ``block_decoupling`` when its median block
         interaction is below the diagonal result's median ``rho(|E|)`` by the
         factor ``BLOCK_GAIN`` (so it is never worse than the result it
-        would replace), and ``block_reason`` says what was decided and why.
+        would replace), and ``block_reason`` says what was decided and why
+        (also where ``suggest_blocks`` cannot run: a plant of one channel, a
+        band too short for the block fits; ``blocks`` is then ``None``).
         ``best`` stays the diagonal result.
     progress : callable, optional
         ``progress(done, total, name)`` after each candidate is recorded:
@@ -276,8 +299,11 @@ def robust_decouple(
         support, bad ``decouple_options``, a band outside the data, a plant
         that is all zero over the band, no candidate at all (a plant without the
         identity candidate, ``strategies=()`` and ``classical=False``), or when
-        every candidate is rejected (possible only without the identity, i.e. for
-        non-square plants: raise ``max_cond``).
+        every candidate is rejected (without the identity, i.e. for non-square
+        plants: raise ``max_cond``; with it, only where the criterion is
+        undefined, NaN, for the raw plant too, such as ``"rga_number"`` of a
+        singular plant or ``"loops"`` with a zero output: choose another
+        criterion).
     TypeError
         For arguments of the wrong type.
 
@@ -343,10 +369,14 @@ def robust_decouple(
     classical = check_bool(classical, "classical")
     seed = check_int(seed, "seed", minimum=0)
     opts = _validate_options(frf, decouple_options)
+    f_band = frf.freq if band is None else frf.freq[frf.band_mask(*band)]
     if opts["integrator"] < 0:  # undefined at a 0 Hz bin: refused as decouple refuses it (every
         # tensor candidate failed with it, and a classical decoupler won by default)
-        integrator_factor(frf.freq if band is None else frf.freq[frf.band_mask(*band)],
-                          opts["integrator"])
+        integrator_factor(f_band, opts["integrator"])
+    if opts.get("weighting") is not None:  # as decouple checks it on the band: a weighting
+        # that is negative, NaN, of the wrong shape or zero everywhere failed every tensor fit
+        # ("fit failed: ..." rows), and a classical decoupler won by default
+        frequency_weight(f_band, opts["weighting"])
     if blocks not in (None, "auto"):
         raise ValueError(f"blocks must be None or 'auto' (block sizes are given to "
                          f"decouple_blocks), got {blocks!r}")
@@ -385,8 +415,10 @@ def _search(frf: FRF, band: tuple[float, float] | None, criterion: str, names: t
     state = SearchState(frf, band, criterion, max_cond, progress=progress, expected=expected,
                         bandwidth=bandwidth)
     if int(state.mask.sum()) < max(2, rank):
-        raise ValueError(f"band {band} contains {int(state.mask.sum())} frequencies; a rank-"
-                         f"{rank} search needs at least {max(2, rank)}")
+        n = int(state.mask.sum())
+        where = "the data hold" if band is None else f"band {band} Hz contains"
+        raise ValueError(f"{where} {n} frequenc{'y' if n == 1 else 'ies'}; a rank-{rank} "
+                         f"search needs at least {max(2, rank)}")
     if state.band_all_zero():  # as decouple refuses it
         raise ValueError("H is all zero over the band: there is nothing to decouple (every "
                          "candidate would fail and the identity win by default)")
@@ -405,6 +437,13 @@ def _search(frf: FRF, band: tuple[float, float] | None, criterion: str, names: t
         tensor_candidates(state, strategy, rank=rank, base_weighting=opts.get("weighting"),
                           fit_kw=fit_kw, solver_chosen="solver" in opts, seed=seed,
                           restarts=restarts, notes=notes, iter_chosen="max_iter" in opts)
+    fitted = [c for c in state.rows if c.strategy in names]
+    if fitted and all(c.Ty is None for c in fitted):  # said once, not only row by row
+        why = "; ".join(dict.fromkeys(c.rejected or "" for c in fitted))
+        left = " and ".join([w for w, on in (("the identity", square),
+                                             ("the classical decouplers", classical)) if on])
+        notes.append(f"no tensor fit could be computed ({why}): the candidates are "
+                     f"{left or 'none'}")
     # 3. the classical decouplers
     if classical:
         svd_candidate(state, rank)
@@ -413,8 +452,10 @@ def _search(frf: FRF, band: tuple[float, float] | None, criterion: str, names: t
     best = _pick(state.rows) if bandwidth is None else _pick_loops(state)
     if best is None:
         reasons = "; ".join(f"{c.name}: {c.rejected}" for c in state.rows)
+        # the identity is rejected only where the criterion is undefined (NaN) for it
+        other = " / criterion" if any(c.rejected == UNDEFINED for c in state.rows) else ""
         raise ValueError(f"every candidate was rejected ({reasons}); raise max_cond (now "
-                         f"{max_cond:g}) or change the band / rank")
+                         f"{max_cond:g}) or change the band / rank{other}")
     # 4. the refinement
     if bandwidth is not None:
         if refine and rank >= 2:
@@ -424,6 +465,12 @@ def _search(frf: FRF, band: tuple[float, float] | None, criterion: str, names: t
     elif refine and rank >= 2 and math.isfinite(best.median):
         best, note = refined_candidate(state, best)
         notes.append(note)
+    elif refine and rank >= 2:
+        notes.append(f"the direct refinement was skipped: the median {criterion} of "
+                     f"{best.name}, its start, is {best.median:g}, which it cannot lower")
+    if refine and rank < 2:
+        notes.append("the direct refinement was skipped: a decoupling to one channel has no "
+                     "interaction to lower")
 
     seconds = time.perf_counter() - t_start
     return _finish(state, best, notes, seconds, opts, names, restarts, refine, classical, seed)
@@ -506,8 +553,32 @@ def _finish(state: SearchState, best: Candidate, notes: list[str], seconds: floa
     if ident is not None:
         head += f"; raw plant {raw_med:.4g} (p90 {raw_p90:.4g})"
     lines = [head]
-    if best.name == "identity":
+    if not math.isfinite(best.median) and state.bandwidth is None:
+        # a zero diagonal element makes the criterion infinite: the plant is not decoupled
+        lines.append(
+            f"no admissible candidate has a finite median {state.criterion} over {where}: it "
+            f"is infinite wherever a diagonal element of the decoupled plant is zero (a zero "
+            f"output or input channel makes it so for every transform kept by max_cond); "
+            f"{best.name} won by the order of the candidates, not because the plant is "
+            f"decoupled (a decoupling to fewer channels, decouple_options={{'rank': ...}}, "
+            f"may be what this plant needs)")
+    # the best candidate max_cond rejected, when it beat the chosen one's median
+    better = None
+    if state.bandwidth is None and math.isfinite(best.median):
+        for c in state.rows:
+            if (c.rejected is not None and c.rejected.startswith("cond(Ty) = ")
+                    and _below(c.median, best.median if better is None else better.median)):
+                better = c
+    if better is None and best.name == "identity" and math.isfinite(best.median):
         lines.append(f"the identity won: {IDENTITY_NOTE}")
+    elif best.name == "identity" and better is not None:  # IDENTITY_NOTE would not be true
+        lines.append("the identity won: no admissible candidate lowers the criterion over "
+                     "this band (a transform max_cond rejected does)")
+    if better is not None:
+        lines.append(f"{better.name} reached a lower median {state.criterion} "
+                     f"({better.median:.4g}) but was rejected: {better.rejected}; raise "
+                     f"max_cond to admit transforms that ill-conditioned (they amplify sensor "
+                     f"noise or actuator effort)")
     lines += notes
     lines.append("the search equilibrated the channels by diagonal scalings first, so its choice "
                  "does not depend on their units; the table's cond values are in those units")

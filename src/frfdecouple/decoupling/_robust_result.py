@@ -104,8 +104,9 @@ class RobustResult:
     band : tuple of float or None
         The band in Hz (edges inclusive); ``None``: every frequency.
     raw_median, raw_p90 : float
-        The criterion of the raw plant over the band (NaN for a non-square
-        plant, where it is not defined).
+        The criterion of the raw plant over the band (NaN where the identity
+        is not a candidate: a non-square plant, or a rank below the plant's
+        size, where it is not defined).
     seconds : float
         Wall-clock time of the whole search.
     output_scaling, input_scaling : ndarray
@@ -113,7 +114,9 @@ class RobustResult:
         (the equilibrated plant is ``D_out H D_in``).
     blocks : BlockSuggestion or None
         With ``blocks="auto"``: the block structure suggested, with its
-        evidence (``None`` otherwise).
+        evidence (``None`` otherwise, and where no structure could be
+        suggested: a plant of one channel, a band too short for the block
+        fits; ``block_reason`` says which).
     block_decoupling : BlockDecoupling or None
         The block decoupling, when it beat the diagonal result (see
         ``block_reason``).
@@ -239,7 +242,11 @@ class RobustResult:
         c = self.chosen_candidate
         where = "all frequencies" if self.band is None else \
             f"{self.band[0]:g}-{self.band[1]:g} Hz"
-        head = [["chosen", self.chosen], ["criterion", f"median {self.criterion} over {where}"],
+        crit = f"median {self.criterion} over {where}"
+        if self.criterion == "loops":  # scored on the whole grid, whatever the band
+            crit = (f"loops at {self.best.options.get('bandwidth'):g} Hz: median rho(E T~) "
+                    "over the whole grid")
+        head = [["chosen", self.chosen], ["criterion", crit],
                 ["chosen median / p90", f"{c.median:.4g} / {c.p90:.4g}"]]
         if not math.isnan(self.raw_median):
             head.append(["raw plant median / p90", f"{self.raw_median:.4g} / {self.raw_p90:.4g}"])
@@ -262,13 +269,16 @@ class RobustResult:
         frf = self.best.frf
         mask = np.ones(frf.n_freq, bool) if self.band is None else frf.band_mask(*self.band)
         f = frf.freq[mask]
+        # criterion="loops" has no per-frequency measure of its own here: rho(|E|), the
+        # refinement's surrogate (criterion_values refused "loops" and the display failed)
+        measure = "interaction_bound" if self.criterion == "loops" else self.criterion
         lines = {}
         if frf.n_out == frf.n_in == self.best.rank:
-            lines["raw"] = criterion_values(FRF(f, frf.H[:, :, mask]), self.criterion)
+            lines["raw"] = criterion_values(FRF(f, frf.H[:, :, mask]), measure)
         G = self.best.decoupled.H[:, :, mask]
-        lines[f"chosen: {self.chosen}"] = criterion_values(FRF(f, G), self.criterion)
+        lines[f"chosen: {self.chosen}"] = criterion_values(FRF(f, G), measure)
         lines = {k: v for k, v in lines.items() if np.any(np.isfinite(v) & (v > 0))}
-        label = "rho(|E|)" if self.criterion == "interaction_bound" else self.criterion
+        label = "rho(|E|)" if measure == "interaction_bound" else measure
         return line_figure(f, lines, ylabel=label) if lines else ""
 
     def to_csv(self, path: str | os.PathLike[str], *, force: bool = True) -> None:
