@@ -371,3 +371,20 @@ def test_weighted_grouping_scores_stay_within_their_budget(monkeypatch) -> None:
     assert scored and not any(scored)  # above it: the unweighted problem of the start
     assert p.largest_angle(d.Ty, d.Tu, d.blocks) < 0.01
     assert d.rel_error <= ref.rel_error * (1 + 1e-6)
+
+
+def test_the_sets_search_keeps_no_refinement_for_a_rounding_level_change() -> None:
+    """Two exact sets: robust_decouple_sets kept "refined (nominal/robust)" for a worst-set
+    median of 2.504e-15 -> 2.131e-15, the rounding of its transforms (no absolute margin);
+    it now applies robust_decouple's rule (a gain of at least 1e-15 as well)."""
+    rng = np.random.default_rng(2)
+    Ty, Tu = rng.standard_normal((3, 3)), rng.standard_normal((3, 3))
+    f = np.linspace(1.0, 100.0, 60)
+    sets = []
+    for _ in range(2):
+        p = rng.uniform(2.0, 80.0, 3)
+        S = 1.0 / (1.0 + 1j * f[None, :] / p[:, None])
+        sets.append(fd.FRF(f, np.einsum("im,mf,mj->ijf", Ty, S, Tu, optimize=True)))
+    r = fd.robust_decouple_sets(sets)
+    assert r.chosen == "nominal/robust"
+    assert max(r.best.median) < 1e-13

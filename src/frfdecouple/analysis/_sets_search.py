@@ -28,6 +28,7 @@ from .._errors import (
 
 # -- names of other layers, in one place (issue 11 moves some of them) ---------------------
 from ..data import FRF
+from ..decoupling._candidates import _lowers
 from ..decoupling._classical import static_decouple, svd_decouple
 from ..decoupling._refine import _in_safe_range, refine_transforms
 from ..decoupling._result import Decoupling, _norm, normalise, transform_inverse
@@ -892,7 +893,7 @@ def _refine_sets(sets: Sequence[FRF], start: SetCandidate, band: tuple[float, fl
         Ty, Tu, _ = normalise(Ty, Tu)
         cand = scored(name, Ty, Tu, t0)
         first = first or cand
-        if cand.rejected is None and key(cand) < key(start) * (1 - 1e-6):
+        if cand.rejected is None and _lowers(key(cand), key(start)):  # robust_decouple's rule
             cands.append(cand)
             how = "" if alpha == 1.0 else f" ({alpha:g} of the way to the optimum)"
             return (f"direct refinement over every set's band from {start.name}{how} lowered "
