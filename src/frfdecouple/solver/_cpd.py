@@ -14,7 +14,7 @@ import numpy as np
 
 from .._errors import as_float_array, check_finite, check_int, check_real
 from .._scaling import pow2_unit, pow2_unit_outside
-from ._als import als
+from ._als import als, symmetric_gram
 from ._diagnostics import Outcome, khatri_rao
 from ._gn import UnweightedData, WeightedData, _one_blas_thread, lm_vp, unit_columns
 from ._init import gevd_init, random_init, svd_init
@@ -97,7 +97,8 @@ class CPDResult:
 
 
 def _validate(X: Any, rank: Any, weights: Any, method: Any, init: Any, max_iter: Any,
-              tol: Any) -> tuple[np.ndarray, int, np.ndarray | None, float]:
+              tol: Any, callback: Any = None
+              ) -> tuple[np.ndarray, int, np.ndarray | None, float, Any]:
     X = as_float_array(X, "X")
     if X.ndim != 3:
         raise ValueError(f"X must be a real 3-way array (I, J, K), got {X.ndim}-D shape {X.shape}")
@@ -111,12 +112,22 @@ def _validate(X: Any, rank: Any, weights: Any, method: Any, init: Any, max_iter:
     rank = check_int(rank, "rank", minimum=1)
     if method not in ("gn", "als"):
         raise ValueError(f"method must be 'gn' or 'als', got {method!r}")
-    if not (init in ("gevd", "svd", "random") or isinstance(init, (tuple, list))):
+    # a string compared with the names, not ``init in (...)``: an array given as init made
+    # that comparison elementwise and numpy raised "the truth value of an array is ambiguous"
+    if not ((isinstance(init, str) and init in ("gevd", "svd", "random"))
+            or isinstance(init, (tuple, list))):
+        what = (f"an array of shape {np.shape(init)}" if isinstance(init, np.ndarray)
+                else repr(init))
         raise ValueError(
-            f"init must be 'gevd', 'svd', 'random' or a tuple of factors (A, B[, C]), got {init!r}"
+            f"init must be 'gevd', 'svd', 'random' or a tuple of factors (A, B[, C]), got {what}"
         )
     check_int(max_iter, "max_iter", minimum=1)
     check_real(tol, "tol", nonnegative=True)
+    if callback is not None and not callable(callback):
+        raise TypeError(f"callback must be callable (iteration, rel_error), got "
+                        f"{type(callback).__name__}")
+    if isinstance(init, (tuple, list)):
+        init = _given_factors(init, X.shape, rank)
     W = None
     if weights is not None:
         W = as_float_array(weights, "weights")
@@ -125,10 +136,38 @@ def _validate(X: Any, rank: Any, weights: Any, method: Any, init: Any, max_iter:
         check_finite(W, "weights")
         if np.any(W < 0):
             raise ValueError("weights must be non-negative")
-        if not np.any(W * X):
+        # entry by entry, not W * X: the product underflows to zero (weights of 1e-200 on
+        # data of 1e-200 were refused as leaving nothing to fit) or overflows, while the fit
+        # itself handles such units by exact scaling
+        if not np.any((W != 0) & (X != 0)):
             raise ValueError("weights * X is all zero: the weights leave nothing to fit")
         X = np.ascontiguousarray(X)
-    return np.ascontiguousarray(X), rank, W, max(hi, -lo)
+    return np.ascontiguousarray(X), rank, W, max(hi, -lo), init
+
+
+def _given_factors(init: Any, shape: tuple[int, ...], rank: int
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """The start ``(A, B)`` of ``init=(A, B)`` or ``(A, B, C)``, checked: real, finite, of
+    shapes ``(I, rank)``, ``(J, rank)`` (and ``(K, rank)`` for ``C``, which is checked but
+    not used: the fit eliminates ``C``, recomputed from ``A`` and ``B``)."""
+    if len(init) not in (2, 3):
+        raise ValueError("init factors must be (A, B) or (A, B, C)")
+    I, J, K = shape
+    A0 = as_float_array(init[0], "init A")
+    B0 = as_float_array(init[1], "init B")
+    if A0.shape != (I, rank) or B0.shape != (J, rank):
+        raise ValueError(
+            f"init factors must have shapes {(I, rank)} and {(J, rank)}, got "
+            f"{A0.shape} and {B0.shape}"
+        )
+    check_finite(A0, "init A")
+    check_finite(B0, "init B")
+    if len(init) == 3:
+        C0 = as_float_array(init[2], "init C")
+        if C0.shape != (K, rank):
+            raise ValueError(f"init C must have shape {(K, rank)}, got {C0.shape}")
+        check_finite(C0, "init C")
+    return _given_start(A0, "init A"), _given_start(B0, "init B")
 
 
 def _compress(X: np.ndarray, rank: int, rng: np.random.Generator
@@ -172,7 +211,19 @@ def _compress(X: np.ndarray, rank: int, rng: np.random.Generator
         e = np.zeros(m)
         pos = d > 0
         if pos.any():  # exponents relative to the largest row: balanced data unchanged
-            e[pos] = np.round(0.5 * np.log2(d[pos] / d[pos].max()))
+            dp = d[pos]
+            ratio = dp / dp.max()
+            # a ratio below the normal range (rows more than about 1e150 apart) underflowed
+            # to 0 and gave log2 = -inf, an infinite scaling and NaN for eigh ("Eigenvalues
+            # did not converge"): there, the difference of the logarithms
+            far = ratio < np.finfo(float).tiny
+            if far.any():
+                ratio[far] = 1.0
+                lg = np.log2(ratio)
+                lg[far] = np.log2(dp[far]) - np.log2(dp.max())
+            else:
+                lg = np.log2(ratio)
+            e[pos] = np.round(0.5 * lg)
         s = np.exp2(-e)  # powers of two: the scaling itself is exact
         w, V = np.linalg.eigh(G * s[:, None] * s[None, :])
         core = (V * np.sqrt(np.clip(w, 0.0, None))) / s[:, None]
@@ -329,7 +380,7 @@ def _run(X: Any, rank: int, *, weights: Any, init: Any, method: Any, max_iter: A
          explicit_error: bool, refine_tol: float) -> CPDResult:
     """:func:`cpd` after its signature: the checks, the range scaling and the fit."""
     t0 = time.perf_counter()
-    X, rank, W, top = _validate(X, rank, weights, method, init, max_iter, tol)
+    X, rank, W, top, init = _validate(X, rank, weights, method, init, max_iter, tol, callback)
     seed = check_int(seed, "seed", minimum=0)
     unit = _range_scale(X, top)
     if unit != 1.0:  # data whose squares under/overflow: solve on 2^k X, exact scaling
@@ -346,6 +397,47 @@ def _run(X: Any, rank: int, *, weights: Any, init: Any, method: Any, max_iter: A
         A, B, C = res.factors
         res = dataclasses.replace(res, factors=(A, B, C * unit))
     return res
+
+
+#: A Gauss-Newton fit from the GEVD start whose relative error on the full data ends between
+#: these bounds (data that match a rank-r CPD to better than about sqrt(eps), above the
+#: rounding floor) is retried from the GEVD start of the data themselves (see :func:`_cpd`);
+#: a weighted fit ending below the upper bound gets the exact least-squares ``C``
+#: (:func:`_unridged_C`). Measured data lie far above (their noise), exact CPD data at the
+#: floor normally: only fits stalled by a lossy core or the solver's ridge are affected.
+EXACT_RETRY_ABOVE = 1e-13
+EXACT_RETRY_BELOW = 1e-8
+
+
+def _unridged_C(X: np.ndarray, W: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray
+                ) -> np.ndarray:
+    """The weighted least-squares ``C`` for ``A``, ``B`` without the solver's ridge, when its
+    weighted residual is lower than that of ``C`` (else ``C``).
+
+    The weighted solvers regularise each frequency row's ``r x r`` normal equations by
+    ``1e-13`` of their trace (so that a row of zero weights stays solvable), which bounds a
+    weighted fit of exact CPD data at about ``1e-13`` (``2e-13`` for weights of one, against
+    ``5e-16`` unweighted; ALS never met its tolerance there). Here each row is solved by the
+    pseudo-inverse of its Gram matrix (eigenvalues below ``r eps`` of the largest cut): the
+    minimum-norm solution, zero for a row without weight.
+    """
+    I, J, K = X.shape
+    r = A.shape[1]
+    M = khatri_rao(A, B)
+    W2 = (W * W).reshape(I * J, K)
+    G = symmetric_gram(np.ascontiguousarray(W2.T), M)  # (K, r, r)
+    rhs = (W2 * X.reshape(I * J, K)).T @ M  # (K, r)
+    w, V = np.linalg.eigh(G)
+    keep = w > (r * np.finfo(float).eps) * w[:, -1:]
+    inv = np.where(keep, 1.0 / np.where(keep, w, 1.0), 0.0)
+    Cu = np.einsum("kab,kb,kcb,kc->ka", V, inv, V, rhs, optimize=True)
+
+    if not np.all(np.isfinite(Cu)):
+        return C
+    W3 = W.reshape(I * J, K)
+    s_u, unit_u = _sum_squares(W3 * (M @ Cu.T - X.reshape(I * J, K)))
+    s_c, unit_c = _sum_squares(W3 * (M @ C.T - X.reshape(I * J, K)))
+    return Cu if s_u * (unit_u / unit_c) ** 2 < s_c else C
 
 
 def _weight_scale(W: np.ndarray, X: np.ndarray, top_x: float) -> float:
@@ -440,22 +532,10 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
          t0: float, explicit_error: bool = True, refine_tol: float = REFINE_TOL
          ) -> CPDResult:
     rng = np.random.default_rng(seed)
-    I, J, K = X.shape
 
     def start(T: np.ndarray) -> tuple[np.ndarray, np.ndarray, str]:
-        if isinstance(init, (tuple, list)):
-            if len(init) not in (2, 3):
-                raise ValueError("init factors must be (A, B) or (A, B, C)")
-            A0 = as_float_array(init[0], "init A")
-            B0 = as_float_array(init[1], "init B")
-            if A0.shape != (I, rank) or B0.shape != (J, rank):
-                raise ValueError(
-                    f"init factors must have shapes {(I, rank)} and {(J, rank)}, got "
-                    f"{A0.shape} and {B0.shape}"
-                )
-            check_finite(A0, "init A")
-            check_finite(B0, "init B")
-            return _given_start(A0, "init A"), _given_start(B0, "init B"), "given"
+        if isinstance(init, tuple):  # checked and copied by _given_factors
+            return init[0], init[1], "given"
         if init == "gevd":
             got = gevd_init(T, rank, rng)
             if got is not None:
@@ -520,6 +600,23 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
             history.extend(ref.history[1:])
             converged = converged and (ref.converged or ref.n_iter < budget)
             last = ref.history[-1] ** 2 * max(den, 1e-300)  # 2 f of its last evaluation
+            if used == "gevd" and EXACT_RETRY_ABOVE < ref.history[-1] < EXACT_RETRY_BELOW:
+                # data matching a rank-r CPD to better than sqrt(eps) whose fit stalled
+                # above the rounding floor: the core (the Gram root squares the data's
+                # spread: one frequency slice 1e6 times the others left the others fitted
+                # to 4e-6, "converged" at 0 iterations) gave a start the refinement could
+                # not correct (its Gauss-Newton system loses the same digits). Retried from
+                # the algebraic start of the data themselves, the better fit kept.
+                got = gevd_init(X, rank, rng)
+                if got is not None:
+                    alt = lm_vp(full, got[0], got[1], max_iter=max(0, max_iter - n_iter),
+                                tol=tol, callback=callback)
+                    if alt.history[-1] < ref.history[-1]:
+                        A, B, C = alt.A, alt.B, alt.C
+                        n_iter += alt.n_iter
+                        history.extend(alt.history)
+                        converged = alt.converged
+                        last = alt.history[-1] ** 2 * max(den, 1e-300)
         elif explicit_error:
             C = full.project_C(A, B)
         else:  # C and the objective in one pass (evaluate: the same solve as project_C)
@@ -530,6 +627,8 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
         res2 = full.residual_norm2(A, B, C) if explicit_error else last
     ratio_unit = 1.0
     if W is not None:
+        if history[-1] < EXACT_RETRY_BELOW:
+            C = _unridged_C(X, W, A, B, C)
         E = X - (khatri_rao(A, B) @ C.T).reshape(X.shape)
         res2, unit_r = _sum_squares(W * E)
         den, unit_d = _sum_squares(W * X)  # > 0: _validate refuses W * X all zero

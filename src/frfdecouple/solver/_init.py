@@ -62,9 +62,44 @@ def gevd_init(T: np.ndarray, r: int, rng: np.random.Generator, n_try: int = 3
     # Tp = T x1 U1^T x2 U2^T, (r, r, K), by two matrix products
     T1 = (U1.T @ T.reshape(I, J * K)).reshape(r, J, K)
     Tp = np.ascontiguousarray((T1.transpose(0, 2, 1) @ U2).transpose(0, 2, 1))
+    T3 = T.reshape(I * J, K)
+    best = _pencil_start(T, T3, U1, Tp, np.ones(r), r, rng, n_try)
+    if best is None:
+        # every pencil failed (infinite or complex eigenvalues, a singular basis): retried
+        # once on Tp with its mode-1 and mode-2 slices brought to comparable norms by
+        # exact powers of two (the pencil's eigenvalues are unchanged, its eigenvectors
+        # scaled). QZ's backward error is eps times the pencil's norm, so a sensor (or
+        # actuator) 1e16 times larger than another drowned the small one's rows: exact
+        # rank-2 data fell back to the SVD start and stopped there at 43 % error.
+        d1 = _balancing(np.sqrt(np.einsum("ijk,ijk->i", Tp, Tp)))
+        d2 = _balancing(np.sqrt(np.einsum("ijk,ijk->j", Tp, Tp)))
+        Tb = Tp * d1[:, None, None] * d2[None, :, None]
+        best = _pencil_start(T, T3, U1, Tb, d1, r, rng, n_try, T1=T1.reshape(r, J * K))
+    if best is None:
+        return None
+    return best[1], best[2]
+
+
+def _balancing(norms: np.ndarray) -> np.ndarray:
+    """Powers of two that bring positive ``norms`` near the largest (1 for a zero norm)."""
+    out = np.ones(norms.shape)
+    pos = norms > 0
+    if pos.any():
+        out[pos] = np.exp2(-np.round(np.log2(norms[pos]) - np.log2(norms[pos].max())))
+    return out
+
+
+def _pencil_start(T: np.ndarray, T3: np.ndarray, U1: np.ndarray, Tp: np.ndarray,
+                  d1: np.ndarray, r: int, rng: np.random.Generator, n_try: int,
+                  T1: np.ndarray | None = None
+                  ) -> tuple[float, np.ndarray, np.ndarray] | None:
+    """The best start ``(err, A, B)`` of up to ``n_try`` pencils of ``Tp`` (``None``: all
+    failed). ``T1``: ``None`` for ``Tp`` as projected; else ``Tp`` is balanced, ``d1`` the
+    scaling of its first mode (undone on ``A``) and ``T1`` the ``(r, J K)`` projection
+    ``U1^T T`` the slices that give ``B`` are solved from."""
+    I, J, K = T.shape
     _, _, Vt = np.linalg.svd(Tp.reshape(r * r, K), full_matrices=False)
     V = Vt[: min(r, K)].T  # dominant frequency-mode directions (K, <=r)
-    T3 = T.reshape(I * J, K)
     best: tuple[float, np.ndarray, np.ndarray] | None = None
     for t in range(n_try):
         if t == 0 and V.shape[1] >= 2:
@@ -85,8 +120,13 @@ def gevd_init(T: np.ndarray, r: int, rng: np.random.Generator, n_try: int = 3
             Asmall = np.linalg.inv(Xr.T)
         except np.linalg.LinAlgError:
             continue
-        A = U1 @ Asmall
-        R = (np.linalg.pinv(A) @ T.reshape(I, J * K)).reshape(r, J, K)
+        if T1 is None:
+            A = U1 @ Asmall
+            R = (np.linalg.pinv(A) @ T.reshape(I, J * K)).reshape(r, J, K)
+        else:  # balanced: A's columns can be nearly parallel (a row 1e16 times the others),
+            # so pinv(A) would cut them; the same slices from the balanced small problem
+            A = U1 @ (Asmall / d1[:, None])
+            R = np.linalg.solve(Asmall, d1[:, None] * T1).reshape(r, J, K)
         u, sv, vt = np.linalg.svd(R, full_matrices=False)  # batched over the r slices
         B = (u[:, :, 0] * sv[:, :1]).T
         Cm = vt[:, 0, :].T
@@ -96,9 +136,7 @@ def gevd_init(T: np.ndarray, r: int, rng: np.random.Generator, n_try: int = 3
             best = (err, A, B)
         if t == 0 and np.all(np.abs(w.imag) <= 1e-12 * np.abs(w)):
             break  # a real spectrum: the deterministic pencil is well posed
-    if best is None:
-        return None
-    return best[1], best[2]
+    return best
 
 
 def svd_init(T: np.ndarray, r: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
