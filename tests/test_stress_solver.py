@@ -11,7 +11,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from frfdecouple.solver import cpd, reconstruct
+from frfdecouple import FRF
+from frfdecouple.preprocessing import (
+    equilibrate,
+    stack_real_imag,
+    strategy_weights,
+    unstack_real_imag,
+)
+from frfdecouple.solver import btd, congruence, core_consistency, cpd, khatri_rao, reconstruct
 
 
 def planted(shape: tuple[int, int, int], r: int, seed: int = 0
@@ -131,3 +138,156 @@ def test_cpd_weighted_fit_of_exact_data_reaches_the_rounding_floor(shape, r) -> 
         assert res.rel_error < 1e-14
         assert rel_error_of(X, res.factors, weights) == pytest.approx(res.rel_error, rel=0.1,
                                                                       abs=1e-15)
+
+
+# -- the diagnostics ------------------------------------------------------------------------
+A0, B0, C0 = F0
+
+
+def test_reconstruct_refuses_factors_of_different_ranks() -> None:
+    # B with one column was broadcast against A's two: a wrong tensor, silently
+    with pytest.raises(ValueError, match=r"same number of columns \(the rank\), got A \(3, 2\), "
+                                         r"B \(4, 1\), C \(50, 2\)"):
+        reconstruct((A0, B0[:, :1], C0))
+    with pytest.raises(TypeError, match=r"factors must be a sequence of 3 matrices"):
+        reconstruct((A0, B0))
+    with pytest.raises(ValueError, match=r"A must be a 2-D matrix"):
+        khatri_rao(np.ones(2), np.ones(3))
+    # lists are array-likes (they raised "list indices must be integers")
+    assert reconstruct([[[1.0]], [[2.0]], [[3.0]]]).tolist() == [[[6.0]]]
+    assert khatri_rao([[1.0, 2.0]], [[3.0, 4.0]]).tolist() == [[3.0, 8.0]]
+
+
+def test_khatri_rao_matches_its_definition() -> None:
+    M = khatri_rao(A0, B0)
+    assert np.array_equal(M[1 * 4 + 2], A0[1] * B0[2])
+    assert np.allclose(M @ C0.T, X0.reshape(12, 50), rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("args, exc, match", [
+    ((np.where(X0 > 2, np.nan, X0), F0), ValueError, r"X contains 5 non-finite"),  # gave nan
+    ((X0 + 1j, F0), TypeError, r"X must be real"),  # discarded Im H: 102 %
+    ((X0[0], F0), ValueError, r"X must be a real 3-way array"),
+    ((X0, (A0[:2], B0, C0)), ValueError, r"factors' rows 2, 4, 50 must match X's shape"),
+    ((X0, (A0, B0[:, :1], C0)), ValueError, r"same number of columns"),  # IndexError
+    ((X0, (A0, B0)), TypeError, r"sequence of 3 matrices"),
+])
+def test_core_consistency_refuses_bad_input(args, exc, match) -> None:
+    with pytest.raises(exc, match=match):
+        core_consistency(*args)
+
+
+@pytest.mark.parametrize("shape, r", [((3, 4, 50), 2), ((5, 6, 100), 5), ((3, 3, 6), 2),
+                                      ((1, 1, 5), 1)])
+@pytest.mark.parametrize("scale", [1.0, 1e-300, 1e300])
+def test_core_consistency_of_an_exact_cpd_is_100(shape, r, scale) -> None:
+    X, (A, B, C) = planted(shape, r, seed=3)
+    assert core_consistency((X * scale).tolist() if scale == 1.0 else X * scale,
+                            (A, B, C * scale)) == pytest.approx(100.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("true, est, exc, match", [
+    (A0, A0 * [1.0, 0.0], ValueError, r"estimate has an all-zero column 1"),  # scipy's error
+    (A0, B0, ValueError, r"same number of rows, got \(3, 2\) and \(4, 2\)"),  # matmul's
+    (A0, A0[:, :1], ValueError, r"estimate has 1 column\(s\), fewer than the 2 of true"),  # 1.0
+    (A0, A0 * np.nan, ValueError, r"estimate contains 6 non-finite"),
+    (A0, A0 + 1j, TypeError, r"estimate must be real"),  # Im discarded with a warning
+    (A0[:, 0], A0[:, 0], ValueError, r"true must be a 2-D matrix"),
+])
+def test_congruence_refuses_bad_input(true, est, exc, match) -> None:
+    with pytest.raises(exc, match=match):
+        congruence(true, est)
+
+
+def test_congruence_in_any_units() -> None:
+    # the columns' squares overflowed (1e200) or underflowed (1e-200) into scipy's
+    # "matrix contains invalid numeric entries"
+    assert congruence(A0 * 1e200, A0[:, ::-1] * -1e-200) == pytest.approx(1.0, abs=1e-15)
+    assert congruence(A0, A0 * [-2.0, 3.0]) == pytest.approx(1.0, abs=1e-15)
+
+
+# -- btd: options --------------------------------------------------------------------------
+def _block_tensor() -> np.ndarray:
+    rng = np.random.default_rng(0)
+    A, B = rng.standard_normal((4, 3)), rng.standard_normal((5, 3))
+    D2, D1 = rng.standard_normal((2, 2, 60)), rng.standard_normal((1, 1, 60))
+    return (np.einsum("ia,jb,abk->ijk", A[:, :2], B[:, :2], D2, optimize=True)
+            + np.einsum("ia,jb,abk->ijk", A[:, 2:], B[:, 2:], D1, optimize=True))
+
+
+def test_btd_init_array_and_blocks_array() -> None:
+    Y = _block_tensor()
+    with pytest.raises(ValueError, match=r"init must be 'auto'.*got an array of shape \(4, 3\)"):
+        btd(Y, (2, 1), init=np.zeros((4, 3)))
+    # an integer array of block sizes is a sequence of block sizes (it was refused)
+    a, b = btd(Y, np.array([2, 1])), btd(Y, (2, 1))
+    assert a.blocks == (2, 1) and a.rel_error == b.rel_error < 1e-12
+    with pytest.raises(TypeError, match=r"block size must be an integer, got 2.0"):
+        btd(Y, np.array([2.0, 1.0]))
+
+
+# -- preprocessing --------------------------------------------------------------------------
+H0 = (np.random.default_rng(0).standard_normal((3, 2, 20))
+      + 1j * np.random.default_rng(1).standard_normal((3, 2, 20)))
+
+
+@pytest.mark.parametrize("H, exc, match", [
+    (np.where(H0.real > 1, np.nan, H0), ValueError, r"H contains 22 non-finite"),  # ones
+    (np.where(H0.real > 1, np.inf, H0), ValueError, r"H contains 22 non-finite"),  # NaN
+    (H0[:, :, 0], ValueError, r"H must be 3-D with shape \(n_out, n_in, n_freq\), got 2-D"),
+    (H0[:, :, :0], ValueError, r"H must not have an empty axis, got shape \(3, 2, 0\)"),
+    (np.array([[["a"]]]), TypeError, r"H must be numeric"),
+])
+def test_equilibrate_refuses_bad_input(H, exc, match) -> None:
+    with pytest.raises(exc, match=match):
+        equilibrate(H)
+
+
+def test_equilibrate_takes_lists_and_is_exact_for_units_far_apart() -> None:
+    d, e = equilibrate(H0)
+    d2, e2 = equilibrate(H0.tolist())  # AttributeError before
+    assert np.array_equal(d, d2) and np.array_equal(e, e2)
+    S1 = np.array([1e-150, 1.0, 1e150])
+    S2 = np.array([1e150, 1e-150])
+    d3, e3 = equilibrate(S1[:, None, None] * H0 * S2[None, :, None])
+    # the equilibrated plant does not depend on the channels' units
+    with np.errstate(over="ignore", under="ignore"):
+        E3 = (d3 * S1)[:, None, None] * H0 * (e3 * S2)[None, :, None]
+    E = d[:, None, None] * H0 * e[None, :, None]
+    assert np.max(np.abs(E3 - E)) < 1e-12
+    # idempotent: an equilibrated plant is its own equilibration
+    d4, e4 = equilibrate(E)
+    assert np.max(np.abs(np.log(d4))) + np.max(np.abs(np.log(e4))) < 1e-12
+
+
+def test_stacking_boundaries() -> None:
+    with pytest.raises(ValueError, match=r"H must have a frequency axis"):
+        stack_real_imag(1 + 2j)  # numpy's "zero-dimensional arrays cannot be concatenated"
+    C = stack_real_imag(H0).reshape(6, 40).T
+    assert np.array_equal(unstack_real_imag(C, 20).T.reshape(3, 2, 20), H0)
+    with pytest.raises(ValueError, match=r"C must have 2 n_freq = 6 rows .*got shape \(5, 2\)"):
+        unstack_real_imag(np.ones((5, 2)), 3)  # a broadcasting error before
+    with pytest.raises(TypeError, match=r"n_freq must be an integer"):
+        unstack_real_imag(np.ones((4, 2)), 2.0)
+
+
+def _frf(scale: float = 1.0) -> FRF:
+    rng = np.random.default_rng(4)
+    std = np.abs(rng.standard_normal(H0.shape)) * 0.1
+    return FRF(np.linspace(1.0, 100.0, 20), H0 * scale, std=std * scale,
+               coherence=rng.uniform(0, 1, (3, 20)))
+
+
+def test_strategy_weights_boundaries() -> None:
+    with pytest.raises(TypeError, match=r"frf must be an FRF, got ndarray"):
+        strategy_weights(H0, "slice")  # AttributeError before
+    # a window wider than the float range: OverflowError from 2.0 ** 1e300 before; it is
+    # the whole grid, as a window of 2000 octaves
+    wide = strategy_weights(_frf(), "relative", window=1e300)
+    assert np.array_equal(wide, strategy_weights(_frf(), "relative", window=2000.0))
+    # std in subnormal units: 1 / 1e-321 overflowed to inf weights
+    W = strategy_weights(_frf(1e-320), "std")
+    assert np.all(np.isfinite(W)) and np.median(W[W > 0]) == 1.0
+    for scale in (1e-300, 1e300):
+        assert np.allclose(strategy_weights(_frf(scale), "std"), strategy_weights(_frf(), "std"),
+                           rtol=1e-12, atol=0)

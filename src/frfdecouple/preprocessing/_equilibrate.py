@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
+from .._errors import check_finite
 from .._scaling import pow2_unit
 
 __all__ = ["equilibrate"]
@@ -15,7 +18,7 @@ _RMS_SAFE_MIN = 2.0**-500
 _RMS_SAFE_MAX = 2.0**500
 
 
-def equilibrate(H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def equilibrate(H: Any) -> tuple[np.ndarray, np.ndarray]:
     """Diagonal scalings ``(d_out, d_in)`` making ``log`` RMS magnitudes balanced.
 
     With ``M_ij`` the RMS of ``|H_ij|`` over the last axis, ``a = log d_out``
@@ -46,6 +49,7 @@ def equilibrate(H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     array([[1., 1.],
            [1., 1.]])
     """
+    H = _checked_plant(H)
     n_out, n_in = H.shape[:2]
     mag = np.abs(H)
     with np.errstate(over="ignore", under="ignore"):
@@ -69,3 +73,23 @@ def equilibrate(H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     # and blow the solution up to exp overflow: cut at max(D.shape) eps, as lstsq does
     x = np.linalg.pinv(D, rcond=max(D.shape) * np.finfo(float).eps) @ y
     return np.exp(x[:n_out]), np.exp(x[n_out:])
+
+
+def _checked_plant(H: Any) -> np.ndarray:
+    """``H`` as an array, checked: numeric, 3-D ``(n_out, n_in, n_freq)`` with no empty axis,
+    finite (a NaN gave scalings of one, an Inf NaN scalings, a list or a 2-D array an
+    AttributeError or AxisError). Not converted: real and complex data keep their dtype."""
+    try:
+        arr = np.asarray(H)
+    except Exception as exc:  # pragma: no cover - numpy raises many types
+        raise TypeError(f"H must be array-like of numbers, got {type(H).__name__}") from exc
+    if arr.dtype == object or not (np.issubdtype(arr.dtype, np.number)
+                                   or np.issubdtype(arr.dtype, np.bool_)):
+        raise TypeError(f"H must be numeric, got an array of dtype {arr.dtype}")
+    if arr.ndim != 3:
+        raise ValueError(f"H must be 3-D with shape (n_out, n_in, n_freq), got {arr.ndim}-D "
+                         f"shape {arr.shape}")
+    if min(arr.shape) < 1:
+        raise ValueError(f"H must not have an empty axis, got shape {arr.shape}")
+    check_finite(arr, "H")
+    return arr

@@ -101,9 +101,12 @@ def _smooth_log(freq: np.ndarray, values: np.ndarray, half_octaves: float) -> np
     every = bool(pos.all())  # the usual grid: no copy of the values, no scatter of the result
     fp = f if every else f[pos]
     vp = np.asarray(values, dtype=float) if every else values[..., pos]
-    factor = 2.0 ** half_octaves
-    lo = np.searchsorted(fp, fp / factor, side="left")
-    hi = np.searchsorted(fp, fp * factor, side="right")
+    # a window wider than the float range (2^1024, about 308 decades either side) is the
+    # whole grid: 2.0 ** 1e300 raised OverflowError
+    factor = 2.0 ** half_octaves if half_octaves < 1024 else np.inf
+    with np.errstate(over="ignore"):
+        lo = np.searchsorted(fp, fp / factor, side="left")
+        hi = np.searchsorted(fp, fp * factor, side="right")
     # the running sums after a leading zero, summed in place (the same sums in the same order)
     csum = np.empty(vp.shape[:-1] + (vp.shape[-1] + 1,))
     csum[..., 0] = 0.0
@@ -263,6 +266,8 @@ def strategy_weights(
     >>> np.round(strategy_weights(FRF(f, H), "slice")[0, 0], 3)
     array([1.333, 0.667])
     """
+    if not isinstance(frf, FRF):
+        raise TypeError(f"frf must be an FRF, got {type(frf).__name__}")
     if not isinstance(name, str):
         raise TypeError(f"the strategy name must be a string, got {type(name).__name__}")
     if name not in STRATEGIES:
@@ -300,6 +305,12 @@ def strategy_weights(
             )
         fl = STD_FLOOR if floor is None else floor
         s = np.asarray(frf.std, dtype=float)
+        # over an exact power of two when the largest std leaves the safe range (the
+        # weights are normalised to their median, so the same weights): a std of 1e-320
+        # gave 1 / 1e-320 = inf weights
+        unit = pow2_unit_outside(float(s.max()) if s.size else 0.0)
+        if unit != 1.0:
+            s = s / unit
         pos = s[s > 0]
         if pos.size == 0:
             raise ValueError(

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from .._errors import as_complex_array, check_finite, check_int, check_real
+from .._errors import as_complex_array, as_float_array, check_finite, check_int, check_real
 
 __all__ = ["Butterworth", "frequency_weight", "integrator_factor", "stack_real_imag",
            "unstack_real_imag"]
@@ -155,6 +155,8 @@ def stack_real_imag(H: Any) -> np.ndarray:
     ``H`` (see [method, section 2](../../../docs/method.md#2-the-model)).
     """
     h = as_complex_array(H, "H")
+    if h.ndim == 0:
+        raise ValueError("H must have a frequency axis (its last), got a 0-d scalar")
     if h.ndim >= 1 and h.dtype == np.complex128 and h.strides[-1] == h.itemsize:
         # one strided copy: each (Re, Im) pair of the data read once, into both halves
         # (the concatenation of the two parts reads the data twice); the same values
@@ -168,4 +170,9 @@ def stack_real_imag(H: Any) -> np.ndarray:
 
 def unstack_real_imag(C: np.ndarray, n_freq: int) -> np.ndarray:
     """Undo the stacking on a frequency factor: ``(2 n_freq, r)`` -> complex ``(n_freq, r)``."""
+    n_freq = check_int(n_freq, "n_freq", minimum=0)
+    C = as_float_array(C, "C")
+    if C.ndim == 0 or C.shape[0] != 2 * n_freq:
+        raise ValueError(f"C must have 2 n_freq = {2 * n_freq} rows (the real parts, then the "
+                         f"imaginary parts), got shape {C.shape}")
     return C[:n_freq] + 1j * C[n_freq:2 * n_freq]

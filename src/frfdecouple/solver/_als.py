@@ -6,7 +6,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ._diagnostics import Outcome, khatri_rao
+from ._diagnostics import Outcome, _khatri_rao
 
 __all__ = ["als", "symmetric_gram", "SYMMETRIC_GRAM_MIN", "weighted_sweep_bytes"]
 
@@ -39,12 +39,12 @@ def als(X: np.ndarray, A: np.ndarray, B: np.ndarray, W: np.ndarray | None, *, ma
     C = np.zeros((K, r))
     for it in range(1, max_iter + 1):
         if W2 is None:
-            M = khatri_rao(A, B)
+            M = _khatri_rao(A, B)
             C = _lstsq_spd((A.T @ A) * (B.T @ B), M.T @ X3).T
             Y = (X3 @ C).reshape(I, J, r)
             A = _lstsq_spd((B.T @ B) * (C.T @ C), np.einsum("ijr,jr->ri", Y, B)).T
             B = _lstsq_spd((A.T @ A) * (C.T @ C), np.einsum("ijr,ir->rj", Y, A)).T
-            E = X3 - khatri_rao(A, B) @ C.T
+            E = X3 - _khatri_rao(A, B) @ C.T
             err = float(np.linalg.norm(E)) / norm
         else:
             C = _rowwise(W2.transpose(2, 0, 1), X.transpose(2, 0, 1), A, B)

@@ -556,6 +556,8 @@ def _validate(X: Any, blocks: Any, weights: Any, init: Any, max_iter: Any, tol: 
     check_finite(X, "X")
     if not np.any(X):
         raise ValueError("X is all zero: there is nothing to decompose")
+    if isinstance(blocks, np.ndarray) and blocks.ndim == 1:
+        blocks = blocks.tolist()  # an integer array such as np.array([2, 1]) was refused
     if isinstance(blocks, (int, np.integer)) or not isinstance(blocks, Sequence) or not blocks:
         raise TypeError(f"blocks must be a non-empty sequence of block sizes such as (2, 1), "
                         f"got {blocks!r}")
@@ -565,9 +567,14 @@ def _validate(X: Any, blocks: Any, weights: Any, init: Any, max_iter: Any, tol: 
         raise ValueError(
             f"blocks {sizes} need sum L_k = {sum(sizes)} <= min(I, J) = {min(I, J)} for a "
             f"{I}x{J}x{X.shape[2]} tensor (the block columns of A and of B must be independent)")
-    if not (init in ("auto", "gevd", "cpd") or isinstance(init, (tuple, list))):
+    # a string compared with the names: ``init in (...)`` with an array raised numpy's
+    # "the truth value of an array is ambiguous"
+    if not ((isinstance(init, str) and init in ("auto", "gevd", "cpd"))
+            or isinstance(init, (tuple, list))):
+        what = (f"an array of shape {np.shape(init)}" if isinstance(init, np.ndarray)
+                else repr(init))
         raise ValueError(f"init must be 'auto', 'gevd', 'cpd' or a pair of factors (A, B), "
-                         f"got {init!r}")
+                         f"got {what}")
     check_int(max_iter, "max_iter", minimum=1)
     check_real(tol, "tol", nonnegative=True)
     if callback is not None and not callable(callback):

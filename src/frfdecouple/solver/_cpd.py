@@ -15,7 +15,7 @@ import numpy as np
 from .._errors import as_float_array, check_finite, check_int, check_real
 from .._scaling import pow2_unit, pow2_unit_outside
 from ._als import als, symmetric_gram
-from ._diagnostics import Outcome, khatri_rao
+from ._diagnostics import Outcome, _khatri_rao
 from ._gn import UnweightedData, WeightedData, _one_blas_thread, lm_vp, unit_columns
 from ._init import gevd_init, random_init, svd_init
 
@@ -423,7 +423,7 @@ def _unridged_C(X: np.ndarray, W: np.ndarray, A: np.ndarray, B: np.ndarray, C: n
     """
     I, J, K = X.shape
     r = A.shape[1]
-    M = khatri_rao(A, B)
+    M = _khatri_rao(A, B)
     W2 = (W * W).reshape(I * J, K)
     G = symmetric_gram(np.ascontiguousarray(W2.T), M)  # (K, r, r)
     rhs = (W2 * X.reshape(I * J, K)).T @ M  # (K, r)
@@ -629,7 +629,7 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
     if W is not None:
         if history[-1] < EXACT_RETRY_BELOW:
             C = _unridged_C(X, W, A, B, C)
-        E = X - (khatri_rao(A, B) @ C.T).reshape(X.shape)
+        E = X - (_khatri_rao(A, B) @ C.T).reshape(X.shape)
         res2, unit_r = _sum_squares(W * E)
         den, unit_d = _sum_squares(W * X)  # > 0: _validate refuses W * X all zero
         ratio_unit = unit_r / unit_d

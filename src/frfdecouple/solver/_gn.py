@@ -36,7 +36,7 @@ from scipy.linalg import LinAlgError, cho_factor, cho_solve
 from scipy.linalg.blas import dsyrk
 
 from ._als import SYMMETRIC_GRAM_MIN, symmetric_gram
-from ._diagnostics import Outcome, khatri_rao
+from ._diagnostics import Outcome, _khatri_rao
 
 __all__ = ["lm_vp", "UnweightedData", "WeightedData", "unit_columns", "structured_gramian",
            "DENSE_MAX_PARAMS", "STRUCTURED_DENSE_MAX_PARAMS"]
@@ -130,7 +130,7 @@ class UnweightedData:
         One pass over the data; the residual is formed explicitly only when
         it is so small that the expanded formula would lose digits.
         """
-        M = khatri_rao(A, B)
+        M = _khatri_rao(A, B)
         Z = self.X3.T @ M
         W = (A.T @ A) * (B.T @ B)
         C = _solve_spd(W, Z.T).T
@@ -146,7 +146,7 @@ class UnweightedData:
 
     def project_C(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
         """Optimal ``C`` for given ``A``, ``B``."""
-        M = khatri_rao(A, B)
+        M = _khatri_rao(A, B)
         W = (A.T @ A) * (B.T @ B)
         return _solve_spd(W, (self.X3.T @ M).T).T
 
@@ -160,7 +160,7 @@ class UnweightedData:
         the blocks of whole columns that it replaces, whose 16 MB residual went to memory and
         back twice).
         """
-        M = khatri_rao(A, B)
+        M = _khatri_rao(A, B)
         rows, K = self.X3.shape
         if rows * K <= RESIDUAL_WHOLE_MAX:
             E = M @ C.T
@@ -274,7 +274,7 @@ class WeightedData:
         With paired rows (:meth:`_half`) each shared matrix is factorised once, for the two
         right-hand sides of its pair.
         """
-        M = khatri_rao(A, B)
+        M = _khatri_rao(A, B)
         rhs = self.WX3.T @ M
         G, paired = self._gcc_pair(M)
         if not paired:
@@ -299,7 +299,7 @@ class WeightedData:
         first Gauss-Newton iteration takes the gradient where the start was evaluated): the
         same array it would compute, one product and two passes over the data fewer.
         """
-        E = khatri_rao(A, B) @ C.T - self.X3
+        E = _khatri_rao(A, B) @ C.T - self.X3
         WE = self.W2 * E
         self._res_last = ((A.copy(), B.copy(), C.copy()), WE)
         return float(np.einsum("pk,pk->", WE, E))
@@ -320,7 +320,7 @@ class WeightedData:
         I, J = A.shape[0], B.shape[0]
         E = self._kept_residual(A, B, C)
         if E is None:
-            E = self.W2 * (khatri_rao(A, B) @ C.T - self.X3)
+            E = self.W2 * (_khatri_rao(A, B) @ C.T - self.X3)
         Y = (E @ C).reshape(I, J, -1)
         return np.einsum("ijr,jr->ir", Y, B), np.einsum("ijr,ir->jr", Y, A)
 
@@ -336,12 +336,12 @@ class WeightedData:
         """
         I, r = A.shape
         J = B.shape[0]
-        M = khatri_rao(A, B)
+        M = _khatri_rao(A, B)
         GCC_inv = self._gcc_inv(M)
         W2 = self.W2
 
         def mv(dA: np.ndarray, dB: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            WY = W2 * ((khatri_rao(dA, B) + khatri_rao(A, dB)) @ C.T)  # W^2 J_X v
+            WY = W2 * ((_khatri_rao(dA, B) + _khatri_rao(A, dB)) @ C.T)  # W^2 J_X v
             c = np.einsum("kst,kt->ks", GCC_inv, WY.T @ M)
             Y = ((WY - W2 * (M @ c.T)) @ C).reshape(I, J, r)
             return np.einsum("ijr,jr->ir", Y, B), np.einsum("ijr,ir->jr", Y, A)
@@ -377,7 +377,7 @@ class WeightedData:
         W2 = self.W2.reshape(I, J, K)
         AA = (A[:, :, None] * A[:, None, :]).reshape(I, q)
         BB = (B[:, :, None] * B[:, None, :]).reshape(J, q)
-        GCC_inv = self._gcc_inv(khatri_rao(A, B))
+        GCC_inv = self._gcc_inv(_khatri_rao(A, B))
         batched = P >= GRAMIAN_BATCHED_MIN_PARAMS
         row_bytes = 8 * 3 * (I + J) * q
         step = max(1, int(GRAMIAN_BLOCK_BYTES // row_bytes))

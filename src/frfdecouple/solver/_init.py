@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from ._diagnostics import khatri_rao
+from ._diagnostics import _khatri_rao
 
 __all__ = ["gevd_init", "svd_init", "random_init"]
 
@@ -130,7 +130,7 @@ def _pencil_start(T: np.ndarray, T3: np.ndarray, U1: np.ndarray, Tp: np.ndarray,
         u, sv, vt = np.linalg.svd(R, full_matrices=False)  # batched over the r slices
         B = (u[:, :, 0] * sv[:, :1]).T
         Cm = vt[:, 0, :].T
-        E = T3 - khatri_rao(A, B) @ Cm.T
+        E = T3 - _khatri_rao(A, B) @ Cm.T
         err = float(np.einsum("pk,pk->", E, E))
         if best is None or err < best[0]:
             best = (err, A, B)
