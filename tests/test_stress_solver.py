@@ -8,8 +8,12 @@ at the end hold the reported fields to what the returned factors give.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from frfdecouple import FRF
 from frfdecouple.preprocessing import (
@@ -138,6 +142,30 @@ def test_cpd_weighted_fit_of_exact_data_reaches_the_rounding_floor(shape, r) -> 
         assert res.rel_error < 1e-14
         assert rel_error_of(X, res.factors, weights) == pytest.approx(res.rel_error, rel=0.1,
                                                                       abs=1e-15)
+
+
+@pytest.mark.parametrize("method", ["gn", "als"])
+def test_cpd_wild_values_under_zero_weights(method) -> None:
+    # values of 1e300 where the weights are zero set the range scaling: the weighted data
+    # (of magnitude 1) were divided by 2^997, their squares underflowed, GN stopped at
+    # 100 % error and ALS raised ZeroDivisionError
+    W = np.ones(X0.shape)
+    W[:, :, 10:20] = 0.0
+    X = X0.copy()
+    X[:, :, 10:20] = 1e300
+    res = cpd(X, 2, weights=W, method=method)
+    assert res.rel_error < 1e-12
+    assert rel_error_of(np.where(W > 0, X, 0.0), res.factors, W) == pytest.approx(
+        res.rel_error, rel=0.1, abs=1e-15)
+
+
+def test_weighted_als_of_exact_data_converges() -> None:
+    # the ridge holds the error at about 1e-13, where it wanders by 1e-3 of itself: the
+    # relative-change test never held and every such fit ran all max_iter sweeps
+    X, _ = planted((6, 6, 200), 4, seed=1)
+    W = np.random.default_rng(1).uniform(0.5, 2.0, X.shape)
+    res = cpd(X, 4, weights=W, method="als")
+    assert res.converged and res.n_iter < 100 and res.rel_error < 1e-11
 
 
 # -- the diagnostics ------------------------------------------------------------------------
@@ -291,3 +319,130 @@ def test_strategy_weights_boundaries() -> None:
     for scale in (1e-300, 1e300):
         assert np.allclose(strategy_weights(_frf(scale), "std"), strategy_weights(_frf(), "std"),
                            rtol=1e-12, atol=0)
+
+
+# -- invariances and honesty ----------------------------------------------------------------
+def noisy(shape: tuple[int, int, int], r: int, seed: int, noise: float = 0.01) -> np.ndarray:
+    X, _ = planted(shape, r, seed)
+    return X + noise * np.std(X) * np.random.default_rng(seed + 100).standard_normal(shape)
+
+
+SHAPES = st.sampled_from([((3, 4, 40), 2), ((4, 3, 200), 3), ((2, 2, 30), 2), ((5, 5, 60), 3)])
+
+
+@settings(max_examples=8, deadline=None)
+@given(case=SHAPES, seed=st.integers(0, 2**16), method=st.sampled_from(["gn", "als"]),
+       weighted=st.booleans())
+def test_reported_fields_are_honest_and_runs_are_deterministic(case, seed, method,
+                                                               weighted) -> None:
+    shape, r = case
+    X = noisy(shape, r, seed)
+    W = np.random.default_rng(seed).uniform(0.2, 3.0, shape) if weighted else None
+    a = cpd(X, r, method=method, weights=W, seed=seed, max_iter=300)
+    b = cpd(X, r, method=method, weights=W, seed=seed, max_iter=300)
+    assert all(np.array_equal(x, y) for x, y in zip(a.factors, b.factors, strict=True))
+    assert (a.rel_error, a.n_iter, a.converged, a.history) == (
+        b.rel_error, b.n_iter, b.converged, b.history)
+    # rel_error is that of the returned factors, computed independently
+    assert rel_error_of(X, a.factors, W) == pytest.approx(a.rel_error, rel=1e-9)
+    A, B, C = a.factors
+    assert A.shape == (shape[0], r) and B.shape == (shape[1], r) and C.shape == (shape[2], r)
+    assert np.allclose(np.linalg.norm(A, axis=0), 1.0) and np.allclose(np.linalg.norm(B, axis=0),
+                                                                       1.0)
+    if method == "als":
+        assert a.n_iter == len(a.history) <= 300
+        assert a.converged or a.n_iter == 300
+
+
+@pytest.mark.parametrize("c", [2.0**-700, 1e-200, 3.7, 1e250, 2.0**700])
+@pytest.mark.parametrize("weighted", [False, True])
+def test_scaling_the_data_scales_the_fit(c, weighted) -> None:
+    X = noisy((3, 4, 40), 2, seed=7)
+    W = np.random.default_rng(8).uniform(0.5, 2.0, X.shape) if weighted else None
+    ref = cpd(X, 2, weights=W)
+    res = cpd(c * X, 2, weights=W)
+    assert res.rel_error == pytest.approx(ref.rel_error, rel=1e-8)
+    # the factors to the accuracy the stopping rule gives them (the objective is flat at
+    # its minimum: a relative decrease of tol = 1e-12 leaves them about 1e-7 apart)
+    for f, g in zip(res.factors[:2], ref.factors[:2], strict=True):
+        assert 1 - congruence(f, g) < 1e-10
+    # C carries the scale: C(c X) = c C(X) up to the columns' signs and order
+    s = np.abs(res.factors[2]).max() / np.abs(ref.factors[2]).max()
+    assert s == pytest.approx(c, rel=1e-6)
+
+
+def test_permuting_rows_columns_and_slices_permutes_the_factors() -> None:
+    X = noisy((4, 5, 60), 3, seed=9)
+    ref = cpd(X, 3)
+    rng = np.random.default_rng(10)
+    p, q, s = rng.permutation(4), rng.permutation(5), rng.permutation(60)
+    res = cpd(X[p][:, q][:, :, s], 3)
+    assert res.rel_error == pytest.approx(ref.rel_error, rel=1e-9)
+    A, B, C = ref.factors
+    for f, g in zip(res.factors, (A[p], B[q], C[s]), strict=True):
+        assert 1 - congruence(g, f) < 1e-8
+
+
+def _numpy_als(X: np.ndarray, r: int, n_iter: int = 3000) -> float:
+    """A plain ALS (no ridge, no compression), written here from Kolda and Bader (2009):
+    the relative error it reaches from the leading singular vectors."""
+    I, J, K = X.shape
+    A = np.linalg.svd(X.reshape(I, J * K), full_matrices=False)[0][:, :r]
+    B = np.linalg.svd(X.transpose(1, 0, 2).reshape(J, I * K), full_matrices=False)[0][:, :r]
+    X1, X2, X3 = (X.reshape(I, J * K), X.transpose(1, 0, 2).reshape(J, I * K),
+                  X.reshape(I * J, K))
+    for _ in range(n_iter):
+        C = np.linalg.lstsq((A[:, None, :] * B[None, :, :]).reshape(I * J, r), X3,
+                            rcond=None)[0].T
+        A = np.linalg.lstsq((B[:, None, :] * C[None, :, :]).reshape(J * K, r), X1.T,
+                            rcond=None)[0].T
+        B = np.linalg.lstsq((A[:, None, :] * C[None, :, :]).reshape(I * K, r), X2.T,
+                            rcond=None)[0].T
+    C = np.linalg.lstsq((A[:, None, :] * B[None, :, :]).reshape(I * J, r), X3, rcond=None)[0].T
+    return rel_error_of(X, (A, B, C))
+
+
+@pytest.mark.parametrize("shape, r, seed", [((3, 4, 40), 2, 11), ((4, 4, 30), 3, 12)])
+def test_cpd_reaches_the_optimum_of_an_independent_als(shape, r, seed) -> None:
+    X = noisy(shape, r, seed, noise=0.05)
+    ref = _numpy_als(X, r)
+    for method in ("gn", "als"):
+        res = cpd(X, r, method=method, max_iter=3000)
+        assert res.rel_error <= ref * (1 + 1e-7)
+        assert res.rel_error == pytest.approx(ref, rel=1e-5)
+
+
+def test_cpd_agrees_with_tensorly_when_available() -> None:
+    tl = pytest.importorskip("tensorly")
+    from tensorly.decomposition import parafac
+
+    X = noisy((3, 4, 40), 2, seed=13, noise=0.05)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cp = parafac(tl.tensor(X), 2, n_iter_max=3000, tol=1e-14, init="svd",
+                     normalize_factors=False)
+    ref = rel_error_of(X, tuple(np.asarray(f) for f in cp.factors))
+    assert cpd(X, 2).rel_error <= ref * (1 + 1e-7)
+    assert cpd(X, 2).rel_error == pytest.approx(ref, rel=1e-5)
+
+
+@pytest.mark.parametrize("shape", [(1, 1, 5), (3, 1, 5), (1, 3, 5), (1, 1, 1), (2, 2, 1),
+                                   (3, 3, 1), (2, 2, 2)])
+@pytest.mark.parametrize("method", ["gn", "als"])
+@pytest.mark.parametrize("init", ["gevd", "svd", "random"])
+def test_degenerate_shapes_fit_exactly(shape, method, init) -> None:
+    X, _ = planted(shape, 1, seed=sum(shape))
+    res = cpd(X, 1, method=method, init=init)
+    assert res.rel_error < 1e-14 and res.converged
+    assert rel_error_of(X, res.factors) < 1e-14
+
+
+def test_rank_above_every_dimension_and_one_nonzero_slice() -> None:
+    X, _ = planted((3, 4, 50), 2, seed=14)
+    assert cpd(X, 6).rel_error < 1e-13  # rank 6 > 3, 4: the SVD start, still exact
+    Z = np.zeros((2, 2, 5))
+    Z[:, :, 2] = [[1.0, 2.0], [3.0, 4.0]]
+    assert cpd(Z, 2).rel_error < 1e-14
+    # rank one: the best rank-1 approximation of the slice (Eckart-Young)
+    s = np.linalg.svd(Z[:, :, 2], compute_uv=False)
+    assert cpd(Z, 1).rel_error == pytest.approx(s[1] / np.linalg.norm(s), rel=1e-12)

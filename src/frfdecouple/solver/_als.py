@@ -8,7 +8,11 @@ import numpy as np
 
 from ._diagnostics import Outcome, _khatri_rao
 
-__all__ = ["als", "symmetric_gram", "SYMMETRIC_GRAM_MIN", "weighted_sweep_bytes"]
+__all__ = ["als", "symmetric_gram", "SYMMETRIC_GRAM_MIN", "weighted_sweep_bytes", "EXACT_BELOW"]
+
+#: Relative error below which a weighted ALS fit also stops when its error changes by less
+#: than ``16 eps`` in a sweep (data that match a rank-r CPD to better than sqrt(eps)).
+EXACT_BELOW = 1e-8
 
 
 def _lstsq_spd(G: np.ndarray, rhs: np.ndarray) -> np.ndarray:
@@ -56,6 +60,13 @@ def als(X: np.ndarray, A: np.ndarray, B: np.ndarray, W: np.ndarray | None, *, ma
         if callback is not None:
             callback(it, err)
         if (np.isfinite(prev) and abs(prev - err) <= tol * prev) or err < 16 * np.finfo(float).eps:
+            converged = True
+            break
+        if W2 is not None and err < EXACT_BELOW and abs(prev - err) <= 16 * np.finfo(float).eps:
+            # weighted data fitted to better than sqrt(eps) whose error changes by less than
+            # its resolution: the row solves' ridge (1e-13 of the trace) holds exact data at
+            # about 1e-13, where the error wanders by 1e-3 of itself and the relative test
+            # above never held (every weighted ALS fit of exact data ran max_iter sweeps)
             converged = True
             break
         prev = err

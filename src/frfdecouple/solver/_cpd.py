@@ -383,6 +383,19 @@ def _run(X: Any, rank: int, *, weights: Any, init: Any, method: Any, max_iter: A
     X, rank, W, top, init = _validate(X, rank, weights, method, init, max_iter, tol, callback)
     seed = check_int(seed, "seed", minimum=0)
     unit = _range_scale(X, top)
+    if W is not None:
+        fit = W != 0  # a mask (one byte an entry), no copy of the data
+        top_fit = max(float(np.max(X, where=fit, initial=-np.inf)),
+                      -float(np.min(X, where=fit, initial=np.inf)))  # > 0: see _validate
+        if not 2.0**-RANGE_EXP <= top_fit / unit <= 2.0**RANGE_EXP:
+            # the largest values lie under zero weights and would scale the weighted data
+            # out of the safe range (1e300 where the weights are 0, data of 1 elsewhere: the
+            # squares of the fitted entries underflowed, GN stopped at 100 % error and ALS
+            # divided by zero): those values do not enter the objective, so they are set to
+            # zero and the range taken from the weighted entries
+            X = np.where(fit, X, 0.0)
+            top = top_fit
+            unit = _range_scale(X, top)
     if unit != 1.0:  # data whose squares under/overflow: solve on 2^k X, exact scaling
         X = X / unit
     if W is not None:
