@@ -254,6 +254,18 @@ def test_btd_init_array_and_blocks_array() -> None:
         btd(Y, np.array([2.0, 1.0]))
 
 
+@pytest.mark.parametrize("weighted", [False, True])
+def test_btd_of_exact_block_data_reaches_the_rounding_floor(weighted) -> None:
+    # the ridge of 1e-14 of the trace in the projection held exact block data at 5e-14
+    Y = _block_tensor()
+    W = np.random.default_rng(5).uniform(0.5, 2.0, Y.shape) if weighted else None
+    res = btd(Y, (2, 1), weights=W)
+    assert res.rel_error < 5e-15
+    Ws = 1.0 if W is None else W
+    got = np.linalg.norm(Ws * (Y - res.reconstruct())) / np.linalg.norm(Ws * Y)
+    assert got == pytest.approx(res.rel_error, rel=0.05, abs=1e-16)
+
+
 # -- preprocessing --------------------------------------------------------------------------
 H0 = (np.random.default_rng(0).standard_normal((3, 2, 20))
       + 1j * np.random.default_rng(1).standard_normal((3, 2, 20)))
@@ -446,3 +458,11 @@ def test_rank_above_every_dimension_and_one_nonzero_slice() -> None:
     # rank one: the best rank-1 approximation of the slice (Eckart-Young)
     s = np.linalg.svd(Z[:, :, 2], compute_uv=False)
     assert cpd(Z, 1).rel_error == pytest.approx(s[1] / np.linalg.norm(s), rel=1e-12)
+
+
+def test_integrator_factor_takes_a_list() -> None:
+    from frfdecouple.preprocessing import integrator_factor
+
+    f = [0.0, 1.0, 2.0]
+    assert np.array_equal(integrator_factor(f, 2), integrator_factor(np.array(f), 2))
+    assert integrator_factor(f, 1)[0] == 0

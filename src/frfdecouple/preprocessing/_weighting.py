@@ -136,6 +136,7 @@ def integrator_factor(freq: np.ndarray, p: int) -> np.ndarray:
     fit); ``p < 0`` with a 0 Hz bin is an error.
     """
     p = check_int(p, "integrator", minimum=-4, maximum=4)
+    freq = as_float_array(freq, "freq")  # a list raised "can't multiply sequence by complex"
     s = 2j * np.pi * freq
     if p < 0 and np.any(freq == 0):
         raise ValueError(

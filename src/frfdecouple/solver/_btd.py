@@ -45,6 +45,10 @@ MAX_GROUPINGS = 2000
 #: Small block plants stay well below it (4 x 4 x 2000 in blocks (2, 1, 1): 3e7).
 GROUPING_MAX_FLOPS = 2e10
 
+#: A fit whose relative error ends below this gets the least-squares third-mode cores
+#: without the ridge of the iterations (:meth:`_Problem.project_exact`), kept when lower.
+EXACT_BELOW = 1e-8
+
 #: Largest memory (bytes) of the per-iteration Jacobian products (``R K P`` floats);
 #: a larger problem is refused with the sizes named (the BTD targets plants with a
 #: few dozen channels at most).
@@ -177,6 +181,25 @@ class _Problem:
             return C, Lc[None]
         y = np.linalg.solve(Lc, rhs.T[..., None])
         return np.linalg.solve(np.swapaxes(Lc, 1, 2), y)[..., 0], Lc
+
+    def project_exact(self, M: np.ndarray) -> np.ndarray:
+        """The least-squares ``C`` for ``M`` without :meth:`project`'s ridge: the minimum-norm
+        solution (each Gramian's pseudo-inverse, eigenvalues below ``R eps`` of its largest
+        cut). The ridge (``1e-14`` of the trace) holds fits of exact block data at about
+        ``5e-14``; this ``C`` reaches the rounding floor."""
+        R = M.shape[1]
+        if self.W2 is None:
+            G = (M.T @ M)[None]
+            rhs = (M.T @ self.X3).T[:, None, :]  # (K, 1, R)
+        else:
+            G = np.einsum("pc,pk,pd->kcd", M, self.W2, M, optimize=True)
+            rhs = (M.T @ (self.W2 * self.X3)).T[:, None, :]
+        w, V = np.linalg.eigh(G)
+        keep = w > (R * np.finfo(float).eps) * w[:, -1:]
+        inv = np.where(keep, 1.0 / np.where(keep, w, 1.0), 0.0)
+        # C[k] = V diag(inv) V^T rhs[k], by batched products (V shared when unweighted)
+        y = np.matmul(rhs, V) * inv[:, None, :]
+        return np.matmul(y, np.swapaxes(V, -1, -2))[:, 0, :]
 
     def residual(self, M: np.ndarray, C: np.ndarray) -> np.ndarray:
         """``model - X`` as the ``(I J, K)`` unfolding."""
@@ -779,6 +802,12 @@ def _btd(X: np.ndarray, sizes: tuple[int, ...], W: np.ndarray | None, *, init: A
     M = _design(A, B, sizes)
     C, _ = full.project(M)
     rel = float(np.sqrt(2 * full.objective(full.residual(M, C)) / full.norm2))
+    if rel < EXACT_BELOW:  # data matching the model to better than sqrt(eps): no ridge
+        Ce = full.project_exact(M)
+        if np.all(np.isfinite(Ce)):
+            rel_e = float(np.sqrt(2 * full.objective(full.residual(M, Ce)) / full.norm2))
+            if rel_e < rel:
+                C, rel = Ce, rel_e
     cols, cores = _offsets(sizes)
     factors = tuple(
         (A[:, s].copy(), B[:, s].copy(), (C[:, q] * unit).reshape(K, L, L).transpose(1, 2, 0))
