@@ -449,6 +449,20 @@ def test_degenerate_shapes_fit_exactly(shape, method, init) -> None:
     assert rel_error_of(X, res.factors) < 1e-14
 
 
+@pytest.mark.parametrize("shape, r, weighted, init", [((1, 4, 2), 4, False, "gevd"),
+                                                      ((5, 2, 1), 3, True, "svd"),
+                                                      ((2, 3, 1), 3, False, "svd")])
+def test_rank_above_an_unfoldings_column_count(shape, r, weighted, init) -> None:
+    # the SVD start padded to r - n columns, but a 4 x 2 unfolding has only 2 singular
+    # vectors, not min(r, n) = 4: B had too few columns and the fit raised a broadcasting
+    # error (found by fuzzing shapes and ranks)
+    X = np.random.default_rng(15).standard_normal(shape)
+    W = np.random.default_rng(16).uniform(0.5, 2.0, shape) if weighted else None
+    res = cpd(X, r, init=init, weights=W)
+    assert res.factors[1].shape == (shape[1], r)
+    assert rel_error_of(X, res.factors, W) == pytest.approx(res.rel_error, rel=1e-6, abs=1e-14)
+
+
 def test_rank_above_every_dimension_and_one_nonzero_slice() -> None:
     X, _ = planted((3, 4, 50), 2, seed=14)
     assert cpd(X, 6).rel_error < 1e-13  # rank 6 > 3, 4: the SVD start, still exact

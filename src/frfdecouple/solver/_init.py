@@ -145,8 +145,11 @@ def svd_init(T: np.ndarray, r: int, rng: np.random.Generator) -> tuple[np.ndarra
     out = []
     for M, n in ((T.reshape(I, J * K), I), (T.transpose(1, 0, 2).reshape(J, I * K), J)):
         U = _leading(M, min(r, n))
-        if r > n:
-            U = np.concatenate([U, rng.standard_normal((n, r - n))], axis=1)
+        # padded to r columns: the unfolding can have fewer singular vectors than
+        # min(r, n) (a 1 x 4 x 2 tensor: B's unfolding is 4 x 2), which left B with 2 of
+        # its 4 columns and the fit raised a broadcasting error
+        if U.shape[1] < r:
+            U = np.concatenate([U, rng.standard_normal((n, r - U.shape[1]))], axis=1)
         out.append(U)
     return out[0], out[1]
 
