@@ -118,6 +118,21 @@ def test_cpd_rows_400_orders_apart_report_their_error_honestly() -> None:
     assert rel_error_of(X, res.factors) == pytest.approx(res.rel_error, rel=1e-6)
 
 
+@pytest.mark.parametrize("weighted", [False, True])
+def test_cpd_in_subnormal_units_reports_the_error_of_its_factors(weighted) -> None:
+    # C carries the scale and was rounded to the subnormal grid after the error had been
+    # computed for the unrounded C: the reported error was not that of the returned factors
+    X = X0 * 1e-310
+    W = np.random.default_rng(6).uniform(0.5, 2.0, X.shape) if weighted else None
+    res = cpd(X, 2, weights=W)
+    u = 2.0**-1030  # exact scaling of data and C back to the normal range
+    A, B, C = res.factors
+    E = X / u - reconstruct((A, B, C / u))
+    Ws = 1.0 if W is None else W
+    assert float(np.linalg.norm(Ws * E) / np.linalg.norm(Ws * X / u)) == pytest.approx(
+        res.rel_error, rel=1e-9, abs=0.0)
+
+
 @pytest.mark.parametrize("a", [1e4, 1e6, 1e8])
 def test_cpd_exact_tensor_with_one_dominant_frequency_slice(a) -> None:
     # the Gram square-root core squares the spread of the slices: the other slices were
@@ -380,7 +395,7 @@ def test_scaling_the_data_scales_the_fit(c, weighted) -> None:
         assert 1 - congruence(f, g) < 1e-10
     # C carries the scale: C(c X) = c C(X) up to the columns' signs and order
     s = np.abs(res.factors[2]).max() / np.abs(ref.factors[2]).max()
-    assert s == pytest.approx(c, rel=1e-6)
+    assert s == pytest.approx(c, rel=1e-6, abs=0.0)
 
 
 def test_permuting_rows_columns_and_slices_permutes_the_factors() -> None:

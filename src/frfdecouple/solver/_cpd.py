@@ -408,8 +408,26 @@ def _run(X: Any, rank: int, *, weights: Any, init: Any, method: Any, max_iter: A
                    refine_tol=refine_tol)
     if unit != 1.0:
         A, B, C = res.factors
-        res = dataclasses.replace(res, factors=(A, B, C * unit))
+        Cu = C * unit
+        tiny = np.finfo(float).tiny
+        if unit < 1.0 and np.any((Cu != 0) & (np.abs(Cu) < tiny)):
+            # data in subnormal units: C rounded to the subnormal grid (a few bits) is not the
+            # C the error was computed for; the error of the returned factors instead (the
+            # rounded C scaled back exactly), as every other fit reports it
+            res = dataclasses.replace(res, rel_error=_returned_error(X, A, B, Cu / unit, W))
+        res = dataclasses.replace(res, factors=(A, B, Cu))
     return res
+
+
+def _returned_error(X: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray,
+                    W: np.ndarray | None) -> float:
+    """``||W (X - [[A, B, C]])|| / ||W X||`` of the scaled data (``W = 1``: unweighted)."""
+    E = X - (_khatri_rao(A, B) @ C.T).reshape(X.shape)
+    if W is None:
+        return float(np.sqrt(np.sum(E * E) / np.sum(X * X)))
+    res2, unit_r = _sum_squares(W * E)
+    den, unit_d = _sum_squares(W * X)
+    return float(np.sqrt(res2 / den)) * unit_r / unit_d
 
 
 #: A Gauss-Newton fit from the GEVD start whose relative error on the full data ends between
