@@ -495,3 +495,11 @@ def test_integrator_factor_takes_a_list() -> None:
     f = [0.0, 1.0, 2.0]
     assert np.array_equal(integrator_factor(f, 2), integrator_factor(np.array(f), 2))
     assert integrator_factor(f, 1)[0] == 0
+
+
+@pytest.mark.parametrize("max_iter", [1, 2, 5])
+def test_n_iter_within_the_documented_budget(max_iter) -> None:
+    X = noisy((6, 6, 300), 4, seed=17)
+    for method, extra in (("gn", 1), ("als", 0)):
+        res = cpd(X, 4, init="random", max_iter=max_iter, method=method)
+        assert res.n_iter <= max_iter + extra  # the docstring's "max_iter + 1" for gn

@@ -298,7 +298,9 @@ def cpd(
         as it pays. ``"als"``: plain alternating least squares, for
         comparison.
     max_iter : int
-        Iteration cap (for ``"gn"``, shared by the core and the refinement).
+        Iteration cap (for ``"gn"``, shared by the core and the refinement; after a
+        compressed core that used them all the refinement on the full data still takes
+        one, so ``n_iter`` can be ``max_iter + 1`` there).
     tol : float
         Stop when the relative decrease of the objective or the relative step
         is below ``tol`` (default ``1e-12``), or the relative error reaches
@@ -409,12 +411,15 @@ def _run(X: Any, rank: int, *, weights: Any, init: Any, method: Any, max_iter: A
     if unit != 1.0:
         A, B, C = res.factors
         Cu = C * unit
-        tiny = np.finfo(float).tiny
-        if unit < 1.0 and np.any((Cu != 0) & (np.abs(Cu) < tiny)):
+        if unit < 1.0:
             # data in subnormal units: C rounded to the subnormal grid (a few bits) is not the
-            # C the error was computed for; the error of the returned factors instead (the
-            # rounded C scaled back exactly), as every other fit reports it
-            res = dataclasses.replace(res, rel_error=_returned_error(X, A, B, Cu / unit, W))
+            # C the error was computed for. Where that rounding moves the model (each term's
+            # norm is its column of C: A, B have unit columns) by more than eps ||X||, the
+            # error of the returned factors instead (the rounded C scaled back exactly)
+            Cb = Cu / unit
+            moved = float(np.sum(np.linalg.norm(Cb - C, axis=0)))
+            if moved > np.finfo(float).eps * float(np.linalg.norm(X)):
+                res = dataclasses.replace(res, rel_error=_returned_error(X, A, B, Cb, W))
         res = dataclasses.replace(res, factors=(A, B, Cu))
     return res
 
