@@ -57,7 +57,9 @@ class CPDResult:
         Whether the stopping tolerance was met before ``max_iter``.
     history : tuple of float
         Relative error after each iteration (on the compressed core first,
-        then on the full data for ``"gn"``).
+        then on the full data for ``"gn"``; a fit of near-exact data that
+        stalled and was restarted from the GEVD start of the full data appends
+        that start's error and its iterations).
     method, init : str
         What was run.
     compressed : int or None
@@ -304,7 +306,12 @@ def cpd(
     tol : float
         Stop when the relative decrease of the objective or the relative step
         is below ``tol`` (default ``1e-12``), or the relative error reaches
-        the rounding floor (``16 eps``).
+        the rounding floor (``16 eps``). Data that match a rank-``r`` CPD to
+        better than about ``1e-8``: a Gauss-Newton fit from the GEVD start that
+        stalls above ``1e-13`` is restarted from the GEVD start of the full data
+        (the better kept), a weighted fit gets the least-squares ``C`` without
+        the solver's ridge, and weighted ALS also stops when its error changes
+        by less than ``16 eps``.
     seed : int
         Seed of every random choice (compression sketch, GEVD slice
         combinations, random init): identical results for the same seed.
