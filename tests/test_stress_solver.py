@@ -146,6 +146,31 @@ def test_cpd_exact_tensor_with_one_dominant_frequency_slice(a) -> None:
     assert np.linalg.norm(E) / np.linalg.norm(X[:, :, 1:]) < 1e-13
 
 
+def test_cpd_exact_tensor_with_sensors_in_units_far_apart() -> None:
+    # rows of norms 800, 0.03 and 160: the Gauss-Newton system (a Schur complement) lost
+    # the small row's digits and the fit stopped at 7e-13, "converged", where ALS reaches
+    # 2e-15 (found by fuzzing badly scaled exact tensors); now polished by ALS sweeps
+    g = np.random.default_rng(0)
+    A = g.standard_normal((3, 3)) * np.array([800.0, 0.03, 160.0])[:, None]
+    X = reconstruct((A, g.standard_normal((6, 3)), g.standard_normal((2000, 3))))
+    res = cpd(X, 3)
+    assert res.rel_error < 1e-14 and res.converged
+    assert rel_error_of(X, res.factors) < 1e-14
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_cpd_exact_tensor_with_a_component_1e8_smaller_in_large_units(seed) -> None:
+    # components of norms 2.2e10 and 258: the randomised compression kept one direction,
+    # the GEVD start was not applicable on it, and the SVD start's refinement ended at
+    # 1e-11 to 1e-9, unconverged, for every one of 300 seeds (in units of 1 the same
+    # structure fitted exactly); now restarted from the GEVD start of the data
+    g = np.random.default_rng(seed)
+    X = reconstruct((g.standard_normal((4, 2)), g.standard_normal((6, 2)),
+                     g.standard_normal((10, 2)) * [2.2e10, 258.0]))
+    res = cpd(X, 2)
+    assert res.rel_error < 1e-13 and res.init == "gevd"
+
+
 @pytest.mark.parametrize("shape, r", [((3, 4, 50), 2), ((6, 6, 200), 4), ((3, 3, 20), 3)])
 def test_cpd_weighted_fit_of_exact_data_reaches_the_rounding_floor(shape, r) -> None:
     # the ridge of 1e-13 of the trace in the weighted normal equations held such fits at

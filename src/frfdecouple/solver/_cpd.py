@@ -450,6 +450,9 @@ def _returned_error(X: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray,
 #: floor normally: only fits stalled by a lossy core or the solver's ridge are affected.
 EXACT_RETRY_ABOVE = 1e-13
 EXACT_RETRY_BELOW = 1e-8
+#: Largest number of ALS sweeps that polish an unweighted fit still stalled between those
+#: bounds after the restart (within what is left of ``max_iter``).
+ALS_POLISH_SWEEPS = 100
 
 
 def _unridged_C(X: np.ndarray, W: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray
@@ -632,6 +635,7 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
         n_iter, converged, history = out.n_iter, out.converged, list(out.history)
         full = UnweightedData(X)
         den = full.norm2
+        err_full: float | None = None  # the last relative error on the full data
         # refine on the full data as far as it pays: always after the randomised
         # compression; after the Gram square root only when the fit is so close
         # that its rounding (sqrt(eps) relative) could matter
@@ -643,7 +647,8 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
             history.extend(ref.history[1:])
             converged = converged and (ref.converged or ref.n_iter < budget)
             last = ref.history[-1] ** 2 * max(den, 1e-300)  # 2 f of its last evaluation
-            if used == "gevd" and EXACT_RETRY_ABOVE < ref.history[-1] < EXACT_RETRY_BELOW:
+            err_full = ref.history[-1]
+            if init == "gevd" and EXACT_RETRY_ABOVE < ref.history[-1] < EXACT_RETRY_BELOW:
                 # data matching a rank-r CPD to better than sqrt(eps) whose fit stalled
                 # above the rounding floor: the core (the Gram root squares the data's
                 # spread: one frequency slice 1e6 times the others left the others fitted
@@ -655,16 +660,35 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
                     alt = lm_vp(full, got[0], got[1], max_iter=max(0, max_iter - n_iter),
                                 tol=tol, callback=callback)
                     if alt.history[-1] < ref.history[-1]:
+                        used = "gevd"  # the fit kept came from the data's own GEVD start
                         A, B, C = alt.A, alt.B, alt.C
                         n_iter += alt.n_iter
                         history.extend(alt.history)
                         converged = alt.converged
                         last = alt.history[-1] ** 2 * max(den, 1e-300)
+                        err_full = alt.history[-1]
         elif explicit_error:
             C = full.project_C(A, B)
         else:  # C and the objective in one pass (evaluate: the same solve as project_C)
             C, f = full.evaluate(A, B)
             last = 2.0 * f
+        if compressed is None:
+            err_full = history[-1]  # the fit ran on the data themselves
+        budget = min(ALS_POLISH_SWEEPS, max_iter - n_iter)
+        if init == "gevd" and err_full is not None and budget >= 1 and \
+                EXACT_RETRY_ABOVE < err_full < EXACT_RETRY_BELOW:
+            # still stalled above the floor: the Gauss-Newton system, formed as a Schur
+            # complement, loses the digits of badly scaled exact data (rows 1e4 apart:
+            # 4.5e-11, "converged"), where ALS's exact least-squares solves in each factor
+            # do not: a few ALS sweeps from the fit, kept when they lower the error
+            pol = als(X, A, B, None, max_iter=budget, tol=tol, callback=callback)
+            Cp, fp = full.evaluate(pol.A, pol.B)  # C for the final A, B (one solve)
+            if 2.0 * fp < err_full**2 * max(den, 1e-300):
+                A, B, C = pol.A, pol.B, Cp
+                n_iter += pol.n_iter
+                history.extend(pol.history)
+                converged = pol.converged
+                last = 2.0 * fp
         # the reported error: explicit residual on the full data (one more pass), unless the
         # caller does not report it (cpd_unreported_error)
         res2 = full.residual_norm2(A, B, C) if explicit_error else last
