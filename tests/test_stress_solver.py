@@ -528,3 +528,22 @@ def test_n_iter_within_the_documented_budget(max_iter) -> None:
     for method, extra in (("gn", 1), ("als", 0)):
         res = cpd(X, 4, init="random", max_iter=max_iter, method=method)
         assert res.n_iter <= max_iter + extra  # the docstring's "max_iter + 1" for gn
+
+
+def test_size_helpers_refuse_meaningless_sizes() -> None:
+    from frfdecouple.solver import blas_threads_for, weighted_sweep_bytes
+
+    # a negative or fractional size gave a positive estimate; a string raised numpy's
+    # "can't multiply sequence by non-int of type 'float'"
+    with pytest.raises(ValueError, match=r"I must be >= 1, got -1"):
+        weighted_sweep_bytes(-1, 2, 3, 4)
+    with pytest.raises(TypeError, match=r"I must be an integer, got 2.5"):
+        weighted_sweep_bytes(2.5, 2, 3, 4)
+    assert weighted_sweep_bytes(np.int64(16), 16, 8000, 16) == weighted_sweep_bytes(16, 16,
+                                                                                    8000, 16)
+    with pytest.raises(TypeError, match=r"size must be an integer, got 'x'"):
+        blas_threads_for("x")  # int('x'): "invalid literal for int() with base 10"
+    with pytest.raises(ValueError, match=r"size must be >= 0, got -5"):
+        blas_threads_for(-5)
+    with blas_threads_for(10):
+        pass

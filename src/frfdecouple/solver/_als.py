@@ -6,6 +6,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from .._errors import check_int
 from ._diagnostics import Outcome, _khatri_rao
 
 __all__ = ["als", "symmetric_gram", "SYMMETRIC_GRAM_MIN", "weighted_sweep_bytes", "EXACT_BELOW"]
@@ -130,6 +131,9 @@ def weighted_sweep_bytes(I: int, J: int, K: int, r: int) -> float:
     tensor on 16 x 16 x 8000 and on 32 x 32 x 20000 at full rank, within this estimate on
     every path.
     """
+    # whole positive sizes: a negative or fractional one gave a meaningless estimate
+    I, J, K, r = (check_int(v, n, minimum=1) for v, n in ((I, "I"), (J, "J"), (K, "K"),
+                                                          (r, "r")))
     size = 8.0 * I * J * K
     gram = 2 * 8.0 * max(I, J, K) * r * r
     return 5.0 * size + gram + 3.0 * ROWWISE_KR_MAX_BYTES

@@ -552,8 +552,9 @@ def _blas_threads(size: int) -> Iterator[None]:
 def blas_threads_for(size: int) -> contextlib.AbstractContextManager[None]:
     """Context: BLAS limited to one thread while working on ``size`` entries below
     ``SINGLE_THREAD_BELOW`` (restored on exit), the BLAS default otherwise. For callers that
-    run many small products around the solver (decoupled plants, interaction measures)."""
-    return _blas_threads(int(size))
+    run many small products around the solver (decoupled plants, interaction measures).
+    ``size`` is a whole number of entries, ``>= 0``."""
+    return _blas_threads(check_int(size, "size", minimum=0))
 
 
 def _given_start(M: np.ndarray, name: str) -> np.ndarray:
