@@ -547,3 +547,39 @@ def test_size_helpers_refuse_meaningless_sizes() -> None:
         blas_threads_for(-5)
     with blas_threads_for(10):
         pass
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**16), n_out=st.integers(1, 5), n_in=st.integers(1, 5),
+       decades=st.floats(0.0, 140.0), zero_row=st.booleans())
+def test_equilibrated_plant_does_not_depend_on_the_units(seed, n_out, n_in, decades,
+                                                         zero_row) -> None:
+    rng = np.random.default_rng(seed)
+    H = rng.standard_normal((n_out, n_in, 7)) + 1j * rng.standard_normal((n_out, n_in, 7))
+    if zero_row:
+        H[0] = 0.0
+    S1 = 10.0 ** rng.uniform(-decades, decades, n_out)
+    S2 = 10.0 ** rng.uniform(-decades, decades, n_in)
+    d, e = equilibrate(H)
+    d2, e2 = equilibrate(S1[:, None, None] * H * S2[None, :, None])
+    assert np.all(np.isfinite(d2)) and np.all(d2 > 0) and np.all(np.isfinite(e2))
+    with np.errstate(over="ignore", under="ignore"):
+        E2 = (d2 * S1)[:, None, None] * H * (e2 * S2)[None, :, None]
+    E = d[:, None, None] * H * e[None, :, None]
+    assert np.max(np.abs(E2 - E)) <= 1e-11 * np.max(np.abs(E))
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**16), exp=st.integers(-1000, 1000),
+       name=st.sampled_from(["slice", "relative", "std", "coherence"]))
+def test_strategy_weights_do_not_depend_on_a_common_unit(seed, exp, name) -> None:
+    # an exact power of two (2^-1000 .. 2^1000) times H and std: the same weights
+    rng = np.random.default_rng(seed)
+    H = rng.standard_normal((3, 2, 12)) + 1j * rng.standard_normal((3, 2, 12))
+    std = np.abs(rng.standard_normal(H.shape)) * 0.1
+    coh = rng.uniform(0.0, 1.0, (3, 12))
+    f = np.linspace(1.0, 50.0, 12)
+    a = strategy_weights(FRF(f, H, std=std, coherence=coh), name)
+    c = 2.0**exp
+    b = strategy_weights(FRF(f, H * c, std=std * c, coherence=coh), name)
+    assert np.all(np.isfinite(b)) and np.allclose(a, b, rtol=1e-12, atol=0)
