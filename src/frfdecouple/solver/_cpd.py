@@ -59,7 +59,8 @@ class CPDResult:
         Relative error after each iteration (on the compressed core first,
         then on the full data for ``"gn"``; a fit of near-exact data that
         stalled and was restarted from the GEVD start of the full data appends
-        that start's error and its iterations).
+        that start's error and its iterations, ALS sweeps that polished it
+        their errors).
     method, init : str
         What was run.
     compressed : int or None
@@ -307,9 +308,10 @@ def cpd(
         Stop when the relative decrease of the objective or the relative step
         is below ``tol`` (default ``1e-12``), or the relative error reaches
         the rounding floor (``16 eps``). Data that match a rank-``r`` CPD to
-        better than about ``1e-8``: a Gauss-Newton fit from the GEVD start that
+        better than about ``1e-8``: a Gauss-Newton fit with ``init="gevd"`` that
         stalls above ``1e-13`` is restarted from the GEVD start of the full data
-        (the better kept), a weighted fit gets the least-squares ``C`` without
+        and then polished by up to 100 ALS sweeps (each kept only when it lowers
+        the error), a weighted fit gets the least-squares ``C`` without
         the solver's ridge, and weighted ALS also stops when its error changes
         by less than ``16 eps``.
     seed : int
