@@ -6,9 +6,14 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ._diagnostics import Outcome, khatri_rao
+from .._errors import check_int
+from ._diagnostics import Outcome, _khatri_rao
 
-__all__ = ["als", "symmetric_gram", "SYMMETRIC_GRAM_MIN", "weighted_sweep_bytes"]
+__all__ = ["als", "symmetric_gram", "SYMMETRIC_GRAM_MIN", "weighted_sweep_bytes", "EXACT_BELOW"]
+
+#: Relative error below which a weighted ALS fit also stops when its error changes by less
+#: than ``16 eps`` in a sweep (data that match a rank-r CPD to better than sqrt(eps)).
+EXACT_BELOW = 1e-8
 
 
 def _lstsq_spd(G: np.ndarray, rhs: np.ndarray) -> np.ndarray:
@@ -39,12 +44,12 @@ def als(X: np.ndarray, A: np.ndarray, B: np.ndarray, W: np.ndarray | None, *, ma
     C = np.zeros((K, r))
     for it in range(1, max_iter + 1):
         if W2 is None:
-            M = khatri_rao(A, B)
+            M = _khatri_rao(A, B)
             C = _lstsq_spd((A.T @ A) * (B.T @ B), M.T @ X3).T
             Y = (X3 @ C).reshape(I, J, r)
             A = _lstsq_spd((B.T @ B) * (C.T @ C), np.einsum("ijr,jr->ri", Y, B)).T
             B = _lstsq_spd((A.T @ A) * (C.T @ C), np.einsum("ijr,ir->rj", Y, A)).T
-            E = X3 - khatri_rao(A, B) @ C.T
+            E = X3 - _khatri_rao(A, B) @ C.T
             err = float(np.linalg.norm(E)) / norm
         else:
             C = _rowwise(W2.transpose(2, 0, 1), X.transpose(2, 0, 1), A, B)
@@ -56,6 +61,13 @@ def als(X: np.ndarray, A: np.ndarray, B: np.ndarray, W: np.ndarray | None, *, ma
         if callback is not None:
             callback(it, err)
         if (np.isfinite(prev) and abs(prev - err) <= tol * prev) or err < 16 * np.finfo(float).eps:
+            converged = True
+            break
+        if W2 is not None and err < EXACT_BELOW and abs(prev - err) <= 16 * np.finfo(float).eps:
+            # weighted data fitted to better than sqrt(eps) whose error changes by less than
+            # its resolution: the row solves' ridge (1e-13 of the trace) holds exact data at
+            # about 1e-13, where the error wanders by 1e-3 of itself and the relative test
+            # above never held (every weighted ALS fit of exact data ran max_iter sweeps)
             converged = True
             break
         prev = err
@@ -119,6 +131,9 @@ def weighted_sweep_bytes(I: int, J: int, K: int, r: int) -> float:
     tensor on 16 x 16 x 8000 and on 32 x 32 x 20000 at full rank, within this estimate on
     every path.
     """
+    # whole positive sizes: a negative or fractional one gave a meaningless estimate
+    I, J, K, r = (check_int(v, n, minimum=1) for v, n in ((I, "I"), (J, "J"), (K, "K"),
+                                                          (r, "r")))
     size = 8.0 * I * J * K
     gram = 2 * 8.0 * max(I, J, K) * r * r
     return 5.0 * size + gram + 3.0 * ROWWISE_KR_MAX_BYTES

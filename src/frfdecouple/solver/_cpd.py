@@ -14,8 +14,8 @@ import numpy as np
 
 from .._errors import as_float_array, check_finite, check_int, check_real
 from .._scaling import pow2_unit, pow2_unit_outside
-from ._als import als
-from ._diagnostics import Outcome, khatri_rao
+from ._als import als, symmetric_gram
+from ._diagnostics import Outcome, _khatri_rao
 from ._gn import UnweightedData, WeightedData, _one_blas_thread, lm_vp, unit_columns
 from ._init import gevd_init, random_init, svd_init
 
@@ -57,7 +57,10 @@ class CPDResult:
         Whether the stopping tolerance was met before ``max_iter``.
     history : tuple of float
         Relative error after each iteration (on the compressed core first,
-        then on the full data for ``"gn"``).
+        then on the full data for ``"gn"``; a fit of near-exact data that
+        stalled and was restarted from the GEVD start of the full data appends
+        that start's error and its iterations, ALS sweeps that polished it
+        their errors).
     method, init : str
         What was run.
     compressed : int or None
@@ -97,7 +100,8 @@ class CPDResult:
 
 
 def _validate(X: Any, rank: Any, weights: Any, method: Any, init: Any, max_iter: Any,
-              tol: Any) -> tuple[np.ndarray, int, np.ndarray | None, float]:
+              tol: Any, callback: Any = None
+              ) -> tuple[np.ndarray, int, np.ndarray | None, float, Any]:
     X = as_float_array(X, "X")
     if X.ndim != 3:
         raise ValueError(f"X must be a real 3-way array (I, J, K), got {X.ndim}-D shape {X.shape}")
@@ -111,12 +115,22 @@ def _validate(X: Any, rank: Any, weights: Any, method: Any, init: Any, max_iter:
     rank = check_int(rank, "rank", minimum=1)
     if method not in ("gn", "als"):
         raise ValueError(f"method must be 'gn' or 'als', got {method!r}")
-    if not (init in ("gevd", "svd", "random") or isinstance(init, (tuple, list))):
+    # a string compared with the names, not ``init in (...)``: an array given as init made
+    # that comparison elementwise and numpy raised "the truth value of an array is ambiguous"
+    if not ((isinstance(init, str) and init in ("gevd", "svd", "random"))
+            or isinstance(init, (tuple, list))):
+        what = (f"an array of shape {np.shape(init)}" if isinstance(init, np.ndarray)
+                else repr(init))
         raise ValueError(
-            f"init must be 'gevd', 'svd', 'random' or a tuple of factors (A, B[, C]), got {init!r}"
+            f"init must be 'gevd', 'svd', 'random' or a tuple of factors (A, B[, C]), got {what}"
         )
     check_int(max_iter, "max_iter", minimum=1)
     check_real(tol, "tol", nonnegative=True)
+    if callback is not None and not callable(callback):
+        raise TypeError(f"callback must be callable (iteration, rel_error), got "
+                        f"{type(callback).__name__}")
+    if isinstance(init, (tuple, list)):
+        init = _given_factors(init, X.shape, rank)
     W = None
     if weights is not None:
         W = as_float_array(weights, "weights")
@@ -125,10 +139,38 @@ def _validate(X: Any, rank: Any, weights: Any, method: Any, init: Any, max_iter:
         check_finite(W, "weights")
         if np.any(W < 0):
             raise ValueError("weights must be non-negative")
-        if not np.any(W * X):
+        # entry by entry, not W * X: the product underflows to zero (weights of 1e-200 on
+        # data of 1e-200 were refused as leaving nothing to fit) or overflows, while the fit
+        # itself handles such units by exact scaling
+        if not np.any((W != 0) & (X != 0)):
             raise ValueError("weights * X is all zero: the weights leave nothing to fit")
         X = np.ascontiguousarray(X)
-    return np.ascontiguousarray(X), rank, W, max(hi, -lo)
+    return np.ascontiguousarray(X), rank, W, max(hi, -lo), init
+
+
+def _given_factors(init: Any, shape: tuple[int, ...], rank: int
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """The start ``(A, B)`` of ``init=(A, B)`` or ``(A, B, C)``, checked: real, finite, of
+    shapes ``(I, rank)``, ``(J, rank)`` (and ``(K, rank)`` for ``C``, which is checked but
+    not used: the fit eliminates ``C``, recomputed from ``A`` and ``B``)."""
+    if len(init) not in (2, 3):
+        raise ValueError("init factors must be (A, B) or (A, B, C)")
+    I, J, K = shape
+    A0 = as_float_array(init[0], "init A")
+    B0 = as_float_array(init[1], "init B")
+    if A0.shape != (I, rank) or B0.shape != (J, rank):
+        raise ValueError(
+            f"init factors must have shapes {(I, rank)} and {(J, rank)}, got "
+            f"{A0.shape} and {B0.shape}"
+        )
+    check_finite(A0, "init A")
+    check_finite(B0, "init B")
+    if len(init) == 3:
+        C0 = as_float_array(init[2], "init C")
+        if C0.shape != (K, rank):
+            raise ValueError(f"init C must have shape {(K, rank)}, got {C0.shape}")
+        check_finite(C0, "init C")
+    return _given_start(A0, "init A"), _given_start(B0, "init B")
 
 
 def _compress(X: np.ndarray, rank: int, rng: np.random.Generator
@@ -172,7 +214,19 @@ def _compress(X: np.ndarray, rank: int, rng: np.random.Generator
         e = np.zeros(m)
         pos = d > 0
         if pos.any():  # exponents relative to the largest row: balanced data unchanged
-            e[pos] = np.round(0.5 * np.log2(d[pos] / d[pos].max()))
+            dp = d[pos]
+            ratio = dp / dp.max()
+            # a ratio below the normal range (rows more than about 1e150 apart) underflowed
+            # to 0 and gave log2 = -inf, an infinite scaling and NaN for eigh ("Eigenvalues
+            # did not converge"): there, the difference of the logarithms
+            far = ratio < np.finfo(float).tiny
+            if far.any():
+                ratio[far] = 1.0
+                lg = np.log2(ratio)
+                lg[far] = np.log2(dp[far]) - np.log2(dp.max())
+            else:
+                lg = np.log2(ratio)
+            e[pos] = np.round(0.5 * lg)
         s = np.exp2(-e)  # powers of two: the scaling itself is exact
         w, V = np.linalg.eigh(G * s[:, None] * s[None, :])
         core = (V * np.sqrt(np.clip(w, 0.0, None))) / s[:, None]
@@ -247,11 +301,19 @@ def cpd(
         as it pays. ``"als"``: plain alternating least squares, for
         comparison.
     max_iter : int
-        Iteration cap (for ``"gn"``, shared by the core and the refinement).
+        Iteration cap (for ``"gn"``, shared by the core and the refinement; after a
+        compressed core that used them all the refinement on the full data still takes
+        one, so ``n_iter`` can be ``max_iter + 1`` there).
     tol : float
         Stop when the relative decrease of the objective or the relative step
         is below ``tol`` (default ``1e-12``), or the relative error reaches
-        the rounding floor (``16 eps``).
+        the rounding floor (``16 eps``). Data that match a rank-``r`` CPD to
+        better than about ``1e-8``: a Gauss-Newton fit with ``init="gevd"`` that
+        stalls above ``1e-13`` is restarted from the GEVD start of the full data
+        and then polished by up to 100 ALS sweeps (each kept only when it lowers
+        the error), a weighted fit gets the least-squares ``C`` without
+        the solver's ridge, and weighted ALS also stops when its error changes
+        by less than ``16 eps``.
     seed : int
         Seed of every random choice (compression sketch, GEVD slice
         combinations, random init): identical results for the same seed.
@@ -329,9 +391,22 @@ def _run(X: Any, rank: int, *, weights: Any, init: Any, method: Any, max_iter: A
          explicit_error: bool, refine_tol: float) -> CPDResult:
     """:func:`cpd` after its signature: the checks, the range scaling and the fit."""
     t0 = time.perf_counter()
-    X, rank, W, top = _validate(X, rank, weights, method, init, max_iter, tol)
+    X, rank, W, top, init = _validate(X, rank, weights, method, init, max_iter, tol, callback)
     seed = check_int(seed, "seed", minimum=0)
     unit = _range_scale(X, top)
+    if W is not None:
+        fit = W != 0  # a mask (one byte an entry), no copy of the data
+        top_fit = max(float(np.max(X, where=fit, initial=-np.inf)),
+                      -float(np.min(X, where=fit, initial=np.inf)))  # > 0: see _validate
+        if not 2.0**-RANGE_EXP <= top_fit / unit <= 2.0**RANGE_EXP:
+            # the largest values lie under zero weights and would scale the weighted data
+            # out of the safe range (1e300 where the weights are 0, data of 1 elsewhere: the
+            # squares of the fitted entries underflowed, GN stopped at 100 % error and ALS
+            # divided by zero): those values do not enter the objective, so they are set to
+            # zero and the range taken from the weighted entries
+            X = np.where(fit, X, 0.0)
+            top = top_fit
+            unit = _range_scale(X, top)
     if unit != 1.0:  # data whose squares under/overflow: solve on 2^k X, exact scaling
         X = X / unit
     if W is not None:
@@ -344,8 +419,73 @@ def _run(X: Any, rank: int, *, weights: Any, init: Any, method: Any, max_iter: A
                    refine_tol=refine_tol)
     if unit != 1.0:
         A, B, C = res.factors
-        res = dataclasses.replace(res, factors=(A, B, C * unit))
+        Cu = C * unit
+        if unit < 1.0:
+            # data in subnormal units: C rounded to the subnormal grid (a few bits) is not the
+            # C the error was computed for. Where that rounding moves the model (each term's
+            # norm is its column of C: A, B have unit columns) by more than eps ||X||, the
+            # error of the returned factors instead (the rounded C scaled back exactly)
+            Cb = Cu / unit
+            moved = float(np.sum(np.linalg.norm(Cb - C, axis=0)))
+            if moved > np.finfo(float).eps * float(np.linalg.norm(X)):
+                res = dataclasses.replace(res, rel_error=_returned_error(X, A, B, Cb, W))
+        res = dataclasses.replace(res, factors=(A, B, Cu))
     return res
+
+
+def _returned_error(X: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray,
+                    W: np.ndarray | None) -> float:
+    """``||W (X - [[A, B, C]])|| / ||W X||`` of the scaled data (``W = 1``: unweighted)."""
+    E = X - (_khatri_rao(A, B) @ C.T).reshape(X.shape)
+    if W is None:
+        return float(np.sqrt(np.sum(E * E) / np.sum(X * X)))
+    res2, unit_r = _sum_squares(W * E)
+    den, unit_d = _sum_squares(W * X)
+    return float(np.sqrt(res2 / den)) * unit_r / unit_d
+
+
+#: A Gauss-Newton fit from the GEVD start whose relative error on the full data ends between
+#: these bounds (data that match a rank-r CPD to better than about sqrt(eps), above the
+#: rounding floor) is retried from the GEVD start of the data themselves (see :func:`_cpd`);
+#: a weighted fit ending below the upper bound gets the exact least-squares ``C``
+#: (:func:`_unridged_C`). Measured data lie far above (their noise), exact CPD data at the
+#: floor normally: only fits stalled by a lossy core or the solver's ridge are affected.
+EXACT_RETRY_ABOVE = 1e-13
+EXACT_RETRY_BELOW = 1e-8
+#: Largest number of ALS sweeps that polish an unweighted fit still stalled between those
+#: bounds after the restart (within what is left of ``max_iter``).
+ALS_POLISH_SWEEPS = 100
+
+
+def _unridged_C(X: np.ndarray, W: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray
+                ) -> np.ndarray:
+    """The weighted least-squares ``C`` for ``A``, ``B`` without the solver's ridge, when its
+    weighted residual is lower than that of ``C`` (else ``C``).
+
+    The weighted solvers regularise each frequency row's ``r x r`` normal equations by
+    ``1e-13`` of their trace (so that a row of zero weights stays solvable), which bounds a
+    weighted fit of exact CPD data at about ``1e-13`` (``2e-13`` for weights of one, against
+    ``5e-16`` unweighted; ALS never met its tolerance there). Here each row is solved by the
+    pseudo-inverse of its Gram matrix (eigenvalues below ``r eps`` of the largest cut): the
+    minimum-norm solution, zero for a row without weight.
+    """
+    I, J, K = X.shape
+    r = A.shape[1]
+    M = _khatri_rao(A, B)
+    W2 = (W * W).reshape(I * J, K)
+    G = symmetric_gram(np.ascontiguousarray(W2.T), M)  # (K, r, r)
+    rhs = (W2 * X.reshape(I * J, K)).T @ M  # (K, r)
+    w, V = np.linalg.eigh(G)
+    keep = w > (r * np.finfo(float).eps) * w[:, -1:]
+    inv = np.where(keep, 1.0 / np.where(keep, w, 1.0), 0.0)
+    Cu = np.einsum("kab,kb,kcb,kc->ka", V, inv, V, rhs, optimize=True)
+
+    if not np.all(np.isfinite(Cu)):
+        return C
+    W3 = W.reshape(I * J, K)
+    s_u, unit_u = _sum_squares(W3 * (M @ Cu.T - X.reshape(I * J, K)))
+    s_c, unit_c = _sum_squares(W3 * (M @ C.T - X.reshape(I * J, K)))
+    return Cu if s_u * (unit_u / unit_c) ** 2 < s_c else C
 
 
 def _weight_scale(W: np.ndarray, X: np.ndarray, top_x: float) -> float:
@@ -414,8 +554,9 @@ def _blas_threads(size: int) -> Iterator[None]:
 def blas_threads_for(size: int) -> contextlib.AbstractContextManager[None]:
     """Context: BLAS limited to one thread while working on ``size`` entries below
     ``SINGLE_THREAD_BELOW`` (restored on exit), the BLAS default otherwise. For callers that
-    run many small products around the solver (decoupled plants, interaction measures)."""
-    return _blas_threads(int(size))
+    run many small products around the solver (decoupled plants, interaction measures).
+    ``size`` is a whole number of entries, ``>= 0``."""
+    return _blas_threads(check_int(size, "size", minimum=0))
 
 
 def _given_start(M: np.ndarray, name: str) -> np.ndarray:
@@ -440,22 +581,10 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
          t0: float, explicit_error: bool = True, refine_tol: float = REFINE_TOL
          ) -> CPDResult:
     rng = np.random.default_rng(seed)
-    I, J, K = X.shape
 
     def start(T: np.ndarray) -> tuple[np.ndarray, np.ndarray, str]:
-        if isinstance(init, (tuple, list)):
-            if len(init) not in (2, 3):
-                raise ValueError("init factors must be (A, B) or (A, B, C)")
-            A0 = as_float_array(init[0], "init A")
-            B0 = as_float_array(init[1], "init B")
-            if A0.shape != (I, rank) or B0.shape != (J, rank):
-                raise ValueError(
-                    f"init factors must have shapes {(I, rank)} and {(J, rank)}, got "
-                    f"{A0.shape} and {B0.shape}"
-                )
-            check_finite(A0, "init A")
-            check_finite(B0, "init B")
-            return _given_start(A0, "init A"), _given_start(B0, "init B"), "given"
+        if isinstance(init, tuple):  # checked and copied by _given_factors
+            return init[0], init[1], "given"
         if init == "gevd":
             got = gevd_init(T, rank, rng)
             if got is not None:
@@ -509,6 +638,7 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
         n_iter, converged, history = out.n_iter, out.converged, list(out.history)
         full = UnweightedData(X)
         den = full.norm2
+        err_full: float | None = None  # the last relative error on the full data
         # refine on the full data as far as it pays: always after the randomised
         # compression; after the Gram square root only when the fit is so close
         # that its rounding (sqrt(eps) relative) could matter
@@ -520,17 +650,56 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
             history.extend(ref.history[1:])
             converged = converged and (ref.converged or ref.n_iter < budget)
             last = ref.history[-1] ** 2 * max(den, 1e-300)  # 2 f of its last evaluation
+            err_full = ref.history[-1]
+            if init == "gevd" and EXACT_RETRY_ABOVE < ref.history[-1] < EXACT_RETRY_BELOW:
+                # data matching a rank-r CPD to better than sqrt(eps) whose fit stalled
+                # above the rounding floor: the core (the Gram root squares the data's
+                # spread: one frequency slice 1e6 times the others left the others fitted
+                # to 4e-6, "converged" at 0 iterations) gave a start the refinement could
+                # not correct (its Gauss-Newton system loses the same digits). Retried from
+                # the algebraic start of the data themselves, the better fit kept.
+                got = gevd_init(X, rank, rng)
+                if got is not None:
+                    alt = lm_vp(full, got[0], got[1], max_iter=max(0, max_iter - n_iter),
+                                tol=tol, callback=callback)
+                    if alt.history[-1] < ref.history[-1]:
+                        used = "gevd"  # the fit kept came from the data's own GEVD start
+                        A, B, C = alt.A, alt.B, alt.C
+                        n_iter += alt.n_iter
+                        history.extend(alt.history)
+                        converged = alt.converged
+                        last = alt.history[-1] ** 2 * max(den, 1e-300)
+                        err_full = alt.history[-1]
         elif explicit_error:
             C = full.project_C(A, B)
         else:  # C and the objective in one pass (evaluate: the same solve as project_C)
             C, f = full.evaluate(A, B)
             last = 2.0 * f
+        if compressed is None:
+            err_full = history[-1]  # the fit ran on the data themselves
+        budget = min(ALS_POLISH_SWEEPS, max_iter - n_iter)
+        if init == "gevd" and err_full is not None and budget >= 1 and \
+                EXACT_RETRY_ABOVE < err_full < EXACT_RETRY_BELOW:
+            # still stalled above the floor: the Gauss-Newton system, formed as a Schur
+            # complement, loses the digits of badly scaled exact data (rows 1e4 apart:
+            # 4.5e-11, "converged"), where ALS's exact least-squares solves in each factor
+            # do not: a few ALS sweeps from the fit, kept when they lower the error
+            pol = als(X, A, B, None, max_iter=budget, tol=tol, callback=callback)
+            Cp, fp = full.evaluate(pol.A, pol.B)  # C for the final A, B (one solve)
+            if 2.0 * fp < err_full**2 * max(den, 1e-300):
+                A, B, C = pol.A, pol.B, Cp
+                n_iter += pol.n_iter
+                history.extend(pol.history)
+                converged = pol.converged
+                last = 2.0 * fp
         # the reported error: explicit residual on the full data (one more pass), unless the
         # caller does not report it (cpd_unreported_error)
         res2 = full.residual_norm2(A, B, C) if explicit_error else last
     ratio_unit = 1.0
     if W is not None:
-        E = X - (khatri_rao(A, B) @ C.T).reshape(X.shape)
+        if history[-1] < EXACT_RETRY_BELOW:
+            C = _unridged_C(X, W, A, B, C)
+        E = X - (_khatri_rao(A, B) @ C.T).reshape(X.shape)
         res2, unit_r = _sum_squares(W * E)
         den, unit_d = _sum_squares(W * X)  # > 0: _validate refuses W * X all zero
         ratio_unit = unit_r / unit_d
