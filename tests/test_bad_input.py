@@ -36,13 +36,23 @@ import pytest
 import scipy.io
 
 import frfdecouple as fd
-from frfdecouple import FRF, Butterworth
+from frfdecouple import FRF, Butterworth, preprocessing, solver
 
 ROOT = Path(__file__).resolve().parents[1]
 F = np.linspace(1.0, 100.0, 60)  # Hz; no bin in (10.1, 11.7): spacing 99/59 = 1.678 Hz
 
 
 # -- building blocks --------------------------------------------------------------------
+def _factors() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Factors of an exact rank-2 3 x 4 x 50 tensor (seed 0)."""
+    rng = np.random.default_rng(0)
+    return rng.standard_normal((3, 2)), rng.standard_normal((4, 2)), rng.standard_normal((50, 2))
+
+
+def _X() -> np.ndarray:
+    return solver.reconstruct(_factors())
+
+
 def plant(freq: np.ndarray = F) -> FRF:
     """A 2x2 planted system: two resonances mixed by real transforms."""
     s = 2j * np.pi * freq
@@ -528,6 +538,55 @@ API = [
     Bad("from-control-not-frd", "from_control given a number",
         _call(lambda: FRF.from_control(5)), TypeError,
         "expects a python-control FrequencyResponseData"),
+    # -- the solver and the preprocessing ---------------------------------------------------
+    Bad("cpd-init-array", "cpd(init=) given an array", _call(lambda: fd.cpd(_X(), 2,
+        init=np.zeros((3, 2)))), ValueError,
+        r"init must be 'gevd', 'svd', 'random' or a tuple of factors \(A, B\[, C\]\), got an "
+        r"array of shape \(3, 2\)"),
+    Bad("cpd-callback-not-callable", "cpd(callback=5)",
+        _call(lambda: fd.cpd(_X(), 2, callback=5)), TypeError,
+        r"callback must be callable \(iteration, rel_error\), got int"),
+    Bad("cpd-init-C-shape", "cpd(init=(A, B, C)) with a C of the wrong shape",
+        _call(lambda: fd.cpd(_X(), 2, init=(*_factors()[:2], _factors()[2][:49]))), ValueError,
+        r"init C must have shape \(50, 2\), got \(49, 2\)"),
+    Bad("btd-init-array", "btd(init=) given an array",
+        _call(lambda: fd.btd(_X(), [1, 1], init=np.zeros((3, 2)))), ValueError,
+        r"init must be 'auto', 'gevd', 'cpd' or a pair of factors \(A, B\), got an array"),
+    Bad("reconstruct-rank-mismatch", "reconstruct() of factors with different column counts",
+        _call(lambda: solver.reconstruct((_factors()[0], _factors()[1][:, :1], _factors()[2]))),
+        ValueError, r"the factors must have the same number of columns \(the rank\)"),
+    Bad("core-consistency-shape", "core_consistency() of factors whose rows do not match X",
+        _call(lambda: solver.core_consistency(_X(), (_factors()[0][:2], *_factors()[1:]))),
+        ValueError, r"the factors' rows 2, 4, 50 must match X's shape \(3, 4, 50\)"),
+    Bad("core-consistency-nan", "core_consistency() of X holding NaN",
+        _call(lambda: solver.core_consistency(np.where(np.arange(600).reshape(3, 4, 50) < 5,
+                                                       np.nan, _X()), _factors())),
+        ValueError, r"X contains 5 non-finite value\(s\)"),
+    Bad("congruence-zero-column", "congruence() with an all-zero estimated column",
+        _call(lambda: solver.congruence(_factors()[0], np.column_stack(
+            [_factors()[0][:, 0], np.zeros(3)]))), ValueError,
+        "estimate has an all-zero column 1"),
+    Bad("congruence-too-few-columns", "congruence() with fewer estimated columns than true",
+        _call(lambda: solver.congruence(_factors()[0], _factors()[0][:, :1])), ValueError,
+        r"estimate has 1 column\(s\), fewer than the 2 of true"),
+    Bad("equilibrate-nan", "equilibrate() of H holding NaN",
+        _call(lambda: preprocessing.equilibrate(np.full((2, 2, 5), np.nan))), ValueError,
+        r"H contains 20 non-finite value\(s\)"),
+    Bad("equilibrate-not-3d", "equilibrate() of a 2-D H",
+        _call(lambda: preprocessing.equilibrate(np.ones((2, 2)))), ValueError,
+        r"H must be 3-D with shape \(n_out, n_in, n_freq\)"),
+    Bad("unstack-length", "unstack_real_imag() of a C not 2 n_freq long",
+        _call(lambda: preprocessing.unstack_real_imag(np.ones((5, 2)), 3)), ValueError,
+        "C must have 2 n_freq = 6 rows"),
+    Bad("strategy-not-frf", "strategy_weights() of an array",
+        _call(lambda: preprocessing.strategy_weights(np.ones((2, 2, 3)), "relative")),
+        TypeError, "frf must be an FRF, got ndarray"),
+    Bad("sweep-bytes-size", "weighted_sweep_bytes() of a negative size",
+        _call(lambda: solver.weighted_sweep_bytes(-1, 2, 3, 4)), ValueError,
+        "I must be >= 1, got -1"),
+    Bad("blas-threads-size", "blas_threads_for() of a string",
+        _call(lambda: solver.blas_threads_for("x")), TypeError,
+        "size must be an integer, got 'x'"),
 ]
 
 
