@@ -554,8 +554,8 @@ def test_the_units_shortcut_answers_as_the_solve_of_the_scalings():
     """``unit_scalings_of`` skips the scalings' solve when the entries' RMS magnitudes spread
     over at most half a binade below UNIT_SPREAD_MAX (the solve cannot then find a spread
     above it): on plants whose channels spread from 2^0 to 2^40, with and without zero
-    entries, its answer is the
-    solve's, and the shortcut is taken only where the bound says so."""
+    entries, its answer is the solve's, and the shortcut is taken only where the bound says
+    so."""
     from frfdecouple.decoupling._units import (
         UNIT_SPREAD_MAX,
         _units_near,
