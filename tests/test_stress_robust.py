@@ -312,11 +312,12 @@ def test_max_cond_is_inclusive_at_its_edge():
     at = _search(frf, strategies=("none",), restarts=0, refine=False, classical=False,
                  max_cond=edge)
     assert at.candidate("tensor/none").admissible
+    # below the edge by more than the margin of rounding (COND_RTOL, 1e-12 relative)
     below = _search(frf, strategies=("none",), restarts=0, refine=False, classical=False,
-                    max_cond=float(np.nextafter(edge, 0.0)))
+                    max_cond=edge * (1 - 1e-11))
     assert "> max_cond" in (below.candidate("tensor/none").rejected or "")
     one = _search(frf, max_cond=1.0)
-    assert one.chosen_candidate.cond_Ty <= 1.0 and one.chosen_candidate.cond_Tu <= 1.0
+    assert max(one.chosen_candidate.cond_Ty, one.chosen_candidate.cond_Tu) <= 1.0 + 1e-12
 
 
 def test_progress_is_called_once_per_row_with_monotone_counts():
@@ -712,7 +713,7 @@ def test_a_condition_just_above_max_cond_is_shown_above_it():
     kw = {"strategies": ("none",), "restarts": 0, "refine": False, "classical": False}
     c = _search(frf, **kw).candidate("tensor/none")
     edge = max(c.cond_Ty, c.cond_Tu)
-    for bound in (float(np.nextafter(edge, 0.0)), edge * (1 - 1e-7), edge * (1 - 1e-3)):
+    for bound in (edge * (1 - 1e-11), edge * (1 - 1e-7), edge * (1 - 1e-3)):
         why = _search(frf, max_cond=bound, **kw).candidate("tensor/none").rejected or ""
         shown = [float(x) for x in re.findall(r"cond\(T[yu]\) = ([^,> ]+)", why)]
         assert max(shown) > float(re.search(r"max_cond = (\S+)$", why).group(1)), why
@@ -736,7 +737,7 @@ def test_a_better_candidate_rejected_by_max_cond_is_named_and_the_identity_not_c
         assert f"but was rejected: {res.candidate(name).rejected}; raise max_cond" in lower[0]
         assert not any(IDENTITY_NOTE in n for n in notes)
     assert res.chosen != "identity"
-    res = _search(frf, max_cond=1.0)
+    res = _search(frf, max_cond=1.0, classical=False)  # no orthogonal SVD decoupler either
     assert res.chosen == "identity"
     assert ("the identity won: no admissible candidate lowers the criterion over this band "
             "(a transform max_cond rejected does)") in res.best.diagnostics.notes
@@ -889,3 +890,22 @@ def test_the_note_on_no_tensor_fit_names_only_the_candidates_left():
     assert res.chosen_candidate.strategy in ("identity", "refine")
     assert any(n.startswith("no tensor fit could be computed") and
                n.endswith("the candidates are the identity") for n in res.best.diagnostics.notes)
+
+
+def test_max_cond_of_one_admits_an_orthogonal_decoupler() -> None:
+    """An orthogonal transform's condition comes out of the SVD as 1 + 2e-16, which
+    max_cond=1 rejected: the SVD decoupler (orthogonal by construction) was "cond(Ty) = 1,
+    cond(Tu) = 1 > max_cond = 1". A margin of 1e-12 relative admits it; a condition beyond
+    the margin is still rejected."""
+    from frfdecouple.decoupling._candidates import COND_RTOL, cond_above
+    from frfdecouple.examples import planted_system
+
+    assert not cond_above(1.0 + 2.2e-16, 1.0) and cond_above(1.0 + 10 * COND_RTOL, 1.0)
+    assert cond_above(float("nan"), 10.0)
+    frf = planted_system(3, 3, 200, noise=1e-3, seed=0).frf
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = robust_decouple(frf, max_cond=1.0)
+    svd = next(c for c in r.candidates if c.strategy == "svd")
+    assert svd.rejected is None and svd.cond_Ty > 1.0  # the rounding, admitted
+    assert r.chosen == svd.name  # the best admissible: it beats the identity

@@ -28,7 +28,7 @@ from .._errors import (
 
 # -- names of other layers, in one place (issue 11 moves some of them) ---------------------
 from ..data import FRF
-from ..decoupling._candidates import _lowers
+from ..decoupling._candidates import _lowers, cond_above
 from ..decoupling._classical import static_decouple, svd_decouple
 from ..decoupling._refine import _in_safe_range, refine_transforms
 from ..decoupling._result import Decoupling, _norm, normalise, transform_inverse
@@ -804,7 +804,7 @@ def robust_decouple_sets(
         med, p90 = _set_scores(sets, Ty, Tu, band, criterion)
         cy, cu = _unit_cond(Ty, 0), _unit_cond(Tu, 1)
         rejected = None
-        if not exempt and (cy > max_cond or cu > max_cond):
+        if not exempt and (cond_above(cy, max_cond) or cond_above(cu, max_cond)):
             rejected = f"cond > max_cond = {max_cond:g}"
         finite = med[np.isfinite(med)]
         worst = float(np.max(med)) if finite.size == med.size else math.inf

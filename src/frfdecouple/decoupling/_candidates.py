@@ -281,7 +281,7 @@ class SearchState:
             med, p90 = scored
         else:
             med, p90 = self.score(Ty, Tu)
-        if rejected is None and (not cy <= self.max_cond or not cu <= self.max_cond):
+        if rejected is None and (cond_above(cy, self.max_cond) or cond_above(cu, self.max_cond)):
             rejected = (f"cond(Ty) = {_cond_text(cy, self.max_cond)}, cond(Tu) = "
                         f"{_cond_text(cu, self.max_cond)} > max_cond = {self.max_cond:g}")
         if rejected is None and math.isnan(med):
@@ -291,6 +291,18 @@ class SearchState:
         row = Candidate(name, strategy, seed, med, p90, cy, cu, rejected, seconds, Ty, Tu)
         self.eq[name] = (Ty_n, Tu_n)
         return self._record(row)
+
+
+#: Relative margin within which a condition number counts as at most ``max_cond``: an
+#: orthogonal transform's condition comes out of the SVD as ``1 + 2e-16``, which
+#: ``max_cond=1`` rejected (the rounding of its singular values, not its conditioning).
+COND_RTOL = 1e-12
+
+
+def cond_above(c: float, max_cond: float) -> bool:
+    """Whether the condition number ``c`` exceeds ``max_cond`` beyond :data:`COND_RTOL`
+    (``True`` for NaN)."""
+    return not c <= max_cond * (1 + COND_RTOL)
 
 
 def _cond_text(c: float, max_cond: float) -> str:
