@@ -541,7 +541,7 @@ def test_parameters_section_holds_only_parameters(qualname, func):
 #: a Raises section: a non-FRF argument raises TypeError, which the section must list.
 FRF_FIRST = ("rga", "rga_number", "gershgorin_ratio", "interaction_bound", "offdiagonal_energy",
              "interaction_summary", "plot_bode_matrix", "plot_interaction", "decouple",
-             "decouple_blocks", "suggest_blocks")
+             "decouple_blocks", "suggest_blocks", "static_decouple", "compare")
 
 
 @pytest.mark.parametrize("name", FRF_FIRST)

@@ -386,6 +386,9 @@ def compare(
         For an unknown method or criterion, an empty or duplicated method list,
         ``band`` inside ``decouple_options``, a band outside the data, or
         ``at`` outside the data.
+    TypeError
+        For ``frf`` that is not an FRF (or python-control FRD), ``methods`` that is
+        not a sequence of names, or ``decouple_options`` that is not a mapping.
 
     Notes
     -----

@@ -48,6 +48,8 @@ def real_approximation(M: Any) -> np.ndarray:
     ------
     ValueError
         When ``M`` is not 2-D or holds NaN/Inf.
+    TypeError
+        When ``M`` is not numeric.
 
     References
     ----------
@@ -182,6 +184,8 @@ def static_decouple(frf: Any, at: float | None = None, *,
     ValueError
         For a non-square plant, ``at`` outside the data, or a singular
         ``H_r``.
+    TypeError
+        For ``frf`` that is not an FRF (or python-control FRD).
 
     References
     ----------
@@ -253,7 +257,7 @@ def svd_decouple(frf: Any, at: float, *,
         its largest: the trailing singular vectors, and the decoupled channels
         they give, are then rounding).
     TypeError
-        For ``at=None``.
+        For ``at=None``, or ``frf`` that is not an FRF (or python-control FRD).
 
     References
     ----------

@@ -153,6 +153,8 @@ class LoadedDecoupling:
         ------
         ValueError
             When ``frf`` has another number of outputs or inputs.
+        TypeError
+            When ``frf`` is not an FRF (or python-control FRD).
         """
         target = _coerce_frf(frf)
         if (target.n_out, target.n_in) != (self.Ty.shape[0], self.Tu.shape[1]):

@@ -675,6 +675,14 @@ def btd(
     -------
     BTDResult
 
+    Raises
+    ------
+    ValueError
+        For ``X`` that is not 3-way or holds NaN/Inf, block sizes that are not positive
+        or exceed the data, an unknown ``init``, and other invalid options.
+    TypeError
+        For a non-numeric ``X`` and options of the wrong type.
+
     Notes
     -----
     The third mode is eliminated by variable projection; the Gauss-Newton

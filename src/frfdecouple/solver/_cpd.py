@@ -324,6 +324,17 @@ def cpd(
     -------
     CPDResult
 
+    Raises
+    ------
+    ValueError
+        For ``X`` that is not 3-way or holds NaN/Inf, a rank below 1, an unknown
+        ``method`` or ``init``, factors of ``init`` of the wrong shape, ``max_iter``
+        below 1, a negative ``tol``, and weights of the wrong shape, negative or leaving
+        nothing to fit.
+    TypeError
+        For a non-numeric ``X`` or weights, a non-integer ``rank``, ``max_iter`` or
+        ``seed``, and a ``callback`` that is not callable.
+
     Notes
     -----
     Tensors with fewer than ``2**20`` entries are solved with BLAS limited to
