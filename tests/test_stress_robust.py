@@ -909,3 +909,25 @@ def test_max_cond_of_one_admits_an_orthogonal_decoupler() -> None:
     svd = next(c for c in r.candidates if c.strategy == "svd")
     assert svd.rejected is None and svd.cond_Ty > 1.0  # the rounding, admitted
     assert r.chosen == svd.name  # the best admissible: it beats the identity
+
+
+def test_a_coherence_of_zero_everywhere_is_one_row_not_three_failed_fits() -> None:
+    """An FRF whose coherence is zero everywhere: the 'coherence' strategy gave three rows
+    "fit failed: the entry weights are zero wherever the data are non-zero" (the fit and two
+    restarts) and no note; it is now one row and a note naming the coherence, and the search
+    is otherwise the same."""
+    from frfdecouple.examples import planted_system
+
+    frf = planted_system(3, 3, 200, noise=1e-3, seed=0).frf
+    zero = frf.replace(coherence=np.zeros((3, 200)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = robust_decouple(zero)
+        ref = robust_decouple(frf.replace(coherence=None), strategies=("none", "slice",
+                                                                         "relative"))
+    rows = [c for c in r.candidates if c.strategy == "coherence"]
+    assert len(rows) == 1 and rows[0].rejected == (
+        "not fitted: the coherence weights are zero wherever the band's data are non-zero "
+        "(the FRF's coherence is zero there)")
+    assert any(n.startswith("tensor/coherence was not fitted") for n in r.best.diagnostics.notes)
+    assert r.chosen == ref.chosen and r.chosen_candidate.median == ref.chosen_candidate.median

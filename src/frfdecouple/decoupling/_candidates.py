@@ -576,6 +576,17 @@ def tensor_candidates(state: SearchState, strategy: str, *, rank: int,
                   rejected=f"not fitted: {why}")
         notes.append(f"tensor/{strategy} was not fitted: {why}")
         return
+    if entry is not None:
+        band = state.mask
+        if not np.any((entry[:, :, band] > 0) & (state.frf_eq.H[:, :, band] != 0)):
+            # weights that leave nothing to fit (a coherence of zero everywhere): one row
+            # saying so, not a failed fit and its restarts
+            why = (f"the {strategy} weights are zero wherever the band's data are non-zero"
+                   + (" (the FRF's coherence is zero there)" if strategy == "coherence" else ""))
+            state.add(f"tensor/{strategy}", strategy, seed, None, None, 0.0,
+                      rejected=f"not fitted: {why}")
+            notes.append(f"tensor/{strategy} was not fitted: {why}")
+            return
     init: Any = "gevd"
     warm = state.eq.get("tensor/none")
     if not cheap and warm is not None:
