@@ -303,7 +303,7 @@ def test_a_sets_result_reads_back_its_per_set_statistics(tmp_path):
     text = rec.summary()
     assert "2 sets, median rho(|E|)" in text
     assert f"* {['left', 'right'][r.worst_set]}" in text
-    # an ordinary result has none, also when its file carries the reader's own entry
+    # an ordinary result has none, also when its file carries an unknown entry
     r.sets[0].save(tmp_path / "one.json")
     assert fd.load_decoupling(tmp_path / "one.json").sets is None
     meta = json.loads((tmp_path / "one.json").read_text())

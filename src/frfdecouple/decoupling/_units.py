@@ -19,11 +19,11 @@ __all__ = ["UNIT_SPREAD_MAX", "UNIT_PROBE", "unit_probe", "unit_scalings_of"]
 #: balance the rows, or the columns, of the plant's magnitudes above which :func:`decouple`
 #: fits the balanced plant instead of the plant in its units (see :func:`_unit_scalings`).
 #: Every example plant of the project spreads over at most ``2^4``. Between ``2^8`` and
-#: ``2^20`` (the threshold until session 14) an exact 4 x 4 plant fitted in the data's units
-#: kept a median ``rho(|E|)`` of 1e-13 to 1.1e-11 (spreads ``10^2.5`` and ``10^4``), fitted
-#: balanced 8e-15 to 6e-13; with noise of 1e-3 and 1e-2 relative to each channel the two
-#: fits' medians differ by a percent either way (six seeds): the balanced fit does not
-#: depend on the units.
+#: ``2^20`` (the threshold until session 14): an exact 4 x 4 plant with channels ``10^2.5``
+#: and ``10^4`` apart (six seeds each), fitted in the data's units, kept a median
+#: ``rho(|E|)`` of 7.8e-14 to 1.1e-11, fitted balanced 8e-15 to 6e-13; with noise of 1e-3
+#: and 1e-2 relative to each channel the two fits' medians differ by a percent either way
+#: (six seeds): the balanced fit does not depend on the units.
 UNIT_SPREAD_MAX = 2.0**8
 #: Frequencies of the band (evenly spaced) from which :func:`_unit_scalings` estimates the
 #: scalings: only their order of magnitude matters.

@@ -119,7 +119,6 @@ def _from_meta(meta: Any, p: Path) -> dict[str, Any]:
     if not isinstance(meta, dict):
         raise ValueError(f"{str(p)!r} is not a frfdecouple result file (no JSON object)")
     fmt = meta.get("format")
-    meta = {k: v for k, v in meta.items() if k != _SETS_ENTRY}  # the reader's own entry
     if fmt == SETS_FORMAT:
         meta = _sets_as_result(meta, p)
         fmt = RESULT_FORMAT
@@ -138,8 +137,7 @@ def _from_meta(meta: Any, p: Path) -> dict[str, Any]:
 def _sets_as_result(meta: dict[str, Any], p: Path) -> dict[str, Any]:
     """A :data:`SETS_FORMAT` dictionary as a result file's: the common transforms, the method,
     the RMS relative error over the sets, the band, the options, and the warnings and notes
-    as the diagnostics; the per-set statistics, checked (:func:`_set_statistics`), under
-    :data:`_SETS_ENTRY` for :class:`ResultFile`'s ``sets``."""
+    as the diagnostics (the per-set statistics: :func:`_set_statistics`)."""
     for key, kind in (("warnings", list), ("notes", list), ("options", (dict, type(None)))):
         if not isinstance(meta.get(key, [] if kind is list else None), kind):
             raise ValueError(f"{str(p)!r}: {key!r} of a sets result must be a "
@@ -149,21 +147,19 @@ def _sets_as_result(meta: dict[str, Any], p: Path) -> dict[str, Any]:
     out["format"] = RESULT_FORMAT
     out["options"] = meta.get("options")
     out["diagnostics"] = {"warnings": meta.get("warnings", []), "notes": meta.get("notes", [])}
-    out[_SETS_ENTRY] = _set_statistics(meta, p)
     return out
 
 
-#: Where :func:`_sets_as_result` leaves a sets file's checked statistics for
-#: :class:`ResultFile`'s ``sets`` (a key no file's own entry is read as).
-_SETS_ENTRY = " set statistics"
 _SET_KEYS = ("labels", "median", "p90", "worst_set", "set_norms")
 
 
-def _set_statistics(meta: dict[str, Any], p: Path) -> dict[str, Any] | None:
-    """The per-set statistics of a sets result, checked: ``labels`` strings, ``median``,
-    ``p90`` and ``set_norms`` numbers (``"inf"``/``"nan"`` as :func:`jsonable` writes
-    them), one per label, and ``worst_set`` an index into them; ``None`` when the file holds
-    none of them."""
+def _set_statistics(meta: Any, p: Path) -> dict[str, Any] | None:
+    """The per-set statistics of a sets result (:data:`SETS_FORMAT`), checked: ``labels``
+    strings, ``median``, ``p90`` and ``set_norms`` numbers (``"inf"``/``"nan"`` as
+    :func:`jsonable` writes them), one per label, and ``worst_set`` an index into them;
+    ``None`` for another format, or a sets file that holds none of them."""
+    if not isinstance(meta, dict) or meta.get("format") != SETS_FORMAT:
+        return None
     present = [k for k in _SET_KEYS if k in meta]
     if not present:
         return None
@@ -241,14 +237,15 @@ def _record(meta: dict[str, Any], p: Path, Ty: np.ndarray, Tu: np.ndarray,
         raise ValueError(f"{str(p)!r}: Ty {Ty.shape} and Tu {Tu.shape} disagree on the rank")
     band = check_band(meta.get("band"), p)
     check_sections(meta, p, Ty, Tu)
-    sets = meta.pop(_SETS_ENTRY, None)
     return ResultFile(meta=restore_floats(meta), Ty=_readonly(Ty), Tu=_readonly(Tu), band=band,
-                      path=str(p), sets=sets, **extra)
+                      path=str(p), **extra)
 
 
 def _load_json(p: Path) -> ResultFile:
-    meta = _from_meta(read_json(p), p)
-    return _record(meta, p, _matrix(meta["Ty"], "Ty", p), _matrix(meta["Tu"], "Tu", p))
+    raw = read_json(p)
+    meta = _from_meta(raw, p)
+    return _record(meta, p, _matrix(meta["Ty"], "Ty", p), _matrix(meta["Tu"], "Tu", p),
+                   sets=_set_statistics(raw, p))
 
 
 def _load_npz(p: Path) -> ResultFile:
