@@ -537,12 +537,22 @@ def test_weighted_step_on_a_frequency_subset_reports_the_subset(
     notes: list[str] = []
     kw = {"rank": 3, "base_weighting": None, "solver_chosen": False, "seed": 0, "restarts": 0,
           "fit_kw": {"integrator": 0, "solver": "gn", "max_iter": 500, "tol": 1e-12}}
+    fitted: dict[str, object] = {}  # the fits' results (the search keeps only their status)
+    fit_one = robust._fit_one
+
+    def spy(state_: object, name: str, *args: object, **kwargs: object) -> object:
+        fit = fit_one(state_, name, *args, **kwargs)  # type: ignore[arg-type]
+        fitted[name] = fit.res
+        return fit
+
+    monkeypatch.setattr(robust, "_fit_one", spy)
     robust.tensor_candidates(state, "none", notes=notes, **kw)
     robust.tensor_candidates(state, "std", notes=notes, **kw)
     note = next(n for n in notes if "on 150 evenly spaced of the 300 band frequencies" in n)
     assert "weighted relative error" in note and "on those frequencies after 1 iteration" in note
     assert "projected" not in note
-    res = state.fits["tensor/std"]
+    res = fitted["tensor/std"]
+    assert state.fits["tensor/std"] == robust.FitStatus(res.n_iter, res.converged)
     A, B, C = res.factors
     assert C.shape == (300, 3)  # the subset's 150 frequencies, real and imaginary parts
     sub = stack_for_fit(state.frf_eq, 3, band=None, integrator=0, weighting=None,

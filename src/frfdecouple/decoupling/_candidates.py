@@ -188,7 +188,10 @@ class SearchState:
         self._names = tuple(f"c{m + 1}" for m in range(min(frf.n_out, frf.n_in)))
         self.rows: list[Candidate] = []
         self.eq: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # name -> equilibrated Ty, Tu
-        self.fits: dict[str, Any] = {}  # name -> CPDResult
+        #: name -> the iterations and convergence of a recorded tensor fit (what the chosen
+        #: candidate's result reports; not the fit's factors, whose frequency factor is as
+        #: large as the band's plant for small plants)
+        self.fits: dict[str, FitStatus] = {}
 
     def band_all_zero(self) -> bool:
         """Whether every entry of the plant over the band is zero (one pass over its real
@@ -328,6 +331,14 @@ def identity_candidate(state: SearchState, rank: int) -> Candidate:
 
 
 # -- 2. the tensor fits ------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class FitStatus:
+    """The iterations and convergence of a recorded tensor fit (``SearchState.fits``)."""
+
+    n_iter: int
+    converged: bool
+
+
 @dataclasses.dataclass
 class _Fit:
     """One tensor fit of the search, not yet recorded: its equilibrated transforms and
@@ -408,7 +419,7 @@ def _record_fit(state: SearchState, strategy: str, fit: _Fit) -> Candidate:
     if fit.failed is not None:
         return state.add(fit.name, strategy, fit.seed, None, None, fit.seconds,
                          rejected=fit.failed)
-    state.fits[fit.name] = fit.res
+    state.fits[fit.name] = FitStatus(int(fit.res.n_iter), bool(fit.res.converged))
     return state.add(fit.name, strategy, fit.seed, fit.Ty, fit.Tu, fit.seconds)
 
 

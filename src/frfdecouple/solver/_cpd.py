@@ -630,11 +630,15 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
             # in 6 of 48 planted weighted fits measured (4 to 20 times the error), while
             # W * X is the safer start where zero weights hide wild values of X, and either
             # start can end lower on real data
+            data.forget()  # the first fit's cached products: not held beside the start
             A1, B1, used1 = start(X)
             if not (np.array_equal(A0, A1) and np.array_equal(B0, B1)):
                 out1 = lm_vp(data, A1, B1, max_iter=max_iter, tol=tol, callback=callback)
                 if out1.history[-1] < out.history[-1]:
                     out, used = out1, used1
+        # the weighted data (the squared weights, the weighted data and the kept residuals:
+        # three or four arrays of the data's size) are not needed for the final residual
+        del data
         A, B, C = out.A, out.B, out.C
         n_iter, converged, history, compressed = out.n_iter, out.converged, out.history, None
     else:
@@ -710,8 +714,13 @@ def _cpd(X: np.ndarray, rank: int, W: np.ndarray | None, *, init: Any, method: s
     if W is not None:
         if history[-1] < EXACT_RETRY_BELOW:
             C = _unridged_C(X, W, A, B, C)
-        E = X - (_khatri_rao(A, B) @ C.T).reshape(X.shape)
-        res2, unit_r = _sum_squares(W * E)
+        # W * (X - model), formed in one array (the same operations and values as the
+        # expression, without its two temporaries of the data's size)
+        E = (_khatri_rao(A, B) @ C.T).reshape(X.shape)
+        np.subtract(X, E, out=E)
+        np.multiply(W, E, out=E)
+        res2, unit_r = _sum_squares(E)
+        del E
         den, unit_d = _sum_squares(W * X)  # > 0: _validate refuses W * X all zero
         ratio_unit = unit_r / unit_d
     A, B, C = unit_columns(A, B, C)

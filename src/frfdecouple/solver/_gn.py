@@ -203,13 +203,21 @@ class WeightedData:
         I, J, K = X.shape
         self.X3 = np.ascontiguousarray(X.reshape(I * J, K))
         self.W2 = np.ascontiguousarray((W * W).reshape(I * J, K))
-        self.WX3 = self.W2 * self.X3
-        self.norm2 = float(np.einsum("pk,pk->", self.WX3, self.X3))
+        # the weighted data W^2 X are formed where they are used (project_C), not held: one
+        # array of the data's size fewer for the whole fit
+        self.norm2 = float(np.einsum("pk,pk->", self.W2 * self.X3, self.X3))
         #: Mean squared weight: scales the unweighted block-Jacobi preconditioner of PCG.
         self.mean_w2 = float(np.mean(self.W2))
         self._gcc_last: tuple[np.ndarray, np.ndarray, bool] | None = None
         self._res_last: tuple[tuple[np.ndarray, ...], np.ndarray] | None = None
         self._paired: bool | None = None  # whether the two halves of the rows' weights agree
+
+    def forget(self) -> None:
+        """Drop the cached Gram matrices and residual of the last point (each as large as
+        the data for a full-rank square fit): they serve only the next call at that very
+        point, so results are unchanged."""
+        self._gcc_last = None
+        self._res_last = None
 
     def _half(self, r: int) -> int | None:
         """``K / 2`` when frequency rows ``k`` and ``k + K / 2`` have the same weights and the
@@ -275,7 +283,7 @@ class WeightedData:
         right-hand sides of its pair.
         """
         M = _khatri_rao(A, B)
-        rhs = self.WX3.T @ M
+        rhs = (self.W2 * self.X3).T @ M
         G, paired = self._gcc_pair(M)
         if not paired:
             return np.linalg.solve(G, rhs[..., None])[..., 0]
@@ -299,7 +307,9 @@ class WeightedData:
         first Gauss-Newton iteration takes the gradient where the start was evaluated): the
         same array it would compute, one product and two passes over the data fewer.
         """
-        E = _khatri_rao(A, B) @ C.T - self.X3
+        self._res_last = None  # the previous point's residual is not held beside this one
+        E = _khatri_rao(A, B) @ C.T
+        E -= self.X3  # in place: the same values as the expression, one temporary fewer
         WE = self.W2 * E
         self._res_last = ((A.copy(), B.copy(), C.copy()), WE)
         return float(np.einsum("pk,pk->", WE, E))

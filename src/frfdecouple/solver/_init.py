@@ -62,6 +62,7 @@ def gevd_init(T: np.ndarray, r: int, rng: np.random.Generator, n_try: int = 3
     # Tp = T x1 U1^T x2 U2^T, (r, r, K), by two matrix products
     T1 = (U1.T @ T.reshape(I, J * K)).reshape(r, J, K)
     Tp = np.ascontiguousarray((T1.transpose(0, 2, 1) @ U2).transpose(0, 2, 1))
+    del T1  # (r, J, K): recomputed, the same product, only where every pencil fails
     T3 = T.reshape(I * J, K)
     best = _pencil_start(T, T3, U1, Tp, np.ones(r), r, rng, n_try)
     if best is None:
@@ -74,7 +75,7 @@ def gevd_init(T: np.ndarray, r: int, rng: np.random.Generator, n_try: int = 3
         d1 = _balancing(np.sqrt(np.einsum("ijk,ijk->i", Tp, Tp)))
         d2 = _balancing(np.sqrt(np.einsum("ijk,ijk->j", Tp, Tp)))
         Tb = Tp * d1[:, None, None] * d2[None, :, None]
-        best = _pencil_start(T, T3, U1, Tb, d1, r, rng, n_try, T1=T1.reshape(r, J * K))
+        best = _pencil_start(T, T3, U1, Tb, d1, r, rng, n_try, T1=U1.T @ T.reshape(I, J * K))
     if best is None:
         return None
     return best[1], best[2]
@@ -99,7 +100,10 @@ def _pencil_start(T: np.ndarray, T3: np.ndarray, U1: np.ndarray, Tp: np.ndarray,
     ``U1^T T`` the slices that give ``B`` are solved from."""
     I, J, K = T.shape
     _, _, Vt = np.linalg.svd(Tp.reshape(r * r, K), full_matrices=False)
-    V = Vt[: min(r, K)].T  # dominant frequency-mode directions (K, <=r)
+    # dominant frequency-mode directions (K, <=r): a copy of the rows used (the same values
+    # and strides as the view), so that the (r^2, K) factor is not held through the loop
+    V = Vt[: min(r, K)].copy().T
+    del Vt
     best: tuple[float, np.ndarray, np.ndarray] | None = None
     for t in range(n_try):
         if t == 0 and V.shape[1] >= 2:
@@ -128,10 +132,15 @@ def _pencil_start(T: np.ndarray, T3: np.ndarray, U1: np.ndarray, Tp: np.ndarray,
             A = U1 @ (Asmall / d1[:, None])
             R = np.linalg.solve(Asmall, d1[:, None] * T1).reshape(r, J, K)
         u, sv, vt = np.linalg.svd(R, full_matrices=False)  # batched over the r slices
+        del R
         B = (u[:, :, 0] * sv[:, :1]).T
-        Cm = vt[:, 0, :].T
-        E = T3 - _khatri_rao(A, B) @ Cm.T
+        Cm = vt[:, 0, :].copy().T  # (the same values as the view of vt)
+        del u, vt  # vt is (r, min(J, K), K): the size of the data for r = I
+        # T3 - model formed in one array (the same values as the expression)
+        E = _khatri_rao(A, B) @ Cm.T
+        np.subtract(T3, E, out=E)
         err = float(np.einsum("pk,pk->", E, E))
+        del E
         if best is None or err < best[0]:
             best = (err, A, B)
         if t == 0 and np.all(np.abs(w.imag) <= 1e-12 * np.abs(w)):
