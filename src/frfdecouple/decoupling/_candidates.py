@@ -369,14 +369,15 @@ def _stack(state: SearchState, rank: int, integrator: int, weighting: Any,
             idx = _subset_index(int(state.mask.sum()), subset)
             try:
                 sub = stack_for_fit(state.frf_eq, rank, band=state.band, integrator=integrator,
-                                    weighting=weighting, entry_weights=entry, freq_index=idx)
+                                    weighting=weighting, entry_weights=entry, freq_index=idx,
+                                    keep_fit_weights=False)
                 return sub, time.perf_counter() - t0, True
             except ValueError:
                 pass
         try:
             stacked: StackedFit | str = stack_for_fit(
                 state.frf_eq, rank, band=state.band, integrator=integrator,
-                weighting=weighting, entry_weights=entry)
+                weighting=weighting, entry_weights=entry, keep_fit_weights=False)
         except ValueError as exc:
             stacked = f"fit failed: {str(exc).splitlines()[0]}"
     return stacked, time.perf_counter() - t0, False

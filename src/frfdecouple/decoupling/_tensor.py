@@ -100,14 +100,17 @@ class StackedFit(NamedTuple):
 
     ``X`` (C-contiguous) is the stacked real tensor, ``W`` the stacked entry weights (or
     ``None``), ``fit_w`` the magnitudes of the residual weights over the band (see
-    :func:`fit_tensor`). It depends on the data, the band, the integrator removal and the
-    weights only, not on the seed or the start: fits that differ only in those (the random
-    restarts of :func:`frfdecouple.robust_decouple`) share one.
+    :func:`fit_tensor`; ``None`` when :func:`stack_for_fit` was asked not to keep them: the
+    robust search, which never reports the weighted error, so that an array of half the
+    stacked tensor's size is not held through its fits). It depends on the data, the band,
+    the integrator removal and the weights only, not on the seed or the start: fits that
+    differ only in those (the random restarts of :func:`frfdecouple.robust_decouple`) share
+    one.
     """
 
     X: np.ndarray
     W: np.ndarray | None
-    fit_w: np.ndarray
+    fit_w: np.ndarray | None
 
 
 def _stack_scaled(Hb: np.ndarray, scalar: np.ndarray) -> np.ndarray:
@@ -137,12 +140,15 @@ def stack_for_fit(
     weighting: Butterworth | Callable[[np.ndarray], Any] | None,
     entry_weights: np.ndarray | None,
     freq_index: np.ndarray | None = None,
+    keep_fit_weights: bool = True,
 ) -> StackedFit:
     """The stacked tensor :func:`fit_tensor` fits, checked (raises as :func:`fit_tensor`).
 
     ``freq_index``: only these frequencies of the band (increasing indices into it), as if
     the band held no others: the same values as the band's stack at those frequencies (the
     weights are per frequency or per entry), and the same checks on them.
+    ``keep_fit_weights=False``: ``fit_w`` is ``None`` (the caller does not report the
+    weighted error); the tensor, the weights and the checks are the same.
 
     The tensor stays the stacked copy even where ``H`` viewed as real numbers (real and
     imaginary parts side by side, no copy) would do: the CPD of that reordering is the same
@@ -164,7 +170,7 @@ def stack_for_fit(
         n_live = f.size
         X = stack_real_imag(Hb)
         W = None
-        fit_w = np.broadcast_to(np.ones(1), Hb.shape)
+        fit_w = np.broadcast_to(np.ones(1), Hb.shape) if keep_fit_weights else None
     else:
         scalar = integrator_factor(f, integrator) * frequency_weight(f, weighting)
         if not np.any(scalar):
@@ -181,10 +187,12 @@ def stack_for_fit(
             W = np.concatenate([Wb, Wb], axis=2)
             fit_w = fw * Wb
             live = np.any(fit_w > 0, axis=(0, 1))
+            if not keep_fit_weights:
+                fit_w = None
             if not np.any(W * X):
                 raise ValueError("the entry weights are zero wherever the data are non-zero")
         else:
-            fit_w = np.array(np.broadcast_to(fw, Hb.shape))
+            fit_w = np.array(np.broadcast_to(fw, Hb.shape)) if keep_fit_weights else None
         # a frequency with zero weight carries no information: the fit is determined only
         # by the weighted ones, and needs as many as an unweighted fit needs frequencies
         n_live = int(np.count_nonzero(live))
@@ -217,13 +225,14 @@ def fit_tensor(
     stacked: StackedFit | None = None,
     report_error: bool = True,
     refine_tol: float | None = None,
-) -> tuple[np.ndarray, np.ndarray, Any, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, Any, np.ndarray, np.ndarray | None]:
     """Build the stacked tensor over the band, fit it, return ``(Ty, Tu, result, X, fit_w)``.
 
     ``fit_w`` (``(n_out, n_in, n_band)``) are the magnitudes of the residual
     weights applied to ``H`` over the band (per-frequency weight times entry
     weight), used to report the error weighted as fitted; a read-only broadcast
-    of ones without integrator removal, weighting or entry weights. ``X`` is
+    of ones without integrator removal, weighting or entry weights; ``None`` for a
+    ``stacked`` built with ``keep_fit_weights=False``. ``X`` is
     C-contiguous. ``stacked``: the :func:`stack_for_fit` of these very arguments,
     built once for several fits of it (the same tensor, so the same fit).
     ``report_error=False``: the caller does not report the result's ``rel_error``, which
@@ -244,7 +253,8 @@ def fit_tensor(
 
 def _fit_stacked(stacked: StackedFit, rank: int, *, seed: int, solver: str, max_iter: int,
                  tol: float, init: Any = "gevd", report_error: bool = True,
-                 refine_tol: float | None = None) -> tuple[Any, np.ndarray, np.ndarray]:
+                 refine_tol: float | None = None
+                 ) -> tuple[Any, np.ndarray, np.ndarray | None]:
     """The CPD of a :func:`stack_for_fit` tensor: ``(result, X, fit_w)`` (before the
     normalisation of :func:`fit_tensor`; ``report_error``: as there)."""
     X, W, fit_w = stacked
@@ -439,6 +449,8 @@ def _decouple(frf: FRF, rank: int, *, band: tuple[float, float] | None, integrat
         stack_for_fit(fit_frf, rank, band=band, integrator=integrator, weighting=weighting,
                       entry_weights=entry), rank, seed=seed, solver=solver, max_iter=max_iter,
         tol=tol)
+    if fit_w is None:  # pragma: no cover - stack_for_fit keeps them by default
+        raise RuntimeError("internal error: the fit's residual weights were not kept")
     A, B, _ = res.factors
     if units is not None:  # H ~ diag(d_out)^-1 A diag(c) B^T diag(d_in)^-1
         A, B = A / units[0][:, None], B / units[1][:, None]
