@@ -146,6 +146,23 @@ def _coupling_matrix(M: Any, name: str, n: int) -> np.ndarray:
     return np.array(A, dtype=float)
 
 
+def _coupled_std(Lm: np.ndarray, std: np.ndarray, Rm: np.ndarray) -> np.ndarray:
+    """``sqrt(sum_kl L_ik^2 std_kl^2 R_lj^2)``: the std of ``L G R`` for independent errors.
+
+    The squares underflowed (a std of 1e-172 gave ``H`` a std of exactly 0) or overflowed (a
+    RuntimeWarning and ``inf``) for values far from 1: each factor is brought near 1 by an
+    exact power of two, while factors in the safe range keep their bits (no division).
+    """
+    uL = pow2_unit_outside(float(np.abs(Lm).max()))
+    us = pow2_unit_outside(float(std.max()) if std.size else 0.0)
+    uR = pow2_unit_outside(float(np.abs(Rm).max()))
+    if uL == us == uR == 1.0:
+        return np.sqrt(np.einsum("ik,klf,lj->ijf", Lm**2, std**2, Rm**2, optimize=True))
+    inner = np.einsum("ik,klf,lj->ijf", (Lm / uL) ** 2, (std / us) ** 2, (Rm / uR) ** 2,
+                      optimize=True)
+    return (uL * us * uR) * np.sqrt(inner)  # type: ignore[no-any-return]
+
+
 def _stats(frf: FRF, mask: np.ndarray) -> MeasureStats:
     return MeasureStats.of(interaction_bound(frf.select(mask)))
 
@@ -289,11 +306,19 @@ def coupling_experiment(
         raise ValueError(
             "decouple_options must not contain 'band'; pass band= to coupling_experiment"
         )
-    if opts.get("rank") not in (None, n):
-        raise ValueError(
-            f"decouple_options rank must be n = {n} (every channel of G is compared), got "
-            f"{opts['rank']!r}"
-        )
+    rank = opts.get("rank")
+    if rank is not None:
+        # an array rank raised NumPy's "truth value of an array ... is ambiguous"
+        if isinstance(rank, (bool, np.bool_)) or not isinstance(rank, (int, np.integer)):
+            raise TypeError(
+                f"decouple_options rank must be an integer (n = {n}), got {rank!r} "
+                f"({type(rank).__name__})"
+            )
+        if rank != n:
+            raise ValueError(
+                f"decouple_options rank must be n = {n} (every channel of G is compared), got "
+                f"{rank!r}"
+            )
 
     mask = np.ones(G.n_freq, dtype=bool) if band is None else G.band_mask(band[0], band[1])
     idx = np.arange(n)
@@ -312,7 +337,7 @@ def coupling_experiment(
     Hc = np.einsum("ik,klf,lj->ijf", Lm, G.H, Rm, optimize=True)
     std = None
     if G.std is not None:
-        std = np.sqrt(np.einsum("ik,klf,lj->ijf", Lm**2, G.std**2, Rm**2, optimize=True))
+        std = _coupled_std(Lm, G.std, Rm)
     H = FRF(G.freq, Hc, inputs=G.inputs, outputs=G.outputs, std=std)
     dec = decouple(H, band=band, **opts)
     if dec.rank != n:  # pragma: no cover - decouple honours rank

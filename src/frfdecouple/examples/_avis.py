@@ -14,8 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from .._errors import check_int, check_real
+from .._errors import as_float_array, check_int, check_real
 from ..data._frf import FRF
+from ._compose import noise_factor
 
 __all__ = ["AvisLike", "AvisParams", "avis_like", "rigid_body_jacobian"]
 
@@ -383,6 +384,8 @@ def avis_like(
     snr_db = float(snr_db)
     if np.isnan(snr_db) or snr_db == -np.inf:
         raise ValueError(f"snr_db must be a real number or inf (no noise), got {snr_db}")
+    if not np.isinf(snr_db):
+        noise_factor(snr_db)  # an SNR whose noise level overflows: raised OverflowError
     n_freq = check_int(n_freq, "n_freq", minimum=2)
     f_min = check_real(f_min, "f_min", positive=True)
     f_max = check_real(f_max, "f_max", positive=True)
@@ -391,10 +394,10 @@ def avis_like(
     n_flex = check_int(n_flex, "n_flex", minimum=0, maximum=6)
     mass = check_real(mass, "mass", positive=True)
     inertia_factor = _positive_vector(inertia_scale, "inertia_scale", (3,))
-    shift = np.asarray(cog_shift, dtype=float)
+    shift = _float_array(cog_shift, "cog_shift")
     if shift.shape != (3,) or not np.all(np.isfinite(shift)):
         raise ValueError(f"cog_shift must be three finite numbers (m), got {cog_shift!r}")
-    k_factor = np.asarray(stiffness_scale, dtype=float)
+    k_factor = _float_array(stiffness_scale, "stiffness_scale")
     if k_factor.shape in ((), (4,)):
         k_factor = np.broadcast_to(k_factor, (2, 4))
     k_factor = _positive_vector(k_factor, "stiffness_scale", (2, 4))
@@ -496,8 +499,17 @@ def avis_like(
                     params=params, H_true=H_true)
 
 
+def _float_array(value: Any, name: str) -> np.ndarray:
+    """``value`` as a real float array; ``TypeError`` naming ``name`` for strings, complex
+    numbers or objects (NumPy's "could not convert string to float" named nothing)."""
+    try:
+        return as_float_array(value, name)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be real numbers, got {value!r}") from None
+
+
 def _positive_vector(value: Any, name: str, shape: tuple[int, ...]) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
+    arr = _float_array(value, name)
     if arr.shape != shape or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
         raise ValueError(f"{name} must be {shape} finite positive factors, got {value!r}")
     return arr

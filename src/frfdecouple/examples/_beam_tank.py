@@ -112,6 +112,10 @@ class BeamTankRecords:
         self, names: Sequence[str] | None = None
     ) -> list[tuple[np.ndarray, np.ndarray]]:
         """``[(u, y), ...]`` of the named runs (default all), ready for :func:`estimate_frf`."""
+        if names is not None and (isinstance(names, (str, bytes))
+                                  or not hasattr(names, "__iter__")):
+            # a string was iterated letter by letter: "no beam-tank run 's'"
+            raise TypeError(f"names must be a sequence of run names, got {names!r}")
         chosen = self.runs if names is None else tuple(self.run(n) for n in names)
         return [(r.u, r.y) for r in chosen]
 
@@ -246,7 +250,13 @@ def beam_tank(*, nperseg: int = BEAM_TANK_NPERSEG, runs: Sequence[str] | None = 
     if runs is not None:
         if isinstance(runs, str):
             raise TypeError(f"runs must be a sequence of run names, got the string {runs!r}")
+        if not hasattr(runs, "__iter__"):
+            raise TypeError(f"runs must be a sequence of run names, got {runs!r}")
         names = tuple(runs)
+        if not names:  # it said "excite only the no input direction"
+            raise ValueError(
+                f"runs is empty; a 2x2 FRF needs at least one symmetric (symexc_*) and one "
+                f"antisymmetric (asymexc_*) run, from {list(RUNS)}")
         unknown = [n for n in names if n not in RUNS]
         if unknown:
             raise ValueError(f"unknown beam-tank run(s) {unknown}; the runs are {list(RUNS)}")

@@ -14,8 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from .._errors import check_int, check_real
+from .._errors import as_float_array, check_finite, check_int, check_real
 from ..data._frf import FRF
+from ._compose import check_plant_finite, real_pair
 
 __all__ = ["PlantedBlockSystem", "planted_block_system", "gyroscopic_plant",
            "largest_block_angle"]
@@ -64,9 +65,12 @@ def largest_block_angle(true: tuple[np.ndarray, np.ndarray, Sequence[int]],
     """
     from scipy.optimize import linear_sum_assignment
 
-    Ty0, Tu0, b0 = np.asarray(true[0], float), np.asarray(true[1], float), tuple(true[2])
-    Ty1, Tu1, b1 = (np.asarray(estimated[0], float), np.asarray(estimated[1], float),
-                    tuple(estimated[2]))
+    Ty0, Tu0, b0 = _block_triple(true, "true")
+    Ty1, Tu1, b1 = _block_triple(estimated, "estimated")
+    if Ty0.shape[0] != Ty1.shape[0] or Tu0.shape[1] != Tu1.shape[1]:
+        raise ValueError(
+            f"true and estimated must have the same outputs and inputs: Ty {Ty0.shape} and "
+            f"{Ty1.shape}, Tu {Tu0.shape} and {Tu1.shape}")
     if sorted(b0) != sorted(b1):
         return float(np.pi / 2)
     s0, s1 = _bounds(b0), _bounds(b1)
@@ -79,6 +83,29 @@ def largest_block_angle(true: tuple[np.ndarray, np.ndarray, Sequence[int]],
                                  _angle(Tu0[s0[i]].T, Tu1[s1[j]].T))
     rows, cols = linear_sum_assignment(cost)
     return float(cost[rows, cols].max())
+
+
+def _block_triple(value: Any, name: str) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
+    """``(Ty, Tu, blocks)`` checked: real finite ``Ty (n_out, r)``, ``Tu (r, n_in)`` and block
+    sizes >= 1 summing to ``r`` (a mismatch sliced past the factors and scored empty blocks
+    0, a perfect match; an empty partition or wrong shapes raised NumPy's and SciPy's errors)."""
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 3:
+        raise TypeError(f"{name} must be a triple (Ty, Tu, blocks), got {value!r:.80}")
+    Ty = as_float_array(value[0], f"{name} Ty")
+    Tu = as_float_array(value[1], f"{name} Tu")
+    if Ty.ndim != 2 or Tu.ndim != 2 or Ty.shape[1] != Tu.shape[0]:
+        raise ValueError(f"{name}: need Ty (n_out, r) and Tu (r, n_in), got shapes {Ty.shape} "
+                         f"and {Tu.shape}")
+    check_finite(Ty, f"{name} Ty")
+    check_finite(Tu, f"{name} Tu")
+    blocks = value[2]
+    if isinstance(blocks, (str, bytes)) or not hasattr(blocks, "__iter__"):
+        raise TypeError(f"{name} blocks must be a sequence of block sizes (int), got {blocks!r}")
+    sizes = tuple(check_int(L, f"{name} blocks entry", minimum=1) for L in blocks)
+    if not sizes or sum(sizes) != Ty.shape[1]:
+        raise ValueError(f"{name} blocks {sizes} must be non-empty and sum to the {Ty.shape[1]} "
+                         "columns of Ty (rows of Tu)")
+    return Ty, Tu, sizes
 
 
 @dataclass(frozen=True)
@@ -197,6 +224,8 @@ def planted_block_system(n_out: int, n_in: int | None = None, *,
     """
     n_out = check_int(n_out, "n_out", minimum=1)
     n_in = n_out if n_in is None else check_int(n_in, "n_in", minimum=1)
+    if isinstance(blocks, (str, bytes)) or not hasattr(blocks, "__iter__"):
+        raise TypeError(f"blocks must be a sequence of block sizes (int), got {blocks!r}")
     sizes = tuple(check_int(L, "blocks entry", minimum=1) for L in blocks)
     r = sum(sizes)
     if not sizes or r > min(n_out, n_in):
@@ -208,7 +237,7 @@ def planted_block_system(n_out: int, n_in: int | None = None, *,
         raise ValueError(f"cond must be >= 1, got {cond}")
     noise = check_real(noise, "noise", nonnegative=True)
     seed = check_int(seed, "seed", minimum=0)
-    f_lo, f_hi = (check_real(x, "f_range") for x in f_range)
+    f_lo, f_hi = real_pair(f_range, "f_range")
     if not 0.0 < f_lo < f_hi:
         raise ValueError(f"f_range must be (low, high) Hz with 0 < low < high, got {f_range}")
     rng = np.random.default_rng(seed)
@@ -220,7 +249,9 @@ def planted_block_system(n_out: int, n_in: int | None = None, *,
     fn = 10.0 ** rng.permutation(np.linspace(lg_lo + inner, lg_hi - inner, sum(n_modes)))
     zeta = rng.uniform(0.02, 0.08, fn.size)
     freq = np.logspace(lg_lo, lg_hi, n_freq)
-    g = _second_order(freq, fn, zeta)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # checked below
+        g = _second_order(freq, fn, zeta)
+    check_plant_finite(g, f"f_range={f_range}")
     S, m = [], 0
     for L, nm in zip(sizes, n_modes, strict=True):
         if L == 1:

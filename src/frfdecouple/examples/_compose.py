@@ -2,9 +2,42 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
-__all__ = ["mix_channels", "outer_term"]
+from .._errors import check_real
+
+__all__ = ["mix_channels", "outer_term", "real_pair", "noise_factor", "check_plant_finite"]
+
+
+def real_pair(value: Any, name: str) -> tuple[float, float]:
+    """``value`` as two finite reals ``(low, high)``: ``TypeError`` naming ``name`` for anything
+    that is not a pair (a scalar, ``None``, a string, three numbers), as ``check_real`` for
+    each entry. The order of the two is the caller's to check."""
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 2:
+        raise TypeError(f"{name} must be a pair (low, high) of real numbers, got {value!r}")
+    lo, hi = value
+    return check_real(lo, name), check_real(hi, name)
+
+
+def noise_factor(snr_db: float) -> float:
+    """``10^(-snr_db / 20)``, or a ``ValueError`` naming ``snr_db`` where it overflows (an SNR
+    below about -6000 dB: Python's power raised ``OverflowError``)."""
+    try:
+        return float(10.0 ** (-snr_db / 20.0))
+    except OverflowError:
+        raise ValueError(f"snr_db={snr_db:g} dB gives a noise level that overflows float64 "
+                         "(the noise would be 10^(-snr_db/20) times the signal); use "
+                         "snr_db > -6000") from None
+
+
+def check_plant_finite(H: np.ndarray, what: str) -> None:
+    """``ValueError`` naming the parameters ``what`` when the generated plant is not finite
+    (parameters at the edge of float64: natural frequencies or gains near 1e300)."""
+    if not np.all(np.isfinite(H)):
+        raise ValueError(f"the parameters {what} give a plant with non-finite (overflowed or "
+                         "undefined) entries; bring them nearer to 1")
 
 
 def mix_channels(Ty: np.ndarray, S: np.ndarray, Tu: np.ndarray) -> np.ndarray:

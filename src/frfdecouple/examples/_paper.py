@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._errors import check_int
+from .._errors import check_int, check_real
 from ..data._frf import FRF
 from ._compose import mix_channels
 
@@ -70,6 +70,10 @@ def paper_example(n_freq: int = 2000, f_min: float = 0.1, f_max: float = 1000.0)
     (2, 2, 100)
     """
     n_freq = check_int(n_freq, "n_freq", minimum=2)
+    # checked as numbers first: a string or None raised Python's comparison TypeError, an
+    # inf edge gave a grid of NaN with RuntimeWarnings
+    f_min = check_real(f_min, "f_min", positive=True)
+    f_max = check_real(f_max, "f_max", positive=True)
     if not (0 < f_min < f_max):
         raise ValueError(f"need 0 < f_min < f_max (Hz), got f_min={f_min}, f_max={f_max}")
     f = np.logspace(np.log10(f_min), np.log10(f_max), n_freq)

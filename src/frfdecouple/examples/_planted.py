@@ -15,9 +15,10 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._errors import check_int, check_real
+from .._errors import as_float_array, check_int, check_real
+from .._scaling import pow2_unit_outside
 from ..data._frf import FRF
-from ._compose import mix_channels
+from ._compose import check_plant_finite, mix_channels, real_pair
 
 __all__ = ["PlantedSystem", "planted_system", "swamp_system", "modal_system",
            "factor_congruence"]
@@ -91,7 +92,15 @@ def factor_congruence(true: Sequence[Any], estimated: Sequence[Any]) -> float:
     -------
     float
         ``min over channels, min over factors |cos(true_m, estimated_p(m))|``,
-        in [0, 1]. A zero column gives 0.
+        in [0, 1]. A zero column, or one holding NaN or Inf (a diverged fit), gives 0.
+
+    Raises
+    ------
+    TypeError
+        For ``true`` or ``estimated`` that is not a sequence, or a factor that is not a
+        real numeric array.
+    ValueError
+        For different numbers of factors, wrong shapes, or a true factor without columns.
 
     Examples
     --------
@@ -100,18 +109,33 @@ def factor_congruence(true: Sequence[Any], estimated: Sequence[Any]) -> float:
     >>> factor_congruence([A], [-3.0 * A[:, ::-1]])
     1.0
     """
+    for name, seq in (("true", true), ("estimated", estimated)):
+        if isinstance(seq, (str, bytes, np.ndarray)) or not hasattr(seq, "__len__"):
+            raise TypeError(f"{name} must be a sequence (list or tuple) of factor matrices, got "
+                            f"{type(seq).__name__}")
     if len(true) != len(estimated) or len(true) == 0:
         raise ValueError(
             f"true and estimated must hold the same non-zero number of factors, got "
             f"{len(true)} and {len(estimated)}")
     cosines = []
     for k, (t, e) in enumerate(zip(true, estimated, strict=True)):
-        t = np.asarray(t, dtype=float)
-        e = np.asarray(e, dtype=float)
+        t = as_float_array(t, f"true[{k}]")
+        e = as_float_array(e, f"estimated[{k}]")
         if t.ndim != 2 or e.ndim != 2 or t.shape[0] != e.shape[0] or e.shape[1] < t.shape[1]:
             raise ValueError(
                 f"factor {k}: need true (n, r) and estimated (n, r_est >= r), got shapes "
                 f"{t.shape} and {e.shape}")
+        if t.shape[1] == 0:
+            raise ValueError(f"factor {k}: true has no columns (r = 0): nothing to score")
+        # factors far from magnitude 1 overflowed (or underflowed) the product of the norms:
+        # identical factors of 1e200 scored 0. An exact power of two per matrix keeps the bits
+        # of factors in the safe range (no division at all there)
+        ut = pow2_unit_outside(float(np.abs(t).max()) if t.size else 0.0)
+        ue = pow2_unit_outside(float(np.abs(e).max()) if e.size else 0.0)
+        if ut != 1.0:
+            t = t / ut
+        if ue != 1.0:
+            e = e / ue
         tn = np.linalg.norm(t, axis=0)
         en = np.linalg.norm(e, axis=0)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -200,10 +224,10 @@ def planted_system(n_out: int, n_in: int | None = None, n_freq: int = 2000, *,
     seed = check_int(seed, "seed", minimum=0)
     if separation is not None:
         separation = check_real(separation, "separation", positive=True)
-    z_lo, z_hi = (check_real(z, "damping") for z in damping)
+    z_lo, z_hi = real_pair(damping, "damping")
     if not 0.0 < z_lo <= z_hi:
         raise ValueError(f"damping must be (low, high) with 0 < low <= high, got {damping}")
-    f_lo, f_hi = (check_real(f, "f_range") for f in f_range)
+    f_lo, f_hi = real_pair(f_range, "f_range")
     if not 0.0 < f_lo < f_hi:
         raise ValueError(f"f_range must be (low, high) Hz with 0 < low < high, got {f_range}")
 
@@ -219,14 +243,17 @@ def planted_system(n_out: int, n_in: int | None = None, n_freq: int = 2000, *,
     else:
         k = np.arange(rank) - (rank - 1) / 2.0
         logf = 0.5 * (lg_lo + lg_hi) + k * np.log10(1.0 + separation)
-    natural_freq = 10.0 ** rng.permutation(logf)
+    with np.errstate(over="ignore"):  # a huge separation: the plant is checked below
+        natural_freq = 10.0 ** rng.permutation(logf)
     zeta = rng.uniform(z_lo, z_hi, rank)
 
     freq = np.logspace(lg_lo, lg_hi, n_freq)
-    s = 2j * np.pi * freq
-    wn = 2.0 * np.pi * natural_freq[:, None]
-    siso = wn**2 / (s**2 + 2.0 * zeta[:, None] * wn * s + wn**2)
-    H = mix_channels(Ty, siso, Tu)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # checked below
+        s = 2j * np.pi * freq
+        wn = 2.0 * np.pi * natural_freq[:, None]
+        siso = wn**2 / (s**2 + 2.0 * zeta[:, None] * wn * s + wn**2)
+        H = mix_channels(Ty, siso, Tu)
+    check_plant_finite(H, f"f_range={f_range}, separation={separation}, damping={damping}")
     noise_std = 0.0
     if noise > 0.0:
         noise_std = noise * float(np.mean(np.abs(H)))
@@ -349,16 +376,16 @@ def modal_system(n: int, n_freq: int = 2000, *, modes: tuple[float, float] = (2.
     noise = check_real(noise, "noise", nonnegative=True)
     weak = check_real(weak, "weak", positive=True)
     seed = check_int(seed, "seed", minimum=0)
-    if grid not in GRIDS:
+    if not isinstance(grid, str) or grid not in GRIDS:
         raise ValueError(f"grid must be one of {GRIDS}, got {grid!r}")
-    m_lo, m_hi = (check_real(f, "modes") for f in modes)
-    f_lo, f_hi = (check_real(f, "f_range") for f in f_range)
+    m_lo, m_hi = real_pair(modes, "modes")
+    f_lo, f_hi = real_pair(f_range, "f_range")
     if not 0.0 < f_lo < f_hi:
         raise ValueError(f"f_range must be (low, high) Hz with 0 < low < high, got {f_range}")
     if not f_lo <= m_lo <= m_hi <= f_hi:
         raise ValueError(f"modes must be (low, high) Hz inside f_range {f_range} with "
                          f"low <= high, got {modes}")
-    z_lo, z_hi = (check_real(z, "damping") for z in damping)
+    z_lo, z_hi = real_pair(damping, "damping")
     if not 0.0 < z_lo <= z_hi:
         raise ValueError(f"damping must be (low, high) with 0 < low <= high, got {damping}")
 
@@ -379,11 +406,14 @@ def modal_system(n: int, n_freq: int = 2000, *, modes: tuple[float, float] = (2.
     else:
         inner = np.sort(rng.uniform(f_lo, f_hi, n_freq - 2))
         freq = np.concatenate([[f_lo], inner, [f_hi]])
-    s = 2j * np.pi * freq
-    wn = 2.0 * np.pi * natural_freq[:, None]
-    w_top = 2.0 * np.pi * m_hi
-    siso = gain[:, None] * s * wn**2 / (w_top * (s**2 + 2.0 * zeta[:, None] * wn * s + wn**2))
-    H = np.einsum("im,mf,mj->ijf", Ty, siso, Tu, optimize=True)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # checked below
+        s = 2j * np.pi * freq
+        wn = 2.0 * np.pi * natural_freq[:, None]
+        w_top = 2.0 * np.pi * m_hi
+        siso = gain[:, None] * s * wn**2 / (w_top * (s**2 + 2.0 * zeta[:, None] * wn * s
+                                                     + wn**2))
+        H = np.einsum("im,mf,mj->ijf", Ty, siso, Tu, optimize=True)
+    check_plant_finite(H, f"f_range={f_range}, modes={modes}, weak={weak}, damping={damping}")
     noise_std = 0.0
     if noise > 0.0:
         noise_std = noise * float(np.mean(np.abs(H)))

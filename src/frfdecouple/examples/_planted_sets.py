@@ -9,6 +9,7 @@ import numpy as np
 
 from .._errors import check_int, check_real
 from ..data._frf import FRF
+from ._compose import noise_factor
 from ._planted import _mixing, factor_congruence
 
 __all__ = ["PlantedSets", "planted_sets"]
@@ -90,6 +91,8 @@ def planted_sets(n: int = 3, *, snr_db: float = 60.0, cond: float = 5.0, seed: i
     snr_db = float(snr_db)
     if np.isnan(snr_db) or snr_db == -np.inf:
         raise ValueError(f"snr_db must be a real number or inf (no noise), got {snr_db}")
+    if not np.isinf(snr_db):
+        noise_factor(snr_db)  # an SNR whose noise level overflows: raised OverflowError
     cond = check_real(cond, "cond", positive=True)
     if cond < 1:
         raise ValueError(f"cond must be >= 1, got {cond:g}")

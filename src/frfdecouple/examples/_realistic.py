@@ -16,7 +16,7 @@ import numpy as np
 
 from .._errors import check_int, check_real
 from ..data._frf import FRF
-from ._compose import mix_channels, outer_term
+from ._compose import mix_channels, noise_factor, outer_term
 
 __all__ = ["RealisticPlant", "realistic_plant", "realistic_family", "REALISTIC_KINDS"]
 
@@ -104,11 +104,12 @@ def realistic_plant(kind: str = "nearly_decoupled", *, seed: int = 0, n_freq: in
     >>> p.frf.n_out, p.frf.n_in, p.frf.std is not None, p.band
     (3, 3, True, (1.0, 60.0))
     """
-    if kind not in REALISTIC_KINDS:
+    if not isinstance(kind, str) or kind not in REALISTIC_KINDS:  # a list: unhashable
         raise ValueError(f"kind must be one of {list(REALISTIC_KINDS)}, got {kind!r}")
     seed = check_int(seed, "seed", minimum=0)
     n_freq = check_int(n_freq, "n_freq", minimum=20)
     snr_db = check_real(snr_db, "snr_db")
+    noise_factor(snr_db)  # an SNR whose noise level overflows: raised OverflowError
     rng = np.random.default_rng(seed)
     f = np.geomspace(0.5, 200.0, n_freq)
     n_out, n_in = (2, 3) if kind == "nonsquare" else (3, 3)
