@@ -35,6 +35,14 @@ def _fixed_layout(fig: Any, rows: int, cols: int, *, title: bool) -> None:
         fig._suptitle.set_y(1 - 0.08 / h)
 
 
+def _items(frfs: Any) -> list[Any]:
+    """``frfs`` (not a single FRF) as a list; ``TypeError`` naming it where it is not
+    iterable (``list(5)`` raised "'int' object is not iterable")."""
+    if isinstance(frfs, (str, bytes)) or not hasattr(frfs, "__iter__"):
+        raise TypeError(f"frfs must be an FRF or a sequence of FRF, got {type(frfs).__name__}")
+    return list(frfs)
+
+
 @dataclass(frozen=True)
 class BodeMatrixPlot:
     """Handle on a Bode matrix figure.
@@ -98,7 +106,8 @@ def plot_bode_matrix(
     Raises
     ------
     TypeError
-        When an item of ``frfs`` is not an :class:`FRF`, ``phase`` or
+        When ``frfs`` is neither an FRF nor a sequence, an item of it is not an
+        :class:`FRF`, ``phase`` or
         ``emphasize_diagonal`` is not a bool, ``band`` is not a pair or ``fig``
         is not a matplotlib Figure.
     ValueError
@@ -118,7 +127,7 @@ def plot_bode_matrix(
     import matplotlib.pyplot as plt
     from matplotlib.ticker import NullLocator
 
-    items = [frfs] if isinstance(frfs, FRF) else list(frfs)
+    items = [frfs] if isinstance(frfs, FRF) else _items(frfs)
     if not items:
         raise ValueError("frfs is empty: give at least one FRF to plot")
     for k, item in enumerate(items):

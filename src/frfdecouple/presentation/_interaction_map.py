@@ -15,6 +15,7 @@ from typing import Any, Literal
 import numpy as np
 
 from ..data import FRF, _check_band
+from ._bode import _items
 from ._text import closed_on_error, plain
 
 __all__ = ["InteractionMapPlot", "plot_interaction_map", "interaction_map",
@@ -66,6 +67,20 @@ def _map_grid(n_plants: int) -> tuple[int, int, tuple[float, float]]:
     cols = min(max(n_plants, 1), 4)
     rows = -(-max(n_plants, 1) // cols)
     return rows, cols, (3.4 * cols + 1.0, 3.4 * rows + 0.4)
+
+
+#: Longest channel name drawn whole as a tick label of the map; longer ones are cut to it
+#: with an ellipsis (300-character names left the panels no room: the constrained layout
+#: gave up with a UserWarning and drew the map with collapsed axes).
+MAP_TICK_CHARS = 40
+
+
+def _tick(name: str) -> str:
+    """A tick label: the name as drawn literally, cut to :data:`MAP_TICK_CHARS`."""
+    text = str(name)
+    if len(text) > MAP_TICK_CHARS:
+        text = text[:MAP_TICK_CHARS - 1] + "\N{HORIZONTAL ELLIPSIS}"
+    return plain(text)
 
 
 def _statistic(name: str) -> str:
@@ -130,7 +145,8 @@ def interaction_map(frf: FRF, *, band: tuple[float, float] | None = None,
     n = frf.n_out
     idx = np.arange(n)
     d = mag[idx, idx]  # (n, k): |G_jj| per frequency
-    with np.errstate(divide="ignore", invalid="ignore"):
+    # over: |G_ij| / |G_jj| past 1e308 (1e300 over 1e-300), clipped below like an inf ratio
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         ratio = np.where(d[None, :, :] > 0, mag / np.where(d > 0, d, 1.0)[None, :, :],
                          np.where(mag > 0, np.inf, 0.0))
     np.minimum(ratio, _RATIO_CLIP, out=ratio)
@@ -158,7 +174,8 @@ def plot_interaction_map(
     output ``i`` down, input channel ``j`` across, one colour scale for all of them: its
     top is the largest ratio shown, its range :data:`MAP_RANGE_DB` (smaller ratios take
     the bottom colour; a pair whose column has a zero diagonal entry takes the top one).
-    The diagonal, always 0 dB, is left blank.
+    The diagonal, always 0 dB, is left blank. Channel names longer than
+    :data:`MAP_TICK_CHARS` characters are cut (with an ellipsis) in the tick labels.
 
     Parameters
     ----------
@@ -180,7 +197,8 @@ def plot_interaction_map(
     Raises
     ------
     TypeError
-        When an item of ``frfs`` is not an FRF, or ``band`` not a pair.
+        When an item of ``frfs`` is not an FRF, ``band`` not a pair or ``fig`` not a
+        matplotlib Figure.
     ValueError
         For an empty ``frfs``, a non-square plant, a wrong number of labels, an
         unknown statistic, or a band with ``high <= low`` or that holds no frequency of
@@ -201,7 +219,7 @@ def plot_interaction_map(
     import matplotlib.pyplot as plt
     from matplotlib import colormaps
 
-    items = [frfs] if isinstance(frfs, FRF) else list(frfs)
+    items = [frfs] if isinstance(frfs, FRF) else _items(frfs)
     if not items:
         raise ValueError("frfs is empty: give at least one square FRF")
     for k, item in enumerate(items):
@@ -213,6 +231,9 @@ def plot_interaction_map(
     if labels is not None and len(labels) != len(items):
         raise ValueError(f"labels must have {len(items)} entries (one per FRF), got {len(labels)}")
     stat = _statistic(statistic)
+    if fig is not None and not (hasattr(fig, "clf") and hasattr(fig, "subplots")):
+        # it raised AttributeError: 'int' object has no attribute 'clf'
+        raise TypeError(f"fig must be a matplotlib Figure (or None), got {type(fig).__name__}")
     values = tuple(interaction_map(item, band=band, statistic=stat)  # type: ignore[arg-type]
                    for item in items)
     # the top of the scale: the largest ratio that is not a zero diagonal's (clipped ones
@@ -240,8 +261,8 @@ def plot_interaction_map(
             n = v.shape[0]
             step = max(1, -(-n // 16))  # at most 16 tick labels a side
             ticks = np.arange(0, n, step)
-            ax.set_xticks(ticks, [plain(item.inputs[j]) for j in ticks], rotation=90, fontsize=7)
-            ax.set_yticks(ticks, [plain(item.outputs[i]) for i in ticks], fontsize=7)
+            ax.set_xticks(ticks, [_tick(item.inputs[j]) for j in ticks], rotation=90, fontsize=7)
+            ax.set_yticks(ticks, [_tick(item.outputs[i]) for i in ticks], fontsize=7)
             ax.set_title(labels[k] if labels is not None else f"plant {k + 1}", fontsize=9)
             ax.set_xlabel("input channel j", fontsize=8)
             if k % cols == 0:

@@ -10,7 +10,9 @@ from typing import Any, Literal
 import numpy as np
 
 from ..data import FRF, _coerce_frf
+from ..data._frf import _band_pair
 from ..interaction import gershgorin_ratio, interaction_bound, rga_number
+from ._bode import _items
 
 __all__ = ["InteractionPlot", "plot_interaction", "INTERACTION_PLOT_MEASURES"]
 
@@ -75,7 +77,7 @@ def plot_interaction(
         (:func:`~frfdecouple.rga_number`). The first two draw the
         dominance threshold 1.
     band : (float, float), optional
-        Shade this band (Hz).
+        Shade this band (Hz, ``0 <= low < high``, finite).
     fig : matplotlib Figure, optional
         Figure to draw into (cleared); a new one by default.
 
@@ -86,11 +88,11 @@ def plot_interaction(
     Raises
     ------
     TypeError
-        When an item of ``frfs`` is not an :class:`FRF`, or ``band`` is not a
-        pair.
+        When an item of ``frfs`` is not an :class:`FRF`, ``band`` is not a
+        pair or ``fig`` is not a matplotlib Figure.
     ValueError
-        For an unknown measure, an empty ``frfs``, a non-square plant or a
-        wrong number of labels.
+        For an unknown measure, an empty ``frfs``, a non-square plant, a
+        wrong number of labels or a bad ``band`` (``0 <= low < high``, finite).
 
     Notes
     -----
@@ -108,11 +110,12 @@ def plot_interaction(
     >>> len(p.lines)
     1
     """
-    if measure not in INTERACTION_PLOT_MEASURES:
+    if not isinstance(measure, str) or measure not in INTERACTION_PLOT_MEASURES:  # a list:
+        # "unhashable type"
         raise ValueError(
             f"measure must be one of {list(INTERACTION_PLOT_MEASURES)}, got {measure!r}"
         )
-    items = [frfs] if isinstance(frfs, FRF) or hasattr(frfs, "omega") else list(frfs)
+    items = [frfs] if isinstance(frfs, FRF) or hasattr(frfs, "omega") else _items(frfs)
     if not items:
         raise ValueError("frfs is empty: give at least one FRF to plot")
     plants: list[FRF] = []
@@ -129,13 +132,12 @@ def plot_interaction(
         plants.append(plant)
     if labels is not None and len(labels) != len(plants):
         raise ValueError(f"labels must have {len(plants)} entries (one per FRF), got {len(labels)}")
-    if band is not None:
-        try:
-            lo, hi = (float(band[0]), float(band[1]))
-        except (TypeError, ValueError, IndexError):
-            raise TypeError(f"band must be a pair (low, high) in Hz, got {band!r}") from None
-        if not hi > lo:
-            raise ValueError(f"band must satisfy low < high, got ({lo:g}, {hi:g}) Hz")
+    if band is not None:  # as plot_bode_matrix: (1, inf) drew a RuntimeWarning, (1, 5, 7)
+        # and (-5, 5) were taken as they were
+        band = _band_pair(band)
+    if fig is not None and not (hasattr(fig, "clf") and hasattr(fig, "add_subplot")):
+        # it raised AttributeError: 'int' object has no attribute 'clf'
+        raise TypeError(f"fig must be a matplotlib Figure (or None), got {type(fig).__name__}")
     if fig is None:
         from matplotlib.figure import Figure
 

@@ -61,7 +61,8 @@ def plot_loops(check: LoopCheck, design: LoopDesign | None = None, *, fig: Any =
     Raises
     ------
     TypeError
-        ``check`` is not a :class:`LoopCheck` or ``design`` not a :class:`LoopDesign`.
+        ``check`` is not a :class:`LoopCheck`, ``design`` not a :class:`LoopDesign` or
+        ``fig`` not a matplotlib Figure.
     ValueError
         ``design`` has not as many channels as the checked loop.
 
@@ -99,6 +100,9 @@ def plot_loops(check: LoopCheck, design: LoopDesign | None = None, *, fig: Any =
         raise ValueError(
             f"design has {len(design.controllers)} channels but the check's loop has "
             f"{check.loop.n_out}: pass the LoopDesign that was checked (or none)")
+    if fig is not None and not (hasattr(fig, "clear") and hasattr(fig, "add_gridspec")):
+        # it raised AttributeError: 'int' object has no attribute 'clear'
+        raise TypeError(f"fig must be a matplotlib Figure (or None), got {type(fig).__name__}")
     created = fig is None
     if fig is None:
         fig = plt.figure(figsize=(13.0, 4.4))
