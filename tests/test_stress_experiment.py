@@ -18,6 +18,7 @@ from frfdecouple.examples import (
     beam_tank,
     beam_tank_records,
     factor_congruence,
+    gyroscopic_plant,
     largest_block_angle,
     modal_system,
     paper_example,
@@ -83,6 +84,22 @@ def test_planted_block_system_blocks_must_be_a_sequence(blocks):
 def test_extreme_parameters_give_an_error_not_a_nan_plant(call, match):
     # legal by their documented ranges, they overflowed: RuntimeWarnings and a NaN/inf plant
     with pytest.raises(ValueError, match=f"{match}.*non-finite"):
+        call()
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda: paper_example(n_freq=10**10), "n_freq=10000000000"),
+    (lambda: planted_system(2, n_freq=10**10), "n_freq=10000000000"),
+    (lambda: planted_system(10**6, 10**6, 2), "n_out=1000000, n_in=1000000"),
+    (lambda: modal_system(10**5, 2), "n=100000"),
+    (lambda: planted_block_system(2, n_freq=10**12, blocks=(1,)), "n_freq=10{12}"),
+    (lambda: gyroscopic_plant(n_freq=10**9), "n_freq=1000000000"),
+    (lambda: avis_like(n_freq=10**9), "n_freq=1000000000"),
+    (lambda: realistic_plant(n_freq=10**9), "n_freq=1000000000"),
+])
+def test_a_huge_plant_is_refused_before_it_is_allocated(call, match):
+    # NumPy tried to allocate it (a MemoryError naming no parameter, or swapping)
+    with pytest.raises(ValueError, match=f"{match}.*more than the 2,147,483,648"):
         call()
 
 

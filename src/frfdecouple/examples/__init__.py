@@ -15,6 +15,10 @@
 - :func:`realistic_plant`, :func:`realistic_family`: simulated plants that are
   not exactly decouplable (flexible modes, coloured noise, a vanishing
   diagonal, an already diagonal plant; :class:`RealisticPlant`).
+
+Every generator checks its parameters (a ``TypeError`` or ``ValueError`` naming the
+parameter) and refuses, before allocating it, a plant whose complex ``H`` would exceed
+2 GiB (``_compose.MAX_PLANT_BYTES``, the file readers' default bound).
 """
 
 from ._avis import AvisLike, AvisParams, avis_like

@@ -16,7 +16,7 @@ import numpy as np
 
 from .._errors import as_float_array, check_int, check_real
 from ..data._frf import FRF
-from ._compose import noise_factor
+from ._compose import check_plant_size, noise_factor
 
 __all__ = ["AvisLike", "AvisParams", "avis_like", "rigid_body_jacobian"]
 
@@ -387,6 +387,7 @@ def avis_like(
     if not np.isinf(snr_db):
         noise_factor(snr_db)  # an SNR whose noise level overflows: raised OverflowError
     n_freq = check_int(n_freq, "n_freq", minimum=2)
+    check_plant_size(6, 8, n_freq, f"n_freq={n_freq}")
     f_min = check_real(f_min, "f_min", positive=True)
     f_max = check_real(f_max, "f_max", positive=True)
     if f_max <= f_min:

@@ -16,7 +16,7 @@ import numpy as np
 
 from .._errors import as_float_array, check_finite, check_int, check_real
 from ..data._frf import FRF
-from ._compose import check_plant_finite, real_pair
+from ._compose import check_plant_finite, check_plant_size, real_pair
 
 __all__ = ["PlantedBlockSystem", "planted_block_system", "gyroscopic_plant",
            "largest_block_angle"]
@@ -232,6 +232,7 @@ def planted_block_system(n_out: int, n_in: int | None = None, *,
         raise ValueError(f"blocks {sizes} must be non-empty with sum <= min(n_out, n_in) = "
                          f"{min(n_out, n_in)}")
     n_freq = check_int(n_freq, "n_freq", minimum=2)
+    check_plant_size(n_out, n_in, n_freq, f"n_out={n_out}, n_in={n_in}, n_freq={n_freq}")
     cond = check_real(cond, "cond")
     if cond < 1.0:
         raise ValueError(f"cond must be >= 1, got {cond}")
@@ -307,6 +308,7 @@ def gyroscopic_plant(*, spin_hz: float = 60.0, n_freq: int = 1200, noise: float 
     """
     spin = check_real(spin_hz, "spin_hz", nonnegative=True)
     n_freq = check_int(n_freq, "n_freq", minimum=2)
+    check_plant_size(6, 6, n_freq, f"n_freq={n_freq}")
     noise = check_real(noise, "noise", nonnegative=True)
     cond = check_real(cond, "cond")
     if cond < 1.0:

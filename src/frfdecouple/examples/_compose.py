@@ -7,8 +7,26 @@ from typing import Any
 import numpy as np
 
 from .._errors import check_real
+from ..io._limits import DEFAULT_MAX_BYTES
 
-__all__ = ["mix_channels", "outer_term", "real_pair", "noise_factor", "check_plant_finite"]
+__all__ = ["mix_channels", "outer_term", "real_pair", "noise_factor", "check_plant_finite",
+           "check_plant_size", "MAX_PLANT_BYTES"]
+
+#: Largest plant a generator builds, in bytes of its complex ``H`` (the file readers' default
+#: bound, 2 GiB: the largest benchmark plant, 64 x 64 x 10^4, takes 0.66 GB). A size beyond
+#: it (``n_freq=10**10``) tried to allocate it, and NumPy's ``MemoryError`` named no parameter.
+MAX_PLANT_BYTES = DEFAULT_MAX_BYTES
+
+
+def check_plant_size(n_out: int, n_in: int, n_freq: int, what: str) -> None:
+    """``ValueError`` naming the parameters ``what`` when ``H`` would exceed
+    :data:`MAX_PLANT_BYTES` (checked before anything of that size is allocated)."""
+    n_bytes = 16 * n_out * n_in * n_freq  # Python ints: no overflow
+    if n_bytes > MAX_PLANT_BYTES:
+        raise ValueError(
+            f"{what} ask for a {n_out} x {n_in} plant on {n_freq} frequencies: {n_bytes:,} "
+            f"bytes of complex H, more than the {MAX_PLANT_BYTES:,} (2 GiB) an example "
+            "generator builds; use fewer frequencies or channels")
 
 
 def real_pair(value: Any, name: str) -> tuple[float, float]:

@@ -11,7 +11,7 @@ import numpy as np
 
 from .._errors import check_int, check_real
 from ..data._frf import FRF
-from ._compose import mix_channels
+from ._compose import check_plant_size, mix_channels
 
 __all__ = ["PaperExample", "paper_example", "PAPER_TY", "PAPER_TU"]
 
@@ -70,6 +70,7 @@ def paper_example(n_freq: int = 2000, f_min: float = 0.1, f_max: float = 1000.0)
     (2, 2, 100)
     """
     n_freq = check_int(n_freq, "n_freq", minimum=2)
+    check_plant_size(2, 2, n_freq, f"n_freq={n_freq}")
     # checked as numbers first: a string or None raised Python's comparison TypeError, an
     # inf edge gave a grid of NaN with RuntimeWarnings
     f_min = check_real(f_min, "f_min", positive=True)

@@ -18,7 +18,7 @@ import numpy as np
 from .._errors import as_float_array, check_int, check_real
 from .._scaling import pow2_unit_outside
 from ..data._frf import FRF
-from ._compose import check_plant_finite, mix_channels, real_pair
+from ._compose import check_plant_finite, check_plant_size, mix_channels, real_pair
 
 __all__ = ["PlantedSystem", "planted_system", "swamp_system", "modal_system",
            "factor_congruence"]
@@ -215,6 +215,7 @@ def planted_system(n_out: int, n_in: int | None = None, n_freq: int = 2000, *,
     n_out = check_int(n_out, "n_out", minimum=1)
     n_in = n_out if n_in is None else check_int(n_in, "n_in", minimum=1)
     n_freq = check_int(n_freq, "n_freq", minimum=2)
+    check_plant_size(n_out, n_in, n_freq, f"n_out={n_out}, n_in={n_in}, n_freq={n_freq}")
     r_max = min(n_out, n_in)
     rank = r_max if rank is None else check_int(rank, "rank", minimum=1, maximum=r_max)
     cond = check_real(cond, "cond")
@@ -370,6 +371,7 @@ def modal_system(n: int, n_freq: int = 2000, *, modes: tuple[float, float] = (2.
     """
     n = check_int(n, "n", minimum=1)
     n_freq = check_int(n_freq, "n_freq", minimum=2)
+    check_plant_size(n, n, n_freq, f"n={n}, n_freq={n_freq}")
     cond = check_real(cond, "cond")
     if cond < 1.0:
         raise ValueError(f"cond must be >= 1, got {cond}")

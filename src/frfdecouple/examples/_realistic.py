@@ -16,7 +16,7 @@ import numpy as np
 
 from .._errors import check_int, check_real
 from ..data._frf import FRF
-from ._compose import mix_channels, noise_factor, outer_term
+from ._compose import check_plant_size, mix_channels, noise_factor, outer_term
 
 __all__ = ["RealisticPlant", "realistic_plant", "realistic_family", "REALISTIC_KINDS"]
 
@@ -108,6 +108,7 @@ def realistic_plant(kind: str = "nearly_decoupled", *, seed: int = 0, n_freq: in
         raise ValueError(f"kind must be one of {list(REALISTIC_KINDS)}, got {kind!r}")
     seed = check_int(seed, "seed", minimum=0)
     n_freq = check_int(n_freq, "n_freq", minimum=20)
+    check_plant_size(3, 3, n_freq, f"n_freq={n_freq}")
     snr_db = check_real(snr_db, "snr_db")
     noise_factor(snr_db)  # an SNR whose noise level overflows: raised OverflowError
     rng = np.random.default_rng(seed)
