@@ -265,3 +265,18 @@ def test_coupling_experiment_permuted_scaled_coupling_known_answer():
     idx = np.arange(3)
     np.testing.assert_allclose(e.aligned.H[idx, idx], G.H[idx, idx], rtol=1e-12,
                                atol=1e-14 * np.abs(G.H).max())
+
+
+def test_planted_natural_frequencies_where_documented():
+    # inside the inner 70 % of the decades, jitter <= a quarter spacing; two channels may
+    # reach 2.5 % of the decades past the grid (seed 4: 1001 Hz on 1-1000 Hz), as documented
+    for seed in range(6):
+        for r in (1, 2, 3, 6):
+            lg = np.log10(planted_system(r, n_freq=8, seed=seed).natural_freq)
+            step = 2.1 / (r - 1) if r > 1 else 0.0
+            assert np.all(lg >= 0.45 - step / 4 - 1e-12) and np.all(lg <= 2.55 + step / 4 + 1e-12)
+            assert np.unique(lg).size == r
+            if r == 2:
+                assert np.all((lg >= -0.075 - 1e-12) & (lg <= 3.075 + 1e-12))
+    assert planted_system(2, n_freq=8, seed=4).natural_freq.max() > 1000.0
+    assert planted_system(1, n_freq=8).natural_freq[0] == pytest.approx(10**0.45)

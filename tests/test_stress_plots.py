@@ -130,3 +130,22 @@ def test_many_channels_and_non_square():
     _draw(p)
     assert p.values[0].shape == (20, 20)
     _draw(plot_bode_matrix(FRF(F, np.ones((2, 3, F.size)) / (1 + 1j * F))))
+
+
+@pytest.mark.parametrize("bandwidth, exc, match", [
+    ("x", TypeError, "bandwidth must be a real number"),  # "Unknown format code 'g'"
+    (True, TypeError, "bandwidth must be a real number"),
+    (-1.0, ValueError, "bandwidth must be > 0"),  # a page of "not run" loop rows
+    (np.nan, ValueError, "bandwidth must be finite"),
+    (1e9, ValueError, "outside the grid's trusted positive frequencies"),
+])
+def test_render_report_checks_bandwidth_as_report_does(bandwidth, exc, match, tmp_path):
+    G = np.array([[1.0, 0.4], [0.3, 2.0]])[:, :, None] / (1 + 1j * F / 10)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        c = fd.compare(FRF(F, G), methods=("static", "none"))
+    with pytest.raises(exc, match=match):
+        fd.render_report(c, bandwidth=bandwidth)
+    with pytest.raises(exc, match=match):
+        fd.write_report(c, tmp_path / "r.html", bandwidth=bandwidth)
+    assert not (tmp_path / "r.html").exists() and plt.get_fignums() == []

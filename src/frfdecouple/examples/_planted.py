@@ -170,9 +170,12 @@ def planted_system(n_out: int, n_in: int | None = None, n_freq: int = 2000, *,
     ``V`` and singular values log-spaced from 1 to ``1/cond`` (``Tu`` alike,
     independently). Each channel is ``s_m(s) = w_m^2 / (s^2 + 2 zeta_m w_m s +
     w_m^2)``: damping ``zeta_m`` uniform in ``damping``, natural frequencies
-    distinct and log-spaced over the inner part of ``f_range`` (one random
-    permutation over the channels, a random jitter of at most a quarter of the
-    spacing), or, when ``separation`` is given, a geometric cluster
+    distinct and log-spaced over the inner 70 % (in decades) of ``f_range`` (one
+    random permutation over the channels, a random jitter of at most a quarter of
+    the spacing; a single channel sits at the inner part's lower end; with two
+    channels the jitter can reach up to 2.5 % of the decades past the grid's
+    edges, for example 1001 Hz on the default 1-1000 Hz grid with ``seed=4``), or,
+    when ``separation`` is given, a geometric cluster
     ``f_c (1 + separation)^k`` around the grid's centre (a "swamp": nearly
     proportional channels). Noise: ``E = noise_std (N1 + j N2) / sqrt(2)``,
     ``N1``, ``N2`` standard normal, ``noise_std = noise * mean |H_clean|``.

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from .._errors import check_real
 from .._version import __version__
 from ..analysis import Comparison, compare
 from ..control import check_loops_bandwidth
@@ -377,7 +378,11 @@ def render_report(comparison: Comparison, *, title: str | None = None,
     Raises
     ------
     TypeError
-        When ``comparison`` is not a :class:`~frfdecouple.Comparison`.
+        When ``comparison`` is not a :class:`~frfdecouple.Comparison`, or ``bandwidth``
+        not a real number.
+    ValueError
+        For a ``bandwidth`` that is not positive or lies outside the span of the trusted
+        positive frequencies (as :func:`report`).
 
     Examples
     --------
@@ -395,6 +400,12 @@ def render_report(comparison: Comparison, *, title: str | None = None,
                         f"{type(comparison).__name__}")
     c = comparison
     frf = c.frf
+    if bandwidth is not None:
+        # checked here too, as report() does: a string raised Python's "Unknown format code
+        # 'g'", and -1, NaN, True or 1e9 Hz rendered a page whose every loop row read "not
+        # run: bandwidth must be > 0" (or nothing outside the grid)
+        bandwidth = (check_real(bandwidth, "bandwidth", positive=True) if frf is None else
+                     check_loops_bandwidth(frf, bandwidth, what="the report's loops section"))
     title = title or "frfdecouple report"
     all_warnings: list[tuple[str, str]] = [("input", w) for w in extra_warnings]
     for r in c.rows:
@@ -523,7 +534,10 @@ def write_report(comparison: Comparison, path: str | os.PathLike[str], *,
     Raises
     ------
     TypeError
-        When ``comparison`` is not a :class:`~frfdecouple.Comparison`.
+        When ``comparison`` is not a :class:`~frfdecouple.Comparison` (and as
+        :func:`render_report` for ``bandwidth``).
+    ValueError
+        As :func:`render_report` for ``bandwidth``.
     FileExistsError
         When ``path`` exists and ``force`` is false.
     FileNotFoundError

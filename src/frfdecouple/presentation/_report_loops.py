@@ -65,9 +65,11 @@ def loops_section(comparison: Comparison, bandwidth: float, *, png: bool = True,
             import matplotlib.pyplot as plt
 
             p = plot_loops(chk, des, title=f"{name}: loops at {bandwidth:g} Hz, {chk.verdict}")
-            best_fig = _figure(p.figure, f"Loops of {name} at {bandwidth:g} Hz.",
-                               f"loops of {name}")
-            plt.close(p.figure)
+            try:
+                best_fig = _figure(p.figure, f"Loops of {name} at {bandwidth:g} Hz.",
+                                   f"loops of {name}")
+            finally:  # a failed draw left the pyplot figure open
+                plt.close(p.figure)
     intro = (f"<p>One SISO loop per decoupled channel, tuned on the measured diagonal at "
              f"{bandwidth:g} Hz (phase margin 45 deg), then the closed MIMO loop judged on the "
              "raw plant: generalized Nyquist verdict and the independence certificate "
