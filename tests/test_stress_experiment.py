@@ -110,8 +110,16 @@ def test_a_huge_plant_is_refused_before_it_is_allocated(call, match):
 ])
 def test_snr_far_below_zero_is_a_value_error(call):
     # Python's float power raised OverflowError (34, 'Numerical result out of range')
-    with pytest.raises(ValueError, match="snr_db=-10000 dB"):
+    with pytest.raises(ValueError, match="snr_db must be >= -5000 dB.*got -10000"):
         call()
+
+
+def test_snr_at_the_limit_is_finite():
+    # -5000 dB: noise 1e250 times the signal, still finite (-6100 dB overflowed H to inf)
+    p = planted_sets(2, snr_db=-5000.0)
+    assert all(np.all(np.isfinite(f.H)) for f in p.frfs)
+    with pytest.raises(ValueError, match="snr_db must be >= -5000 dB"):
+        planted_sets(2, snr_db=-6100.0)
 
 
 @pytest.mark.parametrize("kw, name", [
@@ -280,3 +288,19 @@ def test_planted_natural_frequencies_where_documented():
                 assert np.all((lg >= -0.075 - 1e-12) & (lg <= 3.075 + 1e-12))
     assert planted_system(2, n_freq=8, seed=4).natural_freq.max() > 1000.0
     assert planted_system(1, n_freq=8).natural_freq[0] == pytest.approx(10**0.45)
+
+
+def test_congruence_methods_refuse_complex_or_text_factors():
+    # np.asarray(Ty, float): a ComplexWarning and the imaginary part dropped; text: NumPy's
+    # "could not convert string to float"
+    p = planted_system(3, n_freq=8, seed=1)
+    with pytest.raises(TypeError, match="Ty must be real"):
+        p.congruence(p.Ty * 1j, p.Tu)
+    with pytest.raises(TypeError, match="Tu must be numeric"):
+        p.congruence(p.Ty, [["a"] * 3] * 3)
+    with pytest.raises(ValueError, match="must be 2-D"):
+        p.congruence(p.Ty[:, 0], p.Tu)
+    ps = planted_sets(2, seed=0)
+    with pytest.raises(TypeError, match="Ty must be real"):
+        ps.congruence(ps.Ty + 1j, ps.Tu)
+    assert ps.congruence(-2.0 * ps.Ty, ps.Tu) == pytest.approx(1.0, abs=1e-15)

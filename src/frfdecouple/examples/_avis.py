@@ -253,7 +253,8 @@ def avis_like(
         Seeds everything random: stiffness spread, inertia tilt, centre of
         gravity offset, flexible modes, noise. Same seed, same plant.
     snr_db : float
-        Signal-to-noise ratio in dB as defined in the Notes (``inf``: no noise).
+        Signal-to-noise ratio in dB as defined in the Notes, ``>= -5000`` (``inf``: no
+        noise).
     n_freq : int
         Number of frequencies (>= 2).
     f_min, f_max : float

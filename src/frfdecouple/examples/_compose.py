@@ -10,7 +10,7 @@ from .._errors import check_real
 from ..io._limits import DEFAULT_MAX_BYTES
 
 __all__ = ["mix_channels", "outer_term", "real_pair", "noise_factor", "check_plant_finite",
-           "check_plant_size", "MAX_PLANT_BYTES"]
+           "check_plant_size", "MAX_PLANT_BYTES", "MIN_SNR_DB"]
 
 #: Largest plant a generator builds, in bytes of its complex ``H`` (the file readers' default
 #: bound, 2 GiB: the largest benchmark plant, 64 x 64 x 10^4, takes 0.66 GB). A size beyond
@@ -39,15 +39,18 @@ def real_pair(value: Any, name: str) -> tuple[float, float]:
     return check_real(lo, name), check_real(hi, name)
 
 
+#: Lowest signal-to-noise ratio (dB) the generators take: a noise 10^250 times the signal.
+#: Below about -6165 dB Python's power ``10.0 ** (-snr_db / 20)`` raised ``OverflowError``,
+#: and a little above it the noise times the signal's RMS overflowed to ``inf``.
+MIN_SNR_DB = -5000.0
+
+
 def noise_factor(snr_db: float) -> float:
-    """``10^(-snr_db / 20)``, or a ``ValueError`` naming ``snr_db`` where it overflows (an SNR
-    below about -6000 dB: Python's power raised ``OverflowError``)."""
-    try:
-        return float(10.0 ** (-snr_db / 20.0))
-    except OverflowError:
-        raise ValueError(f"snr_db={snr_db:g} dB gives a noise level that overflows float64 "
-                         "(the noise would be 10^(-snr_db/20) times the signal); use "
-                         "snr_db > -6000") from None
+    """``10^(-snr_db / 20)``; a ``ValueError`` naming ``snr_db`` below :data:`MIN_SNR_DB`."""
+    if snr_db < MIN_SNR_DB:
+        raise ValueError(f"snr_db must be >= {MIN_SNR_DB:g} dB (a noise 10^250 times the "
+                         f"signal; lower, the noise level overflows float64), got {snr_db:g}")
+    return float(10.0 ** (-snr_db / 20.0))
 
 
 def check_plant_finite(H: np.ndarray, what: str) -> None:

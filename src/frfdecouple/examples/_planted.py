@@ -71,8 +71,12 @@ class PlantedSystem:
         optimally over permutations (see :func:`factor_congruence`). 1 means
         exact recovery up to the CPD's permutation and scaling ambiguity.
         """
-        Ty = np.asarray(Ty, dtype=float)
-        Tu = np.asarray(Tu, dtype=float)
+        # as_float_array: a complex Ty lost its imaginary part with a ComplexWarning
+        Ty = as_float_array(Ty, "Ty")
+        Tu = as_float_array(Tu, "Tu")
+        if Ty.ndim != 2 or Tu.ndim != 2:
+            raise ValueError(f"Ty and Tu must be 2-D (n_out, r) and (r, n_in), got shapes "
+                             f"{Ty.shape} and {Tu.shape}")
         return factor_congruence((self.Ty, self.Tu.T), (Ty, Tu.T))
 
 

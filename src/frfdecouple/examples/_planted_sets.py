@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from .._errors import check_int, check_real
+from .._errors import as_float_array, check_int, check_real
 from ..data._frf import FRF
 from ._compose import noise_factor
 from ._planted import _mixing, factor_congruence
@@ -45,8 +45,12 @@ class PlantedSets:
 
     def congruence(self, Ty: Any, Tu: Any) -> float:
         """Factor congruence of estimated ``Ty``, ``Tu`` to the common ones (1: exact)."""
-        return factor_congruence((self.Ty, self.Tu.T),
-                                 (np.asarray(Ty, float), np.asarray(Tu, float).T))
+        # as_float_array: a complex Ty lost its imaginary part with a ComplexWarning
+        Ty, Tu = as_float_array(Ty, "Ty"), as_float_array(Tu, "Tu")
+        if Ty.ndim != 2 or Tu.ndim != 2:
+            raise ValueError(f"Ty and Tu must be 2-D (n, r) and (r, n), got shapes {Ty.shape} "
+                             f"and {Tu.shape}")
+        return factor_congruence((self.Ty, self.Tu.T), (Ty, Tu.T))
 
 
 def planted_sets(n: int = 3, *, snr_db: float = 60.0, cond: float = 5.0, seed: int = 0
@@ -68,7 +72,7 @@ def planted_sets(n: int = 3, *, snr_db: float = 60.0, cond: float = 5.0, seed: i
     n : int
         Number of channels and of sets, ``2 <= n <= 8``.
     snr_db : float
-        Signal-to-noise ratio in dB (``inf``: exact data).
+        Signal-to-noise ratio in dB, ``>= -5000`` (``inf``: exact data).
     cond : float
         Condition number of ``Ty`` and of ``Tu`` (>= 1).
     seed : int

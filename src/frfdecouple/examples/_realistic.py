@@ -78,7 +78,7 @@ def realistic_plant(kind: str = "nearly_decoupled", *, seed: int = 0, n_freq: in
         Signal-to-noise ratio of each entry relative to the RMS entry
         magnitude of its frequency slice, at 10 Hz; the noise is coloured:
         its level rises as ``sqrt(1 + 10 Hz / f)`` towards low frequencies
-        (drift, 1/f sensor noise).
+        (drift, 1/f sensor noise). Finite, ``>= -5000``.
 
     Returns
     -------
