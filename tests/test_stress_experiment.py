@@ -80,6 +80,8 @@ def test_planted_block_system_blocks_must_be_a_sequence(blocks):
     (lambda: modal_system(2, weak=1e308), "weak=1e\\+308"),
     (lambda: modal_system(2, f_range=(1.0, 1e308)), "f_range"),
     (lambda: planted_block_system(4, blocks=(2, 1), f_range=(1e-300, 1e-299)), "f_range"),
+    (lambda: avis_like(n_freq=10, f_max=1e160), "f_max=1e\\+160"),
+    (lambda: avis_like(n_freq=10, cog_shift=(1e200, 0.0, 0.0)), "cog_shift=\\(1e\\+200"),
 ])
 def test_extreme_parameters_give_an_error_not_a_nan_plant(call, match):
     # legal by their documented ranges, they overflowed: RuntimeWarnings and a NaN/inf plant
@@ -304,3 +306,9 @@ def test_congruence_methods_refuse_complex_or_text_factors():
     with pytest.raises(TypeError, match="Ty must be real"):
         ps.congruence(ps.Ty + 1j, ps.Tu)
     assert ps.congruence(-2.0 * ps.Ty, ps.Tu) == pytest.approx(1.0, abs=1e-15)
+
+
+def test_paper_example_on_a_grid_to_1e300_hz():
+    # s**2 overflowed with a RuntimeWarning; the response there is 0 to float64 (finite)
+    p = paper_example(10, 1.0, 1e300)
+    assert np.all(np.isfinite(p.frf.H)) and p.frf.H[0, 0, -1] == 0

@@ -16,7 +16,7 @@ import numpy as np
 
 from .._errors import as_float_array, check_int, check_real
 from ..data._frf import FRF
-from ._compose import check_plant_size, noise_factor
+from ._compose import check_plant_finite, check_plant_size, noise_factor
 
 __all__ = ["AvisLike", "AvisParams", "avis_like", "rigid_body_jacobian"]
 
@@ -448,13 +448,19 @@ def avis_like(
     K[6:, 6:] = np.diag(wf**2)
     D[6:, 6:] = np.diag(2.0 * flex_damping * wf)
     G = []  # (3, n) displacement of each module point in the generalised coordinates
-    for k in range(4):
-        Gk = np.hstack([_point_jacobian(points[k]), flex_shapes[:, k, :].T])
-        G.append(Gk)
-        K += Gk.T @ np.diag([kh[k], kh[k], kv[k]]) @ Gk
-        D += Gk.T @ np.diag([ch[k], ch[k], cv[k]]) @ Gk
+    # extreme (legal) parameters overflow here and below (cog_shift=(1e200, 0, 0),
+    # f_max=1e160): RuntimeWarnings, then SciPy's or the FRF's error naming neither; checked
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(4):
+            Gk = np.hstack([_point_jacobian(points[k]), flex_shapes[:, k, :].T])
+            G.append(Gk)
+            K += Gk.T @ np.diag([kh[k], kh[k], kv[k]]) @ Gk
+            D += Gk.T @ np.diag([ch[k], ch[k], cv[k]]) @ Gk
     B = np.stack([G[k].T @ d for k, d in _ACTUATORS], axis=1)  # (n, 8)
     C = np.stack([d @ G[k] for k, d in _SENSORS], axis=0)  # (6, n)
+    what = (f"mass={mass:g}, inertia_scale={inertia_scale}, cog_shift={cog_shift}, "
+            f"stiffness_scale={stiffness_scale}")
+    check_plant_finite(np.stack([K, D]), what)
 
     rigid_freq = _natural_frequencies(K[:6, :6], M[:6, :6])
     natural_freq = _natural_frequencies(K, M)
@@ -462,7 +468,9 @@ def avis_like(
     # -- FRF -------------------------------------------------------------------
     freq = np.linspace(f_min, f_max, n_freq)
     s = 2j * np.pi * freq
-    A = s[:, None, None] ** 2 * M + s[:, None, None] * D + K  # (n_freq, n, n)
+    with np.errstate(over="ignore", invalid="ignore"):
+        A = s[:, None, None] ** 2 * M + s[:, None, None] * D + K  # (n_freq, n, n)
+    check_plant_finite(A, f"f_min={f_min:g}, f_max={f_max:g}, {what}")
     X = np.linalg.solve(A, np.broadcast_to(B.astype(complex), (n_freq, n, 8)))
     H_true = np.moveaxis(s[:, None, None] * (C @ X), 0, -1)  # (6, 8, n_freq)
 

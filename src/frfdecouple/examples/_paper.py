@@ -11,7 +11,7 @@ import numpy as np
 
 from .._errors import check_int, check_real
 from ..data._frf import FRF
-from ._compose import check_plant_size, mix_channels
+from ._compose import check_plant_finite, check_plant_size, mix_channels
 
 __all__ = ["PaperExample", "paper_example", "PAPER_TY", "PAPER_TU"]
 
@@ -79,9 +79,11 @@ def paper_example(n_freq: int = 2000, f_min: float = 0.1, f_max: float = 1000.0)
         raise ValueError(f"need 0 < f_min < f_max (Hz), got f_min={f_min}, f_max={f_max}")
     f = np.logspace(np.log10(f_min), np.log10(f_max), n_freq)
     s = 2j * np.pi * f
-    s1 = 3948.0 / (s**2 + 25.13 * s + 3948.0)
-    s2 = 3.948e5 / (s**2 + 251.3 * s + 3.948e5)
+    with np.errstate(over="ignore", invalid="ignore"):  # f_max past 1e150 Hz: checked below
+        s1 = 3948.0 / (s**2 + 25.13 * s + 3948.0)
+        s2 = 3.948e5 / (s**2 + 251.3 * s + 3.948e5)
     S = np.stack([s1, s2])
+    check_plant_finite(S, f"f_min={f_min:g}, f_max={f_max:g}")
     H = mix_channels(PAPER_TY, S, PAPER_TU)
     Ty, Tu = PAPER_TY.copy(), PAPER_TU.copy()
     for a in (Ty, Tu, S):
