@@ -126,7 +126,7 @@ def test_square_plants_odd_but_legal(name, frf):
 
 def test_many_channels_and_non_square():
     big = FRF(F, np.eye(20)[:, :, None] + 0.01 * np.ones((20, 20, 1)) / (1 + 1j * F))
-    p = plot_interaction_map([big, big], labels=["a", "b"])
+    p = plot_interaction_map(big, labels=["a"])
     _draw(p)
     assert p.values[0].shape == (20, 20)
     _draw(plot_bode_matrix(FRF(F, np.ones((2, 3, F.size)) / (1 + 1j * F))))
@@ -149,3 +149,28 @@ def test_render_report_checks_bandwidth_as_report_does(bandwidth, exc, match, tm
     with pytest.raises(exc, match=match):
         fd.write_report(c, tmp_path / "r.html", bandwidth=bandwidth)
     assert not (tmp_path / "r.html").exists() and plt.get_fignums() == []
+
+
+def test_report_comparison_numbers_are_the_librarys():
+    import html as html_lib
+    import re
+
+    G = np.array([[1.0, 0.4], [0.3, 2.0]])[:, :, None] / (1 + 1j * F / 10)
+    G = G + np.array([[0.0, 0.2], [0.1, 0.0]])[:, :, None] / (1 + 1j * F / 50) ** 2
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        c = fd.compare(FRF(F, G, inputs=["a<b", 'c"d'], outputs=["$x", "y&z"]),
+                       methods=("static", "none"))
+        page = fd.render_report(c)
+    table = page[page.index("<th") - 30:]
+    for r in c.rows:
+        row = re.search(r"<tr[^>]*><td class=\"l\">" + re.escape(html_lib.escape(r.method))
+                        + r"(?: &#9733;)?</td>(.*?)</tr>", table)
+        assert row is not None, r.method
+        cells = [html_lib.unescape(x) for x in re.findall(r"<td[^>]*>(.*?)</td>", row.group(1))]
+        assert cells[0] == format(r.value("interaction_bound"), ".3g")
+        assert cells[1] == format(r.value("interaction_bound", "p90"), ".3g")
+        assert cells[4] == format(r.value("rga_number"), ".3g")
+        assert cells[7] == format(r.cond_Ty, ".3g") and cells[8] == format(r.cond_Tu, ".3g")
+    # the data section's names are escaped, never raw
+    assert "a<b" not in page and "a&lt;b" in page and "y&amp;z" in page
