@@ -14,8 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from .._errors import check_int, check_real
+from .._errors import as_float_array, check_int, check_real
 from ..data._frf import FRF
+from ._compose import check_plant_finite, check_plant_size, noise_factor
 
 __all__ = ["AvisLike", "AvisParams", "avis_like", "rigid_body_jacobian"]
 
@@ -252,7 +253,8 @@ def avis_like(
         Seeds everything random: stiffness spread, inertia tilt, centre of
         gravity offset, flexible modes, noise. Same seed, same plant.
     snr_db : float
-        Signal-to-noise ratio in dB as defined in the Notes (``inf``: no noise).
+        Signal-to-noise ratio in dB as defined in the Notes, ``>= -5000`` (``inf``: no
+        noise).
     n_freq : int
         Number of frequencies (>= 2).
     f_min, f_max : float
@@ -383,7 +385,10 @@ def avis_like(
     snr_db = float(snr_db)
     if np.isnan(snr_db) or snr_db == -np.inf:
         raise ValueError(f"snr_db must be a real number or inf (no noise), got {snr_db}")
+    if not np.isinf(snr_db):
+        noise_factor(snr_db)  # an SNR whose noise level overflows: raised OverflowError
     n_freq = check_int(n_freq, "n_freq", minimum=2)
+    check_plant_size(6, 8, n_freq, f"n_freq={n_freq}")
     f_min = check_real(f_min, "f_min", positive=True)
     f_max = check_real(f_max, "f_max", positive=True)
     if f_max <= f_min:
@@ -391,10 +396,10 @@ def avis_like(
     n_flex = check_int(n_flex, "n_flex", minimum=0, maximum=6)
     mass = check_real(mass, "mass", positive=True)
     inertia_factor = _positive_vector(inertia_scale, "inertia_scale", (3,))
-    shift = np.asarray(cog_shift, dtype=float)
+    shift = _float_array(cog_shift, "cog_shift")
     if shift.shape != (3,) or not np.all(np.isfinite(shift)):
         raise ValueError(f"cog_shift must be three finite numbers (m), got {cog_shift!r}")
-    k_factor = np.asarray(stiffness_scale, dtype=float)
+    k_factor = _float_array(stiffness_scale, "stiffness_scale")
     if k_factor.shape in ((), (4,)):
         k_factor = np.broadcast_to(k_factor, (2, 4))
     k_factor = _positive_vector(k_factor, "stiffness_scale", (2, 4))
@@ -443,13 +448,19 @@ def avis_like(
     K[6:, 6:] = np.diag(wf**2)
     D[6:, 6:] = np.diag(2.0 * flex_damping * wf)
     G = []  # (3, n) displacement of each module point in the generalised coordinates
-    for k in range(4):
-        Gk = np.hstack([_point_jacobian(points[k]), flex_shapes[:, k, :].T])
-        G.append(Gk)
-        K += Gk.T @ np.diag([kh[k], kh[k], kv[k]]) @ Gk
-        D += Gk.T @ np.diag([ch[k], ch[k], cv[k]]) @ Gk
+    # extreme (legal) parameters overflow here and below (cog_shift=(1e200, 0, 0),
+    # f_max=1e160): RuntimeWarnings, then SciPy's or the FRF's error naming neither; checked
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(4):
+            Gk = np.hstack([_point_jacobian(points[k]), flex_shapes[:, k, :].T])
+            G.append(Gk)
+            K += Gk.T @ np.diag([kh[k], kh[k], kv[k]]) @ Gk
+            D += Gk.T @ np.diag([ch[k], ch[k], cv[k]]) @ Gk
     B = np.stack([G[k].T @ d for k, d in _ACTUATORS], axis=1)  # (n, 8)
     C = np.stack([d @ G[k] for k, d in _SENSORS], axis=0)  # (6, n)
+    what = (f"mass={mass:g}, inertia_scale={inertia_scale}, cog_shift={cog_shift}, "
+            f"stiffness_scale={stiffness_scale}")
+    check_plant_finite(np.stack([K, D]), what)
 
     rigid_freq = _natural_frequencies(K[:6, :6], M[:6, :6])
     natural_freq = _natural_frequencies(K, M)
@@ -457,7 +468,9 @@ def avis_like(
     # -- FRF -------------------------------------------------------------------
     freq = np.linspace(f_min, f_max, n_freq)
     s = 2j * np.pi * freq
-    A = s[:, None, None] ** 2 * M + s[:, None, None] * D + K  # (n_freq, n, n)
+    with np.errstate(over="ignore", invalid="ignore"):
+        A = s[:, None, None] ** 2 * M + s[:, None, None] * D + K  # (n_freq, n, n)
+    check_plant_finite(A, f"f_min={f_min:g}, f_max={f_max:g}, {what}")
     X = np.linalg.solve(A, np.broadcast_to(B.astype(complex), (n_freq, n, 8)))
     H_true = np.moveaxis(s[:, None, None] * (C @ X), 0, -1)  # (6, 8, n_freq)
 
@@ -496,8 +509,17 @@ def avis_like(
                     params=params, H_true=H_true)
 
 
+def _float_array(value: Any, name: str) -> np.ndarray:
+    """``value`` as a real float array; ``TypeError`` naming ``name`` for strings, complex
+    numbers or objects (NumPy's "could not convert string to float" named nothing)."""
+    try:
+        return as_float_array(value, name)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be real numbers, got {value!r}") from None
+
+
 def _positive_vector(value: Any, name: str, shape: tuple[int, ...]) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
+    arr = _float_array(value, name)
     if arr.shape != shape or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
         raise ValueError(f"{name} must be {shape} finite positive factors, got {value!r}")
     return arr
