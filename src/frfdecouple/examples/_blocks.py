@@ -90,7 +90,9 @@ def _block_triple(value: Any, name: str) -> tuple[np.ndarray, np.ndarray, tuple[
     sizes >= 1 summing to ``r`` (a mismatch sliced past the factors and scored empty blocks
     0, a perfect match; an empty partition or wrong shapes raised NumPy's and SciPy's errors)."""
     if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 3:
-        raise TypeError(f"{name} must be a triple (Ty, Tu, blocks), got {value!r:.80}")
+        what = (f"{type(value).__name__} of length {len(value)}"
+                if hasattr(value, "__len__") else type(value).__name__)
+        raise TypeError(f"{name} must be a triple (Ty, Tu, blocks), got a {what}")
     Ty = as_float_array(value[0], f"{name} Ty")
     Tu = as_float_array(value[1], f"{name} Tu")
     if Ty.ndim != 2 or Tu.ndim != 2 or Ty.shape[1] != Tu.shape[0]:
