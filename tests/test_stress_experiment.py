@@ -312,3 +312,14 @@ def test_paper_example_on_a_grid_to_1e300_hz():
     # s**2 overflowed with a RuntimeWarning; the response there is 0 to float64 (finite)
     p = paper_example(10, 1.0, 1e300)
     assert np.all(np.isfinite(p.frf.H)) and p.frf.H[0, 0, -1] == 0
+
+
+def test_experiment_summary_prints_a_negative_zero_as_zero() -> None:
+    """An entry -0.0 of L or R printed as "-0.0000" (the helper's cosmetic item)."""
+    from frfdecouple.examples import paper_example
+
+    G = paper_example(n_freq=50).frf
+    e = coupling_experiment(G, L=np.array([[1.0, -0.0], [0.0, 1.0]]),
+                            R=np.array([[1.0, 0.0], [-0.0, 1.0]]))
+    text = e.summary()
+    assert "-0.0000" not in text and "[+1.0000 +0.0000]" in text

@@ -86,9 +86,9 @@ class CouplingExperiment:
             f"Coupling experiment on a {n}x{n} plant over {band}: H = L G R, decoupled, "
             "aligned with G",
             "  L =",
-            *("    [" + " ".join(f"{v:+.4f}" for v in row) + "]" for row in self.L),
+            *("    [" + " ".join(f"{v + 0.0:+.4f}" for v in row) + "]" for row in self.L),
             "  R =",
-            *("    [" + " ".join(f"{v:+.4f}" for v in row) + "]" for row in self.R),
+            *("    [" + " ".join(f"{v + 0.0:+.4f}" for v in row) + "]" for row in self.R),
             "  relative difference of each recovered channel from G (over the band):",
         ]
         rows = zip(self.permutation, self.scale, self.rel_diff, strict=True)
