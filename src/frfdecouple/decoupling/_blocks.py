@@ -325,13 +325,89 @@ def _pair_rotation(S: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     return rot(a), rot(b), float(energy(a, b))
 
 
-def _diagonalising_rotation(S: np.ndarray, max_sweeps: int = 12
+def _graded_pair_rotation(S: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """:func:`_pair_rotation` for a block of a plant in units far apart (``normalise_blocks``
+    with ``rowwise``): the same objective and the same start, each rotation kept as its
+    cosine and sine (:func:`_half_angle`) formed from the Gram matrix's entries.
+
+    :func:`_pair_rotation` forms the two coefficients of ``a + b cos 2t + c sin 2t`` as
+    differences of the energy at 0, 45 and 90 degrees, and returns an angle: for a block
+    whose rows (or columns) lie ``g`` orders apart the optimum lies ``10^-g`` from a multiple
+    of 90 degrees, and both the differences (which cancel) and the angle (near 90 degrees,
+    resolved to ``1e-16``) lost it: a rotation by noise that mixed the large channel into
+    the small one's direction. In units that balance the channels the block's two columns
+    of ``Ty`` became nearly parallel and the decoupled plant lost its digits (``rel_error``
+    0.94 for an exact plant with one output in units ``1e50`` apart).
+    """
+    s = S.reshape(4, -1)
+    Gm = np.real(s @ s.conj().T)  # (4, 4)
+    # the same form with the column index outer: the rotation of V for a fixed U
+    perm = [0, 2, 1, 3]
+    Gt = Gm[np.ix_(perm, perm)]
+
+    def energy(a: tuple[float, float], b: tuple[float, float]) -> float:
+        ca, sa = a
+        cb, sb = b
+        w1 = np.array([ca * cb, ca * sb, sa * cb, sa * sb])
+        w2 = np.array([sa * sb, -sa * cb, -ca * sb, ca * cb])
+        return float(w1 @ Gm @ w1 + w2 @ Gm @ w2)
+
+    grid = np.linspace(0.0, np.pi, 24, endpoint=False)
+    e = np.array([[energy((np.cos(x), np.sin(x)), (np.cos(y), np.sin(y))) for y in grid]
+                  for x in grid])
+    k = np.unravel_index(np.argmax(e), e.shape)
+    a = (float(np.cos(grid[k[0]])), float(np.sin(grid[k[0]])))
+    b = (float(np.cos(grid[k[1]])), float(np.sin(grid[k[1]])))
+    last = float(e[k])
+    for _ in range(200):
+        a = _half_angle(Gm, b)
+        b = _half_angle(Gt, a)
+        now = energy(a, b)
+        if now - last <= 1e-15 * max(abs(now), 1e-300):
+            break
+        last = now
+
+    def rot(cs: tuple[float, float]) -> np.ndarray:
+        return np.array([[cs[0], -cs[1]], [cs[1], cs[0]]])
+
+    return rot(a), rot(b), energy(a, b)
+
+
+def _half_angle(G: np.ndarray, other: tuple[float, float]) -> tuple[float, float]:
+    """``(cos a, sin a)`` of the angle maximising ``w1' G w1 + w2' G w2`` with
+    ``w1 = (cos a, sin a) kron x``, ``w2 = (-sin a, cos a) kron y``, ``x = (c, s)``,
+    ``y = (-s, c)`` for ``other = (c, s)``.
+
+    The objective is ``(P + Q) / 2 + h cos 2a + C sin 2a`` with ``h = (P - Q) / 2``,
+    ``P = x'G11x + y'G22y``, ``Q = x'G22x + y'G11y`` and ``C = x'G12x - y'G12y`` (the 2x2
+    blocks of ``G``): the cross term ``C`` is formed from ``G``'s own entries and keeps its
+    digits however far apart the scales of the blocks lie, and the cosine and sine come
+    from the half-angle formulas, the small one as ``C / (2 r)`` over the large one
+    (``r = hypot(h, C)``): each to its own relative precision."""
+    c, s = other
+    x = np.array([c, s])
+    y = np.array([-s, c])
+    G11, G12, G22 = G[:2, :2], G[:2, 2:], G[2:, 2:]
+    h = 0.5 * float(x @ G11 @ x + y @ G22 @ y - (x @ G22 @ x + y @ G11 @ y))
+    C = float(x @ G12 @ x - y @ G12 @ y)
+    r = float(np.hypot(h, C))
+    if not r > 0.0:
+        return (1.0, 0.0)
+    if h >= 0.0:
+        ca = float(np.sqrt(0.5 * (1.0 + h / r)))
+        return (ca, C / (2.0 * r * ca))
+    sa = float(np.copysign(np.sqrt(0.5 * (1.0 - h / r)), C))
+    return (C / (2.0 * r * sa), sa)
+
+
+def _diagonalising_rotation(S: np.ndarray, max_sweeps: int = 12, graded: bool = False
                             ) -> tuple[np.ndarray, np.ndarray]:
     """Orthogonal ``U``, ``V`` maximising the diagonal energy of ``U^T S(f) V`` over ``f``.
 
     Jacobi sweeps over the pairs of channels: the diagonal entries ``p``, ``q``
     of ``U^T S V`` depend only on the ``(p, q)`` sub-block, so each pair's
-    optimum (:func:`_pair_rotation`) is exact coordinate ascent.
+    optimum (:func:`_pair_rotation`) is exact coordinate ascent. ``graded``: each pair's
+    rotation by :func:`_graded_pair_rotation` (a block of a plant in units far apart).
     """
     L = S.shape[0]
     U = np.eye(L)
@@ -339,6 +415,7 @@ def _diagonalising_rotation(S: np.ndarray, max_sweeps: int = 12
     if L == 1:
         return U, V
     cur = np.array(S)
+    pair = _graded_pair_rotation if graded else _pair_rotation
 
     def diag_energy(T: np.ndarray) -> float:
         return float(sum(np.vdot(T[i, i], T[i, i]).real for i in range(L)))
@@ -348,7 +425,7 @@ def _diagonalising_rotation(S: np.ndarray, max_sweeps: int = 12
         for p in range(L - 1):
             for q in range(p + 1, L):
                 idx = [p, q]
-                u, v, _ = _pair_rotation(cur[np.ix_(idx, idx)])
+                u, v, _ = pair(cur[np.ix_(idx, idx)])
                 Up = np.eye(L)
                 Vp = np.eye(L)
                 Up[np.ix_(idx, idx)] = u
@@ -378,7 +455,15 @@ def _qr_rowwise(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``T = Q R`` with ``R`` of the QR factorisation and ``Q = T R^-1`` row by row: each row of
     ``Q`` as accurate as the same row of ``T``, where Householder's ``Q`` is accurate relative
     to the largest rows only (rows in units far apart lose their digits). ``R`` with a zero
-    diagonal entry: Householder's factors."""
+    diagonal entry: Householder's factors.
+
+    Twice (``Q1 = T R^-1``, then ``Q = Q1 R2^-1`` with ``R2`` of ``Q1``, ``R = R2 R``): once,
+    ``Q`` was orthonormal only to ``eps`` times the spread of ``T``'s rows (a block of ``Ty``
+    with one output ``1e8`` larger than the others: ``Q'Q - I`` of ``1e-9``; ``1e15``:
+    ``3e-3``; from ``1e30``: 1, columns not orthonormal at all), the error of ``R12`` (``eps``
+    times the large row) left in the large row of the second column. ``Q1`` is orthonormal
+    to that error, so ``R2`` is the identity to it: the second pass removes it (Gram-Schmidt
+    twice) and changes the other rows of ``Q`` only in their last bits."""
     R = np.asarray(np.linalg.qr(T, mode="r"))
     if not np.all(np.abs(np.diag(R)) > 0):
         Qh, Rh = np.linalg.qr(T)
@@ -386,7 +471,9 @@ def _qr_rowwise(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     from scipy.linalg import solve_triangular  # imported here: slow to import
 
     Q = solve_triangular(R, T.T, trans="T", lower=False).T  # T R^-1
-    return Q, R
+    R2 = np.asarray(np.linalg.qr(Q, mode="r"))
+    Q = solve_triangular(R2, Q.T, trans="T", lower=False).T
+    return Q, R2 @ R
 
 
 def normalise_blocks(Ty: np.ndarray, Tu: np.ndarray, blocks: Sequence[int],
@@ -414,8 +501,12 @@ def normalise_blocks(Ty: np.ndarray, Tu: np.ndarray, blocks: Sequence[int],
         qr = _qr_rowwise if rowwise else np.linalg.qr
         Qy, Ry = qr(Ty[:, s])
         Qu, Ru = qr(Tu[s].T)
-        Sk = np.einsum("pa,abf,qb->pqf", Ry, S, Ru, optimize=True)  # Ry S Ru^T
-        U, V = _diagonalising_rotation(Sk)
+        # Ry S Ru^T, in the safe range too: the triangular factors carry the transforms' units
+        # (a plant in units 1e200 apart: Ry of 1e200), whose squares overflowed in the
+        # rotations' Gram matrix (RuntimeWarnings, inf energies); a power of two, exact
+        Sk = _in_safe_range(np.einsum("pa,abf,qb->pqf", _in_safe_range(Ry), S,
+                                      _in_safe_range(Ru), optimize=True))
+        U, V = _diagonalising_rotation(Sk, graded=rowwise)
         Y = Qy @ U
         Z = (Qu @ V).T
         G = np.einsum("ap,abf,bq->pqf", U, Sk, V, optimize=True)

@@ -1,0 +1,69 @@
+"""Adversarial checks of the block decouplers: known answers, edges, honesty, units.
+
+The model and its convention: ../docs/method.md#9-block-decoupling. Each test that guards a
+fixed defect says what it was.
+"""
+
+import warnings
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from frfdecouple import FRF, decouple_blocks
+from frfdecouple.decoupling._units import _unit_scalings
+from frfdecouple.examples import planted_block_system
+
+
+def _balanced_angle(frf, p, d):
+    """Largest principal angle between the true and fitted block subspaces of ``Ty`` and
+    ``Tu``, both taken in the units that balance the plant's channels (blocks matched by
+    position: the fit keeps the order of the sizes given)."""
+    d_out, d_in = _unit_scalings(frf, None)
+    worst = 0.0
+    for s in d.slices:
+        true_y = [t for t in (slice(0, 2), slice(2, 3), slice(3, 4))
+                  if t.stop - t.start == s.stop - s.start]
+        worst = max(worst, min(
+            max(np.max(scipy.linalg.subspace_angles(d_out[:, None] * d.Ty[:, s],
+                                                    d_out[:, None] * p[0][:, t])),
+                np.max(scipy.linalg.subspace_angles((d.Tu[s] * d_in[None, :]).T,
+                                                    (p[1][t] * d_in[None, :]).T)))
+            for t in true_y))
+    return worst
+
+
+# -- channels in units far apart --------------------------------------------------------------
+@pytest.mark.parametrize("side", ["output", "input"])
+@pytest.mark.parametrize("e", [8, 15, 30, 50, 150, 250])
+def test_one_channel_in_units_far_apart_is_fitted_exactly(side, e):
+    """One output (input) of an exact planted plant in units 10^e apart from the others.
+
+    Before the fix: the rotation that makes each block as diagonal as possible was found
+    from differences of energies that cancel, and returned as an angle resolved to 1e-16
+    near 0 or 90 degrees, where the optimum lies 10^-g away for a block whose rows lie g
+    orders apart: rel_error 6.6e-4 (e = 30) and 0.94 (e = 50) for an exact plant, the block's
+    two columns of Ty nearly parallel in balanced units (cond 1e14 .. 3e16); and from
+    e = 200 the triangular factors' units (1e200) overflowed the rotations' Gram matrix
+    (a RuntimeWarning; at 1e300 a LinAlgError 'SVD did not converge'). And the block's
+    orthonormal columns, formed row by row, were orthonormal only to 1e-9 (e = 8), 3e-3
+    (e = 15) and not at all from e = 30 (Q'Q - I of 1.07)."""
+    p = planted_block_system(4, blocks=(2, 1, 1), n_freq=150, seed=3)
+    D = np.ones(4)
+    D[1] = 10.0**e
+    H = p.frf.H * (D[:, None, None] if side == "output" else D[None, :, None])
+    frf = FRF(p.frf.freq, H)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        d = decouple_blocks(frf, (2, 1, 1))
+    assert d.rel_error < 1e-13
+    assert np.all(np.isfinite(d.Ty)) and np.all(np.isfinite(d.Tu))
+    assert any("units far apart" in n for n in d.diagnostics.notes)
+    for s in d.slices:  # the convention holds in the data's units
+        L = s.stop - s.start
+        np.testing.assert_allclose(d.Ty[:, s].T @ d.Ty[:, s], np.eye(L), atol=1e-13)
+        np.testing.assert_allclose(d.Tu[s] @ d.Tu[s].T, np.eye(L), atol=1e-13)
+    if e <= 150:  # beyond, the small rows of an orthonormal Ty_k lie near the underflow
+        truth = ((D[:, None] * p.Ty, p.Tu) if side == "output"
+                 else (p.Ty, p.Tu * D[None, :]))
+        assert _balanced_angle(frf, truth, d) < 1e-12
