@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
+import frfdecouple as fd
 from frfdecouple import FRF, decouple_blocks
 from frfdecouple.decoupling._units import _unit_scalings
 from frfdecouple.examples import planted_block_system
@@ -67,3 +68,66 @@ def test_one_channel_in_units_far_apart_is_fitted_exactly(side, e):
         truth = ((D[:, None] * p.Ty, p.Tu) if side == "output"
                  else (p.Ty, p.Tu * D[None, :]))
         assert _balanced_angle(frf, truth, d) < 1e-12
+
+
+# -- block result files ---------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def fitted():
+    p = planted_block_system(4, blocks=(2, 1, 1), n_freq=80, noise=1e-3, seed=1)
+    return p, decouple_blocks(p.frf, (2, 1, 1), band=(2.0, 500.0))
+
+
+@pytest.mark.parametrize("ext", ["json", "npz"])
+def test_saved_and_loaded_result_reproduces_the_fit_bit_for_bit(fitted, tmp_path, ext):
+    p, d = fitted
+    path = tmp_path / f"r.{ext}"
+    d.save(path)
+    rec = fd.load_block_decoupling(path)
+    assert np.array_equal(rec.Ty, d.Ty) and np.array_equal(rec.Tu, d.Tu)
+    assert (rec.blocks, rec.band, rec.rel_error, rec.method) == (d.blocks, d.band, d.rel_error,
+                                                                 d.method)
+    again = rec.apply(p.frf)
+    assert np.array_equal(again.decoupled.H, d.decoupled.H)
+    for a, b in zip(again.block_frfs, d.block_frfs, strict=True):
+        assert np.array_equal(a.H, b.H)
+    assert again.rel_error == d.rel_error
+    assert again.diagnostics.block_interaction == d.diagnostics.block_interaction
+    assert again.diagnostics.offblock_energy == d.diagnostics.offblock_energy
+
+
+@pytest.mark.parametrize("key, value, match", [
+    # before the fix each of these loaded, and apply() refused the band without naming the
+    # file, or the record carried method 'None' / version '5' / a wrong shape
+    ("band", [5, 1], r"band must be \[low, high\] in Hz with 0 <= low < high"),
+    ("band", [5, 5], r"band must be \[low, high\] in Hz"),
+    ("band", ["nan", 5], r"band must be \[low, high\] in Hz"),
+    ("band", [-5, 5], r"band must be \[low, high\] in Hz"),
+    ("band", [1, "inf"], r"band must be \[low, high\] in Hz"),
+    ("method", None, r"'method' must be a string, got 'None'"),
+    ("method", 3, r"'method' must be a string, got '3'"),
+    ("version", 5, r"'version' must be a string, got '5'"),
+    ("frf.n_out", 9, r"frf 'n_out' is '9', but Ty \(4, 4\) and Tu \(4, 4\) are for 4 x 4"),
+    ("Ty", [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]],
+     r"blocks \(2, 1, 1\) have 4 channels, more than min\(n_out, n_in\) = 2"),
+])
+@pytest.mark.parametrize("ext", ["json", "npz"])
+def test_hand_edited_block_result_is_refused_naming_file_and_key(fitted, tmp_path, key, value,
+                                                                 match, ext):
+    import json
+
+    _, d = fitted
+    meta = d.to_dict()
+    if key == "frf.n_out":
+        meta["frf"]["n_out"] = value
+    else:
+        meta[key] = value
+    if key == "Ty":
+        meta["frf"]["outputs"] = ["a", "b"]
+    path = tmp_path / f"edited.{ext}"
+    if ext == "json":
+        path.write_text(json.dumps(meta), encoding="utf-8")
+    else:
+        with open(path, "wb") as fh:
+            np.savez(fh, meta=np.array(json.dumps(meta)))
+    with pytest.raises(ValueError, match=rf"edited\.{ext}'?: {match}"):
+        fd.load_block_decoupling(path)

@@ -124,7 +124,28 @@ def _read(p: Path) -> BlockResultFile:
             or min(blocks) < 1):
         raise ValueError(f"{str(p)!r}: Ty {Ty.shape}, Tu {Tu.shape} and blocks "
                          f"{str(blocks)[:60]} disagree on the number of channels")
+    if sum(blocks) > min(Ty.shape[0], Tu.shape[1]):
+        raise ValueError(f"{str(p)!r}: blocks {str(blocks)[:60]} have {sum(blocks)} channels, "
+                         f"more than min(n_out, n_in) = {min(Ty.shape[0], Tu.shape[1])} of Ty "
+                         f"{Ty.shape} and Tu {Tu.shape}")
     band = check_band(meta.get("band"), p)
+    # the checks decouple_blocks made of the band, here, where the file can be named (a
+    # hand-edited band [5, 1], ["nan", 5] or [-5, 5] loaded, and apply() then refused it
+    # without naming the file)
+    if band is not None and not (np.all(np.isfinite(band)) and 0 <= band[0] < band[1]):
+        raise ValueError(f"{str(p)!r}: band must be [low, high] in Hz with 0 <= low < high, "
+                         f"both finite, got {str(meta.get('band'))[:60]!r}")
+    for key in ("method", "version"):
+        if key in meta and not isinstance(meta[key], str):
+            raise ValueError(f"{str(p)!r}: {key!r} must be a string, got "
+                             f"{str(meta[key])[:60]!r}")
+    info = meta.get("frf")
+    if isinstance(info, dict):
+        for key, n in (("n_out", Ty.shape[0]), ("n_in", Tu.shape[1])):
+            if key in info and (isinstance(info[key], bool) or info[key] != n):
+                raise ValueError(f"{str(p)!r}: frf {key!r} is {str(info[key])[:60]!r}, but Ty "
+                                 f"{Ty.shape} and Tu {Tu.shape} are for {Ty.shape[0]} x "
+                                 f"{Tu.shape[1]}")
     check_sections(meta, p, Ty, Tu)
     return BlockResultFile(meta=restore_floats(meta), Ty=_readonly(Ty), Tu=_readonly(Tu),
                            blocks=blocks, band=band, path=str(p))
