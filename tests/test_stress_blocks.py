@@ -131,3 +131,30 @@ def test_hand_edited_block_result_is_refused_naming_file_and_key(fitted, tmp_pat
             np.savez(fh, meta=np.array(json.dumps(meta)))
     with pytest.raises(ValueError, match=rf"edited\.{ext}'?: {match}"):
         fd.load_block_decoupling(path)
+
+
+# -- robust_decouple(blocks="auto") ---------------------------------------------------------
+def test_robust_blocks_auto_honours_max_cond():
+    """Before the fix, a search run with max_cond=5 (every diagonal candidate above it
+    rejected) returned a block decoupling with cond(Tu) = 26 in the search's equilibrated
+    units (13.7 in the data's) and a reason that called it found."""
+    p = planted_block_system(4, blocks=(2, 1, 1), n_freq=150, noise=1e-4, cond=50, seed=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", fd.DecouplingWarning)
+        strict = fd.robust_decouple(p.frf, blocks="auto", max_cond=5.0)
+        loose = fd.robust_decouple(p.frf, blocks="auto")
+    assert strict.blocks is not None and strict.blocks.blocks == (2, 1, 1)
+    assert strict.block_decoupling is None
+    assert "> max_cond = 5 (in the search's equilibrated units" in strict.block_reason
+    assert strict.block_reason.startswith("blocks='auto' kept the diagonal result")
+    # the default max_cond = 100 admits them: the same blocks are found
+    assert loose.block_decoupling is not None and loose.block_decoupling.blocks == (2, 1, 1)
+    from frfdecouple.decoupling._robust_blocks import _equilibrated_conds
+
+    cy, cu = _equilibrated_conds(loose.block_decoupling, None)
+    assert 5.0 < max(cy, cu) <= 100.0
+    # judged in the search's own units: its scalings, bit for bit
+    from frfdecouple.preprocessing import equilibrate
+    d_out, d_in = equilibrate(p.frf.H)
+    assert np.array_equal(d_out, loose.output_scaling)
+    assert np.array_equal(d_in, loose.input_scaling)
