@@ -158,3 +158,20 @@ def test_robust_blocks_auto_honours_max_cond():
     d_out, d_in = equilibrate(p.frf.H)
     assert np.array_equal(d_out, loose.output_scaling)
     assert np.array_equal(d_in, loose.input_scaling)
+
+
+def test_robust_blocks_auto_of_a_lower_rank_search_is_not_compared_across_channels():
+    """Before the fix, a rank-3 search of a 5 x 5 plant got a block decoupling of all 5
+    channels 'found', its block interaction compared with the rho(|E|) of 3 channels."""
+    p = planted_block_system(5, blocks=(2, 1, 1, 1), n_freq=150, noise=1e-4, seed=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", fd.DecouplingWarning)
+        res = fd.robust_decouple(p.frf, blocks="auto", restarts=0,
+                                 decouple_options={"rank": 3})
+    assert res.best.Ty.shape == (5, 3)
+    assert res.block_decoupling is None
+    assert res.blocks is not None  # the suggestion, for reference
+    assert res.block_reason == (
+        "blocks='auto' kept the diagonal result: the search decoupled 3 of the 5 channels "
+        "(rank 3), and the structures suggest_blocks tries cover all 5; fit blocks of 3 "
+        "channels with decouple_blocks to compare them")

@@ -44,7 +44,9 @@ def block_alternative(best: Decoupling, band: tuple[float, float] | None,
     suggestion, the block decoupling (or ``None``) and the reason, in words. Where
     :func:`suggest_blocks` cannot run (a plant of one channel; a band too short for its
     block fits) the suggestion is ``None`` and the reason says why: the search's result
-    is returned all the same (it was lost to the error raised after the whole search).
+    is returned all the same (it was lost to the error raised after the whole search). For
+    a search of a rank below ``min(n_out, n_in)`` the suggestion (whose structures cover
+    every channel) is returned for reference, without a block decoupling.
     """
     frf = best.frf
     if min(frf.n_out, frf.n_in) < 2:
@@ -58,6 +60,17 @@ def block_alternative(best: Decoupling, band: tuple[float, float] | None,
     except ValueError as exc:  # the arguments were checked by the search: the data decide
         return None, None, (f"blocks='auto' kept the diagonal result: suggest_blocks could "
                             f"not run here: {str(exc).splitlines()[0]}")
+    r = min(frf.n_out, frf.n_in)
+    rank = int(best.Ty.shape[1])
+    if rank < r:
+        # suggest_blocks' structures add up to every channel: compared with a search of fewer
+        # channels, the "never worse than the result it would replace" of robust_decouple
+        # compared rho over other channels (a rank-3 search of a 5 x 5 plant got a block
+        # decoupling of 5 channels, "found"); the suggestion stays for reference
+        return s, None, (f"blocks='auto' kept the diagonal result: the search decoupled "
+                         f"{rank} of the {r} channels (rank {rank}), and the structures "
+                         f"suggest_blocks tries cover all {r}; fit blocks of {rank} "
+                         f"channels with decouple_blocks to compare them")
     rho_best = _median_rho(best, band)
     if s.is_diagonal or s.decoupling is None:
         return s, None, f"blocks='auto' kept the diagonal result: {s.reason}"
