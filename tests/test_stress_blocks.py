@@ -175,3 +175,43 @@ def test_robust_blocks_auto_of_a_lower_rank_search_is_not_compared_across_channe
         "blocks='auto' kept the diagonal result: the search decoupled 3 of the 5 channels "
         "(rank 3), and the structures suggest_blocks tries cover all 5; fit blocks of 3 "
         "channels with decouple_blocks to compare them")
+
+
+# -- suggest_blocks ---------------------------------------------------------------------------
+def test_suggest_blocks_on_two_channels_says_that_nothing_was_tried():
+    """Before the fix the reason read 'no block structure lowers the interaction of the
+    diagonal decoupling ... by the factor 10', as if blocks had been fitted; none is
+    tried on two channels (the single block always scores 0)."""
+    p = planted_block_system(2, blocks=(2,), n_freq=100, seed=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", fd.DecouplingWarning)
+        s = fd.suggest_blocks(p.frf)
+    assert s.blocks == (1, 1) and s.candidates == ()
+    assert s.reason.startswith("a plant of 2 channels has no block structure to try")
+    assert "decouple_blocks(frf, (2,))" in s.reason
+    assert "no block structure lowers" not in s.summary()
+
+
+@pytest.mark.parametrize("blocks", [(2, 1, 1), (2, 2), (3, 1), (2, 2, 1)])
+def test_suggest_blocks_finds_a_planted_structure(blocks):
+    p = planted_block_system(sum(blocks), blocks=blocks, n_freq=200, seed=2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", fd.DecouplingWarning)
+        s = fd.suggest_blocks(p.frf)
+    assert s.blocks == blocks
+    assert p.largest_angle(s.decoupling.Ty, s.decoupling.Tu, s.decoupling.blocks) < 1e-8
+    assert sorted(c for ch in s.channels for c in ch) == list(range(sum(blocks)))
+
+
+def test_suggest_blocks_keeps_the_diagonal_without_structure():
+    from frfdecouple.examples import planted_system
+
+    rng = np.random.default_rng(0)
+    H = rng.standard_normal((4, 4, 120)) + 1j * rng.standard_normal((4, 4, 120))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", fd.DecouplingWarning)
+        diag = fd.suggest_blocks(planted_system(4, 4, n_freq=150, seed=1).frf)
+        noise = fd.suggest_blocks(FRF(np.logspace(0, 3, 120), H), max_block=2)
+    for s in (diag, noise):
+        assert s.is_diagonal and s.decoupling is None and s.channels == ()
+        assert not any(c.earned for c in s.candidates)

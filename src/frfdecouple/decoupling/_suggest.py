@@ -290,8 +290,17 @@ def suggest_blocks(
     won = [c for c in cands if c.earned]
     if not won:
         best = min(cands, key=lambda c: c.block_interaction) if cands else None
-        reason = (f"no block structure lowers the interaction of the diagonal decoupling "
-                  f"(median rho(|E|) {rho_diag:.3g}) by the factor {gain:g}")
+        if r == 2:
+            # nothing was tried: "no block structure lowers the interaction ... by the
+            # factor" read as if the blocks had been fitted and had failed
+            reason = (f"a plant of 2 channels has no block structure to try but the single "
+                      f"block, which fits any plant and always scores 0 (never a candidate); "
+                      f"the diagonal decoupling leaves a median rho(|E|) of {rho_diag:.3g} "
+                      f"(for a pair no static transform separates, one 2 x 2 controller on "
+                      f"decouple_blocks(frf, (2,)) is the alternative)")
+        else:
+            reason = (f"no block structure lowers the interaction of the diagonal decoupling "
+                      f"(median rho(|E|) {rho_diag:.3g}) by the factor {gain:g}")
         if best is not None:
             reason += (f"; the best, {best.blocks}, reaches {best.block_interaction:.3g} "
                        f"({rho_diag / max(best.block_interaction, 1e-300):.3g}x lower)")
