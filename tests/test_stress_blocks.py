@@ -215,3 +215,28 @@ def test_suggest_blocks_keeps_the_diagonal_without_structure():
     for s in (diag, noise):
         assert s.is_diagonal and s.decoupling is None and s.channels == ()
         assert not any(c.earned for c in s.candidates)
+
+
+# -- the CLI's --blocks ------------------------------------------------------------------------
+@pytest.mark.parametrize("text", ["1_0", "+2,1,1", "\u0662,1,1", "2,1,1.0", "2,,1"])
+def test_cli_block_sizes_are_plain_whole_numbers(text):
+    """Before the fix '1_0' was read as 10, '+2' as 2 and the Arabic-Indic digit two as 2
+    (int() takes them); the error then named sizes the user never wrote."""
+    from frfdecouple.cli._blocks import parse_blocks
+    from frfdecouple.cli._common import CLIError
+
+    with pytest.raises(CLIError, match="--blocks must be 'auto' or block sizes separated by "
+                                       "commas such as 2,1,1, got"):
+        parse_blocks(text)
+
+
+def test_cli_block_sizes_parse():
+    from frfdecouple.cli._blocks import parse_blocks
+
+    assert parse_blocks("2,1,1") == (2, 1, 1)
+    assert parse_blocks(" 2, 1 ,1 ") == (2, 1, 1)
+    assert parse_blocks("Auto") == "auto"
+    from frfdecouple.cli._common import CLIError
+
+    with pytest.raises(CLIError, match="--blocks sizes must be whole numbers >= 1"):
+        parse_blocks("-1,3")

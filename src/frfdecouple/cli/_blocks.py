@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import re
 from pathlib import Path
 from typing import Any
 
@@ -15,11 +16,13 @@ def parse_blocks(text: str) -> tuple[int, ...] | str:
     """``"auto"`` or comma-separated block sizes such as ``2,1,1`` (each a whole number >= 1)."""
     if text.strip().lower() == "auto":
         return "auto"
-    try:
-        sizes = tuple(int(t) for t in text.split(","))
-    except ValueError:
+    parts = [t.strip() for t in text.split(",")]
+    # ASCII digits only (a sign for the error below): int() also took '1_0' (10), the
+    # Arabic-Indic digit two (2) and '+2'
+    if not all(re.fullmatch(r"-?[0-9]+", t) for t in parts):
         raise CLIError(f"--blocks must be 'auto' or block sizes separated by commas such as "
-                       f"2,1,1, got {text!r}") from None
+                       f"2,1,1, got {text!r}")
+    sizes = tuple(int(t) for t in parts)
     if not sizes or min(sizes) < 1:
         raise CLIError(f"--blocks sizes must be whole numbers >= 1, got {text!r}")
     return sizes
