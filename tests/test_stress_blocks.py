@@ -240,3 +240,28 @@ def test_cli_block_sizes_parse():
 
     with pytest.raises(CLIError, match="--blocks sizes must be whole numbers >= 1"):
         parse_blocks("-1,3")
+
+
+# -- blocks that carry fewer channels than their sizes ----------------------------------------
+def test_blocks_above_the_plants_rank_are_reported():
+    """Before the fix a rank-1 plant fitted with blocks (2, 1, 1) gave a block interaction
+    of inf and not one warning (decouple warns of negligible channels); a rank-3 plant
+    fitted with four channels likewise."""
+    f = np.logspace(0, 2, 60)
+    H = np.zeros((4, 4, 60), complex)
+    H[0, 0] = 1.0 / (1.0 + 1j * f / 10.0)
+    with pytest.warns(fd.DecouplingWarning, match=r"block 1 \(size 2\) carries 1; block 2 "
+                                                  r"\(size 1\) carries 0; block 3 \(size 1\) "
+                                                  r"carries 0 .* hold about 1 of the 4"):
+        d = decouple_blocks(FRF(f, H), (2, 1, 1))
+    assert d.rel_error < 1e-14
+    p = planted_block_system(4, blocks=(2, 1), n_freq=100, seed=4)  # rank 3 on 4 x 4
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        decouple_blocks(p.frf, (2, 1, 1))  # also ill-conditioned: the extra channel is noise
+    assert any("carries 0" in str(w.message) and "hold about 3 of the 4" in str(w.message)
+               for w in caught)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        decouple_blocks(p.frf, (2, 1))  # its own rank: clean
+        decouple_blocks(FRF(f, H[:1, :1]), (1,))

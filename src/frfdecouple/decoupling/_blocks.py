@@ -30,6 +30,7 @@ from ..preprocessing._weighting import (
 )
 from ..solver._btd import btd
 from ._result import (
+    NEGLIGIBLE_CHANNEL,
     _check_band,
     _coerce_frf,
     _frequency_weight,
@@ -558,21 +559,70 @@ def _stats(x: np.ndarray) -> tuple[float, float]:
     return (float(np.median(x)), float(np.percentile(x, 90)))
 
 
+def _negligible_directions(Ty: np.ndarray, Tu: np.ndarray, S_band: Sequence[np.ndarray],
+                           blocks: Sequence[int],
+                           channel_units: tuple[np.ndarray, np.ndarray] | None) -> str | None:
+    """The warning on blocks that carry fewer channels than their sizes over the band, or
+    ``None``: the block term ``Ty_k S_k Tu_k`` (in the balanced units of a plant fitted
+    balanced) has, unfolded along the outputs or along the inputs, singular values below
+    :data:`~frfdecouple.decoupling._result.NEGLIGIBLE_CHANNEL` times the largest of any
+    block. With every block of size 1 it is the diagonal decoupling's negligible channels.
+
+    A rank-1 plant fitted with blocks (2, 1, 1) gave the blocks 2 and 3 zero and block 1 of
+    rank 1, a block interaction of inf and not one warning, where :func:`decouple` says the
+    data hold fewer channels than the rank."""
+    Y = Ty if channel_units is None else channel_units[0][:, None] * Ty
+    U = Tu if channel_units is None else Tu * channel_units[1][None, :]
+    svs = []
+    for s, Sk in zip(_bounds(blocks), S_band, strict=True):
+        # each factor near magnitude 1 by an exact power of two, the units kept apart
+        Ry = np.asarray(np.linalg.qr(Y[:, s], mode="r"))
+        Ru = np.asarray(np.linalg.qr(U[s].T, mode="r"))
+        units = [float(pow2_unit(a)) for a in (Ry, np.asarray(Sk), Ru)]
+        core = np.einsum("pa,abf,qb->pqf", Ry / units[0], Sk / units[1], Ru / units[2],
+                         optimize=True)  # Ry S Ru^T
+        flat_out = core.reshape(core.shape[0], -1)
+        flat_in = np.swapaxes(core, 0, 1).reshape(core.shape[1], -1)
+        with np.errstate(divide="ignore"):  # log2 0 = -inf: a zero direction
+            e = float(np.sum(np.log2(units)))  # exact: powers of two
+            svs.append((np.log2(np.linalg.svd(flat_out, compute_uv=False)) + e,
+                        np.log2(np.linalg.svd(flat_in, compute_uv=False)) + e))
+    top = max(float(max(a.max(initial=-np.inf), b.max(initial=-np.inf))) for a, b in svs)
+    if not np.isfinite(top):
+        return None
+    floor = top + float(np.log2(NEGLIGIBLE_CHANNEL))
+    names, lost = [], 0
+    for k, (a, b) in enumerate(svs):
+        L = blocks[k]
+        rank = min(int(np.sum(a >= floor)), int(np.sum(b >= floor)))
+        if rank < L:
+            names.append(f"block {k + 1} (size {L}) carries {rank}")
+            lost += L - rank
+    if not names:
+        return None
+    r = sum(blocks)
+    return ("the blocks carry fewer channels than their sizes over the fit band ("
+            + "; ".join(names) + f" above {NEGLIGIBLE_CHANNEL:g} of the strongest): the data "
+            f"hold about {r - lost} of the {r} channels, so the fit is not unique and the "
+            f"decoupled plant need not be block diagonal; use smaller or fewer blocks")
+
+
 def build_blocks(frf: FRF, Ty: np.ndarray, Tu: np.ndarray, blocks: tuple[int, ...], *,
                  method: str, options: dict[str, Any], band: tuple[float, float] | None,
                  fit_weights: np.ndarray | None = None, n_iter: int | None = None,
                  converged: bool | None = None, init: str | None = None,
                  history: tuple[float, ...] = (), extra_warnings: tuple[str, ...] = (),
                  notes: tuple[str, ...] = (), emit: bool = True,
-                 channel_units: tuple[np.ndarray, np.ndarray] | None = None
-                 ) -> BlockDecoupling:
+                 channel_units: tuple[np.ndarray, np.ndarray] | None = None,
+                 check_negligible: bool = False) -> BlockDecoupling:
     """Assemble a :class:`BlockDecoupling` from transforms (fitted or given).
 
     ``channel_units``: the power-of-two scalings ``(d_out, d_in)`` of a plant fitted balanced
     (channels in units far apart, see :func:`frfdecouple.decoupling._units._unit_scalings`):
     the blocks are then solved in the balanced units, and the conditioning is judged in the
     balanced units (square transforms are inverted by :func:`transform_inverse`, whose rule
-    reads the transforms alone)."""
+    reads the transforms alone). ``check_negligible`` (a fit): warn where the blocks carry
+    fewer channels than their sizes (:func:`_negligible_directions`)."""
     if channel_units is None:
         S = block_least_squares(frf.H, Ty, Tu, blocks)
     else:
@@ -603,6 +653,11 @@ def build_blocks(frf: FRF, Ty: np.ndarray, Tu: np.ndarray, blocks: tuple[int, ..
     within = _stats(block_interaction_bound(band_dec, (1,) * r))[0]
     cond_y, cond_u = _cond(Ty), _cond(Tu)
     msgs = list(extra_warnings)
+    if check_negligible:
+        weak = _negligible_directions(Ty, Tu, [Sk[:, :, mask] for Sk in S], blocks,
+                                      channel_units)
+        if weak is not None:
+            msgs.append(weak)
     cond_msg = conditioning_message(Ty, Tu, cond_y, cond_u, channel_units)
     if cond_msg is not None:
         msgs.append(cond_msg)
@@ -779,7 +834,7 @@ def decouple_blocks(
     return build_blocks(frf, Ty, Tu, sizes, method="btd", options=options, band=band,
                         fit_weights=np.array(fit_w), n_iter=res.n_iter, converged=res.converged,
                         init=res.init, history=res.history, extra_warnings=tuple(msgs),
-                        notes=_unit_notes(units), channel_units=units)
+                        notes=_unit_notes(units), channel_units=units, check_negligible=True)
 
 
 def apply_blocks(frf: Any, Ty: Any, Tu: Any, blocks: Sequence[int], *,
