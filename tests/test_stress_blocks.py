@@ -265,3 +265,17 @@ def test_blocks_above_the_plants_rank_are_reported():
         warnings.simplefilter("error")
         decouple_blocks(p.frf, (2, 1))  # its own rank: clean
         decouple_blocks(FRF(f, H[:1, :1]), (1,))
+
+
+def test_apply_blocks_method_must_be_a_string(fitted, tmp_path):
+    """Before the fix method=3 was kept, saved, and the file then refused on loading."""
+    from frfdecouple.decoupling._blocks import apply_blocks
+
+    p, d = fitted
+    with pytest.raises(TypeError, match="method must be a string naming where the "
+                                        "transforms came from, got 3"):
+        apply_blocks(p.frf, d.Ty, d.Tu, d.blocks, method=3)
+    again = apply_blocks(p.frf, d.Ty, d.Tu, d.blocks, band=d.band, method="btd")
+    assert np.array_equal(again.decoupled.H, d.decoupled.H)
+    again.save(tmp_path / "a.json")
+    assert fd.load_block_decoupling(tmp_path / "a.json").method == "btd"

@@ -848,6 +848,10 @@ def apply_blocks(frf: Any, Ty: Any, Tu: Any, blocks: Sequence[int], *,
     the blocks are solved in the balanced units, as :func:`decouple_blocks` does.
     """
     frf = _coerce_frf(frf)
+    if not isinstance(method, str):
+        # the result's method is written to its file: 3 saved, and the file was refused
+        raise TypeError(f"method must be a string naming where the transforms came from, "
+                        f"got {method!r}")
     Ty, Tu = _validate_transforms(frf, Ty, Tu)
     sizes = check_blocks(blocks, Ty.shape[1])
     if band is not None:
