@@ -279,3 +279,20 @@ def test_apply_blocks_method_must_be_a_string(fitted, tmp_path):
     assert np.array_equal(again.decoupled.H, d.decoupled.H)
     again.save(tmp_path / "a.json")
     assert fd.load_block_decoupling(tmp_path / "a.json").method == "btd"
+
+
+def test_block_frfs_are_the_decoupled_blocks_only_where_the_model_fits():
+    """The docstring said 'for square invertible transforms, the diagonal blocks of
+    decoupled'; with noise they are the least squares through Ty and Tu, not those."""
+    exact = planted_block_system(4, blocks=(2, 1, 1), n_freq=80, seed=1)
+    noisy = planted_block_system(4, blocks=(2, 1, 1), n_freq=80, noise=1e-2, seed=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", fd.DecouplingWarning)
+        de, dn = decouple_blocks(exact.frf, (2, 1, 1)), decouple_blocks(noisy.frf, (2, 1, 1))
+    for d, lo, hi in ((de, 0.0, 1e-13), (dn, 1e-4, 0.1)):
+        gap = max(np.abs(d.decoupled.H[s, s] - S.H).max() / np.abs(S.H).max()
+                  for s, S in zip(d.slices, d.block_frfs, strict=True))
+        assert lo <= gap < hi
+        rel = np.linalg.norm(d.reconstruct() - d.frf.H) / np.linalg.norm(d.frf.H)
+        assert rel == pytest.approx(d.rel_error, rel=1e-12)
+    assert "fits exactly (or ``Ty``, ``Tu`` are orthogonal)" in fd.BlockDecoupling.__doc__

@@ -126,9 +126,11 @@ class BlockDecoupling:
         Block sizes ``L_k`` in the order of the channels ``c1..cr``.
     block_frfs : tuple of FRF
         ``S_k``, one ``(L_k, L_k)`` FRF per block on the full grid: the
-        least-squares block diagonal given ``Ty``, ``Tu`` (for square
-        invertible transforms, the diagonal blocks of ``decoupled``). A MIMO
-        controller is designed on each.
+        least-squares block diagonal given ``Ty``, ``Tu``. Where the model
+        fits exactly (or ``Ty``, ``Tu`` are orthogonal), the diagonal blocks of
+        ``decoupled``; otherwise they differ, the residual being measured
+        through ``Ty`` and ``Tu`` (square invertible transforms, 1% noise: by
+        about 0.3% of the block). A MIMO controller is designed on each.
     decoupled : FRF
         ``pinv(Ty) H pinv(Tu)`` on the full grid, channels ``c1..cr``.
     rel_error : float
