@@ -224,7 +224,8 @@ class BlockDecoupling:
         return self.summary()
 
     def save(self, path: str | os.PathLike[str], *, force: bool = True) -> None:
-        """Write the result as JSON (``.json``) or NPZ (``.npz``: adds the block FRFs).
+        """Write the result as JSON (``.json``) or NPZ (``.npz``: adds ``freq`` and the
+        decoupled plant ``decoupled``, as docs/formats.md says; not the block FRFs).
 
         The block result format (``frfdecouple-block-result/1``) holds ``Ty``,
         ``Tu``, the blocks, ``rel_error``, options, diagnostics, band and the
