@@ -296,3 +296,18 @@ def test_block_frfs_are_the_decoupled_blocks_only_where_the_model_fits():
         rel = np.linalg.norm(d.reconstruct() - d.frf.H) / np.linalg.norm(d.frf.H)
         assert rel == pytest.approx(d.rel_error, rel=1e-12)
     assert "fits exactly (or ``Ty``, ``Tu`` are orthogonal)" in fd.BlockDecoupling.__doc__
+
+
+def test_loaded_result_applied_outside_its_band_names_the_file(tmp_path):
+    """Before the fix apply(frf) said only 'band (100, 500) Hz lies outside the data': a
+    band the caller never passed (the file's)."""
+    p = planted_block_system(4, blocks=(2, 1, 1), n_freq=80, seed=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", fd.DecouplingWarning)
+        d = decouple_blocks(p.frf, (2, 1, 1), band=(100.0, 500.0))
+    d.save(tmp_path / "r.json")
+    rec = fd.load_block_decoupling(tmp_path / "r.json")
+    low = FRF(p.frf.freq[:20], p.frf.H[:, :, :20])
+    with pytest.raises(ValueError, match=r"the block result in '.*r\.json' is evaluated over "
+                                         r"its stored band: band \(100, 500\) Hz lies outside"):
+        rec.apply(low)

@@ -905,6 +905,12 @@ class LoadedBlockDecoupling:
             raise ValueError(
                 f"frf has {target.n_out} outputs x {target.n_in} inputs but the block result in "
                 f"{self.path!r} is for {self.Ty.shape[0]} x {self.Tu.shape[1]}")
+        if self.band is not None:
+            try:
+                _check_band(target, self.band)
+            except ValueError as exc:  # the band is the file's, not an argument: say so
+                raise ValueError(f"the block result in {self.path!r} is evaluated over its "
+                                 f"stored band: {exc}") from None
         return apply_blocks(target, self.Ty, self.Tu, self.blocks, band=self.band,
                             method=self.method)
 
