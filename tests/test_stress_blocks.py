@@ -311,3 +311,41 @@ def test_loaded_result_applied_outside_its_band_names_the_file(tmp_path):
     with pytest.raises(ValueError, match=r"the block result in '.*r\.json' is evaluated over "
                                          r"its stored band: band \(100, 500\) Hz lies outside"):
         rec.apply(low)
+
+
+# -- known answers and honesty (guards, not fixes) -----------------------------------------------
+@pytest.mark.parametrize("n_out, n_in, blocks, cond", [
+    (5, 5, (1, 1, 1, 1, 1), 1e3), (6, 4, (2, 2), 100.0), (4, 6, (2, 1, 1), 10.0),
+    (7, 7, (3, 2, 2), 10.0), (5, 5, (2, 2, 1), 1.0)])
+def test_exact_plants_of_known_condition_are_recovered(n_out, n_in, blocks, cond):
+    p = planted_block_system(n_out, n_in, blocks=blocks, n_freq=200, cond=cond, seed=4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", fd.DecouplingWarning)  # cond 1e3 is told
+        d = decouple_blocks(p.frf, blocks)
+    assert p.largest_angle(d.Ty, d.Tu, d.blocks) < 1e-11
+    assert d.rel_error < 1e-13 and d.diagnostics.offblock_energy[1] < 1e-11
+
+
+def test_reported_measures_are_the_public_functions_of_the_returned_plant():
+    p = planted_block_system(5, blocks=(2, 2, 1), n_freq=200, noise=1e-2, seed=5)
+    d = decouple_blocks(p.frf, (2, 2, 1), band=(5.0, 500.0), seed=3)
+    m = p.frf.band_mask(5.0, 500.0)
+    G = FRF(p.frf.freq[m], d.decoupled.H[:, :, m])
+    bi = fd.block_interaction_bound(G, d.blocks)
+    oe = fd.offblock_energy(G, d.blocks)
+    assert d.diagnostics.block_interaction == (np.median(bi), np.percentile(bi, 90))
+    assert d.diagnostics.offblock_energy == (np.median(oe), np.percentile(oe, 90))
+    assert d.diagnostics.within_block_interaction == np.median(
+        fd.block_interaction_bound(G, (1,) * 5))
+    # pinv(Ty) H pinv(Tu) as documented, and a second fit with the seed: the same bits
+    direct = np.einsum("ij,jkf,kl->ilf", np.linalg.pinv(d.Ty), p.frf.H, np.linalg.pinv(d.Tu),
+                       optimize=True)
+    np.testing.assert_allclose(direct, d.decoupled.H, rtol=0,
+                               atol=1e-12 * np.abs(d.decoupled.H).max())
+    again = decouple_blocks(p.frf, (2, 2, 1), band=(5.0, 500.0), seed=3)
+    assert np.array_equal(again.Ty, d.Ty) and np.array_equal(again.Tu, d.Tu)
+    assert np.array_equal(again.decoupled.H, d.decoupled.H)
+    text = d.summary()
+    med, p90 = d.diagnostics.block_interaction
+    assert f"{med:.3g} / {p90:.3g}" in text
+    assert f"{d.rel_error:.3e}" in text and "band 5-500 Hz" in text
