@@ -349,3 +349,20 @@ def test_reported_measures_are_the_public_functions_of_the_returned_plant():
     med, p90 = d.diagnostics.block_interaction
     assert f"{med:.3g} / {p90:.3g}" in text
     assert f"{d.rel_error:.3e}" in text and "band 5-500 Hz" in text
+
+
+def test_weighted_fit_in_units_far_apart_is_not_told_it_lost_channels():
+    """A fit with entry weights is not fitted balanced: judged in its units, a block over
+    outputs 1e15 apart 'carried 1' of its 2 channels (a false warning of the check above)."""
+    p = planted_block_system(4, blocks=(2, 1, 1), n_freq=150, seed=3)
+    H = p.frf.H * np.array([1.0, 1e15, 1.0, 1.0])[:, None, None]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        d = decouple_blocks(FRF(p.frf.freq, H), (2, 1, 1), weights="relative")
+    assert d.rel_error < 1e-12
+    assert not any("carry fewer channels" in str(w.message) for w in caught)
+    low = planted_block_system(4, blocks=(2, 1), n_freq=100, seed=4)  # rank 3, one unit
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        decouple_blocks(low.frf, (2, 1, 1), weights="relative")
+    assert any("hold about 3 of the 4" in str(w.message) for w in caught)

@@ -837,7 +837,11 @@ def decouple_blocks(
     return build_blocks(frf, Ty, Tu, sizes, method="btd", options=options, band=band,
                         fit_weights=np.array(fit_w), n_iter=res.n_iter, converged=res.converged,
                         init=res.init, history=res.history, extra_warnings=tuple(msgs),
-                        notes=_unit_notes(units), channel_units=units, check_negligible=True)
+                        notes=_unit_notes(units), channel_units=units,
+                        # a weighted fit is not fitted balanced: for a plant in units far apart
+                        # its units would count as lost directions (1e15 apart: "block 1
+                        # carries 1"), so it is not judged
+                        check_negligible=entry is None or _unit_scalings(frf, band) is None)
 
 
 def apply_blocks(frf: Any, Ty: Any, Tu: Any, blocks: Sequence[int], *,
