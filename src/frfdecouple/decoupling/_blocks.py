@@ -349,16 +349,17 @@ def _graded_pair_rotation(S: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]
     perm = [0, 2, 1, 3]
     Gt = Gm[np.ix_(perm, perm)]
 
+    def energies(ca: Any, sa: Any, cb: Any, sb: Any) -> Any:
+        w1 = np.stack([ca * cb, ca * sb, sa * cb, sa * sb], axis=-1)
+        w2 = np.stack([sa * sb, -sa * cb, -ca * sb, ca * cb], axis=-1)
+        return np.sum((w1 @ Gm) * w1, axis=-1) + np.sum((w2 @ Gm) * w2, axis=-1)
+
     def energy(a: tuple[float, float], b: tuple[float, float]) -> float:
-        ca, sa = a
-        cb, sb = b
-        w1 = np.array([ca * cb, ca * sb, sa * cb, sa * sb])
-        w2 = np.array([sa * sb, -sa * cb, -ca * sb, ca * cb])
-        return float(w1 @ Gm @ w1 + w2 @ Gm @ w2)
+        return float(energies(a[0], a[1], b[0], b[1]))
 
     grid = np.linspace(0.0, np.pi, 24, endpoint=False)
-    e = np.array([[energy((np.cos(x), np.sin(x)), (np.cos(y), np.sin(y))) for y in grid]
-                  for x in grid])
+    ga, gb = np.meshgrid(grid, grid, indexing="ij")
+    e = energies(np.cos(ga), np.sin(ga), np.cos(gb), np.sin(gb))
     k = np.unravel_index(np.argmax(e), e.shape)
     a = (float(np.cos(grid[k[0]])), float(np.sin(grid[k[0]])))
     b = (float(np.cos(grid[k[1]])), float(np.sin(grid[k[1]])))
