@@ -30,6 +30,7 @@ from ..preprocessing._weighting import (
 )
 from ..solver._btd import btd
 from ._result import (
+    NEGLIGIBLE_CHANNEL,
     _check_band,
     _coerce_frf,
     _frequency_weight,
@@ -125,9 +126,11 @@ class BlockDecoupling:
         Block sizes ``L_k`` in the order of the channels ``c1..cr``.
     block_frfs : tuple of FRF
         ``S_k``, one ``(L_k, L_k)`` FRF per block on the full grid: the
-        least-squares block diagonal given ``Ty``, ``Tu`` (for square
-        invertible transforms, the diagonal blocks of ``decoupled``). A MIMO
-        controller is designed on each.
+        least-squares block diagonal given ``Ty``, ``Tu``. Where the model
+        fits exactly (or ``Ty``, ``Tu`` are orthogonal), the diagonal blocks of
+        ``decoupled``; otherwise they differ, the residual being measured
+        through ``Ty`` and ``Tu`` (square invertible transforms, 1% noise: by
+        about 0.3% of the block). A MIMO controller is designed on each.
     decoupled : FRF
         ``pinv(Ty) H pinv(Tu)`` on the full grid, channels ``c1..cr``.
     rel_error : float
@@ -221,7 +224,8 @@ class BlockDecoupling:
         return self.summary()
 
     def save(self, path: str | os.PathLike[str], *, force: bool = True) -> None:
-        """Write the result as JSON (``.json``) or NPZ (``.npz``: adds the block FRFs).
+        """Write the result as JSON (``.json``) or NPZ (``.npz``: adds ``freq`` and the
+        decoupled plant ``decoupled``, as docs/formats.md says; not the block FRFs).
 
         The block result format (``frfdecouple-block-result/1``) holds ``Ty``,
         ``Tu``, the blocks, ``rel_error``, options, diagnostics, band and the
@@ -325,13 +329,90 @@ def _pair_rotation(S: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     return rot(a), rot(b), float(energy(a, b))
 
 
-def _diagonalising_rotation(S: np.ndarray, max_sweeps: int = 12
+def _graded_pair_rotation(S: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """:func:`_pair_rotation` for a block of a plant in units far apart (``normalise_blocks``
+    with ``rowwise``): the same objective and the same start, each rotation kept as its
+    cosine and sine (:func:`_half_angle`) formed from the Gram matrix's entries.
+
+    :func:`_pair_rotation` forms the two coefficients of ``a + b cos 2t + c sin 2t`` as
+    differences of the energy at 0, 45 and 90 degrees, and returns an angle: for a block
+    whose rows (or columns) lie ``g`` orders apart the optimum lies ``10^-g`` from a multiple
+    of 90 degrees, and both the differences (which cancel) and the angle (near 90 degrees,
+    resolved to ``1e-16``) lost it: a rotation by noise that mixed the large channel into
+    the small one's direction. In units that balance the channels the block's two columns
+    of ``Ty`` became nearly parallel and the decoupled plant lost its digits (``rel_error``
+    0.94 for an exact plant with one output in units ``1e50`` apart).
+    """
+    s = S.reshape(4, -1)
+    Gm = np.real(s @ s.conj().T)  # (4, 4)
+    # the same form with the column index outer: the rotation of V for a fixed U
+    perm = [0, 2, 1, 3]
+    Gt = Gm[np.ix_(perm, perm)]
+
+    def energies(ca: Any, sa: Any, cb: Any, sb: Any) -> Any:
+        w1 = np.stack([ca * cb, ca * sb, sa * cb, sa * sb], axis=-1)
+        w2 = np.stack([sa * sb, -sa * cb, -ca * sb, ca * cb], axis=-1)
+        return np.sum((w1 @ Gm) * w1, axis=-1) + np.sum((w2 @ Gm) * w2, axis=-1)
+
+    def energy(a: tuple[float, float], b: tuple[float, float]) -> float:
+        return float(energies(a[0], a[1], b[0], b[1]))
+
+    grid = np.linspace(0.0, np.pi, 24, endpoint=False)
+    ga, gb = np.meshgrid(grid, grid, indexing="ij")
+    e = energies(np.cos(ga), np.sin(ga), np.cos(gb), np.sin(gb))
+    k = np.unravel_index(np.argmax(e), e.shape)
+    a = (float(np.cos(grid[k[0]])), float(np.sin(grid[k[0]])))
+    b = (float(np.cos(grid[k[1]])), float(np.sin(grid[k[1]])))
+    last = float(e[k])
+    for _ in range(200):
+        a = _half_angle(Gm, b)
+        b = _half_angle(Gt, a)
+        now = energy(a, b)
+        if now - last <= 1e-15 * max(abs(now), 1e-300):
+            break
+        last = now
+
+    def rot(cs: tuple[float, float]) -> np.ndarray:
+        return np.array([[cs[0], -cs[1]], [cs[1], cs[0]]])
+
+    return rot(a), rot(b), energy(a, b)
+
+
+def _half_angle(G: np.ndarray, other: tuple[float, float]) -> tuple[float, float]:
+    """``(cos a, sin a)`` of the angle maximising ``w1' G w1 + w2' G w2`` with
+    ``w1 = (cos a, sin a) kron x``, ``w2 = (-sin a, cos a) kron y``, ``x = (c, s)``,
+    ``y = (-s, c)`` for ``other = (c, s)``.
+
+    The objective is ``(P + Q) / 2 + h cos 2a + C sin 2a`` with ``h = (P - Q) / 2``,
+    ``P = x'G11x + y'G22y``, ``Q = x'G22x + y'G11y`` and ``C = x'G12x - y'G12y`` (the 2x2
+    blocks of ``G``): the cross term ``C`` is formed from ``G``'s own entries and keeps its
+    digits however far apart the scales of the blocks lie, and the cosine and sine come
+    from the half-angle formulas, the small one as ``C / (2 r)`` over the large one
+    (``r = hypot(h, C)``): each to its own relative precision."""
+    c, s = other
+    x = np.array([c, s])
+    y = np.array([-s, c])
+    G11, G12, G22 = G[:2, :2], G[:2, 2:], G[2:, 2:]
+    h = 0.5 * float(x @ G11 @ x + y @ G22 @ y - (x @ G22 @ x + y @ G11 @ y))
+    C = float(x @ G12 @ x - y @ G12 @ y)
+    r = float(np.hypot(h, C))
+    if not r > 0.0:
+        return (1.0, 0.0)
+    if h >= 0.0:
+        ca = float(np.sqrt(0.5 * (1.0 + h / r)))
+        return (ca, C / (2.0 * r * ca))
+    sa = float(np.copysign(np.sqrt(0.5 * (1.0 - h / r)), C))
+    return (C / (2.0 * r * sa), sa)
+
+
+def _diagonalising_rotation(S: np.ndarray, max_sweeps: int = 12, graded: bool = False
                             ) -> tuple[np.ndarray, np.ndarray]:
     """Orthogonal ``U``, ``V`` maximising the diagonal energy of ``U^T S(f) V`` over ``f``.
 
     Jacobi sweeps over the pairs of channels: the diagonal entries ``p``, ``q``
     of ``U^T S V`` depend only on the ``(p, q)`` sub-block, so each pair's
-    optimum (:func:`_pair_rotation`) is exact coordinate ascent.
+    optimum (:func:`_pair_rotation`) is exact coordinate ascent. ``graded``: each pair's
+    rotation by :func:`_graded_pair_rotation` (a block of a plant in units far apart).
     """
     L = S.shape[0]
     U = np.eye(L)
@@ -339,6 +420,7 @@ def _diagonalising_rotation(S: np.ndarray, max_sweeps: int = 12
     if L == 1:
         return U, V
     cur = np.array(S)
+    pair = _graded_pair_rotation if graded else _pair_rotation
 
     def diag_energy(T: np.ndarray) -> float:
         return float(sum(np.vdot(T[i, i], T[i, i]).real for i in range(L)))
@@ -348,7 +430,7 @@ def _diagonalising_rotation(S: np.ndarray, max_sweeps: int = 12
         for p in range(L - 1):
             for q in range(p + 1, L):
                 idx = [p, q]
-                u, v, _ = _pair_rotation(cur[np.ix_(idx, idx)])
+                u, v, _ = pair(cur[np.ix_(idx, idx)])
                 Up = np.eye(L)
                 Vp = np.eye(L)
                 Up[np.ix_(idx, idx)] = u
@@ -378,7 +460,15 @@ def _qr_rowwise(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``T = Q R`` with ``R`` of the QR factorisation and ``Q = T R^-1`` row by row: each row of
     ``Q`` as accurate as the same row of ``T``, where Householder's ``Q`` is accurate relative
     to the largest rows only (rows in units far apart lose their digits). ``R`` with a zero
-    diagonal entry: Householder's factors."""
+    diagonal entry: Householder's factors.
+
+    Twice (``Q1 = T R^-1``, then ``Q = Q1 R2^-1`` with ``R2`` of ``Q1``, ``R = R2 R``): once,
+    ``Q`` was orthonormal only to ``eps`` times the spread of ``T``'s rows (a block of ``Ty``
+    with one output ``1e8`` larger than the others: ``Q'Q - I`` of ``1e-9``; ``1e15``:
+    ``3e-3``; from ``1e30``: 1, columns not orthonormal at all), the error of ``R12`` (``eps``
+    times the large row) left in the large row of the second column. ``Q1`` is orthonormal
+    to that error, so ``R2`` is the identity to it: the second pass removes it (Gram-Schmidt
+    twice) and changes the other rows of ``Q`` only in their last bits."""
     R = np.asarray(np.linalg.qr(T, mode="r"))
     if not np.all(np.abs(np.diag(R)) > 0):
         Qh, Rh = np.linalg.qr(T)
@@ -386,7 +476,9 @@ def _qr_rowwise(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     from scipy.linalg import solve_triangular  # imported here: slow to import
 
     Q = solve_triangular(R, T.T, trans="T", lower=False).T  # T R^-1
-    return Q, R
+    R2 = np.asarray(np.linalg.qr(Q, mode="r"))
+    Q = solve_triangular(R2, Q.T, trans="T", lower=False).T
+    return Q, R2 @ R
 
 
 def normalise_blocks(Ty: np.ndarray, Tu: np.ndarray, blocks: Sequence[int],
@@ -414,8 +506,12 @@ def normalise_blocks(Ty: np.ndarray, Tu: np.ndarray, blocks: Sequence[int],
         qr = _qr_rowwise if rowwise else np.linalg.qr
         Qy, Ry = qr(Ty[:, s])
         Qu, Ru = qr(Tu[s].T)
-        Sk = np.einsum("pa,abf,qb->pqf", Ry, S, Ru, optimize=True)  # Ry S Ru^T
-        U, V = _diagonalising_rotation(Sk)
+        # Ry S Ru^T, in the safe range too: the triangular factors carry the transforms' units
+        # (a plant in units 1e200 apart: Ry of 1e200), whose squares overflowed in the
+        # rotations' Gram matrix (RuntimeWarnings, inf energies); a power of two, exact
+        Sk = _in_safe_range(np.einsum("pa,abf,qb->pqf", _in_safe_range(Ry), S,
+                                      _in_safe_range(Ru), optimize=True))
+        U, V = _diagonalising_rotation(Sk, graded=rowwise)
         Y = Qy @ U
         Z = (Qu @ V).T
         G = np.einsum("ap,abf,bq->pqf", U, Sk, V, optimize=True)
@@ -467,21 +563,70 @@ def _stats(x: np.ndarray) -> tuple[float, float]:
     return (float(np.median(x)), float(np.percentile(x, 90)))
 
 
+def _negligible_directions(Ty: np.ndarray, Tu: np.ndarray, S_band: Sequence[np.ndarray],
+                           blocks: Sequence[int],
+                           channel_units: tuple[np.ndarray, np.ndarray] | None) -> str | None:
+    """The warning on blocks that carry fewer channels than their sizes over the band, or
+    ``None``: the block term ``Ty_k S_k Tu_k`` (in the balanced units of a plant fitted
+    balanced) has, unfolded along the outputs or along the inputs, singular values below
+    :data:`~frfdecouple.decoupling._result.NEGLIGIBLE_CHANNEL` times the largest of any
+    block. With every block of size 1 it is the diagonal decoupling's negligible channels.
+
+    A rank-1 plant fitted with blocks (2, 1, 1) gave the blocks 2 and 3 zero and block 1 of
+    rank 1, a block interaction of inf and not one warning, where :func:`decouple` says the
+    data hold fewer channels than the rank."""
+    Y = Ty if channel_units is None else channel_units[0][:, None] * Ty
+    U = Tu if channel_units is None else Tu * channel_units[1][None, :]
+    svs = []
+    for s, Sk in zip(_bounds(blocks), S_band, strict=True):
+        # each factor near magnitude 1 by an exact power of two, the units kept apart
+        Ry = np.asarray(np.linalg.qr(Y[:, s], mode="r"))
+        Ru = np.asarray(np.linalg.qr(U[s].T, mode="r"))
+        units = [float(pow2_unit(a)) for a in (Ry, np.asarray(Sk), Ru)]
+        core = np.einsum("pa,abf,qb->pqf", Ry / units[0], Sk / units[1], Ru / units[2],
+                         optimize=True)  # Ry S Ru^T
+        flat_out = core.reshape(core.shape[0], -1)
+        flat_in = np.swapaxes(core, 0, 1).reshape(core.shape[1], -1)
+        with np.errstate(divide="ignore"):  # log2 0 = -inf: a zero direction
+            e = float(np.sum(np.log2(units)))  # exact: powers of two
+            svs.append((np.log2(np.linalg.svd(flat_out, compute_uv=False)) + e,
+                        np.log2(np.linalg.svd(flat_in, compute_uv=False)) + e))
+    top = max(float(max(a.max(initial=-np.inf), b.max(initial=-np.inf))) for a, b in svs)
+    if not np.isfinite(top):
+        return None
+    floor = top + float(np.log2(NEGLIGIBLE_CHANNEL))
+    names, lost = [], 0
+    for k, (a, b) in enumerate(svs):
+        L = blocks[k]
+        rank = min(int(np.sum(a >= floor)), int(np.sum(b >= floor)))
+        if rank < L:
+            names.append(f"block {k + 1} (size {L}) carries {rank}")
+            lost += L - rank
+    if not names:
+        return None
+    r = sum(blocks)
+    return ("the blocks carry fewer channels than their sizes over the fit band ("
+            + "; ".join(names) + f" above {NEGLIGIBLE_CHANNEL:g} of the strongest): the data "
+            f"hold about {r - lost} of the {r} channels, so the fit is not unique and the "
+            f"decoupled plant need not be block diagonal; use smaller or fewer blocks")
+
+
 def build_blocks(frf: FRF, Ty: np.ndarray, Tu: np.ndarray, blocks: tuple[int, ...], *,
                  method: str, options: dict[str, Any], band: tuple[float, float] | None,
                  fit_weights: np.ndarray | None = None, n_iter: int | None = None,
                  converged: bool | None = None, init: str | None = None,
                  history: tuple[float, ...] = (), extra_warnings: tuple[str, ...] = (),
                  notes: tuple[str, ...] = (), emit: bool = True,
-                 channel_units: tuple[np.ndarray, np.ndarray] | None = None
-                 ) -> BlockDecoupling:
+                 channel_units: tuple[np.ndarray, np.ndarray] | None = None,
+                 check_negligible: bool = False) -> BlockDecoupling:
     """Assemble a :class:`BlockDecoupling` from transforms (fitted or given).
 
     ``channel_units``: the power-of-two scalings ``(d_out, d_in)`` of a plant fitted balanced
     (channels in units far apart, see :func:`frfdecouple.decoupling._units._unit_scalings`):
     the blocks are then solved in the balanced units, and the conditioning is judged in the
     balanced units (square transforms are inverted by :func:`transform_inverse`, whose rule
-    reads the transforms alone)."""
+    reads the transforms alone). ``check_negligible`` (a fit): warn where the blocks carry
+    fewer channels than their sizes (:func:`_negligible_directions`)."""
     if channel_units is None:
         S = block_least_squares(frf.H, Ty, Tu, blocks)
     else:
@@ -512,6 +657,11 @@ def build_blocks(frf: FRF, Ty: np.ndarray, Tu: np.ndarray, blocks: tuple[int, ..
     within = _stats(block_interaction_bound(band_dec, (1,) * r))[0]
     cond_y, cond_u = _cond(Ty), _cond(Tu)
     msgs = list(extra_warnings)
+    if check_negligible:
+        weak = _negligible_directions(Ty, Tu, [Sk[:, :, mask] for Sk in S], blocks,
+                                      channel_units)
+        if weak is not None:
+            msgs.append(weak)
     cond_msg = conditioning_message(Ty, Tu, cond_y, cond_u, channel_units)
     if cond_msg is not None:
         msgs.append(cond_msg)
@@ -688,7 +838,11 @@ def decouple_blocks(
     return build_blocks(frf, Ty, Tu, sizes, method="btd", options=options, band=band,
                         fit_weights=np.array(fit_w), n_iter=res.n_iter, converged=res.converged,
                         init=res.init, history=res.history, extra_warnings=tuple(msgs),
-                        notes=_unit_notes(units), channel_units=units)
+                        notes=_unit_notes(units), channel_units=units,
+                        # a weighted fit is not fitted balanced: for a plant in units far apart
+                        # its units would count as lost directions (1e15 apart: "block 1
+                        # carries 1"), so it is not judged
+                        check_negligible=entry is None or _unit_scalings(frf, band) is None)
 
 
 def apply_blocks(frf: Any, Ty: Any, Tu: Any, blocks: Sequence[int], *,
@@ -702,6 +856,10 @@ def apply_blocks(frf: Any, Ty: Any, Tu: Any, blocks: Sequence[int], *,
     the blocks are solved in the balanced units, as :func:`decouple_blocks` does.
     """
     frf = _coerce_frf(frf)
+    if not isinstance(method, str):
+        # the result's method is written to its file: 3 saved, and the file was refused
+        raise TypeError(f"method must be a string naming where the transforms came from, "
+                        f"got {method!r}")
     Ty, Tu = _validate_transforms(frf, Ty, Tu)
     sizes = check_blocks(blocks, Ty.shape[1])
     if band is not None:
@@ -752,6 +910,12 @@ class LoadedBlockDecoupling:
             raise ValueError(
                 f"frf has {target.n_out} outputs x {target.n_in} inputs but the block result in "
                 f"{self.path!r} is for {self.Ty.shape[0]} x {self.Tu.shape[1]}")
+        if self.band is not None:
+            try:
+                _check_band(target, self.band)
+            except ValueError as exc:  # the band is the file's, not an argument: say so
+                raise ValueError(f"the block result in {self.path!r} is evaluated over its "
+                                 f"stored band: {exc}") from None
         return apply_blocks(target, self.Ty, self.Tu, self.blocks, band=self.band,
                             method=self.method)
 
