@@ -128,13 +128,7 @@ def _read(p: Path) -> BlockResultFile:
         raise ValueError(f"{str(p)!r}: blocks {str(blocks)[:60]} have {sum(blocks)} channels, "
                          f"more than min(n_out, n_in) = {min(Ty.shape[0], Tu.shape[1])} of Ty "
                          f"{Ty.shape} and Tu {Tu.shape}")
-    band = check_band(meta.get("band"), p)
-    # the checks decouple_blocks made of the band, here, where the file can be named (a
-    # hand-edited band [5, 1], ["nan", 5] or [-5, 5] loaded, and apply() then refused it
-    # without naming the file)
-    if band is not None and not (np.all(np.isfinite(band)) and 0 <= band[0] < band[1]):
-        raise ValueError(f"{str(p)!r}: band must be [low, high] in Hz with 0 <= low < high, "
-                         f"both finite, got {str(meta.get('band'))[:60]!r}")
+    band = check_band(meta.get("band"), p)  # finite, 0 <= low < high, as the fit checked it
     for key in ("method", "version"):
         if key in meta and not isinstance(meta[key], str):
             raise ValueError(f"{str(p)!r}: {key!r} must be a string, got "

@@ -102,7 +102,20 @@ class ResultFile:
     sets: dict[str, Any] | None = field(default=None, repr=False)
 
 
+def _holds_bool(value: Any) -> bool:
+    """Whether a JSON value (nested lists) holds a boolean anywhere."""
+    if isinstance(value, bool):
+        return True
+    return isinstance(value, list) and any(_holds_bool(v) for v in value)
+
+
 def _matrix(value: Any, name: str, p: Path) -> np.ndarray:
+    # booleans and complex numbers are not matrix entries: NumPy read true as 1.0 and took
+    # the real part of a complex array (a hand-edited file loaded other transforms)
+    if (_holds_bool(value) or (isinstance(value, np.ndarray)
+                               and value.dtype.kind not in "iuf")):
+        kind = value.dtype if isinstance(value, np.ndarray) else "booleans"
+        raise ValueError(f"{str(p)!r}: {name} must hold real numbers, got {kind}")
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError):
@@ -131,6 +144,9 @@ def _from_meta(meta: Any, p: Path) -> dict[str, Any]:
     missing = [k for k in ("Ty", "Tu", "method", "rel_error") if k not in meta]
     if missing:
         raise ValueError(f"{str(p)!r}: result file lacks {missing}")
+    if not isinstance(meta["method"], str):  # (a hand-edited 3 or null loaded)
+        raise ValueError(f"{str(p)!r}: 'method' must be a string, got "
+                         f"{str(meta['method'])[:60]!r}")
     return meta
 
 
@@ -225,10 +241,17 @@ def check_band(band: Any, p: Path) -> tuple[float, float] | None:
             isinstance(b, bool) or not isinstance(b, (int, float, str)) for b in band):
         raise ValueError(f"{str(p)!r}: band must be [low, high] or null, got {str(band)[:60]!r}")
     try:
-        return float(band[0]), float(band[1])
+        lo, hi = float(band[0]), float(band[1])
     except (ValueError, OverflowError):
         raise ValueError(f"{str(p)!r}: band must be [low, high] or null, got "
                          f"{str(band)[:60]!r}") from None
+    # the checks the fit made of its band (decouple refuses an infinite, negative or empty
+    # band), here, where the file can be named: a hand-edited [5, 1], ["nan", 5] or [-5, 5]
+    # loaded, and apply() then refused it without naming the file
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi):
+        raise ValueError(f"{str(p)!r}: band must be [low, high] in Hz with 0 <= low < high, "
+                         f"both finite, got {str(band)[:60]!r}")
+    return lo, hi
 
 
 def _record(meta: dict[str, Any], p: Path, Ty: np.ndarray, Tu: np.ndarray,
