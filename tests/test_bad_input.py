@@ -154,6 +154,20 @@ def result_json(tmp: Path) -> Path:
     return p
 
 
+def block_result_json(tmp: Path) -> Path:
+    p = tmp / "b.json"
+    fd.apply_blocks(plant(), np.eye(2), np.eye(2), (1, 1)).save(p)
+    return p
+
+
+def edited_json(path: Path, **changes: Any) -> Path:
+    """A result JSON with some keys overwritten (a hand edit)."""
+    import json
+
+    path.write_text(json.dumps({**json.loads(path.read_text()), **changes}))
+    return path
+
+
 def existing(tmp: Path, name: str) -> Path:
     p = tmp / name
     p.write_text("precious\n")
@@ -528,6 +542,28 @@ API = [
         _with(result_json, lambda p, _: fd.load_decoupling(p).apply(FRF(F, np.ones((3, 2, 60))))),
         ValueError,
         "frf has 3 outputs x 2 inputs but the result"),
+    Bad("result-edited-band", "result JSON whose band was edited to [5, 1]",
+        _with(lambda t: edited_json(result_json(t), band=[5, 1]),
+              lambda p, _: fd.load_decoupling(p)), ValueError,
+        r"band must be \[low, high\] in Hz with 0 <= low < high, both finite"),
+    Bad("result-edited-method", "result JSON whose method is a number",
+        _with(lambda t: edited_json(result_json(t), method=3),
+              lambda p, _: fd.load_decoupling(p)), ValueError, "'method' must be a string"),
+    Bad("result-bool-matrix", "result JSON with true in Ty",
+        _with(lambda t: edited_json(result_json(t), Ty=[[True, 0.0], [0.0, 1.0]]),
+              lambda p, _: fd.load_decoupling(p)), ValueError,
+        "Ty must hold real numbers, got booleans"),
+    Bad("block-result-edited-band", "block result JSON whose band was edited to [-5, 5]",
+        _with(lambda t: edited_json(block_result_json(t), band=[-5, 5]),
+              lambda p, _: fd.load_block_decoupling(p)), ValueError,
+        r"band must be \[low, high\] in Hz with 0 <= low < high"),
+    Bad("block-result-edited-frf", "block result JSON whose frf n_out disagrees with Ty",
+        _with(lambda t: edited_json(block_result_json(t), frf={"n_out": 9, "n_in": 2}),
+              lambda p, _: fd.load_block_decoupling(p)), ValueError,
+        r"frf 'n_out' is '9', but Ty \(2, 2\) and Tu \(2, 2\) are for 2 x 2"),
+    Bad("apply-blocks-method", "apply_blocks() with a number as method",
+        _call(lambda: fd.apply_blocks(plant(), np.eye(2), np.eye(2), (1, 1), method=3)),
+        TypeError, "method must be a string naming where the transforms came from, got 3"),
     Bad("result-bad-extension", "result file of unknown extension",
         _with(lambda t: existing(t, "r.txt"), lambda p, _: fd.load_decoupling(p)), ValueError,
         "use .json or .npz"),
@@ -725,6 +761,9 @@ CLI = [
     Bad("cli-plot-extension", "decouple --plot of no image format",
         _cli("decouple", IN, "--plot", "{tmp}/l.txt", build=npz), None,
         r"--plot output must end in \.png, \.pdf or \.svg"),
+    Bad("cli-blocks-underscore", "decouple --blocks with a size written 1_0",
+        _cli("decouple", IN, "--blocks", "1_0", build=npz), None,
+        "--blocks must be 'auto' or block sizes separated by commas such as 2,1,1, got '1_0'"),
     Bad("cli-method-with-blocks", "decouple --method with --blocks",
         _cli("decouple", IN, "--method", "tensor", "--blocks", "1,1", build=npz), None,
         "--method tensor does not apply with --blocks"),

@@ -4,6 +4,7 @@ from ._blocks import (
     BlockDecoupling,
     BlockDiagnostics,
     LoadedBlockDecoupling,
+    apply_blocks,
     decouple_blocks,
     load_block_decoupling,
 )
@@ -39,6 +40,7 @@ __all__ = [
     "SetStatistics",
     "load_decoupling",
     "decouple_blocks",
+    "apply_blocks",
     "BlockDecoupling",
     "BlockDiagnostics",
     "LoadedBlockDecoupling",

@@ -850,10 +850,50 @@ def apply_blocks(frf: Any, Ty: Any, Tu: Any, blocks: Sequence[int], *,
                  ) -> BlockDecoupling:
     """Evaluate given block transforms on ``frf``: the :class:`BlockDecoupling` they give.
 
-    ``Ty`` ``(n_out, r)``, ``Tu`` ``(r, n_in)`` and ``blocks`` (summing to
-    ``r``) are used as given (no convention applied); ``band`` is where
-    ``rel_error`` and the block measures are evaluated. For channels in units far apart
-    the blocks are solved in the balanced units, as :func:`decouple_blocks` does.
+    The block counterpart of :func:`frfdecouple.apply`: transforms fitted on one
+    measurement (or designed by hand) judged on another.
+
+    Parameters
+    ----------
+    frf : FRF
+        The plant, ``H[out, in, freq]`` in Hz.
+    Ty : array_like, shape (n_out, r)
+    Tu : array_like, shape (r, n_in)
+        Real transforms, used as given (no convention applied).
+    blocks : sequence of int
+        Block sizes, at least 1 each, summing to ``r``.
+    band : (float, float), optional
+        Band in Hz (edges inclusive) over which ``rel_error`` and the block
+        measures are evaluated; default every frequency.
+    method : str, optional
+        Where the transforms came from, recorded in the result (``"user"``).
+
+    Returns
+    -------
+    BlockDecoupling
+        The least-squares blocks given ``Ty``, ``Tu``, the decoupled plant
+        and the block measures. For channels in units far apart the blocks are
+        solved in the balanced units, as :func:`decouple_blocks` does.
+
+    Raises
+    ------
+    TypeError
+        For an ``frf`` that is not an FRF, or a ``method`` that is not a
+        string.
+    ValueError
+        For transforms of the wrong shape, complex or non-finite ones, block
+        sizes that do not sum to ``r``, or a band outside the data.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from frfdecouple import apply_blocks, decouple_blocks
+    >>> from frfdecouple.examples import planted_block_system
+    >>> frf = planted_block_system(4, blocks=(2, 1, 1), n_freq=200, seed=0).frf
+    >>> fit = decouple_blocks(frf, (2, 1, 1))
+    >>> again = apply_blocks(frf, fit.Ty, fit.Tu, fit.blocks)
+    >>> bool(np.allclose(again.decoupled.H, fit.decoupled.H))
+    True
     """
     frf = _coerce_frf(frf)
     if not isinstance(method, str):
