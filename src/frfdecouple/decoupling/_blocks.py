@@ -176,14 +176,14 @@ class BlockDecoupling:
     @property
     def input_transform(self) -> np.ndarray:
         """``pinv(Tu)`` ``(n_in, r)``: decoupled controller outputs -> actuators (the inverse
-        that forms :attr:`decoupled`, see :func:`._result.transform_inverse`)."""
-        return transform_inverse(self.Tu)
+        that forms :attr:`decoupled`, see :func:`block_inverses`)."""
+        return block_inverses(self.Ty, self.Tu, _unit_scalings(self.frf, self.band))[1]
 
     @property
     def output_transform(self) -> np.ndarray:
         """``pinv(Ty)`` ``(r, n_out)``: sensors -> decoupled measurements (the inverse that
-        forms :attr:`decoupled`)."""
-        return transform_inverse(self.Ty)
+        forms :attr:`decoupled`, see :func:`block_inverses`)."""
+        return block_inverses(self.Ty, self.Tu, _unit_scalings(self.frf, self.band))[0]
 
     def reconstruct(self) -> np.ndarray:
         """``Ty blockdiag(S_k) Tu`` on the full grid, shape ``(n_out, n_in, n_freq)``."""
@@ -611,6 +611,35 @@ def _negligible_directions(Ty: np.ndarray, Tu: np.ndarray, S_band: Sequence[np.n
             f"decoupled plant need not be block diagonal; use smaller or fewer blocks")
 
 
+def block_inverses(Ty: np.ndarray, Tu: np.ndarray,
+                   units: tuple[np.ndarray, np.ndarray] | None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """``pinv(Ty)``, ``pinv(Tu)`` of block transforms, for a plant whose channels are in units
+    far apart (``units``, the power-of-two scalings ``(d_out, d_in)`` of
+    :func:`frfdecouple.decoupling._units._unit_scalings` of its data) taken in the units
+    that balance them: ``inv(D_out Ty) D_out`` and ``D_in inv(Tu D_in)`` for a square
+    transform (the same inverse, exactly: the scalings are powers of two), else
+    :func:`._result.transform_inverse` (``units`` ``None``: its bits).
+
+    The block convention gives each block orthonormal columns in the data's units: for a
+    block that holds a channel ``10^15`` larger than another, one column lies along the
+    large channel and the other along the small one, with entries ``10^-15`` on the large
+    row that carry the small channel's direction. Those columns spread over no more than
+    one binade, so the inverse of the transform alone (``pinv``) resolved those entries to
+    ``eps`` absolutely and lost them: an exact plant fitted to ``rel_error`` 5.7e-15 showed
+    off-block energies of 1.1 and a block interaction of inf. In the balanced units they
+    are ordinary numbers.
+    """
+    if units is None:
+        return transform_inverse(Ty), transform_inverse(Tu)
+    d_out, d_in = units
+    Py = (transform_inverse(d_out[:, None] * Ty) * d_out[None, :]
+          if Ty.shape[0] == Ty.shape[1] else transform_inverse(Ty))
+    Pu = (d_in[:, None] * transform_inverse(Tu * d_in[None, :])
+          if Tu.shape[0] == Tu.shape[1] else transform_inverse(Tu))
+    return Py, Pu
+
+
 def build_blocks(frf: FRF, Ty: np.ndarray, Tu: np.ndarray, blocks: tuple[int, ...], *,
                  method: str, options: dict[str, Any], band: tuple[float, float] | None,
                  fit_weights: np.ndarray | None = None, n_iter: int | None = None,
@@ -635,7 +664,11 @@ def build_blocks(frf: FRF, Ty: np.ndarray, Tu: np.ndarray, blocks: tuple[int, ..
                                 Tu * d_in[None, :], blocks, scale_columns=True)
     r = Ty.shape[1]
     names = tuple(f"c{m + 1}" for m in range(r))
-    dec_H = transform_stack(transform_inverse(Ty), frf.H, transform_inverse(Tu))
+    # the inverses in the units of the data's channels (a weighted fit is not fitted
+    # balanced, but its transforms' inverses are those of the same plant)
+    Py, Pu = block_inverses(Ty, Tu, channel_units if channel_units is not None
+                            else _unit_scalings(frf, band))
+    dec_H = transform_stack(Py, frf.H, Pu)
     decoupled = FRF(frf.freq, dec_H, inputs=names, outputs=names)
     sl = _bounds(blocks)
     block_frfs = tuple(FRF(frf.freq, Sk, inputs=names[s], outputs=names[s])

@@ -637,6 +637,17 @@ def transform_inverse(T: np.ndarray, cond: float | None = None) -> np.ndarray:
         return np.linalg.pinv(T)
     Te = Te / u[None, :]
     s = np.linalg.svd(Te, compute_uv=False)
+    if not s[-1] > INVERSE_COND ** -1 * s[0]:
+        # the rows' scaling first can hide columns in units apart (columns 1e50 smaller
+        # than another, each with one entry on a row that another column dominates: scaled
+        # by rows, that row's entries went to 1 and the columns' others stayed 1e-50, a
+        # matrix singular to rounding); the columns first, then the rows, the better kept
+        u2 = pow2_unit(T, axis=0)
+        r2 = pow2_unit(T / u2[None, :], axis=1)
+        Te2 = T / u2[None, :] / r2[:, None]
+        s2 = np.linalg.svd(Te2, compute_uv=False)
+        if s2[-1] * s[0] > s[-1] * s2[0]:  # a smaller condition number (NaN: not taken)
+            Te, s, r, u = Te2, s2, r2, u2
     if not s[-1] > Te.shape[0] * np.finfo(float).eps * s[0]:
         return np.linalg.pinv(T)  # singular in these units too
     return np.asarray(np.linalg.inv(Te) / u[:, None] / r[None, :])
