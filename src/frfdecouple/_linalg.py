@@ -480,7 +480,8 @@ def relative_gain_stack(G: Any) -> tuple[np.ndarray, np.ndarray]:
     """
     G = np.asarray(G)
     inv, regular = inverse_stack(G)
-    return G * np.swapaxes(inv, -1, -2), regular
+    with np.errstate(over="ignore", invalid="ignore"):  # an inverse beyond float64: inf, NaN
+        return G * np.swapaxes(inv, -1, -2), regular
 
 
 def _perron_fallback(M: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -22,11 +22,17 @@ def _readonly(arr: np.ndarray) -> np.ndarray:
 def _names(value: Sequence[str] | None, n: int, name: str, default: str) -> tuple[str, ...]:
     if value is None:
         return tuple(f"{default}{i + 1}" for i in range(n))
-    if isinstance(value, str):
+    if isinstance(value, (str, bytes)):
         raise TypeError(
-            f"{name} must be a sequence of {n} strings, got the single string {value!r}"
+            f"{name} must be a sequence of {n} strings, got the single "
+            f"{'string' if isinstance(value, str) else 'bytes object'} {value!r}"
         )
-    names = tuple(value)
+    try:
+        names = tuple(value)
+    except TypeError:  # not iterable: say which argument, not "'int' object is not iterable"
+        raise TypeError(
+            f"{name} must be a sequence of {n} strings, got {value!r} ({type(value).__name__})"
+        ) from None
     if len(names) != n:
         raise ValueError(
             f"{name} must have {n} names (one per {default}), got {len(names)}: {names!r}"
@@ -34,6 +40,8 @@ def _names(value: Sequence[str] | None, n: int, name: str, default: str) -> tupl
     for item in names:
         if not isinstance(item, str):
             raise TypeError(f"{name} must contain strings, got {item!r} ({type(item).__name__})")
+    # plain str (a numpy str_ would show as np.str_('a') in the repr and in messages)
+    names = tuple(str(item) for item in names)
     if len(set(names)) != len(names):
         raise ValueError(f"{name} must be unique, got {names!r}")
     return names
@@ -146,7 +154,7 @@ class FRF:
             if np.any(c < -1e-12) or np.any(c > 1 + 1e-9):
                 raise ValueError("coherence must lie in [0, 1]")
             coherence = _readonly(np.clip(c, 0.0, 1.0))
-        self._freq = _readonly(f)
+        self._freq = _readonly(f + 0.0)  # + 0.0: a -0.0 Hz bin is 0 Hz (shown as -0 Hz)
         self._H = _readonly(h)
         self._std = std
         self._coherence = coherence
@@ -227,6 +235,15 @@ class FRF:
             raise AttributeError("FRF is immutable; build a new one with FRF(...) or replace()")
         object.__setattr__(self, name, value)
 
+    def __delattr__(self, name: str) -> None:
+        raise AttributeError("FRF is immutable; build a new one with FRF(...) or replace()")
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # pickle and copy.deepcopy rebuild through the trusted constructor, which makes the
+        # new arrays read-only (the default slot state gave a copy with writeable arrays)
+        return (_restore_frf, (self._freq, self._H, self._inputs, self._outputs, self._std,
+                               self._coherence))
+
     def __repr__(self) -> str:
         extra = []
         if self._std is not None:
@@ -293,8 +310,27 @@ class FRF:
         return self.select(mask)
 
     def select(self, index: Any) -> FRF:
-        """Return the FRF at the frequencies selected by a boolean mask or index array."""
+        """Return the FRF at the frequencies selected by a boolean mask or index array.
+
+        Raises ``TypeError`` for an index that is neither a boolean mask nor a 1-D array
+        of integer positions, ``IndexError`` for a mask of the wrong length or a position
+        outside ``-n_freq .. n_freq - 1``, and ``ValueError`` (from :class:`FRF`) for an
+        empty selection or positions out of order.
+        """
         idx = np.asarray(index)
+        if idx.dtype == bool:
+            if idx.shape != self._freq.shape:
+                raise IndexError(f"index: a boolean mask must have one entry per frequency "
+                                 f"{self._freq.shape}, got shape {idx.shape}")
+        elif idx.ndim != 1 or not (np.issubdtype(idx.dtype, np.integer) or idx.size == 0):
+            raise TypeError(f"index must be a boolean mask or a 1-D array of integer "
+                            f"positions, got {idx.ndim}-D {idx.dtype} {index!r}")
+        elif idx.size and not (-self.n_freq <= idx.min() and idx.max() < self.n_freq):
+            bad = idx[(idx < -self.n_freq) | (idx >= self.n_freq)][0]
+            raise IndexError(f"index: position {int(bad)} is outside the {self.n_freq} "
+                             f"frequencies (0 .. {self.n_freq - 1}, or negative from the end)")
+        else:
+            idx = idx.astype(np.intp, copy=False)
         freq, H = self._freq[idx], self._H[:, :, idx]
         std = None if self._std is None else self._std[:, :, idx]
         coherence = None if self._coherence is None else self._coherence[:, idx]
@@ -359,6 +395,15 @@ class FRF:
         outputs = list(getattr(frd, "output_labels", None) or []) or None
         return cls(np.asarray(omega, dtype=float) / (2 * np.pi), resp, inputs=inputs,
                    outputs=outputs)
+
+
+def _restore_frf(freq: np.ndarray, H: np.ndarray, inputs: tuple[str, ...],
+                 outputs: tuple[str, ...], std: np.ndarray | None,
+                 coherence: np.ndarray | None) -> FRF:
+    """An FRF from the state :meth:`FRF.__reduce__` saved (pickle, ``copy``): the arrays
+    made read-only again."""
+    return FRF._trusted(freq, H, inputs=tuple(inputs), outputs=tuple(outputs), std=std,
+                        coherence=coherence)
 
 
 # -- boundary coercion and band checks, shared by every layer above ---------------------

@@ -21,6 +21,7 @@ import numpy as np
 from .._errors import check_int
 from .._scaling import pow2_unit
 from ..data._frf import FRF
+from ._measures import _finite_roots, _sqrt_product, _wide_matrices
 
 __all__ = ["block_interaction_bound", "offblock_energy", "block_norms", "check_blocks"]
 
@@ -95,12 +96,18 @@ def block_norms(frf: Any, blocks: Sequence[int]) -> np.ndarray:
     _square(frf, "block_norms")
     sizes = check_blocks(blocks, frf.n_out)
     G = np.moveaxis(np.asarray(frf.H), 2, 0)  # (n_freq, n, n)
-    G = G / pow2_unit(G)  # exact: the norms neither overflow nor underflow
     sl = _bounds(sizes)
     nb = len(sizes)
     N = np.zeros((nb, nb, frf.n_freq))
     for j, sj in enumerate(sl):
-        Gjj = G[:, sj, sj]
+        # block column j divided by a power of two near the largest entry of G_jj at each
+        # frequency: exact, and G_ij G_jj^-1 does not change. One unit for the whole stack
+        # (as before) let a diagonal block of channels in small units underflow to a
+        # "singular" zero beside large entries elsewhere (blocks of size 1 on a plant with
+        # channels 1e100 apart gave inf where interaction_bound is finite); on data within
+        # the float64 range both give the same bits
+        unit = pow2_unit(G[:, sj, sj].reshape(frf.n_freq, -1), axis=1)[:, None, None]
+        Gjj = G[:, sj, sj] / unit
         sv = np.linalg.svd(Gjj, compute_uv=False)
         ok = sv[:, -1] > sizes[j] * np.finfo(float).eps * sv[:, 0]
         inv = np.zeros_like(Gjj)
@@ -109,7 +116,9 @@ def block_norms(frf: Any, blocks: Sequence[int]) -> np.ndarray:
         for i, si in enumerate(sl):
             if i == j:
                 continue
-            N[i, j] = np.where(ok, _spectral_norms(G[:, si, sj], inv), np.inf)
+            with np.errstate(over="ignore"):  # a ratio beyond float64: inf (as singular)
+                Gij = G[:, si, sj] / unit
+            N[i, j] = np.where(ok, _spectral_norms(Gij, inv), np.inf)
     return N
 
 
@@ -202,10 +211,30 @@ def block_interaction_bound(frf: Any, blocks: Sequence[int]) -> np.ndarray:
     ok = np.all(np.isfinite(N), axis=(0, 1))
     if ok.any():
         Nk = np.moveaxis(N[:, :, ok], 2, 0)
-        if nb == 2:
-            out[ok] = np.sqrt(Nk[:, 0, 1] * Nk[:, 1, 0])
+        if nb == 2:  # sqrt(N_01 N_10), also where the product leaves the float64 range
+            out[ok] = _sqrt_product(Nk[:, 0, 1], Nk[:, 1, 0])
         else:
-            out[ok] = np.max(np.abs(np.linalg.eigvals(Nk)), axis=1)
+            out[ok] = _block_roots(np.ascontiguousarray(Nk))
+    return out
+
+
+def _block_roots(Nk: np.ndarray) -> np.ndarray:
+    """``rho(N)`` of finite block-norm matrices ``(k, nb, nb)``, ``nb >= 3``, zero diagonal.
+
+    ``np.linalg.eigvals`` (as before, the same bits), except for the matrices whose positive
+    entries span more than ``2^500`` (channels in units some 1e75 apart or more): those lost
+    their small cycles to rounding there (a relative error of 0.7 on a 4x4 plant with
+    channels 1e150 apart, blocks of size 1), and take the exact Perron root of a balanced
+    copy that :func:`frfdecouple.interaction_bound` takes for them.
+    """
+    top = Nk.max(axis=(1, 2))
+    wide = _wide_matrices(Nk, top)
+    if wide is None:
+        return np.asarray(np.max(np.abs(np.linalg.eigvals(Nk)), axis=1))
+    out = np.empty(Nk.shape[0])
+    if (~wide).any():
+        out[~wide] = np.max(np.abs(np.linalg.eigvals(Nk[~wide])), axis=1)
+    out[wide] = _finite_roots(np.ascontiguousarray(Nk[wide]), top[wide])
     return out
 
 

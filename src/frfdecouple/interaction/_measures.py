@@ -174,6 +174,10 @@ def rga(frf: Any) -> np.ndarray:
     out = np.full(G.shape, np.nan + 0j, dtype=np.complex128)
     if frf.n_out == frf.n_in:
         out, ok = relative_gain_stack(G)  # one batched solve; NaN where G is singular
+        # a regular plant whose inverse left the float64 range (entries near or below the
+        # smallest normal number: an overflowing inverse gave NaN, subnormal pivots wrong
+        # digits) is computed again from its equilibrated copy, as a badly scaled one
+        ok &= _rga_in_range(G, out)
         if not ok.all():  # singular, or only badly scaled: channels in units far apart
             _rga_equilibrated(G, out, ok)
         if not ok.all():
@@ -184,9 +188,36 @@ def rga(frf: Any) -> np.ndarray:
                 stacklevel=3,
             )
     else:
-        pinv = np.linalg.pinv(G)
-        out = G * np.swapaxes(pinv, 1, 2)
+        with np.errstate(all="ignore"):  # a plant near the float64 limits: handled below
+            pinv = np.linalg.pinv(G)
+            out = G * np.swapaxes(pinv, 1, 2)
+        fine = _rga_in_range(G, out)
+        if not fine.all():
+            # ``Lambda(c G) = Lambda(G)`` for a scalar ``c``: the frequencies whose plant is
+            # near the float64 limits (a subnormal plant's pseudo-inverse overflowed, with
+            # numpy's RuntimeWarnings, to NaN) from the plant scaled by a power of two to a
+            # largest entry near 1, which is exact; the others keep their bits
+            bad = np.flatnonzero(~fine)
+            Gb = G[bad] / pow2_unit(G[bad].reshape(bad.size, -1), axis=1)[:, None, None]
+            with np.errstate(all="ignore"):
+                out[bad] = Gb * np.swapaxes(np.linalg.pinv(Gb), 1, 2)
     return np.moveaxis(out, 0, 2)
+
+
+#: Largest entry of a plant at one frequency below which its RGA is taken from the
+#: equilibrated copy (:func:`_rga_equilibrated`): the inverse's entries, about the reciprocal
+#: of the plant's, then reach the top of the float64 range and LAPACK's pivots the
+#: subnormal numbers (``1e-308 G`` had an RGA of wrong digits, ``1e-310 G`` a NaN one).
+_RGA_LOW = 2.0**-960
+
+
+def _rga_in_range(G: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """Mask of the frequencies of ``G`` ``(n_freq, n, n)`` whose plain RGA ``out`` is finite
+    and whose largest entry is at least :data:`_RGA_LOW` (every frequency of ordinary data:
+    their RGA keeps its bits)."""
+    with np.errstate(invalid="ignore"):
+        fine = np.isfinite(out).all(axis=(1, 2)) & (np.abs(G).max(axis=(1, 2)) >= _RGA_LOW)
+    return np.asarray(fine)
 
 
 def _rga_equilibrated(G: np.ndarray, out: np.ndarray, ok: np.ndarray) -> None:
@@ -205,6 +236,7 @@ def _rga_equilibrated(G: np.ndarray, out: np.ndarray, ok: np.ndarray) -> None:
     Gb = Gb / pow2_unit(Gb, axis=2)[:, :, None]  # rows
     Gb = Gb / pow2_unit(Gb, axis=1)[:, None, :]  # then columns
     lam, regular = relative_gain_stack(Gb)
+    regular &= np.isfinite(lam).all(axis=(1, 2))
     if regular.any():
         out[bad[regular]] = lam[regular]
         ok[bad[regular]] = True
@@ -479,6 +511,8 @@ def _sqrt_product(e01: np.ndarray, e10: np.ndarray) -> np.ndarray:
 def _rho_exact(frf: FRF) -> np.ndarray:
     """``rho(|E|)`` at every frequency of a square FRF (``inf`` at a zero diagonal element
     or an overflowing ratio), each root computed exactly."""
+    if frf.n_out <= 2:  # the closed forms (the same values; ratios below the normal range)
+        return _rho_small(frf)
     E, ok = _interaction_matrices(frf)
     out = np.full(frf.n_freq, np.inf)
     if E.shape[0]:
@@ -882,11 +916,19 @@ def _rho_small(frf: FRF) -> np.ndarray:
         return np.where(mag[0, 0] > 0, 0.0, np.inf)
     d0, d1 = mag[0, 0], mag[1, 1]
     ok = (d0 > 0) & (d1 > 0)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
         e01 = mag[0, 1] / d1
         e10 = mag[1, 0] / d0
         # an overflowing ratio: inf (and inf * 0, NaN, is inf too), as at a zero diagonal
-        return np.where(ok, _sqrt_product(e01, e10), np.inf)
+        rho = np.where(ok, _sqrt_product(e01, e10), np.inf)
+        # a ratio that fell below the normal range (|G_01| = 1e-300 over |G_11| = 1e300)
+        # lost its digits, or all of them: rho was 0 where it is 1e-300 for |E_10| = 1.
+        # There the root from the square roots of the magnitudes, each in range
+        lost = ok & (((e01 < _TINY) & (mag[0, 1] > 0)) | ((e10 < _TINY) & (mag[1, 0] > 0)))
+        if lost.any():
+            r = np.sqrt(mag[:, :, lost])
+            rho[lost] = (r[0, 1] / r[1, 1]) * (r[1, 0] / r[0, 0])
+    return rho
 
 
 def _rho_stats_magnitudes(mag: np.ndarray) -> MeasureStats:
@@ -1173,7 +1215,10 @@ def interaction_bound(frf: Any) -> np.ndarray:
 
 
 def _offdiagonal_energy(frf: FRF, quiet: bool) -> np.ndarray:
-    raw = np.abs(np.asarray(frf.H))
+    # C order whatever the layout the FRF was built from (a Fortran-ordered or frequency-
+    # first H): the sums over (out, in) below then add in one order, so the ratio is the
+    # same bits for every layout (a no-op for the C-contiguous H of ordinary data)
+    raw = np.abs(np.ascontiguousarray(frf.H))
     mag = raw / pow2_unit(raw)  # exact: the squares neither overflow nor underflow
     mag2 = mag**2
     idx = np.arange(min(frf.n_out, frf.n_in))
