@@ -316,3 +316,33 @@ def test_frf_select_refuses_bad_indices_by_name():
     sub = frf.select([1, 3])
     assert sub.inputs == frf.inputs and sub.std.shape == (2, 3, 2) and not sub.H.flags.writeable
     assert np.array_equal(frf.select([-1]).freq, [3.0])
+
+
+# -- defects: the Perron root batch --------------------------------------------------------
+def test_perron_root_of_entries_spanning_the_float64_range():
+    # was 0: scaled by its largest entry 1e300, the entry 1e-200 underflowed, and the 3-cycle
+    # 1e200 * 1e-300 * 1e300 (rho = 1e200^(1/3)) with it
+    A = np.array([[0.0, 1e200, 0.0], [1e-200, 0.0, 1e-300], [1e300, 0.0, 0.0]])
+    got = perron_root(np.stack([A, np.ones((3, 3)), A.T]))
+    np.testing.assert_allclose(got, [1e200 ** (1 / 3), 3.0, 1e200 ** (1 / 3)], rtol=1e-12)
+    assert perron_root(np.ones((3, 3)))[()] == got[1]  # the ordinary matrix keeps its bits
+    # 2x2 with a diagonal: lambda^2 - 3 lambda - 1 = 0 (b c = 1 lost below the range)
+    B = np.array([[3.0, 1e200], [1e-200, 0.0]])
+    assert perron_root(B)[()] == pytest.approx((3 + np.sqrt(13)) / 2, rel=1e-14)
+
+
+def test_perron_root_arguments_at_their_edges():
+    with pytest.raises(ValueError, match=r"A must hold matrices of at least 1 x 1, got shape "
+                                         r"\(3, 0, 0\)"):
+        perron_root(np.zeros((3, 0, 0)))
+    # a numpy float32 tolerance is a number in (0, 1) (was refused)
+    assert perron_root(np.eye(3), rtol=np.float32(1e-6))[()] == 1.0
+    with pytest.raises(ValueError, match="rtol must be a number in"):
+        perron_root(np.eye(3), rtol=True)
+
+
+def test_band_between_two_frequencies_is_named():
+    frf = FRF([1.0, 2.0, 3.0], np.ones((2, 2, 3)))
+    with pytest.raises(ValueError, match=r"band \(1.2, 1.8\) Hz holds no frequency of the data: "
+                                         r"it lies between 1 Hz and 2 Hz; widen the band"):
+        interaction_summary(frf, (1.2, 1.8))

@@ -44,7 +44,11 @@ def _checked_nonnegative_stack(A: Any, rtol: Any, max_iter: Any) -> np.ndarray:
     kernels' ``rtol`` and ``max_iter`` checked (the documented ``ValueError`` otherwise)."""
     A = np.asarray(A, dtype=float)
     _check_square_stack(A, "A")
-    if not (isinstance(rtol, (int, float)) and 0.0 < rtol < 1.0):
+    if A.shape[-1] == 0:  # (was numpy's "cannot reshape array of size 0 into shape (0,0)")
+        raise ValueError(f"A must hold matrices of at least 1 x 1, got shape {A.shape}")
+    if (isinstance(rtol, (bool, np.bool_))
+            or not (isinstance(rtol, (int, float, np.integer, np.floating))
+                    and 0.0 < rtol < 1.0)):
         raise ValueError(f"rtol must be a number in (0, 1), got {rtol!r}")
     if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
         raise ValueError(f"max_iter must be an integer >= 1, got {max_iter!r}")
@@ -90,7 +94,10 @@ def perron_root(A: Any, *, rtol: float = PERRON_RTOL,
     Matrices still open after ``max_iter`` steps (a defective Perron root of a reducible
     matrix, or eigenvalues of nearly the Perron root's modulus) are finished by
     ``np.linalg.eigvals``. Sizes 1 and 2 use the closed form
-    ``(a + d) / 2 + sqrt(((a - d) / 2)^2 + b c)``.
+    ``(a + d) / 2 + sqrt(((a - d) / 2)^2 + b c)``. A matrix whose positive off-diagonal
+    entries reach below ``2^-500`` times its largest entry is first balanced by an exact
+    diagonal similarity of powers of two (the same eigenvalues): scaled by its largest
+    entry, its small entries would underflow, and the cycles they close with them.
 
     Parameters
     ----------
@@ -131,14 +138,89 @@ def perron_root(A: Any, *, rtol: float = PERRON_RTOL,
     2.0
     """
     A = _checked_nonnegative_stack(A, rtol, max_iter)
-    return _perron_root_stack(A, A.max(axis=(-2, -1)) if A.size else np.zeros(A.shape[:-2]),
-                              rtol, max_iter)
+    top = A.max(axis=(-2, -1)) if A.size else np.zeros(A.shape[:-2])
+    n = A.shape[-1]
+    M, flat = A.reshape(-1, n, n), top.reshape(-1)
+    wide = _wide_mask(M, flat)
+    if wide is None:  # usually: every matrix as it is
+        return _perron_root_stack(A, top, rtol, max_iter)
+    # entries spanning more than 2^500 (a 3-cycle 1e200 * 1e-300 * 1e300 beside a 2-cycle
+    # of product 1 had the root 0, its small entries lost to the scaling by the largest):
+    # those matrices from an exact diagonal similarity by powers of two (the same
+    # eigenvalues), the others as they are (each root depends on its own matrix only)
+    out = np.empty(M.shape[0])
+    if (~wide).any():
+        out[~wide] = _perron_root_stack(np.ascontiguousarray(M[~wide]), flat[~wide], rtol,
+                                        max_iter)
+    B, s = _balanced(np.ascontiguousarray(M[wide]))
+    out[wide] = np.ldexp(_perron_root_stack(B, B.max(axis=(1, 2)), rtol, max_iter), s)
+    return out.reshape(top.shape)
+
+
+def _balanced(E: np.ndarray, sweeps: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``2^-s D E D^-1`` with ``D = diag(2^t)`` balancing the largest entries of each row
+    and column (max-balancing by Gauss-Seidel sweeps on the exponents), and ``s``.
+
+    The same eigenvalues times ``2^-s`` (an exact similarity: every entry is multiplied by
+    a power of two), entries within a range that float64 represents whatever the units;
+    ``s >= 0`` per matrix only keeps the largest entry below ``2^1000``. ``E`` ``(k, n, n)``
+    nonnegative, finite; the exponents are whole numbers, found in the log domain (no
+    overflow).
+    """
+    k, n, _ = E.shape
+    idx = np.arange(n)
+    with np.errstate(divide="ignore"):
+        L = np.log2(E)  # -inf at the zeros
+    L[:, idx, idx] = -np.inf  # the diagonal is not moved by D
+    t = np.zeros((k, n))
+    for _ in range(4 * n + 8 if sweeps is None else sweeps):
+        moved = 0.0
+        for i in range(n):
+            r = np.max(L[:, i, :] - t, axis=1)  # row i's largest, less t_i
+            c = np.max(L[:, :, i] + t, axis=1)  # column i's largest, plus t_i
+            ok = np.isfinite(r) & np.isfinite(c)  # an empty row or column: t_i kept
+            with np.errstate(invalid="ignore"):  # -inf - -inf where not ok
+                new = np.where(ok, np.rint(0.5 * (c - r)), t[:, i])  # then equal, to 2^0.5
+            moved = max(moved, float(np.max(np.abs(new - t[:, i]))))
+            t[:, i] = new
+        if moved <= 1.0:
+            break
+    shift = t[:, :, None] - t[:, None, :]  # entry (i, j) times 2^(t_i - t_j)
+    with np.errstate(invalid="ignore"):  # -inf + finite: -inf at the zeros
+        top = np.max(L + shift, axis=(1, 2))
+    s = np.maximum(np.ceil(np.where(np.isfinite(top), top, 0.0)) - 1000.0, 0.0)
+    with np.errstate(under="ignore"):
+        B = np.ldexp(E, (shift - s[:, None, None]).astype(np.int64))
+    return np.ascontiguousarray(B), s.astype(np.int64)
+
+
+#: Spread (largest entry over the smallest positive off-diagonal one) of a matrix above which
+#: :func:`perron_root` takes its root from a balanced copy (:func:`_balanced`): scaled by its
+#: largest entry, such a matrix can lose its small entries below the float64 range, and with
+#: them the cycles whose products decide the root.
+_PERRON_WIDE = 2.0**500
+
+
+def _wide_mask(M: np.ndarray, top: np.ndarray) -> np.ndarray | None:
+    """Mask of the matrices of ``M`` ``(k, n, n)`` (nonnegative, finite, largest entries
+    ``top``) whose positive off-diagonal entries reach below ``top / 2^500``, or ``None``
+    when there are none (or ``n < 2``)."""
+    n = M.shape[-1]
+    if n < 2 or M.shape[0] == 0:
+        return None
+    off = M[:, ~np.eye(n, dtype=bool)]  # (k, n (n - 1)), a copy
+    low = np.where(off > 0, off, np.inf).min(axis=1)
+    with np.errstate(over="ignore"):
+        wide = top > low * _PERRON_WIDE  # low inf (no positive entry): False
+    return wide if wide.any() else None
 
 
 def perron_root_unchecked(M: np.ndarray, top: np.ndarray, *, rtol: float = PERRON_RTOL,
                           max_iter: int = PERRON_MAX_ITER) -> np.ndarray:
     """:func:`perron_root` of a stack known nonnegative and finite, given the largest entry
-    of each matrix: the same roots, bit for bit, without the checks' passes over the stack.
+    of each matrix: the same roots, bit for bit, without the checks' passes over the stack,
+    for matrices whose positive off-diagonal entries span at most ``2^500`` (wider ones are
+    not balanced here: the caller balances them, as ``interaction_bound`` does).
 
     An internal entry for callers that built the stack and have its maxima on the way (the
     interaction measures, which also read them to find the matrices with an infinite

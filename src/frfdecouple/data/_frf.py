@@ -445,6 +445,12 @@ def _check_band(frf: FRF, band: Any, *, min_freq: int = 1) -> tuple[float, float
             f"band ({lo:.12g}, {hi:.12g}) Hz lies outside the data, which spans "
             f"{frf.freq[0]:g}-{frf.freq[-1]:g} Hz"
         )
+    if n == 0 and min_freq == 1:  # between two frequencies of the grid: nothing to fit
+        k = int(np.searchsorted(frf.freq, lo))
+        raise ValueError(
+            f"band ({lo:.12g}, {hi:.12g}) Hz holds no frequency of the data: it lies between "
+            f"{frf.freq[k - 1]:.12g} Hz and {frf.freq[k]:.12g} Hz; widen the band"
+        )
     if n < min_freq:
         raise ValueError(
             f"band ({lo:.12g}, {hi:.12g}) Hz contains {n} frequencies; the fit needs at least "

@@ -18,7 +18,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .._errors import warn
-from .._linalg import perron_root_unchecked, relative_gain_stack
+from .._linalg import _balanced, perron_root_unchecked, relative_gain_stack
 from .._scaling import pow2_unit
 from ..data import FRF, _check_band, _coerce_frf
 
@@ -442,43 +442,6 @@ def _wide_matrices(E: np.ndarray, top: np.ndarray) -> np.ndarray | None:
     with np.errstate(over="ignore"):
         wide = top > low * _RHO_WIDE  # low inf (no positive entry): False
     return wide if wide.any() else None
-
-
-def _balanced(E: np.ndarray, sweeps: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """``2^-s D E D^-1`` with ``D = diag(2^t)`` balancing the largest entries of each row
-    and column (max-balancing by Gauss-Seidel sweeps on the exponents), and ``s``.
-
-    The same eigenvalues times ``2^-s`` (an exact similarity: every entry is multiplied by
-    a power of two), entries within a range that float64 represents whatever the units;
-    ``s >= 0`` per matrix only keeps the largest entry below ``2^1000``. ``E`` ``(k, n, n)``
-    nonnegative, finite; the exponents are whole numbers, found in the log domain (no
-    overflow).
-    """
-    k, n, _ = E.shape
-    idx = np.arange(n)
-    with np.errstate(divide="ignore"):
-        L = np.log2(E)  # -inf at the zeros
-    L[:, idx, idx] = -np.inf  # the diagonal is not moved by D
-    t = np.zeros((k, n))
-    for _ in range(4 * n + 8 if sweeps is None else sweeps):
-        moved = 0.0
-        for i in range(n):
-            r = np.max(L[:, i, :] - t, axis=1)  # row i's largest, less t_i
-            c = np.max(L[:, :, i] + t, axis=1)  # column i's largest, plus t_i
-            ok = np.isfinite(r) & np.isfinite(c)  # an empty row or column: t_i kept
-            with np.errstate(invalid="ignore"):  # -inf - -inf where not ok
-                new = np.where(ok, np.rint(0.5 * (c - r)), t[:, i])  # then equal, to 2^0.5
-            moved = max(moved, float(np.max(np.abs(new - t[:, i]))))
-            t[:, i] = new
-        if moved <= 1.0:
-            break
-    shift = t[:, :, None] - t[:, None, :]  # entry (i, j) times 2^(t_i - t_j)
-    with np.errstate(invalid="ignore"):  # -inf + finite: -inf at the zeros
-        top = np.max(L + shift, axis=(1, 2))
-    s = np.maximum(np.ceil(np.where(np.isfinite(top), top, 0.0)) - 1000.0, 0.0)
-    with np.errstate(under="ignore"):
-        B = np.ldexp(E, (shift - s[:, None, None]).astype(np.int64))
-    return np.ascontiguousarray(B), s.astype(np.int64)
 
 
 #: The smallest normal float64: a product of two ratios below it has lost digits.
