@@ -17,6 +17,7 @@ from frfdecouple import (
     gershgorin_ratio,
     interaction_bound,
     interaction_summary,
+    offblock_energy,
     offdiagonal_energy,
     rga,
     rga_number,
@@ -346,3 +347,28 @@ def test_band_between_two_frequencies_is_named():
     with pytest.raises(ValueError, match=r"band \(1.2, 1.8\) Hz holds no frequency of the data: "
                                          r"it lies between 1 Hz and 2 Hz; widen the band"):
         interaction_summary(frf, (1.2, 1.8))
+
+
+# -- defects: sums and units of the Gershgorin and energy ratios -------------------------------
+def test_gershgorin_ratio_whose_sum_overflows(no_runtime_warning):
+    # was inf with numpy's "overflow encountered in reduce": 1e308 + 1e308 over 1e308 is 2
+    G = one(np.full((3, 3), 1e308))
+    assert np.array_equal(gershgorin_ratio(G), np.full((3, 1), 2.0))
+    assert np.array_equal(gershgorin_ratio(G, "column"), np.full((3, 1), 2.0))
+    # a ratio that does overflow stays inf: (1e308 + 1e308) / 1e-300
+    G = one(np.array([[1e308, 1e308, 1e308], [1e308, 1e308, 1e308], [1.0, 1.0, 1e-300]]))
+    np.testing.assert_allclose(gershgorin_ratio(G)[:, 0], [2.0, 2.0, 2e300], rtol=1e-15)
+    assert np.array_equal(gershgorin_ratio(G, "column")[:, 0], [1.0, 1.0, np.inf])
+
+
+@pytest.mark.parametrize("low", [1e-158, 1e-200])
+def test_energy_ratios_of_a_frequency_far_below_the_others(low):
+    # was: one power-of-two unit for the whole grid; a frequency 1e-158 below the largest
+    # had subnormal squares (offdiagonal_energy off by 5e-8, offblock_energy by 5e-7) and
+    # at 1e-200 offblock_energy was inf
+    A = np.array([[2.0, 1.0, 0.5], [0.3, 1.0, 0.2], [0.1, 0.4, 3.0]])
+    H = one(np.stack([low * A, A, 1e100 * A], axis=2))
+    ref = one(A)
+    np.testing.assert_allclose(offdiagonal_energy(H), offdiagonal_energy(ref)[0], rtol=1e-15)
+    np.testing.assert_allclose(offblock_energy(H, (2, 1)), offblock_energy(ref, (2, 1))[0],
+                               rtol=1e-15)

@@ -278,7 +278,9 @@ def offblock_energy(frf: Any, blocks: Sequence[int]) -> np.ndarray:
     _square(frf, "offblock_energy")
     sizes = check_blocks(blocks, frf.n_out)
     G = np.abs(np.asarray(frf.H))
-    G = G / pow2_unit(G)
+    # per frequency (exact; one unit for the whole grid, as before, let a frequency some
+    # 1e160 below the largest underflow to an inf ratio; the same bits on data in range)
+    G = G / pow2_unit(G.reshape(-1, G.shape[2]), axis=0)
     mask = np.zeros((frf.n_out, frf.n_out), dtype=bool)
     for s in _bounds(sizes):
         mask[s, s] = True

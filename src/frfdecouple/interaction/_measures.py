@@ -291,10 +291,27 @@ def _gershgorin(frf: FRF, axis: str, quiet: bool) -> np.ndarray:
     mag = np.abs(np.asarray(frf.H))
     diag = _diag(frf)
     mag[np.arange(frf.n_out), np.arange(frf.n_out)] = 0.0  # off-diagonal part only
-    off = mag.sum(axis=1 if axis == "row" else 0)  # (n, n_freq)
+    with np.errstate(over="ignore"):  # a sum of finite entries above the float64 range
+        off = mag.sum(axis=1 if axis == "row" else 0)  # (n, n_freq)
+    if not off.max(initial=0.0) < np.inf:
+        # three entries of 1e308 gave the ratio 2 as inf (and numpy's "overflow encountered
+        # in reduce"): those frequencies from magnitudes divided by a power of two near
+        # their largest (exact); a ratio that still overflows is inf as documented
+        bad = np.flatnonzero(np.isinf(off).any(axis=0))
+        sub = mag[:, :, bad]
+        ax = 1 if axis == "row" else 0
+        unit = pow2_unit(sub, axis=ax)  # (n, k): per row (column) and frequency
+        d = diag[:, bad]
+        off_u = (sub / np.expand_dims(unit, ax)).sum(axis=ax)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            fix = np.where(d > 0, off_u / np.where(d > 0, d / unit, 1.0), np.inf)
+    else:
+        bad, fix = None, None
     _warn_zero(frf, diag, f"gershgorin_ratio(axis={axis!r})", quiet)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # overflow: inf
         ratio = np.where(diag > 0, off / np.where(diag > 0, diag, 1.0), np.inf)
+    if bad is not None:
+        ratio[:, bad] = fix
     return np.asarray(ratio, dtype=float)
 
 
@@ -1182,7 +1199,12 @@ def _offdiagonal_energy(frf: FRF, quiet: bool) -> np.ndarray:
     # first H): the sums over (out, in) below then add in one order, so the ratio is the
     # same bits for every layout (a no-op for the C-contiguous H of ordinary data)
     raw = np.abs(np.ascontiguousarray(frf.H))
-    mag = raw / pow2_unit(raw)  # exact: the squares neither overflow nor underflow
+    # a power of two near each frequency's largest entry (exact: the squares neither overflow
+    # nor underflow). One unit for the whole grid, as before, left the squares of a
+    # frequency some 1e155 below the grid's largest entry subnormal (a relative error of 5e-8
+    # at 1e-158); on data whose frequencies lie within about 1e150 of each other the two
+    # units give the same bits
+    mag = raw / pow2_unit(raw.reshape(-1, raw.shape[2]), axis=0)
     mag2 = mag**2
     idx = np.arange(min(frf.n_out, frf.n_in))
     diag = mag[idx, idx]
