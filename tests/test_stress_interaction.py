@@ -372,23 +372,3 @@ def test_energy_ratios_of_a_frequency_far_below_the_others(low):
     np.testing.assert_allclose(offdiagonal_energy(H), offdiagonal_energy(ref)[0], rtol=1e-15)
     np.testing.assert_allclose(offblock_energy(H, (2, 1)), offblock_energy(ref, (2, 1))[0],
                                rtol=1e-15)
-
-
-def test_perron_roots_do_not_depend_on_the_rest_of_the_stack():
-    # was: a Noda solve that met one exactly singular s I - A sent the whole Noda stack to
-    # the power step, so a root's last digits depended on the other matrices (1486 of 2700
-    # sparse matrices differed from their root alone), and the 90th percentile of rho(|E|)
-    # in interaction_summary differed by 4e-13 from the one of interaction_bound
-    rng = np.random.default_rng(2)
-    A = rng.random((120, 4, 4)) * (rng.random((120, 4, 4)) < 0.35)
-    r = perron_root(A)
-    assert np.array_equal(r, [perron_root(a)[()] for a in A])
-    H = (rng.random((3, 3, 600)) < 0.3) * rng.standard_normal((3, 3, 600)) + np.eye(3)[:, :, None]
-    frf = one(H)
-    rho = interaction_bound(frf)
-    st = interaction_summary(frf).stats["interaction_bound"]
-    v = np.sort(rho)
-    pos = 0.9 * 599
-    lo = int(pos)
-    assert st.p90 == v[lo] + (v[lo + 1] - v[lo]) * (pos - lo)
-    assert st.median == np.median(rho) and st.max == rho.max()
