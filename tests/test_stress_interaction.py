@@ -372,3 +372,11 @@ def test_energy_ratios_of_a_frequency_far_below_the_others(low):
     np.testing.assert_allclose(offdiagonal_energy(H), offdiagonal_energy(ref)[0], rtol=1e-15)
     np.testing.assert_allclose(offblock_energy(H, (2, 1)), offblock_energy(ref, (2, 1))[0],
                                rtol=1e-15)
+
+
+def test_criterion_values_of_an_array_is_a_type_error():
+    # was AttributeError: 'numpy.ndarray' object has no attribute 'n_out'
+    with pytest.raises(TypeError, match="frf must be an FRF"):
+        criterion_values(np.ones((2, 2, 3)), "interaction_bound")
+    with pytest.raises(TypeError, match="frf must be an FRF"):
+        criterion_band_stats(np.ones((2, 2, 3)), "interaction_bound")

@@ -6,7 +6,7 @@ import warnings
 
 import numpy as np
 
-from ..data import FRF
+from ..data import FRF, _coerce_frf
 from ._measures import (
     MEASURES,
     MeasureStats,
@@ -37,6 +37,7 @@ def criterion_values(frf: FRF, criterion: str) -> np.ndarray:
     >>> np.round(criterion_values(FRF([1.0, 2.0, 3.0], G), "gershgorin_row"), 3)
     array([0.25, 0.25, 0.25])
     """
+    frf = _coerce_frf(frf)  # (an array raised AttributeError: 'ndarray' has no 'n_out')
     if criterion == "interaction_bound":
         return _interaction_bound(frf, quiet=True)
     if criterion == "gershgorin_row":
@@ -75,6 +76,7 @@ def criterion_band_stats(frf: FRF, criterion: str) -> tuple[float, float]:
     >>> [round(v, 4) for v in criterion_band_stats(FRF([1.0, 2.0, 3.0], G), "interaction_bound")]
     [0.2236, 0.2236]
     """
+    frf = _coerce_frf(frf)
     if criterion == "interaction_bound" and frf.n_out == frf.n_in:
         s, _ = _rho_stats(frf, tail=False)
         return s.median, s.p90
