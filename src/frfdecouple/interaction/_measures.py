@@ -18,7 +18,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .._errors import warn
-from .._linalg import perron_root_unchecked, relative_gain_stack
+from .._linalg import _balanced, perron_root_unchecked, relative_gain_stack
 from .._scaling import pow2_unit
 from ..data import FRF, _check_band, _coerce_frf
 
@@ -174,6 +174,10 @@ def rga(frf: Any) -> np.ndarray:
     out = np.full(G.shape, np.nan + 0j, dtype=np.complex128)
     if frf.n_out == frf.n_in:
         out, ok = relative_gain_stack(G)  # one batched solve; NaN where G is singular
+        # a regular plant whose inverse left the float64 range (entries near or below the
+        # smallest normal number: an overflowing inverse gave NaN, subnormal pivots wrong
+        # digits) is computed again from its equilibrated copy, as a badly scaled one
+        ok &= _rga_in_range(G, out)
         if not ok.all():  # singular, or only badly scaled: channels in units far apart
             _rga_equilibrated(G, out, ok)
         if not ok.all():
@@ -184,9 +188,36 @@ def rga(frf: Any) -> np.ndarray:
                 stacklevel=3,
             )
     else:
-        pinv = np.linalg.pinv(G)
-        out = G * np.swapaxes(pinv, 1, 2)
+        with np.errstate(all="ignore"):  # a plant near the float64 limits: handled below
+            pinv = np.linalg.pinv(G)
+            out = G * np.swapaxes(pinv, 1, 2)
+        fine = _rga_in_range(G, out)
+        if not fine.all():
+            # ``Lambda(c G) = Lambda(G)`` for a scalar ``c``: the frequencies whose plant is
+            # near the float64 limits (a subnormal plant's pseudo-inverse overflowed, with
+            # numpy's RuntimeWarnings, to NaN) from the plant scaled by a power of two to a
+            # largest entry near 1, which is exact; the others keep their bits
+            bad = np.flatnonzero(~fine)
+            Gb = G[bad] / pow2_unit(G[bad].reshape(bad.size, -1), axis=1)[:, None, None]
+            with np.errstate(all="ignore"):
+                out[bad] = Gb * np.swapaxes(np.linalg.pinv(Gb), 1, 2)
     return np.moveaxis(out, 0, 2)
+
+
+#: Largest entry of a plant at one frequency below which its RGA is taken from the
+#: equilibrated copy (:func:`_rga_equilibrated`): the inverse's entries, about the reciprocal
+#: of the plant's, then reach the top of the float64 range and LAPACK's pivots the
+#: subnormal numbers (``1e-308 G`` had an RGA of wrong digits, ``1e-310 G`` a NaN one).
+_RGA_LOW = 2.0**-960
+
+
+def _rga_in_range(G: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """Mask of the frequencies of ``G`` ``(n_freq, n, n)`` whose plain RGA ``out`` is finite
+    and whose largest entry is at least :data:`_RGA_LOW` (every frequency of ordinary data:
+    their RGA keeps its bits)."""
+    with np.errstate(invalid="ignore"):
+        fine = np.isfinite(out).all(axis=(1, 2)) & (np.abs(G).max(axis=(1, 2)) >= _RGA_LOW)
+    return np.asarray(fine)
 
 
 def _rga_equilibrated(G: np.ndarray, out: np.ndarray, ok: np.ndarray) -> None:
@@ -205,6 +236,7 @@ def _rga_equilibrated(G: np.ndarray, out: np.ndarray, ok: np.ndarray) -> None:
     Gb = Gb / pow2_unit(Gb, axis=2)[:, :, None]  # rows
     Gb = Gb / pow2_unit(Gb, axis=1)[:, None, :]  # then columns
     lam, regular = relative_gain_stack(Gb)
+    regular &= np.isfinite(lam).all(axis=(1, 2))
     if regular.any():
         out[bad[regular]] = lam[regular]
         ok[bad[regular]] = True
@@ -259,10 +291,27 @@ def _gershgorin(frf: FRF, axis: str, quiet: bool) -> np.ndarray:
     mag = np.abs(np.asarray(frf.H))
     diag = _diag(frf)
     mag[np.arange(frf.n_out), np.arange(frf.n_out)] = 0.0  # off-diagonal part only
-    off = mag.sum(axis=1 if axis == "row" else 0)  # (n, n_freq)
+    with np.errstate(over="ignore"):  # a sum of finite entries above the float64 range
+        off = mag.sum(axis=1 if axis == "row" else 0)  # (n, n_freq)
+    if not off.max(initial=0.0) < np.inf:
+        # three entries of 1e308 gave the ratio 2 as inf (and numpy's "overflow encountered
+        # in reduce"): those frequencies from magnitudes divided by a power of two near
+        # their largest (exact); a ratio that still overflows is inf as documented
+        bad = np.flatnonzero(np.isinf(off).any(axis=0))
+        sub = mag[:, :, bad]
+        ax = 1 if axis == "row" else 0
+        unit = pow2_unit(sub, axis=ax)  # (n, k): per row (column) and frequency
+        d = diag[:, bad]
+        off_u = (sub / np.expand_dims(unit, ax)).sum(axis=ax)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            fix = np.where(d > 0, off_u / np.where(d > 0, d / unit, 1.0), np.inf)
+    else:
+        bad, fix = None, None
     _warn_zero(frf, diag, f"gershgorin_ratio(axis={axis!r})", quiet)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # overflow: inf
         ratio = np.where(diag > 0, off / np.where(diag > 0, diag, 1.0), np.inf)
+    if bad is not None:
+        ratio[:, bad] = fix
     return np.asarray(ratio, dtype=float)
 
 
@@ -412,43 +461,6 @@ def _wide_matrices(E: np.ndarray, top: np.ndarray) -> np.ndarray | None:
     return wide if wide.any() else None
 
 
-def _balanced(E: np.ndarray, sweeps: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """``2^-s D E D^-1`` with ``D = diag(2^t)`` balancing the largest entries of each row
-    and column (max-balancing by Gauss-Seidel sweeps on the exponents), and ``s``.
-
-    The same eigenvalues times ``2^-s`` (an exact similarity: every entry is multiplied by
-    a power of two), entries within a range that float64 represents whatever the units;
-    ``s >= 0`` per matrix only keeps the largest entry below ``2^1000``. ``E`` ``(k, n, n)``
-    nonnegative, finite; the exponents are whole numbers, found in the log domain (no
-    overflow).
-    """
-    k, n, _ = E.shape
-    idx = np.arange(n)
-    with np.errstate(divide="ignore"):
-        L = np.log2(E)  # -inf at the zeros
-    L[:, idx, idx] = -np.inf  # the diagonal is not moved by D
-    t = np.zeros((k, n))
-    for _ in range(4 * n + 8 if sweeps is None else sweeps):
-        moved = 0.0
-        for i in range(n):
-            r = np.max(L[:, i, :] - t, axis=1)  # row i's largest, less t_i
-            c = np.max(L[:, :, i] + t, axis=1)  # column i's largest, plus t_i
-            ok = np.isfinite(r) & np.isfinite(c)  # an empty row or column: t_i kept
-            with np.errstate(invalid="ignore"):  # -inf - -inf where not ok
-                new = np.where(ok, np.rint(0.5 * (c - r)), t[:, i])  # then equal, to 2^0.5
-            moved = max(moved, float(np.max(np.abs(new - t[:, i]))))
-            t[:, i] = new
-        if moved <= 1.0:
-            break
-    shift = t[:, :, None] - t[:, None, :]  # entry (i, j) times 2^(t_i - t_j)
-    with np.errstate(invalid="ignore"):  # -inf + finite: -inf at the zeros
-        top = np.max(L + shift, axis=(1, 2))
-    s = np.maximum(np.ceil(np.where(np.isfinite(top), top, 0.0)) - 1000.0, 0.0)
-    with np.errstate(under="ignore"):
-        B = np.ldexp(E, (shift - s[:, None, None]).astype(np.int64))
-    return np.ascontiguousarray(B), s.astype(np.int64)
-
-
 #: The smallest normal float64: a product of two ratios below it has lost digits.
 _TINY = float(np.finfo(float).tiny)
 
@@ -479,6 +491,8 @@ def _sqrt_product(e01: np.ndarray, e10: np.ndarray) -> np.ndarray:
 def _rho_exact(frf: FRF) -> np.ndarray:
     """``rho(|E|)`` at every frequency of a square FRF (``inf`` at a zero diagonal element
     or an overflowing ratio), each root computed exactly."""
+    if frf.n_out <= 2:  # the closed forms (the same values; ratios below the normal range)
+        return _rho_small(frf)
     E, ok = _interaction_matrices(frf)
     out = np.full(frf.n_freq, np.inf)
     if E.shape[0]:
@@ -882,11 +896,19 @@ def _rho_small(frf: FRF) -> np.ndarray:
         return np.where(mag[0, 0] > 0, 0.0, np.inf)
     d0, d1 = mag[0, 0], mag[1, 1]
     ok = (d0 > 0) & (d1 > 0)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
         e01 = mag[0, 1] / d1
         e10 = mag[1, 0] / d0
         # an overflowing ratio: inf (and inf * 0, NaN, is inf too), as at a zero diagonal
-        return np.where(ok, _sqrt_product(e01, e10), np.inf)
+        rho = np.where(ok, _sqrt_product(e01, e10), np.inf)
+        # a ratio that fell below the normal range (|G_01| = 1e-300 over |G_11| = 1e300)
+        # lost its digits, or all of them: rho was 0 where it is 1e-300 for |E_10| = 1.
+        # There the root from the square roots of the magnitudes, each in range
+        lost = ok & (((e01 < _TINY) & (mag[0, 1] > 0)) | ((e10 < _TINY) & (mag[1, 0] > 0)))
+        if lost.any():
+            r = np.sqrt(mag[:, :, lost])
+            rho[lost] = (r[0, 1] / r[1, 1]) * (r[1, 0] / r[0, 0])
+    return rho
 
 
 def _rho_stats_magnitudes(mag: np.ndarray) -> MeasureStats:
@@ -1173,8 +1195,16 @@ def interaction_bound(frf: Any) -> np.ndarray:
 
 
 def _offdiagonal_energy(frf: FRF, quiet: bool) -> np.ndarray:
-    raw = np.abs(np.asarray(frf.H))
-    mag = raw / pow2_unit(raw)  # exact: the squares neither overflow nor underflow
+    # C order whatever the layout the FRF was built from (a Fortran-ordered or frequency-
+    # first H): the sums over (out, in) below then add in one order, so the ratio is the
+    # same bits for every layout (a no-op for the C-contiguous H of ordinary data)
+    raw = np.abs(np.ascontiguousarray(frf.H))
+    # a power of two near each frequency's largest entry (exact: the squares neither overflow
+    # nor underflow). One unit for the whole grid, as before, left the squares of a
+    # frequency some 1e155 below the grid's largest entry subnormal (a relative error of 5e-8
+    # at 1e-158); on data whose frequencies lie within about 1e150 of each other the two
+    # units give the same bits
+    mag = raw / pow2_unit(raw.reshape(-1, raw.shape[2]), axis=0)
     mag2 = mag**2
     idx = np.arange(min(frf.n_out, frf.n_in))
     diag = mag[idx, idx]
