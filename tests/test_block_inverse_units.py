@@ -77,3 +77,26 @@ def test_columns_far_apart_under_a_shared_row_are_inverted() -> None:
     T = Te * u[None, :]
     inv = transform_inverse(T)
     np.testing.assert_allclose(inv * u[:, None], np.linalg.inv(Te), rtol=1e-13, atol=1e-15)
+
+
+def test_a_graded_but_regular_diagonal_block_is_inverted() -> None:
+    """A diagonal block with rows 1e17 apart has singular values as far apart (below ``L
+    eps`` of the largest) though it is regular: its block interaction read inf (the
+    blocks helper's reproducer; the true value is 0, block (1, 2) being zero). A block
+    singular in any units stays inf."""
+    from frfdecouple import block_interaction_bound
+
+    G = np.eye(3, dtype=complex)[:, :, None].repeat(2, axis=2)
+    G[0, 0], G[0, 1], G[1, 0], G[1, 1], G[2, 0] = 1e17, 2e17, 1.0, 3.0, 1e-3
+    assert np.array_equal(block_interaction_bound(FRF([1.0, 2.0], G), (2, 1)), [0.0, 0.0])
+    G[0, 1] = 3e17  # rows proportional: singular
+    assert np.all(np.isinf(block_interaction_bound(FRF([1.0, 2.0], G), (2, 1))))
+
+
+def test_suggest_blocks_finds_the_planted_blocks_of_a_plant_in_units_far_apart() -> None:
+    from frfdecouple import suggest_blocks
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = suggest_blocks(_plant(1e15))
+    assert s.blocks == (2, 1, 1)

@@ -109,10 +109,13 @@ def block_norms(frf: Any, blocks: Sequence[int]) -> np.ndarray:
         unit = pow2_unit(G[:, sj, sj].reshape(frf.n_freq, -1), axis=1)[:, None, None]
         Gjj = G[:, sj, sj] / unit
         sv = np.linalg.svd(Gjj, compute_uv=False)
-        ok = sv[:, -1] > sizes[j] * np.finfo(float).eps * sv[:, 0]
+        tol = sizes[j] * np.finfo(float).eps
+        ok = sv[:, -1] > tol * sv[:, 0]
         inv = np.zeros_like(Gjj)
         if ok.any():
             inv[ok] = np.linalg.inv(Gjj[ok])
+        if sizes[j] > 1 and not ok.all():
+            _graded_inverses(Gjj, ok, inv, tol)
         for i, si in enumerate(sl):
             if i == j:
                 continue
@@ -120,6 +123,33 @@ def block_norms(frf: Any, blocks: Sequence[int]) -> np.ndarray:
                 Gij = G[:, si, sj] / unit
             N[i, j] = np.where(ok, _spectral_norms(Gij, inv), np.inf)
     return N
+
+
+def _graded_inverses(Gjj: np.ndarray, ok: np.ndarray, inv: np.ndarray, tol: float) -> None:
+    """Invert, in place, the diagonal blocks judged singular (``~ok``) that are regular once
+    their rows, then their columns, are scaled by powers of two to largest entries near 1
+    (``Dr Gjj Dc``, exact): ``inv(Gjj) = Dc inv(Dr Gjj Dc) Dr``, and ``ok`` set there.
+
+    A block whose channels are in units far apart (the decoupled plant of a plant with one
+    output ``10^15`` above the others: a block's rows ``10^15`` apart) has singular values
+    as far apart, below ``L eps`` of the largest, though it is as regular as its balanced
+    form: its block interaction read inf. Blocks judged regular as they are keep their
+    inverse and its bits."""
+    rest = np.flatnonzero(~ok & np.isfinite(Gjj).all(axis=(1, 2)))
+    if rest.size == 0:
+        return
+    Gr = Gjj[rest]
+    dr = pow2_unit(Gr, axis=2)  # (n, L): each row's largest entry
+    Gs = Gr / dr[:, :, None]
+    dc = pow2_unit(Gs, axis=1)  # (n, L): each column's, after the rows
+    Gs = Gs / dc[:, None, :]
+    sv = np.linalg.svd(Gs, compute_uv=False)
+    good = sv[:, -1] > tol * sv[:, 0]
+    if not good.any():
+        return
+    k = rest[good]
+    inv[k] = np.linalg.inv(Gs[good]) / dc[good][:, :, None] / dr[good][:, None, :]
+    ok[k] = True
 
 
 def _spectral_norms(Gij: np.ndarray, inv: np.ndarray) -> np.ndarray:
