@@ -43,6 +43,11 @@ F = np.linspace(1.0, 100.0, 60)  # Hz; no bin in (10.1, 11.7): spacing 99/59 = 1
 
 
 # -- building blocks --------------------------------------------------------------------
+#: A 2 x 2 plant on four frequencies 1..4 Hz (the FRF type's rows).
+F4 = np.array([1.0, 2.0, 3.0, 4.0])
+H4 = np.ones((2, 2, 4), complex) + np.eye(2)[:, :, None]
+
+
 def _factors() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Factors of an exact rank-2 3 x 4 x 50 tensor (seed 0)."""
     rng = np.random.default_rng(0)
@@ -623,6 +628,25 @@ API = [
     Bad("blas-threads-size", "blas_threads_for() of a string",
         _call(lambda: solver.blas_threads_for("x")), TypeError,
         "size must be an integer, got 'x'"),
+    # -- the FRF type and the interaction measures -------------------------------------------
+    Bad("frf-names-int", "FRF(inputs=) an integer",
+        _call(lambda: FRF(F4, H4, inputs=5)), TypeError,
+        r"inputs must be a sequence of 2 strings, got 5 \(int\)"),
+    Bad("frf-select-mask", "FRF.select() with a mask of the wrong length",
+        _call(lambda: FRF(F4, H4).select(np.ones(3, bool))), IndexError,
+        "index: a boolean mask must have one entry per frequency"),
+    Bad("frf-select-float", "FRF.select() with a float",
+        _call(lambda: FRF(F4, H4).select(1.5)), TypeError,
+        "index must be a boolean mask or a 1-D array of integer positions"),
+    Bad("frf-select-position", "FRF.select() with a position past the grid",
+        _call(lambda: FRF(F4, H4).select(np.array([0, 7]))), IndexError,
+        "index: position 7 is outside the 4 frequencies"),
+    Bad("band-between-frequencies", "interaction_summary() over a band between two frequencies",
+        _call(lambda: fd.interaction_summary(FRF(F4, H4), band=(1.2, 1.8))), ValueError,
+        r"band \(1.2, 1.8\) Hz holds no frequency of the data: it lies between 1 Hz and 2 Hz"),
+    Bad("criterion-not-frf", "criterion_values() of an array",
+        _call(lambda: fd.interaction.criterion_values(np.ones((2, 2, 3)), "interaction_bound")),
+        TypeError, "frf must be an FRF"),
     # -- example generators, the coupling experiment, the plots -------------------------------
     Bad("example-pair", "planted_system(damping=) a scalar, not a pair",
         _call(lambda: fd.examples.planted_system(2, damping=0.05)), TypeError,
