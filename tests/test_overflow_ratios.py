@@ -341,21 +341,48 @@ def test_other_measures(n, N, kind) -> None:
     np.testing.assert_allclose(b, _quiet_bound(frf), rtol=1e-10)
     if n >= 3:
         b2 = fd.block_interaction_bound(frf, (2,) + (1,) * (n - 2))
-        # "big": the first 2x2 block is numerically singular (condition about 1e300), inf;
-        # "tiny": it is well conditioned (1e-310 beside entries of about 1), finite
-        assert np.all(b2[at] == np.inf) if kind == "big" else np.all(np.isfinite(b2[at]))
+        # "big": the first 2x2 block [[1e-300, g01], [1e300, g11]] has condition about 1e300
+        # but is regular (its determinant about -1e300 g01), as it is once its rows are
+        # balanced: its block norms are finite (they read inf before session 15), the
+        # definition's values; "tiny": well conditioned (1e-310 beside entries of about 1)
+        assert np.all(np.isfinite(b2[at]))
+        np.testing.assert_allclose(b2[at], [_block_bound_2(G[:, :, f]) for f in at],
+                                   rtol=1e-8)
         ref2 = fd.block_interaction_bound(ref, (2,) + (1,) * (n - 2))
         assert np.array_equal(b2[other], ref2[other])
 
 
 def test_block_norm_overflow_without_a_singular_block() -> None:
     """A 1x1 diagonal block small enough for its inverse to overflow, not singular by the
-    singular-value test: the block norm is inf (the SVD of an inf product is not taken)."""
+    singular-value test: the block norm is inf (the SVD of an inf product is not taken).
+    Within a 2x2 block ``[[1e-10, g01], [1e300, g11]]``, regular, the ratio stays inside
+    the block: the block norms are the definition's, finite (inf before session 15)."""
     H = _plant(3, 10, seed=0)
     H[0, 0, 3], H[1, 0, 3] = 1e-10, 1e300
-    for blocks in ((1, 1, 1), (2, 1)):
-        b = fd.block_interaction_bound(_frf(H), blocks)
-        assert b[3] == np.inf and np.all(np.isfinite(np.delete(b, 3)))
+    b = fd.block_interaction_bound(_frf(H), (1, 1, 1))
+    assert b[3] == np.inf and np.all(np.isfinite(np.delete(b, 3)))
+    b = fd.block_interaction_bound(_frf(H), (2, 1))
+    assert np.all(np.isfinite(b))
+    np.testing.assert_allclose(b[3], _block_bound_2(H[:, :, 3]), rtol=1e-8)
+
+
+def _block_bound_2(G: np.ndarray) -> float:
+    """The block interaction of one frequency's ``G`` for blocks ``(2, 1, ..., 1)`` by the
+    definition: ``N_ij = ||G_ij G_jj^-1||_2``, the first block's inverse by the 2x2 closed
+    form (its determinant formed without cancellation for the plants here), and the
+    spectral radius of ``N``."""
+    n = G.shape[0]
+    sl = [slice(0, 2)] + [slice(k, k + 1) for k in range(2, n)]
+    a, b, c, d = G[0, 0], G[0, 1], G[1, 0], G[1, 1]
+    invs = [np.array([[d, -b], [-c, a]]) / (a * d - b * c)]
+    invs += [np.array([[1.0 / G[k, k]]]) for k in range(2, n)]
+    m = len(sl)
+    N = np.zeros((m, m))
+    for i in range(m):
+        for j in range(m):
+            if i != j:
+                N[i, j] = np.linalg.norm(G[sl[i], sl[j]] @ invs[j], 2)
+    return float(np.max(np.abs(np.linalg.eigvals(N))))
 
 
 def test_offdiagonal_energy_of_frequencies_far_below_the_largest_entry() -> None:

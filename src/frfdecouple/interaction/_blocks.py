@@ -78,7 +78,9 @@ def block_norms(frf: Any, blocks: Sequence[int]) -> np.ndarray:
     ndarray, shape (n_blocks, n_blocks, n_freq)
         ``N[i, j] = ||G_ij G_jj^-1||_2`` for ``i != j``, 0 on the diagonal;
         ``inf`` where ``G_jj`` is singular (smallest singular value below
-        ``L eps`` times the largest, or zero), and where ``G_ij G_jj^-1``
+        ``L eps`` times the largest, or zero, both as it is and once its rows
+        and then its columns are scaled by powers of two to largest entries
+        near 1: a block of channels in units far apart is regular), and where ``G_ij G_jj^-1``
         overflows float64 (a 1x1 block: ``|G_ij| / |G_jj|`` above about
         ``1.8e308``).
 
