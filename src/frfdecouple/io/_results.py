@@ -135,6 +135,11 @@ def _from_meta(meta: Any, p: Path) -> dict[str, Any]:
     if fmt == SETS_FORMAT:
         meta = _sets_as_result(meta, p)
         fmt = RESULT_FORMAT
+    if isinstance(fmt, str) and fmt.startswith("frfdecouple-block-result/"):
+        # (said only "is not a frfdecouple result file", with no hint where it is read)
+        raise ValueError(f"{str(p)!r} is a block result (format {fmt!r}), not a diagonal "
+                         "one: read it with load_block_decoupling; `frfdecouple decouple "
+                         "--blocks ... --transforms PREFIX` writes its transforms")
     if not isinstance(fmt, str) or not fmt.startswith("frfdecouple-result/"):
         raise ValueError(f"{str(p)!r} is not a frfdecouple result file (format {fmt!r}, "
                          f"expected {RESULT_FORMAT!r})")
@@ -318,13 +323,21 @@ def _transform_tables(dec: Any) -> dict[str, tuple[np.ndarray, list[str], list[s
     else:
         outputs, inputs = list(dec.outputs), list(dec.inputs)
     ch = [f"c{m + 1}" for m in range(Ty.shape[1])]
+    # the inverses that form the result's decoupled plant, where the result has them (a
+    # Decoupling, a block result, a loaded one: pinv for transforms of channels in comparable
+    # units, the same bits; for channels in units far apart the rescaled inverse, which pinv
+    # of the transform alone is not); else pinv
+    Py = np.asarray(dec.output_transform if hasattr(dec, "output_transform")
+                    else np.linalg.pinv(Ty), dtype=float)
+    Pu = np.asarray(dec.input_transform if hasattr(dec, "input_transform")
+                    else np.linalg.pinv(Tu), dtype=float)
     return {
         "Ty": (Ty, outputs, ch, "Ty (n_out x r): H ~ Ty diag(s) Tu; rows outputs, columns "
                "channels"),
         "Tu": (Tu, ch, inputs, "Tu (r x n_in); rows channels, columns inputs"),
-        "Ty_pinv": (np.linalg.pinv(Ty), ch, outputs, "pinv(Ty) (r x n_out): measured outputs "
+        "Ty_pinv": (Py, ch, outputs, "pinv(Ty) (r x n_out): measured outputs "
                     "-> decoupled measurements"),
-        "Tu_pinv": (np.linalg.pinv(Tu), inputs, ch, "pinv(Tu) (n_in x r): decoupled controller "
+        "Tu_pinv": (Pu, inputs, ch, "pinv(Tu) (n_in x r): decoupled controller "
                     "outputs -> actuator commands"),
     }
 
@@ -345,8 +358,11 @@ def export_transforms(dec: Any, prefix: str | os.PathLike[str], *, force: bool =
     Files ``<prefix>_Ty.csv``, ``<prefix>_Tu.csv`` and, with ``inverses``,
     ``<prefix>_Ty_pinv.csv`` (sensors -> decoupled measurements) and
     ``<prefix>_Tu_pinv.csv`` (decoupled controller outputs -> actuators), the
-    two a controller applies. Layout: a ``#`` comment line, a header row
-    (empty corner cell, then the column labels), then one row per matrix row
+    two a controller applies: the result's ``output_transform`` and
+    ``input_transform`` where it has them (the inverses that form its decoupled
+    plant, rescaled for channels in units far apart), else ``pinv``. Layout: a
+    ``#`` comment line, a header row (empty corner cell, then the column
+    labels), then one row per matrix row
     starting with its label; values with ``repr`` precision, so
     :func:`load_transforms` returns ``Ty``, ``Tu`` bit-identical.
 
