@@ -380,3 +380,23 @@ def test_criterion_values_of_an_array_is_a_type_error():
         criterion_values(np.ones((2, 2, 3)), "interaction_bound")
     with pytest.raises(TypeError, match="frf must be an FRF"):
         criterion_band_stats(np.ones((2, 2, 3)), "interaction_bound")
+
+
+def test_perron_roots_do_not_depend_on_the_rest_of_the_stack():
+    # was: a Noda solve that met one exactly singular s I - A sent the whole Noda stack to
+    # the power step, so a root's last digits depended on the other matrices (1486 of 2700
+    # sparse matrices differed from their root alone), and the 90th percentile of rho(|E|)
+    # in interaction_summary differed by 4e-13 from the one of interaction_bound
+    rng = np.random.default_rng(2)
+    A = rng.random((120, 4, 4)) * (rng.random((120, 4, 4)) < 0.35)
+    r = perron_root(A)
+    assert np.array_equal(r, [perron_root(a)[()] for a in A])
+    H = (rng.random((3, 3, 600)) < 0.3) * rng.standard_normal((3, 3, 600)) + np.eye(3)[:, :, None]
+    frf = one(H)
+    rho = interaction_bound(frf)
+    st = interaction_summary(frf).stats["interaction_bound"]
+    v = np.sort(rho)
+    pos = 0.9 * 599
+    lo = int(pos)
+    assert st.p90 == v[lo] + (v[lo + 1] - v[lo]) * (pos - lo)
+    assert st.median == np.median(rho) and st.max == rho.max()

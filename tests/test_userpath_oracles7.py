@@ -95,11 +95,17 @@ def _perron_root_oracle(A: Any, *, rtol: float = 1e-12, max_iter: int = 300) -> 
         near = (gap <= _NODA_BELOW * upper) & live
         if near.any():
             with np.errstate(all="ignore"):
+                D = upper[near, None, None] * eye - Ma[near]
                 try:
-                    y = np.linalg.solve(upper[near, None, None] * eye - Ma[near],
-                                        x[near, :, None])[:, :, 0]
+                    y = np.linalg.solve(D, x[near, :, None])[:, :, 0]
                 except np.linalg.LinAlgError:
-                    y = x[near]
+                    # session 15: the regular matrices solved, the singular ones keep the
+                    # power step (every matrix of the stack kept it before, so a root's last
+                    # digits depended on the other matrices of its stack)
+                    y = x[near].copy()
+                    reg = np.linalg.slogdet(D)[0] != 0
+                    if reg.any():
+                        y[reg] = np.linalg.solve(D[reg], x[near][reg][:, :, None])[:, :, 0]
             y = np.abs(y)
             bad = ~np.isfinite(y).all(axis=1)
             if bad.any():

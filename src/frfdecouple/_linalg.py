@@ -293,11 +293,11 @@ def _perron_root_stack(A: np.ndarray, top: np.ndarray, rtol: float,
         near = (gap <= _NODA_BELOW * upper) & live
         if near.any():
             with np.errstate(all="ignore"):
+                D = upper[near, None, None] * eye - Ma[near]
                 try:
-                    y = np.linalg.solve(upper[near, None, None] * eye - Ma[near],
-                                        x[near, :, None])[:, :, 0]
+                    y = np.linalg.solve(D, x[near, :, None])[:, :, 0]
                 except np.linalg.LinAlgError:
-                    y = x[near]
+                    y = _solve_regular(D, x[near])
             y = np.abs(y)
             bad = ~np.isfinite(y).all(axis=1)
             if bad.any():
@@ -309,6 +309,29 @@ def _perron_root_stack(A: np.ndarray, top: np.ndarray, rtol: float,
         if live.any():
             out[active[live]] = np.max(np.abs(np.linalg.eigvals(Ma[live])), axis=1)
     return np.asarray(out.reshape(batch) * unit)
+
+
+def _solve_regular(D: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``D^-1 b`` for the matrices of ``D`` ``(k, n, n)`` that are not exactly singular, ``b``
+    itself (the power step stands) for the others.
+
+    Called when the batched solve raised ``LinAlgError``: that used to send every matrix of
+    the Noda stack to the power step, so one singular ``s I - A`` (``s`` equal to the root in
+    floating point) changed the iterates, and the last digits of the roots, of the other
+    matrices of the stack (a root of ``interaction_bound`` differed by 5e-13 from the same
+    matrix's root in the stack of the summary statistics). The sign of ``slogdet`` is 0
+    exactly where the LU factorisation of the solve meets a zero pivot (the same
+    factorisation), so the regular ones are solved as the batched solve would have.
+    """
+    sign, _ = np.linalg.slogdet(D)
+    reg = sign != 0
+    y = b.copy()
+    if reg.any():
+        try:
+            y[reg] = np.linalg.solve(D[reg], b[reg][:, :, None])[:, :, 0]
+        except np.linalg.LinAlgError:  # not expected (the same factorisation): power steps
+            pass
+    return y
 
 
 def perron_bounds(A: Any, steps: int) -> tuple[np.ndarray, np.ndarray]:
