@@ -52,8 +52,7 @@ def test_the_inverse_properties_apply_and_a_saved_file_agree(tmp_path) -> None: 
         assert np.array_equal(other.decoupled.H, d.decoupled.H)
     G = np.einsum("ab,bcf,cd->adf", d.output_transform, frf.H, d.input_transform,
                   optimize=True)
-    assert np.array_equal(G, d.decoupled.H) or np.allclose(G, d.decoupled.H, rtol=1e-12,
-                                                           atol=0.0)
+    np.testing.assert_allclose(G, d.decoupled.H, rtol=1e-12, atol=0.0)
 
 
 def test_ordinary_block_transforms_keep_pinv() -> None:

@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["pow2_unit", "pow2_unit_outside", "SAFE_EXP"]
+__all__ = ["pow2_unit", "pow2_unit_outside", "pow2_equilibrate", "SAFE_EXP"]
 
 #: Magnitudes in ``[2^-SAFE_EXP, 2^SAFE_EXP]`` are safe for the sums of squares over the
 #: entries of the arrays this project forms (squares within ``2^+-500``): the callers of
@@ -54,3 +54,30 @@ def pow2_unit_outside(top: float, exp: float = SAFE_EXP) -> float:
         return 1.0
     return float(pow2_unit(np.float64(top)))
 
+
+
+def pow2_equilibrate(M: np.ndarray, *, columns_first: bool = False
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``M`` (a matrix, or a stack ``(..., n, m)``) with its rows, then its columns, divided by
+    the powers of two nearest their largest magnitudes (:func:`pow2_unit`; ``columns_first``:
+    the columns, then the rows): ``(Ms, dr, dc)``, ``Ms = M / dr[..., :, None] / dc[..., None,
+    :]`` exactly, so ``M = diag(dr) Ms diag(dc)``. Largest entries of every row and column
+    near 1 for a matrix whose rows and columns are in units apart: the scaling that tests
+    of regularity by singular values, and inverses, are made on.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> Ms, dr, dc = pow2_equilibrate(np.array([[1.0, 2.0], [3e8, 5e8]]))
+    >>> bool(np.abs(Ms).max() <= 2), dr.tolist() == [2.0, 2.0**29]
+    (True, True)
+    """
+    if columns_first:
+        dc = pow2_unit(M, axis=-2)
+        Mc = M / dc[..., None, :]
+        dr = pow2_unit(Mc, axis=-1)
+        return Mc / dr[..., :, None], dr, dc
+    dr = pow2_unit(M, axis=-1)
+    Mr = M / dr[..., :, None]
+    dc = pow2_unit(Mr, axis=-2)
+    return Mr / dc[..., None, :], dr, dc

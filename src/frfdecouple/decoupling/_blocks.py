@@ -834,7 +834,8 @@ def decouple_blocks(
         raise ValueError("the integrator removal and frequency weighting give zero weight to "
                          "every frequency of the fit band")
     Hb = frf.H[:, :, mask]
-    units = _unit_scalings(frf, band) if entry is None else None
+    plant_units = _unit_scalings(frf, band)  # the data's channels' units (None: comparable)
+    units = plant_units if entry is None else None
     # channels in units far apart: the balanced plant is fitted (see decouple)
     Hfit = Hb if units is None else balanced(Hb, units)
     X = stack_real_imag(Hfit * scalar)
@@ -875,7 +876,7 @@ def decouple_blocks(
                         # a weighted fit is not fitted balanced: for a plant in units far apart
                         # its units would count as lost directions (1e15 apart: "block 1
                         # carries 1"), so it is not judged
-                        check_negligible=entry is None or _unit_scalings(frf, band) is None)
+                        check_negligible=entry is None or plant_units is None)
 
 
 def apply_blocks(frf: Any, Ty: Any, Tu: Any, blocks: Sequence[int], *,

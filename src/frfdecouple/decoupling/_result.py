@@ -11,7 +11,7 @@ import numpy as np
 
 from .._errors import as_float_array, check_finite, warn
 from .._html import block, line_figure, matrix_table, table
-from .._scaling import SAFE_EXP, pow2_unit
+from .._scaling import SAFE_EXP, pow2_equilibrate, pow2_unit
 from .._version import __version__
 from ..data import FRF, _check_band, _coerce_frf
 from ..interaction import InteractionSummary, criterion_values
@@ -629,22 +629,17 @@ def transform_inverse(T: np.ndarray, cond: float | None = None) -> np.ndarray:
     """
     if T.shape[0] != T.shape[1]:
         return np.linalg.pinv(T)
-    r = pow2_unit(T, axis=1)
-    Te = T / r[:, None]
-    u = pow2_unit(Te, axis=0)
+    Te, r, u = pow2_equilibrate(T)  # rows, then columns
     if not (max(_spread(r), _spread(u)) > INVERSE_SPREAD
             or (_cond(T) if cond is None else cond) > INVERSE_COND):
         return np.linalg.pinv(T)
-    Te = Te / u[None, :]
     s = np.linalg.svd(Te, compute_uv=False)
     if not s[-1] > INVERSE_COND ** -1 * s[0]:
         # the rows' scaling first can hide columns in units apart (columns 1e50 smaller
         # than another, each with one entry on a row that another column dominates: scaled
         # by rows, that row's entries went to 1 and the columns' others stayed 1e-50, a
         # matrix singular to rounding); the columns first, then the rows, the better kept
-        u2 = pow2_unit(T, axis=0)
-        r2 = pow2_unit(T / u2[None, :], axis=1)
-        Te2 = T / u2[None, :] / r2[:, None]
+        Te2, r2, u2 = pow2_equilibrate(T, columns_first=True)
         s2 = np.linalg.svd(Te2, compute_uv=False)
         if s2[-1] * s[0] > s[-1] * s2[0]:  # a smaller condition number (NaN: not taken)
             Te, s, r, u = Te2, s2, r2, u2

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from .._errors import check_int
-from .._scaling import pow2_unit
+from .._scaling import pow2_equilibrate, pow2_unit
 from ..data._frf import FRF
 from ._measures import _finite_roots, _sqrt_product, _wide_matrices
 
@@ -140,11 +140,7 @@ def _graded_inverses(Gjj: np.ndarray, ok: np.ndarray, inv: np.ndarray, tol: floa
     rest = np.flatnonzero(~ok & np.isfinite(Gjj).all(axis=(1, 2)))
     if rest.size == 0:
         return
-    Gr = Gjj[rest]
-    dr = pow2_unit(Gr, axis=2)  # (n, L): each row's largest entry
-    Gs = Gr / dr[:, :, None]
-    dc = pow2_unit(Gs, axis=1)  # (n, L): each column's, after the rows
-    Gs = Gs / dc[:, None, :]
+    Gs, dr, dc = pow2_equilibrate(Gjj[rest])  # dr, dc (n, L): the rows', then the columns'
     sv = np.linalg.svd(Gs, compute_uv=False)
     good = sv[:, -1] > tol * sv[:, 0]
     if not good.any():

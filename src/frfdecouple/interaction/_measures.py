@@ -19,7 +19,7 @@ import numpy as np
 
 from .._errors import warn
 from .._linalg import _balanced, perron_root_unchecked, relative_gain_stack
-from .._scaling import pow2_unit
+from .._scaling import pow2_equilibrate, pow2_unit
 from ..data import FRF, _check_band, _coerce_frf
 
 __all__ = [
@@ -232,9 +232,7 @@ def _rga_equilibrated(G: np.ndarray, out: np.ndarray, ok: np.ndarray) -> None:
     that the test refused are computed again (the others keep their bits).
     """
     bad = np.flatnonzero(~ok)
-    Gb = G[bad]
-    Gb = Gb / pow2_unit(Gb, axis=2)[:, :, None]  # rows
-    Gb = Gb / pow2_unit(Gb, axis=1)[:, None, :]  # then columns
+    Gb, _, _ = pow2_equilibrate(G[bad])  # rows, then columns
     lam, regular = relative_gain_stack(Gb)
     regular &= np.isfinite(lam).all(axis=(1, 2))
     if regular.any():
