@@ -15,10 +15,11 @@ from __future__ import annotations
 import importlib.util
 import os
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import pytest
 
@@ -61,16 +62,85 @@ def _pinned_module() -> Any:
     return module
 
 
+#: Seconds a page's child process may take before it is killed and its test fails.
+TIMEOUT = 1800
+
+
+class _Early(NamedTuple):
+    """A page run started at the start of the session (:func:`start_early`)."""
+
+    proc: subprocess.Popen[bytes]
+    out: Path
+    log: Path
+
+
+#: The page runs :func:`start_early` started, by script; :func:`run_script` collects them.
+_EARLY: dict[Path, _Early] = {}
+
+
+def _command(script: Path, out: Path) -> list[str]:
+    return [sys.executable, "-c", _CHILD, str(script), str(out)]
+
+
+def _env() -> dict[str, str]:
+    return {**os.environ, **_pinned_module().PINNED_ENV}
+
+
+def _page_path(script: Path, returncode: int, stdout: str, stderr: str) -> Path:
+    if returncode != 0:
+        raise RuntimeError(f"{script.name} failed ({returncode}):\n{stderr[-4000:]}")
+    return Path(stdout.strip().splitlines()[-1])
+
+
+def start_early(scripts: list[Path], folder: Path) -> None:
+    """Start each page script's child process now, each writing into its own subfolder of
+    ``folder``, so that the pages (single-threaded, about three minutes in all) run beside
+    the rest of the suite instead of after it (``tests/conftest.py`` calls this once the
+    tests are collected). :func:`run_script` waits for them; :func:`stop_early` kills what
+    is left at the end of the session."""
+    for k, script in enumerate(scripts):
+        if script in _EARLY:
+            continue
+        out = folder / f"{k}-{script.stem}"
+        out.mkdir(parents=True)
+        log = folder / f"{k}-{script.stem}.log"
+        with open(log, "wb") as err:
+            proc = subprocess.Popen(_command(script, out), env=_env(), stdout=subprocess.PIPE,
+                                    stderr=err)
+        _EARLY[script] = _Early(proc, out, log)
+
+
+def stop_early() -> None:
+    """Kill the early page runs still running (a session stopped before it needed them)."""
+    while _EARLY:
+        _, early = _EARLY.popitem()
+        if early.proc.poll() is None:
+            early.proc.kill()
+        early.proc.communicate()
+
+
 def run_script(script: Path, out: Path) -> Path:
     """Run ``script``'s ``main(out)`` in a child process under the pages' pinned numerics
     (``examples/_pinned.py``: they must be set before numpy is imported, and this process
-    has imported it); the page's path."""
-    env = {**os.environ, **_pinned_module().PINNED_ENV}
-    proc = subprocess.run([sys.executable, "-c", _CHILD, str(script), str(out)], env=env,
-                          capture_output=True, text=True, timeout=1800, check=False)
-    if proc.returncode != 0:
-        raise RuntimeError(f"{script.name} failed ({proc.returncode}):\n{proc.stderr[-4000:]}")
-    return Path(proc.stdout.strip().splitlines()[-1])
+    has imported it); the page's path.
+
+    Where :func:`start_early` has started the script, this waits for that run and copies
+    what it wrote into ``out``: the same child, the same command, the same bits."""
+    early = _EARLY.pop(script, None)
+    if early is None:
+        proc = subprocess.run(_command(script, out), env=_env(), capture_output=True,
+                              text=True, timeout=TIMEOUT, check=False)
+        return _page_path(script, proc.returncode, proc.stdout, proc.stderr)
+    try:
+        stdout, _ = early.proc.communicate(timeout=TIMEOUT)
+    except subprocess.TimeoutExpired:
+        early.proc.kill()
+        early.proc.communicate()
+        raise
+    page = _page_path(script, early.proc.returncode, stdout.decode(),
+                      early.log.read_text(encoding="utf-8", errors="replace"))
+    shutil.copytree(early.out, out, dirs_exist_ok=True)
+    return out / page.relative_to(early.out)
 
 
 def assert_same_numbers(page: Path, fresh: str, script: Path, min_numbers: int) -> None:

@@ -34,6 +34,43 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
             item.add_marker(pytest.mark.slow)
 
 
+#: The folder of the early page runs (``pytest_collection_finish``), removed at the end.
+_PAGES_FOLDER = pytest.StashKey[Path]()
+
+
+def pytest_collection_finish(session: pytest.Session) -> None:
+    """Start the page runs of the selected drift tests now (``tests/_pages.py``).
+
+    A page test module reads its page from ``run_script(SCRIPT, ...)``; each page is a
+    single-threaded child process of up to a minute and more, so they run beside the rest
+    of the suite and their tests collect them."""
+    import _pages
+
+    scripts: list[Path] = []
+    for item in session.items:
+        module = getattr(item, "module", None)
+        script = getattr(module, "SCRIPT", None)
+        if getattr(module, "run_script", None) is _pages.run_script and script not in scripts:
+            scripts.append(script)
+    if scripts and not session.config.option.collectonly:
+        import tempfile
+
+        folder = Path(tempfile.mkdtemp(prefix="frfdecouple-pages-"))
+        session.config.stash[_PAGES_FOLDER] = folder
+        _pages.start_early(scripts, folder)
+
+
+def pytest_sessionfinish(session: pytest.Session) -> None:
+    import shutil
+
+    import _pages
+
+    _pages.stop_early()
+    folder = session.config.stash.get(_PAGES_FOLDER, None)
+    if folder is not None:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
 class CLIResult(NamedTuple):
     """What one CLI call did; unpacks as ``code, out, err``."""
 

@@ -174,3 +174,17 @@ def test_report_comparison_numbers_are_the_librarys():
         assert cells[7] == format(r.cond_Ty, ".3g") and cells[8] == format(r.cond_Tu, ".3g")
     # the data section's names are escaped, never raw
     assert "a<b" not in page and "a&lt;b" in page and "y&amp;z" in page
+
+
+@pytest.mark.parametrize("labels, legend", [
+    ([None], []),  # "No artists with labels found to put in legend"
+    (["_hidden"], []),  # matplotlib never lists a name that starts with '_'
+    ([None, "b"], ["b"]),
+    (["a", "b"], ["a", "b"]),
+])
+def test_bode_legend_only_for_labels_that_name_a_line(labels, legend):
+    frfs = [FRF(F, H), FRF(F, 2 * H)][:len(labels)]
+    p = plot_bode_matrix(frfs, labels=labels)
+    _draw(p)
+    box = p.figure.axes[0].get_legend()
+    assert ([t.get_text() for t in box.get_texts()] if box is not None else []) == legend

@@ -213,7 +213,9 @@ def plot_bode_matrix(
                     axes[2 * i + 1, j].grid(True, which=grid_which, alpha=0.3)
         for j in range(n_in):
             axes[-1, j].set_xlabel("frequency [Hz]")
-        if labels is not None:
+        # a legend only where a label names a line: matplotlib warns for labels=[None] or
+        # names that start with '_', which it never lists
+        if labels is not None and axes[0, 0].get_legend_handles_labels()[1]:
             axes[0, 0].legend(fontsize=7, loc="best")
         if title:
             fig.suptitle(title)
