@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import math
 import os
 import time
@@ -80,12 +81,35 @@ def register_method(name: str, func: MethodFunc) -> None:
 
     ``func(frf, *, band, at, options)`` must return a
     :class:`~frfdecouple.Decoupling`; ``options`` is the ``decouple_options``
-    passed to :func:`compare` (possibly empty).
+    passed to :func:`compare` (possibly empty; keys the built-in ``"tensor"`` and
+    ``"robust"`` do not take reach a registered method unchecked).
+
+    Raises
+    ------
+    TypeError
+        For a name that is not a non-empty string, or ``func`` that is not callable or
+        cannot be called as ``func(frf, band=..., at=..., options=...)``.
+    ValueError
+        For a name with leading or trailing white space, a comma, or characters that do
+        not print (a line break split the table and the CSV).
     """
     if not isinstance(name, str) or not name:
         raise TypeError(f"name must be a non-empty string, got {name!r}")
+    if name != name.strip() or not name.isprintable() or "," in name:
+        raise ValueError(f"method name must be printable text without leading or trailing "
+                         f"white space or commas (it heads a row of the table), got {name!r}")
     if not callable(func):
         raise TypeError(f"func must be callable, got {type(func).__name__}")
+    try:
+        sig = inspect.signature(func)
+    except (TypeError, ValueError):  # some builtins have none: checked when called
+        sig = None
+    if sig is not None:
+        try:
+            sig.bind(None, band=None, at=0.0, options={})
+        except TypeError:
+            raise TypeError(f"func must accept (frf, *, band, at, options), as compare calls "
+                            f"it; {name!r} has the signature {sig}") from None
     METHODS[name] = func
 
 
@@ -338,6 +362,40 @@ def _default_at(frf: FRF, band: tuple[float, float] | None) -> float:
     return float(f[np.argmin(np.abs(f - centre))])
 
 
+def _first_line(exc: BaseException) -> str:
+    """The first non-blank line of an error's message, or its type's name (a ValueError
+    without a message raised IndexError on ``str(exc).splitlines()[0]``)."""
+    lines = str(exc).splitlines()
+    if lines and lines[0].strip():
+        return lines[0]  # as it was
+    for text in lines:
+        if text.strip():
+            return text.strip()
+    return type(exc).__name__
+
+
+def _decouple_keys() -> tuple[str, ...]:
+    """The keyword arguments of :func:`~frfdecouple.decouple` that ``decouple_options`` may
+    hold (not ``frf``, not ``band``, not the deprecated ``method``: it is ``solver``)."""
+    return tuple(p for p in inspect.signature(decouple).parameters
+                 if p not in ("frf", "band", "method"))
+
+
+def _check_option_keys(opts: Mapping[str, Any], methods: Sequence[str]) -> None:
+    """An unknown ``decouple_options`` key, named, when a built-in fitted method would pass
+    it on: ``"tensor"`` raised decouple()'s "unexpected keyword argument", which did not say
+    where it came from, and ``"robust"`` failed its row. Registered methods get the options
+    as they are (they may read keys of their own)."""
+    fitted = [m for m in methods if METHODS[m] in (_tensor, _robust)]
+    if not fitted:
+        return
+    allowed = _decouple_keys()
+    unknown = sorted(k for k in opts if k not in allowed)
+    if unknown:
+        raise ValueError(f"unknown decouple_options {unknown} (passed to {', '.join(fitted)}); "
+                         f"allowed: {list(allowed)}")
+
+
 def compare(
     frf: Any,
     *,
@@ -384,11 +442,15 @@ def compare(
     ------
     ValueError
         For an unknown method or criterion, an empty or duplicated method list,
-        ``band`` inside ``decouple_options``, a band outside the data, or
-        ``at`` outside the data.
+        ``band`` inside ``decouple_options``, a ``decouple_options`` key that
+        :func:`~frfdecouple.decouple` does not take when ``"tensor"`` or ``"robust"``
+        is compared (the message names it and lists the allowed keys), a band outside
+        the data, or ``at`` outside the data.
     TypeError
         For ``frf`` that is not an FRF (or python-control FRD), ``methods`` that is
-        not a sequence of names, or ``decouple_options`` that is not a mapping.
+        not a sequence of names, a criterion that is not a string,
+        ``decouple_options`` that is not a mapping, or a registered method that
+        returns no :class:`~frfdecouple.Decoupling`.
 
     Notes
     -----
@@ -424,11 +486,17 @@ def compare(
                         ) from None
     if not methods:
         raise ValueError("methods must name at least one method, got an empty sequence")
+    if not all(isinstance(m, str) for m in methods):  # (a list of lists: "unhashable type")
+        raise TypeError(f"methods must be a sequence of method names (strings), got "
+                        f"{list(methods)!r}")
     unknown = [m for m in methods if m not in METHODS]
     if unknown:
         raise ValueError(f"unknown method(s) {unknown}; allowed: {sorted(METHODS)}")
     if len(set(methods)) != len(methods):
         raise ValueError(f"methods must not repeat a name, got {list(methods)}")
+    if not isinstance(criterion, str):  # (a list raised "unhashable type: 'list'")
+        raise TypeError(f"criterion must be a string, one of {list(MEASURES)}, got "
+                        f"{type(criterion).__name__}")
     if criterion not in MEASURES:
         raise ValueError(f"criterion must be one of {list(MEASURES)}, got {criterion!r}")
     if decouple_options is not None and not isinstance(decouple_options, Mapping):
@@ -438,6 +506,7 @@ def compare(
     opts = solver_options(decouple_options or {}, "decouple_options")
     if "band" in opts:
         raise ValueError("pass band to compare(band=...), not inside decouple_options")
+    _check_option_keys(opts, methods)
     if band is not None:
         band = _check_band(frf, band)
     if at is None:
@@ -467,9 +536,12 @@ def compare(
             except ValueError as exc:
                 seconds = time.perf_counter() - t0
                 rows.append(ComparisonRow(name, None, float("nan"), float("nan"), float("nan"),
-                                          seconds, error=str(exc).splitlines()[0]))
+                                          seconds, error=_first_line(exc)))
                 continue
             seconds = time.perf_counter() - t0
+            if not isinstance(dec, Decoupling):  # (an AttributeError on .decoupled)
+                raise TypeError(f"method {name!r} returned {type(dec).__name__}, not a "
+                                "Decoupling (see register_method)")
             summary = interaction_summary(dec.decoupled, band, _quiet=True)
         texts = list(dec.diagnostics.warnings)
         for w in caught:

@@ -47,7 +47,8 @@ def real_approximation(M: Any) -> np.ndarray:
     Raises
     ------
     ValueError
-        When ``M`` is not 2-D or holds NaN/Inf.
+        When ``M`` is not 2-D or holds NaN/Inf, or when ``R`` would exceed the float
+        range (entries of ``M`` with both parts near 1.7e308).
     TypeError
         When ``M`` is not numeric.
 
@@ -83,7 +84,17 @@ def real_approximation(M: Any) -> np.ndarray:
     theta = 0.5 * np.arctan2(2.0 * ab, aa - bb)
     # exact real rows keep theta = 0 (arctan2(0, +x) = 0); guard rounding
     theta = np.where(np.all(b == 0, axis=1), 0.0, theta)
-    R = np.real(np.exp(-1j * theta)[:, None] * A)
+    with np.errstate(over="ignore", invalid="ignore"):
+        R = np.real(np.exp(-1j * theta)[:, None] * A)
+    if not np.all(np.isfinite(R)):
+        # |R_ij| can reach |M_ij|, which exceeds the float range for entries near 1.7e308 in
+        # both parts (the complex product raised an overflow RuntimeWarning and gave inf)
+        row = int(np.argwhere(~np.isfinite(R))[0, 0])
+        top = float(np.max(np.maximum(np.abs(A[row].real), np.abs(A[row].imag))))
+        raise ValueError(
+            f"the real approximation of M overflows the float range (row {row}: parts up to "
+            f"{top:.3g}); scale M down before use"
+        )
     return np.asarray(R, dtype=float)
 
 

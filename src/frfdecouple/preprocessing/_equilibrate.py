@@ -14,8 +14,10 @@ __all__ = ["equilibrate"]
 #: Root mean squares of magnitudes in ``(_RMS_SAFE_MIN, _RMS_SAFE_MAX)`` (or 0) come from
 #: squares that neither overflow nor reach the subnormal range; others are recomputed
 #: scaled (:func:`equilibrate`).
-_RMS_SAFE_MIN = 2.0**-500
-_RMS_SAFE_MAX = 2.0**500
+#: (float64 scalars: a Python float was cast to the dtype of float32 or float16 data, which
+#: overflowed with a RuntimeWarning)
+_RMS_SAFE_MIN = np.float64(2.0**-500)
+_RMS_SAFE_MAX = np.float64(2.0**500)
 
 
 def equilibrate(H: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -39,6 +41,14 @@ def equilibrate(H: Any) -> tuple[np.ndarray, np.ndarray]:
     d_in : ndarray, shape (n_in,)
         Positive scalings (ones for an all-zero plant).
 
+    Raises
+    ------
+    TypeError
+        For ``H`` that is not numeric.
+    ValueError
+        For ``H`` that is not 3-D, has an empty axis or holds NaN/Inf, or whose balancing
+        scalings are no floats (entries some 600 decades apart).
+
     Examples
     --------
     >>> import numpy as np
@@ -59,7 +69,7 @@ def equilibrate(H: Any) -> tuple[np.ndarray, np.ndarray]:
         # squares beyond the float range (|H| above about 1e154, or below 1e-151 where they
         # lose digits or vanish): each entry's RMS over an exact power of two near its
         # largest magnitude (exact scaling: the same value the squares would give)
-        unit = pow2_unit(mag, axis=2)
+        unit = pow2_unit(mag.astype(np.float64, copy=False), axis=2)  # (exp2 of float32)
         M = np.sqrt(np.mean((mag / unit[:, :, None]) ** 2, axis=2)) * unit
     pos = np.argwhere(M > 0)
     if pos.size == 0:
@@ -72,7 +82,18 @@ def equilibrate(H: Any) -> tuple[np.ndarray, np.ndarray]:
     # (1e-15 of the largest singular value) can keep its rounding (2e-15 relative at 64 x 64)
     # and blow the solution up to exp overflow: cut at max(D.shape) eps, as lstsq does
     x = np.linalg.pinv(D, rcond=max(D.shape) * np.finfo(float).eps) @ y
-    return np.exp(x[:n_out]), np.exp(x[n_out:])
+    with np.errstate(over="ignore", under="ignore"):
+        d_out, d_in = np.exp(x[:n_out]), np.exp(x[n_out:])
+    if not (np.all(np.isfinite(d_out) & (d_out > 0)) and np.all(np.isfinite(d_in) & (d_in > 0))):
+        # entries more than about 1e600 apart: the balancing factors themselves (e^733 and
+        # beyond) are no floats; exp overflowed with a RuntimeWarning to inf (or to 0)
+        raise ValueError(
+            "equilibrate: the scalings that balance H lie beyond the float range (factors up "
+            f"to e^{np.max(np.abs(x)):.0f}: its RMS magnitudes span "
+            f"{np.log10(M[M > 0].max()) - np.log10(M[M > 0].min()):.0f} decades); rescale its "
+            "channels to comparable units first"
+        )
+    return d_out, d_in
 
 
 def _checked_plant(H: Any) -> np.ndarray:

@@ -135,6 +135,70 @@ def _magnitudes(H: np.ndarray) -> np.ndarray:
     return mag if unit == 1.0 else mag / unit
 
 
+#: Norms below this (0 included) may come from squares that lost digits or vanished: they
+#: are recomputed over an exact power of two (:func:`_rescued`).
+_SQUARES_MIN = 2.0**-500
+#: Per-slice scales (a slice or row norm, a floor) at least this give weights ``1 / scale``
+#: that are floats; below it the weights are checked (:func:`_refuse_beyond_range`).
+_SCALE_MIN = 2.0**-1000
+
+
+def _rescued(x: np.ndarray, norm: np.ndarray, axis: tuple[int, ...] | int,
+             mean: bool = False) -> np.ndarray:
+    """``norm`` (``sqrt`` of the sum, or the ``mean``, of ``x**2`` over ``axis``) with its
+    values below :data:`_SQUARES_MIN` recomputed over the power of two nearest each group's
+    largest entry, so they neither lose digits nor vanish (a slice 1e-170 below the largest
+    of its plant had norm 0 and weight 0). Values above keep their bits (not touched)."""
+    small = ~(norm >= _SQUARES_MIN)
+    if not small.any():
+        return norm
+    top = np.max(x, axis=axis, keepdims=True)
+    unit = np.where(top > 0, np.exp2(np.clip(np.round(np.log2(np.where(top > 0, top, 1.0))),
+                                             -1000, 1000)), 1.0)
+    sq = (x / unit) ** 2
+    red = np.mean(sq, axis=axis) if mean else np.sum(sq, axis=axis)
+    new = np.sqrt(red) * np.squeeze(unit, axis=axis)
+    out = np.array(norm, dtype=float, copy=True)
+    out[small] = new[small]
+    return out
+
+
+def _refuse_beyond_range(name: str, frf: FRF, zero: np.ndarray, W: np.ndarray) -> None:
+    """Refuse weights that are no floats: ``W`` (per slice, per row or per entry, frequency
+    last) not finite, or a frequency slice (``zero`` of shape ``(n_freq,)``) or an output row
+    of one (``(n_out, n_freq)``) of zero scale that holds data. Its magnitudes then lie more
+    than the float range below the largest of the plant, and its weight ``1 / |H|`` came
+    out 0 (that data silently unweighted) or inf with an overflow RuntimeWarning. All-zero
+    slices and rows keep their documented weight 0. Called only where a scale was below
+    :data:`_SCALE_MIN`: ordinary data are not looked at twice."""
+    bad = ~np.isfinite(W)
+    k_bad = np.flatnonzero(np.any(bad, axis=tuple(range(bad.ndim - 1)))) if bad.ndim > 1 \
+        else np.flatnonzero(bad)
+    if k_bad.size == 0 and zero.any():
+        H = np.asarray(frf.H)
+        if zero.ndim == 1:
+            data = np.zeros(zero.shape, dtype=bool)
+            data[zero] = np.any(H[:, :, zero] != 0, axis=(0, 1))
+        else:
+            data = zero & np.any(H != 0, axis=1)
+        k_bad = np.flatnonzero(np.any(data, axis=0) if data.ndim > 1 else data)
+    if k_bad.size:
+        k = int(k_bad[0])
+        H = np.asarray(frf.H)
+        part = np.maximum(np.abs(H.real), np.abs(H.imag))  # (|H| of 1e308 + 1e308j is inf)
+        here = part[:, :, k][part[:, :, k] > 0]
+        where = ("its neighbours lie far" if here.size == 0 else  # (smoothed into a zero slice)
+                 f"an entry lies {np.log10(float(part.max())) - np.log10(float(here.min())):.0f}"
+                 " decades")
+        raise ValueError(
+            f"weighting strategy {name!r}: |H| spans too many decades for its weights (at "
+            f"{float(frf.freq[k]):g} Hz {where} below the largest; "
+            "the weights 1 / |H| are formed in one "
+            "scale, which holds about 300 decades); band the data (frf.band(...)), rescale "
+            "its channels, or use 'none'"
+        )
+
+
 def _slice_weights(mag: np.ndarray) -> np.ndarray:
     """The ``"slice"`` weight of every frequency, ``(n_freq,)``, from ``|H|``, normalised.
 
@@ -142,8 +206,30 @@ def _slice_weights(mag: np.ndarray) -> np.ndarray:
     them broadcast to every entry: each weight repeated ``n_out n_in`` times has the same
     two middle values, so the same median and bit for bit the same weights.
     """
-    norm = np.sqrt(np.sum(mag**2, axis=(0, 1)))
-    with np.errstate(divide="ignore"):
+    norm = _slice_norms(mag)
+    return _slice_weights_of(norm)
+
+
+def _checked_slice_weights(frf: FRF, mag: np.ndarray) -> np.ndarray:
+    """:func:`_slice_weights` of ``frf`` (``mag`` its :func:`_magnitudes`), refused where a
+    slice's norm is too small for its weight to be a float (:func:`_refuse_beyond_range`)."""
+    norm = _slice_norms(mag)
+    w = _slice_weights_of(norm)
+    if not np.all(norm >= _SCALE_MIN):
+        _refuse_beyond_range("slice", frf, norm == 0, w)
+    return w
+
+
+def _slice_norms(mag: np.ndarray) -> np.ndarray:
+    """The Frobenius norm of every frequency slice of ``|H|``, ``(n_freq,)`` (small ones
+    :func:`_rescued`)."""
+    return _rescued(mag, np.asarray(np.sqrt(np.sum(mag**2, axis=(0, 1)))), (0, 1))
+
+
+def _slice_weights_of(norm: np.ndarray) -> np.ndarray:
+    """:func:`_slice_weights` from the slice norms (not finite for a norm near the smallest
+    floats: see :func:`_refuse_beyond_range`)."""
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
         w = np.where(norm > 0, 1.0 / np.where(norm > 0, norm, 1.0), 0.0)
     pos = w[w > 0]
     if pos.size:
@@ -282,20 +368,28 @@ def strategy_weights(
     if name == "none":
         return np.ones(H.shape)
     if name == "slice":
-        return np.broadcast_to(_slice_weights(mag), H.shape).copy()
+        return np.broadcast_to(_checked_slice_weights(frf, mag), H.shape).copy()
     if name == "relative":
         fl = RELATIVE_FLOOR if floor is None else floor
         m = _smooth_log(frf.freq, mag, window)
         del mag
-        rms = np.sqrt(np.mean(m**2, axis=(0, 1)))
+        rms = _rescued(m, np.sqrt(np.mean(m**2, axis=(0, 1))), (0, 1), mean=True)
+        # every weight is at most 1 / (fl rms) of its slice: a float unless fl rms is tiny
+        tiny = not np.all(fl * rms >= _SCALE_MIN)
         # the same operations as 1 / max(m, floor rms) where positive, 0 elsewhere, in place
         # of the smoothed magnitudes (a new array) and into one output: bit for bit the
         # weights of the where/where/divide formula, three passes over the data fewer
         den = np.maximum(m, fl * rms, out=m)
         W = np.zeros_like(den)
-        np.divide(1.0, den, out=W, where=den > 0)
+        with np.errstate(over="ignore"):
+            np.divide(1.0, den, out=W, where=den > 0)
         del den, m
-        return _normalised(W, in_place=True)
+        if not tiny:
+            return _normalised(W, in_place=True)
+        with np.errstate(over="ignore", invalid="ignore"):
+            W = _normalised(W, in_place=True)
+        _refuse_beyond_range(name, frf, rms == 0, W)
+        return W
     if name == "std":
         if frf.std is None:
             raise ValueError(
@@ -327,10 +421,16 @@ def strategy_weights(
         )
     g = np.clip(np.asarray(frf.coherence, dtype=float), 0.0, COHERENCE_MAX)
     snr = np.sqrt(g / (1.0 - g))  # (n_out, n_freq)
-    row = np.sqrt(np.sum(mag**2, axis=1))  # (n_out, n_freq)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    row = _rescued(mag, np.sqrt(np.sum(mag**2, axis=1)), 1)  # (n_out, n_freq)
+    # the weights are at most COHERENCE_MAX-capped sqrt(SNR) <= 100 over the row norm
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         w = np.where(row > 0, snr / np.where(row > 0, row, 1.0), 0.0)
-    return _normalised(np.broadcast_to(w[:, None, :], H.shape).copy())
+    if np.all(row >= _SCALE_MIN):  # weights at most 100 / row: floats
+        return _normalised(np.broadcast_to(w[:, None, :], H.shape).copy())
+    with np.errstate(over="ignore", invalid="ignore"):
+        W = _normalised(np.broadcast_to(w[:, None, :], H.shape).copy())
+    _refuse_beyond_range(name, frf, row == 0, W)
+    return W
 
 
 
@@ -344,7 +444,7 @@ def slice_weighting(frf: FRF, base: Callable[[np.ndarray], Any] | None
     keeps the weighted fit compressible, unlike per-entry weights.
     """
     # the weights of strategy_weights(frf, "slice") without broadcasting them to every entry
-    w = _slice_weights(_magnitudes(np.asarray(frf.H)))
+    w = _checked_slice_weights(frf, _magnitudes(np.asarray(frf.H)))
     freq = np.asarray(frf.freq)
 
     def weighting(f: np.ndarray) -> np.ndarray:

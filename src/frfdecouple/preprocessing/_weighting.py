@@ -93,6 +93,7 @@ class Butterworth:
 def frequency_weight(freq: np.ndarray, weighting: Butterworth | Callable[[np.ndarray], Any] | None,
                      ) -> np.ndarray:
     """Evaluate a per-frequency weighting on ``freq``; validated real non-negative ``(n_freq,)``."""
+    freq = as_float_array(freq, "freq")  # a list raised AttributeError ('shape')
     if weighting is None:
         return np.ones_like(freq)
     if not callable(weighting):
@@ -100,7 +101,18 @@ def frequency_weight(freq: np.ndarray, weighting: Butterworth | Callable[[np.nda
             f"weighting must be a Butterworth(...) or a callable f_hz -> weight, got "
             f"{type(weighting).__name__}"
         )
-    w = np.asarray(weighting(freq))
+    if freq.size == 0:  # (the message below named freq[0]: an IndexError)
+        raise ValueError("freq must not be empty: a weighting weights the frequencies of data")
+    ret = weighting(freq)
+    w = np.asarray(ret)
+    if w.dtype == object or not (np.issubdtype(w.dtype, np.number)
+                                 or np.issubdtype(w.dtype, np.bool_)):
+        # None became NaN weights ("non-finite"), an object array "got shape (n,)" for
+        # shape (n,)
+        what = type(ret).__name__ + (f" of dtype {w.dtype}" if isinstance(ret, np.ndarray)
+                                     else "")
+        raise TypeError(f"weighting must return real numbers, one weight per frequency, got "
+                        f"{what}")
     if np.iscomplexobj(w):
         w = np.abs(w)
     try:
@@ -137,6 +149,7 @@ def integrator_factor(freq: np.ndarray, p: int) -> np.ndarray:
     """
     p = check_int(p, "integrator", minimum=-4, maximum=4)
     freq = as_float_array(freq, "freq")  # a list raised "can't multiply sequence by complex"
+    check_finite(freq, "freq")
     s = 2j * np.pi * freq
     if p < 0 and np.any(freq == 0):
         raise ValueError(
@@ -145,7 +158,17 @@ def integrator_factor(freq: np.ndarray, p: int) -> np.ndarray:
         )
     if p == 0:
         return np.ones_like(s)
-    return s**p
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        out = s**p
+    if not np.all(np.isfinite(out)):
+        # frequencies near 1e77 Hz and beyond for p = 4 (or near 1e-78 Hz for p = -4): the
+        # factor is no float (it overflowed with a RuntimeWarning to inf or NaN)
+        bad = float(freq.ravel()[np.argmax(~np.isfinite(out))])
+        raise ValueError(
+            f"integrator={p}: (j 2 pi f)^{p} leaves the float range at f = {bad:g} Hz; use a "
+            "smaller |integrator| or express the frequencies in other units"
+        )
+    return out
 
 
 def stack_real_imag(H: Any) -> np.ndarray:
@@ -170,10 +193,20 @@ def stack_real_imag(H: Any) -> np.ndarray:
 
 
 def unstack_real_imag(C: np.ndarray, n_freq: int) -> np.ndarray:
-    """Undo the stacking on a frequency factor: ``(2 n_freq, r)`` -> complex ``(n_freq, r)``."""
+    """Undo the stacking on a frequency factor: ``(2 n_freq, r)`` -> complex ``(n_freq, r)``.
+
+    Exact: ``unstack_real_imag`` of the stacked parts gives every bit of the complex values
+    back (signed zeros and non-finite parts included).
+    """
     n_freq = check_int(n_freq, "n_freq", minimum=0)
     C = as_float_array(C, "C")
     if C.ndim == 0 or C.shape[0] != 2 * n_freq:
         raise ValueError(f"C must have 2 n_freq = {2 * n_freq} rows (the real parts, then the "
                          f"imaginary parts), got shape {C.shape}")
-    return C[:n_freq] + 1j * C[n_freq:2 * n_freq]
+    # the parts written as they are: C[:n] + 1j * C[n:] formed 1j * C[n:] as a complex
+    # product, which turned an infinite imaginary part into a NaN real part (0 * inf) and
+    # lost the sign of a zero, so the round trip with stack_real_imag was not exact
+    out = np.empty(C[:n_freq].shape, dtype=np.complex128)
+    out.real = C[:n_freq]
+    out.imag = C[n_freq:2 * n_freq]
+    return out

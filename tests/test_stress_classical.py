@@ -1,0 +1,328 @@
+"""Adversarial checks of the classical decouplers, the preprocessing helpers and compare().
+
+Known answers (a static plant, a real ``Ty diag(s) Tu`` at its real frequency, the ALIGN
+phase against a brute-force minimiser) and the edges that once escaped as internal
+errors or RuntimeWarnings: unit ranges beyond the float range, non-finite or empty inputs,
+a registered method that misbehaves, an unknown ``decouple_options`` key.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from frfdecouple import (
+    FRF,
+    apply,
+    compare,
+    interaction_bound,
+    real_approximation,
+    static_decouple,
+    svd_decouple,
+)
+from frfdecouple.analysis import _compare
+from frfdecouple.preprocessing import (
+    Butterworth,
+    equilibrate,
+    frequency_weight,
+    integrator_factor,
+    stack_real_imag,
+    strategy_weights,
+    unstack_real_imag,
+)
+
+
+def _static_plant(seed: int = 0, n: int = 3, n_freq: int = 12) -> tuple[FRF, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    A = np.eye(n) + 0.5 * rng.standard_normal((n, n))
+    f = np.linspace(1.0, 12.0, n_freq)
+    return FRF(f, np.repeat(A[:, :, None], n_freq, axis=2).astype(complex)), A
+
+
+@pytest.fixture
+def registry(monkeypatch):
+    """compare's registry, restored after the test (register_method writes to it)."""
+    monkeypatch.setattr(_compare, "METHODS", dict(_compare.METHODS))
+    return _compare.METHODS
+
+
+# -- known answers ---------------------------------------------------------------------------
+@pytest.mark.parametrize("seed", [0, 1])
+def test_static_decouple_of_a_static_plant_is_its_inverse(seed):
+    frf, A = _static_plant(seed)
+    d = static_decouple(frf, at=5.0)
+    G = d.decoupled.H
+    # H Tu^-1 is diagonal at every frequency: A inv(A) up to the row scaling of Tu
+    off = G - np.einsum("ij,ijf->ijf", np.eye(3), G, optimize=True)
+    assert np.max(np.abs(off)) < 1e-13 * np.max(np.abs(G))
+    assert np.max(interaction_bound(d.decoupled)) < 1e-13
+    assert d.options["at_used"] == 5.0
+
+
+def test_svd_decouple_diagonalises_a_real_non_orthogonal_plant_at_its_frequency():
+    """``Ty diag(s(f)) Tu`` with real non-orthogonal factors, ``s`` real at 0 Hz: ``H(0)`` is
+    real, so the SVD decoupler gives ``U^T H(0) V = diag(sigma)``, diagonal at 0 Hz only."""
+    rng = np.random.default_rng(4)
+    Ty = np.eye(3) + 0.6 * rng.standard_normal((3, 3))
+    Tu = np.eye(3) + 0.6 * rng.standard_normal((3, 3))
+    f = np.linspace(0.0, 40.0, 41)
+    S = np.stack([1 / (1 + 1j * f / fc) for fc in (3.0, 11.0, 25.0)])
+    frf = FRF(f, np.einsum("im,mf,mj->ijf", Ty, S, Tu, optimize=True))
+    d = svd_decouple(frf, at=0.0)
+    G0 = d.decoupled.H[:, :, 0]
+    assert np.max(np.abs(G0 - np.diag(np.diag(G0)))) < 1e-13 * np.max(np.abs(G0))
+    assert np.max(interaction_bound(d.decoupled)) > 1e-3  # coupled elsewhere
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_real_approximation_matches_a_brute_force_phase_search(seed):
+    rng = np.random.default_rng(seed)
+    M = rng.standard_normal((4, 5)) + 1j * rng.standard_normal((4, 5))
+    R = real_approximation(M)
+    theta = np.linspace(-np.pi / 2, np.pi / 2, 20001)
+    # per row: the residual of exp(1j t) Re(exp(-1j t) m) over a fine grid of phases
+    Rt = np.real(np.exp(-1j * theta)[:, None, None] * M[None])
+    res = np.sum(np.abs(M[None] - np.exp(1j * theta)[:, None, None] * Rt) ** 2, axis=2)
+    ours = np.sum(np.abs(M - np.exp(1j * np.angle(np.sum(M * R, axis=1)))[:, None] * R) ** 2,
+                  axis=1)
+    assert np.all(ours <= res.min(axis=0) + 1e-12)
+
+
+def test_at_between_two_grid_points_takes_the_nearest():
+    frf, _ = _static_plant()
+    assert static_decouple(frf, at=3.4).options["at_used"] == 3.0
+    assert svd_decouple(frf, at=3.6).options["at_used"] == 4.0
+    with pytest.raises(ValueError, match=r"at = 0.5 Hz lies outside the data"):
+        svd_decouple(frf, at=0.5)
+
+
+# -- real_approximation: a result beyond the float range -------------------------------------
+def test_real_approximation_refuses_a_result_beyond_the_float_range():
+    M = np.array([[1.7e308 + 1.7e308j, 1.0]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match=r"real approximation of M overflows.*row 0"):
+            real_approximation(M)
+    # the largest representable alignment still works
+    big = np.array([[1e308 + 1e308j]])
+    assert real_approximation(big)[0, 0] == pytest.approx(np.sqrt(2) * 1e308, rel=1e-15)
+
+
+# -- equilibrate -----------------------------------------------------------------------------
+@pytest.mark.parametrize("dtype, value", [(np.float32, 3e38), (np.float32, 1e-44),
+                                          (np.float16, 6e4), (np.complex64, 1e30 + 1e30j)])
+def test_equilibrate_of_single_precision_data_does_not_warn(dtype, value):
+    H = np.full((2, 3, 4), value, dtype=dtype)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        d_out, d_in = equilibrate(H)
+    M = float(np.abs(H[0, 0, 0].astype(np.complex128)))  # the value as stored
+    assert np.allclose(d_out[:, None] * d_in[None, :] * M, 1.0, rtol=1e-6)
+
+
+def test_equilibrate_refuses_scalings_beyond_the_float_range():
+    H = np.array([[5e-324, 1.7e308]])[:, :, None]  # balancing needs a factor of e^733
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match=r"equilibrate: the scalings that balance H"):
+            equilibrate(H)
+
+
+def test_equilibrate_is_idempotent_and_invariant_under_prior_scalings():
+    rng = np.random.default_rng(5)
+    H = rng.standard_normal((3, 4, 6)) + 1j * rng.standard_normal((3, 4, 6))
+    H[1, 2] = 0  # an all-zero entry takes no part
+    d_out, d_in = equilibrate(H)
+    E = d_out[:, None, None] * H * d_in[None, :, None]
+    e_out, e_in = equilibrate(E)
+    np.testing.assert_allclose(e_out[:, None] * e_in[None, :], 1.0, rtol=1e-13)
+    S1, S2 = np.exp(8 * rng.standard_normal(3)), np.exp(8 * rng.standard_normal(4))
+    f_out, f_in = equilibrate(S1[:, None, None] * H * S2[None, :, None])
+    F = f_out[:, None, None] * S1[:, None, None] * H * S2[None, :, None] * f_in[None, :, None]
+    np.testing.assert_allclose(F, E, rtol=1e-12, atol=0)
+
+
+# -- weighting -------------------------------------------------------------------------------
+def test_frequency_weight_accepts_a_list_of_frequencies():
+    w = frequency_weight([1.0, 5.0, 100.0], Butterworth(order=2, low=2.0, high=50.0))
+    assert w.shape == (3,) and w[1] == pytest.approx(
+        float(Butterworth(order=2, low=2.0, high=50.0)(5.0)))
+
+
+def test_frequency_weight_of_an_empty_grid_is_a_named_error():
+    with pytest.raises(ValueError, match="freq must not be empty"):
+        frequency_weight(np.array([]), Butterworth())
+
+
+@pytest.mark.parametrize("ret, what", [(None, "NoneType"), ("a", "str"),
+                                       (np.array([object()] * 4), "object")])
+def test_frequency_weight_names_a_non_numeric_return(ret, what):
+    f = np.linspace(1.0, 4.0, 4)
+    with pytest.raises(TypeError, match=rf"weighting must return real numbers.*{what}"):
+        frequency_weight(f, lambda x: ret)
+
+
+@pytest.mark.parametrize("freq, p", [(1e300, 4), (1e-300, -4), (1e100, 4)])
+def test_integrator_factor_refuses_a_factor_beyond_the_float_range(freq, p):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match=rf"integrator={p}: \(j 2 pi f\)\^{p} .* float range"):
+            integrator_factor(np.array([1.0, freq]), p)
+
+
+def test_integrator_factor_refuses_non_finite_frequencies():
+    with pytest.raises(ValueError, match="freq contains 1 non-finite"):
+        integrator_factor(np.array([1.0, np.nan]), 1)
+
+
+@pytest.mark.parametrize("name", ["slice", "relative"])
+def test_a_slice_far_below_the_rest_keeps_its_weight(name):
+    """A slice 1e-170 below the largest: its squares underflowed to 0, and its weight with
+    them ("slice": 0 where it should be the largest; "relative": the floor, 0.1 of the
+    slice's rms, lost); now formed as for the rest."""
+    f = np.geomspace(1.0, 100.0, 9)
+    rng = np.random.default_rng(7)
+    H0 = rng.standard_normal((2, 2, 9)) + 1j * rng.standard_normal((2, 2, 9))
+    H0[0, 0, 4] *= 1e-4  # below the "relative" floor of its slice (lost with the rms)
+    H = H0.copy()
+    H[:, :, 4] *= 1e-170
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        W = strategy_weights(FRF(f, H), name, window=0.0)
+        W0 = strategy_weights(FRF(f, H0), name, window=0.0)
+    # against slice 0: the weights of slice 4 grow by exactly the factor its data shrank by
+    np.testing.assert_allclose((W[:, :, 4] / W[:, :, :1]) / (W0[:, :, 4] / W0[:, :, :1]),
+                               1e170, rtol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["slice", "relative", "coherence"])
+def test_weights_beyond_the_float_range_are_refused_by_name(name):
+    """Slices from 1e-200 to 1e200 (or rows 1e600 apart): weights 1 / |H| in one scale are
+    no floats; they came out 0 (data silently unweighted) or inf with a RuntimeWarning."""
+    f = np.geomspace(1.0, 100.0, 20)
+    rng = np.random.default_rng(2)
+    H = (rng.standard_normal((2, 2, 20)) + 1j) * np.geomspace(1e-200, 1e200, 20)
+    frf = FRF(f, H, coherence=np.full((2, 20), 0.9))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match=rf"weighting strategy '{name}': \|H\| spans too "
+                                             r"many decades .* decades below the largest"):
+            strategy_weights(frf, name)
+    if name != "coherence":
+        return
+    rows = (rng.standard_normal((2, 2, 3)) + 1j) * np.array([1e-300, 1e300])[:, None, None]
+    with pytest.raises(ValueError, match=r"'coherence': .*\(at 1 Hz an entry lies 60\d decades"):
+        strategy_weights(FRF(f[:3], rows, coherence=np.full((2, 3), 0.9)), "coherence")
+
+
+def test_weights_of_all_zero_slices_and_rows_stay_zero():
+    f = np.geomspace(1.0, 100.0, 6)
+    rng = np.random.default_rng(8)
+    H = rng.standard_normal((2, 3, 6)) + 1j * rng.standard_normal((2, 3, 6))
+    H[:, :, 2] = 0
+    H[1, :, 4] = 0
+    frf = FRF(f, H, coherence=np.full((2, 6), 0.9))
+    for name in ("slice", "relative", "coherence"):
+        W = strategy_weights(frf, name, window=0.0)
+        assert np.all(np.isfinite(W)) and np.all(W[:, :, 2] == 0)
+    assert np.all(strategy_weights(frf, "coherence")[1, :, 4] == 0)
+
+
+# -- stacking --------------------------------------------------------------------------------
+def _bits(a: np.ndarray) -> bytes:
+    return np.ascontiguousarray(a).tobytes()
+
+
+@pytest.mark.parametrize("layout", ["c", "f", "transposed", "strided", "reversed"])
+def test_stack_unstack_round_trip_is_exact_to_the_bit(layout):
+    rng = np.random.default_rng(6)
+    base = rng.standard_normal((3, 4, 5)) + 1j * rng.standard_normal((3, 4, 5))
+    base.flat[:6] = [complex(-0.0, -0.0), complex(0.0, -0.0), complex(-0.0, 1.0),
+                     complex(5e-324, -5e-324), complex(1.0, np.inf), complex(-np.inf, np.nan)]
+    H = {"c": base, "f": np.asfortranarray(base), "transposed": base.transpose(2, 0, 1),
+         "strided": base[:, ::2, 1::2], "reversed": base[::-1, :, ::-1]}[layout]
+    X = stack_real_imag(H)
+    n = H.shape[-1]
+    C = np.moveaxis(X, -1, 0).reshape(2 * n, -1)
+    back = np.moveaxis(unstack_real_imag(C, n).reshape((n,) + H.shape[:-1]), 0, -1)
+    assert _bits(back) == _bits(H)
+
+
+# -- compare ---------------------------------------------------------------------------------
+def _pair() -> FRF:
+    f = np.geomspace(1.0, 100.0, 30)
+    return FRF(f, np.array([[1.0, 0.4], [0.3, 2.0]])[:, :, None] / (1 + 1j * f / 10))
+
+
+def test_compare_names_an_unknown_decouple_options_key():
+    with pytest.raises(ValueError, match=r"unknown decouple_options \['rankk'\].*allowed: "
+                                         r"\['rank', "):
+        compare(_pair(), decouple_options={"rankk": 2})
+    with pytest.raises(ValueError, match=r"unknown decouple_options \['restarts'\]"):
+        compare(_pair(), methods=("robust",), decouple_options={"restarts": 1})
+
+
+def test_compare_passes_unknown_keys_to_a_registered_method(registry):
+    seen = {}
+
+    def custom(frf, *, band, at, options):
+        seen.update(options)
+        return apply(frf, np.eye(2), np.eye(2), band=band, method="custom")
+
+    _compare.register_method("custom", custom)
+    compare(_pair(), methods=("custom", "svd"), decouple_options={"gain": 3})
+    assert seen == {"gain": 3}
+
+
+def test_compare_row_of_a_value_error_without_a_message(registry):
+    def silent(frf, **kw):
+        raise ValueError("")
+
+    def leading(frf, **kw):
+        raise ValueError("\n  the reason\nmore")
+
+    _compare.register_method("silent", silent)
+    _compare.register_method("leading", leading)
+    c = compare(_pair(), methods=("none", "silent", "leading"))
+    assert c.row("silent").error == "ValueError"
+    assert c.row("leading").error == "the reason"
+    assert c.best == "none"
+    assert "silent: not run: ValueError" in c.summary()
+
+
+def test_compare_names_a_method_that_returns_no_decoupling(registry):
+    _compare.register_method("five", lambda frf, **kw: 5)
+    with pytest.raises(TypeError, match=r"method 'five' returned int, not a Decoupling"):
+        compare(_pair(), methods=("none", "five"))
+
+
+@pytest.mark.parametrize("name", ["   ", " none", "a\nb", "tab\tname", "a,b"])
+def test_register_method_refuses_a_bad_name(registry, name):
+    with pytest.raises(ValueError, match="method name must be"):
+        _compare.register_method(name, lambda frf, **kw: None)
+
+
+def test_register_method_refuses_a_function_of_the_wrong_signature(registry):
+    def one(frf):
+        return None
+
+    with pytest.raises(TypeError, match=r"func must accept \(frf, \*, band, at, options\)"):
+        _compare.register_method("one", one)
+
+
+def test_compare_names_methods_and_criterion_of_the_wrong_type():
+    with pytest.raises(TypeError, match=r"methods must be a sequence of method names"):
+        compare(_pair(), methods=[["none"]])
+    with pytest.raises(TypeError, match=r"criterion must be a string"):
+        compare(_pair(), criterion=["interaction_bound"])
+
+
+def test_compare_ties_go_to_the_earlier_method(registry):
+    def ident(frf, *, band, at, options):
+        return apply(frf, np.eye(2), np.eye(2), band=band, method="ident")
+
+    _compare.register_method("ident", ident)
+    assert compare(_pair(), methods=("ident", "none")).best == "ident"
+    assert compare(_pair(), methods=("none", "ident")).best == "none"
