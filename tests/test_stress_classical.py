@@ -94,6 +94,8 @@ def test_at_between_two_grid_points_takes_the_nearest():
     frf, _ = _static_plant()
     assert static_decouple(frf, at=3.4).options["at_used"] == 3.0
     assert svd_decouple(frf, at=3.6).options["at_used"] == 4.0
+    assert static_decouple(frf, at=3.5).options["at_used"] == 3.0  # midway: the lower one
+    assert svd_decouple(frf, at=12.0 + 1e-12).options["at_used"] == 12.0  # rounding past the end
     with pytest.raises(ValueError, match=r"at = 0.5 Hz lies outside the data"):
         svd_decouple(frf, at=0.5)
 
@@ -326,3 +328,59 @@ def test_compare_ties_go_to_the_earlier_method(registry):
     _compare.register_method("ident", ident)
     assert compare(_pair(), methods=("ident", "none")).best == "ident"
     assert compare(_pair(), methods=("none", "ident")).best == "none"
+
+
+def test_svd_decouple_says_when_only_the_units_make_h_rank_deficient():
+    """Channels 1e150 apart: the SVD in those units is rounding at every frequency, so
+    "choose another 'at'" sent the user in circles; the message names the units now."""
+    A = np.array([[1.0, 0.3, 0.1], [0.2, 1.0, 0.4], [0.5, 0.1, 1.0]])
+    f = np.geomspace(1.0, 100.0, 8)
+    H = (np.diag([1.0, 1e150, 1.0]) @ A)[:, :, None] / (1 + 1j * f / 10)
+    with pytest.raises(ValueError, match=r"svd_decouple: .* rank deficient in the units of its "
+                                         r"channels .* regular once its rows and columns"):
+        svd_decouple(FRF(f, H), at=10.0)
+    # truly rank deficient: the old advice stays
+    B = A.copy()
+    B[2] = B[0] + B[1]
+    with pytest.raises(ValueError, match=r"is rank deficient \(singular .*choose another 'at'"):
+        svd_decouple(FRF(f, B[:, :, None] * np.ones(8)), at=10.0)
+
+
+def test_comparison_row_value_names_an_unknown_measure_or_statistic():
+    c = compare(_pair(), methods=("none",))
+    r = c.row("none")
+    assert r.value("interaction_bound", "max") == r.summary.stats["interaction_bound"].max
+    with pytest.raises(ValueError, match=r"measure must be one of \['interaction_bound'"):
+        r.value("bogus")
+    with pytest.raises(ValueError, match=r"stat must be one of \['median', 'p90', 'max'\], "
+                                         r"got 'mean'"):
+        r.value("interaction_bound", "mean")
+
+
+def test_butterworth_names_frequencies_that_are_not_numbers():
+    w = Butterworth(order=3, low=1.0, high=10.0)
+    assert w(3.0) == w(np.array([3.0]))[0] and w([3, 4]).shape == (2,)
+    with pytest.raises(TypeError, match=r"freq must be numeric, got an array of dtype <U1"):
+        w("a")
+    with pytest.raises(TypeError, match=r"freq must be real, got a complex array"):
+        w(np.array([1.0 + 1j]))
+
+
+def test_equilibrate_refuses_an_entry_whose_magnitude_overflows():
+    H = np.array([[[1.7e308 + 1.7e308j, 1.0]]])  # finite parts, |H| above 1.8e308
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match=r"H\[0, 0, 0\] = .* magnitude beyond the float"):
+            equilibrate(H)
+
+
+def test_applicable_strategies_names_a_non_frf():
+    from frfdecouple.preprocessing import applicable_strategies
+
+    with pytest.raises(TypeError, match="frf must be an FRF, got ndarray"):
+        applicable_strategies(np.ones((2, 2, 3)))
+
+
+def test_compare_names_unknown_keys_of_mixed_types():
+    with pytest.raises(ValueError, match=r"unknown decouple_options \['x', 1\]"):
+        compare(_pair(), decouple_options={1: 2, "x": 3, "rank": 2})

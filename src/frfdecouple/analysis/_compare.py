@@ -113,6 +113,10 @@ def register_method(name: str, func: MethodFunc) -> None:
     METHODS[name] = func
 
 
+#: The statistics of a measure a row reports (:meth:`ComparisonRow.value`).
+_STATS = ("median", "p90", "max")
+
+
 @dataclass(frozen=True)
 class ComparisonRow:
     """One method's line of a :class:`Comparison`.
@@ -146,7 +150,16 @@ class ComparisonRow:
     error: str | None = None
 
     def value(self, measure: str, stat: str = "median") -> float:
-        """A statistic of one measure (NaN when the method failed)."""
+        """A statistic of one measure (NaN when the method failed).
+
+        ``measure`` a key of :data:`~frfdecouple.interaction.MEASURES`, ``stat`` one of
+        ``"median"``, ``"p90"``, ``"max"``; others raise ``ValueError`` (a KeyError or an
+        AttributeError of the summary's internals before).
+        """
+        if not isinstance(measure, str) or measure not in MEASURES:
+            raise ValueError(f"measure must be one of {list(MEASURES)}, got {measure!r}")
+        if stat not in _STATS:
+            raise ValueError(f"stat must be one of {list(_STATS)}, got {stat!r}")
         if self.summary is None:
             return float("nan")
         return float(getattr(self.summary.stats[measure], stat))
@@ -390,7 +403,7 @@ def _check_option_keys(opts: Mapping[str, Any], methods: Sequence[str]) -> None:
     if not fitted:
         return
     allowed = _decouple_keys()
-    unknown = sorted(k for k in opts if k not in allowed)
+    unknown = sorted((k for k in opts if k not in allowed), key=repr)  # (keys of any type)
     if unknown:
         raise ValueError(f"unknown decouple_options {unknown} (passed to {', '.join(fitted)}); "
                          f"allowed: {list(allowed)}")

@@ -154,6 +154,16 @@ def svd_transforms(Hr: np.ndarray, f0: float, what: str = "svd_decouple"
     """
     U, s, Vt = np.linalg.svd(Hr, full_matrices=False)
     if singular(s, Hr.shape):
+        if not singular(_equilibrated_values(Hr), Hr.shape):
+            # regular in comparable units: "rank deficient, choose another 'at'" sent the user
+            # to every other frequency, where the channels' units are just as far apart
+            raise ValueError(
+                f"{what}: the real approximation of H at {f0:g} Hz is rank deficient in the "
+                f"units of its channels (singular values {np.array2string(s, precision=3)}) "
+                "though regular once its rows and columns are scaled to comparable units: "
+                "the SVD depends on the units; rescale the channels (equilibrate) or use "
+                "static_decouple or decouple"
+            )
         raise ValueError(
             f"{what}: the real approximation of H at {f0:g} Hz is rank deficient "
             f"(singular values {np.array2string(s, precision=3)}); choose another 'at'"
@@ -178,8 +188,9 @@ def static_decouple(frf: Any, at: float | None = None, *,
     frf : FRF or control.FrequencyResponseData
         Square plant ``H[out, in, freq]``.
     at : float, optional
-        Frequency in Hz; the nearest frequency of the data is used (recorded in
-        ``options["at_used"]``). Default: the lowest frequency.
+        Frequency in Hz; the nearest frequency of the data is used, the lower one
+        midway between two (recorded in ``options["at_used"]``; no interpolation).
+        Default: the lowest frequency.
     band : (float, float), optional
         Band in Hz (edges inclusive) over which ``rel_error`` and the
         interaction summaries of the result are evaluated; default all
@@ -249,7 +260,8 @@ def svd_decouple(frf: Any, at: float, *,
         ``r = min(n_out, n_in)`` channels (the leading singular vectors).
     at : float
         Frequency in Hz, typically the intended crossover; the nearest
-        frequency of the data is used (``options["at_used"]``).
+        frequency of the data is used, the lower one midway between two
+        (``options["at_used"]``; no interpolation).
     band : (float, float), optional
         Band in Hz (edges inclusive) over which ``rel_error`` and the
         interaction summaries are evaluated; default all frequencies.
@@ -266,7 +278,9 @@ def svd_decouple(frf: Any, at: float, *,
         For ``at`` outside the data, or a numerically rank-deficient ``H_r``
         (its smallest singular value at most ``max(n_out, n_in) * eps`` times
         its largest: the trailing singular vectors, and the decoupled channels
-        they give, are then rounding).
+        they give, are then rounding). The message says when ``H_r`` is regular
+        once its channels are scaled to comparable units (channels in units far
+        apart, where the SVD is rounding at every frequency).
     TypeError
         For ``at=None``, or ``frf`` that is not an FRF (or python-control FRD).
 

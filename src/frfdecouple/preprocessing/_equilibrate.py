@@ -46,8 +46,9 @@ def equilibrate(H: Any) -> tuple[np.ndarray, np.ndarray]:
     TypeError
         For ``H`` that is not numeric.
     ValueError
-        For ``H`` that is not 3-D, has an empty axis or holds NaN/Inf, or whose balancing
-        scalings are no floats (entries some 600 decades apart).
+        For ``H`` that is not 3-D, has an empty axis, holds NaN/Inf or an entry whose
+        magnitude exceeds the float range, or whose balancing scalings are no floats
+        (entries some 600 decades apart).
 
     Examples
     --------
@@ -69,6 +70,14 @@ def equilibrate(H: Any) -> tuple[np.ndarray, np.ndarray]:
         # squares beyond the float range (|H| above about 1e154, or below 1e-151 where they
         # lose digits or vanish): each entry's RMS over an exact power of two near its
         # largest magnitude (exact scaling: the same value the squares would give)
+        if not np.all(np.isfinite(mag)):
+            # finite parts, infinite modulus (both parts near 1.7e308): NaN scalings and an
+            # "invalid value" RuntimeWarning followed
+            i, j, k = (int(v) for v in np.argwhere(~np.isfinite(mag))[0])
+            raise ValueError(
+                f"H[{i}, {j}, {k}] = {H[i, j, k]!r} has a magnitude beyond the float range "
+                "(above 1.8e308); scale H down before use"
+            )
         unit = pow2_unit(mag.astype(np.float64, copy=False), axis=2)  # (exp2 of float32)
         M = np.sqrt(np.mean((mag / unit[:, :, None]) ** 2, axis=2)) * unit
     pos = np.argwhere(M > 0)

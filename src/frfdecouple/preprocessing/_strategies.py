@@ -76,7 +76,12 @@ def weighting_strategies() -> tuple[str, ...]:
 
 
 def applicable_strategies(frf: FRF) -> tuple[str, ...]:
-    """The strategies the data support (``"std"`` needs ``std``, ``"coherence"`` ``coherence``)."""
+    """The strategies the data support (``"std"`` needs ``std``, ``"coherence"`` ``coherence``).
+
+    Raises ``TypeError`` for ``frf`` that is not an FRF.
+    """
+    if not isinstance(frf, FRF):  # (an AttributeError on .std)
+        raise TypeError(f"frf must be an FRF, got {type(frf).__name__}")
     out = []
     for name in STRATEGIES:
         if name == "std" and frf.std is None:

@@ -64,7 +64,7 @@ class Butterworth:
         """Weight (magnitude of the band-pass response) at ``freq`` Hz."""
         from scipy import signal  # imported here: scipy.signal is slow to import
 
-        f = np.asarray(freq, dtype=float)
+        f = as_float_array(freq, "freq")  # ("could not convert string to float: 'a'")
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             try:
                 z, p, k = signal.butter(self.order, [2 * np.pi * self.low, 2 * np.pi * self.high],
