@@ -384,3 +384,67 @@ def test_applicable_strategies_names_a_non_frf():
 def test_compare_names_unknown_keys_of_mixed_types():
     with pytest.raises(ValueError, match=r"unknown decouple_options \['x', 1\]"):
         compare(_pair(), decouple_options={1: 2, "x": 3, "rank": 2})
+
+
+def test_summary_says_a_tie_and_names_at_only_where_it_is_used(registry):
+    def ident(frf, *, band, at, options):
+        return apply(frf, np.eye(2), np.eye(2), band=band, method="ident")
+
+    _compare.register_method("ident", ident)
+    text = compare(_pair(), methods=("none", "ident")).summary()
+    assert "best: none (median interaction_bound 0.245), tied with ident" in text
+    assert "svd/static at" in text  # a registered method is given 'at'
+    text = compare(_pair(), methods=("tensor", "none")).summary()
+    assert text.splitlines()[0] == ("Comparison over all frequencies; criterion: median "
+                                    "interaction_bound")
+    assert "tied" not in text
+    assert "svd/static at" in compare(_pair(), methods=("svd", "none")).summary()
+
+
+def _odd_plants() -> dict[str, FRF]:
+    rng = np.random.default_rng(9)
+    f = np.geomspace(1.0, 100.0, 16)
+    H = rng.standard_normal((2, 3, 16)) + 1j * rng.standard_normal((2, 3, 16))
+    std = np.abs(rng.standard_normal((2, 3, 16))) + 0.1
+    coh = rng.uniform(0.2, 0.99, (2, 16))
+    zero_out, zero_in = H.copy(), H.copy()
+    zero_out[1], zero_in[:, 2] = 0, 0
+    units = H * np.array([1e-150, 1e150])[:, None, None]
+    plants = {"zero output": zero_out, "zero input": zero_in, "units 1e300 apart": units,
+              "tiny": H * 1e-300, "huge": H * 1e300}
+    out = {k: FRF(f, v, std=std, coherence=coh) for k, v in plants.items()}
+    out["one frequency"] = FRF(f[:1], H[:, :, :1], std=std[:, :, :1], coherence=coh[:, :1])
+    return out
+
+
+@pytest.mark.parametrize("plant", list(_odd_plants()))
+def test_every_strategy_gives_finite_weights_on_odd_plants(plant):
+    frf = _odd_plants()[plant]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for name in ("none", "slice", "relative", "std", "coherence"):
+            W = strategy_weights(frf, name)
+            assert W.shape == frf.H.shape and np.all(np.isfinite(W)) and np.all(W >= 0), name
+            pos = W[W > 0]
+            assert pos.size and np.median(pos) == pytest.approx(1.0), name
+            if name in ("slice", "relative") and plant.startswith("zero"):
+                # an all-zero channel (zero data) is never what makes a weight zero elsewhere
+                assert np.all(W[np.abs(frf.H) > 0] > 0), name
+
+
+@pytest.mark.parametrize("shape", [(4, 3), (2, 3)])
+def test_svd_decouple_of_a_non_square_plant_is_diagonal_at_its_frequency(shape):
+    """r = min(n_out, n_in) channels; the decoupled plant pinv(Ty) H pinv(Tu) at f0 is
+    diag(sigma) of the real H(f0) (U^T H V with orthonormal U, V)."""
+    rng = np.random.default_rng(10)
+    f = np.linspace(0.0, 20.0, 11)
+    M = rng.standard_normal(shape)
+    H = M[:, :, None] / (1 + 1j * f / 3.0) + 0.2 * rng.standard_normal(shape)[:, :, None] \
+        * (1j * f / 7.0)
+    d = svd_decouple(FRF(f, H), at=0.0)
+    r = min(shape)
+    G0 = d.decoupled.H[:, :, 0]
+    assert G0.shape == (r, r)
+    assert np.max(np.abs(G0 - np.diag(np.diag(G0)))) < 1e-13 * np.max(np.abs(G0))
+    np.testing.assert_allclose(np.sort(np.abs(np.diag(G0)))[::-1] / np.max(np.abs(G0)),
+                               (s := np.linalg.svd(M, compute_uv=False)) / s[0], rtol=1e-12)

@@ -282,8 +282,12 @@ class Comparison:
     def __str__(self) -> str:
         where = "all frequencies" if self.band is None else \
             f"band {self.band[0]:g}-{self.band[1]:g} Hz"
-        lines = [f"Comparison over {where} (svd/static at {self.at:g} Hz); "
-                 f"criterion: median {self.criterion}", self.table()]
+        # the frequency only where a method uses it (svd, static, a registered one): the line
+        # said "svd/static at ..." of a comparison of tensor and none
+        uses_at = any(r.method not in ("tensor", "none", "robust") for r in self.rows)
+        at = f" (svd/static at {self.at:g} Hz)" if uses_at else ""
+        lines = [f"Comparison over {where}{at}; criterion: median {self.criterion}",
+                 self.table()]
         for r in self.rows:
             if r.error is not None:
                 lines.append(f"  {r.method}: not run: {r.error}")
@@ -295,8 +299,13 @@ class Comparison:
             lines.append("best: no method (every method failed)")
         else:
             b = self.row(self.best)
-            lines.append(f"best: {self.best} (median {self.criterion} "
-                         f"{b.value(self.criterion):.3g})")
+            v = b.value(self.criterion)
+            # an exact tie goes to the earlier method: say so, the table shows equal numbers
+            tied = [r.method for r in self.rows
+                    if r.method != self.best and r.value(self.criterion) == v]
+            lines.append(f"best: {self.best} (median {self.criterion} {v:.3g})"
+                         + (f", tied with {', '.join(tied)} (the earlier method wins a tie)"
+                            if tied else ""))
             square = self.frf is None or self.frf.n_out == self.frf.n_in
             if self.best == "none" and square:
                 lines.append("  no decoupler beats the raw plant over this band")
