@@ -166,7 +166,8 @@ def test_frequency_weight_names_a_non_numeric_return(ret, what):
         frequency_weight(f, lambda x: ret)
 
 
-@pytest.mark.parametrize("freq, p", [(1e300, 4), (1e-300, -4), (1e100, 4)])
+@pytest.mark.parametrize("freq, p", [(1e300, 4), (1e-300, -4), (1e100, 4), (1e-100, 4),
+                                     (1e-200, 2)])
 def test_integrator_factor_refuses_a_factor_beyond_the_float_range(freq, p):
     with warnings.catch_warnings():
         warnings.simplefilter("error")

@@ -92,7 +92,13 @@ class Butterworth:
 
 def frequency_weight(freq: np.ndarray, weighting: Butterworth | Callable[[np.ndarray], Any] | None,
                      ) -> np.ndarray:
-    """Evaluate a per-frequency weighting on ``freq``; validated real non-negative ``(n_freq,)``."""
+    """Evaluate a per-frequency weighting on ``freq``; validated real non-negative ``(n_freq,)``.
+
+    A complex weight counts by its magnitude (as ``decouple(weighting=...)`` documents); a
+    scalar is broadcast to every frequency. Raises ``TypeError`` for a weighting that is not
+    callable or returns no numbers, ``ValueError`` for an empty ``freq``, a return of
+    another shape, NaN/Inf, negative weights, or weights that are zero everywhere.
+    """
     freq = as_float_array(freq, "freq")  # a list raised AttributeError ('shape')
     if weighting is None:
         return np.ones_like(freq)
@@ -145,7 +151,9 @@ def integrator_factor(freq: np.ndarray, p: int) -> np.ndarray:
     """``(j 2 pi f)^p`` per frequency (integrator removal for ``p > 0``).
 
     A 0 Hz bin gets factor 0 for ``p > 0`` (it then carries no weight in the
-    fit); ``p < 0`` with a 0 Hz bin is an error.
+    fit); ``p < 0`` with a 0 Hz bin is an error, and so is a factor beyond the float
+    range (inf, or 0 at a frequency above 0 Hz: frequencies near 1e77 Hz or 1e-78 Hz
+    for ``|p| = 4``). Raises ``ValueError`` then, and for NaN/Inf frequencies.
     """
     p = check_int(p, "integrator", minimum=-4, maximum=4)
     freq = as_float_array(freq, "freq")  # a list raised "can't multiply sequence by complex"
@@ -160,10 +168,12 @@ def integrator_factor(freq: np.ndarray, p: int) -> np.ndarray:
         return np.ones_like(s)
     with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
         out = s**p
-    if not np.all(np.isfinite(out)):
+    lost = ~np.isfinite(out) | ((out == 0) & (freq != 0))
+    if lost.any():
         # frequencies near 1e77 Hz and beyond for p = 4 (or near 1e-78 Hz for p = -4): the
-        # factor is no float (it overflowed with a RuntimeWarning to inf or NaN)
-        bad = float(freq.ravel()[np.argmax(~np.isfinite(out))])
+        # factor is no float (it overflowed with a RuntimeWarning to inf or NaN); near
+        # 1e-78 Hz for p = 4 it underflowed to 0, the weight of the 0 Hz bin, silently
+        bad = float(freq.ravel()[np.argmax(lost)])
         raise ValueError(
             f"integrator={p}: (j 2 pi f)^{p} leaves the float range at f = {bad:g} Hz; use a "
             "smaller |integrator| or express the frequencies in other units"
