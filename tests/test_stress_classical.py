@@ -449,3 +449,32 @@ def test_svd_decouple_of_a_non_square_plant_is_diagonal_at_its_frequency(shape):
     assert np.max(np.abs(G0 - np.diag(np.diag(G0)))) < 1e-13 * np.max(np.abs(G0))
     np.testing.assert_allclose(np.sort(np.abs(np.diag(G0)))[::-1] / np.max(np.abs(G0)),
                                (s := np.linalg.svd(M, compute_uv=False)) / s[0], rtol=1e-12)
+
+
+def test_static_decouple_is_exact_for_rows_of_any_phase():
+    """H(f) = diag(d(f)) R with real R and complex row factors d: H_r = R up to row signs
+    at any f0, so the decoupled plant H(f) R^-1 = diag(d(f)) is diagonal at every f."""
+    rng = np.random.default_rng(11)
+    R = np.eye(3) + 0.5 * rng.standard_normal((3, 3))
+    f = np.linspace(1.0, 9.0, 9)
+    phase = np.exp(1j * np.outer([0.4, -1.1, 2.5], f / 5.0))  # (3, n_freq): rows' phases
+    H = phase[:, None, :] * R[:, :, None] * (1 + 0.3 * np.arange(9))
+    d = static_decouple(FRF(f, H), at=5.0)
+    k = 4
+    G = d.decoupled.H[:, :, k]
+    assert np.max(np.abs(G - np.diag(np.diag(G)))) < 1e-13 * np.max(np.abs(G))
+    assert np.max(interaction_bound(d.decoupled)) < 1e-13
+
+
+def test_a_method_that_changes_its_options_changes_nothing_else(registry):
+    """compare handed every method the same dict: a registered method that popped a key took
+    it from the methods after it and from the Comparison's record."""
+    def greedy(frf, *, band, at, options):
+        options.pop("rank", None)
+        options["gain"] = 1
+        return apply(frf, np.eye(2), np.eye(2), band=band, method="greedy")
+
+    _compare.register_method("greedy", greedy)
+    c = compare(_pair(), methods=("greedy", "tensor"), decouple_options={"rank": 1})
+    assert c.decouple_options == {"rank": 1}
+    assert c.results["tensor"].Ty.shape == (2, 1)  # rank 1 reached the tensor fit

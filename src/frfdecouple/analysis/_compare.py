@@ -550,11 +550,14 @@ def compare(
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             try:
+                # each method its own copy of the options: one that changed them changed
+                # them for the methods after it and for the Comparison's record
                 if METHODS[name] is _robust:  # the search chooses by compare's criterion (by
                     # rho(|E|) it was worse than "none" on the other criteria, 24 of 75 plants)
-                    dec = _robust(frf, band=band, at=at, options=opts, criterion=criterion)
+                    dec = _robust(frf, band=band, at=at, options=dict(opts),
+                                  criterion=criterion)
                 else:
-                    dec = METHODS[name](frf, band=band, at=at, options=opts)
+                    dec = METHODS[name](frf, band=band, at=at, options=dict(opts))
             except ValueError as exc:
                 seconds = time.perf_counter() - t0
                 rows.append(ComparisonRow(name, None, float("nan"), float("nan"), float("nan"),

@@ -26,9 +26,10 @@ def equilibrate(H: Any) -> tuple[np.ndarray, np.ndarray]:
     With ``M_ij`` the RMS of ``|H_ij|`` over the last axis, ``a = log d_out``
     and ``b = log d_in`` are the minimum-norm least-squares solution of
     ``log M_ij + a_i + b_j = 0`` over the non-zero entries. The equilibrated
-    plant ``diag(d_out) H diag(d_in)`` is then the same for ``H`` and for
-    ``S1 H S2`` with any positive diagonal ``S1``, ``S2`` (the additive
-    log-model absorbs them exactly).
+    plant ``diag(d_out) H diag(d_in)`` is then the same (to rounding) for ``H``
+    and for ``S1 H S2`` with any positive diagonal ``S1``, ``S2`` (the additive
+    log-model absorbs them exactly). The scalings are not rounded to powers of
+    two.
 
     Parameters
     ----------
