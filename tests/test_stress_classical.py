@@ -478,3 +478,11 @@ def test_a_method_that_changes_its_options_changes_nothing_else(registry):
     c = compare(_pair(), methods=("greedy", "tensor"), decouple_options={"rank": 1})
     assert c.decouple_options == {"rank": 1}
     assert c.results["tensor"].Ty.shape == (2, 1)  # rank 1 reached the tensor fit
+
+
+def test_compare_of_one_frequency_says_why_the_fits_cannot_run():
+    H = np.random.default_rng(12).standard_normal((2, 2, 1)) + 0j
+    c = compare(FRF(np.array([5.0]), H), methods=("tensor", "robust", "static", "none"))
+    assert c.row("robust").error == "the data hold 1 frequency; a rank-2 search needs at least 2"
+    assert "needs at least 2" in c.row("tensor").error
+    assert c.best == "static"

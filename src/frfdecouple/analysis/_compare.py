@@ -58,7 +58,8 @@ def _none(frf: FRF, *, band: tuple[float, float] | None, at: float,
 def _robust(frf: FRF, *, band: tuple[float, float] | None, at: float,
             options: Mapping[str, Any], criterion: str = "interaction_bound") -> Decoupling:
     opts = {k: v for k, v in options.items() if k not in ("seed", "weights")}
-    if band is None:
+    if band is None and frf.freq[-1] > frf.freq[0]:  # (one frequency: no band of its own;
+        # the row said "band must satisfy low < high, got (5, 5) Hz" of a band nobody gave)
         band = (float(frf.freq[0]), float(frf.freq[-1]))
     # the seed as given: robust_decouple checks it (int() made 1.5 seed 1 and "3" seed 3)
     return robust_decouple(frf, band=band, criterion=criterion, seed=options.get("seed", 0),
