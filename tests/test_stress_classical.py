@@ -486,3 +486,17 @@ def test_compare_of_one_frequency_says_why_the_fits_cannot_run():
     assert c.row("robust").error == "the data hold 1 frequency; a rank-2 search needs at least 2"
     assert "needs at least 2" in c.row("tensor").error
     assert c.best == "static"
+
+
+def test_slice_weighting_checks_its_arguments_when_built():
+    from frfdecouple.preprocessing import slice_weighting
+
+    frf = _pair()
+    with pytest.raises(TypeError, match="frf must be an FRF, got ndarray"):
+        slice_weighting(np.asarray(frf.H), None)
+    with pytest.raises(TypeError, match="base must be None, a Butterworth"):
+        slice_weighting(frf, 5)
+    w = slice_weighting(frf, Butterworth(order=2, low=2.0, high=50.0))
+    np.testing.assert_array_equal(
+        w(frf.freq), frequency_weight(frf.freq, Butterworth(order=2, low=2.0, high=50.0))
+        * strategy_weights(frf, "slice")[0, 0])

@@ -447,7 +447,15 @@ def slice_weighting(frf: FRF, base: Callable[[np.ndarray], Any] | None
     of ``frf``, looked up at the nearest grid frequency at or above ``f``),
     times the per-frequency weighting ``base``; a per-frequency weighting
     keeps the weighted fit compressible, unlike per-entry weights.
+
+    Raises ``TypeError`` for ``frf`` that is not an FRF or ``base`` that is neither None
+    nor callable (checked here, not when the fit first calls the weighting).
     """
+    if not isinstance(frf, FRF):  # (an AttributeError on .H)
+        raise TypeError(f"frf must be an FRF, got {type(frf).__name__}")
+    if base is not None and not callable(base):
+        raise TypeError(f"base must be None, a Butterworth(...) or a callable f_hz -> weight, "
+                        f"got {type(base).__name__}")
     # the weights of strategy_weights(frf, "slice") without broadcasting them to every entry
     w = _checked_slice_weights(frf, _magnitudes(np.asarray(frf.H)))
     freq = np.asarray(frf.freq)
