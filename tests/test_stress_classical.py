@@ -500,3 +500,19 @@ def test_slice_weighting_checks_its_arguments_when_built():
     np.testing.assert_array_equal(
         w(frf.freq), frequency_weight(frf.freq, Butterworth(order=2, low=2.0, high=50.0))
         * strategy_weights(frf, "slice")[0, 0])
+
+
+@pytest.mark.parametrize("name", ["relative", "std"])
+def test_a_floor_that_overflows_is_refused(name):
+    """floor=1e300 on data near 1e20: fl * rms overflowed ("relative": a RuntimeWarning) and
+    every weight became 1 / inf = 0 ("std": silently; not the documented median of 1)."""
+    rng = np.random.default_rng(13)
+    f = np.geomspace(1.0, 10.0, 5)
+    H = (rng.standard_normal((2, 2, 5)) + 1j) * 1e20
+    frf = FRF(f, H, std=0.01 * np.abs(H))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match=r"floor = 1e\+300 times .* overflows the float"):
+            strategy_weights(frf, name, floor=1e300)
+        W = strategy_weights(frf, name, floor=1e200)  # large, representable: the floor binds
+    assert np.median(W[W > 0]) == pytest.approx(1.0)

@@ -17,6 +17,7 @@ integrator removal of :func:`frfdecouple.decouple` by multiplication.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -48,6 +49,10 @@ STD_FLOOR = 1e-3
 #: Largest squared coherence used by the ``"coherence"`` strategy (caps the SNR at
 #: ``COHERENCE_MAX / (1 - COHERENCE_MAX)``).
 COHERENCE_MAX = 1.0 - 1e-4
+
+#: A floor whose product with the scale it is relative to overflows.
+_FLOOR_TOO_LARGE = ("floor = {fl:g} times {of} overflows the float range (every weight would be "
+                    "1 / inf = 0); choose a smaller floor")
 
 #: The strategies: name -> one-line description (display order).
 STRATEGIES: dict[str, str] = {
@@ -379,12 +384,16 @@ def strategy_weights(
         m = _smooth_log(frf.freq, mag, window)
         del mag
         rms = _rescued(m, np.sqrt(np.mean(m**2, axis=(0, 1))), (0, 1), mean=True)
+        with np.errstate(over="ignore"):
+            fl_rms = fl * rms
+        if not np.all(np.isfinite(fl_rms)):  # (a RuntimeWarning, then weights 1 / inf = 0)
+            raise ValueError(_FLOOR_TOO_LARGE.format(fl=fl, of="the slices' rms magnitude"))
         # every weight is at most 1 / (fl rms) of its slice: a float unless fl rms is tiny
-        tiny = not np.all(fl * rms >= _SCALE_MIN)
+        tiny = not np.all(fl_rms >= _SCALE_MIN)
         # the same operations as 1 / max(m, floor rms) where positive, 0 elsewhere, in place
         # of the smoothed magnitudes (a new array) and into one output: bit for bit the
         # weights of the where/where/divide formula, three passes over the data fewer
-        den = np.maximum(m, fl * rms, out=m)
+        den = np.maximum(m, fl_rms, out=m)
         W = np.zeros_like(den)
         with np.errstate(over="ignore"):
             np.divide(1.0, den, out=W, where=den > 0)
@@ -416,7 +425,10 @@ def strategy_weights(
                 "weighting strategy 'std' needs a positive std somewhere; frf.std is zero "
                 "everywhere (noise-free data): use 'none' or 'relative'"
             )
-        return _normalised(1.0 / np.maximum(s, fl * float(np.median(pos))))
+        fl_med = fl * float(np.median(pos))
+        if not math.isfinite(fl_med):  # (every weight 1 / inf = 0, silently)
+            raise ValueError(_FLOOR_TOO_LARGE.format(fl=fl, of="the median std"))
+        return _normalised(1.0 / np.maximum(s, fl_med))
     # coherence
     if frf.coherence is None:
         raise ValueError(
