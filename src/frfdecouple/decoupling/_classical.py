@@ -47,7 +47,8 @@ def real_approximation(M: Any) -> np.ndarray:
     Raises
     ------
     ValueError
-        When ``M`` is not 2-D or holds NaN/Inf.
+        When ``M`` is not 2-D or holds NaN/Inf, or when ``R`` would exceed the float
+        range (entries of ``M`` with both parts near 1.7e308).
     TypeError
         When ``M`` is not numeric.
 
@@ -83,7 +84,17 @@ def real_approximation(M: Any) -> np.ndarray:
     theta = 0.5 * np.arctan2(2.0 * ab, aa - bb)
     # exact real rows keep theta = 0 (arctan2(0, +x) = 0); guard rounding
     theta = np.where(np.all(b == 0, axis=1), 0.0, theta)
-    R = np.real(np.exp(-1j * theta)[:, None] * A)
+    with np.errstate(over="ignore", invalid="ignore"):
+        R = np.real(np.exp(-1j * theta)[:, None] * A)
+    if not np.all(np.isfinite(R)):
+        # |R_ij| can reach |M_ij|, which exceeds the float range for entries near 1.7e308 in
+        # both parts (the complex product raised an overflow RuntimeWarning and gave inf)
+        row = int(np.argwhere(~np.isfinite(R))[0, 0])
+        top = float(np.max(np.maximum(np.abs(A[row].real), np.abs(A[row].imag))))
+        raise ValueError(
+            f"the real approximation of M overflows the float range (row {row}: parts up to "
+            f"{top:.3g}); scale M down before use"
+        )
     return np.asarray(R, dtype=float)
 
 
@@ -143,6 +154,16 @@ def svd_transforms(Hr: np.ndarray, f0: float, what: str = "svd_decouple"
     """
     U, s, Vt = np.linalg.svd(Hr, full_matrices=False)
     if singular(s, Hr.shape):
+        if not singular(_equilibrated_values(Hr), Hr.shape):
+            # regular in comparable units: "rank deficient, choose another 'at'" sent the user
+            # to every other frequency, where the channels' units are just as far apart
+            raise ValueError(
+                f"{what}: the real approximation of H at {f0:g} Hz is rank deficient in the "
+                f"units of its channels (singular values {np.array2string(s, precision=3)}) "
+                "though regular once its rows and columns are scaled to comparable units: "
+                "the SVD depends on the units; rescale the channels (equilibrate) or use "
+                "static_decouple or decouple"
+            )
         raise ValueError(
             f"{what}: the real approximation of H at {f0:g} Hz is rank deficient "
             f"(singular values {np.array2string(s, precision=3)}); choose another 'at'"
@@ -167,8 +188,9 @@ def static_decouple(frf: Any, at: float | None = None, *,
     frf : FRF or control.FrequencyResponseData
         Square plant ``H[out, in, freq]``.
     at : float, optional
-        Frequency in Hz; the nearest frequency of the data is used (recorded in
-        ``options["at_used"]``). Default: the lowest frequency.
+        Frequency in Hz; the nearest frequency of the data is used, the lower one
+        midway between two (recorded in ``options["at_used"]``; no interpolation).
+        Default: the lowest frequency.
     band : (float, float), optional
         Band in Hz (edges inclusive) over which ``rel_error`` and the
         interaction summaries of the result are evaluated; default all
@@ -238,7 +260,8 @@ def svd_decouple(frf: Any, at: float, *,
         ``r = min(n_out, n_in)`` channels (the leading singular vectors).
     at : float
         Frequency in Hz, typically the intended crossover; the nearest
-        frequency of the data is used (``options["at_used"]``).
+        frequency of the data is used, the lower one midway between two
+        (``options["at_used"]``; no interpolation).
     band : (float, float), optional
         Band in Hz (edges inclusive) over which ``rel_error`` and the
         interaction summaries are evaluated; default all frequencies.
@@ -255,7 +278,9 @@ def svd_decouple(frf: Any, at: float, *,
         For ``at`` outside the data, or a numerically rank-deficient ``H_r``
         (its smallest singular value at most ``max(n_out, n_in) * eps`` times
         its largest: the trailing singular vectors, and the decoupled channels
-        they give, are then rounding).
+        they give, are then rounding). The message says when ``H_r`` is regular
+        once its channels are scaled to comparable units (channels in units far
+        apart, where the SVD is rounding at every frequency).
     TypeError
         For ``at=None``, or ``frf`` that is not an FRF (or python-control FRD).
 

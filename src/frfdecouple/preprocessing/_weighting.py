@@ -64,7 +64,7 @@ class Butterworth:
         """Weight (magnitude of the band-pass response) at ``freq`` Hz."""
         from scipy import signal  # imported here: scipy.signal is slow to import
 
-        f = np.asarray(freq, dtype=float)
+        f = as_float_array(freq, "freq")  # ("could not convert string to float: 'a'")
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             try:
                 z, p, k = signal.butter(self.order, [2 * np.pi * self.low, 2 * np.pi * self.high],
@@ -92,7 +92,14 @@ class Butterworth:
 
 def frequency_weight(freq: np.ndarray, weighting: Butterworth | Callable[[np.ndarray], Any] | None,
                      ) -> np.ndarray:
-    """Evaluate a per-frequency weighting on ``freq``; validated real non-negative ``(n_freq,)``."""
+    """Evaluate a per-frequency weighting on ``freq``; validated real non-negative ``(n_freq,)``.
+
+    A complex weight counts by its magnitude (as ``decouple(weighting=...)`` documents); a
+    scalar is broadcast to every frequency. Raises ``TypeError`` for a weighting that is not
+    callable or returns no numbers, ``ValueError`` for an empty ``freq``, a return of
+    another shape, NaN/Inf, negative weights, or weights that are zero everywhere.
+    """
+    freq = as_float_array(freq, "freq")  # a list raised AttributeError ('shape')
     if weighting is None:
         return np.ones_like(freq)
     if not callable(weighting):
@@ -100,7 +107,18 @@ def frequency_weight(freq: np.ndarray, weighting: Butterworth | Callable[[np.nda
             f"weighting must be a Butterworth(...) or a callable f_hz -> weight, got "
             f"{type(weighting).__name__}"
         )
-    w = np.asarray(weighting(freq))
+    if freq.size == 0:  # (the message below named freq[0]: an IndexError)
+        raise ValueError("freq must not be empty: a weighting weights the frequencies of data")
+    ret = weighting(freq)
+    w = np.asarray(ret)
+    if w.dtype == object or not (np.issubdtype(w.dtype, np.number)
+                                 or np.issubdtype(w.dtype, np.bool_)):
+        # None became NaN weights ("non-finite"), an object array "got shape (n,)" for
+        # shape (n,)
+        what = type(ret).__name__ + (f" of dtype {w.dtype}" if isinstance(ret, np.ndarray)
+                                     else "")
+        raise TypeError(f"weighting must return real numbers, one weight per frequency, got "
+                        f"{what}")
     if np.iscomplexobj(w):
         w = np.abs(w)
     try:
@@ -133,10 +151,13 @@ def integrator_factor(freq: np.ndarray, p: int) -> np.ndarray:
     """``(j 2 pi f)^p`` per frequency (integrator removal for ``p > 0``).
 
     A 0 Hz bin gets factor 0 for ``p > 0`` (it then carries no weight in the
-    fit); ``p < 0`` with a 0 Hz bin is an error.
+    fit); ``p < 0`` with a 0 Hz bin is an error, and so is a factor beyond the float
+    range (inf, or 0 at a frequency above 0 Hz: frequencies near 1e77 Hz or 1e-78 Hz
+    for ``|p| = 4``). Raises ``ValueError`` then, and for NaN/Inf frequencies.
     """
     p = check_int(p, "integrator", minimum=-4, maximum=4)
     freq = as_float_array(freq, "freq")  # a list raised "can't multiply sequence by complex"
+    check_finite(freq, "freq")
     s = 2j * np.pi * freq
     if p < 0 and np.any(freq == 0):
         raise ValueError(
@@ -145,7 +166,19 @@ def integrator_factor(freq: np.ndarray, p: int) -> np.ndarray:
         )
     if p == 0:
         return np.ones_like(s)
-    return s**p
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        out = s**p
+    lost = ~np.isfinite(out) | ((out == 0) & (freq != 0))
+    if lost.any():
+        # frequencies near 1e77 Hz and beyond for p = 4 (or near 1e-78 Hz for p = -4): the
+        # factor is no float (it overflowed with a RuntimeWarning to inf or NaN); near
+        # 1e-78 Hz for p = 4 it underflowed to 0, the weight of the 0 Hz bin, silently
+        bad = float(freq.ravel()[np.argmax(lost)])
+        raise ValueError(
+            f"integrator={p}: (j 2 pi f)^{p} leaves the float range at f = {bad:g} Hz; use a "
+            "smaller |integrator| or express the frequencies in other units"
+        )
+    return out
 
 
 def stack_real_imag(H: Any) -> np.ndarray:
@@ -170,10 +203,20 @@ def stack_real_imag(H: Any) -> np.ndarray:
 
 
 def unstack_real_imag(C: np.ndarray, n_freq: int) -> np.ndarray:
-    """Undo the stacking on a frequency factor: ``(2 n_freq, r)`` -> complex ``(n_freq, r)``."""
+    """Undo the stacking on a frequency factor: ``(2 n_freq, r)`` -> complex ``(n_freq, r)``.
+
+    Exact: ``unstack_real_imag`` of the stacked parts gives every bit of the complex values
+    back (signed zeros and non-finite parts included).
+    """
     n_freq = check_int(n_freq, "n_freq", minimum=0)
     C = as_float_array(C, "C")
     if C.ndim == 0 or C.shape[0] != 2 * n_freq:
         raise ValueError(f"C must have 2 n_freq = {2 * n_freq} rows (the real parts, then the "
                          f"imaginary parts), got shape {C.shape}")
-    return C[:n_freq] + 1j * C[n_freq:2 * n_freq]
+    # the parts written as they are: C[:n] + 1j * C[n:] formed 1j * C[n:] as a complex
+    # product, which turned an infinite imaginary part into a NaN real part (0 * inf) and
+    # lost the sign of a zero, so the round trip with stack_real_imag was not exact
+    out = np.empty(C[:n_freq].shape, dtype=np.complex128)
+    out.real = C[:n_freq]
+    out.imag = C[n_freq:2 * n_freq]
+    return out
