@@ -36,7 +36,7 @@ import pytest
 import scipy.io
 
 import frfdecouple as fd
-from frfdecouple import FRF, Butterworth, preprocessing, solver
+from frfdecouple import FRF, Butterworth, analysis, preprocessing, solver
 
 ROOT = Path(__file__).resolve().parents[1]
 F = np.linspace(1.0, 100.0, 60)  # Hz; no bin in (10.1, 11.7): spacing 99/59 = 1.678 Hz
@@ -462,6 +462,51 @@ API = [
     Bad("compare-options-type", "compare(decouple_options=[1])",
         _call(lambda: fd.compare(plant(), decouple_options=[1])), TypeError,
         r"decouple_options must be a mapping \(dict\), got list"),
+    Bad("compare-unknown-option", "compare(decouple_options=) with a key decouple does not take",
+        _call(lambda: fd.compare(plant(), decouple_options={"rankk": 2})), ValueError,
+        r"unknown decouple_options \['rankk'\] \(passed to tensor\); allowed:"),
+    Bad("register-bad-name", "register_method with a name holding a line break",
+        _call(lambda: analysis.register_method("a\nb", lambda frf, **kw: None)), ValueError,
+        "method name must be printable text"),
+    Bad("register-bad-signature", "register_method of a function compare cannot call",
+        _call(lambda: analysis.register_method("one", lambda frf: None)), TypeError,
+        r"func must accept \(frf, \*, band, at, options\)"),
+    Bad("weighting-returns-none", "decouple(weighting=) that returns None",
+        _call(lambda: fd.decouple(plant(), weighting=lambda f: None)), TypeError,
+        "weighting must return real numbers, one weight per frequency, got NoneType"),
+    Bad("frequency-weight-empty", "frequency_weight of an empty grid",
+        _call(lambda: preprocessing.frequency_weight(np.array([]), Butterworth(2, 1.0, 10.0))),
+        ValueError, "freq must not be empty"),
+    Bad("integrator-out-of-range", "integrator=4 on a grid where (j 2 pi f)^4 overflows",
+        _call(lambda: fd.robust_decouple(FRF(np.geomspace(1e70, 1e80, F.size), plant().H),
+                                         decouple_options={"integrator": 4})),
+        ValueError, r"integrator=4: \(j 2 pi f\)\^4 leaves the float range at f = "),
+    Bad("search-options-mixed-keys", "robust search, unknown option keys of mixed types",
+        _call(lambda: fd.robust_decouple(plant(), decouple_options={1: 2, "x": 3})),
+        ValueError, r"unknown decouple_options \['x', 1\]; allowed:"),
+    Bad("equilibrate-range", "equilibrate of entries about 630 decades apart",
+        _call(lambda: preprocessing.equilibrate(np.array([[[5e-324]], [[1.7e308]]]) * np.ones(
+            (2, 2, 3)))), ValueError,
+        "equilibrate: the scalings that balance H lie beyond the float range"),
+    Bad("strategy-span", "weighting strategy 'slice' of slices 400 decades apart",
+        _call(lambda: preprocessing.strategy_weights(FRF(F[:2], np.stack(
+            [np.full((2, 2), 1e-200), np.full((2, 2), 1e200)], axis=2) + 0j), "slice")),
+        ValueError, r"weighting strategy 'slice': \|H\| spans too many decades for its weights"),
+    Bad("strategy-floor-overflow", "weighting strategy 'std' with floor=1e300",
+        _call(lambda: preprocessing.strategy_weights(
+            FRF(F, plant().H, std=np.full((2, 2, F.size), 1e10)), "std", floor=1e300)),
+        ValueError, r"floor = 1e\+300 times the median std overflows the float range"),
+    Bad("svd-units", "svd_decouple of channels 1e150 apart",
+        _call(lambda: fd.svd_decouple(FRF(F, np.diag([1.0, 1e150]) @ np.array(
+            [[1.0, 0.3], [0.2, 1.0]])[:, :, None] / (1 + 1j * F)), at=10.0)),
+        ValueError, "rank deficient in the units of its channels"),
+    Bad("real-approx-overflow", "real_approximation of entries near 1.7e308 in both parts",
+        _call(lambda: fd.real_approximation(np.array([[1.7e308 + 1.7e308j]]))), ValueError,
+        "the real approximation of M overflows the float range"),
+    Bad("transform-inverse-range", "static_decouple of an input channel in units of 1e-310",
+        _call(lambda: fd.static_decouple(
+            FRF(F, plant().H * np.array([1.0, 1e-310])[None, :, None]))),
+        ValueError, "the inverse of a 2 x 2 transform leaves the float range"),
     Bad("search-integrator-at-0hz", "robust search, integrator=-1 with a 0 Hz bin",
         _call(lambda: fd.robust_decouple(with_zero_hz(), decouple_options={"integrator": -1})),
         ValueError, "undefined at the 0 Hz bin"),

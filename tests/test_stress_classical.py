@@ -516,3 +516,49 @@ def test_a_floor_that_overflows_is_refused(name):
             strategy_weights(frf, name, floor=1e300)
         W = strategy_weights(frf, name, floor=1e200)  # large, representable: the floor binds
     assert np.median(W[W > 0]) == pytest.approx(1.0)
+
+
+# -- transforms of channels in units far apart (the lead's fixes of this pass's "found, not
+# fixed" items in decoupling/_result.py) -------------------------------------------------------
+def _input_units(unit: float) -> FRF:
+    rng = np.random.default_rng(0)
+    A = rng.standard_normal((3, 3))
+    f = np.linspace(1.0, 10.0, 10)
+    H = np.repeat(A[:, :, None], f.size, axis=2) * np.array([1.0, unit, 1.0])[None, :, None]
+    return FRF(f, H + 0j)
+
+
+@pytest.mark.parametrize("unit", [1e-150, 1e-300])
+def test_cond_of_a_transform_in_units_far_apart_is_its_condition_number(unit):
+    """cond(Tu) read inf (the warning: "actuator effort by up to infx"): an SVD resolves the
+    smallest singular value only to eps times the largest. It is ||Tu|| ||Tu^-1||."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the ill-conditioning warning itself
+        dec = static_decouple(_input_units(unit))
+    Tu = dec.Tu
+    # the definition, with the inverse formed in balanced units (columns scaled exactly)
+    d = np.array([1.0, 2.0 ** -np.round(np.log2(unit)), 1.0])
+    inv = d[:, None] * np.linalg.inv(Tu * d[None, :])
+    want = np.linalg.norm(Tu, 2) * np.linalg.norm(inv, 2)
+    assert np.isfinite(dec.diagnostics.cond_Tu)
+    np.testing.assert_allclose(dec.diagnostics.cond_Tu, want, rtol=1e-12)
+    assert any(f"cond(Tu) = {want:.3g}" in w for w in dec.diagnostics.warnings)
+
+
+def test_cond_of_ordinary_transforms_keeps_the_singular_value_ratio():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        dec = static_decouple(_input_units(1e-5))
+    s = np.linalg.svd(dec.Tu, compute_uv=False)
+    assert dec.diagnostics.cond_Tu == float(s[0] / s[-1])  # the same bits
+
+
+def test_a_transform_whose_inverse_leaves_the_float_range_is_refused():
+    """Units of 1e-310 (subnormal): the inverse has entries near 1e310; it overflowed with a
+    RuntimeWarning and the decoupled plant held NaN."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", category=UserWarning)
+        warnings.simplefilter("error", category=RuntimeWarning)
+        with pytest.raises(ValueError, match=r"^the inverse of a 3 x 3 transform leaves the "
+                                             r"float range \(the power-of-two scalings"):
+            static_decouple(_input_units(1e-310))

@@ -931,3 +931,19 @@ def test_a_coherence_of_zero_everywhere_is_one_row_not_three_failed_fits() -> No
         "(the FRF's coherence is zero there)")
     assert any(n.startswith("tensor/coherence was not fitted") for n in r.best.diagnostics.notes)
     assert r.chosen == ref.chosen and r.chosen_candidate.median == ref.chosen_candidate.median
+
+
+def test_unknown_option_keys_of_mixed_types_are_named():
+    # sorted() of {1, "x"} raised "'<' not supported between instances of 'str' and 'int'"
+    with pytest.raises(ValueError, match=r"^unknown decouple_options \['x', 1\]; allowed:"):
+        robust_decouple(_noisy(2, 2), decouple_options={1: 2, "x": 3})
+
+
+def test_an_integrator_beyond_the_float_range_is_refused_at_the_boundary():
+    # (j 2 pi f)^4 overflows at 1e70-1e80 Hz: every tensor fit failed with it, and a classical
+    # decoupler won quietly
+    frf = _noisy(2, 2)
+    far = FRF(np.geomspace(1e70, 1e80, frf.n_freq), np.asarray(frf.H))
+    with pytest.raises(ValueError, match=r"^integrator=4: \(j 2 pi f\)\^4 leaves the float range"):
+        robust_decouple(far, decouple_options={"integrator": 4})
+    robust_decouple(frf, decouple_options={"integrator": 1})  # an ordinary grid: searched

@@ -33,6 +33,7 @@ from ._result import (
     NEGLIGIBLE_CHANNEL,
     _check_band,
     _coerce_frf,
+    _cond,
     _frequency_weight,
     _validate_transforms,
     balanced,
@@ -540,11 +541,6 @@ def normalise_blocks(Ty: np.ndarray, Tu: np.ndarray, blocks: Sequence[int],
     Ty2 = np.concatenate([Ty[:, sl[k]] for k in idx], axis=1)
     Tu2 = np.concatenate([Tu[sl[k]] for k in idx], axis=0)
     return Ty2, Tu2, tuple(blocks[k] for k in idx)
-
-
-def _cond(M: np.ndarray) -> float:
-    s = np.linalg.svd(M, compute_uv=False)
-    return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
 
 
 def _norm(a: np.ndarray) -> float:

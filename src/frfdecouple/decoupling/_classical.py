@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from .._errors import as_complex_array, check_finite, check_real
-from .._scaling import pow2_unit
+from .._scaling import pow2_equilibrate, pow2_unit
 from ..data import FRF, _check_band, _coerce_frf
 from ._result import Decoupling, build, normalise
 
@@ -123,9 +123,7 @@ def _equilibrated_values(M: np.ndarray) -> np.ndarray:
     """Singular values of ``M`` with its rows, then its columns, scaled by powers of two to
     largest entries near 1 (exact): a matrix that is regular in some units of its channels
     is regular here, where the plain singular values of ``diag(1, 1e-20)`` say singular."""
-    M = M / pow2_unit(M, axis=1)[:, None]
-    M = M / pow2_unit(M, axis=0)[None, :]
-    return np.asarray(np.linalg.svd(M, compute_uv=False))
+    return np.asarray(np.linalg.svd(pow2_equilibrate(M)[0], compute_uv=False))
 
 
 def static_transforms(Hr: np.ndarray, f0: float, what: str = "static_decouple"

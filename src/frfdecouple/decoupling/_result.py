@@ -590,8 +590,25 @@ def _validate_transforms(frf: FRF, Ty: Any, Tu: Any) -> tuple[np.ndarray, np.nda
 
 
 def _cond(M: np.ndarray) -> float:
+    """``cond_2(M)``: the ratio of the extreme singular values, or, for a square ``M`` whose
+    ratio exceeds :data:`INVERSE_COND` (inf included), ``||M||_2 ||M^-1||_2`` with the
+    inverse taken in balanced units (:func:`_balanced_inverse`). An SVD resolves the
+    smallest singular value only to ``eps`` times the largest, so a transform whose channels
+    are in units 1e150 apart read ``cond = inf`` (and "actuator effort by up to infx")
+    where its condition number is about 1e150. Ratios up to :data:`INVERSE_COND` keep their
+    bits; a matrix singular in every units stays ``inf``."""
     s = np.linalg.svd(M, compute_uv=False)
-    return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
+    with np.errstate(over="ignore"):  # (a subnormal smallest: the ratio overflows to inf)
+        c = float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
+    if not c > INVERSE_COND or M.shape[0] != M.shape[1] or not np.all(np.isfinite(M)):
+        return c
+    with np.errstate(over="ignore", invalid="ignore"):
+        inv = _balanced_inverse(M)
+        if inv is None or not np.all(np.isfinite(inv)):
+            return c
+        top = float(np.max(np.abs(inv)))
+        exact = float(s[0]) * float(np.linalg.norm(inv / top, 2)) * top if top > 0 else c
+    return exact if math.isfinite(exact) and exact > 0 else c
 
 
 #: ``cond(T)`` of a square transform above which :func:`transform_inverse` inverts an exactly
@@ -629,10 +646,37 @@ def transform_inverse(T: np.ndarray, cond: float | None = None) -> np.ndarray:
     """
     if T.shape[0] != T.shape[1]:
         return np.linalg.pinv(T)
-    Te, r, u = pow2_equilibrate(T)  # rows, then columns
+    _, r, u = pow2_equilibrate(T)  # rows, then columns
     if not (max(_spread(r), _spread(u)) > INVERSE_SPREAD
-            or (_cond(T) if cond is None else cond) > INVERSE_COND):
+            or (_svd_cond(T) if cond is None else cond) > INVERSE_COND):
         return np.linalg.pinv(T)
+    with np.errstate(over="ignore", invalid="ignore"):
+        inv = _balanced_inverse(T)
+    if inv is None:
+        return np.linalg.pinv(T)  # singular in these units too
+    if not np.all(np.isfinite(inv)):
+        # a channel in units near the smallest floats (1e-310): its inverse's entries lie
+        # beyond the float range (an overflow RuntimeWarning, then NaN in the decoupled plant)
+        raise ValueError(
+            f"the inverse of a {T.shape[0]} x {T.shape[0]} transform leaves the float range "
+            f"(the power-of-two scalings that balance its rows and columns span "
+            f"{max(_spread(r), _spread(u)):.3g}: channels in units that far apart); rescale "
+            "the channels to comparable units")
+    return inv
+
+
+def _svd_cond(M: np.ndarray) -> float:
+    """The ratio of the extreme singular values of ``M`` (inf for a zero smallest)."""
+    s = np.linalg.svd(M, compute_uv=False)
+    with np.errstate(over="ignore"):
+        return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
+
+
+def _balanced_inverse(T: np.ndarray) -> np.ndarray | None:
+    """``D2 inv(D1 T D2) D1`` of a square ``T``, ``D1 T D2`` scaled by powers of two to
+    largest entries near 1 (rows first, or columns first where that conditions it better),
+    or ``None`` where ``T`` is singular in those units too (:func:`transform_inverse`)."""
+    Te, r, u = pow2_equilibrate(T)  # rows, then columns
     s = np.linalg.svd(Te, compute_uv=False)
     if not s[-1] > INVERSE_COND ** -1 * s[0]:
         # the rows' scaling first can hide columns in units apart (columns 1e50 smaller
@@ -644,7 +688,7 @@ def transform_inverse(T: np.ndarray, cond: float | None = None) -> np.ndarray:
         if s2[-1] * s[0] > s[-1] * s2[0]:  # a smaller condition number (NaN: not taken)
             Te, s, r, u = Te2, s2, r2, u2
     if not s[-1] > Te.shape[0] * np.finfo(float).eps * s[0]:
-        return np.linalg.pinv(T)  # singular in these units too
+        return None  # singular in these units too
     return np.asarray(np.linalg.inv(Te) / u[:, None] / r[None, :])
 
 

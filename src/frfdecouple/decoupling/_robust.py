@@ -68,7 +68,7 @@ def _validate_options(frf: FRF, options: Mapping[str, Any] | None) -> dict[str, 
                        ("weights", "robust_decouple(strategies=...)")):
         if key in opts:
             raise ValueError(f"decouple_options must not contain {key!r}: pass it as {where}")
-    unknown = sorted(set(opts) - set(DECOUPLE_OPTION_KEYS))
+    unknown = sorted(set(opts) - set(DECOUPLE_OPTION_KEYS), key=repr)  # (keys of any type)
     if unknown:
         raise ValueError(f"unknown decouple_options {unknown}; allowed: "
                          f"{list(DECOUPLE_OPTION_KEYS)}")
@@ -370,8 +370,9 @@ def robust_decouple(
     seed = check_int(seed, "seed", minimum=0)
     opts = _validate_options(frf, decouple_options)
     f_band = frf.freq if band is None else frf.freq[frf.band_mask(*band)]
-    if opts["integrator"] < 0:  # undefined at a 0 Hz bin: refused as decouple refuses it (every
-        # tensor candidate failed with it, and a classical decoupler won by default)
+    if opts["integrator"] != 0:  # undefined at a 0 Hz bin for p < 0, beyond the float range
+        # on extreme grids: refused as decouple refuses it (every tensor candidate failed with
+        # it, and a classical decoupler won by default)
         integrator_factor(f_band, opts["integrator"])
     if opts.get("weighting") is not None:  # as decouple checks it on the band: a weighting
         # that is negative, NaN, of the wrong shape or zero everywhere failed every tensor fit
