@@ -16,6 +16,7 @@ import numpy as np
 from .._errors import check_int
 from ..control import (
     Winding,
+    certificate_low_closure,
     first_order_low,
     low_slope,
     mu_upper_bound,
@@ -276,9 +277,14 @@ def check_loops(frf: Any, controller: LoopDesign | FRF, *,
     loop is stable if the plant is stable, every SISO loop is, and
     ``rho(E T~) < 1`` at every frequency (``(E T~)_ij = lam_ij / (1 +
     lam_jj)``). On the data this is checked at every positive grid
-    frequency. The conservative forms ``rho(|E| |T~|) < 1`` and
-    ``max_i |t~_i| mu(E) < 1`` (D-scaled upper bound of ``mu``) are reported
-    beside it.
+    frequency, and below the grid by a closure at 0
+    (:func:`~frfdecouple.control.certificate_low_closure`): ``rho(E T~)`` must not
+    rise toward DC over the lowest octave, or rise only toward a limit the data
+    give (the plant's interaction ``E`` not rising, each loop in a power-law
+    asymptote, ``rho(E T~(0)) < 1``); coupling that still grows at the lowest bin
+    (it reaches its DC value below the grid) is not certified. The conservative
+    forms ``rho(|E| |T~|) < 1`` and ``max_i |t~_i| mu(E) < 1`` (D-scaled upper
+    bound of ``mu``) are reported beside it.
 
     **Blocks.** With a :class:`BlockDecoupling`, ``Lam = G Kd`` with ``G =
     pinv(Ty) H pinv(Tu)`` (the decoupled plant of ``frf``), ``T~_j =
@@ -605,15 +611,23 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
         t_mu = t_max * mu  # inf * 0 where E is unbounded and t~ vanishes: undefined (NaN)
     kw = int(np.argmax(rho_ET))
     base_ok = P == 0 and all(v is True for v in siso_stable)
-    certified = bool(base_ok and np.all(rho_ET < 1.0))
+    # below the grid: rho(E T~) must be known to stay below 1 down to DC (any of the forms
+    # bounds rho(E T~) on the grid, this closure carries it below)
+    low = (certificate_low_closure(freq, rho_ET, Lp[:octave_index(freq) + 1])
+           if base_ok else None)
+    rho_ok = bool(np.all(rho_ET < 1.0))
+    base_ok = base_ok and low is None
+    certified = bool(base_ok and rho_ok)
     if P != 0:
         cert_reason = f"the plant is not stated stable (open_loop_rhp_poles = {P})"
     elif not all(v is True for v in siso_stable):
         bad = [f"c{i + 1} ({_word(v)})" for i, v in enumerate(siso_stable) if v is not True]
         cert_reason = "not every SISO loop is stable by its own Nyquist verdict: " + ", ".join(bad)
-    elif not certified:
+    elif not rho_ok:
         cert_reason = (f"rho(E T~) reaches {rho_ET[kw]:.3g} >= 1 at {freq[kw]:.4g} Hz "
                        f"({int((rho_ET >= 1).sum())} of {freq.size} grid frequencies)")
+    elif low is not None:
+        cert_reason = f"the grid does not reach low enough for the certificate: {low}"
     else:
         cert_reason = (f"all conditions hold: plant stated stable, every SISO loop stable, "
                        f"rho(E T~) <= {rho_ET[kw]:.3g} < 1 on the grid")

@@ -6,7 +6,13 @@ candidates by their loops (``criterion="loops"``) and the analysis layer's
 :func:`~frfdecouple.design_loops` / :func:`~frfdecouple.check_loops` call it.
 """
 
-from ._certificate import LoopsScore, certificate_radius, loops_score
+from ._certificate import (
+    CERTIFICATE_ROUNDING,
+    LoopsScore,
+    certificate_low_closure,
+    certificate_radius,
+    loops_score,
+)
 from ._nyquist import (
     Winding,
     first_order_low,
@@ -35,6 +41,7 @@ from ._siso import (
 )
 
 __all__ = [
+    "CERTIFICATE_ROUNDING",
     "COHERENCE_MIN",
     "CROSSOVER_TOL",
     "DC_ZERO_SLOPE",
@@ -45,6 +52,7 @@ __all__ = [
     "LoopsScore",
     "SISOController",
     "Winding",
+    "certificate_low_closure",
     "certificate_radius",
     "check_loops_bandwidth",
     "design_channels",

@@ -13,10 +13,80 @@ from typing import Literal, overload
 
 import numpy as np
 
-from ._nyquist import spectral_radius
+from ._nyquist import LOW_SLOPE_TOL, low_slope, octave_index, spectral_radius
 from ._siso import design_channels
 
-__all__ = ["certificate_radius", "loops_score", "LoopsScore"]
+__all__ = ["certificate_radius", "loops_score", "LoopsScore", "certificate_low_closure",
+           "CERTIFICATE_ROUNDING"]
+
+#: A certificate measure ``rho(E T~)`` at most this over the lowest octave is rounding (an
+#: exactly decoupled plant computed in floating point), not interaction: the closure at 0
+#: below does not ask it to be in an asymptote.
+CERTIFICATE_ROUNDING = 1e-12
+
+
+def certificate_low_closure(freq: np.ndarray, rho: np.ndarray, Lam_low: np.ndarray
+                            ) -> str | None:
+    """Why ``rho(E T~) < 1`` on the grid says nothing below it, or ``None`` when it does.
+
+    The certificate needs ``rho(E T~(jw)) < 1`` at every frequency down to 0, the
+    grid gives it from ``freq[0]`` up. ``freq`` ``(n,)`` positive and increasing,
+    ``rho`` ``(n,)`` the measure on it, ``Lam_low`` ``(n_oct, r, r)`` the loop in the
+    SISO loops' coordinates on the lowest octave (bins ``0..octave_index(freq)``).
+    Below the grid either
+
+    - ``rho`` does not rise toward DC (log-log slope at least ``-LOW_SLOPE_TOL`` over
+      the lowest octave, or at most ``CERTIFICATE_ROUNDING`` there): it stays as small;
+    - or it rises only toward a known limit: the plant's interaction ``E = (Lam - diag
+      Lam) diag(Lam)^-1 = (G - G~) G~^-1`` does not rise toward DC (its spectral radius
+      with slope at least ``-LOW_SLOPE_TOL``), each loop ``lam_ii`` is in a power-law
+      asymptote ``s^p`` (slope within ``LOW_SLOPE_TOL`` of a whole ``p``: ``t~_i -> 1``
+      for ``p < 0``, an integrator; ``0`` for ``p > 0``; its lowest-bin value for
+      ``p = 0``), and ``rho(E(f_0) T~(0)) < 1``.
+
+    Otherwise (for example coupling that still integrates at the lowest bin while the
+    diagonal is flat, so that ``E`` keeps growing below the grid) the reason is returned.
+    """
+    k = octave_index(freq)
+    low = rho[:k + 1]
+    if not np.all(np.isfinite(low)):
+        return "rho(E T~) is not finite over the lowest octave"
+    if float(low.max()) <= CERTIFICATE_ROUNDING:
+        return None
+    slope = float(low_slope(freq, rho[None, :])[0])
+    if slope >= -LOW_SLOPE_TOL:
+        return None
+    f_oct = freq[:k + 1]
+    r = Lam_low.shape[1]
+    lam = np.einsum("fii->fi", Lam_low)
+    why = (f"rho(E T~) rises toward DC below the grid (log-log slope {slope:.2f} over the "
+           f"lowest octave from {freq[0]:g} Hz, where it is {low[0]:.3g})")
+    if np.any(lam == 0):
+        return why + " and a loop is zero there"
+    E = Lam_low / lam[:, None, :]
+    E[:, np.arange(r), np.arange(r)] = 0.0
+    if not np.all(np.isfinite(E)):
+        return why + " and E = (G - G~) G~^-1 is not finite there"
+    rho_E = spectral_radius(E)
+    s_E = float(low_slope(f_oct, np.maximum(rho_E, CERTIFICATE_ROUNDING)[None, :])[0])
+    if s_E < -LOW_SLOPE_TOL:
+        return why + (f", and so does the plant's interaction rho(E) (slope {s_E:.2f}): the "
+                      "grid does not reach low enough to bound it")
+    p_lam = low_slope(f_oct, np.abs(lam).T)
+    p = np.rint(p_lam)
+    if np.any(np.abs(p_lam - p) > LOW_SLOPE_TOL):
+        i = int(np.argmax(np.abs(p_lam - p)))
+        return why + (f", and the loop c{i + 1} is not in a power-law asymptote there (slope "
+                      f"{p_lam[i]:.2f}): its limit at DC is unknown")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_bottom = lam[0] / (1.0 + lam[0])
+    t0 = np.where(p < 0, 1.0 + 0j, np.where(p > 0, 0.0j, t_bottom))
+    rho0 = float(spectral_radius((E[0] * t0[None, :])[None])[0]) if np.all(
+        np.isfinite(t0)) else np.inf
+    if rho0 < 1.0:
+        return None
+    return why + (f" to rho(E T~(0)) = {rho0:.3g} >= 1 (E from {freq[0]:g} Hz, each loop "
+                  "from its asymptote)")
 
 
 def certificate_radius(G: np.ndarray, k: np.ndarray) -> np.ndarray:
@@ -56,7 +126,8 @@ class LoopsScore:
     """A decoupled plant's loops at one bandwidth (see :func:`loops_score`).
 
     ``certified``: every channel's loop feasible and stable by its own
-    Nyquist verdict and ``rho(E T~) < 1`` at every grid frequency;
+    Nyquist verdict, ``rho(E T~) < 1`` at every grid frequency and, below the
+    grid, :func:`certificate_low_closure`;
     ``worst_margin = 1 - max rho(E T~)`` (``-inf`` where unbounded);
     ``reason`` says which condition failed, or that all hold.
     """
@@ -109,12 +180,22 @@ def loops_score(freq: np.ndarray, G: np.ndarray, bandwidth: float, *,
 
     bad = [f"c{i + 1}" for i, (c, v) in enumerate(zip(d.controllers, d.siso_stable, strict=True))
            if not c.feasible or v is not True]
+    low = None
+    if not bad and rho[kw] < 1.0:
+        f_t = freq[trusted]
+        n_oct = octave_index(f_t) + 1
+        Lam_low = np.moveaxis(G[:, :, trusted][:, :, :n_oct]
+                              * d.k[None, :, trusted][:, :, :n_oct], 2, 0)
+        low = certificate_low_closure(f_t, rho, Lam_low)
     if bad:
         out = LoopsScore(False, margin, f_w, "the loop of " + ", ".join(bad) + " is refused "
                          "or not stable by its own Nyquist verdict")
     elif not rho[kw] < 1.0:
         out = LoopsScore(False, margin, f_w, f"rho(E T~) reaches {rho[kw]:.3g} >= 1 at "
                          f"{f_w:.4g} Hz")
+    elif low is not None:
+        out = LoopsScore(False, margin, f_w, f"the grid does not reach low enough for the "
+                         f"certificate: {low}")
     else:
         out = LoopsScore(True, margin, f_w, f"certified, rho(E T~) <= {rho[kw]:.3g}")
     return (out, rho) if with_radius else out

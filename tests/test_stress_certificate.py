@@ -1,0 +1,86 @@
+"""Adversarial checks of the stability certificate against models whose closed loop is known.
+
+Each plant is a state-space model (its closed-loop poles computed exactly, see
+tests/_loops_models.py); the claims of ``check_loops`` / ``loops_score`` on its sampled FRF
+must never say "certified" for an unstable loop. See
+[method, section 8](../docs/method.md#8-loops-and-stability).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from _loops_models import Model, closed_loop_eigs, controller_ss, eig_stable
+from scipy.linalg import block_diag
+from scipy.signal import tf2ss
+
+import frfdecouple as fd
+from frfdecouple.control import loops_score
+
+
+def _entries_model(entries: list[list[tuple[list[float], np.ndarray]]]) -> Model:
+    """A (non-minimal) realisation with one state-space block per entry ``(num, den)``."""
+    no, ni = len(entries), len(entries[0])
+    blocks = []
+    for i in range(no):
+        for j in range(ni):
+            A, B, C, _ = tf2ss(*entries[i][j])
+            blocks.append((i, j, A, B, C))
+    A = block_diag(*[b[2] for b in blocks])
+    B = np.zeros((A.shape[0], ni))
+    C = np.zeros((no, A.shape[0]))
+    k = 0
+    for i, j, a, b, c in blocks:
+        m = a.shape[0]
+        B[k:k + m, j] = b[:, 0]
+        C[i, k:k + m] = c[0]
+        k += m
+    return Model(A=A, B=B, C=C)
+
+
+def _coupling_integrating_below_the_grid(c: float, f0: float) -> Model:
+    """``g = 1/(1 + s/wd)^2`` on the diagonal, ``c w0 / (s + w0) / (1 + s/wd)`` off it.
+
+    Below ``f0`` the coupling reaches ``c``: ``det G(0) = 1 - c^2`` is negative for
+    ``c > 1`` (Niederlinski), and integral action on both loops is unstable. On a grid that
+    starts far above ``f0`` the coupling still integrates (slope -1) at the lowest bin and
+    looks small there.
+    """
+    w0, wd = 2 * np.pi * f0, 2 * np.pi * 50.0
+    g = ([1.0], np.polymul([1 / wd, 1.0], [1 / wd, 1.0]))
+    h = ([c * w0], np.polymul([1.0, w0], [1 / wd, 1.0]))
+    return _entries_model([[g, h], [h, g]])
+
+
+GRID = np.geomspace(0.1, 1000.0, 2000)
+
+
+@pytest.mark.parametrize("f0", [0.001, 0.01])
+def test_coupling_that_grows_below_the_grid_is_not_certified(f0: float) -> None:
+    m = _coupling_integrating_below_the_grid(2.0, f0)
+    frf = m.frf(GRID)
+    d = fd.apply(frf, np.eye(2), np.eye(2))
+    des = fd.design_loops(d, 5.0)
+    assert not eig_stable(closed_loop_eigs(m, *controller_ss(des)))  # truly unstable
+    chk = fd.check_loops(frf, des)
+    assert chk.worst_margin > 0.5  # rho(E T~) < 1 on the grid ...
+    assert all(v is True for v in chk.siso_stable)  # ... and each SISO loop is stable
+    assert not chk.certified and not chk.certified_abs and not chk.certified_mu
+    assert chk.verdict != "certified" and chk.stable is not True
+    assert "does not reach low enough for the certificate" in chk.certificate_reason
+    assert "rho(E)" in chk.certificate_reason
+    s = loops_score(GRID, d.decoupled.H, 5.0)
+    assert not s.certified and "low enough" in s.reason
+
+
+def test_coupling_flat_at_the_lowest_bin_still_certifies() -> None:
+    # the same structure with the coupling's corner inside the grid: E is flat at the lowest
+    # bin, rho(E(0)) = 0.5 < 1, and the loops are truly stable
+    m = _coupling_integrating_below_the_grid(0.5, 1.0)
+    frf = m.frf(GRID)
+    d = fd.apply(frf, np.eye(2), np.eye(2))
+    des = fd.design_loops(d, 5.0)
+    assert eig_stable(closed_loop_eigs(m, *controller_ss(des)))
+    chk = fd.check_loops(frf, des)
+    assert chk.certified and chk.stable is True, chk.summary()
+    assert loops_score(GRID, d.decoupled.H, 5.0).certified
