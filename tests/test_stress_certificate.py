@@ -84,3 +84,52 @@ def test_coupling_flat_at_the_lowest_bin_still_certifies() -> None:
     chk = fd.check_loops(frf, des)
     assert chk.certified and chk.stable is True, chk.summary()
     assert loops_score(GRID, d.decoupled.H, 5.0).certified
+
+
+def _resonant_diagonal(f_top: float) -> tuple[Model, fd.FRF]:
+    """Two identical channels ``1/(1 + s/w1)`` times a mode at 100 Hz (damping 0.001)."""
+    w1, wr = 2 * np.pi * 2.0, 2 * np.pi * 100.0
+    A, B, C, _ = tf2ss([1.0], np.polymul([1 / w1, 1.0], [1 / wr**2, 2 * 0.001 / wr, 1.0]))
+    m = Model(A=block_diag(A, A), B=block_diag(B, B), C=block_diag(C, C))
+    return m, m.frf(np.geomspace(0.01, f_top, 1500))
+
+
+def test_a_grid_that_stops_on_the_flank_of_a_mode_is_not_called_stable() -> None:
+    # PI with roll-off on both channels; the mode at 100 Hz (just above the grid's 95 Hz)
+    # makes the closed loop unstable, and |L| rises toward the top bin (0.15 there)
+    m, frf = _resonant_diagonal(95.0)
+    f = frf.freq
+    kp, wi, wroll = 2.0, 2 * np.pi * 1.0, 2 * np.pi * 25.0
+    s = 2j * np.pi * f
+    k = kp * (1 + wi / s) / (1 + s / wroll)
+    A, B, C, D = tf2ss(np.polymul([kp], [1.0, wi]), np.polymul([1.0, 0.0], [1 / wroll, 1.0]))
+    eigs = closed_loop_eigs(m, block_diag(A, A), block_diag(B, B), block_diag(C, C),
+                            block_diag(D, D))
+    assert not eig_stable(eigs)
+    chk = fd.check_loops(frf, fd.FRF(f, np.eye(2)[:, :, None] * k))
+    assert chk.stable is None and not chk.certified, chk.summary()
+    assert "rises toward 95 Hz" in chk.reason and "flank of a resonance" in chk.reason
+    assert chk.siso_stable == (None, None)
+
+
+def test_design_on_such_a_grid_claims_nothing_the_model_denies() -> None:
+    m, frf = _resonant_diagonal(95.0)
+    des = fd.design_loops(fd.apply(frf, np.eye(2), np.eye(2)), 5.0, _quiet=True)
+    chk = fd.check_loops(frf, des)
+    truth = eig_stable(closed_loop_eigs(m, *controller_ss(des)))
+    assert truth or (chk.stable is not True and not chk.certified)
+
+
+def test_coupling_rising_at_the_top_of_the_grid_withholds_the_certificate() -> None:
+    # static decentralised gain 0.5 on 1/(1 + s/w1), coupling with a mode just above the grid:
+    # rho(E T~) is 0.26 at the top bin but rises there; the data cannot bound it above
+    w1, wr = 2 * np.pi * 2.0, 2 * np.pi * 100.0
+    g = ([1.0], np.array([1 / w1, 1.0]))
+    h = ([0.05], np.array([1 / wr**2, 2 * 0.001 / wr, 1.0]))
+    m = _entries_model([[g, h], [h, g]])
+    f = np.geomspace(0.01, 95.0, 2000)
+    chk = fd.check_loops(m.frf(f), fd.FRF(f, np.repeat((0.5 * np.eye(2))[:, :, None], f.size,
+                                                        axis=2)))
+    assert chk.worst_margin > 0.7 and all(v is True for v in chk.siso_stable)
+    assert not chk.certified and chk.stable is None
+    assert "does not reach high enough for the certificate" in chk.certificate_reason

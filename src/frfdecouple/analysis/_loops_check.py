@@ -16,8 +16,10 @@ import numpy as np
 from .._errors import check_int
 from ..control import (
     Winding,
+    certificate_high_closure,
     certificate_low_closure,
     first_order_low,
+    high_slope,
     low_slope,
     mu_upper_bound,
     octave_index,
@@ -262,10 +264,12 @@ def check_loops(frf: Any, controller: LoopDesign | FRF, *,
     octave, which must be close to a whole number, and the phase there close
     to the asymptote's; the contour is indented to the right of 0 round the
     integrators) and at infinity by 1 (the spectral radius of ``L`` at the top
-    of the grid must be below 0.5). The phase must not step by more than
-    45 deg between neighbouring bins. Otherwise ``stable`` is ``None``. A
-    designed loop with an integrator is never closed at 0 as a small loop (its
-    ``|L|`` grows without bound below the grid), and a count above
+    of the grid must be below 0.5, and not rising over the highest octave: log-log
+    slope at most 0.15, else the grid stops on the flank of a resonance). The
+    phase must not step by more than 45 deg between neighbouring bins.
+    Otherwise ``stable`` is ``None``. A designed loop with an integrator is
+    never closed at 0 as a small loop (its ``|L|`` grows without bound below
+    the grid), and a count above
     ``open_loop_rhp_poles`` (impossible) is undetermined, not unstable.
     Integrators that cancel plant zeros at DC (an imaginary-axis pole-zero
     cancellation, which the theorem excludes) give ``stable = False``: the
@@ -282,7 +286,9 @@ def check_loops(frf: Any, controller: LoopDesign | FRF, *,
     rise toward DC over the lowest octave, or rise only toward a limit the data
     give (the plant's interaction ``E`` not rising, each loop in a power-law
     asymptote, ``rho(E T~(0)) < 1``); coupling that still grows at the lowest bin
-    (it reaches its DC value below the grid) is not certified. The conservative
+    (it reaches its DC value below the grid) is not certified, nor is a
+    ``rho(E T~)`` still rising over the highest octave
+    (:func:`~frfdecouple.control.certificate_high_closure`). The conservative
     forms ``rho(|E| |T~|) < 1`` and ``max_i |t~_i| mu(E) < 1`` (D-scaled upper
     bound of ``mu``) are reported beside it.
 
@@ -615,8 +621,9 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
     # bounds rho(E T~) on the grid, this closure carries it below)
     low = (certificate_low_closure(freq, rho_ET, Lp[:octave_index(freq) + 1])
            if base_ok else None)
+    high = certificate_high_closure(freq, rho_ET) if base_ok and low is None else None
     rho_ok = bool(np.all(rho_ET < 1.0))
-    base_ok = base_ok and low is None
+    base_ok = base_ok and low is None and high is None
     certified = bool(base_ok and rho_ok)
     if P != 0:
         cert_reason = f"the plant is not stated stable (open_loop_rhp_poles = {P})"
@@ -628,6 +635,8 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
                        f"({int((rho_ET >= 1).sum())} of {freq.size} grid frequencies)")
     elif low is not None:
         cert_reason = f"the grid does not reach low enough for the certificate: {low}"
+    elif high is not None:
+        cert_reason = f"the grid does not reach high enough for the certificate: {high}"
     else:
         cert_reason = (f"all conditions hold: plant stated stable, every SISO loop stable, "
                        f"rho(E T~) <= {rho_ET[kw]:.3g} < 1 on the grid")
@@ -717,7 +726,9 @@ def _count(freq: np.ndarray, M: np.ndarray, *, unbounded_low: bool = False) -> W
     sign, logabs = np.linalg.slogdet(np.eye(n) + M)
     with np.errstate(over="ignore"):  # beyond 1e308: not finite, the count is undetermined
         mag = np.exp(logabs)
-    eig_top = np.linalg.eigvals(M[-1])
+    k_top = freq.size - max(3, int(freq.size - np.searchsorted(freq, 0.5 * freq[-1])))
+    eig_hi = np.linalg.eigvals(M[max(k_top, 0):])
+    eig_top = eig_hi[-1]
     k_oct = octave_index(freq)
     eig_low = np.linalg.eigvals(M[:k_oct + 1])
     rad_low = np.abs(eig_low).max(axis=1)
@@ -727,7 +738,9 @@ def _count(freq: np.ndarray, M: np.ndarray, *, unbounded_low: bool = False) -> W
                    low_slope(freq[:k_oct + 1], rad_low[None, :]),
                    np.array([first_order_low(freq, eig_low)]),
                    np.array([np.angle(1.0 + eig_low[-1]).sum()]), k_oct,
-                   unbounded_low=np.array([unbounded_low]))[0]
+                   unbounded_low=np.array([unbounded_low]),
+                   top_radius_slope=high_slope(freq[max(k_top, 0):],
+                                               np.abs(eig_hi).max(axis=1)[None, :]))[0]
 
 
 def _dc_cancellation(frf: FRF, Kd: np.ndarray, freq: np.ndarray, pos: np.ndarray,

@@ -13,16 +13,38 @@ from typing import Literal, overload
 
 import numpy as np
 
-from ._nyquist import LOW_SLOPE_TOL, low_slope, octave_index, spectral_radius
+from ._nyquist import LOW_SLOPE_TOL, high_slope, low_slope, octave_index, spectral_radius
 from ._siso import design_channels
 
 __all__ = ["certificate_radius", "loops_score", "LoopsScore", "certificate_low_closure",
-           "CERTIFICATE_ROUNDING"]
+           "certificate_high_closure", "CERTIFICATE_ROUNDING"]
 
 #: A certificate measure ``rho(E T~)`` at most this over the lowest octave is rounding (an
 #: exactly decoupled plant computed in floating point), not interaction: the closure at 0
 #: below does not ask it to be in an asymptote.
 CERTIFICATE_ROUNDING = 1e-12
+
+
+def certificate_high_closure(freq: np.ndarray, rho: np.ndarray) -> str | None:
+    """Why ``rho(E T~) < 1`` on the grid says nothing above it, or ``None`` when it does.
+
+    ``rho`` ``(n,)`` on the positive increasing ``freq``: above the grid it is taken to
+    keep falling (the loops roll off); a ``rho`` that still rises over the highest octave
+    (log-log slope above ``LOW_SLOPE_TOL``, and above ``CERTIFICATE_ROUNDING`` there: the
+    grid stops on the flank of a coupling resonance) gives the reason.
+    """
+    n = max(3, int(freq.size - np.searchsorted(freq, 0.5 * freq[-1], side="left")))
+    top = rho[-n:]
+    if not np.all(np.isfinite(top)):
+        return "rho(E T~) is not finite over the highest octave"
+    if float(top.max()) <= CERTIFICATE_ROUNDING:
+        return None
+    slope = float(high_slope(freq, rho[None, :])[0])
+    if slope <= LOW_SLOPE_TOL:
+        return None
+    return (f"rho(E T~) rises toward {freq[-1]:g} Hz (log-log slope {slope:.2f} over the "
+            f"highest octave, where it is {top[-1]:.3g}): the grid stops on the flank of a "
+            "resonance of the coupling, and rho(E T~) need not stay below 1 above it")
 
 
 def certificate_low_closure(freq: np.ndarray, rho: np.ndarray, Lam_low: np.ndarray
@@ -187,6 +209,12 @@ def loops_score(freq: np.ndarray, G: np.ndarray, bandwidth: float, *,
         Lam_low = np.moveaxis(G[:, :, trusted][:, :, :n_oct]
                               * d.k[None, :, trusted][:, :, :n_oct], 2, 0)
         low = certificate_low_closure(f_t, rho, Lam_low)
+        if low is None:
+            high = certificate_high_closure(f_t, rho)
+            if high is not None:
+                out = LoopsScore(False, margin, f_w, "the grid does not reach high enough "
+                                 f"for the certificate: {high}")
+                return (out, rho) if with_radius else out
     if bad:
         out = LoopsScore(False, margin, f_w, "the loop of " + ", ".join(bad) + " is refused "
                          "or not stable by its own Nyquist verdict")

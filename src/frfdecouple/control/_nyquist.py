@@ -21,6 +21,7 @@ __all__ = [
     "LOW_ANGLE_TOL_DEG",
     "Winding",
     "low_slope",
+    "high_slope",
     "winding",
     "siso_windings",
     "first_order_low",
@@ -88,6 +89,21 @@ def low_slope(freq: np.ndarray, mag: np.ndarray) -> np.ndarray:
         return np.asarray(((y - y.mean(axis=-1, keepdims=True)) * xc).sum(axis=-1) / (xc @ xc))
 
 
+def high_slope(freq: np.ndarray, mag: np.ndarray) -> np.ndarray:
+    """Least-squares log-log slope of ``mag`` over the highest octave of ``freq`` (>= 3 bins).
+
+    The mirror of :func:`low_slope` at the top of the grid: ``freq`` (n_freq,) positive,
+    increasing; ``mag`` (..., n_freq) positive. Returns the slope per curve.
+    """
+    n = max(3, int(freq.size - np.searchsorted(freq, 0.5 * freq[-1], side="left")))
+    n = min(n, freq.size)
+    x = np.log(freq[-n:])
+    y = np.log(np.maximum(mag[..., -n:], np.finfo(float).tiny))
+    xc = x - x.mean()
+    with np.errstate(invalid="ignore"):
+        return np.asarray(((y - y.mean(axis=-1, keepdims=True)) * xc).sum(axis=-1) / (xc @ xc))
+
+
 def _wrap_deg(a: np.ndarray | float) -> np.ndarray:
     """Angles in degrees wrapped into ``(-180, 180]``."""
     return 180.0 - np.mod(180.0 - np.asarray(a, dtype=float), 360.0)
@@ -98,7 +114,8 @@ def winding(freq: np.ndarray, phase: np.ndarray, mag: np.ndarray,
             bottom_phase: np.ndarray, bottom_radius: np.ndarray,
             bottom_radius_slope: np.ndarray, bottom_first_order: np.ndarray,
             first_order_phase: np.ndarray, first_order_index: int, *,
-            unbounded_low: np.ndarray | None = None) -> list[Winding]:
+            unbounded_low: np.ndarray | None = None,
+            top_radius_slope: np.ndarray | None = None) -> list[Winding]:
     """Generalized Nyquist counts of sampled curves ``F(j 2 pi f) = mag * exp(j phase)``.
 
     Parameters
@@ -131,6 +148,11 @@ def winding(freq: np.ndarray, phase: np.ndarray, mag: np.ndarray,
         Curves known to grow without bound toward DC (a controller's integrator in
         the loop): the small-loop closure, which assumes the loop stays small below
         the grid, is not used for them.
+    top_radius_slope : ndarray (m,), optional
+        Log-log slope of the spectral radius of ``L`` over the highest octave
+        (:func:`high_slope`). The closure at infinity assumes ``|lambda_i|`` keeps
+        falling above the grid; a curve whose radius still rises there (slope above
+        ``LOW_SLOPE_TOL``: the grid stops on the flank of a resonance) is undetermined.
 
     Returns
     -------
@@ -190,6 +212,12 @@ def winding(freq: np.ndarray, phase: np.ndarray, mag: np.ndarray,
                 f"the grid does not reach high enough for |L| to be small: the spectral radius "
                 f"of L at {freq[-1]:g} Hz is {top_radius[c]:.3g} (needs < {HIGH_LOOP_MAX:g})"),
                 p)
+        if top_radius_slope is not None and top_radius_slope[c] > LOW_SLOPE_TOL:
+            return Winding(None, (
+                f"the grid does not reach high enough for |L| to be small: the spectral radius "
+                f"of L rises toward {freq[-1]:g} Hz (log-log slope {top_radius_slope[c]:.2f} "
+                f"over the highest octave, where it is {top_radius[c]:.3g}): the grid stops on "
+                "the flank of a resonance, and |L| need not stay small above it"), p)
         worst_c = float(np.abs(steps[c, start:]).max()) if start < steps.shape[1] else 0.0
         if worst_c > MAX_PHASE_STEP_DEG:
             k = start + int(np.argmax(np.abs(steps[c, start:])))
@@ -246,7 +274,8 @@ def siso_windings(freq: np.ndarray, loops: np.ndarray, *,
     k = octave_index(freq)
     return winding(freq, np.unwrap(np.angle(F), axis=1), np.abs(F), np.angle(F[:, -1]),
                    mag_l[:, -1], np.angle(F[:, 0]), mag_l[:, 0], slope, first,
-                   np.angle(F[:, k]), k, unbounded_low=integrators)
+                   np.angle(F[:, k]), k, unbounded_low=integrators,
+                   top_radius_slope=high_slope(freq, mag_l))
 
 
 def octave_index(freq: np.ndarray) -> int:
