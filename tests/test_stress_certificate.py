@@ -133,3 +133,26 @@ def test_coupling_rising_at_the_top_of_the_grid_withholds_the_certificate() -> N
     assert chk.worst_margin > 0.7 and all(v is True for v in chk.siso_stable)
     assert not chk.certified and chk.stable is None
     assert "does not reach high enough for the certificate" in chk.certificate_reason
+
+
+def test_block_certificate_with_coupling_that_grows_below_the_grid() -> None:
+    # channels 1 and 3 (blocks (2, 1): across the blocks) coupled by 2 w0/(s + w0), w0 two
+    # decades below the grid; pure integrators on every channel: truly unstable
+    w0, wd = 2 * np.pi * 0.001, 2 * np.pi * 50.0
+    g = ([1.0], np.polymul([1 / wd, 1.0], [1 / wd, 1.0]))
+    h = ([2.0 * w0], np.polymul([1.0, w0], [1 / wd, 1.0]))
+    z = ([0.0], np.array([1.0, 1.0]))
+    m = _entries_model([[g, z, h], [z, g, z], [h, z, g]])
+    frf = m.frf(GRID)
+    bd = fd.apply_blocks(frf, np.eye(3), np.eye(3), (2, 1))
+    ki = 2 * np.pi * 2.0
+    Kd = fd.FRF(GRID, np.eye(3)[:, :, None] * (ki / (2j * np.pi * GRID)))
+    A, B, C, D = tf2ss([ki], [1.0, 0.0])
+    three = [block_diag(X, X, X) for X in (A, B, C, D)]
+    assert not eig_stable(closed_loop_eigs(m, *three))
+    chk = fd.check_loops(frf, Kd, decoupling=bd)
+    assert chk.rho_block is not None and np.max(chk.rho_block) < 0.1
+    assert not chk.certified
+    assert "does not reach low enough for the certificate" in chk.certificate_reason
+    # (the direct count still reads stable here: its closure at 0 sees det(I + L) in its
+    # s^-3 asymptote; found, not fixed, see the session report)

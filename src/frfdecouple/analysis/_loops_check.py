@@ -15,6 +15,8 @@ import numpy as np
 
 from .._errors import check_int
 from ..control import (
+    CERTIFICATE_ROUNDING,
+    LOW_SLOPE_TOL,
     Winding,
     certificate_high_closure,
     certificate_low_closure,
@@ -302,9 +304,11 @@ def check_loops(frf: Any, controller: LoopDesign | FRF, *,
     ``N[i, j] = ||E_ij||_2`` (``inf`` where ``G_jj`` is singular): then
     ``rho(E T~) <= rho(N diag(sigma_max(T~_j))) < 1`` and ``det(I + L) =
     prod_j det(I + Lam_jj) det(I + E T~)`` does not encircle the origin more
-    than its block factors. ``rho_ET`` is ``rho(E T~)`` itself, ``rho_abs``
-    ``rho(|E T~|)``; the ``mu`` bound (diagonal structure) is not defined
-    for full blocks and is NaN.
+    than its block factors; as above, the block measure must also not rise
+    toward DC over the lowest octave, nor toward the top over the highest (else
+    the certificate is withheld: the grid does not reach far enough).
+    ``rho_ET`` is ``rho(E T~)`` itself, ``rho_abs`` ``rho(|E T~|)``; the ``mu``
+    bound (diagonal structure) is not defined for full blocks and is NaN.
 
     References
     ----------
@@ -451,17 +455,29 @@ def _check_blocks(frf: FRF, controller: Any, dec: BlockDecoupling, P: int) -> Lo
         stable, reason = False, cancel
     kw = int(np.argmax(rho_block))
     base_ok = P == 0 and all(v is True for v in blk_stable)
-    certified = bool(base_ok and np.all(rho_block < 1.0))
+    # below and above the grid, the block measure must be known to stay below 1: not rising
+    # toward DC over the lowest octave (nor toward the top over the highest)
+    low = high = None
+    if base_ok:
+        low = _block_low_closure(freq, rho_block)
+        high = None if low is not None else certificate_high_closure(freq, rho_block)
+    rho_ok = bool(np.all(rho_block < 1.0))
+    base_ok = base_ok and low is None and high is None
+    certified = bool(base_ok and rho_ok)
     if P != 0:
         cert_reason = f"the plant is not stated stable (open_loop_rhp_poles = {P})"
     elif not all(v is True for v in blk_stable):
         bad = [f"b{i + 1} ({_word(v)})" for i, v in enumerate(blk_stable) if v is not True]
         cert_reason = ("not every block loop is stable by its own Nyquist verdict: "
                        + ", ".join(bad))
-    elif not certified:
+    elif not rho_ok:
         cert_reason = (f"rho([||E_ij||] diag(sigma_max(T~_j))) reaches {rho_block[kw]:.3g} >= 1 "
                        f"at {freq[kw]:.4g} Hz ({int((rho_block >= 1).sum())} of {freq.size} "
                        "grid frequencies)")
+    elif low is not None:
+        cert_reason = f"the grid does not reach low enough for the certificate: {low}"
+    elif high is not None:
+        cert_reason = f"the grid does not reach high enough for the certificate: {high}"
     else:
         cert_reason = (f"all conditions hold: plant stated stable, every block loop stable, "
                        f"rho([||E_ij||] diag(sigma_max(T~_j))) <= {rho_block[kw]:.3g} < 1 on "
@@ -656,6 +672,23 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
         min_inverse_sensitivity=float(sv[ksv]), min_inverse_sensitivity_freq=float(freq[ksv]),
         loop=FRF(freq, np.moveaxis(Lp, 0, 2), inputs=names, outputs=names),
         char_loci=loci, notes=tuple(notes))
+
+
+def _block_low_closure(freq: np.ndarray, rho: np.ndarray) -> str | None:
+    """The block certificate's closure at 0: its measure not rising toward DC over the lowest
+    octave (log-log slope at least ``-LOW_SLOPE_TOL``), or at most ``CERTIFICATE_ROUNDING``."""
+    k = octave_index(freq)
+    low = rho[:k + 1]
+    if not np.all(np.isfinite(low)):
+        return "the block measure is not finite over the lowest octave"
+    if float(low.max()) <= CERTIFICATE_ROUNDING:
+        return None
+    slope = float(low_slope(freq, low[None, :])[0])
+    if slope >= -LOW_SLOPE_TOL:
+        return None
+    return (f"rho([||E_ij||] diag(sigma_max(T~_j))) rises toward DC below the grid (log-log "
+            f"slope {slope:.2f} over the lowest octave from {freq[0]:g} Hz, where it is "
+            f"{low[0]:.3g}): the grid does not reach low enough to bound it")
 
 
 def _nyquist_verdict(w: Winding, P: int) -> tuple[bool | None, str | None]:

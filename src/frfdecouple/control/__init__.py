@@ -15,6 +15,7 @@ from ._certificate import (
     loops_score,
 )
 from ._nyquist import (
+    LOW_SLOPE_TOL,
     Winding,
     first_order_low,
     high_slope,
@@ -48,6 +49,7 @@ __all__ = [
     "CROSSOVER_TOL",
     "DC_ZERO_SLOPE",
     "INTEGRATOR_FRACTION",
+    "LOW_SLOPE_TOL",
     "ROLLOFF_CHOICES",
     "ROLLOFF_FACTOR",
     "ChannelDesigns",
