@@ -18,13 +18,17 @@ import frfdecouple as fd
 from frfdecouple.control import loops_score
 
 
-def _entries_model(entries: list[list[tuple[list[float], np.ndarray]]]) -> Model:
-    """A (non-minimal) realisation with one state-space block per entry ``(num, den)``."""
+def _entries_model(entries: list[list[tuple[list[float], np.ndarray] | None]]) -> Model:
+    """A (non-minimal) realisation with one state-space block per entry ``(num, den)``
+    (``None``: a zero entry)."""
     no, ni = len(entries), len(entries[0])
     blocks = []
     for i in range(no):
         for j in range(ni):
-            A, B, C, _ = tf2ss(*entries[i][j])
+            e = entries[i][j]
+            if e is None:
+                continue
+            A, B, C, _ = tf2ss(*e)
             blocks.append((i, j, A, B, C))
     A = block_diag(*[b[2] for b in blocks])
     B = np.zeros((A.shape[0], ni))
@@ -141,8 +145,7 @@ def test_block_certificate_with_coupling_that_grows_below_the_grid() -> None:
     w0, wd = 2 * np.pi * 0.001, 2 * np.pi * 50.0
     g = ([1.0], np.polymul([1 / wd, 1.0], [1 / wd, 1.0]))
     h = ([2.0 * w0], np.polymul([1.0, w0], [1 / wd, 1.0]))
-    z = ([0.0], np.array([1.0, 1.0]))
-    m = _entries_model([[g, z, h], [z, g, z], [h, z, g]])
+    m = _entries_model([[g, None, h], [None, g, None], [h, None, g]])
     frf = m.frf(GRID)
     bd = fd.apply_blocks(frf, np.eye(3), np.eye(3), (2, 1))
     ki = 2 * np.pi * 2.0
@@ -156,3 +159,43 @@ def test_block_certificate_with_coupling_that_grows_below_the_grid() -> None:
     assert "does not reach low enough for the certificate" in chk.certificate_reason
     # (the direct count still reads stable here: its closure at 0 sees det(I + L) in its
     # s^-3 asymptote; found, not fixed, see the session report)
+
+
+# -- the array core's boundary ------------------------------------------------------------
+_F = np.geomspace(0.1, 100.0, 50)
+_G = np.array([[1.0, 0.1], [0.1, 1.0]])[:, :, None] / (1 + 1j * _F / 5.0)[None, None, :]
+
+
+@pytest.mark.parametrize(("call", "exc", "match"), [
+    (lambda: loops_score(_F, _G, 0.0), ValueError, "bandwidth must be > 0"),
+    (lambda: loops_score(_F, _G, float("nan")), ValueError, "bandwidth must be finite"),
+    (lambda: loops_score(_F, _G, 1 + 1j), TypeError, "bandwidth must be a real number"),
+    (lambda: loops_score(_F[:10], _G, 1.0), ValueError, "G must have one matrix per frequency"),
+    (lambda: loops_score(_F[::-1], _G, 1.0), ValueError, "freq must be finite, positive"),
+    (lambda: loops_score(_F[:2], _G[:, :, :2], 1.0), ValueError, "at least 3 frequencies"),
+    (lambda: loops_score(_F, _G[:1], 1.0), ValueError, r"G must be a square plant"),
+    (lambda: loops_score(_F, _G, 1.0, trusted=np.ones(3, bool)), ValueError,
+     "trusted must be a boolean mask"),
+    (lambda: loops_score(_F, _G, 1.0, trusted=np.arange(50) < 2), ValueError,
+     "at least 3 frequencies, got 2"),
+    (lambda: loops_score(_F, _G * np.nan, 1.0), ValueError, "G contains 200 non-finite"),
+    (lambda: fd.control.certificate_radius(_G[:, :, 0], np.ones(2)), ValueError,
+     r"G must be a square plant of shape \(r, r, n_freq\)"),
+    (lambda: fd.control.certificate_radius(_G, np.ones((3, 50))), ValueError,
+     r"k must have shape \(r, n_freq\) = \(2, 50\)"),
+    (lambda: fd.control.mu_upper_bound(np.ones((2, 2))), ValueError, "E must be a stack"),
+    (lambda: fd.control.mu_upper_bound(np.full((3, 2, 2), np.nan)), ValueError,
+     "E contains 12 non-finite"),
+])
+def test_the_array_core_names_its_bad_input(call, exc, match) -> None:
+    with pytest.raises(exc, match=match):
+        call()
+
+
+def test_scan_bandwidths_of_booleans_or_a_matrix_are_refused() -> None:
+    ex = fd.examples.paper_example(n_freq=200)
+    d = fd.apply(ex.frf, ex.Ty, ex.Tu)
+    with pytest.raises(TypeError, match="bandwidths must be frequencies"):
+        fd.max_certified_bandwidth(ex.frf, d, [True])
+    with pytest.raises(ValueError, match=r"one sequence of frequencies \(Hz\), got shape \(2, 2\)"):
+        fd.max_certified_bandwidth(ex.frf, d, [[1.0, 2.0], [3.0, 4.0]])

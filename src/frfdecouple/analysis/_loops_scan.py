@@ -160,7 +160,14 @@ def max_certified_bandwidth(
                 "above 50); give the bandwidths to scan (Hz)")
         bw = np.geomspace(10.0 * fpos[0], fpos[-1] / 5.0, DEFAULT_SCAN_POINTS)
     else:
-        bw = np.sort(np.atleast_1d(as_float_array(bandwidths, "bandwidths")).ravel())
+        raw = np.asarray(bandwidths) if not isinstance(bandwidths, np.ndarray) else bandwidths
+        if raw.dtype == np.bool_:
+            raise TypeError("bandwidths must be frequencies (Hz), got booleans")
+        bw = np.atleast_1d(as_float_array(bandwidths, "bandwidths"))
+        if bw.ndim != 1:
+            raise ValueError(f"bandwidths must be one sequence of frequencies (Hz), got shape "
+                             f"{bw.shape}")
+        bw = np.sort(bw)
         if bw.size == 0:
             raise ValueError("bandwidths is empty: give at least one bandwidth (Hz)")
         if not np.all(np.isfinite(bw)) or np.any(bw <= 0):

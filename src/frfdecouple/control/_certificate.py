@@ -13,6 +13,7 @@ from typing import Literal, overload
 
 import numpy as np
 
+from .._errors import as_complex_array, as_float_array, check_real
 from ._nyquist import LOW_SLOPE_TOL, high_slope, low_slope, octave_index, spectral_radius
 from ._siso import design_channels
 
@@ -111,6 +112,17 @@ def certificate_low_closure(freq: np.ndarray, rho: np.ndarray, Lam_low: np.ndarr
                   "from its asymptote)")
 
 
+def _square_stack(G: object, name: str) -> np.ndarray:
+    """``G`` as a complex ``(r, r, n)`` array of finite numbers, or a ``ValueError`` naming it."""
+    A = as_complex_array(G, name)
+    if A.ndim != 3 or A.shape[0] != A.shape[1] or A.shape[0] == 0:
+        raise ValueError(f"{name} must be a square plant of shape (r, r, n_freq), got shape "
+                         f"{A.shape}")
+    if not np.all(np.isfinite(A)):
+        raise ValueError(f"{name} contains {int((~np.isfinite(A)).sum())} non-finite value(s)")
+    return A
+
+
 def certificate_radius(G: np.ndarray, k: np.ndarray) -> np.ndarray:
     """``rho(E T~)`` per frequency, square plant ``G`` ``(r, r, n)``, loops ``k`` ``(r, n)``.
 
@@ -130,6 +142,11 @@ def certificate_radius(G: np.ndarray, k: np.ndarray) -> np.ndarray:
     >>> certificate_radius(G, k)  # (E T~)_ij = 0.5 / 2
     array([0.25])
     """
+    G = _square_stack(G, "G")
+    k = as_complex_array(k, "k")
+    if k.shape != (G.shape[0], G.shape[2]):
+        raise ValueError(f"k must have shape (r, n_freq) = ({G.shape[0]}, {G.shape[2]}) for G of "
+                         f"shape {G.shape}, got {k.shape}")
     Lam = np.moveaxis(G * k[None, :, :], 2, 0)  # (n, r, r)
     r = Lam.shape[1]
     lam = np.einsum("fii->fi", Lam)
@@ -191,8 +208,28 @@ def loops_score(freq: np.ndarray, G: np.ndarray, bandwidth: float, *,
     >>> s.certified, bool(0.0 < s.worst_margin < 1.0)
     (True, True)
     """
+    freq = as_float_array(freq, "freq")
+    if freq.ndim != 1 or freq.size < 3:
+        raise ValueError(f"freq must be a 1-D grid of at least 3 frequencies (Hz), got shape "
+                         f"{freq.shape}")
+    if not (np.all(np.isfinite(freq)) and freq[0] > 0 and np.all(np.diff(freq) > 0)):
+        raise ValueError("freq must be finite, positive and strictly increasing (Hz)")
+    G = _square_stack(G, "G")
+    if G.shape[2] != freq.size:
+        raise ValueError(f"G must have one matrix per frequency: shape (r, r, {freq.size}), got "
+                         f"{G.shape}")
+    bandwidth = check_real(bandwidth, "bandwidth", positive=True)
     r = G.shape[0]
-    trusted = np.ones(freq.size, bool) if trusted is None else np.asarray(trusted, bool)
+    if trusted is None:
+        trusted = np.ones(freq.size, bool)
+    else:
+        t = np.asarray(trusted)
+        if t.shape != freq.shape or t.dtype != bool:
+            raise ValueError(f"trusted must be a boolean mask of shape {freq.shape}, got "
+                             f"{t.dtype} of shape {t.shape}")
+        if t.sum() < 3:
+            raise ValueError(f"trusted must keep at least 3 frequencies, got {int(t.sum())}")
+        trusted = t
     d = design_channels(freq, np.einsum("iif->if", G), np.full(r, float(bandwidth)),
                         trusted=trusted)
     rho = certificate_radius(G[:, :, trusted], d.k[:, trusted])

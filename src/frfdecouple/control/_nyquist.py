@@ -335,6 +335,13 @@ def mu_upper_bound(E: np.ndarray, *, iterations: int = 40) -> np.ndarray:
     I. Postlethwaite, *Multivariable Feedback Control*, 2nd ed., Wiley 2005,
     section 8.8 (the D-scaled upper bound and the Perron root).
     """
+    E = np.asarray(E)
+    if E.ndim != 3 or E.shape[1] != E.shape[2]:
+        raise ValueError(f"E must be a stack of square matrices (n_freq, n, n), got shape "
+                         f"{E.shape}")
+    if not np.all(np.isfinite(E)):
+        raise ValueError(f"E contains {int((~np.isfinite(E)).sum())} non-finite value(s); the "
+                         "bound is defined for finite matrices")
     n_f, n, _ = E.shape
     A = np.abs(E)
     rho_abs = spectral_radius(A)
