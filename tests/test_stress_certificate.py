@@ -199,3 +199,64 @@ def test_scan_bandwidths_of_booleans_or_a_matrix_are_refused() -> None:
         fd.max_certified_bandwidth(ex.frf, d, [True])
     with pytest.raises(ValueError, match=r"one sequence of frequencies \(Hz\), got shape \(2, 2\)"):
         fd.max_certified_bandwidth(ex.frf, d, [[1.0, 2.0], [3.0, 4.0]])
+
+
+def test_an_overflowing_loop_scores_inf_without_a_runtime_warning() -> None:
+    import warnings
+
+    k = np.full((2, 50), 1e308 + 0j)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        rho = fd.control.certificate_radius(_G * 1e10, k)
+    assert np.all(np.isinf(rho))
+
+
+# -- grids too coarse for a lightly damped mode -------------------------------------------
+def _mode_plant(fr: float, zeta: float, f1: float, Ty: np.ndarray, Tu: np.ndarray) -> Model:
+    """``Ty diag(g, g) Tu``, ``g = 1/(1 + s/w1)`` times a mode at ``fr`` (the same in both)."""
+    w1, wr = 2 * np.pi * f1, 2 * np.pi * fr
+    A, B, C, _ = tf2ss([1.0], np.polymul([1 / w1, 1.0], [1 / wr**2, 2 * zeta / wr, 1.0]))
+    return Model(A=block_diag(A, A), B=block_diag(B, B) @ Tu, C=Ty @ block_diag(C, C))
+
+
+_TY = np.array([[1.0, 0.12], [-0.08, 1.0]])
+_TU = np.array([[1.0, -0.1], [0.15, 1.0]])
+
+
+@pytest.mark.parametrize(("fr", "zeta", "bw", "f_lo", "f_hi"), [
+    # a mode shared by both channels below the crossover, between two of 60 bins: each
+    # 1 + l_i turns by -180 deg there, det(I + L) by -360 deg, a wrapped step of 14 deg
+    (3.1688, 0.0045, 7.95, 0.0288, 250.0),
+    # a mode above the crossover between two bins where |l| is 0.37 and 0.10: the phase of l
+    # flips by 180 deg, 1 + l at the bins moves by 15 deg, the loop goes round -1 unseen
+    (37.97, 0.00078, 4.63, 0.068, 1972.0),
+])
+def test_a_mode_between_two_bins_is_not_called_stable(fr, zeta, bw, f_lo, f_hi) -> None:
+    m = _mode_plant(fr, zeta, 1.0, _TY, _TU)
+    f = np.geomspace(f_lo, f_hi, 60)
+    frf = m.frf(f)
+    d = fd.apply(frf, np.eye(2), np.eye(2))
+    des = fd.design_loops(d, bw, _quiet=True)
+    truth = eig_stable(closed_loop_eigs(m, *controller_ss(des)))
+    chk = fd.check_loops(frf, des)
+    assert truth or (chk.stable is not True and not chk.certified), chk.summary()
+    # the same controllers on a grid fine enough to see the mode: the model's verdict
+    ff = np.geomspace(f_lo, f_hi, 100_000)
+    Kd = np.zeros((2, 2, ff.size), complex)
+    for i, c in enumerate(des.controllers):
+        Kd[i, i] = c.response(ff) if c.feasible else 0.0
+    dense = fd.check_loops(m.frf(ff), fd.FRF(ff, Kd))
+    assert dense.stable is truth
+
+
+def test_the_grid_too_coarse_for_a_shared_mode_is_named() -> None:
+    # static gain on both channels: below the mode |L| > 1; the count of det(I + L) alone
+    # sees a small step across the shared mode (two half-turns make a whole one)
+    m = _mode_plant(3.1688, 0.0045, 1.0, np.eye(2), np.eye(2))
+    f = np.geomspace(0.0288, 250.0, 60)
+    K = fd.FRF(f, np.repeat((20.0 * np.eye(2))[:, :, None], f.size, axis=2))
+    chk = fd.check_loops(m.frf(f), K)
+    eigs = closed_loop_eigs(m, np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((2, 0)),
+                            20.0 * np.eye(2))
+    assert chk.stable is not True or eig_stable(eigs), chk.summary()
+    assert chk.stable is None and "too coarse" in chk.reason

@@ -17,6 +17,7 @@ from .._errors import check_int
 from ..control import (
     CERTIFICATE_ROUNDING,
     LOW_SLOPE_TOL,
+    MAX_PHASE_STEP_DEG,
     Winding,
     certificate_high_closure,
     certificate_low_closure,
@@ -27,6 +28,7 @@ from ..control import (
     octave_index,
     siso_windings,
     spectral_radius,
+    unresolved_loop,
     winding,
 )
 from ._loops_design import (
@@ -449,6 +451,11 @@ def _check_blocks(frf: FRF, controller: Any, dec: BlockDecoupling, P: int) -> Lo
                          f"undetermined: {w.reason})")
             w = Winding(sum(int(c.count) for c in counts if c.count is not None) + wE.count,
                         None, w.low_order)
+    if w.count is not None:
+        blk_dets = [np.exp(1j * np.angle(np.linalg.slogdet(np.eye(s_.stop - s_.start)
+                                                            + Lp[:, s_, s_])[0]))
+                    for s_ in sl]
+        w = _alias_check(freq, w, blk_dets, ET, "det(I + Lam_{0}{0})")
     stable, reason = _nyquist_verdict(w, P)
     cancel = _dc_cancellation(frf, Kraw, freq, pos, None, None)
     if cancel is not None:
@@ -604,6 +611,12 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
                          f"det(I + E T~) (the direct count was undetermined: {w.reason})")
             w = Winding(sum(int(x.count) for x in siso if x.count is not None) + wE.count,
                         None, w.low_order)
+    if w.count is not None:
+        w = _alias_check(freq, w, [1.0 + lam.T[i] for i in range(r)], ET, "1 + l_{}")
+    if w.count is not None:
+        unres = [u for u in unresolved_loop(freq, lam.T) if u is not None]
+        if unres:
+            w = Winding(None, "a loop of det(I + L): " + unres[0], w.low_order)
     stable, reason = _nyquist_verdict(w, P)
     cancel = _dc_cancellation(frf, Kd, freq, pos, integrators, g_diag)
     if cancel is not None:
@@ -672,6 +685,43 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
         min_inverse_sensitivity=float(sv[ksv]), min_inverse_sensitivity_freq=float(freq[ksv]),
         loop=FRF(freq, np.moveaxis(Lp, 0, 2), inputs=names, outputs=names),
         char_loci=loci, notes=tuple(notes))
+
+
+def _alias_check(freq: np.ndarray, w: Winding, factors: list[np.ndarray], ET: np.ndarray,
+                 label: str) -> Winding:
+    """The direct count ``w`` of ``det(I + L)``, or undetermined when a factor turns unseen.
+
+    ``det(I + L) = prod_i F_i det(I + E T~)`` (``factors`` the ``F_i`` per frequency: the
+    SISO factors ``1 + l_i`` or the block factors ``det(I + Lam_jj)``). The step test on
+    the product alone cannot see whole turns: two channels with the same lightly damped
+    mode between two bins each turn by -180 deg there and the product by -360 deg, a
+    wrapped step of about 0. Where some factor steps by more than ``MAX_PHASE_STEP_DEG``
+    between neighbouring bins the product's small step proves nothing, and the count is
+    undetermined. (Factors that are not finite, where some ``1 + lam_jj`` vanishes, leave
+    the count as it is.)
+    """
+    with np.errstate(invalid="ignore"):
+        sign_E = np.linalg.slogdet(np.eye(ET.shape[1]) + ET)[0] if np.all(
+            np.isfinite(ET)) else None
+    if sign_E is None:
+        return w
+    curves = [*factors, sign_E]
+    names = [label.format(i + 1) for i in range(len(factors))] + ["det(I + E T~)"]
+    worst, where, who = 0.0, 0, ""
+    for name, F in zip(names, curves, strict=True):
+        if not np.all(np.isfinite(F)) or np.any(F == 0):
+            return w
+        st = np.abs(np.rad2deg(np.angle(F[1:] / F[:-1])))
+        k = int(np.argmax(st))
+        if st[k] > worst:
+            worst, where, who = float(st[k]), k, name
+    if worst <= MAX_PHASE_STEP_DEG:
+        return w
+    return Winding(None, (
+        f"the phase of the factor {who} of det(I + L) steps by {worst:.0f} deg between "
+        f"{freq[where]:g} and {freq[where + 1]:g} Hz (more than {MAX_PHASE_STEP_DEG:g} deg): "
+        "the grid is too coarse to follow it, and the product's smaller step may hide whole "
+        "turns (a mode shared by several channels between two bins)"), w.low_order)
 
 
 def _block_low_closure(freq: np.ndarray, rho: np.ndarray) -> str | None:

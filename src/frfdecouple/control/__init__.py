@@ -16,6 +16,9 @@ from ._certificate import (
 )
 from ._nyquist import (
     LOW_SLOPE_TOL,
+    MAX_LOOP_PHASE_STEP_DEG,
+    MAX_PHASE_STEP_DEG,
+    UNRESOLVED_LOOP_FLOOR,
     Winding,
     first_order_low,
     high_slope,
@@ -24,6 +27,7 @@ from ._nyquist import (
     octave_index,
     siso_windings,
     spectral_radius,
+    unresolved_loop,
     winding,
 )
 from ._siso import (
@@ -50,8 +54,11 @@ __all__ = [
     "DC_ZERO_SLOPE",
     "INTEGRATOR_FRACTION",
     "LOW_SLOPE_TOL",
+    "MAX_LOOP_PHASE_STEP_DEG",
+    "MAX_PHASE_STEP_DEG",
     "ROLLOFF_CHOICES",
     "ROLLOFF_FACTOR",
+    "UNRESOLVED_LOOP_FLOOR",
     "ChannelDesigns",
     "LoopsScore",
     "SISOController",
@@ -70,5 +77,6 @@ __all__ = [
     "siso_windings",
     "spectral_radius",
     "trusted_bins",
+    "unresolved_loop",
     "winding",
 ]

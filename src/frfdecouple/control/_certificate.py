@@ -147,7 +147,8 @@ def certificate_radius(G: np.ndarray, k: np.ndarray) -> np.ndarray:
     if k.shape != (G.shape[0], G.shape[2]):
         raise ValueError(f"k must have shape (r, n_freq) = ({G.shape[0]}, {G.shape[2]}) for G of "
                          f"shape {G.shape}, got {k.shape}")
-    Lam = np.moveaxis(G * k[None, :, :], 2, 0)  # (n, r, r)
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflowing loop: inf, refused
+        Lam = np.moveaxis(G * k[None, :, :], 2, 0)  # (n, r, r)
     r = Lam.shape[1]
     lam = np.einsum("fii->fi", Lam)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -243,8 +244,9 @@ def loops_score(freq: np.ndarray, G: np.ndarray, bandwidth: float, *,
     if not bad and rho[kw] < 1.0:
         f_t = freq[trusted]
         n_oct = octave_index(f_t) + 1
-        Lam_low = np.moveaxis(G[:, :, trusted][:, :, :n_oct]
-                              * d.k[None, :, trusted][:, :, :n_oct], 2, 0)
+        with np.errstate(over="ignore", invalid="ignore"):
+            Lam_low = np.moveaxis(G[:, :, trusted][:, :, :n_oct]
+                                  * d.k[None, :, trusted][:, :, :n_oct], 2, 0)
         low = certificate_low_closure(f_t, rho, Lam_low)
         if low is None:
             high = certificate_high_closure(f_t, rho)

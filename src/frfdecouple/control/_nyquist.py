@@ -15,6 +15,9 @@ import numpy as np
 
 __all__ = [
     "MAX_PHASE_STEP_DEG",
+    "MAX_LOOP_PHASE_STEP_DEG",
+    "UNRESOLVED_LOOP_FLOOR",
+    "unresolved_loop",
     "HIGH_LOOP_MAX",
     "LOW_LOOP_MAX",
     "LOW_SLOPE_TOL",
@@ -47,6 +50,16 @@ LOW_LOOP_MAX = 0.9
 #: an integer ``p`` (the curve is then in its asymptote ``c s^p``, and the
 #: closure at 0 and the indentation are known); otherwise undetermined.
 LOW_SLOPE_TOL = 0.15
+#: A loop ``l`` whose own phase steps by more than this (deg) between neighbouring bins
+#: where ``|l|`` is at least ``UNRESOLVED_LOOP_FLOOR`` at one of them has a feature the grid
+#: does not resolve (a lightly damped mode between the bins flips the phase of ``l`` by
+#: about 180 deg and can carry ``|l|`` far above 1 there, round -1, while ``1 + l`` at the
+#: bins moves little): the count is undetermined.
+MAX_LOOP_PHASE_STEP_DEG = 90.0
+#: See ``MAX_LOOP_PHASE_STEP_DEG``: below this ``|l|`` an unresolved mode would need a
+#: quality factor above 10 to reach -1 between the bins, and the step is not held against
+#: the count.
+UNRESOLVED_LOOP_FLOOR = 0.1
 #: ... and the phase at the lowest bin this close (deg) to that asymptote's,
 #: ``p * 90 deg`` or ``p * 90 + 180 deg`` (``c`` is real for a real system).
 LOW_ANGLE_TOL_DEG = 15.0
@@ -258,6 +271,34 @@ def winding(freq: np.ndarray, phase: np.ndarray, mag: np.ndarray,
     return out
 
 
+def unresolved_loop(freq: np.ndarray, loops: np.ndarray) -> list[str | None]:
+    """Per loop ``l`` ``(m, n_freq)``: why the grid does not resolve it, or ``None``.
+
+    A step of the phase of ``l`` itself above ``MAX_LOOP_PHASE_STEP_DEG`` between
+    neighbouring bins where ``|l| >= UNRESOLVED_LOOP_FLOOR`` at one of them: a lightly
+    damped mode between the bins (its phase flips by 180 deg) can take ``l`` round -1
+    unseen, while ``1 + l`` at the bins moves little.
+    """
+    out: list[str | None] = []
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = loops[:, 1:] / loops[:, :-1]
+    st = np.abs(np.rad2deg(np.angle(ratio)))
+    big = np.maximum(np.abs(loops[:, 1:]), np.abs(loops[:, :-1])) >= UNRESOLVED_LOOP_FLOOR
+    bad = big & np.isfinite(st) & (st > MAX_LOOP_PHASE_STEP_DEG)
+    for c in range(loops.shape[0]):
+        if not bad[c].any():
+            out.append(None)
+            continue
+        k = int(np.nonzero(bad[c])[0][np.argmax(st[c][bad[c]])])
+        out.append(
+            f"the phase of the loop itself steps by {st[c, k]:.0f} deg between {freq[k]:g} and "
+            f"{freq[k + 1]:g} Hz where |l| is {max(abs(loops[c, k]), abs(loops[c, k + 1])):.3g} "
+            f"(more than {MAX_LOOP_PHASE_STEP_DEG:g} deg at |l| >= {UNRESOLVED_LOOP_FLOOR:g}): "
+            "a lightly damped mode between the bins can take it round -1 unseen; the grid is "
+            "too coarse to follow it")
+    return out
+
+
 def siso_windings(freq: np.ndarray, loops: np.ndarray, *,
                   integrators: np.ndarray | None = None) -> list[Winding]:
     """:func:`winding` of ``1 + l`` for SISO loops ``l`` ``(m, n_freq)`` on positive ``freq``.
@@ -272,10 +313,12 @@ def siso_windings(freq: np.ndarray, loops: np.ndarray, *,
     quarter = np.abs(_wrap_deg(np.abs(np.rad2deg(np.angle(loops[:, 0]))) - 90.0))
     first = (np.abs(slope - 1.0) <= LOW_SLOPE_TOL) & (quarter <= LOW_ANGLE_TOL_DEG)
     k = octave_index(freq)
-    return winding(freq, np.unwrap(np.angle(F), axis=1), np.abs(F), np.angle(F[:, -1]),
-                   mag_l[:, -1], np.angle(F[:, 0]), mag_l[:, 0], slope, first,
-                   np.angle(F[:, k]), k, unbounded_low=integrators,
-                   top_radius_slope=high_slope(freq, mag_l))
+    out = winding(freq, np.unwrap(np.angle(F), axis=1), np.abs(F), np.angle(F[:, -1]),
+                  mag_l[:, -1], np.angle(F[:, 0]), mag_l[:, 0], slope, first,
+                  np.angle(F[:, k]), k, unbounded_low=integrators,
+                  top_radius_slope=high_slope(freq, mag_l))
+    return [w if w.count is None or u is None else Winding(None, u, w.low_order)
+            for w, u in zip(out, unresolved_loop(freq, loops), strict=True)]
 
 
 def octave_index(freq: np.ndarray) -> int:
