@@ -270,10 +270,14 @@ def check_loops(frf: Any, controller: LoopDesign | FRF, *,
     integrators) and at infinity by 1 (the spectral radius of ``L`` at the top
     of the grid must be below 0.5, and not rising over the highest octave: log-log
     slope at most 0.15, else the grid stops on the flank of a resonance). The
-    phase must not step by more than 45 deg between neighbouring bins.
-    Otherwise ``stable`` is ``None``. A designed loop with an integrator is
-    never closed at 0 as a small loop (its ``|L|`` grows without bound below
-    the grid), and a count above
+    phase must not step by more than 45 deg between neighbouring bins, nor may
+    that of any factor of ``det(I + L) = prod(1 + l_i) det(I + E T~)`` (the
+    product alone can hide whole turns: a mode shared by two channels between
+    two bins), nor that of a loop ``l_i`` itself by more than 90 deg where
+    ``|l_i| >= 0.1`` (an unresolved mode can take it round -1 between the bins;
+    :func:`~frfdecouple.control.unresolved_loop`). Otherwise ``stable`` is
+    ``None``. A designed loop with an integrator is never closed at 0 as a small
+    loop (its ``|L|`` grows without bound below the grid), and a count above
     ``open_loop_rhp_poles`` (impossible) is undetermined, not unstable.
     Integrators that cancel plant zeros at DC (an imaginary-axis pole-zero
     cancellation, which the theorem excludes) give ``stable = False``: the
