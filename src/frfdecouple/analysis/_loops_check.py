@@ -15,13 +15,20 @@ import numpy as np
 
 from .._errors import check_int
 from ..control import (
+    CERTIFICATE_ROUNDING,
+    LOW_SLOPE_TOL,
+    MAX_PHASE_STEP_DEG,
     Winding,
+    certificate_high_closure,
+    certificate_low_closure,
     first_order_low,
+    high_slope,
     low_slope,
     mu_upper_bound,
     octave_index,
     siso_windings,
     spectral_radius,
+    unresolved_loop,
     winding,
 )
 from ._loops_design import (
@@ -261,10 +268,16 @@ def check_loops(frf: Any, controller: LoopDesign | FRF, *,
     octave, which must be close to a whole number, and the phase there close
     to the asymptote's; the contour is indented to the right of 0 round the
     integrators) and at infinity by 1 (the spectral radius of ``L`` at the top
-    of the grid must be below 0.5). The phase must not step by more than
-    45 deg between neighbouring bins. Otherwise ``stable`` is ``None``. A
-    designed loop with an integrator is never closed at 0 as a small loop (its
-    ``|L|`` grows without bound below the grid), and a count above
+    of the grid must be below 0.5, and not rising over the highest octave: log-log
+    slope at most 0.15, else the grid stops on the flank of a resonance). The
+    phase must not step by more than 45 deg between neighbouring bins, nor may
+    that of any factor of ``det(I + L) = prod(1 + l_i) det(I + E T~)`` (the
+    product alone can hide whole turns: a mode shared by two channels between
+    two bins), nor that of a loop ``l_i`` itself by more than 90 deg where
+    ``|l_i| >= 0.1`` (an unresolved mode can take it round -1 between the bins;
+    :func:`~frfdecouple.control.unresolved_loop`). Otherwise ``stable`` is
+    ``None``. A designed loop with an integrator is never closed at 0 as a small
+    loop (its ``|L|`` grows without bound below the grid), and a count above
     ``open_loop_rhp_poles`` (impossible) is undetermined, not unstable.
     Integrators that cancel plant zeros at DC (an imaginary-axis pole-zero
     cancellation, which the theorem excludes) give ``stable = False``: the
@@ -276,9 +289,16 @@ def check_loops(frf: Any, controller: LoopDesign | FRF, *,
     loop is stable if the plant is stable, every SISO loop is, and
     ``rho(E T~) < 1`` at every frequency (``(E T~)_ij = lam_ij / (1 +
     lam_jj)``). On the data this is checked at every positive grid
-    frequency. The conservative forms ``rho(|E| |T~|) < 1`` and
-    ``max_i |t~_i| mu(E) < 1`` (D-scaled upper bound of ``mu``) are reported
-    beside it.
+    frequency, and below the grid by a closure at 0
+    (:func:`~frfdecouple.control.certificate_low_closure`): ``rho(E T~)`` must not
+    rise toward DC over the lowest octave, or rise only toward a limit the data
+    give (the plant's interaction ``E`` not rising, each loop in a power-law
+    asymptote, ``rho(E T~(0)) < 1``); coupling that still grows at the lowest bin
+    (it reaches its DC value below the grid) is not certified, nor is a
+    ``rho(E T~)`` still rising over the highest octave
+    (:func:`~frfdecouple.control.certificate_high_closure`). The conservative
+    forms ``rho(|E| |T~|) < 1`` and ``max_i |t~_i| mu(E) < 1`` (D-scaled upper
+    bound of ``mu``) are reported beside it.
 
     **Blocks.** With a :class:`BlockDecoupling`, ``Lam = G Kd`` with ``G =
     pinv(Ty) H pinv(Tu)`` (the decoupled plant of ``frf``), ``T~_j =
@@ -290,9 +310,11 @@ def check_loops(frf: Any, controller: LoopDesign | FRF, *,
     ``N[i, j] = ||E_ij||_2`` (``inf`` where ``G_jj`` is singular): then
     ``rho(E T~) <= rho(N diag(sigma_max(T~_j))) < 1`` and ``det(I + L) =
     prod_j det(I + Lam_jj) det(I + E T~)`` does not encircle the origin more
-    than its block factors. ``rho_ET`` is ``rho(E T~)`` itself, ``rho_abs``
-    ``rho(|E T~|)``; the ``mu`` bound (diagonal structure) is not defined
-    for full blocks and is NaN.
+    than its block factors; as above, the block measure must also not rise
+    toward DC over the lowest octave, nor toward the top over the highest (else
+    the certificate is withheld: the grid does not reach far enough).
+    ``rho_ET`` is ``rho(E T~)`` itself, ``rho_abs`` ``rho(|E T~|)``; the ``mu``
+    bound (diagonal structure) is not defined for full blocks and is NaN.
 
     References
     ----------
@@ -433,23 +455,40 @@ def _check_blocks(frf: FRF, controller: Any, dec: BlockDecoupling, P: int) -> Lo
                          f"undetermined: {w.reason})")
             w = Winding(sum(int(c.count) for c in counts if c.count is not None) + wE.count,
                         None, w.low_order)
+    if w.count is not None:
+        blk_dets = [np.exp(1j * np.angle(np.linalg.slogdet(np.eye(s_.stop - s_.start)
+                                                            + Lp[:, s_, s_])[0]))
+                    for s_ in sl]
+        w = _alias_check(freq, w, blk_dets, ET, "det(I + Lam_{0}{0})")
     stable, reason = _nyquist_verdict(w, P)
     cancel = _dc_cancellation(frf, Kraw, freq, pos, None, None)
     if cancel is not None:
         stable, reason = False, cancel
     kw = int(np.argmax(rho_block))
     base_ok = P == 0 and all(v is True for v in blk_stable)
-    certified = bool(base_ok and np.all(rho_block < 1.0))
+    # below and above the grid, the block measure must be known to stay below 1: not rising
+    # toward DC over the lowest octave (nor toward the top over the highest)
+    low = high = None
+    if base_ok:
+        low = _block_low_closure(freq, rho_block)
+        high = None if low is not None else certificate_high_closure(freq, rho_block)
+    rho_ok = bool(np.all(rho_block < 1.0))
+    base_ok = base_ok and low is None and high is None
+    certified = bool(base_ok and rho_ok)
     if P != 0:
         cert_reason = f"the plant is not stated stable (open_loop_rhp_poles = {P})"
     elif not all(v is True for v in blk_stable):
         bad = [f"b{i + 1} ({_word(v)})" for i, v in enumerate(blk_stable) if v is not True]
         cert_reason = ("not every block loop is stable by its own Nyquist verdict: "
                        + ", ".join(bad))
-    elif not certified:
+    elif not rho_ok:
         cert_reason = (f"rho([||E_ij||] diag(sigma_max(T~_j))) reaches {rho_block[kw]:.3g} >= 1 "
                        f"at {freq[kw]:.4g} Hz ({int((rho_block >= 1).sum())} of {freq.size} "
                        "grid frequencies)")
+    elif low is not None:
+        cert_reason = f"the grid does not reach low enough for the certificate: {low}"
+    elif high is not None:
+        cert_reason = f"the grid does not reach high enough for the certificate: {high}"
     else:
         cert_reason = (f"all conditions hold: plant stated stable, every block loop stable, "
                        f"rho([||E_ij||] diag(sigma_max(T~_j))) <= {rho_block[kw]:.3g} < 1 on "
@@ -576,6 +615,12 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
                          f"det(I + E T~) (the direct count was undetermined: {w.reason})")
             w = Winding(sum(int(x.count) for x in siso if x.count is not None) + wE.count,
                         None, w.low_order)
+    if w.count is not None:
+        w = _alias_check(freq, w, [1.0 + lam.T[i] for i in range(r)], ET, "1 + l_{}")
+    if w.count is not None:
+        unres = [u for u in unresolved_loop(freq, lam.T) if u is not None]
+        if unres:
+            w = Winding(None, "a loop of det(I + L): " + unres[0], w.low_order)
     stable, reason = _nyquist_verdict(w, P)
     cancel = _dc_cancellation(frf, Kd, freq, pos, integrators, g_diag)
     if cancel is not None:
@@ -605,15 +650,26 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
         t_mu = t_max * mu  # inf * 0 where E is unbounded and t~ vanishes: undefined (NaN)
     kw = int(np.argmax(rho_ET))
     base_ok = P == 0 and all(v is True for v in siso_stable)
-    certified = bool(base_ok and np.all(rho_ET < 1.0))
+    # below the grid: rho(E T~) must be known to stay below 1 down to DC (any of the forms
+    # bounds rho(E T~) on the grid, this closure carries it below)
+    low = (certificate_low_closure(freq, rho_ET, Lp[:octave_index(freq) + 1])
+           if base_ok else None)
+    high = certificate_high_closure(freq, rho_ET) if base_ok and low is None else None
+    rho_ok = bool(np.all(rho_ET < 1.0))
+    base_ok = base_ok and low is None and high is None
+    certified = bool(base_ok and rho_ok)
     if P != 0:
         cert_reason = f"the plant is not stated stable (open_loop_rhp_poles = {P})"
     elif not all(v is True for v in siso_stable):
         bad = [f"c{i + 1} ({_word(v)})" for i, v in enumerate(siso_stable) if v is not True]
         cert_reason = "not every SISO loop is stable by its own Nyquist verdict: " + ", ".join(bad)
-    elif not certified:
+    elif not rho_ok:
         cert_reason = (f"rho(E T~) reaches {rho_ET[kw]:.3g} >= 1 at {freq[kw]:.4g} Hz "
                        f"({int((rho_ET >= 1).sum())} of {freq.size} grid frequencies)")
+    elif low is not None:
+        cert_reason = f"the grid does not reach low enough for the certificate: {low}"
+    elif high is not None:
+        cert_reason = f"the grid does not reach high enough for the certificate: {high}"
     else:
         cert_reason = (f"all conditions hold: plant stated stable, every SISO loop stable, "
                        f"rho(E T~) <= {rho_ET[kw]:.3g} < 1 on the grid")
@@ -633,6 +689,60 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
         min_inverse_sensitivity=float(sv[ksv]), min_inverse_sensitivity_freq=float(freq[ksv]),
         loop=FRF(freq, np.moveaxis(Lp, 0, 2), inputs=names, outputs=names),
         char_loci=loci, notes=tuple(notes))
+
+
+def _alias_check(freq: np.ndarray, w: Winding, factors: list[np.ndarray], ET: np.ndarray,
+                 label: str) -> Winding:
+    """The direct count ``w`` of ``det(I + L)``, or undetermined when a factor turns unseen.
+
+    ``det(I + L) = prod_i F_i det(I + E T~)`` (``factors`` the ``F_i`` per frequency: the
+    SISO factors ``1 + l_i`` or the block factors ``det(I + Lam_jj)``). The step test on
+    the product alone cannot see whole turns: two channels with the same lightly damped
+    mode between two bins each turn by -180 deg there and the product by -360 deg, a
+    wrapped step of about 0. Where some factor steps by more than ``MAX_PHASE_STEP_DEG``
+    between neighbouring bins the product's small step proves nothing, and the count is
+    undetermined. (Factors that are not finite, where some ``1 + lam_jj`` vanishes, leave
+    the count as it is.)
+    """
+    with np.errstate(invalid="ignore"):
+        sign_E = np.linalg.slogdet(np.eye(ET.shape[1]) + ET)[0] if np.all(
+            np.isfinite(ET)) else None
+    if sign_E is None:
+        return w
+    curves = [*factors, sign_E]
+    names = [label.format(i + 1) for i in range(len(factors))] + ["det(I + E T~)"]
+    worst, where, who = 0.0, 0, ""
+    for name, F in zip(names, curves, strict=True):
+        if not np.all(np.isfinite(F)) or np.any(F == 0):
+            return w
+        st = np.abs(np.rad2deg(np.angle(F[1:] / F[:-1])))
+        k = int(np.argmax(st))
+        if st[k] > worst:
+            worst, where, who = float(st[k]), k, name
+    if worst <= MAX_PHASE_STEP_DEG:
+        return w
+    return Winding(None, (
+        f"the phase of the factor {who} of det(I + L) steps by {worst:.0f} deg between "
+        f"{freq[where]:g} and {freq[where + 1]:g} Hz (more than {MAX_PHASE_STEP_DEG:g} deg): "
+        "the grid is too coarse to follow it, and the product's smaller step may hide whole "
+        "turns (a mode shared by several channels between two bins)"), w.low_order)
+
+
+def _block_low_closure(freq: np.ndarray, rho: np.ndarray) -> str | None:
+    """The block certificate's closure at 0: its measure not rising toward DC over the lowest
+    octave (log-log slope at least ``-LOW_SLOPE_TOL``), or at most ``CERTIFICATE_ROUNDING``."""
+    k = octave_index(freq)
+    low = rho[:k + 1]
+    if not np.all(np.isfinite(low)):
+        return "the block measure is not finite over the lowest octave"
+    if float(low.max()) <= CERTIFICATE_ROUNDING:
+        return None
+    slope = float(low_slope(freq, low[None, :])[0])
+    if slope >= -LOW_SLOPE_TOL:
+        return None
+    return (f"rho([||E_ij||] diag(sigma_max(T~_j))) rises toward DC below the grid (log-log "
+            f"slope {slope:.2f} over the lowest octave from {freq[0]:g} Hz, where it is "
+            f"{low[0]:.3g}): the grid does not reach low enough to bound it")
 
 
 def _nyquist_verdict(w: Winding, P: int) -> tuple[bool | None, str | None]:
@@ -703,7 +813,9 @@ def _count(freq: np.ndarray, M: np.ndarray, *, unbounded_low: bool = False) -> W
     sign, logabs = np.linalg.slogdet(np.eye(n) + M)
     with np.errstate(over="ignore"):  # beyond 1e308: not finite, the count is undetermined
         mag = np.exp(logabs)
-    eig_top = np.linalg.eigvals(M[-1])
+    k_top = freq.size - max(3, int(freq.size - np.searchsorted(freq, 0.5 * freq[-1])))
+    eig_hi = np.linalg.eigvals(M[max(k_top, 0):])
+    eig_top = eig_hi[-1]
     k_oct = octave_index(freq)
     eig_low = np.linalg.eigvals(M[:k_oct + 1])
     rad_low = np.abs(eig_low).max(axis=1)
@@ -713,7 +825,9 @@ def _count(freq: np.ndarray, M: np.ndarray, *, unbounded_low: bool = False) -> W
                    low_slope(freq[:k_oct + 1], rad_low[None, :]),
                    np.array([first_order_low(freq, eig_low)]),
                    np.array([np.angle(1.0 + eig_low[-1]).sum()]), k_oct,
-                   unbounded_low=np.array([unbounded_low]))[0]
+                   unbounded_low=np.array([unbounded_low]),
+                   top_radius_slope=high_slope(freq[max(k_top, 0):],
+                                               np.abs(eig_hi).max(axis=1)[None, :]))[0]
 
 
 def _dc_cancellation(frf: FRF, Kd: np.ndarray, freq: np.ndarray, pos: np.ndarray,

@@ -6,15 +6,28 @@ candidates by their loops (``criterion="loops"``) and the analysis layer's
 :func:`~frfdecouple.design_loops` / :func:`~frfdecouple.check_loops` call it.
 """
 
-from ._certificate import LoopsScore, certificate_radius, loops_score
+from ._certificate import (
+    CERTIFICATE_ROUNDING,
+    LoopsScore,
+    certificate_high_closure,
+    certificate_low_closure,
+    certificate_radius,
+    loops_score,
+)
 from ._nyquist import (
+    LOW_SLOPE_TOL,
+    MAX_LOOP_PHASE_STEP_DEG,
+    MAX_PHASE_STEP_DEG,
+    UNRESOLVED_LOOP_FLOOR,
     Winding,
     first_order_low,
+    high_slope,
     low_slope,
     mu_upper_bound,
     octave_index,
     siso_windings,
     spectral_radius,
+    unresolved_loop,
     winding,
 )
 from ._siso import (
@@ -35,20 +48,28 @@ from ._siso import (
 )
 
 __all__ = [
+    "CERTIFICATE_ROUNDING",
     "COHERENCE_MIN",
     "CROSSOVER_TOL",
     "DC_ZERO_SLOPE",
     "INTEGRATOR_FRACTION",
+    "LOW_SLOPE_TOL",
+    "MAX_LOOP_PHASE_STEP_DEG",
+    "MAX_PHASE_STEP_DEG",
     "ROLLOFF_CHOICES",
     "ROLLOFF_FACTOR",
+    "UNRESOLVED_LOOP_FLOOR",
     "ChannelDesigns",
     "LoopsScore",
     "SISOController",
     "Winding",
+    "certificate_high_closure",
+    "certificate_low_closure",
     "certificate_radius",
     "check_loops_bandwidth",
     "design_channels",
     "first_order_low",
+    "high_slope",
     "loops_score",
     "low_slope",
     "mu_upper_bound",
@@ -56,5 +77,6 @@ __all__ = [
     "siso_windings",
     "spectral_radius",
     "trusted_bins",
+    "unresolved_loop",
     "winding",
 ]

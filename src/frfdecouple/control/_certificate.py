@@ -13,10 +13,114 @@ from typing import Literal, overload
 
 import numpy as np
 
-from ._nyquist import spectral_radius
+from .._errors import as_complex_array, as_float_array, check_real
+from ._nyquist import LOW_SLOPE_TOL, high_slope, low_slope, octave_index, spectral_radius
 from ._siso import design_channels
 
-__all__ = ["certificate_radius", "loops_score", "LoopsScore"]
+__all__ = ["certificate_radius", "loops_score", "LoopsScore", "certificate_low_closure",
+           "certificate_high_closure", "CERTIFICATE_ROUNDING"]
+
+#: A certificate measure ``rho(E T~)`` at most this over the lowest octave is rounding (an
+#: exactly decoupled plant computed in floating point), not interaction: the closure at 0
+#: below does not ask it to be in an asymptote.
+CERTIFICATE_ROUNDING = 1e-12
+
+
+def certificate_high_closure(freq: np.ndarray, rho: np.ndarray) -> str | None:
+    """Why ``rho(E T~) < 1`` on the grid says nothing above it, or ``None`` when it does.
+
+    ``rho`` ``(n,)`` on the positive increasing ``freq``: above the grid it is taken to
+    keep falling (the loops roll off); a ``rho`` that still rises over the highest octave
+    (log-log slope above ``LOW_SLOPE_TOL``, and above ``CERTIFICATE_ROUNDING`` there: the
+    grid stops on the flank of a coupling resonance) gives the reason.
+    """
+    n = max(3, int(freq.size - np.searchsorted(freq, 0.5 * freq[-1], side="left")))
+    top = rho[-n:]
+    if not np.all(np.isfinite(top)):
+        return "rho(E T~) is not finite over the highest octave"
+    if float(top.max()) <= CERTIFICATE_ROUNDING:
+        return None
+    slope = float(high_slope(freq, rho[None, :])[0])
+    if slope <= LOW_SLOPE_TOL:
+        return None
+    return (f"rho(E T~) rises toward {freq[-1]:g} Hz (log-log slope {slope:.2f} over the "
+            f"highest octave, where it is {top[-1]:.3g}): the grid stops on the flank of a "
+            "resonance of the coupling, and rho(E T~) need not stay below 1 above it")
+
+
+def certificate_low_closure(freq: np.ndarray, rho: np.ndarray, Lam_low: np.ndarray
+                            ) -> str | None:
+    """Why ``rho(E T~) < 1`` on the grid says nothing below it, or ``None`` when it does.
+
+    The certificate needs ``rho(E T~(jw)) < 1`` at every frequency down to 0, the
+    grid gives it from ``freq[0]`` up. ``freq`` ``(n,)`` positive and increasing,
+    ``rho`` ``(n,)`` the measure on it, ``Lam_low`` ``(n_oct, r, r)`` the loop in the
+    SISO loops' coordinates on the lowest octave (bins ``0..octave_index(freq)``).
+    Below the grid either
+
+    - ``rho`` does not rise toward DC (log-log slope at least ``-LOW_SLOPE_TOL`` over
+      the lowest octave, or at most ``CERTIFICATE_ROUNDING`` there): it stays as small;
+    - or it rises only toward a known limit: the plant's interaction ``E = (Lam - diag
+      Lam) diag(Lam)^-1 = (G - G~) G~^-1`` does not rise toward DC (its spectral radius
+      with slope at least ``-LOW_SLOPE_TOL``), each loop ``lam_ii`` is in a power-law
+      asymptote ``s^p`` (slope within ``LOW_SLOPE_TOL`` of a whole ``p``: ``t~_i -> 1``
+      for ``p < 0``, an integrator; ``0`` for ``p > 0``; its lowest-bin value for
+      ``p = 0``), and ``rho(E(f_0) T~(0)) < 1``.
+
+    Otherwise (for example coupling that still integrates at the lowest bin while the
+    diagonal is flat, so that ``E`` keeps growing below the grid) the reason is returned.
+    """
+    k = octave_index(freq)
+    low = rho[:k + 1]
+    if not np.all(np.isfinite(low)):
+        return "rho(E T~) is not finite over the lowest octave"
+    if float(low.max()) <= CERTIFICATE_ROUNDING:
+        return None
+    slope = float(low_slope(freq, rho[None, :])[0])
+    if slope >= -LOW_SLOPE_TOL:
+        return None
+    f_oct = freq[:k + 1]
+    r = Lam_low.shape[1]
+    lam = np.einsum("fii->fi", Lam_low)
+    why = (f"rho(E T~) rises toward DC below the grid (log-log slope {slope:.2f} over the "
+           f"lowest octave from {freq[0]:g} Hz, where it is {low[0]:.3g})")
+    if np.any(lam == 0):
+        return why + " and a loop is zero there"
+    E = Lam_low / lam[:, None, :]
+    E[:, np.arange(r), np.arange(r)] = 0.0
+    if not np.all(np.isfinite(E)):
+        return why + " and E = (G - G~) G~^-1 is not finite there"
+    rho_E = spectral_radius(E)
+    s_E = float(low_slope(f_oct, np.maximum(rho_E, CERTIFICATE_ROUNDING)[None, :])[0])
+    if s_E < -LOW_SLOPE_TOL:
+        return why + (f", and so does the plant's interaction rho(E) (slope {s_E:.2f}): the "
+                      "grid does not reach low enough to bound it")
+    p_lam = low_slope(f_oct, np.abs(lam).T)
+    p = np.rint(p_lam)
+    if np.any(np.abs(p_lam - p) > LOW_SLOPE_TOL):
+        i = int(np.argmax(np.abs(p_lam - p)))
+        return why + (f", and the loop c{i + 1} is not in a power-law asymptote there (slope "
+                      f"{p_lam[i]:.2f}): its limit at DC is unknown")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_bottom = lam[0] / (1.0 + lam[0])
+    t0 = np.where(p < 0, 1.0 + 0j, np.where(p > 0, 0.0j, t_bottom))
+    rho0 = float(spectral_radius((E[0] * t0[None, :])[None])[0]) if np.all(
+        np.isfinite(t0)) else np.inf
+    if rho0 < 1.0:
+        return None
+    return why + (f" to rho(E T~(0)) = {rho0:.3g} >= 1 (E from {freq[0]:g} Hz, each loop "
+                  "from its asymptote)")
+
+
+def _square_stack(G: object, name: str) -> np.ndarray:
+    """``G`` as a complex ``(r, r, n)`` array of finite numbers, or a ``ValueError`` naming it."""
+    A = as_complex_array(G, name)
+    if A.ndim != 3 or A.shape[0] != A.shape[1] or A.shape[0] == 0:
+        raise ValueError(f"{name} must be a square plant of shape (r, r, n_freq), got shape "
+                         f"{A.shape}")
+    if not np.all(np.isfinite(A)):
+        raise ValueError(f"{name} contains {int((~np.isfinite(A)).sum())} non-finite value(s)")
+    return A
 
 
 def certificate_radius(G: np.ndarray, k: np.ndarray) -> np.ndarray:
@@ -38,7 +142,13 @@ def certificate_radius(G: np.ndarray, k: np.ndarray) -> np.ndarray:
     >>> certificate_radius(G, k)  # (E T~)_ij = 0.5 / 2
     array([0.25])
     """
-    Lam = np.moveaxis(G * k[None, :, :], 2, 0)  # (n, r, r)
+    G = _square_stack(G, "G")
+    k = as_complex_array(k, "k")
+    if k.shape != (G.shape[0], G.shape[2]):
+        raise ValueError(f"k must have shape (r, n_freq) = ({G.shape[0]}, {G.shape[2]}) for G of "
+                         f"shape {G.shape}, got {k.shape}")
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflowing loop: inf, refused
+        Lam = np.moveaxis(G * k[None, :, :], 2, 0)  # (n, r, r)
     r = Lam.shape[1]
     lam = np.einsum("fii->fi", Lam)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -56,7 +166,8 @@ class LoopsScore:
     """A decoupled plant's loops at one bandwidth (see :func:`loops_score`).
 
     ``certified``: every channel's loop feasible and stable by its own
-    Nyquist verdict and ``rho(E T~) < 1`` at every grid frequency;
+    Nyquist verdict, ``rho(E T~) < 1`` at every grid frequency and, below the
+    grid, :func:`certificate_low_closure`;
     ``worst_margin = 1 - max rho(E T~)`` (``-inf`` where unbounded);
     ``reason`` says which condition failed, or that all hold.
     """
@@ -98,8 +209,28 @@ def loops_score(freq: np.ndarray, G: np.ndarray, bandwidth: float, *,
     >>> s.certified, bool(0.0 < s.worst_margin < 1.0)
     (True, True)
     """
+    freq = as_float_array(freq, "freq")
+    if freq.ndim != 1 or freq.size < 3:
+        raise ValueError(f"freq must be a 1-D grid of at least 3 frequencies (Hz), got shape "
+                         f"{freq.shape}")
+    if not (np.all(np.isfinite(freq)) and freq[0] > 0 and np.all(np.diff(freq) > 0)):
+        raise ValueError("freq must be finite, positive and strictly increasing (Hz)")
+    G = _square_stack(G, "G")
+    if G.shape[2] != freq.size:
+        raise ValueError(f"G must have one matrix per frequency: shape (r, r, {freq.size}), got "
+                         f"{G.shape}")
+    bandwidth = check_real(bandwidth, "bandwidth", positive=True)
     r = G.shape[0]
-    trusted = np.ones(freq.size, bool) if trusted is None else np.asarray(trusted, bool)
+    if trusted is None:
+        trusted = np.ones(freq.size, bool)
+    else:
+        t = np.asarray(trusted)
+        if t.shape != freq.shape or t.dtype != bool:
+            raise ValueError(f"trusted must be a boolean mask of shape {freq.shape}, got "
+                             f"{t.dtype} of shape {t.shape}")
+        if t.sum() < 3:
+            raise ValueError(f"trusted must keep at least 3 frequencies, got {int(t.sum())}")
+        trusted = t
     d = design_channels(freq, np.einsum("iif->if", G), np.full(r, float(bandwidth)),
                         trusted=trusted)
     rho = certificate_radius(G[:, :, trusted], d.k[:, trusted])
@@ -109,12 +240,29 @@ def loops_score(freq: np.ndarray, G: np.ndarray, bandwidth: float, *,
 
     bad = [f"c{i + 1}" for i, (c, v) in enumerate(zip(d.controllers, d.siso_stable, strict=True))
            if not c.feasible or v is not True]
+    low = None
+    if not bad and rho[kw] < 1.0:
+        f_t = freq[trusted]
+        n_oct = octave_index(f_t) + 1
+        with np.errstate(over="ignore", invalid="ignore"):
+            Lam_low = np.moveaxis(G[:, :, trusted][:, :, :n_oct]
+                                  * d.k[None, :, trusted][:, :, :n_oct], 2, 0)
+        low = certificate_low_closure(f_t, rho, Lam_low)
+        if low is None:
+            high = certificate_high_closure(f_t, rho)
+            if high is not None:
+                out = LoopsScore(False, margin, f_w, "the grid does not reach high enough "
+                                 f"for the certificate: {high}")
+                return (out, rho) if with_radius else out
     if bad:
         out = LoopsScore(False, margin, f_w, "the loop of " + ", ".join(bad) + " is refused "
                          "or not stable by its own Nyquist verdict")
     elif not rho[kw] < 1.0:
         out = LoopsScore(False, margin, f_w, f"rho(E T~) reaches {rho[kw]:.3g} >= 1 at "
                          f"{f_w:.4g} Hz")
+    elif low is not None:
+        out = LoopsScore(False, margin, f_w, f"the grid does not reach low enough for the "
+                         f"certificate: {low}")
     else:
         out = LoopsScore(True, margin, f_w, f"certified, rho(E T~) <= {rho[kw]:.3g}")
     return (out, rho) if with_radius else out

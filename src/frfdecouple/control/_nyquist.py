@@ -15,12 +15,16 @@ import numpy as np
 
 __all__ = [
     "MAX_PHASE_STEP_DEG",
+    "MAX_LOOP_PHASE_STEP_DEG",
+    "UNRESOLVED_LOOP_FLOOR",
+    "unresolved_loop",
     "HIGH_LOOP_MAX",
     "LOW_LOOP_MAX",
     "LOW_SLOPE_TOL",
     "LOW_ANGLE_TOL_DEG",
     "Winding",
     "low_slope",
+    "high_slope",
     "winding",
     "siso_windings",
     "first_order_low",
@@ -46,6 +50,16 @@ LOW_LOOP_MAX = 0.9
 #: an integer ``p`` (the curve is then in its asymptote ``c s^p``, and the
 #: closure at 0 and the indentation are known); otherwise undetermined.
 LOW_SLOPE_TOL = 0.15
+#: A loop ``l`` whose own phase steps by more than this (deg) between neighbouring bins
+#: where ``|l|`` is at least ``UNRESOLVED_LOOP_FLOOR`` at one of them has a feature the grid
+#: does not resolve (a lightly damped mode between the bins flips the phase of ``l`` by
+#: about 180 deg and can carry ``|l|`` far above 1 there, round -1, while ``1 + l`` at the
+#: bins moves little): the count is undetermined.
+MAX_LOOP_PHASE_STEP_DEG = 90.0
+#: See ``MAX_LOOP_PHASE_STEP_DEG``: below this ``|l|`` an unresolved mode would need a
+#: quality factor above 10 to reach -1 between the bins, and the step is not held against
+#: the count.
+UNRESOLVED_LOOP_FLOOR = 0.1
 #: ... and the phase at the lowest bin this close (deg) to that asymptote's,
 #: ``p * 90 deg`` or ``p * 90 + 180 deg`` (``c`` is real for a real system).
 LOW_ANGLE_TOL_DEG = 15.0
@@ -88,6 +102,21 @@ def low_slope(freq: np.ndarray, mag: np.ndarray) -> np.ndarray:
         return np.asarray(((y - y.mean(axis=-1, keepdims=True)) * xc).sum(axis=-1) / (xc @ xc))
 
 
+def high_slope(freq: np.ndarray, mag: np.ndarray) -> np.ndarray:
+    """Least-squares log-log slope of ``mag`` over the highest octave of ``freq`` (>= 3 bins).
+
+    The mirror of :func:`low_slope` at the top of the grid: ``freq`` (n_freq,) positive,
+    increasing; ``mag`` (..., n_freq) positive. Returns the slope per curve.
+    """
+    n = max(3, int(freq.size - np.searchsorted(freq, 0.5 * freq[-1], side="left")))
+    n = min(n, freq.size)
+    x = np.log(freq[-n:])
+    y = np.log(np.maximum(mag[..., -n:], np.finfo(float).tiny))
+    xc = x - x.mean()
+    with np.errstate(invalid="ignore"):
+        return np.asarray(((y - y.mean(axis=-1, keepdims=True)) * xc).sum(axis=-1) / (xc @ xc))
+
+
 def _wrap_deg(a: np.ndarray | float) -> np.ndarray:
     """Angles in degrees wrapped into ``(-180, 180]``."""
     return 180.0 - np.mod(180.0 - np.asarray(a, dtype=float), 360.0)
@@ -98,7 +127,8 @@ def winding(freq: np.ndarray, phase: np.ndarray, mag: np.ndarray,
             bottom_phase: np.ndarray, bottom_radius: np.ndarray,
             bottom_radius_slope: np.ndarray, bottom_first_order: np.ndarray,
             first_order_phase: np.ndarray, first_order_index: int, *,
-            unbounded_low: np.ndarray | None = None) -> list[Winding]:
+            unbounded_low: np.ndarray | None = None,
+            top_radius_slope: np.ndarray | None = None) -> list[Winding]:
     """Generalized Nyquist counts of sampled curves ``F(j 2 pi f) = mag * exp(j phase)``.
 
     Parameters
@@ -131,6 +161,11 @@ def winding(freq: np.ndarray, phase: np.ndarray, mag: np.ndarray,
         Curves known to grow without bound toward DC (a controller's integrator in
         the loop): the small-loop closure, which assumes the loop stays small below
         the grid, is not used for them.
+    top_radius_slope : ndarray (m,), optional
+        Log-log slope of the spectral radius of ``L`` over the highest octave
+        (:func:`high_slope`). The closure at infinity assumes ``|lambda_i|`` keeps
+        falling above the grid; a curve whose radius still rises there (slope above
+        ``LOW_SLOPE_TOL``: the grid stops on the flank of a resonance) is undetermined.
 
     Returns
     -------
@@ -190,6 +225,12 @@ def winding(freq: np.ndarray, phase: np.ndarray, mag: np.ndarray,
                 f"the grid does not reach high enough for |L| to be small: the spectral radius "
                 f"of L at {freq[-1]:g} Hz is {top_radius[c]:.3g} (needs < {HIGH_LOOP_MAX:g})"),
                 p)
+        if top_radius_slope is not None and top_radius_slope[c] > LOW_SLOPE_TOL:
+            return Winding(None, (
+                f"the grid does not reach high enough for |L| to be small: the spectral radius "
+                f"of L rises toward {freq[-1]:g} Hz (log-log slope {top_radius_slope[c]:.2f} "
+                f"over the highest octave, where it is {top_radius[c]:.3g}): the grid stops on "
+                "the flank of a resonance, and |L| need not stay small above it"), p)
         worst_c = float(np.abs(steps[c, start:]).max()) if start < steps.shape[1] else 0.0
         if worst_c > MAX_PHASE_STEP_DEG:
             k = start + int(np.argmax(np.abs(steps[c, start:])))
@@ -230,6 +271,34 @@ def winding(freq: np.ndarray, phase: np.ndarray, mag: np.ndarray,
     return out
 
 
+def unresolved_loop(freq: np.ndarray, loops: np.ndarray) -> list[str | None]:
+    """Per loop ``l`` ``(m, n_freq)``: why the grid does not resolve it, or ``None``.
+
+    A step of the phase of ``l`` itself above ``MAX_LOOP_PHASE_STEP_DEG`` between
+    neighbouring bins where ``|l| >= UNRESOLVED_LOOP_FLOOR`` at one of them: a lightly
+    damped mode between the bins (its phase flips by 180 deg) can take ``l`` round -1
+    unseen, while ``1 + l`` at the bins moves little.
+    """
+    out: list[str | None] = []
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = loops[:, 1:] / loops[:, :-1]
+    st = np.abs(np.rad2deg(np.angle(ratio)))
+    big = np.maximum(np.abs(loops[:, 1:]), np.abs(loops[:, :-1])) >= UNRESOLVED_LOOP_FLOOR
+    bad = big & np.isfinite(st) & (st > MAX_LOOP_PHASE_STEP_DEG)
+    for c in range(loops.shape[0]):
+        if not bad[c].any():
+            out.append(None)
+            continue
+        k = int(np.nonzero(bad[c])[0][np.argmax(st[c][bad[c]])])
+        out.append(
+            f"the phase of the loop itself steps by {st[c, k]:.0f} deg between {freq[k]:g} and "
+            f"{freq[k + 1]:g} Hz where |l| is {max(abs(loops[c, k]), abs(loops[c, k + 1])):.3g} "
+            f"(more than {MAX_LOOP_PHASE_STEP_DEG:g} deg at |l| >= {UNRESOLVED_LOOP_FLOOR:g}): "
+            "a lightly damped mode between the bins can take it round -1 unseen; the grid is "
+            "too coarse to follow it")
+    return out
+
+
 def siso_windings(freq: np.ndarray, loops: np.ndarray, *,
                   integrators: np.ndarray | None = None) -> list[Winding]:
     """:func:`winding` of ``1 + l`` for SISO loops ``l`` ``(m, n_freq)`` on positive ``freq``.
@@ -244,9 +313,12 @@ def siso_windings(freq: np.ndarray, loops: np.ndarray, *,
     quarter = np.abs(_wrap_deg(np.abs(np.rad2deg(np.angle(loops[:, 0]))) - 90.0))
     first = (np.abs(slope - 1.0) <= LOW_SLOPE_TOL) & (quarter <= LOW_ANGLE_TOL_DEG)
     k = octave_index(freq)
-    return winding(freq, np.unwrap(np.angle(F), axis=1), np.abs(F), np.angle(F[:, -1]),
-                   mag_l[:, -1], np.angle(F[:, 0]), mag_l[:, 0], slope, first,
-                   np.angle(F[:, k]), k, unbounded_low=integrators)
+    out = winding(freq, np.unwrap(np.angle(F), axis=1), np.abs(F), np.angle(F[:, -1]),
+                  mag_l[:, -1], np.angle(F[:, 0]), mag_l[:, 0], slope, first,
+                  np.angle(F[:, k]), k, unbounded_low=integrators,
+                  top_radius_slope=high_slope(freq, mag_l))
+    return [w if w.count is None or u is None else Winding(None, u, w.low_order)
+            for w, u in zip(out, unresolved_loop(freq, loops), strict=True)]
 
 
 def octave_index(freq: np.ndarray) -> int:
@@ -306,6 +378,13 @@ def mu_upper_bound(E: np.ndarray, *, iterations: int = 40) -> np.ndarray:
     I. Postlethwaite, *Multivariable Feedback Control*, 2nd ed., Wiley 2005,
     section 8.8 (the D-scaled upper bound and the Perron root).
     """
+    E = np.asarray(E)
+    if E.ndim != 3 or E.shape[1] != E.shape[2]:
+        raise ValueError(f"E must be a stack of square matrices (n_freq, n, n), got shape "
+                         f"{E.shape}")
+    if not np.all(np.isfinite(E)):
+        raise ValueError(f"E contains {int((~np.isfinite(E)).sum())} non-finite value(s); the "
+                         "bound is defined for finite matrices")
     n_f, n, _ = E.shape
     A = np.abs(E)
     rho_abs = spectral_radius(A)
