@@ -36,7 +36,7 @@ import pytest
 import scipy.io
 
 import frfdecouple as fd
-from frfdecouple import FRF, Butterworth, analysis, preprocessing, solver
+from frfdecouple import FRF, Butterworth, analysis, control, preprocessing, solver
 
 ROOT = Path(__file__).resolve().parents[1]
 F = np.linspace(1.0, 100.0, 60)  # Hz; no bin in (10.1, 11.7): spacing 99/59 = 1.678 Hz
@@ -507,6 +507,30 @@ API = [
         _call(lambda: fd.static_decouple(
             FRF(F, plant().H * np.array([1.0, 1e-310])[None, :, None]))),
         ValueError, "the inverse of a 2 x 2 transform leaves the float range"),
+    Bad("loops-score-bandwidth", "control.loops_score with bandwidth 0",
+        _call(lambda: control.loops_score(F, plant().H, 0.0)), ValueError,
+        r"bandwidth must be > 0, got 0\.0"),
+    Bad("loops-score-trusted", "control.loops_score with a trusted mask that is not boolean",
+        _call(lambda: control.loops_score(F, plant().H, 5.0, trusted=np.ones(F.size))),
+        ValueError, r"trusted must be a boolean mask of shape \(60,\), got float64"),
+    Bad("loops-score-grid", "control.loops_score of a plant on another grid",
+        _call(lambda: control.loops_score(F[:10], plant().H, 5.0)), ValueError,
+        r"G must have one matrix per frequency: shape \(r, r, 10\)"),
+    Bad("certificate-radius-shape", "control.certificate_radius of a 2-D G",
+        _call(lambda: control.certificate_radius(plant().H[:, :, 0], np.ones((2, F.size)))),
+        ValueError, r"G must be a square plant of shape \(r, r, n_freq\)"),
+    Bad("certificate-radius-k", "control.certificate_radius with k of another length",
+        _call(lambda: control.certificate_radius(plant().H, np.ones((2, 5)))), ValueError,
+        r"k must have shape \(r, n_freq\) = \(2, 60\)"),
+    Bad("mu-bound-nan", "control.mu_upper_bound of matrices holding NaN",
+        _call(lambda: control.mu_upper_bound(np.full((3, 2, 2), np.nan))), ValueError,
+        r"E contains 12 non-finite value\(s\)"),
+    Bad("scan-bandwidths-bool", "max_certified_bandwidth of boolean bandwidths",
+        _call(lambda: fd.max_certified_bandwidth(plant(), fd.decouple(plant()), [True])),
+        TypeError, r"bandwidths must be frequencies \(Hz\), got booleans"),
+    Bad("scan-bandwidths-2d", "max_certified_bandwidth of a 2-D array of bandwidths",
+        _call(lambda: fd.max_certified_bandwidth(plant(), fd.decouple(plant()), np.ones((2, 2)))),
+        ValueError, r"bandwidths must be one sequence of frequencies \(Hz\), got shape"),
     Bad("search-integrator-at-0hz", "robust search, integrator=-1 with a 0 Hz bin",
         _call(lambda: fd.robust_decouple(with_zero_hz(), decouple_options={"integrator": -1})),
         ValueError, "undefined at the 0 Hz bin"),
