@@ -157,8 +157,30 @@ def test_block_certificate_with_coupling_that_grows_below_the_grid() -> None:
     assert chk.rho_block is not None and np.max(chk.rho_block) < 0.1
     assert not chk.certified
     assert "does not reach low enough for the certificate" in chk.certificate_reason
-    # (the direct count still reads stable here: its closure at 0 sees det(I + L) in its
-    # s^-3 asymptote; found, not fixed, see the session report)
+    # the direct count read stable here (its closure at 0 saw det(I + L) in an s^-3
+    # asymptote); the block interaction still grows below the grid: undetermined
+    assert chk.stable is None
+    assert "the block interaction rho([||E_ij||])" in (chk.reason or "")
+
+
+def test_the_direct_count_is_undetermined_where_the_interaction_grows_below_the_grid() -> None:
+    """The plant of the first test under pure integral action: det G(0) < 0, unstable by
+    Niederlinski's test, while det(I + L) sits in an s^-2 asymptote over the lowest octave;
+    the count closed there read 0 encirclements, stable."""
+    m = _coupling_integrating_below_the_grid(2.0, 0.001)
+    frf = m.frf(GRID)
+    ki = 2 * np.pi * 2.0
+    K = fd.FRF(GRID, np.eye(2)[:, :, None] * (ki / (2j * np.pi * GRID)))
+    A, B, C, D = tf2ss([ki], [1.0, 0.0])
+    assert not eig_stable(closed_loop_eigs(m, *[block_diag(X, X) for X in (A, B, C, D)]))
+    chk = fd.check_loops(frf, K)
+    assert chk.stable is None and not chk.certified, chk.summary()
+    assert "does not reach low enough for the closure at 0" in (chk.reason or "")
+    # with the coupling's corner inside the grid, E is flat at the lowest bin: a verdict
+    flat = _coupling_integrating_below_the_grid(0.5, 1.0)
+    ok = fd.check_loops(flat.frf(GRID), K)
+    truth = eig_stable(closed_loop_eigs(flat, *[block_diag(X, X) for X in (A, B, C, D)]))
+    assert ok.stable is truth, ok.summary()
 
 
 # -- the array core's boundary ------------------------------------------------------------

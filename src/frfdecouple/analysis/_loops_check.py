@@ -23,6 +23,7 @@ from ..control import (
     certificate_low_closure,
     first_order_low,
     high_slope,
+    interaction_rises_below,
     low_slope,
     mu_upper_bound,
     octave_index,
@@ -460,6 +461,10 @@ def _check_blocks(frf: FRF, controller: Any, dec: BlockDecoupling, P: int) -> Lo
                                                             + Lp[:, s_, s_])[0]))
                     for s_ in sl]
         w = _alias_check(freq, w, blk_dets, ET, "det(I + Lam_{0}{0})")
+    if w.count is not None:
+        rises = _block_interaction_rises(freq, rho_block, N)
+        if rises is not None:
+            w = Winding(None, rises, w.low_order)
     stable, reason = _nyquist_verdict(w, P)
     cancel = _dc_cancellation(frf, Kraw, freq, pos, None, None)
     if cancel is not None:
@@ -621,6 +626,13 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
         unres = [u for u in unresolved_loop(freq, lam.T) if u is not None]
         if unres:
             w = Winding(None, "a loop of det(I + L): " + unres[0], w.low_order)
+    rho_ET = _radius(ET)
+    if w.count is not None:
+        # the closure at 0 also needs det(I + E T~) in its asymptote below the grid, which is
+        # not known where the plant's interaction E itself still grows there
+        rises = interaction_rises_below(freq, rho_ET, Lp[:octave_index(freq) + 1])
+        if rises is not None:
+            w = Winding(None, rises, w.low_order)
     stable, reason = _nyquist_verdict(w, P)
     cancel = _dc_cancellation(frf, Kd, freq, pos, integrators, g_diag)
     if cancel is not None:
@@ -639,7 +651,6 @@ def _check(frf: FRF, controller: LoopDesign | FRF, P: int, *, with_mu: bool) -> 
                 "plants integrate at low frequency: the controller does not act on that pole "
                 "at s = 0, which the count cannot see; the closed loop keeps it, or moves it "
                 "through the coupling")
-    rho_ET = _radius(ET)
     rho_abs = _radius(np.abs(ET))
     finite = np.all(np.isfinite(E), axis=(1, 2))
     mu = np.full(freq.size, np.inf if with_mu else np.nan)
@@ -726,6 +737,28 @@ def _alias_check(freq: np.ndarray, w: Winding, factors: list[np.ndarray], ET: np
         f"{freq[where]:g} and {freq[where + 1]:g} Hz (more than {MAX_PHASE_STEP_DEG:g} deg): "
         "the grid is too coarse to follow it, and the product's smaller step may hide whole "
         "turns (a mode shared by several channels between two bins)"), w.low_order)
+
+
+def _block_interaction_rises(freq: np.ndarray, rho: np.ndarray, N: np.ndarray) -> str | None:
+    """The block form of :func:`~frfdecouple.control.interaction_rises_below`: the block
+    measure ``rho`` and the block interaction ``rho(N)`` (``N_ij = ||E_ij||``) both rise
+    toward DC over the lowest octave, so the count's closure at 0 is not known."""
+    k = octave_index(freq)
+    low = rho[:k + 1]
+    if not np.all(np.isfinite(low)) or float(low.max()) <= CERTIFICATE_ROUNDING:
+        return None
+    slope = float(low_slope(freq, low[None, :])[0])
+    if not slope < -LOW_SLOPE_TOL or not np.all(np.isfinite(N[:k + 1])):
+        return None
+    rho_N = spectral_radius(N[:k + 1])
+    s_N = float(low_slope(freq[:k + 1], np.maximum(rho_N, CERTIFICATE_ROUNDING)[None, :])[0])
+    if not s_N < -LOW_SLOPE_TOL:
+        return None
+    return (f"the grid does not reach low enough for the closure at 0: the block measure "
+            f"rises toward DC (log-log slope {slope:.2f} over the lowest octave from "
+            f"{freq[0]:g} Hz, where it is {low[0]:.3g}), and so does the block interaction "
+            f"rho([||E_ij||]) (slope {s_N:.2f}), so det(I + L) leaves its apparent asymptote "
+            "below the grid")
 
 
 def _block_low_closure(freq: np.ndarray, rho: np.ndarray) -> str | None:

@@ -12,6 +12,7 @@ from ._certificate import (
     certificate_high_closure,
     certificate_low_closure,
     certificate_radius,
+    interaction_rises_below,
     loops_score,
 )
 from ._nyquist import (
@@ -70,6 +71,7 @@ __all__ = [
     "design_channels",
     "first_order_low",
     "high_slope",
+    "interaction_rises_below",
     "loops_score",
     "low_slope",
     "mu_upper_bound",

@@ -18,7 +18,7 @@ from ._nyquist import LOW_SLOPE_TOL, high_slope, low_slope, octave_index, spectr
 from ._siso import design_channels
 
 __all__ = ["certificate_radius", "loops_score", "LoopsScore", "certificate_low_closure",
-           "certificate_high_closure", "CERTIFICATE_ROUNDING"]
+           "certificate_high_closure", "interaction_rises_below", "CERTIFICATE_ROUNDING"]
 
 #: A certificate measure ``rho(E T~)`` at most this over the lowest octave is rounding (an
 #: exactly decoupled plant computed in floating point), not interaction: the closure at 0
@@ -46,6 +46,58 @@ def certificate_high_closure(freq: np.ndarray, rho: np.ndarray) -> str | None:
     return (f"rho(E T~) rises toward {freq[-1]:g} Hz (log-log slope {slope:.2f} over the "
             f"highest octave, where it is {top[-1]:.3g}): the grid stops on the flank of a "
             "resonance of the coupling, and rho(E T~) need not stay below 1 above it")
+
+
+def _low_interaction(f_oct: np.ndarray, Lam_low: np.ndarray
+                     ) -> tuple[str | None, np.ndarray, float]:
+    """The plant's interaction over the lowest octave: ``(why, E, s_E)`` with ``E = (Lam -
+    diag Lam) diag(Lam)^-1`` ``(n_oct, r, r)`` and ``s_E`` the log-log slope of its spectral
+    radius (clipped below at :data:`CERTIFICATE_ROUNDING`), or ``why`` (the tail of a reason)
+    where ``E`` cannot be formed: a loop zero there, or ``E`` not finite."""
+    r = Lam_low.shape[1]
+    lam = np.einsum("fii->fi", Lam_low)
+    if np.any(lam == 0):
+        return " and a loop is zero there", Lam_low, np.nan
+    E = Lam_low / lam[:, None, :]
+    E[:, np.arange(r), np.arange(r)] = 0.0
+    if not np.all(np.isfinite(E)):
+        return " and E = (G - G~) G~^-1 is not finite there", E, np.nan
+    rho_E = spectral_radius(E)
+    return None, E, float(low_slope(f_oct, np.maximum(rho_E, CERTIFICATE_ROUNDING)[None, :])[0])
+
+
+def interaction_rises_below(freq: np.ndarray, rho: np.ndarray, Lam_low: np.ndarray
+                            ) -> str | None:
+    """Why a Nyquist count of ``det(I + L)`` closed at 0 is not known, or ``None``.
+
+    ``det(I + L) = prod_i (1 + l_i) det(I + E T~)``. The SISO factors follow their own
+    asymptotes below the grid, and ``det(I + E T~)`` stays near its value at the lowest bin
+    while ``rho(E T~)`` does not rise toward DC, or tends to ``det(I + E(0) T~(0))`` with
+    ``E`` near its lowest-bin value while the plant's interaction does not rise either.
+    Where both rise over the lowest octave (log-log slopes below ``-LOW_SLOPE_TOL``, above
+    :data:`CERTIFICATE_ROUNDING`: coupling that still integrates at the lowest bin while
+    the diagonal is flat), ``det(I + L)`` leaves its apparent asymptote below the grid, and
+    the reason is returned. Arguments as :func:`certificate_low_closure`.
+
+    A 2 x 2 plant with flat diagonal and coupling ``2 w0 / (s + w0)``, ``w0`` two decades
+    below the grid, under pure integral action: ``det G(0) < 0``, so the closed loop is
+    unstable (Niederlinski), while ``det(I + L)`` sits in an ``s^-2`` asymptote over the
+    lowest octave and the count closed there read 0 encirclements, stable.
+    """
+    k = octave_index(freq)
+    low = rho[:k + 1]
+    if not np.all(np.isfinite(low)) or float(low.max()) <= CERTIFICATE_ROUNDING:
+        return None
+    slope = float(low_slope(freq, rho[None, :])[0])
+    if not slope < -LOW_SLOPE_TOL:
+        return None
+    unformed, _, s_E = _low_interaction(freq[:k + 1], Lam_low)
+    if unformed is not None or not s_E < -LOW_SLOPE_TOL:
+        return None
+    return (f"the grid does not reach low enough for the closure at 0: rho(E T~) rises toward "
+            f"DC (log-log slope {slope:.2f} over the lowest octave from {freq[0]:g} Hz, where "
+            f"it is {low[0]:.3g}), and so does the plant's interaction rho(E) (slope "
+            f"{s_E:.2f}), so det(I + L) leaves its apparent asymptote below the grid")
 
 
 def certificate_low_closure(freq: np.ndarray, rho: np.ndarray, Lam_low: np.ndarray
@@ -80,18 +132,12 @@ def certificate_low_closure(freq: np.ndarray, rho: np.ndarray, Lam_low: np.ndarr
     if slope >= -LOW_SLOPE_TOL:
         return None
     f_oct = freq[:k + 1]
-    r = Lam_low.shape[1]
     lam = np.einsum("fii->fi", Lam_low)
     why = (f"rho(E T~) rises toward DC below the grid (log-log slope {slope:.2f} over the "
            f"lowest octave from {freq[0]:g} Hz, where it is {low[0]:.3g})")
-    if np.any(lam == 0):
-        return why + " and a loop is zero there"
-    E = Lam_low / lam[:, None, :]
-    E[:, np.arange(r), np.arange(r)] = 0.0
-    if not np.all(np.isfinite(E)):
-        return why + " and E = (G - G~) G~^-1 is not finite there"
-    rho_E = spectral_radius(E)
-    s_E = float(low_slope(f_oct, np.maximum(rho_E, CERTIFICATE_ROUNDING)[None, :])[0])
+    unformed, E, s_E = _low_interaction(f_oct, Lam_low)
+    if unformed is not None:
+        return why + unformed
     if s_E < -LOW_SLOPE_TOL:
         return why + (f", and so does the plant's interaction rho(E) (slope {s_E:.2f}): the "
                       "grid does not reach low enough to bound it")
