@@ -8,6 +8,7 @@ designed SISO loops stay stable together (``rho(E T~) < 1``). See
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -21,6 +22,7 @@ from ..control import (
     Winding,
     certificate_high_closure,
     certificate_low_closure,
+    dc_rise,
     first_order_low,
     high_slope,
     interaction_rises_below,
@@ -743,12 +745,9 @@ def _block_interaction_rises(freq: np.ndarray, rho: np.ndarray, N: np.ndarray) -
     """The block form of :func:`~frfdecouple.control.interaction_rises_below`: the block
     measure ``rho`` and the block interaction ``rho(N)`` (``N_ij = ||E_ij||``) both rise
     toward DC over the lowest octave, so the count's closure at 0 is not known."""
+    slope = dc_rise(freq, rho)
     k = octave_index(freq)
-    low = rho[:k + 1]
-    if not np.all(np.isfinite(low)) or float(low.max()) <= CERTIFICATE_ROUNDING:
-        return None
-    slope = float(low_slope(freq, low[None, :])[0])
-    if not slope < -LOW_SLOPE_TOL or not np.all(np.isfinite(N[:k + 1])):
+    if slope is None or math.isnan(slope) or not np.all(np.isfinite(N[:k + 1])):
         return None
     rho_N = spectral_radius(N[:k + 1])
     s_N = float(low_slope(freq[:k + 1], np.maximum(rho_N, CERTIFICATE_ROUNDING)[None, :])[0])
@@ -756,7 +755,7 @@ def _block_interaction_rises(freq: np.ndarray, rho: np.ndarray, N: np.ndarray) -
         return None
     return (f"the grid does not reach low enough for the closure at 0: the block measure "
             f"rises toward DC (log-log slope {slope:.2f} over the lowest octave from "
-            f"{freq[0]:g} Hz, where it is {low[0]:.3g}), and so does the block interaction "
+            f"{freq[0]:g} Hz, where it is {rho[0]:.3g}), and so does the block interaction "
             f"rho([||E_ij||]) (slope {s_N:.2f}), so det(I + L) leaves its apparent asymptote "
             "below the grid")
 
@@ -764,18 +763,14 @@ def _block_interaction_rises(freq: np.ndarray, rho: np.ndarray, N: np.ndarray) -
 def _block_low_closure(freq: np.ndarray, rho: np.ndarray) -> str | None:
     """The block certificate's closure at 0: its measure not rising toward DC over the lowest
     octave (log-log slope at least ``-LOW_SLOPE_TOL``), or at most ``CERTIFICATE_ROUNDING``."""
-    k = octave_index(freq)
-    low = rho[:k + 1]
-    if not np.all(np.isfinite(low)):
+    slope = dc_rise(freq, rho)
+    if slope is None:
+        return None
+    if math.isnan(slope):
         return "the block measure is not finite over the lowest octave"
-    if float(low.max()) <= CERTIFICATE_ROUNDING:
-        return None
-    slope = float(low_slope(freq, low[None, :])[0])
-    if slope >= -LOW_SLOPE_TOL:
-        return None
     return (f"rho([||E_ij||] diag(sigma_max(T~_j))) rises toward DC below the grid (log-log "
             f"slope {slope:.2f} over the lowest octave from {freq[0]:g} Hz, where it is "
-            f"{low[0]:.3g}): the grid does not reach low enough to bound it")
+            f"{rho[0]:.3g}): the grid does not reach low enough to bound it")
 
 
 def _nyquist_verdict(w: Winding, P: int) -> tuple[bool | None, str | None]:

@@ -12,6 +12,7 @@ from ._certificate import (
     certificate_high_closure,
     certificate_low_closure,
     certificate_radius,
+    dc_rise,
     interaction_rises_below,
     loops_score,
 )
@@ -68,6 +69,7 @@ __all__ = [
     "certificate_low_closure",
     "certificate_radius",
     "check_loops_bandwidth",
+    "dc_rise",
     "design_channels",
     "first_order_low",
     "high_slope",

@@ -8,6 +8,7 @@ diag G) diag(G)^-1``, ``(E T~)_ij = lam_ij / (1 + lam_jj)`` off the diagonal
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal, overload
 
@@ -18,12 +19,30 @@ from ._nyquist import LOW_SLOPE_TOL, high_slope, low_slope, octave_index, spectr
 from ._siso import design_channels
 
 __all__ = ["certificate_radius", "loops_score", "LoopsScore", "certificate_low_closure",
-           "certificate_high_closure", "interaction_rises_below", "CERTIFICATE_ROUNDING"]
+           "certificate_high_closure", "interaction_rises_below", "dc_rise",
+           "CERTIFICATE_ROUNDING"]
 
 #: A certificate measure ``rho(E T~)`` at most this over the lowest octave is rounding (an
 #: exactly decoupled plant computed in floating point), not interaction: the closure at 0
 #: below does not ask it to be in an asymptote.
 CERTIFICATE_ROUNDING = 1e-12
+
+
+def dc_rise(freq: np.ndarray, rho: np.ndarray) -> float | None:
+    """How a measure ``rho`` ``(n,)`` on the positive increasing ``freq`` rises toward DC.
+
+    Its least-squares log-log slope over the lowest octave where it rises (below
+    ``-LOW_SLOPE_TOL``, with ``rho`` above :data:`CERTIFICATE_ROUNDING` somewhere there);
+    ``None`` where it does not; NaN where ``rho`` is not finite over the lowest octave. The
+    closures of the certificate and of the Nyquist count below the grid read it.
+    """
+    low = rho[:octave_index(freq) + 1]
+    if not np.all(np.isfinite(low)):
+        return math.nan
+    if float(low.max()) <= CERTIFICATE_ROUNDING:
+        return None
+    slope = float(low_slope(freq, low[None, :])[0])
+    return slope if slope < -LOW_SLOPE_TOL else None
 
 
 def certificate_high_closure(freq: np.ndarray, rho: np.ndarray) -> str | None:
@@ -84,19 +103,16 @@ def interaction_rises_below(freq: np.ndarray, rho: np.ndarray, Lam_low: np.ndarr
     unstable (Niederlinski), while ``det(I + L)`` sits in an ``s^-2`` asymptote over the
     lowest octave and the count closed there read 0 encirclements, stable.
     """
+    slope = dc_rise(freq, rho)
+    if slope is None or math.isnan(slope):
+        return None
     k = octave_index(freq)
-    low = rho[:k + 1]
-    if not np.all(np.isfinite(low)) or float(low.max()) <= CERTIFICATE_ROUNDING:
-        return None
-    slope = float(low_slope(freq, rho[None, :])[0])
-    if not slope < -LOW_SLOPE_TOL:
-        return None
     unformed, _, s_E = _low_interaction(freq[:k + 1], Lam_low)
     if unformed is not None or not s_E < -LOW_SLOPE_TOL:
         return None
     return (f"the grid does not reach low enough for the closure at 0: rho(E T~) rises toward "
             f"DC (log-log slope {slope:.2f} over the lowest octave from {freq[0]:g} Hz, where "
-            f"it is {low[0]:.3g}), and so does the plant's interaction rho(E) (slope "
+            f"it is {rho[0]:.3g}), and so does the plant's interaction rho(E) (slope "
             f"{s_E:.2f}), so det(I + L) leaves its apparent asymptote below the grid")
 
 
@@ -122,19 +138,16 @@ def certificate_low_closure(freq: np.ndarray, rho: np.ndarray, Lam_low: np.ndarr
     Otherwise (for example coupling that still integrates at the lowest bin while the
     diagonal is flat, so that ``E`` keeps growing below the grid) the reason is returned.
     """
-    k = octave_index(freq)
-    low = rho[:k + 1]
-    if not np.all(np.isfinite(low)):
+    slope = dc_rise(freq, rho)
+    if slope is None:
+        return None
+    if math.isnan(slope):
         return "rho(E T~) is not finite over the lowest octave"
-    if float(low.max()) <= CERTIFICATE_ROUNDING:
-        return None
-    slope = float(low_slope(freq, rho[None, :])[0])
-    if slope >= -LOW_SLOPE_TOL:
-        return None
+    k = octave_index(freq)
     f_oct = freq[:k + 1]
     lam = np.einsum("fii->fi", Lam_low)
     why = (f"rho(E T~) rises toward DC below the grid (log-log slope {slope:.2f} over the "
-           f"lowest octave from {freq[0]:g} Hz, where it is {low[0]:.3g})")
+           f"lowest octave from {freq[0]:g} Hz, where it is {rho[0]:.3g})")
     unformed, E, s_E = _low_interaction(f_oct, Lam_low)
     if unformed is not None:
         return why + unformed
