@@ -35,6 +35,13 @@ def dc_rise(freq: np.ndarray, rho: np.ndarray) -> float | None:
     ``-LOW_SLOPE_TOL``, with ``rho`` above :data:`CERTIFICATE_ROUNDING` somewhere there);
     ``None`` where it does not; NaN where ``rho`` is not finite over the lowest octave. The
     closures of the certificate and of the Nyquist count below the grid read it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> f = np.geomspace(1.0, 100.0, 41)
+    >>> round(dc_rise(f, 0.1 / f), 6), dc_rise(f, np.full(f.size, 0.2))
+    (-1.0, None)
     """
     low = rho[:octave_index(freq) + 1]
     if not np.all(np.isfinite(low)):
@@ -52,6 +59,15 @@ def certificate_high_closure(freq: np.ndarray, rho: np.ndarray) -> str | None:
     keep falling (the loops roll off); a ``rho`` that still rises over the highest octave
     (log-log slope above ``LOW_SLOPE_TOL``, and above ``CERTIFICATE_ROUNDING`` there: the
     grid stops on the flank of a coupling resonance) gives the reason.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> f = np.geomspace(1.0, 100.0, 41)
+    >>> certificate_high_closure(f, 0.3 / f) is None  # falling at the top: known above
+    True
+    >>> certificate_high_closure(f, 0.01 * f)[:31]
+    'rho(E T~) rises toward 100 Hz ('
     """
     n = max(3, int(freq.size - np.searchsorted(freq, 0.5 * freq[-1], side="left")))
     top = rho[-n:]
@@ -102,6 +118,23 @@ def interaction_rises_below(freq: np.ndarray, rho: np.ndarray, Lam_low: np.ndarr
     below the grid, under pure integral action: ``det G(0) < 0``, so the closed loop is
     unstable (Niederlinski), while ``det(I + L)`` sits in an ``s^-2`` asymptote over the
     lowest octave and the count closed there read 0 encirclements, stable.
+
+    Examples
+    --------
+    Integrators on the diagonal, coupling still rising toward DC at the lowest bin:
+
+    >>> import numpy as np
+    >>> f = np.geomspace(1.0, 100.0, 41)
+    >>> lam = 10.0 / (2j * np.pi * f)
+    >>> Lam = np.array([[lam, 0.5 * lam / f], [0.5 * lam / f, lam]])  # (r, r, n)
+    >>> rho = certificate_radius(Lam, np.ones((2, f.size)))
+    >>> low = np.moveaxis(Lam, 2, 0)[:octave_index(f) + 1]  # the lowest octave, (n_oct, r, r)
+    >>> interaction_rises_below(f, rho, low)[:57]
+    'the grid does not reach low enough for the closure at 0: '
+    >>> flat = np.array([[lam, 0.05 * lam], [0.05 * lam, lam]])  # constant coupling
+    >>> interaction_rises_below(f, certificate_radius(flat, np.ones((2, f.size))),
+    ...                         np.moveaxis(flat, 2, 0)[:octave_index(f) + 1]) is None
+    True
     """
     slope = dc_rise(freq, rho)
     if slope is None or math.isnan(slope):
@@ -137,6 +170,16 @@ def certificate_low_closure(freq: np.ndarray, rho: np.ndarray, Lam_low: np.ndarr
 
     Otherwise (for example coupling that still integrates at the lowest bin while the
     diagonal is flat, so that ``E`` keeps growing below the grid) the reason is returned.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> f = np.geomspace(1.0, 100.0, 41)
+    >>> lam = 10.0 / (2j * np.pi * f)
+    >>> Lam = np.array([[lam, 0.5 * lam / f], [0.5 * lam / f, lam]])  # coupling rising to DC
+    >>> rho = certificate_radius(Lam, np.ones((2, f.size)))
+    >>> certificate_low_closure(f, rho, np.moveaxis(Lam, 2, 0)[:octave_index(f) + 1])[:36]
+    'rho(E T~) rises toward DC below the '
     """
     slope = dc_rise(freq, rho)
     if slope is None:

@@ -107,6 +107,13 @@ def high_slope(freq: np.ndarray, mag: np.ndarray) -> np.ndarray:
 
     The mirror of :func:`low_slope` at the top of the grid: ``freq`` (n_freq,) positive,
     increasing; ``mag`` (..., n_freq) positive. Returns the slope per curve.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> f = np.geomspace(1.0, 100.0, 41)
+    >>> np.round(high_slope(f, np.stack([1.0 / f, f**2])), 6).tolist()
+    [-1.0, 2.0]
     """
     n = max(3, int(freq.size - np.searchsorted(freq, 0.5 * freq[-1], side="left")))
     n = min(n, freq.size)
@@ -278,6 +285,16 @@ def unresolved_loop(freq: np.ndarray, loops: np.ndarray) -> list[str | None]:
     neighbouring bins where ``|l| >= UNRESOLVED_LOOP_FLOOR`` at one of them: a lightly
     damped mode between the bins (its phase flips by 180 deg) can take ``l`` round -1
     unseen, while ``1 + l`` at the bins moves little.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> f = np.geomspace(1.0, 100.0, 41)
+    >>> unresolved_loop(f, (5.0 / (1j * f))[None])  # an integrator: resolved
+    [None]
+    >>> l = 0.5 * np.exp(-1j * np.pi * np.arange(f.size) * 0.6)  # 108 deg per bin
+    >>> unresolved_loop(f, l[None])[0][:44]
+    'the phase of the loop itself steps by 108 de'
     """
     out: list[str | None] = []
     with np.errstate(invalid="ignore", divide="ignore"):
