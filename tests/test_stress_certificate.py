@@ -282,3 +282,19 @@ def test_the_grid_too_coarse_for_a_shared_mode_is_named() -> None:
                             20.0 * np.eye(2))
     assert chk.stable is not True or eig_stable(eigs), chk.summary()
     assert chk.stable is None and "too coarse" in chk.reason
+
+
+def test_the_scan_reports_progress_once_per_bandwidth_and_changes_nothing() -> None:
+    ex = fd.examples.paper_example(n_freq=300)
+    d = fd.apply(ex.frf, ex.Ty, ex.Tu)
+    seen: list[tuple[int, int, str]] = []
+    bws = [30.0, 10.0, 20.0]  # sorted by the scan
+    scan = fd.max_certified_bandwidth(ex.frf, d, bws,
+                                      progress=lambda k, n, name: seen.append((k, n, name)))
+    assert seen == [(1, 3, "10 Hz"), (2, 3, "20 Hz"), (3, 3, "30 Hz")]
+    plain = fd.max_certified_bandwidth(ex.frf, d, bws)
+    assert scan.certified.tolist() == plain.certified.tolist()
+    np.testing.assert_array_equal(scan.worst_margin, plain.worst_margin)
+    with pytest.raises(TypeError, match=r"^progress must be a callable progress\(done, total, "
+                                        r"name\) or None, got int$"):
+        fd.max_certified_bandwidth(ex.frf, d, bws, progress=3)  # type: ignore[arg-type]

@@ -5,7 +5,7 @@ See [method, section 8](../../../docs/method.md#8-loops-and-stability).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -104,6 +104,7 @@ def max_certified_bandwidth(
     max_lead: float = 60.0,
     sample_time: float | None = None,
     open_loop_rhp_poles: int = 0,
+    progress: Callable[[int, int, str], None] | None = None,
 ) -> BandwidthScan:
     """Scan bandwidths: the highest up to which independently designed loops are certified / stable.
 
@@ -124,6 +125,10 @@ def max_certified_bandwidth(
         Passed to :func:`design_loops`.
     open_loop_rhp_poles : int
         Passed to :func:`check_loops`.
+    progress : callable, optional
+        ``progress(done, total, name)`` after each bandwidth of the scan: bandwidths done,
+        their number, and the one just done (``"20 Hz"``). Off by default; the library
+        itself never prints.
 
     Returns
     -------
@@ -132,7 +137,8 @@ def max_certified_bandwidth(
     Raises
     ------
     TypeError, ValueError
-        As :func:`design_loops` and :func:`check_loops`; ``bandwidths`` empty,
+        As :func:`design_loops` and :func:`check_loops`; ``progress`` that is not
+        callable (``TypeError``); ``bandwidths`` empty,
         not positive or not finite; ``bandwidths=None`` on a grid whose highest
         positive frequency is not above 50 times its lowest (the default scan
         would be empty).
@@ -148,6 +154,9 @@ def max_certified_bandwidth(
     """
     frf = _coerce_frf(frf)
     P = check_int(open_loop_rhp_poles, "open_loop_rhp_poles", minimum=0)
+    if progress is not None and not callable(progress):
+        raise TypeError(f"progress must be a callable progress(done, total, name) or None, got "
+                        f"{type(progress).__name__}")
     if not isinstance(decoupling, Decoupling):
         raise TypeError(f"decoupling must be a Decoupling, got {type(decoupling).__name__}")
     if bandwidths is None:
@@ -181,13 +190,15 @@ def max_certified_bandwidth(
                            integral_action=integral_action, rolloff=rolloff, max_lead=max_lead,
                            sample_time=sample_time, _quiet=True)
         designed[k] = bool(des.feasible.all())
-        if not designed[k]:
+        if designed[k]:
+            chk = _check(frf, des, P, with_mu=False)
+            certified[k] = chk.certified
+            stable.append(chk.stable)
+            margin[k] = chk.worst_margin
+        else:
             stable.append(False)
-            continue
-        chk = _check(frf, des, P, with_mu=False)
-        certified[k] = chk.certified
-        stable.append(chk.stable)
-        margin[k] = chk.worst_margin
+        if progress is not None:
+            progress(k + 1, bw.size, f"{b:.4g} Hz")
     hc, ic = _highest(bw, certified)
     hs, is_ = _highest(bw, np.array([s is True for s in stable]))
     return BandwidthScan(bandwidths=bw, designed=designed, certified=certified,
