@@ -42,6 +42,10 @@ def check_output_path(path: str | os.PathLike[str], *, force: bool = False,
     return out
 
 
+#: Bytes of the target's name kept in the temporary file's name (which adds at most 34)
+_MAX_HEAD = 200
+
+
 @contextmanager
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; rename it onto ``path`` on success.
@@ -52,9 +56,12 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     target = Path(path)
     parent = target.parent if str(target.parent) else Path(".")
     # created exclusively with mode 0666 filtered by the umask, like a plain open()
-    # (tempfile.mkstemp would give 0600)
+    # (tempfile.mkstemp would give 0600); its name within the 255 bytes a name may have
+    head, suffix = target.name, target.suffix if len(os.fsencode(target.suffix)) <= 16 else ""
+    while len(os.fsencode(head)) > _MAX_HEAD:
+        head = head[:-1]
     while True:
-        tmp_path = parent / f".{target.name}.{secrets.token_hex(6)}.tmp{target.suffix}"
+        tmp_path = parent / f".{head}.{secrets.token_hex(6)}.tmp{suffix}"
         try:
             fd = os.open(tmp_path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o666)
             break

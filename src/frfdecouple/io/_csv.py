@@ -330,8 +330,9 @@ def read_csv(path: str | os.PathLike[str], *, delimiter: str | None = None,
         for b, i in enumerate(inputs):
             parts = cols[(o, i)]
             with np.errstate(over="ignore", invalid="ignore"):  # FRF refuses Inf and NaN
-                if "re" in parts:
-                    H[a, b] = data[:, parts["re"]] + 1j * data[:, parts["im"]]
+                if "re" in parts:  # the parts set apart: re + 1j * im loses an imaginary -0.0
+                    H.real[a, b] = data[:, parts["re"]]
+                    H.imag[a, b] = data[:, parts["im"]]
                 else:
                     mag = (data[:, parts["mag"]] if "mag" in parts
                            else 10.0 ** (data[:, parts["mag_db"]] / 20.0))
@@ -355,15 +356,31 @@ def read_csv(path: str | os.PathLike[str], *, delimiter: str | None = None,
 
 def write_csv(frf: FRF, path: str | os.PathLike[str], *, form: str = "reim",
               delimiter: str = ",") -> None:
-    """Write ``frf`` as CSV atomically (``form="reim"`` exact, or ``"magphase"``)."""
+    """Write ``frf`` as CSV atomically (``form="reim"`` exact, or ``"magphase"``).
+
+    A signal name must read back as written (else ``ValueError``): not empty,
+    no commas, brackets, quotes, line breaks or edge spaces; a ``;`` only with
+    ``delimiter=";"`` and a tab only with ``";"`` or a tab, since the reader
+    takes a header holding ``;`` (else a tab) for that delimiter.
+    """
     if form not in _FORMS:
         raise ValueError(f"form must be one of {sorted(_FORMS)}, got {form!r}")
     if delimiter not in (",", ";", "\t"):
         raise ValueError(f"delimiter must be ',', ';' or a tab, got {delimiter!r}")
-    for name in frf.outputs + frf.inputs:
-        if any(ch in name for ch in ",[]\n\r\"") or name != name.strip():
+    names = frf.outputs + frf.inputs
+    for name in names:
+        if (not name or any(ch in name for ch in ",[]\"") or _BREAK.search(name)
+                or name != name.strip()):
             raise ValueError(f"signal name {name!r} cannot appear in a CSV header H[out,in] "
-                             "(no commas, brackets, quotes, newlines or edge spaces)")
+                             "(not empty; no commas, brackets, quotes, newlines or other line "
+                             "breaks, or edge spaces)")
+    # read_csv takes the delimiter from the header: ';' if it holds one, else a tab, else ','
+    detected = _detect_delimiter(delimiter + "".join(names))
+    if detected != delimiter:
+        name = next(n for n in names if detected in n)
+        raise ValueError(f"signal name {name!r} holds {detected!r}, which load() would take for "
+                         f"the delimiter of a CSV file written with delimiter={delimiter!r}; "
+                         f"rename the signal or pass delimiter={detected!r}")
     a_name, b_name = {"reim": ("Re", "Im"), "magphase": ("Mag", "Phase_deg")}[form]
     header = ["freq_hz"]
     columns = [frf.freq]

@@ -8,6 +8,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..data._frf import FRF
 from ._checks import check_options, checked_frf
 from ._csv import read_csv, write_csv
@@ -161,12 +163,19 @@ def save(frf: FRF, path: str | os.PathLike[str], *, format: str | None = None,
     Raises
     ------
     TypeError
-        ``frf`` is not an :class:`FRF`, ``path`` is not path-like, or an
-        option the format does not take (the message lists those it does).
+        ``frf`` is not an :class:`FRF`, ``path`` is not path-like, ``force``
+        is not a bool, or an option the format does not take (the message
+        lists those it does).
     ValueError
         An unknown ``format`` or extension, or a bad option value (e.g.
         ``version="4"``, ``form="abc"``, an ASCII UFF whose rounding would
-        merge two frequencies).
+        merge two frequencies); a signal name the format cannot store so that
+        ``load`` gives it back (CSV: empty, commas, brackets, quotes, line
+        breaks, edge spaces, a ``;`` or tab the reader would take for the
+        delimiter; MAT: trailing blanks, and NUL in v5; NPZ: a trailing NUL;
+        UFF: empty, over 36 characters, commas, brackets, line breaks); or
+        ``layout="freq_out_in"`` with ``n_in == n_freq``, which ``load``
+        would read as output-first.
     FileExistsError
         ``path`` exists and ``force`` is false.
     FileNotFoundError
@@ -179,6 +188,9 @@ def save(frf: FRF, path: str | os.PathLike[str], *, format: str | None = None,
     """
     frf = checked_frf(frf)
     from ._atomic import check_output_path
+
+    if not isinstance(force, (bool, np.bool_)):
+        raise TypeError(f"force must be True or False, got {force!r}")
 
     if not isinstance(path, (str, os.PathLike)):
         raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}")

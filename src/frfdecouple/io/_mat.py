@@ -32,6 +32,7 @@ from ._checks import (
 )
 from ._limits import DEFAULT_MAX_BYTES, check_max_bytes, over_limit, unreadable
 from ._matwalk import walk_v4, walk_v5
+from ._npz import check_freq_first
 from ._sandbox import run_isolated
 
 __all__ = ["read_mat", "write_mat", "read_mat_variables", "FREQ_NAMES", "H_NAMES"]
@@ -135,6 +136,14 @@ def _read_v5(p: Path, raw: bytes, version: str, max_bytes: int) -> dict[str, Any
     return out
 
 
+def _utf16(text: str) -> str:
+    """``text`` with its UTF-16 surrogate pairs (MATLAB's char above U+FFFF) joined; a lone
+    surrogate is kept as it is."""
+    if not any("\ud800" <= c <= "\udfff" for c in text):
+        return text
+    return text.encode("utf-16-le", "surrogatepass").decode("utf-16-le", "surrogatepass")
+
+
 def _read_v73(p: Path, max_bytes: int) -> dict[str, Any]:
     """The variables of a v7.3 file, parsed in a child process (``io/_h5child.py``).
 
@@ -147,8 +156,8 @@ def _read_v73(p: Path, max_bytes: int) -> dict[str, Any]:
     values, buffer = run_isolated("read_v73", (str(p), max_bytes), p, kind, max_bytes)
     out: dict[str, Any] = {}
     for name, v in values.items():
-        if isinstance(v, list):
-            out[name] = v
+        if isinstance(v, list):  # text: MATLAB's UTF-16 code units, surrogate pairs joined
+            out[name] = [_utf16(text) for text in v]
         elif v[0] == "array":
             _tag, shape, dtype, offset = v
             n_bytes = int(np.prod(shape, dtype=object)) * dtype.itemsize
@@ -399,7 +408,9 @@ def _h5_write_cellstr(f: Any, name: str, items: tuple[str, ...]) -> None:
     for k, text in enumerate(items):
         key = f"{name}_{k}"
         if text:
-            codes = np.array([[ord(c)] for c in text], dtype="<u2")  # MATLAB 1 x L -> (L, 1)
+            # MATLAB's char is UTF-16: a character above U+FFFF takes a surrogate pair
+            units = np.frombuffer(text.encode("utf-16-le", "surrogatepass"), dtype="<u2")
+            codes = units.reshape(-1, 1)  # MATLAB 1 x L -> (L, 1)
             ds = refs_group.create_dataset(key, data=codes)
         else:
             ds = refs_group.create_dataset(key, data=np.array([0, 0], dtype="<u8"))
@@ -418,8 +429,12 @@ def write_mat(frf: FRF, path: str | os.PathLike[str], *, version: str = "5",
     ``version="5"`` (MATLAB v7, compressed, via scipy) or ``"7.3"`` (HDF5 as
     MATLAB writes it: 512-byte header block, reversed axes, complex as a
     ``real``/``imag`` compound). Variables: ``H`` in ``layout``, ``freq``
-    (Hz, column vector), ``inputs`` and ``outputs`` (cell arrays of char),
-    ``std`` and ``coherence`` when present.
+    (Hz, column vector), ``inputs`` and ``outputs`` (cell arrays of char;
+    v7.3: UTF-16, as MATLAB's char), ``std`` and ``coherence`` when present.
+    Refused (``ValueError``): a signal name with trailing blanks (the reader
+    strips them, as MATLAB pads char matrices), a NUL in a name with
+    ``version="5"`` (scipy writes it as a space), and ``layout="freq_out_in"``
+    when ``n_in == n_freq`` (``load`` would read the file as output-first).
     """
     layout = check_layout(layout, reading=False)
     if version not in ("5", "7.3"):
@@ -430,6 +445,15 @@ def write_mat(frf: FRF, path: str | os.PathLike[str], *, version: str = "5",
     if H == freq or {H, freq} & {"inputs", "outputs", "std", "coherence"}:
         raise ValueError(f"H={H!r} and freq={freq!r} must be distinct and not one of "
                          "'inputs', 'outputs', 'std', 'coherence'")
+    for name in frf.outputs + frf.inputs:
+        # read_mat strips trailing blanks (MATLAB pads char matrices); scipy writes NUL as ' '
+        if name != name.rstrip():
+            raise ValueError(f"signal name {name!r} cannot be stored in a MAT-file: its trailing "
+                             "blanks would be dropped on reading; strip them")
+        if version == "5" and "\x00" in name:
+            raise ValueError(f"signal name {name!r} cannot be stored in a MAT-file v5: it holds "
+                             "a NUL character, which scipy writes as a space (use version='7.3')")
+    check_freq_first(frf, layout)
     arrays: dict[str, np.ndarray] = {H: from_out_in_freq(frf.H, layout),
                                      freq: frf.freq.reshape(-1, 1)}
     if frf.std is not None:

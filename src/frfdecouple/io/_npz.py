@@ -24,7 +24,7 @@ from ._checks import (
 )
 from ._limits import DEFAULT_MAX_BYTES, check_max_bytes, over_limit, unreadable
 
-__all__ = ["read_npz", "write_npz", "read_npz_arrays"]
+__all__ = ["read_npz", "write_npz", "read_npz_arrays", "check_freq_first"]
 
 #: NPZ members are read this many bytes at a time, straight into the array
 _READ_STEP = 1 << 20
@@ -198,9 +198,34 @@ def read_npz(path: str | os.PathLike[str], *, H: str = "H", freq: str = "freq",
     return frf_or_error(p, build)
 
 
+def check_freq_first(frf: FRF, layout: str) -> None:
+    """Refuse ``layout="freq_out_in"`` when ``load`` (``layout="auto"``) would misread the file.
+
+    ``(n_freq, n_out, n_in)`` with ``n_in == n_freq`` has ``n_freq`` entries on its last
+    axis, so ``auto`` reads it as ``(n_out, n_in, n_freq)``: a different FRF, without a word.
+    """
+    if layout == "freq_out_in" and frf.n_in == frf.n_freq and frf.H.size > 1:
+        raise ValueError(
+            f"layout='freq_out_in' writes H as (n_freq, n_out, n_in) = "
+            f"{(frf.n_freq, frf.n_out, frf.n_in)}, with n_in == n_freq == {frf.n_freq}: "
+            "load() (layout='auto') would read it as (n_out, n_in, n_freq), a different FRF; "
+            "write layout='out_in_freq' (the default)"
+        )
+
+
 def write_npz(frf: FRF, path: str | os.PathLike[str], *, layout: Layout = "out_in_freq") -> None:
-    """Write ``frf`` to ``path`` (``.npz``) atomically; names as unicode arrays."""
+    """Write ``frf`` to ``path`` (``.npz``) atomically; names as unicode arrays.
+
+    Refused (``ValueError``): a signal name ending in a NUL character (numpy's
+    unicode arrays drop it), and ``layout="freq_out_in"`` when ``n_in == n_freq``
+    (``load`` would read the file as output-first).
+    """
     layout = check_layout(layout, reading=False)
+    for name in frf.outputs + frf.inputs:
+        if name.endswith("\x00"):
+            raise ValueError(f"signal name {name!r} cannot be stored in an .npz file: it ends in "
+                             "a NUL character, which numpy drops")
+    check_freq_first(frf, layout)
     arrays: dict[str, np.ndarray] = {
         "freq": frf.freq, "H": from_out_in_freq(frf.H, layout),
         "inputs": np.array(frf.inputs, dtype=str), "outputs": np.array(frf.outputs, dtype=str),

@@ -9,16 +9,19 @@ Signal names
     -RZ`` (``"<node>"`` alone for a scalar direction), e.g. ``"101:+Z"``;
     when every record's ID line 1 reads ``H[<output>,<input>]`` consistently
     with the nodes (as this module writes it), those names are used instead.
-    Write: names of the form above are written as their node and direction;
-    other names get nodes ``1, 2, ...`` with a scalar direction, and ID line 1
-    always carries ``H[<output>,<input>]`` so the names survive a round trip.
+    Write: names of the form above (node at most 2**31 - 1) are written as their
+    node and direction; other names get nodes ``1, 2, ...`` with a scalar
+    direction, and ID line 1 always carries ``H[<output>,<input>]`` so the names
+    survive a round trip. A name must be 1 to 36 characters without commas,
+    brackets or line breaks (else ``ValueError``): two fill the 80-column line.
 
 Precision
     ASCII records keep 12 significant digits of each real and imaginary part
     (``E20.11``) and 6 of the frequency (``E13.5``, as the format prescribes
     for the abscissa); the writer refuses an ASCII file when rounding would
-    merge frequencies. ``binary=True`` keeps float64 exactly. ``std`` and
-    ``coherence`` are not written.
+    merge frequencies. ``binary=True`` keeps float64 exactly (but a zero
+    imaginary part reads back as +0.0: pyuff does not keep the sign of zero).
+    ``std`` and ``coherence`` are not written.
 """
 
 from __future__ import annotations
@@ -240,9 +243,15 @@ def _names_from_id1(id1: dict[Any, str], outs: list[Any], ins: list[Any]
     return outputs, inputs
 
 
+#: The largest node number written as a node: record 6's node fields are I10, and readers
+#: take them as 32-bit integers (a wider number shifted the record's columns)
+_MAX_NODE = 2**31 - 1
+
+
 def _nodes(names: tuple[str, ...]) -> list[tuple[int, int]]:
     parsed = [parse_node_label(n) for n in names]
-    if all(q is not None for q in parsed) and len(set(parsed)) == len(parsed):
+    if (all(q is not None and q[0] <= _MAX_NODE for q in parsed)
+            and len(set(parsed)) == len(parsed)):
         return [q for q in parsed if q is not None]
     return [(k + 1, 0) for k in range(len(names))]
 
@@ -261,9 +270,11 @@ def write_uff(frf: FRF, path: str | os.PathLike[str], *, binary: bool = False) -
         raise ValueError("a universal file needs at least 2 frequencies (pyuff derives the "
                          f"abscissa increment), the FRF has {frf.n_freq}")
     for name in frf.inputs + frf.outputs:
-        if len(name) > 36 or any(c in name for c in ",[]\n"):
+        if (not name or len(name) > 36 or any(c in name for c in ",[]")
+                or len(f"a{name}b".splitlines()) > 1):
             raise ValueError(f"signal name {name!r} cannot be stored in a universal file's ID line "
-                             "(at most 36 characters, no commas, brackets or newlines)")
+                             "(not empty, at most 36 characters, no commas, brackets, newlines "
+                             "or other line breaks)")
     if not binary:
         rounded = np.array([float(f"{v:13.5e}") for v in frf.freq])
         if np.any(np.diff(rounded) <= 0):
