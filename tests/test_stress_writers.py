@@ -266,3 +266,36 @@ def test_atomic_path_interrupted_leaves_nothing(tmp_path: Path) -> None:
         tmp.write_text("partial")
         raise KeyboardInterrupt
     assert not os.listdir(tmp_path)
+
+
+# -- tables -------------------------------------------------------------------------------------
+def test_jsonable_non_finite_numpy_floats_are_strings(tmp_path: Path) -> None:
+    from frfdecouple.io import jsonable, restore_floats, write_json
+
+    # np.float64('nan') and NaN inside arrays were passed on as floats: write_json (strict)
+    # raised "Out of range float values are not JSON compliant"
+    value = {"s": np.float64("nan"), "f32": np.float32("-inf"), "a": np.array([[1.0, np.inf]]),
+             "c": np.array([1 + 1j, complex(np.nan, 2.0)]), "o": np.array([np.nan, "x"], object),
+             "ok": np.array([0.5, -0.0])}
+    out = jsonable(value)
+    assert out == {"s": "nan", "f32": "-inf", "a": [[1.0, "inf"]],
+                   "c": {"real": [1.0, "nan"], "imag": [1.0, 2.0]}, "o": ["nan", "x"],
+                   "ok": [0.5, -0.0]}
+    write_json(out, tmp_path / "a.json")
+    import json
+
+    back = restore_floats(json.loads((tmp_path / "a.json").read_text()))
+    assert np.isnan(back["s"]) and back["a"][0][1] == np.inf
+
+
+@pytest.mark.parametrize("second", [{"a": 1}, {"a": 1, "b": 2, "c": 3}, {"a": 1, "c": 2}])
+def test_write_csv_rows_refuses_rows_with_other_keys(tmp_path: Path,
+                                                     second: dict[str, int]) -> None:
+    from frfdecouple.io import write_csv_rows
+
+    # a row without 'b' was written with an empty cell, without a word
+    with pytest.raises(ValueError, match=r"a\.csv.*row 1 has the keys"):
+        write_csv_rows([{"a": 0, "b": 0}, second], tmp_path / "a.csv")
+    assert not list(tmp_path.iterdir())
+    write_csv_rows([{"a": 0, "b": None}, {"b": "x,y\n", "a": float("nan")}], tmp_path / "b.csv")
+    assert (tmp_path / "b.csv").read_text() == 'a,b\n0,\nnan,"x,y\n"\n'

@@ -26,10 +26,12 @@ def jsonable(value: Any) -> Any:
         return [jsonable(v) for v in value]
     if isinstance(value, np.ndarray):
         if np.iscomplexobj(value):
-            return {"real": value.real.tolist(), "imag": value.imag.tolist()}
+            return {"real": jsonable(value.real), "imag": jsonable(value.imag)}
+        if value.dtype.kind == "O" or (value.dtype.kind == "f" and not np.isfinite(value).all()):
+            return jsonable(value.tolist())  # each non-finite float as its string
         return value.tolist()
     if isinstance(value, (np.floating, np.integer, np.bool_)):
-        return value.item()
+        return jsonable(value.item())  # a non-finite np.float64 as its string too
     if isinstance(value, float) and not np.isfinite(value):
         return str(value)
     if value is None or isinstance(value, (str, int, float, bool)):
@@ -56,8 +58,13 @@ def write_csv_rows(rows: Sequence[Mapping[str, Any]], path: str | os.PathLike[st
     """
     if not rows:
         raise ValueError("there are no rows to write")
+    keys = list(rows[0])
+    for k, row in enumerate(rows):
+        if row.keys() != rows[0].keys():  # DictWriter wrote a missing key as "" silently
+            raise ValueError(f"rows to write to {str(path)!r}: row {k} has the keys {list(row)}, "
+                             f"row 0 {keys}; every row needs the same keys")
     buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+    writer = csv.DictWriter(buf, fieldnames=keys, lineterminator="\n")
     writer.writeheader()
     writer.writerows({k: ("" if v is None else v) for k, v in r.items()} for r in rows)
     out = check_output_path(path, force=force)
