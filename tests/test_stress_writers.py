@@ -299,3 +299,25 @@ def test_write_csv_rows_refuses_rows_with_other_keys(tmp_path: Path,
     assert not list(tmp_path.iterdir())
     write_csv_rows([{"a": 0, "b": None}, {"b": "x,y\n", "a": float("nan")}], tmp_path / "b.csv")
     assert (tmp_path / "b.csv").read_text() == 'a,b\n0,\nnan,"x,y\n"\n'
+
+
+def test_binary_uff_write_leaks_no_resource_warning(tmp_path: Path) -> None:
+    # pyuff's binary writer reopens the file and never closes it: a ResourceWarning each write
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fd.save(_frf(), tmp_path / "a.uff", binary=True)
+        fd.save(_frf(), tmp_path / "b.uff")
+    assert [str(w.message) for w in caught] == []
+    assert fd.load(tmp_path / "a.uff") == _frf()
+
+
+@pytest.mark.parametrize(("name", "options"), [
+    ("a.npz", {}), ("a.mat", {}), ("a.mat", {"version": "7.3"}), ("a.csv", {}), ("a.uff", {}),
+])
+def test_name_with_a_lone_surrogate_is_refused(tmp_path: Path, name: str,
+                                               options: dict[str, str]) -> None:
+    # os.fsdecode of undecodable bytes gives '\udc80': NPZ wrote a file load() calls corrupt,
+    # MAT v5 and CSV escaped with UnicodeEncodeError, UFF with 'Error writing data-set #58'
+    with pytest.raises(ValueError, match=r"signal name 'a\\udc80' is not valid Unicode"):
+        fd.save(_frf(["a\udc80"]), tmp_path / name, **options)
+    assert not list(tmp_path.iterdir())

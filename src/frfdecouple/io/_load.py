@@ -175,7 +175,8 @@ def save(frf: FRF, path: str | os.PathLike[str], *, format: str | None = None,
         delimiter; MAT: trailing blanks, and NUL in v5; NPZ: a trailing NUL;
         UFF: empty, over 36 characters, commas, brackets, line breaks); or
         ``layout="freq_out_in"`` with ``n_in == n_freq``, which ``load``
-        would read as output-first.
+        would read as output-first; a name that is not valid Unicode (a lone
+        surrogate), in every format.
     FileExistsError
         ``path`` exists and ``force`` is false.
     FileNotFoundError
@@ -197,5 +198,12 @@ def save(frf: FRF, path: str | os.PathLike[str], *, format: str | None = None,
     fmt = _format(Path(path), format)
     spec = _FORMATS[fmt]
     check_options("save", fmt, options, spec.write_options)
+    for name in frf.outputs + frf.inputs:
+        try:
+            name.encode("utf-8")
+        except UnicodeEncodeError:  # a lone surrogate (undecodable bytes, surrogateescape)
+            raise ValueError(f"signal name {name!r} is not valid Unicode text (it holds a lone "
+                             "surrogate, e.g. from undecodable bytes); no FRF file format can "
+                             "store it so that load() gives it back") from None
     p = check_output_path(path, force=force)
     spec.writer(frf, p, **options)

@@ -31,6 +31,7 @@ import io
 import itertools
 import os
 import re
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -300,7 +301,10 @@ def write_uff(frf: FRF, path: str | os.PathLike[str], *, binary: bool = False) -
             })
     with atomic_path(path) as tmp:
         try:
-            with contextlib.redirect_stdout(io.StringIO()):
+            with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings():
+                # pyuff's binary writer reopens the file and leaves it to the garbage
+                # collector (closed as pyuff returns): its ResourceWarning is pyuff's own
+                warnings.simplefilter("ignore", ResourceWarning)
                 pyuff.UFF(str(tmp)).write_sets(sets, mode="add")  # the temp file is empty; pyuff's
                 # binary writer truncates the header in "overwrite" mode
         except Exception as exc:  # pyuff raises bare Exception
