@@ -321,3 +321,30 @@ def test_name_with_a_lone_surrogate_is_refused(tmp_path: Path, name: str,
     with pytest.raises(ValueError, match=r"signal name 'a\\udc80' is not valid Unicode"):
         fd.save(_frf(["a\udc80"]), tmp_path / name, **options)
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("name", ["a.npz", "a.csv", "a.mat"])
+def test_overwritten_file_keeps_its_permissions(tmp_path: Path, name: str) -> None:
+    # the atomic rename replaced a private (0600) file by a new one with 0666 less the umask
+    path = tmp_path / name
+    fd.save(_frf(), path)
+    os.chmod(path, 0o600)
+    fd.save(_frf(["v"]), path)
+    assert (path.stat().st_mode & 0o777) == 0o600
+    assert fd.load(path).inputs == ("v",)
+    fresh = tmp_path / ("new" + name)
+    old_umask = os.umask(0o022)
+    try:
+        fd.save(_frf(), fresh)
+    finally:
+        os.umask(old_umask)
+    assert (fresh.stat().st_mode & 0o777) == 0o644
+
+
+def test_uff_binary_takes_a_numpy_bool(tmp_path: Path) -> None:
+    # binary=np.bool_(True) (from a numpy mask or table) gave "binary must be True or False,
+    # got True"
+    fd.save(_frf(), tmp_path / "a.uff", binary=np.bool_(True))
+    assert fd.load(tmp_path / "a.uff") == _frf()
+    with pytest.raises(TypeError, match=r"binary must be True or False, got 1"):
+        fd.save(_frf(), tmp_path / "b.uff", binary=1)

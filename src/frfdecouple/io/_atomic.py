@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import secrets
+import stat
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -51,7 +53,8 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; rename it onto ``path`` on success.
 
     On any exception the temporary file is removed and ``path`` is left as it
-    was, so a failed write never leaves a partial output file.
+    was, so a failed write never leaves a partial output file. A file
+    overwritten keeps its permission bits.
     """
     target = Path(path)
     parent = target.parent if str(target.parent) else Path(".")
@@ -70,6 +73,9 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     os.close(fd)
     try:
         yield tmp_path
+        with contextlib.suppress(FileNotFoundError):  # an overwritten file keeps its mode (a
+            # private 0600 file stayed private; the new one had 0666 less the umask)
+            os.chmod(tmp_path, stat.S_IMODE(os.stat(target).st_mode))
         os.replace(tmp_path, target)
     except BaseException:
         if tmp_path.exists():

@@ -264,8 +264,9 @@ def write_uff(frf: FRF, path: str | os.PathLike[str], *, binary: bool = False) -
     real/imaginary part to 12); ``binary=True`` writes the binary variant
     (float64, exact). Names: see the module notes.
     """
-    if not isinstance(binary, bool):
+    if not isinstance(binary, (bool, np.bool_)):
         raise TypeError(f"binary must be True or False, got {binary!r}")
+    binary = bool(binary)
     pyuff = _pyuff()
     if frf.n_freq < 2:
         raise ValueError("a universal file needs at least 2 frequencies (pyuff derives the "
