@@ -348,3 +348,16 @@ def test_uff_binary_takes_a_numpy_bool(tmp_path: Path) -> None:
     assert fd.load(tmp_path / "a.uff") == _frf()
     with pytest.raises(TypeError, match=r"binary must be True or False, got 1"):
         fd.save(_frf(), tmp_path / "b.uff", binary=1)
+
+
+def test_csv_magphase_magnitude_beyond_float64_is_refused(tmp_path: Path) -> None:
+    # |1.7e308 + 1.7e308j| overflows: the file held 'inf' and load() refused it
+    frf = FRF([1.0, 2.0], np.array([[[1.0, 1.7e308 + 1.7e308j]]]))
+    with pytest.raises(ValueError, match=r"form='magphase' cannot store \|H\[y1,u1\]\| at 2 Hz"):
+        fd.save(frf, tmp_path / "a.csv", form="magphase")
+    assert not list(tmp_path.iterdir())
+    fd.save(frf, tmp_path / "a.csv")  # form="reim": exact
+    assert _bits(fd.load(tmp_path / "a.csv").H) == _bits(frf.H)
+    edge = FRF([1.0, 2.0], np.array([[[1.7e308 + 0j, -5e-324j]]]))
+    fd.save(edge, tmp_path / "b.csv", form="magphase")
+    assert fd.load(tmp_path / "b.csv").H[0, 0, 0] == 1.7e308

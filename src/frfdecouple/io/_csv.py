@@ -391,7 +391,14 @@ def write_csv(frf: FRF, path: str | os.PathLike[str], *, form: str = "reim",
             if form == "reim":
                 columns += [h.real, h.imag]
             else:
-                columns += [np.abs(h), np.rad2deg(np.angle(h))]
+                mag = np.abs(h)
+                if not np.isfinite(mag).all():  # |H| above the largest float64: "inf"
+                    k = int(np.argmin(np.isfinite(mag)))
+                    raise ValueError(
+                        f"form='magphase' cannot store |H[{o},{i}]| at {frf.freq[k]:g} Hz: it "
+                        "exceeds the largest float64 (the file would hold 'inf', which load() "
+                        "refuses); use form='reim', which is exact")
+                columns += [mag, np.rad2deg(np.angle(h))]
             if frf.std is not None:
                 header.append(f"Std H[{o},{i}]")
                 columns.append(frf.std[a, b])
