@@ -361,3 +361,21 @@ def test_csv_magphase_magnitude_beyond_float64_is_refused(tmp_path: Path) -> Non
     edge = FRF([1.0, 2.0], np.array([[[1.7e308 + 0j, -5e-324j]]]))
     fd.save(edge, tmp_path / "b.csv", form="magphase")
     assert fd.load(tmp_path / "b.csv").H[0, 0, 0] == 1.7e308
+
+
+def test_read_only_folder_names_the_target(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # the PermissionError named the hidden temporary file ('.a.npz.3f2a....tmp.npz'), not the
+    # file asked for (simulated: the tests may run as root, for whom chmod does not bite)
+    real_open = os.open
+
+    def read_only(path: str | os.PathLike[str], flags: int, mode: int = 0o777) -> int:
+        if Path(path).parent == tmp_path and flags & os.O_CREAT:
+            raise PermissionError(13, "Permission denied", str(path))
+        return real_open(path, flags, mode)
+
+    monkeypatch.setattr(os, "open", read_only)
+    target = tmp_path / "a.npz"
+    with pytest.raises(PermissionError, match=r"cannot write '.*a\.npz': no file can be created "
+                                              r"in its folder .*Permission denied"):
+        fd.save(_frf(), target)
+    assert not list(tmp_path.iterdir())

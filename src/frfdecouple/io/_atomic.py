@@ -70,6 +70,10 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
             break
         except FileExistsError:
             continue
+        except OSError as exc:  # a read-only folder or file system: name the target, not the
+            # temporary file nobody asked for
+            raise type(exc)(exc.errno, f"cannot write {str(target)!r}: no file can be created in "
+                            f"its folder {str(parent)!r} ({exc.strerror})") from None
     os.close(fd)
     try:
         yield tmp_path

@@ -181,6 +181,11 @@ def save(frf: FRF, path: str | os.PathLike[str], *, format: str | None = None,
         ``path`` exists and ``force`` is false.
     FileNotFoundError
         The folder of ``path`` does not exist.
+    IsADirectoryError
+        ``path`` is a folder.
+    PermissionError
+        The folder is not writable (the message names ``path`` and the
+        folder); nothing is written.
 
     Notes
     -----
