@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import secrets
+import stat
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -42,27 +44,42 @@ def check_output_path(path: str | os.PathLike[str], *, force: bool = False,
     return out
 
 
+#: Bytes of the target's name kept in the temporary file's name (which adds at most 34)
+_MAX_HEAD = 200
+
+
 @contextmanager
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; rename it onto ``path`` on success.
 
     On any exception the temporary file is removed and ``path`` is left as it
-    was, so a failed write never leaves a partial output file.
+    was, so a failed write never leaves a partial output file. A file
+    overwritten keeps its permission bits.
     """
     target = Path(path)
     parent = target.parent if str(target.parent) else Path(".")
     # created exclusively with mode 0666 filtered by the umask, like a plain open()
-    # (tempfile.mkstemp would give 0600)
+    # (tempfile.mkstemp would give 0600); its name within the 255 bytes a name may have
+    head, suffix = target.name, target.suffix if len(os.fsencode(target.suffix)) <= 16 else ""
+    while len(os.fsencode(head)) > _MAX_HEAD:
+        head = head[:-1]
     while True:
-        tmp_path = parent / f".{target.name}.{secrets.token_hex(6)}.tmp{target.suffix}"
+        tmp_path = parent / f".{head}.{secrets.token_hex(6)}.tmp{suffix}"
         try:
             fd = os.open(tmp_path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o666)
             break
         except FileExistsError:
             continue
+        except OSError as exc:  # a read-only folder or file system: name the target, not the
+            # temporary file nobody asked for
+            raise type(exc)(exc.errno, f"cannot write {str(target)!r}: no file can be created in "
+                            f"its folder {str(parent)!r} ({exc.strerror})") from None
     os.close(fd)
     try:
         yield tmp_path
+        with contextlib.suppress(FileNotFoundError):  # an overwritten file keeps its mode (a
+            # private 0600 file stayed private; the new one had 0666 less the umask)
+            os.chmod(tmp_path, stat.S_IMODE(os.stat(target).st_mode))
         os.replace(tmp_path, target)
     except BaseException:
         if tmp_path.exists():

@@ -8,6 +8,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..data._frf import FRF
 from ._checks import check_options, checked_frf
 from ._csv import read_csv, write_csv
@@ -161,16 +163,29 @@ def save(frf: FRF, path: str | os.PathLike[str], *, format: str | None = None,
     Raises
     ------
     TypeError
-        ``frf`` is not an :class:`FRF`, ``path`` is not path-like, or an
-        option the format does not take (the message lists those it does).
+        ``frf`` is not an :class:`FRF`, ``path`` is not path-like, ``force``
+        is not a bool, or an option the format does not take (the message
+        lists those it does).
     ValueError
         An unknown ``format`` or extension, or a bad option value (e.g.
         ``version="4"``, ``form="abc"``, an ASCII UFF whose rounding would
-        merge two frequencies).
+        merge two frequencies); a signal name the format cannot store so that
+        ``load`` gives it back (CSV: empty, commas, brackets, quotes, line
+        breaks, edge spaces, a ``;`` or tab the reader would take for the
+        delimiter; MAT: trailing blanks, and NUL in v5; NPZ: a trailing NUL;
+        UFF: empty, over 36 characters, commas, brackets, line breaks); or
+        ``layout="freq_out_in"`` with ``n_in == n_freq``, which ``load``
+        would read as output-first; a name that is not valid Unicode (a lone
+        surrogate), in every format.
     FileExistsError
         ``path`` exists and ``force`` is false.
     FileNotFoundError
         The folder of ``path`` does not exist.
+    IsADirectoryError
+        ``path`` is a folder.
+    PermissionError
+        The folder is not writable (the message names ``path`` and the
+        folder); nothing is written.
 
     Notes
     -----
@@ -180,10 +195,20 @@ def save(frf: FRF, path: str | os.PathLike[str], *, format: str | None = None,
     frf = checked_frf(frf)
     from ._atomic import check_output_path
 
+    if not isinstance(force, (bool, np.bool_)):
+        raise TypeError(f"force must be True or False, got {force!r}")
+
     if not isinstance(path, (str, os.PathLike)):
         raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}")
     fmt = _format(Path(path), format)
     spec = _FORMATS[fmt]
     check_options("save", fmt, options, spec.write_options)
+    for name in frf.outputs + frf.inputs:
+        try:
+            name.encode("utf-8")
+        except UnicodeEncodeError:  # a lone surrogate (undecodable bytes, surrogateescape)
+            raise ValueError(f"signal name {name!r} is not valid Unicode text (it holds a lone "
+                             "surrogate, e.g. from undecodable bytes); no FRF file format can "
+                             "store it so that load() gives it back") from None
     p = check_output_path(path, force=force)
     spec.writer(frf, p, **options)
