@@ -379,3 +379,20 @@ def test_read_only_folder_names_the_target(tmp_path: Path, monkeypatch: pytest.M
                                               r"in its folder .*Permission denied"):
         fd.save(_frf(), target)
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("fmt, kw, what", [
+    ("npz", {}, r"a zip archive \(an \.npz file\?\): load it with format='npz'"),
+    ("mat", {"version": "5"}, r"a MAT-file \(v5 to v7\): load it with format='mat'"),
+    ("mat", {"version": "7.3"}, r"an HDF5 file \(a MAT-file v7\.3\?\): load it with format='mat'"),
+])
+def test_a_binary_file_under_a_csv_name_says_what_it_is(tmp_path, fmt, kw, what):
+    """save(frf, "b.csv", format="npz") writes a zip under a .csv name (format= overrides the
+    extension); load("b.csv") said only "not a UTF-8 text (CSV) file". It names the format
+    now, and format= reads it."""
+    frf = fd.examples.paper_example(n_freq=20).frf
+    path = tmp_path / "b.csv"
+    fd.save(frf, path, format=fmt, **kw)
+    with pytest.raises(ValueError, match=r"is not a UTF-8 text \(CSV\) file .*; it is " + what):
+        fd.load(path)
+    np.testing.assert_array_equal(fd.load(path, format=fmt).H, frf.H)

@@ -14,7 +14,7 @@ from ..data._frf import FRF
 
 __all__ = ["LAYOUTS", "Layout", "FixedLayout", "check_input_file", "check_layout",
            "resolve_layout", "to_out_in_freq", "from_out_in_freq", "frf_or_error",
-           "check_options"]
+           "check_options", "binary_hint"]
 
 #: Axis orders accepted for ``H`` in files: output, input, frequency (MATLAB's
 #: ``frd`` / python-control order) or frequency first (MATLAB ``tfestimate(...,
@@ -42,6 +42,32 @@ def check_input_file(path: str | os.PathLike[str], what: str = "FRF file") -> Pa
     if p.stat().st_size == 0:
         raise ValueError(f"{what} {str(p)!r} is empty (0 bytes)")
     return p
+
+
+#: Leading bytes of the binary formats a text reader may be handed by mistake (a file saved
+#: with ``format=`` other than its extension's, or renamed): what it then is, and its format.
+_SIGNATURES = (
+    (b"PK\x03\x04", "a zip archive (an .npz file?)", "npz"),
+    (b"\x89HDF\r\n\x1a\n", "an HDF5 file (a MAT-file v7.3?)", "mat"),
+    (b"MATLAB 5.0 MAT-file", "a MAT-file (v5 to v7)", "mat"),
+)
+
+
+def binary_hint(p: Path) -> str:
+    """``"; it is ... : pass format='...'"`` for a file whose first bytes are those of a
+    binary FRF format (a MAT v7.3 file's HDF5 signature may sit at byte 512), else ``""``.
+    The text readers add it to their "not a UTF-8 text" error, which said nothing of what
+    the file was when ``save(frf, "x.csv", format="npz")`` had written a zip under that
+    name."""
+    try:
+        with open(p, "rb") as fh:
+            head = fh.read(520)
+    except OSError:
+        return ""
+    for magic, what, fmt in _SIGNATURES:
+        if head.startswith(magic) or (fmt == "mat" and head[512:].startswith(magic)):
+            return f"; it is {what}: load it with format={fmt!r}"
+    return ""
 
 
 def check_layout(layout: Any, *, reading: bool = True) -> Layout:

@@ -50,7 +50,7 @@ import numpy as np
 
 from ..data._frf import FRF
 from ._atomic import atomic_path
-from ._checks import check_input_file, frf_or_error
+from ._checks import binary_hint, check_input_file, frf_or_error
 from ._limits import DEFAULT_MAX_BYTES, check_max_bytes, over_limit
 
 __all__ = ["read_csv", "write_csv", "FREQ_HEADERS"]
@@ -219,7 +219,8 @@ def read_csv(path: str | os.PathLike[str], *, delimiter: str | None = None,
     try:
         text = p.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError as exc:
-        raise ValueError(f"{str(p)!r} is not a UTF-8 text (CSV) file ({exc})") from None
+        raise ValueError(f"{str(p)!r} is not a UTF-8 text (CSV) file ({exc})"
+                         f"{binary_hint(p)}") from None
     lines = _kept_lines(text)  # read one at a time: memory stays near the file's size
     first_row: str | None = None
     start = 0
