@@ -646,12 +646,13 @@ def transform_inverse(T: np.ndarray, cond: float | None = None) -> np.ndarray:
     """
     if T.shape[0] != T.shape[1]:
         return np.linalg.pinv(T)
-    _, r, u = pow2_equilibrate(T)  # rows, then columns
+    rows_first = pow2_equilibrate(T)  # rows, then columns
+    _, r, u = rows_first
     if not (max(_spread(r), _spread(u)) > INVERSE_SPREAD
             or (_svd_cond(T) if cond is None else cond) > INVERSE_COND):
         return np.linalg.pinv(T)
     with np.errstate(over="ignore", invalid="ignore"):
-        inv = _balanced_inverse(T)
+        inv = _balanced_inverse(T, rows_first)
     if inv is None:
         return np.linalg.pinv(T)  # singular in these units too
     if not np.all(np.isfinite(inv)):
@@ -672,11 +673,14 @@ def _svd_cond(M: np.ndarray) -> float:
         return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
 
 
-def _balanced_inverse(T: np.ndarray) -> np.ndarray | None:
+def _balanced_inverse(T: np.ndarray,
+                      rows_first: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+                      ) -> np.ndarray | None:
     """``D2 inv(D1 T D2) D1`` of a square ``T``, ``D1 T D2`` scaled by powers of two to
     largest entries near 1 (rows first, or columns first where that conditions it better),
-    or ``None`` where ``T`` is singular in those units too (:func:`transform_inverse`)."""
-    Te, r, u = pow2_equilibrate(T)  # rows, then columns
+    or ``None`` where ``T`` is singular in those units too (:func:`transform_inverse`).
+    ``rows_first``: ``pow2_equilibrate(T)`` where the caller has it already."""
+    Te, r, u = pow2_equilibrate(T) if rows_first is None else rows_first
     s = np.linalg.svd(Te, compute_uv=False)
     if not s[-1] > INVERSE_COND ** -1 * s[0]:
         # the rows' scaling first can hide columns in units apart (columns 1e50 smaller
